@@ -1,0 +1,13 @@
+# Google Benchmark programs (bench/bench_<area>.cpp). Each reports loopbound against a
+# baseline run in the same process; ratios go into the README.
+file(GLOB loopbound_bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
+foreach(source ${loopbound_bench_sources})
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE loopbound loopbound_verify benchmark::benchmark
+                        OpenSubdiv::osdCPU TBB::tbb)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_compile_definitions(${name} PRIVATE
+    LOOPBOUND_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+    LOOPBOUND_SHARED_DATA_DIR="${LOOPBOUND_SHARED_DATA}")
+endforeach()

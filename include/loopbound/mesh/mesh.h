@@ -1,0 +1,58 @@
+// The in-memory input/output mesh: an indexed triangle mesh plus OpenSubdiv-style
+// subdivision tags. Plain data; topology queries live in MeshTopology (topology.h).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "loopbound/core/types.h"
+
+namespace loopbound {
+
+/// OpenSubdiv shape tag `t crease 2/n/0 a b ... sharpness`: one entry per edge (a, b).
+struct EdgeSharpness {
+  Index v0 = kInvalidIndex;
+  Index v1 = kInvalidIndex;
+  float sharpness = 0.0f;  ///< >= 10 is infinitely sharp (Sdc::Crease::SHARPNESS_INFINITE)
+};
+
+/// OpenSubdiv shape tag `t corner 1/n/0 v ... sharpness`: one entry per vertex.
+struct VertexSharpness {
+  Index vertex = kInvalidIndex;
+  float sharpness = 0.0f;
+};
+
+/// Subdivision tags as parsed from OBJ `t` lines (OpenSubdiv's shape format) or set
+/// through the API. `interpolateBoundary` and `creaseMethod` are -1 when not given.
+struct SubdivisionTags {
+  std::vector<EdgeSharpness> creases;
+  std::vector<VertexSharpness> corners;
+  int interpolateBoundary = -1;  ///< `t interpolateboundary 1/0/0 m`: 0 none, 1 edge-only, 2 edge-and-corner
+  int creaseMethod = -1;         ///< `t creasemethod`: 0 uniform, 1 chaikin
+
+  [[nodiscard]] bool empty() const { return creases.empty() && corners.empty(); }
+};
+
+/// Indexed triangle mesh. Invariant after validation (validate.h): every triangle has
+/// three distinct in-range indices and positions are finite. `normals` is empty or has one
+/// entry per vertex.
+struct TriangleMesh {
+  std::vector<Vec3d> positions;
+  std::vector<Triangle> triangles;
+  std::vector<Vec3d> normals;
+  SubdivisionTags tags;
+
+  // Provenance, for messages that name the element in the user's file.
+  std::string sourceName;                ///< path as given by the user (may be empty)
+  std::vector<Index> triangleSourceLine;  ///< OBJ line of each triangle's `f`, or empty
+  std::vector<Index> triangleSourceFace;  ///< index of the source polygon (before triangulation), or empty
+  std::size_t polygonsTriangulated = 0;   ///< number of input polygons with more than 3 sides
+
+  [[nodiscard]] std::size_t numVertices() const { return positions.size(); }
+  [[nodiscard]] std::size_t numTriangles() const { return triangles.size(); }
+
+  /// "face 12" or "line 57" (OBJ), for messages about triangle `t`.
+  [[nodiscard]] std::string describeTriangle(Index t) const;
+};
+
+}  // namespace loopbound

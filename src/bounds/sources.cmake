@@ -1,0 +1,1 @@
+# Sources of the bounds module (part of the loopbound library).

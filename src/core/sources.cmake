@@ -1,0 +1,2 @@
+# Sources of the core module (part of the loopbound library).
+target_sources(loopbound PRIVATE ${CMAKE_CURRENT_LIST_DIR}/version.cpp)

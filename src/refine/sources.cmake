@@ -1,0 +1,1 @@
+# Sources of the refine module (part of the loopbound library).

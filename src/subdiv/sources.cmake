@@ -1,0 +1,1 @@
+# Sources of the subdiv module (part of the loopbound library).

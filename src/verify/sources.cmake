@@ -1,0 +1,2 @@
+# Sources of loopbound_verify (OpenSubdiv reference, Embree closest-point queries).
+target_sources(loopbound_verify PRIVATE ${CMAKE_CURRENT_LIST_DIR}/verify_stub_tu.cpp)

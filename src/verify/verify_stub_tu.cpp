@@ -1,0 +1,2 @@
+// (placeholder translation unit until the verify module lands)
+namespace loopbound::verify_detail { int anchor = 0; }
