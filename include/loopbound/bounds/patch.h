@@ -1,0 +1,77 @@
+// Patches with at most one extraordinary corner (Wu & Peters Sec. 2, Fig. 3): their control
+// nets, extraction from a mesh, per-valence child stencils, corner limits.
+//
+// Canonical order of a net: tables.h. Child convention (used by the quadtree too): for a
+// triangle with corners (a0, a1, a2) and edge midpoints m01, m12, m20,
+//   child 0 = (a0, m01, m20), child 1 = (m01, a1, m12), child 2 = (m20, m12, a2),
+//   child 3 = (m12, m20, m01);
+// so children k and k+1 touch side k (the edge a_k -> a_{k+1}), and child k < 3 keeps a_k at
+// its own position k (paper Fig. 5). `rotation` r of a patch: triangle corner r is the
+// canonical v0 (the extraordinary corner), r+1 is v1, r+2 is v2 (mod 3). Every child inherits
+// its parent's rotation; triangle child k is canonical child (k - r) mod 3 for k < 3 and the
+// middle child 3 is canonical child 3. Regular patches (n = 6) may have any rotation.
+#pragma once
+
+#include <array>
+#include <span>
+
+#include "loopbound/bounds/tables.h"
+#include "loopbound/core/types.h"
+#include "loopbound/mesh/topology.h"
+
+namespace loopbound::bounds {
+
+inline constexpr int kRegularValence = 6;
+inline constexpr int kRegularControlPoints = 12;
+
+/// Which mesh vertices form the net of a patch (canonical order). Stored by the refiner so
+/// that new vertex positions (animation) only need a gather, not a new topology pass.
+struct PatchIndices {
+  int valence = kRegularValence;
+  std::uint8_t rotation = 0;
+  std::array<Index, kMaxControlPoints> vertices{};
+  [[nodiscard]] int numControlPoints() const { return valence + 6; }
+};
+
+/// Why a face has no patch of its own (it must be split once before bounding).
+enum class PatchStatus {
+  Ok,
+  TwoOrMoreExtraordinaryCorners,  ///< split 1->4 first (PAPER.md: after one step at most one)
+  TouchesBoundary,                 ///< boundary/crease handling: issue 5
+  ValenceOutOfRange,               ///< above kMaxValence (or below kMinValence)
+};
+
+/// Net of face `f`: O(n). Precondition: topology of a validated mesh.
+PatchStatus extractPatch(const MeshTopology& topology, Index f, PatchIndices& out);
+
+/// Per-valence stencils of a patch (build once, immutable, thread-safe).
+class PatchStencils {
+ public:
+  /// Cached per valence (first call builds it, later calls O(1)); thread-safe.
+  /// Precondition kMinValence <= valence <= kMaxValence.
+  static const PatchStencils& forValence(int valence);
+
+  [[nodiscard]] int valence() const { return valence_; }
+  [[nodiscard]] int numControlPoints() const { return valence_ + 6; }
+
+  /// Control net of canonical child c of the patch with net `parent` (canonical order):
+  /// c = 0 is the child at v0 (valence n, numControlPoints() points written), c = 1, 2 the
+  /// children at v1, v2 and c = 3 the middle one (regular: 12 points, order of tables.h with
+  /// v0, v1, v2 the child's corners 0, 1, 2 in the child convention above).
+  /// O((n + 6) * out) flops, no allocation. `parent` and `out` must not alias.
+  void childNet(int c, const Vec3d* parent, Vec3d* out) const;
+
+  /// Limit position of patch corner j (0, 1, 2 = v0, v1, v2) from the net. O(n).
+  [[nodiscard]] Vec3d cornerLimit(int j, const Vec3d* net) const;
+  /// Limit normal (tangent1 x tangent2, not normalized, outward for CCW nets) at corner j.
+  [[nodiscard]] Vec3d cornerNormal(int j, const Vec3d* net) const;
+
+ private:
+  explicit PatchStencils(int valence);
+  int valence_;
+  // stencil storage is private to the implementation (src/bounds/patch.cpp)
+  struct Data;
+  const Data* data_ = nullptr;
+};
+
+}  // namespace loopbound::bounds
