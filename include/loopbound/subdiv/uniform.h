@@ -1,0 +1,62 @@
+// Uniform Loop refinement of a closed triangle mesh, with OpenSubdiv's rules
+// (loop_rules.h): one step (subdivideOnce) for the adaptive refiner and the tests, and
+// whole refinements to a level with limit projection and limit normals (refineUniform).
+//
+// Numbering convention of one step (fixed; the adaptive refiner and bounds/patch.h rely on
+// it). For parent face f = (a0, a1, a2) with edge midpoints m01, m12, m20:
+//   child face 4f+0 = (a0, m01, m20), 4f+1 = (m01, a1, m12), 4f+2 = (m20, m12, a2),
+//   4f+3 = (m12, m20, m01);
+// child vertices: first the parent vertices (same indices, moved by the vertex rule), then
+// one vertex per parent edge: edge e is child vertex numParentVertices + e. Edges are
+// numbered in order of first appearance in the face list (face f ascending, then side
+// k = 0, 1, 2, side k being tri[k] -> tri[k+1]). refineUniform(levels = L) therefore numbers
+// exactly as L calls of subdivideOnce.
+//
+// Scope (issue 2): closed, untagged, manifold, consistently oriented meshes. Boundaries and
+// crease/corner tags come with issue 5 and are refused with an InputError naming the first
+// boundary edge or tag.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include "loopbound/core/expected.h"
+#include "loopbound/core/types.h"
+#include "loopbound/mesh/mesh.h"
+
+namespace loopbound::subdiv {
+
+/// The result of one Loop step: the child mesh (numbering in the header comment) and the
+/// parent edges, so callers can map midpoints back to the edge they split.
+struct RefinementStep {
+  TriangleMesh child;  ///< positions after one step (not at the limit), triangles 4f+k
+  /// Endpoints of parent edge e, oriented as in the face where e first appears
+  /// (child vertex parentVertices + e is its midpoint vertex).
+  std::vector<std::array<Index, 2>> edgeVertices;
+  Index parentVertices = 0;
+};
+
+/// One Loop subdivision step of a closed manifold untagged triangle mesh.
+/// Precondition: none beyond the type (the mesh is checked: out-of-range or repeated
+/// indices, boundary edges, non-manifold edges and vertices, inconsistent orientation,
+/// tags, and 32-bit index overflow are InputErrors naming the element, never aborts).
+/// Cost O(V + F * valence) for the topology pass plus O(V + E + F) for the rules;
+/// parallel over vertices, edges and faces (TBB) for large meshes.
+Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh);
+
+struct UniformOptions {
+  int levels = 1;               ///< number of Loop steps (0 allowed: only the projection)
+  bool projectToLimit = true;   ///< move every output vertex to its limit position
+  bool computeNormals = false;  ///< fill `normals` with unit limit normals (tangent masks)
+};
+
+/// `options.levels` Loop steps, then (optionally) limit positions and limit normals of the
+/// final control net (loop_rules.h interiorLimitMask / interiorTangentWeight). Output
+/// numbering: as that many subdivideOnce calls. Normals are limit-surface normals
+/// (outward for counter-clockwise input) also when projectToLimit is false.
+/// Errors: as subdivideOnce, plus levels < 0 or an output that would exceed 32-bit indices.
+/// Cost O(4^L F); the topology of levels >= 1 is derived from the parent's in O(F) per
+/// level without searching (the half-edge twins of children follow from the parent's).
+Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOptions& options = {});
+
+}  // namespace loopbound::subdiv

@@ -1,0 +1,435 @@
+// Uniform Loop refinement (issue 2): flat arrays, half-edge twins found once at level 0
+// and then derived structurally for every further level, rules from loop_rules.h.
+//
+// Half-edge h = 3f + k of face f runs tri[k] -> tri[(k+1) % 3]; next(h) = 3f + (k+1) % 3,
+// prev(h) = 3f + (k+2) % 3. On a closed, consistently oriented manifold mesh every
+// half-edge has exactly one twin (the same edge, opposite direction), and the outgoing
+// half-edges of a vertex v are visited counter-clockwise by h <- twin(prev(h)).
+#include "loopbound/subdiv/uniform.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cstdint>
+#include <string>
+#include <utility>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "loopbound/subdiv/loop_rules.h"
+
+namespace loopbound::subdiv {
+namespace {
+
+constexpr std::uint64_t kMaxIndexCount = kInvalidIndex - 8;  // sentinels live above
+
+// Sentinels written into the twin array while it is being built at level 0.
+constexpr Index kNoTwin = kInvalidIndex;             // boundary edge
+constexpr Index kDuplicateHalfedge = kInvalidIndex - 1;  // same directed edge twice
+constexpr Index kManyTwins = kInvalidIndex - 2;       // more than two faces on the edge
+
+/// Runs body(begin, end) over [0, n): serially for small n (TBB's overhead would dominate),
+/// in parallel chunks otherwise. body must be safe to run concurrently on disjoint ranges.
+template <class Body>
+void parallelRanges(std::size_t n, const Body& body) {
+  constexpr std::size_t kSerialBelow = 1u << 14;
+  if (n < kSerialBelow) {
+    body(std::size_t{0}, n);
+    return;
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
+                    [&](const tbb::blocked_range<std::size_t>& r) { body(r.begin(), r.end()); });
+}
+
+inline Index prevInFace(Index h) { return h % 3 == 0 ? h + 2 : h - 1; }
+
+/// Half-edge connectivity of one refinement level.
+struct Connectivity {
+  std::vector<Index> twin;            ///< per half-edge (3F)
+  std::vector<Index> edgeOfHalfedge;  ///< per half-edge (3F), empty when not needed
+  std::vector<Index> edgeHalfedge;    ///< per edge: its first half-edge (smaller index)
+  std::vector<Index> vertexHalfedge;  ///< per vertex: one outgoing half-edge, or kInvalidIndex (unused vertex)
+};
+
+inline Index origin(const std::vector<Triangle>& tris, Index h) { return tris[h / 3][h % 3]; }
+inline Index destination(const std::vector<Triangle>& tris, Index h) { return tris[h / 3][(h % 3 + 1) % 3]; }
+
+/// Number of edges of v, walking its ring (the mesh is manifold, so this terminates). O(n).
+inline int ringValence(const Connectivity& c, Index h0) {
+  int n = 0;
+  Index h = h0;
+  do {
+    ++n;
+    h = c.twin[prevInFace(h)];
+  } while (h != h0);
+  return n;
+}
+
+/// Edges in order of first appearance: half-edge h owns its edge iff h < twin(h), and the
+/// edge index is the number of owners before h. O(F).
+void numberEdges(Connectivity& c) {
+  const std::size_t numHalfedges = c.twin.size();
+  c.edgeOfHalfedge.resize(numHalfedges);
+  c.edgeHalfedge.clear();
+  c.edgeHalfedge.reserve(numHalfedges / 2);
+  for (Index h = 0; h < numHalfedges; ++h) {
+    if (h < c.twin[h]) {
+      c.edgeOfHalfedge[h] = static_cast<Index>(c.edgeHalfedge.size());
+      c.edgeHalfedge.push_back(h);
+    }
+  }
+  parallelRanges(numHalfedges, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t h = begin; h < end; ++h)
+      if (c.twin[h] < h) c.edgeOfHalfedge[h] = c.edgeOfHalfedge[c.twin[h]];
+  });
+}
+
+InputError meshError(const TriangleMesh& mesh, std::string element, std::string message) {
+  return InputError{mesh.sourceName, std::move(element), std::move(message)};
+}
+
+std::string edgeName(Index a, Index b) {
+  return "edge (" + std::to_string(a) + ", " + std::to_string(b) + ")";
+}
+
+/// Level-0 connectivity by searching each half-edge's twin among the outgoing half-edges of
+/// its destination (a CSR of half-edges by origin): O(V + F * valence). Every problem that
+/// would make the rules ill-defined is an InputError naming its element.
+Expected<Connectivity> buildConnectivity(const TriangleMesh& mesh) {
+  const auto& tris = mesh.triangles;
+  const std::size_t numVertices = mesh.positions.size();
+  if (!mesh.tags.creases.empty()) {
+    const auto& c = mesh.tags.creases.front();
+    return meshError(mesh, "crease " + edgeName(c.v0, c.v1),
+                     "boundaries/creases are not supported yet (issue 5)");
+  }
+  if (!mesh.tags.corners.empty())
+    return meshError(mesh, "corner vertex " + std::to_string(mesh.tags.corners.front().vertex),
+                     "boundaries/creases are not supported yet (issue 5)");
+  if (tris.empty()) return meshError(mesh, "", "the mesh has no faces");
+  if (3 * static_cast<std::uint64_t>(tris.size()) > kMaxIndexCount || numVertices > kMaxIndexCount)
+    return meshError(mesh, "", "the mesh is too large for 32-bit indices");
+  for (Index f = 0; f < tris.size(); ++f) {
+    const Triangle& t = tris[f];
+    for (Index v : t)
+      if (v >= numVertices)
+        return meshError(mesh, mesh.describeTriangle(f),
+                         "vertex index " + std::to_string(v) + " is out of range");
+    if (t[0] == t[1] || t[1] == t[2] || t[2] == t[0])
+      return meshError(mesh, mesh.describeTriangle(f), "the face repeats a vertex");
+  }
+
+  // Outgoing half-edges of each vertex (counting sort by origin).
+  const Index numHalfedges = static_cast<Index>(3 * tris.size());
+  std::vector<Index> outOffset(numVertices + 1, 0);
+  for (const Triangle& t : tris)
+    for (Index v : t) ++outOffset[v + 1];
+  for (std::size_t v = 0; v < numVertices; ++v) outOffset[v + 1] += outOffset[v];
+  std::vector<Index> outHalfedges(numHalfedges);
+  {
+    std::vector<Index> fill(outOffset.begin(), outOffset.end() - 1);
+    for (Index h = 0; h < numHalfedges; ++h) outHalfedges[fill[origin(tris, h)]++] = h;
+  }
+
+  Connectivity c;
+  c.twin.resize(numHalfedges);
+  parallelRanges(numHalfedges, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t hh = begin; hh < end; ++hh) {
+      const Index h = static_cast<Index>(hh);
+      const Index a = origin(tris, h), b = destination(tris, h);
+      int sameDirection = 0, opposite = 0;
+      Index found = kNoTwin;
+      for (Index i = outOffset[a]; i < outOffset[a + 1]; ++i)
+        if (destination(tris, outHalfedges[i]) == b) ++sameDirection;
+      for (Index i = outOffset[b]; i < outOffset[b + 1]; ++i)
+        if (destination(tris, outHalfedges[i]) == a) {
+          ++opposite;
+          found = outHalfedges[i];
+        }
+      if (sameDirection > 1) found = kDuplicateHalfedge;
+      else if (opposite > 1) found = kManyTwins;
+      c.twin[h] = found;
+    }
+  });
+  for (Index h = 0; h < numHalfedges; ++h) {
+    const Index t = c.twin[h];
+    if (t < kManyTwins) continue;
+    const Index a = origin(tris, h), b = destination(tris, h);
+    const std::string where = mesh.describeTriangle(h / 3) + ", " + edgeName(a, b);
+    if (t == kNoTwin)
+      return meshError(mesh, where, "boundary edge: boundaries/creases are not supported yet (issue 5)");
+    if (t == kDuplicateHalfedge)
+      return meshError(mesh, where,
+                       "the directed edge is used by two faces (inconsistent orientation or a non-manifold edge)");
+    return meshError(mesh, where, "non-manifold edge (more than two faces)");
+  }
+
+  // One outgoing half-edge per vertex; a vertex whose faces form more than one fan has a
+  // ring shorter than its number of outgoing half-edges.
+  c.vertexHalfedge.assign(numVertices, kInvalidIndex);
+  for (std::size_t v = 0; v < numVertices; ++v) {
+    const Index degree = outOffset[v + 1] - outOffset[v];
+    if (degree == 0) continue;  // unused vertex: kept as is (see applyVertexRules)
+    c.vertexHalfedge[v] = outHalfedges[outOffset[v]];
+    if (static_cast<Index>(ringValence(c, c.vertexHalfedge[v])) != degree)
+      return meshError(mesh, "vertex " + std::to_string(v),
+                       "non-manifold vertex (its faces form more than one fan)");
+  }
+  numberEdges(c);
+  return c;
+}
+
+/// Masks per valence, built once per call for valences 0..maxValence (no per-vertex work).
+struct MaskTable {
+  std::vector<loop::VertexMask> vertex, limit;
+  std::vector<std::vector<double>> tangent0, tangent1;
+
+  /// Covers the valences of the input and the regular valence of every new vertex.
+  MaskTable(int inputMaxValence, bool withTangents) {
+    const int maxValence = std::max(inputMaxValence, loop::kRegularValence);
+    vertex.resize(maxValence + 1, {1.0, 0.0});
+    limit.resize(maxValence + 1, {1.0, 0.0});
+    if (withTangents) {
+      tangent0.resize(maxValence + 1);
+      tangent1.resize(maxValence + 1);
+    }
+    // Valences below 3 cannot occur on a valid closed mesh without degenerate faces; the
+    // formulas are still OpenSubdiv's for them (it applies the smooth rule as well).
+    for (int n = 1; n <= maxValence; ++n) {
+      vertex[n] = loop::interiorVertexMask(n);
+      limit[n] = loop::interiorLimitMask(n);
+      if (withTangents)
+        for (int k = 0; k < n; ++k) {
+          tangent0[n].push_back(loop::interiorTangentWeight(n, k, 0));
+          tangent1[n].push_back(loop::interiorTangentWeight(n, k, 1));
+        }
+    }
+  }
+};
+
+int maxValenceOf(const Connectivity& c) {
+  int maxValence = 0;
+  for (Index h : c.vertexHalfedge)
+    if (h != kInvalidIndex) maxValence = std::max(maxValence, ringValence(c, h));
+  return maxValence;
+}
+
+/// center * p[v] + ring * sum of ring positions, for a mask table indexed by valence.
+inline Vec3d applyRingMask(const std::vector<Vec3d>& p, const std::vector<Triangle>& tris,
+                           const Connectivity& c, Index v,
+                           const std::vector<loop::VertexMask>& masks) {
+  const Index h0 = c.vertexHalfedge[v];
+  if (h0 == kInvalidIndex) return p[v];
+  Vec3d sum(0.0);
+  int n = 0;
+  Index h = h0;
+  do {
+    sum += p[destination(tris, h)];
+    ++n;
+    h = c.twin[prevInFace(h)];
+  } while (h != h0);
+  const loop::VertexMask m = masks[n];
+  return m.center * p[v] + m.ring * sum;
+}
+
+/// Positions of the child level: vertex rule for old vertices, edge rule for midpoints.
+void applyRules(const std::vector<Vec3d>& p, const std::vector<Triangle>& tris, const Connectivity& c,
+                const MaskTable& masks, std::vector<Vec3d>& out) {
+  const std::size_t numVertices = p.size(), numEdges = c.edgeHalfedge.size();
+  out.resize(numVertices + numEdges);
+  parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t v = begin; v < end; ++v)
+      out[v] = applyRingMask(p, tris, c, static_cast<Index>(v), masks.vertex);
+  });
+  constexpr loop::EdgeMask edgeMask = loop::interiorEdgeMask();
+  parallelRanges(numEdges, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t e = begin; e < end; ++e) {
+      const Index h = c.edgeHalfedge[e], t = c.twin[h];
+      const Triangle& f = tris[h / 3];
+      const Triangle& g = tris[t / 3];
+      const Index k = h % 3, j = t % 3;
+      const Vec3d& a = p[f[k]];
+      const Vec3d& b = p[f[(k + 1) % 3]];
+      const Vec3d& opposite0 = p[f[(k + 2) % 3]];
+      const Vec3d& opposite1 = p[g[(j + 2) % 3]];
+      out[numVertices + e] = edgeMask.endpoint * (a + b) + edgeMask.opposite * (opposite0 + opposite1);
+    }
+  });
+}
+
+/// Child triangles (numbering convention of uniform.h) and the child's twins and vertex
+/// half-edges, derived from the parent's without any search. O(F).
+///
+/// Child k (< 3) of face f has corner a_k at position k; parent side k (a_k -> a_{k+1}) is
+/// split into side k of child k (from a_k) and side k of child k+1 (to a_{k+1}). If the
+/// parent twin of side k is side j of face g, the halves swap: child k side k pairs with
+/// child j+1 side j of g, and child k+1 side k with child j side j. Inner edges pair
+/// child 0 side 1, child 1 side 2, child 2 side 0 with child 3 sides 1, 2, 0.
+void childTopology(const std::vector<Triangle>& tris, const Connectivity& parent, Index parentVertices,
+                   std::vector<Triangle>& childTris, Connectivity& child, bool needTwins) {
+  const std::size_t numFaces = tris.size();
+  childTris.resize(4 * numFaces);
+  if (needTwins) child.twin.resize(12 * numFaces);
+  parallelRanges(numFaces, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t ff = begin; ff < end; ++ff) {
+      const Index f = static_cast<Index>(ff);
+      const Triangle& t = tris[f];
+      const Index m01 = parentVertices + parent.edgeOfHalfedge[3 * f + 0];
+      const Index m12 = parentVertices + parent.edgeOfHalfedge[3 * f + 1];
+      const Index m20 = parentVertices + parent.edgeOfHalfedge[3 * f + 2];
+      childTris[4 * f + 0] = {t[0], m01, m20};
+      childTris[4 * f + 1] = {m01, t[1], m12};
+      childTris[4 * f + 2] = {m20, m12, t[2]};
+      childTris[4 * f + 3] = {m12, m20, m01};
+      if (!needTwins) continue;
+      auto half = [](Index face, Index childIndex, Index side) { return 3 * (4 * face + childIndex) + side; };
+      for (Index k = 0; k < 3; ++k) {
+        const Index pt = parent.twin[3 * f + k];
+        const Index g = pt / 3, j = pt % 3;
+        child.twin[half(f, k, k)] = half(g, (j + 1) % 3, j);
+        child.twin[half(f, (k + 1) % 3, k)] = half(g, j, j);
+      }
+      child.twin[half(f, 0, 1)] = half(f, 3, 1);
+      child.twin[half(f, 3, 1)] = half(f, 0, 1);
+      child.twin[half(f, 1, 2)] = half(f, 3, 2);
+      child.twin[half(f, 3, 2)] = half(f, 1, 2);
+      child.twin[half(f, 2, 0)] = half(f, 3, 0);
+      child.twin[half(f, 3, 0)] = half(f, 2, 0);
+    }
+  });
+  if (!needTwins) return;
+  const std::size_t numEdges = parent.edgeHalfedge.size();
+  child.vertexHalfedge.resize(parentVertices + numEdges);
+  parallelRanges(parentVertices, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t v = begin; v < end; ++v) {
+      const Index h = parent.vertexHalfedge[v];  // a_k -> ..., k = h % 3: child k side k starts at a_k
+      child.vertexHalfedge[v] = h == kInvalidIndex ? kInvalidIndex : 3 * (4 * (h / 3) + h % 3) + h % 3;
+    }
+  });
+  parallelRanges(numEdges, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t e = begin; e < end; ++e) {
+      const Index h = parent.edgeHalfedge[e], k = h % 3;  // child k+1 side k starts at the midpoint
+      child.vertexHalfedge[parentVertices + e] = 3 * (4 * (h / 3) + (k + 1) % 3) + k;
+    }
+  });
+}
+
+Status checkSize(const TriangleMesh& mesh, std::uint64_t faces, std::uint64_t vertices) {
+  if (3 * faces > kMaxIndexCount || vertices > kMaxIndexCount)
+    return meshError(mesh, "", "the refined mesh would exceed 32-bit indices (" + std::to_string(faces) +
+                                   " triangles)");
+  return Status::success();
+}
+
+/// The refinement state carried from level to level.
+struct Level {
+  std::vector<Vec3d> positions;
+  std::vector<Triangle> triangles;
+  Connectivity connectivity;
+};
+
+/// One step; `needChildEdges` numbers the child's edges (needed if it is refined again),
+/// `needChildTwins` keeps its twins (needed for edges, limit projection and normals).
+void refineLevel(const Level& parent, const MaskTable& masks, bool needChildTwins, bool needChildEdges,
+                 Level& child) {
+  applyRules(parent.positions, parent.triangles, parent.connectivity, masks, child.positions);
+  childTopology(parent.triangles, parent.connectivity, static_cast<Index>(parent.positions.size()),
+                child.triangles, child.connectivity, needChildTwins || needChildEdges);
+  if (needChildEdges) numberEdges(child.connectivity);
+}
+
+}  // namespace
+
+Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh) {
+  Expected<Connectivity> conn = buildConnectivity(mesh);
+  if (!conn) return conn.error();
+  const std::uint64_t numEdges = conn->edgeHalfedge.size();
+  if (Status s = checkSize(mesh, 4 * mesh.triangles.size(), mesh.positions.size() + numEdges); !s)
+    return s.error();
+  const MaskTable masks(maxValenceOf(*conn), false);
+
+  RefinementStep step;
+  step.parentVertices = static_cast<Index>(mesh.positions.size());
+  applyRules(mesh.positions, mesh.triangles, *conn, masks, step.child.positions);
+  Connectivity unused;
+  childTopology(mesh.triangles, *conn, step.parentVertices, step.child.triangles, unused, false);
+  step.edgeVertices.resize(numEdges);
+  for (std::size_t e = 0; e < numEdges; ++e) {
+    const Index h = conn->edgeHalfedge[e];
+    step.edgeVertices[e] = {origin(mesh.triangles, h), destination(mesh.triangles, h)};
+  }
+  step.child.sourceName = mesh.sourceName;
+  return step;
+}
+
+Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOptions& options) {
+  if (options.levels < 0)
+    return meshError(mesh, "", "the number of levels must be >= 0 (got " + std::to_string(options.levels) + ")");
+  Expected<Connectivity> conn = buildConnectivity(mesh);
+  if (!conn) return conn.error();
+  {
+    // Closed mesh: F_L = 4^L F and V_L = V + (F_L - F) / 2 (Euler: E = 3F/2 per level).
+    std::uint64_t faces = mesh.triangles.size();
+    for (int l = 0; l < options.levels && faces <= kMaxIndexCount; ++l) faces *= 4;
+    const std::uint64_t vertices = mesh.positions.size() + (faces - mesh.triangles.size()) / 2;
+    if (Status s = checkSize(mesh, faces, vertices); !s) return s.error();
+  }
+  const bool needFinalTwins = options.projectToLimit || options.computeNormals;
+  const MaskTable masks(maxValenceOf(*conn), options.computeNormals);
+
+  // Level 0 is the input itself; copy only what later levels overwrite.
+  Level current;
+  current.positions = mesh.positions;
+  current.triangles = mesh.triangles;
+  current.connectivity = std::move(*conn);
+  for (int l = 0; l < options.levels; ++l) {
+    const bool last = l + 1 == options.levels;
+    Level next;
+    refineLevel(current, masks, last ? needFinalTwins : true, !last, next);
+    current = std::move(next);
+  }
+
+  TriangleMesh out;
+  out.sourceName = mesh.sourceName;
+  out.triangles = std::move(current.triangles);
+  const Connectivity& c = current.connectivity;
+  const std::size_t numVertices = current.positions.size();
+  if (options.computeNormals) {
+    out.normals.resize(numVertices);
+    parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t v = begin; v < end; ++v) {
+        const Index h0 = c.vertexHalfedge[v];
+        if (h0 == kInvalidIndex) {
+          out.normals[v] = Vec3d(0.0);
+          continue;
+        }
+        const int n = ringValence(c, h0);
+        const double* w0 = masks.tangent0[n].data();
+        const double* w1 = masks.tangent1[n].data();
+        Vec3d t0(0.0), t1(0.0);
+        Index h = h0;
+        for (int k = 0; k < n; ++k) {
+          const Vec3d& q = current.positions[destination(out.triangles, h)];
+          t0 += w0[k] * q;
+          t1 += w1[k] * q;
+          h = c.twin[prevInFace(h)];
+        }
+        const Vec3d normal = glm::cross(t0, t1);
+        const double length = glm::length(normal);
+        out.normals[v] = length > 0.0 ? normal / length : Vec3d(0.0);
+      }
+    });
+  }
+  if (options.projectToLimit) {
+    out.positions.resize(numVertices);
+    parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t v = begin; v < end; ++v)
+        out.positions[v] = applyRingMask(current.positions, out.triangles, c, static_cast<Index>(v), masks.limit);
+    });
+  } else {
+    out.positions = std::move(current.positions);
+  }
+  return out;
+}
+
+}  // namespace loopbound::subdiv
