@@ -1,2 +1,6 @@
-# Sources of loopbound_render (Embree ray tracing, PNG output).
-target_sources(loopbound_render PRIVATE ${CMAKE_CURRENT_LIST_DIR}/render_stub_tu.cpp)
+# Sources of loopbound_render (Embree ray tracing, closest-point queries, PNG output).
+target_sources(loopbound_render PRIVATE
+  ${CMAKE_CURRENT_LIST_DIR}/embree_scene.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/render.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/png.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/closest_point.cpp)

@@ -1,2 +1,0 @@
-// (placeholder translation unit until the render module lands)
-namespace loopbound::render_detail { int anchor = 0; }
