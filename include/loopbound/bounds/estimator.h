@@ -22,8 +22,30 @@ struct PatchBound {
   double norm = 0.0;      ///< upper bound of |x - T|: |(max(|lo_c|, |hi_c|))_c|, rounded up
 };
 
-/// O(n) flops, no allocation. `net` in canonical order with table.numControlPoints points.
+/// Certified bound of |x - T| over the patch's whole parameter triangle (T the linear
+/// triangle through the three limit corners; PAPER.md identity). O(n) flops (n = 6: the
+/// d_i loop over 9 points, about 15 flops per point and coordinate), no allocation,
+/// thread-safe. `net` in canonical order with table.numControlPoints points.
+///
+/// Rounding (core/certified.h): the sums run in round-to-nearest and every component is
+/// widened by a gamma(2m + 20)-style a-posteriori term (m = numControlPoints) that covers
+/// all rounding of the d_i, the products, the sums and the widening itself; the norm is
+/// rounded up. Non-finite input gives norm = +inf, never NaN.
+/// Precondition: the table's layout has v0 = (0, 0) and v1 = (1, 0) (tables.h) and its
+/// planar enclosure is valid for the stored domain coordinates.
 PatchBound boundPatch(const ValenceTable& table, const Vec3d* net,
                       Estimator estimator = Estimator::Signed);
+
+// ---- Comparison measures (paper Table 1 / Fig. 2; issue 3) --------------------------------
+
+/// NOT a guarantee: the "v-error", the largest distance between a corner control vertex and
+/// its limit position, max_j |x_j - x(c_j)|, j = 0, 1, 2. It says nothing about the interior
+/// of the patch (a flat-looking net can still bulge). O(n).
+double vertexError(int valence, const Vec3d* net);
+
+/// Certified but loose: the diagonal of the axis-aligned box of the net's points, rounded up.
+/// Loop's weights are non-negative, so the limit patch and its corners (hence T) lie in the
+/// convex hull of the net, which the box contains; |x - T| <= diagonal. O(n).
+double boxBound(const Vec3d* net, int numControlPoints);
 
 }  // namespace loopbound::bounds

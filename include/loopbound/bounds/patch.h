@@ -41,8 +41,21 @@ enum class PatchStatus {
   ValenceOutOfRange,               ///< above kMaxValence (or below kMinValence)
 };
 
-/// Net of face `f`: O(n). Precondition: topology of a validated mesh.
+/// Net of face `f`: O(n). Precondition: topology of a validated mesh. The rotation is the
+/// extraordinary corner's position in the triangle, 0 for regular faces. A status other
+/// than Ok leaves `out` unspecified. The corners must be interior; the outer vertices of the
+/// net may lie on the boundary (only the corners' vertex rules and the edge rules of edges
+/// with two faces in the net enter the patch).
 PatchStatus extractPatch(const MeshTopology& topology, Index f, PatchIndices& out);
+
+/// Net of face `f` with triangle corner `rotation` (0..2) as v0, whatever the valences: the
+/// corners v1, v2 must be regular (else TwoOrMoreExtraordinaryCorners). Used by the tests and
+/// by callers that need a regular patch in a given rotation (children inherit rotations). O(n).
+PatchStatus extractPatchWithRotation(const MeshTopology& topology, Index f, int rotation,
+                                     PatchIndices& out);
+
+/// Human-readable name of a status ("two or more extraordinary corners", ...).
+const char* describe(PatchStatus status);
 
 /// Per-valence stencils of a patch (build once, immutable, thread-safe).
 class PatchStencils {
@@ -65,6 +78,9 @@ class PatchStencils {
   [[nodiscard]] Vec3d cornerLimit(int j, const Vec3d* net) const;
   /// Limit normal (tangent1 x tangent2, not normalized, outward for CCW nets) at corner j.
   [[nodiscard]] Vec3d cornerNormal(int j, const Vec3d* net) const;
+  /// Net indices of the ring of corner j, counter-clockwise (v0: v1, v2, v8, ..., v(n+5);
+  /// v1: v0, v(n+5), v3, v4, v5, v2; v2: v0, v1, v5, v6, v7, v8).
+  [[nodiscard]] std::span<const int> cornerRing(int j) const;
 
  private:
   explicit PatchStencils(int valence);

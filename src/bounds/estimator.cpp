@@ -1,0 +1,164 @@
+// The per-patch error bound (Wu & Peters Sec. 2.1; the planar term of ../shared/PAPER.md).
+//
+// Identity (PAPER.md, tables.h). For ANY affine map l(v) = x0 + a1 v_u + a2 v_v of the
+// domain plane, with d_i = x_i - l(v_i):
+//     x - T = sum_i d_i (b_i - L_i) + A (p - P),   A = [a1 a2],
+// because sum_i b_i = 1 and sum_i v_i b_i = p (linear precision) give sum_i l(v_i) b_i =
+// l(p), and T interpolates x at the corners (L_i, P are the corner interpolants). We pick
+// a1, a2 as whatever doubles the formulas below produce; l is then exactly affine with
+// double coefficients, and every d_i (including the tiny rounding residues d_1, d_2; d_0 = 0
+// exactly) is a well-defined real that we enclose with an explicit error term. This is
+// the paper's d_i = x_i - (s_i x0 + t_i x1 + (1 - s_i - t_i) x2) with exact s_i, t_i,
+// evaluated from the stored domain coordinates instead of the (rounded) stored s_i, t_i,
+// so no table rounding enters the d_i, and it costs two multiply-adds instead of three.
+//
+// Rounding argument (u = 2^-53, gamma_k = k u / (1 - k u), Higham's notation). Per world
+// coordinate, with G := B + (|a1| + |a2|) D, B = max_i |fl(x_i - x0)| (1 + 2u), D =
+// max_i max(|u_i|, |v_i|), W = sum_{i>=3} max(|max_i|, |min_i|), P_k = max(|planarMin_k|,
+// |planarMax_k|):
+//  (1) fl(d_i) = fl(fl(fl(x_i - x0) - fl(a1 u_i)) - fl(a2 v_i)) differs from d_i by at most
+//      gamma_3 (|x_i - x0| + |a1 u_i| + |a2 v_i|) <= gamma_3 G (an FMA only removes roundings).
+//  (2) d -> min(d max_i, d min_i) (and max) is max(|max_i|, |min_i|)-Lipschitz, so (1) moves
+//      the i-th term by <= gamma_3 G w_i; rounding the product adds u |d_i| w_i (rounding is
+//      monotone, so min of rounded = rounded min).
+//  (3) the corner residues: d_1 = (x1 - x0) - fl(x1 - x0), |d_1| <= u G; a2 v2 = r (1 + e)
+//      with r the rounded numerator gives |d_2| <= gamma_4 G; |b_j - L_j| <= 1 (both lie in
+//      [0, 1]: Loop's weights are non-negative and sum to 1); so they add <= 2 gamma_5 G.
+//  (4) the sum of the m - 3 + 2 rounded terms adds gamma_{m} (G W + |a1| P_0 + |a2| P_1)
+//      (1 + gamma_4).
+//  (5) computing the error term itself (about 10 operations on non-negative numbers) and
+//      the final lo - err, hi + err (<= u (|lo| + err), |lo| bounded by the bracket of (4))
+//      lose at most a factor (1 + 12 u) and one more gamma_1 of the bracket.
+// Everything is <= gamma_{2m+20} (2 G (W + 2) + |a1| P_0 + |a2| P_1), which is what we add
+// (the factor 2 and the index 2m + 20 > m + 12 absorb every (1 + O(u)) factor above), plus
+// kUnderflowSlack per component for gradual underflow of the products (each underflowing
+// operation errs by at most 2^-1075 absolutely; a few dozen of them are far below 1e-300).
+#include "loopbound/bounds/estimator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "loopbound/bounds/patch.h"
+#include "loopbound/core/expected.h"
+
+namespace loopbound::bounds {
+
+namespace {
+
+constexpr double kUnitRoundoff = 0x1p-53;
+constexpr double kUnderflowSlack = 1e-300;
+
+constexpr double gamma(int k) { return k * kUnitRoundoff / (1.0 - k * kUnitRoundoff); }
+
+/// Upper bound of the exact sqrt(m0^2 + m1^2 + m2^2) for non-negative doubles m_c.
+/// Three products and two sums err by gamma_3 relatively, the square root halves that and
+/// adds u; multiplying by (1 + 2^-50) = (1 + 8u) in round-to-nearest still leaves a factor
+/// >= 1 + 6.9u > 1 + 2.6u. Below 1e-150 the squares may underflow; then 2 max(m_c)
+/// (> sqrt(3) max(m_c), exact doubling) is used.
+double normUp(double m0, double m1, double m2) {
+  constexpr double kMax = std::numeric_limits<double>::max();
+  if (!(m0 <= kMax && m1 <= kMax && m2 <= kMax)) return kInfinity;  // inf or NaN
+  const double largest = std::max({m0, m1, m2});
+  if (largest < 1e-150) return 2.0 * largest + kUnderflowSlack;
+  return std::sqrt(m0 * m0 + m1 * m1 + m2 * m2) * (1.0 + 0x1p-50);
+}
+
+}  // namespace
+
+PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator estimator) {
+  const int m = table.numControlPoints;
+  const double* du = table.domainU;
+  const double* dv = table.domainV;
+  const double* dmax = table.deviationMax;
+  const double* dmin = table.deviationMin;
+  // The choice of l below needs v0 = (0, 0) and v1 = (1, 0) exactly (tables.h layout).
+  LOOPBOUND_CHECK(du[0] == 0.0 && dv[0] == 0.0 && du[1] == 1.0 && dv[1] == 0.0);
+  const double u2 = du[2], v2 = dv[2];
+
+  // Per coordinate: x0, the linear part (a1, a2) of l, the running sums and B.
+  double x0[3], a1[3], a2[3], lo[3], hi[3], extent[3];
+  for (int c = 0; c < 3; ++c) {
+    x0[c] = net[0][c];
+    a1[c] = net[1][c] - x0[c];
+    const double e2 = net[2][c] - x0[c];
+    a2[c] = (e2 - u2 * a1[c]) / v2;
+    lo[c] = 0.0;
+    hi[c] = 0.0;
+    extent[c] = std::max(std::fabs(a1[c]), std::fabs(e2));
+  }
+  double lipschitzSum = 0.0;                                // W
+  double domainExtent = std::max(std::fabs(u2), std::fabs(v2));  // D
+  for (int i = 3; i < m; ++i) {
+    const double mx = dmax[i], mn = dmin[i];
+    const double ui = du[i], vi = dv[i];
+    lipschitzSum += std::max(std::fabs(mx), std::fabs(mn));
+    domainExtent = std::max(domainExtent, std::max(std::fabs(ui), std::fabs(vi)));
+    for (int c = 0; c < 3; ++c) {
+      const double e = net[i][c] - x0[c];
+      extent[c] = std::max(extent[c], std::fabs(e));
+      const double d = e - a1[c] * ui - a2[c] * vi;
+      const double p = d * mx, q = d * mn;
+      lo[c] += std::min(p, q);
+      hi[c] += std::max(p, q);
+    }
+  }
+
+  // Planar term A (p - P) and the rounding term; both per coordinate.
+  const double pMin0 = table.planarMin[0], pMax0 = table.planarMax[0];
+  const double pMin1 = table.planarMin[1], pMax1 = table.planarMax[1];
+  const double planarMag0 = std::max(std::fabs(pMin0), std::fabs(pMax0));
+  const double planarMag1 = std::max(std::fabs(pMin1), std::fabs(pMax1));
+  const double g = gamma(2 * m + 20);
+  PatchBound bound;
+  double magnitude[3];
+  for (int c = 0; c < 3; ++c) {
+    const double p0 = a1[c] * pMin0, q0 = a1[c] * pMax0;
+    const double p1 = a2[c] * pMin1, q1 = a2[c] * pMax1;
+    lo[c] += std::min(p0, q0) + std::min(p1, q1);
+    hi[c] += std::max(p0, q0) + std::max(p1, q1);
+    const double abs1 = std::fabs(a1[c]), abs2 = std::fabs(a2[c]);
+    const double bigG = extent[c] * (1.0 + 2.0 * kUnitRoundoff) + (abs1 + abs2) * domainExtent;
+    const double err =
+        g * (2.0 * bigG * (lipschitzSum + 2.0) + abs1 * planarMag0 + abs2 * planarMag1) +
+        kUnderflowSlack;
+    double l = lo[c] - err, h = hi[c] + err;
+    if (estimator == Estimator::Paper) {
+      // The paper's x-error is the gap of the enclosure; the exact error is 0 at the
+      // corners, so 0 lies in [l, h] and |x - T| <= h - l. One more rounding: (1 + 2^-50).
+      const double width = (h - l) * (1.0 + 0x1p-50);
+      l = -width;
+      h = width;
+    }
+    if (std::isnan(l) || std::isnan(h)) {  // NaN or inf input: "unbounded", never NaN
+      l = -kInfinity;
+      h = kInfinity;
+    }
+    bound.component[c] = Interval(l, h);
+    magnitude[c] = std::max(std::fabs(l), std::fabs(h));
+  }
+  bound.norm = normUp(magnitude[0], magnitude[1], magnitude[2]);
+  return bound;
+}
+
+double vertexError(int valence, const Vec3d* net) {
+  const PatchStencils& stencils = PatchStencils::forValence(valence);
+  double worst = 0.0;
+  for (int j = 0; j < 3; ++j)
+    worst = std::max(worst, glm::length(net[j] - stencils.cornerLimit(j, net)));
+  return worst;
+}
+
+double boxBound(const Vec3d* net, int numControlPoints) {
+  Vec3d lo = net[0], hi = net[0];
+  for (int i = 1; i < numControlPoints; ++i) {
+    lo = glm::min(lo, net[i]);
+    hi = glm::max(hi, net[i]);
+  }
+  // Widths rounded up per operation, then the norm rounded up.
+  const double w0 = roundUp(hi.x - lo.x), w1 = roundUp(hi.y - lo.y), w2 = roundUp(hi.z - lo.z);
+  const double norm = normUp(w0, w1, w2);
+  return std::isnan(norm) ? kInfinity : norm;
+}
+
+}  // namespace loopbound::bounds

@@ -1,0 +1,349 @@
+// Patch extraction, child stencils and corner limits (Wu & Peters Sec. 2, Fig. 3).
+//
+// The child stencils are not typed in by hand: the net's connectivity (tables.h order) is
+// written down once as a list of triangles, refined one Loop step symbolically (every new
+// point is a weight vector over the n + 6 parent points, from the masks of loop_rules.h),
+// and each child's net is then read off the refined connectivity with the same ring walk
+// that extractPatch uses on a mesh. So the only hand-written facts are the net's triangles
+// and the canonical order, both checked by the tests against OpenSubdiv.
+#include "loopbound/bounds/patch.h"
+
+#include <algorithm>
+#include <map>
+#include <mutex>
+#include <utility>
+#include <vector>
+
+#include "loopbound/core/expected.h"
+#include "loopbound/subdiv/loop_rules.h"
+
+namespace loopbound::bounds {
+
+namespace {
+
+// ---------------------------------------------------------------------------------------
+// Mesh extraction.
+
+int findInRing(std::span<const Index> ring, Index v) {
+  for (std::size_t k = 0; k < ring.size(); ++k)
+    if (ring[k] == v) return static_cast<int>(k);
+  return -1;
+}
+
+}  // namespace
+
+PatchStatus extractPatchWithRotation(const MeshTopology& topology, Index f, int rotation,
+                                     PatchIndices& out) {
+  LOOPBOUND_CHECK(rotation >= 0 && rotation < 3);
+  const Triangle& tri = topology.triangle(f);
+  const Index v0 = tri[rotation];
+  const Index v1 = tri[(rotation + 1) % 3];
+  const Index v2 = tri[(rotation + 2) % 3];
+  if (topology.isBoundaryVertex(v0) || topology.isBoundaryVertex(v1) ||
+      topology.isBoundaryVertex(v2))
+    return PatchStatus::TouchesBoundary;
+  const int n = topology.valence(v0);
+  if (n < kMinValence || n > kMaxValence) return PatchStatus::ValenceOutOfRange;
+  if (topology.valence(v1) != kRegularValence || topology.valence(v2) != kRegularValence)
+    return PatchStatus::TwoOrMoreExtraordinaryCorners;
+
+  out.valence = n;
+  out.rotation = static_cast<std::uint8_t>(rotation);
+  Index* net = out.vertices.data();
+  net[0] = v0;
+  net[1] = v1;
+  net[2] = v2;
+
+  // v0's ring, counter-clockwise: v1, v2, v8, ..., v(n+5).
+  const std::span<const Index> ring0 = topology.ring(v0);
+  const int p0 = findInRing(ring0, v1);
+  LOOPBOUND_CHECK(p0 >= 0 && ring0[(p0 + 1) % n] == v2);
+  for (int k = 0; k < n - 2; ++k) net[8 + k] = ring0[(p0 + 2 + k) % n];
+
+  // v1's ring, counter-clockwise: v0, v(n+5), v3, v4, v5, v2.
+  const std::span<const Index> ring1 = topology.ring(v1);
+  const int p1 = findInRing(ring1, v0);
+  LOOPBOUND_CHECK(p1 >= 0 && ring1[(p1 + 5) % 6] == v2 && ring1[(p1 + 1) % 6] == net[n + 5]);
+  net[3] = ring1[(p1 + 2) % 6];
+  net[4] = ring1[(p1 + 3) % 6];
+  net[5] = ring1[(p1 + 4) % 6];
+
+  // v2's ring, counter-clockwise: v0, v1, v5, v6, v7, v8.
+  const std::span<const Index> ring2 = topology.ring(v2);
+  const int p2 = findInRing(ring2, v0);
+  LOOPBOUND_CHECK(p2 >= 0 && ring2[(p2 + 1) % 6] == v1 && ring2[(p2 + 2) % 6] == net[5] &&
+                  ring2[(p2 + 5) % 6] == net[8]);
+  net[6] = ring2[(p2 + 3) % 6];
+  net[7] = ring2[(p2 + 4) % 6];
+  return PatchStatus::Ok;
+}
+
+PatchStatus extractPatch(const MeshTopology& topology, Index f, PatchIndices& out) {
+  const Triangle& tri = topology.triangle(f);
+  int rotation = 0;
+  int extraordinary = 0;
+  for (int j = 0; j < 3; ++j) {
+    if (topology.isBoundaryVertex(tri[j])) return PatchStatus::TouchesBoundary;
+    if (topology.valence(tri[j]) != kRegularValence) {
+      ++extraordinary;
+      rotation = j;
+    }
+  }
+  for (int j = 0; j < 3; ++j) {
+    const int n = topology.valence(tri[j]);
+    if (n < kMinValence || n > kMaxValence) return PatchStatus::ValenceOutOfRange;
+  }
+  if (extraordinary > 1) return PatchStatus::TwoOrMoreExtraordinaryCorners;
+  return extractPatchWithRotation(topology, f, rotation, out);
+}
+
+const char* describe(PatchStatus status) {
+  switch (status) {
+    case PatchStatus::Ok: return "ok";
+    case PatchStatus::TwoOrMoreExtraordinaryCorners: return "two or more extraordinary corners";
+    case PatchStatus::TouchesBoundary: return "touches the boundary";
+    case PatchStatus::ValenceOutOfRange: return "valence out of range";
+  }
+  return "unknown";
+}
+
+// ---------------------------------------------------------------------------------------
+// Stencils.
+
+namespace {
+
+using Tri = std::array<int, 3>;
+
+/// The triangles of the canonical net of valence n (tables.h order), counter-clockwise.
+std::vector<Tri> netTriangles(int n) {
+  const int last = n + 5;  // v(n+5), v0's ring neighbour before v1
+  // Fan around v0 with ring v1, v2, v8, ..., v(n+5); its first triangle is the centre
+  // (v0, v1, v2), which the stencil builder relies on.
+  std::vector<int> ring0 = {1, 2};
+  for (int k = 8; k <= last; ++k) ring0.push_back(k);
+  std::vector<Tri> tris;
+  for (int k = 0; k < n; ++k) tris.push_back({0, ring0[k], ring0[(k + 1) % n]});
+  // Outer triangles across v1 v2, from v1's ring (v0, v(n+5), v3, v4, v5, v2) and v2's
+  // ring (v0, v1, v5, v6, v7, v8), both counter-clockwise.
+  const std::array<Tri, 7> outer = {
+      Tri{1, last, 3}, Tri{1, 3, 4}, Tri{1, 4, 5}, Tri{1, 5, 2},
+      Tri{2, 5, 6},    Tri{2, 6, 7}, Tri{2, 7, 8}};
+  tris.insert(tris.end(), outer.begin(), outer.end());
+  return tris;
+}
+
+/// A small triangle mesh given by a face list (no boundary handling beyond "ring not
+/// closed"), used only to derive stencils once per valence.
+struct LocalMesh {
+  std::vector<Tri> tris;
+
+  /// Counter-clockwise ring of v starting at `first`; empty when v's fan is not closed.
+  [[nodiscard]] std::vector<int> ring(int v, int first) const {
+    std::map<int, int> next;  // around v, a precedes b counter-clockwise in face (v, a, b)
+    for (const Tri& t : tris)
+      for (int p = 0; p < 3; ++p)
+        if (t[p] == v) {
+          const int a = t[(p + 1) % 3], b = t[(p + 2) % 3];
+          if (!next.emplace(a, b).second) return {};
+        }
+    std::vector<int> out;
+    int cur = first;
+    for (std::size_t guard = 0; guard <= next.size(); ++guard) {
+      const auto it = next.find(cur);
+      if (it == next.end()) return {};
+      out.push_back(cur);
+      cur = it->second;
+      if (cur == first) return out.size() == next.size() ? out : std::vector<int>{};
+    }
+    return {};
+  }
+
+  /// Third vertices of the faces with edge {a, b} (one or two).
+  [[nodiscard]] std::vector<int> opposite(int a, int b) const {
+    std::vector<int> out;
+    for (const Tri& t : tris)
+      for (int p = 0; p < 3; ++p)
+        if ((t[p] == a && t[(p + 1) % 3] == b) || (t[p] == b && t[(p + 1) % 3] == a))
+          out.push_back(t[(p + 2) % 3]);
+    return out;
+  }
+};
+
+/// Canonical net of the triangle (c0, c1, c2) of `mesh` with c0 the valence-n corner:
+/// the same walk as extractPatchWithRotation. Returns an empty vector if a ring is open.
+std::vector<int> localNet(const LocalMesh& mesh, int c0, int c1, int c2) {
+  const std::vector<int> ring0 = mesh.ring(c0, c1);
+  const std::vector<int> ring1 = mesh.ring(c1, c0);
+  const std::vector<int> ring2 = mesh.ring(c2, c0);
+  LOOPBOUND_CHECK(!ring0.empty() && ring1.size() == 6 && ring2.size() == 6);
+  const int n = static_cast<int>(ring0.size());
+  std::vector<int> net(static_cast<std::size_t>(n + 6), -1);
+  net[0] = c0;
+  net[1] = c1;
+  net[2] = c2;
+  LOOPBOUND_CHECK(ring0[1] == c2);
+  for (int k = 0; k < n - 2; ++k) net[8 + k] = ring0[2 + k];
+  LOOPBOUND_CHECK(ring1[5] == c2 && ring1[1] == net[n + 5]);
+  net[3] = ring1[2];
+  net[4] = ring1[3];
+  net[5] = ring1[4];
+  LOOPBOUND_CHECK(ring2[1] == c1 && ring2[2] == net[5] && ring2[5] == net[8]);
+  net[6] = ring2[3];
+  net[7] = ring2[4];
+  return net;
+}
+
+}  // namespace
+
+struct PatchStencils::Data {
+  /// Sparse rows: row r of child c is entries [rowBegin[c][r], rowBegin[c][r + 1]).
+  struct Sparse {
+    std::vector<std::uint32_t> rowBegin;
+    std::vector<std::uint8_t> column;
+    std::vector<double> weight;
+  };
+  std::array<Sparse, 4> child;
+  /// Rings of v0, v1, v2 in the net (counter-clockwise), for the limit masks.
+  std::array<std::vector<int>, 3> cornerRing;
+  std::array<loop::VertexMask, 3> limitMask;
+  /// Tangent weights per corner and ring position (two masks).
+  std::array<std::vector<double>, 3> tangent1, tangent2;
+};
+
+PatchStencils::PatchStencils(int valence) : valence_(valence) {
+  LOOPBOUND_CHECK(valence >= kMinValence && valence <= kMaxValence);
+  const int n = valence;
+  const int m = n + 6;
+  auto* data = new Data;  // owned by the per-valence cache for the program's lifetime
+
+  LocalMesh parent{netTriangles(n)};
+
+  // Refined points of the symbolic step: vertex points of the net's vertices with closed
+  // rings and edge points of edges with two faces, as weight vectors over the parent net.
+  // Ids: vertex point of j is j; edge point of {a, b} is m + index in edgeIds.
+  std::map<std::pair<int, int>, int> edgeIds;
+  std::vector<std::vector<double>> weights(static_cast<std::size_t>(m));
+  std::vector<bool> valid(static_cast<std::size_t>(m), false);
+  for (int j = 0; j < m; ++j) {
+    std::vector<int> r;
+    for (const Tri& t : parent.tris)
+      for (int p = 0; p < 3; ++p)
+        if (t[p] == j) {
+          r = parent.ring(j, t[(p + 1) % 3]);
+          break;
+        }
+    weights[j].assign(static_cast<std::size_t>(m), 0.0);
+    if (r.empty()) continue;  // not needed by any child (checked below)
+    const loop::VertexMask mask = loop::interiorVertexMask(static_cast<int>(r.size()));
+    weights[j][j] = mask.center;
+    for (const int k : r) weights[j][k] += mask.ring;
+    valid[j] = true;
+  }
+  auto edgePoint = [&](int a, int b) {
+    const auto key = std::minmax(a, b);
+    const auto [it, inserted] = edgeIds.emplace(key, static_cast<int>(weights.size()));
+    if (inserted) {
+      std::vector<double> w(static_cast<std::size_t>(m), 0.0);
+      const std::vector<int> opp = parent.opposite(a, b);
+      const loop::EdgeMask mask = loop::interiorEdgeMask();
+      w[a] += mask.endpoint;
+      w[b] += mask.endpoint;
+      for (const int o : opp) w[o] += mask.opposite;
+      weights.push_back(std::move(w));
+      valid.push_back(opp.size() == 2);
+    }
+    return it->second;
+  };
+  LocalMesh refined;
+  std::array<Tri, 4> centerChildren{};
+  for (std::size_t fi = 0; fi < parent.tris.size(); ++fi) {
+    const auto [a, b, c] = parent.tris[fi];
+    const int ab = edgePoint(a, b), bc = edgePoint(b, c), ca = edgePoint(c, a);
+    const std::array<Tri, 4> kids = {Tri{a, ab, ca}, Tri{ab, b, bc}, Tri{ca, bc, c},
+                                     Tri{bc, ca, ab}};
+    refined.tris.insert(refined.tris.end(), kids.begin(), kids.end());
+    if (fi == 0) centerChildren = kids;  // parent.tris[0] is the centre (v0, v1, v2)
+  }
+
+  for (int c = 0; c < 4; ++c) {
+    const Tri& kid = centerChildren[c];
+    const std::vector<int> net = localNet(refined, kid[0], kid[1], kid[2]);
+    LOOPBOUND_CHECK(static_cast<int>(net.size()) == (c == 0 ? m : kRegularControlPoints));
+    Data::Sparse& s = data->child[c];
+    s.rowBegin.push_back(0);
+    for (const int id : net) {
+      LOOPBOUND_CHECK(valid[id]);
+      for (int k = 0; k < m; ++k)
+        if (weights[id][k] != 0.0) {
+          s.column.push_back(static_cast<std::uint8_t>(k));
+          s.weight.push_back(weights[id][k]);
+        }
+      s.rowBegin.push_back(static_cast<std::uint32_t>(s.column.size()));
+    }
+  }
+
+  // Corner rings and limit / tangent masks (loop_rules.h, as OpenSubdiv's Sdc).
+  data->cornerRing[0] = parent.ring(0, 1);
+  data->cornerRing[1] = parent.ring(1, 0);
+  data->cornerRing[2] = parent.ring(2, 0);
+  for (int j = 0; j < 3; ++j) {
+    const int nj = static_cast<int>(data->cornerRing[j].size());
+    LOOPBOUND_CHECK(nj == (j == 0 ? n : kRegularValence));
+    data->limitMask[j] = loop::interiorLimitMask(nj);
+    for (int k = 0; k < nj; ++k) {
+      data->tangent1[j].push_back(loop::interiorTangentWeight(nj, k, 0));
+      data->tangent2[j].push_back(loop::interiorTangentWeight(nj, k, 1));
+    }
+  }
+  data_ = data;
+}
+
+const PatchStencils& PatchStencils::forValence(int valence) {
+  LOOPBOUND_CHECK(valence >= kMinValence && valence <= kMaxValence);
+  // One slot per valence, each built on first use under its own once_flag, so concurrent
+  // callers of different valences do not serialize and no caller sees a partial object.
+  static std::array<std::once_flag, kMaxValence + 1> once;
+  static std::array<const PatchStencils*, kMaxValence + 1> cache{};
+  std::call_once(once[valence], [valence] { cache[valence] = new PatchStencils(valence); });
+  return *cache[valence];
+}
+
+void PatchStencils::childNet(int c, const Vec3d* parent, Vec3d* out) const {
+  LOOPBOUND_CHECK(c >= 0 && c < 4);
+  const Data::Sparse& s = data_->child[c];
+  const std::size_t rows = s.rowBegin.size() - 1;
+  const std::uint8_t* column = s.column.data();
+  const double* weight = s.weight.data();
+  for (std::size_t r = 0; r < rows; ++r) {
+    Vec3d sum(0.0);
+    for (std::uint32_t e = s.rowBegin[r]; e < s.rowBegin[r + 1]; ++e)
+      sum += weight[e] * parent[column[e]];
+    out[r] = sum;
+  }
+}
+
+Vec3d PatchStencils::cornerLimit(int j, const Vec3d* net) const {
+  LOOPBOUND_CHECK(j >= 0 && j < 3);
+  Vec3d ringSum(0.0);
+  for (const int k : data_->cornerRing[j]) ringSum += net[k];
+  const loop::VertexMask& mask = data_->limitMask[j];
+  return mask.center * net[j] + mask.ring * ringSum;
+}
+
+Vec3d PatchStencils::cornerNormal(int j, const Vec3d* net) const {
+  LOOPBOUND_CHECK(j >= 0 && j < 3);
+  const std::vector<int>& ring = data_->cornerRing[j];
+  Vec3d t1(0.0), t2(0.0);
+  for (std::size_t k = 0; k < ring.size(); ++k) {
+    t1 += data_->tangent1[j][k] * net[ring[k]];
+    t2 += data_->tangent2[j][k] * net[ring[k]];
+  }
+  return glm::cross(t1, t2);
+}
+
+std::span<const int> PatchStencils::cornerRing(int j) const {
+  LOOPBOUND_CHECK(j >= 0 && j < 3);
+  return data_->cornerRing[j];
+}
+
+}  // namespace loopbound::bounds
