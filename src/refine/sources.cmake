@@ -1,1 +1,2 @@
 # Sources of the refine module (part of the loopbound library).
+target_sources(loopbound PRIVATE ${CMAKE_CURRENT_LIST_DIR}/adaptive.cpp)

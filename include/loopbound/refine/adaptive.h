@@ -1,0 +1,159 @@
+// Adaptive refinement of a closed Loop subdivision surface to a certified distance bound
+// (Wu & Peters Sec. 4, Figs. 5 and 6; ../shared/PAPER.md "Triangles that are not whole
+// patches").
+//
+// Build once, refine many (STYLE.md #6): AdaptiveRefiner is constructed from a validated
+// closed triangle mesh (topology, root patches, forced splits of faces with two or more
+// extraordinary corners), then refine() runs the error-driven splitting, the balancing and
+// the crack-free triangulation for one set of options. refine() is const, allocates only
+// its own result and touches no global state: independent calls may run concurrently.
+//
+// The guarantee (two-sided): for every output triangle t, every point of the part of the
+// limit surface that t stands for lies within triangleBound[t] of t and every point of t
+// within triangleBound[t] of that part of the limit surface; triangleBound[t] <= eps for
+// all t when `met` is true. Bounds are certified (outward rounding, core/certified.h) and
+// include a documented round-off slack for the floating-point nets and vertex positions.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "loopbound/bounds/estimator.h"
+#include "loopbound/bounds/patch.h"
+#include "loopbound/bounds/tables.h"
+#include "loopbound/core/expected.h"
+#include "loopbound/core/types.h"
+#include "loopbound/mesh/mesh.h"
+
+namespace loopbound::refine {
+
+/// Settings fixed when the refiner is built.
+struct BuildOptions {
+  bounds::Parametrization parametrization = bounds::Parametrization::Exact;
+};
+
+/// Optional extra split criterion (view dependence, issue 6): called with the certified
+/// bound of a triangle about to be output (a whole patch or a crack-free piece of one) and
+/// the triangle's three vertices (limit positions, counter-clockwise). Returns true when the
+/// triangle must be refined further. Must be thread-safe (called concurrently when
+/// RefineOptions::threads != 1) and deterministic.
+using SplitCriterion =
+    std::function<bool(const bounds::PatchBound& bound, const std::array<Vec3d, 3>& triangle)>;
+
+struct RefineOptions {
+  /// Absolute bound on the two-sided distance (same units as the positions). +inf is allowed
+  /// when only `criterion` decides.
+  double eps = 0.0;
+  /// Deepest quadtree level (input faces are level 0). At most kMaxSupportedLevel.
+  int maxLevel = 12;
+  /// Cap on output triangles; 0 = none. When the eps-driven refinement would exceed it, the
+  /// refinement is redone with a lower level cap until it fits, and `met` is false.
+  std::size_t maxTriangles = 0;
+  bounds::Estimator estimator = bounds::Estimator::Signed;
+  /// Worker threads: 0 = TBB's default, 1 = serial. The result is identical for any value.
+  int threads = 0;
+  /// Compute unit limit normals (mesh.normals) too.
+  bool computeNormals = false;
+  /// Extra split criterion, e.g. a screen-space bound; empty = none.
+  SplitCriterion criterion;
+};
+
+inline constexpr int kMaxSupportedLevel = 24;
+
+/// Why a refinement did not meet eps.
+enum class Shortfall : std::uint8_t {
+  None,          ///< every triangle's certified bound <= eps and no criterion asked for more
+  MaxLevel,      ///< some triangle at maxLevel still exceeds eps (or the criterion)
+  MaxTriangles,  ///< the triangle cap forced a lower level cap
+};
+
+/// Where an output triangle lies on the limit surface: its input face and the surface
+/// parameters of its three vertices in that face, in Bfr's triangle parametrization
+/// (verify/osd_reference.h: a0 = (0, 0), a1 = (1, 0), a2 = (0, 1)). Dyadic, exact in double.
+/// The triangle's bound holds between T(u, v) (the affine map of these parameters onto the
+/// triangle) and the limit point x(u, v) at the same parameters.
+struct TriangleDomain {
+  Index face = kInvalidIndex;
+  std::array<Vec2d, 3> uv{};
+};
+
+struct RefineResult {
+  /// Indexed triangle mesh at exact limit positions (each vertex computed once, shared by
+  /// all its triangles); orientation as the input; normals when requested.
+  TriangleMesh mesh;
+  std::vector<std::uint8_t> triangleLevel;  ///< quadtree level of the leaf each triangle is from
+  std::vector<double> triangleBound;        ///< certified two-sided distance bound per triangle
+  std::vector<TriangleDomain> triangleDomain;  ///< per triangle: input face and parameters
+  int maxLevel = 0;                         ///< deepest leaf level
+  double maxBound = 0.0;                    ///< max of triangleBound
+  bool met = false;                         ///< all bounds <= eps and criterion satisfied
+  Shortfall shortfall = Shortfall::None;
+  std::string reason;  ///< human-readable explanation when !met
+  int levelCapUsed = 0;  ///< the level cap the output was made with (< maxLevel after a cap retry)
+
+  // Counters (for --stats and benchmarks).
+  std::size_t leaves = 0;         ///< quadtree leaves
+  std::size_t nodes = 0;          ///< quadtree nodes (all levels)
+  std::size_t balanceSplits = 0;  ///< splits made only to keep neighbours within one level
+  std::size_t pieceSplits = 0;    ///< splits because a crack-free piece exceeded eps
+  std::size_t wholeTriangles = 0; ///< leaves output as one triangle
+};
+
+/// One quadtree node as seen by tests and tools (forest introspection).
+struct NodeInfo {
+  Index parent = kInvalidIndex;      ///< kInvalidIndex for roots (node f = input face f)
+  Index firstChild = kInvalidIndex;  ///< children are firstChild + 0..3; kInvalidIndex for leaves
+  int level = 0;
+  /// Per side k: the node linked across side k (paper Fig. 5) and its side; for a leaf
+  /// this is the neighbour at the same level or, if there is none, the coarser leaf.
+  std::array<Index, 3> linkNode{};
+  std::array<std::uint8_t, 3> linkSide{};
+};
+
+class AdaptiveRefiner {
+ public:
+  /// O(V + F). Precondition: validateMesh(mesh) succeeded. Errors (as InputError naming the
+  /// face or vertex): open meshes and subdivision tags (issue 5, not supported yet), valences
+  /// outside [kMinValence, kMaxValence].
+  static Expected<AdaptiveRefiner> build(const TriangleMesh& mesh, const BuildOptions& options = {});
+
+  AdaptiveRefiner(AdaptiveRefiner&&) noexcept;
+  AdaptiveRefiner& operator=(AdaptiveRefiner&&) noexcept;
+  ~AdaptiveRefiner();
+
+  /// New positions for the same topology (animation): re-gathers the root nets. O(V + F).
+  /// Error if positions.size() differs from the mesh's vertex count or a value is not finite.
+  Status setPositions(std::span<const Vec3d> positions);
+
+  /// Refines to options.eps (Sec. 4): splits every patch whose certified bound exceeds eps,
+  /// balances (edge-adjacent leaves differ by at most one level, also across input faces),
+  /// triangulates crack-free (Fig. 6) and certifies every output piece, splitting where a
+  /// piece exceeds eps. Cost O(output) plus O(F). Thread-safe.
+  [[nodiscard]] RefineResult refine(const RefineOptions& options) const;
+
+  /// Like refine() and also returns the final forest (node f = input face f; for tests).
+  [[nodiscard]] RefineResult refine(const RefineOptions& options, std::vector<NodeInfo>* forest) const;
+
+  [[nodiscard]] std::size_t numInputVertices() const;
+  [[nodiscard]] std::size_t numInputFaces() const;
+  /// Diagonal of the axis-aligned bounding box of the current control points (for eps in %).
+  [[nodiscard]] double boundingBoxDiagonal() const;
+
+  struct State;  ///< opaque (src/refine/adaptive.cpp)
+
+ private:
+  explicit AdaptiveRefiner(std::unique_ptr<State> state);
+  std::unique_ptr<State> state_;
+};
+
+/// Convenience: validate, build, refine in one call from in-memory arrays.
+Expected<RefineResult> refineMesh(std::span<const Vec3d> positions, std::span<const Triangle> triangles,
+                                  const RefineOptions& options, const BuildOptions& build = {});
+
+}  // namespace loopbound::refine

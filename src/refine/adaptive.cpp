@@ -1,0 +1,821 @@
+// Adaptive refinement to a certified bound (Wu & Peters Sec. 4, Figs. 5, 6).
+//
+// Pipeline of refine(), for one level cap:
+//  1. Error pass: per input face, depth first, the patch nets are computed on the fly from
+//     the root net (PatchStencils::childNet, one net per level on a stack, nothing stored);
+//     a patch is split while its certified bound (or the optional criterion) says so.
+//  2. Links (Fig. 5), top down from the input topology: O(nodes).
+//  3. Balance: every split node must have a same-level neighbour across each side (that is
+//     exactly "edge-adjacent leaves differ by at most one level"); where it has none, the
+//     coarser leaf across is split, which may propagate. Structural only, no nets.
+//  4. Check pass over the dirty leaves (new from balancing, or with a finer neighbour): the
+//     crack-free pieces of every leaf (Fig. 6) are certified (see boundPieces); a leaf whose
+//     own bound or one of whose pieces exceeds eps is split, then 3 and 4 repeat for what
+//     that changed.
+//  5. Output: vertex ids (input vertices, then one per split-node side, owned by the first
+//     of the two nodes sharing it), then one depth-first pass with nets that computes each
+//     vertex once at its exact limit position and writes the pieces.
+//
+// Round-off. Nets of deeper levels are computed in floating point by convex combinations
+// (Loop's masks have nonnegative weights summing to one), so after L <= 24 levels each net
+// point and each computed limit position is within about (L + 1) * 71 * 2^-53 * maxAbs of
+// its exact value (maxAbs = largest absolute control-point coordinate), i.e. below
+// 3e-13 * maxAbs. The certified estimator is exact for the net it is given and Lipschitz
+// in the net with a constant below a few hundred (sum of |d_i| coefficients times the
+// tabulated deviations), so every bound here gets an additive slack of 1e-9 * maxAbs,
+// which covers both the net error and the output-vertex error with a wide margin.
+#include "loopbound/refine/adaptive.h"
+
+#include <algorithm>
+#include <bit>
+#include <initializer_list>
+#include <cmath>
+#include <limits>
+#include <string>
+#include <utility>
+
+#include "loopbound/mesh/topology.h"
+#include "loopbound/mesh/validate.h"
+#include "loopbound/subdiv/uniform.h"
+#include "refine/forest.h"
+
+namespace loopbound::refine {
+
+using bounds::PatchBound;
+using bounds::PatchIndices;
+using bounds::PatchStencils;
+using bounds::ValenceTable;
+using detail::Forest;
+using detail::Link;
+using detail::kNoLink;
+using detail::linkNode;
+using detail::linkSide;
+
+namespace {
+
+constexpr double kRoundoffSlackRelative = 1e-9;
+
+/// Canonical child of triangle child k (< 3) of a patch with rotation r (patch.h).
+inline int canonicalChild(int k, int rotation) { return k == 3 ? 3 : (k - rotation + 3) % 3; }
+/// Canonical corner index of triangle position p.
+inline int canonicalCorner(int p, int rotation) { return (p - rotation + 3) % 3; }
+
+/// Piece vertex codes: 0..2 the leaf's corners, 3 + k the midpoint of side k.
+using Piece = std::array<std::uint8_t, 3>;
+
+/// The crack-free triangulation of a leaf (Fig. 6) and the certified bound of each piece.
+struct LeafPieces {
+  int count = 0;
+  std::array<Piece, 4> piece{};
+  std::array<double, 4> bound{};
+  bool fails = false;  ///< some piece exceeds eps or the criterion
+};
+
+}  // namespace
+
+struct RootPatch {
+  int valence = bounds::kRegularValence;
+  std::uint8_t rotation = 0;
+  Index netOffset = 0;
+};
+
+struct AdaptiveRefiner::State {
+  BuildOptions options;
+  std::vector<Vec3d> positions;
+  MeshTopology topology;
+  Index numFaces = 0;
+  Index numVertices = 0;
+
+  // Faces with two or more extraordinary corners are split once (forced): their children
+  // are faces 4f+k of one uniform step; `level1Faces` lists those faces, the patches of
+  // their children are facePatch[f] + k.
+  bool anyForced = false;
+  std::vector<std::uint8_t> forced;  ///< per face
+  std::vector<Index> facePatch;      ///< per face: its patch, or the first of 4 (forced)
+  std::vector<RootPatch> patches;
+  std::vector<PatchIndices> patchIndices;
+  std::vector<std::uint8_t> patchFromLevel1;  ///< the net indexes the level-1 mesh
+  std::vector<Vec3d> nets;                    ///< gathered root nets (patch.netOffset)
+  std::vector<std::pair<Index, std::uint8_t>> vertexSource;  ///< patch and canonical corner
+
+  double bboxDiagonal = 0.0;
+  double maxAbsCoordinate = 0.0;
+
+  Status gather();
+};
+
+Status AdaptiveRefiner::State::gather() {
+  std::vector<Vec3d> level1;
+  if (anyForced) {
+    TriangleMesh mesh;
+    mesh.positions = positions;
+    mesh.triangles.resize(numFaces);
+    for (Index f = 0; f < numFaces; ++f) mesh.triangles[f] = topology.triangle(f);
+    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(mesh);
+    if (!step) return step.error();
+    level1 = std::move(step->child.positions);
+  }
+  for (std::size_t p = 0; p < patches.size(); ++p) {
+    const std::vector<Vec3d>& source = patchFromLevel1[p] ? level1 : positions;
+    const PatchIndices& indices = patchIndices[p];
+    for (int i = 0; i < indices.numControlPoints(); ++i) {
+      nets[patches[p].netOffset + i] = source[indices.vertices[i]];
+    }
+  }
+  Vec3d lo(kInfinity), hi(-kInfinity);
+  maxAbsCoordinate = 0.0;
+  for (const Vec3d& x : positions) {
+    lo = glm::min(lo, x);
+    hi = glm::max(hi, x);
+    maxAbsCoordinate = std::max({maxAbsCoordinate, std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)});
+  }
+  bboxDiagonal = glm::length(hi - lo);
+  return Status::success();
+}
+
+AdaptiveRefiner::AdaptiveRefiner(std::unique_ptr<State> state) : state_(std::move(state)) {}
+AdaptiveRefiner::AdaptiveRefiner(AdaptiveRefiner&&) noexcept = default;
+AdaptiveRefiner& AdaptiveRefiner::operator=(AdaptiveRefiner&&) noexcept = default;
+AdaptiveRefiner::~AdaptiveRefiner() = default;
+
+std::size_t AdaptiveRefiner::numInputVertices() const { return state_->numVertices; }
+std::size_t AdaptiveRefiner::numInputFaces() const { return state_->numFaces; }
+double AdaptiveRefiner::boundingBoxDiagonal() const { return state_->bboxDiagonal; }
+
+Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const BuildOptions& options) {
+  const std::string& file = mesh.sourceName;
+  if (!mesh.tags.empty()) {
+    return InputError{file, "", "subdivision tags (creases, corners) are not supported yet by adaptive refinement (issue 5)"};
+  }
+  Expected<MeshTopology> topology = MeshTopology::build(mesh);
+  if (!topology) return topology.error();
+
+  auto state = std::make_unique<State>();
+  state->options = options;
+  state->positions = mesh.positions;
+  state->topology = std::move(*topology);
+  const MeshTopology& topo = state->topology;
+  state->numFaces = topo.numFaces();
+  state->numVertices = static_cast<Index>(mesh.positions.size());
+  for (Index e = 0; e < topo.numEdges(); ++e) {
+    if (topo.isBoundaryEdge(e)) {
+      const auto ends = topo.edgeVertices(e);
+      return InputError{file, "edge " + std::to_string(ends[0]) + "-" + std::to_string(ends[1]),
+                        "open meshes (boundary edges) are not supported yet by adaptive refinement (issue 5)"};
+    }
+  }
+  for (Index v = 0; v < state->numVertices; ++v) {
+    const int n = topo.valence(v);
+    if (n == 0) {
+      return InputError{file, "vertex " + std::to_string(v), "vertex is not used by any face"};
+    }
+    if (n < bounds::kMinValence || n > bounds::kMaxValence) {
+      return InputError{file, "vertex " + std::to_string(v),
+                        "valence " + std::to_string(n) + " is outside the supported range [" +
+                            std::to_string(bounds::kMinValence) + ", " +
+                            std::to_string(bounds::kMaxValence) + "]"};
+    }
+  }
+
+  const Index numFaces = state->numFaces;
+  state->forced.assign(numFaces, 0);
+  state->facePatch.assign(numFaces, kInvalidIndex);
+  std::vector<std::pair<Index, int>> deferred;  // (face, first patch) of forced faces
+  Index netSize = 0;
+  auto addPatch = [&](const PatchIndices& indices, bool fromLevel1) {
+    RootPatch patch;
+    patch.valence = indices.valence;
+    patch.rotation = indices.rotation;
+    patch.netOffset = netSize;
+    netSize += static_cast<Index>(indices.numControlPoints());
+    state->patches.push_back(patch);
+    state->patchIndices.push_back(indices);
+    state->patchFromLevel1.push_back(fromLevel1 ? 1 : 0);
+    return static_cast<Index>(state->patches.size() - 1);
+  };
+  for (Index f = 0; f < numFaces; ++f) {
+    PatchIndices indices;
+    const bounds::PatchStatus status = bounds::extractPatch(topo, f, indices);
+    if (status == bounds::PatchStatus::Ok) {
+      state->facePatch[f] = addPatch(indices, false);
+    } else if (status == bounds::PatchStatus::TwoOrMoreExtraordinaryCorners) {
+      state->forced[f] = 1;
+      state->anyForced = true;
+    } else {
+      return InputError{file, mesh.describeTriangle(f),
+                        status == bounds::PatchStatus::TouchesBoundary
+                            ? "face touches the boundary (not supported yet, issue 5)"
+                            : "a corner's valence is outside the supported range"};
+    }
+  }
+  if (state->anyForced) {
+    // Children of forced faces: faces 4f+k of one uniform step (its numbering is the child
+    // convention, subdiv/uniform.h); after one step each has at most one extraordinary corner.
+    TriangleMesh base;
+    base.positions = mesh.positions;
+    base.triangles = mesh.triangles;
+    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(base);
+    if (!step) return step.error();
+    Expected<MeshTopology> level1 = MeshTopology::build(step->child);
+    if (!level1) return level1.error();
+    for (Index f = 0; f < numFaces; ++f) {
+      if (!state->forced[f]) continue;
+      for (Index k = 0; k < 4; ++k) {
+        PatchIndices indices;
+        const bounds::PatchStatus status = bounds::extractPatch(*level1, 4 * f + k, indices);
+        LOOPBOUND_CHECK(status == bounds::PatchStatus::Ok);
+        const Index p = addPatch(indices, true);
+        if (k == 0) state->facePatch[f] = p;
+      }
+    }
+  }
+  state->nets.resize(netSize);
+
+  // Where each input vertex's limit comes from: the first patch found with it as a corner.
+  state->vertexSource.assign(state->numVertices, {kInvalidIndex, 0});
+  for (Index f = 0; f < numFaces; ++f) {
+    const Triangle& tri = topo.triangle(f);
+    for (int p = 0; p < 3; ++p) {
+      auto& source = state->vertexSource[tri[p]];
+      if (source.first != kInvalidIndex) continue;
+      // Forced: triangle child p of the face keeps corner p at position p.
+      const Index patch = state->forced[f] ? state->facePatch[f] + static_cast<Index>(p) : state->facePatch[f];
+      source = {patch, static_cast<std::uint8_t>(canonicalCorner(p, state->patches[patch].rotation))};
+    }
+  }
+  if (Status s = state->gather(); !s) return s.error();
+  return AdaptiveRefiner(std::move(state));
+}
+
+Status AdaptiveRefiner::setPositions(std::span<const Vec3d> positions) {
+  if (positions.size() != state_->numVertices) {
+    return InputError{"", "", "setPositions: expected " + std::to_string(state_->numVertices) +
+                                  " positions, got " + std::to_string(positions.size())};
+  }
+  for (std::size_t v = 0; v < positions.size(); ++v) {
+    const Vec3d& x = positions[v];
+    if (!std::isfinite(x.x) || !std::isfinite(x.y) || !std::isfinite(x.z)) {
+      return InputError{"", "vertex " + std::to_string(v), "coordinate is not finite"};
+    }
+  }
+  state_->positions.assign(positions.begin(), positions.end());
+  return state_->gather();
+}
+
+// ---------------------------------------------------------------------------------------
+// One refinement run.
+
+namespace {
+
+/// Everything a refine() run needs, read-only shared state plus the forest it builds.
+class Run {
+ public:
+  Run(const AdaptiveRefiner::State& state, const RefineOptions& options, int levelCap)
+      : state_(state), options_(options), levelCap_(levelCap) {
+    table_.fill(nullptr);
+    slack_ = kRoundoffSlackRelative * state.maxAbsCoordinate;
+    netStack_.resize(static_cast<std::size_t>(kMaxSupportedLevel + 3) * bounds::kMaxControlPoints);
+  }
+
+  /// Steps 1-4. Returns false if the triangle cap was exceeded during the error pass.
+  bool buildForest();
+  /// Step 5.
+  void output(RefineResult& result, std::vector<NodeInfo>* forestOut);
+
+  std::size_t balanceSplits = 0;
+  std::size_t pieceSplits = 0;
+
+ private:
+  const ValenceTable& table(int valence) {
+    const ValenceTable*& t = table_[static_cast<std::size_t>(valence)];
+    if (!t) {
+      t = bounds::findValenceTable(state_.options.parametrization, valence);
+      LOOPBOUND_CHECK(t != nullptr);
+    }
+    return *t;
+  }
+  const PatchStencils& stencils(int valence) {
+    const PatchStencils*& s = stencils_[static_cast<std::size_t>(valence)];
+    if (!s) s = &PatchStencils::forValence(valence);
+    return *s;
+  }
+  Vec3d* netAt(int level) { return netStack_.data() + static_cast<std::size_t>(level) * bounds::kMaxControlPoints; }
+
+  /// Certified bound of a whole patch, with the round-off slack.
+  PatchBound patchBound(int valence, const Vec3d* net) {
+    PatchBound b = bounds::boundPatch(table(valence), net, options_.estimator);
+    b.norm = addUp(b.norm, slack_);
+    return b;
+  }
+  bool exceeds(const PatchBound& b, const std::array<Vec3d, 3>& tri) const {
+    if (!(b.norm <= options_.eps)) return true;
+    return options_.criterion && options_.criterion(b, tri);
+  }
+  /// Limit positions of the three corners, triangle order.
+  std::array<Vec3d, 3> corners(int valence, int rotation, const Vec3d* net) {
+    const PatchStencils& s = stencils(valence);
+    std::array<Vec3d, 3> c;
+    for (int p = 0; p < 3; ++p) c[p] = s.cornerLimit(canonicalCorner(p, rotation), net);
+    return c;
+  }
+  /// Net of triangle child k of a patch (valence, rotation, net) into `out`; returns the
+  /// child's valence.
+  int childNet(int k, int valence, int rotation, const Vec3d* net, Vec3d* out) {
+    const int c = canonicalChild(k, rotation);
+    stencils(valence).childNet(c, net, out);
+    return c == 0 ? valence : bounds::kRegularValence;
+  }
+  /// Limit of the midpoint of triangle side k: corner (k+1) % 3 of triangle child k.
+  Vec3d midpointLimit(int k, int valence, int rotation, const Vec3d* net, Vec3d* scratch) {
+    const int childValence = childNet(k, valence, rotation, net, scratch);
+    return stencils(childValence).cornerLimit(canonicalCorner((k + 1) % 3, rotation), scratch);
+  }
+
+  void errorPass(Index node, int valence, int rotation, const Vec3d* net);
+  void linkPass();
+  void balance();
+  void checkPass(Index node, int valence, int rotation, const Vec3d* net, std::vector<Index>& toSplit);
+  LeafPieces boundPieces(Index node, int valence, int rotation, const Vec3d* net,
+                         const PatchBound& bound, const std::array<Vec3d, 3>& tri, int finer);
+  void split(Index node);
+  void outputPass(Index node, int valence, int rotation, const Vec3d* net, std::array<Index, 3> ids,
+                  const std::array<Vec2d, 3>& uv, RefineResult& result);
+  Index currentFace_ = kInvalidIndex;
+
+  /// Descends from the root(s) of face f calling visit(node, valence, rotation, net).
+  template <class Visit>
+  void forRootPatches(Index f, const Visit& visit) {
+    if (state_.forced[f]) {
+      const Index first = forest_.firstChild[f];
+      for (Index k = 0; k < 4; ++k) {
+        const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
+        visit(first + k, patch.valence, patch.rotation, state_.nets.data() + patch.netOffset);
+      }
+    } else {
+      const RootPatch& patch = state_.patches[state_.facePatch[f]];
+      visit(f, patch.valence, patch.rotation, state_.nets.data() + patch.netOffset);
+    }
+  }
+
+  const AdaptiveRefiner::State& state_;
+  const RefineOptions& options_;
+  const int levelCap_;
+  double slack_ = 0.0;
+  std::array<const ValenceTable*, bounds::kMaxValence + 1> table_{};
+  std::array<const PatchStencils*, bounds::kMaxValence + 1> stencils_{};
+  std::vector<Vec3d> netStack_;
+  std::vector<Vec3d> scratch_ = std::vector<Vec3d>(bounds::kMaxControlPoints);
+  Forest forest_;
+  std::vector<Index> balanceWork_;
+  std::size_t leafCount_ = 0;
+  std::size_t triangleBudget_ = 0;  ///< 0 = unlimited
+  bool overBudget_ = false;
+  std::vector<Index> midId_;        ///< 3 per node: vertex id of each side's midpoint
+  std::vector<std::uint8_t> owner_; ///< 3 per node: this node computes that midpoint
+  std::vector<Vec3d> outPositions_, outNormals_;
+};
+
+void Run::errorPass(Index node, int valence, int rotation, const Vec3d* net) {
+  const int level = forest_.level[node];
+  bool needsSplit = false;
+  if (level < levelCap_ && !overBudget_) {
+    const PatchBound b = patchBound(valence, net);
+    needsSplit = !(b.norm <= options_.eps) ||
+                 (options_.criterion && options_.criterion(b, corners(valence, rotation, net)));
+  } else {
+    forest_.markDirty(node);  // at the cap: the check pass decides whether it is unmet
+  }
+  if (!needsSplit) {
+    ++leafCount_;
+    return;
+  }
+  leafCount_ += 3;  // one leaf becomes four
+  if (triangleBudget_ != 0 && leafCount_ > triangleBudget_) overBudget_ = true;
+  const Index first = forest_.addChildren(node);
+  Vec3d* childNetBuffer = netAt(level + 1);
+  for (int k = 0; k < 4; ++k) {
+    const int childValence = childNet(k, valence, rotation, net, childNetBuffer);
+    errorPass(first + static_cast<Index>(k), childValence, rotation, childNetBuffer);
+  }
+}
+
+void Run::linkPass() {
+  const MeshTopology& topo = state_.topology;
+  for (Index f = 0; f < state_.numFaces; ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const FaceSide across = topo.neighbor(f, k);
+      LOOPBOUND_CHECK(across.valid());
+      forest_.link[3 * f + k] = detail::makeLink(across.face, across.side);
+    }
+  }
+  // Parents before children: nodes are appended after their parents, so index order is a
+  // valid top-down order, and the structure across each side is already complete.
+  for (Index n = 0; n < forest_.size(); ++n) {
+    if (!forest_.isLeaf(n)) forest_.linkChildren(n, false);
+  }
+}
+
+void Run::split(Index node) {
+  const Index first = forest_.addChildren(node);
+  forest_.linkChildren(node, true);
+  for (Index k = 0; k < 4; ++k) forest_.markDirty(first + k);
+  // Leaves across the sides now have a finer neighbour: their pieces change.
+  for (int k = 0; k < 3; ++k) {
+    const Link l = forest_.link[3 * node + k];
+    if (l != kNoLink && forest_.isLeaf(linkNode(l))) forest_.markDirty(linkNode(l));
+  }
+  balanceWork_.push_back(node);
+}
+
+void Run::balance() {
+  while (!balanceWork_.empty()) {
+    const Index q = balanceWork_.back();
+    balanceWork_.pop_back();
+    for (int k = 0; k < 3; ++k) {
+      while (forest_.link[3 * q + k] == kNoLink) {
+        // Side k of child c < 3 lies on side k of its parent: walk up to the coarser leaf.
+        Index a = forest_.parent[q];
+        while (forest_.link[3 * a + k] == kNoLink) a = forest_.parent[a];
+        const Index coarse = linkNode(forest_.link[3 * a + k]);
+        LOOPBOUND_CHECK(forest_.isLeaf(coarse));
+        split(coarse);
+        ++balanceSplits;
+      }
+    }
+  }
+}
+
+LeafPieces Run::boundPieces(Index node, int valence, int rotation, const Vec3d* net,
+                            const PatchBound& bound, const std::array<Vec3d, 3>& tri, int finer) {
+  (void)node;
+  LeafPieces out;
+  if (finer == 0) {
+    out.count = 1;
+    out.piece[0] = {0, 1, 2};
+    out.bound[0] = bound.norm;
+    out.fails = exceeds(bound, tri);
+    return out;
+  }
+  // Pieces are not whole patches (PAPER.md). On a piece Q with vertices w, T_Q - T is
+  // affine in the parameters (T the patch's triangle through its limit corners), equal at
+  // each vertex w to x(w) - T(w): zero at the patch corners and D_k = x(m_k) - (P_k +
+  // P_{k+1}) / 2 at the midpoint m_k of side k (the exact limit of the midpoint vertex).
+  // An affine function on a triangle takes values in the hull of its vertex values, so per
+  // coordinate c, (x - T_Q)_c = (x - T)_c - (T_Q - T)_c lies in
+  //   [lo_c - max_w D_w,c, hi_c - min_w D_w,c]
+  // over Q's parameter triangle (a subset of the patch's, where lo_c <= (x - T)_c <= hi_c).
+  // T_Q maps Q's parameter triangle onto the output piece, so this is the two-sided bound
+  // of the piece. Interval arithmetic rounds outward; the slack covers round-off in D.
+  std::array<Vec3d, 6> value{};  // per vertex code: x(w) - T(w)
+  std::array<Vec3d, 6> position{};
+  for (int p = 0; p < 3; ++p) position[p] = tri[p];
+  for (int k = 0; k < 3; ++k) {
+    if (!(finer & (1 << k))) continue;
+    const Vec3d m = midpointLimit(k, valence, rotation, net, scratch_.data());
+    position[3 + k] = m;
+    value[3 + k] = m - 0.5 * (tri[k] + tri[(k + 1) % 3]);
+  }
+  auto pieceBound = [&](const Piece& q, double& norm) {
+    PatchBound b;
+    double sum = 0.0;
+    for (int c = 0; c < 3; ++c) {
+      double vmin = value[q[0]][c], vmax = vmin;
+      for (int i = 1; i < 3; ++i) {
+        vmin = std::min(vmin, value[q[i]][c]);
+        vmax = std::max(vmax, value[q[i]][c]);
+      }
+      b.component[c] = bound.component[c] - Interval(vmin, vmax);
+      const double mag = b.component[c].magnitude();
+      sum = addUp(sum, mulUp(mag, mag));
+    }
+    b.norm = addUp(roundUp(std::sqrt(sum)), slack_);
+    norm = b.norm;
+    return exceeds(b, {position[q[0]], position[q[1]], position[q[2]]});
+  };
+  const int numFiner = std::popcount(static_cast<unsigned>(finer));
+  auto setPieces = [&](std::initializer_list<Piece> pieces) {
+    out.count = 0;
+    out.fails = false;
+    for (const Piece& q : pieces) {
+      out.piece[out.count] = q;
+      out.fails |= pieceBound(q, out.bound[out.count]);
+      ++out.count;
+    }
+  };
+  auto u8 = [](int x) { return static_cast<std::uint8_t>(x); };
+  if (numFiner == 1) {
+    const int k = std::countr_zero(static_cast<unsigned>(finer));
+    setPieces({Piece{u8(k), u8(3 + k), u8((k + 2) % 3)}, Piece{u8(3 + k), u8((k + 1) % 3), u8((k + 2) % 3)}});
+  } else if (numFiner == 2) {
+    const int e = std::countr_zero(static_cast<unsigned>(~finer & 7));  // the plain side
+    const int a0 = e, a1 = (e + 1) % 3, a2 = (e + 2) % 3;
+    const int m1 = 3 + a1, m2 = 3 + a2;  // midpoints of sides e+1 and e+2
+    // Corner cut at a2, and the quad (a0, a1, m1, m2) split along the diagonal whose
+    // worse piece is better.
+    setPieces({Piece{u8(m1), u8(a2), u8(m2)}, Piece{u8(a0), u8(a1), u8(m1)}, Piece{u8(a0), u8(m1), u8(m2)}});
+    const LeafPieces first = out;
+    setPieces({Piece{u8(m1), u8(a2), u8(m2)}, Piece{u8(a0), u8(a1), u8(m2)}, Piece{u8(a1), u8(m1), u8(m2)}});
+    const double worstFirst = std::max({first.bound[0], first.bound[1], first.bound[2]});
+    const double worstSecond = std::max({out.bound[0], out.bound[1], out.bound[2]});
+    if ((first.fails ? 1 : 0) < (out.fails ? 1 : 0) ||
+        ((first.fails == out.fails) && worstFirst <= worstSecond)) {
+      out = first;
+    }
+  } else {
+    // Finer on all three sides: the four pieces of the midpoint split (their triangles are
+    // the children's, bounded here as pieces of this patch).
+    setPieces({Piece{0, 3, 5}, Piece{3, 1, 4}, Piece{5, 4, 2}, Piece{4, 5, 3}});
+  }
+  return out;
+}
+
+void Run::checkPass(Index node, int valence, int rotation, const Vec3d* net, std::vector<Index>& toSplit) {
+  std::uint8_t& flags = forest_.flags[node];
+  if (!(flags & detail::kSubtreeDirty)) return;
+  flags = static_cast<std::uint8_t>(flags & ~detail::kSubtreeDirty);
+  const int level = forest_.level[node];
+  if (forest_.isLeaf(node)) {
+    if (!(flags & detail::kLeafDirty)) return;
+    flags = static_cast<std::uint8_t>(flags & ~(detail::kLeafDirty | detail::kLeafUnmet));
+    const PatchBound b = patchBound(valence, net);
+    const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
+    bool fails = exceeds(b, tri);
+    bool pieceFail = false;
+    if (!fails) {
+      const int finer = forest_.finerSides(node);
+      if (finer != 0) pieceFail = fails = boundPieces(node, valence, rotation, net, b, tri, finer).fails;
+    }
+    if (fails) {
+      if (level < levelCap_) {
+        toSplit.push_back(node);
+        if (pieceFail) ++pieceSplits;
+      } else {
+        flags |= detail::kLeafUnmet;
+      }
+    }
+    return;
+  }
+  const Index first = forest_.firstChild[node];
+  Vec3d* childNetBuffer = netAt(level + 1);
+  for (int k = 0; k < 4; ++k) {
+    const Index child = first + static_cast<Index>(k);
+    if (!(forest_.flags[child] & detail::kSubtreeDirty)) continue;
+    const int childValence = childNet(k, valence, rotation, net, childNetBuffer);
+    checkPass(child, childValence, rotation, childNetBuffer, toSplit);
+  }
+}
+
+bool Run::buildForest() {
+  const Index numFaces = state_.numFaces;
+  triangleBudget_ = options_.maxTriangles;
+  for (Index f = 0; f < numFaces; ++f) forest_.addNode(kInvalidIndex, 0);
+  for (Index f = 0; f < numFaces; ++f) {
+    if (state_.forced[f]) forest_.addChildren(f);
+  }
+  leafCount_ = 0;
+  for (Index f = 0; f < numFaces; ++f) {
+    forRootPatches(f, [&](Index node, int valence, int rotation, const Vec3d* net) {
+      std::copy(net, net + valence + 6, netAt(forest_.level[node]));
+      errorPass(node, valence, rotation, netAt(forest_.level[node]));
+    });
+    if (overBudget_) return false;
+  }
+  linkPass();
+  for (Index n = 0; n < forest_.size(); ++n) {
+    if (!forest_.isLeaf(n)) balanceWork_.push_back(n);
+  }
+  balance();
+  // Leaves next to a finer neighbour need their pieces certified.
+  for (Index n = 0; n < forest_.size(); ++n) {
+    if (forest_.isLeaf(n) && forest_.finerSides(n) != 0) forest_.markDirty(n);
+  }
+  std::vector<Index> toSplit;
+  for (;;) {
+    toSplit.clear();
+    for (Index f = 0; f < numFaces; ++f) {
+      if (!(forest_.flags[f] & detail::kSubtreeDirty)) continue;
+      if (state_.forced[f]) forest_.flags[f] = static_cast<std::uint8_t>(forest_.flags[f] & ~detail::kSubtreeDirty);
+      forRootPatches(f, [&](Index node, int valence, int rotation, const Vec3d* net) {
+        std::copy(net, net + valence + 6, netAt(forest_.level[node]));
+        checkPass(node, valence, rotation, netAt(forest_.level[node]), toSplit);
+      });
+    }
+    if (toSplit.empty()) break;
+    for (Index n : toSplit) {
+      if (forest_.isLeaf(n)) split(n);
+    }
+    balance();
+    if (triangleBudget_ != 0) {
+      std::size_t leaves = 0;
+      for (Index n = 0; n < forest_.size(); ++n) leaves += forest_.isLeaf(n) ? 1 : 0;
+      if (leaves > triangleBudget_) return false;
+    }
+  }
+  return true;
+}
+
+/// Corner parameters of triangle child k given the parent's (midpoint split; exact).
+std::array<Vec2d, 3> childDomain(int k, const std::array<Vec2d, 3>& uv) {
+  const Vec2d m0 = 0.5 * (uv[0] + uv[1]), m1 = 0.5 * (uv[1] + uv[2]), m2 = 0.5 * (uv[2] + uv[0]);
+  switch (k) {
+    case 0: return {uv[0], m0, m2};
+    case 1: return {m0, uv[1], m1};
+    case 2: return {m2, m1, uv[2]};
+    default: return {m1, m2, m0};
+  }
+}
+
+void Run::outputPass(Index node, int valence, int rotation, const Vec3d* net, std::array<Index, 3> ids,
+                     const std::array<Vec2d, 3>& uv, RefineResult& result) {
+  const int level = forest_.level[node];
+  if (forest_.isLeaf(node)) {
+    const PatchBound b = patchBound(valence, net);
+    const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
+    const int finer = forest_.finerSides(node);
+    const LeafPieces pieces = boundPieces(node, valence, rotation, net, b, tri, finer);
+    std::array<Index, 6> vertex{ids[0], ids[1], ids[2], kInvalidIndex, kInvalidIndex, kInvalidIndex};
+    const std::array<Vec2d, 6> param{uv[0], uv[1], uv[2], 0.5 * (uv[0] + uv[1]), 0.5 * (uv[1] + uv[2]),
+                                     0.5 * (uv[2] + uv[0])};
+    for (int k = 0; k < 3; ++k) {
+      if (!(finer & (1 << k))) continue;
+      const Link l = forest_.link[3 * node + k];
+      vertex[3 + k] = midId_[3 * linkNode(l) + static_cast<Index>(linkSide(l))];
+    }
+    for (int i = 0; i < pieces.count; ++i) {
+      const Piece& q = pieces.piece[i];
+      result.mesh.triangles.push_back({vertex[q[0]], vertex[q[1]], vertex[q[2]]});
+      result.triangleLevel.push_back(static_cast<std::uint8_t>(level));
+      result.triangleBound.push_back(pieces.bound[i]);
+      result.triangleDomain.push_back({currentFace_, {param[q[0]], param[q[1]], param[q[2]]}});
+    }
+    if (pieces.count == 1) ++result.wholeTriangles;
+    if (pieces.fails) result.met = false;
+    return;
+  }
+  const Index first = forest_.firstChild[node];
+  Vec3d* childNetBuffer = netAt(level + 1);
+  const Index* mid = midId_.data() + 3 * node;
+  for (int k = 0; k < 4; ++k) {
+    const int childValence = childNet(k, valence, rotation, net, childNetBuffer);
+    if (k < 3 && owner_[3 * node + k]) {
+      // The midpoint of side k is corner (k + 1) % 3 of child k.
+      const int j = canonicalCorner((k + 1) % 3, rotation);
+      const PatchStencils& s = stencils(childValence);
+      outPositions_[mid[k]] = s.cornerLimit(j, childNetBuffer);
+      if (options_.computeNormals) outNormals_[mid[k]] = glm::normalize(s.cornerNormal(j, childNetBuffer));
+    }
+    std::array<Index, 3> childIds;
+    switch (k) {
+      case 0: childIds = {ids[0], mid[0], mid[2]}; break;
+      case 1: childIds = {mid[0], ids[1], mid[1]}; break;
+      case 2: childIds = {mid[2], mid[1], ids[2]}; break;
+      default: childIds = {mid[1], mid[2], mid[0]}; break;
+    }
+    outputPass(first + static_cast<Index>(k), childValence, rotation, childNetBuffer, childIds,
+               childDomain(k, uv), result);
+  }
+}
+
+void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
+  const Index numNodes = forest_.size();
+  // Vertex ids: input vertices keep theirs; each midpoint of a split node's side gets one,
+  // allocated by the first (in index order) of the two same-level nodes sharing that side.
+  midId_.assign(3 * static_cast<std::size_t>(numNodes), kInvalidIndex);
+  owner_.assign(3 * static_cast<std::size_t>(numNodes), 0);
+  Index nextId = state_.numVertices;
+  for (Index n = 0; n < numNodes; ++n) {
+    if (forest_.isLeaf(n)) continue;
+    for (int k = 0; k < 3; ++k) {
+      if (midId_[3 * n + k] != kInvalidIndex) continue;
+      LOOPBOUND_CHECK(nextId != kInvalidIndex);
+      midId_[3 * n + k] = nextId;
+      owner_[3 * n + k] = 1;
+      const Link l = forest_.link[3 * n + k];
+      LOOPBOUND_CHECK(l != kNoLink);  // balanced: a split node has all same-level neighbours
+      const Index across = linkNode(l);
+      if (!forest_.isLeaf(across)) midId_[3 * across + static_cast<Index>(linkSide(l))] = nextId;
+      ++nextId;
+    }
+  }
+  outPositions_.assign(nextId, Vec3d(0.0));
+  if (options_.computeNormals) outNormals_.assign(nextId, Vec3d(0.0));
+  for (Index v = 0; v < state_.numVertices; ++v) {
+    const auto [patch, corner] = state_.vertexSource[v];
+    const RootPatch& root = state_.patches[patch];
+    const PatchStencils& s = stencils(root.valence);
+    outPositions_[v] = s.cornerLimit(corner, state_.nets.data() + root.netOffset);
+    if (options_.computeNormals) {
+      outNormals_[v] = glm::normalize(s.cornerNormal(corner, state_.nets.data() + root.netOffset));
+    }
+  }
+  result.met = true;
+  const std::array<Vec2d, 3> faceDomain{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+  for (Index f = 0; f < state_.numFaces; ++f) {
+    const Triangle& tri = state_.topology.triangle(f);
+    currentFace_ = f;
+    if (state_.forced[f]) {
+      // The forced root's midpoints are those of a split node like any other.
+      const Index first = forest_.firstChild[f];
+      const Index* mid = midId_.data() + 3 * f;
+      const std::array<std::array<Index, 3>, 4> childIds = {{{tri[0], mid[0], mid[2]},
+                                                             {mid[0], tri[1], mid[1]},
+                                                             {mid[2], mid[1], tri[2]},
+                                                             {mid[1], mid[2], mid[0]}}};
+      for (Index k = 0; k < 4; ++k) {
+        const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
+        const Vec3d* net = state_.nets.data() + patch.netOffset;
+        const int level = forest_.level[first + k];
+        std::copy(net, net + patch.valence + 6, netAt(level));
+        if (k < 3 && owner_[3 * f + k]) {
+          const int j = canonicalCorner((static_cast<int>(k) + 1) % 3, patch.rotation);
+          const PatchStencils& s = stencils(patch.valence);
+          outPositions_[mid[k]] = s.cornerLimit(j, net);
+          if (options_.computeNormals) outNormals_[mid[k]] = glm::normalize(s.cornerNormal(j, net));
+        }
+        outputPass(first + k, patch.valence, patch.rotation, netAt(level), childIds[k],
+                   childDomain(static_cast<int>(k), faceDomain), result);
+      }
+    } else {
+      const RootPatch& patch = state_.patches[state_.facePatch[f]];
+      std::copy(state_.nets.data() + patch.netOffset,
+                state_.nets.data() + patch.netOffset + patch.valence + 6, netAt(0));
+      outputPass(f, patch.valence, patch.rotation, netAt(0), {tri[0], tri[1], tri[2]}, faceDomain, result);
+    }
+  }
+  result.mesh.positions = std::move(outPositions_);
+  if (options_.computeNormals) result.mesh.normals = std::move(outNormals_);
+  result.nodes = numNodes;
+  result.leaves = 0;
+  result.maxLevel = 0;
+  for (Index n = 0; n < numNodes; ++n) {
+    if (!forest_.isLeaf(n)) continue;
+    ++result.leaves;
+    result.maxLevel = std::max(result.maxLevel, static_cast<int>(forest_.level[n]));
+  }
+  result.maxBound = 0.0;
+  for (double b : result.triangleBound) result.maxBound = std::max(result.maxBound, b);
+  if (forestOut) {
+    forestOut->assign(numNodes, NodeInfo{});
+    for (Index n = 0; n < numNodes; ++n) {
+      NodeInfo& info = (*forestOut)[n];
+      info.parent = forest_.parent[n];
+      info.firstChild = forest_.firstChild[n];
+      info.level = forest_.level[n];
+      for (int k = 0; k < 3; ++k) {
+        Index a = n;
+        while (forest_.link[3 * a + k] == kNoLink) a = forest_.parent[a];
+        info.linkNode[k] = linkNode(forest_.link[3 * a + k]);
+        info.linkSide[k] = static_cast<std::uint8_t>(linkSide(forest_.link[3 * a + k]));
+      }
+    }
+  }
+}
+
+}  // namespace
+
+RefineResult AdaptiveRefiner::refine(const RefineOptions& options) const { return refine(options, nullptr); }
+
+RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<NodeInfo>* forest) const {
+  int cap = std::clamp(options.maxLevel, 0, kMaxSupportedLevel);
+  bool capped = false;
+  for (;;) {
+    Run run(*state_, options, cap);
+    const bool fits = run.buildForest();
+    RefineResult result;
+    if (fits || cap == 0) {
+      run.output(result, forest);
+      if (options.maxTriangles == 0 || result.mesh.triangles.size() <= options.maxTriangles || cap == 0) {
+        result.levelCapUsed = cap;
+        result.balanceSplits = run.balanceSplits;
+        result.pieceSplits = run.pieceSplits;
+        if (capped || (options.maxTriangles != 0 && result.mesh.triangles.size() > options.maxTriangles)) {
+          result.met = false;
+          result.shortfall = Shortfall::MaxTriangles;
+          result.reason = "the triangle cap " + std::to_string(options.maxTriangles) +
+                          " forced the level cap down to " + std::to_string(cap) +
+                          "; largest certified bound " + std::to_string(result.maxBound);
+        } else if (!result.met) {
+          result.shortfall = Shortfall::MaxLevel;
+          result.reason = "eps not met at the level cap " + std::to_string(cap) +
+                          "; largest certified bound " + std::to_string(result.maxBound);
+        }
+        return result;
+      }
+    }
+    capped = true;
+    --cap;
+  }
+}
+
+Expected<RefineResult> refineMesh(std::span<const Vec3d> positions, std::span<const Triangle> triangles,
+                                  const RefineOptions& options, const BuildOptions& build) {
+  TriangleMesh mesh;
+  mesh.positions.assign(positions.begin(), positions.end());
+  mesh.triangles.assign(triangles.begin(), triangles.end());
+  if (Status s = validateMesh(mesh); !s) return s.error();
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(mesh, build);
+  if (!refiner) return refiner.error();
+  return refiner->refine(options);
+}
+
+}  // namespace loopbound::refine

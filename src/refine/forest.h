@@ -1,0 +1,132 @@
+// The balanced linked quadtree forest of the adaptive refiner (Wu & Peters Sec. 4, Fig. 5).
+// Private to src/refine.
+//
+// One quadtree per input face; node f (< numRoots) is the root of input face f. Nodes are
+// flat arrays indexed by Index (no pointers); the four children of a node are consecutive
+// (firstChild + k, k in the child convention of bounds/patch.h: children k and k+1 touch
+// side k, child 3 is the middle one).
+//
+// Links: per node and side k a half-edge link [node, side] to the node of the SAME level
+// across side k, or kNoLink when the region across is covered by a coarser leaf. This is
+// the paper's link with the coarser-leaf case left implicit: the coarser leaf is found by
+// following parents (side k of child c < 3 lies on side k of its parent, so the side index
+// does not change on the way up); in a balanced forest that is one step. The form with
+// the coarser leaf filled in (Fig. 5) is produced for introspection (NodeInfo).
+// If the linked node is a leaf it is the neighbour across side k; otherwise its children
+// j and j+1 (j its side) are, in that order along the edge reversed.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "loopbound/core/expected.h"
+#include "loopbound/core/types.h"
+
+namespace loopbound::refine::detail {
+
+/// [node, side] packed into 32 bits (node << 2 | side). At most 2^30 nodes (checked).
+using Link = std::uint32_t;
+inline constexpr Link kNoLink = ~Link{0};
+inline constexpr Index kMaxNodes = Index{1} << 30;
+
+inline Link makeLink(Index node, int side) { return (node << 2) | static_cast<Link>(side); }
+inline Index linkNode(Link l) { return l >> 2; }
+inline int linkSide(Link l) { return static_cast<int>(l & 3u); }
+
+/// Per-node flags.
+enum NodeFlag : std::uint8_t {
+  kLeafDirty = 1,      ///< leaf whose bound or crack-free pieces must be (re)checked
+  kSubtreeDirty = 2,   ///< some leaf in this subtree is dirty
+  kLeafUnmet = 4,      ///< leaf at the level cap that still exceeds eps or the criterion
+};
+
+struct Forest {
+  std::vector<Index> parent;
+  std::vector<Index> firstChild;  ///< kInvalidIndex for leaves
+  std::vector<std::uint8_t> level;
+  std::vector<std::uint8_t> flags;
+  std::vector<Link> link;  ///< 3 per node (same-level links, see above)
+
+  [[nodiscard]] Index size() const { return static_cast<Index>(parent.size()); }
+  [[nodiscard]] bool isLeaf(Index n) const { return firstChild[n] == kInvalidIndex; }
+
+  /// Appends a node; returns its index. O(1) amortized.
+  Index addNode(Index parentNode, int nodeLevel) {
+    const Index index = size();
+    LOOPBOUND_CHECK(index < kMaxNodes);
+    parent.push_back(parentNode);
+    firstChild.push_back(kInvalidIndex);
+    level.push_back(static_cast<std::uint8_t>(nodeLevel));
+    flags.push_back(0);
+    link.insert(link.end(), {kNoLink, kNoLink, kNoLink});
+    return index;
+  }
+
+  /// Appends the four children of leaf n (links not set). Returns the first child.
+  Index addChildren(Index n) {
+    LOOPBOUND_CHECK(isLeaf(n));
+    const int childLevel = level[n] + 1;
+    const Index first = addNode(n, childLevel);
+    for (int k = 1; k < 4; ++k) addNode(n, childLevel);
+    firstChild[n] = first;
+    return first;
+  }
+
+  /// Links of the children of split node n from n's links and the structure across its
+  /// sides (Fig. 5): interior sides to the siblings, outer halves to the children of the
+  /// same-level neighbour when that is split. With `reverse`, also writes the neighbours'
+  /// children's links back (needed when n is split after its neighbours). O(1).
+  void linkChildren(Index n, bool reverse) {
+    const Index c = firstChild[n];
+    // Middle child 3, side k, is shared with child (k + 2) % 3, side k.
+    for (int k = 0; k < 3; ++k) {
+      const Index other = c + static_cast<Index>((k + 2) % 3);
+      link[3 * (c + 3) + k] = makeLink(other, k);
+      link[3 * other + k] = makeLink(c + 3, k);
+    }
+    for (int k = 0; k < 3; ++k) {
+      const Index firstHalf = c + static_cast<Index>(k);            // starts at corner k
+      const Index secondHalf = c + static_cast<Index>((k + 1) % 3); // ends at corner k+1
+      const Link across = link[3 * n + k];
+      if (across == kNoLink || isLeaf(linkNode(across))) {
+        link[3 * firstHalf + k] = kNoLink;
+        link[3 * secondHalf + k] = kNoLink;
+        continue;
+      }
+      const Index neighbor = linkNode(across);
+      const int j = linkSide(across);
+      const Index nc = firstChild[neighbor];
+      // The shared edge runs the other way in the neighbour: our first half is its second.
+      const Index neighborFirst = nc + static_cast<Index>(j);
+      const Index neighborSecond = nc + static_cast<Index>((j + 1) % 3);
+      link[3 * firstHalf + k] = makeLink(neighborSecond, j);
+      link[3 * secondHalf + k] = makeLink(neighborFirst, j);
+      if (reverse) {
+        link[3 * neighborSecond + j] = makeLink(firstHalf, k);
+        link[3 * neighborFirst + j] = makeLink(secondHalf, k);
+      }
+    }
+  }
+
+  /// Sets kLeafDirty on leaf n and kSubtreeDirty on it and its ancestors. O(depth) worst,
+  /// O(1) amortized (stops at the first ancestor already marked).
+  void markDirty(Index n) {
+    flags[n] |= kLeafDirty;
+    for (Index a = n; a != kInvalidIndex && !(flags[a] & kSubtreeDirty); a = parent[a]) {
+      flags[a] |= kSubtreeDirty;
+    }
+  }
+
+  /// Bitmask of the sides of leaf n across which the neighbour is one level finer (the
+  /// same-level neighbour exists and is split). O(1).
+  [[nodiscard]] int finerSides(Index n) const {
+    int mask = 0;
+    for (int k = 0; k < 3; ++k) {
+      const Link l = link[3 * n + k];
+      if (l != kNoLink && !isLeaf(linkNode(l))) mask |= 1 << k;
+    }
+    return mask;
+  }
+};
+
+}  // namespace loopbound::refine::detail
