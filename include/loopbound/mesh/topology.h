@@ -1,7 +1,14 @@
-// Adjacency of a validated manifold triangle mesh, built once with OpenMesh's half-edge
-// structure and flattened into arrays for the hot paths (patch extraction, quadtree roots).
+// Adjacency of a validated manifold triangle mesh, built once into flat arrays for the hot
+// paths (patch extraction, quadtree roots).
+//
+// The build does not go through OpenMesh's half-edge structure: bucketing half-edges by
+// vertex gives the same adjacency several times faster (see the report in
+// tests/test_topology.cpp, which checks rings, boundaries and neighbours against an
+// OpenMesh TriMesh built from the same triangles). OpenMesh is used for OFF/PLY/STL input.
 #pragma once
 
+#include <array>
+#include <cstdint>
 #include <span>
 #include <vector>
 
@@ -19,10 +26,12 @@ struct FaceSide {
 };
 
 /// Precondition for build(): validateMesh(mesh) succeeded. All queries O(1).
+/// Edges are numbered in increasing (min vertex, max vertex) order.
 class MeshTopology {
  public:
-  /// O(V + F). Fails (with the element named) if OpenMesh cannot add a face, i.e. on
-  /// non-manifold input that validation let through.
+  /// O(V + F) (plus a sort of each vertex's edges). Fails, naming the element, on
+  /// out-of-range/repeated indices, non-manifold edges or vertices and inconsistent
+  /// orientation, should such a mesh reach it without validation.
   static Expected<MeshTopology> build(const TriangleMesh& mesh);
 
   [[nodiscard]] Index numVertices() const { return static_cast<Index>(ringOffsets_.size() - 1); }
@@ -37,8 +46,11 @@ class MeshTopology {
 
   /// Edge index of side `side` of face `f`.
   [[nodiscard]] Index edge(Index f, int side) const { return faceEdges_[3 * f + side]; }
+  /// The endpoints in the direction edgeFaces(e)[0] traverses the edge (so edgeFaces(e)[1],
+  /// if any, traverses it from [1] to [0]).
   [[nodiscard]] std::array<Index, 2> edgeVertices(Index e) const { return edgeVertices_[e]; }
-  /// The one or two faces of edge e (second is kInvalidIndex on the boundary).
+  /// The one or two faces of edge e (second is kInvalidIndex on the boundary); the
+  /// lower face index first.
   [[nodiscard]] std::array<Index, 2> edgeFaces(Index e) const { return edgeFaces_[e]; }
   [[nodiscard]] bool isBoundaryEdge(Index e) const { return edgeFaces_[e][1] == kInvalidIndex; }
 
@@ -48,6 +60,7 @@ class MeshTopology {
   [[nodiscard]] std::span<const Index> ring(Index v) const {
     return {ringVertices_.data() + ringOffsets_[v], ringVertices_.data() + ringOffsets_[v + 1]};
   }
+  /// Number of edge neighbours (ring size); 0 for a vertex no triangle uses.
   [[nodiscard]] int valence(Index v) const { return static_cast<int>(ringOffsets_[v + 1] - ringOffsets_[v]); }
   [[nodiscard]] bool isBoundaryVertex(Index v) const { return boundaryVertex_[v] != 0; }
 

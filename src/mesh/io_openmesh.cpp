@@ -1,0 +1,105 @@
+// OFF / PLY / STL input through OpenMesh's readers.
+//
+// OpenMesh's importer builds a half-edge mesh and, when a face would make an edge or a
+// vertex non-manifold, silently re-adds it on duplicated vertices. That would hide exactly
+// the problems validateMesh must report, so the importer below records the vertices and
+// faces *as the reader delivers them* and only forwards to OpenMesh's own importer (whose
+// mesh is discarded) so that the readers' other callbacks stay valid.
+#include <string>
+#include <vector>
+
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/IO/importer/ImporterT.hh>
+#include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
+#include <OpenMesh/Core/System/omstream.hh>
+
+#include "mesh/io_internal.h"
+
+namespace loopbound::mesh_io {
+namespace {
+
+struct PolyTraits : OpenMesh::DefaultTraits {
+  using Point = OpenMesh::Vec3d;  // keep double coordinates from PLY
+};
+using PolyMesh = OpenMesh::PolyMesh_ArrayKernelT<PolyTraits>;
+
+class RecordingImporter final : public OpenMesh::IO::ImporterT<PolyMesh> {
+ public:
+  using Base = OpenMesh::IO::ImporterT<PolyMesh>;
+  explicit RecordingImporter(PolyMesh& mesh) : Base(mesh) {}
+
+  OpenMesh::VertexHandle add_vertex(const OpenMesh::Vec3f& p) override {
+    positions.emplace_back(p[0], p[1], p[2]);
+    return Base::add_vertex(p);
+  }
+  OpenMesh::VertexHandle add_vertex(const OpenMesh::Vec3d& p) override {
+    positions.emplace_back(p[0], p[1], p[2]);
+    return Base::add_vertex(p);
+  }
+  OpenMesh::FaceHandle add_face(const VHandles& corners) override {
+    std::vector<long long> face;
+    face.reserve(corners.size());
+    for (const auto& vh : corners) face.push_back(vh.idx());
+    faces.push_back(std::move(face));
+    return Base::add_face(corners);
+  }
+
+  std::vector<Vec3d> positions;
+  std::vector<std::vector<long long>> faces;
+};
+
+/// Silences OpenMesh's stderr chatter (complex-edge warnings) while a read runs.
+class QuietOpenMesh {
+ public:
+  QuietOpenMesh() : wasEnabled_(omerr().is_enabled()) { omerr().disable(); }
+  ~QuietOpenMesh() {
+    if (wasEnabled_) omerr().enable();
+  }
+  QuietOpenMesh(const QuietOpenMesh&) = delete;
+  QuietOpenMesh& operator=(const QuietOpenMesh&) = delete;
+
+ private:
+  bool wasEnabled_;
+};
+
+}  // namespace
+
+Expected<TriangleMesh> readWithOpenMesh(const std::filesystem::path& path) {
+  const std::string name = displayName(path);
+  {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) return InputError{name, "", "cannot open: no such file"};
+  }
+  PolyMesh scratch;
+  RecordingImporter importer(scratch);
+  OpenMesh::IO::Options options;
+  bool ok = false;
+  {
+    QuietOpenMesh quiet;
+    ok = OpenMesh::IO::IOManager().read(path.string(), importer, options);
+  }
+  if (!ok) return InputError{name, "", "OpenMesh could not read the file (malformed or unsupported variant)"};
+
+  TriangleMesh mesh;
+  mesh.sourceName = name;
+  mesh.positions = std::move(importer.positions);
+  for (std::size_t f = 0; f < importer.faces.size(); ++f) {
+    const auto& face = importer.faces[f];
+    if (face.size() < 3)
+      return InputError{name, "face " + std::to_string(f), "face has " + std::to_string(face.size()) + " vertices"};
+    std::vector<Index> corners;
+    for (long long v : face) {
+      if (v < 0 || v >= static_cast<long long>(mesh.positions.size()))
+        return InputError{name, "face " + std::to_string(f), "vertex index " + std::to_string(v) + " out of range"};
+      corners.push_back(static_cast<Index>(v));
+    }
+    if (face.size() > 3) ++mesh.polygonsTriangulated;
+    for (std::size_t i = 1; i + 1 < corners.size(); ++i) {
+      mesh.triangles.push_back({corners[0], corners[i], corners[i + 1]});
+      mesh.triangleSourceFace.push_back(static_cast<Index>(f));
+    }
+  }
+  return mesh;
+}
+
+}  // namespace loopbound::mesh_io
