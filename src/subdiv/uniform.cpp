@@ -48,7 +48,11 @@ struct Connectivity {
   std::vector<Index> twin;            ///< per half-edge (3F)
   std::vector<Index> edgeOfHalfedge;  ///< per half-edge (3F), empty when not needed
   std::vector<Index> edgeHalfedge;    ///< per edge: its first half-edge (smaller index)
-  std::vector<Index> vertexHalfedge;  ///< per vertex: one outgoing half-edge, or kInvalidIndex (unused vertex)
+  /// Per vertex: its smallest outgoing half-edge, or kInvalidIndex (unused vertex). Always
+  /// the smallest, at level 0 and in the derived levels alike, so the ring sums run in the
+  /// same order whether a level is reached by refineUniform or by repeated subdivideOnce
+  /// (bit-identical results).
+  std::vector<Index> vertexHalfedge;
 };
 
 inline Index origin(const std::vector<Triangle>& tris, Index h) { return tris[h / 3][h % 3]; }
@@ -302,14 +306,19 @@ void childTopology(const std::vector<Triangle>& tris, const Connectivity& parent
   child.vertexHalfedge.resize(parentVertices + numEdges);
   parallelRanges(parentVertices, [&](std::size_t begin, std::size_t end) {
     for (std::size_t v = begin; v < end; ++v) {
-      const Index h = parent.vertexHalfedge[v];  // a_k -> ..., k = h % 3: child k side k starts at a_k
+      // h = 3f + k leaves a_k; child k of f keeps a_k at corner k, so its side k leaves a_k.
+      const Index h = parent.vertexHalfedge[v];
       child.vertexHalfedge[v] = h == kInvalidIndex ? kInvalidIndex : 3 * (4 * (h / 3) + h % 3) + h % 3;
     }
   });
+  // The midpoint of side k of f lies in children k, k+1 and 3; its smallest outgoing
+  // half-edge is in the smaller of children k and k+1: m01 -> m20 (child 0 side 1),
+  // m12 -> m01 (child 1 side 2), m20 -> a0 (child 0 side 2).
+  constexpr Index kMidpointChild[3] = {0, 1, 0}, kMidpointSide[3] = {1, 2, 2};
   parallelRanges(numEdges, [&](std::size_t begin, std::size_t end) {
     for (std::size_t e = begin; e < end; ++e) {
-      const Index h = parent.edgeHalfedge[e], k = h % 3;  // child k+1 side k starts at the midpoint
-      child.vertexHalfedge[parentVertices + e] = 3 * (4 * (h / 3) + (k + 1) % 3) + k;
+      const Index h = parent.edgeHalfedge[e], k = h % 3;
+      child.vertexHalfedge[parentVertices + e] = 3 * (4 * (h / 3) + kMidpointChild[k]) + kMidpointSide[k];
     }
   });
 }

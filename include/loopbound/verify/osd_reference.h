@@ -1,0 +1,145 @@
+// OpenSubdiv as the reference implementation (STYLE.md #13, #15): Far uniform refinement
+// with PrimvarRefiner (refined and exact limit positions) and Bfr dense limit evaluation.
+// Part of loopbound_verify only; the core library never links OpenSubdiv. OpenSubdiv types
+// stay behind a pimpl so users of this header need no OpenSubdiv include paths.
+//
+// Scheme options match ours: Sdc::SCHEME_LOOP, boundary interpolation VTX_BOUNDARY_EDGE_ONLY
+// unless the mesh's tags say otherwise (`t interpolateboundary`), crease method from the
+// tags (default uniform), crease and corner sharpness passed through.
+//
+// Parametrization of a base face (a0, a1, a2) for every evaluation here: Bfr's triangle
+// parametrization (bfr/parameterization.h, Parameterization::TRI): corner a0 is
+// (u, v) = (0, 0), a1 is (1, 0), a2 is (0, 1); the barycentric weights of (u, v) are
+// (1 - u - v, u, v). The subdivision (dyadic) structure matches the child convention of
+// subdiv/uniform.h: child 0 of a face is {u + v <= 1/2}, the midpoints m01, m12, m20 are
+// (1/2, 0), (1/2, 1/2), (0, 1/2).
+//
+// Accuracy of Bfr (measured in tests/test_osd_reference.cpp, comparing Bfr at the dyadic
+// points of level 5 with the exact limit positions that Far's PrimvarRefiner::Limit gives
+// for the level-5 vertices): regular Loop faces (all corners of valence 6) are exact
+// quartic box-spline patches, agreeing to rounding (~1e-15 of the bounding-box diagonal).
+// Faces with an extraordinary vertex are approximated: Bfr refines adaptively
+// approxLevelSmooth times and closes the remaining irregular corner region with a Gregory
+// triangle, so the error shrinks about 2x per level; with approxLevelSmooth = 10 (the
+// maximum Far's adaptive refinement supports) the measured deviation is below 1e-7 of the
+// diagonal on the test meshes (valence 3..12). Use exactLimit grids (dyadicGrid below) where
+// a check needs exact samples, Bfr where it needs arbitrary (u, v).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "loopbound/core/expected.h"
+#include "loopbound/core/types.h"
+#include "loopbound/mesh/mesh.h"
+
+namespace loopbound::verify {
+
+/// Far's adaptive refinement (hence Bfr's approximation level) is limited to 10 levels.
+inline constexpr int kBfrMaxApproxLevel = 10;
+
+struct OsdReferenceOptions {
+  int bfrApproxLevelSmooth = kBfrMaxApproxLevel;  ///< Bfr::SurfaceFactory::Options::SetApproxLevelSmooth
+  int bfrApproxLevelSharp = kBfrMaxApproxLevel;   ///< ... SetApproxLevelSharp
+};
+
+/// One level of a Far uniform refinement, in OpenSubdiv's own numbering.
+struct OsdLevel {
+  TriangleMesh mesh;  ///< refined (not limit) positions, Far's vertex and face order
+  // Relations to the previous level (empty at level 0), all in the previous level's numbering:
+  std::vector<Index> vertexChildVertex;           ///< per previous vertex: its child vertex here
+  std::vector<std::array<Index, 2>> edgeVertices;  ///< per previous edge: its endpoints
+  std::vector<Index> edgeChildVertex;             ///< per previous edge: its midpoint vertex here
+  std::vector<std::array<Index, 4>> faceChildFaces;  ///< per previous face: Far's 4 child faces
+};
+
+struct OsdUniformOptions {
+  int levels = 1;
+  bool limit = true;          ///< PrimvarRefiner::Limit positions of the last level
+  bool limitNormals = false;  ///< unit tan1 x tan2 from PrimvarRefiner::Limit (needs limit)
+  /// Per base face, the last-level vertex at each dyadic point (i / 2^L, j / 2^L) of the
+  /// face (order of dyadicGridCoords). With `limit`, these are exact limit samples.
+  bool dyadicGrid = false;
+};
+
+struct OsdUniformResult {
+  std::vector<OsdLevel> levels;       ///< 0..options.levels
+  std::vector<Vec3d> limitPositions;  ///< per last-level vertex (if options.limit)
+  std::vector<Vec3d> limitNormals;    ///< per last-level vertex (if options.limitNormals)
+  /// numBaseFaces x dyadicGridSize(levels) vertex indices of the last level (if dyadicGrid)
+  std::vector<Index> dyadicGridVertices;
+};
+
+/// Number of points of the dyadic barycentric grid of level k: (2^k + 1)(2^k + 2) / 2.
+std::size_t dyadicGridSize(int level);
+/// The grid's (u, v): for j = 0..N, i = 0..N - j (j outer): (i / N, j / N), N = 2^level.
+std::vector<Vec2d> dyadicGridCoords(int level);
+
+/// A limit point with its first derivatives in the face's (u, v) (see header comment).
+struct LimitSample {
+  Vec3d position{0.0};
+  Vec3d du{0.0};
+  Vec3d dv{0.0};
+};
+
+/// Built once from a triangle mesh; const methods are thread-safe (Bfr uses a thread-safe
+/// topology cache; every evaluation makes its own Bfr::Surface).
+class OsdReference {
+ public:
+  /// Fails (InputError) if OpenSubdiv rejects the topology. O(V + F) plus Far's setup.
+  static Expected<OsdReference> build(const TriangleMesh& mesh, const OsdReferenceOptions& options = {});
+
+  OsdReference(OsdReference&&) noexcept;
+  OsdReference& operator=(OsdReference&&) noexcept;
+  ~OsdReference();
+
+  [[nodiscard]] std::size_t numBaseFaces() const;
+  [[nodiscard]] std::size_t numBaseVertices() const;
+
+  /// Far::TopologyRefiner::RefineUniform to options.levels, then PrimvarRefinerReal<double>
+  /// Interpolate per level and Limit at the last. Builds a fresh refiner from the stored base
+  /// level each call. Cost O(4^L F).
+  [[nodiscard]] OsdUniformResult refineUniform(const OsdUniformOptions& options) const;
+
+  /// Bfr limit position (and derivatives) at (u, v) of base face `face`. Builds a Surface
+  /// per call (O(patch setup)); use sampleFace for many points of one face.
+  /// Precondition face < numBaseFaces(), u, v >= 0, u + v <= 1.
+  [[nodiscard]] LimitSample evaluate(Index face, double u, double v) const;
+
+  /// Bfr limit samples of one base face at the given (u, v), into `out` (same size as uv).
+  /// One Surface for all points. Returns false if Bfr has no limit surface for the face.
+  bool sampleFace(Index face, std::span<const Vec2d> uv, std::span<LimitSample> out) const;
+
+ private:
+  struct Impl;
+  explicit OsdReference(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Our uniform refinement against Far's at one level (absolute errors; divide by the
+/// bounding-box diagonal for relative ones).
+struct UniformLevelComparison {
+  int level = 0;
+  std::size_t vertices = 0, triangles = 0;
+  double maxRefinedError = 0.0;  ///< max |ours - Far| of refined (Interpolate) positions
+  double maxLimitError = 0.0;    ///< max |ours - Far| of limit positions (Limit)
+  double maxNormalError = 0.0;   ///< max |ours - Far| of unit limit normals (tan1 x tan2)
+  /// Empty if the vertex correspondence is a bijection and maps our triangles onto Far's
+  /// with the same orientation; otherwise what differs.
+  std::string topologyProblem;
+};
+
+/// Compares subdiv::subdivideOnce / subdiv::refineUniform (levels 1..maxLevel, limit
+/// positions and normals) with Far on `mesh`. The vertex correspondence is exact, not by
+/// nearest position: level 0 is the identity; at each step a parent vertex maps to Far's
+/// child of its image (TopologyLevel::GetVertexChildVertex) and our midpoint of edge (a, b)
+/// to Far's child of the edge between the images of a and b (FindEdge, GetEdgeChildVertex).
+/// Errors: our refinement's InputError (e.g. boundaries), or Far rejecting the mesh.
+/// Cost O(4^maxLevel F) time and memory, a few times a single refinement.
+Expected<std::vector<UniformLevelComparison>> compareUniformWithOsd(const TriangleMesh& mesh, int maxLevel);
+
+}  // namespace loopbound::verify

@@ -1,0 +1,305 @@
+// OpenSubdiv reference: Far uniform refinement + PrimvarRefiner, Bfr limit evaluation.
+#include "loopbound/verify/osd_reference.h"
+
+#include <algorithm>
+#include <mutex>
+#include <shared_mutex>
+#include <string>
+#include <utility>
+
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wshadow"
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#pragma GCC diagnostic ignored "-Woverloaded-virtual"
+#pragma GCC diagnostic ignored "-Wcast-align"
+#endif
+#include <opensubdiv/bfr/refinerSurfaceFactory.h>
+#include <opensubdiv/bfr/surface.h>
+#include <opensubdiv/bfr/surfaceFactoryCache.h>
+#include <opensubdiv/far/primvarRefiner.h>
+#include <opensubdiv/far/topologyDescriptor.h>
+#include <opensubdiv/far/topologyRefinerFactory.h>
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
+
+namespace loopbound::verify {
+namespace {
+
+namespace Osd = OpenSubdiv;
+using Osd::Far::TopologyDescriptor;
+using Osd::Far::TopologyRefiner;
+using RefinerFactory = Osd::Far::TopologyRefinerFactory<TopologyDescriptor>;
+using ThreadSafeCache = Osd::Bfr::SurfaceFactoryCacheThreaded<std::shared_mutex, std::shared_lock<std::shared_mutex>,
+                                                             std::unique_lock<std::shared_mutex>>;
+using SurfaceFactory = Osd::Bfr::RefinerSurfaceFactory<ThreadSafeCache>;
+
+/// The primvar type PrimvarRefiner interpolates (it needs Clear and AddWithWeight).
+struct Point3 {
+  double x = 0.0, y = 0.0, z = 0.0;
+  void Clear() { x = y = z = 0.0; }
+  void AddWithWeight(const Point3& p, double w) {
+    x += w * p.x;
+    y += w * p.y;
+    z += w * p.z;
+  }
+  [[nodiscard]] Vec3d vec() const { return {x, y, z}; }
+};
+
+Osd::Sdc::Options schemeOptions(const SubdivisionTags& tags) {
+  Osd::Sdc::Options options;
+  switch (tags.interpolateBoundary) {
+    case 0: options.SetVtxBoundaryInterpolation(Osd::Sdc::Options::VTX_BOUNDARY_NONE); break;
+    case 2: options.SetVtxBoundaryInterpolation(Osd::Sdc::Options::VTX_BOUNDARY_EDGE_AND_CORNER); break;
+    default: options.SetVtxBoundaryInterpolation(Osd::Sdc::Options::VTX_BOUNDARY_EDGE_ONLY); break;
+  }
+  options.SetCreasingMethod(tags.creaseMethod == 1 ? Osd::Sdc::Options::CREASE_CHAIKIN
+                                                   : Osd::Sdc::Options::CREASE_UNIFORM);
+  return options;
+}
+
+}  // namespace
+
+struct OsdReference::Impl {
+  std::unique_ptr<TopologyRefiner> base;  // never refined: Bfr and refineUniform share it
+  std::unique_ptr<SurfaceFactory> factory;
+  std::vector<double> basePositions;  // xyz per vertex, Bfr's mesh points
+};
+
+std::size_t dyadicGridSize(int level) {
+  const std::size_t n = std::size_t{1} << level;
+  return (n + 1) * (n + 2) / 2;
+}
+
+std::vector<Vec2d> dyadicGridCoords(int level) {
+  const int n = 1 << level;
+  std::vector<Vec2d> uv;
+  uv.reserve(dyadicGridSize(level));
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n - j; ++i) uv.emplace_back(static_cast<double>(i) / n, static_cast<double>(j) / n);
+  return uv;
+}
+
+OsdReference::OsdReference(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+OsdReference::OsdReference(OsdReference&&) noexcept = default;
+OsdReference& OsdReference::operator=(OsdReference&&) noexcept = default;
+OsdReference::~OsdReference() = default;
+
+Expected<OsdReference> OsdReference::build(const TriangleMesh& mesh, const OsdReferenceOptions& options) {
+  const std::size_t numVertices = mesh.positions.size(), numFaces = mesh.triangles.size();
+  if (numFaces == 0) return InputError{mesh.sourceName, "", "the mesh has no faces"};
+  std::vector<int> vertsPerFace(numFaces, 3);
+  std::vector<Osd::Far::Index> faceVerts;
+  faceVerts.reserve(3 * numFaces);
+  for (const Triangle& t : mesh.triangles)
+    for (Index v : t) faceVerts.push_back(static_cast<Osd::Far::Index>(v));
+  std::vector<Osd::Far::Index> creasePairs, cornerVerts;
+  std::vector<float> creaseWeights, cornerWeights;
+  for (const EdgeSharpness& c : mesh.tags.creases) {
+    creasePairs.push_back(static_cast<Osd::Far::Index>(c.v0));
+    creasePairs.push_back(static_cast<Osd::Far::Index>(c.v1));
+    creaseWeights.push_back(c.sharpness);
+  }
+  for (const VertexSharpness& c : mesh.tags.corners) {
+    cornerVerts.push_back(static_cast<Osd::Far::Index>(c.vertex));
+    cornerWeights.push_back(c.sharpness);
+  }
+
+  TopologyDescriptor desc;
+  desc.numVertices = static_cast<int>(numVertices);
+  desc.numFaces = static_cast<int>(numFaces);
+  desc.numVertsPerFace = vertsPerFace.data();
+  desc.vertIndicesPerFace = faceVerts.data();
+  desc.numCreases = static_cast<int>(creaseWeights.size());
+  desc.creaseVertexIndexPairs = creasePairs.data();
+  desc.creaseWeights = creaseWeights.data();
+  desc.numCorners = static_cast<int>(cornerWeights.size());
+  desc.cornerVertexIndices = cornerVerts.data();
+  desc.cornerWeights = cornerWeights.data();
+
+  auto impl = std::make_unique<Impl>();
+  RefinerFactory::Options factoryOptions(Osd::Sdc::SCHEME_LOOP, schemeOptions(mesh.tags));
+  factoryOptions.validateFullTopology = false;
+  impl->base.reset(RefinerFactory::Create(desc, factoryOptions));
+  if (!impl->base) return InputError{mesh.sourceName, "", "OpenSubdiv rejected the mesh topology"};
+
+  SurfaceFactory::Options surfaceOptions;
+  surfaceOptions.SetApproxLevelSmooth(options.bfrApproxLevelSmooth);
+  surfaceOptions.SetApproxLevelSharp(options.bfrApproxLevelSharp);
+  impl->factory = std::make_unique<SurfaceFactory>(*impl->base, surfaceOptions);
+  impl->basePositions.reserve(3 * numVertices);
+  for (const Vec3d& p : mesh.positions) {
+    impl->basePositions.push_back(p.x);
+    impl->basePositions.push_back(p.y);
+    impl->basePositions.push_back(p.z);
+  }
+  return OsdReference(std::move(impl));
+}
+
+std::size_t OsdReference::numBaseFaces() const {
+  return static_cast<std::size_t>(impl_->base->GetLevel(0).GetNumFaces());
+}
+std::size_t OsdReference::numBaseVertices() const {
+  return static_cast<std::size_t>(impl_->base->GetLevel(0).GetNumVertices());
+}
+
+OsdUniformResult OsdReference::refineUniform(const OsdUniformOptions& options) const {
+  LOOPBOUND_CHECK(options.levels >= 0 && options.levels <= kBfrMaxApproxLevel);
+  std::unique_ptr<TopologyRefiner> refiner(RefinerFactory::Create(*impl_->base));
+  LOOPBOUND_CHECK(refiner != nullptr);
+  TopologyRefiner::UniformOptions uniformOptions(options.levels);
+  uniformOptions.fullTopologyInLastLevel = true;  // Limit and FindEdge need it
+  refiner->RefineUniform(uniformOptions);
+
+  OsdUniformResult result;
+  result.levels.resize(options.levels + 1);
+  std::vector<std::vector<Point3>> points(options.levels + 1);
+  points[0].resize(numBaseVertices());
+  for (std::size_t v = 0; v < points[0].size(); ++v)
+    points[0][v] = {impl_->basePositions[3 * v], impl_->basePositions[3 * v + 1], impl_->basePositions[3 * v + 2]};
+  Osd::Far::PrimvarRefinerReal<double> primvar(*refiner);
+  for (int l = 1; l <= options.levels; ++l) {
+    points[l].resize(refiner->GetLevel(l).GetNumVertices());
+    Point3* dst = points[l].data();
+    primvar.Interpolate(l, points[l - 1].data(), dst);
+  }
+  for (int l = 0; l <= options.levels; ++l) {
+    const Osd::Far::TopologyLevel& level = refiner->GetLevel(l);
+    OsdLevel& out = result.levels[l];
+    out.mesh.positions.reserve(points[l].size());
+    for (const Point3& p : points[l]) out.mesh.positions.push_back(p.vec());
+    out.mesh.triangles.resize(level.GetNumFaces());
+    for (int f = 0; f < level.GetNumFaces(); ++f) {
+      const auto fv = level.GetFaceVertices(f);
+      LOOPBOUND_CHECK(fv.size() == 3);
+      out.mesh.triangles[f] = {static_cast<Index>(fv[0]), static_cast<Index>(fv[1]), static_cast<Index>(fv[2])};
+    }
+    if (l == 0) continue;
+    const Osd::Far::TopologyLevel& parent = refiner->GetLevel(l - 1);
+    out.vertexChildVertex.resize(parent.GetNumVertices());
+    for (int v = 0; v < parent.GetNumVertices(); ++v)
+      out.vertexChildVertex[v] = static_cast<Index>(parent.GetVertexChildVertex(v));
+    out.edgeVertices.resize(parent.GetNumEdges());
+    out.edgeChildVertex.resize(parent.GetNumEdges());
+    for (int e = 0; e < parent.GetNumEdges(); ++e) {
+      const auto ev = parent.GetEdgeVertices(e);
+      out.edgeVertices[e] = {static_cast<Index>(ev[0]), static_cast<Index>(ev[1])};
+      out.edgeChildVertex[e] = static_cast<Index>(parent.GetEdgeChildVertex(e));
+    }
+    out.faceChildFaces.resize(parent.GetNumFaces());
+    for (int f = 0; f < parent.GetNumFaces(); ++f) {
+      const auto cf = parent.GetFaceChildFaces(f);
+      LOOPBOUND_CHECK(cf.size() == 4);
+      for (int k = 0; k < 4; ++k) out.faceChildFaces[f][k] = static_cast<Index>(cf[k]);
+    }
+  }
+
+  const std::vector<Point3>& last = points[options.levels];
+  if (options.limit || options.limitNormals) {
+    std::vector<Point3> limit(last.size()), tan1, tan2;
+    if (options.limitNormals) {
+      tan1.resize(last.size());
+      tan2.resize(last.size());
+      Point3 *pos = limit.data(), *t1 = tan1.data(), *t2 = tan2.data();
+      primvar.Limit(last.data(), pos, t1, t2);
+      result.limitNormals.resize(last.size());
+      for (std::size_t v = 0; v < last.size(); ++v) {
+        const Vec3d n = glm::cross(tan1[v].vec(), tan2[v].vec());
+        const double length = glm::length(n);
+        result.limitNormals[v] = length > 0.0 ? n / length : Vec3d(0.0);
+      }
+    } else {
+      Point3* pos = limit.data();
+      primvar.Limit(last.data(), pos);
+    }
+    if (options.limit) {
+      result.limitPositions.reserve(last.size());
+      for (const Point3& p : limit) result.limitPositions.push_back(p.vec());
+    }
+  }
+
+  if (options.dyadicGrid) {
+    // Follow each base face down the hierarchy, carrying the integer grid coordinates
+    // (i, j) in units of 2^-L of every vertex of every descendant face: a child of a vertex
+    // keeps them, the child of an edge gets the midpoint.
+    const int n = 1 << options.levels;
+    const std::size_t gridSize = dyadicGridSize(options.levels);
+    const std::size_t numFaces = numBaseFaces();
+    result.dyadicGridVertices.assign(numFaces * gridSize, kInvalidIndex);
+    struct FaceCoords {
+      Index face;
+      std::array<std::array<int, 2>, 3> ij;  // per corner of `face`
+    };
+    std::vector<FaceCoords> current, next;
+    for (std::size_t f0 = 0; f0 < numFaces; ++f0) {
+      current.assign(1, FaceCoords{static_cast<Index>(f0), {{{0, 0}, {n, 0}, {0, n}}}});
+      for (int l = 0; l < options.levels; ++l) {
+        const Osd::Far::TopologyLevel& parent = refiner->GetLevel(l);
+        const Osd::Far::TopologyLevel& child = refiner->GetLevel(l + 1);
+        next.clear();
+        for (const FaceCoords& fc : current) {
+          const auto fv = parent.GetFaceVertices(static_cast<int>(fc.face));
+          // The six child vertices of this face with their coordinates.
+          std::array<std::pair<int, std::array<int, 2>>, 6> known;
+          for (int k = 0; k < 3; ++k) {
+            known[k] = {parent.GetVertexChildVertex(fv[k]), fc.ij[k]};
+            const int e = parent.FindEdge(fv[k], fv[(k + 1) % 3]);
+            const auto& a = fc.ij[k];
+            const auto& b = fc.ij[(k + 1) % 3];
+            known[3 + k] = {parent.GetEdgeChildVertex(e), {(a[0] + b[0]) / 2, (a[1] + b[1]) / 2}};
+          }
+          for (int cf : parent.GetFaceChildFaces(static_cast<int>(fc.face))) {
+            FaceCoords childCoords{static_cast<Index>(cf), {}};
+            const auto cv = child.GetFaceVertices(cf);
+            for (int k = 0; k < 3; ++k) {
+              const auto it = std::find_if(known.begin(), known.end(),
+                                           [&](const auto& entry) { return entry.first == cv[k]; });
+              LOOPBOUND_CHECK(it != known.end());
+              childCoords.ij[k] = it->second;
+            }
+            next.push_back(childCoords);
+          }
+        }
+        std::swap(current, next);
+      }
+      for (const FaceCoords& fc : current) {
+        const auto fv = refiner->GetLevel(options.levels).GetFaceVertices(static_cast<int>(fc.face));
+        for (int k = 0; k < 3; ++k) {
+          const int i = fc.ij[k][0], j = fc.ij[k][1];
+          // Index of (i, j) in dyadicGridCoords order: rows j' < j hold (N + 1 - j') points.
+          const std::size_t row = static_cast<std::size_t>(j) * (n + 1) - static_cast<std::size_t>(j) * (j - 1) / 2;
+          result.dyadicGridVertices[f0 * gridSize + row + i] = static_cast<Index>(fv[k]);
+        }
+      }
+    }
+  }
+  return result;
+}
+
+LimitSample OsdReference::evaluate(Index face, double u, double v) const {
+  const Vec2d uv(u, v);
+  LimitSample sample;
+  const bool ok = sampleFace(face, std::span<const Vec2d>(&uv, 1), std::span<LimitSample>(&sample, 1));
+  LOOPBOUND_CHECK(ok);
+  return sample;
+}
+
+bool OsdReference::sampleFace(Index face, std::span<const Vec2d> uv, std::span<LimitSample> out) const {
+  LOOPBOUND_CHECK(face < numBaseFaces() && uv.size() == out.size());
+  Osd::Bfr::Surface<double> surface;
+  if (!impl_->factory->InitVertexSurface<double>(static_cast<Osd::Far::Index>(face), &surface)) return false;
+  if (!surface.IsValid()) return false;
+  std::vector<double> patchPoints(3 * static_cast<std::size_t>(surface.GetNumPatchPoints()));
+  const Osd::Bfr::Surface<double>::PointDescriptor xyz(3);
+  surface.PreparePatchPoints(impl_->basePositions.data(), xyz, patchPoints.data(), xyz);
+  for (std::size_t i = 0; i < uv.size(); ++i) {
+    const double st[2] = {uv[i].x, uv[i].y};
+    double p[3], du[3], dv[3];
+    surface.Evaluate(st, patchPoints.data(), xyz, p, du, dv);
+    out[i] = {{p[0], p[1], p[2]}, {du[0], du[1], du[2]}, {dv[0], dv[1], dv[2]}};
+  }
+  return true;
+}
+
+}  // namespace loopbound::verify

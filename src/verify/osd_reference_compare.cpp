@@ -1,0 +1,134 @@
+// Regression comparison of our uniform refinement with OpenSubdiv Far (issue 2), with the
+// vertex correspondence derived from both refinement hierarchies.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <numeric>
+#include <string>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "loopbound/subdiv/uniform.h"
+#include "loopbound/verify/osd_reference.h"
+
+namespace loopbound::verify {
+namespace {
+
+std::uint64_t undirectedKey(Index a, Index b) {
+  const Index lo = std::min(a, b), hi = std::max(a, b);
+  return (static_cast<std::uint64_t>(lo) << 32) | hi;
+}
+
+/// A triangle as a key independent of its starting corner (rotated to its smallest index
+/// first), so orientation still matters.
+std::array<Index, 3> canonicalTriangle(Index a, Index b, Index c) {
+  if (b < a && b < c) return {b, c, a};
+  if (c < a && c < b) return {c, a, b};
+  return {a, b, c};
+}
+
+struct TriangleHash {
+  std::size_t operator()(const std::array<Index, 3>& t) const {
+    std::uint64_t h = t[0];
+    h = h * 0x9E3779B97F4A7C15ull ^ t[1];
+    h = h * 0x9E3779B97F4A7C15ull ^ t[2];
+    return static_cast<std::size_t>(h ^ (h >> 29));
+  }
+};
+
+double maxDistance(const std::vector<Vec3d>& ours, const std::vector<Vec3d>& theirs, const std::vector<Index>& map) {
+  double worst = 0.0;
+  for (std::size_t v = 0; v < ours.size(); ++v) worst = std::max(worst, glm::length(ours[v] - theirs[map[v]]));
+  return worst;
+}
+
+}  // namespace
+
+Expected<std::vector<UniformLevelComparison>> compareUniformWithOsd(const TriangleMesh& mesh, int maxLevel) {
+  LOOPBOUND_CHECK(maxLevel >= 1 && maxLevel <= kBfrMaxApproxLevel);
+  Expected<OsdReference> reference = OsdReference::build(mesh);
+  if (!reference) return reference.error();
+
+  std::vector<UniformLevelComparison> results;
+  TriangleMesh current = mesh;  // our level l-1 (refined positions), subdivideOnce numbering
+  current.tags = {};            // tags were refused by subdivideOnce already if present
+  std::vector<Index> map(mesh.positions.size());  // ours -> Far, level l-1
+  std::iota(map.begin(), map.end(), Index{0});
+  for (int level = 1; level <= maxLevel; ++level) {
+    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(level == 1 ? mesh : current);
+    if (!step) return step.error();
+    subdiv::UniformOptions limitOptions;
+    limitOptions.levels = level;
+    limitOptions.projectToLimit = true;
+    limitOptions.computeNormals = true;
+    Expected<TriangleMesh> ourLimit = subdiv::refineUniform(mesh, limitOptions);
+    if (!ourLimit) return ourLimit.error();
+
+    OsdUniformOptions osdOptions;
+    osdOptions.levels = level;
+    osdOptions.limit = true;
+    osdOptions.limitNormals = true;
+    const OsdUniformResult far = reference->refineUniform(osdOptions);
+    const OsdLevel& farLevel = far.levels[level];
+
+    UniformLevelComparison result;
+    result.level = level;
+    result.vertices = step->child.positions.size();
+    result.triangles = step->child.triangles.size();
+
+    // Correspondence for this level.
+    std::unordered_map<std::uint64_t, Index> farEdge;
+    farEdge.reserve(farLevel.edgeVertices.size());
+    for (Index e = 0; e < farLevel.edgeVertices.size(); ++e)
+      farEdge.emplace(undirectedKey(farLevel.edgeVertices[e][0], farLevel.edgeVertices[e][1]), e);
+    std::vector<Index> childMap(step->child.positions.size(), kInvalidIndex);
+    for (Index v = 0; v < step->parentVertices; ++v) childMap[v] = farLevel.vertexChildVertex[map[v]];
+    for (Index e = 0; e < step->edgeVertices.size(); ++e) {
+      const auto [a, b] = step->edgeVertices[e];
+      const auto it = farEdge.find(undirectedKey(map[a], map[b]));
+      if (it == farEdge.end()) {
+        result.topologyProblem = "our edge " + std::to_string(e) + " has no Far counterpart";
+        break;
+      }
+      childMap[step->parentVertices + e] = farLevel.edgeChildVertex[it->second];
+    }
+    const std::size_t farVertices = farLevel.mesh.positions.size();
+    if (result.topologyProblem.empty() && farVertices != childMap.size())
+      result.topologyProblem = "vertex counts differ: ours " + std::to_string(childMap.size()) + ", Far " +
+                               std::to_string(farVertices);
+    if (result.topologyProblem.empty()) {
+      std::vector<char> hit(farVertices, 0);
+      for (Index v : childMap)
+        if (v >= farVertices || hit[v]++) {
+          result.topologyProblem = "the vertex correspondence is not a bijection";
+          break;
+        }
+    }
+    if (result.topologyProblem.empty()) {
+      std::unordered_set<std::array<Index, 3>, TriangleHash> farTriangles;
+      farTriangles.reserve(farLevel.mesh.triangles.size());
+      for (const Triangle& t : farLevel.mesh.triangles) farTriangles.insert(canonicalTriangle(t[0], t[1], t[2]));
+      if (farTriangles.size() != step->child.triangles.size())
+        result.topologyProblem = "triangle counts differ";
+      for (std::size_t f = 0; f < step->child.triangles.size() && result.topologyProblem.empty(); ++f) {
+        const Triangle& t = step->child.triangles[f];
+        if (!farTriangles.count(canonicalTriangle(childMap[t[0]], childMap[t[1]], childMap[t[2]])))
+          result.topologyProblem = "our triangle " + std::to_string(f) + " is not a Far triangle (same orientation)";
+      }
+    }
+    if (result.topologyProblem.empty()) {
+      result.maxRefinedError = maxDistance(step->child.positions, farLevel.mesh.positions, childMap);
+      result.maxLimitError = maxDistance(ourLimit->positions, far.limitPositions, childMap);
+      result.maxNormalError = maxDistance(ourLimit->normals, far.limitNormals, childMap);
+    } else {
+      result.maxRefinedError = result.maxLimitError = result.maxNormalError = INFINITY;
+    }
+    results.push_back(result);
+    if (!result.topologyProblem.empty()) break;
+    current = std::move(step->child);
+    map = std::move(childMap);
+  }
+  return results;
+}
+
+}  // namespace loopbound::verify

@@ -1,0 +1,319 @@
+// Uniform Loop refinement against OpenSubdiv Far (issue 2): refined and limit positions and
+// limit normals at levels 1..4 to 1e-12 of the bounding-box diagonal, with the exact vertex
+// correspondence of verify::compareUniformWithOsd; the numbering convention of uniform.h;
+// and the refusals (boundaries, tags, broken topology) as InputErrors.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <numbers>
+#include <random>
+#include <string>
+
+#include "loopbound/mesh/io.h"
+#include "loopbound/subdiv/uniform.h"
+#include "loopbound/verify/osd_reference.h"
+
+namespace {
+
+using loopbound::Index;
+using loopbound::TriangleMesh;
+using loopbound::Vec3d;
+namespace subdiv = loopbound::subdiv;
+namespace verify = loopbound::verify;
+
+constexpr double kRelativeTolerance = 1e-12;
+
+double boundingBoxDiagonal(const TriangleMesh& mesh) {
+  Vec3d lo(INFINITY), hi(-INFINITY);
+  for (const Vec3d& p : mesh.positions) {
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
+  }
+  return glm::length(hi - lo);
+}
+
+/// Moves every vertex by up to `amount` * diagonal in each coordinate (fixed seed), so that
+/// no symmetry can hide a wrong weight.
+TriangleMesh perturbed(TriangleMesh mesh, double amount, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> d(-amount, amount);
+  const double diag = boundingBoxDiagonal(mesh);
+  for (Vec3d& p : mesh.positions) p += diag * Vec3d(d(rng), d(rng), d(rng));
+  return mesh;
+}
+
+TriangleMesh tetrahedron() {
+  TriangleMesh m;
+  m.positions = {{1, 1, 1}, {1, -1, -1}, {-1, 1, -1}, {-1, -1, 1}};
+  m.triangles = {{0, 1, 2}, {0, 2, 3}, {0, 3, 1}, {1, 3, 2}};
+  return m;
+}
+
+TriangleMesh octahedron() {
+  TriangleMesh m;
+  m.positions = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  m.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  return m;
+}
+
+TriangleMesh icosahedron() {
+  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
+  TriangleMesh m;
+  m.positions = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                 {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  m.triangles = {{0, 11, 5}, {0, 5, 1}, {0, 1, 7}, {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                 {11, 10, 2}, {10, 7, 6}, {7, 1, 8}, {3, 9, 4}, {3, 4, 2}, {3, 2, 6}, {3, 6, 8},
+                 {3, 8, 9}, {4, 9, 5}, {2, 4, 11}, {6, 2, 10}, {8, 6, 7}, {9, 8, 1}};
+  return m;
+}
+
+/// An m x n grid on a torus, each quad split along its diagonal: every vertex valence 6.
+TriangleMesh torus(int m, int n) {
+  TriangleMesh mesh;
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < n; ++j) {
+      const double u = 2 * std::numbers::pi * i / m, v = 2 * std::numbers::pi * j / n;
+      mesh.positions.push_back({(2 + 0.7 * std::cos(v)) * std::cos(u), (2 + 0.7 * std::cos(v)) * std::sin(u),
+                                0.7 * std::sin(v)});
+    }
+  auto id = [&](int i, int j) { return static_cast<Index>(((i + m) % m) * n + (j + n) % n); };
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < n; ++j) {
+      mesh.triangles.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      mesh.triangles.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  return mesh;
+}
+
+/// Double pyramid over an n-gon: two poles of valence n, equator vertices of valence 4.
+TriangleMesh bipyramid(int n) {
+  TriangleMesh m;
+  for (int i = 0; i < n; ++i) {
+    const double a = 2 * std::numbers::pi * i / n;
+    m.positions.push_back({std::cos(a), std::sin(a), 0.0});
+  }
+  const Index top = n, bottom = n + 1;
+  m.positions.push_back({0, 0, 1.2});
+  m.positions.push_back({0, 0, -0.8});
+  for (int i = 0; i < n; ++i) {
+    const Index a = i, b = (i + 1) % n;
+    m.triangles.push_back({a, b, top});
+    m.triangles.push_back({b, a, bottom});
+  }
+  return m;
+}
+
+void expectMatchesOpenSubdiv(const TriangleMesh& mesh, int maxLevel, const std::string& name) {
+  SCOPED_TRACE(name);
+  const double diag = boundingBoxDiagonal(mesh);
+  auto comparison = verify::compareUniformWithOsd(mesh, maxLevel);
+  ASSERT_TRUE(comparison.ok()) << comparison.error().what();
+  ASSERT_EQ(comparison->size(), static_cast<std::size_t>(maxLevel));
+  double worstRefined = 0.0, worstLimit = 0.0, worstNormal = 0.0;
+  for (const verify::UniformLevelComparison& c : *comparison) {
+    SCOPED_TRACE("level " + std::to_string(c.level));
+    worstRefined = std::max(worstRefined, c.maxRefinedError / diag);
+    worstLimit = std::max(worstLimit, c.maxLimitError / diag);
+    worstNormal = std::max(worstNormal, c.maxNormalError);
+    EXPECT_EQ(c.topologyProblem, "");
+    EXPECT_EQ(c.triangles, mesh.triangles.size() << (2 * c.level));
+    EXPECT_LE(c.maxRefinedError, kRelativeTolerance * diag);
+    EXPECT_LE(c.maxLimitError, kRelativeTolerance * diag);
+    EXPECT_LE(c.maxNormalError, kRelativeTolerance);  // unit vectors
+  }
+  std::printf("  %-28s levels 1..%d: max relative error refined %.2e, limit %.2e, normal %.2e\n",
+              name.c_str(), maxLevel, worstRefined, worstLimit, worstNormal);
+}
+
+TEST(Uniform, MatchesOpenSubdivOnPlatonicSolids) {
+  expectMatchesOpenSubdiv(perturbed(tetrahedron(), 0.05, 1), 4, "tetrahedron");
+  expectMatchesOpenSubdiv(perturbed(octahedron(), 0.05, 2), 4, "octahedron");
+  expectMatchesOpenSubdiv(perturbed(icosahedron(), 0.05, 3), 4, "icosahedron");
+}
+
+TEST(Uniform, MatchesOpenSubdivOnTorus) {
+  expectMatchesOpenSubdiv(perturbed(torus(8, 6), 0.02, 4), 4, "torus 8x6");
+}
+
+TEST(Uniform, MatchesOpenSubdivForValences3To12) {
+  for (int n = 3; n <= 12; ++n)
+    expectMatchesOpenSubdiv(perturbed(bipyramid(n), 0.03, 10 + n), 4, "bipyramid valence " + std::to_string(n));
+}
+
+TEST(Uniform, MatchesOpenSubdivOnBundledData) {
+  const std::filesystem::path dir = LOOPBOUND_DATA_DIR;
+  if (!std::filesystem::is_directory(dir)) GTEST_SKIP() << dir << " is missing";
+  int tested = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().extension() != ".obj") continue;
+    auto mesh = loopbound::readMesh(entry.path());
+    ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+    if (!mesh->tags.empty()) continue;  // creases/corners: issue 5
+    // Closed meshes only: ours refuses boundaries (issue 5), which the probe reports.
+    if (!subdiv::subdivideOnce(*mesh).ok()) continue;
+    const int levels = mesh->triangles.size() > 5000 ? 2 : mesh->triangles.size() > 1000 ? 3 : 4;
+    expectMatchesOpenSubdiv(*mesh, levels, entry.path().filename().string());
+    ++tested;
+  }
+  if (tested == 0) GTEST_SKIP() << "no closed untagged meshes in " << dir;
+}
+
+TEST(Uniform, NumberingConvention) {
+  const TriangleMesh mesh = perturbed(icosahedron(), 0.05, 5);
+  auto step = subdiv::subdivideOnce(mesh);
+  ASSERT_TRUE(step.ok()) << step.error().what();
+  const Index numVertices = static_cast<Index>(mesh.positions.size());
+  ASSERT_EQ(step->parentVertices, numVertices);
+  ASSERT_EQ(step->edgeVertices.size(), 30u);
+  ASSERT_EQ(step->child.positions.size(), numVertices + 30u);
+  ASSERT_EQ(step->child.triangles.size(), 4 * mesh.triangles.size());
+  auto midpoint = [&](Index a, Index b) {
+    for (Index e = 0; e < step->edgeVertices.size(); ++e) {
+      const auto [p, q] = step->edgeVertices[e];
+      if ((p == a && q == b) || (p == b && q == a)) return numVertices + e;
+    }
+    ADD_FAILURE() << "no edge (" << a << ", " << b << ")";
+    return loopbound::kInvalidIndex;
+  };
+  // Edges in order of first appearance: face 0's sides are edges 0, 1, 2.
+  EXPECT_EQ(midpoint(mesh.triangles[0][0], mesh.triangles[0][1]), numVertices + 0);
+  EXPECT_EQ(midpoint(mesh.triangles[0][1], mesh.triangles[0][2]), numVertices + 1);
+  EXPECT_EQ(midpoint(mesh.triangles[0][2], mesh.triangles[0][0]), numVertices + 2);
+  for (Index f = 0; f < mesh.triangles.size(); ++f) {
+    const auto [a0, a1, a2] = mesh.triangles[f];
+    const Index m01 = midpoint(a0, a1), m12 = midpoint(a1, a2), m20 = midpoint(a2, a0);
+    EXPECT_EQ(step->child.triangles[4 * f + 0], (loopbound::Triangle{a0, m01, m20}));
+    EXPECT_EQ(step->child.triangles[4 * f + 1], (loopbound::Triangle{m01, a1, m12}));
+    EXPECT_EQ(step->child.triangles[4 * f + 2], (loopbound::Triangle{m20, m12, a2}));
+    EXPECT_EQ(step->child.triangles[4 * f + 3], (loopbound::Triangle{m12, m20, m01}));
+  }
+  // Every midpoint is the edge rule of its own edge: 3/8 endpoints + 1/8 opposite vertices.
+  for (Index e = 0; e < step->edgeVertices.size(); ++e) {
+    const auto [a, b] = step->edgeVertices[e];
+    Vec3d opposite(0.0);
+    int found = 0;
+    for (const auto& t : mesh.triangles)
+      for (int k = 0; k < 3; ++k) {
+        const Index p = t[k], q = t[(k + 1) % 3];
+        if ((p == a && q == b) || (p == b && q == a)) {
+          opposite += mesh.positions[t[(k + 2) % 3]];
+          ++found;
+        }
+      }
+    ASSERT_EQ(found, 2);
+    const Vec3d expected = 0.375 * (mesh.positions[a] + mesh.positions[b]) + 0.125 * opposite;
+    EXPECT_LT(glm::length(step->child.positions[numVertices + e] - expected), 1e-15);
+  }
+}
+
+TEST(Uniform, RefineUniformNumbersLikeRepeatedSteps) {
+  const TriangleMesh mesh = perturbed(bipyramid(7), 0.05, 6);
+  TriangleMesh chained = mesh;
+  for (int level = 1; level <= 3; ++level) {
+    auto step = subdiv::subdivideOnce(chained);
+    ASSERT_TRUE(step.ok()) << step.error().what();
+    chained = std::move(step->child);
+    subdiv::UniformOptions options;
+    options.levels = level;
+    options.projectToLimit = false;
+    auto refined = subdiv::refineUniform(mesh, options);
+    ASSERT_TRUE(refined.ok()) << refined.error().what();
+    EXPECT_EQ(refined->triangles, chained.triangles) << "level " << level;
+    EXPECT_EQ(refined->positions, chained.positions) << "level " << level;  // same arithmetic
+  }
+}
+
+TEST(Uniform, LevelZeroProjectsToTheLimit) {
+  const TriangleMesh mesh = perturbed(icosahedron(), 0.05, 7);
+  subdiv::UniformOptions options;
+  options.levels = 0;
+  auto ours = subdiv::refineUniform(mesh, options);
+  ASSERT_TRUE(ours.ok());
+  auto reference = verify::OsdReference::build(mesh);
+  ASSERT_TRUE(reference.ok());
+  verify::OsdUniformOptions osdOptions;
+  osdOptions.levels = 0;
+  const auto far = reference->refineUniform(osdOptions);
+  ASSERT_EQ(far.limitPositions.size(), ours->positions.size());
+  const double diag = boundingBoxDiagonal(mesh);
+  for (std::size_t v = 0; v < ours->positions.size(); ++v)
+    EXPECT_LE(glm::length(ours->positions[v] - far.limitPositions[v]), kRelativeTolerance * diag);
+  EXPECT_EQ(ours->triangles, mesh.triangles);
+}
+
+void expectRefused(const TriangleMesh& mesh, const std::string& fragment) {
+  auto step = subdiv::subdivideOnce(mesh);
+  ASSERT_FALSE(step.ok());
+  EXPECT_NE(step.error().what().find(fragment), std::string::npos) << step.error().what();
+  auto refined = subdiv::refineUniform(mesh, {});
+  ASSERT_FALSE(refined.ok());
+  EXPECT_EQ(refined.error().what(), step.error().what());
+}
+
+TEST(Uniform, RefusesBoundariesAndTagsNamingTheElement) {
+  TriangleMesh open = octahedron();
+  open.sourceName = "open.obj";
+  open.triangles.pop_back();  // removes (0, 3, 5): its edges become boundary edges
+  expectRefused(open, "open.obj: face 3, edge (3, 0): boundary edge: boundaries/creases are not supported yet (issue 5)");
+
+  TriangleMesh creased = octahedron();
+  creased.tags.creases.push_back({0, 2, 2.0f});
+  expectRefused(creased, "crease edge (0, 2): boundaries/creases are not supported yet (issue 5)");
+
+  TriangleMesh cornered = octahedron();
+  cornered.tags.corners.push_back({4, 3.0f});
+  expectRefused(cornered, "corner vertex 4: boundaries/creases are not supported yet (issue 5)");
+}
+
+TEST(Uniform, RefusesBrokenTopology) {
+  TriangleMesh outOfRange = octahedron();
+  outOfRange.triangles[3][1] = 17;
+  expectRefused(outOfRange, "face 3: vertex index 17 is out of range");
+
+  TriangleMesh repeated = octahedron();
+  repeated.triangles[2] = {1, 1, 4};
+  expectRefused(repeated, "face 2: the face repeats a vertex");
+
+  TriangleMesh flipped = octahedron();
+  std::swap(flipped.triangles[5][0], flipped.triangles[5][1]);
+  expectRefused(flipped, "inconsistent orientation");
+
+  // Two tetrahedra sharing one vertex: closed, every edge has two faces, but vertex 0 has
+  // two fans.
+  TriangleMesh pinched = tetrahedron();
+  const TriangleMesh second = tetrahedron();
+  for (std::size_t v = 1; v < 4; ++v) pinched.positions.push_back(second.positions[v] + Vec3d(3, 0, 0));
+  for (auto t : second.triangles) {
+    for (Index& v : t) v = v == 0 ? 0 : v + 3;
+    pinched.triangles.push_back(t);
+  }
+  expectRefused(pinched, "vertex 0: non-manifold vertex");
+
+  TriangleMesh empty;
+  expectRefused(empty, "the mesh has no faces");
+
+  subdiv::UniformOptions negative;
+  negative.levels = -1;
+  auto refined = subdiv::refineUniform(octahedron(), negative);
+  ASSERT_FALSE(refined.ok());
+  EXPECT_NE(refined.error().what().find("levels must be >= 0"), std::string::npos);
+}
+
+TEST(Uniform, NormalsPointOutwardAndAreUnit) {
+  subdiv::UniformOptions options;
+  options.levels = 2;
+  options.computeNormals = true;
+  auto refined = subdiv::refineUniform(icosahedron(), options);
+  ASSERT_TRUE(refined.ok());
+  ASSERT_EQ(refined->normals.size(), refined->positions.size());
+  for (std::size_t v = 0; v < refined->positions.size(); ++v) {
+    EXPECT_NEAR(glm::length(refined->normals[v]), 1.0, 1e-14);
+    // A convex, origin-centred solid: the outward normal points away from the origin.
+    EXPECT_GT(glm::dot(refined->normals[v], glm::normalize(refined->positions[v])), 0.9);
+  }
+}
+
+}  // namespace
