@@ -29,23 +29,47 @@ class RecordingImporter final : public OpenMesh::IO::ImporterT<PolyMesh> {
   explicit RecordingImporter(PolyMesh& mesh) : Base(mesh) {}
 
   OpenMesh::VertexHandle add_vertex(const OpenMesh::Vec3f& p) override {
-    positions.emplace_back(p[0], p[1], p[2]);
-    return Base::add_vertex(p);
+    return record(Base::add_vertex(p), Vec3d(p[0], p[1], p[2]));
   }
   OpenMesh::VertexHandle add_vertex(const OpenMesh::Vec3d& p) override {
-    positions.emplace_back(p[0], p[1], p[2]);
-    return Base::add_vertex(p);
+    return record(Base::add_vertex(p), Vec3d(p[0], p[1], p[2]));
+  }
+  // The PLY reader adds vertices without a point and sets it afterwards (as float:
+  // BaseImporter has no double set_point, so PLY coordinates arrive rounded to float).
+  OpenMesh::VertexHandle add_vertex() override { return record(Base::add_vertex(), Vec3d(0.0)); }
+  void set_point(OpenMesh::VertexHandle vh, const OpenMesh::Vec3f& p) override {
+    if (const Index mine = ours(vh); mine != kInvalidIndex) positions[mine] = Vec3d(p[0], p[1], p[2]);
+    Base::set_point(vh, p);
   }
   OpenMesh::FaceHandle add_face(const VHandles& corners) override {
-    std::vector<long long> face;
+    std::vector<Index> face;
     face.reserve(corners.size());
-    for (const auto& vh : corners) face.push_back(vh.idx());
+    for (const auto& vh : corners) face.push_back(ours(vh));
     faces.push_back(std::move(face));
     return Base::add_face(corners);
   }
 
   std::vector<Vec3d> positions;
-  std::vector<std::vector<long long>> faces;
+  std::vector<std::vector<Index>> faces;  ///< kInvalidIndex for a handle the reader never added
+
+ private:
+  // OpenMesh's importer adds vertices of its own (duplicates for complex faces), so its
+  // handle indices are mapped to the reader's vertex order explicitly.
+  OpenMesh::VertexHandle record(OpenMesh::VertexHandle vh, const Vec3d& p) {
+    if (vh.idx() >= 0) {
+      if (static_cast<std::size_t>(vh.idx()) >= handleToVertex_.size())
+        handleToVertex_.resize(static_cast<std::size_t>(vh.idx()) + 1, kInvalidIndex);
+      handleToVertex_[static_cast<std::size_t>(vh.idx())] = static_cast<Index>(positions.size());
+    }
+    positions.push_back(p);
+    return vh;
+  }
+  Index ours(OpenMesh::VertexHandle vh) const {
+    return vh.idx() >= 0 && static_cast<std::size_t>(vh.idx()) < handleToVertex_.size()
+               ? handleToVertex_[static_cast<std::size_t>(vh.idx())]
+               : kInvalidIndex;
+  }
+  std::vector<Index> handleToVertex_;
 };
 
 /// Silences OpenMesh's stderr chatter (complex-edge warnings) while a read runs.
@@ -87,12 +111,9 @@ Expected<TriangleMesh> readWithOpenMesh(const std::filesystem::path& path) {
     const auto& face = importer.faces[f];
     if (face.size() < 3)
       return InputError{name, "face " + std::to_string(f), "face has " + std::to_string(face.size()) + " vertices"};
-    std::vector<Index> corners;
-    for (long long v : face) {
-      if (v < 0 || v >= static_cast<long long>(mesh.positions.size()))
-        return InputError{name, "face " + std::to_string(f), "vertex index " + std::to_string(v) + " out of range"};
-      corners.push_back(static_cast<Index>(v));
-    }
+    const std::vector<Index>& corners = face;
+    for (Index v : face)
+      if (v == kInvalidIndex) return InputError{name, "face " + std::to_string(f), "face refers to an unknown vertex"};
     if (face.size() > 3) ++mesh.polygonsTriangulated;
     for (std::size_t i = 1; i + 1 < corners.size(); ++i) {
       mesh.triangles.push_back({corners[0], corners[i], corners[i + 1]});

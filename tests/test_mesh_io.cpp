@@ -1,0 +1,674 @@
+// Mesh input/output: OBJ forms, tags and errors; glTF (hand-built files: external buffer,
+// data URI, GLB; node transforms; u8/u16/u32 and non-indexed; broken inputs); writers
+// round-trip; atomic writes; sameFile.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <functional>
+#include <fstream>
+#include <limits>
+#include <numbers>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "loopbound/mesh/io.h"
+#include "loopbound/mesh/validate.h"
+
+namespace fs = std::filesystem;
+using namespace loopbound;
+using json = nlohmann::json;
+
+namespace {
+
+class TempDir : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("loopbound_mesh_io_" + std::to_string(::getpid()) + "_" + info->test_suite_name() + "_" + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::permissions(dir_, fs::perms::owner_all, fs::perm_options::add, ec);
+    fs::remove_all(dir_, ec);
+  }
+  fs::path write(const std::string& name, const std::string& contents) const {
+    const fs::path p = dir_ / name;
+    std::ofstream(p, std::ios::binary) << contents;
+    return p;
+  }
+  static std::string slurp(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return {std::istreambuf_iterator<char>(in), {}};
+  }
+  std::vector<std::string> listDir() const {
+    std::vector<std::string> names;
+    for (const auto& e : fs::directory_iterator(dir_)) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+  }
+  fs::path dir_;
+};
+
+// ---------------------------------------------------------------- OBJ
+
+using ObjTest = TempDir;
+
+const char* kSquareVerts =
+    "v 0 0 0\n"
+    "v 1 0 0\n"
+    "v 1 1 0\n"
+    "v 0 1 0\n";
+
+TEST_F(ObjTest, FaceFormsAllGiveTheSameTriangles) {
+  const std::string body = std::string(kSquareVerts) + "vt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\n";
+  const char* forms[] = {"f 1 2 3\n", "f 1/1 2/2 3/3\n", "f 1//1 2//1 3//1\n", "f 1/1/1 2/2/1 3/3/1\n",
+                         "f -4 -3 -2\n", "f -4/-3 -3/-2 -2/-1\n", "f -4//-1 -3//-1 -2//-1\n"};
+  for (const char* form : forms) {
+    auto mesh = readMesh(write("forms.obj", body + form));
+    ASSERT_TRUE(mesh.ok()) << form << ": " << mesh.error().what();
+    ASSERT_EQ(mesh->numTriangles(), 1u) << form;
+    EXPECT_EQ(mesh->triangles[0], (Triangle{0, 1, 2})) << form;
+    EXPECT_EQ(mesh->numVertices(), 4u);
+  }
+}
+
+TEST_F(ObjTest, NegativeIndicesAreRelativeToTheVerticesSoFar) {
+  auto mesh = readMesh(write("neg.obj", std::string(kSquareVerts) +
+                                            "f -4 -3 -1\n"        // 0 1 3
+                                            "v 2 0 0\nv 2 1 0\n"  // 4, 5
+                                            "f -4 -2 -1\n"        // 2 4 5
+                                            "f 2 -2 3\n"));       // 1 4 2
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  ASSERT_EQ(mesh->numTriangles(), 3u);
+  EXPECT_EQ(mesh->triangles[0], (Triangle{0, 1, 3}));
+  EXPECT_EQ(mesh->triangles[1], (Triangle{2, 4, 5}));
+  EXPECT_EQ(mesh->triangles[2], (Triangle{1, 4, 2}));
+}
+
+TEST_F(ObjTest, PolygonsAreFanTriangulatedAndCounted) {
+  auto mesh = readMesh(write("poly.obj", std::string(kSquareVerts) +
+                                             "v 2 0 0\nv 2 1 0\n"
+                                             "# a quad, a triangle and a pentagon\n"
+                                             "f 1 2 3 4\n"
+                                             "f 2 5 3\n"
+                                             "\n"
+                                             "f 1 2 5 6 4\n"));
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  EXPECT_EQ(mesh->polygonsTriangulated, 2u);
+  const std::vector<Triangle> expected = {{0, 1, 2}, {0, 2, 3}, {1, 4, 2}, {0, 1, 4}, {0, 4, 5}, {0, 5, 3}};
+  EXPECT_EQ(mesh->triangles, expected);
+  EXPECT_EQ(mesh->triangleSourceLine, (std::vector<Index>{8, 8, 9, 11, 11, 11}));
+  EXPECT_EQ(mesh->triangleSourceFace, (std::vector<Index>{0, 0, 1, 2, 2, 2}));
+  EXPECT_EQ(mesh->describeTriangle(4), "line 11 (face 4 (input polygon 2))");
+}
+
+TEST_F(ObjTest, IgnorableStatementsCommentsAndCrlf) {
+  const std::string lf =
+      "# header comment\n"
+      "mtllib scene.mtl\n"
+      "o thing\n"
+      "g group1 group2\n"
+      "s off\n"
+      "usemtl stone\n"
+      "v 0 0 0   # trailing comment\n"
+      "v 1.5e0 0 0\n"
+      "v +0 1 -0.0\n"
+      "v 0 0 1 1\n"           // w = 1
+      "v 0 1 1 0.5 0.5 0.5\n"  // vertex colour
+      "vt 0.5\n"
+      "vn 0 0 1\n"
+      "vp 0.1 0.2\n"
+      "\t\n"
+      "l 1 2\n"
+      "p 3\n"
+      "s 1\n"
+      "f 1 2 3\n"
+      "f 1 3 4\n";
+  std::string crlf;
+  for (char c : lf) crlf += c == '\n' ? std::string("\r\n") : std::string(1, c);
+  auto a = readMesh(write("lf.obj", lf));
+  auto b = readMesh(write("crlf.obj", crlf));
+  ASSERT_TRUE(a.ok()) << a.error().what();
+  ASSERT_TRUE(b.ok()) << b.error().what();
+  EXPECT_EQ(a->positions, b->positions);
+  EXPECT_EQ(a->triangles, b->triangles);
+  ASSERT_EQ(a->numVertices(), 5u);
+  EXPECT_EQ(a->positions[1], Vec3d(1.5, 0, 0));
+  EXPECT_EQ(a->positions[2], Vec3d(0, 1, 0));
+  EXPECT_EQ(a->triangles, (std::vector<Triangle>{{0, 1, 2}, {0, 2, 3}}));
+}
+
+TEST_F(ObjTest, DecimalCoordinatesReadExactlyAsStrtod) {
+  // from_chars must round like strtod (correctly rounded) for every digit string.
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> dist(-1e3, 1e3);
+  std::ostringstream text;
+  std::vector<double> expected;
+  for (int i = 0; i < 300; ++i) {
+    char buffer[64];
+    std::snprintf(buffer, sizeof buffer, "%.*g", 6 + i % 12, dist(rng));
+    text << "v " << buffer << " " << buffer << "e-5 " << buffer << "E+3\n";
+    expected.push_back(std::strtod(buffer, nullptr));
+    expected.push_back(std::strtod((std::string(buffer) + "e-5").c_str(), nullptr));
+    expected.push_back(std::strtod((std::string(buffer) + "E+3").c_str(), nullptr));
+  }
+  text << "f 1 2 3\n";
+  auto mesh = readMesh(write("digits.obj", text.str()));
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  for (std::size_t v = 0; v < mesh->numVertices(); ++v)
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(mesh->positions[v][k], expected[3 * v + k]) << v;
+}
+
+TEST_F(ObjTest, OpenSubdivTags) {
+  auto mesh = readMesh(write("tags.obj", std::string(kSquareVerts) +
+                                             "f 1 2 3 4\n"
+                                             "t crease 2/1/0 0 1 2.5\n"
+                                             "t crease 4/2/0 1 2 2 3 1.0 10\n"
+                                             "t crease 4/1/0 3 0 0 2 -1\n"  // negative clamps to 0
+                                             "t corner 1/1/0 3 4\n"
+                                             "t corner 2/2/0 0 1 0.5 0.25\n"
+                                             "t interpolateboundary 1/0/0 1\n"
+                                             "t creasemethod 0/0/1 chaikin\n"
+                                             "t facevaryinginterpolateboundary 1/0/0 2\n"));
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  const auto& tags = mesh->tags;
+  ASSERT_EQ(tags.creases.size(), 5u);
+  auto crease = [&](std::size_t i, Index a, Index b, float s) {
+    EXPECT_EQ(tags.creases[i].v0, a) << i;
+    EXPECT_EQ(tags.creases[i].v1, b) << i;
+    EXPECT_EQ(tags.creases[i].sharpness, s) << i;
+  };
+  crease(0, 0, 1, 2.5f);
+  crease(1, 1, 2, 1.0f);
+  crease(2, 2, 3, 10.0f);
+  crease(3, 3, 0, 0.0f);
+  crease(4, 0, 2, 0.0f);
+  ASSERT_EQ(tags.corners.size(), 3u);
+  EXPECT_EQ(tags.corners[0].vertex, 3u);
+  EXPECT_EQ(tags.corners[0].sharpness, 4.0f);
+  EXPECT_EQ(tags.corners[1].vertex, 0u);
+  EXPECT_EQ(tags.corners[1].sharpness, 0.5f);
+  EXPECT_EQ(tags.corners[2].vertex, 1u);
+  EXPECT_EQ(tags.corners[2].sharpness, 0.25f);
+  EXPECT_EQ(tags.interpolateBoundary, 1);
+  EXPECT_EQ(tags.creaseMethod, 1);
+}
+
+struct BadObj {
+  const char* name;
+  std::string text;
+  Index line;
+  const char* messagePart;
+};
+
+TEST_F(ObjTest, ErrorsNameTheLine) {
+  const std::string v = kSquareVerts;  // lines 1-4
+  const BadObj cases[] = {
+      {"unknown statement", v + "f 1 2 3\ncurv 0 1 2\n", 6, "unknown OBJ statement 'curv'"},
+      {"malformed coordinate", "v 0 0 0\nv 1 x 0\n", 2, "malformed number 'x'"},
+      {"trailing junk in number", "v 0 0 0\nv 1 2 3abc\n", 2, "malformed number '3abc'"},
+      {"too few coordinates", "v 0 0\n", 1, "needs 3 coordinates"},
+      {"rational vertex", "v 0 0 0 2\n", 1, "w != 1"},
+      {"index zero", v + "f 0 1 2\n", 5, "index 0"},
+      {"relative index too far back", v + "f -5 1 2\n", 5, "points before the first vertex"},
+      {"malformed index", v + "f 1 2 3x\n", 5, "malformed vertex index '3x'"},
+      {"two-vertex face", v + "f 1 2\n", 5, "at least 3 vertices"},
+      {"too many slashes", v + "f 1/1/1/1 2 3\n", 5, "more than two '/'"},
+      {"empty normal index", v + "vt 0 0\nf 1/1/ 2/1/ 3/1/\n", 6, "empty normal index"},
+      {"relative normal out of range", v + "f 1//-1 2//-1 3//-1\n", 5, "before the first normal"},
+      {"unsupported tag", v + "f 1 2 3\nt hole 1/0/0 0\n", 6, "tag 'hole' is not supported"},
+      {"tag argument count", v + "f 1 2 3\nt crease 2/1/0 0 1\n", 6, "declares 3 arguments but has 2"},
+      {"crease with odd ints", v + "f 1 2 3\nt crease 3/1/0 0 1 2 1\n", 6, "vertex pairs"},
+      {"malformed tag counts", v + "f 1 2 3\nt crease 2-1-0 0 1 1\n", 6, "malformed tag counts"},
+      {"negative tag vertex", v + "f 1 2 3\nt corner 1/1/0 -1 1\n", 6, "names vertex -1"},
+      {"bad interpolateboundary", v + "f 1 2 3\nt interpolateboundary 1/0/0 7\n", 6, "0, 1 or 2"},
+  };
+  for (const BadObj& c : cases) {
+    const fs::path p = write("bad.obj", c.text);
+    auto mesh = readMesh(p);
+    ASSERT_FALSE(mesh.ok()) << c.name;
+    EXPECT_EQ(mesh.error().file, p.string()) << c.name;
+    EXPECT_EQ(mesh.error().element, "line " + std::to_string(c.line)) << c.name << ": " << mesh.error().what();
+    EXPECT_NE(mesh.error().message.find(c.messagePart), std::string::npos) << c.name << ": " << mesh.error().what();
+  }
+}
+
+TEST_F(ObjTest, MissingFileAndUnknownExtension) {
+  auto missing = readMesh(dir_ / "nope.obj");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.error().what().find("nope.obj"), std::string::npos);
+  auto unknown = readMesh(write("mesh.xyz", "v 0 0 0\n"));
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.error().message.find("unknown mesh format"), std::string::npos);
+  auto directory = readMesh(dir_);
+  EXPECT_FALSE(directory.ok());
+  // Case-insensitive extension.
+  auto upper = readMesh(write("UPPER.OBJ", std::string(kSquareVerts) + "f 1 2 3\n"));
+  EXPECT_TRUE(upper.ok());
+}
+
+// ---------------------------------------------------------------- glTF (hand-built)
+
+std::string base64(const std::string& bytes) {
+  static const char* table = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  std::size_t i = 0;
+  for (; i + 2 < bytes.size(); i += 3) {
+    const unsigned n = (static_cast<unsigned char>(bytes[i]) << 16) | (static_cast<unsigned char>(bytes[i + 1]) << 8) |
+                       static_cast<unsigned char>(bytes[i + 2]);
+    out += {table[n >> 18], table[(n >> 12) & 63], table[(n >> 6) & 63], table[n & 63]};
+  }
+  if (i + 1 == bytes.size()) {
+    const unsigned n = static_cast<unsigned char>(bytes[i]) << 16;
+    out += {table[n >> 18], table[(n >> 12) & 63], '=', '='};
+  } else if (i + 2 == bytes.size()) {
+    const unsigned n = (static_cast<unsigned char>(bytes[i]) << 16) | (static_cast<unsigned char>(bytes[i + 1]) << 8);
+    out += {table[n >> 18], table[(n >> 12) & 63], table[(n >> 6) & 63], '='};
+  }
+  return out;
+}
+
+template <class T>
+void appendRaw(std::string& out, T value) {
+  char b[sizeof(T)];
+  std::memcpy(b, &value, sizeof(T));
+  out.append(b, sizeof(T));
+}
+
+/// A glTF document under construction: one buffer, accessors appended as needed.
+struct GltfBuilder {
+  json doc = {{"asset", {{"version", "2.0"}}}};
+  std::string bin;
+
+  int addView(const std::string& bytes, int stride = 0) {
+    while (bin.size() % 4) bin += '\0';
+    json view = {{"buffer", 0}, {"byteOffset", bin.size()}, {"byteLength", bytes.size()}};
+    if (stride) view["byteStride"] = stride;
+    bin += bytes;
+    doc["bufferViews"].push_back(view);
+    return static_cast<int>(doc["bufferViews"].size() - 1);
+  }
+  int addAccessor(int view, int componentType, const char* type, std::size_t count) {
+    doc["accessors"].push_back({{"bufferView", view}, {"componentType", componentType}, {"type", type}, {"count", count}});
+    return static_cast<int>(doc["accessors"].size() - 1);
+  }
+  int addPositions(const std::vector<std::array<float, 3>>& points) {
+    std::string bytes;
+    for (const auto& p : points)
+      for (float c : p) appendRaw(bytes, c);
+    return addAccessor(addView(bytes), 5126, "VEC3", points.size());
+  }
+  /// componentType 5121 (u8), 5123 (u16) or 5125 (u32).
+  int addIndices(const std::vector<std::uint32_t>& indices, int componentType) {
+    std::string bytes;
+    for (std::uint32_t i : indices) {
+      if (componentType == 5121) appendRaw(bytes, static_cast<std::uint8_t>(i));
+      if (componentType == 5123) appendRaw(bytes, static_cast<std::uint16_t>(i));
+      if (componentType == 5125) appendRaw(bytes, i);
+    }
+    return addAccessor(addView(bytes), componentType, "SCALAR", indices.size());
+  }
+  /// Adds mesh {one primitive} and returns its index.
+  int addMesh(int positions, int indices = -1, int mode = -1) {
+    json primitive = {{"attributes", {{"POSITION", positions}}}};
+    if (indices >= 0) primitive["indices"] = indices;
+    if (mode >= 0) primitive["mode"] = mode;
+    doc["meshes"].push_back({{"primitives", json::array({primitive})}});
+    return static_cast<int>(doc["meshes"].size() - 1);
+  }
+  int addNode(json node) {
+    doc["nodes"].push_back(std::move(node));
+    return static_cast<int>(doc["nodes"].size() - 1);
+  }
+  void setScene(std::vector<int> roots) {
+    doc["scenes"] = json::array({{{"nodes", roots}}});
+    doc["scene"] = 0;
+  }
+
+  std::string gltfWithUri(const std::string& uri) const {
+    json d = doc;
+    d["buffers"] = json::array({{{"byteLength", bin.size()}, {"uri", uri}}});
+    return d.dump();
+  }
+  std::string gltfEmbedded() const { return gltfWithUri("data:application/octet-stream;base64," + base64(bin)); }
+  std::string glb() const {
+    json d = doc;
+    d["buffers"] = json::array({{{"byteLength", bin.size()}}});
+    std::string text = d.dump();
+    while (text.size() % 4) text += ' ';
+    std::string data = bin;
+    while (data.size() % 4) data += '\0';
+    std::string out;
+    appendRaw(out, std::uint32_t{0x46546C67});
+    appendRaw(out, std::uint32_t{2});
+    appendRaw(out, static_cast<std::uint32_t>(12 + 8 + text.size() + 8 + data.size()));
+    appendRaw(out, static_cast<std::uint32_t>(text.size()));
+    appendRaw(out, std::uint32_t{0x4E4F534A});
+    out += text;
+    appendRaw(out, static_cast<std::uint32_t>(data.size()));
+    appendRaw(out, std::uint32_t{0x004E4942});
+    out += data;
+    return out;
+  }
+};
+
+using GltfTest = TempDir;
+
+// Two triangles of a unit square; vertex 0 and 3 duplicated (as at a UV seam).
+const std::vector<std::array<float, 3>> kSeamPoints = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+
+TEST_F(GltfTest, IndexTypesAndContainers) {
+  for (int componentType : {5121, 5123, 5125}) {
+    GltfBuilder b;
+    const int pos = b.addPositions(kSeamPoints);
+    const int idx = b.addIndices({0, 1, 2, 3, 4, 5}, componentType);
+    b.setScene({b.addNode({{"mesh", b.addMesh(pos, idx)}})});
+    const std::string tag = "type " + std::to_string(componentType);
+    std::ofstream(dir_ / "buf.bin", std::ios::binary) << b.bin;
+    for (const fs::path& p : {write("ext.gltf", b.gltfWithUri("buf.bin")), write("emb.gltf", b.gltfEmbedded()),
+                              write("bin.glb", b.glb())}) {
+      auto welded = readMesh(p);
+      ASSERT_TRUE(welded.ok()) << tag << " " << p << ": " << welded.error().what();
+      EXPECT_EQ(welded->numVertices(), 4u) << tag << p;  // seam closed by the weld
+      EXPECT_EQ(welded->triangles, (std::vector<Triangle>{{0, 1, 2}, {0, 2, 3}})) << tag << p;
+      EXPECT_EQ(welded->positions[3], Vec3d(0, 1, 0));
+      auto raw = readMesh(p, ReadOptions{.weldGltfVertices = false});
+      ASSERT_TRUE(raw.ok());
+      EXPECT_EQ(raw->numVertices(), 6u) << tag << p;
+      EXPECT_EQ(raw->triangles, (std::vector<Triangle>{{0, 1, 2}, {3, 4, 5}})) << tag << p;
+    }
+  }
+}
+
+TEST_F(GltfTest, NonIndexedPrimitiveAndMinusZeroWeld) {
+  GltfBuilder b;
+  auto points = kSeamPoints;
+  points[3] = {-0.0f, 0.0f, -0.0f};  // same point as vertex 0
+  b.setScene({b.addNode({{"mesh", b.addMesh(b.addPositions(points))}})});
+  auto mesh = readMesh(write("flat.glb", b.glb()));
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  EXPECT_EQ(mesh->numVertices(), 4u);
+  EXPECT_EQ(mesh->triangles, (std::vector<Triangle>{{0, 1, 2}, {0, 2, 3}}));
+}
+
+TEST_F(GltfTest, NodeTransformsThroughTheHierarchy) {
+  GltfBuilder b;
+  const int mesh = b.addMesh(b.addPositions({{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}));
+  const double h = std::sqrt(0.5);
+  // child: T(1,2,3) R(90 deg about z) S(2); parent: T(10,0,0). p -> parent * T R S p.
+  const int child = b.addNode({{"mesh", mesh}, {"translation", {1, 2, 3}}, {"rotation", {0, 0, h, h}}, {"scale", {2, 2, 2}}});
+  const int parent = b.addNode({{"translation", {10, 0, 0}}, {"children", {child}}});
+  // A column-major matrix: x scaled by 3, then translated by (0, 0, -5); mirrors (det < 0)
+  // through y -> -y, which must flip the winding.
+  const int mirrored = b.addNode({{"mesh", mesh}, {"matrix", {3, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1, 0, 0, 0, -5, 1}}});
+  b.setScene({parent, mirrored});
+  auto result = readMesh(write("xf.gltf", b.gltfEmbedded()));
+  ASSERT_TRUE(result.ok()) << result.error().what();
+  ASSERT_EQ(result->numVertices(), 6u);
+  // R z90: (x, y, z) -> (-y, x, z).
+  const Vec3d expected[6] = {{11, 4, 3}, {9, 2, 3}, {11, 2, 5}, {3, 0, -5}, {0, -1, -5}, {0, 0, -4}};
+  for (int i = 0; i < 6; ++i)
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(result->positions[i][k], expected[i][k], 1e-12) << i << " " << k;
+  EXPECT_EQ(result->triangles[0], (Triangle{0, 1, 2}));
+  EXPECT_EQ(result->triangles[1], (Triangle{3, 5, 4}));  // flipped
+}
+
+TEST_F(GltfTest, OnlyTheDefaultSceneIsRead) {
+  GltfBuilder b;
+  const int m = b.addMesh(b.addPositions(kSeamPoints));
+  const int n0 = b.addNode({{"mesh", m}});
+  const int n1 = b.addNode({{"mesh", m}, {"translation", {5, 0, 0}}});
+  b.doc["scenes"] = json::array({{{"nodes", {n0}}}, {{"nodes", {n0, n1}}}});
+  b.doc["scene"] = 1;
+  auto both = readMesh(write("s1.glb", b.glb()));
+  ASSERT_TRUE(both.ok()) << both.error().what();
+  EXPECT_EQ(both->numTriangles(), 4u);
+  b.doc.erase("scene");  // no default: scene 0
+  auto first = readMesh(write("s0.glb", b.glb()));
+  ASSERT_TRUE(first.ok()) << first.error().what();
+  EXPECT_EQ(first->numTriangles(), 2u);
+}
+
+struct BadGltf {
+  const char* name;
+  std::function<void(GltfBuilder&)> breakIt;
+  const char* elementPart;
+  const char* messagePart;
+};
+
+TEST_F(GltfTest, BrokenInputsAreErrorsNamingTheElement) {
+  const BadGltf cases[] = {
+      {"lines primitive", [](GltfBuilder& b) { b.doc["meshes"][0]["primitives"][0]["mode"] = 1; }, "mesh 0 primitive 0",
+       "not TRIANGLES"},
+      {"no POSITION", [](GltfBuilder& b) { b.doc["meshes"][0]["primitives"][0]["attributes"].erase("POSITION"); },
+       "mesh 0 primitive 0", "no POSITION"},
+      {"accessor past its view", [](GltfBuilder& b) { b.doc["accessors"][0]["count"] = 7; }, "accessor 0",
+       "past the end of buffer view"},
+      {"POSITION not VEC3", [](GltfBuilder& b) { b.doc["accessors"][0]["type"] = "VEC2"; }, "accessor 0", "type"},
+      {"float indices", [](GltfBuilder& b) { b.doc["accessors"][1]["componentType"] = 5126; }, "accessor 1",
+       "component type"},
+      {"index out of range", [](GltfBuilder& b) { b.bin[b.doc["bufferViews"][1]["byteOffset"].get<std::size_t>()] = 9; },
+       "accessor 1", "out of range"},
+      {"index count not a multiple of 3", [](GltfBuilder& b) { b.doc["accessors"][1]["count"] = 5; },
+       "mesh 0 primitive 0", "multiple of 3"},
+      {"missing mesh", [](GltfBuilder& b) { b.doc["nodes"][0]["mesh"] = 4; }, "", "mesh"},
+  };
+  for (const BadGltf& c : cases) {
+    GltfBuilder b;
+    const int pos = b.addPositions(kSeamPoints);
+    const int idx = b.addIndices({0, 1, 2, 3, 4, 5}, 5123);
+    b.setScene({b.addNode({{"mesh", b.addMesh(pos, idx)}})});
+    c.breakIt(b);
+    const fs::path p = write("bad.glb", b.glb());
+    auto mesh = readMesh(p);
+    ASSERT_FALSE(mesh.ok()) << c.name;
+    EXPECT_EQ(mesh.error().file, p.string()) << c.name;
+    EXPECT_NE(mesh.error().element.find(c.elementPart), std::string::npos) << c.name << ": " << mesh.error().what();
+    EXPECT_NE(mesh.error().what().find(c.messagePart), std::string::npos) << c.name << ": " << mesh.error().what();
+  }
+}
+
+TEST_F(GltfTest, MissingExternalBufferIsAnError) {
+  GltfBuilder b;
+  b.setScene({b.addNode({{"mesh", b.addMesh(b.addPositions(kSeamPoints))}})});
+  auto mesh = readMesh(write("nobuf.gltf", b.gltfWithUri("does_not_exist.bin")));
+  ASSERT_FALSE(mesh.ok());
+  EXPECT_NE(mesh.error().what().find("nobuf.gltf"), std::string::npos);
+  auto garbage = readMesh(write("garbage.glb", "this is not a glb file"));
+  EXPECT_FALSE(garbage.ok());
+}
+
+// ---------------------------------------------------------------- writers
+
+TriangleMesh randomTorusLikeMesh(unsigned seed) {
+  // A closed 8x6 grid on a torus with random (not representable in float) coordinates.
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> jitter(-1e-3, 1e-3);
+  TriangleMesh mesh;
+  const int nu = 8, nv = 6;
+  for (int i = 0; i < nu; ++i)
+    for (int j = 0; j < nv; ++j) {
+      const double u = 2 * std::numbers::pi * i / nu, v = 2 * std::numbers::pi * j / nv;
+      mesh.positions.emplace_back((2 + std::cos(v)) * std::cos(u) + jitter(rng),
+                                  (2 + std::cos(v)) * std::sin(u) + jitter(rng), std::sin(v) + jitter(rng));
+      mesh.normals.push_back(glm::normalize(Vec3d(std::cos(v) * std::cos(u), std::cos(v) * std::sin(u), std::sin(v))));
+    }
+  auto id = [&](int i, int j) { return static_cast<Index>(((i + nu) % nu) * nv + (j + nv) % nv); };
+  for (int i = 0; i < nu; ++i)
+    for (int j = 0; j < nv; ++j) {
+      mesh.triangles.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      mesh.triangles.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  return mesh;
+}
+
+/// Extreme doubles that only the double-precision writers (OBJ, PLY) can carry.
+TriangleMesh withExtremeCoordinates(TriangleMesh mesh) {
+  mesh.positions[5] = Vec3d(std::numeric_limits<double>::denorm_min(), -0.0, 1e300);
+  mesh.positions[6] = Vec3d(std::numeric_limits<double>::max(), 1.0 / 3.0, -std::numeric_limits<double>::min());
+  return mesh;
+}
+
+using WriterTest = TempDir;
+
+TEST_F(WriterTest, ObjRoundTripsExactlyWithTagsAndNormals) {
+  TriangleMesh mesh = withExtremeCoordinates(randomTorusLikeMesh(1));
+  mesh.tags.creases.push_back({0, 1, 2.75f});
+  mesh.tags.corners.push_back({3, 10.0f});
+  mesh.tags.interpolateBoundary = 2;
+  mesh.tags.creaseMethod = 1;
+  const fs::path p = dir_ / "out.obj";
+  ASSERT_TRUE(writeMesh(p, mesh, {.writeNormals = true}).ok());
+  auto back = readMesh(p);
+  ASSERT_TRUE(back.ok()) << back.error().what();
+  EXPECT_EQ(back->positions, mesh.positions);  // bitwise: shortest round-trip digits
+  EXPECT_EQ(back->triangles, mesh.triangles);
+  ASSERT_EQ(back->tags.creases.size(), 1u);
+  EXPECT_EQ(back->tags.creases[0].sharpness, 2.75f);
+  EXPECT_EQ(back->tags.corners[0].vertex, 3u);
+  EXPECT_EQ(back->tags.interpolateBoundary, 2);
+  EXPECT_EQ(back->tags.creaseMethod, 1);
+  // One vn per vertex, faces in v//vn form.
+  const std::string text = slurp(p);
+  std::size_t vn = 0, pos = 0;
+  while ((pos = text.find("\nvn ", pos)) != std::string::npos) ++vn, ++pos;
+  EXPECT_EQ(vn, mesh.numVertices());
+  EXPECT_NE(text.find("\nf 1//1 "), std::string::npos);
+}
+
+TEST_F(WriterTest, PlyStoresDoublesAndReadsBackThroughOpenMeshAtFloatPrecision) {
+  const TriangleMesh mesh = randomTorusLikeMesh(2);
+  for (bool normals : {false, true}) {
+    const fs::path p = dir_ / "out.ply";
+    ASSERT_TRUE(writeMesh(p, mesh, {.writeNormals = normals}).ok());
+    const std::string bytes = slurp(p);
+    EXPECT_EQ(bytes.substr(0, 36), "ply\nformat binary_little_endian 1.0\n");
+    // The payload after the header holds the exact doubles (read here independently).
+    const std::size_t body = bytes.find("end_header\n") + 11;
+    const std::size_t stride = normals ? 6 : 3;
+    ASSERT_EQ(bytes.size(), body + mesh.numVertices() * stride * 8 + mesh.numTriangles() * 13);
+    for (std::size_t v = 0; v < mesh.numVertices(); ++v)
+      for (int k = 0; k < 3; ++k) {
+        double value = 0;
+        std::memcpy(&value, bytes.data() + body + (v * stride + k) * 8, 8);
+        ASSERT_EQ(value, mesh.positions[v][k]);
+      }
+    // OpenMesh's importer interface passes points as float.
+    auto back = readMesh(p);
+    ASSERT_TRUE(back.ok()) << back.error().what();
+    ASSERT_EQ(back->numVertices(), mesh.numVertices());
+    for (std::size_t v = 0; v < mesh.numVertices(); ++v)
+      for (int k = 0; k < 3; ++k)
+        ASSERT_EQ(back->positions[v][k], static_cast<double>(static_cast<float>(mesh.positions[v][k]))) << v;
+    EXPECT_EQ(back->triangles, mesh.triangles) << normals;
+  }
+}
+
+TEST_F(WriterTest, GltfAndGlbRoundTripAtFloatPrecision) {
+  const TriangleMesh mesh = randomTorusLikeMesh(3);
+  for (const char* name : {"out.gltf", "out.glb"}) {
+    const fs::path p = dir_ / name;
+    ASSERT_TRUE(writeMesh(p, mesh, {.writeNormals = true}).ok()) << name;
+    auto back = readMesh(p, ReadOptions{.weldGltfVertices = false});
+    ASSERT_TRUE(back.ok()) << name << ": " << back.error().what();
+    ASSERT_EQ(back->numVertices(), mesh.numVertices());
+    for (std::size_t v = 0; v < mesh.numVertices(); ++v)
+      for (int k = 0; k < 3; ++k)
+        ASSERT_EQ(back->positions[v][k], static_cast<double>(static_cast<float>(mesh.positions[v][k]))) << name << v;
+    EXPECT_EQ(back->triangles, mesh.triangles) << name;
+  }
+  // The JSON, read independently: POSITION min/max are the componentwise extremes of the
+  // float positions; NORMAL present; buffer embedded as a data URI.
+  const json doc = json::parse(slurp(dir_ / "out.gltf"));
+  const auto& primitive = doc["meshes"][0]["primitives"][0];
+  ASSERT_TRUE(primitive["attributes"].contains("NORMAL"));
+  const auto& position = doc["accessors"][primitive["attributes"]["POSITION"].get<int>()];
+  EXPECT_EQ(position["count"], mesh.numVertices());
+  for (int k = 0; k < 3; ++k) {
+    float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+    for (const Vec3d& p : mesh.positions) {
+      lo = std::min(lo, static_cast<float>(p[k]));
+      hi = std::max(hi, static_cast<float>(p[k]));
+    }
+    EXPECT_EQ(position["min"][k].get<double>(), static_cast<double>(lo)) << k;
+    EXPECT_EQ(position["max"][k].get<double>(), static_cast<double>(hi)) << k;
+  }
+  EXPECT_EQ(doc["buffers"][0]["uri"].get<std::string>().rfind("data:application/octet-stream;base64,", 0), 0u);
+}
+
+TEST_F(WriterTest, FailuresLeaveNoPartialFileAndKeepTheDestination) {
+  const TriangleMesh mesh = randomTorusLikeMesh(4);
+  // Normals requested but absent: refused before anything is written.
+  TriangleMesh noNormals = mesh;
+  noNormals.normals.clear();
+  const fs::path existing = write("keep.obj", "original contents\n");
+  EXPECT_FALSE(writeMesh(existing, noNormals, {.writeNormals = true}).ok());
+  EXPECT_EQ(slurp(existing), "original contents\n");
+  // The destination is a directory: rename fails after the temporary was written.
+  fs::create_directory(dir_ / "adir.obj");
+  EXPECT_FALSE(writeMesh(dir_ / "adir.obj", mesh).ok());
+  EXPECT_TRUE(fs::is_directory(dir_ / "adir.obj"));
+  EXPECT_TRUE(fs::is_empty(dir_ / "adir.obj"));
+  // Missing directory.
+  EXPECT_FALSE(writeMesh(dir_ / "no" / "such" / "dir.ply", mesh).ok());
+  // Out-of-range index: refused, no output.
+  TriangleMesh broken = mesh;
+  broken.triangles[0][1] = 999;
+  EXPECT_FALSE(writeMesh(dir_ / "broken.glb", broken).ok());
+  // Unknown extension.
+  EXPECT_FALSE(writeMesh(dir_ / "x.stl", mesh).ok());
+  EXPECT_EQ(listDir(), (std::vector<std::string>{"adir.obj", "keep.obj"}));  // no temporaries left
+}
+
+TEST_F(WriterTest, ReadOnlyDirectoryIsRefusedCleanly) {
+  // /proc refuses file creation even for root; a 0555 directory does for other users.
+  const TriangleMesh mesh = randomTorusLikeMesh(5);
+  EXPECT_FALSE(writeMesh("/proc/loopbound_cannot_write_here.obj", mesh).ok());
+  if (::geteuid() == 0) GTEST_SKIP() << "running as root: directory permissions are not enforced";
+  const fs::path ro = dir_ / "ro";
+  fs::create_directory(ro);
+  const fs::path target = ro / "mesh.obj";
+  std::ofstream(target) << "old\n";
+  fs::permissions(ro, fs::perms::owner_read | fs::perms::owner_exec);
+  EXPECT_FALSE(writeMesh(target, mesh).ok());
+  fs::permissions(ro, fs::perms::owner_all);
+  EXPECT_EQ(slurp(target), "old\n");
+  EXPECT_EQ(std::distance(fs::directory_iterator(ro), fs::directory_iterator()), 1);
+}
+
+TEST_F(WriterTest, OverwritesAnExistingFileAtomically) {
+  const TriangleMesh mesh = randomTorusLikeMesh(6);
+  const fs::path p = write("mesh.obj", "old\n");
+  ASSERT_TRUE(writeMesh(p, mesh).ok());
+  auto back = readMesh(p);
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->positions, mesh.positions);
+  EXPECT_EQ(listDir(), (std::vector<std::string>{"mesh.obj"}));
+}
+
+TEST_F(WriterTest, SameFile) {
+  const fs::path a = write("a.obj", "x"), b = write("b.obj", "x");
+  EXPECT_TRUE(sameFile(a, a));
+  EXPECT_TRUE(sameFile(a, dir_ / "." / "a.obj"));
+  fs::create_hard_link(a, dir_ / "hard.obj");
+  EXPECT_TRUE(sameFile(a, dir_ / "hard.obj"));
+  fs::create_symlink(a, dir_ / "sym.obj");
+  EXPECT_TRUE(sameFile(dir_ / "sym.obj", a));
+  EXPECT_FALSE(sameFile(a, b));
+  EXPECT_FALSE(sameFile(a, dir_ / "missing.obj"));
+}
+
+}  // namespace
