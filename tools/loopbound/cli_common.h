@@ -1,0 +1,53 @@
+// Shared plumbing of the subcommands: exit codes, error messages, reading and validating
+// the input, checking the output path before any work is done, timing. No algorithms
+// (STYLE.md #11): those live in the library.
+#pragma once
+
+#include <chrono>
+#include <filesystem>
+#include <string>
+
+#include "loopbound/core/expected.h"
+#include "loopbound/mesh/mesh.h"
+#include "loopbound/mesh/validate.h"
+
+namespace loopbound::cli {
+
+/// Process exit codes (README "CLI"): 0 success; 1 the job failed (an output could not be
+/// written, a requested guarantee cannot be met); 2 bad usage or bad input.
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitFailure = 1;
+inline constexpr int kExitUsage = 2;
+
+/// Prints "loopbound: <file>: <element>: <message>" to stderr and returns kExitUsage.
+int reportInputError(const InputError& error);
+/// Prints "loopbound: <file>: <element>: <message>" to stderr and returns kExitFailure.
+int reportFailure(const InputError& error);
+
+/// Reads `path` (readMesh); a missing or unreadable file is an InputError naming it.
+Expected<TriangleMesh> readInput(const std::filesystem::path& path);
+
+/// readInput followed by validateMesh(options).
+Expected<TriangleMesh> readValidInput(const std::filesystem::path& path,
+                                      const ValidateOptions& options = {});
+
+/// Checks an output path before any expensive work: a supported extension (.obj .ply .gltf
+/// .glb), an existing parent directory, not a directory itself, and not the input file
+/// (sameFile, so also through links or different spellings). O(1) file-system queries.
+Status checkOutputPath(const std::filesystem::path& output, const std::filesystem::path& input);
+
+/// Wall-clock seconds since construction (steady clock).
+class Stopwatch {
+ public:
+  [[nodiscard]] double seconds() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+
+ private:
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+};
+
+/// "0.0123 s" style, 3 significant digits.
+std::string formatSeconds(double seconds);
+
+}  // namespace loopbound::cli

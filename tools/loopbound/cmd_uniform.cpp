@@ -1,0 +1,85 @@
+// `loopbound uniform IN -o OUT --levels L [--no-limit] [--normals]`: read, validate, refine
+// uniformly with Loop's rules (subdiv/uniform.h, identical to OpenSubdiv), write. Prints
+// the triangle count and the times to stderr. No error bound is claimed for the output.
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "cli_common.h"
+#include "commands.h"
+#include "loopbound/mesh/io.h"
+#include "loopbound/subdiv/uniform.h"
+#include "progress.h"
+
+namespace loopbound::cli {
+namespace {
+
+struct UniformCommandOptions {
+  std::string input;
+  std::string output;
+  int levels = 1;
+  bool noLimit = false;
+  bool normals = false;
+};
+
+int runUniform(const UniformCommandOptions& options) {
+  const Stopwatch total;
+  if (Status usable = checkOutputPath(options.output, options.input); !usable)
+    return reportInputError(usable.error());
+
+  Progress progress;
+  progress.stage("reading " + options.input);
+  const Stopwatch readTime;
+  Expected<TriangleMesh> input = readValidInput(options.input);
+  if (!input) return reportInputError(input.error());
+  const double readSeconds = readTime.seconds();
+
+  progress.stage("refining to level " + std::to_string(options.levels));
+  const Stopwatch refineTime;
+  subdiv::UniformOptions uniform;
+  uniform.levels = options.levels;
+  uniform.projectToLimit = !options.noLimit;
+  uniform.computeNormals = options.normals;
+  Expected<TriangleMesh> refined = subdiv::refineUniform(*input, uniform);
+  if (!refined) return reportInputError(refined.error());
+  const double refineSeconds = refineTime.seconds();
+
+  progress.stage("writing " + options.output);
+  const Stopwatch writeTime;
+  WriteOptions write;
+  write.writeNormals = options.normals;
+  if (Status written = writeMesh(options.output, *refined, write); !written)
+    return reportFailure(written.error());
+  const double writeSeconds = writeTime.seconds();
+  progress.clear();
+
+  std::fprintf(stderr,
+               "loopbound: %s: %zu triangles, %zu vertices (level %d, %s) in %s (read %s, refine "
+               "%s, write %s)\n",
+               options.output.c_str(), refined->numTriangles(), refined->numVertices(),
+               options.levels, options.noLimit ? "control points" : "limit positions",
+               formatSeconds(total.seconds()).c_str(), formatSeconds(readSeconds).c_str(),
+               formatSeconds(refineSeconds).c_str(), formatSeconds(writeSeconds).c_str());
+  return kExitOk;
+}
+
+}  // namespace
+
+Command registerUniform(CLI::App& parent) {
+  auto options = std::make_shared<UniformCommandOptions>();
+  CLI::App* command = parent.add_subcommand(
+      "uniform", "Uniform Loop refinement (as OpenSubdiv), vertices at the limit; no bound claimed");
+  command->add_option("IN", options->input, "Input mesh (.obj .gltf .glb .off .ply .stl)")->required();
+  command->add_option("-o,--output", options->output, "Output mesh (.obj .ply .gltf .glb)")->required();
+  command->add_option("-l,--levels", options->levels, "Number of Loop subdivision steps")
+      ->required()
+      ->check(CLI::Range(0, 12));
+  command->add_flag("--no-limit", options->noLimit,
+                    "Keep the refined control points instead of projecting them to the limit");
+  command->add_flag("--normals", options->normals, "Write unit limit-surface normals");
+  return {command, [options] { return runUniform(*options); }};
+}
+
+}  // namespace loopbound::cli
