@@ -66,7 +66,12 @@ double normUp(double m0, double m1, double m2) {
 
 }  // namespace
 
-PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator estimator) {
+namespace {
+
+/// The signed enclosure [lo_c, hi_c] of (x - T)_c for the net given by `x(i, c)`, with the
+/// rounding term of the header comment already added. O(m) per coordinate.
+template <class Net>
+void signedEnclosure(const ValenceTable& table, const Net& x, double lo[3], double hi[3]) {
   const int m = table.numControlPoints;
   const double* du = table.domainU;
   const double* dv = table.domainV;
@@ -77,17 +82,17 @@ PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator est
   const double u2 = du[2], v2 = dv[2];
 
   // Per coordinate: x0, the linear part (a1, a2) of l, the running sums and B.
-  double x0[3], a1[3], a2[3], lo[3], hi[3], extent[3];
+  double x0[3], a1[3], a2[3], extent[3];
   for (int c = 0; c < 3; ++c) {
-    x0[c] = net[0][c];
-    a1[c] = net[1][c] - x0[c];
-    const double e2 = net[2][c] - x0[c];
+    x0[c] = x(0, c);
+    a1[c] = x(1, c) - x0[c];
+    const double e2 = x(2, c) - x0[c];
     a2[c] = (e2 - u2 * a1[c]) / v2;
     lo[c] = 0.0;
     hi[c] = 0.0;
     extent[c] = std::max(std::fabs(a1[c]), std::fabs(e2));
   }
-  double lipschitzSum = 0.0;                                // W
+  double lipschitzSum = 0.0;                                     // W
   double domainExtent = std::max(std::fabs(u2), std::fabs(v2));  // D
   for (int i = 3; i < m; ++i) {
     const double mx = dmax[i], mn = dmin[i];
@@ -95,7 +100,7 @@ PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator est
     lipschitzSum += std::max(std::fabs(mx), std::fabs(mn));
     domainExtent = std::max(domainExtent, std::max(std::fabs(ui), std::fabs(vi)));
     for (int c = 0; c < 3; ++c) {
-      const double e = net[i][c] - x0[c];
+      const double e = x(i, c) - x0[c];
       extent[c] = std::max(extent[c], std::fabs(e));
       const double d = e - a1[c] * ui - a2[c] * vi;
       const double p = d * mx, q = d * mn;
@@ -110,8 +115,6 @@ PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator est
   const double planarMag0 = std::max(std::fabs(pMin0), std::fabs(pMax0));
   const double planarMag1 = std::max(std::fabs(pMin1), std::fabs(pMax1));
   const double g = gamma(2 * m + 20);
-  PatchBound bound;
-  double magnitude[3];
   for (int c = 0; c < 3; ++c) {
     const double p0 = a1[c] * pMin0, q0 = a1[c] * pMax0;
     const double p1 = a2[c] * pMin1, q1 = a2[c] * pMax1;
@@ -122,17 +125,94 @@ PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator est
     const double err =
         g * (2.0 * bigG * (lipschitzSum + 2.0) + abs1 * planarMag0 + abs2 * planarMag1) +
         kUnderflowSlack;
-    double l = lo[c] - err, h = hi[c] + err;
+    lo[c] -= err;
+    hi[c] += err;
+    if (std::isnan(lo[c]) || std::isnan(hi[c])) {  // NaN or inf input: "unbounded"
+      lo[c] = -kInfinity;
+      hi[c] = kInfinity;
+    }
+  }
+}
+
+struct WorldNet {
+  const Vec3d* net;
+  double operator()(int i, int c) const { return net[i][c]; }
+};
+
+struct LocalNet {
+  const double (*y)[3];
+  double operator()(int i, int c) const { return y[i][c]; }
+};
+
+/// SignedFrame (header). Returns false (caller falls back to Signed) on a degenerate frame.
+///
+/// Rigour. x'_i = fl(x_i - x0) = x_i - x0 + eps_i, |eps_ik| <= u |x_i - x0|_k; y_i =
+/// fl(R x'_i) = R x'_i + delta_i, |delta_ic| <= gamma_3 sum_k |R_ck| |x'_ik|. Limit and T
+/// are linear in the net and commute with translations, and a net's limit and T lie in the
+/// convex hull of its points, so (R (x - T))_c = (y-limit - T_y)_c + r_c with
+/// |r_c| <= 2 max_i |delta_ic| + 2 sum_k |R_ck| max_i |eps_ik| <= 2 gamma_5 sum_k |R_ck| X_k
+/// (X_k = max_i |x'_ik|, exact up to 1 + 2u); we add 2 gamma_8 sum_k |R_ck| X_k. Then
+/// |v| <= |R v| / sigma_min(R) and sigma_min(R)^2 = lambda_min(R R^T) >= 1 - eta with
+/// eta >= ||R R^T - I||_2, bounded by the sum of |fl(r_j . r_k) - delta_jk| plus their
+/// rounding (9 gamma_4 max |r_j|^2); 1 / sqrt(1 - eta) <= 1 + eta for eta <= 1/2.
+bool frameBound(const ValenceTable& table, const Vec3d* net, PatchBound& bound) {
+  const int m = table.numControlPoints;
+  const Vec3d x0 = net[0];
+  const Vec3d a = net[1] - x0, b = net[2] - x0;
+  const Vec3d normal = glm::cross(a, b);
+  const double normalLength = glm::length(normal), aLength = glm::length(a);
+  if (!(normalLength > 1e-280 && aLength > 1e-280) || !std::isfinite(normalLength)) return false;
+  const Vec3d e3 = normal / normalLength;
+  const Vec3d e1 = a / aLength;
+  const Vec3d e2 = glm::cross(e3, e1);
+  const Vec3d rows[3] = {e1, e2, e3};
+  double eta = 0.0, rowMax = 0.0;
+  for (int j = 0; j < 3; ++j) {
+    rowMax = std::max(rowMax, glm::dot(rows[j], rows[j]));
+    for (int k = 0; k < 3; ++k) eta += std::fabs(glm::dot(rows[j], rows[k]) - (j == k ? 1.0 : 0.0));
+  }
+  eta = (eta + 9.0 * gamma(4) * rowMax) * (1.0 + 0x1p-50);
+  if (!(eta <= 0.5)) return false;
+
+  double y[kMaxControlPoints][3];
+  double extent[3] = {0.0, 0.0, 0.0};  // X_k
+  for (int i = 0; i < m; ++i) {
+    const Vec3d d = net[i] - x0;
+    for (int k = 0; k < 3; ++k) extent[k] = std::max(extent[k], std::fabs(d[k]));
+    for (int c = 0; c < 3; ++c) y[i][c] = glm::dot(rows[c], d);
+  }
+  double lo[3], hi[3];
+  signedEnclosure(table, LocalNet{y}, lo, hi);
+  double magnitude[3];
+  for (int c = 0; c < 3; ++c) {
+    const double spill = 2.0 * gamma(8) *
+                         (std::fabs(rows[c].x) * extent[0] + std::fabs(rows[c].y) * extent[1] +
+                          std::fabs(rows[c].z) * extent[2]) * (1.0 + 0x1p-50);
+    magnitude[c] = std::max(std::fabs(lo[c]), std::fabs(hi[c])) + spill;
+  }
+  const double norm = normUp(magnitude[0], magnitude[1], magnitude[2]) * (1.0 + eta) *
+                      (1.0 + 0x1p-50);
+  bound.norm = std::isnan(norm) ? kInfinity : norm;
+  for (Interval& component : bound.component) component = Interval(-bound.norm, bound.norm);
+  return true;
+}
+
+}  // namespace
+
+PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator estimator) {
+  PatchBound bound;
+  if (estimator == Estimator::SignedFrame && frameBound(table, net, bound)) return bound;
+  double lo[3], hi[3];
+  signedEnclosure(table, WorldNet{net}, lo, hi);
+  double magnitude[3];
+  for (int c = 0; c < 3; ++c) {
+    double l = lo[c], h = hi[c];
     if (estimator == Estimator::Paper) {
       // The paper's x-error is the gap of the enclosure; the exact error is 0 at the
       // corners, so 0 lies in [l, h] and |x - T| <= h - l. One more rounding: (1 + 2^-50).
       const double width = (h - l) * (1.0 + 0x1p-50);
       l = -width;
       h = width;
-    }
-    if (std::isnan(l) || std::isnan(h)) {  // NaN or inf input: "unbounded", never NaN
-      l = -kInfinity;
-      h = kInfinity;
     }
     bound.component[c] = Interval(l, h);
     magnitude[c] = std::max(std::fabs(l), std::fabs(h));

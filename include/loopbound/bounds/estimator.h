@@ -13,6 +13,14 @@ enum class Estimator {
   Signed,
   /// The paper's form e_c = sum |d_i| (max_i - min_i), plus the planar term.
   Paper,
+  /// Beyond the paper, still certified: the signed form in the frame of the triangle of the
+  /// three corner control points (e3 its normal). The identity is linear in the d_i, so it
+  /// holds in any frame; the d_i of a smooth surface point mostly along the normal, so the
+  /// tangential boxes are thin. The translation/rotation into the frame is rounded and the
+  /// frame is only nearly orthonormal: both are bounded explicitly (estimator.cpp). The norm
+  /// is invariant under rigid motions of the net (to rounding); `component` is [-norm, norm]
+  /// on every world axis. Falls back to Signed when the corner triangle is degenerate.
+  SignedFrame,
 };
 
 /// Certified enclosure of the error vector x(u,v) - T(u,v) over the whole parameter
