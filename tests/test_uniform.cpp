@@ -122,7 +122,8 @@ void expectMatchesOpenSubdiv(const TriangleMesh& mesh, int maxLevel, const std::
     EXPECT_EQ(c.triangles, mesh.triangles.size() << (2 * c.level));
     EXPECT_LE(c.maxRefinedError, kRelativeTolerance * diag);
     EXPECT_LE(c.maxLimitError, kRelativeTolerance * diag);
-    EXPECT_LE(c.maxNormalError, kRelativeTolerance);  // unit vectors
+    EXPECT_LE(c.maxNormalError, kRelativeTolerance);  // unit vectors; well conditioned here
+    EXPECT_LE(c.maxScaledNormalError, kRelativeTolerance * diag);
   }
   std::printf("  %-28s levels 1..%d: max relative error refined %.2e, limit %.2e, normal %.2e\n",
               name.c_str(), maxLevel, worstRefined, worstLimit, worstNormal);

@@ -42,6 +42,20 @@ double maxDistance(const std::vector<Vec3d>& ours, const std::vector<Vec3d>& the
   return worst;
 }
 
+/// Mean length of the edges at each vertex (each half-edge counted at its origin).
+std::vector<double> meanEdgeLength(const TriangleMesh& mesh) {
+  std::vector<double> sum(mesh.positions.size(), 0.0);
+  std::vector<int> count(mesh.positions.size(), 0);
+  for (const Triangle& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) {
+      sum[t[k]] += glm::length(mesh.positions[t[(k + 1) % 3]] - mesh.positions[t[k]]);
+      ++count[t[k]];
+    }
+  for (std::size_t v = 0; v < sum.size(); ++v)
+    if (count[v] > 0) sum[v] /= count[v];
+  return sum;
+}
+
 }  // namespace
 
 Expected<std::vector<UniformLevelComparison>> compareUniformWithOsd(const TriangleMesh& mesh, int maxLevel) {
@@ -120,8 +134,13 @@ Expected<std::vector<UniformLevelComparison>> compareUniformWithOsd(const Triang
       result.maxRefinedError = maxDistance(step->child.positions, farLevel.mesh.positions, childMap);
       result.maxLimitError = maxDistance(ourLimit->positions, far.limitPositions, childMap);
       result.maxNormalError = maxDistance(ourLimit->normals, far.limitNormals, childMap);
+      const std::vector<double> scale = meanEdgeLength(farLevel.mesh);
+      for (std::size_t v = 0; v < childMap.size(); ++v)
+        result.maxScaledNormalError =
+            std::max(result.maxScaledNormalError,
+                     glm::length(ourLimit->normals[v] - far.limitNormals[childMap[v]]) * scale[childMap[v]]);
     } else {
-      result.maxRefinedError = result.maxLimitError = result.maxNormalError = INFINITY;
+      result.maxRefinedError = result.maxLimitError = result.maxNormalError = result.maxScaledNormalError = INFINITY;
     }
     results.push_back(result);
     if (!result.topologyProblem.empty()) break;

@@ -128,6 +128,11 @@ struct UniformLevelComparison {
   double maxRefinedError = 0.0;  ///< max |ours - Far| of refined (Interpolate) positions
   double maxLimitError = 0.0;    ///< max |ours - Far| of limit positions (Limit)
   double maxNormalError = 0.0;   ///< max |ours - Far| of unit limit normals (tan1 x tan2)
+  /// max over vertices of |ours - Far| (unit normals) times the mean length of the vertex's
+  /// edges at this level: the normal's rounding error scales like eps |p| / |tangent| and the
+  /// tangent masks scale with the local edge length, so this is the quantity to compare with
+  /// a tolerance relative to the bounding-box diagonal (like positions).
+  double maxScaledNormalError = 0.0;
   /// Empty if the vertex correspondence is a bijection and maps our triangles onto Far's
   /// with the same orientation; otherwise what differs.
   std::string topologyProblem;
