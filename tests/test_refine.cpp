@@ -1,0 +1,294 @@
+// Adaptive refinement (issue 4) on the bundled closed meshes of data/: the certified bound of
+// every output triangle, balance, watertightness, shared vertices at the exact limit points
+// (against OpenSubdiv), and the guarantee itself sampled with exact OpenSubdiv limit points.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "loopbound/refine/adaptive.h"
+#include "refine_test_util.h"
+
+namespace loopbound::refine {
+namespace {
+
+using testing::bboxDiagonal;
+using testing::expectValidRefinement;
+using testing::loadMesh;
+
+const std::filesystem::path kData = LOOPBOUND_DATA_DIR;
+
+/// Small closed meshes: forced splits (tetrahedron, octahedron, icosahedron: every face has
+/// three extraordinary corners), single extraordinary vertices of valence 3..12, a pole of
+/// valence 32, a regular torus, and the genus-2 demo.
+const std::vector<std::string> kSmallMeshes = {
+    "tetrahedron.obj", "octahedron.obj", "icosahedron.obj", "valence_3.obj", "valence_4.obj",
+    "valence_5.obj",   "valence_7.obj",  "valence_8.obj",   "valence_12.obj", "pole_32.obj",
+    "torus.obj",       "demo.obj"};
+
+struct Refined {
+  TriangleMesh input;
+  RefineResult result;
+  std::vector<NodeInfo> forest;
+  double eps = 0.0;
+};
+
+Refined refineFile(const std::string& name, double epsRelative, RefineOptions options = {}) {
+  Refined r;
+  r.input = loadMesh(kData / name);
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(r.input);
+  EXPECT_TRUE(refiner.ok()) << (refiner.ok() ? "" : refiner.error().what());
+  if (!refiner) return r;
+  EXPECT_DOUBLE_EQ(refiner->boundingBoxDiagonal(), bboxDiagonal(r.input.positions));
+  r.eps = epsRelative * bboxDiagonal(r.input.positions);
+  options.eps = r.eps;
+  r.result = refiner->refine(options, &r.forest);
+  return r;
+}
+
+class RefineSmallMesh : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RefineSmallMesh, MeetsEpsWatertightBalancedSharedVertices) {
+  for (double epsRelative : {0.01, 0.002}) {
+    SCOPED_TRACE("eps " + std::to_string(epsRelative));
+    const Refined r = refineFile(GetParam(), epsRelative);
+    expectValidRefinement(r.input, r.result, r.forest, r.eps);
+  }
+}
+
+TEST_P(RefineSmallMesh, GuaranteeHoldsAtExactLimitSamples) {
+  // eps 1% (coarser for meshes with many faces or a high-valence pole): deep enough to
+  // exercise pieces and balance, shallow enough for a dense OpenSubdiv reference.
+  Refined r;
+  for (double epsRelative : {0.01, 0.02, 0.04}) {
+    r = refineFile(GetParam(), epsRelative);
+    if (r.input.triangles.size() * verify::dyadicGridSize(r.result.maxLevel + 3) <= 3'000'000) break;
+  }
+  ASSERT_TRUE(r.result.met);
+  const double ratio = testing::expectWithinBoundsAgainstOsd(r.input, r.result);
+  RecordProperty("max_measured_over_bound", std::to_string(ratio));
+  EXPECT_GT(ratio, 0.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(Data, RefineSmallMesh, ::testing::ValuesIn(kSmallMeshes),
+                         [](const ::testing::TestParamInfo<std::string>& paramInfo) {
+                           std::string name = paramInfo.param.substr(0, paramInfo.param.find('.'));
+                           for (char& c : name) if (c == '-') c = '_';
+                           return name;
+                         });
+
+TEST(Refine, UsesPiecesAndBalanceSplits) {
+  // A mesh with one extraordinary vertex refines unevenly: there must be leaves with finer
+  // neighbours (pieces), and the forest must contain more than one level.
+  const Refined r = refineFile("valence_12.obj", 0.002);
+  ASSERT_TRUE(r.result.met);
+  EXPECT_LT(r.result.wholeTriangles, r.result.leaves);
+  EXPECT_GT(r.result.mesh.triangles.size(), r.result.leaves);
+  EXPECT_GE(r.result.maxLevel, 2);
+}
+
+TEST(Refine, DeterministicAndThreadIndependent) {
+  const TriangleMesh input = loadMesh(kData / "demo.obj");
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+  ASSERT_TRUE(refiner.ok());
+  RefineOptions options;
+  options.eps = 0.002 * refiner->boundingBoxDiagonal();
+  options.computeNormals = true;
+  options.threads = 1;
+  const RefineResult a = refiner->refine(options);
+  const RefineResult b = refiner->refine(options);
+  options.threads = 2;
+  const RefineResult c = refiner->refine(options);
+  for (const RefineResult* other : {&b, &c}) {
+    EXPECT_EQ(a.mesh.triangles, other->mesh.triangles);
+    EXPECT_EQ(a.mesh.positions, other->mesh.positions);
+    EXPECT_EQ(a.mesh.normals, other->mesh.normals);
+    EXPECT_EQ(a.triangleBound, other->triangleBound);
+    EXPECT_EQ(a.triangleLevel, other->triangleLevel);
+  }
+}
+
+TEST(Refine, ScaledPositionsGiveSameTopology) {
+  // Scaling by 2 is exact in floating point and every bound is homogeneous of degree one,
+  // so with eps scaled too the decisions, hence the output topology, are identical.
+  const TriangleMesh input = loadMesh(kData / "valence_7.obj");
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+  ASSERT_TRUE(refiner.ok());
+  RefineOptions options;
+  options.eps = 0.003 * refiner->boundingBoxDiagonal();
+  const RefineResult a = refiner->refine(options);
+  std::vector<Vec3d> scaled = input.positions;
+  for (Vec3d& p : scaled) p *= 2.0;
+  ASSERT_TRUE(refiner->setPositions(scaled).ok());
+  EXPECT_DOUBLE_EQ(refiner->boundingBoxDiagonal(), 2.0 * bboxDiagonal(input.positions));
+  options.eps *= 2.0;
+  const RefineResult b = refiner->refine(options);
+  EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
+  ASSERT_EQ(a.mesh.positions.size(), b.mesh.positions.size());
+  for (std::size_t v = 0; v < a.mesh.positions.size(); ++v) {
+    EXPECT_EQ(2.0 * a.mesh.positions[v], b.mesh.positions[v]);
+  }
+  // New positions that are not a scaling: still valid output.
+  std::vector<Vec3d> moved = input.positions;
+  for (std::size_t v = 0; v < moved.size(); ++v) moved[v].z += 0.05 * std::sin(static_cast<double>(v));
+  ASSERT_TRUE(refiner->setPositions(moved).ok());
+  std::vector<NodeInfo> forest;
+  TriangleMesh movedMesh = input;
+  movedMesh.positions = moved;
+  options.eps = 0.003 * refiner->boundingBoxDiagonal();
+  const RefineResult c = refiner->refine(options, &forest);
+  expectValidRefinement(movedMesh, c, forest, options.eps);
+  // Wrong size and non-finite values are input errors.
+  EXPECT_FALSE(refiner->setPositions(std::span<const Vec3d>(moved.data(), moved.size() - 1)).ok());
+  moved[0].x = std::nan("");
+  EXPECT_FALSE(refiner->setPositions(moved).ok());
+}
+
+TEST(Refine, SmallerEpsGivesNoFewerTriangles) {
+  for (const char* name : {"valence_5.obj", "pole_32.obj", "demo.obj"}) {
+    SCOPED_TRACE(name);
+    std::size_t previous = 0;
+    for (double epsRelative : {0.02, 0.01, 0.005, 0.002, 0.001}) {
+      const Refined r = refineFile(name, epsRelative);
+      EXPECT_TRUE(r.result.met);
+      EXPECT_GE(r.result.mesh.triangles.size(), previous) << "eps " << epsRelative;
+      previous = r.result.mesh.triangles.size();
+    }
+  }
+}
+
+TEST(Refine, TriangleCapIsReported) {
+  const Refined full = refineFile("demo.obj", 0.001);
+  ASSERT_TRUE(full.result.met);
+  RefineOptions options;
+  options.maxTriangles = full.result.mesh.triangles.size() / 3;
+  const Refined capped = refineFile("demo.obj", 0.001, options);
+  EXPECT_FALSE(capped.result.met);
+  EXPECT_EQ(capped.result.shortfall, Shortfall::MaxTriangles);
+  EXPECT_FALSE(capped.result.reason.empty());
+  EXPECT_LE(capped.result.mesh.triangles.size(), options.maxTriangles);
+  EXPECT_LT(capped.result.levelCapUsed, full.result.maxLevel);
+  // Still a valid crack-free mesh with honest bounds, some of which exceed eps.
+  testing::expectClosedManifold(capped.input, capped.result.mesh);
+  testing::expectBalanced(capped.forest);
+  EXPECT_GT(capped.result.maxBound, capped.eps);
+}
+
+TEST(Refine, LevelCapIsReported) {
+  RefineOptions options;
+  options.maxLevel = 1;
+  const Refined r = refineFile("pole_32.obj", 0.0005, options);
+  EXPECT_FALSE(r.result.met);
+  EXPECT_EQ(r.result.shortfall, Shortfall::MaxLevel);
+  EXPECT_LE(r.result.maxLevel, 1);
+  EXPECT_GT(r.result.maxBound, r.eps);
+  testing::expectClosedManifold(r.input, r.result.mesh);
+  testing::expectBalanced(r.forest);
+  // The stored bounds are still certified: check them against exact limit samples.
+  testing::expectWithinBoundsAgainstOsd(r.input, r.result);
+}
+
+TEST(Refine, NormalsAreUnitLimitNormals) {
+  RefineOptions options;
+  options.computeNormals = true;
+  const Refined r = refineFile("valence_8.obj", 0.01, options);
+  ASSERT_EQ(r.result.mesh.normals.size(), r.result.mesh.positions.size());
+  // Reference: OpenSubdiv limit normals of the uniform level holding every output vertex,
+  // matched through the triangles' dyadic parameters.
+  Expected<verify::OsdReference> reference = verify::OsdReference::build(r.input);
+  ASSERT_TRUE(reference.ok());
+  verify::OsdUniformOptions uniform;
+  uniform.levels = r.result.maxLevel + 1;
+  uniform.limit = true;
+  uniform.limitNormals = true;
+  uniform.dyadicGrid = true;
+  const verify::OsdUniformResult dense = reference->refineUniform(uniform);
+  const long N = 1L << uniform.levels;
+  const std::size_t gridSize = verify::dyadicGridSize(uniform.levels);
+  double worst = 1.0;
+  for (std::size_t t = 0; t < r.result.mesh.triangles.size(); ++t) {
+    const TriangleDomain& d = r.result.triangleDomain[t];
+    for (int k = 0; k < 3; ++k) {
+      const long i = std::lround(d.uv[k].x * N), j = std::lround(d.uv[k].y * N);
+      const Index v = dense.dyadicGridVertices[d.face * gridSize + static_cast<std::size_t>(j * (N + 1) - j * (j - 1) / 2 + i)];
+      const Vec3d& ours = r.result.mesh.normals[r.result.mesh.triangles[t][k]];
+      EXPECT_NEAR(glm::length(ours), 1.0, 1e-12);
+      worst = std::min(worst, glm::dot(ours, glm::normalize(dense.limitNormals[v])));
+    }
+  }
+  EXPECT_GT(worst, 1.0 - 1e-9);
+}
+
+TEST(Refine, BothEstimatorsAndParametrizationsAreValid) {
+  const TriangleMesh input = loadMesh(kData / "valence_5.obj");
+  for (auto param : {bounds::Parametrization::Exact, bounds::Parametrization::Uniform}) {
+    Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input, BuildOptions{param});
+    ASSERT_TRUE(refiner.ok());
+    for (auto estimator : {bounds::Estimator::Signed, bounds::Estimator::Paper}) {
+      RefineOptions options;
+      options.eps = 0.01 * refiner->boundingBoxDiagonal();
+      options.estimator = estimator;
+      std::vector<NodeInfo> forest;
+      const RefineResult r = refiner->refine(options, &forest);
+      expectValidRefinement(input, r, forest, options.eps);
+      testing::expectWithinBoundsAgainstOsd(input, r);
+    }
+  }
+}
+
+TEST(Refine, CriterionForcesRefinement) {
+  // A criterion that asks for more refinement on one half of the model: the output there
+  // gets deeper, stays watertight and balanced.
+  const TriangleMesh input = loadMesh(kData / "torus.obj");
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+  ASSERT_TRUE(refiner.ok());
+  RefineOptions options;
+  options.eps = 0.01 * refiner->boundingBoxDiagonal();
+  const RefineResult plain = refiner->refine(options);
+  options.criterion = [](const bounds::PatchBound& bound, const std::array<Vec3d, 3>& tri) {
+    return tri[0].x > 0.0 && bound.norm > 1e-4;
+  };
+  options.maxLevel = 6;
+  std::vector<NodeInfo> forest;
+  const RefineResult r = refiner->refine(options, &forest);
+  EXPECT_GT(r.mesh.triangles.size(), plain.mesh.triangles.size());
+  EXPECT_GT(r.maxLevel, plain.maxLevel);
+  testing::expectClosedManifold(input, r.mesh);
+  testing::expectBalanced(forest);
+}
+
+TEST(Refine, RefusesOpenAndTaggedMeshes) {
+  for (const char* name : {"open/disc.obj", "open/cube_sharp.obj"}) {
+    Expected<TriangleMesh> mesh = readMesh(kData / name);
+    ASSERT_TRUE(mesh.ok());
+    Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(*mesh);
+    EXPECT_FALSE(refiner.ok()) << name;
+    if (!refiner) {
+      EXPECT_NE(refiner.error().message.find("not supported yet"), std::string::npos) << refiner.error().what();
+    }
+  }
+}
+
+TEST(Refine, RefineMeshFromArrays) {
+  // An octahedron from arrays; every face has three valence-4 corners (forced split).
+  const std::vector<Vec3d> positions = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  const std::vector<Triangle> triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4},
+                                           {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  RefineOptions options;
+  options.eps = 0.01;
+  Expected<RefineResult> r = refineMesh(positions, triangles, options);
+  ASSERT_TRUE(r.ok());
+  EXPECT_TRUE(r->met);
+  EXPECT_GE(r->mesh.triangles.size(), 32u);
+  TriangleMesh input;
+  input.positions = positions;
+  input.triangles = triangles;
+  testing::expectClosedManifold(input, r->mesh);
+  // Invalid input is an error value.
+  const std::vector<Triangle> broken = {{0, 2, 4}, {2, 2, 4}};
+  EXPECT_FALSE(refineMesh(positions, broken, options).ok());
+}
+
+}  // namespace
+}  // namespace loopbound::refine
