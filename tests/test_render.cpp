@@ -390,8 +390,6 @@ TEST(Render, WireframeFlatAndColourModesChangeOnlyTheSurface) {
   wire.wireframe = true;
   const auto wired = lr::renderMesh(sphere, camera, wire);
   ASSERT_TRUE(wired.ok());
-  const auto wireByte = static_cast<std::uint8_t>(
-      std::lround(255.0 * 0.31));  // sRGB 0.08 -> at most ~0.3 after encoding
   std::size_t wirePixels = 0;
   for (std::size_t i = 0; i < base->image.numPixels(); ++i) {
     const std::uint8_t* a = base->image.rgb.data() + 3 * i;
@@ -402,7 +400,8 @@ TEST(Render, WireframeFlatAndColourModesChangeOnlyTheSurface) {
     }
     if (std::memcmp(a, b, 3) != 0) {
       ++wirePixels;
-      EXPECT_LE(b[0], wireByte);
+      // The (dark) wire colour is blended in: every channel gets darker.
+      for (int k = 0; k < 3; ++k) EXPECT_LT(b[k], a[k]);
     }
   }
   EXPECT_GT(wirePixels, 20u);
@@ -439,6 +438,37 @@ TEST(Render, WireframeFlatAndColourModesChangeOnlyTheSurface) {
   const auto bounded = lr::renderMesh(sphere, camera, byBound, {{}, bounds});
   ASSERT_TRUE(bounded.ok()) << bounded.error().what();
   EXPECT_NE(bounded->image.rgb, base->image.rgb);
+}
+
+TEST(Render, WiresOfLargeTrianglesHaveTheWireColour) {
+  // Two triangles filling much of the image: their diagonal and border are drawn opaque
+  // in the wire colour, the interior is untouched.
+  lb::TriangleMesh square;
+  square.positions = {{-1, -1, 0}, {1, -1, 0}, {1, 1, 0}, {-1, 1, 0}};
+  square.triangles = {{0, 1, 2}, {0, 2, 3}};
+  lr::Camera camera = testCamera(64, 48);
+  camera.eye = {0, 0, 3};
+  lr::RenderOptions options;
+  options.wireframe = true;
+  const auto result = lr::renderMesh(square, camera, options);
+  ASSERT_TRUE(result.ok());
+  const lr::Rgb wire = options.wireframeColor;
+  std::size_t opaque = 0;
+  for (std::size_t i = 0; i < result->image.numPixels(); ++i) {
+    const std::uint8_t* px = result->image.rgb.data() + 3 * i;
+    if (std::abs(px[0] - std::lround(255 * wire.r)) <= 1 &&
+        std::abs(px[1] - std::lround(255 * wire.g)) <= 1 &&
+        std::abs(px[2] - std::lround(255 * wire.b)) <= 1)
+      ++opaque;
+  }
+  // The diagonal alone crosses ~27 pixel rows of the square (side 2 at depth 3: 2 f / 3 px).
+  EXPECT_GT(opaque, 27u);
+  EXPECT_LT(opaque, 400u);
+  // The pixel a quarter along the other diagonal is inside a triangle, far from every edge.
+  const lr::Projection inside = camera.project({-0.4, -0.4 + 0.8, 0});
+  const std::uint8_t* px = result->image.pixel(static_cast<int>(inside.pixel.x),
+                                               static_cast<int>(inside.pixel.y));
+  EXPECT_GT(px[1], 100);
 }
 
 TEST(Render, UsesGivenVertexNormalsForSmoothShading) {

@@ -291,7 +291,15 @@ Expected<RenderResult> renderMesh(const TriangleMesh& mesh, const Camera& camera
               const Vec3f& h = shading.altitudes[t];
               const float edgeDistance = std::min({b0 * h[0], b1 * h[1], b2 * h[2]});
               const float depth = rayHit.ray.tfar * glm::dot(dir, forward);
-              if (edgeDistance < halfWire * depth * inverseFocal) color = wireColor;
+              const float halfWireWorld = halfWire * depth * inverseFocal;
+              if (edgeDistance < halfWireWorld) {
+                // Triangles only a few wire widths tall would be all wire: fade their
+                // wires so dense regions read as darker, not as solid ink.
+                const float smallestAltitude = std::min({h[0], h[1], h[2]});
+                const float alpha =
+                    std::clamp(smallestAltitude / (12.0f * halfWireWorld), 0.3f, 1.0f);
+                color = alpha * wireColor + (1.0f - alpha) * color;
+              }
             }
             sum += color;
           }

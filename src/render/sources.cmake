@@ -4,3 +4,4 @@ target_sources(loopbound_render PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/render.cpp
   ${CMAKE_CURRENT_LIST_DIR}/png.cpp
   ${CMAKE_CURRENT_LIST_DIR}/closest_point.cpp)
+target_sources(loopbound_render PRIVATE ${CMAKE_CURRENT_LIST_DIR}/view_dependent.cpp)
