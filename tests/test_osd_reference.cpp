@@ -1,0 +1,233 @@
+// The OpenSubdiv reference itself: Bfr's triangle parametrization mapped to our corner
+// order, Bfr against exact limit points (Far PrimvarRefiner::Limit at the dyadic vertices of
+// a deep uniform level), the dyadic structure against our child convention, derivatives,
+// and thread safety.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <random>
+#include <string>
+
+#include <tbb/parallel_for.h>
+
+#include "loopbound/subdiv/uniform.h"
+#include "loopbound/verify/osd_reference.h"
+
+namespace {
+
+using loopbound::Index;
+using loopbound::TriangleMesh;
+using loopbound::Vec2d;
+using loopbound::Vec3d;
+namespace verify = loopbound::verify;
+
+double boundingBoxDiagonal(const TriangleMesh& mesh) {
+  Vec3d lo(INFINITY), hi(-INFINITY);
+  for (const Vec3d& p : mesh.positions) {
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
+  }
+  return glm::length(hi - lo);
+}
+
+/// Double pyramid over an n-gon (poles of valence n, equator valence 4), perturbed with a
+/// fixed seed so that no symmetry hides a wrong weight.
+TriangleMesh bipyramid(int n, unsigned seed) {
+  TriangleMesh m;
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> d(-0.05, 0.05);
+  for (int i = 0; i < n; ++i) {
+    const double a = 2 * std::numbers::pi * i / n;
+    m.positions.push_back({std::cos(a) + d(rng), std::sin(a) + d(rng), d(rng)});
+  }
+  m.positions.push_back({d(rng), d(rng), 1.2});
+  m.positions.push_back({d(rng), d(rng), -0.8});
+  const Index top = n, bottom = n + 1;
+  for (int i = 0; i < n; ++i) {
+    const Index a = i, b = (i + 1) % n;
+    m.triangles.push_back({a, b, top});
+    m.triangles.push_back({b, a, bottom});
+  }
+  return m;
+}
+
+/// An m x n torus grid split along diagonals: every vertex regular (valence 6).
+TriangleMesh regularTorus(int m, int n) {
+  TriangleMesh mesh;
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < n; ++j) {
+      const double u = 2 * std::numbers::pi * i / m, v = 2 * std::numbers::pi * j / n;
+      mesh.positions.push_back({(2 + 0.7 * std::cos(v)) * std::cos(u), (2 + 0.7 * std::cos(v)) * std::sin(u),
+                                0.7 * std::sin(v) + 0.05 * std::cos(3 * u)});
+    }
+  auto id = [&](int i, int j) { return static_cast<Index>(((i + m) % m) * n + (j + n) % n); };
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < n; ++j) {
+      mesh.triangles.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      mesh.triangles.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  return mesh;
+}
+
+TEST(OsdReference, DyadicGridLayout) {
+  EXPECT_EQ(verify::dyadicGridSize(0), 3u);
+  EXPECT_EQ(verify::dyadicGridSize(1), 6u);
+  EXPECT_EQ(verify::dyadicGridSize(3), 45u);
+  const auto uv = verify::dyadicGridCoords(1);
+  ASSERT_EQ(uv.size(), 6u);
+  EXPECT_EQ(uv[0], Vec2d(0.0, 0.0));
+  EXPECT_EQ(uv[1], Vec2d(0.5, 0.0));
+  EXPECT_EQ(uv[2], Vec2d(1.0, 0.0));
+  EXPECT_EQ(uv[3], Vec2d(0.0, 0.5));
+  EXPECT_EQ(uv[4], Vec2d(0.5, 0.5));
+  EXPECT_EQ(uv[5], Vec2d(0.0, 1.0));
+}
+
+/// Corner (u, v) = (0,0), (1,0), (0,1) of face f is its corner a0, a1, a2: Bfr there equals
+/// Far's limit position of that vertex (exact for every valence).
+TEST(OsdReference, BfrCornersAreOurCornerOrder) {
+  const TriangleMesh mesh = bipyramid(7, 1);
+  auto reference = verify::OsdReference::build(mesh);
+  ASSERT_TRUE(reference.ok()) << reference.error().what();
+  verify::OsdUniformOptions options;
+  options.levels = 0;
+  const auto far = reference->refineUniform(options);
+  const double tolerance = 1e-12 * boundingBoxDiagonal(mesh);
+  const Vec2d corners[3] = {{0, 0}, {1, 0}, {0, 1}};
+  for (Index f = 0; f < mesh.triangles.size(); ++f) {
+    std::vector<verify::LimitSample> samples(3);
+    ASSERT_TRUE(reference->sampleFace(f, corners, samples));
+    for (int k = 0; k < 3; ++k)
+      EXPECT_LE(glm::length(samples[k].position - far.limitPositions[mesh.triangles[f][k]]), tolerance)
+          << "face " << f << " corner " << k;
+  }
+}
+
+struct Accuracy {
+  double regular = 0.0, irregular = 0.0;  // max |Bfr - exact| / diagonal
+};
+
+/// Bfr at the dyadic points of level `level` of every base face against the exact limit
+/// positions of Far's level-`level` vertices at those points.
+Accuracy measureBfr(const TriangleMesh& mesh, int level, int approxLevel) {
+  verify::OsdReferenceOptions referenceOptions;
+  referenceOptions.bfrApproxLevelSmooth = approxLevel;
+  referenceOptions.bfrApproxLevelSharp = approxLevel;
+  auto reference = verify::OsdReference::build(mesh, referenceOptions);
+  EXPECT_TRUE(reference.ok());
+  verify::OsdUniformOptions options;
+  options.levels = level;
+  options.dyadicGrid = true;
+  const auto far = reference->refineUniform(options);
+  const auto uv = verify::dyadicGridCoords(level);
+  const std::size_t gridSize = uv.size();
+  EXPECT_EQ(far.dyadicGridVertices.size(), mesh.triangles.size() * gridSize);
+
+  std::vector<int> valence(mesh.positions.size(), 0);
+  for (const auto& t : mesh.triangles)
+    for (Index v : t) ++valence[v];
+  const double diag = boundingBoxDiagonal(mesh);
+  Accuracy accuracy;
+  std::vector<verify::LimitSample> samples(gridSize);
+  for (Index f = 0; f < mesh.triangles.size(); ++f) {
+    EXPECT_TRUE(reference->sampleFace(f, uv, samples));
+    const auto& t = mesh.triangles[f];
+    const bool regular = valence[t[0]] == 6 && valence[t[1]] == 6 && valence[t[2]] == 6;
+    double& worst = regular ? accuracy.regular : accuracy.irregular;
+    for (std::size_t i = 0; i < gridSize; ++i) {
+      const Index v = far.dyadicGridVertices[f * gridSize + i];
+      EXPECT_NE(v, loopbound::kInvalidIndex);
+      worst = std::max(worst, glm::length(samples[i].position - far.limitPositions[v]) / diag);
+    }
+  }
+  return accuracy;
+}
+
+TEST(OsdReference, BfrIsExactOnRegularFaces) {
+  const Accuracy a = measureBfr(regularTorus(8, 6), 4, verify::kBfrMaxApproxLevel);
+  std::printf("  regular torus: max |Bfr - exact limit| / diag = %.2e\n", a.regular);
+  EXPECT_LE(a.regular, 1e-12);
+  EXPECT_EQ(a.irregular, 0.0);  // there are no irregular faces
+}
+
+TEST(OsdReference, BfrAccuracyOnIrregularFaces) {
+  // Documented in osd_reference.h: Bfr refines adaptively approxLevel times around an
+  // extraordinary vertex and closes the remaining corner region (parameter distance below
+  // 2^-approxLevel from the vertex) with a Gregory triangle; everywhere else its sub-patches
+  // are exact box splines. The level-5 dyadic points are therefore exact at approx level 10
+  // (rounding only), while the default level 2 puts many of them into Gregory regions.
+  double worstMax = 0.0, worstDefault = 0.0;
+  for (int n : {3, 4, 5, 7, 8, 12}) {
+    const TriangleMesh mesh = bipyramid(n, 100 + n);
+    const Accuracy atMax = measureBfr(mesh, 5, verify::kBfrMaxApproxLevel);
+    const Accuracy atDefault = measureBfr(mesh, 5, 2);
+    std::printf("  valence %2d: max |Bfr - exact| / diag: approx level 10: %.2e, approx level 2: %.2e\n", n,
+                atMax.irregular, atDefault.irregular);
+    worstMax = std::max(worstMax, atMax.irregular);
+    worstDefault = std::max(worstDefault, atDefault.irregular);
+    // Raising the approximation level must help (the reason the reference raises it).
+    EXPECT_LE(atMax.irregular, atDefault.irregular);
+  }
+  EXPECT_LE(worstMax, 1e-12);
+  EXPECT_GT(worstDefault, 1e-6);  // the default approximation is visibly inexact
+}
+
+/// Dyadic structure vs our child convention: our level-1 midpoint of side k of face f is at
+/// (1/2, 0), (1/2, 1/2), (0, 1/2) for k = 0, 1, 2; at the limit it is Bfr's point there.
+TEST(OsdReference, MidpointsMatchOurChildConvention) {
+  const TriangleMesh mesh = regularTorus(6, 6);
+  loopbound::subdiv::UniformOptions options;
+  options.levels = 1;
+  auto ours = loopbound::subdiv::refineUniform(mesh, options);
+  ASSERT_TRUE(ours.ok());
+  auto reference = verify::OsdReference::build(mesh);
+  ASSERT_TRUE(reference.ok());
+  const double tolerance = 1e-12 * boundingBoxDiagonal(mesh);
+  const Vec2d at[3] = {{0.5, 0.0}, {0.5, 0.5}, {0.0, 0.5}};
+  for (Index f = 0; f < mesh.triangles.size(); ++f) {
+    std::vector<verify::LimitSample> samples(3);
+    ASSERT_TRUE(reference->sampleFace(f, at, samples));
+    const loopbound::Triangle& middle = ours->triangles[4 * f + 3];  // (m12, m20, m01)
+    EXPECT_LE(glm::length(samples[0].position - ours->positions[middle[2]]), tolerance);
+    EXPECT_LE(glm::length(samples[1].position - ours->positions[middle[0]]), tolerance);
+    EXPECT_LE(glm::length(samples[2].position - ours->positions[middle[1]]), tolerance);
+  }
+}
+
+TEST(OsdReference, DerivativesMatchFiniteDifferences) {
+  const TriangleMesh mesh = bipyramid(5, 7);
+  auto reference = verify::OsdReference::build(mesh);
+  ASSERT_TRUE(reference.ok());
+  const double h = 1e-5, diag = boundingBoxDiagonal(mesh);
+  for (Index f = 0; f < mesh.triangles.size(); ++f) {
+    const double u = 0.3, v = 0.25;
+    const auto s = reference->evaluate(f, u, v);
+    const Vec3d du = (reference->evaluate(f, u + h, v).position - reference->evaluate(f, u - h, v).position) / (2 * h);
+    const Vec3d dv = (reference->evaluate(f, u, v + h).position - reference->evaluate(f, u, v - h).position) / (2 * h);
+    EXPECT_LE(glm::length(s.du - du), 1e-6 * diag) << "face " << f;
+    EXPECT_LE(glm::length(s.dv - dv), 1e-6 * diag) << "face " << f;
+  }
+}
+
+TEST(OsdReference, SamplingIsThreadSafe) {
+  const TriangleMesh mesh = bipyramid(9, 3);
+  auto reference = verify::OsdReference::build(mesh);
+  ASSERT_TRUE(reference.ok());
+  const auto uv = verify::dyadicGridCoords(4);
+  const std::size_t numFaces = mesh.triangles.size();
+  std::vector<verify::LimitSample> serial(numFaces * uv.size()), parallel(numFaces * uv.size());
+  for (Index f = 0; f < numFaces; ++f)
+    ASSERT_TRUE(reference->sampleFace(f, uv, std::span(serial).subspan(f * uv.size(), uv.size())));
+  // A fresh reference so that the parallel run also builds the topology cache concurrently.
+  auto fresh = verify::OsdReference::build(mesh);
+  ASSERT_TRUE(fresh.ok());
+  tbb::parallel_for(std::size_t{0}, numFaces, [&](std::size_t f) {
+    fresh->sampleFace(static_cast<Index>(f), uv, std::span(parallel).subspan(f * uv.size(), uv.size()));
+  });
+  for (std::size_t i = 0; i < serial.size(); ++i) ASSERT_EQ(serial[i].position, parallel[i].position) << i;
+}
+
+}  // namespace
