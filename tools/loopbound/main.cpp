@@ -28,6 +28,20 @@ int main(int argc, char** argv) {
   std::vector<Command> commands;
   for (RegisterFunction registerCommand : kCommandRegistry) commands.push_back(registerCommand(app));
 
+  // CLI11 reports a misspelt subcommand as "A subcommand is required"; name it instead.
+  for (int i = 1; i < argc; ++i) {
+    const std::string word = argv[i];
+    if (word.empty() || word[0] == '-') continue;
+    bool known = false;
+    for (const Command& command : commands) known = known || command.app->check_name(word);
+    if (!known) {
+      std::fprintf(stderr, "loopbound: unknown subcommand '%s'\n\n%s", word.c_str(),
+                   app.help().c_str());
+      return kExitUsage;
+    }
+    break;
+  }
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& error) {

@@ -1,0 +1,405 @@
+// End-to-end tests of the `loopbound` executable, run as a subprocess: exit codes, messages on
+// stderr, refusal to overwrite the input, no partial outputs, and the contents of what it
+// writes, checked against independent references (closed-form counts, OpenSubdiv Far, the
+// OBJ text itself) rather than against the library the tool calls.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opensubdiv/far/primvarRefiner.h>
+#include <opensubdiv/far/topologyDescriptor.h>
+
+#include "loopbound/core/version.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path kBinary = fs::path(LOOPBOUND_BINARY_DIR) / "tools" / "loopbound" / "loopbound";
+const fs::path kData = fs::path(LOOPBOUND_DATA_DIR);
+
+struct RunResult {
+  int exitCode = -1;
+  std::string out;
+  std::string err;
+};
+
+std::string readFile(const fs::path& path) {
+  std::ifstream file(path, std::ios::binary);
+  std::ostringstream text;
+  text << file.rdbuf();
+  return text.str();
+}
+
+void writeFile(const fs::path& path, const std::string& text) {
+  std::ofstream file(path, std::ios::binary);
+  file << text;
+}
+
+std::string shellQuote(const std::string& s) {
+  std::string quoted = "'";
+  for (char c : s) quoted += (c == '\'') ? std::string("'\\''") : std::string(1, c);
+  return quoted + "'";
+}
+
+class CliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_TRUE(fs::exists(kBinary)) << "build the loopbound executable first: " << kBinary;
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("loopbound_test_cli_" + std::to_string(getpid()) + "_" + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  /// Runs `loopbound args...` with stdout and stderr captured into files of the temp dir.
+  /// `prefix` is shell code placed before the command (ulimit, trap).
+  RunResult run(const std::vector<std::string>& args, const std::string& prefix = "") {
+    // Built with += only: GCC 12 warns (-Wrestrict, a false positive, PR 105329) on
+    // `"literal" + std::string&&` at -O3.
+    std::string command = prefix;
+    command += "exec ";
+    command += shellQuote(kBinary.string());
+    for (const std::string& arg : args) {
+      command += ' ';
+      command += shellQuote(arg);
+    }
+    const fs::path out = dir_ / ".stdout", err = dir_ / ".stderr";
+    command += " > ";
+    command += shellQuote(out.string());
+    command += " 2> ";
+    command += shellQuote(err.string());
+    std::string shell = "sh -c ";
+    shell += shellQuote(command);
+    const int status = std::system(shell.c_str());
+    RunResult result;
+    result.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    result.out = readFile(out);
+    result.err = readFile(err);
+    fs::remove(out);
+    fs::remove(err);
+    return result;
+  }
+
+  /// Files in the temp dir (names only), to prove that nothing stray was left behind.
+  std::vector<std::string> listDir() const {
+    std::vector<std::string> names;
+    for (const auto& entry : fs::directory_iterator(dir_)) names.push_back(entry.path().filename());
+    std::sort(names.begin(), names.end());
+    return names;
+  }
+
+  fs::path dir_;
+};
+
+/// The `v`, `vn` and `f` records of an OBJ file written by the tool (triangles only).
+struct ObjContents {
+  std::vector<std::array<double, 3>> positions;
+  std::vector<std::array<double, 3>> normals;
+  std::vector<std::array<long, 3>> faces;
+};
+
+ObjContents parseObj(const std::string& text) {
+  ObjContents obj;
+  std::istringstream lines(text);
+  std::string line;
+  while (std::getline(lines, line)) {
+    std::istringstream fields(line);
+    std::string tag;
+    fields >> tag;
+    if (tag == "v" || tag == "vn") {
+      std::array<double, 3> p{};
+      fields >> p[0] >> p[1] >> p[2];
+      (tag == "v" ? obj.positions : obj.normals).push_back(p);
+    } else if (tag == "f") {
+      std::array<long, 3> f{};
+      for (long& index : f) {
+        std::string token;
+        fields >> token;
+        index = std::stol(token.substr(0, token.find('/'))) - 1;
+      }
+      std::string extra;
+      EXPECT_FALSE(fields >> extra) << "not a triangle: " << line;
+      obj.faces.push_back(f);
+    }
+  }
+  return obj;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Usage
+
+TEST_F(CliTest, HelpAndVersionExitZero) {
+  RunResult help = run({"--help"});
+  EXPECT_EQ(help.exitCode, 0) << help.err;
+  EXPECT_NE(help.out.find("info"), std::string::npos) << help.out;
+  EXPECT_NE(help.out.find("uniform"), std::string::npos) << help.out;
+
+  RunResult subHelp = run({"uniform", "--help"});
+  EXPECT_EQ(subHelp.exitCode, 0) << subHelp.err;
+  EXPECT_NE(subHelp.out.find("--levels"), std::string::npos) << subHelp.out;
+
+  RunResult version = run({"--version"});
+  EXPECT_EQ(version.exitCode, 0) << version.err;
+  EXPECT_NE(version.out.find(loopbound::versionString()), std::string::npos) << version.out;
+}
+
+TEST_F(CliTest, BadUsageExitsTwoWithUsage) {
+  RunResult none = run({});
+  EXPECT_EQ(none.exitCode, 2);
+  EXPECT_NE(none.err.find("Usage"), std::string::npos) << none.err;
+
+  RunResult unknown = run({"frobnicate"});
+  EXPECT_EQ(unknown.exitCode, 2);
+  EXPECT_NE(unknown.err.find("frobnicate"), std::string::npos) << unknown.err;
+  EXPECT_NE(unknown.err.find("Usage"), std::string::npos) << unknown.err;
+  EXPECT_TRUE(unknown.out.empty()) << unknown.out;
+
+  const std::string ico = (kData / "icosahedron.obj").string();
+  RunResult missingOutput = run({"uniform", ico, "--levels", "1"});
+  EXPECT_EQ(missingOutput.exitCode, 2);
+  EXPECT_NE(missingOutput.err.find("--output"), std::string::npos) << missingOutput.err;
+
+  for (const char* levels : {"-1", "13", "two"}) {
+    RunResult bad = run({"uniform", ico, "-o", (dir_ / "out.obj").string(), "--levels", levels});
+    EXPECT_EQ(bad.exitCode, 2) << "--levels " << levels << ": " << bad.err;
+  }
+  EXPECT_TRUE(listDir().empty());
+
+  RunResult badFormat = run({"uniform", ico, "-o", (dir_ / "out.xyz").string(), "--levels", "1"});
+  EXPECT_EQ(badFormat.exitCode, 2);
+  EXPECT_NE(badFormat.err.find("out.xyz"), std::string::npos) << badFormat.err;
+  EXPECT_TRUE(listDir().empty());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad input
+
+TEST_F(CliTest, MissingInputFileExitsTwoNamingIt) {
+  const std::string missing = (dir_ / "no_such_mesh.obj").string();
+  for (const std::vector<std::string>& args :
+       {std::vector<std::string>{"info", missing},
+        std::vector<std::string>{"uniform", missing, "-o", (dir_ / "out.obj").string(), "-l", "1"}}) {
+    RunResult result = run(args);
+    EXPECT_EQ(result.exitCode, 2) << args[0];
+    EXPECT_NE(result.err.find("loopbound: " + missing + ": "), std::string::npos) << result.err;
+  }
+  EXPECT_TRUE(listDir().empty());
+}
+
+TEST_F(CliTest, BadObjNamesTheLine) {
+  const fs::path bad = dir_ / "bad.obj";
+  writeFile(bad, "v 0 0 0\nv 1 0 0\nf 1 2 3\n");  // only two vertices: index 3 is out of range
+  RunResult result = run({"uniform", bad.string(), "-o", (dir_ / "out.obj").string(), "-l", "1"});
+  EXPECT_EQ(result.exitCode, 2);
+  EXPECT_NE(result.err.find(bad.string()), std::string::npos) << result.err;
+  EXPECT_NE(result.err.find("line 3"), std::string::npos) << result.err;
+  EXPECT_EQ(listDir(), std::vector<std::string>{"bad.obj"});
+}
+
+TEST_F(CliTest, OpenMeshIsRefusedNotRefinedWrongly) {
+  // Boundaries are not supported by `uniform` yet (issue 5): a clear error, no output.
+  RunResult result = run({"uniform", (kData / "open" / "strip.obj").string(), "-o",
+                          (dir_ / "out.obj").string(), "-l", "1"});
+  EXPECT_EQ(result.exitCode, 2) << result.err;
+  EXPECT_NE(result.err.find("strip.obj"), std::string::npos) << result.err;
+  EXPECT_TRUE(listDir().empty());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Outputs
+
+TEST_F(CliTest, RefusesToOverwriteTheInput) {
+  const fs::path input = dir_ / "in.obj";
+  fs::copy_file(kData / "tetrahedron.obj", input);
+  const std::string before = readFile(input);
+  fs::create_directories(dir_ / "sub");
+  fs::create_symlink(input, dir_ / "link.obj");
+  for (const fs::path& output : {input, dir_ / "sub" / ".." / "in.obj", dir_ / "link.obj"}) {
+    RunResult result = run({"uniform", input.string(), "-o", output.string(), "--levels", "1"});
+    EXPECT_EQ(result.exitCode, 2) << output;
+    EXPECT_NE(result.err.find("overwrite"), std::string::npos) << result.err;
+    EXPECT_EQ(readFile(input), before) << "input modified via " << output;
+  }
+  EXPECT_EQ(listDir(), (std::vector<std::string>{"in.obj", "link.obj", "sub"}));
+}
+
+TEST_F(CliTest, FailingWriteLeavesNoPartialFile) {
+  // Files may not grow beyond 4 KiB (ulimit -f) and SIGXFSZ is ignored, so the write of the
+  // ~250 KB output fails with EFBIG part-way. The command must fail, leave an existing file
+  // of that name untouched and leave no temporary behind.
+  const fs::path output = dir_ / "out.obj";
+  writeFile(output, "previous contents\n");
+  RunResult result = run({"uniform", (kData / "icosahedron.obj").string(), "-o", output.string(),
+                          "--levels", "4"},
+                         "trap '' XFSZ; ulimit -f 4; ");
+  EXPECT_EQ(result.exitCode, 1) << result.err;
+  EXPECT_NE(result.err.find("out.obj"), std::string::npos) << result.err;
+  EXPECT_EQ(readFile(output), "previous contents\n");
+  EXPECT_EQ(listDir(), std::vector<std::string>{"out.obj"});
+}
+
+TEST_F(CliTest, UniformIcosahedronHas20Times4ToTheLTriangles) {
+  for (int levels = 0; levels <= 3; ++levels) {
+    const fs::path output = dir_ / ("ico_" + std::to_string(levels) + ".obj");
+    RunResult result = run({"uniform", (kData / "icosahedron.obj").string(), "-o",
+                            output.string(), "--levels", std::to_string(levels)});
+    ASSERT_EQ(result.exitCode, 0) << result.err;
+    EXPECT_TRUE(result.out.empty()) << "stdout is for data, the report goes to stderr";
+    EXPECT_EQ(result.err.find('\r'), std::string::npos) << "no progress output when not a tty";
+    const long triangles = 20L << (2 * levels);
+    EXPECT_NE(result.err.find(std::to_string(triangles) + " triangles"), std::string::npos)
+        << result.err;
+    const ObjContents obj = parseObj(readFile(output));
+    EXPECT_EQ(static_cast<long>(obj.faces.size()), triangles);
+    EXPECT_EQ(static_cast<long>(obj.positions.size()), triangles / 2 + 2);  // closed, genus 0
+    for (const auto& f : obj.faces)
+      for (long index : f) ASSERT_TRUE(index >= 0 && index < long(obj.positions.size()));
+  }
+}
+
+/// OpenSubdiv's uniform Loop refinement of an OBJ triangle mesh to `levels`, vertices at their
+/// limit positions: the independent reference for what `uniform` writes.
+std::vector<std::array<double, 3>> openSubdivLimit(const ObjContents& input, int levels) {
+  using namespace OpenSubdiv;
+  struct Point {
+    double p[3];
+    void Clear(void* = nullptr) { p[0] = p[1] = p[2] = 0.0; }
+    void AddWithWeight(const Point& s, double w) {
+      for (int c = 0; c < 3; ++c) p[c] += w * s.p[c];
+    }
+  };
+  std::vector<int> vertsPerFace(input.faces.size(), 3), indices;
+  for (const auto& f : input.faces)
+    for (long index : f) indices.push_back(static_cast<int>(index));
+  Far::TopologyDescriptor descriptor;
+  descriptor.numVertices = static_cast<int>(input.positions.size());
+  descriptor.numFaces = static_cast<int>(input.faces.size());
+  descriptor.numVertsPerFace = vertsPerFace.data();
+  descriptor.vertIndicesPerFace = indices.data();
+  using Factory = Far::TopologyRefinerFactory<Far::TopologyDescriptor>;
+  std::unique_ptr<Far::TopologyRefiner> refiner(
+      Factory::Create(descriptor, Factory::Options(Sdc::SCHEME_LOOP, Sdc::Options())));
+  Far::TopologyRefiner::UniformOptions uniform(levels);
+  uniform.fullTopologyInLastLevel = true;
+  refiner->RefineUniform(uniform);
+  std::vector<Point> current(input.positions.size());
+  for (std::size_t v = 0; v < current.size(); ++v)
+    for (int c = 0; c < 3; ++c) current[v].p[c] = input.positions[v][c];
+  Far::PrimvarRefinerReal<double> primvar(*refiner);
+  for (int level = 1; level <= levels; ++level) {
+    std::vector<Point> next(refiner->GetLevel(level).GetNumVertices());
+    primvar.Interpolate(level, current, next);
+    current = std::move(next);
+  }
+  std::vector<Point> limit(current.size());
+  primvar.Limit(current, limit);
+  std::vector<std::array<double, 3>> result;
+  for (const Point& p : limit) result.push_back({p.p[0], p.p[1], p.p[2]});
+  return result;
+}
+
+TEST_F(CliTest, UniformWritesOpenSubdivLimitPositionsAndOutwardNormals) {
+  // Numbering may differ from OpenSubdiv's, so compare as point sets: every written vertex
+  // has an OpenSubdiv limit point within 1e-12 of the bounding-box diagonal, one to one.
+  const fs::path input = kData / "octahedron.obj";
+  const fs::path output = dir_ / "oct.obj";
+  const int levels = 2;
+  RunResult result = run({"uniform", input.string(), "-o", output.string(), "--levels",
+                          std::to_string(levels), "--normals"});
+  ASSERT_EQ(result.exitCode, 0) << result.err;
+  const ObjContents written = parseObj(readFile(output));
+  const auto reference = openSubdivLimit(parseObj(readFile(input)), levels);
+  ASSERT_EQ(written.positions.size(), reference.size());
+  const double diagonal = std::sqrt(12.0);  // the octahedron's bounding box is [-1, 1]^3
+  std::vector<bool> used(reference.size(), false);
+  for (const auto& p : written.positions) {
+    std::size_t best = 0;
+    double bestDistance = INFINITY;
+    for (std::size_t r = 0; r < reference.size(); ++r) {
+      const double d = std::hypot(p[0] - reference[r][0], p[1] - reference[r][1], p[2] - reference[r][2]);
+      if (d < bestDistance) bestDistance = d, best = r;
+    }
+    EXPECT_LE(bestDistance, 1e-12 * diagonal);
+    EXPECT_FALSE(used[best]) << "two written vertices match one limit point";
+    used[best] = true;
+  }
+  // The octahedron is centred at the origin and its limit surface is convex, so the outward
+  // normal at p points away from the origin.
+  ASSERT_EQ(written.normals.size(), written.positions.size());
+  for (std::size_t v = 0; v < written.normals.size(); ++v) {
+    const auto& n = written.normals[v];
+    const auto& p = written.positions[v];
+    EXPECT_NEAR(std::hypot(n[0], n[1], n[2]), 1.0, 1e-6);
+    EXPECT_GT(n[0] * p[0] + n[1] * p[1] + n[2] * p[2], 0.0) << "vertex " << v;
+  }
+
+  // --no-limit keeps the control points: at least the original corners move differently.
+  const fs::path control = dir_ / "oct_control.obj";
+  ASSERT_EQ(run({"uniform", input.string(), "-o", control.string(), "-l", "2", "--no-limit"}).exitCode, 0);
+  const ObjContents controlPoints = parseObj(readFile(control));
+  ASSERT_EQ(controlPoints.positions.size(), written.positions.size());
+  EXPECT_NE(controlPoints.positions, written.positions);
+}
+
+// ---------------------------------------------------------------------------------------------
+// info
+
+TEST_F(CliTest, InfoJsonCountsTetrahedron) {
+  RunResult result = run({"info", (kData / "tetrahedron.obj").string(), "--json"});
+  ASSERT_EQ(result.exitCode, 0) << result.err;
+  const nlohmann::json info = nlohmann::json::parse(result.out);
+  EXPECT_EQ(info["vertices"], 4);
+  EXPECT_EQ(info["triangles"], 4);
+  EXPECT_EQ(info["edges"], 6);
+  EXPECT_EQ(info["boundary_edges"], 0);
+  EXPECT_EQ(info["non_manifold_edges"], 0);
+  EXPECT_EQ(info["non_manifold_vertices"], 0);
+  EXPECT_EQ(info["components"], 1);
+  EXPECT_EQ(info["euler_characteristic"], 2);
+  EXPECT_EQ(info["genus"], 0);
+  EXPECT_EQ(info["valence_histogram"], nlohmann::json({{"3", 4}}));
+  EXPECT_NEAR(info["bbox"]["diagonal"].get<double>(), std::sqrt(12.0), 1e-12);  // [-1, 1]^3
+  EXPECT_EQ(info["valid"], true);
+}
+
+TEST_F(CliTest, InfoTextAndOtherTopologies) {
+  RunResult torus = run({"info", (kData / "torus.obj").string()});
+  ASSERT_EQ(torus.exitCode, 0) << torus.err;
+  EXPECT_NE(torus.out.find("Euler characteristic:  0 (genus 1)"), std::string::npos) << torus.out;
+  EXPECT_NE(torus.out.find("valid:                 yes"), std::string::npos) << torus.out;
+
+  RunResult demo = run({"info", (kData / "demo.obj").string(), "--json"});
+  ASSERT_EQ(demo.exitCode, 0) << demo.err;
+  EXPECT_EQ(nlohmann::json::parse(demo.out)["genus"], 2);
+
+  RunResult strip = run({"info", (kData / "open" / "strip.obj").string(), "--json"});
+  ASSERT_EQ(strip.exitCode, 0) << strip.err;
+  const nlohmann::json open = nlohmann::json::parse(strip.out);
+  // 12 x 3 grid: boundary 2 * (11 + 2) edges and as many vertices; genus undefined.
+  EXPECT_EQ(open["boundary_edges"], 26);
+  EXPECT_EQ(open["boundary_vertices"], 26);
+  EXPECT_EQ(open["genus"], nullptr);
+
+  RunResult creased = run({"info", (kData / "open" / "cube_sharp.obj").string(), "--json"});
+  ASSERT_EQ(creased.exitCode, 0) << creased.err;
+  EXPECT_EQ(nlohmann::json::parse(creased.out)["crease_edges"], 12);
+  EXPECT_EQ(nlohmann::json::parse(creased.out)["corner_vertices"], 8);
+}
+
+}  // namespace
