@@ -21,6 +21,7 @@
 #include "loopbound/render/camera.h"
 #include "loopbound/render/closest_point.h"
 #include "loopbound/render/render.h"
+#include "loopbound/render/view_dependent.h"
 
 namespace lb = loopbound;
 namespace lr = loopbound::render;
@@ -663,4 +664,97 @@ TEST(ClosestPoint, BadMeshesAreErrors) {
   const auto result = lr::ClosestPointQuery::build(broken);
   ASSERT_FALSE(result.ok());
   EXPECT_NE(result.error().what().find("triangle 2"), std::string::npos);
+}
+
+// ---- View-dependent refinement (Sec. 5.1) -------------------------------------------------
+
+namespace {
+
+// A bound whose component box is [-m_c, m_c] and whose norm exceeds the box's by `excess`
+// (the refiner's round-off slack goes to the norm only).
+lb::bounds::PatchBound makeBound(Vec3d magnitude, double excess) {
+  lb::bounds::PatchBound b;
+  for (int c = 0; c < 3; ++c) b.component[c] = lb::Interval(-magnitude[c], magnitude[c]);
+  b.norm = glm::length(magnitude) + excess;
+  return b;
+}
+
+}  // namespace
+
+TEST(ViewDependent, ScreenBoundDominatesProjectedErrorVectors) {
+  const lr::Camera camera = lr::frameBoundingBox({-1, -1, -1}, {1, 1, 1}, 320, 240);
+  std::mt19937 rng(41);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int checked = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const Vec3d centre{u(rng), u(rng), u(rng)};
+    const double size = 0.2 * (u(rng) + 1.1);
+    const std::array<Vec3d, 3> tri = {centre + size * Vec3d{u(rng), u(rng), u(rng)},
+                                      centre + size * Vec3d{u(rng), u(rng), u(rng)},
+                                      centre + size * Vec3d{u(rng), u(rng), u(rng)}};
+    const Vec3d magnitude = 0.05 * Vec3d{u(rng) + 1.0, u(rng) + 1.0, u(rng) + 1.0};
+    const double excess = 0.01 * (u(rng) + 1.0);
+    const lb::bounds::PatchBound bound = makeBound(magnitude, excess);
+    const double pixels = lr::screenSpaceErrorBound(camera, bound, tri);
+    ASSERT_TRUE(std::isfinite(pixels));
+    // Points of the triangle moved by error vectors the bound allows (box corners and
+    // random box points, plus a ball of the excess): their image moves at most `pixels`.
+    for (int k = 0; k < 60; ++k) {
+      double a = (u(rng) + 1.0) / 2.0, b = (u(rng) + 1.0) / 2.0;
+      if (a + b > 1.0) {
+        a = 1.0 - a;
+        b = 1.0 - b;
+      }
+      const Vec3d q = tri[0] + a * (tri[1] - tri[0]) + b * (tri[2] - tri[0]);
+      Vec3d d = k < 8 ? Vec3d{k & 1 ? 1.0 : -1.0, k & 2 ? 1.0 : -1.0, k & 4 ? 1.0 : -1.0}
+                      : Vec3d{u(rng), u(rng), u(rng)};
+      d *= magnitude;
+      Vec3d ball{u(rng), u(rng), u(rng)};
+      if (glm::length(ball) > 0.0) d += excess * glm::normalize(ball);
+      const lr::Projection from = camera.project(q), to = camera.project(q + d);
+      ASSERT_GT(from.depth, 0.0);
+      ASSERT_GT(to.depth, 0.0);
+      const bool visible = from.pixel.x >= 0 && from.pixel.x <= camera.width &&
+                           from.pixel.y >= 0 && from.pixel.y <= camera.height;
+      if (pixels == 0.0) {
+        EXPECT_FALSE(visible);  // declared invisible: really outside the image
+        continue;
+      }
+      EXPECT_LE(glm::length(to.pixel - from.pixel), pixels);
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 10000);
+}
+
+TEST(ViewDependent, ErrorAlongTheViewRayCostsLittle) {
+  // A small triangle at the image centre facing the camera: an error purely along the view
+  // direction barely moves its image, an error across it moves it fully (the paper's
+  // projection of (e_x, e_y, e_z) into the view plane).
+  lr::Camera camera = testCamera(800, 600);  // eye (0, 0, 4), looking down -z
+  const std::array<Vec3d, 3> tri = {Vec3d{-0.01, -0.01, 0}, Vec3d{0.01, -0.01, 0},
+                                    Vec3d{0, 0.01, 0}};
+  const double e = 0.01;
+  const double along = lr::screenSpaceErrorBound(camera, makeBound({0, 0, e}, 0.0), tri);
+  const double across = lr::screenSpaceErrorBound(camera, makeBound({e, 0, 0}, 0.0), tri);
+  const double lipschitz = e * camera.focalLengthPixels() / 4.0;  // |d| f / z at the centre
+  EXPECT_NEAR(across, lipschitz, 0.02 * lipschitz);
+  EXPECT_LT(along, 0.05 * across);
+  EXPECT_GT(along, 0.0);
+
+  // Outside the frustum: may stay coarse (0); reaching the eye plane: no finite bound.
+  const std::array<Vec3d, 3> behind = {Vec3d{0, 0, 6}, Vec3d{0.1, 0, 6}, Vec3d{0, 0.1, 6}};
+  EXPECT_EQ(lr::screenSpaceErrorBound(camera, makeBound({e, e, e}, 0.0), behind), 0.0);
+  const std::array<Vec3d, 3> crossing = {Vec3d{0, 0, 3.95}, Vec3d{0.1, 0, 4.05},
+                                         Vec3d{0, 0.1, 4.0}};
+  EXPECT_EQ(lr::screenSpaceErrorBound(camera, makeBound({e, e, e}, 0.0), crossing),
+            lb::kInfinity);
+  lb::bounds::PatchBound unbounded = makeBound({e, e, e}, 0.0);
+  unbounded.norm = lb::kInfinity;
+  EXPECT_EQ(lr::screenSpaceErrorBound(camera, unbounded, tri), lb::kInfinity);
+
+  // The criterion splits exactly when the bound exceeds the pixel budget.
+  const auto criterion = lr::screenSpaceCriterion(camera, 0.5 * (along + across));
+  EXPECT_FALSE(criterion(makeBound({0, 0, e}, 0.0), tri));
+  EXPECT_TRUE(criterion(makeBound({e, 0, 0}, 0.0), tri));
 }
