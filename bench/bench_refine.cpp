@@ -1,0 +1,293 @@
+// Whole adaptive refine path (bounds, tree, balance, crack-free pieces, limit vertices) in
+// output triangles per second per core, against OpenSubdiv uniform refinement with limit
+// projection (Far::TopologyRefiner + PrimvarRefinerReal<double> + Limit) in the same run, at
+// the first uniform level whose *measured* error meets the same eps (the strongest honest
+// baseline, issue 4). The measured error of uniform level L: the largest distance between
+// exact limit points (Far limit positions at the dyadic points of level L + 2 of every input
+// face) and the level-L limit mesh at the same parameters.
+//
+// Run: bench_refine [--benchmark_filter=...]. A table of triangle and time ratios is printed
+// first (stderr); the Google Benchmark entries follow.
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opensubdiv/far/primvarRefiner.h>
+#include <opensubdiv/far/topologyDescriptor.h>
+#include <opensubdiv/far/topologyRefinerFactory.h>
+
+#include "loopbound/mesh/io.h"
+#include "loopbound/mesh/validate.h"
+#include "loopbound/refine/adaptive.h"
+#include "loopbound/verify/osd_reference.h"
+
+namespace {
+
+using namespace loopbound;
+namespace Far = OpenSubdiv::Far;
+namespace Sdc = OpenSubdiv::Sdc;
+
+struct Point {
+  double x = 0, y = 0, z = 0;
+  void Clear(void* = nullptr) { x = y = z = 0; }
+  void AddWithWeight(const Point& p, double w) {
+    x += w * p.x;
+    y += w * p.y;
+    z += w * p.z;
+  }
+};
+
+struct BenchMesh {
+  std::string name;
+  TriangleMesh mesh;
+  double diagonal = 0.0;
+};
+
+std::vector<BenchMesh>& meshes() {
+  static std::vector<BenchMesh> list = [] {
+    std::vector<BenchMesh> out;
+    const std::vector<std::filesystem::path> paths = {
+        std::filesystem::path(LOOPBOUND_DATA_DIR) / "demo.obj",
+        std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / "fuze.obj",
+        std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / "koala_600.obj",
+        std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / "bumpy.obj",
+    };
+    for (const auto& p : paths) {
+      if (!std::filesystem::exists(p)) continue;
+      Expected<TriangleMesh> m = readMesh(p);
+      if (!m || !validateMesh(*m)) continue;
+      BenchMesh b;
+      b.name = p.stem().string();
+      b.mesh = std::move(*m);
+      Vec3d lo(kInfinity), hi(-kInfinity);
+      for (const Vec3d& x : b.mesh.positions) {
+        lo = glm::min(lo, x);
+        hi = glm::max(hi, x);
+      }
+      b.diagonal = glm::length(hi - lo);
+      out.push_back(std::move(b));
+    }
+    return out;
+  }();
+  return list;
+}
+
+const double kEpsPercent[] = {0.5, 0.2, 0.1};
+
+std::unique_ptr<Far::TopologyRefiner> makeOsdRefiner(const TriangleMesh& mesh, int level) {
+  std::vector<int> counts(mesh.triangles.size(), 3);
+  std::vector<int> indices;
+  for (const Triangle& t : mesh.triangles) indices.insert(indices.end(), {int(t[0]), int(t[1]), int(t[2])});
+  Far::TopologyDescriptor desc;
+  desc.numVertices = static_cast<int>(mesh.positions.size());
+  desc.numFaces = static_cast<int>(mesh.triangles.size());
+  desc.numVertsPerFace = counts.data();
+  desc.vertIndicesPerFace = indices.data();
+  Sdc::Options sdc;
+  sdc.SetVtxBoundaryInterpolation(Sdc::Options::VTX_BOUNDARY_EDGE_ONLY);
+  using Factory = Far::TopologyRefinerFactory<Far::TopologyDescriptor>;
+  std::unique_ptr<Far::TopologyRefiner> refiner(Factory::Create(desc, Factory::Options(Sdc::SCHEME_LOOP, sdc)));
+  Far::TopologyRefiner::UniformOptions uniform(level);
+  uniform.fullTopologyInLastLevel = true;
+  refiner->RefineUniform(uniform);
+  return refiner;
+}
+
+/// OSD uniform refinement to `level` with limit projection; returns output triangles.
+std::size_t osdUniform(const TriangleMesh& mesh, int level, bool includeTopology,
+                       Far::TopologyRefiner* prebuilt, std::vector<Point>& buffer, std::vector<Point>& limit) {
+  std::unique_ptr<Far::TopologyRefiner> owned;
+  Far::TopologyRefiner* refiner = prebuilt;
+  if (includeTopology || !refiner) {
+    owned = makeOsdRefiner(mesh, level);
+    refiner = owned.get();
+  }
+  buffer.resize(static_cast<std::size_t>(refiner->GetNumVerticesTotal()));
+  for (std::size_t v = 0; v < mesh.positions.size(); ++v)
+    buffer[v] = {mesh.positions[v].x, mesh.positions[v].y, mesh.positions[v].z};
+  Far::PrimvarRefinerReal<double> primvar(*refiner);
+  Point* src = buffer.data();
+  for (int l = 1; l <= level; ++l) {
+    Point* dst = src + refiner->GetLevel(l - 1).GetNumVertices();
+    primvar.Interpolate(l, src, dst);  // (pointers as OSD tutorials do)
+    src = dst;
+  }
+  const Far::TopologyLevel& last = refiner->GetLevel(level);
+  limit.resize(static_cast<std::size_t>(last.GetNumVertices()));
+  Point* limitOut = limit.data();
+  primvar.Limit(src, limitOut);
+  return static_cast<std::size_t>(last.GetNumFaces());
+}
+
+/// Measured same-parameter error of uniform level L (see header comment).
+double measuredUniformError(const verify::OsdReference& reference, std::size_t numFaces, int level) {
+  const int extra = 2;
+  verify::OsdUniformOptions options;
+  options.levels = level + extra;
+  options.limit = true;
+  options.dyadicGrid = true;
+  const verify::OsdUniformResult dense = reference.refineUniform(options);
+  const long N = 1L << options.levels, step = 1L << extra;
+  const std::size_t gridSize = verify::dyadicGridSize(options.levels);
+  auto at = [&](std::size_t f, long i, long j) {
+    return dense.limitPositions[dense.dyadicGridVertices[f * gridSize + static_cast<std::size_t>(j * (N + 1) - j * (j - 1) / 2 + i)]];
+  };
+  double worst = 0.0;
+  for (std::size_t f = 0; f < numFaces; ++f) {
+    // Every level-L triangle of the face: "up" (i, j), (i+1, j), (i, j+1) and "down" ones.
+    for (long J = 0; J < N; J += step) {
+      for (long I = 0; I + J < N; I += step) {
+        for (int down = 0; down < 2; ++down) {
+          std::array<std::array<long, 2>, 3> c;
+          if (!down) c = {{{I, J}, {I + step, J}, {I, J + step}}};
+          else if (I + J + 2 * step <= N) c = {{{I + step, J}, {I + step, J + step}, {I, J + step}}};
+          else continue;
+          const Vec3d p0 = at(f, c[0][0], c[0][1]), p1 = at(f, c[1][0], c[1][1]), p2 = at(f, c[2][0], c[2][1]);
+          for (long b = 0; b <= step; ++b) {
+            for (long d = 0; b + d <= step; ++d) {
+              const long a = step - b - d;
+              const long i = (a * c[0][0] + b * c[1][0] + d * c[2][0]) / step;
+              const long j = (a * c[0][1] + b * c[1][1] + d * c[2][1]) / step;
+              const Vec3d t = (double(a) * p0 + double(b) * p1 + double(d) * p2) / double(step);
+              worst = std::max(worst, glm::length(at(f, i, j) - t));
+            }
+          }
+        }
+      }
+    }
+  }
+  return worst;
+}
+
+double secondsOf(const auto& fn, int repeats) {
+  double best = 1e300;
+  for (int r = 0; r < repeats; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    fn();
+    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return best;
+}
+
+void printComparisonTable() {
+  std::fprintf(stderr,
+               "mesh         eps%%  adaptive_tris  max_lvl  adaptive_ms  Mtris/s | osd_level  osd_measured/eps  osd_tris  "
+               "osd_ms(topo+limit)  osd_ms(limit)  tri_ratio  speed_ratio(tris/s, vs topo+limit)\n");
+  for (const BenchMesh& m : meshes()) {
+    Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(m.mesh);
+    if (!refiner) {
+      std::fprintf(stderr, "%s: %s\n", m.name.c_str(), refiner.error().what().c_str());
+      continue;
+    }
+    Expected<verify::OsdReference> reference = verify::OsdReference::build(m.mesh);
+    if (!reference) continue;
+    std::vector<double> levelError;
+    for (double pct : kEpsPercent) {
+      const double eps = pct / 100.0 * m.diagonal;
+      refine::RefineOptions options;
+      options.eps = eps;
+      options.threads = 1;
+      refine::RefineResult result;
+      const double adaptiveSeconds = secondsOf([&] { result = refiner->refine(options); }, 3);
+      int level = 0;
+      for (;; ++level) {
+        if (static_cast<int>(levelError.size()) <= level)
+          levelError.push_back(measuredUniformError(*reference, m.mesh.triangles.size(), level));
+        if (levelError[level] <= eps || level >= 6) break;
+      }
+      std::vector<Point> buffer, limit;
+      std::size_t osdTris = 0;
+      const double osdFull = secondsOf([&] { osdTris = osdUniform(m.mesh, level, true, nullptr, buffer, limit); }, 3);
+      std::unique_ptr<Far::TopologyRefiner> pre = makeOsdRefiner(m.mesh, level);
+      const double osdLimit = secondsOf([&] { osdUniform(m.mesh, level, false, pre.get(), buffer, limit); }, 3);
+      const double adaptiveRate = double(result.mesh.triangles.size()) / adaptiveSeconds;
+      const double osdRate = double(osdTris) / osdFull;
+      std::fprintf(stderr, "%-12s %4.1f  %13zu  %7d  %11.2f  %7.2f | %9d  %16.3f  %8zu  %18.2f  %13.2f  %9.3f  %9.3f\n",
+                   m.name.c_str(), pct, result.mesh.triangles.size(), result.maxLevel, 1e3 * adaptiveSeconds,
+                   adaptiveRate / 1e6, level, levelError[level] / eps, osdTris, 1e3 * osdFull, 1e3 * osdLimit,
+                   double(result.mesh.triangles.size()) / double(osdTris), adaptiveRate / osdRate);
+    }
+  }
+}
+
+void BM_AdaptiveRefine(benchmark::State& state) {
+  const BenchMesh& m = meshes()[static_cast<std::size_t>(state.range(0))];
+  const double pct = kEpsPercent[state.range(1)];
+  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(m.mesh);
+  if (!refiner) {
+    state.SkipWithError(refiner.error().what().c_str());
+    return;
+  }
+  refine::RefineOptions options;
+  options.eps = pct / 100.0 * m.diagonal;
+  options.threads = static_cast<int>(state.range(2));
+  std::size_t triangles = 0;
+  for (auto _ : state) {
+    refine::RefineResult r = refiner->refine(options);
+    triangles = r.mesh.triangles.size();
+    benchmark::DoNotOptimize(r.mesh.positions.data());
+  }
+  state.SetLabel(m.name + " eps " + std::to_string(pct) + "%");
+  state.counters["triangles"] = double(triangles);
+  state.counters["tris_per_s"] =
+      benchmark::Counter(double(triangles) * double(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+void BM_OsdUniformLimit(benchmark::State& state) {
+  const BenchMesh& m = meshes()[static_cast<std::size_t>(state.range(0))];
+  const int level = static_cast<int>(state.range(1));
+  std::vector<Point> buffer, limit;
+  std::size_t triangles = 0;
+  for (auto _ : state) {
+    triangles = osdUniform(m.mesh, level, true, nullptr, buffer, limit);
+    benchmark::DoNotOptimize(limit.data());
+  }
+  state.SetLabel(m.name + " level " + std::to_string(level));
+  state.counters["triangles"] = double(triangles);
+  state.counters["tris_per_s"] =
+      benchmark::Counter(double(triangles) * double(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+void registerBenchmarks() {
+  for (std::size_t i = 0; i < meshes().size(); ++i) {
+    for (int e = 0; e < 3; ++e) {
+      for (int threads : {1, 2}) {
+        benchmark::RegisterBenchmark(("AdaptiveRefine/" + meshes()[i].name).c_str(), BM_AdaptiveRefine)
+            ->Args({static_cast<long>(i), e, threads})
+            ->Unit(benchmark::kMillisecond);
+      }
+    }
+    for (int level : {3, 4}) {
+      benchmark::RegisterBenchmark(("OsdUniformLimit/" + meshes()[i].name).c_str(), BM_OsdUniformLimit)
+          ->Args({static_cast<long>(i), level})
+          ->Unit(benchmark::kMillisecond);
+    }
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // --no-table skips the comparison table (removed before Google Benchmark parses flags).
+  bool table = true;
+  int kept = 1;
+  for (int i = 1; i < argc; ++i) {
+    if (std::string(argv[i]) == "--no-table") table = false;
+    else argv[kept++] = argv[i];
+  }
+  argc = kept;
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  if (table) printComparisonTable();
+  registerBenchmarks();
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
