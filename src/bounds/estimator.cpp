@@ -21,9 +21,10 @@
 //  (2) d -> min(d max_i, d min_i) (and max) is max(|max_i|, |min_i|)-Lipschitz, so (1) moves
 //      the i-th term by <= gamma_3 G w_i; rounding the product adds u |d_i| w_i (rounding is
 //      monotone, so min of rounded = rounded min).
-//  (3) the corner residues: d_1 = (x1 - x0) - fl(x1 - x0), |d_1| <= u G; a2 v2 = r (1 + e)
-//      with r the rounded numerator gives |d_2| <= gamma_4 G; |b_j - L_j| <= 1 (both lie in
-//      [0, 1]: Loop's weights are non-negative and sum to 1); so they add <= 2 gamma_5 G.
+//  (3) the corner residues: d_1 = (x1 - x0) - fl(x1 - x0), |d_1| <= u G; a2 = fl(r fl(1/v2))
+//      gives a2 v2 = r (1 + e1)(1 + e2) with r the rounded numerator, so |d_2| <= gamma_5 G;
+//      |b_j - L_j| <= 1 (both lie in [0, 1]: Loop's weights are non-negative and sum to 1),
+//      so they add <= 2 gamma_6 G.
 //  (4) the sum of the m - 3 + 2 rounded terms adds gamma_{m} (G W + |a1| P_0 + |a2| P_1)
 //      (1 + gamma_4).
 //  (5) computing the error term itself (about 10 operations on non-negative numbers) and
@@ -50,6 +51,10 @@ constexpr double kUnitRoundoff = 0x1p-53;
 constexpr double kUnderflowSlack = 1e-300;
 
 constexpr double gamma(int k) { return k * kUnitRoundoff / (1.0 - k * kUnitRoundoff); }
+/// An upper bound of gamma(k) for k <= 10^6 without a division: k u (1 + 1e-4) >= k u /
+/// (1 - k u) when k u <= 1e-4 / 1.0001, and the one rounding of the product is inside the
+/// 1e-4 slack.
+inline double gammaUp(int k) { return k * (kUnitRoundoff * 1.0001); }
 
 /// Upper bound of the exact sqrt(m0^2 + m1^2 + m2^2) for non-negative doubles m_c.
 /// Three products and two sums err by gamma_3 relatively, the square root halves that and
@@ -68,11 +73,23 @@ double normUp(double m0, double m1, double m2) {
 
 namespace {
 
-/// The signed enclosure [lo_c, hi_c] of (x - T)_c for the net given by `x(i, c)`, with the
-/// rounding term of the header comment already added. O(m) per coordinate.
-template <class Net>
-void signedEnclosure(const ValenceTable& table, const Net& x, double lo[3], double hi[3]) {
-  const int m = table.numControlPoints;
+// Four lanes (x, y, z, unused) in GCC/Clang vector extensions: SSE2 pairs by default, one
+// AVX2 register in the avx2 clone of signedEnclosure (target_clones below).
+// The helpers are always inlined, so the "AVX vector return changes the ABI" note of GCC
+// (-Wpsabi, reported at the end of the file, hence not popped) concerns no call boundary.
+#pragma GCC diagnostic ignored "-Wpsabi"
+using Lanes = double __attribute__((vector_size(32)));
+[[gnu::always_inline]] inline Lanes lanesMin(Lanes a, Lanes b) { return b < a ? b : a; }
+[[gnu::always_inline]] inline Lanes lanesMax(Lanes a, Lanes b) { return a < b ? b : a; }
+[[gnu::always_inline]] inline Lanes lanesAbs(Lanes a) { return a < 0.0 ? -a : a; }
+
+/// The signed enclosure [lo_c, hi_c] of (x - T)_c for the net given by `point(i)` (x, y,
+/// z, 0), with the rounding term of the header comment already added. O(m) per coordinate.
+/// kPoints > 0: compile-time number of control points (the regular case, fully unrolled).
+template <int kPoints, class Net>
+[[gnu::always_inline]] inline void signedEnclosureImpl(const ValenceTable& table, const Net& point,
+                                                       double lo[3], double hi[3]) {
+  const int m = kPoints > 0 ? kPoints : table.numControlPoints;
   const double* du = table.domainU;
   const double* dv = table.domainV;
   const double* dmax = table.deviationMax;
@@ -81,52 +98,67 @@ void signedEnclosure(const ValenceTable& table, const Net& x, double lo[3], doub
   LOOPBOUND_CHECK(du[0] == 0.0 && dv[0] == 0.0 && du[1] == 1.0 && dv[1] == 0.0);
   const double u2 = du[2], v2 = dv[2];
 
-  // Per coordinate: x0, the linear part (a1, a2) of l, the running sums and B.
-  double x0[3], a1[3], a2[3], extent[3];
-  for (int c = 0; c < 3; ++c) {
-    x0[c] = x(0, c);
-    a1[c] = x(1, c) - x0[c];
-    const double e2 = x(2, c) - x0[c];
-    a2[c] = (e2 - u2 * a1[c]) / v2;
-    lo[c] = 0.0;
-    hi[c] = 0.0;
-    extent[c] = std::max(std::fabs(a1[c]), std::fabs(e2));
-  }
-  double lipschitzSum = 0.0;                                     // W
+  // x0, the linear part (a1, a2) of l, and B (extent), all lane-wise per coordinate.
+  const Lanes x0 = point(0);
+  const Lanes a1 = point(1) - x0;
+  const Lanes e2 = point(2) - x0;
+  const Lanes a2 = (e2 - u2 * a1) * (1.0 / v2);  // any double a2 defines an exact l
+  Lanes extent = lanesMax(lanesAbs(a1), lanesAbs(e2));
+  // W and D depend on the table only; a separate scalar loop with two accumulators keeps
+  // them out of the vector loop's registers and dependency chains.
+  double lipschitzEven = 0.0, lipschitzOdd = 0.0;
   double domainExtent = std::max(std::fabs(u2), std::fabs(v2));  // D
-  for (int i = 3; i < m; ++i) {
-    const double mx = dmax[i], mn = dmin[i];
-    const double ui = du[i], vi = dv[i];
-    lipschitzSum += std::max(std::fabs(mx), std::fabs(mn));
-    domainExtent = std::max(domainExtent, std::max(std::fabs(ui), std::fabs(vi)));
-    for (int c = 0; c < 3; ++c) {
-      const double e = x(i, c) - x0[c];
-      extent[c] = std::max(extent[c], std::fabs(e));
-      const double d = e - a1[c] * ui - a2[c] * vi;
-      const double p = d * mx, q = d * mn;
-      lo[c] += std::min(p, q);
-      hi[c] += std::max(p, q);
-    }
+  int i = 3;
+  for (; i + 1 < m; i += 2) {
+    lipschitzEven += std::max(std::fabs(dmax[i]), std::fabs(dmin[i]));
+    lipschitzOdd += std::max(std::fabs(dmax[i + 1]), std::fabs(dmin[i + 1]));
+    domainExtent = std::max(domainExtent, std::max(std::max(std::fabs(du[i]), std::fabs(dv[i])),
+                                                   std::max(std::fabs(du[i + 1]), std::fabs(dv[i + 1]))));
   }
+  if (i < m) {
+    lipschitzEven += std::max(std::fabs(dmax[i]), std::fabs(dmin[i]));
+    domainExtent = std::max(domainExtent, std::max(std::fabs(du[i]), std::fabs(dv[i])));
+  }
+  const double lipschitzSum = lipschitzEven + lipschitzOdd;  // W
 
-  // Planar term A (p - P) and the rounding term; both per coordinate.
+  // The d_i loop, two points per step with separate accumulators (shorter add chains).
+  const Lanes zero = {0.0, 0.0, 0.0, 0.0};
+  Lanes sumLo = zero, sumHi = zero, sumLo2 = zero, sumHi2 = zero, extent2 = zero;
+  auto term = [&](int j, Lanes& accLo, Lanes& accHi, Lanes& accExtent) {
+    const Lanes e = point(j) - x0;
+    accExtent = lanesMax(accExtent, lanesAbs(e));
+    const Lanes d = e - a1 * du[j] - a2 * dv[j];
+    const Lanes p = d * dmax[j], q = d * dmin[j];
+    accLo += lanesMin(p, q);
+    accHi += lanesMax(p, q);
+  };
+  for (i = 3; i + 1 < m; i += 2) {
+    term(i, sumLo, sumHi, extent);
+    term(i + 1, sumLo2, sumHi2, extent2);
+  }
+  if (i < m) term(i, sumLo, sumHi, extent);
+  sumLo += sumLo2;
+  sumHi += sumHi2;
+  extent = lanesMax(extent, extent2);
+
+  // Planar term A (p - P) and the rounding term.
   const double pMin0 = table.planarMin[0], pMax0 = table.planarMax[0];
   const double pMin1 = table.planarMin[1], pMax1 = table.planarMax[1];
   const double planarMag0 = std::max(std::fabs(pMin0), std::fabs(pMax0));
   const double planarMag1 = std::max(std::fabs(pMin1), std::fabs(pMax1));
-  const double g = gamma(2 * m + 20);
+  const Lanes p0 = a1 * pMin0, q0 = a1 * pMax0, p1 = a2 * pMin1, q1 = a2 * pMax1;
+  sumLo += lanesMin(p0, q0) + lanesMin(p1, q1);
+  sumHi += lanesMax(p0, q0) + lanesMax(p1, q1);
+  const Lanes abs1 = lanesAbs(a1), abs2 = lanesAbs(a2);
+  const Lanes bigG = extent * (1.0 + 2.0 * kUnitRoundoff) + (abs1 + abs2) * domainExtent;
+  const Lanes err = gammaUp(2 * m + 20) *
+                        (2.0 * bigG * (lipschitzSum + 2.0) + abs1 * planarMag0 + abs2 * planarMag1) +
+                    kUnderflowSlack;
+  sumLo -= err;
+  sumHi += err;
   for (int c = 0; c < 3; ++c) {
-    const double p0 = a1[c] * pMin0, q0 = a1[c] * pMax0;
-    const double p1 = a2[c] * pMin1, q1 = a2[c] * pMax1;
-    lo[c] += std::min(p0, q0) + std::min(p1, q1);
-    hi[c] += std::max(p0, q0) + std::max(p1, q1);
-    const double abs1 = std::fabs(a1[c]), abs2 = std::fabs(a2[c]);
-    const double bigG = extent[c] * (1.0 + 2.0 * kUnitRoundoff) + (abs1 + abs2) * domainExtent;
-    const double err =
-        g * (2.0 * bigG * (lipschitzSum + 2.0) + abs1 * planarMag0 + abs2 * planarMag1) +
-        kUnderflowSlack;
-    lo[c] -= err;
-    hi[c] += err;
+    lo[c] = sumLo[c];
+    hi[c] = sumHi[c];
     if (std::isnan(lo[c]) || std::isnan(hi[c])) {  // NaN or inf input: "unbounded"
       lo[c] = -kInfinity;
       hi[c] = kInfinity;
@@ -136,13 +168,29 @@ void signedEnclosure(const ValenceTable& table, const Net& x, double lo[3], doub
 
 struct WorldNet {
   const Vec3d* net;
-  double operator()(int i, int c) const { return net[i][c]; }
+  Lanes operator()(int i) const { return Lanes{net[i].x, net[i].y, net[i].z, 0.0}; }
 };
 
 struct LocalNet {
   const double (*y)[3];
-  double operator()(int i, int c) const { return y[i][c]; }
+  Lanes operator()(int i) const { return Lanes{y[i][0], y[i][1], y[i][2], 0.0}; }
 };
+
+// Function multiversioning: the loader picks the AVX2 clone where the CPU has it (the
+// arithmetic, hence the bound, is the same in both: no FMA contraction is assumed).
+[[gnu::target_clones("avx2", "default")]] void signedEnclosure(const ValenceTable& table,
+                                                               const Vec3d* net, double lo[3],
+                                                               double hi[3]) {
+  if (table.numControlPoints == kRegularControlPoints)
+    signedEnclosureImpl<kRegularControlPoints>(table, WorldNet{net}, lo, hi);
+  else
+    signedEnclosureImpl<0>(table, WorldNet{net}, lo, hi);
+}
+
+void signedEnclosureLocal(const ValenceTable& table, const double (*y)[3], double lo[3],
+                          double hi[3]) {
+  signedEnclosureImpl<0>(table, LocalNet{y}, lo, hi);
+}
 
 /// SignedFrame (header). Returns false (caller falls back to Signed) on a degenerate frame.
 ///
@@ -182,7 +230,7 @@ bool frameBound(const ValenceTable& table, const Vec3d* net, PatchBound& bound) 
     for (int c = 0; c < 3; ++c) y[i][c] = glm::dot(rows[c], d);
   }
   double lo[3], hi[3];
-  signedEnclosure(table, LocalNet{y}, lo, hi);
+  signedEnclosureLocal(table, y, lo, hi);
   double magnitude[3];
   for (int c = 0; c < 3; ++c) {
     const double spill = 2.0 * gamma(8) *
@@ -203,7 +251,7 @@ PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator est
   PatchBound bound;
   if (estimator == Estimator::SignedFrame && frameBound(table, net, bound)) return bound;
   double lo[3], hi[3];
-  signedEnclosure(table, WorldNet{net}, lo, hi);
+  signedEnclosure(table, net, lo, hi);
   double magnitude[3];
   for (int c = 0; c < 3; ++c) {
     double l = lo[c], h = hi[c];

@@ -1,0 +1,129 @@
+// Throughput of the patch bounds (issue 3): bounds per second per core for n = 6 (target
+// >= 50 million) and n = 3, 5, 7, 12, for each estimator; child-net extraction per second;
+// the comparison measures. Nets are real ones: a patch of the regular/irregular kind from a
+// small generated mesh is refined to get many distinct nets (so the branch predictor and
+// caches see realistic data), and each iteration bounds a batch of them.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include "loopbound/bounds/estimator.h"
+#include "loopbound/bounds/patch.h"
+#include "loopbound/bounds/tables.h"
+
+namespace {
+
+using loopbound::Vec3d;
+using namespace loopbound::bounds;
+
+constexpr int kBatch = 4096;
+
+/// A smooth-looking net of valence n (points on a paraboloid over the tables.h domain
+/// layout, jittered), and its descendants by childNet, giving kBatch distinct nets.
+std::vector<Vec3d> makeNets(int n, int& stride) {
+  const int m = n + 6;
+  stride = std::max(m, kRegularControlPoints);
+  std::vector<Vec3d> nets(static_cast<std::size_t>(kBatch) * stride);
+  std::mt19937 rng(42);
+  std::uniform_real_distribution<double> jitter(-0.02, 0.02);
+  const double theta = 2.0 * std::numbers::pi / n;
+  for (int b = 0; b < kBatch; ++b) {
+    Vec3d* net = &nets[static_cast<std::size_t>(b) * stride];
+    std::vector<std::pair<double, double>> uv(m);
+    uv[0] = {0.0, 0.0};
+    for (int j = 1; j < m; ++j) {
+      // ring points at radius 1 (v1, v2, v8..) and 2 (v3..v7), roughly the layout
+      const int ringIndex = j == 1 ? 0 : j == 2 ? 1 : j >= 8 ? j - 6 : -1;
+      if (ringIndex >= 0) {
+        uv[j] = {std::cos(ringIndex * theta), std::sin(ringIndex * theta)};
+      } else {
+        const double a = (j - 4) * theta * 0.5;
+        uv[j] = {2.0 * std::cos(a), 2.0 * std::sin(a)};
+      }
+    }
+    const double curvature = 0.1 + 0.001 * b;
+    for (int j = 0; j < m; ++j) {
+      const auto [u, v] = uv[j];
+      net[j] = Vec3d(u + jitter(rng), v + jitter(rng), curvature * (u * u + 0.5 * v * v));
+    }
+  }
+  return nets;
+}
+
+const ValenceTable* tableOrSkip(benchmark::State& state, Parametrization param, int n) {
+  const ValenceTable* table = findValenceTable(param, n);
+  if (table == nullptr) state.SkipWithError("no table for this valence");
+  return table;
+}
+
+template <Estimator kEstimator>
+void BM_BoundPatch(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const ValenceTable* table = tableOrSkip(state, Parametrization::Exact, n);
+  if (table == nullptr) return;
+  int stride = 0;
+  const std::vector<Vec3d> nets = makeNets(n, stride);
+  double sink = 0.0;
+  for (auto _ : state) {
+    for (int b = 0; b < kBatch; ++b) {
+      const PatchBound bound = boundPatch(*table, &nets[static_cast<std::size_t>(b) * stride], kEstimator);
+      sink += bound.norm;
+    }
+    benchmark::DoNotOptimize(sink);
+  }
+  state.SetItemsProcessed(state.iterations() * kBatch);
+}
+BENCHMARK_TEMPLATE(BM_BoundPatch, Estimator::Signed)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
+BENCHMARK_TEMPLATE(BM_BoundPatch, Estimator::Paper)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
+BENCHMARK_TEMPLATE(BM_BoundPatch, Estimator::SignedFrame)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
+
+/// All four children of a patch: items = child nets.
+void BM_ChildNets(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const PatchStencils& stencils = PatchStencils::forValence(n);
+  int stride = 0;
+  const std::vector<Vec3d> nets = makeNets(n, stride);
+  std::vector<Vec3d> out(static_cast<std::size_t>(std::max(n + 6, kRegularControlPoints)));
+  for (auto _ : state) {
+    for (int b = 0; b < kBatch; ++b)
+      for (int c = 0; c < 4; ++c) {
+        stencils.childNet(c, &nets[static_cast<std::size_t>(b) * stride], out.data());
+        benchmark::DoNotOptimize(out.data());
+      }
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * kBatch * 4);
+}
+BENCHMARK(BM_ChildNets)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
+
+/// The comparison measures: the certified box bound and the v-error (not a bound).
+void BM_BoxBound(benchmark::State& state) {
+  int stride = 0;
+  const std::vector<Vec3d> nets = makeNets(6, stride);
+  double sink = 0.0;
+  for (auto _ : state) {
+    for (int b = 0; b < kBatch; ++b) sink += boxBound(&nets[static_cast<std::size_t>(b) * stride], 12);
+    benchmark::DoNotOptimize(sink);
+  }
+  state.SetItemsProcessed(state.iterations() * kBatch);
+}
+BENCHMARK(BM_BoxBound);
+
+void BM_VertexError(benchmark::State& state) {
+  int stride = 0;
+  const std::vector<Vec3d> nets = makeNets(6, stride);
+  double sink = 0.0;
+  for (auto _ : state) {
+    for (int b = 0; b < kBatch; ++b) sink += vertexError(6, &nets[static_cast<std::size_t>(b) * stride]);
+    benchmark::DoNotOptimize(sink);
+  }
+  state.SetItemsProcessed(state.iterations() * kBatch);
+}
+BENCHMARK(BM_VertexError);
+
+}  // namespace
+
+BENCHMARK_MAIN();
