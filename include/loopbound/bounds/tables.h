@@ -27,6 +27,7 @@
 #pragma once
 
 #include <cstddef>
+#include <iosfwd>
 
 namespace loopbound::bounds {
 
@@ -64,5 +65,17 @@ const ValenceTable* findValenceTable(Parametrization param, int valence);
 
 /// Name and settings of the generator that produced the checked-in tables.
 const char* tablesProvenance();
+
+/// "exact" / "uniform" (the CLI's --param values and the JSON field).
+const char* parametrizationName(Parametrization param);
+
+/// Prints the table of one valence for `loopbound tables`: k_n, per control point the domain
+/// position, s, t, the certified min/max of b_i - L_i and E_i = max |b_i - L_i|, then the
+/// planar term. Returns false (printing nothing) when the valence is outside the tables. O(n).
+bool printValenceTable(std::ostream& os, Parametrization param, int valence);
+/// The same as one JSON object (numbers with 17 significant digits, so they round-trip):
+/// {"valence", "param", "k", "provenance", "points": [{"i", "domain", "s", "t", "min", "max",
+/// "E"}...], "planar_min": [u, v], "planar_max": [u, v]}. Returns false when out of range.
+bool printValenceTableJson(std::ostream& os, Parametrization param, int valence);
 
 }  // namespace loopbound::bounds
