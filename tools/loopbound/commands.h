@@ -25,11 +25,13 @@ using RegisterFunction = Command (*)(CLI::App& parent);
 
 Command registerInfo(CLI::App& parent);     // cmd_info.cpp
 Command registerUniform(CLI::App& parent);  // cmd_uniform.cpp
+Command registerTables(CLI::App& parent);   // cmd_tables.cpp
 Command registerRender(CLI::App& parent);   // cmd_render.cpp
 
 inline constexpr std::array kCommandRegistry = {
     &registerInfo,
     &registerUniform,
+    &registerTables,
     &registerRender,
 };
 
