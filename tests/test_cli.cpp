@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <numbers>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -400,6 +401,51 @@ TEST_F(CliTest, InfoTextAndOtherTopologies) {
   ASSERT_EQ(creased.exitCode, 0) << creased.err;
   EXPECT_EQ(nlohmann::json::parse(creased.out)["crease_edges"], 12);
   EXPECT_EQ(nlohmann::json::parse(creased.out)["corner_vertices"], 8);
+}
+
+// ---------------------------------------------------------------------------------------------
+// tables
+
+TEST_F(CliTest, TablesJsonIsConsistentWithTheDomainLayout) {
+  for (int valence : {3, 5, 6, 12}) {
+    RunResult result = run({"tables", "--valence", std::to_string(valence), "--json"});
+    ASSERT_EQ(result.exitCode, 0) << result.err;
+    const nlohmann::json table = nlohmann::json::parse(result.out);
+    EXPECT_EQ(table["valence"], valence);
+    EXPECT_EQ(table["param"], "exact");
+    // k_n from the limit-point condition (../shared/PAPER.md): (7 - 6c^2) / (1 + 2c^2).
+    const double c = std::cos(std::numbers::pi / valence);
+    EXPECT_NEAR(table["k"].get<double>(), (7.0 - 6.0 * c * c) / (1.0 + 2.0 * c * c), 1e-12);
+    ASSERT_EQ(table["points"].size(), static_cast<std::size_t>(valence + 6));
+    // (s, t) are the barycentric coordinates of the domain point in the triangle v0 = (0, 0),
+    // v1 = (1, 0), v2 = (cos 2pi/n, sin 2pi/n); E = max |min|, |max|.
+    const double v2u = std::cos(2.0 * std::numbers::pi / valence), v2v = std::sin(2.0 * std::numbers::pi / valence);
+    for (const nlohmann::json& point : table["points"]) {
+      const double s = point["s"], t = point["t"], r = 1.0 - s - t;
+      EXPECT_NEAR(t * 1.0 + r * v2u, point["domain"][0].get<double>(), 1e-12) << point;
+      EXPECT_NEAR(r * v2v, point["domain"][1].get<double>(), 1e-12) << point;
+      EXPECT_LE(point["min"].get<double>(), point["max"].get<double>()) << point;
+      EXPECT_GE(point["E"].get<double>(),
+                std::max(std::fabs(point["min"].get<double>()), std::fabs(point["max"].get<double>())))
+          << point;
+    }
+  }
+  RunResult uniform = run({"tables", "--valence", "7", "--param", "uniform", "--json"});
+  ASSERT_EQ(uniform.exitCode, 0) << uniform.err;
+  EXPECT_EQ(nlohmann::json::parse(uniform.out)["k"], 1.0);
+
+  RunResult all = run({"tables", "--json"});
+  ASSERT_EQ(all.exitCode, 0) << all.err;
+  EXPECT_EQ(nlohmann::json::parse(all.out).size(), 62u);  // valences 3..64
+}
+
+TEST_F(CliTest, TablesRejectsBadArguments) {
+  RunResult outside = run({"tables", "--valence", "65"});
+  EXPECT_EQ(outside.exitCode, 2);
+  EXPECT_TRUE(outside.out.empty()) << outside.out;
+  EXPECT_NE(outside.err.find("--valence 65"), std::string::npos) << outside.err;
+  EXPECT_EQ(run({"tables", "--valence", "2"}).exitCode, 2);
+  EXPECT_EQ(run({"tables", "--param", "binary"}).exitCode, 2);
 }
 
 }  // namespace
