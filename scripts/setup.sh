@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs the Debian/Ubuntu packages loopbound builds against (Debian 12 / Ubuntu 22.04+).
+# Installs the Debian packages loopbound builds against (Debian 12 bookworm; any apt-based
+# distribution with the same package names and versions).
 # Non-interactive and idempotent: packages that are already installed are skipped, and when
 # all are present apt-get is not run at all. Needs root (uses sudo when not root).
 set -euo pipefail
