@@ -175,6 +175,44 @@ TEST(OsdReference, BfrAccuracyOnIrregularFaces) {
   EXPECT_GT(worstDefault, 1e-6);  // the default approximation is visibly inexact
 }
 
+/// Bfr's error inside its Gregory regions, measured exactly: with approximation level k the
+/// Gregory region of an extraordinary corner is the corner sub-triangle of level k, which
+/// contains dyadic points of level k + 1; those are compared with Far's exact limit points.
+/// The decay per level is what osd_reference.h extrapolates to the maximum level 10.
+TEST(OsdReference, BfrGregoryRegionErrorDecays) {
+  for (int n : {3, 5, 8, 12}) {
+    const TriangleMesh mesh = bipyramid(n, 200 + n);
+    std::printf("  valence %2d: max |Bfr - exact| / diag by approx level:", n);
+    double previous = INFINITY, ratio = 0.0;
+    for (int k = 1; k <= 5; ++k) {
+      const double error = measureBfr(mesh, k + 1, k).irregular;
+      std::printf(" %d: %.2e", k, error);
+      EXPECT_LT(error, previous) << "valence " << n << " approx level " << k;
+      ratio = error / previous;
+      previous = error;
+    }
+    // Geometric decay (about the subdominant eigenvalue per level) extrapolated to level 10.
+    std::printf("; x%.2f per level, extrapolated to level %d: %.1e\n", ratio, verify::kBfrMaxApproxLevel,
+                previous * std::pow(ratio, verify::kBfrMaxApproxLevel - 5));
+  }
+}
+
+TEST(OsdReference, IsBfrExactFlagsOnlyGregoryCorners) {
+  const TriangleMesh mesh = bipyramid(7, 9);  // face (a, b, top): a, b valence 4, top valence 7
+  auto reference = verify::OsdReference::build(mesh);
+  ASSERT_TRUE(reference.ok());
+  const double r = std::ldexp(1.0, -verify::kBfrMaxApproxLevel);
+  EXPECT_TRUE(reference->isBfrExact(0, 0.3, 0.3));
+  EXPECT_FALSE(reference->isBfrExact(0, 0.3 * r, 0.3 * r));        // at a0 (valence 4)
+  EXPECT_FALSE(reference->isBfrExact(0, 1.0 - 0.5 * r, 0.2 * r));  // at a1 (valence 4)
+  EXPECT_FALSE(reference->isBfrExact(0, 0.2 * r, 1.0 - 0.5 * r));  // at a2 (valence 7)
+  EXPECT_TRUE(reference->isBfrExact(0, 2.0 * r, 0.0));
+  const TriangleMesh torus = regularTorus(6, 6);
+  auto regular = verify::OsdReference::build(torus);
+  ASSERT_TRUE(regular.ok());
+  EXPECT_TRUE(regular->isBfrExact(0, 0.0, 0.0));  // every vertex regular
+}
+
 /// Dyadic structure vs our child convention: our level-1 midpoint of side k of face f is at
 /// (1/2, 0), (1/2, 1/2), (0, 1/2) for k = 0, 1, 2; at the limit it is Bfr's point there.
 TEST(OsdReference, MidpointsMatchOurChildConvention) {

@@ -2,9 +2,12 @@
 #include "loopbound/verify/osd_reference.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <mutex>
 #include <shared_mutex>
 #include <string>
+#include <unordered_set>
 #include <utility>
 
 #if defined(__GNUC__)
@@ -65,6 +68,9 @@ struct OsdReference::Impl {
   std::unique_ptr<TopologyRefiner> base;  // never refined: Bfr and refineUniform share it
   std::unique_ptr<SurfaceFactory> factory;
   std::vector<double> basePositions;  // xyz per vertex, Bfr's mesh points
+  std::vector<std::uint8_t> irregularVertex;  // not a regular smooth vertex (isBfrExact)
+  std::vector<Triangle> triangles;
+  double gregoryRegion = 0.0;  // parameter size of Bfr's corner region, 2^-approxLevel
 };
 
 std::size_t dyadicGridSize(int level) {
@@ -134,7 +140,37 @@ Expected<OsdReference> OsdReference::build(const TriangleMesh& mesh, const OsdRe
     impl->basePositions.push_back(p.y);
     impl->basePositions.push_back(p.z);
   }
+  // Regular smooth vertex: six faces, not on the boundary (an edge without its reverse), no tag.
+  std::vector<int> faces(numVertices, 0);
+  std::unordered_set<std::uint64_t> directed;
+  auto key = [](Index a, Index b) { return (static_cast<std::uint64_t>(a) << 32) | b; };
+  for (const Triangle& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) {
+      ++faces[t[k]];
+      directed.insert(key(t[k], t[(k + 1) % 3]));
+    }
+  impl->irregularVertex.resize(numVertices);
+  for (std::size_t v = 0; v < numVertices; ++v) impl->irregularVertex[v] = faces[v] != 6;
+  for (const Triangle& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k)
+      if (!directed.count(key(t[(k + 1) % 3], t[k]))) impl->irregularVertex[t[k]] = impl->irregularVertex[t[(k + 1) % 3]] = 1;
+  for (const EdgeSharpness& c : mesh.tags.creases)
+    for (Index v : {c.v0, c.v1})
+      if (v < numVertices && c.sharpness > 0.0f) impl->irregularVertex[v] = 1;
+  for (const VertexSharpness& c : mesh.tags.corners)
+    if (c.vertex < numVertices && c.sharpness > 0.0f) impl->irregularVertex[c.vertex] = 1;
+  impl->triangles = mesh.triangles;
+  impl->gregoryRegion = std::ldexp(1.0, -std::min(options.bfrApproxLevelSmooth, options.bfrApproxLevelSharp));
   return OsdReference(std::move(impl));
+}
+
+bool OsdReference::isBfrExact(Index face, double u, double v) const {
+  LOOPBOUND_CHECK(face < impl_->triangles.size());
+  const Triangle& t = impl_->triangles[face];
+  const double weight[3] = {1.0 - u - v, u, v};  // barycentric weight of corner a0, a1, a2
+  for (int k = 0; k < 3; ++k)
+    if (impl_->irregularVertex[t[k]] && weight[k] > 1.0 - impl_->gregoryRegion) return false;
+  return true;
 }
 
 std::size_t OsdReference::numBaseFaces() const {

@@ -14,16 +14,24 @@
 // subdiv/uniform.h: child 0 of a face is {u + v <= 1/2}, the midpoints m01, m12, m20 are
 // (1/2, 0), (1/2, 1/2), (0, 1/2).
 //
-// Accuracy of Bfr (measured in tests/test_osd_reference.cpp, comparing Bfr at the dyadic
-// points of level 5 with the exact limit positions that Far's PrimvarRefiner::Limit gives
-// for the level-5 vertices): regular Loop faces (all corners of valence 6) are exact
-// quartic box-spline patches, agreeing to rounding (~1e-15 of the bounding-box diagonal).
-// Faces with an extraordinary vertex are approximated: Bfr refines adaptively
-// approxLevelSmooth times and closes the remaining irregular corner region with a Gregory
-// triangle, so the error shrinks about 2x per level; with approxLevelSmooth = 10 (the
-// maximum Far's adaptive refinement supports) the measured deviation is below 1e-7 of the
-// diagonal on the test meshes (valence 3..12). Use exactLimit grids (dyadicGrid below) where
-// a check needs exact samples, Bfr where it needs arbitrary (u, v).
+// Accuracy of Bfr (measured in tests/test_osd_reference.cpp against exact limit points,
+// i.e. Far's PrimvarRefiner::Limit at the vertices of a uniform level, which sit at the
+// dyadic points of the face). Regular regions are exact: Bfr evaluates the quartic
+// box-spline patches (measured 1.7e-16 of the bounding-box diagonal). Around an extraordinary
+// vertex Bfr refines adaptively approxLevelSmooth times and closes the remaining corner
+// sub-triangle (the one of level approxLevelSmooth at that corner, parameter size
+// 2^-approxLevelSmooth) with a Gregory triangle; outside those corner sub-triangles it is
+// exact again (at approx level 10, max 1.3e-16 at the level-5 dyadic points of faces with
+// valences 3..12). Inside them the error is first order in the region's size: measured
+// max |Bfr - exact| / diagonal inside the Gregory region for approx levels 1..5 decays by the
+// subdominant eigenvalue lambda_n = 3/8 + cos(2 pi / n) / 4 per level (x0.37 around the
+// valence-3/4 vertices, x0.42 valence 5, x0.55 valence 8, x0.59 valence 12); at level 5 it is
+// 1.0e-4 (n = 3), 1.1e-4 (5), 3.7e-4 (8), 1.0e-3 (12), which extrapolates to about 8e-7,
+// 1.5e-6, 1.9e-5 and 7e-5 of the diagonal at the maximum level 10 (higher valences are
+// worse: lambda_n -> 5/8). So Bfr is a reference to rounding everywhere except in tiny corner
+// regions (area fraction 4^-10 of a face) at extraordinary vertices, where it can be off by
+// up to ~1e-4 of the diagonal; isBfrExact() tells the two apart, and the exact dyadic grids
+// of refineUniform (OsdUniformOptions::dyadicGrid) cover those corners exactly.
 #pragma once
 
 #include <array>
@@ -113,6 +121,13 @@ class OsdReference {
   /// Bfr limit samples of one base face at the given (u, v), into `out` (same size as uv).
   /// One Surface for all points. Returns false if Bfr has no limit surface for the face.
   bool sampleFace(Index face, std::span<const Vec2d> uv, std::span<LimitSample> out) const;
+
+  /// False if (u, v) lies in the Gregory corner region that Bfr approximates (see the header
+  /// comment): the corner sub-triangle of level approxLevel at a corner that is not a regular
+  /// smooth vertex (valence 6, no boundary, no crease or corner tag). True means Bfr is exact
+  /// to rounding there (for semi-sharp creases: if their sharpness is below approxLevelSharp).
+  /// O(1).
+  [[nodiscard]] bool isBfrExact(Index face, double u, double v) const;
 
  private:
   struct Impl;
