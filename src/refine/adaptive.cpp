@@ -31,8 +31,14 @@
 #include <initializer_list>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <string>
 #include <utility>
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include "loopbound/mesh/topology.h"
 #include "loopbound/mesh/validate.h"
@@ -101,8 +107,43 @@ struct AdaptiveRefiner::State {
   double bboxDiagonal = 0.0;
   double maxAbsCoordinate = 0.0;
 
+  // Per valence in use (the root patches' valences and 6), filled at build, read-only after:
+  std::array<const ValenceTable*, bounds::kMaxValence + 1> tables{};
+  std::array<const PatchStencils*, bounds::kMaxValence + 1> stencils{};
+  /// Limit of the midpoint of canonical side s (v_s -> v_{s+1}) as weights over the net:
+  /// midpointWeights[valence][s * numControlPoints + i]. Derived from childNet and
+  /// cornerLimit (both linear) applied to unit nets, so it is exactly their composition.
+  std::array<std::vector<double>, bounds::kMaxValence + 1> midpointWeights;
+
   Status gather();
+  Status prepareValence(int valence, const std::string& file);
 };
+
+Status AdaptiveRefiner::State::prepareValence(int valence, const std::string& file) {
+  if (stencils[valence]) return Status::success();
+  tables[valence] = bounds::findValenceTable(options.parametrization, valence);
+  if (!tables[valence]) {
+    return InputError{file, "", "no bound table for valence " + std::to_string(valence)};
+  }
+  const PatchStencils& st = PatchStencils::forValence(valence);
+  stencils[valence] = &st;
+  const int m = valence + 6;
+  std::vector<double>& w = midpointWeights[valence];
+  w.assign(static_cast<std::size_t>(3 * m), 0.0);
+  std::vector<Vec3d> unit(static_cast<std::size_t>(m)), child(bounds::kMaxControlPoints);
+  for (int s = 0; s < 3; ++s) {
+    const int childValence = s == 0 ? valence : bounds::kRegularValence;
+    const PatchStencils& childStencils = PatchStencils::forValence(childValence);
+    for (int i0 = 0; i0 < m; i0 += 3) {
+      std::fill(unit.begin(), unit.end(), Vec3d(0.0));
+      for (int c = 0; c < 3 && i0 + c < m; ++c) unit[static_cast<std::size_t>(i0 + c)][c] = 1.0;
+      st.childNet(s, unit.data(), child.data());
+      const Vec3d limit = childStencils.cornerLimit((s + 1) % 3, child.data());
+      for (int c = 0; c < 3 && i0 + c < m; ++c) w[static_cast<std::size_t>(s * m + i0 + c)] = limit[c];
+    }
+  }
+  return Status::success();
+}
 
 Status AdaptiveRefiner::State::gather() {
   std::vector<Vec3d> level1;
@@ -230,6 +271,10 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const
     }
   }
   state->nets.resize(netSize);
+  if (Status st = state->prepareValence(bounds::kRegularValence, file); !st) return st.error();
+  for (const RootPatch& patch : state->patches) {
+    if (Status st = state->prepareValence(patch.valence, file); !st) return st.error();
+  }
 
   // Where each input vertex's limit comes from: the first patch found with it as a corner.
   state->vertexSource.assign(state->numVertices, {kInvalidIndex, 0});
@@ -267,17 +312,61 @@ Status AdaptiveRefiner::setPositions(std::span<const Vec3d> positions) {
 
 namespace {
 
-/// Everything a refine() run needs, read-only shared state plus the forest it builds.
+/// Roots are processed in fixed chunks of consecutive input faces, so node numbering and
+/// output order do not depend on the number of threads or on scheduling.
+constexpr Index kRootsPerChunk = 32;
+
+/// Per-thread scratch of the depth-first passes: one net per level.
+struct Scratch {
+  std::vector<Vec3d> netStack =
+      std::vector<Vec3d>(static_cast<std::size_t>(kMaxSupportedLevel + 3) * bounds::kMaxControlPoints);
+  std::vector<Vec3d> extra = std::vector<Vec3d>(bounds::kMaxControlPoints);
+  Vec3d* netAt(int level) { return netStack.data() + static_cast<std::size_t>(level) * bounds::kMaxControlPoints; }
+};
+
+/// What the check pass of one chunk found.
+struct CheckOutput {
+  std::vector<Index> toSplit;
+  std::vector<std::pair<Index, LeafPieces>> pieces;
+  std::size_t pieceSplits = 0;
+};
+
+/// Corner parameters of triangle child k given the parent's (midpoint split; exact).
+std::array<Vec2d, 3> childDomain(int k, const std::array<Vec2d, 3>& uv) {
+  const Vec2d m0 = 0.5 * (uv[0] + uv[1]), m1 = 0.5 * (uv[1] + uv[2]), m2 = 0.5 * (uv[2] + uv[0]);
+  switch (k) {
+    case 0: return {uv[0], m0, m2};
+    case 1: return {m0, uv[1], m1};
+    case 2: return {m2, m1, uv[2]};
+    default: return {m1, m2, m0};
+  }
+}
+
+/// Vertex ids of triangle child k from the parent's corners and side midpoints.
+std::array<Index, 3> childIds(int k, const std::array<Index, 3>& ids, const Index* mid) {
+  switch (k) {
+    case 0: return {ids[0], mid[0], mid[2]};
+    case 1: return {mid[0], ids[1], mid[1]};
+    case 2: return {mid[2], mid[1], ids[2]};
+    default: return {mid[1], mid[2], mid[0]};
+  }
+}
+
+/// One refine() run for one level cap: the forest and the passes over it. The const
+/// methods are safe to run concurrently on different roots (each writes only its own
+/// subtree's per-node entries, reads the structure of others, which no pass changes).
 class Run {
  public:
   Run(const AdaptiveRefiner::State& state, const RefineOptions& options, int levelCap)
-      : state_(state), options_(options), levelCap_(levelCap) {
-    table_.fill(nullptr);
-    slack_ = kRoundoffSlackRelative * state.maxAbsCoordinate;
-    netStack_.resize(static_cast<std::size_t>(kMaxSupportedLevel + 3) * bounds::kMaxControlPoints);
+      : state_(state), options_(options), levelCap_(levelCap),
+        slack_(kRoundoffSlackRelative * state.maxAbsCoordinate),
+        numChunks_((state.numFaces + kRootsPerChunk - 1) / kRootsPerChunk) {
+    if (options.threads != 1) {
+      arena_.emplace(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
+    }
   }
 
-  /// Steps 1-4. Returns false if the triangle cap was exceeded during the error pass.
+  /// Steps 1-4. Returns false if the triangle cap was exceeded.
   bool buildForest();
   /// Step 5.
   void output(RefineResult& result, std::vector<NodeInfo>* forestOut);
@@ -286,23 +375,11 @@ class Run {
   std::size_t pieceSplits = 0;
 
  private:
-  const ValenceTable& table(int valence) {
-    const ValenceTable*& t = table_[static_cast<std::size_t>(valence)];
-    if (!t) {
-      t = bounds::findValenceTable(state_.options.parametrization, valence);
-      LOOPBOUND_CHECK(t != nullptr);
-    }
-    return *t;
-  }
-  const PatchStencils& stencils(int valence) {
-    const PatchStencils*& s = stencils_[static_cast<std::size_t>(valence)];
-    if (!s) s = &PatchStencils::forValence(valence);
-    return *s;
-  }
-  Vec3d* netAt(int level) { return netStack_.data() + static_cast<std::size_t>(level) * bounds::kMaxControlPoints; }
+  const ValenceTable& table(int valence) const { return *state_.tables[static_cast<std::size_t>(valence)]; }
+  const PatchStencils& stencils(int valence) const { return *state_.stencils[static_cast<std::size_t>(valence)]; }
 
   /// Certified bound of a whole patch, with the round-off slack.
-  PatchBound patchBound(int valence, const Vec3d* net) {
+  PatchBound patchBound(int valence, const Vec3d* net) const {
     PatchBound b = bounds::boundPatch(table(valence), net, options_.estimator);
     b.norm = addUp(b.norm, slack_);
     return b;
@@ -311,92 +388,169 @@ class Run {
     if (!(b.norm <= options_.eps)) return true;
     return options_.criterion && options_.criterion(b, tri);
   }
-  /// Limit positions of the three corners, triangle order.
-  std::array<Vec3d, 3> corners(int valence, int rotation, const Vec3d* net) {
+  /// Limit positions of the three corners, triangle order. O(n).
+  std::array<Vec3d, 3> corners(int valence, int rotation, const Vec3d* net) const {
     const PatchStencils& s = stencils(valence);
     std::array<Vec3d, 3> c;
     for (int p = 0; p < 3; ++p) c[p] = s.cornerLimit(canonicalCorner(p, rotation), net);
     return c;
   }
-  /// Net of triangle child k of a patch (valence, rotation, net) into `out`; returns the
-  /// child's valence.
-  int childNet(int k, int valence, int rotation, const Vec3d* net, Vec3d* out) {
+  /// Net of triangle child k into `out`; returns the child's valence.
+  int childNet(int k, int valence, int rotation, const Vec3d* net, Vec3d* out) const {
     const int c = canonicalChild(k, rotation);
     stencils(valence).childNet(c, net, out);
     return c == 0 ? valence : bounds::kRegularValence;
   }
-  /// Limit of the midpoint of triangle side k: corner (k+1) % 3 of triangle child k.
-  Vec3d midpointLimit(int k, int valence, int rotation, const Vec3d* net, Vec3d* scratch) {
-    const int childValence = childNet(k, valence, rotation, net, scratch);
-    return stencils(childValence).cornerLimit(canonicalCorner((k + 1) % 3, rotation), scratch);
+  /// Limit of the midpoint of triangle side k from the patch's net. O(n).
+  Vec3d midpointLimit(int k, int valence, int rotation, const Vec3d* net) const {
+    const int m = valence + 6;
+    const double* w = state_.midpointWeights[static_cast<std::size_t>(valence)].data() +
+                      static_cast<std::size_t>(((k - rotation + 3) % 3) * m);
+    Vec3d x(0.0);
+    for (int i = 0; i < m; ++i) x += w[i] * net[i];
+    return x;
   }
+  LeafPieces boundPieces(int valence, int rotation, const Vec3d* net, const PatchBound& bound,
+                         const std::array<Vec3d, 3>& tri, int finer) const;
 
-  void errorPass(Index node, int valence, int rotation, const Vec3d* net);
-  void linkPass();
-  void balance();
-  void checkPass(Index node, int valence, int rotation, const Vec3d* net, std::vector<Index>& toSplit);
-  LeafPieces boundPieces(Index node, int valence, int rotation, const Vec3d* net,
-                         const PatchBound& bound, const std::array<Vec3d, 3>& tri, int finer);
-  void split(Index node);
-  void outputPass(Index node, int valence, int rotation, const Vec3d* net, std::array<Index, 3> ids,
-                  const std::array<Vec2d, 3>& uv, RefineResult& result);
-  Index currentFace_ = kInvalidIndex;
-
-  /// Descends from the root(s) of face f calling visit(node, valence, rotation, net).
-  template <class Visit>
-  void forRootPatches(Index f, const Visit& visit) {
-    if (state_.forced[f]) {
-      const Index first = forest_.firstChild[f];
-      for (Index k = 0; k < 4; ++k) {
-        const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
-        visit(first + k, patch.valence, patch.rotation, state_.nets.data() + patch.netOffset);
-      }
-    } else {
-      const RootPatch& patch = state_.patches[state_.facePatch[f]];
-      visit(f, patch.valence, patch.rotation, state_.nets.data() + patch.netOffset);
+  template <class Body>
+  void forChunks(const Body& body) {
+    if (!arena_) {
+      for (Index c = 0; c < numChunks_; ++c) body(c);
+      return;
     }
+    arena_->execute([&] {
+      tbb::parallel_for(tbb::blocked_range<Index>(0, numChunks_, 1), [&](const tbb::blocked_range<Index>& r) {
+        for (Index c = r.begin(); c != r.end(); ++c) body(c);
+      });
+    });
   }
+  Index chunkBegin(Index c) const { return c * kRootsPerChunk; }
+  Index chunkEnd(Index c) const { return std::min(state_.numFaces, (c + 1) * kRootsPerChunk); }
+
+  void errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rotation, const Vec3d* net,
+                 Scratch& scratch, std::size_t& leaves) const;
+  void errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) ;
+  void mergeChunks(std::vector<detail::ChunkNodes>& chunks);
+  void linkPass();
+  void split(Index node);
+  void balance();
+  void checkNode(Index node, int valence, int rotation, const Vec3d* net, Scratch& scratch, CheckOutput& out);
+  void checkChunk(Index chunk, Scratch& scratch, CheckOutput& out);
+  std::size_t countTriangles(Index node) const;
+  struct Emit {
+    RefineResult& result;
+    std::size_t cursor;
+    Index face;
+    std::size_t whole = 0;
+    bool unmet = false;
+  };
+  void emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit) const;
+  void outputNode(Index node, int valence, int rotation, const Vec3d* net, const std::array<Index, 3>& ids,
+                  const std::array<Vec2d, 3>& uv, Scratch& scratch, Emit& emit);
+  void outputChild(Index child, int k, int valence, int rotation, const Vec3d* parentNet,
+                   const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Scratch& scratch, Emit& emit);
+  void setMidpoint(Index id, const Vec3d& position, int k, int valence, int rotation, const Vec3d* net,
+                   Scratch& scratch);
 
   const AdaptiveRefiner::State& state_;
   const RefineOptions& options_;
   const int levelCap_;
-  double slack_ = 0.0;
-  std::array<const ValenceTable*, bounds::kMaxValence + 1> table_{};
-  std::array<const PatchStencils*, bounds::kMaxValence + 1> stencils_{};
-  std::vector<Vec3d> netStack_;
-  std::vector<Vec3d> scratch_ = std::vector<Vec3d>(bounds::kMaxControlPoints);
+  const double slack_;
+  const Index numChunks_;
+  std::optional<tbb::task_arena> arena_;
+  std::atomic<std::size_t> leafTotal_{0};
+  std::atomic<bool> overBudget_{false};
   Forest forest_;
+  std::vector<LeafPieces> pieces_;
   std::vector<Index> balanceWork_;
-  std::size_t leafCount_ = 0;
-  std::size_t triangleBudget_ = 0;  ///< 0 = unlimited
-  bool overBudget_ = false;
-  std::vector<Index> midId_;        ///< 3 per node: vertex id of each side's midpoint
-  std::vector<std::uint8_t> owner_; ///< 3 per node: this node computes that midpoint
+  std::vector<Index> midId_;         ///< 3 per node: vertex id of each side's midpoint
+  std::vector<std::uint8_t> owner_;  ///< 3 per node: this node computes that midpoint
   std::vector<Vec3d> outPositions_, outNormals_;
+  std::vector<std::size_t> rootTriangleOffset_;
 };
 
-void Run::errorPass(Index node, int valence, int rotation, const Vec3d* net) {
-  const int level = forest_.level[node];
-  bool needsSplit = false;
-  if (level < levelCap_ && !overBudget_) {
-    const PatchBound b = patchBound(valence, net);
-    needsSplit = !(b.norm <= options_.eps) ||
-                 (options_.criterion && options_.criterion(b, corners(valence, rotation, net)));
-  } else {
-    forest_.markDirty(node);  // at the cap: the check pass decides whether it is unmet
-  }
-  if (!needsSplit) {
-    ++leafCount_;
+void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rotation, const Vec3d* net,
+                    Scratch& scratch, std::size_t& leaves) const {
+  const int level = nodes.level[local];
+  const PatchBound b = patchBound(valence, net);
+  bool bad = !(b.norm <= options_.eps);
+  if (!bad && options_.criterion) bad = options_.criterion(b, corners(valence, rotation, net));
+  if (!bad || level >= levelCap_ || overBudget_.load(std::memory_order_relaxed)) {
+    nodes.leafBound[local] = b.norm;
+    if (bad) nodes.flags[local] |= detail::kLeafUnmet;
+    ++leaves;
     return;
   }
-  leafCount_ += 3;  // one leaf becomes four
-  if (triangleBudget_ != 0 && leafCount_ > triangleBudget_) overBudget_ = true;
-  const Index first = forest_.addChildren(node);
-  Vec3d* childNetBuffer = netAt(level + 1);
+  leaves += 3;  // one leaf becomes four
+  const Index first = nodes.addChildren(local);
+  Vec3d* childNetBuffer = scratch.netAt(level + 1);
   for (int k = 0; k < 4; ++k) {
     const int childValence = childNet(k, valence, rotation, net, childNetBuffer);
-    errorPass(first + static_cast<Index>(k), childValence, rotation, childNetBuffer);
+    errorNode(nodes, first + static_cast<Index>(k), childValence, rotation, childNetBuffer, scratch, leaves);
   }
+}
+
+void Run::errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) {
+  const Index begin = chunkBegin(chunk), end = chunkEnd(chunk);
+  for (Index f = begin; f < end; ++f) nodes.addNode(kInvalidIndex, 0);
+  std::size_t leaves = 0;
+  for (Index f = begin; f < end; ++f) {
+    const Index root = f - begin;
+    if (state_.forced[f]) {
+      const Index first = nodes.addChildren(root);
+      for (Index k = 0; k < 4; ++k) {
+        const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
+        Vec3d* net = scratch.netAt(1);
+        std::copy_n(state_.nets.data() + patch.netOffset, patch.valence + 6, net);
+        errorNode(nodes, first + k, patch.valence, patch.rotation, net, scratch, leaves);
+      }
+    } else {
+      const RootPatch& patch = state_.patches[state_.facePatch[f]];
+      Vec3d* net = scratch.netAt(0);
+      std::copy_n(state_.nets.data() + patch.netOffset, patch.valence + 6, net);
+      errorNode(nodes, root, patch.valence, patch.rotation, net, scratch, leaves);
+    }
+    if (options_.maxTriangles != 0) {
+      if (leafTotal_.fetch_add(leaves) + leaves > options_.maxTriangles) overBudget_ = true;
+      leaves = 0;
+    }
+  }
+}
+
+void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
+  const Index numRoots = state_.numFaces;
+  std::vector<Index> base(numChunks_ + 1);
+  base[0] = numRoots;
+  for (Index c = 0; c < numChunks_; ++c) {
+    const std::uint64_t next = std::uint64_t{base[c]} + chunks[c].size() - (chunkEnd(c) - chunkBegin(c));
+    LOOPBOUND_CHECK(next < detail::kMaxNodes);
+    base[c + 1] = static_cast<Index>(next);
+  }
+  const Index total = base[numChunks_];
+  forest_.parent.resize(total);
+  forest_.firstChild.resize(total);
+  forest_.level.resize(total);
+  forest_.flags.resize(total);
+  forest_.leafBound.resize(total);
+  forest_.link.assign(3 * static_cast<std::size_t>(total), kNoLink);
+  forest_.pieceSlot.assign(total, kInvalidIndex);
+  forChunks([&](Index c) {
+    const detail::ChunkNodes& nodes = chunks[c];
+    const Index begin = chunkBegin(c), roots = chunkEnd(c) - begin;
+    auto global = [&](Index local) {
+      return local == kInvalidIndex ? kInvalidIndex : local < roots ? begin + local : base[c] + (local - roots);
+    };
+    for (Index i = 0; i < nodes.size(); ++i) {
+      const Index g = global(i);
+      forest_.parent[g] = global(nodes.parent[i]);
+      forest_.firstChild[g] = global(nodes.firstChild[i]);
+      forest_.level[g] = nodes.level[i];
+      forest_.flags[g] = nodes.flags[i];
+      forest_.leafBound[g] = nodes.leafBound[i];
+    }
+    chunks[c] = detail::ChunkNodes{};  // release memory early
+  });
 }
 
 void Run::linkPass() {
@@ -408,8 +562,8 @@ void Run::linkPass() {
       forest_.link[3 * f + k] = detail::makeLink(across.face, across.side);
     }
   }
-  // Parents before children: nodes are appended after their parents, so index order is a
-  // valid top-down order, and the structure across each side is already complete.
+  // Parents before children: every node's parent has a smaller index (roots first, then
+  // each chunk's nodes in creation order), and the structure across each side is complete.
   for (Index n = 0; n < forest_.size(); ++n) {
     if (!forest_.isLeaf(n)) forest_.linkChildren(n, false);
   }
@@ -445,17 +599,9 @@ void Run::balance() {
   }
 }
 
-LeafPieces Run::boundPieces(Index node, int valence, int rotation, const Vec3d* net,
-                            const PatchBound& bound, const std::array<Vec3d, 3>& tri, int finer) {
-  (void)node;
+LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const PatchBound& bound,
+                            const std::array<Vec3d, 3>& tri, int finer) const {
   LeafPieces out;
-  if (finer == 0) {
-    out.count = 1;
-    out.piece[0] = {0, 1, 2};
-    out.bound[0] = bound.norm;
-    out.fails = exceeds(bound, tri);
-    return out;
-  }
   // Pieces are not whole patches (PAPER.md). On a piece Q with vertices w, T_Q - T is
   // affine in the parameters (T the patch's triangle through its limit corners), equal at
   // each vertex w to x(w) - T(w): zero at the patch corners and D_k = x(m_k) - (P_k +
@@ -471,7 +617,7 @@ LeafPieces Run::boundPieces(Index node, int valence, int rotation, const Vec3d* 
   for (int p = 0; p < 3; ++p) position[p] = tri[p];
   for (int k = 0; k < 3; ++k) {
     if (!(finer & (1 << k))) continue;
-    const Vec3d m = midpointLimit(k, valence, rotation, net, scratch_.data());
+    const Vec3d m = midpointLimit(k, valence, rotation, net);
     position[3 + k] = m;
     value[3 + k] = m - 0.5 * (tri[k] + tri[(k + 1) % 3]);
   }
@@ -492,17 +638,17 @@ LeafPieces Run::boundPieces(Index node, int valence, int rotation, const Vec3d* 
     norm = b.norm;
     return exceeds(b, {position[q[0]], position[q[1]], position[q[2]]});
   };
-  const int numFiner = std::popcount(static_cast<unsigned>(finer));
-  auto setPieces = [&](std::initializer_list<Piece> pieces) {
+  auto setPieces = [&](std::initializer_list<Piece> list) {
     out.count = 0;
     out.fails = false;
-    for (const Piece& q : pieces) {
+    for (const Piece& q : list) {
       out.piece[out.count] = q;
       out.fails |= pieceBound(q, out.bound[out.count]);
       ++out.count;
     }
   };
   auto u8 = [](int x) { return static_cast<std::uint8_t>(x); };
+  const int numFiner = std::popcount(static_cast<unsigned>(finer));
   if (numFiner == 1) {
     const int k = std::countr_zero(static_cast<unsigned>(finer));
     setPieces({Piece{u8(k), u8(3 + k), u8((k + 2) % 3)}, Piece{u8(3 + k), u8((k + 1) % 3), u8((k + 2) % 3)}});
@@ -517,8 +663,7 @@ LeafPieces Run::boundPieces(Index node, int valence, int rotation, const Vec3d* 
     setPieces({Piece{u8(m1), u8(a2), u8(m2)}, Piece{u8(a0), u8(a1), u8(m2)}, Piece{u8(a1), u8(m1), u8(m2)}});
     const double worstFirst = std::max({first.bound[0], first.bound[1], first.bound[2]});
     const double worstSecond = std::max({out.bound[0], out.bound[1], out.bound[2]});
-    if ((first.fails ? 1 : 0) < (out.fails ? 1 : 0) ||
-        ((first.fails == out.fails) && worstFirst <= worstSecond)) {
+    if ((first.fails ? 1 : 0) < (out.fails ? 1 : 0) || (first.fails == out.fails && worstFirst <= worstSecond)) {
       out = first;
     }
   } else {
@@ -529,9 +674,8 @@ LeafPieces Run::boundPieces(Index node, int valence, int rotation, const Vec3d* 
   return out;
 }
 
-void Run::checkPass(Index node, int valence, int rotation, const Vec3d* net, std::vector<Index>& toSplit) {
+void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, Scratch& scratch, CheckOutput& out) {
   std::uint8_t& flags = forest_.flags[node];
-  if (!(flags & detail::kSubtreeDirty)) return;
   flags = static_cast<std::uint8_t>(flags & ~detail::kSubtreeDirty);
   const int level = forest_.level[node];
   if (forest_.isLeaf(node)) {
@@ -539,16 +683,21 @@ void Run::checkPass(Index node, int valence, int rotation, const Vec3d* net, std
     flags = static_cast<std::uint8_t>(flags & ~(detail::kLeafDirty | detail::kLeafUnmet));
     const PatchBound b = patchBound(valence, net);
     const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
+    forest_.leafBound[node] = b.norm;
     bool fails = exceeds(b, tri);
     bool pieceFail = false;
     if (!fails) {
       const int finer = forest_.finerSides(node);
-      if (finer != 0) pieceFail = fails = boundPieces(node, valence, rotation, net, b, tri, finer).fails;
+      if (finer != 0) {
+        LeafPieces pieces = boundPieces(valence, rotation, net, b, tri, finer);
+        pieceFail = fails = pieces.fails;
+        out.pieces.emplace_back(node, pieces);
+      }
     }
     if (fails) {
       if (level < levelCap_) {
-        toSplit.push_back(node);
-        if (pieceFail) ++pieceSplits;
+        out.toSplit.push_back(node);
+        if (pieceFail) ++out.pieceSplits;
       } else {
         flags |= detail::kLeafUnmet;
       }
@@ -556,30 +705,47 @@ void Run::checkPass(Index node, int valence, int rotation, const Vec3d* net, std
     return;
   }
   const Index first = forest_.firstChild[node];
-  Vec3d* childNetBuffer = netAt(level + 1);
+  Vec3d* childNetBuffer = scratch.netAt(level + 1);
   for (int k = 0; k < 4; ++k) {
     const Index child = first + static_cast<Index>(k);
     if (!(forest_.flags[child] & detail::kSubtreeDirty)) continue;
     const int childValence = childNet(k, valence, rotation, net, childNetBuffer);
-    checkPass(child, childValence, rotation, childNetBuffer, toSplit);
+    checkNode(child, childValence, rotation, childNetBuffer, scratch, out);
+  }
+}
+
+void Run::checkChunk(Index chunk, Scratch& scratch, CheckOutput& out) {
+  for (Index f = chunkBegin(chunk); f < chunkEnd(chunk); ++f) {
+    if (!(forest_.flags[f] & detail::kSubtreeDirty)) continue;
+    if (state_.forced[f]) {
+      forest_.flags[f] = static_cast<std::uint8_t>(forest_.flags[f] & ~detail::kSubtreeDirty);
+      const Index first = forest_.firstChild[f];
+      for (Index k = 0; k < 4; ++k) {
+        if (!(forest_.flags[first + k] & detail::kSubtreeDirty)) continue;
+        const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
+        Vec3d* net = scratch.netAt(1);
+        std::copy_n(state_.nets.data() + patch.netOffset, patch.valence + 6, net);
+        checkNode(first + k, patch.valence, patch.rotation, net, scratch, out);
+      }
+    } else {
+      const RootPatch& patch = state_.patches[state_.facePatch[f]];
+      Vec3d* net = scratch.netAt(0);
+      std::copy_n(state_.nets.data() + patch.netOffset, patch.valence + 6, net);
+      checkNode(f, patch.valence, patch.rotation, net, scratch, out);
+    }
   }
 }
 
 bool Run::buildForest() {
-  const Index numFaces = state_.numFaces;
-  triangleBudget_ = options_.maxTriangles;
-  for (Index f = 0; f < numFaces; ++f) forest_.addNode(kInvalidIndex, 0);
-  for (Index f = 0; f < numFaces; ++f) {
-    if (state_.forced[f]) forest_.addChildren(f);
-  }
-  leafCount_ = 0;
-  for (Index f = 0; f < numFaces; ++f) {
-    forRootPatches(f, [&](Index node, int valence, int rotation, const Vec3d* net) {
-      std::copy(net, net + valence + 6, netAt(forest_.level[node]));
-      errorPass(node, valence, rotation, netAt(forest_.level[node]));
-    });
+  // 1. Error pass, in parallel over chunks of roots, then merged in chunk order.
+  {
+    std::vector<detail::ChunkNodes> chunks(numChunks_);
+    tbb::enumerable_thread_specific<Scratch> scratch;
+    forChunks([&](Index c) { errorChunk(c, chunks[c], scratch.local()); });
     if (overBudget_) return false;
+    mergeChunks(chunks);
   }
+  // 2.-3. Links and balance.
   linkPass();
   for (Index n = 0; n < forest_.size(); ++n) {
     if (!forest_.isLeaf(n)) balanceWork_.push_back(n);
@@ -589,90 +755,120 @@ bool Run::buildForest() {
   for (Index n = 0; n < forest_.size(); ++n) {
     if (forest_.isLeaf(n) && forest_.finerSides(n) != 0) forest_.markDirty(n);
   }
-  std::vector<Index> toSplit;
+  // 4. Check pass over dirty leaves until nothing more is split.
+  tbb::enumerable_thread_specific<Scratch> scratch;
+  std::vector<CheckOutput> outputs(numChunks_);
   for (;;) {
-    toSplit.clear();
-    for (Index f = 0; f < numFaces; ++f) {
-      if (!(forest_.flags[f] & detail::kSubtreeDirty)) continue;
-      if (state_.forced[f]) forest_.flags[f] = static_cast<std::uint8_t>(forest_.flags[f] & ~detail::kSubtreeDirty);
-      forRootPatches(f, [&](Index node, int valence, int rotation, const Vec3d* net) {
-        std::copy(net, net + valence + 6, netAt(forest_.level[node]));
-        checkPass(node, valence, rotation, netAt(forest_.level[node]), toSplit);
-      });
+    forChunks([&](Index c) {
+      outputs[c] = CheckOutput{};
+      checkChunk(c, scratch.local(), outputs[c]);
+    });
+    std::size_t numSplits = 0;
+    for (CheckOutput& out : outputs) {
+      for (auto& [node, pieces] : out.pieces) {
+        forest_.pieceSlot[node] = static_cast<Index>(pieces_.size());
+        pieces_.push_back(pieces);
+      }
+      pieceSplits += out.pieceSplits;
+      numSplits += out.toSplit.size();
     }
-    if (toSplit.empty()) break;
-    for (Index n : toSplit) {
-      if (forest_.isLeaf(n)) split(n);
+    if (numSplits == 0) break;
+    for (const CheckOutput& out : outputs) {
+      for (Index n : out.toSplit) {
+        if (forest_.isLeaf(n)) split(n);
+      }
     }
     balance();
-    if (triangleBudget_ != 0) {
+    if (options_.maxTriangles != 0) {
       std::size_t leaves = 0;
       for (Index n = 0; n < forest_.size(); ++n) leaves += forest_.isLeaf(n) ? 1 : 0;
-      if (leaves > triangleBudget_) return false;
+      if (leaves > options_.maxTriangles) return false;
     }
   }
   return true;
 }
 
-/// Corner parameters of triangle child k given the parent's (midpoint split; exact).
-std::array<Vec2d, 3> childDomain(int k, const std::array<Vec2d, 3>& uv) {
-  const Vec2d m0 = 0.5 * (uv[0] + uv[1]), m1 = 0.5 * (uv[1] + uv[2]), m2 = 0.5 * (uv[2] + uv[0]);
-  switch (k) {
-    case 0: return {uv[0], m0, m2};
-    case 1: return {m0, uv[1], m1};
-    case 2: return {m2, m1, uv[2]};
-    default: return {m1, m2, m0};
+std::size_t Run::countTriangles(Index node) const {
+  if (forest_.isLeaf(node)) {
+    if (forest_.finerSides(node) == 0) return 1;
+    return static_cast<std::size_t>(pieces_[forest_.pieceSlot[node]].count);
+  }
+  std::size_t sum = 0;
+  for (Index k = 0; k < 4; ++k) sum += countTriangles(forest_.firstChild[node] + k);
+  return sum;
+}
+
+void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit) const {
+  RefineResult& result = emit.result;
+  const std::uint8_t level = forest_.level[node];
+  const Index face = emit.face;
+  if (forest_.flags[node] & detail::kLeafUnmet) emit.unmet = true;
+  const int finer = forest_.finerSides(node);
+  if (finer == 0) {
+    const std::size_t t = emit.cursor++;
+    result.mesh.triangles[t] = ids;
+    result.triangleLevel[t] = level;
+    result.triangleBound[t] = forest_.leafBound[node];
+    result.triangleDomain[t] = {face, uv};
+    ++emit.whole;
+    return;
+  }
+  LOOPBOUND_CHECK(forest_.pieceSlot[node] != kInvalidIndex);
+  const LeafPieces& pieces = pieces_[forest_.pieceSlot[node]];
+  if (pieces.fails) emit.unmet = true;
+  std::array<Index, 6> vertex{ids[0], ids[1], ids[2], kInvalidIndex, kInvalidIndex, kInvalidIndex};
+  const std::array<Vec2d, 6> param{uv[0], uv[1], uv[2], 0.5 * (uv[0] + uv[1]), 0.5 * (uv[1] + uv[2]),
+                                   0.5 * (uv[2] + uv[0])};
+  for (int k = 0; k < 3; ++k) {
+    if (!(finer & (1 << k))) continue;
+    const Link l = forest_.link[3 * node + k];
+    vertex[3 + k] = midId_[3 * linkNode(l) + static_cast<Index>(linkSide(l))];
+  }
+  for (int i = 0; i < pieces.count; ++i) {
+    const Piece& q = pieces.piece[i];
+    const std::size_t t = emit.cursor++;
+    result.mesh.triangles[t] = {vertex[q[0]], vertex[q[1]], vertex[q[2]]};
+    result.triangleLevel[t] = level;
+    result.triangleBound[t] = pieces.bound[i];
+    result.triangleDomain[t] = {face, {param[q[0]], param[q[1]], param[q[2]]}};
   }
 }
 
-void Run::outputPass(Index node, int valence, int rotation, const Vec3d* net, std::array<Index, 3> ids,
-                     const std::array<Vec2d, 3>& uv, RefineResult& result) {
-  const int level = forest_.level[node];
-  if (forest_.isLeaf(node)) {
-    const PatchBound b = patchBound(valence, net);
-    const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
-    const int finer = forest_.finerSides(node);
-    const LeafPieces pieces = boundPieces(node, valence, rotation, net, b, tri, finer);
-    std::array<Index, 6> vertex{ids[0], ids[1], ids[2], kInvalidIndex, kInvalidIndex, kInvalidIndex};
-    const std::array<Vec2d, 6> param{uv[0], uv[1], uv[2], 0.5 * (uv[0] + uv[1]), 0.5 * (uv[1] + uv[2]),
-                                     0.5 * (uv[2] + uv[0])};
-    for (int k = 0; k < 3; ++k) {
-      if (!(finer & (1 << k))) continue;
-      const Link l = forest_.link[3 * node + k];
-      vertex[3 + k] = midId_[3 * linkNode(l) + static_cast<Index>(linkSide(l))];
-    }
-    for (int i = 0; i < pieces.count; ++i) {
-      const Piece& q = pieces.piece[i];
-      result.mesh.triangles.push_back({vertex[q[0]], vertex[q[1]], vertex[q[2]]});
-      result.triangleLevel.push_back(static_cast<std::uint8_t>(level));
-      result.triangleBound.push_back(pieces.bound[i]);
-      result.triangleDomain.push_back({currentFace_, {param[q[0]], param[q[1]], param[q[2]]}});
-    }
-    if (pieces.count == 1) ++result.wholeTriangles;
-    if (pieces.fails) result.met = false;
+void Run::setMidpoint(Index id, const Vec3d& position, int k, int valence, int rotation, const Vec3d* net,
+                      Scratch& scratch) {
+  outPositions_[id] = position;
+  if (options_.computeNormals) {
+    // The midpoint of side k is corner (k + 1) % 3 of triangle child k.
+    const int childValence = childNet(k, valence, rotation, net, scratch.extra.data());
+    outNormals_[id] = glm::normalize(
+        stencils(childValence).cornerNormal(canonicalCorner((k + 1) % 3, rotation), scratch.extra.data()));
+  }
+}
+
+void Run::outputChild(Index child, int k, int valence, int rotation, const Vec3d* parentNet,
+                      const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Scratch& scratch,
+                      Emit& emit) {
+  if (forest_.isLeaf(child)) {
+    emitLeaf(child, ids, uv, emit);
     return;
   }
+  Vec3d* childNetBuffer = scratch.netAt(forest_.level[child]);
+  const int childValence = childNet(k, valence, rotation, parentNet, childNetBuffer);
+  outputNode(child, childValence, rotation, childNetBuffer, ids, uv, scratch, emit);
+}
+
+void Run::outputNode(Index node, int valence, int rotation, const Vec3d* net, const std::array<Index, 3>& ids,
+                     const std::array<Vec2d, 3>& uv, Scratch& scratch, Emit& emit) {
+  const Index* mid = midId_.data() + 3 * static_cast<std::size_t>(node);
+  for (int k = 0; k < 3; ++k) {
+    if (owner_[3 * static_cast<std::size_t>(node) + k]) {
+      setMidpoint(mid[k], midpointLimit(k, valence, rotation, net), k, valence, rotation, net, scratch);
+    }
+  }
   const Index first = forest_.firstChild[node];
-  Vec3d* childNetBuffer = netAt(level + 1);
-  const Index* mid = midId_.data() + 3 * node;
   for (int k = 0; k < 4; ++k) {
-    const int childValence = childNet(k, valence, rotation, net, childNetBuffer);
-    if (k < 3 && owner_[3 * node + k]) {
-      // The midpoint of side k is corner (k + 1) % 3 of child k.
-      const int j = canonicalCorner((k + 1) % 3, rotation);
-      const PatchStencils& s = stencils(childValence);
-      outPositions_[mid[k]] = s.cornerLimit(j, childNetBuffer);
-      if (options_.computeNormals) outNormals_[mid[k]] = glm::normalize(s.cornerNormal(j, childNetBuffer));
-    }
-    std::array<Index, 3> childIds;
-    switch (k) {
-      case 0: childIds = {ids[0], mid[0], mid[2]}; break;
-      case 1: childIds = {mid[0], ids[1], mid[1]}; break;
-      case 2: childIds = {mid[2], mid[1], ids[2]}; break;
-      default: childIds = {mid[1], mid[2], mid[0]}; break;
-    }
-    outputPass(first + static_cast<Index>(k), childValence, rotation, childNetBuffer, childIds,
-               childDomain(k, uv), result);
+    outputChild(first + static_cast<Index>(k), k, valence, rotation, net, childIds(k, ids, mid), childDomain(k, uv),
+                scratch, emit);
   }
 }
 
@@ -708,40 +904,68 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
       outNormals_[v] = glm::normalize(s.cornerNormal(corner, state_.nets.data() + root.netOffset));
     }
   }
-  result.met = true;
+  // Triangle ranges per root, then all roots in parallel into their ranges.
+  rootTriangleOffset_.assign(state_.numFaces + 1, 0);
+  forChunks([&](Index c) {
+    for (Index f = chunkBegin(c); f < chunkEnd(c); ++f) rootTriangleOffset_[f + 1] = countTriangles(f);
+  });
+  for (Index f = 0; f < state_.numFaces; ++f) rootTriangleOffset_[f + 1] += rootTriangleOffset_[f];
+  const std::size_t numTriangles = rootTriangleOffset_[state_.numFaces];
+  result.mesh.triangles.resize(numTriangles);
+  result.triangleLevel.resize(numTriangles);
+  result.triangleBound.resize(numTriangles);
+  result.triangleDomain.resize(numTriangles);
+  std::atomic<std::size_t> whole{0};
+  std::atomic<bool> unmet{false};
+  tbb::enumerable_thread_specific<Scratch> scratchPerThread;
   const std::array<Vec2d, 3> faceDomain{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
-  for (Index f = 0; f < state_.numFaces; ++f) {
-    const Triangle& tri = state_.topology.triangle(f);
-    currentFace_ = f;
-    if (state_.forced[f]) {
-      // The forced root's midpoints are those of a split node like any other.
-      const Index first = forest_.firstChild[f];
-      const Index* mid = midId_.data() + 3 * f;
-      const std::array<std::array<Index, 3>, 4> childIds = {{{tri[0], mid[0], mid[2]},
-                                                             {mid[0], tri[1], mid[1]},
-                                                             {mid[2], mid[1], tri[2]},
-                                                             {mid[1], mid[2], mid[0]}}};
-      for (Index k = 0; k < 4; ++k) {
-        const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
-        const Vec3d* net = state_.nets.data() + patch.netOffset;
-        const int level = forest_.level[first + k];
-        std::copy(net, net + patch.valence + 6, netAt(level));
-        if (k < 3 && owner_[3 * f + k]) {
-          const int j = canonicalCorner((static_cast<int>(k) + 1) % 3, patch.rotation);
-          const PatchStencils& s = stencils(patch.valence);
-          outPositions_[mid[k]] = s.cornerLimit(j, net);
-          if (options_.computeNormals) outNormals_[mid[k]] = glm::normalize(s.cornerNormal(j, net));
+  forChunks([&](Index c) {
+    Scratch& scratch = scratchPerThread.local();
+    for (Index f = chunkBegin(c); f < chunkEnd(c); ++f) {
+      Emit emit{result, rootTriangleOffset_[f], f};
+      const Triangle& tri = state_.topology.triangle(f);
+      const std::array<Index, 3> ids{tri[0], tri[1], tri[2]};
+      if (state_.forced[f]) {
+        // The forced root has no net of its own: its midpoints come from its children's
+        // patches (corner (k + 1) % 3 of child k).
+        const Index first = forest_.firstChild[f];
+        const Index* mid = midId_.data() + 3 * static_cast<std::size_t>(f);
+        for (Index k = 0; k < 4; ++k) {
+          const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
+          const Vec3d* rootNet = state_.nets.data() + patch.netOffset;
+          const int kk = static_cast<int>(k);
+          if (k < 3 && owner_[3 * static_cast<std::size_t>(f) + k]) {
+            const int j = canonicalCorner((kk + 1) % 3, patch.rotation);
+            const PatchStencils& s = stencils(patch.valence);
+            outPositions_[mid[k]] = s.cornerLimit(j, rootNet);
+            if (options_.computeNormals) outNormals_[mid[k]] = glm::normalize(s.cornerNormal(j, rootNet));
+          }
+          const Index child = first + k;
+          const std::array<Index, 3> cids = childIds(kk, ids, mid);
+          const std::array<Vec2d, 3> cuv = childDomain(kk, faceDomain);
+          if (forest_.isLeaf(child)) {
+            emitLeaf(child, cids, cuv, emit);
+          } else {
+            Vec3d* net = scratch.netAt(1);
+            std::copy_n(rootNet, patch.valence + 6, net);
+            outputNode(child, patch.valence, patch.rotation, net, cids, cuv, scratch, emit);
+          }
         }
-        outputPass(first + k, patch.valence, patch.rotation, netAt(level), childIds[k],
-                   childDomain(static_cast<int>(k), faceDomain), result);
+      } else if (forest_.isLeaf(f)) {
+        emitLeaf(f, ids, faceDomain, emit);
+      } else {
+        const RootPatch& patch = state_.patches[state_.facePatch[f]];
+        Vec3d* net = scratch.netAt(0);
+        std::copy_n(state_.nets.data() + patch.netOffset, patch.valence + 6, net);
+        outputNode(f, patch.valence, patch.rotation, net, ids, faceDomain, scratch, emit);
       }
-    } else {
-      const RootPatch& patch = state_.patches[state_.facePatch[f]];
-      std::copy(state_.nets.data() + patch.netOffset,
-                state_.nets.data() + patch.netOffset + patch.valence + 6, netAt(0));
-      outputPass(f, patch.valence, patch.rotation, netAt(0), {tri[0], tri[1], tri[2]}, faceDomain, result);
+      LOOPBOUND_CHECK(emit.cursor == rootTriangleOffset_[f + 1]);
+      whole += emit.whole;
+      if (emit.unmet) unmet = true;
     }
-  }
+  });
+  result.met = !unmet;
+  result.wholeTriangles = whole;
   result.mesh.positions = std::move(outPositions_);
   if (options_.computeNormals) result.mesh.normals = std::move(outNormals_);
   result.nodes = numNodes;

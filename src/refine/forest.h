@@ -17,6 +17,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "loopbound/core/expected.h"
@@ -40,12 +41,42 @@ enum NodeFlag : std::uint8_t {
   kLeafUnmet = 4,      ///< leaf at the level cap that still exceeds eps or the criterion
 };
 
+/// Nodes made by the error pass for one chunk of consecutive roots, before they are merged
+/// into the Forest: local indices, the chunk's roots first (local r = root begin + r).
+struct ChunkNodes {
+  std::vector<Index> parent, firstChild;
+  std::vector<std::uint8_t> level, flags;
+  std::vector<double> leafBound;
+
+  [[nodiscard]] Index size() const { return static_cast<Index>(parent.size()); }
+  Index addNode(Index parentNode, int nodeLevel) {
+    const Index index = size();
+    parent.push_back(parentNode);
+    firstChild.push_back(kInvalidIndex);
+    level.push_back(static_cast<std::uint8_t>(nodeLevel));
+    flags.push_back(0);
+    leafBound.push_back(std::numeric_limits<double>::infinity());
+    return index;
+  }
+  Index addChildren(Index n) {
+    const int childLevel = level[n] + 1;
+    const Index first = addNode(n, childLevel);
+    for (int k = 1; k < 4; ++k) addNode(n, childLevel);
+    firstChild[n] = first;
+    return first;
+  }
+};
+
 struct Forest {
   std::vector<Index> parent;
   std::vector<Index> firstChild;  ///< kInvalidIndex for leaves
   std::vector<std::uint8_t> level;
   std::vector<std::uint8_t> flags;
   std::vector<Link> link;  ///< 3 per node (same-level links, see above)
+  /// Leaves: the certified bound of the whole patch (with round-off slack), +inf unknown.
+  std::vector<double> leafBound;
+  /// Leaves with a finer neighbour: index of their certified pieces (Run::pieces_).
+  std::vector<Index> pieceSlot;
 
   [[nodiscard]] Index size() const { return static_cast<Index>(parent.size()); }
   [[nodiscard]] bool isLeaf(Index n) const { return firstChild[n] == kInvalidIndex; }
@@ -59,6 +90,8 @@ struct Forest {
     level.push_back(static_cast<std::uint8_t>(nodeLevel));
     flags.push_back(0);
     link.insert(link.end(), {kNoLink, kNoLink, kNoLink});
+    leafBound.push_back(std::numeric_limits<double>::infinity());
+    pieceSlot.push_back(kInvalidIndex);
     return index;
   }
 
