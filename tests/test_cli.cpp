@@ -448,4 +448,62 @@ TEST_F(CliTest, TablesRejectsBadArguments) {
   EXPECT_EQ(run({"tables", "--param", "binary"}).exitCode, 2);
 }
 
+TEST_F(CliTest, ProgressIsShownOnATerminal) {
+  // script(1) runs the command on a pseudo-terminal; without it there is no tty to test with.
+  if (std::system("command -v script > /dev/null 2>&1") != 0) GTEST_SKIP() << "script(1) missing";
+  const fs::path output = dir_ / "ico.obj";
+  std::string inner = shellQuote(kBinary.string());
+  inner += " uniform ";
+  inner += shellQuote((kData / "icosahedron.obj").string());
+  inner += " -o ";
+  inner += shellQuote(output.string());
+  inner += " -l 2";
+  std::string command = "script -qec ";
+  command += shellQuote(inner);
+  command += " /dev/null";
+  const fs::path captured = dir_ / "tty.txt";
+  command += " > ";
+  command += shellQuote(captured.string());
+  ASSERT_EQ(std::system(command.c_str()), 0);
+  const std::string text = readFile(captured);
+  EXPECT_NE(text.find("refining to level 2..."), std::string::npos) << text;
+  EXPECT_NE(text.find("320 triangles"), std::string::npos) << text;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The bundled data, as the library's validation sees it (the generator checks it itself too).
+
+TEST_F(CliTest, BundledClosedMeshesAreValidClosedManifolds) {
+  int meshes = 0;
+  for (const auto& entry : fs::directory_iterator(kData)) {
+    if (entry.path().extension() != ".obj") continue;
+    ++meshes;
+    RunResult result = run({"info", entry.path().string(), "--json"});
+    ASSERT_EQ(result.exitCode, 0) << result.err;
+    const nlohmann::json info = nlohmann::json::parse(result.out);
+    const std::string name = entry.path().filename();
+    EXPECT_EQ(info["valid"], true) << name << ": " << info["validation_error"];
+    EXPECT_EQ(info["boundary_edges"], 0) << name;
+    EXPECT_EQ(info["non_manifold_edges"], 0) << name;
+    EXPECT_EQ(info["non_manifold_vertices"], 0) << name;
+    EXPECT_EQ(info["components"], 1) << name;
+    EXPECT_EQ(info["crease_edges"], 0) << name;
+    const int genus = name == "torus.obj" ? 1 : name == "demo.obj" ? 2 : 0;
+    EXPECT_EQ(info["genus"], genus) << name;
+    EXPECT_EQ(info["edges"].get<long>() * 2, info["triangles"].get<long>() * 3) << name;
+  }
+  EXPECT_EQ(meshes, 16);  // 3 Platonic solids, torus, valence_3..12, pole_32, demo
+  for (int n = 3; n <= 12; ++n) {
+    RunResult result = run({"info", (kData / ("valence_" + std::to_string(n) + ".obj")).string(), "--json"});
+    ASSERT_EQ(result.exitCode, 0) << result.err;
+    const nlohmann::json histogram = nlohmann::json::parse(result.out)["valence_histogram"];
+    EXPECT_TRUE(histogram.contains(std::to_string(n))) << n << ": " << histogram;
+  }
+  for (const char* name : {"strip.obj", "disc.obj", "tube.obj", "cube_sharp.obj", "cube_semisharp.obj"}) {
+    RunResult result = run({"info", (kData / "open" / name).string(), "--json"});
+    ASSERT_EQ(result.exitCode, 0) << result.err;
+    EXPECT_EQ(nlohmann::json::parse(result.out)["valid"], true) << name;
+  }
+}
+
 }  // namespace
