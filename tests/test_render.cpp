@@ -18,10 +18,14 @@
 #include <random>
 #include <set>
 
+#include "loopbound/mesh/io.h"
+#include "loopbound/mesh/validate.h"
+#include "loopbound/refine/adaptive.h"
 #include "loopbound/render/camera.h"
 #include "loopbound/render/closest_point.h"
 #include "loopbound/render/render.h"
 #include "loopbound/render/view_dependent.h"
+#include "loopbound/verify/osd_reference.h"
 
 namespace lb = loopbound;
 namespace lr = loopbound::render;
@@ -757,4 +761,94 @@ TEST(ViewDependent, ErrorAlongTheViewRayCostsLittle) {
   const auto criterion = lr::screenSpaceCriterion(camera, 0.5 * (along + across));
   EXPECT_FALSE(criterion(makeBound({0, 0, e}, 0.0), tri));
   EXPECT_TRUE(criterion(makeBound({e, 0, 0}, 0.0), tri));
+}
+
+TEST(ViewDependent, RefinedOutputIsWithinPixelsOfOpenSubdivLimitSamples) {
+  // End to end (issue 6): refine data/demo.obj with only the screen-space criterion, then
+  // project exact OpenSubdiv limit points (Far uniform level 4 + PrimvarRefiner::Limit)
+  // through the same camera: each visible one lies within P pixels of the projected output.
+  // (The nearest projected output triangle is measured, a lower bound of the deviation from
+  // the sample's own triangle: a refinement too coarse at the silhouette still fails.)
+  auto input = lb::readMesh(std::filesystem::path(LOOPBOUND_DATA_DIR) / "demo.obj");
+  ASSERT_TRUE(input.ok()) << input.error().what();
+  ASSERT_TRUE(lb::validateMesh(*input).ok());
+  auto refiner = lb::refine::AdaptiveRefiner::build(*input);
+  ASSERT_TRUE(refiner.ok()) << refiner.error().what();
+  auto reference = lb::verify::OsdReference::build(*input);
+  ASSERT_TRUE(reference.ok()) << reference.error().what();
+  lb::verify::OsdUniformOptions sampling;
+  sampling.levels = 4;
+  const std::vector<Vec3d> samples = reference->refineUniform(sampling).limitPositions;
+  ASSERT_GT(samples.size(), 10000u);
+
+  Vec3d lo(lb::kInfinity), hi(-lb::kInfinity);
+  for (const Vec3d& p : input->positions) {
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
+  }
+  lr::Camera overview = lr::frameBoundingBox(lo, hi, 240, 180);
+  lr::Camera closeUp = overview;  // half the model off screen, the rest close
+  closeUp.eye = overview.target + 0.45 * (overview.eye - overview.target);
+  closeUp.target = overview.target + 0.3 * (hi - lo) * Vec3d{1, 0, 0};
+  for (const auto& [name, camera, pixels] :
+       {std::tuple{"overview", overview, 0.5}, std::tuple{"close-up", closeUp, 1.0}}) {
+    lb::refine::RefineOptions options;
+    options.eps = lb::kInfinity;
+    options.maxLevel = 10;
+    options.criterion = lr::screenSpaceCriterion(camera, pixels);
+    const lb::refine::RefineResult result = refiner->refine(options);
+    ASSERT_TRUE(result.met) << name << ": " << result.reason;
+
+    // Projected output triangles, bucketed by 4-pixel cells over their expanded boxes.
+    constexpr int kCell = 4;
+    const int cellsX = camera.width / kCell + 2, cellsY = camera.height / kCell + 2;
+    std::vector<std::vector<std::array<Vec3d, 3>>> cells(static_cast<std::size_t>(cellsX) * cellsY);
+    const double reach = pixels + 0.01;
+    for (const lb::Triangle& t : result.mesh.triangles) {
+      std::array<Vec3d, 3> screen;
+      bool front = true;
+      for (int k = 0; k < 3; ++k) {
+        const lr::Projection p = camera.project(result.mesh.positions[t[k]]);
+        front = front && p.depth > 0.0;
+        screen[k] = {p.pixel.x, p.pixel.y, 0.0};
+      }
+      if (!front) continue;
+      const double x0 = std::min({screen[0].x, screen[1].x, screen[2].x}) - reach;
+      const double x1 = std::max({screen[0].x, screen[1].x, screen[2].x}) + reach;
+      const double y0 = std::min({screen[0].y, screen[1].y, screen[2].y}) - reach;
+      const double y1 = std::max({screen[0].y, screen[1].y, screen[2].y}) + reach;
+      if (x1 < 0 || y1 < 0 || x0 > camera.width || y0 > camera.height) continue;
+      for (int cy = std::max(0, static_cast<int>(y0 / kCell)); cy <= std::min(cellsY - 1, static_cast<int>(y1 / kCell)); ++cy)
+        for (int cx = std::max(0, static_cast<int>(x0 / kCell)); cx <= std::min(cellsX - 1, static_cast<int>(x1 / kCell)); ++cx)
+          cells[static_cast<std::size_t>(cy) * cellsX + cx].push_back(screen);
+    }
+    std::size_t visible = 0;
+    double worst = 0.0;
+    for (const Vec3d& sample : samples) {
+      const lr::Projection p = camera.project(sample);
+      if (!(p.depth > 0.0) || p.pixel.x < 0 || p.pixel.y < 0 || p.pixel.x >= camera.width ||
+          p.pixel.y >= camera.height)
+        continue;
+      ++visible;
+      const Vec3d point{p.pixel.x, p.pixel.y, 0.0};
+      double nearest = lb::kInfinity;
+      for (const auto& tri : cells[static_cast<std::size_t>(p.pixel.y / kCell) * cellsX +
+                                   static_cast<std::size_t>(p.pixel.x / kCell)]) {
+        const double twiceArea = std::fabs((tri[1].x - tri[0].x) * (tri[2].y - tri[0].y) -
+                                           (tri[2].x - tri[0].x) * (tri[1].y - tri[0].y));
+        const double d =
+            twiceArea > 1e-12 ? referenceDistance(point, tri[0], tri[1], tri[2])
+                              : std::min({glm::length(point - referenceClosestOnSegment(point, tri[0], tri[1])),
+                                          glm::length(point - referenceClosestOnSegment(point, tri[1], tri[2])),
+                                          glm::length(point - referenceClosestOnSegment(point, tri[2], tri[0]))});
+        nearest = std::min(nearest, d);
+      }
+      worst = std::max(worst, nearest);
+    }
+    std::printf("[ view-dependent %s: %zu triangles, max level %d, %zu visible limit samples, "
+                "max screen deviation %.4f px (bound %.2f px) ]\n",
+                name, result.mesh.numTriangles(), result.maxLevel, visible, worst, pixels);
+    EXPECT_GT(visible, 1000u) << name;
+    EXPECT_LE(worst, pixels) << name;
+  }
 }

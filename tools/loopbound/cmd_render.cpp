@@ -4,6 +4,7 @@
 // Refines (adaptively to a certified bound, uniformly, or not at all), ray traces the result
 // with Embree (render/render.h) and writes a PNG. Prints triangles, maximum level and the
 // times to refine, build the BVH and trace. Thin: every algorithm is in the libraries.
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
@@ -33,7 +34,7 @@ struct RenderCommandOptions {
   std::string output;
   std::string eps;  // absolute ("0.002") or a percentage of the bbox diagonal ("0.2%")
   double viewEps = 0.0;
-  int uniformLevels = -1;
+  std::string uniform;  // "L" or "auto" (the coarsest level whose certified bound meets --eps)
   bool control = false;
   int maxLevel = 12;
   std::vector<double> camera;  // eye x y z, target x y z
@@ -99,12 +100,28 @@ int runRender(const RenderCommandOptions& options) {
   int width = 0, height = 0;
   if (!parseSize(options.size, width, height))
     return reportInputError({"", "--size", "expected WIDTHxHEIGHT, e.g. 800x600 (at most 16384)"});
-  const int modes = (options.control ? 1 : 0) + (options.uniformLevels >= 0 ? 1 : 0) +
-                    (!options.eps.empty() || options.viewEps > 0.0 ? 1 : 0);
+  const bool uniformAuto = options.uniform == "auto";
+  int uniformLevels = -1;
+  if (!options.uniform.empty() && !uniformAuto) {
+    std::size_t used = 0;
+    try {
+      uniformLevels = std::stoi(options.uniform, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != options.uniform.size() || uniformLevels < 0 || uniformLevels > 10)
+      return reportInputError({"", "--uniform", "expected a level 0..10 or 'auto'"});
+  }
+  if (uniformAuto && (options.eps.empty() || options.viewEps > 0.0))
+    return reportInputError({"", "--uniform auto", "needs --eps (and no --view-eps)"});
+  const int modes = (options.control ? 1 : 0) + (uniformLevels >= 0 ? 1 : 0) +
+                    (!uniformAuto && (!options.eps.empty() || options.viewEps > 0.0) ? 1 : 0) +
+                    (uniformAuto ? 1 : 0);
   if (modes > 1)
-    return reportInputError(
-        {"", "", "choose one of --eps/--view-eps (adaptive), --uniform L and --control"});
-  const bool adaptive = modes == 0 || !options.eps.empty() || options.viewEps > 0.0;
+    return reportInputError({"", "",
+                             "choose one of --eps/--view-eps (adaptive), --uniform L, --uniform "
+                             "auto --eps E and --control"});
+  const bool adaptive = modes == 0 || (!uniformAuto && (!options.eps.empty() || options.viewEps > 0.0));
   const std::string epsText = modes == 0 ? "0.2%" : options.eps;  // default: adaptive at 0.2%
 
   render::RenderOptions look;
@@ -114,8 +131,9 @@ int runRender(const RenderCommandOptions& options) {
   look.colorMode = options.color == "level"   ? render::ColorMode::Level
                    : options.color == "bound" ? render::ColorMode::Bound
                                               : render::ColorMode::None;
-  if (look.colorMode == render::ColorMode::Bound && !adaptive)
-    return reportInputError({"", "--color bound", "needs adaptive refinement (--eps/--view-eps)"});
+  if (look.colorMode == render::ColorMode::Bound && !adaptive && !uniformAuto)
+    return reportInputError(
+        {"", "--color bound", "needs certified bounds (--eps, --view-eps or --uniform auto)"});
 
   Progress progress;
   progress.stage("reading " + options.input);
@@ -159,16 +177,47 @@ int runRender(const RenderCommandOptions& options) {
     progress.stage("preparing the control mesh");
     shown = std::move(*input);
     levels.assign(shown.numTriangles(), 0);
-  } else if (options.uniformLevels >= 0) {
-    progress.stage("refining uniformly to level " + std::to_string(options.uniformLevels));
+  } else if (uniformLevels >= 0) {
+    progress.stage("refining uniformly to level " + std::to_string(uniformLevels));
     subdiv::UniformOptions uniform;
-    uniform.levels = options.uniformLevels;
+    uniform.levels = uniformLevels;
     uniform.computeNormals = smooth;
     Expected<TriangleMesh> refined = subdiv::refineUniform(*input, uniform);
     if (!refined) return reportInputError(refined.error());
     shown = std::move(*refined);
-    levels.assign(shown.numTriangles(), options.uniformLevels);
-    maxLevel = options.uniformLevels;
+    levels.assign(shown.numTriangles(), uniformLevels);
+    maxLevel = uniformLevels;
+  } else if (uniformAuto) {
+    // The coarsest uniform level whose *certified* bound meets eps: refining with eps = 0 and
+    // a level cap L splits every patch to level L, i.e. outputs exactly the uniform level-L
+    // mesh at limit positions, with each triangle's certified bound.
+    Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(*input);
+    if (!refiner) return reportInputError(refiner.error());
+    const std::optional<double> eps = parseEps(epsText, refiner->boundingBoxDiagonal());
+    if (!eps)
+      return reportInputError(
+          {"", "--eps", "expected a positive number, absolute or a percentage like 0.2%"});
+    epsAbsolute = *eps;
+    refine::RefineResult result;
+    const int levelCap = std::min(options.maxLevel, 8);  // 4^8 triangles per face at most
+    for (int level = 0; level <= levelCap; ++level) {
+      progress.stage("certifying uniform level " + std::to_string(level));
+      refine::RefineOptions uniformOptions;
+      uniformOptions.eps = 0.0;
+      uniformOptions.maxLevel = level;
+      uniformOptions.computeNormals = smooth;
+      result = refiner->refine(uniformOptions);
+      uniformLevels = level;
+      if (result.maxBound <= epsAbsolute) break;
+    }
+    met = result.maxBound <= epsAbsolute;
+    if (!met) shortfall = "no uniform level up to min(--max-level, 8) meets eps";
+    maxLevel = result.maxLevel;
+    levels.assign(result.triangleLevel.begin(), result.triangleLevel.end());
+    bounds = std::move(result.triangleBound);
+    shown = std::move(result.mesh);
+    std::fprintf(stderr, "loopbound: uniform level %d has certified max bound %.6g (eps %.6g)\n",
+                 uniformLevels, result.maxBound, epsAbsolute);
   } else {
     progress.stage("refining adaptively");
     Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(*input);
@@ -207,10 +256,9 @@ int runRender(const RenderCommandOptions& options) {
   progress.clear();
 
   std::string what = options.control ? "control mesh"
-                     : options.uniformLevels >= 0
-                         ? "uniform level " + std::to_string(options.uniformLevels)
-                         : "adaptive";
-  if (adaptive && epsAbsolute > 0.0) what += ", eps " + std::to_string(epsAbsolute);
+                     : uniformLevels >= 0 ? "uniform level " + std::to_string(uniformLevels)
+                                          : "adaptive";
+  if (epsAbsolute > 0.0) what += ", eps " + std::to_string(epsAbsolute);
   if (adaptive && options.viewEps > 0.0) what += ", " + std::to_string(options.viewEps) + " px";
   std::fprintf(stderr,
                "loopbound: %s: %zu triangles, max level %d (%s); %dx%d, %d spp; refine %s, BVH "
@@ -242,8 +290,9 @@ Command registerRender(CLI::App& parent) {
   command->add_option("--view-eps", options->viewEps,
                       "Screen-space bound in pixels for this camera (Sec. 5.1); with --eps both hold")
       ->check(CLI::PositiveNumber);
-  command->add_option("--uniform", options->uniformLevels, "Uniform Loop refinement to level L instead")
-      ->check(CLI::Range(0, 10));
+  command->add_option("--uniform", options->uniform,
+                      "Uniform Loop refinement to level L instead; 'auto' with --eps: the "
+                      "coarsest level whose certified bound meets eps");
   command->add_flag("--control", options->control, "Render the control mesh itself");
   command->add_option("--max-level", options->maxLevel, "Deepest adaptive level")
       ->check(CLI::Range(0, refine::kMaxSupportedLevel));
