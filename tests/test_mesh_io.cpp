@@ -75,7 +75,8 @@ const char* kSquareVerts =
 TEST_F(ObjTest, FaceFormsAllGiveTheSameTriangles) {
   const std::string body = std::string(kSquareVerts) + "vt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\n";
   const char* forms[] = {"f 1 2 3\n", "f 1/1 2/2 3/3\n", "f 1//1 2//1 3//1\n", "f 1/1/1 2/2/1 3/3/1\n",
-                         "f -4 -3 -2\n", "f -4/-3 -3/-2 -2/-1\n", "f -4//-1 -3//-1 -2//-1\n"};
+                         "f -4 -3 -2\n", "f -4/-3 -3/-2 -2/-1\n", "f -4//-1 -3//-1 -2//-1\n",
+                         "f 1// 2// 3//\n", "f 1/ 2/ 3/\n", "f 1/1/ 2/2/ 3/3/\n"};
   for (const char* form : forms) {
     auto mesh = readMesh(write("forms.obj", body + form));
     ASSERT_TRUE(mesh.ok()) << form << ": " << mesh.error().what();
@@ -113,6 +114,24 @@ TEST_F(ObjTest, PolygonsAreFanTriangulatedAndCounted) {
   EXPECT_EQ(mesh->triangleSourceLine, (std::vector<Index>{8, 8, 9, 11, 11, 11}));
   EXPECT_EQ(mesh->triangleSourceFace, (std::vector<Index>{0, 0, 1, 2, 2, 2}));
   EXPECT_EQ(mesh->describeTriangle(4), "line 11 (face 4 (input polygon 2))");
+}
+
+TEST_F(ObjTest, TriangulationAvoidsDiagonalsThatAreAlreadyEdges) {
+  // Two quads sharing two consecutive sides (vertex 2 has valence 2 in the polygon mesh),
+  // closed into a ring by more quads would be fine; here: quads A = (0 1 3 2) and
+  // B = (0 2 3 4). Fanning both from their first corner gives both the diagonal 0-3.
+  auto mesh = readMesh(write("twoquads.obj",
+                             "v 0 0 0\nv 1 -1 0\nv 1 0 0.2\nv 2 0 0\nv 1 1 0\n"
+                             "f 1 2 4 3\n"
+                             "f 1 3 4 5\n"));
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  EXPECT_EQ(mesh->polygonsTriangulated, 2u);
+  EXPECT_TRUE(validateMesh(*mesh).ok()) << validateMesh(*mesh).error().what();
+  const MeshInfo info = computeMeshInfo(*mesh);
+  EXPECT_EQ(info.nonManifoldEdges, 0u);
+  EXPECT_EQ(info.eulerCharacteristic, 1);  // V - E + F of the polygon mesh: 5 - 6 + 2
+  // The first quad keeps the default fan (apex = first corner).
+  EXPECT_EQ(mesh->triangles[0], (Triangle{0, 1, 3}));
 }
 
 TEST_F(ObjTest, IgnorableStatementsCommentsAndCrlf) {
@@ -227,7 +246,7 @@ TEST_F(ObjTest, ErrorsNameTheLine) {
       {"malformed index", v + "f 1 2 3x\n", 5, "malformed vertex index '3x'"},
       {"two-vertex face", v + "f 1 2\n", 5, "at least 3 vertices"},
       {"too many slashes", v + "f 1/1/1/1 2 3\n", 5, "more than two '/'"},
-      {"empty normal index", v + "vt 0 0\nf 1/1/ 2/1/ 3/1/\n", 6, "empty normal index"},
+      {"malformed texture index", v + "vt 0 0\nf 1/x 2/1 3/1\n", 6, "malformed texture coordinate index 'x'"},
       {"relative normal out of range", v + "f 1//-1 2//-1 3//-1\n", 5, "before the first normal"},
       {"unsupported tag", v + "f 1 2 3\nt hole 1/0/0 0\n", 6, "tag 'hole' is not supported"},
       {"tag argument count", v + "f 1 2 3\nt crease 2/1/0 0 1\n", 6, "declares 3 arguments but has 2"},

@@ -58,10 +58,13 @@ TEST(Validate, ValidFamiliesPass) {
   EXPECT_TRUE(validateMesh(tetrahedron()).ok());
   EXPECT_TRUE(validateMesh(octahedron()).ok());
   EXPECT_TRUE(validateMesh(grid(5)).ok());
-  // A very thin but honest sliver is not degenerate.
+  // A thin sliver above float precision (height 1e-6 of its length) is not degenerate.
   TriangleMesh sliver;
-  sliver.positions = {{0, 0, 0}, {1, 0, 0}, {0.5, 1e-9, 0}};
+  sliver.positions = {{0, 0, 0}, {1, 0, 0}, {0.5, 1e-6, 0}};
   sliver.triangles = {{0, 1, 2}};
+  EXPECT_TRUE(validateMesh(sliver).ok());
+  // Scale does not matter.
+  for (Vec3d& p : sliver.positions) p *= 1e-30;
   EXPECT_TRUE(validateMesh(sliver).ok());
   // Unreferenced vertices are allowed.
   TriangleMesh extra = tetrahedron();
@@ -96,6 +99,13 @@ TEST(Validate, IndexProblemsNameTheFace) {
   expectError(validateMesh(m), "face 3", "vertex 1 repeated");
   m = tetrahedron();
   m.positions[3] = (m.positions[0] + m.positions[2]) * 0.5;  // face 1 = (0, 2, 3) collinear
+  expectError(validateMesh(m), "face 1", "zero area");
+  m = tetrahedron();
+  // Collinear up to float noise: height 2e-8 over a length-2 edge (2 area / L^2 = 1e-8).
+  m.positions[3] = (m.positions[0] + m.positions[2]) * 0.5 + Vec3d(0, 2e-8, 0);
+  expectError(validateMesh(m), "face 1", "zero area");
+  m = tetrahedron();  // a needle: two corners 1e-8 apart
+  m.positions[3] = m.positions[2] + Vec3d(1e-8, 0, 0);
   expectError(validateMesh(m), "face 1", "zero area");
   m = tetrahedron();
   m.positions[3] = m.positions[1];  // faces 2 (0, 3, 1) and 3 (1, 3, 2) get coincident points

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "mesh/io_internal.h"
+#include "mesh/triangulate.h"
 
 namespace loopbound::mesh_io {
 namespace {
@@ -72,6 +73,7 @@ class ObjParser {
       if (auto status = parseLine(text.substr(pos, end - pos)); !status.ok()) return status.error();
       pos = end + 1;
     }
+    mesh_detail::triangulatePolygons(polygons_, mesh_);
     return std::move(mesh_);
   }
 
@@ -155,7 +157,6 @@ class ObjParser {
   Status parseFace(const Tokens& tokens) {
     const std::size_t n = tokens.size() - 1;
     if (n < 3) return fail("face needs at least 3 vertices, got " + std::to_string(n));
-    corners_.clear();
     for (std::size_t i = 1; i <= n; ++i) {
       // v | v/vt | v//vn | v/vt/vn. Texture and normal references are checked for syntax
       // (and relative ones for range) but not kept: the surface uses positions only.
@@ -172,26 +173,17 @@ class ObjParser {
       }
       Index vertex = 0;
       if (auto s = resolveIndex(parts[0], mesh_.positions.size(), "vertex", vertex); !s.ok()) return s;
+      // Empty texture/normal parts ("1//", "1/") are absent references, as in most readers.
       Index unused = 0;
       if (numParts >= 2 && !parts[1].empty())
         if (auto s = resolveIndex(parts[1], textureCoordinates_, "texture coordinate", unused); !s.ok()) return s;
-      if (numParts == 3) {
-        if (parts[2].empty()) return fail("malformed face vertex '" + std::string(tokens[i]) + "' (empty normal index)");
+      if (numParts == 3 && !parts[2].empty())
         if (auto s = resolveIndex(parts[2], normalCount_, "normal", unused); !s.ok()) return s;
-      }
-      if (numParts == 2 && parts[1].empty())
-        return fail("malformed face vertex '" + std::string(tokens[i]) + "' (empty texture index)");
-      corners_.push_back(vertex);
+      polygons_.corners.push_back(vertex);
     }
-    if (mesh_.triangles.size() + n >= kInvalidIndex) return fail("too many faces");
-    // Fan triangulation (v0, vi, vi+1) keeps the polygon's orientation.
-    const Index polygon = faceCount_++;
-    if (n > 3) ++mesh_.polygonsTriangulated;
-    for (std::size_t i = 1; i + 1 < n; ++i) {
-      mesh_.triangles.push_back({corners_[0], corners_[i], corners_[i + 1]});
-      mesh_.triangleSourceLine.push_back(line_);
-      mesh_.triangleSourceFace.push_back(polygon);
-    }
+    if (polygons_.corners.size() >= kInvalidIndex - 1) return fail("too many faces");
+    polygons_.offsets.push_back(polygons_.corners.size());
+    polygons_.lines.push_back(line_);
     return {};
   }
 
@@ -285,9 +277,8 @@ class ObjParser {
 
   TriangleMesh mesh_;
   Index line_ = 0;
-  Index faceCount_ = 0;
   std::size_t textureCoordinates_ = 0, normalCount_ = 0, parameterCount_ = 0;
-  std::vector<Index> corners_;
+  mesh_detail::PolygonList polygons_;  // triangulated once all faces are known
 };
 
 }  // namespace

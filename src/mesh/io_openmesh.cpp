@@ -14,6 +14,7 @@
 #include <OpenMesh/Core/System/omstream.hh>
 
 #include "mesh/io_internal.h"
+#include "mesh/triangulate.h"
 
 namespace loopbound::mesh_io {
 namespace {
@@ -107,19 +108,17 @@ Expected<TriangleMesh> readWithOpenMesh(const std::filesystem::path& path) {
   TriangleMesh mesh;
   mesh.sourceName = name;
   mesh.positions = std::move(importer.positions);
+  mesh_detail::PolygonList polygons;
   for (std::size_t f = 0; f < importer.faces.size(); ++f) {
     const auto& face = importer.faces[f];
     if (face.size() < 3)
       return InputError{name, "face " + std::to_string(f), "face has " + std::to_string(face.size()) + " vertices"};
-    const std::vector<Index>& corners = face;
     for (Index v : face)
       if (v == kInvalidIndex) return InputError{name, "face " + std::to_string(f), "face refers to an unknown vertex"};
-    if (face.size() > 3) ++mesh.polygonsTriangulated;
-    for (std::size_t i = 1; i + 1 < corners.size(); ++i) {
-      mesh.triangles.push_back({corners[0], corners[i], corners[i + 1]});
-      mesh.triangleSourceFace.push_back(static_cast<Index>(f));
-    }
+    polygons.corners.insert(polygons.corners.end(), face.begin(), face.end());
+    polygons.offsets.push_back(polygons.corners.size());
   }
+  mesh_detail::triangulatePolygons(polygons, mesh);
   return mesh;
 }
 

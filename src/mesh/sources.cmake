@@ -6,5 +6,6 @@ target_sources(loopbound PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/io_gltf.cpp
   ${CMAKE_CURRENT_LIST_DIR}/io_openmesh.cpp
   ${CMAKE_CURRENT_LIST_DIR}/edge_table.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/triangulate.cpp
   ${CMAKE_CURRENT_LIST_DIR}/validate.cpp
   ${CMAKE_CURRENT_LIST_DIR}/topology.cpp)

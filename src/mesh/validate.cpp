@@ -1,5 +1,6 @@
 #include "loopbound/mesh/validate.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -17,14 +18,15 @@ using mesh_detail::EdgeTable;
 
 std::string edgeName(Index a, Index b) { return "edge (" + std::to_string(a) + ", " + std::to_string(b) + ")"; }
 
-/// Zero area up to the rounding of the cross product itself: |e1 x e2| is computed with
-/// a relative error of a few ulps of |e1| |e2|, so anything below that is indistinguishable
-/// from collinear. (Exactly repeated positions give exactly zero.)
+/// Zero area at single precision: 2 area <= eps_float * (longest edge)^2, i.e. the height
+/// over the longest edge (or the shortest edge, for a needle) is below float rounding of
+/// that edge. Most mesh formats store float, so such a triangle's shape is rounding noise
+/// of the input (testplate.glb has one at sin(angle) = 7.9e-8; the next-thinnest face of
+/// the shared set, 7.6e-7, is kept). Exactly repeated positions give exactly zero.
 bool isDegenerate(const Vec3d& a, const Vec3d& b, const Vec3d& c) {
-  const Vec3d e1 = b - a, e2 = c - a;
-  const double crossLength = glm::length(glm::cross(e1, e2));
-  const double scale = glm::length(e1) * glm::length(e2);
-  return !(crossLength > 8.0 * std::numeric_limits<double>::epsilon() * scale);
+  const double twiceArea = glm::length(glm::cross(b - a, c - a));
+  const double longest = std::max({glm::length(b - a), glm::length(c - b), glm::length(a - c)});
+  return !(twiceArea > static_cast<double>(std::numeric_limits<float>::epsilon()) * longest * longest);
 }
 
 }  // namespace

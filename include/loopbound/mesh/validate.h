@@ -17,8 +17,8 @@ struct ValidateOptions {
 
 /// Checks, in this order, and returns the first problem found:
 /// empty mesh; NaN/Inf coordinates (vertex k); out-of-range or repeated indices and
-/// zero-area triangles (face/line; zero up to the rounding of the cross product, i.e.
-/// |e1 x e2| <= 8 eps |e1| |e2|); non-manifold edges (more than two faces), inconsistent
+/// zero-area triangles (face/line; zero at single precision: 2 area <= FLT_EPSILON *
+/// longest edge^2, since the input formats store float); non-manifold edges (more than two faces), inconsistent
 /// orientation (an interior edge used twice in the same direction), non-manifold vertices
 /// (faces around a vertex forming more than one fan); boundary edges if !allowBoundary;
 /// tags if !allowTags, tags naming missing edges/vertices or non-finite sharpness.
