@@ -347,6 +347,42 @@ void refineLevel(const Level& parent, const MaskTable& masks, bool needChildTwin
   if (needChildEdges) numberEdges(child.connectivity);
 }
 
+/// Limit positions of the child level computed from the parent level, with local access
+/// only (the child's rings are scattered over the child arrays; the parent's are 4x fewer
+/// and each midpoint's ring lies in its two parent faces):
+///  - a parent vertex keeps its limit point under subdivision, so its limit is the limit
+///    mask applied to the parent ring;
+///  - the midpoint m of parent edge (a, b) with opposite vertices c, d is a regular child
+///    vertex whose child ring is a', b', m(b,c), m(c,a), m(a,d), m(d,b) (a' = child of a),
+///    so its limit is 1/2 m + 1/12 (sum of those six child positions).
+/// Same values as the limit mask on the child level, up to rounding. O(V + E).
+void limitFromParent(const Level& parent, const std::vector<Vec3d>& child, const MaskTable& masks,
+                     std::vector<Vec3d>& limit) {
+  const std::size_t numVertices = parent.positions.size();
+  const Connectivity& c = parent.connectivity;
+  const std::size_t numEdges = c.edgeHalfedge.size();
+  limit.resize(numVertices + numEdges);
+  parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t v = begin; v < end; ++v)
+      limit[v] = applyRingMask(parent.positions, parent.triangles, c, static_cast<Index>(v), masks.limit);
+  });
+  const loop::VertexMask regular = loop::interiorLimitMask(loop::kRegularValence);
+  parallelRanges(numEdges, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t e = begin; e < end; ++e) {
+      const Index h = c.edgeHalfedge[e], t = c.twin[h];
+      const Index f = h / 3, k = h % 3, g = t / 3, j = t % 3;
+      const Triangle& tf = parent.triangles[f];
+      // In f the other two sides are k+1 (b -> c) and k+2 (c -> a); likewise in g.
+      Vec3d ring = child[tf[k]] + child[tf[(k + 1) % 3]];
+      ring += child[numVertices + c.edgeOfHalfedge[3 * f + (k + 1) % 3]];
+      ring += child[numVertices + c.edgeOfHalfedge[3 * f + (k + 2) % 3]];
+      ring += child[numVertices + c.edgeOfHalfedge[3 * g + (j + 1) % 3]];
+      ring += child[numVertices + c.edgeOfHalfedge[3 * g + (j + 2) % 3]];
+      limit[numVertices + e] = regular.center * child[numVertices + e] + regular.ring * ring;
+    }
+  });
+}
+
 }  // namespace
 
 Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh) {
@@ -383,18 +419,23 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
     const std::uint64_t vertices = mesh.positions.size() + (faces - mesh.triangles.size()) / 2;
     if (Status s = checkSize(mesh, faces, vertices); !s) return s.error();
   }
-  const bool needFinalTwins = options.projectToLimit || options.computeNormals;
   const MaskTable masks(maxValenceOf(*conn), options.computeNormals);
+  // Without normals the limit of the last level comes from the level before it (see
+  // limitFromParent), so the last level needs no connectivity at all.
+  const bool limitFromParentLevel = options.projectToLimit && !options.computeNormals && options.levels > 0;
+  const bool needFinalTwins = options.computeNormals || (options.projectToLimit && !limitFromParentLevel);
 
   // Level 0 is the input itself; copy only what later levels overwrite.
   Level current;
   current.positions = mesh.positions;
   current.triangles = mesh.triangles;
   current.connectivity = std::move(*conn);
+  std::vector<Vec3d> limit;
   for (int l = 0; l < options.levels; ++l) {
     const bool last = l + 1 == options.levels;
     Level next;
     refineLevel(current, masks, last ? needFinalTwins : true, !last, next);
+    if (last && limitFromParentLevel) limitFromParent(current, next.positions, masks, limit);
     current = std::move(next);
   }
 
@@ -429,7 +470,9 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
       }
     });
   }
-  if (options.projectToLimit) {
+  if (limitFromParentLevel) {
+    out.positions = std::move(limit);
+  } else if (options.projectToLimit) {
     out.positions.resize(numVertices);
     parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {
       for (std::size_t v = begin; v < end; ++v)

@@ -77,6 +77,10 @@ Expected<std::vector<UniformLevelComparison>> compareUniformWithOsd(const Triang
     limitOptions.computeNormals = true;
     Expected<TriangleMesh> ourLimit = subdiv::refineUniform(mesh, limitOptions);
     if (!ourLimit) return ourLimit.error();
+    // Without normals refineUniform takes another path to the limit (from the level before).
+    limitOptions.computeNormals = false;
+    Expected<TriangleMesh> ourLimitOnly = subdiv::refineUniform(mesh, limitOptions);
+    if (!ourLimitOnly) return ourLimitOnly.error();
 
     OsdUniformOptions osdOptions;
     osdOptions.levels = level;
@@ -132,7 +136,10 @@ Expected<std::vector<UniformLevelComparison>> compareUniformWithOsd(const Triang
     }
     if (result.topologyProblem.empty()) {
       result.maxRefinedError = maxDistance(step->child.positions, farLevel.mesh.positions, childMap);
-      result.maxLimitError = maxDistance(ourLimit->positions, far.limitPositions, childMap);
+      result.maxLimitError = std::max(maxDistance(ourLimit->positions, far.limitPositions, childMap),
+                                      maxDistance(ourLimitOnly->positions, far.limitPositions, childMap));
+      if (ourLimitOnly->triangles != step->child.triangles)
+        result.topologyProblem = "refineUniform numbers triangles unlike subdivideOnce";
       result.maxNormalError = maxDistance(ourLimit->normals, far.limitNormals, childMap);
       const std::vector<double> scale = meanEdgeLength(farLevel.mesh);
       for (std::size_t v = 0; v < childMap.size(); ++v)

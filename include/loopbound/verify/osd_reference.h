@@ -141,7 +141,7 @@ struct UniformLevelComparison {
   int level = 0;
   std::size_t vertices = 0, triangles = 0;
   double maxRefinedError = 0.0;  ///< max |ours - Far| of refined (Interpolate) positions
-  double maxLimitError = 0.0;    ///< max |ours - Far| of limit positions (Limit)
+  double maxLimitError = 0.0;    ///< max |ours - Far| of limit positions (Limit), with and without normals
   double maxNormalError = 0.0;   ///< max |ours - Far| of unit limit normals (tan1 x tan2)
   /// max over vertices of |ours - Far| (unit normals) times the mean length of the vertex's
   /// edges at this level: the normal's rounding error scales like eps |p| / |tangent| and the
