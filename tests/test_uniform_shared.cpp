@@ -34,10 +34,10 @@ double boundingBoxDiagonal(const TriangleMesh& mesh) {
   return glm::length(hi - lo);
 }
 
-/// Levels so that the finest level has at most ~700 k triangles (keeps the program near 30 s).
+/// Levels so that the finest level has at most ~400 k triangles (keeps the program near 30 s).
 int levelsFor(std::size_t triangles) {
   int levels = 4;
-  while (levels > 1 && (triangles << (2 * levels)) > 700'000) --levels;
+  while (levels > 1 && (triangles << (2 * levels)) > 400'000) --levels;
   return levels;
 }
 
