@@ -10,6 +10,7 @@
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <numeric>
 #include <set>
 #include <string>
 #include <utility>
@@ -152,7 +153,6 @@ inline double expectWithinBoundsAgainstOsd(const TriangleMesh& input, const Refi
     return static_cast<std::size_t>(j * (N + 1) - j * (j - 1) / 2 + i);
   };
   const double diag = bboxDiagonal(input.positions);
-  const int M = 1 << extraLevels;
   double worstRatio = 0.0, worstVertex = 0.0;
   std::size_t violations = 0;
   for (std::size_t t = 0; t < result.mesh.triangles.size(); ++t) {
@@ -164,15 +164,20 @@ inline double expectWithinBoundsAgainstOsd(const TriangleMesh& input, const Refi
       EXPECT_EQ(static_cast<double>(ij[k][0]), u);
       EXPECT_EQ(static_cast<double>(ij[k][1]), v);
     }
+    // Samples: a barycentric grid of M intervals per side, M the largest power of two
+    // (at most 16) for which every grid point is a dyadic point of level S.
+    long g = N;
+    for (int k = 0; k < 3; ++k) g = std::gcd(g, std::gcd(ij[k][0], ij[k][1]));
+    const long M = std::min(g, 16L);
     const Triangle& tri = result.mesh.triangles[t];
     for (int k = 0; k < 3; ++k) {
       const Index osdVertex = dense.dyadicGridVertices[d.face * gridSize + gridIndex(ij[k][0], ij[k][1])];
       worstVertex = std::max(worstVertex, glm::length(dense.limitPositions[osdVertex] - result.mesh.positions[tri[k]]));
     }
     double worst = 0.0;
-    for (int b = 0; b <= M; ++b) {
-      for (int c = 0; b + c <= M; ++c) {
-        const int a = M - b - c;
+    for (long b = 0; b <= M; ++b) {
+      for (long c = 0; b + c <= M; ++c) {
+        const long a = M - b - c;
         const long i = (a * ij[0][0] + b * ij[1][0] + c * ij[2][0]) / M;
         const long j = (a * ij[0][1] + b * ij[1][1] + c * ij[2][1]) / M;
         const Index osdVertex = dense.dyadicGridVertices[d.face * gridSize + gridIndex(i, j)];
