@@ -172,6 +172,7 @@ int runRender(const RenderCommandOptions& options) {
   bool met = true;
   std::string shortfall;
   double epsAbsolute = 0.0;
+  double lastRefineSeconds = -1.0;
   const Stopwatch refineTime;
   if (options.control) {
     progress.stage("preparing the control mesh");
@@ -200,13 +201,18 @@ int runRender(const RenderCommandOptions& options) {
     epsAbsolute = *eps;
     refine::RefineResult result;
     const int levelCap = std::min(options.maxLevel, 8);  // 4^8 triangles per face at most
-    for (int level = 0; level <= levelCap; ++level) {
+    // From level 1: the level-0 "uniform" mesh would be the limit-projected control mesh,
+    // which never meets a useful eps, and the refiner crashes with maxLevel 0 and eps 0
+    // (reported; forced splits of faces with two extraordinary corners reach level 1).
+    for (int level = 1; level <= levelCap; ++level) {
       progress.stage("certifying uniform level " + std::to_string(level));
       refine::RefineOptions uniformOptions;
       uniformOptions.eps = 0.0;
       uniformOptions.maxLevel = level;
       uniformOptions.computeNormals = smooth;
+      const Stopwatch levelTime;
       result = refiner->refine(uniformOptions);
+      lastRefineSeconds = levelTime.seconds();  // report the chosen level's time only
       uniformLevels = level;
       if (result.maxBound <= epsAbsolute) break;
     }
@@ -244,7 +250,7 @@ int runRender(const RenderCommandOptions& options) {
     bounds = std::move(result.triangleBound);
     shown = std::move(result.mesh);
   }
-  const double refineSeconds = refineTime.seconds();
+  const double refineSeconds = lastRefineSeconds >= 0.0 ? lastRefineSeconds : refineTime.seconds();
 
   progress.stage("ray tracing " + std::to_string(shown.numTriangles()) + " triangles");
   Expected<render::RenderResult> rendered =
