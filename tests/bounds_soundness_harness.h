@@ -41,6 +41,12 @@ struct Measure {
 struct MeasureStats {
   std::vector<double> ratio;  ///< per patch: max over samples of measured / bound
   long violations = 0;        ///< samples with measured > bound (norm or component)
+  /// Samples beyond the bound by less than the reference's own rounding (1e-12 of the
+  /// bounding-box diagonal: Bfr and T are evaluated in absolute coordinates, the bound is
+  /// translation invariant, so exactly flat axis-aligned regions have bounds far below the
+  /// reference's rounding). Reported, not counted as violations.
+  long withinReferenceRounding = 0;
+  double worstExcess = 0.0;  ///< largest amount by which such a sample exceeds its bound
   double worstRatio = 0.0;
   std::map<int, double> worstByValence;
   std::map<int, double> sumNormByValence;  ///< for comparing tightness between measures
@@ -73,6 +79,12 @@ class Harness {
     ASSERT_TRUE(topology.ok()) << name;
     testing::BfrEvaluator bfr(base);
     const OpenSubdiv::Far::TopologyLevel& level0 = levels.refiner->GetLevel(0);
+    Vec3d boxLo(kInfinity), boxHi(-kInfinity);
+    for (const Vec3d& q : base.positions) {
+      boxLo = glm::min(boxLo, q);
+      boxHi = glm::max(boxHi, q);
+    }
+    referenceRounding_ = 1e-12 * glm::length(boxHi - boxLo);
     const int grid = 1 << options_.gridLevel;
     grid_ = grid;
     std::vector<Vec3d> samples;
@@ -165,13 +177,29 @@ class Harness {
         ++report.samples;
         for (std::size_t k = 0; k < measures_.size(); ++k) {
           Computed& comp = computed[k];
+          auto holds = [&](double slack) {
+            bool ok = measured <= comp.bound.norm + slack;
+            if (comp.componentsValid)
+              for (int c = 0; c < 3; ++c)
+                ok = ok && comp.bound.component[c].lo - slack <= error[c] &&
+                     error[c] <= comp.bound.component[c].hi + slack;
+            return ok;
+          };
           const double slack = options_.relativeSlack * comp.bound.norm;
-          bool ok = measured <= comp.bound.norm + slack;
-          if (comp.componentsValid)
-            for (int c = 0; c < 3; ++c)
-              ok = ok && comp.bound.component[c].lo - slack <= error[c] &&
-                   error[c] <= comp.bound.component[c].hi + slack;
-          if (!ok) ++report.stats[measures_[k].name].violations;
+          if (!holds(slack)) {
+            if (holds(slack + referenceRounding_)) {
+              MeasureStats& st = report.stats[measures_[k].name];
+              ++st.withinReferenceRounding;
+              double excess = measured - comp.bound.norm;
+              if (comp.componentsValid)
+                for (int c = 0; c < 3; ++c)
+                  excess = std::max({excess, comp.bound.component[c].lo - error[c],
+                                     error[c] - comp.bound.component[c].hi});
+              st.worstExcess = std::max(st.worstExcess, excess);
+            }
+            else
+              ++report.stats[measures_[k].name].violations;
+          }
           comp.ratio = std::max(comp.ratio, comp.bound.norm > 0 ? measured / comp.bound.norm
                                                                 : (measured > 0 ? kInfinity : 0.0));
         }
@@ -211,6 +239,7 @@ class Harness {
   Options options_;
   const std::vector<Vec3d>* samples_ = nullptr;
   int grid_ = 0;
+  double referenceRounding_ = 0.0;
 };
 
 inline double percentile(std::vector<double> v, double q) {
@@ -223,14 +252,20 @@ inline double percentile(std::vector<double> v, double q) {
 inline void print(const Report& report, const std::vector<Measure>& measures) {
   std::printf("patches %ld, samples %ld, base faces skipped %ld\n", report.patches,
               report.samples, report.skippedFaces);
-  std::printf("%-26s %10s %10s %10s %10s %12s\n", "measure", "min", "median", "p99", "max",
-              "violations");
+  std::printf("%-26s %10s %10s %10s %10s %12s %10s\n", "measure (measured/bound)", "min",
+              "median", "p99", "max", "violations", "ref-round");
   for (const Measure& m : measures) {
     const MeasureStats& s = report.stats.at(m.name);
-    std::printf("%-26s %10.4f %10.4f %10.4f %10.4f %12ld%s\n", m.name.c_str(),
+    std::printf("%-26s %10.4f %10.4f %10.4f %10.4f %12ld %10ld%s\n", m.name.c_str(),
                 percentile(s.ratio, 0.0), percentile(s.ratio, 0.5), percentile(s.ratio, 0.99),
-                s.worstRatio, s.violations, m.certified ? "" : "  (not certified)");
+                s.worstRatio, s.violations, s.withinReferenceRounding,
+                m.certified ? "" : "  (not certified)");
   }
+  for (const Measure& m : measures)
+    if (report.stats.at(m.name).withinReferenceRounding > 0)
+      std::printf("%s: %ld samples exceed the bound by at most %.2e (reference rounding "
+                  "allowance 1e-12 x diagonal)\n", m.name.c_str(),
+                  report.stats.at(m.name).withinReferenceRounding, report.stats.at(m.name).worstExcess);
   std::printf("worst measured/bound per valence (patches):\n%-26s", "valence");
   for (const auto& [n, count] : report.patchesByValence) std::printf(" %7d", n);
   std::printf("\n%-26s", "patches");

@@ -58,7 +58,9 @@ inline bool readSimpleObj(const std::filesystem::path& path, TriangleMesh& mesh)
       for (std::size_t k = 1; k + 1 < poly.size(); ++k)
         mesh.triangles.push_back({poly[0], poly[k], poly[k + 1]});
     } else if (key == "t") {
-      return false;  // tagged (creases): not for these tests
+      std::string tag;
+      ls >> tag;
+      if (tag != "interpolateboundary") return false;  // creases/corners: not for these tests
     }
   }
   return !mesh.triangles.empty();

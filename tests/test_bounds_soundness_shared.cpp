@@ -60,6 +60,8 @@ TEST(BoundsSoundnessShared, ClosedSharedMeshesLevels1To3) {
       MeasureStats& t = report.stats[key];
       t.ratio.insert(t.ratio.end(), s.ratio.begin(), s.ratio.end());
       t.violations += s.violations;
+      t.withinReferenceRounding += s.withinReferenceRounding;
+      t.worstExcess = std::max(t.worstExcess, s.worstExcess);
       t.worstRatio = std::max(t.worstRatio, s.worstRatio);
       for (const auto& [n, w] : s.worstByValence) t.worstByValence[n] = std::max(t.worstByValence[n], w);
       for (const auto& [n, w] : s.sumNormByValence) t.sumNormByValence[n] += w;
