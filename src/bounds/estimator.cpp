@@ -124,7 +124,7 @@ template <int kPoints, class Net>
   // The d_i loop, two points per step with separate accumulators (shorter add chains).
   const Lanes zero = {0.0, 0.0, 0.0, 0.0};
   Lanes sumLo = zero, sumHi = zero, sumLo2 = zero, sumHi2 = zero, extent2 = zero;
-  auto term = [&](int j, Lanes& accLo, Lanes& accHi, Lanes& accExtent) {
+  auto term = [&](int j, Lanes& accLo, Lanes& accHi, Lanes& accExtent) __attribute__((always_inline)) {
     const Lanes e = point(j) - x0;
     accExtent = lanesMax(accExtent, lanesAbs(e));
     const Lanes d = e - a1 * du[j] - a2 * dv[j];
@@ -168,12 +168,12 @@ template <int kPoints, class Net>
 
 struct WorldNet {
   const Vec3d* net;
-  Lanes operator()(int i) const { return Lanes{net[i].x, net[i].y, net[i].z, 0.0}; }
+  [[gnu::always_inline]] Lanes operator()(int i) const { return Lanes{net[i].x, net[i].y, net[i].z, 0.0}; }
 };
 
 struct LocalNet {
   const double (*y)[3];
-  Lanes operator()(int i) const { return Lanes{y[i][0], y[i][1], y[i][2], 0.0}; }
+  [[gnu::always_inline]] Lanes operator()(int i) const { return Lanes{y[i][0], y[i][1], y[i][2], 0.0}; }
 };
 
 // Function multiversioning: the loader picks the AVX2 clone where the CPU has it (the
@@ -187,8 +187,9 @@ struct LocalNet {
     signedEnclosureImpl<0>(table, WorldNet{net}, lo, hi);
 }
 
-void signedEnclosureLocal(const ValenceTable& table, const double (*y)[3], double lo[3],
-                          double hi[3]) {
+[[gnu::target_clones("avx2", "default")]] void signedEnclosureLocal(const ValenceTable& table,
+                                                                    const double (*y)[3],
+                                                                    double lo[3], double hi[3]) {
   signedEnclosureImpl<0>(table, LocalNet{y}, lo, hi);
 }
 
