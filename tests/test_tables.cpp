@@ -382,6 +382,22 @@ TEST(Tables, MirrorSymmetricLayoutGivesMirrorSymmetricBounds) {
   }
 }
 
+// b_i are functions of the parameter triangle alone (the Loop limit of the unit nets): the
+// layout only enters s_i, t_i and the planar term. So both parametrizations share deviations.
+TEST(Tables, DeviationsDoNotDependOnTheLayout) {
+  for (int n = kMinValence; n <= kMaxValence; ++n) {
+    const ValenceTable& exact = *findValenceTable(Parametrization::Exact, n);
+    const ValenceTable& uniform = *findValenceTable(Parametrization::Uniform, n);
+    for (int i = 0; i < n + 6; ++i) {
+      EXPECT_EQ(exact.deviationMax[i], uniform.deviationMax[i]) << n << " " << i;
+      EXPECT_EQ(exact.deviationMin[i], uniform.deviationMin[i]) << n << " " << i;
+    }
+    if (n != 6) {
+      EXPECT_NE(exact.planarMax[0], uniform.planarMax[0]) << n;
+    }
+  }
+}
+
 TEST(Tables, PrintersShowTheTable) {
   std::ostringstream text, json;
   ASSERT_TRUE(loopbound::bounds::printValenceTable(text, Parametrization::Exact, 5));

@@ -18,6 +18,8 @@
 //    nonnegative, so its values lie in the convex hull of its n + 6 net values, and L_i over it
 //    lies between its values at the tail's three corners.
 //  * n = 6: the patch itself is one box-spline piece (no ring, no tail).
+//  * b_i depends only on the parameter triangle, not on the layout: the layout (k_n) enters
+//    only s_i, t_i and the planar term p - P, so both parametrizations share b_i - L_i.
 //  * Arithmetic: outward-rounded Interval (core/certified.h) from the layout coordinates
 //    (cos/sin enclosed with a proven margin) through the stencils, the Bezier conversion and
 //    subdivision to the final min/max. Matrices are never multiplied: interval vectors of net
