@@ -144,6 +144,15 @@ TEST(Uniform, MatchesOpenSubdivForValences3To12) {
     expectMatchesOpenSubdiv(perturbed(bipyramid(n), 0.03, 10 + n), 4, "bipyramid valence " + std::to_string(n));
 }
 
+TEST(Uniform, UnusedVerticesStayWhereTheyAreAsInOpenSubdiv) {
+  TriangleMesh mesh = perturbed(octahedron(), 0.05, 8);
+  mesh.positions.push_back({5.0, 5.0, 5.0});  // referenced by no face
+  expectMatchesOpenSubdiv(mesh, 3, "octahedron + unused vertex");
+  auto refined = subdiv::refineUniform(mesh, {});
+  ASSERT_TRUE(refined.ok());
+  EXPECT_EQ(refined->positions[6], Vec3d(5.0, 5.0, 5.0));
+}
+
 TEST(Uniform, MatchesOpenSubdivOnBundledData) {
   const std::filesystem::path dir = LOOPBOUND_DATA_DIR;
   if (!std::filesystem::is_directory(dir)) GTEST_SKIP() << dir << " is missing";
