@@ -7,8 +7,10 @@
 // --report prints per valence: k_n, the worst ratio of certified to sampled width (sampled =
 // exact limit values found during the enclosure, a lower bound of the true range), the
 // planar-term magnitudes, the widest interval met and the time.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <fstream>
 #include <iostream>
