@@ -6,12 +6,13 @@
 // exact limit points (Far limit positions at the dyadic points of level L + 2 of every input
 // face) and the level-L limit mesh at the same parameters.
 //
-// Run: bench_refine [--benchmark_filter=...]. A table of triangle and time ratios is printed
-// first (stderr); the Google Benchmark entries follow.
+// Run: bench_refine [--no-table] [--benchmark_filter=...]. A table of triangle and time
+// ratios (single-threaded, CPU time, best of 3) is printed first (stderr); the Google
+// Benchmark entries follow.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -101,8 +102,10 @@ std::unique_ptr<Far::TopologyRefiner> makeOsdRefiner(const TriangleMesh& mesh, i
 }
 
 /// OSD uniform refinement to `level` with limit projection; returns output triangles.
+/// Buffers are allocated per call, as refine() allocates its result per call.
 std::size_t osdUniform(const TriangleMesh& mesh, int level, bool includeTopology,
-                       Far::TopologyRefiner* prebuilt, std::vector<Point>& buffer, std::vector<Point>& limit) {
+                       Far::TopologyRefiner* prebuilt, std::vector<Point>& limit) {
+  std::vector<Point> buffer;
   std::unique_ptr<Far::TopologyRefiner> owned;
   Far::TopologyRefiner* refiner = prebuilt;
   if (includeTopology || !refiner) {
@@ -120,7 +123,7 @@ std::size_t osdUniform(const TriangleMesh& mesh, int level, bool includeTopology
     src = dst;
   }
   const Far::TopologyLevel& last = refiner->GetLevel(level);
-  limit.resize(static_cast<std::size_t>(last.GetNumVertices()));
+  limit = std::vector<Point>(static_cast<std::size_t>(last.GetNumVertices()));
   Point* limitOut = limit.data();
   primvar.Limit(src, limitOut);
   return static_cast<std::size_t>(last.GetNumFaces());
@@ -166,12 +169,20 @@ double measuredUniformError(const verify::OsdReference& reference, std::size_t n
   return worst;
 }
 
+/// Process CPU time: the machine may be shared, and every run in the table is
+/// single-threaded, so CPU seconds are per-core seconds.
+double cpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
 double secondsOf(const auto& fn, int repeats) {
   double best = 1e300;
   for (int r = 0; r < repeats; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
+    const double t0 = cpuSeconds();
     fn();
-    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    best = std::min(best, cpuSeconds() - t0);
   }
   return best;
 }
@@ -194,6 +205,7 @@ void printComparisonTable() {
       refine::RefineOptions options;
       options.eps = eps;
       options.threads = 1;
+      options.computeDomains = false;  // the mesh only, as OpenSubdiv produces
       refine::RefineResult result;
       const double adaptiveSeconds = secondsOf([&] { result = refiner->refine(options); }, 3);
       int level = 0;
@@ -202,11 +214,11 @@ void printComparisonTable() {
           levelError.push_back(measuredUniformError(*reference, m.mesh.triangles.size(), level));
         if (levelError[level] <= eps || level >= 6) break;
       }
-      std::vector<Point> buffer, limit;
+      std::vector<Point> limit;
       std::size_t osdTris = 0;
-      const double osdFull = secondsOf([&] { osdTris = osdUniform(m.mesh, level, true, nullptr, buffer, limit); }, 3);
+      const double osdFull = secondsOf([&] { osdTris = osdUniform(m.mesh, level, true, nullptr, limit); }, 3);
       std::unique_ptr<Far::TopologyRefiner> pre = makeOsdRefiner(m.mesh, level);
-      const double osdLimit = secondsOf([&] { osdUniform(m.mesh, level, false, pre.get(), buffer, limit); }, 3);
+      const double osdLimit = secondsOf([&] { osdUniform(m.mesh, level, false, pre.get(), limit); }, 3);
       const double adaptiveRate = double(result.mesh.triangles.size()) / adaptiveSeconds;
       const double osdRate = double(osdTris) / osdFull;
       std::fprintf(stderr, "%-12s %4.1f  %13zu  %7d  %11.2f  %7.2f | %9d  %16.3f  %8zu  %18.2f  %13.2f  %9.3f  %9.3f\n",
@@ -228,6 +240,7 @@ void BM_AdaptiveRefine(benchmark::State& state) {
   refine::RefineOptions options;
   options.eps = pct / 100.0 * m.diagonal;
   options.threads = static_cast<int>(state.range(2));
+  options.computeDomains = false;
   std::size_t triangles = 0;
   for (auto _ : state) {
     refine::RefineResult r = refiner->refine(options);
@@ -243,10 +256,10 @@ void BM_AdaptiveRefine(benchmark::State& state) {
 void BM_OsdUniformLimit(benchmark::State& state) {
   const BenchMesh& m = meshes()[static_cast<std::size_t>(state.range(0))];
   const int level = static_cast<int>(state.range(1));
-  std::vector<Point> buffer, limit;
+  std::vector<Point> limit;
   std::size_t triangles = 0;
   for (auto _ : state) {
-    triangles = osdUniform(m.mesh, level, true, nullptr, buffer, limit);
+    triangles = osdUniform(m.mesh, level, true, nullptr, limit);
     benchmark::DoNotOptimize(limit.data());
   }
   state.SetLabel(m.name + " level " + std::to_string(level));

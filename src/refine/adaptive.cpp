@@ -535,6 +535,15 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
   forest_.leafBound.resize(total);
   forest_.link.assign(3 * static_cast<std::size_t>(total), kNoLink);
   forest_.pieceSlot.assign(total, kInvalidIndex);
+  // Room for the balance and piece splits that follow, so they do not reallocate.
+  const std::size_t capacity = total + total / 4 + 64;
+  forest_.parent.reserve(capacity);
+  forest_.firstChild.reserve(capacity);
+  forest_.level.reserve(capacity);
+  forest_.flags.reserve(capacity);
+  forest_.leafBound.reserve(capacity);
+  forest_.link.reserve(3 * capacity);
+  forest_.pieceSlot.reserve(capacity);
   forChunks([&](Index c) {
     const detail::ChunkNodes& nodes = chunks[c];
     const Index begin = chunkBegin(c), roots = chunkEnd(c) - begin;
@@ -809,7 +818,7 @@ void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array
     result.mesh.triangles[t] = ids;
     result.triangleLevel[t] = level;
     result.triangleBound[t] = forest_.leafBound[node];
-    result.triangleDomain[t] = {face, uv};
+    if (options_.computeDomains) result.triangleDomain[t] = {face, uv};
     ++emit.whole;
     return;
   }
@@ -830,7 +839,7 @@ void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array
     result.mesh.triangles[t] = {vertex[q[0]], vertex[q[1]], vertex[q[2]]};
     result.triangleLevel[t] = level;
     result.triangleBound[t] = pieces.bound[i];
-    result.triangleDomain[t] = {face, {param[q[0]], param[q[1]], param[q[2]]}};
+    if (options_.computeDomains) result.triangleDomain[t] = {face, {param[q[0]], param[q[1]], param[q[2]]}};
   }
 }
 
@@ -914,7 +923,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   result.mesh.triangles.resize(numTriangles);
   result.triangleLevel.resize(numTriangles);
   result.triangleBound.resize(numTriangles);
-  result.triangleDomain.resize(numTriangles);
+  if (options_.computeDomains) result.triangleDomain.resize(numTriangles);
   std::atomic<std::size_t> whole{0};
   std::atomic<bool> unmet{false};
   tbb::enumerable_thread_specific<Scratch> scratchPerThread;

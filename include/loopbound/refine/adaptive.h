@@ -60,6 +60,8 @@ struct RefineOptions {
   int threads = 0;
   /// Compute unit limit normals (mesh.normals) too.
   bool computeNormals = false;
+  /// Fill RefineResult::triangleDomain (what `verify` needs: 52 bytes per triangle).
+  bool computeDomains = true;
   /// Extra split criterion, e.g. a screen-space bound; empty = none.
   SplitCriterion criterion;
 };
@@ -89,7 +91,7 @@ struct RefineResult {
   TriangleMesh mesh;
   std::vector<std::uint8_t> triangleLevel;  ///< quadtree level of the leaf each triangle is from
   std::vector<double> triangleBound;        ///< certified two-sided distance bound per triangle
-  std::vector<TriangleDomain> triangleDomain;  ///< per triangle: input face and parameters
+  std::vector<TriangleDomain> triangleDomain;  ///< per triangle (if options.computeDomains)
   int maxLevel = 0;                         ///< deepest leaf level
   double maxBound = 0.0;                    ///< max of triangleBound
   bool met = false;                         ///< all bounds <= eps and criterion satisfied
