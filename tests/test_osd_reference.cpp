@@ -211,6 +211,22 @@ TEST(OsdReference, IsBfrExactFlagsOnlyGregoryCorners) {
   auto regular = verify::OsdReference::build(torus);
   ASSERT_TRUE(regular.ok());
   EXPECT_TRUE(regular->isBfrExact(0, 0.0, 0.0));  // every vertex regular
+
+  // Open mesh (issue 5 will verify against it): boundary vertices count as irregular, and
+  // the exact dyadic grid is complete on every face.
+  TriangleMesh open = regularTorus(6, 6);
+  open.triangles.erase(open.triangles.begin());  // face (0, 6, 7): its corners are now on the boundary
+  auto openReference = verify::OsdReference::build(open);
+  ASSERT_TRUE(openReference.ok());
+  const Index faceAtVertex0 = 0;  // was face 1: (0, 7, 1)
+  ASSERT_EQ(open.triangles[faceAtVertex0][0], 0u);
+  EXPECT_FALSE(openReference->isBfrExact(faceAtVertex0, 0.0, 0.0));
+  verify::OsdUniformOptions gridOptions;
+  gridOptions.levels = 3;
+  gridOptions.dyadicGrid = true;
+  const auto grid = openReference->refineUniform(gridOptions);
+  EXPECT_EQ(std::count(grid.dyadicGridVertices.begin(), grid.dyadicGridVertices.end(), loopbound::kInvalidIndex), 0);
+  EXPECT_EQ(grid.levels.back().mesh.triangles.size(), open.triangles.size() * 64);
 }
 
 /// Dyadic structure vs our child convention: our level-1 midpoint of side k of face f is at
