@@ -154,6 +154,30 @@ TEST(Patch, StatusOfFacesWithoutAPatch) {
   EXPECT_STREQ(describe(PatchStatus::TouchesBoundary), "touches the boundary");
 }
 
+TEST(Patch, FacesTouchingTheBoundaryHaveNoPatch) {
+  // data/open/disc.obj: a disc; faces with a boundary corner are TouchesBoundary, and the
+  // interior ones are patches whose net may reach the boundary.
+  TriangleMesh disc;
+  if (!testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/open/disc.obj", disc))
+    GTEST_SKIP() << "no data/open/disc.obj";
+  const MeshTopology topology = buildTopology(disc);
+  int boundary = 0, ok = 0;
+  for (Index f = 0; f < topology.numFaces(); ++f) {
+    bool touches = false;
+    for (Index v : disc.triangles[f]) touches = touches || topology.isBoundaryVertex(v);
+    PatchIndices idx;
+    const PatchStatus status = extractPatch(topology, f, idx);
+    if (touches) {
+      EXPECT_EQ(status, PatchStatus::TouchesBoundary) << "face " << f;
+      ++boundary;
+    } else if (status == PatchStatus::Ok) {
+      ++ok;
+    }
+  }
+  EXPECT_GT(boundary, 0);
+  EXPECT_GT(ok, 0);
+}
+
 /// Canonical corners (level-l vertex indices) of canonical child c of the triangle with
 /// canonical corners `p` (child convention of patch.h), using Far's child relations.
 std::array<Index, 3> childCorners(const Far::TopologyLevel& level, const std::array<Index, 3>& p,

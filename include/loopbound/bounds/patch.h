@@ -71,7 +71,12 @@ class PatchStencils {
   /// c = 0 is the child at v0 (valence n, numControlPoints() points written), c = 1, 2 the
   /// children at v1, v2 and c = 3 the middle one (regular: 12 points, order of tables.h with
   /// v0, v1, v2 the child's corners 0, 1, 2 in the child convention above).
-  /// O((n + 6) * out) flops, no allocation. `parent` and `out` must not alias.
+  /// O((n + 6) * out) flops (sparse rows: about 5 terms per point, n + 1 for the vertex
+  /// point of v0), no allocation. `parent` and `out` must not alias; `out` must hold
+  /// max(numControlPoints(), 12) points (children 1..3 of a valence-3..5 patch have more
+  /// points than the parent). Stencils are derived once per valence from the Loop masks by
+  /// a symbolic refinement of the net (patch.cpp); tests/test_patch.cpp checks them against
+  /// OpenSubdiv Far to 1e-13 down to level 4.
   void childNet(int c, const Vec3d* parent, Vec3d* out) const;
 
   /// Limit position of patch corner j (0, 1, 2 = v0, v1, v2) from the net. O(n).
