@@ -292,3 +292,23 @@ TEST(Refine, RefineMeshFromArrays) {
 
 }  // namespace
 }  // namespace loopbound::refine
+
+namespace loopbound::refine {
+namespace {
+
+TEST(Refine, NonPositiveEpsIsRefused) {
+  const TriangleMesh input = testing::loadMesh(kData / "tetrahedron.obj");
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+  ASSERT_TRUE(refiner.ok());
+  for (double eps : {0.0, -1.0, std::nan("")}) {
+    RefineOptions options;
+    options.eps = eps;
+    const RefineResult r = refiner->refine(options);
+    EXPECT_FALSE(r.met);
+    EXPECT_TRUE(r.mesh.triangles.empty());
+    EXPECT_FALSE(r.reason.empty());
+  }
+}
+
+}  // namespace
+}  // namespace loopbound::refine

@@ -357,8 +357,8 @@ std::array<Index, 3> childIds(int k, const std::array<Index, 3>& ids, const Inde
 /// subtree's per-node entries, reads the structure of others, which no pass changes).
 class Run {
  public:
-  Run(const AdaptiveRefiner::State& state, const RefineOptions& options, int levelCap)
-      : state_(state), options_(options), levelCap_(levelCap),
+  Run(const AdaptiveRefiner::State& state, const RefineOptions& options, int levelCap, std::size_t budget)
+      : state_(state), options_(options), levelCap_(levelCap), budget_(budget),
         slack_(kRoundoffSlackRelative * state.maxAbsCoordinate),
         numChunks_((state.numFaces + kRootsPerChunk - 1) / kRootsPerChunk) {
     if (options.threads != 1) {
@@ -456,6 +456,7 @@ class Run {
   const AdaptiveRefiner::State& state_;
   const RefineOptions& options_;
   const int levelCap_;
+  const std::size_t budget_;  ///< most leaves allowed (the triangle cap)
   const double slack_;
   const Index numChunks_;
   std::optional<tbb::task_arena> arena_;
@@ -511,10 +512,8 @@ void Run::errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) {
       std::copy_n(state_.nets.data() + patch.netOffset, patch.valence + 6, net);
       errorNode(nodes, root, patch.valence, patch.rotation, net, scratch, leaves);
     }
-    if (options_.maxTriangles != 0) {
-      if (leafTotal_.fetch_add(leaves) + leaves > options_.maxTriangles) overBudget_ = true;
-      leaves = 0;
-    }
+    if (leafTotal_.fetch_add(leaves) + leaves > budget_) overBudget_ = true;
+    leaves = 0;
   }
 }
 
@@ -788,11 +787,9 @@ bool Run::buildForest() {
       }
     }
     balance();
-    if (options_.maxTriangles != 0) {
-      std::size_t leaves = 0;
-      for (Index n = 0; n < forest_.size(); ++n) leaves += forest_.isLeaf(n) ? 1 : 0;
-      if (leaves > options_.maxTriangles) return false;
-    }
+    std::size_t leaves = 0;
+    for (Index n = 0; n < forest_.size(); ++n) leaves += forest_.isLeaf(n) ? 1 : 0;
+    if (leaves > budget_) return false;
   }
   return true;
 }
@@ -1009,22 +1006,32 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
 RefineResult AdaptiveRefiner::refine(const RefineOptions& options) const { return refine(options, nullptr); }
 
 RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<NodeInfo>* forest) const {
+  if (!(options.eps > 0.0)) {  // NaN, zero or negative: nothing can be certified
+    RefineResult result;
+    result.met = false;
+    result.shortfall = Shortfall::MaxLevel;
+    result.reason = "eps must be positive (or +inf with a criterion), got " + std::to_string(options.eps);
+    if (forest) forest->clear();
+    return result;
+  }
   int cap = std::clamp(options.maxLevel, 0, kMaxSupportedLevel);
+  // Without a cap, stay far inside 32-bit indices (and memory): 2^28 triangles.
+  const std::size_t budget = options.maxTriangles != 0 ? options.maxTriangles : std::size_t{1} << 28;
   bool capped = false;
   for (;;) {
-    Run run(*state_, options, cap);
+    Run run(*state_, options, cap, budget);
     const bool fits = run.buildForest();
     RefineResult result;
     if (fits || cap == 0) {
       run.output(result, forest);
-      if (options.maxTriangles == 0 || result.mesh.triangles.size() <= options.maxTriangles || cap == 0) {
+      if (result.mesh.triangles.size() <= budget || cap == 0) {
         result.levelCapUsed = cap;
         result.balanceSplits = run.balanceSplits;
         result.pieceSplits = run.pieceSplits;
-        if (capped || (options.maxTriangles != 0 && result.mesh.triangles.size() > options.maxTriangles)) {
+        if (capped || result.mesh.triangles.size() > budget) {
           result.met = false;
           result.shortfall = Shortfall::MaxTriangles;
-          result.reason = "the triangle cap " + std::to_string(options.maxTriangles) +
+          result.reason = "the triangle cap " + std::to_string(budget) +
                           " forced the level cap down to " + std::to_string(cap) +
                           "; largest certified bound " + std::to_string(result.maxBound);
         } else if (!result.met) {

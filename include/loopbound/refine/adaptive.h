@@ -48,12 +48,13 @@ using SplitCriterion =
 
 struct RefineOptions {
   /// Absolute bound on the two-sided distance (same units as the positions). +inf is allowed
-  /// when only `criterion` decides.
+  /// when only `criterion` decides; zero, negative or NaN gives an empty result, met = false.
   double eps = 0.0;
   /// Deepest quadtree level (input faces are level 0). At most kMaxSupportedLevel.
   int maxLevel = 12;
-  /// Cap on output triangles; 0 = none. When the eps-driven refinement would exceed it, the
-  /// refinement is redone with a lower level cap until it fits, and `met` is false.
+  /// Cap on output triangles; 0 = the internal limit 2^28. When the eps-driven refinement
+  /// would exceed it, the refinement is redone with a lower level cap until it fits (only
+  /// the forced splits of level 0 cannot be undone), and `met` is false.
   std::size_t maxTriangles = 0;
   bounds::Estimator estimator = bounds::Estimator::Signed;
   /// Worker threads: 0 = TBB's default, 1 = serial. The result is identical for any value.
