@@ -312,3 +312,41 @@ TEST(Refine, NonPositiveEpsIsRefused) {
 
 }  // namespace
 }  // namespace loopbound::refine
+
+namespace loopbound::refine {
+namespace {
+
+TEST(Refine, SteepCriterionNeedsBalanceSplits) {
+  // Refinement concentrated at one vertex: the error pass alone leaves neighbours several
+  // levels apart, so balancing (propagating across input faces) must split; the result is
+  // still balanced, watertight and certified, and matches OpenSubdiv.
+  const TriangleMesh input = testing::loadMesh(kData / "valence_5.obj");
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+  ASSERT_TRUE(refiner.ok());
+  const double diag = refiner->boundingBoxDiagonal();
+  RefineOptions options;
+  options.eps = 0.05 * diag;
+  const Vec3d focus = refiner->refine(options).mesh.positions[0];  // limit of input vertex 0
+  options.maxLevel = 6;
+  // Only the triangles at the focus on one side of a plane through it: half of its fan.
+  const Vec3d side = glm::normalize(glm::cross(focus, Vec3d(0.3, 0.5, 0.7)));
+  options.criterion = [&](const bounds::PatchBound& bound, const std::array<Vec3d, 3>& tri) {
+    double nearest = kInfinity;
+    for (const Vec3d& p : tri) nearest = std::min(nearest, glm::length(p - focus));
+    const Vec3d centroid = (tri[0] + tri[1] + tri[2]) / 3.0;
+    return nearest < 1e-9 * diag && glm::dot(centroid - focus, side) > 0.0 && bound.norm > 1e-6 * diag;
+  };
+  std::vector<NodeInfo> forest;
+  const RefineResult r = refiner->refine(options, &forest);
+  EXPECT_GT(r.balanceSplits, 0u);
+  EXPECT_EQ(r.maxLevel, 6);
+  EXPECT_FALSE(r.met);  // the criterion still asks for more at the level cap
+  EXPECT_EQ(r.shortfall, Shortfall::MaxLevel);
+  testing::expectClosedManifold(input, r.mesh);
+  testing::expectBalanced(forest);
+  testing::expectDistinctVertices(r.mesh.positions, 1e-9 * diag);
+  testing::expectWithinBoundsAgainstOsd(input, r, 1);
+}
+
+}  // namespace
+}  // namespace loopbound::refine
