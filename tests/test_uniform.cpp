@@ -171,6 +171,75 @@ TEST(Uniform, MatchesOpenSubdivOnBundledData) {
   if (tested == 0) GTEST_SKIP() << "no closed untagged meshes in " << dir;
 }
 
+/// Fan of k triangles around a boundary vertex 0 (a half disc): vertex 0 has k faces.
+TriangleMesh halfDisc(int k) {
+  TriangleMesh m;
+  m.positions.push_back({0.0, 0.0, 0.2});
+  for (int i = 0; i <= k; ++i) {
+    const double a = std::numbers::pi * i / k;
+    m.positions.push_back({std::cos(a), std::sin(a), 0.1 * std::cos(3 * a)});
+  }
+  for (int i = 1; i <= k; ++i) m.triangles.push_back({0, static_cast<Index>(i), static_cast<Index>(i + 1)});
+  return m;
+}
+
+/// An m x n grid with diagonals over [0,1]^2, gently curved: boundary vertices with 1..3 faces.
+TriangleMesh grid(int m, int n) {
+  TriangleMesh mesh;
+  for (int i = 0; i <= m; ++i)
+    for (int j = 0; j <= n; ++j) {
+      const double x = double(i) / m, y = double(j) / n;
+      mesh.positions.push_back({x, y, 0.3 * x * x - 0.2 * x * y + 0.1 * y * y});
+    }
+  auto id = [&](int i, int j) { return static_cast<Index>(i * (n + 1) + j); };
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < n; ++j) {
+      mesh.triangles.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      mesh.triangles.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  return mesh;
+}
+
+void expectOpenMatchesOpenSubdiv(const TriangleMesh& mesh, int maxLevel, const std::string& name) {
+  subdiv::StepOptions refuse;
+  EXPECT_FALSE(subdiv::subdivideOnce(mesh, refuse).ok()) << name << ": boundaries are refused by default";
+  expectMatchesOpenSubdiv(mesh, maxLevel, name);
+}
+
+TEST(Uniform, OpenMeshesMatchOpenSubdivWithBoundaryRules) {
+  TriangleMesh open = perturbed(octahedron(), 0.05, 20);
+  open.triangles.pop_back();
+  expectOpenMatchesOpenSubdiv(open, 4, "octahedron minus a face");
+  TriangleMesh single;
+  single.positions = {{0, 0, 0}, {1, 0, 0.1}, {0.2, 1, -0.1}};
+  single.triangles = {{0, 1, 2}};
+  expectOpenMatchesOpenSubdiv(single, 4, "single triangle");
+  for (int k = 2; k <= 7; ++k)
+    expectOpenMatchesOpenSubdiv(perturbed(halfDisc(k), 0.02, 30 + k), 4, "half disc, boundary vertex with " +
+                                                                              std::to_string(k) + " faces");
+  expectOpenMatchesOpenSubdiv(perturbed(grid(4, 3), 0.02, 40), 4, "grid 4x3");
+  TriangleMesh pyramid = perturbed(bipyramid(9), 0.03, 41);  // drop the bottom half: open base
+  pyramid.triangles.erase(std::remove_if(pyramid.triangles.begin(), pyramid.triangles.end(),
+                                         [](const loopbound::Triangle& t) { return t[2] == 10; }),
+                          pyramid.triangles.end());
+  expectOpenMatchesOpenSubdiv(pyramid, 4, "open pyramid, apex valence 9");
+}
+
+TEST(Uniform, OpenBundledDataMatchesOpenSubdiv) {
+  const std::filesystem::path dir = std::filesystem::path(LOOPBOUND_DATA_DIR) / "open";
+  if (!std::filesystem::is_directory(dir)) GTEST_SKIP() << dir << " is missing";
+  int tested = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().extension() != ".obj") continue;
+    auto mesh = loopbound::readMesh(entry.path());
+    ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+    if (!mesh->tags.empty()) continue;  // creases/corners: issue 5
+    expectMatchesOpenSubdiv(*mesh, mesh->triangles.size() > 2000 ? 3 : 4, "open/" + entry.path().filename().string());
+    ++tested;
+  }
+  if (tested == 0) GTEST_SKIP() << "no untagged meshes in " << dir;
+}
+
 TEST(Uniform, NumberingConvention) {
   const TriangleMesh mesh = perturbed(icosahedron(), 0.05, 5);
   auto step = subdiv::subdivideOnce(mesh);

@@ -8,6 +8,8 @@
 #include "loopbound/subdiv/uniform.h"
 
 #include <algorithm>
+#include <cmath>
+#include <numbers>
 #include <atomic>
 #include <cstdint>
 #include <string>
@@ -58,15 +60,23 @@ struct Connectivity {
 inline Index origin(const std::vector<Triangle>& tris, Index h) { return tris[h / 3][h % 3]; }
 inline Index destination(const std::vector<Triangle>& tris, Index h) { return tris[h / 3][(h % 3 + 1) % 3]; }
 
-/// Number of edges of v, walking its ring (the mesh is manifold, so this terminates). O(n).
-inline int ringValence(const Connectivity& c, Index h0) {
+/// Number of faces around the vertex that h0 leaves, walking counter-clockwise from h0
+/// (the mesh is manifold, so this terminates); the walk stops at the boundary, which is why
+/// a boundary vertex's vertexHalfedge is its outgoing boundary half-edge. O(n).
+inline int ringFaces(const Connectivity& c, Index h0) {
   int n = 0;
   Index h = h0;
   do {
     ++n;
     h = c.twin[prevInFace(h)];
-  } while (h != h0);
+  } while (h != h0 && h != kNoTwin);
   return n;
+}
+
+/// Number of edges (= ring neighbours) of the vertex that h0 leaves: one more than its faces
+/// on the boundary. O(n).
+inline int ringValence(const Connectivity& c, Index h0) {
+  return ringFaces(c, h0) + (c.twin[h0] == kNoTwin ? 1 : 0);
 }
 
 /// Edges in order of first appearance: half-edge h owns its edge iff h < twin(h), and the
@@ -99,7 +109,7 @@ std::string edgeName(Index a, Index b) {
 /// Level-0 connectivity by searching each half-edge's twin among the outgoing half-edges of
 /// its destination (a CSR of half-edges by origin): O(V + F * valence). Every problem that
 /// would make the rules ill-defined is an InputError naming its element.
-Expected<Connectivity> buildConnectivity(const TriangleMesh& mesh) {
+Expected<Connectivity> buildConnectivity(const TriangleMesh& mesh, bool allowBoundary) {
   const auto& tris = mesh.triangles;
   const std::size_t numVertices = mesh.positions.size();
   if (!mesh.tags.creases.empty()) {
@@ -157,7 +167,7 @@ Expected<Connectivity> buildConnectivity(const TriangleMesh& mesh) {
   });
   for (Index h = 0; h < numHalfedges; ++h) {
     const Index t = c.twin[h];
-    if (t < kManyTwins) continue;
+    if (t < kManyTwins || (t == kNoTwin && allowBoundary)) continue;
     const Index a = origin(tris, h), b = destination(tris, h);
     const std::string where = mesh.describeTriangle(h / 3) + ", " + edgeName(a, b);
     if (t == kNoTwin)
@@ -168,14 +178,20 @@ Expected<Connectivity> buildConnectivity(const TriangleMesh& mesh) {
     return meshError(mesh, where, "non-manifold edge (more than two faces)");
   }
 
-  // One outgoing half-edge per vertex; a vertex whose faces form more than one fan has a
-  // ring shorter than its number of outgoing half-edges.
+  // One outgoing half-edge per vertex: the smallest, or on the boundary the (only) outgoing
+  // boundary half-edge. A vertex whose faces form more than one fan has more than one
+  // outgoing boundary half-edge or a ring with fewer faces than outgoing half-edges.
   c.vertexHalfedge.assign(numVertices, kInvalidIndex);
   for (std::size_t v = 0; v < numVertices; ++v) {
     const Index degree = outOffset[v + 1] - outOffset[v];
-    if (degree == 0) continue;  // unused vertex: kept as is (see applyVertexRules)
+    if (degree == 0) continue;  // unused vertex: kept as is (see applyVertexMask)
     c.vertexHalfedge[v] = outHalfedges[outOffset[v]];
-    if (static_cast<Index>(ringValence(c, c.vertexHalfedge[v])) != degree)
+    int boundaryHalfedges = 0;
+    for (Index i = outOffset[v]; i < outOffset[v + 1]; ++i)
+      if (c.twin[outHalfedges[i]] == kNoTwin) {
+        if (boundaryHalfedges++ == 0) c.vertexHalfedge[v] = outHalfedges[i];
+      }
+    if (boundaryHalfedges > 1 || static_cast<Index>(ringFaces(c, c.vertexHalfedge[v])) != degree)
       return meshError(mesh, "vertex " + std::to_string(v),
                        "non-manifold vertex (its faces form more than one fan)");
   }
@@ -218,12 +234,30 @@ int maxValenceOf(const Connectivity& c) {
   return maxValence;
 }
 
-/// center * p[v] + ring * sum of ring positions, for a mask table indexed by valence.
-inline Vec3d applyRingMask(const std::vector<Vec3d>& p, const std::vector<Triangle>& tris,
-                           const Connectivity& c, Index v,
-                           const std::vector<loop::VertexMask>& masks) {
+/// The two boundary neighbours of boundary vertex v (h0 its outgoing boundary half-edge):
+/// the end of h0 and, after walking the fan counter-clockwise, the start of the incoming
+/// boundary half-edge. O(n).
+inline std::array<Index, 2> boundaryNeighbors(const std::vector<Triangle>& tris, const Connectivity& c, Index h0) {
+  Index h = h0;
+  for (;;) {
+    const Index previous = prevInFace(h);
+    if (c.twin[previous] == kNoTwin) return {destination(tris, h0), origin(tris, previous)};
+    h = c.twin[previous];
+  }
+}
+
+/// The vertex rule of v: for an interior vertex center * p[v] + ring * (sum of its ring),
+/// masks indexed by valence; for a boundary vertex the crease rule on its two boundary
+/// neighbours (VTX_BOUNDARY_EDGE_ONLY: every boundary vertex is a crease vertex).
+inline Vec3d applyVertexMask(const std::vector<Vec3d>& p, const std::vector<Triangle>& tris,
+                             const Connectivity& c, Index v, const std::vector<loop::VertexMask>& masks,
+                             const loop::CreaseVertexMask& crease) {
   const Index h0 = c.vertexHalfedge[v];
   if (h0 == kInvalidIndex) return p[v];
+  if (c.twin[h0] == kNoTwin) {
+    const auto [first, last] = boundaryNeighbors(tris, c, h0);
+    return crease.center * p[v] + crease.creaseEnd * (p[first] + p[last]);
+  }
   Vec3d sum(0.0);
   int n = 0;
   Index h = h0;
@@ -243,17 +277,23 @@ void applyRules(const std::vector<Vec3d>& p, const std::vector<Triangle>& tris, 
   out.resize(numVertices + numEdges);
   parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {
     for (std::size_t v = begin; v < end; ++v)
-      out[v] = applyRingMask(p, tris, c, static_cast<Index>(v), masks.vertex);
+      out[v] = applyVertexMask(p, tris, c, static_cast<Index>(v), masks.vertex, loop::creaseVertexMask());
   });
   constexpr loop::EdgeMask edgeMask = loop::interiorEdgeMask();
+  constexpr loop::EdgeMask creaseMask = loop::creaseEdgeMask();
   parallelRanges(numEdges, [&](std::size_t begin, std::size_t end) {
     for (std::size_t e = begin; e < end; ++e) {
       const Index h = c.edgeHalfedge[e], t = c.twin[h];
       const Triangle& f = tris[h / 3];
-      const Triangle& g = tris[t / 3];
-      const Index k = h % 3, j = t % 3;
+      const Index k = h % 3;
       const Vec3d& a = p[f[k]];
       const Vec3d& b = p[f[(k + 1) % 3]];
+      if (t == kNoTwin) {  // boundary edge: the sharp rule
+        out[numVertices + e] = creaseMask.endpoint * (a + b);
+        continue;
+      }
+      const Triangle& g = tris[t / 3];
+      const Index j = t % 3;
       const Vec3d& opposite0 = p[f[(k + 2) % 3]];
       const Vec3d& opposite1 = p[g[(j + 2) % 3]];
       out[numVertices + e] = edgeMask.endpoint * (a + b) + edgeMask.opposite * (opposite0 + opposite1);
@@ -289,6 +329,10 @@ void childTopology(const std::vector<Triangle>& tris, const Connectivity& parent
       auto half = [](Index face, Index childIndex, Index side) { return 3 * (4 * face + childIndex) + side; };
       for (Index k = 0; k < 3; ++k) {
         const Index pt = parent.twin[3 * f + k];
+        if (pt == kNoTwin) {  // boundary side: both halves are boundary half-edges
+          child.twin[half(f, k, k)] = child.twin[half(f, (k + 1) % 3, k)] = kNoTwin;
+          continue;
+        }
         const Index g = pt / 3, j = pt % 3;
         child.twin[half(f, k, k)] = half(g, (j + 1) % 3, j);
         child.twin[half(f, (k + 1) % 3, k)] = half(g, j, j);
@@ -318,7 +362,11 @@ void childTopology(const std::vector<Triangle>& tris, const Connectivity& parent
   parallelRanges(numEdges, [&](std::size_t begin, std::size_t end) {
     for (std::size_t e = begin; e < end; ++e) {
       const Index h = parent.edgeHalfedge[e], k = h % 3;
-      child.vertexHalfedge[parentVertices + e] = 3 * (4 * (h / 3) + kMidpointChild[k]) + kMidpointSide[k];
+      // On a boundary edge the midpoint's outgoing boundary half-edge is the second half,
+      // side k of child k+1.
+      child.vertexHalfedge[parentVertices + e] = parent.twin[h] == kNoTwin
+                                                     ? 3 * (4 * (h / 3) + (k + 1) % 3) + k
+                                                     : 3 * (4 * (h / 3) + kMidpointChild[k]) + kMidpointSide[k];
     }
   });
 }
@@ -352,9 +400,10 @@ void refineLevel(const Level& parent, const MaskTable& masks, bool needChildTwin
 /// and each midpoint's ring lies in its two parent faces):
 ///  - a parent vertex keeps its limit point under subdivision, so its limit is the limit
 ///    mask applied to the parent ring;
-///  - the midpoint m of parent edge (a, b) with opposite vertices c, d is a regular child
-///    vertex whose child ring is a', b', m(b,c), m(c,a), m(a,d), m(d,b) (a' = child of a),
-///    so its limit is 1/2 m + 1/12 (sum of those six child positions).
+///  - the midpoint m of interior parent edge (a, b) with opposite vertices c, d is a regular
+///    child vertex whose child ring is a', b', m(b,c), m(c,a), m(a,d), m(d,b) (a' = child of
+///    a), so its limit is 1/2 m + 1/12 (sum of those six child positions);
+///  - the midpoint of a boundary edge is a boundary vertex between a' and b': crease limit.
 /// Same values as the limit mask on the child level, up to rounding. O(V + E).
 void limitFromParent(const Level& parent, const std::vector<Vec3d>& child, const MaskTable& masks,
                      std::vector<Vec3d>& limit) {
@@ -364,14 +413,21 @@ void limitFromParent(const Level& parent, const std::vector<Vec3d>& child, const
   limit.resize(numVertices + numEdges);
   parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {
     for (std::size_t v = begin; v < end; ++v)
-      limit[v] = applyRingMask(parent.positions, parent.triangles, c, static_cast<Index>(v), masks.limit);
+      limit[v] = applyVertexMask(parent.positions, parent.triangles, c, static_cast<Index>(v), masks.limit, loop::creaseLimitMask());
   });
   const loop::VertexMask regular = loop::interiorLimitMask(loop::kRegularValence);
+  constexpr loop::CreaseVertexMask crease = loop::creaseLimitMask();
   parallelRanges(numEdges, [&](std::size_t begin, std::size_t end) {
     for (std::size_t e = begin; e < end; ++e) {
       const Index h = c.edgeHalfedge[e], t = c.twin[h];
-      const Index f = h / 3, k = h % 3, g = t / 3, j = t % 3;
+      const Index f = h / 3, k = h % 3;
       const Triangle& tf = parent.triangles[f];
+      if (t == kNoTwin) {  // a boundary midpoint: crease limit along the boundary a' m b'
+        limit[numVertices + e] =
+            crease.center * child[numVertices + e] + crease.creaseEnd * (child[tf[k]] + child[tf[(k + 1) % 3]]);
+        continue;
+      }
+      const Index g = t / 3, j = t % 3;
       // In f the other two sides are k+1 (b -> c) and k+2 (c -> a); likewise in g.
       Vec3d ring = child[tf[k]] + child[tf[(k + 1) % 3]];
       ring += child[numVertices + c.edgeOfHalfedge[3 * f + (k + 1) % 3]];
@@ -383,10 +439,46 @@ void limitFromParent(const Level& parent, const std::vector<Vec3d>& child, const
   });
 }
 
+/// Unit limit normal of a boundary vertex from OpenSubdiv's crease limit tangent masks
+/// (assignCreaseLimitTangentMasks) with the crease ends at ring positions 0 and n - 1 (our
+/// ring starts at the outgoing boundary edge, which is followed by a face counter-clockwise,
+/// as OpenSubdiv's leading edge): tangent 1 along the boundary, tangent 2 across the
+/// surface, normal = t1 x t2. O(n), no allocation.
+Vec3d boundaryNormal(const std::vector<Vec3d>& p, const std::vector<Triangle>& tris, const Connectivity& c, Index v) {
+  const Index h0 = c.vertexHalfedge[v];
+  const int faces = ringFaces(c, h0);
+  const int interiorEdges = faces - 1;  // n - 2 edges between the two boundary edges
+  const auto [first, last] = boundaryNeighbors(tris, c, h0);
+  const Vec3d t1 = 1.5 * p[first] - 1.5 * p[last];
+  Vec3d t2(0.0);
+  if (interiorEdges == 0) {
+    t2 = -6.0 * p[v] + 3.0 * (p[first] + p[last]);
+  } else if (interiorEdges == 1) {
+    t2 = -3.0 * p[v] + 3.0 * p[destination(tris, c.twin[prevInFace(h0)])];
+  } else if (interiorEdges == 2) {
+    constexpr double kRoot3 = 1.73205080756887729352, kRoot3by2 = kRoot3 * 0.5;
+    const Index h1 = c.twin[prevInFace(h0)];
+    const Index h2 = c.twin[prevInFace(h1)];
+    t2 = -kRoot3 * p[v] - kRoot3by2 * (p[first] + p[last]) + kRoot3 * (p[destination(tris, h1)] + p[destination(tris, h2)]);
+  } else {
+    const double theta = std::numbers::pi / (interiorEdges + 1);
+    t2 = -3.0 * std::sin(theta) * (p[first] + p[last]);
+    const double edgeCoefficient = -3.0 * 2.0 * (std::cos(theta) - 1.0);
+    Index h = c.twin[prevInFace(h0)];
+    for (int i = 1; i <= interiorEdges; ++i) {
+      t2 += edgeCoefficient * std::sin(i * theta) * p[destination(tris, h)];
+      h = c.twin[prevInFace(h)];
+    }
+  }
+  const Vec3d normal = glm::cross(t1, t2);
+  const double length = glm::length(normal);
+  return length > 0.0 ? normal / length : Vec3d(0.0);
+}
+
 }  // namespace
 
-Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh) {
-  Expected<Connectivity> conn = buildConnectivity(mesh);
+Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh, const StepOptions& options) {
+  Expected<Connectivity> conn = buildConnectivity(mesh, options.allowBoundary);
   if (!conn) return conn.error();
   const std::uint64_t numEdges = conn->edgeHalfedge.size();
   if (Status s = checkSize(mesh, 4 * mesh.triangles.size(), mesh.positions.size() + numEdges); !s)
@@ -410,13 +502,14 @@ Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh) {
 Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOptions& options) {
   if (options.levels < 0)
     return meshError(mesh, "", "the number of levels must be >= 0 (got " + std::to_string(options.levels) + ")");
-  Expected<Connectivity> conn = buildConnectivity(mesh);
+  Expected<Connectivity> conn = buildConnectivity(mesh, options.allowBoundary);
   if (!conn) return conn.error();
   {
-    // Closed mesh: F_L = 4^L F and V_L = V + (F_L - F) / 2 (Euler: E = 3F/2 per level).
+    // F_L = 4^L F; level l adds E_l = (3 F_l + B_l) / 2 <= 3 F_l vertices, and
+    // sum_{l<L} 3 F_l = F_L - F bounds V_L - V.
     std::uint64_t faces = mesh.triangles.size();
     for (int l = 0; l < options.levels && faces <= kMaxIndexCount; ++l) faces *= 4;
-    const std::uint64_t vertices = mesh.positions.size() + (faces - mesh.triangles.size()) / 2;
+    const std::uint64_t vertices = mesh.positions.size() + (faces - mesh.triangles.size());
     if (Status s = checkSize(mesh, faces, vertices); !s) return s.error();
   }
   const MaskTable masks(maxValenceOf(*conn), options.computeNormals);
@@ -453,6 +546,10 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
           out.normals[v] = Vec3d(0.0);
           continue;
         }
+        if (c.twin[h0] == kNoTwin) {
+          out.normals[v] = boundaryNormal(current.positions, out.triangles, c, static_cast<Index>(v));
+          continue;
+        }
         const int n = ringValence(c, h0);
         const double* w0 = masks.tangent0[n].data();
         const double* w1 = masks.tangent1[n].data();
@@ -476,7 +573,8 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
     out.positions.resize(numVertices);
     parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {
       for (std::size_t v = begin; v < end; ++v)
-        out.positions[v] = applyRingMask(current.positions, out.triangles, c, static_cast<Index>(v), masks.limit);
+        out.positions[v] = applyVertexMask(current.positions, out.triangles, c, static_cast<Index>(v), masks.limit,
+                                          loop::creaseLimitMask());
     });
   } else {
     out.positions = std::move(current.positions);

@@ -69,12 +69,15 @@ Expected<std::vector<UniformLevelComparison>> compareUniformWithOsd(const Triang
   std::vector<Index> map(mesh.positions.size());  // ours -> Far, level l-1
   std::iota(map.begin(), map.end(), Index{0});
   for (int level = 1; level <= maxLevel; ++level) {
-    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(level == 1 ? mesh : current);
+    subdiv::StepOptions stepOptions;
+    stepOptions.allowBoundary = true;  // Far's default boundary rules are ours
+    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(level == 1 ? mesh : current, stepOptions);
     if (!step) return step.error();
     subdiv::UniformOptions limitOptions;
     limitOptions.levels = level;
     limitOptions.projectToLimit = true;
     limitOptions.computeNormals = true;
+    limitOptions.allowBoundary = true;
     Expected<TriangleMesh> ourLimit = subdiv::refineUniform(mesh, limitOptions);
     if (!ourLimit) return ourLimit.error();
     // Without normals refineUniform takes another path to the limit (from the level before).

@@ -14,9 +14,12 @@
 //
 // Vertices that no face uses are kept where they are (as OpenSubdiv does), normal zero.
 //
-// Scope (issue 2): closed, untagged, manifold, consistently oriented meshes. Boundaries and
-// crease/corner tags come with issue 5 and are refused with an InputError naming the first
-// boundary edge or tag.
+// Scope (issue 2): untagged, manifold, consistently oriented meshes; closed unless
+// allowBoundary is set. Boundaries follow OpenSubdiv's VTX_BOUNDARY_EDGE_ONLY (boundary edges
+// infinitely sharp: edge midpoint (1/2, 1/2), every boundary vertex a crease vertex
+// (3/4, 1/8, 1/8), crease limit (2/3, 1/6, 1/6) and crease tangent masks); opt-in until the
+// rest of the pipeline handles open meshes (issue 5). Crease/corner tags (issue 5) and, by
+// default, boundaries are refused with an InputError naming the first tag or boundary edge.
 #pragma once
 
 #include <array>
@@ -40,16 +43,23 @@ struct RefinementStep {
 
 /// One Loop subdivision step of a closed manifold untagged triangle mesh.
 /// Precondition: none beyond the type (the mesh is checked: out-of-range or repeated
-/// indices, boundary edges, non-manifold edges and vertices, inconsistent orientation,
+/// indices, boundary edges (unless allowed), non-manifold edges and vertices, inconsistent orientation,
 /// tags, and 32-bit index overflow are InputErrors naming the element, never aborts).
 /// Cost O(V + F * valence) for the topology pass plus O(V + E + F) for the rules;
 /// parallel over vertices, edges and faces (TBB) for large meshes.
-Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh);
+struct StepOptions {
+  /// Refine open meshes with OpenSubdiv's VTX_BOUNDARY_EDGE_ONLY boundary rules instead of
+  /// refusing them (tested against Far like the closed case).
+  bool allowBoundary = false;
+};
+
+Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh, const StepOptions& options = {});
 
 struct UniformOptions {
   int levels = 1;               ///< number of Loop steps (0 allowed: only the projection)
   bool projectToLimit = true;   ///< move every output vertex to its limit position
   bool computeNormals = false;  ///< fill `normals` with unit limit normals (tangent masks)
+  bool allowBoundary = false;   ///< as StepOptions::allowBoundary
 };
 
 /// `options.levels` Loop steps, then (optionally) limit positions and limit normals of the
