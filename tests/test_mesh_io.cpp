@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -279,6 +280,122 @@ TEST_F(ObjTest, MissingFileAndUnknownExtension) {
   EXPECT_TRUE(upper.ok());
 }
 
+// ---------------------------------------------------------------- OFF / PLY / STL
+
+using OpenMeshFormatTest = TempDir;  // (STL goes through OpenMesh; OFF and PLY do not)
+
+TEST_F(OpenMeshFormatTest, OffPolygonsAreTriangulated) {
+  auto mesh = readMesh(write("quad.off",
+                             "OFF\n"
+                             "# a quad and a triangle\n"
+                             "5 2 0\n"
+                             "0 0 0\n1 0 0\n1 1 0\n0 1 0\n2 0.5 0\n"
+                             "4 0 1 2 3\n"
+                             "3 1 4 2\n"));
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  EXPECT_EQ(mesh->numVertices(), 5u);
+  EXPECT_EQ(mesh->triangles, (std::vector<Triangle>{{0, 1, 2}, {0, 2, 3}, {1, 4, 2}}));
+  EXPECT_EQ(mesh->polygonsTriangulated, 1u);
+  EXPECT_EQ(mesh->triangleSourceFace, (std::vector<Index>{0, 0, 1}));
+  EXPECT_TRUE(validateMesh(*mesh).ok());
+}
+
+TEST_F(OpenMeshFormatTest, OffNonManifoldInputIsKeptRawForValidation) {
+  // OpenMesh's own importer would re-add the third face on duplicated vertices; the raw
+  // faces must reach validateMesh unchanged.
+  auto mesh = readMesh(write("book.off",
+                             "OFF\n5 3 0\n0 0 0\n1 0 0\n0 1 0\n0 -1 0\n0 0 1\n"
+                             "3 0 1 2\n3 1 0 3\n3 0 1 4\n"));
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  EXPECT_EQ(mesh->numVertices(), 5u);
+  EXPECT_EQ(mesh->triangles, (std::vector<Triangle>{{0, 1, 2}, {1, 0, 3}, {0, 1, 4}}));
+  const Status s = validateMesh(*mesh);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.error().element, "edge (0, 1)");
+}
+
+TEST_F(OpenMeshFormatTest, AsciiStlIsWeldedByPosition) {
+  auto mesh = readMesh(write("two.stl",
+                             "solid two\n"
+                             "facet normal 0 0 1\n outer loop\n  vertex 0 0 0\n  vertex 1 0 0\n  vertex 1 1 0\n"
+                             " endloop\nendfacet\n"
+                             "facet normal 0 0 1\n outer loop\n  vertex 0 0 0\n  vertex 1 1 0\n  vertex 0 1 0\n"
+                             " endloop\nendfacet\n"
+                             "endsolid two\n"));
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  EXPECT_EQ(mesh->numVertices(), 4u);
+  ASSERT_EQ(mesh->numTriangles(), 2u);
+  const MeshInfo info = computeMeshInfo(*mesh);
+  EXPECT_EQ(info.edges, 5u);
+  EXPECT_EQ(info.boundaryEdges, 4u);
+  EXPECT_TRUE(validateMesh(*mesh).ok());
+}
+
+TEST_F(OpenMeshFormatTest, AsciiAndBigEndianPly) {
+  // Hand-written PLY in two encodings, with an extra element and extra properties to skip.
+  const std::string header =
+      "element vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\n"
+      "element face 2\nproperty list uchar int vertex_indices\nproperty int flags\n"
+      "element edge 1\nproperty int vertex1\nproperty int vertex2\nend_header\n";
+  auto ascii = readMesh(write("a.ply", "ply\nformat ascii 1.0\ncomment hi\n" + header +
+                                           "0 0 0 255\n1 0 0 0\n1 1 0 0\n0 1 0.5 0\n3 0 1 2 7\n4 0 2 3 1 9\n0 1\n"));
+  ASSERT_TRUE(ascii.ok()) << ascii.error().what();
+  EXPECT_EQ(ascii->positions[3], Vec3d(0, 1, 0.5));
+  std::string be = "ply\nformat binary_big_endian 1.0\n" + header;
+  auto put = [&](auto value) {
+    char b[sizeof(value)];
+    std::memcpy(b, &value, sizeof(value));
+    std::reverse(b, b + sizeof(value));  // test machine is little endian (x86/arm64)
+    be.append(b, sizeof(value));
+  };
+  const float points[4][3] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0.5f}};
+  for (const auto& p : points) {
+    for (float c : p) put(c);
+    be += '\0';
+  }
+  be += '\3';
+  for (std::int32_t i : {0, 1, 2, 7}) put(i);
+  be += '\4';
+  for (std::int32_t i : {0, 2, 3, 1, 9}) put(i);
+  put(std::int32_t{0});
+  put(std::int32_t{1});
+  auto big = readMesh(write("b.ply", be));
+  ASSERT_TRUE(big.ok()) << big.error().what();
+  EXPECT_EQ(big->positions, ascii->positions);
+  EXPECT_EQ(big->triangles, ascii->triangles);
+  EXPECT_EQ(ascii->triangles, (std::vector<Triangle>{{0, 1, 2}, {0, 2, 3}, {0, 3, 1}}));
+}
+
+TEST_F(OpenMeshFormatTest, MalformedFilesAreErrorsNotHangs) {
+  struct Case {
+    const char* file;
+    std::string text;
+    const char* part;
+  };
+  const Case cases[] = {
+      {"trunc.off", "OFF\n3 1 0\n0 0 0\n", "more than the file contains"},
+      {"badnum.off", "OFF\n3 1 0\n0 0 0\n1 0 x\n0 1 0\n3 0 1 2\n", "malformed number 'x'"},
+      // (vertex colours on line 5 give the file enough numbers to pass the count check)
+      {"shortface.off", "OFF\n3 1\n0 0 0\n1 0 0\n0 1 0 0.5 0.5 0.5\n3 0 1\n", "line 6: face 0 lists fewer than 3"},
+      {"notoff.off", "COFFEE\n", "not an OFF file"},
+      {"noend.ply", "ply\nformat ascii 1.0\nelement vertex 2\n", "no end_header"},  // hangs OpenMesh 9
+      {"huge.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float x\n"
+                   "property float y\nproperty float z\nend_header\n", "more than the file contains"},
+      {"short.ply", "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                    "property float z\nend_header\n0 0 0\n1 1\n", "vertex 1"},
+      {"noxyz.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n", "lacks x, y or z"},
+      {"garbage.stl", "this is not an STL file at all", "no triangles"},
+  };
+  for (const Case& c : cases) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto mesh = readMesh(write(c.file, c.text));
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0) << c.file;
+    ASSERT_FALSE(mesh.ok()) << c.file;
+    EXPECT_NE(mesh.error().what().find(c.part), std::string::npos) << c.file << ": " << mesh.error().what();
+  }
+  EXPECT_FALSE(readMesh(dir_ / "missing.stl").ok());
+}
+
 // ---------------------------------------------------------------- glTF (hand-built)
 
 std::string base64(const std::string& bytes) {
@@ -500,6 +617,16 @@ TEST_F(GltfTest, BrokenInputsAreErrorsNamingTheElement) {
   }
 }
 
+TEST_F(GltfTest, RequiredExtensionsAreRefused) {
+  GltfBuilder b;
+  b.setScene({b.addNode({{"mesh", b.addMesh(b.addPositions(kSeamPoints))}})});
+  b.doc["extensionsUsed"] = {"KHR_draco_mesh_compression"};
+  b.doc["extensionsRequired"] = {"KHR_draco_mesh_compression"};
+  auto mesh = readMesh(write("draco.GLB", b.glb()));  // also: extension case does not matter
+  ASSERT_FALSE(mesh.ok());
+  EXPECT_NE(mesh.error().message.find("KHR_draco_mesh_compression"), std::string::npos) << mesh.error().what();
+}
+
 TEST_F(GltfTest, MissingExternalBufferIsAnError) {
   GltfBuilder b;
   b.setScene({b.addNode({{"mesh", b.addMesh(b.addPositions(kSeamPoints))}})});
@@ -568,8 +695,8 @@ TEST_F(WriterTest, ObjRoundTripsExactlyWithTagsAndNormals) {
   EXPECT_NE(text.find("\nf 1//1 "), std::string::npos);
 }
 
-TEST_F(WriterTest, PlyStoresDoublesAndReadsBackThroughOpenMeshAtFloatPrecision) {
-  const TriangleMesh mesh = randomTorusLikeMesh(2);
+TEST_F(WriterTest, PlyRoundTripsExactly) {
+  const TriangleMesh mesh = withExtremeCoordinates(randomTorusLikeMesh(2));
   for (bool normals : {false, true}) {
     const fs::path p = dir_ / "out.ply";
     ASSERT_TRUE(writeMesh(p, mesh, {.writeNormals = normals}).ok());
@@ -585,13 +712,9 @@ TEST_F(WriterTest, PlyStoresDoublesAndReadsBackThroughOpenMeshAtFloatPrecision) 
         std::memcpy(&value, bytes.data() + body + (v * stride + k) * 8, 8);
         ASSERT_EQ(value, mesh.positions[v][k]);
       }
-    // OpenMesh's importer interface passes points as float.
     auto back = readMesh(p);
     ASSERT_TRUE(back.ok()) << back.error().what();
-    ASSERT_EQ(back->numVertices(), mesh.numVertices());
-    for (std::size_t v = 0; v < mesh.numVertices(); ++v)
-      for (int k = 0; k < 3; ++k)
-        ASSERT_EQ(back->positions[v][k], static_cast<double>(static_cast<float>(mesh.positions[v][k]))) << v;
+    EXPECT_EQ(back->positions, mesh.positions) << normals;
     EXPECT_EQ(back->triangles, mesh.triangles) << normals;
   }
 }

@@ -1,5 +1,6 @@
 // readMesh / writeMesh dispatch by extension, atomic file replacement, and the OBJ and
-// binary PLY encoders (glTF lives in io_gltf.cpp, OFF/PLY/STL input in io_openmesh.cpp).
+// binary PLY encoders (glTF lives in io_gltf.cpp, OFF/PLY input in io_off_ply.cpp, STL
+// input in io_openmesh.cpp).
 #include "loopbound/mesh/io.h"
 
 #include <fcntl.h>
@@ -211,7 +212,9 @@ Expected<TriangleMesh> readMesh(const std::filesystem::path& path, const ReadOpt
   Expected<TriangleMesh> result = [&]() -> Expected<TriangleMesh> {
     if (ext == ".obj") return mesh_io::readObj(path);
     if (ext == ".gltf" || ext == ".glb") return mesh_io::readGltf(path, options);
-    if (ext == ".off" || ext == ".ply" || ext == ".stl") return mesh_io::readWithOpenMesh(path);
+    if (ext == ".off") return mesh_io::readOff(path);
+    if (ext == ".ply") return mesh_io::readPly(path);
+    if (ext == ".stl") return mesh_io::readStlWithOpenMesh(path);
     return mesh_io::fileError(path, "unknown mesh format '" + ext +
                                         "' (supported: .obj .gltf .glb .off .ply .stl)");
   }();

@@ -1,6 +1,7 @@
 // glTF 2.0 input and output through tinygltf (the one translation unit that compiles
 // its implementation). Images are never decoded: only geometry is read, and the stb
 // implementation stays out of this library (the render module owns stb_image_write).
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -261,14 +262,19 @@ Expected<TriangleMesh> readGltf(const std::filesystem::path& path, const ReadOpt
   loader.SetImageLoader(&keepImageUndecoded, nullptr);
   tinygltf::Model model;
   std::string error, warning;
-  const std::string ext = path.extension().string();
-  const bool binary = ext == ".glb" || ext == ".GLB" || ext == ".Glb";
+  std::string ext = path.extension().string();
+  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  const bool binary = ext == ".glb";
   const bool ok = binary ? loader.LoadBinaryFromFile(&model, &error, &warning, path.string())
                          : loader.LoadASCIIFromFile(&model, &error, &warning, path.string());
   if (!ok) {
     while (!error.empty() && (error.back() == '\n' || error.back() == ' ')) error.pop_back();
     return InputError{displayName(path), "", "cannot read glTF: " + (error.empty() ? std::string("unknown error") : error)};
   }
+  // A required extension (Draco, meshopt, quantization...) changes how geometry is stored;
+  // reading around it would give wrong or no geometry.
+  for (const std::string& extension : model.extensionsRequired)
+    return InputError{displayName(path), "", "requires glTF extension " + extension + ", which is not supported"};
   return GltfReader(model, displayName(path), options).run();
 }
 

@@ -21,8 +21,12 @@ Expected<TriangleMesh> parseObj(std::string_view text, const std::string& name);
 
 Expected<TriangleMesh> readObj(const std::filesystem::path& path);
 Expected<TriangleMesh> readGltf(const std::filesystem::path& path, const ReadOptions& options);
-/// OFF, PLY, STL through OpenMesh's readers (raw vertices and faces, no half-edge repair).
-Expected<TriangleMesh> readWithOpenMesh(const std::filesystem::path& path);
+/// OFF (ASCII, [ST][C][N]OFF) and PLY (ascii / binary little / big endian), io_off_ply.cpp.
+Expected<TriangleMesh> readOff(const std::filesystem::path& path);
+Expected<TriangleMesh> readPly(const std::filesystem::path& path);
+/// STL (ASCII or binary) through OpenMesh's reader, which welds equal positions; raw
+/// faces are kept (no half-edge repair). io_openmesh.cpp.
+Expected<TriangleMesh> readStlWithOpenMesh(const std::filesystem::path& path);
 
 // Writers serialise into memory; io.cpp moves the bytes into place atomically.
 Expected<std::string> encodeObj(const TriangleMesh& mesh, const WriteOptions& options);

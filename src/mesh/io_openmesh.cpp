@@ -1,4 +1,6 @@
-// OFF / PLY / STL input through OpenMesh's readers.
+// STL input through OpenMesh's reader (ASCII and binary; it welds equal positions, as STL
+// stores each triangle's corners separately). OFF and PLY have their own readers
+// (io_off_ply.cpp): OpenMesh's are not safe on malformed input.
 //
 // OpenMesh's importer builds a half-edge mesh and, when a face would make an edge or a
 // vertex non-manifold, silently re-adds it on duplicated vertices. That would hide exactly
@@ -89,7 +91,7 @@ class QuietOpenMesh {
 
 }  // namespace
 
-Expected<TriangleMesh> readWithOpenMesh(const std::filesystem::path& path) {
+Expected<TriangleMesh> readStlWithOpenMesh(const std::filesystem::path& path) {
   const std::string name = displayName(path);
   {
     std::error_code ec;
@@ -118,6 +120,8 @@ Expected<TriangleMesh> readWithOpenMesh(const std::filesystem::path& path) {
     polygons.corners.insert(polygons.corners.end(), face.begin(), face.end());
     polygons.offsets.push_back(polygons.corners.size());
   }
+  // OpenMesh's STL reader returns success with nothing read on truncated or foreign data.
+  if (polygons.size() == 0) return InputError{name, "", "no triangles read (empty, truncated or not an STL file)"};
   mesh_detail::triangulatePolygons(polygons, mesh);
   return mesh;
 }
