@@ -23,6 +23,7 @@
 #include <nlohmann/json.hpp>
 
 #include "loopbound/mesh/io.h"
+#include "loopbound/mesh/topology.h"
 #include "loopbound/mesh/validate.h"
 
 namespace fs = std::filesystem;
@@ -799,6 +800,69 @@ TEST_F(WriterTest, OverwritesAnExistingFileAtomically) {
   ASSERT_TRUE(back.ok());
   EXPECT_EQ(back->positions, mesh.positions);
   EXPECT_EQ(listDir(), (std::vector<std::string>{"mesh.obj"}));
+}
+
+TEST_F(WriterTest, CorruptedFilesNeverCrashOrHang) {
+  // Every format, written by the writers, then damaged (random byte flips, truncation,
+  // digit/newline substitutions, fixed seed). Reading must return a value or an error;
+  // whatever reads is then validated, summarised and, if valid, given a topology.
+  TriangleMesh mesh = randomTorusLikeMesh(8);
+  mesh.tags.creases.push_back({0, 1, 1.5f});
+  std::mt19937 rng(2024);
+  int readable = 0, refused = 0;
+  for (const char* name : {"c.obj", "c.ply", "c.gltf", "c.glb", "c.off", "c.stl"}) {
+    const fs::path original = dir_ / (std::string("orig_") + name);
+    std::string bytes;
+    if (std::string(name) == "c.off") {
+      std::ostringstream off;
+      off << "OFF\n" << mesh.numVertices() << " " << mesh.numTriangles() << " 0\n";
+      for (const Vec3d& p : mesh.positions) off << p.x << " " << p.y << " " << p.z << "\n";
+      for (const Triangle& t : mesh.triangles) off << "3 " << t[0] << " " << t[1] << " " << t[2] << "\n";
+      bytes = off.str();
+    } else if (std::string(name) == "c.stl") {
+      std::ostringstream stl;
+      stl << "solid c\n";
+      for (const Triangle& t : mesh.triangles) {
+        stl << "facet normal 0 0 1\nouter loop\n";
+        for (Index v : t) stl << "vertex " << mesh.positions[v].x << " " << mesh.positions[v].y << " " << mesh.positions[v].z << "\n";
+        stl << "endloop\nendfacet\n";
+      }
+      stl << "endsolid c\n";
+      bytes = stl.str();
+    } else {
+      ASSERT_TRUE(writeMesh(original, mesh).ok()) << name;
+      bytes = slurp(original);
+    }
+    for (int trial = 0; trial < 60; ++trial) {
+      std::string damaged = bytes;
+      const int kind = trial % 3;
+      if (kind == 0) {
+        for (int k = 0; k < 1 + trial % 7; ++k) damaged[rng() % damaged.size()] = static_cast<char>(rng());
+      } else if (kind == 1) {
+        damaged.resize(rng() % damaged.size());
+      } else {
+        const char swaps[] = {'9', '-', '\n', ' ', '/', 'e', '0', '#'};
+        for (int k = 0; k < 3; ++k) damaged[rng() % damaged.size()] = swaps[rng() % 8];
+      }
+      const fs::path p = write(name, damaged);
+      const auto t0 = std::chrono::steady_clock::now();
+      auto result = readMesh(p);
+      ASSERT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 2.0) << name << trial;
+      if (!result.ok()) {
+        ++refused;
+        EXPECT_FALSE(result.error().what().empty());
+        continue;
+      }
+      ++readable;
+      (void)computeMeshInfo(*result);
+      if (validateMesh(*result).ok()) {
+        (void)validateMesh(*result, {.allowBoundary = false, .allowTags = false});
+        EXPECT_TRUE(MeshTopology::build(*result).ok()) << name << " trial " << trial;
+      }
+    }
+  }
+  EXPECT_GT(readable, 0);
+  EXPECT_GT(refused, 0);
 }
 
 TEST_F(WriterTest, SameFile) {
