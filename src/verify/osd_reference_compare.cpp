@@ -38,7 +38,11 @@ struct TriangleHash {
 
 double maxDistance(const std::vector<Vec3d>& ours, const std::vector<Vec3d>& theirs, const std::vector<Index>& map) {
   double worst = 0.0;
-  for (std::size_t v = 0; v < ours.size(); ++v) worst = std::max(worst, glm::length(ours[v] - theirs[map[v]]));
+  for (std::size_t v = 0; v < ours.size(); ++v) {
+    const double d = glm::length(ours[v] - theirs[map[v]]);
+    worst = std::isnan(d) ? INFINITY : std::max(worst, d);  // a NaN must not pass a comparison
+    if (std::isinf(worst)) break;
+  }
   return worst;
 }
 
@@ -145,10 +149,10 @@ Expected<std::vector<UniformLevelComparison>> compareUniformWithOsd(const Triang
         result.topologyProblem = "refineUniform numbers triangles unlike subdivideOnce";
       result.maxNormalError = maxDistance(ourLimit->normals, far.limitNormals, childMap);
       const std::vector<double> scale = meanEdgeLength(farLevel.mesh);
-      for (std::size_t v = 0; v < childMap.size(); ++v)
-        result.maxScaledNormalError =
-            std::max(result.maxScaledNormalError,
-                     glm::length(ourLimit->normals[v] - far.limitNormals[childMap[v]]) * scale[childMap[v]]);
+      for (std::size_t v = 0; v < childMap.size(); ++v) {
+        const double d = glm::length(ourLimit->normals[v] - far.limitNormals[childMap[v]]) * scale[childMap[v]];
+        result.maxScaledNormalError = std::isnan(d) ? INFINITY : std::max(result.maxScaledNormalError, d);
+      }
     } else {
       result.maxRefinedError = result.maxLimitError = result.maxNormalError = result.maxScaledNormalError = INFINITY;
     }
