@@ -29,7 +29,9 @@
 #include <algorithm>
 #include <bit>
 #include <initializer_list>
+#include <climits>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <optional>
 #include <string>
@@ -620,8 +622,82 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
   // over Q's parameter triangle (a subset of the patch's, where lo_c <= (x - T)_c <= hi_c).
   // T_Q maps Q's parameter triangle onto the output piece, so this is the two-sided bound
   // of the piece. Interval arithmetic rounds outward; the slack covers round-off in D.
+  // (glm::length is not correctly rounded: its result is within a few ulps, far below the
+  // slack, which is why one roundUp suffices there.)
   std::array<Vec3d, 6> value{};  // per vertex code: x(w) - T(w)
   std::array<Vec3d, 6> position{};
+  // Fallback for a piece that fails the bound above: the same argument on each child
+  // patch c whose parameter triangle overlaps Q's. On child c, x - T_Q = (x - T_c) -
+  // (T_Q - T_c); T_Q - T_c is affine there with values T_Q(w) - x(w) at c's corners w
+  // (T_Q extended affinely, x(w) = T_c(w)), so it lies in their hull, and the child's own
+  // certified enclosure of x - T_c (a quarter-size patch, much tighter) bounds the rest.
+  // The bound of Q is the largest over the overlapping children. Computed only on demand
+  // (four child nets and bounds).
+  std::array<PatchBound, 4> childBound{};
+  bool haveChildren = false;
+  // Parameter positions of the vertex codes, doubled so that they are integers.
+  static constexpr std::array<std::array<int, 2>, 6> kParam{{{0, 0}, {2, 0}, {0, 2}, {1, 0}, {1, 1}, {0, 1}}};
+  static constexpr std::array<Piece, 4> kChild{{{0, 3, 5}, {3, 1, 4}, {5, 4, 2}, {4, 5, 3}}};
+  auto overlaps = [](const Piece& a, const Piece& b) {  // positive-area intersection (SAT, exact)
+    for (const Piece* t : {&a, &b}) {
+      for (int e = 0; e < 3; ++e) {
+        const auto& p = kParam[(*t)[e]];
+        const auto& r = kParam[(*t)[(e + 1) % 3]];
+        const int nx = -(r[1] - p[1]), ny = r[0] - p[0];
+        int minA = INT32_MAX, maxA = INT32_MIN, minB = INT32_MAX, maxB = INT32_MIN;
+        for (int i = 0; i < 3; ++i) {
+          const int da = nx * kParam[a[i]][0] + ny * kParam[a[i]][1];
+          const int db = nx * kParam[b[i]][0] + ny * kParam[b[i]][1];
+          minA = std::min(minA, da), maxA = std::max(maxA, da);
+          minB = std::min(minB, db), maxB = std::max(maxB, db);
+        }
+        if (maxA <= minB || maxB <= minA) return false;
+      }
+    }
+    return true;
+  };
+  auto childrenBound = [&](const Piece& q) {
+    if (!haveChildren) {
+      std::array<Vec3d, bounds::kMaxControlPoints> childNetBuffer;
+      for (int c = 0; c < 4; ++c) {
+        const int childValence = childNet(c, valence, rotation, net, childNetBuffer.data());
+        childBound[c] = patchBound(childValence, childNetBuffer.data());
+      }
+      for (int k = 0; k < 3; ++k) {
+        if (!(finer & (1 << k))) position[3 + k] = midpointLimit(k, valence, rotation, net);
+      }
+      haveChildren = true;
+    }
+    const auto& p0 = kParam[q[0]];
+    const auto& p1 = kParam[q[1]];
+    const auto& p2 = kParam[q[2]];
+    auto cross = [](const std::array<int, 2>& a, const std::array<int, 2>& b, const std::array<int, 2>& c) {
+      return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+    };
+    const double area = cross(p0, p1, p2);
+    double worst = 0.0;
+    for (int c = 0; c < 4; ++c) {
+      if (!overlaps(q, kChild[c])) continue;
+      std::array<Vec3d, 3> shift;  // T_Q(w) - x(w) at the child's corners
+      for (int i = 0; i < 3; ++i) {
+        const auto& w = kParam[kChild[c][i]];
+        const double b0 = cross(w, p1, p2) / area, b1 = cross(p0, w, p2) / area, b2 = cross(p0, p1, w) / area;
+        shift[i] = b0 * position[q[0]] + b1 * position[q[1]] + b2 * position[q[2]] - position[kChild[c][i]];
+      }
+      double sum = 0.0, maxShift = 0.0;
+      for (int d = 0; d < 3; ++d) {
+        const double lo = std::min({shift[0][d], shift[1][d], shift[2][d]});
+        const double hi = std::max({shift[0][d], shift[1][d], shift[2][d]});
+        const double mag = (childBound[c].component[d] - Interval(lo, hi)).magnitude();
+        sum = addUp(sum, mulUp(mag, mag));
+      }
+      for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, roundUp(glm::length(shift[i])));
+      const double bc = std::min(addUp(roundUp(std::sqrt(sum)), slack_),
+                                 addUp(addUp(childBound[c].norm, maxShift), slack_));
+      worst = std::max(worst, bc);
+    }
+    return worst;
+  };
   for (int p = 0; p < 3; ++p) position[p] = tri[p];
   for (int k = 0; k < 3; ++k) {
     if (!(finer & (1 << k))) continue;
@@ -642,7 +718,13 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
       const double mag = b.component[c].magnitude();
       sum = addUp(sum, mulUp(mag, mag));
     }
-    b.norm = addUp(roundUp(std::sqrt(sum)), slack_);
+    // Second certified form, by the triangle inequality and convexity of the norm:
+    // |x - T_Q| <= |x - T| + max_w |D_w| (tighter when the estimator's per-axis boxes are
+    // loose, e.g. Estimator::SignedFrame). Take the smaller.
+    double maxShift = 0.0;
+    for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, roundUp(glm::length(value[q[i]])));
+    b.norm = std::min(addUp(roundUp(std::sqrt(sum)), slack_), addUp(addUp(bound.norm, maxShift), slack_));
+    if (!(b.norm <= options_.eps)) b.norm = std::min(b.norm, childrenBound(q));
     norm = b.norm;
     return exceeds(b, {position[q[0]], position[q[1]], position[q[2]]});
   };
