@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "loopbound/refine/adaptive.h"
+#include "loopbound/render/closest_point.h"
 #include "refine_test_util.h"
 
 namespace loopbound::refine {
@@ -346,6 +347,58 @@ TEST(Refine, SteepCriterionNeedsBalanceSplits) {
   testing::expectBalanced(forest);
   testing::expectDistinctVertices(r.mesh.positions, 1e-9 * diag);
   testing::expectWithinBoundsAgainstOsd(input, r, 1);
+}
+
+}  // namespace
+}  // namespace loopbound::refine
+
+namespace loopbound::refine {
+namespace {
+
+TEST(Refine, TwoSidedDistanceByClosestPoints) {
+  // Hausdorff in both directions, independent of the parametrization: every exact limit
+  // sample (Far, dyadic level maxLevel + 2) is within eps of the output (exact closest
+  // points, render/closest_point.h); every output vertex, edge midpoint and centroid is
+  // within eps of the dense limit mesh's samples plus that mesh's own sampled deviation.
+  for (const char* name : {"tetrahedron.obj", "valence_5.obj", "valence_12.obj", "demo.obj"}) {
+    SCOPED_TRACE(name);
+    const Refined r = refineFile(name, 0.005);
+    ASSERT_TRUE(r.result.met);
+    Expected<verify::OsdReference> reference = verify::OsdReference::build(r.input);
+    ASSERT_TRUE(reference.ok());
+    verify::OsdUniformOptions uniform;
+    uniform.levels = std::min(r.result.maxLevel + 2, r.input.triangles.size() > 200 ? 4 : 6);
+    uniform.limit = true;
+    const verify::OsdUniformResult dense = reference->refineUniform(uniform);
+    // Limit -> output.
+    Expected<render::ClosestPointQuery> toOutput = render::ClosestPointQuery::build(r.result.mesh);
+    ASSERT_TRUE(toOutput.ok());
+    std::vector<render::ClosestPoint> nearest(dense.limitPositions.size());
+    toOutput->closest(dense.limitPositions, nearest);
+    double limitToOutput = 0.0;
+    for (const auto& c : nearest) limitToOutput = std::max(limitToOutput, c.distance);
+    EXPECT_LE(limitToOutput, r.eps);
+    // Output -> limit, against the dense limit mesh (its triangles lie within their own
+    // small error of the surface, so this is a sampled check, not a proof).
+    TriangleMesh limitMesh = dense.levels.back().mesh;
+    limitMesh.positions = dense.limitPositions;
+    Expected<render::ClosestPointQuery> toLimit = render::ClosestPointQuery::build(limitMesh);
+    ASSERT_TRUE(toLimit.ok());
+    std::vector<Vec3d> probes;
+    for (const Triangle& t : r.result.mesh.triangles) {
+      const Vec3d& a = r.result.mesh.positions[t[0]];
+      const Vec3d& b = r.result.mesh.positions[t[1]];
+      const Vec3d& c = r.result.mesh.positions[t[2]];
+      probes.insert(probes.end(), {(a + b + c) / 3.0, 0.5 * (a + b), 0.5 * (b + c), 0.5 * (c + a)});
+    }
+    std::vector<render::ClosestPoint> back(probes.size());
+    toLimit->closest(probes, back);
+    double outputToLimit = 0.0;
+    for (const auto& c : back) outputToLimit = std::max(outputToLimit, c.distance);
+    EXPECT_LE(outputToLimit, r.eps);
+    std::printf("  %s: limit->output %.3f eps, output->dense limit mesh %.3f eps\n", name, limitToOutput / r.eps,
+                outputToLimit / r.eps);
+  }
 }
 
 }  // namespace
