@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "loopbound/refine/adaptive.h"
@@ -399,6 +400,34 @@ TEST(Refine, TwoSidedDistanceByClosestPoints) {
     std::printf("  %s: limit->output %.3f eps, output->dense limit mesh %.3f eps\n", name, limitToOutput / r.eps,
                 outputToLimit / r.eps);
   }
+}
+
+}  // namespace
+}  // namespace loopbound::refine
+
+namespace loopbound::refine {
+namespace {
+
+TEST(Refine, ConcurrentRefineCallsAgree) {
+  // refine() is const and keeps no global state: two threads refining the same refiner
+  // with different options get exactly what each gets alone.
+  const TriangleMesh input = testing::loadMesh(kData / "valence_8.obj");
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+  ASSERT_TRUE(refiner.ok());
+  RefineOptions coarse, fine;
+  coarse.eps = 0.01 * refiner->boundingBoxDiagonal();
+  fine.eps = 0.002 * refiner->boundingBoxDiagonal();
+  const RefineResult aloneCoarse = refiner->refine(coarse);
+  const RefineResult aloneFine = refiner->refine(fine);
+  RefineResult concurrentCoarse, concurrentFine;
+  std::thread t1([&] { concurrentCoarse = refiner->refine(coarse); });
+  std::thread t2([&] { concurrentFine = refiner->refine(fine); });
+  t1.join();
+  t2.join();
+  EXPECT_EQ(aloneCoarse.mesh.triangles, concurrentCoarse.mesh.triangles);
+  EXPECT_EQ(aloneCoarse.mesh.positions, concurrentCoarse.mesh.positions);
+  EXPECT_EQ(aloneFine.mesh.triangles, concurrentFine.mesh.triangles);
+  EXPECT_EQ(aloneFine.triangleBound, concurrentFine.triangleBound);
 }
 
 }  // namespace
