@@ -342,6 +342,16 @@ TEST(Uniform, RefusesBoundariesAndTagsNamingTheElement) {
   creased.tags.creases.push_back({0, 2, 2.0f});
   expectRefused(creased, "crease edge (0, 2): boundaries/creases are not supported yet (issue 5)");
 
+  TriangleMesh openCorners = octahedron();
+  openCorners.triangles.pop_back();
+  openCorners.tags.interpolateBoundary = 2;  // EDGE_AND_CORNER: not implemented
+  subdiv::StepOptions allow;
+  allow.allowBoundary = true;
+  auto refused = subdiv::subdivideOnce(openCorners, allow);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().what().find("boundary interpolation mode 2 is not supported yet"), std::string::npos)
+      << refused.error().what();
+
   TriangleMesh cornered = octahedron();
   cornered.tags.corners.push_back({4, 3.0f});
   expectRefused(cornered, "corner vertex 4: boundaries/creases are not supported yet (issue 5)");

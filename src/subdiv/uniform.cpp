@@ -167,9 +167,14 @@ Expected<Connectivity> buildConnectivity(const TriangleMesh& mesh, bool allowBou
   });
   for (Index h = 0; h < numHalfedges; ++h) {
     const Index t = c.twin[h];
-    if (t < kManyTwins || (t == kNoTwin && allowBoundary)) continue;
     const Index a = origin(tris, h), b = destination(tris, h);
     const std::string where = mesh.describeTriangle(h / 3) + ", " + edgeName(a, b);
+    // Only VTX_BOUNDARY_EDGE_ONLY (the default, `t interpolateboundary` 1) is implemented.
+    if (t == kNoTwin && allowBoundary && mesh.tags.interpolateBoundary != -1 && mesh.tags.interpolateBoundary != 1)
+      return meshError(mesh, where,
+                       "boundary interpolation mode " + std::to_string(mesh.tags.interpolateBoundary) +
+                           " is not supported yet (issue 5; only edge-only, mode 1)");
+    if (t < kManyTwins || (t == kNoTwin && allowBoundary)) continue;
     if (t == kNoTwin)
       return meshError(mesh, where, "boundary edge: boundaries/creases are not supported yet (issue 5)");
     if (t == kDuplicateHalfedge)

@@ -49,7 +49,8 @@ struct RefinementStep {
 /// parallel over vertices, edges and faces (TBB) for large meshes.
 struct StepOptions {
   /// Refine open meshes with OpenSubdiv's VTX_BOUNDARY_EDGE_ONLY boundary rules instead of
-  /// refusing them (tested against Far like the closed case).
+  /// refusing them (tested against Far like the closed case). An open mesh whose tags ask for
+  /// another boundary interpolation (`t interpolateboundary` 0 or 2) is still an InputError.
   bool allowBoundary = false;
 };
 
@@ -72,8 +73,9 @@ struct UniformOptions {
 /// Without normals the last level's limit positions are computed from the level before it
 /// (parent vertices keep their limit point; midpoints are regular), which spares the last
 /// level's connectivity; values agree with the limit mask on the last level to rounding.
-/// Measured (bench/bench_uniform.cpp, one thread, limit projection): 2-8x the throughput of
-/// OpenSubdiv Far RefineUniform + PrimvarRefiner Interpolate + Limit on the same meshes.
+/// Measured (bench/bench_uniform.cpp, one thread, limit projection, levels 2..4 of four
+/// shared meshes): 3.2-7.9x (median ~4.3x) the throughput of OpenSubdiv Far
+/// (TopologyRefinerFactory + RefineUniform + PrimvarRefiner Interpolate + Limit).
 Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOptions& options = {});
 
 }  // namespace loopbound::subdiv
