@@ -621,9 +621,9 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
   //   [lo_c - max_w D_w,c, hi_c - min_w D_w,c]
   // over Q's parameter triangle (a subset of the patch's, where lo_c <= (x - T)_c <= hi_c).
   // T_Q maps Q's parameter triangle onto the output piece, so this is the two-sided bound
-  // of the piece. Interval arithmetic rounds outward; the slack covers round-off in D.
-  // (glm::length is not correctly rounded: its result is within a few ulps, far below the
-  // slack, which is why one roundUp suffices there.)
+  // of the piece. The slack (see the file comment) covers round-off in D and in these few
+  // round-to-nearest operations, whose errors are a few ulps of quantities of the size of
+  // the patch, i.e. below 1e-15 * maxAbs.
   std::array<Vec3d, 6> value{};  // per vertex code: x(w) - T(w)
   std::array<Vec3d, 6> position{};
   // Fallback for a piece that fails the bound above: the same argument on each child
@@ -688,12 +688,12 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
       for (int d = 0; d < 3; ++d) {
         const double lo = std::min({shift[0][d], shift[1][d], shift[2][d]});
         const double hi = std::max({shift[0][d], shift[1][d], shift[2][d]});
-        const double mag = (childBound[c].component[d] - Interval(lo, hi)).magnitude();
-        sum = addUp(sum, mulUp(mag, mag));
+        const double mag = std::max(std::fabs(childBound[c].component[d].lo - hi),
+                                    std::fabs(childBound[c].component[d].hi - lo));
+        sum += mag * mag;  // round-to-nearest: covered by the slack (see above)
       }
-      for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, roundUp(glm::length(shift[i])));
-      const double bc = std::min(addUp(roundUp(std::sqrt(sum)), slack_),
-                                 addUp(addUp(childBound[c].norm, maxShift), slack_));
+      for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(shift[i]));
+      const double bc = addUp(std::min(std::sqrt(sum), childBound[c].norm + maxShift), slack_);
       worst = std::max(worst, bc);
     }
     return worst;
@@ -714,16 +714,19 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
         vmin = std::min(vmin, value[q[i]][c]);
         vmax = std::max(vmax, value[q[i]][c]);
       }
-      b.component[c] = bound.component[c] - Interval(vmin, vmax);
-      const double mag = b.component[c].magnitude();
-      sum = addUp(sum, mulUp(mag, mag));
+      // Round-to-nearest here: each result is within a few ulps (relative) of its exact
+      // value, i.e. far below the slack added to the norm and to the components.
+      const double lo = bound.component[c].lo - vmax, hi = bound.component[c].hi - vmin;
+      b.component[c] = Interval(lo - slack_, hi + slack_);
+      const double mag = std::max(std::fabs(lo), std::fabs(hi));
+      sum += mag * mag;
     }
     // Second certified form, by the triangle inequality and convexity of the norm:
     // |x - T_Q| <= |x - T| + max_w |D_w| (tighter when the estimator's per-axis boxes are
     // loose, e.g. Estimator::SignedFrame). Take the smaller.
     double maxShift = 0.0;
-    for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, roundUp(glm::length(value[q[i]])));
-    b.norm = std::min(addUp(roundUp(std::sqrt(sum)), slack_), addUp(addUp(bound.norm, maxShift), slack_));
+    for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(value[q[i]]));
+    b.norm = addUp(std::min(std::sqrt(sum), bound.norm + maxShift), slack_);
     if (!(b.norm <= options_.eps)) b.norm = std::min(b.norm, childrenBound(q));
     norm = b.norm;
     return exceeds(b, {position[q[0]], position[q[1]], position[q[2]]});
