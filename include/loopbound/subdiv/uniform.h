@@ -1,4 +1,4 @@
-// Uniform Loop refinement of a closed triangle mesh, with OpenSubdiv's rules
+// Uniform Loop refinement of a triangle mesh (closed, or open with opt-in boundary rules), with OpenSubdiv's rules
 // (loop_rules.h): one step (subdivideOnce) for the adaptive refiner and the tests, and
 // whole refinements to a level with limit projection and limit normals (refineUniform).
 //
