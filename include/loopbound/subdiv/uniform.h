@@ -1,6 +1,7 @@
 // Uniform Loop refinement of a triangle mesh (closed, or open with opt-in boundary rules),
-// with OpenSubdiv's rules (loop_rules.h): one step (subdivideOnce) for the adaptive refiner and the tests, and
-// whole refinements to a level with limit projection and limit normals (refineUniform).
+// with OpenSubdiv's rules (loop_rules.h): one step (subdivideOnce) for the adaptive refiner
+// and the tests, and whole refinements to a level with limit projection and limit normals
+// (refineUniform).
 //
 // Numbering convention of one step (fixed; the adaptive refiner and bounds/patch.h rely on
 // it). For parent face f = (a0, a1, a2) with edge midpoints m01, m12, m20:
