@@ -626,6 +626,10 @@ TEST_F(GltfTest, RequiredExtensionsAreRefused) {
   auto mesh = readMesh(write("draco.GLB", b.glb()));  // also: extension case does not matter
   ASSERT_FALSE(mesh.ok());
   EXPECT_NE(mesh.error().message.find("KHR_draco_mesh_compression"), std::string::npos) << mesh.error().what();
+  b.doc["extensionsUsed"] = {"KHR_materials_unlit"};  // appearance only: geometry is fine
+  b.doc["extensionsRequired"] = {"KHR_materials_unlit"};
+  auto unlit = readMesh(write("unlit.glb", b.glb()));
+  EXPECT_TRUE(unlit.ok()) << unlit.error().what();
 }
 
 TEST_F(GltfTest, MissingExternalBufferIsAnError) {

@@ -271,10 +271,16 @@ Expected<TriangleMesh> readGltf(const std::filesystem::path& path, const ReadOpt
     while (!error.empty() && (error.back() == '\n' || error.back() == ' ')) error.pop_back();
     return InputError{displayName(path), "", "cannot read glTF: " + (error.empty() ? std::string("unknown error") : error)};
   }
-  // A required extension (Draco, meshopt, quantization...) changes how geometry is stored;
-  // reading around it would give wrong or no geometry.
-  for (const std::string& extension : model.extensionsRequired)
-    return InputError{displayName(path), "", "requires glTF extension " + extension + ", which is not supported"};
+  // A required extension may change how geometry is stored (Draco, meshopt, quantization):
+  // reading around it would give wrong or no geometry. Material, texture and light
+  // extensions leave the geometry alone and are fine.
+  for (const std::string& extension : model.extensionsRequired) {
+    const bool appearanceOnly = extension.rfind("KHR_materials_", 0) == 0 || extension.rfind("KHR_texture_", 0) == 0 ||
+                                extension == "KHR_lights_punctual" || extension == "EXT_texture_webp" ||
+                                extension == "EXT_texture_avif";
+    if (!appearanceOnly)
+      return InputError{displayName(path), "", "requires glTF extension " + extension + ", which is not supported"};
+  }
   return GltfReader(model, displayName(path), options).run();
 }
 

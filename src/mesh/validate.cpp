@@ -94,11 +94,11 @@ Status validateMesh(const TriangleMesh& mesh, const ValidateOptions& options) {
         return error(edgeName(table.endpoints[e][0], table.endpoints[e][1]),
                      "open mesh (boundary edge of " +
                          mesh.describeTriangle(mesh_detail::halfedgeFace(table.halfedgesOf(e)[0])) +
-                         "): meshes with boundary are not supported here");
+                         "): meshes with boundary are not supported yet");
 
   if (!options.allowTags && !mesh.tags.empty())
     return error("tags", "crease/corner tags (" + std::to_string(mesh.tags.creases.size()) + " creases, " +
-                             std::to_string(mesh.tags.corners.size()) + " corners) are not supported here");
+                             std::to_string(mesh.tags.corners.size()) + " corners) are not supported yet");
   for (std::size_t i = 0; i < mesh.tags.creases.size(); ++i) {
     const EdgeSharpness& c = mesh.tags.creases[i];
     const std::string element = "crease tag " + std::to_string(i) + " on " + edgeName(c.v0, c.v1);
