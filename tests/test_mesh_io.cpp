@@ -530,6 +530,34 @@ TEST_F(GltfTest, IndexTypesAndContainers) {
   }
 }
 
+TEST_F(GltfTest, InterleavedAttributesWithByteStride) {
+  // POSITION and NORMAL interleaved in one view (stride 24); POSITION at byteOffset 0,
+  // NORMAL at 12. A second POSITION accessor reads the view from offset 12 (the normals).
+  GltfBuilder b;
+  std::string bytes;
+  for (const auto& p : kSeamPoints) {
+    for (float c : p) appendRaw(bytes, c);
+    for (float c : {0.0f, 0.0f, 1.0f}) appendRaw(bytes, c);
+  }
+  const int view = b.addView(bytes, 24);
+  const int pos = b.addAccessor(view, 5126, "VEC3", kSeamPoints.size());
+  const int nrm = b.addAccessor(view, 5126, "VEC3", kSeamPoints.size());
+  b.doc["accessors"][nrm]["byteOffset"] = 12;
+  const int idx = b.addIndices({0, 1, 2, 3, 4, 5}, 5121);
+  b.setScene({b.addNode({{"mesh", b.addMesh(pos, idx)}}), b.addNode({{"mesh", b.addMesh(nrm)}})});
+  auto mesh = readMesh(write("interleaved.glb", b.glb()), ReadOptions{.weldGltfVertices = false});
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  ASSERT_EQ(mesh->numVertices(), 12u);
+  for (std::size_t i = 0; i < 6; ++i) {
+    EXPECT_EQ(mesh->positions[i], Vec3d(kSeamPoints[i][0], kSeamPoints[i][1], kSeamPoints[i][2])) << i;
+    EXPECT_EQ(mesh->positions[6 + i], Vec3d(0, 0, 1)) << i;
+  }
+  // Stride too small for a VEC3 of floats is refused.
+  b.doc["bufferViews"][view]["byteStride"] = 8;
+  auto bad = readMesh(write("stride.glb", b.glb()));
+  EXPECT_FALSE(bad.ok());
+}
+
 TEST_F(GltfTest, NonIndexedPrimitiveAndMinusZeroWeld) {
   GltfBuilder b;
   auto points = kSeamPoints;
