@@ -32,13 +32,13 @@ Expected<MeshTopology> MeshTopology::build(const TriangleMesh& mesh) {
   for (Index e = 0; e < table.numEdges(); ++e) {
     const auto hs = table.halfedgesOf(e);
     const Index a = mesh_detail::halfedgeFrom(mesh, hs[0]), b = mesh_detail::halfedgeTo(mesh, hs[0]);
-    const std::string name = "edge (" + std::to_string(a) + ", " + std::to_string(b) + ")";
-    if (hs.size() > 2) return fail(name, "non-manifold edge (" + std::to_string(hs.size()) + " faces)");
+    auto name = [&] { return "edge (" + std::to_string(a) + ", " + std::to_string(b) + ")"; };  // errors only
+    if (hs.size() > 2) return fail(name(), "non-manifold edge (" + std::to_string(hs.size()) + " faces)");
     // Edge vertices follow the direction in which edgeFaces[0] traverses the edge.
     topo.edgeVertices_[e] = {a, b};
     topo.edgeFaces_[e] = {halfedgeFace(hs[0]), kInvalidIndex};
     if (hs.size() == 2) {
-      if (mesh_detail::halfedgeFrom(mesh, hs[1]) != b) return fail(name, "inconsistent orientation");
+      if (mesh_detail::halfedgeFrom(mesh, hs[1]) != b) return fail(name(), "inconsistent orientation");
       topo.edgeFaces_[e][1] = halfedgeFace(hs[1]);
       twin[hs[0]] = hs[1];
       twin[hs[1]] = hs[0];
