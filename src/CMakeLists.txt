@@ -21,8 +21,8 @@ add_library(loopbound_verify)
 add_library(loopbound::verify ALIAS loopbound_verify)
 target_include_directories(loopbound_verify PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(loopbound_verify
-  PUBLIC loopbound
-  PRIVATE OpenSubdiv::osdCPU embree TBB::tbb nlohmann_json::nlohmann_json)
+  PUBLIC loopbound loopbound_render
+  PRIVATE OpenSubdiv::osdCPU TBB::tbb nlohmann_json::nlohmann_json)
 loopbound_set_warnings(loopbound_verify)
 include(verify/sources.cmake)
 

@@ -6,7 +6,8 @@ set_target_properties(loopbound_cli PROPERTIES OUTPUT_NAME loopbound)
 # Subcommands that need the OpenSubdiv reference or Embree (verify, render) add
 # loopbound_verify / loopbound_render here when they arrive.
 target_link_libraries(loopbound_cli PRIVATE loopbound CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_link_libraries(loopbound_cli PRIVATE loopbound_render)  # cmd_render.cpp
+target_link_libraries(loopbound_cli PRIVATE loopbound_render)  # cmd_render.cpp, cmd_refine.cpp (view-eps)
+target_link_libraries(loopbound_cli PRIVATE loopbound_verify)  # cmd_verify.cpp
 loopbound_set_warnings(loopbound_cli)
 
 # tests/test_cli.cpp runs this executable; make sure it is built first. tests/ is added after

@@ -64,3 +64,73 @@ std::string formatSeconds(double seconds) {
 }
 
 }  // namespace loopbound::cli
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <system_error>
+
+namespace loopbound::cli {
+
+std::optional<double> parseEps(const std::string& text, double diagonal) {
+  if (text.empty()) return std::nullopt;
+  const bool percent = text.back() == '%';
+  const std::string number = percent ? text.substr(0, text.size() - 1) : text;
+  std::size_t used = 0;
+  double value = 0.0;
+  try {
+    value = std::stod(number, &used);
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+  if (used != number.size() || !(value > 0.0) || !std::isfinite(value)) return std::nullopt;
+  return percent ? value / 100.0 * diagonal : value;
+}
+
+std::optional<bounds::Parametrization> parseParametrization(std::string_view text) {
+  if (text == "exact") return bounds::Parametrization::Exact;
+  if (text == "uniform") return bounds::Parametrization::Uniform;
+  return std::nullopt;
+}
+
+std::optional<bounds::Estimator> parseEstimator(std::string_view text) {
+  if (text == "signed") return bounds::Estimator::Signed;
+  if (text == "paper") return bounds::Estimator::Paper;
+  if (text == "frame") return bounds::Estimator::SignedFrame;
+  return std::nullopt;
+}
+
+const char* estimatorName(bounds::Estimator estimator) {
+  switch (estimator) {
+    case bounds::Estimator::Signed: return "signed";
+    case bounds::Estimator::Paper: return "paper";
+    case bounds::Estimator::SignedFrame: return "frame";
+  }
+  return "?";
+}
+
+Status writeTextFileAtomic(const std::filesystem::path& path, const std::string& text) {
+  std::filesystem::path temporary = path;
+  temporary += ".tmp-loopbound";
+  {
+    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
+    out << text;
+    out.flush();
+    if (!out) {
+      out.close();
+      std::error_code ignored;
+      std::filesystem::remove(temporary, ignored);
+      return InputError{path.string(), "", "cannot write the file"};
+    }
+  }
+  std::error_code error;
+  std::filesystem::rename(temporary, path, error);
+  if (error) {
+    std::error_code ignored;
+    std::filesystem::remove(temporary, ignored);
+    return InputError{path.string(), "", "cannot rename the temporary file into place: " + error.message()};
+  }
+  return {};
+}
+
+}  // namespace loopbound::cli

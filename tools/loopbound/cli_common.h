@@ -51,3 +51,27 @@ class Stopwatch {
 std::string formatSeconds(double seconds);
 
 }  // namespace loopbound::cli
+
+#include <optional>
+#include <string_view>
+
+#include "loopbound/bounds/estimator.h"
+#include "loopbound/bounds/tables.h"
+
+namespace loopbound::cli {
+
+/// "0.002" -> 0.002 (absolute); "0.2%" -> 0.002 * diagonal (percent of the diagonal of the
+/// input control points' bounding box). Nullopt if malformed, not finite or <= 0.
+std::optional<double> parseEps(const std::string& text, double diagonal);
+
+/// "exact" | "uniform"; nullopt otherwise.
+std::optional<bounds::Parametrization> parseParametrization(std::string_view text);
+/// "signed" | "paper" | "frame"; nullopt otherwise.
+std::optional<bounds::Estimator> parseEstimator(std::string_view text);
+const char* estimatorName(bounds::Estimator estimator);
+
+/// Writes `text` to `path` atomically (temporary file in the same directory, then rename);
+/// on failure nothing is left behind and the error names the file.
+Status writeTextFileAtomic(const std::filesystem::path& path, const std::string& text);
+
+}  // namespace loopbound::cli

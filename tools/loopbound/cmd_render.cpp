@@ -47,22 +47,6 @@ struct RenderCommandOptions {
   std::string color = "none";
 };
 
-/// "0.002" -> 0.002 (absolute); "0.2%" -> 0.002 * diagonal. Nullopt if malformed or <= 0.
-std::optional<double> parseEps(const std::string& text, double diagonal) {
-  if (text.empty()) return std::nullopt;
-  const bool percent = text.back() == '%';
-  const std::string number = percent ? text.substr(0, text.size() - 1) : text;
-  std::size_t used = 0;
-  double value = 0.0;
-  try {
-    value = std::stod(number, &used);
-  } catch (const std::exception&) {
-    return std::nullopt;
-  }
-  if (used != number.size() || !(value > 0.0) || !std::isfinite(value)) return std::nullopt;
-  return percent ? value / 100.0 * diagonal : value;
-}
-
 bool parseSize(const std::string& text, int& width, int& height) {
   const std::size_t x = text.find('x');
   if (x == std::string::npos) return false;

@@ -26,11 +26,15 @@ using RegisterFunction = Command (*)(CLI::App& parent);
 Command registerInfo(CLI::App& parent);     // cmd_info.cpp
 Command registerUniform(CLI::App& parent);  // cmd_uniform.cpp
 Command registerTables(CLI::App& parent);   // cmd_tables.cpp
+Command registerRefine(CLI::App& parent);   // cmd_refine.cpp
+Command registerVerify(CLI::App& parent);   // cmd_verify.cpp
 Command registerRender(CLI::App& parent);   // cmd_render.cpp
 
 inline constexpr std::array kCommandRegistry = {
     &registerInfo,
     &registerUniform,
+    &registerRefine,
+    &registerVerify,
     &registerTables,
     &registerRender,
 };

@@ -1,0 +1,282 @@
+#include "loopbound/verify/verify.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <mutex>
+#include <optional>
+#include <sstream>
+#include <unordered_map>
+
+#include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
+#include "loopbound/render/closest_point.h"
+#include "loopbound/verify/osd_reference.h"
+
+namespace loopbound::verify {
+namespace {
+
+long eulerCharacteristic(const TriangleMesh& mesh) {
+  std::vector<std::uint64_t> edges;
+  edges.reserve(3 * mesh.triangles.size());
+  for (const Triangle& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) {
+      const Index a = t[k], b = t[(k + 1) % 3];
+      edges.push_back((std::uint64_t{std::min(a, b)} << 32) | std::max(a, b));
+    }
+  std::sort(edges.begin(), edges.end());
+  const auto numEdges = std::unique(edges.begin(), edges.end()) - edges.begin();
+  return static_cast<long>(mesh.positions.size()) - static_cast<long>(numEdges) +
+         static_cast<long>(mesh.triangles.size());
+}
+
+/// Check 3: every directed edge exactly once and its reverse exactly once; all vertices used.
+std::string checkClosedManifold(const TriangleMesh& mesh) {
+  std::vector<std::uint64_t> directed;
+  directed.reserve(3 * mesh.triangles.size());
+  std::vector<std::uint8_t> used(mesh.positions.size(), 0);
+  for (const Triangle& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) {
+      if (t[k] >= mesh.positions.size()) return "triangle index out of range";
+      used[t[k]] = 1;
+      directed.push_back((std::uint64_t{t[k]} << 32) | t[(k + 1) % 3]);
+    }
+  std::sort(directed.begin(), directed.end());
+  for (std::size_t i = 1; i < directed.size(); ++i)
+    if (directed[i] == directed[i - 1]) {
+      std::ostringstream s;
+      s << "edge " << (directed[i] >> 32) << "->" << (directed[i] & 0xffffffffu)
+        << " is used twice in the same direction (non-manifold or flipped triangle)";
+      return s.str();
+    }
+  for (const std::uint64_t e : directed) {
+    const std::uint64_t reverse = (e << 32) | (e >> 32);
+    if (!std::binary_search(directed.begin(), directed.end(), reverse)) {
+      std::ostringstream s;
+      s << "edge " << (e >> 32) << "->" << (e & 0xffffffffu)
+        << " has no opposite half-edge (crack, T-junction or boundary)";
+      return s.str();
+    }
+  }
+  for (std::size_t v = 0; v < used.size(); ++v)
+    if (!used[v]) return "vertex " + std::to_string(v) + " is not used by any triangle";
+  return {};
+}
+
+/// Check 4 on the forest (paper Sec. 4: a leaf's link is a leaf within one level, or a node
+/// whose two children on that side are leaves).
+std::string checkBalance(const std::vector<refine::NodeInfo>& forest) {
+  auto isLeaf = [&](Index n) { return forest[n].firstChild == kInvalidIndex; };
+  for (Index n = 0; n < forest.size(); ++n) {
+    if (!isLeaf(n)) continue;
+    for (int side = 0; side < 3; ++side) {
+      const Index m = forest[n].linkNode[side];
+      if (m == kInvalidIndex) return "leaf " + std::to_string(n) + " has no link on side " + std::to_string(side);
+      if (m >= forest.size()) return "leaf " + std::to_string(n) + " links out of range";
+      const int diff = forest[n].level - forest[m].level;
+      if (isLeaf(m)) {
+        if (diff < -1 || diff > 1)
+          return "leaves " + std::to_string(n) + " (level " + std::to_string(forest[n].level) + ") and " +
+                 std::to_string(m) + " (level " + std::to_string(forest[m].level) + ") differ by more than one level";
+        continue;
+      }
+      const int s = forest[n].linkSide[side];
+      for (const int c : {s, (s + 1) % 3}) {
+        const Index child = forest[m].firstChild + static_cast<Index>(c);
+        if (!isLeaf(child))
+          return "leaf " + std::to_string(n) + " (level " + std::to_string(forest[n].level) +
+                 ") has a neighbour two or more levels finer across side " + std::to_string(side);
+      }
+    }
+  }
+  return {};
+}
+
+/// Check 4 without the forest: triangles sharing an output edge differ by at most one level.
+std::string checkBalanceFromOutput(const TriangleMesh& mesh, const std::vector<std::uint8_t>& level) {
+  std::unordered_map<std::uint64_t, Index> firstUse;
+  firstUse.reserve(3 * mesh.triangles.size() / 2);
+  for (Index t = 0; t < mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const Index a = mesh.triangles[t][k], b = mesh.triangles[t][(k + 1) % 3];
+      const std::uint64_t key = (std::uint64_t{std::min(a, b)} << 32) | std::max(a, b);
+      auto [it, inserted] = firstUse.emplace(key, t);
+      if (!inserted && std::abs(int(level[it->second]) - int(level[t])) > 1)
+        return "triangles " + std::to_string(it->second) + " and " + std::to_string(t) +
+               " share an edge but differ by more than one level";
+    }
+  return {};
+}
+
+int chooseSampleLevel(const VerifyOptions& options, std::size_t numFaces) {
+  if (options.sampleLevel >= 0) return options.sampleLevel;
+  int level = 7;
+  while (level > 1 && numFaces * dyadicGridSize(level) > options.maxLimitSamples) --level;
+  return level;
+}
+
+}  // namespace
+
+std::string VerifyReport::toJson() const {
+  nlohmann::json j;
+  j["passed"] = passed;
+  j["eps_abs"] = eps;
+  j["bbox_diag"] = bboxDiagonal;
+  j["limit_to_output"] = {{"sample_level", sampleLevel}, {"samples", limitSamples}, {"max_distance", limitToOutputMax}};
+  j["output_to_limit"] = {{"samples", outputSamples},
+                          {"samples_skipped_inexact_reference", outputSamplesSkipped},
+                          {"max_distance", outputToLimitMax},
+                          {"max_measured_over_bound", measuredOverBoundMax},
+                          {"median_measured_over_bound", measuredOverBoundMedian},
+                          {"bound_violations", boundViolations},
+                          {"max_certified_bound", maxCertifiedBound}};
+  j["topology"] = {{"closed_manifold", watertight}, {"euler_input", eulerInput},
+                   {"euler_output", eulerOutput}, {"problem", topologyProblem}};
+  j["balance"] = {{"balanced", balanced}, {"problem", balanceProblem}};
+  j["failures"] = failures;
+  return j.dump(2);
+}
+
+Expected<VerifyReport> verifyRefinement(const TriangleMesh& input, const refine::RefineResult& result,
+                                        const std::vector<refine::NodeInfo>& forest,
+                                        const VerifyOptions& options) {
+  std::optional<tbb::global_control> threadLimit;
+  if (options.threads > 0)
+    threadLimit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(options.threads));
+
+  VerifyReport report;
+  report.eps = options.eps;
+  const TriangleMesh& output = result.mesh;
+  if (output.triangles.empty()) return InputError{input.sourceName, "", "the refinement produced no triangles"};
+  if (result.triangleDomain.size() != output.triangles.size() ||
+      result.triangleBound.size() != output.triangles.size())
+    return InputError{input.sourceName, "", "refinement result lacks per-triangle domains or bounds"};
+  {
+    Vec3d lo(kInfinity), hi(-kInfinity);
+    for (const Vec3d& p : input.positions) { lo = glm::min(lo, p); hi = glm::max(hi, p); }
+    report.bboxDiagonal = glm::length(hi - lo);
+  }
+
+  Expected<OsdReference> reference = OsdReference::build(input);
+  if (!reference) return reference.error();
+
+  // Check 1: exact limit samples (Far limit positions of the last uniform level; every
+  // vertex of that level is a dyadic point of some input face) against the output.
+  {
+    report.sampleLevel = chooseSampleLevel(options, input.triangles.size());
+    OsdUniformOptions uniform;
+    uniform.levels = report.sampleLevel;
+    uniform.limit = true;
+    const OsdUniformResult dense = reference->refineUniform(uniform);
+    Expected<render::ClosestPointQuery> query = render::ClosestPointQuery::build(output);
+    if (!query) return query.error();
+    std::vector<render::ClosestPoint> nearest(dense.limitPositions.size());
+    query->closest(dense.limitPositions, nearest);
+    report.limitSamples = nearest.size();
+    for (const render::ClosestPoint& c : nearest) report.limitToOutputMax = std::max(report.limitToOutputMax, c.distance);
+  }
+
+  // Check 2: per output triangle, grid points against Bfr at the same parameter of the
+  // input face. |T(u,v) - x(u,v)| bounds the distance from T(u,v) to the limit surface.
+  {
+    const int n = 1 << options.triangleSampleLevel;
+    std::vector<std::array<double, 3>> bary;
+    for (int j = 0; j <= n; ++j)
+      for (int i = 0; i + j <= n; ++i) bary.push_back({double(n - i - j) / n, double(i) / n, double(j) / n});
+
+    std::vector<std::vector<Index>> trianglesOfFace(input.triangles.size());
+    for (Index t = 0; t < output.triangles.size(); ++t) {
+      const Index f = result.triangleDomain[t].face;
+      if (f >= trianglesOfFace.size()) return InputError{input.sourceName, "", "triangle domain names a face out of range"};
+      trianglesOfFace[f].push_back(t);
+    }
+    std::vector<double> ratio(output.triangles.size(), 0.0);
+    std::atomic<std::size_t> violations{0};
+    std::atomic<std::size_t> skipped{0};
+    std::atomic<bool> bfrFailed{false};
+    std::mutex maxMutex;
+    double outputToLimitMax = 0.0;
+    tbb::parallel_for(std::size_t{0}, trianglesOfFace.size(), [&](std::size_t f) {
+      const std::vector<Index>& tris = trianglesOfFace[f];
+      if (tris.empty()) return;
+      std::vector<Vec2d> uv;
+      uv.reserve(tris.size() * bary.size());
+      for (const Index t : tris) {
+        const auto& d = result.triangleDomain[t].uv;
+        for (const auto& b : bary) uv.push_back(b[0] * d[0] + b[1] * d[1] + b[2] * d[2]);
+      }
+      std::vector<LimitSample> limit(uv.size());
+      if (!reference->sampleFace(static_cast<Index>(f), uv, limit)) { bfrFailed = true; return; }
+      double localMax = 0.0;
+      std::size_t k = 0;
+      for (const Index t : tris) {
+        const Triangle& tri = output.triangles[t];
+        double worst = 0.0;
+        for (const auto& b : bary) {
+          // Bfr approximates a tiny corner region at extraordinary vertices (Gregory patch
+          // after 10 levels, error up to ~1e-4 of the diagonal, osd_reference.h): no
+          // reference there. Check 1's exact Far samples cover that region.
+          if (!reference->isBfrExact(static_cast<Index>(f), uv[k].x, uv[k].y)) {
+            ++k;
+            ++skipped;
+            continue;
+          }
+          const Vec3d onTriangle = b[0] * output.positions[tri[0]] + b[1] * output.positions[tri[1]] +
+                                   b[2] * output.positions[tri[2]];
+          const double distance = glm::length(limit[k++].position - onTriangle);
+          worst = std::max(worst, distance);
+          if (distance > result.triangleBound[t]) ++violations;
+        }
+        localMax = std::max(localMax, worst);
+        ratio[t] = result.triangleBound[t] > 0.0 ? worst / result.triangleBound[t] : (worst > 0.0 ? kInfinity : 0.0);
+      }
+      std::lock_guard lock(maxMutex);
+      outputToLimitMax = std::max(outputToLimitMax, localMax);
+    });
+    if (bfrFailed) return InputError{input.sourceName, "", "OpenSubdiv Bfr has no limit surface for a face"};
+    report.outputSamplesSkipped = skipped;
+    report.outputSamples = output.triangles.size() * bary.size() - skipped;
+    report.outputToLimitMax = outputToLimitMax;
+    report.boundViolations = violations;
+    report.maxCertifiedBound = *std::max_element(result.triangleBound.begin(), result.triangleBound.end());
+    report.measuredOverBoundMax = *std::max_element(ratio.begin(), ratio.end());
+    std::nth_element(ratio.begin(), ratio.begin() + ratio.size() / 2, ratio.end());
+    report.measuredOverBoundMedian = ratio[ratio.size() / 2];
+  }
+
+  // Check 3.
+  report.topologyProblem = checkClosedManifold(output);
+  report.eulerInput = eulerCharacteristic(input);
+  report.eulerOutput = eulerCharacteristic(output);
+  if (report.topologyProblem.empty() && report.eulerInput != report.eulerOutput)
+    report.topologyProblem = "Euler characteristic changed from " + std::to_string(report.eulerInput) + " to " +
+                             std::to_string(report.eulerOutput);
+  report.watertight = report.topologyProblem.empty();
+
+  // Check 4.
+  report.balanceProblem = forest.empty() ? checkBalanceFromOutput(output, result.triangleLevel) : checkBalance(forest);
+  report.balanced = report.balanceProblem.empty();
+
+  auto fail = [&](std::string s) { report.failures.push_back(std::move(s)); };
+  std::ostringstream s;
+  if (report.limitToOutputMax > options.eps) {
+    s << "limit surface to output: a limit sample is " << report.limitToOutputMax << " from the output (eps " << options.eps << ")";
+    fail(s.str());
+    s.str("");
+  }
+  if (report.outputToLimitMax > options.eps) {
+    s << "output to limit surface: an output point is " << report.outputToLimitMax << " from its limit point (eps " << options.eps << ")";
+    fail(s.str());
+    s.str("");
+  }
+  if (report.boundViolations > 0) fail(std::to_string(report.boundViolations) + " output samples exceed their triangle's certified bound");
+  if (report.maxCertifiedBound > options.eps) fail("a triangle's certified bound exceeds eps");
+  if (!report.watertight) fail("topology: " + report.topologyProblem);
+  if (!report.balanced) fail("balance: " + report.balanceProblem);
+  report.passed = report.failures.empty();
+  return report;
+}
+
+}  // namespace loopbound::verify

@@ -1,0 +1,112 @@
+// `loopbound verify IN --eps E [--samples K] [--param exact|uniform] [--bound B]
+//   [--max-level N] [--threads N] [--report FILE.json]`
+// Refines as `refine` does, then checks the result independently against OpenSubdiv
+// (verify/verify.h): limit samples -> output and output -> limit distances, the certified
+// per-triangle bounds, watertightness and balance. Prints the JSON report on stdout and
+// exits 1 on any violation.
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "cli_common.h"
+#include "commands.h"
+#include "loopbound/mesh/io.h"
+#include "loopbound/refine/adaptive.h"
+#include "loopbound/verify/verify.h"
+#include "progress.h"
+
+namespace loopbound::cli {
+namespace {
+
+struct VerifyCommandOptions {
+  std::string input;
+  std::string eps;
+  int samples = -1;
+  std::string param = "exact";
+  std::string bound = "signed";
+  int maxLevel = 12;
+  int threads = 0;
+  std::string report;
+};
+
+int runVerify(const VerifyCommandOptions& options) {
+  const auto param = parseParametrization(options.param);
+  if (!param) return reportInputError({"", "--param", "expected exact or uniform"});
+  const auto estimator = parseEstimator(options.bound);
+  if (!estimator) return reportInputError({"", "--bound", "expected signed, paper or frame"});
+  if (!options.report.empty() && sameFile(options.report, options.input))
+    return reportInputError({options.report, "--report", "refusing to overwrite the input file"});
+
+  Progress progress;
+  progress.stage("reading " + options.input);
+  Expected<TriangleMesh> input = readValidInput(options.input);
+  if (!input) return reportInputError(input.error());
+
+  refine::BuildOptions build;
+  build.parametrization = *param;
+  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(*input, build);
+  if (!refiner) return reportInputError(refiner.error());
+  const std::optional<double> eps = parseEps(options.eps, refiner->boundingBoxDiagonal());
+  if (!eps) return reportInputError({"", "--eps", "expected a positive number, absolute or a percentage like 0.2%"});
+
+  progress.stage("refining");
+  refine::RefineOptions refineOptions;
+  refineOptions.eps = *eps;
+  refineOptions.maxLevel = options.maxLevel;
+  refineOptions.estimator = *estimator;
+  refineOptions.threads = options.threads;
+  refineOptions.computeDomains = true;
+  std::vector<refine::NodeInfo> forest;
+  const refine::RefineResult result = refiner->refine(refineOptions, &forest);
+  if (!result.met) {
+    progress.clear();
+    std::fprintf(stderr, "loopbound: %s: eps %.6g cannot be met: %s\n", options.input.c_str(), *eps,
+                 result.reason.c_str());
+    return kExitFailure;
+  }
+
+  progress.stage("checking against OpenSubdiv");
+  verify::VerifyOptions verifyOptions;
+  verifyOptions.eps = *eps;
+  verifyOptions.sampleLevel = options.samples;
+  verifyOptions.threads = options.threads;
+  Expected<verify::VerifyReport> report = verify::verifyRefinement(*input, result, forest, verifyOptions);
+  progress.clear();
+  if (!report) return reportFailure(report.error());
+
+  const std::string json = report->toJson();
+  std::printf("%s\n", json.c_str());
+  if (!options.report.empty())
+    if (Status written = writeTextFileAtomic(options.report, json + "\n"); !written)
+      return reportFailure(written.error());
+  std::fprintf(stderr, "loopbound: %s: %s (%zu triangles, max level %d, eps %.6g, limit->output %.3g, output->limit %.3g)\n",
+               options.input.c_str(), report->passed ? "verified" : "VERIFICATION FAILED",
+               result.mesh.numTriangles(), result.maxLevel, *eps, report->limitToOutputMax,
+               report->outputToLimitMax);
+  for (const std::string& failure : report->failures) std::fprintf(stderr, "loopbound: %s\n", failure.c_str());
+  return report->passed ? kExitOk : kExitFailure;
+}
+
+}  // namespace
+
+Command registerVerify(CLI::App& parent) {
+  auto options = std::make_shared<VerifyCommandOptions>();
+  CLI::App* command = parent.add_subcommand(
+      "verify", "Refine, then check the two-sided distance, watertightness and balance against OpenSubdiv");
+  command->add_option("IN", options->input, "Input mesh (.obj .gltf .glb .off .ply .stl)")->required();
+  command->add_option("--eps", options->eps, "Bound: absolute or percent of the bounding-box diagonal")->required();
+  command->add_option("--samples", options->samples,
+                      "Dyadic level of the limit samples per input face (-1: automatic, up to 7)")
+      ->check(CLI::Range(-1, 9));
+  command->add_option("--param", options->param, "exact or uniform")->capture_default_str();
+  command->add_option("--bound", options->bound, "signed, paper or frame")->capture_default_str();
+  command->add_option("--max-level", options->maxLevel, "Deepest refinement level")
+      ->check(CLI::Range(0, refine::kMaxSupportedLevel));
+  command->add_option("--threads", options->threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));
+  command->add_option("--report", options->report, "Also write the JSON report to this file");
+  return {command, [options] { return runVerify(*options); }};
+}
+
+}  // namespace loopbound::cli
