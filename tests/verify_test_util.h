@@ -1,0 +1,112 @@
+// Shared by test_verify.cpp and test_verify_shared.cpp: one regression case = refine a mesh
+// to eps, verify it against OpenSubdiv, compare the triangle count with the checked-in table.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "loopbound/mesh/io.h"
+#include "loopbound/mesh/validate.h"
+#include "loopbound/refine/adaptive.h"
+#include "loopbound/verify/verify.h"
+
+namespace loopbound::verify::testing {
+
+struct RegressionCase {
+  std::string name;  ///< table key, e.g. "demo.obj" or "shared/fuze.obj"
+  std::string path;
+  std::string eps;   ///< "0.2%"
+};
+
+inline std::string caseName(const ::testing::TestParamInfo<RegressionCase>& info) {
+  std::string s = info.param.name + "_" + info.param.eps;
+  for (char& c : s)
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  return s;
+}
+
+/// The closed meshes of data/ (data/open holds the boundary/crease meshes of issue 5).
+inline std::vector<std::string> bundledClosedMeshes() {
+  std::vector<std::string> names;
+  for (const auto& entry : std::filesystem::directory_iterator(LOOPBOUND_DATA_DIR))
+    if (entry.is_regular_file() && entry.path().extension() == ".obj") names.push_back(entry.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+inline const std::filesystem::path& expectedTablePath() {
+  static const std::filesystem::path path = std::filesystem::path(LOOPBOUND_SOURCE_DIR) / "tests" / "expected_triangle_counts.tsv";
+  return path;
+}
+
+/// key "name eps" -> triangles, from the checked-in table (lines "name<TAB>eps<TAB>count").
+inline const std::map<std::string, long>& expectedCounts() {
+  static const std::map<std::string, long> table = [] {
+    std::map<std::string, long> t;
+    std::ifstream in(expectedTablePath());
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.empty() || line[0] == '#') continue;
+      std::istringstream fields(line);
+      std::string name, eps;
+      long count = 0;
+      if (std::getline(fields, name, '\t') && std::getline(fields, eps, '\t') && fields >> count) t[name + " " + eps] = count;
+    }
+    return t;
+  }();
+  return table;
+}
+
+inline void runRegressionCase(const RegressionCase& c, std::size_t maxLimitSamples) {
+  Expected<TriangleMesh> mesh = readMesh(c.path);
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  ASSERT_TRUE(validateMesh(*mesh).ok());
+  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(*mesh);
+  ASSERT_TRUE(refiner.ok()) << refiner.error().what();
+  const double percent = std::stod(c.eps.substr(0, c.eps.size() - 1));
+  refine::RefineOptions options;
+  options.eps = percent / 100.0 * refiner->boundingBoxDiagonal();
+  std::vector<refine::NodeInfo> forest;
+  const refine::RefineResult result = refiner->refine(options, &forest);
+  ASSERT_TRUE(result.met) << result.reason;
+
+  VerifyOptions verifyOptions;
+  verifyOptions.eps = options.eps;
+  verifyOptions.maxLimitSamples = maxLimitSamples;
+  Expected<VerifyReport> report = verifyRefinement(*mesh, result, forest, verifyOptions);
+  ASSERT_TRUE(report.ok()) << report.error().what();
+  EXPECT_TRUE(report->passed) << report->toJson();
+  EXPECT_LE(report->limitToOutputMax, options.eps);
+  EXPECT_LE(report->outputToLimitMax, options.eps);
+  EXPECT_EQ(report->boundViolations, 0u);
+  EXPECT_GT(report->limitSamples, 0u);
+  EXPECT_GT(report->outputSamples, 0u);
+  std::printf("[ measure  ] %-28s eps %-5s triangles %8zu  max level %2d  limit->output/eps %.3f  output->limit/eps %.3f  "
+              "measured/bound max %.3f median %.3f\n",
+              c.name.c_str(), c.eps.c_str(), result.mesh.numTriangles(), result.maxLevel,
+              report->limitToOutputMax / options.eps, report->outputToLimitMax / options.eps,
+              report->measuredOverBoundMax, report->measuredOverBoundMedian);
+
+  const long triangles = static_cast<long>(result.mesh.numTriangles());
+  if (const char* write = std::getenv("LOOPBOUND_WRITE_EXPECTED")) {
+    static std::mutex mutex;
+    std::lock_guard lock(mutex);
+    std::ofstream(write, std::ios::app) << c.name << '\t' << c.eps << '\t' << triangles << '\n';
+    return;
+  }
+  const auto it = expectedCounts().find(c.name + " " + c.eps);
+  ASSERT_NE(it, expectedCounts().end()) << "no expected triangle count for " << c.name << " at " << c.eps << " in "
+                                        << expectedTablePath();
+  EXPECT_NEAR(static_cast<double>(triangles), static_cast<double>(it->second), 0.03 * it->second)
+      << c.name << " at " << c.eps << ": the triangle count moved by more than 3% (tightness changed?)";
+}
+
+}  // namespace loopbound::verify::testing
