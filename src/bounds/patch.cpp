@@ -9,6 +9,7 @@
 #include "loopbound/bounds/patch.h"
 
 #include <algorithm>
+#include <cstring>
 #include <map>
 #include <mutex>
 #include <utility>
@@ -195,6 +196,11 @@ std::vector<int> localNet(const LocalMesh& mesh, int c0, int c1, int c2) {
 
 }  // namespace
 
+// Four doubles in a GCC/Clang vector (one AVX2 register in the avx2 clone of childNet, two
+// SSE2 registers otherwise). Only used inside always-inlined code, hence no ABI concern.
+#pragma GCC diagnostic ignored "-Wpsabi"
+using DenseLanes = double __attribute__((vector_size(32)));
+
 struct PatchStencils::Data {
   /// Sparse rows: row r of child c is entries [rowBegin[c][r], rowBegin[c][r + 1]).
   struct Sparse {
@@ -203,6 +209,34 @@ struct PatchStencils::Data {
     std::vector<double> weight;
   };
   std::array<Sparse, 4> child;
+  /// The same rows regrouped by length for childNet (the hot path of the refiner): rows
+  /// with exactly 4 entries (interior edge points; the vertex point of a valence-3 v0) and
+  /// exactly 7 (regular vertex points) as fixed-size records whose loops unroll fully, the
+  /// rest (the vertex point of v0 for n != 3, 6) through the sparse form. Entries keep
+  /// their order within a row, so the sums are the same roundings as the sparse loop.
+  template <int K>
+  struct FixedRow {
+    std::array<double, K> weight;
+    std::array<std::uint8_t, K> column;
+    std::uint8_t row;
+  };
+  struct Grouped {
+    std::vector<FixedRow<4>> rows4;
+    std::vector<FixedRow<7>> rows7;
+    std::vector<std::uint32_t> otherRows;  ///< row indices into the sparse form
+  };
+  std::array<Grouped, 4> grouped;
+  /// Small stencils (rows and columns <= kDenseMax, i.e. valences 3..10, in particular the
+  /// regular 12 x 12 case) also as dense column-major blocks of four rows: weight (row 4b
+  /// + j, column k) is lane j of dense[c][k * rowBlocks + b] (zero where the sparse form has
+  /// no entry). Summing a column's zero entries adds exact zeros and the sparse entries are
+  /// in increasing column order too, so the dense sums round exactly like the sparse ones
+  /// (for finite nets).
+  static constexpr int kDenseMax = 16;
+  std::array<int, 4> rowBlocks{};  ///< 0: no dense form
+  /// Stored as plain doubles (four per block) and loaded unaligned: a std::vector of the
+  /// vector type would silently drop its 32-byte alignment (template argument attributes).
+  std::array<std::vector<double>, 4> dense;
   /// Rings of v0, v1, v2 in the net (counter-clockwise), for the limit masks.
   std::array<std::vector<int>, 3> cornerRing;
   std::array<loop::VertexMask, 3> limitMask;
@@ -280,6 +314,34 @@ PatchStencils::PatchStencils(int valence) : valence_(valence) {
         }
       s.rowBegin.push_back(static_cast<std::uint32_t>(s.column.size()));
     }
+    Data::Grouped& g = data->grouped[c];
+    for (std::uint32_t r = 0; r + 1 < s.rowBegin.size(); ++r) {
+      const std::uint32_t begin = s.rowBegin[r], count = s.rowBegin[r + 1] - begin;
+      auto fill = [&](auto& rowRecord) {
+        rowRecord.row = static_cast<std::uint8_t>(r);
+        for (std::uint32_t e = 0; e < count; ++e) {
+          rowRecord.column[e] = s.column[begin + e];
+          rowRecord.weight[e] = s.weight[begin + e];
+        }
+      };
+      if (count == 4) {
+        fill(g.rows4.emplace_back());
+      } else if (count == 7) {
+        fill(g.rows7.emplace_back());
+      } else {
+        g.otherRows.push_back(r);
+      }
+    }
+    const int rows = static_cast<int>(net.size());
+    if (rows <= Data::kDenseMax && m <= Data::kDenseMax) {
+      const int blocks = (rows + 3) / 4;
+      data->rowBlocks[c] = blocks;
+      std::vector<double>& d = data->dense[c];
+      d.assign(static_cast<std::size_t>(4 * m * blocks), 0.0);
+      for (int r = 0; r < rows; ++r)
+        for (std::uint32_t e = s.rowBegin[r]; e < s.rowBegin[r + 1]; ++e)
+          d[static_cast<std::size_t>(4 * (s.column[e] * blocks + r / 4) + r % 4)] = s.weight[e];
+    }
   }
 
   // Corner rings and limit / tangent masks (loop_rules.h, as OpenSubdiv's Sdc).
@@ -308,13 +370,81 @@ const PatchStencils& PatchStencils::forValence(int valence) {
   return *cache[valence];
 }
 
+namespace {
+
+/// out[row] = sum_e weight[e] * parent[column[e]], left to right (the same roundings as
+/// the sparse loop: its leading 0 + w0 p0 is exact). K is a compile-time length, so the
+/// loop unrolls into straight-line multiply-adds on x, y, z.
+template <int K, class Row>
+[[gnu::always_inline]] inline void applyFixedRow(const Row& rowRecord, const Vec3d* parent, Vec3d* out) {
+  const Vec3d& p0 = parent[rowRecord.column[0]];
+  double x = rowRecord.weight[0] * p0.x, y = rowRecord.weight[0] * p0.y, z = rowRecord.weight[0] * p0.z;
+  for (int e = 1; e < K; ++e) {
+    const Vec3d& p = parent[rowRecord.column[e]];
+    const double w = rowRecord.weight[e];
+    x += w * p.x;
+    y += w * p.y;
+    z += w * p.z;
+  }
+  out[rowRecord.row] = Vec3d(x, y, z);
+}
+
+/// Dense form (Data::dense): per parent point k, broadcast x_k, y_k, z_k and add the
+/// column's weights times them into kBlocks accumulators per coordinate (rows on lanes).
+/// kColumns > 0: compile-time number of parent points (the regular case, fully unrolled).
+template <int kBlocks, int kColumns>
+[[gnu::always_inline]] inline void applyDense(const double* weight, int columns, int rows,
+                                              const Vec3d* parent, Vec3d* out) {
+  const int m = kColumns > 0 ? kColumns : columns;
+  DenseLanes ax[kBlocks], ay[kBlocks], az[kBlocks];
+  for (int b = 0; b < kBlocks; ++b) ax[b] = ay[b] = az[b] = DenseLanes{0.0, 0.0, 0.0, 0.0};
+  for (int k = 0; k < m; ++k) {
+    const double x = parent[k].x, y = parent[k].y, z = parent[k].z;
+    for (int b = 0; b < kBlocks; ++b) {
+      DenseLanes w;
+      std::memcpy(&w, weight + 4 * (k * kBlocks + b), sizeof w);  // unaligned load
+      ax[b] += w * x;
+      ay[b] += w * y;
+      az[b] += w * z;
+    }
+  }
+  for (int r = 0; r < rows; ++r) out[r] = Vec3d(ax[r / 4][r % 4], ay[r / 4][r % 4], az[r / 4][r % 4]);
+}
+
+// The loader picks the AVX2 clone where the CPU has it; no FMA target, so no contraction:
+// both clones round every product and sum alike (identical nets on every machine).
+[[gnu::target_clones("avx2", "default")]] void applyDenseStencil(const double* weight, int blocks,
+                                                                 int columns, int rows,
+                                                                 const Vec3d* parent, Vec3d* out) {
+  if (blocks == 3 && columns == kRegularControlPoints)
+    applyDense<3, kRegularControlPoints>(weight, columns, rows, parent, out);
+  else if (blocks == 3)
+    applyDense<3, 0>(weight, columns, rows, parent, out);
+  else if (blocks == 4)
+    applyDense<4, 0>(weight, columns, rows, parent, out);
+  else if (blocks == 2)
+    applyDense<2, 0>(weight, columns, rows, parent, out);
+  else
+    applyDense<1, 0>(weight, columns, rows, parent, out);
+}
+
+}  // namespace
+
 void PatchStencils::childNet(int c, const Vec3d* parent, Vec3d* out) const {
   LOOPBOUND_CHECK(c >= 0 && c < 4);
+  if (const int blocks = data_->rowBlocks[c]; blocks != 0) {
+    const int rows = static_cast<int>(data_->child[c].rowBegin.size()) - 1;
+    applyDenseStencil(data_->dense[c].data(), blocks, numControlPoints(), rows, parent, out);
+    return;
+  }
+  const Data::Grouped& g = data_->grouped[c];
+  for (const auto& rowRecord : g.rows4) applyFixedRow<4>(rowRecord, parent, out);
+  for (const auto& rowRecord : g.rows7) applyFixedRow<7>(rowRecord, parent, out);
+  if (g.otherRows.empty()) return;
   const Data::Sparse& s = data_->child[c];
-  const std::size_t rows = s.rowBegin.size() - 1;
   const std::uint8_t* column = s.column.data();
   const double* weight = s.weight.data();
-  for (std::size_t r = 0; r < rows; ++r) {
+  for (const std::uint32_t r : g.otherRows) {
     Vec3d sum(0.0);
     for (std::uint32_t e = s.rowBegin[r]; e < s.rowBegin[r + 1]; ++e)
       sum += weight[e] * parent[column[e]];
