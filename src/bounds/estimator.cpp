@@ -37,6 +37,7 @@
 #include "loopbound/bounds/estimator.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -83,6 +84,61 @@ using Lanes = double __attribute__((vector_size(32)));
 [[gnu::always_inline]] inline Lanes lanesMax(Lanes a, Lanes b) { return a < b ? b : a; }
 [[gnu::always_inline]] inline Lanes lanesAbs(Lanes a) { return a < 0.0 ? -a : a; }
 
+/// Per-table constants of the rounding term (header comment): W = sum_{i>=3}
+/// max(|max_i|, |min_i|) and D = max_{i>=2} max(|u_i|, |v_i|) (the points whose d_i carry
+/// the a1 u_i + a2 v_i rounding of (1); d_1 is bounded separately in (3)).
+struct TableConstants {
+  double lipschitzSum = 0.0;
+  double domainExtent = 0.0;
+};
+
+/// O(m). Two accumulators for W; the order is fixed, so the result is reproducible.
+TableConstants computeTableConstants(const ValenceTable& table) {
+  const int m = table.numControlPoints;
+  const double* du = table.domainU;
+  const double* dv = table.domainV;
+  const double* dmax = table.deviationMax;
+  const double* dmin = table.deviationMin;
+  double lipschitzEven = 0.0, lipschitzOdd = 0.0;
+  double domainExtent = std::max(std::fabs(du[2]), std::fabs(dv[2]));
+  int i = 3;
+  for (; i + 1 < m; i += 2) {
+    lipschitzEven += std::max(std::fabs(dmax[i]), std::fabs(dmin[i]));
+    lipschitzOdd += std::max(std::fabs(dmax[i + 1]), std::fabs(dmin[i + 1]));
+    domainExtent = std::max(domainExtent, std::max(std::max(std::fabs(du[i]), std::fabs(dv[i])),
+                                                   std::max(std::fabs(du[i + 1]), std::fabs(dv[i + 1]))));
+  }
+  if (i < m) {
+    lipschitzEven += std::max(std::fabs(dmax[i]), std::fabs(dmin[i]));
+    domainExtent = std::max(domainExtent, std::max(std::fabs(du[i]), std::fabs(dv[i])));
+  }
+  return {lipschitzEven + lipschitzOdd, domainExtent};
+}
+
+/// W and D of `table`: O(1) for the generated tables (computed once, on first use, for
+/// every valence and both parametrizations; a table is recognised by its address), O(m)
+/// for any other table (tests build their own). Thread-safe (static initialization).
+[[gnu::always_inline]] inline TableConstants tableConstants(const ValenceTable& table) {
+  struct Cache {
+    std::array<std::array<TableConstants, kMaxValence + 1>, 2> value{};
+    std::array<std::array<const ValenceTable*, kMaxValence + 1>, 2> address{};
+    Cache() {
+      for (int v = kMinValence; v <= kMaxValence; ++v) {
+        address[0][v] = findValenceTable(Parametrization::Exact, v);
+        address[1][v] = findValenceTable(Parametrization::Uniform, v);
+        for (int p = 0; p < 2; ++p) value[p][v] = computeTableConstants(*address[p][v]);
+      }
+    }
+  };
+  static const Cache cache;
+  const int v = table.valence;
+  if (v >= kMinValence && v <= kMaxValence) {
+    if (&table == cache.address[0][v]) return cache.value[0][v];
+    if (&table == cache.address[1][v]) return cache.value[1][v];
+  }
+  return computeTableConstants(table);
+}
+
 /// The signed enclosure [lo_c, hi_c] of (x - T)_c for the net given by `point(i)` (x, y,
 /// z, 0), with the rounding term of the header comment already added. O(m) per coordinate.
 /// kPoints > 0: compile-time number of control points (the regular case, fully unrolled).
@@ -104,22 +160,11 @@ template <int kPoints, class Net>
   const Lanes e2 = point(2) - x0;
   const Lanes a2 = (e2 - u2 * a1) * (1.0 / v2);  // any double a2 defines an exact l
   Lanes extent = lanesMax(lanesAbs(a1), lanesAbs(e2));
-  // W and D depend on the table only; a separate scalar loop with two accumulators keeps
-  // them out of the vector loop's registers and dependency chains.
-  double lipschitzEven = 0.0, lipschitzOdd = 0.0;
-  double domainExtent = std::max(std::fabs(u2), std::fabs(v2));  // D
-  int i = 3;
-  for (; i + 1 < m; i += 2) {
-    lipschitzEven += std::max(std::fabs(dmax[i]), std::fabs(dmin[i]));
-    lipschitzOdd += std::max(std::fabs(dmax[i + 1]), std::fabs(dmin[i + 1]));
-    domainExtent = std::max(domainExtent, std::max(std::max(std::fabs(du[i]), std::fabs(dv[i])),
-                                                   std::max(std::fabs(du[i + 1]), std::fabs(dv[i + 1]))));
-  }
-  if (i < m) {
-    lipschitzEven += std::max(std::fabs(dmax[i]), std::fabs(dmin[i]));
-    domainExtent = std::max(domainExtent, std::max(std::fabs(du[i]), std::fabs(dv[i])));
-  }
-  const double lipschitzSum = lipschitzEven + lipschitzOdd;  // W
+  // W and D depend on the table only: precomputed once per generated table (the same
+  // operations, hence the same doubles, as for any other table).
+  const TableConstants constants = tableConstants(table);
+  const double lipschitzSum = constants.lipschitzSum;  // W
+  const double domainExtent = constants.domainExtent;  // D
 
   // The d_i loop, two points per step with separate accumulators (shorter add chains).
   const Lanes zero = {0.0, 0.0, 0.0, 0.0};
@@ -132,7 +177,8 @@ template <int kPoints, class Net>
     accLo += lanesMin(p, q);
     accHi += lanesMax(p, q);
   };
-  for (i = 3; i + 1 < m; i += 2) {
+  int i = 3;
+  for (; i + 1 < m; i += 2) {
     term(i, sumLo, sumHi, extent);
     term(i + 1, sumLo2, sumHi2, extent2);
   }
