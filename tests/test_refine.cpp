@@ -191,6 +191,22 @@ TEST(Refine, LevelCapIsReported) {
   testing::expectWithinBoundsAgainstOsd(r.input, r.result);
 }
 
+// Level cap 0 on a mesh whose faces with two extraordinary corners are split once anyway:
+// unmet leaves at the cap next to those forced children still need crack-free pieces (this
+// used to crash in the output pass).
+TEST(Refine, LevelCapZeroWithUnmetEpsStaysCrackFree) {
+  for (const char* name : {"demo.obj", "valence_5.obj", "tetrahedron.obj"}) {
+    RefineOptions options;
+    options.maxLevel = 0;
+    const Refined r = refineFile(name, 1e-9, options);
+    EXPECT_FALSE(r.result.met) << name;
+    EXPECT_EQ(r.result.shortfall, Shortfall::MaxLevel) << name;
+    testing::expectClosedManifold(r.input, r.result.mesh);
+    testing::expectBalanced(r.forest);
+    testing::expectWithinBoundsAgainstOsd(r.input, r.result);
+  }
+}
+
 TEST(Refine, NormalsAreUnitLimitNormals) {
   RefineOptions options;
   options.computeNormals = true;

@@ -779,11 +779,13 @@ void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, Scr
     forest_.leafBound[node] = b.norm;
     bool fails = exceeds(b, tri);
     bool pieceFail = false;
-    if (!fails) {
+    // A leaf at the level cap stays a leaf even when it fails (the result is then marked
+    // unmet), so it still needs its crack-free pieces for the output pass.
+    if (!fails || level >= levelCap_) {
       const int finer = forest_.finerSides(node);
       if (finer != 0) {
         LeafPieces pieces = boundPieces(valence, rotation, net, b, tri, finer);
-        pieceFail = fails = pieces.fails;
+        if (!fails) pieceFail = fails = pieces.fails;
         out.pieces.emplace_back(node, pieces);
       }
     }
