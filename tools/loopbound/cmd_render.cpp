@@ -173,9 +173,10 @@ int runRender(const RenderCommandOptions& options) {
     levels.assign(shown.numTriangles(), uniformLevels);
     maxLevel = uniformLevels;
   } else if (uniformAuto) {
-    // The coarsest uniform level whose *certified* bound meets eps: refining with eps = 0 and
-    // a level cap L splits every patch to level L, i.e. outputs exactly the uniform level-L
-    // mesh at limit positions, with each triangle's certified bound.
+    // The coarsest uniform level whose *certified* bound meets eps: refining with a tiny
+    // positive eps (the refiner refuses eps <= 0) and a level cap L splits every patch to
+    // level L, i.e. outputs exactly the uniform level-L mesh at limit positions, with each
+    // triangle's certified bound.
     Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(*input);
     if (!refiner) return reportInputError(refiner.error());
     const std::optional<double> eps = parseEps(epsText, refiner->boundingBoxDiagonal());
@@ -186,21 +187,21 @@ int runRender(const RenderCommandOptions& options) {
     refine::RefineResult result;
     const int levelCap = std::min(options.maxLevel, 8);  // 4^8 triangles per face at most
     // From level 1: the level-0 "uniform" mesh would be the limit-projected control mesh,
-    // which never meets a useful eps, and the refiner crashes with maxLevel 0 and eps 0
-    // (reported; forced splits of faces with two extraordinary corners reach level 1).
+    // which never meets a useful eps (and faces with two extraordinary corners are split
+    // once anyway).
     for (int level = 1; level <= levelCap; ++level) {
       progress.stage("certifying uniform level " + std::to_string(level));
       refine::RefineOptions uniformOptions;
-      uniformOptions.eps = 0.0;
+      uniformOptions.eps = std::numeric_limits<double>::min();
       uniformOptions.maxLevel = level;
       uniformOptions.computeNormals = smooth;
       const Stopwatch levelTime;
       result = refiner->refine(uniformOptions);
       lastRefineSeconds = levelTime.seconds();  // report the chosen level's time only
       uniformLevels = level;
-      if (result.maxBound <= epsAbsolute) break;
+      if (!result.mesh.triangles.empty() && result.maxBound <= epsAbsolute) break;
     }
-    met = result.maxBound <= epsAbsolute;
+    met = !result.mesh.triangles.empty() && result.maxBound <= epsAbsolute;
     if (!met) shortfall = "no uniform level up to min(--max-level, 8) meets eps";
     maxLevel = result.maxLevel;
     levels.assign(result.triangleLevel.begin(), result.triangleLevel.end());
