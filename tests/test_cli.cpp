@@ -507,3 +507,72 @@ TEST_F(CliTest, BundledClosedMeshesAreValidClosedManifolds) {
 }
 
 }  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// refine and verify
+
+namespace {
+/// Minimal JSON number lookup for `"key": value` in the tool's pretty-printed output.
+double jsonNumber(const std::string& json, const std::string& key) {
+  const std::size_t at = json.find("\"" + key + "\"");
+  if (at == std::string::npos) return std::nan("");
+  return std::stod(json.substr(json.find(':', at) + 1));
+}
+}  // namespace
+
+TEST_F(CliTest, RefineWritesMeshAndStatsWithinEps) {
+  const fs::path output = dir_ / "demo.obj", stats = dir_ / "stats.json";
+  RunResult result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--eps", "0.2%",
+                          "--stats", stats.string()});
+  ASSERT_EQ(result.exitCode, 0) << result.err;
+  const std::string json = readFile(stats);
+  const ObjContents obj = parseObj(readFile(output));
+  EXPECT_EQ(jsonNumber(json, "output_triangles"), static_cast<double>(obj.faces.size()));
+  EXPECT_EQ(jsonNumber(json, "output_vertices"), static_cast<double>(obj.positions.size()));
+  EXPECT_EQ(jsonNumber(json, "input_faces"), 624.0);
+  const double eps = jsonNumber(json, "eps_abs"), diag = jsonNumber(json, "bbox_diag");
+  EXPECT_NEAR(eps, 0.002 * diag, 1e-15 * diag);
+  EXPECT_GT(jsonNumber(json, "max_bound"), 0.0);
+  EXPECT_LE(jsonNumber(json, "max_bound"), eps);
+  for (const char* key : {"max_level", "total", "read", "refine", "write"})
+    EXPECT_FALSE(std::isnan(jsonNumber(json, key))) << key << " missing in " << json;
+  EXPECT_EQ(listDir(), (std::vector<std::string>{"demo.obj", "stats.json"}));
+}
+
+TEST_F(CliTest, RefineThatCannotMeetEpsExitsOneWithoutOutput) {
+  const fs::path output = dir_ / "out.obj";
+  RunResult result = run({"refine", (kData / "pole_32.obj").string(), "-o", output.string(), "--eps", "0.0001%",
+                          "--max-level", "2"});
+  EXPECT_EQ(result.exitCode, 1) << result.err;
+  EXPECT_NE(result.err.find("cannot be met"), std::string::npos) << result.err;
+  EXPECT_TRUE(listDir().empty());
+  result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--eps", "1e-9", "--max-level", "0"});
+  EXPECT_EQ(result.exitCode, 1) << result.err;
+  EXPECT_TRUE(listDir().empty());
+}
+
+TEST_F(CliTest, RefineRejectsBadEpsAndOpenMeshes) {
+  const fs::path output = dir_ / "out.obj";
+  for (const char* eps : {"0", "-1", "abc", "%", "1e999"}) {
+    RunResult result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--eps", eps});
+    EXPECT_EQ(result.exitCode, 2) << eps << ": " << result.err;
+  }
+  RunResult result = run({"refine", (kData / "open" / "disc.obj").string(), "-o", output.string(), "--eps", "0.1%"});
+  EXPECT_EQ(result.exitCode, 2) << result.err;
+  EXPECT_NE(result.err.find("disc.obj"), std::string::npos) << result.err;
+  EXPECT_TRUE(listDir().empty());
+}
+
+TEST_F(CliTest, VerifyPassesAndReportsBothDirections) {
+  const fs::path report = dir_ / "report.json";
+  RunResult result = run({"verify", (kData / "valence_7.obj").string(), "--eps", "0.5%", "--samples", "4",
+                          "--report", report.string()});
+  ASSERT_EQ(result.exitCode, 0) << result.err << result.out;
+  const std::string json = readFile(report);
+  EXPECT_EQ(json, result.out);
+  EXPECT_NE(json.find("\"passed\": true"), std::string::npos) << json;
+  const double eps = jsonNumber(json, "eps_abs");
+  EXPECT_GT(jsonNumber(json, "samples"), 0.0);
+  EXPECT_LE(jsonNumber(json, "max_distance"), eps);
+  EXPECT_EQ(jsonNumber(json, "bound_violations"), 0.0);
+}
