@@ -39,6 +39,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "loopbound/bounds/patch.h"
@@ -82,7 +84,15 @@ namespace {
 using Lanes = double __attribute__((vector_size(32)));
 [[gnu::always_inline]] inline Lanes lanesMin(Lanes a, Lanes b) { return b < a ? b : a; }
 [[gnu::always_inline]] inline Lanes lanesMax(Lanes a, Lanes b) { return a < b ? b : a; }
-[[gnu::always_inline]] inline Lanes lanesAbs(Lanes a) { return a < 0.0 ? -a : a; }
+/// |a| lane-wise by clearing the sign bits (exact; one AND instead of compare and blend).
+[[gnu::always_inline]] inline Lanes lanesAbs(Lanes a) {
+  using Bits = std::int64_t __attribute__((vector_size(32)));
+  Bits bits;
+  std::memcpy(&bits, &a, sizeof a);
+  bits &= Bits{INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+  std::memcpy(&a, &bits, sizeof a);
+  return a;
+}
 
 /// Per-table constants of the rounding term (header comment): W = sum_{i>=3}
 /// max(|max_i|, |min_i|) and D = max_{i>=2} max(|u_i|, |v_i|) (the points whose d_i carry
@@ -90,6 +100,7 @@ using Lanes = double __attribute__((vector_size(32)));
 struct TableConstants {
   double lipschitzSum = 0.0;
   double domainExtent = 0.0;
+  double inverseV2 = 0.0;  ///< fl(1 / v2), the same double the per-call division gave
 };
 
 /// O(m). Two accumulators for W; the order is fixed, so the result is reproducible.
@@ -112,7 +123,7 @@ TableConstants computeTableConstants(const ValenceTable& table) {
     lipschitzEven += std::max(std::fabs(dmax[i]), std::fabs(dmin[i]));
     domainExtent = std::max(domainExtent, std::max(std::fabs(du[i]), std::fabs(dv[i])));
   }
-  return {lipschitzEven + lipschitzOdd, domainExtent};
+  return {lipschitzEven + lipschitzOdd, domainExtent, 1.0 / dv[2]};
 }
 
 /// W and D of `table`: O(1) for the generated tables (computed once, on first use, for
@@ -143,8 +154,8 @@ TableConstants computeTableConstants(const ValenceTable& table) {
 /// z, 0), with the rounding term of the header comment already added. O(m) per coordinate.
 /// kPoints > 0: compile-time number of control points (the regular case, fully unrolled).
 template <int kPoints, class Net>
-[[gnu::always_inline]] inline void signedEnclosureImpl(const ValenceTable& table, const Net& point,
-                                                       double lo[3], double hi[3]) {
+[[gnu::always_inline]] inline void signedEnclosureLanes(const ValenceTable& table, const Net& point,
+                                                        Lanes& lo, Lanes& hi) {
   const int m = kPoints > 0 ? kPoints : table.numControlPoints;
   const double* du = table.domainU;
   const double* dv = table.domainV;
@@ -152,17 +163,17 @@ template <int kPoints, class Net>
   const double* dmin = table.deviationMin;
   // The choice of l below needs v0 = (0, 0) and v1 = (1, 0) exactly (tables.h layout).
   LOOPBOUND_CHECK(du[0] == 0.0 && dv[0] == 0.0 && du[1] == 1.0 && dv[1] == 0.0);
-  const double u2 = du[2], v2 = dv[2];
+  const double u2 = du[2];
 
   // x0, the linear part (a1, a2) of l, and B (extent), all lane-wise per coordinate.
+  // W, D and 1 / v2 depend on the table only: precomputed once per generated table (the
+  // same operations, hence the same doubles, as for any other table).
+  const TableConstants constants = tableConstants(table);
   const Lanes x0 = point(0);
   const Lanes a1 = point(1) - x0;
   const Lanes e2 = point(2) - x0;
-  const Lanes a2 = (e2 - u2 * a1) * (1.0 / v2);  // any double a2 defines an exact l
+  const Lanes a2 = (e2 - u2 * a1) * constants.inverseV2;  // any double a2 defines an exact l
   Lanes extent = lanesMax(lanesAbs(a1), lanesAbs(e2));
-  // W and D depend on the table only: precomputed once per generated table (the same
-  // operations, hence the same doubles, as for any other table).
-  const TableConstants constants = tableConstants(table);
   const double lipschitzSum = constants.lipschitzSum;  // W
   const double domainExtent = constants.domainExtent;  // D
 
@@ -170,7 +181,9 @@ template <int kPoints, class Net>
   const Lanes zero = {0.0, 0.0, 0.0, 0.0};
   Lanes sumLo = zero, sumHi = zero, sumLo2 = zero, sumHi2 = zero, extent2 = zero;
   auto term = [&](int j, Lanes& accLo, Lanes& accHi, Lanes& accExtent) __attribute__((always_inline)) {
-    const Lanes e = point(j) - x0;
+    // Lane 3 is never read at the end (only x, y, z are), so for all but the last point
+    // the four consecutive doubles x_j, y_j, z_j, x_{j+1} are loaded at once.
+    const Lanes e = (j + 1 < m ? point.wide(j) : point(j)) - x0;
     accExtent = lanesMax(accExtent, lanesAbs(e));
     const Lanes d = e - a1 * du[j] - a2 * dv[j];
     const Lanes p = d * dmax[j], q = d * dmin[j];
@@ -202,35 +215,69 @@ template <int kPoints, class Net>
                     kUnderflowSlack;
   sumLo -= err;
   sumHi += err;
+  // NaN or inf input: "unbounded" (lane-wise: a coordinate whose lo or hi is NaN).
+  const auto unbounded = (sumLo != sumLo) | (sumHi != sumHi);
+  const Lanes inf = {kInfinity, kInfinity, kInfinity, kInfinity};
+  lo = unbounded ? -inf : sumLo;
+  hi = unbounded ? inf : sumHi;
+}
+
+/// The same into per-coordinate arrays.
+template <int kPoints, class Net>
+[[gnu::always_inline]] inline void signedEnclosureImpl(const ValenceTable& table, const Net& point,
+                                                       double lo[3], double hi[3]) {
+  Lanes l, h;
+  signedEnclosureLanes<kPoints>(table, point, l, h);
   for (int c = 0; c < 3; ++c) {
-    lo[c] = sumLo[c];
-    hi[c] = sumHi[c];
-    if (std::isnan(lo[c]) || std::isnan(hi[c])) {  // NaN or inf input: "unbounded"
-      lo[c] = -kInfinity;
-      hi[c] = kInfinity;
-    }
+    lo[c] = l[c];
+    hi[c] = h[c];
   }
 }
+
+static_assert(sizeof(Vec3d) == 3 * sizeof(double), "nets are arrays of packed x, y, z");
 
 struct WorldNet {
   const Vec3d* net;
   [[gnu::always_inline]] Lanes operator()(int i) const { return Lanes{net[i].x, net[i].y, net[i].z, 0.0}; }
+  /// x_i, y_i, z_i and x_{i+1} (precondition: point i + 1 exists).
+  [[gnu::always_inline]] Lanes wide(int i) const {
+    Lanes v;
+    std::memcpy(&v, &net[i].x, sizeof v);
+    return v;
+  }
 };
 
 struct LocalNet {
   const double (*y)[3];
   [[gnu::always_inline]] Lanes operator()(int i) const { return Lanes{y[i][0], y[i][1], y[i][2], 0.0}; }
+  [[gnu::always_inline]] Lanes wide(int i) const {
+    Lanes v;
+    std::memcpy(&v, &y[i][0], sizeof v);
+    return v;
+  }
 };
 
 // Function multiversioning: the loader picks the AVX2 clone where the CPU has it (the
 // arithmetic, hence the bound, is the same in both: no FMA contraction is assumed).
-[[gnu::target_clones("avx2", "default")]] void signedEnclosure(const ValenceTable& table,
-                                                               const Vec3d* net, double lo[3],
-                                                               double hi[3]) {
+/// Signed and Paper (boundPatch): the enclosure, its magnitudes and the norm in one clone,
+/// so the lanes never go through memory between them. Lane-wise the same operations as
+/// per coordinate: Paper's width (h - l)(1 + 2^-50) (the exact error is 0 at the corners,
+/// so 0 lies in [l, h] and |x - T| <= h - l; one more rounding), magnitude max(|l|, |h|).
+[[gnu::target_clones("avx2", "default")]] void signedBound(const ValenceTable& table, const Vec3d* net,
+                                                           bool paper, PatchBound& bound) {
+  Lanes lo, hi;
   if (table.numControlPoints == kRegularControlPoints)
-    signedEnclosureImpl<kRegularControlPoints>(table, WorldNet{net}, lo, hi);
+    signedEnclosureLanes<kRegularControlPoints>(table, WorldNet{net}, lo, hi);
   else
-    signedEnclosureImpl<0>(table, WorldNet{net}, lo, hi);
+    signedEnclosureLanes<0>(table, WorldNet{net}, lo, hi);
+  if (paper) {
+    const Lanes width = (hi - lo) * (1.0 + 0x1p-50);
+    lo = -width;
+    hi = width;
+  }
+  const Lanes magnitude = lanesMax(lanesAbs(lo), lanesAbs(hi));
+  for (int c = 0; c < 3; ++c) bound.component[c] = Interval(lo[c], hi[c]);
+  bound.norm = normUp(magnitude[0], magnitude[1], magnitude[2]);
 }
 
 [[gnu::target_clones("avx2", "default")]] void signedEnclosureLocal(const ValenceTable& table,
@@ -297,22 +344,7 @@ bool frameBound(const ValenceTable& table, const Vec3d* net, PatchBound& bound) 
 PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator estimator) {
   PatchBound bound;
   if (estimator == Estimator::SignedFrame && frameBound(table, net, bound)) return bound;
-  double lo[3], hi[3];
-  signedEnclosure(table, net, lo, hi);
-  double magnitude[3];
-  for (int c = 0; c < 3; ++c) {
-    double l = lo[c], h = hi[c];
-    if (estimator == Estimator::Paper) {
-      // The paper's x-error is the gap of the enclosure; the exact error is 0 at the
-      // corners, so 0 lies in [l, h] and |x - T| <= h - l. One more rounding: (1 + 2^-50).
-      const double width = (h - l) * (1.0 + 0x1p-50);
-      l = -width;
-      h = width;
-    }
-    bound.component[c] = Interval(l, h);
-    magnitude[c] = std::max(std::fabs(l), std::fabs(h));
-  }
-  bound.norm = normUp(magnitude[0], magnitude[1], magnitude[2]);
+  signedBound(table, net, estimator == Estimator::Paper, bound);
   return bound;
 }
 
