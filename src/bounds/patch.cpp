@@ -9,6 +9,7 @@
 #include "loopbound/bounds/patch.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <cstring>
 #include <map>
 #include <mutex>
@@ -195,6 +196,8 @@ std::vector<int> localNet(const LocalMesh& mesh, int c0, int c1, int c2) {
 }
 
 }  // namespace
+
+static_assert(sizeof(Vec3d) == 3 * sizeof(double), "nets are arrays of packed x, y, z");
 
 // Four doubles in a GCC/Clang vector (one AVX2 register in the avx2 clone of childNet, two
 // SSE2 registers otherwise). Only used inside always-inlined code, hence no ABI concern.
@@ -407,6 +410,24 @@ template <int kBlocks, int kColumns>
       ay[b] += w * y;
       az[b] += w * z;
     }
+  }
+  if (kColumns > 0 && rows == 4 * kBlocks) {
+    // Rows 4b..4b+3 as 12 consecutive doubles x y z x | y z x y | z x y z: a 4 x 3
+    // transpose by six two-input shuffles (pure data movement).
+    using Mask = std::int64_t __attribute__((vector_size(32)));
+    double* o = &out[0].x;
+    for (int b = 0; b < kBlocks; ++b) {
+      const DenseLanes t0 = __builtin_shuffle(ax[b], ay[b], Mask{0, 4, 1, 5});  // x0 y0 x1 y1
+      const DenseLanes t1 = __builtin_shuffle(ay[b], az[b], Mask{1, 5, 2, 6});  // y1 z1 y2 z2
+      const DenseLanes t2 = __builtin_shuffle(ax[b], ay[b], Mask{3, 7, 2, 6});  // x3 y3 x2 y2
+      const DenseLanes o0 = __builtin_shuffle(t0, az[b], Mask{0, 1, 4, 2});     // x0 y0 z0 x1
+      const DenseLanes o1 = __builtin_shuffle(t1, ax[b], Mask{0, 1, 6, 2});     // y1 z1 x2 y2
+      const DenseLanes o2 = __builtin_shuffle(t2, az[b], Mask{6, 0, 1, 7});     // z2 x3 y3 z3
+      std::memcpy(o + 12 * b, &o0, sizeof o0);
+      std::memcpy(o + 12 * b + 4, &o1, sizeof o1);
+      std::memcpy(o + 12 * b + 8, &o2, sizeof o2);
+    }
+    return;
   }
   for (int r = 0; r < rows; ++r) out[r] = Vec3d(ax[r / 4][r % 4], ay[r / 4][r % 4], az[r / 4][r % 4]);
 }
