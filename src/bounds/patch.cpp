@@ -411,7 +411,7 @@ template <int kBlocks, int kColumns>
       az[b] += w * z;
     }
   }
-  if (kColumns > 0 && rows == 4 * kBlocks) {
+  if (rows == 4 * kBlocks) {
     // Rows 4b..4b+3 as 12 consecutive doubles x y z x | y z x y | z x y z: a 4 x 3
     // transpose by six two-input shuffles (pure data movement).
     using Mask = std::int64_t __attribute__((vector_size(32)));
