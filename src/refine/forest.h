@@ -58,10 +58,16 @@ struct ChunkNodes {
     leafBound.push_back(std::numeric_limits<double>::infinity());
     return index;
   }
+  /// The four children of n in one step per array (one capacity check each instead of
+  /// twenty push_backs); the same entries as four addNode calls.
   Index addChildren(Index n) {
-    const int childLevel = level[n] + 1;
-    const Index first = addNode(n, childLevel);
-    for (int k = 1; k < 4; ++k) addNode(n, childLevel);
+    const auto childLevel = static_cast<std::uint8_t>(level[n] + 1);
+    const Index first = size();
+    parent.insert(parent.end(), 4, n);
+    firstChild.insert(firstChild.end(), 4, kInvalidIndex);
+    level.insert(level.end(), 4, childLevel);
+    flags.insert(flags.end(), 4, std::uint8_t{0});
+    leafBound.insert(leafBound.end(), 4, std::numeric_limits<double>::infinity());
     firstChild[n] = first;
     return first;
   }
