@@ -332,29 +332,44 @@ void expectRefused(const TriangleMesh& mesh, const std::string& fragment) {
   EXPECT_EQ(refined.error().what(), step.error().what());
 }
 
-TEST(Uniform, RefusesBoundariesAndTagsNamingTheElement) {
+TEST(Uniform, RefusesBoundariesAndBadTagsNamingTheElement) {
   TriangleMesh open = octahedron();
   open.sourceName = "open.obj";
   open.triangles.pop_back();  // removes (0, 3, 5): its edges become boundary edges
   expectRefused(open, "open.obj: face 3, edge (3, 0): boundary edge: boundaries/creases are not supported yet (issue 5)");
 
-  TriangleMesh creased = octahedron();
-  creased.tags.creases.push_back({0, 2, 2.0f});
-  expectRefused(creased, "crease edge (0, 2): boundaries/creases are not supported yet (issue 5)");
+  TriangleMesh badCrease = octahedron();
+  badCrease.tags.creases.push_back({0, 2, 2.0f});
+  badCrease.tags.creases.push_back({0, 5, 2.0f});  // 0 and 5 are opposite: no edge
+  expectRefused(badCrease, "crease tag 1 on edge (0, 5): the tag names no edge of the mesh");
 
-  TriangleMesh openCorners = octahedron();
-  openCorners.triangles.pop_back();
-  openCorners.tags.interpolateBoundary = 2;  // EDGE_AND_CORNER: not implemented
+  TriangleMesh nanCrease = octahedron();
+  nanCrease.tags.creases.push_back({0, 2, NAN});
+  expectRefused(nanCrease, "crease tag 0 on edge (0, 2): the sharpness is not finite");
+
+  TriangleMesh badCorner = octahedron();
+  badCorner.tags.corners.push_back({17, 3.0f});
+  expectRefused(badCorner, "corner tag 0 on vertex 17: the vertex index is out of range");
+
+  // VTX_BOUNDARY_NONE (`t interpolateboundary 0`) makes boundary faces holes in OpenSubdiv:
+  // refused on open meshes, irrelevant (accepted) on closed ones.
+  TriangleMesh openNone = octahedron();
+  openNone.triangles.pop_back();
+  openNone.tags.interpolateBoundary = 0;
   subdiv::StepOptions allow;
   allow.allowBoundary = true;
-  auto refused = subdiv::subdivideOnce(openCorners, allow);
+  auto refused = subdiv::subdivideOnce(openNone, allow);
   ASSERT_FALSE(refused.ok());
-  EXPECT_NE(refused.error().what().find("boundary interpolation mode 2 is not supported yet"), std::string::npos)
-      << refused.error().what();
+  EXPECT_NE(refused.error().what().find("boundary interpolation 'none'"), std::string::npos) << refused.error().what();
+  allow.boundaryInterpolation = subdiv::BoundaryInterpolation::EdgeOnly;  // an explicit option overrides the tag
+  EXPECT_TRUE(subdiv::subdivideOnce(openNone, allow).ok());
+  TriangleMesh closedNone = octahedron();
+  closedNone.tags.interpolateBoundary = 0;
+  EXPECT_TRUE(subdiv::subdivideOnce(closedNone).ok());
 
-  TriangleMesh cornered = octahedron();
-  cornered.tags.corners.push_back({4, 3.0f});
-  expectRefused(cornered, "corner vertex 4: boundaries/creases are not supported yet (issue 5)");
+  TriangleMesh badMode = octahedron();
+  badMode.tags.interpolateBoundary = 3;
+  expectRefused(badMode, "unknown boundary interpolation 3");
 }
 
 TEST(Uniform, RefusesBrokenTopology) {

@@ -18,6 +18,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "loopbound/subdiv/crease_rules.h"
 #include "loopbound/subdiv/loop_rules.h"
 
 namespace loopbound::subdiv {
@@ -109,17 +110,9 @@ std::string edgeName(Index a, Index b) {
 /// Level-0 connectivity by searching each half-edge's twin among the outgoing half-edges of
 /// its destination (a CSR of half-edges by origin): O(V + F * valence). Every problem that
 /// would make the rules ill-defined is an InputError naming its element.
-Expected<Connectivity> buildConnectivity(const TriangleMesh& mesh, bool allowBoundary) {
+Expected<Connectivity> buildConnectivity(const TriangleMesh& mesh, bool allowBoundary, bool ignoreBoundaryTag) {
   const auto& tris = mesh.triangles;
   const std::size_t numVertices = mesh.positions.size();
-  if (!mesh.tags.creases.empty()) {
-    const auto& c = mesh.tags.creases.front();
-    return meshError(mesh, "crease " + edgeName(c.v0, c.v1),
-                     "boundaries/creases are not supported yet (issue 5)");
-  }
-  if (!mesh.tags.corners.empty())
-    return meshError(mesh, "corner vertex " + std::to_string(mesh.tags.corners.front().vertex),
-                     "boundaries/creases are not supported yet (issue 5)");
   if (tris.empty()) return meshError(mesh, "", "the mesh has no faces");
   if (3 * static_cast<std::uint64_t>(tris.size()) > kMaxIndexCount || numVertices > kMaxIndexCount)
     return meshError(mesh, "", "the mesh is too large for 32-bit indices");
@@ -169,11 +162,12 @@ Expected<Connectivity> buildConnectivity(const TriangleMesh& mesh, bool allowBou
     const Index t = c.twin[h];
     const Index a = origin(tris, h), b = destination(tris, h);
     const std::string where = mesh.describeTriangle(h / 3) + ", " + edgeName(a, b);
-    // Only VTX_BOUNDARY_EDGE_ONLY (the default, `t interpolateboundary` 1) is implemented.
-    if (t == kNoTwin && allowBoundary && mesh.tags.interpolateBoundary != -1 && mesh.tags.interpolateBoundary != 1)
+    // VTX_BOUNDARY_NONE (`t interpolateboundary 0`) makes OpenSubdiv treat the faces at the
+    // boundary as holes; not modelled, so refused where it matters (on open meshes).
+    if (t == kNoTwin && allowBoundary && mesh.tags.interpolateBoundary == 0 && !ignoreBoundaryTag)
       return meshError(mesh, where,
-                       "boundary interpolation mode " + std::to_string(mesh.tags.interpolateBoundary) +
-                           " is not supported yet (issue 5; only edge-only, mode 1)");
+                       "boundary interpolation 'none' (t interpolateboundary 0) is not supported; use 1 "
+                       "(edge and corner) or 2 (edge only)");
     if (t < kManyTwins || (t == kNoTwin && allowBoundary)) continue;
     if (t == kNoTwin)
       return meshError(mesh, where, "boundary edge: boundaries/creases are not supported yet (issue 5)");
@@ -480,24 +474,398 @@ Vec3d boundaryNormal(const std::vector<Vec3d>& p, const std::vector<Triangle>& t
   return length > 0.0 ? normal / length : Vec3d(0.0);
 }
 
+// ---- Sharp features: creases, corners, EDGE_AND_CORNER boundaries (issue 5) ----
+//
+// The feature state of a level is a sharpness per half-edge (both halves of an edge hold the
+// same value; boundary half-edges are infinitely sharp) and per vertex. The vertex rules of a
+// level follow from it (loop::vertexRule); one step maps the state to the child's with
+// OpenSubdiv's decay (crease_rules.h). This path is taken only for meshes with tags or with
+// EDGE_AND_CORNER corners; untagged meshes keep the faster paths above.
+
+/// Resolved boundary interpolation and crease method of one refinement.
+struct FeatureSettings {
+  bool edgeAndCorner = false;
+  loop::CreaseMethod method = loop::CreaseMethod::Uniform;
+};
+
+Expected<FeatureSettings> resolveFeatures(const TriangleMesh& mesh, BoundaryInterpolation boundary,
+                                          CreaseMethodChoice crease) {
+  FeatureSettings settings;
+  const int tag = mesh.tags.interpolateBoundary;
+  if (tag < -1 || tag > 2)
+    return meshError(mesh, "tag interpolateboundary",
+                     "unknown boundary interpolation " + std::to_string(tag) + " (0, 1 or 2)");
+  settings.edgeAndCorner = boundary == BoundaryInterpolation::EdgeAndCorner ||
+                           (boundary == BoundaryInterpolation::FromTags && tag == 1);
+  if (crease == CreaseMethodChoice::FromTags) {
+    if (mesh.tags.creaseMethod < -1 || mesh.tags.creaseMethod > 1)
+      return meshError(mesh, "tag creasemethod",
+                       "unknown crease method " + std::to_string(mesh.tags.creaseMethod) + " (0 or 1)");
+    settings.method = mesh.tags.creaseMethod == 1 ? loop::CreaseMethod::Chaikin : loop::CreaseMethod::Uniform;
+  } else {
+    settings.method = crease == CreaseMethodChoice::Chaikin ? loop::CreaseMethod::Chaikin : loop::CreaseMethod::Uniform;
+  }
+  return settings;
+}
+
+bool hasBoundary(const Connectivity& c) {
+  return std::any_of(c.twin.begin(), c.twin.end(), [](Index t) { return t == kNoTwin; });
+}
+
+struct Sharpness {
+  std::vector<float> halfedge;  ///< per half-edge (3F)
+  std::vector<float> vertex;    ///< per vertex
+};
+
+/// A half-edge of edge (a, b) (either direction), or kInvalidIndex. O(valence of a).
+Index findHalfedge(const std::vector<Triangle>& tris, const Connectivity& c, Index a, Index b) {
+  const Index h0 = c.vertexHalfedge[a];
+  if (h0 == kInvalidIndex) return kInvalidIndex;
+  Index h = h0;
+  do {
+    if (destination(tris, h) == b) return h;
+    const Index previous = prevInFace(h);
+    if (origin(tris, previous) == b) return previous;
+    h = c.twin[previous];
+  } while (h != h0 && h != kNoTwin);
+  return kInvalidIndex;
+}
+
+/// Level-0 feature state from the tags, as Far's TopologyRefinerFactory builds it
+/// (prepareComponentTagsAndSharpness): tagged sharpness as given (a repeated tag: the last
+/// wins), boundary edges infinitely sharp, with EDGE_AND_CORNER every vertex of one face and
+/// two edges infinitely sharp. O(V + F + tags * valence).
+Expected<Sharpness> initialSharpness(const TriangleMesh& mesh, const Connectivity& c, bool edgeAndCorner) {
+  Sharpness sharp;
+  sharp.halfedge.assign(c.twin.size(), 0.0f);
+  sharp.vertex.assign(mesh.positions.size(), 0.0f);
+  for (std::size_t i = 0; i < mesh.tags.creases.size(); ++i) {
+    const EdgeSharpness& tag = mesh.tags.creases[i];
+    const std::string element = "crease tag " + std::to_string(i) + " on " + edgeName(tag.v0, tag.v1);
+    if (!std::isfinite(tag.sharpness)) return meshError(mesh, element, "the sharpness is not finite");
+    const Index h = tag.v0 < mesh.positions.size() && tag.v1 < mesh.positions.size()
+                        ? findHalfedge(mesh.triangles, c, tag.v0, tag.v1)
+                        : kInvalidIndex;
+    if (h == kInvalidIndex) return meshError(mesh, element, "the tag names no edge of the mesh");
+    sharp.halfedge[h] = tag.sharpness;
+    if (c.twin[h] != kNoTwin) sharp.halfedge[c.twin[h]] = tag.sharpness;
+  }
+  for (std::size_t i = 0; i < mesh.tags.corners.size(); ++i) {
+    const VertexSharpness& tag = mesh.tags.corners[i];
+    const std::string element = "corner tag " + std::to_string(i) + " on vertex " + std::to_string(tag.vertex);
+    if (!std::isfinite(tag.sharpness)) return meshError(mesh, element, "the sharpness is not finite");
+    if (tag.vertex >= mesh.positions.size()) return meshError(mesh, element, "the vertex index is out of range");
+    sharp.vertex[tag.vertex] = tag.sharpness;
+  }
+  for (std::size_t h = 0; h < c.twin.size(); ++h)
+    if (c.twin[h] == kNoTwin) sharp.halfedge[h] = loop::kInfiniteSharpness;
+  if (edgeAndCorner)
+    for (std::size_t v = 0; v < mesh.positions.size(); ++v) {
+      const Index h0 = c.vertexHalfedge[v];
+      if (h0 != kInvalidIndex && c.twin[h0] == kNoTwin && ringFaces(c, h0) == 1)
+        sharp.vertex[v] = loop::kInfiniteSharpness;
+    }
+  return sharp;
+}
+
+/// One vertex's edges in OpenSubdiv's order: counter-clockwise from the vertex's half-edge
+/// (for a boundary vertex from its outgoing boundary edge to its incoming one). Reused
+/// scratch, so a parallel chunk allocates once.
+struct Ring {
+  std::vector<Index> neighbor;     ///< the other end of each edge
+  std::vector<Index> halfedge;     ///< a half-edge of each edge (outgoing, except the last boundary edge)
+  std::vector<float> sharpness;    ///< of each edge
+  std::vector<float> childSharpness;  ///< of the child edge at this vertex, after one step
+  std::vector<double> weight;      ///< mask weights per edge (scratch)
+  std::vector<double> childWeight;
+  bool boundary = false;
+
+  void gather(const std::vector<Triangle>& tris, const Connectivity& c, const std::vector<float>& halfSharpness,
+              Index h0) {
+    neighbor.clear();
+    halfedge.clear();
+    sharpness.clear();
+    boundary = c.twin[h0] == kNoTwin;
+    Index h = h0;
+    do {
+      neighbor.push_back(destination(tris, h));
+      halfedge.push_back(h);
+      sharpness.push_back(halfSharpness[h]);
+      const Index previous = prevInFace(h);
+      if (c.twin[previous] == kNoTwin) {
+        neighbor.push_back(origin(tris, previous));
+        halfedge.push_back(previous);
+        sharpness.push_back(halfSharpness[previous]);
+        break;
+      }
+      h = c.twin[previous];
+    } while (h != h0);
+  }
+  [[nodiscard]] int size() const { return static_cast<int>(neighbor.size()); }
+};
+
+int countSharp(const std::vector<float>& s) {
+  return static_cast<int>(std::count_if(s.begin(), s.end(), [](float x) { return loop::isSharp(x); }));
+}
+
+/// First and last sharp edge (Sdc::Crease::GetSharpEdgePairOfCrease). Precondition: one exists.
+std::array<int, 2> creaseEnds(const std::vector<float>& s) {
+  int first = 0, last = static_cast<int>(s.size()) - 1;
+  while (loop::isSmooth(s[first])) ++first;
+  while (loop::isSmooth(s[last])) --last;
+  return {first, last};
+}
+
+/// Weights of rule `rule` (center, and per ring edge into `ring`) for a vertex with `n`
+/// edges whose sharpness is `s` (Loop's assign{Smooth,Crease,Corner}MaskForVertex). O(n).
+double ruleMask(loop::VertexRule rule, const std::vector<float>& s, const MaskTable& masks, std::vector<double>& ring) {
+  const int n = static_cast<int>(s.size());
+  ring.assign(n, 0.0);
+  if (rule == loop::VertexRule::Smooth || rule == loop::VertexRule::Dart) {
+    const loop::VertexMask m = masks.vertex[n];
+    std::fill(ring.begin(), ring.end(), m.ring);
+    return m.center;
+  }
+  if (rule == loop::VertexRule::Crease) {
+    constexpr loop::CreaseVertexMask crease = loop::creaseVertexMask();
+    const auto [first, last] = creaseEnds(s);
+    ring[first] = ring[last] = crease.creaseEnd;
+    return crease.center;
+  }
+  return loop::cornerVertexMask().center;
+}
+
+/// The refined position of parent vertex v and the child sharpness of its edges
+/// (Sdc::Scheme::ComputeVertexVertexMask with the parent's and the child's rule, blended by
+/// the fractional weight when they differ). Fills ring.childSharpness. O(n).
+Vec3d sharpVertexPoint(const std::vector<Vec3d>& p, Index v, float vertexSharpness, Ring& ring,
+                       const MaskTable& masks, loop::CreaseMethod method) {
+  const int n = ring.size();
+  ring.childSharpness.resize(n);
+  for (int i = 0; i < n; ++i)
+    ring.childSharpness[i] = loop::subdivideEdgeSharpnessAtVertex(ring.sharpness[i], ring.sharpness, method);
+  const float childVertexSharpness = loop::decrementSharpness(vertexSharpness);
+  const loop::VertexRule parentRule = loop::vertexRule(vertexSharpness, countSharp(ring.sharpness));
+  const loop::VertexRule childRule = loop::vertexRule(childVertexSharpness, countSharp(ring.childSharpness));
+  double center = 0.0;
+  if (parentRule == loop::VertexRule::Smooth || parentRule == loop::VertexRule::Dart) {
+    center = ruleMask(loop::VertexRule::Smooth, ring.sharpness, masks, ring.weight);
+  } else {
+    center = ruleMask(parentRule, ring.sharpness, masks, ring.weight);
+    if (childRule != parentRule) {
+      const double childCenter = ruleMask(childRule, ring.childSharpness, masks, ring.childWeight);
+      const double parentWeight = loop::fractionalWeightAtVertex(vertexSharpness, childVertexSharpness, ring.sharpness,
+                                                                 ring.childSharpness, method);
+      const double childWeight = 1.0 - parentWeight;
+      center = parentWeight * center + childWeight * childCenter;
+      for (int i = 0; i < n; ++i) ring.weight[i] = parentWeight * ring.weight[i] + childWeight * ring.childWeight[i];
+    }
+  }
+  Vec3d out = center * p[v];
+  for (int i = 0; i < n; ++i)
+    if (ring.weight[i] != 0.0) out += ring.weight[i] * p[ring.neighbor[i]];
+  return out;
+}
+
+/// One step of the sharp path: child positions (vertex points, then edge points) and the
+/// child's feature state (child half-edges 3 (4f + c) + side as in childTopology).
+/// Cost O(V + F * valence).
+void applySharpRules(const std::vector<Vec3d>& p, const std::vector<Triangle>& tris, const Connectivity& c,
+                     const Sharpness& sharp, const MaskTable& masks, loop::CreaseMethod method,
+                     std::vector<Vec3d>& out, Sharpness& child) {
+  const std::size_t numVertices = p.size(), numEdges = c.edgeHalfedge.size(), numFaces = tris.size();
+  out.resize(numVertices + numEdges);
+  // Child sharpness of the half of edge(h) at origin(h), written by origin(h)'s pass.
+  std::vector<float> childAtOrigin(c.twin.size(), loop::kInfiniteSharpness);
+  child.vertex.assign(numVertices + numEdges, 0.0f);
+  parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {
+    Ring ring;
+    for (std::size_t vv = begin; vv < end; ++vv) {
+      const Index v = static_cast<Index>(vv);
+      child.vertex[v] = loop::decrementSharpness(sharp.vertex[v]);
+      const Index h0 = c.vertexHalfedge[v];
+      if (h0 == kInvalidIndex) {
+        out[v] = p[v];
+        continue;
+      }
+      ring.gather(tris, c, sharp.halfedge, h0);
+      out[v] = sharpVertexPoint(p, v, sharp.vertex[v], ring, masks, method);
+      for (int i = 0; i < ring.size(); ++i)
+        if (origin(tris, ring.halfedge[i]) == v) childAtOrigin[ring.halfedge[i]] = ring.childSharpness[i];
+    }
+  });
+  constexpr loop::EdgeMask smooth = loop::interiorEdgeMask();
+  constexpr loop::EdgeMask crease = loop::creaseEdgeMask();
+  parallelRanges(numEdges, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t e = begin; e < end; ++e) {
+      const Index h = c.edgeHalfedge[e], t = c.twin[h];
+      const Triangle& f = tris[h / 3];
+      const Index k = h % 3;
+      const Vec3d& a = p[f[k]];
+      const Vec3d& b = p[f[(k + 1) % 3]];
+      const float s = sharp.halfedge[h];
+      const bool childCrease =
+          loop::isSharp(childAtOrigin[h]) && (t == kNoTwin || loop::isSharp(childAtOrigin[t]));
+      if (loop::isSharp(s) && childCrease) {  // Sdc: child rule crease -> the sharp rule
+        out[numVertices + e] = crease.endpoint * (a + b);
+        continue;
+      }
+      // t exists: a boundary edge is infinitely sharp, so its children are sharp.
+      const Triangle& g = tris[t / 3];
+      const Vec3d& opposite0 = p[f[(k + 2) % 3]];
+      const Vec3d& opposite1 = p[g[(t % 3 + 2) % 3]];
+      if (loop::isSmooth(s)) {
+        out[numVertices + e] = smooth.endpoint * (a + b) + smooth.opposite * (opposite0 + opposite1);
+        continue;
+      }
+      // Semi-sharp edge whose child is not a crease: blend by the parent's sharpness
+      // (ComputeEdgeVertexMask; Chaikin can leave one child sharp, the weight can exceed 1).
+      const double parentWeight = s;
+      const double childWeight = 1.0 - parentWeight;
+      const double endpoint = parentWeight * 0.5 + childWeight * smooth.endpoint;
+      const double opposite = childWeight * smooth.opposite;
+      out[numVertices + e] = endpoint * a + endpoint * b + opposite * opposite0 + opposite * opposite1;
+    }
+  });
+  child.halfedge.assign(12 * numFaces, 0.0f);
+  parallelRanges(numFaces, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t f = begin; f < end; ++f)
+      for (std::size_t k = 0; k < 3; ++k) {
+        const Index h = static_cast<Index>(3 * f + k), t = c.twin[h];
+        child.halfedge[3 * (4 * f + k) + k] = childAtOrigin[h];
+        child.halfedge[3 * (4 * f + (k + 1) % 3) + k] = t == kNoTwin ? loop::kInfiniteSharpness : childAtOrigin[t];
+      }
+  });
+}
+
+/// Limit position (and, if `normal`, the unit limit normal) of vertex v by the rule of its
+/// level (PrimvarRefiner::Limit: ComputeVertexLimitMask with the level's rule). O(n).
+Vec3d sharpLimit(const std::vector<Vec3d>& p, Index v, float vertexSharpness, const Ring& ring,
+                 const MaskTable& masks, Vec3d* normal) {
+  const int n = ring.size();
+  const loop::VertexRule rule = loop::vertexRule(vertexSharpness, countSharp(ring.sharpness));
+  Vec3d position(0.0), t1(0.0), t2(0.0);
+  if (rule == loop::VertexRule::Smooth || rule == loop::VertexRule::Dart) {
+    const loop::VertexMask m = masks.limit[n];
+    Vec3d sum(0.0);
+    for (int i = 0; i < n; ++i) sum += p[ring.neighbor[i]];
+    position = m.center * p[v] + m.ring * sum;
+    if (normal)
+      for (int k = 0; k < n; ++k) {
+        t1 += masks.tangent0[n][k] * p[ring.neighbor[k]];
+        t2 += masks.tangent1[n][k] * p[ring.neighbor[k]];
+      }
+  } else if (rule == loop::VertexRule::Crease) {
+    constexpr loop::CreaseVertexMask crease = loop::creaseLimitMask();
+    const auto [first, last] = creaseEnds(ring.sharpness);
+    const Vec3d& e0 = p[ring.neighbor[first]];
+    const Vec3d& e1 = p[ring.neighbor[last]];
+    position = crease.center * p[v] + crease.creaseEnd * (e0 + e1);
+    if (normal) {  // assignCreaseLimitTangentMasks
+      t1 = 1.5 * e0 - 1.5 * e1;
+      const int interiorEdges = last - first - 1;
+      if (interiorEdges == 0) {
+        t2 = -6.0 * p[v] + 3.0 * (e0 + e1);
+      } else if (interiorEdges == 1) {
+        t2 = -3.0 * p[v] + 3.0 * p[ring.neighbor[first + 1]];
+      } else if (interiorEdges == 2) {
+        constexpr double kRoot3 = 1.73205080756887729352, kRoot3by2 = kRoot3 * 0.5;
+        t2 = -kRoot3 * p[v] - kRoot3by2 * (e0 + e1) +
+             kRoot3 * (p[ring.neighbor[first + 1]] + p[ring.neighbor[first + 2]]);
+      } else {
+        const double theta = std::numbers::pi / (interiorEdges + 1);
+        t2 = -3.0 * std::sin(theta) * (e0 + e1);
+        const double edgeCoefficient = -3.0 * 2.0 * (std::cos(theta) - 1.0);
+        for (int i = 1; i <= interiorEdges; ++i)
+          t2 += edgeCoefficient * std::sin(i * theta) * p[ring.neighbor[first + i]];
+      }
+    }
+  } else {
+    position = p[v];
+    if (normal) {  // assignCornerLimitTangentMasks: edges 0 and 1
+      t1 = -3.0 * p[v] + 3.0 * p[ring.neighbor[0]];
+      t2 = -3.0 * p[v] + 3.0 * p[ring.neighbor[1]];
+    }
+  }
+  if (normal) {
+    const Vec3d cross = glm::cross(t1, t2);
+    const double length = glm::length(cross);
+    *normal = length > 0.0 ? cross / length : Vec3d(0.0);
+  }
+  return position;
+}
+
+/// The feature state as tags of a mesh (the child of subdivideOnce): sharp non-boundary
+/// edges and sharp vertices, with the resolved settings. O(F + V).
+SubdivisionTags sharpnessTags(const std::vector<Triangle>& tris, const Connectivity& c, const Sharpness& sharp,
+                              const FeatureSettings& settings) {
+  SubdivisionTags tags;
+  tags.interpolateBoundary = settings.edgeAndCorner ? 1 : 2;
+  tags.creaseMethod = settings.method == loop::CreaseMethod::Chaikin ? 1 : 0;
+  for (Index h = 0; h < c.twin.size(); ++h)
+    if (c.twin[h] != kNoTwin && h < c.twin[h] && loop::isSharp(sharp.halfedge[h]))
+      tags.creases.push_back({origin(tris, h), destination(tris, h), sharp.halfedge[h]});
+  for (Index v = 0; v < sharp.vertex.size(); ++v)
+    if (loop::isSharp(sharp.vertex[v])) tags.corners.push_back({v, sharp.vertex[v]});
+  return tags;
+}
+
+/// What refineUniform and subdivideOnce share: level-0 connectivity, the resolved feature
+/// settings, and the level-0 feature state when the sharp path is needed.
+struct Prepared {
+  Connectivity connectivity;
+  FeatureSettings settings;
+  bool sharpPath = false;
+  Sharpness sharpness;
+};
+
+Expected<Prepared> prepare(const TriangleMesh& mesh, bool allowBoundary, BoundaryInterpolation boundary,
+                           CreaseMethodChoice crease) {
+  Expected<FeatureSettings> settings = resolveFeatures(mesh, boundary, crease);
+  if (!settings) return settings.error();
+  // An explicit boundary option overrides the tag, including a refused `none`.
+  Expected<Connectivity> conn = buildConnectivity(mesh, allowBoundary, boundary != BoundaryInterpolation::FromTags);
+  if (!conn) return conn.error();
+  Prepared prepared;
+  prepared.settings = *settings;
+  prepared.connectivity = std::move(*conn);
+  prepared.sharpPath = !mesh.tags.empty() || (prepared.settings.edgeAndCorner && hasBoundary(prepared.connectivity));
+  if (prepared.sharpPath) {
+    Expected<Sharpness> sharp = initialSharpness(mesh, prepared.connectivity, prepared.settings.edgeAndCorner);
+    if (!sharp) return sharp.error();
+    prepared.sharpness = std::move(*sharp);
+  }
+  return prepared;
+}
+
 }  // namespace
 
 Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh, const StepOptions& options) {
-  Expected<Connectivity> conn = buildConnectivity(mesh, options.allowBoundary);
-  if (!conn) return conn.error();
-  const std::uint64_t numEdges = conn->edgeHalfedge.size();
+  Expected<Prepared> prepared = prepare(mesh, options.allowBoundary, options.boundaryInterpolation, options.creaseMethod);
+  if (!prepared) return prepared.error();
+  const Connectivity& conn = prepared->connectivity;
+  const std::uint64_t numEdges = conn.edgeHalfedge.size();
   if (Status s = checkSize(mesh, 4 * mesh.triangles.size(), mesh.positions.size() + numEdges); !s)
     return s.error();
-  const MaskTable masks(maxValenceOf(*conn), false);
+  const MaskTable masks(maxValenceOf(conn), false);
 
   RefinementStep step;
   step.parentVertices = static_cast<Index>(mesh.positions.size());
-  applyRules(mesh.positions, mesh.triangles, *conn, masks, step.child.positions);
-  Connectivity unused;
-  childTopology(mesh.triangles, *conn, step.parentVertices, step.child.triangles, unused, false);
+  Connectivity childConnectivity;
+  if (prepared->sharpPath) {
+    Sharpness childSharpness;
+    applySharpRules(mesh.positions, mesh.triangles, conn, prepared->sharpness, masks, prepared->settings.method,
+                    step.child.positions, childSharpness);
+    childTopology(mesh.triangles, conn, step.parentVertices, step.child.triangles, childConnectivity, true);
+    step.child.tags = sharpnessTags(step.child.triangles, childConnectivity, childSharpness, prepared->settings);
+  } else {
+    applyRules(mesh.positions, mesh.triangles, conn, masks, step.child.positions);
+    childTopology(mesh.triangles, conn, step.parentVertices, step.child.triangles, childConnectivity, false);
+    if (prepared->settings.edgeAndCorner) step.child.tags.interpolateBoundary = 1;
+  }
   step.edgeVertices.resize(numEdges);
   for (std::size_t e = 0; e < numEdges; ++e) {
-    const Index h = conn->edgeHalfedge[e];
+    const Index h = conn.edgeHalfedge[e];
     step.edgeVertices[e] = {origin(mesh.triangles, h), destination(mesh.triangles, h)};
   }
   step.child.sourceName = mesh.sourceName;
@@ -507,8 +875,8 @@ Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh, const StepOptio
 Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOptions& options) {
   if (options.levels < 0)
     return meshError(mesh, "", "the number of levels must be >= 0 (got " + std::to_string(options.levels) + ")");
-  Expected<Connectivity> conn = buildConnectivity(mesh, options.allowBoundary);
-  if (!conn) return conn.error();
+  Expected<Prepared> prepared = prepare(mesh, options.allowBoundary, options.boundaryInterpolation, options.creaseMethod);
+  if (!prepared) return prepared.error();
   {
     // F_L = 4^L F; level l adds E_l = (3 F_l + B_l) / 2 <= 3 F_l vertices, and
     // sum_{l<L} 3 F_l = F_L - F bounds V_L - V.
@@ -517,23 +885,37 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
     const std::uint64_t vertices = mesh.positions.size() + (faces - mesh.triangles.size());
     if (Status s = checkSize(mesh, faces, vertices); !s) return s.error();
   }
-  const MaskTable masks(maxValenceOf(*conn), options.computeNormals);
+  const bool sharpPath = prepared->sharpPath;
+  const MaskTable masks(maxValenceOf(prepared->connectivity), options.computeNormals);
   // Without normals the limit of the last level comes from the level before it (see
-  // limitFromParent), so the last level needs no connectivity at all.
-  const bool limitFromParentLevel = options.projectToLimit && !options.computeNormals && options.levels > 0;
-  const bool needFinalTwins = options.computeNormals || (options.projectToLimit && !limitFromParentLevel);
+  // limitFromParent), so the last level needs no connectivity at all. Not on the sharp path:
+  // there a vertex's rule can change in the last step.
+  const bool limitFromParentLevel =
+      !sharpPath && options.projectToLimit && !options.computeNormals && options.levels > 0;
+  const bool needFinalTwins = sharpPath || options.computeNormals || (options.projectToLimit && !limitFromParentLevel);
 
   // Level 0 is the input itself; copy only what later levels overwrite.
   Level current;
   current.positions = mesh.positions;
   current.triangles = mesh.triangles;
-  current.connectivity = std::move(*conn);
+  current.connectivity = std::move(prepared->connectivity);
+  Sharpness sharpness = std::move(prepared->sharpness);
   std::vector<Vec3d> limit;
   for (int l = 0; l < options.levels; ++l) {
     const bool last = l + 1 == options.levels;
     Level next;
-    refineLevel(current, masks, last ? needFinalTwins : true, !last, next);
-    if (last && limitFromParentLevel) limitFromParent(current, next.positions, masks, limit);
+    if (sharpPath) {
+      Sharpness childSharpness;
+      applySharpRules(current.positions, current.triangles, current.connectivity, sharpness, masks,
+                      prepared->settings.method, next.positions, childSharpness);
+      childTopology(current.triangles, current.connectivity, static_cast<Index>(current.positions.size()),
+                    next.triangles, next.connectivity, true);
+      if (!last) numberEdges(next.connectivity);
+      sharpness = std::move(childSharpness);
+    } else {
+      refineLevel(current, masks, last ? needFinalTwins : true, !last, next);
+      if (last && limitFromParentLevel) limitFromParent(current, next.positions, masks, limit);
+    }
     current = std::move(next);
   }
 
@@ -542,6 +924,28 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
   out.triangles = std::move(current.triangles);
   const Connectivity& c = current.connectivity;
   const std::size_t numVertices = current.positions.size();
+  if (sharpPath) {
+    if (options.computeNormals) out.normals.assign(numVertices, Vec3d(0.0));
+    if (options.projectToLimit) out.positions.resize(numVertices);
+    if (options.computeNormals || options.projectToLimit)
+      parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {
+        Ring ring;
+        for (std::size_t vv = begin; vv < end; ++vv) {
+          const Index v = static_cast<Index>(vv);
+          const Index h0 = c.vertexHalfedge[v];
+          if (h0 == kInvalidIndex) {
+            if (options.projectToLimit) out.positions[v] = current.positions[v];
+            continue;
+          }
+          ring.gather(out.triangles, c, sharpness.halfedge, h0);
+          const Vec3d position = sharpLimit(current.positions, v, sharpness.vertex[v], ring, masks,
+                                            options.computeNormals ? &out.normals[v] : nullptr);
+          if (options.projectToLimit) out.positions[v] = position;
+        }
+      });
+    if (!options.projectToLimit) out.positions = std::move(current.positions);
+    return out;
+  }
   if (options.computeNormals) {
     out.normals.resize(numVertices);
     parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {

@@ -54,7 +54,9 @@ Osd::Sdc::Options schemeOptions(const SubdivisionTags& tags) {
   Osd::Sdc::Options options;
   switch (tags.interpolateBoundary) {
     case 0: options.SetVtxBoundaryInterpolation(Osd::Sdc::Options::VTX_BOUNDARY_NONE); break;
-    case 2: options.SetVtxBoundaryInterpolation(Osd::Sdc::Options::VTX_BOUNDARY_EDGE_AND_CORNER); break;
+    // OpenSubdiv's shape format (regression/common/far_utils.h GetSdcOptions): 1 is
+    // EDGE_AND_CORNER, 2 EDGE_ONLY.
+    case 1: options.SetVtxBoundaryInterpolation(Osd::Sdc::Options::VTX_BOUNDARY_EDGE_AND_CORNER); break;
     default: options.SetVtxBoundaryInterpolation(Osd::Sdc::Options::VTX_BOUNDARY_EDGE_ONLY); break;
   }
   options.SetCreasingMethod(tags.creaseMethod == 1 ? Osd::Sdc::Options::CREASE_CHAIKIN

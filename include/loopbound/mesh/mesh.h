@@ -29,9 +29,9 @@ struct SubdivisionTags {
   std::vector<VertexSharpness> corners;
   /// Holds the raw tag value m as read. In OpenSubdiv's shape format (RenderMan
   /// convention; regression/common/far_utils.h GetSdcOptions) m = 1 means
-  /// Sdc::Options::VTX_BOUNDARY_EDGE_AND_CORNER and m = 2 VTX_BOUNDARY_EDGE_ONLY, the
-  /// reverse of the trailing comment below; m = 0 is VTX_BOUNDARY_NONE.
-  int interpolateBoundary = -1;  ///< `t interpolateboundary 1/0/0 m`: 0 none, 1 edge-only, 2 edge-and-corner
+  /// Sdc::Options::VTX_BOUNDARY_EDGE_AND_CORNER and m = 2 VTX_BOUNDARY_EDGE_ONLY;
+  /// m = 0 is VTX_BOUNDARY_NONE.
+  int interpolateBoundary = -1;  ///< `t interpolateboundary 1/0/0 m`: 0 none, 1 edge-and-corner, 2 edge-only
   int creaseMethod = -1;         ///< `t creasemethod`: 0 uniform, 1 chaikin
 
   [[nodiscard]] bool empty() const { return creases.empty() && corners.empty(); }

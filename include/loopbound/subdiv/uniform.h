@@ -15,12 +15,23 @@
 //
 // Vertices that no face uses are kept where they are (as OpenSubdiv does), normal zero.
 //
-// Scope (issue 2): untagged, manifold, consistently oriented meshes; closed unless
-// allowBoundary is set. Boundaries follow OpenSubdiv's VTX_BOUNDARY_EDGE_ONLY (boundary edges
+// Scope: manifold, consistently oriented meshes; closed unless allowBoundary is set.
+// Boundaries follow OpenSubdiv's VTX_BOUNDARY_EDGE_ONLY by default (boundary edges
 // infinitely sharp: edge midpoint (1/2, 1/2), every boundary vertex a crease vertex
-// (3/4, 1/8, 1/8), crease limit (2/3, 1/6, 1/6) and crease tangent masks); opt-in until the
-// rest of the pipeline handles open meshes (issue 5). Crease/corner tags (issue 5) and, by
-// default, boundaries are refused with an InputError naming the first tag or boundary edge.
+// (3/4, 1/8, 1/8), crease limit (2/3, 1/6, 1/6) and crease tangent masks) or
+// VTX_BOUNDARY_EDGE_AND_CORNER (boundary vertices of one face are corners). Crease and corner
+// tags (issue 5): any sharpness (>= 10 infinitely sharp), semi-sharp decay per level with the
+// uniform or Chaikin method, vertex rules smooth/dart/crease/corner by the number of sharp
+// edges, and the fractional blend of the parent's and the child's vertex masks when a
+// feature decays (OpenSubdiv's Sdc::Scheme::ComputeVertexVertexMask / ComputeEdgeVertexMask);
+// limit positions and normals use the rule of the last level (PrimvarRefiner::Limit).
+// Boundaries stay opt-in (the adaptive refiner does not handle them yet); a tag naming a
+// missing edge or vertex, or a non-finite sharpness, is an InputError naming the tag.
+//
+// Normals at interior crease and corner vertices are one-sided: OpenSubdiv's crease tangent
+// masks take the side between the two crease ends in the vertex's edge order, and its corner
+// masks edges 0 and 1; our edge order starts at the vertex's smallest outgoing half-edge
+// (at level 0 that is OpenSubdiv's order; see tests/test_creases.cpp for what is compared).
 #pragma once
 
 #include <array>
@@ -42,17 +53,31 @@ struct RefinementStep {
   Index parentVertices = 0;
 };
 
-/// One Loop subdivision step of a closed manifold untagged triangle mesh.
+/// One Loop subdivision step of a manifold triangle mesh (closed, or open if allowed), with
+/// its crease and corner tags (mesh.tags: sharpness per edge and vertex, decayed per level as
+/// OpenSubdiv does; see crease_rules.h). The child mesh carries the child level's tags
+/// (decayed sharpness of its sharp non-boundary edges and sharp vertices, and the resolved
+/// boundary interpolation and crease method), so repeated calls equal refineUniform.
 /// Precondition: none beyond the type (the mesh is checked: out-of-range or repeated
 /// indices, boundary edges (unless allowed), non-manifold edges and vertices, inconsistent orientation,
 /// tags, and 32-bit index overflow are InputErrors naming the element, never aborts).
 /// Cost O(V + F * valence) for the topology pass plus O(V + E + F) for the rules;
 /// parallel over vertices, edges and faces (TBB) for large meshes.
+/// Sdc::Options::VtxBoundaryInterpolation. FromTags reads the mesh's `t interpolateboundary`
+/// (OpenSubdiv's shape format: 1 EDGE_AND_CORNER, 2 EDGE_ONLY, absent EDGE_ONLY; 0 NONE is
+/// refused on open meshes: OpenSubdiv turns those faces into holes, which we do not model).
+enum class BoundaryInterpolation { FromTags, EdgeOnly, EdgeAndCorner };
+
+/// Sdc::Options::CreasingMethod. FromTags reads `t creasemethod` (absent: uniform).
+enum class CreaseMethodChoice { FromTags, Uniform, Chaikin };
+
 struct StepOptions {
-  /// Refine open meshes with OpenSubdiv's VTX_BOUNDARY_EDGE_ONLY boundary rules instead of
-  /// refusing them (tested against Far like the closed case). An open mesh whose tags ask for
-  /// another boundary interpolation (`t interpolateboundary` 0 or 2) is still an InputError.
+  /// Refine open meshes with OpenSubdiv's boundary rules (boundary edges infinitely sharp;
+  /// with EDGE_AND_CORNER also every boundary vertex with a single face is a corner) instead
+  /// of refusing them (tested against Far like the closed case).
   bool allowBoundary = false;
+  BoundaryInterpolation boundaryInterpolation = BoundaryInterpolation::FromTags;
+  CreaseMethodChoice creaseMethod = CreaseMethodChoice::FromTags;
 };
 
 Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh, const StepOptions& options = {});
@@ -62,6 +87,8 @@ struct UniformOptions {
   bool projectToLimit = true;   ///< move every output vertex to its limit position
   bool computeNormals = false;  ///< fill `normals` with unit limit normals (tangent masks)
   bool allowBoundary = false;   ///< as StepOptions::allowBoundary
+  BoundaryInterpolation boundaryInterpolation = BoundaryInterpolation::FromTags;
+  CreaseMethodChoice creaseMethod = CreaseMethodChoice::FromTags;
 };
 
 /// `options.levels` Loop steps, then (optionally) limit positions and limit normals of the
