@@ -340,8 +340,8 @@ TEST(Uniform, RefusesBoundariesAndBadTagsNamingTheElement) {
 
   TriangleMesh badCrease = octahedron();
   badCrease.tags.creases.push_back({0, 2, 2.0f});
-  badCrease.tags.creases.push_back({0, 5, 2.0f});  // 0 and 5 are opposite: no edge
-  expectRefused(badCrease, "crease tag 1 on edge (0, 5): the tag names no edge of the mesh");
+  badCrease.tags.creases.push_back({0, 1, 2.0f});  // 0 and 1 are opposite: no edge
+  expectRefused(badCrease, "crease tag 1 on edge (0, 1): the tag names no edge of the mesh");
 
   TriangleMesh nanCrease = octahedron();
   nanCrease.tags.creases.push_back({0, 2, NAN});
