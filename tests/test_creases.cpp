@@ -1,6 +1,7 @@
 // Creases, corners and boundary interpolation in uniform refinement against OpenSubdiv Far
 // (issue 5): refined positions (PrimvarRefiner::Interpolate) and limit positions
-// (PrimvarRefiner::Limit) to 1e-12 of the bounding-box diagonal at levels 1..4, on the
+// (PrimvarRefiner::Limit, positions and normals) to 1e-12 of the bounding-box diagonal at
+// levels 1..4, on the
 // bundled meshes with tags added here (infinitely sharp, semi-sharp 0.5 / 1.5 / 3 and
 // fractional sharpness, semi-sharp corners, both crease methods, EDGE_AND_CORNER boundaries)
 // and on data/open/*.obj. The reference is Far itself (verify::compareUniformWithOsd passes
@@ -50,8 +51,7 @@ struct Worst {
   double refined = 0.0, limit = 0.0, scaledNormal = 0.0;
 };
 
-/// Refined and limit positions equal Far's at levels 1..levels. Normals are measured and
-/// returned (see the normal tests below for which vertices they must match at).
+/// Refined and limit positions and limit normals equal Far's at levels 1..levels.
 Worst expectMatchesOpenSubdiv(const TriangleMesh& mesh, int levels, const std::string& name) {
   SCOPED_TRACE(name);
   const double diag = boundingBoxDiagonal(mesh);
@@ -65,6 +65,9 @@ Worst expectMatchesOpenSubdiv(const TriangleMesh& mesh, int levels, const std::s
     EXPECT_EQ(c.topologyProblem, "");
     EXPECT_LE(c.maxRefinedError, kRelativeTolerance * diag);
     EXPECT_LE(c.maxLimitError, kRelativeTolerance * diag);
+    // One-sided normals at interior crease and corner vertices too: our edge order follows
+    // Far's (see uniform.h).
+    EXPECT_LE(c.maxScaledNormalError, kRelativeTolerance * diag);
     worst.refined = std::max(worst.refined, c.maxRefinedError / diag);
     worst.limit = std::max(worst.limit, c.maxLimitError / diag);
     worst.scaledNormal = std::max(worst.scaledNormal, c.maxScaledNormalError / diag);

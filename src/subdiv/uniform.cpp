@@ -738,6 +738,27 @@ void applySharpRules(const std::vector<Vec3d>& p, const std::vector<Triangle>& t
   });
 }
 
+/// OpenSubdiv's first edge of every child vertex, as an outgoing child half-edge. Far orders
+/// a vertex's edges from a fixed first one (Vtr::TriRefinement::populateVertexEdgesFrom*):
+/// a vertex child keeps its parent's first edge (its child half), the midpoint of an edge
+/// starts with the half towards the edge's second vertex in the edge's first face, which is
+/// always the face of lower index (our owner half-edge h < twin(h)); at level 0 the first
+/// edge leaves the vertex in its lowest-index face (Level::orderVertexFacesAndEdges), i.e.
+/// vertexHalfedge. Crease and corner tangent masks depend on this order. O(V + E).
+std::vector<Index> childEdgeOrderStart(const Connectivity& parent, const std::vector<Index>& parentStart) {
+  const std::size_t numVertices = parentStart.size(), numEdges = parent.edgeHalfedge.size();
+  std::vector<Index> start(numVertices + numEdges);
+  for (std::size_t v = 0; v < numVertices; ++v) {
+    const Index h = parentStart[v];
+    start[v] = h == kInvalidIndex ? kInvalidIndex : 3 * (4 * (h / 3) + h % 3) + h % 3;
+  }
+  for (std::size_t e = 0; e < numEdges; ++e) {
+    const Index h = parent.edgeHalfedge[e], k = h % 3;
+    start[numVertices + e] = 3 * (4 * (h / 3) + (k + 1) % 3) + k;
+  }
+  return start;
+}
+
 /// Limit position (and, if `normal`, the unit limit normal) of vertex v by the rule of its
 /// level (PrimvarRefiner::Limit: ComputeVertexLimitMask with the level's rule). O(n).
 Vec3d sharpLimit(const std::vector<Vec3d>& p, Index v, float vertexSharpness, const Ring& ring,
@@ -900,6 +921,8 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
   current.triangles = mesh.triangles;
   current.connectivity = std::move(prepared->connectivity);
   Sharpness sharpness = std::move(prepared->sharpness);
+  std::vector<Index> edgeOrderStart;  // sharp path: OpenSubdiv's first edge per vertex
+  if (sharpPath) edgeOrderStart = current.connectivity.vertexHalfedge;
   std::vector<Vec3d> limit;
   for (int l = 0; l < options.levels; ++l) {
     const bool last = l + 1 == options.levels;
@@ -912,6 +935,7 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
                     next.triangles, next.connectivity, true);
       if (!last) numberEdges(next.connectivity);
       sharpness = std::move(childSharpness);
+      edgeOrderStart = childEdgeOrderStart(current.connectivity, edgeOrderStart);
     } else {
       refineLevel(current, masks, last ? needFinalTwins : true, !last, next);
       if (last && limitFromParentLevel) limitFromParent(current, next.positions, masks, limit);
@@ -937,7 +961,9 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
             if (options.projectToLimit) out.positions[v] = current.positions[v];
             continue;
           }
-          ring.gather(out.triangles, c, sharpness.halfedge, h0);
+          // A boundary vertex's order is fixed (outgoing boundary edge first); an interior one
+          // starts where OpenSubdiv's does, for its one-sided crease and corner tangents.
+          ring.gather(out.triangles, c, sharpness.halfedge, c.twin[h0] == kNoTwin ? h0 : edgeOrderStart[v]);
           const Vec3d position = sharpLimit(current.positions, v, sharpness.vertex[v], ring, masks,
                                             options.computeNormals ? &out.normals[v] : nullptr);
           if (options.projectToLimit) out.positions[v] = position;

@@ -30,8 +30,8 @@
 //
 // Normals at interior crease and corner vertices are one-sided: OpenSubdiv's crease tangent
 // masks take the side between the two crease ends in the vertex's edge order, and its corner
-// masks edges 0 and 1; our edge order starts at the vertex's smallest outgoing half-edge
-// (at level 0 that is OpenSubdiv's order; see tests/test_creases.cpp for what is compared).
+// masks edges 0 and 1. We track OpenSubdiv's first edge of every vertex through the levels
+// (Vtr's child edge order), so these normals equal Far's too (tests/test_creases.cpp).
 #pragma once
 
 #include <array>
