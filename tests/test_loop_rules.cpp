@@ -18,6 +18,7 @@
 #pragma GCC diagnostic pop
 #endif
 
+#include "loopbound/subdiv/crease_rules.h"
 #include "loopbound/subdiv/loop_rules.h"
 
 namespace {
@@ -188,6 +189,89 @@ TEST(LoopRules, CreaseAndCornerMasksMatchSdc) {
     EXPECT_NEAR(loop::cornerVertexMask().center, cornerMask.VertexWeight(0), kTolerance);
     for (int i = 0; i < cornerMask.GetNumEdgeWeights(); ++i)
       EXPECT_NEAR(loop::cornerVertexMask().ring, cornerMask.EdgeWeight(i), kTolerance);
+  }
+}
+
+// ---- crease_rules.h against Sdc::Crease, bit for bit (float, OpenSubdiv's order) ----
+
+Sdc::Crease sdcCrease(loop::CreaseMethod method) {
+  Sdc::Options options;
+  options.SetCreasingMethod(method == loop::CreaseMethod::Chaikin ? Sdc::Options::CREASE_CHAIKIN
+                                                                  : Sdc::Options::CREASE_UNIFORM);
+  return Sdc::Crease(options);
+}
+
+/// Sharpness values that exercise every branch: smooth, negative, tiny, exactly 1, around
+/// integers, fractional, infinite and beyond.
+const std::vector<float> kSharpness = {-1.0f, 0.0f, 1e-6f, 0.25f, 0.5f, 0.999f, 1.0f, 1.001f, 1.5f,
+                                       2.0f,  2.3f, 3.0f, 4.75f, 9.5f, 9.99f, 10.0f, 12.0f};
+
+TEST(CreaseRules, ClassificationAndDecayEqualSdc) {
+  const Sdc::Crease sdc = sdcCrease(loop::CreaseMethod::Uniform);
+  for (float s : kSharpness) {
+    EXPECT_EQ(loop::isSmooth(s), Sdc::Crease::IsSmooth(s)) << s;
+    EXPECT_EQ(loop::isSharp(s), Sdc::Crease::IsSharp(s)) << s;
+    EXPECT_EQ(loop::isInfinite(s), Sdc::Crease::IsInfinite(s)) << s;
+    EXPECT_EQ(loop::isSemiSharp(s), Sdc::Crease::IsSemiSharp(s)) << s;
+    EXPECT_EQ(loop::decrementSharpness(s), sdc.SubdivideUniformSharpness(s)) << s;
+    EXPECT_EQ(loop::decrementSharpness(s), sdc.SubdivideVertexSharpness(s)) << s;
+  }
+  EXPECT_EQ(loop::kInfiniteSharpness, Sdc::Crease::SHARPNESS_INFINITE);
+}
+
+TEST(CreaseRules, VertexRuleEqualsSdc) {
+  const Sdc::Crease sdc = sdcCrease(loop::CreaseMethod::Uniform);
+  for (float vertexSharpness : {0.0f, -0.5f, 0.5f, 10.0f})
+    for (int sharpEdges = 0; sharpEdges <= 6; ++sharpEdges)
+      EXPECT_EQ(static_cast<int>(loop::vertexRule(vertexSharpness, sharpEdges)),
+                static_cast<int>(sdc.DetermineVertexVertexRule(vertexSharpness, sharpEdges)))
+          << vertexSharpness << " " << sharpEdges;
+}
+
+/// Deterministic sharpness patterns around a vertex of n edges.
+std::vector<std::vector<float>> sharpnessPatterns(int n) {
+  std::vector<std::vector<float>> patterns;
+  for (std::size_t seed = 0; seed < 40; ++seed) {
+    std::vector<float> p(n);
+    for (int i = 0; i < n; ++i) {
+      const std::size_t pick = (seed * 7 + static_cast<std::size_t>(i) * (seed % 5 + 3)) % (kSharpness.size() + 4);
+      p[i] = pick < kSharpness.size() ? kSharpness[pick] : 0.0f;  // smooth edges are common
+    }
+    patterns.push_back(p);
+  }
+  return patterns;
+}
+
+TEST(CreaseRules, EdgeSharpnessDecayEqualsSdcForBothMethods) {
+  for (loop::CreaseMethod method : {loop::CreaseMethod::Uniform, loop::CreaseMethod::Chaikin}) {
+    const Sdc::Crease sdc = sdcCrease(method);
+    for (int n = 1; n <= 9; ++n)
+      for (const std::vector<float>& around : sharpnessPatterns(n)) {
+        std::vector<float> children(n);
+        sdc.SubdivideEdgeSharpnessesAroundVertex(n, around.data(), children.data());
+        for (int i = 0; i < n; ++i) {
+          const float ours = loop::subdivideEdgeSharpnessAtVertex(around[i], around, method);
+          EXPECT_EQ(ours, sdc.SubdivideEdgeSharpnessAtVertex(around[i], n, around.data())) << n << " " << i;
+          EXPECT_EQ(ours, children[i]) << "around-vertex form, n " << n << " edge " << i;
+        }
+      }
+  }
+}
+
+TEST(CreaseRules, FractionalWeightEqualsSdcForBothMethods) {
+  for (loop::CreaseMethod method : {loop::CreaseMethod::Uniform, loop::CreaseMethod::Chaikin}) {
+    const Sdc::Crease sdc = sdcCrease(method);
+    for (int n = 2; n <= 8; ++n)
+      for (const std::vector<float>& parent : sharpnessPatterns(n)) {
+        std::vector<float> child(n);
+        sdc.SubdivideEdgeSharpnessesAroundVertex(n, parent.data(), child.data());
+        for (float vertexSharpness : {0.0f, 0.5f, 1.0f, 1.5f, 10.0f}) {
+          const float childVertex = sdc.SubdivideVertexSharpness(vertexSharpness);
+          EXPECT_EQ(loop::fractionalWeightAtVertex(vertexSharpness, childVertex, parent, child, method),
+                    sdc.ComputeFractionalWeightAtVertex(vertexSharpness, childVertex, n, parent.data(), child.data()))
+              << n << " " << vertexSharpness;
+        }
+      }
   }
 }
 
