@@ -213,13 +213,23 @@ TEST_F(CliTest, BadObjNamesTheLine) {
   EXPECT_EQ(listDir(), std::vector<std::string>{"bad.obj"});
 }
 
-TEST_F(CliTest, OpenMeshIsRefusedNotRefinedWrongly) {
-  // Boundaries are not supported by `uniform` yet (issue 5): a clear error, no output.
-  RunResult result = run({"uniform", (kData / "open" / "strip.obj").string(), "-o",
-                          (dir_ / "out.obj").string(), "-l", "1"});
-  EXPECT_EQ(result.exitCode, 2) << result.err;
-  EXPECT_NE(result.err.find("strip.obj"), std::string::npos) << result.err;
-  EXPECT_TRUE(listDir().empty());
+TEST_F(CliTest, UniformRefinesOpenAndTaggedMeshesButRefusesNonManifoldOnes) {
+  // Open and creased meshes get OpenSubdiv's boundary and crease rules (issue 5; compared
+  // with Far in tests/test_creases.cpp); 4^2 triangles per input triangle at level 2.
+  for (const char* name : {"strip.obj", "cube_semisharp.obj"}) {
+    const fs::path output = dir_ / (std::string("out_") + name);
+    RunResult result = run({"uniform", (kData / "open" / name).string(), "-o", output.string(), "-l", "2",
+                            "--boundary", "edge-and-corner", "--crease-method", "chaikin"});
+    EXPECT_EQ(result.exitCode, 0) << result.err;
+    EXPECT_EQ(parseObj(readFile(output)).faces.size(), 16 * parseObj(readFile(kData / "open" / name)).faces.size());
+  }
+  // Three faces on one edge: a clear error naming the edge, no output.
+  const fs::path fan = dir_ / "fan.obj";
+  writeFile(fan, "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n");
+  RunResult refused = run({"uniform", fan.string(), "-o", (dir_ / "out.obj").string(), "-l", "1"});
+  EXPECT_EQ(refused.exitCode, 2) << refused.err;
+  EXPECT_NE(refused.err.find("non-manifold"), std::string::npos) << refused.err;
+  EXPECT_FALSE(fs::exists(dir_ / "out.obj"));
 }
 
 // ---------------------------------------------------------------------------------------------

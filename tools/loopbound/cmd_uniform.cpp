@@ -1,5 +1,6 @@
-// `loopbound uniform IN -o OUT --levels L [--no-limit] [--normals]`: read, validate, refine
-// uniformly with Loop's rules (subdiv/uniform.h, identical to OpenSubdiv), write. Prints
+// `loopbound uniform IN -o OUT --levels L [--no-limit] [--normals] [--boundary B]
+// [--crease-method M]`: read, validate, refine uniformly with Loop's rules (subdiv/uniform.h,
+// identical to OpenSubdiv, with boundaries, creases and corners), write. Prints
 // the triangle count and the times to stderr. No error bound is claimed for the output.
 #include <cstdio>
 #include <memory>
@@ -22,6 +23,8 @@ struct UniformCommandOptions {
   int levels = 1;
   bool noLimit = false;
   bool normals = false;
+  std::string boundary = "tags";  ///< tags | edge-only | edge-and-corner
+  std::string creaseMethod = "tags";  ///< tags | uniform | chaikin
 };
 
 int runUniform(const UniformCommandOptions& options) {
@@ -42,6 +45,15 @@ int runUniform(const UniformCommandOptions& options) {
   uniform.levels = options.levels;
   uniform.projectToLimit = !options.noLimit;
   uniform.computeNormals = options.normals;
+  // Open and tagged meshes get OpenSubdiv's boundary and crease rules (readValidInput has
+  // already refused non-manifold, inconsistently oriented and badly tagged input).
+  uniform.allowBoundary = true;
+  uniform.boundaryInterpolation = options.boundary == "edge-only"         ? subdiv::BoundaryInterpolation::EdgeOnly
+                                  : options.boundary == "edge-and-corner" ? subdiv::BoundaryInterpolation::EdgeAndCorner
+                                                                          : subdiv::BoundaryInterpolation::FromTags;
+  uniform.creaseMethod = options.creaseMethod == "uniform"   ? subdiv::CreaseMethodChoice::Uniform
+                         : options.creaseMethod == "chaikin" ? subdiv::CreaseMethodChoice::Chaikin
+                                                             : subdiv::CreaseMethodChoice::FromTags;
   Expected<TriangleMesh> refined = subdiv::refineUniform(*input, uniform);
   if (!refined) return reportInputError(refined.error());
   const double refineSeconds = refineTime.seconds();
@@ -79,6 +91,15 @@ Command registerUniform(CLI::App& parent) {
   command->add_flag("--no-limit", options->noLimit,
                     "Keep the refined control points instead of projecting them to the limit");
   command->add_flag("--normals", options->normals, "Write unit limit-surface normals");
+  command
+      ->add_option("--boundary", options->boundary,
+                   "Boundary interpolation: 'tags' (t interpolateboundary; default edge-only), 'edge-only', "
+                   "'edge-and-corner'")
+      ->check(CLI::IsMember({"tags", "edge-only", "edge-and-corner"}));
+  command
+      ->add_option("--crease-method", options->creaseMethod,
+                   "Semi-sharp crease decay: 'tags' (t creasemethod; default uniform), 'uniform', 'chaikin'")
+      ->check(CLI::IsMember({"tags", "uniform", "chaikin"}));
   return {command, [options] { return runUniform(*options); }};
 }
 
