@@ -414,15 +414,21 @@ template <int kBlocks, int kColumns>
   if (rows == 4 * kBlocks) {
     // Rows 4b..4b+3 as 12 consecutive doubles x y z x | y z x y | z x y z: a 4 x 3
     // transpose by six two-input shuffles (pure data movement).
+#if defined(__clang__)
+#define LOOPBOUND_SHUFFLE(a, b, i, j, k, l) __builtin_shufflevector(a, b, i, j, k, l)
+#else
     using Mask = std::int64_t __attribute__((vector_size(32)));
+#define LOOPBOUND_SHUFFLE(a, b, i, j, k, l) __builtin_shuffle(a, b, Mask{i, j, k, l})
+#endif
     double* o = &out[0].x;
     for (int b = 0; b < kBlocks; ++b) {
-      const DenseLanes t0 = __builtin_shuffle(ax[b], ay[b], Mask{0, 4, 1, 5});  // x0 y0 x1 y1
-      const DenseLanes t1 = __builtin_shuffle(ay[b], az[b], Mask{1, 5, 2, 6});  // y1 z1 y2 z2
-      const DenseLanes t2 = __builtin_shuffle(ax[b], ay[b], Mask{3, 7, 2, 6});  // x3 y3 x2 y2
-      const DenseLanes o0 = __builtin_shuffle(t0, az[b], Mask{0, 1, 4, 2});     // x0 y0 z0 x1
-      const DenseLanes o1 = __builtin_shuffle(t1, ax[b], Mask{0, 1, 6, 2});     // y1 z1 x2 y2
-      const DenseLanes o2 = __builtin_shuffle(t2, az[b], Mask{6, 0, 1, 7});     // z2 x3 y3 z3
+      const DenseLanes t0 = LOOPBOUND_SHUFFLE(ax[b], ay[b], 0, 4, 1, 5);  // x0 y0 x1 y1
+      const DenseLanes t1 = LOOPBOUND_SHUFFLE(ay[b], az[b], 1, 5, 2, 6);  // y1 z1 y2 z2
+      const DenseLanes t2 = LOOPBOUND_SHUFFLE(ax[b], ay[b], 3, 7, 2, 6);  // x3 y3 x2 y2
+      const DenseLanes o0 = LOOPBOUND_SHUFFLE(t0, az[b], 0, 1, 4, 2);     // x0 y0 z0 x1
+      const DenseLanes o1 = LOOPBOUND_SHUFFLE(t1, ax[b], 0, 1, 6, 2);     // y1 z1 x2 y2
+      const DenseLanes o2 = LOOPBOUND_SHUFFLE(t2, az[b], 6, 0, 1, 7);     // z2 x3 y3 z3
+#undef LOOPBOUND_SHUFFLE
       std::memcpy(o + 12 * b, &o0, sizeof o0);
       std::memcpy(o + 12 * b + 4, &o1, sizeof o1);
       std::memcpy(o + 12 * b + 8, &o2, sizeof o2);
