@@ -101,6 +101,7 @@ struct TableConstants {
   double lipschitzSum = 0.0;
   double domainExtent = 0.0;
   double inverseV2 = 0.0;  ///< fl(1 / v2), the same double the per-call division gave
+  bool layoutChecked = false;  ///< v0 = (0, 0), v1 = (1, 0) verified (generated tables)
 };
 
 /// O(m). Two accumulators for W; the order is fixed, so the result is reproducible.
@@ -137,7 +138,13 @@ TableConstants computeTableConstants(const ValenceTable& table) {
       for (int v = kMinValence; v <= kMaxValence; ++v) {
         address[0][v] = findValenceTable(Parametrization::Exact, v);
         address[1][v] = findValenceTable(Parametrization::Uniform, v);
-        for (int p = 0; p < 2; ++p) value[p][v] = computeTableConstants(*address[p][v]);
+        for (int p = 0; p < 2; ++p) {
+          const ValenceTable& t = *address[p][v];
+          LOOPBOUND_CHECK(t.domainU[0] == 0.0 && t.domainV[0] == 0.0 && t.domainU[1] == 1.0 &&
+                          t.domainV[1] == 0.0);
+          value[p][v] = computeTableConstants(t);
+          value[p][v].layoutChecked = true;
+        }
       }
     }
   };
@@ -161,14 +168,16 @@ template <int kPoints, class Net>
   const double* dv = table.domainV;
   const double* dmax = table.deviationMax;
   const double* dmin = table.deviationMin;
-  // The choice of l below needs v0 = (0, 0) and v1 = (1, 0) exactly (tables.h layout).
-  LOOPBOUND_CHECK(du[0] == 0.0 && dv[0] == 0.0 && du[1] == 1.0 && dv[1] == 0.0);
-  const double u2 = du[2];
-
-  // x0, the linear part (a1, a2) of l, and B (extent), all lane-wise per coordinate.
   // W, D and 1 / v2 depend on the table only: precomputed once per generated table (the
   // same operations, hence the same doubles, as for any other table).
   const TableConstants constants = tableConstants(table);
+  // The choice of l below needs v0 = (0, 0) and v1 = (1, 0) exactly (tables.h layout);
+  // checked once per generated table (they are immutable), per call for any other.
+  LOOPBOUND_CHECK(constants.layoutChecked ||
+                  (du[0] == 0.0 && dv[0] == 0.0 && du[1] == 1.0 && dv[1] == 0.0));
+  const double u2 = du[2];
+
+  // x0, the linear part (a1, a2) of l, and B (extent), all lane-wise per coordinate.
   const Lanes x0 = point(0);
   const Lanes a1 = point(1) - x0;
   const Lanes e2 = point(2) - x0;
