@@ -152,6 +152,18 @@ TEST(Creases, ChaikinCreaseMethodMatchesOpenSubdiv) {
   if (!subdiv::subdivideOnce(curve).ok()) curve.tags.creases.pop_back();
   curve.tags.creaseMethod = 1;
   expectMatchesOpenSubdiv(curve, 4, "icosahedron, crease curve, Chaikin");
+  // Chaikin can leave only one half of an edge sharp (here 1.2 next to 0.1: 0.75 * 1.2 +
+  // 0.25 * 0.1 - 1 < 0 at that end, 1.2 - 1 = 0.2 at the other, where it is the only
+  // semi-sharp edge); the midpoint is then a dart and OpenSubdiv blends the edge masks with
+  // weight 1.2 > 1, i.e. a negative opposite-vertex weight 1/8 (1 - 1.2)
+  // (Sdc::Scheme::ComputeEdgeVertexMask). Reproduced exactly:
+  TriangleMesh negative = withCreaseCurve(bundled("valence_6.obj"), 0, 2, 1.2f);
+  negative.tags.creases[1].sharpness = 0.1f;
+  negative.tags.creaseMethod = 1;
+  const std::vector<float> atShared = {1.2f, 0.1f, 0.0f, 0.0f}, atEnd = {1.2f, 0.0f, 0.0f, 0.0f};
+  ASSERT_EQ(loopbound::loop::subdivideEdgeSharpnessAtVertex(1.2f, atShared, loopbound::loop::CreaseMethod::Chaikin), 0.0f);
+  ASSERT_GT(loopbound::loop::subdivideEdgeSharpnessAtVertex(1.2f, atEnd, loopbound::loop::CreaseMethod::Chaikin), 0.0f);
+  expectMatchesOpenSubdiv(negative, 3, "valence_6, Chaikin 1.2 next to 0.1 (negative weights)");
   // The options override the tags, and change the result.
   subdiv::UniformOptions uniform, chaikin;
   uniform.levels = chaikin.levels = 3;
