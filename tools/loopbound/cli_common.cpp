@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <system_error>
 
 #include "loopbound/mesh/io.h"
@@ -38,13 +40,25 @@ Expected<TriangleMesh> readValidInput(const std::filesystem::path& path,
   return mesh;
 }
 
-Status checkOutputPath(const std::filesystem::path& output, const std::filesystem::path& input) {
+Status checkOutputPath(const std::filesystem::path& output, const std::filesystem::path& input,
+                       std::initializer_list<std::string_view> extensions) {
   std::string extension = output.extension().string();
   std::transform(extension.begin(), extension.end(), extension.begin(),
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  if (extension != ".obj" && extension != ".ply" && extension != ".gltf" && extension != ".glb")
-    return InputError{output.string(), "",
-                      "unsupported output format '" + extension + "' (use .obj .ply .gltf .glb)"};
+  if (extensions.size() != 0 && std::find(extensions.begin(), extensions.end(), extension) == extensions.end()) {
+    std::string allowed;
+    for (const std::string_view e : extensions) {
+      if (!allowed.empty()) allowed += ' ';
+      allowed += e;
+    }
+    // Built with += only: GCC 12 warns (-Wrestrict, a false positive) on `literal + string&&`.
+    std::string message = "unsupported output format '";
+    message += extension;
+    message += "' (use ";
+    message += allowed;
+    message += ')';
+    return InputError{output.string(), "", message};
+  }
   std::error_code ec;
   if (std::filesystem::is_directory(output, ec))
     return InputError{output.string(), "", "is a directory"};
@@ -62,15 +76,6 @@ std::string formatSeconds(double seconds) {
   std::snprintf(buffer, sizeof buffer, "%.3g s", seconds);
   return buffer;
 }
-
-}  // namespace loopbound::cli
-
-#include <cmath>
-#include <cstdio>
-#include <fstream>
-#include <system_error>
-
-namespace loopbound::cli {
 
 std::optional<double> parseEps(const std::string& text, double diagonal) {
   if (text.empty()) return std::nullopt;

@@ -5,8 +5,13 @@
 
 #include <chrono>
 #include <filesystem>
+#include <initializer_list>
+#include <optional>
 #include <string>
+#include <string_view>
 
+#include "loopbound/bounds/estimator.h"
+#include "loopbound/bounds/tables.h"
 #include "loopbound/core/expected.h"
 #include "loopbound/mesh/mesh.h"
 #include "loopbound/mesh/validate.h"
@@ -31,10 +36,12 @@ Expected<TriangleMesh> readInput(const std::filesystem::path& path);
 Expected<TriangleMesh> readValidInput(const std::filesystem::path& path,
                                       const ValidateOptions& options = {});
 
-/// Checks an output path before any expensive work: a supported extension (.obj .ply .gltf
-/// .glb), an existing parent directory, not a directory itself, and not the input file
-/// (sameFile, so also through links or different spellings). O(1) file-system queries.
-Status checkOutputPath(const std::filesystem::path& output, const std::filesystem::path& input);
+/// Checks an output path before any expensive work: one of `extensions` (compared
+/// case-insensitively; an empty list accepts any), an existing parent directory, not a
+/// directory itself, and not the input file (sameFile, so also through links or different
+/// spellings). O(1) file-system queries.
+Status checkOutputPath(const std::filesystem::path& output, const std::filesystem::path& input,
+                       std::initializer_list<std::string_view> extensions = {".obj", ".ply", ".gltf", ".glb"});
 
 /// Wall-clock seconds since construction (steady clock).
 class Stopwatch {
@@ -50,15 +57,6 @@ class Stopwatch {
 /// "0.0123 s" style, 3 significant digits.
 std::string formatSeconds(double seconds);
 
-}  // namespace loopbound::cli
-
-#include <optional>
-#include <string_view>
-
-#include "loopbound/bounds/estimator.h"
-#include "loopbound/bounds/tables.h"
-
-namespace loopbound::cli {
 
 /// "0.002" -> 0.002 (absolute); "0.2%" -> 0.002 * diagonal (percent of the diagonal of the
 /// input control points' bounding box). Nullopt if malformed, not finite or <= 0.

@@ -45,8 +45,9 @@ int runRefine(const RefineCommandOptions& options) {
   const Stopwatch total;
   if (Status usable = checkOutputPath(options.output, options.input); !usable)
     return reportInputError(usable.error());
-  if (!options.stats.empty() && sameFile(options.stats, options.input))
-    return reportInputError({options.stats, "--stats", "refusing to overwrite the input file"});
+  if (!options.stats.empty())
+    if (Status usable = checkOutputPath(options.stats, options.input, {".json"}); !usable)
+      return reportInputError(usable.error());
   const auto param = parseParametrization(options.param);
   if (!param) return reportInputError({"", "--param", "expected exact or uniform"});
   const auto estimator = parseEstimator(options.bound);

@@ -61,25 +61,9 @@ bool parseSize(const std::string& text, int& width, int& height) {
   }
 }
 
-Status checkPngOutput(const std::filesystem::path& output, const std::filesystem::path& input) {
-  std::string extension = output.extension().string();
-  for (char& c : extension) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (extension != ".png") return InputError{output.string(), "", "the image must be a .png file"};
-  std::error_code ec;
-  if (std::filesystem::is_directory(output, ec))
-    return InputError{output.string(), "", "is a directory"};
-  const std::filesystem::path parent =
-      output.has_parent_path() ? output.parent_path() : std::filesystem::path(".");
-  if (!std::filesystem::is_directory(parent, ec))
-    return InputError{output.string(), "", "output directory does not exist"};
-  if (sameFile(output, input))
-    return InputError{output.string(), "", "refusing to overwrite the input file"};
-  return Status::success();
-}
-
 int runRender(const RenderCommandOptions& options) {
   const Stopwatch total;
-  if (Status usable = checkPngOutput(options.output, options.input); !usable)
+  if (Status usable = checkOutputPath(options.output, options.input, {".png"}); !usable)
     return reportInputError(usable.error());
   int width = 0, height = 0;
   if (!parseSize(options.size, width, height))

@@ -36,8 +36,9 @@ int runVerify(const VerifyCommandOptions& options) {
   if (!param) return reportInputError({"", "--param", "expected exact or uniform"});
   const auto estimator = parseEstimator(options.bound);
   if (!estimator) return reportInputError({"", "--bound", "expected signed, paper or frame"});
-  if (!options.report.empty() && sameFile(options.report, options.input))
-    return reportInputError({options.report, "--report", "refusing to overwrite the input file"});
+  if (!options.report.empty())
+    if (Status usable = checkOutputPath(options.report, options.input, {".json"}); !usable)
+      return reportInputError(usable.error());
 
   Progress progress;
   progress.stage("reading " + options.input);
