@@ -161,7 +161,7 @@ TEST(Uniform, MatchesOpenSubdivOnBundledData) {
     if (entry.path().extension() != ".obj") continue;
     auto mesh = loopbound::readMesh(entry.path());
     ASSERT_TRUE(mesh.ok()) << mesh.error().what();
-    if (!mesh->tags.empty()) continue;  // creases/corners: issue 5
+    if (!mesh->tags.empty()) continue;  // creases/corners: tests/test_creases.cpp
     // Closed meshes only: ours refuses boundaries (issue 5), which the probe reports.
     if (!subdiv::subdivideOnce(*mesh).ok()) continue;
     const int levels = mesh->triangles.size() > 5000 ? 2 : mesh->triangles.size() > 1000 ? 3 : 4;
@@ -233,7 +233,7 @@ TEST(Uniform, OpenBundledDataMatchesOpenSubdiv) {
     if (entry.path().extension() != ".obj") continue;
     auto mesh = loopbound::readMesh(entry.path());
     ASSERT_TRUE(mesh.ok()) << mesh.error().what();
-    if (!mesh->tags.empty()) continue;  // creases/corners: issue 5
+    if (!mesh->tags.empty()) continue;  // creases/corners: tests/test_creases.cpp
     expectMatchesOpenSubdiv(*mesh, mesh->triangles.size() > 2000 ? 3 : 4, "open/" + entry.path().filename().string());
     ++tested;
   }

@@ -104,6 +104,9 @@ struct UniformOptions {
 /// Measured (bench/bench_uniform.cpp, one thread, limit projection, levels 2..4 of four
 /// shared meshes): 3.2-7.9x (median ~4.3x) the throughput of OpenSubdiv Far
 /// (TopologyRefinerFactory + RefineUniform + PrimvarRefiner Interpolate + Limit).
+/// Tagged meshes and EDGE_AND_CORNER boundaries take a general path (per-vertex rings with
+/// sharpness, last-level connectivity for the limit) about 2x slower than the untagged one
+/// (face.obj, 51,712 triangles, level 3: 0.58 s vs 0.31 s refine on a shared 2-core machine).
 Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOptions& options = {});
 
 }  // namespace loopbound::subdiv
