@@ -32,15 +32,6 @@ inline TriangleMesh loadMesh(const std::filesystem::path& path) {
   return std::move(*mesh);
 }
 
-inline double bboxDiagonal(const std::vector<Vec3d>& points) {
-  Vec3d lo(kInfinity), hi(-kInfinity);
-  for (const Vec3d& p : points) {
-    lo = glm::min(lo, p);
-    hi = glm::max(hi, p);
-  }
-  return glm::length(hi - lo);
-}
-
 inline long eulerCharacteristic(const TriangleMesh& mesh) {
   std::set<std::pair<Index, Index>> edges;
   for (const Triangle& t : mesh.triangles)
@@ -152,7 +143,7 @@ inline double expectWithinBoundsAgainstOsd(const TriangleMesh& input, const Refi
   auto gridIndex = [&](long i, long j) {  // rows j' < j hold N + 1 - j' points
     return static_cast<std::size_t>(j * (N + 1) - j * (j - 1) / 2 + i);
   };
-  const double diag = bboxDiagonal(input.positions);
+  const double diag = boundingBoxDiagonal(input.positions);
   double worstRatio = 0.0, worstVertex = 0.0;
   std::size_t violations = 0;
   for (std::size_t t = 0; t < result.mesh.triangles.size(); ++t) {
@@ -210,7 +201,7 @@ inline void expectValidRefinement(const TriangleMesh& input, const RefineResult&
   }
   EXPECT_EQ(maxBound, result.maxBound);
   expectClosedManifold(input, result.mesh);
-  expectDistinctVertices(result.mesh.positions, 1e-9 * bboxDiagonal(input.positions));
+  expectDistinctVertices(result.mesh.positions, 1e-9 * boundingBoxDiagonal(input.positions));
   expectBalanced(forest);
 }
 

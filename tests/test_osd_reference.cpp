@@ -24,14 +24,7 @@ using loopbound::Vec2d;
 using loopbound::Vec3d;
 namespace verify = loopbound::verify;
 
-double boundingBoxDiagonal(const TriangleMesh& mesh) {
-  Vec3d lo(INFINITY), hi(-INFINITY);
-  for (const Vec3d& p : mesh.positions) {
-    lo = glm::min(lo, p);
-    hi = glm::max(hi, p);
-  }
-  return glm::length(hi - lo);
-}
+double boundingBoxDiagonal(const TriangleMesh& mesh) { return loopbound::boundingBoxDiagonal(mesh.positions); }
 
 /// Double pyramid over an n-gon (poles of valence n, equator valence 4), perturbed with a
 /// fixed seed so that no symmetry hides a wrong weight.

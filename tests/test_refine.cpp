@@ -15,7 +15,6 @@
 namespace loopbound::refine {
 namespace {
 
-using testing::bboxDiagonal;
 using testing::expectValidRefinement;
 using testing::loadMesh;
 
@@ -42,8 +41,8 @@ Refined refineFile(const std::string& name, double epsRelative, RefineOptions op
   Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(r.input);
   EXPECT_TRUE(refiner.ok()) << (refiner.ok() ? "" : refiner.error().what());
   if (!refiner) return r;
-  EXPECT_DOUBLE_EQ(refiner->boundingBoxDiagonal(), bboxDiagonal(r.input.positions));
-  r.eps = epsRelative * bboxDiagonal(r.input.positions);
+  EXPECT_DOUBLE_EQ(refiner->boundingBoxDiagonal(), boundingBoxDiagonal(r.input.positions));
+  r.eps = epsRelative * boundingBoxDiagonal(r.input.positions);
   options.eps = r.eps;
   r.result = refiner->refine(options, &r.forest);
   return r;
@@ -123,7 +122,7 @@ TEST(Refine, ScaledPositionsGiveSameTopology) {
   std::vector<Vec3d> scaled = input.positions;
   for (Vec3d& p : scaled) p *= 2.0;
   ASSERT_TRUE(refiner->setPositions(scaled).ok());
-  EXPECT_DOUBLE_EQ(refiner->boundingBoxDiagonal(), 2.0 * bboxDiagonal(input.positions));
+  EXPECT_DOUBLE_EQ(refiner->boundingBoxDiagonal(), 2.0 * boundingBoxDiagonal(input.positions));
   options.eps *= 2.0;
   const RefineResult b = refiner->refine(options);
   EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);

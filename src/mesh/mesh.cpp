@@ -1,5 +1,7 @@
 #include "loopbound/mesh/mesh.h"
 
+#include <glm/common.hpp>
+
 #include <string>
 
 namespace loopbound {
@@ -11,6 +13,16 @@ std::string TriangleMesh::describeTriangle(Index t) const {
   if (t < triangleSourceLine.size() && triangleSourceLine[t] != 0)
     s = "line " + std::to_string(triangleSourceLine[t]) + " (" + s + ")";
   return s;
+}
+
+double boundingBoxDiagonal(std::span<const Vec3d> points) {
+  if (points.empty()) return 0.0;
+  Vec3d lo = points.front(), hi = points.front();
+  for (const Vec3d& p : points) {
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
+  }
+  return glm::length(hi - lo);
 }
 
 }  // namespace loopbound

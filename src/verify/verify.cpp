@@ -153,11 +153,7 @@ Expected<VerifyReport> verifyRefinement(const TriangleMesh& input, const refine:
   if (result.triangleDomain.size() != output.triangles.size() ||
       result.triangleBound.size() != output.triangles.size())
     return InputError{input.sourceName, "", "refinement result lacks per-triangle domains or bounds"};
-  {
-    Vec3d lo(kInfinity), hi(-kInfinity);
-    for (const Vec3d& p : input.positions) { lo = glm::min(lo, p); hi = glm::max(hi, p); }
-    report.bboxDiagonal = glm::length(hi - lo);
-  }
+  report.bboxDiagonal = boundingBoxDiagonal(input.positions);
 
   Expected<OsdReference> reference = OsdReference::build(input);
   if (!reference) return reference.error();

@@ -2,6 +2,7 @@
 // subdivision tags. Plain data; topology queries live in MeshTopology (topology.h).
 #pragma once
 
+#include <span>
 #include <string>
 #include <vector>
 
@@ -58,5 +59,9 @@ struct TriangleMesh {
   /// "face 12" or "line 57" (OBJ), for messages about triangle `t`.
   [[nodiscard]] std::string describeTriangle(Index t) const;
 };
+
+/// Diagonal of the axis-aligned bounding box of `points` (0 for an empty span): the scale
+/// that relative tolerances and `--eps 0.1%` refer to. O(n).
+double boundingBoxDiagonal(std::span<const Vec3d> points);
 
 }  // namespace loopbound
