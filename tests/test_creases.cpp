@@ -242,6 +242,32 @@ TEST(Creases, EdgeAndCornerBoundaryInterpolation) {
   for (loopbound::Index v = 0; v < 3; ++v) EXPECT_EQ(c->positions[v], single.positions[v]);
 }
 
+TEST(Creases, LimitIsTheTrueLimitOnlyOnceSemiSharpFeaturesHaveDecayed) {
+  // Like PrimvarRefiner::Limit, the limit projection uses the rules of the last level, so
+  // below ceil(max sharpness) levels it is not the limit surface (a semi-sharp crease limit
+  // mask where the crease will still smooth out); from there on it is. Base vertices keep
+  // their index at every level, so compare their limit points across levels.
+  const TriangleMesh mesh = load(fs::path(LOOPBOUND_DATA_DIR) / "open" / "cube_semisharp.obj");  // max 3
+  const double diag = boundingBoxDiagonal(mesh);
+  auto limitAt = [&](int levels) {
+    subdiv::UniformOptions options;
+    options.levels = levels;
+    auto refined = subdiv::refineUniform(mesh, options);
+    EXPECT_TRUE(refined.ok());
+    return std::vector<Vec3d>(refined->positions.begin(), refined->positions.begin() + mesh.positions.size());
+  };
+  auto maxDistance = [](const std::vector<Vec3d>& a, const std::vector<Vec3d>& b) {
+    double worst = 0.0;
+    for (std::size_t v = 0; v < a.size(); ++v) worst = std::max(worst, glm::length(a[v] - b[v]));
+    return worst;
+  };
+  const std::vector<Vec3d> deep = limitAt(5);
+  EXPECT_GT(maxDistance(limitAt(1), deep), 1e-3 * diag);
+  EXPECT_GT(maxDistance(limitAt(2), deep), 1e-4 * diag);
+  EXPECT_LE(maxDistance(limitAt(3), deep), kRelativeTolerance * diag);
+  EXPECT_LE(maxDistance(limitAt(4), deep), kRelativeTolerance * diag);
+}
+
 TEST(Creases, StepsCarryTheDecayedTags) {
   // subdivideOnce hands the child level's sharpness on as tags: 1.5 -> 0.5 -> gone.
   TriangleMesh mesh = withCreaseCurve(bundled("octahedron.obj"), 0, 2, 1.5f);

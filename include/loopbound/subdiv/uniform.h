@@ -24,7 +24,11 @@
 // uniform or Chaikin method, vertex rules smooth/dart/crease/corner by the number of sharp
 // edges, and the fractional blend of the parent's and the child's vertex masks when a
 // feature decays (OpenSubdiv's Sdc::Scheme::ComputeVertexVertexMask / ComputeEdgeVertexMask);
-// limit positions and normals use the rule of the last level (PrimvarRefiner::Limit).
+// limit positions and normals use the rule of the last level (PrimvarRefiner::Limit). So, as
+// in OpenSubdiv, the "limit" of fewer than ceil(max sharpness) levels is not the limit
+// surface where semi-sharp features have not decayed yet (measured: up to 4% of the diagonal
+// at level 1 on data/open/cube_semisharp.obj, 1.7% at levels 1-2 on OpenSubdiv's
+// loop_icos_semisharp); from ceil(max sharpness) levels on it is (tests/test_creases.cpp).
 // Boundaries stay opt-in (the adaptive refiner does not handle them yet); a tag naming a
 // missing edge or vertex, or a non-finite sharpness, is an InputError naming the tag.
 //
