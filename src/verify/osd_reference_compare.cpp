@@ -68,8 +68,9 @@ Expected<std::vector<UniformLevelComparison>> compareUniformWithOsd(const Triang
   if (!reference) return reference.error();
 
   std::vector<UniformLevelComparison> results;
-  TriangleMesh current = mesh;  // our level l-1 (refined positions), subdivideOnce numbering
-  current.tags = {};            // tags were refused by subdivideOnce already if present
+  // Our level l-1 (refined positions, subdivideOnce numbering). Level 1 refines `mesh` itself;
+  // from then on `current` is the previous step's child, which carries the decayed tags.
+  TriangleMesh current;
   std::vector<Index> map(mesh.positions.size());  // ours -> Far, level l-1
   std::iota(map.begin(), map.end(), Index{0});
   for (int level = 1; level <= maxLevel; ++level) {

@@ -158,7 +158,8 @@ struct UniformLevelComparison {
 /// nearest position: level 0 is the identity; at each step a parent vertex maps to Far's
 /// child of its image (TopologyLevel::GetVertexChildVertex) and our midpoint of edge (a, b)
 /// to Far's child of the edge between the images of a and b (FindEdge, GetEdgeChildVertex).
-/// Open meshes are compared with our VTX_BOUNDARY_EDGE_ONLY rules (allowBoundary).
+/// Open and tagged meshes are compared with the boundary mode and crease method of their tags
+/// (OpenSubdiv's defaults otherwise: VTX_BOUNDARY_EDGE_ONLY, uniform crease decay).
 /// Errors: our refinement's InputError (e.g. tags), or Far rejecting the mesh.
 /// Cost O(4^maxLevel F) time and memory, a few times a single refinement.
 Expected<std::vector<UniformLevelComparison>> compareUniformWithOsd(const TriangleMesh& mesh, int maxLevel);
