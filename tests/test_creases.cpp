@@ -29,14 +29,7 @@ namespace fs = std::filesystem;
 
 constexpr double kRelativeTolerance = 1e-12;
 
-double boundingBoxDiagonal(const TriangleMesh& mesh) {
-  Vec3d lo(INFINITY), hi(-INFINITY);
-  for (const Vec3d& p : mesh.positions) {
-    lo = glm::min(lo, p);
-    hi = glm::max(hi, p);
-  }
-  return glm::length(hi - lo);
-}
+double boundingBoxDiagonal(const TriangleMesh& mesh) { return loopbound::boundingBoxDiagonal(mesh.positions); }
 
 TriangleMesh load(const fs::path& path) {
   auto mesh = loopbound::readMesh(path);

@@ -28,14 +28,7 @@ constexpr double kRelativeTolerance = 1e-12;
 
 fs::path sharedDir() { return fs::path(LOOPBOUND_SHARED_DATA_DIR); }
 
-double boundingBoxDiagonal(const TriangleMesh& mesh) {
-  Vec3d lo(INFINITY), hi(-INFINITY);
-  for (const Vec3d& p : mesh.positions) {
-    lo = glm::min(lo, p);
-    hi = glm::max(hi, p);
-  }
-  return glm::length(hi - lo);
-}
+double boundingBoxDiagonal(const TriangleMesh& mesh) { return loopbound::boundingBoxDiagonal(mesh.positions); }
 
 /// Levels so that the finest level has at most `cap` triangles.
 int levelsFor(std::size_t triangles, std::size_t cap) {

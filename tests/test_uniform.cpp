@@ -26,14 +26,7 @@ namespace verify = loopbound::verify;
 
 constexpr double kRelativeTolerance = 1e-12;
 
-double boundingBoxDiagonal(const TriangleMesh& mesh) {
-  Vec3d lo(INFINITY), hi(-INFINITY);
-  for (const Vec3d& p : mesh.positions) {
-    lo = glm::min(lo, p);
-    hi = glm::max(hi, p);
-  }
-  return glm::length(hi - lo);
-}
+double boundingBoxDiagonal(const TriangleMesh& mesh) { return loopbound::boundingBoxDiagonal(mesh.positions); }
 
 /// Moves every vertex by up to `amount` * diagonal in each coordinate (fixed seed), so that
 /// no symmetry can hide a wrong weight.

@@ -25,14 +25,7 @@ namespace fs = std::filesystem;
 
 constexpr double kRelativeTolerance = 1e-12;
 
-double boundingBoxDiagonal(const TriangleMesh& mesh) {
-  Vec3d lo(INFINITY), hi(-INFINITY);
-  for (const Vec3d& p : mesh.positions) {
-    lo = glm::min(lo, p);
-    hi = glm::max(hi, p);
-  }
-  return glm::length(hi - lo);
-}
+double boundingBoxDiagonal(const TriangleMesh& mesh) { return loopbound::boundingBoxDiagonal(mesh.positions); }
 
 /// Levels so that the finest level has at most `cap` triangles (keeps the program near 30 s).
 int levelsFor(std::size_t triangles, std::size_t cap = 400'000) {
