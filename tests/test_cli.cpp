@@ -586,3 +586,21 @@ TEST_F(CliTest, VerifyPassesAndReportsBothDirections) {
   EXPECT_LE(jsonNumber(json, "max_distance"), eps);
   EXPECT_EQ(jsonNumber(json, "bound_violations"), 0.0);
 }
+
+TEST_F(CliTest, RefineViewDependentNeedsCameraAndRefinesNearTheEyeMore) {
+  const fs::path output = dir_ / "view.obj";
+  RunResult result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--view-eps", "1"});
+  EXPECT_EQ(result.exitCode, 2) << result.err;  // no camera
+  EXPECT_NE(result.err.find("--camera"), std::string::npos) << result.err;
+  // Far camera: few pixels per unit, so fewer triangles than a near one.
+  std::size_t triangles[2] = {0, 0};
+  const char* cameras[2] = {"0,0,40,0,0,0", "0,0,4,0,0,0"};
+  for (int k = 0; k < 2; ++k) {
+    result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--view-eps", "0.5", "--camera",
+                  cameras[k], "--size", "640x480"});
+    ASSERT_EQ(result.exitCode, 0) << result.err;
+    triangles[k] = parseObj(readFile(output)).faces.size();
+  }
+  EXPECT_GT(triangles[0], 624u);
+  EXPECT_LT(triangles[0], triangles[1]);
+}
