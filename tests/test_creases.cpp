@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "osd_compare_util.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/subdiv/crease_rules.h"
 #include "loopbound/subdiv/uniform.h"
@@ -39,36 +40,9 @@ TriangleMesh load(const fs::path& path) {
 
 TriangleMesh bundled(const std::string& name) { return load(fs::path(LOOPBOUND_DATA_DIR) / name); }
 
-/// What compareUniformWithOsd found, worst over the levels, relative to the diagonal.
-struct Worst {
-  double refined = 0.0, limit = 0.0, scaledNormal = 0.0;
-};
-
-/// Refined and limit positions and limit normals equal Far's at levels 1..levels.
-Worst expectMatchesOpenSubdiv(const TriangleMesh& mesh, int levels, const std::string& name) {
-  SCOPED_TRACE(name);
-  const double diag = boundingBoxDiagonal(mesh);
-  auto comparison = loopbound::verify::compareUniformWithOsd(mesh, levels);
-  Worst worst;
-  EXPECT_TRUE(comparison.ok()) << comparison.error().what();
-  if (!comparison.ok()) return worst;
-  EXPECT_EQ(comparison->size(), static_cast<std::size_t>(levels));
-  for (const auto& c : *comparison) {
-    SCOPED_TRACE("level " + std::to_string(c.level));
-    EXPECT_EQ(c.topologyProblem, "");
-    EXPECT_LE(c.maxRefinedError, kRelativeTolerance * diag);
-    EXPECT_LE(c.maxLimitError, kRelativeTolerance * diag);
-    // One-sided normals at interior crease and corner vertices too: our edge order follows
-    // Far's (see uniform.h).
-    EXPECT_LE(c.maxScaledNormalError, kRelativeTolerance * diag);
-    worst.refined = std::max(worst.refined, c.maxRefinedError / diag);
-    worst.limit = std::max(worst.limit, c.maxLimitError / diag);
-    worst.scaledNormal = std::max(worst.scaledNormal, c.maxScaledNormalError / diag);
-  }
-  std::printf("  %-44s levels 1..%d: refined %.1e, limit %.1e, scaled normal %.1e\n", name.c_str(), levels,
-              worst.refined, worst.limit, worst.scaledNormal);
-  return worst;
-}
+// Refined and limit positions and limit normals equal Far's at levels 1..L; one-sided
+// normals at interior crease and corner vertices too (our edge order follows Far's, uniform.h).
+using loopbound::testing::expectMatchesOpenSubdiv;
 
 /// The mesh's undirected edges (a < b), in order of first appearance.
 std::vector<std::array<loopbound::Index, 2>> edgesOf(const TriangleMesh& mesh) {

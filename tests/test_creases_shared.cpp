@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "osd_compare_util.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/subdiv/uniform.h"
 #include "loopbound/verify/osd_reference.h"
@@ -24,41 +25,11 @@ using loopbound::TriangleMesh;
 using loopbound::Vec3d;
 namespace fs = std::filesystem;
 
-constexpr double kRelativeTolerance = 1e-12;
-
 fs::path sharedDir() { return fs::path(LOOPBOUND_SHARED_DATA_DIR); }
 
-double boundingBoxDiagonal(const TriangleMesh& mesh) { return loopbound::boundingBoxDiagonal(mesh.positions); }
 
-/// Levels so that the finest level has at most `cap` triangles.
-int levelsFor(std::size_t triangles, std::size_t cap) {
-  int levels = 4;
-  while (levels > 1 && (triangles << (2 * levels)) > cap) --levels;
-  return levels;
-}
-
-void expectMatchesOpenSubdiv(const TriangleMesh& mesh, int levels, const std::string& name) {
-  SCOPED_TRACE(name);
-  const auto start = std::chrono::steady_clock::now();
-  const double diag = boundingBoxDiagonal(mesh);
-  auto comparison = loopbound::verify::compareUniformWithOsd(mesh, levels);
-  ASSERT_TRUE(comparison.ok()) << comparison.error().what();
-  ASSERT_EQ(comparison->size(), static_cast<std::size_t>(levels));
-  double refined = 0.0, limit = 0.0, normal = 0.0;
-  for (const auto& c : *comparison) {
-    SCOPED_TRACE("level " + std::to_string(c.level));
-    EXPECT_EQ(c.topologyProblem, "");
-    EXPECT_LE(c.maxRefinedError, kRelativeTolerance * diag);
-    EXPECT_LE(c.maxLimitError, kRelativeTolerance * diag);
-    EXPECT_LE(c.maxScaledNormalError, kRelativeTolerance * diag);
-    refined = std::max(refined, c.maxRefinedError / diag);
-    limit = std::max(limit, c.maxLimitError / diag);
-    normal = std::max(normal, c.maxScaledNormalError / diag);
-  }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::printf("  %-48s levels 1..%d: refined %.1e, limit %.1e, scaled normal %.1e (%.1f s)\n", name.c_str(), levels,
-              refined, limit, normal, seconds);
-}
+using loopbound::testing::expectMatchesOpenSubdiv;
+using loopbound::testing::levelsFor;
 
 std::vector<std::array<loopbound::Index, 2>> someEdges(const TriangleMesh& mesh, std::size_t every) {
   std::vector<std::array<loopbound::Index, 2>> edges;

@@ -12,6 +12,7 @@
 #include <random>
 #include <string>
 
+#include "osd_compare_util.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/subdiv/uniform.h"
 #include "loopbound/verify/osd_reference.h"
@@ -99,27 +100,9 @@ TriangleMesh bipyramid(int n) {
   return m;
 }
 
+/// Synthetic meshes are well conditioned: their unit normals must match Far's too.
 void expectMatchesOpenSubdiv(const TriangleMesh& mesh, int maxLevel, const std::string& name) {
-  SCOPED_TRACE(name);
-  const double diag = boundingBoxDiagonal(mesh);
-  auto comparison = verify::compareUniformWithOsd(mesh, maxLevel);
-  ASSERT_TRUE(comparison.ok()) << comparison.error().what();
-  ASSERT_EQ(comparison->size(), static_cast<std::size_t>(maxLevel));
-  double worstRefined = 0.0, worstLimit = 0.0, worstNormal = 0.0;
-  for (const verify::UniformLevelComparison& c : *comparison) {
-    SCOPED_TRACE("level " + std::to_string(c.level));
-    worstRefined = std::max(worstRefined, c.maxRefinedError / diag);
-    worstLimit = std::max(worstLimit, c.maxLimitError / diag);
-    worstNormal = std::max(worstNormal, c.maxNormalError);
-    EXPECT_EQ(c.topologyProblem, "");
-    EXPECT_EQ(c.triangles, mesh.triangles.size() << (2 * c.level));
-    EXPECT_LE(c.maxRefinedError, kRelativeTolerance * diag);
-    EXPECT_LE(c.maxLimitError, kRelativeTolerance * diag);
-    EXPECT_LE(c.maxNormalError, kRelativeTolerance);  // unit vectors; well conditioned here
-    EXPECT_LE(c.maxScaledNormalError, kRelativeTolerance * diag);
-  }
-  std::printf("  %-28s levels 1..%d: max relative error refined %.2e, limit %.2e, normal %.2e\n",
-              name.c_str(), maxLevel, worstRefined, worstLimit, worstNormal);
+  loopbound::testing::expectMatchesOpenSubdiv(mesh, maxLevel, name, /*checkUnitNormals=*/true);
 }
 
 TEST(Uniform, MatchesOpenSubdivOnPlatonicSolids) {

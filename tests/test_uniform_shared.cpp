@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "osd_compare_util.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/subdiv/uniform.h"
 #include "loopbound/verify/osd_reference.h"
@@ -23,42 +24,11 @@ using loopbound::TriangleMesh;
 using loopbound::Vec3d;
 namespace fs = std::filesystem;
 
-constexpr double kRelativeTolerance = 1e-12;
-
-double boundingBoxDiagonal(const TriangleMesh& mesh) { return loopbound::boundingBoxDiagonal(mesh.positions); }
 
 /// Levels so that the finest level has at most `cap` triangles (keeps the program near 30 s).
-int levelsFor(std::size_t triangles, std::size_t cap = 400'000) {
-  int levels = 4;
-  while (levels > 1 && (triangles << (2 * levels)) > cap) --levels;
-  return levels;
-}
+int levelsFor(std::size_t triangles, std::size_t cap = 400'000) { return loopbound::testing::levelsFor(triangles, cap); }
 
-/// Compares one mesh at levels 1..levels and prints the worst relative errors.
-void expectMatchesOpenSubdiv(const TriangleMesh& mesh, int levels, const std::string& name) {
-  SCOPED_TRACE(name);
-  const auto start = std::chrono::steady_clock::now();
-  const double diag = boundingBoxDiagonal(mesh);
-  auto comparison = loopbound::verify::compareUniformWithOsd(mesh, levels);
-  ASSERT_TRUE(comparison.ok()) << comparison.error().what();
-  ASSERT_EQ(comparison->size(), static_cast<std::size_t>(levels));
-  double worstRefined = 0.0, worstLimit = 0.0, worstNormal = 0.0, worstScaledNormal = 0.0;
-  for (const auto& c : *comparison) {
-    SCOPED_TRACE("level " + std::to_string(c.level));
-    EXPECT_EQ(c.topologyProblem, "");
-    EXPECT_LE(c.maxRefinedError, kRelativeTolerance * diag);
-    EXPECT_LE(c.maxLimitError, kRelativeTolerance * diag);
-    EXPECT_LE(c.maxScaledNormalError, kRelativeTolerance * diag);  // see UniformLevelComparison
-    worstRefined = std::max(worstRefined, c.maxRefinedError / diag);
-    worstLimit = std::max(worstLimit, c.maxLimitError / diag);
-    worstNormal = std::max(worstNormal, c.maxNormalError);
-    worstScaledNormal = std::max(worstScaledNormal, c.maxScaledNormalError / diag);
-  }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::printf("  %-36s %6zu tris, levels 1..%d: rel. error refined %.1e limit %.1e, normal %.1e (scaled %.1e) (%.1f s)\n",
-              name.c_str(), mesh.triangles.size(), levels, worstRefined, worstLimit, worstNormal, worstScaledNormal,
-              seconds);
-}
+using loopbound::testing::expectMatchesOpenSubdiv;
 
 std::vector<fs::path> sharedObjFiles(const fs::path& dir) {
   std::vector<fs::path> files;
