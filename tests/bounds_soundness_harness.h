@@ -64,6 +64,25 @@ struct Report {
   long patches = 0, samples = 0, skippedFaces = 0;
   std::map<int, long> patchesByValence;
   double worstVError = 0.0, worstVErrorRatio = 0.0;  ///< v-error vs measured (not a bound)
+
+  /// Adds one mesh's report (the per-mesh printout happens before, the totals after).
+  void merge(const Report& one) {
+    patches += one.patches;
+    samples += one.samples;
+    skippedFaces += one.skippedFaces;
+    worstVErrorRatio = std::max(worstVErrorRatio, one.worstVErrorRatio);
+    for (const auto& [n, c] : one.patchesByValence) patchesByValence[n] += c;
+    for (const auto& [key, s] : one.stats) {
+      MeasureStats& t = stats[key];
+      t.ratio.insert(t.ratio.end(), s.ratio.begin(), s.ratio.end());
+      t.violations += s.violations;
+      t.withinReferenceRounding += s.withinReferenceRounding;
+      t.worstExcess = std::max(t.worstExcess, s.worstExcess);
+      t.worstRatio = std::max(t.worstRatio, s.worstRatio);
+      for (const auto& [n, w] : s.worstByValence) t.worstByValence[n] = std::max(t.worstByValence[n], w);
+      for (const auto& [n, w] : s.sumNormByValence) t.sumNormByValence[n] += w;
+    }
+  }
 };
 
 class Harness {

@@ -42,21 +42,7 @@ TEST(BoundsSoundness, EveryPatchOfEveryDataMeshLevels1To4) {
     std::printf("%-12s patches %6ld  worst ratio exact/signed %.4f  uniform/signed %.4f\n",
                 name.c_str(), one.patches, one.stats["exact/signed"].worstRatio,
                 one.stats["uniform/signed"].worstRatio);
-    report.patches += one.patches;
-    report.samples += one.samples;
-    report.skippedFaces += one.skippedFaces;
-    report.worstVErrorRatio = std::max(report.worstVErrorRatio, one.worstVErrorRatio);
-    for (const auto& [n, c] : one.patchesByValence) report.patchesByValence[n] += c;
-    for (auto& [key, s] : one.stats) {
-      MeasureStats& t = report.stats[key];
-      t.ratio.insert(t.ratio.end(), s.ratio.begin(), s.ratio.end());
-      t.violations += s.violations;
-      t.withinReferenceRounding += s.withinReferenceRounding;
-      t.worstExcess = std::max(t.worstExcess, s.worstExcess);
-      t.worstRatio = std::max(t.worstRatio, s.worstRatio);
-      for (const auto& [n, w] : s.worstByValence) t.worstByValence[n] = std::max(t.worstByValence[n], w);
-      for (const auto& [n, w] : s.sumNormByValence) t.sumNormByValence[n] += w;
-    }
+    report.merge(one);
   }
   print(report, measures);
   EXPECT_EQ(report.skippedFaces, 0);
