@@ -44,7 +44,9 @@
 
 #include "loopbound/mesh/topology.h"
 #include "loopbound/mesh/validate.h"
+#include "loopbound/subdiv/crease_rules.h"
 #include "loopbound/subdiv/uniform.h"
+#include "refine/feature_patches.h"
 #include "refine/forest.h"
 
 namespace loopbound::refine {
@@ -55,6 +57,10 @@ using bounds::PatchStencils;
 using bounds::ValenceTable;
 using detail::Forest;
 using detail::Link;
+using detail::isFeatureCode;
+using detail::isNodeLink;
+using detail::kBoundaryLink;
+using detail::kFeatureCode;
 using detail::kNoLink;
 using detail::linkNode;
 using detail::linkSide;
@@ -94,18 +100,31 @@ struct LeafPieces {
 
 }  // namespace
 
+/// A root patch: `valence` is the patch code (a valence for smooth patches, kFeatureCode +
+/// configuration for boundary/crease patches, refine/feature_patches.h).
 struct RootPatch {
   int valence = bounds::kRegularValence;
   std::uint8_t rotation = 0;
   Index netOffset = 0;
+  int numPoints = 0;
 };
 
 struct AdaptiveRefiner::State {
   BuildOptions options;
-  std::vector<Vec3d> positions;
-  MeshTopology topology;
-  Index numFaces = 0;
-  Index numVertices = 0;
+  std::vector<Vec3d> positions;  ///< the input's control points
+  /// Sharp steps first (Sec. 5.2): the input is refined uniformly `sharpLevels` times until
+  /// no semi-sharp feature is left; the forest's roots are the faces of that base mesh
+  /// (the input itself when sharpLevels = 0). Base face b lies in input face
+  /// b >> (2 sharpLevels), at the dyadic sub-triangle its base-4 digits name.
+  TriangleMesh input;  ///< triangles and tags of the input (positions kept in `positions`)
+  TriangleMesh base;   ///< the base mesh (its tags: only infinitely sharp features remain)
+  int sharpLevels = 0;
+  Index numInputFaces = 0;
+  MeshTopology topology;  ///< of the base mesh
+  Index numFaces = 0;     ///< base faces (forest roots)
+  Index numVertices = 0;  ///< base vertices
+  detail::FeatureConfigs features;
+  int netStride = bounds::kMaxControlPoints;  ///< room per net (feature nets can be larger)
 
   // Faces with two or more extraordinary corners are split once (forced): their children
   // are faces 4f+k of one uniform step; `level1Faces` lists those faces, the patches of
@@ -114,8 +133,8 @@ struct AdaptiveRefiner::State {
   std::vector<std::uint8_t> forced;  ///< per face
   std::vector<Index> facePatch;      ///< per face: its patch, or the first of 4 (forced)
   std::vector<RootPatch> patches;
-  std::vector<PatchIndices> patchIndices;
   std::vector<std::uint8_t> patchFromLevel1;  ///< the net indexes the level-1 mesh
+  std::vector<Index> netSource;               ///< per net point: its vertex (base or level 1)
   std::vector<Vec3d> nets;                    ///< gathered root nets (patch.netOffset)
   std::vector<std::pair<Index, std::uint8_t>> vertexSource;  ///< patch and canonical corner
 
@@ -160,26 +179,48 @@ Status AdaptiveRefiner::State::prepareValence(int valence, const std::string& fi
   return Status::success();
 }
 
+namespace {
+/// Options of the sharp steps and the forced step: OpenSubdiv's rules from the mesh's tags.
+subdiv::StepOptions stepOptions() {
+  subdiv::StepOptions options;
+  options.allowBoundary = true;
+  return options;
+}
+}  // namespace
+
 Status AdaptiveRefiner::State::gather() {
+  if (sharpLevels == 0) {
+    base.positions = positions;
+  } else {
+    TriangleMesh current = input;
+    current.positions = positions;
+    for (int level = 0; level < sharpLevels; ++level) {
+      Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(current, stepOptions());
+      if (!step) return step.error();
+      current = std::move(step->child);
+    }
+    base.positions = std::move(current.positions);
+  }
   std::vector<Vec3d> level1;
   if (anyForced) {
-    TriangleMesh mesh;
-    mesh.positions = positions;
-    mesh.triangles.resize(numFaces);
-    for (Index f = 0; f < numFaces; ++f) mesh.triangles[f] = topology.triangle(f);
-    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(mesh);
+    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(base, stepOptions());
     if (!step) return step.error();
     level1 = std::move(step->child.positions);
   }
   for (std::size_t p = 0; p < patches.size(); ++p) {
-    const std::vector<Vec3d>& source = patchFromLevel1[p] ? level1 : positions;
-    const PatchIndices& indices = patchIndices[p];
-    for (int i = 0; i < indices.numControlPoints(); ++i) {
-      nets[patches[p].netOffset + i] = source[indices.vertices[i]];
+    const std::vector<Vec3d>& source = patchFromLevel1[p] ? level1 : base.positions;
+    for (int i = 0; i < patches[p].numPoints; ++i) {
+      const Index at = patches[p].netOffset + static_cast<Index>(i);
+      nets[at] = source[netSource[at]];
     }
   }
   Vec3d lo(kInfinity), hi(-kInfinity);
   maxAbsCoordinate = 0.0;
+  // The base mesh's points too: after semi-sharp (Chaikin) steps they need not lie in the
+  // input's box.
+  for (const Vec3d& x : base.positions) {
+    maxAbsCoordinate = std::max({maxAbsCoordinate, std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)});
+  }
   for (const Vec3d& x : positions) {
     lo = glm::min(lo, x);
     hi = glm::max(hi, x);
@@ -194,83 +235,193 @@ AdaptiveRefiner::AdaptiveRefiner(AdaptiveRefiner&&) noexcept = default;
 AdaptiveRefiner& AdaptiveRefiner::operator=(AdaptiveRefiner&&) noexcept = default;
 AdaptiveRefiner::~AdaptiveRefiner() = default;
 
-std::size_t AdaptiveRefiner::numInputVertices() const { return state_->numVertices; }
-std::size_t AdaptiveRefiner::numInputFaces() const { return state_->numFaces; }
+std::size_t AdaptiveRefiner::numInputVertices() const { return state_->positions.size(); }
+std::size_t AdaptiveRefiner::numInputFaces() const { return state_->numInputFaces; }
 double AdaptiveRefiner::boundingBoxDiagonal() const { return state_->bboxDiagonal; }
+
+namespace {
+
+bool hasSemiSharp(const SubdivisionTags& tags) {
+  for (const EdgeSharpness& e : tags.creases)
+    if (loop::isSemiSharp(e.sharpness)) return true;
+  for (const VertexSharpness& v : tags.corners)
+    if (loop::isSemiSharp(v.sharpness)) return true;
+  return false;
+}
+
+std::uint64_t edgeKey(Index a, Index b) {
+  return (std::uint64_t{std::min(a, b)} << 32) | std::uint64_t{std::max(a, b)};
+}
+
+}  // namespace
 
 Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const BuildOptions& options) {
   const std::string& file = mesh.sourceName;
-  if (!mesh.tags.empty()) {
-    return InputError{file, "", "subdivision tags (creases, corners) are not supported yet by adaptive refinement (issue 5)"};
-  }
-  Expected<MeshTopology> topology = MeshTopology::build(mesh);
-  if (!topology) return topology.error();
-
   auto state = std::make_unique<State>();
   state->options = options;
   state->positions = mesh.positions;
-  state->topology = std::move(*topology);
-  const MeshTopology& topo = state->topology;
-  state->numFaces = topo.numFaces();
-  state->numVertices = static_cast<Index>(mesh.positions.size());
-  for (Index e = 0; e < topo.numEdges(); ++e) {
-    if (topo.isBoundaryEdge(e)) {
-      const auto ends = topo.edgeVertices(e);
-      return InputError{file, "edge " + std::to_string(ends[0]) + "-" + std::to_string(ends[1]),
-                        "open meshes (boundary edges) are not supported yet by adaptive refinement (issue 5)"};
+  state->input.triangles = mesh.triangles;
+  state->input.tags = mesh.tags;
+  state->input.sourceName = mesh.sourceName;
+  state->input.triangleSourceLine = mesh.triangleSourceLine;
+  state->input.triangleSourceFace = mesh.triangleSourceFace;
+  state->numInputFaces = static_cast<Index>(mesh.triangles.size());
+  {
+    Expected<MeshTopology> inputTopology = MeshTopology::build(mesh);
+    if (!inputTopology) return inputTopology.error();
+    for (Index v = 0; v < static_cast<Index>(mesh.positions.size()); ++v) {
+      if (inputTopology->valence(v) == 0) {
+        return InputError{file, "vertex " + std::to_string(v), "vertex is not used by any face"};
+      }
     }
-  }
-  for (Index v = 0; v < state->numVertices; ++v) {
-    const int n = topo.valence(v);
-    if (n == 0) {
-      return InputError{file, "vertex " + std::to_string(v), "vertex is not used by any face"};
-    }
-    if (n < bounds::kMinValence || n > bounds::kMaxValence) {
-      return InputError{file, "vertex " + std::to_string(v),
-                        "valence " + std::to_string(n) + " is outside the supported range [" +
-                            std::to_string(bounds::kMinValence) + ", " +
-                            std::to_string(bounds::kMaxValence) + "]"};
+    bool open = false;
+    for (Index e = 0; e < inputTopology->numEdges() && !open; ++e) open = inputTopology->isBoundaryEdge(e);
+    if (open && mesh.tags.interpolateBoundary == 0) {
+      return InputError{file, "tag interpolateboundary",
+                        "boundary interpolation 0 (none) is not supported: OpenSubdiv makes those faces holes"};
     }
   }
 
+  // Sharp steps first (Sec. 5.2): refine until no semi-sharp feature is left. Each step
+  // decays every sharpness by one (uniform) or never raises the local maximum (Chaikin).
+  TriangleMesh current = mesh;
+  current.normals.clear();
+  while (hasSemiSharp(current.tags)) {
+    if (state->sharpLevels >= static_cast<int>(loop::kInfiniteSharpness)) {
+      return InputError{file, "tags", "semi-sharp features do not decay (internal limit)"};
+    }
+    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(current, stepOptions());
+    if (!step) return step.error();
+    current = std::move(step->child);
+    ++state->sharpLevels;
+  }
+  if (state->sharpLevels > 0) current.sourceName = mesh.sourceName;
+  state->base = std::move(current);
+  const TriangleMesh& base = state->base;
+  Expected<MeshTopology> topology = MeshTopology::build(base);
+  if (!topology) return topology.error();
+  state->topology = std::move(*topology);
+  const MeshTopology& topo = state->topology;
+  state->numFaces = topo.numFaces();
+  state->numVertices = static_cast<Index>(base.positions.size());
   const Index numFaces = state->numFaces;
+  const Index numVertices = state->numVertices;
+  // Which name an error about base face f uses: the input face it lies in.
+  auto describeFace = [&](Index f) { return mesh.describeTriangle(f >> (2 * state->sharpLevels)); };
+
+  // ---- Features of the base mesh: sharp edges (tags >= 10; boundary edges implicitly),
+  // sharp vertices (tags, and with EDGE_AND_CORNER the boundary vertices of one face).
+  const bool edgeAndCorner = base.tags.interpolateBoundary == 1;
+  std::vector<std::uint64_t> sharpEdges;
+  for (const EdgeSharpness& e : base.tags.creases)
+    if (loop::isSharp(e.sharpness)) sharpEdges.push_back(edgeKey(e.v0, e.v1));
+  std::sort(sharpEdges.begin(), sharpEdges.end());
+  auto isSharpEdge = [&](Index a, Index b) {
+    return std::binary_search(sharpEdges.begin(), sharpEdges.end(), edgeKey(a, b));
+  };
+  std::vector<std::uint8_t> sharpVertex(numVertices, 0), featureVertex(numVertices, 0);
+  for (const VertexSharpness& c : base.tags.corners)
+    if (loop::isSharp(c.sharpness) && c.vertex < numVertices) sharpVertex[c.vertex] = 1;
+  for (Index v = 0; v < numVertices; ++v) {
+    if (edgeAndCorner && topo.isBoundaryVertex(v) && topo.valence(v) == 2) sharpVertex[v] = 1;
+    bool feature = topo.isBoundaryVertex(v) || sharpVertex[v];
+    for (Index w : topo.ring(v)) feature = feature || isSharpEdge(v, w);
+    featureVertex[v] = feature ? 1 : 0;
+  }
+  // Faces around each vertex (for the feature nets).
+  std::vector<Index> faceStart(numVertices + 1, 0), faceList(3 * static_cast<std::size_t>(numFaces));
+  for (Index f = 0; f < numFaces; ++f)
+    for (Index v : topo.triangle(f)) ++faceStart[v + 1];
+  for (Index v = 0; v < numVertices; ++v) faceStart[v + 1] += faceStart[v];
+  {
+    std::vector<Index> fill(faceStart.begin(), faceStart.end() - 1);
+    for (Index f = 0; f < numFaces; ++f)
+      for (Index v : topo.triangle(f)) faceList[fill[v]++] = f;
+  }
+
   state->forced.assign(numFaces, 0);
   state->facePatch.assign(numFaces, kInvalidIndex);
-  std::vector<std::pair<Index, int>> deferred;  // (face, first patch) of forced faces
   Index netSize = 0;
-  auto addPatch = [&](const PatchIndices& indices, bool fromLevel1) {
+  auto addPatch = [&](int code, int rotation, std::span<const Index> vertices, bool fromLevel1) {
     RootPatch patch;
-    patch.valence = indices.valence;
-    patch.rotation = indices.rotation;
+    patch.valence = code;
+    patch.rotation = static_cast<std::uint8_t>(rotation);
     patch.netOffset = netSize;
-    netSize += static_cast<Index>(indices.numControlPoints());
+    patch.numPoints = static_cast<int>(vertices.size());
+    netSize += static_cast<Index>(vertices.size());
     state->patches.push_back(patch);
-    state->patchIndices.push_back(indices);
+    state->netSource.insert(state->netSource.end(), vertices.begin(), vertices.end());
     state->patchFromLevel1.push_back(fromLevel1 ? 1 : 0);
     return static_cast<Index>(state->patches.size() - 1);
   };
+  std::vector<int> order;
+  std::vector<Index> localToGlobal, netVertices;
   for (Index f = 0; f < numFaces; ++f) {
+    const Triangle& tri = topo.triangle(f);
+    if (featureVertex[tri[0]] || featureVertex[tri[1]] || featureVertex[tri[2]]) {
+      // Feature patch: every face at a corner, corners first (refine/feature_patches.h).
+      detail::LocalPatch local;
+      localToGlobal.assign(tri.begin(), tri.end());
+      auto localOf = [&](Index v) {
+        for (std::size_t i = 0; i < localToGlobal.size(); ++i)
+          if (localToGlobal[i] == v) return static_cast<int>(i);
+        localToGlobal.push_back(v);
+        return static_cast<int>(localToGlobal.size() - 1);
+      };
+      std::vector<Index> faces;
+      for (int c = 0; c < 3; ++c)
+        for (Index i = faceStart[tri[c]]; i < faceStart[tri[c] + 1]; ++i) faces.push_back(faceList[i]);
+      std::sort(faces.begin(), faces.end());
+      faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+      for (Index g : faces) {
+        const Triangle& t = topo.triangle(g);
+        const std::array<int, 3> lt{localOf(t[0]), localOf(t[1]), localOf(t[2])};
+        local.faces.push_back(lt);
+        for (int e = 0; e < 3; ++e) {
+          const int a = lt[e], b = lt[(e + 1) % 3];
+          if ((a <= 2 || b <= 2) && isSharpEdge(t[e], t[(e + 1) % 3])) {
+            local.sharpEdges.push_back({std::min(a, b), std::max(a, b)});
+          }
+        }
+      }
+      std::sort(local.sharpEdges.begin(), local.sharpEdges.end());
+      local.sharpEdges.erase(std::unique(local.sharpEdges.begin(), local.sharpEdges.end()), local.sharpEdges.end());
+      local.numVertices = static_cast<int>(localToGlobal.size());
+      for (int c = 0; c < 3; ++c) local.cornerTag[c] = sharpVertex[tri[c]] != 0;
+      Expected<int> code = state->features.add(local, order);
+      if (!code) return InputError{file, describeFace(f), code.error().message};
+      netVertices.clear();
+      for (int i : order) netVertices.push_back(localToGlobal[i]);
+      state->facePatch[f] = addPatch(*code, 0, netVertices, false);
+      continue;
+    }
     PatchIndices indices;
     const bounds::PatchStatus status = bounds::extractPatch(topo, f, indices);
     if (status == bounds::PatchStatus::Ok) {
-      state->facePatch[f] = addPatch(indices, false);
+      state->facePatch[f] = addPatch(indices.valence, indices.rotation,
+                                     std::span<const Index>(indices.vertices.data(), indices.numControlPoints()), false);
     } else if (status == bounds::PatchStatus::TwoOrMoreExtraordinaryCorners) {
       state->forced[f] = 1;
       state->anyForced = true;
     } else {
-      return InputError{file, mesh.describeTriangle(f),
-                        status == bounds::PatchStatus::TouchesBoundary
-                            ? "face touches the boundary (not supported yet, issue 5)"
-                            : "a corner's valence is outside the supported range"};
+      std::string which;
+      for (int c = 0; c < 3; ++c) {
+        const int n = topo.valence(tri[c]);
+        if (n < bounds::kMinValence || n > bounds::kMaxValence) {
+          which = "vertex " + std::to_string(tri[c]) + " has valence " + std::to_string(n) +
+                  ", outside the supported range [" + std::to_string(bounds::kMinValence) + ", " +
+                  std::to_string(bounds::kMaxValence) + "]";
+          break;
+        }
+      }
+      return InputError{file, describeFace(f), which.empty() ? std::string(bounds::describe(status)) : which};
     }
   }
   if (state->anyForced) {
     // Children of forced faces: faces 4f+k of one uniform step (its numbering is the child
     // convention, subdiv/uniform.h); after one step each has at most one extraordinary corner.
-    TriangleMesh base;
-    base.positions = mesh.positions;
-    base.triangles = mesh.triangles;
-    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(base);
+    // Forced faces have no feature corner, so their children are smooth patches.
+    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(base, stepOptions());
     if (!step) return step.error();
     Expected<MeshTopology> level1 = MeshTopology::build(step->child);
     if (!level1) return level1.error();
@@ -280,19 +431,25 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const
         PatchIndices indices;
         const bounds::PatchStatus status = bounds::extractPatch(*level1, 4 * f + k, indices);
         LOOPBOUND_CHECK(status == bounds::PatchStatus::Ok);
-        const Index p = addPatch(indices, true);
+        const Index p = addPatch(indices.valence, indices.rotation,
+                                 std::span<const Index>(indices.vertices.data(), indices.numControlPoints()), true);
         if (k == 0) state->facePatch[f] = p;
       }
     }
   }
   state->nets.resize(netSize);
+  state->netStride = std::max(bounds::kMaxControlPoints, state->features.maxPoints());
   if (Status st = state->prepareValence(bounds::kRegularValence, file); !st) return st.error();
   for (const RootPatch& patch : state->patches) {
+    if (isFeatureCode(patch.valence)) continue;
     if (Status st = state->prepareValence(patch.valence, file); !st) return st.error();
   }
+  for (int n : state->features.smoothValences()) {
+    if (Status st = state->prepareValence(n, file); !st) return st.error();
+  }
 
-  // Where each input vertex's limit comes from: the first patch found with it as a corner.
-  state->vertexSource.assign(state->numVertices, {kInvalidIndex, 0});
+  // Where each base vertex's limit comes from: the first patch found with it as a corner.
+  state->vertexSource.assign(numVertices, {kInvalidIndex, 0});
   for (Index f = 0; f < numFaces; ++f) {
     const Triangle& tri = topo.triangle(f);
     for (int p = 0; p < 3; ++p) {
@@ -308,8 +465,8 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const
 }
 
 Status AdaptiveRefiner::setPositions(std::span<const Vec3d> positions) {
-  if (positions.size() != state_->numVertices) {
-    return InputError{"", "", "setPositions: expected " + std::to_string(state_->numVertices) +
+  if (positions.size() != state_->positions.size()) {
+    return InputError{"", "", "setPositions: expected " + std::to_string(state_->positions.size()) +
                                   " positions, got " + std::to_string(positions.size())};
   }
   for (std::size_t v = 0; v < positions.size(); ++v) {
@@ -333,10 +490,20 @@ constexpr Index kRootsPerChunk = 32;
 
 /// Per-thread scratch of the depth-first passes: one net per level.
 struct Scratch {
-  std::vector<Vec3d> netStack =
-      std::vector<Vec3d>(static_cast<std::size_t>(kMaxSupportedLevel + 3) * bounds::kMaxControlPoints);
-  std::vector<Vec3d> extra = std::vector<Vec3d>(bounds::kMaxControlPoints);
-  Vec3d* netAt(int level) { return netStack.data() + static_cast<std::size_t>(level) * bounds::kMaxControlPoints; }
+  explicit Scratch(int netStride = bounds::kMaxControlPoints)
+      : stride(static_cast<std::size_t>(netStride)),
+        netStack(static_cast<std::size_t>(kMaxSupportedLevel + 3) * stride),
+        extra(stride) {}
+  std::size_t stride;
+  std::vector<Vec3d> netStack;
+  std::vector<Vec3d> extra;
+  Vec3d* netAt(int level) { return netStack.data() + static_cast<std::size_t>(level) * stride; }
+};
+
+/// Code and rotation of a child patch.
+struct ChildPatch {
+  int code;
+  int rotation;
 };
 
 /// What the check pass of one chunk found.
@@ -345,6 +512,11 @@ struct CheckOutput {
   std::vector<std::pair<Index, LeafPieces>> pieces;
   std::size_t pieceSplits = 0;
 };
+
+Vec3d safeNormalize(const Vec3d& v) {
+  const double length = glm::length(v);
+  return length > 0.0 ? v / length : Vec3d(0.0);
+}
 
 /// Corner parameters of triangle child k given the parent's (midpoint split; exact).
 std::array<Vec2d, 3> childDomain(int k, const std::array<Vec2d, 3>& uv) {
@@ -376,6 +548,9 @@ class Run {
       : state_(state), options_(options), levelCap_(levelCap), budget_(budget),
         slack_(kRoundoffSlackRelative * state.maxAbsCoordinate),
         numChunks_((state.numFaces + kRootsPerChunk - 1) / kRootsPerChunk) {
+    smooth_.tables = state.tables;
+    smooth_.stencils = state.stencils;
+    smooth_.estimator = options.estimator;
     if (options.threads != 1) {
       arena_.emplace(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
     }
@@ -393,9 +568,18 @@ class Run {
   const ValenceTable& table(int valence) const { return *state_.tables[static_cast<std::size_t>(valence)]; }
   const PatchStencils& stencils(int valence) const { return *state_.stencils[static_cast<std::size_t>(valence)]; }
 
+  const detail::FeatureConfig& feature(int code) const { return state_.features.config(code); }
+  Scratch makeScratch() const { return Scratch(state_.netStride); }
+
   /// Certified bound of a whole patch, with the round-off slack.
   PatchBound patchBound(int valence, const Vec3d* net) const {
-    PatchBound b = bounds::boundPatch(table(valence), net, options_.estimator);
+    PatchBound b;
+    if (isFeatureCode(valence)) {
+      detail::AffineTarget target{{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)}, corners(valence, 0, net)};
+      b = detail::featureBound(state_.features, smooth_, valence, net, target, options_.eps);
+    } else {
+      b = bounds::boundPatch(table(valence), net, options_.estimator);
+    }
     b.norm = addUpInline(b.norm, slack_);
     return b;
   }
@@ -405,19 +589,38 @@ class Run {
   }
   /// Limit positions of the three corners, triangle order. O(n).
   std::array<Vec3d, 3> corners(int valence, int rotation, const Vec3d* net) const {
-    const PatchStencils& s = stencils(valence);
     std::array<Vec3d, 3> c;
+    if (isFeatureCode(valence)) {
+      const detail::FeatureConfig& cfg = feature(valence);
+      for (int p = 0; p < 3; ++p) c[p] = cfg.cornerLimit.apply(p, net);
+      return c;
+    }
+    const PatchStencils& s = stencils(valence);
     for (int p = 0; p < 3; ++p) c[p] = s.cornerLimit(canonicalCorner(p, rotation), net);
     return c;
   }
-  /// Net of triangle child k into `out`; returns the child's valence.
-  int childNet(int k, int valence, int rotation, const Vec3d* net, Vec3d* out) const {
+  /// Net of triangle child k into `out`; returns the child's code and rotation.
+  ChildPatch childNet(int k, int valence, int rotation, const Vec3d* net, Vec3d* out) const {
+    if (isFeatureCode(valence)) {
+      const detail::FeatureChild& child = feature(valence).child[k];
+      child.net.applyAll(net, out);
+      return {child.code, child.rotation};
+    }
     const int c = canonicalChild(k, rotation);
     stencils(valence).childNet(c, net, out);
-    return c == 0 ? valence : bounds::kRegularValence;
+    return {c == 0 ? valence : bounds::kRegularValence, rotation};
+  }
+  /// Unnormalized limit normal at triangle corner p.
+  Vec3d cornerNormal(int p, int valence, int rotation, const Vec3d* net) const {
+    if (isFeatureCode(valence)) {
+      const detail::FeatureConfig& cfg = feature(valence);
+      return glm::cross(cfg.cornerTangent.apply(2 * p, net), cfg.cornerTangent.apply(2 * p + 1, net));
+    }
+    return stencils(valence).cornerNormal(canonicalCorner(p, rotation), net);
   }
   /// Limit of the midpoint of triangle side k from the patch's net. O(n).
   Vec3d midpointLimit(int k, int valence, int rotation, const Vec3d* net) const {
+    if (isFeatureCode(valence)) return feature(valence).midpointLimit.apply(k, net);
     const int m = valence + 6;
     const double* w = state_.midpointWeights[static_cast<std::size_t>(valence)].data() +
                       static_cast<std::size_t>(((k - rotation + 3) % 3) * m);
@@ -474,6 +677,7 @@ class Run {
   const std::size_t budget_;  ///< most leaves allowed (the triangle cap)
   const double slack_;
   const Index numChunks_;
+  detail::SmoothPatchAccess smooth_;
   std::optional<tbb::task_arena> arena_;
   std::atomic<std::size_t> leafTotal_{0};
   std::atomic<bool> overBudget_{false};
@@ -502,8 +706,8 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
   const Index first = nodes.addChildren(local);
   Vec3d* childNetBuffer = scratch.netAt(level + 1);
   for (int k = 0; k < 4; ++k) {
-    const int childValence = childNet(k, valence, rotation, net, childNetBuffer);
-    errorNode(nodes, first + static_cast<Index>(k), childValence, rotation, childNetBuffer, scratch, leaves);
+    const ChildPatch c = childNet(k, valence, rotation, net, childNetBuffer);
+    errorNode(nodes, first + static_cast<Index>(k), c.code, c.rotation, childNetBuffer, scratch, leaves);
   }
 }
 
@@ -518,13 +722,13 @@ void Run::errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) {
       for (Index k = 0; k < 4; ++k) {
         const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
         Vec3d* net = scratch.netAt(1);
-        std::copy_n(state_.nets.data() + patch.netOffset, patch.valence + 6, net);
+        std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
         errorNode(nodes, first + k, patch.valence, patch.rotation, net, scratch, leaves);
       }
     } else {
       const RootPatch& patch = state_.patches[state_.facePatch[f]];
       Vec3d* net = scratch.netAt(0);
-      std::copy_n(state_.nets.data() + patch.netOffset, patch.valence + 6, net);
+      std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
       errorNode(nodes, root, patch.valence, patch.rotation, net, scratch, leaves);
     }
     if (leafTotal_.fetch_add(leaves) + leaves > budget_) overBudget_ = true;
@@ -581,8 +785,7 @@ void Run::linkPass() {
   for (Index f = 0; f < state_.numFaces; ++f) {
     for (int k = 0; k < 3; ++k) {
       const FaceSide across = topo.neighbor(f, k);
-      LOOPBOUND_CHECK(across.valid());
-      forest_.link[3 * f + k] = detail::makeLink(across.face, across.side);
+      forest_.link[3 * f + k] = across.valid() ? detail::makeLink(across.face, across.side) : kBoundaryLink;
     }
   }
   // Parents before children: every node's parent has a smaller index (roots first, then
@@ -599,7 +802,7 @@ void Run::split(Index node) {
   // Leaves across the sides now have a finer neighbour: their pieces change.
   for (int k = 0; k < 3; ++k) {
     const Link l = forest_.link[3 * node + k];
-    if (l != kNoLink && forest_.isLeaf(linkNode(l))) forest_.markDirty(linkNode(l));
+    if (isNodeLink(l) && forest_.isLeaf(linkNode(l))) forest_.markDirty(linkNode(l));
   }
   balanceWork_.push_back(node);
 }
@@ -673,8 +876,8 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
     if (!haveChildren) {
       std::array<Vec3d, bounds::kMaxControlPoints> childNetBuffer;
       for (int c = 0; c < 4; ++c) {
-        const int childValence = childNet(c, valence, rotation, net, childNetBuffer.data());
-        childBound[c] = patchBound(childValence, childNetBuffer.data());
+        const ChildPatch child = childNet(c, valence, rotation, net, childNetBuffer.data());
+        childBound[c] = patchBound(child.code, childNetBuffer.data());
       }
       for (int k = 0; k < 3; ++k) {
         if (!(finer & (1 << k))) position[3 + k] = midpointLimit(k, valence, rotation, net);
@@ -719,6 +922,19 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
     value[3 + k] = m - 0.5 * (tri[k] + tri[(k + 1) % 3]);
   }
   auto pieceBound = [&](const Piece& q, double& norm) {
+    if (isFeatureCode(valence)) {
+      // Feature patch: the local certified bound for the piece's own affine map over the
+      // piece (refine/feature_patches.h), with the slack.
+      detail::AffineTarget target;
+      for (int i = 0; i < 3; ++i) {
+        target.domain[i] = 0.5 * Vec2d(kParam[q[i]][0], kParam[q[i]][1]);
+        target.position[i] = position[q[i]];
+      }
+      PatchBound b = detail::featureBound(state_.features, smooth_, valence, net, target, options_.eps);
+      b.norm = addUpInline(b.norm, slack_);
+      norm = b.norm;
+      return exceeds(b, target.position);
+    }
     PatchBound b;
     double sum = 0.0;
     for (int c = 0; c < 3; ++c) {
@@ -817,8 +1033,8 @@ void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, Scr
   for (int k = 0; k < 4; ++k) {
     const Index child = first + static_cast<Index>(k);
     if (!(forest_.flags[child] & detail::kSubtreeDirty)) continue;
-    const int childValence = childNet(k, valence, rotation, net, childNetBuffer);
-    checkNode(child, childValence, rotation, childNetBuffer, scratch, out);
+    const ChildPatch c = childNet(k, valence, rotation, net, childNetBuffer);
+    checkNode(child, c.code, c.rotation, childNetBuffer, scratch, out);
   }
 }
 
@@ -832,13 +1048,13 @@ void Run::checkChunk(Index chunk, Scratch& scratch, CheckOutput& out) {
         if (!(forest_.flags[first + k] & detail::kSubtreeDirty)) continue;
         const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
         Vec3d* net = scratch.netAt(1);
-        std::copy_n(state_.nets.data() + patch.netOffset, patch.valence + 6, net);
+        std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
         checkNode(first + k, patch.valence, patch.rotation, net, scratch, out);
       }
     } else {
       const RootPatch& patch = state_.patches[state_.facePatch[f]];
       Vec3d* net = scratch.netAt(0);
-      std::copy_n(state_.nets.data() + patch.netOffset, patch.valence + 6, net);
+      std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
       checkNode(f, patch.valence, patch.rotation, net, scratch, out);
     }
   }
@@ -848,7 +1064,7 @@ bool Run::buildForest() {
   // 1. Error pass, in parallel over chunks of roots, then merged in chunk order.
   {
     std::vector<detail::ChunkNodes> chunks(numChunks_);
-    tbb::enumerable_thread_specific<Scratch> scratch;
+    tbb::enumerable_thread_specific<Scratch> scratch(makeScratch());
     forChunks([&](Index c) { errorChunk(c, chunks[c], scratch.local()); });
     if (overBudget_) return false;
     mergeChunks(chunks);
@@ -864,7 +1080,7 @@ bool Run::buildForest() {
     if (forest_.isLeaf(n) && forest_.finerSides(n) != 0) forest_.markDirty(n);
   }
   // 4. Check pass over dirty leaves until nothing more is split.
-  tbb::enumerable_thread_specific<Scratch> scratch;
+  tbb::enumerable_thread_specific<Scratch> scratch(makeScratch());
   std::vector<CheckOutput> outputs(numChunks_);
   for (;;) {
     forChunks([&](Index c) {
@@ -913,7 +1129,7 @@ void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array
   if (finer == 0) {
     const std::size_t t = emit.cursor++;
     result.mesh.triangles[t] = ids;
-    result.triangleLevel[t] = level;
+    result.triangleLevel[t] = static_cast<std::uint8_t>(level + state_.sharpLevels);
     result.triangleBound[t] = forest_.leafBound[node];
     if (options_.computeDomains) result.triangleDomain[t] = {face, uv};
     ++emit.whole;
@@ -934,7 +1150,7 @@ void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array
     const Piece& q = pieces.piece[i];
     const std::size_t t = emit.cursor++;
     result.mesh.triangles[t] = {vertex[q[0]], vertex[q[1]], vertex[q[2]]};
-    result.triangleLevel[t] = level;
+    result.triangleLevel[t] = static_cast<std::uint8_t>(level + state_.sharpLevels);
     result.triangleBound[t] = pieces.bound[i];
     if (options_.computeDomains) result.triangleDomain[t] = {face, {param[q[0]], param[q[1]], param[q[2]]}};
   }
@@ -945,9 +1161,8 @@ void Run::setMidpoint(Index id, const Vec3d& position, int k, int valence, int r
   outPositions_[id] = position;
   if (options_.computeNormals) {
     // The midpoint of side k is corner (k + 1) % 3 of triangle child k.
-    const int childValence = childNet(k, valence, rotation, net, scratch.extra.data());
-    outNormals_[id] = glm::normalize(
-        stencils(childValence).cornerNormal(canonicalCorner((k + 1) % 3, rotation), scratch.extra.data()));
+    const ChildPatch c = childNet(k, valence, rotation, net, scratch.extra.data());
+    outNormals_[id] = safeNormalize(cornerNormal((k + 1) % 3, c.code, c.rotation, scratch.extra.data()));
   }
 }
 
@@ -959,8 +1174,8 @@ void Run::outputChild(Index child, int k, int valence, int rotation, const Vec3d
     return;
   }
   Vec3d* childNetBuffer = scratch.netAt(forest_.level[child]);
-  const int childValence = childNet(k, valence, rotation, parentNet, childNetBuffer);
-  outputNode(child, childValence, rotation, childNetBuffer, ids, uv, scratch, emit);
+  const ChildPatch c = childNet(k, valence, rotation, parentNet, childNetBuffer);
+  outputNode(child, c.code, c.rotation, childNetBuffer, ids, uv, scratch, emit);
 }
 
 void Run::outputNode(Index node, int valence, int rotation, const Vec3d* net, const std::array<Index, 3>& ids,
@@ -994,6 +1209,10 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
       owner_[3 * n + k] = 1;
       const Link l = forest_.link[3 * n + k];
       LOOPBOUND_CHECK(l != kNoLink);  // balanced: a split node has all same-level neighbours
+      if (l == kBoundaryLink) {
+        ++nextId;
+        continue;
+      }
       const Index across = linkNode(l);
       if (!forest_.isLeaf(across)) midId_[3 * across + static_cast<Index>(linkSide(l))] = nextId;
       ++nextId;
@@ -1004,11 +1223,11 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   for (Index v = 0; v < state_.numVertices; ++v) {
     const auto [patch, corner] = state_.vertexSource[v];
     const RootPatch& root = state_.patches[patch];
-    const PatchStencils& s = stencils(root.valence);
-    outPositions_[v] = s.cornerLimit(corner, state_.nets.data() + root.netOffset);
-    if (options_.computeNormals) {
-      outNormals_[v] = glm::normalize(s.cornerNormal(corner, state_.nets.data() + root.netOffset));
-    }
+    const Vec3d* rootNet = state_.nets.data() + root.netOffset;
+    // For smooth roots `corner` is canonical, for feature roots (rotation 0) the position.
+    const int position = (corner + root.rotation) % 3;
+    outPositions_[v] = corners(root.valence, root.rotation, rootNet)[position];
+    if (options_.computeNormals) outNormals_[v] = safeNormalize(cornerNormal(position, root.valence, root.rotation, rootNet));
   }
   // Triangle ranges per root, then all roots in parallel into their ranges.
   rootTriangleOffset_.assign(state_.numFaces + 1, 0);
@@ -1023,12 +1242,15 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   if (options_.computeDomains) result.triangleDomain.resize(numTriangles);
   std::atomic<std::size_t> whole{0};
   std::atomic<bool> unmet{false};
-  tbb::enumerable_thread_specific<Scratch> scratchPerThread;
-  const std::array<Vec2d, 3> faceDomain{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+  tbb::enumerable_thread_specific<Scratch> scratchPerThread(makeScratch());
   forChunks([&](Index c) {
     Scratch& scratch = scratchPerThread.local();
     for (Index f = chunkBegin(c); f < chunkEnd(c); ++f) {
-      Emit emit{result, rootTriangleOffset_[f], f};
+      // The root's place in its input face: the base-4 digits of f below the input face
+      // index name the child taken at each sharp step (subdiv/uniform.h numbering).
+      std::array<Vec2d, 3> faceDomain{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+      for (int l = state_.sharpLevels - 1; l >= 0; --l) faceDomain = childDomain(static_cast<int>((f >> (2 * l)) & 3u), faceDomain);
+      Emit emit{result, rootTriangleOffset_[f], f >> (2 * state_.sharpLevels)};
       const Triangle& tri = state_.topology.triangle(f);
       const std::array<Index, 3> ids{tri[0], tri[1], tri[2]};
       if (state_.forced[f]) {
@@ -1044,7 +1266,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
             const int j = canonicalCorner((kk + 1) % 3, patch.rotation);
             const PatchStencils& s = stencils(patch.valence);
             outPositions_[mid[k]] = s.cornerLimit(j, rootNet);
-            if (options_.computeNormals) outNormals_[mid[k]] = glm::normalize(s.cornerNormal(j, rootNet));
+            if (options_.computeNormals) outNormals_[mid[k]] = safeNormalize(s.cornerNormal(j, rootNet));
           }
           const Index child = first + k;
           const std::array<Index, 3> cids = childIds(kk, ids, mid);
@@ -1053,7 +1275,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
             emitLeaf(child, cids, cuv, emit);
           } else {
             Vec3d* net = scratch.netAt(1);
-            std::copy_n(rootNet, patch.valence + 6, net);
+            std::copy_n(rootNet, patch.numPoints, net);
             outputNode(child, patch.valence, patch.rotation, net, cids, cuv, scratch, emit);
           }
         }
@@ -1062,7 +1284,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
       } else {
         const RootPatch& patch = state_.patches[state_.facePatch[f]];
         Vec3d* net = scratch.netAt(0);
-        std::copy_n(state_.nets.data() + patch.netOffset, patch.valence + 6, net);
+        std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
         outputNode(f, patch.valence, patch.rotation, net, ids, faceDomain, scratch, emit);
       }
       LOOPBOUND_CHECK(emit.cursor == rootTriangleOffset_[f + 1]);
@@ -1080,7 +1302,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   for (Index n = 0; n < numNodes; ++n) {
     if (!forest_.isLeaf(n)) continue;
     ++result.leaves;
-    result.maxLevel = std::max(result.maxLevel, static_cast<int>(forest_.level[n]));
+    result.maxLevel = std::max(result.maxLevel, static_cast<int>(forest_.level[n]) + state_.sharpLevels);
   }
   result.maxBound = 0.0;
   for (double b : result.triangleBound) result.maxBound = std::max(result.maxBound, b);
@@ -1094,6 +1316,11 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
       for (int k = 0; k < 3; ++k) {
         Index a = n;
         while (forest_.link[3 * a + k] == kNoLink) a = forest_.parent[a];
+        if (forest_.link[3 * a + k] == kBoundaryLink) {
+          info.linkNode[k] = kInvalidIndex;  // on the mesh boundary
+          info.linkSide[k] = 0;
+          continue;
+        }
         info.linkNode[k] = linkNode(forest_.link[3 * a + k]);
         info.linkSide[k] = static_cast<std::uint8_t>(linkSide(forest_.link[3 * a + k]));
       }
@@ -1119,7 +1346,8 @@ RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<N
   const std::size_t budget = options.maxTriangles != 0 ? options.maxTriangles : std::size_t{1} << 28;
   bool capped = false;
   for (;;) {
-    Run run(*state_, options, cap, budget);
+    // The sharp steps (State::sharpLevels) count towards the level; the forest below them.
+    Run run(*state_, options, std::max(0, cap - state_->sharpLevels), budget);
     const bool fits = run.buildForest();
     RefineResult result;
     if (fits || cap == 0) {

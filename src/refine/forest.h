@@ -28,6 +28,10 @@ namespace loopbound::refine::detail {
 /// [node, side] packed into 32 bits (node << 2 | side). At most 2^30 nodes (checked).
 using Link = std::uint32_t;
 inline constexpr Link kNoLink = ~Link{0};
+/// The side lies on the mesh boundary (issue 5): there is nothing across it, at any level.
+inline constexpr Link kBoundaryLink = ~Link{0} - 1;
+/// A real neighbour (neither kNoLink nor kBoundaryLink).
+inline bool isNodeLink(Link l) { return l < kBoundaryLink; }
 inline constexpr Index kMaxNodes = Index{1} << 30;
 
 inline Link makeLink(Index node, int side) { return (node << 2) | static_cast<Link>(side); }
@@ -127,6 +131,11 @@ struct Forest {
       const Index firstHalf = c + static_cast<Index>(k);            // starts at corner k
       const Index secondHalf = c + static_cast<Index>((k + 1) % 3); // ends at corner k+1
       const Link across = link[3 * n + k];
+      if (across == kBoundaryLink) {
+        link[3 * firstHalf + k] = kBoundaryLink;
+        link[3 * secondHalf + k] = kBoundaryLink;
+        continue;
+      }
       if (across == kNoLink || isLeaf(linkNode(across))) {
         link[3 * firstHalf + k] = kNoLink;
         link[3 * secondHalf + k] = kNoLink;
@@ -162,7 +171,7 @@ struct Forest {
     int mask = 0;
     for (int k = 0; k < 3; ++k) {
       const Link l = link[3 * n + k];
-      if (l != kNoLink && !isLeaf(linkNode(l))) mask |= 1 << k;
+      if (isNodeLink(l) && !isLeaf(linkNode(l))) mask |= 1 << k;
     }
     return mask;
   }

@@ -1,2 +1,4 @@
 # Sources of the refine module (part of the loopbound library).
-target_sources(loopbound PRIVATE ${CMAKE_CURRENT_LIST_DIR}/adaptive.cpp)
+target_sources(loopbound PRIVATE
+  ${CMAKE_CURRENT_LIST_DIR}/adaptive.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/feature_patches.cpp)

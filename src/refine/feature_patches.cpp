@@ -1,0 +1,775 @@
+// Feature patches: configurations, their stencils, and the certified local bound
+// (feature_patches.h has the argument).
+#include "refine/feature_patches.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <deque>
+#include <map>
+#include <numbers>
+#include <utility>
+
+#include "loopbound/core/certified.h"
+#include "loopbound/subdiv/crease_rules.h"
+#include "loopbound/subdiv/loop_rules.h"
+
+namespace loopbound::refine::detail {
+
+namespace {
+
+using Face = std::array<int, 3>;
+using Row = std::vector<std::pair<int, double>>;
+
+/// Safety cap on the number of configurations of one refiner (each needs a few KB).
+constexpr std::size_t kMaxConfigurations = 1u << 20;
+
+/// Faces around vertex v, counter-clockwise, each rotated to (v, x, y); `closed` when the
+/// fan goes all the way round. Starts at `startFace` (which must contain v); an open fan
+/// is returned from its clockwise end. O(faces^2) on these small meshes.
+struct Fan {
+  std::vector<Face> faces;  // rotated to start at v
+  std::vector<int> faceIndex;
+  bool closed = false;
+  /// Neighbours counter-clockwise: x of every face, then y of the last one if open.
+  [[nodiscard]] std::vector<int> ring() const {
+    std::vector<int> r;
+    for (const Face& f : faces) r.push_back(f[1]);
+    if (!closed && !faces.empty()) r.push_back(faces.back()[2]);
+    return r;
+  }
+};
+
+Face rotatedTo(const Face& f, int v) {
+  if (f[0] == v) return f;
+  if (f[1] == v) return {f[1], f[2], f[0]};
+  return {f[2], f[0], f[1]};
+}
+
+bool hasVertex(const Face& f, int v) { return f[0] == v || f[1] == v || f[2] == v; }
+
+Fan fanOf(const std::vector<Face>& faces, int v, int startFace) {
+  std::vector<int> around;
+  for (int i = 0; i < static_cast<int>(faces.size()); ++i)
+    if (hasVertex(faces[i], v)) around.push_back(i);
+  auto next = [&](const Face& f) {  // face (v, f[2], z)
+    for (int i : around) {
+      const Face g = rotatedTo(faces[i], v);
+      if (g[1] == f[2]) return i;
+    }
+    return -1;
+  };
+  auto previous = [&](const Face& f) {  // face (v, w, f[1])
+    for (int i : around) {
+      const Face g = rotatedTo(faces[i], v);
+      if (g[2] == f[1]) return i;
+    }
+    return -1;
+  };
+  Fan fan;
+  // Walk clockwise to the fan's start (or all the way round).
+  int first = startFace;
+  for (std::size_t guard = 0; guard < around.size(); ++guard) {
+    const int p = previous(rotatedTo(faces[first], v));
+    if (p < 0) break;
+    if (p == startFace) {
+      first = startFace;
+      fan.closed = true;
+      break;
+    }
+    first = p;
+  }
+  int cur = first;
+  for (std::size_t guard = 0; guard < around.size(); ++guard) {
+    fan.faces.push_back(rotatedTo(faces[cur], v));
+    fan.faceIndex.push_back(cur);
+    const int n = next(fan.faces.back());
+    if (n < 0 || n == first) break;
+    cur = n;
+  }
+  LOOPBOUND_CHECK(fan.faces.size() == around.size());  // manifold around a corner
+  return fan;
+}
+
+int patchFaceIndex(const std::vector<Face>& faces) {
+  for (int i = 0; i < static_cast<int>(faces.size()); ++i) {
+    const Face g = rotatedTo(faces[i], 0);
+    if (g[0] == 0 && g[1] == 1 && g[2] == 2) return i;
+  }
+  return -1;
+}
+
+bool isSharpEdge(const LocalPatch& p, int a, int b) {
+  const std::array<int, 2> e{std::min(a, b), std::max(a, b)};
+  return std::binary_search(p.sharpEdges.begin(), p.sharpEdges.end(), e);
+}
+
+/// Faces containing edge (a, b): their indices.
+std::vector<int> edgeFaces(const std::vector<Face>& faces, int a, int b) {
+  std::vector<int> out;
+  for (int i = 0; i < static_cast<int>(faces.size()); ++i)
+    if (hasVertex(faces[i], a) && hasVertex(faces[i], b)) out.push_back(i);
+  return out;
+}
+
+/// The rule of corner c (< 3) and its ring data.
+struct CornerInfo {
+  Fan fan;
+  std::vector<int> ring;
+  std::vector<bool> sharp;  // per ring neighbour: edge (c, w) sharp or boundary
+  loop::VertexRule rule = loop::VertexRule::Smooth;
+  int firstEnd = -1, lastEnd = -1;  // crease ends (ring positions), for Crease
+};
+
+CornerInfo cornerInfo(const LocalPatch& p, int c, int startFace) {
+  CornerInfo info;
+  info.fan = fanOf(p.faces, c, startFace);
+  info.ring = info.fan.ring();
+  const int n = static_cast<int>(info.ring.size());
+  int count = 0;
+  for (int i = 0; i < n; ++i) {
+    const bool boundary = !info.fan.closed && (i == 0 || i == n - 1);
+    const bool s = boundary || isSharpEdge(p, c, info.ring[i]);
+    info.sharp.push_back(s);
+    if (s) {
+      ++count;
+      if (info.firstEnd < 0) info.firstEnd = i;
+      info.lastEnd = i;
+    }
+  }
+  info.rule = loop::vertexRule(p.cornerTag[c] ? loop::kInfiniteSharpness : 0.0f, count);
+  return info;
+}
+
+Row vertexPointRow(const LocalPatch& p, int c, const CornerInfo& info) {
+  const int n = static_cast<int>(info.ring.size());
+  Row row;
+  switch (info.rule) {
+    case loop::VertexRule::Smooth:
+    case loop::VertexRule::Dart: {
+      const loop::VertexMask m = loop::interiorVertexMask(n);
+      row.emplace_back(c, m.center);
+      for (int w : info.ring) row.emplace_back(w, m.ring);
+      break;
+    }
+    case loop::VertexRule::Crease: {
+      constexpr loop::CreaseVertexMask m = loop::creaseVertexMask();
+      row.emplace_back(c, m.center);
+      row.emplace_back(info.ring[info.firstEnd], m.creaseEnd);
+      row.emplace_back(info.ring[info.lastEnd], m.creaseEnd);
+      break;
+    }
+    case loop::VertexRule::Corner: row.emplace_back(c, 1.0); break;
+  }
+  (void)p;
+  return row;
+}
+
+Row limitRow(int c, const CornerInfo& info) {
+  const int n = static_cast<int>(info.ring.size());
+  Row row;
+  switch (info.rule) {
+    case loop::VertexRule::Smooth:
+    case loop::VertexRule::Dart: {
+      const loop::VertexMask m = loop::interiorLimitMask(n);
+      row.emplace_back(c, m.center);
+      for (int w : info.ring) row.emplace_back(w, m.ring);
+      break;
+    }
+    case loop::VertexRule::Crease: {
+      constexpr loop::CreaseVertexMask m = loop::creaseLimitMask();
+      row.emplace_back(c, m.center);
+      row.emplace_back(info.ring[info.firstEnd], m.creaseEnd);
+      row.emplace_back(info.ring[info.lastEnd], m.creaseEnd);
+      break;
+    }
+    case loop::VertexRule::Corner: row.emplace_back(c, 1.0); break;
+  }
+  return row;
+}
+
+/// OpenSubdiv's limit tangent masks (Sdc::Scheme<LOOP> assign*LimitTangentMasks), as in
+/// subdiv/uniform.cpp: smooth/dart over the whole ring; crease over the sector from the
+/// first to the last crease end counter-clockwise (one-sided at an interior crease);
+/// corner from ring edges 0 and 1.
+std::array<Row, 2> tangentRows(int c, const CornerInfo& info) {
+  const int n = static_cast<int>(info.ring.size());
+  std::array<Row, 2> t;
+  if (info.rule == loop::VertexRule::Smooth || info.rule == loop::VertexRule::Dart) {
+    for (int k = 0; k < n; ++k) {
+      t[0].emplace_back(info.ring[k], loop::interiorTangentWeight(n, k, 0));
+      t[1].emplace_back(info.ring[k], loop::interiorTangentWeight(n, k, 1));
+    }
+  } else if (info.rule == loop::VertexRule::Crease) {
+    const int first = info.firstEnd, last = info.lastEnd;
+    const int e0 = info.ring[first], e1 = info.ring[last];
+    t[0] = {{e0, 1.5}, {e1, -1.5}};
+    const int interiorEdges = last - first - 1;
+    if (interiorEdges == 0) {
+      t[1] = {{c, -6.0}, {e0, 3.0}, {e1, 3.0}};
+    } else if (interiorEdges == 1) {
+      t[1] = {{c, -3.0}, {info.ring[first + 1], 3.0}};
+    } else if (interiorEdges == 2) {
+      constexpr double kRoot3 = 1.73205080756887729352, kRoot3by2 = kRoot3 * 0.5;
+      t[1] = {{c, -kRoot3}, {e0, -kRoot3by2}, {e1, -kRoot3by2},
+              {info.ring[first + 1], kRoot3}, {info.ring[first + 2], kRoot3}};
+    } else {
+      const double theta = std::numbers::pi / (interiorEdges + 1);
+      t[1] = {{e0, -3.0 * std::sin(theta)}, {e1, -3.0 * std::sin(theta)}};
+      const double edgeCoefficient = -3.0 * 2.0 * (std::cos(theta) - 1.0);
+      for (int i = 1; i <= interiorEdges; ++i)
+        t[1].emplace_back(info.ring[first + i], edgeCoefficient * std::sin(i * theta));
+    }
+  } else {
+    t[0] = {{c, -3.0}, {info.ring[0], 3.0}};
+    t[1] = {{c, -3.0}, {info.ring[std::min(1, n - 1)], 3.0}};
+  }
+  return t;
+}
+
+Row edgePointRow(const LocalPatch& p, int a, int b) {
+  const std::vector<int> f = edgeFaces(p.faces, a, b);
+  LOOPBOUND_CHECK(f.size() == 1 || f.size() == 2);
+  if (f.size() == 1 || isSharpEdge(p, a, b)) {
+    constexpr loop::EdgeMask m = loop::creaseEdgeMask();
+    return {{a, m.endpoint}, {b, m.endpoint}};
+  }
+  constexpr loop::EdgeMask m = loop::interiorEdgeMask();
+  Row row{{a, m.endpoint}, {b, m.endpoint}};
+  for (int i : f) {
+    const Face& g = p.faces[i];
+    for (int v : g)
+      if (v != a && v != b) row.emplace_back(v, m.opposite);
+  }
+  return row;
+}
+
+std::string keyOf(const LocalPatch& p) {
+  std::vector<int> words;
+  words.push_back(p.numVertices);
+  words.push_back(static_cast<int>(p.faces.size()));
+  for (const Face& f : p.faces) words.insert(words.end(), f.begin(), f.end());
+  words.push_back(static_cast<int>(p.sharpEdges.size()));
+  for (const auto& e : p.sharpEdges) words.insert(words.end(), e.begin(), e.end());
+  for (bool t : p.cornerTag) words.push_back(t ? 1 : 0);
+  std::string key(words.size() * sizeof(int), '\0');
+  std::memcpy(key.data(), words.data(), key.size());
+  return key;
+}
+
+}  // namespace
+
+void SparseRows::addRow(const std::vector<std::pair<int, double>>& row) {
+  // Merge repeated indices (a vertex can be reached twice, e.g. as opposite of two faces).
+  std::map<int, double> merged;
+  for (const auto& [i, w] : row) merged[i] += w;
+  for (const auto& [i, w] : merged) {
+    if (w == 0.0) continue;
+    index.push_back(i);
+    weight.push_back(w);
+  }
+  start.push_back(static_cast<int>(index.size()));
+}
+
+LocalPatch canonicalize(const LocalPatch& patch, std::vector<int>& order) {
+  const int start = patchFaceIndex(patch.faces);
+  LOOPBOUND_CHECK(start >= 0);
+  std::vector<int> newIndex(static_cast<std::size_t>(patch.numVertices), -1);
+  order.clear();
+  auto see = [&](int v) {
+    if (newIndex[v] < 0) {
+      newIndex[v] = static_cast<int>(order.size());
+      order.push_back(v);
+    }
+  };
+  see(0), see(1), see(2);
+  for (int c = 0; c < 3; ++c) {
+    // The fan from the patch face counter-clockwise, then (open fans) clockwise from it.
+    const Fan fan = fanOf(patch.faces, c, start);
+    int at = 0;
+    while (fan.faceIndex[at] != start) ++at;
+    const int m = static_cast<int>(fan.faces.size());
+    for (int i = at; i < m; ++i) see(fan.faces[i][1]), see(fan.faces[i][2]);
+    if (fan.closed) {
+      for (int i = 0; i < at; ++i) see(fan.faces[i][1]), see(fan.faces[i][2]);
+    } else {
+      for (int i = at - 1; i >= 0; --i) see(fan.faces[i][2]), see(fan.faces[i][1]);
+    }
+  }
+  LOOPBOUND_CHECK(static_cast<int>(order.size()) == patch.numVertices);
+  LocalPatch out;
+  out.numVertices = patch.numVertices;
+  out.cornerTag = patch.cornerTag;
+  for (const Face& f : patch.faces) {
+    Face g{newIndex[f[0]], newIndex[f[1]], newIndex[f[2]]};
+    const int lowest = static_cast<int>(std::min_element(g.begin(), g.end()) - g.begin());
+    out.faces.push_back({g[lowest], g[(lowest + 1) % 3], g[(lowest + 2) % 3]});
+  }
+  std::sort(out.faces.begin(), out.faces.end());
+  for (const auto& e : patch.sharpEdges) {
+    const int a = newIndex[e[0]], b = newIndex[e[1]];
+    if (a > 2 && b > 2) continue;  // only edges at a corner enter the patch
+    out.sharpEdges.push_back({std::min(a, b), std::max(a, b)});
+  }
+  std::sort(out.sharpEdges.begin(), out.sharpEdges.end());
+  out.sharpEdges.erase(std::unique(out.sharpEdges.begin(), out.sharpEdges.end()), out.sharpEdges.end());
+  return out;
+}
+
+Expected<int> FeatureConfigs::add(const LocalPatch& patch, std::vector<int>& order) {
+  const LocalPatch canonical = canonicalize(patch, order);
+  const std::size_t before = configs_.size();
+  const int index = findOrCreate(canonical);
+  // Close the set: expand every new configuration (breadth first), then derive the
+  // midpoint limits, which need the children's corner limits.
+  for (std::size_t i = before; i < configs_.size() && !overflow_; ++i) expand(static_cast<int>(i));
+  if (overflow_) {
+    return InputError{"", "", "more than " + std::to_string(kMaxConfigurations) +
+                                  " boundary/crease patch configurations"};
+  }
+  for (std::size_t ci = before; ci < configs_.size(); ++ci) {
+    FeatureConfig& cfg = configs_[ci];
+    for (int s = 0; s < 3; ++s) {
+      // The midpoint of side s is corner (s + 1) % 3 of triangle child s.
+      const FeatureChild& child = cfg.child[s];
+      const int corner = (s + 1) % 3;
+      std::vector<double> limit;  // weights over the child's net
+      if (isFeatureCode(child.code)) {
+        const FeatureConfig& cc = configs_[child.code - kFeatureCode];
+        limit.assign(static_cast<std::size_t>(cc.numPoints), 0.0);
+        for (int i = cc.cornerLimit.start[corner]; i < cc.cornerLimit.start[corner + 1]; ++i)
+          limit[cc.cornerLimit.index[i]] += cc.cornerLimit.weight[i];
+      } else {
+        const bounds::PatchStencils& st = bounds::PatchStencils::forValence(child.code);
+        const int m = st.numControlPoints();
+        const int j = (corner - child.rotation + 3) % 3;
+        limit.assign(static_cast<std::size_t>(m), 0.0);
+        std::vector<Vec3d> unit(static_cast<std::size_t>(m));
+        for (int i0 = 0; i0 < m; i0 += 3) {
+          std::fill(unit.begin(), unit.end(), Vec3d(0.0));
+          for (int c = 0; c < 3 && i0 + c < m; ++c) unit[static_cast<std::size_t>(i0 + c)][c] = 1.0;
+          const Vec3d x = st.cornerLimit(j, unit.data());
+          for (int c = 0; c < 3 && i0 + c < m; ++c) limit[static_cast<std::size_t>(i0 + c)] = x[c];
+        }
+      }
+      Row row;
+      for (int r = 0; r < child.net.rows(); ++r) {
+        if (limit[r] == 0.0) continue;
+        for (int i = child.net.start[r]; i < child.net.start[r + 1]; ++i)
+          row.emplace_back(child.net.index[i], limit[r] * child.net.weight[i]);
+      }
+      cfg.midpointLimit.addRow(row);
+    }
+  }
+  return index + kFeatureCode;
+}
+
+int FeatureConfigs::findOrCreate(const LocalPatch& canonical) {
+  std::string key = keyOf(canonical);
+  const auto it = byKey_.find(key);
+  if (it != byKey_.end()) return it->second;
+  if (configs_.size() >= kMaxConfigurations) {
+    overflow_ = true;
+    return 0;
+  }
+  const int index = static_cast<int>(configs_.size());
+  byKey_.emplace(std::move(key), index);
+  configs_.emplace_back();
+  configs_.back().numPoints = canonical.numVertices;
+  patches_.push_back(canonical);
+  maxPoints_ = std::max(maxPoints_, canonical.numVertices);
+  return index;
+}
+
+void FeatureConfigs::expand(int index) {
+  const LocalPatch p = patches_[index];  // copy: patches_ may grow below
+  const int start = patchFaceIndex(p.faces);
+  std::array<CornerInfo, 3> corner;
+  for (int c = 0; c < 3; ++c) corner[c] = cornerInfo(p, c, start);
+
+  FeatureConfig cfg;
+  cfg.numPoints = p.numVertices;
+  for (int c = 0; c < 3; ++c) cfg.cornerLimit.addRow(limitRow(c, corner[c]));
+  for (int c = 0; c < 3; ++c) {
+    const std::array<Row, 2> t = tangentRows(c, corner[c]);
+    cfg.cornerTangent.addRow(t[0]);
+    cfg.cornerTangent.addRow(t[1]);
+  }
+
+  // ---- One symbolic step: vertex points of the corners, edge points of corner edges.
+  std::vector<Row> rows;                   // child-level vertex -> weights over p
+  std::array<int, 3> vertexPoint{};        // child-level index of corner c's vertex point
+  std::map<std::array<int, 2>, int> edgePoint;
+  for (int c = 0; c < 3; ++c) {
+    vertexPoint[c] = static_cast<int>(rows.size());
+    rows.push_back(vertexPointRow(p, c, corner[c]));
+  }
+  auto midpoint = [&](int a, int b) {
+    const std::array<int, 2> e{std::min(a, b), std::max(a, b)};
+    if (e[0] > 2) return -1;  // neither end is a corner: not needed, not computable
+    const auto it = edgePoint.find(e);
+    if (it != edgePoint.end()) return it->second;
+    const int id = static_cast<int>(rows.size());
+    rows.push_back(edgePointRow(p, e[0], e[1]));
+    edgePoint.emplace(e, id);
+    return id;
+  };
+  auto vertexOf = [&](int v) { return v <= 2 ? vertexPoint[v] : -1; };
+  std::vector<Face> subfaces;
+  for (const Face& f : p.faces) {
+    const int x = vertexOf(f[0]), y = vertexOf(f[1]), z = vertexOf(f[2]);
+    const int mxy = midpoint(f[0], f[1]), myz = midpoint(f[1], f[2]), mzx = midpoint(f[2], f[0]);
+    for (const Face& g : {Face{x, mxy, mzx}, Face{mxy, y, myz}, Face{mzx, myz, z}, Face{myz, mzx, mxy}})
+      if (g[0] >= 0 && g[1] >= 0 && g[2] >= 0) subfaces.push_back(g);
+  }
+  std::vector<std::array<int, 2>> childSharp;
+  for (const auto& e : p.sharpEdges) {
+    const int m = midpoint(e[0], e[1]);
+    LOOPBOUND_CHECK(m >= 0);
+    for (int end : {e[0], e[1]})
+      if (end <= 2) childSharp.push_back({std::min(vertexPoint[end], m), std::max(vertexPoint[end], m)});
+  }
+  // Boundary edges of the parent are sharp by having one face; their children too.
+
+  const int m01 = midpoint(0, 1), m12 = midpoint(1, 2), m20 = midpoint(2, 0);
+  const std::array<Face, 4> childCorners{Face{vertexPoint[0], m01, m20}, Face{m01, vertexPoint[1], m12},
+                                         Face{m20, m12, vertexPoint[2]}, Face{m12, m20, m01}};
+  for (int k = 0; k < 4; ++k) {
+    const Face& cc = childCorners[k];
+    // The child's local patch: every subface at one of its corners, renumbered with the
+    // corners first.
+    LocalPatch child;
+    std::map<int, int> local;
+    std::vector<int> source;  // child-local -> child-level vertex
+    for (int v : cc) {
+      local.emplace(v, static_cast<int>(source.size()));
+      source.push_back(v);
+    }
+    for (const Face& g : subfaces) {
+      if (!hasVertex(g, cc[0]) && !hasVertex(g, cc[1]) && !hasVertex(g, cc[2])) continue;
+      Face h{};
+      for (int i = 0; i < 3; ++i) {
+        const auto [it, inserted] = local.emplace(g[i], static_cast<int>(source.size()));
+        if (inserted) source.push_back(g[i]);
+        h[i] = it->second;
+      }
+      child.faces.push_back(h);
+    }
+    child.numVertices = static_cast<int>(source.size());
+    for (const auto& e : childSharp) {
+      const auto a = local.find(e[0]), b = local.find(e[1]);
+      if (a == local.end() || b == local.end()) continue;
+      child.sharpEdges.push_back({std::min(a->second, b->second), std::max(a->second, b->second)});
+    }
+    std::sort(child.sharpEdges.begin(), child.sharpEdges.end());
+    for (int i = 0; i < 3; ++i)
+      for (int c = 0; c < 3; ++c)
+        if (cc[i] == vertexPoint[c]) child.cornerTag[i] = p.cornerTag[c];
+
+    // Smooth child: every corner interior, no sharp edge at a corner, no tag, at most one
+    // extraordinary corner within the tables' range -> canonical net of bounds/patch.h.
+    FeatureChild& out = cfg.child[k];
+    const int childStart = patchFaceIndex(child.faces);
+    LOOPBOUND_CHECK(childStart >= 0);
+    std::array<CornerInfo, 3> ci;
+    bool smooth = child.sharpEdges.empty();
+    int extraordinary = 0, rotation = 0;
+    for (int c = 0; c < 3; ++c) {
+      ci[c] = cornerInfo(child, c, childStart);
+      smooth = smooth && ci[c].fan.closed && !child.cornerTag[c];
+      const int n = static_cast<int>(ci[c].ring.size());
+      if (n != bounds::kRegularValence) {
+        ++extraordinary;
+        rotation = c;
+        smooth = smooth && n >= bounds::kMinValence && n <= bounds::kMaxValence;
+      }
+    }
+    smooth = smooth && extraordinary <= 1;
+    std::vector<int> netOrder;  // canonical net point -> child-local vertex
+    if (smooth) {
+      const int v0 = rotation, v1 = (rotation + 1) % 3, v2 = (rotation + 2) % 3;
+      const int n = static_cast<int>(ci[v0].ring.size());
+      auto ringFrom = [&](int c, int first) {
+        std::vector<int> r = ci[c].ring;
+        const auto at = std::find(r.begin(), r.end(), first);
+        LOOPBOUND_CHECK(at != r.end());
+        std::rotate(r.begin(), at, r.end());
+        return r;
+      };
+      const std::vector<int> ring0 = ringFrom(v0, v1), ring1 = ringFrom(v1, v0), ring2 = ringFrom(v2, v0);
+      LOOPBOUND_CHECK(ring0[1] == v2 && ring2[1] == v1);
+      netOrder.assign(static_cast<std::size_t>(n + 6), -1);
+      netOrder[0] = v0, netOrder[1] = v1, netOrder[2] = v2;
+      netOrder[3] = ring1[2], netOrder[4] = ring1[3], netOrder[5] = ring1[4];
+      netOrder[6] = ring2[3], netOrder[7] = ring2[4];
+      for (int j = 0; j < n - 2; ++j) netOrder[8 + j] = ring0[2 + j];
+      LOOPBOUND_CHECK(ring1[1] == netOrder[n + 5] && ring2[2] == netOrder[5] && ring2[5] == netOrder[8]);
+      out.code = n;
+      out.rotation = rotation;
+      if (std::find(smoothValences_.begin(), smoothValences_.end(), n) == smoothValences_.end())
+        smoothValences_.push_back(n);
+    } else {
+      const LocalPatch canonical = canonicalize(child, netOrder);
+      out.code = kFeatureCode + findOrCreate(canonical);
+      out.rotation = 0;
+    }
+    for (int v : netOrder) out.net.addRow(rows[source[v]]);
+  }
+
+  // ---- Lattice: unfold the net from the patch triangle by reflections, then check that
+  // every rule in play reproduces it (see the header).
+  std::vector<Vec2d> lambda(static_cast<std::size_t>(p.numVertices), Vec2d(0.0));
+  std::vector<bool> placed(static_cast<std::size_t>(p.numVertices), false);
+  lambda[0] = Vec2d(0.0, 0.0), lambda[1] = Vec2d(1.0, 0.0), lambda[2] = Vec2d(0.0, 1.0);
+  placed[0] = placed[1] = placed[2] = true;
+  bool consistent = true;
+  std::vector<bool> done(p.faces.size(), false);
+  std::deque<int> queue{start};
+  done[start] = true;
+  while (!queue.empty() && consistent) {
+    const Face f = p.faces[queue.front()];
+    queue.pop_front();
+    for (int e = 0; e < 3 && consistent; ++e) {
+      const int a = f[e], b = f[(e + 1) % 3], c = f[(e + 2) % 3];
+      for (int g : edgeFaces(p.faces, a, b)) {
+        if (done[g]) continue;
+        int d = -1;
+        for (int v : p.faces[g])
+          if (v != a && v != b) d = v;
+        const Vec2d at = lambda[a] + lambda[b] - lambda[c];
+        if (placed[d]) {
+          consistent = glm::length(lambda[d] - at) < 1e-9;
+        } else {
+          lambda[d] = at;
+          placed[d] = true;
+        }
+        done[g] = true;
+        queue.push_back(g);
+      }
+    }
+  }
+  consistent = consistent && std::all_of(placed.begin(), placed.end(), [](bool b) { return b; });
+  auto reproduces = [&](const Row& row, const Vec2d& expected) {
+    Vec2d x(0.0);
+    for (const auto& [i, w] : row) x += w * lambda[i];
+    return glm::length(x - expected) < 1e-9;
+  };
+  for (int c = 0; c < 3 && consistent; ++c) {
+    consistent = reproduces(rows[vertexPoint[c]], lambda[c]) && reproduces(limitRow(c, corner[c]), lambda[c]);
+  }
+  for (const auto& [e, id] : edgePoint) {
+    if (!consistent) break;
+    consistent = reproduces(rows[id], 0.5 * (lambda[e[0]] + lambda[e[1]]));
+  }
+  cfg.lattice = consistent;
+  if (consistent) cfg.latticePoint = std::move(lambda);
+  configs_[index] = std::move(cfg);
+}
+
+// ---------------------------------------------------------------------------------------
+// The bound.
+
+namespace {
+
+/// Recursion depth (below the patch being bounded) up to which a sub-patch of each kind
+/// may still be split when its bound exceeds eps.
+constexpr int kSmoothDepth = 2;
+constexpr int kLatticeDepth = 3;
+constexpr int kHullDepth = 12;
+
+std::array<Vec2d, 3> subDomain(int k, const std::array<Vec2d, 3>& uv) {
+  const Vec2d m0 = 0.5 * (uv[0] + uv[1]), m1 = 0.5 * (uv[1] + uv[2]), m2 = 0.5 * (uv[2] + uv[0]);
+  switch (k) {
+    case 0: return {uv[0], m0, m2};
+    case 1: return {m0, uv[1], m1};
+    case 2: return {m2, m1, uv[2]};
+    default: return {m1, m2, m0};
+  }
+}
+
+/// Positive-area intersection of two triangles (separating axes; exact for the dyadic
+/// coordinates used here).
+bool overlaps(const std::array<Vec2d, 3>& a, const std::array<Vec2d, 3>& b) {
+  for (const std::array<Vec2d, 3>* t : {&a, &b}) {
+    for (int e = 0; e < 3; ++e) {
+      const Vec2d p = (*t)[e], q = (*t)[(e + 1) % 3];
+      const Vec2d normal(-(q.y - p.y), q.x - p.x);
+      double minA = kInfinity, maxA = -kInfinity, minB = kInfinity, maxB = -kInfinity;
+      for (int i = 0; i < 3; ++i) {
+        const double da = glm::dot(normal, a[i]), db = glm::dot(normal, b[i]);
+        minA = std::min(minA, da), maxA = std::max(maxA, da);
+        minB = std::min(minB, db), maxB = std::max(maxB, db);
+      }
+      if (maxA <= minB || maxB <= minA) return false;
+    }
+  }
+  return true;
+}
+
+bool insideClosed(const std::array<Vec2d, 3>& t, const Vec2d& p) {
+  auto cross = [](const Vec2d& a, const Vec2d& b, const Vec2d& c) {
+    return (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+  };
+  const double area = cross(t[0], t[1], t[2]);
+  const double s0 = cross(t[0], t[1], p), s1 = cross(t[1], t[2], p), s2 = cross(t[2], t[0], p);
+  return area > 0 ? (s0 >= 0 && s1 >= 0 && s2 >= 0) : (s0 <= 0 && s1 <= 0 && s2 <= 0);
+}
+
+struct Accumulator {
+  std::array<double, 3> lo{kInfinity, kInfinity, kInfinity};
+  std::array<double, 3> hi{-kInfinity, -kInfinity, -kInfinity};
+  double norm = 0.0;
+  void add(const std::array<double, 3>& l, const std::array<double, 3>& h, double n) {
+    for (int d = 0; d < 3; ++d) lo[d] = std::min(lo[d], l[d]), hi[d] = std::max(hi[d], h[d]);
+    norm = std::max(norm, n);
+  }
+};
+
+/// An enclosure from a set of error vectors: per-axis box and the largest length.
+struct Enclosure {
+  std::array<double, 3> lo{kInfinity, kInfinity, kInfinity};
+  std::array<double, 3> hi{-kInfinity, -kInfinity, -kInfinity};
+  double maxLength = 0.0;
+  void add(const Vec3d& v) {
+    for (int d = 0; d < 3; ++d) lo[d] = std::min(lo[d], v[d]), hi[d] = std::max(hi[d], v[d]);
+    maxLength = std::max(maxLength, glm::length(v));
+  }
+  [[nodiscard]] double norm() const {
+    double sum = 0.0;
+    for (int d = 0; d < 3; ++d) {
+      const double m = std::max(std::fabs(lo[d]), std::fabs(hi[d]));
+      sum += m * m;
+    }
+    return std::min(std::sqrt(sum), maxLength);
+  }
+};
+
+class BoundWalk {
+ public:
+  BoundWalk(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, const AffineTarget& target, double eps)
+      : configs_(configs), smooth_(smooth), target_(target), eps_(eps),
+        stride_(std::max(configs.maxPoints(), bounds::kMaxControlPoints)) {
+    const Vec2d e1 = target.domain[1] - target.domain[0], e2 = target.domain[2] - target.domain[0];
+    const double det = e1.x * e2.y - e1.y * e2.x;
+    inverse_ = {Vec2d(e2.y / det, -e1.y / det), Vec2d(-e2.x / det, e1.x / det)};  // columns
+    const std::size_t need = static_cast<std::size_t>(kHullDepth + 2) * static_cast<std::size_t>(stride_);
+    if (buffer().size() < need) buffer().resize(need);
+  }
+
+  /// T at parameter point w.
+  [[nodiscard]] Vec3d at(const Vec2d& w) const {
+    const Vec2d r = w - target_.domain[0];
+    const double b1 = inverse_[0].x * r.x + inverse_[1].x * r.y;
+    const double b2 = inverse_[0].y * r.x + inverse_[1].y * r.y;
+    return target_.position[0] + b1 * (target_.position[1] - target_.position[0]) +
+           b2 * (target_.position[2] - target_.position[0]);
+  }
+
+  /// Returns false when a sub-patch corner inside the region is already farther than eps
+  /// from T (then no bound <= eps exists and the walk stops).
+  bool visit(int code, int rotation, const Vec3d* net, const std::array<Vec2d, 3>& domain, int depth) {
+    if (!overlaps(domain, target_.domain)) return true;
+    std::array<Vec3d, 3> shift;  // x(w) - T(w) at the sub-patch corners
+    std::array<double, 3> lo{}, hi{};
+    double norm = 0.0;
+    int maxDepth = 0;
+    const FeatureConfig* cfg = isFeatureCode(code) ? &configs_.config(code) : nullptr;
+    if (!cfg) {
+      const bounds::PatchStencils& st = *smooth_.stencils[code];
+      for (int i = 0; i < 3; ++i) shift[i] = st.cornerLimit((i - rotation + 3) % 3, net) - at(domain[i]);
+      const bounds::PatchBound b = bounds::boundPatch(*smooth_.tables[code], net, smooth_.estimator);
+      double sum = 0.0, maxShift = 0.0;
+      for (int d = 0; d < 3; ++d) {
+        lo[d] = b.component[d].lo + std::min({shift[0][d], shift[1][d], shift[2][d]});
+        hi[d] = b.component[d].hi + std::max({shift[0][d], shift[1][d], shift[2][d]});
+        const double m = std::max(std::fabs(lo[d]), std::fabs(hi[d]));
+        sum += m * m;
+      }
+      for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(shift[i]));
+      norm = std::min(std::sqrt(sum), b.norm + maxShift);
+      maxDepth = kSmoothDepth;
+    } else {
+      for (int i = 0; i < 3; ++i) shift[i] = cfg->cornerLimit.apply(i, net) - at(domain[i]);
+      Enclosure enc;
+      if (cfg->lattice) {
+        const Vec2d e1 = domain[1] - domain[0], e2 = domain[2] - domain[0];
+        for (int j = 0; j < cfg->numPoints; ++j) {
+          const Vec2d l = cfg->latticePoint[j];
+          enc.add(net[j] - at(domain[0] + l.x * e1 + l.y * e2));
+        }
+        maxDepth = kLatticeDepth;
+      } else {
+        const std::array<Vec3d, 3> t{at(domain[0]), at(domain[1]), at(domain[2])};
+        for (int j = 0; j < cfg->numPoints; ++j)
+          for (int i = 0; i < 3; ++i) enc.add(net[j] - t[i]);
+        maxDepth = kHullDepth;
+      }
+      lo = enc.lo, hi = enc.hi;
+      norm = enc.norm();
+    }
+    for (int i = 0; i < 3; ++i) {
+      if (glm::length(shift[i]) > eps_ && insideClosed(target_.domain, domain[i])) return false;
+    }
+    if (norm <= eps_ || depth >= maxDepth) {
+      result.add(lo, hi, norm);
+      // Above eps at its depth limit: the whole bound will exceed eps; stop early (the
+      // caller then keeps the unsplit bound, which is valid for the whole region).
+      return norm <= eps_;
+    }
+    Vec3d* child = buffer().data() + static_cast<std::size_t>(depth + 1) * static_cast<std::size_t>(stride_);
+    for (int k = 0; k < 4; ++k) {
+      int childCode = 0, childRotation = 0;
+      if (!cfg) {
+        const int c = k == 3 ? 3 : (k - rotation + 3) % 3;
+        smooth_.stencils[code]->childNet(c, net, child);
+        childCode = c == 0 ? code : bounds::kRegularValence;
+        childRotation = rotation;
+      } else {
+        cfg->child[k].net.applyAll(net, child);
+        childCode = cfg->child[k].code;
+        childRotation = cfg->child[k].rotation;
+      }
+      if (!visit(childCode, childRotation, child, subDomain(k, domain), depth + 1)) return false;
+    }
+    return true;
+  }
+
+  Accumulator result;
+
+ private:
+  static std::vector<Vec3d>& buffer() {
+    thread_local std::vector<Vec3d> storage;
+    return storage;
+  }
+  const FeatureConfigs& configs_;
+  const SmoothPatchAccess& smooth_;
+  const AffineTarget& target_;
+  const double eps_;
+  const int stride_;
+  std::array<Vec2d, 2> inverse_{};
+};
+
+bounds::PatchBound toPatchBound(const Accumulator& acc) {
+  bounds::PatchBound b;
+  for (int d = 0; d < 3; ++d) b.component[d] = Interval(acc.lo[d], acc.hi[d]);
+  b.norm = std::isfinite(acc.norm) ? roundUp(acc.norm) : kInfinity;
+  return b;
+}
+
+}  // namespace
+
+bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, int code,
+                                const Vec3d* net, const AffineTarget& target, double eps) {
+  const std::array<Vec2d, 3> unit{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+  // First without splitting (always a valid bound), then refined if that exceeds eps.
+  BoundWalk coarse(configs, smooth, target, kInfinity);
+  coarse.visit(code, 0, net, unit, 0);
+  const bounds::PatchBound first = toPatchBound(coarse.result);
+  if (first.norm <= eps || !(eps < kInfinity)) return first;
+  BoundWalk fine(configs, smooth, target, eps);
+  if (!fine.visit(code, 0, net, unit, 0)) return first;
+  const bounds::PatchBound refined = toPatchBound(fine.result);
+  return refined.norm < first.norm ? refined : first;
+}
+
+}  // namespace loopbound::refine::detail

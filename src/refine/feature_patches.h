@@ -1,0 +1,153 @@
+// Patches at boundaries, infinitely sharp creases and corners (issue 5; Wu & Peters Sec. 5.2,
+// "sharp steps first"; docs/design/adaptive-creases.md). Private to src/refine.
+//
+// A feature patch is a triangle one of whose corners is a boundary vertex, carries a sharp
+// incident edge or is a tagged corner. Its net is the small mesh of all faces incident to its
+// three corners: the limit surface over the triangle depends only on the corners' vertex
+// rules and the rules of the edges at the corners, recursively, and every one of those sees
+// its complete neighbourhood in that mesh (the faces of an edge at a corner both contain the
+// corner). Semi-sharp features must have decayed (the refiner does those steps first, on the
+// whole mesh), so every rule in play has non-negative weights summing to one:
+// smooth (Loop), dart (smooth vertex rule, sharp edge midpoint), crease or boundary vertex
+// (3/4, 1/8, 1/8), corner (1), smooth edge (3/8, 3/8, 1/8, 1/8), sharp edge (1/2, 1/2).
+//
+// Configurations. The topology of such a net and its features (sharp edges at the corners,
+// corner tags) is a configuration; its nets' children are again configurations, or smooth
+// patches in the canonical order of bounds/patch.h. Configurations get a canonical vertex
+// numbering (fans of the three corners walked from the patch triangle), so equal ones are
+// found by key and their stencils are derived once. The refiner closes the set of
+// configurations reachable from its roots at build time (finite: away from the corners'
+// vertices every child is regular), so refine() only reads them.
+//
+// Certified bound (featureBound). For an affine target T (the output triangle or a
+// crack-free piece, as a map of the patch's parameters) and a region R of the parameter
+// triangle, sup over R of |x(u, v) - T(u, v)| is bounded by subdividing the net locally:
+//  * smooth sub-patch: its tabulated bound of x - T_s (bounds/estimator.h) plus the affine
+//    T_s - T, which takes its values x(w) - T(w) at the sub-patch corners w;
+//  * "lattice" sub-patch (all corner rules reproduce an affine lattice lambda: smooth or dart
+//    of valence 6, crease/boundary vertex with three faces on each side, corner vertex):
+//    the rules then have linear precision, x - T = sum_j B_j (c_j - T(lambda_j)) with
+//    B_j >= 0, sum B_j = 1, so |x - T| <= max_j |c_j - T(lambda_j)| (an O(h^2) bound, like
+//    the control-net deviation of a box spline);
+//  * any other sub-patch (an irregular boundary, crease or dart vertex): x lies in the hull
+//    of the net and T in the hull of T at the sub-patch corners, so |x - T| <=
+//    max_{j, w} |c_j - T(w)|; this shrinks with the sub-patch, and only the one sub-patch at
+//    the irregular vertex is that loose at each depth.
+// A sub-patch whose bound exceeds the target is split (up to a depth per kind) and the
+// largest bound of the parts is taken. Cost: one bound per visited sub-patch, a few dozen to
+// a few hundred flops each; no allocation after the first call on a thread.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "loopbound/bounds/estimator.h"
+#include "loopbound/bounds/patch.h"
+#include "loopbound/bounds/tables.h"
+#include "loopbound/core/expected.h"
+#include "loopbound/core/types.h"
+
+namespace loopbound::refine::detail {
+
+/// Patch codes: a smooth patch is coded by its valence (3..64), a feature patch by
+/// kFeatureCode + its configuration index.
+inline constexpr int kFeatureCode = 1 << 10;
+inline bool isFeatureCode(int code) { return code >= kFeatureCode; }
+
+/// Rows of weights over a parent net (compressed sparse rows).
+struct SparseRows {
+  std::vector<int> start{0};
+  std::vector<int> index;
+  std::vector<double> weight;
+
+  [[nodiscard]] int rows() const { return static_cast<int>(start.size()) - 1; }
+  void addRow(const std::vector<std::pair<int, double>>& row);
+  [[nodiscard]] Vec3d apply(int row, const Vec3d* net) const {
+    Vec3d x(0.0);
+    for (int i = start[row]; i < start[row + 1]; ++i) x += weight[i] * net[index[i]];
+    return x;
+  }
+  void applyAll(const Vec3d* net, Vec3d* out) const {
+    for (int r = 0; r < rows(); ++r) out[r] = apply(r, net);
+  }
+};
+
+/// A patch's net as a small mesh (see the file comment). Vertices 0, 1, 2 are the patch's
+/// corners in triangle order; faces counter-clockwise.
+struct LocalPatch {
+  int numVertices = 0;
+  std::vector<std::array<int, 3>> faces;
+  std::vector<std::array<int, 2>> sharpEdges;  ///< (min, max); boundary edges are implicit
+  std::array<bool, 3> cornerTag{};            ///< corner vertex rule forced (infinitely sharp vertex)
+};
+
+struct FeatureChild {
+  int code = 0;      ///< patch code of the child
+  int rotation = 0;  ///< for smooth children (bounds/patch.h); 0 for feature children
+  SparseRows net;    ///< the child's net (canonical order of its kind) from the parent's
+};
+
+struct FeatureConfig {
+  int numPoints = 0;
+  std::array<FeatureChild, 4> child;  ///< triangle child k (bounds/patch.h convention)
+  SparseRows cornerLimit;             ///< 3 rows: limit of corner p (triangle order)
+  SparseRows midpointLimit;           ///< 3 rows: limit of the midpoint of side p
+  SparseRows cornerTangent;           ///< 6 rows: two limit tangents per corner (normals)
+  bool lattice = false;               ///< linear precision on the lattice below
+  std::vector<Vec2d> latticePoint;    ///< per net point, in the patch's parameters
+};
+
+/// The configurations of one refiner (immutable after build).
+class FeatureConfigs {
+ public:
+  /// Configuration of a local patch in any vertex numbering; `order` receives, per
+  /// canonical net point, the local vertex it is. Creates the configuration and everything
+  /// reachable from it. Errors if the set grows beyond a safety cap.
+  Expected<int> add(const LocalPatch& patch, std::vector<int>& order);
+
+  [[nodiscard]] const FeatureConfig& config(int code) const { return configs_[code - kFeatureCode]; }
+  [[nodiscard]] std::size_t size() const { return configs_.size(); }
+  [[nodiscard]] int maxPoints() const { return maxPoints_; }
+
+  /// Valences of smooth children (their tables and stencils must be prepared).
+  [[nodiscard]] const std::vector<int>& smoothValences() const { return smoothValences_; }
+
+ private:
+  int findOrCreate(const LocalPatch& canonical);
+  void expand(int index);
+  std::vector<FeatureConfig> configs_;
+  std::vector<LocalPatch> patches_;
+  std::unordered_map<std::string, int> byKey_;
+  std::vector<int> smoothValences_;
+  int maxPoints_ = 0;
+  bool overflow_ = false;
+};
+
+/// Puts `patch` in canonical order (see the file comment). order[i] = old index of new i.
+LocalPatch canonicalize(const LocalPatch& patch, std::vector<int>& order);
+
+/// What featureBound needs of the smooth patches.
+struct SmoothPatchAccess {
+  std::array<const bounds::ValenceTable*, bounds::kMaxValence + 1> tables{};
+  std::array<const bounds::PatchStencils*, bounds::kMaxValence + 1> stencils{};
+  bounds::Estimator estimator = bounds::Estimator::Signed;
+};
+
+/// The affine target: domain triangle `domain` (in the patch's parameters, a0 = (0, 0),
+/// a1 = (1, 0), a2 = (0, 1)) onto `position`; `region` (a triangle) is where the bound must
+/// hold. Both are the whole triangle for a whole patch, the piece for a crack-free piece.
+struct AffineTarget {
+  std::array<Vec2d, 3> domain;
+  std::array<Vec3d, 3> position;
+};
+
+/// Certified enclosure of x - T over the target's domain triangle (file comment). `target`
+/// is the eps the caller compares with: parts above it are subdivided. Round-off of these
+/// operations is a few ulps of the patch size, covered by the refiner's slack. Thread-safe.
+bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, int code,
+                                const Vec3d* net, const AffineTarget& target, double eps);
+
+}  // namespace loopbound::refine::detail
