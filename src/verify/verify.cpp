@@ -32,8 +32,21 @@ long eulerCharacteristic(const TriangleMesh& mesh) {
          static_cast<long>(mesh.triangles.size());
 }
 
-/// Check 3: every directed edge exactly once and its reverse exactly once; all vertices used.
-std::string checkClosedManifold(const TriangleMesh& mesh) {
+/// Check 3: every directed edge exactly once and its reverse exactly once, except edges on
+/// the input's boundary (issue 5): an output edge without a reverse must lie on a side of its
+/// triangle's input face (by the triangle's parameters) that is a boundary edge of the input.
+/// All vertices used. `boundaryEdges` receives the number of output boundary edges.
+std::string checkManifold(const TriangleMesh& mesh, const TriangleMesh& input, const refine::RefineResult& result,
+                          std::size_t& boundaryEdges) {
+  boundaryEdges = 0;
+  std::vector<std::uint64_t> inputDirected;
+  for (const Triangle& t : input.triangles)
+    for (int k = 0; k < 3; ++k) inputDirected.push_back((std::uint64_t{t[k]} << 32) | t[(k + 1) % 3]);
+  std::sort(inputDirected.begin(), inputDirected.end());
+  auto inputBoundary = [&](Index a, Index b) {
+    return !std::binary_search(inputDirected.begin(), inputDirected.end(), (std::uint64_t{b} << 32) | a);
+  };
+  const TriangleMesh& output = mesh;
   std::vector<std::uint64_t> directed;
   directed.reserve(3 * mesh.triangles.size());
   std::vector<std::uint8_t> used(mesh.positions.size(), 0);
@@ -51,15 +64,31 @@ std::string checkClosedManifold(const TriangleMesh& mesh) {
         << " is used twice in the same direction (non-manifold or flipped triangle)";
       return s.str();
     }
-  for (const std::uint64_t e : directed) {
-    const std::uint64_t reverse = (e << 32) | (e >> 32);
-    if (!std::binary_search(directed.begin(), directed.end(), reverse)) {
-      std::ostringstream s;
-      s << "edge " << (e >> 32) << "->" << (e & 0xffffffffu)
-        << " has no opposite half-edge (crack, T-junction or boundary)";
-      return s.str();
+  // Which side of the parameter triangle (a0 = (0, 0), a1 = (1, 0), a2 = (0, 1)) a point
+  // lies on: bit k for side k (exact: the parameters are dyadic).
+  auto sides = [](const Vec2d& p) {
+    return (p.y == 0.0 ? 1 : 0) | (p.x + p.y == 1.0 ? 2 : 0) | (p.x == 0.0 ? 4 : 0);
+  };
+  for (Index t = 0; t < output.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const Index a = output.triangles[t][k], b = output.triangles[t][(k + 1) % 3];
+      if (std::binary_search(directed.begin(), directed.end(), (std::uint64_t{b} << 32) | a)) continue;
+      bool onBoundary = false;
+      if (t < result.triangleDomain.size() && result.triangleDomain[t].face < input.triangles.size()) {
+        const auto& d = result.triangleDomain[t];
+        const int common = sides(d.uv[k]) & sides(d.uv[(k + 1) % 3]);
+        const Triangle& face = input.triangles[d.face];
+        for (int side = 0; side < 3; ++side)
+          if ((common & (1 << side)) && inputBoundary(face[side], face[(side + 1) % 3])) onBoundary = true;
+      }
+      if (!onBoundary) {
+        std::ostringstream s;
+        s << "edge " << a << "->" << b << " has no opposite half-edge and is not on the input's boundary"
+          << " (crack or T-junction)";
+        return s.str();
+      }
+      ++boundaryEdges;
     }
-  }
   for (std::size_t v = 0; v < used.size(); ++v)
     if (!used[v]) return "vertex " + std::to_string(v) + " is not used by any triangle";
   return {};
@@ -73,7 +102,7 @@ std::string checkBalance(const std::vector<refine::NodeInfo>& forest) {
     if (!isLeaf(n)) continue;
     for (int side = 0; side < 3; ++side) {
       const Index m = forest[n].linkNode[side];
-      if (m == kInvalidIndex) return "leaf " + std::to_string(n) + " has no link on side " + std::to_string(side);
+      if (m == kInvalidIndex) continue;  // the side lies on the mesh boundary
       if (m >= forest.size()) return "leaf " + std::to_string(n) + " links out of range";
       const int diff = forest[n].level - forest[m].level;
       if (isLeaf(m)) {
@@ -132,7 +161,8 @@ std::string VerifyReport::toJson() const {
                           {"median_measured_over_bound", measuredOverBoundMedian},
                           {"bound_violations", boundViolations},
                           {"max_certified_bound", maxCertifiedBound}};
-  j["topology"] = {{"closed_manifold", watertight}, {"euler_input", eulerInput},
+  j["topology"] = {{"closed_manifold", watertight && boundaryEdges == 0}, {"crack_free", watertight},
+                   {"boundary_edges", boundaryEdges}, {"euler_input", eulerInput},
                    {"euler_output", eulerOutput}, {"problem", topologyProblem}};
   j["balance"] = {{"balanced", balanced}, {"problem", balanceProblem}};
   j["failures"] = failures;
@@ -243,7 +273,7 @@ Expected<VerifyReport> verifyRefinement(const TriangleMesh& input, const refine:
   }
 
   // Check 3.
-  report.topologyProblem = checkClosedManifold(output);
+  report.topologyProblem = checkManifold(output, input, result, report.boundaryEdges);
   report.eulerInput = eulerCharacteristic(input);
   report.eulerOutput = eulerCharacteristic(output);
   if (report.topologyProblem.empty() && report.eulerInput != report.eulerOutput)

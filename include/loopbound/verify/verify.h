@@ -12,9 +12,13 @@
 //     within the triangle's certified bound, and that bound within eps. Points where Bfr is
 //     only approximate (a 4^-10 corner region at extraordinary vertices) are skipped and
 //     counted; check 1 covers them with exact samples;
-//  3. the output is a closed 2-manifold with the input's Euler characteristic (every edge
-//     used once in each direction), and every vertex is used;
-//  4. balance: leaves linked across a side differ by at most one level (paper Sec. 4).
+//  3. the output is a 2-manifold with the input's Euler characteristic: every edge used
+//     once in each direction, except edges on the input's boundary (issue 5: an edge with no
+//     reverse must lie, by its triangle's parameters, on a boundary side of the input face),
+//     so closed input gives closed output and open input has no crack anywhere else; every
+//     vertex is used;
+//  4. balance: leaves linked across a side differ by at most one level (paper Sec. 4); sides
+//     on the mesh boundary have no link.
 #pragma once
 
 #include <cstddef>
@@ -55,7 +59,8 @@ struct VerifyReport {
   std::size_t boundViolations = 0;     ///< samples whose distance exceeds their triangle's bound
   double maxCertifiedBound = 0.0;
   // check 3
-  bool watertight = false;
+  bool watertight = false;        ///< no crack (edges without reverse only on the input's boundary)
+  std::size_t boundaryEdges = 0;  ///< output edges on the input's boundary
   long eulerInput = 0, eulerOutput = 0;
   std::string topologyProblem;
   // check 4
