@@ -165,12 +165,57 @@ Row vertexPointRow(const LocalPatch& p, int c, const CornerInfo& info) {
   return row;
 }
 
+/// True limit mask of a dart (one sharp edge, smooth vertex rule). OpenSubdiv's Far and Sdc
+/// use the smooth limit mask there, which is not the limit of the dart's rules: the sharp
+/// edge's midpoint (1/2, 1/2) changes the local subdivision matrix. Measured on
+/// loop_icos_infsharp: 0.011 (0.27% of the diagonal) between the two, and OpenSubdiv's own
+/// projection moves towards the true limit as it refines (tests/test_refine.cpp). The true
+/// mask is the dominant left eigenvector of the 1-ring matrix S (vertex rule; edge rules of
+/// the n incident edges, whose opposite vertices are ring neighbours), normalized to sum 1:
+/// the limit of e_0 S^k. Power iteration converges like lambda_2^k (lambda_2 < 1); it runs
+/// until the change is below 1e-17. O(n^2) per step, once per configuration.
+Row dartLimitRow(int c, const CornerInfo& info) {
+  const int n = static_cast<int>(info.ring.size());
+  const int m = n + 1;
+  std::vector<double> S(static_cast<std::size_t>(m * m), 0.0);  // row-major: new point r from old j
+  const loop::VertexMask vm = loop::interiorVertexMask(n);
+  S[0] = vm.center;
+  for (int j = 1; j <= n; ++j) S[j] = vm.ring;
+  for (int i = 1; i <= n; ++i) {
+    double* row = &S[static_cast<std::size_t>(i * m)];
+    if (info.sharp[i - 1]) {
+      row[0] += 0.5, row[i] += 0.5;
+    } else {
+      row[0] += 0.375, row[i] += 0.375;
+      row[1 + (i - 2 + n) % n] += 0.125;
+      row[1 + i % n] += 0.125;
+    }
+  }
+  std::vector<double> l(static_cast<std::size_t>(m), 0.0), next(static_cast<std::size_t>(m));
+  l[0] = 1.0;
+  for (int iteration = 0; iteration < 100000; ++iteration) {
+    std::fill(next.begin(), next.end(), 0.0);
+    for (int r = 0; r < m; ++r)
+      for (int j = 0; j < m; ++j) next[j] += l[r] * S[static_cast<std::size_t>(r * m + j)];
+    double change = 0.0;
+    for (int j = 0; j < m; ++j) change = std::max(change, std::fabs(next[j] - l[j]));
+    l.swap(next);
+    if (change < 1e-17) break;
+  }
+  double sum = 0.0;
+  for (double w : l) sum += w;
+  Row row;
+  row.emplace_back(c, l[0] / sum);
+  for (int i = 1; i <= n; ++i) row.emplace_back(info.ring[i - 1], l[i] / sum);
+  return row;
+}
+
 Row limitRow(int c, const CornerInfo& info) {
   const int n = static_cast<int>(info.ring.size());
   Row row;
   switch (info.rule) {
-    case loop::VertexRule::Smooth:
-    case loop::VertexRule::Dart: {
+    case loop::VertexRule::Dart: return dartLimitRow(c, info);
+    case loop::VertexRule::Smooth: {
       const loop::VertexMask m = loop::interiorLimitMask(n);
       row.emplace_back(c, m.center);
       for (int w : info.ring) row.emplace_back(w, m.ring);
@@ -189,9 +234,9 @@ Row limitRow(int c, const CornerInfo& info) {
 }
 
 /// OpenSubdiv's limit tangent masks (Sdc::Scheme<LOOP> assign*LimitTangentMasks), as in
-/// subdiv/uniform.cpp: smooth/dart over the whole ring; crease over the sector from the
-/// first to the last crease end counter-clockwise (one-sided at an interior crease);
-/// corner from ring edges 0 and 1.
+/// subdiv/uniform.cpp: smooth/dart over the whole ring (at a dart, like OpenSubdiv's, an
+/// approximation: shading only); crease over the sector from the first to the last crease
+/// end counter-clockwise (one-sided at an interior crease); corner from ring edges 0 and 1.
 std::array<Row, 2> tangentRows(int c, const CornerInfo& info) {
   const int n = static_cast<int>(info.ring.size());
   std::array<Row, 2> t;
