@@ -64,6 +64,54 @@ inline void expectClosedManifold(const TriangleMesh& input, const TriangleMesh& 
   EXPECT_EQ(eulerCharacteristic(output), eulerCharacteristic(input));
 }
 
+/// Crack-free output of an open input (issue 5): every directed edge at most once; an edge
+/// whose reverse is missing must lie on the input's boundary, i.e. both of its ends have
+/// parameters (the triangle's domain) on one side of the input face, and that side is a
+/// boundary edge of the input. Every vertex used; Euler characteristic as the input's.
+inline void expectCrackFreeOpen(const TriangleMesh& input, const RefineResult& result) {
+  const TriangleMesh& output = result.mesh;
+  std::set<std::pair<Index, Index>> inputDirected;
+  for (const Triangle& t : input.triangles)
+    for (int k = 0; k < 3; ++k) inputDirected.insert({t[k], t[(k + 1) % 3]});
+  std::map<std::pair<Index, Index>, Index> directed;  // edge -> triangle
+  for (Index t = 0; t < output.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const bool fresh = directed.emplace(std::make_pair(output.triangles[t][k], output.triangles[t][(k + 1) % 3]), t).second;
+      EXPECT_TRUE(fresh) << "a directed edge is used twice";
+    }
+  std::size_t cracks = 0, boundary = 0;
+  for (const auto& [edge, t] : directed) {
+    if (directed.count({edge.second, edge.first})) continue;
+    const Triangle& tri = output.triangles[t];
+    const int k = tri[0] == edge.first ? 0 : tri[1] == edge.first ? 1 : 2;
+    const TriangleDomain& d = result.triangleDomain[t];
+    const Vec2d p = d.uv[k], q = d.uv[(k + 1) % 3];
+    const Triangle& face = input.triangles[d.face];
+    bool onBoundary = false;
+    // Side 0: v = 0; side 1: u + v = 1; side 2: u = 0 (dyadic parameters: exact).
+    const bool onSide[3] = {p.y == 0.0 && q.y == 0.0, p.x + p.y == 1.0 && q.x + q.y == 1.0, p.x == 0.0 && q.x == 0.0};
+    for (int side = 0; side < 3; ++side)
+      if (onSide[side] && !inputDirected.count({face[(side + 1) % 3], face[side]})) onBoundary = true;
+    if (onBoundary) ++boundary; else ++cracks;
+  }
+  EXPECT_EQ(cracks, 0u) << "edges without a reverse away from the input's boundary (cracks or T-junctions)";
+  EXPECT_GT(boundary, 0u) << "an open input must give an open output";
+  std::vector<char> used(output.positions.size(), 0);
+  for (const Triangle& t : output.triangles)
+    for (Index v : t) used[v] = 1;
+  EXPECT_EQ(std::count(used.begin(), used.end(), 0), 0) << "unused output vertices";
+  EXPECT_EQ(eulerCharacteristic(output), eulerCharacteristic(input));
+}
+
+inline bool hasBoundary(const TriangleMesh& mesh) {
+  std::set<std::pair<Index, Index>> directed;
+  for (const Triangle& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) directed.insert({t[k], t[(k + 1) % 3]});
+  for (const auto& [a, b] : directed)
+    if (!directed.count({b, a})) return true;
+  return false;
+}
+
 /// No two output vertices at (nearly) the same position: a vertex computed twice would show
 /// up here (distinct dyadic points of level <= 24 are far further apart than the tolerance).
 inline void expectDistinctVertices(const std::vector<Vec3d>& positions, double tolerance) {
@@ -88,6 +136,15 @@ inline void expectBalanced(const std::vector<NodeInfo>& forest) {
     const NodeInfo& node = forest[n];
     if (node.firstChild != kInvalidIndex) continue;
     for (int k = 0; k < 3; ++k) {
+      if (node.linkNode[k] == kInvalidIndex) {
+        // On the mesh boundary: side k must lie on side k of every ancestor up to the root
+        // (only children k and k + 1 touch their parent's side k).
+        for (Index a = n; forest[a].parent != kInvalidIndex; a = forest[a].parent) {
+          const Index c = a - forest[forest[a].parent].firstChild;
+          if (c != static_cast<Index>(k) && c != static_cast<Index>((k + 1) % 3)) ++violations;
+        }
+        continue;
+      }
       const NodeInfo& across = forest[node.linkNode[k]];
       const int diff = node.level - across.level;
       if (diff < 0 || diff > 1) {
@@ -200,7 +257,11 @@ inline void expectValidRefinement(const TriangleMesh& input, const RefineResult&
     maxBound = std::max(maxBound, b);
   }
   EXPECT_EQ(maxBound, result.maxBound);
-  expectClosedManifold(input, result.mesh);
+  if (hasBoundary(input)) {
+    expectCrackFreeOpen(input, result);
+  } else {
+    expectClosedManifold(input, result.mesh);
+  }
   expectDistinctVertices(result.mesh.positions, 1e-9 * boundingBoxDiagonal(input.positions));
   expectBalanced(forest);
 }

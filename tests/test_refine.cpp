@@ -10,6 +10,7 @@
 
 #include "loopbound/refine/adaptive.h"
 #include "loopbound/render/closest_point.h"
+#include "loopbound/subdiv/uniform.h"
 #include "refine_test_util.h"
 
 namespace loopbound::refine {
@@ -275,16 +276,119 @@ TEST(Refine, CriterionForcesRefinement) {
   testing::expectBalanced(forest);
 }
 
-TEST(Refine, RefusesOpenAndTaggedMeshes) {
-  for (const char* name : {"open/disc.obj", "open/cube_sharp.obj"}) {
-    Expected<TriangleMesh> mesh = readMesh(kData / name);
-    ASSERT_TRUE(mesh.ok());
-    Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(*mesh);
-    EXPECT_FALSE(refiner.ok()) << name;
-    if (!refiner) {
-      EXPECT_NE(refiner.error().message.find("not supported yet"), std::string::npos) << refiner.error().what();
-    }
+// ---- Open and creased meshes (issue 5) ---------------------------------------------------
+
+/// data/open: a disc, a strip and a tube (boundaries with boundary vertices of 1..4 faces),
+/// a cube with infinitely sharp edges and corners, and one with semi-sharp edges (0.5..3).
+const std::vector<std::string> kOpenMeshes = {"open/disc.obj", "open/strip.obj", "open/tube.obj",
+                                              "open/cube_sharp.obj", "open/cube_semisharp.obj"};
+
+class RefineOpenMesh : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RefineOpenMesh, MeetsEpsCrackFreeBalancedSharedVertices) {
+  for (double epsRelative : {0.01, 0.002}) {
+    SCOPED_TRACE("eps " + std::to_string(epsRelative));
+    const Refined r = refineFile(GetParam(), epsRelative);
+    expectValidRefinement(r.input, r.result, r.forest, r.eps);
   }
+}
+
+TEST_P(RefineOpenMesh, GuaranteeHoldsAtExactLimitSamples) {
+  // Far's limit positions are exact here (no darts; on the semi-sharp cube from
+  // ceil(max sharpness) levels on, which the refinement's own levels exceed): the output
+  // vertices must be the exact limit points, boundary and crease vertices included, and
+  // every sample within its triangle's bound.
+  const Refined r = refineFile(GetParam(), 0.005);
+  ASSERT_TRUE(r.result.met);
+  const double ratio = testing::expectWithinBoundsAgainstOsd(r.input, r.result);
+  EXPECT_GT(ratio, 0.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(Data, RefineOpenMesh, ::testing::ValuesIn(kOpenMeshes),
+                         [](const ::testing::TestParamInfo<std::string>& paramInfo) {
+                           std::string name = paramInfo.param.substr(5, paramInfo.param.find('.') - 5);
+                           return name;
+                         });
+
+TEST(Refine, SemiSharpFeaturesAreRefinedFirst) {
+  // Sharp steps first (Sec. 5.2): with sharpness up to 3 every output triangle is at level
+  // 3 or deeper, even for an eps that a coarser level would meet.
+  const Refined r = refineFile("open/cube_semisharp.obj", 0.5);
+  ASSERT_TRUE(r.result.met);
+  for (std::uint8_t level : r.result.triangleLevel) EXPECT_GE(level, 3);
+  EXPECT_EQ(r.result.mesh.triangles.size(), 24u * 64u);
+  // A level cap below the sharp steps cannot be honoured: the output is the base mesh.
+  RefineOptions options;
+  options.maxLevel = 1;
+  const Refined capped = refineFile("open/cube_semisharp.obj", 1e-6, options);
+  EXPECT_FALSE(capped.result.met);
+  EXPECT_EQ(capped.result.mesh.triangles.size(), 24u * 64u);
+}
+
+TEST(Refine, DartVerticesAreAtTheirTrueLimit) {
+  // One infinitely sharp edge of the icosahedron: both ends are darts (valence 5). Their
+  // limit is the dominant left eigenvector of the dart's ring matrix, not the smooth mask
+  // OpenSubdiv's Far uses. Reference: the dart's control point p_L after L uniform steps
+  // (no projection) converges to the limit like lambda_2^L, so |ours - p_L| must shrink
+  // geometrically while |smooth mask - p_L| settles at the mask's error.
+  TriangleMesh input = loadMesh(kData / "icosahedron.obj");
+  const Index a = input.triangles[0][0], b = input.triangles[0][1];
+  input.tags.creases.push_back({a, b, 10.0f});
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+  ASSERT_TRUE(refiner.ok()) << refiner.error().what();
+  RefineOptions options;
+  options.eps = 1e-3 * refiner->boundingBoxDiagonal();
+  std::vector<NodeInfo> forest;
+  const RefineResult result = refiner->refine(options, &forest);
+  expectValidRefinement(input, result, forest, options.eps);
+  subdiv::UniformOptions projected;
+  projected.levels = 0;
+  Expected<TriangleMesh> smoothMask = subdiv::refineUniform(input, projected);
+  ASSERT_TRUE(smoothMask.ok());
+  for (Index v : {a, b}) {
+    std::vector<double> ours, mask;
+    for (int level = 4; level <= 8; ++level) {
+      subdiv::UniformOptions steps;
+      steps.levels = level;
+      steps.projectToLimit = false;
+      Expected<TriangleMesh> fine = subdiv::refineUniform(input, steps);
+      ASSERT_TRUE(fine.ok()) << fine.error().what();
+      ours.push_back(glm::length(result.mesh.positions[v] - fine->positions[v]));
+      mask.push_back(glm::length(smoothMask->positions[v] - fine->positions[v]));
+    }
+    for (std::size_t i = 1; i < ours.size(); ++i) EXPECT_LT(ours[i], 0.8 * ours[i - 1]) << "vertex " << v;
+    EXPECT_GT(mask.back(), 10.0 * ours.back()) << "vertex " << v << ": the smooth mask is not the dart's limit";
+    EXPECT_GT(mask.back(), 0.5 * mask.front()) << "vertex " << v;
+  }
+}
+
+TEST(Refine, BoundaryInterpolationNoneIsRefused) {
+  TriangleMesh input = loadMesh(kData / "open/disc.obj");
+  input.tags.interpolateBoundary = 0;
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+  ASSERT_FALSE(refiner.ok());
+  EXPECT_NE(refiner.error().what().find("interpolateboundary"), std::string::npos) << refiner.error().what();
+}
+
+TEST(Refine, OpenMeshSetPositionsScales) {
+  // Build once, refine many on an open semi-sharp mesh: new positions go through the sharp
+  // steps again; twice the positions and twice eps give the same triangles, twice the points.
+  const TriangleMesh input = loadMesh(kData / "open/cube_semisharp.obj");
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+  ASSERT_TRUE(refiner.ok());
+  RefineOptions options;
+  options.eps = 0.002 * refiner->boundingBoxDiagonal();
+  const RefineResult first = refiner->refine(options);
+  std::vector<Vec3d> scaled = input.positions;
+  for (Vec3d& p : scaled) p *= 2.0;
+  ASSERT_TRUE(refiner->setPositions(scaled).ok());
+  options.eps *= 2.0;
+  const RefineResult second = refiner->refine(options);
+  ASSERT_EQ(first.mesh.triangles, second.mesh.triangles);
+  double worst = 0.0;
+  for (std::size_t v = 0; v < first.mesh.positions.size(); ++v)
+    worst = std::max(worst, glm::length(2.0 * first.mesh.positions[v] - second.mesh.positions[v]));
+  EXPECT_LT(worst, 1e-12 * refiner->boundingBoxDiagonal());
 }
 
 TEST(Refine, RefineMeshFromArrays) {

@@ -249,10 +249,6 @@ bool hasSemiSharp(const SubdivisionTags& tags) {
   return false;
 }
 
-std::uint64_t edgeKey(Index a, Index b) {
-  return (std::uint64_t{std::min(a, b)} << 32) | std::uint64_t{std::max(a, b)};
-}
-
 }  // namespace
 
 Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const BuildOptions& options) {
@@ -309,35 +305,8 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const
   // Which name an error about base face f uses: the input face it lies in.
   auto describeFace = [&](Index f) { return mesh.describeTriangle(f >> (2 * state->sharpLevels)); };
 
-  // ---- Features of the base mesh: sharp edges (tags >= 10; boundary edges implicitly),
-  // sharp vertices (tags, and with EDGE_AND_CORNER the boundary vertices of one face).
-  const bool edgeAndCorner = base.tags.interpolateBoundary == 1;
-  std::vector<std::uint64_t> sharpEdges;
-  for (const EdgeSharpness& e : base.tags.creases)
-    if (loop::isSharp(e.sharpness)) sharpEdges.push_back(edgeKey(e.v0, e.v1));
-  std::sort(sharpEdges.begin(), sharpEdges.end());
-  auto isSharpEdge = [&](Index a, Index b) {
-    return std::binary_search(sharpEdges.begin(), sharpEdges.end(), edgeKey(a, b));
-  };
-  std::vector<std::uint8_t> sharpVertex(numVertices, 0), featureVertex(numVertices, 0);
-  for (const VertexSharpness& c : base.tags.corners)
-    if (loop::isSharp(c.sharpness) && c.vertex < numVertices) sharpVertex[c.vertex] = 1;
-  for (Index v = 0; v < numVertices; ++v) {
-    if (edgeAndCorner && topo.isBoundaryVertex(v) && topo.valence(v) == 2) sharpVertex[v] = 1;
-    bool feature = topo.isBoundaryVertex(v) || sharpVertex[v];
-    for (Index w : topo.ring(v)) feature = feature || isSharpEdge(v, w);
-    featureVertex[v] = feature ? 1 : 0;
-  }
-  // Faces around each vertex (for the feature nets).
-  std::vector<Index> faceStart(numVertices + 1, 0), faceList(3 * static_cast<std::size_t>(numFaces));
-  for (Index f = 0; f < numFaces; ++f)
-    for (Index v : topo.triangle(f)) ++faceStart[v + 1];
-  for (Index v = 0; v < numVertices; ++v) faceStart[v + 1] += faceStart[v];
-  {
-    std::vector<Index> fill(faceStart.begin(), faceStart.end() - 1);
-    for (Index f = 0; f < numFaces; ++f)
-      for (Index v : topo.triangle(f)) faceList[fill[v]++] = f;
-  }
+  // ---- Features of the base mesh (refine/feature_patches.h).
+  const detail::FeatureTopology features(base, topo);
 
   state->forced.assign(numFaces, 0);
   state->facePatch.assign(numFaces, kInvalidIndex);
@@ -358,36 +327,9 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const
   std::vector<Index> localToGlobal, netVertices;
   for (Index f = 0; f < numFaces; ++f) {
     const Triangle& tri = topo.triangle(f);
-    if (featureVertex[tri[0]] || featureVertex[tri[1]] || featureVertex[tri[2]]) {
+    if (features.isFeatureFace(f)) {
       // Feature patch: every face at a corner, corners first (refine/feature_patches.h).
-      detail::LocalPatch local;
-      localToGlobal.assign(tri.begin(), tri.end());
-      auto localOf = [&](Index v) {
-        for (std::size_t i = 0; i < localToGlobal.size(); ++i)
-          if (localToGlobal[i] == v) return static_cast<int>(i);
-        localToGlobal.push_back(v);
-        return static_cast<int>(localToGlobal.size() - 1);
-      };
-      std::vector<Index> faces;
-      for (int c = 0; c < 3; ++c)
-        for (Index i = faceStart[tri[c]]; i < faceStart[tri[c] + 1]; ++i) faces.push_back(faceList[i]);
-      std::sort(faces.begin(), faces.end());
-      faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
-      for (Index g : faces) {
-        const Triangle& t = topo.triangle(g);
-        const std::array<int, 3> lt{localOf(t[0]), localOf(t[1]), localOf(t[2])};
-        local.faces.push_back(lt);
-        for (int e = 0; e < 3; ++e) {
-          const int a = lt[e], b = lt[(e + 1) % 3];
-          if ((a <= 2 || b <= 2) && isSharpEdge(t[e], t[(e + 1) % 3])) {
-            local.sharpEdges.push_back({std::min(a, b), std::max(a, b)});
-          }
-        }
-      }
-      std::sort(local.sharpEdges.begin(), local.sharpEdges.end());
-      local.sharpEdges.erase(std::unique(local.sharpEdges.begin(), local.sharpEdges.end()), local.sharpEdges.end());
-      local.numVertices = static_cast<int>(localToGlobal.size());
-      for (int c = 0; c < 3; ++c) local.cornerTag[c] = sharpVertex[tri[c]] != 0;
+      const detail::LocalPatch local = features.localPatch(f, localToGlobal);
       Expected<int> code = state->features.add(local, order);
       if (!code) return InputError{file, describeFace(f), code.error().message};
       netVertices.clear();

@@ -361,6 +361,79 @@ LocalPatch canonicalize(const LocalPatch& patch, std::vector<int>& order) {
   return out;
 }
 
+namespace {
+std::uint64_t edgeKey(Index a, Index b) {
+  return (std::uint64_t{std::min(a, b)} << 32) | std::uint64_t{std::max(a, b)};
+}
+}  // namespace
+
+FeatureTopology::FeatureTopology(const TriangleMesh& mesh, const MeshTopology& topology) : topology_(topology) {
+  const Index numVertices = topology.numVertices(), numFaces = topology.numFaces();
+  for (const EdgeSharpness& e : mesh.tags.creases)
+    if (loop::isSharp(e.sharpness)) sharpEdges_.push_back(edgeKey(e.v0, e.v1));
+  std::sort(sharpEdges_.begin(), sharpEdges_.end());
+  const bool edgeAndCorner = mesh.tags.interpolateBoundary == 1;
+  sharpVertex_.assign(numVertices, 0);
+  featureVertex_.assign(numVertices, 0);
+  for (const VertexSharpness& c : mesh.tags.corners)
+    if (loop::isSharp(c.sharpness) && c.vertex < numVertices) sharpVertex_[c.vertex] = 1;
+  for (Index v = 0; v < numVertices; ++v) {
+    // EDGE_AND_CORNER: a boundary vertex of one face (two edges) is a corner.
+    if (edgeAndCorner && topology.isBoundaryVertex(v) && topology.valence(v) == 2) sharpVertex_[v] = 1;
+    bool feature = topology.isBoundaryVertex(v) || sharpVertex_[v];
+    for (Index w : topology.ring(v)) feature = feature || isSharpEdge(v, w);
+    featureVertex_[v] = feature ? 1 : 0;
+  }
+  faceStart_.assign(numVertices + 1, 0);
+  faceList_.resize(3 * static_cast<std::size_t>(numFaces));
+  for (Index f = 0; f < numFaces; ++f)
+    for (Index v : topology.triangle(f)) ++faceStart_[v + 1];
+  for (Index v = 0; v < numVertices; ++v) faceStart_[v + 1] += faceStart_[v];
+  std::vector<Index> fill(faceStart_.begin(), faceStart_.end() - 1);
+  for (Index f = 0; f < numFaces; ++f)
+    for (Index v : topology.triangle(f)) faceList_[fill[v]++] = f;
+}
+
+bool FeatureTopology::isSharpEdge(Index a, Index b) const {
+  return std::binary_search(sharpEdges_.begin(), sharpEdges_.end(), edgeKey(a, b));
+}
+
+bool FeatureTopology::isFeatureFace(Index f) const {
+  const Triangle& t = topology_.triangle(f);
+  return featureVertex_[t[0]] || featureVertex_[t[1]] || featureVertex_[t[2]];
+}
+
+LocalPatch FeatureTopology::localPatch(Index f, std::vector<Index>& localToGlobal) const {
+  const Triangle& tri = topology_.triangle(f);
+  LocalPatch local;
+  localToGlobal.assign(tri.begin(), tri.end());
+  auto localOf = [&](Index v) {
+    for (std::size_t i = 0; i < localToGlobal.size(); ++i)
+      if (localToGlobal[i] == v) return static_cast<int>(i);
+    localToGlobal.push_back(v);
+    return static_cast<int>(localToGlobal.size() - 1);
+  };
+  std::vector<Index> faces;
+  for (int c = 0; c < 3; ++c)
+    for (Index i = faceStart_[tri[c]]; i < faceStart_[tri[c] + 1]; ++i) faces.push_back(faceList_[i]);
+  std::sort(faces.begin(), faces.end());
+  faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+  for (Index g : faces) {
+    const Triangle& t = topology_.triangle(g);
+    const std::array<int, 3> lt{localOf(t[0]), localOf(t[1]), localOf(t[2])};
+    local.faces.push_back(lt);
+    for (int e = 0; e < 3; ++e) {
+      const int a = lt[e], b = lt[(e + 1) % 3];
+      if ((a <= 2 || b <= 2) && isSharpEdge(t[e], t[(e + 1) % 3])) local.sharpEdges.push_back({std::min(a, b), std::max(a, b)});
+    }
+  }
+  std::sort(local.sharpEdges.begin(), local.sharpEdges.end());
+  local.sharpEdges.erase(std::unique(local.sharpEdges.begin(), local.sharpEdges.end()), local.sharpEdges.end());
+  local.numVertices = static_cast<int>(localToGlobal.size());
+  for (int c = 0; c < 3; ++c) local.cornerTag[c] = sharpVertex_[tri[c]] != 0;
+  return local;
+}
+
 Expected<int> FeatureConfigs::add(const LocalPatch& patch, std::vector<int>& order) {
   const LocalPatch canonical = canonicalize(patch, order);
   const std::size_t before = configs_.size();

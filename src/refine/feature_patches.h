@@ -49,6 +49,8 @@
 #include "loopbound/bounds/tables.h"
 #include "loopbound/core/expected.h"
 #include "loopbound/core/types.h"
+#include "loopbound/mesh/mesh.h"
+#include "loopbound/mesh/topology.h"
 
 namespace loopbound::refine::detail {
 
@@ -128,6 +130,28 @@ class FeatureConfigs {
 
 /// Puts `patch` in canonical order (see the file comment). order[i] = old index of new i.
 LocalPatch canonicalize(const LocalPatch& patch, std::vector<int>& order);
+
+/// The features of a mesh whose semi-sharp features have decayed: sharp edges (tags with
+/// sharpness > 0, i.e. infinitely sharp here; boundary edges implicitly), sharp vertices
+/// (corner tags; with EDGE_AND_CORNER also boundary vertices of one face), and the feature
+/// vertices (boundary, sharp, or with a sharp edge). O(V + F + tags) to build.
+class FeatureTopology {
+ public:
+  FeatureTopology(const TriangleMesh& mesh, const MeshTopology& topology);
+
+  [[nodiscard]] bool isFeatureFace(Index f) const;
+  [[nodiscard]] bool isSharpEdge(Index a, Index b) const;
+  [[nodiscard]] bool isSharpVertex(Index v) const { return sharpVertex_[v] != 0; }
+  /// The local patch of face f: every face at one of its corners, corners first;
+  /// `localToGlobal` receives the mesh vertex of each local vertex. O(faces at the corners^2).
+  [[nodiscard]] LocalPatch localPatch(Index f, std::vector<Index>& localToGlobal) const;
+
+ private:
+  const MeshTopology& topology_;
+  std::vector<std::uint64_t> sharpEdges_;  // sorted (min << 32 | max)
+  std::vector<std::uint8_t> sharpVertex_, featureVertex_;
+  std::vector<Index> faceStart_, faceList_;  // faces around each vertex
+};
 
 /// What featureBound needs of the smooth patches.
 struct SmoothPatchAccess {
