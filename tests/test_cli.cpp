@@ -561,16 +561,37 @@ TEST_F(CliTest, RefineThatCannotMeetEpsExitsOneWithoutOutput) {
   EXPECT_TRUE(listDir().empty());
 }
 
-TEST_F(CliTest, RefineRejectsBadEpsAndOpenMeshes) {
+TEST_F(CliTest, RefineRejectsBadEps) {
   const fs::path output = dir_ / "out.obj";
   for (const char* eps : {"0", "-1", "abc", "%", "1e999"}) {
     RunResult result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--eps", eps});
     EXPECT_EQ(result.exitCode, 2) << eps << ": " << result.err;
   }
-  RunResult result = run({"refine", (kData / "open" / "disc.obj").string(), "-o", output.string(), "--eps", "0.1%"});
-  EXPECT_EQ(result.exitCode, 2) << result.err;
-  EXPECT_NE(result.err.find("disc.obj"), std::string::npos) << result.err;
   EXPECT_TRUE(listDir().empty());
+}
+
+TEST_F(CliTest, RefinesAndVerifiesOpenAndCreasedMeshes) {
+  // Issue 5: boundaries, sharp and semi-sharp creases, corners.
+  for (const char* name : {"disc.obj", "cube_sharp.obj", "cube_semisharp.obj"}) {
+    const fs::path output = dir_ / (std::string("refined_") + name);
+    RunResult refined = run({"refine", (kData / "open" / name).string(), "-o", output.string(), "--eps", "0.2%"});
+    ASSERT_EQ(refined.exitCode, 0) << name << ": " << refined.err;
+    EXPECT_FALSE(parseObj(readFile(output)).faces.empty());
+    RunResult verified = run({"verify", (kData / "open" / name).string(), "--eps", "0.2%", "--samples", "4"});
+    EXPECT_EQ(verified.exitCode, 0) << name << ": " << verified.err << verified.out;
+    EXPECT_NE(verified.out.find("\"passed\": true"), std::string::npos) << verified.out;
+  }
+}
+
+TEST_F(CliTest, RefineRefusesBoundaryInterpolationNone) {
+  // OpenSubdiv's VTX_BOUNDARY_NONE turns boundary faces into holes: not modelled, refused.
+  const fs::path input = dir_ / "none.obj";
+  std::ofstream(input) << readFile(kData / "open" / "disc.obj") << "t interpolateboundary 1/0/0 0\n";
+  const fs::path output = dir_ / "out.obj";
+  RunResult result = run({"refine", input.string(), "-o", output.string(), "--eps", "0.1%"});
+  EXPECT_EQ(result.exitCode, 2) << result.err;
+  EXPECT_NE(result.err.find("none.obj"), std::string::npos) << result.err;
+  EXPECT_FALSE(fs::exists(output));
 }
 
 TEST_F(CliTest, VerifyPassesAndReportsBothDirections) {

@@ -1,8 +1,11 @@
-// test_verify.cpp's regression over the real closed meshes of ../shared/data (see its
-// MANIFEST.md) at eps in {0.5%, 0.2%, 0.1%}: refine, verify against OpenSubdiv, compare the
-// triangle count with tests/expected_triangle_counts.tsv. The meshes are the closed,
-// untagged ones up to armadillo's 29k faces (koala and nefertiti, 100k faces, are covered by
-// test_refine_shared).
+// test_verify.cpp's regression over the real meshes of ../shared/data (see its MANIFEST.md)
+// at eps in {0.5%, 0.2%, 0.1%}: refine, verify against OpenSubdiv, compare the triangle
+// count with tests/expected_triangle_counts.tsv. The closed, untagged meshes up to
+// armadillo's 29k faces (koala and nefertiti, 100k faces, are covered by test_refine_shared),
+// and the open and tagged ones (issue 5) up to alligator's 3.8k faces: boundaries with
+// boundary vertices of 1 to 8 faces, OpenSubdiv's crease, corner, dart, semi-sharp and
+// EDGE_AND_CORNER shapes, glTF input. face.obj and inspired_mesh_quads_Conjugate.obj (51k
+// and 3k faces, open) pass too but take 3-4 s per case; they are left out for time.
 #include <gtest/gtest.h>
 
 #include "verify_test_util.h"
@@ -15,6 +18,13 @@ const char* const kSharedMeshes[] = {
     "torus.obj", "wingnut.obj", "opensubdiv/loop_cube.obj", "opensubdiv/loop_tetrahedron.obj",
     "opensubdiv/loop_icosahedron.obj", "koala_low_resolution.obj", "cheburashka.obj",
     "fandisk.obj", "armadillo.obj",
+    // open and tagged (issue 5)
+    "alligator.obj", "cube_no_bottom.obj", "demosthenes-low-res.obj", "suzanne.obj", "target.obj",
+    "tube.obj", "soup.obj", "polygonfaces.obj", "Cube/Cube.gltf", "opensubdiv/loop_fvar_bound0.obj",
+    "opensubdiv/loop_fvar_bound2.obj", "opensubdiv/loop_pole8.obj", "opensubdiv/loop_pole64.obj",
+    "opensubdiv/loop_triangle_edgeonly.obj", "opensubdiv/loop_xord_interior.obj",
+    "opensubdiv/loop_icos_infsharp.obj", "opensubdiv/loop_icos_semisharp.obj",
+    "opensubdiv/loop_cube_creases0.obj", "opensubdiv/loop_cube_creases1.obj",
 };
 
 std::vector<RegressionCase> sharedCases() {

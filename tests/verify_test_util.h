@@ -33,11 +33,16 @@ inline std::string caseName(const ::testing::TestParamInfo<RegressionCase>& info
   return s;
 }
 
-/// The closed meshes of data/ (data/open holds the boundary/crease meshes of issue 5).
-inline std::vector<std::string> bundledClosedMeshes() {
+/// The meshes of data/: the closed ones and data/open (boundaries and creases, issue 5),
+/// as "name.obj" and "open/name.obj".
+inline std::vector<std::string> bundledMeshes() {
   std::vector<std::string> names;
-  for (const auto& entry : std::filesystem::directory_iterator(LOOPBOUND_DATA_DIR))
-    if (entry.is_regular_file() && entry.path().extension() == ".obj") names.push_back(entry.path().filename().string());
+  for (const char* folder : {"", "open"}) {
+    const std::filesystem::path dir = std::filesystem::path(LOOPBOUND_DATA_DIR) / folder;
+    for (const auto& entry : std::filesystem::directory_iterator(dir))
+      if (entry.is_regular_file() && entry.path().extension() == ".obj")
+        names.push_back((std::filesystem::path(folder) / entry.path().filename()).string());
+  }
   std::sort(names.begin(), names.end());
   return names;
 }
