@@ -27,7 +27,6 @@
 #include "loopbound/refine/adaptive.h"
 
 #include <algorithm>
-#include <bit>
 #include <initializer_list>
 #include <climits>
 #include <cmath>
@@ -68,19 +67,6 @@ using detail::linkSide;
 namespace {
 
 constexpr double kRoundoffSlackRelative = 1e-9;
-
-/// Exactly std::nextafter(x, +inf) (core/certified.h roundUp), inline: the libm call was 3%
-/// of refine(). Finite non-zero x: the next representable double toward +inf is one unit
-/// up in the bit pattern for x > 0 and one down for x < 0 (IEEE 754 ordering of the
-/// magnitudes); +-0 -> the smallest subnormal; +inf and NaN stay; -inf -> -DBL_MAX.
-inline double nextUp(double x) {
-  if (!(x < kInfinity)) return x;
-  if (x == 0.0) return std::numeric_limits<double>::denorm_min();
-  const auto bits = std::bit_cast<std::uint64_t>(x);
-  return std::bit_cast<double>(x > 0.0 ? bits + 1 : bits - 1);
-}
-/// Upper bound of a + b (one rounding), as core/certified.h addUp.
-inline double addUpInline(double a, double b) { return nextUp(a + b); }
 
 /// Canonical child of triangle child k (< 3) of a patch with rotation r (patch.h).
 inline int canonicalChild(int k, int rotation) { return k == 3 ? 3 : (k - rotation + 3) % 3; }
@@ -522,7 +508,7 @@ class Run {
     } else {
       b = bounds::boundPatch(table(valence), net, options_.estimator);
     }
-    b.norm = addUpInline(b.norm, slack_);
+    b.norm = addUp(b.norm, slack_);
     return b;
   }
   bool exceeds(const PatchBound& b, const std::array<Vec3d, 3>& tri) const {
@@ -851,7 +837,7 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
         sum += mag * mag;  // round-to-nearest: covered by the slack (see above)
       }
       for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(shift[i]));
-      const double bc = addUpInline(std::min(std::sqrt(sum), childBound[c].norm + maxShift), slack_);
+      const double bc = addUp(std::min(std::sqrt(sum), childBound[c].norm + maxShift), slack_);
       worst = std::max(worst, bc);
     }
     return worst;
@@ -873,7 +859,7 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
         target.position[i] = position[q[i]];
       }
       PatchBound b = detail::featureBound(state_.features, smooth_, valence, net, target, options_.eps);
-      b.norm = addUpInline(b.norm, slack_);
+      b.norm = addUp(b.norm, slack_);
       norm = b.norm;
       return exceeds(b, target.position);
     }
@@ -897,7 +883,7 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
     // loose, e.g. Estimator::SignedFrame). Take the smaller.
     double maxShift = 0.0;
     for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(value[q[i]]));
-    b.norm = addUpInline(std::min(std::sqrt(sum), bound.norm + maxShift), slack_);
+    b.norm = addUp(std::min(std::sqrt(sum), bound.norm + maxShift), slack_);
     if (!(b.norm <= options_.eps)) b.norm = std::min(b.norm, childrenBound(q));
     norm = b.norm;
     return exceeds(b, {position[q[0]], position[q[1]], position[q[2]]});

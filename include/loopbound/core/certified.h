@@ -3,26 +3,49 @@
 // We do not change the FPU rounding mode (that is global state, unsafe in a library).
 // Instead every bound is computed in round-to-nearest and then widened: one nextafter
 // step toward +inf per operation covers the 0.5 ulp error of that operation. Interval
-// does this per operation (outward); roundUp/roundDown are the scalar helpers.
+// does this per operation (outward); roundUp/roundDown are the scalar helpers. Hot loops
+// avoid even that and add one a-posteriori gamma_k-style term per sum instead (e.g.
+// bounds/estimator.cpp).
 #pragma once
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 namespace loopbound {
 
 inline constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
+/// Exactly std::nextafter(x, +inf), inline and constexpr (the libm call is not inlined and
+/// cost a few percent of the hot paths). Finite non-zero x: the next double toward +inf is
+/// one unit up in the bit pattern for x > 0 and one down for x < 0 (IEEE 754 orders
+/// magnitudes like their bit patterns); +-0 -> the smallest subnormal; +inf and NaN stay;
+/// -inf -> -DBL_MAX; -denorm_min -> -0.
+constexpr double nextUp(double x) {
+  if (!(x < kInfinity)) return x;
+  if (x == 0.0) return std::numeric_limits<double>::denorm_min();
+  const auto bits = std::bit_cast<std::uint64_t>(x);
+  return std::bit_cast<double>(x > 0.0 ? bits + 1 : bits - 1);
+}
+/// Exactly std::nextafter(x, -inf), the mirror image of nextUp.
+constexpr double nextDown(double x) {
+  if (!(x > -kInfinity)) return x;
+  if (x == 0.0) return -std::numeric_limits<double>::denorm_min();
+  const auto bits = std::bit_cast<std::uint64_t>(x);
+  return std::bit_cast<double>(x > 0.0 ? bits - 1 : bits + 1);
+}
+
 /// Next double above x (x itself if +inf). Turns a round-to-nearest result into an upper
 /// bound of the exact result of the single operation that produced it.
-inline double roundUp(double x) { return std::nextafter(x, kInfinity); }
+constexpr double roundUp(double x) { return nextUp(x); }
 /// Next double below x.
-inline double roundDown(double x) { return std::nextafter(x, -kInfinity); }
+constexpr double roundDown(double x) { return nextDown(x); }
 
 /// Upper bound of a + b, a * b for nonnegative arguments (the common case in bound sums).
-inline double addUp(double a, double b) { return roundUp(a + b); }
-inline double mulUp(double a, double b) { return roundUp(a * b); }
+constexpr double addUp(double a, double b) { return roundUp(a + b); }
+constexpr double mulUp(double a, double b) { return roundUp(a * b); }
 
 /// A closed interval [lo, hi] with outward-rounded arithmetic. Every operation returns an
 /// interval that contains the exact result for all arguments in the operands.
