@@ -1,10 +1,14 @@
 // Throughput of the patch bounds (issue 3): bounds per second per core for n = 6 (target
 // >= 50 million) and n = 3, 5, 7, 12, for each estimator; child-net extraction per second;
-// the comparison measures. Nets are real ones: a patch of the regular/irregular kind from a
-// small generated mesh is refined to get many distinct nets (so the branch predictor and
-// caches see realistic data), and each iteration bounds a batch of them.
+// the comparison measures. Each iteration bounds a batch of kBatch distinct nets (points on
+// paraboloids of different curvature over the tables.h domain layout, jittered), stored
+// contiguously: 4096 nets of 12 points are 1.2 MB, so they stay cached (L2) across
+// iterations but are not all in L1, and the branch predictor sees no repeated net.
+// BM_SignedVsBox runs the signed estimator and the trivial box bound alternately on the same
+// batch in one process and reports both rates and their ratio (robust to a busy machine).
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -21,8 +25,8 @@ using namespace loopbound::bounds;
 
 constexpr int kBatch = 4096;
 
-/// A smooth-looking net of valence n (points on a paraboloid over the tables.h domain
-/// layout, jittered), and its descendants by childNet, giving kBatch distinct nets.
+/// kBatch smooth-looking nets of valence n (points on a paraboloid over the tables.h domain
+/// layout, jittered, curvature varying with the net), `stride` points apart.
 std::vector<Vec3d> makeNets(int n, int& stride) {
   const int m = n + 6;
   stride = std::max(m, kRegularControlPoints);
@@ -101,16 +105,47 @@ BENCHMARK(BM_ChildNets)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
 
 /// The comparison measures: the certified box bound and the v-error (not a bound).
 void BM_BoxBound(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
   int stride = 0;
-  const std::vector<Vec3d> nets = makeNets(6, stride);
+  const std::vector<Vec3d> nets = makeNets(n, stride);
   double sink = 0.0;
   for (auto _ : state) {
-    for (int b = 0; b < kBatch; ++b) sink += boxBound(&nets[static_cast<std::size_t>(b) * stride], 12);
+    for (int b = 0; b < kBatch; ++b) sink += boxBound(&nets[static_cast<std::size_t>(b) * stride], n + 6);
     benchmark::DoNotOptimize(sink);
   }
   state.SetItemsProcessed(state.iterations() * kBatch);
 }
-BENCHMARK(BM_BoxBound);
+BENCHMARK(BM_BoxBound)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
+
+/// Baseline in the same process: per iteration one batch with the signed estimator and one
+/// with the box bound (a handful of min/max per point, no tables), each timed on its own;
+/// counters signed_per_s, box_per_s and signed_vs_box (the ratio of the rates).
+void BM_SignedVsBox(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const ValenceTable* table = tableOrSkip(state, Parametrization::Exact, n);
+  if (table == nullptr) return;
+  int stride = 0;
+  const std::vector<Vec3d> nets = makeNets(n, stride);
+  double sink = 0.0, signedSeconds = 0.0, boxSeconds = 0.0;
+  using Clock = std::chrono::steady_clock;
+  for (auto _ : state) {
+    const auto t0 = Clock::now();
+    for (int b = 0; b < kBatch; ++b)
+      sink += boundPatch(*table, &nets[static_cast<std::size_t>(b) * stride], Estimator::Signed).norm;
+    benchmark::DoNotOptimize(sink);
+    const auto t1 = Clock::now();
+    for (int b = 0; b < kBatch; ++b) sink += boxBound(&nets[static_cast<std::size_t>(b) * stride], n + 6);
+    benchmark::DoNotOptimize(sink);
+    const auto t2 = Clock::now();
+    signedSeconds += std::chrono::duration<double>(t1 - t0).count();
+    boxSeconds += std::chrono::duration<double>(t2 - t1).count();
+  }
+  const double items = static_cast<double>(state.iterations()) * kBatch;
+  state.counters["signed_per_s"] = items / signedSeconds;
+  state.counters["box_per_s"] = items / boxSeconds;
+  state.counters["signed_vs_box"] = boxSeconds / signedSeconds;
+}
+BENCHMARK(BM_SignedVsBox)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
 
 void BM_VertexError(benchmark::State& state) {
   int stride = 0;

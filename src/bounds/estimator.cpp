@@ -12,29 +12,56 @@
 // evaluated from the stored domain coordinates instead of the (rounded) stored s_i, t_i,
 // so no table rounding enters the d_i, and it costs two multiply-adds instead of three.
 //
-// Rounding argument (u = 2^-53, gamma_k = k u / (1 - k u), Higham's notation). Per world
-// coordinate, with G := B + (|a1| + |a2|) D, B = max_i |fl(x_i - x0)| (1 + 2u), D =
-// max_i max(|u_i|, |v_i|), W = sum_{i>=3} max(|max_i|, |min_i|), P_k = max(|planarMin_k|,
-// |planarMax_k|):
-//  (1) fl(d_i) = fl(fl(fl(x_i - x0) - fl(a1 u_i)) - fl(a2 v_i)) differs from d_i by at most
-//      gamma_3 (|x_i - x0| + |a1 u_i| + |a2 v_i|) <= gamma_3 G (an FMA only removes roundings).
-//  (2) d -> min(d max_i, d min_i) (and max) is max(|max_i|, |min_i|)-Lipschitz, so (1) moves
-//      the i-th term by <= gamma_3 G w_i; rounding the product adds u |d_i| w_i (rounding is
-//      monotone, so min of rounded = rounded min).
-//  (3) the corner residues: d_1 = (x1 - x0) - fl(x1 - x0), |d_1| <= u G; a2 = fl(r fl(1/v2))
-//      gives a2 v2 = r (1 + e1)(1 + e2) with r the rounded numerator, so |d_2| <= gamma_5 G;
-//      |b_j - L_j| <= 1 (both lie in [0, 1]: Loop's weights are non-negative and sum to 1),
-//      so they add <= 2 gamma_6 G.
-//  (4) the sum of the m - 3 + 2 rounded terms adds gamma_{m} (G W + |a1| P_0 + |a2| P_1)
-//      (1 + gamma_4).
-//  (5) computing the error term itself (about 10 operations on non-negative numbers) and
-//      the final lo - err, hi + err (<= u (|lo| + err), |lo| bounded by the bracket of (4))
-//      lose at most a factor (1 + 12 u) and one more gamma_1 of the bracket.
-// Everything is <= gamma_{2m+20} (2 G (W + 2) + |a1| P_0 + |a2| P_1), which is what we add
-// (the factor 2 and the index 2m + 20 > m + 12 absorb every (1 + O(u)) factor above), plus
-// kUnderflowSlack per component for gradual underflow of the products (each underflowing
-// operation errs by at most 2^-1075 absolutely; a few dozen of them are far below 1e-300).
+// Centre-radius form. With beta_i = b_i - L_i in [min_i, max_i] and c_i, r_i the centre and
+// radius of that interval, the signed form's [sum min(d_i max_i, d_i min_i), sum max(...)]
+// is exactly sum d_i c_i -+ sum |d_i| r_i: per point and coordinate one |.| and two
+// multiply-adds instead of two products, a min, a max and two sums. The table constants
+// hold doubles c_i, r_i with [c_i - r_i, c_i + r_i] containing [min_i, max_i] exactly (r_i
+// is the exact half-width about the double c_i, rounded up: at most one ulp wider).
+// Every b_i - L_i and p - P vanishes at the three corners, so a certified interval
+// contains 0 (one that does not is widened to 0, which keeps it certified); hence
+// |c_i| <= r_i and |pc_k| <= pr_k, which the rounding term uses.
+//
+// Rounding argument (u = 2^-53, gamma_k = k u / (1 - k u); Higham, Accuracy and Stability
+// of Numerical Algorithms, Sec. 3.1). The sums run in round-to-nearest without any
+// per-operation outward rounding; ONE a-posteriori term per coordinate covers all of it.
+// a + b, a * b and a fused a * b + c each round once, so counting the unfused roundings
+// covers the FMA version (avx2/fma) and the portable one alike. Per table (rounded up):
+// W_r >= sum_{i>=3} r_i, D = max(1, max_{i>=2} max(|u_i|, |v_i|)). Per coordinate, with
+// A = 2 (|a1| + |a2|) D and R_d = sum_{i>=3} |delta_i| r_i:
+//  (1) delta_i = fl(fl(fl(x_i - x0) - a1 u_i) - a2 v_i) differs from d_i by at most
+//      gamma_3 (|x_i - x0| + F_i), F_i = |a1 u_i| + |a2 v_i| <= A / 2; with |x_i - x0| <=
+//      |d_i| + F_i <= |delta_i| + |delta_i - d_i| + F_i that is <= gamma_4 (|delta_i| + A).
+//  (2) d_i beta_i = delta_i beta_i + (d_i - delta_i) beta_i lies in delta_i c_i -+
+//      (|delta_i| r_i + 2 r_i gamma_4 (|delta_i| + A)), as |beta_i| <= |c_i| + r_i <= 2 r_i.
+//  (3) The corner residues, |b_j - L_j| <= 1 (both lie in [0, 1]: Loop's weights are
+//      non-negative and sum to 1): d_1 = (x1 - x0) - fl(x1 - x0), |d_1| <= gamma_1 |a1|;
+//      a2 = fl(rho fl(1/v2)), rho the rounded x2 - x0 - u2 a1, gives a2 v2 = rho (1 +
+//      theta), |theta| <= gamma_2, so |d_2| <= gamma_4 (|x2 - x0| + |a1 u2|) <= gamma_5 A
+//      (as in (1)). Together <= gamma_6 A.
+//  (4) The planar term (a1, a2 are exact) lies in a1 pc_0 + a2 pc_1 -+ (|a1| pr_0 + |a2| pr_1).
+//  So x - T lies in C -+ (R + 2 gamma_4 R_d + (2 gamma_4 W_r + gamma_6) A), with the exact
+//  sums of m - 1 products C = sum_{i>=3} delta_i c_i + a1 pc_0 + a2 pc_1 and R = R_d +
+//  |a1| pr_0 + |a2| pr_1.
+//  (5) The computed S_c, S_r (three accumulators; any order) differ from C and R by at most
+//      gamma_{m-1} R each (Higham (3.4); each term of C is at most the matching term of R).
+//  (6) lo = fl(fl(S_c - S_r) - err), hi = fl(fl(S_c + S_r) + err) lose at most (2u + u^2)
+//      (|S_c| + S_r) + u err <= 2 gamma_3 R + u err.
+// With R <= S_r / (1 - gamma_{m-1}), (1)-(6) need err >= 2 gamma_{m+8} S_r + gamma_9 (W_r +
+// 1) A. We compute err = 2 gammaUp(m + 12) S_r + [gammaUp(12) (W_r + 1)] A + kUnderflowSlack
+// (the bracket once per table, rounded up) in round-to-nearest: at most six roundings of
+// non-negative numbers on any path, each losing a factor >= 1 - u, which the larger
+// indices absorb. kUnderflowSlack covers gradual underflow of the products (each
+// underflowing operation errs by at most 2^-1075 absolutely; a few hundred of them are
+// far below 1e-300). No max_i |x_i - x0| or max_i |delta_i| is needed: the term is
+// relative to the radius sum S_r itself plus a tiny multiple of the linear part A.
+// (The previous per-product min/max form added gamma_{2m+20} (2 G (W + 2) + ...) with G >=
+// max_i |x_i - x0|, W = sum max(|min_i|, |max_i|); for smooth nets S_r << G W. Compared on
+// 670,000 bounds, all valences, both layouts, all estimators and all three code paths,
+// random, huge, tiny and non-finite nets: never looser, at most 2e-12 relatively tighter.)
 #include "loopbound/bounds/estimator.h"
+
+#include <immintrin.h>
 
 #include <algorithm>
 #include <array>
@@ -59,31 +86,42 @@ constexpr double gamma(int k) { return k * kUnitRoundoff / (1.0 - k * kUnitRound
 /// 1e-4 slack.
 inline double gammaUp(int k) { return k * (kUnitRoundoff * 1.0001); }
 
-/// Upper bound of the exact sqrt(m0^2 + m1^2 + m2^2) for non-negative doubles m_c.
-/// Three products and two sums err by gamma_3 relatively, the square root halves that and
-/// adds u; multiplying by (1 + 2^-50) = (1 + 8u) in round-to-nearest still leaves a factor
-/// >= 1 + 6.9u > 1 + 2.6u. Below 1e-150 the squares may underflow; then 2 max(m_c)
-/// (> sqrt(3) max(m_c), exact doubling) is used.
-double normUp(double m0, double m1, double m2) {
+/// Upper bound of the exact sqrt(m0^2 + m1^2 + m2^2) for non-negative doubles m_c (+inf if
+/// one is inf or NaN). Three products and two sums err by gamma_3 relatively, the square
+/// root halves that and adds u; multiplying by (1 + 2^-50) = (1 + 8u) in round-to-nearest
+/// still leaves a factor >= 1 + 6.9u > 1 + 2.6u. That needs the sum of squares s >= 1e-300
+/// (so the largest square is normal and an underflowing smaller one errs by < 1e-323, far
+/// inside the slack); below, every m_c < 1e-150 and 2 max(m_c) (> sqrt(3) max(m_c), exact
+/// doubling) is used. One test of s covers the common case.
+[[gnu::always_inline]] inline double normUp(double m0, double m1, double m2) {
   constexpr double kMax = std::numeric_limits<double>::max();
-  if (!(m0 <= kMax && m1 <= kMax && m2 <= kMax)) return kInfinity;  // inf or NaN
-  const double largest = std::max({m0, m1, m2});
-  if (largest < 1e-150) return 2.0 * largest + kUnderflowSlack;
-  return std::sqrt(m0 * m0 + m1 * m1 + m2 * m2) * (1.0 + 0x1p-50);
+  const double squares = m0 * m0 + m1 * m1 + m2 * m2;
+  if (squares >= 1e-300 && squares <= kMax) [[likely]]
+    return std::sqrt(squares) * (1.0 + 0x1p-50);
+  if (!(squares <= kMax)) return kInfinity;  // inf or NaN (or overflow: still an upper bound)
+  return 2.0 * std::max({m0, m1, m2}) + kUnderflowSlack;
+}
+
+/// Upper bound of the exact a - b: the rounded difference, one ulp up when TwoSum says the
+/// rounding went down (so the result is the smallest double >= a - b). Finite arguments.
+double subtractUp(double a, double b) {
+  const double s = a - b;
+  const double bv = s - a;  // TwoSum(a, -b): s + error == a - b exactly
+  const double error = (a - (s - bv)) + (-b - bv);
+  return error > 0.0 ? nextUp(s) : s;
 }
 
 }  // namespace
 
 namespace {
 
-// Four lanes (x, y, z, unused) in GCC/Clang vector extensions: SSE2 pairs by default, one
-// AVX2 register in the avx2 clone of signedEnclosure (target_clones below).
+// Four lanes (x, y, z, unused) in GCC/Clang vector extensions: SSE2 pairs in the portable
+// version, one AVX2 register (with fused multiply-adds) in the avx2/fma version.
 // The helpers are always inlined, so the "AVX vector return changes the ABI" note of GCC
 // (-Wpsabi, reported at the end of the file, hence not popped) concerns no call boundary.
 #pragma GCC diagnostic ignored "-Wpsabi"
 using Lanes = double __attribute__((vector_size(32)));
-[[gnu::always_inline]] inline Lanes lanesMin(Lanes a, Lanes b) { return b < a ? b : a; }
-[[gnu::always_inline]] inline Lanes lanesMax(Lanes a, Lanes b) { return a < b ? b : a; }
+[[gnu::always_inline]] inline Lanes splat(double x) { return Lanes{x, x, x, x}; }
 /// |a| lane-wise by clearing the sign bits (exact; one AND instead of compare and blend).
 [[gnu::always_inline]] inline Lanes lanesAbs(Lanes a) {
   using Bits = std::int64_t __attribute__((vector_size(32)));
@@ -94,153 +132,277 @@ using Lanes = double __attribute__((vector_size(32)));
   return a;
 }
 
-/// Per-table constants of the rounding term (header comment): W = sum_{i>=3}
-/// max(|max_i|, |min_i|) and D = max_{i>=2} max(|u_i|, |v_i|) (the points whose d_i carry
-/// the a1 u_i + a2 v_i rounding of (1); d_1 is bounded separately in (3)).
-struct TableConstants {
-  double lipschitzSum = 0.0;
-  double domainExtent = 0.0;
-  double inverseV2 = 0.0;  ///< fl(1 / v2), the same double the per-call division gave
-  bool layoutChecked = false;  ///< v0 = (0, 0), v1 = (1, 0) verified (generated tables)
-};
-
-/// O(m). Two accumulators for W; the order is fixed, so the result is reproducible.
-TableConstants computeTableConstants(const ValenceTable& table) {
-  const int m = table.numControlPoints;
-  const double* du = table.domainU;
-  const double* dv = table.domainV;
-  const double* dmax = table.deviationMax;
-  const double* dmin = table.deviationMin;
-  double lipschitzEven = 0.0, lipschitzOdd = 0.0;
-  double domainExtent = std::max(std::fabs(du[2]), std::fabs(dv[2]));
-  int i = 3;
-  for (; i + 1 < m; i += 2) {
-    lipschitzEven += std::max(std::fabs(dmax[i]), std::fabs(dmin[i]));
-    lipschitzOdd += std::max(std::fabs(dmax[i + 1]), std::fabs(dmin[i + 1]));
-    domainExtent = std::max(domainExtent, std::max(std::max(std::fabs(du[i]), std::fabs(dv[i])),
-                                                   std::max(std::fabs(du[i + 1]), std::fabs(dv[i + 1]))));
+// c + a b and c - a b: fused (one rounding) in the avx2/fma version, a product and a sum
+// otherwise. These two are inlined into the [[gnu::target("avx2,fma")]] entry points only
+// (flatten; a target-specific always_inline would be refused in the generic template).
+[[gnu::target("avx2,fma")]] inline Lanes fusedMulAdd(Lanes c, Lanes a, Lanes b) {
+  return _mm256_fmadd_pd(a, b, c);
+}
+[[gnu::target("avx2,fma")]] inline Lanes fusedMulSub(Lanes c, Lanes a, Lanes b) {
+  return _mm256_fnmadd_pd(a, b, c);
+}
+/// *p in all four lanes: one broadcast load (GCC builds {x, x, x, x} from a scalar with
+/// shuffles instead, which compete with the arithmetic for its ports).
+[[gnu::target("avx2,fma")]] inline Lanes broadcastAvx(const double* p) { return _mm256_broadcast_sd(p); }
+/// The lanes where a or b is NaN (all bits set), in one unordered compare.
+[[gnu::target("avx2,fma")]] inline Lanes unorderedAvx(Lanes a, Lanes b) {
+  return _mm256_cmp_pd(a, b, _CMP_UNORD_Q);
+}
+template <bool kFma>
+[[gnu::always_inline]] inline Lanes broadcast(const double* p) {
+  if constexpr (kFma) return broadcastAvx(p);
+  else return splat(*p);
+}
+using LaneMask = std::int64_t __attribute__((vector_size(32)));
+template <bool kFma>
+[[gnu::always_inline]] inline LaneMask eitherIsNaN(Lanes a, Lanes b) {
+  if constexpr (kFma) {
+    LaneMask mask;
+    const Lanes bits = unorderedAvx(a, b);
+    std::memcpy(&mask, &bits, sizeof mask);
+    return mask;
+  } else {
+    return (a != a) | (b != b);
   }
-  if (i < m) {
-    lipschitzEven += std::max(std::fabs(dmax[i]), std::fabs(dmin[i]));
-    domainExtent = std::max(domainExtent, std::max(std::fabs(du[i]), std::fabs(dv[i])));
-  }
-  return {lipschitzEven + lipschitzOdd, domainExtent, 1.0 / dv[2]};
+}
+template <bool kFma>
+[[gnu::always_inline]] inline Lanes mulAdd(Lanes c, Lanes a, Lanes b) {
+  if constexpr (kFma) return fusedMulAdd(c, a, b);
+  else return c + a * b;
+}
+template <bool kFma>
+[[gnu::always_inline]] inline Lanes mulSub(Lanes c, Lanes a, Lanes b) {
+  if constexpr (kFma) return fusedMulSub(c, a, b);
+  else return c - a * b;
 }
 
-/// W and D of `table`: O(1) for the generated tables (computed once, on first use, for
-/// every valence and both parametrizations; a table is recognised by its address), O(m)
-/// for any other table (tests build their own). Thread-safe (static initialization).
-[[gnu::always_inline]] inline TableConstants tableConstants(const ValenceTable& table) {
+/// What the kernel reads per point, as a structure of arrays (numControlPoints doubles
+/// each; centre and radius are 0 for i < 3): every value is one broadcast load, never a
+/// vector load plus lane shuffles (which a 32-byte record per point invites).
+struct PointArrays {
+  double* u;       ///< domain position v_i, first component
+  double* v;       ///< second component
+  double* center;  ///< [c_i - r_i, c_i + r_i] contains [min_i, max_i]
+  double* radius;
+  /// The four arrays of m points in `storage` (4 m doubles).
+  static PointArrays in(double* storage, int m) {
+    return {storage, storage + m, storage + 2 * m, storage + 3 * m};
+  }
+};
+
+/// Per-table data of the kernel (header comment): the point arrays, 2 D, 1 / v2, the planar
+/// enclosure in centre-radius form and the two coefficients of the rounding term.
+struct TableConstants {
+  const double* u = nullptr;
+  const double* v = nullptr;
+  const double* center = nullptr;
+  const double* radius = nullptr;
+  int numControlPoints = 0;
+  double twiceDomainExtent = 0.0;        ///< 2 D, D = max(1, max_{i>=2} max(|u_i|, |v_i|))
+  double inverseV2 = 0.0;                ///< fl(1 / v2)
+  double planarCenter[2] = {0.0, 0.0};
+  double planarRadius[2] = {0.0, 0.0};
+  bool hasPlanarTerm = false;            ///< some planar centre or radius is not 0
+  double radiusRoundingFactor = 0.0;     ///< 2 gammaUp(m + 12), times S_r
+  double linearRoundingFactor = 0.0;     ///< >= gammaUp(12) (W_r + 1), times A
+  /// For the AVX-512 kernel (generated tables of valence <= kPairMaxValence, else null):
+  /// per pair of points (3 + 2p, 4 + 2p) 32 doubles, 64-byte aligned: u, v, centre and
+  /// radius as 8 lanes (the first point's value in lanes 0-2, the second's in 3-5, 0 in 6-7
+  /// and for a missing second point).
+  const double* pairs = nullptr;
+};
+
+/// The two-points-per-register layout costs 4 * 64 bytes per pair of points; the generated
+/// tables up to this valence (most patches are regular; n <= 16 covers nearly all the
+/// rest) get it, about 47 kB in all.
+constexpr int kPairMaxValence = 16;
+constexpr int pairCount(int m) { return (m - 3 + 1) / 2; }
+constexpr std::size_t kPointDoubles = [] {
+  std::size_t total = 0;
+  for (int v = kMinValence; v <= kMaxValence; ++v) total += 2 * 4 * static_cast<std::size_t>(v + 6);
+  return total;
+}();
+constexpr std::size_t kPairDoubles = [] {
+  std::size_t total = 0;
+  for (int v = kMinValence; v <= kPairMaxValence; ++v) total += 2 * 32 * static_cast<std::size_t>(pairCount(v + 6));
+  return total;
+}();
+
+/// The pair blocks of `constants` into `out` (32 * pairCount(m) doubles).
+void computePairs(const TableConstants& constants, double* out) {
+  const int m = constants.numControlPoints;
+  for (int p = 0; p < pairCount(m); ++p)
+    for (int lane = 0; lane < 8; ++lane) {
+      const int i = lane < 3 ? 3 + 2 * p : lane < 6 ? 4 + 2 * p : m;
+      const bool valid = i < m;
+      double* block = out + 32 * p;
+      block[lane] = valid ? constants.u[i] : 0.0;
+      block[8 + lane] = valid ? constants.v[i] : 0.0;
+      block[16 + lane] = valid ? constants.center[i] : 0.0;
+      block[24 + lane] = valid ? constants.radius[i] : 0.0;
+    }
+}
+
+/// Centre and radius of [min(a, b, 0), max(a, b, 0)]: c the rounded midpoint, r the
+/// smallest double >= both exact distances to the ends. The interval is first widened to
+/// contain 0 (header comment: certified ones do). A non-finite table entry is a broken
+/// table (CHECK), not a value to compute with.
+void centerRadius(double a, double b, double& center, double& radius) {
+  LOOPBOUND_CHECK(std::isfinite(a) && std::isfinite(b));
+  const double lo = std::min({a, b, 0.0}), hi = std::max({a, b, 0.0});
+  center = 0.5 * lo + 0.5 * hi;  // no overflow; a double in [lo, hi]
+  radius = std::max(subtractUp(hi, center), subtractUp(center, lo));
+}
+
+/// O(m); the point arrays go to `storage` (4 m doubles). Checks the layout the choice of l
+/// relies on: v0 = (0, 0), v1 = (1, 0) exactly (tables.h).
+TableConstants computeTableConstants(const ValenceTable& table, double* storage) {
+  const int m = table.numControlPoints;
+  LOOPBOUND_CHECK(m >= 3 && m <= kMaxControlPoints);
+  const double* du = table.domainU;
+  const double* dv = table.domainV;
+  LOOPBOUND_CHECK(du[0] == 0.0 && dv[0] == 0.0 && du[1] == 1.0 && dv[1] == 0.0);
+  const PointArrays points = PointArrays::in(storage, m);
+  TableConstants constants;
+  constants.u = points.u;
+  constants.v = points.v;
+  constants.center = points.center;
+  constants.radius = points.radius;
+  constants.numControlPoints = m;
+  double radiusSum = 0.0, domainExtent = 1.0;
+  for (int i = 0; i < m; ++i) {
+    points.u[i] = du[i];
+    points.v[i] = dv[i];
+    points.center[i] = points.radius[i] = 0.0;
+    if (i >= 2) domainExtent = std::max({domainExtent, std::fabs(du[i]), std::fabs(dv[i])});
+    if (i < 3) continue;
+    centerRadius(table.deviationMin[i], table.deviationMax[i], points.center[i], points.radius[i]);
+    radiusSum = addUp(radiusSum, points.radius[i]);
+  }
+  constants.twiceDomainExtent = 2.0 * domainExtent;
+  constants.inverseV2 = 1.0 / dv[2];
+  for (int k = 0; k < 2; ++k) {
+    centerRadius(table.planarMin[k], table.planarMax[k], constants.planarCenter[k],
+                 constants.planarRadius[k]);
+    if (constants.planarCenter[k] != 0.0 || constants.planarRadius[k] != 0.0)
+      constants.hasPlanarTerm = true;
+  }
+  constants.radiusRoundingFactor = 2.0 * gammaUp(m + 12);
+  constants.linearRoundingFactor = mulUp(gammaUp(12), addUp(radiusSum, 1.0));
+  return constants;
+}
+
+/// The constants of a generated table (computed once, on first use, for every valence and
+/// both parametrizations; a table is recognised by its address), or nullptr for any other
+/// table (tests build their own; see boundPatch). Thread-safe (static initialization). O(1).
+[[gnu::always_inline]] inline const TableConstants* cachedTableConstants(const ValenceTable& table) {
   struct Cache {
     std::array<std::array<TableConstants, kMaxValence + 1>, 2> value{};
     std::array<std::array<const ValenceTable*, kMaxValence + 1>, 2> address{};
+    std::array<double, kPointDoubles> points;  // static storage: no allocation, ever
+    alignas(64) std::array<double, kPairDoubles> pairs;
     Cache() {
-      for (int v = kMinValence; v <= kMaxValence; ++v) {
-        address[0][v] = findValenceTable(Parametrization::Exact, v);
-        address[1][v] = findValenceTable(Parametrization::Uniform, v);
-        for (int p = 0; p < 2; ++p) {
-          const ValenceTable& t = *address[p][v];
-          LOOPBOUND_CHECK(t.domainU[0] == 0.0 && t.domainV[0] == 0.0 && t.domainU[1] == 1.0 &&
-                          t.domainV[1] == 0.0);
-          value[p][v] = computeTableConstants(t);
-          value[p][v].layoutChecked = true;
+      std::size_t offset = 0, pairOffset = 0;
+      for (int p = 0; p < 2; ++p)
+        for (int v = kMinValence; v <= kMaxValence; ++v) {
+          address[p][v] = findValenceTable(p == 0 ? Parametrization::Exact : Parametrization::Uniform, v);
+          TableConstants& constants = value[p][v];
+          constants = computeTableConstants(*address[p][v], &points[offset]);
+          offset += 4 * static_cast<std::size_t>(constants.numControlPoints);
+          if (v <= kPairMaxValence) {
+            computePairs(constants, &pairs[pairOffset]);
+            constants.pairs = &pairs[pairOffset];
+            pairOffset += 32 * static_cast<std::size_t>(pairCount(constants.numControlPoints));
+          }
         }
-      }
     }
   };
   static const Cache cache;
   const int v = table.valence;
   if (v >= kMinValence && v <= kMaxValence) {
-    if (&table == cache.address[0][v]) return cache.value[0][v];
-    if (&table == cache.address[1][v]) return cache.value[1][v];
+    if (&table == cache.address[0][v]) return &cache.value[0][v];
+    if (&table == cache.address[1][v]) return &cache.value[1][v];
   }
-  return computeTableConstants(table);
+  return nullptr;
 }
 
-/// The signed enclosure [lo_c, hi_c] of (x - T)_c for the net given by `point(i)` (x, y,
-/// z, 0), with the rounding term of the header comment already added. O(m) per coordinate.
-/// kPoints > 0: compile-time number of control points (the regular case, fully unrolled).
-template <int kPoints, class Net>
-[[gnu::always_inline]] inline void signedEnclosureLanes(const ValenceTable& table, const Net& point,
-                                                        Lanes& lo, Lanes& hi) {
-  const int m = kPoints > 0 ? kPoints : table.numControlPoints;
-  const double* du = table.domainU;
-  const double* dv = table.domainV;
-  const double* dmax = table.deviationMax;
-  const double* dmin = table.deviationMin;
-  // W, D and 1 / v2 depend on the table only: precomputed once per generated table (the
-  // same operations, hence the same doubles, as for any other table).
-  const TableConstants constants = tableConstants(table);
-  // The choice of l below needs v0 = (0, 0) and v1 = (1, 0) exactly (tables.h layout);
-  // checked once per generated table (they are immutable), per call for any other.
-  LOOPBOUND_CHECK(constants.layoutChecked ||
-                  (du[0] == 0.0 && dv[0] == 0.0 && du[1] == 1.0 && dv[1] == 0.0));
-  const double u2 = du[2];
-
-  // x0, the linear part (a1, a2) of l, and B (extent), all lane-wise per coordinate.
-  const Lanes x0 = point(0);
-  const Lanes a1 = point(1) - x0;
-  const Lanes e2 = point(2) - x0;
-  const Lanes a2 = (e2 - u2 * a1) * constants.inverseV2;  // any double a2 defines an exact l
-  Lanes extent = lanesMax(lanesAbs(a1), lanesAbs(e2));
-  const double lipschitzSum = constants.lipschitzSum;  // W
-  const double domainExtent = constants.domainExtent;  // D
-
-  // The d_i loop, two points per step with separate accumulators (shorter add chains).
-  const Lanes zero = {0.0, 0.0, 0.0, 0.0};
-  Lanes sumLo = zero, sumHi = zero, sumLo2 = zero, sumHi2 = zero, extent2 = zero;
-  auto term = [&](int j, Lanes& accLo, Lanes& accHi, Lanes& accExtent) __attribute__((always_inline)) {
-    // Lane 3 is never read at the end (only x, y, z are), so for all but the last point
-    // the four consecutive doubles x_j, y_j, z_j, x_{j+1} are loaded at once.
-    const Lanes e = (j + 1 < m ? point.wide(j) : point(j)) - x0;
-    accExtent = lanesMax(accExtent, lanesAbs(e));
-    const Lanes d = e - a1 * du[j] - a2 * dv[j];
-    const Lanes p = d * dmax[j], q = d * dmin[j];
-    accLo += lanesMin(p, q);
-    accHi += lanesMax(p, q);
-  };
-  int i = 3;
-  for (; i + 1 < m; i += 2) {
-    term(i, sumLo, sumHi, extent);
-    term(i + 1, sumLo2, sumHi2, extent2);
-  }
-  if (i < m) term(i, sumLo, sumHi, extent);
-  sumLo += sumLo2;
-  sumHi += sumHi2;
-  extent = lanesMax(extent, extent2);
-
-  // Planar term A (p - P) and the rounding term.
-  const double pMin0 = table.planarMin[0], pMax0 = table.planarMax[0];
-  const double pMin1 = table.planarMin[1], pMax1 = table.planarMax[1];
-  const double planarMag0 = std::max(std::fabs(pMin0), std::fabs(pMax0));
-  const double planarMag1 = std::max(std::fabs(pMin1), std::fabs(pMax1));
-  const Lanes p0 = a1 * pMin0, q0 = a1 * pMax0, p1 = a2 * pMin1, q1 = a2 * pMax1;
-  sumLo += lanesMin(p0, q0) + lanesMin(p1, q1);
-  sumHi += lanesMax(p0, q0) + lanesMax(p1, q1);
+/// From the sums over i >= 3 (lane-wise S_c and S_r before the planar term) to the
+/// enclosure: the planar term A (p - P), then err = 2 gammaUp(m + 12) S_r + [gammaUp(12)
+/// (W_r + 1)] A + slack (header comment). `magnitude` (may be null): max(|lo_c|, |hi_c|) as
+/// fl(fl(|S_c| + S_r) + err), the same double (round-to-nearest is symmetric and monotone)
+/// from a shorter dependency chain; NaN where lo or hi is.
+template <bool kFma>
+[[gnu::always_inline]] inline void finishEnclosure(const TableConstants& constants, Lanes a1, Lanes a2,
+                                                   Lanes sumC, Lanes sumR, Lanes& lo, Lanes& hi,
+                                                   Lanes* magnitude) {
   const Lanes abs1 = lanesAbs(a1), abs2 = lanesAbs(a2);
-  const Lanes bigG = extent * (1.0 + 2.0 * kUnitRoundoff) + (abs1 + abs2) * domainExtent;
-  const Lanes err = gammaUp(2 * m + 20) *
-                        (2.0 * bigG * (lipschitzSum + 2.0) + abs1 * planarMag0 + abs2 * planarMag1) +
-                    kUnderflowSlack;
-  sumLo -= err;
-  sumHi += err;
+  if (constants.hasPlanarTerm) {  // n != 6 (exactly zero for the regular tables)
+    sumC = mulAdd<kFma>(mulAdd<kFma>(sumC, a1, broadcast<kFma>(&constants.planarCenter[0])), a2,
+                        broadcast<kFma>(&constants.planarCenter[1]));
+    sumR = mulAdd<kFma>(mulAdd<kFma>(sumR, abs1, broadcast<kFma>(&constants.planarRadius[0])), abs2,
+                        broadcast<kFma>(&constants.planarRadius[1]));
+  }
+  const Lanes linear = (abs1 + abs2) * broadcast<kFma>(&constants.twiceDomainExtent);  // A
+  const Lanes err = mulAdd<kFma>(mulAdd<kFma>(splat(kUnderflowSlack), linear,
+                                              broadcast<kFma>(&constants.linearRoundingFactor)),
+                                 sumR, broadcast<kFma>(&constants.radiusRoundingFactor));
+  const Lanes sumLo = (sumC - sumR) - err;
+  const Lanes sumHi = (sumC + sumR) + err;
+  if (magnitude != nullptr) *magnitude = (lanesAbs(sumC) + sumR) + err;
   // NaN or inf input: "unbounded" (lane-wise: a coordinate whose lo or hi is NaN).
-  const auto unbounded = (sumLo != sumLo) | (sumHi != sumHi);
   const Lanes inf = {kInfinity, kInfinity, kInfinity, kInfinity};
+  const auto unbounded = eitherIsNaN<kFma>(sumLo, sumHi);
   lo = unbounded ? -inf : sumLo;
   hi = unbounded ? inf : sumHi;
 }
 
-/// The same into per-coordinate arrays.
-template <int kPoints, class Net>
-[[gnu::always_inline]] inline void signedEnclosureImpl(const ValenceTable& table, const Net& point,
-                                                       double lo[3], double hi[3]) {
-  Lanes l, h;
-  signedEnclosureLanes<kPoints>(table, point, l, h);
-  for (int c = 0; c < 3; ++c) {
-    lo[c] = l[c];
-    hi[c] = h[c];
+/// The signed enclosure [lo_c, hi_c] of (x - T)_c for the net given by `point(i)` (x, y,
+/// z, any), with the rounding term of the header comment already added; lane 3 is
+/// meaningless. O(m): per point one load, two broadcast-fused multiply-subtracts for d_i,
+/// |d_i| and two multiply-adds, on the three coordinates at once.
+/// kPoints > 0: compile-time number of control points (the regular case, fully unrolled).
+/// `magnitude`: see finishEnclosure.
+template <int kPoints, bool kFma, class Net>
+[[gnu::always_inline]] inline void signedEnclosureLanes(const TableConstants& constants, const Net& point,
+                                                        Lanes& lo, Lanes& hi, Lanes* magnitude = nullptr) {
+  const int m = kPoints > 0 ? kPoints : constants.numControlPoints;
+  const double* du = constants.u;
+  const double* dv = constants.v;
+  const double* dc = constants.center;
+  const double* dr = constants.radius;
+
+  // x0 and the linear part (a1, a2) of l, lane-wise per coordinate.
+  const Lanes x0 = point.wide(0);
+  const Lanes a1 = point.wide(1) - x0;
+  const Lanes e2 = point.wide(2) - x0;
+  const Lanes a2 = mulSub<kFma>(e2, a1, broadcast<kFma>(&du[2])) *
+                   broadcast<kFma>(&constants.inverseV2);  // any double a2 defines an exact l
+
+  // The d_i loop, three points per step with separate accumulators (short dependency
+  // chains): S_c and S_r of the header comment.
+  const Lanes zero = {0.0, 0.0, 0.0, 0.0};
+  Lanes center[3] = {zero, zero, zero}, radius[3] = {zero, zero, zero};
+  auto term = [&](int j, int k) __attribute__((always_inline)) {
+    // Lane 3 is never read at the end (only x, y, z are), so for all but the last point
+    // the four consecutive doubles x_j, y_j, z_j, x_{j+1} are loaded at once.
+    const Lanes e = (j + 1 < m ? point.wide(j) : point(j)) - x0;
+    const Lanes d = mulSub<kFma>(mulSub<kFma>(e, a1, broadcast<kFma>(&du[j])), a2,
+                                 broadcast<kFma>(&dv[j]));
+    center[k] = mulAdd<kFma>(center[k], d, broadcast<kFma>(&dc[j]));
+    radius[k] = mulAdd<kFma>(radius[k], lanesAbs(d), broadcast<kFma>(&dr[j]));
+  };
+  int i = 3;
+#pragma GCC unroll 8
+  for (; i + 2 < m; i += 3) {
+    term(i, 0);
+    term(i + 1, 1);
+    term(i + 2, 2);
   }
+  if (i < m) term(i, 0);
+  if (i + 1 < m) term(i + 1, 1);
+
+  finishEnclosure<kFma>(constants, a1, a2, (center[0] + center[1]) + center[2],
+                        (radius[0] + radius[1]) + radius[2], lo, hi, magnitude);
 }
 
 static_assert(sizeof(Vec3d) == 3 * sizeof(double), "nets are arrays of packed x, y, z");
@@ -266,33 +428,178 @@ struct LocalNet {
   }
 };
 
-// Function multiversioning: the loader picks the AVX2 clone where the CPU has it (the
-// arithmetic, hence the bound, is the same in both: no FMA contraction is assumed).
-/// Signed and Paper (boundPatch): the enclosure, its magnitudes and the norm in one clone,
-/// so the lanes never go through memory between them. Lane-wise the same operations as
-/// per coordinate: Paper's width (h - l)(1 + 2^-50) (the exact error is 0 at the corners,
-/// so 0 lies in [l, h] and |x - T| <= h - l; one more rounding), magnitude max(|l|, |h|).
-[[gnu::target_clones("avx2", "default")]] void signedBound(const ValenceTable& table, const Vec3d* net,
-                                                           bool paper, PatchBound& bound) {
-  Lanes lo, hi;
-  if (table.numControlPoints == kRegularControlPoints)
-    signedEnclosureLanes<kRegularControlPoints>(table, WorldNet{net}, lo, hi);
-  else
-    signedEnclosureLanes<0>(table, WorldNet{net}, lo, hi);
+/// Signed and Paper (boundPatch) from the enclosure: Paper's width (h - l)(1 + 2^-50) (the
+/// exact error is 0 at the corners, so 0 lies in [l, h] and |x - T| <= h - l; one more
+/// rounding), the magnitudes max(|l|, |h|) and the norm. Lane-wise the same operations as
+/// per coordinate.
+[[gnu::always_inline]] inline void storeBound(Lanes lo, Lanes hi, Lanes magnitude, bool paper,
+                                              PatchBound& bound) {
   if (paper) {
     const Lanes width = (hi - lo) * (1.0 + 0x1p-50);
     lo = -width;
     hi = width;
+    magnitude = width;
   }
-  const Lanes magnitude = lanesMax(lanesAbs(lo), lanesAbs(hi));
   for (int c = 0; c < 3; ++c) bound.component[c] = Interval(lo[c], hi[c]);
   bound.norm = normUp(magnitude[0], magnitude[1], magnitude[2]);
 }
 
-[[gnu::target_clones("avx2", "default")]] void signedEnclosureLocal(const ValenceTable& table,
-                                                                    const double (*y)[3],
-                                                                    double lo[3], double hi[3]) {
-  signedEnclosureImpl<0>(table, LocalNet{y}, lo, hi);
+/// The enclosure, its magnitudes and the norm in one function, so the lanes never go
+/// through memory between them.
+template <bool kFma>
+[[gnu::always_inline]] inline void signedBoundImpl(const TableConstants& constants, const Vec3d* net,
+                                                   bool paper, PatchBound& bound) {
+  Lanes lo, hi, magnitude;
+  if (constants.numControlPoints == kRegularControlPoints)
+    signedEnclosureLanes<kRegularControlPoints, kFma>(constants, WorldNet{net}, lo, hi, &magnitude);
+  else
+    signedEnclosureLanes<0, kFma>(constants, WorldNet{net}, lo, hi, &magnitude);
+  storeBound(lo, hi, magnitude, paper, bound);
+}
+
+// Three versions, chosen once per process (cpuLevel): AVX-512 (two points per register),
+// AVX2 with FMA, and portable (SSE2 on x86-64). Their bounds may differ in the last bits
+// (fused roundings, summation order); all are certified by the same argument.
+[[gnu::target("avx2,fma"), gnu::flatten]] void signedBoundFma(const TableConstants& constants,
+                                                             const Vec3d* net, bool paper,
+                                                             PatchBound& bound) {
+  signedBoundImpl<true>(constants, net, paper, bound);
+}
+void signedBoundPortable(const TableConstants& constants, const Vec3d* net, bool paper,
+                         PatchBound& bound) {
+  signedBoundImpl<false>(constants, net, paper, bound);
+}
+
+/// One pair step of signedBoundAvx512Impl: points j and j + 1 (if j + 1 < m).
+[[gnu::target("avx512f,avx2,fma"), gnu::always_inline]] inline void pairTerm(
+    const double* base, const double* block, int j, int m, __m512d x0Pair, __m512d a1Pair,
+    __m512d a2Pair, __m512d& center, __m512d& radius) {
+  const __mmask8 mask = j + 1 < m ? 0x3F : 0x07;
+  const __m512d e = _mm512_sub_pd(_mm512_maskz_loadu_pd(mask, base + 3 * j), x0Pair);
+  const __m512d d = _mm512_fnmadd_pd(a2Pair, _mm512_load_pd(block + 8),
+                                     _mm512_fnmadd_pd(a1Pair, _mm512_load_pd(block), e));
+  center = _mm512_fmadd_pd(d, _mm512_load_pd(block + 16), center);
+  radius = _mm512_fmadd_pd(_mm512_abs_pd(d), _mm512_load_pd(block + 24), radius);
+}
+
+/// The d_i loop with two points per 8-lane register (x_j, y_j, z_j, x_{j+1}, y_{j+1},
+/// z_{j+1}, 0, 0): half the instructions of the 4-lane loop. The same operations per point
+/// and coordinate as signedEnclosureLanes, only summed in another order (lanes 3-5 are
+/// added to 0-2 at the end), so the same rounding argument holds; masked loads never
+/// read past the net (a missing second point loads as 0 and has coefficients 0).
+/// Precondition: constants.pairs != nullptr. kPoints as in signedEnclosureLanes.
+template <int kPoints>
+[[gnu::target("avx512f,avx2,fma"), gnu::always_inline]] inline void signedBoundAvx512Impl(
+    const TableConstants& constants, const Vec3d* net, bool paper, PatchBound& bound) {
+  const int m = kPoints > 0 ? kPoints : constants.numControlPoints;
+  const double* base = &net[0].x;
+  const __m256d x0 = _mm256_loadu_pd(base);
+  const __m256d a1 = _mm256_sub_pd(_mm256_loadu_pd(base + 3), x0);
+  const __m256d e2 = _mm256_sub_pd(_mm256_loadu_pd(base + 6), x0);
+  const __m256d a2 = _mm256_mul_pd(_mm256_fnmadd_pd(a1, _mm256_broadcast_sd(&constants.u[2]), e2),
+                                   _mm256_broadcast_sd(&constants.inverseV2));
+  // (x, y, z, x, y, z, 0, 0) of x0, a1, a2.
+  const __m512i twice = _mm512_set_epi64(0, 0, 2, 1, 0, 2, 1, 0);
+  const __m512d x0Pair = _mm512_maskz_permutexvar_pd(0x3F, twice, _mm512_castpd256_pd512(x0));
+  const __m512d a1Pair = _mm512_maskz_permutexvar_pd(0x3F, twice, _mm512_castpd256_pd512(a1));
+  const __m512d a2Pair = _mm512_maskz_permutexvar_pd(0x3F, twice, _mm512_castpd256_pd512(a2));
+  __m512d center[2] = {_mm512_setzero_pd(), _mm512_setzero_pd()};
+  __m512d radius[2] = {_mm512_setzero_pd(), _mm512_setzero_pd()};
+  const double* pairs = constants.pairs;
+  // (No lambda here: a lambda does not inherit the target attribute.)
+  const int numPairs = pairCount(m);
+  int p = 0;
+#pragma GCC unroll 8
+  for (; p + 1 < numPairs; p += 2) {
+    pairTerm(base, pairs + 32 * p, 3 + 2 * p, m, x0Pair, a1Pair, a2Pair, center[0], radius[0]);
+    pairTerm(base, pairs + 32 * p + 32, 5 + 2 * p, m, x0Pair, a1Pair, a2Pair, center[1], radius[1]);
+  }
+  if (p < numPairs)
+    pairTerm(base, pairs + 32 * p, 3 + 2 * p, m, x0Pair, a1Pair, a2Pair, center[0], radius[0]);
+  const __m512d sumC = _mm512_add_pd(center[0], center[1]);
+  const __m512d sumR = _mm512_add_pd(radius[0], radius[1]);
+  const __m512i upper = _mm512_set_epi64(7, 7, 7, 7, 7, 5, 4, 3);  // lanes 3-5 to 0-2
+  // The low four lanes (memcpy: GCC 12's _mm512_castpd512_pd256 trips -Wmaybe-uninitialized).
+  auto low = [](__m512d v) {
+    Lanes l;
+    std::memcpy(&l, &v, sizeof l);
+    return l;
+  };
+  const Lanes foldC = low(sumC) + low(_mm512_maskz_permutexvar_pd(0x07, upper, sumC));
+  const Lanes foldR = low(sumR) + low(_mm512_maskz_permutexvar_pd(0x07, upper, sumR));
+  Lanes lo, hi, magnitude;
+  finishEnclosure<true>(constants, a1, a2, foldC, foldR, lo, hi, &magnitude);
+  storeBound(lo, hi, magnitude, paper, bound);
+}
+/// The regular case on its own (fewer registers to save than with the general loop).
+[[gnu::target("avx512f,avx2,fma"), gnu::flatten]] void signedBoundAvx512Regular(
+    const TableConstants& constants, const Vec3d* net, bool paper, PatchBound& bound) {
+  signedBoundAvx512Impl<kRegularControlPoints>(constants, net, paper, bound);
+}
+[[gnu::target("avx512f,avx2,fma"), gnu::flatten]] void signedBoundAvx512(const TableConstants& constants,
+                                                                        const Vec3d* net, bool paper,
+                                                                        PatchBound& bound) {
+  signedBoundAvx512Impl<0>(constants, net, paper, bound);
+}
+
+[[gnu::target("avx2,fma"), gnu::flatten]] void signedEnclosureLocalFma(const TableConstants& constants,
+                                                                      const double (*y)[3],
+                                                                      double lo[3], double hi[3]) {
+  Lanes l, h;
+  signedEnclosureLanes<0, true>(constants, LocalNet{y}, l, h);
+  for (int c = 0; c < 3; ++c) {
+    lo[c] = l[c];
+    hi[c] = h[c];
+  }
+}
+void signedEnclosureLocalPortable(const TableConstants& constants, const double (*y)[3],
+                                  double lo[3], double hi[3]) {
+  Lanes l, h;
+  signedEnclosureLanes<0, false>(constants, LocalNet{y}, l, h);
+  for (int c = 0; c < 3; ++c) {
+    lo[c] = l[c];
+    hi[c] = h[c];
+  }
+}
+
+/// 2: AVX-512F (with AVX2 and FMA), 1: AVX2 and FMA, 0: neither. Once per process.
+int cpuLevel() {
+  static const int level = [] {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_cpu_init();
+    if (!(__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))) return 0;
+    return __builtin_cpu_supports("avx512f") ? 2 : 1;
+#else
+    return 0;
+#endif
+  }();
+  return level;
+}
+
+/// The best version for this CPU and table.
+[[gnu::always_inline]] inline void signedBound(const TableConstants& constants, const Vec3d* net,
+                                               bool paper, PatchBound& bound) {
+  const int level = cpuLevel();
+  if (level == 2 && constants.pairs != nullptr) {
+    if (constants.numControlPoints == kRegularControlPoints)
+      signedBoundAvx512Regular(constants, net, paper, bound);
+    else
+      signedBoundAvx512(constants, net, paper, bound);
+  }
+  else if (level >= 1)
+    signedBoundFma(constants, net, paper, bound);
+  else
+    signedBoundPortable(constants, net, paper, bound);
+}
+
+void signedEnclosureLocal(const ValenceTable& table, const double (*y)[3], double lo[3], double hi[3]) {
+  double scratch[4 * kMaxControlPoints];
+  const TableConstants* cached = cachedTableConstants(table);
+  const TableConstants constants = cached != nullptr ? *cached : computeTableConstants(table, scratch);
+  if (cpuLevel() >= 1)
+    signedEnclosureLocalFma(constants, y, lo, hi);
+  else
+    signedEnclosureLocalPortable(constants, y, lo, hi);
 }
 
 /// SignedFrame (header). Returns false (caller falls back to Signed) on a degenerate frame.
@@ -348,12 +655,25 @@ bool frameBound(const ValenceTable& table, const Vec3d* net, PatchBound& bound) 
   return true;
 }
 
+/// A table that is not one of the generated ones: its constants per call (O(m)).
+[[gnu::noinline]] void signedBoundUncached(const ValenceTable& table, const Vec3d* net, bool paper,
+                                           PatchBound& bound) {
+  double scratch[4 * kMaxControlPoints];
+  const TableConstants constants = computeTableConstants(table, scratch);
+  signedBound(constants, net, paper, bound);
+}
+
 }  // namespace
 
 PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator estimator) {
   PatchBound bound;
   if (estimator == Estimator::SignedFrame && frameBound(table, net, bound)) return bound;
-  signedBound(table, net, estimator == Estimator::Paper, bound);
+  const bool paper = estimator == Estimator::Paper;
+  const TableConstants* cached = cachedTableConstants(table);
+  if (cached == nullptr) [[unlikely]]
+    signedBoundUncached(table, net, paper, bound);
+  else
+    signedBound(*cached, net, paper, bound);
   return bound;
 }
 

@@ -32,12 +32,16 @@ struct PatchBound {
 
 /// Certified bound of |x - T| over the patch's whole parameter triangle (T the linear
 /// triangle through the three limit corners; PAPER.md identity). O(n) flops (n = 6: the
-/// d_i loop over 9 points, about 15 flops per point and coordinate), no allocation,
-/// thread-safe. `net` in canonical order with table.numControlPoints points.
+/// d_i loop over 9 points, per point and coordinate two multiply-subtracts for d_i and
+/// two multiply-adds for the centre and radius sums), no allocation, thread-safe. `net` in
+/// canonical order with table.numControlPoints points. Uses AVX-512 (two points per
+/// register, generated tables up to valence 16) or AVX2/FMA where the CPU has them; the
+/// versions agree to the last few bits and are certified by the same argument.
 ///
 /// Rounding (core/certified.h): the sums run in round-to-nearest and every component is
-/// widened by a gamma(2m + 20)-style a-posteriori term (m = numControlPoints) that covers
-/// all rounding of the d_i, the products, the sums and the widening itself; the norm is
+/// widened by one a-posteriori term, 2 gamma(m + 12) times the radius sum plus gamma(12)-
+/// sized multiples of the linear part (m = numControlPoints; estimator.cpp proves it covers
+/// all rounding of the d_i, the products, the sums and the widening itself); the norm is
 /// rounded up. Non-finite input gives norm = +inf, never NaN.
 /// Precondition: the table's layout has v0 = (0, 0) and v1 = (1, 0) (tables.h) and its
 /// planar enclosure is valid for the stored domain coordinates.
