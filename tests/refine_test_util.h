@@ -112,6 +112,15 @@ inline bool hasBoundary(const TriangleMesh& mesh) {
   return false;
 }
 
+/// Crack-free output, closed or open as the input.
+inline void expectCrackFreeClosedOrOpen(const TriangleMesh& input, const RefineResult& result) {
+  if (hasBoundary(input)) {
+    expectCrackFreeOpen(input, result);
+  } else {
+    expectClosedManifold(input, result.mesh);
+  }
+}
+
 /// No two output vertices at (nearly) the same position: a vertex computed twice would show
 /// up here (distinct dyadic points of level <= 24 are far further apart than the tolerance).
 inline void expectDistinctVertices(const std::vector<Vec3d>& positions, double tolerance) {
@@ -257,11 +266,7 @@ inline void expectValidRefinement(const TriangleMesh& input, const RefineResult&
     maxBound = std::max(maxBound, b);
   }
   EXPECT_EQ(maxBound, result.maxBound);
-  if (hasBoundary(input)) {
-    expectCrackFreeOpen(input, result);
-  } else {
-    expectClosedManifold(input, result.mesh);
-  }
+  expectCrackFreeClosedOrOpen(input, result);
   expectDistinctVertices(result.mesh.positions, 1e-9 * boundingBoxDiagonal(input.positions));
   expectBalanced(forest);
 }

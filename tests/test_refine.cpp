@@ -3,6 +3,7 @@
 // (against OpenSubdiv), and the guarantee itself sampled with exact OpenSubdiv limit points.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <thread>
@@ -311,18 +312,41 @@ INSTANTIATE_TEST_SUITE_P(Data, RefineOpenMesh, ::testing::ValuesIn(kOpenMeshes),
                          });
 
 TEST(Refine, SemiSharpFeaturesAreRefinedFirst) {
-  // Sharp steps first (Sec. 5.2): with sharpness up to 3 every output triangle is at level
-  // 3 or deeper, even for an eps that a coarser level would meet.
-  const Refined r = refineFile("open/cube_semisharp.obj", 0.5);
-  ASSERT_TRUE(r.result.met);
-  for (std::uint8_t level : r.result.triangleLevel) EXPECT_GE(level, 3);
-  EXPECT_EQ(r.result.mesh.triangles.size(), 24u * 64u);
-  // A level cap below the sharp steps cannot be honoured: the output is the base mesh.
+  // Sharp steps first (Sec. 5.2). Uniform crease method: only the patches at a semi-sharp
+  // feature are split, unbounded, until it has decayed (sharpness up to 3: three levels),
+  // so a coarse eps leaves other parts coarser and the output smaller than three uniform
+  // steps; the limit is still exact there (checked against Far from level 3 + 2 on).
+  const Refined local = refineFile("open/cube_semisharp.obj", 0.5);
+  ASSERT_TRUE(local.result.met);
+  const auto [lowest, deepest] = std::minmax_element(local.result.triangleLevel.begin(), local.result.triangleLevel.end());
+  EXPECT_LT(*lowest, 3);
+  EXPECT_GE(*deepest, 3);
+  EXPECT_LT(local.result.mesh.triangles.size(), 24u * 64u);
+  expectValidRefinement(local.input, local.result, local.forest, local.eps);
+  testing::expectWithinBoundsAgainstOsd(local.input, local.result);
+
+  // Chaikin's method: the whole mesh takes the three steps first (its decay at an edge's
+  // far end depends on edges outside a patch's net), so every triangle is at level >= 3.
+  TriangleMesh chaikin = loadMesh(kData / "open/cube_semisharp.obj");
+  chaikin.tags.creaseMethod = 1;
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(chaikin);
+  ASSERT_TRUE(refiner.ok());
   RefineOptions options;
-  options.maxLevel = 1;
-  const Refined capped = refineFile("open/cube_semisharp.obj", 1e-6, options);
-  EXPECT_FALSE(capped.result.met);
-  EXPECT_EQ(capped.result.mesh.triangles.size(), 24u * 64u);
+  options.eps = 0.5 * refiner->boundingBoxDiagonal();
+  std::vector<NodeInfo> forest;
+  const RefineResult global = refiner->refine(options, &forest);
+  ASSERT_TRUE(global.met);
+  for (std::uint8_t level : global.triangleLevel) EXPECT_GE(level, 3);
+  EXPECT_EQ(global.mesh.triangles.size(), 24u * 64u);
+  expectValidRefinement(chaikin, global, forest, options.eps);
+
+  // A level cap below the sharp steps cannot be honoured: reported, still crack-free.
+  RefineOptions capped;
+  capped.maxLevel = 1;
+  const Refined r = refineFile("open/cube_semisharp.obj", 0.5, capped);
+  EXPECT_FALSE(r.result.met);
+  EXPECT_EQ(r.result.shortfall, Shortfall::MaxLevel);
+  testing::expectCrackFreeClosedOrOpen(r.input, r.result);
 }
 
 TEST(Refine, DartVerticesAreAtTheirTrueLimit) {

@@ -98,12 +98,13 @@ struct RootPatch {
 struct AdaptiveRefiner::State {
   BuildOptions options;
   std::vector<Vec3d> positions;  ///< the input's control points
-  /// Sharp steps first (Sec. 5.2): the input is refined uniformly `sharpLevels` times until
-  /// no semi-sharp feature is left; the forest's roots are the faces of that base mesh
-  /// (the input itself when sharpLevels = 0). Base face b lies in input face
-  /// b >> (2 sharpLevels), at the dyadic sub-triangle its base-4 digits name.
+  /// Sharp steps first (Sec. 5.2) on the whole mesh, only for Chaikin's crease method (see
+  /// build): the input is refined uniformly `sharpLevels` times until no semi-sharp
+  /// feature is left; the forest's roots are the faces of that base mesh (the input itself
+  /// when sharpLevels = 0). Base face b lies in input face b >> (2 sharpLevels), at the
+  /// dyadic sub-triangle its base-4 digits name.
   TriangleMesh input;  ///< triangles and tags of the input (positions kept in `positions`)
-  TriangleMesh base;   ///< the base mesh (its tags: only infinitely sharp features remain)
+  TriangleMesh base;   ///< the base mesh (semi-sharp tags only with the uniform crease method)
   int sharpLevels = 0;
   Index numInputFaces = 0;
   MeshTopology topology;  ///< of the base mesh
@@ -264,11 +265,15 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const
     }
   }
 
-  // Sharp steps first (Sec. 5.2): refine until no semi-sharp feature is left. Each step
-  // decays every sharpness by one (uniform) or never raises the local maximum (Chaikin).
+  // Sharp steps first (Sec. 5.2). With the uniform crease method the feature
+  // configurations decay semi-sharp features locally (a patch is split, unbounded, until
+  // its corners' features have decayed). Chaikin's decay at an edge's far end depends on
+  // edges outside a patch's net, so there the whole mesh is refined until no semi-sharp
+  // feature is left (Chaikin never raises the local maximum: ceil(max sharpness) steps).
   TriangleMesh current = mesh;
   current.normals.clear();
-  while (hasSemiSharp(current.tags)) {
+  const bool chaikin = mesh.tags.creaseMethod == 1;
+  while (chaikin && hasSemiSharp(current.tags)) {
     if (state->sharpLevels >= static_cast<int>(loop::kInfiniteSharpness)) {
       return InputError{file, "tags", "semi-sharp features do not decay (internal limit)"};
     }

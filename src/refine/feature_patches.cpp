@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <deque>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <utility>
@@ -99,9 +100,12 @@ int patchFaceIndex(const std::vector<Face>& faces) {
   return -1;
 }
 
-bool isSharpEdge(const LocalPatch& p, int a, int b) {
-  const std::array<int, 2> e{std::min(a, b), std::max(a, b)};
-  return std::binary_search(p.sharpEdges.begin(), p.sharpEdges.end(), e);
+/// Sharpness of edge (a, b) from the patch's tags (0 if untagged; boundary not included).
+float edgeSharpnessOf(const LocalPatch& p, int a, int b) {
+  SharpEdge key;
+  key.ends = {std::min(a, b), std::max(a, b)};
+  const auto it = std::lower_bound(p.sharpEdges.begin(), p.sharpEdges.end(), key);
+  return it != p.sharpEdges.end() && it->ends == key.ends ? it->sharpness : 0.0f;
 }
 
 /// Faces containing edge (a, b): their indices.
@@ -116,10 +120,20 @@ std::vector<int> edgeFaces(const std::vector<Face>& faces, int a, int b) {
 struct CornerInfo {
   Fan fan;
   std::vector<int> ring;
-  std::vector<bool> sharp;  // per ring neighbour: edge (c, w) sharp or boundary
+  std::vector<float> sharpness;  // per ring neighbour: of edge (c, w); boundary infinite
+  std::vector<bool> sharp;       // sharpness > 0
+  float vertexSharpness = 0.0f;
   loop::VertexRule rule = loop::VertexRule::Smooth;
   int firstEnd = -1, lastEnd = -1;  // crease ends (ring positions), for Crease
 };
+
+/// First and last sharp ring edge (Sdc::Crease::GetSharpEdgePairOfCrease).
+std::array<int, 2> creaseEnds(const std::vector<float>& s) {
+  int first = 0, last = static_cast<int>(s.size()) - 1;
+  while (loop::isSmooth(s[first])) ++first;
+  while (loop::isSmooth(s[last])) --last;
+  return {first, last};
+}
 
 CornerInfo cornerInfo(const LocalPatch& p, int c, int startFace) {
   CornerInfo info;
@@ -129,39 +143,76 @@ CornerInfo cornerInfo(const LocalPatch& p, int c, int startFace) {
   int count = 0;
   for (int i = 0; i < n; ++i) {
     const bool boundary = !info.fan.closed && (i == 0 || i == n - 1);
-    const bool s = boundary || isSharpEdge(p, c, info.ring[i]);
-    info.sharp.push_back(s);
-    if (s) {
-      ++count;
-      if (info.firstEnd < 0) info.firstEnd = i;
-      info.lastEnd = i;
-    }
+    const float s = boundary ? loop::kInfiniteSharpness : edgeSharpnessOf(p, c, info.ring[i]);
+    info.sharpness.push_back(s);
+    info.sharp.push_back(loop::isSharp(s));
+    if (loop::isSharp(s)) ++count;
   }
-  info.rule = loop::vertexRule(p.cornerTag[c] ? loop::kInfiniteSharpness : 0.0f, count);
+  info.vertexSharpness = p.cornerSharpness[c];
+  info.rule = loop::vertexRule(info.vertexSharpness, count);
+  if (info.rule == loop::VertexRule::Crease) {
+    const auto ends = creaseEnds(info.sharpness);
+    info.firstEnd = ends[0], info.lastEnd = ends[1];
+  }
   return info;
 }
 
-Row vertexPointRow(const LocalPatch& p, int c, const CornerInfo& info) {
-  const int n = static_cast<int>(info.ring.size());
-  Row row;
-  switch (info.rule) {
-    case loop::VertexRule::Smooth:
-    case loop::VertexRule::Dart: {
-      const loop::VertexMask m = loop::interiorVertexMask(n);
-      row.emplace_back(c, m.center);
-      for (int w : info.ring) row.emplace_back(w, m.ring);
-      break;
-    }
-    case loop::VertexRule::Crease: {
-      constexpr loop::CreaseVertexMask m = loop::creaseVertexMask();
-      row.emplace_back(c, m.center);
-      row.emplace_back(info.ring[info.firstEnd], m.creaseEnd);
-      row.emplace_back(info.ring[info.lastEnd], m.creaseEnd);
-      break;
-    }
-    case loop::VertexRule::Corner: row.emplace_back(c, 1.0); break;
+bool isSemiSharpCorner(const CornerInfo& info) {
+  if (loop::isSemiSharp(info.vertexSharpness)) return true;
+  return std::any_of(info.sharpness.begin(), info.sharpness.end(), [](float s) { return loop::isSemiSharp(s); });
+}
+
+/// Center weight and ring weights of rule `rule` for ring sharpness `s`
+/// (assign{Smooth,Crease,Corner}MaskForVertex, as subdiv/uniform.cpp ruleMask).
+double ruleMask(loop::VertexRule rule, const std::vector<float>& s, std::vector<double>& ring) {
+  const int n = static_cast<int>(s.size());
+  ring.assign(static_cast<std::size_t>(n), 0.0);
+  if (rule == loop::VertexRule::Smooth || rule == loop::VertexRule::Dart) {
+    const loop::VertexMask m = loop::interiorVertexMask(n);
+    std::fill(ring.begin(), ring.end(), m.ring);
+    return m.center;
   }
-  (void)p;
+  if (rule == loop::VertexRule::Crease) {
+    constexpr loop::CreaseVertexMask crease = loop::creaseVertexMask();
+    const auto [first, last] = creaseEnds(s);
+    ring[first] = ring[last] = crease.creaseEnd;
+    return crease.center;
+  }
+  return loop::cornerVertexMask().center;
+}
+
+/// Vertex point of corner c (Sdc::Scheme::ComputeVertexVertexMask with the uniform crease
+/// method: the parent's and the child's rule, blended by the fractional weight when a
+/// semi-sharp feature decays during the step), exactly as subdiv/uniform.cpp
+/// sharpVertexPoint, which equals OpenSubdiv Far.
+Row vertexPointRow(int c, const CornerInfo& info) {
+  const int n = static_cast<int>(info.ring.size());
+  std::vector<float> child(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) child[i] = loop::decrementSharpness(info.sharpness[i]);
+  const float childVertex = loop::decrementSharpness(info.vertexSharpness);
+  const auto countSharp = [](const std::vector<float>& s) {
+    return static_cast<int>(std::count_if(s.begin(), s.end(), [](float x) { return loop::isSharp(x); }));
+  };
+  const loop::VertexRule parentRule = loop::vertexRule(info.vertexSharpness, countSharp(info.sharpness));
+  const loop::VertexRule childRule = loop::vertexRule(childVertex, countSharp(child));
+  std::vector<double> weight, childWeight;
+  double center = 0.0;
+  if (parentRule == loop::VertexRule::Smooth || parentRule == loop::VertexRule::Dart) {
+    center = ruleMask(loop::VertexRule::Smooth, info.sharpness, weight);
+  } else {
+    center = ruleMask(parentRule, info.sharpness, weight);
+    if (childRule != parentRule) {
+      const double childCenter = ruleMask(childRule, child, childWeight);
+      const double parentWeight = loop::fractionalWeightAtVertex(info.vertexSharpness, childVertex, info.sharpness,
+                                                                 child, loop::CreaseMethod::Uniform);
+      center = parentWeight * center + (1.0 - parentWeight) * childCenter;
+      for (int i = 0; i < n; ++i) weight[i] = parentWeight * weight[i] + (1.0 - parentWeight) * childWeight[i];
+    }
+  }
+  Row row;
+  row.emplace_back(c, center);
+  for (int i = 0; i < n; ++i)
+    if (weight[i] != 0.0) row.emplace_back(info.ring[i], weight[i]);
   return row;
 }
 
@@ -272,19 +323,26 @@ std::array<Row, 2> tangentRows(int c, const CornerInfo& info) {
   return t;
 }
 
+/// Edge point of edge (a, b) (Sdc ComputeEdgeVertexMask, uniform crease method, as
+/// subdiv/uniform.cpp): sharp with a sharp child -> (1/2, 1/2); smooth -> (3/8, 3/8, 1/8,
+/// 1/8); semi-sharp of sharpness s <= 1 (its child smooth) -> the blend with weight s.
 Row edgePointRow(const LocalPatch& p, int a, int b) {
   const std::vector<int> f = edgeFaces(p.faces, a, b);
   LOOPBOUND_CHECK(f.size() == 1 || f.size() == 2);
-  if (f.size() == 1 || isSharpEdge(p, a, b)) {
+  const float s = f.size() == 1 ? loop::kInfiniteSharpness : edgeSharpnessOf(p, a, b);
+  if (loop::isSharp(s) && loop::isSharp(loop::decrementSharpness(s))) {
     constexpr loop::EdgeMask m = loop::creaseEdgeMask();
     return {{a, m.endpoint}, {b, m.endpoint}};
   }
   constexpr loop::EdgeMask m = loop::interiorEdgeMask();
-  Row row{{a, m.endpoint}, {b, m.endpoint}};
+  const double parentWeight = loop::isSharp(s) ? static_cast<double>(s) : 0.0;
+  const double endpoint = parentWeight * 0.5 + (1.0 - parentWeight) * m.endpoint;
+  const double opposite = (1.0 - parentWeight) * m.opposite;
+  Row row{{a, endpoint}, {b, endpoint}};
   for (int i : f) {
     const Face& g = p.faces[i];
     for (int v : g)
-      if (v != a && v != b) row.emplace_back(v, m.opposite);
+      if (v != a && v != b) row.emplace_back(v, opposite);
   }
   return row;
 }
@@ -295,8 +353,13 @@ std::string keyOf(const LocalPatch& p) {
   words.push_back(static_cast<int>(p.faces.size()));
   for (const Face& f : p.faces) words.insert(words.end(), f.begin(), f.end());
   words.push_back(static_cast<int>(p.sharpEdges.size()));
-  for (const auto& e : p.sharpEdges) words.insert(words.end(), e.begin(), e.end());
-  for (bool t : p.cornerTag) words.push_back(t ? 1 : 0);
+  auto bits = [](float x) {
+    int b = 0;
+    std::memcpy(&b, &x, sizeof b);
+    return b;
+  };
+  for (const SharpEdge& e : p.sharpEdges) words.insert(words.end(), {e.ends[0], e.ends[1], bits(e.sharpness)});
+  for (float t : p.cornerSharpness) words.push_back(bits(t));
   std::string key(words.size() * sizeof(int), '\0');
   std::memcpy(key.data(), words.data(), key.size());
   return key;
@@ -344,24 +407,24 @@ LocalPatch canonicalize(const LocalPatch& patch, std::vector<int>& order) {
   LOOPBOUND_CHECK(static_cast<int>(order.size()) == patch.numVertices);
   LocalPatch out;
   out.numVertices = patch.numVertices;
-  out.cornerTag = patch.cornerTag;
+  out.cornerSharpness = patch.cornerSharpness;
   for (const Face& f : patch.faces) {
     Face g{newIndex[f[0]], newIndex[f[1]], newIndex[f[2]]};
     const int lowest = static_cast<int>(std::min_element(g.begin(), g.end()) - g.begin());
     out.faces.push_back({g[lowest], g[(lowest + 1) % 3], g[(lowest + 2) % 3]});
   }
   std::sort(out.faces.begin(), out.faces.end());
-  for (const auto& e : patch.sharpEdges) {
-    const int a = newIndex[e[0]], b = newIndex[e[1]];
+  for (const SharpEdge& e : patch.sharpEdges) {
+    const int a = newIndex[e.ends[0]], b = newIndex[e.ends[1]];
     if (a > 2 && b > 2) continue;  // only edges at a corner enter the patch
-    out.sharpEdges.push_back({std::min(a, b), std::max(a, b)});
+    out.sharpEdges.push_back({{std::min(a, b), std::max(a, b)}, e.sharpness});
   }
   std::sort(out.sharpEdges.begin(), out.sharpEdges.end());
-  out.sharpEdges.erase(std::unique(out.sharpEdges.begin(), out.sharpEdges.end()), out.sharpEdges.end());
   return out;
 }
 
 namespace {
+constexpr float kInfinityF() { return std::numeric_limits<float>::infinity(); }
 std::uint64_t edgeKey(Index a, Index b) {
   return (std::uint64_t{std::min(a, b)} << 32) | std::uint64_t{std::max(a, b)};
 }
@@ -370,18 +433,19 @@ std::uint64_t edgeKey(Index a, Index b) {
 FeatureTopology::FeatureTopology(const TriangleMesh& mesh, const MeshTopology& topology) : topology_(topology) {
   const Index numVertices = topology.numVertices(), numFaces = topology.numFaces();
   for (const EdgeSharpness& e : mesh.tags.creases)
-    if (loop::isSharp(e.sharpness)) sharpEdges_.push_back(edgeKey(e.v0, e.v1));
+    if (loop::isSharp(e.sharpness)) sharpEdges_.emplace_back(edgeKey(e.v0, e.v1), e.sharpness);
   std::sort(sharpEdges_.begin(), sharpEdges_.end());
   const bool edgeAndCorner = mesh.tags.interpolateBoundary == 1;
-  sharpVertex_.assign(numVertices, 0);
+  vertexSharpness_.assign(numVertices, 0.0f);
   featureVertex_.assign(numVertices, 0);
   for (const VertexSharpness& c : mesh.tags.corners)
-    if (loop::isSharp(c.sharpness) && c.vertex < numVertices) sharpVertex_[c.vertex] = 1;
+    if (loop::isSharp(c.sharpness) && c.vertex < numVertices) vertexSharpness_[c.vertex] = c.sharpness;
   for (Index v = 0; v < numVertices; ++v) {
-    // EDGE_AND_CORNER: a boundary vertex of one face (two edges) is a corner.
-    if (edgeAndCorner && topology.isBoundaryVertex(v) && topology.valence(v) == 2) sharpVertex_[v] = 1;
-    bool feature = topology.isBoundaryVertex(v) || sharpVertex_[v];
-    for (Index w : topology.ring(v)) feature = feature || isSharpEdge(v, w);
+    // EDGE_AND_CORNER: a boundary vertex of one face (two edges) is an infinitely sharp corner.
+    if (edgeAndCorner && topology.isBoundaryVertex(v) && topology.valence(v) == 2)
+      vertexSharpness_[v] = loop::kInfiniteSharpness;
+    bool feature = topology.isBoundaryVertex(v) || loop::isSharp(vertexSharpness_[v]);
+    for (Index w : topology.ring(v)) feature = feature || loop::isSharp(edgeSharpness(v, w));
     featureVertex_[v] = feature ? 1 : 0;
   }
   faceStart_.assign(numVertices + 1, 0);
@@ -394,8 +458,10 @@ FeatureTopology::FeatureTopology(const TriangleMesh& mesh, const MeshTopology& t
     for (Index v : topology.triangle(f)) faceList_[fill[v]++] = f;
 }
 
-bool FeatureTopology::isSharpEdge(Index a, Index b) const {
-  return std::binary_search(sharpEdges_.begin(), sharpEdges_.end(), edgeKey(a, b));
+float FeatureTopology::edgeSharpness(Index a, Index b) const {
+  const std::uint64_t key = edgeKey(a, b);
+  const auto it = std::lower_bound(sharpEdges_.begin(), sharpEdges_.end(), std::make_pair(key, -kInfinityF()));
+  return it != sharpEdges_.end() && it->first == key ? it->second : 0.0f;
 }
 
 bool FeatureTopology::isFeatureFace(Index f) const {
@@ -424,15 +490,64 @@ LocalPatch FeatureTopology::localPatch(Index f, std::vector<Index>& localToGloba
     local.faces.push_back(lt);
     for (int e = 0; e < 3; ++e) {
       const int a = lt[e], b = lt[(e + 1) % 3];
-      if ((a <= 2 || b <= 2) && isSharpEdge(t[e], t[(e + 1) % 3])) local.sharpEdges.push_back({std::min(a, b), std::max(a, b)});
+      if (a > 2 && b > 2) continue;
+      const float s = edgeSharpness(t[e], t[(e + 1) % 3]);
+      if (loop::isSharp(s)) local.sharpEdges.push_back({{std::min(a, b), std::max(a, b)}, s});
     }
   }
   std::sort(local.sharpEdges.begin(), local.sharpEdges.end());
-  local.sharpEdges.erase(std::unique(local.sharpEdges.begin(), local.sharpEdges.end()), local.sharpEdges.end());
+  local.sharpEdges.erase(std::unique(local.sharpEdges.begin(), local.sharpEdges.end(),
+                                     [](const SharpEdge& x, const SharpEdge& y) { return x.ends == y.ends; }),
+                         local.sharpEdges.end());
   local.numVertices = static_cast<int>(localToGlobal.size());
-  for (int c = 0; c < 3; ++c) local.cornerTag[c] = sharpVertex_[tri[c]] != 0;
+  for (int c = 0; c < 3; ++c) local.cornerSharpness[c] = vertexSharpness_[tri[c]];
   return local;
 }
+
+namespace {
+
+/// Weights over a child's net of its corner p: the limit (which = 0) or tangent which - 1.
+std::vector<double> childCornerWeights(const FeatureConfigs& configs, const FeatureChild& child, int p, int which) {
+  if (isFeatureCode(child.code)) {
+    const FeatureConfig& cc = configs.config(child.code);
+    std::vector<double> w(static_cast<std::size_t>(cc.numPoints), 0.0);
+    const SparseRows& rows = which == 0 ? cc.cornerLimit : cc.cornerTangent;
+    const int r = which == 0 ? p : 2 * p + (which - 1);
+    for (int i = rows.start[r]; i < rows.start[r + 1]; ++i) w[rows.index[i]] += rows.weight[i];
+    return w;
+  }
+  const bounds::PatchStencils& st = bounds::PatchStencils::forValence(child.code);
+  const int m = st.numControlPoints();
+  const int j = (p - child.rotation + 3) % 3;  // canonical corner
+  std::vector<double> w(static_cast<std::size_t>(m), 0.0);
+  if (which == 0) {
+    std::vector<Vec3d> unit(static_cast<std::size_t>(m));
+    for (int i0 = 0; i0 < m; i0 += 3) {
+      std::fill(unit.begin(), unit.end(), Vec3d(0.0));
+      for (int c = 0; c < 3 && i0 + c < m; ++c) unit[static_cast<std::size_t>(i0 + c)][c] = 1.0;
+      const Vec3d x = st.cornerLimit(j, unit.data());
+      for (int c = 0; c < 3 && i0 + c < m; ++c) w[static_cast<std::size_t>(i0 + c)] = x[c];
+    }
+    return w;
+  }
+  const std::span<const int> ring = st.cornerRing(j);
+  const int n = static_cast<int>(ring.size());
+  for (int k = 0; k < n; ++k) w[ring[k]] += loop::interiorTangentWeight(n, k, which - 1);
+  return w;
+}
+
+/// `weights` (over a child's net) composed with the child's stencil: a row over the parent.
+Row compose(const std::vector<double>& weights, const SparseRows& childNet) {
+  Row row;
+  for (int r = 0; r < childNet.rows(); ++r) {
+    if (weights[r] == 0.0) continue;
+    for (int i = childNet.start[r]; i < childNet.start[r + 1]; ++i)
+      row.emplace_back(childNet.index[i], weights[r] * childNet.weight[i]);
+  }
+  return row;
+}
+
+}  // namespace
 
 Expected<int> FeatureConfigs::add(const LocalPatch& patch, std::vector<int>& order) {
   const LocalPatch canonical = canonicalize(patch, order);
@@ -445,41 +560,29 @@ Expected<int> FeatureConfigs::add(const LocalPatch& patch, std::vector<int>& ord
     return InputError{"", "", "more than " + std::to_string(kMaxConfigurations) +
                                   " boundary/crease patch configurations"};
   }
+  for (std::size_t ci = before; ci < configs_.size(); ++ci) composeLimits(static_cast<int>(ci));
   for (std::size_t ci = before; ci < configs_.size(); ++ci) {
     FeatureConfig& cfg = configs_[ci];
-    for (int s = 0; s < 3; ++s) {
-      // The midpoint of side s is corner (s + 1) % 3 of triangle child s.
-      const FeatureChild& child = cfg.child[s];
-      const int corner = (s + 1) % 3;
-      std::vector<double> limit;  // weights over the child's net
-      if (isFeatureCode(child.code)) {
-        const FeatureConfig& cc = configs_[child.code - kFeatureCode];
-        limit.assign(static_cast<std::size_t>(cc.numPoints), 0.0);
-        for (int i = cc.cornerLimit.start[corner]; i < cc.cornerLimit.start[corner + 1]; ++i)
-          limit[cc.cornerLimit.index[i]] += cc.cornerLimit.weight[i];
-      } else {
-        const bounds::PatchStencils& st = bounds::PatchStencils::forValence(child.code);
-        const int m = st.numControlPoints();
-        const int j = (corner - child.rotation + 3) % 3;
-        limit.assign(static_cast<std::size_t>(m), 0.0);
-        std::vector<Vec3d> unit(static_cast<std::size_t>(m));
-        for (int i0 = 0; i0 < m; i0 += 3) {
-          std::fill(unit.begin(), unit.end(), Vec3d(0.0));
-          for (int c = 0; c < 3 && i0 + c < m; ++c) unit[static_cast<std::size_t>(i0 + c)][c] = 1.0;
-          const Vec3d x = st.cornerLimit(j, unit.data());
-          for (int c = 0; c < 3 && i0 + c < m; ++c) limit[static_cast<std::size_t>(i0 + c)] = x[c];
-        }
-      }
-      Row row;
-      for (int r = 0; r < child.net.rows(); ++r) {
-        if (limit[r] == 0.0) continue;
-        for (int i = child.net.start[r]; i < child.net.start[r + 1]; ++i)
-          row.emplace_back(child.net.index[i], limit[r] * child.net.weight[i]);
-      }
-      cfg.midpointLimit.addRow(row);
-    }
+    // The midpoint of side s is corner (s + 1) % 3 of triangle child s.
+    for (int side = 0; side < 3; ++side)
+      cfg.midpointLimit.addRow(compose(childCornerWeights(*this, cfg.child[side], (side + 1) % 3, 0), cfg.child[side].net));
   }
   return index + kFeatureCode;
+}
+
+void FeatureConfigs::composeLimits(int index) {
+  FeatureConfig& cfg = configs_[index];
+  if (!cfg.semiSharp || cfg.cornerLimit.rows() == 3) return;
+  // Corner p of a patch is corner p of its triangle child p: its limit (and tangents) are
+  // the child's, through the child's stencil. The children are decayed further, so this
+  // recursion ends after the semi-sharp levels.
+  for (int p = 0; p < 3; ++p)
+    if (isFeatureCode(cfg.child[p].code)) composeLimits(cfg.child[p].code - kFeatureCode);
+  for (int p = 0; p < 3; ++p)
+    cfg.cornerLimit.addRow(compose(childCornerWeights(*this, cfg.child[p], p, 0), cfg.child[p].net));
+  for (int p = 0; p < 3; ++p)
+    for (int which = 1; which <= 2; ++which)
+      cfg.cornerTangent.addRow(compose(childCornerWeights(*this, cfg.child[p], p, which), cfg.child[p].net));
 }
 
 int FeatureConfigs::findOrCreate(const LocalPatch& canonical) {
@@ -507,11 +610,14 @@ void FeatureConfigs::expand(int index) {
 
   FeatureConfig cfg;
   cfg.numPoints = p.numVertices;
-  for (int c = 0; c < 3; ++c) cfg.cornerLimit.addRow(limitRow(c, corner[c]));
-  for (int c = 0; c < 3; ++c) {
-    const std::array<Row, 2> t = tangentRows(c, corner[c]);
-    cfg.cornerTangent.addRow(t[0]);
-    cfg.cornerTangent.addRow(t[1]);
+  cfg.semiSharp = isSemiSharpCorner(corner[0]) || isSemiSharpCorner(corner[1]) || isSemiSharpCorner(corner[2]);
+  if (!cfg.semiSharp) {  // semi-sharp: composed through the children later (composeLimits)
+    for (int c = 0; c < 3; ++c) cfg.cornerLimit.addRow(limitRow(c, corner[c]));
+    for (int c = 0; c < 3; ++c) {
+      const std::array<Row, 2> t = tangentRows(c, corner[c]);
+      cfg.cornerTangent.addRow(t[0]);
+      cfg.cornerTangent.addRow(t[1]);
+    }
   }
 
   // ---- One symbolic step: vertex points of the corners, edge points of corner edges.
@@ -520,7 +626,7 @@ void FeatureConfigs::expand(int index) {
   std::map<std::array<int, 2>, int> edgePoint;
   for (int c = 0; c < 3; ++c) {
     vertexPoint[c] = static_cast<int>(rows.size());
-    rows.push_back(vertexPointRow(p, c, corner[c]));
+    rows.push_back(vertexPointRow(c, corner[c]));
   }
   auto midpoint = [&](int a, int b) {
     const std::array<int, 2> e{std::min(a, b), std::max(a, b)};
@@ -540,12 +646,14 @@ void FeatureConfigs::expand(int index) {
     for (const Face& g : {Face{x, mxy, mzx}, Face{mxy, y, myz}, Face{mzx, myz, z}, Face{myz, mzx, mxy}})
       if (g[0] >= 0 && g[1] >= 0 && g[2] >= 0) subfaces.push_back(g);
   }
-  std::vector<std::array<int, 2>> childSharp;
-  for (const auto& e : p.sharpEdges) {
-    const int m = midpoint(e[0], e[1]);
+  std::vector<SharpEdge> childSharp;  // in child-level indices; uniform decay of both halves
+  for (const SharpEdge& e : p.sharpEdges) {
+    const int m = midpoint(e.ends[0], e.ends[1]);
     LOOPBOUND_CHECK(m >= 0);
-    for (int end : {e[0], e[1]})
-      if (end <= 2) childSharp.push_back({std::min(vertexPoint[end], m), std::max(vertexPoint[end], m)});
+    const float decayed = loop::decrementSharpness(e.sharpness);
+    if (!loop::isSharp(decayed)) continue;
+    for (int end : e.ends)
+      if (end <= 2) childSharp.push_back({{std::min(vertexPoint[end], m), std::max(vertexPoint[end], m)}, decayed});
   }
   // Boundary edges of the parent are sharp by having one face; their children too.
 
@@ -574,15 +682,15 @@ void FeatureConfigs::expand(int index) {
       child.faces.push_back(h);
     }
     child.numVertices = static_cast<int>(source.size());
-    for (const auto& e : childSharp) {
-      const auto a = local.find(e[0]), b = local.find(e[1]);
+    for (const SharpEdge& e : childSharp) {
+      const auto a = local.find(e.ends[0]), b = local.find(e.ends[1]);
       if (a == local.end() || b == local.end()) continue;
-      child.sharpEdges.push_back({std::min(a->second, b->second), std::max(a->second, b->second)});
+      child.sharpEdges.push_back({{std::min(a->second, b->second), std::max(a->second, b->second)}, e.sharpness});
     }
     std::sort(child.sharpEdges.begin(), child.sharpEdges.end());
     for (int i = 0; i < 3; ++i)
       for (int c = 0; c < 3; ++c)
-        if (cc[i] == vertexPoint[c]) child.cornerTag[i] = p.cornerTag[c];
+        if (cc[i] == vertexPoint[c]) child.cornerSharpness[i] = loop::decrementSharpness(p.cornerSharpness[c]);
 
     // Smooth child: every corner interior, no sharp edge at a corner, no tag, at most one
     // extraordinary corner within the tables' range -> canonical net of bounds/patch.h.
@@ -594,7 +702,7 @@ void FeatureConfigs::expand(int index) {
     int extraordinary = 0, rotation = 0;
     for (int c = 0; c < 3; ++c) {
       ci[c] = cornerInfo(child, c, childStart);
-      smooth = smooth && ci[c].fan.closed && !child.cornerTag[c];
+      smooth = smooth && ci[c].fan.closed && !loop::isSharp(child.cornerSharpness[c]);
       const int n = static_cast<int>(ci[c].ring.size());
       if (n != bounds::kRegularValence) {
         ++extraordinary;
@@ -666,7 +774,7 @@ void FeatureConfigs::expand(int index) {
       }
     }
   }
-  consistent = consistent && std::all_of(placed.begin(), placed.end(), [](bool b) { return b; });
+  consistent = consistent && !cfg.semiSharp && std::all_of(placed.begin(), placed.end(), [](bool b) { return b; });
   auto reproduces = [&](const Row& row, const Vec2d& expected) {
     Vec2d x(0.0);
     for (const auto& [i, w] : row) x += w * lambda[i];
@@ -675,6 +783,9 @@ void FeatureConfigs::expand(int index) {
   for (int c = 0; c < 3 && consistent; ++c) {
     consistent = reproduces(rows[vertexPoint[c]], lambda[c]) && reproduces(limitRow(c, corner[c]), lambda[c]);
   }
+  // Every rule in play stays the same below (infinitely sharp features only), so one
+  // step's reproduction is every step's (the children of corner points keep their rule,
+  // new vertices are regular); tests/test_feature_patches.cpp checks the children.
   for (const auto& [e, id] : edgePoint) {
     if (!consistent) break;
     consistent = reproduces(rows[id], 0.5 * (lambda[e[0]] + lambda[e[1]]));
@@ -878,6 +989,13 @@ bounds::PatchBound toPatchBound(const Accumulator& acc) {
 
 bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, int code,
                                 const Vec3d* net, const AffineTarget& target, double eps) {
+  if (configs.config(code).semiSharp) {
+    // Sharp steps first: no bound before the semi-sharp features have decayed.
+    bounds::PatchBound none;
+    for (int d = 0; d < 3; ++d) none.component[d] = Interval(-kInfinity, kInfinity);
+    none.norm = kInfinity;
+    return none;
+  }
   const std::array<Vec2d, 3> unit{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
   // First without splitting (always a valid bound), then refined if that exceeds eps.
   BoundWalk coarse(configs, smooth, target, kInfinity);

@@ -40,6 +40,7 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -77,13 +78,21 @@ struct SparseRows {
   }
 };
 
+/// A sharp edge of a local patch: local ends (min, max) and OpenSubdiv's sharpness (> 0;
+/// >= 10 infinitely sharp).
+struct SharpEdge {
+  std::array<int, 2> ends{};
+  float sharpness = 0.0f;
+  friend bool operator<(const SharpEdge& a, const SharpEdge& b) { return a.ends < b.ends; }
+};
+
 /// A patch's net as a small mesh (see the file comment). Vertices 0, 1, 2 are the patch's
 /// corners in triangle order; faces counter-clockwise.
 struct LocalPatch {
   int numVertices = 0;
   std::vector<std::array<int, 3>> faces;
-  std::vector<std::array<int, 2>> sharpEdges;  ///< (min, max); boundary edges are implicit
-  std::array<bool, 3> cornerTag{};            ///< corner vertex rule forced (infinitely sharp vertex)
+  std::vector<SharpEdge> sharpEdges;       ///< sorted by ends; boundary edges are implicit
+  std::array<float, 3> cornerSharpness{};  ///< vertex sharpness of the corners (corner rule when > 0)
 };
 
 struct FeatureChild {
@@ -94,6 +103,9 @@ struct FeatureChild {
 
 struct FeatureConfig {
   int numPoints = 0;
+  /// A semi-sharp feature at a corner has not decayed yet: not bounded, always split
+  /// (sharp steps first, Sec. 5.2); its limit rows are composed through its children.
+  bool semiSharp = false;
   std::array<FeatureChild, 4> child;  ///< triangle child k (bounds/patch.h convention)
   SparseRows cornerLimit;             ///< 3 rows: limit of corner p (triangle order)
   SparseRows midpointLimit;           ///< 3 rows: limit of the midpoint of side p
@@ -120,6 +132,7 @@ class FeatureConfigs {
  private:
   int findOrCreate(const LocalPatch& canonical);
   void expand(int index);
+  void composeLimits(int index);
   std::vector<FeatureConfig> configs_;
   std::vector<LocalPatch> patches_;
   std::unordered_map<std::string, int> byKey_;
@@ -131,25 +144,29 @@ class FeatureConfigs {
 /// Puts `patch` in canonical order (see the file comment). order[i] = old index of new i.
 LocalPatch canonicalize(const LocalPatch& patch, std::vector<int>& order);
 
-/// The features of a mesh whose semi-sharp features have decayed: sharp edges (tags with
-/// sharpness > 0, i.e. infinitely sharp here; boundary edges implicitly), sharp vertices
-/// (corner tags; with EDGE_AND_CORNER also boundary vertices of one face), and the feature
-/// vertices (boundary, sharp, or with a sharp edge). O(V + F + tags) to build.
+/// The features of a mesh: sharp edges (tags with sharpness > 0; boundary edges implicitly),
+/// sharp vertices (corner tags; with EDGE_AND_CORNER also boundary vertices of one face,
+/// infinitely sharp), and the feature vertices (boundary, sharp, or with a sharp edge).
+/// Semi-sharp values are kept for the uniform crease method (the configurations decay them
+/// locally); with Chaikin's method the refiner decays them on the whole mesh first, because
+/// Chaikin's child sharpness at an edge's far end depends on edges outside the local patch.
+/// O(V + F + tags) to build.
 class FeatureTopology {
  public:
   FeatureTopology(const TriangleMesh& mesh, const MeshTopology& topology);
 
   [[nodiscard]] bool isFeatureFace(Index f) const;
-  [[nodiscard]] bool isSharpEdge(Index a, Index b) const;
-  [[nodiscard]] bool isSharpVertex(Index v) const { return sharpVertex_[v] != 0; }
+  [[nodiscard]] float edgeSharpness(Index a, Index b) const;
+  [[nodiscard]] float vertexSharpness(Index v) const { return vertexSharpness_[v]; }
   /// The local patch of face f: every face at one of its corners, corners first;
   /// `localToGlobal` receives the mesh vertex of each local vertex. O(faces at the corners^2).
   [[nodiscard]] LocalPatch localPatch(Index f, std::vector<Index>& localToGlobal) const;
 
  private:
   const MeshTopology& topology_;
-  std::vector<std::uint64_t> sharpEdges_;  // sorted (min << 32 | max)
-  std::vector<std::uint8_t> sharpVertex_, featureVertex_;
+  std::vector<std::pair<std::uint64_t, float>> sharpEdges_;  // sorted by (min << 32 | max)
+  std::vector<float> vertexSharpness_;
+  std::vector<std::uint8_t> featureVertex_;
   std::vector<Index> faceStart_, faceList_;  // faces around each vertex
 };
 
