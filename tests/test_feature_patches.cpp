@@ -69,8 +69,9 @@ void expectConvexRows(const SparseRows& rows, const std::string& what) {
   }
 }
 
-// Meshes without semi-sharp tags (the refiner decays those first).
-const char* const kMeshes[] = {"open/disc.obj", "open/strip.obj", "open/tube.obj", "open/cube_sharp.obj"};
+// The open and creased meshes of data/ (semi-sharp ones decay inside the configurations).
+const char* const kMeshes[] = {"open/disc.obj", "open/strip.obj", "open/tube.obj", "open/cube_sharp.obj",
+                               "open/cube_semisharp.obj"};
 
 TEST(FeaturePatches, RowsAreConvexCombinations) {
   for (const char* name : kMeshes) {

@@ -1,10 +1,12 @@
-// Adaptive refinement of a closed Loop subdivision surface to a certified distance bound
-// (Wu & Peters Sec. 4, Figs. 5 and 6; ../shared/PAPER.md "Triangles that are not whole
-// patches").
+// Adaptive refinement of a Loop subdivision surface to a certified distance bound (Wu &
+// Peters Sec. 4, Figs. 5 and 6; ../shared/PAPER.md "Triangles that are not whole patches"),
+// closed or open, with OpenSubdiv's boundary and crease semantics (Sec. 5.2, issue 5:
+// refine/feature_patches.h, docs/design/adaptive-creases.md).
 //
 // Build once, refine many (STYLE.md #6): AdaptiveRefiner is constructed from a validated
-// closed triangle mesh (topology, root patches, forced splits of faces with two or more
-// extraordinary corners), then refine() runs the error-driven splitting, the balancing and
+// triangle mesh with its tags (topology, root patches, forced splits of faces with two or
+// more extraordinary corners, the configurations of the boundary and crease patches), then
+// refine() runs the error-driven splitting, the balancing and
 // the crack-free triangulation for one set of options. refine() is const, allocates only
 // its own result and touches no global state: independent calls may run concurrently.
 //
@@ -121,9 +123,11 @@ struct NodeInfo {
 
 class AdaptiveRefiner {
  public:
-  /// O(V + F). Precondition: validateMesh(mesh) succeeded. Errors (as InputError naming the
-  /// face or vertex): open meshes and subdivision tags (issue 5, not supported yet), valences
-  /// outside [kMinValence, kMaxValence].
+  /// O(V + F) plus the configurations of the feature patches. Precondition:
+  /// validateMesh(mesh) succeeded. Open meshes and crease/corner tags follow OpenSubdiv (the
+  /// boundary mode and crease method from mesh.tags). Errors (as InputError naming the face,
+  /// vertex or tag): smooth corners of valence outside [kMinValence, kMaxValence], unused
+  /// vertices, `interpolateboundary` 0 (none) on an open mesh, invalid tags.
   static Expected<AdaptiveRefiner> build(const TriangleMesh& mesh, const BuildOptions& options = {});
 
   AdaptiveRefiner(AdaptiveRefiner&&) noexcept;
