@@ -59,6 +59,9 @@ std::vector<BenchMesh>& meshes() {
         std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / "fuze.obj",
         std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / "koala_600.obj",
         std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / "bumpy.obj",
+        // open meshes (boundaries, issue 5; no tags, so OpenSubdiv's default boundary rules)
+        std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / "suzanne.obj",
+        std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / "target.obj",
     };
     for (const auto& p : paths) {
       if (!std::filesystem::exists(p)) continue;
