@@ -57,7 +57,7 @@
 // relative to the radius sum S_r itself plus a tiny multiple of the linear part A.
 // (The previous per-product min/max form added gamma_{2m+20} (2 G (W + 2) + ...) with G >=
 // max_i |x_i - x0|, W = sum max(|min_i|, |max_i|); for smooth nets S_r << G W. Compared on
-// 670,000 bounds, all valences, both layouts, all estimators and all three code paths,
+// 670,000 bounds, all valences, both layouts, all estimators and both code paths,
 // random, huge, tiny and non-finite nets: never looser, at most 2e-12 relatively tighter.)
 #include "loopbound/bounds/estimator.h"
 
@@ -205,43 +205,13 @@ struct TableConstants {
   bool hasPlanarTerm = false;            ///< some planar centre or radius is not 0
   double radiusRoundingFactor = 0.0;     ///< 2 gammaUp(m + 12), times S_r
   double linearRoundingFactor = 0.0;     ///< >= gammaUp(12) (W_r + 1), times A
-  /// For the AVX-512 kernel (generated tables of valence <= kPairMaxValence, else null):
-  /// per pair of points (3 + 2p, 4 + 2p) 32 doubles, 64-byte aligned: u, v, centre and
-  /// radius as 8 lanes (the first point's value in lanes 0-2, the second's in 3-5, 0 in 6-7
-  /// and for a missing second point).
-  const double* pairs = nullptr;
 };
 
-/// The two-points-per-register layout costs 4 * 64 bytes per pair of points; the generated
-/// tables up to this valence (most patches are regular; n <= 16 covers nearly all the
-/// rest) get it, about 47 kB in all.
-constexpr int kPairMaxValence = 16;
-constexpr int pairCount(int m) { return (m - 3 + 1) / 2; }
 constexpr std::size_t kPointDoubles = [] {
   std::size_t total = 0;
   for (int v = kMinValence; v <= kMaxValence; ++v) total += 2 * 4 * static_cast<std::size_t>(v + 6);
   return total;
 }();
-constexpr std::size_t kPairDoubles = [] {
-  std::size_t total = 0;
-  for (int v = kMinValence; v <= kPairMaxValence; ++v) total += 2 * 32 * static_cast<std::size_t>(pairCount(v + 6));
-  return total;
-}();
-
-/// The pair blocks of `constants` into `out` (32 * pairCount(m) doubles).
-void computePairs(const TableConstants& constants, double* out) {
-  const int m = constants.numControlPoints;
-  for (int p = 0; p < pairCount(m); ++p)
-    for (int lane = 0; lane < 8; ++lane) {
-      const int i = lane < 3 ? 3 + 2 * p : lane < 6 ? 4 + 2 * p : m;
-      const bool valid = i < m;
-      double* block = out + 32 * p;
-      block[lane] = valid ? constants.u[i] : 0.0;
-      block[8 + lane] = valid ? constants.v[i] : 0.0;
-      block[16 + lane] = valid ? constants.center[i] : 0.0;
-      block[24 + lane] = valid ? constants.radius[i] : 0.0;
-    }
-}
 
 /// Centre and radius of [min(a, b, 0), max(a, b, 0)]: c the rounded midpoint, r the
 /// smallest double >= both exact distances to the ends. The interval is first widened to
@@ -300,20 +270,14 @@ TableConstants computeTableConstants(const ValenceTable& table, double* storage)
     std::array<std::array<TableConstants, kMaxValence + 1>, 2> value{};
     std::array<std::array<const ValenceTable*, kMaxValence + 1>, 2> address{};
     std::array<double, kPointDoubles> points;  // static storage: no allocation, ever
-    alignas(64) std::array<double, kPairDoubles> pairs;
     Cache() {
-      std::size_t offset = 0, pairOffset = 0;
+      std::size_t offset = 0;
       for (int p = 0; p < 2; ++p)
         for (int v = kMinValence; v <= kMaxValence; ++v) {
           address[p][v] = findValenceTable(p == 0 ? Parametrization::Exact : Parametrization::Uniform, v);
           TableConstants& constants = value[p][v];
           constants = computeTableConstants(*address[p][v], &points[offset]);
           offset += 4 * static_cast<std::size_t>(constants.numControlPoints);
-          if (v <= kPairMaxValence) {
-            computePairs(constants, &pairs[pairOffset]);
-            constants.pairs = &pairs[pairOffset];
-            pairOffset += 32 * static_cast<std::size_t>(pairCount(constants.numControlPoints));
-          }
         }
     }
   };
@@ -457,9 +421,11 @@ template <bool kFma>
   storeBound(lo, hi, magnitude, paper, bound);
 }
 
-// Three versions, chosen once per process (cpuLevel): AVX-512 (two points per register),
-// AVX2 with FMA, and portable (SSE2 on x86-64). Their bounds may differ in the last bits
-// (fused roundings, summation order); all are certified by the same argument.
+// Two versions, chosen once per process (cpuLevel): AVX2 with FMA, and portable (SSE2 on
+// x86-64). Their bounds may differ in the last bits (the fused roundings); both are
+// certified by the same argument. (A two-points-per-register AVX-512 version was 3-5%
+// faster for n >= 5 and 12% slower for n = 3: the kernel is bound by its latency, not by
+// the arithmetic, so it is not worth a third path.)
 [[gnu::target("avx2,fma"), gnu::flatten]] void signedBoundFma(const TableConstants& constants,
                                                              const Vec3d* net, bool paper,
                                                              PatchBound& bound) {
@@ -468,78 +434,6 @@ template <bool kFma>
 void signedBoundPortable(const TableConstants& constants, const Vec3d* net, bool paper,
                          PatchBound& bound) {
   signedBoundImpl<false>(constants, net, paper, bound);
-}
-
-/// One pair step of signedBoundAvx512Impl: points j and j + 1 (if j + 1 < m).
-[[gnu::target("avx512f,avx2,fma"), gnu::always_inline]] inline void pairTerm(
-    const double* base, const double* block, int j, int m, __m512d x0Pair, __m512d a1Pair,
-    __m512d a2Pair, __m512d& center, __m512d& radius) {
-  const __mmask8 mask = j + 1 < m ? 0x3F : 0x07;
-  const __m512d e = _mm512_sub_pd(_mm512_maskz_loadu_pd(mask, base + 3 * j), x0Pair);
-  const __m512d d = _mm512_fnmadd_pd(a2Pair, _mm512_load_pd(block + 8),
-                                     _mm512_fnmadd_pd(a1Pair, _mm512_load_pd(block), e));
-  center = _mm512_fmadd_pd(d, _mm512_load_pd(block + 16), center);
-  radius = _mm512_fmadd_pd(_mm512_abs_pd(d), _mm512_load_pd(block + 24), radius);
-}
-
-/// The d_i loop with two points per 8-lane register (x_j, y_j, z_j, x_{j+1}, y_{j+1},
-/// z_{j+1}, 0, 0): half the instructions of the 4-lane loop. The same operations per point
-/// and coordinate as signedEnclosureLanes, only summed in another order (lanes 3-5 are
-/// added to 0-2 at the end), so the same rounding argument holds; masked loads never
-/// read past the net (a missing second point loads as 0 and has coefficients 0).
-/// Precondition: constants.pairs != nullptr. kPoints as in signedEnclosureLanes.
-template <int kPoints>
-[[gnu::target("avx512f,avx2,fma"), gnu::always_inline]] inline void signedBoundAvx512Impl(
-    const TableConstants& constants, const Vec3d* net, bool paper, PatchBound& bound) {
-  const int m = kPoints > 0 ? kPoints : constants.numControlPoints;
-  const double* base = &net[0].x;
-  const __m256d x0 = _mm256_loadu_pd(base);
-  const __m256d a1 = _mm256_sub_pd(_mm256_loadu_pd(base + 3), x0);
-  const __m256d e2 = _mm256_sub_pd(_mm256_loadu_pd(base + 6), x0);
-  const __m256d a2 = _mm256_mul_pd(_mm256_fnmadd_pd(a1, _mm256_broadcast_sd(&constants.u[2]), e2),
-                                   _mm256_broadcast_sd(&constants.inverseV2));
-  // (x, y, z, x, y, z, 0, 0) of x0, a1, a2.
-  const __m512i twice = _mm512_set_epi64(0, 0, 2, 1, 0, 2, 1, 0);
-  const __m512d x0Pair = _mm512_maskz_permutexvar_pd(0x3F, twice, _mm512_castpd256_pd512(x0));
-  const __m512d a1Pair = _mm512_maskz_permutexvar_pd(0x3F, twice, _mm512_castpd256_pd512(a1));
-  const __m512d a2Pair = _mm512_maskz_permutexvar_pd(0x3F, twice, _mm512_castpd256_pd512(a2));
-  __m512d center[2] = {_mm512_setzero_pd(), _mm512_setzero_pd()};
-  __m512d radius[2] = {_mm512_setzero_pd(), _mm512_setzero_pd()};
-  const double* pairs = constants.pairs;
-  // (No lambda here: a lambda does not inherit the target attribute.)
-  const int numPairs = pairCount(m);
-  int p = 0;
-#pragma GCC unroll 8
-  for (; p + 1 < numPairs; p += 2) {
-    pairTerm(base, pairs + 32 * p, 3 + 2 * p, m, x0Pair, a1Pair, a2Pair, center[0], radius[0]);
-    pairTerm(base, pairs + 32 * p + 32, 5 + 2 * p, m, x0Pair, a1Pair, a2Pair, center[1], radius[1]);
-  }
-  if (p < numPairs)
-    pairTerm(base, pairs + 32 * p, 3 + 2 * p, m, x0Pair, a1Pair, a2Pair, center[0], radius[0]);
-  const __m512d sumC = _mm512_add_pd(center[0], center[1]);
-  const __m512d sumR = _mm512_add_pd(radius[0], radius[1]);
-  const __m512i upper = _mm512_set_epi64(7, 7, 7, 7, 7, 5, 4, 3);  // lanes 3-5 to 0-2
-  // The low four lanes (memcpy: GCC 12's _mm512_castpd512_pd256 trips -Wmaybe-uninitialized).
-  auto low = [](__m512d v) {
-    Lanes l;
-    std::memcpy(&l, &v, sizeof l);
-    return l;
-  };
-  const Lanes foldC = low(sumC) + low(_mm512_maskz_permutexvar_pd(0x07, upper, sumC));
-  const Lanes foldR = low(sumR) + low(_mm512_maskz_permutexvar_pd(0x07, upper, sumR));
-  Lanes lo, hi, magnitude;
-  finishEnclosure<true>(constants, a1, a2, foldC, foldR, lo, hi, &magnitude);
-  storeBound(lo, hi, magnitude, paper, bound);
-}
-/// The regular case on its own (fewer registers to save than with the general loop).
-[[gnu::target("avx512f,avx2,fma"), gnu::flatten]] void signedBoundAvx512Regular(
-    const TableConstants& constants, const Vec3d* net, bool paper, PatchBound& bound) {
-  signedBoundAvx512Impl<kRegularControlPoints>(constants, net, paper, bound);
-}
-[[gnu::target("avx512f,avx2,fma"), gnu::flatten]] void signedBoundAvx512(const TableConstants& constants,
-                                                                        const Vec3d* net, bool paper,
-                                                                        PatchBound& bound) {
-  signedBoundAvx512Impl<0>(constants, net, paper, bound);
 }
 
 [[gnu::target("avx2,fma"), gnu::flatten]] void signedEnclosureLocalFma(const TableConstants& constants,
@@ -562,13 +456,12 @@ void signedEnclosureLocalPortable(const TableConstants& constants, const double 
   }
 }
 
-/// 2: AVX-512F (with AVX2 and FMA), 1: AVX2 and FMA, 0: neither. Once per process.
+/// 1: AVX2 and FMA, 0: not both. Once per process.
 int cpuLevel() {
   static const int level = [] {
 #if defined(__x86_64__) || defined(__i386__)
     __builtin_cpu_init();
-    if (!(__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))) return 0;
-    return __builtin_cpu_supports("avx512f") ? 2 : 1;
+    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") ? 1 : 0;
 #else
     return 0;
 #endif
@@ -576,17 +469,10 @@ int cpuLevel() {
   return level;
 }
 
-/// The best version for this CPU and table.
+/// The version for this CPU.
 [[gnu::always_inline]] inline void signedBound(const TableConstants& constants, const Vec3d* net,
                                                bool paper, PatchBound& bound) {
-  const int level = cpuLevel();
-  if (level == 2 && constants.pairs != nullptr) {
-    if (constants.numControlPoints == kRegularControlPoints)
-      signedBoundAvx512Regular(constants, net, paper, bound);
-    else
-      signedBoundAvx512(constants, net, paper, bound);
-  }
-  else if (level >= 1)
+  if (cpuLevel() >= 1)
     signedBoundFma(constants, net, paper, bound);
   else
     signedBoundPortable(constants, net, paper, bound);

@@ -34,9 +34,9 @@ struct PatchBound {
 /// triangle through the three limit corners; PAPER.md identity). O(n) flops (n = 6: the
 /// d_i loop over 9 points, per point and coordinate two multiply-subtracts for d_i and
 /// two multiply-adds for the centre and radius sums), no allocation, thread-safe. `net` in
-/// canonical order with table.numControlPoints points. Uses AVX-512 (two points per
-/// register, generated tables up to valence 16) or AVX2/FMA where the CPU has them; the
-/// versions agree to the last few bits and are certified by the same argument.
+/// canonical order with table.numControlPoints points. Uses AVX2 with FMA where the CPU
+/// has them (else SSE2); the two versions agree to the last few bits and are certified by
+/// the same argument.
 ///
 /// Rounding (core/certified.h): the sums run in round-to-nearest and every component is
 /// widened by one a-posteriori term, 2 gamma(m + 12) times the radius sum plus gamma(12)-
