@@ -504,12 +504,13 @@ class Run {
   const detail::FeatureConfig& feature(int code) const { return state_.features.config(code); }
   Scratch makeScratch() const { return Scratch(state_.netStride); }
 
-  /// Certified bound of a whole patch, with the round-off slack.
-  PatchBound patchBound(int valence, const Vec3d* net) const {
+  /// Certified bound of a whole patch, with the round-off slack. `tight`: the bound is kept
+  /// although it may exceed eps (a leaf at the level cap), see detail::featureBound.
+  PatchBound patchBound(int valence, const Vec3d* net, bool tight = false) const {
     PatchBound b;
     if (isFeatureCode(valence)) {
       detail::AffineTarget target{{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)}, corners(valence, 0, net)};
-      b = detail::featureBound(state_.features, smooth_, valence, net, target, options_.eps);
+      b = detail::featureBound(state_.features, smooth_, valence, net, target, options_.eps, tight);
     } else {
       b = bounds::boundPatch(table(valence), net, options_.estimator);
     }
@@ -561,8 +562,9 @@ class Run {
     for (int i = 0; i < m; ++i) x += w[i] * net[i];
     return x;
   }
+  /// `tight`: see patchBound (pieces of a leaf at the level cap are kept whatever their bound).
   LeafPieces boundPieces(int valence, int rotation, const Vec3d* net, const PatchBound& bound,
-                         const std::array<Vec3d, 3>& tri, int finer) const;
+                         const std::array<Vec3d, 3>& tri, int finer, bool tight) const;
 
   template <class Body>
   void forChunks(const Body& body) {
@@ -626,10 +628,11 @@ class Run {
 void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rotation, const Vec3d* net,
                     Scratch& scratch, std::size_t& leaves) const {
   const int level = nodes.level[local];
-  const PatchBound b = patchBound(valence, net);
+  PatchBound b = patchBound(valence, net);
   bool bad = !(b.norm <= options_.eps);
   if (!bad && options_.criterion) bad = options_.criterion(b, corners(valence, rotation, net));
   if (!bad || level >= levelCap_ || overBudget_.load(std::memory_order_relaxed)) {
+    if (bad && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
     nodes.leafBound[local] = b.norm;
     if (bad) nodes.flags[local] |= detail::kLeafUnmet;
     ++leaves;
@@ -759,7 +762,7 @@ void Run::balance() {
 }
 
 LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const PatchBound& bound,
-                            const std::array<Vec3d, 3>& tri, int finer) const {
+                            const std::array<Vec3d, 3>& tri, int finer, bool tight) const {
   LeafPieces out;
   // Pieces are not whole patches (PAPER.md). On a piece Q with vertices w, T_Q - T is
   // affine in the parameters (T the patch's triangle through its limit corners), equal at
@@ -863,7 +866,7 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
         target.domain[i] = 0.5 * Vec2d(kParam[q[i]][0], kParam[q[i]][1]);
         target.position[i] = position[q[i]];
       }
-      PatchBound b = detail::featureBound(state_.features, smooth_, valence, net, target, options_.eps);
+      PatchBound b = detail::featureBound(state_.features, smooth_, valence, net, target, options_.eps, tight);
       b.norm = addUp(b.norm, slack_);
       norm = b.norm;
       return exceeds(b, target.position);
@@ -936,17 +939,18 @@ void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, Scr
   if (forest_.isLeaf(node)) {
     if (!(flags & detail::kLeafDirty)) return;
     flags = static_cast<std::uint8_t>(flags & ~(detail::kLeafDirty | detail::kLeafUnmet));
-    const PatchBound b = patchBound(valence, net);
+    PatchBound b = patchBound(valence, net);
     const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
-    forest_.leafBound[node] = b.norm;
     bool fails = exceeds(b, tri);
+    if (fails && level >= levelCap_ && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
+    forest_.leafBound[node] = b.norm;
     bool pieceFail = false;
     // A leaf at the level cap stays a leaf even when it fails (the result is then marked
     // unmet), so it still needs its crack-free pieces for the output pass.
     if (!fails || level >= levelCap_) {
       const int finer = forest_.finerSides(node);
       if (finer != 0) {
-        LeafPieces pieces = boundPieces(valence, rotation, net, b, tri, finer);
+        LeafPieces pieces = boundPieces(valence, rotation, net, b, tri, finer, level >= levelCap_);
         if (!fails) pieceFail = fails = pieces.fails;
         out.pieces.emplace_back(node, pieces);
       }

@@ -875,8 +875,11 @@ struct Enclosure {
 
 class BoundWalk {
  public:
-  BoundWalk(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, const AffineTarget& target, double eps)
-      : configs_(configs), smooth_(smooth), target_(target), eps_(eps),
+  /// `stopEarly`: give up as soon as the bound cannot end <= eps (the refiner then splits);
+  /// otherwise refine every part above eps to its depth limit and take the largest.
+  BoundWalk(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, const AffineTarget& target, double eps,
+            bool stopEarly = true)
+      : configs_(configs), smooth_(smooth), target_(target), eps_(eps), stopEarly_(stopEarly),
         stride_(std::max(configs.maxPoints(), bounds::kMaxControlPoints)) {
     const Vec2d e1 = target.domain[1] - target.domain[0], e2 = target.domain[2] - target.domain[0];
     const double det = e1.x * e2.y - e1.y * e2.x;
@@ -937,14 +940,18 @@ class BoundWalk {
       norm = enc.norm();
     }
     for (int i = 0; i < 3; ++i) {
-      if (glm::length(shift[i]) > eps_ && insideClosed(target_.domain, domain[i])) return false;
+      if (stopEarly_ && glm::length(shift[i]) > eps_ && insideClosed(target_.domain, domain[i])) return false;
     }
     if (norm <= eps_ || depth >= maxDepth) {
       result.add(lo, hi, norm);
       // Above eps at its depth limit: the whole bound will exceed eps; stop early (the
       // caller then keeps the unsplit bound, which is valid for the whole region).
-      return norm <= eps_;
+      return norm <= eps_ || !stopEarly_;
     }
+    // The parts' bounds replace this one only if their largest is smaller (a part's hull
+    // can reach further than its parent's when the net is rough).
+    const Accumulator outer = result;
+    result = Accumulator{};
     Vec3d* child = buffer().data() + static_cast<std::size_t>(depth + 1) * static_cast<std::size_t>(stride_);
     for (int k = 0; k < 4; ++k) {
       int childCode = 0, childRotation = 0;
@@ -960,6 +967,13 @@ class BoundWalk {
       }
       if (!visit(childCode, childRotation, child, subDomain(k, domain), depth + 1)) return false;
     }
+    if (!(result.norm <= norm)) {
+      result = Accumulator{};
+      result.add(lo, hi, norm);
+    }
+    const Accumulator parts = result;
+    result = outer;
+    result.add(parts.lo, parts.hi, parts.norm);
     return true;
   }
 
@@ -974,6 +988,7 @@ class BoundWalk {
   const SmoothPatchAccess& smooth_;
   const AffineTarget& target_;
   const double eps_;
+  const bool stopEarly_;
   const int stride_;
   std::array<Vec2d, 2> inverse_{};
 };
@@ -988,7 +1003,7 @@ bounds::PatchBound toPatchBound(const Accumulator& acc) {
 }  // namespace
 
 bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, int code,
-                                const Vec3d* net, const AffineTarget& target, double eps) {
+                                const Vec3d* net, const AffineTarget& target, double eps, bool tight) {
   if (configs.config(code).semiSharp) {
     // Sharp steps first: no bound before the semi-sharp features have decayed.
     bounds::PatchBound none;
@@ -1003,9 +1018,26 @@ bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatch
   const bounds::PatchBound first = toPatchBound(coarse.result);
   if (first.norm <= eps || !(eps < kInfinity)) return first;
   BoundWalk fine(configs, smooth, target, eps);
-  if (!fine.visit(code, 0, net, unit, 0)) return first;
-  const bounds::PatchBound refined = toPatchBound(fine.result);
-  return refined.norm < first.norm ? refined : first;
+  if (fine.visit(code, 0, net, unit, 0)) {
+    const bounds::PatchBound refined = toPatchBound(fine.result);
+    return refined.norm < first.norm ? refined : first;
+  }
+  if (!tight) return first;
+  // Above eps anyway, but this bound is kept (a leaf at the level cap, or a uniform level
+  // being certified): refine every part above a target to its depth limit, the target
+  // lowered from an eighth of the unsplit bound to a quarter of each result (three walks),
+  // so the reported bound comes near the true deviation at a bounded cost.
+  bounds::PatchBound best = first;
+  double level = first.norm / 8.0;
+  for (int walk = 0; walk < 3; ++walk) {
+    BoundWalk full(configs, smooth, target, std::max(eps, level), /*stopEarly=*/false);
+    full.visit(code, 0, net, unit, 0);
+    const bounds::PatchBound refined = toPatchBound(full.result);
+    if (!(refined.norm < best.norm)) break;
+    best = refined;
+    level = refined.norm / 4.0;
+  }
+  return best;
 }
 
 }  // namespace loopbound::refine::detail

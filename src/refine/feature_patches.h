@@ -185,10 +185,13 @@ struct AffineTarget {
   std::array<Vec3d, 3> position;
 };
 
-/// Certified enclosure of x - T over the target's domain triangle (file comment). `target`
-/// is the eps the caller compares with: parts above it are subdivided. Round-off of these
-/// operations is a few ulps of the patch size, covered by the refiner's slack. Thread-safe.
+/// Certified enclosure of x - T over the target's domain triangle (file comment). `eps` is
+/// what the caller compares with: parts above it are subdivided, and when the bound cannot
+/// end below eps the walk stops early and returns the unsplit bound (the caller splits).
+/// With `tight`, such a bound is refined anyway (for bounds that are kept although above
+/// eps: leaves at the level cap, certified uniform levels). Round-off of these operations
+/// is a few ulps of the patch size, covered by the refiner's slack. Thread-safe.
 bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, int code,
-                                const Vec3d* net, const AffineTarget& target, double eps);
+                                const Vec3d* net, const AffineTarget& target, double eps, bool tight = false);
 
 }  // namespace loopbound::refine::detail
