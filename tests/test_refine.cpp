@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <thread>
 #include <vector>
@@ -383,6 +384,32 @@ TEST(Refine, DartVerticesAreAtTheirTrueLimit) {
     for (std::size_t i = 1; i < ours.size(); ++i) EXPECT_LT(ours[i], 0.8 * ours[i - 1]) << "vertex " << v;
     EXPECT_GT(mask.back(), 10.0 * ours.back()) << "vertex " << v << ": the smooth mask is not the dart's limit";
     EXPECT_GT(mask.back(), 0.5 * mask.front()) << "vertex " << v;
+  }
+}
+
+TEST(Refine, BoundsKeptAboveEpsAreTightOnOpenMeshes) {
+  // A leaf at the level cap keeps its bound although it exceeds eps (render --uniform auto
+  // certifies uniform levels this way, with a tiny eps). On the disc the certified uniform
+  // bound must shrink like the patch size squared (at least 2x per level), hold against
+  // OpenSubdiv, and level 1 must already meet 0.5% of the diagonal as adaptive refinement
+  // does with at most level 1.
+  const TriangleMesh input = loadMesh(kData / "open/disc.obj");
+  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+  ASSERT_TRUE(refiner.ok());
+  double previous = kInfinity;
+  for (int level = 1; level <= 4; ++level) {
+    RefineOptions options;
+    options.eps = std::numeric_limits<double>::min();
+    options.maxLevel = level;
+    const RefineResult r = refiner->refine(options);
+    EXPECT_FALSE(r.met);
+    EXPECT_EQ(r.mesh.triangles.size(), input.triangles.size() << (2 * level));
+    EXPECT_LT(r.maxBound, 0.5 * previous) << "level " << level;
+    previous = r.maxBound;
+    if (level == 1) {
+      EXPECT_LE(r.maxBound, 0.005 * refiner->boundingBoxDiagonal());
+      testing::expectWithinBoundsAgainstOsd(input, r);
+    }
   }
 }
 
