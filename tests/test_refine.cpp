@@ -93,23 +93,26 @@ TEST(Refine, UsesPiecesAndBalanceSplits) {
 }
 
 TEST(Refine, DeterministicAndThreadIndependent) {
-  const TriangleMesh input = loadMesh(kData / "demo.obj");
-  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
-  ASSERT_TRUE(refiner.ok());
-  RefineOptions options;
-  options.eps = 0.002 * refiner->boundingBoxDiagonal();
-  options.computeNormals = true;
-  options.threads = 1;
-  const RefineResult a = refiner->refine(options);
-  const RefineResult b = refiner->refine(options);
-  options.threads = 2;
-  const RefineResult c = refiner->refine(options);
-  for (const RefineResult* other : {&b, &c}) {
-    EXPECT_EQ(a.mesh.triangles, other->mesh.triangles);
-    EXPECT_EQ(a.mesh.positions, other->mesh.positions);
-    EXPECT_EQ(a.mesh.normals, other->mesh.normals);
-    EXPECT_EQ(a.triangleBound, other->triangleBound);
-    EXPECT_EQ(a.triangleLevel, other->triangleLevel);
+  for (const char* name : {"demo.obj", "open/disc.obj", "open/cube_semisharp.obj"}) {
+    SCOPED_TRACE(name);
+    const TriangleMesh input = loadMesh(kData / name);
+    Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+    ASSERT_TRUE(refiner.ok());
+    RefineOptions options;
+    options.eps = 0.002 * refiner->boundingBoxDiagonal();
+    options.computeNormals = true;
+    options.threads = 1;
+    const RefineResult a = refiner->refine(options);
+    const RefineResult b = refiner->refine(options);
+    options.threads = 2;
+    const RefineResult c = refiner->refine(options);
+    for (const RefineResult* other : {&b, &c}) {
+      EXPECT_EQ(a.mesh.triangles, other->mesh.triangles);
+      EXPECT_EQ(a.mesh.positions, other->mesh.positions);
+      EXPECT_EQ(a.mesh.normals, other->mesh.normals);
+      EXPECT_EQ(a.triangleBound, other->triangleBound);
+      EXPECT_EQ(a.triangleLevel, other->triangleLevel);
+    }
   }
 }
 
@@ -210,34 +213,39 @@ TEST(Refine, LevelCapZeroWithUnmetEpsStaysCrackFree) {
 }
 
 TEST(Refine, NormalsAreUnitLimitNormals) {
-  RefineOptions options;
-  options.computeNormals = true;
-  const Refined r = refineFile("valence_8.obj", 0.01, options);
-  ASSERT_EQ(r.result.mesh.normals.size(), r.result.mesh.positions.size());
-  // Reference: OpenSubdiv limit normals of the uniform level holding every output vertex,
-  // matched through the triangles' dyadic parameters.
-  Expected<verify::OsdReference> reference = verify::OsdReference::build(r.input);
-  ASSERT_TRUE(reference.ok());
-  verify::OsdUniformOptions uniform;
-  uniform.levels = r.result.maxLevel + 1;
-  uniform.limit = true;
-  uniform.limitNormals = true;
-  uniform.dyadicGrid = true;
-  const verify::OsdUniformResult dense = reference->refineUniform(uniform);
-  const long N = 1L << uniform.levels;
-  const std::size_t gridSize = verify::dyadicGridSize(uniform.levels);
-  double worst = 1.0;
-  for (std::size_t t = 0; t < r.result.mesh.triangles.size(); ++t) {
-    const TriangleDomain& d = r.result.triangleDomain[t];
-    for (int k = 0; k < 3; ++k) {
-      const long i = std::lround(d.uv[k].x * N), j = std::lround(d.uv[k].y * N);
-      const Index v = dense.dyadicGridVertices[d.face * gridSize + static_cast<std::size_t>(j * (N + 1) - j * (j - 1) / 2 + i)];
-      const Vec3d& ours = r.result.mesh.normals[r.result.mesh.triangles[t][k]];
-      EXPECT_NEAR(glm::length(ours), 1.0, 1e-12);
-      worst = std::min(worst, glm::dot(ours, glm::normalize(dense.limitNormals[v])));
+ // Smooth, extraordinary and boundary vertices (OpenSubdiv's crease tangent masks; at
+ // interior creases and corners the normal is one-sided and not compared here).
+  for (const char* name : {"valence_8.obj", "open/disc.obj", "open/strip.obj"}) {
+    SCOPED_TRACE(name);
+    RefineOptions options;
+    options.computeNormals = true;
+    const Refined r = refineFile(name, 0.01, options);
+    ASSERT_EQ(r.result.mesh.normals.size(), r.result.mesh.positions.size());
+    // Reference: OpenSubdiv limit normals of the uniform level holding every output vertex,
+    // matched through the triangles' dyadic parameters.
+    Expected<verify::OsdReference> reference = verify::OsdReference::build(r.input);
+    ASSERT_TRUE(reference.ok());
+    verify::OsdUniformOptions uniform;
+    uniform.levels = r.result.maxLevel + 1;
+    uniform.limit = true;
+    uniform.limitNormals = true;
+    uniform.dyadicGrid = true;
+    const verify::OsdUniformResult dense = reference->refineUniform(uniform);
+    const long N = 1L << uniform.levels;
+    const std::size_t gridSize = verify::dyadicGridSize(uniform.levels);
+    double worst = 1.0;
+    for (std::size_t t = 0; t < r.result.mesh.triangles.size(); ++t) {
+      const TriangleDomain& d = r.result.triangleDomain[t];
+      for (int k = 0; k < 3; ++k) {
+        const long i = std::lround(d.uv[k].x * N), j = std::lround(d.uv[k].y * N);
+        const Index v = dense.dyadicGridVertices[d.face * gridSize + static_cast<std::size_t>(j * (N + 1) - j * (j - 1) / 2 + i)];
+        const Vec3d& ours = r.result.mesh.normals[r.result.mesh.triangles[t][k]];
+        EXPECT_NEAR(glm::length(ours), 1.0, 1e-12);
+        worst = std::min(worst, glm::dot(ours, glm::normalize(dense.limitNormals[v])));
+      }
     }
+    EXPECT_GT(worst, 1.0 - 1e-9);
   }
-  EXPECT_GT(worst, 1.0 - 1e-9);
 }
 
 TEST(Refine, BothEstimatorsAndParametrizationsAreValid) {
