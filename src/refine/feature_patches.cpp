@@ -855,13 +855,15 @@ struct Accumulator {
 };
 
 /// An enclosure from a set of error vectors: per-axis box and the largest length.
+/// (Squared lengths, one square root at the end: monotone, and its rounding is covered by
+/// the refiner's slack like the other round-to-nearest operations here.)
 struct Enclosure {
   std::array<double, 3> lo{kInfinity, kInfinity, kInfinity};
   std::array<double, 3> hi{-kInfinity, -kInfinity, -kInfinity};
-  double maxLength = 0.0;
+  double maxSquared = 0.0;
   void add(const Vec3d& v) {
     for (int d = 0; d < 3; ++d) lo[d] = std::min(lo[d], v[d]), hi[d] = std::max(hi[d], v[d]);
-    maxLength = std::max(maxLength, glm::length(v));
+    maxSquared = std::max(maxSquared, glm::dot(v, v));
   }
   [[nodiscard]] double norm() const {
     double sum = 0.0;
@@ -869,7 +871,7 @@ struct Enclosure {
       const double m = std::max(std::fabs(lo[d]), std::fabs(hi[d]));
       sum += m * m;
     }
-    return std::min(std::sqrt(sum), maxLength);
+    return std::sqrt(std::min(sum, maxSquared));
   }
 };
 
@@ -900,7 +902,7 @@ class BoundWalk {
   /// Returns false when a sub-patch corner inside the region is already farther than eps
   /// from T (then no bound <= eps exists and the walk stops).
   bool visit(int code, int rotation, const Vec3d* net, const std::array<Vec2d, 3>& domain, int depth) {
-    if (!overlaps(domain, target_.domain)) return true;
+    if (!wholePatch_ && !overlaps(domain, target_.domain)) return true;
     std::array<Vec3d, 3> shift;  // x(w) - T(w) at the sub-patch corners
     std::array<double, 3> lo{}, hi{};
     double norm = 0.0;
@@ -921,17 +923,19 @@ class BoundWalk {
       norm = std::min(std::sqrt(sum), b.norm + maxShift);
       maxDepth = kSmoothDepth;
     } else {
-      for (int i = 0; i < 3; ++i) shift[i] = cfg->cornerLimit.apply(i, net) - at(domain[i]);
+      // T at the sub-patch's corners; T is affine, so at lattice point l of the sub-patch
+      // it is t0 + l.x (t1 - t0) + l.y (t2 - t0).
+      const std::array<Vec3d, 3> t{at(domain[0]), at(domain[1]), at(domain[2])};
+      for (int i = 0; i < 3; ++i) shift[i] = cfg->cornerLimit.apply(i, net) - t[i];
       Enclosure enc;
       if (cfg->lattice) {
-        const Vec2d e1 = domain[1] - domain[0], e2 = domain[2] - domain[0];
+        const Vec3d t1 = t[1] - t[0], t2 = t[2] - t[0];
         for (int j = 0; j < cfg->numPoints; ++j) {
           const Vec2d l = cfg->latticePoint[j];
-          enc.add(net[j] - at(domain[0] + l.x * e1 + l.y * e2));
+          enc.add(net[j] - (t[0] + l.x * t1 + l.y * t2));
         }
         maxDepth = kLatticeDepth;
       } else {
-        const std::array<Vec3d, 3> t{at(domain[0]), at(domain[1]), at(domain[2])};
         for (int j = 0; j < cfg->numPoints; ++j)
           for (int i = 0; i < 3; ++i) enc.add(net[j] - t[i]);
         maxDepth = kHullDepth;
@@ -989,6 +993,9 @@ class BoundWalk {
   const AffineTarget& target_;
   const double eps_;
   const bool stopEarly_;
+  /// The region is the patch's whole parameter triangle: every sub-patch lies in it.
+  const bool wholePatch_ = target_.domain[0] == Vec2d(0.0, 0.0) && target_.domain[1] == Vec2d(1.0, 0.0) &&
+                           target_.domain[2] == Vec2d(0.0, 1.0);
   const int stride_;
   std::array<Vec2d, 2> inverse_{};
 };
