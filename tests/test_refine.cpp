@@ -23,13 +23,18 @@ using testing::loadMesh;
 
 const std::filesystem::path kData = LOOPBOUND_DATA_DIR;
 
-/// Small closed meshes: forced splits (tetrahedron, octahedron, icosahedron: every face has
+/// Small meshes: forced splits (tetrahedron, octahedron, icosahedron: every face has
 /// three extraordinary corners), single extraordinary vertices of valence 3..12, a pole of
 /// valence 32, a regular torus, and the genus-2 demo.
 const std::vector<std::string> kSmallMeshes = {
     "tetrahedron.obj", "octahedron.obj", "icosahedron.obj", "valence_3.obj", "valence_4.obj",
     "valence_5.obj",   "valence_7.obj",  "valence_8.obj",   "valence_12.obj", "pole_32.obj",
-    "torus.obj",       "demo.obj"};
+    "torus.obj",       "demo.obj",
+    // Open and creased (issue 5): boundaries with boundary vertices of 1..4 faces, a cube with
+    // infinitely sharp edges and corners, one with semi-sharp edges (0.5..3). Far's limit
+    // positions are exact on them (no darts; on the semi-sharp cube from ceil(max sharpness)
+    // levels on, which the refinement's own levels exceed).
+    "open/disc.obj", "open/strip.obj", "open/tube.obj", "open/cube_sharp.obj", "open/cube_semisharp.obj"};
 
 struct Refined {
   TriangleMesh input;
@@ -78,7 +83,7 @@ TEST_P(RefineSmallMesh, GuaranteeHoldsAtExactLimitSamples) {
 INSTANTIATE_TEST_SUITE_P(Data, RefineSmallMesh, ::testing::ValuesIn(kSmallMeshes),
                          [](const ::testing::TestParamInfo<std::string>& paramInfo) {
                            std::string name = paramInfo.param.substr(0, paramInfo.param.find('.'));
-                           for (char& c : name) if (c == '-') c = '_';
+                           for (char& c : name) if (c == '-' || c == '/') c = '_';
                            return name;
                          });
 
@@ -117,39 +122,43 @@ TEST(Refine, DeterministicAndThreadIndependent) {
 }
 
 TEST(Refine, ScaledPositionsGiveSameTopology) {
-  // Scaling by 2 is exact in floating point and every bound is homogeneous of degree one,
-  // so with eps scaled too the decisions, hence the output topology, are identical.
-  const TriangleMesh input = loadMesh(kData / "valence_7.obj");
-  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
-  ASSERT_TRUE(refiner.ok());
-  RefineOptions options;
-  options.eps = 0.003 * refiner->boundingBoxDiagonal();
-  const RefineResult a = refiner->refine(options);
-  std::vector<Vec3d> scaled = input.positions;
-  for (Vec3d& p : scaled) p *= 2.0;
-  ASSERT_TRUE(refiner->setPositions(scaled).ok());
-  EXPECT_DOUBLE_EQ(refiner->boundingBoxDiagonal(), 2.0 * boundingBoxDiagonal(input.positions));
-  options.eps *= 2.0;
-  const RefineResult b = refiner->refine(options);
-  EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
-  ASSERT_EQ(a.mesh.positions.size(), b.mesh.positions.size());
-  for (std::size_t v = 0; v < a.mesh.positions.size(); ++v) {
-    EXPECT_EQ(2.0 * a.mesh.positions[v], b.mesh.positions[v]);
+  // Also on an open semi-sharp mesh, whose new positions go through the sharp steps again.
+  for (const char* name : {"valence_7.obj", "open/cube_semisharp.obj"}) {
+    SCOPED_TRACE(name);
+    // Scaling by 2 is exact in floating point and every bound is homogeneous of degree one,
+    // so with eps scaled too the decisions, hence the output topology, are identical.
+    const TriangleMesh input = loadMesh(kData / name);
+    Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+    ASSERT_TRUE(refiner.ok());
+    RefineOptions options;
+    options.eps = 0.003 * refiner->boundingBoxDiagonal();
+    const RefineResult a = refiner->refine(options);
+    std::vector<Vec3d> scaled = input.positions;
+    for (Vec3d& p : scaled) p *= 2.0;
+    ASSERT_TRUE(refiner->setPositions(scaled).ok());
+    EXPECT_DOUBLE_EQ(refiner->boundingBoxDiagonal(), 2.0 * boundingBoxDiagonal(input.positions));
+    options.eps *= 2.0;
+    const RefineResult b = refiner->refine(options);
+    EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
+    ASSERT_EQ(a.mesh.positions.size(), b.mesh.positions.size());
+    for (std::size_t v = 0; v < a.mesh.positions.size(); ++v) {
+      EXPECT_EQ(2.0 * a.mesh.positions[v], b.mesh.positions[v]);
+    }
+    // New positions that are not a scaling: still valid output.
+    std::vector<Vec3d> moved = input.positions;
+    for (std::size_t v = 0; v < moved.size(); ++v) moved[v].z += 0.05 * std::sin(static_cast<double>(v));
+    ASSERT_TRUE(refiner->setPositions(moved).ok());
+    std::vector<NodeInfo> forest;
+    TriangleMesh movedMesh = input;
+    movedMesh.positions = moved;
+    options.eps = 0.003 * refiner->boundingBoxDiagonal();
+    const RefineResult c = refiner->refine(options, &forest);
+    expectValidRefinement(movedMesh, c, forest, options.eps);
+    // Wrong size and non-finite values are input errors.
+    EXPECT_FALSE(refiner->setPositions(std::span<const Vec3d>(moved.data(), moved.size() - 1)).ok());
+    moved[0].x = std::nan("");
+    EXPECT_FALSE(refiner->setPositions(moved).ok());
   }
-  // New positions that are not a scaling: still valid output.
-  std::vector<Vec3d> moved = input.positions;
-  for (std::size_t v = 0; v < moved.size(); ++v) moved[v].z += 0.05 * std::sin(static_cast<double>(v));
-  ASSERT_TRUE(refiner->setPositions(moved).ok());
-  std::vector<NodeInfo> forest;
-  TriangleMesh movedMesh = input;
-  movedMesh.positions = moved;
-  options.eps = 0.003 * refiner->boundingBoxDiagonal();
-  const RefineResult c = refiner->refine(options, &forest);
-  expectValidRefinement(movedMesh, c, forest, options.eps);
-  // Wrong size and non-finite values are input errors.
-  EXPECT_FALSE(refiner->setPositions(std::span<const Vec3d>(moved.data(), moved.size() - 1)).ok());
-  moved[0].x = std::nan("");
-  EXPECT_FALSE(refiner->setPositions(moved).ok());
 }
 
 TEST(Refine, SmallerEpsGivesNoFewerTriangles) {
@@ -286,39 +295,7 @@ TEST(Refine, CriterionForcesRefinement) {
   testing::expectBalanced(forest);
 }
 
-// ---- Open and creased meshes (issue 5) ---------------------------------------------------
-
-/// data/open: a disc, a strip and a tube (boundaries with boundary vertices of 1..4 faces),
-/// a cube with infinitely sharp edges and corners, and one with semi-sharp edges (0.5..3).
-const std::vector<std::string> kOpenMeshes = {"open/disc.obj", "open/strip.obj", "open/tube.obj",
-                                              "open/cube_sharp.obj", "open/cube_semisharp.obj"};
-
-class RefineOpenMesh : public ::testing::TestWithParam<std::string> {};
-
-TEST_P(RefineOpenMesh, MeetsEpsCrackFreeBalancedSharedVertices) {
-  for (double epsRelative : {0.01, 0.002}) {
-    SCOPED_TRACE("eps " + std::to_string(epsRelative));
-    const Refined r = refineFile(GetParam(), epsRelative);
-    expectValidRefinement(r.input, r.result, r.forest, r.eps);
-  }
-}
-
-TEST_P(RefineOpenMesh, GuaranteeHoldsAtExactLimitSamples) {
-  // Far's limit positions are exact here (no darts; on the semi-sharp cube from
-  // ceil(max sharpness) levels on, which the refinement's own levels exceed): the output
-  // vertices must be the exact limit points, boundary and crease vertices included, and
-  // every sample within its triangle's bound.
-  const Refined r = refineFile(GetParam(), 0.005);
-  ASSERT_TRUE(r.result.met);
-  const double ratio = testing::expectWithinBoundsAgainstOsd(r.input, r.result);
-  EXPECT_GT(ratio, 0.0);
-}
-
-INSTANTIATE_TEST_SUITE_P(Data, RefineOpenMesh, ::testing::ValuesIn(kOpenMeshes),
-                         [](const ::testing::TestParamInfo<std::string>& paramInfo) {
-                           std::string name = paramInfo.param.substr(5, paramInfo.param.find('.') - 5);
-                           return name;
-                         });
+// ---- Open and creased meshes (issue 5; the data/open meshes are in kSmallMeshes too) -----
 
 TEST(Refine, SemiSharpFeaturesAreRefinedFirst) {
   // Sharp steps first (Sec. 5.2). Uniform crease method: only the patches at a semi-sharp
@@ -427,27 +404,6 @@ TEST(Refine, BoundaryInterpolationNoneIsRefused) {
   Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
   ASSERT_FALSE(refiner.ok());
   EXPECT_NE(refiner.error().what().find("interpolateboundary"), std::string::npos) << refiner.error().what();
-}
-
-TEST(Refine, OpenMeshSetPositionsScales) {
-  // Build once, refine many on an open semi-sharp mesh: new positions go through the sharp
-  // steps again; twice the positions and twice eps give the same triangles, twice the points.
-  const TriangleMesh input = loadMesh(kData / "open/cube_semisharp.obj");
-  Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
-  ASSERT_TRUE(refiner.ok());
-  RefineOptions options;
-  options.eps = 0.002 * refiner->boundingBoxDiagonal();
-  const RefineResult first = refiner->refine(options);
-  std::vector<Vec3d> scaled = input.positions;
-  for (Vec3d& p : scaled) p *= 2.0;
-  ASSERT_TRUE(refiner->setPositions(scaled).ok());
-  options.eps *= 2.0;
-  const RefineResult second = refiner->refine(options);
-  ASSERT_EQ(first.mesh.triangles, second.mesh.triangles);
-  double worst = 0.0;
-  for (std::size_t v = 0; v < first.mesh.positions.size(); ++v)
-    worst = std::max(worst, glm::length(2.0 * first.mesh.positions[v] - second.mesh.positions[v]));
-  EXPECT_LT(worst, 1e-12 * refiner->boundingBoxDiagonal());
 }
 
 TEST(Refine, RefineMeshFromArrays) {

@@ -451,16 +451,8 @@ Vec3d safeNormalize(const Vec3d& v) {
   return length > 0.0 ? v / length : Vec3d(0.0);
 }
 
-/// Corner parameters of triangle child k given the parent's (midpoint split; exact).
-std::array<Vec2d, 3> childDomain(int k, const std::array<Vec2d, 3>& uv) {
-  const Vec2d m0 = 0.5 * (uv[0] + uv[1]), m1 = 0.5 * (uv[1] + uv[2]), m2 = 0.5 * (uv[2] + uv[0]);
-  switch (k) {
-    case 0: return {uv[0], m0, m2};
-    case 1: return {m0, uv[1], m1};
-    case 2: return {m2, m1, uv[2]};
-    default: return {m1, m2, m0};
-  }
-}
+using detail::childDomain;
+
 
 /// Vertex ids of triangle child k from the parent's corners and side midpoints.
 std::array<Index, 3> childIds(int k, const std::array<Index, 3>& ids, const Index* mid) {

@@ -127,14 +127,6 @@ struct CornerInfo {
   int firstEnd = -1, lastEnd = -1;  // crease ends (ring positions), for Crease
 };
 
-/// First and last sharp ring edge (Sdc::Crease::GetSharpEdgePairOfCrease).
-std::array<int, 2> creaseEnds(const std::vector<float>& s) {
-  int first = 0, last = static_cast<int>(s.size()) - 1;
-  while (loop::isSmooth(s[first])) ++first;
-  while (loop::isSmooth(s[last])) --last;
-  return {first, last};
-}
-
 CornerInfo cornerInfo(const LocalPatch& p, int c, int startFace) {
   CornerInfo info;
   info.fan = fanOf(p.faces, c, startFace);
@@ -151,7 +143,7 @@ CornerInfo cornerInfo(const LocalPatch& p, int c, int startFace) {
   info.vertexSharpness = p.cornerSharpness[c];
   info.rule = loop::vertexRule(info.vertexSharpness, count);
   if (info.rule == loop::VertexRule::Crease) {
-    const auto ends = creaseEnds(info.sharpness);
+    const auto ends = loop::creaseEnds(info.sharpness);
     info.firstEnd = ends[0], info.lastEnd = ends[1];
   }
   return info;
@@ -162,23 +154,8 @@ bool isSemiSharpCorner(const CornerInfo& info) {
   return std::any_of(info.sharpness.begin(), info.sharpness.end(), [](float s) { return loop::isSemiSharp(s); });
 }
 
-/// Center weight and ring weights of rule `rule` for ring sharpness `s`
-/// (assign{Smooth,Crease,Corner}MaskForVertex, as subdiv/uniform.cpp ruleMask).
 double ruleMask(loop::VertexRule rule, const std::vector<float>& s, std::vector<double>& ring) {
-  const int n = static_cast<int>(s.size());
-  ring.assign(static_cast<std::size_t>(n), 0.0);
-  if (rule == loop::VertexRule::Smooth || rule == loop::VertexRule::Dart) {
-    const loop::VertexMask m = loop::interiorVertexMask(n);
-    std::fill(ring.begin(), ring.end(), m.ring);
-    return m.center;
-  }
-  if (rule == loop::VertexRule::Crease) {
-    constexpr loop::CreaseVertexMask crease = loop::creaseVertexMask();
-    const auto [first, last] = creaseEnds(s);
-    ring[first] = ring[last] = crease.creaseEnd;
-    return crease.center;
-  }
-  return loop::cornerVertexMask().center;
+  return loop::vertexRuleMask(rule, s, loop::interiorVertexMask(static_cast<int>(s.size())), ring);
 }
 
 /// Vertex point of corner c (Sdc::Scheme::ComputeVertexVertexMask with the uniform crease
@@ -806,15 +783,6 @@ constexpr int kSmoothDepth = 2;
 constexpr int kLatticeDepth = 3;
 constexpr int kHullDepth = 12;
 
-std::array<Vec2d, 3> subDomain(int k, const std::array<Vec2d, 3>& uv) {
-  const Vec2d m0 = 0.5 * (uv[0] + uv[1]), m1 = 0.5 * (uv[1] + uv[2]), m2 = 0.5 * (uv[2] + uv[0]);
-  switch (k) {
-    case 0: return {uv[0], m0, m2};
-    case 1: return {m0, uv[1], m1};
-    case 2: return {m2, m1, uv[2]};
-    default: return {m1, m2, m0};
-  }
-}
 
 /// Positive-area intersection of two triangles (separating axes; exact for the dyadic
 /// coordinates used here).
@@ -969,7 +937,7 @@ class BoundWalk {
         childCode = cfg->child[k].code;
         childRotation = cfg->child[k].rotation;
       }
-      if (!visit(childCode, childRotation, child, subDomain(k, domain), depth + 1)) return false;
+      if (!visit(childCode, childRotation, child, childDomain(k, domain), depth + 1)) return false;
     }
     if (!(result.norm <= norm)) {
       result = Accumulator{};

@@ -55,6 +55,18 @@
 
 namespace loopbound::refine::detail {
 
+/// Corner parameters of triangle child k (bounds/patch.h convention) given the parent's:
+/// the midpoint split, exact for dyadic parameters. O(1).
+inline std::array<Vec2d, 3> childDomain(int k, const std::array<Vec2d, 3>& uv) {
+  const Vec2d m0 = 0.5 * (uv[0] + uv[1]), m1 = 0.5 * (uv[1] + uv[2]), m2 = 0.5 * (uv[2] + uv[0]);
+  switch (k) {
+    case 0: return {uv[0], m0, m2};
+    case 1: return {m0, uv[1], m1};
+    case 2: return {m2, m1, uv[2]};
+    default: return {m1, m2, m0};
+  }
+}
+
 /// Patch codes: a smooth patch is coded by its valence (3..64), a feature patch by
 /// kFeatureCode + its configuration index.
 inline constexpr int kFeatureCode = 1 << 10;

@@ -608,31 +608,10 @@ int countSharp(const std::vector<float>& s) {
   return static_cast<int>(std::count_if(s.begin(), s.end(), [](float x) { return loop::isSharp(x); }));
 }
 
-/// First and last sharp edge (Sdc::Crease::GetSharpEdgePairOfCrease). Precondition: one exists.
-std::array<int, 2> creaseEnds(const std::vector<float>& s) {
-  int first = 0, last = static_cast<int>(s.size()) - 1;
-  while (loop::isSmooth(s[first])) ++first;
-  while (loop::isSmooth(s[last])) --last;
-  return {first, last};
-}
-
-/// Weights of rule `rule` (center, and per ring edge into `ring`) for a vertex with `n`
-/// edges whose sharpness is `s` (Loop's assign{Smooth,Crease,Corner}MaskForVertex). O(n).
+/// Weights of rule `rule` for a vertex with ring sharpness `s` (crease_rules.h), with the
+/// tabulated smooth mask. O(n).
 double ruleMask(loop::VertexRule rule, const std::vector<float>& s, const MaskTable& masks, std::vector<double>& ring) {
-  const int n = static_cast<int>(s.size());
-  ring.assign(n, 0.0);
-  if (rule == loop::VertexRule::Smooth || rule == loop::VertexRule::Dart) {
-    const loop::VertexMask m = masks.vertex[n];
-    std::fill(ring.begin(), ring.end(), m.ring);
-    return m.center;
-  }
-  if (rule == loop::VertexRule::Crease) {
-    constexpr loop::CreaseVertexMask crease = loop::creaseVertexMask();
-    const auto [first, last] = creaseEnds(s);
-    ring[first] = ring[last] = crease.creaseEnd;
-    return crease.center;
-  }
-  return loop::cornerVertexMask().center;
+  return loop::vertexRuleMask(rule, s, masks.vertex[s.size()], ring);
 }
 
 /// The refined position of parent vertex v and the child sharpness of its edges
@@ -778,7 +757,7 @@ Vec3d sharpLimit(const std::vector<Vec3d>& p, Index v, float vertexSharpness, co
       }
   } else if (rule == loop::VertexRule::Crease) {
     constexpr loop::CreaseVertexMask crease = loop::creaseLimitMask();
-    const auto [first, last] = creaseEnds(ring.sharpness);
+    const auto [first, last] = loop::creaseEnds(ring.sharpness);
     const Vec3d& e0 = p[ring.neighbor[first]];
     const Vec3d& e1 = p[ring.neighbor[last]];
     position = crease.center * p[v] + crease.creaseEnd * (e0 + e1);

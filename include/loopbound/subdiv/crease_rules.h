@@ -13,8 +13,13 @@
 // tags amount to for uniform refinement (Vtr::Refinement::reclassifySemisharpVertices).
 #pragma once
 
+#include <algorithm>
+#include <array>
 #include <cstdint>
 #include <span>
+#include <vector>
+
+#include "loopbound/subdiv/loop_rules.h"
 
 namespace loopbound::loop {
 
@@ -73,6 +78,34 @@ inline float subdivideEdgeSharpnessAtVertex(float edgeSharpness, std::span<const
   }
   edgeSharpness -= 1.0f;
   return isSharp(edgeSharpness) ? edgeSharpness : 0.0f;
+}
+
+/// First and last sharp edge of a vertex's edges in ring order
+/// (Sdc::Crease::GetSharpEdgePairOfCrease). Precondition: one exists. O(valence).
+inline std::array<int, 2> creaseEnds(std::span<const float> s) {
+  int first = 0, last = static_cast<int>(s.size()) - 1;
+  while (isSmooth(s[first])) ++first;
+  while (isSmooth(s[last])) --last;
+  return {first, last};
+}
+
+/// Weights of vertex rule `rule` (Loop's assign{Smooth,Crease,Corner}MaskForVertex) for a
+/// vertex whose ring edges have sharpness `s`: returns the centre weight, writes one
+/// weight per ring edge into `ring`. `smooth` is the smooth mask of valence s.size()
+/// (interiorVertexMask, passed in so callers can tabulate it). O(valence).
+inline double vertexRuleMask(VertexRule rule, std::span<const float> s, VertexMask smooth, std::vector<double>& ring) {
+  ring.assign(s.size(), 0.0);
+  if (rule == VertexRule::Smooth || rule == VertexRule::Dart) {
+    std::fill(ring.begin(), ring.end(), smooth.ring);
+    return smooth.center;
+  }
+  if (rule == VertexRule::Crease) {
+    constexpr CreaseVertexMask crease = creaseVertexMask();
+    const auto [first, last] = creaseEnds(s);
+    ring[first] = ring[last] = crease.creaseEnd;
+    return crease.center;
+  }
+  return cornerVertexMask().center;
 }
 
 /// Weight of the parent's mask when a vertex's rule changes during a step
