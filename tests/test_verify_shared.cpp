@@ -2,10 +2,10 @@
 // at eps in {0.5%, 0.2%, 0.1%}: refine, verify against OpenSubdiv, compare the triangle
 // count with tests/expected_triangle_counts.tsv. The closed, untagged meshes up to
 // armadillo's 29k faces (koala and nefertiti, 100k faces, are covered by test_refine_shared),
-// and the open and tagged ones (issue 5) up to alligator's 3.8k faces: boundaries with
-// boundary vertices of 1 to 8 faces, OpenSubdiv's crease, corner, dart, semi-sharp and
-// EDGE_AND_CORNER shapes, glTF input. face.obj and inspired_mesh_quads_Conjugate.obj (51k
-// and 3k faces, open) pass too but take 3-4 s per case; they are left out for time.
+// and every valid open or tagged one (issue 5): boundaries with boundary vertices of 1 to 8
+// faces, OpenSubdiv's crease, corner, dart, semi-sharp and EDGE_AND_CORNER shapes, glTF
+// input, up to face.obj's 51k faces. (CesiumMilkTruck, monkey, testplate,
+// cycloidal_nonmanifold and loop_nonman_edge100 are non-manifold or degenerate and refused.)
 #include <gtest/gtest.h>
 
 #include "verify_test_util.h"
@@ -25,6 +25,8 @@ const char* const kSharedMeshes[] = {
     "opensubdiv/loop_triangle_edgeonly.obj", "opensubdiv/loop_xord_interior.obj",
     "opensubdiv/loop_icos_infsharp.obj", "opensubdiv/loop_icos_semisharp.obj",
     "opensubdiv/loop_cube_creases0.obj", "opensubdiv/loop_cube_creases1.obj",
+    "opensubdiv/loop_fvar_bound1.obj", "opensubdiv/loop_fvar_bound3.obj", "BoxTextured.glb",
+    "simple_pole.glb", "TestScene/TestScene.gltf", "inspired_mesh_quads_Conjugate.obj", "face.obj",
 };
 
 std::vector<RegressionCase> sharedCases() {
