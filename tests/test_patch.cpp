@@ -384,5 +384,24 @@ TEST(Patch, StencilsAreAffineForEveryValenceAndThreadSafe) {
   }
 }
 
+TEST(Patch, AllFourChildNetsAtOnceEqualFourCalls) {
+  // childNets (shared rows) must give bit for bit what four childNet calls give, for every
+  // valence (the shared form exists up to n = 10, the others fall back to the calls).
+  for (int n = kMinValence; n <= kMaxValence; ++n) {
+    const PatchStencils& stencils = PatchStencils::forValence(n);
+    const std::size_t stride = static_cast<std::size_t>(std::max(n + 6, 12));
+    std::vector<Vec3d> net(n + 6), together(4 * stride), single(stride);
+    for (int i = 0; i < n + 6; ++i) net[i] = Vec3d(std::sin(1.3 * i + n), std::cos(0.7 * i * i), 0.1 * i - 0.3 * n);
+    stencils.childNets(net.data(), together.data(), stride);
+    for (int c = 0; c < 4; ++c) {
+      stencils.childNet(c, net.data(), single.data());
+      const int count = c == 0 ? n + 6 : 12;
+      for (int i = 0; i < count; ++i) {
+        ASSERT_EQ(together[c * stride + i], single[i]) << "valence " << n << " child " << c << " point " << i;
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace loopbound::bounds

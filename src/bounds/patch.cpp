@@ -240,6 +240,18 @@ struct PatchStencils::Data {
   /// Stored as plain doubles (four per block) and loaded unaligned: a std::vector of the
   /// vector type would silently drop its 32-byte alignment (template argument attributes).
   std::array<std::vector<double>, 4> dense;
+  /// All four children at once (childNets): the 48 or so rows of the four nets are only
+  /// n + 12 distinct refined points (the corners' vertex points and the corners' edge
+  /// points), computed once in dense groups of at most twelve rows (same layout and the
+  /// same roundings as `dense`), then copied to their places. Empty: not available.
+  struct SharedGroup {
+    int rows = 0;
+    int blocks = 0;
+    std::vector<double> dense;
+  };
+  static constexpr int kSharedMax = 32;
+  std::vector<SharedGroup> sharedGroups;
+  std::array<std::vector<std::uint8_t>, 4> sharedIndex;  ///< child c row r -> distinct row
   /// Rings of v0, v1, v2 in the net (counter-clockwise), for the limit masks.
   std::array<std::vector<int>, 3> cornerRing;
   std::array<loop::VertexMask, 3> limitMask;
@@ -302,9 +314,15 @@ PatchStencils::PatchStencils(int valence) : valence_(valence) {
     if (fi == 0) centerChildren = kids;  // parent.tris[0] is the centre (v0, v1, v2)
   }
 
+  std::vector<int> distinct;  // refined point ids of all four nets, first appearance order
   for (int c = 0; c < 4; ++c) {
     const Tri& kid = centerChildren[c];
     const std::vector<int> net = localNet(refined, kid[0], kid[1], kid[2]);
+    for (const int id : net) {
+      const auto at = std::find(distinct.begin(), distinct.end(), id);
+      data->sharedIndex[c].push_back(static_cast<std::uint8_t>(at - distinct.begin()));
+      if (at == distinct.end()) distinct.push_back(id);
+    }
     LOOPBOUND_CHECK(static_cast<int>(net.size()) == (c == 0 ? m : kRegularControlPoints));
     Data::Sparse& s = data->child[c];
     s.rowBegin.push_back(0);
@@ -345,6 +363,19 @@ PatchStencils::PatchStencils(int valence) : valence_(valence) {
         for (std::uint32_t e = s.rowBegin[r]; e < s.rowBegin[r + 1]; ++e)
           d[static_cast<std::size_t>(4 * (s.column[e] * blocks + r / 4) + r % 4)] = s.weight[e];
     }
+  }
+  if (m <= Data::kDenseMax && static_cast<int>(distinct.size()) <= Data::kSharedMax) {
+    for (std::size_t first = 0; first < distinct.size(); first += 12) {
+      Data::SharedGroup& g = data->sharedGroups.emplace_back();
+      g.rows = static_cast<int>(std::min<std::size_t>(12, distinct.size() - first));
+      g.blocks = (g.rows + 3) / 4;
+      g.dense.assign(static_cast<std::size_t>(4 * m * g.blocks), 0.0);
+      for (int r = 0; r < g.rows; ++r)
+        for (int k = 0; k < m; ++k)
+          g.dense[static_cast<std::size_t>(4 * (k * g.blocks + r / 4) + r % 4)] = weights[distinct[first + r]][k];
+    }
+  } else {
+    for (auto& index : data->sharedIndex) index.clear();
   }
 
   // Corner rings and limit / tangent masks (loop_rules.h, as OpenSubdiv's Sdc).
@@ -476,6 +507,24 @@ void PatchStencils::childNet(int c, const Vec3d* parent, Vec3d* out) const {
     for (std::uint32_t e = s.rowBegin[r]; e < s.rowBegin[r + 1]; ++e)
       sum += weight[e] * parent[column[e]];
     out[r] = sum;
+  }
+}
+
+void PatchStencils::childNets(const Vec3d* parent, Vec3d* out, std::size_t stride) const {
+  if (data_->sharedGroups.empty()) {
+    for (int c = 0; c < 4; ++c) childNet(c, parent, out + c * stride);
+    return;
+  }
+  std::array<Vec3d, Data::kSharedMax> points;
+  int row = 0;
+  for (const Data::SharedGroup& g : data_->sharedGroups) {
+    applyDenseStencil(g.dense.data(), g.blocks, numControlPoints(), g.rows, parent, points.data() + row);
+    row += g.rows;
+  }
+  for (int c = 0; c < 4; ++c) {
+    const std::vector<std::uint8_t>& index = data_->sharedIndex[c];
+    Vec3d* net = out + c * stride;
+    for (std::size_t r = 0; r < index.size(); ++r) net[r] = points[index[r]];
   }
 }
 

@@ -425,12 +425,12 @@ constexpr Index kRootsPerChunk = 32;
 struct Scratch {
   explicit Scratch(int netStride = bounds::kMaxControlPoints)
       : stride(static_cast<std::size_t>(netStride)),
-        netStack(static_cast<std::size_t>(kMaxSupportedLevel + 3) * stride),
+        netStack(static_cast<std::size_t>(kMaxSupportedLevel + 3) * 4 * stride),
         extra(stride) {}
   std::size_t stride;
-  std::vector<Vec3d> netStack;
+  std::vector<Vec3d> netStack;  ///< four nets per level (the error pass makes all children at once)
   std::vector<Vec3d> extra;
-  Vec3d* netAt(int level) { return netStack.data() + static_cast<std::size_t>(level) * stride; }
+  Vec3d* netAt(int level) { return netStack.data() + static_cast<std::size_t>(level) * 4 * stride; }
 };
 
 /// Code and rotation of a child patch.
@@ -632,10 +632,25 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
   }
   leaves += 3;  // one leaf becomes four
   const Index first = nodes.addChildren(local);
-  Vec3d* childNetBuffer = scratch.netAt(level + 1);
+  // All four child nets at once (shared rows, bounds/patch.h childNets), then depth first.
+  Vec3d* children = scratch.netAt(level + 1);
+  std::array<ChildPatch, 4> child{};
+  std::array<const Vec3d*, 4> childNetOf{};
+  if (isFeatureCode(valence)) {
+    for (int k = 0; k < 4; ++k) {
+      child[k] = childNet(k, valence, rotation, net, children + k * scratch.stride);
+      childNetOf[k] = children + k * scratch.stride;
+    }
+  } else {
+    stencils(valence).childNets(net, children, scratch.stride);
+    for (int k = 0; k < 4; ++k) {
+      const int c = canonicalChild(k, rotation);
+      child[k] = {c == 0 ? valence : bounds::kRegularValence, rotation};
+      childNetOf[k] = children + static_cast<std::size_t>(c) * scratch.stride;
+    }
+  }
   for (int k = 0; k < 4; ++k) {
-    const ChildPatch c = childNet(k, valence, rotation, net, childNetBuffer);
-    errorNode(nodes, first + static_cast<Index>(k), c.code, c.rotation, childNetBuffer, scratch, leaves);
+    errorNode(nodes, first + static_cast<Index>(k), child[k].code, child[k].rotation, childNetOf[k], scratch, leaves);
   }
 }
 

@@ -13,6 +13,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <span>
 
 #include "loopbound/bounds/tables.h"
@@ -78,6 +79,12 @@ class PatchStencils {
   /// a symbolic refinement of the net (patch.cpp); tests/test_patch.cpp checks them against
   /// OpenSubdiv Far to 1e-13 down to level 4.
   void childNet(int c, const Vec3d* parent, Vec3d* out) const;
+
+  /// All four canonical children at once: child c into out + c * stride (stride >=
+  /// max(numControlPoints(), 12)); results identical to four childNet calls. For n <= 10
+  /// the n + 12 distinct refined points are computed once (about 2.4x fewer operations
+  /// than four childNet calls at n = 6); otherwise it makes the four calls.
+  void childNets(const Vec3d* parent, Vec3d* out, std::size_t stride) const;
 
   /// Limit position of patch corner j (0, 1, 2 = v0, v1, v2) from the net. O(n).
   [[nodiscard]] Vec3d cornerLimit(int j, const Vec3d* net) const;
