@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <string>
 #include <thread>
@@ -218,6 +220,51 @@ TEST(Refine, LevelCapZeroWithUnmetEpsStaysCrackFree) {
     testing::expectClosedManifold(r.input, r.result.mesh);
     testing::expectBalanced(r.forest);
     testing::expectWithinBoundsAgainstOsd(r.input, r.result);
+  }
+}
+
+// Lookahead (RefineOptions::lookahead): at a level cap with an unreachable eps every leaf
+// fails, so every smooth leaf gets its bound from its children. The forest is the same
+// with and without lookahead, so the bounds compare triangle by triangle: never looser,
+// clearly tighter on average, and still certified against exact limit samples.
+TEST(Refine, LookaheadTightensBoundsAndStaysCertified) {
+  for (const char* name : {"demo.obj", "valence_3.obj", "valence_12.obj", "pole_32.obj", "torus.obj"}) {
+    SCOPED_TRACE(name);
+    std::array<Refined, kMaxLookahead + 1> r;
+    for (int depth = 0; depth <= kMaxLookahead; ++depth) {
+      RefineOptions options;
+      options.maxLevel = 1;
+      options.lookahead = depth;
+      r[depth] = refineFile(name, 1e-9, options);
+      ASSERT_EQ(r[depth].result.shortfall, Shortfall::MaxLevel);
+    }
+    for (int depth = 1; depth <= kMaxLookahead; ++depth) {
+      ASSERT_EQ(r[depth].result.mesh.triangles, r[0].result.mesh.triangles);
+      double ratioSum = 0.0;
+      for (std::size_t t = 0; t < r[0].result.triangleBound.size(); ++t) {
+        EXPECT_LE(r[depth].result.triangleBound[t], r[depth - 1].result.triangleBound[t]) << "triangle " << t;
+        ratioSum += r[depth].result.triangleBound[t] / r[0].result.triangleBound[t];
+      }
+      const double meanRatio = ratioSum / static_cast<double>(r[0].result.triangleBound.size());
+      std::printf("  %s lookahead %d: mean bound ratio to no lookahead %.3f\n", name, depth, meanRatio);
+      EXPECT_LT(meanRatio, 0.95);
+      testing::expectWithinBoundsAgainstOsd(r[depth].input, r[depth].result);
+    }
+  }
+}
+
+// Lookahead changes which patches are split, never the guarantee: at a reachable eps the
+// output meets it, is valid, and has no more triangles than without lookahead.
+TEST(Refine, LookaheadMeetsEpsWithFewerTriangles) {
+  for (const char* name : {"demo.obj", "valence_5.obj", "torus.obj"}) {
+    SCOPED_TRACE(name);
+    RefineOptions off;
+    off.lookahead = 0;
+    const Refined without = refineFile(name, 0.002, off);
+    const Refined with = refineFile(name, 0.002);
+    ASSERT_TRUE(without.result.met);
+    expectValidRefinement(with.input, with.result, with.forest, with.eps);
+    EXPECT_LT(with.result.mesh.triangles.size(), without.result.mesh.triangles.size());
   }
 }
 

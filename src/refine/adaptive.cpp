@@ -84,6 +84,103 @@ struct LeafPieces {
   bool fails = false;  ///< some piece exceeds eps or the criterion
 };
 
+/// Parameter positions of the piece vertex codes, doubled so that they are integers.
+constexpr std::array<std::array<int, 2>, 6> kPieceParam{{{0, 0}, {2, 0}, {0, 2}, {1, 0}, {1, 1}, {0, 1}}};
+/// The four children of a patch as pieces, triangle order (child k < 3 at corner k).
+constexpr std::array<Piece, 4> kChildPiece{{{0, 3, 5}, {3, 1, 4}, {5, 4, 2}, {4, 5, 3}}};
+constexpr Piece kWholePiece{0, 1, 2};
+
+/// Twice the signed area of the parameter triangle a, b, c (exact integers).
+constexpr int doubledArea(const std::array<int, 2>& a, const std::array<int, 2>& b, const std::array<int, 2>& c) {
+  return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+}
+
+/// Whether pieces a and b overlap with positive area (separating axes, exact).
+constexpr bool piecesOverlap(const Piece& a, const Piece& b) {
+  for (const Piece* t : {&a, &b}) {
+    for (int e = 0; e < 3; ++e) {
+      const auto& p = kPieceParam[(*t)[e]];
+      const auto& r = kPieceParam[(*t)[(e + 1) % 3]];
+      const int nx = -(r[1] - p[1]), ny = r[0] - p[0];
+      int minA = INT32_MAX, maxA = INT32_MIN, minB = INT32_MAX, maxB = INT32_MIN;
+      for (int i = 0; i < 3; ++i) {
+        const int da = nx * kPieceParam[a[i]][0] + ny * kPieceParam[a[i]][1];
+        const int db = nx * kPieceParam[b[i]][0] + ny * kPieceParam[b[i]][1];
+        minA = std::min(minA, da), maxA = std::max(maxA, da);
+        minB = std::min(minB, db), maxB = std::max(maxB, db);
+      }
+      if (maxA <= minB || maxB <= minA) return false;
+    }
+  }
+  return true;
+}
+
+/// Certified enclosure of x - T_Q over piece Q of a patch (T_Q the affine map of Q's
+/// parameter triangle onto the triangle through the limit points position[q[i]]) from
+/// the certified enclosures of the patch's four children (x - T_c over child c, triangle
+/// order). On child c, x - T_Q = (x - T_c) - (T_Q - T_c), and T_Q - T_c is affine there
+/// with the values T_Q(w) - x(w) at c's corners w (T_Q extended affinely, x(w) = T_c(w)),
+/// so per coordinate it lies in the hull of those three values; the norm is the smaller
+/// of the per-coordinate form and |x - T_c| + max_w |T_Q(w) - x(w)| (triangle inequality,
+/// convexity of the norm). Over Q: the union over the children that overlap Q. `position`:
+/// limit points of the six vertex codes (only those of Q and of overlapping children's
+/// corners are read). Round-to-nearest in these few operations: errors of a few ulps of
+/// patch-sized values, covered by `slack` (file comment), which is added to every result.
+/// O(1): 4 children x 3 corners.
+PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const std::array<Vec3d, 6>& position,
+                             const Piece& q, double slack) {
+  const auto& p0 = kPieceParam[q[0]];
+  const auto& p1 = kPieceParam[q[1]];
+  const auto& p2 = kPieceParam[q[2]];
+  const double area = doubledArea(p0, p1, p2);
+  PatchBound out;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  for (Interval& component : out.component) component = Interval(kInf, -kInf);
+  double worst = 0.0;
+  for (int c = 0; c < 4; ++c) {
+    if (!piecesOverlap(q, kChildPiece[c])) continue;
+    std::array<Vec3d, 3> shift;  // T_Q(w) - x(w) at the child's corners
+    for (int i = 0; i < 3; ++i) {
+      const auto& w = kPieceParam[kChildPiece[c][i]];
+      const double b0 = doubledArea(w, p1, p2) / area, b1 = doubledArea(p0, w, p2) / area,
+                   b2 = doubledArea(p0, p1, w) / area;
+      shift[i] = b0 * position[q[0]] + b1 * position[q[1]] + b2 * position[q[2]] - position[kChildPiece[c][i]];
+    }
+    double sum = 0.0, maxShift = 0.0;
+    for (int d = 0; d < 3; ++d) {
+      const double shiftLo = std::min({shift[0][d], shift[1][d], shift[2][d]});
+      const double shiftHi = std::max({shift[0][d], shift[1][d], shift[2][d]});
+      const double lo = childBound[c].component[d].lo - shiftHi;
+      const double hi = childBound[c].component[d].hi - shiftLo;
+      out.component[d].lo = std::min(out.component[d].lo, lo - slack);
+      out.component[d].hi = std::max(out.component[d].hi, hi + slack);
+      const double mag = std::max(std::fabs(lo), std::fabs(hi));
+      sum += mag * mag;
+    }
+    for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(shift[i]));
+    worst = std::max(worst, addUp(std::min(std::sqrt(sum), childBound[c].norm + maxShift), slack));
+  }
+  out.norm = std::isnan(worst) ? kInf : worst;
+  return out;
+}
+
+/// Both a and b enclose the same error vector: their intersection per coordinate, and
+/// the smallest of the two norms and the norm of the intersected magnitudes (rounded to
+/// nearest plus `slack`, as above).
+PatchBound intersectBounds(const PatchBound& a, const PatchBound& b, double slack) {
+  PatchBound out;
+  double sum = 0.0;
+  for (int d = 0; d < 3; ++d) {
+    out.component[d] = Interval(std::max(a.component[d].lo, b.component[d].lo),
+                                std::min(a.component[d].hi, b.component[d].hi));
+    const double mag = std::max(std::fabs(out.component[d].lo), std::fabs(out.component[d].hi));
+    sum += mag * mag;
+  }
+  const double fromComponents = addUp(std::sqrt(sum), slack);
+  out.norm = std::min({a.norm, b.norm, std::isnan(fromComponents) ? a.norm : fromComponents});
+  return out;
+}
+
 }  // namespace
 
 /// A root patch: `valence` is the patch code (a valence for smooth patches, kFeatureCode +
@@ -425,10 +522,12 @@ constexpr Index kRootsPerChunk = 32;
 struct Scratch {
   explicit Scratch(int netStride = bounds::kMaxControlPoints)
       : stride(static_cast<std::size_t>(netStride)),
-        netStack(static_cast<std::size_t>(kMaxSupportedLevel + 3) * 4 * stride),
+        netStack(static_cast<std::size_t>(kMaxSupportedLevel + 3 + kMaxLookahead) * 4 * stride),
         extra(stride) {}
   std::size_t stride;
-  std::vector<Vec3d> netStack;  ///< four nets per level (the error pass makes all children at once)
+  /// Four nets per level (the error pass makes all children at once), down to
+  /// kMaxLookahead levels below the deepest (lookaheadBound).
+  std::vector<Vec3d> netStack;
   std::vector<Vec3d> extra;
   Vec3d* netAt(int level) { return netStack.data() + static_cast<std::size_t>(level) * 4 * stride; }
 };
@@ -472,6 +571,7 @@ class Run {
   Run(const AdaptiveRefiner::State& state, const RefineOptions& options, int levelCap, std::size_t budget)
       : state_(state), options_(options), levelCap_(levelCap), budget_(budget),
         slack_(kRoundoffSlackRelative * state.maxAbsCoordinate),
+        lookahead_(std::clamp(options.lookahead, 0, kMaxLookahead)),
         numChunks_((state.numFaces + kRootsPerChunk - 1) / kRootsPerChunk) {
     smooth_.tables = state.tables;
     smooth_.stencils = state.stencils;
@@ -508,6 +608,36 @@ class Run {
     }
     b.norm = addUp(b.norm, slack_);
     return b;
+  }
+  /// Lookahead (RefineOptions::lookahead) for a smooth patch whose `direct` bound fails:
+  /// boundFromChildren over the whole patch, intersected with `direct` (both enclose the
+  /// same x - T, so the result is certified and never looser). With depth > 1 each
+  /// child's bound is first tightened the same way from its own children, unless it is
+  /// already below eps / 4 (then it hardly limits the parent's). The four child nets go
+  /// to `children` (canonical order, `stride` apart; deeper levels use the nets after
+  /// them) and their bounds to `childBound` (triangle order), for the split that may
+  /// follow. Cost per level: one childNets, four patch bounds, three midpoint limits.
+  PatchBound lookaheadBound(int valence, int rotation, const Vec3d* net, const PatchBound& direct,
+                            const std::array<Vec3d, 3>& tri, Vec3d* children, std::size_t stride,
+                            std::array<PatchBound, 4>& childBound, int depth) const {
+    stencils(valence).childNets(net, children, stride);
+    std::array<Vec3d, 6> position;  // limit points of the piece vertex codes
+    for (int p = 0; p < 3; ++p) position[p] = tri[p];
+    for (int k = 0; k < 3; ++k) position[3 + k] = midpointLimit(k, valence, rotation, net);
+    for (int k = 0; k < 4; ++k) {
+      const int c = canonicalChild(k, rotation);
+      const int code = c == 0 ? valence : bounds::kRegularValence;
+      const Vec3d* childNetOf = children + static_cast<std::size_t>(c) * stride;
+      childBound[k] = patchBound(code, childNetOf);
+      if (depth > 1 && !(childBound[k].norm <= 0.25 * options_.eps)) {
+        const std::array<Vec3d, 3> childTri{position[kChildPiece[k][0]], position[kChildPiece[k][1]],
+                                            position[kChildPiece[k][2]]};
+        std::array<PatchBound, 4> grandchildBound;
+        childBound[k] = lookaheadBound(code, rotation, childNetOf, childBound[k], childTri, children + 4 * stride,
+                                       stride, grandchildBound, depth - 1);
+      }
+    }
+    return intersectBounds(direct, boundFromChildren(childBound, position, kWholePiece, slack_), slack_);
   }
   bool exceeds(const PatchBound& b, const std::array<Vec3d, 3>& tri) const {
     if (!(b.norm <= options_.eps)) return true;
@@ -573,8 +703,9 @@ class Run {
   Index chunkBegin(Index c) const { return c * kRootsPerChunk; }
   Index chunkEnd(Index c) const { return std::min(state_.numFaces, (c + 1) * kRootsPerChunk); }
 
+  /// `known`: the patch's bound when the caller has it (from the parent's lookahead).
   void errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rotation, const Vec3d* net,
-                 Scratch& scratch, std::size_t& leaves) const;
+                 Scratch& scratch, std::size_t& leaves, const PatchBound* known = nullptr) const;
   void errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) ;
   void mergeChunks(std::vector<detail::ChunkNodes>& chunks);
   void linkPass();
@@ -603,6 +734,7 @@ class Run {
   const int levelCap_;
   const std::size_t budget_;  ///< most leaves allowed (the triangle cap)
   const double slack_;
+  const int lookahead_;  ///< RefineOptions::lookahead, clamped
   const Index numChunks_;
   detail::SmoothPatchAccess smooth_;
   std::optional<tbb::task_arena> arena_;
@@ -618,11 +750,22 @@ class Run {
 };
 
 void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rotation, const Vec3d* net,
-                    Scratch& scratch, std::size_t& leaves) const {
+                    Scratch& scratch, std::size_t& leaves, const PatchBound* known) const {
   const int level = nodes.level[local];
-  PatchBound b = patchBound(valence, net);
+  PatchBound b = known != nullptr ? *known : patchBound(valence, net);
   bool bad = !(b.norm <= options_.eps);
   if (!bad && options_.criterion) bad = options_.criterion(b, corners(valence, rotation, net));
+  // A smooth patch that fails is first bounded from its children (lookaheadBound); when it
+  // still fails, the children's nets and bounds are the ones the split needs.
+  Vec3d* children = scratch.netAt(level + 1);
+  std::array<PatchBound, 4> childBound{};
+  const bool lookahead = bad && lookahead_ > 0 && !isFeatureCode(valence) &&
+                         !overBudget_.load(std::memory_order_relaxed);
+  if (lookahead) {
+    const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
+    b = lookaheadBound(valence, rotation, net, b, tri, children, scratch.stride, childBound, lookahead_);
+    bad = exceeds(b, tri);
+  }
   if (!bad || level >= levelCap_ || overBudget_.load(std::memory_order_relaxed)) {
     if (bad && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
     nodes.leafBound[local] = b.norm;
@@ -633,7 +776,6 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
   leaves += 3;  // one leaf becomes four
   const Index first = nodes.addChildren(local);
   // All four child nets at once (shared rows, bounds/patch.h childNets), then depth first.
-  Vec3d* children = scratch.netAt(level + 1);
   std::array<ChildPatch, 4> child{};
   std::array<const Vec3d*, 4> childNetOf{};
   if (isFeatureCode(valence)) {
@@ -642,7 +784,7 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
       childNetOf[k] = children + k * scratch.stride;
     }
   } else {
-    stencils(valence).childNets(net, children, scratch.stride);
+    if (!lookahead) stencils(valence).childNets(net, children, scratch.stride);
     for (int k = 0; k < 4; ++k) {
       const int c = canonicalChild(k, rotation);
       child[k] = {c == 0 ? valence : bounds::kRegularValence, rotation};
@@ -650,7 +792,8 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
     }
   }
   for (int k = 0; k < 4; ++k) {
-    errorNode(nodes, first + static_cast<Index>(k), child[k].code, child[k].rotation, childNetOf[k], scratch, leaves);
+    errorNode(nodes, first + static_cast<Index>(k), child[k].code, child[k].rotation, childNetOf[k], scratch, leaves,
+              lookahead ? &childBound[k] : nullptr);
   }
 }
 
@@ -785,36 +928,12 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
   // the patch, i.e. below 1e-15 * maxAbs.
   std::array<Vec3d, 6> value{};  // per vertex code: x(w) - T(w)
   std::array<Vec3d, 6> position{};
-  // Fallback for a piece that fails the bound above: the same argument on each child
-  // patch c whose parameter triangle overlaps Q's. On child c, x - T_Q = (x - T_c) -
-  // (T_Q - T_c); T_Q - T_c is affine there with values T_Q(w) - x(w) at c's corners w
-  // (T_Q extended affinely, x(w) = T_c(w)), so it lies in their hull, and the child's own
-  // certified enclosure of x - T_c (a quarter-size patch, much tighter) bounds the rest.
-  // The bound of Q is the largest over the overlapping children. Computed only on demand
+  // Fallback for a piece that fails the bound above: boundFromChildren, the same argument
+  // on each child patch whose parameter triangle overlaps Q's, with the child's own
+  // certified enclosure (a quarter-size patch, much tighter). Computed only on demand
   // (four child nets and bounds).
   std::array<PatchBound, 4> childBound{};
   bool haveChildren = false;
-  // Parameter positions of the vertex codes, doubled so that they are integers.
-  static constexpr std::array<std::array<int, 2>, 6> kParam{{{0, 0}, {2, 0}, {0, 2}, {1, 0}, {1, 1}, {0, 1}}};
-  static constexpr std::array<Piece, 4> kChild{{{0, 3, 5}, {3, 1, 4}, {5, 4, 2}, {4, 5, 3}}};
-  auto overlaps = [](const Piece& a, const Piece& b) {  // positive-area intersection (SAT, exact)
-    for (const Piece* t : {&a, &b}) {
-      for (int e = 0; e < 3; ++e) {
-        const auto& p = kParam[(*t)[e]];
-        const auto& r = kParam[(*t)[(e + 1) % 3]];
-        const int nx = -(r[1] - p[1]), ny = r[0] - p[0];
-        int minA = INT32_MAX, maxA = INT32_MIN, minB = INT32_MAX, maxB = INT32_MIN;
-        for (int i = 0; i < 3; ++i) {
-          const int da = nx * kParam[a[i]][0] + ny * kParam[a[i]][1];
-          const int db = nx * kParam[b[i]][0] + ny * kParam[b[i]][1];
-          minA = std::min(minA, da), maxA = std::max(maxA, da);
-          minB = std::min(minB, db), maxB = std::max(maxB, db);
-        }
-        if (maxA <= minB || maxB <= minA) return false;
-      }
-    }
-    return true;
-  };
   auto childrenBound = [&](const Piece& q) {
     if (!haveChildren) {
       std::array<Vec3d, bounds::kMaxControlPoints> childNetBuffer;
@@ -827,35 +946,7 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
       }
       haveChildren = true;
     }
-    const auto& p0 = kParam[q[0]];
-    const auto& p1 = kParam[q[1]];
-    const auto& p2 = kParam[q[2]];
-    auto cross = [](const std::array<int, 2>& a, const std::array<int, 2>& b, const std::array<int, 2>& c) {
-      return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-    };
-    const double area = cross(p0, p1, p2);
-    double worst = 0.0;
-    for (int c = 0; c < 4; ++c) {
-      if (!overlaps(q, kChild[c])) continue;
-      std::array<Vec3d, 3> shift;  // T_Q(w) - x(w) at the child's corners
-      for (int i = 0; i < 3; ++i) {
-        const auto& w = kParam[kChild[c][i]];
-        const double b0 = cross(w, p1, p2) / area, b1 = cross(p0, w, p2) / area, b2 = cross(p0, p1, w) / area;
-        shift[i] = b0 * position[q[0]] + b1 * position[q[1]] + b2 * position[q[2]] - position[kChild[c][i]];
-      }
-      double sum = 0.0, maxShift = 0.0;
-      for (int d = 0; d < 3; ++d) {
-        const double lo = std::min({shift[0][d], shift[1][d], shift[2][d]});
-        const double hi = std::max({shift[0][d], shift[1][d], shift[2][d]});
-        const double mag = std::max(std::fabs(childBound[c].component[d].lo - hi),
-                                    std::fabs(childBound[c].component[d].hi - lo));
-        sum += mag * mag;  // round-to-nearest: covered by the slack (see above)
-      }
-      for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(shift[i]));
-      const double bc = addUp(std::min(std::sqrt(sum), childBound[c].norm + maxShift), slack_);
-      worst = std::max(worst, bc);
-    }
-    return worst;
+    return boundFromChildren(childBound, position, q, slack_).norm;
   };
   for (int p = 0; p < 3; ++p) position[p] = tri[p];
   for (int k = 0; k < 3; ++k) {
@@ -870,7 +961,7 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
       // piece (refine/feature_patches.h), with the slack.
       detail::AffineTarget target;
       for (int i = 0; i < 3; ++i) {
-        target.domain[i] = 0.5 * Vec2d(kParam[q[i]][0], kParam[q[i]][1]);
+        target.domain[i] = 0.5 * Vec2d(kPieceParam[q[i]][0], kPieceParam[q[i]][1]);
         target.position[i] = position[q[i]];
       }
       PatchBound b = detail::featureBound(state_.features, smooth_, valence, net, target, options_.eps, tight);
@@ -949,6 +1040,12 @@ void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, Scr
     PatchBound b = patchBound(valence, net);
     const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
     bool fails = exceeds(b, tri);
+    if (fails && lookahead_ > 0 && !isFeatureCode(valence)) {  // as in errorNode
+      std::array<PatchBound, 4> childBound;
+      b = lookaheadBound(valence, rotation, net, b, tri, scratch.netAt(level + 1), scratch.stride, childBound,
+                         lookahead_);
+      fails = exceeds(b, tri);
+    }
     if (fails && level >= levelCap_ && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
     forest_.leafBound[node] = b.norm;
     bool pieceFail = false;

@@ -1,5 +1,5 @@
 // `loopbound refine IN -o OUT --eps E [--param exact|uniform] [--bound signed|paper|frame]
-//   [--max-level N] [--max-triangles N] [--threads N] [--normals] [--stats FILE.json]
+//   [--max-level N] [--max-triangles N] [--threads N] [--normals] [--lookahead 0|1|2] [--stats FILE.json]
 //   [--view-eps P --camera ex,ey,ez,tx,ty,tz [--up x,y,z] [--fov DEG] [--size WxH]]`
 // Adaptive refinement with a certified two-sided distance bound (refine/adaptive.h). When
 // eps cannot be met within the caps the command says so, writes no mesh and exits 1: an
@@ -33,6 +33,7 @@ struct RefineCommandOptions {
   std::size_t maxTriangles = 0;
   int threads = 0;
   bool normals = false;
+  int lookahead = 1;
   std::string stats;
   double viewEps = 0.0;
   std::vector<double> camera;
@@ -81,6 +82,7 @@ int runRefine(const RefineCommandOptions& options) {
   refineOptions.maxLevel = options.maxLevel;
   refineOptions.maxTriangles = options.maxTriangles;
   refineOptions.estimator = *estimator;
+  refineOptions.lookahead = options.lookahead;
   refineOptions.threads = options.threads;
   refineOptions.computeNormals = options.normals;
   refineOptions.computeDomains = false;
@@ -168,6 +170,10 @@ Command registerRefine(CLI::App& parent) {
   command->add_option("--max-triangles", options->maxTriangles, "Cap on output triangles (0: none)");
   command->add_option("--threads", options->threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));
   command->add_flag("--normals", options->normals, "Write unit limit-surface normals");
+  command->add_option("--lookahead", options->lookahead,
+                      "Bound a failing patch from its children (depth 1 or 2) before splitting it; 0: off")
+      ->check(CLI::Range(0, refine::kMaxLookahead))
+      ->capture_default_str();
   command->add_option("--stats", options->stats, "Write statistics as JSON to this file");
   command->add_option("--view-eps", options->viewEps, "Screen-space bound in pixels (needs --camera; Sec. 5.1)")
       ->check(CLI::PositiveNumber);

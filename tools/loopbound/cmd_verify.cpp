@@ -29,6 +29,7 @@ struct VerifyCommandOptions {
   int maxLevel = 12;
   int threads = 0;
   std::string report;
+  int lookahead = 1;
 };
 
 int runVerify(const VerifyCommandOptions& options) {
@@ -57,6 +58,7 @@ int runVerify(const VerifyCommandOptions& options) {
   refineOptions.eps = *eps;
   refineOptions.maxLevel = options.maxLevel;
   refineOptions.estimator = *estimator;
+  refineOptions.lookahead = options.lookahead;
   refineOptions.threads = options.threads;
   refineOptions.computeDomains = true;
   std::vector<refine::NodeInfo> forest;
@@ -107,6 +109,10 @@ Command registerVerify(CLI::App& parent) {
       ->check(CLI::Range(0, refine::kMaxSupportedLevel));
   command->add_option("--threads", options->threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));
   command->add_option("--report", options->report, "Also write the JSON report to this file");
+  command->add_option("--lookahead", options->lookahead,
+                      "Bound a failing patch from its children (depth 1 or 2) before splitting it; 0: off")
+      ->check(CLI::Range(0, refine::kMaxLookahead))
+      ->capture_default_str();
   return {command, [options] { return runVerify(*options); }};
 }
 

@@ -59,6 +59,15 @@ struct RefineOptions {
   /// the forced splits of level 0 cannot be undone), and `met` is false.
   std::size_t maxTriangles = 0;
   bounds::Estimator estimator = bounds::Estimator::Signed;
+  /// Lookahead depth: a smooth patch whose bound exceeds eps is bounded once more from its
+  /// four children (their certified bounds plus the affine offset between their triangles
+  /// and its own) before it is split; with depth 2 the children's bounds are themselves
+  /// tightened from theirs. Certified and never looser. Depth 1 costs the four child
+  /// bounds (which a split needs anyway) and three midpoint limits per failing patch, and
+  /// gives 5-25% fewer triangles; depth 2 another 0-3% at up to twice the refine time.
+  /// 0 = off (the paper's rule: split while the patch's own bound exceeds eps). Clamped to
+  /// [0, kMaxLookahead].
+  int lookahead = 1;
   /// Worker threads: 0 = TBB's default, 1 = serial. The result is identical for any value.
   int threads = 0;
   /// Compute unit limit normals (mesh.normals) too.
@@ -70,6 +79,7 @@ struct RefineOptions {
 };
 
 inline constexpr int kMaxSupportedLevel = 24;
+inline constexpr int kMaxLookahead = 2;
 
 /// Why a refinement did not meet eps.
 enum class Shortfall : std::uint8_t {
