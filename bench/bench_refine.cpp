@@ -193,7 +193,8 @@ double secondsOf(const auto& fn, int repeats) {
 void printComparisonTable() {
   std::fprintf(stderr,
                "mesh         eps%%  adaptive_tris  max_lvl  adaptive_ms  Mtris/s | osd_level  osd_measured/eps  osd_tris  "
-               "osd_ms(topo+limit)  osd_ms(limit)  tri_ratio  speed_ratio(tris/s, vs topo+limit)\n");
+               "osd_ms(topo+limit)  osd_ms(limit)  tri_ratio  speed_ratio(tris/s, vs topo+limit) | no_lookahead_tris  "
+               "no_lookahead_ms\n");
   for (const BenchMesh& m : meshes()) {
     Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(m.mesh);
     if (!refiner) {
@@ -211,6 +212,10 @@ void printComparisonTable() {
       options.computeDomains = false;  // the mesh only, as OpenSubdiv produces
       refine::RefineResult result;
       const double adaptiveSeconds = secondsOf([&] { result = refiner->refine(options); }, 3);
+      refine::RefineOptions noLookahead = options;
+      noLookahead.lookahead = 0;
+      refine::RefineResult paperRule;
+      const double paperRuleSeconds = secondsOf([&] { paperRule = refiner->refine(noLookahead); }, 3);
       int level = 0;
       for (;; ++level) {
         if (static_cast<int>(levelError.size()) <= level)
@@ -224,10 +229,11 @@ void printComparisonTable() {
       const double osdLimit = secondsOf([&] { osdUniform(m.mesh, level, false, pre.get(), limit); }, 3);
       const double adaptiveRate = double(result.mesh.triangles.size()) / adaptiveSeconds;
       const double osdRate = double(osdTris) / osdFull;
-      std::fprintf(stderr, "%-12s %4.1f  %13zu  %7d  %11.2f  %7.2f | %9d  %16.3f  %8zu  %18.2f  %13.2f  %9.3f  %9.3f\n",
+      std::fprintf(stderr, "%-12s %4.1f  %13zu  %7d  %11.2f  %7.2f | %9d  %16.3f  %8zu  %18.2f  %13.2f  %9.3f  %9.3f | %17zu  %15.2f\n",
                    m.name.c_str(), pct, result.mesh.triangles.size(), result.maxLevel, 1e3 * adaptiveSeconds,
                    adaptiveRate / 1e6, level, levelError[level] / eps, osdTris, 1e3 * osdFull, 1e3 * osdLimit,
-                   double(result.mesh.triangles.size()) / double(osdTris), adaptiveRate / osdRate);
+                   double(result.mesh.triangles.size()) / double(osdTris), adaptiveRate / osdRate,
+                   paperRule.mesh.triangles.size(), 1e3 * paperRuleSeconds);
     }
   }
 }

@@ -88,7 +88,6 @@ struct LeafPieces {
 constexpr std::array<std::array<int, 2>, 6> kPieceParam{{{0, 0}, {2, 0}, {0, 2}, {1, 0}, {1, 1}, {0, 1}}};
 /// The four children of a patch as pieces, triangle order (child k < 3 at corner k).
 constexpr std::array<Piece, 4> kChildPiece{{{0, 3, 5}, {3, 1, 4}, {5, 4, 2}, {4, 5, 3}}};
-constexpr Piece kWholePiece{0, 1, 2};
 
 /// Twice the signed area of the parameter triangle a, b, c (exact integers).
 constexpr int doubledArea(const std::array<int, 2>& a, const std::array<int, 2>& b, const std::array<int, 2>& c) {
@@ -115,6 +114,33 @@ constexpr bool piecesOverlap(const Piece& a, const Piece& b) {
   return true;
 }
 
+/// Accumulates one child's contribution to boundFromChildren: child c's certified
+/// enclosure of x - T_c shifted by the hull of `shift` (T_Q(w) - x(w) at c's corners w)
+/// into the per-coordinate union `out` and the norm `worst`. O(1).
+void addChildContribution(const PatchBound& child, const std::array<Vec3d, 3>& shift, double slack,
+                          PatchBound& out, double& worst) {
+  double sum = 0.0, maxShift = 0.0;
+  for (int d = 0; d < 3; ++d) {
+    const double shiftLo = std::min({shift[0][d], shift[1][d], shift[2][d]});
+    const double shiftHi = std::max({shift[0][d], shift[1][d], shift[2][d]});
+    const double lo = child.component[d].lo - shiftHi;
+    const double hi = child.component[d].hi - shiftLo;
+    out.component[d].lo = std::min(out.component[d].lo, lo - slack);
+    out.component[d].hi = std::max(out.component[d].hi, hi + slack);
+    const double mag = std::max(std::fabs(lo), std::fabs(hi));
+    sum += mag * mag;
+  }
+  for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(shift[i]));
+  worst = std::max(worst, addUp(std::min(std::sqrt(sum), child.norm + maxShift), slack));
+}
+
+PatchBound emptyUnion() {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  PatchBound out;
+  for (Interval& component : out.component) component = Interval(kInf, -kInf);
+  return out;
+}
+
 /// Certified enclosure of x - T_Q over piece Q of a patch (T_Q the affine map of Q's
 /// parameter triangle onto the triangle through the limit points position[q[i]]) from
 /// the certified enclosures of the patch's four children (x - T_c over child c, triangle
@@ -133,34 +159,37 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
   const auto& p1 = kPieceParam[q[1]];
   const auto& p2 = kPieceParam[q[2]];
   const double area = doubledArea(p0, p1, p2);
-  PatchBound out;
-  constexpr double kInf = std::numeric_limits<double>::infinity();
-  for (Interval& component : out.component) component = Interval(kInf, -kInf);
+  PatchBound out = emptyUnion();
   double worst = 0.0;
   for (int c = 0; c < 4; ++c) {
     if (!piecesOverlap(q, kChildPiece[c])) continue;
-    std::array<Vec3d, 3> shift;  // T_Q(w) - x(w) at the child's corners
+    std::array<Vec3d, 3> shift;
     for (int i = 0; i < 3; ++i) {
       const auto& w = kPieceParam[kChildPiece[c][i]];
       const double b0 = doubledArea(w, p1, p2) / area, b1 = doubledArea(p0, w, p2) / area,
                    b2 = doubledArea(p0, p1, w) / area;
       shift[i] = b0 * position[q[0]] + b1 * position[q[1]] + b2 * position[q[2]] - position[kChildPiece[c][i]];
     }
-    double sum = 0.0, maxShift = 0.0;
-    for (int d = 0; d < 3; ++d) {
-      const double shiftLo = std::min({shift[0][d], shift[1][d], shift[2][d]});
-      const double shiftHi = std::max({shift[0][d], shift[1][d], shift[2][d]});
-      const double lo = childBound[c].component[d].lo - shiftHi;
-      const double hi = childBound[c].component[d].hi - shiftLo;
-      out.component[d].lo = std::min(out.component[d].lo, lo - slack);
-      out.component[d].hi = std::max(out.component[d].hi, hi + slack);
-      const double mag = std::max(std::fabs(lo), std::fabs(hi));
-      sum += mag * mag;
-    }
-    for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(shift[i]));
-    worst = std::max(worst, addUp(std::min(std::sqrt(sum), childBound[c].norm + maxShift), slack));
+    addChildContribution(childBound[c], shift, slack, out, worst);
   }
-  out.norm = std::isnan(worst) ? kInf : worst;
+  out.norm = std::isnan(worst) ? std::numeric_limits<double>::infinity() : worst;
+  return out;
+}
+
+/// boundFromChildren for Q = the whole patch, without the general piece geometry: T_Q(w) -
+/// x(w) is 0 at the patch corners and s_k = (P_k + P_{k+1}) / 2 - x(m_k) at the midpoint of
+/// side k (`tri` the limit corners P, `mid` the midpoint limits). O(1).
+PatchBound boundWholeFromChildren(const std::array<PatchBound, 4>& childBound, const std::array<Vec3d, 3>& tri,
+                                  const std::array<Vec3d, 3>& mid, double slack) {
+  std::array<Vec3d, 6> shiftOf{};  // per vertex code
+  for (int k = 0; k < 3; ++k) shiftOf[3 + k] = 0.5 * (tri[k] + tri[(k + 1) % 3]) - mid[k];
+  PatchBound out = emptyUnion();
+  double worst = 0.0;
+  for (int c = 0; c < 4; ++c) {
+    const Piece& w = kChildPiece[c];
+    addChildContribution(childBound[c], {shiftOf[w[0]], shiftOf[w[1]], shiftOf[w[2]]}, slack, out, worst);
+  }
+  out.norm = std::isnan(worst) ? std::numeric_limits<double>::infinity() : worst;
   return out;
 }
 
@@ -621,23 +650,25 @@ class Run {
                             const std::array<Vec3d, 3>& tri, Vec3d* children, std::size_t stride,
                             std::array<PatchBound, 4>& childBound, int depth) const {
     stencils(valence).childNets(net, children, stride);
-    std::array<Vec3d, 6> position;  // limit points of the piece vertex codes
-    for (int p = 0; p < 3; ++p) position[p] = tri[p];
-    for (int k = 0; k < 3; ++k) position[3 + k] = midpointLimit(k, valence, rotation, net);
+    std::array<Vec3d, 3> mid;
+    for (int k = 0; k < 3; ++k) mid[k] = midpointLimit(k, valence, rotation, net);
     for (int k = 0; k < 4; ++k) {
       const int c = canonicalChild(k, rotation);
       const int code = c == 0 ? valence : bounds::kRegularValence;
       const Vec3d* childNetOf = children + static_cast<std::size_t>(c) * stride;
       childBound[k] = patchBound(code, childNetOf);
       if (depth > 1 && !(childBound[k].norm <= 0.25 * options_.eps)) {
-        const std::array<Vec3d, 3> childTri{position[kChildPiece[k][0]], position[kChildPiece[k][1]],
-                                            position[kChildPiece[k][2]]};
+        std::array<Vec3d, 3> childTri;
+        for (int i = 0; i < 3; ++i) {
+          const int w = kChildPiece[k][i];
+          childTri[i] = w < 3 ? tri[w] : mid[w - 3];
+        }
         std::array<PatchBound, 4> grandchildBound;
         childBound[k] = lookaheadBound(code, rotation, childNetOf, childBound[k], childTri, children + 4 * stride,
                                        stride, grandchildBound, depth - 1);
       }
     }
-    return intersectBounds(direct, boundFromChildren(childBound, position, kWholePiece, slack_), slack_);
+    return intersectBounds(direct, boundWholeFromChildren(childBound, tri, mid, slack_), slack_);
   }
   bool exceeds(const PatchBound& b, const std::array<Vec3d, 3>& tri) const {
     if (!(b.norm <= options_.eps)) return true;
@@ -936,10 +967,19 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
   bool haveChildren = false;
   auto childrenBound = [&](const Piece& q) {
     if (!haveChildren) {
-      std::array<Vec3d, bounds::kMaxControlPoints> childNetBuffer;
-      for (int c = 0; c < 4; ++c) {
-        const ChildPatch child = childNet(c, valence, rotation, net, childNetBuffer.data());
-        childBound[c] = patchBound(child.code, childNetBuffer.data());
+      std::array<Vec3d, 4 * bounds::kMaxControlPoints> childNetBuffer;
+      if (isFeatureCode(valence)) {
+        for (int c = 0; c < 4; ++c) {
+          const ChildPatch child = childNet(c, valence, rotation, net, childNetBuffer.data());
+          childBound[c] = patchBound(child.code, childNetBuffer.data());
+        }
+      } else {  // all four at once from their shared rows (bounds/patch.h childNets)
+        stencils(valence).childNets(net, childNetBuffer.data(), bounds::kMaxControlPoints);
+        for (int k = 0; k < 4; ++k) {
+          const int c = canonicalChild(k, rotation);
+          childBound[k] = patchBound(c == 0 ? valence : bounds::kRegularValence,
+                                     childNetBuffer.data() + static_cast<std::size_t>(c) * bounds::kMaxControlPoints);
+        }
       }
       for (int k = 0; k < 3; ++k) {
         if (!(finer & (1 << k))) position[3 + k] = midpointLimit(k, valence, rotation, net);
