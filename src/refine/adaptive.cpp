@@ -32,6 +32,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
@@ -114,6 +115,21 @@ constexpr bool piecesOverlap(const Piece& a, const Piece& b) {
   return true;
 }
 
+/// Bit c set: child c overlaps the piece with vertex codes (a, b, c) at index 36 a + 6 b + c.
+/// A compile-time table, so boundFromChildren does no geometry at run time.
+constexpr std::array<std::uint8_t, 216> kChildOverlapMask = [] {
+  std::array<std::uint8_t, 216> mask{};
+  for (int a = 0; a < 6; ++a)
+    for (int b = 0; b < 6; ++b)
+      for (int c = 0; c < 6; ++c) {
+        const Piece q{static_cast<std::uint8_t>(a), static_cast<std::uint8_t>(b), static_cast<std::uint8_t>(c)};
+        if (doubledArea(kPieceParam[a], kPieceParam[b], kPieceParam[c]) == 0) continue;  // not a piece
+        for (int child = 0; child < 4; ++child)
+          if (piecesOverlap(q, kChildPiece[child])) mask[36 * a + 6 * b + c] |= static_cast<std::uint8_t>(1 << child);
+      }
+  return mask;
+}();
+
 /// Accumulates one child's contribution to boundFromChildren: child c's certified
 /// enclosure of x - T_c shifted by the hull of `shift` (T_Q(w) - x(w) at c's corners w)
 /// into the per-coordinate union `out` and the norm `worst`. O(1).
@@ -161,8 +177,9 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
   const double area = doubledArea(p0, p1, p2);
   PatchBound out = emptyUnion();
   double worst = 0.0;
+  const unsigned overlapping = kChildOverlapMask[36 * q[0] + 6 * q[1] + q[2]];
   for (int c = 0; c < 4; ++c) {
-    if (!piecesOverlap(q, kChildPiece[c])) continue;
+    if (!(overlapping & (1u << c))) continue;
     std::array<Vec3d, 3> shift;
     for (int i = 0; i < 3; ++i) {
       const auto& w = kPieceParam[kChildPiece[c][i]];
@@ -551,14 +568,16 @@ constexpr Index kRootsPerChunk = 32;
 struct Scratch {
   explicit Scratch(int netStride = bounds::kMaxControlPoints)
       : stride(static_cast<std::size_t>(netStride)),
-        netStack(static_cast<std::size_t>(kMaxSupportedLevel + 3 + kMaxLookahead) * 4 * stride),
+        netStack(std::make_unique_for_overwrite<Vec3d[]>(static_cast<std::size_t>(kMaxSupportedLevel + 3 + kMaxLookahead) *
+                                                         4 * stride)),
         extra(stride) {}
   std::size_t stride;
   /// Four nets per level (the error pass makes all children at once), down to
-  /// kMaxLookahead levels below the deepest (lookaheadBound).
-  std::vector<Vec3d> netStack;
+  /// kMaxLookahead levels below the deepest (lookaheadBound). Never read before written,
+  /// so not initialized (it is about 0.2 MB per thread and pass).
+  std::unique_ptr<Vec3d[]> netStack;
   std::vector<Vec3d> extra;
-  Vec3d* netAt(int level) { return netStack.data() + static_cast<std::size_t>(level) * 4 * stride; }
+  Vec3d* netAt(int level) { return netStack.get() + static_cast<std::size_t>(level) * 4 * stride; }
 };
 
 /// Code and rotation of a child patch.
@@ -863,14 +882,8 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
     base[c + 1] = static_cast<Index>(next);
   }
   const Index total = base[numChunks_];
-  forest_.parent.resize(total);
-  forest_.firstChild.resize(total);
-  forest_.level.resize(total);
-  forest_.flags.resize(total);
-  forest_.leafBound.resize(total);
-  forest_.link.assign(3 * static_cast<std::size_t>(total), kNoLink);
-  forest_.pieceSlot.assign(total, kInvalidIndex);
-  // Room for the balance and piece splits that follow, so they do not reallocate.
+  // Room for the balance and piece splits that follow, so they do not reallocate (reserved
+  // while the arrays are still empty: nothing is copied).
   const std::size_t capacity = total + total / 4 + 64;
   forest_.parent.reserve(capacity);
   forest_.firstChild.reserve(capacity);
@@ -879,6 +892,13 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
   forest_.leafBound.reserve(capacity);
   forest_.link.reserve(3 * capacity);
   forest_.pieceSlot.reserve(capacity);
+  forest_.parent.resize(total);
+  forest_.firstChild.resize(total);
+  forest_.level.resize(total);
+  forest_.flags.resize(total);
+  forest_.leafBound.resize(total);
+  forest_.link.assign(3 * static_cast<std::size_t>(total), kNoLink);
+  forest_.pieceSlot.assign(total, kInvalidIndex);
   forChunks([&](Index c) {
     const detail::ChunkNodes& nodes = chunks[c];
     const Index begin = chunkBegin(c), roots = chunkEnd(c) - begin;
@@ -1145,7 +1165,7 @@ bool Run::buildForest() {
   // 1. Error pass, in parallel over chunks of roots, then merged in chunk order.
   {
     std::vector<detail::ChunkNodes> chunks(numChunks_);
-    tbb::enumerable_thread_specific<Scratch> scratch(makeScratch());
+    tbb::enumerable_thread_specific<Scratch> scratch([this] { return makeScratch(); });
     forChunks([&](Index c) { errorChunk(c, chunks[c], scratch.local()); });
     if (overBudget_) return false;
     mergeChunks(chunks);
@@ -1161,7 +1181,7 @@ bool Run::buildForest() {
     if (forest_.isLeaf(n) && forest_.finerSides(n) != 0) forest_.markDirty(n);
   }
   // 4. Check pass over dirty leaves until nothing more is split.
-  tbb::enumerable_thread_specific<Scratch> scratch(makeScratch());
+  tbb::enumerable_thread_specific<Scratch> scratch([this] { return makeScratch(); });
   std::vector<CheckOutput> outputs(numChunks_);
   for (;;) {
     forChunks([&](Index c) {
@@ -1323,7 +1343,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   if (options_.computeDomains) result.triangleDomain.resize(numTriangles);
   std::atomic<std::size_t> whole{0};
   std::atomic<bool> unmet{false};
-  tbb::enumerable_thread_specific<Scratch> scratchPerThread(makeScratch());
+  tbb::enumerable_thread_specific<Scratch> scratchPerThread([this] { return makeScratch(); });
   forChunks([&](Index c) {
     Scratch& scratch = scratchPerThread.local();
     for (Index f = chunkBegin(c); f < chunkEnd(c); ++f) {
