@@ -240,13 +240,16 @@ TEST(Refine, LookaheadTightensBoundsAndStaysCertified) {
     }
     for (int depth = 1; depth <= kMaxLookahead; ++depth) {
       ASSERT_EQ(r[depth].result.mesh.triangles, r[0].result.mesh.triangles);
-      double ratioSum = 0.0;
+      double ratioSum = 0.0, minRatio = 1.0;
       for (std::size_t t = 0; t < r[0].result.triangleBound.size(); ++t) {
         EXPECT_LE(r[depth].result.triangleBound[t], r[depth - 1].result.triangleBound[t]) << "triangle " << t;
-        ratioSum += r[depth].result.triangleBound[t] / r[0].result.triangleBound[t];
+        const double ratio = r[depth].result.triangleBound[t] / r[0].result.triangleBound[t];
+        ratioSum += ratio;
+        minRatio = std::min(minRatio, ratio);
       }
       const double meanRatio = ratioSum / static_cast<double>(r[0].result.triangleBound.size());
-      std::printf("  %s lookahead %d: mean bound ratio to no lookahead %.3f\n", name, depth, meanRatio);
+      std::printf("  %s lookahead %d: bound ratio to no lookahead mean %.3f, min %.3f\n", name, depth, meanRatio,
+                  minRatio);
       EXPECT_LT(meanRatio, 0.95);
       testing::expectWithinBoundsAgainstOsd(r[depth].input, r[depth].result);
     }

@@ -68,6 +68,13 @@ using detail::linkSide;
 namespace {
 
 constexpr double kRoundoffSlackRelative = 1e-9;
+/// Lookahead is tried only on patches whose direct bound is at most this many times eps:
+/// at depth 1 the children's bound was never below 0.6 of the direct one (test
+/// Refine.LookaheadTightensBoundsAndStaysCertified prints the ratios), so further out it
+/// only costs (measured: the same triangles as with no limit on demo and koala_600 at
+/// 0.1%, about 10% fewer instructions per refine). A heuristic: it decides which patches
+/// get the extra test, never what is certified.
+constexpr double kLookaheadReach = 2.0;
 
 /// Canonical child of triangle child k (< 3) of a patch with rotation r (patch.h).
 inline int canonicalChild(int k, int rotation) { return k == 3 ? 3 : (k - rotation + 3) % 3; }
@@ -135,7 +142,7 @@ constexpr std::array<std::uint8_t, 216> kChildOverlapMask = [] {
 /// into the per-coordinate union `out` and the norm `worst`. O(1).
 void addChildContribution(const PatchBound& child, const std::array<Vec3d, 3>& shift, double slack,
                           PatchBound& out, double& worst) {
-  double sum = 0.0, maxShift = 0.0;
+  double sum = 0.0, maxShift = 0.0;  // maxShift: the largest |shift|^2
   for (int d = 0; d < 3; ++d) {
     const double shiftLo = std::min({shift[0][d], shift[1][d], shift[2][d]});
     const double shiftHi = std::max({shift[0][d], shift[1][d], shift[2][d]});
@@ -146,8 +153,8 @@ void addChildContribution(const PatchBound& child, const std::array<Vec3d, 3>& s
     const double mag = std::max(std::fabs(lo), std::fabs(hi));
     sum += mag * mag;
   }
-  for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(shift[i]));
-  worst = std::max(worst, addUp(std::min(std::sqrt(sum), child.norm + maxShift), slack));
+  for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::dot(shift[i], shift[i]));
+  worst = std::max(worst, addUp(std::min(std::sqrt(sum), child.norm + std::sqrt(maxShift)), slack));
 }
 
 PatchBound emptyUnion() {
@@ -689,6 +696,11 @@ class Run {
     }
     return intersectBounds(direct, boundWholeFromChildren(childBound, tri, mid, slack_), slack_);
   }
+  /// Whether lookahead is tried on a failing patch (kLookaheadReach). At the level cap the
+  /// patch stays a leaf anyway, so its reported bound is always made as tight as it can be.
+  bool withinReach(const PatchBound& b, int level) const {
+    return b.norm <= kLookaheadReach * options_.eps || level >= levelCap_;
+  }
   bool exceeds(const PatchBound& b, const std::array<Vec3d, 3>& tri) const {
     if (!(b.norm <= options_.eps)) return true;
     return options_.criterion && options_.criterion(b, tri);
@@ -809,7 +821,7 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
   // still fails, the children's nets and bounds are the ones the split needs.
   Vec3d* children = scratch.netAt(level + 1);
   std::array<PatchBound, 4> childBound{};
-  const bool lookahead = bad && lookahead_ > 0 && !isFeatureCode(valence) &&
+  const bool lookahead = bad && lookahead_ > 0 && !isFeatureCode(valence) && withinReach(b, level) &&
                          !overBudget_.load(std::memory_order_relaxed);
   if (lookahead) {
     const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
@@ -1100,7 +1112,7 @@ void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, Scr
     PatchBound b = patchBound(valence, net);
     const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
     bool fails = exceeds(b, tri);
-    if (fails && lookahead_ > 0 && !isFeatureCode(valence)) {  // as in errorNode
+    if (fails && lookahead_ > 0 && !isFeatureCode(valence) && withinReach(b, level)) {  // as in errorNode
       std::array<PatchBound, 4> childBound;
       b = lookaheadBound(valence, rotation, net, b, tri, scratch.netAt(level + 1), scratch.stride, childBound,
                          lookahead_);
