@@ -18,6 +18,7 @@
 #include <regex>
 #include <set>
 #include <sstream>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -81,6 +82,8 @@ struct ManifestRow {
   }
   [[nodiscard]] bool isGltf() const { return file.ends_with(".glb") || file.ends_with(".gltf"); }
 };
+/// GoogleTest's name for a row (instead of a byte dump in the CTest listing).
+void PrintTo(const ManifestRow& row, std::ostream* os) { *os << row.file; }
 
 std::vector<ManifestRow> parseManifest() {
   std::vector<ManifestRow> rows;

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,8 @@ struct SharedCase {
   std::string file;
   bool checkAgainstOsd;  ///< small enough for a dense OpenSubdiv reference
 };
+/// GoogleTest's name for a case (instead of a byte dump in the CTest listing).
+void PrintTo(const SharedCase& c, std::ostream* os) { *os << c.file; }
 
 // The closed manifold meshes of MANIFEST.md that are small enough for a fast suite.
 const std::vector<SharedCase> kCases = {

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,8 @@ struct Family {
   TriangleMesh mesh;
   long euler;  // V - E + F
 };
+/// GoogleTest's name for a case (instead of a byte dump in the CTest listing).
+void PrintTo(const Family& family, std::ostream* os) { *os << family.name; }
 
 TriangleMesh icosahedron() {
   TriangleMesh m;

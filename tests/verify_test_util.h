@@ -9,6 +9,7 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <ostream>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -25,6 +26,9 @@ struct RegressionCase {
   std::string path;
   std::string eps;   ///< "0.2%"
 };
+
+/// How GoogleTest (and so the CTest listing) shows a case: "demo.obj at 0.2%", not a byte dump.
+inline void PrintTo(const RegressionCase& c, std::ostream* os) { *os << c.name << " at " << c.eps; }
 
 inline std::string caseName(const ::testing::TestParamInfo<RegressionCase>& info) {
   std::string s = info.param.name + "_" + info.param.eps;
