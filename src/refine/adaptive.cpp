@@ -747,8 +747,11 @@ class Run {
     return x;
   }
   /// `tight`: see patchBound (pieces of a leaf at the level cap are kept whatever their bound).
+  /// `knownChildBounds` (may be null): the four children's certified bounds, triangle
+  /// order, when the caller has them (from lookaheadBound).
   LeafPieces boundPieces(int valence, int rotation, const Vec3d* net, const PatchBound& bound,
-                         const std::array<Vec3d, 3>& tri, int finer, bool tight) const;
+                         const std::array<Vec3d, 3>& tri, int finer, bool tight,
+                         const std::array<PatchBound, 4>* knownChildBounds = nullptr) const;
 
   template <class Body>
   void forChunks(const Body& body) {
@@ -975,7 +978,8 @@ void Run::balance() {
 }
 
 LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const PatchBound& bound,
-                            const std::array<Vec3d, 3>& tri, int finer, bool tight) const {
+                            const std::array<Vec3d, 3>& tri, int finer, bool tight,
+                            const std::array<PatchBound, 4>* knownChildBounds) const {
   LeafPieces out;
   // Pieces are not whole patches (PAPER.md). On a piece Q with vertices w, T_Q - T is
   // affine in the parameters (T the patch's triangle through its limit corners), equal at
@@ -1000,7 +1004,9 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
   auto childrenBound = [&](const Piece& q) {
     if (!haveChildren) {
       std::array<Vec3d, 4 * bounds::kMaxControlPoints> childNetBuffer;
-      if (isFeatureCode(valence)) {
+      if (knownChildBounds != nullptr) {
+        childBound = *knownChildBounds;
+      } else if (isFeatureCode(valence)) {
         for (int c = 0; c < 4; ++c) {
           const ChildPatch child = childNet(c, valence, rotation, net, childNetBuffer.data());
           childBound[c] = patchBound(child.code, childNetBuffer.data());
@@ -1112,10 +1118,12 @@ void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, Scr
     PatchBound b = patchBound(valence, net);
     const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
     bool fails = exceeds(b, tri);
+    std::array<PatchBound, 4> childBound;  // when haveChildBounds: the children's, for the pieces
+    bool haveChildBounds = false;
     if (fails && lookahead_ > 0 && !isFeatureCode(valence) && withinReach(b, level)) {  // as in errorNode
-      std::array<PatchBound, 4> childBound;
       b = lookaheadBound(valence, rotation, net, b, tri, scratch.netAt(level + 1), scratch.stride, childBound,
                          lookahead_);
+      haveChildBounds = true;
       fails = exceeds(b, tri);
     }
     if (fails && level >= levelCap_ && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
@@ -1126,7 +1134,8 @@ void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, Scr
     if (!fails || level >= levelCap_) {
       const int finer = forest_.finerSides(node);
       if (finer != 0) {
-        LeafPieces pieces = boundPieces(valence, rotation, net, b, tri, finer, level >= levelCap_);
+        LeafPieces pieces = boundPieces(valence, rotation, net, b, tri, finer, level >= levelCap_,
+                                        haveChildBounds ? &childBound : nullptr);
         if (!fails) pieceFail = fails = pieces.fails;
         out.pieces.emplace_back(node, pieces);
       }
