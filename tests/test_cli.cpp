@@ -549,6 +549,25 @@ TEST_F(CliTest, RefineWritesMeshAndStatsWithinEps) {
   EXPECT_EQ(listDir(), (std::vector<std::string>{"demo.obj", "stats.json"}));
 }
 
+TEST_F(CliTest, RefineLookaheadIsRecordedAndBounded) {
+  std::array<double, 2> triangles{};
+  for (int depth : {0, 1}) {
+    const fs::path output = dir_ / "demo.obj", stats = dir_ / "stats.json";
+    RunResult result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--eps", "0.5%",
+                            "--lookahead", std::to_string(depth), "--stats", stats.string()});
+    ASSERT_EQ(result.exitCode, 0) << result.err;
+    const std::string json = readFile(stats);
+    EXPECT_EQ(jsonNumber(json, "lookahead"), static_cast<double>(depth));
+    EXPECT_LE(jsonNumber(json, "max_bound"), jsonNumber(json, "eps_abs"));
+    triangles[static_cast<std::size_t>(depth)] = jsonNumber(json, "output_triangles");
+  }
+  EXPECT_LT(triangles[1], triangles[0]);  // demo at 0.5%: 2,956 against 3,964
+  RunResult refused = run({"refine", (kData / "demo.obj").string(), "-o", (dir_ / "x.obj").string(), "--eps",
+                           "0.5%", "--lookahead", "3"});
+  EXPECT_EQ(refused.exitCode, 2);
+  EXPECT_FALSE(fs::exists(dir_ / "x.obj"));
+}
+
 TEST_F(CliTest, RefineThatCannotMeetEpsExitsOneWithoutOutput) {
   const fs::path output = dir_ / "out.obj";
   RunResult result = run({"refine", (kData / "pole_32.obj").string(), "-o", output.string(), "--eps", "0.0001%",

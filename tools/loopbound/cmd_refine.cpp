@@ -129,6 +129,7 @@ int runRefine(const RefineCommandOptions& options) {
     stats["reason"] = result.reason;
     stats["param"] = parametrizationName(*param);
     stats["bound"] = estimatorName(*estimator);
+    stats["lookahead"] = refineOptions.lookahead;
     stats["balance_splits"] = result.balanceSplits;
     stats["piece_splits"] = result.pieceSplits;
     stats["seconds"] = {{"total", total.seconds()}, {"read", readSeconds}, {"refine", refineSeconds}, {"write", writeSeconds}};
