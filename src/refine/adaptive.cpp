@@ -75,6 +75,11 @@ constexpr double kRoundoffSlackRelative = 1e-9;
 /// 0.1%, about 10% fewer instructions per refine). A heuristic: it decides which patches
 /// get the extra test, never what is certified.
 constexpr double kLookaheadReach = 2.0;
+/// With lookahead depth 2, the deeper step is taken only where the depth-1 bound is still
+/// within this many times eps (or at the level cap). Measured against depth 1 (demo,
+/// koala_600, bumpy at 0.5% and 0.1%): 0.4-2.4% fewer triangles at +13-23% instructions
+/// per refine; an unlimited depth 2 gives 0.7-3.9% at +23-76%.
+constexpr double kDeeperReach = 1.15;
 
 /// Canonical child of triangle child k (< 3) of a patch with rotation r (patch.h).
 inline int canonicalChild(int k, int rotation) { return k == 3 ? 3 : (k - rotation + 3) % 3; }
@@ -696,6 +701,17 @@ class Run {
     }
     return intersectBounds(direct, boundWholeFromChildren(childBound, tri, mid, slack_), slack_);
   }
+  /// The lookahead of errorNode and checkNode for a failing smooth patch: depth 1, then,
+  /// with RefineOptions::lookahead 2, depth 2 where the patch still fails within
+  /// kDeeperReach (or at the level cap). Outputs as lookaheadBound.
+  PatchBound tightenByLookahead(int valence, int rotation, const Vec3d* net, const PatchBound& direct,
+                                const std::array<Vec3d, 3>& tri, int level, Vec3d* children, std::size_t stride,
+                                std::array<PatchBound, 4>& childBound) const {
+    PatchBound b = lookaheadBound(valence, rotation, net, direct, tri, children, stride, childBound, 1);
+    if (lookahead_ > 1 && exceeds(b, tri) && (b.norm <= kDeeperReach * options_.eps || level >= levelCap_))
+      b = lookaheadBound(valence, rotation, net, b, tri, children, stride, childBound, lookahead_);
+    return b;
+  }
   /// Whether lookahead is tried on a failing patch (kLookaheadReach). At the level cap the
   /// patch stays a leaf anyway, so its reported bound is always made as tight as it can be.
   bool withinReach(const PatchBound& b, int level) const {
@@ -828,7 +844,7 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
                          !overBudget_.load(std::memory_order_relaxed);
   if (lookahead) {
     const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
-    b = lookaheadBound(valence, rotation, net, b, tri, children, scratch.stride, childBound, lookahead_);
+    b = tightenByLookahead(valence, rotation, net, b, tri, level, children, scratch.stride, childBound);
     bad = exceeds(b, tri);
   }
   if (!bad || level >= levelCap_ || overBudget_.load(std::memory_order_relaxed)) {
@@ -1121,8 +1137,8 @@ void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, Scr
     std::array<PatchBound, 4> childBound;  // when haveChildBounds: the children's, for the pieces
     bool haveChildBounds = false;
     if (fails && lookahead_ > 0 && !isFeatureCode(valence) && withinReach(b, level)) {  // as in errorNode
-      b = lookaheadBound(valence, rotation, net, b, tri, scratch.netAt(level + 1), scratch.stride, childBound,
-                         lookahead_);
+      b = tightenByLookahead(valence, rotation, net, b, tri, level, scratch.netAt(level + 1), scratch.stride,
+                             childBound);
       haveChildBounds = true;
       fails = exceeds(b, tri);
     }

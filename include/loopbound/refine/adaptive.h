@@ -64,7 +64,8 @@ struct RefineOptions {
   /// and its own) before it is split; with depth 2 the children's bounds are themselves
   /// tightened from theirs. Certified and never looser. Depth 1 costs the four child
   /// bounds (which a split needs anyway) and three midpoint limits per failing patch, and
-  /// gives 5-25% fewer triangles; depth 2 another 0-3% at up to twice the refine time.
+  /// gives 5-25% fewer triangles; depth 2 (its deeper step only within 1.15 eps) another
+  /// 0.4-2.4% at +13-23% instructions.
   /// 0 = off (the paper's rule: split while the patch's own bound exceeds eps). Clamped to
   /// [0, kMaxLookahead].
   int lookahead = 1;
