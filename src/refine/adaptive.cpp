@@ -580,8 +580,8 @@ constexpr Index kRootsPerChunk = 32;
 struct Scratch {
   explicit Scratch(int netStride = bounds::kMaxControlPoints)
       : stride(static_cast<std::size_t>(netStride)),
-        netStack(std::make_unique_for_overwrite<Vec3d[]>(static_cast<std::size_t>(kMaxSupportedLevel + 3 + kMaxLookahead) *
-                                                         4 * stride)),
+        netStack(std::make_unique_for_overwrite<Vec3d[]>(
+            static_cast<std::size_t>(kMaxSupportedLevel + 3 + kMaxLookahead) * 4 * stride)),
         extra(stride) {}
   std::size_t stride;
   /// Four nets per level (the error pass makes all children at once), down to
@@ -669,6 +669,18 @@ class Run {
     b.norm = addUp(b.norm, slack_);
     return b;
   }
+  /// The four child nets of a smooth patch into `children` (canonical order, `stride`
+  /// apart; bounds/patch.h childNets, from their shared rows) and their certified bounds
+  /// with the slack into `childBound` (triangle order). O(n).
+  void smoothChildBounds(int valence, int rotation, const Vec3d* net, Vec3d* children, std::size_t stride,
+                         std::array<PatchBound, 4>& childBound) const {
+    stencils(valence).childNets(net, children, stride);
+    for (int k = 0; k < 4; ++k) {
+      const int c = canonicalChild(k, rotation);
+      const Vec3d* childNetOf = children + static_cast<std::size_t>(c) * stride;
+      childBound[k] = patchBound(c == 0 ? valence : bounds::kRegularValence, childNetOf);
+    }
+  }
   /// Lookahead (RefineOptions::lookahead) for a smooth patch whose `direct` bound fails:
   /// boundFromChildren over the whole patch, intersected with `direct` (both enclose the
   /// same x - T, so the result is certified and never looser). With depth > 1 each
@@ -680,15 +692,14 @@ class Run {
   PatchBound lookaheadBound(int valence, int rotation, const Vec3d* net, const PatchBound& direct,
                             const std::array<Vec3d, 3>& tri, Vec3d* children, std::size_t stride,
                             std::array<PatchBound, 4>& childBound, int depth) const {
-    stencils(valence).childNets(net, children, stride);
+    smoothChildBounds(valence, rotation, net, children, stride, childBound);
     std::array<Vec3d, 3> mid;
     for (int k = 0; k < 3; ++k) mid[k] = midpointLimit(k, valence, rotation, net);
-    for (int k = 0; k < 4; ++k) {
+    for (int k = 0; k < 4 && depth > 1; ++k) {
       const int c = canonicalChild(k, rotation);
       const int code = c == 0 ? valence : bounds::kRegularValence;
       const Vec3d* childNetOf = children + static_cast<std::size_t>(c) * stride;
-      childBound[k] = patchBound(code, childNetOf);
-      if (depth > 1 && !(childBound[k].norm <= 0.25 * options_.eps)) {
+      if (!(childBound[k].norm <= 0.25 * options_.eps)) {
         std::array<Vec3d, 3> childTri;
         for (int i = 0; i < 3; ++i) {
           const int w = kChildPiece[k][i];
@@ -1027,13 +1038,8 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
           const ChildPatch child = childNet(c, valence, rotation, net, childNetBuffer.data());
           childBound[c] = patchBound(child.code, childNetBuffer.data());
         }
-      } else {  // all four at once from their shared rows (bounds/patch.h childNets)
-        stencils(valence).childNets(net, childNetBuffer.data(), bounds::kMaxControlPoints);
-        for (int k = 0; k < 4; ++k) {
-          const int c = canonicalChild(k, rotation);
-          childBound[k] = patchBound(c == 0 ? valence : bounds::kRegularValence,
-                                     childNetBuffer.data() + static_cast<std::size_t>(c) * bounds::kMaxControlPoints);
-        }
+      } else {
+        smoothChildBounds(valence, rotation, net, childNetBuffer.data(), bounds::kMaxControlPoints, childBound);
       }
       for (int k = 0; k < 3; ++k) {
         if (!(finer & (1 << k))) position[3 + k] = midpointLimit(k, valence, rotation, net);
