@@ -2,8 +2,12 @@
 //
 // Pipeline of refine(), for one level cap:
 //  1. Error pass: per input face, depth first, the patch nets are computed on the fly from
-//     the root net (PatchStencils::childNet, one net per level on a stack, nothing stored);
-//     a patch is split while its certified bound (or the optional criterion) says so.
+//     the root net (PatchStencils::childNet, one net per level on a stack, no net stored);
+//     a patch is split while its certified bound (or the optional criterion) says so. What
+//     later passes would otherwise recompute from nets is kept: each leaf's certified
+//     enclosure and each split node's three side midpoints (the output vertices there, and
+//     the corners of its children), so every pass takes a patch's triangle from the
+//     positions that are output.
 //  2. Links (Fig. 5), top down from the input topology: O(nodes).
 //  3. Balance: every split node must have a same-level neighbour across each side (that is
 //     exactly "edge-adjacent leaves differ by at most one level"); where it has none, the
@@ -11,10 +15,12 @@
 //  4. Check pass over the dirty leaves (new from balancing, or with a finer neighbour): the
 //     crack-free pieces of every leaf (Fig. 6) are certified (see boundPieces); a leaf whose
 //     own bound or one of whose pieces exceeds eps is split, then 3 and 4 repeat for what
-//     that changed.
+//     that changed. Nets are recomputed only along the dirty paths; new leaves get their
+//     bounds and newly split nodes their midpoints here.
 //  5. Output: vertex ids (input vertices, then one per split-node side, owned by the first
-//     of the two nodes sharing it), then one depth-first pass with nets that computes each
-//     vertex once at its exact limit position and writes the pieces.
+//     of the two nodes sharing it) with the stored limit positions (each vertex computed
+//     once, at its exact limit position), then one depth-first pass that writes the pieces;
+//     it needs nets only for limit normals.
 //
 // Round-off. Nets of deeper levels are computed in floating point by convex combinations
 // (Loop's masks have nonnegative weights summing to one), so after L <= 24 levels each net
@@ -64,6 +70,7 @@ using detail::kFeatureCode;
 using detail::kNoLink;
 using detail::linkNode;
 using detail::linkSide;
+using detail::SideMidpoints;
 
 namespace {
 
@@ -279,6 +286,13 @@ struct AdaptiveRefiner::State {
   std::vector<Index> netSource;               ///< per net point: its vertex (base or level 1)
   std::vector<Vec3d> nets;                    ///< gathered root nets (patch.netOffset)
   std::vector<std::pair<Index, std::uint8_t>> vertexSource;  ///< patch and canonical corner
+  /// Output positions that depend on the control points only (gather): the limit of every
+  /// base vertex (from its vertexSource patch) and, per forced face, the limits of its side
+  /// midpoints (corner (k + 1) % 3 of its child patch k). Every pass takes its triangles'
+  /// corners from these and from the stored side midpoints, so the bounds are of the very
+  /// triangles that are output.
+  std::vector<Vec3d> vertexLimit;
+  std::vector<detail::SideMidpoints> forcedMidpoints;  ///< per face (forced faces only)
 
   double bboxDiagonal = 0.0;
   double maxAbsCoordinate = 0.0;
@@ -354,6 +368,29 @@ Status AdaptiveRefiner::State::gather() {
     for (int i = 0; i < patches[p].numPoints; ++i) {
       const Index at = patches[p].netOffset + static_cast<Index>(i);
       nets[at] = source[netSource[at]];
+    }
+  }
+  vertexLimit.resize(numVertices);
+  for (Index v = 0; v < numVertices; ++v) {
+    const auto [patch, corner] = vertexSource[v];
+    const RootPatch& root = patches[patch];
+    const Vec3d* rootNet = nets.data() + root.netOffset;
+    if (isFeatureCode(root.valence)) {  // rotation 0: `corner` is the triangle position
+      vertexLimit[v] = features.config(root.valence).cornerLimit.apply(corner, rootNet);
+    } else {
+      vertexLimit[v] = stencils[static_cast<std::size_t>(root.valence)]->cornerLimit(corner, rootNet);
+    }
+  }
+  if (anyForced) {
+    forcedMidpoints.resize(numFaces);
+    for (Index f = 0; f < numFaces; ++f) {
+      if (!forced[f]) continue;
+      for (int k = 0; k < 3; ++k) {
+        const RootPatch& patch = patches[facePatch[f] + static_cast<Index>(k)];
+        const int j = canonicalCorner((k + 1) % 3, patch.rotation);
+        forcedMidpoints[f][k] =
+            stencils[static_cast<std::size_t>(patch.valence)]->cornerLimit(j, nets.data() + patch.netOffset);
+      }
     }
   }
   Vec3d lo(kInfinity), hi(-kInfinity);
@@ -623,6 +660,16 @@ std::array<Index, 3> childIds(int k, const std::array<Index, 3>& ids, const Inde
   }
 }
 
+/// Corners of triangle child k from the parent's corners and side midpoints (as childIds).
+std::array<Vec3d, 3> childCorners(int k, const std::array<Vec3d, 3>& tri, const SideMidpoints& mid) {
+  switch (k) {
+    case 0: return {tri[0], mid[0], mid[2]};
+    case 1: return {mid[0], tri[1], mid[1]};
+    case 2: return {mid[2], mid[1], tri[2]};
+    default: return {mid[1], mid[2], mid[0]};
+  }
+}
+
 /// One refine() run for one level cap: the forest and the passes over it. The const
 /// methods are safe to run concurrently on different roots (each writes only its own
 /// subtree's per-node entries, reads the structure of others, which no pass changes).
@@ -681,7 +728,8 @@ class Run {
       childBound[k] = patchBound(c == 0 ? valence : bounds::kRegularValence, childNetOf);
     }
   }
-  /// Lookahead (RefineOptions::lookahead) for a smooth patch whose `direct` bound fails:
+  /// Lookahead (RefineOptions::lookahead) for a smooth patch whose `direct` bound fails
+  /// (`tri` its corners as output; its side midpoints go to `mid`):
   /// boundFromChildren over the whole patch, intersected with `direct` (both enclose the
   /// same x - T, so the result is certified and never looser). With depth > 1 each
   /// child's bound is first tightened the same way from its own children, unless it is
@@ -690,24 +738,19 @@ class Run {
   /// them) and their bounds to `childBound` (triangle order), for the split that may
   /// follow. Cost per level: one childNets, four patch bounds, three midpoint limits.
   PatchBound lookaheadBound(int valence, int rotation, const Vec3d* net, const PatchBound& direct,
-                            const std::array<Vec3d, 3>& tri, Vec3d* children, std::size_t stride,
-                            std::array<PatchBound, 4>& childBound, int depth) const {
+                            const std::array<Vec3d, 3>& tri, SideMidpoints& mid, Vec3d* children,
+                            std::size_t stride, std::array<PatchBound, 4>& childBound, int depth) const {
     smoothChildBounds(valence, rotation, net, children, stride, childBound);
-    std::array<Vec3d, 3> mid;
-    for (int k = 0; k < 3; ++k) mid[k] = midpointLimit(k, valence, rotation, net);
+    mid = midpointsFromChildren(valence, rotation, children, stride);
     for (int k = 0; k < 4 && depth > 1; ++k) {
       const int c = canonicalChild(k, rotation);
       const int code = c == 0 ? valence : bounds::kRegularValence;
       const Vec3d* childNetOf = children + static_cast<std::size_t>(c) * stride;
       if (!(childBound[k].norm <= 0.25 * options_.eps)) {
-        std::array<Vec3d, 3> childTri;
-        for (int i = 0; i < 3; ++i) {
-          const int w = kChildPiece[k][i];
-          childTri[i] = w < 3 ? tri[w] : mid[w - 3];
-        }
         std::array<PatchBound, 4> grandchildBound;
-        childBound[k] = lookaheadBound(code, rotation, childNetOf, childBound[k], childTri, children + 4 * stride,
-                                       stride, grandchildBound, depth - 1);
+        SideMidpoints childMid;
+        childBound[k] = lookaheadBound(code, rotation, childNetOf, childBound[k], childCorners(k, tri, mid),
+                                       childMid, children + 4 * stride, stride, grandchildBound, depth - 1);
       }
     }
     return intersectBounds(direct, boundWholeFromChildren(childBound, tri, mid, slack_), slack_);
@@ -716,11 +759,11 @@ class Run {
   /// with RefineOptions::lookahead 2, depth 2 where the patch still fails within
   /// kDeeperReach (or at the level cap). Outputs as lookaheadBound.
   PatchBound tightenByLookahead(int valence, int rotation, const Vec3d* net, const PatchBound& direct,
-                                const std::array<Vec3d, 3>& tri, int level, Vec3d* children, std::size_t stride,
-                                std::array<PatchBound, 4>& childBound) const {
-    PatchBound b = lookaheadBound(valence, rotation, net, direct, tri, children, stride, childBound, 1);
+                                const std::array<Vec3d, 3>& tri, SideMidpoints& mid, int level,
+                                Vec3d* children, std::size_t stride, std::array<PatchBound, 4>& childBound) const {
+    PatchBound b = lookaheadBound(valence, rotation, net, direct, tri, mid, children, stride, childBound, 1);
     if (lookahead_ > 1 && exceeds(b, tri) && (b.norm <= kDeeperReach * options_.eps || level >= levelCap_))
-      b = lookaheadBound(valence, rotation, net, b, tri, children, stride, childBound, lookahead_);
+      b = lookaheadBound(valence, rotation, net, b, tri, mid, children, stride, childBound, lookahead_);
     return b;
   }
   /// Whether lookahead is tried on a failing patch (kLookaheadReach). At the level cap the
@@ -743,6 +786,11 @@ class Run {
     const PatchStencils& s = stencils(valence);
     for (int p = 0; p < 3; ++p) c[p] = s.cornerLimit(canonicalCorner(p, rotation), net);
     return c;
+  }
+  /// Limit position of triangle corner p. O(n).
+  Vec3d cornerLimitAt(int p, int valence, int rotation, const Vec3d* net) const {
+    if (isFeatureCode(valence)) return feature(valence).cornerLimit.apply(p, net);
+    return stencils(valence).cornerLimit(canonicalCorner(p, rotation), net);
   }
   /// Net of triangle child k into `out`; returns the child's code and rotation.
   ChildPatch childNet(int k, int valence, int rotation, const Vec3d* net, Vec3d* out) const {
@@ -773,6 +821,26 @@ class Run {
     for (int i = 0; i < m; ++i) x += w[i] * net[i];
     return x;
   }
+  /// The limit of the midpoint of side k is the limit of corner (k + 1) % 3 of triangle
+  /// child k: from the four child nets of a smooth patch (canonical order, `stride` apart)
+  /// that is three corner masks of at most n + 1 points, against 3 (n + 6) weights from the
+  /// patch's own net (midpoints). Also an exact limit point (the children's nets are one more
+  /// level of convex combinations: the same round-off argument, file comment). O(n).
+  SideMidpoints midpointsFromChildren(int valence, int rotation, const Vec3d* children, std::size_t stride) const {
+    SideMidpoints mid;
+    for (int k = 0; k < 3; ++k) {
+      const int c = canonicalChild(k, rotation);
+      const PatchStencils& childStencils = stencils(c == 0 ? valence : bounds::kRegularValence);
+      const Vec3d* childNetOf = children + static_cast<std::size_t>(c) * stride;
+      mid[k] = childStencils.cornerLimit(canonicalCorner((k + 1) % 3, rotation), childNetOf);
+    }
+    return mid;
+  }
+  /// The three side midpoints' limits, triangle order, from the patch's net. O(n).
+  SideMidpoints midpoints(int valence, int rotation, const Vec3d* net) const {
+    return {midpointLimit(0, valence, rotation, net), midpointLimit(1, valence, rotation, net),
+            midpointLimit(2, valence, rotation, net)};
+  }
   /// `tight`: see patchBound (pieces of a leaf at the level cap are kept whatever their bound).
   /// `knownChildBounds` (may be null): the four children's certified bounds, triangle
   /// order, when the caller has them (from lookaheadBound).
@@ -795,15 +863,18 @@ class Run {
   Index chunkBegin(Index c) const { return c * kRootsPerChunk; }
   Index chunkEnd(Index c) const { return std::min(state_.numFaces, (c + 1) * kRootsPerChunk); }
 
-  /// `known`: the patch's bound when the caller has it (from the parent's lookahead).
+  /// `tri`: the patch's corners as output. `known`: the patch's bound when the caller has it
+  /// (from the parent's lookahead).
   void errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rotation, const Vec3d* net,
-                 Scratch& scratch, std::size_t& leaves, const PatchBound* known = nullptr) const;
+                 const std::array<Vec3d, 3>& tri, Scratch& scratch, std::size_t& leaves,
+                 const PatchBound* known = nullptr) const;
   void errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) ;
   void mergeChunks(std::vector<detail::ChunkNodes>& chunks);
   void linkPass();
   void split(Index node);
   void balance();
-  void checkNode(Index node, int valence, int rotation, const Vec3d* net, Scratch& scratch, CheckOutput& out);
+  void checkNode(Index node, int valence, int rotation, const Vec3d* net, const std::array<Vec3d, 3>& tri,
+                 Scratch& scratch, CheckOutput& out);
   void checkChunk(Index chunk, Scratch& scratch, CheckOutput& out);
   std::size_t countTriangles(Index node) const;
   struct Emit {
@@ -814,12 +885,10 @@ class Run {
     bool unmet = false;
   };
   void emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit) const;
+  /// Writes the triangles of split node `node`'s subtree. `net`: the node's net, only when
+  /// normals are computed (positions are all known: State::vertexLimit, Forest::midpoint).
   void outputNode(Index node, int valence, int rotation, const Vec3d* net, const std::array<Index, 3>& ids,
                   const std::array<Vec2d, 3>& uv, Scratch& scratch, Emit& emit);
-  void outputChild(Index child, int k, int valence, int rotation, const Vec3d* parentNet,
-                   const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Scratch& scratch, Emit& emit);
-  void setMidpoint(Index id, const Vec3d& position, int k, int valence, int rotation, const Vec3d* net,
-                   Scratch& scratch);
 
   const AdaptiveRefiner::State& state_;
   const RefineOptions& options_;
@@ -842,31 +911,31 @@ class Run {
 };
 
 void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rotation, const Vec3d* net,
-                    Scratch& scratch, std::size_t& leaves, const PatchBound* known) const {
+                    const std::array<Vec3d, 3>& tri, Scratch& scratch, std::size_t& leaves,
+                    const PatchBound* known) const {
   const int level = nodes.level[local];
   PatchBound b = known != nullptr ? *known : patchBound(valence, net);
-  bool bad = !(b.norm <= options_.eps);
-  if (!bad && options_.criterion) bad = options_.criterion(b, corners(valence, rotation, net));
+  bool bad = exceeds(b, tri);
   // A smooth patch that fails is first bounded from its children (lookaheadBound); when it
-  // still fails, the children's nets and bounds are the ones the split needs.
+  // still fails, the children's nets and bounds and its midpoints are the ones the split needs.
   Vec3d* children = scratch.netAt(level + 1);
   std::array<PatchBound, 4> childBound{};
+  SideMidpoints mid;
   const bool lookahead = bad && lookahead_ > 0 && !isFeatureCode(valence) && withinReach(b, level) &&
                          !overBudget_.load(std::memory_order_relaxed);
   if (lookahead) {
-    const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
-    b = tightenByLookahead(valence, rotation, net, b, tri, level, children, scratch.stride, childBound);
+    b = tightenByLookahead(valence, rotation, net, b, tri, mid, level, children, scratch.stride, childBound);
     bad = exceeds(b, tri);
   }
   if (!bad || level >= levelCap_ || overBudget_.load(std::memory_order_relaxed)) {
     if (bad && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
-    nodes.leafBound[local] = b.norm;
+    nodes.enclosure[local] = b;
+    nodes.flags[local] |= detail::kEnclosureKnown;
     if (bad) nodes.flags[local] |= detail::kLeafUnmet;
     ++leaves;
     return;
   }
   leaves += 3;  // one leaf becomes four
-  const Index first = nodes.addChildren(local);
   // All four child nets at once (shared rows, bounds/patch.h childNets), then depth first.
   std::array<ChildPatch, 4> child{};
   std::array<const Vec3d*, 4> childNetOf{};
@@ -875,17 +944,23 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
       child[k] = childNet(k, valence, rotation, net, children + k * scratch.stride);
       childNetOf[k] = children + k * scratch.stride;
     }
+    for (int k = 0; k < 3; ++k)  // corner (k + 1) % 3 of child k, as in midpointsFromChildren
+      mid[k] = cornerLimitAt((k + 1) % 3, child[k].code, child[k].rotation, childNetOf[k]);
   } else {
-    if (!lookahead) stencils(valence).childNets(net, children, scratch.stride);
+    if (!lookahead) {
+      stencils(valence).childNets(net, children, scratch.stride);
+      mid = midpointsFromChildren(valence, rotation, children, scratch.stride);
+    }
     for (int k = 0; k < 4; ++k) {
       const int c = canonicalChild(k, rotation);
       child[k] = {c == 0 ? valence : bounds::kRegularValence, rotation};
       childNetOf[k] = children + static_cast<std::size_t>(c) * scratch.stride;
     }
   }
+  const Index first = nodes.addChildren(local, mid);
   for (int k = 0; k < 4; ++k) {
-    errorNode(nodes, first + static_cast<Index>(k), child[k].code, child[k].rotation, childNetOf[k], scratch, leaves,
-              lookahead ? &childBound[k] : nullptr);
+    errorNode(nodes, first + static_cast<Index>(k), child[k].code, child[k].rotation, childNetOf[k],
+              childCorners(k, tri, mid), scratch, leaves, lookahead ? &childBound[k] : nullptr);
   }
 }
 
@@ -895,19 +970,24 @@ void Run::errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) {
   std::size_t leaves = 0;
   for (Index f = begin; f < end; ++f) {
     const Index root = f - begin;
+    const Triangle& face = state_.topology.triangle(f);
+    const std::array<Vec3d, 3> tri{state_.vertexLimit[face[0]], state_.vertexLimit[face[1]],
+                                   state_.vertexLimit[face[2]]};
     if (state_.forced[f]) {
-      const Index first = nodes.addChildren(root);
+      const SideMidpoints& mid = state_.forcedMidpoints[f];
+      const Index first = nodes.addChildren(root, mid);
       for (Index k = 0; k < 4; ++k) {
         const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
         Vec3d* net = scratch.netAt(1);
         std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
-        errorNode(nodes, first + k, patch.valence, patch.rotation, net, scratch, leaves);
+        errorNode(nodes, first + k, patch.valence, patch.rotation, net, childCorners(static_cast<int>(k), tri, mid),
+                  scratch, leaves);
       }
     } else {
       const RootPatch& patch = state_.patches[state_.facePatch[f]];
       Vec3d* net = scratch.netAt(0);
       std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
-      errorNode(nodes, root, patch.valence, patch.rotation, net, scratch, leaves);
+      errorNode(nodes, root, patch.valence, patch.rotation, net, tri, scratch, leaves);
     }
     if (leafTotal_.fetch_add(leaves) + leaves > budget_) overBudget_ = true;
     leaves = 0;
@@ -931,14 +1011,17 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
   forest_.firstChild.reserve(capacity);
   forest_.level.reserve(capacity);
   forest_.flags.reserve(capacity);
-  forest_.leafBound.reserve(capacity);
+  forest_.enclosure.reserve(capacity);
+  forest_.midpoint.reserve(capacity / 4 + 1);
   forest_.link.reserve(3 * capacity);
   forest_.pieceSlot.reserve(capacity);
   forest_.parent.resize(total);
   forest_.firstChild.resize(total);
   forest_.level.resize(total);
   forest_.flags.resize(total);
-  forest_.leafBound.resize(total);
+  forest_.enclosure.resize(total);
+  forest_.midpoint.resize((total - numRoots) / 4);
+  forest_.numRoots = numRoots;
   forest_.link.assign(3 * static_cast<std::size_t>(total), kNoLink);
   forest_.pieceSlot.assign(total, kInvalidIndex);
   forChunks([&](Index c) {
@@ -953,8 +1036,10 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
       forest_.firstChild[g] = global(nodes.firstChild[i]);
       forest_.level[g] = nodes.level[i];
       forest_.flags[g] = nodes.flags[i];
-      forest_.leafBound[g] = nodes.leafBound[i];
+      forest_.enclosure[g] = nodes.enclosure[i];
     }
+    std::copy(nodes.midpoint.begin(), nodes.midpoint.end(),
+              forest_.midpoint.begin() + static_cast<std::ptrdiff_t>((base[c] - numRoots) / 4));
     chunks[c] = detail::ChunkNodes{};  // release memory early
   });
 }
@@ -1130,26 +1215,37 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
   return out;
 }
 
-void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, Scratch& scratch, CheckOutput& out) {
+void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, const std::array<Vec3d, 3>& tri,
+                    Scratch& scratch, CheckOutput& out) {
   std::uint8_t& flags = forest_.flags[node];
   flags = static_cast<std::uint8_t>(flags & ~detail::kSubtreeDirty);
   const int level = forest_.level[node];
   if (forest_.isLeaf(node)) {
     if (!(flags & detail::kLeafDirty)) return;
     flags = static_cast<std::uint8_t>(flags & ~(detail::kLeafDirty | detail::kLeafUnmet));
-    PatchBound b = patchBound(valence, net);
-    const std::array<Vec3d, 3> tri = corners(valence, rotation, net);
-    bool fails = exceeds(b, tri);
+    // The patch's bound is the error pass's (or an earlier check pass's) when the leaf is
+    // not new: the same net gives the same bound, so it is not recomputed.
+    PatchBound b;
+    bool fails;
     std::array<PatchBound, 4> childBound;  // when haveChildBounds: the children's, for the pieces
     bool haveChildBounds = false;
-    if (fails && lookahead_ > 0 && !isFeatureCode(valence) && withinReach(b, level)) {  // as in errorNode
-      b = tightenByLookahead(valence, rotation, net, b, tri, level, scratch.netAt(level + 1), scratch.stride,
-                             childBound);
-      haveChildBounds = true;
+    if (flags & detail::kEnclosureKnown) {
+      b = forest_.enclosure[node];
       fails = exceeds(b, tri);
+    } else {
+      b = patchBound(valence, net);
+      fails = exceeds(b, tri);
+      if (fails && lookahead_ > 0 && !isFeatureCode(valence) && withinReach(b, level)) {  // as in errorNode
+        SideMidpoints mid;
+        b = tightenByLookahead(valence, rotation, net, b, tri, mid, level, scratch.netAt(level + 1), scratch.stride,
+                               childBound);
+        haveChildBounds = true;
+        fails = exceeds(b, tri);
+      }
+      if (fails && level >= levelCap_ && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
+      forest_.enclosure[node] = b;
+      flags |= detail::kEnclosureKnown;
     }
-    if (fails && level >= levelCap_ && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
-    forest_.leafBound[node] = b.norm;
     bool pieceFail = false;
     // A leaf at the level cap stays a leaf even when it fails (the result is then marked
     // unmet), so it still needs its crack-free pieces for the output pass.
@@ -1172,19 +1268,29 @@ void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, Scr
     }
     return;
   }
+  // A node split by balancing or by an earlier check pass: its midpoints from its net
+  // (this subtree's own entry; chunks do not share it).
+  SideMidpoints& mid = forest_.midpoint[forest_.blockOf(node)];
+  if (!(flags & detail::kMidpointsKnown)) {
+    mid = midpoints(valence, rotation, net);
+    flags |= detail::kMidpointsKnown;
+  }
   const Index first = forest_.firstChild[node];
   Vec3d* childNetBuffer = scratch.netAt(level + 1);
   for (int k = 0; k < 4; ++k) {
     const Index child = first + static_cast<Index>(k);
     if (!(forest_.flags[child] & detail::kSubtreeDirty)) continue;
     const ChildPatch c = childNet(k, valence, rotation, net, childNetBuffer);
-    checkNode(child, c.code, c.rotation, childNetBuffer, scratch, out);
+    checkNode(child, c.code, c.rotation, childNetBuffer, childCorners(k, tri, mid), scratch, out);
   }
 }
 
 void Run::checkChunk(Index chunk, Scratch& scratch, CheckOutput& out) {
   for (Index f = chunkBegin(chunk); f < chunkEnd(chunk); ++f) {
     if (!(forest_.flags[f] & detail::kSubtreeDirty)) continue;
+    const Triangle& face = state_.topology.triangle(f);
+    const std::array<Vec3d, 3> tri{state_.vertexLimit[face[0]], state_.vertexLimit[face[1]],
+                                   state_.vertexLimit[face[2]]};
     if (state_.forced[f]) {
       forest_.flags[f] = static_cast<std::uint8_t>(forest_.flags[f] & ~detail::kSubtreeDirty);
       const Index first = forest_.firstChild[f];
@@ -1193,13 +1299,14 @@ void Run::checkChunk(Index chunk, Scratch& scratch, CheckOutput& out) {
         const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
         Vec3d* net = scratch.netAt(1);
         std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
-        checkNode(first + k, patch.valence, patch.rotation, net, scratch, out);
+        checkNode(first + k, patch.valence, patch.rotation, net,
+                  childCorners(static_cast<int>(k), tri, state_.forcedMidpoints[f]), scratch, out);
       }
     } else {
       const RootPatch& patch = state_.patches[state_.facePatch[f]];
       Vec3d* net = scratch.netAt(0);
       std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
-      checkNode(f, patch.valence, patch.rotation, net, scratch, out);
+      checkNode(f, patch.valence, patch.rotation, net, tri, scratch, out);
     }
   }
 }
@@ -1274,7 +1381,7 @@ void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array
     const std::size_t t = emit.cursor++;
     result.mesh.triangles[t] = ids;
     result.triangleLevel[t] = static_cast<std::uint8_t>(level + state_.sharpLevels);
-    result.triangleBound[t] = forest_.leafBound[node];
+    result.triangleBound[t] = forest_.enclosure[node].norm;
     if (options_.computeDomains) result.triangleDomain[t] = {face, uv};
     ++emit.whole;
     return;
@@ -1300,40 +1407,29 @@ void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array
   }
 }
 
-void Run::setMidpoint(Index id, const Vec3d& position, int k, int valence, int rotation, const Vec3d* net,
-                      Scratch& scratch) {
-  outPositions_[id] = position;
-  if (options_.computeNormals) {
-    // The midpoint of side k is corner (k + 1) % 3 of triangle child k.
-    const ChildPatch c = childNet(k, valence, rotation, net, scratch.extra.data());
-    outNormals_[id] = safeNormalize(cornerNormal((k + 1) % 3, c.code, c.rotation, scratch.extra.data()));
-  }
-}
-
-void Run::outputChild(Index child, int k, int valence, int rotation, const Vec3d* parentNet,
-                      const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Scratch& scratch,
-                      Emit& emit) {
-  if (forest_.isLeaf(child)) {
-    emitLeaf(child, ids, uv, emit);
-    return;
-  }
-  Vec3d* childNetBuffer = scratch.netAt(forest_.level[child]);
-  const ChildPatch c = childNet(k, valence, rotation, parentNet, childNetBuffer);
-  outputNode(child, c.code, c.rotation, childNetBuffer, ids, uv, scratch, emit);
-}
-
 void Run::outputNode(Index node, int valence, int rotation, const Vec3d* net, const std::array<Index, 3>& ids,
                      const std::array<Vec2d, 3>& uv, Scratch& scratch, Emit& emit) {
   const Index* mid = midId_.data() + 3 * static_cast<std::size_t>(node);
-  for (int k = 0; k < 3; ++k) {
-    if (owner_[3 * static_cast<std::size_t>(node) + k]) {
-      setMidpoint(mid[k], midpointLimit(k, valence, rotation, net), k, valence, rotation, net, scratch);
+  if (net != nullptr) {  // normals: at the midpoint of side k, corner (k + 1) % 3 of triangle child k
+    for (int k = 0; k < 3; ++k) {
+      if (!owner_[3 * static_cast<std::size_t>(node) + k]) continue;
+      const ChildPatch c = childNet(k, valence, rotation, net, scratch.extra.data());
+      outNormals_[mid[k]] = safeNormalize(cornerNormal((k + 1) % 3, c.code, c.rotation, scratch.extra.data()));
     }
   }
   const Index first = forest_.firstChild[node];
   for (int k = 0; k < 4; ++k) {
-    outputChild(first + static_cast<Index>(k), k, valence, rotation, net, childIds(k, ids, mid), childDomain(k, uv),
-                scratch, emit);
+    const Index child = first + static_cast<Index>(k);
+    const std::array<Index, 3> childVertices = childIds(k, ids, mid);
+    if (forest_.isLeaf(child)) {
+      emitLeaf(child, childVertices, childDomain(k, uv), emit);
+    } else if (net != nullptr) {
+      Vec3d* childNetBuffer = scratch.netAt(forest_.level[child]);
+      const ChildPatch c = childNet(k, valence, rotation, net, childNetBuffer);
+      outputNode(child, c.code, c.rotation, childNetBuffer, childVertices, childDomain(k, uv), scratch, emit);
+    } else {
+      outputNode(child, 0, 0, nullptr, childVertices, childDomain(k, uv), scratch, emit);
+    }
   }
 }
 
@@ -1341,16 +1437,22 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   const Index numNodes = forest_.size();
   // Vertex ids: input vertices keep theirs; each midpoint of a split node's side gets one,
   // allocated by the first (in index order) of the two same-level nodes sharing that side.
+  // Positions: the base vertices' limits, then the owner's stored midpoint per new vertex.
   midId_.assign(3 * static_cast<std::size_t>(numNodes), kInvalidIndex);
   owner_.assign(3 * static_cast<std::size_t>(numNodes), 0);
+  outPositions_.reserve(state_.vertexLimit.size() + numNodes);  // at most 3 per split node
+  outPositions_.assign(state_.vertexLimit.begin(), state_.vertexLimit.end());
   Index nextId = state_.numVertices;
   for (Index n = 0; n < numNodes; ++n) {
     if (forest_.isLeaf(n)) continue;
+    LOOPBOUND_CHECK(forest_.flags[n] & detail::kMidpointsKnown);
+    const SideMidpoints& position = forest_.midpoint[forest_.blockOf(n)];
     for (int k = 0; k < 3; ++k) {
       if (midId_[3 * n + k] != kInvalidIndex) continue;
       LOOPBOUND_CHECK(nextId != kInvalidIndex);
       midId_[3 * n + k] = nextId;
       owner_[3 * n + k] = 1;
+      outPositions_.push_back(position[k]);
       const Link l = forest_.link[3 * n + k];
       LOOPBOUND_CHECK(l != kNoLink);  // balanced: a split node has all same-level neighbours
       if (l == kBoundaryLink) {
@@ -1362,16 +1464,17 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
       ++nextId;
     }
   }
-  outPositions_.assign(nextId, Vec3d(0.0));
-  if (options_.computeNormals) outNormals_.assign(nextId, Vec3d(0.0));
-  for (Index v = 0; v < state_.numVertices; ++v) {
-    const auto [patch, corner] = state_.vertexSource[v];
-    const RootPatch& root = state_.patches[patch];
-    const Vec3d* rootNet = state_.nets.data() + root.netOffset;
-    // For smooth roots `corner` is canonical, for feature roots (rotation 0) the position.
-    const int position = (corner + root.rotation) % 3;
-    outPositions_[v] = corners(root.valence, root.rotation, rootNet)[position];
-    if (options_.computeNormals) outNormals_[v] = safeNormalize(cornerNormal(position, root.valence, root.rotation, rootNet));
+  LOOPBOUND_CHECK(outPositions_.size() == nextId);
+  if (options_.computeNormals) {
+    outNormals_.assign(nextId, Vec3d(0.0));
+    for (Index v = 0; v < state_.numVertices; ++v) {
+      const auto [patch, corner] = state_.vertexSource[v];
+      const RootPatch& root = state_.patches[patch];
+      // For smooth roots `corner` is canonical, for feature roots (rotation 0) the position.
+      const int position = (corner + root.rotation) % 3;
+      const Vec3d* rootNet = state_.nets.data() + root.netOffset;
+      outNormals_[v] = safeNormalize(cornerNormal(position, root.valence, root.rotation, rootNet));
+    }
   }
   // Triangle ranges per root, then all roots in parallel into their ranges.
   rootTriangleOffset_.assign(state_.numFaces + 1, 0);
@@ -1406,30 +1509,32 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
           const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
           const Vec3d* rootNet = state_.nets.data() + patch.netOffset;
           const int kk = static_cast<int>(k);
-          if (k < 3 && owner_[3 * static_cast<std::size_t>(f) + k]) {
+          if (k < 3 && options_.computeNormals && owner_[3 * static_cast<std::size_t>(f) + k]) {
             const int j = canonicalCorner((kk + 1) % 3, patch.rotation);
-            const PatchStencils& s = stencils(patch.valence);
-            outPositions_[mid[k]] = s.cornerLimit(j, rootNet);
-            if (options_.computeNormals) outNormals_[mid[k]] = safeNormalize(s.cornerNormal(j, rootNet));
+            outNormals_[mid[k]] = safeNormalize(stencils(patch.valence).cornerNormal(j, rootNet));
           }
           const Index child = first + k;
           const std::array<Index, 3> cids = childIds(kk, ids, mid);
           const std::array<Vec2d, 3> cuv = childDomain(kk, faceDomain);
           if (forest_.isLeaf(child)) {
             emitLeaf(child, cids, cuv, emit);
-          } else {
+          } else if (options_.computeNormals) {
             Vec3d* net = scratch.netAt(1);
             std::copy_n(rootNet, patch.numPoints, net);
             outputNode(child, patch.valence, patch.rotation, net, cids, cuv, scratch, emit);
+          } else {
+            outputNode(child, 0, 0, nullptr, cids, cuv, scratch, emit);
           }
         }
       } else if (forest_.isLeaf(f)) {
         emitLeaf(f, ids, faceDomain, emit);
-      } else {
+      } else if (options_.computeNormals) {
         const RootPatch& patch = state_.patches[state_.facePatch[f]];
         Vec3d* net = scratch.netAt(0);
         std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
         outputNode(f, patch.valence, patch.rotation, net, ids, faceDomain, scratch, emit);
+      } else {
+        outputNode(f, 0, 0, nullptr, ids, faceDomain, scratch, emit);
       }
       LOOPBOUND_CHECK(emit.cursor == rootTriangleOffset_[f + 1]);
       whole += emit.whole;

@@ -16,10 +16,12 @@
 // j and j+1 (j its side) are, in that order along the edge reversed.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <limits>
 #include <vector>
 
+#include "loopbound/bounds/estimator.h"
 #include "loopbound/core/expected.h"
 #include "loopbound/core/types.h"
 
@@ -43,14 +45,24 @@ enum NodeFlag : std::uint8_t {
   kLeafDirty = 1,      ///< leaf whose bound or crack-free pieces must be (re)checked
   kSubtreeDirty = 2,   ///< some leaf in this subtree is dirty
   kLeafUnmet = 4,      ///< leaf at the level cap that still exceeds eps or the criterion
+  kEnclosureKnown = 8, ///< leaf whose `enclosure` is its patch's certified bound
+  kMidpointsKnown = 16,///< split node whose three side midpoints are in `midpoint`
 };
 
+/// The limit points of the midpoints of a split node's three sides (side k from corner k to
+/// corner k + 1): the output vertices there and the corners of its children. Stored per
+/// block of four children (a node's block is (firstChild - numRoots) / 4, as children are
+/// allocated four at a time after the roots), so leaves cost nothing.
+using SideMidpoints = std::array<Vec3d, 3>;
+
 /// Nodes made by the error pass for one chunk of consecutive roots, before they are merged
-/// into the Forest: local indices, the chunk's roots first (local r = root begin + r).
+/// into the Forest: local indices, the chunk's roots first (local r = root begin + r);
+/// child blocks in creation order (block b holds nodes roots + 4 b .. + 3).
 struct ChunkNodes {
   std::vector<Index> parent, firstChild;
   std::vector<std::uint8_t> level, flags;
-  std::vector<double> leafBound;
+  std::vector<bounds::PatchBound> enclosure;  ///< per node, set for leaves (kEnclosureKnown)
+  std::vector<SideMidpoints> midpoint;        ///< per child block
 
   [[nodiscard]] Index size() const { return static_cast<Index>(parent.size()); }
   Index addNode(Index parentNode, int nodeLevel) {
@@ -59,20 +71,22 @@ struct ChunkNodes {
     firstChild.push_back(kInvalidIndex);
     level.push_back(static_cast<std::uint8_t>(nodeLevel));
     flags.push_back(0);
-    leafBound.push_back(std::numeric_limits<double>::infinity());
+    enclosure.emplace_back();
     return index;
   }
   /// The four children of n in one step per array (one capacity check each instead of
-  /// twenty push_backs); the same entries as four addNode calls.
-  Index addChildren(Index n) {
+  /// twenty push_backs), with n's side midpoints `mid`.
+  Index addChildren(Index n, const SideMidpoints& mid) {
     const auto childLevel = static_cast<std::uint8_t>(level[n] + 1);
     const Index first = size();
     parent.insert(parent.end(), 4, n);
     firstChild.insert(firstChild.end(), 4, kInvalidIndex);
     level.insert(level.end(), 4, childLevel);
     flags.insert(flags.end(), 4, std::uint8_t{0});
-    leafBound.insert(leafBound.end(), 4, std::numeric_limits<double>::infinity());
+    enclosure.resize(enclosure.size() + 4);
+    midpoint.push_back(mid);
     firstChild[n] = first;
+    flags[n] |= kMidpointsKnown;
     return first;
   }
 };
@@ -83,13 +97,19 @@ struct Forest {
   std::vector<std::uint8_t> level;
   std::vector<std::uint8_t> flags;
   std::vector<Link> link;  ///< 3 per node (same-level links, see above)
-  /// Leaves: the certified bound of the whole patch (with round-off slack), +inf unknown.
-  std::vector<double> leafBound;
+  /// Leaves with kEnclosureKnown: the certified bound of the whole patch (with round-off
+  /// slack), kept from the pass that computed it so later passes need not redo it.
+  std::vector<bounds::PatchBound> enclosure;
+  /// Per child block (blockOf): the split node's side midpoints (kMidpointsKnown).
+  std::vector<SideMidpoints> midpoint;
   /// Leaves with a finer neighbour: index of their certified pieces (Run::pieces_).
   std::vector<Index> pieceSlot;
+  Index numRoots = 0;
 
   [[nodiscard]] Index size() const { return static_cast<Index>(parent.size()); }
   [[nodiscard]] bool isLeaf(Index n) const { return firstChild[n] == kInvalidIndex; }
+  /// The child block of split node n (index into `midpoint`).
+  [[nodiscard]] std::size_t blockOf(Index n) const { return (firstChild[n] - numRoots) / 4; }
 
   /// Appends a node; returns its index. O(1) amortized.
   Index addNode(Index parentNode, int nodeLevel) {
@@ -100,18 +120,21 @@ struct Forest {
     level.push_back(static_cast<std::uint8_t>(nodeLevel));
     flags.push_back(0);
     link.insert(link.end(), {kNoLink, kNoLink, kNoLink});
-    leafBound.push_back(std::numeric_limits<double>::infinity());
+    enclosure.emplace_back();
     pieceSlot.push_back(kInvalidIndex);
     return index;
   }
 
-  /// Appends the four children of leaf n (links not set). Returns the first child.
+  /// Appends the four children of leaf n (links not set; midpoints not known yet: the
+  /// check pass computes them from n's net). Returns the first child.
   Index addChildren(Index n) {
     LOOPBOUND_CHECK(isLeaf(n));
     const int childLevel = level[n] + 1;
     const Index first = addNode(n, childLevel);
     for (int k = 1; k < 4; ++k) addNode(n, childLevel);
     firstChild[n] = first;
+    midpoint.emplace_back();
+    flags[n] = static_cast<std::uint8_t>(flags[n] & ~(kEnclosureKnown | kMidpointsKnown));
     return first;
   }
 
