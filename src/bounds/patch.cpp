@@ -9,6 +9,7 @@
 #include "loopbound/bounds/patch.h"
 
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <cstring>
 #include <map>
@@ -30,6 +31,106 @@ int findInRing(std::span<const Index> ring, Index v) {
   for (std::size_t k = 0; k < ring.size(); ++k)
     if (ring[k] == v) return static_cast<int>(k);
   return -1;
+}
+
+// ---------------------------------------------------------------------------------------
+// The regular patch (valence 6), specialized: most patches below level 1 are regular, and
+// their child nets are the refiner's largest single cost.
+
+/// One of the 18 distinct refined points of the four children of a regular patch:
+/// an edge point 3/8 (x_a + x_b) + 1/8 (x_c + x_d) (index = a, b, c, d) or the vertex point
+/// 5/8 x_j + 1/16 (the sum of its six ring points) (index = j, ring). Loop's interior masks
+/// for valence 6 (loop_rules.h); the constructor checks this table, point by point, against
+/// the symbolic refinement of the net.
+struct RegularPoint {
+  bool vertex;
+  std::array<std::uint8_t, 7> index;
+};
+/// In the first-appearance order of the four child nets (child 0's net is points 0..11).
+constexpr std::array<RegularPoint, 18> kRegularPoints{{
+    {true, {0, 1, 2, 8, 9, 10, 11}}, {false, {0, 1, 2, 11}}, {false, {0, 2, 1, 8}},
+    {false, {1, 11, 0, 3}},          {true, {1, 0, 2, 3, 4, 5, 11}}, {false, {1, 2, 0, 5}},
+    {true, {2, 0, 1, 5, 6, 7, 8}},   {false, {2, 8, 0, 7}}, {false, {0, 8, 2, 9}},
+    {false, {0, 9, 8, 10}},          {false, {0, 10, 9, 11}}, {false, {0, 11, 1, 10}},
+    {false, {1, 3, 4, 11}},          {false, {1, 4, 3, 5}}, {false, {1, 5, 2, 4}},
+    {false, {2, 5, 1, 6}},           {false, {2, 6, 5, 7}}, {false, {2, 7, 6, 8}},
+}};
+/// Canonical child c's net as indices into kRegularPoints.
+constexpr std::array<std::array<std::uint8_t, 12>, 4> kRegularChildPoint{{
+    {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11},
+    {1, 4, 5, 12, 13, 14, 15, 6, 2, 0, 11, 3},
+    {2, 5, 6, 4, 14, 15, 16, 17, 7, 8, 0, 1},
+    {5, 2, 1, 7, 8, 0, 11, 3, 4, 14, 15, 6},
+}};
+
+/// kRegularPoints[I] from the parent net x. A convex combination in a handful of
+/// roundings (the refiner's round-off argument, refine/adaptive.cpp, covers any order).
+template <std::size_t I>
+[[gnu::always_inline]] inline Vec3d regularPoint(const Vec3d* x) {
+  constexpr RegularPoint p = kRegularPoints[I];
+  constexpr auto i = p.index;
+  if constexpr (p.vertex) {
+    return 0.625 * x[i[0]] + 0.0625 * (((x[i[1]] + x[i[2]]) + (x[i[3]] + x[i[4]])) + (x[i[5]] + x[i[6]]));
+  } else {
+    return 0.375 * (x[i[0]] + x[i[1]]) + 0.125 * (x[i[2]] + x[i[3]]);
+  }
+}
+
+/// Child 0's net is points 0..11 in order: written in place; 12..17 to `extra`.
+template <std::size_t... I>
+[[gnu::always_inline]] inline void regularPoints(const Vec3d* x, Vec3d* child0, Vec3d* extra,
+                                                 std::index_sequence<I...>) {
+  auto store = [&]<std::size_t J>(std::integral_constant<std::size_t, J>) __attribute__((always_inline)) {
+    if constexpr (J < 12) child0[J] = regularPoint<J>(x);
+    else extra[J - 12] = regularPoint<J>(x);
+  };
+  (store(std::integral_constant<std::size_t, I>{}), ...);
+}
+
+/// Child C's net, each point computed (childNet): the same expressions as regularChildNets.
+template <std::size_t C, std::size_t... R>
+[[gnu::always_inline]] inline void regularChild(const Vec3d* x, Vec3d* out, std::index_sequence<R...>) {
+  ((out[R] = regularPoint<kRegularChildPoint[C][R]>(x)), ...);
+}
+
+/// The four child nets of a regular patch (childNets): 15 edge and 3 vertex points, then
+/// children 1..3 copied from them. About 280 operations instead of 18 dense 12-term rows.
+void regularChildNets(const Vec3d* x, Vec3d* out, std::size_t stride) {
+  std::array<Vec3d, 6> extra;
+  regularPoints(x, out, extra.data(), std::make_index_sequence<18>{});
+  for (std::size_t c = 1; c < 4; ++c) {
+    Vec3d* net = out + c * stride;
+    for (std::size_t r = 0; r < 12; ++r) {
+      const std::uint8_t i = kRegularChildPoint[c][r];
+      net[r] = i < 12 ? out[i] : extra[i - 12];
+    }
+  }
+}
+
+void regularChildNet(int c, const Vec3d* x, Vec3d* out) {
+  constexpr auto rows = std::make_index_sequence<12>{};
+  switch (c) {
+    case 0: regularChild<0>(x, out, rows); break;
+    case 1: regularChild<1>(x, out, rows); break;
+    case 2: regularChild<2>(x, out, rows); break;
+    default: regularChild<3>(x, out, rows); break;
+  }
+}
+
+/// Whether refined point `weights` (over the parent net) is exactly kRegularPoints[i].
+bool matchesRegularPoint(const std::vector<double>& weights, std::size_t i) {
+  const RegularPoint& p = kRegularPoints[i];
+  std::vector<double> expected(weights.size(), 0.0);
+  if (p.vertex) {
+    expected[p.index[0]] = 0.625;
+    for (int k = 1; k < 7; ++k) expected[p.index[k]] += 0.0625;
+  } else {
+    expected[p.index[0]] += 0.375;
+    expected[p.index[1]] += 0.375;
+    expected[p.index[2]] += 0.125;
+    expected[p.index[3]] += 0.125;
+  }
+  return weights == expected;
 }
 
 }  // namespace
@@ -378,6 +479,13 @@ PatchStencils::PatchStencils(int valence) : valence_(valence) {
     for (auto& index : data->sharedIndex) index.clear();
   }
 
+  if (n == kRegularValence) {  // the specialized path's tables are this refinement
+    LOOPBOUND_CHECK(distinct.size() == kRegularPoints.size());
+    for (std::size_t i = 0; i < distinct.size(); ++i) LOOPBOUND_CHECK(matchesRegularPoint(weights[distinct[i]], i));
+    for (int c = 0; c < 4; ++c)
+      LOOPBOUND_CHECK(std::equal(data->sharedIndex[c].begin(), data->sharedIndex[c].end(),
+                                 kRegularChildPoint[c].begin(), kRegularChildPoint[c].end()));
+  }
   // Corner rings and limit / tangent masks (loop_rules.h, as OpenSubdiv's Sdc).
   data->cornerRing[0] = parent.ring(0, 1);
   data->cornerRing[1] = parent.ring(1, 0);
@@ -490,6 +598,10 @@ template <int kBlocks, int kColumns>
 
 void PatchStencils::childNet(int c, const Vec3d* parent, Vec3d* out) const {
   LOOPBOUND_CHECK(c >= 0 && c < 4);
+  if (valence_ == kRegularValence) {
+    regularChildNet(c, parent, out);
+    return;
+  }
   if (const int blocks = data_->rowBlocks[c]; blocks != 0) {
     const int rows = static_cast<int>(data_->child[c].rowBegin.size()) - 1;
     applyDenseStencil(data_->dense[c].data(), blocks, numControlPoints(), rows, parent, out);
@@ -511,6 +623,10 @@ void PatchStencils::childNet(int c, const Vec3d* parent, Vec3d* out) const {
 }
 
 void PatchStencils::childNets(const Vec3d* parent, Vec3d* out, std::size_t stride) const {
+  if (valence_ == kRegularValence) {
+    regularChildNets(parent, out, stride);
+    return;
+  }
   if (data_->sharedGroups.empty()) {
     for (int c = 0; c < 4; ++c) childNet(c, parent, out + c * stride);
     return;

@@ -82,8 +82,10 @@ class PatchStencils {
 
   /// All four canonical children at once: child c into out + c * stride (stride >=
   /// max(numControlPoints(), 12)); results identical to four childNet calls. For n <= 10
-  /// the n + 12 distinct refined points are computed once (about 2.4x fewer operations
-  /// than four childNet calls at n = 6); otherwise it makes the four calls.
+  /// the n + 12 distinct refined points are computed once; otherwise it makes the four
+  /// calls. n = 6 (the regular patch, most patches below level 1) has its own straight-line
+  /// form from Loop's masks (15 four-point edge points and 3 seven-point vertex points,
+  /// then the copies), in childNet too.
   void childNets(const Vec3d* parent, Vec3d* out, std::size_t stride) const;
 
   /// Limit position of patch corner j (0, 1, 2 = v0, v1, v2) from the net. O(n).
