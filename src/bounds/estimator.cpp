@@ -176,19 +176,35 @@ template <bool kFma>
   else return c - a * b;
 }
 
-/// What the kernel reads per point, as a structure of arrays (numControlPoints doubles
-/// each; centre and radius are 0 for i < 3): every value is one broadcast load, never a
-/// vector load plus lane shuffles (which a 32-byte record per point invites).
+/// What the kernel reads per point, as a structure of arrays, each value stored four
+/// times (kLaneCopies doubles per point; centre and radius are 0 for i < 3): the kernel
+/// reads it as a whole register, which the multiply-adds take as a memory operand, instead
+/// of a separate broadcast per value (four fewer instructions per point; measured in
+/// bench_bounds), and never a vector load plus lane shuffles (which a 32-byte record per
+/// point invites).
+constexpr int kLaneCopies = 4;
 struct PointArrays {
   double* u;       ///< domain position v_i, first component
   double* v;       ///< second component
   double* center;  ///< [c_i - r_i, c_i + r_i] contains [min_i, max_i]
   double* radius;
-  /// The four arrays of m points in `storage` (4 m doubles).
+  /// The four arrays of m points in `storage` (4 kLaneCopies m doubles).
   static PointArrays in(double* storage, int m) {
-    return {storage, storage + m, storage + 2 * m, storage + 3 * m};
+    const int n = kLaneCopies * m;
+    return {storage, storage + n, storage + 2 * n, storage + 3 * n};
+  }
+  /// Stores x as point i's value (all copies) of `array`.
+  static void set(double* array, int i, double x) {
+    for (int lane = 0; lane < kLaneCopies; ++lane) array[kLaneCopies * i + lane] = x;
   }
 };
+
+/// Point i's value of a PointArrays array in all four lanes: one (unaligned) vector load.
+[[gnu::always_inline]] inline Lanes copies(const double* array, int i) {
+  Lanes x;
+  std::memcpy(&x, array + kLaneCopies * i, sizeof x);
+  return x;
+}
 
 /// Per-table data of the kernel (header comment): the point arrays, 2 D, 1 / v2, the planar
 /// enclosure in centre-radius form and the two coefficients of the rounding term.
@@ -209,7 +225,7 @@ struct TableConstants {
 
 constexpr std::size_t kPointDoubles = [] {
   std::size_t total = 0;
-  for (int v = kMinValence; v <= kMaxValence; ++v) total += 2 * 4 * static_cast<std::size_t>(v + 6);
+  for (int v = kMinValence; v <= kMaxValence; ++v) total += 2 * 4 * kLaneCopies * static_cast<std::size_t>(v + 6);
   return total;
 }();
 
@@ -224,7 +240,7 @@ void centerRadius(double a, double b, double& center, double& radius) {
   radius = std::max(subtractUp(hi, center), subtractUp(center, lo));
 }
 
-/// O(m); the point arrays go to `storage` (4 m doubles). Checks the layout the choice of l
+/// O(m); the point arrays go to `storage` (4 kLaneCopies m doubles). Checks the layout the choice of l
 /// relies on: v0 = (0, 0), v1 = (1, 0) exactly (tables.h).
 TableConstants computeTableConstants(const ValenceTable& table, double* storage) {
   const int m = table.numControlPoints;
@@ -241,13 +257,17 @@ TableConstants computeTableConstants(const ValenceTable& table, double* storage)
   constants.numControlPoints = m;
   double radiusSum = 0.0, domainExtent = 1.0;
   for (int i = 0; i < m; ++i) {
-    points.u[i] = du[i];
-    points.v[i] = dv[i];
-    points.center[i] = points.radius[i] = 0.0;
+    PointArrays::set(points.u, i, du[i]);
+    PointArrays::set(points.v, i, dv[i]);
+    PointArrays::set(points.center, i, 0.0);
+    PointArrays::set(points.radius, i, 0.0);
     if (i >= 2) domainExtent = std::max({domainExtent, std::fabs(du[i]), std::fabs(dv[i])});
     if (i < 3) continue;
-    centerRadius(table.deviationMin[i], table.deviationMax[i], points.center[i], points.radius[i]);
-    radiusSum = addUp(radiusSum, points.radius[i]);
+    double center = 0.0, radius = 0.0;
+    centerRadius(table.deviationMin[i], table.deviationMax[i], center, radius);
+    PointArrays::set(points.center, i, center);
+    PointArrays::set(points.radius, i, radius);
+    radiusSum = addUp(radiusSum, radius);
   }
   constants.twiceDomainExtent = 2.0 * domainExtent;
   constants.inverseV2 = 1.0 / dv[2];
@@ -277,7 +297,7 @@ TableConstants computeTableConstants(const ValenceTable& table, double* storage)
           address[p][v] = findValenceTable(p == 0 ? Parametrization::Exact : Parametrization::Uniform, v);
           TableConstants& constants = value[p][v];
           constants = computeTableConstants(*address[p][v], &points[offset]);
-          offset += 4 * static_cast<std::size_t>(constants.numControlPoints);
+          offset += 4 * kLaneCopies * static_cast<std::size_t>(constants.numControlPoints);
         }
     }
   };
@@ -339,7 +359,7 @@ template <int kPoints, bool kFma, class Net>
   const Lanes x0 = point.wide(0);
   const Lanes a1 = point.wide(1) - x0;
   const Lanes e2 = point.wide(2) - x0;
-  const Lanes a2 = mulSub<kFma>(e2, a1, broadcast<kFma>(&du[2])) *
+  const Lanes a2 = mulSub<kFma>(e2, a1, copies(du, 2)) *
                    broadcast<kFma>(&constants.inverseV2);  // any double a2 defines an exact l
 
   // The d_i loop, three points per step with separate accumulators (short dependency
@@ -350,10 +370,9 @@ template <int kPoints, bool kFma, class Net>
     // Lane 3 is never read at the end (only x, y, z are), so for all but the last point
     // the four consecutive doubles x_j, y_j, z_j, x_{j+1} are loaded at once.
     const Lanes e = (j + 1 < m ? point.wide(j) : point(j)) - x0;
-    const Lanes d = mulSub<kFma>(mulSub<kFma>(e, a1, broadcast<kFma>(&du[j])), a2,
-                                 broadcast<kFma>(&dv[j]));
-    center[k] = mulAdd<kFma>(center[k], d, broadcast<kFma>(&dc[j]));
-    radius[k] = mulAdd<kFma>(radius[k], lanesAbs(d), broadcast<kFma>(&dr[j]));
+    const Lanes d = mulSub<kFma>(mulSub<kFma>(e, a1, copies(du, j)), a2, copies(dv, j));
+    center[k] = mulAdd<kFma>(center[k], d, copies(dc, j));
+    radius[k] = mulAdd<kFma>(radius[k], lanesAbs(d), copies(dr, j));
   };
   int i = 3;
 #pragma GCC unroll 8
@@ -479,7 +498,7 @@ int cpuLevel() {
 }
 
 void signedEnclosureLocal(const ValenceTable& table, const double (*y)[3], double lo[3], double hi[3]) {
-  double scratch[4 * kMaxControlPoints];
+  double scratch[4 * kLaneCopies * kMaxControlPoints];
   const TableConstants* cached = cachedTableConstants(table);
   const TableConstants constants = cached != nullptr ? *cached : computeTableConstants(table, scratch);
   if (cpuLevel() >= 1)
@@ -544,7 +563,7 @@ bool frameBound(const ValenceTable& table, const Vec3d* net, PatchBound& bound) 
 /// A table that is not one of the generated ones: its constants per call (O(m)).
 [[gnu::noinline]] void signedBoundUncached(const ValenceTable& table, const Vec3d* net, bool paper,
                                            PatchBound& bound) {
-  double scratch[4 * kMaxControlPoints];
+  double scratch[4 * kLaneCopies * kMaxControlPoints];
   const TableConstants constants = computeTableConstants(table, scratch);
   signedBound(constants, net, paper, bound);
 }
