@@ -635,8 +635,22 @@ struct ChildPatch {
   int rotation;
 };
 
+/// A node's net on the current depth-first path of the check pass, computed only when
+/// asked for (Run::netOf): from its parent's (itself computed on demand) into `buffer`.
+/// Most leaves the check pass visits need none: their bound, corners and midpoints are
+/// stored.
+struct NetCursor {
+  const NetCursor* parent = nullptr;
+  int k = 0;  ///< triangle child index in the parent
+  int code = 0;
+  int rotation = 0;
+  mutable const Vec3d* net = nullptr;
+  Vec3d* buffer = nullptr;
+};
+
 /// What the check pass of one chunk found.
 struct CheckOutput {
+  std::vector<std::pair<Index, detail::LookaheadRecord>> lookahead;  ///< new leaves kept by a lookahead
   std::vector<Index> toSplit;
   std::vector<std::pair<Index, LeafPieces>> pieces;
   std::size_t pieceSplits = 0;
@@ -792,6 +806,28 @@ class Run {
     if (isFeatureCode(valence)) return feature(valence).cornerLimit.apply(p, net);
     return stencils(valence).cornerLimit(canonicalCorner(p, rotation), net);
   }
+  /// Code and rotation of triangle child k (what childNet returns), without the net. O(1).
+  ChildPatch childPatch(int k, int valence, int rotation) const {
+    if (isFeatureCode(valence)) {
+      const detail::FeatureChild& child = feature(valence).child[k];
+      return {child.code, child.rotation};
+    }
+    const int c = canonicalChild(k, rotation);
+    return {c == 0 ? valence : bounds::kRegularValence, rotation};
+  }
+  /// The cursor of triangle child k of the node at `parent` (at level `level`).
+  NetCursor childCursor(const NetCursor& parent, int k, int level, Scratch& scratch) const {
+    const ChildPatch c = childPatch(k, parent.code, parent.rotation);
+    return {&parent, k, c.code, c.rotation, nullptr, scratch.netAt(level)};
+  }
+  /// The cursor's net, computed (with its missing ancestors') on first use. O(n) per level.
+  const Vec3d* netOf(const NetCursor& c) const {
+    if (c.net == nullptr) {
+      childNet(c.k, c.parent->code, c.parent->rotation, netOf(*c.parent), c.buffer);
+      c.net = c.buffer;
+    }
+    return c.net;
+  }
   /// Net of triangle child k into `out`; returns the child's code and rotation.
   ChildPatch childNet(int k, int valence, int rotation, const Vec3d* net, Vec3d* out) const {
     if (isFeatureCode(valence)) {
@@ -841,12 +877,14 @@ class Run {
     return {midpointLimit(0, valence, rotation, net), midpointLimit(1, valence, rotation, net),
             midpointLimit(2, valence, rotation, net)};
   }
-  /// `tight`: see patchBound (pieces of a leaf at the level cap are kept whatever their bound).
-  /// `knownChildBounds` (may be null): the four children's certified bounds, triangle
-  /// order, when the caller has them (from lookaheadBound).
-  LeafPieces boundPieces(int valence, int rotation, const Vec3d* net, const PatchBound& bound,
-                         const std::array<Vec3d, 3>& tri, int finer, bool tight,
-                         const std::array<PatchBound, 4>* knownChildBounds = nullptr) const;
+  /// The crack-free pieces of leaf `node` (Fig. 6) and their certified bounds. `bound`: the
+  /// leaf's; `tri`: its corners as output; `finer`: the sides with a finer neighbour (whose
+  /// stored midpoints are the output vertices there). `tight`: see patchBound (pieces of a
+  /// leaf at the level cap are kept whatever their bound). The leaf's net (from `cursor`)
+  /// is computed only for feature patches and for a piece fallback without a lookahead
+  /// record.
+  LeafPieces boundPieces(Index node, const NetCursor& cursor, const PatchBound& bound,
+                         const std::array<Vec3d, 3>& tri, int finer, bool tight) const;
 
   template <class Body>
   void forChunks(const Body& body) {
@@ -873,9 +911,17 @@ class Run {
   void linkPass();
   void split(Index node);
   void balance();
-  void checkNode(Index node, int valence, int rotation, const Vec3d* net, const std::array<Vec3d, 3>& tri,
-                 Scratch& scratch, CheckOutput& out);
-  void checkChunk(Index chunk, Scratch& scratch, CheckOutput& out);
+  /// Check pass, first phase, over the dirty subtrees: bounds of new leaves and midpoints of
+  /// newly split nodes (from nets), so that the second phase finds every one stored.
+  void prepareNode(Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri, Scratch& scratch,
+                   CheckOutput& out);
+  /// Second phase: the dirty leaves' pieces; what fails goes to `out`.
+  void checkNode(Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri, Scratch& scratch,
+                 CheckOutput& out);
+  /// Runs `visit(node, cursor, tri)` on the chunk's dirty roots (for forced roots, on their
+  /// dirty children).
+  template <class Visit>
+  void forDirtyRoots(Index chunk, const Visit& visit);
   std::size_t countTriangles(Index node) const;
   struct Emit {
     RefineResult& result;
@@ -932,6 +978,7 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
     nodes.enclosure[local] = b;
     nodes.flags[local] |= detail::kEnclosureKnown;
     if (bad) nodes.flags[local] |= detail::kLeafUnmet;
+    if (lookahead) nodes.lookahead.push_back({local, detail::LookaheadRecord{childBound, mid}});
     ++leaves;
     return;
   }
@@ -1024,6 +1071,12 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
   forest_.numRoots = numRoots;
   forest_.link.assign(3 * static_cast<std::size_t>(total), kNoLink);
   forest_.pieceSlot.assign(total, kInvalidIndex);
+  forest_.lookaheadSlot.reserve(capacity);
+  forest_.lookaheadSlot.assign(total, kInvalidIndex);
+  std::vector<Index> lookaheadBase(numChunks_ + 1, 0);
+  for (Index c = 0; c < numChunks_; ++c)
+    lookaheadBase[c + 1] = lookaheadBase[c] + static_cast<Index>(chunks[c].lookahead.size());
+  forest_.lookahead.resize(lookaheadBase[numChunks_]);
   forChunks([&](Index c) {
     const detail::ChunkNodes& nodes = chunks[c];
     const Index begin = chunkBegin(c), roots = chunkEnd(c) - begin;
@@ -1040,6 +1093,11 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
     }
     std::copy(nodes.midpoint.begin(), nodes.midpoint.end(),
               forest_.midpoint.begin() + static_cast<std::ptrdiff_t>((base[c] - numRoots) / 4));
+    Index slot = lookaheadBase[c];
+    for (const auto& [local, record] : nodes.lookahead) {
+      forest_.lookaheadSlot[global(local)] = slot;
+      forest_.lookahead[slot++] = record;
+    }
     chunks[c] = detail::ChunkNodes{};  // release memory early
   });
 }
@@ -1089,10 +1147,13 @@ void Run::balance() {
   }
 }
 
-LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const PatchBound& bound,
-                            const std::array<Vec3d, 3>& tri, int finer, bool tight,
-                            const std::array<PatchBound, 4>* knownChildBounds) const {
+LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBound& bound,
+                            const std::array<Vec3d, 3>& tri, int finer, bool tight) const {
   LeafPieces out;
+  const int valence = cursor.code, rotation = cursor.rotation;
+  const Index lookaheadSlot = forest_.lookaheadSlot[node];
+  const detail::LookaheadRecord* record =
+      lookaheadSlot != kInvalidIndex ? &forest_.lookahead[lookaheadSlot] : nullptr;
   // Pieces are not whole patches (PAPER.md). On a piece Q with vertices w, T_Q - T is
   // affine in the parameters (T the patch's triangle through its limit corners), equal at
   // each vertex w to x(w) - T(w): zero at the patch corners and D_k = x(m_k) - (P_k +
@@ -1110,24 +1171,30 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
   // Fallback for a piece that fails the bound above: boundFromChildren, the same argument
   // on each child patch whose parameter triangle overlaps Q's, with the child's own
   // certified enclosure (a quarter-size patch, much tighter). Computed only on demand
-  // (four child nets and bounds).
+  // (four child nets and bounds), or from the leaf's lookahead record.
   std::array<PatchBound, 4> childBound{};
   bool haveChildren = false;
   auto childrenBound = [&](const Piece& q) {
     if (!haveChildren) {
-      std::array<Vec3d, 4 * bounds::kMaxControlPoints> childNetBuffer;
-      if (knownChildBounds != nullptr) {
-        childBound = *knownChildBounds;
-      } else if (isFeatureCode(valence)) {
-        for (int c = 0; c < 4; ++c) {
-          const ChildPatch child = childNet(c, valence, rotation, net, childNetBuffer.data());
-          childBound[c] = patchBound(child.code, childNetBuffer.data());
+      if (record != nullptr) {
+        childBound = record->childBound;
+        for (int k = 0; k < 3; ++k) {
+          if (!(finer & (1 << k))) position[3 + k] = record->mid[k];
         }
       } else {
-        smoothChildBounds(valence, rotation, net, childNetBuffer.data(), bounds::kMaxControlPoints, childBound);
-      }
-      for (int k = 0; k < 3; ++k) {
-        if (!(finer & (1 << k))) position[3 + k] = midpointLimit(k, valence, rotation, net);
+        const Vec3d* net = netOf(cursor);
+        std::array<Vec3d, 4 * bounds::kMaxControlPoints> childNetBuffer;
+        if (isFeatureCode(valence)) {
+          for (int c = 0; c < 4; ++c) {
+            const ChildPatch child = childNet(c, valence, rotation, net, childNetBuffer.data());
+            childBound[c] = patchBound(child.code, childNetBuffer.data());
+          }
+        } else {
+          smoothChildBounds(valence, rotation, net, childNetBuffer.data(), bounds::kMaxControlPoints, childBound);
+        }
+        for (int k = 0; k < 3; ++k) {
+          if (!(finer & (1 << k))) position[3 + k] = midpointLimit(k, valence, rotation, net);
+        }
       }
       haveChildren = true;
     }
@@ -1136,7 +1203,10 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
   for (int p = 0; p < 3; ++p) position[p] = tri[p];
   for (int k = 0; k < 3; ++k) {
     if (!(finer & (1 << k))) continue;
-    const Vec3d m = midpointLimit(k, valence, rotation, net);
+    // The output vertex there: the finer neighbour's stored midpoint of the shared side
+    // (the same limit point; it owns that vertex, Run::output).
+    const Link l = forest_.link[3 * node + static_cast<Index>(k)];
+    const Vec3d m = forest_.midpoint[forest_.blockOf(linkNode(l))][linkSide(l)];
     position[3 + k] = m;
     value[3 + k] = m - 0.5 * (tri[k] + tri[(k + 1) % 3]);
   }
@@ -1149,7 +1219,8 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
         target.domain[i] = 0.5 * Vec2d(kPieceParam[q[i]][0], kPieceParam[q[i]][1]);
         target.position[i] = position[q[i]];
       }
-      PatchBound b = detail::featureBound(state_.features, smooth_, valence, net, target, options_.eps, tight);
+      PatchBound b = detail::featureBound(state_.features, smooth_, valence, netOf(cursor), target, options_.eps,
+                                          tight);
       b.norm = addUp(b.norm, slack_);
       norm = b.norm;
       return exceeds(b, target.position);
@@ -1215,45 +1286,60 @@ LeafPieces Run::boundPieces(int valence, int rotation, const Vec3d* net, const P
   return out;
 }
 
-void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, const std::array<Vec3d, 3>& tri,
-                    Scratch& scratch, CheckOutput& out) {
+void Run::prepareNode(Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri, Scratch& scratch,
+                      CheckOutput& out) {
+  std::uint8_t& flags = forest_.flags[node];
+  const int level = forest_.level[node];
+  const int valence = cursor.code, rotation = cursor.rotation;
+  if (forest_.isLeaf(node)) {
+    if (!(flags & detail::kLeafDirty) || (flags & detail::kEnclosureKnown)) return;
+    // A new leaf (from balancing or a split of the last check pass): bounded as in errorNode.
+    const Vec3d* net = netOf(cursor);
+    PatchBound b = patchBound(valence, net);
+    if (exceeds(b, tri) && lookahead_ > 0 && !isFeatureCode(valence) && withinReach(b, level)) {
+      detail::LookaheadRecord record;
+      b = tightenByLookahead(valence, rotation, net, b, tri, record.mid, level, scratch.netAt(level + 1),
+                             scratch.stride, record.childBound);
+      if (!exceeds(b, tri)) out.lookahead.emplace_back(node, record);
+    }
+    if (exceeds(b, tri) && level >= levelCap_ && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
+    forest_.enclosure[node] = b;
+    flags |= detail::kEnclosureKnown;
+    return;
+  }
+  // A node split by balancing or by the last check pass: its midpoints from its net (this
+  // subtree's own entry; chunks do not share it).
+  SideMidpoints& mid = forest_.midpoint[forest_.blockOf(node)];
+  if (!(flags & detail::kMidpointsKnown)) {
+    mid = midpoints(valence, rotation, netOf(cursor));
+    flags |= detail::kMidpointsKnown;
+  }
+  const Index first = forest_.firstChild[node];
+  for (int k = 0; k < 4; ++k) {
+    const Index child = first + static_cast<Index>(k);
+    if (!(forest_.flags[child] & detail::kSubtreeDirty)) continue;
+    prepareNode(child, childCursor(cursor, k, level + 1, scratch), childCorners(k, tri, mid), scratch, out);
+  }
+}
+
+void Run::checkNode(Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri, Scratch& scratch,
+                    CheckOutput& out) {
   std::uint8_t& flags = forest_.flags[node];
   flags = static_cast<std::uint8_t>(flags & ~detail::kSubtreeDirty);
   const int level = forest_.level[node];
   if (forest_.isLeaf(node)) {
     if (!(flags & detail::kLeafDirty)) return;
     flags = static_cast<std::uint8_t>(flags & ~(detail::kLeafDirty | detail::kLeafUnmet));
-    // The patch's bound is the error pass's (or an earlier check pass's) when the leaf is
-    // not new: the same net gives the same bound, so it is not recomputed.
-    PatchBound b;
-    bool fails;
-    std::array<PatchBound, 4> childBound;  // when haveChildBounds: the children's, for the pieces
-    bool haveChildBounds = false;
-    if (flags & detail::kEnclosureKnown) {
-      b = forest_.enclosure[node];
-      fails = exceeds(b, tri);
-    } else {
-      b = patchBound(valence, net);
-      fails = exceeds(b, tri);
-      if (fails && lookahead_ > 0 && !isFeatureCode(valence) && withinReach(b, level)) {  // as in errorNode
-        SideMidpoints mid;
-        b = tightenByLookahead(valence, rotation, net, b, tri, mid, level, scratch.netAt(level + 1), scratch.stride,
-                               childBound);
-        haveChildBounds = true;
-        fails = exceeds(b, tri);
-      }
-      if (fails && level >= levelCap_ && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
-      forest_.enclosure[node] = b;
-      flags |= detail::kEnclosureKnown;
-    }
+    LOOPBOUND_CHECK(flags & detail::kEnclosureKnown);  // prepareNode
+    const PatchBound& b = forest_.enclosure[node];
+    bool fails = exceeds(b, tri);
     bool pieceFail = false;
     // A leaf at the level cap stays a leaf even when it fails (the result is then marked
     // unmet), so it still needs its crack-free pieces for the output pass.
     if (!fails || level >= levelCap_) {
       const int finer = forest_.finerSides(node);
       if (finer != 0) {
-        LeafPieces pieces = boundPieces(valence, rotation, net, b, tri, finer, level >= levelCap_,
-                                        haveChildBounds ? &childBound : nullptr);
+        LeafPieces pieces = boundPieces(node, cursor, b, tri, finer, level >= levelCap_);
         if (!fails) pieceFail = fails = pieces.fails;
         out.pieces.emplace_back(node, pieces);
       }
@@ -1268,45 +1354,37 @@ void Run::checkNode(Index node, int valence, int rotation, const Vec3d* net, con
     }
     return;
   }
-  // A node split by balancing or by an earlier check pass: its midpoints from its net
-  // (this subtree's own entry; chunks do not share it).
-  SideMidpoints& mid = forest_.midpoint[forest_.blockOf(node)];
-  if (!(flags & detail::kMidpointsKnown)) {
-    mid = midpoints(valence, rotation, net);
-    flags |= detail::kMidpointsKnown;
-  }
+  LOOPBOUND_CHECK(flags & detail::kMidpointsKnown);  // prepareNode
+  const SideMidpoints& mid = forest_.midpoint[forest_.blockOf(node)];
   const Index first = forest_.firstChild[node];
-  Vec3d* childNetBuffer = scratch.netAt(level + 1);
   for (int k = 0; k < 4; ++k) {
     const Index child = first + static_cast<Index>(k);
     if (!(forest_.flags[child] & detail::kSubtreeDirty)) continue;
-    const ChildPatch c = childNet(k, valence, rotation, net, childNetBuffer);
-    checkNode(child, c.code, c.rotation, childNetBuffer, childCorners(k, tri, mid), scratch, out);
+    checkNode(child, childCursor(cursor, k, level + 1, scratch), childCorners(k, tri, mid), scratch, out);
   }
 }
 
-void Run::checkChunk(Index chunk, Scratch& scratch, CheckOutput& out) {
+template <class Visit>
+void Run::forDirtyRoots(Index chunk, const Visit& visit) {
   for (Index f = chunkBegin(chunk); f < chunkEnd(chunk); ++f) {
     if (!(forest_.flags[f] & detail::kSubtreeDirty)) continue;
     const Triangle& face = state_.topology.triangle(f);
     const std::array<Vec3d, 3> tri{state_.vertexLimit[face[0]], state_.vertexLimit[face[1]],
                                    state_.vertexLimit[face[2]]};
     if (state_.forced[f]) {
-      forest_.flags[f] = static_cast<std::uint8_t>(forest_.flags[f] & ~detail::kSubtreeDirty);
       const Index first = forest_.firstChild[f];
       for (Index k = 0; k < 4; ++k) {
         if (!(forest_.flags[first + k] & detail::kSubtreeDirty)) continue;
         const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
-        Vec3d* net = scratch.netAt(1);
-        std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
-        checkNode(first + k, patch.valence, patch.rotation, net,
-                  childCorners(static_cast<int>(k), tri, state_.forcedMidpoints[f]), scratch, out);
+        const NetCursor cursor{nullptr, 0, patch.valence, patch.rotation, state_.nets.data() + patch.netOffset,
+                               nullptr};
+        visit(first + k, cursor, childCorners(static_cast<int>(k), tri, state_.forcedMidpoints[f]));
       }
     } else {
       const RootPatch& patch = state_.patches[state_.facePatch[f]];
-      Vec3d* net = scratch.netAt(0);
-      std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
-      checkNode(f, patch.valence, patch.rotation, net, tri, scratch, out);
+      const NetCursor cursor{nullptr, 0, patch.valence, patch.rotation, state_.nets.data() + patch.netOffset,
+                             nullptr};
+      visit(f, cursor, tri);
     }
   }
 }
@@ -1334,9 +1412,30 @@ bool Run::buildForest() {
   tbb::enumerable_thread_specific<Scratch> scratch([this] { return makeScratch(); });
   std::vector<CheckOutput> outputs(numChunks_);
   for (;;) {
+    // Two phases, each in parallel over chunks: the second reads the finer neighbours'
+    // midpoints, which the first may write (in other chunks).
     forChunks([&](Index c) {
       outputs[c] = CheckOutput{};
-      checkChunk(c, scratch.local(), outputs[c]);
+      Scratch& local = scratch.local();
+      forDirtyRoots(c, [&](Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri) {
+        prepareNode(node, cursor, tri, local, outputs[c]);
+      });
+    });
+    for (CheckOutput& out : outputs) {
+      for (auto& [node, record] : out.lookahead) {
+        forest_.lookaheadSlot[node] = static_cast<Index>(forest_.lookahead.size());
+        forest_.lookahead.push_back(record);
+      }
+    }
+    forChunks([&](Index c) {
+      Scratch& local = scratch.local();
+      forDirtyRoots(c, [&](Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri) {
+        checkNode(node, cursor, tri, local, outputs[c]);
+      });
+      // Forced roots are never leaves: their own flag is cleared here.
+      for (Index f = chunkBegin(c); f < chunkEnd(c); ++f) {
+        if (state_.forced[f]) forest_.flags[f] = static_cast<std::uint8_t>(forest_.flags[f] & ~detail::kSubtreeDirty);
+      }
     });
     std::size_t numSplits = 0;
     for (CheckOutput& out : outputs) {

@@ -19,6 +19,7 @@
 #include <array>
 #include <cstdint>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "loopbound/bounds/estimator.h"
@@ -55,6 +56,14 @@ enum NodeFlag : std::uint8_t {
 /// allocated four at a time after the roots), so leaves cost nothing.
 using SideMidpoints = std::array<Vec3d, 3>;
 
+/// What a lookahead (Run::lookaheadBound) found for a patch that it kept as a leaf: its
+/// four children's certified bounds (triangle order) and its side midpoints. The crack-free
+/// pieces' fallback needs exactly these, so a leaf with a record needs no net there.
+struct LookaheadRecord {
+  std::array<bounds::PatchBound, 4> childBound;
+  SideMidpoints mid;
+};
+
 /// Nodes made by the error pass for one chunk of consecutive roots, before they are merged
 /// into the Forest: local indices, the chunk's roots first (local r = root begin + r);
 /// child blocks in creation order (block b holds nodes roots + 4 b .. + 3).
@@ -63,6 +72,7 @@ struct ChunkNodes {
   std::vector<std::uint8_t> level, flags;
   std::vector<bounds::PatchBound> enclosure;  ///< per node, set for leaves (kEnclosureKnown)
   std::vector<SideMidpoints> midpoint;        ///< per child block
+  std::vector<std::pair<Index, LookaheadRecord>> lookahead;  ///< leaves kept by a lookahead
 
   [[nodiscard]] Index size() const { return static_cast<Index>(parent.size()); }
   Index addNode(Index parentNode, int nodeLevel) {
@@ -104,6 +114,9 @@ struct Forest {
   std::vector<SideMidpoints> midpoint;
   /// Leaves with a finer neighbour: index of their certified pieces (Run::pieces_).
   std::vector<Index> pieceSlot;
+  /// Leaves kept by a lookahead: index into `lookahead`, else kInvalidIndex.
+  std::vector<Index> lookaheadSlot;
+  std::vector<LookaheadRecord> lookahead;
   Index numRoots = 0;
 
   [[nodiscard]] Index size() const { return static_cast<Index>(parent.size()); }
@@ -122,6 +135,7 @@ struct Forest {
     link.insert(link.end(), {kNoLink, kNoLink, kNoLink});
     enclosure.emplace_back();
     pieceSlot.push_back(kInvalidIndex);
+    lookaheadSlot.push_back(kInvalidIndex);
     return index;
   }
 
@@ -133,6 +147,7 @@ struct Forest {
     const Index first = addNode(n, childLevel);
     for (int k = 1; k < 4; ++k) addNode(n, childLevel);
     firstChild[n] = first;
+    LOOPBOUND_CHECK(midpoint.size() == (first - numRoots) / 4);
     midpoint.emplace_back();
     flags[n] = static_cast<std::uint8_t>(flags[n] & ~(kEnclosureKnown | kMidpointsKnown));
     return first;
