@@ -1520,14 +1520,15 @@ void Run::outputNode(Index node, int valence, int rotation, const Vec3d* net, co
   for (int k = 0; k < 4; ++k) {
     const Index child = first + static_cast<Index>(k);
     const std::array<Index, 3> childVertices = childIds(k, ids, mid);
+    const std::array<Vec2d, 3> childUv = options_.computeDomains ? childDomain(k, uv) : uv;  // else unused
     if (forest_.isLeaf(child)) {
-      emitLeaf(child, childVertices, childDomain(k, uv), emit);
+      emitLeaf(child, childVertices, childUv, emit);
     } else if (net != nullptr) {
       Vec3d* childNetBuffer = scratch.netAt(forest_.level[child]);
       const ChildPatch c = childNet(k, valence, rotation, net, childNetBuffer);
-      outputNode(child, c.code, c.rotation, childNetBuffer, childVertices, childDomain(k, uv), scratch, emit);
+      outputNode(child, c.code, c.rotation, childNetBuffer, childVertices, childUv, scratch, emit);
     } else {
-      outputNode(child, 0, 0, nullptr, childVertices, childDomain(k, uv), scratch, emit);
+      outputNode(child, 0, 0, nullptr, childVertices, childUv, scratch, emit);
     }
   }
 }
