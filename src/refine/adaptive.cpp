@@ -922,7 +922,8 @@ class Run {
   /// dirty children).
   template <class Visit>
   void forDirtyRoots(Index chunk, const Visit& visit);
-  std::size_t countTriangles(Index node) const;
+  /// Triangles per root, from one backward sweep over the nodes. O(nodes).
+  void countTriangles();
   struct Emit {
     RefineResult& result;
     std::size_t cursor;
@@ -1460,14 +1461,20 @@ bool Run::buildForest() {
   return true;
 }
 
-std::size_t Run::countTriangles(Index node) const {
-  if (forest_.isLeaf(node)) {
-    if (forest_.finerSides(node) == 0) return 1;
-    return static_cast<std::size_t>(pieces_[forest_.pieceSlot[node]].count);
+void Run::countTriangles() {
+  // Children have larger indices than their parents (roots first, then blocks of four in
+  // creation order), so one sweep from the back sums every subtree.
+  std::vector<std::uint32_t> count(forest_.size());
+  for (Index n = forest_.size(); n-- > 0;) {
+    if (forest_.isLeaf(n)) {
+      count[n] = forest_.finerSides(n) == 0 ? 1 : static_cast<std::uint32_t>(pieces_[forest_.pieceSlot[n]].count);
+    } else {
+      const Index c = forest_.firstChild[n];
+      count[n] = count[c] + count[c + 1] + count[c + 2] + count[c + 3];
+    }
   }
-  std::size_t sum = 0;
-  for (Index k = 0; k < 4; ++k) sum += countTriangles(forest_.firstChild[node] + k);
-  return sum;
+  rootTriangleOffset_.assign(state_.numFaces + 1, 0);
+  for (Index f = 0; f < state_.numFaces; ++f) rootTriangleOffset_[f + 1] = rootTriangleOffset_[f] + count[f];
 }
 
 void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit) const {
@@ -1577,11 +1584,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
     }
   }
   // Triangle ranges per root, then all roots in parallel into their ranges.
-  rootTriangleOffset_.assign(state_.numFaces + 1, 0);
-  forChunks([&](Index c) {
-    for (Index f = chunkBegin(c); f < chunkEnd(c); ++f) rootTriangleOffset_[f + 1] = countTriangles(f);
-  });
-  for (Index f = 0; f < state_.numFaces; ++f) rootTriangleOffset_[f + 1] += rootTriangleOffset_[f];
+  countTriangles();
   const std::size_t numTriangles = rootTriangleOffset_[state_.numFaces];
   result.mesh.triangles.resize(numTriangles);
   result.triangleLevel.resize(numTriangles);
