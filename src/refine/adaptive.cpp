@@ -149,6 +149,28 @@ constexpr std::array<std::uint8_t, 216> kChildOverlapMask = [] {
   return mask;
 }();
 
+/// Barycentric coordinates of each vertex code w with respect to the piece with codes
+/// (a, b, c): kPieceWeight[36 a + 6 b + c][w] (zero for degenerate code triples). Small
+/// integers over a doubled area of 1, 2 or 4, so the doubles are exact: the same values
+/// boundFromChildren would compute, at compile time.
+constexpr std::array<std::array<std::array<double, 3>, 6>, 216> kPieceWeight = [] {
+  std::array<std::array<std::array<double, 3>, 6>, 216> weight{};
+  for (int a = 0; a < 6; ++a)
+    for (int b = 0; b < 6; ++b)
+      for (int c = 0; c < 6; ++c) {
+        const auto &p0 = kPieceParam[a], &p1 = kPieceParam[b], &p2 = kPieceParam[c];
+        const int area = doubledArea(p0, p1, p2);
+        if (area == 0) continue;
+        for (int w = 0; w < 6; ++w) {
+          const auto& x = kPieceParam[w];
+          weight[36 * a + 6 * b + c][w] = {double(doubledArea(x, p1, p2)) / area,
+                                           double(doubledArea(p0, x, p2)) / area,
+                                           double(doubledArea(p0, p1, x)) / area};
+        }
+      }
+  return weight;
+}();
+
 /// Accumulates one child's contribution to boundFromChildren: child c's certified
 /// enclosure of x - T_c shifted by the hull of `shift` (T_Q(w) - x(w) at c's corners w)
 /// into the per-coordinate union `out` and the norm `worst`. O(1).
@@ -190,23 +212,21 @@ PatchBound emptyUnion() {
 /// O(1): 4 children x 3 corners.
 PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const std::array<Vec3d, 6>& position,
                              const Piece& q, double slack) {
-  const auto& p0 = kPieceParam[q[0]];
-  const auto& p1 = kPieceParam[q[1]];
-  const auto& p2 = kPieceParam[q[2]];
-  const double area = doubledArea(p0, p1, p2);
+  const std::size_t key = 36 * std::size_t{q[0]} + 6 * std::size_t{q[1]} + q[2];
+  const auto& weight = kPieceWeight[key];
+  // T_Q(w) - x(w) per vertex code: each child corner is one of the six.
+  std::array<Vec3d, 6> shiftOf;
+  for (int w = 0; w < 6; ++w) {
+    shiftOf[w] = weight[w][0] * position[q[0]] + weight[w][1] * position[q[1]] + weight[w][2] * position[q[2]] -
+                 position[w];
+  }
   PatchBound out = emptyUnion();
   double worst = 0.0;
-  const unsigned overlapping = kChildOverlapMask[36 * q[0] + 6 * q[1] + q[2]];
+  const unsigned overlapping = kChildOverlapMask[key];
   for (int c = 0; c < 4; ++c) {
     if (!(overlapping & (1u << c))) continue;
-    std::array<Vec3d, 3> shift;
-    for (int i = 0; i < 3; ++i) {
-      const auto& w = kPieceParam[kChildPiece[c][i]];
-      const double b0 = doubledArea(w, p1, p2) / area, b1 = doubledArea(p0, w, p2) / area,
-                   b2 = doubledArea(p0, p1, w) / area;
-      shift[i] = b0 * position[q[0]] + b1 * position[q[1]] + b2 * position[q[2]] - position[kChildPiece[c][i]];
-    }
-    addChildContribution(childBound[c], shift, slack, out, worst);
+    const Piece& w = kChildPiece[c];
+    addChildContribution(childBound[c], {shiftOf[w[0]], shiftOf[w[1]], shiftOf[w[2]]}, slack, out, worst);
   }
   out.norm = std::isnan(worst) ? std::numeric_limits<double>::infinity() : worst;
   return out;
