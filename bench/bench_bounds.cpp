@@ -84,6 +84,31 @@ BENCHMARK_TEMPLATE(BM_BoundPatch, Estimator::Signed)->Arg(6)->Arg(3)->Arg(5)->Ar
 BENCHMARK_TEMPLATE(BM_BoundPatch, Estimator::Paper)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
 BENCHMARK_TEMPLATE(BM_BoundPatch, Estimator::SignedFrame)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
 
+/// The refiner's path: the four children of a patch bounded in one call (boundPatches4;
+/// items = bounds), on the same batch as BM_BoundPatch.
+template <Estimator kEstimator>
+void BM_BoundFourChildren(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const ValenceTable* table = tableOrSkip(state, Parametrization::Exact, n);
+  if (table == nullptr) return;
+  int stride = 0;
+  const std::vector<Vec3d> nets = makeNets(n, stride);
+  const ValenceTable* tables[4] = {table, table, table, table};
+  double sink = 0.0;
+  for (auto _ : state) {
+    for (int b = 0; b < kBatch; b += 4) {
+      const Vec3d* four[4];
+      for (int k = 0; k < 4; ++k) four[k] = &nets[static_cast<std::size_t>(b + k) * stride];
+      PatchBound bound[4];
+      boundPatches4(tables, four, kEstimator, bound);
+      sink += bound[0].norm + bound[1].norm + bound[2].norm + bound[3].norm;
+    }
+    benchmark::DoNotOptimize(sink);
+  }
+  state.SetItemsProcessed(state.iterations() * kBatch);
+}
+BENCHMARK_TEMPLATE(BM_BoundFourChildren, Estimator::Signed)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
+
 /// All four children of a patch: items = child nets.
 void BM_ChildNets(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
@@ -102,6 +127,26 @@ void BM_ChildNets(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * kBatch * 4);
 }
 BENCHMARK(BM_ChildNets)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
+
+/// The four child nets in one call (childNets, the refiner's path: shared rows, and the
+/// straight-line form for n = 6): items = child nets.
+void BM_ChildNetsAtOnce(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const PatchStencils& stencils = PatchStencils::forValence(n);
+  int stride = 0;
+  const std::vector<Vec3d> nets = makeNets(n, stride);
+  const std::size_t childStride = static_cast<std::size_t>(std::max(n + 6, kRegularControlPoints));
+  std::vector<Vec3d> out(4 * childStride);
+  for (auto _ : state) {
+    for (int b = 0; b < kBatch; ++b) {
+      stencils.childNets(&nets[static_cast<std::size_t>(b) * stride], out.data(), childStride);
+      benchmark::DoNotOptimize(out.data());
+    }
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * kBatch * 4);
+}
+BENCHMARK(BM_ChildNetsAtOnce)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
 
 /// The comparison measures: the certified box bound and the v-error (not a bound).
 void BM_BoxBound(benchmark::State& state) {

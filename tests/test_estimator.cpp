@@ -213,6 +213,40 @@ TEST(Estimator, SignedIsInsidePaper) {
   }
 }
 
+TEST(Estimator, FourAtOnceEqualFourCalls) {
+  // boundPatches4 (the refiner's path for the four children of a patch) must give bit for
+  // bit what boundPatch gives, for the generated tables of every valence (mixed in one
+  // call, as child 0 of an extraordinary patch has valence n and the others 6), both
+  // layouts and every estimator, and for a table that is not a generated one.
+  std::mt19937 rng(21);
+  const SyntheticTable synthetic(5, true);
+  for (const Parametrization param : {Parametrization::Exact, Parametrization::Uniform}) {
+    for (int n = kMinValence; n <= kMaxValence; ++n) {
+      for (const Estimator estimator : {Estimator::Signed, Estimator::Paper, Estimator::SignedFrame}) {
+        const ValenceTable* table[4] = {findValenceTable(param, n), findValenceTable(param, 6),
+                                        n % 7 == 0 ? &synthetic.table : findValenceTable(param, 6),
+                                        findValenceTable(param, n)};
+        std::vector<Vec3d> nets[4];
+        const Vec3d* net[4];
+        for (int k = 0; k < 4; ++k) {
+          nets[k] = randomNet(table[k]->numControlPoints, rng, 0.01 + 0.1 * k);
+          net[k] = nets[k].data();
+        }
+        PatchBound together[4];
+        boundPatches4(table, net, estimator, together);
+        for (int k = 0; k < 4; ++k) {
+          const PatchBound single = boundPatch(*table[k], net[k], estimator);
+          ASSERT_EQ(together[k].norm, single.norm) << "valence " << n << " net " << k;
+          for (int c = 0; c < 3; ++c) {
+            ASSERT_EQ(together[k].component[c].lo, single.component[c].lo);
+            ASSERT_EQ(together[k].component[c].hi, single.component[c].hi);
+          }
+        }
+      }
+    }
+  }
+}
+
 TEST(Estimator, DegenerateAndNonFiniteNetsGiveNoNaN) {
   for (const int n : {3, 6, 12}) {
     const SyntheticTable synthetic(n, true);

@@ -454,6 +454,18 @@ void signedBoundPortable(const TableConstants& constants, const Vec3d* net, bool
                          PatchBound& bound) {
   signedBoundImpl<false>(constants, net, paper, bound);
 }
+/// Four nets: the same code four times in one frame (boundPatches4). (Interleaving the
+/// operations of two nets point by point, for n = 6, measured no faster on the 2-core VM,
+/// within its noise of about 30%.)
+[[gnu::target("avx2,fma"), gnu::flatten]] void signedBound4Fma(const TableConstants* const constants[4],
+                                                              const Vec3d* const net[4], bool paper,
+                                                              PatchBound out[4]) {
+  for (int k = 0; k < 4; ++k) signedBoundImpl<true>(*constants[k], net[k], paper, out[k]);
+}
+void signedBound4Portable(const TableConstants* const constants[4], const Vec3d* const net[4], bool paper,
+                          PatchBound out[4]) {
+  for (int k = 0; k < 4; ++k) signedBoundImpl<false>(*constants[k], net[k], paper, out[k]);
+}
 
 [[gnu::target("avx2,fma"), gnu::flatten]] void signedEnclosureLocalFma(const TableConstants& constants,
                                                                       const double (*y)[3],
@@ -580,6 +592,22 @@ PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator est
   else
     signedBound(*cached, net, paper, bound);
   return bound;
+}
+
+void boundPatches4(const ValenceTable* const table[4], const Vec3d* const net[4], Estimator estimator,
+                   PatchBound out[4]) {
+  const TableConstants* constants[4];
+  bool cached = estimator != Estimator::SignedFrame;  // the frame estimator: one by one
+  for (int k = 0; k < 4 && cached; ++k) cached = (constants[k] = cachedTableConstants(*table[k])) != nullptr;
+  if (!cached) [[unlikely]] {
+    for (int k = 0; k < 4; ++k) out[k] = boundPatch(*table[k], net[k], estimator);
+    return;
+  }
+  const bool paper = estimator == Estimator::Paper;
+  if (cpuLevel() >= 1)
+    signedBound4Fma(constants, net, paper, out);
+  else
+    signedBound4Portable(constants, net, paper, out);
 }
 
 double vertexError(int valence, const Vec3d* net) {

@@ -756,11 +756,15 @@ class Run {
   void smoothChildBounds(int valence, int rotation, const Vec3d* net, Vec3d* children, std::size_t stride,
                          std::array<PatchBound, 4>& childBound) const {
     stencils(valence).childNets(net, children, stride);
+    const ValenceTable* childTable[4];
+    const Vec3d* childNetOf[4];
     for (int k = 0; k < 4; ++k) {
       const int c = canonicalChild(k, rotation);
-      const Vec3d* childNetOf = children + static_cast<std::size_t>(c) * stride;
-      childBound[k] = patchBound(c == 0 ? valence : bounds::kRegularValence, childNetOf);
+      childTable[k] = &table(c == 0 ? valence : bounds::kRegularValence);
+      childNetOf[k] = children + static_cast<std::size_t>(c) * stride;
     }
+    bounds::boundPatches4(childTable, childNetOf, options_.estimator, childBound.data());
+    for (PatchBound& b : childBound) b.norm = addUp(b.norm, slack_);  // as patchBound
   }
   /// Lookahead (RefineOptions::lookahead) for a smooth patch whose `direct` bound fails
   /// (`tri` its corners as output; its side midpoints go to `mid`):

@@ -48,6 +48,13 @@ struct PatchBound {
 PatchBound boundPatch(const ValenceTable& table, const Vec3d* net,
                       Estimator estimator = Estimator::Signed);
 
+/// Four boundPatch calls in one: out[k] = boundPatch(*table[k], net[k], estimator), bit for
+/// bit. For the four children of a patch (the refiner bounds them together): one dispatch
+/// and one function frame for the four (in the refiner about 60 fewer instructions per
+/// bound; bench_bounds BM_BoundFourChildren).
+void boundPatches4(const ValenceTable* const table[4], const Vec3d* const net[4], Estimator estimator,
+                   PatchBound out[4]);
+
 // ---- Comparison measures (paper Table 1 / Fig. 2; issue 3) --------------------------------
 
 /// NOT a guarantee: the "v-error", the largest distance between a corner control vertex and
