@@ -163,6 +163,38 @@ TEST(Refine, ScaledPositionsGiveSameTopology) {
   }
 }
 
+TEST(Refine, NewPositionsGiveWhatAFreshBuildGives) {
+  // Build once, refine many: after setPositions, every cache the refiner keeps of the
+  // control points (root nets, the base vertices' limits, the forced faces' midpoints, the
+  // sharp steps) must be the new one. The icosahedron's faces all have three extraordinary
+  // corners (forced); cube_semisharp is open with semi-sharp creases; normals go through
+  // the nets.
+  for (const char* name : {"icosahedron.obj", "open/cube_semisharp.obj", "valence_7.obj"}) {
+    SCOPED_TRACE(name);
+    const TriangleMesh input = loadMesh(kData / name);
+    TriangleMesh moved = input;
+    for (std::size_t v = 0; v < moved.positions.size(); ++v) {
+      const double t = static_cast<double>(v);
+      moved.positions[v] += Vec3d(0.03 * std::cos(1.7 * t), -0.02 * std::sin(t), 0.04 * std::sin(0.3 * t));
+    }
+    Expected<AdaptiveRefiner> reused = AdaptiveRefiner::build(input);
+    Expected<AdaptiveRefiner> fresh = AdaptiveRefiner::build(moved);
+    ASSERT_TRUE(reused.ok() && fresh.ok());
+    RefineOptions options;
+    options.eps = 0.002 * fresh->boundingBoxDiagonal();
+    options.computeNormals = true;
+    (void)reused->refine(options);  // a refine with the old positions first
+    ASSERT_TRUE(reused->setPositions(moved.positions).ok());
+    const RefineResult a = reused->refine(options);
+    const RefineResult b = fresh->refine(options);
+    EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
+    EXPECT_EQ(a.mesh.positions, b.mesh.positions);
+    EXPECT_EQ(a.mesh.normals, b.mesh.normals);
+    EXPECT_EQ(a.triangleBound, b.triangleBound);
+    EXPECT_GT(a.mesh.triangles.size(), input.triangles.size());
+  }
+}
+
 TEST(Refine, SmallerEpsGivesNoFewerTriangles) {
   for (const char* name : {"valence_5.obj", "pole_32.obj", "demo.obj"}) {
     SCOPED_TRACE(name);
