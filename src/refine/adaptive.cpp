@@ -108,6 +108,8 @@ struct LeafPieces {
 constexpr std::array<std::array<int, 2>, 6> kPieceParam{{{0, 0}, {2, 0}, {0, 2}, {1, 0}, {1, 1}, {0, 1}}};
 /// The four children of a patch as pieces, triangle order (child k < 3 at corner k).
 constexpr std::array<Piece, 4> kChildPiece{{{0, 3, 5}, {3, 1, 4}, {5, 4, 2}, {4, 5, 3}}};
+/// The whole patch as a piece (lookahead bounds it from its children like any piece).
+constexpr Piece kWholePiece{0, 1, 2};
 
 /// Twice the signed area of the parameter triangle a, b, c (exact integers).
 constexpr int doubledArea(const std::array<int, 2>& a, const std::array<int, 2>& b, const std::array<int, 2>& c) {
@@ -232,23 +234,6 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
   return out;
 }
 
-/// boundFromChildren for Q = the whole patch, without the general piece geometry: T_Q(w) -
-/// x(w) is 0 at the patch corners and s_k = (P_k + P_{k+1}) / 2 - x(m_k) at the midpoint of
-/// side k (`tri` the limit corners P, `mid` the midpoint limits). O(1).
-PatchBound boundWholeFromChildren(const std::array<PatchBound, 4>& childBound, const std::array<Vec3d, 3>& tri,
-                                  const std::array<Vec3d, 3>& mid, double slack) {
-  std::array<Vec3d, 6> shiftOf{};  // per vertex code
-  for (int k = 0; k < 3; ++k) shiftOf[3 + k] = 0.5 * (tri[k] + tri[(k + 1) % 3]) - mid[k];
-  PatchBound out = emptyUnion();
-  double worst = 0.0;
-  for (int c = 0; c < 4; ++c) {
-    const Piece& w = kChildPiece[c];
-    addChildContribution(childBound[c], {shiftOf[w[0]], shiftOf[w[1]], shiftOf[w[2]]}, slack, out, worst);
-  }
-  out.norm = std::isnan(worst) ? std::numeric_limits<double>::infinity() : worst;
-  return out;
-}
-
 /// Both a and b enclose the same error vector: their intersection per coordinate, and
 /// the smallest of the two norms and the norm of the intersected magnitudes (rounded to
 /// nearest plus `slack`, as above).
@@ -327,6 +312,12 @@ struct AdaptiveRefiner::State {
 
   Status gather();
   Status prepareValence(int valence, const std::string& file);
+  /// Limit position of triangle corner p of the patch with code `valence` (smooth or
+  /// feature), rotation and net. O(n).
+  Vec3d cornerLimitAt(int p, int valence, int rotation, const Vec3d* net) const {
+    if (isFeatureCode(valence)) return features.config(valence).cornerLimit.apply(p, net);
+    return stencils[static_cast<std::size_t>(valence)]->cornerLimit(canonicalCorner(p, rotation), net);
+  }
 };
 
 Status AdaptiveRefiner::State::prepareValence(int valence, const std::string& file) {
@@ -394,12 +385,9 @@ Status AdaptiveRefiner::State::gather() {
   for (Index v = 0; v < numVertices; ++v) {
     const auto [patch, corner] = vertexSource[v];
     const RootPatch& root = patches[patch];
-    const Vec3d* rootNet = nets.data() + root.netOffset;
-    if (isFeatureCode(root.valence)) {  // rotation 0: `corner` is the triangle position
-      vertexLimit[v] = features.config(root.valence).cornerLimit.apply(corner, rootNet);
-    } else {
-      vertexLimit[v] = stencils[static_cast<std::size_t>(root.valence)]->cornerLimit(corner, rootNet);
-    }
+    // For smooth roots `corner` is canonical, for feature roots (rotation 0) the position.
+    vertexLimit[v] = cornerLimitAt((corner + root.rotation) % 3, root.valence, root.rotation,
+                                   nets.data() + root.netOffset);
   }
   if (anyForced) {
     forcedMidpoints.resize(numFaces);
@@ -407,9 +395,8 @@ Status AdaptiveRefiner::State::gather() {
       if (!forced[f]) continue;
       for (int k = 0; k < 3; ++k) {
         const RootPatch& patch = patches[facePatch[f] + static_cast<Index>(k)];
-        const int j = canonicalCorner((k + 1) % 3, patch.rotation);
-        forcedMidpoints[f][k] =
-            stencils[static_cast<std::size_t>(patch.valence)]->cornerLimit(j, nets.data() + patch.netOffset);
+        const Vec3d* net = nets.data() + patch.netOffset;
+        forcedMidpoints[f][k] = cornerLimitAt((k + 1) % 3, patch.valence, patch.rotation, net);
       }
     }
   }
@@ -791,7 +778,8 @@ class Run {
                                        childMid, children + 4 * stride, stride, grandchildBound, depth - 1);
       }
     }
-    return intersectBounds(direct, boundWholeFromChildren(childBound, tri, mid, slack_), slack_);
+    const std::array<Vec3d, 6> position{tri[0], tri[1], tri[2], mid[0], mid[1], mid[2]};
+    return intersectBounds(direct, boundFromChildren(childBound, position, kWholePiece, slack_), slack_);
   }
   /// The lookahead of errorNode and checkNode for a failing smooth patch: depth 1, then,
   /// with RefineOptions::lookahead 2, depth 2 where the patch still fails within
@@ -804,10 +792,12 @@ class Run {
       b = lookaheadBound(valence, rotation, net, b, tri, mid, children, stride, childBound, lookahead_);
     return b;
   }
-  /// Whether lookahead is tried on a failing patch (kLookaheadReach). At the level cap the
-  /// patch stays a leaf anyway, so its reported bound is always made as tight as it can be.
-  bool withinReach(const PatchBound& b, int level) const {
-    return b.norm <= kLookaheadReach * options_.eps || level >= levelCap_;
+  /// Whether lookahead is tried on a failing patch with bound b: a smooth patch, within
+  /// kLookaheadReach. At the level cap the patch stays a leaf anyway, so its reported bound is
+  /// always made as tight as it can be.
+  bool tryLookahead(const PatchBound& b, int valence, int level) const {
+    return lookahead_ > 0 && !isFeatureCode(valence) &&
+           (b.norm <= kLookaheadReach * options_.eps || level >= levelCap_);
   }
   bool exceeds(const PatchBound& b, const std::array<Vec3d, 3>& tri) const {
     if (!(b.norm <= options_.eps)) return true;
@@ -815,20 +805,8 @@ class Run {
   }
   /// Limit positions of the three corners, triangle order. O(n).
   std::array<Vec3d, 3> corners(int valence, int rotation, const Vec3d* net) const {
-    std::array<Vec3d, 3> c;
-    if (isFeatureCode(valence)) {
-      const detail::FeatureConfig& cfg = feature(valence);
-      for (int p = 0; p < 3; ++p) c[p] = cfg.cornerLimit.apply(p, net);
-      return c;
-    }
-    const PatchStencils& s = stencils(valence);
-    for (int p = 0; p < 3; ++p) c[p] = s.cornerLimit(canonicalCorner(p, rotation), net);
-    return c;
-  }
-  /// Limit position of triangle corner p. O(n).
-  Vec3d cornerLimitAt(int p, int valence, int rotation, const Vec3d* net) const {
-    if (isFeatureCode(valence)) return feature(valence).cornerLimit.apply(p, net);
-    return stencils(valence).cornerLimit(canonicalCorner(p, rotation), net);
+    return {state_.cornerLimitAt(0, valence, rotation, net), state_.cornerLimitAt(1, valence, rotation, net),
+            state_.cornerLimitAt(2, valence, rotation, net)};
   }
   /// Code and rotation of triangle child k (what childNet returns), without the net. O(1).
   ChildPatch childPatch(int k, int valence, int rotation) const {
@@ -992,8 +970,7 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
   Vec3d* children = scratch.netAt(level + 1);
   std::array<PatchBound, 4> childBound{};
   SideMidpoints mid;
-  const bool lookahead = bad && lookahead_ > 0 && !isFeatureCode(valence) && withinReach(b, level) &&
-                         !overBudget_.load(std::memory_order_relaxed);
+  const bool lookahead = bad && tryLookahead(b, valence, level) && !overBudget_.load(std::memory_order_relaxed);
   if (lookahead) {
     b = tightenByLookahead(valence, rotation, net, b, tri, mid, level, children, scratch.stride, childBound);
     bad = exceeds(b, tri);
@@ -1017,7 +994,7 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
       childNetOf[k] = children + k * scratch.stride;
     }
     for (int k = 0; k < 3; ++k)  // corner (k + 1) % 3 of child k, as in midpointsFromChildren
-      mid[k] = cornerLimitAt((k + 1) % 3, child[k].code, child[k].rotation, childNetOf[k]);
+      mid[k] = state_.cornerLimitAt((k + 1) % 3, child[k].code, child[k].rotation, childNetOf[k]);
   } else {
     if (!lookahead) {
       stencils(valence).childNets(net, children, scratch.stride);
@@ -1321,7 +1298,7 @@ void Run::prepareNode(Index node, const NetCursor& cursor, const std::array<Vec3
     // A new leaf (from balancing or a split of the last check pass): bounded as in errorNode.
     const Vec3d* net = netOf(cursor);
     PatchBound b = patchBound(valence, net);
-    if (exceeds(b, tri) && lookahead_ > 0 && !isFeatureCode(valence) && withinReach(b, level)) {
+    if (exceeds(b, tri) && tryLookahead(b, valence, level)) {
       detail::LookaheadRecord record;
       b = tightenByLookahead(valence, rotation, net, b, tri, record.mid, level, scratch.netAt(level + 1),
                              scratch.stride, record.childBound);
