@@ -24,6 +24,7 @@
 #include <opensubdiv/far/topologyDescriptor.h>
 
 #include "loopbound/core/version.h"
+#include "loopbound/mesh/io.h"
 
 namespace {
 
@@ -578,6 +579,54 @@ TEST_F(CliTest, RefineThatCannotMeetEpsExitsOneWithoutOutput) {
   result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--eps", "1e-9", "--max-level", "0"});
   EXPECT_EQ(result.exitCode, 1) << result.err;
   EXPECT_TRUE(listDir().empty());
+}
+
+// glTF stores float32 positions: far from the origin the rounding takes a good part of eps,
+// and refine must leave room for it (output_rounding in the stats, included in max_bound).
+TEST_F(CliTest, RefineToGltfLeavesRoomForFloat32Rounding) {
+  using namespace loopbound;
+  Expected<TriangleMesh> demo = readMesh(kData / "demo.obj");
+  ASSERT_TRUE(demo.ok());
+  TriangleMesh far = *demo;
+  for (Vec3d& p : far.positions) p.x += 1e5;  // float32 spacing 2^-7 there
+  const fs::path input = dir_ / "far.obj";
+  ASSERT_TRUE(writeMesh(input, far).ok());
+  std::array<double, 2> triangles{};
+  for (const char* name : {"far_out.obj", "far_out.glb"}) {
+    const fs::path output = dir_ / name, stats = dir_ / "stats.json";
+    RunResult result = run({"refine", input.string(), "-o", output.string(), "--eps", "0.5%", "--stats", stats.string()});
+    ASSERT_EQ(result.exitCode, 0) << result.err;
+    const std::string json = readFile(stats);
+    const bool gltf = output.extension() == ".glb";
+    const double rounding = jsonNumber(json, "output_rounding"), eps = jsonNumber(json, "eps_abs");
+    if (gltf) {
+      EXPECT_GT(rounding, 0.25 * eps);  // 2^-8 per x against eps 0.012
+      EXPECT_GE(jsonNumber(json, "max_bound"), rounding);
+      Expected<TriangleMesh> back = readMesh(output, ReadOptions{.weldGltfVertices = false});
+      ASSERT_TRUE(back.ok()) << back.error().what();
+      EXPECT_EQ(float32Displacement(back->positions), 0.0);  // float values stay put
+    } else {
+      EXPECT_EQ(rounding, 0.0);
+    }
+    EXPECT_LE(jsonNumber(json, "max_bound"), eps);
+    triangles[gltf] = jsonNumber(json, "output_triangles");
+  }
+  EXPECT_GT(triangles[1], triangles[0]);
+
+  // Rounding that leaves nothing of eps: exit 1, nothing written.
+  RunResult tight = run({"refine", input.string(), "-o", (dir_ / "tight.glb").string(), "--eps", "0.003"});
+  EXPECT_EQ(tight.exitCode, 1) << tight.err;
+  EXPECT_NE(tight.err.find("output rounding"), std::string::npos) << tight.err;
+  EXPECT_FALSE(fs::exists(dir_ / "tight.glb"));
+  // Coordinates float32 cannot hold: exit 2 naming the input.
+  for (Vec3d& p : far.positions) p *= 1e39;
+  const fs::path huge = dir_ / "huge.obj";
+  ASSERT_TRUE(writeMesh(huge, far).ok());
+  RunResult refused = run({"refine", huge.string(), "-o", (dir_ / "huge.glb").string(), "--eps", "0.5%"});
+  EXPECT_EQ(refused.exitCode, 2) << refused.err;
+  EXPECT_NE(refused.err.find("huge.obj"), std::string::npos) << refused.err;
+  EXPECT_NE(refused.err.find("float32"), std::string::npos) << refused.err;
+  EXPECT_FALSE(fs::exists(dir_ / "huge.glb"));
 }
 
 TEST_F(CliTest, RefineRejectsBadEps) {

@@ -16,12 +16,14 @@
 #include <limits>
 #include <numbers>
 #include <random>
+#include <span>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "loopbound/core/certified.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/mesh/topology.h"
 #include "loopbound/mesh/validate.h"
@@ -782,6 +784,51 @@ TEST_F(WriterTest, GltfAndGlbRoundTripAtFloatPrecision) {
     EXPECT_EQ(position["max"][k].get<double>(), static_cast<double>(hi)) << k;
   }
   EXPECT_EQ(doc["buffers"][0]["uri"].get<std::string>().rfind("data:application/octet-stream;base64,", 0), 0u);
+}
+
+// What float32 storage does to positions (the refiner's RefineOptions::outputRounding for
+// glTF output): float32RoundingBound bounds float32Displacement, which is what the glTF
+// writer really does; coordinates beyond float32 are refused by name.
+TEST_F(WriterTest, Float32RoundingIsBoundedMeasuredAndRefusedBeyondRange) {
+  EXPECT_TRUE(storesFloat32Positions("a/b.GLB"));
+  EXPECT_TRUE(storesFloat32Positions("x.gltf"));
+  EXPECT_FALSE(storesFloat32Positions("x.obj"));
+  EXPECT_FALSE(storesFloat32Positions("x.ply"));
+  // |v| <= 1.5 in [1, 2): floats 2^-23 apart, so at most 2^-24 per coordinate.
+  const double unit = float32RoundingBound(Vec3d(1.5, 1.5, 1.5));
+  EXPECT_GE(unit, std::sqrt(3.0) * 0x1p-24);
+  EXPECT_LE(unit, std::sqrt(3.0) * 0x1p-24 * (1 + 1e-11));
+  // Half-way between two floats is the worst case and is reached (ties to even: 1).
+  const Vec3d tie(1.0 + 0x1p-24, 0.0, 0.0);
+  EXPECT_GE(float32Displacement(std::span(&tie, 1)), 0x1p-24);
+  EXPECT_LE(float32Displacement(std::span(&tie, 1)), float32RoundingBound(glm::abs(tie)));
+  EXPECT_EQ(float32RoundingBound(Vec3d(1e39, 0, 0)), kInfinity);
+  EXPECT_EQ(float32RoundingBound(Vec3d(std::nan(""), 0, 0)), kInfinity);
+
+  TriangleMesh mesh = randomTorusLikeMesh(5);
+  for (Vec3d& p : mesh.positions) p = p * 1000.0 + Vec3d(12345.678, -9876.5, 0.25);
+  Vec3d maxAbs(0.0);
+  for (const Vec3d& p : mesh.positions) maxAbs = glm::max(maxAbs, glm::abs(p));
+  const double bound = float32RoundingBound(maxAbs), moved = float32Displacement(mesh.positions);
+  EXPECT_LE(moved, bound);
+  EXPECT_GT(moved, 0.2 * bound);  // the bound is of the right size, not just an upper bound
+  const fs::path p = dir_ / "far.glb";
+  ASSERT_TRUE(writeMesh(p, mesh).ok());
+  auto back = readMesh(p, ReadOptions{.weldGltfVertices = false});
+  ASSERT_TRUE(back.ok()) << back.error().what();
+  ASSERT_EQ(back->numVertices(), mesh.numVertices());
+  double worst = 0.0;
+  for (std::size_t v = 0; v < mesh.numVertices(); ++v) worst = std::max(worst, glm::length(back->positions[v] - mesh.positions[v]));
+  EXPECT_LE(worst, moved);
+  EXPECT_GE(worst, moved * (1 - 1e-12));
+
+  const TriangleMesh extreme = withExtremeCoordinates(mesh);
+  const Status refused = writeMesh(dir_ / "extreme.glb", extreme);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(std::string(refused.error().what()).find("vertex 6"), std::string::npos) << refused.error().what();
+  EXPECT_NE(std::string(refused.error().what()).find("float32"), std::string::npos) << refused.error().what();
+  EXPECT_FALSE(fs::exists(dir_ / "extreme.glb"));
+  EXPECT_EQ(float32Displacement(extreme.positions), kInfinity);
 }
 
 TEST_F(WriterTest, FailuresLeaveNoPartialFileAndKeepTheDestination) {

@@ -6,17 +6,21 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <bit>
 #include <cctype>
 #include <cerrno>
 #include <charconv>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <system_error>
 
+#include "loopbound/core/certified.h"
 #include "mesh/io_internal.h"
 
 namespace loopbound {
@@ -220,6 +224,41 @@ Expected<TriangleMesh> readMesh(const std::filesystem::path& path, const ReadOpt
   }();
   if (result) result->sourceName = mesh_io::displayName(path);
   return result;
+}
+
+bool storesFloat32Positions(const std::filesystem::path& path) {
+  const std::string ext = mesh_io::lowerExtension(path);
+  return ext == ".gltf" || ext == ".glb";
+}
+
+double float32RoundingBound(const Vec3d& maxAbs) {
+  // Floats in [2^e, 2^(e+1)) are 2^(e-23) apart, so round to nearest moves any |v| <= M by
+  // at most 2^(ilogb(M)-24) (also when v rounds up to the next binade); below 2^-126 the
+  // subnormal spacing 2^-149 gives 2^-150. Squares of powers of two are exact in double.
+  double sumOfSquares = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const double m = std::fabs(maxAbs[k]);
+    if (!(m < static_cast<double>(std::numeric_limits<float>::max()))) return kInfinity;
+    const double half = m < 0x1p-126 ? 0x1p-150 : std::ldexp(1.0, std::ilogb(m) - 24);
+    sumOfSquares = addUp(sumOfSquares, half * half);
+  }
+  // The relative margin keeps the bound above float32Displacement's own upward rounding
+  // (a few ulps) when a coordinate lies exactly half-way between two floats.
+  return mulUp(roundUp(std::sqrt(sumOfSquares)), 1.0 + 0x1p-40);
+}
+
+double float32Displacement(std::span<const Vec3d> points) {
+  double worst = 0.0;
+  for (const Vec3d& p : points) {
+    double sumOfSquares = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      if (!(std::fabs(p[k]) < static_cast<double>(std::numeric_limits<float>::max()))) return kInfinity;
+      const double moved = std::fabs(p[k] - static_cast<double>(static_cast<float>(p[k])));  // exact
+      if (moved != 0.0) sumOfSquares = addUp(sumOfSquares, mulUp(moved, moved));
+    }
+    if (sumOfSquares != 0.0) worst = std::max(worst, roundUp(std::sqrt(sumOfSquares)));
+  }
+  return worst;
 }
 
 Status writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh, const WriteOptions& options) {

@@ -291,7 +291,14 @@ Expected<std::string> encodeGltf(const TriangleMesh& mesh, const WriteOptions& o
     return InputError{mesh.sourceName, "", "too many vertices for glTF"};
 
   // glTF POSITION must be float32: positions are rounded to float here (the only lossy
-  // writer; OBJ and PLY keep doubles).
+  // writer; OBJ and PLY keep doubles; float32RoundingBound in io.h bounds the loss). A
+  // coordinate that float32 cannot hold would become infinite: refused, naming the vertex.
+  for (std::size_t v = 0; v < mesh.positions.size(); ++v)
+    for (int k = 0; k < 3; ++k)
+      if (!(std::fabs(mesh.positions[v][k]) <= static_cast<double>(std::numeric_limits<float>::max())))
+        return InputError{mesh.sourceName, "vertex " + std::to_string(v + 1),
+                          "coordinate " + std::to_string(mesh.positions[v][k]) +
+                              " is beyond the float32 range of glTF positions (write .obj or .ply, which keep doubles)"};
   std::vector<unsigned char> bytes;
   auto appendFloats = [&](const std::vector<Vec3d>& values, float* minOut, float* maxOut) {
     for (int k = 0; k < 3; ++k) {

@@ -58,7 +58,7 @@ Status validateMesh(const TriangleMesh& mesh, const ValidateOptions& options) {
       if (t[k] == t[(k + 1) % 3])
         return error(mesh.describeTriangle(f), "degenerate triangle: vertex " + std::to_string(t[k]) + " repeated");
     if (isDegenerate(mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]]))
-      return error(mesh.describeTriangle(f), "degenerate triangle: zero area (vertices " + std::to_string(t[0]) + ", " +
+      return error(mesh.describeTriangle(f), "degenerate triangle: (near) zero area, below 1.2e-7 of its longest edge squared (vertices " + std::to_string(t[0]) + ", " +
                                                  std::to_string(t[1]) + ", " + std::to_string(t[2]) + ")");
   }
 

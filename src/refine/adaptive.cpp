@@ -1686,12 +1686,40 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
 RefineResult AdaptiveRefiner::refine(const RefineOptions& options) const { return refine(options, nullptr); }
 
 RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<NodeInfo>* forest) const {
-  if (!(options.eps > 0.0)) {  // NaN, zero or negative: nothing can be certified
+  auto refused = [&](std::string reason) {
     RefineResult result;
     result.met = false;
     result.shortfall = Shortfall::MaxLevel;
-    result.reason = "eps must be positive (or +inf with a criterion), got " + std::to_string(options.eps);
+    result.reason = std::move(reason);
     if (forest) forest->clear();
+    return result;
+  };
+  if (!(options.eps > 0.0))  // NaN, zero or negative: nothing can be certified
+    return refused("eps must be positive (or +inf with a criterion), got " + std::to_string(options.eps));
+  if (!(options.outputRounding >= 0.0 && options.outputRounding < kInfinity))
+    return refused("outputRounding must be finite and >= 0, got " + std::to_string(options.outputRounding));
+  if (options.outputRounding > 0.0) {
+    // The rounding r is added to every bound: refine to eps - r (rounded down, so that
+    // bound <= eps' implies bound + r <= eps exactly), widen what the criterion sees, and
+    // report bound + r (rounded up) per triangle.
+    const double r = options.outputRounding;
+    RefineOptions inner = options;
+    inner.outputRounding = 0.0;
+    inner.eps = roundDown(options.eps - r);
+    if (!(inner.eps > 0.0))
+      return refused("the output rounding " + std::to_string(r) + " leaves nothing of eps " +
+                     std::to_string(options.eps));
+    if (options.criterion)
+      inner.criterion = [r, criterion = options.criterion](const PatchBound& bound, const std::array<Vec3d, 3>& tri) {
+        PatchBound moved = bound;
+        for (Interval& c : moved.component) c = {roundDown(c.lo - r), roundUp(c.hi + r)};
+        moved.norm = addUp(bound.norm, r);
+        return criterion(moved, tri);
+      };
+    RefineResult result = refine(inner, forest);
+    for (double& b : result.triangleBound) b = addUp(b, r);
+    result.maxBound = result.triangleBound.empty() ? 0.0 : addUp(result.maxBound, r);
+    if (!result.reason.empty()) result.reason += " (before the output rounding " + std::to_string(r) + " is added)";
     return result;
   }
   int cap = std::clamp(options.maxLevel, 0, kMaxSupportedLevel);

@@ -3,7 +3,8 @@
 //   [--view-eps P --camera ex,ey,ez,tx,ty,tz [--up x,y,z] [--fov DEG] [--size WxH]]`
 // Adaptive refinement with a certified two-sided distance bound (refine/adaptive.h). When
 // eps cannot be met within the caps the command says so, writes no mesh and exits 1: an
-// output file always satisfies the bound it was asked for.
+// output file always satisfies the bound it was asked for, as written: for glTF/GLB
+// (float32 positions) the rounding is part of the bound (RefineOptions::outputRounding).
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -79,6 +80,20 @@ int runRefine(const RefineCommandOptions& options) {
     if (!eps) return reportInputError({"", "--eps", "expected a positive number, absolute or a percentage like 0.2%"});
     refineOptions.eps = *eps;
   }
+  // glTF/GLB store float32 positions: writing moves each vertex by up to rho, so the
+  // refinement must leave rho of eps free (RefineOptions::outputRounding). Every output
+  // vertex is a limit point, a convex combination of control points, so its coordinates
+  // are bounded by the input's largest ones (the 2^-20 margin covers the rounding of the
+  // limit stencils many times over; the result is checked below).
+  if (storesFloat32Positions(options.output)) {
+    Vec3d maxAbs(0.0);
+    for (const Vec3d& p : input->positions) maxAbs = glm::max(maxAbs, glm::abs(p));
+    refineOptions.outputRounding = float32RoundingBound(maxAbs * (1.0 + 0x1p-20));
+    if (!(refineOptions.outputRounding < kInfinity))
+      return reportInputError({options.input, "",
+                               "coordinates beyond the float32 range cannot be written as glTF (" + options.output +
+                                   "); write .obj or .ply, which keep doubles"});
+  }
   refineOptions.maxLevel = options.maxLevel;
   refineOptions.maxTriangles = options.maxTriangles;
   refineOptions.estimator = *estimator;
@@ -100,6 +115,11 @@ int runRefine(const RefineCommandOptions& options) {
   progress.stage("refining");
   const refine::RefineResult result = refiner->refine(refineOptions);
   const double refineSeconds = refineTime.seconds();
+
+  // The a-priori rounding bound must cover what float32 storage really does.
+  if (result.met && refineOptions.outputRounding > 0.0 &&
+      !(float32Displacement(result.mesh.positions) <= refineOptions.outputRounding))
+    return reportFailure({options.output, "", "internal error: float32 rounding of the output exceeds its bound"});
 
   double writeSeconds = 0.0;
   if (result.met) {
@@ -125,6 +145,7 @@ int runRefine(const RefineCommandOptions& options) {
     stats["view_eps_pixels"] = options.viewEps;
     stats["bbox_diag"] = refiner->boundingBoxDiagonal();
     stats["max_bound"] = result.maxBound;
+    stats["output_rounding"] = refineOptions.outputRounding;
     stats["met"] = result.met;
     stats["reason"] = result.reason;
     stats["param"] = parametrizationName(*param);

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <filesystem>
+#include <span>
 
 #include "loopbound/core/expected.h"
 #include "loopbound/mesh/mesh.h"
@@ -43,6 +44,22 @@ struct WriteOptions {
 /// required if options.writeNormals.
 Status writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh,
                  const WriteOptions& options = {});
+
+/// True if writeMesh stores positions as float32 for this path's extension (.gltf, .glb):
+/// writing then moves each vertex by up to float32RoundingBound of its coordinates.
+bool storesFloat32Positions(const std::filesystem::path& path);
+
+/// Upper bound on |p - float32(p)| (Euclidean; round to nearest, as the glTF writer does)
+/// for every point p with |p_k| <= maxAbs[k] in each coordinate k: half the float32 spacing
+/// at maxAbs[k] per coordinate, combined in the 2-norm and rounded up (with a relative margin
+/// of 2^-40, so it stays above float32Displacement's upward rounding). +inf if a coordinate
+/// reaches the float32 range's end (FLT_MAX) or is not finite. O(1).
+double float32RoundingBound(const Vec3d& maxAbs);
+
+/// max over `points` of |p - float32(p)|, rounded up; +inf if a point is beyond the float32
+/// range. What float32 storage actually does to these points (<= float32RoundingBound of
+/// their coordinates' magnitudes). O(points).
+double float32Displacement(std::span<const Vec3d> points);
 
 /// True if both paths name the same existing file (used to refuse overwriting the input).
 bool sameFile(const std::filesystem::path& a, const std::filesystem::path& b);

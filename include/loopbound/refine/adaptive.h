@@ -77,6 +77,14 @@ struct RefineOptions {
   bool computeDomains = true;
   /// Extra split criterion, e.g. a screen-space bound; empty = none.
   SplitCriterion criterion;
+  /// Upper bound on how far the consumer will move each output vertex before the triangles
+  /// are used (e.g. float32RoundingBound, mesh/io.h, for a glTF file, whose positions are
+  /// float32). Moving a triangle's vertices by at most r moves each of its points by at most
+  /// r, so every bound is raised by r: patches are split until bound + r <= eps, the
+  /// criterion sees the bound widened by r in each coordinate, and triangleBound / maxBound
+  /// include r. 0 = the double positions are used as they are. Negative or NaN gives an
+  /// empty result, met = false.
+  double outputRounding = 0.0;
 };
 
 inline constexpr int kMaxSupportedLevel = 24;
