@@ -163,6 +163,47 @@ TEST(Refine, ScaledPositionsGiveSameTopology) {
   }
 }
 
+TEST(Refine, ExtremeScalesScaleTheBoundsExactlyOrWidenThem) {
+  // Scaling by 2^k is exact, and so is every operation of the bounds as long as nothing
+  // under- or overflows: at 2^+-400 the output is the unscaled one times 2^k, bit for bit,
+  // bounds included. At 2^-505 the squares in the norms underflow; the estimators' fallbacks
+  // (normUp, the underflow slack) may then only widen the bounds, never narrow them.
+  for (const char* name : {"demo.obj", "open/cube_semisharp.obj"}) {
+    SCOPED_TRACE(name);
+    const TriangleMesh input = loadMesh(kData / name);
+    Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);
+    ASSERT_TRUE(refiner.ok());
+    RefineOptions options;
+    options.eps = 0.001 * refiner->boundingBoxDiagonal();
+    const RefineResult unscaled = refiner->refine(options);
+    ASSERT_TRUE(unscaled.met);
+    for (int k : {-400, 400, -505}) {
+      SCOPED_TRACE(k);
+      const double scale = std::ldexp(1.0, k);
+      TriangleMesh scaledInput = input;
+      for (Vec3d& p : scaledInput.positions) p *= scale;
+      Expected<AdaptiveRefiner> scaledRefiner = AdaptiveRefiner::build(scaledInput);
+      ASSERT_TRUE(scaledRefiner.ok()) << scaledRefiner.error().what();
+      RefineOptions scaledOptions = options;
+      scaledOptions.eps = options.eps * scale;
+      const RefineResult scaled = scaledRefiner->refine(scaledOptions);
+      ASSERT_TRUE(scaled.met) << scaled.reason;
+      EXPECT_LE(scaled.maxBound, scaledOptions.eps);
+      if (k != -505) {
+        EXPECT_EQ(scaled.mesh.triangles, unscaled.mesh.triangles);
+        ASSERT_EQ(scaled.mesh.positions.size(), unscaled.mesh.positions.size());
+        for (std::size_t v = 0; v < scaled.mesh.positions.size(); ++v)
+          ASSERT_EQ(scaled.mesh.positions[v], unscaled.mesh.positions[v] * scale) << v;
+        for (std::size_t t = 0; t < scaled.triangleBound.size(); ++t)
+          ASSERT_EQ(scaled.triangleBound[t], unscaled.triangleBound[t] * scale) << t;
+      } else {
+        EXPECT_GE(scaled.mesh.numTriangles(), unscaled.mesh.numTriangles());
+        EXPECT_GE(scaled.maxBound / scale, 0.9 * unscaled.maxBound);
+      }
+    }
+  }
+}
+
 TEST(Refine, NewPositionsGiveWhatAFreshBuildGives) {
   // Build once, refine many: after setPositions, every cache the refiner keeps of the
   // control points (root nets, the base vertices' limits, the forced faces' midpoints, the

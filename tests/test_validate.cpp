@@ -110,6 +110,15 @@ TEST(Validate, IndexProblemsNameTheFace) {
   m = tetrahedron();
   m.positions[3] = m.positions[1];  // faces 2 (0, 3, 1) and 3 (1, 3, 2) get coincident points
   expectError(validateMesh(m), "face 2", "zero area");  // the first one in face order
+  // Scale-invariant: the same shapes at 2^-500 and 2^500 (squared lengths under- or
+  // overflow there) are judged as at size 1.
+  for (double scale : {0x1p-500, 0x1p500}) {
+    m = tetrahedron();
+    for (Vec3d& p : m.positions) p *= scale;
+    EXPECT_TRUE(validateMesh(m).ok()) << scale;
+    m.positions[3] = (m.positions[0] + m.positions[2]) * 0.5 + Vec3d(0, 2e-8 * scale, 0);
+    expectError(validateMesh(m), "face 1", "zero area");
+  }
 }
 
 TEST(Validate, NonManifoldEdge) {

@@ -24,9 +24,12 @@ std::string edgeName(Index a, Index b) { return "edge (" + std::to_string(a) + "
 /// of the input (testplate.glb has one at sin(angle) = 7.9e-8; the next-thinnest face of
 /// the shared set, 7.6e-7, is kept). Exactly repeated positions give exactly zero.
 bool isDegenerate(const Vec3d& a, const Vec3d& b, const Vec3d& c) {
-  const double twiceArea = glm::length(glm::cross(b - a, c - a));
+  // Scale-invariant: the edges are divided by the longest one first, so a mesh of size 1e-200
+  // (whose squared lengths would underflow) or 1e200 is judged as the same mesh at size 1.
   const double longest = std::max({glm::length(b - a), glm::length(c - b), glm::length(a - c)});
-  return !(twiceArea > static_cast<double>(std::numeric_limits<float>::epsilon()) * longest * longest);
+  if (!(longest > 0.0) || !(longest < std::numeric_limits<double>::infinity())) return true;
+  const double twiceArea = glm::length(glm::cross((b - a) / longest, (c - a) / longest));
+  return !(twiceArea > static_cast<double>(std::numeric_limits<float>::epsilon()));
 }
 
 }  // namespace
