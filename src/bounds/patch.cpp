@@ -355,6 +355,9 @@ struct PatchStencils::Data {
   std::array<std::vector<std::uint8_t>, 4> sharedIndex;  ///< child c row r -> distinct row
   /// Rings of v0, v1, v2 in the net (counter-clockwise), for the limit masks.
   std::array<std::vector<int>, 3> cornerRing;
+  /// cornerRing[j] again for the corners of valence 6 (v1 and v2 always, v0 when n = 6),
+  /// fixed-size so that cornerLimit's ring sum unrolls.
+  std::array<std::array<std::uint8_t, kRegularValence>, 3> regularRing{};
   std::array<loop::VertexMask, 3> limitMask;
   /// Tangent weights per corner and ring position (two masks).
   std::array<std::vector<double>, 3> tangent1, tangent2;
@@ -493,6 +496,8 @@ PatchStencils::PatchStencils(int valence) : valence_(valence) {
   for (int j = 0; j < 3; ++j) {
     const int nj = static_cast<int>(data->cornerRing[j].size());
     LOOPBOUND_CHECK(nj == (j == 0 ? n : kRegularValence));
+    if (nj == kRegularValence)
+      for (int k = 0; k < nj; ++k) data->regularRing[j][k] = static_cast<std::uint8_t>(data->cornerRing[j][k]);
     data->limitMask[j] = loop::interiorLimitMask(nj);
     for (int k = 0; k < nj; ++k) {
       data->tangent1[j].push_back(loop::interiorTangentWeight(nj, k, 0));
@@ -647,7 +652,12 @@ void PatchStencils::childNets(const Vec3d* parent, Vec3d* out, std::size_t strid
 Vec3d PatchStencils::cornerLimit(int j, const Vec3d* net) const {
   LOOPBOUND_CHECK(j >= 0 && j < 3);
   Vec3d ringSum(0.0);
-  for (const int k : data_->cornerRing[j]) ringSum += net[k];
+  if (j != 0 || valence_ == kRegularValence) {  // valence 6: the same sum, unrolled
+    const std::array<std::uint8_t, kRegularValence>& ring = data_->regularRing[j];
+    for (int k = 0; k < kRegularValence; ++k) ringSum += net[ring[k]];
+  } else {
+    for (const int k : data_->cornerRing[0]) ringSum += net[k];
+  }
   const loop::VertexMask& mask = data_->limitMask[j];
   return mask.center * net[j] + mask.ring * ringSum;
 }
