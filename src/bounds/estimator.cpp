@@ -102,15 +102,6 @@ inline double gammaUp(int k) { return k * (kUnitRoundoff * 1.0001); }
   return 2.0 * std::max({m0, m1, m2}) + kUnderflowSlack;
 }
 
-/// Upper bound of the exact a - b: the rounded difference, one ulp up when TwoSum says the
-/// rounding went down (so the result is the smallest double >= a - b). Finite arguments.
-double subtractUp(double a, double b) {
-  const double s = a - b;
-  const double bv = s - a;  // TwoSum(a, -b): s + error == a - b exactly
-  const double error = (a - (s - bv)) + (-b - bv);
-  return error > 0.0 ? nextUp(s) : s;
-}
-
 }  // namespace
 
 namespace {

@@ -1701,11 +1701,11 @@ RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<N
   if (options.outputRounding > 0.0) {
     // The rounding r is added to every bound: refine to eps - r (rounded down, so that
     // bound <= eps' implies bound + r <= eps exactly), widen what the criterion sees, and
-    // report bound + r (rounded up) per triangle.
+    // report bound + r (the smallest double above it, so it stays <= eps where met).
     const double r = options.outputRounding;
     RefineOptions inner = options;
     inner.outputRounding = 0.0;
-    inner.eps = roundDown(options.eps - r);
+    inner.eps = options.eps < kInfinity ? subtractDown(options.eps, r) : kInfinity;
     if (!(inner.eps > 0.0))
       return refused("the output rounding " + std::to_string(r) + " leaves nothing of eps " +
                      std::to_string(options.eps));
@@ -1713,12 +1713,12 @@ RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<N
       inner.criterion = [r, criterion = options.criterion](const PatchBound& bound, const std::array<Vec3d, 3>& tri) {
         PatchBound moved = bound;
         for (Interval& c : moved.component) c = {roundDown(c.lo - r), roundUp(c.hi + r)};
-        moved.norm = addUp(bound.norm, r);
+        moved.norm = bound.norm < kInfinity ? addTightUp(bound.norm, r) : bound.norm;
         return criterion(moved, tri);
       };
     RefineResult result = refine(inner, forest);
-    for (double& b : result.triangleBound) b = addUp(b, r);
-    result.maxBound = result.triangleBound.empty() ? 0.0 : addUp(result.maxBound, r);
+    for (double& b : result.triangleBound) b = b < kInfinity ? addTightUp(b, r) : b;
+    result.maxBound = result.triangleBound.empty() ? 0.0 : result.maxBound < kInfinity ? addTightUp(result.maxBound, r) : result.maxBound;
     if (!result.reason.empty()) result.reason += " (before the output rounding " + std::to_string(r) + " is added)";
     return result;
   }

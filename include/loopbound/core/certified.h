@@ -47,6 +47,21 @@ constexpr double roundDown(double x) { return nextDown(x); }
 constexpr double addUp(double a, double b) { return roundUp(a + b); }
 constexpr double mulUp(double a, double b) { return roundUp(a * b); }
 
+/// The smallest double >= the exact a + b: the rounded sum, one ulp up only when TwoSum
+/// (Knuth; exact in round-to-nearest without contraction) says the rounding went down.
+/// Tighter than addUp, which always steps: an exact sum stays as it is, so a bound b <= eps - r
+/// gives addTightUp(b, r) <= eps. Finite arguments (no overflow).
+inline double addTightUp(double a, double b) {
+  const double s = a + b;
+  const double bv = s - a;
+  const double error = (a - (s - bv)) + (b - bv);  // s + error == a + b exactly
+  return error > 0.0 ? nextUp(s) : s;
+}
+/// The smallest double >= the exact a - b.
+inline double subtractUp(double a, double b) { return addTightUp(a, -b); }
+/// The largest double <= the exact a - b.
+inline double subtractDown(double a, double b) { return -addTightUp(-a, b); }
+
 /// A closed interval [lo, hi] with outward-rounded arithmetic. Every operation returns an
 /// interval that contains the exact result for all arguments in the operands.
 struct Interval {
