@@ -11,6 +11,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(GNUInstallDirs)
 
 option(LOOPBOUND_WARNINGS_AS_ERRORS "Treat compiler warnings as errors (CI)" OFF)
 option(LOOPBOUND_BUILD_TESTS "Build the GoogleTest suite" ON)

@@ -24,3 +24,14 @@ foreach(source ${loopbound_test_sources})
   gtest_discover_tests(${name} TEST_PREFIX "${name}." DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS ${label})
 endforeach()
+
+# The library usage example (tools/examples/refine_many.cpp): in the build tree, and built
+# again outside it against the installed package (find_package(loopbound)).
+add_test(NAME example.RefineManyOnDemo
+         COMMAND refine_many ${PROJECT_SOURCE_DIR}/data/demo.obj)
+set_tests_properties(example.RefineManyOnDemo PROPERTIES LABELS unit)
+add_test(NAME install.ConsumerBuildsAndRuns
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -DGENERATOR=${CMAKE_GENERATOR}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+set_tests_properties(install.ConsumerBuildsAndRuns PROPERTIES LABELS unit TIMEOUT 600)

@@ -2,3 +2,4 @@
 add_subdirectory(loopbound)
 add_subdirectory(gen_tables)
 add_subdirectory(make_data)
+add_subdirectory(examples)

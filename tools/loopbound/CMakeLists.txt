@@ -9,6 +9,7 @@ target_link_libraries(loopbound_cli PRIVATE loopbound CLI11::CLI11 nlohmann_json
 target_link_libraries(loopbound_cli PRIVATE loopbound_render)  # cmd_render.cpp, cmd_refine.cpp (view-eps)
 target_link_libraries(loopbound_cli PRIVATE loopbound_verify)  # cmd_verify.cpp
 loopbound_set_warnings(loopbound_cli)
+install(TARGETS loopbound_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # tests/test_cli.cpp runs this executable; make sure it is built first. tests/ is added after
 # tools/, so the dependency is attached once the whole project has been read.
