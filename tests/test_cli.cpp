@@ -451,10 +451,16 @@ TEST_F(CliTest, TablesJsonIsConsistentWithTheDomainLayout) {
 }
 
 TEST_F(CliTest, TablesRejectsBadArguments) {
-  RunResult outside = run({"tables", "--valence", "65"});
+  RunResult outside = run({"tables", "--valence", "129"});
   EXPECT_EQ(outside.exitCode, 2);
   EXPECT_TRUE(outside.out.empty()) << outside.out;
-  EXPECT_NE(outside.err.find("--valence 65"), std::string::npos) << outside.err;
+  EXPECT_NE(outside.err.find("--valence 129"), std::string::npos) << outside.err;
+  // Above the checked-in tables (64) a valence is computed on demand and says so.
+  RunResult onDemand = run({"tables", "--valence", "100", "--json"});
+  ASSERT_EQ(onDemand.exitCode, 0) << onDemand.err;
+  const nlohmann::json table = nlohmann::json::parse(onDemand.out);
+  EXPECT_EQ(table["points"].size(), 106u);
+  EXPECT_NE(table["provenance"].get<std::string>().find("on demand"), std::string::npos);
   EXPECT_EQ(run({"tables", "--valence", "2"}).exitCode, 2);
   EXPECT_EQ(run({"tables", "--param", "binary"}).exitCode, 2);
 }

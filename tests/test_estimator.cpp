@@ -221,7 +221,10 @@ TEST(Estimator, FourAtOnceEqualFourCalls) {
   std::mt19937 rng(21);
   const SyntheticTable synthetic(5, true);
   for (const Parametrization param : {Parametrization::Exact, Parametrization::Uniform}) {
-    for (int n = kMinValence; n <= kMaxValence; ++n) {
+    std::vector<int> valences;  // the checked-in ones, and two computed on demand (no cached constants)
+    for (int n = kMinValence; n <= kMaxTableValence; ++n) valences.push_back(n);
+    for (int n : {kMaxTableValence + 1, kMaxValence}) valences.push_back(n);
+    for (int n : valences) {
       for (const Estimator estimator : {Estimator::Signed, Estimator::Paper, Estimator::SignedFrame}) {
         const ValenceTable* table[4] = {findValenceTable(param, n), findValenceTable(param, 6),
                                         n % 7 == 0 ? &synthetic.table : findValenceTable(param, 6),

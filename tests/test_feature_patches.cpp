@@ -191,7 +191,7 @@ TEST(FeaturePatches, BoundEnclosesOpenSubdivLimit) {
     std::vector<Index> localToGlobal;
     std::vector<int> order;
     SmoothPatchAccess smooth;
-    for (int n = bounds::kMinValence; n <= bounds::kMaxValence; ++n) {
+    for (int n = bounds::kMinValence; n <= bounds::kMaxTableValence; ++n) {  // these meshes' valences
       smooth.tables[n] = bounds::findValenceTable(bounds::Parametrization::Exact, n);
       smooth.stencils[n] = &bounds::PatchStencils::forValence(n);
     }

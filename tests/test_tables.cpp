@@ -9,6 +9,7 @@
 #include <numbers>
 #include <random>
 #include <sstream>
+#include <thread>
 #include <vector>
 
 #include <opensubdiv/far/patchMap.h>
@@ -26,6 +27,7 @@ namespace {
 
 using loopbound::Interval;
 using loopbound::bounds::findValenceTable;
+using loopbound::bounds::kMaxTableValence;
 using loopbound::bounds::kMaxValence;
 using loopbound::bounds::kMinValence;
 using loopbound::bounds::Parametrization;
@@ -42,29 +44,71 @@ double exactK(Parametrization param, int n) {
   return (7.0 - 6.0 * c * c) / (1.0 + 2.0 * c * c);
 }
 
+/// The valences the table tests run over: every checked-in one, and three of those computed
+/// on demand (the first, one in the middle, the last), which cost about 0.1 s each.
+std::vector<int> testedValences() {
+  std::vector<int> valences;
+  for (int n = kMinValence; n <= kMaxTableValence; ++n) valences.push_back(n);
+  for (int n : {kMaxTableValence + 1, 96, kMaxValence}) valences.push_back(n);
+  return valences;
+}
+
 TEST(Tables, ValencesOutsideTheTableGiveNull) {
   for (Parametrization param : kParams) {
     for (int n : {INT_MIN, -1, 0, 1, 2, kMaxValence + 1, 1000, INT_MAX})
       EXPECT_EQ(findValenceTable(param, n), nullptr) << n;
-    for (int n = kMinValence; n <= kMaxValence; ++n) {
+    for (int n : testedValences()) {
       const ValenceTable* table = findValenceTable(param, n);
       ASSERT_NE(table, nullptr);
       EXPECT_EQ(table->valence, n);
       EXPECT_EQ(table->numControlPoints, n + 6);
+      EXPECT_EQ(findValenceTable(param, n), table);  // cached: the same table every time
     }
     std::ostringstream os;
     EXPECT_FALSE(loopbound::bounds::printValenceTable(os, param, 2));
-    EXPECT_FALSE(loopbound::bounds::printValenceTableJson(os, param, 65));
+    EXPECT_FALSE(loopbound::bounds::printValenceTableJson(os, param, kMaxValence + 1));
     EXPECT_TRUE(os.str().empty());
   }
   EXPECT_NE(std::string(loopbound::bounds::tablesProvenance()).find("loopbound_gen_tables"),
             std::string::npos);
+  EXPECT_NE(std::string(loopbound::bounds::tablesProvenance(kMaxTableValence + 1)).find("on demand"),
+            std::string::npos);
+}
+
+// Above the checked-in range the library runs the generator's computation itself: the
+// result must be exactly what the generator would write (so the checked-in valences, computed
+// the same way now, equal their checked-in tables bit for bit), and concurrent first calls
+// must all get the one table.
+TEST(Tables, OnDemandTablesAreTheGeneratorsAndThreadSafe) {
+  for (Parametrization param : kParams) {
+    for (int n : {7, kMaxTableValence}) {
+      const detail::ValenceBounds b = detail::computeValenceBounds(param, n);
+      const ValenceTable& t = *findValenceTable(param, n);
+      EXPECT_EQ(b.kNearest, t.k) << n;
+      for (int i = 0; i < n + 6; ++i) {
+        ASSERT_EQ(b.deviation[i].lo, t.deviationMin[i]) << n << " " << i;
+        ASSERT_EQ(b.deviation[i].hi, t.deviationMax[i]) << n << " " << i;
+        ASSERT_EQ(b.s[i], t.s[i]) << n << " " << i;
+        ASSERT_EQ(b.t[i], t.t[i]) << n << " " << i;
+      }
+      EXPECT_EQ(b.planar[0].lo, t.planarMin[0]);
+      EXPECT_EQ(b.planar[1].hi, t.planarMax[1]);
+    }
+  }
+  std::vector<std::thread> threads;
+  std::array<const ValenceTable*, 4> seen{};
+  for (int k = 0; k < 4; ++k)
+    threads.emplace_back([&seen, k] { seen[k] = findValenceTable(Parametrization::Uniform, 97); });
+  for (std::thread& thread : threads) thread.join();
+  for (int k = 1; k < 4; ++k) EXPECT_EQ(seen[k], seen[0]);
+  const detail::ValenceBounds b = detail::computeValenceBounds(Parametrization::Uniform, 97);
+  for (int i = 0; i < 97 + 6; ++i) ASSERT_EQ(b.deviation[i].hi, seen[0]->deviationMax[i]) << i;
 }
 
 TEST(Tables, LayoutFollowsTheConstruction) {
   // Straight from tables.h's words, in double.
   for (Parametrization param : kParams) {
-    for (int n = kMinValence; n <= kMaxValence; ++n) {
+    for (int n : testedValences()) {
       const ValenceTable& t = *findValenceTable(param, n);
       const double k = exactK(param, n);
       EXPECT_NEAR(t.k, k, 1e-14);
@@ -114,7 +158,7 @@ TEST(Tables, KnValuesFromPaper) {
 // With the exact k_n the limit points of the planar net at v0, v1, v2 are v0, v1, v2 (the
 // condition k_n is derived from); with k = 1 they are not (n != 6).
 TEST(Tables, ExactKMakesTheCornersInterpolate) {
-  for (int n = kMinValence; n <= kMaxValence; ++n) {
+  for (int n : testedValences()) {
     for (Parametrization param : kParams) {
       const ValenceTable& t = *findValenceTable(param, n);
       const auto v1Limit = [&](const double* coordinate) {
@@ -335,6 +379,31 @@ TEST(Tables, CertifiedEnclosesSampledAndIsTight) {
   }
 }
 
+// The on-demand tables (above kMaxTableValence) hold the same guarantees as the checked-in
+// ones: they contain the sampled limit values, and are within 2% of their width. High
+// valences need denser samples to find the true extremes (the corner rings shrink only by
+// the subdominant eigenvalue, 5/8 at most), hence level 8 here.
+TEST(Tables, OnDemandTablesEncloseSampledAndAreTight) {
+  for (Parametrization param : kParams) {
+    for (int n : {kMaxTableValence + 1, kMaxValence}) {
+      const ValenceTable& t = *findValenceTable(param, n);
+      const auto samples = loopbound::testing::samplePatch(t, 8);
+      double worst = 0.0;
+      for (int i = 0; i < n + 6 + 2; ++i) {
+        const auto [lo, hi] = loopbound::testing::sampledRange(samples, i);
+        const double tableMax = i < n + 6 ? t.deviationMax[i] : t.planarMax[i - n - 6];
+        const double tableMin = i < n + 6 ? t.deviationMin[i] : t.planarMin[i - n - 6];
+        EXPECT_GE(tableMax, hi) << n << " i = " << i;
+        EXPECT_LE(tableMin, lo) << n << " i = " << i;
+        worst = std::max(worst, (tableMax - tableMin) / (hi - lo));
+      }
+      EXPECT_LE(worst, 1.02) << n;
+      std::printf("on demand, %s n = %3d: worst certified/sampled width %.5f\n",
+                  loopbound::bounds::parametrizationName(param), n, worst);
+    }
+  }
+}
+
 TEST(Tables, RegularPatchKnownValues) {
   const ValenceTable& t = *findValenceTable(Parametrization::Exact, 6);
   // v4-type points (distance 2 along a lattice axis): max 0, min -0.039370..;
@@ -385,7 +454,7 @@ TEST(Tables, MirrorSymmetricLayoutGivesMirrorSymmetricBounds) {
 // b_i are functions of the parameter triangle alone (the Loop limit of the unit nets): the
 // layout only enters s_i, t_i and the planar term. So both parametrizations share deviations.
 TEST(Tables, DeviationsDoNotDependOnTheLayout) {
-  for (int n = kMinValence; n <= kMaxValence; ++n) {
+  for (int n : testedValences()) {
     const ValenceTable& exact = *findValenceTable(Parametrization::Exact, n);
     const ValenceTable& uniform = *findValenceTable(Parametrization::Uniform, n);
     for (int i = 0; i < n + 6; ++i) {

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 
 #include <glm/glm.hpp>
 
@@ -31,6 +32,51 @@ class VerifyBundled : public ::testing::TestWithParam<RegressionCase> {};
 TEST_P(VerifyBundled, GuaranteeHoldsAndCountIsStable) { runRegressionCase(GetParam(), /*maxLimitSamples=*/400'000); }
 
 INSTANTIATE_TEST_SUITE_P(Data, VerifyBundled, ::testing::ValuesIn(bundledCases()), caseName);
+
+/// A bipyramid: two poles of valence n joined by a ring of n vertices (valence 4).
+TriangleMesh bipyramid(int n) {
+  TriangleMesh mesh;
+  mesh.positions = {Vec3d(0.0, 0.0, 1.0), Vec3d(0.0, 0.0, -1.0)};
+  for (int k = 0; k < n; ++k) {
+    const double angle = 2.0 * std::numbers::pi * k / n;
+    mesh.positions.emplace_back(std::cos(angle), std::sin(angle), 0.1 * std::sin(3.0 * angle));
+  }
+  for (Index k = 0; k < static_cast<Index>(n); ++k) {
+    const Index a = 2 + k, b = 2 + (k + 1) % static_cast<Index>(n);
+    mesh.triangles.push_back({0, a, b});
+    mesh.triangles.push_back({1, b, a});
+  }
+  return mesh;
+}
+
+// Valences above the checked-in tables (65..128, computed on demand): refined and verified
+// against OpenSubdiv like any other; 129 is refused naming the vertex.
+TEST(VerifyHighValence, OnDemandTablesKeepTheGuarantee) {
+  for (int n : {100, 128}) {
+    SCOPED_TRACE(n);
+    const TriangleMesh mesh = bipyramid(n);
+    ASSERT_TRUE(validateMesh(mesh).ok());
+    Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(mesh);
+    ASSERT_TRUE(refiner.ok()) << refiner.error().what();
+    refine::RefineOptions options;
+    options.eps = 0.005 * refiner->boundingBoxDiagonal();
+    std::vector<refine::NodeInfo> forest;
+    const refine::RefineResult result = refiner->refine(options, &forest);
+    ASSERT_TRUE(result.met) << result.reason;
+    VerifyOptions verifyOptions;
+    verifyOptions.eps = options.eps;
+    verifyOptions.maxLimitSamples = 100'000;
+    Expected<VerifyReport> report = verifyRefinement(mesh, result, forest, verifyOptions);
+    ASSERT_TRUE(report.ok()) << report.error().what();
+    EXPECT_TRUE(report->passed) << report->toJson();
+    EXPECT_EQ(report->boundViolations, 0u);
+    std::printf("[ measure  ] bipyramid n = %d: %zu triangles, measured/bound max %.3f\n", n,
+                result.mesh.numTriangles(), report->measuredOverBoundMax);
+  }
+  Expected<refine::AdaptiveRefiner> tooHigh = refine::AdaptiveRefiner::build(bipyramid(129));
+  ASSERT_FALSE(tooHigh.ok());
+  EXPECT_NE(tooHigh.error().what().find("valence 129"), std::string::npos) << tooHigh.error().what();
+}
 
 /// A mesh far from the origin, where float32 storage of the output (glTF) moves vertices by a
 /// good part of eps: demo.obj translated by 1e5 along x, refined to 0.5% of its diagonal

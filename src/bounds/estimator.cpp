@@ -216,7 +216,7 @@ struct TableConstants {
 
 constexpr std::size_t kPointDoubles = [] {
   std::size_t total = 0;
-  for (int v = kMinValence; v <= kMaxValence; ++v) total += 2 * 4 * kLaneCopies * static_cast<std::size_t>(v + 6);
+  for (int v = kMinValence; v <= kMaxTableValence; ++v) total += 2 * 4 * kLaneCopies * static_cast<std::size_t>(v + 6);
   return total;
 }();
 
@@ -273,18 +273,20 @@ TableConstants computeTableConstants(const ValenceTable& table, double* storage)
   return constants;
 }
 
-/// The constants of a generated table (computed once, on first use, for every valence and
-/// both parametrizations; a table is recognised by its address), or nullptr for any other
-/// table (tests build their own; see boundPatch). Thread-safe (static initialization). O(1).
+/// The constants of a checked-in table (computed once, on first use, for every valence up to
+/// kMaxTableValence and both parametrizations; a table is recognised by its address), or
+/// nullptr for any other table: the on-demand tables above kMaxTableValence (the patches at
+/// such rare vertices pay O(n) per bound for their constants) and the tests' own tables
+/// (see boundPatch). Thread-safe (static initialization). O(1).
 [[gnu::always_inline]] inline const TableConstants* cachedTableConstants(const ValenceTable& table) {
   struct Cache {
-    std::array<std::array<TableConstants, kMaxValence + 1>, 2> value{};
-    std::array<std::array<const ValenceTable*, kMaxValence + 1>, 2> address{};
+    std::array<std::array<TableConstants, kMaxTableValence + 1>, 2> value{};
+    std::array<std::array<const ValenceTable*, kMaxTableValence + 1>, 2> address{};
     std::array<double, kPointDoubles> points;  // static storage: no allocation, ever
     Cache() {
       std::size_t offset = 0;
       for (int p = 0; p < 2; ++p)
-        for (int v = kMinValence; v <= kMaxValence; ++v) {
+        for (int v = kMinValence; v <= kMaxTableValence; ++v) {
           address[p][v] = findValenceTable(p == 0 ? Parametrization::Exact : Parametrization::Uniform, v);
           TableConstants& constants = value[p][v];
           constants = computeTableConstants(*address[p][v], &points[offset]);
@@ -294,7 +296,7 @@ TableConstants computeTableConstants(const ValenceTable& table, double* storage)
   };
   static const Cache cache;
   const int v = table.valence;
-  if (v >= kMinValence && v <= kMaxValence) {
+  if (v >= kMinValence && v <= kMaxTableValence) {
     if (&table == cache.address[0][v]) return &cache.value[0][v];
     if (&table == cache.address[1][v]) return &cache.value[1][v];
   }

@@ -570,7 +570,14 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const
     }
   }
   state->nets.resize(netSize);
-  state->netStride = std::max(bounds::kMaxControlPoints, state->features.maxPoints());
+  // Room per net in the passes' scratch: the largest net that can occur below the roots.
+  // A smooth patch's children have its own size (child 0) or 12 points; feature patches'
+  // children are their configurations (closed at build), whose smooth sub-patches have the
+  // valences smoothValences() lists. Kept tight (not kMaxControlPoints) so that the four
+  // child nets of a level lie close together.
+  state->netStride = std::max(bounds::kRegularControlPoints, state->features.maxPoints());
+  for (const RootPatch& patch : state->patches) state->netStride = std::max(state->netStride, patch.numPoints);
+  for (int n : state->features.smoothValences()) state->netStride = std::max(state->netStride, n + 6);
   if (Status st = state->prepareValence(bounds::kRegularValence, file); !st) return st.error();
   for (const RootPatch& patch : state->patches) {
     if (isFeatureCode(patch.valence)) continue;

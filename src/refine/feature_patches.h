@@ -67,9 +67,10 @@ inline std::array<Vec2d, 3> childDomain(int k, const std::array<Vec2d, 3>& uv) {
   }
 }
 
-/// Patch codes: a smooth patch is coded by its valence (3..64), a feature patch by
-/// kFeatureCode + its configuration index.
+/// Patch codes: a smooth patch is coded by its valence (3..bounds::kMaxValence), a feature
+/// patch by kFeatureCode + its configuration index.
 inline constexpr int kFeatureCode = 1 << 10;
+static_assert(kFeatureCode > bounds::kMaxValence, "patch codes of valences and features must not overlap");
 inline bool isFeatureCode(int code) { return code >= kFeatureCode; }
 
 /// Rows of weights over a parent net (compressed sparse rows).

@@ -1,5 +1,6 @@
 // loopbound_gen_tables: writes src/bounds/generated/loop_tables.cpp, the certified per-valence
-// tables of bounds/tables.h, for both parametrizations and valences kMinValence..kMaxValence.
+// tables of bounds/tables.h, for both parametrizations and valences kMinValence..kMaxTableValence
+// (above that, up to kMaxValence, the library runs the same computation on first use).
 // Thin (STYLE.md #11): the math is src/bounds/table_math.cpp; this file formats its results.
 //
 //   loopbound_gen_tables --output FILE [--report] [--valence N] [--ring-levels K]
@@ -91,7 +92,8 @@ int main(int argc, char** argv) {
                 "worst", "i", "|p-P|_u", "|p-P|_v", "|p-P| smp", "maxwidth", "tail", "ms");
   for (Parametrization param : {Parametrization::Exact, Parametrization::Uniform}) {
     tables << "const ValenceTable k" << paramName(param) << "Tables[kNumTableValences] = {\n";
-    for (int n = loopbound::bounds::kMinValence; n <= loopbound::bounds::kMaxValence; ++n) {
+    const int last = onlyValence > loopbound::bounds::kMaxTableValence ? onlyValence : loopbound::bounds::kMaxTableValence;
+    for (int n = loopbound::bounds::kMinValence; n <= last; ++n) {
       if (onlyValence != 0 && n != onlyValence) continue;
       const auto t0 = std::chrono::steady_clock::now();
       const detail::ValenceBounds b = detail::computeValenceBounds(param, n, settings);

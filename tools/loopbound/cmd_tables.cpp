@@ -1,5 +1,6 @@
-// `loopbound tables [--valence N] [--param exact|uniform] [--json]`: prints the checked-in
-// per-valence bound tables (bounds/tables.h) of one valence, or of every tabulated valence.
+// `loopbound tables [--valence N] [--param exact|uniform] [--json]`: prints the per-valence
+// bound tables (bounds/tables.h) of one valence (3..128; above 64 computed on demand), or of
+// every checked-in valence.
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -35,22 +36,24 @@ int runTables(const TablesOptions& options) {
     std::ostringstream table;
     if (!printOne(table, param, *options.valence, options.json))
       return reportInputError({"", "--valence " + std::to_string(*options.valence),
-                               "outside the tabulated valences " +
+                               "outside the supported valences " +
                                    std::to_string(bounds::kMinValence) + ".." +
-                                   std::to_string(bounds::kMaxValence)});
+                                   std::to_string(bounds::kMaxValence) + " (checked-in tables up to " +
+                                   std::to_string(bounds::kMaxTableValence) + ", above computed on demand)"});
     std::cout << table.str();
     if (options.json) std::cout << "\n";
     return kExitOk;
   }
-  // Every valence: a JSON array, or the text tables one after the other.
+  // Every checked-in valence (those above are computed on demand; ask for one with
+  // --valence): a JSON array, or the text tables one after the other.
   if (options.json) std::cout << "[\n";
-  for (int valence = bounds::kMinValence; valence <= bounds::kMaxValence; ++valence) {
+  for (int valence = bounds::kMinValence; valence <= bounds::kMaxTableValence; ++valence) {
     std::ostringstream table;
-    // The table range is fixed by kMinValence..kMaxValence: a gap is a broken invariant.
+    // The checked-in range is fixed by kMinValence..kMaxTableValence: a gap is a broken invariant.
     LOOPBOUND_CHECK(printOne(table, param, valence, options.json));
     std::cout << table.str();
-    if (options.json) std::cout << (valence < bounds::kMaxValence ? ",\n" : "\n]\n");
-    else if (valence < bounds::kMaxValence) std::cout << "\n";
+    if (options.json) std::cout << (valence < bounds::kMaxTableValence ? ",\n" : "\n]\n");
+    else if (valence < bounds::kMaxTableValence) std::cout << "\n";
   }
   return kExitOk;
 }
@@ -62,7 +65,7 @@ Command registerTables(CLI::App& parent) {
   CLI::App* command = parent.add_subcommand(
       "tables", "Print the certified per-valence bound tables (k_n, s_i, t_i, E_i, planar term)");
   command->add_option("--valence", options->valence,
-                      "Valence to print (default: every tabulated valence)");
+                      "Valence to print, 3..128 (default: every checked-in valence, 3..64; above 64 the table is computed on demand)");
   command->add_option("--param", options->param, "Domain parametrization")
       ->check(CLI::IsMember({"exact", "uniform"}))
       ->capture_default_str();

@@ -32,7 +32,12 @@
 namespace loopbound::bounds {
 
 inline constexpr int kMinValence = 3;
-inline constexpr int kMaxValence = 64;
+/// Valences kMinValence..kMaxTableValence have checked-in tables (tools/gen_tables);
+/// kMaxTableValence + 1..kMaxValence are computed on first use by the generator's own code
+/// (table_math.cpp, the same settings and the same certified arithmetic; a few hundred
+/// milliseconds per valence and parametrization) and kept for the life of the process.
+inline constexpr int kMaxTableValence = 64;
+inline constexpr int kMaxValence = 128;
 inline constexpr int kMaxControlPoints = kMaxValence + 6;
 
 enum class Parametrization {
@@ -60,11 +65,15 @@ struct ValenceTable {
 };
 
 /// Table for `valence`, or nullptr when the valence is outside [kMinValence, kMaxValence]
-/// (callers turn that into an InputError; never an out-of-bounds read). O(1).
+/// (callers turn that into an InputError; never an out-of-bounds read). O(1) for the
+/// checked-in valences; above kMaxTableValence the first call per (param, valence) computes
+/// the table (thread-safe: concurrent callers wait for it), later calls are O(1).
 const ValenceTable* findValenceTable(Parametrization param, int valence);
 
 /// Name and settings of the generator that produced the checked-in tables.
 const char* tablesProvenance();
+/// The same for `valence`: the checked-in provenance, or that of the on-demand computation.
+const char* tablesProvenance(int valence);
 
 /// "exact" / "uniform" (the CLI's --param values and the JSON field).
 const char* parametrizationName(Parametrization param);
