@@ -1,5 +1,5 @@
 // loop_rules.h against OpenSubdiv's Sdc::Scheme<SCHEME_LOOP>, queried through its public
-// mask interface with a minimal vertex/edge neighbourhood adapter, valences 3..64, 1e-15.
+// mask interface with a minimal vertex/edge neighbourhood adapter, valences 3..128 (loopbound::bounds::kMaxValence), 1e-15.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -18,6 +18,7 @@
 #pragma GCC diagnostic pop
 #endif
 
+#include "loopbound/bounds/tables.h"
 #include "loopbound/subdiv/crease_rules.h"
 #include "loopbound/subdiv/loop_rules.h"
 
@@ -88,7 +89,7 @@ LoopScheme scheme() {
 }
 
 TEST(LoopRules, InteriorVertexMaskMatchesSdc) {
-  for (int n = 3; n <= 64; ++n) {
+  for (int n = 3; n <= loopbound::bounds::kMaxValence; ++n) {
     Mask mask;
     scheme().ComputeVertexVertexMask(interiorVertex(n), mask, Sdc::Crease::RULE_SMOOTH);
     const loop::VertexMask ours = loop::interiorVertexMask(n);
@@ -111,7 +112,7 @@ TEST(LoopRules, RuleDeterminedBySdcIsSmoothForUntaggedVertices) {
 }
 
 TEST(LoopRules, InteriorLimitMaskMatchesSdc) {
-  for (int n = 3; n <= 64; ++n) {
+  for (int n = 3; n <= loopbound::bounds::kMaxValence; ++n) {
     Mask mask;
     scheme().ComputeVertexLimitMask(interiorVertex(n), mask, Sdc::Crease::RULE_SMOOTH);
     const loop::VertexMask ours = loop::interiorLimitMask(n);
@@ -122,7 +123,7 @@ TEST(LoopRules, InteriorLimitMaskMatchesSdc) {
 }
 
 TEST(LoopRules, InteriorTangentMasksMatchSdc) {
-  for (int n = 3; n <= 64; ++n) {
+  for (int n = 3; n <= loopbound::bounds::kMaxValence; ++n) {
     Mask position, tangent0, tangent1;
     scheme().ComputeVertexLimitMask(interiorVertex(n), position, tangent0, tangent1, Sdc::Crease::RULE_SMOOTH);
     EXPECT_EQ(tangent0.VertexWeight(0), 0.0);
@@ -166,7 +167,7 @@ TEST(LoopRules, EdgeMasksMatchSdc) {
 }
 
 TEST(LoopRules, CreaseAndCornerMasksMatchSdc) {
-  for (int n = 3; n <= 64; n += 7) {
+  for (int n = 3; n <= loopbound::bounds::kMaxValence; n += 7) {
     // Two infinitely sharp edges (0 and n/2) make an interior crease vertex.
     VertexNeighborhood v = interiorVertex(n);
     v.edgeSharpness[0] = v.edgeSharpness[n / 2] = Sdc::Crease::SHARPNESS_INFINITE;

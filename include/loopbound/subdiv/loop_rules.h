@@ -2,7 +2,7 @@
 // Identical to OpenSubdiv's Sdc::Scheme<SCHEME_LOOP> (sdc/loopScheme.h), including its
 // special-casing of valence 6 and the order in which it evaluates the irregular weights,
 // so that refined and limit positions agree with OpenSubdiv to rounding
-// (tests/test_loop_rules.cpp compares every mask with Sdc for valences 3..64 to 1e-15).
+// (tests/test_loop_rules.cpp compares every mask with Sdc for valences 3..128 to 1e-15).
 //
 // Conventions: a vertex mask weighs the vertex itself (`center`) and each of its n edge
 // neighbours (`ring`, all equal for the smooth interior rules). The edge mask weighs the
