@@ -260,10 +260,43 @@ TEST(Refine, TriangleCapIsReported) {
   EXPECT_FALSE(capped.result.reason.empty());
   EXPECT_LE(capped.result.mesh.triangles.size(), options.maxTriangles);
   EXPECT_LT(capped.result.levelCapUsed, full.result.maxLevel);
+  // The largest level cap that fits: one level more would not.
+  RefineOptions deeper;
+  deeper.maxLevel = capped.result.levelCapUsed + 1;
+  EXPECT_GT(refineFile("demo.obj", 0.001, deeper).result.mesh.triangles.size(), options.maxTriangles);
   // Still a valid crack-free mesh with honest bounds, some of which exceed eps.
   testing::expectClosedManifold(capped.input, capped.result.mesh);
   testing::expectBalanced(capped.forest);
   EXPECT_GT(capped.result.maxBound, capped.eps);
+}
+
+TEST(Refine, TriangleCapIsExactAndStopsEveryRoot) {
+  // demo.obj has 624 faces and no forced one: with eps out of reach the refinement at level
+  // cap 3 is uniform, 624 * 4^3 = 39,936 triangles. A cap of exactly that fits; one less
+  // forces the level cap down to 2 (the count must be exact, not an estimate).
+  RefineOptions options;
+  options.maxLevel = 3;
+  options.maxTriangles = 624 * 64;
+  const Refined exact = refineFile("demo.obj", 1e-12, options);
+  EXPECT_EQ(exact.result.levelCapUsed, 3);
+  EXPECT_EQ(exact.result.mesh.numTriangles(), 624u * 64u);
+  EXPECT_EQ(exact.result.shortfall, Shortfall::MaxLevel);
+  options.maxTriangles = 624 * 64 - 1;
+  const Refined under = refineFile("demo.obj", 1e-12, options);
+  EXPECT_EQ(under.result.levelCapUsed, 2);
+  EXPECT_EQ(under.result.shortfall, Shortfall::MaxTriangles);
+  // At the deepest level cap a single root could make 4^24 leaves: the budget stops the
+  // error pass at the split that passes it, not after the root (this would run out of
+  // memory otherwise), and the result is the largest cap that fits.
+  options.maxLevel = kMaxSupportedLevel;
+  options.maxTriangles = 200'000;
+  const Refined deep = refineFile("demo.obj", 1e-12, options);
+  EXPECT_EQ(deep.result.shortfall, Shortfall::MaxTriangles);
+  EXPECT_EQ(deep.result.levelCapUsed, 4);  // 624 * 4^4 = 159,744 <= 200,000 < 624 * 4^5
+  EXPECT_EQ(deep.result.mesh.numTriangles(), 624u * 256u);
+  // The default cap follows the machine's memory.
+  EXPECT_GE(defaultTriangleBudget(), std::size_t{1'000'000});
+  EXPECT_LE(defaultTriangleBudget(), std::size_t{1} << 28);
 }
 
 TEST(Refine, LevelCapIsReported) {

@@ -43,6 +43,8 @@
 #include <string>
 #include <utility>
 
+#include <unistd.h>
+
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
@@ -955,8 +957,8 @@ class Run {
   const Index numChunks_;
   detail::SmoothPatchAccess smooth_;
   std::optional<tbb::task_arena> arena_;
-  std::atomic<std::size_t> leafTotal_{0};
-  std::atomic<bool> overBudget_{false};
+  std::atomic<std::size_t> leafTotal_{0};  ///< leaves of the error pass flushed so far (errorChunk)
+  mutable std::atomic<bool> overBudget_{false};  ///< set by errorNode (const) at the split that passes the budget
   Forest forest_;
   std::vector<LeafPieces> pieces_;
   std::vector<Index> balanceWork_;
@@ -988,10 +990,13 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
     nodes.flags[local] |= detail::kEnclosureKnown;
     if (bad) nodes.flags[local] |= detail::kLeafUnmet;
     if (lookahead) nodes.lookahead.push_back({local, detail::LookaheadRecord{childBound, mid}});
-    ++leaves;
     return;
   }
-  leaves += 3;  // one leaf becomes four
+  // One leaf becomes four. `leaves` is the chunk's running count since its last flush into
+  // leafTotal_ (each root enters as its leaves, errorChunk), so the budget is checked at
+  // every split: a single root cannot grow past it (a root at level cap 24 could make 4^24).
+  leaves += 3;
+  if (leafTotal_.load(std::memory_order_relaxed) + leaves > budget_) overBudget_.store(true, std::memory_order_relaxed);
   // All four child nets at once (shared rows, bounds/patch.h childNets), then depth first.
   std::array<ChildPatch, 4> child{};
   std::array<const Vec3d*, 4> childNetOf{};
@@ -1029,6 +1034,7 @@ void Run::errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) {
     const Triangle& face = state_.topology.triangle(f);
     const std::array<Vec3d, 3> tri{state_.vertexLimit[face[0]], state_.vertexLimit[face[1]],
                                    state_.vertexLimit[face[2]]};
+    leaves += state_.forced[f] ? 4 : 1;  // the root's leaves before the error pass splits them
     if (state_.forced[f]) {
       const SideMidpoints& mid = state_.forcedMidpoints[f];
       const Index first = nodes.addChildren(root, mid);
@@ -1045,7 +1051,8 @@ void Run::errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) {
       std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
       errorNode(nodes, root, patch.valence, patch.rotation, net, tri, scratch, leaves);
     }
-    if (leafTotal_.fetch_add(leaves) + leaves > budget_) overBudget_ = true;
+    if (leafTotal_.fetch_add(leaves, std::memory_order_relaxed) + leaves > budget_)
+      overBudget_.store(true, std::memory_order_relaxed);
     leaves = 0;
   }
 }
@@ -1690,6 +1697,19 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
 
 }  // namespace
 
+std::size_t defaultTriangleBudget() {
+  // A refinement peaks at about 250 bytes per output triangle (forest, per-chunk nodes while
+  // they are merged, the output mesh; measured: 193 MB for 697k triangles of demo.obj at
+  // 0.003%, OBJ text included). 400 leaves room for the caller's own copy, so the default
+  // cap stops with a clear shortfall well before the machine runs out of memory.
+  constexpr std::size_t kBytesPerTriangle = 400;
+  std::size_t budget = std::size_t{1} << 28;  // and far inside 32-bit indices
+  const long pages = ::sysconf(_SC_PHYS_PAGES), pageSize = ::sysconf(_SC_PAGE_SIZE);
+  if (pages > 0 && pageSize > 0)
+    budget = std::min(budget, static_cast<std::size_t>(pages) / kBytesPerTriangle * static_cast<std::size_t>(pageSize));
+  return std::max<std::size_t>(budget, 1'000'000);
+}
+
 RefineResult AdaptiveRefiner::refine(const RefineOptions& options) const { return refine(options, nullptr); }
 
 RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<NodeInfo>* forest) const {
@@ -1729,38 +1749,58 @@ RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<N
     if (!result.reason.empty()) result.reason += " (before the output rounding " + std::to_string(r) + " is added)";
     return result;
   }
-  int cap = std::clamp(options.maxLevel, 0, kMaxSupportedLevel);
-  // Without a cap, stay far inside 32-bit indices (and memory): 2^28 triangles.
-  const std::size_t budget = options.maxTriangles != 0 ? options.maxTriangles : std::size_t{1} << 28;
-  bool capped = false;
-  for (;;) {
-    // The sharp steps (State::sharpLevels) count towards the level; the forest below them.
+  const int requestedCap = std::clamp(options.maxLevel, 0, kMaxSupportedLevel);
+  const std::size_t budget = options.maxTriangles != 0 ? options.maxTriangles : defaultTriangleBudget();
+  // One refinement with level cap `cap` (the sharp steps, State::sharpLevels, count towards
+  // the level; the forest lies below them). Empty when its output would exceed the budget;
+  // cap 0 always gives a result (its forced splits cannot be undone).
+  std::vector<NodeInfo> keptForest, attemptForest;
+  auto attempt = [&](int cap) -> std::optional<RefineResult> {
     Run run(*state_, options, std::max(0, cap - state_->sharpLevels), budget);
-    const bool fits = run.buildForest();
+    if (!run.buildForest() && cap != 0) return std::nullopt;
     RefineResult result;
-    if (fits || cap == 0) {
-      run.output(result, forest);
-      if (result.mesh.triangles.size() <= budget || cap == 0) {
-        result.levelCapUsed = cap;
-        result.balanceSplits = run.balanceSplits;
-        result.pieceSplits = run.pieceSplits;
-        if (capped || result.mesh.triangles.size() > budget) {
-          result.met = false;
-          result.shortfall = Shortfall::MaxTriangles;
-          result.reason = "the triangle cap " + std::to_string(budget) +
-                          " forced the level cap down to " + std::to_string(cap) +
-                          "; largest certified bound " + std::to_string(result.maxBound);
-        } else if (!result.met) {
-          result.shortfall = Shortfall::MaxLevel;
-          result.reason = "eps not met at the level cap " + std::to_string(cap) +
-                          "; largest certified bound " + std::to_string(result.maxBound);
-        }
-        return result;
-      }
+    run.output(result, forest != nullptr ? &attemptForest : nullptr);
+    if (result.mesh.triangles.size() > budget && cap != 0) return std::nullopt;
+    result.levelCapUsed = cap;
+    result.balanceSplits = run.balanceSplits;
+    result.pieceSplits = run.pieceSplits;
+    keptForest.swap(attemptForest);
+    return result;
+  };
+  std::optional<RefineResult> best = attempt(requestedCap);
+  const bool capped = !best;
+  if (capped) {
+    // Over the budget: find the largest cap that fits. A cap c certainly fits when
+    // roots * 4^(c - sharpLevels) <= budget (a leaf at level l outputs at most 4 <= 4^(c - l)
+    // triangles, crack-free pieces included; forced roots count as level 1). Start there and
+    // go up while the next cap fits: the attempts that fit grow 4x per level, so the search
+    // costs about 1.3x the result plus one attempt stopped at the budget, instead of one
+    // budget-sized attempt per level below the requested cap.
+    int cap = 0;
+    const double roots = static_cast<double>(state_->numFaces);
+    for (int c = 1; c < requestedCap; ++c)
+      if (roots * std::ldexp(1.0, 2 * std::max(1, c - state_->sharpLevels)) <= static_cast<double>(budget)) cap = c;
+    best = attempt(cap);
+    while (!best) best = attempt(--cap);  // only if the estimate were wrong; cap 0 always returns
+    for (int c = cap + 1; c < requestedCap; ++c) {
+      std::optional<RefineResult> next = attempt(c);
+      if (!next) break;
+      best = std::move(next);
     }
-    capped = true;
-    --cap;
   }
+  RefineResult& result = *best;
+  if (capped || result.mesh.triangles.size() > budget) {
+    result.met = false;
+    result.shortfall = Shortfall::MaxTriangles;
+    result.reason = "the triangle cap " + std::to_string(budget) + " forced the level cap down to " +
+                    std::to_string(result.levelCapUsed) + "; largest certified bound " + std::to_string(result.maxBound);
+  } else if (!result.met) {
+    result.shortfall = Shortfall::MaxLevel;
+    result.reason = "eps not met at the level cap " + std::to_string(result.levelCapUsed) +
+                    "; largest certified bound " + std::to_string(result.maxBound);
+  }
+  if (forest != nullptr) *forest = std::move(keptForest);
+  return std::move(result);
 }
 
 Expected<RefineResult> refineMesh(std::span<const Vec3d> positions, std::span<const Triangle> triangles,

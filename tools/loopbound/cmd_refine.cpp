@@ -189,7 +189,7 @@ Command registerRefine(CLI::App& parent) {
   command->add_option("--max-level", options->maxLevel, "Deepest refinement level")
       ->check(CLI::Range(0, refine::kMaxSupportedLevel))
       ->capture_default_str();
-  command->add_option("--max-triangles", options->maxTriangles, "Cap on output triangles (0: none)");
+  command->add_option("--max-triangles", options->maxTriangles, "Cap on output triangles (0: what fits in about the machine's memory, at most 2^28)");
   command->add_option("--threads", options->threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));
   command->add_flag("--normals", options->normals, "Write unit limit-surface normals");
   command->add_option("--lookahead", options->lookahead,

@@ -54,9 +54,10 @@ struct RefineOptions {
   double eps = 0.0;
   /// Deepest quadtree level (input faces are level 0). At most kMaxSupportedLevel.
   int maxLevel = 12;
-  /// Cap on output triangles; 0 = the internal limit 2^28. When the eps-driven refinement
-  /// would exceed it, the refinement is redone with a lower level cap until it fits (only
-  /// the forced splits of level 0 cannot be undone), and `met` is false.
+  /// Cap on output triangles; 0 = defaultTriangleBudget() (what fits in about the machine's
+  /// memory, at most 2^28). When the eps-driven refinement would exceed it, the result is
+  /// the refinement with the largest level cap that fits (only the forced splits of level 0
+  /// cannot be undone), found in about twice the time of that result, and `met` is false.
   std::size_t maxTriangles = 0;
   bounds::Estimator estimator = bounds::Estimator::Signed;
   /// Lookahead depth: a smooth patch whose bound exceeds eps is bounded once more from its
@@ -86,6 +87,11 @@ struct RefineOptions {
   /// empty result, met = false.
   double outputRounding = 0.0;
 };
+
+/// The triangle cap used when RefineOptions::maxTriangles is 0: physical memory / 400 bytes
+/// (a refinement peaks at about 250 bytes per output triangle), at most 2^28 and at least
+/// 10^6. O(1).
+std::size_t defaultTriangleBudget();
 
 inline constexpr int kMaxSupportedLevel = 24;
 inline constexpr int kMaxLookahead = 2;
