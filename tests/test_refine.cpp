@@ -123,6 +123,16 @@ TEST(Refine, DeterministicAndThreadIndependent) {
   }
 }
 
+/// b is a scaled by `scale`, a power of two: the same triangles, and every position and
+/// every bound `scale` times a's, bit for bit.
+void expectExactlyScaled(const RefineResult& a, const RefineResult& b, double scale) {
+  EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
+  ASSERT_EQ(a.mesh.positions.size(), b.mesh.positions.size());
+  for (std::size_t v = 0; v < a.mesh.positions.size(); ++v) ASSERT_EQ(scale * a.mesh.positions[v], b.mesh.positions[v]) << v;
+  ASSERT_EQ(a.triangleBound.size(), b.triangleBound.size());
+  for (std::size_t t = 0; t < a.triangleBound.size(); ++t) ASSERT_EQ(scale * a.triangleBound[t], b.triangleBound[t]) << t;
+}
+
 TEST(Refine, ScaledPositionsGiveSameTopology) {
   // Also on an open semi-sharp mesh, whose new positions go through the sharp steps again.
   for (const char* name : {"valence_7.obj", "open/cube_semisharp.obj"}) {
@@ -140,12 +150,7 @@ TEST(Refine, ScaledPositionsGiveSameTopology) {
     ASSERT_TRUE(refiner->setPositions(scaled).ok());
     EXPECT_DOUBLE_EQ(refiner->boundingBoxDiagonal(), 2.0 * boundingBoxDiagonal(input.positions));
     options.eps *= 2.0;
-    const RefineResult b = refiner->refine(options);
-    EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
-    ASSERT_EQ(a.mesh.positions.size(), b.mesh.positions.size());
-    for (std::size_t v = 0; v < a.mesh.positions.size(); ++v) {
-      EXPECT_EQ(2.0 * a.mesh.positions[v], b.mesh.positions[v]);
-    }
+    expectExactlyScaled(a, refiner->refine(options), 2.0);
     // New positions that are not a scaling: still valid output.
     std::vector<Vec3d> moved = input.positions;
     for (std::size_t v = 0; v < moved.size(); ++v) moved[v].z += 0.05 * std::sin(static_cast<double>(v));
@@ -190,12 +195,7 @@ TEST(Refine, ExtremeScalesScaleTheBoundsExactlyOrWidenThem) {
       ASSERT_TRUE(scaled.met) << scaled.reason;
       EXPECT_LE(scaled.maxBound, scaledOptions.eps);
       if (k != -505) {
-        EXPECT_EQ(scaled.mesh.triangles, unscaled.mesh.triangles);
-        ASSERT_EQ(scaled.mesh.positions.size(), unscaled.mesh.positions.size());
-        for (std::size_t v = 0; v < scaled.mesh.positions.size(); ++v)
-          ASSERT_EQ(scaled.mesh.positions[v], unscaled.mesh.positions[v] * scale) << v;
-        for (std::size_t t = 0; t < scaled.triangleBound.size(); ++t)
-          ASSERT_EQ(scaled.triangleBound[t], unscaled.triangleBound[t] * scale) << t;
+        expectExactlyScaled(unscaled, scaled, scale);
       } else {
         EXPECT_GE(scaled.mesh.numTriangles(), unscaled.mesh.numTriangles());
         EXPECT_GE(scaled.maxBound / scale, 0.9 * unscaled.maxBound);
