@@ -204,6 +204,60 @@ TEST(Refine, ExtremeScalesScaleTheBoundsExactlyOrWidenThem) {
   }
 }
 
+/// `mesh` with unused vertices inserted at the front, in the middle and at the end (faces
+/// and tags renumbered), and a corner tag on one of them.
+TriangleMesh withUnusedVertices(const TriangleMesh& mesh) {
+  TriangleMesh out = mesh;
+  const Index middle = static_cast<Index>(mesh.positions.size() / 2);
+  auto shifted = [&](Index v) { return v + 1 + (v >= middle ? 1 : 0); };
+  out.positions.clear();
+  out.positions.push_back(Vec3d(50.0, 50.0, 50.0));
+  for (Index v = 0; v < mesh.positions.size(); ++v) {
+    if (v == middle) out.positions.push_back(Vec3d(-40.0, 7.0, 3.0));
+    out.positions.push_back(mesh.positions[v]);
+  }
+  out.positions.push_back(Vec3d(1e3, -1e3, 0.0));
+  for (Triangle& t : out.triangles)
+    for (Index& v : t) v = shifted(v);
+  for (EdgeSharpness& e : out.tags.creases) e.v0 = shifted(e.v0), e.v1 = shifted(e.v1);
+  for (VertexSharpness& c : out.tags.corners) c.vertex = shifted(c.vertex);
+  out.tags.corners.push_back({0, 10.0f});
+  return out;
+}
+
+TEST(Refine, UnusedVerticesAreLeftOut) {
+  // Vertices no face uses are not control points: the output, bounds and box are those of
+  // the mesh without them, bit for bit, and setPositions takes the full array.
+  for (const char* name : {"demo.obj", "open/cube_semisharp.obj"}) {
+    SCOPED_TRACE(name);
+    const TriangleMesh plain = loadMesh(kData / name);
+    const TriangleMesh padded = withUnusedVertices(plain);
+    Expected<AdaptiveRefiner> a = AdaptiveRefiner::build(plain), b = AdaptiveRefiner::build(padded);
+    ASSERT_TRUE(a.ok());
+    ASSERT_TRUE(b.ok()) << b.error().what();
+    EXPECT_EQ(b->numInputVertices(), padded.positions.size());
+    EXPECT_EQ(a->boundingBoxDiagonal(), b->boundingBoxDiagonal());
+    RefineOptions options;
+    options.eps = 0.002 * a->boundingBoxDiagonal();
+    const RefineResult ra = a->refine(options), rb = b->refine(options);
+    EXPECT_EQ(ra.mesh.triangles, rb.mesh.triangles);
+    EXPECT_EQ(ra.mesh.positions, rb.mesh.positions);
+    EXPECT_EQ(ra.triangleBound, rb.triangleBound);
+    // Animation with the padded numbering: the same as the plain mesh moved alike.
+    std::vector<Vec3d> movedPlain = plain.positions, movedPadded = padded.positions;
+    for (std::size_t v = 0; v < movedPadded.size(); ++v) movedPadded[v].z += 0.01 * static_cast<double>(v % 7);
+    for (std::size_t v = 0, w = 0; w < movedPadded.size(); ++w) {
+      const bool unused = w == 0 || w == movedPadded.size() - 1 || w == plain.positions.size() / 2 + 1;
+      if (!unused) movedPlain[v++] = movedPadded[w];
+    }
+    ASSERT_TRUE(a->setPositions(movedPlain).ok());
+    ASSERT_TRUE(b->setPositions(movedPadded).ok());
+    const RefineResult ma = a->refine(options), mb = b->refine(options);
+    EXPECT_EQ(ma.mesh.positions, mb.mesh.positions);
+    EXPECT_FALSE(b->setPositions(movedPlain).ok());  // the input's count, unused ones included
+  }
+}
+
 TEST(Refine, NewPositionsGiveWhatAFreshBuildGives) {
   // Build once, refine many: after setPositions, every cache the refiner keeps of the
   // control points (root nets, the base vertices' limits, the forced faces' midpoints, the

@@ -49,6 +49,30 @@ TriangleMesh bipyramid(int n) {
   return mesh;
 }
 
+// An input with vertices no face uses verifies like the mesh without them (they are not
+// control points: no limit samples there, and they do not count in the Euler characteristic).
+TEST(VerifyUnusedVertices, AreNotPartOfTheSurface) {
+  Expected<TriangleMesh> demo = readMesh(std::string(LOOPBOUND_DATA_DIR) + "/demo.obj");
+  ASSERT_TRUE(demo.ok());
+  TriangleMesh padded = *demo;
+  padded.positions.push_back(Vec3d(100.0, 100.0, 100.0));
+  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(padded);
+  ASSERT_TRUE(refiner.ok()) << refiner.error().what();
+  refine::RefineOptions options;
+  options.eps = 0.005 * refiner->boundingBoxDiagonal();
+  std::vector<refine::NodeInfo> forest;
+  const refine::RefineResult result = refiner->refine(options, &forest);
+  ASSERT_TRUE(result.met);
+  VerifyOptions verifyOptions;
+  verifyOptions.eps = options.eps;
+  verifyOptions.maxLimitSamples = 100'000;
+  Expected<VerifyReport> report = verifyRefinement(padded, result, forest, verifyOptions);
+  ASSERT_TRUE(report.ok()) << report.error().what();
+  EXPECT_TRUE(report->passed) << report->toJson();
+  EXPECT_EQ(report->eulerInput, report->eulerOutput);
+  EXPECT_LE(report->limitToOutputMax, options.eps);
+}
+
 // Valences above the checked-in tables (65..128, computed on demand): refined and verified
 // against OpenSubdiv like any other; 129 is refused naming the vertex.
 TEST(VerifyHighValence, OnDemandTablesKeepTheGuarantee) {

@@ -266,7 +266,14 @@ struct RootPatch {
 
 struct AdaptiveRefiner::State {
   BuildOptions options;
-  std::vector<Vec3d> positions;  ///< the input's control points
+  std::vector<Vec3d> positions;  ///< the input's control points (its used vertices)
+  /// Input vertex of each control point when the input has unused vertices (build leaves
+  /// them out); empty when every vertex is used.
+  std::vector<Index> usedVertices;
+  std::size_t numInputVertices = 0;  ///< of the input, unused ones included (setPositions)
+  [[nodiscard]] Index inputVertex(Index v) const {
+    return v < usedVertices.size() ? usedVertices[v] : v;
+  }
   /// Sharp steps first (Sec. 5.2) on the whole mesh, only for Chaikin's crease method (see
   /// build): the input is refined uniformly `sharpLevels` times until no semi-sharp
   /// feature is left; the forest's roots are the faces of that base mesh (the input itself
@@ -423,7 +430,7 @@ AdaptiveRefiner::AdaptiveRefiner(AdaptiveRefiner&&) noexcept = default;
 AdaptiveRefiner& AdaptiveRefiner::operator=(AdaptiveRefiner&&) noexcept = default;
 AdaptiveRefiner::~AdaptiveRefiner() = default;
 
-std::size_t AdaptiveRefiner::numInputVertices() const { return state_->positions.size(); }
+std::size_t AdaptiveRefiner::numInputVertices() const { return state_->numInputVertices; }
 std::size_t AdaptiveRefiner::numInputFaces() const { return state_->numInputFaces; }
 double AdaptiveRefiner::boundingBoxDiagonal() const { return state_->bboxDiagonal; }
 
@@ -439,10 +446,18 @@ bool hasSemiSharp(const SubdivisionTags& tags) {
 
 }  // namespace
 
-Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const BuildOptions& options) {
+Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, const BuildOptions& options) {
+  // Vertices that no face uses are not control points of the surface (OpenSubdiv keeps them
+  // as isolated points): the refiner is built on the used ones, in input order, and
+  // setPositions skips the others. Messages still name input vertex numbers.
+  std::vector<Index> usedVertices;
+  TriangleMesh compacted;
+  const TriangleMesh& mesh = dropUnusedVertices(input, compacted, &usedVertices) ? compacted : input;
   const std::string& file = mesh.sourceName;
   auto state = std::make_unique<State>();
   state->options = options;
+  state->usedVertices = std::move(usedVertices);
+  state->numInputVertices = input.positions.size();
   state->positions = mesh.positions;
   state->input.triangles = mesh.triangles;
   state->input.tags = mesh.tags;
@@ -453,11 +468,6 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const
   {
     Expected<MeshTopology> inputTopology = MeshTopology::build(mesh);
     if (!inputTopology) return inputTopology.error();
-    for (Index v = 0; v < static_cast<Index>(mesh.positions.size()); ++v) {
-      if (inputTopology->valence(v) == 0) {
-        return InputError{file, "vertex " + std::to_string(v), "vertex is not used by any face"};
-      }
-    }
     bool open = false;
     for (Index e = 0; e < inputTopology->numEdges() && !open; ++e) open = inputTopology->isBoundaryEdge(e);
     if (open && mesh.tags.interpolateBoundary == 0) {
@@ -542,7 +552,7 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const
       for (int c = 0; c < 3; ++c) {
         const int n = topo.valence(tri[c]);
         if (n < bounds::kMinValence || n > bounds::kMaxValence) {
-          which = "vertex " + std::to_string(tri[c]) + " has valence " + std::to_string(n) +
+          which = "vertex " + std::to_string(state->inputVertex(tri[c])) + " has valence " + std::to_string(n) +
                   ", outside the supported range [" + std::to_string(bounds::kMinValence) + ", " +
                   std::to_string(bounds::kMaxValence) + "]";
           break;
@@ -606,8 +616,8 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& mesh, const
 }
 
 Status AdaptiveRefiner::setPositions(std::span<const Vec3d> positions) {
-  if (positions.size() != state_->positions.size()) {
-    return InputError{"", "", "setPositions: expected " + std::to_string(state_->positions.size()) +
+  if (positions.size() != state_->numInputVertices) {
+    return InputError{"", "", "setPositions: expected " + std::to_string(state_->numInputVertices) +
                                   " positions, got " + std::to_string(positions.size())};
   }
   for (std::size_t v = 0; v < positions.size(); ++v) {
@@ -616,7 +626,11 @@ Status AdaptiveRefiner::setPositions(std::span<const Vec3d> positions) {
       return InputError{"", "vertex " + std::to_string(v), "coordinate is not finite"};
     }
   }
-  state_->positions.assign(positions.begin(), positions.end());
+  if (state_->usedVertices.empty()) {
+    state_->positions.assign(positions.begin(), positions.end());
+  } else {
+    for (std::size_t i = 0; i < state_->usedVertices.size(); ++i) state_->positions[i] = positions[state_->usedVertices[i]];
+  }
   return state_->gather();
 }
 

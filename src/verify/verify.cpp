@@ -169,9 +169,13 @@ std::string VerifyReport::toJson() const {
   return j.dump(2);
 }
 
-Expected<VerifyReport> verifyRefinement(const TriangleMesh& input, const refine::RefineResult& result,
+Expected<VerifyReport> verifyRefinement(const TriangleMesh& givenInput, const refine::RefineResult& result,
                                         const std::vector<refine::NodeInfo>& forest,
                                         const VerifyOptions& options) {
+  // The surface's control points only, as the refiner takes them (mesh.h): an unused vertex
+  // is neither a limit sample nor part of the Euler characteristic.
+  TriangleMesh compacted;
+  const TriangleMesh& input = dropUnusedVertices(givenInput, compacted) ? compacted : givenInput;
   std::optional<tbb::global_control> threadLimit;
   if (options.threads > 0)
     threadLimit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(options.threads));

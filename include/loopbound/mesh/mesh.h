@@ -60,6 +60,14 @@ struct TriangleMesh {
   [[nodiscard]] std::string describeTriangle(Index t) const;
 };
 
+/// Vertices that no triangle uses are not control points of the surface (OpenSubdiv keeps
+/// them as isolated points; the refiner and verify leave them out). If `mesh` has any:
+/// `compacted` = the mesh on its used vertices, in their order, with triangles, provenance
+/// and tags remapped (tags on dropped vertices dropped, as they touch no face), `used` (if
+/// given) = the input vertex of each kept one, and true. Otherwise false and nothing is
+/// written. O(V + F).
+bool dropUnusedVertices(const TriangleMesh& mesh, TriangleMesh& compacted, std::vector<Index>* used = nullptr);
+
 /// Diagonal of the axis-aligned bounding box of `points` (0 for an empty span): the scale
 /// that relative tolerances and `--eps 0.1%` refer to. O(n).
 double boundingBoxDiagonal(std::span<const Vec3d> points);

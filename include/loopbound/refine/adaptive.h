@@ -151,8 +151,10 @@ class AdaptiveRefiner {
   /// O(V + F) plus the configurations of the feature patches. Precondition:
   /// validateMesh(mesh) succeeded. Open meshes and crease/corner tags follow OpenSubdiv (the
   /// boundary mode and crease method from mesh.tags). Errors (as InputError naming the face,
-  /// vertex or tag): smooth corners of valence outside [kMinValence, kMaxValence], unused
-  /// vertices, `interpolateboundary` 0 (none) on an open mesh, invalid tags.
+  /// vertex or tag): smooth corners of valence outside [kMinValence, kMaxValence],
+  /// `interpolateboundary` 0 (none) on an open mesh, invalid tags. Vertices that no face
+  /// uses are left out (dropUnusedVertices, mesh.h): they are not control points and do not
+  /// count in boundingBoxDiagonal; setPositions still takes one position per input vertex.
   static Expected<AdaptiveRefiner> build(const TriangleMesh& mesh, const BuildOptions& options = {});
 
   AdaptiveRefiner(AdaptiveRefiner&&) noexcept;
@@ -160,7 +162,8 @@ class AdaptiveRefiner {
   ~AdaptiveRefiner();
 
   /// New positions for the same topology (animation): re-gathers the root nets. O(V + F).
-  /// Error if positions.size() differs from the mesh's vertex count or a value is not finite.
+  /// Error if positions.size() differs from the input's vertex count (unused vertices
+  /// included) or a value is not finite.
   Status setPositions(std::span<const Vec3d> positions);
 
   /// Refines to options.eps (Sec. 4): splits every patch whose certified bound exceeds eps,
