@@ -1797,6 +1797,12 @@ RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<N
     best = attempt(cap);
     while (!best) best = attempt(--cap);  // only if the estimate were wrong; cap 0 always returns
     for (int c = cap + 1; c < requestedCap; ++c) {
+      // A leaf at the cap whose bound exceeds eps is split at the next cap, and nothing else
+      // is undone there: when that alone passes the budget, the next attempt cannot fit.
+      std::size_t unmetAtCap = 0;
+      for (std::size_t t = 0; t < best->triangleLevel.size(); ++t)
+        unmetAtCap += best->triangleLevel[t] == c - 1 && !(best->triangleBound[t] <= options.eps) ? 1 : 0;
+      if (best->leaves + 3 * unmetAtCap > budget) break;
       std::optional<RefineResult> next = attempt(c);
       if (!next) break;
       best = std::move(next);
