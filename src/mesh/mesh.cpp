@@ -33,7 +33,7 @@ bool dropUnusedVertices(const TriangleMesh& mesh, TriangleMesh& compacted, std::
   std::vector<Index> compactOf(mesh.positions.size(), kInvalidIndex);
   for (const Triangle& t : mesh.triangles)
     for (Index v : t)
-      if (v < compactOf.size()) compactOf[v] = 0;
+      if (v < compactOf.size()) compactOf[v] = 0;  // used (numbered below)
   if (std::find(compactOf.begin(), compactOf.end(), kInvalidIndex) == compactOf.end()) return false;
   compacted = TriangleMesh{};
   used.clear();
