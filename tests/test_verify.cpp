@@ -33,6 +33,39 @@ TEST_P(VerifyBundled, GuaranteeHoldsAndCountIsStable) { runRegressionCase(GetPar
 
 INSTANTIATE_TEST_SUITE_P(Data, VerifyBundled, ::testing::ValuesIn(bundledCases()), caseName);
 
+/// verifyRefinement with at most `maxLimitSamples` limit samples; a report that did not
+/// come back is a test failure (and an empty report, which did not pass).
+VerifyReport verifyResult(const TriangleMesh& input, const refine::RefineResult& result,
+                          const std::vector<refine::NodeInfo>& forest, double eps, std::size_t maxLimitSamples) {
+  VerifyOptions options;
+  options.eps = eps;
+  options.maxLimitSamples = maxLimitSamples;
+  Expected<VerifyReport> report = verifyRefinement(input, result, forest, options);
+  EXPECT_TRUE(report.ok()) << report.error().what();
+  return report.ok() ? *report : VerifyReport{};
+}
+
+/// Builds, refines to `relativeEps` of the refiner's box diagonal (which must be met) and
+/// verifies with 100,000 limit samples.
+struct Verified {
+  refine::RefineResult result;
+  VerifyReport report;
+  double eps = 0.0;
+};
+Verified refineAndVerify(const TriangleMesh& mesh, double relativeEps) {
+  Verified v;
+  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(mesh);
+  EXPECT_TRUE(refiner.ok()) << refiner.error().what();
+  if (!refiner) return v;
+  refine::RefineOptions options;
+  v.eps = options.eps = relativeEps * refiner->boundingBoxDiagonal();
+  std::vector<refine::NodeInfo> forest;
+  v.result = refiner->refine(options, &forest);
+  EXPECT_TRUE(v.result.met) << v.result.reason;
+  v.report = verifyResult(mesh, v.result, forest, v.eps, 100'000);
+  return v;
+}
+
 /// A bipyramid: two poles of valence n joined by a ring of n vertices (valence 4).
 TriangleMesh bipyramid(int n) {
   TriangleMesh mesh;
@@ -56,21 +89,10 @@ TEST(VerifyUnusedVertices, AreNotPartOfTheSurface) {
   ASSERT_TRUE(demo.ok());
   TriangleMesh padded = *demo;
   padded.positions.push_back(Vec3d(100.0, 100.0, 100.0));
-  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(padded);
-  ASSERT_TRUE(refiner.ok()) << refiner.error().what();
-  refine::RefineOptions options;
-  options.eps = 0.005 * refiner->boundingBoxDiagonal();
-  std::vector<refine::NodeInfo> forest;
-  const refine::RefineResult result = refiner->refine(options, &forest);
-  ASSERT_TRUE(result.met);
-  VerifyOptions verifyOptions;
-  verifyOptions.eps = options.eps;
-  verifyOptions.maxLimitSamples = 100'000;
-  Expected<VerifyReport> report = verifyRefinement(padded, result, forest, verifyOptions);
-  ASSERT_TRUE(report.ok()) << report.error().what();
-  EXPECT_TRUE(report->passed) << report->toJson();
-  EXPECT_EQ(report->eulerInput, report->eulerOutput);
-  EXPECT_LE(report->limitToOutputMax, options.eps);
+  const Verified v = refineAndVerify(padded, 0.005);
+  EXPECT_TRUE(v.report.passed) << v.report.toJson();
+  EXPECT_EQ(v.report.eulerInput, v.report.eulerOutput);
+  EXPECT_LE(v.report.limitToOutputMax, v.eps);
 }
 
 // Valences above the checked-in tables (65..128, computed on demand): refined and verified
@@ -80,22 +102,11 @@ TEST(VerifyHighValence, OnDemandTablesKeepTheGuarantee) {
     SCOPED_TRACE(n);
     const TriangleMesh mesh = bipyramid(n);
     ASSERT_TRUE(validateMesh(mesh).ok());
-    Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(mesh);
-    ASSERT_TRUE(refiner.ok()) << refiner.error().what();
-    refine::RefineOptions options;
-    options.eps = 0.005 * refiner->boundingBoxDiagonal();
-    std::vector<refine::NodeInfo> forest;
-    const refine::RefineResult result = refiner->refine(options, &forest);
-    ASSERT_TRUE(result.met) << result.reason;
-    VerifyOptions verifyOptions;
-    verifyOptions.eps = options.eps;
-    verifyOptions.maxLimitSamples = 100'000;
-    Expected<VerifyReport> report = verifyRefinement(mesh, result, forest, verifyOptions);
-    ASSERT_TRUE(report.ok()) << report.error().what();
-    EXPECT_TRUE(report->passed) << report->toJson();
-    EXPECT_EQ(report->boundViolations, 0u);
+    const Verified v = refineAndVerify(mesh, 0.005);
+    EXPECT_TRUE(v.report.passed) << v.report.toJson();
+    EXPECT_EQ(v.report.boundViolations, 0u);
     std::printf("[ measure  ] bipyramid n = %d: %zu triangles, measured/bound max %.3f\n", n,
-                result.mesh.numTriangles(), report->measuredOverBoundMax);
+                v.result.mesh.numTriangles(), v.report.measuredOverBoundMax);
   }
   Expected<refine::AdaptiveRefiner> tooHigh = refine::AdaptiveRefiner::build(bipyramid(129));
   ASSERT_FALSE(tooHigh.ok());
@@ -126,15 +137,6 @@ std::vector<Vec3d> roundedToFloat(std::vector<Vec3d> points) {
   return points;
 }
 
-VerifyReport verifyFar(const TriangleMesh& input, const refine::RefineResult& result,
-                       const std::vector<refine::NodeInfo>& forest, double eps) {
-  VerifyOptions options;
-  options.eps = eps;
-  options.maxLimitSamples = 40'000;
-  Expected<VerifyReport> report = verifyRefinement(input, result, forest, options);
-  EXPECT_TRUE(report.ok()) << report.error().what();
-  return report.ok() ? *report : VerifyReport{};
-}
 
 // Far from the origin the estimator's rounding term (it scales with the coordinates) must
 // still cover the arithmetic: the double output verifies.
@@ -147,7 +149,7 @@ TEST(VerifyFarFromOrigin, DoubleOutputKeepsTheGuarantee) {
   std::vector<refine::NodeInfo> forest;
   const refine::RefineResult result = refiner->refine(options, &forest);
   ASSERT_TRUE(result.met) << result.reason;
-  const VerifyReport report = verifyFar(far.mesh, result, forest, far.eps);
+  const VerifyReport report = verifyResult(far.mesh, result, forest, far.eps, 40'000);
   EXPECT_TRUE(report.passed) << report.toJson();
   EXPECT_EQ(report.boundViolations, 0u);
 }
@@ -175,7 +177,7 @@ TEST(VerifyFarFromOrigin, Float32OutputNeedsOutputRounding) {
   for (double b : result.triangleBound) ASSERT_GE(b, rho);
   EXPECT_LE(float32Displacement(result.mesh.positions), rho);
   result.mesh.positions = roundedToFloat(result.mesh.positions);
-  VerifyReport report = verifyFar(far.mesh, result, forest, far.eps);
+  VerifyReport report = verifyResult(far.mesh, result, forest, far.eps, 40'000);
   EXPECT_TRUE(report.passed) << report.toJson();
   EXPECT_EQ(report.boundViolations, 0u);
 
@@ -184,7 +186,7 @@ TEST(VerifyFarFromOrigin, Float32OutputNeedsOutputRounding) {
   ASSERT_TRUE(unaware.met);
   EXPECT_LT(unaware.mesh.numTriangles(), result.mesh.numTriangles());
   unaware.mesh.positions = roundedToFloat(unaware.mesh.positions);
-  report = verifyFar(far.mesh, unaware, forest, far.eps);
+  report = verifyResult(far.mesh, unaware, forest, far.eps, 40'000);
   EXPECT_GT(report.boundViolations, 0u) << "float32 rounding should break some bounds at this offset";
   std::printf("[ measure  ] float32 output: %zu triangles with outputRounding %.3g (eps %.3g), %zu without; %zu of %zu samples of the latter break their bounds\n",
               result.mesh.numTriangles(), rho, far.eps, unaware.mesh.numTriangles(), report.boundViolations, report.outputSamples);
