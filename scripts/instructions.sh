@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Instructions of one adaptive refinement, the figure the README's instruction counts use:
-# callgrind, one thread, collecting exactly the two-argument AdaptiveRefiner::refine call
-# (building the refiner, reading and writing are left out). Wall-clock time on the shared
+# callgrind, one thread, collecting exactly the call AdaptiveRefiner::refine(options) that
+# the tool makes (building the refiner, reading and writing are left out). Not the
+# two-argument refine: callgrind toggles on every entry to a matching function, and since
+# its retry loop became a lambda callgrind sees that one entered twice (collecting nothing). Wall-clock time on the shared
 # development VM varies by up to 30% between runs of one binary; this count does not.
 #
 #   scripts/instructions.sh MESH EPS [more refine options]   e.g.
@@ -22,7 +24,7 @@ command -v valgrind > /dev/null || { echo "$0: valgrind is not installed (apt-ge
 [[ -x $tool ]] || { echo "$0: no loopbound executable at $tool (build first, or set LOOPBOUND)" >&2; exit 2; }
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-signature='loopbound::refine::AdaptiveRefiner::refine(loopbound::refine::RefineOptions const&, std::vector<loopbound::refine::NodeInfo, std::allocator<loopbound::refine::NodeInfo> >*) const'
+signature='loopbound::refine::AdaptiveRefiner::refine(loopbound::refine::RefineOptions const&) const'
 valgrind --tool=callgrind --callgrind-out-file="$work/out" --toggle-collect="$signature" \
   "$tool" refine "$mesh" -o "$work/refined.obj" --eps "$eps" --threads 1 --stats "$work/stats.json" "$@" \
   > "$work/log" 2>&1 || { cat "$work/log" >&2; exit 1; }
