@@ -3,7 +3,8 @@
 # callgrind, one thread, collecting exactly the call AdaptiveRefiner::refine(options) that
 # the tool makes (building the refiner, reading and writing are left out). Not the
 # two-argument refine: callgrind toggles on every entry to a matching function, and since
-# its retry loop became a lambda callgrind sees that one entered twice (collecting nothing). Wall-clock time on the shared
+# session 5 it sees that one entered a second time inside itself (its cold part or the retry
+# lambda), which switches collection off again: it reported about 1,600 instructions. Wall-clock time on the shared
 # development VM varies by up to 30% between runs of one binary; this count does not.
 #
 #   scripts/instructions.sh MESH EPS [more refine options]   e.g.
