@@ -12,6 +12,7 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <array>
 #include <ctime>
 #include <cmath>
 #include <cstdio>
@@ -277,6 +278,43 @@ void BM_OsdUniformLimit(benchmark::State& state) {
       benchmark::Counter(double(triangles) * double(state.iterations()), benchmark::Counter::kIsRate);
 }
 
+/// Build once, refine many, as a renderer does per frame: new positions (setPositions) and a
+/// refinement to 0.2%, against building the refiner anew from the moved mesh every frame.
+/// range(1) = 0: setPositions + refine; 1: build + refine. Two frames alternate, so every
+/// iteration really has new positions.
+void BM_FrameUpdate(benchmark::State& state) {
+  const BenchMesh& m = meshes()[static_cast<std::size_t>(state.range(0))];
+  const bool rebuild = state.range(1) != 0;
+  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(m.mesh);
+  if (!refiner) {
+    state.SkipWithError(refiner.error().what().c_str());
+    return;
+  }
+  std::array<TriangleMesh, 2> frames{m.mesh, m.mesh};
+  for (std::size_t v = 0; v < frames[1].positions.size(); ++v)
+    frames[1].positions[v].z += 0.003 * m.diagonal * std::sin(static_cast<double>(v));
+  refine::RefineOptions options;
+  options.eps = 0.002 * m.diagonal;
+  options.threads = 1;
+  options.computeDomains = false;
+  std::size_t frame = 0, triangles = 0;
+  for (auto _ : state) {
+    const TriangleMesh& next = frames[++frame % 2];
+    refine::RefineResult r;
+    if (rebuild) {
+      Expected<refine::AdaptiveRefiner> fresh = refine::AdaptiveRefiner::build(next);
+      r = fresh->refine(options);
+    } else {
+      if (!refiner->setPositions(next.positions)) state.SkipWithError("setPositions failed");
+      r = refiner->refine(options);
+    }
+    triangles = r.mesh.triangles.size();
+    benchmark::DoNotOptimize(r.mesh.positions.data());
+  }
+  state.SetLabel(m.name + (rebuild ? ": build + refine" : ": setPositions + refine"));
+  state.counters["triangles"] = double(triangles);
+}
+
 void registerBenchmarks() {
   for (std::size_t i = 0; i < meshes().size(); ++i) {
     for (int e = 0; e < 3; ++e) {
@@ -286,6 +324,10 @@ void registerBenchmarks() {
             ->Unit(benchmark::kMillisecond);
       }
     }
+    for (int rebuild : {0, 1})
+      benchmark::RegisterBenchmark(("FrameUpdate/" + meshes()[i].name).c_str(), BM_FrameUpdate)
+          ->Args({static_cast<long>(i), rebuild})
+          ->Unit(benchmark::kMillisecond);
     for (int level : {3, 4}) {
       benchmark::RegisterBenchmark(("OsdUniformLimit/" + meshes()[i].name).c_str(), BM_OsdUniformLimit)
           ->Args({static_cast<long>(i), level})
