@@ -624,6 +624,16 @@ TEST_F(CliTest, RefineToGltfLeavesRoomForFloat32Rounding) {
   EXPECT_EQ(tight.exitCode, 1) << tight.err;
   EXPECT_NE(tight.err.find("output rounding"), std::string::npos) << tight.err;
   EXPECT_FALSE(fs::exists(dir_ / "tight.glb"));
+  // An unused vertex is no control point: however far away, it neither widens the rounding
+  // nor stops the glTF output.
+  TriangleMesh loose = far;
+  loose.positions.push_back(Vec3d(1e39, 0.0, 0.0));
+  const fs::path looseInput = dir_ / "loose.obj", looseStats = dir_ / "loose.json";
+  ASSERT_TRUE(writeMesh(looseInput, loose).ok());
+  RunResult withLoose = run({"refine", looseInput.string(), "-o", (dir_ / "loose.glb").string(), "--eps", "0.5%",
+                             "--stats", looseStats.string()});
+  ASSERT_EQ(withLoose.exitCode, 0) << withLoose.err;
+  EXPECT_LT(jsonNumber(readFile(looseStats), "output_rounding"), 0.01);
   // Coordinates float32 cannot hold: exit 2 naming the input.
   for (Vec3d& p : far.positions) p *= 1e39;
   const fs::path huge = dir_ / "huge.obj";

@@ -82,12 +82,14 @@ int runRefine(const RefineCommandOptions& options) {
   }
   // glTF/GLB store float32 positions: writing moves each vertex by up to rho, so the
   // refinement must leave rho of eps free (RefineOptions::outputRounding). Every output
-  // vertex is a limit point, a convex combination of control points, so its coordinates
-  // are bounded by the input's largest ones (the 2^-20 margin covers the rounding of the
-  // limit stencils many times over; the result is checked below).
+  // vertex is a limit point, a convex combination of control points (the vertices the
+  // faces use; unused ones are left out), so its coordinates are bounded by theirs (the
+  // 2^-20 margin covers the rounding of the limit stencils many times over; the result is
+  // checked below).
   if (storesFloat32Positions(options.output)) {
     Vec3d maxAbs(0.0);
-    for (const Vec3d& p : input->positions) maxAbs = glm::max(maxAbs, glm::abs(p));
+    for (const Triangle& t : input->triangles)
+      for (Index v : t) maxAbs = glm::max(maxAbs, glm::abs(input->positions[v]));
     refineOptions.outputRounding = float32RoundingBound(maxAbs * (1.0 + 0x1p-20));
     if (!(refineOptions.outputRounding < kInfinity))
       return reportInputError({options.input, "",
