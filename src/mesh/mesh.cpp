@@ -45,8 +45,9 @@ bool dropUnusedVertices(const TriangleMesh& mesh, TriangleMesh& compacted, std::
   }
   auto remap = [&](Index v) { return v < compactOf.size() ? compactOf[v] : kInvalidIndex; };
   for (const Triangle& t : mesh.triangles) compacted.triangles.push_back({remap(t[0]), remap(t[1]), remap(t[2])});
-  compacted.tags.interpolateBoundary = mesh.tags.interpolateBoundary;
-  compacted.tags.creaseMethod = mesh.tags.creaseMethod;
+  compacted.tags = mesh.tags;  // the options as they are; the indexed tags rebuilt below
+  compacted.tags.creases.clear();
+  compacted.tags.corners.clear();
   for (const EdgeSharpness& e : mesh.tags.creases)
     if (remap(e.v0) != kInvalidIndex && remap(e.v1) != kInvalidIndex)
       compacted.tags.creases.push_back({remap(e.v0), remap(e.v1), e.sharpness});
