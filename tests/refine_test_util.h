@@ -19,6 +19,7 @@
 #include "loopbound/mesh/io.h"
 #include "loopbound/mesh/validate.h"
 #include "loopbound/refine/adaptive.h"
+#include "loopbound/render/closest_point.h"
 #include "loopbound/verify/osd_reference.h"
 
 namespace loopbound::refine::testing {
@@ -186,7 +187,12 @@ inline void expectBalanced(const std::vector<NodeInfo>& forest) {
 /// corresponding points of the triangle; the triangle's vertices are the exact limit
 /// points of their dyadic parameters (to 1e-11 of the diagonal). S = deepest level + 3, so
 /// every triangle (vertices at level <= deepest + 1) gets a grid of 4 intervals per side.
-/// Returns the largest measured / bound ratio.
+/// Unless the bounds are parametric (RefineOptions::parametricBounds), a sample farther
+/// than the bound from its partner passes if both directions hold there as distances: the
+/// limit point is within the bound of the triangle (exact point-triangle distance), and a
+/// limit point within the bound of the triangle's point is found (Bfr search in the
+/// triangle's domain, verify::OsdReference::searchNearLimitPoints).
+/// Returns the largest measured / bound ratio (at equal parameters, or the distances).
 inline double expectWithinBoundsAgainstOsd(const TriangleMesh& input, const RefineResult& result,
                                            int extraLevels = 2) {
   // Keep the dense reference affordable (a few million samples).
@@ -211,7 +217,13 @@ inline double expectWithinBoundsAgainstOsd(const TriangleMesh& input, const Refi
   };
   const double diag = boundingBoxDiagonal(input.positions);
   double worstRatio = 0.0, worstVertex = 0.0;
-  std::size_t violations = 0;
+  std::size_t violations = 0, searched = 0;
+  // Samples beyond their bound at equal parameters, per face: searched below.
+  struct Beyond {
+    std::size_t triangle;
+    verify::NearPointQuery query;
+  };
+  std::vector<std::vector<Beyond>> beyond(input.triangles.size());
   for (std::size_t t = 0; t < result.mesh.triangles.size(); ++t) {
     const TriangleDomain& d = result.triangleDomain[t];
     std::array<std::array<long, 2>, 3> ij;
@@ -240,16 +252,45 @@ inline double expectWithinBoundsAgainstOsd(const TriangleMesh& input, const Refi
         const Index osdVertex = dense.dyadicGridVertices[d.face * gridSize + gridIndex(i, j)];
         const Vec3d onTriangle = (double(a) * result.mesh.positions[tri[0]] + double(b) * result.mesh.positions[tri[1]] +
                                   double(c) * result.mesh.positions[tri[2]]) / static_cast<double>(M);
-        worst = std::max(worst, glm::length(dense.limitPositions[osdVertex] - onTriangle));
+        const Vec3d& limit = dense.limitPositions[osdVertex];
+        double distance = glm::length(limit - onTriangle);
+        if (distance > result.triangleBound[t] && !result.parametricBounds) {
+          // Limit -> triangle as a distance; triangle -> limit searched below.
+          const Vec3d& p0 = result.mesh.positions[tri[0]];
+          const Vec3d& p1 = result.mesh.positions[tri[1]];
+          const Vec3d& p2 = result.mesh.positions[tri[2]];
+          distance = glm::length(limit - render::closestPointOnTriangle(limit, p0, p1, p2));
+          const Vec2d uv(static_cast<double>(i) / static_cast<double>(N), static_cast<double>(j) / static_cast<double>(N));
+          beyond[d.face].push_back({t, {d.uv, uv, onTriangle}});
+        }
+        worst = std::max(worst, distance);
       }
     }
     if (worst > result.triangleBound[t]) ++violations;
     if (result.triangleBound[t] > 0) worstRatio = std::max(worstRatio, worst / result.triangleBound[t]);
   }
+  for (std::size_t f = 0; f < beyond.size(); ++f) {
+    if (beyond[f].empty()) continue;
+    std::vector<verify::NearPointQuery> queries;
+    for (const Beyond& b : beyond[f]) queries.push_back(b.query);
+    std::vector<verify::NearLimitPoint> found(queries.size());
+    EXPECT_TRUE(reference->searchNearLimitPoints(static_cast<Index>(f), queries, found));
+    for (std::size_t q = 0; q < queries.size(); ++q) {
+      const double bound = result.triangleBound[beyond[f][q].triangle];
+      // Bfr is exact outside tiny corner regions (osd_reference.h); a search ending in one
+      // proves nothing, so it counts as not found.
+      const double distance = found[q].exact ? found[q].distance : kInfinity;
+      if (distance > bound) ++violations;
+      if (bound > 0) worstRatio = std::max(worstRatio, distance / bound);
+      ++searched;
+    }
+  }
   EXPECT_EQ(violations, 0u) << "sampled distance above the certified bound";
   EXPECT_LE(worstVertex, 1e-11 * diag) << "output vertices are not the exact limit points";
-  std::printf("  %zu triangles, max level %d, samples at level %d: max measured/bound %.4f, vertex error %.2e diag\n",
-              result.mesh.triangles.size(), result.maxLevel, S, worstRatio, worstVertex / diag);
+  std::printf("  %zu triangles (%zu distance form), max level %d, samples at level %d (%zu searched): max measured/bound "
+              "%.4f, vertex error %.2e diag\n",
+              result.mesh.triangles.size(), result.distanceFormTriangles, result.maxLevel, S, searched, worstRatio,
+              worstVertex / diag);
   return worstRatio;
 }
 

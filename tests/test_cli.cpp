@@ -568,11 +568,32 @@ TEST_F(CliTest, RefineLookaheadIsRecordedAndBounded) {
     EXPECT_LE(jsonNumber(json, "max_bound"), jsonNumber(json, "eps_abs"));
     triangles[static_cast<std::size_t>(depth)] = jsonNumber(json, "output_triangles");
   }
-  EXPECT_LT(triangles[1], triangles[0]);  // demo at 0.5%: 2,956 against 3,964
+  EXPECT_LT(triangles[1], triangles[0]);  // demo at 0.5%: 2,496 against 3,964
   RunResult refused = run({"refine", (kData / "demo.obj").string(), "-o", (dir_ / "x.obj").string(), "--eps",
                            "0.5%", "--lookahead", "3"});
   EXPECT_EQ(refused.exitCode, 2);
   EXPECT_FALSE(fs::exists(dir_ / "x.obj"));
+}
+
+TEST_F(CliTest, RefineParametricBoundsAreRecorded) {
+  std::array<double, 2> triangles{}, distanceForm{};
+  for (int parametric : {0, 1}) {
+    const fs::path output = dir_ / "demo.obj", stats = dir_ / "stats.json";
+    std::vector<std::string> args{"refine", (kData / "demo.obj").string(), "-o", output.string(), "--eps", "0.5%",
+                                  "--stats", stats.string()};
+    if (parametric) args.push_back("--parametric-bounds");
+    RunResult result = run(args);
+    ASSERT_EQ(result.exitCode, 0) << result.err;
+    const std::string json = readFile(stats);
+    EXPECT_NE(json.find(parametric ? "\"parametric_bounds\": true" : "\"parametric_bounds\": false"), std::string::npos)
+        << json;
+    EXPECT_LE(jsonNumber(json, "max_bound"), jsonNumber(json, "eps_abs"));
+    triangles[static_cast<std::size_t>(parametric)] = jsonNumber(json, "output_triangles");
+    distanceForm[static_cast<std::size_t>(parametric)] = jsonNumber(json, "distance_form_triangles");
+  }
+  EXPECT_LT(triangles[0], triangles[1]);  // demo at 0.5%: 2,496 against 2,956
+  EXPECT_GT(distanceForm[0], 0.0);
+  EXPECT_EQ(distanceForm[1], 0.0);
 }
 
 TEST_F(CliTest, RefineThatCannotMeetEpsExitsOneWithoutOutput) {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
@@ -256,6 +257,40 @@ TEST(OsdReference, DerivativesMatchFiniteDifferences) {
     const Vec3d dv = (reference->evaluate(f, u, v + h).position - reference->evaluate(f, u, v - h).position) / (2 * h);
     EXPECT_LE(glm::length(s.du - du), 1e-6 * diag) << "face " << f;
     EXPECT_LE(glm::length(s.dv - dv), 1e-6 * diag) << "face " << f;
+  }
+}
+
+// searchNearLimitPoints: for a target off the surface along the normal at a known limit
+// point, it must find a limit point about that far away (the offset is small against the
+// curvature radius, so the foot point is the nearest one), starting from elsewhere in the
+// domain; its result must be a limit point (re-evaluated) and inside the domain.
+TEST(OsdReference, SearchFindsTheFootPointOfAnOffsetTarget) {
+  const TriangleMesh mesh = bipyramid(7, 3);
+  auto reference = verify::OsdReference::build(mesh);
+  ASSERT_TRUE(reference.ok());
+  const double diag = boundingBoxDiagonal(mesh), offset = 1e-3 * diag;
+  const std::array<Vec2d, 3> domain{Vec2d(0.25, 0.0), Vec2d(0.5, 0.0), Vec2d(0.25, 0.25)};
+  const std::array<Vec2d, 4> foot{Vec2d(0.3, 0.1), Vec2d(0.45, 0.02), Vec2d(0.26, 0.2), Vec2d(0.375, 0.0)};
+  for (Index f = 0; f < mesh.triangles.size(); ++f) {
+    std::vector<verify::NearPointQuery> queries;
+    for (const Vec2d& uv : foot) {
+      const auto s = reference->evaluate(f, uv.x, uv.y);
+      const Vec3d normal = glm::normalize(glm::cross(s.du, s.dv));
+      queries.push_back({domain, domain[2], s.position + offset * normal});  // start at a far corner
+    }
+    std::vector<verify::NearLimitPoint> found(queries.size());
+    ASSERT_TRUE(reference->searchNearLimitPoints(f, queries, found));
+    for (std::size_t q = 0; q < queries.size(); ++q) {
+      SCOPED_TRACE("face " + std::to_string(f) + " query " + std::to_string(q));
+      EXPECT_TRUE(found[q].exact);
+      EXPECT_NEAR(found[q].distance, offset, 1e-3 * offset);
+      EXPECT_LE(glm::length(found[q].uv - foot[q]), 1e-3);
+      const auto again = reference->evaluate(f, found[q].uv.x, found[q].uv.y);
+      EXPECT_LE(glm::length(again.position - found[q].position), 1e-15 * diag);
+      EXPECT_GE(found[q].uv.x, 0.25 - 1e-15);
+      EXPECT_GE(found[q].uv.y, -1e-15);
+      EXPECT_LE(found[q].uv.x + found[q].uv.y, 0.5 + 1e-15);
+    }
   }
 }
 

@@ -416,6 +416,58 @@ TEST(Refine, LookaheadTightensBoundsAndStaysCertified) {
   }
 }
 
+// The distance form (RefineOptions::parametricBounds false, the default): a whole triangle
+// kept by a lookahead may be bounded against T o phi, phi sliding its side midpoints along
+// the sides (boundFromChildren). The bound must hold as a two-sided distance, checked
+// against OpenSubdiv both ways per triangle (expectWithinBoundsAgainstOsd: exact
+// point-triangle distances of limit samples, Bfr searches for the triangle's points); with
+// parametricBounds every bound must hold at equal parameters again.
+TEST(Refine, DistanceFormBoundsHoldBothWays) {
+  for (const char* name : {"demo.obj", "valence_5.obj", "torus.obj"}) {
+    SCOPED_TRACE(name);
+    const Refined distance = refineFile(name, 0.002);
+    RefineOptions strict;
+    strict.parametricBounds = true;
+    const Refined parametric = refineFile(name, 0.002, strict);
+    expectValidRefinement(distance.input, distance.result, distance.forest, distance.eps);
+    expectValidRefinement(parametric.input, parametric.result, parametric.forest, parametric.eps);
+    EXPECT_FALSE(distance.result.parametricBounds);
+    EXPECT_TRUE(parametric.result.parametricBounds);
+    EXPECT_GT(distance.result.distanceFormTriangles, 0u);
+    EXPECT_EQ(parametric.result.distanceFormTriangles, 0u);
+    EXPECT_LE(distance.result.mesh.numTriangles(), parametric.result.mesh.numTriangles());
+    std::printf("  %s at 0.2%%: %zu triangles (%zu distance form), %zu with parametric bounds\n", name,
+                distance.result.mesh.numTriangles(), distance.result.distanceFormTriangles,
+                parametric.result.mesh.numTriangles());
+    testing::expectWithinBoundsAgainstOsd(distance.input, distance.result);
+    testing::expectWithinBoundsAgainstOsd(parametric.input, parametric.result);
+  }
+}
+
+// Same triangles (the level cap decides), so the bounds compare one by one: the distance
+// form is never looser than the parametric bound and tighter for many triangles.
+TEST(Refine, DistanceFormIsNeverLooserThanParametric) {
+  for (const char* name : {"demo.obj", "valence_7.obj"}) {
+    SCOPED_TRACE(name);
+    RefineOptions options;
+    options.maxLevel = 2;
+    const Refined distance = refineFile(name, 1e-9, options);
+    options.parametricBounds = true;
+    const Refined parametric = refineFile(name, 1e-9, options);
+    ASSERT_EQ(distance.result.mesh.triangles, parametric.result.mesh.triangles);
+    std::size_t tighter = 0;
+    for (std::size_t t = 0; t < distance.result.triangleBound.size(); ++t) {
+      EXPECT_LE(distance.result.triangleBound[t], parametric.result.triangleBound[t]) << "triangle " << t;
+      if (distance.result.triangleBound[t] < parametric.result.triangleBound[t]) ++tighter;
+    }
+    EXPECT_EQ(tighter, distance.result.distanceFormTriangles);
+    EXPECT_GT(tighter, distance.result.triangleBound.size() / 4);
+    std::printf("  %s at level cap 2: %zu of %zu bounds tighter in distance form\n", name, tighter,
+                distance.result.triangleBound.size());
+    testing::expectWithinBoundsAgainstOsd(distance.input, distance.result);
+  }
+}
+
 // Lookahead changes which patches are split, never the guarantee: at a reachable eps the
 // output meets it, is valid, and has no more triangles than without lookahead.
 TEST(Refine, LookaheadMeetsEpsWithFewerTriangles) {

@@ -82,6 +82,36 @@ TriangleMesh bipyramid(int n) {
   return mesh;
 }
 
+// Distance-form bounds (the default) are checked as distances: some samples are farther
+// than their bound from the limit point at equal parameters (that is what the form saves)
+// and are searched, and pass; with parametric bounds nothing is searched.
+TEST(VerifyDistanceForm, SearchedSamplesPassAndParametricNeedsNoSearch) {
+  Expected<TriangleMesh> demo = readMesh(std::string(LOOPBOUND_DATA_DIR) + "/demo.obj");
+  ASSERT_TRUE(demo.ok());
+  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(*demo);
+  ASSERT_TRUE(refiner.ok());
+  refine::RefineOptions options;
+  options.eps = 0.0005 * refiner->boundingBoxDiagonal();
+  options.maxLevel = 2;  // the level cap keeps many triangles whose bound the midpoints decide
+  std::vector<refine::NodeInfo> forest;
+  refine::RefineResult result = refiner->refine(options, &forest);
+  ASSERT_GT(result.distanceFormTriangles, 0u);
+  VerifyOptions verifyOptions;
+  verifyOptions.eps = kInfinity;  // the level cap leaves eps unmet; the per-triangle bounds are checked
+  verifyOptions.maxLimitSamples = 100'000;
+  Expected<VerifyReport> report = verifyRefinement(*demo, result, forest, verifyOptions);
+  ASSERT_TRUE(report.ok());
+  EXPECT_EQ(report->boundViolations, 0u) << report->toJson();
+  EXPECT_GT(report->outputSamplesSearched, 0u);
+
+  options.parametricBounds = true;
+  result = refiner->refine(options, &forest);
+  report = verifyRefinement(*demo, result, forest, verifyOptions);
+  ASSERT_TRUE(report.ok());
+  EXPECT_EQ(report->boundViolations, 0u) << report->toJson();
+  EXPECT_EQ(report->outputSamplesSearched, 0u);
+}
+
 // An input with vertices no face uses verifies like the mesh without them (they are not
 // control points: no limit samples there, and they do not count in the Euler characteristic).
 TEST(VerifyUnusedVertices, AreNotPartOfTheSurface) {
@@ -170,6 +200,10 @@ TEST(VerifyFarFromOrigin, Float32OutputNeedsOutputRounding) {
   refine::RefineOptions options;
   options.eps = far.eps;
   options.outputRounding = rho;
+  // Parametric bounds, so that verify compares at equal parameters only: a bound that the
+  // rounding breaks shows there as a violation (with distance-form bounds verify's search
+  // may still find limit points within the bound, which proves nothing about the bound).
+  options.parametricBounds = true;
   std::vector<refine::NodeInfo> forest;
   refine::RefineResult result = refiner->refine(options, &forest);
   ASSERT_TRUE(result.met) << result.reason;

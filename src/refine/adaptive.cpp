@@ -214,8 +214,28 @@ PatchBound emptyUnion() {
 /// corners are read). Round-to-nearest in these few operations: errors of a few ulps of
 /// patch-sized values, covered by `slack` (file comment), which is added to every result.
 /// O(1): 4 children x 3 corners.
+///
+/// `slideMidpoints` (only for Q = kWholePiece): the distance form instead, an enclosure of
+/// x - T o phi for a homeomorphism phi of the patch's parameter triangle D onto itself.
+/// Any such phi bounds the two-sided distance between the limit piece x(D) and the output
+/// triangle T(D) by sup |x - T o phi|: each limit point x(u) is that close to the output
+/// point T(phi(u)), each output point T(w) to the limit point x(phi^-1(w)). Here phi is
+/// affine on each child, fixes the corners and moves the midpoint m_k of side k along that
+/// side, phi(m_k) = m_k + s_k (c_{k+1} - c_k) with |s_k| <= 1/4. Then every child's image
+/// is a positively oriented triangle in D (a corner child keeps its corner and gets one
+/// point inside each of its two sides; the middle child one point inside each side of D)
+/// and phi maps each side of D monotonically onto itself, so by the degree argument every
+/// point of D has exactly one preimage and no point outside has one: phi is a
+/// homeomorphism of D. On child c, T o phi is affine, so the argument above holds with
+/// T o phi for T_Q: its value at m_k is T(m_k) + s_k (X_{k+1} - X_k) (X the corners). s_k
+/// minimizes that shift's length, i.e. takes out the along-side part of the midpoint's
+/// offset from T (the tangential error that a parametric bound pays for), clamped to
+/// 1/4; any double s_k in range defines a valid phi, so only the rounding of the two extra
+/// operations per midpoint enters, within the slack like the rest. No such phi exists for
+/// a piece (its sides are not the patch's), and children must not use it either: their phi
+/// would not agree on the sides they share.
 PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const std::array<Vec3d, 6>& position,
-                             const Piece& q, double slack) {
+                             const Piece& q, double slack, bool slideMidpoints = false) {
   const std::size_t key = 36 * std::size_t{q[0]} + 6 * std::size_t{q[1]} + q[2];
   const auto& weight = kPieceWeight[key];
   // T_Q(w) - x(w) per vertex code: each child corner is one of the six.
@@ -223,6 +243,17 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
   for (int w = 0; w < 6; ++w) {
     shiftOf[w] = weight[w][0] * position[q[0]] + weight[w][1] * position[q[1]] + weight[w][2] * position[q[2]] -
                  position[w];
+  }
+  if (slideMidpoints) {
+    LOOPBOUND_CHECK(q == kWholePiece);
+    for (int k = 0; k < 3; ++k) {
+      const Vec3d side = position[(k + 1) % 3] - position[k];
+      const double squared = glm::dot(side, side);
+      // NaN (or a zero side) leaves s_k = 0, the parametric shift.
+      const double along = squared > 0.0 ? -glm::dot(shiftOf[3 + k], side) / squared : 0.0;
+      const double s = along >= -0.25 && along <= 0.25 ? along : along > 0.25 ? 0.25 : along < -0.25 ? -0.25 : 0.0;
+      shiftOf[3 + k] += s * side;
+    }
   }
   PatchBound out = emptyUnion();
   double worst = 0.0;
@@ -815,6 +846,22 @@ class Run {
       b = lookaheadBound(valence, rotation, net, b, tri, mid, children, stride, childBound, lookahead_);
     return b;
   }
+  /// The bound of a leaf kept whole, from the lookahead that bounded it (`parametric` its
+  /// result, `childBound` and `mid` its children's bounds and the side midpoints): with
+  /// RefineOptions::parametricBounds that result, else the distance form of
+  /// boundFromChildren where it is smaller (`distanceForm` says which). The distance form
+  /// bounds only the whole triangle: pieces take the parametric one (LookaheadRecord). O(1).
+  PatchBound wholeTriangleBound(const PatchBound& parametric, const std::array<Vec3d, 3>& tri,
+                                const SideMidpoints& mid, const std::array<PatchBound, 4>& childBound,
+                                bool& distanceForm) const {
+    distanceForm = false;
+    if (options_.parametricBounds) return parametric;
+    const std::array<Vec3d, 6> position{tri[0], tri[1], tri[2], mid[0], mid[1], mid[2]};
+    const PatchBound slid = boundFromChildren(childBound, position, kWholePiece, slack_, /*slideMidpoints=*/true);
+    if (!(slid.norm < parametric.norm)) return parametric;
+    distanceForm = true;
+    return slid;
+  }
   /// Whether lookahead is tried on a failing patch with bound b: a smooth patch, within
   /// kLookaheadReach. At the level cap the patch stays a leaf anyway, so its reported bound is
   /// always made as tight as it can be.
@@ -902,13 +949,13 @@ class Run {
     return {midpointLimit(0, valence, rotation, net), midpointLimit(1, valence, rotation, net),
             midpointLimit(2, valence, rotation, net)};
   }
-  /// The crack-free pieces of leaf `node` (Fig. 6) and their certified bounds. `bound`: the
-  /// leaf's; `tri`: its corners as output; `finer`: the sides with a finer neighbour (whose
+  /// The crack-free pieces of leaf `node` (Fig. 6) and their certified bounds. `enclosure`:
+  /// the leaf's (Forest::enclosure; the parametric one is taken from its record); `tri`: its corners as output; `finer`: the sides with a finer neighbour (whose
   /// stored midpoints are the output vertices there). `tight`: see patchBound (pieces of a
   /// leaf at the level cap are kept whatever their bound). The leaf's net (from `cursor`)
   /// is computed only for feature patches and for a piece fallback without a lookahead
   /// record.
-  LeafPieces boundPieces(Index node, const NetCursor& cursor, const PatchBound& bound,
+  LeafPieces boundPieces(Index node, const NetCursor& cursor, const PatchBound& enclosure,
                          const std::array<Vec3d, 3>& tri, int finer, bool tight) const;
 
   template <class Body>
@@ -954,6 +1001,7 @@ class Run {
     std::size_t cursor;
     Index face;
     std::size_t whole = 0;
+    std::size_t distanceForm = 0;  ///< whole triangles whose bound is of the distance form
     bool unmet = false;
   };
   void emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit) const;
@@ -993,17 +1041,21 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
   Vec3d* children = scratch.netAt(level + 1);
   std::array<PatchBound, 4> childBound{};
   SideMidpoints mid;
+  PatchBound parametric;
+  bool distanceForm = false;
   const bool lookahead = bad && tryLookahead(b, valence, level) && !overBudget_.load(std::memory_order_relaxed);
   if (lookahead) {
-    b = tightenByLookahead(valence, rotation, net, b, tri, mid, level, children, scratch.stride, childBound);
+    parametric = tightenByLookahead(valence, rotation, net, b, tri, mid, level, children, scratch.stride, childBound);
+    b = wholeTriangleBound(parametric, tri, mid, childBound, distanceForm);
     bad = exceeds(b, tri);
   }
   if (!bad || level >= levelCap_ || overBudget_.load(std::memory_order_relaxed)) {
     if (bad && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
     nodes.enclosure[local] = b;
     nodes.flags[local] |= detail::kEnclosureKnown;
+    if (distanceForm) nodes.flags[local] |= detail::kDistanceForm;
     if (bad) nodes.flags[local] |= detail::kLeafUnmet;
-    if (lookahead) nodes.lookahead.push_back({local, detail::LookaheadRecord{childBound, mid}});
+    if (lookahead) nodes.lookahead.push_back({local, detail::LookaheadRecord{childBound, mid, parametric}});
     return;
   }
   // One leaf becomes four. `leaves` is the chunk's running count since its last flush into
@@ -1177,13 +1229,17 @@ void Run::balance() {
   }
 }
 
-LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBound& bound,
+LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBound& enclosure,
                             const std::array<Vec3d, 3>& tri, int finer, bool tight) const {
   LeafPieces out;
   const int valence = cursor.code, rotation = cursor.rotation;
   const Index lookaheadSlot = forest_.lookaheadSlot[node];
   const detail::LookaheadRecord* record =
       lookaheadSlot != kInvalidIndex ? &forest_.lookahead[lookaheadSlot] : nullptr;
+  // The pieces need the parametric enclosure of x - T: a distance-form one bounds only the
+  // whole triangle (wholeTriangleBound), and such a leaf always has its record.
+  LOOPBOUND_CHECK(!(forest_.flags[node] & detail::kDistanceForm) || record != nullptr);
+  const PatchBound& bound = record != nullptr ? record->parametric : enclosure;
   // Pieces are not whole patches (PAPER.md). On a piece Q with vertices w, T_Q - T is
   // affine in the parameters (T the patch's triangle through its limit corners), equal at
   // each vertex w to x(w) - T(w): zero at the patch corners and D_k = x(m_k) - (P_k +
@@ -1328,9 +1384,14 @@ void Run::prepareNode(Index node, const NetCursor& cursor, const std::array<Vec3
     PatchBound b = patchBound(valence, net);
     if (exceeds(b, tri) && tryLookahead(b, valence, level)) {
       detail::LookaheadRecord record;
-      b = tightenByLookahead(valence, rotation, net, b, tri, record.mid, level, scratch.netAt(level + 1),
-                             scratch.stride, record.childBound);
-      if (!exceeds(b, tri)) out.lookahead.emplace_back(node, record);
+      record.parametric = tightenByLookahead(valence, rotation, net, b, tri, record.mid, level,
+                                             scratch.netAt(level + 1), scratch.stride, record.childBound);
+      bool distanceForm = false;
+      b = wholeTriangleBound(record.parametric, tri, record.mid, record.childBound, distanceForm);
+      if (distanceForm) flags |= detail::kDistanceForm;
+      // The leaf stays (checkNode) when it passes or at the level cap; a distance-form
+      // enclosure must then have its record (boundPieces reads the parametric one there).
+      if (!exceeds(b, tri) || level >= levelCap_) out.lookahead.emplace_back(node, record);
     }
     if (exceeds(b, tri) && level >= levelCap_ && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
     forest_.enclosure[node] = b;
@@ -1519,6 +1580,7 @@ void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array
     result.triangleBound[t] = forest_.enclosure[node].norm;
     if (options_.computeDomains) result.triangleDomain[t] = {face, uv};
     ++emit.whole;
+    if (forest_.flags[node] & detail::kDistanceForm) ++emit.distanceForm;
     return;
   }
   LOOPBOUND_CHECK(forest_.pieceSlot[node] != kInvalidIndex);
@@ -1619,7 +1681,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   result.triangleLevel.resize(numTriangles);
   result.triangleBound.resize(numTriangles);
   if (options_.computeDomains) result.triangleDomain.resize(numTriangles);
-  std::atomic<std::size_t> whole{0};
+  std::atomic<std::size_t> whole{0}, distanceForm{0};
   std::atomic<bool> unmet{false};
   tbb::enumerable_thread_specific<Scratch> scratchPerThread([this] { return makeScratch(); });
   forChunks([&](Index c) {
@@ -1670,11 +1732,14 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
       }
       LOOPBOUND_CHECK(emit.cursor == rootTriangleOffset_[f + 1]);
       whole += emit.whole;
+      distanceForm += emit.distanceForm;
       if (emit.unmet) unmet = true;
     }
   });
   result.met = !unmet;
   result.wholeTriangles = whole;
+  result.distanceFormTriangles = distanceForm;
+  result.parametricBounds = options_.parametricBounds;
   result.mesh.positions = std::move(outPositions_);
   if (options_.computeNormals) result.mesh.normals = std::move(outNormals_);
   result.nodes = numNodes;

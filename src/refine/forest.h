@@ -48,6 +48,9 @@ enum NodeFlag : std::uint8_t {
   kLeafUnmet = 4,      ///< leaf at the level cap that still exceeds eps or the criterion
   kEnclosureKnown = 8, ///< leaf whose `enclosure` is its patch's certified bound
   kMidpointsKnown = 16,///< split node whose three side midpoints are in `midpoint`
+  /// Leaf whose `enclosure` is of the distance form (Run::wholeTriangleBound: x - T o phi for
+  /// a reparametrization phi), not of x - T; its LookaheadRecord holds the parametric one.
+  kDistanceForm = 32,
 };
 
 /// The limit points of the midpoints of a split node's three sides (side k from corner k to
@@ -57,11 +60,14 @@ enum NodeFlag : std::uint8_t {
 using SideMidpoints = std::array<Vec3d, 3>;
 
 /// What a lookahead (Run::lookaheadBound) found for a patch that it kept as a leaf: its
-/// four children's certified bounds (triangle order) and its side midpoints. The crack-free
-/// pieces' fallback needs exactly these, so a leaf with a record needs no net there.
+/// four children's certified bounds (triangle order), its side midpoints and its own
+/// parametric enclosure of x - T. The crack-free pieces need exactly these (a leaf with a
+/// record needs no net there), and the parametric enclosure even where the leaf's
+/// `enclosure` is of the distance form (kDistanceForm), which says nothing about pieces.
 struct LookaheadRecord {
   std::array<bounds::PatchBound, 4> childBound;
   SideMidpoints mid;
+  bounds::PatchBound parametric;
 };
 
 /// Nodes made by the error pass for one chunk of consecutive roots, before they are merged
@@ -108,7 +114,9 @@ struct Forest {
   std::vector<std::uint8_t> flags;
   std::vector<Link> link;  ///< 3 per node (same-level links, see above)
   /// Leaves with kEnclosureKnown: the certified bound of the whole patch (with round-off
-  /// slack), kept from the pass that computed it so later passes need not redo it.
+  /// slack), kept from the pass that computed it so later passes need not redo it. It is
+  /// the bound of the leaf output as one triangle: of x - T, or with kDistanceForm of the
+  /// distance form (Run::wholeTriangleBound).
   std::vector<bounds::PatchBound> enclosure;
   /// Per child block (blockOf): the split node's side midpoints (kMidpointsKnown).
   std::vector<SideMidpoints> midpoint;
@@ -149,7 +157,7 @@ struct Forest {
     firstChild[n] = first;
     LOOPBOUND_CHECK(midpoint.size() == (first - numRoots) / 4);
     midpoint.emplace_back();
-    flags[n] = static_cast<std::uint8_t>(flags[n] & ~(kEnclosureKnown | kMidpointsKnown));
+    flags[n] = static_cast<std::uint8_t>(flags[n] & ~(kEnclosureKnown | kMidpointsKnown | kDistanceForm));
     return first;
   }
 

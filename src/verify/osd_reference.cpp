@@ -1,6 +1,8 @@
 // OpenSubdiv reference: Far uniform refinement + PrimvarRefiner, Bfr limit evaluation.
 #include "loopbound/verify/osd_reference.h"
 
+#include "loopbound/render/closest_point.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -336,6 +338,92 @@ bool OsdReference::sampleFace(Index face, std::span<const Vec2d> uv, std::span<L
     double p[3], du[3], dv[3];
     surface.Evaluate(st, patchPoints.data(), xyz, p, du, dv);
     out[i] = {{p[0], p[1], p[2]}, {du[0], du[1], du[2]}, {dv[0], dv[1], dv[2]}};
+  }
+  return true;
+}
+
+bool OsdReference::searchNearLimitPoints(Index face, std::span<const NearPointQuery> queries,
+                                         std::span<NearLimitPoint> out, int iterations) const {
+  LOOPBOUND_CHECK(face < numBaseFaces() && queries.size() == out.size());
+  Osd::Bfr::Surface<double> surface;
+  if (!impl_->factory->InitVertexSurface<double>(static_cast<Osd::Far::Index>(face), &surface)) return false;
+  if (!surface.IsValid()) return false;
+  std::vector<double> patchPoints(3 * static_cast<std::size_t>(surface.GetNumPatchPoints()));
+  const Osd::Bfr::Surface<double>::PointDescriptor xyz(3);
+  surface.PreparePatchPoints(impl_->basePositions.data(), xyz, patchPoints.data(), xyz);
+  auto evaluate = [&](const Vec2d& uv, Vec3d& p, Vec3d& du, Vec3d& dv) {
+    const double st[2] = {uv.x, uv.y};
+    double pp[3], pu[3], pv[3];
+    surface.Evaluate(st, patchPoints.data(), xyz, pp, pu, pv);
+    p = {pp[0], pp[1], pp[2]};
+    du = {pu[0], pu[1], pu[2]};
+    dv = {pv[0], pv[1], pv[2]};
+  };
+  for (std::size_t q = 0; q < queries.size(); ++q) {
+    const NearPointQuery& query = queries[q];
+    const std::array<Vec2d, 3>& domain = query.domain;
+    // The parameter point of the domain nearest to uv (the 2-d closest point, in the plane z = 0).
+    auto intoDomain = [&](const Vec2d& uv) {
+      const Vec3d c = render::closestPointOnTriangle(Vec3d(uv, 0.0), Vec3d(domain[0], 0.0), Vec3d(domain[1], 0.0),
+                                                     Vec3d(domain[2], 0.0));
+      return Vec2d(c.x, c.y);
+    };
+    const double size = std::max({glm::length(domain[1] - domain[0]), glm::length(domain[2] - domain[1]),
+                                  glm::length(domain[0] - domain[2])});
+    NearLimitPoint best;
+    Vec3d du(0.0), dv(0.0);
+    auto tryPoint = [&](const Vec2d& uv) {  // evaluates; true (and the derivatives) if nearer
+      Vec3d p, pu, pv;
+      evaluate(uv, p, pu, pv);
+      const double distance = glm::length(p - query.target);
+      if (!(distance < best.distance)) return false;
+      best = {uv, p, distance, false};
+      du = pu;
+      dv = pv;
+      return true;
+    };
+    // Starts: the given point and the nearest point of a coarse barycentric grid of the
+    // domain (8 intervals per side), so that the descent does not begin in the basin of a
+    // farther local minimum (they occur along the sides near high-valence vertices).
+    tryPoint(intoDomain(query.start));
+    constexpr int kGrid = 8;
+    for (int i = 0; i <= kGrid; ++i)
+      for (int j = 0; i + j <= kGrid; ++j)
+        tryPoint(domain[0] + (double(i) / kGrid) * (domain[1] - domain[0]) + (double(j) / kGrid) * (domain[2] - domain[0]));
+    for (int step = 0; step < iterations && best.distance > 0.0; ++step) {
+      // Candidate steps from the best point: Gauss-Newton (J^T J delta = J^T r), and along
+      // each side of the domain the point lies on (where the projection of the full step
+      // would stall: the nearest point is often across that side, the paired one on it).
+      const Vec3d r = query.target - best.position;
+      std::array<Vec2d, 4> delta{};
+      int numDeltas = 0;
+      const double a = glm::dot(du, du), b = glm::dot(du, dv), c = glm::dot(dv, dv);
+      const double det = a * c - b * b;
+      const double ru = glm::dot(du, r), rv = glm::dot(dv, r);
+      for (int k = 0; k < 3; ++k) {
+        const Vec2d from = domain[k], along = domain[(k + 1) % 3] - domain[k];
+        const Vec2d offset = best.uv - from;
+        const double cross = along.x * offset.y - along.y * offset.x;
+        if (!(std::fabs(cross) <= 1e-12 * size * size)) continue;  // not on side k
+        const Vec3d g = along.x * du + along.y * dv;  // derivative along the side
+        const double gg = glm::dot(g, g);
+        if (gg > 0.0) delta[numDeltas++] = (glm::dot(g, r) / gg) * along;
+      }
+      // Tried after the side steps: from a side, the full step mostly leaves the domain.
+      if (det > 0.0) delta[numDeltas++] = Vec2d(c * ru - b * rv, a * rv - b * ru) / det;
+      const Vec2d from = best.uv;
+      bool improved = false;
+      for (int d = 0; d < numDeltas; ++d) {
+        // Backtracking: the full step, then halves of it.
+        for (double t = 1.0; t >= 0.125 && !improved; t *= 0.5) {
+          const Vec2d next = intoDomain(from + t * delta[d]);
+          if (next != from) improved = tryPoint(next);
+        }
+      }
+      if (!improved) break;
+    }
+    best.exact = isBfrExact(face, best.uv.x, best.uv.y);
+    out[q] = best;
   }
   return true;
 }

@@ -156,7 +156,9 @@ std::string VerifyReport::toJson() const {
   j["limit_to_output"] = {{"sample_level", sampleLevel}, {"samples", limitSamples}, {"max_distance", limitToOutputMax}};
   j["output_to_limit"] = {{"samples", outputSamples},
                           {"samples_skipped_inexact_reference", outputSamplesSkipped},
+                          {"samples_searched", outputSamplesSearched},
                           {"max_distance", outputToLimitMax},
+                          {"max_distance_equal_parameters", outputToLimitParametricMax},
                           {"max_measured_over_bound", measuredOverBoundMax},
                           {"median_measured_over_bound", measuredOverBoundMedian},
                           {"bound_violations", boundViolations},
@@ -224,10 +226,10 @@ Expected<VerifyReport> verifyRefinement(const TriangleMesh& givenInput, const re
     }
     std::vector<double> ratio(output.triangles.size(), 0.0);
     std::atomic<std::size_t> violations{0};
-    std::atomic<std::size_t> skipped{0};
+    std::atomic<std::size_t> skipped{0}, searched{0};
     std::atomic<bool> bfrFailed{false};
     std::mutex maxMutex;
-    double outputToLimitMax = 0.0;
+    double outputToLimitMax = 0.0, outputToLimitParametricMax = 0.0;
     tbb::parallel_for(std::size_t{0}, trianglesOfFace.size(), [&](std::size_t f) {
       const std::vector<Index>& tris = trianglesOfFace[f];
       if (tris.empty()) return;
@@ -239,11 +241,15 @@ Expected<VerifyReport> verifyRefinement(const TriangleMesh& givenInput, const re
       }
       std::vector<LimitSample> limit(uv.size());
       if (!reference->sampleFace(static_cast<Index>(f), uv, limit)) { bfrFailed = true; return; }
-      double localMax = 0.0;
+      // Per sample: the distance to the limit point at the same parameter (kInfinity where
+      // Bfr is not exact), then, for distance-form bounds, a nearer limit point searched.
+      std::vector<double> distance(uv.size(), kInfinity);
+      std::vector<NearPointQuery> queries;
+      std::vector<std::size_t> queried;
       std::size_t k = 0;
+      double localParametric = 0.0;
       for (const Index t : tris) {
         const Triangle& tri = output.triangles[t];
-        double worst = 0.0;
         for (const auto& b : bary) {
           // Bfr approximates a tiny corner region at extraordinary vertices (Gregory patch
           // after 10 levels, error up to ~1e-4 of the diagonal, osd_reference.h): no
@@ -255,20 +261,45 @@ Expected<VerifyReport> verifyRefinement(const TriangleMesh& givenInput, const re
           }
           const Vec3d onTriangle = b[0] * output.positions[tri[0]] + b[1] * output.positions[tri[1]] +
                                    b[2] * output.positions[tri[2]];
-          const double distance = glm::length(limit[k++].position - onTriangle);
-          worst = std::max(worst, distance);
-          if (distance > result.triangleBound[t]) ++violations;
+          distance[k] = glm::length(limit[k].position - onTriangle);
+          localParametric = std::max(localParametric, distance[k]);
+          if (distance[k] > result.triangleBound[t] && !result.parametricBounds) {
+            queries.push_back({result.triangleDomain[t].uv, uv[k], onTriangle});
+            queried.push_back(k);
+          }
+          ++k;
+        }
+      }
+      if (!queries.empty()) {
+        std::vector<NearLimitPoint> found(queries.size());
+        if (!reference->searchNearLimitPoints(static_cast<Index>(f), queries, found)) { bfrFailed = true; return; }
+        for (std::size_t q = 0; q < queries.size(); ++q) {
+          if (found[q].exact) distance[queried[q]] = std::min(distance[queried[q]], found[q].distance);
+        }
+        searched += queries.size();
+      }
+      double localMax = 0.0;
+      k = 0;
+      for (const Index t : tris) {
+        double worst = 0.0;
+        for (std::size_t i = 0; i < bary.size(); ++i, ++k) {
+          if (distance[k] == kInfinity) continue;  // skipped above
+          worst = std::max(worst, distance[k]);
+          if (distance[k] > result.triangleBound[t]) ++violations;
         }
         localMax = std::max(localMax, worst);
         ratio[t] = result.triangleBound[t] > 0.0 ? worst / result.triangleBound[t] : (worst > 0.0 ? kInfinity : 0.0);
       }
       std::lock_guard lock(maxMutex);
       outputToLimitMax = std::max(outputToLimitMax, localMax);
+      outputToLimitParametricMax = std::max(outputToLimitParametricMax, localParametric);
     });
     if (bfrFailed) return InputError{input.sourceName, "", "OpenSubdiv Bfr has no limit surface for a face"};
     report.outputSamplesSkipped = skipped;
     report.outputSamples = output.triangles.size() * bary.size() - skipped;
     report.outputToLimitMax = outputToLimitMax;
+    report.outputToLimitParametricMax = outputToLimitParametricMax;
+    report.outputSamplesSearched = searched;
     report.boundViolations = violations;
     report.maxCertifiedBound = *std::max_element(result.triangleBound.begin(), result.triangleBound.end());
     report.measuredOverBoundMax = *std::max_element(ratio.begin(), ratio.end());
@@ -297,7 +328,7 @@ Expected<VerifyReport> verifyRefinement(const TriangleMesh& givenInput, const re
     s.str("");
   }
   if (report.outputToLimitMax > options.eps) {
-    s << "output to limit surface: an output point is " << report.outputToLimitMax << " from its limit point (eps " << options.eps << ")";
+    s << "output to limit surface: an output point is " << report.outputToLimitMax << " from the limit surface (eps " << options.eps << ")";
     fail(s.str());
     s.str("");
   }

@@ -1,5 +1,6 @@
 // `loopbound refine IN -o OUT --eps E [--param exact|uniform] [--bound signed|paper|frame]
-//   [--max-level N] [--max-triangles N] [--threads N] [--normals] [--lookahead 0|1|2] [--stats FILE.json]
+//   [--max-level N] [--max-triangles N] [--threads N] [--normals] [--lookahead 0|1|2]
+//   [--parametric-bounds] [--stats FILE.json]
 //   [--view-eps P --camera ex,ey,ez,tx,ty,tz [--up x,y,z] [--fov DEG] [--size WxH]]`
 // Adaptive refinement with a certified two-sided distance bound (refine/adaptive.h). When
 // eps cannot be met within the caps the command says so, writes no mesh and exits 1: an
@@ -35,6 +36,7 @@ struct RefineCommandOptions {
   int threads = 0;
   bool normals = false;
   int lookahead = 1;
+  bool parametricBounds = false;
   std::string stats;
   double viewEps = 0.0;
   std::vector<double> camera;
@@ -100,6 +102,7 @@ int runRefine(const RefineCommandOptions& options) {
   refineOptions.maxTriangles = options.maxTriangles;
   refineOptions.estimator = *estimator;
   refineOptions.lookahead = options.lookahead;
+  refineOptions.parametricBounds = options.parametricBounds;
   refineOptions.threads = options.threads;
   refineOptions.computeNormals = options.normals;
   refineOptions.computeDomains = false;
@@ -153,6 +156,8 @@ int runRefine(const RefineCommandOptions& options) {
     stats["param"] = parametrizationName(*param);
     stats["bound"] = estimatorName(*estimator);
     stats["lookahead"] = refineOptions.lookahead;
+    stats["parametric_bounds"] = refineOptions.parametricBounds;
+    stats["distance_form_triangles"] = result.distanceFormTriangles;
     stats["balance_splits"] = result.balanceSplits;
     stats["piece_splits"] = result.pieceSplits;
     stats["seconds"] = {{"total", total.seconds()}, {"read", readSeconds}, {"refine", refineSeconds}, {"write", writeSeconds}};
@@ -198,6 +203,9 @@ Command registerRefine(CLI::App& parent) {
                       "Bound a failing patch from its children (depth 1 or 2) before splitting it; 0: off")
       ->check(CLI::Range(0, refine::kMaxLookahead))
       ->capture_default_str();
+  command->add_flag("--parametric-bounds", options->parametricBounds,
+                   "Bound every triangle at equal parameters, |x(u) - T(u)| (for texture or displacement "
+                   "lookups), not only its distance to the limit surface (more triangles)");
   command->add_option("--stats", options->stats, "Write statistics as JSON to this file");
   command->add_option("--view-eps", options->viewEps, "Screen-space bound in pixels (needs --camera; Sec. 5.1)")
       ->check(CLI::PositiveNumber);

@@ -1,5 +1,5 @@
 // `loopbound verify IN --eps E [--samples K] [--param exact|uniform] [--bound B]
-//   [--max-level N] [--threads N] [--report FILE.json]`
+//   [--max-level N] [--threads N] [--lookahead 0|1|2] [--parametric-bounds] [--report FILE.json]`
 // Refines as `refine` does, then checks the result independently against OpenSubdiv
 // (verify/verify.h): limit samples -> output and output -> limit distances, the certified
 // per-triangle bounds, watertightness and balance. Prints the JSON report on stdout and
@@ -30,6 +30,7 @@ struct VerifyCommandOptions {
   int threads = 0;
   std::string report;
   int lookahead = 1;
+  bool parametricBounds = false;
 };
 
 int runVerify(const VerifyCommandOptions& options) {
@@ -59,6 +60,7 @@ int runVerify(const VerifyCommandOptions& options) {
   refineOptions.maxLevel = options.maxLevel;
   refineOptions.estimator = *estimator;
   refineOptions.lookahead = options.lookahead;
+  refineOptions.parametricBounds = options.parametricBounds;
   refineOptions.threads = options.threads;
   refineOptions.computeDomains = true;
   std::vector<refine::NodeInfo> forest;
@@ -113,6 +115,9 @@ Command registerVerify(CLI::App& parent) {
                       "Bound a failing patch from its children (depth 1 or 2) before splitting it; 0: off")
       ->check(CLI::Range(0, refine::kMaxLookahead))
       ->capture_default_str();
+  command->add_flag("--parametric-bounds", options->parametricBounds,
+                   "Bound every triangle at equal parameters, |x(u) - T(u)| (for texture or displacement "
+                   "lookups), not only its distance to the limit surface (more triangles)");
   return {command, [options] { return runVerify(*options); }};
 }
 

@@ -70,6 +70,15 @@ struct RefineOptions {
   /// 0 = off (the paper's rule: split while the patch's own bound exceeds eps). Clamped to
   /// [0, kMaxLookahead].
   int lookahead = 1;
+  /// What a triangle's bound bounds. false (default): the two-sided distance between the
+  /// triangle and its part of the limit surface. A whole-patch triangle kept by a lookahead
+  /// may then carry the distance form: |x(u) - T(phi(u))| <= bound for a homeomorphism phi
+  /// of its parameter triangle that slides the side midpoints along the sides, so the
+  /// along-side part of the parametric error is not paid for (boundFromChildren in
+  /// adaptive.cpp proves it; 1-16% fewer triangles at 0.5% and 0.1%, README). true: every
+  /// bound is parametric, |x(u) - T(u)| at equal parameters (TriangleDomain), which texture
+  /// or displacement lookups through the parameters need.
+  bool parametricBounds = false;
   /// Worker threads: 0 = TBB's default, 1 = serial. The result is identical for any value.
   int threads = 0;
   /// Compute unit limit normals (mesh.normals) too.
@@ -106,8 +115,11 @@ enum class Shortfall : std::uint8_t {
 /// Where an output triangle lies on the limit surface: its input face and the surface
 /// parameters of its three vertices in that face, in Bfr's triangle parametrization
 /// (verify/osd_reference.h: a0 = (0, 0), a1 = (1, 0), a2 = (0, 1)). Dyadic, exact in double.
-/// The triangle's bound holds between T(u, v) (the affine map of these parameters onto the
-/// triangle) and the limit point x(u, v) at the same parameters.
+/// With RefineOptions::parametricBounds the triangle's bound holds between T(u, v) (the
+/// affine map of these parameters onto the triangle) and the limit point x(u, v) at the same
+/// parameters. Without it (the default) a triangle counted in distanceFormTriangles has a
+/// bound of the distance form instead: between T(phi(u, v)) and x(u, v) for a homeomorphism
+/// phi of these parameters' triangle onto itself, which implies the two-sided distance.
 struct TriangleDomain {
   Index face = kInvalidIndex;
   std::array<Vec2d, 3> uv{};
@@ -133,6 +145,9 @@ struct RefineResult {
   std::size_t balanceSplits = 0;  ///< splits made only to keep neighbours within one level
   std::size_t pieceSplits = 0;    ///< splits because a crack-free piece exceeded eps
   std::size_t wholeTriangles = 0; ///< leaves output as one triangle
+  /// Whole triangles whose bound is of the distance form (RefineOptions::parametricBounds).
+  std::size_t distanceFormTriangles = 0;
+  bool parametricBounds = false;  ///< RefineOptions::parametricBounds of the refinement
 };
 
 /// One quadtree node as seen by tests and tools (forest introspection).

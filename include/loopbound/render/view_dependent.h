@@ -14,8 +14,10 @@ namespace loopbound::render {
 /// Certified upper bound, in pixels, of how far apart in the image a point of an output
 /// triangle and its limit-surface counterpart can project.
 ///
-/// Model of the bound (what the refiner certifies): for every parameter point, the error
-/// vector d = x − T lies in the box of bound.component enlarged by a ball of radius
+/// Model of the bound (what the refiner certifies): for every parameter point u, the error
+/// vector d = x(u) − T(u) (for a distance-form bound x(u) − T(phi(u)), phi a homeomorphism
+/// of the triangle's parameters, refine/adaptive.h; the counterpart is then T(phi(u)))
+/// lies in the box of bound.component enlarged by a ball of radius
 /// bound.norm − |(magnitude_c)_c| (the round-off slack the refiner adds to the norm only).
 /// Hence T and x lie in the ball B centred at the triangle's centroid with radius
 /// max |corner − centroid| + bound.norm, and with the camera-space split d = (d_lat, d_z),

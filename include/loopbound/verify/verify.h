@@ -9,9 +9,14 @@
 //  2. output -> limit: for every output triangle, points of a barycentric grid of the
 //     triangle are compared with the limit point at the same surface parameter (Bfr on the
 //     input face), which bounds their distance to the limit surface from above; each must be
-//     within the triangle's certified bound, and that bound within eps. Points where Bfr is
-//     only approximate (a 4^-10 corner region at extraordinary vertices) are skipped and
-//     counted; check 1 covers them with exact samples;
+//     within the triangle's certified bound, and that bound within eps. Where a point is
+//     farther than the bound from that limit point and the bounds are not parametric
+//     (RefineOptions::parametricBounds; a distance-form bound pairs T(phi(u)) with x(u)), a
+//     local search (OsdReference::searchNearLimitPoints, within the triangle's parameter
+//     domain, where the paired limit point lies) looks for a nearer limit point, and the
+//     nearer distance counts: still an upper bound of the distance to the limit surface.
+//     Points where Bfr is only approximate (a 4^-10 corner region at extraordinary
+//     vertices) are skipped and counted; check 1 covers them with exact samples;
 //  3. the output is a 2-manifold with the input's Euler characteristic: every edge used
 //     once in each direction, except edges on the input's boundary (issue 5: an edge with no
 //     reverse must lie, by its triangle's parameters, on a boundary side of the input face),
@@ -53,7 +58,12 @@ struct VerifyReport {
   std::size_t outputSamples = 0;
   /// Samples in the corner regions where Bfr is only approximate (isBfrExact false), skipped.
   std::size_t outputSamplesSkipped = 0;
-  double outputToLimitMax = 0.0;       ///< max |T(u,v) - x(u,v)|
+  /// Samples farther than their bound from the limit point at equal parameters, searched.
+  std::size_t outputSamplesSearched = 0;
+  /// max over samples of the distance to the nearest limit point known (equal parameters,
+  /// or the search's): an upper bound of the distance to the limit surface
+  double outputToLimitMax = 0.0;
+  double outputToLimitParametricMax = 0.0;  ///< max |T(u,v) - x(u,v)| at equal parameters
   double measuredOverBoundMax = 0.0;   ///< max over triangles of measured / certified bound
   double measuredOverBoundMedian = 0.0;
   std::size_t boundViolations = 0;     ///< samples whose distance exceeds their triangle's bound
