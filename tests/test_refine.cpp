@@ -436,11 +436,20 @@ TEST(Refine, DistanceFormBoundsHoldBothWays) {
     EXPECT_GT(distance.result.distanceFormTriangles, 0u);
     EXPECT_EQ(parametric.result.distanceFormTriangles, 0u);
     EXPECT_LE(distance.result.mesh.numTriangles(), parametric.result.mesh.numTriangles());
-    std::printf("  %s at 0.2%%: %zu triangles (%zu distance form), %zu with parametric bounds\n", name,
-                distance.result.mesh.numTriangles(), distance.result.distanceFormTriangles,
-                parametric.result.mesh.numTriangles());
+    // Lookahead 2 adds the grid of the sixteen grandchildren (gridDistanceBound).
+    RefineOptions deeper;
+    deeper.lookahead = 2;
+    const Refined grid = refineFile(name, 0.002, deeper);
+    expectValidRefinement(grid.input, grid.result, grid.forest, grid.eps);
+    EXPECT_LE(grid.result.mesh.numTriangles(), distance.result.mesh.numTriangles());
+    std::printf("  %s at 0.2%%: %zu triangles (%zu distance form), %zu with parametric bounds, %zu (%zu) with "
+                "lookahead 2\n",
+                name, distance.result.mesh.numTriangles(), distance.result.distanceFormTriangles,
+                parametric.result.mesh.numTriangles(), grid.result.mesh.numTriangles(),
+                grid.result.distanceFormTriangles);
     testing::expectWithinBoundsAgainstOsd(distance.input, distance.result);
     testing::expectWithinBoundsAgainstOsd(parametric.input, parametric.result);
+    testing::expectWithinBoundsAgainstOsd(grid.input, grid.result);
   }
 }
 

@@ -104,6 +104,18 @@ TEST(VerifyDistanceForm, SearchedSamplesPassAndParametricNeedsNoSearch) {
   EXPECT_EQ(report->boundViolations, 0u) << report->toJson();
   EXPECT_GT(report->outputSamplesSearched, 0u);
 
+  // Lookahead 2, at an eps where the grid distance form is tried (within 1.5 eps).
+  options.eps = 0.001 * refiner->boundingBoxDiagonal();
+  options.maxLevel = 12;
+  options.lookahead = 2;
+  result = refiner->refine(options, &forest);
+  ASSERT_TRUE(result.met);
+  verifyOptions.eps = options.eps;
+  report = verifyRefinement(*demo, result, forest, verifyOptions);
+  ASSERT_TRUE(report.ok());
+  EXPECT_TRUE(report->passed) << report->toJson();
+  EXPECT_GT(report->outputSamplesSearched, 0u);
+
   options.parametricBounds = true;
   result = refiner->refine(options, &forest);
   report = verifyRefinement(*demo, result, forest, verifyOptions);

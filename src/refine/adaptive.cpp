@@ -89,6 +89,10 @@ constexpr double kLookaheadReach = 2.0;
 /// koala_600, bumpy at 0.5% and 0.1%): 0.4-2.4% fewer triangles at +13-23% instructions
 /// per refine; an unlimited depth 2 gives 0.7-3.9% at +23-76%.
 constexpr double kDeeperReach = 1.15;
+/// With lookahead depth 2, the grid distance form (gridDistanceBound) is tried on a whole
+/// patch whose one-level distance form is still within this many times eps (a heuristic,
+/// like the two above; 1.25 keeps a third to half of the gain at 80-90% of the cost).
+constexpr double kGridReach = 1.5;
 
 /// Canonical child of triangle child k (< 3) of a patch with rotation r (patch.h).
 inline int canonicalChild(int k, int rotation) { return k == 3 ? 3 : (k - rotation + 3) % 3; }
@@ -263,6 +267,127 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
     const Piece& w = kChildPiece[c];
     addChildContribution(childBound[c], {shiftOf[w[0]], shiftOf[w[1]], shiftOf[w[2]]}, slack, out, worst);
   }
+  out.norm = std::isnan(worst) ? std::numeric_limits<double>::infinity() : worst;
+  return out;
+}
+
+/// The 4 x 4 grid of a patch's sixteen grandchildren (gridDistanceBound): vertex v at
+/// parameters coord[v] / 4 (corners 0, 4 and 14), grandchild j of triangle child k is cell
+/// 4 k + j with its corners in triangle order, and triangle child k's side midpoints (side s
+/// from its corner s to s + 1) are the vertices childMid[k][s].
+struct GridTopology {
+  std::array<std::array<int, 2>, 15> coord{};
+  std::array<std::array<int, 3>, 16> cell{};
+  std::array<std::array<int, 3>, 4> childMid{};
+};
+constexpr int gridVertex(int i, int j) { return j * 5 - j * (j - 1) / 2 + i; }
+constexpr GridTopology kGrid = [] {
+  GridTopology g;
+  for (int j = 0; j <= 4; ++j)
+    for (int i = 0; i + j <= 4; ++i) g.coord[gridVertex(i, j)] = {i, j};
+  for (int k = 0; k < 4; ++k) {
+    // Child k's six vertex codes in grid coordinates: its corners, then its side midpoints.
+    std::array<std::array<int, 2>, 6> code{};
+    for (int m = 0; m < 3; ++m) code[m] = {2 * kPieceParam[kChildPiece[k][m]][0], 2 * kPieceParam[kChildPiece[k][m]][1]};
+    for (int m = 0; m < 3; ++m)
+      code[3 + m] = {(code[m][0] + code[(m + 1) % 3][0]) / 2, (code[m][1] + code[(m + 1) % 3][1]) / 2};
+    for (int m = 0; m < 3; ++m) g.childMid[k][m] = gridVertex(code[3 + m][0], code[3 + m][1]);
+    for (int j = 0; j < 4; ++j)
+      for (int m = 0; m < 3; ++m) {
+        const auto& c = code[kChildPiece[j][m]];
+        g.cell[4 * k + j][m] = gridVertex(c[0], c[1]);
+      }
+  }
+  return g;
+}();
+// The sixteen cells tile the triangle, each positively oriented (twice the area of a cell is
+// 1 in grid units, of the triangle 16).
+static_assert([] {
+  int total = 0;
+  for (const auto& c : kGrid.cell) {
+    const auto &p = kGrid.coord[c[0]], &q = kGrid.coord[c[1]], &r = kGrid.coord[c[2]];
+    const int area = (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]);
+    if (area != 1) return false;
+    total += area;
+  }
+  return total == 16;
+}());
+
+/// The distance form (see boundFromChildren) on the grid of the sixteen grandchildren:
+/// phi affine on each grandchild, corners fixed, the three vertices inside each side slid
+/// along it by s (|s| <= 1/10 of the side, so they stay in order inside it), the three
+/// interior vertices moved freely in the parameter plane. Every image cell is checked to
+/// be positively oriented (with a margin far above the rounding of the check); then phi
+/// maps the boundary monotonically onto itself and is a homeomorphism of D by the same
+/// degree argument. Each move is the least-squares one that takes out the in-plane part of
+/// the vertex's offset from T (only the along-side part on a side), scaled back by halves
+/// until all cells pass (at worst to no move, the parametric grid). Unlike one level of
+/// children, the interior vertices' tangential offset costs nothing. `grandBound[k][j]`:
+/// the certified enclosure of x - T_g over grandchild j of triangle child k; `position`:
+/// the limit points of the grid vertices. O(1): 16 cells.
+PatchBound gridDistanceBound(const std::array<std::array<PatchBound, 4>, 4>& grandBound,
+                             const std::array<Vec3d, 15>& position, double slack) {
+  const Vec3d x0 = position[gridVertex(0, 0)];
+  const Vec3d a1 = position[gridVertex(4, 0)] - x0, a2 = position[gridVertex(0, 4)] - x0;
+  // The linear part A = [a1 a2] of T in the parameters, and its normal equations.
+  const double g11 = glm::dot(a1, a1), g12 = glm::dot(a1, a2), g22 = glm::dot(a2, a2);
+  const double det = g11 * g22 - g12 * g12;
+  auto onT = [&](const Vec2d& p) { return x0 + p.x * a1 + p.y * a2; };
+  std::array<Vec2d, 15> move{};
+  constexpr double kMaxSlide = 0.1, kMaxMove = 0.1;
+  for (int v = 0; v < 15; ++v) {
+    const auto [i, j] = kGrid.coord[v];
+    const Vec2d p(i / 4.0, j / 4.0);
+    const Vec3d offset = position[v] - onT(p);  // x(v) - T(v)
+    if ((i == 0 && j == 0) || (i == 4 && j == 0) || (i == 0 && j == 4)) continue;  // corners stay
+    Vec2d direction(0.0);
+    if (j == 0) direction = Vec2d(1.0, 0.0);                // side 0
+    else if (i + j == 4) direction = Vec2d(-1.0, 1.0);      // side 1
+    else if (i == 0) direction = Vec2d(0.0, -1.0);          // side 2
+    if (direction != Vec2d(0.0)) {
+      const Vec3d side = direction.x * a1 + direction.y * a2;
+      const double squared = glm::dot(side, side);
+      const double along = squared > 0.0 ? glm::dot(offset, side) / squared : 0.0;
+      const double slide = along >= -kMaxSlide && along <= kMaxSlide ? along : along > kMaxSlide ? kMaxSlide
+                                                                     : along < -kMaxSlide        ? -kMaxSlide
+                                                                                                 : 0.0;
+      move[v] = slide * direction;
+    } else if (det > 0.0) {
+      // Least squares A delta = offset: (A^T A) delta = A^T offset.
+      const double r1 = glm::dot(a1, offset), r2 = glm::dot(a2, offset);
+      Vec2d delta((g22 * r1 - g12 * r2) / det, (g11 * r2 - g12 * r1) / det);
+      const double largest = std::max(std::fabs(delta.x), std::fabs(delta.y));
+      if (!(largest <= kMaxMove)) delta = largest > kMaxMove ? delta * (kMaxMove / largest) : Vec2d(0.0);
+      move[v] = delta;
+    }
+  }
+  // The largest scale 2^-m (m < 4, else 0) at which every image cell is positively oriented.
+  // Twice a cell's area is 1/16 unmoved; the margin 1e-9 is far above the few ulps of the check.
+  double scale = 1.0;
+  for (int attempt = 0; attempt < 5; ++attempt, scale *= 0.5) {
+    if (attempt == 4) scale = 0.0;
+    bool positive = true;
+    for (const auto& c : kGrid.cell) {
+      std::array<Vec2d, 3> p;
+      for (int m = 0; m < 3; ++m) p[m] = Vec2d(kGrid.coord[c[m]][0] / 4.0, kGrid.coord[c[m]][1] / 4.0) + scale * move[c[m]];
+      const Vec2d e1 = p[1] - p[0], e2 = p[2] - p[0];
+      if (!(e1.x * e2.y - e1.y * e2.x > 1e-9)) positive = false;
+    }
+    if (positive) break;
+  }
+  // T(phi(v)) - x(v) per vertex.
+  std::array<Vec3d, 15> shift;
+  for (int v = 0; v < 15; ++v) {
+    const Vec2d p(kGrid.coord[v][0] / 4.0, kGrid.coord[v][1] / 4.0);
+    shift[v] = onT(p + scale * move[v]) - position[v];
+  }
+  PatchBound out = emptyUnion();
+  double worst = 0.0;
+  for (int k = 0; k < 4; ++k)
+    for (int j = 0; j < 4; ++j) {
+      const auto& c = kGrid.cell[4 * k + j];
+      addChildContribution(grandBound[k][j], {shift[c[0]], shift[c[1]], shift[c[2]]}, slack, out, worst);
+    }
   out.norm = std::isnan(worst) ? std::numeric_limits<double>::infinity() : worst;
   return out;
 }
@@ -847,20 +972,57 @@ class Run {
     return b;
   }
   /// The bound of a leaf kept whole, from the lookahead that bounded it (`parametric` its
-  /// result, `childBound` and `mid` its children's bounds and the side midpoints): with
-  /// RefineOptions::parametricBounds that result, else the distance form of
-  /// boundFromChildren where it is smaller (`distanceForm` says which). The distance form
-  /// bounds only the whole triangle: pieces take the parametric one (LookaheadRecord). O(1).
+  /// result, `childBound` and `mid` its children's bounds and the side midpoints,
+  /// `children` their nets): with RefineOptions::parametricBounds that result, else the
+  /// smallest of it, the distance form of boundFromChildren and, with lookahead depth 2
+  /// where that still fails within kGridReach, the grid's (gridBound); `distanceForm` says
+  /// whether a distance form won. The distance form bounds only the whole triangle: pieces
+  /// take the parametric one (LookaheadRecord). O(1), the grid O(n).
   PatchBound wholeTriangleBound(const PatchBound& parametric, const std::array<Vec3d, 3>& tri,
                                 const SideMidpoints& mid, const std::array<PatchBound, 4>& childBound,
+                                int valence, int rotation, Vec3d* children, std::size_t stride,
                                 bool& distanceForm) const {
     distanceForm = false;
     if (options_.parametricBounds) return parametric;
     const std::array<Vec3d, 6> position{tri[0], tri[1], tri[2], mid[0], mid[1], mid[2]};
+    PatchBound best = parametric;
     const PatchBound slid = boundFromChildren(childBound, position, kWholePiece, slack_, /*slideMidpoints=*/true);
-    if (!(slid.norm < parametric.norm)) return parametric;
-    distanceForm = true;
-    return slid;
+    if (slid.norm < best.norm) {
+      best = slid;
+      distanceForm = true;
+    }
+    if (lookahead_ > 1 && exceeds(best, tri) && best.norm <= kGridReach * options_.eps) {
+      const PatchBound grid = gridBound(valence, rotation, tri, mid, children, stride);
+      if (grid.norm < best.norm) {
+        best = grid;
+        distanceForm = true;
+      }
+    }
+    return best;
+  }
+  /// gridDistanceBound for a smooth patch whose four child nets are at `children`
+  /// (canonical order, `stride` apart; the grandchildren's go after them). Cost: four
+  /// childNets, sixteen patch bounds and nine midpoint limits.
+  PatchBound gridBound(int valence, int rotation, const std::array<Vec3d, 3>& tri, const SideMidpoints& mid,
+                       Vec3d* children, std::size_t stride) const {
+    std::array<std::array<PatchBound, 4>, 4> grandBound;
+    std::array<Vec3d, 15> position;
+    position[gridVertex(0, 0)] = tri[0];
+    position[gridVertex(4, 0)] = tri[1];
+    position[gridVertex(0, 4)] = tri[2];
+    position[gridVertex(2, 0)] = mid[0];
+    position[gridVertex(2, 2)] = mid[1];
+    position[gridVertex(0, 2)] = mid[2];
+    Vec3d* grandchildren = children + 4 * stride;
+    for (int k = 0; k < 4; ++k) {
+      const int c = canonicalChild(k, rotation);
+      const int code = c == 0 ? valence : bounds::kRegularValence;
+      smoothChildBounds(code, rotation, children + static_cast<std::size_t>(c) * stride, grandchildren, stride,
+                        grandBound[k]);
+      const SideMidpoints childMid = midpointsFromChildren(code, rotation, grandchildren, stride);
+      for (int side = 0; side < 3; ++side) position[kGrid.childMid[k][side]] = childMid[side];
+    }
+    return gridDistanceBound(grandBound, position, slack_);
   }
   /// Whether lookahead is tried on a failing patch with bound b: a smooth patch, within
   /// kLookaheadReach. At the level cap the patch stays a leaf anyway, so its reported bound is
@@ -1046,7 +1208,7 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
   const bool lookahead = bad && tryLookahead(b, valence, level) && !overBudget_.load(std::memory_order_relaxed);
   if (lookahead) {
     parametric = tightenByLookahead(valence, rotation, net, b, tri, mid, level, children, scratch.stride, childBound);
-    b = wholeTriangleBound(parametric, tri, mid, childBound, distanceForm);
+    b = wholeTriangleBound(parametric, tri, mid, childBound, valence, rotation, children, scratch.stride, distanceForm);
     bad = exceeds(b, tri);
   }
   if (!bad || level >= levelCap_ || overBudget_.load(std::memory_order_relaxed)) {
@@ -1387,7 +1549,8 @@ void Run::prepareNode(Index node, const NetCursor& cursor, const std::array<Vec3
       record.parametric = tightenByLookahead(valence, rotation, net, b, tri, record.mid, level,
                                              scratch.netAt(level + 1), scratch.stride, record.childBound);
       bool distanceForm = false;
-      b = wholeTriangleBound(record.parametric, tri, record.mid, record.childBound, distanceForm);
+      b = wholeTriangleBound(record.parametric, tri, record.mid, record.childBound, valence, rotation,
+                             scratch.netAt(level + 1), scratch.stride, distanceForm);
       if (distanceForm) flags |= detail::kDistanceForm;
       // The leaf stays (checkNode) when it passes or at the level cap; a distance-form
       // enclosure must then have its record (boundPieces reads the parametric one there).

@@ -63,21 +63,27 @@ struct RefineOptions {
   /// Lookahead depth: a smooth patch whose bound exceeds eps is bounded once more from its
   /// four children (their certified bounds plus the affine offset between their triangles
   /// and its own) before it is split; with depth 2 the children's bounds are themselves
-  /// tightened from theirs. Certified and never looser. Depth 1 costs the four child
-  /// bounds (which a split needs anyway) and three midpoint limits per failing patch, and
-  /// gives 5-25% fewer triangles; depth 2 (its deeper step only within 1.15 eps) another
-  /// 0.4-2.4% at +13-23% instructions.
+  /// tightened from theirs, and whole triangles may take the grid distance form (see
+  /// parametricBounds). Certified and never looser. Depth 1 costs the four child bounds
+  /// (which a split needs anyway) and three midpoint limits per failing patch, and gives
+  /// 5-25% fewer triangles; depth 2 (its deeper step only within 1.15 eps) another
+  /// 0.4-2.4% with parametric bounds at +13-23% instructions, and with the grid distance
+  /// form 4-20% at 0.1% (README).
   /// 0 = off (the paper's rule: split while the patch's own bound exceeds eps). Clamped to
   /// [0, kMaxLookahead].
   int lookahead = 1;
   /// What a triangle's bound bounds. false (default): the two-sided distance between the
   /// triangle and its part of the limit surface. A whole-patch triangle kept by a lookahead
   /// may then carry the distance form: |x(u) - T(phi(u))| <= bound for a homeomorphism phi
-  /// of its parameter triangle that slides the side midpoints along the sides, so the
-  /// along-side part of the parametric error is not paid for (boundFromChildren in
-  /// adaptive.cpp proves it; 1-16% fewer triangles at 0.5% and 0.1%, README). true: every
-  /// bound is parametric, |x(u) - T(u)| at equal parameters (TriangleDomain), which texture
-  /// or displacement lookups through the parameters need.
+  /// of its parameter triangle, piecewise affine on the children (side midpoints slid along
+  /// the sides) or, with lookahead 2 where that is still within 1.5 eps, on the sixteen
+  /// grandchildren (the points inside the sides slid, the interior ones moved freely), so
+  /// the tangential part of the parametric error is not paid for at those points
+  /// (boundFromChildren and gridDistanceBound in adaptive.cpp prove it). At 0.1%, lookahead
+  /// 1: 3-9% fewer triangles than parametric bounds at +11-16% instructions; lookahead 2:
+  /// 8-20% fewer (README). true: every bound is parametric, |x(u) - T(u)| at equal
+  /// parameters (TriangleDomain), which texture or displacement lookups through the
+  /// parameters need.
   bool parametricBounds = false;
   /// Worker threads: 0 = TBB's default, 1 = serial. The result is identical for any value.
   int threads = 0;
