@@ -195,7 +195,7 @@ void printComparisonTable() {
   std::fprintf(stderr,
                "mesh         eps%%  adaptive_tris  max_lvl  adaptive_ms  Mtris/s | osd_level  osd_measured/eps  osd_tris  "
                "osd_ms(topo+limit)  osd_ms(limit)  tri_ratio  speed_ratio(tris/s, vs topo+limit) | no_lookahead_tris  "
-               "no_lookahead_ms\n");
+               "no_lookahead_ms | parametric_tris | lookahead2_tris  lookahead2_ms\n");
   for (const BenchMesh& m : meshes()) {
     Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(m.mesh);
     if (!refiner) {
@@ -217,6 +217,13 @@ void printComparisonTable() {
       noLookahead.lookahead = 0;
       refine::RefineResult paperRule;
       const double paperRuleSeconds = secondsOf([&] { paperRule = refiner->refine(noLookahead); }, 3);
+      refine::RefineOptions parametricOptions = options;
+      parametricOptions.parametricBounds = true;
+      const std::size_t parametricTris = refiner->refine(parametricOptions).mesh.triangles.size();
+      refine::RefineOptions deeper = options;
+      deeper.lookahead = 2;
+      refine::RefineResult grid;
+      const double gridSeconds = secondsOf([&] { grid = refiner->refine(deeper); }, 3);
       int level = 0;
       for (;; ++level) {
         if (static_cast<int>(levelError.size()) <= level)
@@ -230,11 +237,14 @@ void printComparisonTable() {
       const double osdLimit = secondsOf([&] { osdUniform(m.mesh, level, false, pre.get(), limit); }, 3);
       const double adaptiveRate = double(result.mesh.triangles.size()) / adaptiveSeconds;
       const double osdRate = double(osdTris) / osdFull;
-      std::fprintf(stderr, "%-12s %4.1f  %13zu  %7d  %11.2f  %7.2f | %9d  %16.3f  %8zu  %18.2f  %13.2f  %9.3f  %9.3f | %17zu  %15.2f\n",
+      std::fprintf(stderr,
+                   "%-12s %4.1f  %13zu  %7d  %11.2f  %7.2f | %9d  %16.3f  %8zu  %18.2f  %13.2f  %9.3f  %9.3f | %17zu  "
+                   "%15.2f | %15zu | %15zu  %13.2f\n",
                    m.name.c_str(), pct, result.mesh.triangles.size(), result.maxLevel, 1e3 * adaptiveSeconds,
                    adaptiveRate / 1e6, level, levelError[level] / eps, osdTris, 1e3 * osdFull, 1e3 * osdLimit,
                    double(result.mesh.triangles.size()) / double(osdTris), adaptiveRate / osdRate,
-                   paperRule.mesh.triangles.size(), 1e3 * paperRuleSeconds);
+                   paperRule.mesh.triangles.size(), 1e3 * paperRuleSeconds, parametricTris, grid.mesh.triangles.size(),
+                   1e3 * gridSeconds);
     }
   }
 }

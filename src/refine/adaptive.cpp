@@ -22,6 +22,12 @@
 //     once, at its exact limit position), then one depth-first pass that writes the pieces;
 //     it needs nets only for limit normals.
 //
+// Bounds of two forms (RefineOptions::parametricBounds): every enclosure a pass combines is
+// parametric (x - T at equal parameters); a leaf output whole may instead carry the
+// distance form, x - T o phi for a homeomorphism phi of its parameter triangle
+// (boundFromChildren with slideMidpoints, gridDistanceBound), flagged kDistanceForm, with
+// its parametric enclosure kept in its LookaheadRecord for the crack-free pieces.
+//
 // Round-off. Nets of deeper levels are computed in floating point by convex combinations
 // (Loop's masks have nonnegative weights summing to one), so after L <= 24 levels each net
 // point and each computed limit position is within about (L + 1) * 71 * 2^-53 * maxAbs of

@@ -68,7 +68,7 @@ struct RefineOptions {
   /// (which a split needs anyway) and three midpoint limits per failing patch, and gives
   /// 5-25% fewer triangles; depth 2 (its deeper step only within 1.15 eps) another
   /// 0.4-2.4% with parametric bounds at +13-23% instructions, and with the grid distance
-  /// form 4-20% at 0.1% (README).
+  /// form 5-18% fewer than depth 1 at 0.1%, in 1.2-2x the time (README).
   /// 0 = off (the paper's rule: split while the patch's own bound exceeds eps). Clamped to
   /// [0, kMaxLookahead].
   int lookahead = 1;
@@ -80,8 +80,8 @@ struct RefineOptions {
   /// grandchildren (the points inside the sides slid, the interior ones moved freely), so
   /// the tangential part of the parametric error is not paid for at those points
   /// (boundFromChildren and gridDistanceBound in adaptive.cpp prove it). At 0.1%, lookahead
-  /// 1: 3-9% fewer triangles than parametric bounds at +11-16% instructions; lookahead 2:
-  /// 8-20% fewer (README). true: every bound is parametric, |x(u) - T(u)| at equal
+  /// 1: 3-11% fewer triangles than parametric bounds at +10-16% instructions; lookahead 2:
+  /// 9-22% fewer (README). true: every bound is parametric, |x(u) - T(u)| at equal
   /// parameters (TriangleDomain), which texture or displacement lookups through the
   /// parameters need.
   bool parametricBounds = false;
