@@ -95,9 +95,8 @@ constexpr double kLookaheadReach = 2.0;
 /// koala_600, bumpy at 0.5% and 0.1%): 0.4-2.4% fewer triangles at +13-23% instructions
 /// per refine; an unlimited depth 2 gives 0.7-3.9% at +23-76%.
 constexpr double kDeeperReach = 1.15;
-/// With lookahead depth 2, the grid distance form (gridDistanceBound) is tried on a whole
-/// patch whose one-level distance form is still within this many times eps (a heuristic,
-/// like the two above; 1.25 keeps a third to half of the gain at 80-90% of the cost).
+/// The grid distance form (gridDistanceBound) is tried on a whole patch whose one-level
+/// distance form is still within this many times eps (a heuristic, like the two above).
 constexpr double kGridReach = 1.5;
 
 /// Canonical child of triangle child k (< 3) of a patch with rotation r (patch.h).
@@ -113,6 +112,7 @@ struct LeafPieces {
   int count = 0;
   std::array<Piece, 4> piece{};
   std::array<double, 4> bound{};
+  std::array<bool, 4> distanceForm{};  ///< the piece's bound is of the distance form
   bool fails = false;  ///< some piece exceeds eps or the criterion
 };
 
@@ -277,6 +277,27 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
   return out;
 }
 
+/// The least-squares (a, b) with a f1 + b f2 closest to r, false when f1, f2 are (nearly)
+/// parallel or not finite. Computed after scaling all three by a power of two that brings
+/// f1, f2 near 1, so that the products cannot overflow or underflow at any scale and the
+/// result is the same, bit for bit, for the inputs scaled by any power of two (as the rest
+/// of the refinement: Refine.ExtremeScales*). O(1).
+bool leastSquares2(Vec3d f1, Vec3d f2, Vec3d r, double& a, double& b) {
+  const double largest = std::max({std::fabs(f1.x), std::fabs(f1.y), std::fabs(f1.z), std::fabs(f2.x),
+                                   std::fabs(f2.y), std::fabs(f2.z)});
+  if (!(largest > 0.0) || !std::isfinite(largest)) return false;
+  int exponent = 0;
+  std::frexp(largest, &exponent);
+  for (Vec3d* v : {&f1, &f2, &r}) *v = Vec3d(std::ldexp(v->x, -exponent), std::ldexp(v->y, -exponent), std::ldexp(v->z, -exponent));
+  const double g11 = glm::dot(f1, f1), g12 = glm::dot(f1, f2), g22 = glm::dot(f2, f2);
+  const double det = g11 * g22 - g12 * g12;
+  if (!(det > 1e-12 * g11 * g22)) return false;
+  const double r1 = glm::dot(f1, r), r2 = glm::dot(f2, r);
+  a = (g22 * r1 - g12 * r2) / det;
+  b = (g11 * r2 - g12 * r1) / det;
+  return std::isfinite(a) && std::isfinite(b);
+}
+
 /// The 4 x 4 grid of a patch's sixteen grandchildren (gridDistanceBound): vertex v at
 /// parameters coord[v] / 4 (corners 0, 4 and 14), grandchild j of triangle child k is cell
 /// 4 k + j with its corners in triangle order, and triangle child k's side midpoints (side s
@@ -335,9 +356,6 @@ PatchBound gridDistanceBound(const std::array<std::array<PatchBound, 4>, 4>& gra
                              const std::array<Vec3d, 15>& position, double slack) {
   const Vec3d x0 = position[gridVertex(0, 0)];
   const Vec3d a1 = position[gridVertex(4, 0)] - x0, a2 = position[gridVertex(0, 4)] - x0;
-  // The linear part A = [a1 a2] of T in the parameters, and its normal equations.
-  const double g11 = glm::dot(a1, a1), g12 = glm::dot(a1, a2), g22 = glm::dot(a2, a2);
-  const double det = g11 * g22 - g12 * g12;
   auto onT = [&](const Vec2d& p) { return x0 + p.x * a1 + p.y * a2; };
   std::array<Vec2d, 15> move{};
   constexpr double kMaxSlide = 0.1, kMaxMove = 0.1;
@@ -358,10 +376,8 @@ PatchBound gridDistanceBound(const std::array<std::array<PatchBound, 4>, 4>& gra
                                                                      : along < -kMaxSlide        ? -kMaxSlide
                                                                                                  : 0.0;
       move[v] = slide * direction;
-    } else if (det > 0.0) {
-      // Least squares A delta = offset: (A^T A) delta = A^T offset.
-      const double r1 = glm::dot(a1, offset), r2 = glm::dot(a2, offset);
-      Vec2d delta((g22 * r1 - g12 * r2) / det, (g11 * r2 - g12 * r1) / det);
+    } else if (Vec2d delta; leastSquares2(a1, a2, offset, delta.x, delta.y)) {
+      // Least squares A delta = offset, A = [a1 a2] the linear part of T in the parameters.
       const double largest = std::max(std::fabs(delta.x), std::fabs(delta.y));
       if (!(largest <= kMaxMove)) delta = largest > kMaxMove ? delta * (kMaxMove / largest) : Vec2d(0.0);
       move[v] = delta;
@@ -396,6 +412,229 @@ PatchBound gridDistanceBound(const std::array<std::array<PatchBound, 4>, 4>& gra
     }
   out.norm = std::isnan(worst) ? std::numeric_limits<double>::infinity() : worst;
   return out;
+}
+
+/// The crack-free pieces of a leaf cut into cells for their distance form (pieceDistance-
+/// Bounds): every cell is the part of one child inside one piece (the children clipped by
+/// the pieces, fan-triangulated), so on a cell both T_c (the child's triangle) and the
+/// piece's affine map M_Q are affine. Vertices: `fixed` where they are corners of a piece,
+/// else on a piece's side (slid along it, at most 0.4 of the gap to the next vertex on that
+/// side, so their order stays), else free inside one piece. Parameters as kPieceParam / 2;
+/// dyadic throughout (the pieces' sides meet the children's at dyadic points), so exact.
+struct PieceComplex {
+  struct Cell {
+    int child = 0, piece = 0;
+    std::array<int, 3> vertex{};
+  };
+  struct Vertex {
+    Vec2d param{0.0};
+    enum Kind { kFixed, kSlide, kFree } kind = kFixed;
+    int child = 0;                    ///< a child containing it (T_c there is the same for all)
+    int piece = 0;                    ///< a piece containing it
+    std::array<int, 2> side{};        ///< kSlide: vertex codes of the piece side it is on
+    double t = 0.0, maxSlide = 0.0;   ///< kSlide: its place on that side (0..1) and the limit
+  };
+  std::vector<Cell> cells;
+  std::vector<Vertex> vertices;
+};
+
+inline Vec2d pieceParam(int code) { return 0.5 * Vec2d(kPieceParam[code][0], kPieceParam[code][1]); }
+inline double cross2(const Vec2d& a, const Vec2d& b) { return a.x * b.y - a.y * b.x; }
+
+/// Builds the complex of `count` pieces (a crack-free triangulation of the leaf). O(1),
+/// about a hundred polygon operations.
+PieceComplex buildPieceComplex(const std::array<Piece, 4>& piece, int count) {
+  PieceComplex complex;
+  auto vertexOf = [&](const Vec2d& p, int child, int q) {
+    for (std::size_t v = 0; v < complex.vertices.size(); ++v)
+      if (complex.vertices[v].param == p) return static_cast<int>(v);
+    PieceComplex::Vertex vertex;
+    vertex.param = p;
+    vertex.child = child;
+    vertex.piece = q;
+    complex.vertices.push_back(vertex);
+    return static_cast<int>(complex.vertices.size()) - 1;
+  };
+  for (int q = 0; q < count; ++q) {
+    const std::array<Vec2d, 3> tri{pieceParam(piece[q][0]), pieceParam(piece[q][1]), pieceParam(piece[q][2])};
+    for (int c = 0; c < 4; ++c) {
+      // Sutherland-Hodgman: the child clipped by the piece's three half-planes (ccw).
+      std::vector<Vec2d> poly{pieceParam(kChildPiece[c][0]), pieceParam(kChildPiece[c][1]), pieceParam(kChildPiece[c][2])};
+      for (int e = 0; e < 3 && !poly.empty(); ++e) {
+        const Vec2d a = tri[e], b = tri[(e + 1) % 3];
+        auto side = [&](const Vec2d& p) { return cross2(b - a, p - a); };
+        std::vector<Vec2d> next;
+        for (std::size_t i = 0; i < poly.size(); ++i) {
+          const Vec2d p = poly[i], r = poly[(i + 1) % poly.size()];
+          const double sp = side(p), sr = side(r);
+          if (sp >= 0.0) next.push_back(p);
+          if ((sp > 0.0 && sr < 0.0) || (sp < 0.0 && sr > 0.0)) next.push_back(p + (sp / (sp - sr)) * (r - p));
+        }
+        poly.clear();
+        for (const Vec2d& p : next)  // drop repeated points
+          if (poly.empty() || p != poly.back()) poly.push_back(p);
+        if (poly.size() > 1 && poly.front() == poly.back()) poly.pop_back();
+      }
+      if (poly.size() < 3) continue;
+      for (std::size_t i = 1; i + 1 < poly.size(); ++i) {
+        if (!(cross2(poly[i] - poly[0], poly[i + 1] - poly[0]) > 0.0)) continue;  // collinear
+        complex.cells.push_back({c, q, {vertexOf(poly[0], c, q), vertexOf(poly[i], c, q), vertexOf(poly[i + 1], c, q)}});
+      }
+    }
+  }
+  // Classify the vertices.
+  for (PieceComplex::Vertex& v : complex.vertices) {
+    bool corner = false;
+    for (int q = 0; q < count; ++q)
+      for (int i = 0; i < 3; ++i) corner |= pieceParam(piece[q][i]) == v.param;
+    if (corner) continue;
+    v.kind = PieceComplex::Vertex::kFree;
+    for (int q = 0; q < count && v.kind == PieceComplex::Vertex::kFree; ++q)
+      for (int i = 0; i < 3; ++i) {
+        const Vec2d a = pieceParam(piece[q][i]), b = pieceParam(piece[q][(i + 1) % 3]);
+        if (cross2(b - a, v.param - a) != 0.0) continue;
+        const double t = glm::dot(v.param - a, b - a) / glm::dot(b - a, b - a);
+        if (!(t > 0.0 && t < 1.0)) continue;
+        v.kind = PieceComplex::Vertex::kSlide;
+        v.side = {piece[q][i], piece[q][(i + 1) % 3]};
+        v.t = t;
+        v.piece = q;
+        break;
+      }
+  }
+  for (PieceComplex::Vertex& v : complex.vertices) {
+    if (v.kind != PieceComplex::Vertex::kSlide) continue;
+    const Vec2d a = pieceParam(v.side[0]), b = pieceParam(v.side[1]);
+    double gap = std::min(v.t, 1.0 - v.t);
+    for (const PieceComplex::Vertex& w : complex.vertices) {
+      if (&w == &v || cross2(b - a, w.param - a) != 0.0) continue;
+      const double t = glm::dot(w.param - a, b - a) / glm::dot(b - a, b - a);
+      if (t > 0.0 && t < 1.0) gap = std::min(gap, std::fabs(t - v.t));
+    }
+    v.maxSlide = 0.4 * gap;
+  }
+  return complex;
+}
+
+/// Barycentric coordinates of p in the triangle of parameters (a, b, c). O(1).
+inline std::array<double, 3> barycentric(const Vec2d& p, const Vec2d& a, const Vec2d& b, const Vec2d& c) {
+  const double area = cross2(b - a, c - a);
+  return {cross2(b - p, c - p) / area, cross2(c - p, a - p) / area, cross2(a - p, b - p) / area};
+}
+
+/// The distance form of each piece (see boundFromChildren): a homeomorphism phi of the leaf's
+/// parameter triangle that maps every piece onto itself, affine on the cells of the
+/// complex, bounds the two-sided distance between the limit over piece Q and Q's output
+/// triangle by sup over Q of |x - M_Q o phi|, and on a cell of child c, x - M_Q o phi =
+/// (x - T_c) - (M_Q o phi - T_c) with the second part affine (its values at the cell's
+/// corners). phi fixes the pieces' corners, slides the points on their sides along them and
+/// moves the free ones by the least-squares step toward T_c; every image cell is checked
+/// positively oriented (margin 1e-9 against doubled areas of at least 1/32), the moves
+/// halved until they are; with the slides in order along every side, phi maps each piece's
+/// boundary monotonically onto itself and is a homeomorphism of each piece (degree
+/// argument). `position`: the limit points (output vertices) of the six vertex codes;
+/// `childBound`: the children's parametric enclosures. Out: per piece, the enclosure
+/// (components along the world axes). O(cells).
+void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>& piece, int count,
+                         const std::array<PatchBound, 4>& childBound, const std::array<Vec3d, 6>& position,
+                         double slack, std::array<PatchBound, 4>& out) {
+  const std::size_t n = complex.vertices.size();
+  std::vector<Vec3d> target(n), onPiece(n), base(n);
+  std::vector<Vec2d> move(n, Vec2d(0.0));
+  std::vector<Vec3d> step(n, Vec3d(0.0));  // d M / d(move) applied: value = onPiece + step(move)
+  auto pieceMap = [&](int q, const Vec2d& p) {
+    const auto w = barycentric(p, pieceParam(piece[q][0]), pieceParam(piece[q][1]), pieceParam(piece[q][2]));
+    return w[0] * position[piece[q][0]] + w[1] * position[piece[q][1]] + w[2] * position[piece[q][2]];
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    const PieceComplex::Vertex& v = complex.vertices[i];
+    const Piece& c = kChildPiece[v.child];
+    const auto w = barycentric(v.param, pieceParam(c[0]), pieceParam(c[1]), pieceParam(c[2]));
+    target[i] = w[0] * position[c[0]] + w[1] * position[c[1]] + w[2] * position[c[2]];  // T_c(v)
+    onPiece[i] = pieceMap(v.piece, v.param);                                              // M_Q(v)
+    const Vec3d offset = target[i] - onPiece[i];
+    if (v.kind == PieceComplex::Vertex::kSlide) {
+      const Vec3d side = position[v.side[1]] - position[v.side[0]];
+      const double squared = glm::dot(side, side);
+      const double along = squared > 0.0 ? glm::dot(offset, side) / squared : 0.0;
+      const double s = along >= -v.maxSlide && along <= v.maxSlide ? along : along > v.maxSlide ? v.maxSlide
+                                                                   : along < -v.maxSlide      ? -v.maxSlide
+                                                                                              : 0.0;
+      move[i] = s * (pieceParam(v.side[1]) - pieceParam(v.side[0]));
+    } else if (v.kind == PieceComplex::Vertex::kFree) {
+      // Least squares J delta = offset, J the linear part of M_Q in the parameters.
+      const Piece& q = piece[v.piece];
+      const Vec2d p0 = pieceParam(q[0]);
+      const Vec2d e1 = pieceParam(q[1]) - p0, e2 = pieceParam(q[2]) - p0;
+      const Vec3d f1 = position[q[1]] - position[q[0]], f2 = position[q[2]] - position[q[0]];
+      // M_Q(p0 + a e1 + b e2) = P0 + a f1 + b f2: solve for (a, b), then delta = a e1 + b e2.
+      if (double a = 0.0, b = 0.0; leastSquares2(f1, f2, offset, a, b)) {
+        Vec2d delta = a * e1 + b * e2;
+        constexpr double kMaxMove = 1.0 / 32.0;
+        const double largest = std::max(std::fabs(delta.x), std::fabs(delta.y));
+        if (!(largest <= kMaxMove)) delta = largest > kMaxMove ? delta * (kMaxMove / largest) : Vec2d(0.0);
+        move[i] = delta;
+      }
+    }
+  }
+  double scale = 1.0;
+  for (int attempt = 0; attempt < 5; ++attempt, scale *= 0.5) {
+    if (attempt == 4) scale = 0.0;
+    bool positive = true;
+    for (const PieceComplex::Cell& cell : complex.cells) {
+      std::array<Vec2d, 3> p;
+      for (int m = 0; m < 3; ++m) p[m] = complex.vertices[cell.vertex[m]].param + scale * move[cell.vertex[m]];
+      if (!(cross2(p[1] - p[0], p[2] - p[0]) > 1e-9)) positive = false;
+    }
+    if (positive) break;
+  }
+  std::vector<Vec3d> shift(n);  // M(phi(v)) - T_c(v); M agrees on the pieces' shared sides
+  for (std::size_t i = 0; i < n; ++i) {
+    const PieceComplex::Vertex& v = complex.vertices[i];
+    shift[i] = pieceMap(v.piece, v.param + scale * move[i]) - target[i];
+  }
+  std::array<double, 4> worst{};
+  for (int q = 0; q < count; ++q) out[q] = emptyUnion();
+  for (const PieceComplex::Cell& cell : complex.cells)
+    addChildContribution(childBound[cell.child], {shift[cell.vertex[0]], shift[cell.vertex[1]], shift[cell.vertex[2]]},
+                         slack, out[cell.piece], worst[cell.piece]);
+  for (int q = 0; q < count; ++q) out[q].norm = std::isnan(worst[q]) ? kInfinity : worst[q];
+}
+
+/// The complex of a piece list that boundPieces makes (one finer side k: 2 pieces; two: the
+/// corner cut and either diagonal of the quad), built once per process; any other list
+/// (none is made today) is built on the spot. Thread-safe (static initialization).
+PieceComplex pieceComplexFor(const std::array<Piece, 4>& piece, int count) {
+  struct Entry {
+    std::array<Piece, 4> piece{};
+    int count = 0;
+    PieceComplex complex;
+  };
+  static const std::vector<Entry> known = [] {
+    std::vector<Entry> entries;
+    auto add = [&](std::initializer_list<Piece> list) {
+      Entry e;
+      for (const Piece& q : list) e.piece[e.count++] = q;
+      e.complex = buildPieceComplex(e.piece, e.count);
+      entries.push_back(std::move(e));
+    };
+    auto u8 = [](int x) { return static_cast<std::uint8_t>(x); };
+    for (int k = 0; k < 3; ++k)
+      add({Piece{u8(k), u8(3 + k), u8((k + 2) % 3)}, Piece{u8(3 + k), u8((k + 1) % 3), u8((k + 2) % 3)}});
+    for (int e = 0; e < 3; ++e) {
+      const int a0 = e, a1 = (e + 1) % 3, a2 = (e + 2) % 3, m1 = 3 + a1, m2 = 3 + a2;
+      add({Piece{u8(m1), u8(a2), u8(m2)}, Piece{u8(a0), u8(a1), u8(m1)}, Piece{u8(a0), u8(m1), u8(m2)}});
+      add({Piece{u8(m1), u8(a2), u8(m2)}, Piece{u8(a0), u8(a1), u8(m2)}, Piece{u8(a1), u8(m1), u8(m2)}});
+    }
+    return entries;
+  }();
+  for (const Entry& e : known) {
+    if (e.count != count) continue;
+    bool same = true;
+    for (int q = 0; q < count; ++q) same &= e.piece[q] == piece[q];
+    if (same) return e.complex;
+  }
+  return buildPieceComplex(piece, count);
 }
 
 /// Both a and b enclose the same error vector: their intersection per coordinate, and
@@ -980,8 +1219,8 @@ class Run {
   /// The bound of a leaf kept whole, from the lookahead that bounded it (`parametric` its
   /// result, `childBound` and `mid` its children's bounds and the side midpoints,
   /// `children` their nets): with RefineOptions::parametricBounds that result, else the
-  /// smallest of it, the distance form of boundFromChildren and, with lookahead depth 2
-  /// where that still fails within kGridReach, the grid's (gridBound); `distanceForm` says
+  /// smallest of it, the distance form of boundFromChildren and, where that still fails
+  /// within kGridReach, the grid's (gridBound); `distanceForm` says
   /// whether a distance form won. The distance form bounds only the whole triangle: pieces
   /// take the parametric one (LookaheadRecord). O(1), the grid O(n).
   PatchBound wholeTriangleBound(const PatchBound& parametric, const std::array<Vec3d, 3>& tri,
@@ -997,7 +1236,7 @@ class Run {
       best = slid;
       distanceForm = true;
     }
-    if (lookahead_ > 1 && exceeds(best, tri) && best.norm <= kGridReach * options_.eps) {
+    if (exceeds(best, tri) && best.norm <= kGridReach * options_.eps) {
       const PatchBound grid = gridBound(valence, rotation, tri, mid, children, stride);
       if (grid.norm < best.norm) {
         best = grid;
@@ -1507,10 +1746,30 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
   auto setPieces = [&](std::initializer_list<Piece> list) {
     out.count = 0;
     out.fails = false;
+    std::array<bool, 4> fails{};
     for (const Piece& q : list) {
       out.piece[out.count] = q;
-      out.fails |= pieceBound(q, out.bound[out.count]);
+      out.distanceForm[out.count] = false;
+      fails[out.count] = pieceBound(q, out.bound[out.count]);
+      out.fails |= fails[out.count];
       ++out.count;
+    }
+    // Pieces that fail parametrically: the distance form of all of them at once (one phi
+    // maps every piece onto itself; pieceDistanceBounds), from the children's enclosures.
+    if (!out.fails || options_.parametricBounds || isFeatureCode(valence) || out.count == 4) return;
+    childrenBound(out.piece[0]);  // the children's bounds and the plain sides' midpoints
+    std::array<PatchBound, 4> distance;
+    pieceDistanceBounds(pieceComplexFor(out.piece, out.count), out.piece, out.count, childBound, position, slack_,
+                        distance);
+    out.fails = false;
+    for (int i = 0; i < out.count; ++i) {
+      const Piece& q = out.piece[i];
+      if (fails[i] && distance[i].norm < out.bound[i]) {
+        out.bound[i] = distance[i].norm;
+        out.distanceForm[i] = true;
+        fails[i] = exceeds(distance[i], {position[q[0]], position[q[1]], position[q[2]]});
+      }
+      out.fails |= fails[i];
     }
   };
   auto u8 = [](int x) { return static_cast<std::uint8_t>(x); };
@@ -1769,6 +2028,7 @@ void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array
     result.mesh.triangles[t] = {vertex[q[0]], vertex[q[1]], vertex[q[2]]};
     result.triangleLevel[t] = static_cast<std::uint8_t>(level + state_.sharpLevels);
     result.triangleBound[t] = pieces.bound[i];
+    if (pieces.distanceForm[i]) ++emit.distanceForm;
     if (options_.computeDomains) result.triangleDomain[t] = {face, {param[q[0]], param[q[1]], param[q[2]]}};
   }
 }
