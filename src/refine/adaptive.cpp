@@ -1412,7 +1412,7 @@ class Run {
     std::size_t cursor;
     Index face;
     std::size_t whole = 0;
-    std::size_t distanceForm = 0;  ///< whole triangles whose bound is of the distance form
+    std::size_t distanceForm = 0;  ///< triangles whose bound is of the distance form
     bool unmet = false;
   };
   void emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit) const;

@@ -63,27 +63,28 @@ struct RefineOptions {
   /// Lookahead depth: a smooth patch whose bound exceeds eps is bounded once more from its
   /// four children (their certified bounds plus the affine offset between their triangles
   /// and its own) before it is split; with depth 2 the children's bounds are themselves
-  /// tightened from theirs, and whole triangles may take the grid distance form (see
-  /// parametricBounds). Certified and never looser. Depth 1 costs the four child bounds
-  /// (which a split needs anyway) and three midpoint limits per failing patch, and gives
-  /// 5-25% fewer triangles; depth 2 (its deeper step only within 1.15 eps) another
-  /// 0.4-2.4% with parametric bounds at +13-23% instructions, and with the grid distance
-  /// form 5-18% fewer than depth 1 at 0.1%, in 1.2-2x the time (README).
+  /// tightened from theirs. Certified and never looser. Depth 1 costs the four child
+  /// bounds (which a split needs anyway) and three midpoint limits per failing patch, and
+  /// gives 5-25% fewer triangles with parametric bounds (the distance form, see
+  /// parametricBounds, builds on it); depth 2 (its deeper step only within 1.15 eps)
+  /// another 0.4-2.4% with parametric bounds at +13-23% instructions, under 1% with the
+  /// distance form.
   /// 0 = off (the paper's rule: split while the patch's own bound exceeds eps). Clamped to
   /// [0, kMaxLookahead].
   int lookahead = 1;
   /// What a triangle's bound bounds. false (default): the two-sided distance between the
-  /// triangle and its part of the limit surface. A whole-patch triangle kept by a lookahead
-  /// may then carry the distance form: |x(u) - T(phi(u))| <= bound for a homeomorphism phi
-  /// of its parameter triangle, piecewise affine on the children (side midpoints slid along
-  /// the sides) or, with lookahead 2 where that is still within 1.5 eps, on the sixteen
-  /// grandchildren (the points inside the sides slid, the interior ones moved freely), so
-  /// the tangential part of the parametric error is not paid for at those points
-  /// (boundFromChildren and gridDistanceBound in adaptive.cpp prove it). At 0.1%, lookahead
-  /// 1: 3-11% fewer triangles than parametric bounds at +10-16% instructions; lookahead 2:
-  /// 9-22% fewer (README). true: every bound is parametric, |x(u) - T(u)| at equal
-  /// parameters (TriangleDomain), which texture or displacement lookups through the
-  /// parameters need.
+  /// triangle and its part of the limit surface. A triangle whose patch was bounded from its
+  /// children (lookahead, or a crack-free piece's fallback) may then carry the distance form:
+  /// |x(u) - M(phi(u))| <= bound, M the triangle's affine map, for a homeomorphism phi of its
+  /// parameter triangle onto itself, affine on cells: the children (side midpoints slid
+  /// along the sides), the sixteen grandchildren where that still fails within 1.2 eps
+  /// (interior points moved freely), or for crack-free pieces the parts of the children
+  /// inside each piece. So the tangential part of the parametric error is not paid for at
+  /// those points (boundFromChildren, gridDistanceBound and pieceDistanceBounds in
+  /// adaptive.cpp prove it). At 0.1%: 25-37% fewer triangles than parametric bounds at
+  /// 1.1-1.8x the instructions; at 0.2% 11-23% at 1.4-1.8x (README). true: every bound is
+  /// parametric, |x(u) - T(u)| at equal parameters (TriangleDomain), which texture or
+  /// displacement lookups through the parameters need.
   bool parametricBounds = false;
   /// Worker threads: 0 = TBB's default, 1 = serial. The result is identical for any value.
   int threads = 0;
@@ -151,7 +152,7 @@ struct RefineResult {
   std::size_t balanceSplits = 0;  ///< splits made only to keep neighbours within one level
   std::size_t pieceSplits = 0;    ///< splits because a crack-free piece exceeded eps
   std::size_t wholeTriangles = 0; ///< leaves output as one triangle
-  /// Whole triangles whose bound is of the distance form (RefineOptions::parametricBounds).
+  /// Triangles (whole or pieces) whose bound is of the distance form (RefineOptions::parametricBounds).
   std::size_t distanceFormTriangles = 0;
   bool parametricBounds = false;  ///< RefineOptions::parametricBounds of the refinement
 };
