@@ -216,6 +216,32 @@ PatchBound emptyUnion() {
   return out;
 }
 
+/// x clamped to [-limit, limit]; NaN gives 0 (no move: the parametric shift). O(1).
+inline double clampMove(double x, double limit) {
+  return x >= -limit && x <= limit ? x : x > limit ? limit : x < -limit ? -limit : 0.0;
+}
+/// delta scaled down so that its largest component is at most `limit`; NaN gives 0. O(1).
+inline Vec2d clampMove(Vec2d delta, double limit) {
+  const double largest = std::max(std::fabs(delta.x), std::fabs(delta.y));
+  if (largest <= limit) return delta;
+  return largest > limit ? delta * (limit / largest) : Vec2d(0.0);
+}
+/// The largest of the scales 1, 1/2, 1/4, 1/8 at which `positiveAt(scale)` (every image cell
+/// of the moved vertices positively oriented) holds, else 0 (no move, always valid). At most
+/// five calls.
+template <class PositiveAt>
+double largestValidScale(const PositiveAt& positiveAt) {
+  for (double scale = 1.0; scale >= 0.125; scale *= 0.5)
+    if (positiveAt(scale)) return scale;
+  return 0.0;
+}
+/// Twice the signed area of the parameter triangle (p0, p1, p2) exceeds the margin 1e-9
+/// (far above the few ulps of this computation for parameters in [0, 1]). O(1).
+inline bool positivelyOriented(const Vec2d& p0, const Vec2d& p1, const Vec2d& p2) {
+  const Vec2d e1 = p1 - p0, e2 = p2 - p0;
+  return e1.x * e2.y - e1.y * e2.x > 1e-9;
+}
+
 /// Certified enclosure of x - T_Q over piece Q of a patch (T_Q the affine map of Q's
 /// parameter triangle onto the triangle through the limit points position[q[i]]) from
 /// the certified enclosures of the patch's four children (x - T_c over child c, triangle
@@ -265,8 +291,7 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
       const double squared = glm::dot(side, side);
       // NaN (or a zero side) leaves s_k = 0, the parametric shift.
       const double along = squared > 0.0 ? -glm::dot(shiftOf[3 + k], side) / squared : 0.0;
-      const double s = along >= -0.25 && along <= 0.25 ? along : along > 0.25 ? 0.25 : along < -0.25 ? -0.25 : 0.0;
-      shiftOf[3 + k] += s * side;
+      shiftOf[3 + k] += clampMove(along, 0.25) * side;
     }
   }
   PatchBound out = emptyUnion();
@@ -376,31 +401,19 @@ PatchBound gridDistanceBound(const std::array<std::array<PatchBound, 4>, 4>& gra
       const Vec3d side = direction.x * a1 + direction.y * a2;
       const double squared = glm::dot(side, side);
       const double along = squared > 0.0 ? glm::dot(offset, side) / squared : 0.0;
-      const double slide = along >= -kMaxSlide && along <= kMaxSlide ? along : along > kMaxSlide ? kMaxSlide
-                                                                     : along < -kMaxSlide        ? -kMaxSlide
-                                                                                                 : 0.0;
-      move[v] = slide * direction;
+      move[v] = clampMove(along, kMaxSlide) * direction;
     } else if (Vec2d delta; leastSquares2(a1, a2, offset, delta.x, delta.y)) {
       // Least squares A delta = offset, A = [a1 a2] the linear part of T in the parameters.
-      const double largest = std::max(std::fabs(delta.x), std::fabs(delta.y));
-      if (!(largest <= kMaxMove)) delta = largest > kMaxMove ? delta * (kMaxMove / largest) : Vec2d(0.0);
-      move[v] = delta;
+      move[v] = clampMove(delta, kMaxMove);
     }
   }
-  // The largest scale 2^-m (m < 4, else 0) at which every image cell is positively oriented.
-  // Twice a cell's area is 1/16 unmoved; the margin 1e-9 is far above the few ulps of the check.
-  double scale = 1.0;
-  for (int attempt = 0; attempt < 5; ++attempt, scale *= 0.5) {
-    if (attempt == 4) scale = 0.0;
-    bool positive = true;
-    for (const auto& c : kGrid.cell) {
-      std::array<Vec2d, 3> p;
-      for (int m = 0; m < 3; ++m) p[m] = Vec2d(kGrid.coord[c[m]][0] / 4.0, kGrid.coord[c[m]][1] / 4.0) + scale * move[c[m]];
-      const Vec2d e1 = p[1] - p[0], e2 = p[2] - p[0];
-      if (!(e1.x * e2.y - e1.y * e2.x > 1e-9)) positive = false;
-    }
-    if (positive) break;
-  }
+  // Twice a cell's area is 1/16 unmoved.
+  const double scale = largestValidScale([&](double trial) {
+    auto image = [&](int v) { return Vec2d(kGrid.coord[v][0] / 4.0, kGrid.coord[v][1] / 4.0) + trial * move[v]; };
+    for (const auto& c : kGrid.cell)
+      if (!positivelyOriented(image(c[0]), image(c[1]), image(c[2]))) return false;
+    return true;
+  });
   // T(phi(v)) - x(v) per vertex.
   std::array<Vec3d, 15> shift;
   for (int v = 0; v < 15; ++v) {
@@ -438,6 +451,7 @@ struct PieceComplex {
     std::array<int, 2> side{};        ///< kSlide: vertex codes of the piece side it is on
     double t = 0.0, maxSlide = 0.0;   ///< kSlide: its place on that side (0..1) and the limit
   };
+  static constexpr std::size_t kMaxVertices = 32;  ///< checked when built
   std::vector<Cell> cells;
   std::vector<Vertex> vertices;
 };
@@ -517,6 +531,7 @@ PieceComplex buildPieceComplex(const std::array<Piece, 4>& piece, int count) {
     }
     v.maxSlide = 0.4 * gap;
   }
+  LOOPBOUND_CHECK(complex.vertices.size() <= PieceComplex::kMaxVertices);
   return complex;
 }
 
@@ -543,9 +558,10 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
                          const std::array<PatchBound, 4>& childBound, const std::array<Vec3d, 6>& position,
                          double slack, std::array<PatchBound, 4>& out) {
   const std::size_t n = complex.vertices.size();
-  std::vector<Vec3d> target(n), onPiece(n), base(n);
-  std::vector<Vec2d> move(n, Vec2d(0.0));
-  std::vector<Vec3d> step(n, Vec3d(0.0));  // d M / d(move) applied: value = onPiece + step(move)
+  LOOPBOUND_CHECK(n <= PieceComplex::kMaxVertices);
+  std::array<Vec3d, PieceComplex::kMaxVertices> target, onPiece, shift;
+  std::array<Vec2d, PieceComplex::kMaxVertices> move;
+  move.fill(Vec2d(0.0));
   auto pieceMap = [&](int q, const Vec2d& p) {
     const auto w = barycentric(p, pieceParam(piece[q][0]), pieceParam(piece[q][1]), pieceParam(piece[q][2]));
     return w[0] * position[piece[q][0]] + w[1] * position[piece[q][1]] + w[2] * position[piece[q][2]];
@@ -561,10 +577,7 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
       const Vec3d side = position[v.side[1]] - position[v.side[0]];
       const double squared = glm::dot(side, side);
       const double along = squared > 0.0 ? glm::dot(offset, side) / squared : 0.0;
-      const double s = along >= -v.maxSlide && along <= v.maxSlide ? along : along > v.maxSlide ? v.maxSlide
-                                                                   : along < -v.maxSlide      ? -v.maxSlide
-                                                                                              : 0.0;
-      move[i] = s * (pieceParam(v.side[1]) - pieceParam(v.side[0]));
+      move[i] = clampMove(along, v.maxSlide) * (pieceParam(v.side[1]) - pieceParam(v.side[0]));
     } else if (v.kind == PieceComplex::Vertex::kFree) {
       // Least squares J delta = offset, J the linear part of M_Q in the parameters.
       const Piece& q = piece[v.piece];
@@ -572,28 +585,16 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
       const Vec2d e1 = pieceParam(q[1]) - p0, e2 = pieceParam(q[2]) - p0;
       const Vec3d f1 = position[q[1]] - position[q[0]], f2 = position[q[2]] - position[q[0]];
       // M_Q(p0 + a e1 + b e2) = P0 + a f1 + b f2: solve for (a, b), then delta = a e1 + b e2.
-      if (double a = 0.0, b = 0.0; leastSquares2(f1, f2, offset, a, b)) {
-        Vec2d delta = a * e1 + b * e2;
-        constexpr double kMaxMove = 1.0 / 32.0;
-        const double largest = std::max(std::fabs(delta.x), std::fabs(delta.y));
-        if (!(largest <= kMaxMove)) delta = largest > kMaxMove ? delta * (kMaxMove / largest) : Vec2d(0.0);
-        move[i] = delta;
-      }
+      if (double a = 0.0, b = 0.0; leastSquares2(f1, f2, offset, a, b)) move[i] = clampMove(a * e1 + b * e2, 1.0 / 32.0);
     }
   }
-  double scale = 1.0;
-  for (int attempt = 0; attempt < 5; ++attempt, scale *= 0.5) {
-    if (attempt == 4) scale = 0.0;
-    bool positive = true;
-    for (const PieceComplex::Cell& cell : complex.cells) {
-      std::array<Vec2d, 3> p;
-      for (int m = 0; m < 3; ++m) p[m] = complex.vertices[cell.vertex[m]].param + scale * move[cell.vertex[m]];
-      if (!(cross2(p[1] - p[0], p[2] - p[0]) > 1e-9)) positive = false;
-    }
-    if (positive) break;
-  }
-  std::vector<Vec3d> shift(n);  // M(phi(v)) - T_c(v); M agrees on the pieces' shared sides
-  for (std::size_t i = 0; i < n; ++i) {
+  const double scale = largestValidScale([&](double trial) {
+    auto image = [&](int v) { return complex.vertices[v].param + trial * move[v]; };
+    for (const PieceComplex::Cell& cell : complex.cells)
+      if (!positivelyOriented(image(cell.vertex[0]), image(cell.vertex[1]), image(cell.vertex[2]))) return false;
+    return true;
+  });
+  for (std::size_t i = 0; i < n; ++i) {  // M(phi(v)) - T_c(v); M agrees on the pieces' shared sides
     const PieceComplex::Vertex& v = complex.vertices[i];
     shift[i] = pieceMap(v.piece, v.param + scale * move[i]) - target[i];
   }
@@ -606,9 +607,10 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
 }
 
 /// The complex of a piece list that boundPieces makes (one finer side k: 2 pieces; two: the
-/// corner cut and either diagonal of the quad), built once per process; any other list
-/// (none is made today) is built on the spot. Thread-safe (static initialization).
-PieceComplex pieceComplexFor(const std::array<Piece, 4>& piece, int count) {
+/// corner cut and either diagonal of the quad), built once per process; nullptr for any
+/// other list (none is made today; its pieces then keep parametric bounds). Thread-safe
+/// (static initialization). O(number of configurations).
+const PieceComplex* pieceComplexFor(const std::array<Piece, 4>& piece, int count) {
   struct Entry {
     std::array<Piece, 4> piece{};
     int count = 0;
@@ -636,9 +638,9 @@ PieceComplex pieceComplexFor(const std::array<Piece, 4>& piece, int count) {
     if (e.count != count) continue;
     bool same = true;
     for (int q = 0; q < count; ++q) same &= e.piece[q] == piece[q];
-    if (same) return e.complex;
+    if (same) return &e.complex;
   }
-  return buildPieceComplex(piece, count);
+  return nullptr;
 }
 
 /// Both a and b enclose the same error vector: their intersection per coordinate, and
@@ -1760,11 +1762,12 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
     }
     // Pieces that fail parametrically: the distance form of all of them at once (one phi
     // maps every piece onto itself; pieceDistanceBounds), from the children's enclosures.
-    if (!out.fails || options_.parametricBounds || isFeatureCode(valence) || out.count == 4) return;
-    childrenBound(out.piece[0]);  // the children's bounds and the plain sides' midpoints
+    if (!out.fails || options_.parametricBounds || isFeatureCode(valence)) return;
+    const PieceComplex* complex = pieceComplexFor(out.piece, out.count);
+    if (complex == nullptr) return;  // the four children as pieces: nothing to move
+    childrenBound(out.piece[0]);     // the children's bounds and the plain sides' midpoints
     std::array<PatchBound, 4> distance;
-    pieceDistanceBounds(pieceComplexFor(out.piece, out.count), out.piece, out.count, childBound, position, slack_,
-                        distance);
+    pieceDistanceBounds(*complex, out.piece, out.count, childBound, position, slack_, distance);
     out.fails = false;
     for (int i = 0; i < out.count; ++i) {
       const Piece& q = out.piece[i];

@@ -325,40 +325,42 @@ LimitSample OsdReference::evaluate(Index face, double u, double v) const {
   return sample;
 }
 
-bool OsdReference::sampleFace(Index face, std::span<const Vec2d> uv, std::span<LimitSample> out) const {
-  LOOPBOUND_CHECK(face < numBaseFaces() && uv.size() == out.size());
+namespace {
+/// One base face's Bfr surface with its patch points prepared: evaluate() many times.
+struct FaceSurface {
   Osd::Bfr::Surface<double> surface;
-  if (!impl_->factory->InitVertexSurface<double>(static_cast<Osd::Far::Index>(face), &surface)) return false;
-  if (!surface.IsValid()) return false;
-  std::vector<double> patchPoints(3 * static_cast<std::size_t>(surface.GetNumPatchPoints()));
-  const Osd::Bfr::Surface<double>::PointDescriptor xyz(3);
-  surface.PreparePatchPoints(impl_->basePositions.data(), xyz, patchPoints.data(), xyz);
-  for (std::size_t i = 0; i < uv.size(); ++i) {
-    const double st[2] = {uv[i].x, uv[i].y};
+  std::vector<double> patchPoints;
+  Osd::Bfr::Surface<double>::PointDescriptor xyz{3};
+  /// False if Bfr has no limit surface for the face.
+  bool init(const SurfaceFactory& factory, const std::vector<double>& basePositions, Index face) {
+    if (!factory.InitVertexSurface<double>(static_cast<Osd::Far::Index>(face), &surface)) return false;
+    if (!surface.IsValid()) return false;
+    patchPoints.resize(3 * static_cast<std::size_t>(surface.GetNumPatchPoints()));
+    surface.PreparePatchPoints(basePositions.data(), xyz, patchPoints.data(), xyz);
+    return true;
+  }
+  LimitSample evaluate(const Vec2d& uv) const {
+    const double st[2] = {uv.x, uv.y};
     double p[3], du[3], dv[3];
     surface.Evaluate(st, patchPoints.data(), xyz, p, du, dv);
-    out[i] = {{p[0], p[1], p[2]}, {du[0], du[1], du[2]}, {dv[0], dv[1], dv[2]}};
+    return {{p[0], p[1], p[2]}, {du[0], du[1], du[2]}, {dv[0], dv[1], dv[2]}};
   }
+};
+}  // namespace
+
+bool OsdReference::sampleFace(Index face, std::span<const Vec2d> uv, std::span<LimitSample> out) const {
+  LOOPBOUND_CHECK(face < numBaseFaces() && uv.size() == out.size());
+  FaceSurface surface;
+  if (!surface.init(*impl_->factory, impl_->basePositions, face)) return false;
+  for (std::size_t i = 0; i < uv.size(); ++i) out[i] = surface.evaluate(uv[i]);
   return true;
 }
 
 bool OsdReference::searchNearLimitPoints(Index face, std::span<const NearPointQuery> queries,
                                          std::span<NearLimitPoint> out, int iterations) const {
   LOOPBOUND_CHECK(face < numBaseFaces() && queries.size() == out.size());
-  Osd::Bfr::Surface<double> surface;
-  if (!impl_->factory->InitVertexSurface<double>(static_cast<Osd::Far::Index>(face), &surface)) return false;
-  if (!surface.IsValid()) return false;
-  std::vector<double> patchPoints(3 * static_cast<std::size_t>(surface.GetNumPatchPoints()));
-  const Osd::Bfr::Surface<double>::PointDescriptor xyz(3);
-  surface.PreparePatchPoints(impl_->basePositions.data(), xyz, patchPoints.data(), xyz);
-  auto evaluate = [&](const Vec2d& uv, Vec3d& p, Vec3d& du, Vec3d& dv) {
-    const double st[2] = {uv.x, uv.y};
-    double pp[3], pu[3], pv[3];
-    surface.Evaluate(st, patchPoints.data(), xyz, pp, pu, pv);
-    p = {pp[0], pp[1], pp[2]};
-    du = {pu[0], pu[1], pu[2]};
-    dv = {pv[0], pv[1], pv[2]};
-  };
+  FaceSurface surface;
+  if (!surface.init(*impl_->factory, impl_->basePositions, face)) return false;
   for (std::size_t q = 0; q < queries.size(); ++q) {
     const NearPointQuery& query = queries[q];
     const std::array<Vec2d, 3>& domain = query.domain;
@@ -373,13 +375,12 @@ bool OsdReference::searchNearLimitPoints(Index face, std::span<const NearPointQu
     NearLimitPoint best;
     Vec3d du(0.0), dv(0.0);
     auto tryPoint = [&](const Vec2d& uv) {  // evaluates; true (and the derivatives) if nearer
-      Vec3d p, pu, pv;
-      evaluate(uv, p, pu, pv);
-      const double distance = glm::length(p - query.target);
+      const LimitSample sample = surface.evaluate(uv);
+      const double distance = glm::length(sample.position - query.target);
       if (!(distance < best.distance)) return false;
-      best = {uv, p, distance, false};
-      du = pu;
-      dv = pv;
+      best = {uv, sample.position, distance, false};
+      du = sample.du;
+      dv = sample.dv;
       return true;
     };
     // Starts: the given point and the nearest point of a coarse barycentric grid of the
