@@ -82,7 +82,7 @@ struct RefineOptions {
   /// inside each piece. So the tangential part of the parametric error is not paid for at
   /// those points (boundFromChildren, gridDistanceBound and pieceDistanceBounds in
   /// adaptive.cpp prove it). At 0.1%: 25-37% fewer triangles than parametric bounds at
-  /// 1.1-1.8x the instructions; at 0.2% 11-23% at 1.4-1.8x (README). true: every bound is
+  /// 1.1-1.7x the instructions; at 0.2% 11-23% at 1.4-1.8x (README). true: every bound is
   /// parametric, |x(u) - T(u)| at equal parameters (TriangleDomain), which texture or
   /// displacement lookups through the parameters need.
   bool parametricBounds = false;
