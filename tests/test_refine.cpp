@@ -434,6 +434,7 @@ TEST(Refine, DistanceFormBoundsHoldBothWays) {
     EXPECT_FALSE(distance.result.parametricBounds);
     EXPECT_TRUE(parametric.result.parametricBounds);
     EXPECT_GT(distance.result.distanceFormTriangles, 0u);
+    EXPECT_LE(distance.result.distanceFormPieces, distance.result.distanceFormTriangles);
     EXPECT_EQ(parametric.result.distanceFormTriangles, 0u);
     EXPECT_LE(distance.result.mesh.numTriangles(), parametric.result.mesh.numTriangles());
     // Lookahead 2 adds the grid of the sixteen grandchildren (gridDistanceBound).
@@ -450,6 +451,21 @@ TEST(Refine, DistanceFormBoundsHoldBothWays) {
     testing::expectWithinBoundsAgainstOsd(distance.input, distance.result);
     testing::expectWithinBoundsAgainstOsd(parametric.input, parametric.result);
     testing::expectWithinBoundsAgainstOsd(grid.input, grid.result);
+  }
+}
+
+// Crack-free pieces get the distance form too (pieceDistanceBounds): on meshes whose
+// refinement mixes levels, some pieces carry it, and every bound holds both ways.
+TEST(Refine, PiecesTakeTheDistanceForm) {
+  for (const char* name : {"demo.obj", "valence_8.obj"}) {
+    SCOPED_TRACE(name);
+    const Refined r = refineFile(name, 0.002);
+    expectValidRefinement(r.input, r.result, r.forest, r.eps);
+    EXPECT_GT(r.result.distanceFormPieces, 0u);
+    EXPECT_LT(r.result.wholeTriangles, r.result.mesh.numTriangles());  // there are pieces
+    std::printf("  %s at 0.2%%: %zu triangles, %zu pieces of them in distance form\n", name,
+                r.result.mesh.numTriangles(), r.result.distanceFormPieces);
+    testing::expectWithinBoundsAgainstOsd(r.input, r.result);
   }
 }
 

@@ -1415,6 +1415,7 @@ class Run {
     Index face;
     std::size_t whole = 0;
     std::size_t distanceForm = 0;  ///< triangles whose bound is of the distance form
+    std::size_t distanceFormPieces = 0;  ///< those of them that are pieces
     bool unmet = false;
   };
   void emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit) const;
@@ -2035,7 +2036,10 @@ void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array
     result.mesh.triangles[t] = {vertex[q[0]], vertex[q[1]], vertex[q[2]]};
     result.triangleLevel[t] = static_cast<std::uint8_t>(level + state_.sharpLevels);
     result.triangleBound[t] = pieces.bound[i];
-    if (pieces.distanceForm[i]) ++emit.distanceForm;
+    if (pieces.distanceForm[i]) {
+      ++emit.distanceForm;
+      ++emit.distanceFormPieces;
+    }
     if (options_.computeDomains) result.triangleDomain[t] = {face, {param[q[0]], param[q[1]], param[q[2]]}};
   }
 }
@@ -2117,7 +2121,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   result.triangleLevel.resize(numTriangles);
   result.triangleBound.resize(numTriangles);
   if (options_.computeDomains) result.triangleDomain.resize(numTriangles);
-  std::atomic<std::size_t> whole{0}, distanceForm{0};
+  std::atomic<std::size_t> whole{0}, distanceForm{0}, distanceFormPieces{0};
   std::atomic<bool> unmet{false};
   tbb::enumerable_thread_specific<Scratch> scratchPerThread([this] { return makeScratch(); });
   forChunks([&](Index c) {
@@ -2169,12 +2173,14 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
       LOOPBOUND_CHECK(emit.cursor == rootTriangleOffset_[f + 1]);
       whole += emit.whole;
       distanceForm += emit.distanceForm;
+      distanceFormPieces += emit.distanceFormPieces;
       if (emit.unmet) unmet = true;
     }
   });
   result.met = !unmet;
   result.wholeTriangles = whole;
   result.distanceFormTriangles = distanceForm;
+  result.distanceFormPieces = distanceFormPieces;
   result.parametricBounds = options_.parametricBounds;
   result.mesh.positions = std::move(outPositions_);
   if (options_.computeNormals) result.mesh.normals = std::move(outNormals_);

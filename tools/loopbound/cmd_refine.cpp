@@ -158,6 +158,7 @@ int runRefine(const RefineCommandOptions& options) {
     stats["lookahead"] = refineOptions.lookahead;
     stats["parametric_bounds"] = refineOptions.parametricBounds;
     stats["distance_form_triangles"] = result.distanceFormTriangles;
+    stats["distance_form_pieces"] = result.distanceFormPieces;
     stats["balance_splits"] = result.balanceSplits;
     stats["piece_splits"] = result.pieceSplits;
     stats["seconds"] = {{"total", total.seconds()}, {"read", readSeconds}, {"refine", refineSeconds}, {"write", writeSeconds}};

@@ -154,6 +154,7 @@ struct RefineResult {
   std::size_t wholeTriangles = 0; ///< leaves output as one triangle
   /// Triangles (whole or pieces) whose bound is of the distance form (RefineOptions::parametricBounds).
   std::size_t distanceFormTriangles = 0;
+  std::size_t distanceFormPieces = 0;  ///< those of them that are crack-free pieces
   bool parametricBounds = false;  ///< RefineOptions::parametricBounds of the refinement
 };
 
