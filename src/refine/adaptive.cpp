@@ -23,10 +23,11 @@
 //     it needs nets only for limit normals.
 //
 // Bounds of two forms (RefineOptions::parametricBounds): every enclosure a pass combines is
-// parametric (x - T at equal parameters); a leaf output whole may instead carry the
-// distance form, x - T o phi for a homeomorphism phi of its parameter triangle
-// (boundFromChildren with slideMidpoints, gridDistanceBound), flagged kDistanceForm, with
-// its parametric enclosure kept in its LookaheadRecord for the crack-free pieces.
+// parametric (x - T at equal parameters); an output triangle may instead carry the
+// distance form, x - M o phi for a homeomorphism phi of its parameter triangle: a leaf
+// output whole (boundFromChildren with slideMidpoints, gridDistanceBound; flagged
+// kDistanceForm, its parametric enclosure kept in its LookaheadRecord for the crack-free
+// pieces) or a piece (pieceDistanceBounds).
 //
 // Round-off. Nets of deeper levels are computed in floating point by convex combinations
 // (Loop's masks have nonnegative weights summing to one), so after L <= 24 levels each net
@@ -271,9 +272,9 @@ inline bool positivelyOriented(const Vec2d& p0, const Vec2d& p1, const Vec2d& p2
 /// minimizes that shift's length, i.e. takes out the along-side part of the midpoint's
 /// offset from T (the tangential error that a parametric bound pays for), clamped to
 /// 1/4; any double s_k in range defines a valid phi, so only the rounding of the two extra
-/// operations per midpoint enters, within the slack like the rest. No such phi exists for
-/// a piece (its sides are not the patch's), and children must not use it either: their phi
-/// would not agree on the sides they share.
+/// operations per midpoint enters, within the slack like the rest. A piece needs its own
+/// phi (its sides are not the patch's: pieceDistanceBounds), and children inside a
+/// lookahead must not use one either: their phi would not agree on the sides they share.
 PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const std::array<Vec3d, 6>& position,
                              const Piece& q, double slack, bool slideMidpoints = false) {
   const std::size_t key = 36 * std::size_t{q[0]} + 6 * std::size_t{q[1]} + q[2];
