@@ -47,6 +47,7 @@
 #include <limits>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <utility>
 
@@ -440,19 +441,47 @@ PatchBound gridDistanceBound(const std::array<std::array<PatchBound, 4>, 4>& gra
 /// side, so their order stays), else free inside one piece. Parameters as kPieceParam / 2;
 /// dyadic throughout (the pieces' sides meet the children's at dyadic points), so exact.
 struct PieceComplex {
+  /// The cells the pieces cut: the children (level 1) or the sixteen grandchildren (level 2,
+  /// grid cell 4 k + j), each with its corners' parameters and their indices in the table of
+  /// limit points the bound is given (the six vertex codes, or the fifteen grid vertices).
+  struct BaseCells {
+    std::vector<std::array<Vec2d, 3>> param;
+    std::vector<std::array<int, 3>> corner;
+  };
+  static BaseCells children() {
+    BaseCells b;
+    for (const Piece& c : kChildPiece) {
+      b.param.push_back({0.5 * Vec2d(kPieceParam[c[0]][0], kPieceParam[c[0]][1]),
+                         0.5 * Vec2d(kPieceParam[c[1]][0], kPieceParam[c[1]][1]),
+                         0.5 * Vec2d(kPieceParam[c[2]][0], kPieceParam[c[2]][1])});
+      b.corner.push_back({c[0], c[1], c[2]});
+    }
+    return b;
+  }
+  static BaseCells grandchildren() {
+    BaseCells b;
+    for (const auto& c : kGrid.cell) {
+      std::array<Vec2d, 3> p;
+      for (int m = 0; m < 3; ++m) p[m] = Vec2d(kGrid.coord[c[m]][0] / 4.0, kGrid.coord[c[m]][1] / 4.0);
+      b.param.push_back(p);
+      b.corner.push_back({c[0], c[1], c[2]});
+    }
+    return b;
+  }
   struct Cell {
-    int child = 0, piece = 0;
+    int child = 0, piece = 0;  ///< `child`: the base cell it is part of
     std::array<int, 3> vertex{};
   };
   struct Vertex {
     Vec2d param{0.0};
     enum Kind { kFixed, kSlide, kFree } kind = kFixed;
-    int child = 0;                    ///< a child containing it (T_c there is the same for all)
+    int child = 0;                    ///< a base cell containing it (T_c there is the same for all)
     int piece = 0;                    ///< a piece containing it
     std::array<int, 2> side{};        ///< kSlide: vertex codes of the piece side it is on
     double t = 0.0, maxSlide = 0.0;   ///< kSlide: its place on that side (0..1) and the limit
   };
-  static constexpr std::size_t kMaxVertices = 32;  ///< checked when built
+  static constexpr std::size_t kMaxVertices = 64;  ///< checked when built
+  BaseCells base;
   std::vector<Cell> cells;
   std::vector<Vertex> vertices;
 };
@@ -462,8 +491,9 @@ inline double cross2(const Vec2d& a, const Vec2d& b) { return a.x * b.y - a.y * 
 
 /// Builds the complex of `count` pieces (a crack-free triangulation of the leaf). O(1),
 /// about a hundred polygon operations.
-PieceComplex buildPieceComplex(const std::array<Piece, 4>& piece, int count) {
+PieceComplex buildPieceComplex(const std::array<Piece, 4>& piece, int count, PieceComplex::BaseCells base) {
   PieceComplex complex;
+  complex.base = std::move(base);
   auto vertexOf = [&](const Vec2d& p, int child, int q) {
     for (std::size_t v = 0; v < complex.vertices.size(); ++v)
       if (complex.vertices[v].param == p) return static_cast<int>(v);
@@ -476,9 +506,9 @@ PieceComplex buildPieceComplex(const std::array<Piece, 4>& piece, int count) {
   };
   for (int q = 0; q < count; ++q) {
     const std::array<Vec2d, 3> tri{pieceParam(piece[q][0]), pieceParam(piece[q][1]), pieceParam(piece[q][2])};
-    for (int c = 0; c < 4; ++c) {
-      // Sutherland-Hodgman: the child clipped by the piece's three half-planes (ccw).
-      std::vector<Vec2d> poly{pieceParam(kChildPiece[c][0]), pieceParam(kChildPiece[c][1]), pieceParam(kChildPiece[c][2])};
+    for (int c = 0; c < static_cast<int>(complex.base.param.size()); ++c) {
+      // Sutherland-Hodgman: the base cell clipped by the piece's three half-planes (ccw).
+      std::vector<Vec2d> poly(complex.base.param[c].begin(), complex.base.param[c].end());
       for (int e = 0; e < 3 && !poly.empty(); ++e) {
         const Vec2d a = tri[e], b = tri[(e + 1) % 3];
         auto side = [&](const Vec2d& p) { return cross2(b - a, p - a); };
@@ -556,8 +586,9 @@ inline std::array<double, 3> barycentric(const Vec2d& p, const Vec2d& a, const V
 /// `childBound`: the children's parametric enclosures. Out: per piece, the enclosure
 /// (components along the world axes). O(cells).
 void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>& piece, int count,
-                         const std::array<PatchBound, 4>& childBound, const std::array<Vec3d, 6>& position,
-                         double slack, std::array<PatchBound, 4>& out) {
+                         std::span<const PatchBound> cellBound, std::span<const Vec3d> basePosition,
+                         const std::array<Vec3d, 6>& position, double slack, std::array<PatchBound, 4>& out) {
+  LOOPBOUND_CHECK(cellBound.size() == complex.base.param.size());
   const std::size_t n = complex.vertices.size();
   LOOPBOUND_CHECK(n <= PieceComplex::kMaxVertices);
   std::array<Vec3d, PieceComplex::kMaxVertices> target, onPiece, shift;
@@ -569,9 +600,10 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
   };
   for (std::size_t i = 0; i < n; ++i) {
     const PieceComplex::Vertex& v = complex.vertices[i];
-    const Piece& c = kChildPiece[v.child];
-    const auto w = barycentric(v.param, pieceParam(c[0]), pieceParam(c[1]), pieceParam(c[2]));
-    target[i] = w[0] * position[c[0]] + w[1] * position[c[1]] + w[2] * position[c[2]];  // T_c(v)
+    const auto& p = complex.base.param[v.child];
+    const auto& c = complex.base.corner[v.child];
+    const auto w = barycentric(v.param, p[0], p[1], p[2]);
+    target[i] = w[0] * basePosition[c[0]] + w[1] * basePosition[c[1]] + w[2] * basePosition[c[2]];  // T_c(v)
     onPiece[i] = pieceMap(v.piece, v.param);                                              // M_Q(v)
     const Vec3d offset = target[i] - onPiece[i];
     if (v.kind == PieceComplex::Vertex::kSlide) {
@@ -602,7 +634,7 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
   std::array<double, 4> worst{};
   for (int q = 0; q < count; ++q) out[q] = emptyUnion();
   for (const PieceComplex::Cell& cell : complex.cells)
-    addChildContribution(childBound[cell.child], {shift[cell.vertex[0]], shift[cell.vertex[1]], shift[cell.vertex[2]]},
+    addChildContribution(cellBound[cell.child], {shift[cell.vertex[0]], shift[cell.vertex[1]], shift[cell.vertex[2]]},
                          slack, out[cell.piece], worst[cell.piece]);
   for (int q = 0; q < count; ++q) out[q].norm = std::isnan(worst[q]) ? kInfinity : worst[q];
 }
@@ -611,19 +643,24 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
 /// corner cut and either diagonal of the quad), built once per process; nullptr for any
 /// other list (none is made today; its pieces then keep parametric bounds). Thread-safe
 /// (static initialization). O(number of configurations).
-const PieceComplex* pieceComplexFor(const std::array<Piece, 4>& piece, int count) {
+const PieceComplex* pieceComplexFor(const std::array<Piece, 4>& piece, int count, int level) {
   struct Entry {
     std::array<Piece, 4> piece{};
     int count = 0;
+    int level = 1;
     PieceComplex complex;
   };
   static const std::vector<Entry> known = [] {
     std::vector<Entry> entries;
     auto add = [&](std::initializer_list<Piece> list) {
-      Entry e;
-      for (const Piece& q : list) e.piece[e.count++] = q;
-      e.complex = buildPieceComplex(e.piece, e.count);
-      entries.push_back(std::move(e));
+      for (int cells : {1, 2}) {
+        Entry e;
+        for (const Piece& q : list) e.piece[e.count++] = q;
+        e.level = cells;
+        e.complex = buildPieceComplex(e.piece, e.count,
+                                      cells == 1 ? PieceComplex::children() : PieceComplex::grandchildren());
+        entries.push_back(std::move(e));
+      }
     };
     auto u8 = [](int x) { return static_cast<std::uint8_t>(x); };
     for (int k = 0; k < 3; ++k)
@@ -636,7 +673,7 @@ const PieceComplex* pieceComplexFor(const std::array<Piece, 4>& piece, int count
     return entries;
   }();
   for (const Entry& e : known) {
-    if (e.count != count) continue;
+    if (e.count != count || e.level != level) continue;
     bool same = true;
     for (int q = 0; q < count; ++q) same &= e.piece[q] == piece[q];
     if (same) return &e.complex;
@@ -1259,6 +1296,16 @@ class Run {
                        Vec3d* children, std::size_t stride) const {
     std::array<std::array<PatchBound, 4>, 4> grandBound;
     std::array<Vec3d, 15> position;
+    gridData(valence, rotation, tri, mid, children, stride, grandBound, position);
+    return gridDistanceBound(grandBound, position, slack_);
+  }
+  /// The grandchildren's certified parametric enclosures (grid cell 4 k + j, with the
+  /// slack) and the limit points of the fifteen grid vertices (kGrid), from the four child
+  /// nets at `children` (their children go after them). Cost: four childNets, sixteen patch
+  /// bounds, nine midpoint limits.
+  void gridData(int valence, int rotation, const std::array<Vec3d, 3>& tri, const SideMidpoints& mid,
+                Vec3d* children, std::size_t stride, std::array<std::array<PatchBound, 4>, 4>& grandBound,
+                std::array<Vec3d, 15>& position) const {
     position[gridVertex(0, 0)] = tri[0];
     position[gridVertex(4, 0)] = tri[1];
     position[gridVertex(0, 4)] = tri[2];
@@ -1274,7 +1321,6 @@ class Run {
       const SideMidpoints childMid = midpointsFromChildren(code, rotation, grandchildren, stride);
       for (int side = 0; side < 3; ++side) position[kGrid.childMid[k][side]] = childMid[side];
     }
-    return gridDistanceBound(grandBound, position, slack_);
   }
   /// Whether lookahead is tried on a failing patch with bound b: a smooth patch, within
   /// kLookaheadReach. At the level cap the patch stays a leaf anyway, so its reported bound is
@@ -1765,21 +1811,40 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
     // Pieces that fail parametrically: the distance form of all of them at once (one phi
     // maps every piece onto itself; pieceDistanceBounds), from the children's enclosures.
     if (!out.fails || options_.parametricBounds || isFeatureCode(valence)) return;
-    const PieceComplex* complex = pieceComplexFor(out.piece, out.count);
+    const PieceComplex* complex = pieceComplexFor(out.piece, out.count, 1);
     if (complex == nullptr) return;  // the four children as pieces: nothing to move
     childrenBound(out.piece[0]);     // the children's bounds and the plain sides' midpoints
-    std::array<PatchBound, 4> distance;
-    pieceDistanceBounds(*complex, out.piece, out.count, childBound, position, slack_, distance);
-    out.fails = false;
-    for (int i = 0; i < out.count; ++i) {
-      const Piece& q = out.piece[i];
-      if (fails[i] && distance[i].norm < out.bound[i]) {
-        out.bound[i] = distance[i].norm;
-        out.distanceForm[i] = true;
-        fails[i] = exceeds(distance[i], {position[q[0]], position[q[1]], position[q[2]]});
+    auto adopt = [&](const std::array<PatchBound, 4>& distance) {
+      out.fails = false;
+      for (int i = 0; i < out.count; ++i) {
+        const Piece& q = out.piece[i];
+        if (fails[i] && distance[i].norm < out.bound[i]) {
+          out.bound[i] = distance[i].norm;
+          out.distanceForm[i] = true;
+          fails[i] = exceeds(distance[i], {position[q[0]], position[q[1]], position[q[2]]});
+        }
+        out.fails |= fails[i];
       }
-      out.fails |= fails[i];
-    }
+    };
+    std::array<PatchBound, 4> distance;
+    pieceDistanceBounds(*complex, out.piece, out.count, childBound, position, position, slack_, distance);
+    adopt(distance);
+    // Still failing: the same on the sixteen grandchildren (smooth patches; their nets and
+    // bounds computed here, from the leaf's net).
+    if (!out.fails || isFeatureCode(valence)) return;
+    const PieceComplex* fine = pieceComplexFor(out.piece, out.count, 2);
+    if (fine == nullptr) return;
+    std::array<Vec3d, 8 * bounds::kMaxControlPoints> nets;
+    const std::size_t stride = bounds::kMaxControlPoints;
+    stencils(valence).childNets(netOf(cursor), nets.data(), stride);
+    const SideMidpoints ownMid{position[3], position[4], position[5]};
+    std::array<std::array<PatchBound, 4>, 4> grandBound;
+    std::array<Vec3d, 15> gridPosition;
+    gridData(valence, rotation, tri, ownMid, nets.data(), stride, grandBound, gridPosition);
+    std::array<PatchBound, 16> cellBound;
+    for (int c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
+    pieceDistanceBounds(*fine, out.piece, out.count, cellBound, gridPosition, position, slack_, distance);
+    adopt(distance);
   };
   auto u8 = [](int x) { return static_cast<std::uint8_t>(x); };
   const int numFiner = std::popcount(static_cast<unsigned>(finer));
