@@ -99,11 +99,10 @@ constexpr double kLookaheadReach = 2.0;
 constexpr double kDeeperReach = 1.15;
 /// The grid distance form (gridDistanceBound) is tried on a whole patch whose one-level
 /// distance form is still within this many times eps (a heuristic, like the two above).
-/// Measured (instructions per refine / triangles, against no grid): at 0.1% 1.2 gives
-/// 1.17-1.55x / 0.71-0.91x, 1.5 gives 1.26-1.81x / 0.69-0.85x; at 0.2%, where most leaves
-/// it keeps are split later for balance, 1.2 costs 1.29-1.65x for 0.91-0.97x and 1.5
-/// 1.77-2.44x for 0.88-0.96x (demo, koala_600, bumpy).
-constexpr double kGridReach = 1.2;
+/// Measured against no grid (instructions per refine / triangles; demo, koala_600, bumpy):
+/// at 0.1% 1.2 gives 1.17-1.54x / 0.68-0.90x and 1.5 gives 1.26-1.81x / 0.61-0.81x; at 0.2%
+/// 1.2 gives 1.30-1.74x / 0.84-0.94x and 1.5 gives 1.74-2.45x / 0.76-0.86x.
+constexpr double kGridReach = 1.5;
 
 /// Canonical child of triangle child k (< 3) of a patch with rotation r (patch.h).
 inline int canonicalChild(int k, int rotation) { return k == 3 ? 3 : (k - rotation + 3) % 3; }
