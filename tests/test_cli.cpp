@@ -568,7 +568,7 @@ TEST_F(CliTest, RefineLookaheadIsRecordedAndBounded) {
     EXPECT_LE(jsonNumber(json, "max_bound"), jsonNumber(json, "eps_abs"));
     triangles[static_cast<std::size_t>(depth)] = jsonNumber(json, "output_triangles");
   }
-  EXPECT_LT(triangles[1], triangles[0]);  // demo at 0.5%: 2,496 against 3,964
+  EXPECT_LT(triangles[1], triangles[0]);  // demo at 0.5%: 2,496 against 3,932
   RunResult refused = run({"refine", (kData / "demo.obj").string(), "-o", (dir_ / "x.obj").string(), "--eps",
                            "0.5%", "--lookahead", "3"});
   EXPECT_EQ(refused.exitCode, 2);

@@ -77,14 +77,14 @@ struct RefineOptions {
   /// children (lookahead, or a crack-free piece's fallback) may then carry the distance form:
   /// |x(u) - M(phi(u))| <= bound, M the triangle's affine map, for a homeomorphism phi of its
   /// parameter triangle onto itself, affine on cells: the children (side midpoints slid
-  /// along the sides), the sixteen grandchildren where that still fails within 1.2 eps
-  /// (interior points moved freely), or for crack-free pieces the parts of the children
-  /// inside each piece. So the tangential part of the parametric error is not paid for at
-  /// those points (boundFromChildren, gridDistanceBound and pieceDistanceBounds in
-  /// adaptive.cpp prove it). At 0.1%: 25-37% fewer triangles than parametric bounds at
-  /// 1.1-1.7x the instructions; at 0.2% 11-23% at 1.4-1.8x (README). true: every bound is
-  /// parametric, |x(u) - T(u)| at equal parameters (TriangleDomain), which texture or
-  /// displacement lookups through the parameters need.
+  /// along the sides), the sixteen grandchildren where that still fails within 1.5 eps
+  /// (interior points moved freely), or for crack-free pieces the parts of the children (or
+  /// grandchildren) inside each piece. So the tangential part of the parametric error is
+  /// not paid for at those points (boundFromChildren, gridDistanceBound and
+  /// pieceDistanceBounds in adaptive.cpp prove it). At 0.1%: 32-46% fewer triangles than
+  /// parametric bounds at 1.2-2.1x the instructions; at 0.2% 24-51% at 1.6-2.8x (README).
+  /// true: every bound is parametric, |x(u) - T(u)| at equal parameters (TriangleDomain),
+  /// which texture or displacement lookups through the parameters need.
   bool parametricBounds = false;
   /// Worker threads: 0 = TBB's default, 1 = serial. The result is identical for any value.
   int threads = 0;
