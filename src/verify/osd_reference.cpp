@@ -372,56 +372,73 @@ bool OsdReference::searchNearLimitPoints(Index face, std::span<const NearPointQu
     };
     const double size = std::max({glm::length(domain[1] - domain[0]), glm::length(domain[2] - domain[1]),
                                   glm::length(domain[0] - domain[2])});
-    NearLimitPoint best;
-    Vec3d du(0.0), dv(0.0);
-    auto tryPoint = [&](const Vec2d& uv) {  // evaluates; true (and the derivatives) if nearer
-      const LimitSample sample = surface.evaluate(uv);
-      const double distance = glm::length(sample.position - query.target);
-      if (!(distance < best.distance)) return false;
-      best = {uv, sample.position, distance, false};
-      du = sample.du;
-      dv = sample.dv;
-      return true;
-    };
-    // Starts: the given point and the nearest point of a coarse barycentric grid of the
-    // domain (8 intervals per side), so that the descent does not begin in the basin of a
-    // farther local minimum (they occur along the sides near high-valence vertices).
-    tryPoint(intoDomain(query.start));
-    constexpr int kGrid = 8;
-    for (int i = 0; i <= kGrid; ++i)
-      for (int j = 0; i + j <= kGrid; ++j)
-        tryPoint(domain[0] + (double(i) / kGrid) * (domain[1] - domain[0]) + (double(j) / kGrid) * (domain[2] - domain[0]));
-    for (int step = 0; step < iterations && best.distance > 0.0; ++step) {
-      // Candidate steps from the best point: Gauss-Newton (J^T J delta = J^T r), and along
-      // each side of the domain the point lies on (where the projection of the full step
-      // would stall: the nearest point is often across that side, the paired one on it).
-      const Vec3d r = query.target - best.position;
-      std::array<Vec2d, 4> delta{};
-      int numDeltas = 0;
-      const double a = glm::dot(du, du), b = glm::dot(du, dv), c = glm::dot(dv, dv);
-      const double det = a * c - b * b;
-      const double ru = glm::dot(du, r), rv = glm::dot(dv, r);
-      for (int k = 0; k < 3; ++k) {
-        const Vec2d from = domain[k], along = domain[(k + 1) % 3] - domain[k];
-        const Vec2d offset = best.uv - from;
-        const double cross = along.x * offset.y - along.y * offset.x;
-        if (!(std::fabs(cross) <= 1e-12 * size * size)) continue;  // not on side k
-        const Vec3d g = along.x * du + along.y * dv;  // derivative along the side
-        const double gg = glm::dot(g, g);
-        if (gg > 0.0) delta[numDeltas++] = (glm::dot(g, r) / gg) * along;
-      }
-      // Tried after the side steps: from a side, the full step mostly leaves the domain.
-      if (det > 0.0) delta[numDeltas++] = Vec2d(c * ru - b * rv, a * rv - b * ru) / det;
-      const Vec2d from = best.uv;
-      bool improved = false;
-      for (int d = 0; d < numDeltas; ++d) {
-        // Backtracking: the full step, then halves of it.
-        for (double t = 1.0; t >= 0.125 && !improved; t *= 0.5) {
-          const Vec2d next = intoDomain(from + t * delta[d]);
-          if (next != from) improved = tryPoint(next);
+    // One descent from `start`: Gauss-Newton steps (J^T J delta = J^T r), and along each
+    // side of the domain the point lies on (where the projection of the full step would
+    // stall: the nearest point is often across that side, the paired one on it), with
+    // backtracking; the nearest point met.
+    auto descend = [&](const Vec2d& start) {
+      NearLimitPoint best;
+      Vec3d du(0.0), dv(0.0);
+      auto tryPoint = [&](const Vec2d& uv) {  // evaluates; true (and the derivatives) if nearer
+        const LimitSample sample = surface.evaluate(uv);
+        const double distance = glm::length(sample.position - query.target);
+        if (!(distance < best.distance)) return false;
+        best = {uv, sample.position, distance, false};
+        du = sample.du;
+        dv = sample.dv;
+        return true;
+      };
+      tryPoint(start);
+      for (int step = 0; step < iterations && best.distance > 0.0; ++step) {
+        const Vec3d r = query.target - best.position;
+        std::array<Vec2d, 4> delta{};
+        int numDeltas = 0;
+        const double a = glm::dot(du, du), b = glm::dot(du, dv), c = glm::dot(dv, dv);
+        const double det = a * c - b * b;
+        const double ru = glm::dot(du, r), rv = glm::dot(dv, r);
+        for (int k = 0; k < 3; ++k) {
+          const Vec2d from = domain[k], along = domain[(k + 1) % 3] - domain[k];
+          const Vec2d offset = best.uv - from;
+          const double cross = along.x * offset.y - along.y * offset.x;
+          if (!(std::fabs(cross) <= 1e-12 * size * size)) continue;  // not on side k
+          const Vec3d g = along.x * du + along.y * dv;  // derivative along the side
+          const double gg = glm::dot(g, g);
+          if (gg > 0.0) delta[numDeltas++] = (glm::dot(g, r) / gg) * along;
         }
+        // Tried after the side steps: from a side, the full step mostly leaves the domain.
+        if (det > 0.0) delta[numDeltas++] = Vec2d(c * ru - b * rv, a * rv - b * ru) / det;
+        const Vec2d from = best.uv;
+        bool improved = false;
+        for (int d = 0; d < numDeltas; ++d) {
+          for (double t = 1.0; t >= 0.125 && !improved; t *= 0.5) {
+            const Vec2d next = intoDomain(from + t * delta[d]);
+            if (next != from) improved = tryPoint(next);
+          }
+        }
+        if (!improved) break;
       }
-      if (!improved) break;
+      return best;
+    };
+    // Starts: the given point and the four nearest points of a barycentric grid of the
+    // domain (16 intervals per side), so that a descent does not only begin in the basin of
+    // a farther local minimum (they occur along the sides near high-valence vertices and on
+    // bumpy surfaces: a single start missed the bound on a jittered spot_quadrangulated).
+    constexpr int kGrid = 16;
+    std::array<std::pair<double, Vec2d>, 4> nearest;
+    nearest.fill({kInfinity, Vec2d(0.0)});
+    for (int i = 0; i <= kGrid; ++i)
+      for (int j = 0; i + j <= kGrid; ++j) {
+        const Vec2d uv = domain[0] + (double(i) / kGrid) * (domain[1] - domain[0]) + (double(j) / kGrid) * (domain[2] - domain[0]);
+        const double distance = glm::length(surface.evaluate(uv).position - query.target);
+        if (!(distance < nearest.back().first)) continue;
+        nearest.back() = {distance, uv};
+        std::sort(nearest.begin(), nearest.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+      }
+    NearLimitPoint best = descend(intoDomain(query.start));
+    for (const auto& [distance, uv] : nearest) {
+      if (distance == kInfinity) continue;
+      const NearLimitPoint found = descend(uv);
+      if (found.distance < best.distance) best = found;
     }
     best.exact = isBfrExact(face, best.uv.x, best.uv.y);
     out[q] = best;

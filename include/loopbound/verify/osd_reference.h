@@ -141,16 +141,17 @@ class OsdReference {
   /// One Surface for all points. Returns false if Bfr has no limit surface for the face.
   bool sampleFace(Index face, std::span<const Vec2d> uv, std::span<LimitSample> out) const;
 
-  /// For each query, a limit point near its target: from the nearer of the start and the
-  /// best point of a coarse grid of the domain (45 points), Gauss-Newton steps on
-  /// |x(u) - target|^2 with Bfr's first derivatives (along a side of the domain when the
-  /// point is on one, else in the plane), projected back into the domain, with
-  /// backtracking, keeping the nearest point met. A local search, so not necessarily the
-  /// nearest limit point (on the meshes of the suite it matched a brute-force 45,000-point
-  /// scan of the domain within 1% in all but 2 of 3,100 queries, and never missed the
-  /// bound); what it returns is always a limit point. One Surface for all queries of the
-  /// face, at most 46 + 4 * 4 * `iterations` evaluations per query. Returns false if Bfr has
-  /// no limit surface for the face. Precondition: each domain lies in the face.
+  /// For each query, a limit point near its target: descents from the start and from the
+  /// four nearest points of a barycentric grid of the domain (16 intervals per side, 153
+  /// points), each by Gauss-Newton steps on |x(u) - target|^2 with Bfr's first derivatives
+  /// (along a side of the domain when the point is on one, else in the plane), projected
+  /// back into the domain, with backtracking; the nearest point met. A local search, so not
+  /// necessarily the nearest limit point (one start only once missed a bound by 1.26x on a
+  /// 3%-jittered mesh, against a brute-force 80,000-point scan of the domain; with five
+  /// starts it matched), but what it returns is always a limit point. One Surface for all
+  /// queries of the face, at most 153 + 5 (1 + 16 `iterations`) evaluations per query.
+  /// Returns false if Bfr has no limit surface for the face. Precondition: each domain lies
+  /// in the face.
   bool searchNearLimitPoints(Index face, std::span<const NearPointQuery> queries, std::span<NearLimitPoint> out,
                              int iterations = 16) const;
 
