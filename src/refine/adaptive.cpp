@@ -217,6 +217,15 @@ PatchBound emptyUnion() {
   return out;
 }
 
+/// Parameters of a piece vertex code (kPieceParam / 2): corners (0, 0), (1, 0), (0, 1). O(1).
+inline Vec2d pieceParam(int code) { return 0.5 * Vec2d(kPieceParam[code][0], kPieceParam[code][1]); }
+/// The fraction of `side` that best matches `offset` (offset . side / |side|^2): how far
+/// to slide a point along that side to take out the along-side part of its offset; 0 for
+/// a zero side (and NaN for NaN input, which clampMove turns into 0). O(1).
+inline double sideFraction(const Vec3d& offset, const Vec3d& side) {
+  const double squared = glm::dot(side, side);
+  return squared > 0.0 ? glm::dot(offset, side) / squared : 0.0;
+}
 /// x clamped to [-limit, limit]; NaN gives 0 (no move: the parametric shift). O(1).
 inline double clampMove(double x, double limit) {
   return x >= -limit && x <= limit ? x : x > limit ? limit : x < -limit ? -limit : 0.0;
@@ -289,10 +298,8 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
     LOOPBOUND_CHECK(q == kWholePiece);
     for (int k = 0; k < 3; ++k) {
       const Vec3d side = position[(k + 1) % 3] - position[k];
-      const double squared = glm::dot(side, side);
       // NaN (or a zero side) leaves s_k = 0, the parametric shift.
-      const double along = squared > 0.0 ? -glm::dot(shiftOf[3 + k], side) / squared : 0.0;
-      shiftOf[3 + k] += clampMove(along, 0.25) * side;
+      shiftOf[3 + k] += clampMove(sideFraction(-shiftOf[3 + k], side), 0.25) * side;
     }
   }
   PatchBound out = emptyUnion();
@@ -357,6 +364,8 @@ constexpr GridTopology kGrid = [] {
   }
   return g;
 }();
+/// Parameters of grid vertex v (kGrid). O(1).
+inline Vec2d gridParam(int v) { return Vec2d(kGrid.coord[v][0] / 4.0, kGrid.coord[v][1] / 4.0); }
 // The sixteen cells tile the triangle, each positively oriented (twice the area of a cell is
 // 1 in grid units, of the triangle 16).
 static_assert([] {
@@ -391,18 +400,14 @@ PatchBound gridDistanceBound(const std::array<std::array<PatchBound, 4>, 4>& gra
   constexpr double kMaxSlide = 0.1, kMaxMove = 0.1;
   for (int v = 0; v < 15; ++v) {
     const auto [i, j] = kGrid.coord[v];
-    const Vec2d p(i / 4.0, j / 4.0);
-    const Vec3d offset = position[v] - onT(p);  // x(v) - T(v)
     if ((i == 0 && j == 0) || (i == 4 && j == 0) || (i == 0 && j == 4)) continue;  // corners stay
+    const Vec3d offset = position[v] - onT(gridParam(v));  // x(v) - T(v)
     Vec2d direction(0.0);
     if (j == 0) direction = Vec2d(1.0, 0.0);                // side 0
     else if (i + j == 4) direction = Vec2d(-1.0, 1.0);      // side 1
     else if (i == 0) direction = Vec2d(0.0, -1.0);          // side 2
     if (direction != Vec2d(0.0)) {
-      const Vec3d side = direction.x * a1 + direction.y * a2;
-      const double squared = glm::dot(side, side);
-      const double along = squared > 0.0 ? glm::dot(offset, side) / squared : 0.0;
-      move[v] = clampMove(along, kMaxSlide) * direction;
+      move[v] = clampMove(sideFraction(offset, direction.x * a1 + direction.y * a2), kMaxSlide) * direction;
     } else if (Vec2d delta; leastSquares2(a1, a2, offset, delta.x, delta.y)) {
       // Least squares A delta = offset, A = [a1 a2] the linear part of T in the parameters.
       move[v] = clampMove(delta, kMaxMove);
@@ -410,17 +415,14 @@ PatchBound gridDistanceBound(const std::array<std::array<PatchBound, 4>, 4>& gra
   }
   // Twice a cell's area is 1/16 unmoved.
   const double scale = largestValidScale([&](double trial) {
-    auto image = [&](int v) { return Vec2d(kGrid.coord[v][0] / 4.0, kGrid.coord[v][1] / 4.0) + trial * move[v]; };
+    auto image = [&](int v) { return gridParam(v) + trial * move[v]; };
     for (const auto& c : kGrid.cell)
       if (!positivelyOriented(image(c[0]), image(c[1]), image(c[2]))) return false;
     return true;
   });
   // T(phi(v)) - x(v) per vertex.
   std::array<Vec3d, 15> shift;
-  for (int v = 0; v < 15; ++v) {
-    const Vec2d p(kGrid.coord[v][0] / 4.0, kGrid.coord[v][1] / 4.0);
-    shift[v] = onT(p + scale * move[v]) - position[v];
-  }
+  for (int v = 0; v < 15; ++v) shift[v] = onT(gridParam(v) + scale * move[v]) - position[v];
   PatchBound out = emptyUnion();
   double worst = 0.0;
   for (int k = 0; k < 4; ++k)
@@ -450,9 +452,7 @@ struct PieceComplex {
   static BaseCells children() {
     BaseCells b;
     for (const Piece& c : kChildPiece) {
-      b.param.push_back({0.5 * Vec2d(kPieceParam[c[0]][0], kPieceParam[c[0]][1]),
-                         0.5 * Vec2d(kPieceParam[c[1]][0], kPieceParam[c[1]][1]),
-                         0.5 * Vec2d(kPieceParam[c[2]][0], kPieceParam[c[2]][1])});
+      b.param.push_back({pieceParam(c[0]), pieceParam(c[1]), pieceParam(c[2])});
       b.corner.push_back({c[0], c[1], c[2]});
     }
     return b;
@@ -460,9 +460,7 @@ struct PieceComplex {
   static BaseCells grandchildren() {
     BaseCells b;
     for (const auto& c : kGrid.cell) {
-      std::array<Vec2d, 3> p;
-      for (int m = 0; m < 3; ++m) p[m] = Vec2d(kGrid.coord[c[m]][0] / 4.0, kGrid.coord[c[m]][1] / 4.0);
-      b.param.push_back(p);
+      b.param.push_back({gridParam(c[0]), gridParam(c[1]), gridParam(c[2])});
       b.corner.push_back({c[0], c[1], c[2]});
     }
     return b;
@@ -477,7 +475,7 @@ struct PieceComplex {
     int child = 0;                    ///< a base cell containing it (T_c there is the same for all)
     int piece = 0;                    ///< a piece containing it
     std::array<int, 2> side{};        ///< kSlide: vertex codes of the piece side it is on
-    double t = 0.0, maxSlide = 0.0;   ///< kSlide: its place on that side (0..1) and the limit
+    double maxSlide = 0.0;            ///< kSlide: how far it may slide (fraction of that side)
   };
   static constexpr std::size_t kMaxVertices = 64;  ///< checked when built
   BaseCells base;
@@ -485,7 +483,6 @@ struct PieceComplex {
   std::vector<Vertex> vertices;
 };
 
-inline Vec2d pieceParam(int code) { return 0.5 * Vec2d(kPieceParam[code][0], kPieceParam[code][1]); }
 inline double cross2(const Vec2d& a, const Vec2d& b) { return a.x * b.y - a.y * b.x; }
 
 /// Builds the complex of `count` pieces (a crack-free triangulation of the leaf). O(1),
@@ -545,7 +542,6 @@ PieceComplex buildPieceComplex(const std::array<Piece, 4>& piece, int count, Pie
         if (!(t > 0.0 && t < 1.0)) continue;
         v.kind = PieceComplex::Vertex::kSlide;
         v.side = {piece[q][i], piece[q][(i + 1) % 3]};
-        v.t = t;
         v.piece = q;
         break;
       }
@@ -553,11 +549,13 @@ PieceComplex buildPieceComplex(const std::array<Piece, 4>& piece, int count, Pie
   for (PieceComplex::Vertex& v : complex.vertices) {
     if (v.kind != PieceComplex::Vertex::kSlide) continue;
     const Vec2d a = pieceParam(v.side[0]), b = pieceParam(v.side[1]);
-    double gap = std::min(v.t, 1.0 - v.t);
+    auto placeOnSide = [&](const Vec2d& p) { return glm::dot(p - a, b - a) / glm::dot(b - a, b - a); };
+    const double t = placeOnSide(v.param);
+    double gap = std::min(t, 1.0 - t);
     for (const PieceComplex::Vertex& w : complex.vertices) {
       if (&w == &v || cross2(b - a, w.param - a) != 0.0) continue;
-      const double t = glm::dot(w.param - a, b - a) / glm::dot(b - a, b - a);
-      if (t > 0.0 && t < 1.0) gap = std::min(gap, std::fabs(t - v.t));
+      const double tw = placeOnSide(w.param);
+      if (tw > 0.0 && tw < 1.0) gap = std::min(gap, std::fabs(tw - t));
     }
     v.maxSlide = 0.4 * gap;
   }
@@ -607,9 +605,7 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
     const Vec3d offset = target[i] - onPiece[i];
     if (v.kind == PieceComplex::Vertex::kSlide) {
       const Vec3d side = position[v.side[1]] - position[v.side[0]];
-      const double squared = glm::dot(side, side);
-      const double along = squared > 0.0 ? glm::dot(offset, side) / squared : 0.0;
-      move[i] = clampMove(along, v.maxSlide) * (pieceParam(v.side[1]) - pieceParam(v.side[0]));
+      move[i] = clampMove(sideFraction(offset, side), v.maxSlide) * (pieceParam(v.side[1]) - pieceParam(v.side[0]));
     } else if (v.kind == PieceComplex::Vertex::kFree) {
       // Least squares J delta = offset, J the linear part of M_Q in the parameters.
       const Piece& q = piece[v.piece];
@@ -1290,7 +1286,7 @@ class Run {
   }
   /// gridDistanceBound for a smooth patch whose four child nets are at `children`
   /// (canonical order, `stride` apart; the grandchildren's go after them). Cost: four
-  /// childNets, sixteen patch bounds and nine midpoint limits.
+  /// childNets, sixteen patch bounds and twelve midpoint limits.
   PatchBound gridBound(int valence, int rotation, const std::array<Vec3d, 3>& tri, const SideMidpoints& mid,
                        Vec3d* children, std::size_t stride) const {
     std::array<std::array<PatchBound, 4>, 4> grandBound;
@@ -1301,7 +1297,8 @@ class Run {
   /// The grandchildren's certified parametric enclosures (grid cell 4 k + j, with the
   /// slack) and the limit points of the fifteen grid vertices (kGrid), from the four child
   /// nets at `children` (their children go after them). Cost: four childNets, sixteen patch
-  /// bounds, nine midpoint limits.
+  /// bounds, twelve midpoint limits (the three interior grid points come out twice, from a
+  /// corner child and from the middle one; the middle child's are kept).
   void gridData(int valence, int rotation, const std::array<Vec3d, 3>& tri, const SideMidpoints& mid,
                 Vec3d* children, std::size_t stride, std::array<std::array<PatchBound, 4>, 4>& grandBound,
                 std::array<Vec3d, 15>& position) const {
@@ -1762,7 +1759,7 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
       // piece (refine/feature_patches.h), with the slack.
       detail::AffineTarget target;
       for (int i = 0; i < 3; ++i) {
-        target.domain[i] = 0.5 * Vec2d(kPieceParam[q[i]][0], kPieceParam[q[i]][1]);
+        target.domain[i] = pieceParam(q[i]);
         target.position[i] = position[q[i]];
       }
       PatchBound b = detail::featureBound(state_.features, smooth_, valence, netOf(cursor), target, options_.eps,
