@@ -40,8 +40,9 @@
 #include "loopbound/refine/adaptive.h"
 
 #include <algorithm>
-#include <initializer_list>
+#include <bit>
 #include <climits>
+#include <initializer_list>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -323,9 +324,20 @@ bool leastSquares2(Vec3d f1, Vec3d f2, Vec3d r, double& a, double& b) {
   const double largest = std::max({std::fabs(f1.x), std::fabs(f1.y), std::fabs(f1.z), std::fabs(f2.x),
                                    std::fabs(f2.y), std::fabs(f2.z)});
   if (!(largest > 0.0) || !std::isfinite(largest)) return false;
-  int exponent = 0;
-  std::frexp(largest, &exponent);
-  for (Vec3d* v : {&f1, &f2, &r}) *v = Vec3d(std::ldexp(v->x, -exponent), std::ldexp(v->y, -exponent), std::ldexp(v->z, -exponent));
+  // largest = f 2^exponent with f in [1/2, 1) (std::frexp), read off the bits for a normal
+  // double; the scaling is one product by 2^-exponent, the same double as std::ldexp (both
+  // round correctly) whenever that power is a normal double. The libm calls were 3% of a
+  // refinement.
+  const auto bits = std::bit_cast<std::uint64_t>(largest);
+  int exponent = static_cast<int>((bits >> 52) & 0x7ff) - 1022;
+  if (exponent == -1022) std::frexp(largest, &exponent);  // subnormal
+  if (exponent >= -1022 && exponent <= 1022) {
+    const double scale = std::bit_cast<double>(static_cast<std::uint64_t>(1023 - exponent) << 52);
+    for (Vec3d* v : {&f1, &f2, &r}) *v *= scale;
+  } else {
+    for (Vec3d* v : {&f1, &f2, &r})
+      *v = Vec3d(std::ldexp(v->x, -exponent), std::ldexp(v->y, -exponent), std::ldexp(v->z, -exponent));
+  }
   const double g11 = glm::dot(f1, f1), g12 = glm::dot(f1, f2), g22 = glm::dot(f2, f2);
   const double det = g11 * g22 - g12 * g12;
   if (!(det > 1e-12 * g11 * g22)) return false;
