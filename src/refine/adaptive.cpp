@@ -1108,9 +1108,6 @@ struct Scratch {
   /// so not initialized (it is about 0.2 MB per thread and pass).
   std::unique_ptr<Vec3d[]> netStack;
   std::vector<Vec3d> extra;
-  /// The grid of the patch being bounded (Run::wholeTriangleBound); read before any deeper
-  /// patch is bounded, so one suffices.
-  detail::GridRecord grid;
   Vec3d* netAt(int level) { return netStack.get() + static_cast<std::size_t>(level) * 4 * stride; }
 };
 
@@ -1136,7 +1133,6 @@ struct NetCursor {
 /// What the check pass of one chunk found.
 struct CheckOutput {
   std::vector<std::pair<Index, detail::LookaheadRecord>> lookahead;  ///< new leaves kept by a lookahead
-  std::vector<detail::GridRecord> grids;  ///< their LookaheadRecord::grid indexes this
   std::vector<Index> toSplit;
   std::vector<std::pair<Index, LeafPieces>> pieces;
   std::size_t pieceSplits = 0;
@@ -1275,15 +1271,14 @@ class Run {
   /// result, `childBound` and `mid` its children's bounds and the side midpoints,
   /// `children` their nets): with RefineOptions::parametricBounds that result, else the
   /// smallest of it, the distance form of boundFromChildren and, where that still fails
-  /// within kGridReach, the grid's (gridBound, its data into `grid`, and `haveGrid` set);
-  /// `distanceForm` says whether a distance form won. The distance form bounds only the
-  /// whole triangle: pieces take the parametric one (LookaheadRecord). O(1), the grid O(n).
+  /// within kGridReach, the grid's (gridBound); `distanceForm` says
+  /// whether a distance form won. The distance form bounds only the whole triangle: pieces
+  /// take the parametric one (LookaheadRecord). O(1), the grid O(n).
   PatchBound wholeTriangleBound(const PatchBound& parametric, const std::array<Vec3d, 3>& tri,
                                 const SideMidpoints& mid, const std::array<PatchBound, 4>& childBound,
                                 int valence, int rotation, Vec3d* children, std::size_t stride,
-                                bool& distanceForm, detail::GridRecord& grid, bool& haveGrid) const {
+                                bool& distanceForm) const {
     distanceForm = false;
-    haveGrid = false;
     if (options_.parametricBounds) return parametric;
     const std::array<Vec3d, 6> position{tri[0], tri[1], tri[2], mid[0], mid[1], mid[2]};
     PatchBound best = parametric;
@@ -1293,23 +1288,23 @@ class Run {
       distanceForm = true;
     }
     if (exceeds(best, tri) && best.norm <= kGridReach * options_.eps) {
-      const PatchBound fromGrid = gridBound(valence, rotation, tri, mid, children, stride, grid);
-      haveGrid = true;
-      if (fromGrid.norm < best.norm) {
-        best = fromGrid;
+      const PatchBound grid = gridBound(valence, rotation, tri, mid, children, stride);
+      if (grid.norm < best.norm) {
+        best = grid;
         distanceForm = true;
       }
     }
     return best;
   }
   /// gridDistanceBound for a smooth patch whose four child nets are at `children`
-  /// (canonical order, `stride` apart; the grandchildren's go after them), from the grid
-  /// data it puts into `grid`. Cost: four childNets, sixteen patch bounds and twelve
-  /// midpoint limits.
+  /// (canonical order, `stride` apart; the grandchildren's go after them). Cost: four
+  /// childNets, sixteen patch bounds and twelve midpoint limits.
   PatchBound gridBound(int valence, int rotation, const std::array<Vec3d, 3>& tri, const SideMidpoints& mid,
-                       Vec3d* children, std::size_t stride, detail::GridRecord& grid) const {
-    gridData(valence, rotation, tri, mid, children, stride, grid.grandBound, grid.position);
-    return gridDistanceBound(grid.grandBound, grid.position, slack_);
+                       Vec3d* children, std::size_t stride) const {
+    std::array<std::array<PatchBound, 4>, 4> grandBound;
+    std::array<Vec3d, 15> position;
+    gridData(valence, rotation, tri, mid, children, stride, grandBound, position);
+    return gridDistanceBound(grandBound, position, slack_);
   }
   /// The grandchildren's certified parametric enclosures (grid cell 4 k + j, with the
   /// slack) and the limit points of the fifteen grid vertices (kGrid), from the four child
@@ -1516,13 +1511,11 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
   std::array<PatchBound, 4> childBound{};
   SideMidpoints mid;
   PatchBound parametric;
-  bool distanceForm = false, haveGrid = false;
-  detail::GridRecord& grid = scratch.grid;
+  bool distanceForm = false;
   const bool lookahead = bad && tryLookahead(b, valence, level) && !overBudget_.load(std::memory_order_relaxed);
   if (lookahead) {
     parametric = tightenByLookahead(valence, rotation, net, b, tri, mid, level, children, scratch.stride, childBound);
-    b = wholeTriangleBound(parametric, tri, mid, childBound, valence, rotation, children, scratch.stride, distanceForm,
-                           grid, haveGrid);
+    b = wholeTriangleBound(parametric, tri, mid, childBound, valence, rotation, children, scratch.stride, distanceForm);
     bad = exceeds(b, tri);
   }
   if (!bad || level >= levelCap_ || overBudget_.load(std::memory_order_relaxed)) {
@@ -1531,14 +1524,7 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
     nodes.flags[local] |= detail::kEnclosureKnown;
     if (distanceForm) nodes.flags[local] |= detail::kDistanceForm;
     if (bad) nodes.flags[local] |= detail::kLeafUnmet;
-    if (lookahead) {
-      detail::LookaheadRecord record{childBound, mid, parametric};
-      if (haveGrid) {
-        record.grid = static_cast<Index>(nodes.grids.size());
-        nodes.grids.push_back(grid);
-      }
-      nodes.lookahead.push_back({local, record});
-    }
+    if (lookahead) nodes.lookahead.push_back({local, detail::LookaheadRecord{childBound, mid, parametric}});
     return;
   }
   // One leaf becomes four. `leaves` is the chunk's running count since its last flush into
@@ -1642,9 +1628,6 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
   for (Index c = 0; c < numChunks_; ++c)
     lookaheadBase[c + 1] = lookaheadBase[c] + static_cast<Index>(chunks[c].lookahead.size());
   forest_.lookahead.resize(lookaheadBase[numChunks_]);
-  std::vector<Index> gridBase(numChunks_ + 1, 0);
-  for (Index c = 0; c < numChunks_; ++c) gridBase[c + 1] = gridBase[c] + static_cast<Index>(chunks[c].grids.size());
-  forest_.grids.resize(gridBase[numChunks_]);
   forChunks([&](Index c) {
     const detail::ChunkNodes& nodes = chunks[c];
     const Index begin = chunkBegin(c), roots = chunkEnd(c) - begin;
@@ -1664,11 +1647,8 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
     Index slot = lookaheadBase[c];
     for (const auto& [local, record] : nodes.lookahead) {
       forest_.lookaheadSlot[global(local)] = slot;
-      forest_.lookahead[slot] = record;
-      if (record.grid != kInvalidIndex) forest_.lookahead[slot].grid = gridBase[c] + record.grid;
-      ++slot;
+      forest_.lookahead[slot++] = record;
     }
-    std::copy(nodes.grids.begin(), nodes.grids.end(), forest_.grids.begin() + gridBase[c]);
     chunks[c] = detail::ChunkNodes{};  // release memory early
   });
 }
@@ -1729,10 +1709,6 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
   // whole triangle (wholeTriangleBound), and such a leaf always has its record.
   LOOPBOUND_CHECK(!(forest_.flags[node] & detail::kDistanceForm) || record != nullptr);
   const PatchBound& bound = record != nullptr ? record->parametric : enclosure;
-  // The grandchild data of the pieces' last fallback: the lookahead's, else made on demand.
-  detail::GridRecord ownGrid;
-  const detail::GridRecord* grid =
-      record != nullptr && record->grid != kInvalidIndex ? &forest_.grids[record->grid] : nullptr;
   // Pieces are not whole patches (PAPER.md). On a piece Q with vertices w, T_Q - T is
   // affine in the parameters (T the patch's triangle through its limit corners), equal at
   // each vertex w to x(w) - T(w): zero at the patch corners and D_k = x(m_k) - (P_k +
@@ -1861,22 +1837,21 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
     std::array<PatchBound, 4> distance;
     pieceDistanceBounds(*complex, out.piece, out.count, childBound, position, position, slack_, distance);
     adopt(distance);
-    // Still failing: the same on the sixteen grandchildren (smooth patches), from the grid
-    // data the leaf's lookahead kept, else computed here from the leaf's net (once per leaf).
+    // Still failing: the same on the sixteen grandchildren (smooth patches; their nets and
+    // bounds computed here, from the leaf's net).
     if (!out.fails || isFeatureCode(valence)) return;
     const PieceComplex* fine = pieceComplexFor(out.piece, out.count, 2);
     if (fine == nullptr) return;
-    if (grid == nullptr) {
-      std::array<Vec3d, 8 * bounds::kMaxControlPoints> nets;
-      const std::size_t stride = bounds::kMaxControlPoints;
-      stencils(valence).childNets(netOf(cursor), nets.data(), stride);
-      const SideMidpoints ownMid{position[3], position[4], position[5]};
-      gridData(valence, rotation, tri, ownMid, nets.data(), stride, ownGrid.grandBound, ownGrid.position);
-      grid = &ownGrid;
-    }
+    std::array<Vec3d, 8 * bounds::kMaxControlPoints> nets;
+    const std::size_t stride = bounds::kMaxControlPoints;
+    stencils(valence).childNets(netOf(cursor), nets.data(), stride);
+    const SideMidpoints ownMid{position[3], position[4], position[5]};
+    std::array<std::array<PatchBound, 4>, 4> grandBound;
+    std::array<Vec3d, 15> gridPosition;
+    gridData(valence, rotation, tri, ownMid, nets.data(), stride, grandBound, gridPosition);
     std::array<PatchBound, 16> cellBound;
-    for (int c = 0; c < 16; ++c) cellBound[c] = grid->grandBound[c / 4][c % 4];
-    pieceDistanceBounds(*fine, out.piece, out.count, cellBound, grid->position, position, slack_, distance);
+    for (int c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
+    pieceDistanceBounds(*fine, out.piece, out.count, cellBound, gridPosition, position, slack_, distance);
     adopt(distance);
   };
   auto u8 = [](int x) { return static_cast<std::uint8_t>(x); };
@@ -1920,19 +1895,13 @@ void Run::prepareNode(Index node, const NetCursor& cursor, const std::array<Vec3
       detail::LookaheadRecord record;
       record.parametric = tightenByLookahead(valence, rotation, net, b, tri, record.mid, level,
                                              scratch.netAt(level + 1), scratch.stride, record.childBound);
-      bool distanceForm = false, haveGrid = false;
+      bool distanceForm = false;
       b = wholeTriangleBound(record.parametric, tri, record.mid, record.childBound, valence, rotation,
-                             scratch.netAt(level + 1), scratch.stride, distanceForm, scratch.grid, haveGrid);
+                             scratch.netAt(level + 1), scratch.stride, distanceForm);
       if (distanceForm) flags |= detail::kDistanceForm;
       // The leaf stays (checkNode) when it passes or at the level cap; a distance-form
       // enclosure must then have its record (boundPieces reads the parametric one there).
-      if (!exceeds(b, tri) || level >= levelCap_) {
-        if (haveGrid) {
-          record.grid = static_cast<Index>(out.grids.size());
-          out.grids.push_back(scratch.grid);
-        }
-        out.lookahead.emplace_back(node, record);
-      }
+      if (!exceeds(b, tri) || level >= levelCap_) out.lookahead.emplace_back(node, record);
     }
     if (exceeds(b, tri) && level >= levelCap_ && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
     forest_.enclosure[node] = b;
@@ -2056,10 +2025,6 @@ bool Run::buildForest() {
     for (CheckOutput& out : outputs) {
       for (auto& [node, record] : out.lookahead) {
         forest_.lookaheadSlot[node] = static_cast<Index>(forest_.lookahead.size());
-        if (record.grid != kInvalidIndex) {
-          forest_.grids.push_back(out.grids[record.grid]);
-          record.grid = static_cast<Index>(forest_.grids.size() - 1);
-        }
         forest_.lookahead.push_back(record);
       }
     }

@@ -68,19 +68,6 @@ struct LookaheadRecord {
   std::array<bounds::PatchBound, 4> childBound;
   SideMidpoints mid;
   bounds::PatchBound parametric;
-  /// Index of the leaf's GridRecord (in the same owner's `grids`) when the lookahead also
-  /// computed the grid (Run::gridBound), else kInvalidIndex.
-  Index grid = kInvalidIndex;
-};
-
-/// What the grid distance form (Run::gridData) computed for a leaf: the sixteen
-/// grandchildren's certified parametric enclosures (grid cell 4 k + j, with the slack) and
-/// the limit points of the fifteen grid vertices. Kept for the leaf's crack-free pieces,
-/// whose grandchild fallback needs exactly these (Run::boundPieces): computing them again
-/// there cost about a tenth of a refinement at 0.2%.
-struct GridRecord {
-  std::array<std::array<bounds::PatchBound, 4>, 4> grandBound;
-  std::array<Vec3d, 15> position;
 };
 
 /// Nodes made by the error pass for one chunk of consecutive roots, before they are merged
@@ -92,7 +79,6 @@ struct ChunkNodes {
   std::vector<bounds::PatchBound> enclosure;  ///< per node, set for leaves (kEnclosureKnown)
   std::vector<SideMidpoints> midpoint;        ///< per child block
   std::vector<std::pair<Index, LookaheadRecord>> lookahead;  ///< leaves kept by a lookahead
-  std::vector<GridRecord> grids;  ///< LookaheadRecord::grid indexes this
 
   [[nodiscard]] Index size() const { return static_cast<Index>(parent.size()); }
   Index addNode(Index parentNode, int nodeLevel) {
@@ -139,7 +125,6 @@ struct Forest {
   /// Leaves kept by a lookahead: index into `lookahead`, else kInvalidIndex.
   std::vector<Index> lookaheadSlot;
   std::vector<LookaheadRecord> lookahead;
-  std::vector<GridRecord> grids;  ///< LookaheadRecord::grid indexes this
   Index numRoots = 0;
 
   [[nodiscard]] Index size() const { return static_cast<Index>(parent.size()); }
