@@ -1805,6 +1805,10 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
     norm = b.norm;
     return exceeds(b, {position[q[0]], position[q[1]], position[q[2]]});
   };
+  // The grandchild data of the last fallback (gridData), made on first use.
+  bool haveGrid = false;
+  std::array<PatchBound, 16> cellBound;
+  std::array<Vec3d, 15> gridPosition;
   auto setPieces = [&](std::initializer_list<Piece> list) {
     out.count = 0;
     out.fails = false;
@@ -1838,19 +1842,20 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
     pieceDistanceBounds(*complex, out.piece, out.count, childBound, position, position, slack_, distance);
     adopt(distance);
     // Still failing: the same on the sixteen grandchildren (smooth patches; their nets and
-    // bounds computed here, from the leaf's net).
+    // bounds computed here, from the leaf's net, once for both diagonals of two finer sides).
     if (!out.fails || isFeatureCode(valence)) return;
     const PieceComplex* fine = pieceComplexFor(out.piece, out.count, 2);
     if (fine == nullptr) return;
-    std::array<Vec3d, 8 * bounds::kMaxControlPoints> nets;
-    const std::size_t stride = bounds::kMaxControlPoints;
-    stencils(valence).childNets(netOf(cursor), nets.data(), stride);
-    const SideMidpoints ownMid{position[3], position[4], position[5]};
-    std::array<std::array<PatchBound, 4>, 4> grandBound;
-    std::array<Vec3d, 15> gridPosition;
-    gridData(valence, rotation, tri, ownMid, nets.data(), stride, grandBound, gridPosition);
-    std::array<PatchBound, 16> cellBound;
-    for (int c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
+    if (!haveGrid) {
+      std::array<Vec3d, 8 * bounds::kMaxControlPoints> nets;
+      const std::size_t stride = bounds::kMaxControlPoints;
+      stencils(valence).childNets(netOf(cursor), nets.data(), stride);
+      const SideMidpoints ownMid{position[3], position[4], position[5]};
+      std::array<std::array<PatchBound, 4>, 4> grandBound;
+      gridData(valence, rotation, tri, ownMid, nets.data(), stride, grandBound, gridPosition);
+      for (int c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
+      haveGrid = true;
+    }
     pieceDistanceBounds(*fine, out.piece, out.count, cellBound, gridPosition, position, slack_, distance);
     adopt(distance);
   };
