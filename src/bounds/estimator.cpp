@@ -283,7 +283,10 @@ TableConstants computeTableConstants(const ValenceTable& table, double* storage)
     std::array<std::array<TableConstants, kMaxTableValence + 1>, 2> value{};
     std::array<std::array<const ValenceTable*, kMaxTableValence + 1>, 2> address{};
     std::array<double, kPointDoubles> points;  // static storage: no allocation, ever
-    Cache() {
+    // Out of line and cold: inlined, this loop made every caller of cachedTableConstants
+    // save six registers and a 168-byte frame on each bound (boundPatch: 59 instructions
+    // around a 178-instruction kernel).
+    [[gnu::noinline, gnu::cold]] Cache() {
       std::size_t offset = 0;
       for (int p = 0; p < 2; ++p)
         for (int v = kMinValence; v <= kMaxTableValence; ++v) {
@@ -438,10 +441,22 @@ template <bool kFma>
 // certified by the same argument. (A two-points-per-register AVX-512 version was 3-5%
 // faster for n >= 5 and 12% slower for n = 3: the kernel is bound by its latency, not by
 // the arithmetic, so it is not worth a third path.)
-[[gnu::target("avx2,fma"), gnu::flatten]] void signedBoundFma(const TableConstants& constants,
-                                                             const Vec3d* net, bool paper,
-                                                             PatchBound& bound) {
-  signedBoundImpl<true>(constants, net, paper, bound);
+// The single-net AVX2 entry point comes in two functions, the regular one (n = 6, fully
+// unrolled) on its own: sharing a function with the loop of the other valences made it
+// save and restore six registers per bound.
+[[gnu::target("avx2,fma"), gnu::flatten]] void signedBoundFmaRegular(const TableConstants& constants,
+                                                                    const Vec3d* net, bool paper,
+                                                                    PatchBound& bound) {
+  Lanes lo, hi, magnitude;
+  signedEnclosureLanes<kRegularControlPoints, true>(constants, WorldNet{net}, lo, hi, &magnitude);
+  storeBound(lo, hi, magnitude, paper, bound);
+}
+[[gnu::target("avx2,fma"), gnu::flatten]] void signedBoundFmaIrregular(const TableConstants& constants,
+                                                                      const Vec3d* net, bool paper,
+                                                                      PatchBound& bound) {
+  Lanes lo, hi, magnitude;
+  signedEnclosureLanes<0, true>(constants, WorldNet{net}, lo, hi, &magnitude);
+  storeBound(lo, hi, magnitude, paper, bound);
 }
 void signedBoundPortable(const TableConstants& constants, const Vec3d* net, bool paper,
                          PatchBound& bound) {
@@ -496,10 +511,12 @@ int cpuLevel() {
 /// The version for this CPU.
 [[gnu::always_inline]] inline void signedBound(const TableConstants& constants, const Vec3d* net,
                                                bool paper, PatchBound& bound) {
-  if (cpuLevel() >= 1)
-    signedBoundFma(constants, net, paper, bound);
-  else
+  if (cpuLevel() < 1)
     signedBoundPortable(constants, net, paper, bound);
+  else if (constants.numControlPoints == kRegularControlPoints)
+    signedBoundFmaRegular(constants, net, paper, bound);
+  else
+    signedBoundFmaIrregular(constants, net, paper, bound);
 }
 
 void signedEnclosureLocal(const ValenceTable& table, const double (*y)[3], double lo[3], double hi[3]) {
