@@ -231,7 +231,8 @@ void centerRadius(double a, double b, double& center, double& radius) {
   radius = std::max(subtractUp(hi, center), subtractUp(center, lo));
 }
 
-/// O(m); the point arrays go to `storage` (4 kLaneCopies m doubles). Checks the layout the choice of l
+/// O(m); the point arrays go to `storage` (4 kLaneCopies m doubles; 32-byte aligned, or the
+/// kernel's loads straddle cache lines and run slower). Checks the layout the choice of l
 /// relies on: v0 = (0, 0), v1 = (1, 0) exactly (tables.h).
 TableConstants computeTableConstants(const ValenceTable& table, double* storage) {
   const int m = table.numControlPoints;
@@ -282,7 +283,11 @@ TableConstants computeTableConstants(const ValenceTable& table, double* storage)
   struct Cache {
     std::array<std::array<TableConstants, kMaxTableValence + 1>, 2> value{};
     std::array<std::array<const ValenceTable*, kMaxTableValence + 1>, 2> address{};
-    std::array<double, kPointDoubles> points;  // static storage: no allocation, ever
+    // Static storage (no allocation, ever), on a cache line: each table's arrays then start
+    // on a 32-byte boundary (PointArrays: 32 m bytes each), so no load of four copies
+    // straddles two lines. Only 8-byte aligned, half of them did, and the n = 6 kernel ran
+    // at 30 M bounds/s instead of 37 M/s (bench_bounds, best of 5 interleaved).
+    alignas(64) std::array<double, kPointDoubles> points;
     // Out of line and cold: inlined, this loop made every caller of cachedTableConstants
     // save six registers and a 168-byte frame on each bound (boundPatch: 59 instructions
     // around a 178-instruction kernel).
@@ -520,7 +525,7 @@ int cpuLevel() {
 }
 
 void signedEnclosureLocal(const ValenceTable& table, const double (*y)[3], double lo[3], double hi[3]) {
-  double scratch[4 * kLaneCopies * kMaxControlPoints];
+  alignas(64) double scratch[4 * kLaneCopies * kMaxControlPoints];
   const TableConstants* cached = cachedTableConstants(table);
   const TableConstants constants = cached != nullptr ? *cached : computeTableConstants(table, scratch);
   if (cpuLevel() >= 1)
@@ -585,7 +590,7 @@ bool frameBound(const ValenceTable& table, const Vec3d* net, PatchBound& bound) 
 /// A table that is not one of the generated ones: its constants per call (O(m)).
 [[gnu::noinline]] void signedBoundUncached(const ValenceTable& table, const Vec3d* net, bool paper,
                                            PatchBound& bound) {
-  double scratch[4 * kLaneCopies * kMaxControlPoints];
+  alignas(64) double scratch[4 * kLaneCopies * kMaxControlPoints];
   const TableConstants constants = computeTableConstants(table, scratch);
   signedBound(constants, net, paper, bound);
 }
