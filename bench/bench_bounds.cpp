@@ -2,7 +2,7 @@
 // >= 50 million) and n = 3, 5, 7, 12, for each estimator; child-net extraction per second;
 // the comparison measures. Each iteration bounds a batch of kBatch distinct nets (points on
 // paraboloids of different curvature over the tables.h domain layout, jittered), stored
-// contiguously: 4096 nets of 12 points are 1.2 MB, so they stay cached (L2) across
+// contiguously (BM_BoundPatches: the batch interface over the same nets): 4096 nets of 12 points are 1.2 MB, so they stay cached (L2) across
 // iterations but are not all in L1, and the branch predictor sees no repeated net.
 // BM_SignedVsBox runs the signed estimator and the trivial box bound alternately on the same
 // batch in one process and reports both rates and their ratio (robust to a busy machine).
@@ -83,6 +83,31 @@ void BM_BoundPatch(benchmark::State& state) {
 BENCHMARK_TEMPLATE(BM_BoundPatch, Estimator::Signed)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
 BENCHMARK_TEMPLATE(BM_BoundPatch, Estimator::Paper)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
 BENCHMARK_TEMPLATE(BM_BoundPatch, Estimator::SignedFrame)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
+
+/// The batch interface (boundPatches): the whole batch of one valence in one call, and in
+/// calls of four (the refiner's path for the children of a regular patch). Items = bounds.
+template <Estimator kEstimator>
+void BM_BoundPatches(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const int perCall = static_cast<int>(state.range(1));
+  const ValenceTable* table = tableOrSkip(state, Parametrization::Exact, n);
+  if (table == nullptr) return;
+  int stride = 0;
+  const std::vector<Vec3d> nets = makeNets(n, stride);
+  std::vector<PatchBound> out(kBatch);
+  double sink = 0.0;
+  for (auto _ : state) {
+    for (int b = 0; b < kBatch; b += perCall)
+      boundPatches(*table, &nets[static_cast<std::size_t>(b) * stride], static_cast<std::size_t>(stride),
+                   static_cast<std::size_t>(perCall), kEstimator, &out[static_cast<std::size_t>(b)]);
+    sink += out[static_cast<std::size_t>(state.iterations() % kBatch)].norm;
+    benchmark::DoNotOptimize(sink);
+  }
+  state.SetItemsProcessed(state.iterations() * kBatch);
+}
+BENCHMARK_TEMPLATE(BM_BoundPatches, Estimator::Signed)
+    ->Args({6, kBatch})->Args({3, kBatch})->Args({5, kBatch})->Args({7, kBatch})->Args({12, kBatch})
+    ->Args({6, 4});
 
 /// The refiner's path: the four children of a patch bounded in one call (boundPatches4;
 /// items = bounds), on the same batch as BM_BoundPatch.

@@ -5,6 +5,7 @@
 // test_bounds_soundness.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -243,6 +244,45 @@ TEST(Estimator, FourAtOnceEqualFourCalls) {
           for (int c = 0; c < 3; ++c) {
             ASSERT_EQ(together[k].component[c].lo, single.component[c].lo);
             ASSERT_EQ(together[k].component[c].hi, single.component[c].hi);
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(Estimator, BatchEqualsOneByOne) {
+  // boundPatches (many nets of one table in one loop) must give bit for bit what boundPatch
+  // gives: every valence with stored constants, two computed on demand (none stored), a
+  // table that is not a generated one, both layouts, every estimator; strides above the
+  // net size, and counts 0, 1 and more (the refiner's 4 among them).
+  std::mt19937 rng(22);
+  const SyntheticTable synthetic(5, true);
+  for (const Parametrization param : {Parametrization::Exact, Parametrization::Uniform}) {
+    std::vector<const ValenceTable*> tables{&synthetic.table};
+    for (int n = kMinValence; n <= kMaxTableValence; ++n) tables.push_back(findValenceTable(param, n));
+    for (int n : {kMaxTableValence + 1, kMaxValence}) tables.push_back(findValenceTable(param, n));
+    for (const ValenceTable* table : tables) {
+      const int m = table->numControlPoints;
+      for (const Estimator estimator : {Estimator::Signed, Estimator::Paper, Estimator::SignedFrame}) {
+        for (const std::size_t count : {std::size_t{0}, std::size_t{1}, std::size_t{4}, std::size_t{9}}) {
+          const std::size_t stride = static_cast<std::size_t>(m) + count % 3;
+          std::vector<Vec3d> nets(std::max<std::size_t>(count * stride, 1));
+          for (std::size_t b = 0; b < count; ++b) {
+            const std::vector<Vec3d> net = randomNet(m, rng, 0.01 + 0.05 * static_cast<double>(b));
+            std::copy(net.begin(), net.end(), nets.begin() + static_cast<std::ptrdiff_t>(b * stride));
+          }
+          std::vector<PatchBound> batch(count + 1);
+          batch[count].norm = -1.0;  // must stay untouched
+          boundPatches(*table, nets.data(), stride, count, estimator, batch.data());
+          ASSERT_EQ(batch[count].norm, -1.0) << "wrote past count";
+          for (std::size_t b = 0; b < count; ++b) {
+            const PatchBound single = boundPatch(*table, nets.data() + b * stride, estimator);
+            ASSERT_EQ(batch[b].norm, single.norm) << "valence " << table->valence << " net " << b;
+            for (int c = 0; c < 3; ++c) {
+              ASSERT_EQ(batch[b].component[c].lo, single.component[c].lo);
+              ASSERT_EQ(batch[b].component[c].hi, single.component[c].hi);
+            }
           }
         }
       }

@@ -446,22 +446,45 @@ template <bool kFma>
 // certified by the same argument. (A two-points-per-register AVX-512 version was 3-5%
 // faster for n >= 5 and 12% slower for n = 3: the kernel is bound by its latency, not by
 // the arithmetic, so it is not worth a third path.)
-// The single-net AVX2 entry point comes in two functions, the regular one (n = 6, fully
-// unrolled) on its own: sharing a function with the loop of the other valences made it
-// save and restore six registers per bound.
+// The AVX2 entry points: one net (boundPatch), or `count` nets of one table `stride` apart
+// in one loop (boundPatches; one net through that loop ran 10% slower than without it).
+// The regular valence (n = 6, fully unrolled) has functions of its own: sharing a function
+// with the loop over the points of the other valences made it save and restore six
+// registers per bound.
+template <int kPoints>
+[[gnu::always_inline]] inline void signedBoundOne(const TableConstants& constants, const Vec3d* net, bool paper,
+                                                  PatchBound& bound) {
+  Lanes lo, hi, magnitude;
+  signedEnclosureLanes<kPoints, true>(constants, WorldNet{net}, lo, hi, &magnitude);
+  storeBound(lo, hi, magnitude, paper, bound);
+}
+template <int kPoints>
+[[gnu::always_inline]] inline void signedBoundsLoop(const TableConstants& constants, const Vec3d* nets,
+                                                    std::size_t stride, std::size_t count, bool paper,
+                                                    PatchBound* out) {
+  for (std::size_t b = 0; b < count; ++b) signedBoundOne<kPoints>(constants, nets + b * stride, paper, out[b]);
+}
+[[gnu::target("avx2,fma"), gnu::flatten]] void signedBoundsFmaRegular(const TableConstants& constants,
+                                                                     const Vec3d* nets, std::size_t stride,
+                                                                     std::size_t count, bool paper,
+                                                                     PatchBound* out) {
+  signedBoundsLoop<kRegularControlPoints>(constants, nets, stride, count, paper, out);
+}
+[[gnu::target("avx2,fma"), gnu::flatten]] void signedBoundsFmaIrregular(const TableConstants& constants,
+                                                                       const Vec3d* nets, std::size_t stride,
+                                                                       std::size_t count, bool paper,
+                                                                       PatchBound* out) {
+  signedBoundsLoop<0>(constants, nets, stride, count, paper, out);
+}
 [[gnu::target("avx2,fma"), gnu::flatten]] void signedBoundFmaRegular(const TableConstants& constants,
                                                                     const Vec3d* net, bool paper,
                                                                     PatchBound& bound) {
-  Lanes lo, hi, magnitude;
-  signedEnclosureLanes<kRegularControlPoints, true>(constants, WorldNet{net}, lo, hi, &magnitude);
-  storeBound(lo, hi, magnitude, paper, bound);
+  signedBoundOne<kRegularControlPoints>(constants, net, paper, bound);
 }
 [[gnu::target("avx2,fma"), gnu::flatten]] void signedBoundFmaIrregular(const TableConstants& constants,
                                                                       const Vec3d* net, bool paper,
                                                                       PatchBound& bound) {
-  Lanes lo, hi, magnitude;
-  signedEnclosureLanes<0, true>(constants, WorldNet{net}, lo, hi, &magnitude);
-  storeBound(lo, hi, magnitude, paper, bound);
+  signedBoundOne<0>(constants, net, paper, bound);
 }
 void signedBoundPortable(const TableConstants& constants, const Vec3d* net, bool paper,
                          PatchBound& bound) {
@@ -607,6 +630,23 @@ PatchBound boundPatch(const ValenceTable& table, const Vec3d* net, Estimator est
   else
     signedBound(*cached, net, paper, bound);
   return bound;
+}
+
+void boundPatches(const ValenceTable& table, const Vec3d* nets, std::size_t stride, std::size_t count,
+                  Estimator estimator, PatchBound* out) {
+  const TableConstants* cached = estimator != Estimator::SignedFrame ? cachedTableConstants(table) : nullptr;
+  if (cached == nullptr) [[unlikely]] {  // the frame estimator, or a table without stored constants
+    for (std::size_t b = 0; b < count; ++b) out[b] = boundPatch(table, nets + b * stride, estimator);
+    return;
+  }
+  const bool paper = estimator == Estimator::Paper;
+  if (cpuLevel() < 1) {
+    for (std::size_t b = 0; b < count; ++b) signedBoundPortable(*cached, nets + b * stride, paper, out[b]);
+  } else if (cached->numControlPoints == kRegularControlPoints) {
+    signedBoundsFmaRegular(*cached, nets, stride, count, paper, out);
+  } else {
+    signedBoundsFmaIrregular(*cached, nets, stride, count, paper, out);
+  }
 }
 
 void boundPatches4(const ValenceTable* const table[4], const Vec3d* const net[4], Estimator estimator,

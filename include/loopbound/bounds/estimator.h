@@ -1,6 +1,8 @@
 // The per-patch error bound (Wu & Peters Sec. 2.1, plus the planar term of PAPER.md).
 #pragma once
 
+#include <cstddef>
+
 #include "loopbound/bounds/tables.h"
 #include "loopbound/core/certified.h"
 #include "loopbound/core/types.h"
@@ -47,6 +49,15 @@ struct PatchBound {
 /// planar enclosure is valid for the stored domain coordinates.
 PatchBound boundPatch(const ValenceTable& table, const Vec3d* net,
                       Estimator estimator = Estimator::Signed);
+
+/// boundPatch for `count` nets of one table, `stride` points apart (nets + b stride, b <
+/// count): out[b] = boundPatch(table, nets + b stride, estimator), bit for bit. One dispatch
+/// and one loop for all of them, so consecutive bounds overlap in the pipeline: at n = 6 on
+/// the development VM about 45 M bounds/s against 36 M/s through boundPatch (bench_bounds
+/// BM_BoundPatches). For many patches of one valence: the four children of a regular patch
+/// (the refiner), a uniform level, a renderer's visible patches. count 0 is allowed.
+void boundPatches(const ValenceTable& table, const Vec3d* nets, std::size_t stride, std::size_t count,
+                  Estimator estimator, PatchBound* out);
 
 /// Four boundPatch calls in one: out[k] = boundPatch(*table[k], net[k], estimator), bit for
 /// bit. For the four children of a patch (the refiner bounds them together): one dispatch
