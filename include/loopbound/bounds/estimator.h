@@ -53,9 +53,10 @@ PatchBound boundPatch(const ValenceTable& table, const Vec3d* net,
 /// boundPatch for `count` nets of one table, `stride` points apart (nets + b stride, b <
 /// count): out[b] = boundPatch(table, nets + b stride, estimator), bit for bit. One dispatch
 /// and one loop for all of them, so consecutive bounds overlap in the pipeline: at n = 6 on
-/// the development VM about 45 M bounds/s against 36 M/s through boundPatch (bench_bounds
-/// BM_BoundPatches). For many patches of one valence: the four children of a regular patch
-/// (the refiner), a uniform level, a renderer's visible patches. count 0 is allowed.
+/// the development VM about 47 M bounds/s against 36 M/s through boundPatch (bench_bounds
+/// BM_BoundPatches). For many patches of one valence: a uniform level, a renderer's visible
+/// patches. (For the four children of a regular patch the refiner measured it no faster
+/// than boundPatches4.) count 0 is allowed; `out` must hold `count` bounds.
 void boundPatches(const ValenceTable& table, const Vec3d* nets, std::size_t stride, std::size_t count,
                   Estimator estimator, PatchBound* out);
 
