@@ -4,6 +4,8 @@
 // TopologyLevel, limit evaluation with Bfr at raised approximation levels.
 #pragma once
 
+#include <gtest/gtest.h>
+
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -12,6 +14,7 @@
 #include <memory>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #pragma GCC diagnostic push
@@ -198,6 +201,35 @@ class BfrEvaluator {
   std::vector<double> points_;
   std::vector<double> patchPoints_;
 };
+
+/// The real closed meshes of ../shared/data that the *_shared soundness tests run on: names
+/// relative to LOOPBOUND_SHARED_DATA_DIR, without ".obj".
+inline const std::vector<std::string>& sharedClosedMeshNames() {
+  static const std::vector<std::string> names = {
+      "armadillo", "bumpy", "cheburashka", "fandisk", "fuze", "icosphere_1280", "koala_600",
+      "spot_low_resolution", "torus", "wingnut", "opensubdiv/loop_cube",
+      "opensubdiv/loop_tetrahedron", "opensubdiv/loop_icosahedron"};
+  return names;
+}
+
+/// The meshes of sharedClosedMeshNames() read from `dir`: one that cannot be read, or is not
+/// closed and oriented, is a test failure and is left out.
+inline std::vector<std::pair<std::string, TriangleMesh>> loadSharedClosedMeshes(const std::filesystem::path& dir) {
+  std::vector<std::pair<std::string, TriangleMesh>> out;
+  for (const std::string& name : sharedClosedMeshNames()) {
+    TriangleMesh mesh;
+    if (!readSimpleObj(dir / (name + ".obj"), mesh)) {
+      ADD_FAILURE() << "cannot read " << name;
+      continue;
+    }
+    if (!isClosedOriented(mesh)) {
+      ADD_FAILURE() << name << " is not closed and oriented";
+      continue;
+    }
+    out.emplace_back(name, std::move(mesh));
+  }
+  return out;
+}
 
 /// The closed meshes of a directory (*.obj, tags and open meshes skipped), sorted by name.
 inline std::vector<std::pair<std::string, TriangleMesh>> closedMeshesIn(

@@ -16,10 +16,6 @@ using namespace testing_soundness;
 TEST(BoundsSoundnessShared, ClosedSharedMeshesLevels1To3) {
   const std::filesystem::path dir = LOOPBOUND_SHARED_DATA_DIR;
   if (!std::filesystem::is_directory(dir)) GTEST_SKIP() << "no " << dir;
-  const std::vector<std::string> names = {
-      "armadillo", "bumpy", "cheburashka", "fandisk", "fuze", "icosphere_1280", "koala_600",
-      "spot_low_resolution", "torus", "wingnut", "opensubdiv/loop_cube",
-      "opensubdiv/loop_tetrahedron", "opensubdiv/loop_icosahedron"};
   const std::vector<Measure> measures = {
       {"exact/signed", Parametrization::Exact, Estimator::Signed},
       {"exact/paper", Parametrization::Exact, Estimator::Paper},
@@ -30,13 +26,8 @@ TEST(BoundsSoundnessShared, ClosedSharedMeshesLevels1To3) {
   };
   Report report;
   int meshesRun = 0;
-  for (const std::string& name : names) {
-    TriangleMesh mesh;
-    if (!testing::readSimpleObj(dir / (name + ".obj"), mesh)) {
-      ADD_FAILURE() << "cannot read " << name;
-      continue;
-    }
-    ASSERT_TRUE(testing::isClosedOriented(mesh)) << name;
+  const auto meshes = testing::loadSharedClosedMeshes(dir);
+  for (const auto& [name, mesh] : meshes) {
     Options options;
     options.maxLevel = 3;
     options.gridLevel = 5;
@@ -54,7 +45,7 @@ TEST(BoundsSoundnessShared, ClosedSharedMeshesLevels1To3) {
     report.merge(one);
   }
   print(report, measures);
-  EXPECT_EQ(meshesRun, static_cast<int>(names.size()));
+  EXPECT_EQ(meshesRun, static_cast<int>(testing::sharedClosedMeshNames().size()));
   EXPECT_EQ(report.skippedFaces, 0);
   for (const Measure& m : measures)
     if (m.certified) {
