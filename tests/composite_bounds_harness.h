@@ -130,15 +130,16 @@ inline std::array<Vec3d, 3> outputOf(const Piece& q, const std::array<Vec3d, 6>&
 /// The piece lists boundPieces makes: one finer side k (two pieces), two finer sides (the
 /// corner cut and either diagonal of the quad, three pieces).
 inline std::vector<std::vector<Piece>> pieceLists() {
-  auto u8 = [](int x) { return static_cast<std::uint8_t>(x); };
   std::vector<std::vector<Piece>> lists;
-  for (int k = 0; k < 3; ++k)
-    lists.push_back({Piece{u8(k), u8(3 + k), u8((k + 2) % 3)}, Piece{u8(3 + k), u8((k + 1) % 3), u8((k + 2) % 3)}});
-  for (int e = 0; e < 3; ++e) {
-    const int a0 = e, a1 = (e + 1) % 3, a2 = (e + 2) % 3, m1 = 3 + a1, m2 = 3 + a2;
-    lists.push_back({Piece{u8(m1), u8(a2), u8(m2)}, Piece{u8(a0), u8(a1), u8(m1)}, Piece{u8(a0), u8(m1), u8(m2)}});
-    lists.push_back({Piece{u8(m1), u8(a2), u8(m2)}, Piece{u8(a0), u8(a1), u8(m2)}, Piece{u8(a1), u8(m1), u8(m2)}});
+  for (int k = 0; k < 3; ++k) {
+    const auto pieces = piecesOneFinerSide(k);
+    lists.emplace_back(pieces.begin(), pieces.end());
   }
+  for (int plain = 0; plain < 3; ++plain)
+    for (int diagonal : {0, 1}) {
+      const auto pieces = piecesTwoFinerSides(plain, diagonal);
+      lists.emplace_back(pieces.begin(), pieces.end());
+    }
   return lists;
 }
 

@@ -41,8 +41,6 @@
 
 #include <algorithm>
 #include <bit>
-#include <climits>
-#include <initializer_list>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -95,6 +93,8 @@ using detail::PieceComplex;
 using detail::pieceComplexFor;
 using detail::pieceDistanceBounds;
 using detail::pieceParam;
+using detail::piecesOneFinerSide;
+using detail::piecesTwoFinerSides;
 
 namespace {
 
@@ -845,7 +845,8 @@ class Run {
             midpointLimit(2, valence, rotation, net)};
   }
   /// The crack-free pieces of leaf `node` (Fig. 6) and their certified bounds. `enclosure`:
-  /// the leaf's (Forest::enclosure; the parametric one is taken from its record); `tri`: its corners as output; `finer`: the sides with a finer neighbour (whose
+  /// the leaf's (Forest::enclosure; the parametric one is taken from its record); `tri`: its
+  /// corners as output; `finer`: the sides with a finer neighbour (whose
   /// stored midpoints are the output vertices there). `tight`: see patchBound (pieces of a
   /// leaf at the level cap are kept whatever their bound). The leaf's net (from `cursor`)
   /// is computed only for feature patches and for a piece fallback without a lookahead
@@ -1236,7 +1237,7 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
   bool haveGrid = false;
   std::array<PatchBound, 16> cellBound;
   std::array<Vec3d, 15> gridPosition;
-  auto setPieces = [&](std::initializer_list<Piece> list) {
+  auto setPieces = [&](std::span<const Piece> list) {
     out.count = 0;
     out.fails = false;
     std::array<bool, 4> fails{};
@@ -1286,20 +1287,15 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
     pieceDistanceBounds(*fine, out.piece, out.count, cellBound, gridPosition, position, slack_, distance);
     adopt(distance);
   };
-  auto u8 = [](int x) { return static_cast<std::uint8_t>(x); };
   const int numFiner = std::popcount(static_cast<unsigned>(finer));
   if (numFiner == 1) {
-    const int k = std::countr_zero(static_cast<unsigned>(finer));
-    setPieces({Piece{u8(k), u8(3 + k), u8((k + 2) % 3)}, Piece{u8(3 + k), u8((k + 1) % 3), u8((k + 2) % 3)}});
+    setPieces(piecesOneFinerSide(std::countr_zero(static_cast<unsigned>(finer))));
   } else if (numFiner == 2) {
-    const int e = std::countr_zero(static_cast<unsigned>(~finer & 7));  // the plain side
-    const int a0 = e, a1 = (e + 1) % 3, a2 = (e + 2) % 3;
-    const int m1 = 3 + a1, m2 = 3 + a2;  // midpoints of sides e+1 and e+2
-    // Corner cut at a2, and the quad (a0, a1, m1, m2) split along the diagonal whose
-    // worse piece is better.
-    setPieces({Piece{u8(m1), u8(a2), u8(m2)}, Piece{u8(a0), u8(a1), u8(m1)}, Piece{u8(a0), u8(m1), u8(m2)}});
+    // The corner cut, and the quad split along the diagonal whose worse piece is better.
+    const int plain = std::countr_zero(static_cast<unsigned>(~finer & 7));
+    setPieces(piecesTwoFinerSides(plain, 0));
     const LeafPieces first = out;
-    setPieces({Piece{u8(m1), u8(a2), u8(m2)}, Piece{u8(a0), u8(a1), u8(m2)}, Piece{u8(a1), u8(m1), u8(m2)}});
+    setPieces(piecesTwoFinerSides(plain, 1));
     const double worstFirst = std::max({first.bound[0], first.bound[1], first.bound[2]});
     const double worstSecond = std::max({out.bound[0], out.bound[1], out.bound[2]});
     if ((first.fails ? 1 : 0) < (out.fails ? 1 : 0) || (first.fails == out.fails && worstFirst <= worstSecond)) {
@@ -1308,7 +1304,7 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
   } else {
     // Finer on all three sides: the four pieces of the midpoint split (their triangles are
     // the children's, bounded here as pieces of this patch).
-    setPieces({Piece{0, 3, 5}, Piece{3, 1, 4}, Piece{5, 4, 2}, Piece{4, 5, 3}});
+    setPieces(detail::kChildPiece);
   }
   return out;
 }

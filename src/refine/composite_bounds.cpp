@@ -470,7 +470,7 @@ const PieceComplex* pieceComplexFor(const std::array<Piece, 4>& piece, int count
   };
   static const std::vector<Entry> known = [] {
     std::vector<Entry> entries;
-    auto add = [&](std::initializer_list<Piece> list) {
+    auto add = [&](std::span<const Piece> list) {
       for (int cells : {1, 2}) {
         Entry e;
         for (const Piece& q : list) e.piece[e.count++] = q;
@@ -480,14 +480,9 @@ const PieceComplex* pieceComplexFor(const std::array<Piece, 4>& piece, int count
         entries.push_back(std::move(e));
       }
     };
-    auto u8 = [](int x) { return static_cast<std::uint8_t>(x); };
-    for (int k = 0; k < 3; ++k)
-      add({Piece{u8(k), u8(3 + k), u8((k + 2) % 3)}, Piece{u8(3 + k), u8((k + 1) % 3), u8((k + 2) % 3)}});
-    for (int e = 0; e < 3; ++e) {
-      const int a0 = e, a1 = (e + 1) % 3, a2 = (e + 2) % 3, m1 = 3 + a1, m2 = 3 + a2;
-      add({Piece{u8(m1), u8(a2), u8(m2)}, Piece{u8(a0), u8(a1), u8(m1)}, Piece{u8(a0), u8(m1), u8(m2)}});
-      add({Piece{u8(m1), u8(a2), u8(m2)}, Piece{u8(a0), u8(a1), u8(m2)}, Piece{u8(a1), u8(m1), u8(m2)}});
-    }
+    for (int k = 0; k < 3; ++k) add(piecesOneFinerSide(k));
+    for (int plain = 0; plain < 3; ++plain)
+      for (int diagonal : {0, 1}) add(piecesTwoFinerSides(plain, diagonal));
     return entries;
   }();
   for (const Entry& e : known) {

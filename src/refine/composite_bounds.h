@@ -35,6 +35,25 @@ constexpr std::array<Piece, 4> kChildPiece{{{0, 3, 5}, {3, 1, 4}, {5, 4, 2}, {4,
 /// The whole patch as a piece (lookahead bounds it from its children like any piece).
 constexpr Piece kWholePiece{0, 1, 2};
 
+/// The crack-free pieces of a leaf (Fig. 6) whose side k alone has a finer neighbour: the
+/// two halves cut at that side's midpoint. O(1).
+constexpr std::array<Piece, 2> piecesOneFinerSide(int k) {
+  auto code = [](int x) { return static_cast<std::uint8_t>(x); };
+  return {Piece{code(k), code(3 + k), code((k + 2) % 3)}, Piece{code(3 + k), code((k + 1) % 3), code((k + 2) % 3)}};
+}
+/// The crack-free pieces of a leaf whose sides other than `plain` have finer neighbours:
+/// the corner cut at the corner between them, then the quad (the plain side's corners and
+/// the two midpoints) split along diagonal 0 (from the plain side's first corner) or 1.
+/// O(1).
+constexpr std::array<Piece, 3> piecesTwoFinerSides(int plain, int diagonal) {
+  auto code = [](int x) { return static_cast<std::uint8_t>(x); };
+  const int a0 = plain, a1 = (plain + 1) % 3, a2 = (plain + 2) % 3;
+  const int m1 = 3 + a1, m2 = 3 + a2;  // midpoints of sides plain + 1 and plain + 2
+  const Piece corner{code(m1), code(a2), code(m2)};
+  if (diagonal == 0) return {corner, Piece{code(a0), code(a1), code(m1)}, Piece{code(a0), code(m1), code(m2)}};
+  return {corner, Piece{code(a0), code(a1), code(m2)}, Piece{code(a1), code(m1), code(m2)}};
+}
+
 /// Parameters of a piece vertex code (kPieceParam / 2): corners (0, 0), (1, 0), (0, 1). O(1).
 inline Vec2d pieceParam(int code) { return 0.5 * Vec2d(kPieceParam[code][0], kPieceParam[code][1]); }
 

@@ -80,8 +80,8 @@ struct RefineOptions {
   /// along the sides), the sixteen grandchildren where that still fails within 1.5 eps
   /// (interior points moved freely), or for crack-free pieces the parts of the children (or
   /// grandchildren) inside each piece. So the tangential part of the parametric error is
-  /// not paid for at those points (boundFromChildren, gridDistanceBound and
-  /// pieceDistanceBounds in adaptive.cpp prove it). At 0.1%: 32-46% fewer triangles than
+  /// not paid for at those points (src/refine/composite_bounds.h proves it, and
+  /// tests/test_composite_bounds.cpp checks each form against OpenSubdiv). At 0.1%: 32-46% fewer triangles than
   /// parametric bounds at 1.2-2.1x the instructions; at 0.2% 24-51% at 1.6-2.8x (README).
   /// true: every bound is parametric, |x(u) - T(u)| at equal parameters (TriangleDomain),
   /// which texture or displacement lookups through the parameters need.
