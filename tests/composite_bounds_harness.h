@@ -185,18 +185,20 @@ inline Vec2d faceParams(const Patch& patch, const Vec2d& w) {
   return patch.domain[0] + w.x * (patch.domain[1] - patch.domain[0]) + w.y * (patch.domain[2] - patch.domain[0]);
 }
 
-/// Checks one patch's claims at the check points; adds to `stats`. `bfr`: set to the
-/// patch's face.
-inline void checkPatch(const verify::OsdReference& reference, const testing::BfrEvaluator& bfr, const Patch& patch,
-                double slack, std::map<std::string, FormStats>& stats) {
+/// Checks one patch's claims at the check points; adds to `stats`.
+inline void checkPatch(const verify::OsdReference& reference, const Patch& patch, double slack,
+                       std::map<std::string, FormStats>& stats) {
   const PatchData data = patchData(patch, slack);
   constexpr int n = kSampleIntervals;
-  std::vector<Vec3d> limit(static_cast<std::size_t>((n + 1) * (n + 1)));
+  // Limit samples on the patch's grid, (i, j) at index j (n + 1) + i (unused for i + j > n).
+  std::vector<Vec2d> gridUV(static_cast<std::size_t>((n + 1) * (n + 1)), faceParams(patch, Vec2d(0.0)));
   for (int j = 0; j <= n; ++j)
-    for (int i = 0; i + j <= n; ++i) {
-      const Vec2d uv = faceParams(patch, Vec2d(double(i) / n, double(j) / n));
-      limit[static_cast<std::size_t>(j * (n + 1) + i)] = bfr.evaluate(uv.x, uv.y);
-    }
+    for (int i = 0; i + j <= n; ++i)
+      gridUV[static_cast<std::size_t>(j * (n + 1) + i)] = faceParams(patch, Vec2d(double(i) / n, double(j) / n));
+  std::vector<verify::LimitSample> limit(gridUV.size());
+  const bool sampled = reference.sampleFace(patch.face, gridUV, limit);
+  EXPECT_TRUE(sampled) << "face " << patch.face << ": no Bfr limit surface";
+  if (!sampled) return;
   for (const Claim& claim : claimsOf(data, slack)) {
     FormStats& s = stats[claim.form];
     ++s.regions;
@@ -215,7 +217,7 @@ inline void checkPatch(const verify::OsdReference& reference, const testing::Bfr
         const int i = static_cast<int>(std::lround(w.x)), j = static_cast<int>(std::lround(w.y));
         EXPECT_EQ(double(i), w.x);
         EXPECT_EQ(double(j), w.y);
-        const Vec3d x = limit[static_cast<std::size_t>(j * (n + 1) + i)];
+        const Vec3d x = limit[static_cast<std::size_t>(j * (n + 1) + i)].position;
         const Vec3d onTriangle = la * claim.output[0] + lb * claim.output[1] + lc * claim.output[2];
         const Vec3d error = x - onTriangle;
         double measured = glm::length(error);
@@ -321,7 +323,6 @@ inline std::map<std::string, FormStats> checkMeshes(const std::vector<std::pair<
     Expected<verify::OsdReference> reference = verify::OsdReference::build(base);
     EXPECT_TRUE(reference.ok()) << name;
     if (!reference) continue;
-    testing::BfrEvaluator bfr(base);
     double maxAbs = 0.0;
     for (const Vec3d& q : base.positions) maxAbs = std::max({maxAbs, std::fabs(q.x), std::fabs(q.y), std::fabs(q.z)});
     const double slack = kSlackRelative * maxAbs;
@@ -330,16 +331,8 @@ inline std::map<std::string, FormStats> checkMeshes(const std::vector<std::pair<
     // At most about patchesPerMesh patches, spread over the mesh.
     const std::size_t step = all.size() > patchesPerMesh ? all.size() / patchesPerMesh : 1;
     std::map<std::string, FormStats> stats;
-    Index face = kInvalidIndex;
-    bool faceReady = false;
     for (std::size_t i = 0; i < all.size(); i += step) {
-      if (all[i].face != face) {
-        face = all[i].face;
-        faceReady = bfr.setFace(static_cast<int>(face));
-        EXPECT_TRUE(faceReady) << name << " face " << face << ": no Bfr limit surface";
-      }
-      if (!faceReady) continue;
-      checkPatch(*reference, bfr, all[i], slack, stats);
+      checkPatch(*reference, all[i], slack, stats);
       ++patches;
     }
     for (const auto& [form, s] : stats) {
