@@ -290,8 +290,9 @@ void BM_OsdUniformLimit(benchmark::State& state) {
 
 /// Build once, refine many, as a renderer does per frame: new positions (setPositions) and a
 /// refinement to 0.2%, against building the refiner anew from the moved mesh every frame.
-/// range(1) = 0: setPositions + refine; 1: build + refine. Two frames alternate, so every
-/// iteration really has new positions.
+/// range(1) = 0: setPositions + refine into the previous frame's result (its arrays and the
+/// refiner's buffers reused); 1: build + refine. Two frames alternate, so every iteration
+/// really has new positions.
 void BM_FrameUpdate(benchmark::State& state) {
   const BenchMesh& m = meshes()[static_cast<std::size_t>(state.range(0))];
   const bool rebuild = state.range(1) != 0;
@@ -308,15 +309,15 @@ void BM_FrameUpdate(benchmark::State& state) {
   options.threads = 1;
   options.computeDomains = false;
   std::size_t frame = 0, triangles = 0;
+  refine::RefineResult r;  // one result per view, refined into every frame
   for (auto _ : state) {
     const TriangleMesh& next = frames[++frame % 2];
-    refine::RefineResult r;
     if (rebuild) {
       Expected<refine::AdaptiveRefiner> fresh = refine::AdaptiveRefiner::build(next);
       r = fresh->refine(options);
     } else {
       if (!refiner->setPositions(next.positions)) state.SkipWithError("setPositions failed");
-      r = refiner->refine(options);
+      refiner->refine(options, r);
     }
     triangles = r.mesh.triangles.size();
     benchmark::DoNotOptimize(r.mesh.positions.data());

@@ -829,6 +829,73 @@ TEST(Refine, TwoSidedDistanceByClosestPoints) {
 namespace loopbound::refine {
 namespace {
 
+/// Every field of two results, exactly (bounds and positions bit for bit).
+void expectSameResult(const RefineResult& a, const RefineResult& b) {
+  EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
+  EXPECT_EQ(a.mesh.positions, b.mesh.positions);
+  EXPECT_EQ(a.mesh.normals, b.mesh.normals);
+  EXPECT_EQ(a.triangleLevel, b.triangleLevel);
+  EXPECT_EQ(a.triangleBound, b.triangleBound);
+  ASSERT_EQ(a.triangleDomain.size(), b.triangleDomain.size());
+  for (std::size_t t = 0; t < a.triangleDomain.size(); ++t) {
+    EXPECT_EQ(a.triangleDomain[t].face, b.triangleDomain[t].face) << t;
+    EXPECT_EQ(a.triangleDomain[t].uv, b.triangleDomain[t].uv) << t;
+  }
+  EXPECT_EQ(a.maxLevel, b.maxLevel);
+  EXPECT_EQ(a.maxBound, b.maxBound);
+  EXPECT_EQ(a.met, b.met);
+  EXPECT_EQ(a.shortfall, b.shortfall);
+  EXPECT_EQ(a.reason, b.reason);
+  EXPECT_EQ(a.levelCapUsed, b.levelCapUsed);
+  EXPECT_EQ(a.leaves, b.leaves);
+  EXPECT_EQ(a.nodes, b.nodes);
+  EXPECT_EQ(a.balanceSplits, b.balanceSplits);
+  EXPECT_EQ(a.pieceSplits, b.pieceSplits);
+  EXPECT_EQ(a.wholeTriangles, b.wholeTriangles);
+  EXPECT_EQ(a.distanceFormTriangles, b.distanceFormTriangles);
+  EXPECT_EQ(a.distanceFormPieces, b.distanceFormPieces);
+}
+
+TEST(Refine, ReusedBuffersAndResultsGiveWhatAFreshRefinerGives) {
+  // One refiner refines a sequence of different requests, each into the same result object
+  // (refine(options, result)) and so on the buffers the previous call left (RunBuffers);
+  // every result must be exactly what a refiner that never refined before returns. The
+  // sequence mixes eps, normals and domains on and off, no lookahead with parametric bounds
+  // and a triangle cap that makes refine() retry at lower level caps.
+  for (const char* name : {"demo.obj", "tetrahedron.obj", "pole_32.obj", "open/disc.obj", "open/cube_semisharp.obj"}) {
+    SCOPED_TRACE(name);
+    const TriangleMesh input = loadMesh(kData / name);
+    Expected<AdaptiveRefiner> reused = AdaptiveRefiner::build(input);
+    ASSERT_TRUE(reused.ok());
+    const double diagonal = reused->boundingBoxDiagonal();
+    std::vector<RefineOptions> sequence(6);
+    sequence[0].eps = 0.001 * diagonal;
+    sequence[0].computeNormals = true;
+    sequence[0].computeDomains = true;
+    sequence[1].eps = 0.01 * diagonal;
+    sequence[2].eps = 0.002 * diagonal;
+    sequence[2].lookahead = 0;
+    sequence[2].parametricBounds = true;
+    sequence[2].computeDomains = false;
+    sequence[3].eps = 0.0005 * diagonal;
+    sequence[3].maxTriangles = 3000;
+    sequence[4].eps = 0.005 * diagonal;
+    sequence[4].computeDomains = false;
+    sequence[4].estimator = bounds::Estimator::Paper;
+    sequence[5] = sequence[0];
+    RefineResult result;
+    for (std::size_t i = 0; i < sequence.size(); ++i) {
+      SCOPED_TRACE(i);
+      Expected<AdaptiveRefiner> fresh = AdaptiveRefiner::build(input);
+      ASSERT_TRUE(fresh.ok());
+      const RefineResult expected = fresh->refine(sequence[i]);
+      reused->refine(sequence[i], result);
+      expectSameResult(expected, result);
+      expectSameResult(expected, reused->refine(sequence[i]));
+    }
+  }
+}
+
 TEST(Refine, ConcurrentRefineCallsAgree) {
   // refine() is const and keeps no global state: two threads refining the same refiner
   // with different options get exactly what each gets alone.
@@ -840,15 +907,18 @@ TEST(Refine, ConcurrentRefineCallsAgree) {
   fine.eps = 0.002 * refiner->boundingBoxDiagonal();
   const RefineResult aloneCoarse = refiner->refine(coarse);
   const RefineResult aloneFine = refiner->refine(fine);
-  RefineResult concurrentCoarse, concurrentFine;
-  std::thread t1([&] { concurrentCoarse = refiner->refine(coarse); });
-  std::thread t2([&] { concurrentFine = refiner->refine(fine); });
-  t1.join();
-  t2.join();
-  EXPECT_EQ(aloneCoarse.mesh.triangles, concurrentCoarse.mesh.triangles);
-  EXPECT_EQ(aloneCoarse.mesh.positions, concurrentCoarse.mesh.positions);
-  EXPECT_EQ(aloneFine.mesh.triangles, concurrentFine.mesh.triangles);
-  EXPECT_EQ(aloneFine.triangleBound, concurrentFine.triangleBound);
+  // Several rounds, so that the calls also run at once on the buffers that earlier calls
+  // left to the refiner (RunBufferPool: never one set for two calls).
+  for (int round = 0; round < 3; ++round) {
+    SCOPED_TRACE(round);
+    RefineResult concurrentCoarse, concurrentFine;
+    std::thread t1([&] { concurrentCoarse = refiner->refine(coarse); });
+    std::thread t2([&] { refiner->refine(fine, concurrentFine); });
+    t1.join();
+    t2.join();
+    expectSameResult(aloneCoarse, concurrentCoarse);
+    expectSameResult(aloneFine, concurrentFine);
+  }
 }
 
 }  // namespace

@@ -45,6 +45,7 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <span>
 #include <string>
@@ -132,6 +133,28 @@ struct LeafPieces {
   bool fails = false;  ///< some piece exceeds eps or the criterion
 };
 
+struct RunBuffers;
+
+/// The buffers of finished refine() runs, for the next call (RunBuffers). Thread-safe: each
+/// call takes a set of its own and gives it back at the end, so concurrent calls never
+/// share one, and the pool holds at most as many sets as calls ran at once.
+class RunBufferPool {
+ public:
+  RunBufferPool() = default;
+  RunBufferPool(const RunBufferPool&) = delete;
+  RunBufferPool& operator=(const RunBufferPool&) = delete;
+  ~RunBufferPool();
+  /// A kept set, or a new one (netStride: State::netStride).
+  std::unique_ptr<RunBuffers> take(int netStride);
+  /// Keeps `buffers` (emptied, capacity kept) unless they hold more than
+  /// kMaxRetainedBytes, which are freed instead.
+  void give(std::unique_ptr<RunBuffers> buffers);
+
+ private:
+  std::mutex mutex_;
+  std::vector<std::unique_ptr<RunBuffers>> free_;
+};
+
 }  // namespace
 
 /// A root patch: `valence` is the patch code (a valence for smooth patches, kFeatureCode +
@@ -197,6 +220,9 @@ struct AdaptiveRefiner::State {
   /// midpointWeights[valence][s * numControlPoints + i]. Derived from childNet and
   /// cornerLimit (both linear) applied to unit nets, so it is exactly their composition.
   std::array<std::vector<double>, bounds::kMaxValence + 1> midpointWeights;
+
+  /// Not part of the refiner's value: memory that refine() reuses between calls.
+  mutable RunBufferPool buffers;
 
   Status gather();
   Status prepareValence(int valence, const std::string& file);
@@ -563,7 +589,86 @@ struct CheckOutput {
   std::vector<Index> toSplit;
   std::vector<std::pair<Index, LeafPieces>> pieces;
   std::size_t pieceSplits = 0;
+  void clear() {
+    lookahead.clear();
+    toSplit.clear();
+    pieces.clear();
+    pieceSplits = 0;
+  }
 };
+
+/// Everything of one refine() run that grows with the output, except the output itself:
+/// the forest, the per-chunk nodes of the error pass, the check pass's findings, the
+/// per-thread scratch and the output pass's vertex ids. A renderer refines the same mesh
+/// every frame; allocated afresh, these were about 2 MB of new pages per refinement of
+/// demo.obj at 0.1% (490 page faults, a fifth of its time in the kernel zeroing and mapping
+/// them), so the refiner keeps them (RunBufferPool) and a run starts from empty vectors
+/// with their capacity. Roughly 150 bytes per output triangle.
+struct RunBuffers {
+  explicit RunBuffers(int netStride) : scratch([netStride] { return Scratch(netStride); }) {}
+  Forest forest;
+  std::vector<LeafPieces> pieces;
+  std::vector<Index> balanceWork;
+  std::vector<Index> midId;         ///< 3 per node: vertex id of each side's midpoint
+  std::vector<std::uint8_t> owner;  ///< 3 per node: this node computes that midpoint
+  std::vector<std::size_t> rootTriangleOffset;
+  std::vector<std::uint32_t> triangleCount;  ///< per node (countTriangles)
+  std::vector<detail::ChunkNodes> chunks;    ///< error pass, per chunk
+  std::vector<CheckOutput> outputs;          ///< check pass, per chunk
+  tbb::enumerable_thread_specific<Scratch> scratch;
+
+  /// Empty, capacity kept. O(chunks).
+  void clear() {
+    forest.clear();
+    pieces.clear();
+    balanceWork.clear();
+    midId.clear();
+    owner.clear();
+    rootTriangleOffset.clear();
+    triangleCount.clear();
+    for (detail::ChunkNodes& c : chunks) c.clear();
+    for (CheckOutput& o : outputs) o.clear();
+  }
+  /// Bytes held by the vectors' capacity (the scratch's few hundred kB per thread aside).
+  [[nodiscard]] std::size_t bytes() const {
+    auto held = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
+    std::size_t total = held(forest.parent) + held(forest.firstChild) + held(forest.level) + held(forest.flags) +
+                        held(forest.link) + held(forest.enclosure) + held(forest.midpoint) +
+                        held(forest.pieceSlot) + held(forest.lookaheadSlot) + held(forest.lookahead) +
+                        held(pieces) + held(balanceWork) + held(midId) + held(owner) + held(rootTriangleOffset) +
+                        held(triangleCount);
+    for (const detail::ChunkNodes& c : chunks)
+      total += held(c.parent) + held(c.firstChild) + held(c.level) + held(c.flags) + held(c.enclosure) +
+               held(c.midpoint) + held(c.lookahead);
+    for (const CheckOutput& o : outputs) total += held(o.lookahead) + held(o.toSplit) + held(o.pieces);
+    return total;
+  }
+};
+
+/// Larger sets are freed after the run: a one-off refinement to millions of triangles should
+/// not hold its forest for the rest of the refiner's life.
+constexpr std::size_t kMaxRetainedBytes = std::size_t{256} << 20;
+
+RunBufferPool::~RunBufferPool() = default;
+
+std::unique_ptr<RunBuffers> RunBufferPool::take(int netStride) {
+  {
+    const std::lock_guard lock(mutex_);
+    if (!free_.empty()) {
+      std::unique_ptr<RunBuffers> buffers = std::move(free_.back());
+      free_.pop_back();
+      return buffers;
+    }
+  }
+  return std::make_unique<RunBuffers>(netStride);
+}
+
+void RunBufferPool::give(std::unique_ptr<RunBuffers> buffers) {
+  if (buffers->bytes() > kMaxRetainedBytes) return;
+  buffers->clear();
+  const std::lock_guard lock(mutex_);
+  free_.push_back(std::move(buffers));
+}
 
 Vec3d safeNormalize(const Vec3d& v) {
   const double length = glm::length(v);
@@ -598,11 +703,17 @@ std::array<Vec3d, 3> childCorners(int k, const std::array<Vec3d, 3>& tri, const 
 /// subtree's per-node entries, reads the structure of others, which no pass changes).
 class Run {
  public:
-  Run(const AdaptiveRefiner::State& state, const RefineOptions& options, int levelCap, std::size_t budget)
+  /// `buffers` (emptied here) hold everything the run grows; the output mesh is the
+  /// caller's.
+  Run(const AdaptiveRefiner::State& state, const RefineOptions& options, int levelCap, std::size_t budget,
+      RunBuffers& buffers)
       : state_(state), options_(options), levelCap_(levelCap), budget_(budget),
         slack_(kRoundoffSlackRelative * state.maxAbsCoordinate),
         lookahead_(std::clamp(options.lookahead, 0, kMaxLookahead)),
-        numChunks_((state.numFaces + kRootsPerChunk - 1) / kRootsPerChunk) {
+        numChunks_((state.numFaces + kRootsPerChunk - 1) / kRootsPerChunk), buffers_(buffers),
+        forest_(buffers.forest), pieces_(buffers.pieces), balanceWork_(buffers.balanceWork),
+        midId_(buffers.midId), owner_(buffers.owner), rootTriangleOffset_(buffers.rootTriangleOffset) {
+    buffers.clear();
     smooth_.tables = state.tables;
     smooth_.stencils = state.stencils;
     smooth_.estimator = options.estimator;
@@ -624,7 +735,6 @@ class Run {
   const PatchStencils& stencils(int valence) const { return *state_.stencils[static_cast<std::size_t>(valence)]; }
 
   const detail::FeatureConfig& feature(int code) const { return state_.features.config(code); }
-  Scratch makeScratch() const { return Scratch(state_.netStride); }
 
   /// Certified bound of a whole patch, with the round-off slack. `tight`: the bound is kept
   /// although it may exceed eps (a leaf at the level cap), see detail::featureBound.
@@ -918,13 +1028,15 @@ class Run {
   std::optional<tbb::task_arena> arena_;
   std::atomic<std::size_t> leafTotal_{0};  ///< leaves of the error pass flushed so far (errorChunk)
   mutable std::atomic<bool> overBudget_{false};  ///< set by errorNode (const) at the split that passes the budget
-  Forest forest_;
-  std::vector<LeafPieces> pieces_;
-  std::vector<Index> balanceWork_;
-  std::vector<Index> midId_;         ///< 3 per node: vertex id of each side's midpoint
-  std::vector<std::uint8_t> owner_;  ///< 3 per node: this node computes that midpoint
-  std::vector<Vec3d> outPositions_, outNormals_;
-  std::vector<std::size_t> rootTriangleOffset_;
+  RunBuffers& buffers_;
+  // The parts of buffers_ every pass uses (RunBuffers documents them).
+  Forest& forest_;
+  std::vector<LeafPieces>& pieces_;
+  std::vector<Index>& balanceWork_;
+  std::vector<Index>& midId_;
+  std::vector<std::uint8_t>& owner_;
+  std::vector<std::size_t>& rootTriangleOffset_;
+  std::vector<Vec3d> outPositions_, outNormals_;  ///< the result's, during output()
 };
 
 void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rotation, const Vec3d* net,
@@ -1077,7 +1189,7 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
       forest_.lookaheadSlot[global(local)] = slot;
       forest_.lookahead[slot++] = record;
     }
-    chunks[c] = detail::ChunkNodes{};  // release memory early
+    chunks[c].clear();  // capacity kept for the next run (RunBuffers)
   });
 }
 
@@ -1421,8 +1533,9 @@ void Run::forDirtyRoots(Index chunk, const Visit& visit) {
 bool Run::buildForest() {
   // 1. Error pass, in parallel over chunks of roots, then merged in chunk order.
   {
-    std::vector<detail::ChunkNodes> chunks(numChunks_);
-    tbb::enumerable_thread_specific<Scratch> scratch([this] { return makeScratch(); });
+    std::vector<detail::ChunkNodes>& chunks = buffers_.chunks;
+    chunks.resize(numChunks_);
+    tbb::enumerable_thread_specific<Scratch>& scratch = buffers_.scratch;
     forChunks([&](Index c) { errorChunk(c, chunks[c], scratch.local()); });
     if (overBudget_) return false;
     mergeChunks(chunks);
@@ -1438,13 +1551,14 @@ bool Run::buildForest() {
     if (forest_.isLeaf(n) && forest_.finerSides(n) != 0) forest_.markDirty(n);
   }
   // 4. Check pass over dirty leaves until nothing more is split.
-  tbb::enumerable_thread_specific<Scratch> scratch([this] { return makeScratch(); });
-  std::vector<CheckOutput> outputs(numChunks_);
+  tbb::enumerable_thread_specific<Scratch>& scratch = buffers_.scratch;
+  std::vector<CheckOutput>& outputs = buffers_.outputs;
+  outputs.resize(numChunks_);
   for (;;) {
     // Two phases, each in parallel over chunks: the second reads the finer neighbours'
     // midpoints, which the first may write (in other chunks).
     forChunks([&](Index c) {
-      outputs[c] = CheckOutput{};
+      outputs[c].clear();
       Scratch& local = scratch.local();
       forDirtyRoots(c, [&](Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri) {
         prepareNode(node, cursor, tri, local, outputs[c]);
@@ -1492,7 +1606,8 @@ bool Run::buildForest() {
 void Run::countTriangles() {
   // Children have larger indices than their parents (roots first, then blocks of four in
   // creation order), so one sweep from the back sums every subtree.
-  std::vector<std::uint32_t> count(forest_.size());
+  std::vector<std::uint32_t>& count = buffers_.triangleCount;
+  count.assign(forest_.size(), 0);
   for (Index n = forest_.size(); n-- > 0;) {
     if (forest_.isLeaf(n)) {
       count[n] = forest_.finerSides(n) == 0 ? 1 : static_cast<std::uint32_t>(pieces_[forest_.pieceSlot[n]].count);
@@ -1575,6 +1690,11 @@ void Run::outputNode(Index node, int valence, int rotation, const Vec3d* net, co
 
 void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   const Index numNodes = forest_.size();
+  // Into the arrays `result` brings (refine(options, result): their capacity is reused).
+  outPositions_ = std::move(result.mesh.positions);
+  outPositions_.clear();
+  outNormals_ = std::move(result.mesh.normals);
+  outNormals_.clear();
   // Vertex ids: input vertices keep theirs; each midpoint of a split node's side gets one,
   // allocated by the first (in index order) of the two same-level nodes sharing that side.
   // Positions: the base vertices' limits, then the owner's stored midpoint per new vertex.
@@ -1625,7 +1745,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   if (options_.computeDomains) result.triangleDomain.resize(numTriangles);
   std::atomic<std::size_t> whole{0}, distanceForm{0}, distanceFormPieces{0};
   std::atomic<bool> unmet{false};
-  tbb::enumerable_thread_specific<Scratch> scratchPerThread([this] { return makeScratch(); });
+  tbb::enumerable_thread_specific<Scratch>& scratchPerThread = buffers_.scratch;
   forChunks([&](Index c) {
     Scratch& scratch = scratchPerThread.local();
     for (Index f = chunkBegin(c); f < chunkEnd(c); ++f) {
@@ -1685,7 +1805,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   result.distanceFormPieces = distanceFormPieces;
   result.parametricBounds = options_.parametricBounds;
   result.mesh.positions = std::move(outPositions_);
-  if (options_.computeNormals) result.mesh.normals = std::move(outNormals_);
+  result.mesh.normals = std::move(outNormals_);  // empty unless computeNormals
   result.nodes = numNodes;
   result.leaves = 0;
   result.maxLevel = 0;
@@ -1735,7 +1855,27 @@ std::size_t defaultTriangleBudget() {
 
 RefineResult AdaptiveRefiner::refine(const RefineOptions& options) const { return refine(options, nullptr); }
 
-RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<NodeInfo>* forest) const {
+namespace {
+
+/// An empty result that holds `old`'s arrays (their capacity). O(1).
+RefineResult recycled(RefineResult&& old) {
+  RefineResult result;
+  auto keep = [](auto& to, auto& from) {
+    to = std::move(from);
+    to.clear();
+  };
+  keep(result.mesh.positions, old.mesh.positions);
+  keep(result.mesh.triangles, old.mesh.triangles);
+  keep(result.mesh.normals, old.mesh.normals);
+  keep(result.triangleLevel, old.triangleLevel);
+  keep(result.triangleBound, old.triangleBound);
+  keep(result.triangleDomain, old.triangleDomain);
+  return result;
+}
+
+/// AdaptiveRefiner::refine, with `storage` lending its arrays to the result.
+RefineResult refineWith(const AdaptiveRefiner::State& state, const RefineOptions& options,
+                        std::vector<NodeInfo>* forest, RefineResult&& storage) {
   auto refused = [&](std::string reason) {
     RefineResult result;
     result.met = false;
@@ -1766,7 +1906,7 @@ RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<N
         moved.norm = bound.norm < kInfinity ? addTightUp(bound.norm, r) : bound.norm;
         return criterion(moved, tri);
       };
-    RefineResult result = refine(inner, forest);
+    RefineResult result = refineWith(state, inner, forest, std::move(storage));
     for (double& b : result.triangleBound) b = b < kInfinity ? addTightUp(b, r) : b;
     result.maxBound = result.triangleBound.empty() ? 0.0 : result.maxBound < kInfinity ? addTightUp(result.maxBound, r) : result.maxBound;
     if (!result.reason.empty()) result.reason += " (before the output rounding " + std::to_string(r) + " is added)";
@@ -1778,10 +1918,15 @@ RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<N
   // the level; the forest lies below them). Empty when its output would exceed the budget;
   // cap 0 always gives a result (its forced splits cannot be undone).
   std::vector<NodeInfo> keptForest, attemptForest;
+  // Taken from the refiner's pool and given back (also on an exception), so a renderer's
+  // next call finds the memory mapped (RunBuffers).
+  const auto giveBack = [&state](RunBuffers* b) { state.buffers.give(std::unique_ptr<RunBuffers>(b)); };
+  const std::unique_ptr<RunBuffers, decltype(giveBack)> buffers(state.buffers.take(state.netStride).release(),
+                                                                giveBack);
   auto attempt = [&](int cap) -> std::optional<RefineResult> {
-    Run run(*state_, options, std::max(0, cap - state_->sharpLevels), budget);
+    Run run(state, options, std::max(0, cap - state.sharpLevels), budget, *buffers);
     if (!run.buildForest() && cap != 0) return std::nullopt;
-    RefineResult result;
+    RefineResult result = recycled(std::move(storage));  // the caller's arrays on the first attempt
     run.output(result, forest != nullptr ? &attemptForest : nullptr);
     if (result.mesh.triangles.size() > budget && cap != 0) return std::nullopt;
     result.levelCapUsed = cap;
@@ -1800,9 +1945,9 @@ RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<N
     // costs about 1.3x the result plus one attempt stopped at the budget, instead of one
     // budget-sized attempt per level below the requested cap.
     int cap = 0;
-    const double roots = static_cast<double>(state_->numFaces);
+    const double roots = static_cast<double>(state.numFaces);
     for (int c = 1; c < requestedCap; ++c)
-      if (roots * std::ldexp(1.0, 2 * std::max(1, c - state_->sharpLevels)) <= static_cast<double>(budget)) cap = c;
+      if (roots * std::ldexp(1.0, 2 * std::max(1, c - state.sharpLevels)) <= static_cast<double>(budget)) cap = c;
     best = attempt(cap);
     while (!best) best = attempt(--cap);  // only if the estimate were wrong; cap 0 always returns
     for (int c = cap + 1; c < requestedCap; ++c) {
@@ -1830,6 +1975,16 @@ RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<N
   }
   if (forest != nullptr) *forest = std::move(keptForest);
   return std::move(result);
+}
+
+}  // namespace
+
+RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<NodeInfo>* forest) const {
+  return refineWith(*state_, options, forest, RefineResult{});
+}
+
+void AdaptiveRefiner::refine(const RefineOptions& options, RefineResult& result) const {
+  result = refineWith(*state_, options, nullptr, std::move(result));
 }
 
 Expected<RefineResult> refineMesh(std::span<const Vec3d> positions, std::span<const Triangle> triangles,

@@ -81,6 +81,16 @@ struct ChunkNodes {
   std::vector<std::pair<Index, LookaheadRecord>> lookahead;  ///< leaves kept by a lookahead
 
   [[nodiscard]] Index size() const { return static_cast<Index>(parent.size()); }
+  /// Empty again, capacity kept (the refiner reuses its buffers between calls).
+  void clear() {
+    parent.clear();
+    firstChild.clear();
+    level.clear();
+    flags.clear();
+    enclosure.clear();
+    midpoint.clear();
+    lookahead.clear();
+  }
   Index addNode(Index parentNode, int nodeLevel) {
     const Index index = size();
     parent.push_back(parentNode);
@@ -129,6 +139,20 @@ struct Forest {
 
   [[nodiscard]] Index size() const { return static_cast<Index>(parent.size()); }
   [[nodiscard]] bool isLeaf(Index n) const { return firstChild[n] == kInvalidIndex; }
+  /// No nodes, capacity kept (the refiner reuses its buffers between calls).
+  void clear() {
+    parent.clear();
+    firstChild.clear();
+    level.clear();
+    flags.clear();
+    link.clear();
+    enclosure.clear();
+    midpoint.clear();
+    pieceSlot.clear();
+    lookaheadSlot.clear();
+    lookahead.clear();
+    numRoots = 0;
+  }
   /// The child block of split node n (index into `midpoint`).
   [[nodiscard]] std::size_t blockOf(Index n) const { return (firstChild[n] - numRoots) / 4; }
 

@@ -86,8 +86,11 @@ int main(int argc, char** argv) {
   allMet &= report("at most 0.5 px for the camera", refiner->refine(view), kInfinity);
 
   // Animation: new positions for the same topology, then refine again. setPositions only
-  // re-gathers the control nets; the topology and the tables are kept.
+  // re-gathers the control nets; the topology and the tables are kept. Each frame refines
+  // into the same result object, whose arrays are reused (and the refiner reuses its own
+  // working buffers), so a frame allocates no new memory.
   std::vector<Vec3d> moved = mesh->positions;
+  refine::RefineResult frameResult;
   for (int frame = 1; frame <= 2; ++frame) {
     for (std::size_t v = 0; v < moved.size(); ++v)
       moved[v] = mesh->positions[v] +
@@ -99,7 +102,8 @@ int main(int argc, char** argv) {
     options.eps = 0.002 * refiner->boundingBoxDiagonal();
     char what[64];
     std::snprintf(what, sizeof what, "frame %d, eps 0.2%%", frame);
-    allMet &= report(what, refiner->refine(options), options.eps);
+    refiner->refine(options, frameResult);
+    allMet &= report(what, frameResult, options.eps);
   }
 
   // Writing is atomic (a temporary renamed into place). .obj and .ply keep the doubles; for

@@ -193,7 +193,17 @@ class AdaptiveRefiner {
   /// balances (edge-adjacent leaves differ by at most one level, also across input faces),
   /// triangulates crack-free (Fig. 6) and certifies every output piece, splitting where a
   /// piece exceeds eps. Cost O(output) plus O(F). Thread-safe.
+  ///
+  /// Memory: the refiner keeps the working buffers of a call (the forest and the passes'
+  /// records, about 150 bytes per output triangle) for the next call, one set per call
+  /// running at once, none larger than 256 MB, freed with the refiner. Refining the same
+  /// mesh again (a new frame) then maps no new pages for them.
   [[nodiscard]] RefineResult refine(const RefineOptions& options) const;
+
+  /// refine(options) into `result`, reusing the capacity of its arrays (mesh, per-triangle
+  /// levels, bounds and domains): a renderer that keeps one result per view refines every
+  /// frame without new pages for the output either. `result` is replaced entirely.
+  void refine(const RefineOptions& options, RefineResult& result) const;
 
   /// Like refine() and also returns the final forest (node f = input face f; for tests).
   [[nodiscard]] RefineResult refine(const RefineOptions& options, std::vector<NodeInfo>* forest) const;
