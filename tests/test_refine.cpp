@@ -889,6 +889,7 @@ TEST(Refine, ReusedBuffersAndResultsGiveWhatAFreshRefinerGives) {
       Expected<AdaptiveRefiner> fresh = AdaptiveRefiner::build(input);
       ASSERT_TRUE(fresh.ok());
       const RefineResult expected = fresh->refine(sequence[i]);
+      if (i == 4) reused->releaseBuffers();  // and once from empty again
       reused->refine(sequence[i], result);
       expectSameResult(expected, result);
       expectSameResult(expected, reused->refine(sequence[i]));

@@ -149,6 +149,8 @@ class RunBufferPool {
   /// Keeps `buffers` (emptied, capacity kept) unless they hold more than
   /// kMaxRetainedBytes, which are freed instead.
   void give(std::unique_ptr<RunBuffers> buffers);
+  /// Frees every kept set.
+  void clear();
 
  private:
   std::mutex mutex_;
@@ -629,25 +631,47 @@ struct RunBuffers {
     for (detail::ChunkNodes& c : chunks) c.clear();
     for (CheckOutput& o : outputs) o.clear();
   }
+  /// Frees everything (a set too large to keep, before the next attempt). O(chunks).
+  void release() {
+    forest = Forest{};
+    pieces = {};
+    balanceWork = {};
+    midId = {};
+    owner = {};
+    rootTriangleOffset = {};
+    triangleCount = {};
+    chunks = {};
+    outputs = {};
+  }
+  /// Bytes held by the per-chunk nodes of the error pass.
+  [[nodiscard]] std::size_t chunkBytes() const {
+    std::size_t total = 0;
+    for (const detail::ChunkNodes& c : chunks)
+      total += held(c.parent) + held(c.firstChild) + held(c.level) + held(c.flags) + held(c.enclosure) +
+               held(c.midpoint) + held(c.lookahead);
+    return total;
+  }
   /// Bytes held by the vectors' capacity (the scratch's few hundred kB per thread aside).
   [[nodiscard]] std::size_t bytes() const {
-    auto held = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
-    std::size_t total = held(forest.parent) + held(forest.firstChild) + held(forest.level) + held(forest.flags) +
+    std::size_t total = chunkBytes() + held(forest.parent) + held(forest.firstChild) + held(forest.level) + held(forest.flags) +
                         held(forest.link) + held(forest.enclosure) + held(forest.midpoint) +
                         held(forest.pieceSlot) + held(forest.lookaheadSlot) + held(forest.lookahead) +
                         held(pieces) + held(balanceWork) + held(midId) + held(owner) + held(rootTriangleOffset) +
                         held(triangleCount);
-    for (const detail::ChunkNodes& c : chunks)
-      total += held(c.parent) + held(c.firstChild) + held(c.level) + held(c.flags) + held(c.enclosure) +
-               held(c.midpoint) + held(c.lookahead);
     for (const CheckOutput& o : outputs) total += held(o.lookahead) + held(o.toSplit) + held(o.pieces);
     return total;
   }
+
+ private:
+  template <class T>
+  static std::size_t held(const std::vector<T>& v) { return v.capacity() * sizeof(T); }
 };
 
 /// Larger sets are freed after the run: a one-off refinement to millions of triangles should
 /// not hold its forest for the rest of the refiner's life.
 constexpr std::size_t kMaxRetainedBytes = std::size_t{256} << 20;
+/// The error pass's per-chunk nodes are kept only up to this (Run::mergeChunks).
+constexpr std::size_t kMaxRetainedChunkBytes = std::size_t{16} << 20;
 
 RunBufferPool::~RunBufferPool() = default;
 
@@ -668,6 +692,14 @@ void RunBufferPool::give(std::unique_ptr<RunBuffers> buffers) {
   buffers->clear();
   const std::lock_guard lock(mutex_);
   free_.push_back(std::move(buffers));
+}
+
+void RunBufferPool::clear() {
+  std::vector<std::unique_ptr<RunBuffers>> kept;
+  {
+    const std::lock_guard lock(mutex_);
+    kept.swap(free_);
+  }  // freed outside the lock
 }
 
 Vec3d safeNormalize(const Vec3d& v) {
@@ -1029,6 +1061,9 @@ class Run {
   std::atomic<std::size_t> leafTotal_{0};  ///< leaves of the error pass flushed so far (errorChunk)
   mutable std::atomic<bool> overBudget_{false};  ///< set by errorNode (const) at the split that passes the budget
   RunBuffers& buffers_;
+  /// The run is small enough to keep its intermediate buffers for the next call; a large one
+  /// frees each as soon as it is done with it (set in mergeChunks).
+  bool keepBuffers_ = true;
   // The parts of buffers_ every pass uses (RunBuffers documents them).
   Forest& forest_;
   std::vector<LeafPieces>& pieces_;
@@ -1168,6 +1203,12 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
   for (Index c = 0; c < numChunks_; ++c)
     lookaheadBase[c + 1] = lookaheadBase[c] + static_cast<Index>(chunks[c].lookahead.size());
   forest_.lookahead.resize(lookaheadBase[numChunks_]);
+  // Kept, the chunks' capacity adds to the peak of the passes that follow (the forest and
+  // the output): for small runs (a renderer's frames) that is worth the pages it saves the
+  // next call; above kMaxRetainedChunkBytes (a refinement to about 150k triangles) they go
+  // now, as each is merged, and the peak is the forest plus what is not merged yet.
+  keepBuffers_ = buffers_.chunkBytes() <= kMaxRetainedChunkBytes;
+  const bool releaseChunks = !keepBuffers_;
   forChunks([&](Index c) {
     const detail::ChunkNodes& nodes = chunks[c];
     const Index begin = chunkBegin(c), roots = chunkEnd(c) - begin;
@@ -1189,7 +1230,10 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
       forest_.lookaheadSlot[global(local)] = slot;
       forest_.lookahead[slot++] = record;
     }
-    chunks[c].clear();  // capacity kept for the next run (RunBuffers)
+    if (releaseChunks)
+      chunks[c] = detail::ChunkNodes{};
+    else
+      chunks[c].clear();  // capacity kept for the next run (RunBuffers)
   });
 }
 
@@ -1600,6 +1644,7 @@ bool Run::buildForest() {
     for (Index n = 0; n < forest_.size(); ++n) leaves += forest_.isLeaf(n) ? 1 : 0;
     if (leaves > budget_) return false;
   }
+  if (!keepBuffers_) outputs = {};  // a large run: freed before the output (mergeChunks)
   return true;
 }
 
@@ -1618,6 +1663,7 @@ void Run::countTriangles() {
   }
   rootTriangleOffset_.assign(state_.numFaces + 1, 0);
   for (Index f = 0; f < state_.numFaces; ++f) rootTriangleOffset_[f + 1] = rootTriangleOffset_[f] + count[f];
+  if (!keepBuffers_) count = {};  // a large run: freed before the output (mergeChunks)
 }
 
 void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit) const {
@@ -1924,6 +1970,8 @@ RefineResult refineWith(const AdaptiveRefiner::State& state, const RefineOptions
   const std::unique_ptr<RunBuffers, decltype(giveBack)> buffers(state.buffers.take(state.netStride).release(),
                                                                 giveBack);
   auto attempt = [&](int cap) -> std::optional<RefineResult> {
+    // After an attempt over the triangle cap: its memory goes before the next one starts.
+    if (buffers->bytes() > kMaxRetainedBytes) buffers->release();
     Run run(state, options, std::max(0, cap - state.sharpLevels), budget, *buffers);
     if (!run.buildForest() && cap != 0) return std::nullopt;
     RefineResult result = recycled(std::move(storage));  // the caller's arrays on the first attempt
@@ -1986,6 +2034,8 @@ RefineResult AdaptiveRefiner::refine(const RefineOptions& options, std::vector<N
 void AdaptiveRefiner::refine(const RefineOptions& options, RefineResult& result) const {
   result = refineWith(*state_, options, nullptr, std::move(result));
 }
+
+void AdaptiveRefiner::releaseBuffers() const { state_->buffers.clear(); }
 
 Expected<RefineResult> refineMesh(std::span<const Vec3d> positions, std::span<const Triangle> triangles,
                                   const RefineOptions& options, const BuildOptions& build) {

@@ -120,6 +120,7 @@ int runRefine(const RefineCommandOptions& options) {
   progress.stage("refining");
   const refine::RefineResult result = refiner->refine(refineOptions);
   const double refineSeconds = refineTime.seconds();
+  refiner->releaseBuffers();  // refined once: the output, not the forest, needs the memory now
 
   // The a-priori rounding bound must cover what float32 storage really does.
   if (result.met && refineOptions.outputRounding > 0.0 &&

@@ -205,6 +205,10 @@ class AdaptiveRefiner {
   /// frame without new pages for the output either. `result` is replaced entirely.
   void refine(const RefineOptions& options, RefineResult& result) const;
 
+  /// Frees the working buffers refine() kept for the next call (a tool that refines once
+  /// frees them before writing its output). Thread-safe; calls still running keep theirs.
+  void releaseBuffers() const;
+
   /// Like refine() and also returns the final forest (node f = input face f; for tests).
   [[nodiscard]] RefineResult refine(const RefineOptions& options, std::vector<NodeInfo>* forest) const;
 
