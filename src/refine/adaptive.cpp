@@ -739,7 +739,8 @@ class Run {
   /// caller's.
   Run(const AdaptiveRefiner::State& state, const RefineOptions& options, int levelCap, std::size_t budget,
       RunBuffers& buffers)
-      : state_(state), options_(options), levelCap_(levelCap), budget_(budget),
+      : state_(state), options_(options), levelCap_(levelCap), deepestLevel_(std::max(levelCap, state.anyForced ? 1 : 0)),
+        budget_(budget),
         slack_(kRoundoffSlackRelative * state.maxAbsCoordinate),
         lookahead_(std::clamp(options.lookahead, 0, kMaxLookahead)),
         numChunks_((state.numFaces + kRootsPerChunk - 1) / kRootsPerChunk), buffers_(buffers),
@@ -1052,6 +1053,9 @@ class Run {
   const AdaptiveRefiner::State& state_;
   const RefineOptions& options_;
   const int levelCap_;
+  /// No node is deeper: the level cap, or 1 when forced roots (split before bounding) go
+  /// past a cap of 0.
+  const int deepestLevel_;
   const std::size_t budget_;  ///< most leaves allowed (the triangle cap)
   const double slack_;
   const int lookahead_;  ///< RefineOptions::lookahead, clamped
@@ -1099,7 +1103,12 @@ void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rot
     nodes.flags[local] |= detail::kEnclosureKnown;
     if (distanceForm) nodes.flags[local] |= detail::kDistanceForm;
     if (bad) nodes.flags[local] |= detail::kLeafUnmet;
-    if (lookahead) nodes.lookahead.push_back({local, detail::LookaheadRecord{childBound, mid, parametric}});
+    // The record serves the leaf's crack-free pieces (boundPieces). A leaf at the deepest
+    // level never has any, since no neighbour is finer. Not keeping it there saves 360 bytes
+    // per leaf where it matters most: when eps is out of reach, every leaf of a capped
+    // attempt is at the cap.
+    if (lookahead && level < deepestLevel_)
+      nodes.lookahead.push_back({local, detail::LookaheadRecord{childBound, mid, parametric}});
     return;
   }
   // One leaf becomes four. `leaves` is the chunk's running count since its last flush into
@@ -1484,8 +1493,9 @@ void Run::prepareNode(Index node, const NetCursor& cursor, const std::array<Vec3
                              scratch.netAt(level + 1), scratch.stride, distanceForm);
       if (distanceForm) flags |= detail::kDistanceForm;
       // The leaf stays (checkNode) when it passes or at the level cap; a distance-form
-      // enclosure must then have its record (boundPieces reads the parametric one there).
-      if (!exceeds(b, tri) || level >= levelCap_) out.lookahead.emplace_back(node, record);
+      // enclosure must then have its record (boundPieces reads the parametric one there),
+      // except at the deepest level, where the leaf has no pieces (errorNode).
+      if (!exceeds(b, tri) && level < deepestLevel_) out.lookahead.emplace_back(node, record);
     }
     if (exceeds(b, tri) && level >= levelCap_ && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
     forest_.enclosure[node] = b;
@@ -1889,8 +1899,12 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
 std::size_t defaultTriangleBudget() {
   // A refinement peaks at about 250 bytes per output triangle (forest, per-chunk nodes while
   // they are merged, the output mesh; measured: 193 MB for 697k triangles of demo.obj at
-  // 0.003%, OBJ text included). 400 leaves room for the caller's own copy, so the default
-  // cap stops with a clear shortfall well before the machine runs out of memory.
+  // 0.003%, OBJ text included), and so does one stopped by the cap, whose leaves at the level
+  // cap keep no lookahead records (720 MB for demo.obj at an unreachable eps with a cap of
+  // 2.6M triangles, whose capped attempt outputs 2.56M; it was 2.6 GB while they kept them,
+  // which made this default cap run a 24 GB machine out of memory). 400 leaves room for the
+  // caller's own copy, so the default cap stops with a clear shortfall well before the
+  // machine runs out of memory.
   constexpr std::size_t kBytesPerTriangle = 400;
   std::size_t budget = std::size_t{1} << 28;  // and far inside 32-bit indices
   const long pages = ::sysconf(_SC_PHYS_PAGES), pageSize = ::sysconf(_SC_PAGE_SIZE);
