@@ -743,16 +743,33 @@ class Run {
         budget_(budget),
         slack_(kRoundoffSlackRelative * state.maxAbsCoordinate),
         lookahead_(std::clamp(options.lookahead, 0, kMaxLookahead)),
-        numChunks_((state.numFaces + kRootsPerChunk - 1) / kRootsPerChunk), buffers_(buffers),
-        forest_(buffers.forest), pieces_(buffers.pieces), balanceWork_(buffers.balanceWork),
-        midId_(buffers.midId), owner_(buffers.owner), rootTriangleOffset_(buffers.rootTriangleOffset) {
+        numChunks_((state.numFaces + kRootsPerChunk - 1) / kRootsPerChunk), buffers_(buffers) {
     buffers.clear();
+    // Held by value while the run lasts (a member access, not one through a reference, in
+    // the passes' inner loops), given back to `buffers` by the destructor.
+    forest_ = std::move(buffers.forest);
+    pieces_ = std::move(buffers.pieces);
+    balanceWork_ = std::move(buffers.balanceWork);
+    midId_ = std::move(buffers.midId);
+    owner_ = std::move(buffers.owner);
+    rootTriangleOffset_ = std::move(buffers.rootTriangleOffset);
     smooth_.tables = state.tables;
     smooth_.stencils = state.stencils;
     smooth_.estimator = options.estimator;
     if (options.threads != 1) {
-      arena_.emplace(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
+      arena_.emplace(options.threads > 0 ? options.threads : int{tbb::task_arena::automatic});  // a prvalue: TBB declares but does not define `automatic`
     }
+  }
+
+  Run(const Run&) = delete;
+  Run& operator=(const Run&) = delete;
+  ~Run() {
+    buffers_.forest = std::move(forest_);
+    buffers_.pieces = std::move(pieces_);
+    buffers_.balanceWork = std::move(balanceWork_);
+    buffers_.midId = std::move(midId_);
+    buffers_.owner = std::move(owner_);
+    buffers_.rootTriangleOffset = std::move(rootTriangleOffset_);
   }
 
   /// Steps 1-4. Returns false if the triangle cap was exceeded.
@@ -1068,13 +1085,13 @@ class Run {
   /// The run is small enough to keep its intermediate buffers for the next call; a large one
   /// frees each as soon as it is done with it (set in mergeChunks).
   bool keepBuffers_ = true;
-  // The parts of buffers_ every pass uses (RunBuffers documents them).
-  Forest& forest_;
-  std::vector<LeafPieces>& pieces_;
-  std::vector<Index>& balanceWork_;
-  std::vector<Index>& midId_;
-  std::vector<std::uint8_t>& owner_;
-  std::vector<std::size_t>& rootTriangleOffset_;
+  // The parts of buffers_ every pass uses (RunBuffers documents them), taken for the run.
+  Forest forest_;
+  std::vector<LeafPieces> pieces_;
+  std::vector<Index> balanceWork_;
+  std::vector<Index> midId_;
+  std::vector<std::uint8_t> owner_;
+  std::vector<std::size_t> rootTriangleOffset_;
   std::vector<Vec3d> outPositions_, outNormals_;  ///< the result's, during output()
 };
 
