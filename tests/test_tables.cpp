@@ -323,6 +323,32 @@ TEST(Tables, BezierSplitReproducesTheSameQuartic) {
 
 // ---- the tables themselves ---------------------------------------------------------------------
 
+TEST(Tables, RegularPlanarTermIsExactlyZeroByLinearPrecision) {
+  // For n = 6 the stored layout is an exact lattice and the box spline reproduces it, so
+  // p - P vanishes identically and the tables say [0, 0] (the estimator then skips it).
+  for (Parametrization param : kParams) {
+    const ValenceTable& t = *findValenceTable(param, 6);
+    const std::vector<double> u(t.domainU, t.domainU + 12), v(t.domainV, t.domainV + 12);
+    EXPECT_TRUE(detail::regularPlanarTermVanishes(u, v));
+    for (int c = 0; c < 2; ++c) {
+      EXPECT_EQ(t.planarMin[c], 0.0);
+      EXPECT_EQ(t.planarMax[c], 0.0);
+    }
+    // The check can fail: a point one ulp off the lattice, and two points swapped (still
+    // lattice points, but no longer the box spline's: linear precision breaks).
+    std::vector<double> off = v;
+    off[5] = std::nextafter(off[5], 10.0);
+    EXPECT_FALSE(detail::regularPlanarTermVanishes(u, off));
+    std::vector<double> su = u, sv = v;
+    std::swap(su[4], su[9]);
+    std::swap(sv[4], sv[9]);
+    EXPECT_FALSE(detail::regularPlanarTermVanishes(su, sv));
+    // Other valences keep a real planar term.
+    const ValenceTable& t7 = *findValenceTable(param, 7);
+    EXPECT_GT(t7.planarMax[0] - t7.planarMin[0], 1e-3);
+  }
+}
+
 TEST(Tables, RederivedValencesMatchTheCheckedInTables) {
   for (Parametrization param : kParams) {
     for (int n : kRederivedValences) {
@@ -364,11 +390,16 @@ TEST(Tables, CertifiedEnclosesSampledAndIsTight) {
       }
       for (int c = 0; c < 2; ++c) {
         const auto [lo, hi] = loopbound::testing::sampledRange(samples, n + 6 + c);
-        EXPECT_GE(t.planarMax[c], hi) << n;
-        EXPECT_LE(t.planarMin[c], lo) << n;
         if (n == 6) {
-          EXPECT_LT(std::max(-t.planarMin[c], t.planarMax[c]), 1e-12);  // p is linear
+          // p is affine, so p - P is exactly 0 (RegularPlanarTermIsExactlyZeroByLinearPrecision
+          // proves it in integers) and the table says [0, 0]; the sampler's double values of
+          // it are its own rounding, a few ulps of the unit-sized domain coordinates.
+          EXPECT_EQ(t.planarMin[c], 0.0);
+          EXPECT_EQ(t.planarMax[c], 0.0);
+          EXPECT_LT(std::max(-lo, hi), 1e-14) << "the sampler's p - P is not rounding noise";
         } else {
+          EXPECT_GE(t.planarMax[c], hi) << n;
+          EXPECT_LE(t.planarMin[c], lo) << n;
           EXPECT_LE((t.planarMax[c] - t.planarMin[c]) / (hi - lo), 1.02) << n;
         }
       }

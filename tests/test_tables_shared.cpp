@@ -78,12 +78,15 @@ TEST(TablesShared, EncloseTheReferenceSamplesTightly) {
     for (int c = 0; c < 2; ++c) {
       const double certified = std::max(-table->planarMin[c], table->planarMax[c]);
       const double sampled = delta[c].get<double>();
-      EXPECT_GE(certified, sampled) << n << " component " << c;
       if (n != 6) {
+        EXPECT_GE(certified, sampled) << n << " component " << c;
         EXPECT_LE(certified, 1.02 * sampled) << n << " component " << c;
         planarRatio = std::max(planarRatio, certified / sampled);
       } else {
-        EXPECT_LT(certified, 1e-12);
+        // Exactly 0: p is affine (test_tables, RegularPlanarTermIsExactlyZeroByLinearPrecision);
+        // the reference's sampled value is the rounding of its double evaluation.
+        EXPECT_EQ(certified, 0.0);
+        EXPECT_LT(sampled, 1e-14) << "the reference's p - P for n = 6 is not rounding noise";
       }
     }
     std::printf("n = %2d: worst certified/sampled width %.5f, planar %.5f\n", n, worst,

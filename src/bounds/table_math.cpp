@@ -590,6 +590,44 @@ Interval evaluateBezier(const BezierNet& net, const std::array<double, 3>& u) {
 
 // ---- tables ------------------------------------------------------------------------------------
 
+/// Whether p - P vanishes identically for the regular (n = 6) layout (domainU, domainV: the
+/// stored doubles, which the estimator's identity uses). It does when the stored points are
+/// exactly the image of integer lattice points lambda_i under one linear map F(a, b) =
+/// (a + b / 2, b h) (h = v2's stored second coordinate) and the box spline reproduces the
+/// lattice: then p = sum b_i F(lambda_i) = F(sum b_i lambda_i) is affine, so it equals its
+/// corner interpolant P. Both are checked exactly, in integers: each v_i against F, and
+/// linear precision on the exact Bezier form of the patch (boxSplineBezier), whose
+/// coefficient r at the abscissa (j P1 + k P2) / 4 (exponents (i, j, k); lambda = (1, 0) at
+/// v1 and (0, 1) at v2) must be sum_m numerator[r][m] lambda_m / denominator = (j, k) / 4.
+/// (The interval computation of the other valences gives [-7e-15, 6e-15] here: its own
+/// rounding, which the estimator would otherwise carry as a planar term.) O(15 * 12).
+bool regularPlanarTermVanishes(const std::vector<double>& domainU, const std::vector<double>& domainV) {
+  if (domainU.size() != kRegularNetPoints || domainV.size() != kRegularNetPoints) return false;
+  const double h = domainV[2];
+  if (!(h > 0.0)) return false;
+  std::array<std::array<long long, 2>, kRegularNetPoints> lattice{};
+  for (int i = 0; i < kRegularNetPoints; ++i) {
+    const double b = std::nearbyint(domainV[i] / h);
+    if (!(std::fabs(b) <= 4.0) || b * h != domainV[i]) return false;  // small b: b h is exact
+    const double a = domainU[i] - 0.5 * b;  // exact: both are small multiples of 1/2
+    if (a != std::nearbyint(a) || !(std::fabs(a) <= 4.0)) return false;
+    lattice[i] = {static_cast<long long>(a), static_cast<long long>(b)};
+  }
+  if (lattice[0] != std::array<long long, 2>{0, 0} || lattice[1] != std::array<long long, 2>{1, 0} ||
+      lattice[2] != std::array<long long, 2>{0, 1})
+    return false;
+  const BoxSplineBezier& bezier = boxSplineBezier();
+  for (int r = 0; r < kBezierCoefficients; ++r) {
+    const auto e = bezierExponents(r);
+    for (int c = 0; c < 2; ++c) {
+      long long sum = 0;
+      for (int m = 0; m < kRegularNetPoints; ++m) sum += bezier.numerator[r][m] * lattice[m][c];
+      if (4 * sum != static_cast<long long>(bezier.denominator) * e[1 + c]) return false;
+    }
+  }
+  return true;
+}
+
 ValenceBounds computeValenceBounds(Parametrization param, int valence,
                                    const TableSettings& settings) {
   LOOPBOUND_CHECK(valence >= kMinValence && valence <= kMaxValence);
@@ -728,6 +766,10 @@ ValenceBounds computeValenceBounds(Parametrization param, int valence,
       out.planarSampled[col - points] = sampled;
     }
   }
+  // The regular layout's planar term is exactly zero (regularPlanarTermVanishes), not the
+  // few ulps the interval computation leaves; the estimator then skips it for n = 6.
+  if (n == kRegular && regularPlanarTermVanishes(out.domainU, out.domainV))
+    out.planar = {Interval(0.0), Interval(0.0)};
   return out;
 }
 

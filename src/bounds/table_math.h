@@ -122,6 +122,12 @@ struct BoxSplineBezier {
 };
 const BoxSplineBezier& boxSplineBezier();
 
+/// Whether the planar term p - P of the regular patch vanishes identically for the layout
+/// with these stored coordinates (12 points): they are exactly F(lambda_i) for integer
+/// lattice points lambda_i and one linear map F, and the patch reproduces the lattice
+/// (checked exactly on its Bezier form). computeValenceBounds then writes [0, 0] for n = 6.
+bool regularPlanarTermVanishes(const std::vector<double>& domainU, const std::vector<double>& domainV);
+
 using BezierNet = std::array<Interval, kBezierCoefficients>;
 
 /// Certified Bezier coefficients of the sub-triangle with corners p0, p1, p2 (barycentric in
