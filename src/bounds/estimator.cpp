@@ -66,6 +66,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <limits>
@@ -135,6 +136,8 @@ using Lanes = double __attribute__((vector_size(32)));
 /// *p in all four lanes: one broadcast load (GCC builds {x, x, x, x} from a scalar with
 /// shuffles instead, which compete with the arithmetic for its ports).
 [[gnu::target("avx2,fma")]] inline Lanes broadcastAvx(const double* p) { return _mm256_broadcast_sd(p); }
+/// Whether lane 0, 1 or 2 of a mask (all bits set or clear per lane) is set.
+[[gnu::target("avx2,fma")]] inline bool anyOfXyz(Lanes mask) { return (_mm256_movemask_pd(mask) & 7) != 0; }
 /// The lanes where a or b is NaN (all bits set), in one unordered compare.
 [[gnu::target("avx2,fma")]] inline Lanes unorderedAvx(Lanes a, Lanes b) {
   return _mm256_cmp_pd(a, b, _CMP_UNORD_Q);
@@ -336,6 +339,14 @@ template <bool kFma>
   if (magnitude != nullptr) *magnitude = (lanesAbs(sumC) + sumR) + err;
   // NaN or inf input: "unbounded" (lane-wise: a coordinate whose lo or hi is NaN).
   const Lanes inf = {kInfinity, kInfinity, kInfinity, kInfinity};
+  if constexpr (kFma) {
+    // One mask test instead of two blends on the common path (no NaN in x, y, z).
+    if (!anyOfXyz(unorderedAvx(sumLo, sumHi))) [[likely]] {
+      lo = sumLo;
+      hi = sumHi;
+      return;
+    }
+  }
   const auto unbounded = eitherIsNaN<kFma>(sumLo, sumHi);
   lo = unbounded ? -inf : sumLo;
   hi = unbounded ? inf : sumHi;
@@ -412,10 +423,23 @@ struct LocalNet {
   }
 };
 
+static_assert(sizeof(Interval) == 2 * sizeof(double) && offsetof(Interval, hi) == sizeof(double),
+              "an Interval is the doubles lo, hi");
+/// The three (lo_c, hi_c) pairs from the lanes: two unpacks and three 16-byte stores (GCC's
+/// element-wise stores of the same values took five shuffles).
+[[gnu::target("avx2,fma")]] inline void storeComponentsAvx(Lanes lo, Lanes hi, Interval* out) {
+  const __m256d even = _mm256_unpacklo_pd(lo, hi);  // lo0 hi0 lo2 hi2
+  const __m256d odd = _mm256_unpackhi_pd(lo, hi);   // lo1 hi1 lo3 hi3
+  _mm_storeu_pd(&out[0].lo, _mm256_castpd256_pd128(even));
+  _mm_storeu_pd(&out[1].lo, _mm256_castpd256_pd128(odd));
+  _mm_storeu_pd(&out[2].lo, _mm256_extractf128_pd(even, 1));
+}
+
 /// Signed and Paper (boundPatch) from the enclosure: Paper's width (h - l)(1 + 2^-50) (the
 /// exact error is 0 at the corners, so 0 lies in [l, h] and |x - T| <= h - l; one more
 /// rounding), the magnitudes max(|l|, |h|) and the norm. Lane-wise the same operations as
 /// per coordinate.
+template <bool kFma>
 [[gnu::always_inline]] inline void storeBound(Lanes lo, Lanes hi, Lanes magnitude, bool paper,
                                               PatchBound& bound) {
   if (paper) {
@@ -424,7 +448,11 @@ struct LocalNet {
     hi = width;
     magnitude = width;
   }
-  for (int c = 0; c < 3; ++c) bound.component[c] = Interval(lo[c], hi[c]);
+  if constexpr (kFma) {
+    storeComponentsAvx(lo, hi, bound.component);
+  } else {
+    for (int c = 0; c < 3; ++c) bound.component[c] = Interval(lo[c], hi[c]);
+  }
   bound.norm = normUp(magnitude[0], magnitude[1], magnitude[2]);
 }
 
@@ -438,7 +466,7 @@ template <bool kFma>
     signedEnclosureLanes<kRegularControlPoints, kFma>(constants, WorldNet{net}, lo, hi, &magnitude);
   else
     signedEnclosureLanes<0, kFma>(constants, WorldNet{net}, lo, hi, &magnitude);
-  storeBound(lo, hi, magnitude, paper, bound);
+  storeBound<kFma>(lo, hi, magnitude, paper, bound);
 }
 
 // Two versions, chosen once per process (cpuLevel): AVX2 with FMA, and portable (SSE2 on
@@ -456,7 +484,7 @@ template <int kPoints>
                                                   PatchBound& bound) {
   Lanes lo, hi, magnitude;
   signedEnclosureLanes<kPoints, true>(constants, WorldNet{net}, lo, hi, &magnitude);
-  storeBound(lo, hi, magnitude, paper, bound);
+  storeBound<true>(lo, hi, magnitude, paper, bound);
 }
 template <int kPoints>
 [[gnu::always_inline]] inline void signedBoundsLoop(const TableConstants& constants, const Vec3d* nets,
