@@ -187,16 +187,18 @@ void BM_BoxBound(benchmark::State& state) {
 }
 BENCHMARK(BM_BoxBound)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
 
-/// Baseline in the same process: per iteration one batch with the signed estimator and one
-/// with the box bound (a handful of min/max per point, no tables), each timed on its own;
-/// counters signed_per_s, box_per_s and signed_vs_box (the ratio of the rates).
+/// Baseline in the same process: per iteration the batch with the signed estimator one by
+/// one (boundPatch), with the box bound (a handful of min/max per point, no tables) and with
+/// the signed estimator in one boundPatches call, each timed on its own; counters
+/// signed_per_s, box_per_s, batch_per_s and the ratios signed_vs_box, batch_vs_box.
 void BM_SignedVsBox(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const ValenceTable* table = tableOrSkip(state, Parametrization::Exact, n);
   if (table == nullptr) return;
   int stride = 0;
   const std::vector<Vec3d> nets = makeNets(n, stride);
-  double sink = 0.0, signedSeconds = 0.0, boxSeconds = 0.0;
+  std::vector<PatchBound> out(kBatch);
+  double sink = 0.0, signedSeconds = 0.0, boxSeconds = 0.0, batchSeconds = 0.0;
   using Clock = std::chrono::steady_clock;
   for (auto _ : state) {
     const auto t0 = Clock::now();
@@ -207,13 +209,20 @@ void BM_SignedVsBox(benchmark::State& state) {
     for (int b = 0; b < kBatch; ++b) sink += boxBound(&nets[static_cast<std::size_t>(b) * stride], n + 6);
     benchmark::DoNotOptimize(sink);
     const auto t2 = Clock::now();
+    boundPatches(*table, nets.data(), static_cast<std::size_t>(stride), kBatch, Estimator::Signed, out.data());
+    sink += out[static_cast<std::size_t>(state.iterations() % kBatch)].norm;
+    benchmark::DoNotOptimize(sink);
+    const auto t3 = Clock::now();
     signedSeconds += std::chrono::duration<double>(t1 - t0).count();
     boxSeconds += std::chrono::duration<double>(t2 - t1).count();
+    batchSeconds += std::chrono::duration<double>(t3 - t2).count();
   }
   const double items = static_cast<double>(state.iterations()) * kBatch;
   state.counters["signed_per_s"] = items / signedSeconds;
   state.counters["box_per_s"] = items / boxSeconds;
+  state.counters["batch_per_s"] = items / batchSeconds;
   state.counters["signed_vs_box"] = boxSeconds / signedSeconds;
+  state.counters["batch_vs_box"] = boxSeconds / batchSeconds;
 }
 BENCHMARK(BM_SignedVsBox)->Arg(6)->Arg(3)->Arg(5)->Arg(7)->Arg(12);
 
