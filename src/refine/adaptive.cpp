@@ -605,7 +605,8 @@ struct CheckOutput {
 /// every frame; allocated afresh, these were about 2 MB of new pages per refinement of
 /// demo.obj at 0.1% (490 page faults, a fifth of its time in the kernel zeroing and mapping
 /// them), so the refiner keeps them (RunBufferPool) and a run starts from empty vectors
-/// with their capacity. Roughly 150 bytes per output triangle.
+/// with their capacity. About 300-550 bytes per output triangle (demo.obj: 5.4 MB at 11k
+/// triangles, 29 MB at 53k, 59 MB at 210k, where the chunks are no longer kept).
 struct RunBuffers {
   explicit RunBuffers(int netStride) : scratch([netStride] { return Scratch(netStride); }) {}
   Forest forest;

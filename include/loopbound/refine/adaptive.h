@@ -195,9 +195,9 @@ class AdaptiveRefiner {
   /// piece exceeds eps. Cost O(output) plus O(F). Thread-safe.
   ///
   /// Memory: the refiner keeps the working buffers of a call (the forest and the passes'
-  /// records, about 150 bytes per output triangle) for the next call, one set per call
-  /// running at once, none larger than 256 MB, freed with the refiner. Refining the same
-  /// mesh again (a new frame) then maps no new pages for them.
+  /// records, about 300-550 bytes per output triangle) for the next call, one set per call
+  /// running at once, none larger than 256 MB, freed with the refiner or by releaseBuffers().
+  /// Refining the same mesh again (a new frame) then maps no new pages for them.
   [[nodiscard]] RefineResult refine(const RefineOptions& options) const;
 
   /// refine(options) into `result`, reusing the capacity of its arrays (mesh, per-triangle
