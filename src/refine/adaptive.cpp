@@ -1513,7 +1513,7 @@ void Run::prepareNode(Index node, const NetCursor& cursor, const std::array<Vec3
       // The leaf stays (checkNode) when it passes or at the level cap; a distance-form
       // enclosure must then have its record (boundPieces reads the parametric one there),
       // except at the deepest level, where the leaf has no pieces (errorNode).
-      if (!exceeds(b, tri) && level < deepestLevel_) out.lookahead.emplace_back(node, record);
+      if ((!exceeds(b, tri) || level >= levelCap_) && level < deepestLevel_) out.lookahead.emplace_back(node, record);
     }
     if (exceeds(b, tri) && level >= levelCap_ && isFeatureCode(valence)) b = patchBound(valence, net, /*tight=*/true);
     forest_.enclosure[node] = b;
