@@ -146,8 +146,7 @@ class RunBufferPool {
   ~RunBufferPool();
   /// A kept set, or a new one (netStride: State::netStride).
   std::unique_ptr<RunBuffers> take(int netStride);
-  /// Keeps `buffers` (emptied, capacity kept) unless they hold more than
-  /// kMaxRetainedBytes, which are freed instead.
+  /// Keeps `buffers` (emptied, capacity kept; a large run has already freed its own, ~Run).
   void give(std::unique_ptr<RunBuffers> buffers);
   /// Frees every kept set.
   void clear();
@@ -632,7 +631,7 @@ struct RunBuffers {
     for (detail::ChunkNodes& c : chunks) c.clear();
     for (CheckOutput& o : outputs) o.clear();
   }
-  /// Frees everything (a set too large to keep, before the next attempt). O(chunks).
+  /// Frees everything (a set too large to keep, ~Run). O(chunks).
   void release() {
     forest = Forest{};
     pieces = {};
@@ -689,7 +688,6 @@ std::unique_ptr<RunBuffers> RunBufferPool::take(int netStride) {
 }
 
 void RunBufferPool::give(std::unique_ptr<RunBuffers> buffers) {
-  if (buffers->bytes() > kMaxRetainedBytes) return;
   buffers->clear();
   const std::lock_guard lock(mutex_);
   free_.push_back(std::move(buffers));
@@ -771,6 +769,9 @@ class Run {
     buffers_.midId = std::move(midId_);
     buffers_.owner = std::move(owner_);
     buffers_.rootTriangleOffset = std::move(rootTriangleOffset_);
+    // The one place where a large run's memory goes: before the next attempt (one over the
+    // triangle cap is large by definition) or the next call.
+    if (!keepBuffers_ || buffers_.bytes() > kMaxRetainedBytes) buffers_.release();
   }
 
   /// Steps 1-4. Returns false if the triangle cap was exceeded.
@@ -2002,8 +2003,6 @@ RefineResult refineWith(const AdaptiveRefiner::State& state, const RefineOptions
   const std::unique_ptr<RunBuffers, decltype(giveBack)> buffers(state.buffers.take(state.netStride).release(),
                                                                 giveBack);
   auto attempt = [&](int cap) -> std::optional<RefineResult> {
-    // After an attempt over the triangle cap: its memory goes before the next one starts.
-    if (buffers->bytes() > kMaxRetainedBytes) buffers->release();
     Run run(state, options, std::max(0, cap - state.sharpLevels), budget, *buffers);
     if (!run.buildForest() && cap != 0) return std::nullopt;
     RefineResult result = recycled(std::move(storage));  // the caller's arrays on the first attempt
