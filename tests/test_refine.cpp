@@ -99,6 +99,33 @@ TEST(Refine, UsesPiecesAndBalanceSplits) {
   EXPECT_GE(r.result.maxLevel, 2);
 }
 
+/// Every field of two results, exactly (bounds and positions bit for bit).
+void expectSameResult(const RefineResult& a, const RefineResult& b) {
+  EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
+  EXPECT_EQ(a.mesh.positions, b.mesh.positions);
+  EXPECT_EQ(a.mesh.normals, b.mesh.normals);
+  EXPECT_EQ(a.triangleLevel, b.triangleLevel);
+  EXPECT_EQ(a.triangleBound, b.triangleBound);
+  ASSERT_EQ(a.triangleDomain.size(), b.triangleDomain.size());
+  for (std::size_t t = 0; t < a.triangleDomain.size(); ++t) {
+    EXPECT_EQ(a.triangleDomain[t].face, b.triangleDomain[t].face) << t;
+    EXPECT_EQ(a.triangleDomain[t].uv, b.triangleDomain[t].uv) << t;
+  }
+  EXPECT_EQ(a.maxLevel, b.maxLevel);
+  EXPECT_EQ(a.maxBound, b.maxBound);
+  EXPECT_EQ(a.met, b.met);
+  EXPECT_EQ(a.shortfall, b.shortfall);
+  EXPECT_EQ(a.reason, b.reason);
+  EXPECT_EQ(a.levelCapUsed, b.levelCapUsed);
+  EXPECT_EQ(a.leaves, b.leaves);
+  EXPECT_EQ(a.nodes, b.nodes);
+  EXPECT_EQ(a.balanceSplits, b.balanceSplits);
+  EXPECT_EQ(a.pieceSplits, b.pieceSplits);
+  EXPECT_EQ(a.wholeTriangles, b.wholeTriangles);
+  EXPECT_EQ(a.distanceFormTriangles, b.distanceFormTriangles);
+  EXPECT_EQ(a.distanceFormPieces, b.distanceFormPieces);
+}
+
 TEST(Refine, DeterministicAndThreadIndependent) {
   for (const char* name : {"demo.obj", "open/disc.obj", "open/cube_semisharp.obj"}) {
     SCOPED_TRACE(name);
@@ -113,13 +140,8 @@ TEST(Refine, DeterministicAndThreadIndependent) {
     const RefineResult b = refiner->refine(options);
     options.threads = 2;
     const RefineResult c = refiner->refine(options);
-    for (const RefineResult* other : {&b, &c}) {
-      EXPECT_EQ(a.mesh.triangles, other->mesh.triangles);
-      EXPECT_EQ(a.mesh.positions, other->mesh.positions);
-      EXPECT_EQ(a.mesh.normals, other->mesh.normals);
-      EXPECT_EQ(a.triangleBound, other->triangleBound);
-      EXPECT_EQ(a.triangleLevel, other->triangleLevel);
-    }
+    expectSameResult(a, b);
+    expectSameResult(a, c);
   }
 }
 
@@ -828,33 +850,6 @@ TEST(Refine, TwoSidedDistanceByClosestPoints) {
 
 namespace loopbound::refine {
 namespace {
-
-/// Every field of two results, exactly (bounds and positions bit for bit).
-void expectSameResult(const RefineResult& a, const RefineResult& b) {
-  EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
-  EXPECT_EQ(a.mesh.positions, b.mesh.positions);
-  EXPECT_EQ(a.mesh.normals, b.mesh.normals);
-  EXPECT_EQ(a.triangleLevel, b.triangleLevel);
-  EXPECT_EQ(a.triangleBound, b.triangleBound);
-  ASSERT_EQ(a.triangleDomain.size(), b.triangleDomain.size());
-  for (std::size_t t = 0; t < a.triangleDomain.size(); ++t) {
-    EXPECT_EQ(a.triangleDomain[t].face, b.triangleDomain[t].face) << t;
-    EXPECT_EQ(a.triangleDomain[t].uv, b.triangleDomain[t].uv) << t;
-  }
-  EXPECT_EQ(a.maxLevel, b.maxLevel);
-  EXPECT_EQ(a.maxBound, b.maxBound);
-  EXPECT_EQ(a.met, b.met);
-  EXPECT_EQ(a.shortfall, b.shortfall);
-  EXPECT_EQ(a.reason, b.reason);
-  EXPECT_EQ(a.levelCapUsed, b.levelCapUsed);
-  EXPECT_EQ(a.leaves, b.leaves);
-  EXPECT_EQ(a.nodes, b.nodes);
-  EXPECT_EQ(a.balanceSplits, b.balanceSplits);
-  EXPECT_EQ(a.pieceSplits, b.pieceSplits);
-  EXPECT_EQ(a.wholeTriangles, b.wholeTriangles);
-  EXPECT_EQ(a.distanceFormTriangles, b.distanceFormTriangles);
-  EXPECT_EQ(a.distanceFormPieces, b.distanceFormPieces);
-}
 
 TEST(Refine, ReusedBuffersAndResultsGiveWhatAFreshRefinerGives) {
   // One refiner refines a sequence of different requests, each into the same result object
