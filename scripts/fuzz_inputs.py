@@ -14,7 +14,6 @@ failed left its output file. Bad inputs are kept and printed.
 
 Exit code 1 if any run was bad. About 20 runs per second.
 """
-import argparse
 import glob
 import os
 import random
@@ -23,7 +22,9 @@ import subprocess
 import sys
 import tempfile
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+import script_args
+
+ROOT = script_args.ROOT
 TOKENS = [b' -1 ', b'nan', b'1e999', b'\n', b'f 1 1 1\n', b'v 0 0\n', b'999999999', b'\x00', b'/', b' 0 ']
 
 
@@ -94,14 +95,7 @@ def mutate(rng, data):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--binary', default=os.path.join(ROOT, 'build', 'default', 'tools', 'loopbound', 'loopbound'))
-    parser.add_argument('--seed', type=int, default=1)
-    parser.add_argument('--runs', type=int, default=1000)
-    parser.add_argument('--shared', default=os.path.join(ROOT, '..', 'shared', 'data'))
-    args = parser.parse_args()
-    if not os.access(args.binary, os.X_OK):
-        sys.exit('%s: no loopbound executable at %s (build first, or pass --binary)' % (sys.argv[0], args.binary))
+    args = script_args.parse(__doc__, default_runs=1000)
     rng = random.Random(args.seed)
     work = tempfile.mkdtemp(prefix='loopbound_fuzz_')
     seeds = make_seeds(args.binary, work, args.shared)

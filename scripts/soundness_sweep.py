@@ -15,7 +15,6 @@ printed with everything needed to repeat it, and its input is kept.
 Exit code 1 if any run failed. About 1-3 s per run on one core. Not part of CTest (the
 regression cases there are fixed); the sessions' closing notes record the seeds run.
 """
-import argparse
 import glob
 import os
 import random
@@ -23,7 +22,9 @@ import subprocess
 import sys
 import tempfile
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+import script_args
+
+ROOT = script_args.ROOT
 
 
 def meshes(shared):
@@ -63,14 +64,7 @@ def transform(rng, src, dst):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--binary', default=os.path.join(ROOT, 'build', 'default', 'tools', 'loopbound', 'loopbound'))
-    parser.add_argument('--seed', type=int, default=1)
-    parser.add_argument('--runs', type=int, default=100)
-    parser.add_argument('--shared', default=os.path.join(ROOT, '..', 'shared', 'data'))
-    args = parser.parse_args()
-    if not os.access(args.binary, os.X_OK):
-        sys.exit('%s: no loopbound executable at %s (build first, or pass --binary)' % (sys.argv[0], args.binary))
+    args = script_args.parse(__doc__, default_runs=100)
     rng = random.Random(args.seed)
     candidates = meshes(args.shared)
     work = tempfile.mkdtemp(prefix='loopbound_sweep_')
