@@ -65,11 +65,13 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <mutex>
 
 #include "loopbound/bounds/patch.h"
 #include "loopbound/core/expected.h"
@@ -277,41 +279,72 @@ TableConstants computeTableConstants(const ValenceTable& table, double* storage)
   return constants;
 }
 
-/// The constants of a checked-in table (computed once, on first use, for every valence up to
-/// kMaxTableValence and both parametrizations; a table is recognised by its address), or
-/// nullptr for any other table: the on-demand tables above kMaxTableValence (the patches at
-/// such rare vertices pay O(n) per bound for their constants) and the tests' own tables
-/// (see boundPatch). Thread-safe (static initialization). O(1).
-[[gnu::always_inline]] inline const TableConstants* cachedTableConstants(const ValenceTable& table) {
-  struct Cache {
-    std::array<std::array<TableConstants, kMaxTableValence + 1>, 2> value{};
-    std::array<std::array<const ValenceTable*, kMaxTableValence + 1>, 2> address{};
-    // Static storage (no allocation, ever), on a cache line: each table's arrays then start
-    // on a 32-byte boundary (PointArrays: 32 m bytes each), so no load of four copies
-    // straddles two lines. Only 8-byte aligned, half of them did, and the n = 6 kernel ran
-    // at 30 M bounds/s instead of 37 M/s (bench_bounds, best of 5 interleaved).
-    alignas(64) std::array<double, kPointDoubles> points;
-    // Out of line and cold: inlined, this loop made every caller of cachedTableConstants
-    // save six registers and a 168-byte frame on each bound (boundPatch: 59 instructions
-    // around a 178-instruction kernel).
-    [[gnu::noinline, gnu::cold]] Cache() {
-      std::size_t offset = 0;
-      for (int p = 0; p < 2; ++p)
-        for (int v = kMinValence; v <= kMaxTableValence; ++v) {
-          address[p][v] = findValenceTable(p == 0 ? Parametrization::Exact : Parametrization::Uniform, v);
-          TableConstants& constants = value[p][v];
-          constants = computeTableConstants(*address[p][v], &points[offset]);
-          offset += 4 * kLaneCopies * static_cast<std::size_t>(constants.numControlPoints);
-        }
+/// The constants of a checked-in table (computed on the first bound with that table, then
+/// kept for the process; a table is recognised by its address), or nullptr for any other
+/// table: the on-demand tables above kMaxTableValence (the patches at such rare vertices pay
+/// O(m) per bound for their constants) and the tests' own tables (see boundPatch).
+/// Thread-safe. O(1) after the table's first use; that one is O(m).
+///
+/// Per table, not all at once: a mesh uses a handful of the 2 x 62 tables, and computing them
+/// all on the first bound wrote 1.2 MB of point arrays (about 300 page faults) and took
+/// 0.7 M instructions, a third of the extra time of a process's first refine() at 0.5% of
+/// demo.obj (docs/design/performance.md).
+class TableConstantsCache {
+ public:
+  [[gnu::always_inline]] const TableConstants* find(const ValenceTable& table) {
+    const int v = table.valence;
+    if (v < kMinValence || v > kMaxTableValence) return nullptr;
+    int p = 0;
+    if (&table != address_[0][v]) {
+      if (&table != address_[1][v]) return nullptr;
+      p = 1;
     }
-  };
-  static const Cache cache;
-  const int v = table.valence;
-  if (v >= kMinValence && v <= kMaxTableValence) {
-    if (&table == cache.address[0][v]) return &cache.value[0][v];
-    if (&table == cache.address[1][v]) return &cache.value[1][v];
+    const TableConstants* ready = ready_[p][v].load(std::memory_order_acquire);
+    return ready != nullptr ? ready : fill(p, v);
   }
-  return nullptr;
+
+  /// Only the table addresses; the constants are filled in by find() on first use.
+  TableConstantsCache() {
+    std::size_t offset = 0;
+    for (int p = 0; p < 2; ++p)
+      for (int v = kMinValence; v <= kMaxTableValence; ++v) {
+        address_[p][v] = findValenceTable(p == 0 ? Parametrization::Exact : Parametrization::Uniform, v);
+        offset_[p][v] = offset;
+        offset += 4 * kLaneCopies * static_cast<std::size_t>(v + 6);
+      }
+    LOOPBOUND_CHECK(offset == kPointDoubles);
+  }
+
+ private:
+  // Out of line and cold: inlined, it made every caller of find() save registers and keep a
+  // large frame on each bound (boundPatch: 59 instructions around a 178-instruction kernel).
+  [[gnu::noinline, gnu::cold]] const TableConstants* fill(int p, int v) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    const TableConstants* ready = ready_[p][v].load(std::memory_order_relaxed);
+    if (ready != nullptr) return ready;  // another thread filled it meanwhile
+    LOOPBOUND_CHECK(address_[p][v]->numControlPoints == v + 6);
+    value_[p][v] = computeTableConstants(*address_[p][v], &points_[offset_[p][v]]);
+    ready_[p][v].store(&value_[p][v], std::memory_order_release);
+    return &value_[p][v];
+  }
+
+  std::array<std::array<const ValenceTable*, kMaxTableValence + 1>, 2> address_{};
+  std::array<std::array<std::size_t, kMaxTableValence + 1>, 2> offset_{};
+  /// &value_[p][v] once that entry is filled, else nullptr.
+  std::array<std::array<std::atomic<const TableConstants*>, kMaxTableValence + 1>, 2> ready_{};
+  std::array<std::array<TableConstants, kMaxTableValence + 1>, 2> value_{};
+  std::mutex mutex_;
+  // Static storage (no allocation, ever; pages of unused tables are never touched), on a
+  // cache line: each table's arrays then start on a 32-byte boundary (PointArrays: 32 m
+  // bytes each), so no load of four copies straddles two lines. Only 8-byte aligned, half of
+  // them did, and the n = 6 kernel ran at 30 M bounds/s instead of 37 M/s (bench_bounds,
+  // best of 5 interleaved).
+  alignas(64) std::array<double, kPointDoubles> points_;
+};
+
+[[gnu::always_inline]] inline const TableConstants* cachedTableConstants(const ValenceTable& table) {
+  static TableConstantsCache cache;
+  return cache.find(table);
 }
 
 /// From the sums over i >= 3 (lane-wise S_c and S_r before the planar term) to the
