@@ -320,6 +320,17 @@ namespace {
 
 inline double cross2(const Vec2d& a, const Vec2d& b) { return a.x * b.y - a.y * b.x; }
 
+/// A convex polygon being clipped (buildPieceComplex): a triangle cut by three half-planes
+/// has at most 6 vertices, and one clip step at most one more than its input.
+struct Polygon {
+  std::array<Vec2d, 8> point{};
+  int size = 0;
+  void push(const Vec2d& p) {
+    LOOPBOUND_CHECK(size < static_cast<int>(point.size()));
+    point[static_cast<std::size_t>(size++)] = p;
+  }
+};
+
 /// Builds the complex of `count` pieces (a crack-free triangulation of the leaf). O(1),
 /// about a hundred polygon operations.
 PieceComplex buildPieceComplex(const std::array<Piece, 4>& piece, int count, PieceComplex::BaseCells base) {
@@ -339,26 +350,31 @@ PieceComplex buildPieceComplex(const std::array<Piece, 4>& piece, int count, Pie
     const std::array<Vec2d, 3> tri{pieceParam(piece[q][0]), pieceParam(piece[q][1]), pieceParam(piece[q][2])};
     for (int c = 0; c < static_cast<int>(complex.base.param.size()); ++c) {
       // Sutherland-Hodgman: the base cell clipped by the piece's three half-planes (ccw).
-      std::vector<Vec2d> poly(complex.base.param[c].begin(), complex.base.param[c].end());
-      for (int e = 0; e < 3 && !poly.empty(); ++e) {
+      // Each clip adds at most one vertex to a convex polygon: at most 6 here. Fixed-size
+      // buffers, since this runs 18 times per process (pieceComplexFor) and the vectors'
+      // allocations were most of its cost.
+      Polygon poly;
+      for (const Vec2d& p : complex.base.param[c]) poly.push(p);
+      for (int e = 0; e < 3 && poly.size > 0; ++e) {
         const Vec2d a = tri[e], b = tri[(e + 1) % 3];
         auto side = [&](const Vec2d& p) { return cross2(b - a, p - a); };
-        std::vector<Vec2d> next;
-        for (std::size_t i = 0; i < poly.size(); ++i) {
-          const Vec2d p = poly[i], r = poly[(i + 1) % poly.size()];
+        Polygon next;
+        for (int i = 0; i < poly.size; ++i) {
+          const Vec2d p = poly.point[i], r = poly.point[(i + 1) % poly.size];
           const double sp = side(p), sr = side(r);
-          if (sp >= 0.0) next.push_back(p);
-          if ((sp > 0.0 && sr < 0.0) || (sp < 0.0 && sr > 0.0)) next.push_back(p + (sp / (sp - sr)) * (r - p));
+          if (sp >= 0.0) next.push(p);
+          if ((sp > 0.0 && sr < 0.0) || (sp < 0.0 && sr > 0.0)) next.push(p + (sp / (sp - sr)) * (r - p));
         }
-        poly.clear();
-        for (const Vec2d& p : next)  // drop repeated points
-          if (poly.empty() || p != poly.back()) poly.push_back(p);
-        if (poly.size() > 1 && poly.front() == poly.back()) poly.pop_back();
+        poly.size = 0;
+        for (int i = 0; i < next.size; ++i)  // drop repeated points
+          if (poly.size == 0 || next.point[i] != poly.point[poly.size - 1]) poly.push(next.point[i]);
+        if (poly.size > 1 && poly.point[0] == poly.point[poly.size - 1]) --poly.size;
       }
-      if (poly.size() < 3) continue;
-      for (std::size_t i = 1; i + 1 < poly.size(); ++i) {
-        if (!(cross2(poly[i] - poly[0], poly[i + 1] - poly[0]) > 0.0)) continue;  // collinear
-        complex.cells.push_back({c, q, {vertexOf(poly[0], c, q), vertexOf(poly[i], c, q), vertexOf(poly[i + 1], c, q)}});
+      if (poly.size < 3) continue;
+      for (int i = 1; i + 1 < poly.size; ++i) {
+        const Vec2d p0 = poly.point[0], p1 = poly.point[i], p2 = poly.point[i + 1];
+        if (!(cross2(p1 - p0, p2 - p0) > 0.0)) continue;  // collinear
+        complex.cells.push_back({c, q, {vertexOf(p0, c, q), vertexOf(p1, c, q), vertexOf(p2, c, q)}});
       }
     }
   }
