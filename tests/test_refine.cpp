@@ -286,9 +286,14 @@ TEST(Refine, NewPositionsGiveWhatAFreshBuildGives) {
   // sharp steps) must be the new one. The icosahedron's faces all have three extraordinary
   // corners (forced); cube_semisharp is open with semi-sharp creases; normals go through
   // the nets.
-  for (const char* name : {"icosahedron.obj", "open/cube_semisharp.obj", "valence_7.obj"}) {
+  // The icosahedron with one sharp edge takes the tagged path of the level-1 rules
+  // (subdiv::StepStencils) for the forced faces away from it.
+  for (const char* name : {"icosahedron.obj", "icosahedron.obj+crease", "open/cube_semisharp.obj", "valence_7.obj"}) {
     SCOPED_TRACE(name);
-    const TriangleMesh input = loadMesh(kData / name);
+    const std::string file(name);
+    const bool crease = file.ends_with("+crease");
+    TriangleMesh input = loadMesh(kData / file.substr(0, file.find('+')));
+    if (crease) input.tags.creases.push_back({input.triangles[0][0], input.triangles[0][1], 10.0f});
     TriangleMesh moved = input;
     for (std::size_t v = 0; v < moved.positions.size(); ++v) {
       const double t = static_cast<double>(v);

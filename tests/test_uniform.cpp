@@ -281,6 +281,91 @@ TEST(Uniform, RefineUniformNumbersLikeRepeatedSteps) {
   }
 }
 
+/// StepStencils built on `mesh` against subdivideOnce, bit for bit: every child vertex, on
+/// the mesh's own positions and on moved ones (the stencils built once), and a scattered
+/// subset in scrambled order (their own indexing). Returns the child vertices compared.
+std::size_t expectStepStencilsEqualSteps(const TriangleMesh& mesh, const std::string& name) {
+  subdiv::StepOptions options;
+  options.allowBoundary = true;
+  auto step = subdiv::subdivideOnce(mesh, options);
+  EXPECT_TRUE(step.ok()) << name << ": " << step.error().what();
+  if (!step) return 0;
+  const std::size_t numChild = step->child.positions.size();
+  std::vector<Index> all(numChild);
+  for (std::size_t i = 0; i < numChild; ++i) all[i] = static_cast<Index>(i);
+  auto stencils = subdiv::StepStencils::build(mesh, options, all);
+  EXPECT_TRUE(stencils.ok()) << name << ": " << stencils.error().what();
+  if (!stencils) return 0;
+  EXPECT_EQ(stencils->size(), numChild);
+  std::vector<Vec3d> out(numChild);
+  auto expectEqual = [&](const std::vector<Vec3d>& expected, const std::string& what) {
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < numChild; ++i) differ += out[i] == expected[i] ? 0 : 1;
+    EXPECT_EQ(differ, 0u) << name << " (" << what << "): child positions not bit-identical to subdivideOnce";
+  };
+  stencils->apply(mesh.positions, out);
+  expectEqual(step->child.positions, "own positions");
+  // Moved positions: the stencils carry no positions, only the rules.
+  const TriangleMesh moved = perturbed(mesh, 0.03, 77);
+  auto movedStep = subdiv::subdivideOnce(moved, options);
+  EXPECT_TRUE(movedStep.ok());
+  if (!movedStep) return 0;
+  stencils->apply(moved.positions, out);
+  expectEqual(movedStep->child.positions, "moved positions");
+  // A subset, scrambled.
+  std::vector<Index> some;
+  for (std::size_t i = numChild; i-- > 0;)
+    if (i % 3 != 1) some.push_back(static_cast<Index>(i));
+  auto subset = subdiv::StepStencils::build(mesh, options, some);
+  EXPECT_TRUE(subset.ok());
+  if (!subset) return 0;
+  std::vector<Vec3d> part(some.size());
+  subset->apply(moved.positions, part);
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < some.size(); ++i) differ += part[i] == movedStep->child.positions[some[i]] ? 0 : 1;
+  EXPECT_EQ(differ, 0u) << name << " (subset)";
+  return numChild;
+}
+
+TEST(Uniform, StepStencilsEqualSubdivideOnceBitForBit) {
+  std::size_t compared = 0;
+  compared += expectStepStencilsEqualSteps(perturbed(icosahedron(), 0.05, 3), "icosahedron");
+  compared += expectStepStencilsEqualSteps(perturbed(bipyramid(11), 0.05, 4), "bipyramid 11");
+  TriangleMesh open = perturbed(octahedron(), 0.05, 20);
+  open.triangles.pop_back();
+  compared += expectStepStencilsEqualSteps(open, "octahedron minus a face");
+  TriangleMesh isolated = perturbed(tetrahedron(), 0.05, 8);
+  isolated.positions.push_back({5.0, 5.0, 5.0});  // used by no face: copied
+  compared += expectStepStencilsEqualSteps(isolated, "tetrahedron with an unused vertex");
+  // The bundled meshes, closed and open, untagged and tagged (creases, corners, semi-sharp),
+  // and the sharp path's other two ways in: edge-and-corner boundaries, Chaikin's method.
+  const std::filesystem::path dir = LOOPBOUND_DATA_DIR;
+  for (const std::string file : {"demo.obj", "valence_3.obj", "valence_12.obj", "pole_32.obj", "open/disc.obj",
+                                 "open/strip.obj", "open/tube.obj", "open/cube_sharp.obj", "open/cube_semisharp.obj"}) {
+    auto mesh = loopbound::readMesh(dir / file);
+    ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+    compared += expectStepStencilsEqualSteps(*mesh, file);
+    if (mesh->tags.creases.empty() && !mesh->tags.corners.empty()) continue;
+    TriangleMesh variant = *mesh;
+    if (!variant.tags.empty()) {
+      variant.tags.creaseMethod = 1;
+      compared += expectStepStencilsEqualSteps(variant, file + " (Chaikin)");
+    } else if (file.starts_with("open/")) {
+      variant.tags.interpolateBoundary = 1;
+      compared += expectStepStencilsEqualSteps(variant, file + " (edge and corner)");
+    }
+  }
+  EXPECT_GT(compared, 3000u);  // 3,561 child vertices when written
+}
+
+TEST(Uniform, StepStencilsRefuseAChildVertexPastTheStep) {
+  const TriangleMesh mesh = tetrahedron();
+  const std::vector<Index> past{0, 10};  // 4 vertices + 6 edges: 10 is one past the end
+  auto stencils = subdiv::StepStencils::build(mesh, {}, past);
+  ASSERT_FALSE(stencils.ok());
+  EXPECT_NE(std::string(stencils.error().what()).find("child vertex 10"), std::string::npos) << stencils.error().what();
+}
+
 TEST(Uniform, LevelZeroProjectsToTheLimit) {
   const TriangleMesh mesh = perturbed(icosahedron(), 0.05, 7);
   subdiv::UniformOptions options;

@@ -199,8 +199,14 @@ struct AdaptiveRefiner::State {
   std::vector<std::uint8_t> forced;  ///< per face
   std::vector<Index> facePatch;      ///< per face: its patch, or the first of 4 (forced)
   std::vector<RootPatch> patches;
-  std::vector<std::uint8_t> patchFromLevel1;  ///< the net indexes the level-1 mesh
-  std::vector<Index> netSource;               ///< per net point: its vertex (base or level 1)
+  std::vector<std::uint8_t> patchFromLevel1;  ///< the net is made of level-1 points
+  /// Per net point: its base vertex, or (level-1 nets) its slot in level1Points.
+  std::vector<Index> netSource;
+  /// The level-1 points that forced faces' child nets use, and their rules (the points
+  /// subdivideOnce(base) would give them, bit for bit): gather() recomputes only these, not
+  /// a whole step of the base mesh, when the positions change.
+  subdiv::StepStencils level1Stencils;
+  std::vector<Vec3d> level1Points;
   std::vector<Vec3d> nets;                    ///< gathered root nets (patch.netOffset)
   std::vector<std::pair<Index, std::uint8_t>> vertexSource;  ///< patch and canonical corner
   /// Output positions that depend on the control points only (gather): the limit of every
@@ -283,27 +289,32 @@ Status AdaptiveRefiner::State::gather() {
     }
     base.positions = std::move(current.positions);
   }
-  std::vector<Vec3d> level1;
   if (anyForced) {
-    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(base, stepOptions());
-    if (!step) return step.error();
-    level1 = std::move(step->child.positions);
+    level1Points.resize(level1Stencils.size());
+    level1Stencils.apply(base.positions, level1Points);
   }
-  for (std::size_t p = 0; p < patches.size(); ++p) {
-    const std::vector<Vec3d>& source = patchFromLevel1[p] ? level1 : base.positions;
-    for (int i = 0; i < patches[p].numPoints; ++i) {
-      const Index at = patches[p].netOffset + static_cast<Index>(i);
-      nets[at] = source[netSource[at]];
+  // Independent per patch and per vertex: parallel for large meshes (setPositions runs this
+  // every frame).
+  const std::size_t grain = 1024;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, patches.size(), grain), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t p = r.begin(); p < r.end(); ++p) {
+      const std::vector<Vec3d>& source = patchFromLevel1[p] ? level1Points : base.positions;
+      for (int i = 0; i < patches[p].numPoints; ++i) {
+        const Index at = patches[p].netOffset + static_cast<Index>(i);
+        nets[at] = source[netSource[at]];
+      }
     }
-  }
+  });
   vertexLimit.resize(numVertices);
-  for (Index v = 0; v < numVertices; ++v) {
-    const auto [patch, corner] = vertexSource[v];
-    const RootPatch& root = patches[patch];
-    // For smooth roots `corner` is canonical, for feature roots (rotation 0) the position.
-    vertexLimit[v] = cornerLimitAt((corner + root.rotation) % 3, root.valence, root.rotation,
-                                   nets.data() + root.netOffset);
-  }
+  tbb::parallel_for(tbb::blocked_range<Index>(0, numVertices, grain), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v < r.end(); ++v) {
+      const auto [patch, corner] = vertexSource[v];
+      const RootPatch& root = patches[patch];
+      // For smooth roots `corner` is canonical, for feature roots (rotation 0) the position.
+      vertexLimit[v] = cornerLimitAt((corner + root.rotation) % 3, root.valence, root.rotation,
+                                     nets.data() + root.netOffset);
+    }
+  });
   if (anyForced) {
     forcedMidpoints.resize(numFaces);
     for (Index f = 0; f < numFaces; ++f) {
@@ -486,6 +497,31 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
         if (k == 0) state->facePatch[f] = p;
       }
     }
+    // The level-1 points those nets use, once each, in increasing order; the nets then
+    // index their slots. O(level-1 vertices + net points).
+    std::vector<Index> slot(step->child.positions.size(), kInvalidIndex);
+    for (std::size_t p = 0; p < state->patches.size(); ++p) {
+      if (!state->patchFromLevel1[p]) continue;
+      const RootPatch& patch = state->patches[p];
+      for (int i = 0; i < patch.numPoints; ++i) slot[state->netSource[patch.netOffset + static_cast<Index>(i)]] = 0;
+    }
+    std::vector<Index> used;
+    for (Index v = 0; v < slot.size(); ++v) {
+      if (slot[v] == kInvalidIndex) continue;
+      slot[v] = static_cast<Index>(used.size());
+      used.push_back(v);
+    }
+    for (std::size_t p = 0; p < state->patches.size(); ++p) {
+      if (!state->patchFromLevel1[p]) continue;
+      const RootPatch& patch = state->patches[p];
+      for (int i = 0; i < patch.numPoints; ++i) {
+        Index& source = state->netSource[patch.netOffset + static_cast<Index>(i)];
+        source = slot[source];
+      }
+    }
+    Expected<subdiv::StepStencils> stencils = subdiv::StepStencils::build(base, stepOptions(), used);
+    if (!stencils) return stencils.error();
+    state->level1Stencils = std::move(*stencils);
   }
   state->nets.resize(netSize);
   // Room per net in the passes' scratch: the largest net that can occur below the roots.

@@ -614,11 +614,11 @@ double ruleMask(loop::VertexRule rule, const std::vector<float>& s, const MaskTa
   return loop::vertexRuleMask(rule, s, masks.vertex[s.size()], ring);
 }
 
-/// The refined position of parent vertex v and the child sharpness of its edges
+/// The weights of parent vertex v's refined position (returned: the centre weight; the
+/// ring's in ring.weight) and the child sharpness of its edges (ring.childSharpness)
 /// (Sdc::Scheme::ComputeVertexVertexMask with the parent's and the child's rule, blended by
-/// the fractional weight when they differ). Fills ring.childSharpness. O(n).
-Vec3d sharpVertexPoint(const std::vector<Vec3d>& p, Index v, float vertexSharpness, Ring& ring,
-                       const MaskTable& masks, loop::CreaseMethod method) {
+/// the fractional weight when they differ). Independent of the positions. O(n).
+double sharpVertexWeights(float vertexSharpness, Ring& ring, const MaskTable& masks, loop::CreaseMethod method) {
   const int n = ring.size();
   ring.childSharpness.resize(n);
   for (int i = 0; i < n; ++i)
@@ -640,8 +640,16 @@ Vec3d sharpVertexPoint(const std::vector<Vec3d>& p, Index v, float vertexSharpne
       for (int i = 0; i < n; ++i) ring.weight[i] = parentWeight * ring.weight[i] + childWeight * ring.childWeight[i];
     }
   }
+  return center;
+}
+
+/// The refined position of parent vertex v from its weights (sharpVertexWeights); the
+/// expression StepStencils::Kind::Weighted repeats. Fills ring.childSharpness. O(n).
+Vec3d sharpVertexPoint(const std::vector<Vec3d>& p, Index v, float vertexSharpness, Ring& ring,
+                       const MaskTable& masks, loop::CreaseMethod method) {
+  const double center = sharpVertexWeights(vertexSharpness, ring, masks, method);
   Vec3d out = center * p[v];
-  for (int i = 0; i < n; ++i)
+  for (int i = 0; i < ring.size(); ++i)
     if (ring.weight[i] != 0.0) out += ring.weight[i] * p[ring.neighbor[i]];
   return out;
 }
@@ -994,6 +1002,157 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
     out.positions = std::move(current.positions);
   }
   return out;
+}
+
+// StepStencils: see uniform.h. Each kind is the expression the step itself evaluates:
+// applyVertexMask and the edge loop of applyRules (untagged meshes), sharpVertexPoint and
+// the edge loop of applySharpRules (the sharp path), with their constants and operand order.
+Expected<StepStencils> StepStencils::build(const TriangleMesh& mesh, const StepOptions& options,
+                                           std::span<const Index> childVertices) {
+  Expected<Prepared> prepared = prepare(mesh, options.allowBoundary, options.boundaryInterpolation, options.creaseMethod);
+  if (!prepared) return prepared.error();
+  const Connectivity& c = prepared->connectivity;
+  const std::vector<Triangle>& tris = mesh.triangles;
+  const std::size_t numVertices = mesh.positions.size(), numEdges = c.edgeHalfedge.size();
+  const MaskTable masks(maxValenceOf(c), false);
+  const loop::CreaseMethod method = prepared->settings.method;
+  const bool sharpPath = prepared->sharpPath;
+  const std::vector<float>& halfSharpness = prepared->sharpness.halfedge;
+  StepStencils out;
+  out.numParentVertices_ = numVertices;
+  out.rules_.reserve(childVertices.size());
+  Ring ring;
+  // Sharp path: the child sharpness of edge(h)'s half at origin(h), as the vertex pass of
+  // applySharpRules records it (childAtOrigin).
+  auto childSharpnessAtOrigin = [&](Index h) {
+    ring.gather(tris, c, halfSharpness, c.vertexHalfedge[origin(tris, h)]);
+    for (int i = 0; i < ring.size(); ++i)
+      if (ring.halfedge[i] == h)
+        return loop::subdivideEdgeSharpnessAtVertex(ring.sharpness[i], ring.sharpness, method);
+    return loop::kInfiniteSharpness;  // not an outgoing half-edge of its origin: never set there
+  };
+  auto addPoints = [&](Rule& rule, std::initializer_list<Index> points) {
+    rule.first = static_cast<std::uint32_t>(out.index_.size());
+    rule.count = static_cast<std::uint32_t>(points.size());
+    for (Index i : points) {
+      out.index_.push_back(i);
+      out.weight_.push_back(0.0);
+    }
+  };
+  for (const Index child : childVertices) {
+    Rule rule;
+    if (child >= numVertices + numEdges) {
+      return meshError(mesh, "", "StepStencils: child vertex " + std::to_string(child) + " is past the step's " +
+                                     std::to_string(numVertices + numEdges) + " vertices");
+    }
+    if (child < numVertices) {
+      const Index v = child;
+      rule.center = v;
+      const Index h0 = c.vertexHalfedge[v];
+      if (h0 == kInvalidIndex) {
+        rule.kind = Kind::Copy;
+      } else if (sharpPath) {
+        ring.gather(tris, c, halfSharpness, h0);
+        rule.kind = Kind::Weighted;
+        rule.a = sharpVertexWeights(prepared->sharpness.vertex[v], ring, masks, method);
+        rule.first = static_cast<std::uint32_t>(out.index_.size());
+        for (int i = 0; i < ring.size(); ++i) {
+          if (ring.weight[i] == 0.0) continue;
+          out.index_.push_back(ring.neighbor[i]);
+          out.weight_.push_back(ring.weight[i]);
+        }
+        rule.count = static_cast<std::uint32_t>(out.index_.size() - rule.first);
+      } else if (c.twin[h0] == kNoTwin) {
+        const auto [first, last] = boundaryNeighbors(tris, c, h0);
+        constexpr loop::CreaseVertexMask crease = loop::creaseVertexMask();
+        rule.kind = Kind::CenterEnds;
+        rule.a = crease.center;
+        rule.b = crease.creaseEnd;
+        addPoints(rule, {first, last});
+      } else {
+        rule.kind = Kind::CenterRing;
+        rule.first = static_cast<std::uint32_t>(out.index_.size());
+        Index h = h0;
+        do {
+          out.index_.push_back(destination(tris, h));
+          out.weight_.push_back(0.0);
+          h = c.twin[prevInFace(h)];
+        } while (h != h0);
+        rule.count = static_cast<std::uint32_t>(out.index_.size() - rule.first);
+        const loop::VertexMask m = masks.vertex[rule.count];
+        rule.a = m.center;
+        rule.b = m.ring;
+      }
+    } else {
+      const Index e = child - static_cast<Index>(numVertices);
+      const Index h = c.edgeHalfedge[e], t = c.twin[h];
+      const Triangle& f = tris[h / 3];
+      const Index k = h % 3;
+      const Index a = f[k], b = f[(k + 1) % 3];
+      constexpr loop::EdgeMask smooth = loop::interiorEdgeMask();
+      constexpr loop::EdgeMask crease = loop::creaseEdgeMask();
+      bool ends = t == kNoTwin;
+      float s = 0.0f;
+      if (sharpPath) {
+        s = halfSharpness[h];
+        const bool childCrease = loop::isSharp(childSharpnessAtOrigin(h)) &&
+                                 (t == kNoTwin || loop::isSharp(childSharpnessAtOrigin(t)));
+        ends = loop::isSharp(s) && childCrease;
+      }
+      if (ends) {
+        rule.kind = Kind::EdgeEnds;
+        rule.a = crease.endpoint;
+        addPoints(rule, {a, b});
+      } else {
+        const Triangle& g = tris[t / 3];
+        const Index opposite0 = f[(k + 2) % 3], opposite1 = g[(t % 3 + 2) % 3];
+        if (!sharpPath || loop::isSmooth(s)) {
+          rule.kind = Kind::EdgeSmooth;
+          rule.a = smooth.endpoint;
+          rule.b = smooth.opposite;
+        } else {
+          const double parentWeight = s;
+          const double childWeight = 1.0 - parentWeight;
+          rule.kind = Kind::EdgeBlend;
+          rule.a = parentWeight * 0.5 + childWeight * smooth.endpoint;
+          rule.b = childWeight * smooth.opposite;
+        }
+        addPoints(rule, {a, b, opposite0, opposite1});
+      }
+    }
+    out.rules_.push_back(rule);
+  }
+  return out;
+}
+
+void StepStencils::apply(std::span<const Vec3d> p, std::span<Vec3d> out) const {
+  LOOPBOUND_CHECK(p.size() == numParentVertices_ && out.size() == rules_.size());
+  parallelRanges(rules_.size(), [&](std::size_t begin, std::size_t end) {
+    for (std::size_t r = begin; r < end; ++r) {
+      const Rule& rule = rules_[r];
+      const Index* n = index_.data() + rule.first;
+      switch (rule.kind) {
+        case Kind::Copy: out[r] = p[rule.center]; break;
+        case Kind::CenterRing: {
+          Vec3d sum(0.0);
+          for (std::uint32_t i = 0; i < rule.count; ++i) sum += p[n[i]];
+          out[r] = rule.a * p[rule.center] + rule.b * sum;
+          break;
+        }
+        case Kind::CenterEnds: out[r] = rule.a * p[rule.center] + rule.b * (p[n[0]] + p[n[1]]); break;
+        case Kind::Weighted: {
+          const double* w = weight_.data() + rule.first;
+          Vec3d x = rule.a * p[rule.center];
+          for (std::uint32_t i = 0; i < rule.count; ++i) x += w[i] * p[n[i]];
+          out[r] = x;
+          break;
+        }
+        case Kind::EdgeEnds: out[r] = rule.a * (p[n[0]] + p[n[1]]); break;
+        case Kind::EdgeSmooth: out[r] = rule.a * (p[n[0]] + p[n[1]]) + rule.b * (p[n[2]] + p[n[3]]); break;
+        case Kind::EdgeBlend: out[r] = rule.a * p[n[0]] + rule.a * p[n[1]] + rule.b * p[n[2]] + rule.b * p[n[3]]; break;
+      }
+    }
+  });
 }
 
 }  // namespace loopbound::subdiv

@@ -39,6 +39,9 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
 #include <vector>
 
 #include "loopbound/core/expected.h"
@@ -85,6 +88,54 @@ struct StepOptions {
 };
 
 Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh, const StepOptions& options = {});
+
+/// Some child positions of one subdivideOnce step, for new positions of the same mesh: the
+/// rules of the chosen child vertices are prepared once from the mesh's topology and tags,
+/// then applied to any parent positions, bit for bit the values subdivideOnce gives those
+/// vertices (the same operations in the same order; test_uniform checks every child vertex
+/// of open, closed, tagged and Chaikin meshes). For a caller that needs a few child points
+/// per frame, e.g. the adaptive refiner's forced faces (refine/adaptive.h setPositions),
+/// instead of a whole step.
+class StepStencils {
+ public:
+  StepStencils() = default;
+  /// `childVertices`: indices into subdivideOnce(mesh, options).child.positions (parent
+  /// vertices 0..V-1 keep their index, the point of parent edge e is V + e in
+  /// RefinementStep::edgeVertices order). Errors: as subdivideOnce, and an index past the
+  /// child's vertices. Cost: O(V + F) for the connectivity, O(valence) per vertex chosen.
+  static Expected<StepStencils> build(const TriangleMesh& mesh, const StepOptions& options,
+                                      std::span<const Index> childVertices);
+  /// out[i] = the child position of childVertices[i] for `parentPositions` (one per vertex
+  /// of the mesh given to build). O(sum of the rules' sizes); parallel (TBB) when large.
+  void apply(std::span<const Vec3d> parentPositions, std::span<Vec3d> out) const;
+  [[nodiscard]] std::size_t size() const { return rules_.size(); }
+  [[nodiscard]] std::size_t numParentVertices() const { return numParentVertices_; }
+
+  /// How one child point is made from the parent positions (uniform.cpp: each kind is the
+  /// expression subdivideOnce evaluates for it). Public for the implementation only.
+  enum class Kind : std::uint8_t {
+    Copy,        ///< an unused vertex: p[v]
+    CenterRing,  ///< smooth interior vertex: a p[v] + b (sum of the ring, in order)
+    CenterEnds,  ///< boundary vertex, untagged mesh: a p[v] + b (p[first] + p[last])
+    Weighted,    ///< tagged mesh: a p[v], then + w_i p[n_i] in ring order (w_i != 0)
+    EdgeEnds,    ///< sharp or boundary edge: a (p[e0] + p[e1])
+    EdgeSmooth,  ///< a (p[e0] + p[e1]) + b (p[o0] + p[o1])
+    EdgeBlend,   ///< semi-sharp edge: a p[e0] + a p[e1] + b p[o0] + b p[o1]
+  };
+  struct Rule {
+    Kind kind = Kind::Copy;
+    Index center = 0;         ///< the parent vertex (vertex kinds)
+    std::uint32_t first = 0;  ///< its points in index_ (and weight_ for Weighted)
+    std::uint32_t count = 0;
+    double a = 0.0, b = 0.0;
+  };
+
+ private:
+  std::vector<Rule> rules_;
+  std::vector<Index> index_;
+  std::vector<double> weight_;  ///< Weighted only, parallel to index_
+  std::size_t numParentVertices_ = 0;
+};
 
 struct UniformOptions {
   int levels = 1;               ///< number of Loop steps (0 allowed: only the projection)
