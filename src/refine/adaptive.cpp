@@ -209,6 +209,10 @@ struct AdaptiveRefiner::State {
   std::vector<Vec3d> level1Points;
   std::vector<Vec3d> nets;                    ///< gathered root nets (patch.netOffset)
   std::vector<std::pair<Index, std::uint8_t>> vertexSource;  ///< patch and canonical corner
+  /// The base vertices ordered by their vertexSource patch, so that gather() reads the nets
+  /// in order (in vertex order the reads jump across all the nets: on a 100k-face mesh the
+  /// limits took 40% of setPositions, waiting on memory).
+  std::vector<Index> verticesByPatch;
   /// Output positions that depend on the control points only (gather): the limit of every
   /// base vertex (from its vertexSource patch) and, per forced face, the limits of its side
   /// midpoints (corner (k + 1) % 3 of its child patch k). Every pass takes its triangles'
@@ -307,7 +311,8 @@ Status AdaptiveRefiner::State::gather() {
   });
   vertexLimit.resize(numVertices);
   tbb::parallel_for(tbb::blocked_range<Index>(0, numVertices, grain), [&](const tbb::blocked_range<Index>& r) {
-    for (Index v = r.begin(); v < r.end(); ++v) {
+    for (Index i = r.begin(); i < r.end(); ++i) {
+      const Index v = verticesByPatch[i];
       const auto [patch, corner] = vertexSource[v];
       const RootPatch& root = patches[patch];
       // For smooth roots `corner` is canonical, for feature roots (rotation 0) the position.
@@ -317,14 +322,16 @@ Status AdaptiveRefiner::State::gather() {
   });
   if (anyForced) {
     forcedMidpoints.resize(numFaces);
-    for (Index f = 0; f < numFaces; ++f) {
-      if (!forced[f]) continue;
-      for (int k = 0; k < 3; ++k) {
-        const RootPatch& patch = patches[facePatch[f] + static_cast<Index>(k)];
-        const Vec3d* net = nets.data() + patch.netOffset;
-        forcedMidpoints[f][k] = cornerLimitAt((k + 1) % 3, patch.valence, patch.rotation, net);
+    tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, grain), [&](const tbb::blocked_range<Index>& r) {
+      for (Index f = r.begin(); f < r.end(); ++f) {
+        if (!forced[f]) continue;
+        for (int k = 0; k < 3; ++k) {
+          const RootPatch& patch = patches[facePatch[f] + static_cast<Index>(k)];
+          const Vec3d* net = nets.data() + patch.netOffset;
+          forcedMidpoints[f][k] = cornerLimitAt((k + 1) % 3, patch.valence, patch.rotation, net);
+        }
       }
-    }
+    });
   }
   Vec3d lo(kInfinity), hi(-kInfinity);
   maxAbsCoordinate = 0.0;
@@ -553,6 +560,11 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
       source = {patch, static_cast<std::uint8_t>(canonicalCorner(p, state->patches[patch].rotation))};
     }
   }
+  state->verticesByPatch.resize(numVertices);
+  for (Index v = 0; v < numVertices; ++v) state->verticesByPatch[v] = v;
+  std::stable_sort(state->verticesByPatch.begin(), state->verticesByPatch.end(), [&](Index a, Index b) {
+    return state->vertexSource[a].first < state->vertexSource[b].first;
+  });
   if (Status s = state->gather(); !s) return s.error();
   return AdaptiveRefiner(std::move(state));
 }
