@@ -163,7 +163,8 @@ class RunBufferPool {
 struct RootPatch {
   int valence = bounds::kRegularValence;
   std::uint8_t rotation = 0;
-  Index netOffset = 0;
+  bool fromLevel1 = false;  ///< its net is made of level-1 points (State::level1Points)
+  Index netOffset = 0;      ///< of its points in State::netSource
   int numPoints = 0;
 };
 
@@ -199,15 +200,17 @@ struct AdaptiveRefiner::State {
   std::vector<std::uint8_t> forced;  ///< per face
   std::vector<Index> facePatch;      ///< per face: its patch, or the first of 4 (forced)
   std::vector<RootPatch> patches;
-  std::vector<std::uint8_t> patchFromLevel1;  ///< the net is made of level-1 points
-  /// Per net point: its base vertex, or (level-1 nets) its slot in level1Points.
+  /// Per net point: its base vertex, or (level-1 nets) its slot in level1Points. The nets
+  /// themselves are not stored: rootNet gathers one when a pass needs it (12-20 loads from
+  /// arrays that stay in cache), so the refiner keeps 4 bytes per net point instead of 24
+  /// (on a 100k-face mesh 16 MB instead of 95 MB, which build, setPositions and every
+  /// refine() wrote or read).
   std::vector<Index> netSource;
   /// The level-1 points that forced faces' child nets use, and their rules (the points
   /// subdivideOnce(base) would give them, bit for bit): gather() recomputes only these, not
   /// a whole step of the base mesh, when the positions change.
   subdiv::StepStencils level1Stencils;
   std::vector<Vec3d> level1Points;
-  std::vector<Vec3d> nets;                    ///< gathered root nets (patch.netOffset)
   std::vector<std::pair<Index, std::uint8_t>> vertexSource;  ///< patch and canonical corner
   /// The base vertices ordered by their vertexSource patch, so that gather() reads the nets
   /// in order (in vertex order the reads jump across all the nets: on a 100k-face mesh the
@@ -242,6 +245,12 @@ struct AdaptiveRefiner::State {
   Vec3d cornerLimitAt(int p, int valence, int rotation, const Vec3d* net) const {
     if (isFeatureCode(valence)) return features.config(valence).cornerLimit.apply(p, net);
     return stencils[static_cast<std::size_t>(valence)]->cornerLimit(canonicalCorner(p, rotation), net);
+  }
+  /// The net of root patch `patch` into `out` (patch.numPoints points). O(numPoints).
+  void rootNet(const RootPatch& patch, Vec3d* out) const {
+    const Vec3d* source = patch.fromLevel1 ? level1Points.data() : base.positions.data();
+    const Index* index = netSource.data() + patch.netOffset;
+    for (int i = 0; i < patch.numPoints; ++i) out[i] = source[index[i]];
   }
 };
 
@@ -297,38 +306,33 @@ Status AdaptiveRefiner::State::gather() {
     level1Points.resize(level1Stencils.size());
     level1Stencils.apply(base.positions, level1Points);
   }
-  // Independent per patch and per vertex: parallel for large meshes (setPositions runs this
+  // Independent per vertex and per face: parallel for large meshes (setPositions runs this
   // every frame).
   const std::size_t grain = 1024;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, patches.size(), grain), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t p = r.begin(); p < r.end(); ++p) {
-      const std::vector<Vec3d>& source = patchFromLevel1[p] ? level1Points : base.positions;
-      for (int i = 0; i < patches[p].numPoints; ++i) {
-        const Index at = patches[p].netOffset + static_cast<Index>(i);
-        nets[at] = source[netSource[at]];
-      }
-    }
-  });
   vertexLimit.resize(numVertices);
   tbb::parallel_for(tbb::blocked_range<Index>(0, numVertices, grain), [&](const tbb::blocked_range<Index>& r) {
+    std::vector<Vec3d> net(static_cast<std::size_t>(netStride));  // one per range of vertices
+    Index last = kInvalidIndex;
     for (Index i = r.begin(); i < r.end(); ++i) {
       const Index v = verticesByPatch[i];
       const auto [patch, corner] = vertexSource[v];
       const RootPatch& root = patches[patch];
+      if (patch != last) rootNet(root, net.data());
+      last = patch;
       // For smooth roots `corner` is canonical, for feature roots (rotation 0) the position.
-      vertexLimit[v] = cornerLimitAt((corner + root.rotation) % 3, root.valence, root.rotation,
-                                     nets.data() + root.netOffset);
+      vertexLimit[v] = cornerLimitAt((corner + root.rotation) % 3, root.valence, root.rotation, net.data());
     }
   });
   if (anyForced) {
     forcedMidpoints.resize(numFaces);
     tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, grain), [&](const tbb::blocked_range<Index>& r) {
+      std::vector<Vec3d> net(static_cast<std::size_t>(netStride));
       for (Index f = r.begin(); f < r.end(); ++f) {
         if (!forced[f]) continue;
         for (int k = 0; k < 3; ++k) {
           const RootPatch& patch = patches[facePatch[f] + static_cast<Index>(k)];
-          const Vec3d* net = nets.data() + patch.netOffset;
-          forcedMidpoints[f][k] = cornerLimitAt((k + 1) % 3, patch.valence, patch.rotation, net);
+          rootNet(patch, net.data());
+          forcedMidpoints[f][k] = cornerLimitAt((k + 1) % 3, patch.valence, patch.rotation, net.data());
         }
       }
     });
@@ -446,7 +450,7 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
     netSize += static_cast<Index>(vertices.size());
     state->patches.push_back(patch);
     state->netSource.insert(state->netSource.end(), vertices.begin(), vertices.end());
-    state->patchFromLevel1.push_back(fromLevel1 ? 1 : 0);
+    state->patches.back().fromLevel1 = fromLevel1;
     return static_cast<Index>(state->patches.size() - 1);
   };
   std::vector<int> order;
@@ -508,7 +512,7 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
     // index their slots. O(level-1 vertices + net points).
     std::vector<Index> slot(step->child.positions.size(), kInvalidIndex);
     for (std::size_t p = 0; p < state->patches.size(); ++p) {
-      if (!state->patchFromLevel1[p]) continue;
+      if (!state->patches[p].fromLevel1) continue;
       const RootPatch& patch = state->patches[p];
       for (int i = 0; i < patch.numPoints; ++i) slot[state->netSource[patch.netOffset + static_cast<Index>(i)]] = 0;
     }
@@ -519,7 +523,7 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
       used.push_back(v);
     }
     for (std::size_t p = 0; p < state->patches.size(); ++p) {
-      if (!state->patchFromLevel1[p]) continue;
+      if (!state->patches[p].fromLevel1) continue;
       const RootPatch& patch = state->patches[p];
       for (int i = 0; i < patch.numPoints; ++i) {
         Index& source = state->netSource[patch.netOffset + static_cast<Index>(i)];
@@ -530,7 +534,6 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
     if (!stencils) return stencils.error();
     state->level1Stencils = std::move(*stencils);
   }
-  state->nets.resize(netSize);
   // Room per net in the passes' scratch: the largest net that can occur below the roots.
   // A smooth patch's children have its own size (child 0) or 12 points; feature patches'
   // children are their configurations (closed at build), whose smooth sub-patches have the
@@ -1099,7 +1102,7 @@ class Run {
   /// Runs `visit(node, cursor, tri)` on the chunk's dirty roots (for forced roots, on their
   /// dirty children).
   template <class Visit>
-  void forDirtyRoots(Index chunk, const Visit& visit);
+  void forDirtyRoots(Index chunk, Scratch& scratch, const Visit& visit);
   /// Triangles per root, from one backward sweep over the nodes. O(nodes).
   void countTriangles();
   struct Emit {
@@ -1227,14 +1230,14 @@ void Run::errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) {
       for (Index k = 0; k < 4; ++k) {
         const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
         Vec3d* net = scratch.netAt(1);
-        std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
+        state_.rootNet(patch, net);
         errorNode(nodes, first + k, patch.valence, patch.rotation, net, childCorners(static_cast<int>(k), tri, mid),
                   scratch, leaves);
       }
     } else {
       const RootPatch& patch = state_.patches[state_.facePatch[f]];
       Vec3d* net = scratch.netAt(0);
-      std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
+      state_.rootNet(patch, net);
       errorNode(nodes, root, patch.valence, patch.rotation, net, tri, scratch, leaves);
     }
     if (leafTotal_.fetch_add(leaves, std::memory_order_relaxed) + leaves > budget_)
@@ -1627,7 +1630,7 @@ void Run::checkNode(Index node, const NetCursor& cursor, const std::array<Vec3d,
 }
 
 template <class Visit>
-void Run::forDirtyRoots(Index chunk, const Visit& visit) {
+void Run::forDirtyRoots(Index chunk, Scratch& scratch, const Visit& visit) {
   for (Index f = chunkBegin(chunk); f < chunkEnd(chunk); ++f) {
     if (!(forest_.flags[f] & detail::kSubtreeDirty)) continue;
     const Triangle& face = state_.topology.triangle(f);
@@ -1638,14 +1641,14 @@ void Run::forDirtyRoots(Index chunk, const Visit& visit) {
       for (Index k = 0; k < 4; ++k) {
         if (!(forest_.flags[first + k] & detail::kSubtreeDirty)) continue;
         const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
-        const NetCursor cursor{nullptr, 0, patch.valence, patch.rotation, state_.nets.data() + patch.netOffset,
-                               nullptr};
+        state_.rootNet(patch, scratch.netAt(1));
+        const NetCursor cursor{nullptr, 0, patch.valence, patch.rotation, scratch.netAt(1), nullptr};
         visit(first + k, cursor, childCorners(static_cast<int>(k), tri, state_.forcedMidpoints[f]));
       }
     } else {
       const RootPatch& patch = state_.patches[state_.facePatch[f]];
-      const NetCursor cursor{nullptr, 0, patch.valence, patch.rotation, state_.nets.data() + patch.netOffset,
-                             nullptr};
+      state_.rootNet(patch, scratch.netAt(0));
+      const NetCursor cursor{nullptr, 0, patch.valence, patch.rotation, scratch.netAt(0), nullptr};
       visit(f, cursor, tri);
     }
   }
@@ -1681,7 +1684,7 @@ bool Run::buildForest() {
     forChunks([&](Index c) {
       outputs[c].clear();
       Scratch& local = scratch.local();
-      forDirtyRoots(c, [&](Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri) {
+      forDirtyRoots(c, local, [&](Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri) {
         prepareNode(node, cursor, tri, local, outputs[c]);
       });
     });
@@ -1693,7 +1696,7 @@ bool Run::buildForest() {
     }
     forChunks([&](Index c) {
       Scratch& local = scratch.local();
-      forDirtyRoots(c, [&](Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri) {
+      forDirtyRoots(c, local, [&](Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri) {
         checkNode(node, cursor, tri, local, outputs[c]);
       });
       // Forced roots are never leaves: their own flag is cleared here.
@@ -1850,13 +1853,14 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   LOOPBOUND_CHECK(outPositions_.size() == nextId);
   if (options_.computeNormals) {
     outNormals_.assign(nextId, Vec3d(0.0));
+    std::vector<Vec3d> rootNet(static_cast<std::size_t>(state_.netStride));
     for (Index v = 0; v < state_.numVertices; ++v) {
       const auto [patch, corner] = state_.vertexSource[v];
       const RootPatch& root = state_.patches[patch];
       // For smooth roots `corner` is canonical, for feature roots (rotation 0) the position.
       const int position = (corner + root.rotation) % 3;
-      const Vec3d* rootNet = state_.nets.data() + root.netOffset;
-      outNormals_[v] = safeNormalize(cornerNormal(position, root.valence, root.rotation, rootNet));
+      state_.rootNet(root, rootNet.data());
+      outNormals_[v] = safeNormalize(cornerNormal(position, root.valence, root.rotation, rootNet.data()));
     }
   }
   // Triangle ranges per root, then all roots in parallel into their ranges.
@@ -1886,7 +1890,8 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
         const Index* mid = midId_.data() + 3 * static_cast<std::size_t>(f);
         for (Index k = 0; k < 4; ++k) {
           const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
-          const Vec3d* rootNet = state_.nets.data() + patch.netOffset;
+          Vec3d* rootNet = scratch.netAt(1);
+          if (options_.computeNormals) state_.rootNet(patch, rootNet);
           const int kk = static_cast<int>(k);
           if (k < 3 && options_.computeNormals && owner_[3 * static_cast<std::size_t>(f) + k]) {
             const int j = canonicalCorner((kk + 1) % 3, patch.rotation);
@@ -1898,9 +1903,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
           if (forest_.isLeaf(child)) {
             emitLeaf(child, cids, cuv, emit);
           } else if (options_.computeNormals) {
-            Vec3d* net = scratch.netAt(1);
-            std::copy_n(rootNet, patch.numPoints, net);
-            outputNode(child, patch.valence, patch.rotation, net, cids, cuv, scratch, emit);
+            outputNode(child, patch.valence, patch.rotation, rootNet, cids, cuv, scratch, emit);
           } else {
             outputNode(child, 0, 0, nullptr, cids, cuv, scratch, emit);
           }
@@ -1910,7 +1913,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
       } else if (options_.computeNormals) {
         const RootPatch& patch = state_.patches[state_.facePatch[f]];
         Vec3d* net = scratch.netAt(0);
-        std::copy_n(state_.nets.data() + patch.netOffset, patch.numPoints, net);
+        state_.rootNet(patch, net);
         outputNode(f, patch.valence, patch.rotation, net, ids, faceDomain, scratch, emit);
       } else {
         outputNode(f, 0, 0, nullptr, ids, faceDomain, scratch, emit);
