@@ -309,6 +309,52 @@ TEST(Patch, ChildConventionOfUniformRefinement) {
   EXPECT_GT(compared, 1000);
 }
 
+TEST(Patch, ChildPatchesFromTheParentEqualExtractionOnTheChildMesh) {
+  // extractChildPatch must give, for every child of every face with interior corners, what
+  // extractPatch gives on the subdivided mesh: status, valence, rotation and the control
+  // points in order (child vertices named by their parents through edgeVertices). Every mesh
+  // of data/ (demo and torus included) and the interior faces of the open ones.
+  auto meshes = testing::closedMeshesIn(LOOPBOUND_DATA_DIR);
+  for (const char* open : {"open/disc.obj", "open/strip.obj", "open/tube.obj"}) {
+    TriangleMesh mesh;
+    if (testing::readSimpleObj(std::filesystem::path(LOOPBOUND_DATA_DIR) / open, mesh)) meshes.emplace_back(open, mesh);
+  }
+  if (meshes.empty()) GTEST_SKIP() << "no meshes in " << LOOPBOUND_DATA_DIR;
+  int compared = 0, forced = 0;
+  for (const auto& [name, base] : meshes) {
+    subdiv::StepOptions options;
+    options.allowBoundary = true;
+    Expected<subdiv::RefinementStep> one = subdiv::subdivideOnce(base, options);
+    ASSERT_TRUE(one.ok()) << one.error().what();
+    const MeshTopology parent = buildTopology(base), child = buildTopology(one->child);
+    auto nameOf = [&](Index v) {
+      if (v < one->parentVertices) return subdiv::StepPoint{v, kInvalidIndex};
+      const auto [a, b] = one->edgeVertices[v - one->parentVertices];
+      return subdiv::StepPoint{std::min(a, b), std::max(a, b)};
+    };
+    for (Index f = 0; f < parent.numFaces(); ++f) {
+      const Triangle& t = parent.triangle(f);
+      if (parent.isBoundaryVertex(t[0]) || parent.isBoundaryVertex(t[1]) || parent.isBoundaryVertex(t[2])) continue;
+      PatchIndices own;
+      forced += extractPatch(parent, f, own) == PatchStatus::TwoOrMoreExtraordinaryCorners ? 1 : 0;
+      for (int k = 0; k < 4; ++k) {
+        PatchIndices expected;
+        ChildPatchIndices got;
+        const PatchStatus expectedStatus = extractPatch(child, 4 * f + static_cast<Index>(k), expected);
+        ASSERT_EQ(extractChildPatch(parent, f, k, got), expectedStatus) << name << " face " << f << " child " << k;
+        if (expectedStatus != PatchStatus::Ok) continue;
+        ASSERT_EQ(got.valence, expected.valence) << name << " face " << f << " child " << k;
+        ASSERT_EQ(got.rotation, expected.rotation) << name << " face " << f << " child " << k;
+        for (int i = 0; i < expected.numControlPoints(); ++i)
+          ASSERT_EQ(got.vertices[i], nameOf(expected.vertices[i])) << name << " face " << f << " child " << k << " point " << i;
+        ++compared;
+      }
+    }
+  }
+  EXPECT_GT(compared, 8000);  // 8,824 children when written
+  EXPECT_GT(forced, 100);  // faces the refiner splits first, the ones it uses this for
+}
+
 TEST(Patch, CornerLimitsAndNormalsEqualFar) {
   const auto meshes = patchMeshes();
   if (meshes.empty()) GTEST_SKIP() << "no meshes in " << LOOPBOUND_DATA_DIR;

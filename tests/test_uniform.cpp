@@ -324,6 +324,22 @@ std::size_t expectStepStencilsEqualSteps(const TriangleMesh& mesh, const std::st
   std::size_t differ = 0;
   for (std::size_t i = 0; i < some.size(); ++i) differ += part[i] == movedStep->child.positions[some[i]] ? 0 : 1;
   EXPECT_EQ(differ, 0u) << name << " (subset)";
+  // Named by their parents (every other edge with its ends swapped): the same points.
+  std::vector<subdiv::StepPoint> named(numChild);
+  const std::size_t numParent = mesh.positions.size();
+  for (std::size_t i = 0; i < numChild; ++i) {
+    if (i < numParent) {
+      named[i] = {static_cast<Index>(i), loopbound::kInvalidIndex};
+    } else {
+      const auto [a, b] = step->edgeVertices[i - numParent];
+      named[i] = i % 2 == 0 ? subdiv::StepPoint{a, b} : subdiv::StepPoint{b, a};
+    }
+  }
+  auto byName = subdiv::StepStencils::build(mesh, options, named);
+  EXPECT_TRUE(byName.ok()) << name << ": " << byName.error().what();
+  if (!byName) return 0;
+  byName->apply(moved.positions, out);
+  expectEqual(movedStep->child.positions, "named by parents");
   return numChild;
 }
 
@@ -364,6 +380,17 @@ TEST(Uniform, StepStencilsRefuseAChildVertexPastTheStep) {
   auto stencils = subdiv::StepStencils::build(mesh, {}, past);
   ASSERT_FALSE(stencils.ok());
   EXPECT_NE(std::string(stencils.error().what()).find("child vertex 10"), std::string::npos) << stencils.error().what();
+  // By name: a vertex pair that is no edge. The tetrahedron has all six, so drop a face's
+  // worth of meaning: vertices 0 and 4 (there is no vertex 4).
+  const std::vector<subdiv::StepPoint> noEdge{{0, 4}};
+  auto named = subdiv::StepStencils::build(mesh, {}, noEdge);
+  ASSERT_FALSE(named.ok());
+  EXPECT_NE(std::string(named.error().what()).find("not in the mesh"), std::string::npos) << named.error().what();
+  TriangleMesh octa = octahedron();
+  const std::vector<subdiv::StepPoint> opposite{{0, 1}};  // opposite poles: no edge between them
+  auto missing = subdiv::StepStencils::build(octa, {}, opposite);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(std::string(missing.error().what()).find("no edge 0-1"), std::string::npos) << missing.error().what();
 }
 
 TEST(Uniform, LevelZeroProjectsToTheLimit) {

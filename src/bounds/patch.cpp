@@ -135,15 +135,28 @@ bool matchesRegularPoint(const std::vector<double>& weights, std::size_t i) {
 
 }  // namespace
 
-PatchStatus extractPatchWithRotation(const MeshTopology& topology, Index f, int rotation,
-                                     PatchIndices& out) {
+namespace {
+
+template <class Ring, class Vertex>
+int findInRingOf(const Ring& ring, const Vertex& v) {
+  for (std::size_t k = 0; k < ring.size(); ++k)
+    if (ring[k] == v) return static_cast<int>(k);
+  return -1;
+}
+
+/// extractPatchWithRotation over any topology with triangle(f), isBoundaryVertex(v),
+/// valence(v) and ring(v) (counter-clockwise, as MeshTopology::ring): the mesh's own
+/// (MeshTopology, vertices by index) and a child mesh seen from its parent
+/// (ChildTopologyView, vertices named by their parent elements), so that both extract by
+/// the very same steps.
+template <class Topology, class Out>
+PatchStatus extractWithRotation(const Topology& topology, Index f, int rotation, Out& out) {
   LOOPBOUND_CHECK(rotation >= 0 && rotation < 3);
-  const Triangle& tri = topology.triangle(f);
-  const Index v0 = tri[rotation];
-  const Index v1 = tri[(rotation + 1) % 3];
-  const Index v2 = tri[(rotation + 2) % 3];
-  if (topology.isBoundaryVertex(v0) || topology.isBoundaryVertex(v1) ||
-      topology.isBoundaryVertex(v2))
+  const auto tri = topology.triangle(f);
+  const auto v0 = tri[rotation];
+  const auto v1 = tri[(rotation + 1) % 3];
+  const auto v2 = tri[(rotation + 2) % 3];
+  if (topology.isBoundaryVertex(v0) || topology.isBoundaryVertex(v1) || topology.isBoundaryVertex(v2))
     return PatchStatus::TouchesBoundary;
   const int n = topology.valence(v0);
   if (n < kMinValence || n > kMaxValence) return PatchStatus::ValenceOutOfRange;
@@ -152,28 +165,28 @@ PatchStatus extractPatchWithRotation(const MeshTopology& topology, Index f, int 
 
   out.valence = n;
   out.rotation = static_cast<std::uint8_t>(rotation);
-  Index* net = out.vertices.data();
+  auto* net = out.vertices.data();
   net[0] = v0;
   net[1] = v1;
   net[2] = v2;
 
   // v0's ring, counter-clockwise: v1, v2, v8, ..., v(n+5).
-  const std::span<const Index> ring0 = topology.ring(v0);
-  const int p0 = findInRing(ring0, v1);
-  LOOPBOUND_CHECK(p0 >= 0 && ring0[(p0 + 1) % n] == v2);
-  for (int k = 0; k < n - 2; ++k) net[8 + k] = ring0[(p0 + 2 + k) % n];
+  const auto ring0 = topology.ring(v0);
+  const int p0 = findInRingOf(ring0, v1);
+  LOOPBOUND_CHECK(p0 >= 0 && ring0[static_cast<std::size_t>((p0 + 1) % n)] == v2);
+  for (int k = 0; k < n - 2; ++k) net[8 + k] = ring0[static_cast<std::size_t>((p0 + 2 + k) % n)];
 
   // v1's ring, counter-clockwise: v0, v(n+5), v3, v4, v5, v2.
-  const std::span<const Index> ring1 = topology.ring(v1);
-  const int p1 = findInRing(ring1, v0);
+  const auto ring1 = topology.ring(v1);
+  const int p1 = findInRingOf(ring1, v0);
   LOOPBOUND_CHECK(p1 >= 0 && ring1[(p1 + 5) % 6] == v2 && ring1[(p1 + 1) % 6] == net[n + 5]);
   net[3] = ring1[(p1 + 2) % 6];
   net[4] = ring1[(p1 + 3) % 6];
   net[5] = ring1[(p1 + 4) % 6];
 
   // v2's ring, counter-clockwise: v0, v1, v5, v6, v7, v8.
-  const std::span<const Index> ring2 = topology.ring(v2);
-  const int p2 = findInRing(ring2, v0);
+  const auto ring2 = topology.ring(v2);
+  const int p2 = findInRingOf(ring2, v0);
   LOOPBOUND_CHECK(p2 >= 0 && ring2[(p2 + 1) % 6] == v1 && ring2[(p2 + 2) % 6] == net[5] &&
                   ring2[(p2 + 5) % 6] == net[8]);
   net[6] = ring2[(p2 + 3) % 6];
@@ -181,8 +194,10 @@ PatchStatus extractPatchWithRotation(const MeshTopology& topology, Index f, int 
   return PatchStatus::Ok;
 }
 
-PatchStatus extractPatch(const MeshTopology& topology, Index f, PatchIndices& out) {
-  const Triangle& tri = topology.triangle(f);
+/// extractPatch over any such topology.
+template <class Topology, class Out>
+PatchStatus extractAny(const Topology& topology, Index f, Out& out) {
+  const auto tri = topology.triangle(f);
   int rotation = 0;
   int extraordinary = 0;
   for (int j = 0; j < 3; ++j) {
@@ -197,7 +212,89 @@ PatchStatus extractPatch(const MeshTopology& topology, Index f, PatchIndices& ou
     if (n < kMinValence || n > kMaxValence) return PatchStatus::ValenceOutOfRange;
   }
   if (extraordinary > 1) return PatchStatus::TwoOrMoreExtraordinaryCorners;
-  return extractPatchWithRotation(topology, f, rotation, out);
+  return extractWithRotation(topology, f, rotation, out);
+}
+
+/// The child mesh of one Loop step of a mesh, seen from the parent's topology (numbering of
+/// subdiv/uniform.h): child face 4f + k and the rings of child vertices, without building
+/// the child. A child vertex is named by its parent element (edges as {min, max}). Rings of
+/// interior child vertices, counter-clockwise: the point of vertex v has the points of v's
+/// edges in v's ring order; the point of edge {a, b}, with faces (a, b, x) and (b, a, y),
+/// has b, (b x), (x a), a, (a y), (y b) (the children of the two faces around it). Only what
+/// extractWithRotation asks, of the corners of children of a face with interior corners.
+class ChildTopologyView {
+ public:
+  using Vertex = subdiv::StepPoint;
+  explicit ChildTopologyView(const MeshTopology& parent) : parent_(parent) {}
+  [[nodiscard]] static Vertex point(Index v) { return {v, kInvalidIndex}; }
+  [[nodiscard]] static Vertex edge(Index a, Index b) { return a < b ? Vertex{a, b} : Vertex{b, a}; }
+  [[nodiscard]] std::array<Vertex, 3> triangle(Index childFace) const {
+    const Triangle& t = parent_.triangle(childFace / 4);
+    const Vertex a0 = point(t[0]), a1 = point(t[1]), a2 = point(t[2]);
+    const Vertex m01 = edge(t[0], t[1]), m12 = edge(t[1], t[2]), m20 = edge(t[2], t[0]);
+    switch (childFace % 4) {
+      case 0: return {a0, m01, m20};
+      case 1: return {m01, a1, m12};
+      case 2: return {m20, m12, a2};
+      default: return {m12, m20, m01};
+    }
+  }
+  /// Precondition (extractChildPatch): the parent face's corners are interior, so its edges
+  /// and their midpoints are too.
+  [[nodiscard]] bool isBoundaryVertex(const Vertex& v) const {
+    return v.isVertex() && parent_.isBoundaryVertex(v.a);
+  }
+  [[nodiscard]] int valence(const Vertex& v) const {
+    return v.isVertex() ? parent_.valence(v.a) : kRegularValence;  // interior edge points
+  }
+  /// A ring on the stack (the view runs for every child of every forced face).
+  struct Ring {
+    /// Plain pairs, not StepPoints: those would initialize all kMaxValence entries per ring.
+    std::array<std::array<Index, 2>, kMaxValence> vertex;  // only the first `count` are set
+    std::size_t count = 0;
+    [[nodiscard]] std::size_t size() const { return count; }
+    Vertex operator[](std::size_t i) const { return {vertex[i][0], vertex[i][1]}; }
+    void push(const Vertex& v) { vertex[count++] = {v.a, v.b}; }
+  };
+  [[nodiscard]] Ring ring(const Vertex& v) const {
+    Ring out;
+    if (v.isVertex()) {
+      const std::span<const Index> ringV = parent_.ring(v.a);
+      LOOPBOUND_CHECK(ringV.size() <= out.vertex.size());
+      for (const Index w : ringV) out.push(edge(v.a, w));
+      return out;
+    }
+    // a is interior (precondition): both faces of {a, b} are in a's ring.
+    const Index a = v.a, b = v.b;
+    const std::span<const Index> ringA = parent_.ring(a);
+    const int n = static_cast<int>(ringA.size());
+    const int at = findInRing(ringA, b);
+    LOOPBOUND_CHECK(at >= 0);
+    const Index x = ringA[static_cast<std::size_t>((at + 1) % n)];      // face (a, b, x)
+    const Index y = ringA[static_cast<std::size_t>((at + n - 1) % n)];  // face (b, a, y)
+    for (const Vertex& w : {point(b), edge(b, x), edge(x, a), point(a), edge(a, y), edge(y, b)}) out.push(w);
+    return out;
+  }
+
+ private:
+  const MeshTopology& parent_;
+};
+
+}  // namespace
+
+PatchStatus extractPatchWithRotation(const MeshTopology& topology, Index f, int rotation,
+                                     PatchIndices& out) {
+  return extractWithRotation(topology, f, rotation, out);
+}
+
+PatchStatus extractPatch(const MeshTopology& topology, Index f, PatchIndices& out) {
+  return extractAny(topology, f, out);
+}
+
+PatchStatus extractChildPatch(const MeshTopology& parent, Index f, int k, ChildPatchIndices& out) {
+  LOOPBOUND_CHECK(f < parent.numFaces() && k >= 0 && k < 4);
+  for (const Index v : parent.triangle(f)) LOOPBOUND_CHECK(!parent.isBoundaryVertex(v));
+  return extractAny(ChildTopologyView(parent), 4 * f + static_cast<Index>(k), out);
 }
 
 const char* describe(PatchStatus status) {

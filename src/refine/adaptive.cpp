@@ -492,42 +492,45 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
   if (state->anyForced) {
     // Children of forced faces: faces 4f+k of one uniform step (its numbering is the child
     // convention, subdiv/uniform.h); after one step each has at most one extraordinary corner.
-    // Forced faces have no feature corner, so their children are smooth patches.
-    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(base, stepOptions());
-    if (!step) return step.error();
-    Expected<MeshTopology> level1 = MeshTopology::build(step->child);
-    if (!level1) return level1.error();
+    // Forced faces have no feature corner, so their children are smooth patches. Their nets
+    // come from the base topology (bounds::extractChildPatch), their points named by the
+    // base vertex or edge they belong to; each point used gets one slot of level1Points,
+    // found through dense tables (a vertex's, or an edge's place in its smaller end's ring).
+    // No step of the whole mesh and no topology of it: on a 100k-face mesh with 75k forced
+    // faces those were 190 of the build's 365 ms.
+    std::vector<subdiv::StepPoint> used;
+    std::vector<Index> vertexSlot(numVertices, kInvalidIndex);
+    const Index* ringBase = topo.ring(0).data();
+    std::vector<Index> edgeSlot(static_cast<std::size_t>(topo.ring(numVertices - 1).data() - ringBase) +
+                                    static_cast<std::size_t>(topo.valence(numVertices - 1)),
+                                kInvalidIndex);
+    auto slotOf = [&](const subdiv::StepPoint& point) {
+      Index* slot = nullptr;
+      if (point.isVertex()) {
+        slot = &vertexSlot[point.a];
+      } else {
+        const std::span<const Index> ring = topo.ring(point.a);
+        const auto at = std::find(ring.begin(), ring.end(), point.b);
+        LOOPBOUND_CHECK(at != ring.end());
+        slot = &edgeSlot[static_cast<std::size_t>(&*at - ringBase)];
+      }
+      if (*slot == kInvalidIndex) {
+        *slot = static_cast<Index>(used.size());
+        used.push_back(point);
+      }
+      return *slot;
+    };
+    std::array<Index, bounds::kMaxControlPoints> slots;
     for (Index f = 0; f < numFaces; ++f) {
       if (!state->forced[f]) continue;
-      for (Index k = 0; k < 4; ++k) {
-        PatchIndices indices;
-        const bounds::PatchStatus status = bounds::extractPatch(*level1, 4 * f + k, indices);
+      for (int k = 0; k < 4; ++k) {
+        bounds::ChildPatchIndices indices;
+        const bounds::PatchStatus status = bounds::extractChildPatch(topo, f, k, indices);
         LOOPBOUND_CHECK(status == bounds::PatchStatus::Ok);
+        for (int i = 0; i < indices.numControlPoints(); ++i) slots[i] = slotOf(indices.vertices[i]);
         const Index p = addPatch(indices.valence, indices.rotation,
-                                 std::span<const Index>(indices.vertices.data(), indices.numControlPoints()), true);
+                                 std::span<const Index>(slots.data(), indices.numControlPoints()), true);
         if (k == 0) state->facePatch[f] = p;
-      }
-    }
-    // The level-1 points those nets use, once each, in increasing order; the nets then
-    // index their slots. O(level-1 vertices + net points).
-    std::vector<Index> slot(step->child.positions.size(), kInvalidIndex);
-    for (std::size_t p = 0; p < state->patches.size(); ++p) {
-      if (!state->patches[p].fromLevel1) continue;
-      const RootPatch& patch = state->patches[p];
-      for (int i = 0; i < patch.numPoints; ++i) slot[state->netSource[patch.netOffset + static_cast<Index>(i)]] = 0;
-    }
-    std::vector<Index> used;
-    for (Index v = 0; v < slot.size(); ++v) {
-      if (slot[v] == kInvalidIndex) continue;
-      slot[v] = static_cast<Index>(used.size());
-      used.push_back(v);
-    }
-    for (std::size_t p = 0; p < state->patches.size(); ++p) {
-      if (!state->patches[p].fromLevel1) continue;
-      const RootPatch& patch = state->patches[p];
-      for (int i = 0; i < patch.numPoints; ++i) {
-        Index& source = state->netSource[patch.netOffset + static_cast<Index>(i)];
-        source = slot[source];
       }
     }
     Expected<subdiv::StepStencils> stencils = subdiv::StepStencils::build(base, stepOptions(), used);

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <atomic>
 #include <cstdint>
 #include <string>
@@ -161,20 +162,21 @@ Expected<Connectivity> buildConnectivity(const TriangleMesh& mesh, bool allowBou
   for (Index h = 0; h < numHalfedges; ++h) {
     const Index t = c.twin[h];
     const Index a = origin(tris, h), b = destination(tris, h);
-    const std::string where = mesh.describeTriangle(h / 3) + ", " + edgeName(a, b);
+    // Only for a message: formatting it for every half-edge was most of this loop's time.
+    auto where = [&] { return mesh.describeTriangle(h / 3) + ", " + edgeName(a, b); };
     // VTX_BOUNDARY_NONE (`t interpolateboundary 0`) makes OpenSubdiv treat the faces at the
     // boundary as holes; not modelled, so refused where it matters (on open meshes).
     if (t == kNoTwin && allowBoundary && mesh.tags.interpolateBoundary == 0 && !ignoreBoundaryTag)
-      return meshError(mesh, where,
+      return meshError(mesh, where(),
                        "boundary interpolation 'none' (t interpolateboundary 0) is not supported; use 1 "
                        "(edge and corner) or 2 (edge only)");
     if (t < kManyTwins || (t == kNoTwin && allowBoundary)) continue;
     if (t == kNoTwin)
-      return meshError(mesh, where, "boundary edge: boundaries/creases are not supported yet (issue 5)");
+      return meshError(mesh, where(), "boundary edge: boundaries/creases are not supported yet (issue 5)");
     if (t == kDuplicateHalfedge)
-      return meshError(mesh, where,
+      return meshError(mesh, where(),
                        "the directed edge is used by two faces (inconsistent orientation or a non-manifold edge)");
-    return meshError(mesh, where, "non-manifold edge (more than two faces)");
+    return meshError(mesh, where(), "non-manifold edge (more than two faces)");
   }
 
   // One outgoing half-edge per vertex: the smallest, or on the boundary the (only) outgoing
@@ -1009,18 +1011,61 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
 // the edge loop of applySharpRules (the sharp path), with their constants and operand order.
 Expected<StepStencils> StepStencils::build(const TriangleMesh& mesh, const StepOptions& options,
                                            std::span<const Index> childVertices) {
+  return buildWith(mesh, options, childVertices.size(),
+                   [&](std::size_t i, const Connectivity& c, ChildSource& source) -> std::optional<InputError> {
+                     const std::size_t numVertices = mesh.positions.size(), numEdges = c.edgeHalfedge.size();
+                     const Index child = childVertices[i];
+                     if (child >= numVertices + numEdges) {
+                       return meshError(mesh, "", "StepStencils: child vertex " + std::to_string(child) +
+                                                      " is past the step's " + std::to_string(numVertices + numEdges) +
+                                                      " vertices");
+                     }
+                     source = child < numVertices ? ChildSource{child, kInvalidIndex}
+                                                  : ChildSource{kInvalidIndex, c.edgeHalfedge[child - numVertices]};
+                     return std::nullopt;
+                   });
+}
+
+Expected<StepStencils> StepStencils::build(const TriangleMesh& mesh, const StepOptions& options,
+                                           std::span<const StepPoint> childVertices) {
+  return buildWith(mesh, options, childVertices.size(),
+                   [&](std::size_t i, const Connectivity& c, ChildSource& source) -> std::optional<InputError> {
+                     const StepPoint& point = childVertices[i];
+                     const std::size_t numVertices = mesh.positions.size();
+                     if (point.a >= numVertices || (!point.isVertex() && point.b >= numVertices)) {
+                       return meshError(mesh, "", "StepStencils: vertex " + std::to_string(point.a) + " or " +
+                                                      std::to_string(point.b) + " is not in the mesh");
+                     }
+                     if (point.isVertex()) {
+                       source = {point.a, kInvalidIndex};
+                       return std::nullopt;
+                     }
+                     const Index h = findHalfedge(mesh.triangles, c, point.a, point.b);
+                     if (h == kInvalidIndex) {
+                       return meshError(mesh, "", "StepStencils: the mesh has no edge " + std::to_string(point.a) +
+                                                      "-" + std::to_string(point.b));
+                     }
+                     // The edge's own half-edge (Connectivity::edgeHalfedge): the smaller one.
+                     source = {kInvalidIndex, std::min(h, c.twin[h])};
+                     return std::nullopt;
+                   });
+}
+
+template <class Resolve>
+Expected<StepStencils> StepStencils::buildWith(const TriangleMesh& mesh, const StepOptions& options,
+                                               std::size_t count, const Resolve& resolve) {
   Expected<Prepared> prepared = prepare(mesh, options.allowBoundary, options.boundaryInterpolation, options.creaseMethod);
   if (!prepared) return prepared.error();
   const Connectivity& c = prepared->connectivity;
   const std::vector<Triangle>& tris = mesh.triangles;
-  const std::size_t numVertices = mesh.positions.size(), numEdges = c.edgeHalfedge.size();
+  const std::size_t numVertices = mesh.positions.size();
   const MaskTable masks(maxValenceOf(c), false);
   const loop::CreaseMethod method = prepared->settings.method;
   const bool sharpPath = prepared->sharpPath;
   const std::vector<float>& halfSharpness = prepared->sharpness.halfedge;
   StepStencils out;
   out.numParentVertices_ = numVertices;
-  out.rules_.reserve(childVertices.size());
+  out.rules_.reserve(count);
   Ring ring;
   // Sharp path: the child sharpness of edge(h)'s half at origin(h), as the vertex pass of
   // applySharpRules records it (childAtOrigin).
@@ -1039,14 +1084,12 @@ Expected<StepStencils> StepStencils::build(const TriangleMesh& mesh, const StepO
       out.weight_.push_back(0.0);
     }
   };
-  for (const Index child : childVertices) {
+  for (std::size_t point = 0; point < count; ++point) {
     Rule rule;
-    if (child >= numVertices + numEdges) {
-      return meshError(mesh, "", "StepStencils: child vertex " + std::to_string(child) + " is past the step's " +
-                                     std::to_string(numVertices + numEdges) + " vertices");
-    }
-    if (child < numVertices) {
-      const Index v = child;
+    ChildSource source;
+    if (std::optional<InputError> error = resolve(point, c, source)) return *error;
+    if (source.vertex != kInvalidIndex) {
+      const Index v = source.vertex;
       rule.center = v;
       const Index h0 = c.vertexHalfedge[v];
       if (h0 == kInvalidIndex) {
@@ -1084,8 +1127,7 @@ Expected<StepStencils> StepStencils::build(const TriangleMesh& mesh, const StepO
         rule.b = m.ring;
       }
     } else {
-      const Index e = child - static_cast<Index>(numVertices);
-      const Index h = c.edgeHalfedge[e], t = c.twin[h];
+      const Index h = source.halfedge, t = c.twin[h];
       const Triangle& f = tris[h / 3];
       const Index k = h % 3;
       const Index a = f[k], b = f[(k + 1) % 3];

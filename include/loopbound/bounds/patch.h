@@ -19,6 +19,7 @@
 #include "loopbound/bounds/tables.h"
 #include "loopbound/core/types.h"
 #include "loopbound/mesh/topology.h"
+#include "loopbound/subdiv/uniform.h"
 
 namespace loopbound::bounds {
 
@@ -54,6 +55,23 @@ PatchStatus extractPatch(const MeshTopology& topology, Index f, PatchIndices& ou
 /// by callers that need a regular patch in a given rotation (children inherit rotations). O(n).
 PatchStatus extractPatchWithRotation(const MeshTopology& topology, Index f, int rotation,
                                      PatchIndices& out);
+
+/// A patch of the child mesh of one Loop step, its control points named by their parent
+/// elements (subdiv::StepPoint, edges as {min, max}).
+struct ChildPatchIndices {
+  int valence = kRegularValence;
+  std::uint8_t rotation = 0;
+  std::array<subdiv::StepPoint, kMaxControlPoints> vertices{};
+  [[nodiscard]] int numControlPoints() const { return valence + 6; }
+};
+
+/// The patch of child k of face f after one Loop step (child face 4f + k, numbering of
+/// subdiv/uniform.h), from the parent's topology alone: what extractPatch returns for that
+/// face of the child mesh, with the same control points in the same order (tested against
+/// it on every child of the faces that need it), but without building the child mesh and its
+/// topology. The adaptive refiner's forced faces use it. Precondition: f's corners are
+/// interior (CHECK). O(n).
+PatchStatus extractChildPatch(const MeshTopology& parent, Index f, int k, ChildPatchIndices& out);
 
 /// Human-readable name of a status ("two or more extraordinary corners", ...).
 const char* describe(PatchStatus status);

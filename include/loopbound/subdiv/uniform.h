@@ -96,6 +96,15 @@ Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh, const StepOptio
 /// of open, closed, tagged and Chaikin meshes). For a caller that needs a few child points
 /// per frame, e.g. the adaptive refiner's forced faces (refine/adaptive.h setPositions),
 /// instead of a whole step.
+/// A vertex of one step's child mesh named by its parent element: the point of parent
+/// vertex `a` (b = kInvalidIndex), or the midpoint vertex of parent edge {a, b}.
+struct StepPoint {
+  Index a = kInvalidIndex;
+  Index b = kInvalidIndex;
+  [[nodiscard]] bool isVertex() const { return b == kInvalidIndex; }
+  friend bool operator==(const StepPoint&, const StepPoint&) = default;
+};
+
 class StepStencils {
  public:
   StepStencils() = default;
@@ -105,6 +114,10 @@ class StepStencils {
   /// child's vertices. Cost: O(V + F) for the connectivity, O(valence) per vertex chosen.
   static Expected<StepStencils> build(const TriangleMesh& mesh, const StepOptions& options,
                                       std::span<const Index> childVertices);
+  /// The same with the child vertices named by their parents (no numbering of the child
+  /// needed). Errors also for an edge {a, b} the mesh does not have.
+  static Expected<StepStencils> build(const TriangleMesh& mesh, const StepOptions& options,
+                                      std::span<const StepPoint> childVertices);
   /// out[i] = the child position of childVertices[i] for `parentPositions` (one per vertex
   /// of the mesh given to build). O(sum of the rules' sizes); parallel (TBB) when large.
   void apply(std::span<const Vec3d> parentPositions, std::span<Vec3d> out) const;
@@ -131,6 +144,15 @@ class StepStencils {
   };
 
  private:
+  /// What a requested child vertex is: the point of parent vertex `vertex`, or else of the
+  /// parent edge whose own (smaller) half-edge is `halfedge`.
+  struct ChildSource {
+    Index vertex = kInvalidIndex;
+    Index halfedge = kInvalidIndex;
+  };
+  template <class Resolve>
+  static Expected<StepStencils> buildWith(const TriangleMesh& mesh, const StepOptions& options, std::size_t count,
+                                          const Resolve& resolve);
   std::vector<Rule> rules_;
   std::vector<Index> index_;
   std::vector<double> weight_;  ///< Weighted only, parallel to index_
