@@ -380,8 +380,8 @@ TEST(Uniform, StepStencilsRefuseAChildVertexPastTheStep) {
   auto stencils = subdiv::StepStencils::build(mesh, {}, past);
   ASSERT_FALSE(stencils.ok());
   EXPECT_NE(std::string(stencils.error().what()).find("child vertex 10"), std::string::npos) << stencils.error().what();
-  // By name: a vertex pair that is no edge. The tetrahedron has all six, so drop a face's
-  // worth of meaning: vertices 0 and 4 (there is no vertex 4).
+  // By name: a vertex the mesh does not have (the tetrahedron's are 0..3), and two vertices
+  // with no edge between them (the octahedron's opposite poles).
   const std::vector<subdiv::StepPoint> noEdge{{0, 4}};
   auto named = subdiv::StepStencils::build(mesh, {}, noEdge);
   ASSERT_FALSE(named.ok());
