@@ -393,9 +393,9 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
   state->input.triangleSourceLine = mesh.triangleSourceLine;
   state->input.triangleSourceFace = mesh.triangleSourceFace;
   state->numInputFaces = static_cast<Index>(mesh.triangles.size());
+  Expected<MeshTopology> inputTopology = MeshTopology::build(mesh);
+  if (!inputTopology) return inputTopology.error();
   {
-    Expected<MeshTopology> inputTopology = MeshTopology::build(mesh);
-    if (!inputTopology) return inputTopology.error();
     bool open = false;
     for (Index e = 0; e < inputTopology->numEdges() && !open; ++e) open = inputTopology->isBoundaryEdge(e);
     if (open && mesh.tags.interpolateBoundary == 0) {
@@ -424,9 +424,13 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
   if (state->sharpLevels > 0) current.sourceName = mesh.sourceName;
   state->base = std::move(current);
   const TriangleMesh& base = state->base;
-  Expected<MeshTopology> topology = MeshTopology::build(base);
-  if (!topology) return topology.error();
-  state->topology = std::move(*topology);
+  if (state->sharpLevels == 0) {
+    state->topology = std::move(*inputTopology);  // the base mesh is the input
+  } else {
+    Expected<MeshTopology> topology = MeshTopology::build(base);
+    if (!topology) return topology.error();
+    state->topology = std::move(*topology);
+  }
   const MeshTopology& topo = state->topology;
   state->numFaces = topo.numFaces();
   state->numVertices = static_cast<Index>(base.positions.size());
@@ -455,6 +459,7 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
   };
   std::vector<int> order;
   std::vector<Index> localToGlobal, netVertices;
+  PatchIndices indices;  // once: it holds kMaxControlPoints indices
   for (Index f = 0; f < numFaces; ++f) {
     const Triangle& tri = topo.triangle(f);
     if (features.isFeatureFace(f)) {
@@ -467,7 +472,6 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
       state->facePatch[f] = addPatch(*code, 0, netVertices, false);
       continue;
     }
-    PatchIndices indices;
     const bounds::PatchStatus status = bounds::extractPatch(topo, f, indices);
     if (status == bounds::PatchStatus::Ok) {
       state->facePatch[f] = addPatch(indices.valence, indices.rotation,
@@ -521,15 +525,15 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
       return *slot;
     };
     std::array<Index, bounds::kMaxControlPoints> slots;
+    bounds::ChildPatchIndices child;  // once: it holds kMaxControlPoints points (1 KB)
     for (Index f = 0; f < numFaces; ++f) {
       if (!state->forced[f]) continue;
       for (int k = 0; k < 4; ++k) {
-        bounds::ChildPatchIndices indices;
-        const bounds::PatchStatus status = bounds::extractChildPatch(topo, f, k, indices);
+        const bounds::PatchStatus status = bounds::extractChildPatch(topo, f, k, child);
         LOOPBOUND_CHECK(status == bounds::PatchStatus::Ok);
-        for (int i = 0; i < indices.numControlPoints(); ++i) slots[i] = slotOf(indices.vertices[i]);
-        const Index p = addPatch(indices.valence, indices.rotation,
-                                 std::span<const Index>(slots.data(), indices.numControlPoints()), true);
+        for (int i = 0; i < child.numControlPoints(); ++i) slots[i] = slotOf(child.vertices[i]);
+        const Index p = addPatch(child.valence, child.rotation,
+                                 std::span<const Index>(slots.data(), child.numControlPoints()), true);
         if (k == 0) state->facePatch[f] = p;
       }
     }
