@@ -52,6 +52,39 @@ struct BenchMesh {
   double diagonal = 0.0;
 };
 
+BenchMesh loadBenchMesh(const std::filesystem::path& p, bool& ok) {
+  BenchMesh b;
+  ok = false;
+  if (!std::filesystem::exists(p)) return b;
+  Expected<TriangleMesh> m = readMesh(p);
+  if (!m || !validateMesh(*m)) return b;
+  b.name = p.stem().string();
+  b.mesh = std::move(*m);
+  Vec3d lo(kInfinity), hi(-kInfinity);
+  for (const Vec3d& x : b.mesh.positions) {
+    lo = glm::min(lo, x);
+    hi = glm::max(hi, x);
+  }
+  b.diagonal = glm::length(hi - lo);
+  ok = true;
+  return b;
+}
+
+/// Large scans (51k and 100k faces, most of them with two or more extraordinary corners, so
+/// split once before bounding), for the build-once case only: FrameUpdate/face, .../nefertiti.
+std::vector<BenchMesh>& largeMeshes() {
+  static std::vector<BenchMesh> list = [] {
+    std::vector<BenchMesh> out;
+    for (const char* name : {"face.obj", "nefertiti.obj"}) {
+      bool ok = false;
+      BenchMesh b = loadBenchMesh(std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / name, ok);
+      if (ok) out.push_back(std::move(b));
+    }
+    return out;
+  }();
+  return list;
+}
+
 std::vector<BenchMesh>& meshes() {
   static std::vector<BenchMesh> list = [] {
     std::vector<BenchMesh> out;
@@ -65,18 +98,9 @@ std::vector<BenchMesh>& meshes() {
         std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / "target.obj",
     };
     for (const auto& p : paths) {
-      if (!std::filesystem::exists(p)) continue;
-      Expected<TriangleMesh> m = readMesh(p);
-      if (!m || !validateMesh(*m)) continue;
-      BenchMesh b;
-      b.name = p.stem().string();
-      b.mesh = std::move(*m);
-      Vec3d lo(kInfinity), hi(-kInfinity);
-      for (const Vec3d& x : b.mesh.positions) {
-        lo = glm::min(lo, x);
-        hi = glm::max(hi, x);
-      }
-      b.diagonal = glm::length(hi - lo);
+      bool ok = false;
+      BenchMesh b = loadBenchMesh(p, ok);
+      if (!ok) continue;
       out.push_back(std::move(b));
     }
     return out;
@@ -293,8 +317,9 @@ void BM_OsdUniformLimit(benchmark::State& state) {
 /// range(1) = 0: setPositions + refine into the previous frame's result (its arrays and the
 /// refiner's buffers reused); 1: build + refine. Two frames alternate, so every iteration
 /// really has new positions.
+/// range(2) = 1: the mesh is largeMeshes()[range(0)].
 void BM_FrameUpdate(benchmark::State& state) {
-  const BenchMesh& m = meshes()[static_cast<std::size_t>(state.range(0))];
+  const BenchMesh& m = (state.range(2) != 0 ? largeMeshes() : meshes())[static_cast<std::size_t>(state.range(0))];
   const bool rebuild = state.range(1) != 0;
   Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(m.mesh);
   if (!refiner) {
@@ -327,6 +352,12 @@ void BM_FrameUpdate(benchmark::State& state) {
 }
 
 void registerBenchmarks() {
+  for (std::size_t i = 0; i < largeMeshes().size(); ++i) {
+    for (int rebuild : {0, 1})
+      benchmark::RegisterBenchmark(("FrameUpdate/" + largeMeshes()[i].name).c_str(), BM_FrameUpdate)
+          ->Args({static_cast<long>(i), rebuild, 1})
+          ->Unit(benchmark::kMillisecond);
+  }
   for (std::size_t i = 0; i < meshes().size(); ++i) {
     for (int e = 0; e < 3; ++e) {
       for (int threads : {1, 2}) {
@@ -337,7 +368,7 @@ void registerBenchmarks() {
     }
     for (int rebuild : {0, 1})
       benchmark::RegisterBenchmark(("FrameUpdate/" + meshes()[i].name).c_str(), BM_FrameUpdate)
-          ->Args({static_cast<long>(i), rebuild})
+          ->Args({static_cast<long>(i), rebuild, 0})
           ->Unit(benchmark::kMillisecond);
     for (int level : {3, 4}) {
       benchmark::RegisterBenchmark(("OsdUniformLimit/" + meshes()[i].name).c_str(), BM_OsdUniformLimit)
