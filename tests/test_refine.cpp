@@ -897,6 +897,29 @@ TEST(Refine, ReusedBuffersAndResultsGiveWhatAFreshRefinerGives) {
   }
 }
 
+TEST(Refine, LargeRunsKeptForTheNextCallGiveWhatAFreshRefinerGives) {
+  // A refinement whose error pass outgrows what a first call keeps (RunBuffers, 16 MB of
+  // chunks: demo.obj to 0.005% makes about 200k triangles) frees its buffers on the first
+  // call and keeps them on later ones (repeated use); the kept, larger buffers must not leak
+  // into the next results, large or small.
+  const TriangleMesh input = loadMesh(kData / "demo.obj");
+  Expected<AdaptiveRefiner> reused = AdaptiveRefiner::build(input);
+  Expected<AdaptiveRefiner> fresh = AdaptiveRefiner::build(input);
+  ASSERT_TRUE(reused.ok() && fresh.ok());
+  RefineOptions large, small;
+  large.eps = 0.00005 * reused->boundingBoxDiagonal();
+  large.computeDomains = false;
+  small.eps = 0.002 * reused->boundingBoxDiagonal();
+  const RefineResult expectedLarge = fresh->refine(large);
+  ASSERT_GT(expectedLarge.mesh.triangles.size(), 150000u);
+  const RefineResult expectedSmall = AdaptiveRefiner::build(input)->refine(small);
+  RefineResult result;
+  for (const RefineOptions* options : {&large, &large, &small, &large}) {
+    reused->refine(*options, result);
+    expectSameResult(options == &large ? expectedLarge : expectedSmall, result);
+  }
+}
+
 TEST(Refine, ConcurrentRefineCallsAgree) {
   // refine() is const and keeps no global state: two threads refining the same refiner
   // with different options get exactly what each gets alone.

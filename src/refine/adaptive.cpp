@@ -144,7 +144,8 @@ class RunBufferPool {
   RunBufferPool(const RunBufferPool&) = delete;
   RunBufferPool& operator=(const RunBufferPool&) = delete;
   ~RunBufferPool();
-  /// A kept set, or a new one (netStride: State::netStride).
+  /// A kept set, or a new one (netStride: State::netStride). Its `repeatedUse` says whether
+  /// the refiner has refined before (the caller refines again and again, like a renderer).
   std::unique_ptr<RunBuffers> take(int netStride);
   /// Keeps `buffers` (emptied, capacity kept; a large run has already freed its own, ~Run).
   void give(std::unique_ptr<RunBuffers> buffers);
@@ -154,6 +155,7 @@ class RunBufferPool {
  private:
   std::mutex mutex_;
   std::vector<std::unique_ptr<RunBuffers>> free_;
+  bool used_ = false;  ///< a set was taken before (guarded by mutex_)
 };
 
 }  // namespace
@@ -676,6 +678,8 @@ struct RunBuffers {
   std::vector<detail::ChunkNodes> chunks;    ///< error pass, per chunk
   std::vector<CheckOutput> outputs;          ///< check pass, per chunk
   tbb::enumerable_thread_specific<Scratch> scratch;
+  /// Not the refiner's first call (RunBufferPool::take): keep larger runs' buffers too.
+  bool repeatedUse = false;
 
   /// Empty, capacity kept. O(chunks).
   void clear() {
@@ -728,21 +732,27 @@ struct RunBuffers {
 /// Larger sets are freed after the run: a one-off refinement to millions of triangles should
 /// not hold its forest for the rest of the refiner's life.
 constexpr std::size_t kMaxRetainedBytes = std::size_t{256} << 20;
-/// The error pass's per-chunk nodes are kept only up to this (Run::mergeChunks).
+/// The error pass's per-chunk nodes are kept only up to this on a refiner's first call
+/// (Run::mergeChunks), and up to half of kMaxRetainedBytes on its later calls.
 constexpr std::size_t kMaxRetainedChunkBytes = std::size_t{16} << 20;
 
 RunBufferPool::~RunBufferPool() = default;
 
 std::unique_ptr<RunBuffers> RunBufferPool::take(int netStride) {
+  std::unique_ptr<RunBuffers> buffers;
+  bool repeated = false;
   {
     const std::lock_guard lock(mutex_);
+    repeated = used_;
+    used_ = true;
     if (!free_.empty()) {
-      std::unique_ptr<RunBuffers> buffers = std::move(free_.back());
+      buffers = std::move(free_.back());
       free_.pop_back();
-      return buffers;
     }
   }
-  return std::make_unique<RunBuffers>(netStride);
+  if (!buffers) buffers = std::make_unique<RunBuffers>(netStride);
+  buffers->repeatedUse = repeated;
+  return buffers;
 }
 
 void RunBufferPool::give(std::unique_ptr<RunBuffers> buffers) {
@@ -1290,10 +1300,13 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
     lookaheadBase[c + 1] = lookaheadBase[c] + static_cast<Index>(chunks[c].lookahead.size());
   forest_.lookahead.resize(lookaheadBase[numChunks_]);
   // Kept, the chunks' capacity adds to the peak of the passes that follow (the forest and
-  // the output): for small runs (a renderer's frames) that is worth the pages it saves the
-  // next call; above kMaxRetainedChunkBytes (a refinement to about 150k triangles) they go
-  // now, as each is merged, and the peak is the forest plus what is not merged yet.
-  keepBuffers_ = buffers_.chunkBytes() <= kMaxRetainedChunkBytes;
+  // the output). A refiner that refines again and again (a renderer's frames) keeps them up
+  // to half of kMaxRetainedBytes: freed and mapped anew, a refinement of face.obj (51k
+  // faces) to 0.2% spent a quarter of its time in the kernel (6,800 page faults). On a
+  // refiner's first call, the one-shot CLI's only one, they are kept only up to
+  // kMaxRetainedChunkBytes (a refinement to about 150k triangles); above, they go now, as
+  // each is merged, and the peak is the forest plus what is not merged yet.
+  keepBuffers_ = buffers_.chunkBytes() <= (buffers_.repeatedUse ? kMaxRetainedBytes / 2 : kMaxRetainedChunkBytes);
   const bool releaseChunks = !keepBuffers_;
   forChunks([&](Index c) {
     const detail::ChunkNodes& nodes = chunks[c];
