@@ -506,10 +506,7 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
     // faces those were 190 of the build's 365 ms.
     std::vector<subdiv::StepPoint> used;
     std::vector<Index> vertexSlot(numVertices, kInvalidIndex);
-    const Index* ringBase = topo.ring(0).data();
-    std::vector<Index> edgeSlot(static_cast<std::size_t>(topo.ring(numVertices - 1).data() - ringBase) +
-                                    static_cast<std::size_t>(topo.valence(numVertices - 1)),
-                                kInvalidIndex);
+    std::vector<Index> edgeSlot(topo.numRingEntries(), kInvalidIndex);  // edge {a < b}: at (a, b)
     auto slotOf = [&](const subdiv::StepPoint& point) {
       Index* slot = nullptr;
       if (point.isVertex()) {
@@ -518,7 +515,7 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
         const std::span<const Index> ring = topo.ring(point.a);
         const auto at = std::find(ring.begin(), ring.end(), point.b);
         LOOPBOUND_CHECK(at != ring.end());
-        slot = &edgeSlot[static_cast<std::size_t>(&*at - ringBase)];
+        slot = &edgeSlot[topo.ringOffset(point.a) + static_cast<Index>(at - ring.begin())];
       }
       if (*slot == kInvalidIndex) {
         *slot = static_cast<Index>(used.size());

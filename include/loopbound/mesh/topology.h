@@ -62,6 +62,11 @@ class MeshTopology {
   }
   /// Number of edge neighbours (ring size); 0 for a vertex no triangle uses.
   [[nodiscard]] int valence(Index v) const { return static_cast<int>(ringOffsets_[v + 1] - ringOffsets_[v]); }
+  /// Where v's ring starts in the concatenation of all rings in vertex order: ringOffset(v)
+  /// + k is a dense index of (v, its k-th neighbour), below numRingEntries() (the sum of the
+  /// valences: two per edge).
+  [[nodiscard]] Index ringOffset(Index v) const { return ringOffsets_[v]; }
+  [[nodiscard]] Index numRingEntries() const { return ringOffsets_.back(); }
   [[nodiscard]] bool isBoundaryVertex(Index v) const { return boundaryVertex_[v] != 0; }
 
  private:
