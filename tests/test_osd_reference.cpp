@@ -14,6 +14,9 @@
 
 #include <tbb/parallel_for.h>
 
+#include "loopbound/bounds/patch.h"
+#include "loopbound/mesh/io.h"
+#include "loopbound/mesh/topology.h"
 #include "loopbound/subdiv/uniform.h"
 #include "loopbound/verify/osd_reference.h"
 
@@ -292,6 +295,55 @@ TEST(OsdReference, SearchFindsTheFootPointOfAnOffsetTarget) {
       EXPECT_LE(found[q].uv.x + found[q].uv.y, 0.5 + 1e-15);
     }
   }
+}
+
+// A limit point deep in Bfr's Gregory corner of a valence-32 pole (parameter 2^-11 from it,
+// inside the 2^-10 corner): the search must still return an exact limit point at it, found
+// on the finer mesh. The target comes from our own exact evaluation (the patch's corner
+// child taken 11 times, then the limit mask at its second corner), independent of Bfr.
+TEST(OsdReference, SearchIsExactInsideGregoryCorners) {
+  // data/pole_32.obj: two poles of valence 32 whose faces have no other extraordinary corner.
+  auto mesh = loopbound::readMesh(std::string(LOOPBOUND_DATA_DIR) + "/pole_32.obj");
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  auto reference = verify::OsdReference::build(*mesh);
+  ASSERT_TRUE(reference.ok());
+  auto topology = loopbound::MeshTopology::build(*mesh);
+  ASSERT_TRUE(topology.ok());
+  const double diag = boundingBoxDiagonal(*mesh);
+  constexpr int kSteps = 11;
+  const double t = std::ldexp(1.0, -kSteps);
+  int tested = 0;
+  for (Index f = 0; f < mesh->triangles.size(); ++f) {
+    loopbound::bounds::PatchIndices patch;
+    if (loopbound::bounds::extractPatch(*topology, f, patch) != loopbound::bounds::PatchStatus::Ok ||
+        patch.valence != 32)
+      continue;
+    const auto& stencils = loopbound::bounds::PatchStencils::forValence(patch.valence);
+    std::vector<Vec3d> net(patch.numControlPoints()), child(patch.numControlPoints());
+    for (int i = 0; i < patch.numControlPoints(); ++i) net[i] = mesh->positions[patch.vertices[i]];
+    for (int k = 0; k < kSteps; ++k) {
+      stencils.childNet(0, net.data(), child.data());  // the corner child at the pole (canonical v0)
+      std::swap(net, child);
+    }
+    // Corner v1 of that sub-patch: weight 1 - t on the pole (face corner r = rotation), t on
+    // the next corner; in the face's (u, v) the weights of corners a1 and a2.
+    const Vec3d onSurface = stencils.cornerLimit(1, net.data());
+    std::array<double, 3> weight{};
+    weight[patch.rotation] = 1.0 - t;
+    weight[(patch.rotation + 1) % 3] = t;
+    const Vec2d uv(weight[1], weight[2]);
+    ASSERT_FALSE(reference->isBfrExact(f, uv.x, uv.y));
+    const std::array<Vec2d, 3> domain{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+    const std::vector<verify::NearPointQuery> queries{{domain, Vec2d(1.0 / 3.0, 1.0 / 3.0), onSurface}};
+    std::vector<verify::NearLimitPoint> found(1);
+    ASSERT_TRUE(reference->searchNearLimitPoints(f, queries, found));
+    SCOPED_TRACE("face " + std::to_string(f));
+    EXPECT_TRUE(found[0].exact);
+    EXPECT_LE(found[0].distance, 1e-9 * diag);
+    EXPECT_LE(glm::length(found[0].uv - uv), 1e-6);
+    ++tested;
+  }
+  EXPECT_EQ(tested, 64);  // 32 faces around each pole
 }
 
 TEST(OsdReference, SamplingIsThreadSafe) {

@@ -124,6 +124,37 @@ TEST(VerifyDistanceForm, SearchedSamplesPassAndParametricNeedsNoSearch) {
   EXPECT_EQ(report->outputSamplesSearched, 0u);
 }
 
+// Deep at a valence-32 pole (level 8 at 0.07%), the limit point nearest to a sample of a
+// distance-form triangle lies inside Bfr's Gregory corner (parameter 6e-4 from the pole);
+// verify used to count those samples as violations (128 of them, measured/bound up to
+// 1.37), although the limit point is 0.0002 away against a bound of 0.018. The search now
+// looks again on a finer mesh (OsdReference::searchNearLimitPoints) and finds it exactly.
+// Found by the soundness sweep (seed 92: a jittered, scaled and moved pole_32).
+TEST(VerifyHighValence, SamplesNearAValence32PoleFindTheirLimitPoints) {
+  Expected<TriangleMesh> mesh = readMesh(std::string(LOOPBOUND_DATA_DIR) + "/pole_32.obj");
+  ASSERT_TRUE(mesh.ok());
+  for (const bounds::Parametrization parametrization : {bounds::Parametrization::Exact, bounds::Parametrization::Uniform}) {
+    refine::BuildOptions build;
+    build.parametrization = parametrization;
+    Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(*mesh, build);
+    ASSERT_TRUE(refiner.ok());
+    refine::RefineOptions options;
+    options.eps = 0.0007 * refiner->boundingBoxDiagonal();
+    std::vector<refine::NodeInfo> forest;
+    const refine::RefineResult result = refiner->refine(options, &forest);
+    ASSERT_TRUE(result.met);
+    ASSERT_GE(result.maxLevel, 8);
+    VerifyOptions verifyOptions;
+    verifyOptions.eps = options.eps;
+    verifyOptions.maxLimitSamples = 200'000;
+    Expected<VerifyReport> report = verifyRefinement(*mesh, result, forest, verifyOptions);
+    ASSERT_TRUE(report.ok());
+    EXPECT_TRUE(report->passed) << report->toJson();
+    EXPECT_EQ(report->boundViolations, 0u);
+    EXPECT_GT(report->outputSamplesSearched, 0u);
+  }
+}
+
 // An input with vertices no face uses verifies like the mesh without them (they are not
 // control points: no limit samples there, and they do not count in the Euler characteristic).
 TEST(VerifyUnusedVertices, AreNotPartOfTheSurface) {

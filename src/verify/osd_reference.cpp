@@ -4,11 +4,13 @@
 #include "loopbound/render/closest_point.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <mutex>
 #include <shared_mutex>
 #include <string>
+#include <unordered_map>
 #include <unordered_set>
 #include <utility>
 
@@ -68,6 +70,14 @@ Osd::Sdc::Options schemeOptions(const SubdivisionTags& tags) {
 
 }  // namespace
 
+/// searchNearLimitPoints' second look: the mesh after kLevels Far steps and, per base face,
+/// its level-kLevels faces with their corners in the base face's (u, v).
+struct OsdReference::Finer {
+  static constexpr int kLevels = 2;
+  std::unique_ptr<OsdReference> reference;
+  std::vector<std::vector<std::pair<Index, std::array<Vec2d, 3>>>> facesOf;
+};
+
 struct OsdReference::Impl {
   std::unique_ptr<TopologyRefiner> base;  // never refined: Bfr and refineUniform share it
   std::unique_ptr<SurfaceFactory> factory;
@@ -75,6 +85,11 @@ struct OsdReference::Impl {
   std::vector<std::uint8_t> irregularVertex;  // not a regular smooth vertex (isBfrExact)
   std::vector<Triangle> triangles;
   double gregoryRegion = 0.0;  // parameter size of Bfr's corner region, 2^-approxLevel
+  OsdReferenceOptions options;
+  int interpolateBoundary = -1;  // the mesh's tag, for the finer mesh
+  bool mayRefine = false;        // untagged, and not itself a Finer reference
+  std::once_flag finerOnce;
+  std::unique_ptr<Finer> finer;  // built by OsdReference::finer()
 };
 
 std::size_t dyadicGridSize(int level) {
@@ -165,7 +180,77 @@ Expected<OsdReference> OsdReference::build(const TriangleMesh& mesh, const OsdRe
     if (c.vertex < numVertices && c.sharpness > 0.0f) impl->irregularVertex[c.vertex] = 1;
   impl->triangles = mesh.triangles;
   impl->gregoryRegion = std::ldexp(1.0, -std::min(options.bfrApproxLevelSmooth, options.bfrApproxLevelSharp));
+  impl->options = options;
+  impl->interpolateBoundary = mesh.tags.interpolateBoundary;
+  // Creases and corners decay per level and Far's refined levels do not come back as tags,
+  // so only an untagged mesh gets the finer second look (its levels need none).
+  impl->mayRefine = mesh.tags.empty();
   return OsdReference(std::move(impl));
+}
+
+const OsdReference::Finer* OsdReference::finer() const {
+  if (!impl_->mayRefine) return nullptr;
+  std::call_once(impl_->finerOnce, [this] {
+    OsdUniformOptions uniform;
+    uniform.levels = Finer::kLevels;
+    uniform.limit = false;
+    const OsdUniformResult refined = refineUniform(uniform);
+    TriangleMesh mesh = refined.levels[Finer::kLevels].mesh;
+    mesh.tags = {};
+    mesh.tags.interpolateBoundary = impl_->interpolateBoundary;
+    Expected<OsdReference> reference = build(mesh, impl_->options);
+    if (!reference) return;  // Far's own refinement: does not happen; then no second look
+    auto finer = std::make_unique<Finer>();
+    finer->reference = std::make_unique<OsdReference>(std::move(*reference));
+    finer->reference->impl_->mayRefine = false;
+    // Each base face down the levels, its descendants' corners in its (u, v): a child of a
+    // vertex keeps the vertex's, the child of an edge gets the midpoint (dyadic, exact).
+    finer->facesOf.resize(numBaseFaces());
+    // Per level l < kLevels: the midpoint vertex (level l + 1) of each level-l edge {a, b}.
+    std::vector<std::unordered_map<std::uint64_t, Index>> midpointOf(Finer::kLevels);
+    auto edgeKey = [](Index a, Index b) {
+      return (static_cast<std::uint64_t>(std::min(a, b)) << 32) | std::max(a, b);
+    };
+    for (int l = 0; l < Finer::kLevels; ++l) {
+      const OsdLevel& child = refined.levels[l + 1];
+      midpointOf[l].reserve(child.edgeVertices.size());
+      for (std::size_t e = 0; e < child.edgeVertices.size(); ++e)
+        midpointOf[l].emplace(edgeKey(child.edgeVertices[e][0], child.edgeVertices[e][1]), child.edgeChildVertex[e]);
+    }
+    for (std::size_t f0 = 0; f0 < finer->facesOf.size(); ++f0) {
+      std::vector<std::pair<Index, std::array<Vec2d, 3>>> current{
+          {static_cast<Index>(f0), {Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)}}}, next;
+      for (int l = 0; l < Finer::kLevels; ++l) {
+        const OsdLevel& parent = refined.levels[l];
+        const OsdLevel& child = refined.levels[l + 1];
+        next.clear();
+        for (const auto& [face, corner] : current) {
+          const Triangle& fv = parent.mesh.triangles[face];
+          std::array<std::pair<Index, Vec2d>, 6> known;
+          for (int k = 0; k < 3; ++k) {
+            known[k] = {child.vertexChildVertex[fv[k]], corner[k]};
+            const auto midpoint = midpointOf[l].find(edgeKey(fv[k], fv[(k + 1) % 3]));
+            LOOPBOUND_CHECK(midpoint != midpointOf[l].end());
+            known[3 + k] = {midpoint->second, 0.5 * (corner[k] + corner[(k + 1) % 3])};
+          }
+          for (const Index cf : child.faceChildFaces[face]) {
+            std::array<Vec2d, 3> childCorner{};
+            const Triangle& cv = child.mesh.triangles[cf];
+            for (int k = 0; k < 3; ++k) {
+              const auto it = std::find_if(known.begin(), known.end(), [&](const auto& x) { return x.first == cv[k]; });
+              LOOPBOUND_CHECK(it != known.end());
+              childCorner[k] = it->second;
+            }
+            next.emplace_back(cf, childCorner);
+          }
+        }
+        std::swap(current, next);
+      }
+      finer->facesOf[f0] = std::move(current);
+    }
+    impl_->finer = std::move(finer);
+  });
+  return impl_->finer.get();
 }
 
 bool OsdReference::isBfrExact(Index face, double u, double v) const {
@@ -441,6 +526,27 @@ bool OsdReference::searchNearLimitPoints(Index face, std::span<const NearPointQu
       if (found.distance < best.distance) best = found;
     }
     best.exact = isBfrExact(face, best.uv.x, best.uv.y);
+    if (!best.exact) {
+      // In a Gregory corner: look again on the finer mesh, in the faces holding that point.
+      if (const Finer* look = finer()) {
+        for (const auto& [fineFace, c] : look->facesOf[face]) {
+          const Vec2d e1 = c[1] - c[0], e2 = c[2] - c[0], r = best.uv - c[0];
+          const double det = e1.x * e2.y - e1.y * e2.x;
+          const Vec2d local((r.x * e2.y - r.y * e2.x) / det, (e1.x * r.y - e1.y * r.x) / det);
+          constexpr double kTolerance = 1e-12;
+          if (local.x < -kTolerance || local.y < -kTolerance || local.x + local.y > 1.0 + kTolerance) continue;
+          const NearPointQuery again{{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)},
+                                     glm::clamp(local, Vec2d(0.0), Vec2d(1.0)), query.target};
+          NearLimitPoint found;
+          if (!look->reference->searchNearLimitPoints(fineFace, std::span<const NearPointQuery>(&again, 1),
+                                                      std::span<NearLimitPoint>(&found, 1), iterations))
+            continue;
+          if (found.exact && (!best.exact || found.distance < best.distance)) {
+            best = {c[0] + found.uv.x * e1 + found.uv.y * e2, found.position, found.distance, true};
+          }
+        }
+      }
+    }
     out[q] = best;
   }
   return true;

@@ -150,6 +150,13 @@ class OsdReference {
   /// 3%-jittered mesh, against a brute-force 80,000-point scan of the domain; with five
   /// starts it matched), but what it returns is always a limit point. One Surface for all
   /// queries of the face, at most 153 + 5 (1 + 16 `iterations`) evaluations per query.
+  /// When the nearest point met lies in a Gregory corner (not isBfrExact), the search is
+  /// repeated on the mesh after two Far steps (the same limit surface, whose corner regions
+  /// are 16 times smaller; built on first need, for meshes without crease or corner tags), in
+  /// the level-2 face holding that point, and an exact point found there is returned instead:
+  /// near high-valence vertices the nearest limit point of an output triangle's sample can lie
+  /// that deep in the corner (a valence-32 pole at level 8: parameter 6e-4, inside Bfr's
+  /// 2^-10 corner).
   /// Returns false if Bfr has no limit surface for the face. Precondition: each domain lies
   /// in the face.
   bool searchNearLimitPoints(Index face, std::span<const NearPointQuery> queries, std::span<NearLimitPoint> out,
@@ -164,7 +171,10 @@ class OsdReference {
 
  private:
   struct Impl;
+  struct Finer;
   explicit OsdReference(std::unique_ptr<Impl> impl);
+  /// The level-2 reference of searchNearLimitPoints, or nullptr (tagged mesh, or this is one).
+  const Finer* finer() const;
   std::unique_ptr<Impl> impl_;
 };
 
