@@ -346,6 +346,38 @@ TEST(OsdReference, SearchIsExactInsideGregoryCorners) {
   EXPECT_EQ(tested, 64);  // 32 faces around each pole
 }
 
+// The same with tags: data/open/cube_sharp.obj (sharp edges, tagged corners) has the flat
+// cube as its limit, so a point of a face near a cube corner is a limit point; 0.001 from
+// the corner it lies in Bfr's corner region there (tagged vertices are irregular for Bfr).
+// The finer mesh must carry the tags (decayed by Far) or its limit would not be the cube.
+TEST(OsdReference, SearchIsExactInsideGregoryCornersOfTaggedVertices) {
+  auto mesh = loopbound::readMesh(std::string(LOOPBOUND_DATA_DIR) + "/open/cube_sharp.obj");
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  ASSERT_FALSE(mesh->tags.empty());
+  auto reference = verify::OsdReference::build(*mesh);
+  ASSERT_TRUE(reference.ok());
+  int tested = 0;
+  for (Index f = 0; f < mesh->triangles.size(); ++f) {
+    // Faces (centre, corner a1, corner a2): the point near a1, towards a2 and a little towards
+    // the centre, in the face's plane.
+    const auto& t = mesh->triangles[f];
+    const Vec3d centre = mesh->positions[t[0]], corner = mesh->positions[t[1]], along = mesh->positions[t[2]];
+    const Vec3d direction = glm::normalize(glm::normalize(along - corner) + 0.2 * glm::normalize(centre - corner));
+    const Vec3d onSurface = corner + 0.001 * direction;
+    const std::array<Vec2d, 3> domain{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+    const std::vector<verify::NearPointQuery> queries{{domain, Vec2d(0.5, 0.25), onSurface}};
+    std::vector<verify::NearLimitPoint> found(1);
+    ASSERT_TRUE(reference->searchNearLimitPoints(f, queries, found));
+    SCOPED_TRACE("face " + std::to_string(f));
+    EXPECT_TRUE(found[0].exact);
+    EXPECT_GT(found[0].uv.x, 0.99);                                      // near a1 = (1, 0) ...
+    EXPECT_FALSE(reference->isBfrExact(f, found[0].uv.x, found[0].uv.y));  // ... in its corner region
+    EXPECT_LE(found[0].distance, 1e-9);
+    ++tested;
+  }
+  EXPECT_EQ(tested, 24);
+}
+
 TEST(OsdReference, SamplingIsThreadSafe) {
   const TriangleMesh mesh = bipyramid(9, 3);
   auto reference = verify::OsdReference::build(mesh);

@@ -86,8 +86,9 @@ struct OsdReference::Impl {
   std::vector<Triangle> triangles;
   double gregoryRegion = 0.0;  // parameter size of Bfr's corner region, 2^-approxLevel
   OsdReferenceOptions options;
-  int interpolateBoundary = -1;  // the mesh's tag, for the finer mesh
-  bool mayRefine = false;        // untagged, and not itself a Finer reference
+  int interpolateBoundary = -1;  // the mesh's tags, for the finer mesh
+  int creaseMethod = -1;
+  bool mayRefine = false;  // not itself a Finer reference
   std::once_flag finerOnce;
   std::unique_ptr<Finer> finer;  // built by OsdReference::finer()
 };
@@ -182,9 +183,8 @@ Expected<OsdReference> OsdReference::build(const TriangleMesh& mesh, const OsdRe
   impl->gregoryRegion = std::ldexp(1.0, -std::min(options.bfrApproxLevelSmooth, options.bfrApproxLevelSharp));
   impl->options = options;
   impl->interpolateBoundary = mesh.tags.interpolateBoundary;
-  // Creases and corners decay per level and Far's refined levels do not come back as tags,
-  // so only an untagged mesh gets the finer second look (its levels need none).
-  impl->mayRefine = mesh.tags.empty();
+  impl->creaseMethod = mesh.tags.creaseMethod;
+  impl->mayRefine = true;
   return OsdReference(std::move(impl));
 }
 
@@ -198,6 +198,29 @@ const OsdReference::Finer* OsdReference::finer() const {
     TriangleMesh mesh = refined.levels[Finer::kLevels].mesh;
     mesh.tags = {};
     mesh.tags.interpolateBoundary = impl_->interpolateBoundary;
+    mesh.tags.creaseMethod = impl_->creaseMethod;
+    {
+      // The sharpness of the finer level as its tags: Far's own values after kLevels steps
+      // (decayed, Chaikin's included; boundary edges and Far's boundary corners are
+      // infinitely sharp either way), so that the finer mesh subdivides on as the input did.
+      std::unique_ptr<TopologyRefiner> steps(RefinerFactory::Create(*impl_->base));
+      LOOPBOUND_CHECK(steps != nullptr);
+      TopologyRefiner::UniformOptions stepOptions(Finer::kLevels);
+      stepOptions.fullTopologyInLastLevel = true;
+      steps->RefineUniform(stepOptions);
+      const Osd::Far::TopologyLevel& last = steps->GetLevel(Finer::kLevels);
+      LOOPBOUND_CHECK(static_cast<std::size_t>(last.GetNumVertices()) == mesh.positions.size());
+      for (int e = 0; e < last.GetNumEdges(); ++e) {
+        const float sharpness = last.GetEdgeSharpness(e);
+        if (!(sharpness > 0.0f)) continue;
+        const auto ev = last.GetEdgeVertices(e);
+        mesh.tags.creases.push_back({static_cast<Index>(ev[0]), static_cast<Index>(ev[1]), sharpness});
+      }
+      for (int v = 0; v < last.GetNumVertices(); ++v) {
+        const float sharpness = last.GetVertexSharpness(v);
+        if (sharpness > 0.0f) mesh.tags.corners.push_back({static_cast<Index>(v), sharpness});
+      }
+    }
     Expected<OsdReference> reference = build(mesh, impl_->options);
     if (!reference) return;  // Far's own refinement: does not happen; then no second look
     auto finer = std::make_unique<Finer>();

@@ -152,7 +152,7 @@ class OsdReference {
   /// queries of the face, at most 153 + 5 (1 + 16 `iterations`) evaluations per query.
   /// When the nearest point met lies in a Gregory corner (not isBfrExact), the search is
   /// repeated on the mesh after two Far steps (the same limit surface, whose corner regions
-  /// are 16 times smaller; built on first need, for meshes without crease or corner tags), in
+  /// are 16 times smaller; built on first need, with Far's decayed sharpness as its tags), in
   /// the level-2 face holding that point, and an exact point found there is returned instead:
   /// near high-valence vertices the nearest limit point of an output triangle's sample can lie
   /// that deep in the corner (a valence-32 pole at level 8: parameter 6e-4, inside Bfr's
@@ -173,7 +173,7 @@ class OsdReference {
   struct Impl;
   struct Finer;
   explicit OsdReference(std::unique_ptr<Impl> impl);
-  /// The level-2 reference of searchNearLimitPoints, or nullptr (tagged mesh, or this is one).
+  /// The level-2 reference of searchNearLimitPoints, or nullptr (when this is one).
   const Finer* finer() const;
   std::unique_ptr<Impl> impl_;
 };
