@@ -321,6 +321,14 @@ TEST(OsdReference, SearchIsExactInsideGregoryCorners) {
     const auto& stencils = loopbound::bounds::PatchStencils::forValence(patch.valence);
     std::vector<Vec3d> net(patch.numControlPoints()), child(patch.numControlPoints());
     for (int i = 0; i < patch.numControlPoints(); ++i) net[i] = mesh->positions[patch.vertices[i]];
+    {
+      // At the pole itself: Far's limit of the vertex, which is our limit mask's value.
+      std::array<double, 3> atPole{};
+      atPole[patch.rotation] = 1.0;
+      Vec3d pole(0.0);
+      ASSERT_TRUE(reference->exactLimitPosition(f, Vec2d(atPole[1], atPole[2]), pole));
+      EXPECT_LE(glm::length(pole - stencils.cornerLimit(0, net.data())), 1e-12 * diag);
+    }
     for (int k = 0; k < kSteps; ++k) {
       stencils.childNet(0, net.data(), child.data());  // the corner child at the pole (canonical v0)
       std::swap(net, child);
@@ -333,6 +341,16 @@ TEST(OsdReference, SearchIsExactInsideGregoryCorners) {
     weight[(patch.rotation + 1) % 3] = t;
     const Vec2d uv(weight[1], weight[2]);
     ASSERT_FALSE(reference->isBfrExact(f, uv.x, uv.y));
+    // The limit position at that parameter, from the finer mesh: our value to rounding.
+    Vec3d exact(0.0);
+    ASSERT_TRUE(reference->exactLimitPosition(f, uv, exact));
+    EXPECT_LE(glm::length(exact - onSurface), 1e-12 * diag);
+    // Closer to the pole than the finer mesh's own corner region (2^-12): no exact value.
+    Vec3d none(0.0);
+    std::array<double, 3> deeper{};
+    deeper[patch.rotation] = 1.0 - std::ldexp(1.0, -13);
+    deeper[(patch.rotation + 1) % 3] = std::ldexp(1.0, -13);
+    EXPECT_FALSE(reference->exactLimitPosition(f, Vec2d(deeper[1], deeper[2]), none));
     const std::array<Vec2d, 3> domain{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
     const std::vector<verify::NearPointQuery> queries{{domain, Vec2d(1.0 / 3.0, 1.0 / 3.0), onSurface}};
     std::vector<verify::NearLimitPoint> found(1);
@@ -369,6 +387,10 @@ TEST(OsdReference, SearchIsExactInsideGregoryCornersOfTaggedVertices) {
     std::vector<verify::NearLimitPoint> found(1);
     ASSERT_TRUE(reference->searchNearLimitPoints(f, queries, found));
     SCOPED_TRACE("face " + std::to_string(f));
+    // A tagged corner itself has no exact reference (Far's vertex limit is not trusted on
+    // tagged meshes, and the point is in every Gregory corner).
+    Vec3d none(0.0);
+    EXPECT_FALSE(reference->exactLimitPosition(f, Vec2d(1.0, 0.0), none));
     EXPECT_TRUE(found[0].exact);
     EXPECT_GT(found[0].uv.x, 0.99);                                      // near a1 = (1, 0) ...
     EXPECT_FALSE(reference->isBfrExact(f, found[0].uv.x, found[0].uv.y));  // ... in its corner region

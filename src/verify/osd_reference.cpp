@@ -88,9 +88,12 @@ struct OsdReference::Impl {
   OsdReferenceOptions options;
   int interpolateBoundary = -1;  // the mesh's tags, for the finer mesh
   int creaseMethod = -1;
+  bool tagged = false;     // creases or corners (then Far's vertex limit is not always the limit)
   bool mayRefine = false;  // not itself a Finer reference
   std::once_flag finerOnce;
   std::unique_ptr<Finer> finer;  // built by OsdReference::finer()
+  std::once_flag vertexLimitOnce;
+  std::vector<Vec3d> vertexLimit;  // Far's exact limit of every base vertex (exactLimitPosition)
 };
 
 std::size_t dyadicGridSize(int level) {
@@ -184,6 +187,7 @@ Expected<OsdReference> OsdReference::build(const TriangleMesh& mesh, const OsdRe
   impl->options = options;
   impl->interpolateBoundary = mesh.tags.interpolateBoundary;
   impl->creaseMethod = mesh.tags.creaseMethod;
+  impl->tagged = !mesh.tags.empty();
   impl->mayRefine = true;
   return OsdReference(std::move(impl));
 }
@@ -462,6 +466,48 @@ bool OsdReference::sampleFace(Index face, std::span<const Vec2d> uv, std::span<L
   if (!surface.init(*impl_->factory, impl_->basePositions, face)) return false;
   for (std::size_t i = 0; i < uv.size(); ++i) out[i] = surface.evaluate(uv[i]);
   return true;
+}
+
+bool OsdReference::exactLimitPosition(Index face, const Vec2d& uv, Vec3d& out) const {
+  LOOPBOUND_CHECK(face < numBaseFaces());
+  // At a corner: the vertex's own limit (Far's limit mask, exact), also where Bfr is not.
+  // Not on tagged meshes: at a dart Far's Limit takes the smooth mask, which is not the limit
+  // of the dart's rules (docs/design/adaptive-creases.md), and before semi-sharp features
+  // have decayed its level-0 "limit" is not the limit surface (subdiv/uniform.h).
+  const std::array<Vec2d, 3> cornerParam{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+  for (int k = 0; k < 3 && !impl_->tagged; ++k) {
+    if (uv != cornerParam[k]) continue;
+    std::call_once(impl_->vertexLimitOnce, [this] {
+      OsdUniformOptions level0;
+      level0.levels = 0;
+      level0.limit = true;
+      impl_->vertexLimit = refineUniform(level0).limitPositions;
+    });
+    out = impl_->vertexLimit[impl_->triangles[face][k]];
+    return true;
+  }
+  if (isBfrExact(face, uv.x, uv.y)) {
+    LimitSample sample;
+    if (!sampleFace(face, std::span<const Vec2d>(&uv, 1), std::span<LimitSample>(&sample, 1))) return false;
+    out = sample.position;
+    return true;
+  }
+  const Finer* look = finer();
+  if (look == nullptr) return false;
+  for (const auto& [fineFace, c] : look->facesOf[face]) {
+    const Vec2d e1 = c[1] - c[0], e2 = c[2] - c[0], r = uv - c[0];
+    const double det = e1.x * e2.y - e1.y * e2.x;
+    // The level-2 face's own (u, v) of the point: exact, the corners being dyadic.
+    const Vec2d local((r.x * e2.y - r.y * e2.x) / det, (e1.x * r.y - e1.y * r.x) / det);
+    if (local.x < 0.0 || local.y < 0.0 || local.x + local.y > 1.0) continue;
+    if (!look->reference->isBfrExact(fineFace, local.x, local.y)) return false;
+    LimitSample sample;
+    if (!look->reference->sampleFace(fineFace, std::span<const Vec2d>(&local, 1), std::span<LimitSample>(&sample, 1)))
+      return false;
+    out = sample.position;
+    return true;
+  }
+  return false;
 }
 
 bool OsdReference::searchNearLimitPoints(Index face, std::span<const NearPointQuery> queries,

@@ -252,16 +252,20 @@ Expected<VerifyReport> verifyRefinement(const TriangleMesh& givenInput, const re
         const Triangle& tri = output.triangles[t];
         for (const auto& b : bary) {
           // Bfr approximates a tiny corner region at extraordinary vertices (Gregory patch
-          // after 10 levels, error up to ~1e-4 of the diagonal, osd_reference.h): no
-          // reference there. Check 1's exact Far samples cover that region.
-          if (!reference->isBfrExact(static_cast<Index>(f), uv[k].x, uv[k].y)) {
+          // after 10 levels, error up to ~1e-4 of the diagonal, osd_reference.h): there the
+          // limit point comes from the finer mesh (exactLimitPosition), and only a sample
+          // that is in its corners too goes without a reference. Check 1's exact Far samples
+          // cover that region from the other side.
+          Vec3d limitPosition = limit[k].position;
+          if (!reference->isBfrExact(static_cast<Index>(f), uv[k].x, uv[k].y) &&
+              !reference->exactLimitPosition(static_cast<Index>(f), uv[k], limitPosition)) {
             ++k;
             ++skipped;
             continue;
           }
           const Vec3d onTriangle = b[0] * output.positions[tri[0]] + b[1] * output.positions[tri[1]] +
                                    b[2] * output.positions[tri[2]];
-          distance[k] = glm::length(limit[k].position - onTriangle);
+          distance[k] = glm::length(limitPosition - onTriangle);
           localParametric = std::max(localParametric, distance[k]);
           if (distance[k] > result.triangleBound[t] && !result.parametricBounds) {
             queries.push_back({result.triangleDomain[t].uv, uv[k], onTriangle});
