@@ -10,7 +10,6 @@
 #include <mutex>
 #include <shared_mutex>
 #include <string>
-#include <unordered_map>
 #include <unordered_set>
 #include <utility>
 
@@ -75,7 +74,11 @@ Osd::Sdc::Options schemeOptions(const SubdivisionTags& tags) {
 struct OsdReference::Finer {
   static constexpr int kLevels = 2;
   std::unique_ptr<OsdReference> reference;
-  std::vector<std::vector<std::pair<Index, std::array<Vec2d, 3>>>> facesOf;
+  std::vector<std::vector<DescendantFace>> facesOf;  ///< per base face
+  /// visit(fineFace, local uv, toBase) for each level-2 face of `face` holding `uv`, until it
+  /// returns false.
+  template <class Visit>
+  void forFacesHolding(Index face, const Vec2d& uv, double tolerance, const Visit& visit) const;
 };
 
 struct OsdReference::Impl {
@@ -198,86 +201,36 @@ const OsdReference::Finer* OsdReference::finer() const {
     OsdUniformOptions uniform;
     uniform.levels = Finer::kLevels;
     uniform.limit = false;
-    const OsdUniformResult refined = refineUniform(uniform);
-    TriangleMesh mesh = refined.levels[Finer::kLevels].mesh;
-    mesh.tags = {};
-    mesh.tags.interpolateBoundary = impl_->interpolateBoundary;
-    mesh.tags.creaseMethod = impl_->creaseMethod;
-    {
-      // The sharpness of the finer level as its tags: Far's own values after kLevels steps
-      // (decayed, Chaikin's included; boundary edges and Far's boundary corners are
-      // infinitely sharp either way), so that the finer mesh subdivides on as the input did.
-      std::unique_ptr<TopologyRefiner> steps(RefinerFactory::Create(*impl_->base));
-      LOOPBOUND_CHECK(steps != nullptr);
-      TopologyRefiner::UniformOptions stepOptions(Finer::kLevels);
-      stepOptions.fullTopologyInLastLevel = true;
-      steps->RefineUniform(stepOptions);
-      const Osd::Far::TopologyLevel& last = steps->GetLevel(Finer::kLevels);
-      LOOPBOUND_CHECK(static_cast<std::size_t>(last.GetNumVertices()) == mesh.positions.size());
-      for (int e = 0; e < last.GetNumEdges(); ++e) {
-        const float sharpness = last.GetEdgeSharpness(e);
-        if (!(sharpness > 0.0f)) continue;
-        const auto ev = last.GetEdgeVertices(e);
-        mesh.tags.creases.push_back({static_cast<Index>(ev[0]), static_cast<Index>(ev[1]), sharpness});
-      }
-      for (int v = 0; v < last.GetNumVertices(); ++v) {
-        const float sharpness = last.GetVertexSharpness(v);
-        if (sharpness > 0.0f) mesh.tags.corners.push_back({static_cast<Index>(v), sharpness});
-      }
-    }
-    Expected<OsdReference> reference = build(mesh, impl_->options);
+    uniform.descendantFaces = true;
+    uniform.sharpnessTags = true;  // so that the finer mesh subdivides on as the input did
+    OsdUniformResult refined = refineUniform(uniform);
+    Expected<OsdReference> reference = build(refined.levels[Finer::kLevels].mesh, impl_->options);
     if (!reference) return;  // Far's own refinement: does not happen; then no second look
     auto finer = std::make_unique<Finer>();
     finer->reference = std::make_unique<OsdReference>(std::move(*reference));
     finer->reference->impl_->mayRefine = false;
-    // Each base face down the levels, its descendants' corners in its (u, v): a child of a
-    // vertex keeps the vertex's, the child of an edge gets the midpoint (dyadic, exact).
-    finer->facesOf.resize(numBaseFaces());
-    // Per level l < kLevels: the midpoint vertex (level l + 1) of each level-l edge {a, b}.
-    std::vector<std::unordered_map<std::uint64_t, Index>> midpointOf(Finer::kLevels);
-    auto edgeKey = [](Index a, Index b) {
-      return (static_cast<std::uint64_t>(std::min(a, b)) << 32) | std::max(a, b);
-    };
-    for (int l = 0; l < Finer::kLevels; ++l) {
-      const OsdLevel& child = refined.levels[l + 1];
-      midpointOf[l].reserve(child.edgeVertices.size());
-      for (std::size_t e = 0; e < child.edgeVertices.size(); ++e)
-        midpointOf[l].emplace(edgeKey(child.edgeVertices[e][0], child.edgeVertices[e][1]), child.edgeChildVertex[e]);
-    }
-    for (std::size_t f0 = 0; f0 < finer->facesOf.size(); ++f0) {
-      std::vector<std::pair<Index, std::array<Vec2d, 3>>> current{
-          {static_cast<Index>(f0), {Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)}}}, next;
-      for (int l = 0; l < Finer::kLevels; ++l) {
-        const OsdLevel& parent = refined.levels[l];
-        const OsdLevel& child = refined.levels[l + 1];
-        next.clear();
-        for (const auto& [face, corner] : current) {
-          const Triangle& fv = parent.mesh.triangles[face];
-          std::array<std::pair<Index, Vec2d>, 6> known;
-          for (int k = 0; k < 3; ++k) {
-            known[k] = {child.vertexChildVertex[fv[k]], corner[k]};
-            const auto midpoint = midpointOf[l].find(edgeKey(fv[k], fv[(k + 1) % 3]));
-            LOOPBOUND_CHECK(midpoint != midpointOf[l].end());
-            known[3 + k] = {midpoint->second, 0.5 * (corner[k] + corner[(k + 1) % 3])};
-          }
-          for (const Index cf : child.faceChildFaces[face]) {
-            std::array<Vec2d, 3> childCorner{};
-            const Triangle& cv = child.mesh.triangles[cf];
-            for (int k = 0; k < 3; ++k) {
-              const auto it = std::find_if(known.begin(), known.end(), [&](const auto& x) { return x.first == cv[k]; });
-              LOOPBOUND_CHECK(it != known.end());
-              childCorner[k] = it->second;
-            }
-            next.emplace_back(cf, childCorner);
-          }
-        }
-        std::swap(current, next);
-      }
-      finer->facesOf[f0] = std::move(current);
-    }
+    finer->facesOf = std::move(refined.descendantFaces);
     impl_->finer = std::move(finer);
   });
   return impl_->finer.get();
+}
+
+/// The level-2 faces of base face `face` that hold its point `uv`, with uv in each one's own
+/// (u, v) (exact: their corners are dyadic); `tolerance` widens "holds" on their sides.
+template <class Visit>
+void OsdReference::Finer::forFacesHolding(Index face, const Vec2d& uv, double tolerance, const Visit& visit) const {
+  constexpr double kScale = 1.0 / (1 << kLevels);
+  for (const DescendantFace& d : facesOf[face]) {
+    const Vec2d c0 = kScale * Vec2d(d.ij[0][0], d.ij[0][1]);
+    const Vec2d e1 = kScale * Vec2d(d.ij[1][0], d.ij[1][1]) - c0, e2 = kScale * Vec2d(d.ij[2][0], d.ij[2][1]) - c0;
+    const Vec2d r = uv - c0;
+    const double det = e1.x * e2.y - e1.y * e2.x;
+    const Vec2d local((r.x * e2.y - r.y * e2.x) / det, (e1.x * r.y - e1.y * r.x) / det);
+    if (local.x < -tolerance || local.y < -tolerance || local.x + local.y > 1.0 + tolerance) continue;
+    // Back from the face's (u, v) to the base face's.
+    auto toBase = [c0, e1, e2](const Vec2d& w) { return c0 + w.x * e1 + w.y * e2; };
+    if (!visit(d.face, local, toBase)) return;
+  }
 }
 
 bool OsdReference::isBfrExact(Index face, double u, double v) const {
@@ -327,6 +280,20 @@ OsdUniformResult OsdReference::refineUniform(const OsdUniformOptions& options) c
       LOOPBOUND_CHECK(fv.size() == 3);
       out.mesh.triangles[f] = {static_cast<Index>(fv[0]), static_cast<Index>(fv[1]), static_cast<Index>(fv[2])};
     }
+    if (options.sharpnessTags) {
+      out.mesh.tags.interpolateBoundary = impl_->interpolateBoundary;
+      out.mesh.tags.creaseMethod = impl_->creaseMethod;
+      for (int e = 0; e < level.GetNumEdges(); ++e) {
+        const float sharpness = level.GetEdgeSharpness(e);
+        if (!(sharpness > 0.0f)) continue;
+        const auto ev = level.GetEdgeVertices(e);
+        out.mesh.tags.creases.push_back({static_cast<Index>(ev[0]), static_cast<Index>(ev[1]), sharpness});
+      }
+      for (int v = 0; v < level.GetNumVertices(); ++v) {
+        const float sharpness = level.GetVertexSharpness(v);
+        if (sharpness > 0.0f) out.mesh.tags.corners.push_back({static_cast<Index>(v), sharpness});
+      }
+    }
     if (l == 0) continue;
     const Osd::Far::TopologyLevel& parent = refiner->GetLevel(l - 1);
     out.vertexChildVertex.resize(parent.GetNumVertices());
@@ -371,26 +338,22 @@ OsdUniformResult OsdReference::refineUniform(const OsdUniformOptions& options) c
     }
   }
 
-  if (options.dyadicGrid) {
+  if (options.dyadicGrid || options.descendantFaces) {
     // Follow each base face down the hierarchy, carrying the integer grid coordinates
     // (i, j) in units of 2^-L of every vertex of every descendant face: a child of a vertex
     // keeps them, the child of an edge gets the midpoint.
     const int n = 1 << options.levels;
-    const std::size_t gridSize = dyadicGridSize(options.levels);
     const std::size_t numFaces = numBaseFaces();
-    result.dyadicGridVertices.assign(numFaces * gridSize, kInvalidIndex);
-    struct FaceCoords {
-      Index face;
-      std::array<std::array<int, 2>, 3> ij;  // per corner of `face`
-    };
-    std::vector<FaceCoords> current, next;
+    std::vector<std::vector<DescendantFace>> descendants(numFaces);
+    std::vector<DescendantFace> next;
     for (std::size_t f0 = 0; f0 < numFaces; ++f0) {
-      current.assign(1, FaceCoords{static_cast<Index>(f0), {{{0, 0}, {n, 0}, {0, n}}}});
+      std::vector<DescendantFace>& current = descendants[f0];
+      current.assign(1, DescendantFace{static_cast<Index>(f0), {{{0, 0}, {n, 0}, {0, n}}}});
       for (int l = 0; l < options.levels; ++l) {
         const Osd::Far::TopologyLevel& parent = refiner->GetLevel(l);
         const Osd::Far::TopologyLevel& child = refiner->GetLevel(l + 1);
         next.clear();
-        for (const FaceCoords& fc : current) {
+        for (const DescendantFace& fc : current) {
           const auto fv = parent.GetFaceVertices(static_cast<int>(fc.face));
           // The six child vertices of this face with their coordinates.
           std::array<std::pair<int, std::array<int, 2>>, 6> known;
@@ -402,7 +365,7 @@ OsdUniformResult OsdReference::refineUniform(const OsdUniformOptions& options) c
             known[3 + k] = {parent.GetEdgeChildVertex(e), {(a[0] + b[0]) / 2, (a[1] + b[1]) / 2}};
           }
           for (int cf : parent.GetFaceChildFaces(static_cast<int>(fc.face))) {
-            FaceCoords childCoords{static_cast<Index>(cf), {}};
+            DescendantFace childCoords{static_cast<Index>(cf), {}};
             const auto cv = child.GetFaceVertices(cf);
             for (int k = 0; k < 3; ++k) {
               const auto it = std::find_if(known.begin(), known.end(),
@@ -415,16 +378,23 @@ OsdUniformResult OsdReference::refineUniform(const OsdUniformOptions& options) c
         }
         std::swap(current, next);
       }
-      for (const FaceCoords& fc : current) {
-        const auto fv = refiner->GetLevel(options.levels).GetFaceVertices(static_cast<int>(fc.face));
-        for (int k = 0; k < 3; ++k) {
-          const int i = fc.ij[k][0], j = fc.ij[k][1];
-          // Index of (i, j) in dyadicGridCoords order: rows j' < j hold (N + 1 - j') points.
-          const std::size_t row = static_cast<std::size_t>(j) * (n + 1) - static_cast<std::size_t>(j) * (j - 1) / 2;
-          result.dyadicGridVertices[f0 * gridSize + row + i] = static_cast<Index>(fv[k]);
+    }
+    if (options.dyadicGrid) {
+      const std::size_t gridSize = dyadicGridSize(options.levels);
+      result.dyadicGridVertices.assign(numFaces * gridSize, kInvalidIndex);
+      for (std::size_t f0 = 0; f0 < numFaces; ++f0) {
+        for (const DescendantFace& fc : descendants[f0]) {
+          const auto fv = refiner->GetLevel(options.levels).GetFaceVertices(static_cast<int>(fc.face));
+          for (int k = 0; k < 3; ++k) {
+            const int i = fc.ij[k][0], j = fc.ij[k][1];
+            // Index of (i, j) in dyadicGridCoords order: rows j' < j hold (N + 1 - j') points.
+            const std::size_t row = static_cast<std::size_t>(j) * (n + 1) - static_cast<std::size_t>(j) * (j - 1) / 2;
+            result.dyadicGridVertices[f0 * gridSize + row + i] = static_cast<Index>(fv[k]);
+          }
         }
       }
     }
+    if (options.descendantFaces) result.descendantFaces = std::move(descendants);
   }
   return result;
 }
@@ -494,20 +464,15 @@ bool OsdReference::exactLimitPosition(Index face, const Vec2d& uv, Vec3d& out) c
   }
   const Finer* look = finer();
   if (look == nullptr) return false;
-  for (const auto& [fineFace, c] : look->facesOf[face]) {
-    const Vec2d e1 = c[1] - c[0], e2 = c[2] - c[0], r = uv - c[0];
-    const double det = e1.x * e2.y - e1.y * e2.x;
-    // The level-2 face's own (u, v) of the point: exact, the corners being dyadic.
-    const Vec2d local((r.x * e2.y - r.y * e2.x) / det, (e1.x * r.y - e1.y * r.x) / det);
-    if (local.x < 0.0 || local.y < 0.0 || local.x + local.y > 1.0) continue;
-    if (!look->reference->isBfrExact(fineFace, local.x, local.y)) return false;
+  bool exact = false;
+  look->forFacesHolding(face, uv, 0.0, [&](Index fineFace, const Vec2d& local, const auto&) {
     LimitSample sample;
-    if (!look->reference->sampleFace(fineFace, std::span<const Vec2d>(&local, 1), std::span<LimitSample>(&sample, 1)))
-      return false;
-    out = sample.position;
-    return true;
-  }
-  return false;
+    exact = look->reference->isBfrExact(fineFace, local.x, local.y) &&
+            look->reference->sampleFace(fineFace, std::span<const Vec2d>(&local, 1), std::span<LimitSample>(&sample, 1));
+    if (exact) out = sample.position;
+    return false;  // the first face holding the point decides
+  });
+  return exact;
 }
 
 bool OsdReference::searchNearLimitPoints(Index face, std::span<const NearPointQuery> queries,
@@ -598,22 +563,17 @@ bool OsdReference::searchNearLimitPoints(Index face, std::span<const NearPointQu
     if (!best.exact) {
       // In a Gregory corner: look again on the finer mesh, in the faces holding that point.
       if (const Finer* look = finer()) {
-        for (const auto& [fineFace, c] : look->facesOf[face]) {
-          const Vec2d e1 = c[1] - c[0], e2 = c[2] - c[0], r = best.uv - c[0];
-          const double det = e1.x * e2.y - e1.y * e2.x;
-          const Vec2d local((r.x * e2.y - r.y * e2.x) / det, (e1.x * r.y - e1.y * r.x) / det);
-          constexpr double kTolerance = 1e-12;
-          if (local.x < -kTolerance || local.y < -kTolerance || local.x + local.y > 1.0 + kTolerance) continue;
+        const Vec2d from = best.uv;  // the search's point, found in every face holding it
+        look->forFacesHolding(face, from, 1e-12, [&](Index fineFace, const Vec2d& local, const auto& toBase) {
           const NearPointQuery again{{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)},
                                      glm::clamp(local, Vec2d(0.0), Vec2d(1.0)), query.target};
           NearLimitPoint found;
-          if (!look->reference->searchNearLimitPoints(fineFace, std::span<const NearPointQuery>(&again, 1),
-                                                      std::span<NearLimitPoint>(&found, 1), iterations))
-            continue;
-          if (found.exact && (!best.exact || found.distance < best.distance)) {
-            best = {c[0] + found.uv.x * e1 + found.uv.y * e2, found.position, found.distance, true};
-          }
-        }
+          if (look->reference->searchNearLimitPoints(fineFace, std::span<const NearPointQuery>(&again, 1),
+                                                     std::span<NearLimitPoint>(&found, 1), iterations) &&
+              found.exact && (!best.exact || found.distance < best.distance))
+            best = {toBase(found.uv), found.position, found.distance, true};
+          return true;
+        });
       }
     }
     out[q] = best;

@@ -73,6 +73,19 @@ struct OsdUniformOptions {
   /// Per base face, the last-level vertex at each dyadic point (i / 2^L, j / 2^L) of the
   /// face (order of dyadicGridCoords). With `limit`, these are exact limit samples.
   bool dyadicGrid = false;
+  /// Per base face, its last-level faces with their corners in its (u, v) (descendantFaces).
+  bool descendantFaces = false;
+  /// Each level's mesh.tags: Far's own sharpness there (edges and vertices above 0: decayed
+  /// semi-sharp features, infinitely sharp boundaries and corners) with the input's boundary
+  /// interpolation and crease method, so that a level subdivides on as the input does.
+  bool sharpnessTags = false;
+};
+
+/// A face of the last level inside a base face, with its corners (in its own vertex order)
+/// as dyadic grid coordinates (i, j): the base face's (u, v) = (i, j) / 2^levels.
+struct DescendantFace {
+  Index face = kInvalidIndex;
+  std::array<std::array<int, 2>, 3> ij{};
 };
 
 struct OsdUniformResult {
@@ -81,6 +94,8 @@ struct OsdUniformResult {
   std::vector<Vec3d> limitNormals;    ///< per last-level vertex (if options.limitNormals)
   /// numBaseFaces x dyadicGridSize(levels) vertex indices of the last level (if dyadicGrid)
   std::vector<Index> dyadicGridVertices;
+  /// Per base face, its 4^levels last-level faces (if descendantFaces)
+  std::vector<std::vector<DescendantFace>> descendantFaces;
 };
 
 /// Number of points of the dyadic barycentric grid of level k: (2^k + 1)(2^k + 2) / 2.
