@@ -27,7 +27,9 @@ namespace {
 // ---------------------------------------------------------------------------------------
 // Mesh extraction.
 
-int findInRing(std::span<const Index> ring, Index v) {
+/// Position of v in a ring (MeshTopology's, or ChildTopologyView's below), or -1.
+template <class Ring, class Vertex>
+int findInRing(const Ring& ring, const Vertex& v) {
   for (std::size_t k = 0; k < ring.size(); ++k)
     if (ring[k] == v) return static_cast<int>(k);
   return -1;
@@ -137,13 +139,6 @@ bool matchesRegularPoint(const std::vector<double>& weights, std::size_t i) {
 
 namespace {
 
-template <class Ring, class Vertex>
-int findInRingOf(const Ring& ring, const Vertex& v) {
-  for (std::size_t k = 0; k < ring.size(); ++k)
-    if (ring[k] == v) return static_cast<int>(k);
-  return -1;
-}
-
 /// extractPatchWithRotation over any topology with triangle(f), isBoundaryVertex(v),
 /// valence(v) and ring(v) (counter-clockwise, as MeshTopology::ring): the mesh's own
 /// (MeshTopology, vertices by index) and a child mesh seen from its parent
@@ -172,13 +167,13 @@ PatchStatus extractWithRotation(const Topology& topology, Index f, int rotation,
 
   // v0's ring, counter-clockwise: v1, v2, v8, ..., v(n+5).
   const auto ring0 = topology.ring(v0);
-  const int p0 = findInRingOf(ring0, v1);
+  const int p0 = findInRing(ring0, v1);
   LOOPBOUND_CHECK(p0 >= 0 && ring0[static_cast<std::size_t>((p0 + 1) % n)] == v2);
   for (int k = 0; k < n - 2; ++k) net[8 + k] = ring0[static_cast<std::size_t>((p0 + 2 + k) % n)];
 
   // v1's ring, counter-clockwise: v0, v(n+5), v3, v4, v5, v2.
   const auto ring1 = topology.ring(v1);
-  const int p1 = findInRingOf(ring1, v0);
+  const int p1 = findInRing(ring1, v0);
   LOOPBOUND_CHECK(p1 >= 0 && ring1[(p1 + 5) % 6] == v2 && ring1[(p1 + 1) % 6] == net[n + 5]);
   net[3] = ring1[(p1 + 2) % 6];
   net[4] = ring1[(p1 + 3) % 6];
@@ -186,7 +181,7 @@ PatchStatus extractWithRotation(const Topology& topology, Index f, int rotation,
 
   // v2's ring, counter-clockwise: v0, v1, v5, v6, v7, v8.
   const auto ring2 = topology.ring(v2);
-  const int p2 = findInRingOf(ring2, v0);
+  const int p2 = findInRing(ring2, v0);
   LOOPBOUND_CHECK(p2 >= 0 && ring2[(p2 + 1) % 6] == v1 && ring2[(p2 + 2) % 6] == net[5] &&
                   ring2[(p2 + 5) % 6] == net[8]);
   net[6] = ring2[(p2 + 3) % 6];
