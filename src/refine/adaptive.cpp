@@ -722,8 +722,8 @@ struct RunBuffers {
   }
 
  private:
-  template <class T>
-  static std::size_t held(const std::vector<T>& v) { return v.capacity() * sizeof(T); }
+  template <class T, class Allocator>
+  static std::size_t held(const std::vector<T, Allocator>& v) { return v.capacity() * sizeof(T); }
 };
 
 /// Larger sets are freed after the run: a one-off refinement to millions of triangles should
@@ -1281,6 +1281,8 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
   forest_.midpoint.reserve(capacity / 4 + 1);
   forest_.link.reserve(3 * capacity);
   forest_.pieceSlot.reserve(capacity);
+  // Sized without initialization (OverwriteVector): the chunks' copy below writes every
+  // node, in parallel, instead of a serial pass zeroing them first.
   forest_.parent.resize(total);
   forest_.firstChild.resize(total);
   forest_.level.resize(total);
@@ -1288,10 +1290,10 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
   forest_.enclosure.resize(total);
   forest_.midpoint.resize((total - numRoots) / 4);
   forest_.numRoots = numRoots;
-  forest_.link.assign(3 * static_cast<std::size_t>(total), kNoLink);
-  forest_.pieceSlot.assign(total, kInvalidIndex);
+  forest_.link.resize(3 * static_cast<std::size_t>(total));
+  forest_.pieceSlot.resize(total);
   forest_.lookaheadSlot.reserve(capacity);
-  forest_.lookaheadSlot.assign(total, kInvalidIndex);
+  forest_.lookaheadSlot.resize(total);
   std::vector<Index> lookaheadBase(numChunks_ + 1, 0);
   for (Index c = 0; c < numChunks_; ++c)
     lookaheadBase[c + 1] = lookaheadBase[c] + static_cast<Index>(chunks[c].lookahead.size());
@@ -1317,7 +1319,10 @@ void Run::mergeChunks(std::vector<detail::ChunkNodes>& chunks) {
       forest_.firstChild[g] = global(nodes.firstChild[i]);
       forest_.level[g] = nodes.level[i];
       forest_.flags[g] = nodes.flags[i];
-      forest_.enclosure[g] = nodes.enclosure[i];
+      if (nodes.flags[i] & detail::kEnclosureKnown) forest_.enclosure[g] = nodes.enclosure[i];
+      forest_.pieceSlot[g] = kInvalidIndex;
+      forest_.lookaheadSlot[g] = kInvalidIndex;
+      for (Index k = 0; k < 3; ++k) forest_.link[3 * g + k] = kNoLink;
     }
     std::copy(nodes.midpoint.begin(), nodes.midpoint.end(),
               forest_.midpoint.begin() + static_cast<std::ptrdiff_t>((base[c] - numRoots) / 4));

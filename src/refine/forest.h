@@ -19,6 +19,8 @@
 #include <array>
 #include <cstdint>
 #include <limits>
+#include <memory>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -40,6 +42,34 @@ inline constexpr Index kMaxNodes = Index{1} << 30;
 inline Link makeLink(Index node, int side) { return (node << 2) | static_cast<Link>(side); }
 inline Index linkNode(Link l) { return l >> 2; }
 inline int linkSide(Link l) { return static_cast<int>(l & 3u); }
+
+/// An allocator for arrays that are written before they are read: value-initialization
+/// (vector::resize(n), emplace_back()) leaves the elements as allocated instead of
+/// zeroing them. The merge of the error pass's chunks writes every node of the forest, and
+/// zeroing the 100 bytes per node first was a serial quarter of it (4 of 11 ms on a 400k-
+/// node forest: mergeChunks). Construction with arguments (push_back, insert, assign)
+/// is unchanged. For trivially copyable element types only (implicit-lifetime: the
+/// allocation creates them).
+template <class T>
+struct OverwriteAllocator : std::allocator<T> {
+  static_assert(std::is_trivially_copyable_v<T> && std::is_trivially_destructible_v<T>);
+  template <class U>
+  struct rebind {
+    using other = OverwriteAllocator<U>;
+  };
+  OverwriteAllocator() = default;
+  template <class U>
+  OverwriteAllocator(const OverwriteAllocator<U>&) noexcept {}
+  template <class U>
+  void construct(U*) noexcept {}  // left to the writer
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+/// A vector whose resize does not initialize (OverwriteAllocator).
+template <class T>
+using OverwriteVector = std::vector<T, OverwriteAllocator<T>>;
 
 /// Per-node flags.
 enum NodeFlag : std::uint8_t {
@@ -76,7 +106,8 @@ struct LookaheadRecord {
 struct ChunkNodes {
   std::vector<Index> parent, firstChild;
   std::vector<std::uint8_t> level, flags;
-  std::vector<bounds::PatchBound> enclosure;  ///< per node, set for leaves (kEnclosureKnown)
+  /// Per node, set for leaves (kEnclosureKnown), indeterminate elsewhere (never read).
+  OverwriteVector<bounds::PatchBound> enclosure;
   std::vector<SideMidpoints> midpoint;        ///< per child block
   std::vector<std::pair<Index, LookaheadRecord>> lookahead;  ///< leaves kept by a lookahead
 
@@ -117,23 +148,25 @@ struct ChunkNodes {
   }
 };
 
+/// The node arrays are OverwriteVectors: Run::mergeChunks sizes them and writes every
+/// element once. Nodes appended later (addNode) are initialized as before.
 struct Forest {
-  std::vector<Index> parent;
-  std::vector<Index> firstChild;  ///< kInvalidIndex for leaves
-  std::vector<std::uint8_t> level;
-  std::vector<std::uint8_t> flags;
-  std::vector<Link> link;  ///< 3 per node (same-level links, see above)
+  OverwriteVector<Index> parent;
+  OverwriteVector<Index> firstChild;  ///< kInvalidIndex for leaves
+  OverwriteVector<std::uint8_t> level;
+  OverwriteVector<std::uint8_t> flags;
+  OverwriteVector<Link> link;  ///< 3 per node (same-level links, see above)
   /// Leaves with kEnclosureKnown: the certified bound of the whole patch (with round-off
   /// slack), kept from the pass that computed it so later passes need not redo it. It is
   /// the bound of the leaf output as one triangle: of x - T, or with kDistanceForm of the
-  /// distance form (Run::wholeTriangleBound).
-  std::vector<bounds::PatchBound> enclosure;
+  /// distance form (Run::wholeTriangleBound). Indeterminate elsewhere (never read).
+  OverwriteVector<bounds::PatchBound> enclosure;
   /// Per child block (blockOf): the split node's side midpoints (kMidpointsKnown).
-  std::vector<SideMidpoints> midpoint;
+  OverwriteVector<SideMidpoints> midpoint;
   /// Leaves with a finer neighbour: index of their certified pieces (Run::pieces_).
-  std::vector<Index> pieceSlot;
+  OverwriteVector<Index> pieceSlot;
   /// Leaves kept by a lookahead: index into `lookahead`, else kInvalidIndex.
-  std::vector<Index> lookaheadSlot;
+  OverwriteVector<Index> lookaheadSlot;
   std::vector<LookaheadRecord> lookahead;
   Index numRoots = 0;
 
@@ -165,7 +198,7 @@ struct Forest {
     level.push_back(static_cast<std::uint8_t>(nodeLevel));
     flags.push_back(0);
     link.insert(link.end(), {kNoLink, kNoLink, kNoLink});
-    enclosure.emplace_back();
+    enclosure.push_back(bounds::PatchBound{});
     pieceSlot.push_back(kInvalidIndex);
     lookaheadSlot.push_back(kInvalidIndex);
     return index;
@@ -180,7 +213,7 @@ struct Forest {
     for (int k = 1; k < 4; ++k) addNode(n, childLevel);
     firstChild[n] = first;
     LOOPBOUND_CHECK(midpoint.size() == (first - numRoots) / 4);
-    midpoint.emplace_back();
+    midpoint.push_back(SideMidpoints{});
     flags[n] = static_cast<std::uint8_t>(flags[n] & ~(kEnclosureKnown | kMidpointsKnown | kDistanceForm));
     return first;
   }
