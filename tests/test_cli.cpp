@@ -718,9 +718,10 @@ TEST_F(CliTest, RefineViewDependentNeedsCameraAndRefinesNearTheEyeMore) {
   RunResult result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--view-eps", "1"});
   EXPECT_EQ(result.exitCode, 2) << result.err;  // no camera
   EXPECT_NE(result.err.find("--camera"), std::string::npos) << result.err;
-  // Far camera: few pixels per unit, so fewer triangles than a near one.
+  // Far camera: few pixels per unit, so fewer triangles than a near one. (At distance 40
+  // the input's own triangles meet 0.5 pixels: no refinement to compare.)
   std::size_t triangles[2] = {0, 0};
-  const char* cameras[2] = {"0,0,40,0,0,0", "0,0,4,0,0,0"};
+  const char* cameras[2] = {"0,0,20,0,0,0", "0,0,4,0,0,0"};
   for (int k = 0; k < 2; ++k) {
     result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--view-eps", "0.5", "--camera",
                   cameras[k], "--size", "640x480"});

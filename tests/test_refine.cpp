@@ -124,6 +124,8 @@ void expectSameResult(const RefineResult& a, const RefineResult& b) {
   EXPECT_EQ(a.wholeTriangles, b.wholeTriangles);
   EXPECT_EQ(a.distanceFormTriangles, b.distanceFormTriangles);
   EXPECT_EQ(a.distanceFormPieces, b.distanceFormPieces);
+  EXPECT_EQ(a.forcedFaces, b.forcedFaces);
+  EXPECT_EQ(a.forcedKeptWhole, b.forcedKeptWhole);
 }
 
 TEST(Refine, DeterministicAndThreadIndependent) {
@@ -408,6 +410,60 @@ TEST(Refine, LevelCapZeroWithUnmetEpsStaysCrackFree) {
     testing::expectBalanced(r.forest);
     testing::expectWithinBoundsAgainstOsd(r.input, r.result);
   }
+}
+
+// Faces with two or more extraordinary corners have no table: their four children are
+// bounded, and with lookahead the face is output whole where the bound composed from theirs
+// meets eps; the paper's rule (lookahead 0) splits every one. The whole faces' bounds must
+// hold both ways against OpenSubdiv, also where a neighbour is finer: their crack-free
+// pieces come from the children's bounds (or the grandchildren's), without a net of the face.
+TEST(Refine, ForcedFacesAreKeptWholeWhereTheirChildrenBoundThem) {
+  struct Case {
+    const char* name;
+    double eps;
+    bool parametric;
+  };
+  bool sawWholeForcedNextToFiner = false;
+  for (const Case& c : {Case{"octahedron.obj", 0.05, false}, Case{"icosahedron.obj", 0.05, false},
+                        Case{"demo.obj", 0.01, false}, Case{"demo.obj", 0.01, true}}) {
+    SCOPED_TRACE(std::string(c.name) + " eps " + std::to_string(c.eps) + (c.parametric ? " parametric" : ""));
+    RefineOptions options;
+    options.parametricBounds = c.parametric;
+    RefineOptions paper = options;
+    paper.lookahead = 0;
+    const Refined split = refineFile(c.name, c.eps, paper);
+    ASSERT_GT(split.result.forcedFaces, 0u);
+    EXPECT_EQ(split.result.forcedKeptWhole, 0u);
+    const Refined r = refineFile(c.name, c.eps, options);
+    ASSERT_TRUE(r.result.met);
+    EXPECT_EQ(r.result.forcedFaces, split.result.forcedFaces);
+    EXPECT_GT(r.result.forcedKeptWhole, 0u);
+    EXPECT_LT(r.result.mesh.triangles.size(), split.result.mesh.triangles.size());
+    // Forced faces of these closed untagged meshes: two or more corners of valence != 6.
+    std::vector<int> valence(r.input.positions.size(), 0);
+    for (const Triangle& t : r.input.triangles)
+      for (Index v : t) ++valence[v];
+    std::size_t forced = 0, keptWhole = 0;
+    for (std::size_t f = 0; f < r.input.triangles.size(); ++f) {
+      int extraordinary = 0;
+      for (Index v : r.input.triangles[f]) extraordinary += valence[v] != 6 ? 1 : 0;
+      const NodeInfo& root = r.forest[f];
+      if (extraordinary < 2) continue;
+      ++forced;
+      if (root.firstChild != kInvalidIndex) continue;
+      ++keptWhole;
+      for (int k = 0; k < 3; ++k) {
+        const Index across = root.linkNode[k];
+        if (across != kInvalidIndex && r.forest[across].level == 0 && r.forest[across].firstChild != kInvalidIndex)
+          sawWholeForcedNextToFiner = true;
+      }
+    }
+    EXPECT_EQ(forced, r.result.forcedFaces);
+    EXPECT_EQ(keptWhole, r.result.forcedKeptWhole);
+    expectValidRefinement(r.input, r.result, r.forest, r.eps);
+    testing::expectWithinBoundsAgainstOsd(r.input, r.result);
+  }
+  EXPECT_TRUE(sawWholeForcedNextToFiner);
 }
 
 // Lookahead (RefineOptions::lookahead): at a level cap with an unreachable eps every leaf

@@ -8,6 +8,11 @@
 //     enclosure and each split node's three side midpoints (the output vertices there, and
 //     the corners of its children), so every pass takes a patch's triangle from the
 //     positions that are output.
+//     A face whose patch has two or more extraordinary corners (forced) has no table of its
+//     own: its four children (at most one extraordinary corner each) are bounded, and with
+//     lookahead the face is kept whole where the bound composed from theirs (the enclosures
+//     plus the affine offset, as lookahead) meets eps; else it is split, as the paper's rule
+//     always does (Sec. 4).
 //  2. Links (Fig. 5), top down from the input topology: O(nodes).
 //  3. Balance: every split node must have a same-level neighbour across each side (that is
 //     exactly "edge-adjacent leaves differ by at most one level"); where it has none, the
@@ -950,6 +955,41 @@ class Run {
     }
     return best;
   }
+  /// The bound of a forced root kept whole (corners `tri`, side midpoints `mid`), from its
+  /// four child patches (`child`, `childNetOf`, triangle order) and their certified bounds
+  /// `childBound`: the children's enclosures plus the affine offset between their
+  /// triangles and the face's (boundFromChildren; the argument of lookaheadBound, which
+  /// needs no patch of the face itself), and unless RefineOptions::parametricBounds the
+  /// smallest of that, its distance form (midpoints slid along the sides) and, where that
+  /// still fails within kGridReach, the grid's (the children's children to `grandchildren`,
+  /// four nets `stride` apart), as wholeTriangleBound. `parametric` gets the parametric one
+  /// (the pieces need it), `distanceForm` whether a distance form won. O(1), the grid O(n).
+  PatchBound forcedRootBound(const std::array<Vec3d, 3>& tri, const SideMidpoints& mid,
+                             const std::array<ChildPatch, 4>& child, const std::array<const Vec3d*, 4>& childNetOf,
+                             const std::array<PatchBound, 4>& childBound, Vec3d* grandchildren, std::size_t stride,
+                             PatchBound& parametric, bool& distanceForm) const {
+    const std::array<Vec3d, 6> position{tri[0], tri[1], tri[2], mid[0], mid[1], mid[2]};
+    parametric = boundFromChildren(childBound, position, kWholePiece, slack_);
+    distanceForm = false;
+    if (options_.parametricBounds) return parametric;
+    PatchBound best = parametric;
+    const PatchBound slid = boundFromChildren(childBound, position, kWholePiece, slack_, /*slideMidpoints=*/true);
+    if (slid.norm < best.norm) {
+      best = slid;
+      distanceForm = true;
+    }
+    if (exceeds(best, tri) && best.norm <= kGridReach * options_.eps) {
+      std::array<std::array<PatchBound, 4>, 4> grandBound;
+      std::array<Vec3d, 15> gridPosition;
+      gridDataOf(tri, mid, child, childNetOf, grandchildren, stride, grandBound, gridPosition);
+      const PatchBound grid = gridDistanceBound(grandBound, gridPosition, slack_);
+      if (grid.norm < best.norm) {
+        best = grid;
+        distanceForm = true;
+      }
+    }
+    return best;
+  }
   /// gridDistanceBound for a smooth patch whose four child nets are at `children`
   /// (canonical order, `stride` apart; the grandchildren's go after them). Cost: four
   /// childNets, sixteen patch bounds and twelve midpoint limits.
@@ -968,20 +1008,42 @@ class Run {
   void gridData(int valence, int rotation, const std::array<Vec3d, 3>& tri, const SideMidpoints& mid,
                 Vec3d* children, std::size_t stride, std::array<std::array<PatchBound, 4>, 4>& grandBound,
                 std::array<Vec3d, 15>& position) const {
+    std::array<ChildPatch, 4> child;
+    std::array<const Vec3d*, 4> childNetOf;
+    for (int k = 0; k < 4; ++k) {
+      const int c = canonicalChild(k, rotation);
+      child[k] = {c == 0 ? valence : bounds::kRegularValence, rotation};
+      childNetOf[k] = children + static_cast<std::size_t>(c) * stride;
+    }
+    gridDataOf(tri, mid, child, childNetOf, children + 4 * stride, stride, grandBound, position);
+  }
+  /// gridData from the four children themselves (triangle order: smooth patches, their
+  /// codes, rotations and nets), for a forced root, whose children are root patches; their
+  /// children go to `grandchildren` (four nets, `stride` apart).
+  void gridDataOf(const std::array<Vec3d, 3>& tri, const SideMidpoints& mid, const std::array<ChildPatch, 4>& child,
+                  const std::array<const Vec3d*, 4>& childNetOf, Vec3d* grandchildren, std::size_t stride,
+                  std::array<std::array<PatchBound, 4>, 4>& grandBound, std::array<Vec3d, 15>& position) const {
     position[gridVertex(0, 0)] = tri[0];
     position[gridVertex(4, 0)] = tri[1];
     position[gridVertex(0, 4)] = tri[2];
     position[gridVertex(2, 0)] = mid[0];
     position[gridVertex(2, 2)] = mid[1];
     position[gridVertex(0, 2)] = mid[2];
-    Vec3d* grandchildren = children + 4 * stride;
     for (int k = 0; k < 4; ++k) {
-      const int c = canonicalChild(k, rotation);
-      const int code = c == 0 ? valence : bounds::kRegularValence;
-      smoothChildBounds(code, rotation, children + static_cast<std::size_t>(c) * stride, grandchildren, stride,
-                        grandBound[k]);
-      const SideMidpoints childMid = midpointsFromChildren(code, rotation, grandchildren, stride);
+      smoothChildBounds(child[k].code, child[k].rotation, childNetOf[k], grandchildren, stride, grandBound[k]);
+      const SideMidpoints childMid = midpointsFromChildren(child[k].code, child[k].rotation, grandchildren, stride);
       for (int side = 0; side < 3; ++side) position[kGrid.childMid[k][side]] = childMid[side];
+    }
+  }
+  /// The four child patches of forced root f (triangle order; they are root patches) and
+  /// their nets, gathered into `nets` (`stride` apart). O(n).
+  void forcedChildren(Index f, Vec3d* nets, std::size_t stride, std::array<ChildPatch, 4>& child,
+                      std::array<const Vec3d*, 4>& childNetOf) const {
+    for (Index k = 0; k < 4; ++k) {
+      const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
+      state_.rootNet(patch, nets + k * stride);
+      child[k] = {patch.valence, patch.rotation};
+      childNetOf[k] = nets + k * stride;
     }
   }
   /// Whether lookahead is tried on a failing patch with bound b: a smooth patch, within
@@ -1017,6 +1079,7 @@ class Run {
   /// The cursor's net, computed (with its missing ancestors') on first use. O(n) per level.
   const Vec3d* netOf(const NetCursor& c) const {
     if (c.net == nullptr) {
+      LOOPBOUND_CHECK(c.parent != nullptr);  // a forced root kept whole has no net (forDirtyRoots)
       childNet(c.k, c.parent->code, c.parent->rotation, netOf(*c.parent), c.buffer);
       c.net = c.buffer;
     }
@@ -1237,18 +1300,43 @@ void Run::errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) {
     const Triangle& face = state_.topology.triangle(f);
     const std::array<Vec3d, 3> tri{state_.vertexLimit[face[0]], state_.vertexLimit[face[1]],
                                    state_.vertexLimit[face[2]]};
-    leaves += state_.forced[f] ? 4 : 1;  // the root's leaves before the error pass splits them
     if (state_.forced[f]) {
+      // The four child patches' nets and bounds (their own tables), then the face whole when
+      // their composed bound passes (forcedRootBound), else split with those bounds.
       const SideMidpoints& mid = state_.forcedMidpoints[f];
-      const Index first = nodes.addChildren(root, mid);
-      for (Index k = 0; k < 4; ++k) {
-        const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
-        Vec3d* net = scratch.netAt(1);
-        state_.rootNet(patch, net);
-        errorNode(nodes, first + k, patch.valence, patch.rotation, net, childCorners(static_cast<int>(k), tri, mid),
-                  scratch, leaves);
+      Vec3d* childNets = scratch.netAt(1);
+      std::array<ChildPatch, 4> child;
+      std::array<const Vec3d*, 4> childNetOf;
+      forcedChildren(f, childNets, scratch.stride, child, childNetOf);
+      std::array<PatchBound, 4> childBound;
+      for (int k = 0; k < 4; ++k) childBound[k] = patchBound(child[k].code, childNetOf[k]);
+      bool whole = false;
+      if (lookahead_ > 0 && !overBudget_.load(std::memory_order_relaxed)) {
+        bool distanceForm = false;
+        PatchBound parametric;
+        const PatchBound b = forcedRootBound(tri, mid, child, childNetOf, childBound, scratch.netAt(2), scratch.stride,
+                                             parametric, distanceForm);
+        whole = !exceeds(b, tri);
+        if (whole) {
+          nodes.enclosure[root] = b;
+          nodes.flags[root] |= detail::kEnclosureKnown;
+          if (distanceForm) nodes.flags[root] |= detail::kDistanceForm;
+          // Its crack-free pieces, should a neighbour be finer, come from this record.
+          nodes.lookahead.push_back({root, detail::LookaheadRecord{childBound, mid, parametric}});
+        }
+      }
+      if (whole) {
+        leaves += 1;
+      } else {
+        leaves += 4;  // the root's leaves before the error pass splits them
+        const Index first = nodes.addChildren(root, mid);
+        for (int k = 0; k < 4; ++k) {
+          errorNode(nodes, first + static_cast<Index>(k), child[k].code, child[k].rotation, childNetOf[k],
+                    childCorners(k, tri, mid), scratch, leaves, &childBound[k]);
+        }
       }
     } else {
+      leaves += 1;  // the root's leaf before the error pass splits it
       const RootPatch& patch = state_.patches[state_.facePatch[f]];
       Vec3d* net = scratch.netAt(0);
       state_.rootNet(patch, net);
@@ -1355,6 +1443,12 @@ void Run::linkPass() {
 
 void Run::split(Index node) {
   const Index first = forest_.addChildren(node);
+  if (node < state_.numFaces && state_.forced[node]) {
+    // A forced root kept whole: its midpoints are its child patches' (there is no net of
+    // its own for prepareNode to compute them from).
+    forest_.midpoint[forest_.blockOf(node)] = state_.forcedMidpoints[node];
+    forest_.flags[node] |= detail::kMidpointsKnown;
+  }
   forest_.linkChildren(node, true);
   for (Index k = 0; k < 4; ++k) forest_.markDirty(first + k);
   // Leaves across the sides now have a finer neighbour: their pieces change.
@@ -1387,12 +1481,14 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
                             const std::array<Vec3d, 3>& tri, int finer, bool tight) const {
   LeafPieces out;
   const int valence = cursor.code, rotation = cursor.rotation;
+  const bool forcedRoot = node < state_.numFaces && state_.forced[node] != 0;
   const Index lookaheadSlot = forest_.lookaheadSlot[node];
   const detail::LookaheadRecord* record =
       lookaheadSlot != kInvalidIndex ? &forest_.lookahead[lookaheadSlot] : nullptr;
   // The pieces need the parametric enclosure of x - T: a distance-form one bounds only the
   // whole triangle (wholeTriangleBound), and such a leaf always has its record.
   LOOPBOUND_CHECK(!(forest_.flags[node] & detail::kDistanceForm) || record != nullptr);
+  LOOPBOUND_CHECK(!forcedRoot || record != nullptr);  // kept whole with its record (errorChunk)
   const PatchBound& bound = record != nullptr ? record->parametric : enclosure;
   // Pieces are not whole patches (PAPER.md). On a piece Q with vertices w, T_Q - T is
   // affine in the parameters (T the patch's triangle through its limit corners), equal at
@@ -1534,10 +1630,17 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
     if (!haveGrid) {
       std::array<Vec3d, 8 * bounds::kMaxControlPoints> nets;
       const std::size_t stride = bounds::kMaxControlPoints;
-      stencils(valence).childNets(netOf(cursor), nets.data(), stride);
       const SideMidpoints ownMid{position[3], position[4], position[5]};
       std::array<std::array<PatchBound, 4>, 4> grandBound;
-      gridData(valence, rotation, tri, ownMid, nets.data(), stride, grandBound, gridPosition);
+      if (forcedRoot) {  // no net of its own: its children are root patches
+        std::array<ChildPatch, 4> child;
+        std::array<const Vec3d*, 4> childNetOf;
+        forcedChildren(node, nets.data(), stride, child, childNetOf);
+        gridDataOf(tri, ownMid, child, childNetOf, nets.data() + 4 * stride, stride, grandBound, gridPosition);
+      } else {
+        stencils(valence).childNets(netOf(cursor), nets.data(), stride);
+        gridData(valence, rotation, tri, ownMid, nets.data(), stride, grandBound, gridPosition);
+      }
       for (int c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
       haveGrid = true;
     }
@@ -1622,17 +1725,19 @@ void Run::checkNode(Index node, const NetCursor& cursor, const std::array<Vec3d,
     bool fails = exceeds(b, tri);
     bool pieceFail = false;
     // A leaf at the level cap stays a leaf even when it fails (the result is then marked
-    // unmet), so it still needs its crack-free pieces for the output pass.
-    if (!fails || level >= levelCap_) {
+    // unmet), so it still needs its crack-free pieces for the output pass. A forced root
+    // kept whole may always be split, as forced roots are at a cap of 0 (deepestLevel_).
+    const int cap = node < state_.numFaces && state_.forced[node] ? std::max(levelCap_, 1) : levelCap_;
+    if (!fails || level >= cap) {
       const int finer = forest_.finerSides(node);
       if (finer != 0) {
-        LeafPieces pieces = boundPieces(node, cursor, b, tri, finer, level >= levelCap_);
+        LeafPieces pieces = boundPieces(node, cursor, b, tri, finer, level >= cap);
         if (!fails) pieceFail = fails = pieces.fails;
         out.pieces.emplace_back(node, pieces);
       }
     }
     if (fails) {
-      if (level < levelCap_) {
+      if (level < cap) {
         out.toSplit.push_back(node);
         if (pieceFail) ++out.pieceSplits;
       } else {
@@ -1658,7 +1763,12 @@ void Run::forDirtyRoots(Index chunk, Scratch& scratch, const Visit& visit) {
     const Triangle& face = state_.topology.triangle(f);
     const std::array<Vec3d, 3> tri{state_.vertexLimit[face[0]], state_.vertexLimit[face[1]],
                                    state_.vertexLimit[face[2]]};
-    if (state_.forced[f]) {
+    if (state_.forced[f] && forest_.isLeaf(f)) {
+      // Kept whole: its bound and its pieces' data are stored (enclosure, LookaheadRecord),
+      // and it has no net (code: a smooth patch, which it is made of).
+      const NetCursor cursor{nullptr, 0, bounds::kRegularValence, 0, nullptr, nullptr};
+      visit(f, cursor, tri);
+    } else if (state_.forced[f]) {
       const Index first = forest_.firstChild[f];
       for (Index k = 0; k < 4; ++k) {
         if (!(forest_.flags[first + k] & detail::kSubtreeDirty)) continue;
@@ -1721,7 +1831,7 @@ bool Run::buildForest() {
       forDirtyRoots(c, local, [&](Index node, const NetCursor& cursor, const std::array<Vec3d, 3>& tri) {
         checkNode(node, cursor, tri, local, outputs[c]);
       });
-      // Forced roots are never leaves: their own flag is cleared here.
+      // Split forced roots are not visited themselves (forDirtyRoots): their flag is cleared here.
       for (Index f = chunkBegin(c); f < chunkEnd(c); ++f) {
         if (state_.forced[f]) forest_.flags[f] = static_cast<std::uint8_t>(forest_.flags[f] & ~detail::kSubtreeDirty);
       }
@@ -1905,7 +2015,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
       Emit emit{result, rootTriangleOffset_[f], f >> (2 * state_.sharpLevels)};
       const Triangle& tri = state_.topology.triangle(f);
       const std::array<Index, 3> ids{tri[0], tri[1], tri[2]};
-      if (state_.forced[f]) {
+      if (state_.forced[f] && !forest_.isLeaf(f)) {
         // The forced root has no net of its own: its midpoints come from its children's
         // patches (corner (k + 1) % 3 of child k).
         const Index first = forest_.firstChild[f];
@@ -1955,6 +2065,13 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   result.mesh.positions = std::move(outPositions_);
   result.mesh.normals = std::move(outNormals_);  // empty unless computeNormals
   result.nodes = numNodes;
+  result.forcedFaces = 0;
+  result.forcedKeptWhole = 0;
+  for (Index f = 0; f < state_.numFaces; ++f) {
+    if (!state_.forced[f]) continue;
+    ++result.forcedFaces;
+    if (forest_.isLeaf(f)) ++result.forcedKeptWhole;
+  }
   result.leaves = 0;
   result.maxLevel = 0;
   for (Index n = 0; n < numNodes; ++n) {

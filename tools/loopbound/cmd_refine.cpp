@@ -162,6 +162,8 @@ int runRefine(const RefineCommandOptions& options) {
     stats["distance_form_pieces"] = result.distanceFormPieces;
     stats["balance_splits"] = result.balanceSplits;
     stats["piece_splits"] = result.pieceSplits;
+    stats["forced_faces"] = result.forcedFaces;
+    stats["forced_kept_whole"] = result.forcedKeptWhole;
     stats["seconds"] = {{"total", total.seconds()}, {"read", readSeconds}, {"refine", refineSeconds}, {"write", writeSeconds}};
     if (Status written = writeTextFileAtomic(options.stats, stats.dump(2) + "\n"); !written)
       return reportFailure(written.error());

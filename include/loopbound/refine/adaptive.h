@@ -151,6 +151,11 @@ struct RefineResult {
   std::size_t nodes = 0;          ///< quadtree nodes (all levels)
   std::size_t balanceSplits = 0;  ///< splits made only to keep neighbours within one level
   std::size_t pieceSplits = 0;    ///< splits because a crack-free piece exceeded eps
+  /// Base faces whose patch has two or more extraordinary corners (no table: their four
+  /// children are bounded), and how many of them are output whole, bounded from those
+  /// children (with RefineOptions::lookahead >= 1; the paper's rule splits them all).
+  std::size_t forcedFaces = 0;
+  std::size_t forcedKeptWhole = 0;
   std::size_t wholeTriangles = 0; ///< leaves output as one triangle
   /// Triangles (whole or pieces) whose bound is of the distance form (RefineOptions::parametricBounds).
   std::size_t distanceFormTriangles = 0;
