@@ -937,6 +937,15 @@ class Run {
                                 const SideMidpoints& mid, const std::array<PatchBound, 4>& childBound,
                                 int valence, int rotation, Vec3d* children, std::size_t stride,
                                 bool& distanceForm) const {
+    return wholeTriangleBoundWith(
+        parametric, tri, mid, childBound, [&] { return gridBound(valence, rotation, tri, mid, children, stride); },
+        distanceForm);
+  }
+  /// wholeTriangleBound with the grid's bound from `grid()`, called only where needed.
+  template <class Grid>
+  PatchBound wholeTriangleBoundWith(const PatchBound& parametric, const std::array<Vec3d, 3>& tri,
+                                    const SideMidpoints& mid, const std::array<PatchBound, 4>& childBound,
+                                    const Grid& grid, bool& distanceForm) const {
     distanceForm = false;
     if (options_.parametricBounds) return parametric;
     const std::array<Vec3d, 6> position{tri[0], tri[1], tri[2], mid[0], mid[1], mid[2]};
@@ -947,9 +956,9 @@ class Run {
       distanceForm = true;
     }
     if (exceeds(best, tri) && best.norm <= kGridReach * options_.eps) {
-      const PatchBound grid = gridBound(valence, rotation, tri, mid, children, stride);
-      if (grid.norm < best.norm) {
-        best = grid;
+      const PatchBound gridForm = grid();
+      if (gridForm.norm < best.norm) {
+        best = gridForm;
         distanceForm = true;
       }
     }
@@ -959,36 +968,23 @@ class Run {
   /// four child patches (`child`, `childNetOf`, triangle order) and their certified bounds
   /// `childBound`: the children's enclosures plus the affine offset between their
   /// triangles and the face's (boundFromChildren; the argument of lookaheadBound, which
-  /// needs no patch of the face itself), and unless RefineOptions::parametricBounds the
-  /// smallest of that, its distance form (midpoints slid along the sides) and, where that
-  /// still fails within kGridReach, the grid's (the children's children to `grandchildren`,
-  /// four nets `stride` apart), as wholeTriangleBound. `parametric` gets the parametric one
-  /// (the pieces need it), `distanceForm` whether a distance form won. O(1), the grid O(n).
+  /// needs no patch of the face itself), then as wholeTriangleBound (the grid's children of
+  /// the children go to `grandchildren`, four nets `stride` apart). `parametric` gets the
+  /// parametric one (the pieces need it), `distanceForm` whether a distance form won.
+  /// O(1), the grid O(n).
   PatchBound forcedRootBound(const std::array<Vec3d, 3>& tri, const SideMidpoints& mid,
                              const std::array<ChildPatch, 4>& child, const std::array<const Vec3d*, 4>& childNetOf,
                              const std::array<PatchBound, 4>& childBound, Vec3d* grandchildren, std::size_t stride,
                              PatchBound& parametric, bool& distanceForm) const {
     const std::array<Vec3d, 6> position{tri[0], tri[1], tri[2], mid[0], mid[1], mid[2]};
     parametric = boundFromChildren(childBound, position, kWholePiece, slack_);
-    distanceForm = false;
-    if (options_.parametricBounds) return parametric;
-    PatchBound best = parametric;
-    const PatchBound slid = boundFromChildren(childBound, position, kWholePiece, slack_, /*slideMidpoints=*/true);
-    if (slid.norm < best.norm) {
-      best = slid;
-      distanceForm = true;
-    }
-    if (exceeds(best, tri) && best.norm <= kGridReach * options_.eps) {
+    auto grid = [&] {
       std::array<std::array<PatchBound, 4>, 4> grandBound;
       std::array<Vec3d, 15> gridPosition;
       gridDataOf(tri, mid, child, childNetOf, grandchildren, stride, grandBound, gridPosition);
-      const PatchBound grid = gridDistanceBound(grandBound, gridPosition, slack_);
-      if (grid.norm < best.norm) {
-        best = grid;
-        distanceForm = true;
-      }
-    }
-    return best;
+      return gridDistanceBound(grandBound, gridPosition, slack_);
+    };
+    return wholeTriangleBoundWith(parametric, tri, mid, childBound, grid, distanceForm);
   }
   /// gridDistanceBound for a smooth patch whose four child nets are at `children`
   /// (canonical order, `stride` apart; the grandchildren's go after them). Cost: four

@@ -204,7 +204,8 @@ Command registerRefine(CLI::App& parent) {
   command->add_option("--threads", options->threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));
   command->add_flag("--normals", options->normals, "Write unit limit-surface normals");
   command->add_option("--lookahead", options->lookahead,
-                      "Bound a failing patch from its children (depth 1 or 2) before splitting it; 0: off")
+                      "Bound a failing patch from its children (depth 1 or 2) before splitting it, and a face with two or more "
+                      "extraordinary corners kept whole from its four; 0: off (the paper's rule)")
       ->check(CLI::Range(0, refine::kMaxLookahead))
       ->capture_default_str();
   command->add_flag("--parametric-bounds", options->parametricBounds,

@@ -112,7 +112,8 @@ Command registerVerify(CLI::App& parent) {
   command->add_option("--threads", options->threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));
   command->add_option("--report", options->report, "Also write the JSON report to this file");
   command->add_option("--lookahead", options->lookahead,
-                      "Bound a failing patch from its children (depth 1 or 2) before splitting it; 0: off")
+                      "Bound a failing patch from its children (depth 1 or 2) before splitting it, and a face with two or more "
+                      "extraordinary corners kept whole from its four; 0: off (the paper's rule)")
       ->check(CLI::Range(0, refine::kMaxLookahead))
       ->capture_default_str();
   command->add_flag("--parametric-bounds", options->parametricBounds,

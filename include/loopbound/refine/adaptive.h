@@ -68,8 +68,11 @@ struct RefineOptions {
   /// gives 5-25% fewer triangles with parametric bounds (the distance form, see
   /// parametricBounds, builds on it); depth 2 (its deeper step only within 1.15 eps)
   /// another 0.4-2.4% with parametric bounds at +13-23% instructions, under 1% with the
-  /// distance form.
-  /// 0 = off (the paper's rule: split while the patch's own bound exceeds eps). Clamped to
+  /// distance form. A face with two or more extraordinary corners (no table of its own)
+  /// is bounded from its four children the same way and output whole where that meets eps
+  /// (RefineResult::forcedKeptWhole).
+  /// 0 = off (the paper's rule: split while the patch's own bound exceeds eps, and every
+  /// face with two or more extraordinary corners before bounding). Clamped to
   /// [0, kMaxLookahead].
   int lookahead = 1;
   /// What a triangle's bound bounds. false (default): the two-sided distance between the
