@@ -368,6 +368,46 @@ TEST(OsdReference, SearchIsExactInsideGregoryCorners) {
 // cube as its limit, so a point of a face near a cube corner is a limit point; 0.001 from
 // the corner it lies in Bfr's corner region there (tagged vertices are irregular for Bfr).
 // The finer mesh must carry the tags (decayed by Far) or its limit would not be the cube.
+TEST(OsdReference, SearchEndingOnAnExtraordinaryCornerIsExact) {
+  // A target beyond a pole corner of the domain (outward from the face, in the plane of its
+  // corners): the nearest point of the domain is that corner, where the search ends,
+  // projected onto it, and where neither Bfr nor the finer mesh is exact. The point met is
+  // the corner's vertex limit, so the result must be exact, at the target's distance from it.
+  // (On koala.obj at 0.2% a thin triangle's sample had its nearest limit point there.)
+  auto mesh = loopbound::readMesh(std::string(LOOPBOUND_DATA_DIR) + "/pole_32.obj");
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  auto reference = verify::OsdReference::build(*mesh);
+  ASSERT_TRUE(reference.ok());
+  auto topology = loopbound::MeshTopology::build(*mesh);
+  ASSERT_TRUE(topology.ok());
+  const double diag = boundingBoxDiagonal(*mesh);
+  const std::array<Vec2d, 3> domain{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+  int tested = 0;
+  for (Index f = 0; f < mesh->triangles.size(); ++f) {
+    loopbound::bounds::PatchIndices patch;
+    if (loopbound::bounds::extractPatch(*topology, f, patch) != loopbound::bounds::PatchStatus::Ok ||
+        patch.valence != 32)
+      continue;
+    SCOPED_TRACE("face " + std::to_string(f));
+    std::array<double, 3> atPole{};
+    atPole[patch.rotation] = 1.0;
+    const Vec2d poleUv(atPole[1], atPole[2]);
+    Vec3d pole(0.0);
+    ASSERT_TRUE(reference->exactLimitPosition(f, poleUv, pole));
+    ASSERT_FALSE(reference->isBfrExact(f, poleUv.x, poleUv.y));
+    Vec3d centre(0.0);
+    for (const Vec2d& corner : domain) centre += reference->evaluate(f, corner.x, corner.y).position / 3.0;
+    const Vec3d target = pole + 0.05 * (pole - centre);
+    const std::vector<verify::NearPointQuery> queries{{domain, Vec2d(1.0 / 3.0, 1.0 / 3.0), target}};
+    std::vector<verify::NearLimitPoint> found(1);
+    ASSERT_TRUE(reference->searchNearLimitPoints(f, queries, found));
+    EXPECT_TRUE(found[0].exact);
+    EXPECT_LE(found[0].distance, glm::length(target - pole) * (1.0 + 1e-12) + 1e-12 * diag);
+    ++tested;
+  }
+  EXPECT_EQ(tested, 64);
+}
+
 TEST(OsdReference, SearchIsExactInsideGregoryCornersOfTaggedVertices) {
   auto mesh = loopbound::readMesh(std::string(LOOPBOUND_DATA_DIR) + "/open/cube_sharp.obj");
   ASSERT_TRUE(mesh.ok()) << mesh.error().what();

@@ -576,6 +576,16 @@ bool OsdReference::searchNearLimitPoints(Index face, std::span<const NearPointQu
         });
       }
     }
+    if (!best.exact) {
+      // Still inexact: the point met itself, exactly where that is known (exactLimitPosition:
+      // at a base corner Far's vertex limit). The search often ends on an extraordinary
+      // corner of the face (the domain's corner, projected onto), where the finer mesh's
+      // faces have that corner too: on a thin output triangle of a face with two such
+      // corners, the nearest limit point of a sample was the corner vertex, 0.39 of the way
+      // to the bound, and the check counted a violation (koala.obj at 0.2%).
+      if (Vec3d position(0.0); exactLimitPosition(face, best.uv, position))
+        best = {best.uv, position, glm::length(position - query.target), true};
+    }
     out[q] = best;
   }
   return true;
