@@ -1317,8 +1317,6 @@ void Run::errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) {
           nodes.enclosure[root] = b;
           nodes.flags[root] |= detail::kEnclosureKnown;
           if (distanceForm) nodes.flags[root] |= detail::kDistanceForm;
-          // Its crack-free pieces, should a neighbour be finer, come from this record.
-          nodes.lookahead.push_back({root, detail::LookaheadRecord{childBound, mid, parametric}});
         }
       }
       if (whole) {
@@ -1481,10 +1479,25 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
   const Index lookaheadSlot = forest_.lookaheadSlot[node];
   const detail::LookaheadRecord* record =
       lookaheadSlot != kInvalidIndex ? &forest_.lookahead[lookaheadSlot] : nullptr;
+  // A forced root kept whole has no record (most have no finer neighbour, and the records
+  // were 352 bytes per face of a scan): what its bound was made of is made again here, as
+  // errorChunk made it, from its four child patches.
+  detail::LookaheadRecord forcedRecord;
+  if (forcedRoot) {
+    std::array<Vec3d, 4 * bounds::kMaxControlPoints> nets;
+    std::array<ChildPatch, 4> child;
+    std::array<const Vec3d*, 4> childNetOf;
+    forcedChildren(node, nets.data(), bounds::kMaxControlPoints, child, childNetOf);
+    for (int k = 0; k < 4; ++k) forcedRecord.childBound[k] = patchBound(child[k].code, childNetOf[k]);
+    forcedRecord.mid = state_.forcedMidpoints[node];
+    const SideMidpoints& m = forcedRecord.mid;
+    forcedRecord.parametric = boundFromChildren(forcedRecord.childBound, {tri[0], tri[1], tri[2], m[0], m[1], m[2]},
+                                                kWholePiece, slack_);
+    record = &forcedRecord;
+  }
   // The pieces need the parametric enclosure of x - T: a distance-form one bounds only the
   // whole triangle (wholeTriangleBound), and such a leaf always has its record.
   LOOPBOUND_CHECK(!(forest_.flags[node] & detail::kDistanceForm) || record != nullptr);
-  LOOPBOUND_CHECK(!forcedRoot || record != nullptr);  // kept whole with its record (errorChunk)
   const PatchBound& bound = record != nullptr ? record->parametric : enclosure;
   // Pieces are not whole patches (PAPER.md). On a piece Q with vertices w, T_Q - T is
   // affine in the parameters (T the patch's triangle through its limit corners), equal at
@@ -1760,8 +1773,8 @@ void Run::forDirtyRoots(Index chunk, Scratch& scratch, const Visit& visit) {
     const std::array<Vec3d, 3> tri{state_.vertexLimit[face[0]], state_.vertexLimit[face[1]],
                                    state_.vertexLimit[face[2]]};
     if (state_.forced[f] && forest_.isLeaf(f)) {
-      // Kept whole: its bound and its pieces' data are stored (enclosure, LookaheadRecord),
-      // and it has no net (code: a smooth patch, which it is made of).
+      // Kept whole: its bound is stored (enclosure), its pieces' data come from its child
+      // patches (boundPieces), and it has no net (code: a smooth patch, which it is made of).
       const NetCursor cursor{nullptr, 0, bounds::kRegularValence, 0, nullptr, nullptr};
       visit(f, cursor, tri);
     } else if (state_.forced[f]) {
