@@ -937,20 +937,21 @@ class Run {
                                 const SideMidpoints& mid, const std::array<PatchBound, 4>& childBound,
                                 int valence, int rotation, Vec3d* children, std::size_t stride,
                                 bool& distanceForm) const {
-    return wholeTriangleBoundWith(
-        parametric, tri, mid, childBound, [&] { return gridBound(valence, rotation, tri, mid, children, stride); },
-        distanceForm);
-  }
-  /// wholeTriangleBound with the grid's bound from `grid()`, called only where needed.
-  template <class Grid>
-  PatchBound wholeTriangleBoundWith(const PatchBound& parametric, const std::array<Vec3d, 3>& tri,
-                                    const SideMidpoints& mid, const std::array<PatchBound, 4>& childBound,
-                                    const Grid& grid, bool& distanceForm) const {
     distanceForm = false;
     if (options_.parametricBounds) return parametric;
     const std::array<Vec3d, 6> position{tri[0], tri[1], tri[2], mid[0], mid[1], mid[2]};
-    PatchBound best = parametric;
     const PatchBound slid = boundFromChildren(childBound, position, kWholePiece, slack_, /*slideMidpoints=*/true);
+    return smallestWholeBound(
+        parametric, slid, tri, [&] { return gridBound(valence, rotation, tri, mid, children, stride); }, distanceForm);
+  }
+  /// The smaller of `parametric` and `slid` (its distance form) and, where that still fails
+  /// within kGridReach, the grid's bound from `grid()`; `distanceForm` says whether a
+  /// distance form won. (wholeTriangleBound, forcedRootBound.)
+  template <class Grid>
+  PatchBound smallestWholeBound(const PatchBound& parametric, const PatchBound& slid, const std::array<Vec3d, 3>& tri,
+                                const Grid& grid, bool& distanceForm) const {
+    PatchBound best = parametric;
+    distanceForm = false;
     if (slid.norm < best.norm) {
       best = slid;
       distanceForm = true;
@@ -968,23 +969,33 @@ class Run {
   /// four child patches (`child`, `childNetOf`, triangle order) and their certified bounds
   /// `childBound`: the children's enclosures plus the affine offset between their
   /// triangles and the face's (boundFromChildren; the argument of lookaheadBound, which
-  /// needs no patch of the face itself), then as wholeTriangleBound (the grid's children of
-  /// the children go to `grandchildren`, four nets `stride` apart). `parametric` gets the
-  /// parametric one (the pieces need it), `distanceForm` whether a distance form won.
-  /// O(1), the grid O(n).
+  /// needs no patch of the face itself). Unless RefineOptions::parametricBounds, its
+  /// distance form (midpoints slid) first: where that meets eps it is the bound (the
+  /// parametric one was smaller on under 1.5% of forced faces, and decided at most two of
+  /// the scans' 49k-75k; not computing it saves a sixth of a scan's refinement). Else as
+  /// wholeTriangleBound: the smaller of both and, within kGridReach, the grid's (the
+  /// children's children go to `grandchildren`, four nets `stride` apart). `distanceForm`
+  /// says whether a distance form won. O(1), the grid O(n).
   PatchBound forcedRootBound(const std::array<Vec3d, 3>& tri, const SideMidpoints& mid,
                              const std::array<ChildPatch, 4>& child, const std::array<const Vec3d*, 4>& childNetOf,
                              const std::array<PatchBound, 4>& childBound, Vec3d* grandchildren, std::size_t stride,
-                             PatchBound& parametric, bool& distanceForm) const {
+                             bool& distanceForm) const {
     const std::array<Vec3d, 6> position{tri[0], tri[1], tri[2], mid[0], mid[1], mid[2]};
-    parametric = boundFromChildren(childBound, position, kWholePiece, slack_);
+    distanceForm = false;
+    if (options_.parametricBounds) return boundFromChildren(childBound, position, kWholePiece, slack_);
+    const PatchBound slid = boundFromChildren(childBound, position, kWholePiece, slack_, /*slideMidpoints=*/true);
+    if (!exceeds(slid, tri)) {
+      distanceForm = true;
+      return slid;
+    }
+    const PatchBound parametric = boundFromChildren(childBound, position, kWholePiece, slack_);
     auto grid = [&] {
       std::array<std::array<PatchBound, 4>, 4> grandBound;
       std::array<Vec3d, 15> gridPosition;
       gridDataOf(tri, mid, child, childNetOf, grandchildren, stride, grandBound, gridPosition);
       return gridDistanceBound(grandBound, gridPosition, slack_);
     };
-    return wholeTriangleBoundWith(parametric, tri, mid, childBound, grid, distanceForm);
+    return smallestWholeBound(parametric, slid, tri, grid, distanceForm);
   }
   /// gridDistanceBound for a smooth patch whose four child nets are at `children`
   /// (canonical order, `stride` apart; the grandchildren's go after them). Cost: four
@@ -1309,9 +1320,8 @@ void Run::errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) {
       bool whole = false;
       if (lookahead_ > 0 && !overBudget_.load(std::memory_order_relaxed)) {
         bool distanceForm = false;
-        PatchBound parametric;
         const PatchBound b = forcedRootBound(tri, mid, child, childNetOf, childBound, scratch.netAt(2), scratch.stride,
-                                             parametric, distanceForm);
+                                             distanceForm);
         whole = !exceeds(b, tri);
         if (whole) {
           nodes.enclosure[root] = b;
