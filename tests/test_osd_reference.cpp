@@ -297,36 +297,50 @@ TEST(OsdReference, SearchFindsTheFootPointOfAnOffsetTarget) {
   }
 }
 
-// A limit point deep in Bfr's Gregory corner of a valence-32 pole (parameter 2^-11 from it,
-// inside the 2^-10 corner): the search must still return an exact limit point at it, found
-// on the finer mesh. The target comes from our own exact evaluation (the patch's corner
-// child taken 11 times, then the limit mask at its second corner), independent of Bfr.
-TEST(OsdReference, SearchIsExactInsideGregoryCorners) {
-  // data/pole_32.obj: two poles of valence 32 whose faces have no other extraordinary corner.
+/// data/pole_32.obj (two poles of valence 32 whose faces have no other extraordinary corner)
+/// and its OpenSubdiv reference: visit(mesh, reference, face, patch, diagonal) on each of the
+/// 64 faces around the poles. Returns how many were visited.
+template <class Visit>
+int forEachPoleFace(const Visit& visit) {
   auto mesh = loopbound::readMesh(std::string(LOOPBOUND_DATA_DIR) + "/pole_32.obj");
-  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  EXPECT_TRUE(mesh.ok()) << (mesh.ok() ? "" : mesh.error().what());
+  if (!mesh) return 0;
   auto reference = verify::OsdReference::build(*mesh);
-  ASSERT_TRUE(reference.ok());
   auto topology = loopbound::MeshTopology::build(*mesh);
-  ASSERT_TRUE(topology.ok());
+  EXPECT_TRUE(reference.ok() && topology.ok());
+  if (!reference || !topology) return 0;
   const double diag = boundingBoxDiagonal(*mesh);
-  constexpr int kSteps = 11;
-  const double t = std::ldexp(1.0, -kSteps);
-  int tested = 0;
+  int visited = 0;
   for (Index f = 0; f < mesh->triangles.size(); ++f) {
     loopbound::bounds::PatchIndices patch;
     if (loopbound::bounds::extractPatch(*topology, f, patch) != loopbound::bounds::PatchStatus::Ok ||
         patch.valence != 32)
       continue;
+    SCOPED_TRACE("face " + std::to_string(f));
+    visit(*mesh, *reference, f, patch, diag);
+    ++visited;
+  }
+  return visited;
+}
+
+// A limit point deep in Bfr's Gregory corner of a valence-32 pole (parameter 2^-11 from it,
+// inside the 2^-10 corner): the search must still return an exact limit point at it, found
+// on the finer mesh. The target comes from our own exact evaluation (the patch's corner
+// child taken 11 times, then the limit mask at its second corner), independent of Bfr.
+TEST(OsdReference, SearchIsExactInsideGregoryCorners) {
+  constexpr int kSteps = 11;
+  const double t = std::ldexp(1.0, -kSteps);
+  const int tested = forEachPoleFace([&](const TriangleMesh& mesh, const verify::OsdReference& reference, Index f,
+                                         const loopbound::bounds::PatchIndices& patch, double diag) {
     const auto& stencils = loopbound::bounds::PatchStencils::forValence(patch.valence);
     std::vector<Vec3d> net(patch.numControlPoints()), child(patch.numControlPoints());
-    for (int i = 0; i < patch.numControlPoints(); ++i) net[i] = mesh->positions[patch.vertices[i]];
+    for (int i = 0; i < patch.numControlPoints(); ++i) net[i] = mesh.positions[patch.vertices[i]];
     {
       // At the pole itself: Far's limit of the vertex, which is our limit mask's value.
       std::array<double, 3> atPole{};
       atPole[patch.rotation] = 1.0;
       Vec3d pole(0.0);
-      ASSERT_TRUE(reference->exactLimitPosition(f, Vec2d(atPole[1], atPole[2]), pole));
+      ASSERT_TRUE(reference.exactLimitPosition(f, Vec2d(atPole[1], atPole[2]), pole));
       EXPECT_LE(glm::length(pole - stencils.cornerLimit(0, net.data())), 1e-12 * diag);
     }
     for (int k = 0; k < kSteps; ++k) {
@@ -340,74 +354,59 @@ TEST(OsdReference, SearchIsExactInsideGregoryCorners) {
     weight[patch.rotation] = 1.0 - t;
     weight[(patch.rotation + 1) % 3] = t;
     const Vec2d uv(weight[1], weight[2]);
-    ASSERT_FALSE(reference->isBfrExact(f, uv.x, uv.y));
+    ASSERT_FALSE(reference.isBfrExact(f, uv.x, uv.y));
     // The limit position at that parameter, from the finer mesh: our value to rounding.
     Vec3d exact(0.0);
-    ASSERT_TRUE(reference->exactLimitPosition(f, uv, exact));
+    ASSERT_TRUE(reference.exactLimitPosition(f, uv, exact));
     EXPECT_LE(glm::length(exact - onSurface), 1e-12 * diag);
     // Closer to the pole than the finer mesh's own corner region (2^-12): no exact value.
     Vec3d none(0.0);
     std::array<double, 3> deeper{};
     deeper[patch.rotation] = 1.0 - std::ldexp(1.0, -13);
     deeper[(patch.rotation + 1) % 3] = std::ldexp(1.0, -13);
-    EXPECT_FALSE(reference->exactLimitPosition(f, Vec2d(deeper[1], deeper[2]), none));
+    EXPECT_FALSE(reference.exactLimitPosition(f, Vec2d(deeper[1], deeper[2]), none));
     const std::array<Vec2d, 3> domain{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
     const std::vector<verify::NearPointQuery> queries{{domain, Vec2d(1.0 / 3.0, 1.0 / 3.0), onSurface}};
     std::vector<verify::NearLimitPoint> found(1);
-    ASSERT_TRUE(reference->searchNearLimitPoints(f, queries, found));
-    SCOPED_TRACE("face " + std::to_string(f));
+    ASSERT_TRUE(reference.searchNearLimitPoints(f, queries, found));
     EXPECT_TRUE(found[0].exact);
     EXPECT_LE(found[0].distance, 1e-9 * diag);
     EXPECT_LE(glm::length(found[0].uv - uv), 1e-6);
-    ++tested;
-  }
+  });
   EXPECT_EQ(tested, 64);  // 32 faces around each pole
 }
 
-// The same with tags: data/open/cube_sharp.obj (sharp edges, tagged corners) has the flat
-// cube as its limit, so a point of a face near a cube corner is a limit point; 0.001 from
-// the corner it lies in Bfr's corner region there (tagged vertices are irregular for Bfr).
-// The finer mesh must carry the tags (decayed by Far) or its limit would not be the cube.
 TEST(OsdReference, SearchEndingOnAnExtraordinaryCornerIsExact) {
   // A target beyond a pole corner of the domain (outward from the face, in the plane of its
   // corners): the nearest point of the domain is that corner, where the search ends,
   // projected onto it, and where neither Bfr nor the finer mesh is exact. The point met is
   // the corner's vertex limit, so the result must be exact, at the target's distance from it.
   // (On koala.obj at 0.2% a thin triangle's sample had its nearest limit point there.)
-  auto mesh = loopbound::readMesh(std::string(LOOPBOUND_DATA_DIR) + "/pole_32.obj");
-  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
-  auto reference = verify::OsdReference::build(*mesh);
-  ASSERT_TRUE(reference.ok());
-  auto topology = loopbound::MeshTopology::build(*mesh);
-  ASSERT_TRUE(topology.ok());
-  const double diag = boundingBoxDiagonal(*mesh);
   const std::array<Vec2d, 3> domain{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
-  int tested = 0;
-  for (Index f = 0; f < mesh->triangles.size(); ++f) {
-    loopbound::bounds::PatchIndices patch;
-    if (loopbound::bounds::extractPatch(*topology, f, patch) != loopbound::bounds::PatchStatus::Ok ||
-        patch.valence != 32)
-      continue;
-    SCOPED_TRACE("face " + std::to_string(f));
+  const int tested = forEachPoleFace([&](const TriangleMesh&, const verify::OsdReference& reference, Index f,
+                                         const loopbound::bounds::PatchIndices& patch, double diag) {
     std::array<double, 3> atPole{};
     atPole[patch.rotation] = 1.0;
     const Vec2d poleUv(atPole[1], atPole[2]);
     Vec3d pole(0.0);
-    ASSERT_TRUE(reference->exactLimitPosition(f, poleUv, pole));
-    ASSERT_FALSE(reference->isBfrExact(f, poleUv.x, poleUv.y));
+    ASSERT_TRUE(reference.exactLimitPosition(f, poleUv, pole));
+    ASSERT_FALSE(reference.isBfrExact(f, poleUv.x, poleUv.y));
     Vec3d centre(0.0);
-    for (const Vec2d& corner : domain) centre += reference->evaluate(f, corner.x, corner.y).position / 3.0;
+    for (const Vec2d& corner : domain) centre += reference.evaluate(f, corner.x, corner.y).position / 3.0;
     const Vec3d target = pole + 0.05 * (pole - centre);
     const std::vector<verify::NearPointQuery> queries{{domain, Vec2d(1.0 / 3.0, 1.0 / 3.0), target}};
     std::vector<verify::NearLimitPoint> found(1);
-    ASSERT_TRUE(reference->searchNearLimitPoints(f, queries, found));
+    ASSERT_TRUE(reference.searchNearLimitPoints(f, queries, found));
     EXPECT_TRUE(found[0].exact);
     EXPECT_LE(found[0].distance, glm::length(target - pole) * (1.0 + 1e-12) + 1e-12 * diag);
-    ++tested;
-  }
+  });
   EXPECT_EQ(tested, 64);
 }
 
+// The same with tags: data/open/cube_sharp.obj (sharp edges, tagged corners) has the flat
+// cube as its limit, so a point of a face near a cube corner is a limit point; 0.001 from
+// the corner it lies in Bfr's corner region there (tagged vertices are irregular for Bfr).
+// The finer mesh must carry the tags (decayed by Far) or its limit would not be the cube.
 TEST(OsdReference, SearchIsExactInsideGregoryCornersOfTaggedVertices) {
   auto mesh = loopbound::readMesh(std::string(LOOPBOUND_DATA_DIR) + "/open/cube_sharp.obj");
   ASSERT_TRUE(mesh.ok()) << mesh.error().what();
