@@ -426,10 +426,11 @@ TEST(OsdReference, SearchIsExactInsideGregoryCornersOfTaggedVertices) {
     std::vector<verify::NearLimitPoint> found(1);
     ASSERT_TRUE(reference->searchNearLimitPoints(f, queries, found));
     SCOPED_TRACE("face " + std::to_string(f));
-    // A tagged corner itself has no exact reference (Far's vertex limit is not trusted on
-    // tagged meshes, and the point is in every Gregory corner).
-    Vec3d none(0.0);
-    EXPECT_FALSE(reference->exactLimitPosition(f, Vec2d(1.0, 0.0), none));
+    // The tagged corner itself (three infinitely sharp edges and a corner tag): Far's vertex
+    // limit, which is the cube's corner (FarVertexLimitIsTrustedOnlyWhereItIsTheLimit).
+    Vec3d atCorner(0.0);
+    EXPECT_TRUE(reference->exactLimitPosition(f, Vec2d(1.0, 0.0), atCorner));
+    EXPECT_LE(glm::length(atCorner - corner), 1e-12);
     EXPECT_TRUE(found[0].exact);
     EXPECT_GT(found[0].uv.x, 0.99);                                      // near a1 = (1, 0) ...
     EXPECT_FALSE(reference->isBfrExact(f, found[0].uv.x, found[0].uv.y));  // ... in its corner region
@@ -437,6 +438,33 @@ TEST(OsdReference, SearchIsExactInsideGregoryCornersOfTaggedVertices) {
     ++tested;
   }
   EXPECT_EQ(tested, 24);
+}
+
+// exactLimitPosition at a face corner takes Far's vertex limit only where its masks give the
+// limit: at smooth, crease and corner vertices, not at a dart (one infinitely sharp edge: Far
+// takes the smooth mask, which is not the limit of the dart's rules) nor at a semi-sharp tag
+// (before it decays). An octahedron with the tags that make each kind.
+TEST(OsdReference, FarVertexLimitIsTrustedOnlyWhereItIsTheLimit) {
+  TriangleMesh mesh;
+  mesh.positions = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  mesh.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  // Vertex 4: a crease (edges 0-4 and 4-1 infinitely sharp); 0 and 1: darts (one sharp edge
+  // each); 2: next to the semi-sharp edge 2-5, and so is 5; 3: smooth.
+  mesh.tags.creases = {{0, 4, 10.0f}, {4, 1, 10.0f}, {2, 5, 1.5f}};
+  auto reference = verify::OsdReference::build(mesh);
+  ASSERT_TRUE(reference.ok()) << reference.error().what();
+  const std::array<bool, 6> trusted{false, false, false, true, true, false};
+  std::array<int, 6> checked{};
+  const std::array<Vec2d, 3> cornerParam{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+  for (Index f = 0; f < mesh.triangles.size(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const Index v = mesh.triangles[f][k];
+      SCOPED_TRACE("face " + std::to_string(f) + " vertex " + std::to_string(v));
+      Vec3d at(0.0);
+      EXPECT_EQ(reference->exactLimitPosition(f, cornerParam[k], at), trusted[v]);
+      ++checked[v];
+    }
+  for (int v = 0; v < 6; ++v) EXPECT_EQ(checked[v], 4) << v;
 }
 
 TEST(OsdReference, SamplingIsThreadSafe) {

@@ -2,6 +2,7 @@
 #include "loopbound/verify/osd_reference.h"
 
 #include "loopbound/render/closest_point.h"
+#include "loopbound/subdiv/crease_rules.h"
 
 #include <algorithm>
 #include <array>
@@ -91,7 +92,13 @@ struct OsdReference::Impl {
   OsdReferenceOptions options;
   int interpolateBoundary = -1;  // the mesh's tags, for the finer mesh
   int creaseMethod = -1;
-  bool tagged = false;     // creases or corners (then Far's vertex limit is not always the limit)
+  /// Per vertex: Far's level-0 vertex limit is the limit surface there (exactLimitPosition).
+  /// Empty on untagged meshes (everywhere). On tagged ones not at a dart (one infinitely
+  /// sharp edge: Far's Limit takes the smooth mask, which is not the limit of the dart's
+  /// rules, docs/design/adaptive-creases.md) nor next to a semi-sharp tag (before it decays
+  /// Far's level-0 "limit" is not the limit surface, subdiv/uniform.h); at smooth, crease
+  /// (two infinitely sharp or boundary edges) and corner vertices its masks are exact.
+  std::vector<std::uint8_t> farLimitExact;
   bool mayRefine = false;  // not itself a Finer reference
   std::once_flag finerOnce;
   std::unique_ptr<Finer> finer;  // built by OsdReference::finer()
@@ -190,7 +197,34 @@ Expected<OsdReference> OsdReference::build(const TriangleMesh& mesh, const OsdRe
   impl->options = options;
   impl->interpolateBoundary = mesh.tags.interpolateBoundary;
   impl->creaseMethod = mesh.tags.creaseMethod;
-  impl->tagged = !mesh.tags.empty();
+  if (!mesh.tags.empty()) {
+    // Sharp edges per vertex: the infinitely sharp tags (each edge once) and the boundary.
+    std::vector<int> sharpEdges(numVertices, 0);
+    std::vector<std::uint8_t> semiSharp(numVertices, 0), corner(numVertices, 0);
+    std::unordered_set<std::uint64_t> tagged;
+    for (const EdgeSharpness& c : mesh.tags.creases) {
+      if (c.v0 >= numVertices || c.v1 >= numVertices || c.sharpness <= 0.0f) continue;
+      if (!tagged.insert(key(std::min(c.v0, c.v1), std::max(c.v0, c.v1))).second) continue;
+      for (Index v : {c.v0, c.v1}) {
+        if (loop::isInfinite(c.sharpness)) ++sharpEdges[v];
+        else semiSharp[v] = 1;
+      }
+    }
+    for (const Triangle& t : mesh.triangles)
+      for (int k = 0; k < 3; ++k) {
+        const Index a = t[k], b = t[(k + 1) % 3];
+        if (!directed.count(key(b, a)) && !tagged.count(key(std::min(a, b), std::max(a, b))))
+          ++sharpEdges[a], ++sharpEdges[b];  // a boundary edge, seen once (from its only face)
+      }
+    for (const VertexSharpness& c : mesh.tags.corners) {
+      if (c.vertex >= numVertices || c.sharpness <= 0.0f) continue;
+      if (loop::isInfinite(c.sharpness)) corner[c.vertex] = 1;
+      else semiSharp[c.vertex] = 1;
+    }
+    impl->farLimitExact.resize(numVertices);
+    for (std::size_t v = 0; v < numVertices; ++v)
+      impl->farLimitExact[v] = !semiSharp[v] && (corner[v] || sharpEdges[v] != 1) ? 1 : 0;
+  }
   impl->mayRefine = true;
   return OsdReference(std::move(impl));
 }
@@ -440,20 +474,20 @@ bool OsdReference::sampleFace(Index face, std::span<const Vec2d> uv, std::span<L
 
 bool OsdReference::exactLimitPosition(Index face, const Vec2d& uv, Vec3d& out) const {
   LOOPBOUND_CHECK(face < numBaseFaces());
-  // At a corner: the vertex's own limit (Far's limit mask, exact), also where Bfr is not.
-  // Not on tagged meshes: at a dart Far's Limit takes the smooth mask, which is not the limit
-  // of the dart's rules (docs/design/adaptive-creases.md), and before semi-sharp features
-  // have decayed its level-0 "limit" is not the limit surface (subdiv/uniform.h).
+  // At a corner: the vertex's own limit (Far's limit mask, exact), also where Bfr is not;
+  // not at darts or semi-sharp tags (Impl::farLimitExact).
   const std::array<Vec2d, 3> cornerParam{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
-  for (int k = 0; k < 3 && !impl_->tagged; ++k) {
+  for (int k = 0; k < 3; ++k) {
     if (uv != cornerParam[k]) continue;
+    const Index vertex = impl_->triangles[face][k];
+    if (!impl_->farLimitExact.empty() && !impl_->farLimitExact[vertex]) break;
     std::call_once(impl_->vertexLimitOnce, [this] {
       OsdUniformOptions level0;
       level0.levels = 0;
       level0.limit = true;
       impl_->vertexLimit = refineUniform(level0).limitPositions;
     });
-    out = impl_->vertexLimit[impl_->triangles[face][k]];
+    out = impl_->vertexLimit[vertex];
     return true;
   }
   if (isBfrExact(face, uv.x, uv.y)) {

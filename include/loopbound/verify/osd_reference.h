@@ -177,11 +177,12 @@ class OsdReference {
   bool searchNearLimitPoints(Index face, std::span<const NearPointQuery> queries, std::span<NearLimitPoint> out,
                              int iterations = 16) const;
 
-  /// The limit position at (u, v) of a face, exactly where possible: at a corner of an
-  /// untagged mesh Far's limit of that vertex; elsewhere Bfr on this mesh where isBfrExact,
+  /// The limit position at (u, v) of a face, exactly where possible: at a corner Far's limit
+  /// of that vertex, unless it is a dart (one infinitely sharp edge: Far takes the smooth
+  /// mask there) or has a semi-sharp tag (not decayed at level 0); elsewhere Bfr on this mesh where isBfrExact,
   /// else Bfr on the finer mesh of searchNearLimitPoints (two Far steps: the same surface and
   /// parametrization, corners 16 times smaller), in the level-2 face holding the point.
-  /// False when none is exact there (within 2^-12 of an extraordinary or tagged corner, in
+  /// False when none is exact there (at such a dart or semi-sharp corner, within 2^-12 of an extraordinary or tagged corner, in
   /// parameter) or Bfr has no surface for the face; `out` is then unspecified. What it needs
   /// is built on the first call that needs it.
   bool exactLimitPosition(Index face, const Vec2d& uv, Vec3d& out) const;
