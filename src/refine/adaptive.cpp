@@ -1042,6 +1042,9 @@ class Run {
       for (int side = 0; side < 3; ++side) position[kGrid.childMid[k][side]] = childMid[side];
     }
   }
+  /// Node is a forced root (a base face with two or more extraordinary corners: no net of
+  /// its own; its children are root patches). O(1).
+  bool isForcedRoot(Index node) const { return node < state_.numFaces && state_.forced[node] != 0; }
   /// The four child patches of forced root f (triangle order; they are root patches) and
   /// their nets, gathered into `nets` (`stride` apart). O(n).
   void forcedChildren(Index f, Vec3d* nets, std::size_t stride, std::array<ChildPatch, 4>& child,
@@ -1447,7 +1450,7 @@ void Run::linkPass() {
 
 void Run::split(Index node) {
   const Index first = forest_.addChildren(node);
-  if (node < state_.numFaces && state_.forced[node]) {
+  if (isForcedRoot(node)) {
     // A forced root kept whole: its midpoints are its child patches' (there is no net of
     // its own for prepareNode to compute them from).
     forest_.midpoint[forest_.blockOf(node)] = state_.forcedMidpoints[node];
@@ -1485,20 +1488,22 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
                             const std::array<Vec3d, 3>& tri, int finer, bool tight) const {
   LeafPieces out;
   const int valence = cursor.code, rotation = cursor.rotation;
-  const bool forcedRoot = node < state_.numFaces && state_.forced[node] != 0;
+  const bool forcedRoot = isForcedRoot(node);
   const Index lookaheadSlot = forest_.lookaheadSlot[node];
   const detail::LookaheadRecord* record =
       lookaheadSlot != kInvalidIndex ? &forest_.lookahead[lookaheadSlot] : nullptr;
   // A forced root kept whole has no record (most have no finer neighbour, and the records
   // were 352 bytes per face of a scan): what its bound was made of is made again here, as
-  // errorChunk made it, from its four child patches.
+  // errorChunk made it, from its four child patches, whose nets the grid fallback reuses
+  // (their children go after them).
+  constexpr std::size_t kStride = bounds::kMaxControlPoints;
+  std::array<Vec3d, 8 * kStride> nets;
+  std::array<ChildPatch, 4> forcedChild;
+  std::array<const Vec3d*, 4> forcedNetOf;
   detail::LookaheadRecord forcedRecord;
   if (forcedRoot) {
-    std::array<Vec3d, 4 * bounds::kMaxControlPoints> nets;
-    std::array<ChildPatch, 4> child;
-    std::array<const Vec3d*, 4> childNetOf;
-    forcedChildren(node, nets.data(), bounds::kMaxControlPoints, child, childNetOf);
-    for (int k = 0; k < 4; ++k) forcedRecord.childBound[k] = patchBound(child[k].code, childNetOf[k]);
+    forcedChildren(node, nets.data(), kStride, forcedChild, forcedNetOf);
+    for (int k = 0; k < 4; ++k) forcedRecord.childBound[k] = patchBound(forcedChild[k].code, forcedNetOf[k]);
     forcedRecord.mid = state_.forcedMidpoints[node];
     const SideMidpoints& m = forcedRecord.mid;
     forcedRecord.parametric = boundFromChildren(forcedRecord.childBound, {tri[0], tri[1], tri[2], m[0], m[1], m[2]},
@@ -1647,18 +1652,13 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
     const PieceComplex* fine = pieceComplexFor(out.piece, out.count, 2);
     if (fine == nullptr) return;
     if (!haveGrid) {
-      std::array<Vec3d, 8 * bounds::kMaxControlPoints> nets;
-      const std::size_t stride = bounds::kMaxControlPoints;
       const SideMidpoints ownMid{position[3], position[4], position[5]};
       std::array<std::array<PatchBound, 4>, 4> grandBound;
-      if (forcedRoot) {  // no net of its own: its children are root patches
-        std::array<ChildPatch, 4> child;
-        std::array<const Vec3d*, 4> childNetOf;
-        forcedChildren(node, nets.data(), stride, child, childNetOf);
-        gridDataOf(tri, ownMid, child, childNetOf, nets.data() + 4 * stride, stride, grandBound, gridPosition);
+      if (forcedRoot) {  // no net of its own: its children's, gathered above
+        gridDataOf(tri, ownMid, forcedChild, forcedNetOf, nets.data() + 4 * kStride, kStride, grandBound, gridPosition);
       } else {
-        stencils(valence).childNets(netOf(cursor), nets.data(), stride);
-        gridData(valence, rotation, tri, ownMid, nets.data(), stride, grandBound, gridPosition);
+        stencils(valence).childNets(netOf(cursor), nets.data(), kStride);
+        gridData(valence, rotation, tri, ownMid, nets.data(), kStride, grandBound, gridPosition);
       }
       for (int c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
       haveGrid = true;
@@ -1746,7 +1746,7 @@ void Run::checkNode(Index node, const NetCursor& cursor, const std::array<Vec3d,
     // A leaf at the level cap stays a leaf even when it fails (the result is then marked
     // unmet), so it still needs its crack-free pieces for the output pass. A forced root
     // kept whole may always be split, as forced roots are at a cap of 0 (deepestLevel_).
-    const int cap = node < state_.numFaces && state_.forced[node] ? std::max(levelCap_, 1) : levelCap_;
+    const int cap = isForcedRoot(node) ? std::max(levelCap_, 1) : levelCap_;
     if (!fails || level >= cap) {
       const int finer = forest_.finerSides(node);
       if (finer != 0) {
