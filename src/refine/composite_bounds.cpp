@@ -78,32 +78,61 @@ constexpr std::array<std::array<std::array<double, 3>, 6>, 216> kPieceWeight = [
   return weight;
 }();
 
-/// Accumulates one child's contribution to boundFromChildren: child c's certified
-/// enclosure of x - T_c shifted by the hull of `shift` (T_Q(w) - x(w) at c's corners w)
-/// into the per-coordinate union `out` and the norm `worst`. O(1).
-void addChildContribution(const PatchBound& child, const std::array<Vec3d, 3>& shift, double slack,
-                          PatchBound& out, double& worst) {
-  double sum = 0.0, maxShift = 0.0;  // maxShift: the largest |shift|^2
-  for (int d = 0; d < 3; ++d) {
-    const double shiftLo = std::min({shift[0][d], shift[1][d], shift[2][d]});
-    const double shiftHi = std::max({shift[0][d], shift[1][d], shift[2][d]});
-    const double lo = child.component[d].lo - shiftHi;
-    const double hi = child.component[d].hi - shiftLo;
-    out.component[d].lo = std::min(out.component[d].lo, lo - slack);
-    out.component[d].hi = std::max(out.component[d].hi, hi + slack);
-    const double mag = std::max(std::fabs(lo), std::fabs(hi));
-    sum += mag * mag;
-  }
-  for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::dot(shift[i], shift[i]));
-  worst = std::max(worst, addUp(std::min(std::sqrt(sum), child.norm + std::sqrt(maxShift)), slack));
-}
-
 PatchBound emptyUnion() {
   constexpr double kInf = std::numeric_limits<double>::infinity();
   PatchBound out;
   for (Interval& component : out.component) component = Interval(kInf, -kInf);
   return out;
 }
+
+/// |shift[v]| for the first n vertices: the square root of glm::dot, once per vertex (a
+/// vertex is a corner of up to six cells). sqrt is monotone and correctly rounded, so the
+/// largest of a cell's three lengths is the root of its largest squared length, bit for
+/// bit. O(n).
+template <std::size_t N>
+void shiftLengths(const std::array<Vec3d, N>& shift, std::size_t n, std::array<double, N>& length) {
+  for (std::size_t v = 0; v < n; ++v) length[v] = std::sqrt(glm::dot(shift[v], shift[v]));
+}
+
+/// The union of cells' contributions to a composite bound: cell c's certified enclosure of
+/// x - T_c, shifted by the hull of the affine shift's values at its three corners, into the
+/// per-coordinate union; the norm is per cell the smaller of the per-coordinate form and
+/// |x - T_c| + the largest corner shift (triangle inequality, convexity of the norm), and
+/// over the union the largest of them plus the slack, rounded up once at the end (addUp is
+/// monotone, so that is the largest of the cells' rounded norms). NaN anywhere gives an
+/// infinite norm, never a smaller one. O(1) per cell.
+class CellUnion {
+ public:
+  [[gnu::always_inline]] void add(const PatchBound& cell, const Vec3d& s0, const Vec3d& s1, const Vec3d& s2,
+                                  double maxLength, double slack) {
+    double sum = 0.0;
+    for (int d = 0; d < 3; ++d) {
+      const double shiftLo = std::min({s0[d], s1[d], s2[d]});
+      const double shiftHi = std::max({s0[d], s1[d], s2[d]});
+      const double lo = cell.component[d].lo - shiftHi;
+      const double hi = cell.component[d].hi - shiftLo;
+      union_.component[d].lo = std::min(union_.component[d].lo, lo - slack);
+      union_.component[d].hi = std::max(union_.component[d].hi, hi + slack);
+      const double mag = std::max(std::fabs(lo), std::fabs(hi));
+      sum += mag * mag;
+    }
+    const double norm = std::min(std::sqrt(sum), cell.norm + maxLength);
+    largest_ = std::max(largest_, norm);
+    nan_ |= std::isnan(norm);
+    any_ = true;
+  }
+  /// The union's bound: no cell gives the empty union with norm 0.
+  PatchBound bound(double slack) const {
+    PatchBound out = union_;
+    out.norm = nan_ ? kInfinity : any_ ? addUp(largest_, slack) : 0.0;
+    return out;
+  }
+
+ private:
+  PatchBound union_ = emptyUnion();
+  double largest_ = 0.0;
+  bool any_ = false, nan_ = false;
+};
 
 /// The fraction of `side` that best matches `offset` (offset . side / |side|^2): how far
 /// to slide a point along that side to take out the along-side part of its offset; 0 for
@@ -159,16 +188,17 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
       shiftOf[3 + k] += clampMove(sideFraction(-shiftOf[3 + k], side), 0.25) * side;
     }
   }
-  PatchBound out = emptyUnion();
-  double worst = 0.0;
+  std::array<double, 6> length;
+  shiftLengths(shiftOf, 6, length);
+  CellUnion cells;
   const unsigned overlapping = kChildOverlapMask[key];
   for (int c = 0; c < 4; ++c) {
     if (!(overlapping & (1u << c))) continue;
     const Piece& w = kChildPiece[c];
-    addChildContribution(childBound[c], {shiftOf[w[0]], shiftOf[w[1]], shiftOf[w[2]]}, slack, out, worst);
+    cells.add(childBound[c], shiftOf[w[0]], shiftOf[w[1]], shiftOf[w[2]],
+              std::max({length[w[0]], length[w[1]], length[w[2]]}), slack);
   }
-  out.norm = std::isnan(worst) ? std::numeric_limits<double>::infinity() : worst;
-  return out;
+  return cells.bound(slack);
 }
 
 namespace {
@@ -255,15 +285,16 @@ PatchBound gridDistanceBound(const std::array<std::array<PatchBound, 4>, 4>& gra
   // T(phi(v)) - x(v) per vertex.
   std::array<Vec3d, 15> shift;
   for (int v = 0; v < 15; ++v) shift[v] = onT(gridParam(v) + scale * move[v]) - position[v];
-  PatchBound out = emptyUnion();
-  double worst = 0.0;
+  std::array<double, 15> length;
+  shiftLengths(shift, 15, length);
+  CellUnion cells;
   for (int k = 0; k < 4; ++k)
     for (int j = 0; j < 4; ++j) {
       const auto& c = kGrid.cell[4 * k + j];
-      addChildContribution(grandBound[k][j], {shift[c[0]], shift[c[1]], shift[c[2]]}, slack, out, worst);
+      cells.add(grandBound[k][j], shift[c[0]], shift[c[1]], shift[c[2]],
+                std::max({length[c[0]], length[c[1]], length[c[2]]}), slack);
     }
-  out.norm = std::isnan(worst) ? std::numeric_limits<double>::infinity() : worst;
-  return out;
+  return cells.bound(slack);
 }
 
 
@@ -467,12 +498,15 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
     const PieceComplex::Vertex& v = complex.vertices[i];
     shift[i] = pieceMap(v.piece, v.param + scale * move[i]) - target[i];
   }
-  std::array<double, 4> worst{};
-  for (int q = 0; q < count; ++q) out[q] = emptyUnion();
-  for (const PieceComplex::Cell& cell : complex.cells)
-    addChildContribution(cellBound[cell.child], {shift[cell.vertex[0]], shift[cell.vertex[1]], shift[cell.vertex[2]]},
-                         slack, out[cell.piece], worst[cell.piece]);
-  for (int q = 0; q < count; ++q) out[q].norm = std::isnan(worst[q]) ? kInfinity : worst[q];
+  std::array<double, PieceComplex::kMaxVertices> length;
+  shiftLengths(shift, n, length);
+  std::array<CellUnion, 4> cells;
+  for (const PieceComplex::Cell& cell : complex.cells) {
+    const auto& v = cell.vertex;
+    cells[cell.piece].add(cellBound[cell.child], shift[v[0]], shift[v[1]], shift[v[2]],
+                          std::max({length[v[0]], length[v[1]], length[v[2]]}), slack);
+  }
+  for (int q = 0; q < count; ++q) out[q] = cells[q].bound(slack);
 }
 
 
