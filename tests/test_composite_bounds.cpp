@@ -19,6 +19,9 @@
 // meshes of ../shared/data.
 #include <gtest/gtest.h>
 
+#include <array>
+#include <limits>
+
 #include "composite_bounds_harness.h"
 
 namespace loopbound::refine::detail {
@@ -30,6 +33,49 @@ TEST(CompositeBounds, EveryFormEnclosesTheLimitAgainstOsd) {
   const auto meshes = testing::closedMeshesIn(LOOPBOUND_DATA_DIR);
   ASSERT_FALSE(meshes.empty());
   checkMeshes(meshes, /*patchesPerMesh=*/60, /*facesPerMesh=*/100000, /*maxLevel=*/2);
+}
+
+// A cell whose enclosure is NaN (the bound of a net that overflowed) must make the composite
+// norm infinite: a union that skipped it would certify the other cells' bound for a region
+// that includes it.
+TEST(CompositeBounds, ANanCellGivesAnInfiniteNorm) {
+  PatchBound cell;
+  for (Interval& c : cell.component) c = Interval(-1e-3, 1e-3);
+  cell.norm = 2e-3;
+  std::array<PatchBound, 4> children{cell, cell, cell, cell};
+  const std::array<Vec3d, 6> position{Vec3d(0, 0, 0), Vec3d(1, 0, 0), Vec3d(0, 1, 0),
+                                      Vec3d(0.5, 0, 0), Vec3d(0.5, 0.5, 0), Vec3d(0, 0.5, 0)};
+  const double slack = 1e-12;
+  for (bool slide : {false, true}) {
+    EXPECT_LT(boundFromChildren(children, position, kWholePiece, slack, slide).norm, 3e-3);
+    for (int k = 0; k < 4; ++k) {
+      std::array<PatchBound, 4> poisoned = children;
+      poisoned[k].component[k % 3].hi = std::numeric_limits<double>::quiet_NaN();
+      EXPECT_EQ(boundFromChildren(poisoned, position, kWholePiece, slack, slide).norm, kInfinity)
+          << "child " << k << (slide ? ", midpoints slid" : "");
+    }
+  }
+  std::array<std::array<PatchBound, 4>, 4> grand;
+  for (auto& g : grand) g = children;
+  std::array<Vec3d, 15> grid;
+  for (int v = 0; v < 15; ++v) grid[v] = Vec3d(kGrid.coord[v][0] / 4.0, kGrid.coord[v][1] / 4.0, 0.0);
+  EXPECT_LT(gridDistanceBound(grand, grid, slack).norm, 3e-3);
+  grand[2][1].component[1].lo = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(gridDistanceBound(grand, grid, slack).norm, kInfinity);
+  // The intersection of two enclosures ignores one with a NaN component, whichever side
+  // of which coordinate it is in; its narrower components must not leak through.
+  PatchBound wide = cell;
+  for (Interval& c : wide.component) c = Interval(-5e-3, 5e-3);
+  wide.norm = 9e-3;
+  for (int d = 0; d < 6; ++d) {
+    PatchBound poisoned = cell;
+    (d % 2 ? poisoned.component[d / 2].hi : poisoned.component[d / 2].lo) = std::numeric_limits<double>::quiet_NaN();
+    for (bool first : {false, true}) {
+      const PatchBound both = first ? intersectBounds(poisoned, wide, slack) : intersectBounds(wide, poisoned, slack);
+      EXPECT_EQ(both.norm, wide.norm) << "component " << d / 2 << (d % 2 ? " hi" : " lo");
+      for (int c = 0; c < 3; ++c) EXPECT_EQ(both.component[c].lo, -5e-3);
+    }
+  }
 }
 
 }  // namespace

@@ -1586,7 +1586,7 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
       return exceeds(b, target.position);
     }
     PatchBound b;
-    double sum = 0.0;
+    double sum = 0.0, widths = 0.0;
     for (int c = 0; c < 3; ++c) {
       double vmin = value[q[0]][c], vmax = vmin;
       for (int i = 1; i < 3; ++i) {
@@ -1599,7 +1599,9 @@ LeafPieces Run::boundPieces(Index node, const NetCursor& cursor, const PatchBoun
       b.component[c] = Interval(lo - slack_, hi + slack_);
       const double mag = std::max(std::fabs(lo), std::fabs(hi));
       sum += mag * mag;
+      widths += hi - lo;  // NaN if lo or hi is (mag may drop a NaN)
     }
+    if (std::isnan(widths)) sum = kInfinity;  // an overflowed enclosure: no per-axis form
     // Second certified form, by the triangle inequality and convexity of the norm:
     // |x - T_Q| <= |x - T| + max_w |D_w| (tighter when the estimator's per-axis boxes are
     // loose, e.g. Estimator::SignedFrame). Take the smaller.

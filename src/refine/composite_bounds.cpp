@@ -105,7 +105,7 @@ class CellUnion {
  public:
   [[gnu::always_inline]] void add(const PatchBound& cell, const Vec3d& s0, const Vec3d& s1, const Vec3d& s2,
                                   double maxLength, double slack) {
-    double sum = 0.0;
+    double sum = 0.0, widths = 0.0;
     for (int d = 0; d < 3; ++d) {
       const double shiftLo = std::min({s0[d], s1[d], s2[d]});
       const double shiftHi = std::max({s0[d], s1[d], s2[d]});
@@ -115,16 +115,23 @@ class CellUnion {
       union_.component[d].hi = std::max(union_.component[d].hi, hi + slack);
       const double mag = std::max(std::fabs(lo), std::fabs(hi));
       sum += mag * mag;
+      widths += hi - lo;  // NaN if lo or hi is (std::min, std::max and mag may drop a NaN)
     }
     const double norm = std::min(std::sqrt(sum), cell.norm + maxLength);
     largest_ = std::max(largest_, norm);
-    nan_ |= std::isnan(norm);
+    nan_ |= std::isnan(norm) || std::isnan(widths);
     any_ = true;
   }
-  /// The union's bound: no cell gives the empty union with norm 0.
+  /// The union's bound: no cell gives the empty union with norm 0; a NaN cell the whole
+  /// space (its components too, since intersectBounds takes norms from components).
   PatchBound bound(double slack) const {
     PatchBound out = union_;
-    out.norm = nan_ ? kInfinity : any_ ? addUp(largest_, slack) : 0.0;
+    if (nan_) {
+      for (Interval& c : out.component) c = Interval(-kInfinity, kInfinity);
+      out.norm = kInfinity;
+      return out;
+    }
+    out.norm = any_ ? addUp(largest_, slack) : 0.0;
     return out;
   }
 
@@ -547,6 +554,21 @@ const PieceComplex* pieceComplexFor(const std::array<Piece, 4>& piece, int count
 
 // intersectBounds: see composite_bounds.h.
 PatchBound intersectBounds(const PatchBound& a, const PatchBound& b, double slack) {
+  // A NaN component (an overflowed net) says nothing: the other bound alone, since
+  // std::max, std::min and the magnitudes below may drop a NaN and narrow the result.
+  auto hasNan = [](const PatchBound& p) {
+    double widths = 0.0;
+    for (const Interval& c : p.component) widths += c.hi - c.lo;
+    return std::isnan(widths) || std::isnan(p.norm);
+  };
+  if (hasNan(a) || hasNan(b)) {
+    if (!hasNan(a)) return a;
+    if (!hasNan(b)) return b;
+    PatchBound unknown;
+    for (Interval& c : unknown.component) c = Interval(-kInfinity, kInfinity);
+    unknown.norm = kInfinity;
+    return unknown;
+  }
   PatchBound out;
   double sum = 0.0;
   for (int d = 0; d < 3; ++d) {

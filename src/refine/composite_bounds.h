@@ -168,7 +168,8 @@ const PieceComplex* pieceComplexFor(const std::array<Piece, 4>& piece, int count
 
 /// Both a and b enclose the same error vector: their intersection per coordinate, and
 /// the smallest of the two norms and the norm of the intersected magnitudes (rounded to
-/// nearest plus `slack`, as in boundFromChildren).
+/// nearest plus `slack`, as in boundFromChildren). A bound with a NaN component or norm
+/// (an overflowed net) is ignored: the other one is returned, or the whole space if both are.
 PatchBound intersectBounds(const PatchBound& a, const PatchBound& b, double slack);
 
 }  // namespace loopbound::refine::detail
