@@ -189,6 +189,8 @@ TEST(Refine, ScaledPositionsGiveSameTopology) {
     EXPECT_FALSE(refiner->setPositions(std::span<const Vec3d>(moved.data(), moved.size() - 1)).ok());
     moved[0].x = std::nan("");
     EXPECT_FALSE(refiner->setPositions(moved).ok());
+    moved[0].x = 1e151;  // beyond kMaxCoordinateMagnitude
+    EXPECT_FALSE(refiner->setPositions(moved).ok());
   }
 }
 

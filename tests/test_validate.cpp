@@ -88,6 +88,11 @@ TEST(Validate, NonFiniteCoordinates) {
   m.positions[8] = Vec3d(0, 0, 0);
   m.positions[7].x = -std::numeric_limits<double>::infinity();
   expectError(validateMesh(m), "vertex 7", "coordinate is infinite");
+  // Finite but beyond 2^500, where the bounds' squares overflow (kMaxCoordinateMagnitude).
+  m.positions[7].x = 0x1p500;
+  EXPECT_TRUE(validateMesh(m).ok());
+  m.positions[7].x = -0x1.0000000000001p500;
+  expectError(validateMesh(m), "vertex 7", "beyond +-2^500");
 }
 
 TEST(Validate, IndexProblemsNameTheFace) {
@@ -110,9 +115,9 @@ TEST(Validate, IndexProblemsNameTheFace) {
   m = tetrahedron();
   m.positions[3] = m.positions[1];  // faces 2 (0, 3, 1) and 3 (1, 3, 2) get coincident points
   expectError(validateMesh(m), "face 2", "zero area");  // the first one in face order
-  // Scale-invariant: the same shapes at 2^-500 and 2^500 (squared lengths under- or
-  // overflow there) are judged as at size 1.
-  for (double scale : {0x1p-500, 0x1p500}) {
+  // Scale-invariant: the same shapes at 2^-500 (squared lengths underflow there) and 2^499
+  // (near the largest accepted magnitude, kMaxCoordinateMagnitude) are judged as at size 1.
+  for (double scale : {0x1p-500, 0x1p499}) {
     m = tetrahedron();
     for (Vec3d& p : m.positions) p *= scale;
     EXPECT_TRUE(validateMesh(m).ok()) << scale;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numeric>
 #include <string>
@@ -9,12 +10,20 @@
 
 #include <glm/common.hpp>
 
+#include "loopbound/core/certified.h"
 #include "mesh/edge_table.h"
 
 namespace loopbound {
 namespace {
 
 using mesh_detail::EdgeTable;
+
+/// A coordinate for a message, to six digits (1e+200).
+std::string formatCoordinate(double c) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.6g", c);
+  return text;
+}
 
 std::string edgeName(Index a, Index b) { return "edge (" + std::to_string(a) + ", " + std::to_string(b) + ")"; }
 
@@ -48,6 +57,10 @@ Status validateMesh(const TriangleMesh& mesh, const ValidateOptions& options) {
       const double c = mesh.positions[v][k];
       if (std::isnan(c)) return error("vertex " + std::to_string(v), "coordinate is NaN");
       if (std::isinf(c)) return error("vertex " + std::to_string(v), "coordinate is infinite");
+      if (std::fabs(c) > kMaxCoordinateMagnitude) {
+        return error("vertex " + std::to_string(v), "coordinate " + formatCoordinate(c) +
+                                                        " is beyond +-2^500 (3.3e150), where the certified bounds overflow");
+      }
     }
 
   const std::size_t numVertices = mesh.positions.size();

@@ -593,6 +593,10 @@ Status AdaptiveRefiner::setPositions(std::span<const Vec3d> positions) {
     if (!std::isfinite(x.x) || !std::isfinite(x.y) || !std::isfinite(x.z)) {
       return InputError{"", "vertex " + std::to_string(v), "coordinate is not finite"};
     }
+    if (std::max({std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)}) > kMaxCoordinateMagnitude) {
+      return InputError{"", "vertex " + std::to_string(v),
+                        "coordinate is beyond +-2^500 (3.3e150), where the certified bounds overflow"};
+    }
   }
   if (state_->usedVertices.empty()) {
     state_->positions.assign(positions.begin(), positions.end());

@@ -18,6 +18,13 @@ namespace loopbound {
 
 inline constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
+/// The largest coordinate magnitude the refiner accepts (validateMesh, setPositions): 2^500,
+/// about 3.3e150. The bounds square patch-sized values (norms, least squares), which
+/// overflow near 2^512: demo.obj scaled by 2^520 still met its eps (with wider bounds), by
+/// 2^525 every bound was infinite and the refinement ran to its triangle cap. Tiny
+/// coordinates need no limit: their bounds only widen as they underflow.
+inline constexpr double kMaxCoordinateMagnitude = 0x1p500;
+
 /// Exactly std::nextafter(x, +inf), inline and constexpr (the libm call is not inlined and
 /// cost a few percent of the hot paths). Finite non-zero x: the next double toward +inf is
 /// one unit up in the bit pattern for x > 0 and one down for x < 0 (IEEE 754 orders

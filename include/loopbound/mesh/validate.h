@@ -16,7 +16,7 @@ struct ValidateOptions {
 };
 
 /// Checks, in this order, and returns the first problem found:
-/// empty mesh; NaN/Inf coordinates (vertex k); out-of-range or repeated indices and
+/// empty mesh; NaN/Inf coordinates, or beyond kMaxCoordinateMagnitude = 2^500 (vertex k); out-of-range or repeated indices and
 /// zero-area triangles (face/line; zero at single precision: 2 area <= FLT_EPSILON *
 /// longest edge^2, since the input formats store float); non-manifold edges (more than two faces), inconsistent
 /// orientation (an interior edge used twice in the same direction), non-manifold vertices
