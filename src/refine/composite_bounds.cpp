@@ -345,6 +345,8 @@ struct PieceComplex {
     enum Kind { kFixed, kSlide, kFree } kind = kFixed;
     int child = 0;                    ///< a base cell containing it (T_c there is the same for all)
     int piece = 0;                    ///< a piece containing it
+    std::array<double, 3> childWeight{};  ///< barycentric coordinates in base cell `child`
+    std::array<double, 3> pieceWeight{};  ///< barycentric coordinates in piece `piece`
     std::array<int, 2> side{};        ///< kSlide: vertex codes of the piece side it is on
     double maxSlide = 0.0;            ///< kSlide: how far it may slide (fraction of that side)
   };
@@ -357,6 +359,12 @@ struct PieceComplex {
 namespace {
 
 inline double cross2(const Vec2d& a, const Vec2d& b) { return a.x * b.y - a.y * b.x; }
+
+/// Barycentric coordinates of p in the triangle of parameters (a, b, c). O(1).
+inline std::array<double, 3> barycentric(const Vec2d& p, const Vec2d& a, const Vec2d& b, const Vec2d& c) {
+  const double area = cross2(b - a, c - a);
+  return {cross2(b - p, c - p) / area, cross2(c - p, a - p) / area, cross2(a - p, b - p) / area};
+}
 
 /// A convex polygon being clipped (buildPieceComplex): a triangle cut by three half-planes
 /// has at most 6 vertices, and one clip step at most one more than its input.
@@ -448,15 +456,18 @@ PieceComplex buildPieceComplex(const std::array<Piece, 4>& piece, int count, Pie
     }
     v.maxSlide = 0.4 * gap;
   }
+  // The vertices' barycentric coordinates, which pieceDistanceBounds needs on every call
+  // (six divisions per vertex): the same doubles barycentric() gives there.
+  for (PieceComplex::Vertex& v : complex.vertices) {
+    const auto& p = complex.base.param[v.child];
+    v.childWeight = barycentric(v.param, p[0], p[1], p[2]);
+    const Piece& q = piece[v.piece];
+    v.pieceWeight = barycentric(v.param, pieceParam(q[0]), pieceParam(q[1]), pieceParam(q[2]));
+  }
   LOOPBOUND_CHECK(complex.vertices.size() <= PieceComplex::kMaxVertices);
   return complex;
 }
 
-/// Barycentric coordinates of p in the triangle of parameters (a, b, c). O(1).
-inline std::array<double, 3> barycentric(const Vec2d& p, const Vec2d& a, const Vec2d& b, const Vec2d& c) {
-  const double area = cross2(b - a, c - a);
-  return {cross2(b - p, c - p) / area, cross2(c - p, a - p) / area, cross2(a - p, b - p) / area};
-}
 
 }  // namespace
 
@@ -470,17 +481,18 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
   std::array<Vec3d, PieceComplex::kMaxVertices> target, onPiece, shift;
   std::array<Vec2d, PieceComplex::kMaxVertices> move;
   move.fill(Vec2d(0.0));
-  auto pieceMap = [&](int q, const Vec2d& p) {
-    const auto w = barycentric(p, pieceParam(piece[q][0]), pieceParam(piece[q][1]), pieceParam(piece[q][2]));
+  auto pieceAt = [&](int q, const std::array<double, 3>& w) {
     return w[0] * position[piece[q][0]] + w[1] * position[piece[q][1]] + w[2] * position[piece[q][2]];
+  };
+  auto pieceMap = [&](int q, const Vec2d& p) {
+    return pieceAt(q, barycentric(p, pieceParam(piece[q][0]), pieceParam(piece[q][1]), pieceParam(piece[q][2])));
   };
   for (std::size_t i = 0; i < n; ++i) {
     const PieceComplex::Vertex& v = complex.vertices[i];
-    const auto& p = complex.base.param[v.child];
     const auto& c = complex.base.corner[v.child];
-    const auto w = barycentric(v.param, p[0], p[1], p[2]);
+    const auto& w = v.childWeight;
     target[i] = w[0] * basePosition[c[0]] + w[1] * basePosition[c[1]] + w[2] * basePosition[c[2]];  // T_c(v)
-    onPiece[i] = pieceMap(v.piece, v.param);                                              // M_Q(v)
+    onPiece[i] = pieceAt(v.piece, v.pieceWeight);                                                   // M_Q(v)
     const Vec3d offset = target[i] - onPiece[i];
     if (v.kind == PieceComplex::Vertex::kSlide) {
       const Vec3d side = position[v.side[1]] - position[v.side[0]];
@@ -503,7 +515,8 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
   });
   for (std::size_t i = 0; i < n; ++i) {  // M(phi(v)) - T_c(v); M agrees on the pieces' shared sides
     const PieceComplex::Vertex& v = complex.vertices[i];
-    shift[i] = pieceMap(v.piece, v.param + scale * move[i]) - target[i];
+    const Vec2d moved = v.param + scale * move[i];
+    shift[i] = (moved == v.param ? onPiece[i] : pieceMap(v.piece, moved)) - target[i];
   }
   std::array<double, PieceComplex::kMaxVertices> length;
   shiftLengths(shift, n, length);
