@@ -392,6 +392,23 @@ TEST(Refine, LevelCapIsReported) {
   EXPECT_EQ(r.result.shortfall, Shortfall::MaxLevel);
   EXPECT_LE(r.result.maxLevel, 1);
   EXPECT_GT(r.result.maxBound, r.eps);
+  // The reason names the cap and the largest bound to six significant digits, also for a
+  // mesh so small that fixed decimals would print it as 0.000000.
+  EXPECT_NE(r.result.reason.find("level cap 1"), std::string::npos) << r.result.reason;
+  char largest[32];
+  std::snprintf(largest, sizeof largest, "%.6g", r.result.maxBound);
+  EXPECT_NE(r.result.reason.find(largest), std::string::npos) << r.result.reason;
+  TriangleMesh tiny = r.input;
+  for (Vec3d& p : tiny.positions) p *= 1e-9;
+  Expected<AdaptiveRefiner> tinyRefiner = AdaptiveRefiner::build(tiny);
+  ASSERT_TRUE(tinyRefiner.ok());
+  RefineOptions tinyOptions = options;
+  tinyOptions.eps = r.eps * 1e-9;
+  const RefineResult tinyResult = tinyRefiner->refine(tinyOptions);
+  ASSERT_FALSE(tinyResult.met);
+  std::snprintf(largest, sizeof largest, "%.6g", tinyResult.maxBound);
+  EXPECT_NE(tinyResult.reason.find(largest), std::string::npos) << tinyResult.reason;
+  EXPECT_EQ(tinyResult.reason.find("0.000000"), std::string::npos) << tinyResult.reason;
   testing::expectClosedManifold(r.input, r.result.mesh);
   testing::expectBalanced(r.forest);
   // The stored bounds are still certified: check them against exact limit samples.
