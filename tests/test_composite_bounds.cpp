@@ -20,7 +20,12 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <bit>
+#include <cmath>
+#include <cstdint>
 #include <limits>
+#include <random>
+#include <vector>
 
 #include "composite_bounds_harness.h"
 
@@ -76,6 +81,43 @@ TEST(CompositeBounds, ANanCellGivesAnInfiniteNorm) {
       for (int c = 0; c < 3; ++c) EXPECT_EQ(both.component[c].lo, -5e-3);
     }
   }
+}
+
+// The cells' union has a portable and an AVX version (the refiner takes the AVX one where the
+// CPU has it): both must give the same bits, on ordinary values and on the awkward ones
+// (signed zeros, infinities, NaN, ties), or outputs would depend on the machine.
+TEST(CompositeBounds, BothVersionsOfTheCellUnionAgreeBitForBit) {
+  std::mt19937_64 random(20261223);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  const std::array<double, 7> awkward{0.0, -0.0, kInfinity, -kInfinity, std::numeric_limits<double>::quiet_NaN(),
+                                      1e-300, 0.25};
+  auto value = [&](bool special) {
+    return special ? awkward[random() % awkward.size()] : std::ldexp(unit(random), -static_cast<int>(random() % 40));
+  };
+  auto bits = [](double x) { return std::bit_cast<std::uint64_t>(x); };
+  int compared = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const bool special = trial % 4 == 3;
+    const std::size_t count = 1 + random() % 16;
+    std::vector<PatchBound> cells(count);
+    std::vector<std::array<Vec3d, 3>> shifts(count);
+    for (std::size_t c = 0; c < count; ++c) {
+      for (Interval& i : cells[c].component) {
+        const double a = value(special && random() % 3 == 0), b = value(false);
+        i = Interval(std::min(a, b), std::max(a, b));
+      }
+      cells[c].norm = std::fabs(value(special && random() % 3 == 0));
+      for (Vec3d& v : shifts[c]) v = Vec3d(value(special && random() % 5 == 0), value(false), value(false));
+    }
+    const auto both = cellUnionBothWays(cells, shifts, 0x1p-40);
+    for (int d = 0; d < 3; ++d) {
+      EXPECT_EQ(bits(both[0].component[d].lo), bits(both[1].component[d].lo)) << trial;
+      EXPECT_EQ(bits(both[0].component[d].hi), bits(both[1].component[d].hi)) << trial;
+    }
+    EXPECT_EQ(bits(both[0].norm), bits(both[1].norm)) << trial;
+    ++compared;
+  }
+  EXPECT_EQ(compared, 4000);
 }
 
 }  // namespace

@@ -3,11 +3,16 @@
 
 #include <algorithm>
 #include <bit>
+#include <cstddef>
 #include <cmath>
 #include <initializer_list>
 #include <limits>
 #include <utility>
 #include <vector>
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
 
 #include "loopbound/core/certified.h"
 #include "loopbound/core/expected.h"
@@ -78,13 +83,6 @@ constexpr std::array<std::array<std::array<double, 3>, 6>, 216> kPieceWeight = [
   return weight;
 }();
 
-PatchBound emptyUnion() {
-  constexpr double kInf = std::numeric_limits<double>::infinity();
-  PatchBound out;
-  for (Interval& component : out.component) component = Interval(kInf, -kInf);
-  return out;
-}
-
 /// |shift[v]| for the first n vertices: the square root of glm::dot, once per vertex (a
 /// vertex is a corner of up to six cells). sqrt is monotone and correctly rounded, so the
 /// largest of a cell's three lengths is the root of its largest squared length, bit for
@@ -94,49 +92,129 @@ void shiftLengths(const std::array<Vec3d, N>& shift, std::size_t n, std::array<d
   for (std::size_t v = 0; v < n; ++v) length[v] = std::sqrt(glm::dot(shift[v], shift[v]));
 }
 
+/// Lanes 0..2 of the composite's vectors hold the coordinates x, z, y: the order in which
+/// AVX unpacks a PatchBound's three (lo, hi) pairs (CellUnion::addAvx).
+constexpr std::array<int, 3> kLaneOf{0, 2, 1};
+
+/// AVX (not AVX2) on this CPU, once per process.
+bool haveAvx() {
+#if defined(__x86_64__) || defined(__i386__)
+  static const bool avx = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx") != 0;
+  }();
+  return avx;
+#else
+  return false;
+#endif
+}
+
 /// The union of cells' contributions to a composite bound: cell c's certified enclosure of
 /// x - T_c, shifted by the hull of the affine shift's values at its three corners, into the
 /// per-coordinate union; the norm is per cell the smaller of the per-coordinate form and
 /// |x - T_c| + the largest corner shift (triangle inequality, convexity of the norm), and
 /// over the union the largest of them plus the slack, rounded up once at the end (addUp is
 /// monotone, so that is the largest of the cells' rounded norms). NaN anywhere gives an
-/// infinite norm, never a smaller one. O(1) per cell.
+/// infinite norm, never a smaller one. O(1) per cell. Two versions, the same operations in
+/// the same order, so the same bits: portable scalar code, and AVX with the three
+/// coordinates in lanes (no FMA, so nothing is contracted), a third of the instructions.
 class CellUnion {
  public:
-  [[gnu::always_inline]] void add(const PatchBound& cell, const Vec3d& s0, const Vec3d& s1, const Vec3d& s2,
-                                  double maxLength, double slack) {
+  /// addPortable or addAvx for every cell (cellUnionBothWays).
+  void addWith(bool avx, const PatchBound& cell, const Vec3d& s0, const Vec3d& s1, const Vec3d& s2,
+               double maxLength, double slack) {
+    if (avx)
+      addAvx(cell, s0, s1, s2, maxLength, slack);
+    else
+      addPortable(cell, s0, s1, s2, maxLength, slack);
+  }
+  void add(const PatchBound& cell, const Vec3d& s0, const Vec3d& s1, const Vec3d& s2, double maxLength,
+           double slack) {
+    if (haveAvx())
+      addAvx(cell, s0, s1, s2, maxLength, slack);
+    else
+      addPortable(cell, s0, s1, s2, maxLength, slack);
+  }
+  /// The union's bound: no cell gives the empty union with norm 0; a NaN cell the whole
+  /// space (its components too, since intersectBounds takes norms from components).
+  PatchBound bound(double slack) const {
+    PatchBound out;
+    if (nan_) {
+      for (Interval& c : out.component) c = Interval(-kInfinity, kInfinity);
+      out.norm = kInfinity;
+      return out;
+    }
+    for (int d = 0; d < 3; ++d) out.component[d] = Interval(lo_[kLaneOf[d]], hi_[kLaneOf[d]]);
+    out.norm = any_ ? addUp(largest_, slack) : 0.0;
+    return out;
+  }
+
+ private:
+  [[gnu::always_inline]] void finishCell(double sum, bool nanLanes, const PatchBound& cell, double maxLength) {
+    const double norm = std::min(std::sqrt(sum), cell.norm + maxLength);
+    largest_ = std::max(largest_, norm);
+    nan_ |= std::isnan(norm) || nanLanes;
+    any_ = true;
+  }
+  void addPortable(const PatchBound& cell, const Vec3d& s0, const Vec3d& s1, const Vec3d& s2, double maxLength,
+                   double slack) {
     double sum = 0.0, widths = 0.0;
     for (int d = 0; d < 3; ++d) {
       const double shiftLo = std::min({s0[d], s1[d], s2[d]});
       const double shiftHi = std::max({s0[d], s1[d], s2[d]});
       const double lo = cell.component[d].lo - shiftHi;
       const double hi = cell.component[d].hi - shiftLo;
-      union_.component[d].lo = std::min(union_.component[d].lo, lo - slack);
-      union_.component[d].hi = std::max(union_.component[d].hi, hi + slack);
+      const int lane = kLaneOf[d];
+      lo_[lane] = std::min(lo_[lane], lo - slack);
+      hi_[lane] = std::max(hi_[lane], hi + slack);
       const double mag = std::max(std::fabs(lo), std::fabs(hi));
       sum += mag * mag;
       widths += hi - lo;  // NaN if lo or hi is (std::min, std::max and mag may drop a NaN)
     }
-    const double norm = std::min(std::sqrt(sum), cell.norm + maxLength);
-    largest_ = std::max(largest_, norm);
-    nan_ |= std::isnan(norm) || std::isnan(widths);
-    any_ = true;
+    finishCell(sum, std::isnan(widths), cell, maxLength);
   }
-  /// The union's bound: no cell gives the empty union with norm 0; a NaN cell the whole
-  /// space (its components too, since intersectBounds takes norms from components).
-  PatchBound bound(double slack) const {
-    PatchBound out = union_;
-    if (nan_) {
-      for (Interval& c : out.component) c = Interval(-kInfinity, kInfinity);
-      out.norm = kInfinity;
-      return out;
-    }
-    out.norm = any_ ? addUp(largest_, slack) : 0.0;
-    return out;
+#if defined(__x86_64__) || defined(__i386__)
+  /// v's coordinates in the lanes x, z, y, 0 (kLaneOf).
+  [[gnu::target("avx"), gnu::always_inline]] static __m256d lanesOf(const Vec3d& v) {
+    const __m128d xz = _mm_loadh_pd(_mm_load_sd(&v.x), &v.z);
+    return _mm256_insertf128_pd(_mm256_castpd128_pd256(xz), _mm_load_sd(&v.y), 1);
   }
+  /// addPortable lane-wise: std::min(a, b) is (b < a) ? b : a, which is _mm256_min_pd(b, a),
+  /// and std::max(a, b) is _mm256_max_pd(b, a), NaN and signed zeros included; the sum of
+  /// squares is added in the same order (x, y, z).
+  [[gnu::target("avx")]] void addAvx(const PatchBound& cell, const Vec3d& s0, const Vec3d& s1, const Vec3d& s2,
+                                     double maxLength, double slack) {
+    static_assert(sizeof(PatchBound) == 7 * sizeof(double) && offsetof(Interval, hi) == sizeof(double));
+    const __m256d a = lanesOf(s0), b = lanesOf(s1), c = lanesOf(s2);
+    const __m256d shiftLo = _mm256_min_pd(c, _mm256_min_pd(b, a));
+    const __m256d shiftHi = _mm256_max_pd(c, _mm256_max_pd(b, a));
+    const __m256d first = _mm256_loadu_pd(&cell.component[0].lo);  // lo0 hi0 lo1 hi1
+    const __m256d last = _mm256_insertf128_pd(_mm256_setzero_pd(), _mm_loadu_pd(&cell.component[2].lo), 0);
+    const __m256d cellLo = _mm256_unpacklo_pd(first, last);  // lo0 lo2 lo1 0
+    const __m256d cellHi = _mm256_unpackhi_pd(first, last);  // hi0 hi2 hi1 0
+    const __m256d lo = _mm256_sub_pd(cellLo, shiftHi), hi = _mm256_sub_pd(cellHi, shiftLo);
+    const __m256d slackLanes = _mm256_set1_pd(slack);
+    _mm256_storeu_pd(lo_, _mm256_min_pd(_mm256_sub_pd(lo, slackLanes), _mm256_loadu_pd(lo_)));
+    _mm256_storeu_pd(hi_, _mm256_max_pd(_mm256_add_pd(hi, slackLanes), _mm256_loadu_pd(hi_)));
+    const __m256d signBit = _mm256_set1_pd(-0.0);
+    const __m256d mag = _mm256_max_pd(_mm256_andnot_pd(signBit, hi), _mm256_andnot_pd(signBit, lo));
+    const __m256d square = _mm256_mul_pd(mag, mag);
+    const __m128d xz = _mm256_castpd256_pd128(square), y0 = _mm256_extractf128_pd(square, 1);
+    const double sum = (_mm_cvtsd_f64(xz) + _mm_cvtsd_f64(y0)) + _mm_cvtsd_f64(_mm_unpackhi_pd(xz, xz));
+    const __m256d width = _mm256_sub_pd(hi, lo);
+    const bool nanLanes = _mm256_movemask_pd(_mm256_cmp_pd(width, width, _CMP_UNORD_Q)) != 0;
+    finishCell(sum, nanLanes, cell, maxLength);
+  }
+#else
+  void addAvx(const PatchBound& cell, const Vec3d& s0, const Vec3d& s1, const Vec3d& s2, double maxLength,
+              double slack) {
+    addPortable(cell, s0, s1, s2, maxLength, slack);
+  }
+#endif
 
- private:
-  PatchBound union_ = emptyUnion();
+  // The union per lane (kLaneOf), lane 3 unused; empty: [+inf, -inf].
+  double lo_[4] = {kInfinity, kInfinity, kInfinity, kInfinity};
+  double hi_[4] = {-kInfinity, -kInfinity, -kInfinity, -kInfinity};
   double largest_ = 0.0;
   bool any_ = false, nan_ = false;
 };
@@ -564,6 +642,25 @@ const PieceComplex* pieceComplexFor(const std::array<Piece, 4>& piece, int count
   return nullptr;
 }
 
+
+// cellUnionBothWays: see composite_bounds.h.
+std::array<PatchBound, 2> cellUnionBothWays(std::span<const PatchBound> cells,
+                                            std::span<const std::array<Vec3d, 3>> shifts, double slack) {
+  LOOPBOUND_CHECK(cells.size() == shifts.size());
+  std::array<PatchBound, 2> out;
+  for (int way = 0; way < 2; ++way) {
+    CellUnion cellUnion;
+    for (std::size_t c = 0; c < cells.size(); ++c) {
+      const auto& s = shifts[c];
+      std::array<double, 3> length;
+      for (int i = 0; i < 3; ++i) length[i] = std::sqrt(glm::dot(s[i], s[i]));
+      cellUnion.addWith(way == 1 && haveAvx(), cells[c], s[0], s[1], s[2],
+                        std::max({length[0], length[1], length[2]}), slack);
+    }
+    out[way] = cellUnion.bound(slack);
+  }
+  return out;
+}
 
 // intersectBounds: see composite_bounds.h.
 PatchBound intersectBounds(const PatchBound& a, const PatchBound& b, double slack) {

@@ -166,6 +166,13 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
 /// initialization). O(number of configurations).
 const PieceComplex* pieceComplexFor(const std::array<Piece, 4>& piece, int count, int level);
 
+/// Test hook for the two versions of the cells' union that the bounds above share (portable
+/// scalar code, and AVX where the CPU has it, chosen once per process): the union of
+/// `cells`, cell c shifted by the hull of shifts[c], by the portable code ([0]) and by the
+/// AVX code ([1]; the portable code again without AVX). They must agree bit for bit.
+std::array<PatchBound, 2> cellUnionBothWays(std::span<const PatchBound> cells,
+                                            std::span<const std::array<Vec3d, 3>> shifts, double slack);
+
 /// Both a and b enclose the same error vector: their intersection per coordinate, and
 /// the smallest of the two norms and the norm of the intersected magnitudes (rounded to
 /// nearest plus `slack`, as in boundFromChildren). A bound with a NaN component or norm
