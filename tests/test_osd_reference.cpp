@@ -17,6 +17,7 @@
 #include "loopbound/bounds/patch.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/mesh/topology.h"
+#include "loopbound/refine/adaptive.h"
 #include "loopbound/subdiv/uniform.h"
 #include "loopbound/verify/osd_reference.h"
 
@@ -441,9 +442,11 @@ TEST(OsdReference, SearchIsExactInsideGregoryCornersOfTaggedVertices) {
 }
 
 // exactLimitPosition at a face corner takes Far's vertex limit only where its masks give the
-// limit: at smooth, crease and corner vertices, not at a dart (one infinitely sharp edge: Far
-// takes the smooth mask, which is not the limit of the dart's rules) nor at a semi-sharp tag
-// (before it decays). An octahedron with the tags that make each kind.
+// limit: at smooth, crease and corner vertices, and at a semi-sharp tag once it has decayed
+// (two Far steps for sharpness 1.5), not at a dart (one infinitely sharp edge: Far takes the
+// smooth mask, which is not the limit of the dart's rules). An octahedron with the tags that
+// make each kind. Every value it gives must be the limit point that loopbound's refiner
+// (its own crease rules and eigenvectors, refine/feature_patches.cpp) puts at that corner.
 TEST(OsdReference, FarVertexLimitIsTrustedOnlyWhereItIsTheLimit) {
   TriangleMesh mesh;
   mesh.positions = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
@@ -453,15 +456,37 @@ TEST(OsdReference, FarVertexLimitIsTrustedOnlyWhereItIsTheLimit) {
   mesh.tags.creases = {{0, 4, 10.0f}, {4, 1, 10.0f}, {2, 5, 1.5f}};
   auto reference = verify::OsdReference::build(mesh);
   ASSERT_TRUE(reference.ok()) << reference.error().what();
-  const std::array<bool, 6> trusted{false, false, false, true, true, false};
-  std::array<int, 6> checked{};
+  const std::array<bool, 6> trusted{false, false, true, true, true, true};
+  // loopbound's limit point at every input face corner: the output vertex there.
+  loopbound::Expected<loopbound::refine::AdaptiveRefiner> refiner = loopbound::refine::AdaptiveRefiner::build(mesh);
+  ASSERT_TRUE(refiner.ok()) << refiner.error().what();
+  loopbound::refine::RefineOptions options;
+  options.eps = 0.01 * refiner->boundingBoxDiagonal();
+  const loopbound::refine::RefineResult refined = refiner->refine(options);
+  ASSERT_TRUE(refined.met) << refined.reason;
   const std::array<Vec2d, 3> cornerParam{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+  std::array<std::array<Vec3d, 3>, 8> ours{};
+  std::array<std::array<bool, 3>, 8> found{};
+  for (std::size_t t = 0; t < refined.mesh.triangles.size(); ++t) {
+    const loopbound::refine::TriangleDomain& d = refined.triangleDomain[t];
+    for (int i = 0; i < 3; ++i)
+      for (int k = 0; k < 3; ++k)
+        if (d.uv[i] == cornerParam[k]) {
+          ours[d.face][k] = refined.mesh.positions[refined.mesh.triangles[t][i]];
+          found[d.face][k] = true;
+        }
+  }
+  std::array<int, 6> checked{};
   for (Index f = 0; f < mesh.triangles.size(); ++f)
     for (int k = 0; k < 3; ++k) {
       const Index v = mesh.triangles[f][k];
       SCOPED_TRACE("face " + std::to_string(f) + " vertex " + std::to_string(v));
       Vec3d at(0.0);
       EXPECT_EQ(reference->exactLimitPosition(f, cornerParam[k], at), trusted[v]);
+      ASSERT_TRUE(found[f][k]);
+      if (trusted[v]) {
+        EXPECT_LT(glm::length(at - ours[f][k]), 1e-12) << at.x << " " << ours[f][k].x;
+      }
       ++checked[v];
     }
   for (int v = 0; v < 6; ++v) EXPECT_EQ(checked[v], 4) << v;

@@ -104,6 +104,13 @@ struct OsdReference::Impl {
   std::unique_ptr<Finer> finer;  // built by OsdReference::finer()
   std::once_flag vertexLimitOnce;
   std::vector<Vec3d> vertexLimit;  // Far's exact limit of every base vertex (exactLimitPosition)
+  /// The largest finite sharpness of the tags (0 if none): after its ceiling in Far steps
+  /// every semi-sharp tag has decayed, and a vertex's limit is Far's vertex limit at that
+  /// level wherever farLimitExact holds there (decayedVertexLimit).
+  float maxFiniteSharpness = 0.0f;
+  std::once_flag decayedOnce;
+  std::vector<std::uint8_t> decayedExact;  // per base vertex: decayedLimit is its limit
+  std::vector<Vec3d> decayedLimit;
 };
 
 std::size_t dyadicGridSize(int level) {
@@ -118,6 +125,43 @@ std::vector<Vec2d> dyadicGridCoords(int level) {
   for (int j = 0; j <= n; ++j)
     for (int i = 0; i <= n - j; ++i) uv.emplace_back(static_cast<double>(i) / n, static_cast<double>(j) / n);
   return uv;
+}
+
+/// Per vertex of a tagged mesh: whether Far's vertex limit is the limit surface there
+/// (OsdReference::Impl::farLimitExact): no semi-sharp tag on the vertex or its edges, and a
+/// corner or not exactly one infinitely sharp or boundary edge (a dart). O(V + F).
+std::vector<std::uint8_t> farLimitExactVertices(const TriangleMesh& mesh) {
+  const std::size_t numVertices = mesh.positions.size();
+  auto key = [](Index a, Index b) { return (static_cast<std::uint64_t>(a) << 32) | b; };
+  std::unordered_set<std::uint64_t> directed;
+  for (const Triangle& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) directed.insert(key(t[k], t[(k + 1) % 3]));
+  // Sharp edges per vertex: the infinitely sharp tags (each edge once) and the boundary.
+  std::vector<int> sharpEdges(numVertices, 0);
+  std::vector<std::uint8_t> semiSharp(numVertices, 0), corner(numVertices, 0);
+  std::unordered_set<std::uint64_t> tagged;
+  for (const EdgeSharpness& c : mesh.tags.creases) {
+    if (c.v0 >= numVertices || c.v1 >= numVertices || c.sharpness <= 0.0f) continue;
+    if (!tagged.insert(key(std::min(c.v0, c.v1), std::max(c.v0, c.v1))).second) continue;
+    for (Index v : {c.v0, c.v1}) {
+      if (loop::isInfinite(c.sharpness)) ++sharpEdges[v];
+      else semiSharp[v] = 1;
+    }
+  }
+  for (const Triangle& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) {
+      const Index a = t[k], b = t[(k + 1) % 3];
+      if (!directed.count(key(b, a)) && !tagged.count(key(std::min(a, b), std::max(a, b))))
+        ++sharpEdges[a], ++sharpEdges[b];  // a boundary edge, seen once (from its only face)
+    }
+  for (const VertexSharpness& c : mesh.tags.corners) {
+    if (c.vertex >= numVertices || c.sharpness <= 0.0f) continue;
+    if (loop::isInfinite(c.sharpness)) corner[c.vertex] = 1;
+    else semiSharp[c.vertex] = 1;
+  }
+  std::vector<std::uint8_t> exact(numVertices);
+  for (std::size_t v = 0; v < numVertices; ++v) exact[v] = !semiSharp[v] && (corner[v] || sharpEdges[v] != 1) ? 1 : 0;
+  return exact;
 }
 
 OsdReference::OsdReference(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -198,32 +242,13 @@ Expected<OsdReference> OsdReference::build(const TriangleMesh& mesh, const OsdRe
   impl->interpolateBoundary = mesh.tags.interpolateBoundary;
   impl->creaseMethod = mesh.tags.creaseMethod;
   if (!mesh.tags.empty()) {
-    // Sharp edges per vertex: the infinitely sharp tags (each edge once) and the boundary.
-    std::vector<int> sharpEdges(numVertices, 0);
-    std::vector<std::uint8_t> semiSharp(numVertices, 0), corner(numVertices, 0);
-    std::unordered_set<std::uint64_t> tagged;
-    for (const EdgeSharpness& c : mesh.tags.creases) {
-      if (c.v0 >= numVertices || c.v1 >= numVertices || c.sharpness <= 0.0f) continue;
-      if (!tagged.insert(key(std::min(c.v0, c.v1), std::max(c.v0, c.v1))).second) continue;
-      for (Index v : {c.v0, c.v1}) {
-        if (loop::isInfinite(c.sharpness)) ++sharpEdges[v];
-        else semiSharp[v] = 1;
-      }
-    }
-    for (const Triangle& t : mesh.triangles)
-      for (int k = 0; k < 3; ++k) {
-        const Index a = t[k], b = t[(k + 1) % 3];
-        if (!directed.count(key(b, a)) && !tagged.count(key(std::min(a, b), std::max(a, b))))
-          ++sharpEdges[a], ++sharpEdges[b];  // a boundary edge, seen once (from its only face)
-      }
-    for (const VertexSharpness& c : mesh.tags.corners) {
-      if (c.vertex >= numVertices || c.sharpness <= 0.0f) continue;
-      if (loop::isInfinite(c.sharpness)) corner[c.vertex] = 1;
-      else semiSharp[c.vertex] = 1;
-    }
-    impl->farLimitExact.resize(numVertices);
-    for (std::size_t v = 0; v < numVertices; ++v)
-      impl->farLimitExact[v] = !semiSharp[v] && (corner[v] || sharpEdges[v] != 1) ? 1 : 0;
+    impl->farLimitExact = farLimitExactVertices(mesh);
+    for (const EdgeSharpness& c : mesh.tags.creases)
+      if (c.sharpness > 0.0f && !loop::isInfinite(c.sharpness))
+        impl->maxFiniteSharpness = std::max(impl->maxFiniteSharpness, c.sharpness);
+    for (const VertexSharpness& c : mesh.tags.corners)
+      if (c.sharpness > 0.0f && !loop::isInfinite(c.sharpness))
+        impl->maxFiniteSharpness = std::max(impl->maxFiniteSharpness, c.sharpness);
   }
   impl->mayRefine = true;
   return OsdReference(std::move(impl));
@@ -472,6 +497,34 @@ bool OsdReference::sampleFace(Index face, std::span<const Vec2d> uv, std::span<L
   return true;
 }
 
+bool OsdReference::decayedVertexLimit(Index vertex, Vec3d& out) const {
+  std::call_once(impl_->decayedOnce, [this] {
+    // Far steps until every semi-sharp tag is 0 (sharpness decays by one per step, also
+    // with Chaikin's averaging), within a budget of four million faces.
+    const int levels = static_cast<int>(std::ceil(impl_->maxFiniteSharpness));
+    constexpr std::size_t kMaxFaces = std::size_t{1} << 22;
+    if (levels == 0 || levels > kBfrMaxApproxLevel || (numBaseFaces() << (2 * levels)) > kMaxFaces) return;
+    OsdUniformOptions uniform;
+    uniform.levels = levels;
+    uniform.limit = true;
+    uniform.sharpnessTags = true;
+    const OsdUniformResult refined = refineUniform(uniform);
+    const std::vector<std::uint8_t> exactThere = farLimitExactVertices(refined.levels[levels].mesh);
+    impl_->decayedExact.assign(numBaseVertices(), 0);
+    impl_->decayedLimit.assign(numBaseVertices(), Vec3d(0.0));
+    for (std::size_t v = 0; v < numBaseVertices(); ++v) {
+      Index child = static_cast<Index>(v);
+      for (int l = 1; l <= levels && child != kInvalidIndex; ++l) child = refined.levels[l].vertexChildVertex[child];
+      if (child == kInvalidIndex || !exactThere[child]) continue;
+      impl_->decayedExact[v] = 1;
+      impl_->decayedLimit[v] = refined.limitPositions[child];
+    }
+  });
+  if (impl_->decayedExact.empty() || !impl_->decayedExact[vertex]) return false;
+  out = impl_->decayedLimit[vertex];
+  return true;
+}
+
 bool OsdReference::exactLimitPosition(Index face, const Vec2d& uv, Vec3d& out) const {
   LOOPBOUND_CHECK(face < numBaseFaces());
   // At a corner: the vertex's own limit (Far's limit mask, exact), also where Bfr is not;
@@ -480,7 +533,10 @@ bool OsdReference::exactLimitPosition(Index face, const Vec2d& uv, Vec3d& out) c
   for (int k = 0; k < 3; ++k) {
     if (uv != cornerParam[k]) continue;
     const Index vertex = impl_->triangles[face][k];
-    if (!impl_->farLimitExact.empty() && !impl_->farLimitExact[vertex]) break;
+    if (!impl_->farLimitExact.empty() && !impl_->farLimitExact[vertex]) {
+      if (!decayedVertexLimit(vertex, out)) break;
+      return true;
+    }
     std::call_once(impl_->vertexLimitOnce, [this] {
       OsdUniformOptions level0;
       level0.levels = 0;

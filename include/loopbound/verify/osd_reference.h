@@ -179,10 +179,12 @@ class OsdReference {
 
   /// The limit position at (u, v) of a face, exactly where possible: at a corner Far's limit
   /// of that vertex, unless it is a dart (one infinitely sharp edge: Far takes the smooth
-  /// mask there) or has a semi-sharp tag (not decayed at level 0); elsewhere Bfr on this mesh where isBfrExact,
+  /// mask there); at a vertex with a semi-sharp tag Far's limit after the tags have decayed
+  /// (ceil of the largest finite sharpness Far steps, if the mesh then has at most 4M faces),
+  /// unless the vertex is a dart there; elsewhere Bfr on this mesh where isBfrExact,
   /// else Bfr on the finer mesh of searchNearLimitPoints (two Far steps: the same surface and
   /// parametrization, corners 16 times smaller), in the level-2 face holding the point.
-  /// False when none is exact there (at such a dart or semi-sharp corner, within 2^-12 of an extraordinary or tagged corner, in
+  /// False when none is exact there (at a dart or such a semi-sharp corner, within 2^-12 of an extraordinary or tagged corner, in
   /// parameter) or Bfr has no surface for the face; `out` is then unspecified. What it needs
   /// is built on the first call that needs it.
   bool exactLimitPosition(Index face, const Vec2d& uv, Vec3d& out) const;
@@ -200,6 +202,9 @@ class OsdReference {
   explicit OsdReference(std::unique_ptr<Impl> impl);
   /// The level-2 reference of searchNearLimitPoints, or nullptr (when this is one).
   const Finer* finer() const;
+  /// Far's limit of base vertex `vertex` once every semi-sharp tag has decayed, where its
+  /// masks are the limit there (exactLimitPosition); false elsewhere. Built on first use.
+  bool decayedVertexLimit(Index vertex, Vec3d& out) const;
   std::unique_ptr<Impl> impl_;
 };
 
