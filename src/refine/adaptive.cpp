@@ -1323,8 +1323,11 @@ void Run::errorChunk(Index chunk, detail::ChunkNodes& nodes, Scratch& scratch) {
       std::array<ChildPatch, 4> child;
       std::array<const Vec3d*, 4> childNetOf;
       forcedChildren(f, childNets, scratch.stride, child, childNetOf);
-      std::array<PatchBound, 4> childBound;
-      for (int k = 0; k < 4; ++k) childBound[k] = patchBound(child[k].code, childNetOf[k]);
+      // Initialized from the bounds (a default-constructed array was zeroed first: rep stos
+      // of 224 bytes per forced face, 3% of a scan's refinement).
+      std::array<PatchBound, 4> childBound{
+          patchBound(child[0].code, childNetOf[0]), patchBound(child[1].code, childNetOf[1]),
+          patchBound(child[2].code, childNetOf[2]), patchBound(child[3].code, childNetOf[3])};
       bool whole = false;
       if (lookahead_ > 0 && !overBudget_.load(std::memory_order_relaxed)) {
         bool distanceForm = false;
