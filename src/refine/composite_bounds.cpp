@@ -261,9 +261,18 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
   const auto& weight = kPieceWeight[key];
   // T_Q(w) - x(w) per vertex code: each child corner is one of the six.
   std::array<Vec3d, 6> shiftOf;
-  for (int w = 0; w < 6; ++w) {
-    shiftOf[w] = weight[w][0] * position[q[0]] + weight[w][1] * position[q[1]] + weight[w][2] * position[q[2]] -
-                 position[w];
+  if (q == kWholePiece) {
+    // The common case (lookahead, the distance form, forced faces), without the weights 0
+    // and 1: the same values (adding 0 P is exact, up to the sign of a zero sum).
+    for (int k = 0; k < 3; ++k) {
+      shiftOf[k] = position[k] - position[k];  // 0, or NaN for a NaN position
+      shiftOf[3 + k] = 0.5 * position[k] + 0.5 * position[(k + 1) % 3] - position[3 + k];
+    }
+  } else {
+    for (int w = 0; w < 6; ++w) {
+      shiftOf[w] = weight[w][0] * position[q[0]] + weight[w][1] * position[q[1]] + weight[w][2] * position[q[2]] -
+                   position[w];
+    }
   }
   if (slideMidpoints) {
     LOOPBOUND_CHECK(q == kWholePiece);
