@@ -456,7 +456,7 @@ TEST(OsdReference, FarVertexLimitIsTrustedOnlyWhereItIsTheLimit) {
   mesh.tags.creases = {{0, 4, 10.0f}, {4, 1, 10.0f}, {2, 5, 1.5f}};
   auto reference = verify::OsdReference::build(mesh);
   ASSERT_TRUE(reference.ok()) << reference.error().what();
-  const std::array<bool, 6> trusted{false, false, true, true, true, true};
+  const std::array<bool, 6> trusted{true, true, true, true, true, true};
   // loopbound's limit point at every input face corner: the output vertex there.
   loopbound::Expected<loopbound::refine::AdaptiveRefiner> refiner = loopbound::refine::AdaptiveRefiner::build(mesh);
   ASSERT_TRUE(refiner.ok()) << refiner.error().what();

@@ -25,6 +25,8 @@
 #include <opensubdiv/bfr/surface.h>
 #include <opensubdiv/bfr/surfaceFactoryCache.h>
 #include <opensubdiv/far/primvarRefiner.h>
+#include <opensubdiv/far/stencilTable.h>
+#include <opensubdiv/far/stencilTableFactory.h>
 #include <opensubdiv/far/topologyDescriptor.h>
 #include <opensubdiv/far/topologyRefinerFactory.h>
 #if defined(__GNUC__)
@@ -92,13 +94,14 @@ struct OsdReference::Impl {
   OsdReferenceOptions options;
   int interpolateBoundary = -1;  // the mesh's tags, for the finer mesh
   int creaseMethod = -1;
-  /// Per vertex: Far's level-0 vertex limit is the limit surface there (exactLimitPosition).
-  /// Empty on untagged meshes (everywhere). On tagged ones not at a dart (one infinitely
-  /// sharp edge: Far's Limit takes the smooth mask, which is not the limit of the dart's
-  /// rules, docs/design/adaptive-creases.md) nor next to a semi-sharp tag (before it decays
-  /// Far's level-0 "limit" is not the limit surface, subdiv/uniform.h); at smooth, crease
-  /// (two infinitely sharp or boundary edges) and corner vertices its masks are exact.
-  std::vector<std::uint8_t> farLimitExact;
+  /// Per vertex, how exactLimitPosition knows its limit point (classifyFarVertices; empty
+  /// on untagged meshes: Far's level-0 vertex limit everywhere). At smooth, crease (two
+  /// infinitely sharp or boundary edges) and corner vertices Far's masks are exact; not at a
+  /// dart (one infinitely sharp edge: Far's Limit takes the smooth mask, which is not the
+  /// limit of the dart's rules, docs/design/adaptive-creases.md: dartLimit) nor next to a
+  /// semi-sharp tag (before it decays Far's level-0 "limit" is not the limit surface,
+  /// subdiv/uniform.h: decayedVertexLimit).
+  std::vector<std::uint8_t> farVertex;
   bool mayRefine = false;  // not itself a Finer reference
   std::once_flag finerOnce;
   std::unique_ptr<Finer> finer;  // built by OsdReference::finer()
@@ -106,11 +109,14 @@ struct OsdReference::Impl {
   std::vector<Vec3d> vertexLimit;  // Far's exact limit of every base vertex (exactLimitPosition)
   /// The largest finite sharpness of the tags (0 if none): after its ceiling in Far steps
   /// every semi-sharp tag has decayed, and a vertex's limit is Far's vertex limit at that
-  /// level wherever farLimitExact holds there (decayedVertexLimit).
+  /// level wherever it is kExact there (decayedVertexLimit).
   float maxFiniteSharpness = 0.0f;
   std::once_flag decayedOnce;
   std::vector<std::uint8_t> decayedExact;  // per base vertex: decayedLimit is its limit
   std::vector<Vec3d> decayedLimit;
+  std::once_flag dartOnce;
+  std::vector<std::uint8_t> dartKnown;  // per base vertex: dartLimits holds its limit
+  std::vector<Vec3d> dartLimits;
 };
 
 std::size_t dyadicGridSize(int level) {
@@ -127,10 +133,14 @@ std::vector<Vec2d> dyadicGridCoords(int level) {
   return uv;
 }
 
-/// Per vertex of a tagged mesh: whether Far's vertex limit is the limit surface there
-/// (OsdReference::Impl::farLimitExact): no semi-sharp tag on the vertex or its edges, and a
-/// corner or not exactly one infinitely sharp or boundary edge (a dart). O(V + F).
-std::vector<std::uint8_t> farLimitExactVertices(const TriangleMesh& mesh) {
+/// Per vertex of a tagged mesh, how its limit point is known (OsdReference::Impl::farVertex):
+/// kExact where Far's vertex limit is the limit surface (no semi-sharp tag on the vertex or
+/// its edges, and a corner or not exactly one infinitely sharp or boundary edge); kDart at
+/// one such edge and no semi-sharp tag (Far's Limit takes the smooth mask there, which is
+/// not the limit of the dart's rules: dartLimit); kSemiSharp next to a semi-sharp tag
+/// (decayedVertexLimit). O(V + F).
+enum FarVertex : std::uint8_t { kExact, kDart, kSemiSharp };
+std::vector<std::uint8_t> classifyFarVertices(const TriangleMesh& mesh) {
   const std::size_t numVertices = mesh.positions.size();
   auto key = [](Index a, Index b) { return (static_cast<std::uint64_t>(a) << 32) | b; };
   std::unordered_set<std::uint64_t> directed;
@@ -159,9 +169,10 @@ std::vector<std::uint8_t> farLimitExactVertices(const TriangleMesh& mesh) {
     if (loop::isInfinite(c.sharpness)) corner[c.vertex] = 1;
     else semiSharp[c.vertex] = 1;
   }
-  std::vector<std::uint8_t> exact(numVertices);
-  for (std::size_t v = 0; v < numVertices; ++v) exact[v] = !semiSharp[v] && (corner[v] || sharpEdges[v] != 1) ? 1 : 0;
-  return exact;
+  std::vector<std::uint8_t> kind(numVertices);
+  for (std::size_t v = 0; v < numVertices; ++v)
+    kind[v] = semiSharp[v] ? kSemiSharp : corner[v] || sharpEdges[v] != 1 ? kExact : kDart;
+  return kind;
 }
 
 OsdReference::OsdReference(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -242,7 +253,7 @@ Expected<OsdReference> OsdReference::build(const TriangleMesh& mesh, const OsdRe
   impl->interpolateBoundary = mesh.tags.interpolateBoundary;
   impl->creaseMethod = mesh.tags.creaseMethod;
   if (!mesh.tags.empty()) {
-    impl->farLimitExact = farLimitExactVertices(mesh);
+    impl->farVertex = classifyFarVertices(mesh);
     for (const EdgeSharpness& c : mesh.tags.creases)
       if (c.sharpness > 0.0f && !loop::isInfinite(c.sharpness))
         impl->maxFiniteSharpness = std::max(impl->maxFiniteSharpness, c.sharpness);
@@ -497,6 +508,83 @@ bool OsdReference::sampleFace(Index face, std::span<const Vec2d> uv, std::span<L
   return true;
 }
 
+bool OsdReference::dartLimit(Index vertex, Vec3d& out) const {
+  std::call_once(impl_->dartOnce, [this] {
+    impl_->dartKnown.assign(numBaseVertices(), 0);
+    impl_->dartLimits.assign(numBaseVertices(), Vec3d(0.0));
+    // One Far step, and Far's stencils of the level-1 points in terms of level 0.
+    std::unique_ptr<TopologyRefiner> refiner(RefinerFactory::Create(*impl_->base));
+    LOOPBOUND_CHECK(refiner != nullptr);
+    TopologyRefiner::UniformOptions uniformOptions(1);
+    uniformOptions.fullTopologyInLastLevel = true;
+    refiner->RefineUniform(uniformOptions);
+    Osd::Far::StencilTableFactoryReal<double>::Options stencilOptions;
+    stencilOptions.maxLevel = 1;
+    stencilOptions.generateIntermediateLevels = false;
+    stencilOptions.generateOffsets = true;
+    std::unique_ptr<const Osd::Far::StencilTableReal<double>> stencils(
+        Osd::Far::StencilTableFactoryReal<double>::Create(*refiner, stencilOptions));
+    LOOPBOUND_CHECK(stencils != nullptr);
+    const Osd::Far::TopologyLevel& level0 = refiner->GetLevel(0);
+    for (std::size_t v = 0; v < numBaseVertices(); ++v) {
+      if (impl_->farVertex[v] != kDart) continue;
+      // The ring: the dart and its neighbours; after a step, the dart's child and its
+      // edges' children, the same ring one level finer under the same rules (the sharp edge
+      // stays infinitely sharp). S[i][j]: weight of ring point j in level-1 ring point i.
+      const auto edges = level0.GetVertexEdges(static_cast<int>(v));
+      const std::size_t n = edges.size();
+      std::vector<int> ring{static_cast<int>(v)}, fine{level0.GetVertexChildVertex(static_cast<int>(v))};
+      for (int e : edges) {
+        const auto ev = level0.GetEdgeVertices(e);
+        ring.push_back(ev[0] == static_cast<int>(v) ? ev[1] : ev[0]);
+        fine.push_back(level0.GetEdgeChildVertex(e));
+      }
+      std::vector<double> matrix((n + 1) * (n + 1), 0.0);
+      bool closed = true;
+      for (std::size_t i = 0; i <= n && closed; ++i) {
+        const auto stencil = stencils->GetStencil(fine[i]);  // level-1 vertex numbers
+        for (int k = 0; k < stencil.GetSize(); ++k) {
+          const auto at = std::find(ring.begin(), ring.end(), stencil.GetVertexIndices()[k]);
+          if (at == ring.end()) {
+            closed = false;  // a point outside the ring: not the dart's rules alone
+            break;
+          }
+          matrix[i * (n + 1) + static_cast<std::size_t>(at - ring.begin())] += stencil.GetWeights()[k];
+        }
+      }
+      if (!closed) continue;
+      // The limit mask: the dart's weights over the ring after k steps, w_k = e_0 S^k, tend
+      // to the dominant left eigenvector (eigenvalue 1, the others below 1 in magnitude);
+      // iterated until no weight changes by more than 1e-17.
+      std::vector<double> w(n + 1, 0.0), next(n + 1);
+      w[0] = 1.0;
+      bool converged = false;
+      for (int step = 0; step < 10000 && !converged; ++step) {
+        for (std::size_t j = 0; j <= n; ++j) {
+          double sum = 0.0;
+          for (std::size_t i = 0; i <= n; ++i) sum += w[i] * matrix[i * (n + 1) + j];
+          next[j] = sum;
+        }
+        double change = 0.0;
+        for (std::size_t j = 0; j <= n; ++j) change = std::max(change, std::fabs(next[j] - w[j]));
+        w.swap(next);
+        converged = change <= 1e-17;
+      }
+      if (!converged) continue;
+      Vec3d limit(0.0);
+      for (std::size_t j = 0; j <= n; ++j) {
+        const std::size_t r = static_cast<std::size_t>(ring[j]);
+        limit += w[j] * Vec3d(impl_->basePositions[3 * r], impl_->basePositions[3 * r + 1], impl_->basePositions[3 * r + 2]);
+      }
+      impl_->dartKnown[v] = 1;
+      impl_->dartLimits[v] = limit;
+    }
+  });
+  if (!impl_->dartKnown[vertex]) return false;
+  out = impl_->dartLimits[vertex];
+  return true;
+}
+
 bool OsdReference::decayedVertexLimit(Index vertex, Vec3d& out) const {
   std::call_once(impl_->decayedOnce, [this] {
     // Far steps until every semi-sharp tag is 0 (sharpness decays by one per step, also
@@ -509,13 +597,13 @@ bool OsdReference::decayedVertexLimit(Index vertex, Vec3d& out) const {
     uniform.limit = true;
     uniform.sharpnessTags = true;
     const OsdUniformResult refined = refineUniform(uniform);
-    const std::vector<std::uint8_t> exactThere = farLimitExactVertices(refined.levels[levels].mesh);
+    const std::vector<std::uint8_t> kindThere = classifyFarVertices(refined.levels[levels].mesh);
     impl_->decayedExact.assign(numBaseVertices(), 0);
     impl_->decayedLimit.assign(numBaseVertices(), Vec3d(0.0));
     for (std::size_t v = 0; v < numBaseVertices(); ++v) {
       Index child = static_cast<Index>(v);
       for (int l = 1; l <= levels && child != kInvalidIndex; ++l) child = refined.levels[l].vertexChildVertex[child];
-      if (child == kInvalidIndex || !exactThere[child]) continue;
+      if (child == kInvalidIndex || kindThere[child] != kExact) continue;
       impl_->decayedExact[v] = 1;
       impl_->decayedLimit[v] = refined.limitPositions[child];
     }
@@ -528,13 +616,14 @@ bool OsdReference::decayedVertexLimit(Index vertex, Vec3d& out) const {
 bool OsdReference::exactLimitPosition(Index face, const Vec2d& uv, Vec3d& out) const {
   LOOPBOUND_CHECK(face < numBaseFaces());
   // At a corner: the vertex's own limit (Far's limit mask, exact), also where Bfr is not;
-  // not at darts or semi-sharp tags (Impl::farLimitExact).
+  // at darts and semi-sharp tags as Impl::farVertex says.
   const std::array<Vec2d, 3> cornerParam{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
   for (int k = 0; k < 3; ++k) {
     if (uv != cornerParam[k]) continue;
     const Index vertex = impl_->triangles[face][k];
-    if (!impl_->farLimitExact.empty() && !impl_->farLimitExact[vertex]) {
-      if (!decayedVertexLimit(vertex, out)) break;
+    if (!impl_->farVertex.empty() && impl_->farVertex[vertex] != kExact) {
+      const bool known = impl_->farVertex[vertex] == kDart ? dartLimit(vertex, out) : decayedVertexLimit(vertex, out);
+      if (!known) break;
       return true;
     }
     std::call_once(impl_->vertexLimitOnce, [this] {

@@ -178,8 +178,9 @@ class OsdReference {
                              int iterations = 16) const;
 
   /// The limit position at (u, v) of a face, exactly where possible: at a corner Far's limit
-  /// of that vertex, unless it is a dart (one infinitely sharp edge: Far takes the smooth
-  /// mask there); at a vertex with a semi-sharp tag Far's limit after the tags have decayed
+  /// of that vertex, except at a dart (one infinitely sharp edge: Far takes the smooth mask
+  /// there), whose limit comes from the eigenvector of its ring under Far's own weights
+  /// (to rounding); at a vertex with a semi-sharp tag Far's limit after the tags have decayed
   /// (ceil of the largest finite sharpness Far steps, if the mesh then has at most 4M faces),
   /// unless the vertex is a dart there; elsewhere Bfr on this mesh where isBfrExact,
   /// else Bfr on the finer mesh of searchNearLimitPoints (two Far steps: the same surface and
@@ -205,6 +206,11 @@ class OsdReference {
   /// Far's limit of base vertex `vertex` once every semi-sharp tag has decayed, where its
   /// masks are the limit there (exactLimitPosition); false elsewhere. Built on first use.
   bool decayedVertexLimit(Index vertex, Vec3d& out) const;
+  /// The limit of dart `vertex` (one infinitely sharp edge, no semi-sharp tag): the dominant
+  /// left eigenvector of its ring matrix, whose weights are Far's own (the stencils of one
+  /// Far step), applied to the ring; false where the stencils reach outside the ring.
+  /// Built for every dart on first use.
+  bool dartLimit(Index vertex, Vec3d& out) const;
   std::unique_ptr<Impl> impl_;
 };
 
