@@ -97,16 +97,26 @@ template <std::size_t C, std::size_t... R>
 
 /// The four child nets of a regular patch (childNets): 15 edge and 3 vertex points, then
 /// children 1..3 copied from them. About 280 operations instead of 18 dense 12-term rows.
+/// Child C's net copied from the 18 points (child 0's twelve in `child0`, the rest in
+/// `extra`), the sources known at compile time: straight-line copies (a loop over the index
+/// table with its branch per point was 5% of a refinement's instructions).
+template <std::size_t C, std::size_t... R>
+[[gnu::always_inline]] inline void copyRegularChild(const Vec3d* child0, const Vec3d* extra, Vec3d* net,
+                                                    std::index_sequence<R...>) {
+  auto copy = [&]<std::size_t I>(std::integral_constant<std::size_t, I>) __attribute__((always_inline)) {
+    if constexpr (I < 12) return child0[I];
+    else return extra[I - 12];
+  };
+  ((net[R] = copy(std::integral_constant<std::size_t, kRegularChildPoint[C][R]>{})), ...);
+}
+
 void regularChildNets(const Vec3d* x, Vec3d* out, std::size_t stride) {
   std::array<Vec3d, 6> extra;
   regularPoints(x, out, extra.data(), std::make_index_sequence<18>{});
-  for (std::size_t c = 1; c < 4; ++c) {
-    Vec3d* net = out + c * stride;
-    for (std::size_t r = 0; r < 12; ++r) {
-      const std::uint8_t i = kRegularChildPoint[c][r];
-      net[r] = i < 12 ? out[i] : extra[i - 12];
-    }
-  }
+  constexpr auto rows = std::make_index_sequence<12>{};
+  copyRegularChild<1>(out, extra.data(), out + stride, rows);
+  copyRegularChild<2>(out, extra.data(), out + 2 * stride, rows);
+  copyRegularChild<3>(out, extra.data(), out + 3 * stride, rows);
 }
 
 void regularChildNet(int c, const Vec3d* x, Vec3d* out) {
