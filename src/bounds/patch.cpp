@@ -95,8 +95,6 @@ template <std::size_t C, std::size_t... R>
   ((out[R] = regularPoint<kRegularChildPoint[C][R]>(x)), ...);
 }
 
-/// The four child nets of a regular patch (childNets): 15 edge and 3 vertex points, then
-/// children 1..3 copied from them. About 280 operations instead of 18 dense 12-term rows.
 /// Child C's net copied from the 18 points (child 0's twelve in `child0`, the rest in
 /// `extra`), the sources known at compile time: straight-line copies (a loop over the index
 /// table with its branch per point was 5% of a refinement's instructions).
@@ -110,6 +108,8 @@ template <std::size_t C, std::size_t... R>
   ((net[R] = copy(std::integral_constant<std::size_t, kRegularChildPoint[C][R]>{})), ...);
 }
 
+/// The four child nets of a regular patch (childNets): 15 edge and 3 vertex points, then
+/// children 1..3 copied from them. About 280 operations instead of 18 dense 12-term rows.
 void regularChildNets(const Vec3d* x, Vec3d* out, std::size_t stride) {
   std::array<Vec3d, 6> extra;
   regularPoints(x, out, extra.data(), std::make_index_sequence<18>{});
