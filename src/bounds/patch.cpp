@@ -747,7 +747,11 @@ void PatchStencils::childNets(const Vec3d* parent, Vec3d* out, std::size_t strid
   for (int c = 0; c < 4; ++c) {
     const std::vector<std::uint8_t>& index = data_->sharedIndex[c];
     Vec3d* net = out + c * stride;
-    for (std::size_t r = 0; r < index.size(); ++r) net[r] = points[index[r]];
+    if (index.size() == kRegularControlPoints) {  // children 1..3 (regular): a fixed count, unrolled
+      for (std::size_t r = 0; r < kRegularControlPoints; ++r) net[r] = points[index[r]];
+    } else {
+      for (std::size_t r = 0; r < index.size(); ++r) net[r] = points[index[r]];
+    }
   }
 }
 
