@@ -185,8 +185,10 @@ class OsdReference {
   /// unless the vertex is a dart there; elsewhere Bfr on this mesh where isBfrExact,
   /// else Bfr on the finer mesh of searchNearLimitPoints (two Far steps: the same surface and
   /// parametrization, corners 16 times smaller), in the level-2 face holding the point.
-  /// False when none is exact there (at a dart or such a semi-sharp corner, within 2^-12 of an extraordinary or tagged corner, in
-  /// parameter) or Bfr has no surface for the face; `out` is then unspecified. What it needs
+  /// False when none is exact there (at a dart whose Far stencils reach outside its ring or
+  /// whose weights do not converge, at a semi-sharp corner beyond the budget or a dart after
+  /// decay, within 2^-12 of an extraordinary or tagged corner, in parameter) or Bfr has no
+  /// surface for the face; `out` is then unspecified. What it needs
   /// is built on the first call that needs it.
   bool exactLimitPosition(Index face, const Vec2d& uv, Vec3d& out) const;
 
