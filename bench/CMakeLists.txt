@@ -11,3 +11,10 @@ foreach(source ${loopbound_bench_sources})
     LOOPBOUND_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
     LOOPBOUND_SHARED_DATA_DIR="${LOOPBOUND_SHARED_DATA}")
 endforeach()
+
+# Not a benchmark: the measurement of docs/design/regular-tiles.md (a proposal).
+add_executable(experiment_regular_tiles ${CMAKE_CURRENT_SOURCE_DIR}/experiment_regular_tiles.cpp)
+target_link_libraries(experiment_regular_tiles PRIVATE loopbound)
+target_compile_definitions(experiment_regular_tiles PRIVATE
+  LOOPBOUND_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+  LOOPBOUND_SHARED_DATA_DIR="${LOOPBOUND_SHARED_DATA}")
