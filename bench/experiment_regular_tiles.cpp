@@ -13,6 +13,10 @@
 // 1/2 sum_i lambda_i B(v_i - p) over the unit up and down triangles with
 // B(a, b) = |a^2 + ab| M_1 + |b^2 + ab| M_2 + |ab| M_3 (w = a e1 + b e2). C is found by
 // sampling p here, so the printed ratios are estimates (regular-tiles.md lists the caveats).
+// A necessary check of the bound itself: on every sub-triangle tau at depth k <= 3, the exact
+// limit points at the corners of its descendants three levels down (cornerLimit of their
+// nets, 45 dyadic points) must be within h^2 C of tau's linear interpolant; the largest
+// measured / a-priori ratio is printed (above 1 would refute the bound).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -32,6 +36,49 @@ namespace {
 using namespace loopbound;
 
 constexpr int kMaxDepth = 4;
+constexpr int kCheckDepth = 3;  ///< sub-triangles checked against exact limit points down to this depth
+constexpr int kCheckLevels = 3; ///< levels below each checked sub-triangle for its limit points
+
+/// Largest |x(p) - L(p)| over the corners of the descendants `levels` below the patch with
+/// net `net` (L the linear interpolant of its corner limits; patch.h's child convention for
+/// the descendants' parameters). O(4^levels) child nets.
+double measuredDeviation(const bounds::PatchStencils& stencils, const std::vector<Vec3d>& net, int levels) {
+  const std::array<Vec3d, 3> corner{stencils.cornerLimit(0, net.data()), stencils.cornerLimit(1, net.data()),
+                                    stencils.cornerLimit(2, net.data())};
+  struct Node {
+    std::vector<Vec3d> net;
+    std::array<std::array<double, 3>, 3> lambda;  // barycentric coordinates of its corners
+  };
+  std::vector<Node> level{{net, {{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}}}};
+  double largest = 0.0;
+  std::vector<Vec3d> children(48);
+  for (int l = 0; l <= levels; ++l) {
+    std::vector<Node> next;
+    for (const Node& n : level) {
+      for (int j = 0; j < 3; ++j) {
+        const auto& w = n.lambda[static_cast<std::size_t>(j)];
+        const Vec3d linear = w[0] * corner[0] + w[1] * corner[1] + w[2] * corner[2];
+        largest = std::max(largest, glm::length(stencils.cornerLimit(j, n.net.data()) - linear));
+      }
+      if (l == levels) continue;
+      stencils.childNets(n.net.data(), children.data(), 12);
+      auto mid = [&](int a, int b) {
+        std::array<double, 3> m{};
+        for (int i = 0; i < 3; ++i) m[static_cast<std::size_t>(i)] = 0.5 * (n.lambda[static_cast<std::size_t>(a)][static_cast<std::size_t>(i)] + n.lambda[static_cast<std::size_t>(b)][static_cast<std::size_t>(i)]);
+        return m;
+      };
+      const auto a0 = n.lambda[0], a1 = n.lambda[1], a2 = n.lambda[2];
+      const auto m01 = mid(0, 1), m12 = mid(1, 2), m20 = mid(2, 0);
+      const std::array<std::array<std::array<double, 3>, 3>, 4> childLambda{
+          {{a0, m01, m20}, {m01, a1, m12}, {m20, m12, a2}, {m12, m20, m01}}};
+      for (int c = 0; c < 4; ++c)
+        next.push_back({std::vector<Vec3d>(children.begin() + 12 * c, children.begin() + 12 * c + 12),
+                        childLambda[static_cast<std::size_t>(c)]});
+    }
+    level.swap(next);
+  }
+  return largest;
+}
 constexpr std::size_t kPatchesPerMesh = 400;
 
 /// Lattice coordinates (a, b), domain point = a e1 + b e2, of the regular net's points.
@@ -83,6 +130,7 @@ void runMesh(const std::filesystem::path& path) {
   };
   constexpr int kDirection[3][2] = {{1, 0}, {0, 1}, {-1, 1}};
   std::array<std::vector<double>, kMaxDepth + 1> ratio;
+  double worstMeasured = 0.0;  // largest measured / a-priori over the checked sub-triangles
   std::size_t patches = 0;
   for (Index f = 0; f < topology->numFaces() && patches < kPatchesPerMesh; ++f) {
     bounds::PatchIndices indices;
@@ -105,7 +153,11 @@ void runMesh(const std::filesystem::path& path) {
     for (int k = 0; k <= kMaxDepth; ++k) {
       double tableBound = 0.0;
       for (const auto& n : level) tableBound = std::max(tableBound, bounds::boundPatch(table, n.data()).norm);
-      ratio[static_cast<std::size_t>(k)].push_back(constant * std::ldexp(1.0, -2 * k) / tableBound);
+      const double apriori = constant * std::ldexp(1.0, -2 * k);
+      ratio[static_cast<std::size_t>(k)].push_back(apriori / tableBound);
+      if (k <= kCheckDepth && patches < 100)
+        for (const auto& n : level)
+          worstMeasured = std::max(worstMeasured, measuredDeviation(stencils, n, kCheckLevels) / apriori);
       if (k == kMaxDepth) break;
       std::vector<std::vector<Vec3d>> next;
       std::vector<Vec3d> children(48);
@@ -119,6 +171,8 @@ void runMesh(const std::filesystem::path& path) {
   }
   std::printf("%s: %zu regular patches; a-priori bound / largest table bound at depth k\n", path.string().c_str(),
               patches);
+  std::printf("  exact limit points (first 100 patches, depth <= %d): largest measured / a-priori %.3f\n", kCheckDepth,
+              worstMeasured);
   for (int k = 0; k <= kMaxDepth; ++k) {
     auto& r = ratio[static_cast<std::size_t>(k)];
     if (r.empty()) continue;
