@@ -92,6 +92,14 @@ void shiftLengths(const std::array<Vec3d, N>& shift, std::size_t n, std::array<d
   for (std::size_t v = 0; v < n; ++v) length[v] = std::sqrt(glm::dot(shift[v], shift[v]));
 }
 
+/// The bound that says nothing: every component [-inf, inf], norm inf (a NaN enclosure).
+PatchBound unknownBound() {
+  PatchBound unknown;
+  for (Interval& c : unknown.component) c = Interval(-kInfinity, kInfinity);
+  unknown.norm = kInfinity;
+  return unknown;
+}
+
 /// Lanes 0..2 of the composite's vectors hold the coordinates x, z, y: the order in which
 /// AVX unpacks a PatchBound's three (lo, hi) pairs (CellUnion::addAvx).
 constexpr std::array<int, 3> kLaneOf{0, 2, 1};
@@ -120,7 +128,7 @@ bool haveAvx() {
 /// coordinates in lanes (no FMA, so nothing is contracted), a third of the instructions.
 class CellUnion {
  public:
-  /// addPortable or addAvx for every cell (cellUnionBothWays).
+  /// One cell by addAvx (avx) or addPortable; `maxLength` the largest of |s0|, |s1|, |s2|.
   void addWith(bool avx, const PatchBound& cell, const Vec3d& s0, const Vec3d& s1, const Vec3d& s2,
                double maxLength, double slack) {
     if (avx)
@@ -128,22 +136,18 @@ class CellUnion {
     else
       addPortable(cell, s0, s1, s2, maxLength, slack);
   }
-  void add(const PatchBound& cell, const Vec3d& s0, const Vec3d& s1, const Vec3d& s2, double maxLength,
-           double slack) {
-    if (haveAvx())
-      addAvx(cell, s0, s1, s2, maxLength, slack);
-    else
-      addPortable(cell, s0, s1, s2, maxLength, slack);
+  /// Cell `cell` with corners `corner` (indices into the vertices' shifts and their lengths,
+  /// shiftLengths), by the version this CPU takes.
+  template <class Corners>
+  void add(const PatchBound& cell, const Corners& corner, const Vec3d* shift, const double* length, double slack) {
+    addWith(haveAvx(), cell, shift[corner[0]], shift[corner[1]], shift[corner[2]],
+            std::max({length[corner[0]], length[corner[1]], length[corner[2]]}), slack);
   }
   /// The union's bound: no cell gives the empty union with norm 0; a NaN cell the whole
   /// space (its components too, since intersectBounds takes norms from components).
   PatchBound bound(double slack) const {
+    if (nan_) return unknownBound();
     PatchBound out;
-    if (nan_) {
-      for (Interval& c : out.component) c = Interval(-kInfinity, kInfinity);
-      out.norm = kInfinity;
-      return out;
-    }
     for (int d = 0; d < 3; ++d) out.component[d] = Interval(lo_[kLaneOf[d]], hi_[kLaneOf[d]]);
     out.norm = any_ ? addUp(largest_, slack) : 0.0;
     return out;
@@ -288,9 +292,7 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
   const unsigned overlapping = kChildOverlapMask[key];
   for (int c = 0; c < 4; ++c) {
     if (!(overlapping & (1u << c))) continue;
-    const Piece& w = kChildPiece[c];
-    cells.add(childBound[c], shiftOf[w[0]], shiftOf[w[1]], shiftOf[w[2]],
-              std::max({length[w[0]], length[w[1]], length[w[2]]}), slack);
+    cells.add(childBound[c], kChildPiece[c], shiftOf.data(), length.data(), slack);
   }
   return cells.bound(slack);
 }
@@ -383,11 +385,7 @@ PatchBound gridDistanceBound(const std::array<std::array<PatchBound, 4>, 4>& gra
   shiftLengths(shift, 15, length);
   CellUnion cells;
   for (int k = 0; k < 4; ++k)
-    for (int j = 0; j < 4; ++j) {
-      const auto& c = kGrid.cell[4 * k + j];
-      cells.add(grandBound[k][j], shift[c[0]], shift[c[1]], shift[c[2]],
-                std::max({length[c[0]], length[c[1]], length[c[2]]}), slack);
-    }
+    for (int j = 0; j < 4; ++j) cells.add(grandBound[k][j], kGrid.cell[4 * k + j], shift.data(), length.data(), slack);
   return cells.bound(slack);
 }
 
@@ -608,11 +606,8 @@ void pieceDistanceBounds(const PieceComplex& complex, const std::array<Piece, 4>
   std::array<double, PieceComplex::kMaxVertices> length;
   shiftLengths(shift, n, length);
   std::array<CellUnion, 4> cells;
-  for (const PieceComplex::Cell& cell : complex.cells) {
-    const auto& v = cell.vertex;
-    cells[cell.piece].add(cellBound[cell.child], shift[v[0]], shift[v[1]], shift[v[2]],
-                          std::max({length[v[0]], length[v[1]], length[v[2]]}), slack);
-  }
+  for (const PieceComplex::Cell& cell : complex.cells)
+    cells[cell.piece].add(cellBound[cell.child], cell.vertex, shift.data(), length.data(), slack);
   for (int q = 0; q < count; ++q) out[q] = cells[q].bound(slack);
 }
 
@@ -662,7 +657,7 @@ std::array<PatchBound, 2> cellUnionBothWays(std::span<const PatchBound> cells,
     for (std::size_t c = 0; c < cells.size(); ++c) {
       const auto& s = shifts[c];
       std::array<double, 3> length;
-      for (int i = 0; i < 3; ++i) length[i] = std::sqrt(glm::dot(s[i], s[i]));
+      for (int i = 0; i < 3; ++i) length[i] = std::sqrt(glm::dot(s[i], s[i]));  // as shiftLengths
       cellUnion.addWith(way == 1 && haveAvx(), cells[c], s[0], s[1], s[2],
                         std::max({length[0], length[1], length[2]}), slack);
     }
@@ -683,10 +678,7 @@ PatchBound intersectBounds(const PatchBound& a, const PatchBound& b, double slac
   if (hasNan(a) || hasNan(b)) {
     if (!hasNan(a)) return a;
     if (!hasNan(b)) return b;
-    PatchBound unknown;
-    for (Interval& c : unknown.component) c = Interval(-kInfinity, kInfinity);
-    unknown.norm = kInfinity;
-    return unknown;
+    return unknownBound();
   }
   PatchBound out;
   double sum = 0.0;
