@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <limits>
 #include <numeric>
 #include <string>
@@ -17,13 +16,6 @@ namespace loopbound {
 namespace {
 
 using mesh_detail::EdgeTable;
-
-/// A coordinate for a message, to six digits (1e+200).
-std::string formatCoordinate(double c) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.6g", c);
-  return text;
-}
 
 std::string edgeName(Index a, Index b) { return "edge (" + std::to_string(a) + ", " + std::to_string(b) + ")"; }
 
@@ -58,7 +50,7 @@ Status validateMesh(const TriangleMesh& mesh, const ValidateOptions& options) {
       if (std::isnan(c)) return error("vertex " + std::to_string(v), "coordinate is NaN");
       if (std::isinf(c)) return error("vertex " + std::to_string(v), "coordinate is infinite");
       if (std::fabs(c) > kMaxCoordinateMagnitude) {
-        return error("vertex " + std::to_string(v), "coordinate " + formatCoordinate(c) +
+        return error("vertex " + std::to_string(v), "coordinate " + formatForMessage(c) +
                                                         " is beyond +-2^500 (3.3e150), where the certified bounds overflow");
       }
     }

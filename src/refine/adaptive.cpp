@@ -47,7 +47,6 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
-#include <cstdio>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -2171,14 +2170,6 @@ RefineResult recycled(RefineResult&& old) {
   return result;
 }
 
-/// A bound or eps for a message, to six significant digits (std::to_string's fixed six
-/// decimals printed a bound of 3e-9 as 0.000000).
-std::string formatValue(double x) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.6g", x);
-  return text;
-}
-
 /// AdaptiveRefiner::refine, with `storage` lending its arrays to the result.
 RefineResult refineWith(const AdaptiveRefiner::State& state, const RefineOptions& options,
                         std::vector<NodeInfo>* forest, RefineResult&& storage) {
@@ -2191,9 +2182,9 @@ RefineResult refineWith(const AdaptiveRefiner::State& state, const RefineOptions
     return result;
   };
   if (!(options.eps > 0.0))  // NaN, zero or negative: nothing can be certified
-    return refused("eps must be positive (or +inf with a criterion), got " + formatValue(options.eps));
+    return refused("eps must be positive (or +inf with a criterion), got " + formatForMessage(options.eps));
   if (!(options.outputRounding >= 0.0 && options.outputRounding < kInfinity))
-    return refused("outputRounding must be finite and >= 0, got " + formatValue(options.outputRounding));
+    return refused("outputRounding must be finite and >= 0, got " + formatForMessage(options.outputRounding));
   if (options.outputRounding > 0.0) {
     // The rounding r is added to every bound: refine to eps - r (rounded down, so that
     // bound <= eps' implies bound + r <= eps exactly), widen what the criterion sees, and
@@ -2203,8 +2194,8 @@ RefineResult refineWith(const AdaptiveRefiner::State& state, const RefineOptions
     inner.outputRounding = 0.0;
     inner.eps = options.eps < kInfinity ? subtractDown(options.eps, r) : kInfinity;
     if (!(inner.eps > 0.0))
-      return refused("the output rounding " + formatValue(r) + " leaves nothing of eps " +
-                     formatValue(options.eps));
+      return refused("the output rounding " + formatForMessage(r) + " leaves nothing of eps " +
+                     formatForMessage(options.eps));
     if (options.criterion)
       inner.criterion = [r, criterion = options.criterion](const PatchBound& bound, const std::array<Vec3d, 3>& tri) {
         PatchBound moved = bound;
@@ -2273,11 +2264,11 @@ RefineResult refineWith(const AdaptiveRefiner::State& state, const RefineOptions
     result.met = false;
     result.shortfall = Shortfall::MaxTriangles;
     result.reason = "the triangle cap " + std::to_string(budget) + " forced the level cap down to " +
-                    std::to_string(result.levelCapUsed) + "; largest certified bound " + formatValue(result.maxBound);
+                    std::to_string(result.levelCapUsed) + "; largest certified bound " + formatForMessage(result.maxBound);
   } else if (!result.met) {
     result.shortfall = Shortfall::MaxLevel;
     result.reason = "eps not met at the level cap " + std::to_string(result.levelCapUsed) +
-                    "; largest certified bound " + formatValue(result.maxBound);
+                    "; largest certified bound " + formatForMessage(result.maxBound);
   }
   if (forest != nullptr) *forest = std::move(keptForest);
   return std::move(result);

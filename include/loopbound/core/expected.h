@@ -27,6 +27,14 @@ struct InputError {
   }
 };
 
+/// A number in a message, to six significant digits ("1e+200", "3e-09"): std::to_string's
+/// fixed six decimals print a bound of 3e-9 as 0.000000.
+inline std::string formatForMessage(double x) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.6g", x);
+  return text;
+}
+
 /// Either a value or an InputError (a minimal std::expected, which C++20 lacks).
 template <class T>
 class [[nodiscard]] Expected {
