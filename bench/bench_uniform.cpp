@@ -6,6 +6,14 @@
 //   loopbound1  the same on one thread (tbb::global_control), for a per-core comparison
 //   osd_far     Far::TopologyRefinerFactory::Create + RefineUniform
 //               + PrimvarRefinerReal<double>::Interpolate per level + Limit   (serial)
+//   tiles1      the structure proposed for adaptive refinement's throughput (issue 4,
+//               docs/design/regular-tiles.md), one thread: after one Loop step (done once,
+//               outside the timing), every regular patch's certified a-priori bound
+//               (regularTileBound) and its grid of depth L - 1 from precomputed weights
+//               (RegularTileWeights), positions and triangle indices written out. It covers
+//               the regular patches only (about 90-97% of level 1) and repeats the vertices
+//               that neighbouring tiles share, so it is a ceiling for that structure, not a
+//               refiner.
 // Meshes: a few closed meshes of LOOPBOUND_SHARED_DATA_DIR when present, else the bundled
 // data/ meshes; levels 2..4.
 #include <benchmark/benchmark.h>
@@ -29,7 +37,10 @@
 #pragma GCC diagnostic pop
 #endif
 
+#include "loopbound/bounds/patch.h"
+#include "loopbound/bounds/regular_tile.h"
 #include "loopbound/mesh/io.h"
+#include "loopbound/mesh/topology.h"
 #include "loopbound/subdiv/uniform.h"
 
 namespace {
@@ -54,6 +65,7 @@ struct BenchMesh {
   std::vector<int> vertsPerFace;
   std::vector<Far::Index> faceVerts;
   std::vector<Point3> points;
+  std::vector<std::array<loopbound::Vec3d, 12>> regularNetsOfLevel1;  ///< for tiles1
 };
 
 void setCounters(benchmark::State& state, std::size_t outputTriangles) {
@@ -115,6 +127,35 @@ void benchFar(benchmark::State& state, const BenchMesh* m, int levels) {
   setCounters(state, triangles);
 }
 
+void benchTiles(benchmark::State& state, const BenchMesh* m, int levels) {
+  const int depth = levels - 1;
+  const loopbound::bounds::RegularTileWeights& weights = loopbound::bounds::RegularTileWeights::forDepth(depth);
+  const int n = 1 << depth;
+  const std::size_t tiles = m->regularNetsOfLevel1.size(), perTile = std::size_t{1} << (2 * depth);
+  std::vector<loopbound::Vec3d> positions(tiles * weights.numVertices());
+  std::vector<std::array<loopbound::Index, 3>> triangles(tiles * perTile);
+  std::vector<double> bound(tiles);
+  for (auto _ : state) {
+    std::size_t t = 0;
+    for (std::size_t p = 0; p < tiles; ++p) {
+      const loopbound::Vec3d* net = m->regularNetsOfLevel1[p].data();
+      bound[p] = loopbound::bounds::regularTileBound(net).atDepth(loopbound::bounds::TileShape::Cell, depth);
+      const std::size_t first = p * weights.numVertices();
+      weights.evaluate(net, positions.data() + first);
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i + j < n; ++i) {
+          auto at = [&](int a, int b) { return static_cast<loopbound::Index>(first + loopbound::bounds::tileVertex(depth, a, b)); };
+          triangles[t++] = {at(i, j), at(i + 1, j), at(i, j + 1)};
+          if (i + j + 1 < n) triangles[t++] = {at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)};
+        }
+    }
+    benchmark::DoNotOptimize(positions.data());
+    benchmark::DoNotOptimize(triangles.data());
+    benchmark::DoNotOptimize(bound.data());
+  }
+  setCounters(state, tiles * perTile);
+}
+
 std::vector<BenchMesh> loadMeshes() {
   std::vector<fs::path> files;
   const fs::path shared = LOOPBOUND_SHARED_DATA_DIR;
@@ -136,6 +177,18 @@ std::vector<BenchMesh> loadMeshes() {
     for (const auto& t : m.mesh.triangles)
       for (auto v : t) m.faceVerts.push_back(static_cast<Far::Index>(v));
     for (const auto& p : m.mesh.positions) m.points.push_back({p.x, p.y, p.z});
+    auto level1 = loopbound::subdiv::subdivideOnce(m.mesh);
+    auto topology = loopbound::MeshTopology::build(level1->child);
+    if (topology.ok())
+      for (loopbound::Index f = 0; f < topology->numFaces(); ++f) {
+        loopbound::bounds::PatchIndices indices;
+        if (loopbound::bounds::extractPatch(*topology, f, indices) != loopbound::bounds::PatchStatus::Ok ||
+            indices.valence != loopbound::bounds::kRegularValence)
+          continue;
+        std::array<loopbound::Vec3d, 12> net{};
+        for (int i = 0; i < 12; ++i) net[static_cast<std::size_t>(i)] = level1->child.positions[indices.vertices[static_cast<std::size_t>(i)]];
+        m.regularNetsOfLevel1.push_back(net);
+      }
     meshes.push_back(std::move(m));
   }
   return meshes;
@@ -157,6 +210,9 @@ int main(int argc, char** argv) {
           ->Unit(benchmark::kMillisecond)
           ->UseRealTime();
       benchmark::RegisterBenchmark(("osd_far" + suffix).c_str(), benchFar, &m, levels)
+          ->Unit(benchmark::kMillisecond)
+          ->UseRealTime();
+      benchmark::RegisterBenchmark(("tiles1" + suffix).c_str(), benchTiles, &m, levels)
           ->Unit(benchmark::kMillisecond)
           ->UseRealTime();
     }

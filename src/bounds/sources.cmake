@@ -17,3 +17,6 @@ if(LOOPBOUND_REGENERATE_TABLES)
 else()
   target_sources(loopbound PRIVATE ${CMAKE_CURRENT_LIST_DIR}/generated/loop_tables.cpp)
 endif()
+# A-priori bounds and grid weights of regular patches (tiles, docs/design/regular-tiles.md).
+target_sources(loopbound PRIVATE ${CMAKE_CURRENT_LIST_DIR}/regular_tile.cpp ${CMAKE_CURRENT_LIST_DIR}/tile_math.cpp
+                                 ${CMAKE_CURRENT_LIST_DIR}/generated/tile_constants.cpp)

@@ -1,0 +1,215 @@
+// A-priori tile bounds and grid weights of regular patches (the derivation is in
+// include/loopbound/bounds/regular_tile.h and docs/design/regular-tiles.md).
+#include "loopbound/bounds/regular_tile.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <mutex>
+
+#include "loopbound/bounds/patch.h"
+#include "bounds/generated/tile_constants.h"
+#include "bounds/tile_math.h"
+#include "loopbound/core/certified.h"
+
+namespace loopbound::bounds {
+namespace {
+
+/// The complete triples (p - e, p, p + e) of the regular net along e1, e2, e3 = e2 - e1, by
+/// net index. The net's lattice coordinates (tables.h with k = 1 at n = 6): v0 (0, 0),
+/// v1 (1, 0), v2 (0, 1), v3 (2, -1), v4 (2, 0), v5 (1, 1), v6 (0, 2), v7 (-1, 2), v8 (-1, 1),
+/// v9 (-1, 0), v10 (0, -1), v11 (1, -1). tests/test_regular_tiles.cpp derives them again from
+/// the table's domain points and checks that they are the triples whose reduced box spline
+/// is non-zero on the patch.
+constexpr int kTriples[3][4][3] = {
+    {{9, 0, 1}, {0, 1, 4}, {8, 2, 5}, {10, 11, 3}},
+    {{10, 0, 2}, {0, 2, 6}, {11, 1, 5}, {9, 8, 7}},
+    {{11, 0, 8}, {3, 1, 2}, {1, 2, 7}, {4, 5, 6}},
+};
+
+/// Relative widening of the interpolated value: covers its round-off (fewer than 20
+/// operations on values in [0, 8], about 1e-13 relative, the table values being >= 0.45 of
+/// the largest) with a wide margin.
+constexpr double kInterpolationWidening = 0x1p-32;
+
+const double* directionTable(TileShape shape) {
+  return shape == TileShape::Cell ? generated::kTileCellFactors : generated::kTilePieceFactors;
+}
+
+}  // namespace
+
+std::array<double, 3> secondDifferenceBounds(const Vec3d* net) {
+  // Round-to-nearest with one a-posteriori widening instead of interval operations (whose
+  // branches made this 60% of a tile's cost). Per coordinate, s = fl(fl(x + z) - 2 y) errs by
+  // at most 2u (|x| + 2|y| + |z|) (two roundings of values bounded by that sum; 2 y is exact),
+  // covered by 2^-51 times the sum computed in round-to-nearest; the three squares, their sum
+  // and the square root add under 4u relative, covered by the final factor 1 + 2^-50. Squares
+  // below 2^-1074 underflow to 0, which the floor 2^-535 covers (it matters only for nets
+  // smaller than about 1e-160).
+  constexpr double kSumWidening = 0x1p-51, kNormWidening = 1.0 + 0x1p-50, kUnderflowFloor = 0x1p-535;
+  std::array<double, 3> out{};
+  for (int d = 0; d < 3; ++d) {
+    double largest = 0.0;
+    bool nan = false;
+    for (const auto& t : kTriples[d]) {
+      const Vec3d& x = net[t[0]];
+      const Vec3d& y = net[t[1]];
+      const Vec3d& z = net[t[2]];
+      double sum = 0.0;
+      for (int c = 0; c < 3; ++c) {
+        const double second = (x[c] + z[c]) - 2.0 * y[c];
+        const double widened = std::fabs(second) + kSumWidening * (std::fabs(x[c]) + std::fabs(z[c]) + 2.0 * std::fabs(y[c]));
+        sum += widened * widened;
+      }
+      const double norm = std::sqrt(sum);
+      nan = nan || std::isnan(norm);
+      largest = std::max(largest, norm);
+    }
+    out[static_cast<std::size_t>(d)] = nan ? kInfinity : largest * kNormWidening + kUnderflowFloor;
+  }
+  return out;
+}
+
+double interpolationConstant(TileShape shape, const std::array<double, 3>& m) {
+  for (double x : m)
+    if (!std::isfinite(x)) return kInfinity;
+  const double total = m[0] + m[1] + m[2];
+  if (total == 0.0) return 0.0;
+  const double* table = directionTable(shape);
+  // Direction x = m / |m|_1 on the simplex, located in the Kuhn triangulation of its grid:
+  // y = 8 x, i = floor(y); sum(y - i) is 1 (an up triangle, vertices i + e_d with weights
+  // y_d - i_d) or 2 (a down triangle, vertices i + 1 - e_d with weights 1 - (y_d - i_d)) or
+  // 0 (a grid point). phi is convex and positively homogeneous, so phi(m) <= |m|_1 times the
+  // weighted sum of the table values.
+  std::array<double, 3> y{}, f{};
+  std::array<int, 3> base{};
+  int baseSum = 0;
+  for (int d = 0; d < 3; ++d) {
+    y[static_cast<std::size_t>(d)] = kTileDirectionSteps * (m[static_cast<std::size_t>(d)] / total);
+    base[static_cast<std::size_t>(d)] = std::clamp(static_cast<int>(std::floor(y[static_cast<std::size_t>(d)])), 0, kTileDirectionSteps);
+    baseSum += base[static_cast<std::size_t>(d)];
+  }
+  // Rounding can put y a hair off the simplex (|sum y - 8| below 1e-13), so that the floors
+  // sum to 9 or to 5; step the base to the neighbouring lattice point in the direction of the
+  // largest (smallest) fractional part. The weights below then lie in [0, 1] up to rounding.
+  auto fraction = [&](int d) { return y[static_cast<std::size_t>(d)] - base[static_cast<std::size_t>(d)]; };
+  while (baseSum > kTileDirectionSteps) {
+    int d = 0;
+    for (int e = 1; e < 3; ++e)
+      if (fraction(e) < fraction(d)) d = e;
+    --base[static_cast<std::size_t>(d)];
+    --baseSum;
+  }
+  while (baseSum < kTileDirectionSteps - 2) {
+    int d = 0;
+    for (int e = 1; e < 3; ++e)
+      if (fraction(e) > fraction(d)) d = e;
+    ++base[static_cast<std::size_t>(d)];
+    ++baseSum;
+  }
+  for (int d = 0; d < 3; ++d) f[static_cast<std::size_t>(d)] = std::clamp(fraction(d), 0.0, 1.0);
+  auto valueAt = [&](int i, int j) { return table[tileDirectionIndex(i, j)]; };
+  double interpolated = 0.0;
+  if (baseSum == kTileDirectionSteps) {
+    interpolated = valueAt(base[0], base[1]);
+  } else if (baseSum == kTileDirectionSteps - 1) {
+    // Up triangle: vertex base + e_d has weight f_d (e_2 moves only the implied coordinate).
+    interpolated = f[0] * valueAt(base[0] + 1, base[1]) + f[1] * valueAt(base[0], base[1] + 1) +
+                   f[2] * valueAt(base[0], base[1]);
+  } else {
+    // Down triangle: vertex base + 1 - e_d has weight 1 - f_d.
+    interpolated = (1.0 - f[0]) * valueAt(base[0], base[1] + 1) + (1.0 - f[1]) * valueAt(base[0] + 1, base[1]) +
+                   (1.0 - f[2]) * valueAt(base[0] + 1, base[1] + 1);
+  }
+  return roundUp(roundUp(roundUp(total) * interpolated) * (1.0 + kInterpolationWidening));
+}
+
+double RegularTileBound::atDepth(TileShape shape, int depth) const {
+  return std::ldexp(shape == TileShape::Cell ? cell : piece, -2 * depth);
+}
+
+int RegularTileBound::depthFor(double eps, int maxDepth) const {
+  for (int k = 0; k <= maxDepth; ++k)
+    if (atDepth(TileShape::Cell, k) <= eps) return k;
+  return -1;
+}
+
+RegularTileBound regularTileBound(const Vec3d* net) {
+  const std::array<double, 3> m = secondDifferenceBounds(net);
+  return {interpolationConstant(TileShape::Cell, m), interpolationConstant(TileShape::Piece, m)};
+}
+
+RegularTileWeights::RegularTileWeights(int depth) : depth_(depth) {
+  const PatchStencils& stencils = PatchStencils::forValence(kRegularValence);
+  const int n = 1 << depth;
+  weights_.assign((tileVertex(depth, 0, n) + 1) * 12, 0.0);
+  // Four passes of three unit nets (basis functions 3 pass .. 3 pass + 2 in x, y, z), each a
+  // depth-first descent of `depth` levels by the child convention of patch.h with the grid
+  // coordinates of every node's corners; at the leaves, the corner limits are the weights.
+  struct Node {
+    std::array<Vec3d, 12> net;
+    std::array<std::array<int, 2>, 3> corner;
+  };
+  for (int pass = 0; pass < 4; ++pass) {
+    std::vector<Node> stack;
+    Node root;
+    for (int mIndex = 0; mIndex < 12; ++mIndex) {
+      root.net[static_cast<std::size_t>(mIndex)] = Vec3d(0.0);
+      if (mIndex / 3 == pass) root.net[static_cast<std::size_t>(mIndex)][mIndex % 3] = 1.0;
+    }
+    root.corner = {{{0, 0}, {n, 0}, {0, n}}};
+    stack.push_back(root);
+    std::vector<int> levelOf{0};
+    std::array<Vec3d, 48> children{};
+    while (!stack.empty()) {
+      const Node node = stack.back();
+      const int level = levelOf.back();
+      stack.pop_back();
+      levelOf.pop_back();
+      if (level == depth) {
+        for (int j = 0; j < 3; ++j) {
+          const Vec3d limit = stencils.cornerLimit(j, node.net.data());
+          const auto& c = node.corner[static_cast<std::size_t>(j)];
+          double* w = &weights_[tileVertex(depth, c[0], c[1]) * 12];
+          for (int axis = 0; axis < 3; ++axis) w[3 * pass + axis] = limit[axis];
+        }
+        continue;
+      }
+      stencils.childNets(node.net.data(), children.data(), 12);
+      const auto& a = node.corner;
+      auto mid = [](const std::array<int, 2>& x, const std::array<int, 2>& y) {
+        return std::array<int, 2>{(x[0] + y[0]) / 2, (x[1] + y[1]) / 2};
+      };
+      const auto m01 = mid(a[0], a[1]), m12 = mid(a[1], a[2]), m20 = mid(a[2], a[0]);
+      const std::array<std::array<std::array<int, 2>, 3>, 4> childCorner{
+          {{a[0], m01, m20}, {m01, a[1], m12}, {m20, m12, a[2]}, {m12, m20, m01}}};
+      for (int c = 0; c < 4; ++c) {
+        Node child;
+        std::copy_n(children.begin() + 12 * c, 12, child.net.begin());
+        child.corner = childCorner[static_cast<std::size_t>(c)];
+        stack.push_back(child);
+        levelOf.push_back(level + 1);
+      }
+    }
+  }
+}
+
+const RegularTileWeights& RegularTileWeights::forDepth(int depth) {
+  static std::array<std::once_flag, kMaxTileDepth + 1> once;
+  static std::array<std::unique_ptr<RegularTileWeights>, kMaxTileDepth + 1> cache;
+  const auto k = static_cast<std::size_t>(depth);
+  std::call_once(once[k], [&] { cache[k].reset(new RegularTileWeights(depth)); });
+  return *cache[k];
+}
+
+void RegularTileWeights::evaluate(const Vec3d* net, Vec3d* out) const {
+  const std::size_t count = numVertices();
+  const double* w = weights_.data();
+  for (std::size_t v = 0; v < count; ++v, w += 12) {
+    Vec3d sum = w[0] * net[0];
+    for (int m = 1; m < 12; ++m) sum += w[m] * net[m];
+    out[v] = sum;
+  }
+}
+
+}  // namespace loopbound::bounds
