@@ -10,7 +10,7 @@
 //               docs/design/regular-tiles.md), one thread: after one Loop step (done once,
 //               outside the timing), every regular patch's certified a-priori bound
 //               (regularTileBound) and its grid of depth L - 1 from precomputed weights
-//               (RegularTileWeights), positions and triangle indices written out. It covers
+//               (TileWeights), positions and triangle indices written out. It covers
 //               the regular patches only (about 90-97% of level 1) and repeats the vertices
 //               that neighbouring tiles share, so it is a ceiling for that structure, not a
 //               refiner.
@@ -129,7 +129,7 @@ void benchFar(benchmark::State& state, const BenchMesh* m, int levels) {
 
 void benchTiles(benchmark::State& state, const BenchMesh* m, int levels) {
   const int depth = levels - 1;
-  const loopbound::bounds::RegularTileWeights& weights = loopbound::bounds::RegularTileWeights::forDepth(depth);
+  const loopbound::bounds::TileWeights& weights = loopbound::bounds::TileWeights::get(loopbound::bounds::kRegularValence, depth);
   const int n = 1 << depth;
   const std::size_t tiles = m->regularNetsOfLevel1.size(), perTile = std::size_t{1} << (2 * depth);
   std::vector<loopbound::Vec3d> positions(tiles * weights.numVertices());

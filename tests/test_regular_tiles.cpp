@@ -290,7 +290,7 @@ TEST(RegularTiles, GridWeightsAreOpenSubdivLimitPoints) {
   const auto families = regularFaceFamily(12);
   ASSERT_GE(families.size(), 4u);
   for (int depth = 0; depth <= 4; ++depth) {
-    const RegularTileWeights& weights = RegularTileWeights::forDepth(depth);
+    const TileWeights& weights = TileWeights::get(kRegularValence, depth);
     const int n = 1 << depth;
     ASSERT_EQ(weights.numVertices(), static_cast<std::size_t>((n + 1) * (n + 2) / 2));
     for (std::size_t v = 0; v < weights.numVertices(); ++v) {
@@ -310,7 +310,7 @@ TEST(RegularTiles, GridWeightsAreOpenSubdivLimitPoints) {
       double scale = 0.0;
       for (const Vec3d& p : net) scale = std::max(scale, glm::length(p));
       for (int depth = 0; depth <= 4; ++depth) {
-        const RegularTileWeights& weights = RegularTileWeights::forDepth(depth);
+        const TileWeights& weights = TileWeights::get(kRegularValence, depth);
         std::vector<Vec3d> grid(weights.numVertices());
         weights.evaluate(net.data(), grid.data());
         const int n = 1 << depth;
@@ -325,6 +325,47 @@ TEST(RegularTiles, GridWeightsAreOpenSubdivLimitPoints) {
     }
   }
   EXPECT_GE(faces, 40u);
+
+  // Patches with one extraordinary corner (valence n at the net's v0 = triangle corner r):
+  // grid (i, j) has barycentric (1 - (i + j) / N, i / N, j / N) of v0, v1, v2.
+  std::map<int, int> byValence;
+  for (auto& [name, mesh] : testing::closedMeshesIn(LOOPBOUND_DATA_DIR)) {
+    Expected<MeshTopology> topology = MeshTopology::build(mesh);
+    ASSERT_TRUE(topology.ok());
+    testing::BfrEvaluator bfr(mesh);
+    int checked = 0;
+    for (Index f = 0; f < topology->numFaces() && checked < 4; ++f) {
+      PatchIndices indices;
+      if (extractPatch(*topology, f, indices) != PatchStatus::Ok || indices.valence == kRegularValence) continue;
+      ASSERT_TRUE(bfr.setFace(static_cast<int>(f)));
+      std::vector<Vec3d> net(static_cast<std::size_t>(indices.numControlPoints()));
+      double scale = 0.0;
+      for (int i = 0; i < indices.numControlPoints(); ++i) {
+        net[static_cast<std::size_t>(i)] = mesh.positions[indices.vertices[static_cast<std::size_t>(i)]];
+        scale = std::max(scale, glm::length(net[static_cast<std::size_t>(i)]));
+      }
+      for (int depth = 0; depth <= 3; ++depth) {
+        const TileWeights& weights = TileWeights::get(indices.valence, depth);
+        std::vector<Vec3d> grid(weights.numVertices());
+        weights.evaluate(net.data(), grid.data());
+        const int n = 1 << depth;
+        for (int j = 0; j <= n; ++j)
+          for (int i = 0; i + j <= n; ++i) {
+            std::array<double, 3> lambda{};
+            lambda[indices.rotation] = double(n - i - j) / n;
+            lambda[(indices.rotation + 1) % 3] = double(i) / n;
+            lambda[(indices.rotation + 2) % 3] = double(j) / n;
+            const Vec3d reference = bfr.evaluate(lambda[1], lambda[2]);
+            EXPECT_LE(glm::length(grid[tileVertex(depth, i, j)] - reference), 1e-12 * scale)
+                << name << " face " << f << " valence " << indices.valence << " depth " << depth << " (" << i << ", " << j << ")";
+            EXPECT_EQ(weights.evaluateVertex(net.data(), tileVertex(depth, i, j)), grid[tileVertex(depth, i, j)]);
+          }
+      }
+      ++checked;
+      ++byValence[indices.valence];
+    }
+  }
+  EXPECT_GE(byValence.size(), 6u);
 }
 
 TEST(RegularTiles, CellAndPieceBoundsHoldAgainstOpenSubdiv) {

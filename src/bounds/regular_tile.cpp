@@ -8,6 +8,7 @@
 #include <mutex>
 
 #include "loopbound/bounds/patch.h"
+#include "loopbound/bounds/tables.h"
 #include "bounds/generated/tile_constants.h"
 #include "bounds/tile_math.h"
 #include "loopbound/core/certified.h"
@@ -139,43 +140,41 @@ RegularTileBound regularTileBound(const Vec3d* net) {
   return {interpolationConstant(TileShape::Cell, m), interpolationConstant(TileShape::Piece, m)};
 }
 
-RegularTileWeights::RegularTileWeights(int depth) : depth_(depth) {
-  const PatchStencils& stencils = PatchStencils::forValence(kRegularValence);
+TileWeights::TileWeights(int valence, int depth) : valence_(valence), depth_(depth) {
+  const int points = valence + 6;
   const int n = 1 << depth;
-  weights_.assign((tileVertex(depth, 0, n) + 1) * 12, 0.0);
-  // Four passes of three unit nets (basis functions 3 pass .. 3 pass + 2 in x, y, z), each a
+  weights_.assign((tileVertex(depth, 0, n) + 1) * static_cast<std::size_t>(points), 0.0);
+  // Passes of three unit nets (basis functions 3 pass .. 3 pass + 2 in x, y, z), each a
   // depth-first descent of `depth` levels by the child convention of patch.h with the grid
   // coordinates of every node's corners; at the leaves, the corner limits are the weights.
+  // Child 0 keeps the valence, children 1..3 are regular (12 points).
   struct Node {
-    std::array<Vec3d, 12> net;
+    std::vector<Vec3d> net;
+    int valence;
+    int level;
     std::array<std::array<int, 2>, 3> corner;
   };
-  for (int pass = 0; pass < 4; ++pass) {
+  const int netSize = std::max(points, kRegularControlPoints);
+  std::vector<Vec3d> children(static_cast<std::size_t>(4 * netSize));
+  for (int pass = 0; 3 * pass < points; ++pass) {
     std::vector<Node> stack;
-    Node root;
-    for (int mIndex = 0; mIndex < 12; ++mIndex) {
-      root.net[static_cast<std::size_t>(mIndex)] = Vec3d(0.0);
-      if (mIndex / 3 == pass) root.net[static_cast<std::size_t>(mIndex)][mIndex % 3] = 1.0;
-    }
-    root.corner = {{{0, 0}, {n, 0}, {0, n}}};
-    stack.push_back(root);
-    std::vector<int> levelOf{0};
-    std::array<Vec3d, 48> children{};
+    Node root{std::vector<Vec3d>(static_cast<std::size_t>(points), Vec3d(0.0)), valence, 0, {{{0, 0}, {n, 0}, {0, n}}}};
+    for (int axis = 0; axis < 3 && 3 * pass + axis < points; ++axis) root.net[static_cast<std::size_t>(3 * pass + axis)][axis] = 1.0;
+    stack.push_back(std::move(root));
     while (!stack.empty()) {
-      const Node node = stack.back();
-      const int level = levelOf.back();
+      const Node node = std::move(stack.back());
       stack.pop_back();
-      levelOf.pop_back();
-      if (level == depth) {
+      const PatchStencils& stencils = PatchStencils::forValence(node.valence);
+      if (node.level == depth) {
         for (int j = 0; j < 3; ++j) {
           const Vec3d limit = stencils.cornerLimit(j, node.net.data());
           const auto& c = node.corner[static_cast<std::size_t>(j)];
-          double* w = &weights_[tileVertex(depth, c[0], c[1]) * 12];
-          for (int axis = 0; axis < 3; ++axis) w[3 * pass + axis] = limit[axis];
+          double* w = &weights_[tileVertex(depth, c[0], c[1]) * static_cast<std::size_t>(points)];
+          for (int axis = 0; axis < 3 && 3 * pass + axis < points; ++axis) w[3 * pass + axis] = limit[axis];
         }
         continue;
       }
-      stencils.childNets(node.net.data(), children.data(), 12);
+      stencils.childNets(node.net.data(), children.data(), static_cast<std::size_t>(netSize));
       const auto& a = node.corner;
       auto mid = [](const std::array<int, 2>& x, const std::array<int, 2>& y) {
         return std::array<int, 2>{(x[0] + y[0]) / 2, (x[1] + y[1]) / 2};
@@ -184,32 +183,46 @@ RegularTileWeights::RegularTileWeights(int depth) : depth_(depth) {
       const std::array<std::array<std::array<int, 2>, 3>, 4> childCorner{
           {{a[0], m01, m20}, {m01, a[1], m12}, {m20, m12, a[2]}, {m12, m20, m01}}};
       for (int c = 0; c < 4; ++c) {
-        Node child;
-        std::copy_n(children.begin() + 12 * c, 12, child.net.begin());
-        child.corner = childCorner[static_cast<std::size_t>(c)];
-        stack.push_back(child);
-        levelOf.push_back(level + 1);
+        const int childValence = c == 0 ? node.valence : kRegularValence;
+        const auto first = children.begin() + static_cast<std::ptrdiff_t>(c) * netSize;
+        stack.push_back({std::vector<Vec3d>(first, first + childValence + 6), childValence, node.level + 1,
+                         childCorner[static_cast<std::size_t>(c)]});
       }
     }
   }
 }
 
-const RegularTileWeights& RegularTileWeights::forDepth(int depth) {
-  static std::array<std::once_flag, kMaxTileDepth + 1> once;
-  static std::array<std::unique_ptr<RegularTileWeights>, kMaxTileDepth + 1> cache;
-  const auto k = static_cast<std::size_t>(depth);
-  std::call_once(once[k], [&] { cache[k].reset(new RegularTileWeights(depth)); });
-  return *cache[k];
+const TileWeights& TileWeights::get(int valence, int depth) {
+  // One slot per (valence, depth), filled once; the vector of slots never reallocates.
+  static std::mutex mutex;
+  static std::vector<std::unique_ptr<TileWeights>> cache(
+      static_cast<std::size_t>((kMaxValence + 1) * (kMaxTileDepth + 1)));
+  const auto slot = static_cast<std::size_t>(valence * (kMaxTileDepth + 1) + depth);
+  std::lock_guard<std::mutex> lock(mutex);
+  if (!cache[slot]) cache[slot].reset(new TileWeights(valence, depth));
+  return *cache[slot];
 }
 
-void RegularTileWeights::evaluate(const Vec3d* net, Vec3d* out) const {
+void TileWeights::evaluate(const Vec3d* net, Vec3d* out) const {
   const std::size_t count = numVertices();
-  const double* w = weights_.data();
-  for (std::size_t v = 0; v < count; ++v, w += 12) {
-    Vec3d sum = w[0] * net[0];
-    for (int m = 1; m < 12; ++m) sum += w[m] * net[m];
-    out[v] = sum;
+  if (valence_ == kRegularValence) {  // fixed trip count: the compiler unrolls it
+    const double* w = weights_.data();
+    for (std::size_t v = 0; v < count; ++v, w += kRegularControlPoints) {
+      Vec3d sum = w[0] * net[0];
+      for (int m = 1; m < kRegularControlPoints; ++m) sum += w[m] * net[m];
+      out[v] = sum;
+    }
+    return;
   }
+  for (std::size_t v = 0; v < count; ++v) out[v] = evaluateVertex(net, v);
+}
+
+Vec3d TileWeights::evaluateVertex(const Vec3d* net, std::size_t vertex) const {
+  const int points = valence_ + 6;
+  const double* w = weights_.data() + vertex * static_cast<std::size_t>(points);
+  Vec3d sum = w[0] * net[0];
+  for (int m = 1; m < points; ++m) sum += w[m] * net[m];
+  return sum;
 }
 
 }  // namespace loopbound::bounds

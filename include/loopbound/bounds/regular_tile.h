@@ -86,28 +86,36 @@ struct RegularTileBound {
 /// secondDifferenceBounds then interpolationConstant for both shapes. O(1), about 200 flops.
 RegularTileBound regularTileBound(const Vec3d* net);
 
-/// The limit points of the depth-k grid of a regular patch as weights of its 12 control
-/// points: vertex (i, j), i + j <= N = 2^k, at lattice (i / N, j / N), index
-/// tileVertex(k, i, j) (j outer, as verify/osd_reference.h's dyadicGridCoords). Built on first
-/// use per depth from the Loop stencils (PatchStencils, k levels of child nets of the unit
-/// nets, then corner limits), cached, thread-safe. The weights are the box spline's values:
-/// non-negative, summing to 1, each within a few ulp of exact.
-class RegularTileWeights {
+/// The limit points of the depth-k grid of a patch with at most one extraordinary corner
+/// (valence n at v0; n = 6 regular) as weights of its n + 6 control points: vertex (i, j),
+/// i + j <= N = 2^k, at lattice (i / N, j / N) (barycentric (1 - (i + j) / N, i / N, j / N)
+/// of v0, v1, v2), index tileVertex(k, i, j) (j outer, as verify/osd_reference.h's
+/// dyadicGridCoords). Built on first use per (valence, depth) from the Loop stencils
+/// (PatchStencils: k levels of child nets of the unit nets, then corner limits; the
+/// extraordinary corner's own weights are its limit mask), cached, thread-safe. The weights
+/// are the limit basis functions' values: non-negative, summing to 1, each within a few ulp
+/// of exact. Memory: (n + 6) doubles per vertex (depth 8, n = 6: 3.2 MB).
+class TileWeights {
  public:
-  /// Precondition 0 <= depth <= kMaxTileDepth.
-  static const RegularTileWeights& forDepth(int depth);
+  /// Precondition kMinValence <= valence <= kMaxValence, 0 <= depth <= kMaxTileDepth.
+  static const TileWeights& get(int valence, int depth);
 
+  [[nodiscard]] int valence() const { return valence_; }
   [[nodiscard]] int depth() const { return depth_; }
-  [[nodiscard]] std::size_t numVertices() const { return weights_.size() / 12; }
-  /// 12 weights per vertex, in canonical net order.
+  [[nodiscard]] int numControlPoints() const { return valence_ + 6; }
+  [[nodiscard]] std::size_t numVertices() const { return weights_.size() / static_cast<std::size_t>(valence_ + 6); }
+  /// numControlPoints() weights per vertex, in canonical net order.
   [[nodiscard]] std::span<const double> weights() const { return weights_; }
 
-  /// Limit positions of all grid vertices from the net: out[v] = sum_m w[v][m] net[m] (36
-  /// multiply-adds per vertex). `out` must hold numVertices() points.
+  /// Limit positions of all grid vertices from the net: out[v] = sum_m w[v][m] net[m]
+  /// (3 (n + 6) multiply-adds per vertex). `out` must hold numVertices() points.
   void evaluate(const Vec3d* net, Vec3d* out) const;
+  /// The limit position of one grid vertex. O(n).
+  [[nodiscard]] Vec3d evaluateVertex(const Vec3d* net, std::size_t vertex) const;
 
  private:
-  explicit RegularTileWeights(int depth);
+  TileWeights(int valence, int depth);
+  int valence_;
   int depth_;
   std::vector<double> weights_;
 };

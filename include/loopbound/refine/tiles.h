@@ -1,0 +1,80 @@
+// Tiled refinement (docs/design/regular-tiles.md): the throughput form of refinement to a
+// certified bound, for renderers and fine eps. After one Loop step every face has at most one
+// extraordinary corner; each face of that level is output as a uniform grid of its own depth
+// (a tile), the way hardware tessellation outputs a patch, and neighbouring tiles differ by at
+// most one level, with the coarser tile's boundary cells cut into the crack-free pieces of
+// Fig. 6 (refine/composite_bounds.h). No quadtree node per triangle: the depth of a regular
+// tile comes from one a-priori bound (bounds/regular_tile.h), that of a tile with an
+// extraordinary corner from the table bounds of the corner's chain of sub-patches and the
+// a-priori bounds of the regular sub-patches beside it.
+//
+// The guarantee is the adaptive refiner's with parametric bounds (RefineOptions::
+// parametricBounds): for every output triangle t, |x(u) - T(u)| <= triangleBound[t] at equal
+// parameters (TriangleDomain), which implies the two-sided distance; triangleBound[t] <= eps
+// for all t when `met`. Output as AdaptiveRefiner's: an indexed mesh at exact limit positions,
+// every vertex computed once and shared, orientation as the input, closed and watertight for a
+// closed input.
+//
+// The cost of the uniform structure is triangles: within a tile the depth is that of its worst
+// cell, where the adaptive refiner refines each sub-patch only as far as it needs. Measured
+// against it in the README (bench_refine).
+//
+// Scope: closed meshes without crease or corner tags (the tiles have no boundary or crease
+// rules); others are refused with an InputError naming the element. No limit normals and no
+// view-dependent criterion (yet).
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <span>
+
+#include "loopbound/core/expected.h"
+#include "loopbound/core/types.h"
+#include "loopbound/mesh/mesh.h"
+#include "loopbound/refine/adaptive.h"
+
+namespace loopbound::refine {
+
+struct TileOptions {
+  /// Absolute bound on |x - T| per triangle; zero, negative or NaN gives an empty result,
+  /// met = false.
+  double eps = 0.0;
+  /// Deepest output level (input faces are level 0; the tiles start at level 1), at most
+  /// 1 + bounds::kMaxTileDepth = 9.
+  int maxLevel = 9;
+  /// Worker threads: 0 = TBB's default, 1 = serial. The result is identical for any value.
+  int threads = 0;
+  /// Fill RefineResult::triangleDomain (what `verify` needs).
+  bool computeDomains = true;
+  /// As RefineOptions::outputRounding: raises every bound by this much (float32 output).
+  double outputRounding = 0.0;
+};
+
+class TileRefiner {
+ public:
+  /// One Loop step, the patches of its faces and their adjacency. O(V + F log F).
+  /// Precondition: validateMesh(mesh) succeeded. Errors (InputError naming the element): an
+  /// open mesh, crease or corner tags, a corner of valence above kMaxValence.
+  static Expected<TileRefiner> build(const TriangleMesh& mesh);
+
+  TileRefiner(TileRefiner&&) noexcept;
+  TileRefiner& operator=(TileRefiner&&) noexcept;
+  ~TileRefiner();
+
+  /// Refines to options.eps: per tile the smallest depth whose bound meets it, raised until
+  /// neighbours differ by at most one level (a tile with an extraordinary corner at least as
+  /// deep as each neighbour, as it has no piece bounds) and the crack-free pieces of every
+  /// coarser tile meet it too. const and thread-safe. Cost: O(F) bounds, O(F depth) for the
+  /// corner chains, then about 40 flops per output vertex and a few per triangle.
+  [[nodiscard]] RefineResult refine(const TileOptions& options) const;
+
+  [[nodiscard]] std::size_t numInputFaces() const;
+  [[nodiscard]] double boundingBoxDiagonal() const;  ///< of the input's control points
+
+ private:
+  struct State;
+  explicit TileRefiner(std::unique_ptr<State> state);
+  std::unique_ptr<State> state_;
+};
+
+}  // namespace loopbound::refine

@@ -1,0 +1,127 @@
+// Tiled refinement (refine/tiles.h): over the closed meshes of data/ (valences 3..12 and 32,
+// demo, torus, the Platonic solids) and jittered copies, at several eps: every certified bound
+// meets eps, and verify::verifyRefinement checks the result against OpenSubdiv (limit ->
+// output and output -> limit at equal parameters, closed 2-manifold with the input's Euler
+// characteristic, neighbours within one level); results are identical for any thread count;
+// open and tagged meshes are refused; the level cap is reported.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <random>
+
+#include "bounds_test_util.h"
+#include "loopbound/mesh/validate.h"
+#include "loopbound/refine/adaptive.h"
+#include "loopbound/refine/tiles.h"
+#include "loopbound/verify/verify.h"
+
+namespace loopbound::refine {
+namespace {
+
+std::vector<std::pair<std::string, TriangleMesh>> tileMeshes() {
+  auto meshes = testing::closedMeshesIn(LOOPBOUND_DATA_DIR);
+  std::mt19937_64 random(23);
+  const std::size_t count = meshes.size();
+  for (std::size_t i = 0; i < count; ++i) {
+    if (meshes[i].second.triangles.size() > 2000) continue;
+    TriangleMesh jittered = meshes[i].second;
+    const double diagonal = boundingBoxDiagonal(jittered.positions);
+    std::uniform_real_distribution<double> noise(-0.01 * diagonal, 0.01 * diagonal);
+    for (Vec3d& p : jittered.positions) p += Vec3d(noise(random), noise(random), noise(random));
+    meshes.emplace_back(meshes[i].first + "+jitter", std::move(jittered));
+  }
+  return meshes;
+}
+
+TEST(Tiles, EveryBoundMeetsEpsAndVerifiesAgainstOpenSubdiv) {
+  std::size_t runs = 0;
+  for (const auto& [name, mesh] : tileMeshes()) {
+    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+    ASSERT_TRUE(tiles.ok()) << name << ": " << tiles.error().what();
+    Expected<AdaptiveRefiner> adaptive = AdaptiveRefiner::build(mesh);
+    ASSERT_TRUE(adaptive.ok()) << name;
+    for (double relative : {0.005, 0.002}) {
+      TileOptions options;
+      options.eps = relative * tiles->boundingBoxDiagonal();
+      const RefineResult result = tiles->refine(options);
+      ASSERT_TRUE(result.met) << name << " " << relative << ": " << result.reason;
+      ASSERT_EQ(result.triangleBound.size(), result.mesh.triangles.size());
+      for (double b : result.triangleBound) ASSERT_LE(b, options.eps) << name;
+      EXPECT_TRUE(result.parametricBounds);
+      verify::VerifyOptions verifyOptions;
+      verifyOptions.eps = options.eps;
+      verifyOptions.maxLimitSamples = 100'000;
+      Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, result, {}, verifyOptions);
+      ASSERT_TRUE(report.ok()) << name << ": " << report.error().what();
+      EXPECT_TRUE(report->passed) << name << " " << relative << ": "
+                                  << (report->failures.empty() ? std::string() : report->failures.front());
+      EXPECT_TRUE(report->watertight) << name;
+      EXPECT_EQ(report->eulerInput, report->eulerOutput) << name;
+      EXPECT_TRUE(report->balanced) << name << ": " << report->balanceProblem;
+      EXPECT_EQ(report->boundViolations, 0u) << name;
+      RefineOptions adaptiveOptions;
+      adaptiveOptions.eps = options.eps;
+      adaptiveOptions.parametricBounds = true;
+      adaptiveOptions.computeDomains = false;
+      const RefineResult reference = adaptive->refine(adaptiveOptions);
+      std::printf("%-18s eps %.1f%%: tiles %8zu triangles (max level %d), adaptive (parametric) %8zu; measured/bound max %.3f\n",
+                  name.c_str(), 100 * relative, result.mesh.triangles.size(), result.maxLevel,
+                  reference.mesh.triangles.size(), report->measuredOverBoundMax);
+      ++runs;
+    }
+  }
+  EXPECT_GE(runs, 20u);
+}
+
+TEST(Tiles, ResultIsIdenticalForAnyThreadCount) {
+  TriangleMesh mesh;
+  ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/demo.obj", mesh));
+  Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+  ASSERT_TRUE(tiles.ok());
+  TileOptions options;
+  options.eps = 0.001 * tiles->boundingBoxDiagonal();
+  options.threads = 1;
+  const RefineResult serial = tiles->refine(options);
+  options.threads = 0;
+  const RefineResult parallel = tiles->refine(options);
+  EXPECT_EQ(serial.mesh.positions, parallel.mesh.positions);
+  EXPECT_EQ(serial.mesh.triangles, parallel.mesh.triangles);
+  EXPECT_EQ(serial.triangleBound, parallel.triangleBound);
+}
+
+TEST(Tiles, OpenAndTaggedMeshesAreRefused) {
+  TriangleMesh open;
+  open.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
+  open.triangles = {{0, 1, 2}, {1, 3, 2}};
+  Expected<TileRefiner> refused = TileRefiner::build(open);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().what().find("closed mesh"), std::string::npos) << refused.error().what();
+
+  TriangleMesh tagged;
+  ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/tetrahedron.obj", tagged));
+  tagged.tags.creases.push_back({0, 1, 2.0f});
+  refused = TileRefiner::build(tagged);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().what().find("crease"), std::string::npos) << refused.error().what();
+}
+
+TEST(Tiles, LevelCapIsReported) {
+  TriangleMesh mesh;
+  ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/torus.obj", mesh));
+  Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+  ASSERT_TRUE(tiles.ok());
+  TileOptions options;
+  options.eps = 1e-7 * tiles->boundingBoxDiagonal();
+  options.maxLevel = 3;
+  const RefineResult result = tiles->refine(options);
+  EXPECT_FALSE(result.met);
+  EXPECT_EQ(result.shortfall, Shortfall::MaxLevel);
+  EXPECT_EQ(result.maxLevel, 3);
+  EXPECT_NE(result.reason.find("level 3"), std::string::npos) << result.reason;
+  EXPECT_EQ(result.mesh.triangles.size(), tiles->numInputFaces() * 4 * 16);  // uniform at the cap
+  options.eps = 0.0;
+  EXPECT_TRUE(tiles->refine(options).mesh.triangles.empty());
+}
+
+}  // namespace
+}  // namespace loopbound::refine
