@@ -78,15 +78,106 @@ std::size_t interiorIndex(std::size_t n, std::size_t i, std::size_t j) {
 
 }  // namespace
 
+/// What bounds a fan's tiles (faces around one extraordinary vertex of level 1), through every
+/// chain level j <= kMaxTileDepth: ring j's largest a-priori cell and piece constants (its A,
+/// B, M tiles) and the largest table bound of the corner sub-patch T_j, over the fan's faces.
+/// Raw: refine() adds the round-off slack and the output rounding.
+struct FanBounds {
+  std::vector<Index> faces;
+  std::array<double, kMaxTileDepth + 2> cellConstant{}, pieceConstant{}, corner{};
+};
+
 struct TileRefiner::State {
   TriangleMesh level1;  ///< after one Loop step (faces 4f + k)
   MeshTopology topology;
+  subdiv::StepStencils step;  ///< every level-1 vertex from the input's positions (setPositions)
+  std::vector<Index> usedVertices;  ///< input vertex of each control point (unused ones left out)
+  std::size_t numInputVertices = 0;
   std::vector<bounds::PatchIndices> patch;  ///< per level-1 face
   std::vector<FaceSide> vertexOwner;        ///< per level-1 vertex: a face and its corner there
+  std::vector<Index> fanOfFace;             ///< per level-1 face: its fan, or kInvalidIndex if regular
   std::size_t numInputFaces = 0;
   double bboxDiagonal = 0.0;
   double maxAbsCoordinate = 0.0;
   std::array<const bounds::ValenceTable*, bounds::kMaxValence + 1> tables{};
+  // Bounds that depend on the positions only (computeBounds: at build and setPositions).
+  std::vector<bounds::RegularTileBound> regularBound;  ///< per regular face
+  std::vector<FanBounds> fans;
+  /// Per fan face (fanFaceIndex): the a-priori bounds of ring j's tiles A, B, M at
+  /// 3 (j - 1) + kind - 1, and the table bound of each corner sub-patch T_j (raw).
+  struct FanFaceTiles {
+    std::array<bounds::RegularTileBound, 3 * kMaxTileDepth> tile{};
+    std::array<double, kMaxTileDepth + 1> corner{};
+  };
+  std::vector<Index> fanFaceIndex;  ///< per level-1 face, into fanFaceTiles (fan faces only)
+  std::vector<FanFaceTiles> fanFaceTiles;
+
+  [[nodiscard]] bool isFanFace(Index f) const { return fanOfFace[f] != kInvalidIndex; }
+  void netOf(Index f, std::vector<Vec3d>& net) const {
+    const bounds::PatchIndices& p = patch[f];
+    net.resize(static_cast<std::size_t>(p.numControlPoints()));
+    for (int i = 0; i < p.numControlPoints(); ++i)
+      net[static_cast<std::size_t>(i)] = level1.positions[p.vertices[static_cast<std::size_t>(i)]];
+  }
+  /// The nets of a fan face's chain: T_0 = the face at ring 0 child 0, then per ring j the four
+  /// children of T_{j-1} (corner, A, B, M), `stride` points apart. O(levels (n + 6)).
+  void chainNets(Index f, int levels, std::vector<Vec3d>& nets, std::size_t& stride) const {
+    const int n = patch[f].valence;
+    stride = static_cast<std::size_t>(std::max(n + 6, bounds::kRegularControlPoints));
+    nets.assign(stride * 4 * static_cast<std::size_t>(levels + 1), Vec3d(0.0));
+    std::vector<Vec3d> root;
+    netOf(f, root);
+    std::copy(root.begin(), root.end(), nets.begin());
+    const bounds::PatchStencils& stencils = bounds::PatchStencils::forValence(n);
+    for (int j = 1; j <= levels; ++j)
+      stencils.childNets(nets.data() + 4 * stride * static_cast<std::size_t>(j - 1), nets.data() + 4 * stride * static_cast<std::size_t>(j), stride);
+  }
+  static const Vec3d* ringNet(const std::vector<Vec3d>& nets, std::size_t stride, int ring, int kind) {
+    return nets.data() + stride * (4 * static_cast<std::size_t>(ring) + static_cast<std::size_t>(kind));
+  }
+  /// regularBound and the fans' bounds from level1.positions. Parallel over faces; about 0.3
+  /// us per regular face and 10 us per fan face (its chain through kMaxTileDepth).
+  void computeBounds() {
+    const Index numFaces = topology.numFaces();
+    regularBound.assign(numFaces, {});
+    std::vector<FanBounds> perFace(numFaces);
+    fanFaceTiles.assign(fanFaceTiles.size(), {});
+    tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
+      std::vector<Vec3d> net, nets;
+      for (Index f = range.begin(); f != range.end(); ++f) {
+        if (!isFanFace(f)) {
+          netOf(f, net);
+          regularBound[f] = bounds::regularTileBound(net.data());
+          continue;
+        }
+        std::size_t stride = 0;
+        chainNets(f, kMaxTileDepth, nets, stride);
+        const bounds::ValenceTable& table = *tables[static_cast<std::size_t>(patch[f].valence)];
+        FanBounds& b = perFace[f];
+        FanFaceTiles& tiles = fanFaceTiles[fanFaceIndex[f]];
+        for (int j = 0; j <= kMaxTileDepth; ++j) {
+          b.corner[static_cast<std::size_t>(j)] = bounds::boundPatch(table, ringNet(nets, stride, j, 0)).norm;
+          tiles.corner[static_cast<std::size_t>(j)] = b.corner[static_cast<std::size_t>(j)];
+          if (j == 0) continue;
+          for (int kind = 1; kind <= 3; ++kind) {
+            const bounds::RegularTileBound t = bounds::regularTileBound(ringNet(nets, stride, j, kind));
+            tiles.tile[static_cast<std::size_t>(3 * (j - 1) + kind - 1)] = t;
+            b.cellConstant[static_cast<std::size_t>(j)] = std::max(b.cellConstant[static_cast<std::size_t>(j)], t.cell);
+            b.pieceConstant[static_cast<std::size_t>(j)] = std::max(b.pieceConstant[static_cast<std::size_t>(j)], t.piece);
+          }
+        }
+      }
+    });
+    for (FanBounds& fan : fans) {
+      fan.cellConstant.fill(0.0), fan.pieceConstant.fill(0.0), fan.corner.fill(0.0);
+      for (Index f : fan.faces)
+        for (std::size_t j = 0; j <= static_cast<std::size_t>(kMaxTileDepth); ++j) {
+          fan.cellConstant[j] = std::max(fan.cellConstant[j], perFace[f].cellConstant[j]);
+          fan.pieceConstant[j] = std::max(fan.pieceConstant[j], perFace[f].pieceConstant[j]);
+          fan.corner[j] = std::max(fan.corner[j], perFace[f].corner[j]);
+        }
+    }
+  }
 };
 
 TileRefiner::TileRefiner(std::unique_ptr<State> state) : state_(std::move(state)) {}
@@ -102,7 +193,13 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
   if (!input.tags.empty())
     return InputError{file, "", "tiled refinement has no crease or corner rules; refine without --tiles"};
   TriangleMesh compacted;
-  const TriangleMesh& mesh = dropUnusedVertices(input, compacted) ? compacted : input;
+  std::vector<Index> used;
+  const bool dropped = dropUnusedVertices(input, compacted, &used);
+  const TriangleMesh& mesh = dropped ? compacted : input;
+  if (!dropped) {
+    used.resize(input.positions.size());
+    for (Index v = 0; v < used.size(); ++v) used[v] = v;
+  }
   Expected<MeshTopology> base = MeshTopology::build(mesh);
   if (!base) return base.error();
   for (Index e = 0; e < base->numEdges(); ++e)
@@ -118,6 +215,8 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
                             std::to_string(bounds::kMinValence) + ", " + std::to_string(bounds::kMaxValence) + "]"};
 
   auto state = std::make_unique<State>();
+  state->usedVertices = std::move(used);
+  state->numInputVertices = input.positions.size();
   state->numInputFaces = mesh.triangles.size();
   state->bboxDiagonal = loopbound::boundingBoxDiagonal(mesh.positions);
   for (const Vec3d& x : mesh.positions)
@@ -125,6 +224,13 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
   Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(mesh);
   if (!step) return step.error();
   state->level1 = std::move(step->child);
+  {
+    std::vector<Index> all(state->level1.positions.size());
+    for (Index v = 0; v < all.size(); ++v) all[v] = v;
+    Expected<subdiv::StepStencils> stencils = subdiv::StepStencils::build(mesh, {}, all);
+    if (!stencils) return stencils.error();
+    state->step = std::move(*stencils);
+  }
   Expected<MeshTopology> topology = MeshTopology::build(state->level1);
   if (!topology) return topology.error();
   state->topology = std::move(*topology);
@@ -146,8 +252,113 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
       if (!owner.valid()) owner = {f, static_cast<std::uint8_t>(c)};
     }
   }
+  // The fans: one per level-1 vertex that is the extraordinary corner of its faces.
+  state->fanOfFace.assign(top.numFaces(), kInvalidIndex);
+  std::vector<Index> fanOfVertex(top.numVertices(), kInvalidIndex);
+  for (Index f = 0; f < top.numFaces(); ++f) {
+    if (state->patch[f].valence == kRegularValence) continue;
+    const Index v = top.triangle(f)[state->patch[f].rotation];
+    if (fanOfVertex[v] == kInvalidIndex) fanOfVertex[v] = static_cast<Index>(state->fans.size()), state->fans.emplace_back();
+    state->fanOfFace[f] = fanOfVertex[v];
+    state->fans[fanOfVertex[v]].faces.push_back(f);
+  }
+  state->fanFaceIndex.assign(top.numFaces(), kInvalidIndex);
+  Index fanFaces = 0;
+  for (Index f = 0; f < top.numFaces(); ++f)
+    if (state->fanOfFace[f] != kInvalidIndex) state->fanFaceIndex[f] = fanFaces++;
+  state->fanFaceTiles.resize(fanFaces);
+  state->computeBounds();
   return TileRefiner(std::move(state));
 }
+
+Status TileRefiner::setPositions(std::span<const Vec3d> positions) {
+  State& s = *state_;
+  if (positions.size() != s.numInputVertices)
+    return InputError{"", "", "setPositions: " + std::to_string(positions.size()) + " positions for a mesh of " +
+                                  std::to_string(s.numInputVertices) + " vertices"};
+  std::vector<Vec3d> controlPoints(s.usedVertices.size());
+  double maxAbs = 0.0;
+  for (std::size_t v = 0; v < s.usedVertices.size(); ++v) {
+    const Vec3d& x = positions[s.usedVertices[v]];
+    for (int c = 0; c < 3; ++c)
+      if (!std::isfinite(x[c]) || std::fabs(x[c]) > kMaxCoordinateMagnitude)
+        return InputError{"", "vertex " + std::to_string(s.usedVertices[v]),
+                          "coordinate " + formatForMessage(x[c]) + " is not finite or beyond +-2^500"};
+    maxAbs = std::max({maxAbs, std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)});
+    controlPoints[v] = x;
+  }
+  s.step.apply(controlPoints, s.level1.positions);
+  s.maxAbsCoordinate = maxAbs;
+  s.bboxDiagonal = loopbound::boundingBoxDiagonal(controlPoints);
+  s.computeBounds();
+  return {};
+}
+
+namespace {
+
+/// Face coordinates of the tiles are integers at this scale (canonical frame of the face's
+/// net: v0 = (0, 0), v1 = (S, 0), v2 = (0, S)); chain level + tile depth + 1 <= 24.
+constexpr int kScaleLog = 24;
+constexpr std::int64_t kScale = std::int64_t{1} << kScaleLog;
+
+using Point = std::array<std::int64_t, 2>;
+
+/// A tile of a face with an extraordinary corner: ring j's children A (canonical child 1 of
+/// the chain's sub-triangle T_{j-1}), B (child 2), M (child 3), or the corner T_c (child 0 of
+/// T_{c-1}, the whole face when c = 0), with its corners in the child convention.
+struct FanTile {
+  int ring = 0;                    ///< j (the corner tile: c)
+  int kind = 0;                    ///< 1 = A, 2 = B, 3 = M, 0 = corner
+  std::array<Point, 3> corner{};   ///< canonical face coordinates
+};
+
+FanTile fanTile(int ring, int kind) {
+  const std::int64_t h = kScale >> (kind == 0 ? ring : ring - 1);  // size of T_{j-1} (corner: of T_c)
+  FanTile t{ring, kind, {}};
+  if (kind == 0) {
+    t.corner = {{{0, 0}, {h, 0}, {0, h}}};
+    return t;
+  }
+  const Point m01{h / 2, 0}, a1{h, 0}, m12{h / 2, h / 2}, m20{0, h / 2}, a2{0, h};
+  if (kind == 1) t.corner = {m01, a1, m12};
+  else if (kind == 2) t.corner = {m20, m12, a2};
+  else t.corner = {m12, m20, m01};
+  return t;
+}
+
+/// Point (i, k) / 2^depth of a tile's own lattice (barycentric on its corners) in face
+/// coordinates; exact (ring + depth <= kScaleLog).
+Point tilePoint(const FanTile& t, std::int64_t i, std::int64_t k, int depth) {
+  const auto& c = t.corner;
+  return {c[0][0] + ((i * (c[1][0] - c[0][0]) + k * (c[2][0] - c[0][0])) >> depth),
+          c[0][1] + ((i * (c[1][1] - c[0][1]) + k * (c[2][1] - c[0][1])) >> depth)};
+}
+
+/// Inverse of tilePoint for a point of the tile's depth grid. Every tile's edge vectors are
+/// (+-h, 0) and (0, +-h) (A, B: +; M: -; corner: +), so the inverse is a division.
+std::array<std::int64_t, 2> tileLocal(const FanTile& t, const Point& p, int depth) {
+  const std::int64_t du = t.corner[1][0] - t.corner[0][0], dv = t.corner[2][1] - t.corner[0][1];
+  return {(p[0] - t.corner[0][0]) * (std::int64_t{1} << depth) / du,
+          (p[1] - t.corner[0][1]) * (std::int64_t{1} << depth) / dv};
+}
+
+/// The chain of a fan (the faces around one extraordinary vertex of level 1): its length c
+/// and the depth e_j of ring j's tiles (uniform over the fan, so the sides between its faces
+/// match), chosen by settleFan.
+struct Fan {
+  std::vector<Index> faces;
+  int c = 0;
+  std::array<int, kMaxTileDepth + 2> e{};
+  /// Over the fan's faces: ring j's largest a-priori cell and piece constants (raw) and the
+  /// certified table bound of T_j (the corner tile if the chain stops at j).
+  std::array<double, kMaxTileDepth + 2> cellConstant{}, pieceConstant{}, corner{};
+  std::vector<std::int64_t> edgePoints;  ///< positions from the vertex (face scale) on a side between fan faces
+  [[nodiscard]] int level(int j) const { return j + e[static_cast<std::size_t>(j)]; }
+  /// The uniform level of the tiles along a fan face's opposite side.
+  [[nodiscard]] int presented() const { return c == 0 ? 0 : level(1); }
+};
+
+}  // namespace
 
 RefineResult TileRefiner::refine(const TileOptions& options) const {
   const State& s = *state_;
@@ -159,138 +370,236 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
     return result;
   }
   const int maxDepth = std::clamp(options.maxLevel - 1, 0, kMaxTileDepth);
+  const double eps = options.eps;
   const Index numFaces = top.numFaces();
   const double slack = kRoundoffSlackRelative * s.maxAbsCoordinate;
   auto certified = [&](double bound) { return addUp(addUp(bound, slack), options.outputRounding); };
+  auto scaled = [&](double constant, int depth) { return certified(std::ldexp(constant, -2 * depth)); };
 
   std::optional<tbb::global_control> threadLimit;
   if (options.threads > 0)
     threadLimit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(options.threads));
 
-  auto netOf = [&](Index f, std::vector<Vec3d>& net) {
-    const bounds::PatchIndices& p = s.patch[f];
-    net.resize(static_cast<std::size_t>(p.numControlPoints()));
-    for (int i = 0; i < p.numControlPoints(); ++i)
-      net[static_cast<std::size_t>(i)] = s.level1.positions[p.vertices[static_cast<std::size_t>(i)]];
-  };
+  auto netOf = [&](Index f, std::vector<Vec3d>& net) { s.netOf(f, net); };
+  auto chainNets = [&](Index f, int levels, std::vector<Vec3d>& nets, std::size_t& stride) { s.chainNets(f, levels, nets, stride); };
+  const auto ringNet = &State::ringNet;
+  const auto isFanFace = [&](Index f) { return s.isFanFace(f); };
+  const std::vector<Index>& fanOfFace = s.fanOfFace;
+  const std::vector<bounds::RegularTileBound>& regularBound = s.regularBound;
+  // Per fan, this refinement's chain (settleFan), with the fan's bounds certified.
+  std::vector<Fan> fans(s.fans.size());
+  for (std::size_t i = 0; i < fans.size(); ++i) {
+    fans[i].faces = s.fans[i].faces;
+    fans[i].cellConstant = s.fans[i].cellConstant;
+    fans[i].pieceConstant = s.fans[i].pieceConstant;
+    for (std::size_t j = 0; j < fans[i].corner.size(); ++j) fans[i].corner[j] = certified(s.fans[i].corner[j]);
+  }
 
-  // 1. Bounds per tile and depth (certified, with slack and rounding).
-  using DepthBounds = std::array<double, kMaxTileDepth + 1>;
-  std::vector<DepthBounds> cellBound(numFaces), pieceBound(numFaces);
-  tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 256), [&](const tbb::blocked_range<Index>& range) {
-    std::vector<Vec3d> net, chain, children;
-    for (Index f = range.begin(); f != range.end(); ++f) {
-      netOf(f, net);
-      const int n = s.patch[f].valence;
-      DepthBounds& cell = cellBound[f];
-      DepthBounds& piece = pieceBound[f];
-      if (n == kRegularValence) {
-        const bounds::RegularTileBound tile = bounds::regularTileBound(net.data());
-        for (int d = 0; d <= maxDepth; ++d) {
-          cell[static_cast<std::size_t>(d)] = certified(tile.atDepth(TileShape::Cell, d));
-          piece[static_cast<std::size_t>(d)] = certified(tile.atDepth(TileShape::Piece, d));
+  // 2. Depths: regular faces' d and the fans' chains, raised to a fixed point.
+  std::vector<int> depth(numFaces, 0);
+  for (Index f = 0; f < numFaces; ++f)
+    if (!isFanFace(f))
+      while (depth[f] < maxDepth && !(scaled(regularBound[f].cell, depth[f]) <= eps)) ++depth[f];
+  auto presented = [&](Index f) { return isFanFace(f) ? fans[fanOfFace[f]].presented() : depth[f]; };
+  // The side of fan face f opposite its extraordinary corner (triangle side r + 1).
+  auto oppositeSide = [&](Index f) { return (s.patch[f].rotation + 1) % 3; };
+  auto settleFan = [&](Fan& fan, int outside) {
+    // outside: the largest level presented across the fan faces' opposite sides.
+    auto okCell = [&](int j, int e) { return scaled(fan.cellConstant[static_cast<std::size_t>(j)], e) <= eps; };
+    auto okPiece = [&](int j, int e) { return scaled(fan.pieceConstant[static_cast<std::size_t>(j)], e) <= eps; };
+    for (bool changed = true; changed;) {
+      changed = false;
+      auto raise = [&](int j, int value) {
+        value = std::min(value, maxDepth - j);
+        if (value > fan.e[static_cast<std::size_t>(j)]) fan.e[static_cast<std::size_t>(j)] = value, changed = true;
+      };
+      if (fan.c == 0) {
+        if ((fan.corner[0] <= eps && outside <= 0) || maxDepth == 0) break;
+        fan.c = 1, fan.e[1] = 0, changed = true;
+        continue;
+      }
+      for (int j = 1; j <= fan.c; ++j)
+        while (fan.e[static_cast<std::size_t>(j)] < maxDepth - j && !okCell(j, fan.e[static_cast<std::size_t>(j)]))
+          raise(j, fan.e[static_cast<std::size_t>(j)] + 1);
+      // The corner tile T_c is one triangle: it must meet eps, and ring c must be at depth 0
+      // (the corner is as fine as its neighbour M_c: it has no crack-free pieces).
+      if ((!(fan.corner[static_cast<std::size_t>(fan.c)] <= eps) || fan.e[static_cast<std::size_t>(fan.c)] > 0) &&
+          fan.c < maxDepth) {
+        ++fan.c;
+        fan.e[static_cast<std::size_t>(fan.c)] = 0;
+        changed = true;
+        continue;
+      }
+      for (int j = 1; j < fan.c; ++j) {
+        raise(j, fan.level(j + 1) - 1 - j);
+        raise(j + 1, fan.level(j) - 1 - (j + 1));
+      }
+      raise(1, outside - 1 - 1);
+      if (outside > fan.level(1) && !okPiece(1, fan.e[1])) raise(1, fan.e[1] + 1);
+      for (int j = 2; j <= fan.c; ++j)
+        if (fan.level(j - 1) > fan.level(j) && !okPiece(j, fan.e[static_cast<std::size_t>(j)]))
+          raise(j, fan.e[static_cast<std::size_t>(j)] + 1);
+      for (int j = 1; j < fan.c; ++j)
+        if (fan.level(j + 1) > fan.level(j) && !okPiece(j, fan.e[static_cast<std::size_t>(j)]))
+          raise(j, fan.e[static_cast<std::size_t>(j)] + 1);
+    }
+  };
+  {
+    // Units: regular faces f, fans numFaces + index.
+    std::deque<Index> work;
+    std::vector<std::uint8_t> queued(numFaces + fans.size(), 1);
+    for (Index u = 0; u < numFaces + fans.size(); ++u)
+      if (u >= numFaces || !isFanFace(u)) work.push_back(u);
+      else queued[u] = 0;
+    auto push = [&](Index f) {
+      const Index unit = isFanFace(f) ? numFaces + fanOfFace[f] : f;
+      if (!queued[unit]) queued[unit] = 1, work.push_back(unit);
+    };
+    while (!work.empty()) {
+      const Index unit = work.front();
+      work.pop_front();
+      queued[unit] = 0;
+      if (unit < numFaces) {
+        const Index f = unit;
+        int need = depth[f];
+        int finest = 0;
+        for (int side = 0; side < 3; ++side) {
+          const int other = presented(top.neighbor(f, side).face);
+          need = std::max(need, other - 1);
+          finest = std::max(finest, other);
+        }
+        need = std::min(need, maxDepth);
+        while (need < maxDepth && finest > need && !(scaled(regularBound[f].piece, need) <= eps)) ++need;
+        if (need > depth[f]) {
+          depth[f] = need;
+          for (int side = 0; side < 3; ++side) push(top.neighbor(f, side).face);
         }
         continue;
       }
-      // The chain of corner sub-patches (valence n) and the regular children beside it.
-      const bounds::PatchStencils& stencils = bounds::PatchStencils::forValence(n);
-      const std::size_t stride = static_cast<std::size_t>(std::max(n + 6, bounds::kRegularControlPoints));
-      chain = net;
-      children.resize(4 * stride);
-      double regular = 0.0;  // largest a-priori cell constant of the regular children so far, at the current depth
-      cell[0] = certified(bounds::boundPatch(*s.tables[static_cast<std::size_t>(n)], chain.data()).norm);
-      piece[0] = kInfinity;
-      for (int d = 1; d <= maxDepth; ++d) {
-        stencils.childNets(chain.data(), children.data(), stride);
-        regular = 0.25 * regular;  // exact: the earlier children's cells one level finer
-        for (int c = 1; c < 4; ++c)
-          regular = std::max(regular, bounds::regularTileBound(children.data() + static_cast<std::size_t>(c) * stride).cell);
-        std::copy_n(children.begin(), n + 6, chain.begin());
-        const double corner = bounds::boundPatch(*s.tables[static_cast<std::size_t>(n)], chain.data()).norm;
-        cell[static_cast<std::size_t>(d)] = certified(std::max(corner, regular));
-        piece[static_cast<std::size_t>(d)] = kInfinity;
-      }
+      Fan& fan = fans[unit - numFaces];
+      int outside = -1;
+      for (Index f : fan.faces) outside = std::max(outside, presented(top.neighbor(f, oppositeSide(f)).face));
+      const int before = fan.presented();
+      settleFan(fan, outside);
+      if (fan.presented() != before)
+        for (Index f : fan.faces) push(top.neighbor(f, oppositeSide(f)).face);
     }
-  });
-
-  // 2. Depths.
-  std::vector<std::uint8_t> depth(numFaces);
-  for (Index f = 0; f < numFaces; ++f) {
-    int d = 0;
-    while (d < maxDepth && !(cellBound[f][static_cast<std::size_t>(d)] <= options.eps)) ++d;
-    depth[f] = static_cast<std::uint8_t>(d);
   }
-  {
-    std::deque<Index> work;
-    std::vector<std::uint8_t> queued(numFaces, 1);
-    for (Index f = 0; f < numFaces; ++f) work.push_back(f);
-    while (!work.empty()) {
-      const Index f = work.front();
-      work.pop_front();
-      queued[f] = 0;
-      const bool regular = s.patch[f].valence == kRegularValence;
-      int need = depth[f];
-      for (int side = 0; side < 3; ++side) {
-        const int other = depth[top.neighbor(f, side).face];
-        need = std::max(need, regular ? other - 1 : other);
-      }
-      if (regular)
-        for (bool finer = true; finer && need < maxDepth;) {
-          finer = false;
-          for (int side = 0; side < 3; ++side) finer = finer || depth[top.neighbor(f, side).face] > need;
-          if (finer && !(pieceBound[f][static_cast<std::size_t>(need)] <= options.eps)) ++need;
-          else finer = false;
-        }
-      if (need > depth[f]) {
-        depth[f] = static_cast<std::uint8_t>(need);
-        for (int side = 0; side < 3; ++side) {
-          const Index g = top.neighbor(f, side).face;
-          if (!queued[g]) queued[g] = 1, work.push_back(g);
-        }
-      }
+  for (Fan& fan : fans) {
+    for (int j = fan.c; j >= 1; --j) {
+      const std::int64_t start = kScale >> j, step = kScale >> (j + fan.e[static_cast<std::size_t>(j)]);
+      fan.edgePoints.push_back(start);
+      for (std::int64_t m = 1; m < (std::int64_t{1} << fan.e[static_cast<std::size_t>(j)]); ++m) fan.edgePoints.push_back(start + m * step);
     }
   }
 
-  // 3. Vertex numbering.
+  // 3. Vertex numbering: corners, edges (uniform: 2^D - 1 points; between two faces of a fan:
+  // the fan's edgePoints), regular faces' interiors, fan faces' interiors (collected below).
   const Index numCorners = top.numVertices();
   const Index numEdges = top.numEdges();
-  std::vector<std::uint8_t> edgeDepth(numEdges);
+  std::vector<int> edgeDepth(numEdges, 0);
+  std::vector<Index> edgeFan(numEdges, kInvalidIndex);
   std::vector<FaceSide> edgeOwner(numEdges);
   std::vector<std::size_t> edgeOffset(numEdges + 1), faceOffset(numFaces + 1);
   for (Index f = 0; f < numFaces; ++f)
     for (int side = 0; side < 3; ++side) {
       const Index e = top.edge(f, side);
-      const FaceSide across = top.neighbor(f, side);
-      const bool mine = depth[f] > depth[across.face] || (depth[f] == depth[across.face] && f < across.face);
-      if (mine) edgeOwner[e] = {f, static_cast<std::uint8_t>(side)}, edgeDepth[e] = depth[f];
+      const Index g = top.neighbor(f, side).face;
+      if (isFanFace(f) && isFanFace(g) && fanOfFace[f] == fanOfFace[g] && side != oppositeSide(f)) {
+        edgeFan[e] = fanOfFace[f];
+        if (f < g) edgeOwner[e] = {f, static_cast<std::uint8_t>(side)};
+        continue;
+      }
+      const bool mine = presented(f) > presented(g) || (presented(f) == presented(g) && f < g);
+      if (mine) edgeOwner[e] = {f, static_cast<std::uint8_t>(side)}, edgeDepth[e] = presented(f);
     }
   edgeOffset[0] = numCorners;
-  for (Index e = 0; e < numEdges; ++e) edgeOffset[e + 1] = edgeOffset[e] + ((std::size_t{1} << edgeDepth[e]) - 1);
+  for (Index e = 0; e < numEdges; ++e)
+    edgeOffset[e + 1] = edgeOffset[e] + (edgeFan[e] != kInvalidIndex ? fans[edgeFan[e]].edgePoints.size()
+                                                                      : (std::size_t{1} << edgeDepth[e]) - 1);
+
+  // Fan faces' tiles and their interior points (sorted face coordinates, each with the tile
+  // and grid vertex that computes it).
+  // Fan face f's tiles: 0 .. 3c - 1 the rings' A, B, M, then the corner T_c.
+  auto fanTileCount = [&](Index f) { return 3 * static_cast<std::size_t>(fans[fanOfFace[f]].c) + 1; };
+  auto fanTileAt = [&](Index f, std::size_t index) {
+    const int c = fans[fanOfFace[f]].c;
+    return index == 3 * static_cast<std::size_t>(c) ? fanTile(c, 0)
+                                                      : fanTile(static_cast<int>(index / 3) + 1, static_cast<int>(index % 3) + 1);
+  };
+  auto tileDepth = [&](Index f, const FanTile& t) { return t.kind == 0 ? 0 : fans[fanOfFace[f]].e[static_cast<std::size_t>(t.ring)]; };
+  struct InteriorPoint {
+    std::uint64_t key;
+    std::uint32_t tile;
+    std::uint32_t vertex;
+  };
+  auto keyOf = [](const Point& p) { return (static_cast<std::uint64_t>(p[0]) << 32) | static_cast<std::uint64_t>(p[1]); };
+  std::vector<std::vector<InteriorPoint>> fanInterior(numFaces);
+  tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 16), [&](const tbb::blocked_range<Index>& range) {
+    for (Index f = range.begin(); f != range.end(); ++f) {
+      if (!isFanFace(f)) continue;
+      std::vector<InteriorPoint>& points = fanInterior[f];
+      for (std::uint32_t t = 0; t < fanTileCount(f); ++t) {
+        const FanTile tile = fanTileAt(f, t);
+        const int d = tileDepth(f, tile);
+        const std::int64_t n = std::int64_t{1} << d;
+        for (std::int64_t k = 0; k <= n; ++k)
+          for (std::int64_t i = 0; i + k <= n; ++i) {
+            const Point p = tilePoint(tile, i, k, d);
+            if (p[0] == 0 || p[1] == 0 || p[0] + p[1] == kScale) continue;  // on the face's sides
+            points.push_back({keyOf(p), t, static_cast<std::uint32_t>(bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(k)))});
+          }
+      }
+      std::stable_sort(points.begin(), points.end(), [](const InteriorPoint& a, const InteriorPoint& b) { return a.key < b.key; });
+      points.erase(std::unique(points.begin(), points.end(), [](const InteriorPoint& a, const InteriorPoint& b) { return a.key == b.key; }),
+                   points.end());
+    }
+  });
   faceOffset[0] = edgeOffset[numEdges];
-  for (Index f = 0; f < numFaces; ++f) faceOffset[f + 1] = faceOffset[f] + interiorPoints(depth[f]);
+  for (Index f = 0; f < numFaces; ++f)
+    faceOffset[f + 1] = faceOffset[f] + (isFanFace(f) ? fanInterior[f].size() : interiorPoints(depth[f]));
   const std::size_t numVertices = faceOffset[numFaces];
 
-  // The output vertex at (u, v) = (U, V) / M of level-1 face f (M a power of two, at least
+  // The output vertex at (u, v) = (U, V) / m of regular face f (m a power of two, at least
   // 2^depth[f]; a point of f's grid or of the finer grid on a side).
+  auto edgeVertex = [&](Index f, int side, std::size_t t, std::size_t m) -> Index {
+    // t / m from triangle corner `side` along side `side` of f (a uniform edge).
+    const Index e = top.edge(f, side);
+    const std::size_t ne = std::size_t{1} << edgeDepth[e];
+    const std::size_t along = t * ne / m;  // exact: the point is on the edge's grid
+    const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
+    return static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1));
+  };
   auto vertexId = [&](Index f, std::size_t u, std::size_t v, std::size_t m) -> Index {
     const Triangle& tri = top.triangle(f);
     if (v == 0 && u == 0) return tri[0];
     if (v == 0 && u == m) return tri[1];
     if (u == 0 && v == m) return tri[2];
-    int side = -1;
-    std::size_t t = 0;
-    if (v == 0) side = 0, t = u;
-    else if (u + v == m) side = 1, t = v;
-    else if (u == 0) side = 2, t = m - v;
-    if (side >= 0) {
-      const Index e = top.edge(f, side);
-      const std::size_t ne = std::size_t{1} << edgeDepth[e];
-      const std::size_t along = t * ne / m;  // exact: the point is on the edge's grid
-      const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
-      return static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1));
-    }
+    if (v == 0) return edgeVertex(f, 0, u, m);
+    if (u + v == m) return edgeVertex(f, 1, v, m);
+    if (u == 0) return edgeVertex(f, 2, m - v, m);
     const std::size_t n = std::size_t{1} << depth[f], scale = m / n;
     return static_cast<Index>(faceOffset[f] + interiorIndex(n, u / scale, v / scale));
+  };
+  // The output vertex at canonical face coordinates p of fan face f.
+  auto fanVertexId = [&](Index f, const Point& p) -> Index {
+    const Triangle& tri = top.triangle(f);
+    const int r = s.patch[f].rotation;
+    if (p[0] == 0 && p[1] == 0) return tri[static_cast<std::size_t>(r)];
+    if (p[0] == kScale && p[1] == 0) return tri[static_cast<std::size_t>((r + 1) % 3)];
+    if (p[0] == 0 && p[1] == kScale) return tri[static_cast<std::size_t>((r + 2) % 3)];
+    if (p[0] == 0 || p[1] == 0) {  // a side between fan faces: by the distance from the vertex
+      const Index e = top.edge(f, p[1] == 0 ? r : (r + 2) % 3);
+      const auto& points = fans[fanOfFace[f]].edgePoints;
+      const std::int64_t t = p[1] == 0 ? p[0] : p[1];
+      return static_cast<Index>(edgeOffset[e] + static_cast<std::size_t>(std::lower_bound(points.begin(), points.end(), t) - points.begin()));
+    }
+    if (p[0] + p[1] == kScale)  // the opposite side, from triangle corner r + 1
+      return edgeVertex(f, (r + 1) % 3, static_cast<std::size_t>(p[1]), static_cast<std::size_t>(kScale));
+    const auto& points = fanInterior[f];
+    const auto it = std::lower_bound(points.begin(), points.end(), keyOf(p),
+                                     [](const InteriorPoint& a, std::uint64_t key) { return a.key < key; });
+    return static_cast<Index>(faceOffset[f] + static_cast<std::size_t>(it - points.begin()));
   };
   // Canonical grid index of triangle point (u, v) / 2^d of face f (the net's v0 is triangle
   // corner `rotation`).
@@ -302,56 +611,157 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
                               static_cast<int>(p[static_cast<std::size_t>((r + 2) % 3)]));
   };
 
+  // The regular weights of every depth, fetched once (TileWeights::get locks).
+  std::array<const TileWeights*, kMaxTileDepth + 1> regularWeights{};
+  for (int d = 0; d <= maxDepth; ++d) regularWeights[static_cast<std::size_t>(d)] = &TileWeights::get(kRegularValence, d);
+
+  // 4. Positions.
   result.mesh.positions.resize(numVertices);
   std::vector<Vec3d>& position = result.mesh.positions;
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
-    std::vector<Vec3d> net, grid;
+    std::vector<Vec3d> net, grid, nets;
     for (Index f = range.begin(); f != range.end(); ++f) {
       netOf(f, net);
-      const int n = s.patch[f].valence, d = depth[f];
+      const int n = s.patch[f].valence;
       const Triangle& tri = top.triangle(f);
       for (int c = 0; c < 3; ++c)
         if (s.vertexOwner[tri[static_cast<std::size_t>(c)]] == FaceSide{f, static_cast<std::uint8_t>(c)}) {
           const std::size_t u = c == 1 ? 1 : 0, v = c == 2 ? 1 : 0;
           position[tri[static_cast<std::size_t>(c)]] = TileWeights::get(n, 0).evaluateVertex(net.data(), canonicalVertex(f, 0, u, v));
         }
+      if (!isFanFace(f)) {
+        const int d = depth[f];
+        for (int side = 0; side < 3; ++side) {
+          const Index e = top.edge(f, side);
+          if (!(edgeOwner[e].face == f && edgeOwner[e].side == side)) continue;
+          const int de = edgeDepth[e];
+          const std::size_t ne = std::size_t{1} << de;
+          const TileWeights& weights = *regularWeights[static_cast<std::size_t>(de)];
+          for (std::size_t t = 1; t < ne; ++t) {
+            const std::size_t u = side == 0 ? t : side == 1 ? ne - t : 0;
+            const std::size_t v = side == 0 ? 0 : side == 1 ? t : ne - t;
+            position[edgeOffset[e] + t - 1] = weights.evaluateVertex(net.data(), canonicalVertex(f, de, u, v));
+          }
+        }
+        if (interiorPoints(d) == 0) continue;
+        const TileWeights& weights = *regularWeights[static_cast<std::size_t>(d)];
+        const std::size_t nn = std::size_t{1} << d;
+        grid.resize(weights.numVertices());
+        weights.evaluate(net.data(), grid.data());
+        for (std::size_t v = 1; v + 1 < nn; ++v)
+          for (std::size_t u = 1; u + v < nn; ++u) position[faceOffset[f] + interiorIndex(nn, u, v)] = grid[canonicalVertex(f, d, u, v)];
+        continue;
+      }
+      // A fan face: every point from the regular tile (A, B or M) it lies in.
+      const Fan& fan = fans[fanOfFace[f]];
+      std::size_t stride = 0;
+      chainNets(f, fan.c, nets, stride);
+      auto evaluateIn = [&](const FanTile& t, const Point& p, int d) {
+        const auto local = tileLocal(t, p, d);
+        return regularWeights[static_cast<std::size_t>(d)]->evaluateVertex(ringNet(nets, stride, t.ring, t.kind), bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1])));
+      };
+      const int r = s.patch[f].rotation;
       for (int side = 0; side < 3; ++side) {
         const Index e = top.edge(f, side);
         if (!(edgeOwner[e].face == f && edgeOwner[e].side == side)) continue;
+        if (edgeFan[e] != kInvalidIndex) {  // canonical side 0 (b = 0) or 2 (a = 0), from the vertex
+          const bool sideZero = side == r;
+          for (std::size_t q = 0; q < fan.edgePoints.size(); ++q) {
+            const std::int64_t t = fan.edgePoints[q];
+            int ring = 1;
+            while ((kScale >> ring) > t) ++ring;  // t in [S / 2^ring, S / 2^(ring - 1))
+            const FanTile tile = fanTile(ring, sideZero ? 1 : 2);
+            position[edgeOffset[e] + q] = evaluateIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(f, tile));
+          }
+          continue;
+        }
+        // The opposite side, uniform at depth de: A_1's half, then B_1's.
         const int de = edgeDepth[e];
-        const std::size_t ne = std::size_t{1} << de;
-        const TileWeights& weights = TileWeights::get(n, de);
-        for (std::size_t t = 1; t < ne; ++t) {
-          const std::size_t u = side == 0 ? t : side == 1 ? ne - t : 0;
-          const std::size_t v = side == 0 ? 0 : side == 1 ? t : ne - t;
-          position[edgeOffset[e] + t - 1] = weights.evaluateVertex(net.data(), canonicalVertex(f, de, u, v));
+        const std::int64_t ne = std::int64_t{1} << de;
+        for (std::int64_t t = 1; t < ne; ++t) {
+          const Point p{kScale - t * (kScale >> de), t * (kScale >> de)};
+          const FanTile tile = fanTile(1, p[1] <= kScale / 2 ? 1 : 2);
+          position[edgeOffset[e] + static_cast<std::size_t>(t) - 1] = evaluateIn(tile, p, de - 1);
         }
       }
-      if (interiorPoints(d) == 0) continue;
-      const TileWeights& weights = TileWeights::get(n, d);
-      const std::size_t nn = std::size_t{1} << d;
-      if (n == kRegularValence) {
-        grid.resize(weights.numVertices());
-        weights.evaluate(net.data(), grid.data());
+      const auto& points = fanInterior[f];
+      for (std::size_t q = 0; q < points.size(); ++q) {
+        const FanTile tile = fanTileAt(f, points[q].tile);
+        position[faceOffset[f] + q] = regularWeights[static_cast<std::size_t>(tileDepth(f, tile))]->evaluateVertex(
+            ringNet(nets, stride, tile.ring, tile.kind), points[q].vertex);
       }
-      for (std::size_t v = 1; v + 1 < nn; ++v)
-        for (std::size_t u = 1; u + v < nn; ++u) {
-          const std::size_t index = canonicalVertex(f, d, u, v);
-          position[faceOffset[f] + interiorIndex(nn, u, v)] =
-              n == kRegularValence ? grid[index] : weights.evaluateVertex(net.data(), index);
-        }
     }
   });
 
-  // 4. Triangles.
+  // 5. Triangles. A grid of depth d with side flags `finer` (side k from corner k; a finer
+  // neighbour there cuts the cells along it into Fig. 6 pieces): emit(three vertex codes,
+  // piece?) per triangle, cells in order. A code is a grid vertex tileVertex(d, i, j) or,
+  // from gridVertices + n k on, the midpoint i of the cells' side on side k.
+  auto forEachTriangle = [](int d, const std::array<bool, 3>& finerSides, auto&& emit) {
+    const std::size_t n = std::size_t{1} << d, gridVertices = (n + 1) * (n + 2) / 2;
+    auto g = [d](std::size_t i, std::size_t j) { return bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j)); };
+    for (std::size_t j = 0; j < n; ++j)
+      for (std::size_t i = 0; i + j < n; ++i) {
+        const std::array<std::size_t, 3> up{g(i, j), g(i + 1, j), g(i, j + 1)};
+        const std::array<bool, 3> finer{j == 0 && finerSides[0], i + j + 1 == n && finerSides[1], i == 0 && finerSides[2]};
+        const int count = finer[0] + finer[1] + finer[2];
+        if (count == 0) {
+          emit(up, false);
+        } else {
+          // Piece vertex codes (composite_bounds.h): 0..2 the cell's corners, 3 + k the
+          // midpoint of its side k (table index gridVertices + n k + the cell's i, j or j).
+          const std::array<std::size_t, 3> mid{gridVertices + i, gridVertices + n + j, gridVertices + 2 * n + j};
+          auto at = [&](int code) { return code < 3 ? up[static_cast<std::size_t>(code)] : mid[static_cast<std::size_t>(code - 3)]; };
+          auto emitPiece = [&](const detail::Piece& p) { emit({at(p[0]), at(p[1]), at(p[2])}, true); };
+          if (count == 3) {
+            for (const detail::Piece& p : detail::kChildPiece) emitPiece(p);
+          } else if (count == 1) {
+            const int k = finer[0] ? 0 : finer[1] ? 1 : 2;
+            for (const detail::Piece& p : detail::piecesOneFinerSide(k)) emitPiece(p);
+          } else {
+            const int plain = !finer[0] ? 0 : !finer[1] ? 1 : 2;
+            for (const detail::Piece& p : detail::piecesTwoFinerSides(plain, 0)) emitPiece(p);
+          }
+        }
+        if (i + j + 1 < n) emit({g(i + 1, j), g(i + 1, j + 1), g(i, j + 1)}, false);
+      }
+  };
+  // The codes' positions at scale 2^(d + 1) (as forEachTriangle numbers them).
+  auto codePoint = [](int d, std::vector<std::array<std::size_t, 2>>& table) {
+    const std::size_t n = std::size_t{1} << d;
+    table.clear();
+    for (std::size_t j = 0; j <= n; ++j)
+      for (std::size_t i = 0; i + j <= n; ++i) table.push_back({2 * i, 2 * j});
+    for (std::size_t i = 0; i < n; ++i) table.push_back({2 * i + 1, 0});              // side 0
+    for (std::size_t j = 0; j < n; ++j) table.push_back({2 * (n - j) - 1, 2 * j + 1});  // side 1
+    for (std::size_t j = 0; j < n; ++j) table.push_back({0, 2 * j + 1});              // side 2
+  };
+  auto triangleCount = [](int d, const std::array<bool, 3>& finer) {
+    const std::size_t n = std::size_t{1} << d;
+    return n * n + n * static_cast<std::size_t>(finer[0] + finer[1] + finer[2]);
+  };
+  // Side flags of a fan face's tile (only side 1 of A, B and M can border a finer tile).
+  auto fanTileFiner = [&](Index f, const FanTile& t) {
+    const Fan& fan = fans[fanOfFace[f]];
+    std::array<bool, 3> finer{false, false, false};
+    if (t.kind == 1 || t.kind == 2)
+      finer[1] = t.ring == 1 ? presented(top.neighbor(f, oppositeSide(f)).face) > fan.level(1) : fan.level(t.ring - 1) > fan.level(t.ring);
+    else if (t.kind == 3)
+      finer[1] = t.ring < fan.c && fan.level(t.ring + 1) > fan.level(t.ring);
+    return finer;
+  };
   std::vector<std::array<bool, 3>> finerSide(numFaces);
   std::vector<std::size_t> triangleOffset(numFaces + 1, 0);
   for (Index f = 0; f < numFaces; ++f) {
-    const std::size_t n = std::size_t{1} << depth[f];
-    std::size_t count = n * n;
-    for (int side = 0; side < 3; ++side) {
-      finerSide[f][static_cast<std::size_t>(side)] = depth[top.neighbor(f, side).face] > depth[f];
-      if (finerSide[f][static_cast<std::size_t>(side)]) count += n;
+    std::size_t count = 0;
+    if (!isFanFace(f)) {
+      for (int side = 0; side < 3; ++side) finerSide[f][static_cast<std::size_t>(side)] = presented(top.neighbor(f, side).face) > depth[f];
+      count = triangleCount(depth[f], finerSide[f]);
+    } else {
+      for (std::size_t index = 0; index < fanTileCount(f); ++index) {
+        const FanTile t = fanTileAt(f, index);
+        count += triangleCount(tileDepth(f, t), fanTileFiner(f, t));
+      }
     }
     triangleOffset[f + 1] = triangleOffset[f] + count;
   }
@@ -361,80 +771,98 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
   result.triangleLevel.resize(numTriangles);
   if (options.computeDomains) result.triangleDomain.resize(numTriangles);
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
+    std::vector<Vec3d> nets;
+    std::vector<std::array<std::size_t, 2>> points;
+    std::vector<Index> ids;
+    std::vector<std::array<double, 2>> faceUv;
     for (Index f = range.begin(); f != range.end(); ++f) {
-      const int d = depth[f];
-      const std::size_t n = std::size_t{1} << d, m = 2 * n;
-      const Index parentFace = f / 4;
-      const auto& child = kChildCorner[f % 4];
       std::size_t out = triangleOffset[f];
-      // (U, V) at scale m.
-      auto emit = [&](const std::array<std::array<std::size_t, 2>, 3>& corner, double bound) {
-        Triangle& t = result.mesh.triangles[out];
-        for (int c = 0; c < 3; ++c)
-          t[static_cast<std::size_t>(c)] = vertexId(f, corner[static_cast<std::size_t>(c)][0], corner[static_cast<std::size_t>(c)][1], m);
+      const auto& child = kChildCorner[f % 4];
+      const int r = s.patch[f].rotation;
+      // Writes one triangle: its vertices, bound, level and (from triangle-frame parameters
+      // uv in [0, 1]^2 of face f) its domain in the input face.
+      auto write = [&](const std::array<Index, 3>& vertex, const std::array<std::array<double, 2>, 3>& uv, double bound, int level) {
+        result.mesh.triangles[out] = {vertex[0], vertex[1], vertex[2]};
         result.triangleBound[out] = bound;
-        result.triangleLevel[out] = static_cast<std::uint8_t>(1 + d);
+        result.triangleLevel[out] = static_cast<std::uint8_t>(level);
         if (options.computeDomains) {
           TriangleDomain& domain = result.triangleDomain[out];
-          domain.face = parentFace;
+          domain.face = f / 4;
           for (int c = 0; c < 3; ++c) {
-            const double a = static_cast<double>(corner[static_cast<std::size_t>(c)][0]) / static_cast<double>(m);
-            const double b = static_cast<double>(corner[static_cast<std::size_t>(c)][1]) / static_cast<double>(m);
+            const double a = uv[static_cast<std::size_t>(c)][0], b = uv[static_cast<std::size_t>(c)][1];
             domain.uv[static_cast<std::size_t>(c)] = {child[0][0] + a * (child[1][0] - child[0][0]) + b * (child[2][0] - child[0][0]),
                                                       child[0][1] + a * (child[1][1] - child[0][1]) + b * (child[2][1] - child[0][1])};
           }
         }
         ++out;
       };
-      const double cell = cellBound[f][static_cast<std::size_t>(d)];
-      const double piece = pieceBound[f][static_cast<std::size_t>(d)];
-      for (std::size_t j = 0; j < n; ++j)
-        for (std::size_t i = 0; i + j < n; ++i) {
-          // Up cell (i, j): corners (i, j), (i + 1, j), (i, j + 1), side k from corner k.
-          const std::array<std::array<std::size_t, 2>, 3> up{{{2 * i, 2 * j}, {2 * i + 2, 2 * j}, {2 * i, 2 * j + 2}}};
-          const std::array<bool, 3> finer{j == 0 && finerSide[f][0], i + j + 1 == n && finerSide[f][1],
-                                          i == 0 && finerSide[f][2]};
-          const int count = finer[0] + finer[1] + finer[2];
-          if (count == 0) {
-            emit(up, cell);
-          } else {
-            // Piece vertex codes (composite_bounds.h): 0..2 the cell's corners, 3 + k the
-            // midpoint of its side k.
-            auto at = [&](int code) {
-              if (code < 3) return up[static_cast<std::size_t>(code)];
-              const auto& a = up[static_cast<std::size_t>(code - 3)];
-              const auto& b = up[static_cast<std::size_t>((code - 2) % 3)];
-              return std::array<std::size_t, 2>{(a[0] + b[0]) / 2, (a[1] + b[1]) / 2};
-            };
-            auto emitPiece = [&](const detail::Piece& p) { emit({at(p[0]), at(p[1]), at(p[2])}, piece); };
-            if (count == 3) {
-              for (const detail::Piece& p : detail::kChildPiece) emitPiece(p);
-            } else if (count == 1) {
-              const int k = finer[0] ? 0 : finer[1] ? 1 : 2;
-              for (const detail::Piece& p : detail::piecesOneFinerSide(k)) emitPiece(p);
-            } else {
-              const int plain = !finer[0] ? 0 : !finer[1] ? 1 : 2;
-              for (const detail::Piece& p : detail::piecesTwoFinerSides(plain, 0)) emitPiece(p);
-            }
-          }
-          if (i + j + 1 < n)  // down cell: corners (i + 1, j), (i + 1, j + 1), (i, j + 1)
-            emit({{{2 * i + 2, 2 * j}, {2 * i + 2, 2 * j + 2}, {2 * i, 2 * j + 2}}}, cell);
+      if (!isFanFace(f)) {
+        const int d = depth[f];
+        const std::size_t m = std::size_t{2} << d;
+        const double cell = scaled(regularBound[f].cell, d), piece = scaled(regularBound[f].piece, d);
+        codePoint(d, points);
+        ids.resize(points.size());
+        for (std::size_t q = 0; q < points.size(); ++q) {
+          const auto& pt = points[q];
+          const bool onFinerSide = (pt[0] % 2 == 1 && pt[1] == 0 && finerSide[f][0]) ||
+                                   (pt[1] % 2 == 1 && pt[0] + pt[1] == m && finerSide[f][1]) ||
+                                   (pt[1] % 2 == 1 && pt[0] == 0 && finerSide[f][2]);
+          ids[q] = (pt[0] % 2 == 0 && pt[1] % 2 == 0) || onFinerSide ? vertexId(f, pt[0], pt[1], m) : kInvalidIndex;
         }
+        forEachTriangle(d, finerSide[f], [&](const std::array<std::size_t, 3>& code, bool isPiece) {
+          std::array<std::array<double, 2>, 3> uv{};
+          if (options.computeDomains)
+            for (std::size_t c = 0; c < 3; ++c) uv[c] = {double(points[code[c]][0]) / double(m), double(points[code[c]][1]) / double(m)};
+          write({ids[code[0]], ids[code[1]], ids[code[2]]}, uv, isPiece ? piece : cell, 1 + d);
+        });
+        continue;
+      }
+      const State::FanFaceTiles& cached = s.fanFaceTiles[s.fanFaceIndex[f]];
+      for (std::size_t index = 0; index < fanTileCount(f); ++index) {
+        const FanTile t = fanTileAt(f, index);
+        const int d = tileDepth(f, t);
+        double cell = 0.0, piece = 0.0;
+        if (t.kind == 0) {
+          cell = certified(cached.corner[static_cast<std::size_t>(t.ring)]);
+        } else {
+          const bounds::RegularTileBound& b = cached.tile[static_cast<std::size_t>(3 * (t.ring - 1) + t.kind - 1)];
+          cell = scaled(b.cell, d);
+          piece = scaled(b.piece, d);
+        }
+        const std::array<bool, 3> finer = fanTileFiner(f, t);
+        codePoint(d, points);
+        ids.resize(points.size());
+        faceUv.resize(points.size());
+        const std::size_t n = std::size_t{1} << d, gridVertices = (n + 1) * (n + 2) / 2;
+        for (std::size_t q = 0; q < points.size(); ++q) {
+          if (q >= gridVertices && !finer[(q - gridVertices) / n]) {
+            ids[q] = kInvalidIndex;
+            continue;
+          }
+          const Point p = tilePoint(t, static_cast<std::int64_t>(points[q][0]), static_cast<std::int64_t>(points[q][1]), d + 1);
+          ids[q] = fanVertexId(f, p);
+          std::array<double, 3> lambda{};  // triangle-frame barycentric from canonical (v0 = corner r)
+          lambda[static_cast<std::size_t>(r)] = double(kScale - p[0] - p[1]) / double(kScale);
+          lambda[static_cast<std::size_t>((r + 1) % 3)] = double(p[0]) / double(kScale);
+          lambda[static_cast<std::size_t>((r + 2) % 3)] = double(p[1]) / double(kScale);
+          faceUv[q] = {lambda[1], lambda[2]};
+        }
+        forEachTriangle(d, finer, [&](const std::array<std::size_t, 3>& code, bool isPiece) {
+          write({ids[code[0]], ids[code[1]], ids[code[2]]}, {faceUv[code[0]], faceUv[code[1]], faceUv[code[2]]},
+                isPiece ? piece : cell, 1 + t.ring + d);
+        });
+      }
     }
   });
 
   // Result and counters.
   result.leaves = numFaces;
   result.nodes = numFaces;
-  result.wholeTriangles = 0;
   result.met = true;
-  for (Index f = 0; f < numFaces; ++f) {
-    result.maxLevel = std::max(result.maxLevel, 1 + static_cast<int>(depth[f]));
-    if (!(cellBound[f][depth[f]] <= options.eps)) result.met = false;
-  }
   for (std::size_t t = 0; t < numTriangles; ++t) {
     result.maxBound = std::max(result.maxBound, result.triangleBound[t]);
-    if (!(result.triangleBound[t] <= options.eps)) result.met = false;
+    result.maxLevel = std::max(result.maxLevel, static_cast<int>(result.triangleLevel[t]));
+    if (!(result.triangleBound[t] <= eps)) result.met = false;
   }
   result.levelCapUsed = 1 + maxDepth;
   if (!result.met) {
@@ -445,5 +873,6 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
   }
   return result;
 }
+
 
 }  // namespace loopbound::refine

@@ -52,7 +52,9 @@ struct TileOptions {
 
 class TileRefiner {
  public:
-  /// One Loop step, the patches of its faces and their adjacency. O(V + F log F).
+  /// One Loop step, the patches of its faces, their adjacency and the bounds that depend on
+  /// the positions only (the a-priori constants of every regular face, the chains of the
+  /// faces around extraordinary vertices through kMaxTileDepth levels). O(V + F).
   /// Precondition: validateMesh(mesh) succeeded. Errors (InputError naming the element): an
   /// open mesh, crease or corner tags, a corner of valence above kMaxValence.
   static Expected<TileRefiner> build(const TriangleMesh& mesh);
@@ -61,11 +63,17 @@ class TileRefiner {
   TileRefiner& operator=(TileRefiner&&) noexcept;
   ~TileRefiner();
 
+  /// New positions for the same topology (animation): one per input vertex (unused ones
+  /// included, and ignored). Redoes the Loop step's positions and the bounds, O(V + F) plus
+  /// the fans' chains. Error (nothing changed) if the count differs or a coordinate is not
+  /// finite or beyond kMaxCoordinateMagnitude.
+  Status setPositions(std::span<const Vec3d> positions);
+
   /// Refines to options.eps: per tile the smallest depth whose bound meets it, raised until
   /// neighbours differ by at most one level (a tile with an extraordinary corner at least as
   /// deep as each neighbour, as it has no piece bounds) and the crack-free pieces of every
-  /// coarser tile meet it too. const and thread-safe. Cost: O(F) bounds, O(F depth) for the
-  /// corner chains, then about 40 flops per output vertex and a few per triangle.
+  /// coarser tile meet it too. const and thread-safe. Cost: O(F) to choose the depths, then
+  /// about 40 flops per output vertex and a few per triangle.
   [[nodiscard]] RefineResult refine(const TileOptions& options) const;
 
   [[nodiscard]] std::size_t numInputFaces() const;
