@@ -28,6 +28,7 @@
 #include "loopbound/mesh/io.h"
 #include "loopbound/mesh/validate.h"
 #include "loopbound/refine/adaptive.h"
+#include "loopbound/refine/tiles.h"
 #include "loopbound/verify/osd_reference.h"
 
 namespace {
@@ -219,7 +220,8 @@ void printComparisonTable() {
   std::fprintf(stderr,
                "mesh         eps%%  adaptive_tris  max_lvl  adaptive_ms  Mtris/s | osd_level  osd_measured/eps  osd_tris  "
                "osd_ms(topo+limit)  osd_ms(limit)  tri_ratio  speed_ratio(tris/s, vs topo+limit) | no_lookahead_tris  "
-               "no_lookahead_ms | parametric_tris | lookahead2_tris  lookahead2_ms\n");
+               "no_lookahead_ms | parametric_tris | lookahead2_tris  lookahead2_ms | tiles_tris  tiles_ms  tiles_Mtris/s  "
+               "tiles_speed_ratio(vs topo+limit)  tiles_time/adaptive_time\n");
   for (const BenchMesh& m : meshes()) {
     Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(m.mesh);
     if (!refiner) {
@@ -228,6 +230,7 @@ void printComparisonTable() {
     }
     Expected<verify::OsdReference> reference = verify::OsdReference::build(m.mesh);
     if (!reference) continue;
+    Expected<refine::TileRefiner> tiler = refine::TileRefiner::build(m.mesh);  // closed untagged meshes only
     std::vector<double> levelError;
     for (double pct : kEpsPercent) {
       const double eps = pct / 100.0 * m.diagonal;
@@ -261,14 +264,26 @@ void printComparisonTable() {
       const double osdLimit = secondsOf([&] { osdUniform(m.mesh, level, false, pre.get(), limit); }, 3);
       const double adaptiveRate = double(result.mesh.triangles.size()) / adaptiveSeconds;
       const double osdRate = double(osdTris) / osdFull;
+      char tiles[160] = " |          -         -              -                                 -                         -";
+      if (tiler) {
+        refine::TileOptions tileOptions;
+        tileOptions.eps = eps;
+        tileOptions.threads = 1;
+        tileOptions.computeDomains = false;
+        refine::RefineResult tiled;
+        const double tileSeconds = secondsOf([&] { tiled = tiler->refine(tileOptions); }, 3);
+        const double tileRate = double(tiled.mesh.triangles.size()) / tileSeconds;
+        std::snprintf(tiles, sizeof tiles, " | %10zu  %8.2f  %13.2f  %32.3f  %24.3f", tiled.mesh.triangles.size(), 1e3 * tileSeconds,
+                      tileRate / 1e6, tileRate / osdRate, tileSeconds / adaptiveSeconds);
+      }
       std::fprintf(stderr,
                    "%-12s %4.1f  %13zu  %7d  %11.2f  %7.2f | %9d  %16.3f  %8zu  %18.2f  %13.2f  %9.3f  %9.3f | %17zu  "
-                   "%15.2f | %15zu | %15zu  %13.2f\n",
+                   "%15.2f | %15zu | %15zu  %13.2f%s\n",
                    m.name.c_str(), pct, result.mesh.triangles.size(), result.maxLevel, 1e3 * adaptiveSeconds,
                    adaptiveRate / 1e6, level, levelError[level] / eps, osdTris, 1e3 * osdFull, 1e3 * osdLimit,
                    double(result.mesh.triangles.size()) / double(osdTris), adaptiveRate / osdRate,
                    paperRule.mesh.triangles.size(), 1e3 * paperRuleSeconds, parametricTris, grid.mesh.triangles.size(),
-                   1e3 * gridSeconds);
+                   1e3 * gridSeconds, tiles);
     }
   }
 }

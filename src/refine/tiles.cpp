@@ -535,24 +535,44 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
   };
   auto keyOf = [](const Point& p) { return (static_cast<std::uint64_t>(p[0]) << 32) | static_cast<std::uint64_t>(p[1]); };
   std::vector<std::vector<InteriorPoint>> fanInterior(numFaces);
+  // Per fan face, its tiles' grid vertices one after another (tile t from fanGridStart(f, t)):
+  // the index among fanInterior[f] of those inside the face, kInvalidIndex on its sides.
+  std::vector<std::vector<Index>> fanGridLocal(numFaces);
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 16), [&](const tbb::blocked_range<Index>& range) {
+    std::vector<InteriorPoint> all;
+    std::vector<std::size_t> slot;
     for (Index f = range.begin(); f != range.end(); ++f) {
       if (!isFanFace(f)) continue;
-      std::vector<InteriorPoint>& points = fanInterior[f];
+      all.clear();
+      slot.clear();
+      std::vector<Index>& local = fanGridLocal[f];
+      local.clear();
       for (std::uint32_t t = 0; t < fanTileCount(f); ++t) {
         const FanTile tile = fanTileAt(f, t);
         const int d = tileDepth(f, tile);
         const std::int64_t n = std::int64_t{1} << d;
+        const std::size_t start = local.size();
+        local.resize(start + bounds::tileVertex(d, 0, static_cast<int>(n)) + 1, kInvalidIndex);
         for (std::int64_t k = 0; k <= n; ++k)
           for (std::int64_t i = 0; i + k <= n; ++i) {
             const Point p = tilePoint(tile, i, k, d);
             if (p[0] == 0 || p[1] == 0 || p[0] + p[1] == kScale) continue;  // on the face's sides
-            points.push_back({keyOf(p), t, static_cast<std::uint32_t>(bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(k)))});
+            const auto vertex = static_cast<std::uint32_t>(bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(k)));
+            all.push_back({keyOf(p), t, vertex});
+            slot.push_back(start + vertex);
           }
       }
-      std::stable_sort(points.begin(), points.end(), [](const InteriorPoint& a, const InteriorPoint& b) { return a.key < b.key; });
-      points.erase(std::unique(points.begin(), points.end(), [](const InteriorPoint& a, const InteriorPoint& b) { return a.key == b.key; }),
-                   points.end());
+      std::vector<std::uint32_t> order(all.size());
+      for (std::uint32_t q = 0; q < order.size(); ++q) order[q] = q;
+      std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+        return all[a].key < all[b].key || (all[a].key == all[b].key && a < b);
+      });
+      std::vector<InteriorPoint>& points = fanInterior[f];
+      points.clear();
+      for (std::uint32_t q : order) {
+        if (points.empty() || points.back().key != all[q].key) points.push_back(all[q]);
+        local[slot[q]] = static_cast<Index>(points.size() - 1);
+      }
     }
   });
   faceOffset[0] = edgeOffset[numEdges];
@@ -818,6 +838,7 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
         continue;
       }
       const State::FanFaceTiles& cached = s.fanFaceTiles[s.fanFaceIndex[f]];
+      std::size_t gridStart = 0;  // of the tile in fanGridLocal[f]
       for (std::size_t index = 0; index < fanTileCount(f); ++index) {
         const FanTile t = fanTileAt(f, index);
         const int d = tileDepth(f, t);
@@ -839,14 +860,17 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
             ids[q] = kInvalidIndex;
             continue;
           }
+          const Index inside = q < gridVertices ? fanGridLocal[f][gridStart + q] : kInvalidIndex;
           const Point p = tilePoint(t, static_cast<std::int64_t>(points[q][0]), static_cast<std::int64_t>(points[q][1]), d + 1);
-          ids[q] = fanVertexId(f, p);
+          ids[q] = inside != kInvalidIndex ? static_cast<Index>(faceOffset[f] + inside) : fanVertexId(f, p);
+          if (!options.computeDomains) continue;
           std::array<double, 3> lambda{};  // triangle-frame barycentric from canonical (v0 = corner r)
           lambda[static_cast<std::size_t>(r)] = double(kScale - p[0] - p[1]) / double(kScale);
           lambda[static_cast<std::size_t>((r + 1) % 3)] = double(p[0]) / double(kScale);
           lambda[static_cast<std::size_t>((r + 2) % 3)] = double(p[1]) / double(kScale);
           faceUv[q] = {lambda[1], lambda[2]};
         }
+        gridStart += gridVertices;
         forEachTriangle(d, finer, [&](const std::array<std::size_t, 3>& code, bool isPiece) {
           write({ids[code[0]], ids[code[1]], ids[code[2]]}, {faceUv[code[0]], faceUv[code[1]], faceUv[code[2]]},
                 isPiece ? piece : cell, 1 + t.ring + d);

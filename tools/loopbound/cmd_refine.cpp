@@ -1,13 +1,15 @@
 // `loopbound refine IN -o OUT --eps E [--param exact|uniform] [--bound signed|paper|frame]
 //   [--max-level N] [--max-triangles N] [--threads N] [--normals] [--lookahead 0|1|2]
-//   [--parametric-bounds] [--stats FILE.json]
+//   [--parametric-bounds] [--tiles] [--stats FILE.json]
 //   [--view-eps P --camera ex,ey,ez,tx,ty,tz [--up x,y,z] [--fov DEG] [--size WxH]]`
-// Adaptive refinement with a certified two-sided distance bound (refine/adaptive.h). When
+// Adaptive refinement with a certified two-sided distance bound (refine/adaptive.h; with
+// --tiles the tiled refinement of refine/tiles.h, parametric bounds, for throughput). When
 // eps cannot be met within the caps the command says so, writes no mesh and exits 1: an
 // output file always satisfies the bound it was asked for, as written: for glTF/GLB
 // (float32 positions) the rounding is part of the bound (RefineOptions::outputRounding).
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -18,6 +20,7 @@
 #include "commands.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/refine/adaptive.h"
+#include "loopbound/refine/tiles.h"
 #include "loopbound/render/camera.h"
 #include "loopbound/render/view_dependent.h"
 #include "progress.h"
@@ -37,6 +40,7 @@ struct RefineCommandOptions {
   bool normals = false;
   int lookahead = 1;
   bool parametricBounds = false;
+  bool tiles = false;
   std::string stats;
   double viewEps = 0.0;
   std::vector<double> camera;
@@ -68,17 +72,34 @@ int runRefine(const RefineCommandOptions& options) {
   if (!input) return reportInputError(input.error());
   const double readSeconds = readTime.seconds();
 
+  if (options.tiles && options.viewEps > 0.0)
+    return reportInputError({"", "--view-eps", "is not available with --tiles (no view-dependent criterion yet)"});
+  if (options.tiles && options.normals)
+    return reportInputError({"", "--normals", "is not available with --tiles (no limit normals yet)"});
+
   progress.stage("building patches");
   const Stopwatch refineTime;
-  refine::BuildOptions build;
-  build.parametrization = *param;
-  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(*input, build);
-  if (!refiner) return reportInputError(refiner.error());
+  std::optional<refine::AdaptiveRefiner> refiner;
+  std::optional<refine::TileRefiner> tiler;
+  double bboxDiagonal = 0.0;
+  if (options.tiles) {
+    Expected<refine::TileRefiner> built = refine::TileRefiner::build(*input);
+    if (!built) return reportInputError(built.error());
+    tiler.emplace(std::move(*built));
+    bboxDiagonal = tiler->boundingBoxDiagonal();
+  } else {
+    refine::BuildOptions build;
+    build.parametrization = *param;
+    Expected<refine::AdaptiveRefiner> built = refine::AdaptiveRefiner::build(*input, build);
+    if (!built) return reportInputError(built.error());
+    refiner.emplace(std::move(*built));
+    bboxDiagonal = refiner->boundingBoxDiagonal();
+  }
 
   refine::RefineOptions refineOptions;
   refineOptions.eps = kInfinity;
   if (!options.eps.empty()) {
-    const std::optional<double> eps = parseEps(options.eps, refiner->boundingBoxDiagonal());
+    const std::optional<double> eps = parseEps(options.eps, bboxDiagonal);
     if (!eps) return reportInputError({"", "--eps", "expected a positive number, absolute or a percentage like 0.2%"});
     refineOptions.eps = *eps;
   }
@@ -118,9 +139,20 @@ int runRefine(const RefineCommandOptions& options) {
     refineOptions.criterion = render::screenSpaceCriterion(camera, options.viewEps);
   }
   progress.stage("refining");
-  const refine::RefineResult result = refiner->refine(refineOptions);
+  refine::RefineResult result;
+  if (tiler) {
+    refine::TileOptions tileOptions;
+    tileOptions.eps = refineOptions.eps;
+    tileOptions.maxLevel = refineOptions.maxLevel;
+    tileOptions.threads = refineOptions.threads;
+    tileOptions.computeDomains = false;
+    tileOptions.outputRounding = refineOptions.outputRounding;
+    result = tiler->refine(tileOptions);
+  } else {
+    result = refiner->refine(refineOptions);
+    refiner->releaseBuffers();  // refined once: the output, not the forest, needs the memory now
+  }
   const double refineSeconds = refineTime.seconds();
-  refiner->releaseBuffers();  // refined once: the output, not the forest, needs the memory now
 
   // The a-priori rounding bound must cover what float32 storage really does.
   if (result.met && refineOptions.outputRounding > 0.0 &&
@@ -149,7 +181,7 @@ int runRefine(const RefineCommandOptions& options) {
     stats["max_level"] = result.maxLevel;
     stats["eps_abs"] = refineOptions.eps;
     stats["view_eps_pixels"] = options.viewEps;
-    stats["bbox_diag"] = refiner->boundingBoxDiagonal();
+    stats["bbox_diag"] = bboxDiagonal;
     stats["max_bound"] = result.maxBound;
     stats["output_rounding"] = refineOptions.outputRounding;
     stats["met"] = result.met;
@@ -157,7 +189,8 @@ int runRefine(const RefineCommandOptions& options) {
     stats["param"] = parametrizationName(*param);
     stats["bound"] = estimatorName(*estimator);
     stats["lookahead"] = refineOptions.lookahead;
-    stats["parametric_bounds"] = refineOptions.parametricBounds;
+    stats["parametric_bounds"] = refineOptions.parametricBounds || options.tiles;
+    stats["tiles"] = options.tiles;
     stats["distance_form_triangles"] = result.distanceFormTriangles;
     stats["distance_form_pieces"] = result.distanceFormPieces;
     stats["balance_splits"] = result.balanceSplits;
@@ -211,6 +244,10 @@ Command registerRefine(CLI::App& parent) {
   command->add_flag("--parametric-bounds", options->parametricBounds,
                    "Bound every triangle at equal parameters, |x(u) - T(u)| (for texture or displacement "
                    "lookups), not only its distance to the limit surface (more triangles)");
+  command->add_flag("--tiles", options->tiles,
+                    "Tiled refinement for throughput: every face of one Loop step a uniform grid at its own depth, "
+                    "chains around extraordinary vertices, parametric bounds (closed untagged meshes; max level 9; "
+                    "more triangles, less time)");
   command->add_option("--stats", options->stats, "Write statistics as JSON to this file");
   command->add_option("--view-eps", options->viewEps, "Screen-space bound in pixels (needs --camera; Sec. 5.1)")
       ->check(CLI::PositiveNumber);

@@ -1,11 +1,12 @@
 // `loopbound verify IN --eps E [--samples K] [--param exact|uniform] [--bound B]
-//   [--max-level N] [--threads N] [--lookahead 0|1|2] [--parametric-bounds] [--report FILE.json]`
+//   [--max-level N] [--threads N] [--lookahead 0|1|2] [--parametric-bounds] [--tiles] [--report FILE.json]`
 // Refines as `refine` does, then checks the result independently against OpenSubdiv
 // (verify/verify.h): limit samples -> output and output -> limit distances, the certified
 // per-triangle bounds, watertightness and balance. Prints the JSON report on stdout and
 // exits 1 on any violation.
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -14,6 +15,7 @@
 #include "commands.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/refine/adaptive.h"
+#include "loopbound/refine/tiles.h"
 #include "loopbound/verify/verify.h"
 #include "progress.h"
 
@@ -31,6 +33,7 @@ struct VerifyCommandOptions {
   std::string report;
   int lookahead = 1;
   bool parametricBounds = false;
+  bool tiles = false;
 };
 
 int runVerify(const VerifyCommandOptions& options) {
@@ -47,24 +50,45 @@ int runVerify(const VerifyCommandOptions& options) {
   Expected<TriangleMesh> input = readValidInput(options.input);
   if (!input) return reportInputError(input.error());
 
-  refine::BuildOptions build;
-  build.parametrization = *param;
-  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(*input, build);
-  if (!refiner) return reportInputError(refiner.error());
-  const std::optional<double> eps = parseEps(options.eps, refiner->boundingBoxDiagonal());
+  std::optional<refine::AdaptiveRefiner> refiner;
+  std::optional<refine::TileRefiner> tiler;
+  double bboxDiagonal = 0.0;
+  if (options.tiles) {
+    Expected<refine::TileRefiner> built = refine::TileRefiner::build(*input);
+    if (!built) return reportInputError(built.error());
+    tiler.emplace(std::move(*built));
+    bboxDiagonal = tiler->boundingBoxDiagonal();
+  } else {
+    refine::BuildOptions build;
+    build.parametrization = *param;
+    Expected<refine::AdaptiveRefiner> built = refine::AdaptiveRefiner::build(*input, build);
+    if (!built) return reportInputError(built.error());
+    refiner.emplace(std::move(*built));
+    bboxDiagonal = refiner->boundingBoxDiagonal();
+  }
+  const std::optional<double> eps = parseEps(options.eps, bboxDiagonal);
   if (!eps) return reportInputError({"", "--eps", "expected a positive number, absolute or a percentage like 0.2%"});
 
   progress.stage("refining");
-  refine::RefineOptions refineOptions;
-  refineOptions.eps = *eps;
-  refineOptions.maxLevel = options.maxLevel;
-  refineOptions.estimator = *estimator;
-  refineOptions.lookahead = options.lookahead;
-  refineOptions.parametricBounds = options.parametricBounds;
-  refineOptions.threads = options.threads;
-  refineOptions.computeDomains = true;
-  std::vector<refine::NodeInfo> forest;
-  const refine::RefineResult result = refiner->refine(refineOptions, &forest);
+  std::vector<refine::NodeInfo> forest;  // empty for tiles: check 4 compares the triangles' levels across edges
+  refine::RefineResult result;
+  if (tiler) {
+    refine::TileOptions tileOptions;
+    tileOptions.eps = *eps;
+    tileOptions.maxLevel = options.maxLevel;
+    tileOptions.threads = options.threads;
+    result = tiler->refine(tileOptions);
+  } else {
+    refine::RefineOptions refineOptions;
+    refineOptions.eps = *eps;
+    refineOptions.maxLevel = options.maxLevel;
+    refineOptions.estimator = *estimator;
+    refineOptions.lookahead = options.lookahead;
+    refineOptions.parametricBounds = options.parametricBounds;
+    refineOptions.threads = options.threads;
+    refineOptions.computeDomains = true;
+    result = refiner->refine(refineOptions, &forest);
+  }
   if (!result.met) {
     progress.clear();
     std::fprintf(stderr, "loopbound: %s: eps %.6g cannot be met: %s\n", options.input.c_str(), *eps,
@@ -119,6 +143,7 @@ Command registerVerify(CLI::App& parent) {
   command->add_flag("--parametric-bounds", options->parametricBounds,
                    "Bound every triangle at equal parameters, |x(u) - T(u)| (for texture or displacement "
                    "lookups), not only its distance to the limit surface (more triangles)");
+  command->add_flag("--tiles", options->tiles, "Check the tiled refinement (refine --tiles) instead");
   return {command, [options] { return runVerify(*options); }};
 }
 
