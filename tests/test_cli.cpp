@@ -14,6 +14,7 @@
 #include <fstream>
 #include <memory>
 #include <numbers>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -594,6 +595,38 @@ TEST_F(CliTest, RefineParametricBoundsAreRecorded) {
   EXPECT_LT(triangles[0], triangles[1]);  // demo at 0.5%: 2,496 against 2,956
   EXPECT_GT(distanceForm[0], 0.0);
   EXPECT_EQ(distanceForm[1], 0.0);
+}
+
+TEST_F(CliTest, RefineTilesWritesAClosedMeshWithinEpsAndRefusesWhatItCannotDo) {
+  const fs::path output = dir_ / "demo.obj", stats = dir_ / "stats.json";
+  RunResult result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--eps", "0.2%", "--tiles",
+                          "--stats", stats.string()});
+  ASSERT_EQ(result.exitCode, 0) << result.err;
+  const std::string json = readFile(stats);
+  EXPECT_NE(json.find("\"tiles\": true"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"parametric_bounds\": true"), std::string::npos) << json;
+  EXPECT_LE(jsonNumber(json, "max_bound"), jsonNumber(json, "eps_abs"));
+  const ObjContents obj = parseObj(readFile(output));
+  EXPECT_EQ(jsonNumber(json, "output_triangles"), static_cast<double>(obj.faces.size()));
+  // Closed: every directed edge once, with its reverse.
+  std::set<std::pair<long, long>> edges;
+  for (const auto& f : obj.faces)
+    for (int k = 0; k < 3; ++k) EXPECT_TRUE(edges.insert({f[static_cast<std::size_t>(k)], f[static_cast<std::size_t>((k + 1) % 3)]}).second);
+  for (const auto& [a, b] : edges) EXPECT_TRUE(edges.count({b, a})) << a << "-" << b;
+
+  for (const char* option : {"--normals", "--view-eps"}) {
+    std::vector<std::string> args{"refine", (kData / "demo.obj").string(), "-o", (dir_ / "x.obj").string(), "--eps", "0.5%", "--tiles", option};
+    if (std::string(option) == "--view-eps") args.insert(args.end(), {"2", "--camera", "0,0,5,0,0,0"});
+    RunResult refused = run(args);
+    EXPECT_EQ(refused.exitCode, 2) << option;
+    EXPECT_NE(refused.err.find(option), std::string::npos) << refused.err;
+  }
+  const fs::path open = dir_ / "open.obj";
+  writeFile(open, "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n");
+  RunResult refused = run({"refine", open.string(), "-o", (dir_ / "x.obj").string(), "--eps", "0.5%", "--tiles"});
+  EXPECT_EQ(refused.exitCode, 2);
+  EXPECT_NE(refused.err.find("closed mesh"), std::string::npos) << refused.err;
+  EXPECT_FALSE(fs::exists(dir_ / "x.obj"));
 }
 
 TEST_F(CliTest, RefineThatCannotMeetEpsExitsOneWithoutOutput) {

@@ -89,6 +89,32 @@ TEST(Tiles, ResultIsIdenticalForAnyThreadCount) {
   EXPECT_EQ(serial.triangleBound, parallel.triangleBound);
 }
 
+TEST(Tiles, NewPositionsGiveTheRefinementOfTheMovedMesh) {
+  TriangleMesh mesh;
+  ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/demo.obj", mesh));
+  Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+  ASSERT_TRUE(tiles.ok());
+  TriangleMesh moved = mesh;
+  for (Vec3d& p : moved.positions) p = Vec3d(1.5 * p.x, p.y + 0.1 * p.x * p.x, p.z - 0.2);
+  ASSERT_TRUE(tiles->setPositions(moved.positions).ok());
+  Expected<TileRefiner> fresh = TileRefiner::build(moved);
+  ASSERT_TRUE(fresh.ok());
+  TileOptions options;
+  options.eps = 0.002 * fresh->boundingBoxDiagonal();
+  const RefineResult a = tiles->refine(options), b = fresh->refine(options);
+  EXPECT_TRUE(a.met);
+  EXPECT_EQ(a.mesh.positions, b.mesh.positions);
+  EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
+  EXPECT_EQ(a.triangleBound, b.triangleBound);
+  std::vector<Vec3d> wrong(moved.positions.size() - 1);
+  EXPECT_FALSE(tiles->setPositions(wrong).ok());
+  std::vector<Vec3d> infinite = moved.positions;
+  infinite[3].y = kInfinity;
+  Status refused = tiles->setPositions(infinite);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().what().find("vertex 3"), std::string::npos) << refused.error().what();
+}
+
 TEST(Tiles, OpenAndTaggedMeshesAreRefused) {
   TriangleMesh open;
   open.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};

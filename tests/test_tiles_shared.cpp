@@ -1,0 +1,46 @@
+// Tiled refinement (refine/tiles.h) on the real closed meshes of ../shared/data (skipped
+// without them): every result meets eps and passes verify::verifyRefinement against
+// OpenSubdiv (both distances, closed 2-manifold with the input's Euler characteristic,
+// neighbours within one level).
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "bounds_test_util.h"
+#include "loopbound/refine/tiles.h"
+#include "loopbound/verify/verify.h"
+
+namespace loopbound::refine {
+namespace {
+
+TEST(TilesShared, RealMeshesVerifyAgainstOpenSubdiv) {
+  const std::filesystem::path dir = LOOPBOUND_SHARED_DATA_DIR;
+  if (!std::filesystem::exists(dir / "bumpy.obj")) GTEST_SKIP() << "no shared data at " << dir;
+  std::size_t runs = 0;
+  for (const auto& [name, mesh] : testing::loadSharedClosedMeshes(dir)) {
+    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+    ASSERT_TRUE(tiles.ok()) << name << ": " << tiles.error().what();
+    for (double relative : {0.005, 0.001}) {
+      TileOptions options;
+      options.eps = relative * tiles->boundingBoxDiagonal();
+      const RefineResult result = tiles->refine(options);
+      ASSERT_TRUE(result.met) << name << ": " << result.reason;
+      verify::VerifyOptions verifyOptions;
+      verifyOptions.eps = options.eps;
+      verifyOptions.maxLimitSamples = 100'000;
+      verifyOptions.triangleSampleLevel = 1;
+      Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, result, {}, verifyOptions);
+      ASSERT_TRUE(report.ok()) << name << ": " << report.error().what();
+      EXPECT_TRUE(report->passed) << name << " " << relative << ": "
+                                  << (report->failures.empty() ? std::string() : report->failures.front());
+      std::printf("%-28s eps %.1f%%: %8zu triangles, max level %d, measured/bound max %.3f\n", name.c_str(),
+                  100 * relative, result.mesh.triangles.size(), result.maxLevel, report->measuredOverBoundMax);
+      ++runs;
+    }
+  }
+  EXPECT_GE(runs, 20u);
+}
+
+}  // namespace
+}  // namespace loopbound::refine
