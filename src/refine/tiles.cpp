@@ -27,6 +27,7 @@
 #include <cmath>
 #include <deque>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -65,6 +66,25 @@ constexpr std::array<std::array<std::array<double, 2>, 3>, 4> kChildCorner{{
     {{{0, 0.5}, {0.5, 0.5}, {0, 1}}},
     {{{0.5, 0.5}, {0, 0.5}, {0.5, 0}}},
 }};
+
+/// The cells of the depth-d grid as grid vertex triples (tileVertex), up cell (i, j) then
+/// down cell (i, j), j outer: the order of forEachTriangle without pieces. Built once per
+/// depth, thread-safe.
+const std::vector<std::array<std::uint32_t, 3>>& gridCells(int d) {
+  static std::array<std::once_flag, kMaxTileDepth + 1> once;
+  static std::array<std::vector<std::array<std::uint32_t, 3>>, kMaxTileDepth + 1> cells;
+  const auto k = static_cast<std::size_t>(d);
+  std::call_once(once[k], [&] {
+    const int n = 1 << d;
+    auto g = [d](int i, int j) { return static_cast<std::uint32_t>(bounds::tileVertex(d, i, j)); };
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i + j < n; ++i) {
+        cells[k].push_back({g(i, j), g(i + 1, j), g(i, j + 1)});
+        if (i + j + 1 < n) cells[k].push_back({g(i + 1, j), g(i + 1, j + 1), g(i, j + 1)});
+      }
+  });
+  return cells[k];
+}
 
 /// Number of interior points of a depth grid with N = 2^depth: (N - 1)(N - 2) / 2.
 std::size_t interiorPoints(int depth) {
@@ -562,15 +582,14 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
             slot.push_back(start + vertex);
           }
       }
-      std::vector<std::uint32_t> order(all.size());
-      for (std::uint32_t q = 0; q < order.size(); ++q) order[q] = q;
-      std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
-        return all[a].key < all[b].key || (all[a].key == all[b].key && a < b);
-      });
+      // Sorted by key, ties by (tile, vertex): the first occurrence (lowest tile) computes it.
+      std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(all.size());
+      for (std::uint32_t q = 0; q < all.size(); ++q) keyed[q] = {all[q].key, q};
+      std::sort(keyed.begin(), keyed.end());
       std::vector<InteriorPoint>& points = fanInterior[f];
       points.clear();
-      for (std::uint32_t q : order) {
-        if (points.empty() || points.back().key != all[q].key) points.push_back(all[q]);
+      for (const auto& [key, q] : keyed) {
+        if (points.empty() || points.back().key != key) points.push_back(all[q]);
         local[slot[q]] = static_cast<Index>(points.size() - 1);
       }
     }
@@ -818,16 +837,33 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
       };
       if (!isFanFace(f)) {
         const int d = depth[f];
-        const std::size_t m = std::size_t{2} << d;
+        const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
         const double cell = scaled(regularBound[f].cell, d), piece = scaled(regularBound[f].piece, d);
-        codePoint(d, points);
-        ids.resize(points.size());
-        for (std::size_t q = 0; q < points.size(); ++q) {
-          const auto& pt = points[q];
-          const bool onFinerSide = (pt[0] % 2 == 1 && pt[1] == 0 && finerSide[f][0]) ||
-                                   (pt[1] % 2 == 1 && pt[0] + pt[1] == m && finerSide[f][1]) ||
-                                   (pt[1] % 2 == 1 && pt[0] == 0 && finerSide[f][2]);
-          ids[q] = (pt[0] % 2 == 0 && pt[1] % 2 == 0) || onFinerSide ? vertexId(f, pt[0], pt[1], m) : kInvalidIndex;
+        const bool anyFiner = finerSide[f][0] || finerSide[f][1] || finerSide[f][2];
+        if (anyFiner || options.computeDomains) codePoint(d, points);
+        // Vertex ids by code: the grid (interior points by index arithmetic), then the
+        // midpoints on the finer sides.
+        const std::size_t gridVertices = (n + 1) * (n + 2) / 2;
+        ids.assign(gridVertices + (anyFiner ? 3 * n : 0), kInvalidIndex);
+        for (std::size_t j = 0; j <= n; ++j) {
+          const std::size_t row = bounds::tileVertex(d, 0, static_cast<int>(j));
+          for (std::size_t i = 0; i + j <= n; ++i) {
+            const bool inside = i > 0 && j > 0 && i + j < n;
+            ids[row + i] = inside ? static_cast<Index>(faceOffset[f] + interiorIndex(n, i, j)) : vertexId(f, 2 * i, 2 * j, m);
+          }
+        }
+        if (anyFiner)
+          for (std::size_t q = gridVertices; q < ids.size(); ++q)
+            if (finerSide[f][(q - gridVertices) / n]) ids[q] = vertexId(f, points[q][0], points[q][1], m);
+        if (!anyFiner && !options.computeDomains) {
+          // The common case: whole cells only, straight from the depth's cell list.
+          const auto& cells = gridCells(d);
+          Triangle* tri = result.mesh.triangles.data() + out;
+          for (std::size_t c = 0; c < cells.size(); ++c) tri[c] = {ids[cells[c][0]], ids[cells[c][1]], ids[cells[c][2]]};
+          std::fill_n(result.triangleBound.data() + out, cells.size(), cell);
+          std::fill_n(result.triangleLevel.data() + out, cells.size(), static_cast<std::uint8_t>(1 + d));
+          out += cells.size();
+          continue;
         }
         forEachTriangle(d, finerSide[f], [&](const std::array<std::size_t, 3>& code, bool isPiece) {
           std::array<std::array<double, 2>, 3> uv{};
