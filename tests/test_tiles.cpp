@@ -147,6 +147,32 @@ TEST(Tiles, LevelCapIsReported) {
   EXPECT_EQ(result.mesh.triangles.size(), tiles->numInputFaces() * 4 * 16);  // uniform at the cap
   options.eps = 0.0;
   EXPECT_TRUE(tiles->refine(options).mesh.triangles.empty());
+
+  // At the cap the chains around extraordinary vertices stop there too: the output stays
+  // closed, crack-free and balanced, every bound holds, and the shortfall is reported.
+  for (const char* name : {"pole_32.obj", "valence_3.obj", "demo.obj"}) {
+    TriangleMesh capped;
+    ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/" + name, capped));
+    Expected<TileRefiner> cappedTiles = TileRefiner::build(capped);
+    ASSERT_TRUE(cappedTiles.ok());
+    for (int maxLevel : {2, 4}) {
+      TileOptions cap;
+      cap.eps = 1e-6 * cappedTiles->boundingBoxDiagonal();
+      cap.maxLevel = maxLevel;
+      const RefineResult r = cappedTiles->refine(cap);
+      EXPECT_FALSE(r.met) << name;
+      EXPECT_EQ(r.maxLevel, maxLevel) << name;
+      verify::VerifyOptions verifyOptions;
+      verifyOptions.eps = cap.eps;
+      verifyOptions.maxLimitSamples = 20'000;
+      Expected<verify::VerifyReport> report = verify::verifyRefinement(capped, r, {}, verifyOptions);
+      ASSERT_TRUE(report.ok()) << report.error().what();
+      EXPECT_TRUE(report->watertight) << name << " " << maxLevel << ": " << report->topologyProblem;
+      EXPECT_EQ(report->eulerInput, report->eulerOutput) << name;
+      EXPECT_TRUE(report->balanced) << name << " " << maxLevel << ": " << report->balanceProblem;
+      EXPECT_EQ(report->boundViolations, 0u) << name << " " << maxLevel;  // the bounds hold, above eps
+    }
+  }
 }
 
 }  // namespace

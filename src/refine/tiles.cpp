@@ -54,6 +54,10 @@ using bounds::TileWeights;
 
 namespace {
 
+/// Deepest chain level around an extraordinary vertex (face-relative; the corner's bound
+/// shrinks slowly at high valence, so chains go deeper than tiles: kMaxTileDepth).
+constexpr int kMaxChainLevel = 20;
+
 /// The adaptive refiner's round-off slack (adaptive.cpp, "Round-off"), relative to the
 /// largest absolute control-point coordinate.
 constexpr double kRoundoffSlackRelative = 1e-9;
@@ -99,12 +103,12 @@ std::size_t interiorIndex(std::size_t n, std::size_t i, std::size_t j) {
 }  // namespace
 
 /// What bounds a fan's tiles (faces around one extraordinary vertex of level 1), through every
-/// chain level j <= kMaxTileDepth: ring j's largest a-priori cell and piece constants (its A,
+/// chain level j <= kMaxChainLevel: ring j's largest a-priori cell and piece constants (its A,
 /// B, M tiles) and the largest table bound of the corner sub-patch T_j, over the fan's faces.
 /// Raw: refine() adds the round-off slack and the output rounding.
 struct FanBounds {
   std::vector<Index> faces;
-  std::array<double, kMaxTileDepth + 2> cellConstant{}, pieceConstant{}, corner{};
+  std::array<double, kMaxChainLevel + 2> cellConstant{}, pieceConstant{}, corner{};
 };
 
 struct TileRefiner::State {
@@ -126,8 +130,8 @@ struct TileRefiner::State {
   /// Per fan face (fanFaceIndex): the a-priori bounds of ring j's tiles A, B, M at
   /// 3 (j - 1) + kind - 1, and the table bound of each corner sub-patch T_j (raw).
   struct FanFaceTiles {
-    std::array<bounds::RegularTileBound, 3 * kMaxTileDepth> tile{};
-    std::array<double, kMaxTileDepth + 1> corner{};
+    std::array<bounds::RegularTileBound, 3 * kMaxChainLevel> tile{};
+    std::array<double, kMaxChainLevel + 1> corner{};
   };
   std::vector<Index> fanFaceIndex;  ///< per level-1 face, into fanFaceTiles (fan faces only)
   std::vector<FanFaceTiles> fanFaceTiles;
@@ -156,7 +160,7 @@ struct TileRefiner::State {
     return nets.data() + stride * (4 * static_cast<std::size_t>(ring) + static_cast<std::size_t>(kind));
   }
   /// regularBound and the fans' bounds from level1.positions. Parallel over faces; about 0.3
-  /// us per regular face and 10 us per fan face (its chain through kMaxTileDepth).
+  /// us per regular face and 20 us per fan face (its chain through kMaxChainLevel).
   void computeBounds() {
     const Index numFaces = topology.numFaces();
     regularBound.assign(numFaces, {});
@@ -171,11 +175,11 @@ struct TileRefiner::State {
           continue;
         }
         std::size_t stride = 0;
-        chainNets(f, kMaxTileDepth, nets, stride);
+        chainNets(f, kMaxChainLevel, nets, stride);
         const bounds::ValenceTable& table = *tables[static_cast<std::size_t>(patch[f].valence)];
         FanBounds& b = perFace[f];
         FanFaceTiles& tiles = fanFaceTiles[fanFaceIndex[f]];
-        for (int j = 0; j <= kMaxTileDepth; ++j) {
+        for (int j = 0; j <= kMaxChainLevel; ++j) {
           b.corner[static_cast<std::size_t>(j)] = bounds::boundPatch(table, ringNet(nets, stride, j, 0)).norm;
           tiles.corner[static_cast<std::size_t>(j)] = b.corner[static_cast<std::size_t>(j)];
           if (j == 0) continue;
@@ -191,7 +195,7 @@ struct TileRefiner::State {
     for (FanBounds& fan : fans) {
       fan.cellConstant.fill(0.0), fan.pieceConstant.fill(0.0), fan.corner.fill(0.0);
       for (Index f : fan.faces)
-        for (std::size_t j = 0; j <= static_cast<std::size_t>(kMaxTileDepth); ++j) {
+        for (std::size_t j = 0; j <= static_cast<std::size_t>(kMaxChainLevel); ++j) {
           fan.cellConstant[j] = std::max(fan.cellConstant[j], perFace[f].cellConstant[j]);
           fan.pieceConstant[j] = std::max(fan.pieceConstant[j], perFace[f].pieceConstant[j]);
           fan.corner[j] = std::max(fan.corner[j], perFace[f].corner[j]);
@@ -368,10 +372,10 @@ std::array<std::int64_t, 2> tileLocal(const FanTile& t, const Point& p, int dept
 struct Fan {
   std::vector<Index> faces;
   int c = 0;
-  std::array<int, kMaxTileDepth + 2> e{};
+  std::array<int, kMaxChainLevel + 2> e{};
   /// Over the fan's faces: ring j's largest a-priori cell and piece constants (raw) and the
   /// certified table bound of T_j (the corner tile if the chain stops at j).
-  std::array<double, kMaxTileDepth + 2> cellConstant{}, pieceConstant{}, corner{};
+  std::array<double, kMaxChainLevel + 2> cellConstant{}, pieceConstant{}, corner{};
   std::vector<std::int64_t> edgePoints;  ///< positions from the vertex (face scale) on a side between fan faces
   [[nodiscard]] int level(int j) const { return j + e[static_cast<std::size_t>(j)]; }
   /// The uniform level of the tiles along a fan face's opposite side.
@@ -389,7 +393,9 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
     result.reason = "eps must be positive and the output rounding non-negative";
     return result;
   }
-  const int maxDepth = std::clamp(options.maxLevel - 1, 0, kMaxTileDepth);
+  // Face-relative caps: levelCap for the chains, maxDepth for any tile's grid.
+  const int levelCap = std::clamp(options.maxLevel - 1, 0, kMaxChainLevel);
+  const int maxDepth = std::min(levelCap, kMaxTileDepth);
   const double eps = options.eps;
   const Index numFaces = top.numFaces();
   const double slack = kRoundoffSlackRelative * s.maxAbsCoordinate;
@@ -429,22 +435,25 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
     auto okPiece = [&](int j, int e) { return scaled(fan.pieceConstant[static_cast<std::size_t>(j)], e) <= eps; };
     for (bool changed = true; changed;) {
       changed = false;
+      // Every ring's level stays <= levelCap (e_j <= levelCap - j), so each "at least the
+      // neighbour's level - 1" can be met, also at the cap, where ring c is at depth 0 and
+      // the corner tile is as fine as it: the output stays balanced and crack-free.
       auto raise = [&](int j, int value) {
-        value = std::min(value, maxDepth - j);
+        value = std::min({value, maxDepth, levelCap - j});
         if (value > fan.e[static_cast<std::size_t>(j)]) fan.e[static_cast<std::size_t>(j)] = value, changed = true;
       };
       if (fan.c == 0) {
-        if ((fan.corner[0] <= eps && outside <= 0) || maxDepth == 0) break;
+        if ((fan.corner[0] <= eps && outside <= 0) || levelCap == 0) break;
         fan.c = 1, fan.e[1] = 0, changed = true;
         continue;
       }
       for (int j = 1; j <= fan.c; ++j)
-        while (fan.e[static_cast<std::size_t>(j)] < maxDepth - j && !okCell(j, fan.e[static_cast<std::size_t>(j)]))
+        while (fan.e[static_cast<std::size_t>(j)] < std::min(maxDepth, levelCap - j) && !okCell(j, fan.e[static_cast<std::size_t>(j)]))
           raise(j, fan.e[static_cast<std::size_t>(j)] + 1);
       // The corner tile T_c is one triangle: it must meet eps, and ring c must be at depth 0
       // (the corner is as fine as its neighbour M_c: it has no crack-free pieces).
       if ((!(fan.corner[static_cast<std::size_t>(fan.c)] <= eps) || fan.e[static_cast<std::size_t>(fan.c)] > 0) &&
-          fan.c < maxDepth) {
+          fan.c < levelCap) {
         ++fan.c;
         fan.e[static_cast<std::size_t>(fan.c)] = 0;
         changed = true;
@@ -708,7 +717,7 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
           for (std::size_t q = 0; q < fan.edgePoints.size(); ++q) {
             const std::int64_t t = fan.edgePoints[q];
             int ring = 1;
-            while ((kScale >> ring) > t) ++ring;  // t in [S / 2^ring, S / 2^(ring - 1))
+            while ((kScale >> ring) > t) ++ring;  // t in [S / 2^ring, S / 2^(ring - 1)), ring <= c
             const FanTile tile = fanTile(ring, sideZero ? 1 : 2);
             position[edgeOffset[e] + q] = evaluateIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(f, tile));
           }
@@ -924,12 +933,12 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
     result.maxLevel = std::max(result.maxLevel, static_cast<int>(result.triangleLevel[t]));
     if (!(result.triangleBound[t] <= eps)) result.met = false;
   }
-  result.levelCapUsed = 1 + maxDepth;
+  result.levelCapUsed = 1 + levelCap;
   if (!result.met) {
     result.shortfall = Shortfall::MaxLevel;
-    result.reason = "some tile still exceeds eps at level " + std::to_string(1 + maxDepth) + " (largest bound " +
+    result.reason = "some tile still exceeds eps at level " + std::to_string(1 + levelCap) + " (largest bound " +
                     formatForMessage(result.maxBound) + "); raise --max-level (at most " +
-                    std::to_string(1 + kMaxTileDepth) + " with --tiles) or eps, or refine without --tiles";
+                    std::to_string(1 + kMaxChainLevel) + " with --tiles) or eps, or refine without --tiles";
   }
   return result;
 }

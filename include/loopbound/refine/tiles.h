@@ -39,9 +39,10 @@ struct TileOptions {
   /// Absolute bound on |x - T| per triangle; zero, negative or NaN gives an empty result,
   /// met = false.
   double eps = 0.0;
-  /// Deepest output level (input faces are level 0; the tiles start at level 1), at most
-  /// 1 + bounds::kMaxTileDepth = 9.
-  int maxLevel = 9;
+  /// Deepest output level (input faces are level 0; the tiles start at level 1), at most 21:
+  /// a tile's grid has at most bounds::kMaxTileDepth = 8 levels, the chains around
+  /// extraordinary vertices go on to this cap.
+  int maxLevel = 12;
   /// Worker threads: 0 = TBB's default, 1 = serial. The result is identical for any value.
   int threads = 0;
   /// Fill RefineResult::triangleDomain (what `verify` needs).
