@@ -117,7 +117,17 @@ struct TileRefiner::State {
   subdiv::StepStencils step;  ///< every level-1 vertex from the input's positions (setPositions)
   std::vector<Index> usedVertices;  ///< input vertex of each control point (unused ones left out)
   std::size_t numInputVertices = 0;
-  std::vector<bounds::PatchIndices> patch;  ///< per level-1 face
+  /// Per level-1 face its patch: valence n (6 regular), rotation (triangle corner of the net's
+  /// v0) and its n + 6 control points at patchVertices[offset ..] (a PatchIndices per face
+  /// would be 540 bytes: 190 MB on armadillo's level 1).
+  struct Patch {
+    std::uint32_t offset = 0;
+    std::uint8_t valence = 0;
+    std::uint8_t rotation = 0;
+    [[nodiscard]] int numControlPoints() const { return valence + 6; }
+  };
+  std::vector<Patch> patch;
+  std::vector<Index> patchVertices;
   std::vector<FaceSide> vertexOwner;        ///< per level-1 vertex: a face and its corner there
   std::vector<Index> fanOfFace;             ///< per level-1 face: its fan, or kInvalidIndex if regular
   std::size_t numInputFaces = 0;
@@ -129,19 +139,22 @@ struct TileRefiner::State {
   std::vector<FanBounds> fans;
   /// Per fan face (fanFaceIndex): the a-priori bounds of ring j's tiles A, B, M at
   /// 3 (j - 1) + kind - 1, and the table bound of each corner sub-patch T_j (raw).
-  struct FanFaceTiles {
-    std::array<bounds::RegularTileBound, 3 * kMaxChainLevel> tile{};
-    std::array<double, kMaxChainLevel + 1> corner{};
+  template <int Levels>
+  struct FanTilesThrough {
+    std::array<bounds::RegularTileBound, 3 * Levels> tile{};
+    std::array<double, Levels + 1> corner{};
   };
+  static constexpr int kPrecomputedChainLevel = 8;
+  using FanFaceTiles = FanTilesThrough<kPrecomputedChainLevel>;  ///< at build
+  using ExtendedFanFaceTiles = FanTilesThrough<kMaxChainLevel>;  ///< in refine(), beyond that
   std::vector<Index> fanFaceIndex;  ///< per level-1 face, into fanFaceTiles (fan faces only)
   std::vector<FanFaceTiles> fanFaceTiles;
 
   [[nodiscard]] bool isFanFace(Index f) const { return fanOfFace[f] != kInvalidIndex; }
   void netOf(Index f, std::vector<Vec3d>& net) const {
-    const bounds::PatchIndices& p = patch[f];
+    const Patch& p = patch[f];
     net.resize(static_cast<std::size_t>(p.numControlPoints()));
-    for (int i = 0; i < p.numControlPoints(); ++i)
-      net[static_cast<std::size_t>(i)] = level1.positions[p.vertices[static_cast<std::size_t>(i)]];
+    for (int i = 0; i < p.numControlPoints(); ++i) net[static_cast<std::size_t>(i)] = level1.positions[patchVertices[p.offset + static_cast<std::uint32_t>(i)]];
   }
   /// The nets of a fan face's chain: T_0 = the face at ring 0 child 0, then per ring j the four
   /// children of T_{j-1} (corner, A, B, M), `stride` points apart. O(levels (n + 6)).
@@ -159,8 +172,28 @@ struct TileRefiner::State {
   static const Vec3d* ringNet(const std::vector<Vec3d>& nets, std::size_t stride, int ring, int kind) {
     return nets.data() + stride * (4 * static_cast<std::size_t>(ring) + static_cast<std::size_t>(kind));
   }
+  /// Fan face f's chain levels from..to into `tiles` and `b` (raw bounds). O(to (n + 6)).
+  /// computeBounds precomputes kPrecomputedChainLevel levels; refine() extends a fan beyond
+  /// them on demand, for that call only (fine eps at high valence).
+  template <class Tiles>
+  void boundFanFace(Index f, int from, int to, Tiles& tiles, FanBounds& b, std::vector<Vec3d>& nets) const {
+    std::size_t stride = 0;
+    chainNets(f, to, nets, stride);
+    const bounds::ValenceTable& table = *tables[static_cast<std::size_t>(patch[f].valence)];
+    for (int j = from; j <= to; ++j) {
+      b.corner[static_cast<std::size_t>(j)] = bounds::boundPatch(table, ringNet(nets, stride, j, 0)).norm;
+      tiles.corner[static_cast<std::size_t>(j)] = b.corner[static_cast<std::size_t>(j)];
+      if (j == 0) continue;
+      for (int kind = 1; kind <= 3; ++kind) {
+        const bounds::RegularTileBound t = bounds::regularTileBound(ringNet(nets, stride, j, kind));
+        tiles.tile[static_cast<std::size_t>(3 * (j - 1) + kind - 1)] = t;
+        b.cellConstant[static_cast<std::size_t>(j)] = std::max(b.cellConstant[static_cast<std::size_t>(j)], t.cell);
+        b.pieceConstant[static_cast<std::size_t>(j)] = std::max(b.pieceConstant[static_cast<std::size_t>(j)], t.piece);
+      }
+    }
+  }
   /// regularBound and the fans' bounds from level1.positions. Parallel over faces; about 0.3
-  /// us per regular face and 20 us per fan face (its chain through kMaxChainLevel).
+  /// us per regular face and 10 us per fan face (its chain through kPrecomputedChainLevel).
   void computeBounds() {
     const Index numFaces = topology.numFaces();
     regularBound.assign(numFaces, {});
@@ -174,28 +207,13 @@ struct TileRefiner::State {
           regularBound[f] = bounds::regularTileBound(net.data());
           continue;
         }
-        std::size_t stride = 0;
-        chainNets(f, kMaxChainLevel, nets, stride);
-        const bounds::ValenceTable& table = *tables[static_cast<std::size_t>(patch[f].valence)];
-        FanBounds& b = perFace[f];
-        FanFaceTiles& tiles = fanFaceTiles[fanFaceIndex[f]];
-        for (int j = 0; j <= kMaxChainLevel; ++j) {
-          b.corner[static_cast<std::size_t>(j)] = bounds::boundPatch(table, ringNet(nets, stride, j, 0)).norm;
-          tiles.corner[static_cast<std::size_t>(j)] = b.corner[static_cast<std::size_t>(j)];
-          if (j == 0) continue;
-          for (int kind = 1; kind <= 3; ++kind) {
-            const bounds::RegularTileBound t = bounds::regularTileBound(ringNet(nets, stride, j, kind));
-            tiles.tile[static_cast<std::size_t>(3 * (j - 1) + kind - 1)] = t;
-            b.cellConstant[static_cast<std::size_t>(j)] = std::max(b.cellConstant[static_cast<std::size_t>(j)], t.cell);
-            b.pieceConstant[static_cast<std::size_t>(j)] = std::max(b.pieceConstant[static_cast<std::size_t>(j)], t.piece);
-          }
-        }
+        boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], perFace[f], nets);
       }
     });
     for (FanBounds& fan : fans) {
       fan.cellConstant.fill(0.0), fan.pieceConstant.fill(0.0), fan.corner.fill(0.0);
       for (Index f : fan.faces)
-        for (std::size_t j = 0; j <= static_cast<std::size_t>(kMaxChainLevel); ++j) {
+        for (std::size_t j = 0; j <= static_cast<std::size_t>(kPrecomputedChainLevel); ++j) {
           fan.cellConstant[j] = std::max(fan.cellConstant[j], perFace[f].cellConstant[j]);
           fan.pieceConstant[j] = std::max(fan.pieceConstant[j], perFace[f].pieceConstant[j]);
           fan.corner[j] = std::max(fan.corner[j], perFace[f].corner[j]);
@@ -260,12 +278,16 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
   state->topology = std::move(*topology);
   const MeshTopology& top = state->topology;
   state->patch.resize(top.numFaces());
+  state->patchVertices.reserve(12 * std::size_t{top.numFaces()});
   state->vertexOwner.assign(top.numVertices(), FaceSide{});
+  bounds::PatchIndices indices;
   for (Index f = 0; f < top.numFaces(); ++f) {
-    const bounds::PatchStatus status = bounds::extractPatch(top, f, state->patch[f]);
+    const bounds::PatchStatus status = bounds::extractPatch(top, f, indices);
     if (status != bounds::PatchStatus::Ok)  // after one step: only a valence out of range
       return InputError{file, "face " + std::to_string(f / 4), bounds::describe(status)};
-    const int n = state->patch[f].valence;
+    const int n = indices.valence;
+    state->patch[f] = {static_cast<std::uint32_t>(state->patchVertices.size()), static_cast<std::uint8_t>(n), indices.rotation};
+    state->patchVertices.insert(state->patchVertices.end(), indices.vertices.begin(), indices.vertices.begin() + (n + 6));
     if (!state->tables[static_cast<std::size_t>(n)]) {
       state->tables[static_cast<std::size_t>(n)] = bounds::findValenceTable(bounds::Parametrization::Exact, n);
       if (!state->tables[static_cast<std::size_t>(n)])
@@ -376,6 +398,7 @@ struct Fan {
   /// Over the fan's faces: ring j's largest a-priori cell and piece constants (raw) and the
   /// certified table bound of T_j (the corner tile if the chain stops at j).
   std::array<double, kMaxChainLevel + 2> cellConstant{}, pieceConstant{}, corner{};
+  int known = 0;  ///< the constants are known through this chain level
   std::vector<std::int64_t> edgePoints;  ///< positions from the vertex (face scale) on a side between fan faces
   [[nodiscard]] int level(int j) const { return j + e[static_cast<std::size_t>(j)]; }
   /// The uniform level of the tiles along a fan face's opposite side.
@@ -419,7 +442,30 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
     fans[i].cellConstant = s.fans[i].cellConstant;
     fans[i].pieceConstant = s.fans[i].pieceConstant;
     for (std::size_t j = 0; j < fans[i].corner.size(); ++j) fans[i].corner[j] = certified(s.fans[i].corner[j]);
+    fans[i].known = State::kPrecomputedChainLevel;
   }
+  // Chains beyond the precomputed levels, for this call: per fan face its tiles' bounds.
+  std::vector<std::unique_ptr<State::ExtendedFanFaceTiles>> extendedTiles(s.fanFaceTiles.size());
+  std::vector<Vec3d> extensionNets;
+  auto extendFan = [&](Fan& fan, int to) {
+    for (Index f : fan.faces) {
+      auto& tiles = extendedTiles[s.fanFaceIndex[f]];
+      if (!tiles) {
+        tiles = std::make_unique<State::ExtendedFanFaceTiles>();
+        const State::FanFaceTiles& built = s.fanFaceTiles[s.fanFaceIndex[f]];
+        std::copy(built.tile.begin(), built.tile.end(), tiles->tile.begin());
+        std::copy(built.corner.begin(), built.corner.end(), tiles->corner.begin());
+      }
+      FanBounds b;
+      s.boundFanFace(f, fan.known + 1, to, *tiles, b, extensionNets);
+      for (std::size_t j = static_cast<std::size_t>(fan.known + 1); j <= static_cast<std::size_t>(to); ++j) {
+        fan.cellConstant[j] = std::max(fan.cellConstant[j], b.cellConstant[j]);
+        fan.pieceConstant[j] = std::max(fan.pieceConstant[j], b.pieceConstant[j]);
+        fan.corner[j] = std::max(fan.corner[j], certified(b.corner[j]));
+      }
+    }
+    fan.known = to;
+  };
 
   // 2. Depths: regular faces' d and the fans' chains, raised to a fixed point.
   std::vector<int> depth(numFaces, 0);
@@ -456,6 +502,7 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
           fan.c < levelCap) {
         ++fan.c;
         fan.e[static_cast<std::size_t>(fan.c)] = 0;
+        if (fan.c > fan.known) extendFan(fan, std::min(levelCap, fan.c + 3));
         changed = true;
         continue;
       }
@@ -882,16 +929,19 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
         });
         continue;
       }
-      const State::FanFaceTiles& cached = s.fanFaceTiles[s.fanFaceIndex[f]];
+      const Index fanFace = s.fanFaceIndex[f];
+      const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace].get();
+      const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
       std::size_t gridStart = 0;  // of the tile in fanGridLocal[f]
       for (std::size_t index = 0; index < fanTileCount(f); ++index) {
         const FanTile t = fanTileAt(f, index);
         const int d = tileDepth(f, t);
         double cell = 0.0, piece = 0.0;
         if (t.kind == 0) {
-          cell = certified(cached.corner[static_cast<std::size_t>(t.ring)]);
+          cell = certified(extended ? extended->corner[static_cast<std::size_t>(t.ring)] : built.corner[static_cast<std::size_t>(t.ring)]);
         } else {
-          const bounds::RegularTileBound& b = cached.tile[static_cast<std::size_t>(3 * (t.ring - 1) + t.kind - 1)];
+          const auto slot = static_cast<std::size_t>(3 * (t.ring - 1) + t.kind - 1);
+          const bounds::RegularTileBound& b = extended ? extended->tile[slot] : built.tile[slot];
           cell = scaled(b.cell, d);
           piece = scaled(b.piece, d);
         }
