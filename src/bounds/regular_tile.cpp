@@ -144,6 +144,31 @@ TileWeights::TileWeights(int valence, int depth) : valence_(valence), depth_(dep
   const int points = valence + 6;
   const int n = 1 << depth;
   weights_.assign((tileVertex(depth, 0, n) + 1) * static_cast<std::size_t>(points), 0.0);
+  if (valence == kRegularValence && depth > 2) {
+    // A regular patch is one quartic, so each weight is one too, fixed by its values at the
+    // 15 points of the depth-2 grid: w(p) = sum_q l_q(p) w(q) with the Lagrange basis of the
+    // principal lattice of degree 4, l_alpha = prod_m prod_{s < alpha_m} (4 lambda_m - s) /
+    // (s + 1). About 15 x 12 multiply-adds per vertex instead of a descent of 4^depth nets
+    // (depth 8: 3 against 50 ms); the values agree with the descent to a few ulp (tests).
+    const TileWeights& coarse = get(kRegularValence, 2);
+    constexpr int kDegree = 4;
+    for (int j = 0; j <= n; ++j)
+      for (int i = 0; i + j <= n; ++i) {
+        const double lambda[3] = {double(n - i - j) / n, double(i) / n, double(j) / n};
+        double* w = &weights_[tileVertex(depth, i, j) * static_cast<std::size_t>(points)];
+        for (int qj = 0; qj <= kDegree; ++qj)
+          for (int qi = 0; qi + qj <= kDegree; ++qi) {
+            const int alpha[3] = {kDegree - qi - qj, qi, qj};
+            double basis = 1.0;
+            for (int m = 0; m < 3; ++m)
+              for (int sIndex = 0; sIndex < alpha[m]; ++sIndex) basis *= (kDegree * lambda[m] - sIndex) / (sIndex + 1);
+            if (basis == 0.0) continue;
+            const double* c = &coarse.weights_[tileVertex(2, qi, qj) * static_cast<std::size_t>(points)];
+            for (int m = 0; m < points; ++m) w[m] += basis * c[m];
+          }
+      }
+    return;
+  }
   // Passes of three unit nets (basis functions 3 pass .. 3 pass + 2 in x, y, z), each a
   // depth-first descent of `depth` levels by the child convention of patch.h with the grid
   // coordinates of every node's corners; at the leaves, the corner limits are the weights.
@@ -194,11 +219,12 @@ TileWeights::TileWeights(int valence, int depth) : valence_(valence), depth_(dep
 
 const TileWeights& TileWeights::get(int valence, int depth) {
   // One slot per (valence, depth), filled once; the vector of slots never reallocates.
-  static std::mutex mutex;
+  // Recursive: the regular weights of depth > 2 are built from those of depth 2.
+  static std::recursive_mutex mutex;
   static std::vector<std::unique_ptr<TileWeights>> cache(
       static_cast<std::size_t>((kMaxValence + 1) * (kMaxTileDepth + 1)));
   const auto slot = static_cast<std::size_t>(valence * (kMaxTileDepth + 1) + depth);
-  std::lock_guard<std::mutex> lock(mutex);
+  std::lock_guard<std::recursive_mutex> lock(mutex);
   if (!cache[slot]) cache[slot].reset(new TileWeights(valence, depth));
   return *cache[slot];
 }

@@ -92,9 +92,11 @@ RegularTileBound regularTileBound(const Vec3d* net);
 /// of v0, v1, v2), index tileVertex(k, i, j) (j outer, as verify/osd_reference.h's
 /// dyadicGridCoords). Built on first use per (valence, depth) from the Loop stencils
 /// (PatchStencils: k levels of child nets of the unit nets, then corner limits; the
-/// extraordinary corner's own weights are its limit mask), cached, thread-safe. The weights
-/// are the limit basis functions' values: non-negative, summing to 1, each within a few ulp
-/// of exact. Memory: (n + 6) doubles per vertex (depth 8, n = 6: 3.2 MB).
+/// extraordinary corner's own weights are its limit mask), cached, thread-safe; regular
+/// weights of depth > 2 by quartic interpolation of those of depth 2 (the regular patch is
+/// one quartic; depth 8 in about 3 ms instead of 50). The weights are the limit basis
+/// functions' values: non-negative and summing to 1 up to a few ulp. Memory: (n + 6) doubles
+/// per vertex (depth 8, n = 6: 3.2 MB).
 class TileWeights {
  public:
   /// Precondition kMinValence <= valence <= kMaxValence, 0 <= depth <= kMaxTileDepth.
