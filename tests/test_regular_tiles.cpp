@@ -209,21 +209,26 @@ TEST(RegularTiles, MaximumInterpolationFactorIsCertifiedAndTight) {
   }
 }
 
+/// Every crack-free piece shape of a unit cell (refine/composite_bounds.h), in lattice
+/// coordinates; with the four children if `children`.
+std::vector<std::array<Vec2d, 3>> pieceShapes(bool children) {
+  std::vector<std::array<Vec2d, 3>> out;
+  auto at = [](int code) { return refine::detail::pieceParam(code); };
+  for (int k = 0; k < 3; ++k)
+    for (const refine::detail::Piece& p : refine::detail::piecesOneFinerSide(k)) out.push_back({at(p[0]), at(p[1]), at(p[2])});
+  for (int plain = 0; plain < 3; ++plain)
+    for (int diagonal = 0; diagonal < 2; ++diagonal)
+      for (const refine::detail::Piece& p : refine::detail::piecesTwoFinerSides(plain, diagonal))
+        out.push_back({at(p[0]), at(p[1]), at(p[2])});
+  if (children)
+    for (const refine::detail::Piece& p : refine::detail::kChildPiece) out.push_back({at(p[0]), at(p[1]), at(p[2])});
+  return out;
+}
+
 TEST(RegularTiles, InterpolationConstantBoundsEveryDirection) {
   std::mt19937_64 random(13);
   std::uniform_real_distribution<double> weight(0.0, 1.0);
-  const std::vector<std::array<Vec2d, 3>> shapes = [] {
-    std::vector<std::array<Vec2d, 3>> out;
-    auto at = [](int code) { return refine::detail::pieceParam(code); };
-    for (int k = 0; k < 3; ++k)
-      for (const refine::detail::Piece& p : refine::detail::piecesOneFinerSide(k)) out.push_back({at(p[0]), at(p[1]), at(p[2])});
-    for (int plain = 0; plain < 3; ++plain)
-      for (int diagonal = 0; diagonal < 2; ++diagonal)
-        for (const refine::detail::Piece& p : refine::detail::piecesTwoFinerSides(plain, diagonal))
-          out.push_back({at(p[0]), at(p[1]), at(p[2])});
-    for (const refine::detail::Piece& p : refine::detail::kChildPiece) out.push_back({at(p[0]), at(p[1]), at(p[2])});
-    return out;
-  }();
+  const std::vector<std::array<Vec2d, 3>> shapes = pieceShapes(/*children=*/true);
   double worstCell = 0.0, worstPiece = 0.0;
   for (int trial = 0; trial < 60; ++trial) {
     std::array<double, 3> m{weight(random), weight(random), weight(random)};
@@ -375,17 +380,7 @@ TEST(RegularTiles, CellAndPieceBoundsHoldAgainstOpenSubdiv) {
   const auto families = regularFaceFamily(24);
   std::mt19937_64 random(19);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  const std::vector<std::array<Vec2d, 3>> pieces = [] {
-    std::vector<std::array<Vec2d, 3>> out;
-    auto at = [](int code) { return refine::detail::pieceParam(code); };
-    for (int k = 0; k < 3; ++k)
-      for (const refine::detail::Piece& p : refine::detail::piecesOneFinerSide(k)) out.push_back({at(p[0]), at(p[1]), at(p[2])});
-    for (int plain = 0; plain < 3; ++plain)
-      for (int diagonal = 0; diagonal < 2; ++diagonal)
-        for (const refine::detail::Piece& p : refine::detail::piecesTwoFinerSides(plain, diagonal))
-          out.push_back({at(p[0]), at(p[1]), at(p[2])});
-    return out;
-  }();
+  const std::vector<std::array<Vec2d, 3>> pieces = pieceShapes(/*children=*/false);
   double worstCell = 0.0, worstPiece = 0.0;
   long samples = 0;
   for (const RegularFaces& family : families) {

@@ -105,6 +105,24 @@ std::optional<bounds::Estimator> parseEstimator(std::string_view text) {
   return std::nullopt;
 }
 
+Expected<Refiners> buildRefiners(const TriangleMesh& input, bool tiles, bounds::Parametrization parametrization) {
+  Refiners refiners;
+  if (tiles) {
+    Expected<refine::TileRefiner> built = refine::TileRefiner::build(input);
+    if (!built) return built.error();
+    refiners.bboxDiagonal = built->boundingBoxDiagonal();
+    refiners.tiles.emplace(std::move(*built));
+    return refiners;
+  }
+  refine::BuildOptions build;
+  build.parametrization = parametrization;
+  Expected<refine::AdaptiveRefiner> built = refine::AdaptiveRefiner::build(input, build);
+  if (!built) return built.error();
+  refiners.bboxDiagonal = built->boundingBoxDiagonal();
+  refiners.adaptive.emplace(std::move(*built));
+  return refiners;
+}
+
 const char* estimatorName(bounds::Estimator estimator) {
   switch (estimator) {
     case bounds::Estimator::Signed: return "signed";

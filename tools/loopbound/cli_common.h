@@ -15,6 +15,8 @@
 #include "loopbound/core/expected.h"
 #include "loopbound/mesh/mesh.h"
 #include "loopbound/mesh/validate.h"
+#include "loopbound/refine/adaptive.h"
+#include "loopbound/refine/tiles.h"
 
 namespace loopbound::cli {
 
@@ -67,6 +69,16 @@ std::optional<bounds::Parametrization> parseParametrization(std::string_view tex
 /// "signed" | "paper" | "frame"; nullopt otherwise.
 std::optional<bounds::Estimator> parseEstimator(std::string_view text);
 const char* estimatorName(bounds::Estimator estimator);
+
+/// The refiner `refine` and `verify` run: the adaptive one, or with --tiles the tiled one.
+struct Refiners {
+  std::optional<refine::AdaptiveRefiner> adaptive;
+  std::optional<refine::TileRefiner> tiles;
+  double bboxDiagonal = 0.0;  ///< of the control points, what --eps percentages refer to
+};
+/// Builds the adaptive refiner (with `parametrization`) or, if `tiles`, the tiled one.
+/// Errors as their build (InputError naming the element).
+Expected<Refiners> buildRefiners(const TriangleMesh& input, bool tiles, bounds::Parametrization parametrization);
 
 /// Writes `text` to `path` atomically (temporary file in the same directory, then rename);
 /// on failure nothing is left behind and the error names the file.

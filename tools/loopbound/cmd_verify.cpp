@@ -50,22 +50,11 @@ int runVerify(const VerifyCommandOptions& options) {
   Expected<TriangleMesh> input = readValidInput(options.input);
   if (!input) return reportInputError(input.error());
 
-  std::optional<refine::AdaptiveRefiner> refiner;
-  std::optional<refine::TileRefiner> tiler;
-  double bboxDiagonal = 0.0;
-  if (options.tiles) {
-    Expected<refine::TileRefiner> built = refine::TileRefiner::build(*input);
-    if (!built) return reportInputError(built.error());
-    tiler.emplace(std::move(*built));
-    bboxDiagonal = tiler->boundingBoxDiagonal();
-  } else {
-    refine::BuildOptions build;
-    build.parametrization = *param;
-    Expected<refine::AdaptiveRefiner> built = refine::AdaptiveRefiner::build(*input, build);
-    if (!built) return reportInputError(built.error());
-    refiner.emplace(std::move(*built));
-    bboxDiagonal = refiner->boundingBoxDiagonal();
-  }
+  Expected<Refiners> refiners = buildRefiners(*input, options.tiles, *param);
+  if (!refiners) return reportInputError(refiners.error());
+  std::optional<refine::AdaptiveRefiner>& refiner = refiners->adaptive;
+  std::optional<refine::TileRefiner>& tiler = refiners->tiles;
+  const double bboxDiagonal = refiners->bboxDiagonal;
   const std::optional<double> eps = parseEps(options.eps, bboxDiagonal);
   if (!eps) return reportInputError({"", "--eps", "expected a positive number, absolute or a percentage like 0.2%"});
 
