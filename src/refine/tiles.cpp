@@ -1,26 +1,31 @@
 // Tiled refinement (refine/tiles.h, docs/design/regular-tiles.md).
 //
+// At build (and setPositions): one Loop step; per level-1 face its patch; the fans (the faces
+// around one extraordinary vertex of level 1); the bounds that depend on the positions only:
+// every regular face's a-priori constants (regularTileBound), and per fan face its chain
+// through State::kPrecomputedChainLevel levels (the table bound of each corner sub-patch T_j
+// and the a-priori constants of ring j's regular tiles A, B, M), maximized over the fan.
+//
 // Pipeline of refine():
-//  1. Bounds per tile and depth d <= maxDepth: a regular tile's a-priori cell and piece
-//     bounds (regularTileBound, scaled by 4^-d); a tile with an extraordinary corner: the
-//     table bound of the corner's sub-patch at level d of its chain and the a-priori bounds
-//     of the three regular children at every level j <= d of the chain (their cells at depth
-//     d are cells of depth d - j of theirs). Every bound gets the adaptive refiner's
-//     round-off slack (1e-9 times the largest control-point coordinate: one Loop step and a
-//     weight sum of at most 134 non-negative terms are far inside it; adaptive.cpp,
-//     "Round-off") and the output rounding.
-//  2. Depths: the smallest whose cell bound meets eps, then raised to a fixed point of:
-//     neighbours differ by at most one level; a tile with an extraordinary corner is at least
-//     as deep as each neighbour (it has no piece bounds); a regular tile with a finer
-//     neighbour meets eps with its piece bound too. Depths only grow and are capped, so it
-//     terminates, in O(F maxDepth) steps.
-//  3. Vertices: the level-1 mesh's vertices (the tiles' corners), then per level-1 edge the
-//     2^D - 1 points of the finer of its two tiles (D its depth), computed by that tile
-//     (the lower face index on a tie) and read reversed by the other, then each tile's
-//     interior points. Every vertex is computed once, by one tile's weights.
-//  4. Triangles: every cell of every tile; the up cells along a side whose neighbour is finer
+//  1. Depths: a regular face's grid depth d, the smallest whose cell bound meets eps; a fan's
+//     chain length c and ring depths e_j (settleFan: ring j's cells meet eps, the corner T_c
+//     is one triangle meeting eps and ring c is at depth 0, rings differ by at most a level);
+//     then raised to a fixed point over the faces and fans: tiles that share a side differ by
+//     at most one level, and a coarser tile's crack-free pieces meet eps too. Levels only grow
+//     and are capped (a grid has at most kMaxTileDepth levels, a chain kMaxChainLevel, every
+//     ring's level at most the cap, so every constraint can be met at the cap too). Every
+//     bound gets the adaptive refiner's round-off slack (1e-9 times the largest control-point
+//     coordinate: one Loop step and a weight sum of at most 134 non-negative terms are far
+//     inside it; adaptive.cpp, "Round-off") and the output rounding.
+//  2. Vertices: the level-1 mesh's vertices (the tiles' corners); per level-1 edge the
+//     2^D - 1 points of the finer of its two sides (D its level), computed by that face (the
+//     lower index on a tie) and read reversed by the other, or between two faces of a fan the
+//     chain's graded points (Fan::edgePoints); regular faces' interior points; fan faces'
+//     interior points (their tiles' grid points, sorted). Every vertex is computed once, from
+//     one tile's weights.
+//  3. Triangles: every cell of every tile; the up cells along a side whose neighbour is finer
 //     are cut into the crack-free pieces (Fig. 6) at that side's midpoints, which are the
-//     finer tile's edge points.
+//     finer tile's points.
 #include "loopbound/refine/tiles.h"
 
 #include <algorithm>
@@ -467,7 +472,7 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
     fan.known = to;
   };
 
-  // 2. Depths: regular faces' d and the fans' chains, raised to a fixed point.
+  // 1. Depths: regular faces' d and the fans' chains, raised to a fixed point.
   std::vector<int> depth(numFaces, 0);
   for (Index f = 0; f < numFaces; ++f)
     if (!isFanFace(f))
@@ -569,7 +574,7 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
     }
   }
 
-  // 3. Vertex numbering: corners, edges (uniform: 2^D - 1 points; between two faces of a fan:
+  // 2. Vertex numbering: corners, edges (uniform: 2^D - 1 points; between two faces of a fan:
   // the fan's edgePoints), regular faces' interiors, fan faces' interiors (collected below).
   const Index numCorners = top.numVertices();
   const Index numEdges = top.numEdges();
@@ -710,7 +715,7 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
   std::array<const TileWeights*, kMaxTileDepth + 1> regularWeights{};
   for (int d = 0; d <= maxDepth; ++d) regularWeights[static_cast<std::size_t>(d)] = &TileWeights::get(kRegularValence, d);
 
-  // 4. Positions.
+  // Positions.
   result.mesh.positions.resize(numVertices);
   std::vector<Vec3d>& position = result.mesh.positions;
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
@@ -788,7 +793,7 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
     }
   });
 
-  // 5. Triangles. A grid of depth d with side flags `finer` (side k from corner k; a finer
+  // 3. Triangles. A grid of depth d with side flags `finer` (side k from corner k; a finer
   // neighbour there cuts the cells along it into Fig. 6 pieces): emit(three vertex codes,
   // piece?) per triangle, cells in order. A code is a grid vertex tileVertex(d, i, j) or,
   // from gridVertices + n k on, the midpoint i of the cells' side on side k.
