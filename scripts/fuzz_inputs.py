@@ -5,7 +5,8 @@ signal, a hang or a partial output file.
 Seeds are bundled meshes in every input format (OBJ, and PLY, OFF, ASCII and binary STL, glTF
 and GLB made from data/valence_5.obj), plus the GLB files of ../shared/data when present. Each
 run mutates one seed (random bytes, truncation, inserted tokens such as nan, 1e999, -1 or a
-stray face, duplicated spans, changed digits) and runs `info`, `refine` or `uniform` on it.
+stray face, duplicated spans, changed digits) and runs `info`, `refine` (a quarter of those
+with --tiles) or `uniform` on it.
 A run is bad if the exit code is not 0, 1 or 2, if it takes over 60 s, or if a command that
 failed left its output file. Bad inputs are kept and printed.
 
@@ -112,6 +113,10 @@ def main():
         command = rng.choice([[args.binary, 'info', path],
                               [args.binary, 'refine', path, '-o', out, '--eps', rng.choice(['0.5%', '1%', '0.2%'])],
                               [args.binary, 'uniform', path, '-o', out, '--levels', '1']])
+        # A quarter of the refine runs use the tiled refinement (their own generator, so a
+        # seed's other draws are those of earlier sessions).
+        if command[1] == 'refine' and random.Random(args.seed * 1000003 + run).random() < 0.25:
+            command.append('--tiles')
         try:
             result = subprocess.run(command, capture_output=True, timeout=60)
             code, message = result.returncode, result.stderr.decode(errors='replace').strip().split('\n')[-1][:200]

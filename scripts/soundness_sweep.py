@@ -4,7 +4,9 @@ nobody picked by hand.
 
 Each run draws a mesh (data/, data/open/ and the meshes of ../shared/data with at most 3,000
 faces), jitters, scales and offsets its control points (written as a new OBJ), and draws eps,
-lookahead, layout, estimator, thread count and sometimes --parametric-bounds. A run passes when
+lookahead, layout, estimator, thread count and sometimes --parametric-bounds; a quarter of
+the runs check the tiled refinement instead (--tiles; drawn from a generator of their own, so
+the other draws of a seed are those of earlier sessions). A run passes when
 verify exits 0 (every bound held, watertight, balanced), is refused when the input is bad
 (exit 2: e.g. a valence outside the supported range), and fails otherwise; a failing run is
 printed with everything needed to repeat it, and its input is kept.
@@ -78,6 +80,8 @@ def main():
                    '--bound', rng.choice(['signed', 'signed', 'paper', 'frame']), '--threads', rng.choice(['1', '2'])]
         if rng.random() < 0.25:
             options.append('--parametric-bounds')
+        if random.Random(args.seed * 1000003 + run).random() < 0.25:
+            options.append('--tiles')  # open or tagged inputs are refused (exit 2)
         command = [args.binary, 'verify', dst, '--eps', eps, '--samples', '-1'] + options
         result = subprocess.run(command, capture_output=True, text=True, timeout=1800)
         if result.returncode == 0:
