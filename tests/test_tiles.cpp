@@ -87,6 +87,21 @@ TEST(Tiles, ResultIsIdenticalForAnyThreadCount) {
   EXPECT_EQ(serial.mesh.positions, parallel.mesh.positions);
   EXPECT_EQ(serial.mesh.triangles, parallel.mesh.triangles);
   EXPECT_EQ(serial.triangleBound, parallel.triangleBound);
+
+  // Into a reused result: the same output, replaced entirely, in the arrays it had.
+  RefineResult reused = tiles->refine(options);
+  options.eps = 0.005 * tiles->boundingBoxDiagonal();
+  const RefineResult coarser = tiles->refine(options);
+  const Vec3d* storage = reused.mesh.positions.data();
+  tiles->refine(options, reused);
+  EXPECT_EQ(reused.mesh.positions.data(), storage);  // smaller: no reallocation
+  EXPECT_EQ(reused.mesh.positions, coarser.mesh.positions);
+  EXPECT_EQ(reused.mesh.triangles, coarser.mesh.triangles);
+  EXPECT_EQ(reused.triangleBound, coarser.triangleBound);
+  EXPECT_EQ(reused.triangleLevel, coarser.triangleLevel);
+  ASSERT_EQ(reused.triangleDomain.size(), coarser.triangleDomain.size());
+  EXPECT_EQ(reused.maxBound, coarser.maxBound);
+  EXPECT_EQ(reused.met, coarser.met);
 }
 
 TEST(Tiles, NewPositionsGiveTheRefinementOfTheMovedMesh) {

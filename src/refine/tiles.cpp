@@ -413,13 +413,34 @@ struct Fan {
 }  // namespace
 
 RefineResult TileRefiner::refine(const TileOptions& options) const {
+  RefineResult result;
+  refine(options, result);
+  return result;
+}
+
+void TileRefiner::refine(const TileOptions& options, RefineResult& result) const {
   const State& s = *state_;
   const MeshTopology& top = s.topology;
-  RefineResult result;
+  {
+    // Replaced entirely, but the arrays keep their capacity: a renderer refining every frame
+    // into the same result maps no new pages for the output.
+    std::vector<Vec3d> positions = std::move(result.mesh.positions);
+    std::vector<Triangle> triangles = std::move(result.mesh.triangles);
+    std::vector<std::uint8_t> levels = std::move(result.triangleLevel);
+    std::vector<double> bounds = std::move(result.triangleBound);
+    std::vector<TriangleDomain> domains = std::move(result.triangleDomain);
+    result = RefineResult{};
+    positions.clear(), triangles.clear(), levels.clear(), bounds.clear(), domains.clear();
+    result.mesh.positions = std::move(positions);
+    result.mesh.triangles = std::move(triangles);
+    result.triangleLevel = std::move(levels);
+    result.triangleBound = std::move(bounds);
+    result.triangleDomain = std::move(domains);
+  }
   result.parametricBounds = true;
   if (!(options.eps > 0.0) || !(options.outputRounding >= 0.0)) {
     result.reason = "eps must be positive and the output rounding non-negative";
-    return result;
+    return;
   }
   // Face-relative caps: levelCap for the chains, maxDepth for any tile's grid.
   const int levelCap = std::clamp(options.maxLevel - 1, 0, kMaxChainLevel);
@@ -995,7 +1016,6 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
                     formatForMessage(result.maxBound) + "); raise --max-level (at most " +
                     std::to_string(1 + kMaxChainLevel) + " with --tiles) or eps, or refine without --tiles";
   }
-  return result;
 }
 
 

@@ -76,6 +76,10 @@ class TileRefiner {
   /// coarser tile meet it too. const and thread-safe. Cost: O(F) to choose the depths, then
   /// about 40 flops per output vertex and a few per triangle.
   [[nodiscard]] RefineResult refine(const TileOptions& options) const;
+  /// refine(options) into `result`, reusing the capacity of its arrays (as
+  /// AdaptiveRefiner's): `result` is replaced entirely, and a renderer that refines every
+  /// frame into the same result maps no new pages for the output.
+  void refine(const TileOptions& options, RefineResult& result) const;
 
   [[nodiscard]] std::size_t numInputFaces() const;
   [[nodiscard]] double boundingBoxDiagonal() const;  ///< of the input's control points
