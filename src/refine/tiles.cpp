@@ -107,10 +107,11 @@ std::size_t interiorIndex(std::size_t n, std::size_t i, std::size_t j) {
 
 }  // namespace
 
-/// What bounds a fan's tiles (faces around one extraordinary vertex of level 1), through every
-/// chain level j <= kMaxChainLevel: ring j's largest a-priori cell and piece constants (its A,
-/// B, M tiles) and the largest table bound of the corner sub-patch T_j, over the fan's faces.
-/// Raw: refine() adds the round-off slack and the output rounding.
+/// What bounds a fan's tiles (faces around one extraordinary vertex of level 1), per chain
+/// level j bounded so far (State::kPrecomputedChainLevel at build, more on demand in
+/// refine()): ring j's largest a-priori cell and piece constants (its A, B, M tiles) and the
+/// largest table bound of the corner sub-patch T_j, over the fan's faces. Raw: refine() adds
+/// the round-off slack and the output rounding. (Also one face's values, in computeBounds.)
 struct FanBounds {
   std::vector<Index> faces;
   std::array<double, kMaxChainLevel + 2> cellConstant{}, pieceConstant{}, corner{};
