@@ -70,6 +70,7 @@
 #include "refine/composite_bounds.h"
 #include "refine/feature_patches.h"
 #include "refine/forest.h"
+#include "refine/refiner_common.h"
 
 namespace loopbound::refine {
 
@@ -104,7 +105,7 @@ using detail::piecesTwoFinerSides;
 
 namespace {
 
-constexpr double kRoundoffSlackRelative = 1e-9;
+using detail::kRoundoffSlackRelative;
 /// Lookahead is tried only on patches whose direct bound is at most this many times eps:
 /// at depth 1 the children's bound was never below 0.6 of the direct one (test
 /// Refine.LookaheadTightensBoundsAndStaysCertified prints the ratios), so further out it
@@ -584,20 +585,7 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
 }
 
 Status AdaptiveRefiner::setPositions(std::span<const Vec3d> positions) {
-  if (positions.size() != state_->numInputVertices) {
-    return InputError{"", "", "setPositions: expected " + std::to_string(state_->numInputVertices) +
-                                  " positions, got " + std::to_string(positions.size())};
-  }
-  for (std::size_t v = 0; v < positions.size(); ++v) {
-    const Vec3d& x = positions[v];
-    if (!std::isfinite(x.x) || !std::isfinite(x.y) || !std::isfinite(x.z)) {
-      return InputError{"", "vertex " + std::to_string(v), "coordinate is not finite"};
-    }
-    if (std::max({std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)}) > kMaxCoordinateMagnitude) {
-      return InputError{"", "vertex " + std::to_string(v),
-                        "coordinate is beyond +-2^500 (3.3e150), where the certified bounds overflow"};
-    }
-  }
+  if (Status usable = detail::checkNewPositions(positions, state_->numInputVertices); !usable) return usable;
   if (state_->usedVertices.empty()) {
     state_->positions.assign(positions.begin(), positions.end());
   } else {

@@ -49,6 +49,7 @@
 #include "loopbound/mesh/topology.h"
 #include "loopbound/subdiv/uniform.h"
 #include "refine/composite_bounds.h"
+#include "refine/refiner_common.h"
 
 namespace loopbound::refine {
 
@@ -62,10 +63,6 @@ namespace {
 /// Deepest chain level around an extraordinary vertex (face-relative; the corner's bound
 /// shrinks slowly at high valence, so chains go deeper than tiles: kMaxTileDepth).
 constexpr int kMaxChainLevel = 20;
-
-/// The adaptive refiner's round-off slack (adaptive.cpp, "Round-off"), relative to the
-/// largest absolute control-point coordinate.
-constexpr double kRoundoffSlackRelative = 1e-9;
 
 /// Parameters of the corners of child k of a face (subdiv/uniform.h: 4f+k), in the face's
 /// (u, v): a0 = (0, 0), a1 = (1, 0), a2 = (0, 1), then the side midpoints.
@@ -157,6 +154,12 @@ struct TileRefiner::State {
   std::vector<FanFaceTiles> fanFaceTiles;
 
   [[nodiscard]] bool isFanFace(Index f) const { return fanOfFace[f] != kInvalidIndex; }
+  /// maxAbsCoordinate and bboxDiagonal of the control points. O(V).
+  void setScale(std::span<const Vec3d> controlPoints) {
+    maxAbsCoordinate = 0.0;
+    for (const Vec3d& x : controlPoints) maxAbsCoordinate = std::max({maxAbsCoordinate, std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)});
+    bboxDiagonal = loopbound::boundingBoxDiagonal(controlPoints);
+  }
   void netOf(Index f, std::vector<Vec3d>& net) const {
     const Patch& p = patch[f];
     net.resize(static_cast<std::size_t>(p.numControlPoints()));
@@ -266,9 +269,7 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
   state->usedVertices = std::move(used);
   state->numInputVertices = input.positions.size();
   state->numInputFaces = mesh.triangles.size();
-  state->bboxDiagonal = loopbound::boundingBoxDiagonal(mesh.positions);
-  for (const Vec3d& x : mesh.positions)
-    state->maxAbsCoordinate = std::max({state->maxAbsCoordinate, std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)});
+  state->setScale(mesh.positions);
   Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(mesh);
   if (!step) return step.error();
   state->level1 = std::move(step->child);
@@ -325,23 +326,11 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
 
 Status TileRefiner::setPositions(std::span<const Vec3d> positions) {
   State& s = *state_;
-  if (positions.size() != s.numInputVertices)
-    return InputError{"", "", "setPositions: " + std::to_string(positions.size()) + " positions for a mesh of " +
-                                  std::to_string(s.numInputVertices) + " vertices"};
+  if (Status usable = detail::checkNewPositions(positions, s.numInputVertices); !usable) return usable;
   std::vector<Vec3d> controlPoints(s.usedVertices.size());
-  double maxAbs = 0.0;
-  for (std::size_t v = 0; v < s.usedVertices.size(); ++v) {
-    const Vec3d& x = positions[s.usedVertices[v]];
-    for (int c = 0; c < 3; ++c)
-      if (!std::isfinite(x[c]) || std::fabs(x[c]) > kMaxCoordinateMagnitude)
-        return InputError{"", "vertex " + std::to_string(s.usedVertices[v]),
-                          "coordinate " + formatForMessage(x[c]) + " is not finite or beyond +-2^500"};
-    maxAbs = std::max({maxAbs, std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)});
-    controlPoints[v] = x;
-  }
+  for (std::size_t v = 0; v < s.usedVertices.size(); ++v) controlPoints[v] = positions[s.usedVertices[v]];
   s.step.apply(controlPoints, s.level1.positions);
-  s.maxAbsCoordinate = maxAbs;
-  s.bboxDiagonal = loopbound::boundingBoxDiagonal(controlPoints);
+  s.setScale(controlPoints);
   s.computeBounds();
   return {};
 }
@@ -448,7 +437,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   const int maxDepth = std::min(levelCap, kMaxTileDepth);
   const double eps = options.eps;
   const Index numFaces = top.numFaces();
-  const double slack = kRoundoffSlackRelative * s.maxAbsCoordinate;
+  const double slack = detail::kRoundoffSlackRelative * s.maxAbsCoordinate;
   auto certified = [&](double bound) { return addUp(addUp(bound, slack), options.outputRounding); };
   auto scaled = [&](double constant, int depth) { return certified(std::ldexp(constant, -2 * depth)); };
 

@@ -65,9 +65,9 @@ class TileRefiner {
   ~TileRefiner();
 
   /// New positions for the same topology (animation): one per input vertex (unused ones
-  /// included, and ignored). Redoes the Loop step's positions and the bounds, O(V + F) plus
-  /// the fans' chains. Error (nothing changed) if the count differs or a coordinate is not
-  /// finite or beyond kMaxCoordinateMagnitude.
+  /// included: checked, then ignored). Redoes the Loop step's positions and the bounds,
+  /// O(V + F) plus the fans' chains. Error (nothing changed), as AdaptiveRefiner's, if the
+  /// count differs or a coordinate is not finite or beyond kMaxCoordinateMagnitude.
   Status setPositions(std::span<const Vec3d> positions);
 
   /// Refines to options.eps: per tile the smallest depth whose bound meets it, raised until

@@ -1,0 +1,42 @@
+// What the adaptive refiner (adaptive.cpp) and the tiled one (tiles.cpp) share. Private to
+// src/refine.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <span>
+#include <string>
+
+#include "loopbound/core/certified.h"
+#include "loopbound/core/expected.h"
+#include "loopbound/core/types.h"
+
+namespace loopbound::refine::detail {
+
+/// Round-off slack of every bound, relative to the largest absolute control-point coordinate
+/// (the argument is in adaptive.cpp's file comment, "Round-off": nets and limit positions
+/// are convex combinations computed in floating point, within about 3e-13 of it).
+inline constexpr double kRoundoffSlackRelative = 1e-9;
+
+/// The check of setPositions: `expected` positions, every coordinate finite and within
+/// kMaxCoordinateMagnitude (unused vertices too). The error names the vertex. O(V).
+inline Status checkNewPositions(std::span<const Vec3d> positions, std::size_t expected) {
+  if (positions.size() != expected) {
+    return InputError{"", "", "setPositions: expected " + std::to_string(expected) + " positions, got " +
+                                  std::to_string(positions.size())};
+  }
+  for (std::size_t v = 0; v < positions.size(); ++v) {
+    const Vec3d& x = positions[v];
+    if (!std::isfinite(x.x) || !std::isfinite(x.y) || !std::isfinite(x.z)) {
+      return InputError{"", "vertex " + std::to_string(v), "coordinate is not finite"};
+    }
+    if (std::max({std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)}) > kMaxCoordinateMagnitude) {
+      return InputError{"", "vertex " + std::to_string(v),
+                        "coordinate is beyond +-2^500 (3.3e150), where the certified bounds overflow"};
+    }
+  }
+  return Status::success();
+}
+
+}  // namespace loopbound::refine::detail
