@@ -107,11 +107,18 @@ std::size_t interiorIndex(std::size_t n, std::size_t i, std::size_t j) {
 /// What bounds a fan's tiles (faces around one extraordinary vertex of level 1), per chain
 /// level j bounded so far (State::kPrecomputedChainLevel at build, more on demand in
 /// refine()): ring j's largest a-priori cell and piece constants (its A, B, M tiles) and the
-/// largest table bound of the corner sub-patch T_j, over the fan's faces. Raw: refine() adds
-/// the round-off slack and the output rounding. (Also one face's values, in computeBounds.)
+/// largest table bound of the corner sub-patch T_j, over the fan's faces; or one face's.
+/// Raw: refine() adds the round-off slack and the output rounding.
 struct FanBounds {
-  std::vector<Index> faces;
   std::array<double, kMaxChainLevel + 2> cellConstant{}, pieceConstant{}, corner{};
+  /// The larger of this and `other` at levels from..to.
+  void maxWith(const FanBounds& other, int from, int to) {
+    for (auto j = static_cast<std::size_t>(from); j <= static_cast<std::size_t>(to); ++j) {
+      cellConstant[j] = std::max(cellConstant[j], other.cellConstant[j]);
+      pieceConstant[j] = std::max(pieceConstant[j], other.pieceConstant[j]);
+      corner[j] = std::max(corner[j], other.corner[j]);
+    }
+  }
 };
 
 struct TileRefiner::State {
@@ -139,7 +146,8 @@ struct TileRefiner::State {
   std::array<const bounds::ValenceTable*, bounds::kMaxValence + 1> tables{};
   // Bounds that depend on the positions only (computeBounds: at build and setPositions).
   std::vector<bounds::RegularTileBound> regularBound;  ///< per regular face
-  std::vector<FanBounds> fans;
+  std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
+  std::vector<FanBounds> fanBounds;          ///< per fan
   /// Per fan face (fanFaceIndex): the a-priori bounds of ring j's tiles A, B, M at
   /// 3 (j - 1) + kind - 1, and the table bound of each corner sub-patch T_j (raw).
   template <int Levels>
@@ -219,15 +227,9 @@ struct TileRefiner::State {
         boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], perFace[f], nets);
       }
     });
-    for (FanBounds& fan : fans) {
-      fan.cellConstant.fill(0.0), fan.pieceConstant.fill(0.0), fan.corner.fill(0.0);
-      for (Index f : fan.faces)
-        for (std::size_t j = 0; j <= static_cast<std::size_t>(kPrecomputedChainLevel); ++j) {
-          fan.cellConstant[j] = std::max(fan.cellConstant[j], perFace[f].cellConstant[j]);
-          fan.pieceConstant[j] = std::max(fan.pieceConstant[j], perFace[f].pieceConstant[j]);
-          fan.corner[j] = std::max(fan.corner[j], perFace[f].corner[j]);
-        }
-    }
+    fanBounds.assign(fanFaces.size(), {});
+    for (std::size_t i = 0; i < fanFaces.size(); ++i)
+      for (Index f : fanFaces[i]) fanBounds[i].maxWith(perFace[f], 0, kPrecomputedChainLevel);
   }
 };
 
@@ -311,9 +313,9 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
   for (Index f = 0; f < top.numFaces(); ++f) {
     if (state->patch[f].valence == kRegularValence) continue;
     const Index v = top.triangle(f)[state->patch[f].rotation];
-    if (fanOfVertex[v] == kInvalidIndex) fanOfVertex[v] = static_cast<Index>(state->fans.size()), state->fans.emplace_back();
+    if (fanOfVertex[v] == kInvalidIndex) fanOfVertex[v] = static_cast<Index>(state->fanFaces.size()), state->fanFaces.emplace_back();
     state->fanOfFace[f] = fanOfVertex[v];
-    state->fans[fanOfVertex[v]].faces.push_back(f);
+    state->fanFaces[fanOfVertex[v]].push_back(f);
   }
   state->fanFaceIndex.assign(top.numFaces(), kInvalidIndex);
   Index fanFaces = 0;
@@ -387,13 +389,11 @@ std::array<std::int64_t, 2> tileLocal(const FanTile& t, const Point& p, int dept
 /// and the depth e_j of ring j's tiles (uniform over the fan, so the sides between its faces
 /// match), chosen by settleFan.
 struct Fan {
-  std::vector<Index> faces;
+  const std::vector<Index>* faces = nullptr;
   int c = 0;
   std::array<int, kMaxChainLevel + 2> e{};
-  /// Over the fan's faces: ring j's largest a-priori cell and piece constants (raw) and the
-  /// certified table bound of T_j (the corner tile if the chain stops at j).
-  std::array<double, kMaxChainLevel + 2> cellConstant{}, pieceConstant{}, corner{};
-  int known = 0;  ///< the constants are known through this chain level
+  FanBounds bounds;  ///< the State's, extended beyond `known` in this call if needed
+  int known = 0;     ///< bounds are known through this chain level
   std::vector<std::int64_t> edgePoints;  ///< positions from the vertex (face scale) on a side between fan faces
   [[nodiscard]] int level(int j) const { return j + e[static_cast<std::size_t>(j)]; }
   /// The uniform level of the tiles along a fan face's opposite side.
@@ -445,26 +445,21 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   if (options.threads > 0)
     threadLimit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(options.threads));
 
-  auto netOf = [&](Index f, std::vector<Vec3d>& net) { s.netOf(f, net); };
-  auto chainNets = [&](Index f, int levels, std::vector<Vec3d>& nets, std::size_t& stride) { s.chainNets(f, levels, nets, stride); };
-  const auto ringNet = &State::ringNet;
   const auto isFanFace = [&](Index f) { return s.isFanFace(f); };
   const std::vector<Index>& fanOfFace = s.fanOfFace;
   const std::vector<bounds::RegularTileBound>& regularBound = s.regularBound;
-  // Per fan, this refinement's chain (settleFan), with the fan's bounds certified.
-  std::vector<Fan> fans(s.fans.size());
+  // Per fan, this refinement's chain (settleFan).
+  std::vector<Fan> fans(s.fanFaces.size());
   for (std::size_t i = 0; i < fans.size(); ++i) {
-    fans[i].faces = s.fans[i].faces;
-    fans[i].cellConstant = s.fans[i].cellConstant;
-    fans[i].pieceConstant = s.fans[i].pieceConstant;
-    for (std::size_t j = 0; j < fans[i].corner.size(); ++j) fans[i].corner[j] = certified(s.fans[i].corner[j]);
+    fans[i].faces = &s.fanFaces[i];
+    fans[i].bounds = s.fanBounds[i];
     fans[i].known = State::kPrecomputedChainLevel;
   }
   // Chains beyond the precomputed levels, for this call: per fan face its tiles' bounds.
   std::vector<std::unique_ptr<State::ExtendedFanFaceTiles>> extendedTiles(s.fanFaceTiles.size());
   std::vector<Vec3d> extensionNets;
   auto extendFan = [&](Fan& fan, int to) {
-    for (Index f : fan.faces) {
+    for (Index f : *fan.faces) {
       auto& tiles = extendedTiles[s.fanFaceIndex[f]];
       if (!tiles) {
         tiles = std::make_unique<State::ExtendedFanFaceTiles>();
@@ -474,11 +469,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
       FanBounds b;
       s.boundFanFace(f, fan.known + 1, to, *tiles, b, extensionNets);
-      for (std::size_t j = static_cast<std::size_t>(fan.known + 1); j <= static_cast<std::size_t>(to); ++j) {
-        fan.cellConstant[j] = std::max(fan.cellConstant[j], b.cellConstant[j]);
-        fan.pieceConstant[j] = std::max(fan.pieceConstant[j], b.pieceConstant[j]);
-        fan.corner[j] = std::max(fan.corner[j], certified(b.corner[j]));
-      }
+      fan.bounds.maxWith(b, fan.known + 1, to);
     }
     fan.known = to;
   };
@@ -493,8 +484,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   auto oppositeSide = [&](Index f) { return (s.patch[f].rotation + 1) % 3; };
   auto settleFan = [&](Fan& fan, int outside) {
     // outside: the largest level presented across the fan faces' opposite sides.
-    auto okCell = [&](int j, int e) { return scaled(fan.cellConstant[static_cast<std::size_t>(j)], e) <= eps; };
-    auto okPiece = [&](int j, int e) { return scaled(fan.pieceConstant[static_cast<std::size_t>(j)], e) <= eps; };
+    auto okCell = [&](int j, int e) { return scaled(fan.bounds.cellConstant[static_cast<std::size_t>(j)], e) <= eps; };
+    auto okPiece = [&](int j, int e) { return scaled(fan.bounds.pieceConstant[static_cast<std::size_t>(j)], e) <= eps; };
+    auto okCorner = [&](int j) { return certified(fan.bounds.corner[static_cast<std::size_t>(j)]) <= eps; };
     for (bool changed = true; changed;) {
       changed = false;
       // Every ring's level stays <= levelCap (e_j <= levelCap - j), so each "at least the
@@ -505,7 +497,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         if (value > fan.e[static_cast<std::size_t>(j)]) fan.e[static_cast<std::size_t>(j)] = value, changed = true;
       };
       if (fan.c == 0) {
-        if ((fan.corner[0] <= eps && outside <= 0) || levelCap == 0) break;
+        if ((okCorner(0) && outside <= 0) || levelCap == 0) break;
         fan.c = 1, fan.e[1] = 0, changed = true;
         continue;
       }
@@ -514,7 +506,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           raise(j, fan.e[static_cast<std::size_t>(j)] + 1);
       // The corner tile T_c is one triangle: it must meet eps, and ring c must be at depth 0
       // (the corner is as fine as its neighbour M_c: it has no crack-free pieces).
-      if ((!(fan.corner[static_cast<std::size_t>(fan.c)] <= eps) || fan.e[static_cast<std::size_t>(fan.c)] > 0) &&
+      if ((!okCorner(fan.c) || fan.e[static_cast<std::size_t>(fan.c)] > 0) &&
           fan.c < levelCap) {
         ++fan.c;
         fan.e[static_cast<std::size_t>(fan.c)] = 0;
@@ -570,11 +562,11 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
       Fan& fan = fans[unit - numFaces];
       int outside = -1;
-      for (Index f : fan.faces) outside = std::max(outside, presented(top.neighbor(f, oppositeSide(f)).face));
+      for (Index f : *fan.faces) outside = std::max(outside, presented(top.neighbor(f, oppositeSide(f)).face));
       const int before = fan.presented();
       settleFan(fan, outside);
       if (fan.presented() != before)
-        for (Index f : fan.faces) push(top.neighbor(f, oppositeSide(f)).face);
+        for (Index f : *fan.faces) push(top.neighbor(f, oppositeSide(f)).face);
     }
   }
   for (Fan& fan : fans) {
@@ -627,8 +619,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   };
   auto keyOf = [](const Point& p) { return (static_cast<std::uint64_t>(p[0]) << 32) | static_cast<std::uint64_t>(p[1]); };
   std::vector<std::vector<InteriorPoint>> fanInterior(numFaces);
-  // Per fan face, its tiles' grid vertices one after another (tile t from fanGridStart(f, t)):
-  // the index among fanInterior[f] of those inside the face, kInvalidIndex on its sides.
+  // Per fan face, its tiles' grid vertices one after another (tile by tile, in fanTileAt
+  // order): the index among fanInterior[f] of those inside the face, kInvalidIndex on its sides.
   std::vector<std::vector<Index>> fanGridLocal(numFaces);
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 16), [&](const tbb::blocked_range<Index>& range) {
     std::vector<InteriorPoint> all;
@@ -732,7 +724,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
     std::vector<Vec3d> net, grid, nets;
     for (Index f = range.begin(); f != range.end(); ++f) {
-      netOf(f, net);
+      s.netOf(f, net);
       const int n = s.patch[f].valence;
       const Triangle& tri = top.triangle(f);
       for (int c = 0; c < 3; ++c)
@@ -766,10 +758,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       // A fan face: every point from the regular tile (A, B or M) it lies in.
       const Fan& fan = fans[fanOfFace[f]];
       std::size_t stride = 0;
-      chainNets(f, fan.c, nets, stride);
+      s.chainNets(f, fan.c, nets, stride);
       auto evaluateIn = [&](const FanTile& t, const Point& p, int d) {
         const auto local = tileLocal(t, p, d);
-        return regularWeights[static_cast<std::size_t>(d)]->evaluateVertex(ringNet(nets, stride, t.ring, t.kind), bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1])));
+        return regularWeights[static_cast<std::size_t>(d)]->evaluateVertex(State::ringNet(nets, stride, t.ring, t.kind), bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1])));
       };
       const int r = s.patch[f].rotation;
       for (int side = 0; side < 3; ++side) {
@@ -799,7 +791,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       for (std::size_t q = 0; q < points.size(); ++q) {
         const FanTile tile = fanTileAt(f, points[q].tile);
         position[faceOffset[f] + q] = regularWeights[static_cast<std::size_t>(tileDepth(f, tile))]->evaluateVertex(
-            ringNet(nets, stride, tile.ring, tile.kind), points[q].vertex);
+            State::ringNet(nets, stride, tile.ring, tile.kind), points[q].vertex);
       }
     }
   });
