@@ -137,6 +137,13 @@ TEST(Tiles, OpenAndTaggedMeshesAreRefused) {
   Expected<TileRefiner> refused = TileRefiner::build(open);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.error().what().find("closed mesh"), std::string::npos) << refused.error().what();
+  // The message names input vertices, also when an unused one (left out) comes first.
+  TriangleMesh unusedFirst;
+  unusedFirst.positions = {{9, 9, 9}, {0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
+  unusedFirst.triangles = {{1, 2, 3}, {2, 4, 3}};
+  refused = TileRefiner::build(unusedFirst);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().what().find("edge 1-2"), std::string::npos) << refused.error().what();
 
   TriangleMesh tagged;
   ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/tetrahedron.obj", tagged));

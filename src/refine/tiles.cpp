@@ -255,15 +255,16 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
   }
   Expected<MeshTopology> base = MeshTopology::build(mesh);
   if (!base) return base.error();
+  // Messages name input vertices (`used` maps the compacted mesh's back).
   for (Index e = 0; e < base->numEdges(); ++e)
     if (base->isBoundaryEdge(e)) {
       const auto v = base->edgeVertices(e);
-      return InputError{file, "edge " + std::to_string(v[0]) + "-" + std::to_string(v[1]),
+      return InputError{file, "edge " + std::to_string(used[v[0]]) + "-" + std::to_string(used[v[1]]),
                         "the mesh is open; tiled refinement needs a closed mesh (refine without --tiles)"};
     }
   for (Index v = 0; v < base->numVertices(); ++v)
     if (base->valence(v) > bounds::kMaxValence || base->valence(v) < bounds::kMinValence)
-      return InputError{file, "vertex " + std::to_string(v),
+      return InputError{file, "vertex " + std::to_string(used[v]),
                         "valence " + std::to_string(base->valence(v)) + " is outside [" +
                             std::to_string(bounds::kMinValence) + ", " + std::to_string(bounds::kMaxValence) + "]"};
 
