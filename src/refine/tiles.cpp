@@ -29,6 +29,7 @@
 #include "loopbound/refine/tiles.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <deque>
 #include <memory>
@@ -399,7 +400,56 @@ struct Fan {
   [[nodiscard]] int level(int j) const { return j + e[static_cast<std::size_t>(j)]; }
   /// The uniform level of the tiles along a fan face's opposite side.
   [[nodiscard]] int presented() const { return c == 0 ? 0 : level(1); }
+
+  // The structured numbering of a fan face's points (the same for every face of the fan; see
+  // numberPoints). In face coordinates (a, b) at scale S = kScale, ring j (1 <= j <= c) is
+  // the region S / 2^j <= a + b <= S / 2^(j - 1) of the tiles A_j, B_j, M_j, whose points
+  // form the lattice of spacing S / 2^level(j) there; seam j is the line a + b = S / 2^j
+  // between ring j and ring j + 1 (or the corner tile T_c), whose points are the finer
+  // side's.
+  /// Level of seam j's points: the finer of the two sides (the corner tile, at depth 0, is
+  /// at level c).
+  [[nodiscard]] int seamLevel(int j) const { return j == c ? std::max(level(c), c) : std::max(level(j), level(j + 1)); }
+  /// Per ring j, where its points strictly between seams j - 1 and j (off the face's sides)
+  /// start among the face's interior points, and where seam j's start.
+  std::array<std::size_t, kMaxChainLevel + 2> ringOffset{}, seamOffset{};
+  /// Per ring j, where its points start on a side between fan faces (edgePoints runs from
+  /// the vertex outwards: ring c first).
+  std::array<std::size_t, kMaxChainLevel + 2> edgeRingOffset{};
+  std::size_t interiorCount = 0;  ///< interior points of each face of the fan
+
+  /// Points of ring j strictly between its seams, off the face's sides: with H = 2^(e_j + 1)
+  /// lattice steps across T_{j-1}, the diagonals i + k = s for H/2 < s < H, s - 1 points each.
+  static std::size_t ringPoints(int ej) {
+    const std::size_t h = std::size_t{2} << ej;
+    return (h - 2) * (h - 1) / 2 - (h / 2 - 1) * (h / 2) / 2;
+  }
+  /// Index among ring j's points of lattice point (i, k), i, k >= 1, H/2 < i + k < H.
+  static std::size_t ringIndex(int ej, std::size_t i, std::size_t k) {
+    const std::size_t h = std::size_t{2} << ej, sum = i + k;
+    return (sum - 2) * (sum - 1) / 2 - (h / 2 - 1) * (h / 2) / 2 + (i - 1);
+  }
+  /// ringOffset, seamOffset, edgeRingOffset, interiorCount, edgePoints from c and e. O(c + points on a side).
+  void numberPoints() {
+    std::size_t next = 0;
+    for (int j = 1; j <= c; ++j) {
+      ringOffset[static_cast<std::size_t>(j)] = next;
+      next += ringPoints(e[static_cast<std::size_t>(j)]);
+      seamOffset[static_cast<std::size_t>(j)] = next;
+      next += (std::size_t{1} << (seamLevel(j) - j)) - 1;
+    }
+    interiorCount = next;
+    edgePoints.clear();
+    for (int j = c; j >= 1; --j) {
+      edgeRingOffset[static_cast<std::size_t>(j)] = edgePoints.size();
+      const std::int64_t start = kScale >> j, step = kScale >> level(j);
+      for (std::int64_t m = 0; m < (std::int64_t{1} << e[static_cast<std::size_t>(j)]); ++m) edgePoints.push_back(start + m * step);
+    }
+  }
 };
+
+/// floor(log2 x) for x > 0.
+int floorLog2(std::int64_t x) { return std::bit_width(static_cast<std::uint64_t>(x)) - 1; }
 
 }  // namespace
 
@@ -570,13 +620,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         for (Index f : *fan.faces) push(top.neighbor(f, oppositeSide(f)).face);
     }
   }
-  for (Fan& fan : fans) {
-    for (int j = fan.c; j >= 1; --j) {
-      const std::int64_t start = kScale >> j, step = kScale >> (j + fan.e[static_cast<std::size_t>(j)]);
-      fan.edgePoints.push_back(start);
-      for (std::int64_t m = 1; m < (std::int64_t{1} << fan.e[static_cast<std::size_t>(j)]); ++m) fan.edgePoints.push_back(start + m * step);
-    }
-  }
+  for (Fan& fan : fans) fan.numberPoints();
 
   // 2. Vertex numbering: corners, edges (uniform: 2^D - 1 points; between two faces of a fan:
   // the fan's edgePoints), regular faces' interiors, fan faces' interiors (collected below).
@@ -603,8 +647,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     edgeOffset[e + 1] = edgeOffset[e] + (edgeFan[e] != kInvalidIndex ? fans[edgeFan[e]].edgePoints.size()
                                                                       : (std::size_t{1} << edgeDepth[e]) - 1);
 
-  // Fan faces' tiles and their interior points (sorted face coordinates, each with the tile
-  // and grid vertex that computes it).
   // Fan face f's tiles: 0 .. 3c - 1 the rings' A, B, M, then the corner T_c.
   auto fanTileCount = [&](Index f) { return 3 * static_cast<std::size_t>(fans[fanOfFace[f]].c) + 1; };
   auto fanTileAt = [&](Index f, std::size_t index) {
@@ -613,55 +655,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
                                                       : fanTile(static_cast<int>(index / 3) + 1, static_cast<int>(index % 3) + 1);
   };
   auto tileDepth = [&](Index f, const FanTile& t) { return t.kind == 0 ? 0 : fans[fanOfFace[f]].e[static_cast<std::size_t>(t.ring)]; };
-  struct InteriorPoint {
-    std::uint64_t key;
-    std::uint32_t tile;
-    std::uint32_t vertex;
-  };
-  auto keyOf = [](const Point& p) { return (static_cast<std::uint64_t>(p[0]) << 32) | static_cast<std::uint64_t>(p[1]); };
-  std::vector<std::vector<InteriorPoint>> fanInterior(numFaces);
-  // Per fan face, its tiles' grid vertices one after another (tile by tile, in fanTileAt
-  // order): the index among fanInterior[f] of those inside the face, kInvalidIndex on its sides.
-  std::vector<std::vector<Index>> fanGridLocal(numFaces);
-  tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 16), [&](const tbb::blocked_range<Index>& range) {
-    std::vector<InteriorPoint> all;
-    std::vector<std::size_t> slot;
-    for (Index f = range.begin(); f != range.end(); ++f) {
-      if (!isFanFace(f)) continue;
-      all.clear();
-      slot.clear();
-      std::vector<Index>& local = fanGridLocal[f];
-      local.clear();
-      for (std::uint32_t t = 0; t < fanTileCount(f); ++t) {
-        const FanTile tile = fanTileAt(f, t);
-        const int d = tileDepth(f, tile);
-        const std::int64_t n = std::int64_t{1} << d;
-        const std::size_t start = local.size();
-        local.resize(start + bounds::tileVertex(d, 0, static_cast<int>(n)) + 1, kInvalidIndex);
-        for (std::int64_t k = 0; k <= n; ++k)
-          for (std::int64_t i = 0; i + k <= n; ++i) {
-            const Point p = tilePoint(tile, i, k, d);
-            if (p[0] == 0 || p[1] == 0 || p[0] + p[1] == kScale) continue;  // on the face's sides
-            const auto vertex = static_cast<std::uint32_t>(bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(k)));
-            all.push_back({keyOf(p), t, vertex});
-            slot.push_back(start + vertex);
-          }
-      }
-      // Sorted by key, ties by (tile, vertex): the first occurrence (lowest tile) computes it.
-      std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(all.size());
-      for (std::uint32_t q = 0; q < all.size(); ++q) keyed[q] = {all[q].key, q};
-      std::sort(keyed.begin(), keyed.end());
-      std::vector<InteriorPoint>& points = fanInterior[f];
-      points.clear();
-      for (const auto& [key, q] : keyed) {
-        if (points.empty() || points.back().key != key) points.push_back(all[q]);
-        local[slot[q]] = static_cast<Index>(points.size() - 1);
-      }
-    }
-  });
   faceOffset[0] = edgeOffset[numEdges];
   for (Index f = 0; f < numFaces; ++f)
-    faceOffset[f + 1] = faceOffset[f] + (isFanFace(f) ? fanInterior[f].size() : interiorPoints(depth[f]));
+    faceOffset[f + 1] = faceOffset[f] + (isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]));
   const std::size_t numVertices = faceOffset[numFaces];
 
   // The output vertex at (u, v) = (U, V) / m of regular face f (m a power of two, at least
@@ -685,25 +681,34 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     const std::size_t n = std::size_t{1} << depth[f], scale = m / n;
     return static_cast<Index>(faceOffset[f] + interiorIndex(n, u / scale, v / scale));
   };
-  // The output vertex at canonical face coordinates p of fan face f.
+  // The output vertex at canonical face coordinates p of fan face f (a point of one of its
+  // tiles' grids or a midpoint of a tile side where the neighbour is finer). O(1): the
+  // structured numbering of Fan::numberPoints.
   auto fanVertexId = [&](Index f, const Point& p) -> Index {
     const Triangle& tri = top.triangle(f);
     const int r = s.patch[f].rotation;
+    const Fan& fan = fans[fanOfFace[f]];
     if (p[0] == 0 && p[1] == 0) return tri[static_cast<std::size_t>(r)];
     if (p[0] == kScale && p[1] == 0) return tri[static_cast<std::size_t>((r + 1) % 3)];
     if (p[0] == 0 && p[1] == kScale) return tri[static_cast<std::size_t>((r + 2) % 3)];
-    if (p[0] == 0 || p[1] == 0) {  // a side between fan faces: by the distance from the vertex
+    if (p[0] == 0 || p[1] == 0) {  // a side between fan faces: ring j holds [S / 2^j, S / 2^(j - 1))
       const Index e = top.edge(f, p[1] == 0 ? r : (r + 2) % 3);
-      const auto& points = fans[fanOfFace[f]].edgePoints;
       const std::int64_t t = p[1] == 0 ? p[0] : p[1];
-      return static_cast<Index>(edgeOffset[e] + static_cast<std::size_t>(std::lower_bound(points.begin(), points.end(), t) - points.begin()));
+      const int j = kScaleLog - floorLog2(t);
+      return static_cast<Index>(edgeOffset[e] + fan.edgeRingOffset[static_cast<std::size_t>(j)] +
+                                static_cast<std::size_t>((t - (kScale >> j)) >> (kScaleLog - fan.level(j))));
     }
     if (p[0] + p[1] == kScale)  // the opposite side, from triangle corner r + 1
       return edgeVertex(f, (r + 1) % 3, static_cast<std::size_t>(p[1]), static_cast<std::size_t>(kScale));
-    const auto& points = fanInterior[f];
-    const auto it = std::lower_bound(points.begin(), points.end(), keyOf(p),
-                                     [](const InteriorPoint& a, std::uint64_t key) { return a.key < key; });
-    return static_cast<Index>(faceOffset[f] + static_cast<std::size_t>(it - points.begin()));
+    const std::int64_t sum = p[0] + p[1];
+    const int log = floorLog2(sum), j = kScaleLog - log;
+    if (sum == std::int64_t{1} << log)  // seam j
+      return static_cast<Index>(faceOffset[f] + fan.seamOffset[static_cast<std::size_t>(j)] +
+                                static_cast<std::size_t>(p[0] >> (kScaleLog - fan.seamLevel(j))) - 1);
+    const int shift = kScaleLog - fan.level(j);
+    return static_cast<Index>(faceOffset[f] + fan.ringOffset[static_cast<std::size_t>(j)] +
+                              Fan::ringIndex(fan.e[static_cast<std::size_t>(j)], static_cast<std::size_t>(p[0] >> shift),
+                                             static_cast<std::size_t>(p[1] >> shift)));
   };
   // Canonical grid index of triangle point (u, v) / 2^d of face f (the net's v0 is triangle
   // corner `rotation`).
@@ -724,6 +729,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<Vec3d>& position = result.mesh.positions;
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
     std::vector<Vec3d> net, grid, nets;
+    std::array<std::vector<Vec3d>, 3> tileGrid;  // a fan ring's A, B, M
     for (Index f = range.begin(); f != range.end(); ++f) {
       s.netOf(f, net);
       const int n = s.patch[f].valence;
@@ -788,11 +794,30 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           position[edgeOffset[e] + static_cast<std::size_t>(t) - 1] = evaluateIn(tile, p, de - 1);
         }
       }
-      const auto& points = fanInterior[f];
-      for (std::size_t q = 0; q < points.size(); ++q) {
-        const FanTile tile = fanTileAt(f, points[q].tile);
-        position[faceOffset[f] + q] = regularWeights[static_cast<std::size_t>(tileDepth(f, tile))]->evaluateVertex(
-            State::ringNet(nets, stride, tile.ring, tile.kind), points[q].vertex);
+      // Interior points, ring by ring from the three tiles' grids (Fan::numberPoints' order).
+      Vec3d* interior = position.data() + faceOffset[f];
+      for (int j = 1; j <= fan.c; ++j) {
+        const int e = fan.e[static_cast<std::size_t>(j)];
+        const TileWeights& weights = *regularWeights[static_cast<std::size_t>(e)];
+        for (int kind = 1; kind <= 3; ++kind) {
+          tileGrid[static_cast<std::size_t>(kind - 1)].resize(weights.numVertices());
+          weights.evaluate(State::ringNet(nets, stride, j, kind), tileGrid[static_cast<std::size_t>(kind - 1)].data());
+        }
+        // (i, k): ring j's lattice across T_{j-1}, H = 2^(e + 1) steps; A holds i >= H/2, B
+        // k >= H/2, M the rest (tileLocal).
+        const std::size_t h = std::size_t{2} << e, half = h / 2;
+        auto at = [&](std::size_t i, std::size_t k) {
+          if (i >= half) return tileGrid[0][bounds::tileVertex(e, static_cast<int>(i - half), static_cast<int>(k))];
+          if (k >= half) return tileGrid[1][bounds::tileVertex(e, static_cast<int>(i), static_cast<int>(k - half))];
+          return tileGrid[2][bounds::tileVertex(e, static_cast<int>(half - i), static_cast<int>(half - k))];
+        };
+        Vec3d* out = interior + fan.ringOffset[static_cast<std::size_t>(j)];
+        for (std::size_t sum = half + 1; sum < h; ++sum)
+          for (std::size_t i = 1; i < sum; ++i) *out++ = at(i, sum - i);
+        if (fan.seamLevel(j) == fan.level(j))  // seam j (M_j's side 1) is this ring's
+          for (std::size_t i = 1; i < half; ++i) interior[fan.seamOffset[static_cast<std::size_t>(j)] + i - 1] = at(i, half - i);
+        if (j > 1 && fan.level(j) > fan.level(j - 1))  // seam j - 1 (A_j's and B_j's side 1) too
+          for (std::size_t i = 1; i < h; ++i) interior[fan.seamOffset[static_cast<std::size_t>(j - 1)] + i - 1] = at(i, h - i);
       }
     }
   });
@@ -941,7 +966,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       const Index fanFace = s.fanFaceIndex[f];
       const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace].get();
       const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
-      std::size_t gridStart = 0;  // of the tile in fanGridLocal[f]
       for (std::size_t index = 0; index < fanTileCount(f); ++index) {
         const FanTile t = fanTileAt(f, index);
         const int d = tileDepth(f, t);
@@ -964,9 +988,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             ids[q] = kInvalidIndex;
             continue;
           }
-          const Index inside = q < gridVertices ? fanGridLocal[f][gridStart + q] : kInvalidIndex;
           const Point p = tilePoint(t, static_cast<std::int64_t>(points[q][0]), static_cast<std::int64_t>(points[q][1]), d + 1);
-          ids[q] = inside != kInvalidIndex ? static_cast<Index>(faceOffset[f] + inside) : fanVertexId(f, p);
+          ids[q] = fanVertexId(f, p);
           if (!options.computeDomains) continue;
           std::array<double, 3> lambda{};  // triangle-frame barycentric from canonical (v0 = corner r)
           lambda[static_cast<std::size_t>(r)] = double(kScale - p[0] - p[1]) / double(kScale);
@@ -974,7 +997,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           lambda[static_cast<std::size_t>((r + 2) % 3)] = double(p[1]) / double(kScale);
           faceUv[q] = {lambda[1], lambda[2]};
         }
-        gridStart += gridVertices;
         forEachTriangle(d, finer, [&](const std::array<std::size_t, 3>& code, bool isPiece) {
           write({ids[code[0]], ids[code[1]], ids[code[2]]}, {faceUv[code[0]], faceUv[code[1]], faceUv[code[2]]},
                 isPiece ? piece : cell, 1 + t.ring + d);
