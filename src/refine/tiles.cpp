@@ -64,6 +64,9 @@ namespace {
 /// Deepest chain level around an extraordinary vertex (face-relative; the corner's bound
 /// shrinks slowly at high valence, so chains go deeper than tiles: kMaxTileDepth).
 constexpr int kMaxChainLevel = 20;
+/// A fan face whose points are all on its grid of this depth or coarser evaluates them from
+/// its own net (TileWeights of its valence), not from its chain's nets.
+constexpr int kShallowFanDepth = 3;
 
 /// Parameters of the corners of child k of a face (subdiv/uniform.h: 4f+k), in the face's
 /// (u, v): a0 = (0, 0), a1 = (1, 0), a2 = (0, 1), then the side midpoints.
@@ -179,10 +182,9 @@ struct TileRefiner::State {
   void chainNets(Index f, int levels, std::vector<Vec3d>& nets, std::size_t& stride) const {
     const int n = patch[f].valence;
     stride = static_cast<std::size_t>(std::max(n + 6, bounds::kRegularControlPoints));
-    nets.assign(stride * 4 * static_cast<std::size_t>(levels + 1), Vec3d(0.0));
-    std::vector<Vec3d> root;
-    netOf(f, root);
-    std::copy(root.begin(), root.end(), nets.begin());
+    nets.resize(stride * 4 * static_cast<std::size_t>(levels + 1));  // slots past a net's points are never read
+    const Patch& p = patch[f];
+    for (int i = 0; i < p.numControlPoints(); ++i) nets[static_cast<std::size_t>(i)] = level1.positions[patchVertices[p.offset + static_cast<std::uint32_t>(i)]];
     const bounds::PatchStencils& stencils = bounds::PatchStencils::forValence(n);
     for (int j = 1; j <= levels; ++j)
       stencils.childNets(nets.data() + 4 * stride * static_cast<std::size_t>(j - 1), nets.data() + 4 * stride * static_cast<std::size_t>(j), stride);
@@ -490,7 +492,13 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   const Index numFaces = top.numFaces();
   const double slack = detail::kRoundoffSlackRelative * s.maxAbsCoordinate;
   auto certified = [&](double bound) { return addUp(addUp(bound, slack), options.outputRounding); };
-  auto scaled = [&](double constant, int depth) { return certified(std::ldexp(constant, -2 * depth)); };
+  // constant / 4^depth: a multiplication by an exact power of two, rounded as ldexp is.
+  static constexpr auto kQuarterPower = [] {
+    std::array<double, kMaxTileDepth + 1> power{};
+    for (std::size_t d = 0; d < power.size(); ++d) power[d] = d == 0 ? 1.0 : power[d - 1] / 4.0;
+    return power;
+  }();
+  auto scaled = [&](double constant, int depth) { return certified(constant * kQuarterPower[static_cast<std::size_t>(depth)]); };
 
   std::optional<tbb::global_control> threadLimit;
   if (options.threads > 0)
@@ -720,9 +728,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
                               static_cast<int>(p[static_cast<std::size_t>((r + 2) % 3)]));
   };
 
-  // The regular weights of every depth, fetched once (TileWeights::get locks).
+  // The regular weights of every depth, and those of every valence in the mesh through
+  // kShallowFanDepth, fetched once (TileWeights::get locks).
   std::array<const TileWeights*, kMaxTileDepth + 1> regularWeights{};
   for (int d = 0; d <= maxDepth; ++d) regularWeights[static_cast<std::size_t>(d)] = &TileWeights::get(kRegularValence, d);
+  std::array<std::array<const TileWeights*, kShallowFanDepth + 1>, bounds::kMaxValence + 1> faceWeights{};
+  for (int n = 0; n <= bounds::kMaxValence; ++n)
+    if (s.tables[static_cast<std::size_t>(n)] || n == kRegularValence)
+      for (int d = 0; d <= kShallowFanDepth; ++d) faceWeights[static_cast<std::size_t>(n)][static_cast<std::size_t>(d)] = &TileWeights::get(n, d);
 
   // Positions.
   result.mesh.positions.resize(numVertices);
@@ -737,7 +750,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       for (int c = 0; c < 3; ++c)
         if (s.vertexOwner[tri[static_cast<std::size_t>(c)]] == FaceSide{f, static_cast<std::uint8_t>(c)}) {
           const std::size_t u = c == 1 ? 1 : 0, v = c == 2 ? 1 : 0;
-          position[tri[static_cast<std::size_t>(c)]] = TileWeights::get(n, 0).evaluateVertex(net.data(), canonicalVertex(f, 0, u, v));
+          position[tri[static_cast<std::size_t>(c)]] = faceWeights[static_cast<std::size_t>(n)][0]->evaluateVertex(net.data(), canonicalVertex(f, 0, u, v));
         }
       if (!isFanFace(f)) {
         const int d = depth[f];
@@ -762,15 +775,27 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           for (std::size_t u = 1; u + v < nn; ++u) position[faceOffset[f] + interiorIndex(nn, u, v)] = grid[canonicalVertex(f, d, u, v)];
         continue;
       }
-      // A fan face: every point from the regular tile (A, B or M) it lies in.
+      // A fan face: every point from the regular tile (A, B or M) it lies in or, when all of
+      // them are on the face's grid of depth D <= kShallowFanDepth (coarse eps: most fans),
+      // from the face's own net with the valence's weights of depth D, without the chain's
+      // nets (a few childNets per face).
       const Fan& fan = fans[fanOfFace[f]];
+      const int r = s.patch[f].rotation;
+      const Index opposite = top.edge(f, oppositeSide(f));
+      int finest = edgeOwner[opposite] == FaceSide{f, static_cast<std::uint8_t>(oppositeSide(f))} ? edgeDepth[opposite] : 0;
+      for (int j = 1; j <= fan.c; ++j) finest = std::max(finest, fan.level(j));
+      const TileWeights* direct = finest <= kShallowFanDepth ? faceWeights[static_cast<std::size_t>(n)][static_cast<std::size_t>(finest)] : nullptr;
       std::size_t stride = 0;
-      s.chainNets(f, fan.c, nets, stride);
+      if (!direct) s.chainNets(f, fan.c, nets, stride);
+      // Point p (face coordinates) of tile t's grid of depth d (tileLocal).
       auto evaluateIn = [&](const FanTile& t, const Point& p, int d) {
+        if (direct) {
+          const int shift = kScaleLog - finest;
+          return direct->evaluateVertex(net.data(), bounds::tileVertex(finest, static_cast<int>(p[0] >> shift), static_cast<int>(p[1] >> shift)));
+        }
         const auto local = tileLocal(t, p, d);
         return regularWeights[static_cast<std::size_t>(d)]->evaluateVertex(State::ringNet(nets, stride, t.ring, t.kind), bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1])));
       };
-      const int r = s.patch[f].rotation;
       for (int side = 0; side < 3; ++side) {
         const Index e = top.edge(f, side);
         if (!(edgeOwner[e].face == f && edgeOwner[e].side == side)) continue;
@@ -778,8 +803,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           const bool sideZero = side == r;
           for (std::size_t q = 0; q < fan.edgePoints.size(); ++q) {
             const std::int64_t t = fan.edgePoints[q];
-            int ring = 1;
-            while ((kScale >> ring) > t) ++ring;  // t in [S / 2^ring, S / 2^(ring - 1)), ring <= c
+            const int ring = kScaleLog - floorLog2(t);  // t in [S / 2^ring, S / 2^(ring - 1)), ring <= c
             const FanTile tile = fanTile(ring, sideZero ? 1 : 2);
             position[edgeOffset[e] + q] = evaluateIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(f, tile));
           }
@@ -794,19 +818,28 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           position[edgeOffset[e] + static_cast<std::size_t>(t) - 1] = evaluateIn(tile, p, de - 1);
         }
       }
-      // Interior points, ring by ring from the three tiles' grids (Fan::numberPoints' order).
+      // Interior points, ring by ring (Fan::numberPoints' order), from the three tiles' grids
+      // (evaluated when first needed) or directly.
       Vec3d* interior = position.data() + faceOffset[f];
       for (int j = 1; j <= fan.c; ++j) {
         const int e = fan.e[static_cast<std::size_t>(j)];
-        const TileWeights& weights = *regularWeights[static_cast<std::size_t>(e)];
-        for (int kind = 1; kind <= 3; ++kind) {
-          tileGrid[static_cast<std::size_t>(kind - 1)].resize(weights.numVertices());
-          weights.evaluate(State::ringNet(nets, stride, j, kind), tileGrid[static_cast<std::size_t>(kind - 1)].data());
-        }
         // (i, k): ring j's lattice across T_{j-1}, H = 2^(e + 1) steps; A holds i >= H/2, B
         // k >= H/2, M the rest (tileLocal).
         const std::size_t h = std::size_t{2} << e, half = h / 2;
+        bool evaluated = false;
         auto at = [&](std::size_t i, std::size_t k) {
+          if (direct) {
+            const int toFinest = finest - fan.level(j);  // ring j's lattice in the face's grid of depth `finest`
+            return direct->evaluateVertex(net.data(), bounds::tileVertex(finest, static_cast<int>(i << toFinest), static_cast<int>(k << toFinest)));
+          }
+          if (!evaluated) {
+            const TileWeights& weights = *regularWeights[static_cast<std::size_t>(e)];
+            for (int kind = 1; kind <= 3; ++kind) {
+              tileGrid[static_cast<std::size_t>(kind - 1)].resize(weights.numVertices());
+              weights.evaluate(State::ringNet(nets, stride, j, kind), tileGrid[static_cast<std::size_t>(kind - 1)].data());
+            }
+            evaluated = true;
+          }
           if (i >= half) return tileGrid[0][bounds::tileVertex(e, static_cast<int>(i - half), static_cast<int>(k))];
           if (k >= half) return tileGrid[1][bounds::tileVertex(e, static_cast<int>(i), static_cast<int>(k - half))];
           return tileGrid[2][bounds::tileVertex(e, static_cast<int>(half - i), static_cast<int>(half - k))];
