@@ -32,6 +32,7 @@
 #include <bit>
 #include <cmath>
 #include <deque>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -655,10 +656,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     edgeOffset[e + 1] = edgeOffset[e] + (edgeFan[e] != kInvalidIndex ? fans[edgeFan[e]].edgePoints.size()
                                                                       : (std::size_t{1} << edgeDepth[e]) - 1);
 
-  // Fan face f's tiles: 0 .. 3c - 1 the rings' A, B, M, then the corner T_c.
-  auto fanTileCount = [&](Index f) { return 3 * static_cast<std::size_t>(fans[fanOfFace[f]].c) + 1; };
-  auto fanTileAt = [&](Index f, std::size_t index) {
-    const int c = fans[fanOfFace[f]].c;
+  // A fan face's tiles: 0 .. 3c - 1 the rings' A, B, M, then the corner T_c.
+  auto fanTileAt = [](int c, std::size_t index) {
     return index == 3 * static_cast<std::size_t>(c) ? fanTile(c, 0)
                                                       : fanTile(static_cast<int>(index / 3) + 1, static_cast<int>(index % 3) + 1);
   };
@@ -689,34 +688,49 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     const std::size_t n = std::size_t{1} << depth[f], scale = m / n;
     return static_cast<Index>(faceOffset[f] + interiorIndex(n, u / scale, v / scale));
   };
-  // The output vertex at canonical face coordinates p of fan face f (a point of one of its
-  // tiles' grids or a midpoint of a tile side where the neighbour is finer). O(1): the
-  // structured numbering of Fan::numberPoints.
-  auto fanVertexId = [&](Index f, const Point& p) -> Index {
-    const Triangle& tri = top.triangle(f);
-    const int r = s.patch[f].rotation;
-    const Fan& fan = fans[fanOfFace[f]];
-    if (p[0] == 0 && p[1] == 0) return tri[static_cast<std::size_t>(r)];
-    if (p[0] == kScale && p[1] == 0) return tri[static_cast<std::size_t>((r + 1) % 3)];
-    if (p[0] == 0 && p[1] == kScale) return tri[static_cast<std::size_t>((r + 2) % 3)];
+  // A point of a fan face (at canonical face coordinates p: a point of one of its tiles'
+  // grids or a midpoint of a tile side where the neighbour is finer) in terms that are the
+  // same for every face of the fan: a canonical corner, a position on one of the two sides
+  // between fan faces, on the opposite side (p's b coordinate), or among the face's interior
+  // points. O(1): the structured numbering of Fan::numberPoints.
+  struct FanPointRef {
+    enum Kind : std::uint8_t { Corner, SideZero, SideTwo, Opposite, Interior } kind;
+    std::uint32_t value;
+  };
+  auto fanPointRef = [](const Fan& fan, const Point& p) -> FanPointRef {
+    if (p[0] == 0 && p[1] == 0) return {FanPointRef::Corner, 0};
+    if (p[0] == kScale && p[1] == 0) return {FanPointRef::Corner, 1};
+    if (p[0] == 0 && p[1] == kScale) return {FanPointRef::Corner, 2};
     if (p[0] == 0 || p[1] == 0) {  // a side between fan faces: ring j holds [S / 2^j, S / 2^(j - 1))
-      const Index e = top.edge(f, p[1] == 0 ? r : (r + 2) % 3);
       const std::int64_t t = p[1] == 0 ? p[0] : p[1];
       const int j = kScaleLog - floorLog2(t);
-      return static_cast<Index>(edgeOffset[e] + fan.edgeRingOffset[static_cast<std::size_t>(j)] +
-                                static_cast<std::size_t>((t - (kScale >> j)) >> (kScaleLog - fan.level(j))));
+      return {p[1] == 0 ? FanPointRef::SideZero : FanPointRef::SideTwo,
+              static_cast<std::uint32_t>(fan.edgeRingOffset[static_cast<std::size_t>(j)] +
+                                         static_cast<std::size_t>((t - (kScale >> j)) >> (kScaleLog - fan.level(j))))};
     }
-    if (p[0] + p[1] == kScale)  // the opposite side, from triangle corner r + 1
-      return edgeVertex(f, (r + 1) % 3, static_cast<std::size_t>(p[1]), static_cast<std::size_t>(kScale));
+    if (p[0] + p[1] == kScale) return {FanPointRef::Opposite, static_cast<std::uint32_t>(p[1])};
     const std::int64_t sum = p[0] + p[1];
     const int log = floorLog2(sum), j = kScaleLog - log;
     if (sum == std::int64_t{1} << log)  // seam j
-      return static_cast<Index>(faceOffset[f] + fan.seamOffset[static_cast<std::size_t>(j)] +
-                                static_cast<std::size_t>(p[0] >> (kScaleLog - fan.seamLevel(j))) - 1);
+      return {FanPointRef::Interior, static_cast<std::uint32_t>(fan.seamOffset[static_cast<std::size_t>(j)] +
+                                                               static_cast<std::size_t>(p[0] >> (kScaleLog - fan.seamLevel(j))) - 1)};
     const int shift = kScaleLog - fan.level(j);
-    return static_cast<Index>(faceOffset[f] + fan.ringOffset[static_cast<std::size_t>(j)] +
-                              Fan::ringIndex(fan.e[static_cast<std::size_t>(j)], static_cast<std::size_t>(p[0] >> shift),
-                                             static_cast<std::size_t>(p[1] >> shift)));
+    return {FanPointRef::Interior,
+            static_cast<std::uint32_t>(fan.ringOffset[static_cast<std::size_t>(j)] +
+                                       Fan::ringIndex(fan.e[static_cast<std::size_t>(j)], static_cast<std::size_t>(p[0] >> shift),
+                                                      static_cast<std::size_t>(p[1] >> shift)))};
+  };
+  // The output vertex of `ref` in fan face f.
+  auto fanVertexId = [&](Index f, const FanPointRef& ref) -> Index {
+    const int r = s.patch[f].rotation;
+    switch (ref.kind) {
+      case FanPointRef::Corner: return top.triangle(f)[static_cast<std::size_t>((r + static_cast<int>(ref.value)) % 3)];
+      case FanPointRef::SideZero: return static_cast<Index>(edgeOffset[top.edge(f, r)] + ref.value);
+      case FanPointRef::SideTwo: return static_cast<Index>(edgeOffset[top.edge(f, (r + 2) % 3)] + ref.value);
+      case FanPointRef::Opposite: return edgeVertex(f, (r + 1) % 3, ref.value, static_cast<std::size_t>(kScale));
+      case FanPointRef::Interior: break;
+    }
+    return static_cast<Index>(faceOffset[f] + ref.value);
   };
   // Canonical grid index of triangle point (u, v) / 2^d of face f (the net's v0 is triangle
   // corner `rotation`).
@@ -902,16 +916,85 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     const std::size_t n = std::size_t{1} << d;
     return n * n + n * static_cast<std::size_t>(finer[0] + finer[1] + finer[2]);
   };
-  // Side flags of a fan face's tile (only side 1 of A, B and M can border a finer tile).
-  auto fanTileFiner = [&](Index f, const FanTile& t) {
-    const Fan& fan = fans[fanOfFace[f]];
-    std::array<bool, 3> finer{false, false, false};
-    if (t.kind == 1 || t.kind == 2)
-      finer[1] = t.ring == 1 ? presented(top.neighbor(f, oppositeSide(f)).face) > fan.level(1) : fan.level(t.ring - 1) > fan.level(t.ring);
-    else if (t.kind == 3)
-      finer[1] = t.ring < fan.c && fan.level(t.ring + 1) > fan.level(t.ring);
-    return finer;
+  // The faces of a fan share their tiles, and fans of the same chain (c and e_1..e_c) share
+  // their numbering (Fan::numberPoints), so their triangles are one template per chain, in
+  // terms of FanPointRefs; two per chain, as the neighbour across a face's opposite side is
+  // finer (A_1's and B_1's side 1 cut into pieces) or not. A face then only looks up its
+  // vertices (the template's points) and its tiles' bounds. Built per call for the chains
+  // in use (a handful), O(template) each.
+  struct FanTemplate {
+    std::vector<FanPointRef> point;
+    std::vector<Point> coordinate;                       ///< of each point (for the domains)
+    std::vector<std::array<std::uint32_t, 3>> triangle;  ///< into point
+    std::vector<std::uint8_t> slot;                      ///< per triangle: 2 tile + (piece ? 1 : 0)
+    std::vector<std::uint8_t> level;                     ///< per triangle
   };
+  auto oppositeFiner = [&](Index f) {
+    return fans[fanOfFace[f]].c > 0 && presented(top.neighbor(f, oppositeSide(f)).face) > fans[fanOfFace[f]].level(1);
+  };
+  auto buildTemplate = [&](const Fan& fan, bool finerOpposite) {
+    FanTemplate tp;
+    std::vector<std::array<std::size_t, 2>> points;
+    std::vector<std::uint32_t> local;
+    std::vector<Point> all;  // every tile's points, then made unique
+    for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c) + 1; ++index) {
+      const FanTile t = fanTileAt(fan.c, index);
+      const int d = t.kind == 0 ? 0 : fan.e[static_cast<std::size_t>(t.ring)];
+      // Only side 1 of A, B and M can border a finer tile.
+      std::array<bool, 3> finer{false, false, false};
+      if (t.kind == 1 || t.kind == 2) finer[1] = t.ring == 1 ? finerOpposite : fan.level(t.ring - 1) > fan.level(t.ring);
+      else if (t.kind == 3) finer[1] = t.ring < fan.c && fan.level(t.ring + 1) > fan.level(t.ring);
+      codePoint(d, points);
+      local.assign(points.size(), 0);
+      const std::size_t n = std::size_t{1} << d, gridVertices = (n + 1) * (n + 2) / 2;
+      for (std::size_t q = 0; q < points.size(); ++q) {
+        if (q >= gridVertices && !finer[(q - gridVertices) / n]) continue;
+        local[q] = static_cast<std::uint32_t>(all.size());
+        all.push_back(tilePoint(t, static_cast<std::int64_t>(points[q][0]), static_cast<std::int64_t>(points[q][1]), d + 1));
+      }
+      forEachTriangle(d, finer, [&](const std::array<std::size_t, 3>& code, bool isPiece) {
+        tp.triangle.push_back({local[code[0]], local[code[1]], local[code[2]]});
+        tp.slot.push_back(static_cast<std::uint8_t>(2 * index + (isPiece ? 1 : 0)));
+        tp.level.push_back(static_cast<std::uint8_t>(1 + t.ring + d));
+      });
+    }
+    // One point per position: renumber the triangles' corners.
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(all.size());
+    for (std::uint32_t q = 0; q < all.size(); ++q)
+      keyed[q] = {(static_cast<std::uint64_t>(all[q][0]) << 32) | static_cast<std::uint64_t>(all[q][1]), q};
+    std::sort(keyed.begin(), keyed.end());
+    local.assign(all.size(), 0);
+    for (std::size_t q = 0; q < keyed.size(); ++q) {
+      if (q == 0 || keyed[q].first != keyed[q - 1].first) {
+        tp.coordinate.push_back(all[keyed[q].second]);
+        tp.point.push_back(fanPointRef(fan, all[keyed[q].second]));
+      }
+      local[keyed[q].second] = static_cast<std::uint32_t>(tp.point.size() - 1);
+    }
+    for (auto& tri : tp.triangle)
+      for (std::uint32_t& corner : tri) corner = local[corner];
+    return tp;
+  };
+  std::vector<FanTemplate> templates;
+  std::vector<std::array<std::uint32_t, 2>> templateOfFan(fans.size(), {kInvalidIndex, kInvalidIndex});
+  {
+    using ChainKey = std::array<std::uint8_t, kMaxChainLevel + 3>;  // variant, c, e_1..e_c
+    std::map<ChainKey, std::uint32_t> known;
+    for (std::size_t i = 0; i < fans.size(); ++i)
+      for (Index f : *fans[i].faces) {
+        const bool finerOpposite = oppositeFiner(f);
+        std::uint32_t& slot = templateOfFan[i][finerOpposite ? 1 : 0];
+        if (slot != kInvalidIndex) continue;
+        ChainKey key{};
+        key[0] = finerOpposite ? 1 : 0;
+        key[1] = static_cast<std::uint8_t>(fans[i].c);
+        for (int j = 1; j <= fans[i].c; ++j) key[static_cast<std::size_t>(j + 1)] = static_cast<std::uint8_t>(fans[i].e[static_cast<std::size_t>(j)]);
+        const auto [it, added] = known.try_emplace(key, static_cast<std::uint32_t>(templates.size()));
+        if (added) templates.push_back(buildTemplate(fans[i], finerOpposite));
+        slot = it->second;
+      }
+  }
+  auto templateOf = [&](Index f) -> const FanTemplate& { return templates[templateOfFan[fanOfFace[f]][oppositeFiner(f) ? 1 : 0]]; };
   std::vector<std::array<bool, 3>> finerSide(numFaces);
   std::vector<std::size_t> triangleOffset(numFaces + 1, 0);
   for (Index f = 0; f < numFaces; ++f) {
@@ -920,10 +1003,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       for (int side = 0; side < 3; ++side) finerSide[f][static_cast<std::size_t>(side)] = presented(top.neighbor(f, side).face) > depth[f];
       count = triangleCount(depth[f], finerSide[f]);
     } else {
-      for (std::size_t index = 0; index < fanTileCount(f); ++index) {
-        const FanTile t = fanTileAt(f, index);
-        count += triangleCount(tileDepth(f, t), fanTileFiner(f, t));
-      }
+      count = templateOf(f).triangle.size();
     }
     triangleOffset[f + 1] = triangleOffset[f] + count;
   }
@@ -937,6 +1017,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     std::vector<std::array<std::size_t, 2>> points;
     std::vector<Index> ids;
     std::vector<std::array<double, 2>> faceUv;
+    std::vector<double> slotBound;  // a fan face's: per tile its cell and piece bounds
     for (Index f = range.begin(); f != range.end(); ++f) {
       std::size_t out = triangleOffset[f];
       const auto& child = kChildCorner[f % 4];
@@ -996,45 +1077,47 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         });
         continue;
       }
+      // A fan face: its template's vertices and its tiles' bounds.
+      const Fan& fan = fans[fanOfFace[f]];
+      const FanTemplate& tp = templateOf(f);
       const Index fanFace = s.fanFaceIndex[f];
       const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace].get();
       const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
-      for (std::size_t index = 0; index < fanTileCount(f); ++index) {
-        const FanTile t = fanTileAt(f, index);
-        const int d = tileDepth(f, t);
-        double cell = 0.0, piece = 0.0;
-        if (t.kind == 0) {
-          cell = certified(extended ? extended->corner[static_cast<std::size_t>(t.ring)] : built.corner[static_cast<std::size_t>(t.ring)]);
-        } else {
-          const auto slot = static_cast<std::size_t>(3 * (t.ring - 1) + t.kind - 1);
-          const bounds::RegularTileBound& b = extended ? extended->tile[slot] : built.tile[slot];
-          cell = scaled(b.cell, d);
-          piece = scaled(b.piece, d);
-        }
-        const std::array<bool, 3> finer = fanTileFiner(f, t);
-        codePoint(d, points);
-        ids.resize(points.size());
-        faceUv.resize(points.size());
-        const std::size_t n = std::size_t{1} << d, gridVertices = (n + 1) * (n + 2) / 2;
-        for (std::size_t q = 0; q < points.size(); ++q) {
-          if (q >= gridVertices && !finer[(q - gridVertices) / n]) {
-            ids[q] = kInvalidIndex;
-            continue;
-          }
-          const Point p = tilePoint(t, static_cast<std::int64_t>(points[q][0]), static_cast<std::int64_t>(points[q][1]), d + 1);
-          ids[q] = fanVertexId(f, p);
-          if (!options.computeDomains) continue;
+      slotBound.resize(2 * (3 * static_cast<std::size_t>(fan.c) + 1));
+      for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c); ++index) {
+        const auto ring = static_cast<std::size_t>(index / 3 + 1);
+        const bounds::RegularTileBound& b = extended ? extended->tile[index] : built.tile[index];
+        slotBound[2 * index] = scaled(b.cell, fan.e[ring]);
+        slotBound[2 * index + 1] = scaled(b.piece, fan.e[ring]);
+      }
+      slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
+          certified(extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
+      ids.resize(tp.point.size());
+      for (std::size_t q = 0; q < tp.point.size(); ++q) ids[q] = fanVertexId(f, tp.point[q]);
+      if (options.computeDomains) {
+        faceUv.resize(tp.point.size());
+        for (std::size_t q = 0; q < tp.point.size(); ++q) {
+          const Point& p = tp.coordinate[q];
           std::array<double, 3> lambda{};  // triangle-frame barycentric from canonical (v0 = corner r)
           lambda[static_cast<std::size_t>(r)] = double(kScale - p[0] - p[1]) / double(kScale);
           lambda[static_cast<std::size_t>((r + 1) % 3)] = double(p[0]) / double(kScale);
           lambda[static_cast<std::size_t>((r + 2) % 3)] = double(p[1]) / double(kScale);
           faceUv[q] = {lambda[1], lambda[2]};
         }
-        forEachTriangle(d, finer, [&](const std::array<std::size_t, 3>& code, bool isPiece) {
-          write({ids[code[0]], ids[code[1]], ids[code[2]]}, {faceUv[code[0]], faceUv[code[1]], faceUv[code[2]]},
-                isPiece ? piece : cell, 1 + t.ring + d);
-        });
+        for (std::size_t t = 0; t < tp.triangle.size(); ++t) {
+          const auto& c = tp.triangle[t];
+          write({ids[c[0]], ids[c[1]], ids[c[2]]}, {faceUv[c[0]], faceUv[c[1]], faceUv[c[2]]}, slotBound[tp.slot[t]], tp.level[t]);
+        }
+        continue;
       }
+      Triangle* tri = result.mesh.triangles.data() + out;
+      double* bound = result.triangleBound.data() + out;
+      for (std::size_t t = 0; t < tp.triangle.size(); ++t) {
+        const auto& c = tp.triangle[t];
+        tri[t] = {ids[c[0]], ids[c[1]], ids[c[2]]};
+        bound[t] = slotBound[tp.slot[t]];
+      }
+      std::copy(tp.level.begin(), tp.level.end(), result.triangleLevel.begin() + static_cast<std::ptrdiff_t>(out));
     }
   });
 
