@@ -397,7 +397,8 @@ struct Fan {
   const std::vector<Index>* faces = nullptr;
   int c = 0;
   std::array<int, kMaxChainLevel + 2> e{};
-  FanBounds bounds;  ///< the State's, extended beyond `known` in this call if needed
+  const FanBounds* bounds = nullptr;   ///< the State's or, extended beyond its levels in this call, `extended`
+  std::unique_ptr<FanBounds> extended;
   int known = 0;     ///< bounds are known through this chain level
   std::vector<std::int64_t> edgePoints;  ///< positions from the vertex (face scale) on a side between fan faces
   [[nodiscard]] int level(int j) const { return j + e[static_cast<std::size_t>(j)]; }
@@ -512,7 +513,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<Fan> fans(s.fanFaces.size());
   for (std::size_t i = 0; i < fans.size(); ++i) {
     fans[i].faces = &s.fanFaces[i];
-    fans[i].bounds = s.fanBounds[i];
+    fans[i].bounds = &s.fanBounds[i];
     fans[i].known = State::kPrecomputedChainLevel;
   }
   // Chains beyond the precomputed levels, for this call: per fan face its tiles' bounds.
@@ -529,7 +530,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
       FanBounds b;
       s.boundFanFace(f, fan.known + 1, to, *tiles, b, extensionNets);
-      fan.bounds.maxWith(b, fan.known + 1, to);
+      if (!fan.extended) fan.extended = std::make_unique<FanBounds>(*fan.bounds), fan.bounds = fan.extended.get();
+      fan.extended->maxWith(b, fan.known + 1, to);
     }
     fan.known = to;
   };
@@ -544,9 +546,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   auto oppositeSide = [&](Index f) { return (s.patch[f].rotation + 1) % 3; };
   auto settleFan = [&](Fan& fan, int outside) {
     // outside: the largest level presented across the fan faces' opposite sides.
-    auto okCell = [&](int j, int e) { return scaled(fan.bounds.cellConstant[static_cast<std::size_t>(j)], e) <= eps; };
-    auto okPiece = [&](int j, int e) { return scaled(fan.bounds.pieceConstant[static_cast<std::size_t>(j)], e) <= eps; };
-    auto okCorner = [&](int j) { return certified(fan.bounds.corner[static_cast<std::size_t>(j)]) <= eps; };
+    auto okCell = [&](int j, int e) { return scaled(fan.bounds->cellConstant[static_cast<std::size_t>(j)], e) <= eps; };
+    auto okPiece = [&](int j, int e) { return scaled(fan.bounds->pieceConstant[static_cast<std::size_t>(j)], e) <= eps; };
+    auto okCorner = [&](int j) { return certified(fan.bounds->corner[static_cast<std::size_t>(j)]) <= eps; };
     for (bool changed = true; changed;) {
       changed = false;
       // Every ring's level stays <= levelCap (e_j <= levelCap - j), so each "at least the
@@ -758,13 +760,18 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     std::vector<Vec3d> net, grid, nets;
     std::array<std::vector<Vec3d>, 3> tileGrid;  // a fan ring's A, B, M
     for (Index f = range.begin(); f != range.end(); ++f) {
-      s.netOf(f, net);
+      // The face's net, gathered when first needed (a face at depth 0 often computes nothing).
+      bool gathered = false;
+      auto faceNet = [&] {
+        if (!gathered) s.netOf(f, net), gathered = true;
+        return net.data();
+      };
       const int n = s.patch[f].valence;
       const Triangle& tri = top.triangle(f);
       for (int c = 0; c < 3; ++c)
         if (s.vertexOwner[tri[static_cast<std::size_t>(c)]] == FaceSide{f, static_cast<std::uint8_t>(c)}) {
           const std::size_t u = c == 1 ? 1 : 0, v = c == 2 ? 1 : 0;
-          position[tri[static_cast<std::size_t>(c)]] = faceWeights[static_cast<std::size_t>(n)][0]->evaluateVertex(net.data(), canonicalVertex(f, 0, u, v));
+          position[tri[static_cast<std::size_t>(c)]] = faceWeights[static_cast<std::size_t>(n)][0]->evaluateVertex(faceNet(), canonicalVertex(f, 0, u, v));
         }
       if (!isFanFace(f)) {
         const int d = depth[f];
@@ -777,14 +784,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           for (std::size_t t = 1; t < ne; ++t) {
             const std::size_t u = side == 0 ? t : side == 1 ? ne - t : 0;
             const std::size_t v = side == 0 ? 0 : side == 1 ? t : ne - t;
-            position[edgeOffset[e] + t - 1] = weights.evaluateVertex(net.data(), canonicalVertex(f, de, u, v));
+            position[edgeOffset[e] + t - 1] = weights.evaluateVertex(faceNet(), canonicalVertex(f, de, u, v));
           }
         }
         if (interiorPoints(d) == 0) continue;
         const TileWeights& weights = *regularWeights[static_cast<std::size_t>(d)];
         const std::size_t nn = std::size_t{1} << d;
         grid.resize(weights.numVertices());
-        weights.evaluate(net.data(), grid.data());
+        weights.evaluate(faceNet(), grid.data());
         for (std::size_t v = 1; v + 1 < nn; ++v)
           for (std::size_t u = 1; u + v < nn; ++u) position[faceOffset[f] + interiorIndex(nn, u, v)] = grid[canonicalVertex(f, d, u, v)];
         continue;
@@ -805,7 +812,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       auto evaluateIn = [&](const FanTile& t, const Point& p, int d) {
         if (direct) {
           const int shift = kScaleLog - finest;
-          return direct->evaluateVertex(net.data(), bounds::tileVertex(finest, static_cast<int>(p[0] >> shift), static_cast<int>(p[1] >> shift)));
+          return direct->evaluateVertex(faceNet(), bounds::tileVertex(finest, static_cast<int>(p[0] >> shift), static_cast<int>(p[1] >> shift)));
         }
         const auto local = tileLocal(t, p, d);
         return regularWeights[static_cast<std::size_t>(d)]->evaluateVertex(State::ringNet(nets, stride, t.ring, t.kind), bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1])));
@@ -844,7 +851,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         auto at = [&](std::size_t i, std::size_t k) {
           if (direct) {
             const int toFinest = finest - fan.level(j);  // ring j's lattice in the face's grid of depth `finest`
-            return direct->evaluateVertex(net.data(), bounds::tileVertex(finest, static_cast<int>(i << toFinest), static_cast<int>(k << toFinest)));
+            return direct->evaluateVertex(faceNet(), bounds::tileVertex(finest, static_cast<int>(i << toFinest), static_cast<int>(k << toFinest)));
           }
           if (!evaluated) {
             const TileWeights& weights = *regularWeights[static_cast<std::size_t>(e)];
@@ -1044,6 +1051,12 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
         const double cell = scaled(regularBound[f].cell, d), piece = scaled(regularBound[f].piece, d);
         const bool anyFiner = finerSide[f][0] || finerSide[f][1] || finerSide[f][2];
+        if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
+          result.mesh.triangles[out] = top.triangle(f);
+          result.triangleBound[out] = cell;
+          result.triangleLevel[out] = 1;
+          continue;
+        }
         if (anyFiner || options.computeDomains) codePoint(d, points);
         // Vertex ids by code: the grid (interior points by index arithmetic), then the
         // midpoints on the finer sides.
