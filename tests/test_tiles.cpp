@@ -73,6 +73,38 @@ TEST(Tiles, EveryBoundMeetsEpsAndVerifiesAgainstOpenSubdiv) {
   EXPECT_GE(runs, 20u);
 }
 
+// A fan face evaluates its points from its own net when they are all on its grid of depth 3
+// (coarse eps) and from its chain's nets otherwise; its triangles come from a template
+// shared by the fans of the same chain. High valences at a coarse and a fine eps take both
+// paths (at the fine one the chains reach level 6 and beyond).
+TEST(Tiles, FansVerifyAtCoarseAndFineEps) {
+  for (const char* name : {"valence_12.obj", "pole_32.obj", "valence_3.obj"}) {
+    TriangleMesh mesh;
+    ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/" + name, mesh));
+    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+    ASSERT_TRUE(tiles.ok());
+    for (double relative : {0.005, 0.0003}) {
+      TileOptions options;
+      options.eps = relative * tiles->boundingBoxDiagonal();
+      const RefineResult result = tiles->refine(options);
+      ASSERT_TRUE(result.met) << name << " " << relative << ": " << result.reason;
+      if (relative < 0.001) {
+        EXPECT_GE(result.maxLevel, 6) << name;
+      }
+      verify::VerifyOptions verifyOptions;
+      verifyOptions.eps = options.eps;
+      verifyOptions.maxLimitSamples = 60'000;
+      Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, result, {}, verifyOptions);
+      ASSERT_TRUE(report.ok()) << report.error().what();
+      EXPECT_TRUE(report->passed) << name << " " << relative << ": "
+                                  << (report->failures.empty() ? std::string() : report->failures.front());
+      EXPECT_TRUE(report->watertight) << name << ": " << report->topologyProblem;
+      EXPECT_TRUE(report->balanced) << name << ": " << report->balanceProblem;
+      EXPECT_EQ(report->boundViolations, 0u) << name;
+    }
+  }
+}
+
 TEST(Tiles, ResultIsIdenticalForAnyThreadCount) {
   TriangleMesh mesh;
   ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/demo.obj", mesh));
