@@ -8,6 +8,7 @@
 
 #include <cstdio>
 #include <random>
+#include <thread>
 
 #include "bounds_test_util.h"
 #include "loopbound/mesh/validate.h"
@@ -136,6 +137,47 @@ TEST(Tiles, ResultIsIdenticalForAnyThreadCount) {
   EXPECT_EQ(reused.met, coarser.met);
 }
 
+// refine() bounds the chains around extraordinary vertices beyond the build's levels when an
+// eps needs them and keeps them for the next calls: any sequence of calls gives each call the
+// result of a fresh refiner, also from several threads at once.
+TEST(Tiles, RefiningAgainGivesWhatAFreshRefinerGives) {
+  TriangleMesh mesh;
+  ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/pole_32.obj", mesh));
+  Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+  ASSERT_TRUE(tiles.ok());
+  const double diagonal = tiles->boundingBoxDiagonal();
+  for (double relative : {0.001, 0.001, 0.01, 0.0003, 0.001}) {
+    Expected<TileRefiner> fresh = TileRefiner::build(mesh);
+    ASSERT_TRUE(fresh.ok());
+    TileOptions options;
+    options.eps = relative * diagonal;
+    const RefineResult again = tiles->refine(options), first = fresh->refine(options);
+    EXPECT_GE(first.maxLevel, relative < 0.005 ? 5 : 1);  // chains beyond the build's levels
+    EXPECT_EQ(again.mesh.positions, first.mesh.positions) << relative;
+    EXPECT_EQ(again.mesh.triangles, first.mesh.triangles) << relative;
+    EXPECT_EQ(again.triangleBound, first.triangleBound) << relative;
+  }
+  Expected<TileRefiner> shared = TileRefiner::build(mesh);
+  ASSERT_TRUE(shared.ok());
+  std::vector<RefineResult> results(4);
+  std::vector<std::thread> threads;
+  for (std::size_t i = 0; i < results.size(); ++i)
+    threads.emplace_back([&, i] {
+      TileOptions options;
+      options.eps = (i % 2 ? 0.0003 : 0.001) * diagonal;
+      options.threads = 1;
+      results[i] = shared->refine(options);
+    });
+  for (std::thread& thread : threads) thread.join();
+  for (std::size_t i = 0; i < results.size(); ++i) {
+    TileOptions options;
+    options.eps = (i % 2 ? 0.0003 : 0.001) * diagonal;
+    const RefineResult fresh = TileRefiner::build(mesh)->refine(options);
+    EXPECT_EQ(results[i].mesh.triangles, fresh.mesh.triangles) << i;
+    EXPECT_EQ(results[i].triangleBound, fresh.triangleBound) << i;
+  }
+}
+
 TEST(Tiles, NewPositionsGiveTheRefinementOfTheMovedMesh) {
   TriangleMesh mesh;
   ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/demo.obj", mesh));
@@ -143,16 +185,22 @@ TEST(Tiles, NewPositionsGiveTheRefinementOfTheMovedMesh) {
   ASSERT_TRUE(tiles.ok());
   TriangleMesh moved = mesh;
   for (Vec3d& p : moved.positions) p = Vec3d(1.5 * p.x, p.y + 0.1 * p.x * p.x, p.z - 0.2);
+  // A fine refinement first: its chains, bounded beyond the build's levels and kept for the
+  // next calls, are of the old positions and must not outlive them.
+  TileOptions options;
+  options.eps = 0.0002 * tiles->boundingBoxDiagonal();
+  ASSERT_TRUE(tiles->refine(options).met);
   ASSERT_TRUE(tiles->setPositions(moved.positions).ok());
   Expected<TileRefiner> fresh = TileRefiner::build(moved);
   ASSERT_TRUE(fresh.ok());
-  TileOptions options;
-  options.eps = 0.002 * fresh->boundingBoxDiagonal();
-  const RefineResult a = tiles->refine(options), b = fresh->refine(options);
-  EXPECT_TRUE(a.met);
-  EXPECT_EQ(a.mesh.positions, b.mesh.positions);
-  EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
-  EXPECT_EQ(a.triangleBound, b.triangleBound);
+  for (double relative : {0.002, 0.0002}) {
+    options.eps = relative * fresh->boundingBoxDiagonal();
+    const RefineResult a = tiles->refine(options), b = fresh->refine(options);
+    EXPECT_TRUE(a.met);
+    EXPECT_EQ(a.mesh.positions, b.mesh.positions);
+    EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
+    EXPECT_EQ(a.triangleBound, b.triangleBound);
+  }
   std::vector<Vec3d> wrong(moved.positions.size() - 1);
   EXPECT_FALSE(tiles->setPositions(wrong).ok());
   std::vector<Vec3d> infinite = moved.positions;

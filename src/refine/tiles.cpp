@@ -21,7 +21,8 @@
 //     2^D - 1 points of the finer of its two sides (D its level), computed by that face (the
 //     lower index on a tie) and read reversed by the other, or between two faces of a fan the
 //     chain's graded points (Fan::edgePoints); regular faces' interior points; fan faces'
-//     interior points (their tiles' grid points, sorted). Every vertex is computed once, from
+//     interior points, ring by ring and seam by seam (Fan::numberPoints: the same numbering
+//     for every face of a fan, O(1) per point). Every vertex is computed once, from
 //     one tile's weights.
 //  3. Triangles: every cell of every tile; the up cells along a side whose neighbour is finer
 //     are cut into the crack-free pieces (Fig. 6) at that side's midpoints, which are the
@@ -36,6 +37,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <shared_mutex>
 #include <string>
 #include <vector>
 
@@ -160,11 +162,26 @@ struct TileRefiner::State {
     std::array<bounds::RegularTileBound, 3 * Levels> tile{};
     std::array<double, Levels + 1> corner{};
   };
-  static constexpr int kPrecomputedChainLevel = 8;
+  /// Chain levels bounded by build and setPositions: about the first levels any eps needs
+  /// (a fan's chain at 0.1% of the diagonal is 1 to 3 levels long); each further level costs
+  /// a fan face about 1.3 us (three a-priori tile bounds, a table bound, one childNets).
+  static constexpr int kPrecomputedChainLevel = 2;
   using FanFaceTiles = FanTilesThrough<kPrecomputedChainLevel>;  ///< at build
   using ExtendedFanFaceTiles = FanTilesThrough<kMaxChainLevel>;  ///< in refine(), beyond that
   std::vector<Index> fanFaceIndex;  ///< per level-1 face, into fanFaceTiles (fan faces only)
   std::vector<FanFaceTiles> fanFaceTiles;
+  /// The chains that refine() calls bounded beyond kPrecomputedChainLevel at these positions
+  /// (reset by computeBounds): per fan the levels known and their bounds, per fan face its
+  /// tiles'. A refine() call reads them under a shared lock, and adds what it bounded
+  /// itself under an exclusive one once its output is made, so that refining again at the
+  /// same eps (a new camera, a new frame of a static mesh) does not bound them again.
+  struct ChainCache {
+    std::shared_mutex mutex;
+    std::vector<int> known;                                     ///< per fan
+    std::vector<std::unique_ptr<FanBounds>> fanBounds;          ///< per fan, if known beyond the State's
+    std::vector<std::unique_ptr<ExtendedFanFaceTiles>> tiles;   ///< per fan face, likewise
+  };
+  mutable ChainCache chainCache;
 
   [[nodiscard]] bool isFanFace(Index f) const { return fanOfFace[f] != kInvalidIndex; }
   /// maxAbsCoordinate and bboxDiagonal of the control points. O(V).
@@ -214,7 +231,7 @@ struct TileRefiner::State {
     }
   }
   /// regularBound and the fans' bounds from level1.positions. Parallel over faces; about 0.3
-  /// us per regular face and 10 us per fan face (its chain through kPrecomputedChainLevel).
+  /// us per regular face and 3 us per fan face (its chain through kPrecomputedChainLevel).
   void computeBounds() {
     const Index numFaces = topology.numFaces();
     regularBound.assign(numFaces, {});
@@ -234,6 +251,11 @@ struct TileRefiner::State {
     fanBounds.assign(fanFaces.size(), {});
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
       for (Index f : fanFaces[i]) fanBounds[i].maxWith(perFace[f], 0, kPrecomputedChainLevel);
+    chainCache.known.assign(fanFaces.size(), kPrecomputedChainLevel);
+    chainCache.fanBounds.clear();
+    chainCache.fanBounds.resize(fanFaces.size());
+    chainCache.tiles.clear();
+    chainCache.tiles.resize(fanFaceTiles.size());
   }
 };
 
@@ -509,24 +531,34 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   const auto isFanFace = [&](Index f) { return s.isFanFace(f); };
   const std::vector<Index>& fanOfFace = s.fanOfFace;
   const std::vector<bounds::RegularTileBound>& regularBound = s.regularBound;
-  // Per fan, this refinement's chain (settleFan).
+  // Per fan, this refinement's chain (settleFan), starting from the levels bounded so far.
+  std::shared_lock<std::shared_mutex> cacheLock(s.chainCache.mutex);
   std::vector<Fan> fans(s.fanFaces.size());
   for (std::size_t i = 0; i < fans.size(); ++i) {
     fans[i].faces = &s.fanFaces[i];
-    fans[i].bounds = &s.fanBounds[i];
-    fans[i].known = State::kPrecomputedChainLevel;
+    fans[i].bounds = s.chainCache.fanBounds[i] ? s.chainCache.fanBounds[i].get() : &s.fanBounds[i];
+    fans[i].known = s.chainCache.known[i];
   }
-  // Chains beyond the precomputed levels, for this call: per fan face its tiles' bounds.
-  std::vector<std::unique_ptr<State::ExtendedFanFaceTiles>> extendedTiles(s.fanFaceTiles.size());
+  // Per fan face, its tiles' bounds beyond kPrecomputedChainLevel: the cache's, or this call's
+  // when it bounds more levels of its chain (extendFan; into the cache at the end).
+  std::vector<const State::ExtendedFanFaceTiles*> extendedTiles(s.fanFaceTiles.size());
+  for (std::size_t k = 0; k < extendedTiles.size(); ++k) extendedTiles[k] = s.chainCache.tiles[k].get();
+  std::vector<std::unique_ptr<State::ExtendedFanFaceTiles>> boundedNow(s.fanFaceTiles.size());
   std::vector<Vec3d> extensionNets;
   auto extendFan = [&](Fan& fan, int to) {
     for (Index f : *fan.faces) {
-      auto& tiles = extendedTiles[s.fanFaceIndex[f]];
+      const Index k = s.fanFaceIndex[f];
+      auto& tiles = boundedNow[k];
       if (!tiles) {
         tiles = std::make_unique<State::ExtendedFanFaceTiles>();
-        const State::FanFaceTiles& built = s.fanFaceTiles[s.fanFaceIndex[f]];
-        std::copy(built.tile.begin(), built.tile.end(), tiles->tile.begin());
-        std::copy(built.corner.begin(), built.corner.end(), tiles->corner.begin());
+        if (extendedTiles[k]) {
+          *tiles = *extendedTiles[k];
+        } else {
+          const State::FanFaceTiles& built = s.fanFaceTiles[k];
+          std::copy(built.tile.begin(), built.tile.end(), tiles->tile.begin());
+          std::copy(built.corner.begin(), built.corner.end(), tiles->corner.begin());
+        }
+        extendedTiles[k] = tiles.get();
       }
       FanBounds b;
       s.boundFanFace(f, fan.known + 1, to, *tiles, b, extensionNets);
@@ -1094,7 +1126,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       const Fan& fan = fans[fanOfFace[f]];
       const FanTemplate& tp = templateOf(f);
       const Index fanFace = s.fanFaceIndex[f];
-      const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace].get();
+      const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace];
       const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
       slotBound.resize(2 * (3 * static_cast<std::size_t>(fan.c) + 1));
       for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c); ++index) {
@@ -1133,6 +1165,18 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       std::copy(tp.level.begin(), tp.level.end(), result.triangleLevel.begin() + static_cast<std::ptrdiff_t>(out));
     }
   });
+
+  // The chain levels this call bounded, for the next calls (unless one bounded more first).
+  cacheLock.unlock();
+  if (std::any_of(fans.begin(), fans.end(), [](const Fan& fan) { return fan.extended != nullptr; })) {
+    std::unique_lock<std::shared_mutex> lock(s.chainCache.mutex);
+    for (std::size_t i = 0; i < fans.size(); ++i) {
+      if (!fans[i].extended || fans[i].known <= s.chainCache.known[i]) continue;
+      s.chainCache.known[i] = fans[i].known;
+      s.chainCache.fanBounds[i] = std::move(fans[i].extended);
+      for (Index f : *fans[i].faces) s.chainCache.tiles[s.fanFaceIndex[f]] = std::move(boundedNow[s.fanFaceIndex[f]]);
+    }
+  }
 
   // Result and counters.
   result.leaves = numFaces;

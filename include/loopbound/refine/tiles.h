@@ -55,7 +55,8 @@ class TileRefiner {
  public:
   /// One Loop step, the patches of its faces, their adjacency and the bounds that depend on
   /// the positions only (the a-priori constants of every regular face, the chains of the
-  /// faces around extraordinary vertices through kMaxTileDepth levels). O(V + F).
+  /// faces around extraordinary vertices through their first two levels; refine() bounds further
+  /// levels when an eps needs them, and keeps them until setPositions). O(V + F).
   /// Precondition: validateMesh(mesh) succeeded. Errors (InputError naming the element): an
   /// open mesh, crease or corner tags, a corner of valence above kMaxValence.
   static Expected<TileRefiner> build(const TriangleMesh& mesh);
@@ -73,7 +74,8 @@ class TileRefiner {
   /// Refines to options.eps: per tile the smallest depth whose bound meets it, raised until
   /// neighbours differ by at most one level (a tile with an extraordinary corner at least as
   /// deep as each neighbour, as it has no piece bounds) and the crack-free pieces of every
-  /// coarser tile meet it too. const and thread-safe. Cost: O(F) to choose the depths, then
+  /// coarser tile meet it too. const and thread-safe (the chain levels it bounds beyond the
+  /// build's are kept for later calls, under a lock). Cost: O(F) to choose the depths, then
   /// about 40 flops per output vertex and a few per triangle.
   [[nodiscard]] RefineResult refine(const TileOptions& options) const;
   /// refine(options) into `result`, reusing the capacity of its arrays (as
