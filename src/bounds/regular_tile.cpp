@@ -48,72 +48,104 @@ std::array<double, 3> secondDifferenceBounds(const Vec3d* net) {
   // below 2^-1074 underflow to 0, which the floor 2^-535 covers (it matters only for nets
   // smaller than about 1e-160).
   constexpr double kSumWidening = 0x1p-51, kNormWidening = 1.0 + 0x1p-50, kUnderflowFloor = 0x1p-535;
-  std::array<double, 3> out{};
-  for (int d = 0; d < 3; ++d) {
-    double largest = 0.0;
-    bool nan = false;
-    for (const auto& t : kTriples[d]) {
-      const Vec3d& x = net[t[0]];
-      const Vec3d& y = net[t[1]];
-      const Vec3d& z = net[t[2]];
-      double sum = 0.0;
-      for (int c = 0; c < 3; ++c) {
-        const double second = (x[c] + z[c]) - 2.0 * y[c];
-        const double widened = std::fabs(second) + kSumWidening * (std::fabs(x[c]) + std::fabs(z[c]) + 2.0 * std::fabs(y[c]));
-        sum += widened * widened;
-      }
-      const double norm = std::sqrt(sum);
-      nan = nan || std::isnan(norm);
-      largest = std::max(largest, norm);
+  // Per coordinate the triples' three points side by side, so that the arithmetic runs
+  // over contiguous arrays (vectorized; the same operations per triple as one at a time).
+  // The components are read by name: glm's operator[] is a switch.
+  std::array<double, 12> sum{};
+  auto accumulate = [&](auto component) {
+    std::array<double, 12> x{}, y{}, z{};
+    for (std::size_t t = 0; t < 12; ++t) {
+      const auto& triple = kTriples[t / 4][t % 4];
+      x[t] = component(net[triple[0]]), y[t] = component(net[triple[1]]), z[t] = component(net[triple[2]]);
     }
-    out[static_cast<std::size_t>(d)] = nan ? kInfinity : largest * kNormWidening + kUnderflowFloor;
+    for (std::size_t t = 0; t < 12; ++t) {
+      const double second = (x[t] + z[t]) - 2.0 * y[t];
+      const double widened = std::fabs(second) + kSumWidening * (std::fabs(x[t]) + std::fabs(z[t]) + 2.0 * std::fabs(y[t]));
+      sum[t] += widened * widened;
+    }
+  };
+  accumulate([](const Vec3d& p) { return p.x; });
+  accumulate([](const Vec3d& p) { return p.y; });
+  accumulate([](const Vec3d& p) { return p.z; });
+  std::array<double, 12> norm{};
+  for (std::size_t t = 0; t < 12; ++t) norm[t] = std::sqrt(sum[t]);
+  std::array<double, 3> out{};
+  for (std::size_t d = 0; d < 3; ++d) {
+    const double* n = norm.data() + 4 * d;
+    const bool nan = std::isnan(n[0]) || std::isnan(n[1]) || std::isnan(n[2]) || std::isnan(n[3]);
+    const double largest = std::max({0.0, n[0], n[1], n[2], n[3]});
+    out[d] = nan ? kInfinity : largest * kNormWidening + kUnderflowFloor;
   }
   return out;
 }
 
-double interpolationConstant(TileShape shape, const std::array<double, 3>& m) {
+namespace {
+
+/// Where interpolationConstant's direction m / |m|_1 lies in the Kuhn triangulation of the
+/// table's grid, with its weights: shared by both shapes (regularTileBound).
+struct DirectionLocation {
+  double total = 0.0;       ///< |m|_1
+  double special = -1.0;    ///< the result itself when m is not finite (inf) or zero (0), else < 0
+  int baseSum = 0;
+  std::array<int, 3> base{};
+  std::array<double, 3> f{};
+};
+
+DirectionLocation locateDirection(const std::array<double, 3>& m) {
+  DirectionLocation at;
   for (double x : m)
-    if (!std::isfinite(x)) return kInfinity;
-  const double total = m[0] + m[1] + m[2];
-  if (total == 0.0) return 0.0;
-  const double* table = directionTable(shape);
+    if (!std::isfinite(x)) {
+      at.special = kInfinity;
+      return at;
+    }
+  at.total = m[0] + m[1] + m[2];
+  if (at.total == 0.0) {
+    at.special = 0.0;
+    return at;
+  }
   // Direction x = m / |m|_1 on the simplex, located in the Kuhn triangulation of its grid:
   // y = 8 x, i = floor(y); sum(y - i) is 1 (an up triangle, vertices i + e_d with weights
   // y_d - i_d) or 2 (a down triangle, vertices i + 1 - e_d with weights 1 - (y_d - i_d)) or
   // 0 (a grid point). phi is convex and positively homogeneous, so phi(m) <= |m|_1 times the
   // weighted sum of the table values.
-  std::array<double, 3> y{}, f{};
-  std::array<int, 3> base{};
-  int baseSum = 0;
+  std::array<double, 3> y{};
   for (int d = 0; d < 3; ++d) {
-    y[static_cast<std::size_t>(d)] = kTileDirectionSteps * (m[static_cast<std::size_t>(d)] / total);
-    base[static_cast<std::size_t>(d)] = std::clamp(static_cast<int>(std::floor(y[static_cast<std::size_t>(d)])), 0, kTileDirectionSteps);
-    baseSum += base[static_cast<std::size_t>(d)];
+    y[static_cast<std::size_t>(d)] = kTileDirectionSteps * (m[static_cast<std::size_t>(d)] / at.total);
+    at.base[static_cast<std::size_t>(d)] = std::clamp(static_cast<int>(std::floor(y[static_cast<std::size_t>(d)])), 0, kTileDirectionSteps);
+    at.baseSum += at.base[static_cast<std::size_t>(d)];
   }
   // Rounding can put y a hair off the simplex (|sum y - 8| below 1e-13), so that the floors
   // sum to 9 or to 5; step the base to the neighbouring lattice point in the direction of the
   // largest (smallest) fractional part. The weights below then lie in [0, 1] up to rounding.
-  auto fraction = [&](int d) { return y[static_cast<std::size_t>(d)] - base[static_cast<std::size_t>(d)]; };
-  while (baseSum > kTileDirectionSteps) {
+  auto fraction = [&](int d) { return y[static_cast<std::size_t>(d)] - at.base[static_cast<std::size_t>(d)]; };
+  while (at.baseSum > kTileDirectionSteps) {
     int d = 0;
     for (int e = 1; e < 3; ++e)
       if (fraction(e) < fraction(d)) d = e;
-    --base[static_cast<std::size_t>(d)];
-    --baseSum;
+    --at.base[static_cast<std::size_t>(d)];
+    --at.baseSum;
   }
-  while (baseSum < kTileDirectionSteps - 2) {
+  while (at.baseSum < kTileDirectionSteps - 2) {
     int d = 0;
     for (int e = 1; e < 3; ++e)
       if (fraction(e) > fraction(d)) d = e;
-    ++base[static_cast<std::size_t>(d)];
-    ++baseSum;
+    ++at.base[static_cast<std::size_t>(d)];
+    ++at.baseSum;
   }
-  for (int d = 0; d < 3; ++d) f[static_cast<std::size_t>(d)] = std::clamp(fraction(d), 0.0, 1.0);
+  for (int d = 0; d < 3; ++d) at.f[static_cast<std::size_t>(d)] = std::clamp(fraction(d), 0.0, 1.0);
+  return at;
+}
+
+double interpolateAt(const DirectionLocation& at, TileShape shape) {
+  if (at.special >= 0.0) return at.special;
+  const double* table = directionTable(shape);
+  const auto& base = at.base;
+  const auto& f = at.f;
   auto valueAt = [&](int i, int j) { return table[tileDirectionIndex(i, j)]; };
   double interpolated = 0.0;
-  if (baseSum == kTileDirectionSteps) {
+  if (at.baseSum == kTileDirectionSteps) {
     interpolated = valueAt(base[0], base[1]);
-  } else if (baseSum == kTileDirectionSteps - 1) {
+  } else if (at.baseSum == kTileDirectionSteps - 1) {
     // Up triangle: vertex base + e_d has weight f_d (e_2 moves only the implied coordinate).
     interpolated = f[0] * valueAt(base[0] + 1, base[1]) + f[1] * valueAt(base[0], base[1] + 1) +
                    f[2] * valueAt(base[0], base[1]);
@@ -122,7 +154,13 @@ double interpolationConstant(TileShape shape, const std::array<double, 3>& m) {
     interpolated = (1.0 - f[0]) * valueAt(base[0], base[1] + 1) + (1.0 - f[1]) * valueAt(base[0] + 1, base[1]) +
                    (1.0 - f[2]) * valueAt(base[0] + 1, base[1] + 1);
   }
-  return roundUp(roundUp(roundUp(total) * interpolated) * (1.0 + kInterpolationWidening));
+  return roundUp(roundUp(roundUp(at.total) * interpolated) * (1.0 + kInterpolationWidening));
+}
+
+}  // namespace
+
+double interpolationConstant(TileShape shape, const std::array<double, 3>& m) {
+  return interpolateAt(locateDirection(m), shape);
 }
 
 double RegularTileBound::atDepth(TileShape shape, int depth) const {
@@ -136,8 +174,8 @@ int RegularTileBound::depthFor(double eps, int maxDepth) const {
 }
 
 RegularTileBound regularTileBound(const Vec3d* net) {
-  const std::array<double, 3> m = secondDifferenceBounds(net);
-  return {interpolationConstant(TileShape::Cell, m), interpolationConstant(TileShape::Piece, m)};
+  const DirectionLocation at = locateDirection(secondDifferenceBounds(net));
+  return {interpolateAt(at, TileShape::Cell), interpolateAt(at, TileShape::Piece)};
 }
 
 TileWeights::TileWeights(int valence, int depth) : valence_(valence), depth_(depth) {
