@@ -235,22 +235,33 @@ struct TileRefiner::State {
   void computeBounds() {
     const Index numFaces = topology.numFaces();
     regularBound.assign(numFaces, {});
-    std::vector<FanBounds> perFace(numFaces);
     fanFaceTiles.assign(fanFaceTiles.size(), {});
     tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
       std::vector<Vec3d> net, nets;
+      FanBounds ignored;  // the fans' are the maxima of their faces' tiles, below
       for (Index f = range.begin(); f != range.end(); ++f) {
         if (!isFanFace(f)) {
           netOf(f, net);
           regularBound[f] = bounds::regularTileBound(net.data());
           continue;
         }
-        boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], perFace[f], nets);
+        boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], ignored, nets);
       }
     });
     fanBounds.assign(fanFaces.size(), {});
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
-      for (Index f : fanFaces[i]) fanBounds[i].maxWith(perFace[f], 0, kPrecomputedChainLevel);
+      for (Index f : fanFaces[i]) {
+        const FanFaceTiles& tiles = fanFaceTiles[fanFaceIndex[f]];
+        FanBounds& b = fanBounds[i];
+        for (std::size_t j = 0; j <= kPrecomputedChainLevel; ++j) {
+          b.corner[j] = std::max(b.corner[j], tiles.corner[j]);
+          for (std::size_t kind = 1; j > 0 && kind <= 3; ++kind) {
+            const bounds::RegularTileBound& t = tiles.tile[3 * (j - 1) + kind - 1];
+            b.cellConstant[j] = std::max(b.cellConstant[j], t.cell);
+            b.pieceConstant[j] = std::max(b.pieceConstant[j], t.piece);
+          }
+        }
+      }
     chainCache.known.assign(fanFaces.size(), kPrecomputedChainLevel);
     chainCache.fanBounds.clear();
     chainCache.fanBounds.resize(fanFaces.size());
