@@ -51,6 +51,7 @@
 #include "loopbound/bounds/tables.h"
 #include "loopbound/core/certified.h"
 #include "loopbound/mesh/topology.h"
+#include "loopbound/subdiv/loop_rules.h"
 #include "loopbound/subdiv/uniform.h"
 #include "refine/composite_bounds.h"
 #include "refine/refiner_common.h"
@@ -145,7 +146,9 @@ struct TileRefiner::State {
   };
   std::vector<Patch> patch;
   std::vector<Index> patchVertices;
-  std::vector<FaceSide> vertexOwner;        ///< per level-1 vertex: a face and its corner there
+  /// Loop's limit mask per valence (loop_rules.h): a level-1 vertex's limit position from
+  /// its 1-ring, (n + 1) multiply-adds instead of a patch's n + 6.
+  std::array<loop::VertexMask, bounds::kMaxValence + 1> limitMask{};
   std::vector<Index> fanOfFace;             ///< per level-1 face: its fan, or kInvalidIndex if regular
   std::size_t numInputFaces = 0;
   double bboxDiagonal = 0.0;
@@ -326,7 +329,7 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
   const MeshTopology& top = state->topology;
   state->patch.resize(top.numFaces());
   state->patchVertices.reserve(12 * std::size_t{top.numFaces()});
-  state->vertexOwner.assign(top.numVertices(), FaceSide{});
+  for (int n = 3; n <= bounds::kMaxValence; ++n) state->limitMask[static_cast<std::size_t>(n)] = loop::interiorLimitMask(n);
   bounds::PatchIndices indices;
   for (Index f = 0; f < top.numFaces(); ++f) {
     const bounds::PatchStatus status = bounds::extractPatch(top, f, indices);
@@ -339,10 +342,6 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
       state->tables[static_cast<std::size_t>(n)] = bounds::findValenceTable(bounds::Parametrization::Exact, n);
       if (!state->tables[static_cast<std::size_t>(n)])
         return InputError{file, "face " + std::to_string(f / 4), "no table for valence " + std::to_string(n)};
-    }
-    for (int c = 0; c < 3; ++c) {
-      FaceSide& owner = state->vertexOwner[top.triangle(f)[static_cast<std::size_t>(c)]];
-      if (!owner.valid()) owner = {f, static_cast<std::uint8_t>(c)};
     }
   }
   // The fans: one per level-1 vertex that is the extraordinary corner of its faces.
@@ -799,6 +798,16 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // Positions.
   result.mesh.positions.resize(numVertices);
   std::vector<Vec3d>& position = result.mesh.positions;
+  // The level-1 vertices (the tiles' corners): the limit masks on their 1-rings.
+  tbb::parallel_for(tbb::blocked_range<Index>(0, numCorners, 256), [&](const tbb::blocked_range<Index>& range) {
+    for (Index v = range.begin(); v != range.end(); ++v) {
+      const std::span<const Index> ring = top.ring(v);
+      const loop::VertexMask& mask = s.limitMask[ring.size()];
+      Vec3d sum = s.level1.positions[ring[0]];
+      for (std::size_t k = 1; k < ring.size(); ++k) sum += s.level1.positions[ring[k]];
+      position[v] = mask.center * s.level1.positions[v] + mask.ring * sum;
+    }
+  });
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
     std::vector<Vec3d> net, grid, nets;
     std::array<std::vector<Vec3d>, 3> tileGrid;  // a fan ring's A, B, M
@@ -810,12 +819,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         return net.data();
       };
       const int n = s.patch[f].valence;
-      const Triangle& tri = top.triangle(f);
-      for (int c = 0; c < 3; ++c)
-        if (s.vertexOwner[tri[static_cast<std::size_t>(c)]] == FaceSide{f, static_cast<std::uint8_t>(c)}) {
-          const std::size_t u = c == 1 ? 1 : 0, v = c == 2 ? 1 : 0;
-          position[tri[static_cast<std::size_t>(c)]] = faceWeights[static_cast<std::size_t>(n)][0]->evaluateVertex(faceNet(), canonicalVertex(f, 0, u, v));
-        }
       if (!isFanFace(f)) {
         const int d = depth[f];
         for (int side = 0; side < 3; ++side) {
