@@ -583,7 +583,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   for (Index f = 0; f < numFaces; ++f)
     if (!isFanFace(f))
       while (depth[f] < maxDepth && !(scaled(regularBound[f].cell, depth[f]) <= eps)) ++depth[f];
-  auto presented = [&](Index f) { return isFanFace(f) ? fans[fanOfFace[f]].presented() : depth[f]; };
+  // The level a face presents to its neighbours while the depths settle (then `presented`).
+  auto presentedNow = [&](Index f) { return isFanFace(f) ? fans[fanOfFace[f]].presented() : depth[f]; };
   // The side of fan face f opposite its extraordinary corner (triangle side r + 1).
   auto oppositeSide = [&](Index f) { return (s.patch[f].rotation + 1) % 3; };
   auto settleFan = [&](Fan& fan, int outside) {
@@ -652,7 +653,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         int need = depth[f];
         int finest = 0;
         for (int side = 0; side < 3; ++side) {
-          const int other = presented(top.neighbor(f, side).face);
+          const int other = presentedNow(top.neighbor(f, side).face);
           need = std::max(need, other - 1);
           finest = std::max(finest, other);
         }
@@ -666,7 +667,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
       Fan& fan = fans[unit - numFaces];
       int outside = -1;
-      for (Index f : *fan.faces) outside = std::max(outside, presented(top.neighbor(f, oppositeSide(f)).face));
+      for (Index f : *fan.faces) outside = std::max(outside, presentedNow(top.neighbor(f, oppositeSide(f)).face));
       const int before = fan.presented();
       settleFan(fan, outside);
       if (fan.presented() != before)
@@ -674,6 +675,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     }
   }
   for (Fan& fan : fans) fan.numberPoints();
+  std::vector<std::uint8_t> presentedLevel(numFaces);
+  for (Index f = 0; f < numFaces; ++f) presentedLevel[f] = static_cast<std::uint8_t>(presentedNow(f));
+  auto presented = [&](Index f) -> int { return presentedLevel[f]; };
 
   // 2. Vertex numbering: corners, edges (uniform: 2^D - 1 points; between two faces of a fan:
   // the fan's edgePoints), regular faces' interiors, fan faces' interiors (collected below).
