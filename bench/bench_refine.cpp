@@ -216,6 +216,9 @@ double secondsOf(const auto& fn, int repeats) {
   return best;
 }
 
+/// Every timing in the table is the fastest of this many calls (the VM is noisy).
+constexpr int kRepeats = 5;
+
 void printComparisonTable() {
   std::fprintf(stderr,
                "mesh         eps%%  adaptive_tris  max_lvl  adaptive_ms  Mtris/s | osd_level  osd_measured/eps  osd_tris  "
@@ -239,18 +242,18 @@ void printComparisonTable() {
       options.threads = 1;
       options.computeDomains = false;  // the mesh only, as OpenSubdiv produces
       refine::RefineResult result;
-      const double adaptiveSeconds = secondsOf([&] { result = refiner->refine(options); }, 3);
+      const double adaptiveSeconds = secondsOf([&] { result = refiner->refine(options); }, kRepeats);
       refine::RefineOptions noLookahead = options;
       noLookahead.lookahead = 0;
       refine::RefineResult paperRule;
-      const double paperRuleSeconds = secondsOf([&] { paperRule = refiner->refine(noLookahead); }, 3);
+      const double paperRuleSeconds = secondsOf([&] { paperRule = refiner->refine(noLookahead); }, kRepeats);
       refine::RefineOptions parametricOptions = options;
       parametricOptions.parametricBounds = true;
       const std::size_t parametricTris = refiner->refine(parametricOptions).mesh.triangles.size();
       refine::RefineOptions deeper = options;
       deeper.lookahead = 2;
       refine::RefineResult grid;
-      const double gridSeconds = secondsOf([&] { grid = refiner->refine(deeper); }, 3);
+      const double gridSeconds = secondsOf([&] { grid = refiner->refine(deeper); }, kRepeats);
       int level = 0;
       for (;; ++level) {
         if (static_cast<int>(levelError.size()) <= level)
@@ -259,9 +262,9 @@ void printComparisonTable() {
       }
       std::vector<Point> limit;
       std::size_t osdTris = 0;
-      const double osdFull = secondsOf([&] { osdTris = osdUniform(m.mesh, level, true, nullptr, limit); }, 3);
+      const double osdFull = secondsOf([&] { osdTris = osdUniform(m.mesh, level, true, nullptr, limit); }, kRepeats);
       std::unique_ptr<Far::TopologyRefiner> pre = makeOsdRefiner(m.mesh, level);
-      const double osdLimit = secondsOf([&] { osdUniform(m.mesh, level, false, pre.get(), limit); }, 3);
+      const double osdLimit = secondsOf([&] { osdUniform(m.mesh, level, false, pre.get(), limit); }, kRepeats);
       const double adaptiveRate = double(result.mesh.triangles.size()) / adaptiveSeconds;
       const double osdRate = double(osdTris) / osdFull;
       char tiles[160] = " |          -         -              -                                 -                         -";
@@ -271,7 +274,7 @@ void printComparisonTable() {
         tileOptions.threads = 1;
         tileOptions.computeDomains = false;
         refine::RefineResult tiled;
-        const double tileSeconds = secondsOf([&] { tiled = tiler->refine(tileOptions); }, 3);
+        const double tileSeconds = secondsOf([&] { tiled = tiler->refine(tileOptions); }, kRepeats);
         const double tileRate = double(tiled.mesh.triangles.size()) / tileSeconds;
         std::snprintf(tiles, sizeof tiles, " | %10zu  %8.2f  %13.2f  %32.3f  %24.3f", tiled.mesh.triangles.size(), 1e3 * tileSeconds,
                       tileRate / 1e6, tileRate / osdRate, tileSeconds / adaptiveSeconds);
@@ -366,6 +369,42 @@ void BM_FrameUpdate(benchmark::State& state) {
   state.counters["triangles"] = double(triangles);
 }
 
+/// FrameUpdate for the tiled refiner (closed meshes): setPositions + refine into the previous
+/// frame's result, or a new refiner per frame; at 0.2% (as FrameUpdate) and 0.01%.
+void BM_TileFrameUpdate(benchmark::State& state) {
+  const BenchMesh& m = meshes()[static_cast<std::size_t>(state.range(0))];
+  const bool rebuild = state.range(1) != 0;
+  const double relative = state.range(2) != 0 ? 0.0001 : 0.002;
+  Expected<refine::TileRefiner> refiner = refine::TileRefiner::build(m.mesh);
+  if (!refiner) {
+    state.SkipWithError(refiner.error().what().c_str());
+    return;
+  }
+  std::array<TriangleMesh, 2> frames{m.mesh, m.mesh};
+  for (std::size_t v = 0; v < frames[1].positions.size(); ++v)
+    frames[1].positions[v].z += 0.003 * m.diagonal * std::sin(static_cast<double>(v));
+  refine::TileOptions options;
+  options.eps = relative * m.diagonal;
+  options.threads = 1;
+  options.computeDomains = false;
+  std::size_t frame = 0, triangles = 0;
+  refine::RefineResult r;
+  for (auto _ : state) {
+    const TriangleMesh& next = frames[++frame % 2];
+    if (rebuild) {
+      Expected<refine::TileRefiner> fresh = refine::TileRefiner::build(next);
+      r = fresh->refine(options);
+    } else {
+      if (!refiner->setPositions(next.positions)) state.SkipWithError("setPositions failed");
+      refiner->refine(options, r);
+    }
+    triangles = r.mesh.triangles.size();
+    benchmark::DoNotOptimize(r.mesh.positions.data());
+  }
+  state.SetLabel(m.name + (rebuild ? ": build + refine" : ": setPositions + refine") + (state.range(2) != 0 ? ", 0.01%" : ", 0.2%"));
+  state.counters["triangles"] = double(triangles);
+}
+
 void registerBenchmarks() {
   for (std::size_t i = 0; i < largeMeshes().size(); ++i) {
     for (int rebuild : {0, 1})
@@ -385,6 +424,12 @@ void registerBenchmarks() {
       benchmark::RegisterBenchmark(("FrameUpdate/" + meshes()[i].name).c_str(), BM_FrameUpdate)
           ->Args({static_cast<long>(i), rebuild, 0})
           ->Unit(benchmark::kMillisecond);
+    if (refine::TileRefiner::build(meshes()[i].mesh))
+      for (int fine : {0, 1})
+        for (int rebuild : {0, 1})
+          benchmark::RegisterBenchmark(("TileFrameUpdate/" + meshes()[i].name).c_str(), BM_TileFrameUpdate)
+              ->Args({static_cast<long>(i), rebuild, fine})
+              ->Unit(benchmark::kMillisecond);
     for (int level : {3, 4}) {
       benchmark::RegisterBenchmark(("OsdUniformLimit/" + meshes()[i].name).c_str(), BM_OsdUniformLimit)
           ->Args({static_cast<long>(i), level})
