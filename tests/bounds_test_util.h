@@ -192,6 +192,13 @@ class BfrEvaluator {
     surface_.Evaluate(uv, patchPoints_.data(), 3, p);
     return {p[0], p[1], p[2]};
   }
+  /// The limit's derivatives d/dl1 and d/dl2 there.
+  std::array<Vec3d, 2> derivatives(double l1, double l2) const {
+    const double uv[2] = {l1, l2};
+    double p[3], du[3], dv[3];
+    surface_.Evaluate(uv, patchPoints_.data(), 3, p, du, dv);
+    return {Vec3d(du[0], du[1], du[2]), Vec3d(dv[0], dv[1], dv[2])};
+  }
 
  private:
   TriangleMesh base_;

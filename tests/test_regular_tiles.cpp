@@ -373,6 +373,35 @@ TEST(RegularTiles, GridWeightsAreOpenSubdivLimitPoints) {
   EXPECT_GE(byValence.size(), 6u);
 }
 
+// The tangent weights (derivatives of the quartic's Lagrange form) are Bfr's derivatives at
+// every grid point of depths 0..5 of the regular faces of the data meshes.
+TEST(RegularTiles, TangentWeightsAreOpenSubdivDerivatives) {
+  std::size_t faces = 0;
+  for (const RegularFaces& family : regularFaceFamily(12)) {
+    testing::BfrEvaluator bfr(family.mesh);
+    for (const auto& [f, net] : family.nets) {
+      ASSERT_TRUE(bfr.setFace(static_cast<int>(f)));
+      double scale = 0.0;
+      for (const Vec3d& p : net) scale = std::max(scale, glm::length(p));
+      for (int depth = 0; depth <= 5; ++depth) {
+        const RegularTangentWeights& tangents = RegularTangentWeights::get(depth);
+        const int n = 1 << depth;
+        for (int j = 0; j <= n; ++j)
+          for (int i = 0; i + j <= n; ++i) {
+            const std::array<Vec3d, 2> reference = bfr.derivatives(double(i) / n, double(j) / n);
+            const std::array<Vec3d, 2> ours = tangents.tangents(net.data(), tileVertex(depth, i, j));
+            for (int d = 0; d < 2; ++d)
+              EXPECT_LE(glm::length(ours[static_cast<std::size_t>(d)] - reference[static_cast<std::size_t>(d)]), 1e-12 * scale)
+                  << family.name << " face " << f << " depth " << depth << " (" << i << ", " << j << ") d" << d;
+            EXPECT_EQ(tangents.normal(net.data(), tileVertex(depth, i, j)), glm::cross(ours[0], ours[1]));
+          }
+      }
+      ++faces;
+    }
+  }
+  EXPECT_GE(faces, 40u);
+}
+
 TEST(RegularTiles, CellAndPieceBoundsHoldAgainstOpenSubdiv) {
   // Every cell of depths 0..3 (and the crack-free pieces of every cell of depths 0..1) of the
   // regular faces: Bfr limit points at its corners and at points inside (a barycentric grid

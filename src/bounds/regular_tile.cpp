@@ -267,6 +267,74 @@ const TileWeights& TileWeights::get(int valence, int depth) {
   return *cache[slot];
 }
 
+RegularTangentWeights::RegularTangentWeights(int depth) : depth_(depth) {
+  // w(lambda) = sum_alpha l_alpha(lambda) w(alpha / 4) over the principal lattice of degree
+  // 4 (TileWeights' regular interpolation), l_alpha = prod_m g_{alpha_m}(lambda_m) with
+  // g_a(t) = prod_{s < a} (4 t - s) / (s + 1). With lambda = (1 - u - v, u, v):
+  // d/du = d/dlambda_1 - d/dlambda_0 and d/dv = d/dlambda_2 - d/dlambda_0.
+  constexpr int kDegree = 4;
+  const TileWeights& coarse = TileWeights::get(kRegularValence, 2);
+  const int n = 1 << depth;
+  weights_.assign((tileVertex(depth, 0, n) + 1) * 2 * kRegularControlPoints, 0.0);
+  auto factor = [](int a, double t) {
+    double g = 1.0;
+    for (int s = 0; s < a; ++s) g *= (kDegree * t - s) / (s + 1);
+    return g;
+  };
+  auto derivative = [](int a, double t) {
+    double sum = 0.0;
+    for (int s = 0; s < a; ++s) {
+      double term = double(kDegree) / (s + 1);
+      for (int r = 0; r < a; ++r)
+        if (r != s) term *= (kDegree * t - r) / (r + 1);
+      sum += term;
+    }
+    return sum;
+  };
+  const std::span<const double> w = coarse.weights();
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i + j <= n; ++i) {
+      const double lambda[3] = {double(n - i - j) / n, double(i) / n, double(j) / n};
+      double* du = &weights_[tileVertex(depth, i, j) * 2 * kRegularControlPoints];
+      double* dv = du + kRegularControlPoints;
+      for (int qj = 0; qj <= kDegree; ++qj)
+        for (int qi = 0; qi + qj <= kDegree; ++qi) {
+          const int alpha[3] = {kDegree - qi - qj, qi, qj};
+          double g[3], dg[3];
+          for (int m = 0; m < 3; ++m) g[m] = factor(alpha[m], lambda[m]), dg[m] = derivative(alpha[m], lambda[m]);
+          const double d0 = dg[0] * g[1] * g[2], d1 = g[0] * dg[1] * g[2], d2 = g[0] * g[1] * dg[2];
+          const double* c = &w[tileVertex(2, qi, qj) * kRegularControlPoints];
+          for (int m = 0; m < kRegularControlPoints; ++m) {
+            du[m] += (d1 - d0) * c[m];
+            dv[m] += (d2 - d0) * c[m];
+          }
+        }
+    }
+}
+
+const RegularTangentWeights& RegularTangentWeights::get(int depth) {
+  static std::array<std::once_flag, kMaxTileDepth + 1> once;
+  static std::array<std::unique_ptr<RegularTangentWeights>, kMaxTileDepth + 1> cache;
+  const auto k = static_cast<std::size_t>(depth);
+  std::call_once(once[k], [&] { cache[k].reset(new RegularTangentWeights(depth)); });
+  return *cache[k];
+}
+
+std::array<Vec3d, 2> RegularTangentWeights::tangents(const Vec3d* net, std::size_t vertex) const {
+  const double* w = weights_.data() + vertex * 2 * kRegularControlPoints;
+  Vec3d du(0.0), dv(0.0);
+  for (int m = 0; m < kRegularControlPoints; ++m) {
+    du += w[m] * net[m];
+    dv += w[kRegularControlPoints + m] * net[m];
+  }
+  return {du, dv};
+}
+
+Vec3d RegularTangentWeights::normal(const Vec3d* net, std::size_t vertex) const {
+  const std::array<Vec3d, 2> t = tangents(net, vertex);
+  return glm::cross(t[0], t[1]);
+}
+
 void TileWeights::evaluate(const Vec3d* net, Vec3d* out) const {
   const std::size_t count = numVertices();
   if (valence_ == kRegularValence) {  // fixed trip count: the compiler unrolls it

@@ -122,6 +122,30 @@ class TileWeights {
   std::vector<double> weights_;
 };
 
+/// The limit tangents of a regular patch at the vertices of its depth-k grid, as weights of
+/// its 12 control points: per vertex the derivatives along v0 -> v1 (d/du) and v0 -> v2
+/// (d/dv) of the patch over the unit parameter triangle. A regular patch is one quartic, so
+/// each position weight is one too, fixed by its values at the 15 points of the depth-2 grid
+/// (TileWeights::get(6, 2)); the tangents are the derivatives of that Lagrange form, exact up
+/// to rounding at every depth. d/du x d/dv is the limit normal, outward for a counter-
+/// clockwise net (unnormalized). Built on first use per depth, cached, thread-safe.
+class RegularTangentWeights {
+ public:
+  /// Precondition 0 <= depth <= kMaxTileDepth.
+  static const RegularTangentWeights& get(int depth);
+  [[nodiscard]] int depth() const { return depth_; }
+  /// The unnormalized limit normal at grid vertex `vertex` (tileVertex order) of the regular
+  /// patch with control points `net`. 72 multiply-adds and a cross product.
+  [[nodiscard]] Vec3d normal(const Vec3d* net, std::size_t vertex) const;
+  /// The two tangents (d/du, d/dv) at grid vertex `vertex`.
+  [[nodiscard]] std::array<Vec3d, 2> tangents(const Vec3d* net, std::size_t vertex) const;
+
+ private:
+  explicit RegularTangentWeights(int depth);
+  int depth_;
+  std::vector<double> weights_;  ///< per vertex 12 weights of d/du, then 12 of d/dv
+};
+
 /// Index of grid vertex (i, j) of depth k: j (2^k + 1) - j (j - 1) / 2 + i. O(1).
 constexpr std::size_t tileVertex(int depth, int i, int j) {
   const std::size_t n = std::size_t{1} << depth, jj = static_cast<std::size_t>(j);
