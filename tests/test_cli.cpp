@@ -614,12 +614,26 @@ TEST_F(CliTest, RefineTilesWritesAClosedMeshWithinEpsAndRefusesWhatItCannotDo) {
     for (int k = 0; k < 3; ++k) EXPECT_TRUE(edges.insert({f[static_cast<std::size_t>(k)], f[static_cast<std::size_t>((k + 1) % 3)]}).second);
   for (const auto& [a, b] : edges) EXPECT_TRUE(edges.count({b, a})) << a << "-" << b;
 
-  for (const char* option : {"--normals", "--view-eps"}) {
-    std::vector<std::string> args{"refine", (kData / "demo.obj").string(), "-o", (dir_ / "x.obj").string(), "--eps", "0.5%", "--tiles", option};
-    if (std::string(option) == "--view-eps") args.insert(args.end(), {"2", "--camera", "0,0,5,0,0,0"});
-    RunResult refused = run(args);
-    EXPECT_EQ(refused.exitCode, 2) << option;
-    EXPECT_NE(refused.err.find(option), std::string::npos) << refused.err;
+  {
+    RunResult refused = run({"refine", (kData / "demo.obj").string(), "-o", (dir_ / "x.obj").string(), "--eps", "0.5%",
+                             "--tiles", "--view-eps", "2", "--camera", "0,0,5,0,0,0"});
+    EXPECT_EQ(refused.exitCode, 2);
+    EXPECT_NE(refused.err.find("--view-eps"), std::string::npos) << refused.err;
+  }
+  // --normals: one unit normal per vertex, outward on the octahedron's convex limit surface
+  // (centred at the origin).
+  const fs::path withNormals = dir_ / "normals.obj";
+  RunResult normals = run({"refine", (kData / "octahedron.obj").string(), "-o", withNormals.string(), "--eps", "0.1%",
+                           "--tiles", "--normals"});
+  ASSERT_EQ(normals.exitCode, 0) << normals.err;
+  const ObjContents octahedron = parseObj(readFile(withNormals));
+  ASSERT_EQ(octahedron.normals.size(), octahedron.positions.size());
+  ASSERT_GT(octahedron.positions.size(), 1000u);
+  for (std::size_t v = 0; v < octahedron.normals.size(); ++v) {
+    const auto& n = octahedron.normals[v];
+    const auto& p = octahedron.positions[v];
+    EXPECT_NEAR(std::hypot(n[0], n[1], n[2]), 1.0, 1e-6);
+    EXPECT_GT(n[0] * p[0] + n[1] * p[1] + n[2] * p[2], 0.0) << "vertex " << v;
   }
   const fs::path open = dir_ / "open.obj";
   writeFile(open, "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n");

@@ -6,6 +6,7 @@
 // open and tagged meshes are refused; the level cap is reported.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <random>
 #include <thread>
@@ -14,6 +15,7 @@
 #include "loopbound/mesh/validate.h"
 #include "loopbound/refine/adaptive.h"
 #include "loopbound/refine/tiles.h"
+#include "loopbound/verify/osd_reference.h"
 #include "loopbound/verify/verify.h"
 
 namespace loopbound::refine {
@@ -103,6 +105,58 @@ TEST(Tiles, FansVerifyAtCoarseAndFineEps) {
       EXPECT_TRUE(report->balanced) << name << ": " << report->balanceProblem;
       EXPECT_EQ(report->boundViolations, 0u) << name;
     }
+  }
+}
+
+// Limit normals: unit, and OpenSubdiv's limit normals (at the uniform level holding every
+// output vertex, matched through the triangles' dyadic parameters) at every output vertex:
+// level-1 vertices (tangent masks), regular tiles, and the chains' tiles around
+// extraordinary vertices of valence 3 to 12.
+TEST(Tiles, NormalsAreUnitLimitNormals) {
+  for (const char* name : {"valence_3.obj", "valence_8.obj", "valence_12.obj", "demo.obj"}) {
+    SCOPED_TRACE(name);
+    TriangleMesh mesh;
+    ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/" + name, mesh));
+    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+    ASSERT_TRUE(tiles.ok());
+    TileOptions options;
+    options.eps = 0.002 * tiles->boundingBoxDiagonal();
+    const RefineResult plain = tiles->refine(options);
+    options.computeNormals = true;
+    const RefineResult r = tiles->refine(options);
+    EXPECT_TRUE(plain.mesh.normals.empty());
+    // The same triangles and bounds; positions to rounding (with normals a fan face always
+    // evaluates from its chain's nets, which rounds differently from its own net).
+    EXPECT_EQ(r.mesh.triangles, plain.mesh.triangles);
+    EXPECT_EQ(r.triangleBound, plain.triangleBound);
+    ASSERT_EQ(r.mesh.positions.size(), plain.mesh.positions.size());
+    double moved = 0.0;
+    for (std::size_t v = 0; v < r.mesh.positions.size(); ++v) moved = std::max(moved, glm::length(r.mesh.positions[v] - plain.mesh.positions[v]));
+    EXPECT_LE(moved, 1e-14 * tiles->boundingBoxDiagonal());
+    ASSERT_EQ(r.mesh.normals.size(), r.mesh.positions.size());
+    ASSERT_LE(r.maxLevel, 8);
+    Expected<verify::OsdReference> reference = verify::OsdReference::build(mesh);
+    ASSERT_TRUE(reference.ok());
+    verify::OsdUniformOptions uniform;
+    uniform.levels = r.maxLevel + 1;
+    uniform.limit = true;
+    uniform.limitNormals = true;
+    uniform.dyadicGrid = true;
+    const verify::OsdUniformResult dense = reference->refineUniform(uniform);
+    const long N = 1L << uniform.levels;
+    const std::size_t gridSize = verify::dyadicGridSize(uniform.levels);
+    double worst = 1.0;
+    for (std::size_t t = 0; t < r.mesh.triangles.size(); ++t) {
+      const TriangleDomain& d = r.triangleDomain[t];
+      for (int k = 0; k < 3; ++k) {
+        const long i = std::lround(d.uv[k].x * N), j = std::lround(d.uv[k].y * N);
+        const Index v = dense.dyadicGridVertices[d.face * gridSize + static_cast<std::size_t>(j * (N + 1) - j * (j - 1) / 2 + i)];
+        const Vec3d& ours = r.mesh.normals[r.mesh.triangles[t][k]];
+        EXPECT_NEAR(glm::length(ours), 1.0, 1e-12);
+        worst = std::min(worst, glm::dot(ours, glm::normalize(dense.limitNormals[v])));
+      }
+    }
+    EXPECT_GT(worst, 1.0 - 1e-9);
   }
 }
 

@@ -149,6 +149,8 @@ struct TileRefiner::State {
   /// Loop's limit mask per valence (loop_rules.h): a level-1 vertex's limit position from
   /// its 1-ring, (n + 1) multiply-adds instead of a patch's n + 6.
   std::array<loop::VertexMask, bounds::kMaxValence + 1> limitMask{};
+  /// Loop's two limit tangent masks per valence (loop_rules.h interiorTangentWeight).
+  std::array<std::array<std::vector<double>, 2>, bounds::kMaxValence + 1> tangentMask{};
   std::vector<Index> fanOfFace;             ///< per level-1 face: its fan, or kInvalidIndex if regular
   std::size_t numInputFaces = 0;
   double bboxDiagonal = 0.0;
@@ -329,7 +331,11 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
   const MeshTopology& top = state->topology;
   state->patch.resize(top.numFaces());
   state->patchVertices.reserve(12 * std::size_t{top.numFaces()});
-  for (int n = 3; n <= bounds::kMaxValence; ++n) state->limitMask[static_cast<std::size_t>(n)] = loop::interiorLimitMask(n);
+  for (int n = 3; n <= bounds::kMaxValence; ++n) {
+    state->limitMask[static_cast<std::size_t>(n)] = loop::interiorLimitMask(n);
+    for (int which = 0; which < 2; ++which)
+      for (int k = 0; k < n; ++k) state->tangentMask[static_cast<std::size_t>(n)][static_cast<std::size_t>(which)].push_back(loop::interiorTangentWeight(n, k, which));
+  }
   bounds::PatchIndices indices;
   for (Index f = 0; f < top.numFaces(); ++f) {
     const bounds::PatchStatus status = bounds::extractPatch(top, f, indices);
@@ -506,8 +512,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     std::vector<std::uint8_t> levels = std::move(result.triangleLevel);
     std::vector<double> bounds = std::move(result.triangleBound);
     std::vector<TriangleDomain> domains = std::move(result.triangleDomain);
+    std::vector<Vec3d> normals = std::move(result.mesh.normals);
     result = RefineResult{};
-    positions.clear(), triangles.clear(), levels.clear(), bounds.clear(), domains.clear();
+    positions.clear(), triangles.clear(), levels.clear(), bounds.clear(), domains.clear(), normals.clear();
+    result.mesh.normals = std::move(normals);
     result.mesh.positions = std::move(positions);
     result.mesh.triangles = std::move(triangles);
     result.triangleLevel = std::move(levels);
@@ -802,7 +810,20 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // Positions.
   result.mesh.positions.resize(numVertices);
   std::vector<Vec3d>& position = result.mesh.positions;
-  // The level-1 vertices (the tiles' corners): the limit masks on their 1-rings.
+  // Unit limit normals (on request): cross products of the limit tangents, where each
+  // position is computed, from the same net.
+  const bool wantNormals = options.computeNormals;
+  if (wantNormals) result.mesh.normals.resize(numVertices);
+  std::vector<Vec3d>& normal = result.mesh.normals;
+  auto unit = [](const Vec3d& v) {
+    const double length = glm::length(v);
+    return length > 0.0 ? v / length : Vec3d(0.0);
+  };
+  std::array<const bounds::RegularTangentWeights*, kMaxTileDepth + 1> tangentWeights{};
+  if (wantNormals)
+    for (int d = 0; d <= maxDepth; ++d) tangentWeights[static_cast<std::size_t>(d)] = &bounds::RegularTangentWeights::get(d);
+  // The level-1 vertices (the tiles' corners): the limit masks on their 1-rings (and the
+  // tangent masks, counter-clockwise rings: outward normals).
   tbb::parallel_for(tbb::blocked_range<Index>(0, numCorners, 256), [&](const tbb::blocked_range<Index>& range) {
     for (Index v = range.begin(); v != range.end(); ++v) {
       const std::span<const Index> ring = top.ring(v);
@@ -810,6 +831,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       Vec3d sum = s.level1.positions[ring[0]];
       for (std::size_t k = 1; k < ring.size(); ++k) sum += s.level1.positions[ring[k]];
       position[v] = mask.center * s.level1.positions[v] + mask.ring * sum;
+      if (!wantNormals) continue;
+      const auto& tangent = s.tangentMask[ring.size()];
+      Vec3d t0(0.0), t1(0.0);
+      for (std::size_t k = 0; k < ring.size(); ++k) {
+        t0 += tangent[0][k] * s.level1.positions[ring[k]];
+        t1 += tangent[1][k] * s.level1.positions[ring[k]];
+      }
+      normal[v] = unit(glm::cross(t0, t1));
     }
   });
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
@@ -835,6 +864,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             const std::size_t u = side == 0 ? t : side == 1 ? ne - t : 0;
             const std::size_t v = side == 0 ? 0 : side == 1 ? t : ne - t;
             position[edgeOffset[e] + t - 1] = weights.evaluateVertex(faceNet(), canonicalVertex(f, de, u, v));
+            if (wantNormals)
+              normal[edgeOffset[e] + t - 1] = unit(tangentWeights[static_cast<std::size_t>(de)]->normal(faceNet(), canonicalVertex(f, de, u, v)));
           }
         }
         if (interiorPoints(d) == 0) continue;
@@ -844,6 +875,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         weights.evaluate(faceNet(), grid.data());
         for (std::size_t v = 1; v + 1 < nn; ++v)
           for (std::size_t u = 1; u + v < nn; ++u) position[faceOffset[f] + interiorIndex(nn, u, v)] = grid[canonicalVertex(f, d, u, v)];
+        if (wantNormals)
+          for (std::size_t v = 1; v + 1 < nn; ++v)
+            for (std::size_t u = 1; u + v < nn; ++u)
+              normal[faceOffset[f] + interiorIndex(nn, u, v)] = unit(tangentWeights[static_cast<std::size_t>(d)]->normal(faceNet(), canonicalVertex(f, d, u, v)));
         continue;
       }
       // A fan face: every point from the regular tile (A, B or M) it lies in or, when all of
@@ -855,7 +890,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       const Index opposite = top.edge(f, oppositeSide(f));
       int finest = edgeOwner[opposite] == FaceSide{f, static_cast<std::uint8_t>(oppositeSide(f))} ? edgeDepth[opposite] : 0;
       for (int j = 1; j <= fan.c; ++j) finest = std::max(finest, fan.level(j));
-      const TileWeights* direct = finest <= kShallowFanDepth ? faceWeights[static_cast<std::size_t>(n)][static_cast<std::size_t>(finest)] : nullptr;
+      // (Normals need the chain: tangent weights are the regular tiles'.)
+      const TileWeights* direct = finest <= kShallowFanDepth && !wantNormals ? faceWeights[static_cast<std::size_t>(n)][static_cast<std::size_t>(finest)] : nullptr;
       std::size_t stride = 0;
       if (!direct) s.chainNets(f, fan.c, nets, stride);
       // Point p (face coordinates) of tile t's grid of depth d (tileLocal).
@@ -867,6 +903,11 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         const auto local = tileLocal(t, p, d);
         return regularWeights[static_cast<std::size_t>(d)]->evaluateVertex(State::ringNet(nets, stride, t.ring, t.kind), bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1])));
       };
+      auto normalIn = [&](const FanTile& t, const Point& p, int d) {
+        const auto local = tileLocal(t, p, d);
+        return unit(tangentWeights[static_cast<std::size_t>(d)]->normal(State::ringNet(nets, stride, t.ring, t.kind),
+                                                                        bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1]))));
+      };
       for (int side = 0; side < 3; ++side) {
         const Index e = top.edge(f, side);
         if (!(edgeOwner[e].face == f && edgeOwner[e].side == side)) continue;
@@ -877,6 +918,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             const int ring = kScaleLog - floorLog2(t);  // t in [S / 2^ring, S / 2^(ring - 1)), ring <= c
             const FanTile tile = fanTile(ring, sideZero ? 1 : 2);
             position[edgeOffset[e] + q] = evaluateIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(f, tile));
+            if (wantNormals) normal[edgeOffset[e] + q] = normalIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(f, tile));
           }
           continue;
         }
@@ -887,6 +929,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           const Point p{kScale - t * (kScale >> de), t * (kScale >> de)};
           const FanTile tile = fanTile(1, p[1] <= kScale / 2 ? 1 : 2);
           position[edgeOffset[e] + static_cast<std::size_t>(t) - 1] = evaluateIn(tile, p, de - 1);
+          if (wantNormals) normal[edgeOffset[e] + static_cast<std::size_t>(t) - 1] = normalIn(tile, p, de - 1);
         }
       }
       // Interior points, ring by ring (Fan::numberPoints' order), from the three tiles' grids
@@ -898,6 +941,12 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         // k >= H/2, M the rest (tileLocal).
         const std::size_t h = std::size_t{2} << e, half = h / 2;
         bool evaluated = false;
+        // The tile (0 = A, 1 = B, 2 = M) and grid vertex of lattice point (i, k).
+        auto locate = [&](std::size_t i, std::size_t k) -> std::pair<std::size_t, std::size_t> {
+          if (i >= half) return {0, bounds::tileVertex(e, static_cast<int>(i - half), static_cast<int>(k))};
+          if (k >= half) return {1, bounds::tileVertex(e, static_cast<int>(i), static_cast<int>(k - half))};
+          return {2, bounds::tileVertex(e, static_cast<int>(half - i), static_cast<int>(half - k))};
+        };
         auto at = [&](std::size_t i, std::size_t k) {
           if (direct) {
             const int toFinest = finest - fan.level(j);  // ring j's lattice in the face's grid of depth `finest`
@@ -911,17 +960,23 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             }
             evaluated = true;
           }
-          if (i >= half) return tileGrid[0][bounds::tileVertex(e, static_cast<int>(i - half), static_cast<int>(k))];
-          if (k >= half) return tileGrid[1][bounds::tileVertex(e, static_cast<int>(i), static_cast<int>(k - half))];
-          return tileGrid[2][bounds::tileVertex(e, static_cast<int>(half - i), static_cast<int>(half - k))];
+          const auto [kind, vertex] = locate(i, k);
+          return tileGrid[kind][vertex];
         };
-        Vec3d* out = interior + fan.ringOffset[static_cast<std::size_t>(j)];
+        // Writes point (i, k) to interior point q.
+        auto put = [&](std::size_t q, std::size_t i, std::size_t k) {
+          interior[q] = at(i, k);
+          if (!wantNormals) return;
+          const auto [kind, vertex] = locate(i, k);
+          normal[faceOffset[f] + q] = unit(tangentWeights[static_cast<std::size_t>(e)]->normal(State::ringNet(nets, stride, j, static_cast<int>(kind) + 1), vertex));
+        };
+        std::size_t q = fan.ringOffset[static_cast<std::size_t>(j)];
         for (std::size_t sum = half + 1; sum < h; ++sum)
-          for (std::size_t i = 1; i < sum; ++i) *out++ = at(i, sum - i);
+          for (std::size_t i = 1; i < sum; ++i) put(q++, i, sum - i);
         if (fan.seamLevel(j) == fan.level(j))  // seam j (M_j's side 1) is this ring's
-          for (std::size_t i = 1; i < half; ++i) interior[fan.seamOffset[static_cast<std::size_t>(j)] + i - 1] = at(i, half - i);
+          for (std::size_t i = 1; i < half; ++i) put(fan.seamOffset[static_cast<std::size_t>(j)] + i - 1, i, half - i);
         if (j > 1 && fan.level(j) > fan.level(j - 1))  // seam j - 1 (A_j's and B_j's side 1) too
-          for (std::size_t i = 1; i < h; ++i) interior[fan.seamOffset[static_cast<std::size_t>(j - 1)] + i - 1] = at(i, h - i);
+          for (std::size_t i = 1; i < h; ++i) put(fan.seamOffset[static_cast<std::size_t>(j - 1)] + i - 1, i, h - i);
       }
     }
   });

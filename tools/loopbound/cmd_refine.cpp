@@ -74,8 +74,6 @@ int runRefine(const RefineCommandOptions& options) {
 
   if (options.tiles && options.viewEps > 0.0)
     return reportInputError({"", "--view-eps", "is not available with --tiles (no view-dependent criterion yet)"});
-  if (options.tiles && options.normals)
-    return reportInputError({"", "--normals", "is not available with --tiles (no limit normals yet)"});
 
   progress.stage("building patches");
   const Stopwatch refineTime;
@@ -136,6 +134,7 @@ int runRefine(const RefineCommandOptions& options) {
     tileOptions.threads = refineOptions.threads;
     tileOptions.computeDomains = false;
     tileOptions.outputRounding = refineOptions.outputRounding;
+    tileOptions.computeNormals = options.normals;
     result = tiler->refine(tileOptions);
   } else {
     result = refiner->refine(refineOptions);
@@ -235,7 +234,7 @@ Command registerRefine(CLI::App& parent) {
                    "lookups), not only its distance to the limit surface (more triangles)");
   command->add_flag("--tiles", options->tiles,
                     "Tiled refinement for throughput: every face of one Loop step a uniform grid at its own depth, "
-                    "chains around extraordinary vertices, parametric bounds (closed untagged meshes; max level 9; "
+                    "chains around extraordinary vertices, parametric bounds (closed untagged meshes; max level 21; "
                     "more triangles, less time)");
   command->add_option("--stats", options->stats, "Write statistics as JSON to this file");
   command->add_option("--view-eps", options->viewEps, "Screen-space bound in pixels (needs --camera; Sec. 5.1)")

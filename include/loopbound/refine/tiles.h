@@ -20,8 +20,8 @@
 // against it in the README (bench_refine).
 //
 // Scope: closed meshes without crease or corner tags (the tiles have no boundary or crease
-// rules); others are refused with an InputError naming the element. No limit normals and no
-// view-dependent criterion (yet).
+// rules); others are refused with an InputError naming the element. No view-dependent
+// criterion (yet).
 #pragma once
 
 #include <cstddef>
@@ -47,6 +47,11 @@ struct TileOptions {
   int threads = 0;
   /// Fill RefineResult::triangleDomain (what `verify` needs).
   bool computeDomains = true;
+  /// Unit limit normals (mesh.normals, one per vertex): tangents of the regular tiles'
+  /// patches (bounds::RegularTangentWeights) and Loop's tangent masks at level-1 vertices.
+  /// About 80 flops per vertex, and the faces around extraordinary vertices then always
+  /// evaluate from their chains' nets.
+  bool computeNormals = false;
   /// As RefineOptions::outputRounding: raises every bound by this much (float32 output).
   double outputRounding = 0.0;
 };
