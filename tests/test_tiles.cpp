@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
 #include <cstdio>
 #include <random>
 #include <thread>
@@ -158,6 +159,45 @@ TEST(Tiles, NormalsAreUnitLimitNormals) {
     }
     EXPECT_GT(worst, 1.0 - 1e-9);
   }
+}
+
+// At coarse eps input faces are output whole (level 0), cut into Fig. 6's pieces towards
+// neighbours that are not: their bounds come from their children's, the output stays
+// closed, balanced and within eps, and there are fewer triangles than four per input face.
+TEST(Tiles, WholeInputFacesAtCoarseEps) {
+  std::size_t wholeFaces = 0, pieces = 0, runs = 0;
+  for (const auto& [name, mesh] : testing::closedMeshesIn(LOOPBOUND_DATA_DIR)) {
+    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+    ASSERT_TRUE(tiles.ok()) << name;
+    for (double relative : {0.05, 0.02, 0.01}) {
+      TileOptions options;
+      options.eps = relative * tiles->boundingBoxDiagonal();
+      const RefineResult r = tiles->refine(options);
+      ASSERT_TRUE(r.met) << name;
+      const auto level0 = static_cast<std::size_t>(std::count(r.triangleLevel.begin(), r.triangleLevel.end(), std::uint8_t{0}));
+      EXPECT_GE(level0, r.wholeTriangles) << name;
+      wholeFaces += r.wholeTriangles;
+      pieces += level0 - r.wholeTriangles;
+      if (r.wholeTriangles == 0) continue;
+      EXPECT_LT(r.mesh.triangles.size(), 4 * mesh.triangles.size()) << name;
+      verify::VerifyOptions verifyOptions;
+      verifyOptions.eps = options.eps;
+      verifyOptions.maxLimitSamples = 50'000;
+      Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, r, {}, verifyOptions);
+      ASSERT_TRUE(report.ok()) << report.error().what();
+      EXPECT_TRUE(report->passed) << name << " " << relative << ": "
+                                  << (report->failures.empty() ? std::string() : report->failures.front());
+      EXPECT_TRUE(report->watertight) << name << ": " << report->topologyProblem;
+      EXPECT_EQ(report->eulerInput, report->eulerOutput) << name;
+      EXPECT_TRUE(report->balanced) << name << ": " << report->balanceProblem;
+      EXPECT_EQ(report->boundViolations, 0u) << name;
+      ++runs;
+    }
+  }
+  EXPECT_GE(runs, 4u);
+  EXPECT_GT(wholeFaces, 500u);
+  EXPECT_GT(pieces, 10u);  // both kinds: whole faces with and without cut sides
+  std::printf("whole input faces %zu, their extra pieces %zu, in %zu runs\n", wholeFaces, pieces, runs);
 }
 
 TEST(Tiles, ResultIsIdenticalForAnyThreadCount) {

@@ -687,9 +687,125 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   for (Index f = 0; f < numFaces; ++f) presentedLevel[f] = static_cast<std::uint8_t>(presentedNow(f));
   auto presented = [&](Index f) -> int { return presentedLevel[f]; };
 
+  // The level-1 vertices' limit positions (the tiles' corners; Loop's limit mask on the
+  // 1-ring): the whole input faces' bounds below need them, the output takes them after.
+  const Index numLevel1Vertices = top.numVertices();
+  std::vector<Vec3d> cornerLimit(numLevel1Vertices);
+  tbb::parallel_for(tbb::blocked_range<Index>(0, numLevel1Vertices, 256), [&](const tbb::blocked_range<Index>& range) {
+    for (Index v = range.begin(); v != range.end(); ++v) {
+      const std::span<const Index> ring = top.ring(v);
+      const loop::VertexMask& mask = s.limitMask[ring.size()];
+      Vec3d sum = s.level1.positions[ring[0]];
+      for (std::size_t k = 1; k < ring.size(); ++k) sum += s.level1.positions[ring[k]];
+      cornerLimit[v] = mask.center * s.level1.positions[v] + mask.ring * sum;
+    }
+  });
+
+  // 1b. Whole input faces (level 0): an input face whose four level-1 faces are single
+  // triangles (depth 0, or a fan face without a chain) and whose neighbours present level
+  // 0 along its sides is output as itself, cut into Fig. 6's pieces at the midpoints of the
+  // sides whose neighbour is not whole, when every piece meets eps. The bound of a piece Q
+  // comes from the four children's (the lookahead argument, composite_bounds.h
+  // boundFromChildren: on child c, x - T_Q = (x - T_c) - (T_Q - T_c), the second affine
+  // there with values at c's corners), parametric like every tile bound. Removing a face
+  // makes its neighbours' sides finer, so the whole set is a shrinking fixed point.
+  const auto numInput = static_cast<Index>(s.numInputFaces);
+  std::vector<std::uint8_t> whole(numInput, 0);
+  // Per whole input face: which sides are cut, and each piece's bound.
+  std::vector<std::uint8_t> wholeFiner(numInput, 0);
+  std::vector<std::array<double, 3>> wholeBound(numInput);
+  auto inputNeighbor = [&](Index input, int k) { return top.neighbor(4 * input + static_cast<Index>(k), k).face / 4; };
+  auto wholePieces = [](std::uint8_t finer) -> std::vector<detail::Piece> {
+    const int count = (finer & 1) + ((finer >> 1) & 1) + ((finer >> 2) & 1);
+    if (count == 0) return {detail::kWholePiece};
+    if (count == 1) {
+      const auto p = detail::piecesOneFinerSide(finer & 1 ? 0 : finer & 2 ? 1 : 2);
+      return {p.begin(), p.end()};
+    }
+    const auto p = detail::piecesTwoFinerSides(!(finer & 1) ? 0 : !(finer & 2) ? 1 : 2, 0);
+    return {p.begin(), p.end()};
+  };
+  // Whether input face `input` can stay whole with the current set; sets its pieces' bounds.
+  auto settleWhole = [&](Index input) {
+    std::uint8_t finer = 0;
+    for (int k = 0; k < 3; ++k)
+      if (!whole[inputNeighbor(input, k)]) finer = static_cast<std::uint8_t>(finer | (1 << k));
+    if (finer == 7) return false;  // its four children
+    std::array<bounds::PatchBound, 4> childBound{};
+    for (Index k = 0; k < 4; ++k) {
+      const Index f = 4 * input + k;
+      const double b = isFanFace(f) ? s.fanFaceTiles[s.fanFaceIndex[f]].corner[0] : regularBound[f].cell;
+      for (Interval& c : childBound[k].component) c = {-b, b};
+      childBound[k].norm = b;
+    }
+    // Piece vertex codes: corners 0..2 of the input face, then its side midpoints (child 0 =
+    // (a0, m01, m20), child 1 = (m01, a1, m12): subdiv/uniform.h's child order).
+    const Triangle& t0 = top.triangle(4 * input), &t1 = top.triangle(4 * input + 1), &t2 = top.triangle(4 * input + 2);
+    const std::array<Vec3d, 6> limit{cornerLimit[t0[0]], cornerLimit[t1[1]], cornerLimit[t2[2]],
+                                     cornerLimit[t0[1]], cornerLimit[t1[2]], cornerLimit[t0[2]]};
+    const std::vector<detail::Piece> pieces = wholePieces(finer);
+    for (std::size_t q = 0; q < pieces.size(); ++q) {
+      const double b = addUp(detail::boundFromChildren(childBound, limit, pieces[q], slack).norm, options.outputRounding);
+      if (!(b <= eps)) return false;
+      wholeBound[input][q] = b;
+    }
+    wholeFiner[input] = finer;
+    return true;
+  };
+  {
+    for (Index input = 0; input < numInput; ++input) {
+      bool can = true;
+      for (Index k = 0; k < 4 && can; ++k) {
+        const Index f = 4 * input + k;
+        can = isFanFace(f) ? fans[fanOfFace[f]].c == 0 : depth[f] == 0;
+      }
+      for (int k = 0; k < 3 && can; ++k)
+        for (int child : {k, (k + 1) % 3})
+          can = can && presentedLevel[top.neighbor(4 * input + static_cast<Index>(child), k).face] == 0;
+      whole[input] = can ? 1 : 0;
+    }
+    std::deque<Index> work;
+    std::vector<std::uint8_t> queued(numInput, 0);
+    for (Index input = 0; input < numInput; ++input)
+      if (whole[input]) work.push_back(input), queued[input] = 1;
+    while (!work.empty()) {
+      const Index input = work.front();
+      work.pop_front();
+      queued[input] = 0;
+      if (!whole[input] || settleWhole(input)) continue;
+      whole[input] = 0;
+      for (int k = 0; k < 3; ++k) {
+        const Index g = inputNeighbor(input, k);
+        if (whole[g] && !queued[g]) work.push_back(g), queued[g] = 1;
+      }
+    }
+  }
+  auto isWhole = [&](Index f) { return whole[f / 4] != 0; };
+
   // 2. Vertex numbering: corners, edges (uniform: 2^D - 1 points; between two faces of a fan:
   // the fan's edgePoints), regular faces' interiors, fan faces' interiors (collected below).
-  const Index numCorners = top.numVertices();
+  // Level-1 vertices that an output triangle uses (not the midpoint of a side between two
+  // whole input faces), numbered first in their order.
+  std::vector<Index> cornerId(numLevel1Vertices, kInvalidIndex);
+  {
+    std::vector<std::uint8_t> used(numLevel1Vertices, 0);
+    for (Index f = 0; f < numFaces; ++f)
+      if (!isWhole(f))
+        for (Index v : top.triangle(f)) used[v] = 1;
+    for (Index input = 0; input < numInput; ++input) {
+      if (!whole[input]) continue;
+      const Triangle& t0 = top.triangle(4 * input), &t1 = top.triangle(4 * input + 1), &t2 = top.triangle(4 * input + 2);
+      used[t0[0]] = used[t1[1]] = used[t2[2]] = 1;
+      const std::array<Index, 3> mid{t0[1], t1[2], t0[2]};
+      for (int k = 0; k < 3; ++k)
+        if (wholeFiner[input] & (1 << k)) used[mid[static_cast<std::size_t>(k)]] = 1;
+    }
+    Index next = 0;
+    for (Index v = 0; v < numLevel1Vertices; ++v)
+      if (used[v]) cornerId[v] = next++;
+  }
+  auto corner = [&](Index v) { return cornerId[v]; };
+  const Index numCorners = static_cast<Index>(std::count_if(cornerId.begin(), cornerId.end(), [](Index id) { return id != kInvalidIndex; }));
   const Index numEdges = top.numEdges();
   std::vector<int> edgeDepth(numEdges, 0);
   std::vector<Index> edgeFan(numEdges, kInvalidIndex);
@@ -735,9 +851,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   };
   auto vertexId = [&](Index f, std::size_t u, std::size_t v, std::size_t m) -> Index {
     const Triangle& tri = top.triangle(f);
-    if (v == 0 && u == 0) return tri[0];
-    if (v == 0 && u == m) return tri[1];
-    if (u == 0 && v == m) return tri[2];
+    if (v == 0 && u == 0) return corner(tri[0]);
+    if (v == 0 && u == m) return corner(tri[1]);
+    if (u == 0 && v == m) return corner(tri[2]);
     if (v == 0) return edgeVertex(f, 0, u, m);
     if (u + v == m) return edgeVertex(f, 1, v, m);
     if (u == 0) return edgeVertex(f, 2, m - v, m);
@@ -780,7 +896,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   auto fanVertexId = [&](Index f, const FanPointRef& ref) -> Index {
     const int r = s.patch[f].rotation;
     switch (ref.kind) {
-      case FanPointRef::Corner: return top.triangle(f)[static_cast<std::size_t>((r + static_cast<int>(ref.value)) % 3)];
+      case FanPointRef::Corner: return corner(top.triangle(f)[static_cast<std::size_t>((r + static_cast<int>(ref.value)) % 3)]);
       case FanPointRef::SideZero: return static_cast<Index>(edgeOffset[top.edge(f, r)] + ref.value);
       case FanPointRef::SideTwo: return static_cast<Index>(edgeOffset[top.edge(f, (r + 2) % 3)] + ref.value);
       case FanPointRef::Opposite: return edgeVertex(f, (r + 1) % 3, ref.value, static_cast<std::size_t>(kScale));
@@ -824,21 +940,19 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     for (int d = 0; d <= maxDepth; ++d) tangentWeights[static_cast<std::size_t>(d)] = &bounds::RegularTangentWeights::get(d);
   // The level-1 vertices (the tiles' corners): the limit masks on their 1-rings (and the
   // tangent masks, counter-clockwise rings: outward normals).
-  tbb::parallel_for(tbb::blocked_range<Index>(0, numCorners, 256), [&](const tbb::blocked_range<Index>& range) {
+  tbb::parallel_for(tbb::blocked_range<Index>(0, numLevel1Vertices, 256), [&](const tbb::blocked_range<Index>& range) {
     for (Index v = range.begin(); v != range.end(); ++v) {
-      const std::span<const Index> ring = top.ring(v);
-      const loop::VertexMask& mask = s.limitMask[ring.size()];
-      Vec3d sum = s.level1.positions[ring[0]];
-      for (std::size_t k = 1; k < ring.size(); ++k) sum += s.level1.positions[ring[k]];
-      position[v] = mask.center * s.level1.positions[v] + mask.ring * sum;
+      if (cornerId[v] == kInvalidIndex) continue;
+      position[cornerId[v]] = cornerLimit[v];
       if (!wantNormals) continue;
+      const std::span<const Index> ring = top.ring(v);
       const auto& tangent = s.tangentMask[ring.size()];
       Vec3d t0(0.0), t1(0.0);
       for (std::size_t k = 0; k < ring.size(); ++k) {
         t0 += tangent[0][k] * s.level1.positions[ring[k]];
         t1 += tangent[1][k] * s.level1.positions[ring[k]];
       }
-      normal[v] = unit(glm::cross(t0, t1));
+      normal[cornerId[v]] = unit(glm::cross(t0, t1));
     }
   });
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
@@ -1084,7 +1198,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       local[keyed[q].second] = static_cast<std::uint32_t>(tp.point.size() - 1);
     }
     for (auto& tri : tp.triangle)
-      for (std::uint32_t& corner : tri) corner = local[corner];
+      for (std::uint32_t& point : tri) point = local[point];
     return tp;
   };
   std::vector<FanTemplate> templates;
@@ -1111,7 +1225,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<std::size_t> triangleOffset(numFaces + 1, 0);
   for (Index f = 0; f < numFaces; ++f) {
     std::size_t count = 0;
-    if (!isFanFace(f)) {
+    if (isWhole(f)) {
+      count = f % 4 == 0 ? wholePieces(wholeFiner[f / 4]).size() : 0;  // the input face's pieces, in its child 0's slot
+    } else if (!isFanFace(f)) {
       for (int side = 0; side < 3; ++side) finerSide[f][static_cast<std::size_t>(side)] = presented(top.neighbor(f, side).face) > depth[f];
       count = triangleCount(depth[f], finerSide[f]);
     } else {
@@ -1132,6 +1248,25 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     std::vector<double> slotBound;  // a fan face's: per tile its cell and piece bounds
     for (Index f = range.begin(); f != range.end(); ++f) {
       std::size_t out = triangleOffset[f];
+      if (isWhole(f)) {
+        if (f % 4 != 0) continue;
+        const Index input = f / 4;
+        const Triangle& t0 = top.triangle(f), &t1 = top.triangle(f + 1), &t2 = top.triangle(f + 2);
+        const std::array<Index, 6> id{corner(t0[0]), corner(t1[1]), corner(t2[2]), corner(t0[1]), corner(t1[2]), corner(t0[2])};
+        const std::vector<detail::Piece> pieces = wholePieces(wholeFiner[input]);
+        for (std::size_t q = 0; q < pieces.size(); ++q, ++out) {
+          const detail::Piece& piece = pieces[q];
+          result.mesh.triangles[out] = {id[static_cast<std::size_t>(piece[0])], id[static_cast<std::size_t>(piece[1])], id[static_cast<std::size_t>(piece[2])]};
+          result.triangleBound[out] = wholeBound[input][q];
+          result.triangleLevel[out] = 0;
+          if (options.computeDomains) {
+            TriangleDomain& domain = result.triangleDomain[out];
+            domain.face = input;
+            for (std::size_t c = 0; c < 3; ++c) domain.uv[c] = detail::pieceParam(piece[c]);
+          }
+        }
+        continue;
+      }
       const auto& child = kChildCorner[f % 4];
       const int r = s.patch[f].rotation;
       // Writes one triangle: its vertices, bound, level and (from triangle-frame parameters
@@ -1157,7 +1292,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         const double cell = scaled(regularBound[f].cell, d), piece = scaled(regularBound[f].piece, d);
         const bool anyFiner = finerSide[f][0] || finerSide[f][1] || finerSide[f][2];
         if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
-          result.mesh.triangles[out] = top.triangle(f);
+          const Triangle& tri = top.triangle(f);
+          result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
           result.triangleBound[out] = cell;
           result.triangleLevel[out] = 1;
           continue;
@@ -1252,8 +1388,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   }
 
   // Result and counters.
-  result.leaves = numFaces;
-  result.nodes = numFaces;
+  const auto wholeFaces = static_cast<std::size_t>(std::count(whole.begin(), whole.end(), std::uint8_t{1}));
+  result.leaves = numFaces - 4 * wholeFaces + wholeFaces;  // tiles and whole input faces
+  result.nodes = result.leaves;
+  result.wholeTriangles = wholeFaces;
   result.met = true;
   for (std::size_t t = 0; t < numTriangles; ++t) {
     result.maxBound = std::max(result.maxBound, result.triangleBound[t]);
