@@ -715,15 +715,23 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<std::uint8_t> wholeFiner(numInput, 0);
   std::vector<std::array<double, 3>> wholeBound(numInput);
   auto inputNeighbor = [&](Index input, int k) { return top.neighbor(4 * input + static_cast<Index>(k), k).face / 4; };
-  auto wholePieces = [](std::uint8_t finer) -> std::vector<detail::Piece> {
-    const int count = (finer & 1) + ((finer >> 1) & 1) + ((finer >> 2) & 1);
-    if (count == 0) return {detail::kWholePiece};
-    if (count == 1) {
+  struct WholePieces {
+    std::array<detail::Piece, 3> piece{};
+    std::size_t count = 0;
+  };
+  auto wholePieces = [](std::uint8_t finer) {
+    WholePieces out;
+    const int cut = (finer & 1) + ((finer >> 1) & 1) + ((finer >> 2) & 1);
+    if (cut == 0) {
+      out.piece[0] = detail::kWholePiece, out.count = 1;
+    } else if (cut == 1) {
       const auto p = detail::piecesOneFinerSide(finer & 1 ? 0 : finer & 2 ? 1 : 2);
-      return {p.begin(), p.end()};
+      std::copy(p.begin(), p.end(), out.piece.begin()), out.count = p.size();
+    } else {
+      const auto p = detail::piecesTwoFinerSides(!(finer & 1) ? 0 : !(finer & 2) ? 1 : 2, 0);
+      std::copy(p.begin(), p.end(), out.piece.begin()), out.count = p.size();
     }
-    const auto p = detail::piecesTwoFinerSides(!(finer & 1) ? 0 : !(finer & 2) ? 1 : 2, 0);
-    return {p.begin(), p.end()};
+    return out;
   };
   // Whether input face `input` can stay whole with the current set; sets its pieces' bounds.
   auto settleWhole = [&](Index input) {
@@ -743,9 +751,27 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     const Triangle& t0 = top.triangle(4 * input), &t1 = top.triangle(4 * input + 1), &t2 = top.triangle(4 * input + 2);
     const std::array<Vec3d, 6> limit{cornerLimit[t0[0]], cornerLimit[t1[1]], cornerLimit[t2[2]],
                                      cornerLimit[t0[1]], cornerLimit[t1[2]], cornerLimit[t0[2]]};
-    const std::vector<detail::Piece> pieces = wholePieces(finer);
-    for (std::size_t q = 0; q < pieces.size(); ++q) {
-      const double b = addUp(detail::boundFromChildren(childBound, limit, pieces[q], slack).norm, options.outputRounding);
+    const WholePieces pieces = wholePieces(finer);
+    if (finer == 0) {
+      // The norm form first (a few operations instead of boundFromChildren's enclosures): on
+      // child k, |x - T| <= b_k + max over its corners q of |x(q) - T(q)|, which is 0 at the
+      // face's corners and |x(m) - (x(a) + x(b)) / 2| at the midpoint m of side ab. Rounding
+      // as boundFromChildren's, within the slack.
+      std::array<double, 3> d{};
+      for (int k = 0; k < 3; ++k)
+        d[static_cast<std::size_t>(k)] = glm::length(limit[static_cast<std::size_t>(3 + k)] -
+                                                      0.5 * (limit[static_cast<std::size_t>(k)] + limit[static_cast<std::size_t>((k + 1) % 3)]));
+      const double worst = std::max({childBound[0].norm + std::max(d[0], d[2]), childBound[1].norm + std::max(d[0], d[1]),
+                                     childBound[2].norm + std::max(d[1], d[2]), childBound[3].norm + std::max({d[0], d[1], d[2]})});
+      const double b = addUp(addUp(worst, slack), options.outputRounding);
+      if (b <= eps) {
+        wholeBound[input][0] = b;
+        wholeFiner[input] = 0;
+        return true;
+      }
+    }
+    for (std::size_t q = 0; q < pieces.count; ++q) {
+      const double b = addUp(detail::boundFromChildren(childBound, limit, pieces.piece[q], slack).norm, options.outputRounding);
       if (!(b <= eps)) return false;
       wholeBound[input][q] = b;
     }
@@ -1226,7 +1252,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   for (Index f = 0; f < numFaces; ++f) {
     std::size_t count = 0;
     if (isWhole(f)) {
-      count = f % 4 == 0 ? wholePieces(wholeFiner[f / 4]).size() : 0;  // the input face's pieces, in its child 0's slot
+      count = f % 4 == 0 ? wholePieces(wholeFiner[f / 4]).count : 0;  // the input face's pieces, in its child 0's slot
     } else if (!isFanFace(f)) {
       for (int side = 0; side < 3; ++side) finerSide[f][static_cast<std::size_t>(side)] = presented(top.neighbor(f, side).face) > depth[f];
       count = triangleCount(depth[f], finerSide[f]);
@@ -1253,9 +1279,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         const Index input = f / 4;
         const Triangle& t0 = top.triangle(f), &t1 = top.triangle(f + 1), &t2 = top.triangle(f + 2);
         const std::array<Index, 6> id{corner(t0[0]), corner(t1[1]), corner(t2[2]), corner(t0[1]), corner(t1[2]), corner(t0[2])};
-        const std::vector<detail::Piece> pieces = wholePieces(wholeFiner[input]);
-        for (std::size_t q = 0; q < pieces.size(); ++q, ++out) {
-          const detail::Piece& piece = pieces[q];
+        const WholePieces pieces = wholePieces(wholeFiner[input]);
+        for (std::size_t q = 0; q < pieces.count; ++q, ++out) {
+          const detail::Piece& piece = pieces.piece[q];
           result.mesh.triangles[out] = {id[static_cast<std::size_t>(piece[0])], id[static_cast<std::size_t>(piece[1])], id[static_cast<std::size_t>(piece[2])]};
           result.triangleBound[out] = wholeBound[input][q];
           result.triangleLevel[out] = 0;
