@@ -6,7 +6,9 @@
 // Fig. 6 (refine/composite_bounds.h). No quadtree node per triangle: the depth of a regular
 // tile comes from one a-priori bound (bounds/regular_tile.h), that of a tile with an
 // extraordinary corner from the table bounds of the corner's chain of sub-patches and the
-// a-priori bounds of the regular sub-patches beside it.
+// a-priori bounds of the regular sub-patches beside it. At coarse eps an input face whose
+// level-1 faces would all be single triangles is output whole (level 0), with Fig. 6's
+// pieces towards neighbours that are not, bounded from its children.
 //
 // The guarantee is the adaptive refiner's with parametric bounds (RefineOptions::
 // parametricBounds): for every output triangle t, |x(u) - T(u)| <= triangleBound[t] at equal
@@ -39,7 +41,8 @@ struct TileOptions {
   /// Absolute bound on |x - T| per triangle; zero, negative or NaN gives an empty result,
   /// met = false.
   double eps = 0.0;
-  /// Deepest output level (input faces are level 0; the tiles start at level 1), at most 21:
+  /// Deepest output level (input faces are level 0, output whole at coarse eps; the tiles
+  /// start at level 1), at most 21:
   /// a tile's grid has at most bounds::kMaxTileDepth = 8 levels, the chains around
   /// extraordinary vertices go on to this cap.
   int maxLevel = 12;
