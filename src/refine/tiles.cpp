@@ -17,7 +17,10 @@
 //     bound gets the adaptive refiner's round-off slack (1e-9 times the largest control-point
 //     coordinate: one Loop step and a weight sum of at most 134 non-negative terms are far
 //     inside it; adaptive.cpp, "Round-off") and the output rounding.
-//  2. Vertices: the level-1 mesh's vertices (the tiles' corners); per level-1 edge the
+//  1b. Whole input faces: where all four level-1 faces of an input face are single triangles
+//     and its neighbours present level 0, the input face itself (with Fig. 6's pieces towards
+//     neighbours that are not whole) when its bound from the children meets eps.
+//  2. Vertices: the level-1 mesh's vertices (the tiles' corners; those no triangle uses left out); per level-1 edge the
 //     2^D - 1 points of the finer of its two sides (D its level), computed by that face (the
 //     lower index on a tie) and read reversed by the other, or between two faces of a fan the
 //     chain's graded points (Fan::edgePoints); regular faces' interior points; fan faces'
