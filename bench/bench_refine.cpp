@@ -336,10 +336,12 @@ void BM_OsdUniformLimit(benchmark::State& state) {
 /// refiner's buffers reused); 1: build + refine. Two frames alternate, so every iteration
 /// really has new positions.
 /// range(2) = 1: the mesh is largeMeshes()[range(0)].
-void BM_FrameUpdate(benchmark::State& state) {
-  const BenchMesh& m = (state.range(2) != 0 ? largeMeshes() : meshes())[static_cast<std::size_t>(state.range(0))];
-  const bool rebuild = state.range(1) != 0;
-  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(m.mesh);
+/// The frame loop of FrameUpdate and TileFrameUpdate: per iteration the other of two frames'
+/// positions, then setPositions + refine into the previous frame's result, or (rebuild) a new
+/// refiner from the moved mesh.
+template <class Refiner, class Options>
+void runFrames(benchmark::State& state, const BenchMesh& m, const Options& options, bool rebuild, const std::string& label) {
+  Expected<Refiner> refiner = Refiner::build(m.mesh);
   if (!refiner) {
     state.SkipWithError(refiner.error().what().c_str());
     return;
@@ -347,16 +349,12 @@ void BM_FrameUpdate(benchmark::State& state) {
   std::array<TriangleMesh, 2> frames{m.mesh, m.mesh};
   for (std::size_t v = 0; v < frames[1].positions.size(); ++v)
     frames[1].positions[v].z += 0.003 * m.diagonal * std::sin(static_cast<double>(v));
-  refine::RefineOptions options;
-  options.eps = 0.002 * m.diagonal;
-  options.threads = 1;
-  options.computeDomains = false;
   std::size_t frame = 0, triangles = 0;
   refine::RefineResult r;  // one result per view, refined into every frame
   for (auto _ : state) {
     const TriangleMesh& next = frames[++frame % 2];
     if (rebuild) {
-      Expected<refine::AdaptiveRefiner> fresh = refine::AdaptiveRefiner::build(next);
+      Expected<Refiner> fresh = Refiner::build(next);
       r = fresh->refine(options);
     } else {
       if (!refiner->setPositions(next.positions)) state.SkipWithError("setPositions failed");
@@ -365,44 +363,28 @@ void BM_FrameUpdate(benchmark::State& state) {
     triangles = r.mesh.triangles.size();
     benchmark::DoNotOptimize(r.mesh.positions.data());
   }
-  state.SetLabel(m.name + (rebuild ? ": build + refine" : ": setPositions + refine"));
+  state.SetLabel(m.name + (rebuild ? ": build + refine" : ": setPositions + refine") + label);
   state.counters["triangles"] = double(triangles);
 }
 
-/// FrameUpdate for the tiled refiner (closed meshes): setPositions + refine into the previous
-/// frame's result, or a new refiner per frame; at 0.2% (as FrameUpdate) and 0.01%.
-void BM_TileFrameUpdate(benchmark::State& state) {
-  const BenchMesh& m = meshes()[static_cast<std::size_t>(state.range(0))];
-  const bool rebuild = state.range(1) != 0;
-  const double relative = state.range(2) != 0 ? 0.0001 : 0.002;
-  Expected<refine::TileRefiner> refiner = refine::TileRefiner::build(m.mesh);
-  if (!refiner) {
-    state.SkipWithError(refiner.error().what().c_str());
-    return;
-  }
-  std::array<TriangleMesh, 2> frames{m.mesh, m.mesh};
-  for (std::size_t v = 0; v < frames[1].positions.size(); ++v)
-    frames[1].positions[v].z += 0.003 * m.diagonal * std::sin(static_cast<double>(v));
-  refine::TileOptions options;
-  options.eps = relative * m.diagonal;
+void BM_FrameUpdate(benchmark::State& state) {
+  const BenchMesh& m = (state.range(2) != 0 ? largeMeshes() : meshes())[static_cast<std::size_t>(state.range(0))];
+  refine::RefineOptions options;
+  options.eps = 0.002 * m.diagonal;
   options.threads = 1;
   options.computeDomains = false;
-  std::size_t frame = 0, triangles = 0;
-  refine::RefineResult r;
-  for (auto _ : state) {
-    const TriangleMesh& next = frames[++frame % 2];
-    if (rebuild) {
-      Expected<refine::TileRefiner> fresh = refine::TileRefiner::build(next);
-      r = fresh->refine(options);
-    } else {
-      if (!refiner->setPositions(next.positions)) state.SkipWithError("setPositions failed");
-      refiner->refine(options, r);
-    }
-    triangles = r.mesh.triangles.size();
-    benchmark::DoNotOptimize(r.mesh.positions.data());
-  }
-  state.SetLabel(m.name + (rebuild ? ": build + refine" : ": setPositions + refine") + (state.range(2) != 0 ? ", 0.01%" : ", 0.2%"));
-  state.counters["triangles"] = double(triangles);
+  runFrames<refine::AdaptiveRefiner>(state, m, options, state.range(1) != 0, "");
+}
+
+/// FrameUpdate for the tiled refiner (closed meshes): at 0.2% (as FrameUpdate) and 0.01%.
+void BM_TileFrameUpdate(benchmark::State& state) {
+  const BenchMesh& m = meshes()[static_cast<std::size_t>(state.range(0))];
+  const bool fine = state.range(2) != 0;
+  refine::TileOptions options;
+  options.eps = (fine ? 0.0001 : 0.002) * m.diagonal;
+  options.threads = 1;
+  options.computeDomains = false;
+  runFrames<refine::TileRefiner>(state, m, options, state.range(1) != 0, fine ? ", 0.01%" : ", 0.2%");
 }
 
 void registerBenchmarks() {

@@ -15,6 +15,7 @@
 #include "loopbound/refine/adaptive.h"
 #include "loopbound/render/closest_point.h"
 #include "loopbound/subdiv/uniform.h"
+#include "normals_test_util.h"
 #include "refine_test_util.h"
 
 namespace loopbound::refine {
@@ -619,29 +620,7 @@ TEST(Refine, NormalsAreUnitLimitNormals) {
     options.computeNormals = true;
     const Refined r = refineFile(name, 0.01, options);
     ASSERT_EQ(r.result.mesh.normals.size(), r.result.mesh.positions.size());
-    // Reference: OpenSubdiv limit normals of the uniform level holding every output vertex,
-    // matched through the triangles' dyadic parameters.
-    Expected<verify::OsdReference> reference = verify::OsdReference::build(r.input);
-    ASSERT_TRUE(reference.ok());
-    verify::OsdUniformOptions uniform;
-    uniform.levels = r.result.maxLevel + 1;
-    uniform.limit = true;
-    uniform.limitNormals = true;
-    uniform.dyadicGrid = true;
-    const verify::OsdUniformResult dense = reference->refineUniform(uniform);
-    const long N = 1L << uniform.levels;
-    const std::size_t gridSize = verify::dyadicGridSize(uniform.levels);
-    double worst = 1.0;
-    for (std::size_t t = 0; t < r.result.mesh.triangles.size(); ++t) {
-      const TriangleDomain& d = r.result.triangleDomain[t];
-      for (int k = 0; k < 3; ++k) {
-        const long i = std::lround(d.uv[k].x * N), j = std::lround(d.uv[k].y * N);
-        const Index v = dense.dyadicGridVertices[d.face * gridSize + static_cast<std::size_t>(j * (N + 1) - j * (j - 1) / 2 + i)];
-        const Vec3d& ours = r.result.mesh.normals[r.result.mesh.triangles[t][k]];
-        EXPECT_NEAR(glm::length(ours), 1.0, 1e-12);
-        worst = std::min(worst, glm::dot(ours, glm::normalize(dense.limitNormals[v])));
-      }
-    }
+    const double worst = normals_testing::worstAgreementWithOpenSubdiv(r.input, r.result);
     EXPECT_GT(worst, 1.0 - 1e-9);
   }
 }

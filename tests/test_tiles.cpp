@@ -13,10 +13,10 @@
 #include <thread>
 
 #include "bounds_test_util.h"
+#include "normals_test_util.h"
 #include "loopbound/mesh/validate.h"
 #include "loopbound/refine/adaptive.h"
 #include "loopbound/refine/tiles.h"
-#include "loopbound/verify/osd_reference.h"
 #include "loopbound/verify/verify.h"
 
 namespace loopbound::refine {
@@ -136,27 +136,7 @@ TEST(Tiles, NormalsAreUnitLimitNormals) {
     EXPECT_LE(moved, 1e-14 * tiles->boundingBoxDiagonal());
     ASSERT_EQ(r.mesh.normals.size(), r.mesh.positions.size());
     ASSERT_LE(r.maxLevel, 8);
-    Expected<verify::OsdReference> reference = verify::OsdReference::build(mesh);
-    ASSERT_TRUE(reference.ok());
-    verify::OsdUniformOptions uniform;
-    uniform.levels = r.maxLevel + 1;
-    uniform.limit = true;
-    uniform.limitNormals = true;
-    uniform.dyadicGrid = true;
-    const verify::OsdUniformResult dense = reference->refineUniform(uniform);
-    const long N = 1L << uniform.levels;
-    const std::size_t gridSize = verify::dyadicGridSize(uniform.levels);
-    double worst = 1.0;
-    for (std::size_t t = 0; t < r.mesh.triangles.size(); ++t) {
-      const TriangleDomain& d = r.triangleDomain[t];
-      for (int k = 0; k < 3; ++k) {
-        const long i = std::lround(d.uv[k].x * N), j = std::lround(d.uv[k].y * N);
-        const Index v = dense.dyadicGridVertices[d.face * gridSize + static_cast<std::size_t>(j * (N + 1) - j * (j - 1) / 2 + i)];
-        const Vec3d& ours = r.mesh.normals[r.mesh.triangles[t][k]];
-        EXPECT_NEAR(glm::length(ours), 1.0, 1e-12);
-        worst = std::min(worst, glm::dot(ours, glm::normalize(dense.limitNormals[v])));
-      }
-    }
+    const double worst = normals_testing::worstAgreementWithOpenSubdiv(mesh, r);
     EXPECT_GT(worst, 1.0 - 1e-9);
   }
 }

@@ -1,0 +1,45 @@
+// The limit-normal check shared by test_refine.cpp and test_tiles.cpp: computed from the
+// output and OpenSubdiv only (verify/osd_reference.h).
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "loopbound/refine/adaptive.h"
+#include "loopbound/verify/osd_reference.h"
+
+namespace loopbound::normals_testing {
+
+/// The smallest dot product between the result's normals and OpenSubdiv's unit limit normals
+/// at the same parameters: those of the uniform level holding every output vertex
+/// (maxLevel + 1), matched through the triangles' dyadic domains. Expects every normal to
+/// be a unit vector. Needs result.triangleDomain.
+inline double worstAgreementWithOpenSubdiv(const TriangleMesh& input, const refine::RefineResult& result) {
+  Expected<verify::OsdReference> reference = verify::OsdReference::build(input);
+  EXPECT_TRUE(reference.ok());
+  if (!reference) return -1.0;
+  verify::OsdUniformOptions uniform;
+  uniform.levels = result.maxLevel + 1;
+  uniform.limit = true;
+  uniform.limitNormals = true;
+  uniform.dyadicGrid = true;
+  const verify::OsdUniformResult dense = reference->refineUniform(uniform);
+  const long N = 1L << uniform.levels;
+  const std::size_t gridSize = verify::dyadicGridSize(uniform.levels);
+  double worst = 1.0;
+  for (std::size_t t = 0; t < result.mesh.triangles.size(); ++t) {
+    const refine::TriangleDomain& d = result.triangleDomain[t];
+    for (int k = 0; k < 3; ++k) {
+      const long i = std::lround(d.uv[k].x * N), j = std::lround(d.uv[k].y * N);
+      const Index v = dense.dyadicGridVertices[d.face * gridSize + static_cast<std::size_t>(j * (N + 1) - j * (j - 1) / 2 + i)];
+      const Vec3d& ours = result.mesh.normals[result.mesh.triangles[t][k]];
+      EXPECT_NEAR(glm::length(ours), 1.0, 1e-12);
+      worst = std::min(worst, glm::dot(ours, glm::normalize(dense.limitNormals[v])));
+    }
+  }
+  return worst;
+}
+
+}  // namespace loopbound::normals_testing
