@@ -12,6 +12,8 @@
 #include <random>
 #include <thread>
 
+#include <tbb/parallel_for.h>
+
 #include "bounds_test_util.h"
 #include "normals_test_util.h"
 #include "loopbound/mesh/validate.h"
@@ -243,12 +245,29 @@ TEST(Tiles, RefiningAgainGivesWhatAFreshRefinerGives) {
       results[i] = shared->refine(options);
     });
   for (std::thread& thread : threads) thread.join();
+  // And from TBB tasks, each refining in parallel itself (a thread waiting inside one call
+  // may run another task's call: refine holds no lock across its parallel work).
+  Expected<TileRefiner> nestedRefiner = TileRefiner::build(mesh);
+  ASSERT_TRUE(nestedRefiner.ok());
+  std::vector<RefineResult> nested(8);
+  tbb::parallel_for(std::size_t{0}, nested.size(), [&](std::size_t i) {
+    TileOptions options;
+    options.eps = (i % 2 ? 0.0003 : 0.001) * diagonal / double(1 + i / 2);
+    nested[i] = nestedRefiner->refine(options);
+  });
   for (std::size_t i = 0; i < results.size(); ++i) {
     TileOptions options;
     options.eps = (i % 2 ? 0.0003 : 0.001) * diagonal;
     const RefineResult fresh = TileRefiner::build(mesh)->refine(options);
     EXPECT_EQ(results[i].mesh.triangles, fresh.mesh.triangles) << i;
     EXPECT_EQ(results[i].triangleBound, fresh.triangleBound) << i;
+  }
+  for (std::size_t i = 0; i < nested.size(); ++i) {
+    TileOptions options;
+    options.eps = (i % 2 ? 0.0003 : 0.001) * diagonal / double(1 + i / 2);
+    const RefineResult fresh = TileRefiner::build(mesh)->refine(options);
+    EXPECT_EQ(nested[i].mesh.triangles, fresh.mesh.triangles) << i;
+    EXPECT_EQ(nested[i].triangleBound, fresh.triangleBound) << i;
   }
 }
 

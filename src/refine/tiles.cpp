@@ -40,7 +40,6 @@
 #include <memory>
 #include <mutex>
 #include <optional>
-#include <shared_mutex>
 #include <string>
 #include <vector>
 
@@ -178,16 +177,22 @@ struct TileRefiner::State {
   using ExtendedFanFaceTiles = FanTilesThrough<kMaxChainLevel>;  ///< in refine(), beyond that
   std::vector<Index> fanFaceIndex;  ///< per level-1 face, into fanFaceTiles (fan faces only)
   std::vector<FanFaceTiles> fanFaceTiles;
-  /// The chains that refine() calls bounded beyond kPrecomputedChainLevel at these positions
-  /// (reset by computeBounds): per fan the levels known and their bounds, per fan face its
-  /// tiles'. A refine() call reads them under a shared lock, and adds what it bounded
-  /// itself under an exclusive one once its output is made, so that refining again at the
-  /// same eps (a new camera, a new frame of a static mesh) does not bound them again.
+  /// A fan's chain bounded beyond kPrecomputedChainLevel (by a refine() call): through
+  /// `known`, its bounds and, per face of the fan (fanFaces order), its tiles'.
+  struct FanExtension {
+    int known = 0;
+    FanBounds bounds;
+    std::vector<ExtendedFanFaceTiles> tiles;
+  };
+  /// The extensions refine() calls made at these positions (reset by computeBounds), so that
+  /// refining again at the same eps (a new camera, a new frame of a static mesh) does not
+  /// bound them again. A call copies the pointers under the lock and uses its copy, which
+  /// keeps the extensions alive; it adds its own under the lock once its output is made. The
+  /// lock is never held during the parallel work, so a refine() called from a TBB task,
+  /// whose thread may run another such task while it waits, cannot deadlock.
   struct ChainCache {
-    std::shared_mutex mutex;
-    std::vector<int> known;                                     ///< per fan
-    std::vector<std::unique_ptr<FanBounds>> fanBounds;          ///< per fan, if known beyond the State's
-    std::vector<std::unique_ptr<ExtendedFanFaceTiles>> tiles;   ///< per fan face, likewise
+    std::mutex mutex;
+    std::vector<std::shared_ptr<const FanExtension>> fan;  ///< per fan; null: the State's levels only
   };
   mutable ChainCache chainCache;
 
@@ -270,11 +275,7 @@ struct TileRefiner::State {
           }
         }
       }
-    chainCache.known.assign(fanFaces.size(), kPrecomputedChainLevel);
-    chainCache.fanBounds.clear();
-    chainCache.fanBounds.resize(fanFaces.size());
-    chainCache.tiles.clear();
-    chainCache.tiles.resize(fanFaceTiles.size());
+    chainCache.fan.assign(fanFaces.size(), nullptr);
   }
 };
 
@@ -438,8 +439,7 @@ struct Fan {
   const std::vector<Index>* faces = nullptr;
   int c = 0;
   std::array<int, kMaxChainLevel + 2> e{};
-  const FanBounds* bounds = nullptr;   ///< the State's or, extended beyond its levels in this call, `extended`
-  std::unique_ptr<FanBounds> extended;
+  const FanBounds* bounds = nullptr;  ///< the State's, or an extension's (cached or this call's)
   int known = 0;     ///< bounds are known through this chain level
   std::vector<std::int64_t> edgePoints;  ///< positions from the vertex (face scale) on a side between fan faces
   [[nodiscard]] int level(int j) const { return j + e[static_cast<std::size_t>(j)]; }
@@ -552,41 +552,55 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   const auto isFanFace = [&](Index f) { return s.isFanFace(f); };
   const std::vector<Index>& fanOfFace = s.fanOfFace;
   const std::vector<bounds::RegularTileBound>& regularBound = s.regularBound;
-  // Per fan, this refinement's chain (settleFan), starting from the levels bounded so far.
-  std::shared_lock<std::shared_mutex> cacheLock(s.chainCache.mutex);
+  // Per fan, this refinement's chain (settleFan), starting from the levels bounded so far:
+  // the State's, or the cached extension (a copy of the pointers, taken under the lock).
+  std::vector<std::shared_ptr<const State::FanExtension>> cached;
+  {
+    const std::lock_guard<std::mutex> lock(s.chainCache.mutex);
+    cached = s.chainCache.fan;
+  }
   std::vector<Fan> fans(s.fanFaces.size());
+  // Per fan face, its tiles' bounds beyond kPrecomputedChainLevel if its fan has them.
+  std::vector<const State::ExtendedFanFaceTiles*> extendedTiles(s.fanFaceTiles.size(), nullptr);
+  auto useExtension = [&](Fan& fan, const State::FanExtension& extension) {
+    fan.bounds = &extension.bounds;
+    fan.known = extension.known;
+    for (std::size_t p = 0; p < fan.faces->size(); ++p) extendedTiles[s.fanFaceIndex[(*fan.faces)[p]]] = &extension.tiles[p];
+  };
   for (std::size_t i = 0; i < fans.size(); ++i) {
     fans[i].faces = &s.fanFaces[i];
-    fans[i].bounds = s.chainCache.fanBounds[i] ? s.chainCache.fanBounds[i].get() : &s.fanBounds[i];
-    fans[i].known = s.chainCache.known[i];
+    fans[i].bounds = &s.fanBounds[i];
+    fans[i].known = State::kPrecomputedChainLevel;
+    if (cached[i]) useExtension(fans[i], *cached[i]);
   }
-  // Per fan face, its tiles' bounds beyond kPrecomputedChainLevel: the cache's, or this call's
-  // when it bounds more levels of its chain (extendFan; into the cache at the end).
-  std::vector<const State::ExtendedFanFaceTiles*> extendedTiles(s.fanFaceTiles.size());
-  for (std::size_t k = 0; k < extendedTiles.size(); ++k) extendedTiles[k] = s.chainCache.tiles[k].get();
-  std::vector<std::unique_ptr<State::ExtendedFanFaceTiles>> boundedNow(s.fanFaceTiles.size());
+  // The extensions this call makes (extendFan: fine eps at high valence), for the cache.
+  std::vector<std::shared_ptr<State::FanExtension>> boundedNow(fans.size());
   std::vector<Vec3d> extensionNets;
   auto extendFan = [&](Fan& fan, int to) {
-    for (Index f : *fan.faces) {
-      const Index k = s.fanFaceIndex[f];
-      auto& tiles = boundedNow[k];
-      if (!tiles) {
-        tiles = std::make_unique<State::ExtendedFanFaceTiles>();
-        if (extendedTiles[k]) {
-          *tiles = *extendedTiles[k];
-        } else {
-          const State::FanFaceTiles& built = s.fanFaceTiles[k];
-          std::copy(built.tile.begin(), built.tile.end(), tiles->tile.begin());
-          std::copy(built.corner.begin(), built.corner.end(), tiles->corner.begin());
+    const auto i = static_cast<std::size_t>(&fan - fans.data());
+    std::shared_ptr<State::FanExtension>& extension = boundedNow[i];
+    if (!extension) {
+      if (cached[i]) {
+        extension = std::make_shared<State::FanExtension>(*cached[i]);
+      } else {
+        extension = std::make_shared<State::FanExtension>();
+        extension->known = State::kPrecomputedChainLevel;
+        extension->bounds = s.fanBounds[i];
+        extension->tiles.resize(fan.faces->size());
+        for (std::size_t p = 0; p < fan.faces->size(); ++p) {
+          const State::FanFaceTiles& built = s.fanFaceTiles[s.fanFaceIndex[(*fan.faces)[p]]];
+          std::copy(built.tile.begin(), built.tile.end(), extension->tiles[p].tile.begin());
+          std::copy(built.corner.begin(), built.corner.end(), extension->tiles[p].corner.begin());
         }
-        extendedTiles[k] = tiles.get();
       }
-      FanBounds b;
-      s.boundFanFace(f, fan.known + 1, to, *tiles, b, extensionNets);
-      if (!fan.extended) fan.extended = std::make_unique<FanBounds>(*fan.bounds), fan.bounds = fan.extended.get();
-      fan.extended->maxWith(b, fan.known + 1, to);
     }
-    fan.known = to;
+    for (std::size_t p = 0; p < fan.faces->size(); ++p) {
+      FanBounds b;
+      s.boundFanFace((*fan.faces)[p], extension->known + 1, to, extension->tiles[p], b, extensionNets);
+      extension->bounds.maxWith(b, extension->known + 1, to);
+    }
+    extension->known = to;
+    useExtension(fan, *extension);
   };
 
   // 1. Depths: regular faces' d and the fans' chains, raised to a fixed point.
@@ -1405,15 +1419,11 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   });
 
   // The chain levels this call bounded, for the next calls (unless one bounded more first).
-  cacheLock.unlock();
-  if (std::any_of(fans.begin(), fans.end(), [](const Fan& fan) { return fan.extended != nullptr; })) {
-    std::unique_lock<std::shared_mutex> lock(s.chainCache.mutex);
-    for (std::size_t i = 0; i < fans.size(); ++i) {
-      if (!fans[i].extended || fans[i].known <= s.chainCache.known[i]) continue;
-      s.chainCache.known[i] = fans[i].known;
-      s.chainCache.fanBounds[i] = std::move(fans[i].extended);
-      for (Index f : *fans[i].faces) s.chainCache.tiles[s.fanFaceIndex[f]] = std::move(boundedNow[s.fanFaceIndex[f]]);
-    }
+  if (std::any_of(boundedNow.begin(), boundedNow.end(), [](const auto& extension) { return extension != nullptr; })) {
+    const std::lock_guard<std::mutex> lock(s.chainCache.mutex);
+    for (std::size_t i = 0; i < fans.size(); ++i)
+      if (boundedNow[i] && (!s.chainCache.fan[i] || s.chainCache.fan[i]->known < boundedNow[i]->known))
+        s.chainCache.fan[i] = std::move(boundedNow[i]);
   }
 
   // Result and counters.
