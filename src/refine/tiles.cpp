@@ -160,6 +160,10 @@ struct TileRefiner::State {
   std::array<const bounds::ValenceTable*, bounds::kMaxValence + 1> tables{};
   // Bounds that depend on the positions only (computeBounds: at build and setPositions).
   std::vector<bounds::RegularTileBound> regularBound;  ///< per regular face
+  /// Per regular face, the bound of its whole patch (a tile of depth 0): the smaller of the
+  /// a-priori cell constant and the regular table's bound, often tighter (the constant is
+  /// for every depth; the table bound is for the whole patch only). Raw.
+  std::vector<double> wholePatchBound;
   std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
   std::vector<FanBounds> fanBounds;          ///< per fan
   /// Per fan face (fanFaceIndex): the a-priori bounds of ring j's tiles A, B, M at
@@ -248,6 +252,7 @@ struct TileRefiner::State {
   void computeBounds() {
     const Index numFaces = topology.numFaces();
     regularBound.assign(numFaces, {});
+    wholePatchBound.assign(numFaces, 0.0);
     fanFaceTiles.assign(fanFaceTiles.size(), {});
     tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
       std::vector<Vec3d> net, nets;
@@ -256,6 +261,7 @@ struct TileRefiner::State {
         if (!isFanFace(f)) {
           netOf(f, net);
           regularBound[f] = bounds::regularTileBound(net.data());
+          wholePatchBound[f] = std::min(regularBound[f].cell, bounds::boundPatch(*tables[kRegularValence], net.data()).norm);
           continue;
         }
         boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], ignored, nets);
@@ -544,6 +550,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return power;
   }();
   auto scaled = [&](double constant, int depth) { return certified(constant * kQuarterPower[static_cast<std::size_t>(depth)]); };
+  // A regular face's cells at depth d (at depth 0 its whole patch: State::wholePatchBound).
+  auto cellBound = [&](Index f, int d) { return d == 0 ? certified(s.wholePatchBound[f]) : scaled(s.regularBound[f].cell, d); };
 
   std::optional<tbb::global_control> threadLimit;
   if (options.threads > 0)
@@ -607,7 +615,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<int> depth(numFaces, 0);
   for (Index f = 0; f < numFaces; ++f)
     if (!isFanFace(f))
-      while (depth[f] < maxDepth && !(scaled(regularBound[f].cell, depth[f]) <= eps)) ++depth[f];
+      while (depth[f] < maxDepth && !(cellBound(f, depth[f]) <= eps)) ++depth[f];
   // The level a face presents to its neighbours while the depths settle (then `presented`).
   auto presentedNow = [&](Index f) { return isFanFace(f) ? fans[fanOfFace[f]].presented() : depth[f]; };
   // The side of fan face f opposite its extraordinary corner (triangle side r + 1).
@@ -759,7 +767,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     std::array<bounds::PatchBound, 4> childBound{};
     for (Index k = 0; k < 4; ++k) {
       const Index f = 4 * input + k;
-      const double b = isFanFace(f) ? s.fanFaceTiles[s.fanFaceIndex[f]].corner[0] : regularBound[f].cell;
+      const double b = isFanFace(f) ? s.fanFaceTiles[s.fanFaceIndex[f]].corner[0] : s.wholePatchBound[f];
       for (Interval& c : childBound[k].component) c = {-b, b};
       childBound[k].norm = b;
     }
@@ -1332,7 +1340,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       if (!isFanFace(f)) {
         const int d = depth[f];
         const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
-        const double cell = scaled(regularBound[f].cell, d), piece = scaled(regularBound[f].piece, d);
+        const double cell = cellBound(f, d), piece = scaled(regularBound[f].piece, d);
         const bool anyFiner = finerSide[f][0] || finerSide[f][1] || finerSide[f][2];
         if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
           const Triangle& tri = top.triangle(f);
