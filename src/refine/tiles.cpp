@@ -117,16 +117,20 @@ std::size_t interiorIndex(std::size_t n, std::size_t i, std::size_t j) {
 /// What bounds a fan's tiles (faces around one extraordinary vertex of level 1), per chain
 /// level j bounded so far (State::kPrecomputedChainLevel at build, more on demand in
 /// refine()): ring j's largest a-priori cell and piece constants (its A, B, M tiles) and the
-/// largest table bound of the corner sub-patch T_j, over the fan's faces; or one face's.
+/// largest table bound of the corner sub-patch T_j, over the fan's faces.
 /// Raw: refine() adds the round-off slack and the output rounding.
 struct FanBounds {
   std::array<double, kMaxChainLevel + 2> cellConstant{}, pieceConstant{}, corner{};
-  /// The larger of this and `other` at levels from..to.
-  void maxWith(const FanBounds& other, int from, int to) {
+  /// The larger of this and one fan face's tiles (State::FanTilesThrough) at levels from..to.
+  template <class Tiles>
+  void maxWithTiles(const Tiles& tiles, int from, int to) {
     for (auto j = static_cast<std::size_t>(from); j <= static_cast<std::size_t>(to); ++j) {
-      cellConstant[j] = std::max(cellConstant[j], other.cellConstant[j]);
-      pieceConstant[j] = std::max(pieceConstant[j], other.pieceConstant[j]);
-      corner[j] = std::max(corner[j], other.corner[j]);
+      corner[j] = std::max(corner[j], tiles.corner[j]);
+      for (std::size_t kind = 1; j > 0 && kind <= 3; ++kind) {
+        const bounds::RegularTileBound& t = tiles.tile[3 * (j - 1) + kind - 1];
+        cellConstant[j] = std::max(cellConstant[j], t.cell);
+        pieceConstant[j] = std::max(pieceConstant[j], t.piece);
+      }
     }
   }
 };
@@ -227,24 +231,19 @@ struct TileRefiner::State {
   static const Vec3d* ringNet(const std::vector<Vec3d>& nets, std::size_t stride, int ring, int kind) {
     return nets.data() + stride * (4 * static_cast<std::size_t>(ring) + static_cast<std::size_t>(kind));
   }
-  /// Fan face f's chain levels from..to into `tiles` and `b` (raw bounds). O(to (n + 6)).
+  /// Fan face f's chain levels from..to into `tiles` (raw bounds). O(to (n + 6)).
   /// computeBounds precomputes kPrecomputedChainLevel levels; refine() extends a fan beyond
   /// them on demand, for that call only (fine eps at high valence).
   template <class Tiles>
-  void boundFanFace(Index f, int from, int to, Tiles& tiles, FanBounds& b, std::vector<Vec3d>& nets) const {
+  void boundFanFace(Index f, int from, int to, Tiles& tiles, std::vector<Vec3d>& nets) const {
     std::size_t stride = 0;
     chainNets(f, to, nets, stride);
     const bounds::ValenceTable& table = *tables[static_cast<std::size_t>(patch[f].valence)];
     for (int j = from; j <= to; ++j) {
-      b.corner[static_cast<std::size_t>(j)] = bounds::boundPatch(table, ringNet(nets, stride, j, 0)).norm;
-      tiles.corner[static_cast<std::size_t>(j)] = b.corner[static_cast<std::size_t>(j)];
+      tiles.corner[static_cast<std::size_t>(j)] = bounds::boundPatch(table, ringNet(nets, stride, j, 0)).norm;
       if (j == 0) continue;
-      for (int kind = 1; kind <= 3; ++kind) {
-        const bounds::RegularTileBound t = bounds::regularTileBound(ringNet(nets, stride, j, kind));
-        tiles.tile[static_cast<std::size_t>(3 * (j - 1) + kind - 1)] = t;
-        b.cellConstant[static_cast<std::size_t>(j)] = std::max(b.cellConstant[static_cast<std::size_t>(j)], t.cell);
-        b.pieceConstant[static_cast<std::size_t>(j)] = std::max(b.pieceConstant[static_cast<std::size_t>(j)], t.piece);
-      }
+      for (int kind = 1; kind <= 3; ++kind)
+        tiles.tile[static_cast<std::size_t>(3 * (j - 1) + kind - 1)] = bounds::regularTileBound(ringNet(nets, stride, j, kind));
     }
   }
   /// regularBound and the fans' bounds from level1.positions. Parallel over faces; about 0.3
@@ -256,7 +255,6 @@ struct TileRefiner::State {
     fanFaceTiles.assign(fanFaceTiles.size(), {});
     tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
       std::vector<Vec3d> net, nets;
-      FanBounds ignored;  // the fans' are the maxima of their faces' tiles, below
       for (Index f = range.begin(); f != range.end(); ++f) {
         if (!isFanFace(f)) {
           netOf(f, net);
@@ -264,23 +262,12 @@ struct TileRefiner::State {
           wholePatchBound[f] = std::min(regularBound[f].cell, bounds::boundPatch(*tables[kRegularValence], net.data()).norm);
           continue;
         }
-        boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], ignored, nets);
+        boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], nets);
       }
     });
     fanBounds.assign(fanFaces.size(), {});
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
-      for (Index f : fanFaces[i]) {
-        const FanFaceTiles& tiles = fanFaceTiles[fanFaceIndex[f]];
-        FanBounds& b = fanBounds[i];
-        for (std::size_t j = 0; j <= kPrecomputedChainLevel; ++j) {
-          b.corner[j] = std::max(b.corner[j], tiles.corner[j]);
-          for (std::size_t kind = 1; j > 0 && kind <= 3; ++kind) {
-            const bounds::RegularTileBound& t = tiles.tile[3 * (j - 1) + kind - 1];
-            b.cellConstant[j] = std::max(b.cellConstant[j], t.cell);
-            b.pieceConstant[j] = std::max(b.pieceConstant[j], t.piece);
-          }
-        }
-      }
+      for (Index f : fanFaces[i]) fanBounds[i].maxWithTiles(fanFaceTiles[fanFaceIndex[f]], 0, kPrecomputedChainLevel);
     chainCache.fan.assign(fanFaces.size(), nullptr);
   }
 };
@@ -603,9 +590,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
     }
     for (std::size_t p = 0; p < fan.faces->size(); ++p) {
-      FanBounds b;
-      s.boundFanFace((*fan.faces)[p], extension->known + 1, to, extension->tiles[p], b, extensionNets);
-      extension->bounds.maxWith(b, extension->known + 1, to);
+      s.boundFanFace((*fan.faces)[p], extension->known + 1, to, extension->tiles[p], extensionNets);
+      extension->bounds.maxWithTiles(extension->tiles[p], extension->known + 1, to);
     }
     extension->known = to;
     useExtension(fan, *extension);
