@@ -726,6 +726,13 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<std::uint8_t> wholeFiner(numInput, 0);
   std::vector<std::array<double, 3>> wholeBound(numInput);
   auto inputNeighbor = [&](Index input, int k) { return top.neighbor(4 * input + static_cast<Index>(k), k).face / 4; };
+  // An input face's level-1 vertices by piece vertex code (composite_bounds.h): its corners
+  // 0..2, then the midpoints of its sides; child 0 = (a0, m01, m20), child 1 = (m01, a1, m12),
+  // child 2 = (m20, m12, a2) (subdiv/uniform.h's child order).
+  auto inputFaceVertices = [&](Index input) {
+    const Triangle &t0 = top.triangle(4 * input), &t1 = top.triangle(4 * input + 1), &t2 = top.triangle(4 * input + 2);
+    return std::array<Index, 6>{t0[0], t1[1], t2[2], t0[1], t1[2], t0[2]};
+  };
   struct WholePieces {
     std::array<detail::Piece, 3> piece{};
     std::size_t count = 0;
@@ -757,11 +764,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       for (Interval& c : childBound[k].component) c = {-b, b};
       childBound[k].norm = b;
     }
-    // Piece vertex codes: corners 0..2 of the input face, then its side midpoints (child 0 =
-    // (a0, m01, m20), child 1 = (m01, a1, m12): subdiv/uniform.h's child order).
-    const Triangle& t0 = top.triangle(4 * input), &t1 = top.triangle(4 * input + 1), &t2 = top.triangle(4 * input + 2);
-    const std::array<Vec3d, 6> limit{cornerLimit[t0[0]], cornerLimit[t1[1]], cornerLimit[t2[2]],
-                                     cornerLimit[t0[1]], cornerLimit[t1[2]], cornerLimit[t0[2]]};
+    const std::array<Index, 6> vertex = inputFaceVertices(input);
+    std::array<Vec3d, 6> limit{};
+    for (std::size_t code = 0; code < 6; ++code) limit[code] = cornerLimit[vertex[code]];
     const WholePieces pieces = wholePieces(finer);
     if (finer == 0) {
       // The norm form first (a few operations instead of boundFromChildren's enclosures): on
@@ -824,6 +829,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // Level-1 vertices that an output triangle uses (not the midpoint of a side between two
   // whole input faces), numbered first in their order.
   std::vector<Index> cornerId(numLevel1Vertices, kInvalidIndex);
+  Index numCorners = 0;
   {
     std::vector<std::uint8_t> used(numLevel1Vertices, 0);
     for (Index f = 0; f < numFaces; ++f)
@@ -831,18 +837,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         for (Index v : top.triangle(f)) used[v] = 1;
     for (Index input = 0; input < numInput; ++input) {
       if (!whole[input]) continue;
-      const Triangle& t0 = top.triangle(4 * input), &t1 = top.triangle(4 * input + 1), &t2 = top.triangle(4 * input + 2);
-      used[t0[0]] = used[t1[1]] = used[t2[2]] = 1;
-      const std::array<Index, 3> mid{t0[1], t1[2], t0[2]};
-      for (int k = 0; k < 3; ++k)
-        if (wholeFiner[input] & (1 << k)) used[mid[static_cast<std::size_t>(k)]] = 1;
+      const std::array<Index, 6> vertex = inputFaceVertices(input);
+      for (std::size_t code = 0; code < 6; ++code)
+        if (code < 3 || (wholeFiner[input] & (1 << (code - 3)))) used[vertex[code]] = 1;
     }
-    Index next = 0;
     for (Index v = 0; v < numLevel1Vertices; ++v)
-      if (used[v]) cornerId[v] = next++;
+      if (used[v]) cornerId[v] = numCorners++;
   }
   auto corner = [&](Index v) { return cornerId[v]; };
-  const Index numCorners = static_cast<Index>(std::count_if(cornerId.begin(), cornerId.end(), [](Index id) { return id != kInvalidIndex; }));
   const Index numEdges = top.numEdges();
   std::vector<int> edgeDepth(numEdges, 0);
   std::vector<Index> edgeFan(numEdges, kInvalidIndex);
@@ -1288,12 +1290,12 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       if (isWhole(f)) {
         if (f % 4 != 0) continue;
         const Index input = f / 4;
-        const Triangle& t0 = top.triangle(f), &t1 = top.triangle(f + 1), &t2 = top.triangle(f + 2);
-        const std::array<Index, 6> id{corner(t0[0]), corner(t1[1]), corner(t2[2]), corner(t0[1]), corner(t1[2]), corner(t0[2])};
+        const std::array<Index, 6> vertex = inputFaceVertices(input);
         const WholePieces pieces = wholePieces(wholeFiner[input]);
         for (std::size_t q = 0; q < pieces.count; ++q, ++out) {
           const detail::Piece& piece = pieces.piece[q];
-          result.mesh.triangles[out] = {id[static_cast<std::size_t>(piece[0])], id[static_cast<std::size_t>(piece[1])], id[static_cast<std::size_t>(piece[2])]};
+          result.mesh.triangles[out] = {corner(vertex[static_cast<std::size_t>(piece[0])]), corner(vertex[static_cast<std::size_t>(piece[1])]),
+                                        corner(vertex[static_cast<std::size_t>(piece[2])])};
           result.triangleBound[out] = wholeBound[input][q];
           result.triangleLevel[out] = 0;
           if (options.computeDomains) {
