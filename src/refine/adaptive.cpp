@@ -763,10 +763,7 @@ void RunBufferPool::clear() {
   }  // freed outside the lock
 }
 
-Vec3d safeNormalize(const Vec3d& v) {
-  const double length = glm::length(v);
-  return length > 0.0 ? v / length : Vec3d(0.0);
-}
+using detail::safeNormalize;
 
 using detail::childDomain;
 

@@ -19,6 +19,12 @@ namespace loopbound::refine::detail {
 /// are convex combinations computed in floating point, within about 3e-13 of it).
 inline constexpr double kRoundoffSlackRelative = 1e-9;
 
+/// v / |v|, or zero where v is zero (a unit normal where the tangents are parallel).
+inline Vec3d safeNormalize(const Vec3d& v) {
+  const double length = glm::length(v);
+  return length > 0.0 ? v / length : Vec3d(0.0);
+}
+
 /// The check of setPositions: `expected` positions, every coordinate finite and within
 /// kMaxCoordinateMagnitude (unused vertices too). The error names the vertex. O(V).
 inline Status checkNewPositions(std::span<const Vec3d> positions, std::size_t expected) {

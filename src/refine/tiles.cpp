@@ -970,10 +970,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   const bool wantNormals = options.computeNormals;
   if (wantNormals) result.mesh.normals.resize(numVertices);
   std::vector<Vec3d>& normal = result.mesh.normals;
-  auto unit = [](const Vec3d& v) {
-    const double length = glm::length(v);
-    return length > 0.0 ? v / length : Vec3d(0.0);
-  };
   std::array<const bounds::RegularTangentWeights*, kMaxTileDepth + 1> tangentWeights{};
   if (wantNormals)
     for (int d = 0; d <= maxDepth; ++d) tangentWeights[static_cast<std::size_t>(d)] = &bounds::RegularTangentWeights::get(d);
@@ -991,7 +987,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         t0 += tangent[0][k] * s.level1.positions[ring[k]];
         t1 += tangent[1][k] * s.level1.positions[ring[k]];
       }
-      normal[cornerId[v]] = unit(glm::cross(t0, t1));
+      normal[cornerId[v]] = detail::safeNormalize(glm::cross(t0, t1));
     }
   });
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
@@ -1018,7 +1014,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             const std::size_t v = side == 0 ? 0 : side == 1 ? t : ne - t;
             position[edgeOffset[e] + t - 1] = weights.evaluateVertex(faceNet(), canonicalVertex(f, de, u, v));
             if (wantNormals)
-              normal[edgeOffset[e] + t - 1] = unit(tangentWeights[static_cast<std::size_t>(de)]->normal(faceNet(), canonicalVertex(f, de, u, v)));
+              normal[edgeOffset[e] + t - 1] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(de)]->normal(faceNet(), canonicalVertex(f, de, u, v)));
           }
         }
         if (interiorPoints(d) == 0) continue;
@@ -1031,7 +1027,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         if (wantNormals)
           for (std::size_t v = 1; v + 1 < nn; ++v)
             for (std::size_t u = 1; u + v < nn; ++u)
-              normal[faceOffset[f] + interiorIndex(nn, u, v)] = unit(tangentWeights[static_cast<std::size_t>(d)]->normal(faceNet(), canonicalVertex(f, d, u, v)));
+              normal[faceOffset[f] + interiorIndex(nn, u, v)] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(d)]->normal(faceNet(), canonicalVertex(f, d, u, v)));
         continue;
       }
       // A fan face: every point from the regular tile (A, B or M) it lies in or, when all of
@@ -1058,7 +1054,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       };
       auto normalIn = [&](const FanTile& t, const Point& p, int d) {
         const auto local = tileLocal(t, p, d);
-        return unit(tangentWeights[static_cast<std::size_t>(d)]->normal(State::ringNet(nets, stride, t.ring, t.kind),
+        return detail::safeNormalize(tangentWeights[static_cast<std::size_t>(d)]->normal(State::ringNet(nets, stride, t.ring, t.kind),
                                                                         bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1]))));
       };
       for (int side = 0; side < 3; ++side) {
@@ -1121,7 +1117,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           interior[q] = at(i, k);
           if (!wantNormals) return;
           const auto [kind, vertex] = locate(i, k);
-          normal[faceOffset[f] + q] = unit(tangentWeights[static_cast<std::size_t>(e)]->normal(State::ringNet(nets, stride, j, static_cast<int>(kind) + 1), vertex));
+          normal[faceOffset[f] + q] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(e)]->normal(State::ringNet(nets, stride, j, static_cast<int>(kind) + 1), vertex));
         };
         std::size_t q = fan.ringOffset[static_cast<std::size_t>(j)];
         for (std::size_t sum = half + 1; sum < h; ++sum)
