@@ -872,7 +872,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return index == 3 * static_cast<std::size_t>(c) ? fanTile(c, 0)
                                                       : fanTile(static_cast<int>(index / 3) + 1, static_cast<int>(index % 3) + 1);
   };
-  auto tileDepth = [&](Index f, const FanTile& t) { return t.kind == 0 ? 0 : fans[fanOfFace[f]].e[static_cast<std::size_t>(t.ring)]; };
+  // A fan tile's grid depth: its ring's (the corner tile is one triangle).
+  auto tileDepth = [](const Fan& fan, const FanTile& t) { return t.kind == 0 ? 0 : fan.e[static_cast<std::size_t>(t.ring)]; };
   faceOffset[0] = edgeOffset[numEdges];
   for (Index f = 0; f < numFaces; ++f)
     faceOffset[f + 1] = faceOffset[f] + (isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]));
@@ -1066,8 +1067,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             const std::int64_t t = fan.edgePoints[q];
             const int ring = kScaleLog - floorLog2(t);  // t in [S / 2^ring, S / 2^(ring - 1)), ring <= c
             const FanTile tile = fanTile(ring, sideZero ? 1 : 2);
-            position[edgeOffset[e] + q] = evaluateIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(f, tile));
-            if (wantNormals) normal[edgeOffset[e] + q] = normalIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(f, tile));
+            position[edgeOffset[e] + q] = evaluateIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(fan, tile));
+            if (wantNormals) normal[edgeOffset[e] + q] = normalIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(fan, tile));
           }
           continue;
         }
@@ -1200,7 +1201,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     std::vector<Point> all;  // every tile's points, then made unique
     for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c) + 1; ++index) {
       const FanTile t = fanTileAt(fan.c, index);
-      const int d = t.kind == 0 ? 0 : fan.e[static_cast<std::size_t>(t.ring)];
+      const int d = tileDepth(fan, t);
       // Only side 1 of A, B and M can border a finer tile.
       std::array<bool, 3> finer{false, false, false};
       if (t.kind == 1 || t.kind == 2) finer[1] = t.ring == 1 ? finerOpposite : fan.level(t.ring - 1) > fan.level(t.ring);
