@@ -154,15 +154,30 @@ inline std::vector<Claim> claimsOf(const PatchData& d, double slack) {
                     boundFromChildren(d.childBound, d.position, kWholePiece, slack, /*slideMidpoints=*/true), true});
   claims.push_back(
       {"whole, grandchild grid", 16, whole, tri, gridDistanceBound(d.grandBound, d.gridPosition, slack), true});
+  // The norm form from the children's norms and the midpoints' offsets (the tiled
+  // refiner's whole input faces), a ball: every component within the norm.
+  std::array<double, 4> childNorm{};
+  for (int c = 0; c < 4; ++c) childNorm[c] = d.childBound[c].norm;
+  std::array<Vec3d, 3> midpointOffset{};
+  for (int k = 0; k < 3; ++k) midpointOffset[k] = d.position[3 + k] - 0.5 * (d.position[k] + d.position[(k + 1) % 3]);
+  auto normBall = [&](const Piece& q) {
+    PatchBound b;
+    b.norm = pieceNormFromChildren(childNorm, midpointOffset, q, slack);
+    for (Interval& c : b.component) c = Interval(-b.norm, b.norm);
+    return b;
+  };
+  claims.push_back({"whole, norm form", 16, whole, tri, normBall(kWholePiece)});
   std::array<PatchBound, 16> cellBound;
   for (int c = 0; c < 16; ++c) cellBound[c] = d.grandBound[c / 4][c % 4];
   for (const std::vector<Piece>& list : pieceLists()) {
     std::array<Piece, 4> pieces{};
     std::copy(list.begin(), list.end(), pieces.begin());
     const int count = static_cast<int>(list.size());
-    for (const Piece& q : list)
+    for (const Piece& q : list) {
       claims.push_back({"pieces, parametric", 8, paramsOf(q), outputOf(q, d.position),
                         boundFromChildren(d.childBound, d.position, q, slack)});
+      claims.push_back({"pieces, norm form", 8, paramsOf(q), outputOf(q, d.position), normBall(q)});
+    }
     for (int level : {1, 2}) {
       const PieceComplex* complex = pieceComplexFor(pieces, count, level);
       EXPECT_NE(complex, nullptr);
@@ -350,7 +365,7 @@ inline std::map<std::string, FormStats> checkMeshes(const std::vector<std::pair<
     std::printf("  %-36s %6ld regions %8ld points %6ld searched: max measured/bound %.6f, %ld violations\n",
                 form.c_str(), s.regions, s.points, s.searched, s.worstRatio, s.violations);
   // Every form must have been exercised, and the distance forms' searches too.
-  EXPECT_EQ(total.size(), 6u);
+  EXPECT_EQ(total.size(), 8u);
   EXPECT_GT(total["whole, grandchild grid"].searched + total["whole, slid midpoints"].searched, 0);
   return total;
 }

@@ -4,7 +4,8 @@
 // form is checked wherever it can be computed:
 //  * the parametric bound of a whole patch from its children (lookahead) and of every
 //    crack-free piece (boundPieces' fallback): sup |x - M| at equal parameters, per
-//    coordinate and as a norm;
+//    coordinate and as a norm; and its norm form from the children's norms and the
+//    midpoints' offsets (pieceNormFromChildren, the tiled refiner's whole input faces);
 //  * the distance forms of a whole patch (midpoints slid; the sixteen grandchildren) and of
 //    every piece configuration (from the children and from the grandchildren): two-sided,
 //    each limit sample within the bound of the output triangle (exact point-triangle
@@ -59,6 +60,19 @@ TEST(CompositeBounds, ANanCellGivesAnInfiniteNorm) {
       EXPECT_EQ(boundFromChildren(poisoned, position, kWholePiece, slack, slide).norm, kInfinity)
           << "child " << k << (slide ? ", midpoints slid" : "");
     }
+  }
+  // The norm form too: a NaN child norm or midpoint offset, in any child the piece overlaps.
+  const std::array<Vec3d, 3> offset{Vec3d(0, 0, 1e-4), Vec3d(0, 1e-4, 0), Vec3d(1e-4, 0, 0)};
+  EXPECT_LT(pieceNormFromChildren({2e-3, 2e-3, 2e-3, 2e-3}, offset, kWholePiece, slack), 3e-3);
+  for (int k = 0; k < 4; ++k) {
+    std::array<double, 4> norms{2e-3, 2e-3, 2e-3, 2e-3};
+    norms[k] = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_EQ(pieceNormFromChildren(norms, offset, kWholePiece, slack), kInfinity) << "child " << k;
+  }
+  for (int k = 0; k < 3; ++k) {
+    std::array<Vec3d, 3> poisoned = offset;
+    poisoned[k].y = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_EQ(pieceNormFromChildren({2e-3, 2e-3, 2e-3, 2e-3}, poisoned, kWholePiece, slack), kInfinity) << "midpoint " << k;
   }
   std::array<std::array<PatchBound, 4>, 4> grand;
   for (auto& g : grand) g = children;

@@ -297,6 +297,30 @@ PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const 
   return cells.bound(slack);
 }
 
+double pieceNormFromChildren(const std::array<double, 4>& childNorm, const std::array<Vec3d, 3>& midpointOffset,
+                             const Piece& q, double slack) {
+  const std::size_t key = 36 * std::size_t{q[0]} + 6 * std::size_t{q[1]} + q[2];
+  const auto& weight = kPieceWeight[key];
+  auto offset = [&](int w) { return w < 3 ? Vec3d(0.0) : midpointOffset[static_cast<std::size_t>(w - 3)]; };
+  const std::array<Vec3d, 3> vertexOffset{offset(q[0]), offset(q[1]), offset(q[2])};
+  std::array<double, 6> length{};
+  for (int w = 0; w < 6; ++w) {
+    const Vec3d shift = weight[w][0] * vertexOffset[0] + weight[w][1] * vertexOffset[1] + weight[w][2] * vertexOffset[2] - offset(w);
+    length[w] = std::sqrt(glm::dot(shift, shift));
+    if (std::isnan(length[w])) return kInfinity;  // (std::max would drop it)
+  }
+  double largest = 0.0;
+  const unsigned overlapping = kChildOverlapMask[key];
+  for (int c = 0; c < 4; ++c) {
+    if (!(overlapping & (1u << c))) continue;
+    const Piece& corner = kChildPiece[c];
+    const double norm = childNorm[c] + std::max({length[corner[0]], length[corner[1]], length[corner[2]]});
+    if (std::isnan(norm)) return kInfinity;
+    largest = std::max(largest, norm);
+  }
+  return addUp(largest, slack);
+}
+
 namespace {
 
 /// The least-squares (a, b) with a f1 + b f2 closest to r, false when f1, f2 are (nearly)

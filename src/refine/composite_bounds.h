@@ -125,6 +125,19 @@ struct PieceComplex;
 PatchBound boundFromChildren(const std::array<PatchBound, 4>& childBound, const std::array<Vec3d, 6>& position,
                              const Piece& q, double slack, bool slideMidpoints = false);
 
+/// boundFromChildren's norm for children bounded by norms only (|x - T_c| <= childNorm[c]),
+/// where its per-coordinate form never wins: over Q, the largest over the children c that
+/// overlap Q of childNorm[c] + max over c's corners w of |x(w) - T_Q(w)|. Written with the
+/// offsets of the side midpoints from the linear interpolant T of the patch's corners,
+/// midpointOffset[k] = x(m_k) - T(m_k) (zero at the corners): T_Q - T is affine, so
+/// x(w) - T_Q(w) = e_w - sum_i lambda_i(w) e_{Q_i} with lambda the barycentric coordinates
+/// of w in Q. The same value as boundFromChildren's up to a few ulps of rounding, within
+/// `slack`, which is added; inf for a NaN. For one patch refined at many eps (whole input
+/// faces of the tiled refiner): the offsets are computed once, each piece is then a few
+/// dozen flops and no limit points. O(1).
+double pieceNormFromChildren(const std::array<double, 4>& childNorm, const std::array<Vec3d, 3>& midpointOffset,
+                             const Piece& q, double slack);
+
 /// The distance form (see boundFromChildren) on the grid of the sixteen grandchildren:
 /// phi affine on each grandchild, corners fixed, the three vertices inside each side slid
 /// along it by s (|s| <= 1/10 of the side, so they stay in order inside it), the three

@@ -170,6 +170,17 @@ struct TileRefiner::State {
   std::vector<double> wholePatchBound;
   std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
   std::vector<FanBounds> fanBounds;          ///< per fan
+  /// Per level-1 vertex its limit position (Loop's limit mask on its 1-ring): the tiles'
+  /// corners and the whole input faces' bounds read it.
+  std::vector<Vec3d> level1Limit;
+  /// Per input face, what bounds it and its Fig. 6 pieces as single triangles (refine()'s
+  /// whole input faces; composite_bounds.h pieceNormFromChildren), raw.
+  struct WholeFaceBound {
+    double uncut = 0.0;                      ///< the face's own bound, with the round-off slack
+    std::array<double, 4> childNorm{};       ///< its level-1 faces' whole-patch bounds
+    std::array<Vec3d, 3> midpointOffset{};   ///< x(m_k) - T(m_k), T the corners' interpolant
+  };
+  std::vector<WholeFaceBound> wholeFaceBound;
   /// Per fan face (fanFaceIndex): the a-priori bounds of ring j's tiles A, B, M at
   /// 3 (j - 1) + kind - 1, and the table bound of each corner sub-patch T_j (raw).
   template <int Levels>
@@ -205,6 +216,13 @@ struct TileRefiner::State {
   mutable ChainCache chainCache;
 
   [[nodiscard]] bool isFanFace(Index f) const { return fanOfFace[f] != kInvalidIndex; }
+  /// An input face's level-1 vertices by piece vertex code (composite_bounds.h): its corners
+  /// 0..2, then the midpoints of its sides; child 0 = (a0, m01, m20), child 1 = (m01, a1, m12),
+  /// child 2 = (m20, m12, a2) (subdiv/uniform.h's child order).
+  [[nodiscard]] std::array<Index, 6> inputFaceVertices(Index input) const {
+    const Triangle &t0 = topology.triangle(4 * input), &t1 = topology.triangle(4 * input + 1), &t2 = topology.triangle(4 * input + 2);
+    return std::array<Index, 6>{t0[0], t1[1], t2[2], t0[1], t1[2], t0[2]};
+  }
   /// maxAbsCoordinate and bboxDiagonal of the control points. O(V).
   void setScale(std::span<const Vec3d> controlPoints) {
     maxAbsCoordinate = 0.0;
@@ -269,6 +287,41 @@ struct TileRefiner::State {
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
       for (Index f : fanFaces[i]) fanBounds[i].maxWithTiles(fanFaceTiles[fanFaceIndex[f]], 0, kPrecomputedChainLevel);
     chainCache.fan.assign(fanFaces.size(), nullptr);
+    computeLimitPoints();
+    computeWholeFaceBounds();
+  }
+  /// level1Limit. O(V (n + 1)).
+  void computeLimitPoints() {
+    level1Limit.resize(topology.numVertices());
+    tbb::parallel_for(tbb::blocked_range<Index>(0, topology.numVertices(), 256), [&](const tbb::blocked_range<Index>& range) {
+      for (Index v = range.begin(); v != range.end(); ++v) {
+        const std::span<const Index> ring = topology.ring(v);
+        const loop::VertexMask& mask = limitMask[ring.size()];
+        Vec3d sum = level1.positions[ring[0]];
+        for (std::size_t k = 1; k < ring.size(); ++k) sum += level1.positions[ring[k]];
+        level1Limit[v] = mask.center * level1.positions[v] + mask.ring * sum;
+      }
+    });
+  }
+  /// wholeFaceBound: the four children's whole-patch bounds and the midpoints' offsets from
+  /// the linear interpolant of the face's corners, at the level-1 vertices' limit points.
+  /// O(F): a few dozen flops per input face.
+  void computeWholeFaceBounds() {
+    const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
+    wholeFaceBound.assign(numInputFaces, {});
+    tbb::parallel_for(tbb::blocked_range<Index>(0, static_cast<Index>(numInputFaces), 256), [&](const tbb::blocked_range<Index>& range) {
+      for (Index input = range.begin(); input != range.end(); ++input) {
+        WholeFaceBound& out = wholeFaceBound[input];
+        for (Index k = 0; k < 4; ++k) {
+          const Index f = 4 * input + k;
+          out.childNorm[k] = isFanFace(f) ? fanFaceTiles[fanFaceIndex[f]].corner[0] : wholePatchBound[f];
+        }
+        const std::array<Index, 6> vertex = inputFaceVertices(input);
+        for (std::size_t k = 0; k < 3; ++k)
+          out.midpointOffset[k] = level1Limit[vertex[3 + k]] - 0.5 * (level1Limit[vertex[k]] + level1Limit[vertex[(k + 1) % 3]]);
+        out.uncut = detail::pieceNormFromChildren(out.childNorm, out.midpointOffset, detail::kWholePiece, slack);
+      }
+    });
   }
 };
 
@@ -698,41 +751,23 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   for (Index f = 0; f < numFaces; ++f) presentedLevel[f] = static_cast<std::uint8_t>(presentedNow(f));
   auto presented = [&](Index f) -> int { return presentedLevel[f]; };
 
-  // The level-1 vertices' limit positions (the tiles' corners; Loop's limit mask on the
-  // 1-ring): the whole input faces' bounds below need them, the output takes them after.
   const Index numLevel1Vertices = top.numVertices();
-  std::vector<Vec3d> cornerLimit(numLevel1Vertices);
-  tbb::parallel_for(tbb::blocked_range<Index>(0, numLevel1Vertices, 256), [&](const tbb::blocked_range<Index>& range) {
-    for (Index v = range.begin(); v != range.end(); ++v) {
-      const std::span<const Index> ring = top.ring(v);
-      const loop::VertexMask& mask = s.limitMask[ring.size()];
-      Vec3d sum = s.level1.positions[ring[0]];
-      for (std::size_t k = 1; k < ring.size(); ++k) sum += s.level1.positions[ring[k]];
-      cornerLimit[v] = mask.center * s.level1.positions[v] + mask.ring * sum;
-    }
-  });
 
   // 1b. Whole input faces (level 0): an input face whose four level-1 faces are single
   // triangles (depth 0, or a fan face without a chain) and whose neighbours present level
   // 0 along its sides is output as itself, cut into Fig. 6's pieces at the midpoints of the
-  // sides whose neighbour is not whole, when every piece meets eps. The bound of a piece Q
-  // comes from the four children's (the lookahead argument, composite_bounds.h
-  // boundFromChildren: on child c, x - T_Q = (x - T_c) - (T_Q - T_c), the second affine
-  // there with values at c's corners), parametric like every tile bound. Removing a face
-  // makes its neighbours' sides finer, so the whole set is a shrinking fixed point.
+  // sides whose neighbour is not whole, when every piece meets eps. A piece Q's bound comes
+  // from the four children's (composite_bounds.h pieceNormFromChildren, the lookahead
+  // argument: on child c, x - T_Q = (x - T_c) - (T_Q - T_c), the second affine there with
+  // values at c's corners; State::wholeFaceBound holds what it needs), parametric like every
+  // tile bound. Removing a face makes its neighbours' sides finer, so the whole set is a
+  // shrinking fixed point.
   const auto numInput = static_cast<Index>(s.numInputFaces);
   std::vector<std::uint8_t> whole(numInput, 0);
   // Per whole input face: which sides are cut, and each piece's bound.
   std::vector<std::uint8_t> wholeFiner(numInput, 0);
   std::vector<std::array<double, 3>> wholeBound(numInput);
   auto inputNeighbor = [&](Index input, int k) { return top.neighbor(4 * input + static_cast<Index>(k), k).face / 4; };
-  // An input face's level-1 vertices by piece vertex code (composite_bounds.h): its corners
-  // 0..2, then the midpoints of its sides; child 0 = (a0, m01, m20), child 1 = (m01, a1, m12),
-  // child 2 = (m20, m12, a2) (subdiv/uniform.h's child order).
-  auto inputFaceVertices = [&](Index input) {
-    const Triangle &t0 = top.triangle(4 * input), &t1 = top.triangle(4 * input + 1), &t2 = top.triangle(4 * input + 2);
-    return std::array<Index, 6>{t0[0], t1[1], t2[2], t0[1], t1[2], t0[2]};
-  };
   struct WholePieces {
     std::array<detail::Piece, 3> piece{};
     std::size_t count = 0;
@@ -757,39 +792,12 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     for (int k = 0; k < 3; ++k)
       if (!whole[inputNeighbor(input, k)]) finer = static_cast<std::uint8_t>(finer | (1 << k));
     if (finer == 7) return false;  // its four children
-    std::array<bounds::PatchBound, 4> childBound{};
-    for (Index k = 0; k < 4; ++k) {
-      const Index f = 4 * input + k;
-      const double b = isFanFace(f) ? s.fanFaceTiles[s.fanFaceIndex[f]].corner[0] : s.wholePatchBound[f];
-      for (Interval& c : childBound[k].component) c = {-b, b};
-      childBound[k].norm = b;
-    }
-    const std::array<Index, 6> vertex = inputFaceVertices(input);
-    std::array<Vec3d, 6> limit{};
-    for (std::size_t code = 0; code < 6; ++code) limit[code] = cornerLimit[vertex[code]];
+    const State::WholeFaceBound& face = s.wholeFaceBound[input];
     const WholePieces pieces = wholePieces(finer);
-    if (finer == 0) {
-      // The norm form first (a few operations instead of boundFromChildren's enclosures): on
-      // child k, |x - T| <= b_k + max over its corners q of |x(q) - T(q)|, which is 0 at the
-      // face's corners and |x(m) - (x(a) + x(b)) / 2| at the midpoint m of side ab. Rounding
-      // as boundFromChildren's, within the slack.
-      std::array<double, 3> d{};
-      for (int k = 0; k < 3; ++k)
-        d[static_cast<std::size_t>(k)] = glm::length(limit[static_cast<std::size_t>(3 + k)] -
-                                                      0.5 * (limit[static_cast<std::size_t>(k)] + limit[static_cast<std::size_t>((k + 1) % 3)]));
-      const double worst = std::max({childBound[0].norm + std::max(d[0], d[2]), childBound[1].norm + std::max(d[0], d[1]),
-                                     childBound[2].norm + std::max(d[1], d[2]), childBound[3].norm + std::max({d[0], d[1], d[2]})});
-      const double b = addUp(addUp(worst, slack), options.outputRounding);
-      if (b <= eps) {
-        wholeBound[input][0] = b;
-        wholeFiner[input] = 0;
-        return true;
-      }
-    }
     for (std::size_t q = 0; q < pieces.count; ++q) {
-      const double b = addUp(detail::boundFromChildren(childBound, limit, pieces.piece[q], slack).norm, options.outputRounding);
-      if (!(b <= eps)) return false;
-      wholeBound[input][q] = b;
+      const double raw = finer == 0 ? face.uncut : detail::pieceNormFromChildren(face.childNorm, face.midpointOffset, pieces.piece[q], slack);
+      wholeBound[input][q] = addUp(raw, options.outputRounding);
+      if (!(wholeBound[input][q] <= eps)) return false;
     }
     wholeFiner[input] = finer;
     return true;
@@ -837,7 +845,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         for (Index v : top.triangle(f)) used[v] = 1;
     for (Index input = 0; input < numInput; ++input) {
       if (!whole[input]) continue;
-      const std::array<Index, 6> vertex = inputFaceVertices(input);
+      const std::array<Index, 6> vertex = s.inputFaceVertices(input);
       for (std::size_t code = 0; code < 6; ++code)
         if (code < 3 || (wholeFiner[input] & (1 << (code - 3)))) used[vertex[code]] = 1;
     }
@@ -979,7 +987,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   tbb::parallel_for(tbb::blocked_range<Index>(0, numLevel1Vertices, 256), [&](const tbb::blocked_range<Index>& range) {
     for (Index v = range.begin(); v != range.end(); ++v) {
       if (cornerId[v] == kInvalidIndex) continue;
-      position[cornerId[v]] = cornerLimit[v];
+      position[cornerId[v]] = s.level1Limit[v];
       if (!wantNormals) continue;
       const std::span<const Index> ring = top.ring(v);
       const auto& tangent = s.tangentMask[ring.size()];
@@ -1287,7 +1295,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       if (isWhole(f)) {
         if (f % 4 != 0) continue;
         const Index input = f / 4;
-        const std::array<Index, 6> vertex = inputFaceVertices(input);
+        const std::array<Index, 6> vertex = s.inputFaceVertices(input);
         const WholePieces pieces = wholePieces(wholeFiner[input]);
         for (std::size_t q = 0; q < pieces.count; ++q, ++out) {
           const detail::Piece& piece = pieces.piece[q];
