@@ -35,7 +35,6 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
-#include <deque>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -592,6 +591,21 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   auto scaled = [&](double constant, int depth) { return certified(constant * kQuarterPower[static_cast<std::size_t>(depth)]); };
   // A regular face's cells at depth d (at depth 0 its whole patch: State::wholePatchBound).
   auto cellBound = [&](Index f, int d) { return d == 0 ? certified(s.wholePatchBound[f]) : scaled(s.regularBound[f].cell, d); };
+  // certified(b) <= eps exactly when b <= passLimit: certified is monotone (so are rounded
+  // sums and nextUp), so the largest raw bound that passes, found once by bisection on the
+  // ordered bit patterns of the non-negative doubles, decides every test without rounding
+  // (NaN passes neither). A test of constant c at depth d is c 4^-d <= passLimit.
+  const double passLimit = [&] {
+    if (!(certified(0.0) <= eps)) return -1.0;
+    std::uint64_t pass = 0, fail = std::bit_cast<std::uint64_t>(kInfinity);  // certified(inf) = inf > eps
+    while (fail - pass > 1) {
+      const std::uint64_t mid = pass + (fail - pass) / 2;
+      (certified(std::bit_cast<double>(mid)) <= eps ? pass : fail) = mid;
+    }
+    return std::bit_cast<double>(pass);
+  }();
+  auto passes = [&](double constant, int depth) { return constant * kQuarterPower[static_cast<std::size_t>(depth)] <= passLimit; };
+  auto cellPasses = [&](Index f, int d) { return d == 0 ? s.wholePatchBound[f] <= passLimit : passes(s.regularBound[f].cell, d); };
 
   std::optional<tbb::global_control> threadLimit;
   if (options.threads > 0)
@@ -651,19 +665,22 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   };
 
   // 1. Depths: regular faces' d and the fans' chains, raised to a fixed point.
+  // presentedLevel: the level a face presents to its neighbours (its depth, or its fan's
+  // presented()), kept current while the depths settle.
   std::vector<int> depth(numFaces, 0);
+  std::vector<std::uint8_t> presentedLevel(numFaces, 0);  // (a fan starts without a chain: 0)
   for (Index f = 0; f < numFaces; ++f)
-    if (!isFanFace(f))
-      while (depth[f] < maxDepth && !(cellBound(f, depth[f]) <= eps)) ++depth[f];
-  // The level a face presents to its neighbours while the depths settle (then `presented`).
-  auto presentedNow = [&](Index f) { return isFanFace(f) ? fans[fanOfFace[f]].presented() : depth[f]; };
+    if (!isFanFace(f)) {
+      while (depth[f] < maxDepth && !cellPasses(f, depth[f])) ++depth[f];
+      presentedLevel[f] = static_cast<std::uint8_t>(depth[f]);
+    }
   // The side of fan face f opposite its extraordinary corner (triangle side r + 1).
   auto oppositeSide = [&](Index f) { return (s.patch[f].rotation + 1) % 3; };
   auto settleFan = [&](Fan& fan, int outside) {
     // outside: the largest level presented across the fan faces' opposite sides.
-    auto okCell = [&](int j, int e) { return scaled(fan.bounds->cellConstant[static_cast<std::size_t>(j)], e) <= eps; };
-    auto okPiece = [&](int j, int e) { return scaled(fan.bounds->pieceConstant[static_cast<std::size_t>(j)], e) <= eps; };
-    auto okCorner = [&](int j) { return certified(fan.bounds->corner[static_cast<std::size_t>(j)]) <= eps; };
+    auto okCell = [&](int j, int e) { return passes(fan.bounds->cellConstant[static_cast<std::size_t>(j)], e); };
+    auto okPiece = [&](int j, int e) { return passes(fan.bounds->pieceConstant[static_cast<std::size_t>(j)], e); };
+    auto okCorner = [&](int j) { return fan.bounds->corner[static_cast<std::size_t>(j)] <= passLimit; };
     for (bool changed = true; changed;) {
       changed = false;
       // Every ring's level stays <= levelCap (e_j <= levelCap - j), so each "at least the
@@ -706,8 +723,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     }
   };
   {
-    // Units: regular faces f, fans numFaces + index.
-    std::deque<Index> work;
+    // Units: regular faces f, fans numFaces + index; a first-in first-out queue.
+    std::vector<Index> work;
+    work.reserve(numFaces + fans.size());
     std::vector<std::uint8_t> queued(numFaces + fans.size(), 1);
     for (Index u = 0; u < numFaces + fans.size(); ++u)
       if (u >= numFaces || !isFanFace(u)) work.push_back(u);
@@ -716,39 +734,40 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       const Index unit = isFanFace(f) ? numFaces + fanOfFace[f] : f;
       if (!queued[unit]) queued[unit] = 1, work.push_back(unit);
     };
-    while (!work.empty()) {
-      const Index unit = work.front();
-      work.pop_front();
+    for (std::size_t next = 0; next < work.size(); ++next) {
+      const Index unit = work[next];
       queued[unit] = 0;
       if (unit < numFaces) {
         const Index f = unit;
         int need = depth[f];
         int finest = 0;
         for (int side = 0; side < 3; ++side) {
-          const int other = presentedNow(top.neighbor(f, side).face);
+          const int other = presentedLevel[top.neighbor(f, side).face];
           need = std::max(need, other - 1);
           finest = std::max(finest, other);
         }
         need = std::min(need, maxDepth);
-        while (need < maxDepth && finest > need && !(scaled(regularBound[f].piece, need) <= eps)) ++need;
+        while (need < maxDepth && finest > need && !passes(regularBound[f].piece, need)) ++need;
         if (need > depth[f]) {
           depth[f] = need;
+          presentedLevel[f] = static_cast<std::uint8_t>(need);
           for (int side = 0; side < 3; ++side) push(top.neighbor(f, side).face);
         }
         continue;
       }
       Fan& fan = fans[unit - numFaces];
       int outside = -1;
-      for (Index f : *fan.faces) outside = std::max(outside, presentedNow(top.neighbor(f, oppositeSide(f)).face));
+      for (Index f : *fan.faces) outside = std::max(outside, static_cast<int>(presentedLevel[top.neighbor(f, oppositeSide(f)).face]));
       const int before = fan.presented();
       settleFan(fan, outside);
       if (fan.presented() != before)
-        for (Index f : *fan.faces) push(top.neighbor(f, oppositeSide(f)).face);
+        for (Index f : *fan.faces) {
+          presentedLevel[f] = static_cast<std::uint8_t>(fan.presented());
+          push(top.neighbor(f, oppositeSide(f)).face);
+        }
     }
   }
   for (Fan& fan : fans) fan.numberPoints();
-  std::vector<std::uint8_t> presentedLevel(numFaces);
-  for (Index f = 0; f < numFaces; ++f) presentedLevel[f] = static_cast<std::uint8_t>(presentedNow(f));
   auto presented = [&](Index f) -> int { return presentedLevel[f]; };
 
   const Index numLevel1Vertices = top.numVertices();
@@ -804,23 +823,20 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   };
   {
     for (Index input = 0; input < numInput; ++input) {
+      // (A level-1 face presents 0 exactly when it is one triangle: depth 0, or no chain.)
       bool can = true;
-      for (Index k = 0; k < 4 && can; ++k) {
-        const Index f = 4 * input + k;
-        can = isFanFace(f) ? fans[fanOfFace[f]].c == 0 : depth[f] == 0;
-      }
+      for (Index k = 0; k < 4 && can; ++k) can = presentedLevel[4 * input + k] == 0;
       for (int k = 0; k < 3 && can; ++k)
         for (int child : {k, (k + 1) % 3})
           can = can && presentedLevel[top.neighbor(4 * input + static_cast<Index>(child), k).face] == 0;
       whole[input] = can ? 1 : 0;
     }
-    std::deque<Index> work;
+    std::vector<Index> work;  // first in, first out
     std::vector<std::uint8_t> queued(numInput, 0);
     for (Index input = 0; input < numInput; ++input)
       if (whole[input]) work.push_back(input), queued[input] = 1;
-    while (!work.empty()) {
-      const Index input = work.front();
-      work.pop_front();
+    for (std::size_t next = 0; next < work.size(); ++next) {
+      const Index input = work[next];
       queued[input] = 0;
       if (!whole[input] || settleWhole(input)) continue;
       whole[input] = 0;
