@@ -855,15 +855,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<Index> cornerId(numLevel1Vertices, kInvalidIndex);
   Index numCorners = 0;
   {
+    // An input face's corners, and the midpoints of its sides unless it is whole and uncut
+    // there (a face that is not whole uses all six through its level-1 faces).
     std::vector<std::uint8_t> used(numLevel1Vertices, 0);
-    for (Index f = 0; f < numFaces; ++f)
-      if (!isWhole(f))
-        for (Index v : top.triangle(f)) used[v] = 1;
     for (Index input = 0; input < numInput; ++input) {
-      if (!whole[input]) continue;
       const std::array<Index, 6> vertex = s.inputFaceVertices(input);
+      const unsigned cut = whole[input] ? wholeFiner[input] : 7u;
       for (std::size_t code = 0; code < 6; ++code)
-        if (code < 3 || (wholeFiner[input] & (1 << (code - 3)))) used[vertex[code]] = 1;
+        if (code < 3 || (cut & (1u << (code - 3)))) used[vertex[code]] = 1;
     }
     for (Index v = 0; v < numLevel1Vertices; ++v)
       if (used[v]) cornerId[v] = numCorners++;
@@ -874,18 +873,32 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<Index> edgeFan(numEdges, kInvalidIndex);
   std::vector<FaceSide> edgeOwner(numEdges);
   std::vector<std::size_t> edgeOffset(numEdges + 1), faceOffset(numFaces + 1);
-  for (Index f = 0; f < numFaces; ++f)
+  // Faces that compute output points (positions below): fan faces with a chain, regular
+  // faces with interior points, and the owners of edges with points; at coarse eps few.
+  std::vector<std::uint8_t> busy(numFaces, 0);
+  // Each edge once, from its face of the lower index: between two faces of a fan (a side
+  // through the extraordinary vertex; such faces share no other) its chain's graded points,
+  // computed by the lower face; else the points of the finer side, computed by it (the
+  // lower index on a tie).
+  for (Index f = 0; f < numFaces; ++f) {
+    if (isFanFace(f) && fans[fanOfFace[f]].c > 0) busy[f] = 1;
+    if (!isFanFace(f) && interiorPoints(depth[f]) > 0) busy[f] = 1;
     for (int side = 0; side < 3; ++side) {
+      const FaceSide across = top.neighbor(f, side);
+      const Index g = across.face;
+      if (g < f) continue;
       const Index e = top.edge(f, side);
-      const Index g = top.neighbor(f, side).face;
       if (isFanFace(f) && isFanFace(g) && fanOfFace[f] == fanOfFace[g] && side != oppositeSide(f)) {
         edgeFan[e] = fanOfFace[f];
-        if (f < g) edgeOwner[e] = {f, static_cast<std::uint8_t>(side)};
+        edgeOwner[e] = {f, static_cast<std::uint8_t>(side)};
         continue;
       }
-      const bool mine = presented(f) > presented(g) || (presented(f) == presented(g) && f < g);
-      if (mine) edgeOwner[e] = {f, static_cast<std::uint8_t>(side)}, edgeDepth[e] = presented(f);
+      const FaceSide owner = presented(f) >= presented(g) ? FaceSide{f, static_cast<std::uint8_t>(side)} : across;
+      edgeOwner[e] = owner;
+      edgeDepth[e] = presented(owner.face);
+      if (edgeDepth[e] > 0) busy[owner.face] = 1;
     }
+  }
   edgeOffset[0] = numCorners;
   for (Index e = 0; e < numEdges; ++e)
     edgeOffset[e + 1] = edgeOffset[e] + (edgeFan[e] != kInvalidIndex ? fans[edgeFan[e]].edgePoints.size()
@@ -1015,10 +1028,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       normal[cornerId[v]] = detail::safeNormalize(glm::cross(t0, t1));
     }
   });
-  tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
+  std::vector<Index> busyFaces;
+  for (Index f = 0; f < numFaces; ++f)
+    if (busy[f]) busyFaces.push_back(f);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, busyFaces.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<Vec3d> net, grid, nets;
     std::array<std::vector<Vec3d>, 3> tileGrid;  // a fan ring's A, B, M
-    for (Index f = range.begin(); f != range.end(); ++f) {
+    for (std::size_t busyIndex = range.begin(); busyIndex != range.end(); ++busyIndex) {
+      const Index f = busyFaces[busyIndex];
       // The face's net, gathered when first needed (a face at depth 0 often computes nothing).
       bool gathered = false;
       auto faceNet = [&] {
