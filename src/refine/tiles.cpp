@@ -1366,8 +1366,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       if (!isFanFace(f)) {
         const int d = depth[f];
         const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
-        const double cell = cellBound(f, d), piece = scaled(regularBound[f].piece, d);
         const bool anyFiner = finerSide[f][0] || finerSide[f][1] || finerSide[f][2];
+        const double cell = cellBound(f, d), piece = anyFiner ? scaled(regularBound[f].piece, d) : 0.0;
         if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
           const Triangle& tri = top.triangle(f);
           result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
@@ -1380,12 +1380,26 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         // midpoints on the finer sides.
         const std::size_t gridVertices = (n + 1) * (n + 2) / 2;
         ids.assign(gridVertices + (anyFiner ? 3 * n : 0), kInvalidIndex);
-        for (std::size_t j = 0; j <= n; ++j) {
-          const std::size_t row = bounds::tileVertex(d, 0, static_cast<int>(j));
-          for (std::size_t i = 0; i + j <= n; ++i) {
-            const bool inside = i > 0 && j > 0 && i + j < n;
-            ids[row + i] = inside ? static_cast<Index>(faceOffset[f] + interiorIndex(n, i, j)) : vertexId(f, 2 * i, 2 * j, m);
+        auto gridId = [&](std::size_t i, std::size_t j) -> Index& { return ids[bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j))]; };
+        const Triangle& corners = top.triangle(f);
+        gridId(0, 0) = corner(corners[0]), gridId(n, 0) = corner(corners[1]), gridId(0, n) = corner(corners[2]);
+        // Side k's points run along its edge (edgeVertex, with the edge looked up once):
+        // point t from triangle corner k is the edge's point t 2^(D - d), D the edge's depth.
+        for (int side = 0; side < 3; ++side) {
+          const Index e = top.edge(f, side);
+          const std::size_t ne = std::size_t{1} << edgeDepth[e], step = ne / n;
+          const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
+          for (std::size_t t = 1; t < n; ++t) {
+            const auto id = static_cast<Index>(edgeOffset[e] + (owner ? t * step - 1 : ne - t * step - 1));
+            if (side == 0) gridId(t, 0) = id;
+            else if (side == 1) gridId(n - t, t) = id;
+            else gridId(0, n - t) = id;
           }
+        }
+        for (std::size_t j = 1; j + 1 < n; ++j) {
+          const std::size_t row = bounds::tileVertex(d, 0, static_cast<int>(j));
+          const std::size_t first = faceOffset[f] + interiorIndex(n, 1, j);  // consecutive along the row
+          for (std::size_t i = 1; i + j < n; ++i) ids[row + i] = static_cast<Index>(first + i - 1);
         }
         if (anyFiner)
           for (std::size_t q = gridVertices; q < ids.size(); ++q)
@@ -1466,10 +1480,21 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   result.nodes = result.leaves;
   result.wholeTriangles = wholeFaces;
   result.met = true;
-  for (std::size_t t = 0; t < numTriangles; ++t) {
-    result.maxBound = std::max(result.maxBound, result.triangleBound[t]);
-    result.maxLevel = std::max(result.maxLevel, static_cast<int>(result.triangleLevel[t]));
-    if (!(result.triangleBound[t] <= eps)) result.met = false;
+  {
+    // Branch-free loops over the output (the compiler vectorizes them); `met` also catches a
+    // NaN bound, which std::max would pass over.
+    const double* bound = result.triangleBound.data();
+    double largest = result.maxBound;
+    bool allMet = true;
+    for (std::size_t t = 0; t < numTriangles; ++t) {
+      largest = std::max(largest, bound[t]);
+      allMet &= bound[t] <= eps;
+    }
+    std::uint8_t deepest = 0;
+    for (std::size_t t = 0; t < numTriangles; ++t) deepest = std::max(deepest, result.triangleLevel[t]);
+    result.maxBound = largest;
+    result.met = allMet;
+    result.maxLevel = std::max(result.maxLevel, static_cast<int>(deepest));
   }
   result.levelCapUsed = 1 + levelCap;
   if (!result.met) {
