@@ -337,16 +337,22 @@ Vec3d RegularTangentWeights::normal(const Vec3d* net, std::size_t vertex) const 
 
 void TileWeights::evaluate(const Vec3d* net, Vec3d* out) const {
   const std::size_t count = numVertices();
-  if (valence_ == kRegularValence) {  // fixed trip count: the compiler unrolls it
-    const double* w = weights_.data();
-    for (std::size_t v = 0; v < count; ++v, w += kRegularControlPoints) {
-      Vec3d sum = w[0] * net[0];
-      for (int m = 1; m < kRegularControlPoints; ++m) sum += w[m] * net[m];
-      out[v] = sum;
+  // Four vertices at a time: four independent sums (each in evaluateVertex's order, so the
+  // same bits), which the CPU overlaps; one vertex's sum is a chain of dependent additions.
+  const auto points = static_cast<std::size_t>(valence_ + 6);
+  std::size_t v = 0;
+  for (; v + 4 <= count; v += 4) {
+    const double* w = weights_.data() + v * points;
+    Vec3d s0 = w[0] * net[0], s1 = w[points] * net[0], s2 = w[2 * points] * net[0], s3 = w[3 * points] * net[0];
+    for (std::size_t m = 1; m < points; ++m) {
+      s0 += w[m] * net[m];
+      s1 += w[points + m] * net[m];
+      s2 += w[2 * points + m] * net[m];
+      s3 += w[3 * points + m] * net[m];
     }
-    return;
+    out[v] = s0, out[v + 1] = s1, out[v + 2] = s2, out[v + 3] = s3;
   }
-  for (std::size_t v = 0; v < count; ++v) out[v] = evaluateVertex(net, v);
+  for (; v < count; ++v) out[v] = evaluateVertex(net, v);
 }
 
 Vec3d TileWeights::evaluateVertex(const Vec3d* net, std::size_t vertex) const {

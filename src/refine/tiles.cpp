@@ -581,7 +581,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   const double eps = options.eps;
   const Index numFaces = top.numFaces();
   const double slack = detail::kRoundoffSlackRelative * s.maxAbsCoordinate;
-  auto certified = [&](double bound) { return addUp(addUp(bound, slack), options.outputRounding); };
+  // A raw bound plus the round-off slack and the output rounding, rounded up: one addition
+  // (addUp(b, addUp(slack, r)) >= b + slack + r exactly).
+  const double roundingSlack = addUp(slack, options.outputRounding);
+  auto certified = [roundingSlack](double bound) { return addUp(bound, roundingSlack); };
   // constant / 4^depth: a multiplication by an exact power of two, rounded as ldexp is.
   static constexpr auto kQuarterPower = [] {
     std::array<double, kMaxTileDepth + 1> power{};
