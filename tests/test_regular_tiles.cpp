@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <cstdio>
 #include <map>
 #include <random>
@@ -289,6 +291,37 @@ std::vector<RegularFaces> regularFaceFamily(std::size_t perMesh) {
     }
   }
   return out;
+}
+
+// The batched evaluations (four sums interleaved) must give evaluateVertex's bits: the
+// tiled refiner computes each output point by one of the three, depending on the path.
+TEST(RegularTiles, BatchedEvaluationsAreEvaluateVertexBitForBit) {
+  std::mt19937 random(7);
+  std::uniform_real_distribution<double> coordinate(-3.0, 3.0);
+  for (int n : {3, 5, 6, 7, 12}) {
+    std::vector<Vec3d> net(static_cast<std::size_t>(n + 6));
+    for (Vec3d& p : net) p = Vec3d(coordinate(random), coordinate(random), coordinate(random));
+    for (int depth = 0; depth <= 3; ++depth) {
+      const TileWeights& weights = TileWeights::get(n, depth);
+      std::vector<Vec3d> grid(weights.numVertices());
+      weights.evaluate(net.data(), grid.data());
+      // Every vertex once, in a shuffled order (a count that is not a multiple of four too).
+      std::vector<std::size_t> vertex(weights.numVertices());
+      for (std::size_t v = 0; v < vertex.size(); ++v) vertex[v] = v;
+      std::shuffle(vertex.begin(), vertex.end(), random);
+      std::vector<Vec3d> batched(vertex.size());
+      std::vector<Vec3d*> out(vertex.size());
+      for (std::size_t k = 0; k < vertex.size(); ++k) out[k] = &batched[k];
+      weights.evaluateVertices(net.data(), vertex, out);
+      for (std::size_t k = 0; k < vertex.size(); ++k) {
+        const Vec3d one = weights.evaluateVertex(net.data(), vertex[k]);
+        for (int c = 0; c < 3; ++c) {
+          EXPECT_EQ(std::bit_cast<std::uint64_t>(grid[vertex[k]][c]), std::bit_cast<std::uint64_t>(one[c])) << n << " " << depth << " evaluate";
+          EXPECT_EQ(std::bit_cast<std::uint64_t>(batched[k][c]), std::bit_cast<std::uint64_t>(one[c])) << n << " " << depth << " evaluateVertices";
+        }
+      }
+    }
+  }
 }
 
 TEST(RegularTiles, GridWeightsAreOpenSubdivLimitPoints) {

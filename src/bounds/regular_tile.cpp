@@ -355,6 +355,26 @@ void TileWeights::evaluate(const Vec3d* net, Vec3d* out) const {
   for (; v < count; ++v) out[v] = evaluateVertex(net, v);
 }
 
+void TileWeights::evaluateVertices(const Vec3d* net, std::span<const std::size_t> vertex, std::span<Vec3d* const> out) const {
+  const auto points = static_cast<std::size_t>(valence_ + 6);
+  std::size_t k = 0;
+  for (; k + 4 <= vertex.size(); k += 4) {
+    const double* w0 = weights_.data() + vertex[k] * points;
+    const double* w1 = weights_.data() + vertex[k + 1] * points;
+    const double* w2 = weights_.data() + vertex[k + 2] * points;
+    const double* w3 = weights_.data() + vertex[k + 3] * points;
+    Vec3d s0 = w0[0] * net[0], s1 = w1[0] * net[0], s2 = w2[0] * net[0], s3 = w3[0] * net[0];
+    for (std::size_t m = 1; m < points; ++m) {
+      s0 += w0[m] * net[m];
+      s1 += w1[m] * net[m];
+      s2 += w2[m] * net[m];
+      s3 += w3[m] * net[m];
+    }
+    *out[k] = s0, *out[k + 1] = s1, *out[k + 2] = s2, *out[k + 3] = s3;
+  }
+  for (; k < vertex.size(); ++k) *out[k] = evaluateVertex(net, vertex[k]);
+}
+
 Vec3d TileWeights::evaluateVertex(const Vec3d* net, std::size_t vertex) const {
   const int points = valence_ + 6;
   const double* w = weights_.data() + vertex * static_cast<std::size_t>(points);

@@ -1037,6 +1037,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, busyFaces.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<Vec3d> net, grid, nets;
     std::array<std::vector<Vec3d>, 3> tileGrid;  // a fan ring's A, B, M
+    std::vector<std::size_t> pendingVertex;  // a direct fan face's points: grid vertex, output
+    std::vector<Vec3d*> pendingOut;
     for (std::size_t busyIndex = range.begin(); busyIndex != range.end(); ++busyIndex) {
       const Index f = busyFaces[busyIndex];
       // The face's net, gathered when first needed (a face at depth 0 often computes nothing).
@@ -1089,13 +1091,18 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       std::size_t stride = 0;
       if (!direct) s.chainNets(f, fan.c, nets, stride);
       // Point p (face coordinates) of tile t's grid of depth d (tileLocal).
-      auto evaluateIn = [&](const FanTile& t, const Point& p, int d) {
+      // Direct points are collected and evaluated together at the end of the face
+      // (TileWeights::evaluateVertices: independent sums the CPU overlaps).
+      pendingVertex.clear(), pendingOut.clear();
+      auto defer = [&](Vec3d* out, std::size_t vertex) { pendingVertex.push_back(vertex), pendingOut.push_back(out); };
+      auto evaluateInto = [&](Vec3d* out, const FanTile& t, const Point& p, int d) {
         if (direct) {
           const int shift = kScaleLog - finest;
-          return direct->evaluateVertex(faceNet(), bounds::tileVertex(finest, static_cast<int>(p[0] >> shift), static_cast<int>(p[1] >> shift)));
+          defer(out, bounds::tileVertex(finest, static_cast<int>(p[0] >> shift), static_cast<int>(p[1] >> shift)));
+          return;
         }
         const auto local = tileLocal(t, p, d);
-        return regularWeights[static_cast<std::size_t>(d)]->evaluateVertex(State::ringNet(nets, stride, t.ring, t.kind), bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1])));
+        *out = regularWeights[static_cast<std::size_t>(d)]->evaluateVertex(State::ringNet(nets, stride, t.ring, t.kind), bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1])));
       };
       auto normalIn = [&](const FanTile& t, const Point& p, int d) {
         const auto local = tileLocal(t, p, d);
@@ -1111,7 +1118,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             const std::int64_t t = fan.edgePoints[q];
             const int ring = kScaleLog - floorLog2(t);  // t in [S / 2^ring, S / 2^(ring - 1)), ring <= c
             const FanTile tile = fanTile(ring, sideZero ? 1 : 2);
-            position[edgeOffset[e] + q] = evaluateIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(fan, tile));
+            evaluateInto(&position[edgeOffset[e] + q], tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(fan, tile));
             if (wantNormals) normal[edgeOffset[e] + q] = normalIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(fan, tile));
           }
           continue;
@@ -1122,7 +1129,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         for (std::int64_t t = 1; t < ne; ++t) {
           const Point p{kScale - t * (kScale >> de), t * (kScale >> de)};
           const FanTile tile = fanTile(1, p[1] <= kScale / 2 ? 1 : 2);
-          position[edgeOffset[e] + static_cast<std::size_t>(t) - 1] = evaluateIn(tile, p, de - 1);
+          evaluateInto(&position[edgeOffset[e] + static_cast<std::size_t>(t) - 1], tile, p, de - 1);
           if (wantNormals) normal[edgeOffset[e] + static_cast<std::size_t>(t) - 1] = normalIn(tile, p, de - 1);
         }
       }
@@ -1142,10 +1149,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           return {2, bounds::tileVertex(e, static_cast<int>(half - i), static_cast<int>(half - k))};
         };
         auto at = [&](std::size_t i, std::size_t k) {
-          if (direct) {
-            const int toFinest = finest - fan.level(j);  // ring j's lattice in the face's grid of depth `finest`
-            return direct->evaluateVertex(faceNet(), bounds::tileVertex(finest, static_cast<int>(i << toFinest), static_cast<int>(k << toFinest)));
-          }
           if (!evaluated) {
             const TileWeights& weights = *regularWeights[static_cast<std::size_t>(e)];
             for (int kind = 1; kind <= 3; ++kind) {
@@ -1159,6 +1162,11 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         };
         // Writes point (i, k) to interior point q.
         auto put = [&](std::size_t q, std::size_t i, std::size_t k) {
+          if (direct) {  // (no normals: they need the chain)
+            const int toFinest = finest - fan.level(j);  // ring j's lattice in the face's grid of depth `finest`
+            defer(&interior[q], bounds::tileVertex(finest, static_cast<int>(i << toFinest), static_cast<int>(k << toFinest)));
+            return;
+          }
           interior[q] = at(i, k);
           if (!wantNormals) return;
           const auto [kind, vertex] = locate(i, k);
@@ -1172,6 +1180,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         if (j > 1 && fan.level(j) > fan.level(j - 1))  // seam j - 1 (A_j's and B_j's side 1) too
           for (std::size_t i = 1; i < h; ++i) put(fan.seamOffset[static_cast<std::size_t>(j - 1)] + i - 1, i, h - i);
       }
+      if (direct && !pendingVertex.empty()) direct->evaluateVertices(faceNet(), pendingVertex, pendingOut);
     }
   });
 
