@@ -1055,14 +1055,16 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           if (!(edgeOwner[e].face == f && edgeOwner[e].side == side)) continue;
           const int de = edgeDepth[e];
           const std::size_t ne = std::size_t{1} << de;
-          const TileWeights& weights = *regularWeights[static_cast<std::size_t>(de)];
+          // The side's points together (evaluateVertices).
+          pendingVertex.clear(), pendingOut.clear();
           for (std::size_t t = 1; t < ne; ++t) {
             const std::size_t u = side == 0 ? t : side == 1 ? ne - t : 0;
             const std::size_t v = side == 0 ? 0 : side == 1 ? t : ne - t;
-            position[edgeOffset[e] + t - 1] = weights.evaluateVertex(faceNet(), canonicalVertex(f, de, u, v));
+            pendingVertex.push_back(canonicalVertex(f, de, u, v)), pendingOut.push_back(&position[edgeOffset[e] + t - 1]);
             if (wantNormals)
-              normal[edgeOffset[e] + t - 1] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(de)]->normal(faceNet(), canonicalVertex(f, de, u, v)));
+              normal[edgeOffset[e] + t - 1] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(de)]->normal(faceNet(), pendingVertex.back()));
           }
+          regularWeights[static_cast<std::size_t>(de)]->evaluateVertices(faceNet(), pendingVertex, pendingOut);
         }
         if (interiorPoints(d) == 0) continue;
         const TileWeights& weights = *regularWeights[static_cast<std::size_t>(d)];
