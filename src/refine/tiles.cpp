@@ -157,6 +157,9 @@ struct TileRefiner::State {
   /// Loop's two limit tangent masks per valence (loop_rules.h interiorTangentWeight).
   std::array<std::array<std::vector<double>, 2>, bounds::kMaxValence + 1> tangentMask{};
   std::vector<Index> fanOfFace;             ///< per level-1 face: its fan, or kInvalidIndex if regular
+  /// Per level-1 edge: the fan whose two faces it separates (a side through the fan's
+  /// extraordinary vertex; two faces of a fan share no other), or kInvalidIndex.
+  std::vector<Index> fanOfEdge;
   std::size_t numInputFaces = 0;
   double bboxDiagonal = 0.0;
   double maxAbsCoordinate = 0.0;
@@ -408,6 +411,11 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
     if (fanOfVertex[v] == kInvalidIndex) fanOfVertex[v] = static_cast<Index>(state->fanFaces.size()), state->fanFaces.emplace_back();
     state->fanOfFace[f] = fanOfVertex[v];
     state->fanFaces[fanOfVertex[v]].push_back(f);
+  }
+  state->fanOfEdge.assign(top.numEdges(), kInvalidIndex);
+  for (Index e = 0; e < top.numEdges(); ++e) {
+    const auto [f, g] = top.edgeFaces(e);
+    if (state->fanOfFace[f] != kInvalidIndex && state->fanOfFace[f] == state->fanOfFace[g]) state->fanOfEdge[e] = state->fanOfFace[f];
   }
   state->fanFaceIndex.assign(top.numFaces(), kInvalidIndex);
   Index fanFaces = 0;
@@ -879,8 +887,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // Faces that compute output points (positions below): fan faces with a chain, regular
   // faces with interior points, and the owners of edges with points; at coarse eps few.
   std::vector<std::uint8_t> busy(numFaces, 0);
-  // Each edge once, from its face of the lower index: between two faces of a fan (a side
-  // through the extraordinary vertex; such faces share no other) its chain's graded points,
+  // Each edge once, from its face of the lower index: between two faces of a fan
+  // (State::fanOfEdge) its chain's graded points,
   // computed by the lower face; else the points of the finer side, computed by it (the
   // lower index on a tie).
   for (Index f = 0; f < numFaces; ++f) {
@@ -891,8 +899,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       const Index g = across.face;
       if (g < f) continue;
       const Index e = top.edge(f, side);
-      if (isFanFace(f) && isFanFace(g) && fanOfFace[f] == fanOfFace[g] && side != oppositeSide(f)) {
-        edgeFan[e] = fanOfFace[f];
+      if (s.fanOfEdge[e] != kInvalidIndex) {
+        edgeFan[e] = s.fanOfEdge[e];
         edgeOwner[e] = {f, static_cast<std::uint8_t>(side)};
         continue;
       }
