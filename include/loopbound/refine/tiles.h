@@ -63,7 +63,8 @@ class TileRefiner {
  public:
   /// One Loop step, the patches of its faces, their adjacency and the bounds that depend on
   /// the positions only (the a-priori constants of every regular face, the chains of the
-  /// faces around extraordinary vertices through their first two levels; refine() bounds further
+  /// faces around extraordinary vertices through their first two levels, the level-1 limit
+  /// points and what bounds each input face as one triangle; refine() bounds further chain
   /// levels when an eps needs them, and keeps them until setPositions). O(V + F).
   /// Precondition: validateMesh(mesh) succeeded. Errors (InputError naming the element): an
   /// open mesh, crease or corner tags, a corner of valence above kMaxValence.
