@@ -1043,7 +1043,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   for (Index f = 0; f < numFaces; ++f)
     if (busy[f]) busyFaces.push_back(f);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, busyFaces.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
-    std::vector<Vec3d> net, grid, nets;
+    std::vector<Vec3d> net, nets;
     std::array<std::vector<Vec3d>, 3> tileGrid;  // a fan ring's A, B, M
     std::vector<std::size_t> pendingVertex;  // a direct fan face's points: grid vertex, output
     std::vector<Vec3d*> pendingOut;
@@ -1075,12 +1075,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           regularWeights[static_cast<std::size_t>(de)]->evaluateVertices(faceNet(), pendingVertex, pendingOut);
         }
         if (interiorPoints(d) == 0) continue;
-        const TileWeights& weights = *regularWeights[static_cast<std::size_t>(d)];
+        // The interior points only (evaluateVertices; evaluating the whole grid computed the
+        // 3 2^d boundary points again: 12 of 15 at depth 2).
         const std::size_t nn = std::size_t{1} << d;
-        grid.resize(weights.numVertices());
-        weights.evaluate(faceNet(), grid.data());
+        pendingVertex.clear(), pendingOut.clear();
         for (std::size_t v = 1; v + 1 < nn; ++v)
-          for (std::size_t u = 1; u + v < nn; ++u) position[faceOffset[f] + interiorIndex(nn, u, v)] = grid[canonicalVertex(f, d, u, v)];
+          for (std::size_t u = 1; u + v < nn; ++u)
+            pendingVertex.push_back(canonicalVertex(f, d, u, v)), pendingOut.push_back(&position[faceOffset[f] + interiorIndex(nn, u, v)]);
+        regularWeights[static_cast<std::size_t>(d)]->evaluateVertices(faceNet(), pendingVertex, pendingOut);
         if (wantNormals)
           for (std::size_t v = 1; v + 1 < nn; ++v)
             for (std::size_t u = 1; u + v < nn; ++u)
