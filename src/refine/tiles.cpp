@@ -1044,7 +1044,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     if (busy[f]) busyFaces.push_back(f);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, busyFaces.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<Vec3d> net, nets;
-    std::array<std::vector<Vec3d>, 3> tileGrid;  // a fan ring's A, B, M
+    std::array<std::vector<std::size_t>, 3> ringVertex;  // a fan ring's points per tile A, B, M
+    std::array<std::vector<Vec3d*>, 3> ringOut;
     std::vector<std::size_t> pendingVertex;  // a direct fan face's points: grid vertex, output
     std::vector<Vec3d*> pendingOut;
     for (std::size_t busyIndex = range.begin(); busyIndex != range.end(); ++busyIndex) {
@@ -1146,42 +1147,32 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         }
       }
       // Interior points, ring by ring (Fan::numberPoints' order), from the three tiles' grids
-      // (evaluated when first needed) or directly.
+      // or directly.
       Vec3d* interior = position.data() + faceOffset[f];
       for (int j = 1; j <= fan.c; ++j) {
         const int e = fan.e[static_cast<std::size_t>(j)];
         // (i, k): ring j's lattice across T_{j-1}, H = 2^(e + 1) steps; A holds i >= H/2, B
         // k >= H/2, M the rest (tileLocal).
         const std::size_t h = std::size_t{2} << e, half = h / 2;
-        bool evaluated = false;
         // The tile (0 = A, 1 = B, 2 = M) and grid vertex of lattice point (i, k).
         auto locate = [&](std::size_t i, std::size_t k) -> std::pair<std::size_t, std::size_t> {
           if (i >= half) return {0, bounds::tileVertex(e, static_cast<int>(i - half), static_cast<int>(k))};
           if (k >= half) return {1, bounds::tileVertex(e, static_cast<int>(i), static_cast<int>(k - half))};
           return {2, bounds::tileVertex(e, static_cast<int>(half - i), static_cast<int>(half - k))};
         };
-        auto at = [&](std::size_t i, std::size_t k) {
-          if (!evaluated) {
-            const TileWeights& weights = *regularWeights[static_cast<std::size_t>(e)];
-            for (int kind = 1; kind <= 3; ++kind) {
-              tileGrid[static_cast<std::size_t>(kind - 1)].resize(weights.numVertices());
-              weights.evaluate(State::ringNet(nets, stride, j, kind), tileGrid[static_cast<std::size_t>(kind - 1)].data());
-            }
-            evaluated = true;
-          }
-          const auto [kind, vertex] = locate(i, k);
-          return tileGrid[kind][vertex];
-        };
-        // Writes point (i, k) to interior point q.
+        // Writes point (i, k) to interior point q: collected per tile (A, B, M), evaluated
+        // after the ring from that tile's net (evaluateVertices; the tiles' whole grids
+        // would recompute their boundary points).
+        for (int kind = 0; kind < 3; ++kind) ringVertex[kind].clear(), ringOut[kind].clear();
         auto put = [&](std::size_t q, std::size_t i, std::size_t k) {
           if (direct) {  // (no normals: they need the chain)
             const int toFinest = finest - fan.level(j);  // ring j's lattice in the face's grid of depth `finest`
             defer(&interior[q], bounds::tileVertex(finest, static_cast<int>(i << toFinest), static_cast<int>(k << toFinest)));
             return;
           }
-          interior[q] = at(i, k);
-          if (!wantNormals) return;
           const auto [kind, vertex] = locate(i, k);
+          ringVertex[kind].push_back(vertex), ringOut[kind].push_back(&interior[q]);
+          if (!wantNormals) return;
           normal[faceOffset[f] + q] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(e)]->normal(State::ringNet(nets, stride, j, static_cast<int>(kind) + 1), vertex));
         };
         std::size_t q = fan.ringOffset[static_cast<std::size_t>(j)];
@@ -1191,6 +1182,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           for (std::size_t i = 1; i < half; ++i) put(fan.seamOffset[static_cast<std::size_t>(j)] + i - 1, i, half - i);
         if (j > 1 && fan.level(j) > fan.level(j - 1))  // seam j - 1 (A_j's and B_j's side 1) too
           for (std::size_t i = 1; i < h; ++i) put(fan.seamOffset[static_cast<std::size_t>(j - 1)] + i - 1, i, h - i);
+        for (int kind = 0; kind < 3; ++kind)
+          if (!ringVertex[kind].empty())
+            regularWeights[static_cast<std::size_t>(e)]->evaluateVertices(State::ringNet(nets, stride, j, kind + 1), ringVertex[kind], ringOut[kind]);
       }
       if (direct && !pendingVertex.empty()) direct->evaluateVertices(faceNet(), pendingVertex, pendingOut);
     }
