@@ -1042,7 +1042,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<Index> busyFaces;
   for (Index f = 0; f < numFaces; ++f)
     if (busy[f]) busyFaces.push_back(f);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, busyFaces.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, busyFaces.size(), 64), [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<Vec3d> net, nets;
     std::array<std::vector<std::size_t>, 3> ringVertex;  // a fan ring's points per tile A, B, M
     std::array<std::vector<Vec3d*>, 3> ringOut;
