@@ -888,9 +888,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // faces with interior points, and the owners of edges with points; at coarse eps few.
   std::vector<std::uint8_t> busy(numFaces, 0);
   // Each edge once, from its face of the lower index: between two faces of a fan
-  // (State::fanOfEdge) its chain's graded points,
-  // computed by the lower face; else the points of the finer side, computed by it (the
-  // lower index on a tie).
+  // (State::fanOfEdge) its chain's graded points, computed by the lower face; else the
+  // points of the finer side, computed by it (the lower index on a tie).
   for (Index f = 0; f < numFaces; ++f) {
     if (isFanFace(f) && fans[fanOfFace[f]].c > 0) busy[f] = 1;
     if (!isFanFace(f) && interiorPoints(depth[f]) > 0) busy[f] = 1;
@@ -1499,8 +1498,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   result.wholeTriangles = wholeFaces;
   result.met = true;
   {
-    // Branch-free loops over the output (the compiler vectorizes them); `met` also catches a
-    // NaN bound, which std::max would pass over.
+    // Branch-free loops over the output; `met` also catches a NaN bound, which std::max
+    // would pass over.
     const double* bound = result.triangleBound.data();
     double largest = result.maxBound;
     bool allMet = true;
