@@ -101,6 +101,25 @@ const std::vector<std::array<std::uint32_t, 3>>& gridCells(int d) {
   return cells[k];
 }
 
+/// The positions of forEachTriangle's vertex codes of a depth-d grid at scale 2^(d + 1): the
+/// grid vertices (tileVertex order), then the midpoints of the cells' sides on sides 0, 1, 2.
+/// Built once per depth, thread-safe.
+const std::vector<std::array<std::size_t, 2>>& codePoints(int d) {
+  static std::array<std::once_flag, kMaxTileDepth + 1> once;
+  static std::array<std::vector<std::array<std::size_t, 2>>, kMaxTileDepth + 1> points;
+  const auto k = static_cast<std::size_t>(d);
+  std::call_once(once[k], [&] {
+    const std::size_t n = std::size_t{1} << d;
+    std::vector<std::array<std::size_t, 2>>& table = points[k];
+    for (std::size_t j = 0; j <= n; ++j)
+      for (std::size_t i = 0; i + j <= n; ++i) table.push_back({2 * i, 2 * j});
+    for (std::size_t i = 0; i < n; ++i) table.push_back({2 * i + 1, 0});              // side 0
+    for (std::size_t j = 0; j < n; ++j) table.push_back({2 * (n - j) - 1, 2 * j + 1});  // side 1
+    for (std::size_t j = 0; j < n; ++j) table.push_back({0, 2 * j + 1});              // side 2
+  });
+  return points[k];
+}
+
 /// Number of interior points of a depth grid with N = 2^depth: (N - 1)(N - 2) / 2.
 std::size_t interiorPoints(int depth) {
   const std::size_t n = std::size_t{1} << depth;
@@ -231,10 +250,15 @@ struct TileRefiner::State {
     for (const Vec3d& x : controlPoints) maxAbsCoordinate = std::max({maxAbsCoordinate, std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)});
     bboxDiagonal = loopbound::boundingBoxDiagonal(controlPoints);
   }
+  /// Face f's n + 6 control points into net[0 ..] (net grows when needed and is not shrunk:
+  /// the slots past them are never read).
   void netOf(Index f, std::vector<Vec3d>& net) const {
     const Patch& p = patch[f];
-    net.resize(static_cast<std::size_t>(p.numControlPoints()));
-    for (int i = 0; i < p.numControlPoints(); ++i) net[static_cast<std::size_t>(i)] = level1.positions[patchVertices[p.offset + static_cast<std::uint32_t>(i)]];
+    const auto count = static_cast<std::size_t>(p.numControlPoints());
+    if (net.size() < count) net.resize(count);
+    const Index* index = patchVertices.data() + p.offset;
+    const Vec3d* position = level1.positions.data();
+    for (std::size_t i = 0; i < count; ++i) net[i] = position[index[i]];
   }
   /// The nets of a fan face's chain: T_0 = the face at ring 0 child 0, then per ring j the four
   /// children of T_{j-1} (corner, A, B, M), `stride` points apart. O(levels (n + 6)).
@@ -1222,16 +1246,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         if (i + j + 1 < n) emit({g(i + 1, j), g(i + 1, j + 1), g(i, j + 1)}, false);
       }
   };
-  // The codes' positions at scale 2^(d + 1) (as forEachTriangle numbers them).
-  auto codePoint = [](int d, std::vector<std::array<std::size_t, 2>>& table) {
-    const std::size_t n = std::size_t{1} << d;
-    table.clear();
-    for (std::size_t j = 0; j <= n; ++j)
-      for (std::size_t i = 0; i + j <= n; ++i) table.push_back({2 * i, 2 * j});
-    for (std::size_t i = 0; i < n; ++i) table.push_back({2 * i + 1, 0});              // side 0
-    for (std::size_t j = 0; j < n; ++j) table.push_back({2 * (n - j) - 1, 2 * j + 1});  // side 1
-    for (std::size_t j = 0; j < n; ++j) table.push_back({0, 2 * j + 1});              // side 2
-  };
   auto triangleCount = [](int d, const std::array<bool, 3>& finer) {
     const std::size_t n = std::size_t{1} << d;
     return n * n + n * static_cast<std::size_t>(finer[0] + finer[1] + finer[2]);
@@ -1254,7 +1268,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   };
   auto buildTemplate = [&](const Fan& fan, bool finerOpposite) {
     FanTemplate tp;
-    std::vector<std::array<std::size_t, 2>> points;
     std::vector<std::uint32_t> local;
     std::vector<Point> all;  // every tile's points, then made unique
     for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c) + 1; ++index) {
@@ -1264,7 +1277,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       std::array<bool, 3> finer{false, false, false};
       if (t.kind == 1 || t.kind == 2) finer[1] = t.ring == 1 ? finerOpposite : fan.level(t.ring - 1) > fan.level(t.ring);
       else if (t.kind == 3) finer[1] = t.ring < fan.c && fan.level(t.ring + 1) > fan.level(t.ring);
-      codePoint(d, points);
+      const std::vector<std::array<std::size_t, 2>>& points = codePoints(d);
       local.assign(points.size(), 0);
       const std::size_t n = std::size_t{1} << d, gridVertices = (n + 1) * (n + 2) / 2;
       for (std::size_t q = 0; q < points.size(); ++q) {
@@ -1336,7 +1349,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   if (options.computeDomains) result.triangleDomain.resize(numTriangles);
   tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
     std::vector<Vec3d> nets;
-    std::vector<std::array<std::size_t, 2>> points;
     std::vector<Index> ids;
     std::vector<std::array<double, 2>> faceUv;
     std::vector<double> slotBound;  // a fan face's: per tile its cell and piece bounds
@@ -1392,7 +1404,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           result.triangleLevel[out] = 1;
           continue;
         }
-        if (anyFiner || options.computeDomains) codePoint(d, points);
+        const std::vector<std::array<std::size_t, 2>>& points = codePoints(d);
         // Vertex ids by code: the grid (interior points by index arithmetic), then the
         // midpoints on the finer sides.
         const std::size_t gridVertices = (n + 1) * (n + 2) / 2;
