@@ -120,6 +120,63 @@ const std::vector<std::array<std::size_t, 2>>& codePoints(int d) {
   return points[k];
 }
 
+/// The triangles of a grid of depth d with side flags `finerSides` (side k from corner k; a
+/// finer neighbour there cuts the cells along it into Fig. 6 pieces): emit(three vertex
+/// codes, piece?) per triangle, cells in order. A code is a grid vertex tileVertex(d, i, j)
+/// or, from gridVertices + n k on, the midpoint i of the cells' side on side k (codePoints).
+template <class Emit>
+void forEachGridTriangle(int d, const std::array<bool, 3>& finerSides, Emit&& emit) {
+  const std::size_t n = std::size_t{1} << d, gridVertices = (n + 1) * (n + 2) / 2;
+  auto g = [d](std::size_t i, std::size_t j) { return bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j)); };
+  for (std::size_t j = 0; j < n; ++j)
+    for (std::size_t i = 0; i + j < n; ++i) {
+      const std::array<std::size_t, 3> up{g(i, j), g(i + 1, j), g(i, j + 1)};
+      const std::array<bool, 3> finer{j == 0 && finerSides[0], i + j + 1 == n && finerSides[1], i == 0 && finerSides[2]};
+      const int count = finer[0] + finer[1] + finer[2];
+      if (count == 0) {
+        emit(up, false);
+      } else {
+        // Piece vertex codes (composite_bounds.h): 0..2 the cell's corners, 3 + k the
+        // midpoint of its side k (table index gridVertices + n k + the cell's i, j or j).
+        const std::array<std::size_t, 3> mid{gridVertices + i, gridVertices + n + j, gridVertices + 2 * n + j};
+        auto at = [&](int code) { return code < 3 ? up[static_cast<std::size_t>(code)] : mid[static_cast<std::size_t>(code - 3)]; };
+        auto emitPiece = [&](const detail::Piece& p) { emit({at(p[0]), at(p[1]), at(p[2])}, true); };
+        if (count == 3) {
+          for (const detail::Piece& p : detail::kChildPiece) emitPiece(p);
+        } else if (count == 1) {
+          const int k = finer[0] ? 0 : finer[1] ? 1 : 2;
+          for (const detail::Piece& p : detail::piecesOneFinerSide(k)) emitPiece(p);
+        } else {
+          const int plain = !finer[0] ? 0 : !finer[1] ? 1 : 2;
+          for (const detail::Piece& p : detail::piecesTwoFinerSides(plain, 0)) emitPiece(p);
+        }
+      }
+      if (i + j + 1 < n) emit({g(i + 1, j), g(i + 1, j + 1), g(i, j + 1)}, false);
+    }
+}
+
+/// The triangles of a regular grid of depth d with finer sides `finerMask` (bit k: side k),
+/// forEachGridTriangle's order: vertex codes and whether each is a piece. Built once per
+/// depth and mask, thread-safe; a face then only maps codes to its vertex ids.
+struct GridTemplate {
+  std::vector<std::array<std::uint32_t, 3>> triangle;
+  std::vector<std::uint8_t> piece;
+};
+const GridTemplate& gridTemplate(int d, unsigned finerMask) {
+  static std::array<std::array<std::once_flag, 8>, kMaxTileDepth + 1> once;
+  static std::array<std::array<GridTemplate, 8>, kMaxTileDepth + 1> templates;
+  const auto k = static_cast<std::size_t>(d);
+  std::call_once(once[k][finerMask], [&] {
+    GridTemplate& t = templates[k][finerMask];
+    forEachGridTriangle(d, {(finerMask & 1u) != 0, (finerMask & 2u) != 0, (finerMask & 4u) != 0},
+                        [&](const std::array<std::size_t, 3>& code, bool isPiece) {
+                          t.triangle.push_back({static_cast<std::uint32_t>(code[0]), static_cast<std::uint32_t>(code[1]), static_cast<std::uint32_t>(code[2])});
+                          t.piece.push_back(isPiece ? 1 : 0);
+                        });
+  });
+  return templates[k][finerMask];
+}
+
 /// Number of interior points of a depth grid with N = 2^depth: (N - 1)(N - 2) / 2.
 std::size_t interiorPoints(int depth) {
   const std::size_t n = std::size_t{1} << depth;
@@ -1213,39 +1270,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     }
   });
 
-  // 3. Triangles. A grid of depth d with side flags `finer` (side k from corner k; a finer
-  // neighbour there cuts the cells along it into Fig. 6 pieces): emit(three vertex codes,
-  // piece?) per triangle, cells in order. A code is a grid vertex tileVertex(d, i, j) or,
-  // from gridVertices + n k on, the midpoint i of the cells' side on side k.
-  auto forEachTriangle = [](int d, const std::array<bool, 3>& finerSides, auto&& emit) {
-    const std::size_t n = std::size_t{1} << d, gridVertices = (n + 1) * (n + 2) / 2;
-    auto g = [d](std::size_t i, std::size_t j) { return bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j)); };
-    for (std::size_t j = 0; j < n; ++j)
-      for (std::size_t i = 0; i + j < n; ++i) {
-        const std::array<std::size_t, 3> up{g(i, j), g(i + 1, j), g(i, j + 1)};
-        const std::array<bool, 3> finer{j == 0 && finerSides[0], i + j + 1 == n && finerSides[1], i == 0 && finerSides[2]};
-        const int count = finer[0] + finer[1] + finer[2];
-        if (count == 0) {
-          emit(up, false);
-        } else {
-          // Piece vertex codes (composite_bounds.h): 0..2 the cell's corners, 3 + k the
-          // midpoint of its side k (table index gridVertices + n k + the cell's i, j or j).
-          const std::array<std::size_t, 3> mid{gridVertices + i, gridVertices + n + j, gridVertices + 2 * n + j};
-          auto at = [&](int code) { return code < 3 ? up[static_cast<std::size_t>(code)] : mid[static_cast<std::size_t>(code - 3)]; };
-          auto emitPiece = [&](const detail::Piece& p) { emit({at(p[0]), at(p[1]), at(p[2])}, true); };
-          if (count == 3) {
-            for (const detail::Piece& p : detail::kChildPiece) emitPiece(p);
-          } else if (count == 1) {
-            const int k = finer[0] ? 0 : finer[1] ? 1 : 2;
-            for (const detail::Piece& p : detail::piecesOneFinerSide(k)) emitPiece(p);
-          } else {
-            const int plain = !finer[0] ? 0 : !finer[1] ? 1 : 2;
-            for (const detail::Piece& p : detail::piecesTwoFinerSides(plain, 0)) emitPiece(p);
-          }
-        }
-        if (i + j + 1 < n) emit({g(i + 1, j), g(i + 1, j + 1), g(i, j + 1)}, false);
-      }
-  };
+  // 3. Triangles: every tile's cells (forEachGridTriangle), per regular face from its depth
+  // and finer sides' template (gridTemplate), per fan face from its chain's.
   auto triangleCount = [](int d, const std::array<bool, 3>& finer) {
     const std::size_t n = std::size_t{1} << d;
     return n * n + n * static_cast<std::size_t>(finer[0] + finer[1] + finer[2]);
@@ -1285,7 +1311,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         local[q] = static_cast<std::uint32_t>(all.size());
         all.push_back(tilePoint(t, static_cast<std::int64_t>(points[q][0]), static_cast<std::int64_t>(points[q][1]), d + 1));
       }
-      forEachTriangle(d, finer, [&](const std::array<std::size_t, 3>& code, bool isPiece) {
+      forEachGridTriangle(d, finer, [&](const std::array<std::size_t, 3>& code, bool isPiece) {
         tp.triangle.push_back({local[code[0]], local[code[1]], local[code[2]]});
         tp.slot.push_back(static_cast<std::uint8_t>(2 * index + (isPiece ? 1 : 0)));
         tp.level.push_back(static_cast<std::uint8_t>(1 + t.ring + d));
@@ -1443,12 +1469,25 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           out += cells.size();
           continue;
         }
-        forEachTriangle(d, finerSide[f], [&](const std::array<std::size_t, 3>& code, bool isPiece) {
+        const GridTemplate& grid = gridTemplate(d, (finerSide[f][0] ? 1u : 0u) | (finerSide[f][1] ? 2u : 0u) | (finerSide[f][2] ? 4u : 0u));
+        if (!options.computeDomains) {
+          Triangle* tri = result.mesh.triangles.data() + out;
+          double* bound = result.triangleBound.data() + out;
+          for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
+            const auto& code = grid.triangle[t];
+            tri[t] = {ids[code[0]], ids[code[1]], ids[code[2]]};
+            bound[t] = grid.piece[t] ? piece : cell;
+          }
+          std::fill_n(result.triangleLevel.data() + out, grid.triangle.size(), static_cast<std::uint8_t>(1 + d));
+          out += grid.triangle.size();
+          continue;
+        }
+        for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
+          const auto& code = grid.triangle[t];
           std::array<std::array<double, 2>, 3> uv{};
-          if (options.computeDomains)
-            for (std::size_t c = 0; c < 3; ++c) uv[c] = {double(points[code[c]][0]) / double(m), double(points[code[c]][1]) / double(m)};
-          write({ids[code[0]], ids[code[1]], ids[code[2]]}, uv, isPiece ? piece : cell, 1 + d);
-        });
+          for (std::size_t c = 0; c < 3; ++c) uv[c] = {double(points[code[c]][0]) / double(m), double(points[code[c]][1]) / double(m)};
+          write({ids[code[0]], ids[code[1]], ids[code[2]]}, uv, grid.piece[t] ? piece : cell, 1 + d);
+        }
         continue;
       }
       // A fan face: its template's vertices and its tiles' bounds.
