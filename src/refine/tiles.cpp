@@ -120,6 +120,8 @@ const std::vector<std::array<std::size_t, 2>>& codePoints(int d) {
   return points[k];
 }
 
+const std::vector<std::array<std::size_t, 2>> kNoCodePoints;  ///< where no code beyond the grid is read
+
 /// The triangles of a grid of depth d with side flags `finerSides` (side k from corner k; a
 /// finer neighbour there cuts the cells along it into Fig. 6 pieces): emit(three vertex
 /// codes, piece?) per triangle, cells in order. A code is a grid vertex tileVertex(d, i, j)
@@ -1430,7 +1432,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           result.triangleLevel[out] = 1;
           continue;
         }
-        const std::vector<std::array<std::size_t, 2>>& points = codePoints(d);
+        const std::vector<std::array<std::size_t, 2>>& points = anyFiner || options.computeDomains ? codePoints(d) : kNoCodePoints;
         // Vertex ids by code: the grid (interior points by index arithmetic), then the
         // midpoints on the finer sides.
         const std::size_t gridVertices = (n + 1) * (n + 2) / 2;
