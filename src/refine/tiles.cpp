@@ -70,8 +70,11 @@ namespace {
 /// shrinks slowly at high valence, so chains go deeper than tiles: kMaxTileDepth).
 constexpr int kMaxChainLevel = 20;
 /// A fan face whose points are all on its grid of this depth or coarser evaluates them from
-/// its own net (TileWeights of its valence), not from its chain's nets.
-constexpr int kShallowFanDepth = 3;
+/// its own net (TileWeights of its valence), not from its chain's nets. n + 6 multiply-adds
+/// per point against the chain's 12 plus its nets (a childNets per level); measured against
+/// 3 (session 14): 8% fewer instructions at 0.1% on koala_600, 13-16% at 0.01% on fuze and
+/// bumpy. A table of depth 5 is 561 points (about 0.7 ms to build, once per process).
+constexpr int kShallowFanDepth = 5;
 
 /// Parameters of the corners of child k of a face (subdiv/uniform.h: 4f+k), in the face's
 /// (u, v): a0 = (0, 0), a1 = (1, 0), a2 = (0, 1), then the side midpoints.
@@ -1084,14 +1087,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
                               static_cast<int>(p[static_cast<std::size_t>((r + 2) % 3)]));
   };
 
-  // The regular weights of every depth, and those of every valence in the mesh through
-  // kShallowFanDepth, fetched once (TileWeights::get locks).
+  // The regular weights of every depth, fetched once (TileWeights::get locks).
   std::array<const TileWeights*, kMaxTileDepth + 1> regularWeights{};
   for (int d = 0; d <= maxDepth; ++d) regularWeights[static_cast<std::size_t>(d)] = &TileWeights::get(kRegularValence, d);
-  std::array<std::array<const TileWeights*, kShallowFanDepth + 1>, bounds::kMaxValence + 1> faceWeights{};
-  for (int n = 0; n <= bounds::kMaxValence; ++n)
-    if (s.tables[static_cast<std::size_t>(n)] || n == kRegularValence)
-      for (int d = 0; d <= kShallowFanDepth; ++d) faceWeights[static_cast<std::size_t>(n)][static_cast<std::size_t>(d)] = &TileWeights::get(n, d);
 
   // Positions.
   result.mesh.positions.resize(numVertices);
@@ -1124,6 +1122,26 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<Index> busyFaces;
   for (Index f = 0; f < numFaces; ++f)
     if (busy[f]) busyFaces.push_back(f);
+  // The finest level of a fan face's points (its chain's rings, its opposite side's points):
+  // all of them lie on its own grid of that depth.
+  auto finestLevel = [&](Index f) {
+    const Fan& fan = fans[fanOfFace[f]];
+    const Index opposite = top.edge(f, oppositeSide(f));
+    int finest = edgeOwner[opposite] == FaceSide{f, static_cast<std::uint8_t>(oppositeSide(f))} ? edgeDepth[opposite] : 0;
+    for (int j = 1; j <= fan.c; ++j) finest = std::max(finest, fan.level(j));
+    return finest;
+  };
+  // The valence weights of the depths that fan faces evaluate from their own nets, each
+  // fetched once (TileWeights::get locks; a depth-5 table takes about 0.7 ms to build, once
+  // per process, so only those in use).
+  std::array<std::array<const TileWeights*, kShallowFanDepth + 1>, bounds::kMaxValence + 1> faceWeights{};
+  if (!wantNormals)
+    for (Index f : busyFaces)
+      if (isFanFace(f))
+        if (const int finest = finestLevel(f); finest <= kShallowFanDepth) {
+          const TileWeights*& weights = faceWeights[s.patch[f].valence][static_cast<std::size_t>(finest)];
+          if (!weights) weights = &TileWeights::get(s.patch[f].valence, finest);
+        }
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, busyFaces.size(), 64), [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<Vec3d> net, nets;
     std::array<std::vector<std::size_t>, 3> ringVertex;  // a fan ring's points per tile A, B, M
@@ -1173,14 +1191,12 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         continue;
       }
       // A fan face: every point from the regular tile (A, B or M) it lies in or, when all of
-      // them are on the face's grid of depth D <= kShallowFanDepth (coarse eps: most fans),
+      // them are on the face's grid of depth D <= kShallowFanDepth (most fans),
       // from the face's own net with the valence's weights of depth D, without the chain's
       // nets (a few childNets per face).
       const Fan& fan = fans[fanOfFace[f]];
       const int r = s.patch[f].rotation;
-      const Index opposite = top.edge(f, oppositeSide(f));
-      int finest = edgeOwner[opposite] == FaceSide{f, static_cast<std::uint8_t>(oppositeSide(f))} ? edgeDepth[opposite] : 0;
-      for (int j = 1; j <= fan.c; ++j) finest = std::max(finest, fan.level(j));
+      const int finest = finestLevel(f);
       // (Normals need the chain: tangent weights are the regular tiles'.)
       const TileWeights* direct = finest <= kShallowFanDepth && !wantNormals ? faceWeights[static_cast<std::size_t>(n)][static_cast<std::size_t>(finest)] : nullptr;
       std::size_t stride = 0;
