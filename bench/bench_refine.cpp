@@ -216,8 +216,9 @@ double secondsOf(const auto& fn, int repeats) {
   return best;
 }
 
-/// Every timing in the table is the fastest of this many calls (the VM is noisy).
-constexpr int kRepeats = 5;
+/// Every timing in the table is the fastest of this many calls (the VM is noisy: with 5, one
+/// of ten runs in session 14 had a row whose calls all fell in a slow spell, 0.9x for 1.5x).
+constexpr int kRepeats = 9;
 
 void printComparisonTable() {
   std::fprintf(stderr,
