@@ -85,26 +85,7 @@ constexpr std::array<std::array<std::array<double, 2>, 3>, 4> kChildCorner{{
     {{{0.5, 0.5}, {0, 0.5}, {0.5, 0}}},
 }};
 
-/// The cells of the depth-d grid as grid vertex triples (tileVertex), up cell (i, j) then
-/// down cell (i, j), j outer: the order of forEachTriangle without pieces. Built once per
-/// depth, thread-safe.
-const std::vector<std::array<std::uint32_t, 3>>& gridCells(int d) {
-  static std::array<std::once_flag, kMaxTileDepth + 1> once;
-  static std::array<std::vector<std::array<std::uint32_t, 3>>, kMaxTileDepth + 1> cells;
-  const auto k = static_cast<std::size_t>(d);
-  std::call_once(once[k], [&] {
-    const int n = 1 << d;
-    auto g = [d](int i, int j) { return static_cast<std::uint32_t>(bounds::tileVertex(d, i, j)); };
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i + j < n; ++i) {
-        cells[k].push_back({g(i, j), g(i + 1, j), g(i, j + 1)});
-        if (i + j + 1 < n) cells[k].push_back({g(i + 1, j), g(i + 1, j + 1), g(i, j + 1)});
-      }
-  });
-  return cells[k];
-}
-
-/// The positions of forEachTriangle's vertex codes of a depth-d grid at scale 2^(d + 1): the
+/// The positions of forEachGridTriangle's vertex codes of a depth-d grid at scale 2^(d + 1): the
 /// grid vertices (tileVertex order), then the midpoints of the cells' sides on sides 0, 1, 2.
 /// Built once per depth, thread-safe.
 const std::vector<std::array<std::size_t, 2>>& codePoints(int d) {
@@ -1478,8 +1459,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           for (std::size_t q = gridVertices; q < ids.size(); ++q)
             if (finerSide[f][(q - gridVertices) / n]) ids[q] = vertexId(f, points[q][0], points[q][1], m);
         if (!anyFiner && !options.computeDomains) {
-          // The common case: whole cells only, straight from the depth's cell list.
-          const auto& cells = gridCells(d);
+          // The common case: whole cells only (every bound the cell's), the template's
+          // triangles without pieces.
+          const auto& cells = gridTemplate(d, 0).triangle;
           Triangle* tri = result.mesh.triangles.data() + out;
           for (std::size_t c = 0; c < cells.size(); ++c) tri[c] = {ids[cells[c][0]], ids[cells[c][1]], ids[cells[c][2]]};
           std::fill_n(result.triangleBound.data() + out, cells.size(), cell);
