@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <random>
+#include <string>
 #include <thread>
 
 #include <tbb/parallel_for.h>
@@ -39,6 +40,28 @@ std::vector<std::pair<std::string, TriangleMesh>> tileMeshes() {
   return meshes;
 }
 
+/// verify::verifyRefinement of a tiled result against OpenSubdiv at eps, with `samples` limit
+/// samples: the two-sided distance within every triangle's bound, a closed 2-manifold with
+/// the input's Euler characteristic, balanced, no bound above eps. Returns the report (for
+/// its figures; empty if verify could not run, which fails the test).
+verify::VerifyReport expectVerified(const TriangleMesh& mesh, const RefineResult& result, double eps, std::size_t samples,
+                                    const std::string& label) {
+  verify::VerifyOptions verifyOptions;
+  verifyOptions.eps = eps;
+  verifyOptions.maxLimitSamples = samples;
+  Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, result, {}, verifyOptions);
+  if (!report.ok()) {
+    ADD_FAILURE() << label << ": " << report.error().what();
+    return {};
+  }
+  EXPECT_TRUE(report->passed) << label << ": " << (report->failures.empty() ? std::string() : report->failures.front());
+  EXPECT_TRUE(report->watertight) << label << ": " << report->topologyProblem;
+  EXPECT_EQ(report->eulerInput, report->eulerOutput) << label;
+  EXPECT_TRUE(report->balanced) << label << ": " << report->balanceProblem;
+  EXPECT_EQ(report->boundViolations, 0u) << label;
+  return *report;
+}
+
 TEST(Tiles, EveryBoundMeetsEpsAndVerifiesAgainstOpenSubdiv) {
   std::size_t runs = 0;
   for (const auto& [name, mesh] : tileMeshes()) {
@@ -54,17 +77,7 @@ TEST(Tiles, EveryBoundMeetsEpsAndVerifiesAgainstOpenSubdiv) {
       ASSERT_EQ(result.triangleBound.size(), result.mesh.triangles.size());
       for (double b : result.triangleBound) ASSERT_LE(b, options.eps) << name;
       EXPECT_TRUE(result.parametricBounds);
-      verify::VerifyOptions verifyOptions;
-      verifyOptions.eps = options.eps;
-      verifyOptions.maxLimitSamples = 100'000;
-      Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, result, {}, verifyOptions);
-      ASSERT_TRUE(report.ok()) << name << ": " << report.error().what();
-      EXPECT_TRUE(report->passed) << name << " " << relative << ": "
-                                  << (report->failures.empty() ? std::string() : report->failures.front());
-      EXPECT_TRUE(report->watertight) << name;
-      EXPECT_EQ(report->eulerInput, report->eulerOutput) << name;
-      EXPECT_TRUE(report->balanced) << name << ": " << report->balanceProblem;
-      EXPECT_EQ(report->boundViolations, 0u) << name;
+      const verify::VerifyReport report = expectVerified(mesh, result, options.eps, 100'000, name + " " + std::to_string(relative));
       RefineOptions adaptiveOptions;
       adaptiveOptions.eps = options.eps;
       adaptiveOptions.parametricBounds = true;
@@ -72,7 +85,7 @@ TEST(Tiles, EveryBoundMeetsEpsAndVerifiesAgainstOpenSubdiv) {
       const RefineResult reference = adaptive->refine(adaptiveOptions);
       std::printf("%-18s eps %.1f%%: tiles %8zu triangles (max level %d), adaptive (parametric) %8zu; measured/bound max %.3f\n",
                   name.c_str(), 100 * relative, result.mesh.triangles.size(), result.maxLevel,
-                  reference.mesh.triangles.size(), report->measuredOverBoundMax);
+                  reference.mesh.triangles.size(), report.measuredOverBoundMax);
       ++runs;
     }
   }
@@ -97,16 +110,7 @@ TEST(Tiles, FansVerifyAtCoarseAndFineEps) {
       if (relative < 0.001) {
         EXPECT_GE(result.maxLevel, 6) << name;
       }
-      verify::VerifyOptions verifyOptions;
-      verifyOptions.eps = options.eps;
-      verifyOptions.maxLimitSamples = 60'000;
-      Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, result, {}, verifyOptions);
-      ASSERT_TRUE(report.ok()) << report.error().what();
-      EXPECT_TRUE(report->passed) << name << " " << relative << ": "
-                                  << (report->failures.empty() ? std::string() : report->failures.front());
-      EXPECT_TRUE(report->watertight) << name << ": " << report->topologyProblem;
-      EXPECT_TRUE(report->balanced) << name << ": " << report->balanceProblem;
-      EXPECT_EQ(report->boundViolations, 0u) << name;
+      expectVerified(mesh, result, options.eps, 60'000, std::string(name) + " " + std::to_string(relative));
     }
   }
 }
@@ -162,17 +166,7 @@ TEST(Tiles, WholeInputFacesAtCoarseEps) {
       pieces += level0 - r.wholeTriangles;
       if (r.wholeTriangles == 0) continue;
       EXPECT_LT(r.mesh.triangles.size(), 4 * mesh.triangles.size()) << name;
-      verify::VerifyOptions verifyOptions;
-      verifyOptions.eps = options.eps;
-      verifyOptions.maxLimitSamples = 50'000;
-      Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, r, {}, verifyOptions);
-      ASSERT_TRUE(report.ok()) << report.error().what();
-      EXPECT_TRUE(report->passed) << name << " " << relative << ": "
-                                  << (report->failures.empty() ? std::string() : report->failures.front());
-      EXPECT_TRUE(report->watertight) << name << ": " << report->topologyProblem;
-      EXPECT_EQ(report->eulerInput, report->eulerOutput) << name;
-      EXPECT_TRUE(report->balanced) << name << ": " << report->balanceProblem;
-      EXPECT_EQ(report->boundViolations, 0u) << name;
+      expectVerified(mesh, r, options.eps, 50'000, name + " " + std::to_string(relative));
       ++runs;
     }
   }
