@@ -43,8 +43,8 @@
 #include <vector>
 
 #include <tbb/blocked_range.h>
-#include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include "loopbound/bounds/estimator.h"
 #include "loopbound/bounds/patch.h"
@@ -196,6 +196,261 @@ struct FanBounds {
   }
 };
 
+namespace {
+
+/// Face coordinates of the tiles are integers at this scale (canonical frame of the face's
+/// net: v0 = (0, 0), v1 = (S, 0), v2 = (0, S)); chain level + tile depth + 1 <= 24.
+constexpr int kScaleLog = 24;
+constexpr std::int64_t kScale = std::int64_t{1} << kScaleLog;
+
+using Point = std::array<std::int64_t, 2>;
+
+/// A tile of a face with an extraordinary corner: ring j's children A (canonical child 1 of
+/// the chain's sub-triangle T_{j-1}), B (child 2), M (child 3), or the corner T_c (child 0 of
+/// T_{c-1}, the whole face when c = 0), with its corners in the child convention.
+struct FanTile {
+  int ring = 0;                    ///< j (the corner tile: c)
+  int kind = 0;                    ///< 1 = A, 2 = B, 3 = M, 0 = corner
+  std::array<Point, 3> corner{};   ///< canonical face coordinates
+};
+
+FanTile fanTile(int ring, int kind) {
+  const std::int64_t h = kScale >> (kind == 0 ? ring : ring - 1);  // size of T_{j-1} (corner: of T_c)
+  FanTile t{ring, kind, {}};
+  if (kind == 0) {
+    t.corner = {{{0, 0}, {h, 0}, {0, h}}};
+    return t;
+  }
+  const Point m01{h / 2, 0}, a1{h, 0}, m12{h / 2, h / 2}, m20{0, h / 2}, a2{0, h};
+  if (kind == 1) t.corner = {m01, a1, m12};
+  else if (kind == 2) t.corner = {m20, m12, a2};
+  else t.corner = {m12, m20, m01};
+  return t;
+}
+
+/// Point (i, k) / 2^depth of a tile's own lattice (barycentric on its corners) in face
+/// coordinates; exact (ring + depth <= kScaleLog).
+Point tilePoint(const FanTile& t, std::int64_t i, std::int64_t k, int depth) {
+  const auto& c = t.corner;
+  return {c[0][0] + ((i * (c[1][0] - c[0][0]) + k * (c[2][0] - c[0][0])) >> depth),
+          c[0][1] + ((i * (c[1][1] - c[0][1]) + k * (c[2][1] - c[0][1])) >> depth)};
+}
+
+/// Inverse of tilePoint for a point of the tile's depth grid. Every tile's edge vectors are
+/// (+-h, 0) and (0, +-h) (A, B: +; M: -; corner: +), so the inverse is a division.
+std::array<std::int64_t, 2> tileLocal(const FanTile& t, const Point& p, int depth) {
+  const std::int64_t du = t.corner[1][0] - t.corner[0][0], dv = t.corner[2][1] - t.corner[0][1];
+  return {(p[0] - t.corner[0][0]) * (std::int64_t{1} << depth) / du,
+          (p[1] - t.corner[0][1]) * (std::int64_t{1} << depth) / dv};
+}
+
+/// The chain of a fan (the faces around one extraordinary vertex of level 1): its length c
+/// and the depth e_j of ring j's tiles (uniform over the fan, so the sides between its faces
+/// match), chosen by settleFan.
+struct Fan {
+  const std::vector<Index>* faces = nullptr;
+  int c = 0;
+  std::array<int, kMaxChainLevel + 2> e{};
+  const FanBounds* bounds = nullptr;  ///< the State's, or an extension's (cached or this call's)
+  int known = 0;     ///< bounds are known through this chain level
+  std::vector<std::int64_t> edgePoints;  ///< positions from the vertex (face scale) on a side between fan faces
+  /// A fan of `fanFaces` without a chain, bounded through level `knownLevel` by `fanBounds`
+  /// (edgePoints keeps its capacity).
+  void reset(const std::vector<Index>* fanFaces, const FanBounds* fanBounds, int knownLevel) {
+    std::vector<std::int64_t> points = std::move(edgePoints);
+    *this = Fan{};
+    edgePoints = std::move(points);
+    edgePoints.clear();
+    faces = fanFaces, bounds = fanBounds, known = knownLevel;
+  }
+  [[nodiscard]] int level(int j) const { return j + e[static_cast<std::size_t>(j)]; }
+  /// The uniform level of the tiles along a fan face's opposite side.
+  [[nodiscard]] int presented() const { return c == 0 ? 0 : level(1); }
+
+  // The structured numbering of a fan face's points (the same for every face of the fan; see
+  // numberPoints). In face coordinates (a, b) at scale S = kScale, ring j (1 <= j <= c) is
+  // the region S / 2^j <= a + b <= S / 2^(j - 1) of the tiles A_j, B_j, M_j, whose points
+  // form the lattice of spacing S / 2^level(j) there; seam j is the line a + b = S / 2^j
+  // between ring j and ring j + 1 (or the corner tile T_c), whose points are the finer
+  // side's.
+  /// Level of seam j's points: the finer of the two sides (the corner tile, at depth 0, is
+  /// at level c).
+  [[nodiscard]] int seamLevel(int j) const { return j == c ? std::max(level(c), c) : std::max(level(j), level(j + 1)); }
+  /// Per ring j, where its points strictly between seams j - 1 and j (off the face's sides)
+  /// start among the face's interior points, and where seam j's start.
+  std::array<std::size_t, kMaxChainLevel + 2> ringOffset{}, seamOffset{};
+  /// Per ring j, where its points start on a side between fan faces (edgePoints runs from
+  /// the vertex outwards: ring c first).
+  std::array<std::size_t, kMaxChainLevel + 2> edgeRingOffset{};
+  std::size_t interiorCount = 0;  ///< interior points of each face of the fan
+
+  /// Points of ring j strictly between its seams, off the face's sides: with H = 2^(e_j + 1)
+  /// lattice steps across T_{j-1}, the diagonals i + k = s for H/2 < s < H, s - 1 points each.
+  static std::size_t ringPoints(int ej) {
+    const std::size_t h = std::size_t{2} << ej;
+    return (h - 2) * (h - 1) / 2 - (h / 2 - 1) * (h / 2) / 2;
+  }
+  /// Index among ring j's points of lattice point (i, k), i, k >= 1, H/2 < i + k < H.
+  static std::size_t ringIndex(int ej, std::size_t i, std::size_t k) {
+    const std::size_t h = std::size_t{2} << ej, sum = i + k;
+    return (sum - 2) * (sum - 1) / 2 - (h / 2 - 1) * (h / 2) / 2 + (i - 1);
+  }
+  /// ringOffset, seamOffset, edgeRingOffset, interiorCount, edgePoints from c and e. O(c + points on a side).
+  void numberPoints() {
+    std::size_t next = 0;
+    for (int j = 1; j <= c; ++j) {
+      ringOffset[static_cast<std::size_t>(j)] = next;
+      next += ringPoints(e[static_cast<std::size_t>(j)]);
+      seamOffset[static_cast<std::size_t>(j)] = next;
+      next += (std::size_t{1} << (seamLevel(j) - j)) - 1;
+    }
+    interiorCount = next;
+    edgePoints.clear();
+    for (int j = c; j >= 1; --j) {
+      edgeRingOffset[static_cast<std::size_t>(j)] = edgePoints.size();
+      const std::int64_t start = kScale >> j, step = kScale >> level(j);
+      for (std::int64_t m = 0; m < (std::int64_t{1} << e[static_cast<std::size_t>(j)]); ++m) edgePoints.push_back(start + m * step);
+    }
+  }
+};
+
+/// floor(log2 x) for x > 0.
+int floorLog2(std::int64_t x) { return std::bit_width(static_cast<std::uint64_t>(x)) - 1; }
+
+/// A fan face's tiles: 0 .. 3c - 1 the rings' A, B, M, then the corner T_c.
+FanTile fanTileAt(int c, std::size_t index) {
+  return index == 3 * static_cast<std::size_t>(c) ? fanTile(c, 0)
+                                                    : fanTile(static_cast<int>(index / 3) + 1, static_cast<int>(index % 3) + 1);
+}
+
+/// A fan tile's grid depth: its ring's (the corner tile is one triangle).
+int tileDepth(const Fan& fan, const FanTile& t) { return t.kind == 0 ? 0 : fan.e[static_cast<std::size_t>(t.ring)]; }
+
+/// A point of a fan face (at canonical face coordinates: a point of one of its tiles' grids
+/// or a midpoint of a tile side where the neighbour is finer) in terms that are the same for
+/// every face of the fan: a canonical corner, a position on one of the two sides between fan
+/// faces, on the opposite side (the point's b coordinate), or among the face's interior
+/// points.
+struct FanPointRef {
+  enum Kind : std::uint8_t { Corner, SideZero, SideTwo, Opposite, Interior } kind;
+  std::uint32_t value;
+};
+
+/// The FanPointRef of point p of a fan of chain `fan`. O(1): the structured numbering of
+/// Fan::numberPoints.
+FanPointRef fanPointRef(const Fan& fan, const Point& p) {
+  if (p[0] == 0 && p[1] == 0) return {FanPointRef::Corner, 0};
+  if (p[0] == kScale && p[1] == 0) return {FanPointRef::Corner, 1};
+  if (p[0] == 0 && p[1] == kScale) return {FanPointRef::Corner, 2};
+  if (p[0] == 0 || p[1] == 0) {  // a side between fan faces: ring j holds [S / 2^j, S / 2^(j - 1))
+    const std::int64_t t = p[1] == 0 ? p[0] : p[1];
+    const int j = kScaleLog - floorLog2(t);
+    return {p[1] == 0 ? FanPointRef::SideZero : FanPointRef::SideTwo,
+            static_cast<std::uint32_t>(fan.edgeRingOffset[static_cast<std::size_t>(j)] +
+                                       static_cast<std::size_t>((t - (kScale >> j)) >> (kScaleLog - fan.level(j))))};
+  }
+  if (p[0] + p[1] == kScale) return {FanPointRef::Opposite, static_cast<std::uint32_t>(p[1])};
+  const std::int64_t sum = p[0] + p[1];
+  const int log = floorLog2(sum), j = kScaleLog - log;
+  if (sum == std::int64_t{1} << log)  // seam j
+    return {FanPointRef::Interior, static_cast<std::uint32_t>(fan.seamOffset[static_cast<std::size_t>(j)] +
+                                                             static_cast<std::size_t>(p[0] >> (kScaleLog - fan.seamLevel(j))) - 1)};
+  const int shift = kScaleLog - fan.level(j);
+  return {FanPointRef::Interior,
+          static_cast<std::uint32_t>(fan.ringOffset[static_cast<std::size_t>(j)] +
+                                     Fan::ringIndex(fan.e[static_cast<std::size_t>(j)], static_cast<std::size_t>(p[0] >> shift),
+                                                    static_cast<std::size_t>(p[1] >> shift)))};
+}
+
+/// The triangles of every face of a fan of one chain (c and e_1..e_c; fans of the same chain
+/// share their numbering, Fan::numberPoints), in terms of FanPointRefs, for one of the two
+/// cases of the neighbour across the face's opposite side: finer than ring 1 (A_1's and
+/// B_1's side 1 cut into pieces) or not. A face then only looks up its vertices (the
+/// template's points) and its tiles' bounds.
+struct FanTemplate {
+  std::vector<FanPointRef> point;
+  std::vector<Point> coordinate;                       ///< of each point (for the domains)
+  std::vector<std::array<std::uint32_t, 3>> triangle;  ///< into point
+  std::vector<std::uint8_t> slot;                      ///< per triangle: 2 tile + (piece ? 1 : 0)
+  std::vector<std::uint8_t> level;                     ///< per triangle
+};
+
+/// Builds the template of chain `fan` (numbered: numberPoints). O(template log template).
+FanTemplate buildFanTemplate(const Fan& fan, bool finerOpposite) {
+  FanTemplate tp;
+  std::vector<std::uint32_t> local;
+  std::vector<Point> all;  // every tile's points, then made unique
+  for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c) + 1; ++index) {
+    const FanTile t = fanTileAt(fan.c, index);
+    const int d = tileDepth(fan, t);
+    // Only side 1 of A, B and M can border a finer tile.
+    std::array<bool, 3> finer{false, false, false};
+    if (t.kind == 1 || t.kind == 2) finer[1] = t.ring == 1 ? finerOpposite : fan.level(t.ring - 1) > fan.level(t.ring);
+    else if (t.kind == 3) finer[1] = t.ring < fan.c && fan.level(t.ring + 1) > fan.level(t.ring);
+    const std::vector<std::array<std::size_t, 2>>& points = codePoints(d);
+    local.assign(points.size(), 0);
+    const std::size_t n = std::size_t{1} << d, gridVertices = (n + 1) * (n + 2) / 2;
+    for (std::size_t q = 0; q < points.size(); ++q) {
+      if (q >= gridVertices && !finer[(q - gridVertices) / n]) continue;
+      local[q] = static_cast<std::uint32_t>(all.size());
+      all.push_back(tilePoint(t, static_cast<std::int64_t>(points[q][0]), static_cast<std::int64_t>(points[q][1]), d + 1));
+    }
+    forEachGridTriangle(d, finer, [&](const std::array<std::size_t, 3>& code, bool isPiece) {
+      tp.triangle.push_back({local[code[0]], local[code[1]], local[code[2]]});
+      tp.slot.push_back(static_cast<std::uint8_t>(2 * index + (isPiece ? 1 : 0)));
+      tp.level.push_back(static_cast<std::uint8_t>(1 + t.ring + d));
+    });
+  }
+  // One point per position: renumber the triangles' corners.
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(all.size());
+  for (std::uint32_t q = 0; q < all.size(); ++q)
+    keyed[q] = {(static_cast<std::uint64_t>(all[q][0]) << 32) | static_cast<std::uint64_t>(all[q][1]), q};
+  std::sort(keyed.begin(), keyed.end());
+  local.assign(all.size(), 0);
+  for (std::size_t q = 0; q < keyed.size(); ++q) {
+    if (q == 0 || keyed[q].first != keyed[q - 1].first) {
+      tp.coordinate.push_back(all[keyed[q].second]);
+      tp.point.push_back(fanPointRef(fan, all[keyed[q].second]));
+    }
+    local[keyed[q].second] = static_cast<std::uint32_t>(tp.point.size() - 1);
+  }
+  for (auto& tri : tp.triangle)
+    for (std::uint32_t& point : tri) point = local[point];
+  return tp;
+}
+
+/// The fan templates of the chains refined so far, for every refiner of the process (like
+/// gridTemplate): a template depends on the chain only, and building one (a sort of its
+/// tiles' points) cost a tenth of a refinement at coarse eps (koala_600 at 0.5%: 0.5 of
+/// 3.8 M instructions). Nodes of a std::map do not move, so a template's address stays
+/// valid; entries are never removed (a few hundred bytes to a few hundred kB each, one per
+/// chain and case ever refined).
+class FanTemplateCache {
+ public:
+  /// Variant (finer opposite side), c, e_1..e_c.
+  using Key = std::array<std::uint8_t, kMaxChainLevel + 3>;
+  static Key keyOf(const Fan& fan, bool finerOpposite) {
+    Key key{};
+    key[0] = finerOpposite ? 1 : 0;
+    key[1] = static_cast<std::uint8_t>(fan.c);
+    for (int j = 1; j <= fan.c; ++j) key[static_cast<std::size_t>(j + 1)] = static_cast<std::uint8_t>(fan.e[static_cast<std::size_t>(j)]);
+    return key;
+  }
+  /// The template of chain `fan` (numbered) and case `finerOpposite`, built on first use.
+  /// Locks a mutex (no TBB work is done under it). O(log chains) when known.
+  static const FanTemplate& get(const Fan& fan, bool finerOpposite) {
+    static std::mutex mutex;
+    static std::map<Key, FanTemplate> known;
+    const Key key = keyOf(fan, finerOpposite);
+    const std::lock_guard<std::mutex> lock(mutex);
+    const auto found = known.find(key);
+    if (found != known.end()) return found->second;
+    return known.emplace(key, buildFanTemplate(fan, finerOpposite)).first->second;
+  }
+};
+
+}  // namespace
+
 struct TileRefiner::State {
   TriangleMesh level1;  ///< after one Loop step (faces 4f + k)
   MeshTopology topology;
@@ -278,6 +533,23 @@ struct TileRefiner::State {
     std::vector<std::shared_ptr<const FanExtension>> fan;  ///< per fan; null: the State's levels only
   };
   mutable ChainCache chainCache;
+
+  /// refine()'s working arrays (RefineBuffers), kept between calls: allocated afresh they
+  /// were mapped and zeroed by the kernel on every call (a fifth of a refinement's time at
+  /// coarse eps, where the arrays are per level-1 face and edge but the output is small).
+  /// About 100 bytes per level-1 face, per concurrent call; a call takes a set or makes one,
+  /// and gives it back. Thread-safe; the lock is held only to move a pointer.
+  struct RefineBuffers;
+  class RefineBufferPool {
+   public:
+    std::unique_ptr<RefineBuffers> take();
+    void give(std::unique_ptr<RefineBuffers> buffers) noexcept;
+
+   private:
+    std::mutex mutex_;
+    std::vector<std::unique_ptr<RefineBuffers>> free_;
+  };
+  mutable RefineBufferPool bufferPool;
 
   [[nodiscard]] bool isFanFace(Index f) const { return fanOfFace[f] != kInvalidIndex; }
   /// An input face's level-1 vertices by piece vertex code (composite_bounds.h): its corners
@@ -394,6 +666,58 @@ struct TileRefiner::State {
   }
 };
 
+/// The arrays of one refine() call that are not its output (State::RefineBufferPool). Each is
+/// given its size and contents where refine() starts using it; only the capacity carries
+/// over. The extension pointers are dropped when the set is given back, so a kept set does
+/// not keep the chain cache's old entries alive.
+struct TileRefiner::State::RefineBuffers {
+  std::vector<std::shared_ptr<const FanExtension>> cached;
+  std::vector<std::shared_ptr<FanExtension>> boundedNow;
+  std::vector<Fan> fans;
+  std::vector<const ExtendedFanFaceTiles*> extendedTiles;
+  std::vector<Vec3d> extensionNets;
+  std::vector<int> depth;
+  std::vector<std::uint8_t> presentedLevel;
+  std::vector<Index> work;
+  std::vector<std::uint8_t> queued;
+  std::vector<std::uint8_t> whole, wholeFiner;
+  std::vector<std::array<double, 3>> wholeBound;
+  std::vector<std::uint8_t> used;
+  std::vector<Index> cornerId;
+  std::vector<int> edgeDepth;
+  std::vector<Index> edgeFan;
+  std::vector<FaceSide> edgeOwner;
+  std::vector<std::size_t> edgeOffset, faceOffset;
+  std::vector<std::uint8_t> busy;
+  std::vector<Index> busyFaces;
+  std::vector<std::array<const FanTemplate*, 2>> templateOfFan;
+  std::vector<std::array<bool, 3>> finerSide;
+  std::vector<std::size_t> triangleOffset;
+};
+
+std::unique_ptr<TileRefiner::State::RefineBuffers> TileRefiner::State::RefineBufferPool::take() {
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (!free_.empty()) {
+      std::unique_ptr<RefineBuffers> buffers = std::move(free_.back());
+      free_.pop_back();
+      return buffers;
+    }
+  }
+  return std::make_unique<RefineBuffers>();
+}
+
+void TileRefiner::State::RefineBufferPool::give(std::unique_ptr<RefineBuffers> buffers) noexcept {
+  buffers->cached.clear();
+  buffers->boundedNow.clear();
+  const std::lock_guard<std::mutex> lock(mutex_);
+  try {
+    free_.push_back(std::move(buffers));
+  } catch (const std::bad_alloc&) {
+    // Not kept (the set is freed): the next call makes one.
+  }
+}
+
 TileRefiner::TileRefiner(std::unique_ptr<State> state) : state_(std::move(state)) {}
 TileRefiner::TileRefiner(TileRefiner&&) noexcept = default;
 TileRefiner& TileRefiner::operator=(TileRefiner&&) noexcept = default;
@@ -504,119 +828,6 @@ Status TileRefiner::setPositions(std::span<const Vec3d> positions) {
   return {};
 }
 
-namespace {
-
-/// Face coordinates of the tiles are integers at this scale (canonical frame of the face's
-/// net: v0 = (0, 0), v1 = (S, 0), v2 = (0, S)); chain level + tile depth + 1 <= 24.
-constexpr int kScaleLog = 24;
-constexpr std::int64_t kScale = std::int64_t{1} << kScaleLog;
-
-using Point = std::array<std::int64_t, 2>;
-
-/// A tile of a face with an extraordinary corner: ring j's children A (canonical child 1 of
-/// the chain's sub-triangle T_{j-1}), B (child 2), M (child 3), or the corner T_c (child 0 of
-/// T_{c-1}, the whole face when c = 0), with its corners in the child convention.
-struct FanTile {
-  int ring = 0;                    ///< j (the corner tile: c)
-  int kind = 0;                    ///< 1 = A, 2 = B, 3 = M, 0 = corner
-  std::array<Point, 3> corner{};   ///< canonical face coordinates
-};
-
-FanTile fanTile(int ring, int kind) {
-  const std::int64_t h = kScale >> (kind == 0 ? ring : ring - 1);  // size of T_{j-1} (corner: of T_c)
-  FanTile t{ring, kind, {}};
-  if (kind == 0) {
-    t.corner = {{{0, 0}, {h, 0}, {0, h}}};
-    return t;
-  }
-  const Point m01{h / 2, 0}, a1{h, 0}, m12{h / 2, h / 2}, m20{0, h / 2}, a2{0, h};
-  if (kind == 1) t.corner = {m01, a1, m12};
-  else if (kind == 2) t.corner = {m20, m12, a2};
-  else t.corner = {m12, m20, m01};
-  return t;
-}
-
-/// Point (i, k) / 2^depth of a tile's own lattice (barycentric on its corners) in face
-/// coordinates; exact (ring + depth <= kScaleLog).
-Point tilePoint(const FanTile& t, std::int64_t i, std::int64_t k, int depth) {
-  const auto& c = t.corner;
-  return {c[0][0] + ((i * (c[1][0] - c[0][0]) + k * (c[2][0] - c[0][0])) >> depth),
-          c[0][1] + ((i * (c[1][1] - c[0][1]) + k * (c[2][1] - c[0][1])) >> depth)};
-}
-
-/// Inverse of tilePoint for a point of the tile's depth grid. Every tile's edge vectors are
-/// (+-h, 0) and (0, +-h) (A, B: +; M: -; corner: +), so the inverse is a division.
-std::array<std::int64_t, 2> tileLocal(const FanTile& t, const Point& p, int depth) {
-  const std::int64_t du = t.corner[1][0] - t.corner[0][0], dv = t.corner[2][1] - t.corner[0][1];
-  return {(p[0] - t.corner[0][0]) * (std::int64_t{1} << depth) / du,
-          (p[1] - t.corner[0][1]) * (std::int64_t{1} << depth) / dv};
-}
-
-/// The chain of a fan (the faces around one extraordinary vertex of level 1): its length c
-/// and the depth e_j of ring j's tiles (uniform over the fan, so the sides between its faces
-/// match), chosen by settleFan.
-struct Fan {
-  const std::vector<Index>* faces = nullptr;
-  int c = 0;
-  std::array<int, kMaxChainLevel + 2> e{};
-  const FanBounds* bounds = nullptr;  ///< the State's, or an extension's (cached or this call's)
-  int known = 0;     ///< bounds are known through this chain level
-  std::vector<std::int64_t> edgePoints;  ///< positions from the vertex (face scale) on a side between fan faces
-  [[nodiscard]] int level(int j) const { return j + e[static_cast<std::size_t>(j)]; }
-  /// The uniform level of the tiles along a fan face's opposite side.
-  [[nodiscard]] int presented() const { return c == 0 ? 0 : level(1); }
-
-  // The structured numbering of a fan face's points (the same for every face of the fan; see
-  // numberPoints). In face coordinates (a, b) at scale S = kScale, ring j (1 <= j <= c) is
-  // the region S / 2^j <= a + b <= S / 2^(j - 1) of the tiles A_j, B_j, M_j, whose points
-  // form the lattice of spacing S / 2^level(j) there; seam j is the line a + b = S / 2^j
-  // between ring j and ring j + 1 (or the corner tile T_c), whose points are the finer
-  // side's.
-  /// Level of seam j's points: the finer of the two sides (the corner tile, at depth 0, is
-  /// at level c).
-  [[nodiscard]] int seamLevel(int j) const { return j == c ? std::max(level(c), c) : std::max(level(j), level(j + 1)); }
-  /// Per ring j, where its points strictly between seams j - 1 and j (off the face's sides)
-  /// start among the face's interior points, and where seam j's start.
-  std::array<std::size_t, kMaxChainLevel + 2> ringOffset{}, seamOffset{};
-  /// Per ring j, where its points start on a side between fan faces (edgePoints runs from
-  /// the vertex outwards: ring c first).
-  std::array<std::size_t, kMaxChainLevel + 2> edgeRingOffset{};
-  std::size_t interiorCount = 0;  ///< interior points of each face of the fan
-
-  /// Points of ring j strictly between its seams, off the face's sides: with H = 2^(e_j + 1)
-  /// lattice steps across T_{j-1}, the diagonals i + k = s for H/2 < s < H, s - 1 points each.
-  static std::size_t ringPoints(int ej) {
-    const std::size_t h = std::size_t{2} << ej;
-    return (h - 2) * (h - 1) / 2 - (h / 2 - 1) * (h / 2) / 2;
-  }
-  /// Index among ring j's points of lattice point (i, k), i, k >= 1, H/2 < i + k < H.
-  static std::size_t ringIndex(int ej, std::size_t i, std::size_t k) {
-    const std::size_t h = std::size_t{2} << ej, sum = i + k;
-    return (sum - 2) * (sum - 1) / 2 - (h / 2 - 1) * (h / 2) / 2 + (i - 1);
-  }
-  /// ringOffset, seamOffset, edgeRingOffset, interiorCount, edgePoints from c and e. O(c + points on a side).
-  void numberPoints() {
-    std::size_t next = 0;
-    for (int j = 1; j <= c; ++j) {
-      ringOffset[static_cast<std::size_t>(j)] = next;
-      next += ringPoints(e[static_cast<std::size_t>(j)]);
-      seamOffset[static_cast<std::size_t>(j)] = next;
-      next += (std::size_t{1} << (seamLevel(j) - j)) - 1;
-    }
-    interiorCount = next;
-    edgePoints.clear();
-    for (int j = c; j >= 1; --j) {
-      edgeRingOffset[static_cast<std::size_t>(j)] = edgePoints.size();
-      const std::int64_t start = kScale >> j, step = kScale >> level(j);
-      for (std::int64_t m = 0; m < (std::int64_t{1} << e[static_cast<std::size_t>(j)]); ++m) edgePoints.push_back(start + m * step);
-    }
-  }
-};
-
-/// floor(log2 x) for x > 0.
-int floorLog2(std::int64_t x) { return std::bit_width(static_cast<std::uint64_t>(x)) - 1; }
-
-}  // namespace
 
 RefineResult TileRefiner::refine(const TileOptions& options) const {
   RefineResult result;
@@ -650,6 +861,16 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     result.reason = "eps must be positive and the output rounding non-negative";
     return;
   }
+  // This call's working arrays (State::RefineBufferPool), given back however it ends.
+  struct Lease {
+    const State& state;
+    std::unique_ptr<State::RefineBuffers> held;
+    Lease(const State& owner, std::unique_ptr<State::RefineBuffers> buffers) : state(owner), held(std::move(buffers)) {}
+    Lease(const Lease&) = delete;
+    Lease& operator=(const Lease&) = delete;
+    ~Lease() { state.bufferPool.give(std::move(held)); }
+  } lease{s, s.bufferPool.take()};
+  State::RefineBuffers& buffers = *lease.held;
   // Face-relative caps: levelCap for the chains, maxDepth for any tile's grid.
   const int levelCap = std::clamp(options.maxLevel - 1, 0, kMaxChainLevel);
   const int maxDepth = std::min(levelCap, kMaxTileDepth);
@@ -685,37 +906,47 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   auto passes = [&](double constant, int depth) { return constant * kQuarterPower[static_cast<std::size_t>(depth)] <= passLimit; };
   auto cellPasses = [&](Index f, int d) { return d == 0 ? s.wholePatchBound[f] <= passLimit : passes(s.regularBound[f].cell, d); };
 
-  std::optional<tbb::global_control> threadLimit;
-  if (options.threads > 0)
-    threadLimit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(options.threads));
+  // The parallel passes. One thread runs each as one plain loop, with no TBB task per chunk
+  // (whose scratch vectors were allocated per chunk); more run in an arena of that many
+  // threads, which limits this call only (a tbb::global_control limited the whole process).
+  std::optional<tbb::task_arena> arena;
+  if (options.threads != 1) arena.emplace(options.threads > 0 ? options.threads : int{tbb::task_arena::automatic});  // a prvalue: TBB declares but does not define `automatic`
+  auto forRange = [&arena]<class I, class Body>(I begin, I end, I grain, const Body& body) {
+    if (!arena) {
+      body(tbb::blocked_range<I>(begin, end));
+      return;
+    }
+    arena->execute([&] { tbb::parallel_for(tbb::blocked_range<I>(begin, end, grain), body); });
+  };
 
   const auto isFanFace = [&](Index f) { return s.isFanFace(f); };
   const std::vector<Index>& fanOfFace = s.fanOfFace;
   const std::vector<bounds::RegularTileBound>& regularBound = s.regularBound;
   // Per fan, this refinement's chain (settleFan), starting from the levels bounded so far:
   // the State's, or the cached extension (a copy of the pointers, taken under the lock).
-  std::vector<std::shared_ptr<const State::FanExtension>> cached;
+  std::vector<std::shared_ptr<const State::FanExtension>>& cached = buffers.cached;
   {
     const std::lock_guard<std::mutex> lock(s.chainCache.mutex);
     cached = s.chainCache.fan;
   }
-  std::vector<Fan> fans(s.fanFaces.size());
+  std::vector<Fan>& fans = buffers.fans;
+  fans.resize(s.fanFaces.size());
   // Per fan face, its tiles' bounds beyond kPrecomputedChainLevel if its fan has them.
-  std::vector<const State::ExtendedFanFaceTiles*> extendedTiles(s.fanFaceTiles.size(), nullptr);
+  std::vector<const State::ExtendedFanFaceTiles*>& extendedTiles = buffers.extendedTiles;
+  extendedTiles.assign(s.fanFaceTiles.size(), nullptr);
   auto useExtension = [&](Fan& fan, const State::FanExtension& extension) {
     fan.bounds = &extension.bounds;
     fan.known = extension.known;
     for (std::size_t p = 0; p < fan.faces->size(); ++p) extendedTiles[s.fanFaceIndex[(*fan.faces)[p]]] = &extension.tiles[p];
   };
   for (std::size_t i = 0; i < fans.size(); ++i) {
-    fans[i].faces = &s.fanFaces[i];
-    fans[i].bounds = &s.fanBounds[i];
-    fans[i].known = State::kPrecomputedChainLevel;
+    fans[i].reset(&s.fanFaces[i], &s.fanBounds[i], State::kPrecomputedChainLevel);
     if (cached[i]) useExtension(fans[i], *cached[i]);
   }
   // The extensions this call makes (extendFan: fine eps at high valence), for the cache.
-  std::vector<std::shared_ptr<State::FanExtension>> boundedNow(fans.size());
-  std::vector<Vec3d> extensionNets;
+  std::vector<std::shared_ptr<State::FanExtension>>& boundedNow = buffers.boundedNow;
+  boundedNow.assign(fans.size(), nullptr);
+  std::vector<Vec3d>& extensionNets = buffers.extensionNets;
   auto extendFan = [&](Fan& fan, int to) {
     const auto i = static_cast<std::size_t>(&fan - fans.data());
     std::shared_ptr<State::FanExtension>& extension = boundedNow[i];
@@ -745,8 +976,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // 1. Depths: regular faces' d and the fans' chains, raised to a fixed point.
   // presentedLevel: the level a face presents to its neighbours (its depth, or its fan's
   // presented()), kept current while the depths settle.
-  std::vector<int> depth(numFaces, 0);
-  std::vector<std::uint8_t> presentedLevel(numFaces, 0);  // (a fan starts without a chain: 0)
+  std::vector<int>& depth = buffers.depth;
+  depth.assign(numFaces, 0);
+  std::vector<std::uint8_t>& presentedLevel = buffers.presentedLevel;
+  presentedLevel.assign(numFaces, 0);  // (a fan starts without a chain: 0)
   for (Index f = 0; f < numFaces; ++f)
     if (!isFanFace(f)) {
       while (depth[f] < maxDepth && !cellPasses(f, depth[f])) ++depth[f];
@@ -802,12 +1035,21 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   };
   {
     // Units: regular faces f, fans numFaces + index; a first-in first-out queue.
-    std::vector<Index> work;
+    std::vector<Index>& work = buffers.work;
+    work.clear();
     work.reserve(numFaces + fans.size());
-    std::vector<std::uint8_t> queued(numFaces + fans.size(), 1);
-    for (Index u = 0; u < numFaces + fans.size(); ++u)
-      if (u >= numFaces || !isFanFace(u)) work.push_back(u);
-      else queued[u] = 0;
+    std::vector<std::uint8_t>& queued = buffers.queued;
+    queued.assign(numFaces + fans.size(), 0);
+    // A regular face rises only next to a face that presents more than its depth: at first
+    // those, in order (at coarse eps few: every face of bumpy at 0.5% is at depth 0), then
+    // every fan.
+    for (Index g = 0; g < numFaces; ++g)
+      if (const int level = presentedLevel[g]; level > 0)
+        for (int side = 0; side < 3; ++side)
+          if (const Index f = top.neighbor(g, side).face; !isFanFace(f) && depth[f] < level) queued[f] = 1;
+    for (Index f = 0; f < numFaces; ++f)
+      if (queued[f]) work.push_back(f);
+    for (Index i = 0; i < fans.size(); ++i) work.push_back(numFaces + i), queued[numFaces + i] = 1;
     auto push = [&](Index f) {
       const Index unit = isFanFace(f) ? numFaces + fanOfFace[f] : f;
       if (!queued[unit]) queued[unit] = 1, work.push_back(unit);
@@ -860,29 +1102,37 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // tile bound. Removing a face makes its neighbours' sides finer, so the whole set is a
   // shrinking fixed point.
   const auto numInput = static_cast<Index>(s.numInputFaces);
-  std::vector<std::uint8_t> whole(numInput, 0);
+  std::vector<std::uint8_t>& whole = buffers.whole;
+  whole.assign(numInput, 0);
   // Per whole input face: which sides are cut, and each piece's bound.
-  std::vector<std::uint8_t> wholeFiner(numInput, 0);
-  std::vector<std::array<double, 3>> wholeBound(numInput);
+  std::vector<std::uint8_t>& wholeFiner = buffers.wholeFiner;
+  wholeFiner.assign(numInput, 0);
+  std::vector<std::array<double, 3>>& wholeBound = buffers.wholeBound;
+  wholeBound.assign(numInput, {});
   auto inputNeighbor = [&](Index input, int k) { return top.neighbor(4 * input + static_cast<Index>(k), k).face / 4; };
   struct WholePieces {
     std::array<detail::Piece, 3> piece{};
     std::size_t count = 0;
   };
-  auto wholePieces = [](std::uint8_t finer) {
-    WholePieces out;
-    const int cut = (finer & 1) + ((finer >> 1) & 1) + ((finer >> 2) & 1);
-    if (cut == 0) {
-      out.piece[0] = detail::kWholePiece, out.count = 1;
-    } else if (cut == 1) {
-      const auto p = detail::piecesOneFinerSide(finer & 1 ? 0 : finer & 2 ? 1 : 2);
-      std::copy(p.begin(), p.end(), out.piece.begin()), out.count = p.size();
-    } else {
-      const auto p = detail::piecesTwoFinerSides(!(finer & 1) ? 0 : !(finer & 2) ? 1 : 2, 0);
-      std::copy(p.begin(), p.end(), out.piece.begin()), out.count = p.size();
+  // An input face's pieces by its cut sides (bit k: side k; 7, every side, is not whole).
+  static constexpr std::array<WholePieces, 7> kWholePieces = [] {
+    std::array<WholePieces, 7> table{};
+    for (unsigned finer = 0; finer < 7; ++finer) {
+      WholePieces& out = table[finer];
+      const unsigned cut = (finer & 1) + ((finer >> 1) & 1) + ((finer >> 2) & 1);
+      if (cut == 0) {
+        out.piece[0] = detail::kWholePiece, out.count = 1;
+      } else if (cut == 1) {
+        const auto p = detail::piecesOneFinerSide(finer & 1 ? 0 : finer & 2 ? 1 : 2);
+        std::copy(p.begin(), p.end(), out.piece.begin()), out.count = p.size();
+      } else {
+        const auto p = detail::piecesTwoFinerSides(!(finer & 1) ? 0 : !(finer & 2) ? 1 : 2, 0);
+        std::copy(p.begin(), p.end(), out.piece.begin()), out.count = p.size();
+      }
     }
-    return out;
-  };
+    return table;
+  }();
+  auto wholePieces = [](std::uint8_t finer) -> const WholePieces& { return kWholePieces[finer]; };
   // Whether input face `input` can stay whole with the current set; sets its pieces' bounds.
   auto settleWhole = [&](Index input) {
     std::uint8_t finer = 0;
@@ -890,7 +1140,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       if (!whole[inputNeighbor(input, k)]) finer = static_cast<std::uint8_t>(finer | (1 << k));
     if (finer == 7) return false;  // its four children
     const State::WholeFaceBound& face = s.wholeFaceBound[input];
-    const WholePieces pieces = wholePieces(finer);
+    const WholePieces& pieces = wholePieces(finer);
     for (std::size_t q = 0; q < pieces.count; ++q) {
       const double raw = finer == 0 ? face.uncut : detail::pieceNormFromChildren(face.childNorm, face.midpointOffset, pieces.piece[q], slack);
       wholeBound[input][q] = addUp(raw, options.outputRounding);
@@ -909,8 +1159,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           can = can && presentedLevel[top.neighbor(4 * input + static_cast<Index>(child), k).face] == 0;
       whole[input] = can ? 1 : 0;
     }
-    std::vector<Index> work;  // first in, first out
-    std::vector<std::uint8_t> queued(numInput, 0);
+    std::vector<Index>& work = buffers.work;  // first in, first out
+    work.clear();
+    std::vector<std::uint8_t>& queued = buffers.queued;
+    queued.assign(numInput, 0);
     for (Index input = 0; input < numInput; ++input)
       if (whole[input]) work.push_back(input), queued[input] = 1;
     for (std::size_t next = 0; next < work.size(); ++next) {
@@ -930,12 +1182,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // the fan's edgePoints), regular faces' interiors, fan faces' interiors (collected below).
   // Level-1 vertices that an output triangle uses (not the midpoint of a side between two
   // whole input faces), numbered first in their order.
-  std::vector<Index> cornerId(numLevel1Vertices, kInvalidIndex);
+  std::vector<Index>& cornerId = buffers.cornerId;
+  cornerId.assign(numLevel1Vertices, kInvalidIndex);
   Index numCorners = 0;
   {
     // An input face's corners, and the midpoints of its sides unless it is whole and uncut
     // there (a face that is not whole uses all six through its level-1 faces).
-    std::vector<std::uint8_t> used(numLevel1Vertices, 0);
+    std::vector<std::uint8_t>& used = buffers.used;
+    used.assign(numLevel1Vertices, 0);
     for (Index input = 0; input < numInput; ++input) {
       const std::array<Index, 6> vertex = s.inputFaceVertices(input);
       const unsigned cut = whole[input] ? wholeFiner[input] : 7u;
@@ -947,13 +1201,19 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   }
   auto corner = [&](Index v) { return cornerId[v]; };
   const Index numEdges = top.numEdges();
-  std::vector<int> edgeDepth(numEdges, 0);
-  std::vector<Index> edgeFan(numEdges, kInvalidIndex);
-  std::vector<FaceSide> edgeOwner(numEdges);
-  std::vector<std::size_t> edgeOffset(numEdges + 1), faceOffset(numFaces + 1);
+  std::vector<int>& edgeDepth = buffers.edgeDepth;
+  edgeDepth.assign(numEdges, 0);
+  std::vector<Index>& edgeFan = buffers.edgeFan;
+  edgeFan.assign(numEdges, kInvalidIndex);
+  std::vector<FaceSide>& edgeOwner = buffers.edgeOwner;
+  edgeOwner.assign(numEdges, FaceSide{});
+  std::vector<std::size_t>& edgeOffset = buffers.edgeOffset;
+  std::vector<std::size_t>& faceOffset = buffers.faceOffset;
+  edgeOffset.assign(numEdges + 1, 0), faceOffset.assign(numFaces + 1, 0);
   // Faces that compute output points (positions below): fan faces with a chain, regular
   // faces with interior points, and the owners of edges with points; at coarse eps few.
-  std::vector<std::uint8_t> busy(numFaces, 0);
+  std::vector<std::uint8_t>& busy = buffers.busy;
+  busy.assign(numFaces, 0);
   // Each edge once, from its face of the lower index: between two faces of a fan
   // (State::fanOfEdge) its chain's graded points, computed by the lower face; else the
   // points of the finer side, computed by it (the lower index on a tie).
@@ -981,13 +1241,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     edgeOffset[e + 1] = edgeOffset[e] + (edgeFan[e] != kInvalidIndex ? fans[edgeFan[e]].edgePoints.size()
                                                                       : (std::size_t{1} << edgeDepth[e]) - 1);
 
-  // A fan face's tiles: 0 .. 3c - 1 the rings' A, B, M, then the corner T_c.
-  auto fanTileAt = [](int c, std::size_t index) {
-    return index == 3 * static_cast<std::size_t>(c) ? fanTile(c, 0)
-                                                      : fanTile(static_cast<int>(index / 3) + 1, static_cast<int>(index % 3) + 1);
-  };
-  // A fan tile's grid depth: its ring's (the corner tile is one triangle).
-  auto tileDepth = [](const Fan& fan, const FanTile& t) { return t.kind == 0 ? 0 : fan.e[static_cast<std::size_t>(t.ring)]; };
   faceOffset[0] = edgeOffset[numEdges];
   for (Index f = 0; f < numFaces; ++f)
     faceOffset[f + 1] = faceOffset[f] + (isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]));
@@ -1013,38 +1266,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     if (u == 0) return edgeVertex(f, 2, m - v, m);
     const std::size_t n = std::size_t{1} << depth[f], scale = m / n;
     return static_cast<Index>(faceOffset[f] + interiorIndex(n, u / scale, v / scale));
-  };
-  // A point of a fan face (at canonical face coordinates p: a point of one of its tiles'
-  // grids or a midpoint of a tile side where the neighbour is finer) in terms that are the
-  // same for every face of the fan: a canonical corner, a position on one of the two sides
-  // between fan faces, on the opposite side (p's b coordinate), or among the face's interior
-  // points. O(1): the structured numbering of Fan::numberPoints.
-  struct FanPointRef {
-    enum Kind : std::uint8_t { Corner, SideZero, SideTwo, Opposite, Interior } kind;
-    std::uint32_t value;
-  };
-  auto fanPointRef = [](const Fan& fan, const Point& p) -> FanPointRef {
-    if (p[0] == 0 && p[1] == 0) return {FanPointRef::Corner, 0};
-    if (p[0] == kScale && p[1] == 0) return {FanPointRef::Corner, 1};
-    if (p[0] == 0 && p[1] == kScale) return {FanPointRef::Corner, 2};
-    if (p[0] == 0 || p[1] == 0) {  // a side between fan faces: ring j holds [S / 2^j, S / 2^(j - 1))
-      const std::int64_t t = p[1] == 0 ? p[0] : p[1];
-      const int j = kScaleLog - floorLog2(t);
-      return {p[1] == 0 ? FanPointRef::SideZero : FanPointRef::SideTwo,
-              static_cast<std::uint32_t>(fan.edgeRingOffset[static_cast<std::size_t>(j)] +
-                                         static_cast<std::size_t>((t - (kScale >> j)) >> (kScaleLog - fan.level(j))))};
-    }
-    if (p[0] + p[1] == kScale) return {FanPointRef::Opposite, static_cast<std::uint32_t>(p[1])};
-    const std::int64_t sum = p[0] + p[1];
-    const int log = floorLog2(sum), j = kScaleLog - log;
-    if (sum == std::int64_t{1} << log)  // seam j
-      return {FanPointRef::Interior, static_cast<std::uint32_t>(fan.seamOffset[static_cast<std::size_t>(j)] +
-                                                               static_cast<std::size_t>(p[0] >> (kScaleLog - fan.seamLevel(j))) - 1)};
-    const int shift = kScaleLog - fan.level(j);
-    return {FanPointRef::Interior,
-            static_cast<std::uint32_t>(fan.ringOffset[static_cast<std::size_t>(j)] +
-                                       Fan::ringIndex(fan.e[static_cast<std::size_t>(j)], static_cast<std::size_t>(p[0] >> shift),
-                                                      static_cast<std::size_t>(p[1] >> shift)))};
   };
   // The output vertex of `ref` in fan face f.
   auto fanVertexId = [&](Index f, const FanPointRef& ref) -> Index {
@@ -1085,7 +1306,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     for (int d = 0; d <= maxDepth; ++d) tangentWeights[static_cast<std::size_t>(d)] = &bounds::RegularTangentWeights::get(d);
   // The level-1 vertices (the tiles' corners): the limit masks on their 1-rings (and the
   // tangent masks, counter-clockwise rings: outward normals).
-  tbb::parallel_for(tbb::blocked_range<Index>(0, numLevel1Vertices, 256), [&](const tbb::blocked_range<Index>& range) {
+  forRange(Index{0}, numLevel1Vertices, Index{256}, [&](const tbb::blocked_range<Index>& range) {
     for (Index v = range.begin(); v != range.end(); ++v) {
       if (cornerId[v] == kInvalidIndex) continue;
       position[cornerId[v]] = s.level1Limit[v];
@@ -1100,7 +1321,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       normal[cornerId[v]] = detail::safeNormalize(glm::cross(t0, t1));
     }
   });
-  std::vector<Index> busyFaces;
+  std::vector<Index>& busyFaces = buffers.busyFaces;
+  busyFaces.clear();
   for (Index f = 0; f < numFaces; ++f)
     if (busy[f]) busyFaces.push_back(f);
   // The finest level of a fan face's points (its chain's rings, its opposite side's points):
@@ -1123,7 +1345,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           const TileWeights*& weights = faceWeights[s.patch[f].valence][static_cast<std::size_t>(finest)];
           if (!weights) weights = &TileWeights::get(s.patch[f].valence, finest);
         }
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, busyFaces.size(), 64), [&](const tbb::blocked_range<std::size_t>& range) {
+  forRange(std::size_t{0}, busyFaces.size(), std::size_t{64}, [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<Vec3d> net, nets;
     std::array<std::vector<std::size_t>, 3> ringVertex;  // a fan ring's points per tile A, B, M
     std::array<std::vector<Vec3d*>, 3> ringOut;
@@ -1275,86 +1497,31 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     const std::size_t n = std::size_t{1} << d;
     return n * n + n * static_cast<std::size_t>(finer[0] + finer[1] + finer[2]);
   };
-  // The faces of a fan share their tiles, and fans of the same chain (c and e_1..e_c) share
-  // their numbering (Fan::numberPoints), so their triangles are one template per chain, in
-  // terms of FanPointRefs; two per chain, as the neighbour across a face's opposite side is
-  // finer (A_1's and B_1's side 1 cut into pieces) or not. A face then only looks up its
-  // vertices (the template's points) and its tiles' bounds. Built per call for the chains
-  // in use (a handful), O(template) each.
-  struct FanTemplate {
-    std::vector<FanPointRef> point;
-    std::vector<Point> coordinate;                       ///< of each point (for the domains)
-    std::vector<std::array<std::uint32_t, 3>> triangle;  ///< into point
-    std::vector<std::uint8_t> slot;                      ///< per triangle: 2 tile + (piece ? 1 : 0)
-    std::vector<std::uint8_t> level;                     ///< per triangle
-  };
   auto oppositeFiner = [&](Index f) {
     return fans[fanOfFace[f]].c > 0 && presented(top.neighbor(f, oppositeSide(f)).face) > fans[fanOfFace[f]].level(1);
   };
-  auto buildTemplate = [&](const Fan& fan, bool finerOpposite) {
-    FanTemplate tp;
-    std::vector<std::uint32_t> local;
-    std::vector<Point> all;  // every tile's points, then made unique
-    for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c) + 1; ++index) {
-      const FanTile t = fanTileAt(fan.c, index);
-      const int d = tileDepth(fan, t);
-      // Only side 1 of A, B and M can border a finer tile.
-      std::array<bool, 3> finer{false, false, false};
-      if (t.kind == 1 || t.kind == 2) finer[1] = t.ring == 1 ? finerOpposite : fan.level(t.ring - 1) > fan.level(t.ring);
-      else if (t.kind == 3) finer[1] = t.ring < fan.c && fan.level(t.ring + 1) > fan.level(t.ring);
-      const std::vector<std::array<std::size_t, 2>>& points = codePoints(d);
-      local.assign(points.size(), 0);
-      const std::size_t n = std::size_t{1} << d, gridVertices = (n + 1) * (n + 2) / 2;
-      for (std::size_t q = 0; q < points.size(); ++q) {
-        if (q >= gridVertices && !finer[(q - gridVertices) / n]) continue;
-        local[q] = static_cast<std::uint32_t>(all.size());
-        all.push_back(tilePoint(t, static_cast<std::int64_t>(points[q][0]), static_cast<std::int64_t>(points[q][1]), d + 1));
-      }
-      forEachGridTriangle(d, finer, [&](const std::array<std::size_t, 3>& code, bool isPiece) {
-        tp.triangle.push_back({local[code[0]], local[code[1]], local[code[2]]});
-        tp.slot.push_back(static_cast<std::uint8_t>(2 * index + (isPiece ? 1 : 0)));
-        tp.level.push_back(static_cast<std::uint8_t>(1 + t.ring + d));
-      });
-    }
-    // One point per position: renumber the triangles' corners.
-    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(all.size());
-    for (std::uint32_t q = 0; q < all.size(); ++q)
-      keyed[q] = {(static_cast<std::uint64_t>(all[q][0]) << 32) | static_cast<std::uint64_t>(all[q][1]), q};
-    std::sort(keyed.begin(), keyed.end());
-    local.assign(all.size(), 0);
-    for (std::size_t q = 0; q < keyed.size(); ++q) {
-      if (q == 0 || keyed[q].first != keyed[q - 1].first) {
-        tp.coordinate.push_back(all[keyed[q].second]);
-        tp.point.push_back(fanPointRef(fan, all[keyed[q].second]));
-      }
-      local[keyed[q].second] = static_cast<std::uint32_t>(tp.point.size() - 1);
-    }
-    for (auto& tri : tp.triangle)
-      for (std::uint32_t& point : tri) point = local[point];
-    return tp;
-  };
-  std::vector<FanTemplate> templates;
-  std::vector<std::array<std::uint32_t, 2>> templateOfFan(fans.size(), {kInvalidIndex, kInvalidIndex});
+  // The faces of a fan share their tiles, and fans of the same chain share their triangles:
+  // one template per chain and case of the opposite side (FanTemplateCache, made once per
+  // process), so a face only looks up its vertices and its tiles' bounds.
+  std::vector<std::array<const FanTemplate*, 2>>& templateOfFan = buffers.templateOfFan;
+  templateOfFan.assign(fans.size(), {nullptr, nullptr});
   {
-    using ChainKey = std::array<std::uint8_t, kMaxChainLevel + 3>;  // variant, c, e_1..e_c
-    std::map<ChainKey, std::uint32_t> known;
+    std::map<FanTemplateCache::Key, const FanTemplate*> inUse;  // this call's chains (a handful): one lock each
     for (std::size_t i = 0; i < fans.size(); ++i)
       for (Index f : *fans[i].faces) {
         const bool finerOpposite = oppositeFiner(f);
-        std::uint32_t& slot = templateOfFan[i][finerOpposite ? 1 : 0];
-        if (slot != kInvalidIndex) continue;
-        ChainKey key{};
-        key[0] = finerOpposite ? 1 : 0;
-        key[1] = static_cast<std::uint8_t>(fans[i].c);
-        for (int j = 1; j <= fans[i].c; ++j) key[static_cast<std::size_t>(j + 1)] = static_cast<std::uint8_t>(fans[i].e[static_cast<std::size_t>(j)]);
-        const auto [it, added] = known.try_emplace(key, static_cast<std::uint32_t>(templates.size()));
-        if (added) templates.push_back(buildTemplate(fans[i], finerOpposite));
+        const FanTemplate*& slot = templateOfFan[i][finerOpposite ? 1 : 0];
+        if (slot) continue;
+        const auto [it, added] = inUse.try_emplace(FanTemplateCache::keyOf(fans[i], finerOpposite), nullptr);
+        if (added) it->second = &FanTemplateCache::get(fans[i], finerOpposite);
         slot = it->second;
       }
   }
-  auto templateOf = [&](Index f) -> const FanTemplate& { return templates[templateOfFan[fanOfFace[f]][oppositeFiner(f) ? 1 : 0]]; };
-  std::vector<std::array<bool, 3>> finerSide(numFaces);
-  std::vector<std::size_t> triangleOffset(numFaces + 1, 0);
+  auto templateOf = [&](Index f) -> const FanTemplate& { return *templateOfFan[fanOfFace[f]][oppositeFiner(f) ? 1 : 0]; };
+  std::vector<std::array<bool, 3>>& finerSide = buffers.finerSide;
+  finerSide.assign(numFaces, {false, false, false});
+  std::vector<std::size_t>& triangleOffset = buffers.triangleOffset;
+  triangleOffset.assign(numFaces + 1, 0);
   for (Index f = 0; f < numFaces; ++f) {
     std::size_t count = 0;
     if (isWhole(f)) {
@@ -1372,7 +1539,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   result.triangleBound.resize(numTriangles);
   result.triangleLevel.resize(numTriangles);
   if (options.computeDomains) result.triangleDomain.resize(numTriangles);
-  tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
+  forRange(Index{0}, numFaces, Index{64}, [&](const tbb::blocked_range<Index>& range) {
     std::vector<Vec3d> nets;
     std::vector<Index> ids;
     std::vector<std::array<double, 2>> faceUv;
@@ -1383,7 +1550,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         if (f % 4 != 0) continue;
         const Index input = f / 4;
         const std::array<Index, 6> vertex = s.inputFaceVertices(input);
-        const WholePieces pieces = wholePieces(wholeFiner[input]);
+        const WholePieces& pieces = wholePieces(wholeFiner[input]);
         for (std::size_t q = 0; q < pieces.count; ++q, ++out) {
           const detail::Piece& piece = pieces.piece[q];
           result.mesh.triangles[out] = {corner(vertex[static_cast<std::size_t>(piece[0])]), corner(vertex[static_cast<std::size_t>(piece[1])]),
