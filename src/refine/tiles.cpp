@@ -254,14 +254,15 @@ struct Fan {
   const FanBounds* bounds = nullptr;  ///< the State's, or an extension's (cached or this call's)
   int known = 0;     ///< bounds are known through this chain level
   std::vector<std::int64_t> edgePoints;  ///< positions from the vertex (face scale) on a side between fan faces
-  /// A fan of `fanFaces` without a chain, bounded through level `knownLevel` by `fanBounds`
-  /// (edgePoints keeps its capacity).
+  /// A fan of `fanFaces` without a chain, bounded through level `knownLevel` by `fanBounds`.
+  /// The numbering (numberPoints) is left to be made for the chain: only its rings 1..c are
+  /// ever read. O(kMaxChainLevel); edgePoints keeps its capacity.
   void reset(const std::vector<Index>* fanFaces, const FanBounds* fanBounds, int knownLevel) {
-    std::vector<std::int64_t> points = std::move(edgePoints);
-    *this = Fan{};
-    edgePoints = std::move(points);
-    edgePoints.clear();
     faces = fanFaces, bounds = fanBounds, known = knownLevel;
+    c = 0;
+    e.fill(0);
+    edgePoints.clear();
+    interiorCount = 0;
   }
   [[nodiscard]] int level(int j) const { return j + e[static_cast<std::size_t>(j)]; }
   /// The uniform level of the tiles along a fan face's opposite side.
@@ -1214,23 +1215,26 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // faces with interior points, and the owners of edges with points; at coarse eps few.
   std::vector<std::uint8_t>& busy = buffers.busy;
   busy.assign(numFaces, 0);
-  // Each edge once, from its face of the lower index: between two faces of a fan
+  // Each edge once, from its face of the lower index (or from the other where that one is in
+  // a whole input face, whose level-1 edges have no points: those between two whole faces
+  // are never read, and at coarse eps most are): between two faces of a fan
   // (State::fanOfEdge) its chain's graded points, computed by the lower face; else the
   // points of the finer side, computed by it (the lower index on a tie).
   for (Index f = 0; f < numFaces; ++f) {
-    if (isFanFace(f) && fans[fanOfFace[f]].c > 0) busy[f] = 1;
-    if (!isFanFace(f) && interiorPoints(depth[f]) > 0) busy[f] = 1;
+    if (isWhole(f)) continue;
+    if (isFanFace(f) ? fans[fanOfFace[f]].c > 0 : interiorPoints(depth[f]) > 0) busy[f] = 1;
     for (int side = 0; side < 3; ++side) {
-      const FaceSide across = top.neighbor(f, side);
-      const Index g = across.face;
-      if (g < f) continue;
+      const FaceSide here{f, static_cast<std::uint8_t>(side)}, across = top.neighbor(f, side);
+      if (across.face < f && !isWhole(across.face)) continue;  // the lower face's
+      const bool lower = f < across.face;
+      const FaceSide low = lower ? here : across, high = lower ? across : here;
       const Index e = top.edge(f, side);
       if (s.fanOfEdge[e] != kInvalidIndex) {
         edgeFan[e] = s.fanOfEdge[e];
-        edgeOwner[e] = {f, static_cast<std::uint8_t>(side)};
+        edgeOwner[e] = low;
         continue;
       }
-      const FaceSide owner = presented(f) >= presented(g) ? FaceSide{f, static_cast<std::uint8_t>(side)} : across;
+      const FaceSide owner = presented(low.face) >= presented(high.face) ? low : high;
       edgeOwner[e] = owner;
       edgeDepth[e] = presented(owner.face);
       if (edgeDepth[e] > 0) busy[owner.face] = 1;
@@ -1522,33 +1526,36 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   finerSide.assign(numFaces, {false, false, false});
   std::vector<std::size_t>& triangleOffset = buffers.triangleOffset;
   triangleOffset.assign(numFaces + 1, 0);
-  for (Index f = 0; f < numFaces; ++f) {
-    std::size_t count = 0;
-    if (isWhole(f)) {
-      count = f % 4 == 0 ? wholePieces(wholeFiner[f / 4]).count : 0;  // the input face's pieces, in its child 0's slot
-    } else if (!isFanFace(f)) {
-      for (int side = 0; side < 3; ++side) finerSide[f][static_cast<std::size_t>(side)] = presented(top.neighbor(f, side).face) > depth[f];
-      count = triangleCount(depth[f], finerSide[f]);
-    } else {
-      count = templateOf(f).triangle.size();
+  for (Index input = 0; input < numInput; ++input) {
+    if (whole[input]) {  // the input face's pieces, in its child 0's slot
+      const std::size_t start = triangleOffset[4 * input], count = wholePieces(wholeFiner[input]).count;
+      for (Index k = 1; k <= 4; ++k) triangleOffset[4 * input + k] = start + count;
+      continue;
     }
-    triangleOffset[f + 1] = triangleOffset[f] + count;
+    for (Index f = 4 * input; f < 4 * input + 4; ++f) {
+      std::size_t count = 0;
+      if (!isFanFace(f)) {
+        for (int side = 0; side < 3; ++side) finerSide[f][static_cast<std::size_t>(side)] = presented(top.neighbor(f, side).face) > depth[f];
+        count = triangleCount(depth[f], finerSide[f]);
+      } else {
+        count = templateOf(f).triangle.size();
+      }
+      triangleOffset[f + 1] = triangleOffset[f] + count;
+    }
   }
   const std::size_t numTriangles = triangleOffset[numFaces];
   result.mesh.triangles.resize(numTriangles);
   result.triangleBound.resize(numTriangles);
   result.triangleLevel.resize(numTriangles);
   if (options.computeDomains) result.triangleDomain.resize(numTriangles);
-  forRange(Index{0}, numFaces, Index{64}, [&](const tbb::blocked_range<Index>& range) {
+  forRange(Index{0}, numInput, Index{16}, [&](const tbb::blocked_range<Index>& range) {
     std::vector<Vec3d> nets;
     std::vector<Index> ids;
     std::vector<std::array<double, 2>> faceUv;
     std::vector<double> slotBound;  // a fan face's: per tile its cell and piece bounds
-    for (Index f = range.begin(); f != range.end(); ++f) {
-      std::size_t out = triangleOffset[f];
-      if (isWhole(f)) {
-        if (f % 4 != 0) continue;
-        const Index input = f / 4;
+    for (Index input = range.begin(); input != range.end(); ++input) {
+      if (whole[input]) {
+        std::size_t out = triangleOffset[4 * input];
         const std::array<Index, 6> vertex = s.inputFaceVertices(input);
         const WholePieces& pieces = wholePieces(wholeFiner[input]);
         for (std::size_t q = 0; q < pieces.count; ++q, ++out) {
@@ -1565,139 +1572,142 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         }
         continue;
       }
-      const auto& child = kChildCorner[f % 4];
-      const int r = s.patch[f].rotation;
-      // Writes one triangle: its vertices, bound, level and (from triangle-frame parameters
-      // uv in [0, 1]^2 of face f) its domain in the input face.
-      auto write = [&](const std::array<Index, 3>& vertex, const std::array<std::array<double, 2>, 3>& uv, double bound, int level) {
-        result.mesh.triangles[out] = {vertex[0], vertex[1], vertex[2]};
-        result.triangleBound[out] = bound;
-        result.triangleLevel[out] = static_cast<std::uint8_t>(level);
-        if (options.computeDomains) {
-          TriangleDomain& domain = result.triangleDomain[out];
-          domain.face = f / 4;
-          for (int c = 0; c < 3; ++c) {
-            const double a = uv[static_cast<std::size_t>(c)][0], b = uv[static_cast<std::size_t>(c)][1];
-            domain.uv[static_cast<std::size_t>(c)] = {child[0][0] + a * (child[1][0] - child[0][0]) + b * (child[2][0] - child[0][0]),
-                                                      child[0][1] + a * (child[1][1] - child[0][1]) + b * (child[2][1] - child[0][1])};
+      for (Index f = 4 * input; f < 4 * input + 4; ++f) {
+        std::size_t out = triangleOffset[f];
+        const auto& child = kChildCorner[f % 4];
+        const int r = s.patch[f].rotation;
+        // Writes one triangle: its vertices, bound, level and (from triangle-frame parameters
+        // uv in [0, 1]^2 of face f) its domain in the input face.
+        auto write = [&](const std::array<Index, 3>& vertex, const std::array<std::array<double, 2>, 3>& uv, double bound, int level) {
+          result.mesh.triangles[out] = {vertex[0], vertex[1], vertex[2]};
+          result.triangleBound[out] = bound;
+          result.triangleLevel[out] = static_cast<std::uint8_t>(level);
+          if (options.computeDomains) {
+            TriangleDomain& domain = result.triangleDomain[out];
+            domain.face = f / 4;
+            for (int c = 0; c < 3; ++c) {
+              const double a = uv[static_cast<std::size_t>(c)][0], b = uv[static_cast<std::size_t>(c)][1];
+              domain.uv[static_cast<std::size_t>(c)] = {child[0][0] + a * (child[1][0] - child[0][0]) + b * (child[2][0] - child[0][0]),
+                                                        child[0][1] + a * (child[1][1] - child[0][1]) + b * (child[2][1] - child[0][1])};
+            }
           }
-        }
-        ++out;
-      };
-      if (!isFanFace(f)) {
-        const int d = depth[f];
-        const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
-        const bool anyFiner = finerSide[f][0] || finerSide[f][1] || finerSide[f][2];
-        const double cell = cellBound(f, d), piece = anyFiner ? scaled(regularBound[f].piece, d) : 0.0;
-        if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
-          const Triangle& tri = top.triangle(f);
-          result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
-          result.triangleBound[out] = cell;
-          result.triangleLevel[out] = 1;
-          continue;
-        }
-        const std::vector<std::array<std::size_t, 2>>& points = anyFiner || options.computeDomains ? codePoints(d) : kNoCodePoints;
-        // Vertex ids by code: the grid (interior points by index arithmetic), then the
-        // midpoints on the finer sides.
-        const std::size_t gridVertices = (n + 1) * (n + 2) / 2;
-        ids.assign(gridVertices + (anyFiner ? 3 * n : 0), kInvalidIndex);
-        auto gridId = [&](std::size_t i, std::size_t j) -> Index& { return ids[bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j))]; };
-        const Triangle& corners = top.triangle(f);
-        gridId(0, 0) = corner(corners[0]), gridId(n, 0) = corner(corners[1]), gridId(0, n) = corner(corners[2]);
-        // Side k's points run along its edge (edgeVertex, with the edge looked up once):
-        // point t from triangle corner k is the edge's point t 2^(D - d), D the edge's depth.
-        for (int side = 0; side < 3; ++side) {
-          const Index e = top.edge(f, side);
-          const std::size_t ne = std::size_t{1} << edgeDepth[e], step = ne / n;
-          const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
-          for (std::size_t t = 1; t < n; ++t) {
-            const auto id = static_cast<Index>(edgeOffset[e] + (owner ? t * step - 1 : ne - t * step - 1));
-            if (side == 0) gridId(t, 0) = id;
-            else if (side == 1) gridId(n - t, t) = id;
-            else gridId(0, n - t) = id;
+          ++out;
+        };
+        if (!isFanFace(f)) {
+          const int d = depth[f];
+          const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
+          const bool anyFiner = finerSide[f][0] || finerSide[f][1] || finerSide[f][2];
+          const double cell = cellBound(f, d), piece = anyFiner ? scaled(regularBound[f].piece, d) : 0.0;
+          if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
+            const Triangle& tri = top.triangle(f);
+            result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
+            result.triangleBound[out] = cell;
+            result.triangleLevel[out] = 1;
+            continue;
           }
-        }
-        for (std::size_t j = 1; j + 1 < n; ++j) {
-          const std::size_t row = bounds::tileVertex(d, 0, static_cast<int>(j));
-          const std::size_t first = faceOffset[f] + interiorIndex(n, 1, j);  // consecutive along the row
-          for (std::size_t i = 1; i + j < n; ++i) ids[row + i] = static_cast<Index>(first + i - 1);
-        }
-        if (anyFiner)
-          for (std::size_t q = gridVertices; q < ids.size(); ++q)
-            if (finerSide[f][(q - gridVertices) / n]) ids[q] = vertexId(f, points[q][0], points[q][1], m);
-        if (!anyFiner && !options.computeDomains) {
-          // The common case: whole cells only (every bound the cell's), the template's
-          // triangles without pieces.
-          const auto& cells = gridTemplate(d, 0).triangle;
-          Triangle* tri = result.mesh.triangles.data() + out;
-          for (std::size_t c = 0; c < cells.size(); ++c) tri[c] = {ids[cells[c][0]], ids[cells[c][1]], ids[cells[c][2]]};
-          std::fill_n(result.triangleBound.data() + out, cells.size(), cell);
-          std::fill_n(result.triangleLevel.data() + out, cells.size(), static_cast<std::uint8_t>(1 + d));
-          out += cells.size();
-          continue;
-        }
-        const GridTemplate& grid = gridTemplate(d, (finerSide[f][0] ? 1u : 0u) | (finerSide[f][1] ? 2u : 0u) | (finerSide[f][2] ? 4u : 0u));
-        if (!options.computeDomains) {
-          Triangle* tri = result.mesh.triangles.data() + out;
-          double* bound = result.triangleBound.data() + out;
+          const std::vector<std::array<std::size_t, 2>>& points = anyFiner || options.computeDomains ? codePoints(d) : kNoCodePoints;
+          // Vertex ids by code: the grid (interior points by index arithmetic), then the
+          // midpoints on the finer sides.
+          const std::size_t gridVertices = (n + 1) * (n + 2) / 2;
+          ids.assign(gridVertices + (anyFiner ? 3 * n : 0), kInvalidIndex);
+          auto gridId = [&](std::size_t i, std::size_t j) -> Index& { return ids[bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j))]; };
+          const Triangle& corners = top.triangle(f);
+          gridId(0, 0) = corner(corners[0]), gridId(n, 0) = corner(corners[1]), gridId(0, n) = corner(corners[2]);
+          // Side k's points run along its edge (edgeVertex, with the edge looked up once):
+          // point t from triangle corner k is the edge's point t 2^(D - d), D the edge's depth.
+          for (int side = 0; side < 3; ++side) {
+            const Index e = top.edge(f, side);
+            const std::size_t ne = std::size_t{1} << edgeDepth[e], step = ne / n;
+            const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
+            for (std::size_t t = 1; t < n; ++t) {
+              const auto id = static_cast<Index>(edgeOffset[e] + (owner ? t * step - 1 : ne - t * step - 1));
+              if (side == 0) gridId(t, 0) = id;
+              else if (side == 1) gridId(n - t, t) = id;
+              else gridId(0, n - t) = id;
+            }
+          }
+          for (std::size_t j = 1; j + 1 < n; ++j) {
+            const std::size_t row = bounds::tileVertex(d, 0, static_cast<int>(j));
+            const std::size_t first = faceOffset[f] + interiorIndex(n, 1, j);  // consecutive along the row
+            for (std::size_t i = 1; i + j < n; ++i) ids[row + i] = static_cast<Index>(first + i - 1);
+          }
+          if (anyFiner)
+            for (std::size_t q = gridVertices; q < ids.size(); ++q)
+              if (finerSide[f][(q - gridVertices) / n]) ids[q] = vertexId(f, points[q][0], points[q][1], m);
+          if (!anyFiner && !options.computeDomains) {
+            // The common case: whole cells only (every bound the cell's), the template's
+            // triangles without pieces.
+            const auto& cells = gridTemplate(d, 0).triangle;
+            Triangle* tri = result.mesh.triangles.data() + out;
+            for (std::size_t c = 0; c < cells.size(); ++c) tri[c] = {ids[cells[c][0]], ids[cells[c][1]], ids[cells[c][2]]};
+            std::fill_n(result.triangleBound.data() + out, cells.size(), cell);
+            std::fill_n(result.triangleLevel.data() + out, cells.size(), static_cast<std::uint8_t>(1 + d));
+            out += cells.size();
+            continue;
+          }
+          const GridTemplate& grid = gridTemplate(d, (finerSide[f][0] ? 1u : 0u) | (finerSide[f][1] ? 2u : 0u) | (finerSide[f][2] ? 4u : 0u));
+          if (!options.computeDomains) {
+            Triangle* tri = result.mesh.triangles.data() + out;
+            double* bound = result.triangleBound.data() + out;
+            for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
+              const auto& code = grid.triangle[t];
+              tri[t] = {ids[code[0]], ids[code[1]], ids[code[2]]};
+              bound[t] = grid.piece[t] ? piece : cell;
+            }
+            std::fill_n(result.triangleLevel.data() + out, grid.triangle.size(), static_cast<std::uint8_t>(1 + d));
+            out += grid.triangle.size();
+            continue;
+          }
           for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
             const auto& code = grid.triangle[t];
-            tri[t] = {ids[code[0]], ids[code[1]], ids[code[2]]};
-            bound[t] = grid.piece[t] ? piece : cell;
+            std::array<std::array<double, 2>, 3> uv{};
+            for (std::size_t c = 0; c < 3; ++c) uv[c] = {double(points[code[c]][0]) / double(m), double(points[code[c]][1]) / double(m)};
+            write({ids[code[0]], ids[code[1]], ids[code[2]]}, uv, grid.piece[t] ? piece : cell, 1 + d);
           }
-          std::fill_n(result.triangleLevel.data() + out, grid.triangle.size(), static_cast<std::uint8_t>(1 + d));
-          out += grid.triangle.size();
           continue;
         }
-        for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
-          const auto& code = grid.triangle[t];
-          std::array<std::array<double, 2>, 3> uv{};
-          for (std::size_t c = 0; c < 3; ++c) uv[c] = {double(points[code[c]][0]) / double(m), double(points[code[c]][1]) / double(m)};
-          write({ids[code[0]], ids[code[1]], ids[code[2]]}, uv, grid.piece[t] ? piece : cell, 1 + d);
+        // A fan face: its template's vertices and its tiles' bounds.
+        const Fan& fan = fans[fanOfFace[f]];
+        const FanTemplate& tp = templateOf(f);
+        const Index fanFace = s.fanFaceIndex[f];
+        const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace];
+        const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
+        slotBound.resize(2 * (3 * static_cast<std::size_t>(fan.c) + 1));
+        for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c); ++index) {
+          const auto ring = static_cast<std::size_t>(index / 3 + 1);
+          const bounds::RegularTileBound& b = extended ? extended->tile[index] : built.tile[index];
+          slotBound[2 * index] = scaled(b.cell, fan.e[ring]);
+          slotBound[2 * index + 1] = scaled(b.piece, fan.e[ring]);
         }
-        continue;
-      }
-      // A fan face: its template's vertices and its tiles' bounds.
-      const Fan& fan = fans[fanOfFace[f]];
-      const FanTemplate& tp = templateOf(f);
-      const Index fanFace = s.fanFaceIndex[f];
-      const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace];
-      const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
-      slotBound.resize(2 * (3 * static_cast<std::size_t>(fan.c) + 1));
-      for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c); ++index) {
-        const auto ring = static_cast<std::size_t>(index / 3 + 1);
-        const bounds::RegularTileBound& b = extended ? extended->tile[index] : built.tile[index];
-        slotBound[2 * index] = scaled(b.cell, fan.e[ring]);
-        slotBound[2 * index + 1] = scaled(b.piece, fan.e[ring]);
-      }
-      slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
-          certified(extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
-      ids.resize(tp.point.size());
-      for (std::size_t q = 0; q < tp.point.size(); ++q) ids[q] = fanVertexId(f, tp.point[q]);
-      if (options.computeDomains) {
-        faceUv.resize(tp.point.size());
-        for (std::size_t q = 0; q < tp.point.size(); ++q) {
-          const Point& p = tp.coordinate[q];
-          std::array<double, 3> lambda{};  // triangle-frame barycentric from canonical (v0 = corner r)
-          lambda[static_cast<std::size_t>(r)] = double(kScale - p[0] - p[1]) / double(kScale);
-          lambda[static_cast<std::size_t>((r + 1) % 3)] = double(p[0]) / double(kScale);
-          lambda[static_cast<std::size_t>((r + 2) % 3)] = double(p[1]) / double(kScale);
-          faceUv[q] = {lambda[1], lambda[2]};
+        slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
+            certified(extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
+        ids.resize(tp.point.size());
+        for (std::size_t q = 0; q < tp.point.size(); ++q) ids[q] = fanVertexId(f, tp.point[q]);
+        if (options.computeDomains) {
+          faceUv.resize(tp.point.size());
+          for (std::size_t q = 0; q < tp.point.size(); ++q) {
+            const Point& p = tp.coordinate[q];
+            std::array<double, 3> lambda{};  // triangle-frame barycentric from canonical (v0 = corner r)
+            lambda[static_cast<std::size_t>(r)] = double(kScale - p[0] - p[1]) / double(kScale);
+            lambda[static_cast<std::size_t>((r + 1) % 3)] = double(p[0]) / double(kScale);
+            lambda[static_cast<std::size_t>((r + 2) % 3)] = double(p[1]) / double(kScale);
+            faceUv[q] = {lambda[1], lambda[2]};
+          }
+          for (std::size_t t = 0; t < tp.triangle.size(); ++t) {
+            const auto& c = tp.triangle[t];
+            write({ids[c[0]], ids[c[1]], ids[c[2]]}, {faceUv[c[0]], faceUv[c[1]], faceUv[c[2]]}, slotBound[tp.slot[t]], tp.level[t]);
+          }
+          continue;
         }
+        Triangle* tri = result.mesh.triangles.data() + out;
+        double* bound = result.triangleBound.data() + out;
         for (std::size_t t = 0; t < tp.triangle.size(); ++t) {
           const auto& c = tp.triangle[t];
-          write({ids[c[0]], ids[c[1]], ids[c[2]]}, {faceUv[c[0]], faceUv[c[1]], faceUv[c[2]]}, slotBound[tp.slot[t]], tp.level[t]);
+          tri[t] = {ids[c[0]], ids[c[1]], ids[c[2]]};
+          bound[t] = slotBound[tp.slot[t]];
         }
-        continue;
+        std::copy(tp.level.begin(), tp.level.end(), result.triangleLevel.begin() + static_cast<std::ptrdiff_t>(out));
       }
-      Triangle* tri = result.mesh.triangles.data() + out;
-      double* bound = result.triangleBound.data() + out;
-      for (std::size_t t = 0; t < tp.triangle.size(); ++t) {
-        const auto& c = tp.triangle[t];
-        tri[t] = {ids[c[0]], ids[c[1]], ids[c[2]]};
-        bound[t] = slotBound[tp.slot[t]];
-      }
-      std::copy(tp.level.begin(), tp.level.end(), result.triangleLevel.begin() + static_cast<std::ptrdiff_t>(out));
     }
   });
 
