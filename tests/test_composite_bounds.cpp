@@ -41,6 +41,37 @@ TEST(CompositeBounds, EveryFormEnclosesTheLimitAgainstOsd) {
   checkMeshes(meshes, /*patchesPerMesh=*/60, /*facesPerMesh=*/100000, /*maxLevel=*/2);
 }
 
+// The tiled refiner rejects a cut whole input face when the largest of its children's norms
+// (plus the slack) fails eps, without bounding its pieces (State::WholeFaceBound::cutFloor).
+// That is sound only if every cut has a piece at least that large: every child overlaps a
+// piece of every cut. One child at a time carries a large norm; some piece must see it.
+TEST(CompositeBounds, EveryCutOfAFaceHasAPieceAtLeastItsLargestChild) {
+  const double slack = 1e-12;
+  std::mt19937 random(7);
+  std::uniform_real_distribution<double> small(-1e-4, 1e-4);
+  std::vector<std::vector<Piece>> cuts;
+  for (int k = 0; k < 3; ++k) {
+    const auto one = piecesOneFinerSide(k);
+    cuts.emplace_back(one.begin(), one.end());
+    for (int diagonal = 0; diagonal < 2; ++diagonal) {
+      const auto two = piecesTwoFinerSides(k, diagonal);
+      cuts.emplace_back(two.begin(), two.end());
+    }
+  }
+  for (const std::vector<Piece>& cut : cuts)
+    for (int c = 0; c < 4; ++c)
+      for (int trial = 0; trial < 20; ++trial) {
+        std::array<double, 4> norms{};
+        for (double& n : norms) n = 1e-6 * (1.0 + std::abs(small(random)) * 1e4);
+        norms[static_cast<std::size_t>(c)] = 1.0;
+        std::array<Vec3d, 3> offset{};
+        for (Vec3d& o : offset) o = Vec3d(small(random), small(random), small(random));
+        double largest = 0.0;
+        for (const Piece& q : cut) largest = std::max(largest, pieceNormFromChildren(norms, offset, q, slack));
+        EXPECT_GE(largest, addUp(1.0, slack)) << "child " << c << ", a cut of " << cut.size() << " pieces";
+      }
+}
+
 // A cell whose enclosure is NaN (the bound of a net that overflowed) must make the composite
 // norm infinite: a union that skipped it would certify the other cells' bound for a region
 // that includes it.

@@ -248,12 +248,14 @@ std::array<std::int64_t, 2> tileLocal(const FanTile& t, const Point& p, int dept
 /// and the depth e_j of ring j's tiles (uniform over the fan, so the sides between its faces
 /// match), chosen by settleFan.
 struct Fan {
-  const std::vector<Index>* faces = nullptr;
+  // (What every pass reads per face first: the chain, the counts of its points.)
   int c = 0;
   std::array<int, kMaxChainLevel + 2> e{};
+  std::size_t interiorCount = 0;  ///< interior points of each face of the fan
+  std::vector<std::int64_t> edgePoints;  ///< positions from the vertex (face scale) on a side between fan faces
+  const std::vector<Index>* faces = nullptr;
   const FanBounds* bounds = nullptr;  ///< the State's, or an extension's (cached or this call's)
   int known = 0;     ///< bounds are known through this chain level
-  std::vector<std::int64_t> edgePoints;  ///< positions from the vertex (face scale) on a side between fan faces
   /// A fan of `fanFaces` without a chain, bounded through level `knownLevel` by `fanBounds`.
   /// The numbering (numberPoints) is left to be made for the chain: only its rings 1..c are
   /// ever read. O(kMaxChainLevel); edgePoints keeps its capacity.
@@ -283,7 +285,6 @@ struct Fan {
   /// Per ring j, where its points start on a side between fan faces (edgePoints runs from
   /// the vertex outwards: ring c first).
   std::array<std::size_t, kMaxChainLevel + 2> edgeRingOffset{};
-  std::size_t interiorCount = 0;  ///< interior points of each face of the fan
 
   /// Points of ring j strictly between its seams, off the face's sides: with H = 2^(e_j + 1)
   /// lattice steps across T_{j-1}, the diagonals i + k = s for H/2 < s < H, s - 1 points each.
@@ -489,6 +490,8 @@ struct TileRefiner::State {
   /// for every depth; the table bound is for the whole patch only). Raw.
   std::vector<double> wholePatchBound;
   std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
+  /// Per fan, per face (fanFaces order): the face across its side opposite the fan's vertex.
+  std::vector<std::vector<Index>> fanOpposite;
   std::vector<FanBounds> fanBounds;          ///< per fan
   /// Per level-1 vertex its limit position (Loop's limit mask on its 1-ring): the tiles'
   /// corners and the whole input faces' bounds read it.
@@ -499,6 +502,10 @@ struct TileRefiner::State {
     double uncut = 0.0;                      ///< the face's own bound, with the round-off slack
     std::array<double, 4> childNorm{};       ///< its level-1 faces' whole-patch bounds
     std::array<Vec3d, 3> midpointOffset{};   ///< x(m_k) - T(m_k), T the corners' interpolant
+    /// addUp(largest child norm, slack): every Fig. 6 piece overlaps a child and its norm is
+    /// at least that child's (pieceNormFromChildren), so when the face is cut into pieces
+    /// the largest of their bounds is at least this (test_composite_bounds).
+    double cutFloor = 0.0;
   };
   std::vector<WholeFaceBound> wholeFaceBound;
   /// Per fan face (fanFaceIndex): the a-priori bounds of ring j's tiles A, B, M at
@@ -662,6 +669,8 @@ struct TileRefiner::State {
         for (std::size_t k = 0; k < 3; ++k)
           out.midpointOffset[k] = level1Limit[vertex[3 + k]] - 0.5 * (level1Limit[vertex[k]] + level1Limit[vertex[(k + 1) % 3]]);
         out.uncut = detail::pieceNormFromChildren(out.childNorm, out.midpointOffset, detail::kWholePiece, slack);
+        const auto& child = out.childNorm;
+        out.cutFloor = addUp(std::max({child[0], child[1], child[2], child[3]}), slack);
       }
     });
   }
@@ -692,6 +701,7 @@ struct TileRefiner::State::RefineBuffers {
   std::vector<std::uint8_t> busy;
   std::vector<Index> busyFaces;
   std::vector<std::array<const FanTemplate*, 2>> templateOfFan;
+  std::vector<const FanTemplate*> faceTemplate;
   std::vector<std::array<bool, 3>> finerSide;
   std::vector<std::size_t> triangleOffset;
 };
@@ -804,6 +814,9 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
     state->fanOfFace[f] = fanOfVertex[v];
     state->fanFaces[fanOfVertex[v]].push_back(f);
   }
+  state->fanOpposite.resize(state->fanFaces.size());
+  for (std::size_t i = 0; i < state->fanFaces.size(); ++i)
+    for (Index f : state->fanFaces[i]) state->fanOpposite[i].push_back(top.neighbor(f, (state->patch[f].rotation + 1) % 3).face);
   state->fanOfEdge.assign(top.numEdges(), kInvalidIndex);
   for (Index e = 0; e < top.numEdges(); ++e) {
     const auto [f, g] = top.edgeFaces(e);
@@ -1078,14 +1091,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
       Fan& fan = fans[unit - numFaces];
       int outside = -1;
-      for (Index f : *fan.faces) outside = std::max(outside, static_cast<int>(presentedLevel[top.neighbor(f, oppositeSide(f)).face]));
+      const std::vector<Index>& opposite = s.fanOpposite[unit - numFaces];
+      for (Index g : opposite) outside = std::max(outside, static_cast<int>(presentedLevel[g]));
       const int before = fan.presented();
       settleFan(fan, outside);
-      if (fan.presented() != before)
-        for (Index f : *fan.faces) {
-          presentedLevel[f] = static_cast<std::uint8_t>(fan.presented());
-          push(top.neighbor(f, oppositeSide(f)).face);
-        }
+      if (fan.presented() != before) {
+        for (Index f : *fan.faces) presentedLevel[f] = static_cast<std::uint8_t>(fan.presented());
+        for (Index g : opposite) push(g);
+      }
     }
   }
   for (Fan& fan : fans) fan.numberPoints();
@@ -1141,6 +1154,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       if (!whole[inputNeighbor(input, k)]) finer = static_cast<std::uint8_t>(finer | (1 << k));
     if (finer == 7) return false;  // its four children
     const State::WholeFaceBound& face = s.wholeFaceBound[input];
+    // A cut face whose floor fails has a piece that fails (the same decisions, fewer pieces
+    // bounded; a NaN is left to the pieces).
+    if (finer != 0 && !(addUp(face.cutFloor, options.outputRounding) <= eps)) return false;
     const WholePieces& pieces = wholePieces(finer);
     for (std::size_t q = 0; q < pieces.count; ++q) {
       const double raw = finer == 0 ? face.uncut : detail::pieceNormFromChildren(face.childNorm, face.midpointOffset, pieces.piece[q], slack);
@@ -1501,27 +1517,34 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     const std::size_t n = std::size_t{1} << d;
     return n * n + n * static_cast<std::size_t>(finer[0] + finer[1] + finer[2]);
   };
-  auto oppositeFiner = [&](Index f) {
-    return fans[fanOfFace[f]].c > 0 && presented(top.neighbor(f, oppositeSide(f)).face) > fans[fanOfFace[f]].level(1);
-  };
   // The faces of a fan share their tiles, and fans of the same chain share their triangles:
   // one template per chain and case of the opposite side (FanTemplateCache, made once per
   // process), so a face only looks up its vertices and its tiles' bounds.
   std::vector<std::array<const FanTemplate*, 2>>& templateOfFan = buffers.templateOfFan;
   templateOfFan.assign(fans.size(), {nullptr, nullptr});
+  // Per fan face (fanFaceIndex), its template, for the counts and the triangles.
+  std::vector<const FanTemplate*>& faceTemplate = buffers.faceTemplate;
+  faceTemplate.resize(s.fanFaceTiles.size());
   {
     std::map<FanTemplateCache::Key, const FanTemplate*> inUse;  // this call's chains (a handful): one lock each
-    for (std::size_t i = 0; i < fans.size(); ++i)
-      for (Index f : *fans[i].faces) {
-        const bool finerOpposite = oppositeFiner(f);
+    for (std::size_t i = 0; i < fans.size(); ++i) {
+      const Fan& fan = fans[i];
+      const std::vector<Index>& opposite = s.fanOpposite[i];
+      for (std::size_t p = 0; p < fan.faces->size(); ++p) {
+        // The neighbour across the face's opposite side finer than ring 1 (A_1's and B_1's
+        // side 1 cut into pieces)?
+        const bool finerOpposite = fan.c > 0 && presented(opposite[p]) > fan.level(1);
         const FanTemplate*& slot = templateOfFan[i][finerOpposite ? 1 : 0];
-        if (slot) continue;
-        const auto [it, added] = inUse.try_emplace(FanTemplateCache::keyOf(fans[i], finerOpposite), nullptr);
-        if (added) it->second = &FanTemplateCache::get(fans[i], finerOpposite);
-        slot = it->second;
+        if (!slot) {
+          const auto [it, added] = inUse.try_emplace(FanTemplateCache::keyOf(fan, finerOpposite), nullptr);
+          if (added) it->second = &FanTemplateCache::get(fan, finerOpposite);
+          slot = it->second;
+        }
+        faceTemplate[s.fanFaceIndex[(*fan.faces)[p]]] = slot;
       }
+    }
   }
-  auto templateOf = [&](Index f) -> const FanTemplate& { return *templateOfFan[fanOfFace[f]][oppositeFiner(f) ? 1 : 0]; };
+  auto templateOf = [&](Index f) -> const FanTemplate& { return *faceTemplate[s.fanFaceIndex[f]]; };
   std::vector<std::array<bool, 3>>& finerSide = buffers.finerSide;
   finerSide.assign(numFaces, {false, false, false});
   std::vector<std::size_t>& triangleOffset = buffers.triangleOffset;
