@@ -7,8 +7,8 @@
 // face) and the level-L limit mesh at the same parameters.
 //
 // Run: bench_refine [--no-table] [--benchmark_filter=...]. A table of triangle and time
-// ratios (single-threaded, CPU time, best of 3) is printed first (stderr); the Google
-// Benchmark entries follow.
+// ratios (single-threaded, CPU time, each the fastest of kRepeats calls) is printed first
+// (stderr); the Google Benchmark entries follow.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -225,7 +225,7 @@ void printComparisonTable() {
                "mesh         eps%%  adaptive_tris  max_lvl  adaptive_ms  Mtris/s | osd_level  osd_measured/eps  osd_tris  "
                "osd_ms(topo+limit)  osd_ms(limit)  tri_ratio  speed_ratio(tris/s, vs topo+limit) | no_lookahead_tris  "
                "no_lookahead_ms | parametric_tris | lookahead2_tris  lookahead2_ms | tiles_tris  tiles_ms  tiles_Mtris/s  "
-               "tiles_speed_ratio(vs topo+limit)  tiles_time/adaptive_time\n");
+               "tiles_speed_ratio(vs topo+limit)  tiles_time/adaptive_time | kept_ms  kept_Mtris/s  kept_speed_ratio\n");
   for (const BenchMesh& m : meshes()) {
     Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(m.mesh);
     if (!refiner) {
@@ -268,7 +268,7 @@ void printComparisonTable() {
       const double osdLimit = secondsOf([&] { osdUniform(m.mesh, level, false, pre.get(), limit); }, kRepeats);
       const double adaptiveRate = double(result.mesh.triangles.size()) / adaptiveSeconds;
       const double osdRate = double(osdTris) / osdFull;
-      char tiles[160] = " |          -         -              -                                 -                         -";
+      char tiles[240] = " |          -         -              -                                 -                         - |       -             -                 -";
       if (tiler) {
         refine::TileOptions tileOptions;
         tileOptions.eps = eps;
@@ -277,8 +277,15 @@ void printComparisonTable() {
         refine::RefineResult tiled;
         const double tileSeconds = secondsOf([&] { tiled = tiler->refine(tileOptions); }, kRepeats);
         const double tileRate = double(tiled.mesh.triangles.size()) / tileSeconds;
-        std::snprintf(tiles, sizeof tiles, " | %10zu  %8.2f  %13.2f  %32.3f  %24.3f", tiled.mesh.triangles.size(), 1e3 * tileSeconds,
-                      tileRate / 1e6, tileRate / osdRate, tileSeconds / adaptiveSeconds);
+        // Into a kept result, as a renderer refines every frame (TileRefiner::refine(options,
+        // result)): the output's pages are mapped once. A fresh result per call (the columns
+        // before) maps them every call: at 0.2% about 150 pages, a fifth of the time in this VM.
+        refine::RefineResult kept = tiler->refine(tileOptions);
+        const double keptSeconds = secondsOf([&] { tiler->refine(tileOptions, kept); }, kRepeats);
+        const double keptRate = double(kept.mesh.triangles.size()) / keptSeconds;
+        std::snprintf(tiles, sizeof tiles, " | %10zu  %8.2f  %13.2f  %32.3f  %24.3f | %7.2f  %12.2f  %16.3f", tiled.mesh.triangles.size(),
+                      1e3 * tileSeconds, tileRate / 1e6, tileRate / osdRate, tileSeconds / adaptiveSeconds, 1e3 * keptSeconds,
+                      keptRate / 1e6, keptRate / osdRate);
       }
       std::fprintf(stderr,
                    "%-12s %4.1f  %13zu  %7d  %11.2f  %7.2f | %9d  %16.3f  %8zu  %18.2f  %13.2f  %9.3f  %9.3f | %17zu  "

@@ -1235,10 +1235,13 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // a whole input face, whose level-1 edges have no points: those between two whole faces
   // are never read, and at coarse eps most are): between two faces of a fan
   // (State::fanOfEdge) its chain's graded points, computed by the lower face; else the
-  // points of the finer side, computed by it (the lower index on a tie).
+  // points of the finer side, computed by it (the lower index on a tie). The counts of
+  // points go to edgeOffset[e + 1] and faceOffset[f + 1], summed up below (zero elsewhere).
   for (Index f = 0; f < numFaces; ++f) {
     if (isWhole(f)) continue;
-    if (isFanFace(f) ? fans[fanOfFace[f]].c > 0 : interiorPoints(depth[f]) > 0) busy[f] = 1;
+    const std::size_t interior = isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]);
+    faceOffset[f + 1] = interior;
+    if (isFanFace(f) ? fans[fanOfFace[f]].c > 0 : interior > 0) busy[f] = 1;
     for (int side = 0; side < 3; ++side) {
       const FaceSide here{f, static_cast<std::uint8_t>(side)}, across = top.neighbor(f, side);
       if (across.face < f && !isWhole(across.face)) continue;  // the lower face's
@@ -1248,22 +1251,20 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       if (s.fanOfEdge[e] != kInvalidIndex) {
         edgeFan[e] = s.fanOfEdge[e];
         edgeOwner[e] = low;
+        edgeOffset[e + 1] = fans[edgeFan[e]].edgePoints.size();
         continue;
       }
       const FaceSide owner = presented(low.face) >= presented(high.face) ? low : high;
       edgeOwner[e] = owner;
       edgeDepth[e] = presented(owner.face);
+      edgeOffset[e + 1] = (std::size_t{1} << edgeDepth[e]) - 1;
       if (edgeDepth[e] > 0) busy[owner.face] = 1;
     }
   }
   edgeOffset[0] = numCorners;
-  for (Index e = 0; e < numEdges; ++e)
-    edgeOffset[e + 1] = edgeOffset[e] + (edgeFan[e] != kInvalidIndex ? fans[edgeFan[e]].edgePoints.size()
-                                                                      : (std::size_t{1} << edgeDepth[e]) - 1);
-
+  for (Index e = 0; e < numEdges; ++e) edgeOffset[e + 1] += edgeOffset[e];
   faceOffset[0] = edgeOffset[numEdges];
-  for (Index f = 0; f < numFaces; ++f)
-    faceOffset[f + 1] = faceOffset[f] + (isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]));
+  for (Index f = 0; f < numFaces; ++f) faceOffset[f + 1] += faceOffset[f];
   const std::size_t numVertices = faceOffset[numFaces];
 
   // The output vertex at (u, v) = (U, V) / m of regular face f (m a power of two, at least
@@ -1272,7 +1273,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     // t / m from triangle corner `side` along side `side` of f (a uniform edge).
     const Index e = top.edge(f, side);
     const std::size_t ne = std::size_t{1} << edgeDepth[e];
-    const std::size_t along = t * ne / m;  // exact: the point is on the edge's grid
+    const std::size_t along = (t * ne) >> std::countr_zero(m);  // t ne / m, exact: the point is on the edge's grid
     const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
     return static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1));
   };
@@ -1284,8 +1285,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     if (v == 0) return edgeVertex(f, 0, u, m);
     if (u + v == m) return edgeVertex(f, 1, v, m);
     if (u == 0) return edgeVertex(f, 2, m - v, m);
-    const std::size_t n = std::size_t{1} << depth[f], scale = m / n;
-    return static_cast<Index>(faceOffset[f] + interiorIndex(n, u / scale, v / scale));
+    const std::size_t n = std::size_t{1} << depth[f];
+    const int toGrid = std::countr_zero(m) - depth[f];  // (u, v) / (m / n), exact: a grid point
+    return static_cast<Index>(faceOffset[f] + interiorIndex(n, u >> toGrid, v >> toGrid));
   };
   // The output vertex of `ref` in fan face f.
   auto fanVertexId = [&](Index f, const FanPointRef& ref) -> Index {
@@ -1640,7 +1642,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           // point t from triangle corner k is the edge's point t 2^(D - d), D the edge's depth.
           for (int side = 0; side < 3; ++side) {
             const Index e = top.edge(f, side);
-            const std::size_t ne = std::size_t{1} << edgeDepth[e], step = ne / n;
+            const std::size_t ne = std::size_t{1} << edgeDepth[e], step = ne >> d;
             const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
             for (std::size_t t = 1; t < n; ++t) {
               const auto id = static_cast<Index>(edgeOffset[e] + (owner ? t * step - 1 : ne - t * step - 1));
