@@ -1267,27 +1267,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   for (Index f = 0; f < numFaces; ++f) faceOffset[f + 1] += faceOffset[f];
   const std::size_t numVertices = faceOffset[numFaces];
 
-  // The output vertex at (u, v) = (U, V) / m of regular face f (m a power of two, at least
-  // 2^depth[f]; a point of f's grid or of the finer grid on a side).
+  // The output vertex t / m (m a power of two, the point on the edge's grid) from triangle
+  // corner `side` along side `side` of face f (a uniform edge).
   auto edgeVertex = [&](Index f, int side, std::size_t t, std::size_t m) -> Index {
-    // t / m from triangle corner `side` along side `side` of f (a uniform edge).
     const Index e = top.edge(f, side);
     const std::size_t ne = std::size_t{1} << edgeDepth[e];
     const std::size_t along = (t * ne) >> std::countr_zero(m);  // t ne / m, exact: the point is on the edge's grid
     const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
     return static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1));
-  };
-  auto vertexId = [&](Index f, std::size_t u, std::size_t v, std::size_t m) -> Index {
-    const Triangle& tri = top.triangle(f);
-    if (v == 0 && u == 0) return corner(tri[0]);
-    if (v == 0 && u == m) return corner(tri[1]);
-    if (u == 0 && v == m) return corner(tri[2]);
-    if (v == 0) return edgeVertex(f, 0, u, m);
-    if (u + v == m) return edgeVertex(f, 1, v, m);
-    if (u == 0) return edgeVertex(f, 2, m - v, m);
-    const std::size_t n = std::size_t{1} << depth[f];
-    const int toGrid = std::countr_zero(m) - depth[f];  // (u, v) / (m / n), exact: a grid point
-    return static_cast<Index>(faceOffset[f] + interiorIndex(n, u >> toGrid, v >> toGrid));
   };
   // The output vertex of `ref` in fan face f.
   auto fanVertexId = [&](Index f, const FanPointRef& ref) -> Index {
@@ -1577,7 +1564,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     std::vector<Vec3d> nets;
     std::vector<Index> ids;
     std::vector<std::array<double, 2>> faceUv;
-    std::vector<double> slotBound;  // a fan face's: per tile its cell and piece bounds
+    std::array<double, 2 * (3 * kMaxChainLevel + 1)> slotBound{};  // a fan face's: per tile its cell and piece bounds
     for (Index input = range.begin(); input != range.end(); ++input) {
       if (whole[input]) {
         std::size_t out = triangleOffset[4 * input];
@@ -1656,9 +1643,21 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             const std::size_t first = faceOffset[f] + interiorIndex(n, 1, j);  // consecutive along the row
             for (std::size_t i = 1; i + j < n; ++i) ids[row + i] = static_cast<Index>(first + i - 1);
           }
-          if (anyFiner)
-            for (std::size_t q = gridVertices; q < ids.size(); ++q)
-              if (finerSide[f][(q - gridVertices) / n]) ids[q] = vertexId(f, points[q][0], points[q][1], m);
+          // The midpoints of the cells' sides on the finer sides (codePoints: entry i of side k
+          // at t = 2i + 1 halves of a cell from corner k on sides 0 and 1, from the far
+          // corner on side 2), on the edge's grid, which is finer than the face's (edgeVertex).
+          for (int side = 0; side < 3; ++side) {
+            if (!finerSide[f][static_cast<std::size_t>(side)]) continue;
+            const Index e = top.edge(f, side);
+            const int toEdge = edgeDepth[e] - (d + 1);
+            const std::size_t ne = std::size_t{1} << edgeDepth[e];
+            const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
+            Index* mid = ids.data() + gridVertices + n * static_cast<std::size_t>(side);
+            for (std::size_t i = 0; i < n; ++i) {
+              const std::size_t along = (side == 2 ? 2 * (n - i) - 1 : 2 * i + 1) << toEdge;
+              mid[i] = static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1));
+            }
+          }
           if (!anyFiner && !options.computeDomains) {
             // The common case: whole cells only (every bound the cell's), the template's
             // triangles without pieces.
@@ -1697,7 +1696,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         const Index fanFace = s.fanFaceIndex[f];
         const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace];
         const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
-        slotBound.resize(2 * (3 * static_cast<std::size_t>(fan.c) + 1));
         for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c); ++index) {
           const auto ring = static_cast<std::size_t>(index / 3 + 1);
           const bounds::RegularTileBound& b = extended ? extended->tile[index] : built.tile[index];
