@@ -104,6 +104,14 @@ TEST(CompositeBounds, ANanCellGivesAnInfiniteNorm) {
     std::array<Vec3d, 3> poisoned = offset;
     poisoned[k].y = std::numeric_limits<double>::quiet_NaN();
     EXPECT_EQ(pieceNormFromChildren({2e-3, 2e-3, 2e-3, 2e-3}, poisoned, kWholePiece, slack), kInfinity) << "midpoint " << k;
+    // Also in a piece that has the midpoint as a vertex (its own shift there is left out).
+    for (int side = 0; side < 3; ++side)
+      for (const Piece& q : piecesOneFinerSide(side)) {
+        const bool vertex = q[0] == 3 + k || q[1] == 3 + k || q[2] == 3 + k;
+        if (vertex) {
+          EXPECT_EQ(pieceNormFromChildren({2e-3, 2e-3, 2e-3, 2e-3}, poisoned, q, slack), kInfinity) << "midpoint " << k << " of a piece";
+        }
+      }
   }
   std::array<std::array<PatchBound, 4>, 4> grand;
   for (auto& g : grand) g = children;

@@ -305,6 +305,9 @@ double pieceNormFromChildren(const std::array<double, 4>& childNorm, const std::
   const std::array<Vec3d, 3> vertexOffset{offset(q[0]), offset(q[1]), offset(q[2])};
   std::array<double, 6> length{};
   for (int w = 0; w < 6; ++w) {
+    // At Q's own vertices the shift is exactly 0 (weights 0, 1, 0): left out. A NaN or an
+    // infinity there still reaches the other three shifts (0 * NaN and 0 * inf are NaN).
+    if (w == q[0] || w == q[1] || w == q[2]) continue;
     const Vec3d shift = weight[w][0] * vertexOffset[0] + weight[w][1] * vertexOffset[1] + weight[w][2] * vertexOffset[2] - offset(w);
     length[w] = std::sqrt(glm::dot(shift, shift));
     if (std::isnan(length[w])) return kInfinity;  // (std::max would drop it)
