@@ -492,6 +492,10 @@ struct TileRefiner::State {
   std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
   /// Per fan, per face (fanFaces order): the face across its side opposite the fan's vertex.
   std::vector<std::vector<Index>> fanOpposite;
+  /// Per input face, the input faces across its sides 0, 1, 2, and the level-1 faces across
+  /// them (on side k those of its children k and k + 1: 2k, 2k + 1).
+  std::vector<std::array<Index, 3>> inputAcross;
+  std::vector<std::array<Index, 6>> inputOutside;
   std::vector<FanBounds> fanBounds;          ///< per fan
   /// Per level-1 vertex its limit position (Loop's limit mask on its 1-ring): the tiles'
   /// corners and the whole input faces' bounds read it.
@@ -506,6 +510,9 @@ struct TileRefiner::State {
     /// at least that child's (pieceNormFromChildren), so when the face is cut into pieces
     /// the largest of their bounds is at least this (test_composite_bounds).
     double cutFloor = 0.0;
+    /// The largest whole-patch bound of its regular children (0 if none; NaN if one is):
+    /// when it passes, they are all at depth 0.
+    double regularChildren = 0.0;
   };
   std::vector<WholeFaceBound> wholeFaceBound;
   /// Per fan face (fanFaceIndex): the a-priori bounds of ring j's tiles A, B, M at
@@ -671,6 +678,16 @@ struct TileRefiner::State {
         out.uncut = detail::pieceNormFromChildren(out.childNorm, out.midpointOffset, detail::kWholePiece, slack);
         const auto& child = out.childNorm;
         out.cutFloor = addUp(std::max({child[0], child[1], child[2], child[3]}), slack);
+        out.regularChildren = 0.0;
+        for (Index k = 0; k < 4; ++k) {
+          const Index f = 4 * input + k;
+          if (isFanFace(f)) continue;
+          if (std::isnan(wholePatchBound[f])) {
+            out.regularChildren = wholePatchBound[f];
+            break;
+          }
+          out.regularChildren = std::max(out.regularChildren, wholePatchBound[f]);
+        }
       }
     });
   }
@@ -688,6 +705,7 @@ struct TileRefiner::State::RefineBuffers {
   std::vector<Vec3d> extensionNets;
   std::vector<int> depth;
   std::vector<std::uint8_t> presentedLevel;
+  std::vector<Index> risen;
   std::vector<Index> work;
   std::vector<std::uint8_t> queued;
   std::vector<std::uint8_t> whole, wholeFiner;
@@ -817,6 +835,14 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
   state->fanOpposite.resize(state->fanFaces.size());
   for (std::size_t i = 0; i < state->fanFaces.size(); ++i)
     for (Index f : state->fanFaces[i]) state->fanOpposite[i].push_back(top.neighbor(f, (state->patch[f].rotation + 1) % 3).face);
+  state->inputAcross.resize(state->numInputFaces);
+  state->inputOutside.resize(state->numInputFaces);
+  for (Index face = 0; face < static_cast<Index>(state->numInputFaces); ++face)
+    for (int k = 0; k < 3; ++k) {
+      state->inputAcross[face][static_cast<std::size_t>(k)] = top.neighbor(4 * face + static_cast<Index>(k), k).face / 4;
+      for (int c = 0; c < 2; ++c)
+        state->inputOutside[face][static_cast<std::size_t>(2 * k + c)] = top.neighbor(4 * face + static_cast<Index>((k + c) % 3), k).face;
+    }
   state->fanOfEdge.assign(top.numEdges(), kInvalidIndex);
   for (Index e = 0; e < top.numEdges(); ++e) {
     const auto [f, g] = top.edgeFaces(e);
@@ -994,11 +1020,20 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   depth.assign(numFaces, 0);
   std::vector<std::uint8_t>& presentedLevel = buffers.presentedLevel;
   presentedLevel.assign(numFaces, 0);  // (a fan starts without a chain: 0)
-  for (Index f = 0; f < numFaces; ++f)
-    if (!isFanFace(f)) {
-      while (depth[f] < maxDepth && !cellPasses(f, depth[f])) ++depth[f];
-      presentedLevel[f] = static_cast<std::uint8_t>(depth[f]);
-    }
+  const auto numInput = static_cast<Index>(s.numInputFaces);
+  // The regular faces above depth 0 (in order); an input face whose regular children all
+  // pass at depth 0 (WholeFaceBound::regularChildren; most at coarse eps) is skipped.
+  std::vector<Index>& risen = buffers.risen;
+  risen.clear();
+  for (Index input = 0; input < numInput; ++input) {
+    if (s.wholeFaceBound[input].regularChildren <= passLimit) continue;
+    for (Index f = 4 * input; f < 4 * input + 4; ++f)
+      if (!isFanFace(f)) {
+        while (depth[f] < maxDepth && !cellPasses(f, depth[f])) ++depth[f];
+        presentedLevel[f] = static_cast<std::uint8_t>(depth[f]);
+        if (depth[f] > 0) risen.push_back(f);
+      }
+  }
   // The side of fan face f opposite its extraordinary corner (triangle side r + 1).
   auto oppositeSide = [&](Index f) { return (s.patch[f].rotation + 1) % 3; };
   auto settleFan = [&](Fan& fan, int outside) {
@@ -1057,12 +1092,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     // A regular face rises only next to a face that presents more than its depth: at first
     // those, in order (at coarse eps few: every face of bumpy at 0.5% is at depth 0), then
     // every fan.
-    for (Index g = 0; g < numFaces; ++g)
-      if (const int level = presentedLevel[g]; level > 0)
-        for (int side = 0; side < 3; ++side)
-          if (const Index f = top.neighbor(g, side).face; !isFanFace(f) && depth[f] < level) queued[f] = 1;
-    for (Index f = 0; f < numFaces; ++f)
-      if (queued[f]) work.push_back(f);
+    for (Index g : risen)
+      for (int side = 0; side < 3; ++side)
+        if (const Index f = top.neighbor(g, side).face; !isFanFace(f) && depth[f] < depth[g] && !queued[f]) queued[f] = 1, work.push_back(f);
+    std::sort(work.begin(), work.end());
     for (Index i = 0; i < fans.size(); ++i) work.push_back(numFaces + i), queued[numFaces + i] = 1;
     auto push = [&](Index f) {
       const Index unit = isFanFace(f) ? numFaces + fanOfFace[f] : f;
@@ -1115,7 +1148,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // values at c's corners; State::wholeFaceBound holds what it needs), parametric like every
   // tile bound. Removing a face makes its neighbours' sides finer, so the whole set is a
   // shrinking fixed point.
-  const auto numInput = static_cast<Index>(s.numInputFaces);
   std::vector<std::uint8_t>& whole = buffers.whole;
   whole.assign(numInput, 0);
   // Per whole input face: which sides are cut, and each piece's bound.
@@ -1123,7 +1155,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   wholeFiner.assign(numInput, 0);
   std::vector<std::array<double, 3>>& wholeBound = buffers.wholeBound;
   wholeBound.assign(numInput, {});
-  auto inputNeighbor = [&](Index input, int k) { return top.neighbor(4 * input + static_cast<Index>(k), k).face / 4; };
+  auto inputNeighbor = [&](Index input, int k) { return s.inputAcross[input][static_cast<std::size_t>(k)]; };
   struct WholePieces {
     std::array<detail::Piece, 3> piece{};
     std::size_t count = 0;
@@ -1169,12 +1201,12 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   {
     for (Index input = 0; input < numInput; ++input) {
       // (A level-1 face presents 0 exactly when it is one triangle: depth 0, or no chain.)
-      bool can = true;
-      for (Index k = 0; k < 4 && can; ++k) can = presentedLevel[4 * input + k] == 0;
-      for (int k = 0; k < 3 && can; ++k)
-        for (int child : {k, (k + 1) % 3})
-          can = can && presentedLevel[top.neighbor(4 * input + static_cast<Index>(child), k).face] == 0;
-      whole[input] = can ? 1 : 0;
+      const std::uint8_t* children = presentedLevel.data() + 4 * input;
+      const std::array<Index, 6>& outside = s.inputOutside[input];
+      const unsigned levels = children[0] | children[1] | children[2] | children[3] | presentedLevel[outside[0]] |
+                              presentedLevel[outside[1]] | presentedLevel[outside[2]] | presentedLevel[outside[3]] |
+                              presentedLevel[outside[4]] | presentedLevel[outside[5]];
+      whole[input] = levels == 0 ? 1 : 0;
     }
     std::vector<Index>& work = buffers.work;  // first in, first out
     work.clear();
