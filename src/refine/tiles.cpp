@@ -1210,6 +1210,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     }
     std::vector<Index>& work = buffers.work;  // first in, first out
     work.clear();
+    work.reserve(numInput);
     std::vector<std::uint8_t>& queued = buffers.queued;
     queued.assign(numInput, 0);
     for (Index input = 0; input < numInput; ++input)
@@ -1261,8 +1262,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   edgeOffset.assign(numEdges + 1, 0), faceOffset.assign(numFaces + 1, 0);
   // Faces that compute output points (positions below): fan faces with a chain, regular
   // faces with interior points, and the owners of edges with points; at coarse eps few.
+  // Listed as found (each face computes its own points: the order changes no bit).
   std::vector<std::uint8_t>& busy = buffers.busy;
   busy.assign(numFaces, 0);
+  std::vector<Index>& busyFaces = buffers.busyFaces;
+  busyFaces.clear();
+  auto markBusy = [&](Index f) {
+    if (!busy[f]) busy[f] = 1, busyFaces.push_back(f);
+  };
   // Each edge once, from its face of the lower index (or from the other where that one is in
   // a whole input face, whose level-1 edges have no points: those between two whole faces
   // are never read, and at coarse eps most are): between two faces of a fan
@@ -1273,7 +1280,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     if (isWhole(f)) continue;
     const std::size_t interior = isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]);
     faceOffset[f + 1] = interior;
-    if (isFanFace(f) ? fans[fanOfFace[f]].c > 0 : interior > 0) busy[f] = 1;
+    if (isFanFace(f) ? fans[fanOfFace[f]].c > 0 : interior > 0) markBusy(f);
     for (int side = 0; side < 3; ++side) {
       const FaceSide here{f, static_cast<std::uint8_t>(side)}, across = top.neighbor(f, side);
       if (across.face < f && !isWhole(across.face)) continue;  // the lower face's
@@ -1290,7 +1297,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       edgeOwner[e] = owner;
       edgeDepth[e] = presented(owner.face);
       edgeOffset[e + 1] = (std::size_t{1} << edgeDepth[e]) - 1;
-      if (edgeDepth[e] > 0) busy[owner.face] = 1;
+      if (edgeDepth[e] > 0) markBusy(owner.face);
     }
   }
   edgeOffset[0] = numCorners;
@@ -1362,10 +1369,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       normal[cornerId[v]] = detail::safeNormalize(glm::cross(t0, t1));
     }
   });
-  std::vector<Index>& busyFaces = buffers.busyFaces;
-  busyFaces.clear();
-  for (Index f = 0; f < numFaces; ++f)
-    if (busy[f]) busyFaces.push_back(f);
   // The finest level of a fan face's points (its chain's rings, its opposite side's points):
   // all of them lie on its own grid of that depth.
   auto finestLevel = [&](Index f) {
