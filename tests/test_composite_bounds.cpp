@@ -72,6 +72,45 @@ TEST(CompositeBounds, EveryCutOfAFaceHasAPieceAtLeastItsLargestChild) {
       }
 }
 
+// And its second floor (State::WholeFaceBound::uncutSideFloor): a side k that is not cut is
+// an edge of a piece, which overlaps children k and k + 1 and interpolates the corners at
+// m_k, so some piece is at least the larger of those children's norms plus |x(m_k) - T(m_k)|
+// (summed as pieceNormFromChildren sums). A large offset at the uncut midpoint must show.
+TEST(CompositeBounds, EveryCutHasAPieceAtLeastEachUncutSidesFloor) {
+  const double slack = 1e-12;
+  std::mt19937 random(11);
+  std::uniform_real_distribution<double> small(-1e-4, 1e-4);
+  struct Cut {
+    std::vector<Piece> pieces;
+    unsigned finer;  // bit k: side k cut
+  };
+  std::vector<Cut> cuts;
+  for (int k = 0; k < 3; ++k) {
+    const auto one = piecesOneFinerSide(k);
+    cuts.push_back({{one.begin(), one.end()}, 1u << k});
+    for (int diagonal = 0; diagonal < 2; ++diagonal) {
+      const auto two = piecesTwoFinerSides(k, diagonal);
+      cuts.push_back({{two.begin(), two.end()}, 7u & ~(1u << k)});
+    }
+  }
+  for (const Cut& cut : cuts)
+    for (std::size_t side = 0; side < 3; ++side) {
+      if (cut.finer & (1u << side)) continue;
+      for (int trial = 0; trial < 20; ++trial) {
+        std::array<double, 4> norms{};
+        for (double& n : norms) n = 1e-3 * (1.0 + std::abs(small(random)) * 1e4);
+        std::array<Vec3d, 3> offset{};
+        for (Vec3d& o : offset) o = Vec3d(small(random), small(random), small(random));
+        offset[side] = Vec3d(0.3 + small(random), small(random), 0.4);
+        double largest = 0.0;
+        for (const Piece& q : cut.pieces) largest = std::max(largest, pieceNormFromChildren(norms, offset, q, slack));
+        const double floor =
+            addUp(std::max(norms[side], norms[(side + 1) % 3]) + std::sqrt(glm::dot(offset[side], offset[side])), slack);
+        EXPECT_GE(largest, floor) << "side " << side << " of a cut of " << cut.pieces.size() << " pieces";
+      }
+    }
+}
+
 // A cell whose enclosure is NaN (the bound of a net that overflowed) must make the composite
 // norm infinite: a union that skipped it would certify the other cells' bound for a region
 // that includes it.

@@ -510,6 +510,11 @@ struct TileRefiner::State {
     /// at least that child's (pieceNormFromChildren), so when the face is cut into pieces
     /// the largest of their bounds is at least this (test_composite_bounds).
     double cutFloor = 0.0;
+    /// Per side k, addUp(the larger norm of children k and k + 1 + |x(m_k) - T(m_k)|, slack):
+    /// a side that is not cut is an edge of a piece, which overlaps those two children and
+    /// whose interpolant at m_k is T(m_k), so that piece's bound is at least this (the same
+    /// sums pieceNormFromChildren rounds; test_composite_bounds).
+    std::array<double, 3> uncutSideFloor{};
     /// The largest whole-patch bound of its regular children (0 if none; NaN if one is):
     /// when it passes, they are all at depth 0.
     double regularChildren = 0.0;
@@ -678,6 +683,10 @@ struct TileRefiner::State {
         out.uncut = detail::pieceNormFromChildren(out.childNorm, out.midpointOffset, detail::kWholePiece, slack);
         const auto& child = out.childNorm;
         out.cutFloor = addUp(std::max({child[0], child[1], child[2], child[3]}), slack);
+        for (std::size_t k = 0; k < 3; ++k) {
+          const Vec3d& offset = out.midpointOffset[k];
+          out.uncutSideFloor[k] = addUp(std::max(child[k], child[(k + 1) % 3]) + std::sqrt(glm::dot(offset, offset)), slack);
+        }
         out.regularChildren = 0.0;
         for (Index k = 0; k < 4; ++k) {
           const Index f = 4 * input + k;
@@ -1188,7 +1197,12 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     const State::WholeFaceBound& face = s.wholeFaceBound[input];
     // A cut face whose floor fails has a piece that fails (the same decisions, fewer pieces
     // bounded; a NaN is left to the pieces).
-    if (finer != 0 && !(addUp(face.cutFloor, options.outputRounding) <= eps)) return false;
+    if (finer != 0) {
+      double floor = face.cutFloor;
+      for (std::size_t k = 0; k < 3; ++k)
+        if (!(finer & (1u << k))) floor = std::max(floor, face.uncutSideFloor[k]);
+      if (!(addUp(floor, options.outputRounding) <= eps)) return false;
+    }
     const WholePieces& pieces = wholePieces(finer);
     for (std::size_t q = 0; q < pieces.count; ++q) {
       const double raw = finer == 0 ? face.uncut : detail::pieceNormFromChildren(face.childNorm, face.midpointOffset, pieces.piece[q], slack);
