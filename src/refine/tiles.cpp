@@ -1320,26 +1320,42 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   for (Index f = 0; f < numFaces; ++f) faceOffset[f + 1] += faceOffset[f];
   const std::size_t numVertices = faceOffset[numFaces];
 
-  // The output vertex t / m (m a power of two, the point on the edge's grid) from triangle
-  // corner `side` along side `side` of face f (a uniform edge).
-  auto edgeVertex = [&](Index f, int side, std::size_t t, std::size_t m) -> Index {
-    const Index e = top.edge(f, side);
-    const std::size_t ne = std::size_t{1} << edgeDepth[e];
-    const std::size_t along = (t * ne) >> std::countr_zero(m);  // t ne / m, exact: the point is on the edge's grid
-    const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
-    return static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1));
-  };
-  // The output vertex of `ref` in fan face f.
-  auto fanVertexId = [&](Index f, const FanPointRef& ref) -> Index {
-    const int r = s.patch[f].rotation;
-    switch (ref.kind) {
-      case FanPointRef::Corner: return corner(top.triangle(f)[static_cast<std::size_t>((r + static_cast<int>(ref.value)) % 3)]);
-      case FanPointRef::SideZero: return static_cast<Index>(edgeOffset[top.edge(f, r)] + ref.value);
-      case FanPointRef::SideTwo: return static_cast<Index>(edgeOffset[top.edge(f, (r + 2) % 3)] + ref.value);
-      case FanPointRef::Opposite: return edgeVertex(f, (r + 1) % 3, ref.value, static_cast<std::size_t>(kScale));
-      case FanPointRef::Interior: break;
+  // What the output vertices of fan face f's points depend on, looked up once per face: its
+  // canonical corners' ids, where its sides' and interior points start, and its opposite
+  // side's edge, whose point t / kScale from the face's corner r + 1 is its point t 2^D / kScale.
+  struct FanFaceVertices {
+    std::array<Index, 3> corner;
+    std::size_t sideZero, sideTwo, interior, opposite, oppositePoints;
+    int oppositeDepth;
+    bool ownsOpposite;
+    [[nodiscard]] Index operator()(const FanPointRef& ref) const {
+      switch (ref.kind) {
+        case FanPointRef::Corner: return corner[ref.value];
+        case FanPointRef::SideZero: return static_cast<Index>(sideZero + ref.value);
+        case FanPointRef::SideTwo: return static_cast<Index>(sideTwo + ref.value);
+        case FanPointRef::Opposite: {
+          const std::size_t along = (std::size_t{ref.value} << oppositeDepth) >> kScaleLog;
+          return static_cast<Index>(opposite + (ownsOpposite ? along - 1 : oppositePoints - along - 1));
+        }
+        case FanPointRef::Interior: break;
+      }
+      return static_cast<Index>(interior + ref.value);
     }
-    return static_cast<Index>(faceOffset[f] + ref.value);
+  };
+  auto fanFaceVertices = [&](Index f) {
+    const int r = s.patch[f].rotation;
+    const Triangle& tri = top.triangle(f);
+    const int side = (r + 1) % 3;
+    const Index e = top.edge(f, side);
+    return FanFaceVertices{{corner(tri[static_cast<std::size_t>(r)]), corner(tri[static_cast<std::size_t>((r + 1) % 3)]),
+                            corner(tri[static_cast<std::size_t>((r + 2) % 3)])},
+                           edgeOffset[top.edge(f, r)],
+                           edgeOffset[top.edge(f, (r + 2) % 3)],
+                           faceOffset[f],
+                           edgeOffset[e],
+                           std::size_t{1} << edgeDepth[e],
+                           edgeDepth[e],
+                           edgeOwner[e].face == f && edgeOwner[e].side == side};
   };
   // Canonical grid index of triangle point (u, v) / 2^d of face f (the net's v0 is triangle
   // corner `rotation`).
@@ -1674,7 +1690,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           auto gridId = [&](std::size_t i, std::size_t j) -> Index& { return ids[bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j))]; };
           const Triangle& corners = top.triangle(f);
           gridId(0, 0) = corner(corners[0]), gridId(n, 0) = corner(corners[1]), gridId(0, n) = corner(corners[2]);
-          // Side k's points run along its edge (edgeVertex, with the edge looked up once):
+          // Side k's points run along its edge (the edge looked up once):
           // point t from triangle corner k is the edge's point t 2^(D - d), D the edge's depth.
           for (int side = 0; side < 3; ++side) {
             const Index e = top.edge(f, side);
@@ -1694,7 +1710,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           }
           // The midpoints of the cells' sides on the finer sides (codePoints: entry i of side k
           // at t = 2i + 1 halves of a cell from corner k on sides 0 and 1, from the far
-          // corner on side 2), on the edge's grid, which is finer than the face's (edgeVertex).
+          // corner on side 2), on the edge's grid, which is finer than the face's.
           for (int side = 0; side < 3; ++side) {
             if (!finerSide[f][static_cast<std::size_t>(side)]) continue;
             const Index e = top.edge(f, side);
@@ -1754,7 +1770,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
             certified(extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
         ids.resize(tp.point.size());
-        for (std::size_t q = 0; q < tp.point.size(); ++q) ids[q] = fanVertexId(f, tp.point[q]);
+        const FanFaceVertices vertexOf = fanFaceVertices(f);
+        for (std::size_t q = 0; q < tp.point.size(); ++q) ids[q] = vertexOf(tp.point[q]);
         if (options.computeDomains) {
           faceUv.resize(tp.point.size());
           for (std::size_t q = 0; q < tp.point.size(); ++q) {
