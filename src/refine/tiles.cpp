@@ -557,7 +557,7 @@ struct TileRefiner::State {
   /// refine()'s working arrays (RefineBuffers), kept between calls: allocated afresh they
   /// were mapped and zeroed by the kernel on every call (a fifth of a refinement's time at
   /// coarse eps, where the arrays are per level-1 face and edge but the output is small).
-  /// About 100 bytes per level-1 face, per concurrent call; a call takes a set or makes one,
+  /// About 75 bytes per level-1 face, per concurrent call; a call takes a set or makes one,
   /// and gives it back. Thread-safe; the lock is held only to move a pointer.
   struct RefineBuffers;
   class RefineBufferPool {
