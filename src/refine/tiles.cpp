@@ -1163,7 +1163,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<std::uint8_t>& wholeFiner = buffers.wholeFiner;
   wholeFiner.assign(numInput, 0);
   std::vector<std::array<double, 3>>& wholeBound = buffers.wholeBound;
-  wholeBound.assign(numInput, {});
+  wholeBound.resize(numInput);  // (written before it is read: settleWhole)
   auto inputNeighbor = [&](Index input, int k) { return s.inputAcross[input][static_cast<std::size_t>(k)]; };
   struct WholePieces {
     std::array<detail::Piece, 3> piece{};
@@ -1270,7 +1270,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<Index>& edgeFan = buffers.edgeFan;
   edgeFan.assign(numEdges, kInvalidIndex);
   std::vector<FaceSide>& edgeOwner = buffers.edgeOwner;
-  edgeOwner.assign(numEdges, FaceSide{});
+  edgeOwner.resize(numEdges);  // (the edges of faces that are not whole are all set below; no other is read)
   std::vector<std::size_t>& edgeOffset = buffers.edgeOffset;
   std::vector<std::size_t>& faceOffset = buffers.faceOffset;
   edgeOffset.assign(numEdges + 1, 0), faceOffset.assign(numFaces + 1, 0);
@@ -1295,23 +1295,26 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     const std::size_t interior = isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]);
     faceOffset[f + 1] = interior;
     if (isFanFace(f) ? fans[fanOfFace[f]].c > 0 : interior > 0) markBusy(f);
+    const int level = presentedLevel[f];
     for (int side = 0; side < 3; ++side) {
-      const FaceSide here{f, static_cast<std::uint8_t>(side)}, across = top.neighbor(f, side);
-      if (across.face < f && !isWhole(across.face)) continue;  // the lower face's
+      const FaceSide across = top.neighbor(f, side);
       const bool lower = f < across.face;
-      const FaceSide low = lower ? here : across, high = lower ? across : here;
+      if (!lower && !isWhole(across.face)) continue;  // the lower face's
+      const FaceSide here{f, static_cast<std::uint8_t>(side)};
       const Index e = top.edge(f, side);
       if (s.fanOfEdge[e] != kInvalidIndex) {
         edgeFan[e] = s.fanOfEdge[e];
-        edgeOwner[e] = low;
+        edgeOwner[e] = lower ? here : across;
         edgeOffset[e + 1] = fans[edgeFan[e]].edgePoints.size();
         continue;
       }
-      const FaceSide owner = presented(low.face) >= presented(high.face) ? low : high;
-      edgeOwner[e] = owner;
-      edgeDepth[e] = presented(owner.face);
+      // The finer side owns the edge, the lower face on a tie.
+      const int other = presentedLevel[across.face];
+      const bool mine = lower ? level >= other : level > other;
+      edgeOwner[e] = mine ? here : across;
+      edgeDepth[e] = std::max(level, other);
       edgeOffset[e + 1] = (std::size_t{1} << edgeDepth[e]) - 1;
-      if (edgeDepth[e] > 0) markBusy(owner.face);
+      if (edgeDepth[e] > 0) markBusy(mine ? f : across.face);
     }
   }
   edgeOffset[0] = numCorners;
@@ -1600,9 +1603,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   }
   auto templateOf = [&](Index f) -> const FanTemplate& { return *faceTemplate[s.fanFaceIndex[f]]; };
   std::vector<std::array<bool, 3>>& finerSide = buffers.finerSide;
-  finerSide.assign(numFaces, {false, false, false});
+  finerSide.resize(numFaces);  // (set below for every regular face that is not whole, the only ones read)
   std::vector<std::size_t>& triangleOffset = buffers.triangleOffset;
-  triangleOffset.assign(numFaces + 1, 0);
+  triangleOffset.resize(numFaces + 1);  // (every entry set below)
+  triangleOffset[0] = 0;
   for (Index input = 0; input < numInput; ++input) {
     if (whole[input]) {  // the input face's pieces, in its child 0's slot
       const std::size_t start = triangleOffset[4 * input], count = wholePieces(wholeFiner[input]).count;
