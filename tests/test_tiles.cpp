@@ -205,6 +205,42 @@ TEST(Tiles, ResultIsIdenticalForAnyThreadCount) {
   ASSERT_EQ(reused.triangleDomain.size(), coarser.triangleDomain.size());
   EXPECT_EQ(reused.maxBound, coarser.maxBound);
   EXPECT_EQ(reused.met, coarser.met);
+
+  // The reused arrays keep their contents until written: every element must be, also
+  // growing from a coarser result and with normals and domains.
+  options.eps = 0.0005 * tiles->boundingBoxDiagonal();
+  options.computeNormals = true;
+  const RefineResult finer = tiles->refine(options);
+  tiles->refine(options, reused);
+  EXPECT_EQ(reused.mesh.positions, finer.mesh.positions);
+  EXPECT_EQ(reused.mesh.normals, finer.mesh.normals);
+  EXPECT_EQ(reused.mesh.triangles, finer.mesh.triangles);
+  EXPECT_EQ(reused.triangleBound, finer.triangleBound);
+  EXPECT_EQ(reused.triangleLevel, finer.triangleLevel);
+  ASSERT_EQ(reused.triangleDomain.size(), finer.triangleDomain.size());
+  for (std::size_t t = 0; t < finer.triangleDomain.size(); ++t) {
+    EXPECT_EQ(reused.triangleDomain[t].face, finer.triangleDomain[t].face) << t;
+    EXPECT_EQ(reused.triangleDomain[t].uv, finer.triangleDomain[t].uv) << t;
+  }
+  // Without domains (the triangle passes' fast paths), growing from the coarser result again.
+  options.computeNormals = false;
+  options.computeDomains = false;
+  options.eps = 0.005 * tiles->boundingBoxDiagonal();
+  tiles->refine(options, reused);
+  options.eps = 0.0005 * tiles->boundingBoxDiagonal();
+  const RefineResult plain = tiles->refine(options);
+  tiles->refine(options, reused);
+  EXPECT_EQ(reused.mesh.positions, plain.mesh.positions);
+  EXPECT_EQ(reused.mesh.triangles, plain.mesh.triangles);
+  EXPECT_EQ(reused.triangleBound, plain.triangleBound);
+  EXPECT_EQ(reused.triangleLevel, plain.triangleLevel);
+  EXPECT_TRUE(reused.mesh.normals.empty() && reused.triangleDomain.empty());
+  // And a refused eps leaves nothing of the previous output.
+  options.eps = -1.0;
+  tiles->refine(options, reused);
+  EXPECT_TRUE(reused.mesh.positions.empty() && reused.mesh.normals.empty() && reused.mesh.triangles.empty() &&
+              reused.triangleBound.empty() && reused.triangleLevel.empty() && reused.triangleDomain.empty());
+  EXPECT_FALSE(reused.reason.empty());
 }
 
 // refine() bounds the chains around extraordinary vertices beyond the build's levels when an

@@ -887,9 +887,12 @@ RefineResult TileRefiner::refine(const TileOptions& options) const {
 void TileRefiner::refine(const TileOptions& options, RefineResult& result) const {
   const State& s = *state_;
   const MeshTopology& top = s.topology;
+  const bool valid = options.eps > 0.0 && options.outputRounding >= 0.0;
   {
     // Replaced entirely, but the arrays keep their capacity: a renderer refining every frame
-    // into the same result maps no new pages for the output.
+    // into the same result maps no new pages for the output. Their contents are kept too
+    // and resized below, every element then written (a vertex by the face that computes it,
+    // a triangle in its face's slots), so that refining again to the same size fills nothing.
     std::vector<Vec3d> positions = std::move(result.mesh.positions);
     std::vector<Triangle> triangles = std::move(result.mesh.triangles);
     std::vector<std::uint8_t> levels = std::move(result.triangleLevel);
@@ -897,7 +900,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     std::vector<TriangleDomain> domains = std::move(result.triangleDomain);
     std::vector<Vec3d> normals = std::move(result.mesh.normals);
     result = RefineResult{};
-    positions.clear(), triangles.clear(), levels.clear(), bounds.clear(), domains.clear(), normals.clear();
+    if (!valid) positions.clear(), triangles.clear(), levels.clear(), bounds.clear();
+    if (!valid || !options.computeDomains) domains.clear();
+    if (!valid || !options.computeNormals) normals.clear();
     result.mesh.normals = std::move(normals);
     result.mesh.positions = std::move(positions);
     result.mesh.triangles = std::move(triangles);
@@ -906,7 +911,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     result.triangleDomain = std::move(domains);
   }
   result.parametricBounds = true;
-  if (!(options.eps > 0.0) || !(options.outputRounding >= 0.0)) {
+  if (!valid) {
     result.reason = "eps must be positive and the output rounding non-negative";
     return;
   }
