@@ -727,6 +727,7 @@ struct TileRefiner::State::RefineBuffers {
   std::vector<std::size_t> edgeOffset, faceOffset;
   std::vector<std::uint8_t> busy;
   std::vector<Index> busyFaces;
+  std::vector<std::uint8_t> busyFinest;
   std::vector<std::array<const FanTemplate*, 2>> templateOfFan;
   std::vector<const FanTemplate*> faceTemplate;
   std::vector<std::array<bool, 3>> finerSide;
@@ -1419,14 +1420,20 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // The valence weights of the depths that fan faces evaluate from their own nets, each
   // fetched once (TileWeights::get locks; a depth-5 table takes about 0.7 ms to build, once
   // per process, so only those in use).
+  // Each busy fan face's finest level, for the positions pass (busyFaces order).
   std::array<std::array<const TileWeights*, kShallowFanDepth + 1>, bounds::kMaxValence + 1> faceWeights{};
-  if (!wantNormals)
-    for (Index f : busyFaces)
-      if (isFanFace(f))
-        if (const int finest = finestLevel(f); finest <= kShallowFanDepth) {
-          const TileWeights*& weights = faceWeights[s.patch[f].valence][static_cast<std::size_t>(finest)];
-          if (!weights) weights = &TileWeights::get(s.patch[f].valence, finest);
-        }
+  std::vector<std::uint8_t>& busyFinest = buffers.busyFinest;
+  busyFinest.resize(busyFaces.size());
+  for (std::size_t busyIndex = 0; busyIndex < busyFaces.size(); ++busyIndex) {
+    const Index f = busyFaces[busyIndex];
+    if (!isFanFace(f)) continue;
+    const int finest = finestLevel(f);
+    busyFinest[busyIndex] = static_cast<std::uint8_t>(finest);
+    if (finest <= kShallowFanDepth && !wantNormals) {
+      const TileWeights*& weights = faceWeights[s.patch[f].valence][static_cast<std::size_t>(finest)];
+      if (!weights) weights = &TileWeights::get(s.patch[f].valence, finest);
+    }
+  }
   forRange(std::size_t{0}, busyFaces.size(), std::size_t{64}, [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<Vec3d> net, nets;
     std::array<std::vector<std::size_t>, 3> ringVertex;  // a fan ring's points per tile A, B, M
@@ -1481,7 +1488,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       // nets (a few childNets per face).
       const Fan& fan = fans[fanOfFace[f]];
       const int r = s.patch[f].rotation;
-      const int finest = finestLevel(f);
+      const int finest = busyFinest[busyIndex];
       // (Normals need the chain: tangent weights are the regular tiles'.)
       const TileWeights* direct = finest <= kShallowFanDepth && !wantNormals ? faceWeights[static_cast<std::size_t>(n)][static_cast<std::size_t>(finest)] : nullptr;
       std::size_t stride = 0;
