@@ -1296,31 +1296,33 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // (State::fanOfEdge) its chain's graded points, computed by the lower face; else the
   // points of the finer side, computed by it (the lower index on a tie). The counts of
   // points go to edgeOffset[e + 1] and faceOffset[f + 1], summed up below (zero elsewhere).
-  for (Index f = 0; f < numFaces; ++f) {
-    if (isWhole(f)) continue;
-    const std::size_t interior = isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]);
-    faceOffset[f + 1] = interior;
-    if (isFanFace(f) ? fans[fanOfFace[f]].c > 0 : interior > 0) markBusy(f);
-    const int level = presentedLevel[f];
-    for (int side = 0; side < 3; ++side) {
-      const FaceSide across = top.neighbor(f, side);
-      const bool lower = f < across.face;
-      if (!lower && !isWhole(across.face)) continue;  // the lower face's
-      const FaceSide here{f, static_cast<std::uint8_t>(side)};
-      const Index e = top.edge(f, side);
-      if (s.fanOfEdge[e] != kInvalidIndex) {
-        edgeFan[e] = s.fanOfEdge[e];
-        edgeOwner[e] = lower ? here : across;
-        edgeOffset[e + 1] = fans[edgeFan[e]].edgePoints.size();
-        continue;
+  for (Index input = 0; input < numInput; ++input) {
+    if (whole[input]) continue;
+    for (Index f = 4 * input; f < 4 * input + 4; ++f) {
+      const std::size_t interior = isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]);
+      faceOffset[f + 1] = interior;
+      if (isFanFace(f) ? fans[fanOfFace[f]].c > 0 : interior > 0) markBusy(f);
+      const int level = presentedLevel[f];
+      for (int side = 0; side < 3; ++side) {
+        const FaceSide across = top.neighbor(f, side);
+        const bool lower = f < across.face;
+        if (!lower && !isWhole(across.face)) continue;  // the lower face's
+        const FaceSide here{f, static_cast<std::uint8_t>(side)};
+        const Index e = top.edge(f, side);
+        if (s.fanOfEdge[e] != kInvalidIndex) {
+          edgeFan[e] = s.fanOfEdge[e];
+          edgeOwner[e] = lower ? here : across;
+          edgeOffset[e + 1] = fans[edgeFan[e]].edgePoints.size();
+          continue;
+        }
+        // The finer side owns the edge, the lower face on a tie.
+        const int other = presentedLevel[across.face];
+        const bool mine = lower ? level >= other : level > other;
+        edgeOwner[e] = mine ? here : across;
+        edgeDepth[e] = std::max(level, other);
+        edgeOffset[e + 1] = (std::size_t{1} << edgeDepth[e]) - 1;
+        if (edgeDepth[e] > 0) markBusy(mine ? f : across.face);
       }
-      // The finer side owns the edge, the lower face on a tie.
-      const int other = presentedLevel[across.face];
-      const bool mine = lower ? level >= other : level > other;
-      edgeOwner[e] = mine ? here : across;
-      edgeDepth[e] = std::max(level, other);
-      edgeOffset[e + 1] = (std::size_t{1} << edgeDepth[e]) - 1;
-      if (edgeDepth[e] > 0) markBusy(mine ? f : across.face);
     }
   }
   edgeOffset[0] = numCorners;
