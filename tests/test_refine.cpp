@@ -17,10 +17,12 @@
 #include "loopbound/subdiv/uniform.h"
 #include "normals_test_util.h"
 #include "refine_test_util.h"
+#include "result_test_util.h"
 
 namespace loopbound::refine {
 namespace {
 
+using loopbound::testing::expectSameResult;
 using testing::expectValidRefinement;
 using testing::loadMesh;
 
@@ -98,35 +100,6 @@ TEST(Refine, UsesPiecesAndBalanceSplits) {
   EXPECT_LT(r.result.wholeTriangles, r.result.leaves);
   EXPECT_GT(r.result.mesh.triangles.size(), r.result.leaves);
   EXPECT_GE(r.result.maxLevel, 2);
-}
-
-/// Every field of two results, exactly (bounds and positions bit for bit).
-void expectSameResult(const RefineResult& a, const RefineResult& b) {
-  EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
-  EXPECT_EQ(a.mesh.positions, b.mesh.positions);
-  EXPECT_EQ(a.mesh.normals, b.mesh.normals);
-  EXPECT_EQ(a.triangleLevel, b.triangleLevel);
-  EXPECT_EQ(a.triangleBound, b.triangleBound);
-  ASSERT_EQ(a.triangleDomain.size(), b.triangleDomain.size());
-  for (std::size_t t = 0; t < a.triangleDomain.size(); ++t) {
-    EXPECT_EQ(a.triangleDomain[t].face, b.triangleDomain[t].face) << t;
-    EXPECT_EQ(a.triangleDomain[t].uv, b.triangleDomain[t].uv) << t;
-  }
-  EXPECT_EQ(a.maxLevel, b.maxLevel);
-  EXPECT_EQ(a.maxBound, b.maxBound);
-  EXPECT_EQ(a.met, b.met);
-  EXPECT_EQ(a.shortfall, b.shortfall);
-  EXPECT_EQ(a.reason, b.reason);
-  EXPECT_EQ(a.levelCapUsed, b.levelCapUsed);
-  EXPECT_EQ(a.leaves, b.leaves);
-  EXPECT_EQ(a.nodes, b.nodes);
-  EXPECT_EQ(a.balanceSplits, b.balanceSplits);
-  EXPECT_EQ(a.pieceSplits, b.pieceSplits);
-  EXPECT_EQ(a.wholeTriangles, b.wholeTriangles);
-  EXPECT_EQ(a.distanceFormTriangles, b.distanceFormTriangles);
-  EXPECT_EQ(a.distanceFormPieces, b.distanceFormPieces);
-  EXPECT_EQ(a.forcedFaces, b.forcedFaces);
-  EXPECT_EQ(a.forcedKeptWhole, b.forcedKeptWhole);
 }
 
 TEST(Refine, DeterministicAndThreadIndependent) {

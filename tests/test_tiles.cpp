@@ -17,6 +17,7 @@
 
 #include "bounds_test_util.h"
 #include "normals_test_util.h"
+#include "result_test_util.h"
 #include "loopbound/mesh/validate.h"
 #include "loopbound/refine/adaptive.h"
 #include "loopbound/refine/tiles.h"
@@ -212,16 +213,7 @@ TEST(Tiles, ResultIsIdenticalForAnyThreadCount) {
   options.computeNormals = true;
   const RefineResult finer = tiles->refine(options);
   tiles->refine(options, reused);
-  EXPECT_EQ(reused.mesh.positions, finer.mesh.positions);
-  EXPECT_EQ(reused.mesh.normals, finer.mesh.normals);
-  EXPECT_EQ(reused.mesh.triangles, finer.mesh.triangles);
-  EXPECT_EQ(reused.triangleBound, finer.triangleBound);
-  EXPECT_EQ(reused.triangleLevel, finer.triangleLevel);
-  ASSERT_EQ(reused.triangleDomain.size(), finer.triangleDomain.size());
-  for (std::size_t t = 0; t < finer.triangleDomain.size(); ++t) {
-    EXPECT_EQ(reused.triangleDomain[t].face, finer.triangleDomain[t].face) << t;
-    EXPECT_EQ(reused.triangleDomain[t].uv, finer.triangleDomain[t].uv) << t;
-  }
+  testing::expectSameResult(reused, finer);
   // Without domains (the triangle passes' fast paths), growing from the coarser result again.
   options.computeNormals = false;
   options.computeDomains = false;
@@ -230,10 +222,7 @@ TEST(Tiles, ResultIsIdenticalForAnyThreadCount) {
   options.eps = 0.0005 * tiles->boundingBoxDiagonal();
   const RefineResult plain = tiles->refine(options);
   tiles->refine(options, reused);
-  EXPECT_EQ(reused.mesh.positions, plain.mesh.positions);
-  EXPECT_EQ(reused.mesh.triangles, plain.mesh.triangles);
-  EXPECT_EQ(reused.triangleBound, plain.triangleBound);
-  EXPECT_EQ(reused.triangleLevel, plain.triangleLevel);
+  testing::expectSameResult(reused, plain);
   EXPECT_TRUE(reused.mesh.normals.empty() && reused.triangleDomain.empty());
   // And a refused eps leaves nothing of the previous output.
   options.eps = -1.0;
