@@ -673,9 +673,16 @@ struct TileRefiner::State {
     tbb::parallel_for(tbb::blocked_range<Index>(0, static_cast<Index>(numInputFaces), 256), [&](const tbb::blocked_range<Index>& range) {
       for (Index input = range.begin(); input != range.end(); ++input) {
         WholeFaceBound& out = wholeFaceBound[input];
+        out.regularChildren = 0.0;
         for (Index k = 0; k < 4; ++k) {
           const Index f = 4 * input + k;
-          out.childNorm[k] = isFanFace(f) ? fanFaceTiles[fanFaceIndex[f]].corner[0] : wholePatchBound[f];
+          if (isFanFace(f)) {
+            out.childNorm[k] = fanFaceTiles[fanFaceIndex[f]].corner[0];
+            continue;
+          }
+          out.childNorm[k] = wholePatchBound[f];
+          // (std::max would drop a NaN: one passes down as it is.)
+          if (!std::isnan(out.regularChildren)) out.regularChildren = std::isnan(out.childNorm[k]) ? out.childNorm[k] : std::max(out.regularChildren, out.childNorm[k]);
         }
         const std::array<Index, 6> vertex = inputFaceVertices(input);
         for (std::size_t k = 0; k < 3; ++k)
@@ -686,16 +693,6 @@ struct TileRefiner::State {
         for (std::size_t k = 0; k < 3; ++k) {
           const Vec3d& offset = out.midpointOffset[k];
           out.uncutSideFloor[k] = addUp(std::max(child[k], child[(k + 1) % 3]) + std::sqrt(glm::dot(offset, offset)), slack);
-        }
-        out.regularChildren = 0.0;
-        for (Index k = 0; k < 4; ++k) {
-          const Index f = 4 * input + k;
-          if (isFanFace(f)) continue;
-          if (std::isnan(wholePatchBound[f])) {
-            out.regularChildren = wholePatchBound[f];
-            break;
-          }
-          out.regularChildren = std::max(out.regularChildren, wholePatchBound[f]);
         }
       }
     });
@@ -728,7 +725,6 @@ struct TileRefiner::State::RefineBuffers {
   std::vector<std::uint8_t> busy;
   std::vector<Index> busyFaces;
   std::vector<std::uint8_t> busyFinest;
-  std::vector<std::array<const FanTemplate*, 2>> templateOfFan;
   std::vector<const FanTemplate*> faceTemplate;
   std::vector<std::array<bool, 3>> finerSide;
   std::vector<std::size_t> triangleOffset;
@@ -1290,6 +1286,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   auto markBusy = [&](Index f) {
     if (!busy[f]) busy[f] = 1, busyFaces.push_back(f);
   };
+  // Whether face f computes the points of edge e, its side `side`.
+  auto ownsEdge = [&](Index f, int side, Index e) { return edgeOwner[e] == FaceSide{f, static_cast<std::uint8_t>(side)}; };
   // Each edge once, from its face of the lower index (or from the other where that one is in
   // a whole input face, whose level-1 edges have no points: those between two whole faces
   // are never read, and at coarse eps most are): between two faces of a fan
@@ -1366,7 +1364,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
                            edgeOffset[e],
                            std::size_t{1} << edgeDepth[e],
                            edgeDepth[e],
-                           edgeOwner[e].face == f && edgeOwner[e].side == side};
+                           ownsEdge(f, side, e)};
   };
   // Canonical grid index of triangle point (u, v) / 2^d of face f (the net's v0 is triangle
   // corner `rotation`).
@@ -1414,15 +1412,16 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // all of them lie on its own grid of that depth.
   auto finestLevel = [&](Index f) {
     const Fan& fan = fans[fanOfFace[f]];
-    const Index opposite = top.edge(f, oppositeSide(f));
-    int finest = edgeOwner[opposite] == FaceSide{f, static_cast<std::uint8_t>(oppositeSide(f))} ? edgeDepth[opposite] : 0;
+    const int side = oppositeSide(f);
+    const Index opposite = top.edge(f, side);
+    int finest = ownsEdge(f, side, opposite) ? edgeDepth[opposite] : 0;
     for (int j = 1; j <= fan.c; ++j) finest = std::max(finest, fan.level(j));
     return finest;
   };
-  // The valence weights of the depths that fan faces evaluate from their own nets, each
-  // fetched once (TileWeights::get locks; a depth-5 table takes about 0.7 ms to build, once
-  // per process, so only those in use).
-  // Each busy fan face's finest level, for the positions pass (busyFaces order).
+  // Each busy fan face's finest level (busyFaces order), and the valence weights of the
+  // depths that fan faces evaluate from their own nets, each fetched once (TileWeights::get
+  // locks; a depth-5 table takes about 0.7 ms to build, once per process, so only those in
+  // use).
   std::array<std::array<const TileWeights*, kShallowFanDepth + 1>, bounds::kMaxValence + 1> faceWeights{};
   std::vector<std::uint8_t>& busyFinest = buffers.busyFinest;
   busyFinest.resize(busyFaces.size());
@@ -1455,7 +1454,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         const int d = depth[f];
         for (int side = 0; side < 3; ++side) {
           const Index e = top.edge(f, side);
-          if (!(edgeOwner[e].face == f && edgeOwner[e].side == side)) continue;
+          if (!ownsEdge(f, side, e)) continue;
           const int de = edgeDepth[e];
           const std::size_t ne = std::size_t{1} << de;
           // The side's points together (evaluateVertices).
@@ -1516,7 +1515,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       };
       for (int side = 0; side < 3; ++side) {
         const Index e = top.edge(f, side);
-        if (!(edgeOwner[e].face == f && edgeOwner[e].side == side)) continue;
+        if (!ownsEdge(f, side, e)) continue;
         if (edgeFan[e] != kInvalidIndex) {  // canonical side 0 (b = 0) or 2 (a = 0), from the vertex
           const bool sideZero = side == r;
           for (std::size_t q = 0; q < fan.edgePoints.size(); ++q) {
@@ -1591,8 +1590,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // The faces of a fan share their tiles, and fans of the same chain share their triangles:
   // one template per chain and case of the opposite side (FanTemplateCache, made once per
   // process), so a face only looks up its vertices and its tiles' bounds.
-  std::vector<std::array<const FanTemplate*, 2>>& templateOfFan = buffers.templateOfFan;
-  templateOfFan.assign(fans.size(), {nullptr, nullptr});
   // Per fan face (fanFaceIndex), its template, for the counts and the triangles.
   std::vector<const FanTemplate*>& faceTemplate = buffers.faceTemplate;
   faceTemplate.resize(s.fanFaceTiles.size());
@@ -1601,11 +1598,12 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     for (std::size_t i = 0; i < fans.size(); ++i) {
       const Fan& fan = fans[i];
       const std::vector<Index>& opposite = s.fanOpposite[i];
+      std::array<const FanTemplate*, 2> ofFan{};  // the fan's, per case
       for (std::size_t p = 0; p < fan.faces->size(); ++p) {
         // The neighbour across the face's opposite side finer than ring 1 (A_1's and B_1's
         // side 1 cut into pieces)?
         const bool finerOpposite = fan.c > 0 && presented(opposite[p]) > fan.level(1);
-        const FanTemplate*& slot = templateOfFan[i][finerOpposite ? 1 : 0];
+        const FanTemplate*& slot = ofFan[finerOpposite ? 1 : 0];
         if (!slot) {
           const auto [it, added] = inUse.try_emplace(FanTemplateCache::keyOf(fan, finerOpposite), nullptr);
           if (added) it->second = &FanTemplateCache::get(fan, finerOpposite);
@@ -1644,7 +1642,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   result.triangleLevel.resize(numTriangles);
   if (options.computeDomains) result.triangleDomain.resize(numTriangles);
   forRange(Index{0}, numInput, Index{16}, [&](const tbb::blocked_range<Index>& range) {
-    std::vector<Vec3d> nets;
     std::vector<Index> ids;
     std::vector<std::array<double, 2>> faceUv;
     std::array<double, 2 * (3 * kMaxChainLevel + 1)> slotBound{};  // a fan face's: per tile its cell and piece bounds
@@ -1708,38 +1705,31 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           auto gridId = [&](std::size_t i, std::size_t j) -> Index& { return ids[bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j))]; };
           const Triangle& corners = top.triangle(f);
           gridId(0, 0) = corner(corners[0]), gridId(n, 0) = corner(corners[1]), gridId(0, n) = corner(corners[2]);
-          // Side k's points run along its edge (the edge looked up once):
-          // point t from triangle corner k is the edge's point t 2^(D - d), D the edge's depth.
+          // Side k's points run along its edge (the edge looked up once): point t from
+          // triangle corner k is the edge's point t 2^(D - d), D the edge's depth. On a finer
+          // side also the midpoints of the cells' sides (codePoints: entry i at t = 2i + 1
+          // halves of a cell from corner k on sides 0 and 1, from the far corner on side 2),
+          // on the edge's grid, which is finer than the face's.
           for (int side = 0; side < 3; ++side) {
             const Index e = top.edge(f, side);
             const std::size_t ne = std::size_t{1} << edgeDepth[e], step = ne >> d;
-            const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
+            const bool owner = ownsEdge(f, side, e);
+            auto edgePoint = [&](std::size_t along) { return static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1)); };
             for (std::size_t t = 1; t < n; ++t) {
-              const auto id = static_cast<Index>(edgeOffset[e] + (owner ? t * step - 1 : ne - t * step - 1));
+              const Index id = edgePoint(t * step);
               if (side == 0) gridId(t, 0) = id;
               else if (side == 1) gridId(n - t, t) = id;
               else gridId(0, n - t) = id;
             }
+            if (!finerSide[f][static_cast<std::size_t>(side)]) continue;
+            const int toEdge = edgeDepth[e] - (d + 1);
+            Index* mid = ids.data() + gridVertices + n * static_cast<std::size_t>(side);
+            for (std::size_t i = 0; i < n; ++i) mid[i] = edgePoint((side == 2 ? 2 * (n - i) - 1 : 2 * i + 1) << toEdge);
           }
           for (std::size_t j = 1; j + 1 < n; ++j) {
             const std::size_t row = bounds::tileVertex(d, 0, static_cast<int>(j));
             const std::size_t first = faceOffset[f] + interiorIndex(n, 1, j);  // consecutive along the row
             for (std::size_t i = 1; i + j < n; ++i) ids[row + i] = static_cast<Index>(first + i - 1);
-          }
-          // The midpoints of the cells' sides on the finer sides (codePoints: entry i of side k
-          // at t = 2i + 1 halves of a cell from corner k on sides 0 and 1, from the far
-          // corner on side 2), on the edge's grid, which is finer than the face's.
-          for (int side = 0; side < 3; ++side) {
-            if (!finerSide[f][static_cast<std::size_t>(side)]) continue;
-            const Index e = top.edge(f, side);
-            const int toEdge = edgeDepth[e] - (d + 1);
-            const std::size_t ne = std::size_t{1} << edgeDepth[e];
-            const bool owner = edgeOwner[e].face == f && edgeOwner[e].side == side;
-            Index* mid = ids.data() + gridVertices + n * static_cast<std::size_t>(side);
-            for (std::size_t i = 0; i < n; ++i) {
-              const std::size_t along = (side == 2 ? 2 * (n - i) - 1 : 2 * i + 1) << toEdge;
-              mid[i] = static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1));
-            }
           }
           if (!anyFiner && !options.computeDomains) {
             // The common case: whole cells only (every bound the cell's), the template's
