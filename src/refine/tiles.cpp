@@ -1595,8 +1595,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   faceTemplate.resize(s.fanFaceTiles.size());
   {
     std::map<FanTemplateCache::Key, const FanTemplate*> inUse;  // this call's chains (a handful): one lock each
+    const FanTemplate* noChain = nullptr;  // c = 0 (at coarse eps most fans): one triangle
     for (std::size_t i = 0; i < fans.size(); ++i) {
       const Fan& fan = fans[i];
+      if (fan.c == 0) {
+        if (!noChain) noChain = &FanTemplateCache::get(fan, false);
+        for (const Index f : *fan.faces) faceTemplate[s.fanFaceIndex[f]] = noChain;
+        continue;
+      }
       const std::vector<Index>& opposite = s.fanOpposite[i];
       std::array<const FanTemplate*, 2> ofFan{};  // the fan's, per case
       for (std::size_t p = 0; p < fan.faces->size(); ++p) {
@@ -1769,6 +1775,18 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         const Index fanFace = s.fanFaceIndex[f];
         const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace];
         const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
+        if (fan.c == 0 && !options.computeDomains) {
+          // The common case at coarse eps: no chain, the face is its corner tile T_0, one
+          // triangle of corners (its template's, in the template's order).
+          const Triangle& tri = top.triangle(f);
+          const std::array<Index, 3> canonical{corner(tri[static_cast<std::size_t>(r)]), corner(tri[static_cast<std::size_t>((r + 1) % 3)]),
+                                               corner(tri[static_cast<std::size_t>((r + 2) % 3)])};
+          const auto& c = tp.triangle[0];
+          result.mesh.triangles[out] = {canonical[tp.point[c[0]].value], canonical[tp.point[c[1]].value], canonical[tp.point[c[2]].value]};
+          result.triangleBound[out] = certified(extended ? extended->corner[0] : built.corner[0]);
+          result.triangleLevel[out] = tp.level[0];
+          continue;
+        }
         for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c); ++index) {
           const auto ring = static_cast<std::size_t>(index / 3 + 1);
           const bounds::RegularTileBound& b = extended ? extended->tile[index] : built.tile[index];
