@@ -716,10 +716,8 @@ struct TileRefiner::State::RefineBuffers {
   std::vector<std::uint8_t> queued;
   std::vector<std::uint8_t> whole, wholeFiner;
   std::vector<std::array<double, 3>> wholeBound;
-  std::vector<std::uint8_t> used;
-  std::vector<Index> cornerId;
+  std::vector<Index> cornerId, cornerVertex;
   std::vector<int> edgeDepth;
-  std::vector<Index> edgeFan;
   std::vector<FaceSide> edgeOwner;
   std::vector<std::size_t> edgeOffset, faceOffset;
   std::vector<std::uint8_t> busy;
@@ -1244,38 +1242,33 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   }
   auto isWhole = [&](Index f) { return whole[f / 4] != 0; };
 
-  // 2. Vertex numbering: corners, edges (uniform: 2^D - 1 points; between two faces of a fan:
-  // the fan's edgePoints), regular faces' interiors, fan faces' interiors (collected below).
-  // Level-1 vertices that an output triangle uses (not the midpoint of a side between two
-  // whole input faces), numbered first in their order.
+  // 2. Vertex numbering, in one pass over the input faces in order, each vertex numbered
+  // where it is first met (no pass over every level-1 vertex, edge or face: at coarse eps
+  // most are never used): a face's level-1 vertices (its corners, and the midpoints of its
+  // sides unless it is whole and uncut there), then per level-1 face its interior points
+  // and the points of the edges it decides. An edge's points, and a face's interior points,
+  // are consecutive.
   std::vector<Index>& cornerId = buffers.cornerId;
   cornerId.assign(numLevel1Vertices, kInvalidIndex);
-  Index numCorners = 0;
-  {
-    // An input face's corners, and the midpoints of its sides unless it is whole and uncut
-    // there (a face that is not whole uses all six through its level-1 faces).
-    std::vector<std::uint8_t>& used = buffers.used;
-    used.assign(numLevel1Vertices, 0);
-    for (Index input = 0; input < numInput; ++input) {
-      const std::array<Index, 6> vertex = s.inputFaceVertices(input);
-      const unsigned cut = whole[input] ? wholeFiner[input] : 7u;
-      for (std::size_t code = 0; code < 6; ++code)
-        if (code < 3 || (cut & (1u << (code - 3)))) used[vertex[code]] = 1;
-    }
-    for (Index v = 0; v < numLevel1Vertices; ++v)
-      if (used[v]) cornerId[v] = numCorners++;
-  }
+  std::vector<Index>& cornerVertex = buffers.cornerVertex;  // the level-1 vertices used, as numbered
+  cornerVertex.clear();
+  std::size_t numVertices = 0;
+  auto useVertex = [&](Index v) {
+    if (cornerId[v] == kInvalidIndex) cornerId[v] = static_cast<Index>(numVertices++), cornerVertex.push_back(v);
+  };
   auto corner = [&](Index v) { return cornerId[v]; };
   const Index numEdges = top.numEdges();
+  // Per level-1 edge (only those of faces that are not whole are set, and no other is read):
+  // its depth (0 between two faces of a fan, which State::fanOfEdge marks), the face side
+  // that computes its points, and where they start.
   std::vector<int>& edgeDepth = buffers.edgeDepth;
-  edgeDepth.assign(numEdges, 0);
-  std::vector<Index>& edgeFan = buffers.edgeFan;
-  edgeFan.assign(numEdges, kInvalidIndex);
+  edgeDepth.resize(numEdges);
   std::vector<FaceSide>& edgeOwner = buffers.edgeOwner;
-  edgeOwner.resize(numEdges);  // (the edges of faces that are not whole are all set below; no other is read)
+  edgeOwner.resize(numEdges);
   std::vector<std::size_t>& edgeOffset = buffers.edgeOffset;
-  std::vector<std::size_t>& faceOffset = buffers.faceOffset;
-  edgeOffset.assign(numEdges + 1, 0), faceOffset.assign(numFaces + 1, 0);
+  edgeOffset.resize(numEdges);
+  std::vector<std::size_t>& faceOffset = buffers.faceOffset;  // (of the faces that are not whole)
+  faceOffset.resize(numFaces);
   // Faces that compute output points (positions below): fan faces with a chain, regular
   // faces with interior points, and the owners of edges with points; at coarse eps few.
   // Listed as found (each face computes its own points: the order changes no bit).
@@ -1290,15 +1283,19 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   auto ownsEdge = [&](Index f, int side, Index e) { return edgeOwner[e] == FaceSide{f, static_cast<std::uint8_t>(side)}; };
   // Each edge once, from its face of the lower index (or from the other where that one is in
   // a whole input face, whose level-1 edges have no points: those between two whole faces
-  // are never read, and at coarse eps most are): between two faces of a fan
-  // (State::fanOfEdge) its chain's graded points, computed by the lower face; else the
-  // points of the finer side, computed by it (the lower index on a tie). The counts of
-  // points go to edgeOffset[e + 1] and faceOffset[f + 1], summed up below (zero elsewhere).
+  // are never read, and at coarse eps most are): between two faces of a fan its chain's
+  // graded points, computed by the lower face; else the points of the finer side, computed
+  // by it (the lower index on a tie).
   for (Index input = 0; input < numInput; ++input) {
+    const std::array<Index, 6> vertex = s.inputFaceVertices(input);
+    const unsigned cut = whole[input] ? wholeFiner[input] : 7u;
+    for (std::size_t code = 0; code < 6; ++code)
+      if (code < 3 || (cut & (1u << (code - 3)))) useVertex(vertex[code]);
     if (whole[input]) continue;
     for (Index f = 4 * input; f < 4 * input + 4; ++f) {
       const std::size_t interior = isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]);
-      faceOffset[f + 1] = interior;
+      faceOffset[f] = numVertices;
+      numVertices += interior;
       if (isFanFace(f) ? fans[fanOfFace[f]].c > 0 : interior > 0) markBusy(f);
       const int level = presentedLevel[f];
       for (int side = 0; side < 3; ++side) {
@@ -1307,10 +1304,11 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         if (!lower && !isWhole(across.face)) continue;  // the lower face's
         const FaceSide here{f, static_cast<std::uint8_t>(side)};
         const Index e = top.edge(f, side);
+        edgeOffset[e] = numVertices;
         if (s.fanOfEdge[e] != kInvalidIndex) {
-          edgeFan[e] = s.fanOfEdge[e];
           edgeOwner[e] = lower ? here : across;
-          edgeOffset[e + 1] = fans[edgeFan[e]].edgePoints.size();
+          edgeDepth[e] = 0;
+          numVertices += fans[s.fanOfEdge[e]].edgePoints.size();
           continue;
         }
         // The finer side owns the edge, the lower face on a tie.
@@ -1318,16 +1316,11 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         const bool mine = lower ? level >= other : level > other;
         edgeOwner[e] = mine ? here : across;
         edgeDepth[e] = std::max(level, other);
-        edgeOffset[e + 1] = (std::size_t{1} << edgeDepth[e]) - 1;
+        numVertices += (std::size_t{1} << edgeDepth[e]) - 1;
         if (edgeDepth[e] > 0) markBusy(mine ? f : across.face);
       }
     }
   }
-  edgeOffset[0] = numCorners;
-  for (Index e = 0; e < numEdges; ++e) edgeOffset[e + 1] += edgeOffset[e];
-  faceOffset[0] = edgeOffset[numEdges];
-  for (Index f = 0; f < numFaces; ++f) faceOffset[f + 1] += faceOffset[f];
-  const std::size_t numVertices = faceOffset[numFaces];
 
   // What the output vertices of fan face f's points depend on, looked up once per face: its
   // canonical corners' ids, where its sides' and interior points start, and its opposite
@@ -1393,9 +1386,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     for (int d = 0; d <= maxDepth; ++d) tangentWeights[static_cast<std::size_t>(d)] = &bounds::RegularTangentWeights::get(d);
   // The level-1 vertices (the tiles' corners): the limit masks on their 1-rings (and the
   // tangent masks, counter-clockwise rings: outward normals).
-  forRange(Index{0}, numLevel1Vertices, Index{256}, [&](const tbb::blocked_range<Index>& range) {
-    for (Index v = range.begin(); v != range.end(); ++v) {
-      if (cornerId[v] == kInvalidIndex) continue;
+  forRange(std::size_t{0}, cornerVertex.size(), std::size_t{256}, [&](const tbb::blocked_range<std::size_t>& range) {
+    for (std::size_t i = range.begin(); i != range.end(); ++i) {
+      const Index v = cornerVertex[i];
       position[cornerId[v]] = s.level1Limit[v];
       if (!wantNormals) continue;
       const std::span<const Index> ring = top.ring(v);
@@ -1516,7 +1509,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       for (int side = 0; side < 3; ++side) {
         const Index e = top.edge(f, side);
         if (!ownsEdge(f, side, e)) continue;
-        if (edgeFan[e] != kInvalidIndex) {  // canonical side 0 (b = 0) or 2 (a = 0), from the vertex
+        if (s.fanOfEdge[e] != kInvalidIndex) {  // canonical side 0 (b = 0) or 2 (a = 0), from the vertex
           const bool sideZero = side == r;
           for (std::size_t q = 0; q < fan.edgePoints.size(); ++q) {
             const std::int64_t t = fan.edgePoints[q];
