@@ -1242,6 +1242,51 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   }
   auto isWhole = [&](Index f) { return whole[f / 4] != 0; };
 
+  // The output triangles' count per face (triangleOffset, summed in the numbering pass),
+  // and per regular face that is not whole which sides are finer.
+  auto triangleCount = [](int d, const std::array<bool, 3>& finer) {
+    const std::size_t n = std::size_t{1} << d;
+    return n * n + n * static_cast<std::size_t>(finer[0] + finer[1] + finer[2]);
+  };
+  // The faces of a fan share their tiles, and fans of the same chain share their triangles:
+  // one template per chain and case of the opposite side (FanTemplateCache, made once per
+  // process), so a face only looks up its vertices and its tiles' bounds.
+  // Per fan face (fanFaceIndex), its template, for the counts and the triangles.
+  std::vector<const FanTemplate*>& faceTemplate = buffers.faceTemplate;
+  faceTemplate.resize(s.fanFaceTiles.size());
+  {
+    std::map<FanTemplateCache::Key, const FanTemplate*> inUse;  // this call's chains (a handful): one lock each
+    const FanTemplate* noChain = nullptr;  // c = 0 (at coarse eps most fans): one triangle
+    for (std::size_t i = 0; i < fans.size(); ++i) {
+      const Fan& fan = fans[i];
+      if (fan.c == 0) {
+        if (!noChain) noChain = &FanTemplateCache::get(fan, false);
+        for (const Index f : *fan.faces) faceTemplate[s.fanFaceIndex[f]] = noChain;
+        continue;
+      }
+      const std::vector<Index>& opposite = s.fanOpposite[i];
+      std::array<const FanTemplate*, 2> ofFan{};  // the fan's, per case
+      for (std::size_t p = 0; p < fan.faces->size(); ++p) {
+        // The neighbour across the face's opposite side finer than ring 1 (A_1's and B_1's
+        // side 1 cut into pieces)?
+        const bool finerOpposite = fan.c > 0 && presented(opposite[p]) > fan.level(1);
+        const FanTemplate*& slot = ofFan[finerOpposite ? 1 : 0];
+        if (!slot) {
+          const auto [it, added] = inUse.try_emplace(FanTemplateCache::keyOf(fan, finerOpposite), nullptr);
+          if (added) it->second = &FanTemplateCache::get(fan, finerOpposite);
+          slot = it->second;
+        }
+        faceTemplate[s.fanFaceIndex[(*fan.faces)[p]]] = slot;
+      }
+    }
+  }
+  auto templateOf = [&](Index f) -> const FanTemplate& { return *faceTemplate[s.fanFaceIndex[f]]; };
+  std::vector<std::array<bool, 3>>& finerSide = buffers.finerSide;
+  finerSide.resize(numFaces);  // (set below for every regular face that is not whole, the only ones read)
+  std::vector<std::size_t>& triangleOffset = buffers.triangleOffset;
+  triangleOffset.resize(numFaces + 1);  // (every entry set below)
+  triangleOffset[0] = 0;
+
   // 2. Vertex numbering, in one pass over the input faces in order, each vertex numbered
   // where it is first met (no pass over every level-1 vertex, edge or face: at coarse eps
   // most are never used): a face's level-1 vertices (its corners, and the midpoints of its
@@ -1291,7 +1336,11 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     const unsigned cut = whole[input] ? wholeFiner[input] : 7u;
     for (std::size_t code = 0; code < 6; ++code)
       if (code < 3 || (cut & (1u << (code - 3)))) useVertex(vertex[code]);
-    if (whole[input]) continue;
+    if (whole[input]) {  // the input face's pieces, in its child 0's slot
+      const std::size_t start = triangleOffset[4 * input], count = wholePieces(wholeFiner[input]).count;
+      for (Index k = 1; k <= 4; ++k) triangleOffset[4 * input + k] = start + count;
+      continue;
+    }
     for (Index f = 4 * input; f < 4 * input + 4; ++f) {
       const std::size_t interior = isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]);
       faceOffset[f] = numVertices;
@@ -1300,6 +1349,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       const int level = presentedLevel[f];
       for (int side = 0; side < 3; ++side) {
         const FaceSide across = top.neighbor(f, side);
+        const int other = presentedLevel[across.face];
+        finerSide[f][static_cast<std::size_t>(side)] = other > level;  // (read for regular faces only)
         const bool lower = f < across.face;
         if (!lower && !isWhole(across.face)) continue;  // the lower face's
         const FaceSide here{f, static_cast<std::uint8_t>(side)};
@@ -1312,13 +1363,13 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           continue;
         }
         // The finer side owns the edge, the lower face on a tie.
-        const int other = presentedLevel[across.face];
         const bool mine = lower ? level >= other : level > other;
         edgeOwner[e] = mine ? here : across;
         edgeDepth[e] = std::max(level, other);
         numVertices += (std::size_t{1} << edgeDepth[e]) - 1;
         if (edgeDepth[e] > 0) markBusy(mine ? f : across.face);
       }
+      triangleOffset[f + 1] = triangleOffset[f] + (isFanFace(f) ? templateOf(f).triangle.size() : triangleCount(level, finerSide[f]));
     }
   }
 
@@ -1576,65 +1627,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
 
   // 3. Triangles: every tile's cells (forEachGridTriangle), per regular face from its depth
   // and finer sides' template (gridTemplate), per fan face from its chain's.
-  auto triangleCount = [](int d, const std::array<bool, 3>& finer) {
-    const std::size_t n = std::size_t{1} << d;
-    return n * n + n * static_cast<std::size_t>(finer[0] + finer[1] + finer[2]);
-  };
-  // The faces of a fan share their tiles, and fans of the same chain share their triangles:
-  // one template per chain and case of the opposite side (FanTemplateCache, made once per
-  // process), so a face only looks up its vertices and its tiles' bounds.
-  // Per fan face (fanFaceIndex), its template, for the counts and the triangles.
-  std::vector<const FanTemplate*>& faceTemplate = buffers.faceTemplate;
-  faceTemplate.resize(s.fanFaceTiles.size());
-  {
-    std::map<FanTemplateCache::Key, const FanTemplate*> inUse;  // this call's chains (a handful): one lock each
-    const FanTemplate* noChain = nullptr;  // c = 0 (at coarse eps most fans): one triangle
-    for (std::size_t i = 0; i < fans.size(); ++i) {
-      const Fan& fan = fans[i];
-      if (fan.c == 0) {
-        if (!noChain) noChain = &FanTemplateCache::get(fan, false);
-        for (const Index f : *fan.faces) faceTemplate[s.fanFaceIndex[f]] = noChain;
-        continue;
-      }
-      const std::vector<Index>& opposite = s.fanOpposite[i];
-      std::array<const FanTemplate*, 2> ofFan{};  // the fan's, per case
-      for (std::size_t p = 0; p < fan.faces->size(); ++p) {
-        // The neighbour across the face's opposite side finer than ring 1 (A_1's and B_1's
-        // side 1 cut into pieces)?
-        const bool finerOpposite = fan.c > 0 && presented(opposite[p]) > fan.level(1);
-        const FanTemplate*& slot = ofFan[finerOpposite ? 1 : 0];
-        if (!slot) {
-          const auto [it, added] = inUse.try_emplace(FanTemplateCache::keyOf(fan, finerOpposite), nullptr);
-          if (added) it->second = &FanTemplateCache::get(fan, finerOpposite);
-          slot = it->second;
-        }
-        faceTemplate[s.fanFaceIndex[(*fan.faces)[p]]] = slot;
-      }
-    }
-  }
-  auto templateOf = [&](Index f) -> const FanTemplate& { return *faceTemplate[s.fanFaceIndex[f]]; };
-  std::vector<std::array<bool, 3>>& finerSide = buffers.finerSide;
-  finerSide.resize(numFaces);  // (set below for every regular face that is not whole, the only ones read)
-  std::vector<std::size_t>& triangleOffset = buffers.triangleOffset;
-  triangleOffset.resize(numFaces + 1);  // (every entry set below)
-  triangleOffset[0] = 0;
-  for (Index input = 0; input < numInput; ++input) {
-    if (whole[input]) {  // the input face's pieces, in its child 0's slot
-      const std::size_t start = triangleOffset[4 * input], count = wholePieces(wholeFiner[input]).count;
-      for (Index k = 1; k <= 4; ++k) triangleOffset[4 * input + k] = start + count;
-      continue;
-    }
-    for (Index f = 4 * input; f < 4 * input + 4; ++f) {
-      std::size_t count = 0;
-      if (!isFanFace(f)) {
-        for (int side = 0; side < 3; ++side) finerSide[f][static_cast<std::size_t>(side)] = presented(top.neighbor(f, side).face) > depth[f];
-        count = triangleCount(depth[f], finerSide[f]);
-      } else {
-        count = templateOf(f).triangle.size();
-      }
-      triangleOffset[f + 1] = triangleOffset[f] + count;
-    }
-  }
   const std::size_t numTriangles = triangleOffset[numFaces];
   result.mesh.triangles.resize(numTriangles);
   result.triangleBound.resize(numTriangles);
