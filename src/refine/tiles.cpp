@@ -1296,10 +1296,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<Index>& cornerId = buffers.cornerId;
   cornerId.assign(numLevel1Vertices, kInvalidIndex);
   std::vector<Index>& cornerVertex = buffers.cornerVertex;  // the level-1 vertices used, as numbered
-  cornerVertex.clear();
-  std::size_t numVertices = 0;
+  cornerVertex.resize(numLevel1Vertices);  // (the first numUsed entries written below)
+  std::size_t numUsed = 0, numVertices = 0;
   auto useVertex = [&](Index v) {
-    if (cornerId[v] == kInvalidIndex) cornerId[v] = static_cast<Index>(numVertices++), cornerVertex.push_back(v);
+    if (cornerId[v] == kInvalidIndex) cornerId[v] = static_cast<Index>(numVertices++), cornerVertex[numUsed++] = v;
   };
   auto corner = [&](Index v) { return cornerId[v]; };
   const Index numEdges = top.numEdges();
@@ -1437,7 +1437,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     for (int d = 0; d <= maxDepth; ++d) tangentWeights[static_cast<std::size_t>(d)] = &bounds::RegularTangentWeights::get(d);
   // The level-1 vertices (the tiles' corners): the limit masks on their 1-rings (and the
   // tangent masks, counter-clockwise rings: outward normals).
-  forRange(std::size_t{0}, cornerVertex.size(), std::size_t{256}, [&](const tbb::blocked_range<std::size_t>& range) {
+  forRange(std::size_t{0}, numUsed, std::size_t{256}, [&](const tbb::blocked_range<std::size_t>& range) {
     for (std::size_t i = range.begin(); i != range.end(); ++i) {
       const Index v = cornerVertex[i];
       position[cornerId[v]] = s.level1Limit[v];
