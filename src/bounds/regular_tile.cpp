@@ -355,14 +355,19 @@ void TileWeights::evaluate(const Vec3d* net, Vec3d* out) const {
   for (; v < count; ++v) out[v] = evaluateVertex(net, v);
 }
 
-void TileWeights::evaluateVertices(const Vec3d* net, std::span<const std::size_t> vertex, std::span<Vec3d* const> out) const {
-  const auto points = static_cast<std::size_t>(valence_ + 6);
+namespace {
+
+/// evaluateVertices' four sums at a time, into out(k) (a Vec3d&). O(vertex.size() (n + 6)).
+template <class Out>
+void evaluateFourAtATime(const TileWeights& tile, const Vec3d* net, std::span<const std::size_t> vertex, Out&& out) {
+  const auto points = static_cast<std::size_t>(tile.numControlPoints());
+  const double* weights = tile.weights().data();
   std::size_t k = 0;
   for (; k + 4 <= vertex.size(); k += 4) {
-    const double* w0 = weights_.data() + vertex[k] * points;
-    const double* w1 = weights_.data() + vertex[k + 1] * points;
-    const double* w2 = weights_.data() + vertex[k + 2] * points;
-    const double* w3 = weights_.data() + vertex[k + 3] * points;
+    const double* w0 = weights + vertex[k] * points;
+    const double* w1 = weights + vertex[k + 1] * points;
+    const double* w2 = weights + vertex[k + 2] * points;
+    const double* w3 = weights + vertex[k + 3] * points;
     Vec3d s0 = w0[0] * net[0], s1 = w1[0] * net[0], s2 = w2[0] * net[0], s3 = w3[0] * net[0];
     for (std::size_t m = 1; m < points; ++m) {
       s0 += w0[m] * net[m];
@@ -370,9 +375,19 @@ void TileWeights::evaluateVertices(const Vec3d* net, std::span<const std::size_t
       s2 += w2[m] * net[m];
       s3 += w3[m] * net[m];
     }
-    *out[k] = s0, *out[k + 1] = s1, *out[k + 2] = s2, *out[k + 3] = s3;
+    out(k) = s0, out(k + 1) = s1, out(k + 2) = s2, out(k + 3) = s3;
   }
-  for (; k < vertex.size(); ++k) *out[k] = evaluateVertex(net, vertex[k]);
+  for (; k < vertex.size(); ++k) out(k) = tile.evaluateVertex(net, vertex[k]);
+}
+
+}  // namespace
+
+void TileWeights::evaluateVertices(const Vec3d* net, std::span<const std::size_t> vertex, std::span<Vec3d* const> out) const {
+  evaluateFourAtATime(*this, net, vertex, [out](std::size_t k) -> Vec3d& { return *out[k]; });
+}
+
+void TileWeights::evaluateVertices(const Vec3d* net, std::span<const std::size_t> vertex, Vec3d* out) const {
+  evaluateFourAtATime(*this, net, vertex, [out](std::size_t k) -> Vec3d& { return out[k]; });
 }
 
 Vec3d TileWeights::evaluateVertex(const Vec3d* net, std::size_t vertex) const {

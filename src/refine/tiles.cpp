@@ -173,6 +173,44 @@ std::size_t interiorIndex(std::size_t n, std::size_t i, std::size_t j) {
   return (j - 1) * (n - 1) - (j - 1) * j / 2 + (i - 1);
 }
 
+/// Canonical grid vertex (tileVertex order of a net whose v0 is triangle corner `rotation`)
+/// of triangle point (u, v) / 2^d.
+std::size_t canonicalGridVertex(int rotation, int d, std::size_t u, std::size_t v) {
+  const std::size_t n = std::size_t{1} << d;
+  const std::array<std::size_t, 3> p{n - u - v, u, v};
+  return bounds::tileVertex(d, static_cast<int>(p[static_cast<std::size_t>((rotation + 1) % 3)]),
+                            static_cast<int>(p[static_cast<std::size_t>((rotation + 2) % 3)]));
+}
+
+/// A regular face's output points at depth d as canonical grid vertices, per rotation, in
+/// the order they are numbered: side k's points t = 1 .. 2^d - 1 from triangle corner k (an
+/// edge its face computes), and the interior points (interiorIndex order). The positions pass
+/// evaluates them into consecutive outputs (TileWeights::evaluateVertices) without working
+/// out each point's vertex. Built once per depth, thread-safe; 3 (3 2^d + 4^d / 2) entries.
+struct RegularFacePoints {
+  std::array<std::array<std::vector<std::size_t>, 3>, 3> side;  ///< [rotation][side]
+  std::array<std::vector<std::size_t>, 3> interior;             ///< [rotation]
+};
+const RegularFacePoints& regularFacePoints(int d) {
+  static std::array<std::once_flag, kMaxTileDepth + 1> once;
+  static std::array<RegularFacePoints, kMaxTileDepth + 1> tables;
+  const auto k = static_cast<std::size_t>(d);
+  std::call_once(once[k], [&] {
+    const std::size_t n = std::size_t{1} << d;
+    for (int r = 0; r < 3; ++r) {
+      const auto rotation = static_cast<std::size_t>(r);
+      for (std::size_t t = 1; t < n; ++t) {
+        tables[k].side[rotation][0].push_back(canonicalGridVertex(r, d, t, 0));
+        tables[k].side[rotation][1].push_back(canonicalGridVertex(r, d, n - t, t));
+        tables[k].side[rotation][2].push_back(canonicalGridVertex(r, d, 0, n - t));
+      }
+      for (std::size_t v = 1; v + 1 < n; ++v)
+        for (std::size_t u = 1; u + v < n; ++u) tables[k].interior[rotation].push_back(canonicalGridVertex(r, d, u, v));
+    }
+  });
+  return tables[k];
+}
+
 }  // namespace
 
 /// What bounds a fan's tiles (faces around one extraordinary vertex of level 1), per chain
@@ -316,6 +354,22 @@ struct Fan {
   }
 };
 
+/// Ring j's interior points of a fan face, as emit(q, i, k): interior point q (numberPoints'
+/// numbering) is lattice point (i, k) of ring j across T_{j-1} (H = 2^(e_j + 1) steps; A
+/// holds i >= H/2, B k >= H/2, M the rest): the ring's own points, then seam j's if it is
+/// the ring's, then seam j - 1's if ring j is finer than ring j - 1. O(ring's points).
+template <class Emit>
+void forEachRingPoint(const Fan& fan, int j, Emit&& emit) {
+  const std::size_t h = std::size_t{2} << fan.e[static_cast<std::size_t>(j)], half = h / 2;
+  std::size_t q = fan.ringOffset[static_cast<std::size_t>(j)];
+  for (std::size_t sum = half + 1; sum < h; ++sum)
+    for (std::size_t i = 1; i < sum; ++i) emit(q++, i, sum - i);
+  if (fan.seamLevel(j) == fan.level(j))  // seam j (M_j's side 1) is this ring's
+    for (std::size_t i = 1; i < half; ++i) emit(fan.seamOffset[static_cast<std::size_t>(j)] + i - 1, i, half - i);
+  if (j > 1 && fan.level(j) > fan.level(j - 1))  // seam j - 1 (A_j's and B_j's side 1) too
+    for (std::size_t i = 1; i < h; ++i) emit(fan.seamOffset[static_cast<std::size_t>(j - 1)] + i - 1, i, h - i);
+}
+
 /// floor(log2 x) for x > 0.
 int floorLog2(std::int64_t x) { return std::bit_width(static_cast<std::uint64_t>(x)) - 1; }
 
@@ -375,6 +429,14 @@ struct FanTemplate {
   std::vector<std::array<std::uint32_t, 3>> triangle;  ///< into point
   std::vector<std::uint8_t> slot;                      ///< per triangle: 2 tile + (piece ? 1 : 0)
   std::vector<std::uint8_t> level;                     ///< per triangle
+  /// The points a face computes when it evaluates them from its own net (the positions
+  /// pass, on its grid of depth D <= kShallowFanDepth), as vertices of that grid, per D from
+  /// the chain's finest ring level on: the two sides between fan faces (edgePoints order;
+  /// canonical side 0, b = 0, and side 2, a = 0) and the interior points (numberPoints').
+  struct DirectPoints {
+    std::vector<std::size_t> sideZero, sideTwo, interior;
+  };
+  std::array<DirectPoints, kShallowFanDepth + 1> direct;
 };
 
 /// Builds the template of chain `fan` (numbered: numberPoints). O(template log template).
@@ -418,6 +480,25 @@ FanTemplate buildFanTemplate(const Fan& fan, bool finerOpposite) {
   }
   for (auto& tri : tp.triangle)
     for (std::uint32_t& point : tri) point = local[point];
+  int finestRing = 0;
+  for (int j = 1; j <= fan.c; ++j) finestRing = std::max(finestRing, fan.level(j));
+  for (int depth = finestRing; depth <= kShallowFanDepth; ++depth) {
+    FanTemplate::DirectPoints& direct = tp.direct[static_cast<std::size_t>(depth)];
+    const int shift = kScaleLog - depth;
+    for (const std::int64_t t : fan.edgePoints) {
+      direct.sideZero.push_back(bounds::tileVertex(depth, static_cast<int>(t >> shift), 0));
+      direct.sideTwo.push_back(bounds::tileVertex(depth, 0, static_cast<int>(t >> shift)));
+    }
+    constexpr std::size_t kUnset = ~std::size_t{0};
+    direct.interior.assign(fan.interiorCount, kUnset);
+    for (int j = 1; j <= fan.c; ++j) {
+      const int toDepth = depth - fan.level(j);  // ring j's lattice in the face's grid
+      forEachRingPoint(fan, j, [&](std::size_t q, std::size_t i, std::size_t k) {
+        direct.interior[q] = bounds::tileVertex(depth, static_cast<int>(i << toDepth), static_cast<int>(k << toDepth));
+      });
+    }
+    LOOPBOUND_CHECK(std::find(direct.interior.begin(), direct.interior.end(), kUnset) == direct.interior.end());
+  }
   return tp;
 }
 
@@ -1410,16 +1491,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
                            edgeDepth[e],
                            ownsEdge(f, side, e)};
   };
-  // Canonical grid index of triangle point (u, v) / 2^d of face f (the net's v0 is triangle
-  // corner `rotation`).
-  auto canonicalVertex = [&](Index f, int d, std::size_t u, std::size_t v) {
-    const std::size_t n = std::size_t{1} << d;
-    const std::array<std::size_t, 3> p{n - u - v, u, v};
-    const int r = s.patch[f].rotation;
-    return bounds::tileVertex(d, static_cast<int>(p[static_cast<std::size_t>((r + 1) % 3)]),
-                              static_cast<int>(p[static_cast<std::size_t>((r + 2) % 3)]));
-  };
-
   // The regular weights of every depth, fetched once (TileWeights::get locks).
   std::array<const TileWeights*, kMaxTileDepth + 1> regularWeights{};
   for (int d = 0; d <= maxDepth; ++d) regularWeights[static_cast<std::size_t>(d)] = &TileWeights::get(kRegularValence, d);
@@ -1483,8 +1554,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     std::vector<Vec3d> net, nets;
     std::array<std::vector<std::size_t>, 3> ringVertex;  // a fan ring's points per tile A, B, M
     std::array<std::vector<Vec3d*>, 3> ringOut;
-    std::vector<std::size_t> pendingVertex;  // a direct fan face's points: grid vertex, output
-    std::vector<Vec3d*> pendingOut;
+    std::vector<std::size_t> pendingVertex;  // a direct fan face's opposite side's grid vertices
     for (std::size_t busyIndex = range.begin(); busyIndex != range.end(); ++busyIndex) {
       const Index f = busyFaces[busyIndex];
       // The face's net, gathered when first needed (a face at depth 0 often computes nothing).
@@ -1495,62 +1565,69 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       };
       const int n = s.patch[f].valence;
       if (!isFanFace(f)) {
-        const int d = depth[f];
+        // Its owned edges' points and its interior points, each run from its table
+        // (regularFacePoints) into consecutive outputs.
+        const auto r = static_cast<std::size_t>(s.patch[f].rotation);
         for (int side = 0; side < 3; ++side) {
           const Index e = top.edge(f, side);
           if (!ownsEdge(f, side, e)) continue;
           const int de = edgeDepth[e];
-          const std::size_t ne = std::size_t{1} << de;
-          // The side's points together (evaluateVertices).
-          pendingVertex.clear(), pendingOut.clear();
-          for (std::size_t t = 1; t < ne; ++t) {
-            const std::size_t u = side == 0 ? t : side == 1 ? ne - t : 0;
-            const std::size_t v = side == 0 ? 0 : side == 1 ? t : ne - t;
-            pendingVertex.push_back(canonicalVertex(f, de, u, v)), pendingOut.push_back(&position[edgeOffset[e] + t - 1]);
-            if (wantNormals)
-              normal[edgeOffset[e] + t - 1] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(de)]->normal(faceNet(), pendingVertex.back()));
-          }
-          regularWeights[static_cast<std::size_t>(de)]->evaluateVertices(faceNet(), pendingVertex, pendingOut);
+          if (de == 0) continue;
+          const std::vector<std::size_t>& vertex = regularFacePoints(de).side[r][static_cast<std::size_t>(side)];
+          regularWeights[static_cast<std::size_t>(de)]->evaluateVertices(faceNet(), vertex, &position[edgeOffset[e]]);
+          if (wantNormals)
+            for (std::size_t q = 0; q < vertex.size(); ++q)
+              normal[edgeOffset[e] + q] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(de)]->normal(faceNet(), vertex[q]));
         }
+        const int d = depth[f];
         if (interiorPoints(d) == 0) continue;
-        // The interior points only (evaluateVertices; evaluating the whole grid computed the
-        // 3 2^d boundary points again: 12 of 15 at depth 2).
-        const std::size_t nn = std::size_t{1} << d;
-        pendingVertex.clear(), pendingOut.clear();
-        for (std::size_t v = 1; v + 1 < nn; ++v)
-          for (std::size_t u = 1; u + v < nn; ++u)
-            pendingVertex.push_back(canonicalVertex(f, d, u, v)), pendingOut.push_back(&position[faceOffset[f] + interiorIndex(nn, u, v)]);
-        regularWeights[static_cast<std::size_t>(d)]->evaluateVertices(faceNet(), pendingVertex, pendingOut);
+        // (Evaluating the whole grid computed the 3 2^d boundary points again: 12 of 15 at
+        // depth 2.)
+        const std::vector<std::size_t>& vertex = regularFacePoints(d).interior[r];
+        regularWeights[static_cast<std::size_t>(d)]->evaluateVertices(faceNet(), vertex, &position[faceOffset[f]]);
         if (wantNormals)
-          for (std::size_t v = 1; v + 1 < nn; ++v)
-            for (std::size_t u = 1; u + v < nn; ++u)
-              normal[faceOffset[f] + interiorIndex(nn, u, v)] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(d)]->normal(faceNet(), canonicalVertex(f, d, u, v)));
+          for (std::size_t q = 0; q < vertex.size(); ++q)
+            normal[faceOffset[f] + q] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(d)]->normal(faceNet(), vertex[q]));
         continue;
       }
-      // A fan face: every point from the regular tile (A, B or M) it lies in or, when all of
-      // them are on the face's grid of depth D <= kShallowFanDepth (most fans),
-      // from the face's own net with the valence's weights of depth D, without the chain's
-      // nets (a few childNets per face).
+      // A fan face: when all its points are on its own grid of depth D <= kShallowFanDepth
+      // (most fans), from its own net with the valence's weights of depth D, without the
+      // chain's nets (a few childNets per face); else every point from the regular tile (A,
+      // B or M) it lies in.
       const Fan& fan = fans[fanOfFace[f]];
       const int r = s.patch[f].rotation;
       const int finest = busyFinest[busyIndex];
       // (Normals need the chain: tangent weights are the regular tiles'.)
       const TileWeights* direct = finest <= kShallowFanDepth && !wantNormals ? faceWeights[static_cast<std::size_t>(n)][static_cast<std::size_t>(finest)] : nullptr;
-      std::size_t stride = 0;
-      if (!direct) s.chainNets(f, fan.c, nets, stride);
-      // Point p (face coordinates) of tile t's grid of depth d (tileLocal).
-      // Direct points are collected and evaluated together at the end of the face
-      // (TileWeights::evaluateVertices: independent sums the CPU overlaps).
-      pendingVertex.clear(), pendingOut.clear();
-      auto defer = [&](Vec3d* out, std::size_t vertex) { pendingVertex.push_back(vertex), pendingOut.push_back(out); };
-      auto evaluateInto = [&](Vec3d* out, const FanTile& t, const Point& p, int d) {
-        if (direct) {
-          const int shift = kScaleLog - finest;
-          defer(out, bounds::tileVertex(finest, static_cast<int>(p[0] >> shift), static_cast<int>(p[1] >> shift)));
-          return;
+      if (direct) {
+        // The chain's lists of grid vertices (FanTemplate::direct) and the opposite side's
+        // uniform points, each run evaluated into consecutive outputs.
+        const FanTemplate::DirectPoints& points = templateOf(f).direct[static_cast<std::size_t>(finest)];
+        for (int side = 0; side < 3; ++side) {
+          const Index e = top.edge(f, side);
+          if (!ownsEdge(f, side, e)) continue;
+          if (s.fanOfEdge[e] != kInvalidIndex) {
+            direct->evaluateVertices(faceNet(), side == r ? points.sideZero : points.sideTwo, &position[edgeOffset[e]]);
+            continue;
+          }
+          // The opposite side (a + b = S), uniform at depth de <= finest: point t is grid
+          // vertex (2^de - t, t) 2^(finest - de).
+          const int de = edgeDepth[e], toFinest = finest - de;
+          const std::size_t ne = std::size_t{1} << de;
+          pendingVertex.clear();
+          for (std::size_t t = 1; t < ne; ++t)
+            pendingVertex.push_back(bounds::tileVertex(finest, static_cast<int>((ne - t) << toFinest), static_cast<int>(t << toFinest)));
+          direct->evaluateVertices(faceNet(), pendingVertex, &position[edgeOffset[e]]);
         }
+        direct->evaluateVertices(faceNet(), points.interior, position.data() + faceOffset[f]);
+        continue;
+      }
+      std::size_t stride = 0;
+      s.chainNets(f, fan.c, nets, stride);
+      // Point p (face coordinates) of tile t's grid of depth d (tileLocal).
+      auto evaluateAt = [&](const FanTile& t, const Point& p, int d) {
         const auto local = tileLocal(t, p, d);
-        *out = regularWeights[static_cast<std::size_t>(d)]->evaluateVertex(State::ringNet(nets, stride, t.ring, t.kind), bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1])));
+        return regularWeights[static_cast<std::size_t>(d)]->evaluateVertex(State::ringNet(nets, stride, t.ring, t.kind), bounds::tileVertex(d, static_cast<int>(local[0]), static_cast<int>(local[1])));
       };
       auto normalIn = [&](const FanTile& t, const Point& p, int d) {
         const auto local = tileLocal(t, p, d);
@@ -1566,7 +1643,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             const std::int64_t t = fan.edgePoints[q];
             const int ring = kScaleLog - floorLog2(t);  // t in [S / 2^ring, S / 2^(ring - 1)), ring <= c
             const FanTile tile = fanTile(ring, sideZero ? 1 : 2);
-            evaluateInto(&position[edgeOffset[e] + q], tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(fan, tile));
+            position[edgeOffset[e] + q] = evaluateAt(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(fan, tile));
             if (wantNormals) normal[edgeOffset[e] + q] = normalIn(tile, sideZero ? Point{t, 0} : Point{0, t}, tileDepth(fan, tile));
           }
           continue;
@@ -1577,51 +1654,34 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         for (std::int64_t t = 1; t < ne; ++t) {
           const Point p{kScale - t * (kScale >> de), t * (kScale >> de)};
           const FanTile tile = fanTile(1, p[1] <= kScale / 2 ? 1 : 2);
-          evaluateInto(&position[edgeOffset[e] + static_cast<std::size_t>(t) - 1], tile, p, de - 1);
+          position[edgeOffset[e] + static_cast<std::size_t>(t) - 1] = evaluateAt(tile, p, de - 1);
           if (wantNormals) normal[edgeOffset[e] + static_cast<std::size_t>(t) - 1] = normalIn(tile, p, de - 1);
         }
       }
-      // Interior points, ring by ring (Fan::numberPoints' order), from the three tiles' grids
-      // or directly.
+      // Interior points, ring by ring (Fan::numberPoints' order), collected per tile (A, B,
+      // M) and evaluated after the ring from that tile's net (evaluateVertices; the tiles'
+      // whole grids would recompute their boundary points).
       Vec3d* interior = position.data() + faceOffset[f];
       for (int j = 1; j <= fan.c; ++j) {
         const int e = fan.e[static_cast<std::size_t>(j)];
-        // (i, k): ring j's lattice across T_{j-1}, H = 2^(e + 1) steps; A holds i >= H/2, B
-        // k >= H/2, M the rest (tileLocal).
-        const std::size_t h = std::size_t{2} << e, half = h / 2;
+        const std::size_t half = std::size_t{1} << e;  // H / 2
         // The tile (0 = A, 1 = B, 2 = M) and grid vertex of lattice point (i, k).
         auto locate = [&](std::size_t i, std::size_t k) -> std::pair<std::size_t, std::size_t> {
           if (i >= half) return {0, bounds::tileVertex(e, static_cast<int>(i - half), static_cast<int>(k))};
           if (k >= half) return {1, bounds::tileVertex(e, static_cast<int>(i), static_cast<int>(k - half))};
           return {2, bounds::tileVertex(e, static_cast<int>(half - i), static_cast<int>(half - k))};
         };
-        // Writes point (i, k) to interior point q: collected per tile (A, B, M), evaluated
-        // after the ring from that tile's net (evaluateVertices; the tiles' whole grids
-        // would recompute their boundary points).
         for (int kind = 0; kind < 3; ++kind) ringVertex[kind].clear(), ringOut[kind].clear();
-        auto put = [&](std::size_t q, std::size_t i, std::size_t k) {
-          if (direct) {  // (no normals: they need the chain)
-            const int toFinest = finest - fan.level(j);  // ring j's lattice in the face's grid of depth `finest`
-            defer(&interior[q], bounds::tileVertex(finest, static_cast<int>(i << toFinest), static_cast<int>(k << toFinest)));
-            return;
-          }
+        forEachRingPoint(fan, j, [&](std::size_t q, std::size_t i, std::size_t k) {
           const auto [kind, vertex] = locate(i, k);
           ringVertex[kind].push_back(vertex), ringOut[kind].push_back(&interior[q]);
-          if (!wantNormals) return;
-          normal[faceOffset[f] + q] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(e)]->normal(State::ringNet(nets, stride, j, static_cast<int>(kind) + 1), vertex));
-        };
-        std::size_t q = fan.ringOffset[static_cast<std::size_t>(j)];
-        for (std::size_t sum = half + 1; sum < h; ++sum)
-          for (std::size_t i = 1; i < sum; ++i) put(q++, i, sum - i);
-        if (fan.seamLevel(j) == fan.level(j))  // seam j (M_j's side 1) is this ring's
-          for (std::size_t i = 1; i < half; ++i) put(fan.seamOffset[static_cast<std::size_t>(j)] + i - 1, i, half - i);
-        if (j > 1 && fan.level(j) > fan.level(j - 1))  // seam j - 1 (A_j's and B_j's side 1) too
-          for (std::size_t i = 1; i < h; ++i) put(fan.seamOffset[static_cast<std::size_t>(j - 1)] + i - 1, i, h - i);
+          if (wantNormals)
+            normal[faceOffset[f] + q] = detail::safeNormalize(tangentWeights[static_cast<std::size_t>(e)]->normal(State::ringNet(nets, stride, j, static_cast<int>(kind) + 1), vertex));
+        });
         for (int kind = 0; kind < 3; ++kind)
           if (!ringVertex[kind].empty())
             regularWeights[static_cast<std::size_t>(e)]->evaluateVertices(State::ringNet(nets, stride, j, kind + 1), ringVertex[kind], ringOut[kind]);
       }
-      if (direct && !pendingVertex.empty()) direct->evaluateVertices(faceNet(), pendingVertex, pendingOut);
     }
   });
 

@@ -118,6 +118,9 @@ class TileWeights {
   /// time: one vertex's sum is a chain of dependent additions, four independent ones overlap
   /// in the CPU (about 1.5x faster per vertex). Precondition: the spans have equal sizes.
   void evaluateVertices(const Vec3d* net, std::span<const std::size_t> vertex, std::span<Vec3d* const> out) const;
+  /// The same into consecutive outputs: out[k] = evaluateVertex(net, vertex[k]) (the same
+  /// bits). Precondition: `out` holds vertex.size() points.
+  void evaluateVertices(const Vec3d* net, std::span<const std::size_t> vertex, Vec3d* out) const;
 
  private:
   TileWeights(int valence, int depth);
