@@ -294,7 +294,7 @@ std::vector<RegularFaces> regularFaceFamily(std::size_t perMesh) {
 }
 
 // The batched evaluations (four sums interleaved) must give evaluateVertex's bits: the
-// tiled refiner computes each output point by one of the three, depending on the path.
+// tiled refiner computes each output point by one of them, depending on the path.
 TEST(RegularTiles, BatchedEvaluationsAreEvaluateVertexBitForBit) {
   std::mt19937 random(7);
   std::uniform_real_distribution<double> coordinate(-3.0, 3.0);
@@ -313,11 +313,17 @@ TEST(RegularTiles, BatchedEvaluationsAreEvaluateVertexBitForBit) {
       std::vector<Vec3d*> out(vertex.size());
       for (std::size_t k = 0; k < vertex.size(); ++k) out[k] = &batched[k];
       weights.evaluateVertices(net.data(), vertex, out);
+      // Into consecutive outputs, from an offset start (a count not a multiple of four).
+      std::vector<Vec3d> consecutive(vertex.size());
+      weights.evaluateVertices(net.data(), std::span<const std::size_t>(vertex).subspan(1), consecutive.data() + 1);
       for (std::size_t k = 0; k < vertex.size(); ++k) {
         const Vec3d one = weights.evaluateVertex(net.data(), vertex[k]);
         for (int c = 0; c < 3; ++c) {
           EXPECT_EQ(std::bit_cast<std::uint64_t>(grid[vertex[k]][c]), std::bit_cast<std::uint64_t>(one[c])) << n << " " << depth << " evaluate";
           EXPECT_EQ(std::bit_cast<std::uint64_t>(batched[k][c]), std::bit_cast<std::uint64_t>(one[c])) << n << " " << depth << " evaluateVertices";
+          if (k > 0) {
+            EXPECT_EQ(std::bit_cast<std::uint64_t>(consecutive[k][c]), std::bit_cast<std::uint64_t>(one[c])) << n << " " << depth << " consecutive";
+          }
         }
       }
     }
