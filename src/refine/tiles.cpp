@@ -566,9 +566,11 @@ struct TileRefiner::State {
   std::array<const bounds::ValenceTable*, bounds::kMaxValence + 1> tables{};
   // Bounds that depend on the positions only (computeBounds: at build and setPositions).
   std::vector<bounds::RegularTileBound> regularBound;  ///< per regular face
-  /// Per regular face, the bound of its whole patch (a tile of depth 0): the smaller of the
-  /// a-priori cell constant and the regular table's bound, often tighter (the constant is
-  /// for every depth; the table bound is for the whole patch only). Raw.
+  /// Per level-1 face, the bound of its whole patch (a tile of depth 0), raw. A regular
+  /// face's: the smaller of the a-priori cell constant and the regular table's bound, often
+  /// tighter (the constant is for every depth; the table bound is for the whole patch only).
+  /// A fan face's: its corner tile T_0's (FanFaceTiles::corner[0]), kept here too so that the
+  /// passes over many faces without a chain read one compact array.
   std::vector<double> wholePatchBound;
   std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
   /// Per fan, per face (fanFaces order): the face across its side opposite the fan's vertex.
@@ -723,6 +725,7 @@ struct TileRefiner::State {
           continue;
         }
         boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], nets);
+        wholePatchBound[f] = fanFaceTiles[fanFaceIndex[f]].corner[0];
       }
     });
     fanBounds.assign(fanFaces.size(), {});
@@ -757,11 +760,8 @@ struct TileRefiner::State {
         out.regularChildren = 0.0;
         for (Index k = 0; k < 4; ++k) {
           const Index f = 4 * input + k;
-          if (isFanFace(f)) {
-            out.childNorm[k] = fanFaceTiles[fanFaceIndex[f]].corner[0];
-            continue;
-          }
           out.childNorm[k] = wholePatchBound[f];
+          if (isFanFace(f)) continue;
           // (std::max would drop a NaN: one passes down as it is.)
           if (!std::isnan(out.regularChildren)) out.regularChildren = std::isnan(out.childNorm[k]) ? out.childNorm[k] : std::max(out.regularChildren, out.childNorm[k]);
         }
@@ -1335,9 +1335,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // Per fan face (fanFaceIndex), its template, for the counts and the triangles.
   std::vector<const FanTemplate*>& faceTemplate = buffers.faceTemplate;
   faceTemplate.resize(s.fanFaceTiles.size());
+  const FanTemplate* noChain = nullptr;  // c = 0 (at coarse eps most fans): one triangle
   {
     std::map<FanTemplateCache::Key, const FanTemplate*> inUse;  // this call's chains (a handful): one lock each
-    const FanTemplate* noChain = nullptr;  // c = 0 (at coarse eps most fans): one triangle
     for (std::size_t i = 0; i < fans.size(); ++i) {
       const Fan& fan = fans[i];
       if (fan.c == 0) {
@@ -1362,6 +1362,15 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     }
   }
   auto templateOf = [&](Index f) -> const FanTemplate& { return *faceTemplate[s.fanFaceIndex[f]]; };
+  // A fan face without a chain is its template's one triangle: per rotation r, the triangle
+  // corners of its vertices (its canonical corner k is triangle corner r + k).
+  std::array<std::array<std::size_t, 3>, 3> noChainCorner{};
+  std::uint8_t noChainLevel = 0;
+  if (noChain) {
+    for (std::size_t r = 0; r < 3; ++r)
+      for (std::size_t k = 0; k < 3; ++k) noChainCorner[r][k] = (r + noChain->point[noChain->triangle[0][k]].value) % 3;
+    noChainLevel = noChain->level[0];
+  }
   std::vector<std::array<bool, 3>>& finerSide = buffers.finerSide;
   finerSide.resize(numFaces);  // (set below for every regular face that is not whole, the only ones read)
   std::vector<std::size_t>& triangleOffset = buffers.triangleOffset;
@@ -1816,22 +1825,21 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         }
         // A fan face: its template's vertices and its tiles' bounds.
         const Fan& fan = fans[fanOfFace[f]];
+        if (fan.c == 0 && !options.computeDomains) {
+          // The common case at coarse eps: no chain, the face is its corner tile T_0, one
+          // triangle of corners (its template's, in the template's order), bounded by its
+          // corner[0] (State::wholePatchBound; an extension's is the same).
+          const Triangle& tri = top.triangle(f);
+          const std::array<std::size_t, 3>& order = noChainCorner[static_cast<std::size_t>(r)];
+          result.mesh.triangles[out] = {corner(tri[order[0]]), corner(tri[order[1]]), corner(tri[order[2]])};
+          result.triangleBound[out] = certified(s.wholePatchBound[f]);
+          result.triangleLevel[out] = noChainLevel;
+          continue;
+        }
         const FanTemplate& tp = templateOf(f);
         const Index fanFace = s.fanFaceIndex[f];
         const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace];
         const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
-        if (fan.c == 0 && !options.computeDomains) {
-          // The common case at coarse eps: no chain, the face is its corner tile T_0, one
-          // triangle of corners (its template's, in the template's order).
-          const Triangle& tri = top.triangle(f);
-          const std::array<Index, 3> canonical{corner(tri[static_cast<std::size_t>(r)]), corner(tri[static_cast<std::size_t>((r + 1) % 3)]),
-                                               corner(tri[static_cast<std::size_t>((r + 2) % 3)])};
-          const auto& c = tp.triangle[0];
-          result.mesh.triangles[out] = {canonical[tp.point[c[0]].value], canonical[tp.point[c[1]].value], canonical[tp.point[c[2]].value]};
-          result.triangleBound[out] = certified(extended ? extended->corner[0] : built.corner[0]);
-          result.triangleLevel[out] = tp.level[0];
-          continue;
-        }
         for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c); ++index) {
           const auto ring = static_cast<std::size_t>(index / 3 + 1);
           const bounds::RegularTileBound& b = extended ? extended->tile[index] : built.tile[index];
