@@ -1367,6 +1367,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::array<std::array<std::size_t, 3>, 3> noChainCorner{};
   std::uint8_t noChainLevel = 0;
   if (noChain) {
+    LOOPBOUND_CHECK(noChain->triangle.size() == 1);
     for (std::size_t r = 0; r < 3; ++r)
       for (std::size_t k = 0; k < 3; ++k) noChainCorner[r][k] = (r + noChain->point[noChain->triangle[0][k]].value) % 3;
     noChainLevel = noChain->level[0];
@@ -1432,11 +1433,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       continue;
     }
     for (Index f = 4 * input; f < 4 * input + 4; ++f) {
-      const std::size_t interior = isFanFace(f) ? fans[fanOfFace[f]].interiorCount : interiorPoints(depth[f]);
+      // (A fan face presents level 0 exactly when its fan has no chain: one triangle, no
+      // points of its own; at coarse eps most, whose Fan is then not read.)
+      const int level = presentedLevel[f];
+      const bool fanFace = isFanFace(f), chain = fanFace && level > 0;
+      const std::size_t interior = fanFace ? (chain ? fans[fanOfFace[f]].interiorCount : 0) : interiorPoints(depth[f]);
       faceOffset[f] = numVertices;
       numVertices += interior;
-      if (isFanFace(f) ? fans[fanOfFace[f]].c > 0 : interior > 0) markBusy(f);
-      const int level = presentedLevel[f];
+      if (fanFace ? chain : interior > 0) markBusy(f);
       for (int side = 0; side < 3; ++side) {
         const FaceSide across = top.neighbor(f, side);
         const int other = presentedLevel[across.face];
@@ -1459,7 +1463,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         numVertices += (std::size_t{1} << edgeDepth[e]) - 1;
         if (edgeDepth[e] > 0) markBusy(mine ? f : across.face);
       }
-      triangleOffset[f + 1] = triangleOffset[f] + (isFanFace(f) ? templateOf(f).triangle.size() : triangleCount(level, finerSide[f]));
+      triangleOffset[f + 1] = triangleOffset[f] + (!fanFace ? triangleCount(level, finerSide[f]) : chain ? templateOf(f).triangle.size() : 1);
     }
   }
 
@@ -1824,8 +1828,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           continue;
         }
         // A fan face: its template's vertices and its tiles' bounds.
-        const Fan& fan = fans[fanOfFace[f]];
-        if (fan.c == 0 && !options.computeDomains) {
+        if (presentedLevel[f] == 0 && !options.computeDomains) {
           // The common case at coarse eps: no chain, the face is its corner tile T_0, one
           // triangle of corners (its template's, in the template's order), bounded by its
           // corner[0] (State::wholePatchBound; an extension's is the same).
@@ -1836,6 +1839,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           result.triangleLevel[out] = noChainLevel;
           continue;
         }
+        const Fan& fan = fans[fanOfFace[f]];
         const FanTemplate& tp = templateOf(f);
         const Index fanFace = s.fanFaceIndex[f];
         const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace];
