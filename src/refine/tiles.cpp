@@ -1294,6 +1294,16 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return true;
   };
   {
+    // First in, first out, over a ring (each face is queued at most once at a time).
+    std::vector<std::uint8_t>& queued = buffers.queued;
+    queued.assign(numInput, 0);
+    std::vector<Index>& ring = buffers.work;
+    ring.resize(numInput + 1);
+    std::size_t head = 0, tail = 0;
+    auto push = [&](Index input) {
+      queued[input] = 1, ring[tail] = input;
+      tail = tail + 1 == ring.size() ? 0 : tail + 1;
+    };
     for (Index input = 0; input < numInput; ++input) {
       // (A level-1 face presents 0 exactly when it is one triangle: depth 0, or no chain.)
       const std::uint8_t* children = presentedLevel.data() + 4 * input;
@@ -1302,23 +1312,16 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
                               presentedLevel[outside[1]] | presentedLevel[outside[2]] | presentedLevel[outside[3]] |
                               presentedLevel[outside[4]] | presentedLevel[outside[5]];
       whole[input] = levels == 0 ? 1 : 0;
+      if (levels == 0) push(input);
     }
-    std::vector<Index>& work = buffers.work;  // first in, first out
-    work.clear();
-    work.reserve(numInput);
-    std::vector<std::uint8_t>& queued = buffers.queued;
-    queued.assign(numInput, 0);
-    for (Index input = 0; input < numInput; ++input)
-      if (whole[input]) work.push_back(input), queued[input] = 1;
-    for (std::size_t next = 0; next < work.size(); ++next) {
-      const Index input = work[next];
+    while (head != tail) {
+      const Index input = ring[head];
+      head = head + 1 == ring.size() ? 0 : head + 1;
       queued[input] = 0;
       if (!whole[input] || settleWhole(input)) continue;
       whole[input] = 0;
-      for (int k = 0; k < 3; ++k) {
-        const Index g = inputNeighbor(input, k);
-        if (whole[g] && !queued[g]) work.push_back(g), queued[g] = 1;
-      }
+      for (int k = 0; k < 3; ++k)
+        if (const Index g = inputNeighbor(input, k); whole[g] && !queued[g]) push(g);
     }
   }
   auto isWhole = [&](Index f) { return whole[f / 4] != 0; };
