@@ -39,6 +39,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -210,6 +211,38 @@ const RegularFacePoints& regularFacePoints(int d) {
   });
   return tables[k];
 }
+
+/// A first-in first-out queue of units 0 .. units - 1 over kept buffers, each unit in it at
+/// most once at a time (push skips a queued one), so that a ring of units + 1 slots never
+/// fills. Appends without vector::push_back (an out-of-line call per entry). O(1) per step.
+class UnitQueue {
+ public:
+  UnitQueue(std::vector<Index>& ring, std::vector<std::uint8_t>& queued, std::size_t units) {
+    ring.resize(units + 1);
+    queued.assign(units, 0);
+    // (Raw pointers: the vectors' own would be read again after every byte stored.)
+    ring_ = ring.data(), queued_ = queued.data(), slots_ = ring.size();
+  }
+  void push(Index unit) {
+    if (queued_[unit]) return;
+    queued_[unit] = 1, ring_[tail_] = unit;
+    tail_ = tail_ + 1 == slots_ ? 0 : tail_ + 1;
+  }
+  [[nodiscard]] bool empty() const { return head_ == tail_; }
+  Index pop() {
+    const Index unit = ring_[head_];
+    head_ = head_ + 1 == slots_ ? 0 : head_ + 1;
+    queued_[unit] = 0;
+    return unit;
+  }
+  /// The units queued so far, before any pop (to put a first batch in order).
+  [[nodiscard]] std::span<Index> firstBatch() { return {ring_, tail_}; }
+
+ private:
+  Index* ring_ = nullptr;
+  std::uint8_t* queued_ = nullptr;
+  std::size_t slots_ = 0, head_ = 0, tail_ = 0;
+};
 
 }  // namespace
 
@@ -1173,27 +1206,19 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     }
   };
   {
-    // Units: regular faces f, fans numFaces + index; a first-in first-out queue.
-    std::vector<Index>& work = buffers.work;
-    work.clear();
-    work.reserve(numFaces + fans.size());
-    std::vector<std::uint8_t>& queued = buffers.queued;
-    queued.assign(numFaces + fans.size(), 0);
+    // Units: regular faces f, fans numFaces + index.
+    UnitQueue work(buffers.work, buffers.queued, numFaces + fans.size());
     // A regular face rises only next to a face that presents more than its depth: at first
     // those, in order (at coarse eps few: every face of bumpy at 0.5% is at depth 0), then
     // every fan.
     for (Index g : risen)
       for (int side = 0; side < 3; ++side)
-        if (const Index f = top.neighbor(g, side).face; !isFanFace(f) && depth[f] < depth[g] && !queued[f]) queued[f] = 1, work.push_back(f);
-    std::sort(work.begin(), work.end());
-    for (Index i = 0; i < fans.size(); ++i) work.push_back(numFaces + i), queued[numFaces + i] = 1;
-    auto push = [&](Index f) {
-      const Index unit = isFanFace(f) ? numFaces + fanOfFace[f] : f;
-      if (!queued[unit]) queued[unit] = 1, work.push_back(unit);
-    };
-    for (std::size_t next = 0; next < work.size(); ++next) {
-      const Index unit = work[next];
-      queued[unit] = 0;
+        if (const Index f = top.neighbor(g, side).face; !isFanFace(f) && depth[f] < depth[g]) work.push(f);
+    std::sort(work.firstBatch().begin(), work.firstBatch().end());
+    for (Index i = 0; i < fans.size(); ++i) work.push(numFaces + i);
+    auto push = [&](Index f) { work.push(isFanFace(f) ? numFaces + fanOfFace[f] : f); };
+    while (!work.empty()) {
+      const Index unit = work.pop();
       if (unit < numFaces) {
         const Index f = unit;
         int need = depth[f];
@@ -1294,16 +1319,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return true;
   };
   {
-    // First in, first out, over a ring (each face is queued at most once at a time).
-    std::vector<std::uint8_t>& queued = buffers.queued;
-    queued.assign(numInput, 0);
-    std::vector<Index>& ring = buffers.work;
-    ring.resize(numInput + 1);
-    std::size_t head = 0, tail = 0;
-    auto push = [&](Index input) {
-      queued[input] = 1, ring[tail] = input;
-      tail = tail + 1 == ring.size() ? 0 : tail + 1;
-    };
+    UnitQueue work(buffers.work, buffers.queued, numInput);
     for (Index input = 0; input < numInput; ++input) {
       // (A level-1 face presents 0 exactly when it is one triangle: depth 0, or no chain.)
       const std::uint8_t* children = presentedLevel.data() + 4 * input;
@@ -1312,16 +1328,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
                               presentedLevel[outside[1]] | presentedLevel[outside[2]] | presentedLevel[outside[3]] |
                               presentedLevel[outside[4]] | presentedLevel[outside[5]];
       whole[input] = levels == 0 ? 1 : 0;
-      if (levels == 0) push(input);
+      if (levels == 0) work.push(input);
     }
-    while (head != tail) {
-      const Index input = ring[head];
-      head = head + 1 == ring.size() ? 0 : head + 1;
-      queued[input] = 0;
+    while (!work.empty()) {
+      const Index input = work.pop();
       if (!whole[input] || settleWhole(input)) continue;
       whole[input] = 0;
       for (int k = 0; k < 3; ++k)
-        if (const Index g = inputNeighbor(input, k); whole[g] && !queued[g]) push(g);
+        if (const Index g = inputNeighbor(input, k); whole[g]) work.push(g);
     }
   }
   auto isWhole = [&](Index f) { return whole[f / 4] != 0; };
