@@ -1778,6 +1778,30 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             result.triangleLevel[out] = 1;
             continue;
           }
+          if (d == 0 && !options.computeDomains) {
+            // One cell with pieces (common at coarse eps): its corners and the midpoints of its
+            // finer sides (codes 0 .. 2 and 3 + side of gridTemplate(0, ...); the midpoint of an
+            // edge of depth D >= 1 is its point 2^(D - 1) from either end).
+            const Triangle& tri = top.triangle(f);
+            std::array<Index, 6> ids0{corner(tri[0]), corner(tri[1]), corner(tri[2]), kInvalidIndex, kInvalidIndex, kInvalidIndex};
+            unsigned mask = 0;
+            for (std::size_t side = 0; side < 3; ++side) {
+              if (!finerSide[f][side]) continue;
+              const Index e = top.edge(f, static_cast<int>(side));
+              ids0[3 + side] = static_cast<Index>(edgeOffset[e] + (std::size_t{1} << (edgeDepth[e] - 1)) - 1);
+              mask |= 1u << side;
+            }
+            const GridTemplate& grid = gridTemplate(0, mask);
+            Triangle* triOut = result.mesh.triangles.data() + out;
+            double* bound = result.triangleBound.data() + out;
+            for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
+              const auto& code = grid.triangle[t];
+              triOut[t] = {ids0[code[0]], ids0[code[1]], ids0[code[2]]};
+              bound[t] = grid.piece[t] ? piece : cell;
+            }
+            std::fill_n(result.triangleLevel.data() + out, grid.triangle.size(), std::uint8_t{1});
+            continue;
+          }
           const std::vector<std::array<std::size_t, 2>>& points = anyFiner || options.computeDomains ? codePoints(d) : kNoCodePoints;
           // Vertex ids by code: the grid (interior points by index arithmetic), then the
           // midpoints on the finer sides.
