@@ -1349,7 +1349,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // The faces of a fan share their tiles, and fans of the same chain share their triangles:
   // one template per chain and case of the opposite side (FanTemplateCache, made once per
   // process), so a face only looks up its vertices and its tiles' bounds.
-  // Per fan face (fanFaceIndex), its template, for the counts and the triangles.
+  // Per fan face (fanFaceIndex) with a chain, its template, for the counts and the triangles;
+  // the faces of fans without one (they present level 0) share noChain and are not listed.
   std::vector<const FanTemplate*>& faceTemplate = buffers.faceTemplate;
   faceTemplate.resize(s.fanFaceTiles.size());
   const FanTemplate* noChain = nullptr;  // c = 0 (at coarse eps most fans): one triangle
@@ -1359,7 +1360,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       const Fan& fan = fans[i];
       if (fan.c == 0) {
         if (!noChain) noChain = &FanTemplateCache::get(fan, false);
-        for (const Index f : *fan.faces) faceTemplate[s.fanFaceIndex[f]] = noChain;
         continue;
       }
       const std::vector<Index>& opposite = s.fanOpposite[i];
@@ -1378,7 +1378,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
     }
   }
-  auto templateOf = [&](Index f) -> const FanTemplate& { return *faceTemplate[s.fanFaceIndex[f]]; };
+  auto templateOf = [&](Index f) -> const FanTemplate& { return presentedLevel[f] == 0 ? *noChain : *faceTemplate[s.fanFaceIndex[f]]; };
   // A fan face without a chain is its template's one triangle: per rotation r, the triangle
   // corners of its vertices (its canonical corner k is triangle corner r + k).
   std::array<std::array<std::size_t, 3>, 3> noChainCorner{};
@@ -1470,7 +1470,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         if (s.fanOfEdge[e] != kInvalidIndex) {
           edgeOwner[e] = lower ? here : across;
           edgeDepth[e] = 0;
-          numVertices += fans[s.fanOfEdge[e]].edgePoints.size();
+          numVertices += chain ? fans[fanOfFace[f]].edgePoints.size() : 0;  // (the edge's fan is f's)
           continue;
         }
         // The finer side owns the edge, the lower face on a tie.
