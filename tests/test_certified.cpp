@@ -5,9 +5,11 @@
 // below, 0..9, it is exact there).
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <random>
+#include <vector>
 
 #include "loopbound/core/certified.h"
 
@@ -26,6 +28,20 @@ TEST(Certified, NextUpAndNextDownAreNextafter) {
     EXPECT_EQ(nextDown(x), std::nextafter(x, -kInfinity)) << x;
   }
   EXPECT_TRUE(std::isnan(nextUp(std::nan(""))));
+}
+
+TEST(Certified, NextUpNonNegativeIsNextUpOnItsDomain) {
+  std::mt19937_64 rng(11);
+  std::vector<double> values{0.0, std::numeric_limits<double>::denorm_min(), std::numeric_limits<double>::min(), 1.0,
+                             std::numeric_limits<double>::max(), kInfinity, 0x1p52, 3.0 * 0x1p-1060};
+  for (int i = 0; i < 10000; ++i) values.push_back(std::bit_cast<double>(rng() >> 1));  // every positive pattern (and NaNs)
+  for (double x : values) {
+    if (std::isnan(x)) {
+      EXPECT_TRUE(std::isnan(nextUpNonNegative(x)));
+      continue;
+    }
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(nextUpNonNegative(x)), std::bit_cast<std::uint64_t>(std::nextafter(x, kInfinity))) << x;
+  }
 }
 
 TEST(Certified, TightDirectedSumsAreTheNearestSafeDoubles) {

@@ -1043,7 +1043,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // A raw bound plus the round-off slack and the output rounding, rounded up: one addition
   // (addUp(b, addUp(slack, r)) >= b + slack + r exactly).
   const double roundingSlack = addUp(slack, options.outputRounding);
-  auto certified = [roundingSlack](double bound) { return addUp(bound, roundingSlack); };
+  // (Branch-free: a raw bound is >= 0 or NaN, and roundingSlack > 0, so the sum is > 0.)
+  auto certified = [roundingSlack](double bound) { return nextUpNonNegative(bound + roundingSlack); };
   // constant / 4^depth: a multiplication by an exact power of two, rounded as ldexp is.
   static constexpr auto kQuarterPower = [] {
     std::array<double, kMaxTileDepth + 1> power{};

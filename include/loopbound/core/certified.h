@@ -44,6 +44,14 @@ constexpr double nextDown(double x) {
   return std::bit_cast<double>(x > 0.0 ? bits - 1 : bits + 1);
 }
 
+/// nextUp for x >= +0, +inf or NaN, without a branch: one unit up in the bit pattern unless
+/// x is +inf or NaN (+0 -> the smallest subnormal, as nextUp). For the last rounding of a
+/// bound in the hot loops, where a bound is a sum of norms. Precondition: x is not negative
+/// and not -0 (for those the step would go down).
+constexpr double nextUpNonNegative(double x) {
+  return std::bit_cast<double>(std::bit_cast<std::uint64_t>(x) + (x < kInfinity ? 1u : 0u));
+}
+
 /// Next double above x (x itself if +inf). Turns a round-to-nearest result into an upper
 /// bound of the exact result of the single operation that produced it.
 constexpr double roundUp(double x) { return nextUp(x); }
