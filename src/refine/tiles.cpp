@@ -1749,7 +1749,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       for (Index f = 4 * input; f < 4 * input + 4; ++f) {
         std::size_t out = triangleOffset[f];
         const auto& child = kChildCorner[f % 4];
-        const int r = s.patch[f].rotation;
         // Writes one triangle: its vertices, bound, level and (from triangle-frame parameters
         // uv in [0, 1]^2 of face f) its domain in the input face.
         auto write = [&](const std::array<Index, 3>& vertex, const std::array<std::array<double, 2>, 3>& uv, double bound, int level) {
@@ -1870,6 +1869,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           continue;
         }
         // A fan face: its template's vertices and its tiles' bounds.
+        const int r = s.patch[f].rotation;
         if (presentedLevel[f] == 0 && !options.computeDomains) {
           // The common case at coarse eps: no chain, the face is its corner tile T_0, one
           // triangle of corners (its template's, in the template's order), bounded by its
@@ -1941,18 +1941,27 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   result.met = true;
   {
     // Branch-free loops over the output; `met` also catches a NaN bound, which std::max
-    // would pass over.
+    // would pass over. Four running maxima (the same largest, in any order: a NaN is passed
+    // over by each), so that each step does not wait for the previous one.
     const double* bound = result.triangleBound.data();
-    double largest = result.maxBound;
-    bool allMet = true;
-    for (std::size_t t = 0; t < numTriangles; ++t) {
-      largest = std::max(largest, bound[t]);
-      allMet &= bound[t] <= eps;
+    std::array<double, 4> largest{result.maxBound, result.maxBound, result.maxBound, result.maxBound};
+    std::array<bool, 4> allMet{true, true, true, true};
+    std::size_t first = 0;
+    for (; first + 4 <= numTriangles; first += 4)
+      for (std::size_t k = 0; k < 4; ++k) {
+        largest[k] = std::max(largest[k], bound[first + k]);
+        allMet[k] &= bound[first + k] <= eps;
+      }
+    for (; first < numTriangles; ++first) {
+      largest[0] = std::max(largest[0], bound[first]);
+      allMet[0] &= bound[first] <= eps;
     }
+    const double largestBound = std::max({largest[0], largest[1], largest[2], largest[3]});
+    const bool everyMet = allMet[0] && allMet[1] && allMet[2] && allMet[3];
     std::uint8_t deepest = 0;
     for (std::size_t t = 0; t < numTriangles; ++t) deepest = std::max(deepest, result.triangleLevel[t]);
-    result.maxBound = largest;
-    result.met = allMet;
+    result.maxBound = largestBound;
+    result.met = everyMet;
     result.maxLevel = std::max(result.maxLevel, static_cast<int>(deepest));
   }
   result.levelCapUsed = 1 + levelCap;
