@@ -838,7 +838,7 @@ struct TileRefiner::State::RefineBuffers {
   std::vector<Index> busyFaces;
   std::vector<std::uint8_t> busyFinest;
   std::vector<const FanTemplate*> faceTemplate;
-  std::vector<std::array<bool, 3>> finerSide;
+  std::vector<std::uint8_t> finerSides;
   std::vector<std::size_t> triangleOffset;
 };
 
@@ -1343,9 +1343,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
 
   // The output triangles' count per face (triangleOffset, summed in the numbering pass),
   // and per regular face that is not whole which sides are finer.
-  auto triangleCount = [](int d, const std::array<bool, 3>& finer) {
+  auto triangleCount = [](int d, unsigned finer) {
     const std::size_t n = std::size_t{1} << d;
-    return n * n + n * static_cast<std::size_t>(finer[0] + finer[1] + finer[2]);
+    return n * n + n * ((finer & 1u) + ((finer >> 1) & 1u) + (finer >> 2));  // (std::popcount is a call without -mpopcnt)
   };
   // The faces of a fan share their tiles, and fans of the same chain share their triangles:
   // one template per chain and case of the opposite side (FanTemplateCache, made once per
@@ -1390,8 +1390,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       for (std::size_t k = 0; k < 3; ++k) noChainCorner[r][k] = (r + noChain->point[noChain->triangle[0][k]].value) % 3;
     noChainLevel = noChain->level[0];
   }
-  std::vector<std::array<bool, 3>>& finerSide = buffers.finerSide;
-  finerSide.resize(numFaces);  // (set below for every regular face that is not whole, the only ones read)
+  // Per level-1 face, bit k: its side k's neighbour presents a finer level.
+  std::vector<std::uint8_t>& finerSides = buffers.finerSides;
+  finerSides.resize(numFaces);  // (set below for every regular face that is not whole, the only ones read)
   std::vector<std::size_t>& triangleOffset = buffers.triangleOffset;
   triangleOffset.resize(numFaces + 1);  // (every entry set below)
   triangleOffset[0] = 0;
@@ -1459,10 +1460,11 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       faceOffset[f] = numVertices;
       numVertices += interior;
       if (fanFace ? chain : interior > 0) markBusy(f);
+      unsigned finer = 0;  // (read for regular faces only)
       for (int side = 0; side < 3; ++side) {
         const FaceSide across = top.neighbor(f, side);
         const int other = presentedLevel[across.face];
-        finerSide[f][static_cast<std::size_t>(side)] = other > level;  // (read for regular faces only)
+        finer |= other > level ? 1u << side : 0u;
         const bool lower = f < across.face;
         if (!lower && !isWhole(across.face)) continue;  // the lower face's
         const FaceSide here{f, static_cast<std::uint8_t>(side)};
@@ -1481,7 +1483,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         numVertices += (std::size_t{1} << edgeDepth[e]) - 1;
         if (edgeDepth[e] > 0) markBusy(mine ? f : across.face);
       }
-      triangleOffset[f + 1] = triangleOffset[f] + (!fanFace ? triangleCount(level, finerSide[f]) : chain ? templateOf(f).triangle.size() : 1);
+      finerSides[f] = static_cast<std::uint8_t>(finer);
+      triangleOffset[f + 1] = triangleOffset[f] + (!fanFace ? triangleCount(level, finer) : chain ? templateOf(f).triangle.size() : 1);
     }
   }
 
@@ -1769,7 +1772,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         if (!isFanFace(f)) {
           const int d = depth[f];
           const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
-          const bool anyFiner = finerSide[f][0] || finerSide[f][1] || finerSide[f][2];
+          const unsigned finer = finerSides[f];
+          const bool anyFiner = finer != 0;
           const double cell = cellBound(f, d), piece = anyFiner ? scaled(regularBound[f].piece, d) : 0.0;
           if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
             const Triangle& tri = top.triangle(f);
@@ -1784,14 +1788,12 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             // edge of depth D >= 1 is its point 2^(D - 1) from either end).
             const Triangle& tri = top.triangle(f);
             std::array<Index, 6> ids0{corner(tri[0]), corner(tri[1]), corner(tri[2]), kInvalidIndex, kInvalidIndex, kInvalidIndex};
-            unsigned mask = 0;
             for (std::size_t side = 0; side < 3; ++side) {
-              if (!finerSide[f][side]) continue;
+              if (!(finer & (1u << side))) continue;
               const Index e = top.edge(f, static_cast<int>(side));
               ids0[3 + side] = static_cast<Index>(edgeOffset[e] + (std::size_t{1} << (edgeDepth[e] - 1)) - 1);
-              mask |= 1u << side;
             }
-            const GridTemplate& grid = gridTemplate(0, mask);
+            const GridTemplate& grid = gridTemplate(0, finer);
             Triangle* triOut = result.mesh.triangles.data() + out;
             double* bound = result.triangleBound.data() + out;
             for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
@@ -1826,7 +1828,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
               else if (side == 1) gridId(n - t, t) = id;
               else gridId(0, n - t) = id;
             }
-            if (!finerSide[f][static_cast<std::size_t>(side)]) continue;
+            if (!(finer & (1u << side))) continue;
             const int toEdge = edgeDepth[e] - (d + 1);
             Index* mid = ids.data() + gridVertices + n * static_cast<std::size_t>(side);
             for (std::size_t i = 0; i < n; ++i) mid[i] = edgePoint((side == 2 ? 2 * (n - i) - 1 : 2 * i + 1) << toEdge);
@@ -1847,7 +1849,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             out += cells.size();
             continue;
           }
-          const GridTemplate& grid = gridTemplate(d, (finerSide[f][0] ? 1u : 0u) | (finerSide[f][1] ? 2u : 0u) | (finerSide[f][2] ? 4u : 0u));
+          const GridTemplate& grid = gridTemplate(d, finer);
           if (!options.computeDomains) {
             Triangle* tri = result.mesh.triangles.data() + out;
             double* bound = result.triangleBound.data() + out;
