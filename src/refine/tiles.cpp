@@ -1769,6 +1769,19 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           }
           ++out;
         };
+        // A regular face's triangles of depth d from its template (no domains): corners by
+        // code from vertexOf, each a cell's bound or a piece's.
+        auto writeCells = [&](const GridTemplate& grid, const Index* vertexOf, double cell, double piece, int d) {
+          Triangle* tri = result.mesh.triangles.data() + out;
+          double* bound = result.triangleBound.data() + out;
+          for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
+            const auto& code = grid.triangle[t];
+            tri[t] = {vertexOf[code[0]], vertexOf[code[1]], vertexOf[code[2]]};
+            bound[t] = grid.piece[t] ? piece : cell;
+          }
+          std::fill_n(result.triangleLevel.data() + out, grid.triangle.size(), static_cast<std::uint8_t>(1 + d));
+          out += grid.triangle.size();
+        };
         if (!isFanFace(f)) {
           const int d = depth[f];
           const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
@@ -1793,15 +1806,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
               const Index e = top.edge(f, static_cast<int>(side));
               ids0[3 + side] = static_cast<Index>(edgeOffset[e] + (std::size_t{1} << (edgeDepth[e] - 1)) - 1);
             }
-            const GridTemplate& grid = gridTemplate(0, finer);
-            Triangle* triOut = result.mesh.triangles.data() + out;
-            double* bound = result.triangleBound.data() + out;
-            for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
-              const auto& code = grid.triangle[t];
-              triOut[t] = {ids0[code[0]], ids0[code[1]], ids0[code[2]]};
-              bound[t] = grid.piece[t] ? piece : cell;
-            }
-            std::fill_n(result.triangleLevel.data() + out, grid.triangle.size(), std::uint8_t{1});
+            writeCells(gridTemplate(0, finer), ids0.data(), cell, piece, 0);
             continue;
           }
           const std::vector<std::array<std::size_t, 2>>& points = anyFiner || options.computeDomains ? codePoints(d) : kNoCodePoints;
@@ -1851,15 +1856,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           }
           const GridTemplate& grid = gridTemplate(d, finer);
           if (!options.computeDomains) {
-            Triangle* tri = result.mesh.triangles.data() + out;
-            double* bound = result.triangleBound.data() + out;
-            for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
-              const auto& code = grid.triangle[t];
-              tri[t] = {ids[code[0]], ids[code[1]], ids[code[2]]};
-              bound[t] = grid.piece[t] ? piece : cell;
-            }
-            std::fill_n(result.triangleLevel.data() + out, grid.triangle.size(), static_cast<std::uint8_t>(1 + d));
-            out += grid.triangle.size();
+            writeCells(grid, ids.data(), cell, piece, d);
             continue;
           }
           for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
