@@ -61,7 +61,6 @@
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include "loopbound/mesh/topology.h"
 #include "loopbound/mesh/validate.h"
@@ -801,7 +800,7 @@ class Run {
         budget_(budget),
         slack_(kRoundoffSlackRelative * state.maxAbsCoordinate),
         lookahead_(std::clamp(options.lookahead, 0, kMaxLookahead)),
-        numChunks_((state.numFaces + kRootsPerChunk - 1) / kRootsPerChunk), buffers_(buffers) {
+        numChunks_((state.numFaces + kRootsPerChunk - 1) / kRootsPerChunk), threads_(options.threads), buffers_(buffers) {
     buffers.clear();
     // Held by value while the run lasts (a member access, not one through a reference, in
     // the passes' inner loops), given back to `buffers` by the destructor.
@@ -814,9 +813,6 @@ class Run {
     smooth_.tables = state.tables;
     smooth_.stencils = state.stencils;
     smooth_.estimator = options.estimator;
-    if (options.threads != 1) {
-      arena_.emplace(options.threads > 0 ? options.threads : int{tbb::task_arena::automatic});  // a prvalue: TBB declares but does not define `automatic`
-    }
   }
 
   Run(const Run&) = delete;
@@ -1145,14 +1141,8 @@ class Run {
 
   template <class Body>
   void forChunks(const Body& body) {
-    if (!arena_) {
-      for (Index c = 0; c < numChunks_; ++c) body(c);
-      return;
-    }
-    arena_->execute([&] {
-      tbb::parallel_for(tbb::blocked_range<Index>(0, numChunks_, 1), [&](const tbb::blocked_range<Index>& r) {
-        for (Index c = r.begin(); c != r.end(); ++c) body(c);
-      });
+    threads_.forRange(Index{0}, numChunks_, Index{1}, [&](const tbb::blocked_range<Index>& r) {
+      for (Index c = r.begin(); c != r.end(); ++c) body(c);
     });
   }
   Index chunkBegin(Index c) const { return c * kRootsPerChunk; }
@@ -1207,7 +1197,7 @@ class Run {
   const int lookahead_;  ///< RefineOptions::lookahead, clamped
   const Index numChunks_;
   detail::SmoothPatchAccess smooth_;
-  std::optional<tbb::task_arena> arena_;
+  detail::CallThreads threads_;
   std::atomic<std::size_t> leafTotal_{0};  ///< leaves of the error pass flushed so far (errorChunk)
   mutable std::atomic<bool> overBudget_{false};  ///< set by errorNode (const) at the split that passes the budget
   RunBuffers& buffers_;

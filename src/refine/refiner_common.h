@@ -5,8 +5,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <optional>
 #include <span>
 #include <string>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include "loopbound/core/certified.h"
 #include "loopbound/core/expected.h"
@@ -18,6 +23,29 @@ namespace loopbound::refine::detail {
 /// (the argument is in adaptive.cpp's file comment, "Round-off": nets and limit positions
 /// are convex combinations computed in floating point, within about 3e-13 of it).
 inline constexpr double kRoundoffSlackRelative = 1e-9;
+
+/// The threads of one refine() call: the caller's alone for threads == 1, else a task arena
+/// of that many (0: TBB's default), which limits this call only (a tbb::global_control
+/// limited the whole process).
+class CallThreads {
+ public:
+  explicit CallThreads(int threads) {
+    if (threads != 1) arena_.emplace(threads > 0 ? threads : int{tbb::task_arena::automatic});  // a prvalue: TBB declares but does not define `automatic`
+  }
+  /// body(range) over [begin, end): on one thread one plain call (no TBB task, and no scratch
+  /// set up per chunk), else tbb::parallel_for in the arena, chunks of at least `grain`.
+  template <class I, class Body>
+  void forRange(I begin, I end, I grain, const Body& body) {
+    if (!arena_) {
+      body(tbb::blocked_range<I>(begin, end));
+      return;
+    }
+    arena_->execute([&] { tbb::parallel_for(tbb::blocked_range<I>(begin, end, grain), body); });
+  }
+
+ private:
+  std::optional<tbb::task_arena> arena_;
+};
 
 /// v / |v|, or zero where v is zero (a unit normal where the tangents are parallel).
 inline Vec3d safeNormalize(const Vec3d& v) {

@@ -38,14 +38,12 @@
 #include <map>
 #include <memory>
 #include <mutex>
-#include <optional>
 #include <span>
 #include <string>
 #include <vector>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include "loopbound/bounds/estimator.h"
 #include "loopbound/bounds/patch.h"
@@ -1070,18 +1068,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   auto passes = [&](double constant, int depth) { return constant * kQuarterPower[static_cast<std::size_t>(depth)] <= passLimit; };
   auto cellPasses = [&](Index f, int d) { return d == 0 ? s.wholePatchBound[f] <= passLimit : passes(s.regularBound[f].cell, d); };
 
-  // The parallel passes. One thread runs each as one plain loop, with no TBB task per chunk
-  // (whose scratch vectors were allocated per chunk); more run in an arena of that many
-  // threads, which limits this call only (a tbb::global_control limited the whole process).
-  std::optional<tbb::task_arena> arena;
-  if (options.threads != 1) arena.emplace(options.threads > 0 ? options.threads : int{tbb::task_arena::automatic});  // a prvalue: TBB declares but does not define `automatic`
-  auto forRange = [&arena]<class I, class Body>(I begin, I end, I grain, const Body& body) {
-    if (!arena) {
-      body(tbb::blocked_range<I>(begin, end));
-      return;
-    }
-    arena->execute([&] { tbb::parallel_for(tbb::blocked_range<I>(begin, end, grain), body); });
-  };
+  // The parallel passes (detail::CallThreads: one thread runs each as one plain loop).
+  detail::CallThreads threads(options.threads);
 
   const auto isFanFace = [&](Index f) { return s.isFanFace(f); };
   const std::vector<Index>& fanOfFace = s.fanOfFace;
@@ -1542,7 +1530,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     for (int d = 0; d <= maxDepth; ++d) tangentWeights[static_cast<std::size_t>(d)] = &bounds::RegularTangentWeights::get(d);
   // The level-1 vertices (the tiles' corners): the limit masks on their 1-rings (and the
   // tangent masks, counter-clockwise rings: outward normals).
-  forRange(std::size_t{0}, numUsed, std::size_t{256}, [&](const tbb::blocked_range<std::size_t>& range) {
+  threads.forRange(std::size_t{0}, numUsed, std::size_t{256}, [&](const tbb::blocked_range<std::size_t>& range) {
     for (std::size_t i = range.begin(); i != range.end(); ++i) {
       const Index v = cornerVertex[i];
       position[cornerId[v]] = s.level1Limit[v];
@@ -1584,7 +1572,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       if (!weights) weights = &TileWeights::get(s.patch[f].valence, finest);
     }
   }
-  forRange(std::size_t{0}, busyFaces.size(), std::size_t{64}, [&](const tbb::blocked_range<std::size_t>& range) {
+  threads.forRange(std::size_t{0}, busyFaces.size(), std::size_t{64}, [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<Vec3d> net, nets;
     std::array<std::vector<std::size_t>, 3> ringVertex;  // a fan ring's points per tile A, B, M
     std::array<std::vector<Vec3d*>, 3> ringOut;
@@ -1726,7 +1714,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   result.triangleBound.resize(numTriangles);
   result.triangleLevel.resize(numTriangles);
   if (options.computeDomains) result.triangleDomain.resize(numTriangles);
-  forRange(Index{0}, numInput, Index{16}, [&](const tbb::blocked_range<Index>& range) {
+  threads.forRange(Index{0}, numInput, Index{16}, [&](const tbb::blocked_range<Index>& range) {
     std::vector<Index> ids;
     std::vector<std::array<double, 2>> faceUv;
     std::array<double, 2 * (3 * kMaxChainLevel + 1)> slotBound{};  // a fan face's: per tile its cell and piece bounds
