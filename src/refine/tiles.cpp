@@ -1356,7 +1356,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       for (std::size_t p = 0; p < fan.faces->size(); ++p) {
         // The neighbour across the face's opposite side finer than ring 1 (A_1's and B_1's
         // side 1 cut into pieces)?
-        const bool finerOpposite = fan.c > 0 && presented(opposite[p]) > fan.level(1);
+        const bool finerOpposite = presented(opposite[p]) > fan.level(1);
         const FanTemplate*& slot = ofFan[finerOpposite ? 1 : 0];
         if (!slot) {
           const auto [it, added] = inUse.try_emplace(FanTemplateCache::keyOf(fan, finerOpposite), nullptr);
@@ -1831,18 +1831,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             const std::size_t first = faceOffset[f] + interiorIndex(n, 1, j);  // consecutive along the row
             for (std::size_t i = 1; i + j < n; ++i) ids[row + i] = static_cast<Index>(first + i - 1);
           }
-          if (!anyFiner && !options.computeDomains) {
-            // The common case: whole cells only (every bound the cell's), the template's
-            // triangles without pieces.
-            const auto& cells = gridTemplate(d, 0).triangle;
-            Triangle* tri = result.mesh.triangles.data() + out;
-            for (std::size_t c = 0; c < cells.size(); ++c) tri[c] = {ids[cells[c][0]], ids[cells[c][1]], ids[cells[c][2]]};
-            std::fill_n(result.triangleBound.data() + out, cells.size(), cell);
-            std::fill_n(result.triangleLevel.data() + out, cells.size(), static_cast<std::uint8_t>(1 + d));
-            out += cells.size();
-            continue;
-          }
-          const GridTemplate& grid = gridTemplate(d, finer);
+          const GridTemplate& grid = gridTemplate(d, finer);  // (without finer sides: whole cells only)
           if (!options.computeDomains) {
             writeCells(grid, ids.data(), cell, piece, d);
             continue;
