@@ -124,10 +124,9 @@ constexpr double kDeeperReach = 1.15;
 /// 1.2 gives 1.30-1.74x / 0.84-0.94x and 1.5 gives 1.74-2.45x / 0.76-0.86x.
 constexpr double kGridReach = 1.5;
 
-/// Canonical child of triangle child k (< 3) of a patch with rotation r (patch.h).
-inline int canonicalChild(int k, int rotation) { return k == 3 ? 3 : (k - rotation + 3) % 3; }
-/// Canonical corner index of triangle position p.
-inline int canonicalCorner(int p, int rotation) { return (p - rotation + 3) % 3; }
+using detail::canonicalChild;
+using detail::canonicalCorner;
+using detail::ChildPatch;
 
 /// The crack-free triangulation of a leaf (Fig. 6) and the certified bound of each piece.
 struct LeafPieces {
@@ -619,11 +618,6 @@ struct Scratch {
 };
 
 /// Code and rotation of a child patch.
-struct ChildPatch {
-  int code;
-  int rotation;
-};
-
 /// A node's net on the current depth-first path of the check pass, computed only when
 /// asked for (Run::netOf): from its parent's (itself computed on demand) into `buffer`.
 /// Most leaves the check pass visits need none: their bound, corners and midpoints are
@@ -861,16 +855,7 @@ class Run {
   /// with the slack into `childBound` (triangle order). O(n).
   void smoothChildBounds(int valence, int rotation, const Vec3d* net, Vec3d* children, std::size_t stride,
                          std::array<PatchBound, 4>& childBound) const {
-    stencils(valence).childNets(net, children, stride);
-    const ValenceTable* childTable[4];
-    const Vec3d* childNetOf[4];
-    for (int k = 0; k < 4; ++k) {
-      const int c = canonicalChild(k, rotation);
-      childTable[k] = &table(c == 0 ? valence : bounds::kRegularValence);
-      childNetOf[k] = children + static_cast<std::size_t>(c) * stride;
-    }
-    bounds::boundPatches4(childTable, childNetOf, options_.estimator, childBound.data());
-    for (PatchBound& b : childBound) b.norm = addUp(b.norm, slack_);  // as patchBound
+    detail::smoothChildBounds(smooth_, slack_, valence, rotation, net, children, stride, childBound);
   }
   /// Lookahead (RefineOptions::lookahead) for a smooth patch whose `direct` bound fails
   /// (`tri` its corners as output; its side midpoints go to `mid`):
@@ -1000,14 +985,7 @@ class Run {
   void gridData(int valence, int rotation, const std::array<Vec3d, 3>& tri, const SideMidpoints& mid,
                 Vec3d* children, std::size_t stride, std::array<std::array<PatchBound, 4>, 4>& grandBound,
                 std::array<Vec3d, 15>& position) const {
-    std::array<ChildPatch, 4> child;
-    std::array<const Vec3d*, 4> childNetOf;
-    for (int k = 0; k < 4; ++k) {
-      const int c = canonicalChild(k, rotation);
-      child[k] = {c == 0 ? valence : bounds::kRegularValence, rotation};
-      childNetOf[k] = children + static_cast<std::size_t>(c) * stride;
-    }
-    gridDataOf(tri, mid, child, childNetOf, children + 4 * stride, stride, grandBound, position);
+    detail::gridData(smooth_, slack_, valence, rotation, tri, mid, children, stride, grandBound, position);
   }
   /// gridData from the four children themselves (triangle order: smooth patches, their
   /// codes, rotations and nets), for a forced root, whose children are root patches; their
@@ -1015,17 +993,7 @@ class Run {
   void gridDataOf(const std::array<Vec3d, 3>& tri, const SideMidpoints& mid, const std::array<ChildPatch, 4>& child,
                   const std::array<const Vec3d*, 4>& childNetOf, Vec3d* grandchildren, std::size_t stride,
                   std::array<std::array<PatchBound, 4>, 4>& grandBound, std::array<Vec3d, 15>& position) const {
-    position[gridVertex(0, 0)] = tri[0];
-    position[gridVertex(4, 0)] = tri[1];
-    position[gridVertex(0, 4)] = tri[2];
-    position[gridVertex(2, 0)] = mid[0];
-    position[gridVertex(2, 2)] = mid[1];
-    position[gridVertex(0, 2)] = mid[2];
-    for (int k = 0; k < 4; ++k) {
-      smoothChildBounds(child[k].code, child[k].rotation, childNetOf[k], grandchildren, stride, grandBound[k]);
-      const SideMidpoints childMid = midpointsFromChildren(child[k].code, child[k].rotation, grandchildren, stride);
-      for (int side = 0; side < 3; ++side) position[kGrid.childMid[k][side]] = childMid[side];
-    }
+    detail::gridDataOf(smooth_, slack_, tri, mid, child, childNetOf, grandchildren, stride, grandBound, position);
   }
   /// Node is a forced root (a base face with two or more extraordinary corners: no net of
   /// its own; its children are root patches). O(1).
@@ -1115,14 +1083,7 @@ class Run {
   /// patch's own net (midpoints). Also an exact limit point (the children's nets are one more
   /// level of convex combinations: the same round-off argument, file comment). O(n).
   SideMidpoints midpointsFromChildren(int valence, int rotation, const Vec3d* children, std::size_t stride) const {
-    SideMidpoints mid;
-    for (int k = 0; k < 3; ++k) {
-      const int c = canonicalChild(k, rotation);
-      const PatchStencils& childStencils = stencils(c == 0 ? valence : bounds::kRegularValence);
-      const Vec3d* childNetOf = children + static_cast<std::size_t>(c) * stride;
-      mid[k] = childStencils.cornerLimit(canonicalCorner((k + 1) % 3, rotation), childNetOf);
-    }
-    return mid;
+    return detail::midpointsFromChildren(smooth_, valence, rotation, children, stride);
   }
   /// The three side midpoints' limits, triangle order, from the patch's net. O(n).
   SideMidpoints midpoints(int valence, int rotation, const Vec3d* net) const {

@@ -52,6 +52,7 @@
 #include "loopbound/core/types.h"
 #include "loopbound/mesh/mesh.h"
 #include "loopbound/mesh/topology.h"
+#include "refine/smooth_children.h"
 
 namespace loopbound::refine::detail {
 
@@ -181,13 +182,6 @@ class FeatureTopology {
   std::vector<float> vertexSharpness_;
   std::vector<std::uint8_t> featureVertex_;
   std::vector<Index> faceStart_, faceList_;  // faces around each vertex
-};
-
-/// What featureBound needs of the smooth patches.
-struct SmoothPatchAccess {
-  std::array<const bounds::ValenceTable*, bounds::kMaxValence + 1> tables{};
-  std::array<const bounds::PatchStencils*, bounds::kMaxValence + 1> stencils{};
-  bounds::Estimator estimator = bounds::Estimator::Signed;
 };
 
 /// The affine target: domain triangle `domain` (in the patch's parameters, a0 = (0, 0),

@@ -1,0 +1,119 @@
+// The children and grandchildren of a smooth patch as the composite bounds read them
+// (refine/composite_bounds.h): their nets, certified bounds and limit points, in triangle
+// order. Shared by the adaptive refiner (lookahead, the distance forms of whole leaves and of
+// their crack-free pieces) and the tiled refiner (the distance forms of its level-1 patches,
+// computed once per positions). Private to src/refine.
+//
+// Orientation: a patch's net is in canonical order (bounds/patch.h); its triangle position p
+// is canonical corner (p - rotation) mod 3, and every child keeps the parent's rotation.
+// Triangle child k < 3 is the one at triangle corner k, child 3 the middle one (the order of
+// composite_bounds.h's kChildPiece).
+#pragma once
+
+#include <array>
+#include <cstddef>
+
+#include "loopbound/bounds/estimator.h"
+#include "loopbound/bounds/patch.h"
+#include "loopbound/bounds/tables.h"
+#include "loopbound/core/certified.h"
+#include "loopbound/core/types.h"
+#include "refine/composite_bounds.h"
+
+namespace loopbound::refine::detail {
+
+/// What the bounds of smooth patches need: per valence its table and stencils (null where
+/// not used), and the estimator.
+struct SmoothPatchAccess {
+  std::array<const bounds::ValenceTable*, bounds::kMaxValence + 1> tables{};
+  std::array<const bounds::PatchStencils*, bounds::kMaxValence + 1> stencils{};
+  bounds::Estimator estimator = bounds::Estimator::Signed;
+
+  [[nodiscard]] const bounds::ValenceTable& table(int valence) const { return *tables[static_cast<std::size_t>(valence)]; }
+  [[nodiscard]] const bounds::PatchStencils& stencil(int valence) const { return *stencils[static_cast<std::size_t>(valence)]; }
+};
+
+/// A child patch: its valence (or feature code) and rotation.
+struct ChildPatch {
+  int code;
+  int rotation;
+};
+
+/// Canonical child of triangle child k (< 3) of a patch with rotation r (patch.h).
+inline int canonicalChild(int k, int rotation) { return k == 3 ? 3 : (k - rotation + 3) % 3; }
+/// Canonical corner index of triangle position p.
+inline int canonicalCorner(int p, int rotation) { return (p - rotation + 3) % 3; }
+
+/// The four child nets of a smooth patch of `valence` into `children` (canonical order,
+/// `stride` apart, stride >= max(valence + 6, 12); bounds/patch.h childNets) and their
+/// certified bounds with the round-off slack into `childBound` (triangle order). Canonical
+/// child 0 keeps the valence, the others are regular. O(n).
+inline void smoothChildBounds(const SmoothPatchAccess& smooth, double slack, int valence, int rotation, const Vec3d* net,
+                              Vec3d* children, std::size_t stride, std::array<PatchBound, 4>& childBound) {
+  smooth.stencil(valence).childNets(net, children, stride);
+  const bounds::ValenceTable* childTable[4];
+  const Vec3d* childNetOf[4];
+  for (int k = 0; k < 4; ++k) {
+    const int c = canonicalChild(k, rotation);
+    childTable[k] = &smooth.table(c == 0 ? valence : bounds::kRegularValence);
+    childNetOf[k] = children + static_cast<std::size_t>(c) * stride;
+  }
+  bounds::boundPatches4(childTable, childNetOf, smooth.estimator, childBound.data());
+  for (PatchBound& b : childBound) b.norm = addUp(b.norm, slack);  // as a patch bound
+}
+
+/// The limit points of the three side midpoints (triangle order: side k from corner k to
+/// k + 1) from the four child nets at `children` (canonical order, `stride` apart): each is
+/// a corner of a child, three corner masks of at most n + 1 points. An exact limit point
+/// up to round-off (the children's nets are one more level of convex combinations). O(n).
+inline std::array<Vec3d, 3> midpointsFromChildren(const SmoothPatchAccess& smooth, int valence, int rotation,
+                                                  const Vec3d* children, std::size_t stride) {
+  std::array<Vec3d, 3> mid;
+  for (int k = 0; k < 3; ++k) {
+    const int c = canonicalChild(k, rotation);
+    const Vec3d* childNetOf = children + static_cast<std::size_t>(c) * stride;
+    mid[k] = smooth.stencil(c == 0 ? valence : bounds::kRegularValence).cornerLimit(canonicalCorner((k + 1) % 3, rotation), childNetOf);
+  }
+  return mid;
+}
+
+/// The data of gridDistanceBound from a patch's four children (triangle order: smooth
+/// patches, their codes, rotations and nets), its corners `tri` and side midpoints `mid`:
+/// the grandchildren's certified parametric enclosures (grid cell 4 k + j, with the slack)
+/// and the limit points of the fifteen grid vertices (kGrid). The grandchildren's nets go
+/// to `grandchildren` (four nets, `stride` apart, reused per child). Cost: four childNets,
+/// sixteen patch bounds, twelve midpoint limits.
+inline void gridDataOf(const SmoothPatchAccess& smooth, double slack, const std::array<Vec3d, 3>& tri,
+                       const std::array<Vec3d, 3>& mid, const std::array<ChildPatch, 4>& child,
+                       const std::array<const Vec3d*, 4>& childNetOf, Vec3d* grandchildren, std::size_t stride,
+                       std::array<std::array<PatchBound, 4>, 4>& grandBound, std::array<Vec3d, 15>& position) {
+  position[gridVertex(0, 0)] = tri[0];
+  position[gridVertex(4, 0)] = tri[1];
+  position[gridVertex(0, 4)] = tri[2];
+  position[gridVertex(2, 0)] = mid[0];
+  position[gridVertex(2, 2)] = mid[1];
+  position[gridVertex(0, 2)] = mid[2];
+  for (int k = 0; k < 4; ++k) {
+    smoothChildBounds(smooth, slack, child[k].code, child[k].rotation, childNetOf[k], grandchildren, stride, grandBound[k]);
+    const std::array<Vec3d, 3> childMid = midpointsFromChildren(smooth, child[k].code, child[k].rotation, grandchildren, stride);
+    for (int side = 0; side < 3; ++side) position[kGrid.childMid[k][side]] = childMid[side];
+  }
+}
+
+/// gridDataOf for a smooth patch whose own four child nets are at `children` (canonical
+/// order, `stride` apart; the grandchildren's go after them, at children + 4 stride).
+inline void gridData(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
+                     const std::array<Vec3d, 3>& tri, const std::array<Vec3d, 3>& mid, Vec3d* children,
+                     std::size_t stride, std::array<std::array<PatchBound, 4>, 4>& grandBound,
+                     std::array<Vec3d, 15>& position) {
+  std::array<ChildPatch, 4> child;
+  std::array<const Vec3d*, 4> childNetOf;
+  for (int k = 0; k < 4; ++k) {
+    const int c = canonicalChild(k, rotation);
+    child[k] = {c == 0 ? valence : bounds::kRegularValence, rotation};
+    childNetOf[k] = children + static_cast<std::size_t>(c) * stride;
+  }
+  gridDataOf(smooth, slack, tri, mid, child, childNetOf, children + 4 * stride, stride, grandBound, position);
+}
+
+}  // namespace loopbound::refine::detail
