@@ -604,8 +604,21 @@ TEST_F(CliTest, RefineTilesWritesAClosedMeshWithinEpsAndRefusesWhatItCannotDo) {
   ASSERT_EQ(result.exitCode, 0) << result.err;
   const std::string json = readFile(stats);
   EXPECT_NE(json.find("\"tiles\": true"), std::string::npos) << json;
-  EXPECT_NE(json.find("\"parametric_bounds\": true"), std::string::npos) << json;
+  // Distance forms on the level-1 faces kept whole (the default); --parametric-bounds: none,
+  // and more triangles (demo at 0.2%: 15,340 against 17,048).
+  EXPECT_NE(json.find("\"parametric_bounds\": false"), std::string::npos) << json;
+  EXPECT_GT(jsonNumber(json, "distance_form_triangles"), 0.0) << json;
   EXPECT_LE(jsonNumber(json, "max_bound"), jsonNumber(json, "eps_abs"));
+  {
+    const fs::path parametricStats = dir_ / "parametric.json";
+    RunResult parametric = run({"refine", (kData / "demo.obj").string(), "-o", (dir_ / "p.obj").string(), "--eps", "0.2%",
+                                "--tiles", "--parametric-bounds", "--stats", parametricStats.string()});
+    ASSERT_EQ(parametric.exitCode, 0) << parametric.err;
+    const std::string p = readFile(parametricStats);
+    EXPECT_NE(p.find("\"parametric_bounds\": true"), std::string::npos) << p;
+    EXPECT_EQ(jsonNumber(p, "distance_form_triangles"), 0.0) << p;
+    EXPECT_GT(jsonNumber(p, "output_triangles"), jsonNumber(json, "output_triangles"));
+  }
   const ObjContents obj = parseObj(readFile(output));
   EXPECT_EQ(jsonNumber(json, "output_triangles"), static_cast<double>(obj.faces.size()));
   // Closed: every directed edge once, with its reverse.

@@ -71,26 +71,76 @@ TEST(Tiles, EveryBoundMeetsEpsAndVerifiesAgainstOpenSubdiv) {
     Expected<AdaptiveRefiner> adaptive = AdaptiveRefiner::build(mesh);
     ASSERT_TRUE(adaptive.ok()) << name;
     for (double relative : {0.005, 0.002}) {
+      // Both kinds of bound: the default (distance forms on whole level-1 faces, which
+      // verify checks as distances) and every bound parametric.
+      for (bool parametric : {false, true}) {
+        TileOptions options;
+        options.eps = relative * tiles->boundingBoxDiagonal();
+        options.parametricBounds = parametric;
+        const RefineResult result = tiles->refine(options);
+        const std::string label = name + " " + std::to_string(relative) + (parametric ? " parametric" : "");
+        ASSERT_TRUE(result.met) << label << ": " << result.reason;
+        ASSERT_EQ(result.triangleBound.size(), result.mesh.triangles.size());
+        for (double b : result.triangleBound) ASSERT_LE(b, options.eps) << label;
+        EXPECT_EQ(result.parametricBounds, parametric) << label;
+        if (parametric) {
+          EXPECT_EQ(result.distanceFormTriangles, 0u) << label;
+        }
+        const verify::VerifyReport report = expectVerified(mesh, result, options.eps, 100'000, label);
+        RefineOptions adaptiveOptions;
+        adaptiveOptions.eps = options.eps;
+        adaptiveOptions.parametricBounds = parametric;
+        adaptiveOptions.computeDomains = false;
+        const RefineResult reference = adaptive->refine(adaptiveOptions);
+        std::printf("%-18s eps %.1f%% %-10s: tiles %8zu triangles (max level %d, %zu of the distance form), adaptive %8zu; "
+                    "measured/bound max %.3f\n",
+                    name.c_str(), 100 * relative, parametric ? "parametric" : "distance", result.mesh.triangles.size(),
+                    result.maxLevel, result.distanceFormTriangles, reference.mesh.triangles.size(), report.measuredOverBoundMax);
+        ++runs;
+      }
+    }
+  }
+  EXPECT_GE(runs, 40u);
+}
+
+// The distance forms (TileBuildOptions::distanceForms) bound whole level-1 faces and their
+// pieces as the adaptive refiner bounds a leaf: fewer triangles where level-1 faces nearly
+// pass (demo at 0.5%: 5,402 -> 2,496), each triangle they bound counted, and the parametric
+// bounds of a refiner built with them are exactly a refiner's built without them. (Whether
+// the output verifies is EveryBoundMeetsEpsAndVerifiesAgainstOpenSubdiv's.)
+TEST(Tiles, DistanceFormsKeepMoreFacesWholeAndParametricBoundsIgnoreThem) {
+  std::size_t fewer = 0, runs = 0;
+  for (const auto& [name, mesh] : tileMeshes()) {
+    Expected<TileRefiner> withForms = TileRefiner::build(mesh);
+    TileBuildOptions plainBuild;
+    plainBuild.distanceForms = false;
+    Expected<TileRefiner> without = TileRefiner::build(mesh, plainBuild);
+    ASSERT_TRUE(withForms.ok() && without.ok()) << name;
+    for (double relative : {0.005, 0.002, 0.001}) {
       TileOptions options;
-      options.eps = relative * tiles->boundingBoxDiagonal();
-      const RefineResult result = tiles->refine(options);
-      ASSERT_TRUE(result.met) << name << " " << relative << ": " << result.reason;
-      ASSERT_EQ(result.triangleBound.size(), result.mesh.triangles.size());
-      for (double b : result.triangleBound) ASSERT_LE(b, options.eps) << name;
-      EXPECT_TRUE(result.parametricBounds);
-      const verify::VerifyReport report = expectVerified(mesh, result, options.eps, 100'000, name + " " + std::to_string(relative));
-      RefineOptions adaptiveOptions;
-      adaptiveOptions.eps = options.eps;
-      adaptiveOptions.parametricBounds = true;
-      adaptiveOptions.computeDomains = false;
-      const RefineResult reference = adaptive->refine(adaptiveOptions);
-      std::printf("%-18s eps %.1f%%: tiles %8zu triangles (max level %d), adaptive (parametric) %8zu; measured/bound max %.3f\n",
-                  name.c_str(), 100 * relative, result.mesh.triangles.size(), result.maxLevel,
-                  reference.mesh.triangles.size(), report.measuredOverBoundMax);
+      options.eps = relative * withForms->boundingBoxDiagonal();
+      const RefineResult tight = withForms->refine(options);
+      const RefineResult plain = without->refine(options);
+      ASSERT_TRUE(tight.met && plain.met) << name << " " << relative;
+      EXPECT_TRUE(plain.parametricBounds);
+      EXPECT_EQ(plain.distanceFormTriangles, 0u);
+      EXPECT_LE(tight.distanceFormPieces, tight.distanceFormTriangles);
+      EXPECT_LE(tight.distanceFormTriangles, tight.mesh.triangles.size());
+      if (tight.mesh.triangles.size() < plain.mesh.triangles.size()) {
+        ++fewer;
+        EXPECT_GT(tight.distanceFormTriangles, 0u) << name << " " << relative;
+      }
+      options.parametricBounds = true;
+      const RefineResult parametric = withForms->refine(options);
+      testing::expectSameResult(parametric, plain);
+      EXPECT_EQ(parametric.parametricBounds, plain.parametricBounds);
       ++runs;
     }
   }
   EXPECT_GE(runs, 20u);
+  // (Measured: 11 of the 96 runs; most of these small meshes reach depth 1 or more
+  // everywhere, where the forms do not apply.)
+  EXPECT_GE(fewer, 8u) << "the distance forms should keep faces whole on demo and the jittered meshes";
 }
 
 // A fan face evaluates its points from its own net when they are all on its grid of depth 3

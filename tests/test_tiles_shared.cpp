@@ -42,5 +42,28 @@ TEST(TilesShared, RealMeshesVerifyAgainstOpenSubdiv) {
   EXPECT_GE(runs, 20u);
 }
 
+// A face whose whole patch passes at depth 0 by its table bound (or a distance form) can fail
+// at depth 1, where the a-priori constant bounds its cells: a neighbour that raises it must
+// raise it on until its cells pass. Before that was tested, fandisk at 0.01% was refused as
+// not meetable at level 12 (a depth-1 cell above eps) although its deepest tile is level 6.
+TEST(TilesShared, RaisedFacesStillMeetEps) {
+  const std::filesystem::path file = std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / "fandisk.obj";
+  if (!std::filesystem::exists(file)) GTEST_SKIP() << "no " << file;
+  TriangleMesh mesh;
+  ASSERT_TRUE(testing::readSimpleObj(file.string(), mesh));
+  Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+  ASSERT_TRUE(tiles.ok());
+  for (bool parametric : {true, false}) {
+    TileOptions options;
+    options.eps = 0.0001 * tiles->boundingBoxDiagonal();
+    options.parametricBounds = parametric;
+    options.computeDomains = false;
+    const RefineResult result = tiles->refine(options);
+    EXPECT_TRUE(result.met) << result.reason;
+    EXPECT_LE(result.maxBound, options.eps);
+    EXPECT_LE(result.maxLevel, 8);
+  }
+}
+
 }  // namespace
 }  // namespace loopbound::refine

@@ -12,6 +12,7 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 
 #include "loopbound/bounds/estimator.h"
 #include "loopbound/bounds/patch.h"
@@ -115,5 +116,37 @@ inline void gridData(const SmoothPatchAccess& smooth, double slack, int valence,
   }
   gridDataOf(smooth, slack, tri, mid, child, childNetOf, children + 4 * stride, stride, grandBound, position);
 }
+
+/// Every certified bound of a smooth patch output as one triangle, and as the crack-free
+/// pieces (Fig. 6) of each set of sides with a finer neighbour, from its children and
+/// grandchildren: what the tiled refiner keeps per level-1 patch (TileRefiner::State), so
+/// that at every eps a whole level-1 face is bounded as tightly as the adaptive refiner
+/// bounds a leaf. All values are norms with the round-off slack added; the corners and side
+/// midpoints are the exact limit points (up to round-off, within the slack), which are the
+/// output vertices there.
+struct WholeTriangleForms {
+  /// The parametric bound |x(u) - T(u)|: the patch's own (the table's) intersected with the
+  /// one from its four children (boundFromChildren, lookahead's argument).
+  double parametric = 0.0;
+  /// The smallest of `parametric`, the distance form with the side midpoints slid
+  /// (boundFromChildren with slideMidpoints) and the grid's (gridDistanceBound).
+  double whole = 0.0;
+  /// Per set of finer sides (bit k: side k; 1..7), the largest over its pieces
+  /// (piecesOneFinerSide, piecesTwoFinerSides with diagonal 0, the four children for all
+  /// three) of each piece's smallest bound: parametric from the children, or the distance
+  /// form of pieceDistanceBounds on the children or on the grandchildren. [0]: unused (0).
+  std::array<double, 8> piece{};
+  /// Bit 0: `whole` is of the distance form (it is below `parametric`); bit m: piece[m] is
+  /// below the largest parametric piece bound of set m.
+  std::uint8_t distanceForm = 0;
+};
+
+/// WholeTriangleForms of the smooth patch of `valence` and `rotation` with net `net`
+/// (canonical order) and corners `tri` (triangle order, as output). `withPieces` false
+/// leaves `piece` at 0 (a face that is never cut). Thread-safe; no allocation. Cost: five
+/// childNets, twenty patch bounds, the grid form and, with pieces, fourteen piece distance
+/// forms (about 5 us on the development machine with pieces, 2 us without).
+WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
+                                      const Vec3d* net, const std::array<Vec3d, 3>& tri, bool withPieces);
 
 }  // namespace loopbound::refine::detail

@@ -55,6 +55,7 @@
 #include "loopbound/subdiv/uniform.h"
 #include "refine/composite_bounds.h"
 #include "refine/refiner_common.h"
+#include "refine/smooth_children.h"
 
 namespace loopbound::refine {
 
@@ -603,6 +604,21 @@ struct TileRefiner::State {
   /// A fan face's: its corner tile T_0's (FanFaceTiles::corner[0]), kept here too so that the
   /// passes over many faces without a chain read one compact array.
   std::vector<double> wholePatchBound;
+  /// With TileBuildOptions::distanceForms (`distanceForms`), per level-1 face the bounds of
+  /// its patch as one output triangle with the distance forms of the adaptive refiner
+  /// (detail::wholeTriangleForms: midpoints slid, the grandchildren's grid), each no larger
+  /// than wholePatchBound, with the slack; and per regular face, per set of finer sides
+  /// (bit k: side k), the largest bound of its Fig. 6 pieces at depth 0 (with the a-priori
+  /// piece constant among the forms). refine() uses them unless TileOptions::
+  /// parametricBounds. Without the option: wholePatchBound and the piece constant.
+  bool distanceForms = true;
+  std::vector<double> wholeTriangleBound;
+  std::vector<std::array<double, 8>> wholePieceBound;
+  /// Per level-1 face, detail::WholeTriangleForms::distanceForm with the a-priori bounds
+  /// among the parametric ones (result.distanceFormTriangles).
+  std::vector<std::uint8_t> distanceFormMask;
+  std::vector<double> fanWholeBound;  ///< per fan: the largest wholeTriangleBound of its faces
+  detail::SmoothPatchAccess smooth;   ///< tables and stencils of the valences present
   std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
   /// Per fan, per face (fanFaces order): the face across its side opposite the fan's vertex.
   std::vector<std::vector<Index>> fanOpposite;
@@ -630,8 +646,10 @@ struct TileRefiner::State {
     /// sums pieceNormFromChildren rounds; test_composite_bounds).
     std::array<double, 3> uncutSideFloor{};
     /// The largest whole-patch bound of its regular children (0 if none; NaN if one is):
-    /// when it passes, they are all at depth 0.
+    /// when it passes, they are all at depth 0. regularChildrenWhole: the same of their
+    /// wholeTriangleBound.
     double regularChildren = 0.0;
+    double regularChildrenWhole = 0.0;
   };
   std::vector<WholeFaceBound> wholeFaceBound;
   /// Per fan face (fanFaceIndex): the a-priori bounds of ring j's tiles A, B, M at
@@ -743,8 +761,13 @@ struct TileRefiner::State {
   /// us per regular face and 3 us per fan face (its chain through kPrecomputedChainLevel).
   void computeBounds() {
     const Index numFaces = topology.numFaces();
+    computeLimitPoints();  // (the distance forms' corners)
+    const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
     regularBound.assign(numFaces, {});
     wholePatchBound.assign(numFaces, 0.0);
+    wholeTriangleBound.assign(numFaces, 0.0);
+    wholePieceBound.assign(distanceForms ? numFaces : 0, {});
+    distanceFormMask.assign(numFaces, 0);
     fanFaceTiles.assign(fanFaceTiles.size(), {});
     tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
       std::vector<Vec3d> net, nets;
@@ -753,18 +776,48 @@ struct TileRefiner::State {
           netOf(f, net);
           regularBound[f] = bounds::regularTileBound(net.data());
           wholePatchBound[f] = std::min(regularBound[f].cell, bounds::boundPatch(*tables[kRegularValence], net.data()).norm);
-          continue;
+        } else {
+          boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], nets);
+          wholePatchBound[f] = fanFaceTiles[fanFaceIndex[f]].corner[0];
+          netOf(f, net);
         }
-        boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], nets);
-        wholePatchBound[f] = fanFaceTiles[fanFaceIndex[f]].corner[0];
+        wholeTriangleBound[f] = wholePatchBound[f];
+        if (distanceForms) computeDistanceForms(f, net.data(), slack);
       }
     });
     fanBounds.assign(fanFaces.size(), {});
+    fanWholeBound.assign(fanFaces.size(), 0.0);
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
-      for (Index f : fanFaces[i]) fanBounds[i].maxWithTiles(fanFaceTiles[fanFaceIndex[f]], 0, kPrecomputedChainLevel);
+      for (Index f : fanFaces[i]) {
+        fanBounds[i].maxWithTiles(fanFaceTiles[fanFaceIndex[f]], 0, kPrecomputedChainLevel);
+        // (std::max would drop a NaN: one fails the fan.)
+        fanWholeBound[i] = std::isnan(wholeTriangleBound[f]) ? kInfinity : std::max(fanWholeBound[i], wholeTriangleBound[f]);
+      }
     chainCache.fan.assign(fanFaces.size(), nullptr);
-    computeLimitPoints();
     computeWholeFaceBounds();
+  }
+  /// wholeTriangleBound[f], wholePieceBound[f] (regular faces) and distanceFormMask[f] from
+  /// detail::wholeTriangleForms on face f's net (canonical order), its corners the level-1
+  /// limit points (the output vertices; the forms' side midpoints, computed from the
+  /// children, are the finer neighbours' edge points there up to round-off within the
+  /// slack). Each is the smaller of the form and the a-priori (parametric) bound, so never
+  /// looser. About 5 us per regular face, 2 us per fan face.
+  void computeDistanceForms(Index f, const Vec3d* net, double slack) {
+    const Triangle& t = topology.triangle(f);
+    const bool fan = isFanFace(f);
+    const detail::WholeTriangleForms forms = detail::wholeTriangleForms(
+        smooth, slack, patch[f].valence, patch[f].rotation, net, {level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]}, !fan);
+    auto smaller = [](double form, double apriori) { return std::isnan(apriori) ? form : std::min(form, apriori); };
+    wholeTriangleBound[f] = smaller(forms.whole, wholePatchBound[f]);
+    std::uint8_t mask = forms.whole < wholePatchBound[f] ? (forms.distanceForm & 1u) : 0u;
+    if (!fan) {
+      const double apriori = regularBound[f].piece;
+      for (std::size_t finer = 1; finer < 8; ++finer) {
+        wholePieceBound[f][finer] = smaller(forms.piece[finer], apriori);
+        if (forms.piece[finer] < apriori) mask |= forms.distanceForm & static_cast<std::uint8_t>(1u << finer);
+      }
+    }
+    distanceFormMask[f] = mask;
   }
   /// level1Limit. O(V (n + 1)).
   void computeLimitPoints() {
@@ -789,12 +842,15 @@ struct TileRefiner::State {
       for (Index input = range.begin(); input != range.end(); ++input) {
         WholeFaceBound& out = wholeFaceBound[input];
         out.regularChildren = 0.0;
+        out.regularChildrenWhole = 0.0;
+        // (std::max would drop a NaN: one passes down as it is.)
+        auto largest = [](double& into, double x) { if (!std::isnan(into)) into = std::isnan(x) ? x : std::max(into, x); };
         for (Index k = 0; k < 4; ++k) {
           const Index f = 4 * input + k;
           out.childNorm[k] = wholePatchBound[f];
           if (isFanFace(f)) continue;
-          // (std::max would drop a NaN: one passes down as it is.)
-          if (!std::isnan(out.regularChildren)) out.regularChildren = std::isnan(out.childNorm[k]) ? out.childNorm[k] : std::max(out.regularChildren, out.childNorm[k]);
+          largest(out.regularChildren, out.childNorm[k]);
+          largest(out.regularChildrenWhole, wholeTriangleBound[f]);
         }
         const std::array<Index, 6> vertex = inputFaceVertices(input);
         for (std::size_t k = 0; k < 3; ++k)
@@ -871,7 +927,9 @@ TileRefiner::~TileRefiner() = default;
 std::size_t TileRefiner::numInputFaces() const { return state_->numInputFaces; }
 double TileRefiner::boundingBoxDiagonal() const { return state_->bboxDiagonal; }
 
-Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
+Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) { return build(input, TileBuildOptions{}); }
+
+Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBuildOptions& options) {
   const std::string file = input.sourceName;
   if (!input.tags.empty())
     return InputError{file, "", "tiled refinement has no crease or corner rules; refine without --tiles"};
@@ -938,6 +996,12 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) {
         return InputError{file, "face " + std::to_string(f / 4), "no table for valence " + std::to_string(n)};
     }
   }
+  // The distance forms' children are regular whatever the faces are.
+  if (!state->tables[kRegularValence]) state->tables[kRegularValence] = bounds::findValenceTable(bounds::Parametrization::Exact, kRegularValence);
+  state->smooth.tables = state->tables;
+  for (int n = bounds::kMinValence; n <= bounds::kMaxValence; ++n)
+    if (state->tables[static_cast<std::size_t>(n)]) state->smooth.stencils[static_cast<std::size_t>(n)] = &bounds::PatchStencils::forValence(n);
+  state->distanceForms = options.distanceForms;
   // The fans: one per level-1 vertex that is the extraordinary corner of its faces.
   state->fanOfFace.assign(top.numFaces(), kInvalidIndex);
   std::vector<Index> fanOfVertex(top.numVertices(), kInvalidIndex);
@@ -1017,7 +1081,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     result.triangleBound = std::move(bounds);
     result.triangleDomain = std::move(domains);
   }
-  result.parametricBounds = true;
+  result.parametricBounds = options.parametricBounds || !s.distanceForms;
   if (!valid) {
     result.reason = "eps must be positive and the output rounding non-negative";
     return;
@@ -1051,7 +1115,13 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   }();
   auto scaled = [&](double constant, int depth) { return certified(constant * kQuarterPower[static_cast<std::size_t>(depth)]); };
   // A regular face's cells at depth d (at depth 0 its whole patch: State::wholePatchBound).
-  auto cellBound = [&](Index f, int d) { return d == 0 ? certified(s.wholePatchBound[f]) : scaled(s.regularBound[f].cell, d); };
+  // The bounds of whole level-1 patches at depth 0: with the distance forms (State::
+  // wholeTriangleBound) unless the caller needs parametric bounds.
+  const bool useForms = s.distanceForms && !options.parametricBounds;
+  const double* whole0 = useForms ? s.wholeTriangleBound.data() : s.wholePatchBound.data();
+  // The largest bound of a regular face's Fig. 6 pieces at depth 0 with finer sides `finer`.
+  auto pieces0 = [&](Index f, unsigned finer) { return useForms ? s.wholePieceBound[f][finer] : s.regularBound[f].piece; };
+  auto cellBound = [&](Index f, int d) { return d == 0 ? certified(whole0[f]) : scaled(s.regularBound[f].cell, d); };
   // certified(b) <= eps exactly when b <= passLimit: certified is monotone (so are rounded
   // sums and nextUp), so the largest raw bound that passes, found once by bisection on the
   // ordered bit patterns of the non-negative doubles, decides every test without rounding
@@ -1066,7 +1136,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return std::bit_cast<double>(pass);
   }();
   auto passes = [&](double constant, int depth) { return constant * kQuarterPower[static_cast<std::size_t>(depth)] <= passLimit; };
-  auto cellPasses = [&](Index f, int d) { return d == 0 ? s.wholePatchBound[f] <= passLimit : passes(s.regularBound[f].cell, d); };
+  auto cellPasses = [&](Index f, int d) { return d == 0 ? whole0[f] <= passLimit : passes(s.regularBound[f].cell, d); };
 
   // The parallel passes (detail::CallThreads: one thread runs each as one plain loop).
   detail::CallThreads threads(options.threads);
@@ -1138,7 +1208,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<Index>& risen = buffers.risen;
   risen.clear();
   for (Index input = 0; input < numInput; ++input) {
-    if (s.wholeFaceBound[input].regularChildren <= passLimit) continue;
+    if ((useForms ? s.wholeFaceBound[input].regularChildrenWhole : s.wholeFaceBound[input].regularChildren) <= passLimit) continue;
     for (Index f = 4 * input; f < 4 * input + 4; ++f)
       if (!isFanFace(f)) {
         while (depth[f] < maxDepth && !cellPasses(f, depth[f])) ++depth[f];
@@ -1152,7 +1222,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     // outside: the largest level presented across the fan faces' opposite sides.
     auto okCell = [&](int j, int e) { return passes(fan.bounds->cellConstant[static_cast<std::size_t>(j)], e); };
     auto okPiece = [&](int j, int e) { return passes(fan.bounds->pieceConstant[static_cast<std::size_t>(j)], e); };
-    auto okCorner = [&](int j) { return fan.bounds->corner[static_cast<std::size_t>(j)] <= passLimit; };
+    auto okCorner = [&](int j) {
+      if (j == 0 && useForms) return s.fanWholeBound[static_cast<std::size_t>(&fan - fans.data())] <= passLimit;
+      return fan.bounds->corner[static_cast<std::size_t>(j)] <= passLimit;
+    };
     for (bool changed = true; changed;) {
       changed = false;
       // Every ring's level stays <= levelCap (e_j <= levelCap - j), so each "at least the
@@ -1218,7 +1291,18 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           finest = std::max(finest, other);
         }
         need = std::min(need, maxDepth);
-        while (need < maxDepth && finest > need && !passes(regularBound[f].piece, need)) ++need;
+        // (At depth 0 the pieces' bound depends on which sides are finer: those presenting
+        // level 1, as need is at least every neighbour's level - 1.)
+        auto piecesPass = [&](int d) {
+          if (d > 0) return passes(regularBound[f].piece, d);
+          unsigned finer = 0;
+          for (int side = 0; side < 3; ++side) finer |= presentedLevel[top.neighbor(f, side).face] > 0 ? 1u << side : 0u;
+          return pieces0(f, finer) <= passLimit;
+        };
+        // The cells are tested again at a raised depth: a face that passes at depth 0 by its
+        // whole patch's bound (the table's, or a distance form) may fail at depth 1, where
+        // the a-priori constant bounds its cells. The bound is not monotone in the depth.
+        while (need < maxDepth && (!cellPasses(f, need) || (finest > need && !piecesPass(need)))) ++need;
         if (need > depth[f]) {
           depth[f] = need;
           presentedLevel[f] = static_cast<std::uint8_t>(need);
@@ -1385,6 +1469,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   triangleOffset.resize(numFaces + 1);  // (every entry set below)
   triangleOffset[0] = 0;
 
+  std::size_t distanceFormTriangles = 0, distanceFormPieces = 0;  // (counted by the numbering pass)
   // 2. Vertex numbering, in one pass over the input faces in order, each vertex numbered
   // where it is first met (no pass over every level-1 vertex, edge or face: at coarse eps
   // most are never used): a face's level-1 vertices (its corners, and the midpoints of its
@@ -1473,6 +1558,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
       finerSides[f] = static_cast<std::uint8_t>(finer);
       triangleOffset[f + 1] = triangleOffset[f] + (!fanFace ? triangleCount(level, finer) : chain ? templateOf(f).triangle.size() : 1);
+      // A level-1 face output whole (depth 0, or a fan face without a chain) whose bound is
+      // of the distance form (State::distanceFormMask: bit 0 whole, bit m its pieces with
+      // finer sides m).
+      if (useForms && level == 0 && (s.distanceFormMask[f] & (1u << (fanFace ? 0u : finer))) != 0) {
+        const std::size_t count = triangleOffset[f + 1] - triangleOffset[f];
+        distanceFormTriangles += count;
+        if (finer != 0) distanceFormPieces += count;
+      }
     }
   }
 
@@ -1775,7 +1868,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
           const unsigned finer = finerSides[f];
           const bool anyFiner = finer != 0;
-          const double cell = cellBound(f, d), piece = anyFiner ? scaled(regularBound[f].piece, d) : 0.0;
+          const double cell = cellBound(f, d), piece = !anyFiner ? 0.0 : d == 0 ? certified(pieces0(f, finer)) : scaled(regularBound[f].piece, d);
           if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
             const Triangle& tri = top.triangle(f);
             result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
@@ -1853,7 +1946,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           const Triangle& tri = top.triangle(f);
           const std::array<std::size_t, 3>& order = noChainCorner[static_cast<std::size_t>(r)];
           result.mesh.triangles[out] = {corner(tri[order[0]]), corner(tri[order[1]]), corner(tri[order[2]])};
-          result.triangleBound[out] = certified(s.wholePatchBound[f]);
+          result.triangleBound[out] = certified(whole0[f]);
           result.triangleLevel[out] = noChainLevel;
           continue;
         }
@@ -1869,7 +1962,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           slotBound[2 * index + 1] = scaled(b.piece, fan.e[ring]);
         }
         slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
-            certified(extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
+            certified(fan.c == 0 ? whole0[f] : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
         ids.resize(tp.point.size());
         const FanFaceVertices vertexOf = fanFaceVertices(f);
         for (std::size_t q = 0; q < tp.point.size(); ++q) ids[q] = vertexOf(tp.point[q]);
@@ -1914,6 +2007,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   result.leaves = numFaces - 4 * wholeFaces + wholeFaces;  // tiles and whole input faces
   result.nodes = result.leaves;
   result.wholeTriangles = wholeFaces;
+  result.distanceFormTriangles = distanceFormTriangles;
+  result.distanceFormPieces = distanceFormPieces;
   result.met = true;
   {
     // Branch-free loops over the output; `met` also catches a NaN bound, which std::max

@@ -3,7 +3,7 @@
 //   [--parametric-bounds] [--tiles] [--stats FILE.json]
 //   [--view-eps P --camera ex,ey,ez,tx,ty,tz [--up x,y,z] [--fov DEG] [--size WxH]]`
 // Adaptive refinement with a certified two-sided distance bound (refine/adaptive.h; with
-// --tiles the tiled refinement of refine/tiles.h, parametric bounds, for throughput). When
+// --tiles the tiled refinement of refine/tiles.h, for throughput). When
 // eps cannot be met within the caps the command says so, writes no mesh and exits 1: an
 // output file always satisfies the bound it was asked for, as written: for glTF/GLB
 // (float32 positions) the rounding is part of the bound (RefineOptions::outputRounding).
@@ -135,6 +135,7 @@ int runRefine(const RefineCommandOptions& options) {
     tileOptions.computeDomains = false;
     tileOptions.outputRounding = refineOptions.outputRounding;
     tileOptions.computeNormals = options.normals;
+    tileOptions.parametricBounds = options.parametricBounds;
     result = tiler->refine(tileOptions);
   } else {
     result = refiner->refine(refineOptions);
@@ -177,7 +178,7 @@ int runRefine(const RefineCommandOptions& options) {
     stats["param"] = parametrizationName(*param);
     stats["bound"] = estimatorName(*estimator);
     stats["lookahead"] = refineOptions.lookahead;
-    stats["parametric_bounds"] = refineOptions.parametricBounds || options.tiles;
+    stats["parametric_bounds"] = result.parametricBounds;
     stats["tiles"] = options.tiles;
     stats["distance_form_triangles"] = result.distanceFormTriangles;
     stats["distance_form_pieces"] = result.distanceFormPieces;
@@ -234,7 +235,7 @@ Command registerRefine(CLI::App& parent) {
                    "lookups), not only its distance to the limit surface (more triangles)");
   command->add_flag("--tiles", options->tiles,
                     "Tiled refinement for throughput: every face of one Loop step a uniform grid at its own depth, "
-                    "chains around extraordinary vertices, parametric bounds (closed untagged meshes; max level 21; "
+                    "chains around extraordinary vertices (closed untagged meshes; max level 21; "
                     "more triangles, less time)");
   command->add_option("--stats", options->stats, "Write statistics as JSON to this file");
   command->add_option("--view-eps", options->viewEps, "Screen-space bound in pixels (needs --camera; Sec. 5.1)")

@@ -66,6 +66,7 @@ int runVerify(const VerifyCommandOptions& options) {
     tileOptions.eps = *eps;
     tileOptions.maxLevel = options.maxLevel;
     tileOptions.threads = options.threads;
+    tileOptions.parametricBounds = options.parametricBounds;
     result = tiler->refine(tileOptions);
   } else {
     refine::RefineOptions refineOptions;

@@ -57,6 +57,24 @@ struct TileOptions {
   bool computeNormals = false;
   /// As RefineOptions::outputRounding: raises every bound by this much (float32 output).
   double outputRounding = 0.0;
+  /// What a triangle's bound bounds (as RefineOptions::parametricBounds). false (default):
+  /// the two-sided distance; a level-1 face output whole (depth 0, or a face around an
+  /// extraordinary vertex without a chain) and its crack-free pieces may then carry the
+  /// adaptive refiner's distance form (TileBuildOptions::distanceForms; counted in
+  /// RefineResult::distanceFormTriangles). true: every bound is parametric, |x(u) - T(u)|
+  /// at equal parameters (TriangleDomain).
+  bool parametricBounds = false;
+};
+
+/// What TileRefiner::build (and setPositions) computes once per positions.
+struct TileBuildOptions {
+  /// The distance forms of every level-1 patch as one triangle and as its crack-free pieces
+  /// (refine/smooth_children.h wholeTriangleForms: the adaptive refiner's bounds of a
+  /// whole leaf, from its children and grandchildren), so that refine() keeps whole the
+  /// level-1 faces the adaptive refiner keeps whole (bumpy at 0.1%: 33,072 -> 14,400
+  /// triangles). About 5 us per level-1 face in build and in every setPositions (bumpy: 9
+  /// -> 40 ms); an animation that refines at new positions every frame may turn it off.
+  bool distanceForms = true;
 };
 
 class TileRefiner {
@@ -69,6 +87,7 @@ class TileRefiner {
   /// Precondition: validateMesh(mesh) succeeded. Errors (InputError naming the element): an
   /// open mesh, crease or corner tags, a corner of valence above kMaxValence.
   static Expected<TileRefiner> build(const TriangleMesh& mesh);
+  static Expected<TileRefiner> build(const TriangleMesh& mesh, const TileBuildOptions& options);
 
   TileRefiner(TileRefiner&&) noexcept;
   TileRefiner& operator=(TileRefiner&&) noexcept;

@@ -1,0 +1,75 @@
+// wholeTriangleForms (refine/smooth_children.h): a smooth patch bounded as one triangle and as
+// its crack-free pieces with every form of refine/composite_bounds.h.
+#include "refine/smooth_children.h"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+
+namespace loopbound::refine::detail {
+
+WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
+                                      const Vec3d* net, const std::array<Vec3d, 3>& tri, bool withPieces) {
+  constexpr std::size_t kStride = bounds::kMaxControlPoints;
+  // The four child nets, then (gridData) each child's four children in turn.
+  std::array<Vec3d, 8 * kStride> nets;
+  std::array<PatchBound, 4> childBound;
+  smoothChildBounds(smooth, slack, valence, rotation, net, nets.data(), kStride, childBound);
+  const std::array<Vec3d, 3> mid = midpointsFromChildren(smooth, valence, rotation, nets.data(), kStride);
+  const std::array<Vec3d, 6> position{tri[0], tri[1], tri[2], mid[0], mid[1], mid[2]};
+
+  WholeTriangleForms out;
+  PatchBound direct = bounds::boundPatch(smooth.table(valence), net, smooth.estimator);
+  direct.norm = addUp(direct.norm, slack);
+  out.parametric = intersectBounds(direct, boundFromChildren(childBound, position, kWholePiece, slack), slack).norm;
+  const double slid = boundFromChildren(childBound, position, kWholePiece, slack, /*slideMidpoints=*/true).norm;
+  std::array<std::array<PatchBound, 4>, 4> grandBound;
+  std::array<Vec3d, 15> gridPosition;
+  gridData(smooth, slack, valence, rotation, tri, mid, nets.data(), kStride, grandBound, gridPosition);
+  const double grid = gridDistanceBound(grandBound, gridPosition, slack).norm;
+  // A NaN form (an overflowed net) bounds nothing: it counts as infinity, so a NaN
+  // everywhere gives infinity, which fails every test.
+  auto smallest = [](double a, double b) { return std::min(std::isnan(a) ? kInfinity : a, std::isnan(b) ? kInfinity : b); };
+  auto largest = [](double a, double b) { return std::isnan(a) || std::isnan(b) ? kInfinity : std::max(a, b); };
+  out.whole = smallest(out.parametric, smallest(slid, grid));
+  if (out.whole < out.parametric) out.distanceForm |= 1u;
+  if (!withPieces) return out;
+
+  std::array<PatchBound, 16> cellBound;
+  for (std::size_t c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
+  for (unsigned finer = 1; finer < 8; ++finer) {
+    std::array<Piece, 4> piece{};
+    int count = 0;
+    auto take = [&](const auto& list) {
+      std::copy(list.begin(), list.end(), piece.begin());
+      count = static_cast<int>(list.size());
+    };
+    const int numFiner = std::popcount(finer);
+    if (numFiner == 1) take(piecesOneFinerSide(std::countr_zero(finer)));
+    else if (numFiner == 2) take(piecesTwoFinerSides(std::countr_zero(~finer & 7u), 0));
+    else take(kChildPiece);
+    std::array<double, 4> best{};
+    double parametricWorst = 0.0;
+    for (int i = 0; i < count; ++i) {
+      best[static_cast<std::size_t>(i)] = boundFromChildren(childBound, position, piece[static_cast<std::size_t>(i)], slack).norm;
+      parametricWorst = largest(parametricWorst, best[static_cast<std::size_t>(i)]);
+    }
+    // The distance forms, on the children and on the grandchildren (one phi per set maps every
+    // piece onto itself; none for the four children, which have nothing to move).
+    std::array<PatchBound, 4> distance;
+    for (int level = 1; level <= 2; ++level) {
+      const PieceComplex* complex = pieceComplexFor(piece, count, level);
+      if (complex == nullptr) continue;
+      if (level == 1) pieceDistanceBounds(*complex, piece, count, childBound, position, position, slack, distance);
+      else pieceDistanceBounds(*complex, piece, count, cellBound, gridPosition, position, slack, distance);
+      for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) best[i] = smallest(best[i], distance[i].norm);
+    }
+    double worst = 0.0;
+    for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) worst = largest(worst, best[i]);
+    out.piece[finer] = worst;
+    if (worst < parametricWorst) out.distanceForm |= static_cast<std::uint8_t>(1u << finer);
+  }
+  return out;
+}
+
+}  // namespace loopbound::refine::detail
