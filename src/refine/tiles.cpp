@@ -618,6 +618,30 @@ struct TileRefiner::State {
   /// among the parametric ones (result.distanceFormTriangles).
   std::vector<std::uint8_t> distanceFormMask;
   std::vector<double> fanWholeBound;  ///< per fan: the largest wholeTriangleBound of its faces
+  /// With the distance forms, per regular face its four cells at depth 1 (its children's
+  /// patches, each bounded as wholeTriangleBound is) and, per set of finer sides, the largest
+  /// bound of the cells' pieces (a corner child's cell is cut along the face's sides it
+  /// lies on: child k along sides k and k - 1), each no larger than the a-priori constant
+  /// of depth 1. `distanceForm`: bit 0 the cells, bit m the pieces of set m.
+  struct Depth1Bounds {
+    double cell = 0.0;
+    std::array<double, 8> piece{};
+    std::uint8_t distanceForm = 0;
+  };
+  std::vector<Depth1Bounds> depth1Bound;  ///< per level-1 face (regular ones)
+  /// With the distance forms, per fan face (fanFaceIndex) the tiles of a chain of one level
+  /// (c = 1, ring 1 at depth 0: the face's four children as single triangles): its corner
+  /// tile T_1 (canonical child 0), its ring-1 tiles A, B, M at depth 0 (children 1, 2, 3)
+  /// and the pieces of A and B cut at the face's opposite side, each bounded as
+  /// wholeTriangleBound is and no larger than the chain's own bounds. `distanceForm`: bit
+  /// 0 the corner, bit kind (1..3) that tile's cell, bit 3 + kind (1, 2) its pieces.
+  struct OneLevelChain {
+    double corner = 0.0;
+    std::array<double, 3> tile{}, piece{};
+    std::uint8_t distanceForm = 0;
+  };
+  std::vector<OneLevelChain> oneLevelChain;  ///< per fan face
+  std::vector<OneLevelChain> fanOneLevelChain;  ///< per fan: the largest of its faces'
   detail::SmoothPatchAccess smooth;   ///< tables and stencils of the valences present
   std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
   /// Per fan, per face (fanFaces order): the face across its side opposite the fan's vertex.
@@ -767,6 +791,8 @@ struct TileRefiner::State {
     wholePatchBound.assign(numFaces, 0.0);
     wholeTriangleBound.assign(numFaces, 0.0);
     wholePieceBound.assign(distanceForms ? numFaces : 0, {});
+    depth1Bound.assign(distanceForms ? numFaces : 0, {});
+    oneLevelChain.assign(distanceForms ? fanFaceTiles.size() : 0, {});
     distanceFormMask.assign(numFaces, 0);
     fanFaceTiles.assign(fanFaceTiles.size(), {});
     tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
@@ -787,11 +813,18 @@ struct TileRefiner::State {
     });
     fanBounds.assign(fanFaces.size(), {});
     fanWholeBound.assign(fanFaces.size(), 0.0);
+    fanOneLevelChain.assign(distanceForms ? fanFaces.size() : 0, {});
+    // (std::max would drop a NaN: one fails the fan.)
+    auto largest = [](double& into, double x) { into = std::isnan(x) ? kInfinity : std::max(into, x); };
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
       for (Index f : fanFaces[i]) {
         fanBounds[i].maxWithTiles(fanFaceTiles[fanFaceIndex[f]], 0, kPrecomputedChainLevel);
-        // (std::max would drop a NaN: one fails the fan.)
-        fanWholeBound[i] = std::isnan(wholeTriangleBound[f]) ? kInfinity : std::max(fanWholeBound[i], wholeTriangleBound[f]);
+        largest(fanWholeBound[i], wholeTriangleBound[f]);
+        if (!distanceForms) continue;
+        const OneLevelChain& face = oneLevelChain[fanFaceIndex[f]];
+        OneLevelChain& fan = fanOneLevelChain[i];
+        largest(fan.corner, face.corner);
+        for (std::size_t kind = 0; kind < 3; ++kind) largest(fan.tile[kind], face.tile[kind]), largest(fan.piece[kind], face.piece[kind]);
       }
     chainCache.fan.assign(fanFaces.size(), nullptr);
     computeWholeFaceBounds();
@@ -818,6 +851,75 @@ struct TileRefiner::State {
       }
     }
     distanceFormMask[f] = mask;
+    computeChildForms(f, net, slack);
+  }
+  /// depth1Bound[f] (a regular face) or oneLevelChain (a fan face) from
+  /// detail::wholeTriangleForms on face f's four children. About 15 us per face.
+  void computeChildForms(Index f, const Vec3d* net, double slack) {
+    const int n = patch[f].valence, r = patch[f].rotation;
+    const Triangle& t = topology.triangle(f);
+    const std::array<Vec3d, 3> tri{level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]};
+    constexpr std::size_t kStride = bounds::kMaxControlPoints;
+    std::array<Vec3d, 4 * kStride> children;
+    smooth.stencil(n).childNets(net, children.data(), kStride);
+    const std::array<Vec3d, 3> mid = detail::midpointsFromChildren(smooth, n, r, children.data(), kStride);
+    // Triangle child k (kChildPiece order) and its corners, as the adaptive refiner's.
+    auto childForms = [&](int k, bool withPieces) {
+      const int c = detail::canonicalChild(k, r);
+      const std::array<Vec3d, 3> corners = k == 0 ? std::array<Vec3d, 3>{tri[0], mid[0], mid[2]}
+                                         : k == 1 ? std::array<Vec3d, 3>{mid[0], tri[1], mid[1]}
+                                         : k == 2 ? std::array<Vec3d, 3>{mid[2], mid[1], tri[2]}
+                                                  : std::array<Vec3d, 3>{mid[1], mid[2], mid[0]};
+      return detail::wholeTriangleForms(smooth, slack, c == 0 ? n : kRegularValence, r,
+                                        children.data() + static_cast<std::size_t>(c) * kStride, corners, withPieces);
+    };
+    auto smaller = [](double form, double apriori) { return std::isnan(apriori) ? form : std::min(form, apriori); };
+    if (!isFanFace(f)) {
+      Depth1Bounds& out = depth1Bound[f];
+      const double cellApriori = 0.25 * regularBound[f].cell, pieceApriori = 0.25 * regularBound[f].piece;
+      std::array<detail::WholeTriangleForms, 4> forms;
+      double cells = 0.0;
+      for (int k = 0; k < 4; ++k) {
+        forms[static_cast<std::size_t>(k)] = childForms(k, k < 3);
+        const double w = forms[static_cast<std::size_t>(k)].whole;
+        cells = std::isnan(w) ? kInfinity : std::max(cells, w);
+      }
+      out.cell = smaller(cells, cellApriori);
+      out.distanceForm = cells < cellApriori ? 1u : 0u;
+      // Child k's cell lies on the face's sides k and k - 1: its own sides k and k - 1.
+      constexpr std::array<unsigned, 3> kOnFaceSides{0b101u, 0b011u, 0b110u};
+      for (unsigned finer = 1; finer < 8; ++finer) {
+        double worst = 0.0;
+        for (std::size_t k = 0; k < 3; ++k)
+          if (const unsigned cut = finer & kOnFaceSides[k]; cut != 0) {
+            const double b = forms[k].piece[cut];
+            worst = std::isnan(b) ? kInfinity : std::max(worst, b);
+          }
+        out.piece[finer] = smaller(worst, pieceApriori);
+        if (worst < pieceApriori) out.distanceForm |= static_cast<std::uint8_t>(1u << finer);
+      }
+      return;
+    }
+    // A fan face: T_1 is canonical child 0 (triangle child r), A, B canonical 1 and 2
+    // (triangle children r + 1, r + 2), M the middle one. A and B are cut at the face's
+    // opposite side s = r + 1, which is side s of both in triangle order.
+    const FanFaceTiles& chain = fanFaceTiles[fanFaceIndex[f]];
+    OneLevelChain& out = oneLevelChain[fanFaceIndex[f]];
+    out.distanceForm = 0;
+    const detail::WholeTriangleForms corner = childForms(r, false);
+    out.corner = smaller(corner.whole, chain.corner[1]);
+    if (corner.whole < chain.corner[1]) out.distanceForm |= 1u;
+    const unsigned opposite = 1u << ((r + 1) % 3);
+    for (int kind = 1; kind <= 3; ++kind) {
+      const detail::WholeTriangleForms tile = childForms(kind == 3 ? 3 : (r + kind) % 3, kind < 3);
+      const bounds::RegularTileBound& apriori = chain.tile[static_cast<std::size_t>(kind - 1)];  // ring 1, depth 0
+      auto& cell = out.tile[static_cast<std::size_t>(kind - 1)];
+      auto& piece = out.piece[static_cast<std::size_t>(kind - 1)];
+      cell = smaller(tile.whole, apriori.cell);
+      if (tile.whole < apriori.cell) out.distanceForm |= static_cast<std::uint8_t>(1u << kind);
+      piece = kind < 3 ? smaller(tile.piece[opposite], apriori.piece) : apriori.piece;
+      if (kind < 3 && tile.piece[opposite] < apriori.piece) out.distanceForm |= static_cast<std::uint8_t>(1u << (3 + kind));
+    }
   }
   /// level1Limit. O(V (n + 1)).
   void computeLimitPoints() {
@@ -1121,7 +1223,15 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   const double* whole0 = useForms ? s.wholeTriangleBound.data() : s.wholePatchBound.data();
   // The largest bound of a regular face's Fig. 6 pieces at depth 0 with finer sides `finer`.
   auto pieces0 = [&](Index f, unsigned finer) { return useForms ? s.wholePieceBound[f][finer] : s.regularBound[f].piece; };
-  auto cellBound = [&](Index f, int d) { return d == 0 ? certified(whole0[f]) : scaled(s.regularBound[f].cell, d); };
+  // At depth 1 with the distance forms, its cells are its children's patches bounded whole
+  // (State::depth1Bound), each no larger than the a-priori bound.
+  auto cellBound = [&](Index f, int d) {
+    return d == 0 ? certified(whole0[f]) : d == 1 && useForms ? certified(s.depth1Bound[f].cell) : scaled(s.regularBound[f].cell, d);
+  };
+  // The bound of a regular face's pieces at depth d with finer sides `finer`.
+  auto pieceBound = [&](Index f, int d, unsigned finer) {
+    return d == 0 ? certified(pieces0(f, finer)) : d == 1 && useForms ? certified(s.depth1Bound[f].piece[finer]) : scaled(s.regularBound[f].piece, d);
+  };
   // certified(b) <= eps exactly when b <= passLimit: certified is monotone (so are rounded
   // sums and nextUp), so the largest raw bound that passes, found once by bisection on the
   // ordered bit patterns of the non-negative doubles, decides every test without rounding
@@ -1136,7 +1246,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return std::bit_cast<double>(pass);
   }();
   auto passes = [&](double constant, int depth) { return constant * kQuarterPower[static_cast<std::size_t>(depth)] <= passLimit; };
-  auto cellPasses = [&](Index f, int d) { return d == 0 ? whole0[f] <= passLimit : passes(s.regularBound[f].cell, d); };
+  auto cellPasses = [&](Index f, int d) {
+    return d == 0 ? whole0[f] <= passLimit : d == 1 && useForms ? s.depth1Bound[f].cell <= passLimit : passes(s.regularBound[f].cell, d);
+  };
 
   // The parallel passes (detail::CallThreads: one thread runs each as one plain loop).
   detail::CallThreads threads(options.threads);
@@ -1220,10 +1332,20 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   auto oppositeSide = [&](Index f) { return (s.patch[f].rotation + 1) % 3; };
   auto settleFan = [&](Fan& fan, int outside) {
     // outside: the largest level presented across the fan faces' opposite sides.
-    auto okCell = [&](int j, int e) { return passes(fan.bounds->cellConstant[static_cast<std::size_t>(j)], e); };
-    auto okPiece = [&](int j, int e) { return passes(fan.bounds->pieceConstant[static_cast<std::size_t>(j)], e); };
+    // A chain of one level (c = 1, ring 1 at depth 0) with the distance forms: the face's
+    // four children bounded whole (State::fanOneLevelChain).
+    const State::OneLevelChain* oneLevel = useForms ? &s.fanOneLevelChain[static_cast<std::size_t>(&fan - fans.data())] : nullptr;
+    auto okCell = [&](int j, int e) {
+      if (oneLevel && fan.c == 1 && j == 1 && e == 0) return std::max({oneLevel->tile[0], oneLevel->tile[1], oneLevel->tile[2]}) <= passLimit;
+      return passes(fan.bounds->cellConstant[static_cast<std::size_t>(j)], e);
+    };
+    auto okPiece = [&](int j, int e) {
+      if (oneLevel && fan.c == 1 && j == 1 && e == 0) return std::max(oneLevel->piece[0], oneLevel->piece[1]) <= passLimit;
+      return passes(fan.bounds->pieceConstant[static_cast<std::size_t>(j)], e);
+    };
     auto okCorner = [&](int j) {
       if (j == 0 && useForms) return s.fanWholeBound[static_cast<std::size_t>(&fan - fans.data())] <= passLimit;
+      if (j == 1 && oneLevel && fan.c == 1) return oneLevel->corner <= passLimit;
       return fan.bounds->corner[static_cast<std::size_t>(j)] <= passLimit;
     };
     for (bool changed = true; changed;) {
@@ -1291,13 +1413,13 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           finest = std::max(finest, other);
         }
         need = std::min(need, maxDepth);
-        // (At depth 0 the pieces' bound depends on which sides are finer: those presenting
-        // level 1, as need is at least every neighbour's level - 1.)
+        // (At depths 0 and 1 the pieces' bound depends on which sides are finer: those
+        // presenting level d + 1, as need is at least every neighbour's level - 1.)
         auto piecesPass = [&](int d) {
-          if (d > 0) return passes(regularBound[f].piece, d);
+          if (d > 1 || (d == 1 && !useForms)) return passes(regularBound[f].piece, d);
           unsigned finer = 0;
-          for (int side = 0; side < 3; ++side) finer |= presentedLevel[top.neighbor(f, side).face] > 0 ? 1u << side : 0u;
-          return pieces0(f, finer) <= passLimit;
+          for (int side = 0; side < 3; ++side) finer |= presentedLevel[top.neighbor(f, side).face] > d ? 1u << side : 0u;
+          return (d == 0 ? pieces0(f, finer) : s.depth1Bound[f].piece[finer]) <= passLimit;
         };
         // The cells are tested again at a raised depth: a face that passes at depth 0 by its
         // whole patch's bound (the table's, or a distance form) may fail at depth 1, where
@@ -1470,6 +1592,45 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   triangleOffset[0] = 0;
 
   std::size_t distanceFormTriangles = 0, distanceFormPieces = 0;  // (counted by the numbering pass)
+  // The triangles of level-1 face f (presenting `level`, finer on sides `finer`, `count`
+  // triangles) whose bounds are of the distance form: State::distanceFormMask at depth 0
+  // (bit 0 whole, bit m its pieces with finer sides m), State::Depth1Bounds at depth 1,
+  // State::OneLevelChain for a fan face with a chain of one level.
+  auto countDistanceForms = [&](Index f, int level, unsigned finer, std::size_t count) {
+    auto add = [&](std::size_t triangles, bool pieces) {
+      distanceFormTriangles += triangles;
+      if (pieces) distanceFormPieces += triangles;
+    };
+    if (isFanFace(f)) {
+      if (level == 0) {
+        if (s.distanceFormMask[f] & 1u) add(1, false);
+        return;
+      }
+      if (fans[fanOfFace[f]].c != 1) return;
+      const std::uint8_t bits = s.oneLevelChain[s.fanFaceIndex[f]].distanceForm;
+      const bool cut = (finer >> oppositeSide(f)) & 1u;  // A and B in two pieces each
+      if (bits & 1u) add(1, false);
+      for (unsigned kind = 1; kind <= 3; ++kind) {
+        if (cut && kind < 3) {
+          if (bits & (1u << (3 + kind))) add(2, true);
+        } else if (bits & (1u << kind)) {
+          add(1, false);
+        }
+      }
+      return;
+    }
+    if (level == 0) {
+      if (s.distanceFormMask[f] & (1u << finer)) add(count, finer != 0);
+      return;
+    }
+    if (level != 1) return;
+    // Child k's cell is cut when a finer side is one of its sides k and k - 1.
+    std::size_t uncut = 1;
+    for (unsigned k = 0; k < 3; ++k) uncut += (finer & ((1u << k) | (1u << ((k + 2) % 3)))) == 0 ? 1 : 0;
+    const std::uint8_t bits = s.depth1Bound[f].distanceForm;
+    if (bits & 1u) add(uncut, false);
+    if (finer != 0 && (bits & (1u << finer))) add(count - uncut, true);
+  };
   // 2. Vertex numbering, in one pass over the input faces in order, each vertex numbered
   // where it is first met (no pass over every level-1 vertex, edge or face: at coarse eps
   // most are never used): a face's level-1 vertices (its corners, and the midpoints of its
@@ -1561,11 +1722,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       // A level-1 face output whole (depth 0, or a fan face without a chain) whose bound is
       // of the distance form (State::distanceFormMask: bit 0 whole, bit m its pieces with
       // finer sides m).
-      if (useForms && level == 0 && (s.distanceFormMask[f] & (1u << (fanFace ? 0u : finer))) != 0) {
-        const std::size_t count = triangleOffset[f + 1] - triangleOffset[f];
-        distanceFormTriangles += count;
-        if (finer != 0) distanceFormPieces += count;
-      }
+      if (useForms) countDistanceForms(f, level, finer, triangleOffset[f + 1] - triangleOffset[f]);
     }
   }
 
@@ -1868,7 +2025,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
           const unsigned finer = finerSides[f];
           const bool anyFiner = finer != 0;
-          const double cell = cellBound(f, d), piece = !anyFiner ? 0.0 : d == 0 ? certified(pieces0(f, finer)) : scaled(regularBound[f].piece, d);
+          const double cell = cellBound(f, d), piece = anyFiner ? pieceBound(f, d, finer) : 0.0;
           if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
             const Triangle& tri = top.triangle(f);
             result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
@@ -1963,6 +2120,11 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         }
         slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
             certified(fan.c == 0 ? whole0[f] : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
+        if (useForms && fan.c == 1) {  // the face's four children bounded whole (State::OneLevelChain)
+          const State::OneLevelChain& one = s.oneLevelChain[fanFace];
+          for (std::size_t kind = 0; kind < 3; ++kind) slotBound[2 * kind] = certified(one.tile[kind]), slotBound[2 * kind + 1] = certified(one.piece[kind]);
+          slotBound[6] = certified(one.corner);
+        }
         ids.resize(tp.point.size());
         const FanFaceVertices vertexOf = fanFaceVertices(f);
         for (std::size_t q = 0; q < tp.point.size(); ++q) ids[q] = vertexOf(tp.point[q]);
