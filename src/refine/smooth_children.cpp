@@ -9,7 +9,7 @@
 namespace loopbound::refine::detail {
 
 WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
-                                      const Vec3d* net, const std::array<Vec3d, 3>& tri, bool withPieces) {
+                                      const Vec3d* net, const std::array<Vec3d, 3>& tri, unsigned pieceSets) {
   constexpr std::size_t kStride = bounds::kMaxControlPoints;
   // The four child nets, then (gridData) each child's four children in turn.
   std::array<Vec3d, 8 * kStride> nets;
@@ -33,11 +33,12 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
   auto largest = [](double a, double b) { return std::isnan(a) || std::isnan(b) ? kInfinity : std::max(a, b); };
   out.whole = smallest(out.parametric, smallest(slid, grid));
   if (out.whole < out.parametric) out.distanceForm |= 1u;
-  if (!withPieces) return out;
+  if ((pieceSets & kAllPieceSets) == 0) return out;
 
   std::array<PatchBound, 16> cellBound;
   for (std::size_t c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
   for (unsigned finer = 1; finer < 8; ++finer) {
+    if (!(pieceSets & (1u << finer))) continue;
     std::array<Piece, 4> piece{};
     int count = 0;
     auto take = [&](const auto& list) {
@@ -55,17 +56,23 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
       parametricWorst = largest(parametricWorst, best[static_cast<std::size_t>(i)]);
     }
     // The distance forms, on the children and on the grandchildren (one phi per set maps every
-    // piece onto itself; none for the four children, which have nothing to move).
+    // piece onto itself; none for the four children, which have nothing to move). Only while
+    // some piece is above `whole`: the pieces are tested only where the whole triangle
+    // passes too (its cells at that depth), so below it they decide nothing.
     std::array<PatchBound, 4> distance;
+    auto worstOf = [&] {
+      double worst = 0.0;
+      for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) worst = largest(worst, best[i]);
+      return worst;
+    };
     for (int level = 1; level <= 2; ++level) {
       const PieceComplex* complex = pieceComplexFor(piece, count, level);
-      if (complex == nullptr) continue;
+      if (complex == nullptr || worstOf() <= out.whole) continue;
       if (level == 1) pieceDistanceBounds(*complex, piece, count, childBound, position, position, slack, distance);
       else pieceDistanceBounds(*complex, piece, count, cellBound, gridPosition, position, slack, distance);
       for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) best[i] = smallest(best[i], distance[i].norm);
     }
-    double worst = 0.0;
-    for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) worst = largest(worst, best[i]);
+    const double worst = worstOf();
     out.piece[finer] = worst;
     if (worst < parametricWorst) out.distanceForm |= static_cast<std::uint8_t>(1u << finer);
   }

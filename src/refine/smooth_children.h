@@ -134,7 +134,9 @@ struct WholeTriangleForms {
   /// Per set of finer sides (bit k: side k; 1..7), the largest over its pieces
   /// (piecesOneFinerSide, piecesTwoFinerSides with diagonal 0, the four children for all
   /// three) of each piece's smallest bound: parametric from the children, or the distance
-  /// form of pieceDistanceBounds on the children or on the grandchildren. [0]: unused (0).
+  /// form of pieceDistanceBounds on the children or on the grandchildren, each tried only
+  /// while the set's largest is above `whole` (a caller tests the pieces only where the
+  /// whole triangle's bound passes). [0]: unused (0).
   std::array<double, 8> piece{};
   /// Bit 0: `whole` is of the distance form (it is below `parametric`); bit m: piece[m] is
   /// below the largest parametric piece bound of set m.
@@ -142,11 +144,13 @@ struct WholeTriangleForms {
 };
 
 /// WholeTriangleForms of the smooth patch of `valence` and `rotation` with net `net`
-/// (canonical order) and corners `tri` (triangle order, as output). `withPieces` false
-/// leaves `piece` at 0 (a face that is never cut). Thread-safe; no allocation. Cost: five
-/// childNets, twenty patch bounds, the grid form and, with pieces, fourteen piece distance
-/// forms (about 5 us on the development machine with pieces, 2 us without).
+/// (canonical order) and corners `tri` (triangle order, as output), its pieces only for the
+/// sets of finer sides in `pieceSets` (bit m: set m; the others stay 0). Thread-safe; no
+/// allocation. Cost: five childNets, twenty patch bounds and the grid form (about 2 us on
+/// the development machine), and two piece distance forms per set (about 0.4 us).
 WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
-                                      const Vec3d* net, const std::array<Vec3d, 3>& tri, bool withPieces);
+                                      const Vec3d* net, const std::array<Vec3d, 3>& tri, unsigned pieceSets);
+/// Every set of finer sides (pieceSets of wholeTriangleForms).
+inline constexpr unsigned kAllPieceSets = 0xFEu;
 
 }  // namespace loopbound::refine::detail

@@ -839,7 +839,8 @@ struct TileRefiner::State {
     const Triangle& t = topology.triangle(f);
     const bool fan = isFanFace(f);
     const detail::WholeTriangleForms forms = detail::wholeTriangleForms(
-        smooth, slack, patch[f].valence, patch[f].rotation, net, {level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]}, !fan);
+        smooth, slack, patch[f].valence, patch[f].rotation, net, {level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]},
+        fan ? 0u : detail::kAllPieceSets);
     auto smaller = [](double form, double apriori) { return std::isnan(apriori) ? form : std::min(form, apriori); };
     wholeTriangleBound[f] = smaller(forms.whole, wholePatchBound[f]);
     std::uint8_t mask = forms.whole < wholePatchBound[f] ? (forms.distanceForm & 1u) : 0u;
@@ -864,30 +865,35 @@ struct TileRefiner::State {
     smooth.stencil(n).childNets(net, children.data(), kStride);
     const std::array<Vec3d, 3> mid = detail::midpointsFromChildren(smooth, n, r, children.data(), kStride);
     // Triangle child k (kChildPiece order) and its corners, as the adaptive refiner's.
-    auto childForms = [&](int k, bool withPieces) {
+    // `cutSides`: the child's sides that a finer neighbour can cut (its pieces are bounded for
+    // every non-empty subset of them).
+    auto childForms = [&](int k, unsigned cutSides) {
+      unsigned sets = 0;
+      for (unsigned m = 1; m < 8; ++m) sets |= (m & ~cutSides) == 0 ? 1u << m : 0u;
       const int c = detail::canonicalChild(k, r);
       const std::array<Vec3d, 3> corners = k == 0 ? std::array<Vec3d, 3>{tri[0], mid[0], mid[2]}
                                          : k == 1 ? std::array<Vec3d, 3>{mid[0], tri[1], mid[1]}
                                          : k == 2 ? std::array<Vec3d, 3>{mid[2], mid[1], tri[2]}
                                                   : std::array<Vec3d, 3>{mid[1], mid[2], mid[0]};
       return detail::wholeTriangleForms(smooth, slack, c == 0 ? n : kRegularValence, r,
-                                        children.data() + static_cast<std::size_t>(c) * kStride, corners, withPieces);
+                                        children.data() + static_cast<std::size_t>(c) * kStride, corners, sets);
     };
     auto smaller = [](double form, double apriori) { return std::isnan(apriori) ? form : std::min(form, apriori); };
     if (!isFanFace(f)) {
       Depth1Bounds& out = depth1Bound[f];
       const double cellApriori = 0.25 * regularBound[f].cell, pieceApriori = 0.25 * regularBound[f].piece;
+      // Child k's cell lies on the face's sides k and k - 1: its own sides k and k - 1.
+      constexpr std::array<unsigned, 4> kOnFaceSides{0b101u, 0b011u, 0b110u, 0u};
       std::array<detail::WholeTriangleForms, 4> forms;
       double cells = 0.0;
       for (int k = 0; k < 4; ++k) {
-        forms[static_cast<std::size_t>(k)] = childForms(k, k < 3);
+        forms[static_cast<std::size_t>(k)] = childForms(k, kOnFaceSides[static_cast<std::size_t>(k)]);
         const double w = forms[static_cast<std::size_t>(k)].whole;
         cells = std::isnan(w) ? kInfinity : std::max(cells, w);
       }
       out.cell = smaller(cells, cellApriori);
       out.distanceForm = cells < cellApriori ? 1u : 0u;
-      // Child k's cell lies on the face's sides k and k - 1: its own sides k and k - 1.
-      constexpr std::array<unsigned, 3> kOnFaceSides{0b101u, 0b011u, 0b110u};
+
       for (unsigned finer = 1; finer < 8; ++finer) {
         double worst = 0.0;
         for (std::size_t k = 0; k < 3; ++k)
@@ -906,12 +912,12 @@ struct TileRefiner::State {
     const FanFaceTiles& chain = fanFaceTiles[fanFaceIndex[f]];
     OneLevelChain& out = oneLevelChain[fanFaceIndex[f]];
     out.distanceForm = 0;
-    const detail::WholeTriangleForms corner = childForms(r, false);
+    const detail::WholeTriangleForms corner = childForms(r, 0u);
     out.corner = smaller(corner.whole, chain.corner[1]);
     if (corner.whole < chain.corner[1]) out.distanceForm |= 1u;
     const unsigned opposite = 1u << ((r + 1) % 3);
     for (int kind = 1; kind <= 3; ++kind) {
-      const detail::WholeTriangleForms tile = childForms(kind == 3 ? 3 : (r + kind) % 3, kind < 3);
+      const detail::WholeTriangleForms tile = childForms(kind == 3 ? 3 : (r + kind) % 3, kind < 3 ? opposite : 0u);
       const bounds::RegularTileBound& apriori = chain.tile[static_cast<std::size_t>(kind - 1)];  // ring 1, depth 0
       auto& cell = out.tile[static_cast<std::size_t>(kind - 1)];
       auto& piece = out.piece[static_cast<std::size_t>(kind - 1)];
