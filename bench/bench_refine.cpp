@@ -347,9 +347,10 @@ void BM_OsdUniformLimit(benchmark::State& state) {
 /// The frame loop of FrameUpdate and TileFrameUpdate: per iteration the other of two frames'
 /// positions, then setPositions + refine into the previous frame's result, or (rebuild) a new
 /// refiner from the moved mesh.
-template <class Refiner, class Options>
-void runFrames(benchmark::State& state, const BenchMesh& m, const Options& options, bool rebuild, const std::string& label) {
-  Expected<Refiner> refiner = Refiner::build(m.mesh);
+template <class Refiner, class Options, class Build>
+void runFrames(benchmark::State& state, const BenchMesh& m, const Options& options, bool rebuild, const std::string& label,
+               const Build& build) {
+  Expected<Refiner> refiner = build(m.mesh);
   if (!refiner) {
     state.SkipWithError(refiner.error().what().c_str());
     return;
@@ -362,7 +363,7 @@ void runFrames(benchmark::State& state, const BenchMesh& m, const Options& optio
   for (auto _ : state) {
     const TriangleMesh& next = frames[++frame % 2];
     if (rebuild) {
-      Expected<Refiner> fresh = Refiner::build(next);
+      Expected<Refiner> fresh = build(next);
       r = fresh->refine(options);
     } else {
       if (!refiner->setPositions(next.positions)) state.SkipWithError("setPositions failed");
@@ -381,10 +382,13 @@ void BM_FrameUpdate(benchmark::State& state) {
   options.eps = 0.002 * m.diagonal;
   options.threads = 1;
   options.computeDomains = false;
-  runFrames<refine::AdaptiveRefiner>(state, m, options, state.range(1) != 0, "");
+  runFrames<refine::AdaptiveRefiner>(state, m, options, state.range(1) != 0, "",
+                                     [](const TriangleMesh& mesh) { return refine::AdaptiveRefiner::build(mesh); });
 }
 
-/// FrameUpdate for the tiled refiner (closed meshes): at 0.2% (as FrameUpdate) and 0.01%.
+/// FrameUpdate for the tiled refiner (closed meshes): at 0.2% (as FrameUpdate) and 0.01%;
+/// range(3) = 1: with the distance forms (TileBuildOptions::distanceForms, the default,
+/// computed by every setPositions), 0: without (parametric tile bounds, the animation case).
 void BM_TileFrameUpdate(benchmark::State& state) {
   const BenchMesh& m = meshes()[static_cast<std::size_t>(state.range(0))];
   const bool fine = state.range(2) != 0;
@@ -392,7 +396,11 @@ void BM_TileFrameUpdate(benchmark::State& state) {
   options.eps = (fine ? 0.0001 : 0.002) * m.diagonal;
   options.threads = 1;
   options.computeDomains = false;
-  runFrames<refine::TileRefiner>(state, m, options, state.range(1) != 0, fine ? ", 0.01%" : ", 0.2%");
+  refine::TileBuildOptions buildOptions;
+  buildOptions.distanceForms = state.range(3) != 0;
+  runFrames<refine::TileRefiner>(state, m, options, state.range(1) != 0,
+                                 std::string(fine ? ", 0.01%" : ", 0.2%") + (buildOptions.distanceForms ? ", distance forms" : ""),
+                                 [&](const TriangleMesh& mesh) { return refine::TileRefiner::build(mesh, buildOptions); });
 }
 
 void registerBenchmarks() {
@@ -415,11 +423,12 @@ void registerBenchmarks() {
           ->Args({static_cast<long>(i), rebuild, 0})
           ->Unit(benchmark::kMillisecond);
     if (refine::TileRefiner::build(meshes()[i].mesh))
-      for (int fine : {0, 1})
-        for (int rebuild : {0, 1})
-          benchmark::RegisterBenchmark(("TileFrameUpdate/" + meshes()[i].name).c_str(), BM_TileFrameUpdate)
-              ->Args({static_cast<long>(i), rebuild, fine})
-              ->Unit(benchmark::kMillisecond);
+      for (int forms : {0, 1})
+        for (int fine : {0, 1})
+          for (int rebuild : {0, 1})
+            benchmark::RegisterBenchmark(("TileFrameUpdate/" + meshes()[i].name).c_str(), BM_TileFrameUpdate)
+                ->Args({static_cast<long>(i), rebuild, fine, forms})
+                ->Unit(benchmark::kMillisecond);
     for (int level : {3, 4}) {
       benchmark::RegisterBenchmark(("OsdUniformLimit/" + meshes()[i].name).c_str(), BM_OsdUniformLimit)
           ->Args({static_cast<long>(i), level})

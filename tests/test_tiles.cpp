@@ -16,6 +16,7 @@
 #include <tbb/parallel_for.h>
 
 #include "bounds_test_util.h"
+#include "expected_counts.h"
 #include "normals_test_util.h"
 #include "result_test_util.h"
 #include "loopbound/mesh/validate.h"
@@ -87,6 +88,7 @@ TEST(Tiles, EveryBoundMeetsEpsAndVerifiesAgainstOpenSubdiv) {
           EXPECT_EQ(result.distanceFormTriangles, 0u) << label;
         }
         const verify::VerifyReport report = expectVerified(mesh, result, options.eps, 100'000, label);
+        testing::expectTileTriangleCount(name + (parametric ? " parametric" : ""), relative, result.mesh.triangles.size());
         RefineOptions adaptiveOptions;
         adaptiveOptions.eps = options.eps;
         adaptiveOptions.parametricBounds = parametric;

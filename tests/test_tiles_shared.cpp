@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "bounds_test_util.h"
+#include "expected_counts.h"
 #include "loopbound/refine/tiles.h"
 #include "loopbound/verify/verify.h"
 
@@ -34,6 +35,7 @@ TEST(TilesShared, RealMeshesVerifyAgainstOpenSubdiv) {
       ASSERT_TRUE(report.ok()) << name << ": " << report.error().what();
       EXPECT_TRUE(report->passed) << name << " " << relative << ": "
                                   << (report->failures.empty() ? std::string() : report->failures.front());
+      testing::expectTileTriangleCount("shared/" + name, relative, result.mesh.triangles.size());
       std::printf("%-28s eps %.1f%%: %8zu triangles, max level %d, measured/bound max %.3f\n", name.c_str(),
                   100 * relative, result.mesh.triangles.size(), result.maxLevel, report->measuredOverBoundMax);
       ++runs;

@@ -17,6 +17,7 @@
 #include "loopbound/mesh/io.h"
 #include "loopbound/mesh/validate.h"
 #include "loopbound/refine/adaptive.h"
+#include "expected_counts.h"
 #include "loopbound/verify/verify.h"
 
 namespace loopbound::verify::testing {
@@ -56,21 +57,9 @@ inline const std::filesystem::path& expectedTablePath() {
   return path;
 }
 
-/// key "name eps" -> triangles, from the checked-in table (lines "name<TAB>eps<TAB>count").
+/// key "name eps" -> triangles, from the checked-in table.
 inline const std::map<std::string, long>& expectedCounts() {
-  static const std::map<std::string, long> table = [] {
-    std::map<std::string, long> t;
-    std::ifstream in(expectedTablePath());
-    std::string line;
-    while (std::getline(in, line)) {
-      if (line.empty() || line[0] == '#') continue;
-      std::istringstream fields(line);
-      std::string name, eps;
-      long count = 0;
-      if (std::getline(fields, name, '\t') && std::getline(fields, eps, '\t') && fields >> count) t[name + " " + eps] = count;
-    }
-    return t;
-  }();
+  static const std::map<std::string, long> table = loopbound::testing::readExpectedCounts(expectedTablePath());
   return table;
 }
 
@@ -104,18 +93,8 @@ inline void runRegressionCase(const RegressionCase& c, std::size_t maxLimitSampl
               report->limitToOutputMax / options.eps, report->outputToLimitMax / options.eps,
               report->measuredOverBoundMax, report->measuredOverBoundMedian);
 
-  const long triangles = static_cast<long>(result.mesh.numTriangles());
-  if (const char* write = std::getenv("LOOPBOUND_WRITE_EXPECTED")) {
-    static std::mutex mutex;
-    std::lock_guard lock(mutex);
-    std::ofstream(write, std::ios::app) << c.name << '\t' << c.eps << '\t' << triangles << '\n';
-    return;
-  }
-  const auto it = expectedCounts().find(c.name + " " + c.eps);
-  ASSERT_NE(it, expectedCounts().end()) << "no expected triangle count for " << c.name << " at " << c.eps << " in "
-                                        << expectedTablePath();
-  EXPECT_NEAR(static_cast<double>(triangles), static_cast<double>(it->second), 0.03 * it->second)
-      << c.name << " at " << c.eps << ": the triangle count moved by more than 3% (tightness changed?)";
+  loopbound::testing::expectTriangleCount(expectedCounts(), expectedTablePath(), "LOOPBOUND_WRITE_EXPECTED", c.name, c.eps,
+                                          result.mesh.numTriangles());
 }
 
 }  // namespace loopbound::verify::testing
