@@ -614,31 +614,32 @@ struct TileRefiner::State {
   bool distanceForms = true;
   std::vector<double> wholeTriangleBound;
   std::vector<std::array<double, 8>> wholePieceBound;
-  /// Per level-1 face, detail::WholeTriangleForms::distanceForm with the a-priori bounds
-  /// among the parametric ones (result.distanceFormTriangles).
-  std::vector<std::uint8_t> distanceFormMask;
+  /// Per level-1 face, which of its bounds below are of the distance form (smaller than the
+  /// parametric ones they replace; result.distanceFormTriangles), in one compact array for
+  /// the numbering pass: bits 0-7 at depth 0 (bit 0 whole, bit m the pieces of finer sides
+  /// m), bits 8-15 a regular face's at depth 1 (bit 8 its cells, bit 8 + m its pieces) or a
+  /// fan face's chain of one level (bit 8 T_1, bit 8 + kind that tile, bit 11 + kind the
+  /// pieces of A or B).
+  std::vector<std::uint16_t> distanceFormBits;
   std::vector<double> fanWholeBound;  ///< per fan: the largest wholeTriangleBound of its faces
   /// With the distance forms, per regular face its four cells at depth 1 (its children's
   /// patches, each bounded as wholeTriangleBound is) and, per set of finer sides, the largest
   /// bound of the cells' pieces (a corner child's cell is cut along the face's sides it
   /// lies on: child k along sides k and k - 1), each no larger than the a-priori constant
-  /// of depth 1. `distanceForm`: bit 0 the cells, bit m the pieces of set m.
+  /// of depth 1.
   struct Depth1Bounds {
     double cell = 0.0;
     std::array<double, 8> piece{};
-    std::uint8_t distanceForm = 0;
   };
   std::vector<Depth1Bounds> depth1Bound;  ///< per level-1 face (regular ones)
   /// With the distance forms, per fan face (fanFaceIndex) the tiles of a chain of one level
   /// (c = 1, ring 1 at depth 0: the face's four children as single triangles): its corner
   /// tile T_1 (canonical child 0), its ring-1 tiles A, B, M at depth 0 (children 1, 2, 3)
   /// and the pieces of A and B cut at the face's opposite side, each bounded as
-  /// wholeTriangleBound is and no larger than the chain's own bounds. `distanceForm`: bit
-  /// 0 the corner, bit kind (1..3) that tile's cell, bit 3 + kind (1, 2) its pieces.
+  /// wholeTriangleBound is and no larger than the chain's own bounds.
   struct OneLevelChain {
     double corner = 0.0;
     std::array<double, 3> tile{}, piece{};
-    std::uint8_t distanceForm = 0;
   };
   std::vector<OneLevelChain> oneLevelChain;  ///< per fan face
   std::vector<OneLevelChain> fanOneLevelChain;  ///< per fan: the largest of its faces'
@@ -793,7 +794,7 @@ struct TileRefiner::State {
     wholePieceBound.assign(distanceForms ? numFaces : 0, {});
     depth1Bound.assign(distanceForms ? numFaces : 0, {});
     oneLevelChain.assign(distanceForms ? fanFaceTiles.size() : 0, {});
-    distanceFormMask.assign(numFaces, 0);
+    distanceFormBits.assign(numFaces, 0);
     fanFaceTiles.assign(fanFaceTiles.size(), {});
     tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
       std::vector<Vec3d> net, nets;
@@ -829,7 +830,7 @@ struct TileRefiner::State {
     chainCache.fan.assign(fanFaces.size(), nullptr);
     computeWholeFaceBounds();
   }
-  /// wholeTriangleBound[f], wholePieceBound[f] (regular faces) and distanceFormMask[f] from
+  /// wholeTriangleBound[f], wholePieceBound[f] (regular faces) and distanceFormBits[f] from
   /// detail::wholeTriangleForms on face f's net (canonical order), its corners the level-1
   /// limit points (the output vertices; the forms' side midpoints, computed from the
   /// children, are the finer neighbours' edge points there up to round-off within the
@@ -843,20 +844,20 @@ struct TileRefiner::State {
         fan ? 0u : detail::kAllPieceSets);
     auto smaller = [](double form, double apriori) { return std::isnan(apriori) ? form : std::min(form, apriori); };
     wholeTriangleBound[f] = smaller(forms.whole, wholePatchBound[f]);
-    std::uint8_t mask = forms.whole < wholePatchBound[f] ? (forms.distanceForm & 1u) : 0u;
+    unsigned mask = forms.whole < wholePatchBound[f] ? (forms.distanceForm & 1u) : 0u;
     if (!fan) {
       const double apriori = regularBound[f].piece;
       for (std::size_t finer = 1; finer < 8; ++finer) {
         wholePieceBound[f][finer] = smaller(forms.piece[finer], apriori);
-        if (forms.piece[finer] < apriori) mask |= forms.distanceForm & static_cast<std::uint8_t>(1u << finer);
+        if (forms.piece[finer] < apriori) mask |= forms.distanceForm & (1u << finer);
       }
     }
-    distanceFormMask[f] = mask;
-    computeChildForms(f, net, slack);
+    distanceFormBits[f] = static_cast<std::uint16_t>(mask | computeChildForms(f, net, slack) << 8);
   }
   /// depth1Bound[f] (a regular face) or oneLevelChain (a fan face) from
-  /// detail::wholeTriangleForms on face f's four children. About 15 us per face.
-  void computeChildForms(Index f, const Vec3d* net, double slack) {
+  /// detail::wholeTriangleForms on face f's four children; returns which are of the distance
+  /// form (distanceFormBits' bits 8-15, shifted down). About 15 us per face.
+  unsigned computeChildForms(Index f, const Vec3d* net, double slack) {
     const int n = patch[f].valence, r = patch[f].rotation;
     const Triangle& t = topology.triangle(f);
     const std::array<Vec3d, 3> tri{level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]};
@@ -892,7 +893,7 @@ struct TileRefiner::State {
         cells = std::isnan(w) ? kInfinity : std::max(cells, w);
       }
       out.cell = smaller(cells, cellApriori);
-      out.distanceForm = cells < cellApriori ? 1u : 0u;
+      unsigned bits = cells < cellApriori ? 1u : 0u;
 
       for (unsigned finer = 1; finer < 8; ++finer) {
         double worst = 0.0;
@@ -902,19 +903,18 @@ struct TileRefiner::State {
             worst = std::isnan(b) ? kInfinity : std::max(worst, b);
           }
         out.piece[finer] = smaller(worst, pieceApriori);
-        if (worst < pieceApriori) out.distanceForm |= static_cast<std::uint8_t>(1u << finer);
+        if (worst < pieceApriori) bits |= 1u << finer;
       }
-      return;
+      return bits;
     }
     // A fan face: T_1 is canonical child 0 (triangle child r), A, B canonical 1 and 2
     // (triangle children r + 1, r + 2), M the middle one. A and B are cut at the face's
     // opposite side s = r + 1, which is side s of both in triangle order.
     const FanFaceTiles& chain = fanFaceTiles[fanFaceIndex[f]];
     OneLevelChain& out = oneLevelChain[fanFaceIndex[f]];
-    out.distanceForm = 0;
     const detail::WholeTriangleForms corner = childForms(r, 0u);
     out.corner = smaller(corner.whole, chain.corner[1]);
-    if (corner.whole < chain.corner[1]) out.distanceForm |= 1u;
+    unsigned bits = corner.whole < chain.corner[1] ? 1u : 0u;
     const unsigned opposite = 1u << ((r + 1) % 3);
     for (int kind = 1; kind <= 3; ++kind) {
       const detail::WholeTriangleForms tile = childForms(kind == 3 ? 3 : (r + kind) % 3, kind < 3 ? opposite : 0u);
@@ -922,10 +922,11 @@ struct TileRefiner::State {
       auto& cell = out.tile[static_cast<std::size_t>(kind - 1)];
       auto& piece = out.piece[static_cast<std::size_t>(kind - 1)];
       cell = smaller(tile.whole, apriori.cell);
-      if (tile.whole < apriori.cell) out.distanceForm |= static_cast<std::uint8_t>(1u << kind);
+      if (tile.whole < apriori.cell) bits |= 1u << kind;
       piece = kind < 3 ? smaller(tile.piece[opposite], apriori.piece) : apriori.piece;
-      if (kind < 3 && tile.piece[opposite] < apriori.piece) out.distanceForm |= static_cast<std::uint8_t>(1u << (3 + kind));
+      if (kind < 3 && tile.piece[opposite] < apriori.piece) bits |= 1u << (3 + kind);
     }
+    return bits;
   }
   /// level1Limit. O(V (n + 1)).
   void computeLimitPoints() {
@@ -1599,43 +1600,42 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
 
   std::size_t distanceFormTriangles = 0, distanceFormPieces = 0;  // (counted by the numbering pass)
   // The triangles of level-1 face f (presenting `level`, finer on sides `finer`, `count`
-  // triangles) whose bounds are of the distance form: State::distanceFormMask at depth 0
-  // (bit 0 whole, bit m its pieces with finer sides m), State::Depth1Bounds at depth 1,
-  // State::OneLevelChain for a fan face with a chain of one level.
+  // triangles) whose bounds are of the distance form (State::distanceFormBits: whole level-1
+  // faces and their pieces, a regular face's cells and pieces at depth 1, a fan face's chain
+  // of one level).
   auto countDistanceForms = [&](Index f, int level, unsigned finer, std::size_t count) {
+    const unsigned bits = s.distanceFormBits[f];
     auto add = [&](std::size_t triangles, bool pieces) {
       distanceFormTriangles += triangles;
       if (pieces) distanceFormPieces += triangles;
     };
     if (isFanFace(f)) {
       if (level == 0) {
-        if (s.distanceFormMask[f] & 1u) add(1, false);
+        if (bits & 1u) add(1, false);
         return;
       }
-      if (fans[fanOfFace[f]].c != 1) return;
-      const std::uint8_t bits = s.oneLevelChain[s.fanFaceIndex[f]].distanceForm;
+      if ((bits >> 8) == 0 || fans[fanOfFace[f]].c != 1) return;
       const bool cut = (finer >> oppositeSide(f)) & 1u;  // A and B in two pieces each
-      if (bits & 1u) add(1, false);
+      if (bits & (1u << 8)) add(1, false);
       for (unsigned kind = 1; kind <= 3; ++kind) {
         if (cut && kind < 3) {
-          if (bits & (1u << (3 + kind))) add(2, true);
-        } else if (bits & (1u << kind)) {
+          if (bits & (1u << (11 + kind))) add(2, true);
+        } else if (bits & (1u << (8 + kind))) {
           add(1, false);
         }
       }
       return;
     }
     if (level == 0) {
-      if (s.distanceFormMask[f] & (1u << finer)) add(count, finer != 0);
+      if (bits & (1u << finer)) add(count, finer != 0);
       return;
     }
     if (level != 1) return;
     // Child k's cell is cut when a finer side is one of its sides k and k - 1.
     std::size_t uncut = 1;
     for (unsigned k = 0; k < 3; ++k) uncut += (finer & ((1u << k) | (1u << ((k + 2) % 3)))) == 0 ? 1 : 0;
-    const std::uint8_t bits = s.depth1Bound[f].distanceForm;
-    if (bits & 1u) add(uncut, false);
-    if (finer != 0 && (bits & (1u << finer))) add(count - uncut, true);
+    if (bits & (1u << 8)) add(uncut, false);
+    if (finer != 0 && (bits & (1u << (8 + finer)))) add(count - uncut, true);
   };
   // 2. Vertex numbering, in one pass over the input faces in order, each vertex numbered
   // where it is first met (no pass over every level-1 vertex, edge or face: at coarse eps
@@ -1725,9 +1725,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
       finerSides[f] = static_cast<std::uint8_t>(finer);
       triangleOffset[f + 1] = triangleOffset[f] + (!fanFace ? triangleCount(level, finer) : chain ? templateOf(f).triangle.size() : 1);
-      // A level-1 face output whole (depth 0, or a fan face without a chain) whose bound is
-      // of the distance form (State::distanceFormMask: bit 0 whole, bit m its pieces with
-      // finer sides m).
       if (useForms) countDistanceForms(f, level, finer, triangleOffset[f + 1] - triangleOffset[f]);
     }
   }

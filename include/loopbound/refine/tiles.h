@@ -10,16 +10,28 @@
 // level-1 faces would all be single triangles is output whole (level 0), with Fig. 6's
 // pieces towards neighbours that are not, bounded from its children.
 //
-// The guarantee is the adaptive refiner's with parametric bounds (RefineOptions::
-// parametricBounds): for every output triangle t, |x(u) - T(u)| <= triangleBound[t] at equal
-// parameters (TriangleDomain), which implies the two-sided distance; triangleBound[t] <= eps
-// for all t when `met`. Output as AdaptiveRefiner's: an indexed mesh at exact limit positions,
-// every vertex computed once and shared, orientation as the input, closed and watertight for a
-// closed input.
+// Shallow tiles are bounded as the adaptive refiner bounds a leaf: a level-1 face output as
+// one triangle (or as its Fig. 6 pieces), a regular face's four cells at depth 1 and a fan
+// face's four children (a chain of one level) take the smallest of their a-priori or table
+// bound and the adaptive refiner's distance forms (midpoints slid, the grandchildren's grid;
+// refine/composite_bounds.h), computed once per positions by build and setPositions
+// (TileBuildOptions::distanceForms). They are what keeps whole the faces that nearly pass: at
+// 0.1% 0.07-0.44x the triangles of OpenSubdiv's uniform refinement at the level whose measured
+// error meets eps, without them 0.19-0.93x (README).
+//
+// The guarantee is the adaptive refiner's: for every output triangle t the two-sided distance
+// between t and its part of the limit surface is at most triangleBound[t], and
+// triangleBound[t] <= eps for all t when `met`. A bound of the distance form (counted in
+// RefineResult::distanceFormTriangles) holds between T(phi(u)) and x(u) for a homeomorphism
+// phi of the triangle's domain (TriangleDomain) onto itself; every other bound, and every
+// bound with TileOptions::parametricBounds, is parametric: |x(u) - T(u)| at equal parameters.
+// Output as AdaptiveRefiner's: an indexed mesh at exact limit positions, every vertex
+// computed once and shared, orientation as the input, closed and watertight for a closed
+// input.
 //
 // The cost of the uniform structure is triangles: within a tile the depth is that of its worst
-// cell, where the adaptive refiner refines each sub-patch only as far as it needs. Measured
-// against it in the README (bench_refine).
+// cell, where the adaptive refiner refines each sub-patch only as far as it needs (at 0.01%
+// 2.8-4x its triangles). Measured against it in the README (bench_refine).
 //
 // Scope: closed meshes without crease or corner tags (the tiles have no boundary or crease
 // rules); others are refused with an InputError naming the element. No view-dependent
