@@ -1707,6 +1707,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         finer |= other > level ? 1u << side : 0u;
         const bool lower = f < across.face;
         if (!lower && !isWhole(across.face)) continue;  // the lower face's
+        // Between two faces presenting level 0 an edge has no points, and no pass reads it
+        // (a face reads the edges of its finer sides at depth 0, all three from depth 1 or
+        // with a chain, and those have points): at coarse eps most edges.
+        if ((level | other) == 0) continue;
         const FaceSide here{f, static_cast<std::uint8_t>(side)};
         const Index e = top.edge(f, side);
         edgeOffset[e] = numVertices;
@@ -2064,6 +2068,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           // halves of a cell from corner k on sides 0 and 1, from the far corner on side 2),
           // on the edge's grid, which is finer than the face's.
           for (int side = 0; side < 3; ++side) {
+            if (n == 1 && !(finer & (1u << side))) continue;  // (depth 0: no points on this side)
             const Index e = top.edge(f, side);
             const std::size_t ne = std::size_t{1} << edgeDepth[e], step = ne >> d;
             const bool owner = ownsEdge(f, side, e);
