@@ -835,7 +835,7 @@ struct TileRefiner::State {
   /// limit points (the output vertices; the forms' side midpoints, computed from the
   /// children, are the finer neighbours' edge points there up to round-off within the
   /// slack). Each is the smaller of the form and the a-priori (parametric) bound, so never
-  /// looser. About 5 us per regular face, 2 us per fan face.
+  /// looser. About 5 us per regular face and 2 us per fan face, then computeChildForms'.
   void computeDistanceForms(Index f, const Vec3d* net, double slack) {
     const Triangle& t = topology.triangle(f);
     const bool fan = isFanFace(f);
@@ -894,7 +894,6 @@ struct TileRefiner::State {
       }
       out.cell = smaller(cells, cellApriori);
       unsigned bits = cells < cellApriori ? 1u : 0u;
-
       for (unsigned finer = 1; finer < 8; ++finer) {
         double worst = 0.0;
         for (std::size_t k = 0; k < 3; ++k)

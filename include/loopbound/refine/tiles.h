@@ -80,12 +80,15 @@ struct TileOptions {
 
 /// What TileRefiner::build (and setPositions) computes once per positions.
 struct TileBuildOptions {
-  /// The distance forms of every level-1 patch as one triangle and as its crack-free pieces
-  /// (refine/smooth_children.h wholeTriangleForms: the adaptive refiner's bounds of a
-  /// whole leaf, from its children and grandchildren), so that refine() keeps whole the
-  /// level-1 faces the adaptive refiner keeps whole (bumpy at 0.1%: 33,072 -> 14,400
-  /// triangles). About 5 us per level-1 face in build and in every setPositions (bumpy: 9
-  /// -> 40 ms); an animation that refines at new positions every frame may turn it off.
+  /// The distance forms of the shallow tiles (refine/smooth_children.h wholeTriangleForms:
+  /// the adaptive refiner's bounds of a whole leaf, from its children and grandchildren):
+  /// every level-1 patch as one triangle and as its crack-free pieces, a regular face's four
+  /// cells at depth 1, a fan face's four children, so that refine() keeps whole about the
+  /// faces the adaptive refiner keeps whole (at 0.1%: bumpy 33,072 -> 13,056 triangles, demo
+  /// 37,072 -> 17,376). About 20 us per level-1 face on one thread in build and in every
+  /// setPositions (bumpy: 4.7 -> 230 ms), 10-25 adaptive refinements at 0.1%: they pay when
+  /// the same positions are refined many times; an animation that refines each new frame
+  /// once turns them off.
   bool distanceForms = true;
 };
 
