@@ -773,6 +773,22 @@ TEST(Refine, RefineMeshFromArrays) {
 namespace loopbound::refine {
 namespace {
 
+// A caller that skips validateMesh gets an error naming the vertex, not overflowing bounds:
+// a coordinate that is not finite, or beyond +-2^500, as setPositions refuses them.
+TEST(Refine, NonFiniteOrHugeCoordinatesAreRefusedByBuild) {
+  const TriangleMesh input = testing::loadMesh(kData / "tetrahedron.obj");
+  for (double bad : {std::nan(""), std::numeric_limits<double>::infinity(), 0x1p501}) {
+    TriangleMesh broken = input;
+    broken.positions[2].y = bad;
+    Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(broken);
+    ASSERT_FALSE(refiner.ok()) << bad;
+    EXPECT_NE(refiner.error().what().find("vertex 2"), std::string::npos) << refiner.error().what();
+  }
+  TriangleMesh largest = input;
+  largest.positions[2].y = 0x1p500;  // the limit itself is allowed
+  EXPECT_TRUE(AdaptiveRefiner::build(largest).ok());
+}
+
 TEST(Refine, NonPositiveEpsIsRefused) {
   const TriangleMesh input = testing::loadMesh(kData / "tetrahedron.obj");
   Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(input);

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <algorithm>
 #include <cstdio>
+#include <limits>
 #include <random>
 #include <string>
 #include <thread>
@@ -395,6 +396,19 @@ TEST(Tiles, OpenAndTaggedMeshesAreRefused) {
   refused = TileRefiner::build(tagged);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.error().what().find("crease"), std::string::npos) << refused.error().what();
+
+  // Coordinates that validateMesh refuses (not finite, beyond +-2^500): an error naming the
+  // vertex, as setPositions gives, not overflowing bounds (such a mesh had made refine
+  // throw std::bad_alloc).
+  TriangleMesh closed;
+  ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/tetrahedron.obj", closed));
+  for (double bad : {std::nan(""), std::numeric_limits<double>::infinity(), 0x1p501}) {
+    TriangleMesh broken = closed;
+    broken.positions[1].z = bad;
+    refused = TileRefiner::build(broken);
+    ASSERT_FALSE(refused.ok()) << bad;
+    EXPECT_NE(refused.error().what().find("vertex 1"), std::string::npos) << refused.error().what();
+  }
 }
 
 TEST(Tiles, LevelCapIsReported) {

@@ -381,6 +381,7 @@ bool hasSemiSharp(const SubdivisionTags& tags) {
 }  // namespace
 
 Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, const BuildOptions& options) {
+  if (Status usable = detail::checkCoordinates(input.positions, input.sourceName); !usable) return usable.error();
   // Vertices that no face uses are not control points of the surface (OpenSubdiv keeps them
   // as isolated points): the refiner is built on the used ones, in input order, and
   // setPositions skips the others. Messages still name input vertex numbers.

@@ -53,6 +53,24 @@ inline Vec3d safeNormalize(const Vec3d& v) {
   return length > 0.0 ? v / length : Vec3d(0.0);
 }
 
+/// Every coordinate finite and within +-kMaxCoordinateMagnitude, as validateMesh requires:
+/// what a refiner's build and setPositions check themselves, so that a caller that skips
+/// validation gets an InputError naming the vertex (of `file`) instead of bounds that
+/// overflow. O(V).
+inline Status checkCoordinates(std::span<const Vec3d> positions, const std::string& file = "") {
+  for (std::size_t v = 0; v < positions.size(); ++v) {
+    const Vec3d& x = positions[v];
+    if (!std::isfinite(x.x) || !std::isfinite(x.y) || !std::isfinite(x.z)) {
+      return InputError{file, "vertex " + std::to_string(v), "coordinate is not finite"};
+    }
+    if (std::max({std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)}) > kMaxCoordinateMagnitude) {
+      return InputError{file, "vertex " + std::to_string(v),
+                        "coordinate is beyond +-2^500 (3.3e150), where the certified bounds overflow"};
+    }
+  }
+  return Status::success();
+}
+
 /// The check of setPositions: `expected` positions, every coordinate finite and within
 /// kMaxCoordinateMagnitude (unused vertices too). The error names the vertex. O(V).
 inline Status checkNewPositions(std::span<const Vec3d> positions, std::size_t expected) {
@@ -60,17 +78,7 @@ inline Status checkNewPositions(std::span<const Vec3d> positions, std::size_t ex
     return InputError{"", "", "setPositions: expected " + std::to_string(expected) + " positions, got " +
                                   std::to_string(positions.size())};
   }
-  for (std::size_t v = 0; v < positions.size(); ++v) {
-    const Vec3d& x = positions[v];
-    if (!std::isfinite(x.x) || !std::isfinite(x.y) || !std::isfinite(x.z)) {
-      return InputError{"", "vertex " + std::to_string(v), "coordinate is not finite"};
-    }
-    if (std::max({std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)}) > kMaxCoordinateMagnitude) {
-      return InputError{"", "vertex " + std::to_string(v),
-                        "coordinate is beyond +-2^500 (3.3e150), where the certified bounds overflow"};
-    }
-  }
-  return Status::success();
+  return checkCoordinates(positions);
 }
 
 }  // namespace loopbound::refine::detail

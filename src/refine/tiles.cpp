@@ -1039,6 +1039,7 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) { return bui
 
 Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBuildOptions& options) {
   const std::string file = input.sourceName;
+  if (Status usable = detail::checkCoordinates(input.positions, file); !usable) return usable.error();
   if (!input.tags.empty())
     return InputError{file, "", "tiled refinement has no crease or corner rules; refine without --tiles"};
   TriangleMesh compacted;
