@@ -183,9 +183,11 @@ class AdaptiveRefiner {
   /// validateMesh(mesh) succeeded. Open meshes and crease/corner tags follow OpenSubdiv (the
   /// boundary mode and crease method from mesh.tags). Errors (as InputError naming the face,
   /// vertex or tag): smooth corners of valence outside [kMinValence, kMaxValence],
-  /// `interpolateboundary` 0 (none) on an open mesh, invalid tags. Vertices that no face
-  /// uses are left out (dropUnusedVertices, mesh.h): they are not control points and do not
-  /// count in boundingBoxDiagonal; setPositions still takes one position per input vertex.
+  /// `interpolateboundary` 0 (none) on an open mesh, invalid tags, a coordinate that is not
+  /// finite or beyond kMaxCoordinateMagnitude (checked here too, as by setPositions).
+  /// Vertices that no face uses are left out (dropUnusedVertices, mesh.h): they are not
+  /// control points and do not count in boundingBoxDiagonal; setPositions still takes one
+  /// position per input vertex.
   static Expected<AdaptiveRefiner> build(const TriangleMesh& mesh, const BuildOptions& options = {});
 
   AdaptiveRefiner(AdaptiveRefiner&&) noexcept;

@@ -100,7 +100,9 @@ class TileRefiner {
   /// points and what bounds each input face as one triangle; refine() bounds further chain
   /// levels when an eps needs them, and keeps them until setPositions). O(V + F).
   /// Precondition: validateMesh(mesh) succeeded. Errors (InputError naming the element): an
-  /// open mesh, crease or corner tags, a corner of valence above kMaxValence.
+  /// open mesh, crease or corner tags, a corner of valence above kMaxValence, a coordinate
+  /// that is not finite or beyond kMaxCoordinateMagnitude (checked here too, as by
+  /// setPositions).
   static Expected<TileRefiner> build(const TriangleMesh& mesh);
   static Expected<TileRefiner> build(const TriangleMesh& mesh, const TileBuildOptions& options);
 
