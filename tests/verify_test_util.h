@@ -4,13 +4,9 @@
 
 #include <gtest/gtest.h>
 
-#include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <map>
-#include <mutex>
 #include <ostream>
-#include <sstream>
 #include <string>
 #include <vector>
 

@@ -618,7 +618,6 @@ struct Scratch {
   Vec3d* netAt(int level) { return netStack.get() + static_cast<std::size_t>(level) * 4 * stride; }
 };
 
-/// Code and rotation of a child patch.
 /// A node's net on the current depth-first path of the check pass, computed only when
 /// asked for (Run::netOf): from its parent's (itself computed on demand) into `buffer`.
 /// Most leaves the check pass visits need none: their bound, corners and midpoints are
