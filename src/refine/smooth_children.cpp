@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <bit>
-#include <cmath>
 
 namespace loopbound::refine::detail {
 
@@ -27,11 +26,8 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
   std::array<Vec3d, 15> gridPosition;
   gridData(smooth, slack, valence, rotation, tri, mid, nets.data(), kStride, grandBound, gridPosition);
   const double grid = gridDistanceBound(grandBound, gridPosition, slack).norm;
-  // A NaN form (an overflowed net) bounds nothing: it counts as infinity, so a NaN
-  // everywhere gives infinity, which fails every test.
-  auto smallest = [](double a, double b) { return std::min(std::isnan(a) ? kInfinity : a, std::isnan(b) ? kInfinity : b); };
-  auto largest = [](double a, double b) { return std::isnan(a) || std::isnan(b) ? kInfinity : std::max(a, b); };
-  out.whole = smallest(out.parametric, smallest(slid, grid));
+  // (A NaN form, of an overflowed net, bounds nothing: smallerBound and largerBound.)
+  out.whole = smallerBound(out.parametric, smallerBound(slid, grid));
   if (out.whole < out.parametric) out.distanceForm |= 1u;
   if ((pieceSets & kAllPieceSets) == 0) return out;
 
@@ -53,7 +49,7 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
     double parametricWorst = 0.0;
     for (int i = 0; i < count; ++i) {
       best[static_cast<std::size_t>(i)] = boundFromChildren(childBound, position, piece[static_cast<std::size_t>(i)], slack).norm;
-      parametricWorst = largest(parametricWorst, best[static_cast<std::size_t>(i)]);
+      parametricWorst = largerBound(parametricWorst, best[static_cast<std::size_t>(i)]);
     }
     // The distance forms, on the children and on the grandchildren (one phi per set maps every
     // piece onto itself; none for the four children, which have nothing to move). Only while
@@ -62,7 +58,7 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
     std::array<PatchBound, 4> distance;
     auto worstOf = [&] {
       double worst = 0.0;
-      for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) worst = largest(worst, best[i]);
+      for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) worst = largerBound(worst, best[i]);
       return worst;
     };
     for (int level = 1; level <= 2; ++level) {
@@ -70,7 +66,7 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
       if (complex == nullptr || worstOf() <= out.whole) continue;
       if (level == 1) pieceDistanceBounds(*complex, piece, count, childBound, position, position, slack, distance);
       else pieceDistanceBounds(*complex, piece, count, cellBound, gridPosition, position, slack, distance);
-      for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) best[i] = smallest(best[i], distance[i].norm);
+      for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) best[i] = smallerBound(best[i], distance[i].norm);
     }
     const double worst = worstOf();
     out.piece[finer] = worst;

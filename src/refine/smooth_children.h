@@ -10,7 +10,9 @@
 // composite_bounds.h's kChildPiece).
 #pragma once
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 
@@ -39,6 +41,12 @@ struct ChildPatch {
   int code;
   int rotation;
 };
+
+/// The smaller and the larger of two bounds, a NaN (a bound of an overflowed net: no
+/// bound) counting as +inf: the smaller is then the other one, the larger +inf, which fails
+/// every test. (std::min and std::max pass a NaN through or drop it by argument order.)
+inline double smallerBound(double a, double b) { return std::min(std::isnan(a) ? kInfinity : a, std::isnan(b) ? kInfinity : b); }
+inline double largerBound(double a, double b) { return std::isnan(a) || std::isnan(b) ? kInfinity : std::max(a, b); }
 
 /// Canonical child of triangle child k (< 3) of a patch with rotation r (patch.h).
 inline int canonicalChild(int k, int rotation) { return k == 3 ? 3 : (k - rotation + 3) % 3; }

@@ -815,8 +815,8 @@ struct TileRefiner::State {
     fanBounds.assign(fanFaces.size(), {});
     fanWholeBound.assign(fanFaces.size(), 0.0);
     fanOneLevelChain.assign(distanceForms ? fanFaces.size() : 0, {});
-    // (std::max would drop a NaN: one fails the fan.)
-    auto largest = [](double& into, double x) { into = std::isnan(x) ? kInfinity : std::max(into, x); };
+    // (A NaN fails the fan: detail::largerBound.)
+    auto largest = [](double& into, double x) { into = detail::largerBound(into, x); };
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
       for (Index f : fanFaces[i]) {
         fanBounds[i].maxWithTiles(fanFaceTiles[fanFaceIndex[f]], 0, kPrecomputedChainLevel);
@@ -842,13 +842,12 @@ struct TileRefiner::State {
     const detail::WholeTriangleForms forms = detail::wholeTriangleForms(
         smooth, slack, patch[f].valence, patch[f].rotation, net, {level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]},
         fan ? 0u : detail::kAllPieceSets);
-    auto smaller = [](double form, double apriori) { return std::isnan(apriori) ? form : std::min(form, apriori); };
-    wholeTriangleBound[f] = smaller(forms.whole, wholePatchBound[f]);
+    wholeTriangleBound[f] = detail::smallerBound(forms.whole, wholePatchBound[f]);
     unsigned mask = forms.whole < wholePatchBound[f] ? (forms.distanceForm & 1u) : 0u;
     if (!fan) {
       const double apriori = regularBound[f].piece;
       for (std::size_t finer = 1; finer < 8; ++finer) {
-        wholePieceBound[f][finer] = smaller(forms.piece[finer], apriori);
+        wholePieceBound[f][finer] = detail::smallerBound(forms.piece[finer], apriori);
         if (forms.piece[finer] < apriori) mask |= forms.distanceForm & (1u << finer);
       }
     }
@@ -879,7 +878,6 @@ struct TileRefiner::State {
       return detail::wholeTriangleForms(smooth, slack, c == 0 ? n : kRegularValence, r,
                                         children.data() + static_cast<std::size_t>(c) * kStride, corners, sets);
     };
-    auto smaller = [](double form, double apriori) { return std::isnan(apriori) ? form : std::min(form, apriori); };
     if (!isFanFace(f)) {
       Depth1Bounds& out = depth1Bound[f];
       const double cellApriori = 0.25 * regularBound[f].cell, pieceApriori = 0.25 * regularBound[f].piece;
@@ -889,19 +887,15 @@ struct TileRefiner::State {
       double cells = 0.0;
       for (int k = 0; k < 4; ++k) {
         forms[static_cast<std::size_t>(k)] = childForms(k, kOnFaceSides[static_cast<std::size_t>(k)]);
-        const double w = forms[static_cast<std::size_t>(k)].whole;
-        cells = std::isnan(w) ? kInfinity : std::max(cells, w);
+        cells = detail::largerBound(cells, forms[static_cast<std::size_t>(k)].whole);
       }
-      out.cell = smaller(cells, cellApriori);
+      out.cell = detail::smallerBound(cells, cellApriori);
       unsigned bits = cells < cellApriori ? 1u : 0u;
       for (unsigned finer = 1; finer < 8; ++finer) {
         double worst = 0.0;
         for (std::size_t k = 0; k < 3; ++k)
-          if (const unsigned cut = finer & kOnFaceSides[k]; cut != 0) {
-            const double b = forms[k].piece[cut];
-            worst = std::isnan(b) ? kInfinity : std::max(worst, b);
-          }
-        out.piece[finer] = smaller(worst, pieceApriori);
+          if (const unsigned cut = finer & kOnFaceSides[k]; cut != 0) worst = detail::largerBound(worst, forms[k].piece[cut]);
+        out.piece[finer] = detail::smallerBound(worst, pieceApriori);
         if (worst < pieceApriori) bits |= 1u << finer;
       }
       return bits;
@@ -912,7 +906,7 @@ struct TileRefiner::State {
     const FanFaceTiles& chain = fanFaceTiles[fanFaceIndex[f]];
     OneLevelChain& out = oneLevelChain[fanFaceIndex[f]];
     const detail::WholeTriangleForms corner = childForms(r, 0u);
-    out.corner = smaller(corner.whole, chain.corner[1]);
+    out.corner = detail::smallerBound(corner.whole, chain.corner[1]);
     unsigned bits = corner.whole < chain.corner[1] ? 1u : 0u;
     const unsigned opposite = 1u << ((r + 1) % 3);
     for (int kind = 1; kind <= 3; ++kind) {
@@ -920,9 +914,9 @@ struct TileRefiner::State {
       const bounds::RegularTileBound& apriori = chain.tile[static_cast<std::size_t>(kind - 1)];  // ring 1, depth 0
       auto& cell = out.tile[static_cast<std::size_t>(kind - 1)];
       auto& piece = out.piece[static_cast<std::size_t>(kind - 1)];
-      cell = smaller(tile.whole, apriori.cell);
+      cell = detail::smallerBound(tile.whole, apriori.cell);
       if (tile.whole < apriori.cell) bits |= 1u << kind;
-      piece = kind < 3 ? smaller(tile.piece[opposite], apriori.piece) : apriori.piece;
+      piece = kind < 3 ? detail::smallerBound(tile.piece[opposite], apriori.piece) : apriori.piece;
       if (kind < 3 && tile.piece[opposite] < apriori.piece) bits |= 1u << (3 + kind);
     }
     return bits;
