@@ -1217,15 +1217,18 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return power;
   }();
   auto scaled = [&](double constant, int depth) { return certified(constant * kQuarterPower[static_cast<std::size_t>(depth)]); };
-  // A regular face's cells at depth d (at depth 0 its whole patch: State::wholePatchBound).
   // The bounds of whole level-1 patches at depth 0: with the distance forms (State::
-  // wholeTriangleBound) unless the caller needs parametric bounds.
+  // wholeTriangleBound) unless the caller needs parametric bounds, else State::
+  // wholePatchBound. (cellBound and cellPasses below, and pieceBound and the depth pass's
+  // piecesPass, make the same choice of bound, one certified, the other against passLimit:
+  // derived from one function they measured 1-2% slower, the large body's code generation.)
   const bool useForms = s.distanceForms && !options.parametricBounds;
   const double* whole0 = useForms ? s.wholeTriangleBound.data() : s.wholePatchBound.data();
   // The largest bound of a regular face's Fig. 6 pieces at depth 0 with finer sides `finer`.
   auto pieces0 = [&](Index f, unsigned finer) { return useForms ? s.wholePieceBound[f][finer] : s.regularBound[f].piece; };
-  // At depth 1 with the distance forms, its cells are its children's patches bounded whole
-  // (State::depth1Bound), each no larger than the a-priori bound.
+  // A regular face's cells at depth d: at depth 0 its whole patch, at depth 1 with the
+  // distance forms its children's patches bounded whole (State::depth1Bound), else C / 4^d;
+  // each form no larger than the a-priori bound it replaces.
   auto cellBound = [&](Index f, int d) {
     return d == 0 ? certified(whole0[f]) : d == 1 && useForms ? certified(s.depth1Bound[f].cell) : scaled(s.regularBound[f].cell, d);
   };
