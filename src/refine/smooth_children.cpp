@@ -8,7 +8,8 @@
 namespace loopbound::refine::detail {
 
 WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
-                                      const Vec3d* net, const std::array<Vec3d, 3>& tri, unsigned pieceSets) {
+                                      const Vec3d* net, const std::array<Vec3d, 3>& tri, unsigned pieceSets,
+                                      double otherWhole) {
   constexpr std::size_t kStride = bounds::kMaxControlPoints;
   // The four child nets, then (gridData) each child's four children in turn.
   std::array<Vec3d, 8 * kStride> nets;
@@ -31,6 +32,7 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
   if (out.whole < out.parametric) out.distanceForm |= 1u;
   if ((pieceSets & kAllPieceSets) == 0) return out;
 
+  const double wholeBound = smallerBound(out.whole, otherWhole);  // what the pieces' tests come after
   std::array<PatchBound, 16> cellBound;
   for (std::size_t c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
   for (unsigned finer = 1; finer < 8; ++finer) {
@@ -53,7 +55,7 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
     }
     // The distance forms, on the children and on the grandchildren (one phi per set maps every
     // piece onto itself; none for the four children, which have nothing to move). Only while
-    // some piece is above `whole`: the pieces are tested only where the whole triangle
+    // some piece is above the whole triangle's bound: the pieces are tested only where that
     // passes too (its cells at that depth), so below it they decide nothing.
     std::array<PatchBound, 4> distance;
     auto worstOf = [&] {
@@ -63,7 +65,7 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
     };
     for (int level = 1; level <= 2; ++level) {
       const PieceComplex* complex = pieceComplexFor(piece, count, level);
-      if (complex == nullptr || worstOf() <= out.whole) continue;
+      if (complex == nullptr || worstOf() <= wholeBound) continue;
       if (level == 1) pieceDistanceBounds(*complex, piece, count, childBound, position, position, slack, distance);
       else pieceDistanceBounds(*complex, piece, count, cellBound, gridPosition, position, slack, distance);
       for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) best[i] = smallerBound(best[i], distance[i].norm);

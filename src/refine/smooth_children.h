@@ -143,8 +143,10 @@ struct WholeTriangleForms {
   /// (piecesOneFinerSide, piecesTwoFinerSides with diagonal 0, the four children for all
   /// three) of each piece's smallest bound: parametric from the children, or the distance
   /// form of pieceDistanceBounds on the children or on the grandchildren, each tried only
-  /// while the set's largest is above `whole` (a caller tests the pieces only where the
-  /// whole triangle's bound passes). [0]: unused (0).
+  /// while the set's largest is above the whole triangle's bound (the smaller of `whole`
+  /// and the caller's own, wholeTriangleForms' `otherWhole`: a caller tests the pieces only
+  /// where the whole triangle's bound passes, so below it they decide nothing). [0]: unused
+  /// (0).
   std::array<double, 8> piece{};
   /// Bit 0: `whole` is of the distance form (it is below `parametric`); bit m: piece[m] is
   /// below the largest parametric piece bound of set m.
@@ -153,11 +155,14 @@ struct WholeTriangleForms {
 
 /// WholeTriangleForms of the smooth patch of `valence` and `rotation` with net `net`
 /// (canonical order) and corners `tri` (triangle order, as output), its pieces only for the
-/// sets of finer sides in `pieceSets` (bit m: set m; the others stay 0). Thread-safe; no
+/// sets of finer sides in `pieceSets` (bit m: set m; the others stay 0). `otherWhole`: a
+/// bound of the whole triangle the caller has besides these (an a-priori one), which it
+/// will use where it is smaller. Thread-safe; no
 /// allocation. Cost: five childNets, twenty patch bounds and the grid form (about 2 us on
 /// the development machine), and two piece distance forms per set (about 0.4 us).
 WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
-                                      const Vec3d* net, const std::array<Vec3d, 3>& tri, unsigned pieceSets);
+                                      const Vec3d* net, const std::array<Vec3d, 3>& tri, unsigned pieceSets,
+                                      double otherWhole = kInfinity);
 /// Every set of finer sides (pieceSets of wholeTriangleForms).
 inline constexpr unsigned kAllPieceSets = 0xFEu;
 

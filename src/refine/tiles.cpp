@@ -841,7 +841,7 @@ struct TileRefiner::State {
     const bool fan = isFanFace(f);
     const detail::WholeTriangleForms forms = detail::wholeTriangleForms(
         smooth, slack, patch[f].valence, patch[f].rotation, net, {level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]},
-        fan ? 0u : detail::kAllPieceSets);
+        fan ? 0u : detail::kAllPieceSets, wholePatchBound[f]);
     wholeTriangleBound[f] = detail::smallerBound(forms.whole, wholePatchBound[f]);
     unsigned mask = forms.whole < wholePatchBound[f] ? (forms.distanceForm & 1u) : 0u;
     if (!fan) {
@@ -866,8 +866,8 @@ struct TileRefiner::State {
     const std::array<Vec3d, 3> mid = detail::midpointsFromChildren(smooth, n, r, children.data(), kStride);
     // Triangle child k (kChildPiece order) and its corners, as the adaptive refiner's.
     // `cutSides`: the child's sides that a finer neighbour can cut (its pieces are bounded for
-    // every non-empty subset of them).
-    auto childForms = [&](int k, unsigned cutSides) {
+    // every non-empty subset of them); `apriori`: the bound of its cell that the caller has.
+    auto childForms = [&](int k, unsigned cutSides, double apriori) {
       unsigned sets = 0;
       for (unsigned m = 1; m < 8; ++m) sets |= (m & ~cutSides) == 0 ? 1u << m : 0u;
       const int c = detail::canonicalChild(k, r);
@@ -876,7 +876,7 @@ struct TileRefiner::State {
                                          : k == 2 ? std::array<Vec3d, 3>{mid[2], mid[1], tri[2]}
                                                   : std::array<Vec3d, 3>{mid[1], mid[2], mid[0]};
       return detail::wholeTriangleForms(smooth, slack, c == 0 ? n : kRegularValence, r,
-                                        children.data() + static_cast<std::size_t>(c) * kStride, corners, sets);
+                                        children.data() + static_cast<std::size_t>(c) * kStride, corners, sets, apriori);
     };
     if (!isFanFace(f)) {
       Depth1Bounds& out = depth1Bound[f];
@@ -886,7 +886,7 @@ struct TileRefiner::State {
       std::array<detail::WholeTriangleForms, 4> forms;
       double cells = 0.0;
       for (int k = 0; k < 4; ++k) {
-        forms[static_cast<std::size_t>(k)] = childForms(k, kOnFaceSides[static_cast<std::size_t>(k)]);
+        forms[static_cast<std::size_t>(k)] = childForms(k, kOnFaceSides[static_cast<std::size_t>(k)], cellApriori);
         cells = detail::largerBound(cells, forms[static_cast<std::size_t>(k)].whole);
       }
       out.cell = detail::smallerBound(cells, cellApriori);
@@ -905,13 +905,13 @@ struct TileRefiner::State {
     // opposite side s = r + 1, which is side s of both in triangle order.
     const FanFaceTiles& chain = fanFaceTiles[fanFaceIndex[f]];
     OneLevelChain& out = oneLevelChain[fanFaceIndex[f]];
-    const detail::WholeTriangleForms corner = childForms(r, 0u);
+    const detail::WholeTriangleForms corner = childForms(r, 0u, chain.corner[1]);
     out.corner = detail::smallerBound(corner.whole, chain.corner[1]);
     unsigned bits = corner.whole < chain.corner[1] ? 1u : 0u;
     const unsigned opposite = 1u << ((r + 1) % 3);
     for (int kind = 1; kind <= 3; ++kind) {
-      const detail::WholeTriangleForms tile = childForms(kind == 3 ? 3 : (r + kind) % 3, kind < 3 ? opposite : 0u);
       const bounds::RegularTileBound& apriori = chain.tile[static_cast<std::size_t>(kind - 1)];  // ring 1, depth 0
+      const detail::WholeTriangleForms tile = childForms(kind == 3 ? 3 : (r + kind) % 3, kind < 3 ? opposite : 0u, apriori.cell);
       auto& cell = out.tile[static_cast<std::size_t>(kind - 1)];
       auto& piece = out.piece[static_cast<std::size_t>(kind - 1)];
       cell = detail::smallerBound(tile.whole, apriori.cell);
