@@ -806,10 +806,11 @@ struct TileRefiner::State {
         } else {
           boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], nets);
           wholePatchBound[f] = fanFaceTiles[fanFaceIndex[f]].corner[0];
-          netOf(f, net);
         }
         wholeTriangleBound[f] = wholePatchBound[f];
-        if (distanceForms) computeDistanceForms(f, net.data(), slack);
+        if (!distanceForms) continue;
+        if (isFanFace(f)) netOf(f, net);  // (a regular face's is there already)
+        computeDistanceForms(f, net.data(), slack);
       }
     });
     fanBounds.assign(fanFaces.size(), {});
