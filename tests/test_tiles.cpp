@@ -146,6 +146,42 @@ TEST(Tiles, DistanceFormsKeepMoreFacesWholeAndParametricBoundsIgnoreThem) {
   EXPECT_GE(fewer, 8u) << "the distance forms should keep faces whole on demo and the jittered meshes";
 }
 
+// The distance forms are computed per unit (a regular face, a fan) where an eps first needs
+// them and kept for later calls. A refiner that has every unit's forms (an eps below every
+// a-priori bound, refined once at a low level cap) must give at each eps exactly what a fresh
+// refiner gives, which computes only the units that eps needs: the same decisions (a unit
+// it leaves out passes with its a-priori bounds) and the same reported bounds (a triangle
+// reports its forms only where its eps needs them). So must a refiner that met the eps in
+// another order, finest first.
+TEST(Tiles, FormsComputedForOtherEpsChangeNothing) {
+  std::size_t runs = 0, withForms = 0;
+  for (const auto& [name, mesh] : tileMeshes()) {
+    Expected<TileRefiner> everyUnit = TileRefiner::build(mesh), finestFirst = TileRefiner::build(mesh);
+    ASSERT_TRUE(everyUnit.ok() && finestFirst.ok()) << name;
+    const double diagonal = everyUnit->boundingBoxDiagonal();
+    TileOptions all;
+    all.eps = 1e-9 * diagonal;
+    all.maxLevel = 1;
+    ASSERT_FALSE(everyUnit->refine(all).met) << name;
+    for (double relative : {0.0005, 0.005, 0.002, 0.001}) {
+      TileOptions options;
+      options.eps = relative * diagonal;
+      const RefineResult afterAll = everyUnit->refine(options), afterOthers = finestFirst->refine(options);
+      Expected<TileRefiner> fresh = TileRefiner::build(mesh);
+      ASSERT_TRUE(fresh.ok()) << name;
+      const RefineResult first = fresh->refine(options);
+      SCOPED_TRACE(name + " at " + std::to_string(relative));
+      ASSERT_TRUE(first.met);
+      testing::expectSameResult(afterAll, first);
+      testing::expectSameResult(afterOthers, first);
+      withForms += first.distanceFormTriangles > 0 ? 1 : 0;
+      ++runs;
+    }
+  }
+  EXPECT_GE(runs, 40u);
+  EXPECT_GE(withForms, runs / 4) << "the runs should use the distance forms";
+}
+
 // A fan face evaluates its points from its own net when they are all on its grid of depth 3
 // (coarse eps) and from its chain's nets otherwise; its triangles come from a template
 // shared by the fans of the same chain. High valences at a coarse and a fine eps take both

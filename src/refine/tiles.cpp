@@ -604,45 +604,74 @@ struct TileRefiner::State {
   /// A fan face's: its corner tile T_0's (FanFaceTiles::corner[0]), kept here too so that the
   /// passes over many faces without a chain read one compact array.
   std::vector<double> wholePatchBound;
-  /// With TileBuildOptions::distanceForms (`distanceForms`), per level-1 face the bounds of
-  /// its patch as one output triangle with the distance forms of the adaptive refiner
-  /// (detail::wholeTriangleForms: midpoints slid, the grandchildren's grid), each no larger
-  /// than wholePatchBound, with the slack; and per regular face, per set of finer sides
-  /// (bit k: side k), the largest bound of its Fig. 6 pieces at depth 0 (with the a-priori
-  /// piece constant among the forms). refine() uses them unless TileOptions::
-  /// parametricBounds. Without the option: wholePatchBound and the piece constant.
-  bool distanceForms = true;
-  std::vector<double> wholeTriangleBound;
-  std::vector<std::array<double, 8>> wholePieceBound;
-  /// Per level-1 face, which of its bounds below are of the distance form (smaller than the
-  /// parametric ones they replace; result.distanceFormTriangles), in one compact array for
-  /// the numbering pass: bits 0-7 at depth 0 (bit 0 whole, bit m the pieces of finer sides
-  /// m), bits 8-15 a regular face's at depth 1 (bit 8 its cells, bit 8 + m its pieces) or a
-  /// fan face's chain of one level (bit 8 T_1, bit 8 + kind that tile, bit 11 + kind the
-  /// pieces of A or B).
-  std::vector<std::uint16_t> distanceFormBits;
-  std::vector<double> fanWholeBound;  ///< per fan: the largest wholeTriangleBound of its faces
   /// With the distance forms, per regular face its four cells at depth 1 (its children's
-  /// patches, each bounded as wholeTriangleBound is) and, per set of finer sides, the largest
-  /// bound of the cells' pieces (a corner child's cell is cut along the face's sides it
-  /// lies on: child k along sides k and k - 1), each no larger than the a-priori constant
-  /// of depth 1.
+  /// patches, each bounded as DistanceForms::wholeTriangleBound is) and, per set of finer
+  /// sides, the largest bound of the cells' pieces (a corner child's cell is cut along the
+  /// face's sides it lies on: child k along sides k and k - 1), each no larger than the
+  /// a-priori constant of depth 1.
   struct Depth1Bounds {
     double cell = 0.0;
     std::array<double, 8> piece{};
   };
-  std::vector<Depth1Bounds> depth1Bound;  ///< per level-1 face (regular ones)
-  /// With the distance forms, per fan face (fanFaceIndex) the tiles of a chain of one level
-  /// (c = 1, ring 1 at depth 0: the face's four children as single triangles): its corner
-  /// tile T_1 (canonical child 0), its ring-1 tiles A, B, M at depth 0 (children 1, 2, 3)
-  /// and the pieces of A and B cut at the face's opposite side, each bounded as
-  /// wholeTriangleBound is and no larger than the chain's own bounds.
+  /// With the distance forms, per fan face the tiles of a chain of one level (c = 1, ring 1
+  /// at depth 0: the face's four children as single triangles): its corner tile T_1
+  /// (canonical child 0), its ring-1 tiles A, B, M at depth 0 (children 1, 2, 3) and the
+  /// pieces of A and B cut at the face's opposite side, each bounded as wholeTriangleBound
+  /// is and no larger than the chain's own bounds.
   struct OneLevelChain {
     double corner = 0.0;
     std::array<double, 3> tile{}, piece{};
   };
-  std::vector<OneLevelChain> oneLevelChain;  ///< per fan face
-  std::vector<OneLevelChain> fanOneLevelChain;  ///< per fan: the largest of its faces'
+  /// With TileBuildOptions::distanceForms (`distanceForms`), the bounds of the shallow tiles
+  /// with the adaptive refiner's distance forms (detail::wholeTriangleForms: midpoints slid,
+  /// the grandchildren's grid), each the smaller of the form and the a-priori (parametric)
+  /// bound it replaces, with the slack. They are computed per unit (a regular face, or a fan
+  /// with all its faces) where an eps first needs them (ensureForms), at about 20 us per
+  /// face, and kept until setPositions; a unit not computed holds the a-priori bounds.
+  /// refine() reads them unless TileOptions::parametricBounds.
+  struct DistanceForms {
+    /// Per level-1 face, its patch as one output triangle: the whole-patch bound's
+    /// replacement (wholePatchBound).
+    std::vector<double> wholeTriangleBound;
+    /// Per regular face, per set of finer sides (bit k: side k), the largest bound of its
+    /// Fig. 6 pieces at depth 0 (RegularTileBound::piece's replacement).
+    std::vector<std::array<double, 8>> wholePieceBound;
+    std::vector<Depth1Bounds> depth1Bound;  ///< per regular face (C / 4 and C' / 4's replacement)
+    std::vector<OneLevelChain> oneLevelChain;  ///< per fan face (fanFaceIndex)
+    /// Per level-1 face, which of its bounds are of the distance form (smaller than the
+    /// parametric ones they replace; result.distanceFormTriangles), in one compact array for
+    /// the numbering pass: bits 0-7 at depth 0 (bit 0 whole, bit m the pieces of finer sides
+    /// m), bits 8-15 a regular face's at depth 1 (bit 8 its cells, bit 8 + m its pieces) or a
+    /// fan face's chain of one level (bit 8 T_1, bit 8 + kind that tile, bit 11 + kind the
+    /// pieces of A or B). 0 where not computed.
+    std::vector<std::uint16_t> distanceFormBits;
+    std::vector<double> fanWholeBound;  ///< per fan: the largest wholeTriangleBound of its faces
+    std::vector<OneLevelChain> fanOneLevelChain;  ///< per fan: the largest of its faces'
+    /// Per input face, WholeFaceBound::regularChildren of its children's wholeTriangleBound.
+    std::vector<double> regularChildrenWhole;
+    std::vector<std::uint8_t> computed;  ///< per level-1 face: 1 once its unit's forms are computed
+  };
+  bool distanceForms = true;
+  /// Per level-1 face, the largest of the a-priori bounds its unit's forms replace (a
+  /// regular face's whole patch, its pieces at depth 0, its cells and pieces at depth 1; a
+  /// fan's T_0, T_1 and ring-1 tiles, over all its faces), NaN if one is: an eps needs the
+  /// unit's forms exactly when this fails its pass limit (needsForms). Where it passes, so
+  /// does every form (never larger), and refine() decides the same without them.
+  std::vector<double> formsThreshold;
+  /// The forms computed so far at these positions (reset by computeBounds). A snapshot is
+  /// never changed once published: a call that needs more copies it, computes the missing
+  /// units into the copy and publishes that (merging what other calls published meanwhile),
+  /// so that calls in flight keep reading theirs. `covered`: the pass limits (refine()'s
+  /// passLimit) whose units are all in `current`, so that refining again at one of them
+  /// (a new camera, a new frame of a static mesh) does not even look. As ChainCache, the lock
+  /// is never held during parallel work.
+  struct FormsCache {
+    std::mutex mutex;
+    std::shared_ptr<const DistanceForms> current;
+    std::vector<double> covered;  ///< the most recent kCoveredLimits
+  };
+  static constexpr std::size_t kCoveredLimits = 8;
+  mutable FormsCache formsCache;
   detail::SmoothPatchAccess smooth;   ///< tables and stencils of the valences present
   std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
   /// Per fan, per face (fanFaces order): the face across its side opposite the fan's vertex.
@@ -671,10 +700,9 @@ struct TileRefiner::State {
     /// sums pieceNormFromChildren rounds; test_composite_bounds).
     std::array<double, 3> uncutSideFloor{};
     /// The largest whole-patch bound of its regular children (0 if none; NaN if one is):
-    /// when it passes, they are all at depth 0. regularChildrenWhole: the same of their
-    /// wholeTriangleBound.
+    /// when it passes, they are all at depth 0 (with the distance forms:
+    /// DistanceForms::regularChildrenWhole).
     double regularChildren = 0.0;
-    double regularChildrenWhole = 0.0;
   };
   std::vector<WholeFaceBound> wholeFaceBound;
   /// Per fan face (fanFaceIndex): the a-priori bounds of ring j's tiles A, B, M at
@@ -782,19 +810,14 @@ struct TileRefiner::State {
         tiles.tile[static_cast<std::size_t>(3 * (j - 1) + kind - 1)] = bounds::regularTileBound(ringNet(nets, stride, j, kind));
     }
   }
-  /// regularBound and the fans' bounds from level1.positions. Parallel over faces; about 0.3
-  /// us per regular face and 3 us per fan face (its chain through kPrecomputedChainLevel).
+  /// regularBound and the fans' bounds from level1.positions, and no distance forms yet
+  /// (noFormsYet). Parallel over faces; about 0.3 us per regular face and 3 us per fan face
+  /// (its chain through kPrecomputedChainLevel).
   void computeBounds() {
     const Index numFaces = topology.numFaces();
     computeLimitPoints();  // (the distance forms' corners)
-    const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
     regularBound.assign(numFaces, {});
     wholePatchBound.assign(numFaces, 0.0);
-    wholeTriangleBound.assign(numFaces, 0.0);
-    wholePieceBound.assign(distanceForms ? numFaces : 0, {});
-    depth1Bound.assign(distanceForms ? numFaces : 0, {});
-    oneLevelChain.assign(distanceForms ? fanFaceTiles.size() : 0, {});
-    distanceFormBits.assign(numFaces, 0);
     fanFaceTiles.assign(fanFaceTiles.size(), {});
     tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
       std::vector<Vec3d> net, nets;
@@ -807,29 +830,182 @@ struct TileRefiner::State {
           boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], nets);
           wholePatchBound[f] = fanFaceTiles[fanFaceIndex[f]].corner[0];
         }
-        wholeTriangleBound[f] = wholePatchBound[f];
-        if (!distanceForms) continue;
-        if (isFanFace(f)) netOf(f, net);  // (a regular face's is there already)
-        computeDistanceForms(f, net.data(), slack);
       }
     });
     fanBounds.assign(fanFaces.size(), {});
-    fanWholeBound.assign(fanFaces.size(), 0.0);
-    fanOneLevelChain.assign(distanceForms ? fanFaces.size() : 0, {});
-    // (A NaN fails the fan: detail::largerBound.)
-    auto largest = [](double& into, double x) { into = detail::largerBound(into, x); };
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
-      for (Index f : fanFaces[i]) {
-        fanBounds[i].maxWithTiles(fanFaceTiles[fanFaceIndex[f]], 0, kPrecomputedChainLevel);
-        largest(fanWholeBound[i], wholeTriangleBound[f]);
-        if (!distanceForms) continue;
-        const OneLevelChain& face = oneLevelChain[fanFaceIndex[f]];
-        OneLevelChain& fan = fanOneLevelChain[i];
-        largest(fan.corner, face.corner);
-        for (std::size_t kind = 0; kind < 3; ++kind) largest(fan.tile[kind], face.tile[kind]), largest(fan.piece[kind], face.piece[kind]);
-      }
+      for (Index f : fanFaces[i]) fanBounds[i].maxWithTiles(fanFaceTiles[fanFaceIndex[f]], 0, kPrecomputedChainLevel);
     chainCache.fan.assign(fanFaces.size(), nullptr);
     computeWholeFaceBounds();
+    if (distanceForms) computeFormsThresholds();
+    const std::lock_guard<std::mutex> lock(formsCache.mutex);
+    formsCache.current = distanceForms ? noFormsYet() : nullptr;
+    formsCache.covered.clear();
+  }
+  /// The DistanceForms of no unit: every bound the a-priori one it would replace (what a
+  /// unit keeps where its form is not smaller). O(F).
+  std::shared_ptr<DistanceForms> noFormsYet() const {
+    const Index numFaces = topology.numFaces();
+    auto forms = std::make_shared<DistanceForms>();
+    forms->wholeTriangleBound = wholePatchBound;
+    forms->wholePieceBound.resize(numFaces);
+    forms->depth1Bound.resize(numFaces);
+    for (Index f = 0; f < numFaces; ++f) {
+      if (isFanFace(f)) continue;
+      forms->wholePieceBound[f].fill(regularBound[f].piece);
+      forms->wholePieceBound[f][0] = 0.0;
+      forms->depth1Bound[f].cell = 0.25 * regularBound[f].cell;  // (exact, as refine()'s C / 4^1)
+      forms->depth1Bound[f].piece.fill(0.25 * regularBound[f].piece);
+      forms->depth1Bound[f].piece[0] = 0.0;
+    }
+    forms->oneLevelChain.resize(fanFaceTiles.size());
+    for (std::size_t i = 0; i < fanFaceTiles.size(); ++i) {
+      const FanFaceTiles& chain = fanFaceTiles[i];
+      OneLevelChain& one = forms->oneLevelChain[i];
+      one.corner = chain.corner[1];
+      for (std::size_t kind = 0; kind < 3; ++kind) one.tile[kind] = chain.tile[kind].cell, one.piece[kind] = chain.tile[kind].piece;
+    }
+    forms->distanceFormBits.assign(numFaces, 0);
+    forms->fanWholeBound.assign(fanFaces.size(), 0.0);
+    forms->fanOneLevelChain.assign(fanFaces.size(), {});
+    for (std::size_t i = 0; i < fanFaces.size(); ++i) fanMaxima(*forms, i);
+    forms->regularChildrenWhole.resize(numInputFaces);
+    for (std::size_t input = 0; input < numInputFaces; ++input) forms->regularChildrenWhole[input] = wholeFaceBound[input].regularChildren;
+    forms->computed.assign(numFaces, 0);
+    return forms;
+  }
+  /// Fan i's DistanceForms::fanWholeBound and fanOneLevelChain from its faces'. A NaN fails
+  /// the fan (detail::largerBound). O(faces of the fan).
+  void fanMaxima(DistanceForms& forms, std::size_t i) const {
+    auto largest = [](double& into, double x) { into = detail::largerBound(into, x); };
+    forms.fanWholeBound[i] = 0.0;
+    forms.fanOneLevelChain[i] = {};
+    for (Index f : fanFaces[i]) {
+      largest(forms.fanWholeBound[i], forms.wholeTriangleBound[f]);
+      const OneLevelChain& face = forms.oneLevelChain[fanFaceIndex[f]];
+      OneLevelChain& fan = forms.fanOneLevelChain[i];
+      largest(fan.corner, face.corner);
+      for (std::size_t kind = 0; kind < 3; ++kind) largest(fan.tile[kind], face.tile[kind]), largest(fan.piece[kind], face.piece[kind]);
+    }
+  }
+  /// DistanceForms::regularChildrenWhole of one input face, as WholeFaceBound::
+  /// regularChildren is made (a NaN passes down as it is). O(1).
+  double regularChildrenWhole(const DistanceForms& forms, Index input) const {
+    double largest = 0.0;
+    for (Index f = 4 * input; f < 4 * input + 4; ++f)
+      if (!isFanFace(f) && !std::isnan(largest)) largest = std::isnan(forms.wholeTriangleBound[f]) ? forms.wholeTriangleBound[f] : std::max(largest, forms.wholeTriangleBound[f]);
+    return largest;
+  }
+  /// Whether an eps whose raw pass limit is `passLimit` (refine()) needs the forms of face
+  /// f's unit (formsThreshold; NaN fails). O(1).
+  [[nodiscard]] bool needsForms(Index f, double passLimit) const { return !(formsThreshold[f] <= passLimit); }
+  /// formsThreshold from the a-priori bounds. O(F).
+  void computeFormsThresholds() {
+    // (A NaN passes down: detail::largerBound.)
+    formsThreshold.assign(topology.numFaces(), 0.0);
+    for (Index f = 0; f < topology.numFaces(); ++f) {
+      if (isFanFace(f)) continue;
+      const bounds::RegularTileBound& b = regularBound[f];
+      formsThreshold[f] = detail::largerBound(detail::largerBound(wholePatchBound[f], b.piece), detail::largerBound(0.25 * b.cell, 0.25 * b.piece));
+    }
+    for (std::size_t i = 0; i < fanFaces.size(); ++i) {
+      double largest = 0.0;
+      for (Index f : fanFaces[i]) {
+        const FanFaceTiles& chain = fanFaceTiles[fanFaceIndex[f]];
+        largest = detail::largerBound(largest, detail::largerBound(chain.corner[0], chain.corner[1]));
+        for (std::size_t kind = 0; kind < 3; ++kind) largest = detail::largerBound(largest, detail::largerBound(chain.tile[kind].cell, chain.tile[kind].piece));
+      }
+      for (Index f : fanFaces[i]) formsThreshold[f] = largest;
+    }
+  }
+  /// The forms this pass limit needs, computed where missing (refine() with the distance
+  /// forms): the current snapshot if `covered` has the limit, else a scan of the units, O(F),
+  /// and the missing ones computed on `threads` into a copy that is published. Cost: about
+  /// 20 us per face computed (on one thread), and a copy of the snapshot (about 150 bytes per
+  /// level-1 face) when any is.
+  std::shared_ptr<const DistanceForms> ensureForms(double passLimit, detail::CallThreads& threads) const {
+    std::shared_ptr<const DistanceForms> base;
+    {
+      const std::lock_guard<std::mutex> lock(formsCache.mutex);
+      base = formsCache.current;
+      if (std::find(formsCache.covered.begin(), formsCache.covered.end(), passLimit) != formsCache.covered.end()) return base;
+    }
+    // The missing units: regular faces f, fans as numFaces + i.
+    const Index numFaces = topology.numFaces();
+    std::vector<Index> missing;
+    for (Index f = 0; f < numFaces; ++f)
+      if (!isFanFace(f) && !base->computed[f] && needsForms(f, passLimit)) missing.push_back(f);
+    for (std::size_t i = 0; i < fanFaces.size(); ++i)
+      if (!base->computed[fanFaces[i][0]] && needsForms(fanFaces[i][0], passLimit)) missing.push_back(numFaces + static_cast<Index>(i));
+    std::shared_ptr<DistanceForms> next;
+    if (!missing.empty()) {
+      next = std::make_shared<DistanceForms>(*base);
+      computeUnits(missing, *next, threads);
+    }
+    const std::lock_guard<std::mutex> lock(formsCache.mutex);
+    if (next && formsCache.current != base) {
+      // Another call published meanwhile: its units and ours (O(F) under the lock, no
+      // parallel work).
+      auto merged = std::make_shared<DistanceForms>(*formsCache.current);
+      copyUnits(missing, *next, *merged);
+      next = std::move(merged);
+    }
+    if (next) formsCache.current = next;
+    // (The units only grow until setPositions, so the limit stays covered.)
+    if (formsCache.covered.size() == kCoveredLimits) formsCache.covered.erase(formsCache.covered.begin());
+    formsCache.covered.push_back(passLimit);
+    return next ? std::shared_ptr<const DistanceForms>(std::move(next)) : base;
+  }
+  /// The forms of `units` (as ensureForms lists them) into `forms`, in parallel: each unit
+  /// writes its own faces' entries (and a fan its own maxima); the input faces' maxima after.
+  void computeUnits(const std::vector<Index>& units, DistanceForms& forms, detail::CallThreads& threads) const {
+    const Index numFaces = topology.numFaces();
+    const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
+    threads.forRange(std::size_t{0}, units.size(), std::size_t{4}, [&](const tbb::blocked_range<std::size_t>& range) {
+      std::vector<Vec3d> net;
+      for (std::size_t u = range.begin(); u != range.end(); ++u) {
+        const Index unit = units[u];
+        if (unit < numFaces) {
+          netOf(unit, net);
+          computeDistanceForms(unit, net.data(), slack, forms);
+          forms.computed[unit] = 1;
+          continue;
+        }
+        const std::size_t i = unit - numFaces;
+        for (Index f : fanFaces[i]) {
+          netOf(f, net);
+          computeDistanceForms(f, net.data(), slack, forms);
+          forms.computed[f] = 1;
+        }
+        fanMaxima(forms, i);
+      }
+    });
+    for (Index unit : units)
+      if (unit < numFaces) forms.regularChildrenWhole[unit / 4] = regularChildrenWhole(forms, unit / 4);
+  }
+  /// `units`' entries of `from` into `into` (ensureForms' merge), where `into` lacks them.
+  void copyUnits(const std::vector<Index>& units, const DistanceForms& from, DistanceForms& into) const {
+    const Index numFaces = topology.numFaces();
+    auto copyFace = [&](Index f) {
+      into.wholeTriangleBound[f] = from.wholeTriangleBound[f];
+      into.wholePieceBound[f] = from.wholePieceBound[f];
+      into.depth1Bound[f] = from.depth1Bound[f];
+      into.distanceFormBits[f] = from.distanceFormBits[f];
+      if (isFanFace(f)) into.oneLevelChain[fanFaceIndex[f]] = from.oneLevelChain[fanFaceIndex[f]];
+      into.computed[f] = 1;
+    };
+    for (Index unit : units) {
+      if (unit < numFaces) {
+        if (into.computed[unit]) continue;
+        copyFace(unit);
+        into.regularChildrenWhole[unit / 4] = regularChildrenWhole(into, unit / 4);
+        continue;
+      }
+      const std::size_t i = unit - numFaces;
+      if (into.computed[fanFaces[i][0]]) continue;
+      for (Index f : fanFaces[i]) copyFace(f);
+      fanMaxima(into, i);
+    }
   }
   /// wholeTriangleBound[f], wholePieceBound[f] (regular faces) and distanceFormBits[f] from
   /// detail::wholeTriangleForms on face f's net (canonical order), its corners the level-1
@@ -837,27 +1013,27 @@ struct TileRefiner::State {
   /// children, are the finer neighbours' edge points there up to round-off within the
   /// slack). Each is the smaller of the form and the a-priori (parametric) bound, so never
   /// looser. About 5 us per regular face and 2 us per fan face, then computeChildForms'.
-  void computeDistanceForms(Index f, const Vec3d* net, double slack) {
+  void computeDistanceForms(Index f, const Vec3d* net, double slack, DistanceForms& out) const {
     const Triangle& t = topology.triangle(f);
     const bool fan = isFanFace(f);
     const detail::WholeTriangleForms forms = detail::wholeTriangleForms(
         smooth, slack, patch[f].valence, patch[f].rotation, net, {level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]},
         fan ? 0u : detail::kAllPieceSets, wholePatchBound[f]);
-    wholeTriangleBound[f] = detail::smallerBound(forms.whole, wholePatchBound[f]);
+    out.wholeTriangleBound[f] = detail::smallerBound(forms.whole, wholePatchBound[f]);
     unsigned mask = forms.whole < wholePatchBound[f] ? (forms.distanceForm & 1u) : 0u;
     if (!fan) {
       const double apriori = regularBound[f].piece;
       for (std::size_t finer = 1; finer < 8; ++finer) {
-        wholePieceBound[f][finer] = detail::smallerBound(forms.piece[finer], apriori);
+        out.wholePieceBound[f][finer] = detail::smallerBound(forms.piece[finer], apriori);
         if (forms.piece[finer] < apriori) mask |= forms.distanceForm & (1u << finer);
       }
     }
-    distanceFormBits[f] = static_cast<std::uint16_t>(mask | computeChildForms(f, net, slack) << 8);
+    out.distanceFormBits[f] = static_cast<std::uint16_t>(mask | computeChildForms(f, net, slack, out) << 8);
   }
   /// depth1Bound[f] (a regular face) or oneLevelChain (a fan face) from
   /// detail::wholeTriangleForms on face f's four children; returns which are of the distance
   /// form (distanceFormBits' bits 8-15, shifted down). About 15 us per face.
-  unsigned computeChildForms(Index f, const Vec3d* net, double slack) {
+  unsigned computeChildForms(Index f, const Vec3d* net, double slack, DistanceForms& into) const {
     const int n = patch[f].valence, r = patch[f].rotation;
     const Triangle& t = topology.triangle(f);
     const std::array<Vec3d, 3> tri{level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]};
@@ -880,7 +1056,7 @@ struct TileRefiner::State {
                                         children.data() + static_cast<std::size_t>(c) * kStride, corners, sets, apriori);
     };
     if (!isFanFace(f)) {
-      Depth1Bounds& out = depth1Bound[f];
+      Depth1Bounds& out = into.depth1Bound[f];
       const double cellApriori = 0.25 * regularBound[f].cell, pieceApriori = 0.25 * regularBound[f].piece;
       // Child k's cell lies on the face's sides k and k - 1: its own sides k and k - 1.
       constexpr std::array<unsigned, 4> kOnFaceSides{0b101u, 0b011u, 0b110u, 0u};
@@ -905,7 +1081,7 @@ struct TileRefiner::State {
     // (triangle children r + 1, r + 2), M the middle one. A and B are cut at the face's
     // opposite side s = r + 1, which is side s of both in triangle order.
     const FanFaceTiles& chain = fanFaceTiles[fanFaceIndex[f]];
-    OneLevelChain& out = oneLevelChain[fanFaceIndex[f]];
+    OneLevelChain& out = into.oneLevelChain[fanFaceIndex[f]];
     const detail::WholeTriangleForms corner = childForms(r, 0u, chain.corner[1]);
     out.corner = detail::smallerBound(corner.whole, chain.corner[1]);
     unsigned bits = corner.whole < chain.corner[1] ? 1u : 0u;
@@ -945,7 +1121,6 @@ struct TileRefiner::State {
       for (Index input = range.begin(); input != range.end(); ++input) {
         WholeFaceBound& out = wholeFaceBound[input];
         out.regularChildren = 0.0;
-        out.regularChildrenWhole = 0.0;
         // (std::max would drop a NaN: one passes down as it is.)
         auto largest = [](double& into, double x) { if (!std::isnan(into)) into = std::isnan(x) ? x : std::max(into, x); };
         for (Index k = 0; k < 4; ++k) {
@@ -953,7 +1128,6 @@ struct TileRefiner::State {
           out.childNorm[k] = wholePatchBound[f];
           if (isFanFace(f)) continue;
           largest(out.regularChildren, out.childNorm[k]);
-          largest(out.regularChildrenWhole, wholeTriangleBound[f]);
         }
         const std::array<Index, 6> vertex = inputFaceVertices(input);
         for (std::size_t k = 0; k < 3; ++k)
@@ -1218,25 +1392,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return power;
   }();
   auto scaled = [&](double constant, int depth) { return certified(constant * kQuarterPower[static_cast<std::size_t>(depth)]); };
-  // The bounds of whole level-1 patches at depth 0: with the distance forms (State::
-  // wholeTriangleBound) unless the caller needs parametric bounds, else State::
-  // wholePatchBound. (cellBound and cellPasses below, and pieceBound and the depth pass's
-  // piecesPass, make the same choice of bound, one certified, the other against passLimit:
-  // derived from one function they measured 1-2% slower, the large body's code generation.)
-  const bool useForms = s.distanceForms && !options.parametricBounds;
-  const double* whole0 = useForms ? s.wholeTriangleBound.data() : s.wholePatchBound.data();
-  // The largest bound of a regular face's Fig. 6 pieces at depth 0 with finer sides `finer`.
-  auto pieces0 = [&](Index f, unsigned finer) { return useForms ? s.wholePieceBound[f][finer] : s.regularBound[f].piece; };
-  // A regular face's cells at depth d: at depth 0 its whole patch, at depth 1 with the
-  // distance forms its children's patches bounded whole (State::depth1Bound), else C / 4^d;
-  // each form no larger than the a-priori bound it replaces.
-  auto cellBound = [&](Index f, int d) {
-    return d == 0 ? certified(whole0[f]) : d == 1 && useForms ? certified(s.depth1Bound[f].cell) : scaled(s.regularBound[f].cell, d);
-  };
-  // The bound of a regular face's pieces at depth d with finer sides `finer`.
-  auto pieceBound = [&](Index f, int d, unsigned finer) {
-    return d == 0 ? certified(pieces0(f, finer)) : d == 1 && useForms ? certified(s.depth1Bound[f].piece[finer]) : scaled(s.regularBound[f].piece, d);
-  };
   // certified(b) <= eps exactly when b <= passLimit: certified is monotone (so are rounded
   // sums and nextUp), so the largest raw bound that passes, found once by bisection on the
   // ordered bit patterns of the non-negative doubles, decides every test without rounding
@@ -1250,13 +1405,47 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     }
     return std::bit_cast<double>(pass);
   }();
-  auto passes = [&](double constant, int depth) { return constant * kQuarterPower[static_cast<std::size_t>(depth)] <= passLimit; };
-  auto cellPasses = [&](Index f, int d) {
-    return d == 0 ? whole0[f] <= passLimit : d == 1 && useForms ? s.depth1Bound[f].cell <= passLimit : passes(s.regularBound[f].cell, d);
-  };
-
   // The parallel passes (detail::CallThreads: one thread runs each as one plain loop).
   detail::CallThreads threads(options.threads);
+
+  // The distance forms this eps needs, computed where missing (State::ensureForms; none
+  // where nothing can pass). A unit without them holds its a-priori bounds, which then pass
+  // (State::formsThreshold), so every test below decides as it would with them.
+  const bool useForms = s.distanceForms && !options.parametricBounds && passLimit >= 0.0;
+  const std::shared_ptr<const State::DistanceForms> formsHeld = useForms ? s.ensureForms(passLimit, threads) : nullptr;
+  const State::DistanceForms* forms = formsHeld.get();
+  // The bounds of whole level-1 patches at depth 0: with the distance forms (DistanceForms::
+  // wholeTriangleBound) unless the caller needs parametric bounds, else State::
+  // wholePatchBound. (cellBound and cellPasses below, and pieceBound and the depth pass's
+  // piecesPass, make the same choice of bound, one certified, the other against passLimit:
+  // derived from one function they measured 1-2% slower, the large body's code generation.)
+  const double* whole0 = useForms ? forms->wholeTriangleBound.data() : s.wholePatchBound.data();
+  // The largest bound of a regular face's Fig. 6 pieces at depth 0 with finer sides `finer`.
+  auto pieces0 = [&](Index f, unsigned finer) { return useForms ? forms->wholePieceBound[f][finer] : s.regularBound[f].piece; };
+  // A regular face's cells at depth d: at depth 0 its whole patch, at depth 1 with the
+  // distance forms its children's patches bounded whole (DistanceForms::depth1Bound), else C / 4^d;
+  // each form no larger than the a-priori bound it replaces.
+  auto cellBound = [&](Index f, int d) {
+    return d == 0 ? certified(whole0[f]) : d == 1 && useForms ? certified(forms->depth1Bound[f].cell) : scaled(s.regularBound[f].cell, d);
+  };
+  // The bound of a regular face's pieces at depth d with finer sides `finer`.
+  auto pieceBound = [&](Index f, int d, unsigned finer) {
+    return d == 0 ? certified(pieces0(f, finer)) : d == 1 && useForms ? certified(forms->depth1Bound[f].piece[finer]) : scaled(s.regularBound[f].piece, d);
+  };
+  auto passes = [&](double constant, int depth) { return constant * kQuarterPower[static_cast<std::size_t>(depth)] <= passLimit; };
+  // Whether face f's triangles report its unit's forms: only where this eps needs them
+  // (State::needsForms), as a fresh refiner's would, so that the bounds reported do not
+  // depend on the eps that earlier calls computed forms for. (Where this eps does not need
+  // them the a-priori bounds pass, and every decision is the same either way.)
+  auto reportsForms = [&](Index f) { return useForms && s.needsForms(f, passLimit); };
+  // cellBound and pieceBound as reported (reportsForms).
+  auto reportedCellBound = [&](Index f, int d) {
+    return reportsForms(f) ? cellBound(f, d) : d == 0 ? certified(s.wholePatchBound[f]) : scaled(s.regularBound[f].cell, d);
+  };
+  auto reportedPieceBound = [&](Index f, int d, unsigned finer) { return reportsForms(f) ? pieceBound(f, d, finer) : scaled(s.regularBound[f].piece, d); };
+  auto cellPasses = [&](Index f, int d) {
+    return d == 0 ? whole0[f] <= passLimit : d == 1 && useForms ? forms->depth1Bound[f].cell <= passLimit : passes(s.regularBound[f].cell, d);
+  };
 
   const auto isFanFace = [&](Index f) { return s.isFanFace(f); };
   const std::vector<Index>& fanOfFace = s.fanOfFace;
@@ -1325,7 +1514,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<Index>& risen = buffers.risen;
   risen.clear();
   for (Index input = 0; input < numInput; ++input) {
-    if ((useForms ? s.wholeFaceBound[input].regularChildrenWhole : s.wholeFaceBound[input].regularChildren) <= passLimit) continue;
+    if ((useForms ? forms->regularChildrenWhole[input] : s.wholeFaceBound[input].regularChildren) <= passLimit) continue;
     for (Index f = 4 * input; f < 4 * input + 4; ++f)
       if (!isFanFace(f)) {
         while (depth[f] < maxDepth && !cellPasses(f, depth[f])) ++depth[f];
@@ -1339,7 +1528,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     // outside: the largest level presented across the fan faces' opposite sides.
     // A chain of one level (c = 1, ring 1 at depth 0) with the distance forms: the face's
     // four children bounded whole (State::fanOneLevelChain).
-    const State::OneLevelChain* oneLevel = useForms ? &s.fanOneLevelChain[static_cast<std::size_t>(&fan - fans.data())] : nullptr;
+    const State::OneLevelChain* oneLevel = useForms ? &forms->fanOneLevelChain[static_cast<std::size_t>(&fan - fans.data())] : nullptr;
     auto okCell = [&](int j, int e) {
       if (oneLevel && fan.c == 1 && j == 1 && e == 0) return std::max({oneLevel->tile[0], oneLevel->tile[1], oneLevel->tile[2]}) <= passLimit;
       return passes(fan.bounds->cellConstant[static_cast<std::size_t>(j)], e);
@@ -1349,7 +1538,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       return passes(fan.bounds->pieceConstant[static_cast<std::size_t>(j)], e);
     };
     auto okCorner = [&](int j) {
-      if (j == 0 && useForms) return s.fanWholeBound[static_cast<std::size_t>(&fan - fans.data())] <= passLimit;
+      if (j == 0 && useForms) return forms->fanWholeBound[static_cast<std::size_t>(&fan - fans.data())] <= passLimit;
       if (j == 1 && oneLevel && fan.c == 1) return oneLevel->corner <= passLimit;
       return fan.bounds->corner[static_cast<std::size_t>(j)] <= passLimit;
     };
@@ -1424,7 +1613,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           if (d > 1 || (d == 1 && !useForms)) return passes(regularBound[f].piece, d);
           unsigned finer = 0;
           for (int side = 0; side < 3; ++side) finer |= presentedLevel[top.neighbor(f, side).face] > d ? 1u << side : 0u;
-          return (d == 0 ? pieces0(f, finer) : s.depth1Bound[f].piece[finer]) <= passLimit;
+          return (d == 0 ? pieces0(f, finer) : forms->depth1Bound[f].piece[finer]) <= passLimit;
         };
         // The cells are tested again at a raised depth: a face that passes at depth 0 by its
         // whole patch's bound (the table's, or a distance form) may fail at depth 1, where
@@ -1602,7 +1791,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // faces and their pieces, a regular face's cells and pieces at depth 1, a fan face's chain
   // of one level).
   auto countDistanceForms = [&](Index f, int level, unsigned finer, std::size_t count) {
-    const unsigned bits = s.distanceFormBits[f];
+    const unsigned bits = forms->distanceFormBits[f];
     auto add = [&](std::size_t triangles, bool pieces) {
       distanceFormTriangles += triangles;
       if (pieces) distanceFormPieces += triangles;
@@ -1727,7 +1916,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
       finerSides[f] = static_cast<std::uint8_t>(finer);
       triangleOffset[f + 1] = triangleOffset[f] + (!fanFace ? triangleCount(level, finer) : chain ? templateOf(f).triangle.size() : 1);
-      if (useForms) countDistanceForms(f, level, finer, triangleOffset[f + 1] - triangleOffset[f]);
+      if (reportsForms(f)) countDistanceForms(f, level, finer, triangleOffset[f + 1] - triangleOffset[f]);
     }
   }
 
@@ -2030,7 +2219,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
           const unsigned finer = finerSides[f];
           const bool anyFiner = finer != 0;
-          const double cell = cellBound(f, d), piece = anyFiner ? pieceBound(f, d, finer) : 0.0;
+          const double cell = reportedCellBound(f, d), piece = anyFiner ? reportedPieceBound(f, d, finer) : 0.0;
           if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
             const Triangle& tri = top.triangle(f);
             result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
@@ -2109,7 +2298,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           const Triangle& tri = top.triangle(f);
           const std::array<std::size_t, 3>& order = noChainCorner[static_cast<std::size_t>(r)];
           result.mesh.triangles[out] = {corner(tri[order[0]]), corner(tri[order[1]]), corner(tri[order[2]])};
-          result.triangleBound[out] = certified(whole0[f]);
+          result.triangleBound[out] = certified(reportsForms(f) ? whole0[f] : s.wholePatchBound[f]);
           result.triangleLevel[out] = noChainLevel;
           continue;
         }
@@ -2125,9 +2314,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           slotBound[2 * index + 1] = scaled(b.piece, fan.e[ring]);
         }
         slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
-            certified(fan.c == 0 ? whole0[f] : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
-        if (useForms && fan.c == 1) {  // the face's four children bounded whole (State::OneLevelChain)
-          const State::OneLevelChain& one = s.oneLevelChain[fanFace];
+            certified(fan.c == 0 ? (reportsForms(f) ? whole0[f] : s.wholePatchBound[f]) : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
+        if (fan.c == 1 && reportsForms(f)) {  // the face's four children bounded whole (State::OneLevelChain)
+          const State::OneLevelChain& one = forms->oneLevelChain[fanFace];
           for (std::size_t kind = 0; kind < 3; ++kind) slotBound[2 * kind] = certified(one.tile[kind]), slotBound[2 * kind + 1] = certified(one.piece[kind]);
           slotBound[6] = certified(one.corner);
         }

@@ -14,10 +14,12 @@
 // one triangle (or as its Fig. 6 pieces), a regular face's four cells at depth 1 and a fan
 // face's four children (a chain of one level) take the smallest of their a-priori or table
 // bound and the adaptive refiner's distance forms (midpoints slid, the grandchildren's grid;
-// refine/composite_bounds.h), computed once per positions by build and setPositions
-// (TileBuildOptions::distanceForms). They are what keeps whole the faces that nearly pass: at
-// 0.1% 0.07-0.44x the triangles of OpenSubdiv's uniform refinement at the level whose measured
-// error meets eps, without them 0.19-0.93x (README).
+// refine/composite_bounds.h; TileBuildOptions::distanceForms). They are what keeps whole the
+// faces that nearly pass: at 0.1% 0.07-0.44x the triangles of OpenSubdiv's uniform refinement
+// at the level whose measured error meets eps, without them 0.19-0.93x (README). They depend
+// on the positions only, but cost about 20 us per level-1 face, so refine() computes them
+// where an eps first needs them (a regular face, or a fan with all its faces, some of whose
+// a-priori bounds fail that eps) and keeps them until setPositions.
 //
 // The guarantee is the adaptive refiner's: for every output triangle t the two-sided distance
 // between t and its part of the limit surface is at most triangleBound[t], and
@@ -78,17 +80,18 @@ struct TileOptions {
   bool parametricBounds = false;
 };
 
-/// What TileRefiner::build (and setPositions) computes once per positions.
+/// What a TileRefiner bounds besides the a-priori constants.
 struct TileBuildOptions {
   /// The distance forms of the shallow tiles (refine/smooth_children.h wholeTriangleForms:
   /// the adaptive refiner's bounds of a whole leaf, from its children and grandchildren):
   /// every level-1 patch as one triangle and as its crack-free pieces, a regular face's four
   /// cells at depth 1, a fan face's four children, so that refine() keeps whole about the
   /// faces the adaptive refiner keeps whole (at 0.1%: bumpy 33,072 -> 13,056 triangles, demo
-  /// 37,072 -> 17,376). About 20 us per level-1 face on one thread in build and in every
-  /// setPositions (bumpy: 4.7 -> 230 ms), 10-25 adaptive refinements at 0.1%: they pay when
-  /// the same positions are refined many times; an animation that refines each new frame
-  /// once turns them off.
+  /// 37,072 -> 17,376). About 20 us per level-1 face on one thread, paid by the first
+  /// refine() at an eps that needs them, for the faces it needs them on (a unit whose
+  /// a-priori bounds all pass does not: at 0.5% 0-32% of the faces, at 0.1% 45-100%), and
+  /// kept until setPositions. false: every bound a-priori or the table's (as
+  /// TileOptions::parametricBounds), and nothing of this cost.
   bool distanceForms = true;
 };
 
@@ -98,7 +101,8 @@ class TileRefiner {
   /// the positions only (the a-priori constants of every regular face, the chains of the
   /// faces around extraordinary vertices through their first two levels, the level-1 limit
   /// points and what bounds each input face as one triangle; refine() bounds further chain
-  /// levels when an eps needs them, and keeps them until setPositions). O(V + F).
+  /// levels and the distance forms when an eps needs them, and keeps them until
+  /// setPositions). O(V + F).
   /// Precondition: validateMesh(mesh) succeeded. Errors (InputError naming the element): an
   /// open mesh, crease or corner tags, a corner of valence above kMaxValence, a coordinate
   /// that is not finite or beyond kMaxCoordinateMagnitude (checked here too, as by
@@ -119,9 +123,13 @@ class TileRefiner {
   /// Refines to options.eps: per tile the smallest depth whose bound meets it, raised until
   /// neighbours differ by at most one level (a tile with an extraordinary corner at least as
   /// deep as each neighbour, as it has no piece bounds) and the crack-free pieces of every
-  /// coarser tile meet it too. const and thread-safe (the chain levels it bounds beyond the
-  /// build's are kept for later calls, under a lock). Cost: O(F) to choose the depths, then
-  /// about 40 flops per output vertex and a few per triangle.
+  /// coarser tile meet it too. The result depends on the positions and the options only, not
+  /// on the calls before it. const and thread-safe (the chain levels and distance forms it
+  /// bounds are kept for later calls, under a lock). Cost: O(F) to choose the depths, then
+  /// about 40 flops per output vertex and a few per triangle; the first call at an eps also
+  /// computes the distance forms it needs and does not have (about 20 us per face, on
+  /// options.threads), and scans the faces for them (O(F), once per eps: the last eight are
+  /// remembered).
   [[nodiscard]] RefineResult refine(const TileOptions& options) const;
   /// refine(options) into `result`, reusing the capacity of its arrays (as
   /// AdaptiveRefiner's): `result` is replaced entirely, and a renderer that refines every
