@@ -386,20 +386,23 @@ void BM_FrameUpdate(benchmark::State& state) {
                                      [](const TriangleMesh& mesh) { return refine::AdaptiveRefiner::build(mesh); });
 }
 
-/// FrameUpdate for the tiled refiner (closed meshes): at 0.2% (as FrameUpdate) and 0.01%;
-/// range(3) = 1: with the distance forms (TileBuildOptions::distanceForms, the default,
-/// computed by every setPositions), 0: without (parametric tile bounds, the animation case).
+/// FrameUpdate for the tiled refiner (closed meshes): range(2) = 0 at 0.2% (as FrameUpdate),
+/// 1 at 0.01%, 2 at 0.5%; range(3) = 1: with the distance forms (TileBuildOptions::
+/// distanceForms, the default: each frame's refine computes those its eps needs), 0: without
+/// (a-priori and table bounds only).
 void BM_TileFrameUpdate(benchmark::State& state) {
   const BenchMesh& m = meshes()[static_cast<std::size_t>(state.range(0))];
-  const bool fine = state.range(2) != 0;
+  constexpr std::array<double, 3> kRelativeEps{0.002, 0.0001, 0.005};
+  constexpr std::array<const char*, 3> kEpsLabel{", 0.2%", ", 0.01%", ", 0.5%"};
+  const auto which = static_cast<std::size_t>(state.range(2));
   refine::TileOptions options;
-  options.eps = (fine ? 0.0001 : 0.002) * m.diagonal;
+  options.eps = kRelativeEps[which] * m.diagonal;
   options.threads = 1;
   options.computeDomains = false;
   refine::TileBuildOptions buildOptions;
   buildOptions.distanceForms = state.range(3) != 0;
   runFrames<refine::TileRefiner>(state, m, options, state.range(1) != 0,
-                                 std::string(fine ? ", 0.01%" : ", 0.2%") + (buildOptions.distanceForms ? ", distance forms" : ""),
+                                 std::string(kEpsLabel[which]) + (buildOptions.distanceForms ? ", distance forms" : ""),
                                  [&](const TriangleMesh& mesh) { return refine::TileRefiner::build(mesh, buildOptions); });
 }
 
@@ -424,10 +427,10 @@ void registerBenchmarks() {
           ->Unit(benchmark::kMillisecond);
     if (refine::TileRefiner::build(meshes()[i].mesh))
       for (int forms : {0, 1})
-        for (int fine : {0, 1})
+        for (int eps : {2, 0, 1})
           for (int rebuild : {0, 1})
             benchmark::RegisterBenchmark(("TileFrameUpdate/" + meshes()[i].name).c_str(), BM_TileFrameUpdate)
-                ->Args({static_cast<long>(i), rebuild, fine, forms})
+                ->Args({static_cast<long>(i), rebuild, eps, forms})
                 ->Unit(benchmark::kMillisecond);
     for (int level : {3, 4}) {
       benchmark::RegisterBenchmark(("OsdUniformLimit/" + meshes()[i].name).c_str(), BM_OsdUniformLimit)

@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "composite_bounds_harness.h"
+#include "refine/smooth_children.h"
 
 namespace loopbound::refine::detail {
 namespace {
@@ -39,6 +40,82 @@ TEST(CompositeBounds, EveryFormEnclosesTheLimitAgainstOsd) {
   const auto meshes = testing::closedMeshesIn(LOOPBOUND_DATA_DIR);
   ASSERT_FALSE(meshes.empty());
   checkMeshes(meshes, /*patchesPerMesh=*/60, /*facesPerMesh=*/100000, /*maxLevel=*/2);
+}
+
+// The tiled refiner skips the distance forms of a face whose lower bounds
+// (wholeTriangleLowerBounds) fail eps at both depths they serve: sound for its decisions
+// only if each is below every bound the forms could give and below the true distance. On
+// the patches of the closed meshes of data/ (levels 1 and 2, rotation 0, corners and side
+// midpoints the limit points): [0] at most wholeTriangleForms' bounds of the whole triangle
+// and the largest exact distance of its limit samples (OpenSubdiv Bfr, the grid of 32
+// intervals) to the triangle; [1] the same for the largest over the four children, each
+// against its triangle of corner and midpoint limits.
+TEST(CompositeBounds, LowerBoundsOfTheWholeTriangleFormsAreBelowTheDistance) {
+  SmoothPatchAccess smooth;
+  for (int n = bounds::kMinValence; n <= bounds::kMaxValence; ++n) {
+    smooth.tables[static_cast<std::size_t>(n)] = bounds::findValenceTable(bounds::Parametrization::Exact, n);
+    if (smooth.tables[static_cast<std::size_t>(n)]) smooth.stencils[static_cast<std::size_t>(n)] = &PatchStencils::forValence(n);
+  }
+  const auto meshes = testing::closedMeshesIn(LOOPBOUND_DATA_DIR);
+  ASSERT_FALSE(meshes.empty());
+  long patches = 0, positive = 0;
+  double tightest = 0.0;  // the largest lower bound / measured distance
+  for (const auto& [name, base] : meshes) {
+    SCOPED_TRACE(name);
+    Expected<verify::OsdReference> reference = verify::OsdReference::build(base);
+    ASSERT_TRUE(reference.ok());
+    double maxAbs = 0.0;
+    for (const Vec3d& q : base.positions) maxAbs = std::max({maxAbs, std::fabs(q.x), std::fabs(q.y), std::fabs(q.z)});
+    const double slack = kSlackRelative * maxAbs;
+    const std::vector<Patch> all = patchesOf(base, 2, 1);
+    const std::size_t step = std::max<std::size_t>(1, all.size() / 20);
+    for (std::size_t i = 0; i < all.size(); i += step) {
+      const Patch& patch = all[i];
+      const PatchData data = patchData(patch, slack);
+      const std::array<Vec3d, 3> tri{data.position[0], data.position[1], data.position[2]};
+      const std::array<Vec3d, 3> mid{data.position[3], data.position[4], data.position[5]};
+      const std::array<double, 2> lower = wholeTriangleLowerBounds(smooth, slack, patch.valence, 0, patch.net.data(), tri);
+      // The forms, and the measured distances, of the whole triangle and of each child.
+      const std::array<std::array<Vec2d, 3>, 5> region{{{Vec2d(0, 0), Vec2d(1, 0), Vec2d(0, 1)},
+                                                        {Vec2d(0, 0), Vec2d(0.5, 0), Vec2d(0, 0.5)},
+                                                        {Vec2d(0.5, 0), Vec2d(1, 0), Vec2d(0.5, 0.5)},
+                                                        {Vec2d(0, 0.5), Vec2d(0.5, 0.5), Vec2d(0, 1)},
+                                                        {Vec2d(0.5, 0.5), Vec2d(0, 0.5), Vec2d(0.5, 0)}}};
+      const std::array<std::array<Vec3d, 3>, 5> output{
+          {tri, {tri[0], mid[0], mid[2]}, {mid[0], tri[1], mid[1]}, {mid[2], mid[1], tri[2]}, {mid[1], mid[2], mid[0]}}};
+      std::array<double, 5> form{}, measured{};
+      for (int r = 0; r < 5; ++r) {
+        const int valence = r == 0 ? patch.valence : childValence(patch.valence, r - 1);
+        const Vec3d* net = r == 0 ? patch.net.data() : data.childNets.data() + static_cast<std::size_t>(r - 1) * data.stride;
+        const WholeTriangleForms forms = wholeTriangleForms(smooth, slack, valence, 0, net, output[r], 0u);
+        form[r] = std::min(forms.whole, forms.parametric);
+        constexpr int m = 16;
+        std::vector<Vec2d> uv;
+        for (int b = 0; b <= m; ++b)
+          for (int c = 0; b + c <= m; ++c) {
+            const double la = double(m - b - c) / m, lb = double(b) / m, lc = double(c) / m;
+            uv.push_back(faceParams(patch, la * region[r][0] + lb * region[r][1] + lc * region[r][2]));
+          }
+        std::vector<verify::LimitSample> limit(uv.size());
+        ASSERT_TRUE(reference->sampleFace(patch.face, uv, limit));
+        for (const verify::LimitSample& x : limit)
+          measured[r] = std::max(measured[r], glm::length(x.position - render::closestPointOnTriangle(x.position, output[r][0], output[r][1], output[r][2])));
+      }
+      const double childForm = std::max({form[1], form[2], form[3], form[4]});
+      const double childMeasured = std::max({measured[1], measured[2], measured[3], measured[4]});
+      EXPECT_GE(lower[0], 0.0);
+      EXPECT_LE(lower[0], form[0]) << "patch " << i;
+      EXPECT_LE(lower[0], measured[0]) << "patch " << i;
+      EXPECT_LE(lower[1], childForm) << "patch " << i;
+      EXPECT_LE(lower[1], childMeasured) << "patch " << i;
+      ++patches;
+      if (lower[0] > 0.0 && lower[1] > 0.0) ++positive;
+      if (measured[0] > 0.0) tightest = std::max(tightest, lower[0] / measured[0]);
+    }
+  }
+  std::printf("%ld patches, %ld with both lower bounds positive; largest lower bound / measured %.3f\n", patches, positive,
+              tightest);
+  EXPECT_GT(positive, patches / 2) << "the lower bounds should say something";
 }
 
 // The tiled refiner rejects a cut whole input face when the largest of its children's norms

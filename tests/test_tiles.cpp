@@ -147,26 +147,28 @@ TEST(Tiles, DistanceFormsKeepMoreFacesWholeAndParametricBoundsIgnoreThem) {
 }
 
 // The distance forms are computed per unit (a regular face, a fan) where an eps first needs
-// them and kept for later calls. A refiner that has every unit's forms (an eps below every
-// a-priori bound, refined once at a low level cap) must give at each eps exactly what a fresh
+// them and kept for later calls. A refiner that has the forms of every eps from 0.01% to 1%
+// (refined once at each, at a low level cap) must give at each eps exactly what a fresh
 // refiner gives, which computes only the units that eps needs: the same decisions (a unit
-// it leaves out passes with its a-priori bounds) and the same reported bounds (a triangle
-// reports its forms only where its eps needs them). So must a refiner that met the eps in
-// another order, finest first.
+// it leaves out passes with its a-priori bounds, or cannot pass at depths 0 and 1 by its
+// lower bounds) and the same reported bounds (a triangle reports its forms only where its eps
+// needs them). So must a refiner that met the eps in another order, finest first.
 TEST(Tiles, FormsComputedForOtherEpsChangeNothing) {
   std::size_t runs = 0, withForms = 0;
   for (const auto& [name, mesh] : tileMeshes()) {
-    Expected<TileRefiner> everyUnit = TileRefiner::build(mesh), finestFirst = TileRefiner::build(mesh);
-    ASSERT_TRUE(everyUnit.ok() && finestFirst.ok()) << name;
-    const double diagonal = everyUnit->boundingBoxDiagonal();
-    TileOptions all;
-    all.eps = 1e-9 * diagonal;
-    all.maxLevel = 1;
-    ASSERT_FALSE(everyUnit->refine(all).met) << name;
+    Expected<TileRefiner> everyEps = TileRefiner::build(mesh), finestFirst = TileRefiner::build(mesh);
+    ASSERT_TRUE(everyEps.ok() && finestFirst.ok()) << name;
+    const double diagonal = everyEps->boundingBoxDiagonal();
+    for (double relative : {0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.0003, 0.0015, 0.003}) {
+      TileOptions options;
+      options.eps = relative * diagonal;
+      options.maxLevel = 2;
+      (void)everyEps->refine(options);
+    }
     for (double relative : {0.0005, 0.005, 0.002, 0.001}) {
       TileOptions options;
       options.eps = relative * diagonal;
-      const RefineResult afterAll = everyUnit->refine(options), afterOthers = finestFirst->refine(options);
+      const RefineResult afterAll = everyEps->refine(options), afterOthers = finestFirst->refine(options);
       Expected<TileRefiner> fresh = TileRefiner::build(mesh);
       ASSERT_TRUE(fresh.ok()) << name;
       const RefineResult first = fresh->refine(options);

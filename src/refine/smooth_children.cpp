@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
 
 namespace loopbound::refine::detail {
 
@@ -75,6 +76,38 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
     if (worst < parametricWorst) out.distanceForm |= static_cast<std::uint8_t>(1u << finer);
   }
   return out;
+}
+
+std::array<double, 2> wholeTriangleLowerBounds(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
+                                               const Vec3d* net, const std::array<Vec3d, 3>& tri) {
+  constexpr std::size_t kStride = bounds::kMaxControlPoints;
+  std::array<Vec3d, 8 * kStride> nets;  // the children, then one child's children
+  smooth.stencil(valence).childNets(net, nets.data(), kStride);
+  const std::array<Vec3d, 3> mid = midpointsFromChildren(smooth, valence, rotation, nets.data(), kStride);
+  // The largest distance of `points` to the plane of `corners` (0 for a degenerate one).
+  auto planeDistance = [](const std::array<Vec3d, 3>& points, const std::array<Vec3d, 3>& corners) {
+    const Vec3d normal = glm::cross(corners[1] - corners[0], corners[2] - corners[0]);
+    const double length = glm::length(normal);
+    if (!(length > 0.0)) return 0.0;
+    double largest = 0.0;
+    for (const Vec3d& p : points) largest = std::max(largest, std::fabs(glm::dot(normal, p - corners[0])) / length);
+    return largest;
+  };
+  const double whole = planeDistance(mid, tri);
+  double children = 0.0;
+  for (int k = 0; k < 4; ++k) {
+    const int c = canonicalChild(k, rotation);
+    const int childValence = c == 0 ? valence : bounds::kRegularValence;
+    smooth.stencil(childValence).childNets(nets.data() + static_cast<std::size_t>(c) * kStride, nets.data() + 4 * kStride, kStride);
+    const std::array<Vec3d, 3> childMid = midpointsFromChildren(smooth, childValence, rotation, nets.data() + 4 * kStride, kStride);
+    const std::array<Vec3d, 3> corners = k == 0 ? std::array<Vec3d, 3>{tri[0], mid[0], mid[2]}
+                                       : k == 1 ? std::array<Vec3d, 3>{mid[0], tri[1], mid[1]}
+                                       : k == 2 ? std::array<Vec3d, 3>{mid[2], mid[1], tri[2]}
+                                                : std::array<Vec3d, 3>{mid[1], mid[2], mid[0]};
+    children = std::max(children, planeDistance(childMid, corners));
+  }
+  auto lower = [&](double distance) { return std::max(0.0, distance * (1.0 - 1e-6) - 2.0 * slack); };
+  return {lower(whole), lower(children)};
 }
 
 }  // namespace loopbound::refine::detail

@@ -163,6 +163,18 @@ struct WholeTriangleForms {
 WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
                                       const Vec3d* net, const std::array<Vec3d, 3>& tri, unsigned pieceSets,
                                       double otherWhole = kInfinity);
+/// Lower bounds on every raw bound (of any form, parametric or distance) of the smooth patch
+/// of `valence` and `rotation` with net `net` (canonical order) as one triangle with corners
+/// `tri` (triangle order) ([0]), and on the largest of its four children's as the triangles
+/// of its corners and side midpoints' limit points ([1]; the cells the tiled refiner bounds
+/// at depth 1): a bound of either form is at least the distance of each limit point of its
+/// patch to the triangle, so at least that of the side midpoints' limit points to the
+/// triangle's plane, less round-off (twice `slack`, and a relative 1e-6 of the distance).
+/// What lets the tiled refiner skip the forms of a face that can pass at neither depth.
+/// Thread-safe; no allocation. Cost: five childNets and fifteen corner limits, about a tenth
+/// of wholeTriangleForms on the patch and its children.
+std::array<double, 2> wholeTriangleLowerBounds(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
+                                               const Vec3d* net, const std::array<Vec3d, 3>& tri);
 /// Every set of finer sides (pieceSets of wholeTriangleForms).
 inline constexpr unsigned kAllPieceSets = 0xFEu;
 

@@ -650,13 +650,16 @@ struct TileRefiner::State {
     /// Per input face, WholeFaceBound::regularChildren of its children's wholeTriangleBound.
     std::vector<double> regularChildrenWhole;
     std::vector<std::uint8_t> computed;  ///< per level-1 face: 1 once its unit's forms are computed
+    /// Per level-1 face, its unit's formsLowerBounds (a fan's: the largest over its faces);
+    /// {-1, -1} until computed (by the first eps that fails the unit's formsThreshold).
+    std::vector<std::array<double, 2>> lowerBound;
   };
   bool distanceForms = true;
   /// Per level-1 face, the largest of the a-priori bounds its unit's forms replace (a
   /// regular face's whole patch, its pieces at depth 0, its cells and pieces at depth 1; a
   /// fan's T_0, T_1 and ring-1 tiles, over all its faces), NaN if one is: an eps needs the
-  /// unit's forms exactly when this fails its pass limit (needsForms). Where it passes, so
-  /// does every form (never larger), and refine() decides the same without them.
+  /// unit's forms only when this fails its pass limit (needsForms). Where it passes, so does
+  /// every form (never larger), and refine() decides the same without them.
   std::vector<double> formsThreshold;
   /// The forms computed so far at these positions (reset by computeBounds). A snapshot is
   /// never changed once published: a call that needs more copies it, computes the missing
@@ -872,6 +875,7 @@ struct TileRefiner::State {
     forms->regularChildrenWhole.resize(numInputFaces);
     for (std::size_t input = 0; input < numInputFaces; ++input) forms->regularChildrenWhole[input] = wholeFaceBound[input].regularChildren;
     forms->computed.assign(numFaces, 0);
+    forms->lowerBound.assign(numFaces, {-1.0, -1.0});
     return forms;
   }
   /// Fan i's DistanceForms::fanWholeBound and fanOneLevelChain from its faces'. A NaN fails
@@ -897,8 +901,21 @@ struct TileRefiner::State {
     return largest;
   }
   /// Whether an eps whose raw pass limit is `passLimit` (refine()) needs the forms of face
-  /// f's unit (formsThreshold; NaN fails). O(1).
-  [[nodiscard]] bool needsForms(Index f, double passLimit) const { return !(formsThreshold[f] <= passLimit); }
+  /// f's unit: some a-priori bound they replace fails it (formsThreshold; NaN fails), and
+  /// they could pass at depth 0 or at depth 1 (no lower bound of `forms` rules out both: an
+  /// unknown one, -1, rules out nothing). Where they cannot, every test at depths 0 and 1
+  /// fails with them as without, and the unit's depth is 2 or more. O(1).
+  [[nodiscard]] bool needsForms(Index f, double passLimit, const DistanceForms& forms) const {
+    const std::array<double, 2>& lower = forms.lowerBound[f];
+    return !(formsThreshold[f] <= passLimit) && !(lower[0] > passLimit && lower[1] > passLimit);
+  }
+  /// detail::wholeTriangleLowerBounds of face f's patch (net `net`) as output, and of its
+  /// children as computeChildForms makes them. About 2 us.
+  std::array<double, 2> formsLowerBounds(Index f, const Vec3d* net, double slack) const {
+    const Triangle& t = topology.triangle(f);
+    return detail::wholeTriangleLowerBounds(smooth, slack, patch[f].valence, patch[f].rotation, net,
+                                            {level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]});
+  }
   /// formsThreshold from the a-priori bounds. O(F).
   void computeFormsThresholds() {
     // (A NaN passes down: detail::largerBound.)
@@ -930,17 +947,18 @@ struct TileRefiner::State {
       base = formsCache.current;
       if (std::find(formsCache.covered.begin(), formsCache.covered.end(), passLimit) != formsCache.covered.end()) return base;
     }
-    // The missing units: regular faces f, fans as numFaces + i.
+    // The missing units (regular faces f, fans as numFaces + i): not computed, and needed
+    // as far as their lower bounds are known (computeUnits makes those it lacks first).
     const Index numFaces = topology.numFaces();
     std::vector<Index> missing;
     for (Index f = 0; f < numFaces; ++f)
-      if (!isFanFace(f) && !base->computed[f] && needsForms(f, passLimit)) missing.push_back(f);
+      if (!isFanFace(f) && !base->computed[f] && needsForms(f, passLimit, *base)) missing.push_back(f);
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
-      if (!base->computed[fanFaces[i][0]] && needsForms(fanFaces[i][0], passLimit)) missing.push_back(numFaces + static_cast<Index>(i));
+      if (const Index f = fanFaces[i][0]; !base->computed[f] && needsForms(f, passLimit, *base)) missing.push_back(numFaces + static_cast<Index>(i));
     std::shared_ptr<DistanceForms> next;
     if (!missing.empty()) {
       next = std::make_shared<DistanceForms>(*base);
-      computeUnits(missing, *next, threads);
+      computeUnits(missing, passLimit, *next, threads);
     }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
     if (next && formsCache.current != base) {
@@ -956,57 +974,61 @@ struct TileRefiner::State {
     formsCache.covered.push_back(passLimit);
     return next ? std::shared_ptr<const DistanceForms>(std::move(next)) : base;
   }
-  /// The forms of `units` (as ensureForms lists them) into `forms`, in parallel: each unit
-  /// writes its own faces' entries (and a fan its own maxima); the input faces' maxima after.
-  void computeUnits(const std::vector<Index>& units, DistanceForms& forms, detail::CallThreads& threads) const {
+  /// Per unit of `units` (as ensureForms lists them) into `forms`, in parallel: its lower
+  /// bounds where not known, then its forms if `passLimit` still needs them (needsForms).
+  /// Each unit writes its own faces' entries (a fan its own maxima); the input faces' maxima
+  /// after.
+  void computeUnits(const std::vector<Index>& units, double passLimit, DistanceForms& forms, detail::CallThreads& threads) const {
     const Index numFaces = topology.numFaces();
     const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
     threads.forRange(std::size_t{0}, units.size(), std::size_t{4}, [&](const tbb::blocked_range<std::size_t>& range) {
       std::vector<Vec3d> net;
       for (std::size_t u = range.begin(); u != range.end(); ++u) {
         const Index unit = units[u];
-        if (unit < numFaces) {
-          netOf(unit, net);
-          computeDistanceForms(unit, net.data(), slack, forms);
-          forms.computed[unit] = 1;
-          continue;
+        const std::span<const Index> faces = unit < numFaces ? std::span<const Index>(&units[u], 1) : std::span<const Index>(fanFaces[unit - numFaces]);
+        if (forms.lowerBound[faces[0]][0] < 0.0) {
+          std::array<double, 2> lower{0.0, 0.0};
+          for (Index f : faces) {
+            netOf(f, net);
+            const std::array<double, 2> face = formsLowerBounds(f, net.data(), slack);
+            lower = {std::max(lower[0], face[0]), std::max(lower[1], face[1])};
+          }
+          for (Index f : faces) forms.lowerBound[f] = lower;
+          if (!needsForms(faces[0], passLimit, forms)) continue;
         }
-        const std::size_t i = unit - numFaces;
-        for (Index f : fanFaces[i]) {
+        for (Index f : faces) {
           netOf(f, net);
           computeDistanceForms(f, net.data(), slack, forms);
           forms.computed[f] = 1;
         }
-        fanMaxima(forms, i);
+        if (unit >= numFaces) fanMaxima(forms, unit - numFaces);
       }
     });
     for (Index unit : units)
-      if (unit < numFaces) forms.regularChildrenWhole[unit / 4] = regularChildrenWhole(forms, unit / 4);
+      if (unit < numFaces && forms.computed[unit]) forms.regularChildrenWhole[unit / 4] = regularChildrenWhole(forms, unit / 4);
   }
-  /// `units`' entries of `from` into `into` (ensureForms' merge), where `into` lacks them.
+  /// `units`' entries of `from` into `into` (ensureForms' merge), where `into` lacks them:
+  /// the lower bounds, and the forms of the units `from` computed.
   void copyUnits(const std::vector<Index>& units, const DistanceForms& from, DistanceForms& into) const {
     const Index numFaces = topology.numFaces();
-    auto copyFace = [&](Index f) {
-      into.wholeTriangleBound[f] = from.wholeTriangleBound[f];
-      into.wholePieceBound[f] = from.wholePieceBound[f];
-      into.depth1Bound[f] = from.depth1Bound[f];
-      into.distanceFormBits[f] = from.distanceFormBits[f];
-      if (isFanFace(f)) into.oneLevelChain[fanFaceIndex[f]] = from.oneLevelChain[fanFaceIndex[f]];
-      into.computed[f] = 1;
-    };
-    for (Index unit : units) {
-      if (unit < numFaces) {
-        if (into.computed[unit]) continue;
-        copyFace(unit);
-        into.regularChildrenWhole[unit / 4] = regularChildrenWhole(into, unit / 4);
-        continue;
+    for (std::size_t u = 0; u < units.size(); ++u) {
+      const Index unit = units[u];
+      const std::span<const Index> faces = unit < numFaces ? std::span<const Index>(&units[u], 1) : std::span<const Index>(fanFaces[unit - numFaces]);
+      for (Index f : faces) into.lowerBound[f] = from.lowerBound[f];
+      if (into.computed[faces[0]] || !from.computed[faces[0]]) continue;
+      for (Index f : faces) {
+        into.wholeTriangleBound[f] = from.wholeTriangleBound[f];
+        into.wholePieceBound[f] = from.wholePieceBound[f];
+        into.depth1Bound[f] = from.depth1Bound[f];
+        into.distanceFormBits[f] = from.distanceFormBits[f];
+        if (isFanFace(f)) into.oneLevelChain[fanFaceIndex[f]] = from.oneLevelChain[fanFaceIndex[f]];
+        into.computed[f] = 1;
       }
-      const std::size_t i = unit - numFaces;
-      if (into.computed[fanFaces[i][0]]) continue;
-      for (Index f : fanFaces[i]) copyFace(f);
-      fanMaxima(into, i);
+      if (unit < numFaces) into.regularChildrenWhole[unit / 4] = regularChildrenWhole(into, unit / 4);
+      else fanMaxima(into, unit - numFaces);
     }
   }
+
   /// wholeTriangleBound[f], wholePieceBound[f] (regular faces) and distanceFormBits[f] from
   /// detail::wholeTriangleForms on face f's net (canonical order), its corners the level-1
   /// limit points (the output vertices; the forms' side midpoints, computed from the
@@ -1437,7 +1459,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // (State::needsForms), as a fresh refiner's would, so that the bounds reported do not
   // depend on the eps that earlier calls computed forms for. (Where this eps does not need
   // them the a-priori bounds pass, and every decision is the same either way.)
-  auto reportsForms = [&](Index f) { return useForms && s.needsForms(f, passLimit); };
+  auto reportsForms = [&](Index f) { return useForms && s.needsForms(f, passLimit, *forms); };
   // cellBound and pieceBound as reported (reportsForms).
   auto reportedCellBound = [&](Index f, int d) {
     return reportsForms(f) ? cellBound(f, d) : d == 0 ? certified(s.wholePatchBound[f]) : scaled(s.regularBound[f].cell, d);
