@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdlib>
 #include <ctime>
 #include <cmath>
 #include <cstdio>
@@ -225,7 +226,8 @@ void printComparisonTable() {
                "mesh         eps%%  adaptive_tris  max_lvl  adaptive_ms  Mtris/s | osd_level  osd_measured/eps  osd_tris  "
                "osd_ms(topo+limit)  osd_ms(limit)  tri_ratio  speed_ratio(tris/s, vs topo+limit) | no_lookahead_tris  "
                "no_lookahead_ms | parametric_tris | lookahead2_tris  lookahead2_ms | tiles_tris  tiles_ms  tiles_Mtris/s  "
-               "tiles_speed_ratio(vs topo+limit)  tiles_time/adaptive_time | kept_ms  kept_Mtris/s  kept_speed_ratio\n");
+               "tiles_speed_ratio(vs topo+limit)  tiles_time/adaptive_time | kept_ms  kept_Mtris/s  kept_speed_ratio | "
+               "new_positions_ms  new_positions_Mtris/s  new_positions_speed_ratio\n");
   for (const BenchMesh& m : meshes()) {
     Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(m.mesh);
     if (!refiner) {
@@ -268,7 +270,9 @@ void printComparisonTable() {
       const double osdLimit = secondsOf([&] { osdUniform(m.mesh, level, false, pre.get(), limit); }, kRepeats);
       const double adaptiveRate = double(result.mesh.triangles.size()) / adaptiveSeconds;
       const double osdRate = double(osdTris) / osdFull;
-      char tiles[240] = " |          -         -              -                                 -                         - |       -             -                 -";
+      char tiles[320] =
+          " |          -         -              -                                 -                         - |       -             -                 - |"
+          "                -                      -                          -";
       if (tiler) {
         refine::TileOptions tileOptions;
         tileOptions.eps = eps;
@@ -283,9 +287,21 @@ void printComparisonTable() {
         refine::RefineResult kept = tiler->refine(tileOptions);
         const double keptSeconds = secondsOf([&] { tiler->refine(tileOptions, kept); }, kRepeats);
         const double keptRate = double(kept.mesh.triangles.size()) / keptSeconds;
-        std::snprintf(tiles, sizeof tiles, " | %10zu  %8.2f  %13.2f  %32.3f  %24.3f | %7.2f  %12.2f  %16.3f", tiled.mesh.triangles.size(),
-                      1e3 * tileSeconds, tileRate / 1e6, tileRate / osdRate, tileSeconds / adaptiveSeconds, 1e3 * keptSeconds,
-                      keptRate / 1e6, keptRate / osdRate);
+        // New positions, then one refinement (an animation's frame): setPositions drops
+        // every bound that depends on them, so the refinement bounds what its eps needs anew
+        // (the distance forms; the chains beyond the build's levels). As OpenSubdiv's
+        // topology + limit, which also starts from the control points.
+        const double newPositionsSeconds = secondsOf(
+            [&] {
+              if (!tiler->setPositions(m.mesh.positions)) std::abort();
+              tiler->refine(tileOptions, kept);
+            },
+            kRepeats);
+        const double newPositionsRate = double(kept.mesh.triangles.size()) / newPositionsSeconds;
+        std::snprintf(tiles, sizeof tiles, " | %10zu  %8.2f  %13.2f  %32.3f  %24.3f | %7.2f  %12.2f  %16.3f | %16.2f  %21.3f  %25.4f",
+                      tiled.mesh.triangles.size(), 1e3 * tileSeconds, tileRate / 1e6, tileRate / osdRate,
+                      tileSeconds / adaptiveSeconds, 1e3 * keptSeconds, keptRate / 1e6, keptRate / osdRate,
+                      1e3 * newPositionsSeconds, newPositionsRate / 1e6, newPositionsRate / osdRate);
       }
       std::fprintf(stderr,
                    "%-12s %4.1f  %13zu  %7d  %11.2f  %7.2f | %9d  %16.3f  %8zu  %18.2f  %13.2f  %9.3f  %9.3f | %17zu  "

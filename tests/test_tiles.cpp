@@ -152,12 +152,20 @@ TEST(Tiles, DistanceFormsKeepMoreFacesWholeAndParametricBoundsIgnoreThem) {
 // refiner gives, which computes only the units that eps needs: the same decisions (a unit
 // it leaves out passes with its a-priori bounds, or cannot pass at depths 0 and 1 by its
 // lower bounds) and the same reported bounds (a triangle reports its forms only where its eps
-// needs them). So must a refiner that met the eps in another order, finest first.
+// needs them). So must a refiner that met the eps in another order, finest first, and one
+// that computes every form at setPositions (TileBuildOptions::formsAtSetPositions; built at
+// other positions first), whose decisions read the forms everywhere.
 TEST(Tiles, FormsComputedForOtherEpsChangeNothing) {
   std::size_t runs = 0, withForms = 0;
   for (const auto& [name, mesh] : tileMeshes()) {
     Expected<TileRefiner> everyEps = TileRefiner::build(mesh), finestFirst = TileRefiner::build(mesh);
-    ASSERT_TRUE(everyEps.ok() && finestFirst.ok()) << name;
+    TriangleMesh moved = mesh;
+    for (Vec3d& p : moved.positions) p = Vec3d(p.x, 1.25 * p.y, p.z);
+    TileBuildOptions upFront;
+    upFront.formsAtSetPositions = true;
+    Expected<TileRefiner> atSetPositions = TileRefiner::build(moved, upFront);
+    ASSERT_TRUE(everyEps.ok() && finestFirst.ok() && atSetPositions.ok()) << name;
+    ASSERT_TRUE(atSetPositions->setPositions(mesh.positions).ok());
     const double diagonal = everyEps->boundingBoxDiagonal();
     for (double relative : {0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.0003, 0.0015, 0.003}) {
       TileOptions options;
@@ -169,6 +177,7 @@ TEST(Tiles, FormsComputedForOtherEpsChangeNothing) {
       TileOptions options;
       options.eps = relative * diagonal;
       const RefineResult afterAll = everyEps->refine(options), afterOthers = finestFirst->refine(options);
+      const RefineResult upFrontResult = atSetPositions->refine(options);
       Expected<TileRefiner> fresh = TileRefiner::build(mesh);
       ASSERT_TRUE(fresh.ok()) << name;
       const RefineResult first = fresh->refine(options);
@@ -176,6 +185,7 @@ TEST(Tiles, FormsComputedForOtherEpsChangeNothing) {
       ASSERT_TRUE(first.met);
       testing::expectSameResult(afterAll, first);
       testing::expectSameResult(afterOthers, first);
+      testing::expectSameResult(upFrontResult, first);
       withForms += first.distanceFormTriangles > 0 ? 1 : 0;
       ++runs;
     }

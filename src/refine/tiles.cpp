@@ -625,10 +625,13 @@ struct TileRefiner::State {
   /// With TileBuildOptions::distanceForms (`distanceForms`), the bounds of the shallow tiles
   /// with the adaptive refiner's distance forms (detail::wholeTriangleForms: midpoints slid,
   /// the grandchildren's grid), each the smaller of the form and the a-priori (parametric)
-  /// bound it replaces, with the slack. They are computed per unit (a regular face, or a fan
-  /// with all its faces) where an eps first needs them (ensureForms), at about 20 us per
-  /// face, and kept until setPositions; a unit not computed holds the a-priori bounds.
-  /// refine() reads them unless TileOptions::parametricBounds.
+  /// bound it replaces, with the slack. They come in units (a regular face, or a fan with all
+  /// its faces: its maxima are over them) and in two parts per unit, kPart0 (the whole
+  /// patch and its pieces at depth 0: about 5 us per regular face, 2 us per fan face) and
+  /// kPart1 (the four children: a regular face's cells and pieces at depth 1, a fan face's
+  /// chain of one level: about 15 us per face). Each part is computed where an eps first
+  /// needs it (ensureForms) and kept until setPositions; one not computed holds the a-priori
+  /// bounds. refine() reads them unless TileOptions::parametricBounds.
   struct DistanceForms {
     /// Per level-1 face, its patch as one output triangle: the whole-patch bound's
     /// replacement (wholePatchBound).
@@ -649,18 +652,24 @@ struct TileRefiner::State {
     std::vector<OneLevelChain> fanOneLevelChain;  ///< per fan: the largest of its faces'
     /// Per input face, WholeFaceBound::regularChildren of its children's wholeTriangleBound.
     std::vector<double> regularChildrenWhole;
-    std::vector<std::uint8_t> computed;  ///< per level-1 face: 1 once its unit's forms are computed
-    /// Per level-1 face, its unit's formsLowerBounds (a fan's: the largest over its faces);
-    /// {-1, -1} until computed (by the first eps that fails the unit's formsThreshold).
+    /// Per level-1 face, the parts of its unit computed (bit p: part p).
+    std::vector<std::uint8_t> computed;
+    /// Per level-1 face, its unit's formsLowerBounds, [p] for part p (a fan's: the largest
+    /// over its faces); {-1, -1} until computed (by the first eps that fails a threshold of
+    /// the unit).
     std::vector<std::array<double, 2>> lowerBound;
   };
   bool distanceForms = true;
-  /// Per level-1 face, the largest of the a-priori bounds its unit's forms replace (a
-  /// regular face's whole patch, its pieces at depth 0, its cells and pieces at depth 1; a
-  /// fan's T_0, T_1 and ring-1 tiles, over all its faces), NaN if one is: an eps needs the
-  /// unit's forms only when this fails its pass limit (needsForms). Where it passes, so does
-  /// every form (never larger), and refine() decides the same without them.
-  std::vector<double> formsThreshold;
+  bool formsAtSetPositions = false;  ///< TileBuildOptions::formsAtSetPositions
+  /// The two parts of a unit's DistanceForms: what refine() reads at depth 0 and at depth 1.
+  static constexpr int kPart0 = 0, kPart1 = 1;
+  /// Per level-1 face, per part, the largest of the a-priori bounds the part's forms replace
+  /// (part 0: a regular face's whole patch and its pieces at depth 0, a fan's T_0; part 1: a
+  /// regular face's cells and pieces at depth 1, a fan's T_1 and ring-1 tiles; a fan's over
+  /// all its faces), NaN if one is: an eps needs the part only when this fails its pass
+  /// limit (needsForms). Where it passes, so does every form (never larger), and refine()
+  /// decides the same without them.
+  std::vector<std::array<double, 2>> formsThreshold;
   /// The forms computed so far at these positions (reset by computeBounds). A snapshot is
   /// never changed once published: a call that needs more copies it, computes the missing
   /// units into the copy and publishes that (merging what other calls published meanwhile),
@@ -841,8 +850,17 @@ struct TileRefiner::State {
     chainCache.fan.assign(fanFaces.size(), nullptr);
     computeWholeFaceBounds();
     if (distanceForms) computeFormsThresholds();
+    std::shared_ptr<DistanceForms> forms = distanceForms ? noFormsYet() : nullptr;
+    if (forms && formsAtSetPositions) {
+      std::vector<Index> every;
+      for (Index f = 0; f < numFaces; ++f)
+        if (!isFanFace(f)) every.push_back(f);
+      for (std::size_t i = 0; i < fanFaces.size(); ++i) every.push_back(numFaces + static_cast<Index>(i));
+      detail::CallThreads threads(0);
+      computeUnits(every, 0.0, *forms, threads, /*everyPart=*/true);
+    }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
-    formsCache.current = distanceForms ? noFormsYet() : nullptr;
+    formsCache.current = std::move(forms);
     formsCache.covered.clear();
   }
   /// The DistanceForms of no unit: every bound the a-priori one it would replace (what a
@@ -900,14 +918,21 @@ struct TileRefiner::State {
       if (!isFanFace(f) && !std::isnan(largest)) largest = std::isnan(forms.wholeTriangleBound[f]) ? forms.wholeTriangleBound[f] : std::max(largest, forms.wholeTriangleBound[f]);
     return largest;
   }
-  /// Whether an eps whose raw pass limit is `passLimit` (refine()) needs the forms of face
-  /// f's unit: some a-priori bound they replace fails it (formsThreshold; NaN fails), and
-  /// they could pass at depth 0 or at depth 1 (no lower bound of `forms` rules out both: an
-  /// unknown one, -1, rules out nothing). Where they cannot, every test at depths 0 and 1
-  /// fails with them as without, and the unit's depth is 2 or more. O(1).
-  [[nodiscard]] bool needsForms(Index f, double passLimit, const DistanceForms& forms) const {
-    const std::array<double, 2>& lower = forms.lowerBound[f];
-    return !(formsThreshold[f] <= passLimit) && !(lower[0] > passLimit && lower[1] > passLimit);
+  /// Whether an eps whose raw pass limit is `passLimit` (refine()) needs part `part` of face
+  /// f's unit: some a-priori bound it replaces fails (formsThreshold; NaN fails), and its
+  /// forms could pass (the part's lower bound in `forms` does not fail: an unknown one, -1,
+  /// rules out nothing). Where they cannot, every test at that depth fails with them as
+  /// without. O(1).
+  [[nodiscard]] bool needsForms(Index f, int part, double passLimit, const DistanceForms& forms) const {
+    const auto p = static_cast<std::size_t>(part);
+    return !(formsThreshold[f][p] <= passLimit) && !(forms.lowerBound[f][p] > passLimit);
+  }
+  /// The parts of face f's unit that passLimit needs and `forms` lacks (bit p: part p).
+  [[nodiscard]] unsigned missingParts(Index f, double passLimit, const DistanceForms& forms) const {
+    unsigned parts = 0;
+    for (int part : {kPart0, kPart1})
+      if (!(forms.computed[f] >> part & 1u) && needsForms(f, part, passLimit, forms)) parts |= 1u << part;
+    return parts;
   }
   /// detail::wholeTriangleLowerBounds of face f's patch (net `net`) as output, and of its
   /// children as computeChildForms makes them. About 2 us.
@@ -919,18 +944,20 @@ struct TileRefiner::State {
   /// formsThreshold from the a-priori bounds. O(F).
   void computeFormsThresholds() {
     // (A NaN passes down: detail::largerBound.)
-    formsThreshold.assign(topology.numFaces(), 0.0);
+    formsThreshold.assign(topology.numFaces(), {});
     for (Index f = 0; f < topology.numFaces(); ++f) {
       if (isFanFace(f)) continue;
       const bounds::RegularTileBound& b = regularBound[f];
-      formsThreshold[f] = detail::largerBound(detail::largerBound(wholePatchBound[f], b.piece), detail::largerBound(0.25 * b.cell, 0.25 * b.piece));
+      formsThreshold[f] = {detail::largerBound(wholePatchBound[f], b.piece), detail::largerBound(0.25 * b.cell, 0.25 * b.piece)};
     }
     for (std::size_t i = 0; i < fanFaces.size(); ++i) {
-      double largest = 0.0;
+      std::array<double, 2> largest{};
       for (Index f : fanFaces[i]) {
         const FanFaceTiles& chain = fanFaceTiles[fanFaceIndex[f]];
-        largest = detail::largerBound(largest, detail::largerBound(chain.corner[0], chain.corner[1]));
-        for (std::size_t kind = 0; kind < 3; ++kind) largest = detail::largerBound(largest, detail::largerBound(chain.tile[kind].cell, chain.tile[kind].piece));
+        largest[kPart0] = detail::largerBound(largest[kPart0], chain.corner[0]);
+        largest[kPart1] = detail::largerBound(largest[kPart1], chain.corner[1]);
+        for (std::size_t kind = 0; kind < 3; ++kind)
+          largest[kPart1] = detail::largerBound(largest[kPart1], detail::largerBound(chain.tile[kind].cell, chain.tile[kind].piece));
       }
       for (Index f : fanFaces[i]) formsThreshold[f] = largest;
     }
@@ -952,9 +979,9 @@ struct TileRefiner::State {
     const Index numFaces = topology.numFaces();
     std::vector<Index> missing;
     for (Index f = 0; f < numFaces; ++f)
-      if (!isFanFace(f) && !base->computed[f] && needsForms(f, passLimit, *base)) missing.push_back(f);
+      if (!isFanFace(f) && missingParts(f, passLimit, *base) != 0) missing.push_back(f);
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
-      if (const Index f = fanFaces[i][0]; !base->computed[f] && needsForms(f, passLimit, *base)) missing.push_back(numFaces + static_cast<Index>(i));
+      if (missingParts(fanFaces[i][0], passLimit, *base) != 0) missing.push_back(numFaces + static_cast<Index>(i));
     std::shared_ptr<DistanceForms> next;
     if (!missing.empty()) {
       next = std::make_shared<DistanceForms>(*base);
@@ -975,10 +1002,13 @@ struct TileRefiner::State {
     return next ? std::shared_ptr<const DistanceForms>(std::move(next)) : base;
   }
   /// Per unit of `units` (as ensureForms lists them) into `forms`, in parallel: its lower
-  /// bounds where not known, then its forms if `passLimit` still needs them (needsForms).
-  /// Each unit writes its own faces' entries (a fan its own maxima); the input faces' maxima
+  /// bounds where not known, then the parts `passLimit` still needs (missingParts). Each
+  /// unit writes its own faces' entries (a fan its own maxima); the input faces' maxima
   /// after.
-  void computeUnits(const std::vector<Index>& units, double passLimit, DistanceForms& forms, detail::CallThreads& threads) const {
+  /// With `everyPart`, both parts of every unit whatever passLimit needs
+  /// (TileBuildOptions::formsAtSetPositions).
+  void computeUnits(const std::vector<Index>& units, double passLimit, DistanceForms& forms, detail::CallThreads& threads,
+                    bool everyPart = false) const {
     const Index numFaces = topology.numFaces();
     const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
     threads.forRange(std::size_t{0}, units.size(), std::size_t{4}, [&](const tbb::blocked_range<std::size_t>& range) {
@@ -994,18 +1024,20 @@ struct TileRefiner::State {
             lower = {std::max(lower[0], face[0]), std::max(lower[1], face[1])};
           }
           for (Index f : faces) forms.lowerBound[f] = lower;
-          if (!needsForms(faces[0], passLimit, forms)) continue;
         }
+        const unsigned parts = everyPart ? 3u : missingParts(faces[0], passLimit, forms);
+        if (parts == 0) continue;
         for (Index f : faces) {
           netOf(f, net);
-          computeDistanceForms(f, net.data(), slack, forms);
-          forms.computed[f] = 1;
+          if (parts >> kPart0 & 1u) computeFaceForms(f, net.data(), slack, forms);
+          if (parts >> kPart1 & 1u) computeChildForms(f, net.data(), slack, forms);
+          forms.computed[f] |= static_cast<std::uint8_t>(parts);
         }
         if (unit >= numFaces) fanMaxima(forms, unit - numFaces);
       }
     });
     for (Index unit : units)
-      if (unit < numFaces && forms.computed[unit]) forms.regularChildrenWhole[unit / 4] = regularChildrenWhole(forms, unit / 4);
+      if (unit < numFaces && (forms.computed[unit] >> kPart0 & 1u)) forms.regularChildrenWhole[unit / 4] = regularChildrenWhole(forms, unit / 4);
   }
   /// `units`' entries of `from` into `into` (ensureForms' merge), where `into` lacks them:
   /// the lower bounds, and the forms of the units `from` computed.
@@ -1015,27 +1047,34 @@ struct TileRefiner::State {
       const Index unit = units[u];
       const std::span<const Index> faces = unit < numFaces ? std::span<const Index>(&units[u], 1) : std::span<const Index>(fanFaces[unit - numFaces]);
       for (Index f : faces) into.lowerBound[f] = from.lowerBound[f];
-      if (into.computed[faces[0]] || !from.computed[faces[0]]) continue;
+      const unsigned parts = from.computed[faces[0]] & ~into.computed[faces[0]] & 3u;
+      if (parts == 0) continue;
       for (Index f : faces) {
-        into.wholeTriangleBound[f] = from.wholeTriangleBound[f];
-        into.wholePieceBound[f] = from.wholePieceBound[f];
-        into.depth1Bound[f] = from.depth1Bound[f];
-        into.distanceFormBits[f] = from.distanceFormBits[f];
-        if (isFanFace(f)) into.oneLevelChain[fanFaceIndex[f]] = from.oneLevelChain[fanFaceIndex[f]];
-        into.computed[f] = 1;
+        if (parts >> kPart0 & 1u) {
+          into.wholeTriangleBound[f] = from.wholeTriangleBound[f];
+          into.wholePieceBound[f] = from.wholePieceBound[f];
+          into.distanceFormBits[f] = static_cast<std::uint16_t>((into.distanceFormBits[f] & 0xFF00u) | (from.distanceFormBits[f] & 0xFFu));
+        }
+        if (parts >> kPart1 & 1u) {
+          into.depth1Bound[f] = from.depth1Bound[f];
+          if (isFanFace(f)) into.oneLevelChain[fanFaceIndex[f]] = from.oneLevelChain[fanFaceIndex[f]];
+          into.distanceFormBits[f] = static_cast<std::uint16_t>((into.distanceFormBits[f] & 0xFFu) | (from.distanceFormBits[f] & 0xFF00u));
+        }
+        into.computed[f] |= static_cast<std::uint8_t>(parts);
       }
       if (unit < numFaces) into.regularChildrenWhole[unit / 4] = regularChildrenWhole(into, unit / 4);
       else fanMaxima(into, unit - numFaces);
     }
   }
 
-  /// wholeTriangleBound[f], wholePieceBound[f] (regular faces) and distanceFormBits[f] from
+  /// Part 0 of face f (DistanceForms): wholeTriangleBound[f], wholePieceBound[f] (regular
+  /// faces) and distanceFormBits[f]'s bits 0-7 from
   /// detail::wholeTriangleForms on face f's net (canonical order), its corners the level-1
   /// limit points (the output vertices; the forms' side midpoints, computed from the
   /// children, are the finer neighbours' edge points there up to round-off within the
   /// slack). Each is the smaller of the form and the a-priori (parametric) bound, so never
-  /// looser. About 5 us per regular face and 2 us per fan face, then computeChildForms'.
-  void computeDistanceForms(Index f, const Vec3d* net, double slack, DistanceForms& out) const {
+  /// looser. About 5 us per regular face and 2 us per fan face.
+  void computeFaceForms(Index f, const Vec3d* net, double slack, DistanceForms& out) const {
     const Triangle& t = topology.triangle(f);
     const bool fan = isFanFace(f);
     const detail::WholeTriangleForms forms = detail::wholeTriangleForms(
@@ -1050,12 +1089,18 @@ struct TileRefiner::State {
         if (forms.piece[finer] < apriori) mask |= forms.distanceForm & (1u << finer);
       }
     }
-    out.distanceFormBits[f] = static_cast<std::uint16_t>(mask | computeChildForms(f, net, slack, out) << 8);
+    out.distanceFormBits[f] = static_cast<std::uint16_t>((out.distanceFormBits[f] & 0xFF00u) | mask);
+  }
+  /// Part 1 of face f (DistanceForms): childBounds, and which of them are of the distance
+  /// form into distanceFormBits[f]'s bits 8-15.
+  void computeChildForms(Index f, const Vec3d* net, double slack, DistanceForms& into) const {
+    const unsigned bits = childBounds(f, net, slack, into);
+    into.distanceFormBits[f] = static_cast<std::uint16_t>((into.distanceFormBits[f] & 0xFFu) | bits << 8);
   }
   /// depth1Bound[f] (a regular face) or oneLevelChain (a fan face) from
   /// detail::wholeTriangleForms on face f's four children; returns which are of the distance
   /// form (distanceFormBits' bits 8-15, shifted down). About 15 us per face.
-  unsigned computeChildForms(Index f, const Vec3d* net, double slack, DistanceForms& into) const {
+  unsigned childBounds(Index f, const Vec3d* net, double slack, DistanceForms& into) const {
     const int n = patch[f].valence, r = patch[f].rotation;
     const Triangle& t = topology.triangle(f);
     const std::array<Vec3d, 3> tri{level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]};
@@ -1302,6 +1347,7 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBu
   for (int n = bounds::kMinValence; n <= bounds::kMaxValence; ++n)
     if (state->tables[static_cast<std::size_t>(n)]) state->smooth.stencils[static_cast<std::size_t>(n)] = &bounds::PatchStencils::forValence(n);
   state->distanceForms = options.distanceForms;
+  state->formsAtSetPositions = options.formsAtSetPositions;
   // The fans: one per level-1 vertex that is the extraordinary corner of its faces.
   state->fanOfFace.assign(top.numFaces(), kInvalidIndex);
   std::vector<Index> fanOfVertex(top.numVertices(), kInvalidIndex);
@@ -1459,12 +1505,13 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // (State::needsForms), as a fresh refiner's would, so that the bounds reported do not
   // depend on the eps that earlier calls computed forms for. (Where this eps does not need
   // them the a-priori bounds pass, and every decision is the same either way.)
-  auto reportsForms = [&](Index f) { return useForms && s.needsForms(f, passLimit, *forms); };
+  // (Part 0 at depth 0, part 1 at depth 1: State::DistanceForms.)
+  auto reportsForms = [&](Index f, int depth) { return useForms && depth <= 1 && s.needsForms(f, depth, passLimit, *forms); };
   // cellBound and pieceBound as reported (reportsForms).
   auto reportedCellBound = [&](Index f, int d) {
-    return reportsForms(f) ? cellBound(f, d) : d == 0 ? certified(s.wholePatchBound[f]) : scaled(s.regularBound[f].cell, d);
+    return reportsForms(f, d) ? cellBound(f, d) : d == 0 ? certified(s.wholePatchBound[f]) : scaled(s.regularBound[f].cell, d);
   };
-  auto reportedPieceBound = [&](Index f, int d, unsigned finer) { return reportsForms(f) ? pieceBound(f, d, finer) : scaled(s.regularBound[f].piece, d); };
+  auto reportedPieceBound = [&](Index f, int d, unsigned finer) { return reportsForms(f, d) ? pieceBound(f, d, finer) : scaled(s.regularBound[f].piece, d); };
   auto cellPasses = [&](Index f, int d) {
     return d == 0 ? whole0[f] <= passLimit : d == 1 && useForms ? forms->depth1Bound[f].cell <= passLimit : passes(s.regularBound[f].cell, d);
   };
@@ -1813,7 +1860,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // faces and their pieces, a regular face's cells and pieces at depth 1, a fan face's chain
   // of one level).
   auto countDistanceForms = [&](Index f, int level, unsigned finer, std::size_t count) {
-    const unsigned bits = forms->distanceFormBits[f];
+    // (Of the parts reported: reportsForms.)
+    const unsigned bits = forms->distanceFormBits[f] & ((reportsForms(f, 0) ? 0xFFu : 0u) | (reportsForms(f, 1) ? 0xFF00u : 0u));
     auto add = [&](std::size_t triangles, bool pieces) {
       distanceFormTriangles += triangles;
       if (pieces) distanceFormPieces += triangles;
@@ -1938,7 +1986,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
       finerSides[f] = static_cast<std::uint8_t>(finer);
       triangleOffset[f + 1] = triangleOffset[f] + (!fanFace ? triangleCount(level, finer) : chain ? templateOf(f).triangle.size() : 1);
-      if (reportsForms(f)) countDistanceForms(f, level, finer, triangleOffset[f + 1] - triangleOffset[f]);
+      if (useForms) countDistanceForms(f, level, finer, triangleOffset[f + 1] - triangleOffset[f]);
     }
   }
 
@@ -2320,7 +2368,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           const Triangle& tri = top.triangle(f);
           const std::array<std::size_t, 3>& order = noChainCorner[static_cast<std::size_t>(r)];
           result.mesh.triangles[out] = {corner(tri[order[0]]), corner(tri[order[1]]), corner(tri[order[2]])};
-          result.triangleBound[out] = certified(reportsForms(f) ? whole0[f] : s.wholePatchBound[f]);
+          result.triangleBound[out] = certified(reportsForms(f, 0) ? whole0[f] : s.wholePatchBound[f]);
           result.triangleLevel[out] = noChainLevel;
           continue;
         }
@@ -2336,8 +2384,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           slotBound[2 * index + 1] = scaled(b.piece, fan.e[ring]);
         }
         slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
-            certified(fan.c == 0 ? (reportsForms(f) ? whole0[f] : s.wholePatchBound[f]) : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
-        if (fan.c == 1 && reportsForms(f)) {  // the face's four children bounded whole (State::OneLevelChain)
+            certified(fan.c == 0 ? (reportsForms(f, 0) ? whole0[f] : s.wholePatchBound[f]) : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
+        if (fan.c == 1 && reportsForms(f, 1)) {  // the face's four children bounded whole (State::OneLevelChain)
           const State::OneLevelChain& one = forms->oneLevelChain[fanFace];
           for (std::size_t kind = 0; kind < 3; ++kind) slotBound[2 * kind] = certified(one.tile[kind]), slotBound[2 * kind + 1] = certified(one.piece[kind]);
           slotBound[6] = certified(one.corner);

@@ -93,6 +93,12 @@ struct TileBuildOptions {
   /// kept until setPositions. false: every bound a-priori or the table's (as
   /// TileOptions::parametricBounds), and nothing of this cost.
   bool distanceForms = true;
+  /// With distanceForms: compute every face's forms (and what decides where an eps needs
+  /// them) in build and in every setPositions, about 20 us per level-1 face there, instead
+  /// of in the first refine() at each eps that needs them; for a static mesh refined at many
+  /// eps, whose first frame at a new eps should cost no more than the others. Every result
+  /// is identical either way, bounds included.
+  bool formsAtSetPositions = false;
 };
 
 class TileRefiner {
