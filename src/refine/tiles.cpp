@@ -674,13 +674,31 @@ struct TileRefiner::State {
   /// never changed once published: a call that needs more copies it, computes the missing
   /// units into the copy and publishes that (merging what other calls published meanwhile),
   /// so that calls in flight keep reading theirs. `covered`: the pass limits (refine()'s
-  /// passLimit) whose units are all in `current`, so that refining again at one of them
-  /// (a new camera, a new frame of a static mesh) does not even look. As ChainCache, the lock
-  /// is never held during parallel work.
+  /// passLimit) whose parts are all in `current`, each with what it needs per face (bit p:
+  /// part p; needsForms), so that refining again at one of them (a new camera, a new frame
+  /// of a static mesh) neither looks nor tests a face (one byte per face: the reports'
+  /// tests, two thresholds and two lower bounds per face, had cost 8% of a call at 0.2%). As
+  /// ChainCache, the lock is never held during parallel work.
+  struct CoveredLimit {
+    double passLimit = 0.0;
+    std::shared_ptr<const std::vector<std::uint8_t>> needed;
+    /// FormsCache::version of the snapshot that had no part this limit does not need, if
+    /// any (then the reports need no test: FormsForLimit::exact); 0: none.
+    std::uint64_t exactIn = 0;
+  };
   struct FormsCache {
     std::mutex mutex;
     std::shared_ptr<const DistanceForms> current;
-    std::vector<double> covered;  ///< the most recent kCoveredLimits
+    std::vector<CoveredLimit> covered;  ///< the most recent kCoveredLimits
+    std::uint64_t version = 1;  ///< of `current`: one more per snapshot published (never reused)
+  };
+  /// What ensureForms gives a refine() call: the forms and, per face, the parts its pass
+  /// limit needs (bit p: part p); `exact` if `forms` has no other part (only this limit's
+  /// were computed), so that every value it holds is what the call reports.
+  struct FormsForLimit {
+    std::shared_ptr<const DistanceForms> forms;
+    std::shared_ptr<const std::vector<std::uint8_t>> needed;
+    bool exact = false;
   };
   static constexpr std::size_t kCoveredLimits = 8;
   mutable FormsCache formsCache;
@@ -862,6 +880,7 @@ struct TileRefiner::State {
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
     formsCache.current = std::move(forms);
     formsCache.covered.clear();
+    ++formsCache.version;
   }
   /// The DistanceForms of no unit: every bound the a-priori one it would replace (what a
   /// unit keeps where its form is not smaller). O(F).
@@ -915,7 +934,7 @@ struct TileRefiner::State {
   double regularChildrenWhole(const DistanceForms& forms, Index input) const {
     double largest = 0.0;
     for (Index f = 4 * input; f < 4 * input + 4; ++f)
-      if (!isFanFace(f) && !std::isnan(largest)) largest = std::isnan(forms.wholeTriangleBound[f]) ? forms.wholeTriangleBound[f] : std::max(largest, forms.wholeTriangleBound[f]);
+      if (const double x = forms.wholeTriangleBound[f]; !isFanFace(f) && !std::isnan(largest)) largest = std::isnan(x) ? x : std::max(largest, x);
     return largest;
   }
   /// Whether an eps whose raw pass limit is `passLimit` (refine()) needs part `part` of face
@@ -964,15 +983,17 @@ struct TileRefiner::State {
   }
   /// The forms this pass limit needs, computed where missing (refine() with the distance
   /// forms): the current snapshot if `covered` has the limit, else a scan of the units, O(F),
-  /// and the missing ones computed on `threads` into a copy that is published. Cost: about
-  /// 20 us per face computed (on one thread), and a copy of the snapshot (about 150 bytes per
-  /// level-1 face) when any is.
-  std::shared_ptr<const DistanceForms> ensureForms(double passLimit, detail::CallThreads& threads) const {
+  /// and the missing parts computed on `threads` into a copy that is published. Cost, one
+  /// thread: about 2 us per face for a unit's lower bounds (once), 5 and 15 us per face for
+  /// its parts 0 and 1, and a copy of the snapshot (about 150 bytes per level-1 face) when
+  /// anything is missing.
+  FormsForLimit ensureForms(double passLimit, detail::CallThreads& threads) const {
     std::shared_ptr<const DistanceForms> base;
     {
       const std::lock_guard<std::mutex> lock(formsCache.mutex);
       base = formsCache.current;
-      if (std::find(formsCache.covered.begin(), formsCache.covered.end(), passLimit) != formsCache.covered.end()) return base;
+      for (const CoveredLimit& covered : formsCache.covered)
+        if (covered.passLimit == passLimit) return {base, covered.needed, covered.exactIn == formsCache.version};
     }
     // The missing units (regular faces f, fans as numFaces + i): not computed, and needed
     // as far as their lower bounds are known (computeUnits makes those it lacks first).
@@ -987,6 +1008,14 @@ struct TileRefiner::State {
       next = std::make_shared<DistanceForms>(*base);
       computeUnits(missing, passLimit, *next, threads);
     }
+    // What this limit needs per face, now that every lower bound it tests is known.
+    const DistanceForms& made = next ? *next : *base;
+    auto needed = std::make_shared<std::vector<std::uint8_t>>(numFaces);
+    bool exact = true;
+    for (Index f = 0; f < numFaces; ++f) {
+      (*needed)[f] = static_cast<std::uint8_t>((needsForms(f, kPart0, passLimit, made) ? 1u : 0u) | (needsForms(f, kPart1, passLimit, made) ? 2u : 0u));
+      exact &= (made.computed[f] & ~(*needed)[f] & 3u) == 0;
+    }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
     if (next && formsCache.current != base) {
       // Another call published meanwhile: its units and ours (O(F) under the lock, no
@@ -994,19 +1023,24 @@ struct TileRefiner::State {
       auto merged = std::make_shared<DistanceForms>(*formsCache.current);
       copyUnits(missing, *next, *merged);
       next = std::move(merged);
+      exact = false;
     }
-    if (next) formsCache.current = next;
-    // (The units only grow until setPositions, so the limit stays covered.)
+    if (next) {
+      formsCache.current = next;
+      ++formsCache.version;
+    } else if (formsCache.current != base) {
+      exact = false;  // (`needed` was made from `base`, an older snapshot than the current one)
+    }
+    std::shared_ptr<const DistanceForms> forms = next ? std::shared_ptr<const DistanceForms>(std::move(next)) : base;
+    // (The parts only grow until setPositions, so the limit stays covered.)
     if (formsCache.covered.size() == kCoveredLimits) formsCache.covered.erase(formsCache.covered.begin());
-    formsCache.covered.push_back(passLimit);
-    return next ? std::shared_ptr<const DistanceForms>(std::move(next)) : base;
+    formsCache.covered.push_back({passLimit, needed, exact ? formsCache.version : 0});
+    return {std::move(forms), std::move(needed), exact};
   }
   /// Per unit of `units` (as ensureForms lists them) into `forms`, in parallel: its lower
-  /// bounds where not known, then the parts `passLimit` still needs (missingParts). Each
-  /// unit writes its own faces' entries (a fan its own maxima); the input faces' maxima
-  /// after.
-  /// With `everyPart`, both parts of every unit whatever passLimit needs
-  /// (TileBuildOptions::formsAtSetPositions).
+  /// bounds where not known, then the parts `passLimit` still needs (missingParts), or with
+  /// `everyPart` both (TileBuildOptions::formsAtSetPositions). Each unit writes its own
+  /// faces' entries (a fan its own maxima); the input faces' maxima after.
   void computeUnits(const std::vector<Index>& units, double passLimit, DistanceForms& forms, detail::CallThreads& threads,
                     bool everyPart = false) const {
     const Index numFaces = topology.numFaces();
@@ -1480,40 +1514,52 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // where nothing can pass). A unit without them holds its a-priori bounds, which then pass
   // (State::formsThreshold), so every test below decides as it would with them.
   const bool useForms = s.distanceForms && !options.parametricBounds && passLimit >= 0.0;
-  const std::shared_ptr<const State::DistanceForms> formsHeld = useForms ? s.ensureForms(passLimit, threads) : nullptr;
-  const State::DistanceForms* forms = formsHeld.get();
+  const State::FormsForLimit formsHeld = useForms ? s.ensureForms(passLimit, threads) : State::FormsForLimit{};
+  static const State::DistanceForms kNoForms;  // (read only with useForms)
+  const State::DistanceForms& forms = useForms ? *formsHeld.forms : kNoForms;
+  const std::uint8_t* formsNeeded = useForms ? formsHeld.needed->data() : nullptr;  // per face (bit p: part p)
+  const bool testReports = useForms && !formsHeld.exact;  // (else `forms` holds what is reported)
   // The bounds of whole level-1 patches at depth 0: with the distance forms (DistanceForms::
   // wholeTriangleBound) unless the caller needs parametric bounds, else State::
   // wholePatchBound. (cellBound and cellPasses below, and pieceBound and the depth pass's
   // piecesPass, make the same choice of bound, one certified, the other against passLimit:
   // derived from one function they measured 1-2% slower, the large body's code generation.)
-  const double* whole0 = useForms ? forms->wholeTriangleBound.data() : s.wholePatchBound.data();
+  const double* whole0 = useForms ? forms.wholeTriangleBound.data() : s.wholePatchBound.data();
   // The largest bound of a regular face's Fig. 6 pieces at depth 0 with finer sides `finer`.
-  auto pieces0 = [&](Index f, unsigned finer) { return useForms ? forms->wholePieceBound[f][finer] : s.regularBound[f].piece; };
+  auto pieces0 = [&](Index f, unsigned finer) { return useForms ? forms.wholePieceBound[f][finer] : s.regularBound[f].piece; };
   // A regular face's cells at depth d: at depth 0 its whole patch, at depth 1 with the
   // distance forms its children's patches bounded whole (DistanceForms::depth1Bound), else C / 4^d;
   // each form no larger than the a-priori bound it replaces.
   auto cellBound = [&](Index f, int d) {
-    return d == 0 ? certified(whole0[f]) : d == 1 && useForms ? certified(forms->depth1Bound[f].cell) : scaled(s.regularBound[f].cell, d);
+    return d == 0 ? certified(whole0[f]) : d == 1 && useForms ? certified(forms.depth1Bound[f].cell) : scaled(s.regularBound[f].cell, d);
   };
   // The bound of a regular face's pieces at depth d with finer sides `finer`.
   auto pieceBound = [&](Index f, int d, unsigned finer) {
-    return d == 0 ? certified(pieces0(f, finer)) : d == 1 && useForms ? certified(forms->depth1Bound[f].piece[finer]) : scaled(s.regularBound[f].piece, d);
+    return d == 0 ? certified(pieces0(f, finer)) : d == 1 && useForms ? certified(forms.depth1Bound[f].piece[finer]) : scaled(s.regularBound[f].piece, d);
   };
   auto passes = [&](double constant, int depth) { return constant * kQuarterPower[static_cast<std::size_t>(depth)] <= passLimit; };
-  // Whether face f's triangles report its unit's forms: only where this eps needs them
-  // (State::needsForms), as a fresh refiner's would, so that the bounds reported do not
-  // depend on the eps that earlier calls computed forms for. (Where this eps does not need
-  // them the a-priori bounds pass, and every decision is the same either way.)
-  // (Part 0 at depth 0, part 1 at depth 1: State::DistanceForms.)
-  auto reportsForms = [&](Index f, int depth) { return useForms && depth <= 1 && s.needsForms(f, depth, passLimit, *forms); };
-  // cellBound and pieceBound as reported (reportsForms).
-  auto reportedCellBound = [&](Index f, int d) {
-    return reportsForms(f, d) ? cellBound(f, d) : d == 0 ? certified(s.wholePatchBound[f]) : scaled(s.regularBound[f].cell, d);
+  // Whether face f's triangles at depth `depth` report its unit's forms (part 0 at depth 0,
+  // part 1 at depth 1: State::DistanceForms): only where this eps needs them
+  // (State::needsForms, per face in formsNeeded), as a fresh refiner's would, so that the
+  // bounds reported do not depend on the eps that earlier calls computed forms for. (Where
+  // this eps does not need them, every decision is the same either way.)
+  // `testing` is std::bool_constant<testReports>: the triangle pass is made twice, so that
+  // the common one (forms that hold nothing this call does not report: every bound is
+  // reported as read) has no test at all; with a runtime flag the pass ran 5-8% slower.
+  auto reportsForms = [&](auto testing, Index f, int depth) {
+    if constexpr (decltype(testing)::value) return depth <= 1 && (formsNeeded[f] >> depth & 1u) != 0;
+    else return true;
   };
-  auto reportedPieceBound = [&](Index f, int d, unsigned finer) { return reportsForms(f, d) ? pieceBound(f, d, finer) : scaled(s.regularBound[f].piece, d); };
+  // cellBound, pieceBound and whole0 as reported (reportsForms).
+  auto reportedCellBound = [&](auto testing, Index f, int d) {
+    return reportsForms(testing, f, d) ? cellBound(f, d) : d == 0 ? certified(s.wholePatchBound[f]) : scaled(s.regularBound[f].cell, d);
+  };
+  auto reportedPieceBound = [&](auto testing, Index f, int d, unsigned finer) {
+    return reportsForms(testing, f, d) ? pieceBound(f, d, finer) : scaled(s.regularBound[f].piece, d);
+  };
+  auto reportedWhole0 = [&](auto testing, Index f) { return reportsForms(testing, f, 0) ? whole0[f] : s.wholePatchBound[f]; };
   auto cellPasses = [&](Index f, int d) {
-    return d == 0 ? whole0[f] <= passLimit : d == 1 && useForms ? forms->depth1Bound[f].cell <= passLimit : passes(s.regularBound[f].cell, d);
+    return d == 0 ? whole0[f] <= passLimit : d == 1 && useForms ? forms.depth1Bound[f].cell <= passLimit : passes(s.regularBound[f].cell, d);
   };
 
   const auto isFanFace = [&](Index f) { return s.isFanFace(f); };
@@ -1583,7 +1629,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<Index>& risen = buffers.risen;
   risen.clear();
   for (Index input = 0; input < numInput; ++input) {
-    if ((useForms ? forms->regularChildrenWhole[input] : s.wholeFaceBound[input].regularChildren) <= passLimit) continue;
+    if ((useForms ? forms.regularChildrenWhole[input] : s.wholeFaceBound[input].regularChildren) <= passLimit) continue;
     for (Index f = 4 * input; f < 4 * input + 4; ++f)
       if (!isFanFace(f)) {
         while (depth[f] < maxDepth && !cellPasses(f, depth[f])) ++depth[f];
@@ -1597,7 +1643,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     // outside: the largest level presented across the fan faces' opposite sides.
     // A chain of one level (c = 1, ring 1 at depth 0) with the distance forms: the face's
     // four children bounded whole (State::fanOneLevelChain).
-    const State::OneLevelChain* oneLevel = useForms ? &forms->fanOneLevelChain[static_cast<std::size_t>(&fan - fans.data())] : nullptr;
+    const State::OneLevelChain* oneLevel = useForms ? &forms.fanOneLevelChain[static_cast<std::size_t>(&fan - fans.data())] : nullptr;
     auto okCell = [&](int j, int e) {
       if (oneLevel && fan.c == 1 && j == 1 && e == 0) return std::max({oneLevel->tile[0], oneLevel->tile[1], oneLevel->tile[2]}) <= passLimit;
       return passes(fan.bounds->cellConstant[static_cast<std::size_t>(j)], e);
@@ -1607,7 +1653,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       return passes(fan.bounds->pieceConstant[static_cast<std::size_t>(j)], e);
     };
     auto okCorner = [&](int j) {
-      if (j == 0 && useForms) return forms->fanWholeBound[static_cast<std::size_t>(&fan - fans.data())] <= passLimit;
+      if (j == 0 && useForms) return forms.fanWholeBound[static_cast<std::size_t>(&fan - fans.data())] <= passLimit;
       if (j == 1 && oneLevel && fan.c == 1) return oneLevel->corner <= passLimit;
       return fan.bounds->corner[static_cast<std::size_t>(j)] <= passLimit;
     };
@@ -1682,7 +1728,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           if (d > 1 || (d == 1 && !useForms)) return passes(regularBound[f].piece, d);
           unsigned finer = 0;
           for (int side = 0; side < 3; ++side) finer |= presentedLevel[top.neighbor(f, side).face] > d ? 1u << side : 0u;
-          return (d == 0 ? pieces0(f, finer) : forms->depth1Bound[f].piece[finer]) <= passLimit;
+          return (d == 0 ? pieces0(f, finer) : forms.depth1Bound[f].piece[finer]) <= passLimit;
         };
         // The cells are tested again at a raised depth: a face that passes at depth 0 by its
         // whole patch's bound (the table's, or a distance form) may fail at depth 1, where
@@ -1861,7 +1907,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // of one level).
   auto countDistanceForms = [&](Index f, int level, unsigned finer, std::size_t count) {
     // (Of the parts reported: reportsForms.)
-    const unsigned bits = forms->distanceFormBits[f] & ((reportsForms(f, 0) ? 0xFFu : 0u) | (reportsForms(f, 1) ? 0xFF00u : 0u));
+    static constexpr std::array<unsigned, 4> kPartBits{0u, 0xFFu, 0xFF00u, 0xFFFFu};
+    const unsigned stored = forms.distanceFormBits[f];
+    if (stored == 0) return;
+    const unsigned bits = testReports ? stored & kPartBits[formsNeeded[f] & 3u] : stored;
     auto add = [&](std::size_t triangles, bool pieces) {
       distanceFormTriangles += triangles;
       if (pieces) distanceFormPieces += triangles;
@@ -2228,198 +2277,202 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   result.triangleBound.resize(numTriangles);
   result.triangleLevel.resize(numTriangles);
   if (options.computeDomains) result.triangleDomain.resize(numTriangles);
-  threads.forRange(Index{0}, numInput, Index{16}, [&](const tbb::blocked_range<Index>& range) {
-    std::vector<Index> ids;
-    std::vector<std::array<double, 2>> faceUv;
-    std::array<double, 2 * (3 * kMaxChainLevel + 1)> slotBound{};  // a fan face's: per tile its cell and piece bounds
-    for (Index input = range.begin(); input != range.end(); ++input) {
-      if (whole[input]) {
-        std::size_t out = triangleOffset[4 * input];
-        const std::array<Index, 6> vertex = s.inputFaceVertices(input);
-        const WholePieces& pieces = wholePieces(wholeFiner[input]);
-        for (std::size_t q = 0; q < pieces.count; ++q, ++out) {
-          const detail::Piece& piece = pieces.piece[q];
-          result.mesh.triangles[out] = {corner(vertex[static_cast<std::size_t>(piece[0])]), corner(vertex[static_cast<std::size_t>(piece[1])]),
-                                        corner(vertex[static_cast<std::size_t>(piece[2])])};
-          result.triangleBound[out] = wholeBound[input][q];
-          result.triangleLevel[out] = 0;
-          if (options.computeDomains) {
-            TriangleDomain& domain = result.triangleDomain[out];
-            domain.face = input;
-            for (std::size_t c = 0; c < 3; ++c) domain.uv[c] = detail::pieceParam(piece[c]);
-          }
-        }
-        continue;
-      }
-      for (Index f = 4 * input; f < 4 * input + 4; ++f) {
-        std::size_t out = triangleOffset[f];
-        const auto& child = kChildCorner[f % 4];
-        // Writes one triangle: its vertices, bound, level and (from triangle-frame parameters
-        // uv in [0, 1]^2 of face f) its domain in the input face.
-        auto write = [&](const std::array<Index, 3>& vertex, const std::array<std::array<double, 2>, 3>& uv, double bound, int level) {
-          result.mesh.triangles[out] = {vertex[0], vertex[1], vertex[2]};
-          result.triangleBound[out] = bound;
-          result.triangleLevel[out] = static_cast<std::uint8_t>(level);
-          if (options.computeDomains) {
-            TriangleDomain& domain = result.triangleDomain[out];
-            domain.face = f / 4;
-            for (int c = 0; c < 3; ++c) {
-              const double a = uv[static_cast<std::size_t>(c)][0], b = uv[static_cast<std::size_t>(c)][1];
-              domain.uv[static_cast<std::size_t>(c)] = {child[0][0] + a * (child[1][0] - child[0][0]) + b * (child[2][0] - child[0][0]),
-                                                        child[0][1] + a * (child[1][1] - child[0][1]) + b * (child[2][1] - child[0][1])};
+  auto trianglePass = [&](auto testing) {
+    threads.forRange(Index{0}, numInput, Index{16}, [&](const tbb::blocked_range<Index>& range) {
+      std::vector<Index> ids;
+      std::vector<std::array<double, 2>> faceUv;
+      std::array<double, 2 * (3 * kMaxChainLevel + 1)> slotBound{};  // a fan face's: per tile its cell and piece bounds
+      for (Index input = range.begin(); input != range.end(); ++input) {
+        if (whole[input]) {
+          std::size_t out = triangleOffset[4 * input];
+          const std::array<Index, 6> vertex = s.inputFaceVertices(input);
+          const WholePieces& pieces = wholePieces(wholeFiner[input]);
+          for (std::size_t q = 0; q < pieces.count; ++q, ++out) {
+            const detail::Piece& piece = pieces.piece[q];
+            result.mesh.triangles[out] = {corner(vertex[static_cast<std::size_t>(piece[0])]), corner(vertex[static_cast<std::size_t>(piece[1])]),
+                                          corner(vertex[static_cast<std::size_t>(piece[2])])};
+            result.triangleBound[out] = wholeBound[input][q];
+            result.triangleLevel[out] = 0;
+            if (options.computeDomains) {
+              TriangleDomain& domain = result.triangleDomain[out];
+              domain.face = input;
+              for (std::size_t c = 0; c < 3; ++c) domain.uv[c] = detail::pieceParam(piece[c]);
             }
           }
-          ++out;
-        };
-        // A regular face's triangles of depth d from its template (no domains): corners by
-        // code from vertexOf, each a cell's bound or a piece's.
-        auto writeCells = [&](const GridTemplate& grid, const Index* vertexOf, double cell, double piece, int d) {
+          continue;
+        }
+        for (Index f = 4 * input; f < 4 * input + 4; ++f) {
+          std::size_t out = triangleOffset[f];
+          const auto& child = kChildCorner[f % 4];
+          // Writes one triangle: its vertices, bound, level and (from triangle-frame parameters
+          // uv in [0, 1]^2 of face f) its domain in the input face.
+          auto write = [&](const std::array<Index, 3>& vertex, const std::array<std::array<double, 2>, 3>& uv, double bound, int level) {
+            result.mesh.triangles[out] = {vertex[0], vertex[1], vertex[2]};
+            result.triangleBound[out] = bound;
+            result.triangleLevel[out] = static_cast<std::uint8_t>(level);
+            if (options.computeDomains) {
+              TriangleDomain& domain = result.triangleDomain[out];
+              domain.face = f / 4;
+              for (int c = 0; c < 3; ++c) {
+                const double a = uv[static_cast<std::size_t>(c)][0], b = uv[static_cast<std::size_t>(c)][1];
+                domain.uv[static_cast<std::size_t>(c)] = {child[0][0] + a * (child[1][0] - child[0][0]) + b * (child[2][0] - child[0][0]),
+                                                          child[0][1] + a * (child[1][1] - child[0][1]) + b * (child[2][1] - child[0][1])};
+              }
+            }
+            ++out;
+          };
+          // A regular face's triangles of depth d from its template (no domains): corners by
+          // code from vertexOf, each a cell's bound or a piece's.
+          auto writeCells = [&](const GridTemplate& grid, const Index* vertexOf, double cell, double piece, int d) {
+            Triangle* tri = result.mesh.triangles.data() + out;
+            double* bound = result.triangleBound.data() + out;
+            for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
+              const auto& code = grid.triangle[t];
+              tri[t] = {vertexOf[code[0]], vertexOf[code[1]], vertexOf[code[2]]};
+              bound[t] = grid.piece[t] ? piece : cell;
+            }
+            std::fill_n(result.triangleLevel.data() + out, grid.triangle.size(), static_cast<std::uint8_t>(1 + d));
+            out += grid.triangle.size();
+          };
+          if (!isFanFace(f)) {
+            const int d = depth[f];
+            const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
+            const unsigned finer = finerSides[f];
+            const bool anyFiner = finer != 0;
+            const double cell = reportedCellBound(testing, f, d), piece = anyFiner ? reportedPieceBound(testing, f, d, finer) : 0.0;
+            if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
+              const Triangle& tri = top.triangle(f);
+              result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
+              result.triangleBound[out] = cell;
+              result.triangleLevel[out] = 1;
+              continue;
+            }
+            if (d == 0 && !options.computeDomains) {
+              // One cell with pieces (common at coarse eps): its corners and the midpoints of its
+              // finer sides (codes 0 .. 2 and 3 + side of gridTemplate(0, ...); the midpoint of an
+              // edge of depth D >= 1 is its point 2^(D - 1) from either end).
+              const Triangle& tri = top.triangle(f);
+              std::array<Index, 6> ids0{corner(tri[0]), corner(tri[1]), corner(tri[2]), kInvalidIndex, kInvalidIndex, kInvalidIndex};
+              for (std::size_t side = 0; side < 3; ++side) {
+                if (!(finer & (1u << side))) continue;
+                const Index e = top.edge(f, static_cast<int>(side));
+                ids0[3 + side] = static_cast<Index>(edgeOffset[e] + (std::size_t{1} << (edgeDepth[e] - 1)) - 1);
+              }
+              writeCells(gridTemplate(0, finer), ids0.data(), cell, piece, 0);
+              continue;
+            }
+            const std::vector<std::array<std::size_t, 2>>& points = anyFiner || options.computeDomains ? codePoints(d) : kNoCodePoints;
+            // Vertex ids by code: the grid (interior points by index arithmetic), then the
+            // midpoints on the finer sides.
+            const std::size_t gridVertices = (n + 1) * (n + 2) / 2;
+            ids.assign(gridVertices + (anyFiner ? 3 * n : 0), kInvalidIndex);
+            auto gridId = [&](std::size_t i, std::size_t j) -> Index& { return ids[bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j))]; };
+            const Triangle& corners = top.triangle(f);
+            gridId(0, 0) = corner(corners[0]), gridId(n, 0) = corner(corners[1]), gridId(0, n) = corner(corners[2]);
+            // Side k's points run along its edge (the edge looked up once): point t from
+            // triangle corner k is the edge's point t 2^(D - d), D the edge's depth. On a finer
+            // side also the midpoints of the cells' sides (codePoints: entry i at t = 2i + 1
+            // halves of a cell from corner k on sides 0 and 1, from the far corner on side 2),
+            // on the edge's grid, which is finer than the face's.
+            for (int side = 0; side < 3; ++side) {
+              if (n == 1 && !(finer & (1u << side))) continue;  // (depth 0: no points on this side)
+              const Index e = top.edge(f, side);
+              const std::size_t ne = std::size_t{1} << edgeDepth[e], step = ne >> d;
+              const bool owner = ownsEdge(f, side, e);
+              auto edgePoint = [&](std::size_t along) { return static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1)); };
+              for (std::size_t t = 1; t < n; ++t) {
+                const Index id = edgePoint(t * step);
+                if (side == 0) gridId(t, 0) = id;
+                else if (side == 1) gridId(n - t, t) = id;
+                else gridId(0, n - t) = id;
+              }
+              if (!(finer & (1u << side))) continue;
+              const int toEdge = edgeDepth[e] - (d + 1);
+              Index* mid = ids.data() + gridVertices + n * static_cast<std::size_t>(side);
+              for (std::size_t i = 0; i < n; ++i) mid[i] = edgePoint((side == 2 ? 2 * (n - i) - 1 : 2 * i + 1) << toEdge);
+            }
+            for (std::size_t j = 1; j + 1 < n; ++j) {
+              const std::size_t row = bounds::tileVertex(d, 0, static_cast<int>(j));
+              const std::size_t first = faceOffset[f] + interiorIndex(n, 1, j);  // consecutive along the row
+              for (std::size_t i = 1; i + j < n; ++i) ids[row + i] = static_cast<Index>(first + i - 1);
+            }
+            const GridTemplate& grid = gridTemplate(d, finer);  // (without finer sides: whole cells only)
+            if (!options.computeDomains) {
+              writeCells(grid, ids.data(), cell, piece, d);
+              continue;
+            }
+            for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
+              const auto& code = grid.triangle[t];
+              std::array<std::array<double, 2>, 3> uv{};
+              for (std::size_t c = 0; c < 3; ++c) uv[c] = {double(points[code[c]][0]) / double(m), double(points[code[c]][1]) / double(m)};
+              write({ids[code[0]], ids[code[1]], ids[code[2]]}, uv, grid.piece[t] ? piece : cell, 1 + d);
+            }
+            continue;
+          }
+          // A fan face: its template's vertices and its tiles' bounds.
+          const int r = s.patch[f].rotation;
+          if (presentedLevel[f] == 0 && !options.computeDomains) {
+            // The common case at coarse eps: no chain, the face is its corner tile T_0, one
+            // triangle of corners (its template's, in the template's order), bounded by its
+            // corner[0] (State::wholePatchBound; an extension's is the same).
+            const Triangle& tri = top.triangle(f);
+            const std::array<std::size_t, 3>& order = noChainCorner[static_cast<std::size_t>(r)];
+            result.mesh.triangles[out] = {corner(tri[order[0]]), corner(tri[order[1]]), corner(tri[order[2]])};
+            result.triangleBound[out] = certified(reportedWhole0(testing, f));
+            result.triangleLevel[out] = noChainLevel;
+            continue;
+          }
+          const Fan& fan = fans[fanOfFace[f]];
+          const FanTemplate& tp = templateOf(f);
+          const Index fanFace = s.fanFaceIndex[f];
+          const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace];
+          const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
+          for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c); ++index) {
+            const auto ring = static_cast<std::size_t>(index / 3 + 1);
+            const bounds::RegularTileBound& b = extended ? extended->tile[index] : built.tile[index];
+            slotBound[2 * index] = scaled(b.cell, fan.e[ring]);
+            slotBound[2 * index + 1] = scaled(b.piece, fan.e[ring]);
+          }
+          slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
+              certified(fan.c == 0 ? reportedWhole0(testing, f) : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
+          if (fan.c == 1 && useForms && reportsForms(testing, f, 1)) {  // the face's four children bounded whole (State::OneLevelChain)
+            const State::OneLevelChain& one = forms.oneLevelChain[fanFace];
+            for (std::size_t kind = 0; kind < 3; ++kind) slotBound[2 * kind] = certified(one.tile[kind]), slotBound[2 * kind + 1] = certified(one.piece[kind]);
+            slotBound[6] = certified(one.corner);
+          }
+          ids.resize(tp.point.size());
+          const FanFaceVertices vertexOf = fanFaceVertices(f);
+          for (std::size_t q = 0; q < tp.point.size(); ++q) ids[q] = vertexOf(tp.point[q]);
+          if (options.computeDomains) {
+            faceUv.resize(tp.point.size());
+            for (std::size_t q = 0; q < tp.point.size(); ++q) {
+              const Point& p = tp.coordinate[q];
+              std::array<double, 3> lambda{};  // triangle-frame barycentric from canonical (v0 = corner r)
+              lambda[static_cast<std::size_t>(r)] = double(kScale - p[0] - p[1]) / double(kScale);
+              lambda[static_cast<std::size_t>((r + 1) % 3)] = double(p[0]) / double(kScale);
+              lambda[static_cast<std::size_t>((r + 2) % 3)] = double(p[1]) / double(kScale);
+              faceUv[q] = {lambda[1], lambda[2]};
+            }
+            for (std::size_t t = 0; t < tp.triangle.size(); ++t) {
+              const auto& c = tp.triangle[t];
+              write({ids[c[0]], ids[c[1]], ids[c[2]]}, {faceUv[c[0]], faceUv[c[1]], faceUv[c[2]]}, slotBound[tp.slot[t]], tp.level[t]);
+            }
+            continue;
+          }
           Triangle* tri = result.mesh.triangles.data() + out;
           double* bound = result.triangleBound.data() + out;
-          for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
-            const auto& code = grid.triangle[t];
-            tri[t] = {vertexOf[code[0]], vertexOf[code[1]], vertexOf[code[2]]};
-            bound[t] = grid.piece[t] ? piece : cell;
-          }
-          std::fill_n(result.triangleLevel.data() + out, grid.triangle.size(), static_cast<std::uint8_t>(1 + d));
-          out += grid.triangle.size();
-        };
-        if (!isFanFace(f)) {
-          const int d = depth[f];
-          const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
-          const unsigned finer = finerSides[f];
-          const bool anyFiner = finer != 0;
-          const double cell = reportedCellBound(f, d), piece = anyFiner ? reportedPieceBound(f, d, finer) : 0.0;
-          if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
-            const Triangle& tri = top.triangle(f);
-            result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
-            result.triangleBound[out] = cell;
-            result.triangleLevel[out] = 1;
-            continue;
-          }
-          if (d == 0 && !options.computeDomains) {
-            // One cell with pieces (common at coarse eps): its corners and the midpoints of its
-            // finer sides (codes 0 .. 2 and 3 + side of gridTemplate(0, ...); the midpoint of an
-            // edge of depth D >= 1 is its point 2^(D - 1) from either end).
-            const Triangle& tri = top.triangle(f);
-            std::array<Index, 6> ids0{corner(tri[0]), corner(tri[1]), corner(tri[2]), kInvalidIndex, kInvalidIndex, kInvalidIndex};
-            for (std::size_t side = 0; side < 3; ++side) {
-              if (!(finer & (1u << side))) continue;
-              const Index e = top.edge(f, static_cast<int>(side));
-              ids0[3 + side] = static_cast<Index>(edgeOffset[e] + (std::size_t{1} << (edgeDepth[e] - 1)) - 1);
-            }
-            writeCells(gridTemplate(0, finer), ids0.data(), cell, piece, 0);
-            continue;
-          }
-          const std::vector<std::array<std::size_t, 2>>& points = anyFiner || options.computeDomains ? codePoints(d) : kNoCodePoints;
-          // Vertex ids by code: the grid (interior points by index arithmetic), then the
-          // midpoints on the finer sides.
-          const std::size_t gridVertices = (n + 1) * (n + 2) / 2;
-          ids.assign(gridVertices + (anyFiner ? 3 * n : 0), kInvalidIndex);
-          auto gridId = [&](std::size_t i, std::size_t j) -> Index& { return ids[bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j))]; };
-          const Triangle& corners = top.triangle(f);
-          gridId(0, 0) = corner(corners[0]), gridId(n, 0) = corner(corners[1]), gridId(0, n) = corner(corners[2]);
-          // Side k's points run along its edge (the edge looked up once): point t from
-          // triangle corner k is the edge's point t 2^(D - d), D the edge's depth. On a finer
-          // side also the midpoints of the cells' sides (codePoints: entry i at t = 2i + 1
-          // halves of a cell from corner k on sides 0 and 1, from the far corner on side 2),
-          // on the edge's grid, which is finer than the face's.
-          for (int side = 0; side < 3; ++side) {
-            if (n == 1 && !(finer & (1u << side))) continue;  // (depth 0: no points on this side)
-            const Index e = top.edge(f, side);
-            const std::size_t ne = std::size_t{1} << edgeDepth[e], step = ne >> d;
-            const bool owner = ownsEdge(f, side, e);
-            auto edgePoint = [&](std::size_t along) { return static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1)); };
-            for (std::size_t t = 1; t < n; ++t) {
-              const Index id = edgePoint(t * step);
-              if (side == 0) gridId(t, 0) = id;
-              else if (side == 1) gridId(n - t, t) = id;
-              else gridId(0, n - t) = id;
-            }
-            if (!(finer & (1u << side))) continue;
-            const int toEdge = edgeDepth[e] - (d + 1);
-            Index* mid = ids.data() + gridVertices + n * static_cast<std::size_t>(side);
-            for (std::size_t i = 0; i < n; ++i) mid[i] = edgePoint((side == 2 ? 2 * (n - i) - 1 : 2 * i + 1) << toEdge);
-          }
-          for (std::size_t j = 1; j + 1 < n; ++j) {
-            const std::size_t row = bounds::tileVertex(d, 0, static_cast<int>(j));
-            const std::size_t first = faceOffset[f] + interiorIndex(n, 1, j);  // consecutive along the row
-            for (std::size_t i = 1; i + j < n; ++i) ids[row + i] = static_cast<Index>(first + i - 1);
-          }
-          const GridTemplate& grid = gridTemplate(d, finer);  // (without finer sides: whole cells only)
-          if (!options.computeDomains) {
-            writeCells(grid, ids.data(), cell, piece, d);
-            continue;
-          }
-          for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
-            const auto& code = grid.triangle[t];
-            std::array<std::array<double, 2>, 3> uv{};
-            for (std::size_t c = 0; c < 3; ++c) uv[c] = {double(points[code[c]][0]) / double(m), double(points[code[c]][1]) / double(m)};
-            write({ids[code[0]], ids[code[1]], ids[code[2]]}, uv, grid.piece[t] ? piece : cell, 1 + d);
-          }
-          continue;
-        }
-        // A fan face: its template's vertices and its tiles' bounds.
-        const int r = s.patch[f].rotation;
-        if (presentedLevel[f] == 0 && !options.computeDomains) {
-          // The common case at coarse eps: no chain, the face is its corner tile T_0, one
-          // triangle of corners (its template's, in the template's order), bounded by its
-          // corner[0] (State::wholePatchBound; an extension's is the same).
-          const Triangle& tri = top.triangle(f);
-          const std::array<std::size_t, 3>& order = noChainCorner[static_cast<std::size_t>(r)];
-          result.mesh.triangles[out] = {corner(tri[order[0]]), corner(tri[order[1]]), corner(tri[order[2]])};
-          result.triangleBound[out] = certified(reportsForms(f, 0) ? whole0[f] : s.wholePatchBound[f]);
-          result.triangleLevel[out] = noChainLevel;
-          continue;
-        }
-        const Fan& fan = fans[fanOfFace[f]];
-        const FanTemplate& tp = templateOf(f);
-        const Index fanFace = s.fanFaceIndex[f];
-        const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace];
-        const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
-        for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c); ++index) {
-          const auto ring = static_cast<std::size_t>(index / 3 + 1);
-          const bounds::RegularTileBound& b = extended ? extended->tile[index] : built.tile[index];
-          slotBound[2 * index] = scaled(b.cell, fan.e[ring]);
-          slotBound[2 * index + 1] = scaled(b.piece, fan.e[ring]);
-        }
-        slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
-            certified(fan.c == 0 ? (reportsForms(f, 0) ? whole0[f] : s.wholePatchBound[f]) : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
-        if (fan.c == 1 && reportsForms(f, 1)) {  // the face's four children bounded whole (State::OneLevelChain)
-          const State::OneLevelChain& one = forms->oneLevelChain[fanFace];
-          for (std::size_t kind = 0; kind < 3; ++kind) slotBound[2 * kind] = certified(one.tile[kind]), slotBound[2 * kind + 1] = certified(one.piece[kind]);
-          slotBound[6] = certified(one.corner);
-        }
-        ids.resize(tp.point.size());
-        const FanFaceVertices vertexOf = fanFaceVertices(f);
-        for (std::size_t q = 0; q < tp.point.size(); ++q) ids[q] = vertexOf(tp.point[q]);
-        if (options.computeDomains) {
-          faceUv.resize(tp.point.size());
-          for (std::size_t q = 0; q < tp.point.size(); ++q) {
-            const Point& p = tp.coordinate[q];
-            std::array<double, 3> lambda{};  // triangle-frame barycentric from canonical (v0 = corner r)
-            lambda[static_cast<std::size_t>(r)] = double(kScale - p[0] - p[1]) / double(kScale);
-            lambda[static_cast<std::size_t>((r + 1) % 3)] = double(p[0]) / double(kScale);
-            lambda[static_cast<std::size_t>((r + 2) % 3)] = double(p[1]) / double(kScale);
-            faceUv[q] = {lambda[1], lambda[2]};
-          }
           for (std::size_t t = 0; t < tp.triangle.size(); ++t) {
             const auto& c = tp.triangle[t];
-            write({ids[c[0]], ids[c[1]], ids[c[2]]}, {faceUv[c[0]], faceUv[c[1]], faceUv[c[2]]}, slotBound[tp.slot[t]], tp.level[t]);
+            tri[t] = {ids[c[0]], ids[c[1]], ids[c[2]]};
+            bound[t] = slotBound[tp.slot[t]];
           }
-          continue;
+          std::copy(tp.level.begin(), tp.level.end(), result.triangleLevel.begin() + static_cast<std::ptrdiff_t>(out));
         }
-        Triangle* tri = result.mesh.triangles.data() + out;
-        double* bound = result.triangleBound.data() + out;
-        for (std::size_t t = 0; t < tp.triangle.size(); ++t) {
-          const auto& c = tp.triangle[t];
-          tri[t] = {ids[c[0]], ids[c[1]], ids[c[2]]};
-          bound[t] = slotBound[tp.slot[t]];
-        }
-        std::copy(tp.level.begin(), tp.level.end(), result.triangleLevel.begin() + static_cast<std::ptrdiff_t>(out));
       }
-    }
-  });
+    });
+  };
+  if (testReports) trianglePass(std::true_type{});
+  else trianglePass(std::false_type{});
 
   // The chain levels this call bounded, for the next calls (unless one bounded more first).
   if (std::any_of(boundedNow.begin(), boundedNow.end(), [](const auto& extension) { return extension != nullptr; })) {

@@ -87,11 +87,12 @@ struct TileBuildOptions {
   /// every level-1 patch as one triangle and as its crack-free pieces, a regular face's four
   /// cells at depth 1, a fan face's four children, so that refine() keeps whole about the
   /// faces the adaptive refiner keeps whole (at 0.1%: bumpy 33,072 -> 13,056 triangles, demo
-  /// 37,072 -> 17,376). About 20 us per level-1 face on one thread, paid by the first
-  /// refine() at an eps that needs them, for the faces it needs them on (a unit whose
-  /// a-priori bounds all pass does not: at 0.5% 0-32% of the faces, at 0.1% 45-100%), and
-  /// kept until setPositions. false: every bound a-priori or the table's (as
-  /// TileOptions::parametricBounds), and nothing of this cost.
+  /// 37,072 -> 17,376). About 5 us per level-1 face for what is read at depth 0 and 15 us
+  /// for depth 1, on one thread, paid by the first refine() at an eps that needs them, for
+  /// the faces it needs them on (not where the a-priori bounds they would replace pass,
+  /// nor where the face cannot pass at that depth by lower bounds of its limit points'
+  /// distances), and kept until setPositions. false: every bound a-priori or the table's
+  /// (as TileOptions::parametricBounds), and nothing of this cost.
   bool distanceForms = true;
   /// With distanceForms: compute every face's forms (and what decides where an eps needs
   /// them) in build and in every setPositions, about 20 us per level-1 face there, instead
