@@ -152,11 +152,12 @@ TEST(Tiles, DistanceFormsKeepMoreFacesWholeAndParametricBoundsIgnoreThem) {
 // refiner gives, which computes only the units that eps needs: the same decisions (a unit
 // it leaves out passes with its a-priori bounds, or cannot pass at depths 0 and 1 by its
 // lower bounds) and the same reported bounds (a triangle reports its forms only where its eps
-// needs them). So must a refiner that met the eps in another order, finest first, and one
-// that computes every form at setPositions (TileBuildOptions::formsAtSetPositions; built at
-// other positions first), whose decisions read the forms everywhere.
+// needs them). So must a refiner that met the eps in another order, finest first. One that
+// computes every form at setPositions (TileBuildOptions::formsAtSetPositions; built at other
+// positions first), whose decisions read the forms everywhere, must give the same triangles
+// with bounds no larger (it reports every form).
 TEST(Tiles, FormsComputedForOtherEpsChangeNothing) {
-  std::size_t runs = 0, withForms = 0;
+  std::size_t runs = 0, withForms = 0, reportedTighter = 0;
   for (const auto& [name, mesh] : tileMeshes()) {
     Expected<TileRefiner> everyEps = TileRefiner::build(mesh), finestFirst = TileRefiner::build(mesh);
     TriangleMesh moved = mesh;
@@ -185,13 +186,27 @@ TEST(Tiles, FormsComputedForOtherEpsChangeNothing) {
       ASSERT_TRUE(first.met);
       testing::expectSameResult(afterAll, first);
       testing::expectSameResult(afterOthers, first);
-      testing::expectSameResult(upFrontResult, first);
+      // Every form computed and reported: the same triangles, bounds no larger.
+      EXPECT_EQ(upFrontResult.mesh.positions, first.mesh.positions);
+      EXPECT_EQ(upFrontResult.mesh.triangles, first.mesh.triangles);
+      EXPECT_EQ(upFrontResult.triangleLevel, first.triangleLevel);
+      EXPECT_EQ(upFrontResult.met, first.met);
+      ASSERT_EQ(upFrontResult.triangleBound.size(), first.triangleBound.size());
+      std::size_t tighter = 0;
+      for (std::size_t t = 0; t < first.triangleBound.size(); ++t) {
+        EXPECT_LE(upFrontResult.triangleBound[t], first.triangleBound[t]) << t;
+        tighter += upFrontResult.triangleBound[t] < first.triangleBound[t] ? 1 : 0;
+      }
+      EXPECT_LE(upFrontResult.maxBound, first.maxBound);
+      EXPECT_GE(upFrontResult.distanceFormTriangles, first.distanceFormTriangles);
+      reportedTighter += tighter > 0 ? 1 : 0;
       withForms += first.distanceFormTriangles > 0 ? 1 : 0;
       ++runs;
     }
   }
   EXPECT_GE(runs, 40u);
   EXPECT_GE(withForms, runs / 4) << "the runs should use the distance forms";
+  EXPECT_GT(reportedTighter, 0u) << "formsAtSetPositions should report tighter bounds somewhere";
 }
 
 // A fan face evaluates its points from its own net when they are all on its grid of depth 3

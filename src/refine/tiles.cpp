@@ -693,8 +693,9 @@ struct TileRefiner::State {
     std::uint64_t version = 1;  ///< of `current`: one more per snapshot published (never reused)
   };
   /// What ensureForms gives a refine() call: the forms and, per face, the parts its pass
-  /// limit needs (bit p: part p); `exact` if `forms` has no other part (only this limit's
-  /// were computed), so that every value it holds is what the call reports.
+  /// limit needs (bit p: part p); `exact` if every value `forms` holds is what the call
+  /// reports: it has no other part (only this limit's were computed), or every part is
+  /// computed (TileBuildOptions::formsAtSetPositions, which reports them all).
   struct FormsForLimit {
     std::shared_ptr<const DistanceForms> forms;
     std::shared_ptr<const std::vector<std::uint8_t>> needed;
@@ -993,7 +994,7 @@ struct TileRefiner::State {
       const std::lock_guard<std::mutex> lock(formsCache.mutex);
       base = formsCache.current;
       for (const CoveredLimit& covered : formsCache.covered)
-        if (covered.passLimit == passLimit) return {base, covered.needed, covered.exactIn == formsCache.version};
+        if (covered.passLimit == passLimit) return {base, covered.needed, formsAtSetPositions || covered.exactIn == formsCache.version};
     }
     // The missing units (regular faces f, fans as numFaces + i): not computed, and needed
     // as far as their lower bounds are known (computeUnits makes those it lacks first).
@@ -1035,7 +1036,8 @@ struct TileRefiner::State {
     // (The parts only grow until setPositions, so the limit stays covered.)
     if (formsCache.covered.size() == kCoveredLimits) formsCache.covered.erase(formsCache.covered.begin());
     formsCache.covered.push_back({passLimit, needed, exact ? formsCache.version : 0});
-    return {std::move(forms), std::move(needed), exact};
+    // (With formsAtSetPositions every part is computed whatever came before, and reported.)
+    return {std::move(forms), std::move(needed), exact || formsAtSetPositions};
   }
   /// Per unit of `units` (as ensureForms lists them) into `forms`, in parallel: its lower
   /// bounds where not known, then the parts `passLimit` still needs (missingParts), or with

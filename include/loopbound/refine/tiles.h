@@ -94,11 +94,13 @@ struct TileBuildOptions {
   /// distances), and kept until setPositions. false: every bound a-priori or the table's
   /// (as TileOptions::parametricBounds), and nothing of this cost.
   bool distanceForms = true;
-  /// With distanceForms: compute every face's forms (and what decides where an eps needs
-  /// them) in build and in every setPositions, about 20 us per level-1 face there, instead
-  /// of in the first refine() at each eps that needs them; for a static mesh refined at many
-  /// eps, whose first frame at a new eps should cost no more than the others. Every result
-  /// is identical either way, bounds included.
+  /// With distanceForms: compute every face's forms in build and in every setPositions,
+  /// about 20 us per level-1 face there, instead of in the first refine() at each eps that
+  /// needs them; for a static mesh refined at many eps, whose first frame at a new eps should
+  /// cost no more than the others. The triangles are the same either way; a triangle then
+  /// reports its tightest bound (the forms wherever they are smaller, not only where its eps
+  /// needs them), and refine() never tests per face which bounds to report (by default it
+  /// does once the forms of several eps are in: 4-8% of a call).
   bool formsAtSetPositions = false;
 };
 
