@@ -1033,7 +1033,9 @@ struct TileRefiner::State {
       exact = false;  // (`needed` was made from `base`, an older snapshot than the current one)
     }
     std::shared_ptr<const DistanceForms> forms = next ? std::shared_ptr<const DistanceForms>(std::move(next)) : base;
-    // (The parts only grow until setPositions, so the limit stays covered.)
+    // (The parts only grow until setPositions, so the limit stays covered. Two calls at one
+    // new limit both get here: the later replaces the earlier's entry.)
+    std::erase_if(formsCache.covered, [&](const CoveredLimit& covered) { return covered.passLimit == passLimit; });
     if (formsCache.covered.size() == kCoveredLimits) formsCache.covered.erase(formsCache.covered.begin());
     formsCache.covered.push_back({passLimit, needed, exact ? formsCache.version : 0});
     // (With formsAtSetPositions every part is computed whatever came before, and reported.)
