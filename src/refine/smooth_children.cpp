@@ -100,11 +100,7 @@ std::array<double, 2> wholeTriangleLowerBounds(const SmoothPatchAccess& smooth, 
     const int childValence = c == 0 ? valence : bounds::kRegularValence;
     smooth.stencil(childValence).childNets(nets.data() + static_cast<std::size_t>(c) * kStride, nets.data() + 4 * kStride, kStride);
     const std::array<Vec3d, 3> childMid = midpointsFromChildren(smooth, childValence, rotation, nets.data() + 4 * kStride, kStride);
-    const std::array<Vec3d, 3> corners = k == 0 ? std::array<Vec3d, 3>{tri[0], mid[0], mid[2]}
-                                       : k == 1 ? std::array<Vec3d, 3>{mid[0], tri[1], mid[1]}
-                                       : k == 2 ? std::array<Vec3d, 3>{mid[2], mid[1], tri[2]}
-                                                : std::array<Vec3d, 3>{mid[1], mid[2], mid[0]};
-    children = std::max(children, planeDistance(childMid, corners));
+    children = std::max(children, planeDistance(childMid, childTriangle(k, tri, mid)));
   }
   auto lower = [&](double distance) { return std::max(0.0, distance * (1.0 - 1e-6) - 2.0 * slack); };
   return {lower(whole), lower(children)};

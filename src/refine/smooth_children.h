@@ -52,6 +52,13 @@ inline double largerBound(double a, double b) { return std::isnan(a) || std::isn
 inline int canonicalChild(int k, int rotation) { return k == 3 ? 3 : (k - rotation + 3) % 3; }
 /// Canonical corner index of triangle position p.
 inline int canonicalCorner(int p, int rotation) { return (p - rotation + 3) % 3; }
+/// The corners of triangle child k (kChildPiece) of the triangle with corners `tri` and side
+/// midpoints `mid` (triangle order: mid[k] on side k, from corner k to k + 1). O(1).
+inline std::array<Vec3d, 3> childTriangle(int k, const std::array<Vec3d, 3>& tri, const std::array<Vec3d, 3>& mid) {
+  const std::array<Vec3d, 6> position{tri[0], tri[1], tri[2], mid[0], mid[1], mid[2]};
+  const Piece& child = kChildPiece[static_cast<std::size_t>(k)];
+  return {position[child[0]], position[child[1]], position[child[2]]};
+}
 
 /// The four child nets of a smooth patch of `valence` into `children` (canonical order,
 /// `stride` apart, stride >= max(valence + 6, 12); bounds/patch.h childNets) and their

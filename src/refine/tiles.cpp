@@ -930,12 +930,13 @@ struct TileRefiner::State {
       for (std::size_t kind = 0; kind < 3; ++kind) largest(fan.tile[kind], face.tile[kind]), largest(fan.piece[kind], face.piece[kind]);
     }
   }
-  /// DistanceForms::regularChildrenWhole of one input face, as WholeFaceBound::
-  /// regularChildren is made (a NaN passes down as it is). O(1).
-  double regularChildrenWhole(const DistanceForms& forms, Index input) const {
+  /// The largest of `bound` over input face `input`'s regular children (0 if none; a NaN
+  /// passes down as it is, where std::max would drop it): WholeFaceBound::regularChildren
+  /// of wholePatchBound, DistanceForms::regularChildrenWhole of its wholeTriangleBound. O(1).
+  double largestRegularChild(const std::vector<double>& bound, Index input) const {
     double largest = 0.0;
     for (Index f = 4 * input; f < 4 * input + 4; ++f)
-      if (const double x = forms.wholeTriangleBound[f]; !isFanFace(f) && !std::isnan(largest)) largest = std::isnan(x) ? x : std::max(largest, x);
+      if (!isFanFace(f) && !std::isnan(largest)) largest = std::isnan(bound[f]) ? bound[f] : std::max(largest, bound[f]);
     return largest;
   }
   /// Whether an eps whose raw pass limit is `passLimit` (refine()) needs part `part` of face
@@ -1075,7 +1076,7 @@ struct TileRefiner::State {
       }
     });
     for (Index unit : units)
-      if (unit < numFaces && (forms.computed[unit] >> kPart0 & 1u)) forms.regularChildrenWhole[unit / 4] = regularChildrenWhole(forms, unit / 4);
+      if (unit < numFaces && (forms.computed[unit] >> kPart0 & 1u)) forms.regularChildrenWhole[unit / 4] = largestRegularChild(forms.wholeTriangleBound, unit / 4);
   }
   /// `units`' entries of `from` into `into` (ensureForms' merge), where `into` lacks them:
   /// the lower bounds, and the forms of the units `from` computed.
@@ -1100,7 +1101,7 @@ struct TileRefiner::State {
         }
         into.computed[f] |= static_cast<std::uint8_t>(parts);
       }
-      if (unit < numFaces) into.regularChildrenWhole[unit / 4] = regularChildrenWhole(into, unit / 4);
+      if (unit < numFaces) into.regularChildrenWhole[unit / 4] = largestRegularChild(into.wholeTriangleBound, unit / 4);
       else fanMaxima(into, unit - numFaces);
     }
   }
@@ -1153,12 +1154,9 @@ struct TileRefiner::State {
       unsigned sets = 0;
       for (unsigned m = 1; m < 8; ++m) sets |= (m & ~cutSides) == 0 ? 1u << m : 0u;
       const int c = detail::canonicalChild(k, r);
-      const std::array<Vec3d, 3> corners = k == 0 ? std::array<Vec3d, 3>{tri[0], mid[0], mid[2]}
-                                         : k == 1 ? std::array<Vec3d, 3>{mid[0], tri[1], mid[1]}
-                                         : k == 2 ? std::array<Vec3d, 3>{mid[2], mid[1], tri[2]}
-                                                  : std::array<Vec3d, 3>{mid[1], mid[2], mid[0]};
       return detail::wholeTriangleForms(smooth, slack, c == 0 ? n : kRegularValence, r,
-                                        children.data() + static_cast<std::size_t>(c) * kStride, corners, sets, apriori);
+                                        children.data() + static_cast<std::size_t>(c) * kStride,
+                                        detail::childTriangle(k, tri, mid), sets, apriori);
     };
     if (!isFanFace(f)) {
       Depth1Bounds& out = into.depth1Bound[f];
@@ -1225,15 +1223,8 @@ struct TileRefiner::State {
     tbb::parallel_for(tbb::blocked_range<Index>(0, static_cast<Index>(numInputFaces), 256), [&](const tbb::blocked_range<Index>& range) {
       for (Index input = range.begin(); input != range.end(); ++input) {
         WholeFaceBound& out = wholeFaceBound[input];
-        out.regularChildren = 0.0;
-        // (std::max would drop a NaN: one passes down as it is.)
-        auto largest = [](double& into, double x) { if (!std::isnan(into)) into = std::isnan(x) ? x : std::max(into, x); };
-        for (Index k = 0; k < 4; ++k) {
-          const Index f = 4 * input + k;
-          out.childNorm[k] = wholePatchBound[f];
-          if (isFanFace(f)) continue;
-          largest(out.regularChildren, out.childNorm[k]);
-        }
+        for (Index k = 0; k < 4; ++k) out.childNorm[k] = wholePatchBound[4 * input + k];
+        out.regularChildren = largestRegularChild(wholePatchBound, input);
         const std::array<Index, 6> vertex = inputFaceVertices(input);
         for (std::size_t k = 0; k < 3; ++k)
           out.midpointOffset[k] = level1Limit[vertex[3 + k]] - 0.5 * (level1Limit[vertex[k]] + level1Limit[vertex[(k + 1) % 3]]);
