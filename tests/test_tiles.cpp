@@ -146,16 +146,16 @@ TEST(Tiles, DistanceFormsKeepMoreFacesWholeAndParametricBoundsIgnoreThem) {
   EXPECT_GE(fewer, 8u) << "the distance forms should keep faces whole on demo and the jittered meshes";
 }
 
-// The distance forms are computed per unit (a regular face, a fan) where an eps first needs
-// them and kept for later calls. A refiner that has the forms of every eps from 0.01% to 1%
-// (refined once at each, at a low level cap) must give at each eps exactly what a fresh
-// refiner gives, which computes only the units that eps needs: the same decisions (a unit
-// it leaves out passes with its a-priori bounds, or cannot pass at depths 0 and 1 by its
-// lower bounds) and the same reported bounds (a triangle reports its forms only where its eps
-// needs them). So must a refiner that met the eps in another order, finest first. One that
-// computes every form at setPositions (TileBuildOptions::formsAtSetPositions; built at other
-// positions first), whose decisions read the forms everywhere, must give the same triangles
-// with bounds no larger (it reports every form).
+// The distance forms are computed per eps, per unit (a regular face, a fan) that eps needs,
+// each only as far as that eps can tell, and kept for later calls (the last four eps; the
+// lower bounds for every eps). A refiner that has met every eps from 0.01% to 1% (refined
+// once at each, at a low level cap) must give at each eps exactly what a fresh refiner gives:
+// the same decisions (a unit it leaves out passes with its a-priori bounds, or cannot pass at
+// depths 0 and 1 by its lower bounds; a form left loose passes anyway) and the same reported
+// bounds (a snapshot depends on the positions and the eps only). So must a refiner that met
+// the eps in another order, finest first. One that computes every form, complete, at
+// setPositions (TileBuildOptions::formsAtSetPositions; built at other positions first) must
+// give the same triangles with bounds no larger (it reports every form).
 TEST(Tiles, FormsComputedForOtherEpsChangeNothing) {
   std::size_t runs = 0, withForms = 0, reportedTighter = 0;
   for (const auto& [name, mesh] : tileMeshes()) {

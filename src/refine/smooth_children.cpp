@@ -10,7 +10,7 @@ namespace loopbound::refine::detail {
 
 WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
                                       const Vec3d* net, const std::array<Vec3d, 3>& tri, unsigned pieceSets,
-                                      double otherWhole) {
+                                      double otherWhole, double enough) {
   constexpr std::size_t kStride = bounds::kMaxControlPoints;
   // The four child nets, then (gridData) each child's four children in turn.
   std::array<Vec3d, 8 * kStride> nets;
@@ -23,19 +23,31 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
   PatchBound direct = bounds::boundPatch(smooth.table(valence), net, smooth.estimator);
   direct.norm = addUp(direct.norm, slack);
   out.parametric = intersectBounds(direct, boundFromChildren(childBound, position, kWholePiece, slack), slack).norm;
-  const double slid = boundFromChildren(childBound, position, kWholePiece, slack, /*slideMidpoints=*/true).norm;
+  // With `enough`, each form only while the bound the caller will test (the smaller of the
+  // forms so far and otherWhole) fails.
+  auto passes = [&](double bound) { return smallerBound(bound, otherWhole) <= enough; };
+  const double slid = passes(out.parametric) ? kInfinity : boundFromChildren(childBound, position, kWholePiece, slack, /*slideMidpoints=*/true).norm;
   std::array<std::array<PatchBound, 4>, 4> grandBound;
   std::array<Vec3d, 15> gridPosition;
-  gridData(smooth, slack, valence, rotation, tri, mid, nets.data(), kStride, grandBound, gridPosition);
-  const double grid = gridDistanceBound(grandBound, gridPosition, slack).norm;
-  // (A NaN form, of an overflowed net, bounds nothing: smallerBound and largerBound.)
-  out.whole = smallerBound(out.parametric, smallerBound(slid, grid));
+  bool haveGrid = false;
+  auto makeGrid = [&] {
+    if (haveGrid) return;
+    gridData(smooth, slack, valence, rotation, tri, mid, nets.data(), kStride, grandBound, gridPosition);
+    haveGrid = true;
+  };
+  out.whole = smallerBound(out.parametric, slid);
+  if (!passes(out.whole)) {
+    makeGrid();
+    const double grid = gridDistanceBound(grandBound, gridPosition, slack).norm;
+    // (A NaN form, of an overflowed net, bounds nothing: smallerBound and largerBound.)
+    out.whole = smallerBound(out.whole, grid);
+  }
   if (out.whole < out.parametric) out.distanceForm |= 1u;
   if ((pieceSets & kAllPieceSets) == 0) return out;
 
   const double wholeBound = smallerBound(out.whole, otherWhole);  // what the pieces' tests come after
   std::array<PatchBound, 16> cellBound;
-  for (std::size_t c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
+  bool haveCells = false;
   for (unsigned finer = 1; finer < 8; ++finer) {
     if (!(pieceSets & (1u << finer))) continue;
     std::array<Piece, 4> piece{};
@@ -67,6 +79,12 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
     for (int level = 1; level <= 2; ++level) {
       const PieceComplex* complex = pieceComplexFor(piece, count, level);
       if (complex == nullptr || worstOf() <= wholeBound) continue;
+      if (enough >= 0.0 && (worstOf() <= enough || !(wholeBound <= enough))) continue;  // (decides nothing)
+      if (level == 2 && !haveCells) {
+        makeGrid();
+        for (std::size_t c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
+        haveCells = true;
+      }
       if (level == 1) pieceDistanceBounds(*complex, piece, count, childBound, position, position, slack, distance);
       else pieceDistanceBounds(*complex, piece, count, cellBound, gridPosition, position, slack, distance);
       for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) best[i] = smallerBound(best[i], distance[i].norm);

@@ -164,12 +164,19 @@ struct WholeTriangleForms {
 /// (canonical order) and corners `tri` (triangle order, as output), its pieces only for the
 /// sets of finer sides in `pieceSets` (bit m: set m; the others stay 0). `otherWhole`: a
 /// bound of the whole triangle the caller has besides these (an a-priori one), which it
-/// will use where it is smaller. Thread-safe; no
-/// allocation. Cost: five childNets, twenty patch bounds and the grid form (about 2 us on
-/// the development machine), and two piece distance forms per set (about 0.4 us).
+/// will use where it is smaller. `enough` >= 0: the caller tests every bound against
+/// `enough` and nothing else (a pass limit), and reads the pieces only where the whole
+/// triangle passes; then a bound that passes is not tightened further (the grid form is
+/// made only where the others fail, a piece's distance forms only while the set fails) and
+/// no piece distance form is made where the whole triangle fails. Every test against
+/// `enough` decides as with every form; the values are upper bounds either way, looser
+/// where they pass. Negative: every form. Thread-safe; no allocation. Cost, with every
+/// form: five childNets, twenty patch bounds and the grid form (about 2 us on the
+/// development machine), and two piece distance forms per set (about 0.4 us); with
+/// `enough`, about a third of that where the midpoints slid pass.
 WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double slack, int valence, int rotation,
                                       const Vec3d* net, const std::array<Vec3d, 3>& tri, unsigned pieceSets,
-                                      double otherWhole = kInfinity);
+                                      double otherWhole = kInfinity, double enough = -1.0);
 /// Lower bounds on every raw bound (of any form, parametric or distance) of the smooth patch
 /// of `valence` and `rotation` with net `net` (canonical order) as one triangle with corners
 /// `tri` (triangle order) ([0]), and on the largest of its four children's as the triangles

@@ -627,11 +627,14 @@ struct TileRefiner::State {
   /// the grandchildren's grid), each the smaller of the form and the a-priori (parametric)
   /// bound it replaces, with the slack. They come in units (a regular face, or a fan with all
   /// its faces: its maxima are over them) and in two parts per unit, kPart0 (the whole
-  /// patch and its pieces at depth 0: about 5 us per regular face, 2 us per fan face) and
-  /// kPart1 (the four children: a regular face's cells and pieces at depth 1, a fan face's
-  /// chain of one level: about 15 us per face). Each part is computed where an eps first
-  /// needs it (ensureForms) and kept until setPositions; one not computed holds the a-priori
-  /// bounds. refine() reads them unless TileOptions::parametricBounds.
+  /// patch and its pieces at depth 0: at most about 5 us per regular face, 2 us per fan
+  /// face) and kPart1 (the four children: a regular face's cells and pieces at depth 1, a fan
+  /// face's chain of one level: at most about 15 us per face). They are made for one eps at
+  /// a time (ensureForms), only where it needs them, and each form only as far as that eps
+  /// can tell (`enough` of wholeTriangleForms: a form that passes is not tightened, one that
+  /// cannot be read is not made), so a snapshot is a function of the positions and the pass
+  /// limit alone; a part not made holds the a-priori bounds. refine() reads them unless
+  /// TileOptions::parametricBounds.
   struct DistanceForms {
     /// Per level-1 face, its patch as one output triangle: the whole-patch bound's
     /// replacement (wholePatchBound).
@@ -646,19 +649,17 @@ struct TileRefiner::State {
     /// the numbering pass: bits 0-7 at depth 0 (bit 0 whole, bit m the pieces of finer sides
     /// m), bits 8-15 a regular face's at depth 1 (bit 8 its cells, bit 8 + m its pieces) or a
     /// fan face's chain of one level (bit 8 T_1, bit 8 + kind that tile, bit 11 + kind the
-    /// pieces of A or B). 0 where not computed.
+    /// pieces of A or B). 0 where not made.
     std::vector<std::uint16_t> distanceFormBits;
     std::vector<double> fanWholeBound;  ///< per fan: the largest wholeTriangleBound of its faces
     std::vector<OneLevelChain> fanOneLevelChain;  ///< per fan: the largest of its faces'
     /// Per input face, WholeFaceBound::regularChildren of its children's wholeTriangleBound.
     std::vector<double> regularChildrenWhole;
-    /// Per level-1 face, the parts of its unit computed (bit p: part p).
-    std::vector<std::uint8_t> computed;
-    /// Per level-1 face, its unit's formsLowerBounds, [p] for part p (a fan's: the largest
-    /// over its faces); {-1, -1} until computed (by the first eps that fails a threshold of
-    /// the unit).
-    std::vector<std::array<double, 2>> lowerBound;
   };
+  /// Per level-1 face, its unit's formsLowerBounds, [p] for part p (a fan's: the largest
+  /// over its faces); {-1, -1} until made (by the first eps that fails a threshold of the
+  /// unit). They do not depend on the eps, so every eps shares them.
+  using FormsLowerBounds = std::vector<std::array<double, 2>>;
   bool distanceForms = true;
   bool formsAtSetPositions = false;  ///< TileBuildOptions::formsAtSetPositions
   /// The two parts of a unit's DistanceForms: what refine() reads at depth 0 and at depth 1.
@@ -670,38 +671,26 @@ struct TileRefiner::State {
   /// limit (needsForms). Where it passes, so does every form (never larger), and refine()
   /// decides the same without them.
   std::vector<std::array<double, 2>> formsThreshold;
-  /// The forms computed so far at these positions (reset by computeBounds). A snapshot is
-  /// never changed once published: a call that needs more copies it, computes the missing
-  /// units into the copy and publishes that (merging what other calls published meanwhile),
-  /// so that calls in flight keep reading theirs. `covered`: the pass limits (refine()'s
-  /// passLimit) whose parts are all in `current`, each with what it needs per face (bit p:
-  /// part p; needsForms), so that refining again at one of them (a new camera, a new frame
-  /// of a static mesh) neither looks nor tests a face (one byte per face: the reports'
-  /// tests, two thresholds and two lower bounds per face, had cost 8% of a call at 0.2%). As
-  /// ChainCache, the lock is never held during parallel work.
-  struct CoveredLimit {
+  /// The forms made at these positions (reset by computeBounds): per pass limit (refine()'s
+  /// passLimit) of the kCoveredLimits most recent, its snapshot, so that refining again at
+  /// one of them (a new camera, a new frame of a static mesh) makes nothing; and the lower
+  /// bounds made so far. A snapshot is never changed once published, so calls in flight
+  /// keep reading theirs; two calls at one new limit both make it (the same values) and the
+  /// later one's is kept. As ChainCache, the lock is never held during parallel work.
+  struct LimitForms {
     double passLimit = 0.0;
-    std::shared_ptr<const std::vector<std::uint8_t>> needed;
-    /// FormsCache::version of the snapshot that had no part this limit does not need, if
-    /// any (then the reports need no test: FormsForLimit::exact); 0: none.
-    std::uint64_t exactIn = 0;
+    std::shared_ptr<const DistanceForms> forms;
   };
   struct FormsCache {
     std::mutex mutex;
-    std::shared_ptr<const DistanceForms> current;
-    std::vector<CoveredLimit> covered;  ///< the most recent kCoveredLimits
-    std::uint64_t version = 1;  ///< of `current`: one more per snapshot published (never reused)
+    /// The forms of no unit (noFormsYet), every snapshot's start; with
+    /// TileBuildOptions::formsAtSetPositions every form, complete, for every limit.
+    std::shared_ptr<const DistanceForms> base;
+    std::shared_ptr<const FormsLowerBounds> lower;
+    std::vector<LimitForms> covered;  ///< the most recent kCoveredLimits
   };
-  /// What ensureForms gives a refine() call: the forms and, per face, the parts its pass
-  /// limit needs (bit p: part p); `exact` if every value `forms` holds is what the call
-  /// reports: it has no other part (only this limit's were computed), or every part is
-  /// computed (TileBuildOptions::formsAtSetPositions, which reports them all).
-  struct FormsForLimit {
-    std::shared_ptr<const DistanceForms> forms;
-    std::shared_ptr<const std::vector<std::uint8_t>> needed;
-    bool exact = false;
-  };
-  static constexpr std::size_t kCoveredLimits = 8;
+  /// About 150 bytes per level-1 face each.
+  static constexpr std::size_t kCoveredLimits = 4;
   mutable FormsCache formsCache;
   detail::SmoothPatchAccess smooth;   ///< tables and stencils of the valences present
   std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
@@ -876,12 +865,12 @@ struct TileRefiner::State {
         if (!isFanFace(f)) every.push_back(f);
       for (std::size_t i = 0; i < fanFaces.size(); ++i) every.push_back(numFaces + static_cast<Index>(i));
       detail::CallThreads threads(0);
-      computeUnits(every, 0.0, *forms, threads, /*everyPart=*/true);
+      computeUnits(every, kEveryForm, {}, nullptr, *forms, threads);
     }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
-    formsCache.current = std::move(forms);
+    formsCache.base = std::move(forms);
+    formsCache.lower = distanceForms ? std::make_shared<const FormsLowerBounds>(numFaces, std::array<double, 2>{-1.0, -1.0}) : nullptr;
     formsCache.covered.clear();
-    ++formsCache.version;
   }
   /// The DistanceForms of no unit: every bound the a-priori one it would replace (what a
   /// unit keeps where its form is not smaller). O(F).
@@ -912,8 +901,6 @@ struct TileRefiner::State {
     for (std::size_t i = 0; i < fanFaces.size(); ++i) fanMaxima(*forms, i);
     forms->regularChildrenWhole.resize(numInputFaces);
     for (std::size_t input = 0; input < numInputFaces; ++input) forms->regularChildrenWhole[input] = wholeFaceBound[input].regularChildren;
-    forms->computed.assign(numFaces, 0);
-    forms->lowerBound.assign(numFaces, {-1.0, -1.0});
     return forms;
   }
   /// Fan i's DistanceForms::fanWholeBound and fanOneLevelChain from its faces'. A NaN fails
@@ -941,19 +928,16 @@ struct TileRefiner::State {
   }
   /// Whether an eps whose raw pass limit is `passLimit` (refine()) needs part `part` of face
   /// f's unit: some a-priori bound it replaces fails (formsThreshold; NaN fails), and its
-  /// forms could pass (the part's lower bound in `forms` does not fail: an unknown one, -1,
+  /// forms could pass (the part's lower bound in `lower` does not fail: an unknown one, -1,
   /// rules out nothing). Where they cannot, every test at that depth fails with them as
   /// without. O(1).
-  [[nodiscard]] bool needsForms(Index f, int part, double passLimit, const DistanceForms& forms) const {
+  [[nodiscard]] bool needsForms(Index f, int part, double passLimit, const FormsLowerBounds& lower) const {
     const auto p = static_cast<std::size_t>(part);
-    return !(formsThreshold[f][p] <= passLimit) && !(forms.lowerBound[f][p] > passLimit);
+    return !(formsThreshold[f][p] <= passLimit) && !(lower[f][p] > passLimit);
   }
-  /// The parts of face f's unit that passLimit needs and `forms` lacks (bit p: part p).
-  [[nodiscard]] unsigned missingParts(Index f, double passLimit, const DistanceForms& forms) const {
-    unsigned parts = 0;
-    for (int part : {kPart0, kPart1})
-      if (!(forms.computed[f] >> part & 1u) && needsForms(f, part, passLimit, forms)) parts |= 1u << part;
-    return parts;
+  /// Whether some a-priori bound of face f's unit fails `passLimit` (before the lower bounds).
+  [[nodiscard]] bool failsThreshold(Index f, double passLimit) const {
+    return !(formsThreshold[f][kPart0] <= passLimit) || !(formsThreshold[f][kPart1] <= passLimit);
   }
   /// detail::wholeTriangleLowerBounds of face f's patch (net `net`) as output, and of its
   /// children as computeChildForms makes them. About 2 us.
@@ -983,127 +967,110 @@ struct TileRefiner::State {
       for (Index f : fanFaces[i]) formsThreshold[f] = largest;
     }
   }
-  /// The forms this pass limit needs, computed where missing (refine() with the distance
-  /// forms): the current snapshot if `covered` has the limit, else a scan of the units, O(F),
-  /// and the missing parts computed on `threads` into a copy that is published. Cost, one
-  /// thread: about 2 us per face for a unit's lower bounds (once), 5 and 15 us per face for
-  /// its parts 0 and 1, and a copy of the snapshot (about 150 bytes per level-1 face) when
-  /// anything is missing.
-  FormsForLimit ensureForms(double passLimit, detail::CallThreads& threads) const {
+  /// The forms this pass limit needs (refine() with the distance forms): the snapshot made
+  /// for it if the cache has it, else one made now from FormsCache::base, on `threads`, for
+  /// the units whose thresholds fail and whose lower bounds (made first where unknown) do not
+  /// rule their parts out, and published. With formsAtSetPositions the complete forms. Cost,
+  /// one thread, of a new limit: O(F) to find the units and copy the base (about 150 bytes
+  /// per level-1 face), about 2 us per face of a unit for its lower bounds (once per
+  /// positions), and at most 5 and 15 us per face for its parts 0 and 1 (less where a cheap
+  /// form passes already).
+  std::shared_ptr<const DistanceForms> ensureForms(double passLimit, detail::CallThreads& threads) const {
     std::shared_ptr<const DistanceForms> base;
+    std::shared_ptr<const FormsLowerBounds> known;
     {
       const std::lock_guard<std::mutex> lock(formsCache.mutex);
-      base = formsCache.current;
-      for (const CoveredLimit& covered : formsCache.covered)
-        if (covered.passLimit == passLimit) return {base, covered.needed, formsAtSetPositions || covered.exactIn == formsCache.version};
+      if (formsAtSetPositions) return formsCache.base;
+      for (const LimitForms& covered : formsCache.covered)
+        if (covered.passLimit == passLimit) return covered.forms;
+      base = formsCache.base;
+      known = formsCache.lower;
     }
-    // The missing units (regular faces f, fans as numFaces + i): not computed, and needed
-    // as far as their lower bounds are known (computeUnits makes those it lacks first).
+    // The units (regular faces f, fans as numFaces + i) whose thresholds fail.
     const Index numFaces = topology.numFaces();
-    std::vector<Index> missing;
+    std::vector<Index> units;
+    bool lowerMissing = false;
+    auto consider = [&](Index f, Index unit) {
+      if (!failsThreshold(f, passLimit)) return;
+      units.push_back(unit);
+      lowerMissing |= (*known)[f][0] < 0.0;
+    };
     for (Index f = 0; f < numFaces; ++f)
-      if (!isFanFace(f) && missingParts(f, passLimit, *base) != 0) missing.push_back(f);
-    for (std::size_t i = 0; i < fanFaces.size(); ++i)
-      if (missingParts(fanFaces[i][0], passLimit, *base) != 0) missing.push_back(numFaces + static_cast<Index>(i));
-    std::shared_ptr<DistanceForms> next;
-    if (!missing.empty()) {
-      next = std::make_shared<DistanceForms>(*base);
-      computeUnits(missing, passLimit, *next, threads);
-    }
-    // What this limit needs per face, now that every lower bound it tests is known.
-    const DistanceForms& made = next ? *next : *base;
-    auto needed = std::make_shared<std::vector<std::uint8_t>>(numFaces);
-    bool exact = true;
-    for (Index f = 0; f < numFaces; ++f) {
-      (*needed)[f] = static_cast<std::uint8_t>((needsForms(f, kPart0, passLimit, made) ? 1u : 0u) | (needsForms(f, kPart1, passLimit, made) ? 2u : 0u));
-      exact &= (made.computed[f] & ~(*needed)[f] & 3u) == 0;
+      if (!isFanFace(f)) consider(f, f);
+    for (std::size_t i = 0; i < fanFaces.size(); ++i) consider(fanFaces[i][0], numFaces + static_cast<Index>(i));
+    std::shared_ptr<const DistanceForms> made = base;
+    std::shared_ptr<FormsLowerBounds> lower = lowerMissing ? std::make_shared<FormsLowerBounds>(*known) : nullptr;
+    if (!units.empty()) {
+      auto forms = std::make_shared<DistanceForms>(*base);
+      computeUnits(units, passLimit, *known, lower.get(), *forms, threads);
+      made = std::move(forms);
     }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
-    if (next && formsCache.current != base) {
-      // Another call published meanwhile: its units and ours (O(F) under the lock, no
-      // parallel work).
-      auto merged = std::make_shared<DistanceForms>(*formsCache.current);
-      copyUnits(missing, *next, *merged);
-      next = std::move(merged);
-      exact = false;
+    if (lower) {
+      if (formsCache.lower != known) {
+        // Another call published lower bounds meanwhile: its and ours (O(F) under the lock,
+        // no parallel work; a unit's are the same whoever made them).
+        auto merged = std::make_shared<FormsLowerBounds>(*formsCache.lower);
+        for (Index f = 0; f < numFaces; ++f)
+          if ((*merged)[f][0] < 0.0) (*merged)[f] = (*lower)[f];
+        lower = std::move(merged);
+      }
+      formsCache.lower = std::move(lower);
     }
-    if (next) {
-      formsCache.current = next;
-      ++formsCache.version;
-    } else if (formsCache.current != base) {
-      exact = false;  // (`needed` was made from `base`, an older snapshot than the current one)
-    }
-    std::shared_ptr<const DistanceForms> forms = next ? std::shared_ptr<const DistanceForms>(std::move(next)) : base;
-    // (The parts only grow until setPositions, so the limit stays covered. Two calls at one
-    // new limit both get here: the later replaces the earlier's entry.)
-    std::erase_if(formsCache.covered, [&](const CoveredLimit& covered) { return covered.passLimit == passLimit; });
+    std::erase_if(formsCache.covered, [&](const LimitForms& covered) { return covered.passLimit == passLimit; });
     if (formsCache.covered.size() == kCoveredLimits) formsCache.covered.erase(formsCache.covered.begin());
-    formsCache.covered.push_back({passLimit, needed, exact ? formsCache.version : 0});
-    // (With formsAtSetPositions every part is computed whatever came before, and reported.)
-    return {std::move(forms), std::move(needed), exact || formsAtSetPositions};
+    formsCache.covered.push_back({passLimit, made});
+    return made;
   }
-  /// Per unit of `units` (as ensureForms lists them) into `forms`, in parallel: its lower
-  /// bounds where not known, then the parts `passLimit` still needs (missingParts), or with
-  /// `everyPart` both (TileBuildOptions::formsAtSetPositions). Each unit writes its own
-  /// faces' entries (a fan its own maxima); the input faces' maxima after.
-  void computeUnits(const std::vector<Index>& units, double passLimit, DistanceForms& forms, detail::CallThreads& threads,
-                    bool everyPart = false) const {
+  /// computeUnits' pass limit that makes every part of every unit, complete
+  /// (TileBuildOptions::formsAtSetPositions; `enough` of wholeTriangleForms).
+  static constexpr double kEveryForm = -1.0;
+  /// Per unit of `units` (as ensureForms lists them) into `forms`, in parallel: with
+  /// passLimit >= 0 its lower bounds where `known` lacks them (into `lower`, a copy of it,
+  /// which is then non-null), then the parts passLimit needs (needsForms), each as far as
+  /// passLimit can tell (wholeTriangleForms' `enough`); with kEveryForm both parts complete.
+  /// Each unit writes its own faces' entries (a fan its own maxima); the input faces'
+  /// maxima after.
+  void computeUnits(const std::vector<Index>& units, double passLimit, const FormsLowerBounds& known, FormsLowerBounds* lower,
+                    DistanceForms& forms, detail::CallThreads& threads) const {
     const Index numFaces = topology.numFaces();
     const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
+    const bool everyPart = passLimit == kEveryForm;
+    std::vector<std::uint8_t> madePart0(units.size(), 0);
     threads.forRange(std::size_t{0}, units.size(), std::size_t{4}, [&](const tbb::blocked_range<std::size_t>& range) {
       std::vector<Vec3d> net;
       for (std::size_t u = range.begin(); u != range.end(); ++u) {
         const Index unit = units[u];
         const std::span<const Index> faces = unit < numFaces ? std::span<const Index>(&units[u], 1) : std::span<const Index>(fanFaces[unit - numFaces]);
-        if (forms.lowerBound[faces[0]][0] < 0.0) {
-          std::array<double, 2> lower{0.0, 0.0};
-          for (Index f : faces) {
-            netOf(f, net);
-            const std::array<double, 2> face = formsLowerBounds(f, net.data(), slack);
-            lower = {std::max(lower[0], face[0]), std::max(lower[1], face[1])};
+        unsigned parts = 3u;
+        if (!everyPart) {
+          const FormsLowerBounds* read = &known;
+          if (known[faces[0]][0] < 0.0) {
+            std::array<double, 2> bound{0.0, 0.0};
+            for (Index f : faces) {
+              netOf(f, net);
+              const std::array<double, 2> face = formsLowerBounds(f, net.data(), slack);
+              bound = {std::max(bound[0], face[0]), std::max(bound[1], face[1])};
+            }
+            for (Index f : faces) (*lower)[f] = bound;
+            read = lower;
           }
-          for (Index f : faces) forms.lowerBound[f] = lower;
+          parts = 0;
+          for (int part : {kPart0, kPart1})
+            if (needsForms(faces[0], part, passLimit, *read)) parts |= 1u << part;
         }
-        const unsigned parts = everyPart ? 3u : missingParts(faces[0], passLimit, forms);
         if (parts == 0) continue;
         for (Index f : faces) {
           netOf(f, net);
-          if (parts >> kPart0 & 1u) computeFaceForms(f, net.data(), slack, forms);
-          if (parts >> kPart1 & 1u) computeChildForms(f, net.data(), slack, forms);
-          forms.computed[f] |= static_cast<std::uint8_t>(parts);
+          if (parts >> kPart0 & 1u) computeFaceForms(f, net.data(), slack, forms, passLimit);
+          if (parts >> kPart1 & 1u) computeChildForms(f, net.data(), slack, forms, passLimit);
         }
         if (unit >= numFaces) fanMaxima(forms, unit - numFaces);
+        madePart0[u] = static_cast<std::uint8_t>(parts & 1u);
       }
     });
-    for (Index unit : units)
-      if (unit < numFaces && (forms.computed[unit] >> kPart0 & 1u)) forms.regularChildrenWhole[unit / 4] = largestRegularChild(forms.wholeTriangleBound, unit / 4);
-  }
-  /// `units`' entries of `from` into `into` (ensureForms' merge), where `into` lacks them:
-  /// the lower bounds, and the forms of the units `from` computed.
-  void copyUnits(const std::vector<Index>& units, const DistanceForms& from, DistanceForms& into) const {
-    const Index numFaces = topology.numFaces();
-    for (std::size_t u = 0; u < units.size(); ++u) {
-      const Index unit = units[u];
-      const std::span<const Index> faces = unit < numFaces ? std::span<const Index>(&units[u], 1) : std::span<const Index>(fanFaces[unit - numFaces]);
-      for (Index f : faces) into.lowerBound[f] = from.lowerBound[f];
-      const unsigned parts = from.computed[faces[0]] & ~into.computed[faces[0]] & 3u;
-      if (parts == 0) continue;
-      for (Index f : faces) {
-        if (parts >> kPart0 & 1u) {
-          into.wholeTriangleBound[f] = from.wholeTriangleBound[f];
-          into.wholePieceBound[f] = from.wholePieceBound[f];
-          into.distanceFormBits[f] = static_cast<std::uint16_t>((into.distanceFormBits[f] & 0xFF00u) | (from.distanceFormBits[f] & 0xFFu));
-        }
-        if (parts >> kPart1 & 1u) {
-          into.depth1Bound[f] = from.depth1Bound[f];
-          if (isFanFace(f)) into.oneLevelChain[fanFaceIndex[f]] = from.oneLevelChain[fanFaceIndex[f]];
-          into.distanceFormBits[f] = static_cast<std::uint16_t>((into.distanceFormBits[f] & 0xFFu) | (from.distanceFormBits[f] & 0xFF00u));
-        }
-        into.computed[f] |= static_cast<std::uint8_t>(parts);
-      }
-      if (unit < numFaces) into.regularChildrenWhole[unit / 4] = largestRegularChild(into.wholeTriangleBound, unit / 4);
-      else fanMaxima(into, unit - numFaces);
-    }
+    for (std::size_t u = 0; u < units.size(); ++u)
+      if (units[u] < numFaces && madePart0[u]) forms.regularChildrenWhole[units[u] / 4] = largestRegularChild(forms.wholeTriangleBound, units[u] / 4);
   }
 
   /// Part 0 of face f (DistanceForms): wholeTriangleBound[f], wholePieceBound[f] (regular
@@ -1112,13 +1079,14 @@ struct TileRefiner::State {
   /// limit points (the output vertices; the forms' side midpoints, computed from the
   /// children, are the finer neighbours' edge points there up to round-off within the
   /// slack). Each is the smaller of the form and the a-priori (parametric) bound, so never
-  /// looser. About 5 us per regular face and 2 us per fan face.
-  void computeFaceForms(Index f, const Vec3d* net, double slack, DistanceForms& out) const {
+  /// looser. `enough`: computeUnits' pass limit (wholeTriangleForms). At most about 5 us per
+  /// regular face and 2 us per fan face.
+  void computeFaceForms(Index f, const Vec3d* net, double slack, DistanceForms& out, double enough) const {
     const Triangle& t = topology.triangle(f);
     const bool fan = isFanFace(f);
     const detail::WholeTriangleForms forms = detail::wholeTriangleForms(
         smooth, slack, patch[f].valence, patch[f].rotation, net, {level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]},
-        fan ? 0u : detail::kAllPieceSets, wholePatchBound[f]);
+        fan ? 0u : detail::kAllPieceSets, wholePatchBound[f], enough);
     out.wholeTriangleBound[f] = detail::smallerBound(forms.whole, wholePatchBound[f]);
     unsigned mask = forms.whole < wholePatchBound[f] ? (forms.distanceForm & 1u) : 0u;
     if (!fan) {
@@ -1132,14 +1100,15 @@ struct TileRefiner::State {
   }
   /// Part 1 of face f (DistanceForms): childBounds, and which of them are of the distance
   /// form into distanceFormBits[f]'s bits 8-15.
-  void computeChildForms(Index f, const Vec3d* net, double slack, DistanceForms& into) const {
-    const unsigned bits = childBounds(f, net, slack, into);
+  void computeChildForms(Index f, const Vec3d* net, double slack, DistanceForms& into, double enough) const {
+    const unsigned bits = childBounds(f, net, slack, into, enough);
     into.distanceFormBits[f] = static_cast<std::uint16_t>((into.distanceFormBits[f] & 0xFFu) | bits << 8);
   }
   /// depth1Bound[f] (a regular face) or oneLevelChain (a fan face) from
   /// detail::wholeTriangleForms on face f's four children; returns which are of the distance
-  /// form (distanceFormBits' bits 8-15, shifted down). About 15 us per face.
-  unsigned childBounds(Index f, const Vec3d* net, double slack, DistanceForms& into) const {
+  /// form (distanceFormBits' bits 8-15, shifted down). `enough`: computeUnits' pass limit
+  /// (wholeTriangleForms). At most about 15 us per face.
+  unsigned childBounds(Index f, const Vec3d* net, double slack, DistanceForms& into, double enough) const {
     const int n = patch[f].valence, r = patch[f].rotation;
     const Triangle& t = topology.triangle(f);
     const std::array<Vec3d, 3> tri{level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]};
@@ -1156,7 +1125,7 @@ struct TileRefiner::State {
       const int c = detail::canonicalChild(k, r);
       return detail::wholeTriangleForms(smooth, slack, c == 0 ? n : kRegularValence, r,
                                         children.data() + static_cast<std::size_t>(c) * kStride,
-                                        detail::childTriangle(k, tri, mid), sets, apriori);
+                                        detail::childTriangle(k, tri, mid), sets, apriori, enough);
     };
     if (!isFanFace(f)) {
       Depth1Bounds& out = into.depth1Bound[f];
@@ -1168,6 +1137,12 @@ struct TileRefiner::State {
       for (int k = 0; k < 4; ++k) {
         forms[static_cast<std::size_t>(k)] = childForms(k, kOnFaceSides[static_cast<std::size_t>(k)], cellApriori);
         cells = detail::largerBound(cells, forms[static_cast<std::size_t>(k)].whole);
+        // A cell that fails both ways fails the depth (the largest of the four): the other
+        // cells and every piece (read only where the cells pass) decide nothing then.
+        if (enough >= 0.0 && !(cells <= enough) && !(cellApriori <= enough)) {
+          for (int j = k + 1; j < 4; ++j) forms[static_cast<std::size_t>(j)].piece.fill(kInfinity);
+          break;
+        }
       }
       out.cell = detail::smallerBound(cells, cellApriori);
       unsigned bits = cells < cellApriori ? 1u : 0u;
@@ -1509,11 +1484,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // where nothing can pass). A unit without them holds its a-priori bounds, which then pass
   // (State::formsThreshold), so every test below decides as it would with them.
   const bool useForms = s.distanceForms && !options.parametricBounds && passLimit >= 0.0;
-  const State::FormsForLimit formsHeld = useForms ? s.ensureForms(passLimit, threads) : State::FormsForLimit{};
+  const std::shared_ptr<const State::DistanceForms> formsHeld = useForms ? s.ensureForms(passLimit, threads) : nullptr;
   static const State::DistanceForms kNoForms;  // (read only with useForms)
-  const State::DistanceForms& forms = useForms ? *formsHeld.forms : kNoForms;
-  const std::uint8_t* formsNeeded = useForms ? formsHeld.needed->data() : nullptr;  // per face (bit p: part p)
-  const bool testReports = useForms && !formsHeld.exact;  // (else `forms` holds what is reported)
+  const State::DistanceForms& forms = useForms ? *formsHeld : kNoForms;
   // The bounds of whole level-1 patches at depth 0: with the distance forms (DistanceForms::
   // wholeTriangleBound) unless the caller needs parametric bounds, else State::
   // wholePatchBound. (cellBound and cellPasses below, and pieceBound and the depth pass's
@@ -1533,26 +1506,6 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return d == 0 ? certified(pieces0(f, finer)) : d == 1 && useForms ? certified(forms.depth1Bound[f].piece[finer]) : scaled(s.regularBound[f].piece, d);
   };
   auto passes = [&](double constant, int depth) { return constant * kQuarterPower[static_cast<std::size_t>(depth)] <= passLimit; };
-  // Whether face f's triangles at depth `depth` report its unit's forms (part 0 at depth 0,
-  // part 1 at depth 1: State::DistanceForms): only where this eps needs them
-  // (State::needsForms, per face in formsNeeded), as a fresh refiner's would, so that the
-  // bounds reported do not depend on the eps that earlier calls computed forms for. (Where
-  // this eps does not need them, every decision is the same either way.)
-  // `testing` is std::bool_constant<testReports>: the triangle pass is made twice, so that
-  // the common one (forms that hold nothing this call does not report: every bound is
-  // reported as read) has no test at all; with a runtime flag the pass ran 5-8% slower.
-  auto reportsForms = [&](auto testing, Index f, int depth) {
-    if constexpr (decltype(testing)::value) return depth <= 1 && (formsNeeded[f] >> depth & 1u) != 0;
-    else return true;
-  };
-  // cellBound, pieceBound and whole0 as reported (reportsForms).
-  auto reportedCellBound = [&](auto testing, Index f, int d) {
-    return reportsForms(testing, f, d) ? cellBound(f, d) : d == 0 ? certified(s.wholePatchBound[f]) : scaled(s.regularBound[f].cell, d);
-  };
-  auto reportedPieceBound = [&](auto testing, Index f, int d, unsigned finer) {
-    return reportsForms(testing, f, d) ? pieceBound(f, d, finer) : scaled(s.regularBound[f].piece, d);
-  };
-  auto reportedWhole0 = [&](auto testing, Index f) { return reportsForms(testing, f, 0) ? whole0[f] : s.wholePatchBound[f]; };
   auto cellPasses = [&](Index f, int d) {
     return d == 0 ? whole0[f] <= passLimit : d == 1 && useForms ? forms.depth1Bound[f].cell <= passLimit : passes(s.regularBound[f].cell, d);
   };
@@ -1901,11 +1854,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // faces and their pieces, a regular face's cells and pieces at depth 1, a fan face's chain
   // of one level).
   auto countDistanceForms = [&](Index f, int level, unsigned finer, std::size_t count) {
-    // (Of the parts reported: reportsForms.)
-    static constexpr std::array<unsigned, 4> kPartBits{0u, 0xFFu, 0xFF00u, 0xFFFFu};
-    const unsigned stored = forms.distanceFormBits[f];
-    if (stored == 0) return;
-    const unsigned bits = testReports ? stored & kPartBits[formsNeeded[f] & 3u] : stored;
+    const unsigned bits = forms.distanceFormBits[f];
+    if (bits == 0) return;
     auto add = [&](std::size_t triangles, bool pieces) {
       distanceFormTriangles += triangles;
       if (pieces) distanceFormPieces += triangles;
@@ -2272,7 +2222,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   result.triangleBound.resize(numTriangles);
   result.triangleLevel.resize(numTriangles);
   if (options.computeDomains) result.triangleDomain.resize(numTriangles);
-  auto trianglePass = [&](auto testing) {
+  auto trianglePass = [&] {
     threads.forRange(Index{0}, numInput, Index{16}, [&](const tbb::blocked_range<Index>& range) {
       std::vector<Index> ids;
       std::vector<std::array<double, 2>> faceUv;
@@ -2334,7 +2284,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
             const unsigned finer = finerSides[f];
             const bool anyFiner = finer != 0;
-            const double cell = reportedCellBound(testing, f, d), piece = anyFiner ? reportedPieceBound(testing, f, d, finer) : 0.0;
+            const double cell = cellBound(f, d), piece = anyFiner ? pieceBound(f, d, finer) : 0.0;
             if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
               const Triangle& tri = top.triangle(f);
               result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
@@ -2413,7 +2363,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             const Triangle& tri = top.triangle(f);
             const std::array<std::size_t, 3>& order = noChainCorner[static_cast<std::size_t>(r)];
             result.mesh.triangles[out] = {corner(tri[order[0]]), corner(tri[order[1]]), corner(tri[order[2]])};
-            result.triangleBound[out] = certified(reportedWhole0(testing, f));
+            result.triangleBound[out] = certified(whole0[f]);
             result.triangleLevel[out] = noChainLevel;
             continue;
           }
@@ -2429,8 +2379,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             slotBound[2 * index + 1] = scaled(b.piece, fan.e[ring]);
           }
           slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
-              certified(fan.c == 0 ? reportedWhole0(testing, f) : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
-          if (fan.c == 1 && useForms && reportsForms(testing, f, 1)) {  // the face's four children bounded whole (State::OneLevelChain)
+              certified(fan.c == 0 ? whole0[f] : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
+          if (fan.c == 1 && useForms) {  // the face's four children bounded whole (State::OneLevelChain)
             const State::OneLevelChain& one = forms.oneLevelChain[fanFace];
             for (std::size_t kind = 0; kind < 3; ++kind) slotBound[2 * kind] = certified(one.tile[kind]), slotBound[2 * kind + 1] = certified(one.piece[kind]);
             slotBound[6] = certified(one.corner);
@@ -2466,8 +2416,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
     });
   };
-  if (testReports) trianglePass(std::true_type{});
-  else trianglePass(std::false_type{});
+  trianglePass();
 
   // The chain levels this call bounded, for the next calls (unless one bounded more first).
   if (std::any_of(boundedNow.begin(), boundedNow.end(), [](const auto& extension) { return extension != nullptr; })) {

@@ -87,20 +87,20 @@ struct TileBuildOptions {
   /// every level-1 patch as one triangle and as its crack-free pieces, a regular face's four
   /// cells at depth 1, a fan face's four children, so that refine() keeps whole about the
   /// faces the adaptive refiner keeps whole (at 0.1%: bumpy 33,072 -> 13,056 triangles, demo
-  /// 37,072 -> 17,376). About 5 us per level-1 face for what is read at depth 0 and 15 us
-  /// for depth 1, on one thread, paid by the first refine() at an eps that needs them, for
-  /// the faces it needs them on (not where the a-priori bounds they would replace pass,
-  /// nor where the face cannot pass at that depth by lower bounds of its limit points'
-  /// distances), and kept until setPositions. false: every bound a-priori or the table's
-  /// (as TileOptions::parametricBounds), and nothing of this cost.
+  /// 37,072 -> 17,376). At most about 5 us per level-1 face for what is read at depth 0 and
+  /// 15 us for depth 1, on one thread, paid by the first refine() at an eps, for the faces it
+  /// needs them on (not where the a-priori bounds they would replace pass, nor where the face
+  /// cannot pass at that depth by lower bounds of its limit points' distances), and each form
+  /// only as far as that eps can tell (a bound that passes is not tightened further; about
+  /// half the cost). The forms of the last four eps are kept until setPositions (about 150
+  /// bytes per level-1 face each). false: every bound a-priori or the table's (as
+  /// TileOptions::parametricBounds), and nothing of this cost.
   bool distanceForms = true;
-  /// With distanceForms: compute every face's forms in build and in every setPositions,
-  /// about 20 us per level-1 face there, instead of in the first refine() at each eps that
-  /// needs them; for a static mesh refined at many eps, whose first frame at a new eps should
+  /// With distanceForms: compute every face's forms, complete, in build and in every
+  /// setPositions, about 20 us per level-1 face there, instead of in the first refine() at
+  /// each eps; for a static mesh refined at many eps, whose first frame at a new eps should
   /// cost no more than the others. The triangles are the same either way; a triangle then
-  /// reports its tightest bound (the forms wherever they are smaller, not only where its eps
-  /// needs them), and refine() never tests per face which bounds to report (by default it
-  /// does once the forms of several eps are in: 4-8% of a call).
+  /// reports its tightest bound (every form, not only as far as its eps needs).
   bool formsAtSetPositions = false;
 };
 
@@ -136,9 +136,9 @@ class TileRefiner {
   /// on the calls before it. const and thread-safe (the chain levels and distance forms it
   /// bounds are kept for later calls, under a lock). Cost: O(F) to choose the depths, then
   /// about 40 flops per output vertex and a few per triangle; the first call at an eps also
-  /// computes the distance forms it needs and does not have (about 20 us per face, on
-  /// options.threads), and scans the faces for them (O(F), once per eps: the last eight are
-  /// remembered).
+  /// computes the distance forms it needs (at most about 20 us per face, on
+  /// options.threads; TileBuildOptions::distanceForms) and scans the faces for them (O(F),
+  /// once per eps: the last four are remembered).
   [[nodiscard]] RefineResult refine(const TileOptions& options) const;
   /// refine(options) into `result`, reusing the capacity of its arrays (as
   /// AdaptiveRefiner's): `result` is replaced entirely, and a renderer that refines every
