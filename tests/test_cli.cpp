@@ -597,7 +597,7 @@ TEST_F(CliTest, RefineParametricBoundsAreRecorded) {
   EXPECT_EQ(distanceForm[1], 0.0);
 }
 
-TEST_F(CliTest, RefineTilesWritesAClosedMeshWithinEpsAndRefusesWhatItCannotDo) {
+TEST_F(CliTest, RefineTilesWritesWithinEpsAndRefusesWhatItCannotDo) {
   const fs::path output = dir_ / "demo.obj", stats = dir_ / "stats.json";
   RunResult result = run({"refine", (kData / "demo.obj").string(), "-o", output.string(), "--eps", "0.2%", "--tiles",
                           "--stats", stats.string()});
@@ -648,11 +648,18 @@ TEST_F(CliTest, RefineTilesWritesAClosedMeshWithinEpsAndRefusesWhatItCannotDo) {
     EXPECT_NEAR(std::hypot(n[0], n[1], n[2]), 1.0, 1e-6);
     EXPECT_GT(n[0] * p[0] + n[1] * p[1] + n[2] * p[2], 0.0) << "vertex " << v;
   }
-  const fs::path open = dir_ / "open.obj";
-  writeFile(open, "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n");
-  RunResult refused = run({"refine", open.string(), "-o", (dir_ / "x.obj").string(), "--eps", "0.5%", "--tiles"});
+  // An open mesh (general faces along its boundary): refined, with its boundary; with
+  // boundary interpolation "none" refused, naming the tag, and nothing written.
+  const fs::path open = dir_ / "open.obj", openOut = dir_ / "open_out.obj";
+  writeFile(open, "v 0 0 0\nv 1 0 0\nv 0 1 0.2\nv 1 1 0\nf 1 2 3\nf 2 4 3\n");
+  RunResult openResult = run({"refine", open.string(), "-o", openOut.string(), "--eps", "0.5%", "--tiles"});
+  ASSERT_EQ(openResult.exitCode, 0) << openResult.err;
+  EXPECT_GT(parseObj(readFile(openOut)).faces.size(), 2u);
+  const fs::path none = dir_ / "none.obj";
+  writeFile(none, "v 0 0 0\nv 1 0 0\nv 0 1 0.2\nv 1 1 0\nf 1 2 3\nf 2 4 3\nt interpolateboundary 1/0/0 0\n");
+  RunResult refused = run({"refine", none.string(), "-o", (dir_ / "x.obj").string(), "--eps", "0.5%", "--tiles"});
   EXPECT_EQ(refused.exitCode, 2);
-  EXPECT_NE(refused.err.find("closed mesh"), std::string::npos) << refused.err;
+  EXPECT_NE(refused.err.find("interpolateboundary"), std::string::npos) << refused.err;
   EXPECT_FALSE(fs::exists(dir_ / "x.obj"));
 }
 

@@ -3,7 +3,7 @@
 // meets eps, and verify::verifyRefinement checks the result against OpenSubdiv (limit ->
 // output and output -> limit at equal parameters, closed 2-manifold with the input's Euler
 // characteristic, neighbours within one level); results are identical for any thread count;
-// open and tagged meshes are refused; the level cap is reported.
+// open and tagged meshes (general faces) verify the same way; the level cap is reported.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -20,6 +20,7 @@
 #include "expected_counts.h"
 #include "normals_test_util.h"
 #include "result_test_util.h"
+#include "loopbound/mesh/io.h"
 #include "loopbound/mesh/validate.h"
 #include "loopbound/refine/adaptive.h"
 #include "loopbound/refine/tiles.h"
@@ -104,6 +105,162 @@ TEST(Tiles, EveryBoundMeetsEpsAndVerifiesAgainstOpenSubdiv) {
     }
   }
   EXPECT_GE(runs, 40u);
+}
+
+/// Meshes with general faces (refine/general_faces.h): the open and creased meshes of
+/// data/open (boundary vertices of 1 to 4 faces, infinitely sharp edges and corners,
+/// semi-sharp edges of 0.5 to 3), three of them with EDGE_AND_CORNER (boundary vertices of one
+/// face are corners), closed meshes with tags (a single sharp edge: two darts; the sharp
+/// sides of a face: crease vertices; corner tags; semi-sharp creases on demo, decayed by the
+/// feature configurations), and jittered copies.
+std::vector<std::pair<std::string, TriangleMesh>> featureMeshes() {
+  std::vector<std::pair<std::string, TriangleMesh>> meshes;
+  auto load = [](const std::string& name) {
+    Expected<TriangleMesh> mesh = readMesh(std::string(LOOPBOUND_DATA_DIR) + "/" + name);
+    EXPECT_TRUE(mesh.ok()) << name;
+    return mesh.ok() ? *mesh : TriangleMesh{};
+  };
+  for (const char* name : {"open/disc.obj", "open/strip.obj", "open/tube.obj", "open/cube_sharp.obj", "open/cube_semisharp.obj"})
+    meshes.emplace_back(name, load(name));
+  for (const char* name : {"open/disc.obj", "open/strip.obj", "open/tube.obj"}) {
+    TriangleMesh mesh = load(name);
+    mesh.tags.interpolateBoundary = 1;
+    meshes.emplace_back(std::string(name) + "+corners", std::move(mesh));
+  }
+  TriangleMesh dart = load("icosahedron.obj");
+  dart.tags.creases.push_back({dart.triangles[0][0], dart.triangles[0][1], 10.0f});
+  meshes.emplace_back("icosahedron+dart", std::move(dart));
+  TriangleMesh crease = load("valence_7.obj");
+  for (int k = 0; k < 3; ++k) crease.tags.creases.push_back({crease.triangles[3][k], crease.triangles[3][(k + 1) % 3], 10.0f});
+  meshes.emplace_back("valence_7+crease", std::move(crease));
+  TriangleMesh corners = load("valence_5.obj");
+  corners.tags.corners = {{0, 10.0f}, {3, 10.0f}};
+  meshes.emplace_back("valence_5+corners", std::move(corners));
+  TriangleMesh semi = load("demo.obj");
+  const std::array<float, 3> sharpness{0.5f, 1.5f, 2.5f};
+  for (std::size_t t = 0; t < 3; ++t)
+    for (int k = 0; k < 3; ++k) semi.tags.creases.push_back({semi.triangles[40 * t][k], semi.triangles[40 * t][(k + 1) % 3], sharpness[t]});
+  meshes.emplace_back("demo+semisharp", std::move(semi));
+  std::mt19937_64 random(29);
+  const std::size_t count = meshes.size();
+  for (std::size_t i = 0; i < count; ++i) {
+    if (meshes[i].first.find('+') != std::string::npos) continue;
+    TriangleMesh jittered = meshes[i].second;
+    const double diagonal = boundingBoxDiagonal(jittered.positions);
+    std::uniform_real_distribution<double> noise(-0.01 * diagonal, 0.01 * diagonal);
+    for (Vec3d& p : jittered.positions) p += Vec3d(noise(random), noise(random), noise(random));
+    meshes.emplace_back(meshes[i].first + "+jitter", std::move(jittered));
+  }
+  return meshes;
+}
+
+// General faces: every bound meets eps, and the result verifies against OpenSubdiv (its
+// boundary and crease rules) both ways, open or closed as the input, balanced, at coarse and
+// fine eps and with both kinds of bound; the counts are in the checked-in table, and printed
+// against the adaptive refiner's.
+TEST(Tiles, OpenAndTaggedMeshesVerifyAgainstOpenSubdiv) {
+  std::size_t runs = 0;
+  for (const auto& [name, mesh] : featureMeshes()) {
+    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+    ASSERT_TRUE(tiles.ok()) << name << ": " << tiles.error().what();
+    Expected<AdaptiveRefiner> adaptive = AdaptiveRefiner::build(mesh);
+    ASSERT_TRUE(adaptive.ok()) << name;
+    for (double relative : {0.005, 0.001}) {
+      for (bool parametric : {false, true}) {
+        TileOptions options;
+        options.eps = relative * tiles->boundingBoxDiagonal();
+        options.parametricBounds = parametric;
+        const RefineResult result = tiles->refine(options);
+        const std::string label = name + " " + std::to_string(relative) + (parametric ? " parametric" : "");
+        ASSERT_TRUE(result.met) << label << ": " << result.reason;
+        for (double b : result.triangleBound) ASSERT_LE(b, options.eps) << label;
+        const verify::VerifyReport report = expectVerified(mesh, result, options.eps, 100'000, label);
+        testing::expectTileTriangleCount(name + (parametric ? " parametric" : ""), relative, result.mesh.triangles.size());
+        RefineOptions adaptiveOptions;
+        adaptiveOptions.eps = options.eps;
+        adaptiveOptions.parametricBounds = parametric;
+        adaptiveOptions.computeDomains = false;
+        const RefineResult reference = adaptive->refine(adaptiveOptions);
+        std::printf("%-26s eps %.1f%% %-10s: tiles %8zu triangles (max level %d), adaptive %8zu; measured/bound max %.3f\n",
+                    name.c_str(), 100 * relative, parametric ? "parametric" : "distance", result.mesh.triangles.size(),
+                    result.maxLevel, reference.mesh.triangles.size(), report.measuredOverBoundMax);
+        ++runs;
+      }
+    }
+  }
+  EXPECT_GE(runs, 60u);
+}
+
+// A general face's evaluation: limit normals at every output vertex (its grid's corner
+// normals, and the feature rows' at level-1 vertices on a boundary; OpenSubdiv's on the
+// meshes without sharp tags, unit elsewhere), the same
+// triangles with them, every thread count the same result, refining again and new positions
+// as a fresh refiner, and the level cap reported with the output closed as the input.
+TEST(Tiles, GeneralFacesNormalsThreadsRepeatsAndCap) {
+  for (const auto& [name, mesh] : featureMeshes()) {
+    if (name.find("jitter") != std::string::npos || name == "demo+semisharp") continue;
+    SCOPED_TRACE(name);
+    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+    ASSERT_TRUE(tiles.ok());
+    TileOptions options;
+    options.eps = 0.002 * tiles->boundingBoxDiagonal();
+    options.threads = 1;
+    const RefineResult plain = tiles->refine(options);
+    options.computeNormals = true;
+    const RefineResult withNormals = tiles->refine(options);
+    EXPECT_EQ(withNormals.mesh.triangles, plain.mesh.triangles);
+    EXPECT_EQ(withNormals.triangleBound, plain.triangleBound);
+    // (Positions to rounding: with normals a fan face evaluates from its chain's nets.)
+    ASSERT_EQ(withNormals.mesh.positions.size(), plain.mesh.positions.size());
+    for (std::size_t v = 0; v < plain.mesh.positions.size(); ++v)
+      ASSERT_LE(glm::length(withNormals.mesh.positions[v] - plain.mesh.positions[v]), 1e-14 * tiles->boundingBoxDiagonal()) << v;
+    // (OpenSubdiv's, where the normal is one: along a sharp crease or at a sharp corner each
+    // side has its own, and a shared vertex can match only one.)
+    if (mesh.tags.creases.empty() && mesh.tags.corners.empty()) {
+      EXPECT_GT(normals_testing::worstAgreementWithOpenSubdiv(mesh, withNormals), 1.0 - 1e-9);
+    } else {
+      for (const Vec3d& n : withNormals.mesh.normals) ASSERT_NEAR(glm::length(n), 1.0, 1e-12);
+    }
+    options.computeNormals = false;
+    options.threads = 2;
+    testing::expectSameResult(tiles->refine(options), plain);
+    // A fresh refiner at another eps first, then this one: the same result; and new
+    // positions give a fresh build's.
+    Expected<TileRefiner> other = TileRefiner::build(mesh);
+    ASSERT_TRUE(other.ok());
+    TileOptions first = options;
+    first.eps = 0.0005 * tiles->boundingBoxDiagonal();
+    (void)other->refine(first);
+    testing::expectSameResult(other->refine(options), plain);
+    TriangleMesh moved = mesh;
+    for (std::size_t v = 0; v < moved.positions.size(); ++v) {
+      const double t = static_cast<double>(v);
+      moved.positions[v] += 0.01 * tiles->boundingBoxDiagonal() * Vec3d(std::cos(1.7 * t), -std::sin(t), std::sin(0.3 * t));
+    }
+    ASSERT_TRUE(other->setPositions(moved.positions).ok());
+    Expected<TileRefiner> fresh = TileRefiner::build(moved);
+    ASSERT_TRUE(fresh.ok());
+    TileOptions at = options;
+    at.eps = 0.002 * fresh->boundingBoxDiagonal();
+    testing::expectSameResult(other->refine(at), fresh->refine(at));
+    // The level cap: not met, said so, and the output still closed as the input, balanced
+    // and within its reported bounds.
+    TileOptions cap;
+    cap.eps = 1e-6 * tiles->boundingBoxDiagonal();
+    cap.maxLevel = 3;
+    const RefineResult capped = tiles->refine(cap);
+    EXPECT_FALSE(capped.met);
+    EXPECT_EQ(capped.shortfall, Shortfall::MaxLevel);
+    verify::VerifyOptions verifyOptions;
+    verifyOptions.eps = cap.eps;
+    verifyOptions.maxLimitSamples = 20'000;
+    Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, capped, {}, verifyOptions);
+    ASSERT_TRUE(report.ok()) << report.error().what();
+    EXPECT_TRUE(report->watertight) << report->topologyProblem;
+    EXPECT_EQ(report->eulerInput, report->eulerOutput);
+    EXPECT_TRUE(report->balanced) << report->balanceProblem;
+    EXPECT_EQ(report->boundViolations, 0u);
+  }
 }
 
 // The distance forms (TileBuildOptions::distanceForms) bound whole level-1 faces and their
@@ -438,27 +595,25 @@ TEST(Tiles, NewPositionsGiveTheRefinementOfTheMovedMesh) {
   EXPECT_NE(refused.error().what().find("vertex 3"), std::string::npos) << refused.error().what();
 }
 
-TEST(Tiles, OpenAndTaggedMeshesAreRefused) {
+TEST(Tiles, UnsupportedInputsAreRefused) {
+  // Boundary interpolation "none" (OpenSubdiv makes the boundary faces holes), and
+  // semi-sharp features with Chaikin's method (decayed over the whole mesh, not per patch):
+  // errors naming the tag, as the adaptive refiner's.
   TriangleMesh open;
-  open.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
-  open.triangles = {{0, 1, 2}, {1, 3, 2}};
+  ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/open/disc.obj", open));
+  open.tags.interpolateBoundary = 0;
   Expected<TileRefiner> refused = TileRefiner::build(open);
   ASSERT_FALSE(refused.ok());
-  EXPECT_NE(refused.error().what().find("closed mesh"), std::string::npos) << refused.error().what();
-  // The message names input vertices, also when an unused one (left out) comes first.
-  TriangleMesh unusedFirst;
-  unusedFirst.positions = {{9, 9, 9}, {0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
-  unusedFirst.triangles = {{1, 2, 3}, {2, 4, 3}};
-  refused = TileRefiner::build(unusedFirst);
+  EXPECT_NE(refused.error().what().find("interpolateboundary"), std::string::npos) << refused.error().what();
+  TriangleMesh chaikin;
+  ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/tetrahedron.obj", chaikin));
+  chaikin.tags.creases.push_back({0, 1, 2.5f});
+  chaikin.tags.creaseMethod = 1;
+  refused = TileRefiner::build(chaikin);
   ASSERT_FALSE(refused.ok());
-  EXPECT_NE(refused.error().what().find("edge 1-2"), std::string::npos) << refused.error().what();
-
-  TriangleMesh tagged;
-  ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/tetrahedron.obj", tagged));
-  tagged.tags.creases.push_back({0, 1, 2.0f});
-  refused = TileRefiner::build(tagged);
-  ASSERT_FALSE(refused.ok());
-  EXPECT_NE(refused.error().what().find("crease"), std::string::npos) << refused.error().what();
+  EXPECT_NE(refused.error().what().find("Chaikin"), std::string::npos) << refused.error().what();
+  chaikin.tags.creases.back().sharpness = 10.0f;  // infinitely sharp: no decay, accepted
+  EXPECT_TRUE(TileRefiner::build(chaikin).ok());
 
   // Coordinates that validateMesh refuses (not finite, beyond +-2^500): an error naming the
   // vertex, as setPositions gives, not overflowing bounds (such a mesh had made refine

@@ -1,7 +1,7 @@
-// Tiled refinement (refine/tiles.h) on the real closed meshes of ../shared/data (skipped
-// without them): every result meets eps and passes verify::verifyRefinement against
-// OpenSubdiv (both distances, closed 2-manifold with the input's Euler characteristic,
-// neighbours within one level).
+// Tiled refinement (refine/tiles.h) on the real meshes of ../shared/data (skipped without
+// them), closed, open and tagged (general faces): every result meets eps and passes
+// verify::verifyRefinement against OpenSubdiv (both distances, a 2-manifold closed or open
+// as the input with its Euler characteristic, neighbours within one level).
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -9,6 +9,7 @@
 
 #include "bounds_test_util.h"
 #include "expected_counts.h"
+#include "loopbound/mesh/io.h"
 #include "loopbound/refine/tiles.h"
 #include "loopbound/verify/verify.h"
 
@@ -42,6 +43,44 @@ TEST(TilesShared, RealMeshesVerifyAgainstOpenSubdiv) {
     }
   }
   EXPECT_GE(runs, 20u);
+}
+
+// Open and tagged meshes: scanned ones with boundaries (suzanne, target, alligator,
+// cube_no_bottom, demosthenes) and OpenSubdiv's shapes with their boundary, crease, corner
+// and semi-sharp tags (a boundary pole of valence 64, EDGE_AND_CORNER corners, several
+// components).
+TEST(TilesShared, OpenAndTaggedMeshesVerifyAgainstOpenSubdiv) {
+  const std::filesystem::path dir = LOOPBOUND_SHARED_DATA_DIR;
+  if (!std::filesystem::exists(dir / "suzanne.obj")) GTEST_SKIP() << "no shared data at " << dir;
+  std::size_t runs = 0;
+  for (const char* name : {"suzanne", "target", "alligator", "cube_no_bottom", "demosthenes-low-res", "opensubdiv/loop_fvar_bound2",
+                           "opensubdiv/loop_pole8", "opensubdiv/loop_pole64", "opensubdiv/loop_triangle_edgeonly",
+                           "opensubdiv/loop_xord_interior", "opensubdiv/loop_icos_infsharp", "opensubdiv/loop_icos_semisharp",
+                           "opensubdiv/loop_cube_creases0", "opensubdiv/loop_cube_creases1"}) {
+    Expected<TriangleMesh> mesh = readMesh(dir / (std::string(name) + ".obj"));
+    ASSERT_TRUE(mesh.ok()) << name << ": " << mesh.error().what();
+    Expected<TileRefiner> tiles = TileRefiner::build(*mesh);
+    ASSERT_TRUE(tiles.ok()) << name << ": " << tiles.error().what();
+    for (double relative : {0.005, 0.001}) {
+      TileOptions options;
+      options.eps = relative * tiles->boundingBoxDiagonal();
+      const RefineResult result = tiles->refine(options);
+      ASSERT_TRUE(result.met) << name << ": " << result.reason;
+      verify::VerifyOptions verifyOptions;
+      verifyOptions.eps = options.eps;
+      verifyOptions.maxLimitSamples = 100'000;
+      verifyOptions.triangleSampleLevel = 1;
+      Expected<verify::VerifyReport> report = verify::verifyRefinement(*mesh, result, {}, verifyOptions);
+      ASSERT_TRUE(report.ok()) << name << ": " << report.error().what();
+      EXPECT_TRUE(report->passed) << name << " " << relative << ": "
+                                  << (report->failures.empty() ? std::string() : report->failures.front());
+      testing::expectTileTriangleCount(std::string("shared/") + name, relative, result.mesh.triangles.size());
+      std::printf("%-34s eps %.1f%%: %8zu triangles, max level %d, measured/bound max %.3f\n", name, 100 * relative,
+                  result.mesh.triangles.size(), result.maxLevel, report->measuredOverBoundMax);
+      ++runs;
+    }
+  }
+  EXPECT_EQ(runs, 28u);
 }
 
 // A face whose whole patch passes at depth 0 by its table bound (or a distance form) can fail

@@ -978,8 +978,8 @@ bounds::PatchBound toPatchBound(const Accumulator& acc) {
 }  // namespace
 
 bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, int code,
-                                const Vec3d* net, const AffineTarget& target, double eps, bool tight) {
-  if (configs.config(code).semiSharp) {
+                                const Vec3d* net, const AffineTarget& target, double eps, bool tight, int rotation) {
+  if (isFeatureCode(code) && configs.config(code).semiSharp) {
     // Sharp steps first: no bound before the semi-sharp features have decayed.
     bounds::PatchBound none;
     for (int d = 0; d < 3; ++d) none.component[d] = Interval(-kInfinity, kInfinity);
@@ -989,11 +989,11 @@ bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatch
   const std::array<Vec2d, 3> unit{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
   // First without splitting (always a valid bound), then refined if that exceeds eps.
   BoundWalk coarse(configs, smooth, target, kInfinity);
-  coarse.visit(code, 0, net, unit, 0);
+  coarse.visit(code, rotation, net, unit, 0);
   const bounds::PatchBound first = toPatchBound(coarse.result);
   if (first.norm <= eps || !(eps < kInfinity)) return first;
   BoundWalk fine(configs, smooth, target, eps);
-  if (fine.visit(code, 0, net, unit, 0)) {
+  if (fine.visit(code, rotation, net, unit, 0)) {
     const bounds::PatchBound refined = toPatchBound(fine.result);
     return refined.norm < first.norm ? refined : first;
   }
@@ -1006,7 +1006,7 @@ bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatch
   double level = first.norm / 8.0;
   for (int walk = 0; walk < 3; ++walk) {
     BoundWalk full(configs, smooth, target, std::max(eps, level), /*stopEarly=*/false);
-    full.visit(code, 0, net, unit, 0);
+    full.visit(code, rotation, net, unit, 0);
     const bounds::PatchBound refined = toPatchBound(full.result);
     if (!(refined.norm < best.norm)) break;
     best = refined;

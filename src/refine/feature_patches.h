@@ -197,8 +197,11 @@ struct AffineTarget {
 /// end below eps the walk stops early and returns the unsplit bound (the caller splits).
 /// With `tight`, such a bound is refined anyway (for bounds that are kept although above
 /// eps: leaves at the level cap, certified uniform levels). Round-off of these operations
-/// is a few ulps of the patch size, covered by the refiner's slack. Thread-safe.
+/// is a few ulps of the patch size, covered by the refiner's slack. `code` may also be a
+/// smooth patch's valence (its net canonical, with `rotation`; the tiled refiner's general
+/// faces): the walk is the same. Thread-safe.
 bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, int code,
-                                const Vec3d* net, const AffineTarget& target, double eps, bool tight = false);
+                                const Vec3d* net, const AffineTarget& target, double eps, bool tight = false,
+                                int rotation = 0);
 
 }  // namespace loopbound::refine::detail

@@ -35,6 +35,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -51,9 +52,12 @@
 #include "loopbound/bounds/tables.h"
 #include "loopbound/core/certified.h"
 #include "loopbound/mesh/topology.h"
+#include "loopbound/subdiv/crease_rules.h"
 #include "loopbound/subdiv/loop_rules.h"
 #include "loopbound/subdiv/uniform.h"
 #include "refine/composite_bounds.h"
+#include "refine/feature_patches.h"
+#include "refine/general_faces.h"
 #include "refine/refiner_common.h"
 #include "refine/smooth_children.h"
 
@@ -693,6 +697,61 @@ struct TileRefiner::State {
   static constexpr std::size_t kCoveredLimits = 4;
   mutable FormsCache formsCache;
   detail::SmoothPatchAccess smooth;   ///< tables and stencils of the valences present
+  /// General faces (refine/general_faces.h; docs/design/regular-tiles.md §7): the level-1
+  /// faces with a corner at a boundary, a crease, a dart or a corner tag (feature patches),
+  /// and every face of a fan that has such a face (a chain needs the whole fan). Each is a
+  /// uniform grid of its own depth like a regular tile, bounded cell by cell (its bounds
+  /// depend on the eps: GeneralCache). Their sides are the only ones that can lie on a
+  /// boundary.
+  struct GeneralFace {
+    Index face = kInvalidIndex;
+    int code = 0;      ///< valence (smooth) or feature code
+    int rotation = 0;  ///< a smooth patch's; 0 for a feature patch
+    std::uint32_t netOffset = 0;
+    std::uint32_t numPoints = 0;
+  };
+  std::vector<GeneralFace> general;
+  std::vector<Index> generalNet;      ///< level-1 vertices of the general faces' nets
+  std::vector<Index> generalOfFace;   ///< per level-1 face: its index in `general`, or kInvalidIndex
+  std::vector<std::uint8_t> inputHasGeneral;  ///< per input face: a child is general (never whole)
+  detail::FeatureConfigs features;
+  detail::GeneralPatchAccess generalAccess;  ///< reads `features` and `smooth` (the State does not move)
+  /// Per level-1 vertex that is a corner of a feature face: that face (in `general`) and the
+  /// corner whose rows give its limit point and normal (a boundary or crease vertex has no
+  /// Loop limit mask); kInvalidIndex elsewhere.
+  std::vector<Index> featureSourceFace;
+  std::vector<std::uint8_t> featureSourceCorner;
+  /// The general faces' bounds at one pass limit (featureBound splits by the eps, so they
+  /// depend on it): per general face, per depth computed so far, its cells' largest bound and
+  /// per set of finer sides its pieces' (bit m of `pieces`: set m computed), raw. Made by
+  /// refine() where its fixed point asks (in order, so the same at every call with the same
+  /// positions and limit) and kept, like the forms, for the last kCoveredLimits limits.
+  struct GeneralDepth {
+    double cell = 0.0;
+    std::array<double, 8> piece{};
+    std::uint8_t pieces = 0;
+  };
+  struct GeneralBounds {
+    std::vector<std::vector<GeneralDepth>> face;  ///< per general face, depths 0 .. size - 1
+  };
+  struct GeneralLimit {
+    double passLimit = 0.0;
+    std::shared_ptr<const GeneralBounds> bounds;
+  };
+  struct GeneralCache {
+    std::mutex mutex;
+    std::vector<GeneralLimit> covered;  ///< the most recent kCoveredLimits
+  };
+  mutable GeneralCache generalCache;
+  [[nodiscard]] bool isGeneral(Index f) const { return generalOfFace[f] != kInvalidIndex; }
+  /// Neither a fan face nor general: a regular tile (RegularTileBound, the distance forms).
+  [[nodiscard]] bool isRegular(Index f) const { return fanOfFace[f] == kInvalidIndex && generalOfFace[f] == kInvalidIndex; }
+  /// General face g's net into net[0 ..] (grown when needed).
+  void generalNetOf(std::size_t g, std::vector<Vec3d>& net) const {
+    const GeneralFace& face = general[g];
+    if (net.size() < generalAccess.stride) net.resize(generalAccess.stride);
+    for (std::uint32_t i = 0; i < face.numPoints; ++i) net[i] = level1.positions[generalNet[face.netOffset + i]];
+  }
   std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
   /// Per fan, per face (fanFaces order): the face across its side opposite the fan's vertex.
   std::vector<std::vector<Index>> fanOpposite;
@@ -842,6 +901,10 @@ struct TileRefiner::State {
     tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
       std::vector<Vec3d> net, nets;
       for (Index f = range.begin(); f != range.end(); ++f) {
+        if (isGeneral(f)) {
+          wholePatchBound[f] = std::numeric_limits<double>::quiet_NaN();  // (never read: refine() bounds them itself)
+          continue;
+        }
         if (!isFanFace(f)) {
           netOf(f, net);
           regularBound[f] = bounds::regularTileBound(net.data());
@@ -856,13 +919,17 @@ struct TileRefiner::State {
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
       for (Index f : fanFaces[i]) fanBounds[i].maxWithTiles(fanFaceTiles[fanFaceIndex[f]], 0, kPrecomputedChainLevel);
     chainCache.fan.assign(fanFaces.size(), nullptr);
+    {
+      const std::lock_guard<std::mutex> lock(generalCache.mutex);
+      generalCache.covered.clear();
+    }
     computeWholeFaceBounds();
     if (distanceForms) computeFormsThresholds();
     std::shared_ptr<DistanceForms> forms = distanceForms ? noFormsYet() : nullptr;
     if (forms && formsAtSetPositions) {
       std::vector<Index> every;
       for (Index f = 0; f < numFaces; ++f)
-        if (!isFanFace(f)) every.push_back(f);
+        if (isRegular(f)) every.push_back(f);
       for (std::size_t i = 0; i < fanFaces.size(); ++i) every.push_back(numFaces + static_cast<Index>(i));
       detail::CallThreads threads(0);
       computeUnits(every, kEveryForm, {}, nullptr, *forms, threads);
@@ -881,7 +948,7 @@ struct TileRefiner::State {
     forms->wholePieceBound.resize(numFaces);
     forms->depth1Bound.resize(numFaces);
     for (Index f = 0; f < numFaces; ++f) {
-      if (isFanFace(f)) continue;
+      if (!isRegular(f)) continue;
       forms->wholePieceBound[f].fill(regularBound[f].piece);
       forms->wholePieceBound[f][0] = 0.0;
       forms->depth1Bound[f].cell = 0.25 * regularBound[f].cell;  // (exact, as refine()'s C / 4^1)
@@ -923,7 +990,7 @@ struct TileRefiner::State {
   double largestRegularChild(const std::vector<double>& bound, Index input) const {
     double largest = 0.0;
     for (Index f = 4 * input; f < 4 * input + 4; ++f)
-      if (!isFanFace(f) && !std::isnan(largest)) largest = std::isnan(bound[f]) ? bound[f] : std::max(largest, bound[f]);
+      if (isRegular(f) && !std::isnan(largest)) largest = std::isnan(bound[f]) ? bound[f] : std::max(largest, bound[f]);
     return largest;
   }
   /// Whether an eps whose raw pass limit is `passLimit` (refine()) needs part `part` of face
@@ -951,7 +1018,7 @@ struct TileRefiner::State {
     // (A NaN passes down: detail::largerBound.)
     formsThreshold.assign(topology.numFaces(), {});
     for (Index f = 0; f < topology.numFaces(); ++f) {
-      if (isFanFace(f)) continue;
+      if (!isRegular(f)) continue;  // (a general face's {0, 0}: it never needs forms)
       const bounds::RegularTileBound& b = regularBound[f];
       formsThreshold[f] = {detail::largerBound(wholePatchBound[f], b.piece), detail::largerBound(0.25 * b.cell, 0.25 * b.piece)};
     }
@@ -996,7 +1063,7 @@ struct TileRefiner::State {
       lowerMissing |= (*known)[f][0] < 0.0;
     };
     for (Index f = 0; f < numFaces; ++f)
-      if (!isFanFace(f)) consider(f, f);
+      if (isRegular(f)) consider(f, f);
     for (std::size_t i = 0; i < fanFaces.size(); ++i) consider(fanFaces[i][0], numFaces + static_cast<Index>(i));
     std::shared_ptr<const DistanceForms> made = base;
     std::shared_ptr<FormsLowerBounds> lower = lowerMissing ? std::make_shared<FormsLowerBounds>(*known) : nullptr;
@@ -1181,6 +1248,7 @@ struct TileRefiner::State {
     level1Limit.resize(topology.numVertices());
     tbb::parallel_for(tbb::blocked_range<Index>(0, topology.numVertices(), 256), [&](const tbb::blocked_range<Index>& range) {
       for (Index v = range.begin(); v != range.end(); ++v) {
+        if (featureSourceFace[v] != kInvalidIndex) continue;  // (below)
         const std::span<const Index> ring = topology.ring(v);
         const loop::VertexMask& mask = limitMask[ring.size()];
         Vec3d sum = level1.positions[ring[0]];
@@ -1188,6 +1256,17 @@ struct TileRefiner::State {
         level1Limit[v] = mask.center * level1.positions[v] + mask.ring * sum;
       }
     });
+    // Vertices of feature faces: their configuration's corner rows (a boundary or crease
+    // vertex has no Loop limit mask; at a smooth corner the rows are that mask).
+    if (!general.empty()) {
+      std::vector<Vec3d> net;
+      for (Index v = 0; v < topology.numVertices(); ++v) {
+        if (featureSourceFace[v] == kInvalidIndex) continue;
+        const GeneralFace& face = general[featureSourceFace[v]];
+        generalNetOf(featureSourceFace[v], net);
+        level1Limit[v] = generalAccess.cornerLimit(featureSourceCorner[v], face.code, face.rotation, net.data());
+      }
+    }
   }
   /// wholeFaceBound: the four children's whole-patch bounds and the midpoints' offsets from
   /// the linear interpolant of the face's corners, at the level-1 vertices' limit points.
@@ -1200,6 +1279,11 @@ struct TileRefiner::State {
         WholeFaceBound& out = wholeFaceBound[input];
         for (Index k = 0; k < 4; ++k) out.childNorm[k] = wholePatchBound[4 * input + k];
         out.regularChildren = largestRegularChild(wholePatchBound, input);
+        if (inputHasGeneral[input]) {  // never whole (refine() does not try): no bound
+          out.uncut = out.cutFloor = std::numeric_limits<double>::quiet_NaN();
+          out.uncutSideFloor.fill(out.uncut);
+          continue;
+        }
         const std::array<Index, 6> vertex = inputFaceVertices(input);
         for (std::size_t k = 0; k < 3; ++k)
           out.midpointOffset[k] = level1Limit[vertex[3 + k]] - 0.5 * (level1Limit[vertex[k]] + level1Limit[vertex[(k + 1) % 3]]);
@@ -1225,6 +1309,7 @@ struct TileRefiner::State::RefineBuffers {
   std::vector<Fan> fans;
   std::vector<const ExtendedFanFaceTiles*> extendedTiles;
   std::vector<Vec3d> extensionNets;
+  std::vector<Vec3d> generalNet;
   std::vector<int> depth;
   std::vector<std::uint8_t> presentedLevel;
   std::vector<Index> risen;
@@ -1280,8 +1365,6 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input) { return bui
 Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBuildOptions& options) {
   const std::string file = input.sourceName;
   if (Status usable = detail::checkCoordinates(input.positions, file); !usable) return usable.error();
-  if (!input.tags.empty())
-    return InputError{file, "", "tiled refinement has no crease or corner rules; refine without --tiles"};
   TriangleMesh compacted;
   std::vector<Index> used;
   const bool dropped = dropUnusedVertices(input, compacted, &used);
@@ -1293,14 +1376,12 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBu
   Expected<MeshTopology> base = MeshTopology::build(mesh);
   if (!base) return base.error();
   // Messages name input vertices (`used` maps the compacted mesh's back).
-  for (Index e = 0; e < base->numEdges(); ++e)
-    if (base->isBoundaryEdge(e)) {
-      const auto v = base->edgeVertices(e);
-      return InputError{file, "edge " + std::to_string(used[v[0]]) + "-" + std::to_string(used[v[1]]),
-                        "the mesh is open; tiled refinement needs a closed mesh (refine without --tiles)"};
-    }
+  bool open = false;
+  for (Index e = 0; e < base->numEdges() && !open; ++e) open = base->isBoundaryEdge(e);
+  if (open && mesh.tags.interpolateBoundary == 0)
+    return InputError{file, "tag interpolateboundary", "boundary interpolation 0 (none) is not supported: OpenSubdiv makes those faces holes"};
   for (Index v = 0; v < base->numVertices(); ++v)
-    if (base->valence(v) > bounds::kMaxValence || base->valence(v) < bounds::kMinValence)
+    if (!base->isBoundaryVertex(v) && (base->valence(v) > bounds::kMaxValence || base->valence(v) < bounds::kMinValence))
       return InputError{file, "vertex " + std::to_string(used[v]),
                         "valence " + std::to_string(base->valence(v)) + " is outside [" +
                             std::to_string(bounds::kMinValence) + ", " + std::to_string(bounds::kMaxValence) + "]"};
@@ -1310,13 +1391,26 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBu
   state->numInputVertices = input.positions.size();
   state->numInputFaces = mesh.triangles.size();
   state->setScale(mesh.positions);
-  Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(mesh);
+  subdiv::StepOptions stepOptions;
+  stepOptions.allowBoundary = true;  // (OpenSubdiv's boundary rules; crease rules from the tags)
+  Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(mesh, stepOptions);
   if (!step) return step.error();
   state->level1 = std::move(step->child);
+  // Chaikin's decay at an edge's far end depends on edges outside a patch's net, so the
+  // feature configurations decay semi-sharp features locally only with the uniform method
+  // (the adaptive refiner refines the whole mesh first, which a tile's structure does not).
+  if (state->level1.tags.creaseMethod == 1) {
+    for (const EdgeSharpness& e : state->level1.tags.creases)
+      if (loop::isSemiSharp(e.sharpness))
+        return InputError{file, "tags", "semi-sharp creases with Chaikin's crease method are not supported by tiled refinement; refine without --tiles"};
+    for (const VertexSharpness& v : state->level1.tags.corners)
+      if (loop::isSemiSharp(v.sharpness))
+        return InputError{file, "tags", "semi-sharp corners with Chaikin's crease method are not supported by tiled refinement; refine without --tiles"};
+  }
   {
     std::vector<Index> all(state->level1.positions.size());
     for (Index v = 0; v < all.size(); ++v) all[v] = v;
-    Expected<subdiv::StepStencils> stencils = subdiv::StepStencils::build(mesh, {}, all);
+    Expected<subdiv::StepStencils> stencils = subdiv::StepStencils::build(mesh, stepOptions, all);
     if (!stencils) return stencils.error();
     state->step = std::move(*stencils);
   }
@@ -1331,20 +1425,46 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBu
     for (int which = 0; which < 2; ++which)
       for (int k = 0; k < n; ++k) state->tangentMask[static_cast<std::size_t>(n)][static_cast<std::size_t>(which)].push_back(loop::interiorTangentWeight(n, k, which));
   }
-  bounds::PatchIndices indices;
-  for (Index f = 0; f < top.numFaces(); ++f) {
-    const bounds::PatchStatus status = bounds::extractPatch(top, f, indices);
-    if (status != bounds::PatchStatus::Ok)  // after one step: only a valence out of range
-      return InputError{file, "face " + std::to_string(f / 4), bounds::describe(status)};
-    const int n = indices.valence;
-    state->patch[f] = {static_cast<std::uint32_t>(state->patchVertices.size()), static_cast<std::uint8_t>(n), indices.rotation};
-    state->patchVertices.insert(state->patchVertices.end(), indices.vertices.begin(), indices.vertices.begin() + (n + 6));
+  auto prepareValence = [&](int n, Index f) -> Status {
     if (!state->tables[static_cast<std::size_t>(n)]) {
       state->tables[static_cast<std::size_t>(n)] = bounds::findValenceTable(bounds::Parametrization::Exact, n);
       if (!state->tables[static_cast<std::size_t>(n)])
-        return InputError{file, "face " + std::to_string(f / 4), "no table for valence " + std::to_string(n)};
+        return InputError{file, mesh.describeTriangle(f / 4), "no table for valence " + std::to_string(n)};
     }
+    return {};
+  };
+  // Feature faces (a corner at a boundary, a crease, a dart or a corner tag) are general
+  // faces with their feature configuration's net; every other face is a smooth patch.
+  const detail::FeatureTopology featureTopology(state->level1, top);
+  state->generalOfFace.assign(top.numFaces(), kInvalidIndex);
+  std::vector<Index> localToGlobal;
+  std::vector<int> order;
+  auto addGeneral = [&](Index f, int code, int rotation, std::span<const Index> net) {
+    state->generalOfFace[f] = static_cast<Index>(state->general.size());
+    state->general.push_back({f, code, rotation, static_cast<std::uint32_t>(state->generalNet.size()), static_cast<std::uint32_t>(net.size())});
+    state->generalNet.insert(state->generalNet.end(), net.begin(), net.end());
+  };
+  bounds::PatchIndices indices;
+  for (Index f = 0; f < top.numFaces(); ++f) {
+    if (featureTopology.isFeatureFace(f)) {
+      const detail::LocalPatch local = featureTopology.localPatch(f, localToGlobal);
+      Expected<int> code = state->features.add(local, order);
+      if (!code) return InputError{file, mesh.describeTriangle(f / 4), code.error().message};
+      std::vector<Index> net;
+      for (int i : order) net.push_back(localToGlobal[static_cast<std::size_t>(i)]);
+      addGeneral(f, *code, 0, net);
+      continue;
+    }
+    const bounds::PatchStatus status = bounds::extractPatch(top, f, indices);
+    if (status != bounds::PatchStatus::Ok)  // after one step: only a valence out of range
+      return InputError{file, mesh.describeTriangle(f / 4), bounds::describe(status)};
+    const int n = indices.valence;
+    state->patch[f] = {static_cast<std::uint32_t>(state->patchVertices.size()), static_cast<std::uint8_t>(n), indices.rotation};
+    state->patchVertices.insert(state->patchVertices.end(), indices.vertices.begin(), indices.vertices.begin() + (n + 6));
+    if (Status st = prepareValence(n, f); !st) return st.error();
   }
+  for (int n : state->features.smoothValences())
+    if (Status st = prepareValence(n, 0); !st) return st.error();
   // The distance forms' children are regular whatever the faces are.
   if (!state->tables[kRegularValence]) state->tables[kRegularValence] = bounds::findValenceTable(bounds::Parametrization::Exact, kRegularValence);
   state->smooth.tables = state->tables;
@@ -1352,31 +1472,64 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBu
     if (state->tables[static_cast<std::size_t>(n)]) state->smooth.stencils[static_cast<std::size_t>(n)] = &bounds::PatchStencils::forValence(n);
   state->distanceForms = options.distanceForms;
   state->formsAtSetPositions = options.formsAtSetPositions;
-  // The fans: one per level-1 vertex that is the extraordinary corner of its faces.
+  // The fans: one per level-1 vertex that is the extraordinary corner of its smooth faces. A
+  // fan missing a face (a feature face at that vertex) is made of general faces instead.
   state->fanOfFace.assign(top.numFaces(), kInvalidIndex);
-  std::vector<Index> fanOfVertex(top.numVertices(), kInvalidIndex);
-  for (Index f = 0; f < top.numFaces(); ++f) {
-    if (state->patch[f].valence == kRegularValence) continue;
-    const Index v = top.triangle(f)[state->patch[f].rotation];
-    if (fanOfVertex[v] == kInvalidIndex) fanOfVertex[v] = static_cast<Index>(state->fanFaces.size()), state->fanFaces.emplace_back();
-    state->fanOfFace[f] = fanOfVertex[v];
-    state->fanFaces[fanOfVertex[v]].push_back(f);
+  {
+    std::vector<Index> fanOfVertex(top.numVertices(), kInvalidIndex);
+    std::vector<std::vector<Index>> fanFaces;
+    std::vector<Index> fanVertex;
+    for (Index f = 0; f < top.numFaces(); ++f) {
+      if (state->isGeneral(f) || state->patch[f].valence == kRegularValence) continue;
+      const Index v = top.triangle(f)[state->patch[f].rotation];
+      if (fanOfVertex[v] == kInvalidIndex) fanOfVertex[v] = static_cast<Index>(fanFaces.size()), fanFaces.emplace_back(), fanVertex.push_back(v);
+      fanFaces[fanOfVertex[v]].push_back(f);
+    }
+    for (std::size_t i = 0; i < fanFaces.size(); ++i) {
+      if (fanFaces[i].size() == static_cast<std::size_t>(top.valence(fanVertex[i]))) {
+        for (Index f : fanFaces[i]) state->fanOfFace[f] = static_cast<Index>(state->fanFaces.size());
+        state->fanFaces.push_back(std::move(fanFaces[i]));
+        continue;
+      }
+      for (Index f : fanFaces[i]) {
+        const State::Patch& p = state->patch[f];
+        addGeneral(f, p.valence, p.rotation, std::span<const Index>(state->patchVertices.data() + p.offset, static_cast<std::size_t>(p.numControlPoints())));
+      }
+    }
+  }
+  state->generalAccess.features = &state->features;
+  state->generalAccess.smooth = &state->smooth;
+  state->generalAccess.stride = static_cast<std::size_t>(std::max(bounds::kMaxControlPoints, state->features.maxPoints()));
+  state->inputHasGeneral.assign(state->numInputFaces, 0);
+  state->featureSourceFace.assign(top.numVertices(), kInvalidIndex);
+  state->featureSourceCorner.assign(top.numVertices(), 0);
+  for (std::size_t g = 0; g < state->general.size(); ++g) {
+    const State::GeneralFace& face = state->general[g];
+    state->inputHasGeneral[face.face / 4] = 1;
+    if (!detail::isFeatureCode(face.code)) continue;
+    for (int p = 0; p < 3; ++p) {
+      const Index v = top.triangle(face.face)[static_cast<std::size_t>(p)];
+      if (state->featureSourceFace[v] == kInvalidIndex) state->featureSourceFace[v] = static_cast<Index>(g), state->featureSourceCorner[v] = static_cast<std::uint8_t>(p);
+    }
   }
   state->fanOpposite.resize(state->fanFaces.size());
   for (std::size_t i = 0; i < state->fanFaces.size(); ++i)
     for (Index f : state->fanFaces[i]) state->fanOpposite[i].push_back(top.neighbor(f, (state->patch[f].rotation + 1) % 3).face);
+  // Across a boundary: kInvalidIndex (only faces with a general child have such a side, and
+  // those are never whole).
   state->inputAcross.resize(state->numInputFaces);
   state->inputOutside.resize(state->numInputFaces);
   for (Index face = 0; face < static_cast<Index>(state->numInputFaces); ++face)
     for (int k = 0; k < 3; ++k) {
-      state->inputAcross[face][static_cast<std::size_t>(k)] = top.neighbor(4 * face + static_cast<Index>(k), k).face / 4;
+      const Index across = top.neighbor(4 * face + static_cast<Index>(k), k).face;
+      state->inputAcross[face][static_cast<std::size_t>(k)] = across == kInvalidIndex ? kInvalidIndex : across / 4;
       for (int c = 0; c < 2; ++c)
         state->inputOutside[face][static_cast<std::size_t>(2 * k + c)] = top.neighbor(4 * face + static_cast<Index>((k + c) % 3), k).face;
     }
   state->fanOfEdge.assign(top.numEdges(), kInvalidIndex);
   for (Index e = 0; e < top.numEdges(); ++e) {
     const auto [f, g] = top.edgeFaces(e);
-    if (state->fanOfFace[f] != kInvalidIndex && state->fanOfFace[f] == state->fanOfFace[g]) state->fanOfEdge[e] = state->fanOfFace[f];
+    if (g != kInvalidIndex && state->fanOfFace[f] != kInvalidIndex && state->fanOfFace[f] == state->fanOfFace[g]) state->fanOfEdge[e] = state->fanOfFace[f];
   }
   state->fanFaceIndex.assign(top.numFaces(), kInvalidIndex);
   Index fanFaces = 0;
@@ -1510,6 +1663,69 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return d == 0 ? whole0[f] <= passLimit : d == 1 && useForms ? forms.depth1Bound[f].cell <= passLimit : passes(s.regularBound[f].cell, d);
   };
 
+  // The general faces' bounds at this pass limit (State::GeneralBounds): the cache's, or a
+  // copy this call adds to where its passes ask for more (published at the end). Each value
+  // depends on the positions, the limit, the face, the depth and the finer sides only.
+  const std::vector<State::GeneralFace>& general = s.general;
+  std::shared_ptr<const State::GeneralBounds> generalHeld;
+  std::shared_ptr<State::GeneralBounds> generalMade;
+  if (!general.empty()) {
+    const std::lock_guard<std::mutex> lock(s.generalCache.mutex);
+    for (const State::GeneralLimit& covered : s.generalCache.covered)
+      if (covered.passLimit == passLimit) generalHeld = covered.bounds;
+  }
+  std::vector<Vec3d>& generalNet = buffers.generalNet;
+  auto writableGeneral = [&]() -> State::GeneralBounds& {
+    if (!generalMade) {
+      generalMade = generalHeld ? std::make_shared<State::GeneralBounds>(*generalHeld) : std::make_shared<State::GeneralBounds>();
+      generalMade->face.resize(general.size());
+    }
+    return *generalMade;
+  };
+  auto generalTable = [&]() -> const State::GeneralBounds* { return generalMade ? generalMade.get() : generalHeld.get(); };
+  // General face g's cells at depths up to d into `into` (its own vector; no other is
+  // touched, so faces can be made in parallel).
+  auto makeGeneralCells = [&](std::size_t g, int d, std::vector<State::GeneralDepth>& into, std::vector<Vec3d>& net) {
+    if (static_cast<int>(into.size()) > d) return;
+    const State::GeneralFace& face = general[g];
+    s.generalNetOf(g, net);
+    for (auto depthNow = static_cast<int>(into.size()); depthNow <= d; ++depthNow)
+      into.push_back({detail::generalCellBound(s.generalAccess, face.code, face.rotation, net.data(), depthNow, passLimit), {}, 0});
+  };
+  // The raw bounds of general face g at depth d: its cells', and its pieces' with finer sides
+  // `finer` (made here if missing: the serial passes).
+  auto generalCell = [&](std::size_t g, int d) {
+    const State::GeneralBounds* table = generalTable();
+    if (!table || table->face[g].size() <= static_cast<std::size_t>(d)) makeGeneralCells(g, d, writableGeneral().face[g], generalNet), table = generalTable();
+    return table->face[g][static_cast<std::size_t>(d)].cell;
+  };
+  auto generalPieces = [&](std::size_t g, int d, unsigned finer) {
+    (void)generalCell(g, d);
+    const State::GeneralBounds* table = generalTable();
+    if (!(table->face[g][static_cast<std::size_t>(d)].pieces >> finer & 1u)) {
+      State::GeneralDepth& at = writableGeneral().face[g][static_cast<std::size_t>(d)];
+      const State::GeneralFace& face = general[g];
+      s.generalNetOf(g, generalNet);
+      at.piece[finer] = detail::generalPieceBound(s.generalAccess, face.code, face.rotation, generalNet.data(), d, finer, passLimit);
+      at.pieces = static_cast<std::uint8_t>(at.pieces | 1u << finer);
+      table = generalTable();
+    }
+    return table->face[g][static_cast<std::size_t>(d)].piece[finer];
+  };
+  // Each general face's cells up to the depth where they pass, in parallel, when this limit
+  // is new (the first pass below then finds them).
+  if (!general.empty() && !generalHeld) {
+    State::GeneralBounds& made = writableGeneral();
+    threads.forRange(std::size_t{0}, general.size(), std::size_t{4}, [&](const tbb::blocked_range<std::size_t>& range) {
+      std::vector<Vec3d> net;
+      for (std::size_t g = range.begin(); g != range.end(); ++g)
+        for (int d = 0; d <= maxDepth; ++d) {
+          makeGeneralCells(g, d, made.face[g], net);
+          if (made.face[g][static_cast<std::size_t>(d)].cell <= passLimit) break;
+        }
+    });
+  }
+
   const auto isFanFace = [&](Index f) { return s.isFanFace(f); };
   const std::vector<Index>& fanOfFace = s.fanOfFace;
   const std::vector<bounds::RegularTileBound>& regularBound = s.regularBound;
@@ -1576,14 +1792,19 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // pass at depth 0 (WholeFaceBound::regularChildren; most at coarse eps) is skipped.
   std::vector<Index>& risen = buffers.risen;
   risen.clear();
+  const std::vector<Index>& generalOfFace = s.generalOfFace;
   for (Index input = 0; input < numInput; ++input) {
-    if ((useForms ? forms.regularChildrenWhole[input] : s.wholeFaceBound[input].regularChildren) <= passLimit) continue;
-    for (Index f = 4 * input; f < 4 * input + 4; ++f)
-      if (!isFanFace(f)) {
+    if (!s.inputHasGeneral[input] && (useForms ? forms.regularChildrenWhole[input] : s.wholeFaceBound[input].regularChildren) <= passLimit) continue;
+    for (Index f = 4 * input; f < 4 * input + 4; ++f) {
+      if (isFanFace(f)) continue;
+      if (const Index g = generalOfFace[f]; g != kInvalidIndex) {
+        while (depth[f] < maxDepth && !(generalCell(g, depth[f]) <= passLimit)) ++depth[f];
+      } else {
         while (depth[f] < maxDepth && !cellPasses(f, depth[f])) ++depth[f];
-        presentedLevel[f] = static_cast<std::uint8_t>(depth[f]);
-        if (depth[f] > 0) risen.push_back(f);
       }
+      presentedLevel[f] = static_cast<std::uint8_t>(depth[f]);
+      if (depth[f] > 0) risen.push_back(f);
+    }
   }
   // The side of fan face f opposite its extraordinary corner (triangle side r + 1).
   auto oppositeSide = [&](Index f) { return (s.patch[f].rotation + 1) % 3; };
@@ -1654,7 +1875,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     // every fan.
     for (Index g : risen)
       for (int side = 0; side < 3; ++side)
-        if (const Index f = top.neighbor(g, side).face; !isFanFace(f) && depth[f] < depth[g]) work.push(f);
+        if (const Index f = top.neighbor(g, side).face; f != kInvalidIndex && !isFanFace(f) && depth[f] < depth[g]) work.push(f);
     std::sort(work.firstBatch().begin(), work.firstBatch().end());
     for (Index i = 0; i < fans.size(); ++i) work.push(numFaces + i);
     auto push = [&](Index f) { work.push(isFanFace(f) ? numFaces + fanOfFace[f] : f); };
@@ -1662,30 +1883,45 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       const Index unit = work.pop();
       if (unit < numFaces) {
         const Index f = unit;
+        // (Only a general face has a side on a boundary: no neighbour, no constraint.)
+        const Index g = generalOfFace[f];
+        auto across = [&](int side) { return top.neighbor(f, side).face; };
+        auto levelAcross = [&](int side) {
+          const Index other = across(side);
+          return g == kInvalidIndex || other != kInvalidIndex ? static_cast<int>(presentedLevel[other]) : 0;
+        };
         int need = depth[f];
         int finest = 0;
         for (int side = 0; side < 3; ++side) {
-          const int other = presentedLevel[top.neighbor(f, side).face];
+          const int other = levelAcross(side);
           need = std::max(need, other - 1);
           finest = std::max(finest, other);
         }
         need = std::min(need, maxDepth);
         // (At depths 0 and 1 the pieces' bound depends on which sides are finer: those
-        // presenting level d + 1, as need is at least every neighbour's level - 1.)
-        auto piecesPass = [&](int d) {
-          if (d > 1 || (d == 1 && !useForms)) return passes(regularBound[f].piece, d);
+        // presenting level d + 1, as need is at least every neighbour's level - 1. A general
+        // face's pieces are bounded per set of finer sides at every depth.)
+        auto finerAt = [&](int d) {
           unsigned finer = 0;
-          for (int side = 0; side < 3; ++side) finer |= presentedLevel[top.neighbor(f, side).face] > d ? 1u << side : 0u;
+          for (int side = 0; side < 3; ++side) finer |= levelAcross(side) > d ? 1u << side : 0u;
+          return finer;
+        };
+        auto piecesPass = [&](int d) {
+          if (g != kInvalidIndex) return generalPieces(g, d, finerAt(d)) <= passLimit;
+          if (d > 1 || (d == 1 && !useForms)) return passes(regularBound[f].piece, d);
+          const unsigned finer = finerAt(d);
           return (d == 0 ? pieces0(f, finer) : forms.depth1Bound[f].piece[finer]) <= passLimit;
         };
+        auto cellsPass = [&](int d) { return g != kInvalidIndex ? generalCell(g, d) <= passLimit : cellPasses(f, d); };
         // The cells are tested again at a raised depth: a face that passes at depth 0 by its
         // whole patch's bound (the table's, or a distance form) may fail at depth 1, where
         // the a-priori constant bounds its cells. The bound is not monotone in the depth.
-        while (need < maxDepth && (!cellPasses(f, need) || (finest > need && !piecesPass(need)))) ++need;
+        while (need < maxDepth && (!cellsPass(need) || (finest > need && !piecesPass(need)))) ++need;
         if (need > depth[f]) {
           depth[f] = need;
           presentedLevel[f] = static_cast<std::uint8_t>(need);
-          for (int side = 0; side < 3; ++side) push(top.neighbor(f, side).face);
+          for (int side = 0; side < 3; ++side)
+            if (across(side) != kInvalidIndex) push(across(side));
         }
         continue;
       }
@@ -1773,6 +2009,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   {
     UnitQueue work(buffers.work, buffers.queued, numInput);
     for (Index input = 0; input < numInput; ++input) {
+      if (s.inputHasGeneral[input]) continue;  // (never whole; its neighbours see it cut)
       // (A level-1 face presents 0 exactly when it is one triangle: depth 0, or no chain.)
       const std::uint8_t* children = presentedLevel.data() + 4 * input;
       const std::array<Index, 6>& outside = s.inputOutside[input];
@@ -1954,7 +2191,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       unsigned finer = 0;  // (read for regular faces only)
       for (int side = 0; side < 3; ++side) {
         const FaceSide across = top.neighbor(f, side);
-        const int other = presentedLevel[across.face];
+        // (A boundary side, of a general face: no neighbour, f owns it.)
+        const bool boundary = across.face == kInvalidIndex;
+        const int other = boundary ? 0 : presentedLevel[across.face];
         finer |= other > level ? 1u << side : 0u;
         const bool lower = f < across.face;
         if (!lower && !isWhole(across.face)) continue;  // the lower face's
@@ -1982,6 +2221,15 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       triangleOffset[f + 1] = triangleOffset[f] + (!fanFace ? triangleCount(level, finer) : chain ? templateOf(f).triangle.size() : 1);
       if (useForms) countDistanceForms(f, level, finer, triangleOffset[f + 1] - triangleOffset[f]);
     }
+  }
+
+  // The general faces' bounds the triangles read (their depth, their finer sides), made
+  // here where the fixed point did not (at the depth cap it stops before testing): the
+  // triangle pass only reads.
+  for (std::size_t g = 0; g < general.size(); ++g) {
+    const Index f = general[g].face;
+    if (finerSides[f] != 0) (void)generalPieces(g, depth[f], finerSides[f]);
+    else (void)generalCell(g, depth[f]);
   }
 
   // What the output vertices of fan face f's points depend on, looked up once per face: its
@@ -2043,6 +2291,12 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       const Index v = cornerVertex[i];
       position[cornerId[v]] = s.level1Limit[v];
       if (!wantNormals) continue;
+      if (const Index g = s.featureSourceFace[v]; g != kInvalidIndex) {  // (a feature face's corner rows)
+        std::vector<Vec3d> net;
+        s.generalNetOf(g, net);
+        normal[cornerId[v]] = detail::safeNormalize(s.generalAccess.cornerNormal(s.featureSourceCorner[v], general[g].code, general[g].rotation, net.data()));
+        continue;
+      }
       const std::span<const Index> ring = top.ring(v);
       const auto& tangent = s.tangentMask[ring.size()];
       Vec3d t0(0.0), t1(0.0);
@@ -2085,6 +2339,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     std::array<std::vector<std::size_t>, 3> ringVertex;  // a fan ring's points per tile A, B, M
     std::array<std::vector<Vec3d*>, 3> ringOut;
     std::vector<std::size_t> pendingVertex;  // a direct fan face's opposite side's grid vertices
+    std::vector<Vec3d> gridPosition, gridNormal;  // a general face's grid
     for (std::size_t busyIndex = range.begin(); busyIndex != range.end(); ++busyIndex) {
       const Index f = busyFaces[busyIndex];
       // The face's net, gathered when first needed (a face at depth 0 often computes nothing).
@@ -2094,6 +2349,33 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         return net.data();
       };
       const int n = s.patch[f].valence;
+      if (const Index g = generalOfFace[f]; g != kInvalidIndex) {
+        // A general face: its whole grid of depth d by subdivision (its owned edges are at
+        // its depth: the finer side owns an edge), then its owned edges' points and its
+        // interior points in the regular faces' order (triangle frame: rotation 0).
+        const int d = depth[f];
+        const std::size_t side = std::size_t{1} << d, count = (side + 1) * (side + 2) / 2;
+        gridPosition.resize(count);
+        if (wantNormals) gridNormal.resize(count);
+        s.generalNetOf(g, net);
+        detail::generalGridPoints(s.generalAccess, general[g].code, general[g].rotation, net.data(), d, gridPosition.data(),
+                                  wantNormals ? gridNormal.data() : nullptr);
+        auto copy = [&](const std::vector<std::size_t>& vertex, std::size_t out) {
+          for (std::size_t q = 0; q < vertex.size(); ++q) {
+            position[out + q] = gridPosition[vertex[q]];
+            if (wantNormals) normal[out + q] = gridNormal[vertex[q]];
+          }
+        };
+        const RegularFacePoints& points = regularFacePoints(d);
+        for (int k = 0; k < 3; ++k) {
+          const Index e = top.edge(f, k);
+          if (!ownsEdge(f, k, e) || edgeDepth[e] == 0) continue;
+          LOOPBOUND_CHECK(edgeDepth[e] == d);
+          copy(points.side[0][static_cast<std::size_t>(k)], edgeOffset[e]);
+        }
+        copy(points.interior[0], faceOffset[f]);
+        continue;
+      }
       if (!isFanFace(f)) {
         // Its owned edges' points and its interior points, each run from its table
         // (regularFacePoints) into consecutive outputs.
@@ -2284,7 +2566,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
             const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
             const unsigned finer = finerSides[f];
             const bool anyFiner = finer != 0;
-            const double cell = cellBound(f, d), piece = anyFiner ? pieceBound(f, d, finer) : 0.0;
+            const Index g = generalOfFace[f];
+            const State::GeneralDepth* at = g != kInvalidIndex ? &generalTable()->face[g][static_cast<std::size_t>(d)] : nullptr;
+            const double cell = at ? certified(at->cell) : cellBound(f, d);
+            const double piece = !anyFiner ? 0.0 : at ? certified(at->piece[finer]) : pieceBound(f, d, finer);
             if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
               const Triangle& tri = top.triangle(f);
               result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
@@ -2417,6 +2702,14 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     });
   };
   trianglePass();
+
+  // The general faces' bounds this call made, for the next calls at this limit.
+  if (generalMade) {
+    const std::lock_guard<std::mutex> lock(s.generalCache.mutex);
+    std::erase_if(s.generalCache.covered, [&](const State::GeneralLimit& covered) { return covered.passLimit == passLimit; });
+    if (s.generalCache.covered.size() == State::kCoveredLimits) s.generalCache.covered.erase(s.generalCache.covered.begin());
+    s.generalCache.covered.push_back({passLimit, std::move(generalMade)});
+  }
 
   // The chain levels this call bounded, for the next calls (unless one bounded more first).
   if (std::any_of(boundedNow.begin(), boundedNow.end(), [](const auto& extension) { return extension != nullptr; })) {

@@ -1,0 +1,177 @@
+// The tiled refiner's general faces (refine/general_faces.h).
+#include "refine/general_faces.h"
+
+#include <cstdint>
+
+#include "loopbound/bounds/regular_tile.h"
+#include "loopbound/core/expected.h"
+#include "refine/refiner_common.h"
+
+namespace loopbound::refine::detail {
+
+ChildPatch GeneralPatchAccess::child(int k, int code, int rotation, const Vec3d* net, Vec3d* out) const {
+  if (isFeatureCode(code)) {
+    const FeatureChild& c = features->config(code).child[static_cast<std::size_t>(k)];
+    c.net.applyAll(net, out);
+    return {c.code, c.rotation};
+  }
+  const int c = canonicalChild(k, rotation);
+  smooth->stencil(code).childNet(c, net, out);
+  return {c == 0 ? code : bounds::kRegularValence, rotation};
+}
+
+Vec3d GeneralPatchAccess::cornerLimit(int p, int code, int rotation, const Vec3d* net) const {
+  if (isFeatureCode(code)) return features->config(code).cornerLimit.apply(p, net);
+  return smooth->stencil(code).cornerLimit(canonicalCorner(p, rotation), net);
+}
+
+Vec3d GeneralPatchAccess::cornerNormal(int p, int code, int rotation, const Vec3d* net) const {
+  if (isFeatureCode(code)) {
+    const FeatureConfig& cfg = features->config(code);
+    return glm::cross(cfg.cornerTangent.apply(2 * p, net), cfg.cornerTangent.apply(2 * p + 1, net));
+  }
+  return smooth->stencil(code).cornerNormal(canonicalCorner(p, rotation), net);
+}
+
+double GeneralPatchAccess::bound(int code, int rotation, const Vec3d* net, const AffineTarget& target, double eps) const {
+  return featureBound(*features, *smooth, code, net, target, eps, /*tight=*/false, rotation).norm;
+}
+
+namespace {
+
+/// Lattice coordinates of a cell corner at scale 2^d (exact: every corner of depth <= d).
+using Corner = std::array<std::int64_t, 2>;
+using Domain = std::array<Corner, 3>;
+
+/// Triangle child k's corners (childDomain, on integers: the parent's corners are at even
+/// coordinates of the finer scale).
+Domain childCorners(int k, const Domain& uv) {
+  auto mid = [](const Corner& a, const Corner& b) { return Corner{(a[0] + b[0]) / 2, (a[1] + b[1]) / 2}; };
+  const Corner m0 = mid(uv[0], uv[1]), m1 = mid(uv[1], uv[2]), m2 = mid(uv[2], uv[0]);
+  switch (k) {
+    case 0: return {uv[0], m0, m2};
+    case 1: return {m0, uv[1], m1};
+    case 2: return {m2, m1, uv[2]};
+    default: return {m1, m2, m0};
+  }
+}
+
+/// Per-thread nets, one per level below the root (the walks are depth first).
+Vec3d* levelNets(std::size_t levels, std::size_t stride) {
+  thread_local std::vector<Vec3d> storage;
+  if (storage.size() < levels * stride) storage.resize(levels * stride);
+  return storage.data();
+}
+
+/// Depth-first visit of the cells of depth d: leaf(code, rotation, net, corners).
+template <class Leaf>
+void forEachCell(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, int d, Leaf&& leaf) {
+  const std::int64_t n = std::int64_t{1} << d;
+  Vec3d* nets = levelNets(static_cast<std::size_t>(d) + 1, access.stride);
+  auto visit = [&](auto&& self, int level, int c, int r, const Vec3d* at, const Domain& uv) -> void {
+    if (level == d) {
+      leaf(c, r, at, uv);
+      return;
+    }
+    Vec3d* child = nets + static_cast<std::size_t>(level) * access.stride;
+    for (int k = 0; k < 4; ++k) {
+      const ChildPatch p = access.child(k, c, r, at, child);
+      self(self, level + 1, p.code, p.rotation, child, childCorners(k, uv));
+    }
+  };
+  visit(visit, 0, code, rotation, net, Domain{Corner{0, 0}, Corner{n, 0}, Corner{0, n}});
+}
+
+}  // namespace
+
+void generalGridPoints(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, int d,
+                       Vec3d* position, Vec3d* normal) {
+  const std::size_t n = std::size_t{1} << d, count = (n + 1) * (n + 2) / 2;
+  thread_local std::vector<std::uint8_t> done;
+  done.assign(count, 0);
+  forEachCell(access, code, rotation, net, d, [&](int c, int r, const Vec3d* at, const Domain& uv) {
+    for (int p = 0; p < 3; ++p) {
+      const std::size_t vertex = bounds::tileVertex(d, static_cast<int>(uv[static_cast<std::size_t>(p)][0]),
+                                                    static_cast<int>(uv[static_cast<std::size_t>(p)][1]));
+      if (done[vertex]) continue;
+      done[vertex] = 1;
+      position[vertex] = access.cornerLimit(p, c, r, at);
+      if (normal) normal[vertex] = safeNormalize(access.cornerNormal(p, c, r, at));
+    }
+  });
+}
+
+double generalCellBound(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, int d, double eps) {
+  double largest = 0.0;
+  forEachCell(access, code, rotation, net, d, [&](int c, int r, const Vec3d* at, const Domain&) {
+    const AffineTarget target{{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)},
+                              {access.cornerLimit(0, c, r, at), access.cornerLimit(1, c, r, at), access.cornerLimit(2, c, r, at)}};
+    largest = largerBound(largest, access.bound(c, r, at, target, eps));
+  });
+  return largest;
+}
+
+double generalPieceBound(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, int d, unsigned finer,
+                         double eps) {
+  const std::int64_t n = std::int64_t{1} << d;
+  Vec3d* nets = levelNets(static_cast<std::size_t>(d) + 2, access.stride);
+  double largest = 0.0;
+  for (std::int64_t j = 0; j < n; ++j)
+    for (std::int64_t i = 0; i + j < n; ++i) {
+      // The up cell (i, j), cut as forEachGridTriangle cuts it.
+      const std::array<bool, 3> cut{j == 0 && (finer & 1u) != 0, i + j + 1 == n && (finer & 2u) != 0, i == 0 && (finer & 4u) != 0};
+      const int count = cut[0] + cut[1] + cut[2];
+      if (count == 0) continue;
+      // Descend to it: at each level the child whose triangle holds its centroid (strictly
+      // inside one triangle of every coarser level), in coordinates scaled by 3.
+      const Corner centroid{3 * i + 1, 3 * j + 1};
+      auto inside = [&](const Domain& uv) {
+        auto side = [&](const Corner& a, const Corner& b) {
+          return (3 * b[0] - 3 * a[0]) * (centroid[1] - 3 * a[1]) - (3 * b[1] - 3 * a[1]) * (centroid[0] - 3 * a[0]);
+        };
+        const std::int64_t s0 = side(uv[0], uv[1]), s1 = side(uv[1], uv[2]), s2 = side(uv[2], uv[0]);
+        return (s0 > 0 && s1 > 0 && s2 > 0) || (s0 < 0 && s1 < 0 && s2 < 0);
+      };
+      Domain uv{Corner{0, 0}, Corner{n, 0}, Corner{0, n}};
+      int c = code, r = rotation;
+      const Vec3d* at = net;
+      for (int level = 0; level < d; ++level) {
+        int k = 0;
+        while (k < 3 && !inside(childCorners(k, uv))) ++k;
+        Vec3d* child = nets + static_cast<std::size_t>(level) * access.stride;
+        const ChildPatch p = access.child(k, c, r, at, child);
+        c = p.code, r = p.rotation, at = child, uv = childCorners(k, uv);
+      }
+      LOOPBOUND_CHECK((uv == Domain{Corner{i, j}, Corner{i + 1, j}, Corner{i, j + 1}}));
+      // Its corners' and cut sides' limit points (the midpoint of side k is corner k + 1 of
+      // triangle child k).
+      std::array<Vec3d, 6> position;
+      for (int p = 0; p < 3; ++p) position[static_cast<std::size_t>(p)] = access.cornerLimit(p, c, r, at);
+      Vec3d* scratch = nets + static_cast<std::size_t>(d) * access.stride;
+      for (int k = 0; k < 3; ++k) {
+        if (!cut[static_cast<std::size_t>(k)]) continue;  // (pieces use the cut sides' midpoints only)
+        const ChildPatch p = access.child(k, c, r, at, scratch);
+        position[static_cast<std::size_t>(3 + k)] = access.cornerLimit((k + 1) % 3, p.code, p.rotation, scratch);
+      }
+      auto boundPieces = [&](const auto& pieces) {
+        for (const Piece& q : pieces) {
+          AffineTarget target;
+          for (std::size_t m = 0; m < 3; ++m) {
+            target.domain[m] = pieceParam(q[m]);
+            target.position[m] = position[q[m]];
+          }
+          largest = largerBound(largest, access.bound(c, r, at, target, eps));
+        }
+      };
+      if (count == 3) {
+        boundPieces(kChildPiece);
+      } else if (count == 1) {
+        boundPieces(piecesOneFinerSide(cut[0] ? 0 : cut[1] ? 1 : 2));
+      } else {
+        boundPieces(piecesTwoFinerSides(!cut[0] ? 0 : !cut[1] ? 1 : 2, 0));
+      }
+    }
+  return largest;
+}
+
+}  // namespace loopbound::refine::detail
