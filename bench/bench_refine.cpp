@@ -236,7 +236,7 @@ void printComparisonTable() {
     }
     Expected<verify::OsdReference> reference = verify::OsdReference::build(m.mesh);
     if (!reference) continue;
-    Expected<refine::TileRefiner> tiler = refine::TileRefiner::build(m.mesh);  // closed untagged meshes only
+    Expected<refine::TileRefiner> tiler = refine::TileRefiner::build(m.mesh);
     std::vector<double> levelError;
     for (double pct : kEpsPercent) {
       const double eps = pct / 100.0 * m.diagonal;

@@ -81,7 +81,7 @@ def main():
         if rng.random() < 0.25:
             options.append('--parametric-bounds')
         if random.Random(args.seed * 1000003 + run).random() < 0.25:
-            options.append('--tiles')  # open or tagged inputs are refused (exit 2)
+            options.append('--tiles')  # (open and tagged inputs too: general faces)
         command = [args.binary, 'verify', dst, '--eps', eps, '--samples', '-1'] + options
         result = subprocess.run(command, capture_output=True, text=True, timeout=1800)
         if result.returncode == 0:

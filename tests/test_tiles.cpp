@@ -66,44 +66,55 @@ verify::VerifyReport expectVerified(const TriangleMesh& mesh, const RefineResult
   return *report;
 }
 
+/// `mesh` refined at relative * its diagonal with both kinds of bound (the default: distance
+/// forms on whole level-1 faces, which verify checks as distances; and every bound
+/// parametric): met, every bound within eps, verified against OpenSubdiv (expectVerified),
+/// the count as in the checked-in table, and printed against the adaptive refiner's. Returns
+/// the runs made (2).
+std::size_t expectBothBoundsVerify(const std::string& name, const TriangleMesh& mesh, double relative) {
+  Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+  EXPECT_TRUE(tiles.ok()) << name << ": " << tiles.error().what();
+  Expected<AdaptiveRefiner> adaptive = AdaptiveRefiner::build(mesh);
+  EXPECT_TRUE(adaptive.ok()) << name;
+  if (!tiles || !adaptive) return 0;
+  std::size_t runs = 0;
+  for (bool parametric : {false, true}) {
+    TileOptions options;
+    options.eps = relative * tiles->boundingBoxDiagonal();
+    options.parametricBounds = parametric;
+    const RefineResult result = tiles->refine(options);
+    const std::string label = name + " " + std::to_string(relative) + (parametric ? " parametric" : "");
+    EXPECT_TRUE(result.met) << label << ": " << result.reason;
+    EXPECT_EQ(result.triangleBound.size(), result.mesh.triangles.size());
+    for (double b : result.triangleBound)
+      if (!(b <= options.eps)) {
+        ADD_FAILURE() << label << ": bound " << b << " above eps " << options.eps;
+        break;
+      }
+    EXPECT_EQ(result.parametricBounds, parametric) << label;
+    if (parametric) {
+      EXPECT_EQ(result.distanceFormTriangles, 0u) << label;
+    }
+    const verify::VerifyReport report = expectVerified(mesh, result, options.eps, 100'000, label);
+    testing::expectTileTriangleCount(name + (parametric ? " parametric" : ""), relative, result.mesh.triangles.size());
+    RefineOptions adaptiveOptions;
+    adaptiveOptions.eps = options.eps;
+    adaptiveOptions.parametricBounds = parametric;
+    adaptiveOptions.computeDomains = false;
+    const RefineResult reference = adaptive->refine(adaptiveOptions);
+    std::printf("%-26s eps %.1f%% %-10s: tiles %8zu triangles (max level %d, %zu of the distance form), adaptive %8zu; "
+                "measured/bound max %.3f\n",
+                name.c_str(), 100 * relative, parametric ? "parametric" : "distance", result.mesh.triangles.size(),
+                result.maxLevel, result.distanceFormTriangles, reference.mesh.triangles.size(), report.measuredOverBoundMax);
+    ++runs;
+  }
+  return runs;
+}
+
 TEST(Tiles, EveryBoundMeetsEpsAndVerifiesAgainstOpenSubdiv) {
   std::size_t runs = 0;
-  for (const auto& [name, mesh] : tileMeshes()) {
-    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
-    ASSERT_TRUE(tiles.ok()) << name << ": " << tiles.error().what();
-    Expected<AdaptiveRefiner> adaptive = AdaptiveRefiner::build(mesh);
-    ASSERT_TRUE(adaptive.ok()) << name;
-    for (double relative : {0.005, 0.002}) {
-      // Both kinds of bound: the default (distance forms on whole level-1 faces, which
-      // verify checks as distances) and every bound parametric.
-      for (bool parametric : {false, true}) {
-        TileOptions options;
-        options.eps = relative * tiles->boundingBoxDiagonal();
-        options.parametricBounds = parametric;
-        const RefineResult result = tiles->refine(options);
-        const std::string label = name + " " + std::to_string(relative) + (parametric ? " parametric" : "");
-        ASSERT_TRUE(result.met) << label << ": " << result.reason;
-        ASSERT_EQ(result.triangleBound.size(), result.mesh.triangles.size());
-        for (double b : result.triangleBound) ASSERT_LE(b, options.eps) << label;
-        EXPECT_EQ(result.parametricBounds, parametric) << label;
-        if (parametric) {
-          EXPECT_EQ(result.distanceFormTriangles, 0u) << label;
-        }
-        const verify::VerifyReport report = expectVerified(mesh, result, options.eps, 100'000, label);
-        testing::expectTileTriangleCount(name + (parametric ? " parametric" : ""), relative, result.mesh.triangles.size());
-        RefineOptions adaptiveOptions;
-        adaptiveOptions.eps = options.eps;
-        adaptiveOptions.parametricBounds = parametric;
-        adaptiveOptions.computeDomains = false;
-        const RefineResult reference = adaptive->refine(adaptiveOptions);
-        std::printf("%-18s eps %.1f%% %-10s: tiles %8zu triangles (max level %d, %zu of the distance form), adaptive %8zu; "
-                    "measured/bound max %.3f\n",
-                    name.c_str(), 100 * relative, parametric ? "parametric" : "distance", result.mesh.triangles.size(),
-                    result.maxLevel, result.distanceFormTriangles, reference.mesh.triangles.size(), report.measuredOverBoundMax);
-        ++runs;
-      }
-    }
-  }
+  for (const auto& [name, mesh] : tileMeshes())
+    for (double relative : {0.005, 0.002}) runs += expectBothBoundsVerify(name, mesh, relative);
   EXPECT_GE(runs, 40u);
 }
 
@@ -160,34 +171,8 @@ std::vector<std::pair<std::string, TriangleMesh>> featureMeshes() {
 // against the adaptive refiner's.
 TEST(Tiles, OpenAndTaggedMeshesVerifyAgainstOpenSubdiv) {
   std::size_t runs = 0;
-  for (const auto& [name, mesh] : featureMeshes()) {
-    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
-    ASSERT_TRUE(tiles.ok()) << name << ": " << tiles.error().what();
-    Expected<AdaptiveRefiner> adaptive = AdaptiveRefiner::build(mesh);
-    ASSERT_TRUE(adaptive.ok()) << name;
-    for (double relative : {0.005, 0.001}) {
-      for (bool parametric : {false, true}) {
-        TileOptions options;
-        options.eps = relative * tiles->boundingBoxDiagonal();
-        options.parametricBounds = parametric;
-        const RefineResult result = tiles->refine(options);
-        const std::string label = name + " " + std::to_string(relative) + (parametric ? " parametric" : "");
-        ASSERT_TRUE(result.met) << label << ": " << result.reason;
-        for (double b : result.triangleBound) ASSERT_LE(b, options.eps) << label;
-        const verify::VerifyReport report = expectVerified(mesh, result, options.eps, 100'000, label);
-        testing::expectTileTriangleCount(name + (parametric ? " parametric" : ""), relative, result.mesh.triangles.size());
-        RefineOptions adaptiveOptions;
-        adaptiveOptions.eps = options.eps;
-        adaptiveOptions.parametricBounds = parametric;
-        adaptiveOptions.computeDomains = false;
-        const RefineResult reference = adaptive->refine(adaptiveOptions);
-        std::printf("%-26s eps %.1f%% %-10s: tiles %8zu triangles (max level %d), adaptive %8zu; measured/bound max %.3f\n",
-                    name.c_str(), 100 * relative, parametric ? "parametric" : "distance", result.mesh.triangles.size(),
-                    result.maxLevel, reference.mesh.triangles.size(), report.measuredOverBoundMax);
-        ++runs;
-      }
-    }
-  }
+  for (const auto& [name, mesh] : featureMeshes())
+    for (double relative : {0.005, 0.001}) runs += expectBothBoundsVerify(name, mesh, relative);
   EXPECT_GE(runs, 60u);
 }
 

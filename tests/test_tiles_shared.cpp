@@ -16,32 +16,40 @@
 namespace loopbound::refine {
 namespace {
 
+/// `mesh` refined at 0.5% and 0.1% of its diagonal: met, verified against OpenSubdiv (100,000
+/// limit samples), the count as in the checked-in table (as shared/<name>). Returns the runs.
+std::size_t expectVerifiesAtTwoEps(const std::string& name, const TriangleMesh& mesh) {
+  Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+  EXPECT_TRUE(tiles.ok()) << name << ": " << tiles.error().what();
+  if (!tiles) return 0;
+  std::size_t runs = 0;
+  for (double relative : {0.005, 0.001}) {
+    TileOptions options;
+    options.eps = relative * tiles->boundingBoxDiagonal();
+    const RefineResult result = tiles->refine(options);
+    EXPECT_TRUE(result.met) << name << ": " << result.reason;
+    verify::VerifyOptions verifyOptions;
+    verifyOptions.eps = options.eps;
+    verifyOptions.maxLimitSamples = 100'000;
+    verifyOptions.triangleSampleLevel = 1;
+    Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, result, {}, verifyOptions);
+    EXPECT_TRUE(report.ok()) << name << ": " << report.error().what();
+    if (!report) continue;
+    EXPECT_TRUE(report->passed) << name << " " << relative << ": "
+                                << (report->failures.empty() ? std::string() : report->failures.front());
+    testing::expectTileTriangleCount("shared/" + name, relative, result.mesh.triangles.size());
+    std::printf("%-34s eps %.1f%%: %8zu triangles, max level %d, measured/bound max %.3f\n", name.c_str(), 100 * relative,
+                result.mesh.triangles.size(), result.maxLevel, report->measuredOverBoundMax);
+    ++runs;
+  }
+  return runs;
+}
+
 TEST(TilesShared, RealMeshesVerifyAgainstOpenSubdiv) {
   const std::filesystem::path dir = LOOPBOUND_SHARED_DATA_DIR;
   if (!std::filesystem::exists(dir / "bumpy.obj")) GTEST_SKIP() << "no shared data at " << dir;
   std::size_t runs = 0;
-  for (const auto& [name, mesh] : testing::loadSharedClosedMeshes(dir)) {
-    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
-    ASSERT_TRUE(tiles.ok()) << name << ": " << tiles.error().what();
-    for (double relative : {0.005, 0.001}) {
-      TileOptions options;
-      options.eps = relative * tiles->boundingBoxDiagonal();
-      const RefineResult result = tiles->refine(options);
-      ASSERT_TRUE(result.met) << name << ": " << result.reason;
-      verify::VerifyOptions verifyOptions;
-      verifyOptions.eps = options.eps;
-      verifyOptions.maxLimitSamples = 100'000;
-      verifyOptions.triangleSampleLevel = 1;
-      Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, result, {}, verifyOptions);
-      ASSERT_TRUE(report.ok()) << name << ": " << report.error().what();
-      EXPECT_TRUE(report->passed) << name << " " << relative << ": "
-                                  << (report->failures.empty() ? std::string() : report->failures.front());
-      testing::expectTileTriangleCount("shared/" + name, relative, result.mesh.triangles.size());
-      std::printf("%-28s eps %.1f%%: %8zu triangles, max level %d, measured/bound max %.3f\n", name.c_str(),
-                  100 * relative, result.mesh.triangles.size(), result.maxLevel, report->measuredOverBoundMax);
-      ++runs;
-    }
-  }
+  for (const auto& [name, mesh] : testing::loadSharedClosedMeshes(dir)) runs += expectVerifiesAtTwoEps(name, mesh);
   EXPECT_GE(runs, 20u);
 }
 
@@ -59,26 +67,7 @@ TEST(TilesShared, OpenAndTaggedMeshesVerifyAgainstOpenSubdiv) {
                            "opensubdiv/loop_cube_creases0", "opensubdiv/loop_cube_creases1"}) {
     Expected<TriangleMesh> mesh = readMesh(dir / (std::string(name) + ".obj"));
     ASSERT_TRUE(mesh.ok()) << name << ": " << mesh.error().what();
-    Expected<TileRefiner> tiles = TileRefiner::build(*mesh);
-    ASSERT_TRUE(tiles.ok()) << name << ": " << tiles.error().what();
-    for (double relative : {0.005, 0.001}) {
-      TileOptions options;
-      options.eps = relative * tiles->boundingBoxDiagonal();
-      const RefineResult result = tiles->refine(options);
-      ASSERT_TRUE(result.met) << name << ": " << result.reason;
-      verify::VerifyOptions verifyOptions;
-      verifyOptions.eps = options.eps;
-      verifyOptions.maxLimitSamples = 100'000;
-      verifyOptions.triangleSampleLevel = 1;
-      Expected<verify::VerifyReport> report = verify::verifyRefinement(*mesh, result, {}, verifyOptions);
-      ASSERT_TRUE(report.ok()) << name << ": " << report.error().what();
-      EXPECT_TRUE(report->passed) << name << " " << relative << ": "
-                                  << (report->failures.empty() ? std::string() : report->failures.front());
-      testing::expectTileTriangleCount(std::string("shared/") + name, relative, result.mesh.triangles.size());
-      std::printf("%-34s eps %.1f%%: %8zu triangles, max level %d, measured/bound max %.3f\n", name, 100 * relative,
-                  result.mesh.triangles.size(), result.maxLevel, report->measuredOverBoundMax);
-      ++runs;
-    }
+    runs += expectVerifiesAtTwoEps(name, *mesh);
   }
   EXPECT_EQ(runs, 28u);
 }

@@ -30,6 +30,12 @@
 //  3. Triangles: every cell of every tile; the up cells along a side whose neighbour is finer
 //     are cut into the crack-free pieces (Fig. 6) at that side's midpoints, which are the
 //     finer tile's points.
+//
+// General faces (refine/general_faces.h; open and tagged meshes): a level-1 face at a boundary,
+// crease, dart or corner, and every face of a fan that has one, goes through every pass as a
+// regular face does (depth, pieces, numbering, templates), with its cells' and pieces' bounds
+// from State::GeneralBounds (per pass limit, made where the passes ask) and its points from
+// subdividing its net; only these faces have a side on a boundary.
 #include "loopbound/refine/tiles.h"
 
 #include <algorithm>

@@ -17,9 +17,10 @@
 // refine/composite_bounds.h; TileBuildOptions::distanceForms). They are what keeps whole the
 // faces that nearly pass: at 0.1% 0.07-0.44x the triangles of OpenSubdiv's uniform refinement
 // at the level whose measured error meets eps, without them 0.19-0.93x (README). They depend
-// on the positions only, but cost about 20 us per level-1 face, so refine() computes them
-// where an eps first needs them (a regular face, or a fan with all its faces, some of whose
-// a-priori bounds fail that eps) and keeps them until setPositions.
+// on the positions only, but cost up to about 20 us per level-1 face, so refine() computes
+// them where an eps needs them (a regular face, or a fan with all its faces, some of whose
+// a-priori bounds fail that eps), each only as far as that eps can tell, and keeps them per
+// eps until setPositions.
 //
 // The guarantee is the adaptive refiner's: for every output triangle t the two-sided distance
 // between t and its part of the limit surface is at most triangleBound[t], and
@@ -28,16 +29,21 @@
 // phi of the triangle's domain (TriangleDomain) onto itself; every other bound, and every
 // bound with TileOptions::parametricBounds, is parametric: |x(u) - T(u)| at equal parameters.
 // Output as AdaptiveRefiner's: an indexed mesh at exact limit positions, every vertex
-// computed once and shared, orientation as the input, closed and watertight for a closed
-// input.
+// computed once and shared, orientation as the input, watertight, closed for a closed input
+// and with the input's boundary for an open one.
 //
 // The cost of the uniform structure is triangles: within a tile the depth is that of its worst
 // cell, where the adaptive refiner refines each sub-patch only as far as it needs (at 0.01%
 // 2.8-4x its triangles). Measured against it in the README (bench_refine).
 //
-// Scope: closed meshes without crease or corner tags (the tiles have no boundary or crease
-// rules); others are refused with an InputError naming the element. No view-dependent
-// criterion (yet).
+// Open and tagged meshes (boundaries, creases, darts, corners, semi-sharp creases with the
+// uniform crease method): a level-1 face at such a feature, and every face of a fan that has
+// one, is a general face (docs/design/regular-tiles.md §8): a tile bounded cell by cell with
+// the adaptive refiner's certified bounds of feature patches. Smooth boundaries cost little
+// (suzanne at 0.1%: 1.8x the adaptive refiner's triangles); at sharp creases and corners a
+// general face takes the depth of its corner cell, up to 10x (cube_sharp at 0.1%). Refused
+// with an InputError naming the tag: boundary interpolation "none", and semi-sharp tags with
+// Chaikin's crease method. No view-dependent criterion (yet).
 #pragma once
 
 #include <cstddef>
@@ -112,10 +118,11 @@ class TileRefiner {
   /// points and what bounds each input face as one triangle; refine() bounds further chain
   /// levels and the distance forms when an eps needs them, and keeps them until
   /// setPositions). O(V + F).
-  /// Precondition: validateMesh(mesh) succeeded. Errors (InputError naming the element): an
-  /// open mesh, crease or corner tags, a corner of valence above kMaxValence, a coordinate
-  /// that is not finite or beyond kMaxCoordinateMagnitude (checked here too, as by
-  /// setPositions).
+  /// Precondition: validateMesh(mesh) succeeded. Errors (InputError naming the element or
+  /// tag): boundary interpolation "none" on an open mesh, semi-sharp tags with Chaikin's
+  /// crease method, an interior vertex of valence outside [kMinValence, kMaxValence], a
+  /// feature configuration beyond its safety cap, a coordinate that is not finite or beyond
+  /// kMaxCoordinateMagnitude (checked here too, as by setPositions).
   static Expected<TileRefiner> build(const TriangleMesh& mesh);
   static Expected<TileRefiner> build(const TriangleMesh& mesh, const TileBuildOptions& options);
 
