@@ -648,6 +648,14 @@ TEST_F(CliTest, RefineTilesWritesWithinEpsAndRefusesWhatItCannotDo) {
     EXPECT_NEAR(std::hypot(n[0], n[1], n[2]), 1.0, 1e-6);
     EXPECT_GT(n[0] * p[0] + n[1] * p[1] + n[2] * p[2], 0.0) << "vertex " << v;
   }
+  // --max-triangles caps the tiles too: over it, exit 1 and no output.
+  {
+    RunResult capped = run({"refine", (kData / "demo.obj").string(), "-o", (dir_ / "capped.obj").string(), "--eps", "0.2%",
+                            "--tiles", "--max-triangles", "100"});
+    EXPECT_EQ(capped.exitCode, 1) << capped.err;
+    EXPECT_NE(capped.err.find("above the cap of 100"), std::string::npos) << capped.err;
+    EXPECT_FALSE(fs::exists(dir_ / "capped.obj"));
+  }
   // An open mesh (general faces along its boundary): refined, with its boundary; with
   // boundary interpolation "none" refused, naming the tag, and nothing written.
   const fs::path open = dir_ / "open.obj", openOut = dir_ / "open_out.obj";

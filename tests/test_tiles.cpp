@@ -245,7 +245,46 @@ TEST(Tiles, GeneralFacesNormalsThreadsRepeatsAndCap) {
     EXPECT_EQ(report->eulerInput, report->eulerOutput);
     EXPECT_TRUE(report->balanced) << report->balanceProblem;
     EXPECT_EQ(report->boundViolations, 0u);
+    // An eps below the round-off slack (nothing can pass): every face at the cap, bounded there
+    // only, the same closed-as-the-input output within its bounds.
+    cap.eps = 1e-300;
+    const RefineResult hopeless = tiles->refine(cap);
+    EXPECT_FALSE(hopeless.met);
+    EXPECT_EQ(hopeless.maxLevel, 3);
+    Expected<verify::VerifyReport> hopelessReport = verify::verifyRefinement(mesh, hopeless, {}, verifyOptions);
+    ASSERT_TRUE(hopelessReport.ok()) << hopelessReport.error().what();
+    EXPECT_TRUE(hopelessReport->watertight) << hopelessReport->topologyProblem;
+    EXPECT_EQ(hopelessReport->boundViolations, 0u);
   }
+}
+
+// The triangle cap (TileOptions::maxTriangles) is known before the output is made: over it
+// the result is empty and says so; at or under it, the same result as without a cap.
+TEST(Tiles, TriangleCapIsReported) {
+  TriangleMesh mesh;
+  ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/demo.obj", mesh));
+  Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+  ASSERT_TRUE(tiles.ok());
+  TileOptions options;
+  options.eps = 0.002 * tiles->boundingBoxDiagonal();
+  const RefineResult free = tiles->refine(options);
+  ASSERT_TRUE(free.met);
+  options.maxTriangles = free.mesh.triangles.size();
+  testing::expectSameResult(tiles->refine(options), free);
+  options.maxTriangles = free.mesh.triangles.size() - 1;
+  RefineResult capped = free;  // (into a used result: its arrays are emptied)
+  tiles->refine(options, capped);
+  EXPECT_FALSE(capped.met);
+  EXPECT_EQ(capped.shortfall, Shortfall::MaxTriangles);
+  EXPECT_TRUE(capped.mesh.triangles.empty() && capped.mesh.positions.empty() && capped.triangleBound.empty());
+  EXPECT_NE(capped.reason.find(std::to_string(free.mesh.triangles.size()) + " triangles"), std::string::npos) << capped.reason;
+  // An eps far out of reach: refused at once by the default cap, not allocated.
+  TileOptions hopeless;
+  hopeless.eps = 1e-14 * tiles->boundingBoxDiagonal();
+  const RefineResult refused = tiles->refine(hopeless);
+  EXPECT_FALSE(refused.met);
+  EXPECT_EQ(refused.shortfall, Shortfall::MaxTriangles);
+  EXPECT_TRUE(refused.mesh.triangles.empty());
 }
 
 // The distance forms (TileBuildOptions::distanceForms) bound whole level-1 faces and their

@@ -736,9 +736,10 @@ struct TileRefiner::State {
     double cell = 0.0;
     std::array<double, 8> piece{};
     std::uint8_t pieces = 0;
+    bool made = false;  ///< `cell` is made (a depth can be skipped: nothing passes)
   };
   struct GeneralBounds {
-    std::vector<std::vector<GeneralDepth>> face;  ///< per general face, depths 0 .. size - 1
+    std::vector<std::vector<GeneralDepth>> face;  ///< per general face, per depth 0 .. size - 1
   };
   struct GeneralLimit {
     double passLimit = 0.0;
@@ -1689,20 +1690,25 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return *generalMade;
   };
   auto generalTable = [&]() -> const State::GeneralBounds* { return generalMade ? generalMade.get() : generalHeld.get(); };
-  // General face g's cells at depths up to d into `into` (its own vector; no other is
-  // touched, so faces can be made in parallel).
+  // General face g's cells at depth d into `into` (its own vector; no other is touched, so
+  // faces can be made in parallel).
   auto makeGeneralCells = [&](std::size_t g, int d, std::vector<State::GeneralDepth>& into, std::vector<Vec3d>& net) {
-    if (static_cast<int>(into.size()) > d) return;
+    const auto at = static_cast<std::size_t>(d);
+    if (into.size() <= at) into.resize(at + 1);
+    if (into[at].made) return;
     const State::GeneralFace& face = general[g];
     s.generalNetOf(g, net);
-    for (auto depthNow = static_cast<int>(into.size()); depthNow <= d; ++depthNow)
-      into.push_back({detail::generalCellBound(s.generalAccess, face.code, face.rotation, net.data(), depthNow, passLimit), {}, 0});
+    into[at].cell = detail::generalCellBound(s.generalAccess, face.code, face.rotation, net.data(), d, passLimit);
+    into[at].made = true;
+  };
+  auto generalMadeAt = [&](const State::GeneralBounds* table, std::size_t g, int d) {
+    return table && table->face[g].size() > static_cast<std::size_t>(d) && table->face[g][static_cast<std::size_t>(d)].made;
   };
   // The raw bounds of general face g at depth d: its cells', and its pieces' with finer sides
   // `finer` (made here if missing: the serial passes).
   auto generalCell = [&](std::size_t g, int d) {
     const State::GeneralBounds* table = generalTable();
-    if (!table || table->face[g].size() <= static_cast<std::size_t>(d)) makeGeneralCells(g, d, writableGeneral().face[g], generalNet), table = generalTable();
+    if (!generalMadeAt(table, g, d)) makeGeneralCells(g, d, writableGeneral().face[g], generalNet), table = generalTable();
     return table->face[g][static_cast<std::size_t>(d)].cell;
   };
   auto generalPieces = [&](std::size_t g, int d, unsigned finer) {
@@ -1719,13 +1725,16 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     return table->face[g][static_cast<std::size_t>(d)].piece[finer];
   };
   // Each general face's cells up to the depth where they pass, in parallel, when this limit
-  // is new (the first pass below then finds them).
-  if (!general.empty() && !generalHeld) {
+  // is new (the first pass below then finds them). Where nothing can pass (an eps below the
+  // round-off slack) every face goes to the cap, and only that depth is bounded, once the
+  // output is known to fit (the triangle cap, below).
+  const int firstGeneralDepth = passLimit < 0.0 ? maxDepth : 0;
+  if (!general.empty() && !generalHeld && passLimit >= 0.0) {
     State::GeneralBounds& made = writableGeneral();
     threads.forRange(std::size_t{0}, general.size(), std::size_t{4}, [&](const tbb::blocked_range<std::size_t>& range) {
       std::vector<Vec3d> net;
       for (std::size_t g = range.begin(); g != range.end(); ++g)
-        for (int d = 0; d <= maxDepth; ++d) {
+        for (int d = firstGeneralDepth; d <= maxDepth; ++d) {
           makeGeneralCells(g, d, made.face[g], net);
           if (made.face[g][static_cast<std::size_t>(d)].cell <= passLimit) break;
         }
@@ -1804,6 +1813,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     for (Index f = 4 * input; f < 4 * input + 4; ++f) {
       if (isFanFace(f)) continue;
       if (const Index g = generalOfFace[f]; g != kInvalidIndex) {
+        depth[f] = firstGeneralDepth;
         while (depth[f] < maxDepth && !(generalCell(g, depth[f]) <= passLimit)) ++depth[f];
       } else {
         while (depth[f] < maxDepth && !cellPasses(f, depth[f])) ++depth[f];
@@ -2227,6 +2237,20 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       triangleOffset[f + 1] = triangleOffset[f] + (!fanFace ? triangleCount(level, finer) : chain ? templateOf(f).triangle.size() : 1);
       if (useForms) countDistanceForms(f, level, finer, triangleOffset[f + 1] - triangleOffset[f]);
     }
+  }
+
+  // The triangle cap (TileOptions::maxTriangles), known here before anything of the output is
+  // allocated or evaluated: over it, no output.
+  if (const std::size_t budget = options.maxTriangles != 0 ? options.maxTriangles : defaultTriangleBudget();
+      triangleOffset[numFaces] > budget) {
+    result.mesh.positions.clear(), result.mesh.triangles.clear(), result.mesh.normals.clear();
+    result.triangleLevel.clear(), result.triangleBound.clear(), result.triangleDomain.clear();
+    result.met = false;
+    result.shortfall = Shortfall::MaxTriangles;
+    result.levelCapUsed = 1 + levelCap;
+    result.reason = "the output would have " + std::to_string(triangleOffset[numFaces]) + " triangles, above the cap of " +
+                    std::to_string(budget) + "; raise --max-triangles or eps, or lower --max-level";
+    return;
   }
 
   // The general faces' bounds the triangles read (their depth, their finer sides), made

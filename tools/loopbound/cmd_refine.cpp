@@ -131,6 +131,7 @@ int runRefine(const RefineCommandOptions& options) {
     refine::TileOptions tileOptions;
     tileOptions.eps = refineOptions.eps;
     tileOptions.maxLevel = refineOptions.maxLevel;
+    tileOptions.maxTriangles = refineOptions.maxTriangles;
     tileOptions.threads = refineOptions.threads;
     tileOptions.computeDomains = false;
     tileOptions.outputRounding = refineOptions.outputRounding;

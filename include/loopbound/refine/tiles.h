@@ -66,6 +66,10 @@ struct TileOptions {
   /// a tile's grid has at most bounds::kMaxTileDepth = 8 levels, the chains around
   /// extraordinary vertices go on to this cap.
   int maxLevel = 12;
+  /// Cap on output triangles; 0 = defaultTriangleBudget() (what fits in about the machine's
+  /// memory, at most 2^28). The count is known once the depths are chosen, before the output
+  /// is made: over the cap the result is empty, `met` false, shortfall MaxTriangles.
+  std::size_t maxTriangles = 0;
   /// Worker threads: 0 = TBB's default, 1 = serial. The result is identical for any value.
   int threads = 0;
   /// Fill RefineResult::triangleDomain (what `verify` needs).
