@@ -847,10 +847,12 @@ class BoundWalk {
  public:
   /// `stopEarly`: give up as soon as the bound cannot end <= eps (the refiner then splits);
   /// otherwise refine every part above eps to its depth limit and take the largest.
+  /// `extraDepth`: levels beyond kSmoothDepth and kLatticeDepth a smooth or lattice
+  /// sub-patch may be split (featureBound's).
   BoundWalk(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, const AffineTarget& target, double eps,
-            bool stopEarly = true)
+            bool stopEarly = true, int extraDepth = 0)
       : configs_(configs), smooth_(smooth), target_(target), eps_(eps), stopEarly_(stopEarly),
-        stride_(std::max(configs.maxPoints(), bounds::kMaxControlPoints)) {
+        extraDepth_(extraDepth), stride_(std::max(configs.maxPoints(), bounds::kMaxControlPoints)) {
     const Vec2d e1 = target.domain[1] - target.domain[0], e2 = target.domain[2] - target.domain[0];
     const double det = e1.x * e2.y - e1.y * e2.x;
     inverse_ = {Vec2d(e2.y / det, -e1.y / det), Vec2d(-e2.x / det, e1.x / det)};  // columns
@@ -889,7 +891,7 @@ class BoundWalk {
       }
       for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(shift[i]));
       norm = std::min(std::sqrt(sum), b.norm + maxShift);
-      maxDepth = kSmoothDepth;
+      maxDepth = kSmoothDepth + extraDepth_;
     } else {
       // T at the sub-patch's corners; T is affine, so at lattice point l of the sub-patch
       // it is t0 + l.x (t1 - t0) + l.y (t2 - t0).
@@ -902,7 +904,7 @@ class BoundWalk {
           const Vec2d l = cfg->latticePoint[j];
           enc.add(net[j] - (t[0] + l.x * t1 + l.y * t2));
         }
-        maxDepth = kLatticeDepth;
+        maxDepth = kLatticeDepth + extraDepth_;
       } else {
         for (int j = 0; j < cfg->numPoints; ++j)
           for (int i = 0; i < 3; ++i) enc.add(net[j] - t[i]);
@@ -961,6 +963,7 @@ class BoundWalk {
   const AffineTarget& target_;
   const double eps_;
   const bool stopEarly_;
+  const int extraDepth_;
   /// The region is the patch's whole parameter triangle: every sub-patch lies in it.
   const bool wholePatch_ = target_.domain[0] == Vec2d(0.0, 0.0) && target_.domain[1] == Vec2d(1.0, 0.0) &&
                            target_.domain[2] == Vec2d(0.0, 1.0);
@@ -978,7 +981,10 @@ bounds::PatchBound toPatchBound(const Accumulator& acc) {
 }  // namespace
 
 bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, int code,
-                                const Vec3d* net, const AffineTarget& target, double eps, bool tight, int rotation) {
+                                const Vec3d* net, const AffineTarget& target, double eps, bool tight, int rotation,
+                                int extraDepth) {
+  // (The walk's buffer holds kHullDepth + 2 levels, the deepest any kind goes.)
+  LOOPBOUND_CHECK(extraDepth >= 0 && kLatticeDepth + extraDepth <= kHullDepth && kSmoothDepth + extraDepth <= kHullDepth);
   if (isFeatureCode(code) && configs.config(code).semiSharp) {
     // Sharp steps first: no bound before the semi-sharp features have decayed.
     bounds::PatchBound none;
@@ -992,7 +998,7 @@ bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatch
   coarse.visit(code, rotation, net, unit, 0);
   const bounds::PatchBound first = toPatchBound(coarse.result);
   if (first.norm <= eps || !(eps < kInfinity)) return first;
-  BoundWalk fine(configs, smooth, target, eps);
+  BoundWalk fine(configs, smooth, target, eps, /*stopEarly=*/true, extraDepth);
   if (fine.visit(code, rotation, net, unit, 0)) {
     const bounds::PatchBound refined = toPatchBound(fine.result);
     return refined.norm < first.norm ? refined : first;
@@ -1005,7 +1011,7 @@ bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatch
   bounds::PatchBound best = first;
   double level = first.norm / 8.0;
   for (int walk = 0; walk < 3; ++walk) {
-    BoundWalk full(configs, smooth, target, std::max(eps, level), /*stopEarly=*/false);
+    BoundWalk full(configs, smooth, target, std::max(eps, level), /*stopEarly=*/false, extraDepth);
     full.visit(code, rotation, net, unit, 0);
     const bounds::PatchBound refined = toPatchBound(full.result);
     if (!(refined.norm < best.norm)) break;
