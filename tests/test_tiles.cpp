@@ -179,8 +179,9 @@ TEST(Tiles, OpenAndTaggedMeshesVerifyAgainstOpenSubdiv) {
 // A general face's evaluation: limit normals at every output vertex (its grid's corner
 // normals, and the feature rows' at level-1 vertices on a boundary; OpenSubdiv's on the
 // meshes without sharp tags, unit elsewhere), the same
-// triangles with them, every thread count the same result, refining again and new positions
-// as a fresh refiner, and the level cap reported with the output closed as the input.
+// triangles with them, every thread count the same result, refining again, concurrent calls
+// and new positions as a fresh refiner, and the level cap reported with the output closed as
+// the input.
 TEST(Tiles, GeneralFacesNormalsThreadsRepeatsAndCap) {
   for (const auto& [name, mesh] : featureMeshes()) {
     if (name.find("jitter") != std::string::npos || name == "demo+semisharp") continue;
@@ -228,6 +229,25 @@ TEST(Tiles, GeneralFacesNormalsThreadsRepeatsAndCap) {
     TileOptions at = options;
     at.eps = 0.002 * fresh->boundingBoxDiagonal();
     testing::expectSameResult(other->refine(at), fresh->refine(at));
+    // Concurrent calls at two eps on one refiner (its general faces' bounds made and published
+    // by whichever call comes first), from TBB tasks that refine in parallel themselves.
+    {
+      Expected<TileRefiner> shared = TileRefiner::build(mesh);
+      ASSERT_TRUE(shared.ok());
+      std::vector<RefineResult> results(6);
+      tbb::parallel_for(std::size_t{0}, results.size(), [&](std::size_t i) {
+        TileOptions concurrent = options;
+        concurrent.eps = (i % 2 ? 0.0005 : 0.002) * shared->boundingBoxDiagonal();
+        results[i] = shared->refine(concurrent);
+      });
+      for (std::size_t i = 0; i < results.size(); ++i) {
+        TileOptions alone = options;
+        alone.eps = (i % 2 ? 0.0005 : 0.002) * shared->boundingBoxDiagonal();
+        Expected<TileRefiner> single = TileRefiner::build(mesh);
+        ASSERT_TRUE(single.ok());
+        testing::expectSameResult(results[i], single->refine(alone));
+      }
+    }
     // The level cap: not met, said so, and the output still closed as the input, balanced
     // and within its reported bounds.
     TileOptions cap;
