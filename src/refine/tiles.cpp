@@ -665,6 +665,11 @@ struct TileRefiner::State {
     std::vector<OneLevelChain> fanOneLevelChain;  ///< per fan: the largest of its faces'
     /// Per input face, WholeFaceBound::regularChildren of its children's wholeTriangleBound.
     std::vector<double> regularChildrenWhole;
+    /// Per regular face, which sets of finer sides of wholePieceBound are final (bit m: set
+    /// m): all where part 0 is not made (the a-priori bound) or made complete; where it is
+    /// made for one eps, none at first, then each set where refine()'s passes ask for it
+    /// (makePieceSet: a face at depth 0 reads one set, or none, of the seven).
+    std::vector<std::uint8_t> piecesMade;
   };
   /// Per level-1 face, its unit's formsLowerBounds, [p] for part p (a fan's: the largest
   /// over its faces); {-1, -1} until made (by the first eps that fails a threshold of the
@@ -689,7 +694,14 @@ struct TileRefiner::State {
   /// later one's is kept. As ChainCache, the lock is never held during parallel work.
   struct LimitForms {
     double passLimit = 0.0;
+    int levelCap = 0;  ///< (the pieces made depend on the depths the passes reach)
     std::shared_ptr<const DistanceForms> forms;
+  };
+  /// What ensureForms gives a refine() call: the snapshot to read and, for a new limit, the
+  /// same snapshot to complete (its piece sets, makePieceSet) and publish (publishForms).
+  struct FormsForCall {
+    std::shared_ptr<const DistanceForms> forms;
+    std::shared_ptr<DistanceForms> fresh;
   };
   struct FormsCache {
     std::mutex mutex;
@@ -975,6 +987,7 @@ struct TileRefiner::State {
     for (std::size_t i = 0; i < fanFaces.size(); ++i) fanMaxima(*forms, i);
     forms->regularChildrenWhole.resize(numInputFaces);
     for (std::size_t input = 0; input < numInputFaces; ++input) forms->regularChildrenWhole[input] = wholeFaceBound[input].regularChildren;
+    forms->piecesMade.assign(numFaces, 0xFE);
     return forms;
   }
   /// Fan i's DistanceForms::fanWholeBound and fanOneLevelChain from its faces'. A NaN fails
@@ -1049,14 +1062,14 @@ struct TileRefiner::State {
   /// per level-1 face), about 2 us per face of a unit for its lower bounds (once per
   /// positions), and at most 5 and 15 us per face for its parts 0 and 1 (less where a cheap
   /// form passes already).
-  std::shared_ptr<const DistanceForms> ensureForms(double passLimit, detail::CallThreads& threads) const {
+  FormsForCall ensureForms(double passLimit, int levelCap, detail::CallThreads& threads) const {
     std::shared_ptr<const DistanceForms> base;
     std::shared_ptr<const FormsLowerBounds> known;
     {
       const std::lock_guard<std::mutex> lock(formsCache.mutex);
-      if (formsAtSetPositions) return formsCache.base;
+      if (formsAtSetPositions) return {formsCache.base, nullptr};
       for (const LimitForms& covered : formsCache.covered)
-        if (covered.passLimit == passLimit) return covered.forms;
+        if (covered.passLimit == passLimit && covered.levelCap == levelCap) return {covered.forms, nullptr};
       base = formsCache.base;
       known = formsCache.lower;
     }
@@ -1072,12 +1085,11 @@ struct TileRefiner::State {
     for (Index f = 0; f < numFaces; ++f)
       if (isRegular(f)) consider(f, f);
     for (std::size_t i = 0; i < fanFaces.size(); ++i) consider(fanFaces[i][0], numFaces + static_cast<Index>(i));
-    std::shared_ptr<const DistanceForms> made = base;
+    std::shared_ptr<DistanceForms> fresh;
     std::shared_ptr<FormsLowerBounds> lower = lowerMissing ? std::make_shared<FormsLowerBounds>(*known) : nullptr;
     if (!units.empty()) {
-      auto forms = std::make_shared<DistanceForms>(*base);
-      computeUnits(units, passLimit, *known, lower.get(), *forms, threads);
-      made = std::move(forms);
+      fresh = std::make_shared<DistanceForms>(*base);
+      computeUnits(units, passLimit, *known, lower.get(), *fresh, threads);
     }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
     if (lower) {
@@ -1091,10 +1103,40 @@ struct TileRefiner::State {
       }
       formsCache.lower = std::move(lower);
     }
-    std::erase_if(formsCache.covered, [&](const LimitForms& covered) { return covered.passLimit == passLimit; });
+    if (!fresh) {  // (nothing to complete: publish the base for this limit now)
+      coverLimit(passLimit, levelCap, base);
+      return {base, nullptr};
+    }
+    return {fresh, fresh};
+  }
+  /// The snapshot of a new limit, completed by its refine() call, into the cache (the later of
+  /// two calls at one limit replaces the earlier's: the same values). Under the lock, O(1).
+  void publishForms(double passLimit, int levelCap, std::shared_ptr<const DistanceForms> forms) const {
+    const std::lock_guard<std::mutex> lock(formsCache.mutex);
+    coverLimit(passLimit, levelCap, std::move(forms));
+  }
+  /// (formsCache.mutex held.)
+  void coverLimit(double passLimit, int levelCap, std::shared_ptr<const DistanceForms> forms) const {
+    std::erase_if(formsCache.covered, [&](const LimitForms& covered) { return covered.passLimit == passLimit && covered.levelCap == levelCap; });
     if (formsCache.covered.size() == kCoveredLimits) formsCache.covered.erase(formsCache.covered.begin());
-    formsCache.covered.push_back({passLimit, made});
-    return made;
+    formsCache.covered.push_back({passLimit, levelCap, std::move(forms)});
+  }
+  /// Set `finer` (1..7) of regular face f's pieces at depth 0 in `into`, whose part 0 was made
+  /// for `passLimit` without them (DistanceForms::piecesMade): the value and distance-form
+  /// bit wholeTriangleForms gives with every set, bit for bit (each set is made on its own).
+  /// About 1.5 us (the face's children and grandchildren again) and the set's forms.
+  void makePieceSet(Index f, unsigned finer, double passLimit, DistanceForms& into) const {
+    std::vector<Vec3d> net;
+    netOf(f, net);
+    const Triangle& t = topology.triangle(f);
+    const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
+    const detail::WholeTriangleForms forms = detail::wholeTriangleForms(
+        smooth, slack, patch[f].valence, patch[f].rotation, net.data(), {level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]},
+        1u << finer, wholePatchBound[f], passLimit);
+    const double apriori = regularBound[f].piece;
+    into.wholePieceBound[f][finer] = detail::smallerBound(forms.piece[finer], apriori);
+    if (forms.piece[finer] < apriori) into.distanceFormBits[f] = static_cast<std::uint16_t>(into.distanceFormBits[f] | (forms.distanceForm & (1u << finer)));
+    into.piecesMade[f] = static_cast<std::uint8_t>(into.piecesMade[f] | 1u << finer);
   }
   /// computeUnits' pass limit that makes every part of every unit, complete
   /// (TileBuildOptions::formsAtSetPositions; `enough` of wholeTriangleForms).
@@ -1158,17 +1200,21 @@ struct TileRefiner::State {
   void computeFaceForms(Index f, const Vec3d* net, double slack, DistanceForms& out, double enough) const {
     const Triangle& t = topology.triangle(f);
     const bool fan = isFanFace(f);
+    // (For one eps the pieces are made where its passes ask: makePieceSet.)
+    const bool everySet = !fan && enough == kEveryForm;
     const detail::WholeTriangleForms forms = detail::wholeTriangleForms(
         smooth, slack, patch[f].valence, patch[f].rotation, net, {level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]},
-        fan ? 0u : detail::kAllPieceSets, wholePatchBound[f], enough);
+        everySet ? detail::kAllPieceSets : 0u, wholePatchBound[f], enough);
     out.wholeTriangleBound[f] = detail::smallerBound(forms.whole, wholePatchBound[f]);
     unsigned mask = forms.whole < wholePatchBound[f] ? (forms.distanceForm & 1u) : 0u;
-    if (!fan) {
+    if (everySet) {
       const double apriori = regularBound[f].piece;
       for (std::size_t finer = 1; finer < 8; ++finer) {
         out.wholePieceBound[f][finer] = detail::smallerBound(forms.piece[finer], apriori);
         if (forms.piece[finer] < apriori) mask |= forms.distanceForm & (1u << finer);
       }
+    } else if (!fan) {
+      out.piecesMade[f] = 0;
     }
     out.distanceFormBits[f] = static_cast<std::uint16_t>((out.distanceFormBits[f] & 0xFF00u) | mask);
   }
@@ -1644,9 +1690,17 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // where nothing can pass). A unit without them holds its a-priori bounds, which then pass
   // (State::formsThreshold), so every test below decides as it would with them.
   const bool useForms = s.distanceForms && !options.parametricBounds && passLimit >= 0.0;
-  const std::shared_ptr<const State::DistanceForms> formsHeld = useForms ? s.ensureForms(passLimit, threads) : nullptr;
+  const State::FormsForCall formsHeld = useForms ? s.ensureForms(passLimit, levelCap, threads) : State::FormsForCall{};
   static const State::DistanceForms kNoForms;  // (read only with useForms)
-  const State::DistanceForms& forms = useForms ? *formsHeld : kNoForms;
+  const State::DistanceForms& forms = useForms ? *formsHeld.forms : kNoForms;
+  // A regular face's pieces at depth 0 with finer sides `finer`, made first where this eps's
+  // snapshot is new and lacks them (DistanceForms::piecesMade; the serial passes only). A
+  // cached snapshot has every set its eps and level cap ask for: the passes ask the same.
+  auto needPieces0 = [&](Index f, unsigned finer) {
+    if (!useForms || (forms.piecesMade[f] >> finer & 1u)) return;
+    LOOPBOUND_CHECK(formsHeld.fresh != nullptr);
+    s.makePieceSet(f, finer, passLimit, *formsHeld.fresh);
+  };
   // The bounds of whole level-1 patches at depth 0: with the distance forms (DistanceForms::
   // wholeTriangleBound) unless the caller needs parametric bounds, else State::
   // wholePatchBound. (cellBound and cellPasses below, and pieceBound and the depth pass's
@@ -1926,6 +1980,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           if (g != kInvalidIndex) return generalPieces(g, d, finerAt(d)) <= passLimit;
           if (d > 1 || (d == 1 && !useForms)) return passes(regularBound[f].piece, d);
           const unsigned finer = finerAt(d);
+          if (d == 0) needPieces0(f, finer);
           return (d == 0 ? pieces0(f, finer) : forms.depth1Bound[f].piece[finer]) <= passLimit;
         };
         auto cellsPass = [&](int d) { return g != kInvalidIndex ? generalCell(g, d) <= passLimit : cellPasses(f, d); };
@@ -2141,6 +2196,16 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     if (bits & (1u << 8)) add(uncut, false);
     if (finer != 0 && (bits & (1u << (8 + finer)))) add(count - uncut, true);
   };
+  // The pieces the triangles will read (a regular face at depth 0 beside a finer one) that the
+  // fixed point did not ask for, where this eps's snapshot is new (a cached one has them).
+  if (formsHeld.fresh)
+    for (Index f = 0; f < numFaces; ++f) {
+      if (!s.isRegular(f) || depth[f] != 0 || isWhole(f)) continue;
+      unsigned finer = 0;
+      for (int side = 0; side < 3; ++side) finer |= presentedLevel[top.neighbor(f, side).face] > 0 ? 1u << side : 0u;
+      if (finer != 0) needPieces0(f, finer);
+    }
+
   // 2. Vertex numbering, in one pass over the input faces in order, each vertex numbered
   // where it is first met (no pass over every level-1 vertex, edge or face: at coarse eps
   // most are never used): a face's level-1 vertices (its corners, and the midpoints of its
@@ -2238,6 +2303,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       if (useForms) countDistanceForms(f, level, finer, triangleOffset[f + 1] - triangleOffset[f]);
     }
   }
+
+  // The snapshot of a new eps, complete for these passes, for the next calls.
+  if (formsHeld.fresh) s.publishForms(passLimit, levelCap, formsHeld.fresh);
 
   // The triangle cap (TileOptions::maxTriangles), known here before anything of the output is
   // allocated or evaluated: over it, no output.
