@@ -622,6 +622,9 @@ struct TileRefiner::State {
   struct Depth1Bounds {
     double cell = 0.0;
     std::array<double, 8> piece{};
+    /// The children whose forms were made before one failed both ways (4: none did); the
+    /// pieces of those after it keep the a-priori bound (makeChildPieceSet, as childBounds).
+    std::uint8_t children = 4;
   };
   /// With the distance forms, per fan face the tiles of a chain of one level (c = 1, ring 1
   /// at depth 0: the face's four children as single triangles): its corner tile T_1
@@ -665,11 +668,12 @@ struct TileRefiner::State {
     std::vector<OneLevelChain> fanOneLevelChain;  ///< per fan: the largest of its faces'
     /// Per input face, WholeFaceBound::regularChildren of its children's wholeTriangleBound.
     std::vector<double> regularChildrenWhole;
-    /// Per regular face, which sets of finer sides of wholePieceBound are final (bit m: set
-    /// m): all where part 0 is not made (the a-priori bound) or made complete; where it is
-    /// made for one eps, none at first, then each set where refine()'s passes ask for it
-    /// (makePieceSet: a face at depth 0 reads one set, or none, of the seven).
-    std::vector<std::uint8_t> piecesMade;
+    /// Per regular face, which sets of finer sides of wholePieceBound (bit m: set m) and of
+    /// depth1Bound's pieces (bit 8 + m) are final: all where the part is not made (the
+    /// a-priori bound) or made complete; where it is made for one eps, none at first, then
+    /// each set where refine()'s passes ask for it (makePieceSet: a face at depth 0 or 1
+    /// reads one set, or none, of the seven).
+    std::vector<std::uint16_t> piecesMade;
   };
   /// Per level-1 face, its unit's formsLowerBounds, [p] for part p (a fan's: the largest
   /// over its faces); {-1, -1} until made (by the first eps that fails a threshold of the
@@ -987,7 +991,7 @@ struct TileRefiner::State {
     for (std::size_t i = 0; i < fanFaces.size(); ++i) fanMaxima(*forms, i);
     forms->regularChildrenWhole.resize(numInputFaces);
     for (std::size_t input = 0; input < numInputFaces; ++input) forms->regularChildrenWhole[input] = wholeFaceBound[input].regularChildren;
-    forms->piecesMade.assign(numFaces, 0xFE);
+    forms->piecesMade.assign(numFaces, 0xFEFE);
     return forms;
   }
   /// Fan i's DistanceForms::fanWholeBound and fanOneLevelChain from its faces'. A NaN fails
@@ -1125,9 +1129,16 @@ struct TileRefiner::State {
   /// for `passLimit` without them (DistanceForms::piecesMade): the value and distance-form
   /// bit wholeTriangleForms gives with every set, bit for bit (each set is made on its own).
   /// About 1.5 us (the face's children and grandchildren again) and the set's forms.
-  void makePieceSet(Index f, unsigned finer, double passLimit, DistanceForms& into) const {
+  void makePieceSet(Index f, int depth, unsigned finer, double passLimit, DistanceForms& into) const {
     std::vector<Vec3d> net;
     netOf(f, net);
+    if (depth == 1) {
+      const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
+      const unsigned bit = childBounds(f, net.data(), slack, into, passLimit, ChildPieces::One, finer);
+      into.distanceFormBits[f] = static_cast<std::uint16_t>(into.distanceFormBits[f] | bit << 8);
+      into.piecesMade[f] = static_cast<std::uint16_t>(into.piecesMade[f] | 1u << (8 + finer));
+      return;
+    }
     const Triangle& t = topology.triangle(f);
     const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
     const detail::WholeTriangleForms forms = detail::wholeTriangleForms(
@@ -1136,7 +1147,7 @@ struct TileRefiner::State {
     const double apriori = regularBound[f].piece;
     into.wholePieceBound[f][finer] = detail::smallerBound(forms.piece[finer], apriori);
     if (forms.piece[finer] < apriori) into.distanceFormBits[f] = static_cast<std::uint16_t>(into.distanceFormBits[f] | (forms.distanceForm & (1u << finer)));
-    into.piecesMade[f] = static_cast<std::uint8_t>(into.piecesMade[f] | 1u << finer);
+    into.piecesMade[f] = static_cast<std::uint16_t>(into.piecesMade[f] | 1u << finer);
   }
   /// computeUnits' pass limit that makes every part of every unit, complete
   /// (TileBuildOptions::formsAtSetPositions; `enough` of wholeTriangleForms).
@@ -1214,21 +1225,28 @@ struct TileRefiner::State {
         if (forms.piece[finer] < apriori) mask |= forms.distanceForm & (1u << finer);
       }
     } else if (!fan) {
-      out.piecesMade[f] = 0;
+      out.piecesMade[f] = static_cast<std::uint16_t>(out.piecesMade[f] & 0xFF00u);
     }
     out.distanceFormBits[f] = static_cast<std::uint16_t>((out.distanceFormBits[f] & 0xFF00u) | mask);
   }
   /// Part 1 of face f (DistanceForms): childBounds, and which of them are of the distance
   /// form into distanceFormBits[f]'s bits 8-15.
   void computeChildForms(Index f, const Vec3d* net, double slack, DistanceForms& into, double enough) const {
-    const unsigned bits = childBounds(f, net, slack, into, enough);
+    // (For one eps a regular face's pieces are made where the passes ask: makePieceSet.)
+    const bool everySet = enough == kEveryForm;
+    if (!everySet && !isFanFace(f)) into.piecesMade[f] = static_cast<std::uint16_t>(into.piecesMade[f] & 0x00FFu);
+    const unsigned bits = childBounds(f, net, slack, into, enough, everySet || isFanFace(f) ? ChildPieces::All : ChildPieces::None);
     into.distanceFormBits[f] = static_cast<std::uint16_t>((into.distanceFormBits[f] & 0xFFu) | bits << 8);
   }
   /// depth1Bound[f] (a regular face) or oneLevelChain (a fan face) from
   /// detail::wholeTriangleForms on face f's four children; returns which are of the distance
   /// form (distanceFormBits' bits 8-15, shifted down). `enough`: computeUnits' pass limit
   /// (wholeTriangleForms). At most about 15 us per face.
-  unsigned childBounds(Index f, const Vec3d* net, double slack, DistanceForms& into, double enough) const {
+  /// Which of a regular face's depth-1 pieces childBounds makes: every set, none (the cells
+  /// only; refine() asks for the sets), or the one set `finer` (the pieces only).
+  enum class ChildPieces { All, None, One };
+  unsigned childBounds(Index f, const Vec3d* net, double slack, DistanceForms& into, double enough,
+                       ChildPieces pieces = ChildPieces::All, unsigned onlySet = 0) const {
     const int n = patch[f].valence, r = patch[f].rotation;
     const Triangle& t = topology.triangle(f);
     const std::array<Vec3d, 3> tri{level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]};
@@ -1242,6 +1260,8 @@ struct TileRefiner::State {
     auto childForms = [&](int k, unsigned cutSides, double apriori) {
       unsigned sets = 0;
       for (unsigned m = 1; m < 8; ++m) sets |= (m & ~cutSides) == 0 ? 1u << m : 0u;
+      if (pieces == ChildPieces::None) sets = 0;
+      if (pieces == ChildPieces::One) sets = (onlySet & cutSides) != 0 ? 1u << (onlySet & cutSides) : 0u;
       const int c = detail::canonicalChild(k, r);
       return detail::wholeTriangleForms(smooth, slack, c == 0 ? n : kRegularValence, r,
                                         children.data() + static_cast<std::size_t>(c) * kStride,
@@ -1253,7 +1273,20 @@ struct TileRefiner::State {
       // Child k's cell lies on the face's sides k and k - 1: its own sides k and k - 1.
       constexpr std::array<unsigned, 4> kOnFaceSides{0b101u, 0b011u, 0b110u, 0u};
       std::array<detail::WholeTriangleForms, 4> forms;
+      if (pieces == ChildPieces::One) {
+        // One set of pieces for a face whose cells were made (out.children: those made
+        // before one failed both ways; the later ones' pieces stay a-priori, as there).
+        double worst = 0.0;
+        for (int k = 0; k < 3; ++k) {
+          const unsigned cut = onlySet & kOnFaceSides[static_cast<std::size_t>(k)];
+          if (cut == 0) continue;
+          worst = detail::largerBound(worst, k < out.children ? childForms(k, kOnFaceSides[static_cast<std::size_t>(k)], cellApriori).piece[cut] : kInfinity);
+        }
+        out.piece[onlySet] = detail::smallerBound(worst, pieceApriori);
+        return worst < pieceApriori ? 1u << onlySet : 0u;
+      }
       double cells = 0.0;
+      out.children = 4;
       for (int k = 0; k < 4; ++k) {
         forms[static_cast<std::size_t>(k)] = childForms(k, kOnFaceSides[static_cast<std::size_t>(k)], cellApriori);
         cells = detail::largerBound(cells, forms[static_cast<std::size_t>(k)].whole);
@@ -1261,11 +1294,13 @@ struct TileRefiner::State {
         // cells and every piece (read only where the cells pass) decide nothing then.
         if (enough >= 0.0 && !(cells <= enough) && !(cellApriori <= enough)) {
           for (int j = k + 1; j < 4; ++j) forms[static_cast<std::size_t>(j)].piece.fill(kInfinity);
+          out.children = static_cast<std::uint8_t>(k + 1);
           break;
         }
       }
       out.cell = detail::smallerBound(cells, cellApriori);
       unsigned bits = cells < cellApriori ? 1u : 0u;
+      if (pieces == ChildPieces::None) return bits;
       for (unsigned finer = 1; finer < 8; ++finer) {
         double worst = 0.0;
         for (std::size_t k = 0; k < 3; ++k)
@@ -1696,10 +1731,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // A regular face's pieces at depth 0 with finer sides `finer`, made first where this eps's
   // snapshot is new and lacks them (DistanceForms::piecesMade; the serial passes only). A
   // cached snapshot has every set its eps and level cap ask for: the passes ask the same.
-  auto needPieces0 = [&](Index f, unsigned finer) {
-    if (!useForms || (forms.piecesMade[f] >> finer & 1u)) return;
+  auto needPieces = [&](Index f, int d, unsigned finer) {
+    if (!useForms || (forms.piecesMade[f] >> (8 * d + static_cast<int>(finer)) & 1u)) return;
     LOOPBOUND_CHECK(formsHeld.fresh != nullptr);
-    s.makePieceSet(f, finer, passLimit, *formsHeld.fresh);
+    s.makePieceSet(f, d, finer, passLimit, *formsHeld.fresh);
   };
   // The bounds of whole level-1 patches at depth 0: with the distance forms (DistanceForms::
   // wholeTriangleBound) unless the caller needs parametric bounds, else State::
@@ -1980,7 +2015,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           if (g != kInvalidIndex) return generalPieces(g, d, finerAt(d)) <= passLimit;
           if (d > 1 || (d == 1 && !useForms)) return passes(regularBound[f].piece, d);
           const unsigned finer = finerAt(d);
-          if (d == 0) needPieces0(f, finer);
+          needPieces(f, d, finer);
           return (d == 0 ? pieces0(f, finer) : forms.depth1Bound[f].piece[finer]) <= passLimit;
         };
         auto cellsPass = [&](int d) { return g != kInvalidIndex ? generalCell(g, d) <= passLimit : cellPasses(f, d); };
@@ -2200,10 +2235,10 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // fixed point did not ask for, where this eps's snapshot is new (a cached one has them).
   if (formsHeld.fresh)
     for (Index f = 0; f < numFaces; ++f) {
-      if (!s.isRegular(f) || depth[f] != 0 || isWhole(f)) continue;
+      if (!s.isRegular(f) || depth[f] > 1 || isWhole(f)) continue;
       unsigned finer = 0;
-      for (int side = 0; side < 3; ++side) finer |= presentedLevel[top.neighbor(f, side).face] > 0 ? 1u << side : 0u;
-      if (finer != 0) needPieces0(f, finer);
+      for (int side = 0; side < 3; ++side) finer |= presentedLevel[top.neighbor(f, side).face] > depth[f] ? 1u << side : 0u;
+      if (finer != 0) needPieces(f, depth[f], finer);
     }
 
   // 2. Vertex numbering, in one pass over the input faces in order, each vertex numbered
