@@ -29,18 +29,25 @@
 namespace loopbound::refine {
 namespace {
 
-std::vector<std::pair<std::string, TriangleMesh>> tileMeshes() {
-  auto meshes = testing::closedMeshesIn(LOOPBOUND_DATA_DIR);
-  std::mt19937_64 random(23);
+/// Appends to `meshes` a copy of each that `take` accepts, its control points moved by up to
+/// 1% of its diagonal per coordinate (uniform, from `seed`), named "<name>+jitter".
+template <class Take>
+void addJitteredCopies(std::vector<std::pair<std::string, TriangleMesh>>& meshes, std::uint64_t seed, Take&& take) {
+  std::mt19937_64 random(seed);
   const std::size_t count = meshes.size();
   for (std::size_t i = 0; i < count; ++i) {
-    if (meshes[i].second.triangles.size() > 2000) continue;
+    if (!take(meshes[i].first, meshes[i].second)) continue;
     TriangleMesh jittered = meshes[i].second;
     const double diagonal = boundingBoxDiagonal(jittered.positions);
     std::uniform_real_distribution<double> noise(-0.01 * diagonal, 0.01 * diagonal);
     for (Vec3d& p : jittered.positions) p += Vec3d(noise(random), noise(random), noise(random));
     meshes.emplace_back(meshes[i].first + "+jitter", std::move(jittered));
   }
+}
+
+std::vector<std::pair<std::string, TriangleMesh>> tileMeshes() {
+  auto meshes = testing::closedMeshesIn(LOOPBOUND_DATA_DIR);
+  addJitteredCopies(meshes, 23, [](const std::string&, const TriangleMesh& mesh) { return mesh.triangles.size() <= 2000; });
   return meshes;
 }
 
@@ -152,16 +159,7 @@ std::vector<std::pair<std::string, TriangleMesh>> featureMeshes() {
   for (std::size_t t = 0; t < 3; ++t)
     for (int k = 0; k < 3; ++k) semi.tags.creases.push_back({semi.triangles[40 * t][k], semi.triangles[40 * t][(k + 1) % 3], sharpness[t]});
   meshes.emplace_back("demo+semisharp", std::move(semi));
-  std::mt19937_64 random(29);
-  const std::size_t count = meshes.size();
-  for (std::size_t i = 0; i < count; ++i) {
-    if (meshes[i].first.find('+') != std::string::npos) continue;
-    TriangleMesh jittered = meshes[i].second;
-    const double diagonal = boundingBoxDiagonal(jittered.positions);
-    std::uniform_real_distribution<double> noise(-0.01 * diagonal, 0.01 * diagonal);
-    for (Vec3d& p : jittered.positions) p += Vec3d(noise(random), noise(random), noise(random));
-    meshes.emplace_back(meshes[i].first + "+jitter", std::move(jittered));
-  }
+  addJitteredCopies(meshes, 29, [](const std::string& name, const TriangleMesh&) { return name.find('+') == std::string::npos; });
   return meshes;
 }
 
