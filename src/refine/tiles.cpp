@@ -623,7 +623,7 @@ struct TileRefiner::State {
     double cell = 0.0;
     std::array<double, 8> piece{};
     /// The children whose forms were made before one failed both ways (4: none did); the
-    /// pieces of those after it keep the a-priori bound (makeChildPieceSet, as childBounds).
+    /// pieces of those after it keep the a-priori bound (makePieceSet at depth 1, as there).
     std::uint8_t children = 4;
   };
   /// With the distance forms, per fan face the tiles of a chain of one level (c = 1, ring 1
@@ -719,7 +719,7 @@ struct TileRefiner::State {
   static constexpr std::size_t kCoveredLimits = 4;
   mutable FormsCache formsCache;
   detail::SmoothPatchAccess smooth;   ///< tables and stencils of the valences present
-  /// General faces (refine/general_faces.h; docs/design/regular-tiles.md §7): the level-1
+  /// General faces (refine/general_faces.h; docs/design/regular-tiles.md §8): the level-1
   /// faces with a corner at a boundary, a crease, a dart or a corner tag (feature patches),
   /// and every face of a fan that has such a face (a chain needs the whole fan). Each is a
   /// uniform grid of its own depth like a regular tile, bounded cell by cell (its bounds
