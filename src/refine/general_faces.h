@@ -1,4 +1,4 @@
-// The tiled refiner's general faces (refine/tiles.h, docs/design/regular-tiles.md §7): the
+// The tiled refiner's general faces (refine/tiles.h, docs/design/regular-tiles.md §8): the
 // level-1 faces at a boundary, a crease or a corner (feature patches, refine/feature_patches.h)
 // and the faces of a fan that has one, output like a regular tile (a uniform grid of its own
 // depth, Fig. 6's pieces towards finer neighbours) but bounded cell by cell with the adaptive
