@@ -778,9 +778,15 @@ void FeatureConfigs::expand(int index) {
 namespace {
 
 /// Recursion depth (below the patch being bounded) up to which a sub-patch of each kind
-/// may still be split when its bound exceeds eps.
-constexpr int kSmoothDepth = 2;
-constexpr int kLatticeDepth = 3;
+/// may still be split when its bound exceeds eps. Raised in session 19 from 2 and 3: near a
+/// crease or corner vertex the smooth and lattice sub-patches beside the hull-bounded one
+/// had stopped the walk, so the patch failed and was split whole (the adaptive refiner) or
+/// set a tile's depth (the tiled refiner's general faces). One refinement: cube_sharp at 0.1%
+/// 21,936 -> 3,408 triangles in less time (58.7 -> 44.6 ms), loop_icos_infsharp 10,582 ->
+/// 5,470; the tiles' cube_sharp 229,248 -> 6,528. Two fewer levels gave the tiles 16,992,
+/// two more the same as these in twice the time.
+constexpr int kSmoothDepth = 6;
+constexpr int kLatticeDepth = 7;
 constexpr int kHullDepth = 12;
 
 
@@ -847,12 +853,10 @@ class BoundWalk {
  public:
   /// `stopEarly`: give up as soon as the bound cannot end <= eps (the refiner then splits);
   /// otherwise refine every part above eps to its depth limit and take the largest.
-  /// `extraDepth`: levels beyond kSmoothDepth and kLatticeDepth a smooth or lattice
-  /// sub-patch may be split (featureBound's).
   BoundWalk(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, const AffineTarget& target, double eps,
-            bool stopEarly = true, int extraDepth = 0)
+            bool stopEarly = true)
       : configs_(configs), smooth_(smooth), target_(target), eps_(eps), stopEarly_(stopEarly),
-        extraDepth_(extraDepth), stride_(std::max(configs.maxPoints(), bounds::kMaxControlPoints)) {
+        stride_(std::max(configs.maxPoints(), bounds::kMaxControlPoints)) {
     const Vec2d e1 = target.domain[1] - target.domain[0], e2 = target.domain[2] - target.domain[0];
     const double det = e1.x * e2.y - e1.y * e2.x;
     inverse_ = {Vec2d(e2.y / det, -e1.y / det), Vec2d(-e2.x / det, e1.x / det)};  // columns
@@ -891,7 +895,7 @@ class BoundWalk {
       }
       for (int i = 0; i < 3; ++i) maxShift = std::max(maxShift, glm::length(shift[i]));
       norm = std::min(std::sqrt(sum), b.norm + maxShift);
-      maxDepth = kSmoothDepth + extraDepth_;
+      maxDepth = kSmoothDepth;
     } else {
       // T at the sub-patch's corners; T is affine, so at lattice point l of the sub-patch
       // it is t0 + l.x (t1 - t0) + l.y (t2 - t0).
@@ -904,7 +908,7 @@ class BoundWalk {
           const Vec2d l = cfg->latticePoint[j];
           enc.add(net[j] - (t[0] + l.x * t1 + l.y * t2));
         }
-        maxDepth = kLatticeDepth + extraDepth_;
+        maxDepth = kLatticeDepth;
       } else {
         for (int j = 0; j < cfg->numPoints; ++j)
           for (int i = 0; i < 3; ++i) enc.add(net[j] - t[i]);
@@ -963,7 +967,6 @@ class BoundWalk {
   const AffineTarget& target_;
   const double eps_;
   const bool stopEarly_;
-  const int extraDepth_;
   /// The region is the patch's whole parameter triangle: every sub-patch lies in it.
   const bool wholePatch_ = target_.domain[0] == Vec2d(0.0, 0.0) && target_.domain[1] == Vec2d(1.0, 0.0) &&
                            target_.domain[2] == Vec2d(0.0, 1.0);
@@ -981,10 +984,9 @@ bounds::PatchBound toPatchBound(const Accumulator& acc) {
 }  // namespace
 
 bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, int code,
-                                const Vec3d* net, const AffineTarget& target, double eps, bool tight, int rotation,
-                                int extraDepth) {
+                                const Vec3d* net, const AffineTarget& target, double eps, bool tight, int rotation) {
   // (The walk's buffer holds kHullDepth + 2 levels, the deepest any kind goes.)
-  LOOPBOUND_CHECK(extraDepth >= 0 && kLatticeDepth + extraDepth <= kHullDepth && kSmoothDepth + extraDepth <= kHullDepth);
+  static_assert(kSmoothDepth <= kHullDepth && kLatticeDepth <= kHullDepth);
   if (isFeatureCode(code) && configs.config(code).semiSharp) {
     // Sharp steps first: no bound before the semi-sharp features have decayed.
     bounds::PatchBound none;
@@ -998,7 +1000,7 @@ bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatch
   coarse.visit(code, rotation, net, unit, 0);
   const bounds::PatchBound first = toPatchBound(coarse.result);
   if (first.norm <= eps || !(eps < kInfinity)) return first;
-  BoundWalk fine(configs, smooth, target, eps, /*stopEarly=*/true, extraDepth);
+  BoundWalk fine(configs, smooth, target, eps);
   if (fine.visit(code, rotation, net, unit, 0)) {
     const bounds::PatchBound refined = toPatchBound(fine.result);
     return refined.norm < first.norm ? refined : first;
@@ -1011,7 +1013,7 @@ bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatch
   bounds::PatchBound best = first;
   double level = first.norm / 8.0;
   for (int walk = 0; walk < 3; ++walk) {
-    BoundWalk full(configs, smooth, target, std::max(eps, level), /*stopEarly=*/false, extraDepth);
+    BoundWalk full(configs, smooth, target, std::max(eps, level), /*stopEarly=*/false);
     full.visit(code, rotation, net, unit, 0);
     const bounds::PatchBound refined = toPatchBound(full.result);
     if (!(refined.norm < best.norm)) break;

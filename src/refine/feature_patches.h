@@ -199,11 +199,9 @@ struct AffineTarget {
 /// eps: leaves at the level cap, certified uniform levels). Round-off of these operations
 /// is a few ulps of the patch size, covered by the refiner's slack. `code` may also be a
 /// smooth patch's valence (its net canonical, with `rotation`; the tiled refiner's general
-/// faces): the walk is the same. `extraDepth`: levels a smooth or lattice sub-patch may be
-/// split beyond the walk's own limits (the adaptive refiner splits its leaf instead; a tile
-/// cannot, so its general faces walk deeper). Thread-safe.
+/// faces): the walk is the same. Thread-safe.
 bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatchAccess& smooth, int code,
                                 const Vec3d* net, const AffineTarget& target, double eps, bool tight = false,
-                                int rotation = 0, int extraDepth = 0);
+                                int rotation = 0);
 
 }  // namespace loopbound::refine::detail

@@ -9,13 +9,6 @@
 
 namespace loopbound::refine::detail {
 
-/// Levels beyond its own limits that featureBound's walk may split a smooth or lattice
-/// sub-patch of a general face (feature_patches.h). A tile takes the depth of its worst cell,
-/// which the adaptive refiner would split instead: with the walk's own limits (2 and 3) the
-/// cell at a crease or corner vertex set whole faces' depths (cube_sharp at 0.1%: 229,248
-/// triangles; with 4 more: 6,528, the adaptive refiner 21,936). Measured in session 19.
-constexpr int kGeneralWalkDepth = 4;
-
 ChildPatch GeneralPatchAccess::child(int k, int code, int rotation, const Vec3d* net, Vec3d* out) const {
   if (isFeatureCode(code)) {
     const FeatureChild& c = features->config(code).child[static_cast<std::size_t>(k)];
@@ -41,7 +34,7 @@ Vec3d GeneralPatchAccess::cornerNormal(int p, int code, int rotation, const Vec3
 }
 
 double GeneralPatchAccess::bound(int code, int rotation, const Vec3d* net, const AffineTarget& target, double eps) const {
-  return featureBound(*features, *smooth, code, net, target, eps, /*tight=*/false, rotation, kGeneralWalkDepth).norm;
+  return featureBound(*features, *smooth, code, net, target, eps, /*tight=*/false, rotation).norm;
 }
 
 namespace {

@@ -40,8 +40,8 @@
 // uniform crease method): a level-1 face at such a feature, and every face of a fan that has
 // one, is a general face (docs/design/regular-tiles.md §8): a tile bounded cell by cell with
 // the adaptive refiner's certified bounds of feature patches. Smooth boundaries cost little
-// (suzanne at 0.1%: 1.8x the adaptive refiner's triangles), sharp creases about as little
-// (cube_sharp at 0.1%: 0.3x); at semi-sharp creases and corner tags a general face takes the
+// (suzanne at 0.1%: 1.8x the adaptive refiner's triangles), sharp creases about 2x
+// (cube_sharp at 0.1%); at semi-sharp creases and corner tags a general face takes the
 // depth of its corner cell, up to 6x (valence_5 with corner tags at 0.1%). Refused
 // with an InputError naming the tag: boundary interpolation "none", and semi-sharp tags with
 // Chaikin's crease method. No view-dependent criterion (yet).
