@@ -54,6 +54,25 @@ constexpr std::array<Piece, 3> piecesTwoFinerSides(int plain, int diagonal) {
   return {corner, Piece{code(a0), code(a1), code(m2)}, Piece{code(a1), code(m1), code(m2)}};
 }
 
+/// The crack-free pieces of a leaf whose sides in `finer` (bit k: side k; 1..7) have finer
+/// neighbours, as the tiled refiner cuts them: piecesOneFinerSide, piecesTwoFinerSides with
+/// diagonal 0, the four children (kChildPiece) for all three sides. O(1).
+struct PieceSet {
+  std::array<Piece, 4> piece{};
+  std::size_t count = 0;
+};
+constexpr PieceSet piecesForFinerSides(unsigned finer) {
+  PieceSet out;
+  auto take = [&out](const auto& list) {
+    for (const Piece& p : list) out.piece[out.count++] = p;
+  };
+  const int sides = static_cast<int>(finer & 1u) + static_cast<int>(finer >> 1 & 1u) + static_cast<int>(finer >> 2 & 1u);
+  if (sides == 1) take(piecesOneFinerSide(finer & 1u ? 0 : finer & 2u ? 1 : 2));
+  else if (sides == 2) take(piecesTwoFinerSides(!(finer & 1u) ? 0 : !(finer & 2u) ? 1 : 2, 0));
+  else take(kChildPiece);
+  return out;
+}
+
 /// Parameters of a piece vertex code (kPieceParam / 2): corners (0, 0), (1, 0), (0, 1). O(1).
 inline Vec2d pieceParam(int code) { return 0.5 * Vec2d(kPieceParam[code][0], kPieceParam[code][1]); }
 

@@ -2,6 +2,7 @@
 #include "refine/general_faces.h"
 
 #include <cstdint>
+#include <span>
 
 #include "loopbound/bounds/regular_tile.h"
 #include "loopbound/core/expected.h"
@@ -39,22 +40,12 @@ double GeneralPatchAccess::bound(int code, int rotation, const Vec3d* net, const
 
 namespace {
 
-/// Lattice coordinates of a cell corner at scale 2^d (exact: every corner of depth <= d).
-using Corner = std::array<std::int64_t, 2>;
-using Domain = std::array<Corner, 3>;
-
-/// Triangle child k's corners (childDomain, on integers: the parent's corners are at even
-/// coordinates of the finer scale).
-Domain childCorners(int k, const Domain& uv) {
-  auto mid = [](const Corner& a, const Corner& b) { return Corner{(a[0] + b[0]) / 2, (a[1] + b[1]) / 2}; };
-  const Corner m0 = mid(uv[0], uv[1]), m1 = mid(uv[1], uv[2]), m2 = mid(uv[2], uv[0]);
-  switch (k) {
-    case 0: return {uv[0], m0, m2};
-    case 1: return {m0, uv[1], m1};
-    case 2: return {m2, m1, uv[2]};
-    default: return {m1, m2, m0};
-  }
-}
+/// A cell's corners in lattice coordinates of the depth-d grid (the face's (u, v) times 2^d):
+/// integers, exact in double, and childDomain's midpoints of a coarser cell's corners are
+/// integers too (they lie on even coordinates of the finer level).
+using Domain = std::array<Vec2d, 3>;
+/// Lattice index of a corner (an integer-valued coordinate).
+int lattice(double x) { return static_cast<int>(x); }
 
 /// Per-thread nets, one per level below the root (the walks are depth first).
 Vec3d* levelNets(std::size_t levels, std::size_t stride) {
@@ -66,7 +57,6 @@ Vec3d* levelNets(std::size_t levels, std::size_t stride) {
 /// Depth-first visit of the cells of depth d: leaf(code, rotation, net, corners).
 template <class Leaf>
 void forEachCell(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, int d, Leaf&& leaf) {
-  const std::int64_t n = std::int64_t{1} << d;
   Vec3d* nets = levelNets(static_cast<std::size_t>(d) + 1, access.stride);
   auto visit = [&](auto&& self, int level, int c, int r, const Vec3d* at, const Domain& uv) -> void {
     if (level == d) {
@@ -76,10 +66,11 @@ void forEachCell(const GeneralPatchAccess& access, int code, int rotation, const
     Vec3d* child = nets + static_cast<std::size_t>(level) * access.stride;
     for (int k = 0; k < 4; ++k) {
       const ChildPatch p = access.child(k, c, r, at, child);
-      self(self, level + 1, p.code, p.rotation, child, childCorners(k, uv));
+      self(self, level + 1, p.code, p.rotation, child, childDomain(k, uv));
     }
   };
-  visit(visit, 0, code, rotation, net, Domain{Corner{0, 0}, Corner{n, 0}, Corner{0, n}});
+  const auto n = static_cast<double>(std::int64_t{1} << d);
+  visit(visit, 0, code, rotation, net, Domain{Vec2d(0.0, 0.0), Vec2d(n, 0.0), Vec2d(0.0, n)});
 }
 
 }  // namespace
@@ -91,8 +82,7 @@ void generalGridPoints(const GeneralPatchAccess& access, int code, int rotation,
   done.assign(count, 0);
   forEachCell(access, code, rotation, net, d, [&](int c, int r, const Vec3d* at, const Domain& uv) {
     for (int p = 0; p < 3; ++p) {
-      const std::size_t vertex = bounds::tileVertex(d, static_cast<int>(uv[static_cast<std::size_t>(p)][0]),
-                                                    static_cast<int>(uv[static_cast<std::size_t>(p)][1]));
+      const std::size_t vertex = bounds::tileVertex(d, lattice(uv[static_cast<std::size_t>(p)].x), lattice(uv[static_cast<std::size_t>(p)].y));
       if (done[vertex]) continue;
       done[vertex] = 1;
       position[vertex] = access.cornerLimit(p, c, r, at);
@@ -123,26 +113,29 @@ double generalPieceBound(const GeneralPatchAccess& access, int code, int rotatio
       const int count = cut[0] + cut[1] + cut[2];
       if (count == 0) continue;
       // Descend to it: at each level the child whose triangle holds its centroid (strictly
-      // inside one triangle of every coarser level), in coordinates scaled by 3.
-      const Corner centroid{3 * i + 1, 3 * j + 1};
+      // inside one triangle of every coarser level), in coordinates scaled by 3 (integers:
+      // the signs below are exact).
+      const Vec2d centroid(static_cast<double>(3 * i + 1), static_cast<double>(3 * j + 1));
       auto inside = [&](const Domain& uv) {
-        auto side = [&](const Corner& a, const Corner& b) {
-          return (3 * b[0] - 3 * a[0]) * (centroid[1] - 3 * a[1]) - (3 * b[1] - 3 * a[1]) * (centroid[0] - 3 * a[0]);
+        auto side = [&](const Vec2d& a, const Vec2d& b) {
+          return (3.0 * b.x - 3.0 * a.x) * (centroid.y - 3.0 * a.y) - (3.0 * b.y - 3.0 * a.y) * (centroid.x - 3.0 * a.x);
         };
-        const std::int64_t s0 = side(uv[0], uv[1]), s1 = side(uv[1], uv[2]), s2 = side(uv[2], uv[0]);
+        const double s0 = side(uv[0], uv[1]), s1 = side(uv[1], uv[2]), s2 = side(uv[2], uv[0]);
         return (s0 > 0 && s1 > 0 && s2 > 0) || (s0 < 0 && s1 < 0 && s2 < 0);
       };
-      Domain uv{Corner{0, 0}, Corner{n, 0}, Corner{0, n}};
+      const auto size = static_cast<double>(n);
+      Domain uv{Vec2d(0.0, 0.0), Vec2d(size, 0.0), Vec2d(0.0, size)};
       int c = code, r = rotation;
       const Vec3d* at = net;
       for (int level = 0; level < d; ++level) {
         int k = 0;
-        while (k < 3 && !inside(childCorners(k, uv))) ++k;
+        while (k < 3 && !inside(childDomain(k, uv))) ++k;
         Vec3d* child = nets + static_cast<std::size_t>(level) * access.stride;
         const ChildPatch p = access.child(k, c, r, at, child);
-        c = p.code, r = p.rotation, at = child, uv = childCorners(k, uv);
+        c = p.code, r = p.rotation, at = child, uv = childDomain(k, uv);
       }
-      LOOPBOUND_CHECK((uv == Domain{Corner{i, j}, Corner{i + 1, j}, Corner{i, j + 1}}));
+      const auto ci = static_cast<double>(i), cj = static_cast<double>(j);
+      LOOPBOUND_CHECK((uv == Domain{Vec2d(ci, cj), Vec2d(ci + 1.0, cj), Vec2d(ci, cj + 1.0)}));
       // Its corners' and cut sides' limit points (the midpoint of side k is corner k + 1 of
       // triangle child k).
       std::array<Vec3d, 6> position;
@@ -163,13 +156,8 @@ double generalPieceBound(const GeneralPatchAccess& access, int code, int rotatio
           largest = largerBound(largest, access.bound(c, r, at, target, eps));
         }
       };
-      if (count == 3) {
-        boundPieces(kChildPiece);
-      } else if (count == 1) {
-        boundPieces(piecesOneFinerSide(cut[0] ? 0 : cut[1] ? 1 : 2));
-      } else {
-        boundPieces(piecesTwoFinerSides(!cut[0] ? 0 : !cut[1] ? 1 : 2, 0));
-      }
+      const PieceSet pieces = piecesForFinerSides((cut[0] ? 1u : 0u) | (cut[1] ? 2u : 0u) | (cut[2] ? 4u : 0u));
+      boundPieces(std::span<const Piece>(pieces.piece.data(), pieces.count));
     }
   return largest;
 }

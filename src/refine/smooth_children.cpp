@@ -3,7 +3,6 @@
 #include "refine/smooth_children.h"
 
 #include <algorithm>
-#include <bit>
 #include <cmath>
 
 namespace loopbound::refine::detail {
@@ -50,16 +49,9 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
   bool haveCells = false;
   for (unsigned finer = 1; finer < 8; ++finer) {
     if (!(pieceSets & (1u << finer))) continue;
-    std::array<Piece, 4> piece{};
-    int count = 0;
-    auto take = [&](const auto& list) {
-      std::copy(list.begin(), list.end(), piece.begin());
-      count = static_cast<int>(list.size());
-    };
-    const int numFiner = std::popcount(finer);
-    if (numFiner == 1) take(piecesOneFinerSide(std::countr_zero(finer)));
-    else if (numFiner == 2) take(piecesTwoFinerSides(std::countr_zero(~finer & 7u), 0));
-    else take(kChildPiece);
+    const PieceSet pieces = piecesForFinerSides(finer);
+    const std::array<Piece, 4>& piece = pieces.piece;
+    const int count = static_cast<int>(pieces.count);
     std::array<double, 4> best{};
     double parametricWorst = 0.0;
     for (int i = 0; i < count; ++i) {

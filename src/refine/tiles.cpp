@@ -136,15 +136,10 @@ void forEachGridTriangle(int d, const std::array<bool, 3>& finerSides, Emit&& em
         // midpoint of its side k (table index gridVertices + n k + the cell's i, j or j).
         const std::array<std::size_t, 3> mid{gridVertices + i, gridVertices + n + j, gridVertices + 2 * n + j};
         auto at = [&](int code) { return code < 3 ? up[static_cast<std::size_t>(code)] : mid[static_cast<std::size_t>(code - 3)]; };
-        auto emitPiece = [&](const detail::Piece& p) { emit({at(p[0]), at(p[1]), at(p[2])}, true); };
-        if (count == 3) {
-          for (const detail::Piece& p : detail::kChildPiece) emitPiece(p);
-        } else if (count == 1) {
-          const int k = finer[0] ? 0 : finer[1] ? 1 : 2;
-          for (const detail::Piece& p : detail::piecesOneFinerSide(k)) emitPiece(p);
-        } else {
-          const int plain = !finer[0] ? 0 : !finer[1] ? 1 : 2;
-          for (const detail::Piece& p : detail::piecesTwoFinerSides(plain, 0)) emitPiece(p);
+        const detail::PieceSet pieces = detail::piecesForFinerSides((finer[0] ? 1u : 0u) | (finer[1] ? 2u : 0u) | (finer[2] ? 4u : 0u));
+        for (std::size_t q = 0; q < pieces.count; ++q) {
+          const detail::Piece& p = pieces.piece[q];
+          emit({at(p[0]), at(p[1]), at(p[2])}, true);
         }
       }
       if (i + j + 1 < n) emit({g(i + 1, j), g(i + 1, j + 1), g(i, j + 1)}, false);
@@ -866,6 +861,9 @@ struct TileRefiner::State {
     const Triangle &t0 = topology.triangle(4 * input), &t1 = topology.triangle(4 * input + 1), &t2 = topology.triangle(4 * input + 2);
     return std::array<Index, 6>{t0[0], t1[1], t2[2], t0[1], t1[2], t0[2]};
   }
+  /// The round-off slack every bound gets (refine(), adaptive.cpp "Round-off"): 1e-9 times
+  /// the largest control-point coordinate.
+  [[nodiscard]] double roundoffSlack() const { return detail::kRoundoffSlackRelative * maxAbsCoordinate; }
   /// maxAbsCoordinate and bboxDiagonal of the control points. O(V).
   void setScale(std::span<const Vec3d> controlPoints) {
     maxAbsCoordinate = 0.0;
@@ -1125,22 +1123,22 @@ struct TileRefiner::State {
     if (formsCache.covered.size() == kCoveredLimits) formsCache.covered.erase(formsCache.covered.begin());
     formsCache.covered.push_back({passLimit, levelCap, std::move(forms)});
   }
-  /// Set `finer` (1..7) of regular face f's pieces at depth 0 in `into`, whose part 0 was made
-  /// for `passLimit` without them (DistanceForms::piecesMade): the value and distance-form
-  /// bit wholeTriangleForms gives with every set, bit for bit (each set is made on its own).
-  /// About 1.5 us (the face's children and grandchildren again) and the set's forms.
+  /// Set `finer` (1..7) of regular face f's pieces at `depth` (0 or 1) in `into`, whose part
+  /// was made for `passLimit` without them (DistanceForms::piecesMade): the value and
+  /// distance-form bit that making every set gives, bit for bit (each set is made on its own:
+  /// wholeTriangleForms, childBounds). About 1.5 us (the face's children and grandchildren
+  /// again; at depth 1 up to three children's) and the set's forms.
   void makePieceSet(Index f, int depth, unsigned finer, double passLimit, DistanceForms& into) const {
     std::vector<Vec3d> net;
     netOf(f, net);
+    const double slack = roundoffSlack();
     if (depth == 1) {
-      const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
       const unsigned bit = childBounds(f, net.data(), slack, into, passLimit, ChildPieces::One, finer);
       into.distanceFormBits[f] = static_cast<std::uint16_t>(into.distanceFormBits[f] | bit << 8);
       into.piecesMade[f] = static_cast<std::uint16_t>(into.piecesMade[f] | 1u << (8 + finer));
       return;
     }
     const Triangle& t = topology.triangle(f);
-    const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
     const detail::WholeTriangleForms forms = detail::wholeTriangleForms(
         smooth, slack, patch[f].valence, patch[f].rotation, net.data(), {level1Limit[t[0]], level1Limit[t[1]], level1Limit[t[2]]},
         1u << finer, wholePatchBound[f], passLimit);
@@ -1161,7 +1159,7 @@ struct TileRefiner::State {
   void computeUnits(const std::vector<Index>& units, double passLimit, const FormsLowerBounds& known, FormsLowerBounds* lower,
                     DistanceForms& forms, detail::CallThreads& threads) const {
     const Index numFaces = topology.numFaces();
-    const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
+    const double slack = roundoffSlack();
     const bool everyPart = passLimit == kEveryForm;
     std::vector<std::uint8_t> madePart0(units.size(), 0);
     threads.forRange(std::size_t{0}, units.size(), std::size_t{4}, [&](const tbb::blocked_range<std::size_t>& range) {
@@ -1360,7 +1358,7 @@ struct TileRefiner::State {
   /// the linear interpolant of the face's corners, at the level-1 vertices' limit points.
   /// O(F): a few dozen flops per input face.
   void computeWholeFaceBounds() {
-    const double slack = detail::kRoundoffSlackRelative * maxAbsCoordinate;
+    const double slack = roundoffSlack();
     wholeFaceBound.assign(numInputFaces, {});
     tbb::parallel_for(tbb::blocked_range<Index>(0, static_cast<Index>(numInputFaces), 256), [&](const tbb::blocked_range<Index>& range) {
       for (Index input = range.begin(); input != range.end(); ++input) {
@@ -1692,7 +1690,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   const int maxDepth = std::min(levelCap, kMaxTileDepth);
   const double eps = options.eps;
   const Index numFaces = top.numFaces();
-  const double slack = detail::kRoundoffSlackRelative * s.maxAbsCoordinate;
+  const double slack = s.roundoffSlack();
   // A raw bound plus the round-off slack and the output rounding, rounded up: one addition
   // (addUp(b, addUp(slack, r)) >= b + slack + r exactly).
   const double roundingSlack = addUp(slack, options.outputRounding);
@@ -1728,7 +1726,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   const State::FormsForCall formsHeld = useForms ? s.ensureForms(passLimit, levelCap, threads) : State::FormsForCall{};
   static const State::DistanceForms kNoForms;  // (read only with useForms)
   const State::DistanceForms& forms = useForms ? *formsHeld.forms : kNoForms;
-  // A regular face's pieces at depth 0 with finer sides `finer`, made first where this eps's
+  // A regular face's pieces at depth d (0 or 1) with finer sides `finer`, made first where this eps's
   // snapshot is new and lacks them (DistanceForms::piecesMade; the serial passes only). A
   // cached snapshot has every set its eps and level cap ask for: the passes ask the same.
   auto needPieces = [&](Index f, int d, unsigned finer) {
@@ -2065,29 +2063,15 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   std::vector<std::array<double, 3>>& wholeBound = buffers.wholeBound;
   wholeBound.resize(numInput);  // (written before it is read: settleWhole)
   auto inputNeighbor = [&](Index input, int k) { return s.inputAcross[input][static_cast<std::size_t>(k)]; };
-  struct WholePieces {
-    std::array<detail::Piece, 3> piece{};
-    std::size_t count = 0;
-  };
-  // An input face's pieces by its cut sides (bit k: side k; 7, every side, is not whole).
-  static constexpr std::array<WholePieces, 7> kWholePieces = [] {
-    std::array<WholePieces, 7> table{};
-    for (unsigned finer = 0; finer < 7; ++finer) {
-      WholePieces& out = table[finer];
-      const unsigned cut = (finer & 1) + ((finer >> 1) & 1) + ((finer >> 2) & 1);
-      if (cut == 0) {
-        out.piece[0] = detail::kWholePiece, out.count = 1;
-      } else if (cut == 1) {
-        const auto p = detail::piecesOneFinerSide(finer & 1 ? 0 : finer & 2 ? 1 : 2);
-        std::copy(p.begin(), p.end(), out.piece.begin()), out.count = p.size();
-      } else {
-        const auto p = detail::piecesTwoFinerSides(!(finer & 1) ? 0 : !(finer & 2) ? 1 : 2, 0);
-        std::copy(p.begin(), p.end(), out.piece.begin()), out.count = p.size();
-      }
-    }
+  // An input face's pieces by its cut sides (bit k: side k; 7, every side, is not whole): at
+  // most three.
+  static constexpr std::array<detail::PieceSet, 7> kWholePieces = [] {
+    std::array<detail::PieceSet, 7> table{};
+    table[0].piece[0] = detail::kWholePiece, table[0].count = 1;
+    for (unsigned finer = 1; finer < 7; ++finer) table[finer] = detail::piecesForFinerSides(finer);
     return table;
   }();
-  auto wholePieces = [](std::uint8_t finer) -> const WholePieces& { return kWholePieces[finer]; };
+  auto wholePieces = [](std::uint8_t finer) -> const detail::PieceSet& { return kWholePieces[finer]; };
   // Whether input face `input` can stay whole with the current set; sets its pieces' bounds.
   auto settleWhole = [&](Index input) {
     std::uint8_t finer = 0;
@@ -2103,7 +2087,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         if (!(finer & (1u << k))) floor = std::max(floor, face.uncutSideFloor[k]);
       if (!(addUp(floor, options.outputRounding) <= eps)) return false;
     }
-    const WholePieces& pieces = wholePieces(finer);
+    const detail::PieceSet& pieces = wholePieces(finer);
     for (std::size_t q = 0; q < pieces.count; ++q) {
       const double raw = finer == 0 ? face.uncut : detail::pieceNormFromChildren(face.childNorm, face.midpointOffset, pieces.piece[q], slack);
       wholeBound[input][q] = addUp(raw, options.outputRounding);
@@ -2231,7 +2215,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     if (bits & (1u << 8)) add(uncut, false);
     if (finer != 0 && (bits & (1u << (8 + finer)))) add(count - uncut, true);
   };
-  // The pieces the triangles will read (a regular face at depth 0 beside a finer one) that the
+  // The pieces the triangles will read (a regular face at depth 0 or 1 beside a finer one) that the
   // fixed point did not ask for, where this eps's snapshot is new (a cached one has them).
   if (formsHeld.fresh)
     for (Index f = 0; f < numFaces; ++f) {
@@ -2420,12 +2404,12 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // The level-1 vertices (the tiles' corners): the limit masks on their 1-rings (and the
   // tangent masks, counter-clockwise rings: outward normals).
   threads.forRange(std::size_t{0}, numUsed, std::size_t{256}, [&](const tbb::blocked_range<std::size_t>& range) {
+    std::vector<Vec3d> net;  // (a feature vertex's face)
     for (std::size_t i = range.begin(); i != range.end(); ++i) {
       const Index v = cornerVertex[i];
       position[cornerId[v]] = s.level1Limit[v];
       if (!wantNormals) continue;
       if (const Index g = s.featureSourceFace[v]; g != kInvalidIndex) {  // (a feature face's corner rows)
-        std::vector<Vec3d> net;
         s.generalNetOf(g, net);
         normal[cornerId[v]] = detail::safeNormalize(s.generalAccess.cornerNormal(s.featureSourceCorner[v], general[g].code, general[g].rotation, net.data()));
         continue;
@@ -2637,204 +2621,202 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   result.triangleBound.resize(numTriangles);
   result.triangleLevel.resize(numTriangles);
   if (options.computeDomains) result.triangleDomain.resize(numTriangles);
-  auto trianglePass = [&] {
-    threads.forRange(Index{0}, numInput, Index{16}, [&](const tbb::blocked_range<Index>& range) {
-      std::vector<Index> ids;
-      std::vector<std::array<double, 2>> faceUv;
-      std::array<double, 2 * (3 * kMaxChainLevel + 1)> slotBound{};  // a fan face's: per tile its cell and piece bounds
-      for (Index input = range.begin(); input != range.end(); ++input) {
-        if (whole[input]) {
-          std::size_t out = triangleOffset[4 * input];
-          const std::array<Index, 6> vertex = s.inputFaceVertices(input);
-          const WholePieces& pieces = wholePieces(wholeFiner[input]);
-          for (std::size_t q = 0; q < pieces.count; ++q, ++out) {
-            const detail::Piece& piece = pieces.piece[q];
-            result.mesh.triangles[out] = {corner(vertex[static_cast<std::size_t>(piece[0])]), corner(vertex[static_cast<std::size_t>(piece[1])]),
-                                          corner(vertex[static_cast<std::size_t>(piece[2])])};
-            result.triangleBound[out] = wholeBound[input][q];
-            result.triangleLevel[out] = 0;
-            if (options.computeDomains) {
-              TriangleDomain& domain = result.triangleDomain[out];
-              domain.face = input;
-              for (std::size_t c = 0; c < 3; ++c) domain.uv[c] = detail::pieceParam(piece[c]);
+  threads.forRange(Index{0}, numInput, Index{16}, [&](const tbb::blocked_range<Index>& range) {
+    std::vector<Index> ids;
+    std::vector<std::array<double, 2>> faceUv;
+    std::array<double, 2 * (3 * kMaxChainLevel + 1)> slotBound{};  // a fan face's: per tile its cell and piece bounds
+    for (Index input = range.begin(); input != range.end(); ++input) {
+      if (whole[input]) {
+        std::size_t out = triangleOffset[4 * input];
+        const std::array<Index, 6> vertex = s.inputFaceVertices(input);
+        const detail::PieceSet& pieces = wholePieces(wholeFiner[input]);
+        for (std::size_t q = 0; q < pieces.count; ++q, ++out) {
+          const detail::Piece& piece = pieces.piece[q];
+          result.mesh.triangles[out] = {corner(vertex[static_cast<std::size_t>(piece[0])]), corner(vertex[static_cast<std::size_t>(piece[1])]),
+                                        corner(vertex[static_cast<std::size_t>(piece[2])])};
+          result.triangleBound[out] = wholeBound[input][q];
+          result.triangleLevel[out] = 0;
+          if (options.computeDomains) {
+            TriangleDomain& domain = result.triangleDomain[out];
+            domain.face = input;
+            for (std::size_t c = 0; c < 3; ++c) domain.uv[c] = detail::pieceParam(piece[c]);
+          }
+        }
+        continue;
+      }
+      for (Index f = 4 * input; f < 4 * input + 4; ++f) {
+        std::size_t out = triangleOffset[f];
+        const auto& child = kChildCorner[f % 4];
+        // Writes one triangle: its vertices, bound, level and (from triangle-frame parameters
+        // uv in [0, 1]^2 of face f) its domain in the input face.
+        auto write = [&](const std::array<Index, 3>& vertex, const std::array<std::array<double, 2>, 3>& uv, double bound, int level) {
+          result.mesh.triangles[out] = {vertex[0], vertex[1], vertex[2]};
+          result.triangleBound[out] = bound;
+          result.triangleLevel[out] = static_cast<std::uint8_t>(level);
+          if (options.computeDomains) {
+            TriangleDomain& domain = result.triangleDomain[out];
+            domain.face = f / 4;
+            for (int c = 0; c < 3; ++c) {
+              const double a = uv[static_cast<std::size_t>(c)][0], b = uv[static_cast<std::size_t>(c)][1];
+              domain.uv[static_cast<std::size_t>(c)] = {child[0][0] + a * (child[1][0] - child[0][0]) + b * (child[2][0] - child[0][0]),
+                                                        child[0][1] + a * (child[1][1] - child[0][1]) + b * (child[2][1] - child[0][1])};
             }
+          }
+          ++out;
+        };
+        // A regular face's triangles of depth d from its template (no domains): corners by
+        // code from vertexOf, each a cell's bound or a piece's.
+        auto writeCells = [&](const GridTemplate& grid, const Index* vertexOf, double cell, double piece, int d) {
+          Triangle* tri = result.mesh.triangles.data() + out;
+          double* bound = result.triangleBound.data() + out;
+          for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
+            const auto& code = grid.triangle[t];
+            tri[t] = {vertexOf[code[0]], vertexOf[code[1]], vertexOf[code[2]]};
+            bound[t] = grid.piece[t] ? piece : cell;
+          }
+          std::fill_n(result.triangleLevel.data() + out, grid.triangle.size(), static_cast<std::uint8_t>(1 + d));
+          out += grid.triangle.size();
+        };
+        if (!isFanFace(f)) {
+          const int d = depth[f];
+          const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
+          const unsigned finer = finerSides[f];
+          const bool anyFiner = finer != 0;
+          const Index g = generalOfFace[f];
+          const State::GeneralDepth* at = g != kInvalidIndex ? &generalTable()->face[g][static_cast<std::size_t>(d)] : nullptr;
+          const double cell = at ? certified(at->cell) : cellBound(f, d);
+          const double piece = !anyFiner ? 0.0 : at ? certified(at->piece[finer]) : pieceBound(f, d, finer);
+          if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
+            const Triangle& tri = top.triangle(f);
+            result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
+            result.triangleBound[out] = cell;
+            result.triangleLevel[out] = 1;
+            continue;
+          }
+          if (d == 0 && !options.computeDomains) {
+            // One cell with pieces (common at coarse eps): its corners and the midpoints of its
+            // finer sides (codes 0 .. 2 and 3 + side of gridTemplate(0, ...); the midpoint of an
+            // edge of depth D >= 1 is its point 2^(D - 1) from either end).
+            const Triangle& tri = top.triangle(f);
+            std::array<Index, 6> ids0{corner(tri[0]), corner(tri[1]), corner(tri[2]), kInvalidIndex, kInvalidIndex, kInvalidIndex};
+            for (std::size_t side = 0; side < 3; ++side) {
+              if (!(finer & (1u << side))) continue;
+              const Index e = top.edge(f, static_cast<int>(side));
+              ids0[3 + side] = static_cast<Index>(edgeOffset[e] + (std::size_t{1} << (edgeDepth[e] - 1)) - 1);
+            }
+            writeCells(gridTemplate(0, finer), ids0.data(), cell, piece, 0);
+            continue;
+          }
+          const std::vector<std::array<std::size_t, 2>>& points = anyFiner || options.computeDomains ? codePoints(d) : kNoCodePoints;
+          // Vertex ids by code: the grid (interior points by index arithmetic), then the
+          // midpoints on the finer sides.
+          const std::size_t gridVertices = (n + 1) * (n + 2) / 2;
+          ids.assign(gridVertices + (anyFiner ? 3 * n : 0), kInvalidIndex);
+          auto gridId = [&](std::size_t i, std::size_t j) -> Index& { return ids[bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j))]; };
+          const Triangle& corners = top.triangle(f);
+          gridId(0, 0) = corner(corners[0]), gridId(n, 0) = corner(corners[1]), gridId(0, n) = corner(corners[2]);
+          // Side k's points run along its edge (the edge looked up once): point t from
+          // triangle corner k is the edge's point t 2^(D - d), D the edge's depth. On a finer
+          // side also the midpoints of the cells' sides (codePoints: entry i at t = 2i + 1
+          // halves of a cell from corner k on sides 0 and 1, from the far corner on side 2),
+          // on the edge's grid, which is finer than the face's.
+          for (int side = 0; side < 3; ++side) {
+            if (n == 1 && !(finer & (1u << side))) continue;  // (depth 0: no points on this side)
+            const Index e = top.edge(f, side);
+            const std::size_t ne = std::size_t{1} << edgeDepth[e], step = ne >> d;
+            const bool owner = ownsEdge(f, side, e);
+            auto edgePoint = [&](std::size_t along) { return static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1)); };
+            for (std::size_t t = 1; t < n; ++t) {
+              const Index id = edgePoint(t * step);
+              if (side == 0) gridId(t, 0) = id;
+              else if (side == 1) gridId(n - t, t) = id;
+              else gridId(0, n - t) = id;
+            }
+            if (!(finer & (1u << side))) continue;
+            const int toEdge = edgeDepth[e] - (d + 1);
+            Index* mid = ids.data() + gridVertices + n * static_cast<std::size_t>(side);
+            for (std::size_t i = 0; i < n; ++i) mid[i] = edgePoint((side == 2 ? 2 * (n - i) - 1 : 2 * i + 1) << toEdge);
+          }
+          for (std::size_t j = 1; j + 1 < n; ++j) {
+            const std::size_t row = bounds::tileVertex(d, 0, static_cast<int>(j));
+            const std::size_t first = faceOffset[f] + interiorIndex(n, 1, j);  // consecutive along the row
+            for (std::size_t i = 1; i + j < n; ++i) ids[row + i] = static_cast<Index>(first + i - 1);
+          }
+          const GridTemplate& grid = gridTemplate(d, finer);  // (without finer sides: whole cells only)
+          if (!options.computeDomains) {
+            writeCells(grid, ids.data(), cell, piece, d);
+            continue;
+          }
+          for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
+            const auto& code = grid.triangle[t];
+            std::array<std::array<double, 2>, 3> uv{};
+            for (std::size_t c = 0; c < 3; ++c) uv[c] = {double(points[code[c]][0]) / double(m), double(points[code[c]][1]) / double(m)};
+            write({ids[code[0]], ids[code[1]], ids[code[2]]}, uv, grid.piece[t] ? piece : cell, 1 + d);
           }
           continue;
         }
-        for (Index f = 4 * input; f < 4 * input + 4; ++f) {
-          std::size_t out = triangleOffset[f];
-          const auto& child = kChildCorner[f % 4];
-          // Writes one triangle: its vertices, bound, level and (from triangle-frame parameters
-          // uv in [0, 1]^2 of face f) its domain in the input face.
-          auto write = [&](const std::array<Index, 3>& vertex, const std::array<std::array<double, 2>, 3>& uv, double bound, int level) {
-            result.mesh.triangles[out] = {vertex[0], vertex[1], vertex[2]};
-            result.triangleBound[out] = bound;
-            result.triangleLevel[out] = static_cast<std::uint8_t>(level);
-            if (options.computeDomains) {
-              TriangleDomain& domain = result.triangleDomain[out];
-              domain.face = f / 4;
-              for (int c = 0; c < 3; ++c) {
-                const double a = uv[static_cast<std::size_t>(c)][0], b = uv[static_cast<std::size_t>(c)][1];
-                domain.uv[static_cast<std::size_t>(c)] = {child[0][0] + a * (child[1][0] - child[0][0]) + b * (child[2][0] - child[0][0]),
-                                                          child[0][1] + a * (child[1][1] - child[0][1]) + b * (child[2][1] - child[0][1])};
-              }
-            }
-            ++out;
-          };
-          // A regular face's triangles of depth d from its template (no domains): corners by
-          // code from vertexOf, each a cell's bound or a piece's.
-          auto writeCells = [&](const GridTemplate& grid, const Index* vertexOf, double cell, double piece, int d) {
-            Triangle* tri = result.mesh.triangles.data() + out;
-            double* bound = result.triangleBound.data() + out;
-            for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
-              const auto& code = grid.triangle[t];
-              tri[t] = {vertexOf[code[0]], vertexOf[code[1]], vertexOf[code[2]]};
-              bound[t] = grid.piece[t] ? piece : cell;
-            }
-            std::fill_n(result.triangleLevel.data() + out, grid.triangle.size(), static_cast<std::uint8_t>(1 + d));
-            out += grid.triangle.size();
-          };
-          if (!isFanFace(f)) {
-            const int d = depth[f];
-            const std::size_t m = std::size_t{2} << d, n = std::size_t{1} << d;
-            const unsigned finer = finerSides[f];
-            const bool anyFiner = finer != 0;
-            const Index g = generalOfFace[f];
-            const State::GeneralDepth* at = g != kInvalidIndex ? &generalTable()->face[g][static_cast<std::size_t>(d)] : nullptr;
-            const double cell = at ? certified(at->cell) : cellBound(f, d);
-            const double piece = !anyFiner ? 0.0 : at ? certified(at->piece[finer]) : pieceBound(f, d, finer);
-            if (d == 0 && !anyFiner && !options.computeDomains) {  // the level-1 face itself
-              const Triangle& tri = top.triangle(f);
-              result.mesh.triangles[out] = {corner(tri[0]), corner(tri[1]), corner(tri[2])};
-              result.triangleBound[out] = cell;
-              result.triangleLevel[out] = 1;
-              continue;
-            }
-            if (d == 0 && !options.computeDomains) {
-              // One cell with pieces (common at coarse eps): its corners and the midpoints of its
-              // finer sides (codes 0 .. 2 and 3 + side of gridTemplate(0, ...); the midpoint of an
-              // edge of depth D >= 1 is its point 2^(D - 1) from either end).
-              const Triangle& tri = top.triangle(f);
-              std::array<Index, 6> ids0{corner(tri[0]), corner(tri[1]), corner(tri[2]), kInvalidIndex, kInvalidIndex, kInvalidIndex};
-              for (std::size_t side = 0; side < 3; ++side) {
-                if (!(finer & (1u << side))) continue;
-                const Index e = top.edge(f, static_cast<int>(side));
-                ids0[3 + side] = static_cast<Index>(edgeOffset[e] + (std::size_t{1} << (edgeDepth[e] - 1)) - 1);
-              }
-              writeCells(gridTemplate(0, finer), ids0.data(), cell, piece, 0);
-              continue;
-            }
-            const std::vector<std::array<std::size_t, 2>>& points = anyFiner || options.computeDomains ? codePoints(d) : kNoCodePoints;
-            // Vertex ids by code: the grid (interior points by index arithmetic), then the
-            // midpoints on the finer sides.
-            const std::size_t gridVertices = (n + 1) * (n + 2) / 2;
-            ids.assign(gridVertices + (anyFiner ? 3 * n : 0), kInvalidIndex);
-            auto gridId = [&](std::size_t i, std::size_t j) -> Index& { return ids[bounds::tileVertex(d, static_cast<int>(i), static_cast<int>(j))]; };
-            const Triangle& corners = top.triangle(f);
-            gridId(0, 0) = corner(corners[0]), gridId(n, 0) = corner(corners[1]), gridId(0, n) = corner(corners[2]);
-            // Side k's points run along its edge (the edge looked up once): point t from
-            // triangle corner k is the edge's point t 2^(D - d), D the edge's depth. On a finer
-            // side also the midpoints of the cells' sides (codePoints: entry i at t = 2i + 1
-            // halves of a cell from corner k on sides 0 and 1, from the far corner on side 2),
-            // on the edge's grid, which is finer than the face's.
-            for (int side = 0; side < 3; ++side) {
-              if (n == 1 && !(finer & (1u << side))) continue;  // (depth 0: no points on this side)
-              const Index e = top.edge(f, side);
-              const std::size_t ne = std::size_t{1} << edgeDepth[e], step = ne >> d;
-              const bool owner = ownsEdge(f, side, e);
-              auto edgePoint = [&](std::size_t along) { return static_cast<Index>(edgeOffset[e] + (owner ? along - 1 : ne - along - 1)); };
-              for (std::size_t t = 1; t < n; ++t) {
-                const Index id = edgePoint(t * step);
-                if (side == 0) gridId(t, 0) = id;
-                else if (side == 1) gridId(n - t, t) = id;
-                else gridId(0, n - t) = id;
-              }
-              if (!(finer & (1u << side))) continue;
-              const int toEdge = edgeDepth[e] - (d + 1);
-              Index* mid = ids.data() + gridVertices + n * static_cast<std::size_t>(side);
-              for (std::size_t i = 0; i < n; ++i) mid[i] = edgePoint((side == 2 ? 2 * (n - i) - 1 : 2 * i + 1) << toEdge);
-            }
-            for (std::size_t j = 1; j + 1 < n; ++j) {
-              const std::size_t row = bounds::tileVertex(d, 0, static_cast<int>(j));
-              const std::size_t first = faceOffset[f] + interiorIndex(n, 1, j);  // consecutive along the row
-              for (std::size_t i = 1; i + j < n; ++i) ids[row + i] = static_cast<Index>(first + i - 1);
-            }
-            const GridTemplate& grid = gridTemplate(d, finer);  // (without finer sides: whole cells only)
-            if (!options.computeDomains) {
-              writeCells(grid, ids.data(), cell, piece, d);
-              continue;
-            }
-            for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
-              const auto& code = grid.triangle[t];
-              std::array<std::array<double, 2>, 3> uv{};
-              for (std::size_t c = 0; c < 3; ++c) uv[c] = {double(points[code[c]][0]) / double(m), double(points[code[c]][1]) / double(m)};
-              write({ids[code[0]], ids[code[1]], ids[code[2]]}, uv, grid.piece[t] ? piece : cell, 1 + d);
-            }
-            continue;
+        // A fan face: its template's vertices and its tiles' bounds.
+        const int r = s.patch[f].rotation;
+        if (presentedLevel[f] == 0 && !options.computeDomains) {
+          // The common case at coarse eps: no chain, the face is its corner tile T_0, one
+          // triangle of corners (its template's, in the template's order), bounded by its
+          // corner[0] (State::wholePatchBound; an extension's is the same).
+          const Triangle& tri = top.triangle(f);
+          const std::array<std::size_t, 3>& order = noChainCorner[static_cast<std::size_t>(r)];
+          result.mesh.triangles[out] = {corner(tri[order[0]]), corner(tri[order[1]]), corner(tri[order[2]])};
+          result.triangleBound[out] = certified(whole0[f]);
+          result.triangleLevel[out] = noChainLevel;
+          continue;
+        }
+        const Fan& fan = fans[fanOfFace[f]];
+        const FanTemplate& tp = templateOf(f);
+        const Index fanFace = s.fanFaceIndex[f];
+        const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace];
+        const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
+        for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c); ++index) {
+          const auto ring = static_cast<std::size_t>(index / 3 + 1);
+          const bounds::RegularTileBound& b = extended ? extended->tile[index] : built.tile[index];
+          slotBound[2 * index] = scaled(b.cell, fan.e[ring]);
+          slotBound[2 * index + 1] = scaled(b.piece, fan.e[ring]);
+        }
+        slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
+            certified(fan.c == 0 ? whole0[f] : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
+        if (fan.c == 1 && useForms) {  // the face's four children bounded whole (State::OneLevelChain)
+          const State::OneLevelChain& one = forms.oneLevelChain[fanFace];
+          for (std::size_t kind = 0; kind < 3; ++kind) slotBound[2 * kind] = certified(one.tile[kind]), slotBound[2 * kind + 1] = certified(one.piece[kind]);
+          slotBound[6] = certified(one.corner);
+        }
+        ids.resize(tp.point.size());
+        const FanFaceVertices vertexOf = fanFaceVertices(f);
+        for (std::size_t q = 0; q < tp.point.size(); ++q) ids[q] = vertexOf(tp.point[q]);
+        if (options.computeDomains) {
+          faceUv.resize(tp.point.size());
+          for (std::size_t q = 0; q < tp.point.size(); ++q) {
+            const Point& p = tp.coordinate[q];
+            std::array<double, 3> lambda{};  // triangle-frame barycentric from canonical (v0 = corner r)
+            lambda[static_cast<std::size_t>(r)] = double(kScale - p[0] - p[1]) / double(kScale);
+            lambda[static_cast<std::size_t>((r + 1) % 3)] = double(p[0]) / double(kScale);
+            lambda[static_cast<std::size_t>((r + 2) % 3)] = double(p[1]) / double(kScale);
+            faceUv[q] = {lambda[1], lambda[2]};
           }
-          // A fan face: its template's vertices and its tiles' bounds.
-          const int r = s.patch[f].rotation;
-          if (presentedLevel[f] == 0 && !options.computeDomains) {
-            // The common case at coarse eps: no chain, the face is its corner tile T_0, one
-            // triangle of corners (its template's, in the template's order), bounded by its
-            // corner[0] (State::wholePatchBound; an extension's is the same).
-            const Triangle& tri = top.triangle(f);
-            const std::array<std::size_t, 3>& order = noChainCorner[static_cast<std::size_t>(r)];
-            result.mesh.triangles[out] = {corner(tri[order[0]]), corner(tri[order[1]]), corner(tri[order[2]])};
-            result.triangleBound[out] = certified(whole0[f]);
-            result.triangleLevel[out] = noChainLevel;
-            continue;
-          }
-          const Fan& fan = fans[fanOfFace[f]];
-          const FanTemplate& tp = templateOf(f);
-          const Index fanFace = s.fanFaceIndex[f];
-          const State::ExtendedFanFaceTiles* extended = extendedTiles[fanFace];
-          const State::FanFaceTiles& built = s.fanFaceTiles[fanFace];
-          for (std::size_t index = 0; index < 3 * static_cast<std::size_t>(fan.c); ++index) {
-            const auto ring = static_cast<std::size_t>(index / 3 + 1);
-            const bounds::RegularTileBound& b = extended ? extended->tile[index] : built.tile[index];
-            slotBound[2 * index] = scaled(b.cell, fan.e[ring]);
-            slotBound[2 * index + 1] = scaled(b.piece, fan.e[ring]);
-          }
-          slotBound[2 * 3 * static_cast<std::size_t>(fan.c)] =
-              certified(fan.c == 0 ? whole0[f] : extended ? extended->corner[static_cast<std::size_t>(fan.c)] : built.corner[static_cast<std::size_t>(fan.c)]);
-          if (fan.c == 1 && useForms) {  // the face's four children bounded whole (State::OneLevelChain)
-            const State::OneLevelChain& one = forms.oneLevelChain[fanFace];
-            for (std::size_t kind = 0; kind < 3; ++kind) slotBound[2 * kind] = certified(one.tile[kind]), slotBound[2 * kind + 1] = certified(one.piece[kind]);
-            slotBound[6] = certified(one.corner);
-          }
-          ids.resize(tp.point.size());
-          const FanFaceVertices vertexOf = fanFaceVertices(f);
-          for (std::size_t q = 0; q < tp.point.size(); ++q) ids[q] = vertexOf(tp.point[q]);
-          if (options.computeDomains) {
-            faceUv.resize(tp.point.size());
-            for (std::size_t q = 0; q < tp.point.size(); ++q) {
-              const Point& p = tp.coordinate[q];
-              std::array<double, 3> lambda{};  // triangle-frame barycentric from canonical (v0 = corner r)
-              lambda[static_cast<std::size_t>(r)] = double(kScale - p[0] - p[1]) / double(kScale);
-              lambda[static_cast<std::size_t>((r + 1) % 3)] = double(p[0]) / double(kScale);
-              lambda[static_cast<std::size_t>((r + 2) % 3)] = double(p[1]) / double(kScale);
-              faceUv[q] = {lambda[1], lambda[2]};
-            }
-            for (std::size_t t = 0; t < tp.triangle.size(); ++t) {
-              const auto& c = tp.triangle[t];
-              write({ids[c[0]], ids[c[1]], ids[c[2]]}, {faceUv[c[0]], faceUv[c[1]], faceUv[c[2]]}, slotBound[tp.slot[t]], tp.level[t]);
-            }
-            continue;
-          }
-          Triangle* tri = result.mesh.triangles.data() + out;
-          double* bound = result.triangleBound.data() + out;
           for (std::size_t t = 0; t < tp.triangle.size(); ++t) {
             const auto& c = tp.triangle[t];
-            tri[t] = {ids[c[0]], ids[c[1]], ids[c[2]]};
-            bound[t] = slotBound[tp.slot[t]];
+            write({ids[c[0]], ids[c[1]], ids[c[2]]}, {faceUv[c[0]], faceUv[c[1]], faceUv[c[2]]}, slotBound[tp.slot[t]], tp.level[t]);
           }
-          std::copy(tp.level.begin(), tp.level.end(), result.triangleLevel.begin() + static_cast<std::ptrdiff_t>(out));
+          continue;
         }
+        Triangle* tri = result.mesh.triangles.data() + out;
+        double* bound = result.triangleBound.data() + out;
+        for (std::size_t t = 0; t < tp.triangle.size(); ++t) {
+          const auto& c = tp.triangle[t];
+          tri[t] = {ids[c[0]], ids[c[1]], ids[c[2]]};
+          bound[t] = slotBound[tp.slot[t]];
+        }
+        std::copy(tp.level.begin(), tp.level.end(), result.triangleLevel.begin() + static_cast<std::ptrdiff_t>(out));
       }
-    });
-  };
-  trianglePass();
+    }
+  });
+
 
   // The general faces' bounds this call made, for the next calls at this limit.
   if (generalMade) {
