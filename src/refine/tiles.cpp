@@ -712,6 +712,14 @@ struct TileRefiner::State {
   };
   /// About 150 bytes per level-1 face each.
   static constexpr std::size_t kCoveredLimits = 4;
+  /// `entry` into a cache's `covered` list (the forms', the general faces'), replacing the
+  /// one `sameKey` finds and dropping the oldest beyond kCoveredLimits. (Its mutex held.)
+  template <class Entry, class SameKey>
+  static void keepRecent(std::vector<Entry>& covered, Entry entry, SameKey&& sameKey) {
+    std::erase_if(covered, sameKey);
+    if (covered.size() == kCoveredLimits) covered.erase(covered.begin());
+    covered.push_back(std::move(entry));
+  }
   mutable FormsCache formsCache;
   detail::SmoothPatchAccess smooth;   ///< tables and stencils of the valences present
   /// General faces (refine/general_faces.h; docs/design/regular-tiles.md §8): the level-1
@@ -1119,9 +1127,8 @@ struct TileRefiner::State {
   }
   /// (formsCache.mutex held.)
   void coverLimit(double passLimit, int levelCap, std::shared_ptr<const DistanceForms> forms) const {
-    std::erase_if(formsCache.covered, [&](const LimitForms& covered) { return covered.passLimit == passLimit && covered.levelCap == levelCap; });
-    if (formsCache.covered.size() == kCoveredLimits) formsCache.covered.erase(formsCache.covered.begin());
-    formsCache.covered.push_back({passLimit, levelCap, std::move(forms)});
+    keepRecent(formsCache.covered, LimitForms{passLimit, levelCap, std::move(forms)},
+               [&](const LimitForms& covered) { return covered.passLimit == passLimit && covered.levelCap == levelCap; });
   }
   /// Set `finer` (1..7) of regular face f's pieces at `depth` (0 or 1) in `into`, whose part
   /// was made for `passLimit` without them (DistanceForms::piecesMade): the value and
@@ -2821,9 +2828,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // The general faces' bounds this call made, for the next calls at this limit.
   if (generalMade) {
     const std::lock_guard<std::mutex> lock(s.generalCache.mutex);
-    std::erase_if(s.generalCache.covered, [&](const State::GeneralLimit& covered) { return covered.passLimit == passLimit; });
-    if (s.generalCache.covered.size() == State::kCoveredLimits) s.generalCache.covered.erase(s.generalCache.covered.begin());
-    s.generalCache.covered.push_back({passLimit, std::move(generalMade)});
+    State::keepRecent(s.generalCache.covered, State::GeneralLimit{passLimit, std::move(generalMade)},
+                      [&](const State::GeneralLimit& covered) { return covered.passLimit == passLimit; });
   }
 
   // The chain levels this call bounded, for the next calls (unless one bounded more first).
