@@ -279,9 +279,8 @@ void printComparisonTable() {
         tileOptions.threads = 1;
         tileOptions.computeDomains = false;
         refine::RefineResult tiled;
-        // A refiner used at this eps only (a renderer at a fixed eps): the row before left
-        // the distance forms of its own eps, which this one would then test per face
-        // (TileRefiner's reports after other eps: 4-8% slower at 0.2% on fuze).
+        // From fresh positions, as a refiner used at this eps only (a renderer at a fixed
+        // eps): its first call makes this eps's distance forms, the timed ones read them.
         if (!tiler->setPositions(m.mesh.positions)) std::abort();
         const double tileSeconds = secondsOf([&] { tiled = tiler->refine(tileOptions); }, kRepeats);
         const double tileRate = double(tiled.mesh.triangles.size()) / tileSeconds;

@@ -28,10 +28,12 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
   const double slid = passes(out.parametric) ? kInfinity : boundFromChildren(childBound, position, kWholePiece, slack, /*slideMidpoints=*/true).norm;
   std::array<std::array<PatchBound, 4>, 4> grandBound;
   std::array<Vec3d, 15> gridPosition;
+  std::array<PatchBound, 16> cellBound;  // (the grid's cells, grandBound flat: the pieces' second level)
   bool haveGrid = false;
   auto makeGrid = [&] {
     if (haveGrid) return;
     gridData(smooth, slack, valence, rotation, tri, mid, nets.data(), kStride, grandBound, gridPosition);
+    for (std::size_t c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
     haveGrid = true;
   };
   out.whole = smallerBound(out.parametric, slid);
@@ -45,8 +47,6 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
   if ((pieceSets & kAllPieceSets) == 0) return out;
 
   const double wholeBound = smallerBound(out.whole, otherWhole);  // what the pieces' tests come after
-  std::array<PatchBound, 16> cellBound;
-  bool haveCells = false;
   for (unsigned finer = 1; finer < 8; ++finer) {
     if (!(pieceSets & (1u << finer))) continue;
     const PieceSet pieces = piecesForFinerSides(finer);
@@ -72,11 +72,7 @@ WholeTriangleForms wholeTriangleForms(const SmoothPatchAccess& smooth, double sl
       const PieceComplex* complex = pieceComplexFor(piece, count, level);
       if (complex == nullptr || worstOf() <= wholeBound) continue;
       if (enough >= 0.0 && (worstOf() <= enough || !(wholeBound <= enough))) continue;  // (decides nothing)
-      if (level == 2 && !haveCells) {
-        makeGrid();
-        for (std::size_t c = 0; c < 16; ++c) cellBound[c] = grandBound[c / 4][c % 4];
-        haveCells = true;
-      }
+      if (level == 2) makeGrid();
       if (level == 1) pieceDistanceBounds(*complex, piece, count, childBound, position, position, slack, distance);
       else pieceDistanceBounds(*complex, piece, count, cellBound, gridPosition, position, slack, distance);
       for (std::size_t i = 0; i < static_cast<std::size_t>(count); ++i) best[i] = smallerBound(best[i], distance[i].norm);
