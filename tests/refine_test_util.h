@@ -215,6 +215,18 @@ inline double expectWithinBoundsAgainstOsd(const TriangleMesh& input, const Refi
   auto gridIndex = [&](long i, long j) {  // rows j' < j hold N + 1 - j' points
     return static_cast<std::size_t>(j * (N + 1) - j * (j - 1) / 2 + i);
   };
+  // Far's vertex limit, or where it is not the limit surface (a dart, or a semi-sharp
+  // feature not decayed by level S: OsdUniformResult::limitExact) the exact limit at the
+  // dyadic point (exactLimitPosition: Bfr, which decays them all); a point known neither way
+  // fails the test.
+  auto limitAt = [&](Index face, long i, long j, Index osdVertex) {
+    if (dense.limitExact[osdVertex]) return dense.limitPositions[osdVertex];
+    Vec3d position(0.0);
+    const Vec2d uv(static_cast<double>(i) / static_cast<double>(N), static_cast<double>(j) / static_cast<double>(N));
+    EXPECT_TRUE(reference->exactLimitPosition(face, uv, position))
+        << "no exact limit at face " << face << " (" << uv.x << ", " << uv.y << ")";
+    return position;
+  };
   const double diag = boundingBoxDiagonal(input.positions);
   double worstRatio = 0.0, worstVertex = 0.0;
   std::size_t violations = 0, searched = 0;
@@ -241,7 +253,7 @@ inline double expectWithinBoundsAgainstOsd(const TriangleMesh& input, const Refi
     const Triangle& tri = result.mesh.triangles[t];
     for (int k = 0; k < 3; ++k) {
       const Index osdVertex = dense.dyadicGridVertices[d.face * gridSize + gridIndex(ij[k][0], ij[k][1])];
-      worstVertex = std::max(worstVertex, glm::length(dense.limitPositions[osdVertex] - result.mesh.positions[tri[k]]));
+      worstVertex = std::max(worstVertex, glm::length(limitAt(d.face, ij[k][0], ij[k][1], osdVertex) - result.mesh.positions[tri[k]]));
     }
     double worst = 0.0;
     for (long b = 0; b <= M; ++b) {
@@ -252,7 +264,7 @@ inline double expectWithinBoundsAgainstOsd(const TriangleMesh& input, const Refi
         const Index osdVertex = dense.dyadicGridVertices[d.face * gridSize + gridIndex(i, j)];
         const Vec3d onTriangle = (double(a) * result.mesh.positions[tri[0]] + double(b) * result.mesh.positions[tri[1]] +
                                   double(c) * result.mesh.positions[tri[2]]) / static_cast<double>(M);
-        const Vec3d& limit = dense.limitPositions[osdVertex];
+        const Vec3d limit = limitAt(d.face, i, j, osdVertex);
         double distance = glm::length(limit - onTriangle);
         if (distance > result.triangleBound[t] && !result.parametricBounds) {
           // Limit -> triangle as a distance; triangle -> limit searched below.

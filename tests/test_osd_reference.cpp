@@ -492,6 +492,59 @@ TEST(OsdReference, FarVertexLimitIsTrustedOnlyWhereItIsTheLimit) {
   for (int v = 0; v < 6; ++v) EXPECT_EQ(checked[v], 4) << v;
 }
 
+// OsdUniformResult::limitExact: Far's vertex limit at level L is flagged exact only where it
+// is the limit surface. The icosahedron with a chain of semi-sharp edges (4.5: not decayed at
+// level 2) and an isolated infinitely sharp edge (two darts). Every flagged vertex agrees with
+// the exact limit at its dyadic point (exactLimitPosition: Bfr, which decays the feature), the
+// vertices beside the chain too (a vertex's limit depends on its own and its edges' rules
+// only); on the chain Far's mask is off by far more (it treats the crease as infinitely
+// sharp), which is why verify and the tests take the exact limit there.
+TEST(OsdReference, FarLimitIsFlaggedInexactOnUndecayedFeatures) {
+  auto mesh = loopbound::readMesh(std::string(LOOPBOUND_DATA_DIR) + "/icosahedron.obj");
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  const auto& t = mesh->triangles;
+  // A chain of two edges through t[0][1], and one edge of a face far from it.
+  mesh->tags.creases = {{t[0][0], t[0][1], 4.5f}, {t[0][1], t[0][2], 4.5f}};
+  Index far = 0;
+  for (Index f = 0; f < t.size(); ++f)
+    if (std::none_of(t[f].begin(), t[f].end(), [&](Index v) { return v == t[0][0] || v == t[0][1] || v == t[0][2]; })) far = f;
+  ASSERT_NE(far, 0u);
+  mesh->tags.creases.push_back({t[far][0], t[far][1], 10.0f});
+  auto reference = verify::OsdReference::build(*mesh);
+  ASSERT_TRUE(reference.ok()) << reference.error().what();
+  constexpr int kLevel = 2;
+  verify::OsdUniformOptions options;
+  options.levels = kLevel;
+  options.limit = true;
+  options.dyadicGrid = true;
+  const verify::OsdUniformResult dense = reference->refineUniform(options);
+  ASSERT_EQ(dense.limitExact.size(), dense.limitPositions.size());
+  const std::vector<Vec2d> uv = verify::dyadicGridCoords(kLevel);
+  const double diag = boundingBoxDiagonal(*mesh);
+  double worstFlaggedExact = 0.0, worstInexact = 0.0;
+  std::size_t exactPoints = 0, inexactPoints = 0;
+  for (Index f = 0; f < t.size(); ++f)
+    for (std::size_t k = 0; k < uv.size(); ++k) {
+      const Index v = dense.dyadicGridVertices[f * uv.size() + k];
+      Vec3d exact(0.0);
+      ASSERT_TRUE(reference->exactLimitPosition(f, uv[k], exact)) << "face " << f << " point " << k;
+      const double error = glm::length(dense.limitPositions[v] - exact) / diag;
+      if (dense.limitExact[v]) {
+        worstFlaggedExact = std::max(worstFlaggedExact, error);
+        ++exactPoints;
+      } else {
+        worstInexact = std::max(worstInexact, error);
+        ++inexactPoints;
+      }
+    }
+  EXPECT_LT(worstFlaggedExact, 1e-12);
+  EXPECT_GT(worstInexact, 1e-4);
+  // The chain's 2 * 2^L + 1 vertices and the two darts.
+  const std::size_t flagged = std::count(dense.limitExact.begin(), dense.limitExact.end(), std::uint8_t{0});
+  EXPECT_EQ(flagged, 2u * (1u << kLevel) + 1u + 2u);
+  EXPECT_EQ(exactPoints + inexactPoints, t.size() * uv.size());
+}
+
 TEST(OsdReference, SamplingIsThreadSafe) {
   const TriangleMesh mesh = bipyramid(9, 3);
   auto reference = verify::OsdReference::build(mesh);

@@ -175,6 +175,28 @@ std::vector<std::uint8_t> classifyFarVertices(const TriangleMesh& mesh) {
   return kind;
 }
 
+namespace {
+/// Per vertex of a Far level, whether Far's vertex limit there is the limit surface
+/// (OsdUniformResult::limitExact): no finite sharpness left on the vertex or its edges, and
+/// not a dart. classifyFarVertices's rule, on Far's own tags of the level. O(V + E).
+std::vector<std::uint8_t> farLimitExact(const Osd::Far::TopologyLevel& level) {
+  std::vector<std::uint8_t> exact(static_cast<std::size_t>(level.GetNumVertices()), 1);
+  for (int v = 0; v < level.GetNumVertices(); ++v) {
+    const float vertexSharpness = level.GetVertexSharpness(v);
+    bool semiSharp = vertexSharpness > 0.0f && !loop::isInfinite(vertexSharpness);
+    int sharpEdges = 0;
+    for (const int e : level.GetVertexEdges(v)) {
+      const float sharpness = level.GetEdgeSharpness(e);
+      semiSharp = semiSharp || (sharpness > 0.0f && !loop::isInfinite(sharpness) && !level.IsEdgeBoundary(e));
+      sharpEdges += level.IsEdgeBoundary(e) || loop::isInfinite(sharpness) ? 1 : 0;
+    }
+    const bool dart = sharpEdges == 1 && !loop::isInfinite(vertexSharpness);
+    exact[static_cast<std::size_t>(v)] = semiSharp || dart ? 0 : 1;
+  }
+  return exact;
+}
+}  // namespace
+
 OsdReference::OsdReference(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 OsdReference::OsdReference(OsdReference&&) noexcept = default;
 OsdReference& OsdReference::operator=(OsdReference&&) noexcept = default;
@@ -405,6 +427,7 @@ OsdUniformResult OsdReference::refineUniform(const OsdUniformOptions& options) c
     if (options.limit) {
       result.limitPositions.reserve(last.size());
       for (const Point3& p : limit) result.limitPositions.push_back(p.vec());
+      result.limitExact = farLimitExact(refiner->GetLevel(options.levels));
     }
   }
 

@@ -153,7 +153,10 @@ std::string VerifyReport::toJson() const {
   j["passed"] = passed;
   j["eps_abs"] = eps;
   j["bbox_diag"] = bboxDiagonal;
-  j["limit_to_output"] = {{"sample_level", sampleLevel}, {"samples", limitSamples}, {"max_distance", limitToOutputMax}};
+  j["limit_to_output"] = {{"sample_level", sampleLevel},
+                          {"samples", limitSamples},
+                          {"samples_skipped_inexact_reference", limitSamplesSkipped},
+                          {"max_distance", limitToOutputMax}};
   j["output_to_limit"] = {{"samples", outputSamples},
                           {"samples_skipped_inexact_reference", outputSamplesSkipped},
                           {"samples_searched", outputSamplesSearched},
@@ -194,20 +197,54 @@ Expected<VerifyReport> verifyRefinement(const TriangleMesh& givenInput, const re
   Expected<OsdReference> reference = OsdReference::build(input);
   if (!reference) return reference.error();
 
-  // Check 1: exact limit samples (Far limit positions of the last uniform level; every
-  // vertex of that level is a dyadic point of some input face) against the output.
+  // Check 1: exact limit samples (Far limit positions of the last uniform level, or the
+  // exact limit where Far's is not: below; every vertex of that level is a dyadic point of
+  // some input face) against the output.
   {
     report.sampleLevel = chooseSampleLevel(options, input.triangles.size());
     OsdUniformOptions uniform;
     uniform.levels = report.sampleLevel;
     uniform.limit = true;
-    const OsdUniformResult dense = reference->refineUniform(uniform);
+    uniform.dyadicGrid = true;
+    OsdUniformResult dense = reference->refineUniform(uniform);
+    // Where Far's vertex limit is not the limit surface (a dart, or a semi-sharp feature not
+    // decayed by the sample level: OsdUniformResult::limitExact), the sample's limit point
+    // comes from its dyadic parameter in a face holding it (exactLimitPosition: Bfr, which
+    // decays every semi-sharp feature, or the decayed level's vertex limit); where that is
+    // not known either, the sample is skipped (counted). Far's mask there had been 0.001
+    // off at level 6 on a crease of sharpness 6.5, four times eps (0.01%).
+    std::vector<std::uint8_t> known = dense.limitExact;
+    {
+      const std::size_t gridSize = dyadicGridSize(report.sampleLevel);
+      const std::vector<Vec2d> gridUv = dyadicGridCoords(report.sampleLevel);
+      std::vector<std::pair<Index, std::uint32_t>> firstPoint(dense.limitPositions.size(), {kInvalidIndex, 0});
+      for (std::size_t k = 0; k < dense.dyadicGridVertices.size(); ++k) {
+        const Index v = dense.dyadicGridVertices[k];
+        if (!known[v] && firstPoint[v].first == kInvalidIndex)
+          firstPoint[v] = {static_cast<Index>(k / gridSize), static_cast<std::uint32_t>(k % gridSize)};
+      }
+      tbb::parallel_for(std::size_t{0}, firstPoint.size(), [&](std::size_t v) {
+        const auto [face, point] = firstPoint[v];
+        if (face == kInvalidIndex) return;
+        Vec3d position(0.0);
+        if (reference->exactLimitPosition(face, gridUv[point], position)) {
+          dense.limitPositions[v] = position;
+          known[v] = 1;
+        }
+      });
+    }
     Expected<render::ClosestPointQuery> query = render::ClosestPointQuery::build(output);
     if (!query) return query.error();
     std::vector<render::ClosestPoint> nearest(dense.limitPositions.size());
     query->closest(dense.limitPositions, nearest);
-    report.limitSamples = nearest.size();
-    for (const render::ClosestPoint& c : nearest) report.limitToOutputMax = std::max(report.limitToOutputMax, c.distance);
+    for (std::size_t v = 0; v < nearest.size(); ++v) {
+      if (!known[v]) {
+        ++report.limitSamplesSkipped;
+        continue;
+      }
+      report.limitToOutputMax = std::max(report.limitToOutputMax, nearest[v].distance);
+    }
+    report.limitSamples = nearest.size() - report.limitSamplesSkipped;
   }
 
   // Check 2: per output triangle, grid points against Bfr at the same parameter of the

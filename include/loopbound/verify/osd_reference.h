@@ -71,7 +71,8 @@ struct OsdUniformOptions {
   bool limit = true;          ///< PrimvarRefiner::Limit positions of the last level
   bool limitNormals = false;  ///< unit tan1 x tan2 from PrimvarRefiner::Limit (needs limit)
   /// Per base face, the last-level vertex at each dyadic point (i / 2^L, j / 2^L) of the
-  /// face (order of dyadicGridCoords). With `limit`, these are exact limit samples.
+  /// face (order of dyadicGridCoords). With `limit`, these are limit samples, exact where
+  /// OsdUniformResult::limitExact says so.
   bool dyadicGrid = false;
   /// Per base face, its last-level faces with their corners in its (u, v) (descendantFaces).
   bool descendantFaces = false;
@@ -91,6 +92,12 @@ struct DescendantFace {
 struct OsdUniformResult {
   std::vector<OsdLevel> levels;       ///< 0..options.levels
   std::vector<Vec3d> limitPositions;  ///< per last-level vertex (if options.limit)
+  /// Per last-level vertex (if options.limit): 1 where Far's vertex limit is the limit
+  /// surface. It is not at a vertex still semi-sharp at that level (the vertex or an
+  /// incident edge: Far's mask treats the feature as infinitely sharp before it decays,
+  /// 0.001 off at level 6 on a crease of sharpness 6.5 whose bound was 0.00024) nor at a
+  /// dart (one infinitely sharp or boundary edge, no corner: Far takes the smooth mask).
+  std::vector<std::uint8_t> limitExact;
   std::vector<Vec3d> limitNormals;    ///< per last-level vertex (if options.limitNormals)
   /// numBaseFaces x dyadicGridSize(levels) vertex indices of the last level (if dyadicGrid)
   std::vector<Index> dyadicGridVertices;

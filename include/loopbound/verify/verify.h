@@ -53,6 +53,9 @@ struct VerifyReport {
   // check 1
   int sampleLevel = 0;
   std::size_t limitSamples = 0;
+  /// Samples where Far's vertex limit is not the limit surface (OsdUniformResult::limitExact:
+  /// darts, semi-sharp features not decayed by sampleLevel), skipped.
+  std::size_t limitSamplesSkipped = 0;
   double limitToOutputMax = 0.0;  ///< max over samples of distance to the output
   // check 2
   std::size_t outputSamples = 0;
