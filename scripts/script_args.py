@@ -6,10 +6,13 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def parse(doc, default_runs):
+def parse(doc, default_runs, add_arguments=None):
     """--binary (checked to be executable), --seed, --runs and --shared, with the repo's
-    defaults; `doc` is the script's docstring (its first line is the description)."""
+    defaults, plus what `add_arguments(parser)` adds; `doc` is the script's docstring (its
+    first line is the description)."""
     parser = argparse.ArgumentParser(description=doc.split('\n')[0])
+    if add_arguments:
+        add_arguments(parser)
     parser.add_argument('--binary', default=os.path.join(ROOT, 'build', 'default', 'tools', 'loopbound', 'loopbound'))
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--runs', type=int, default=default_runs)

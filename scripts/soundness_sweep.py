@@ -6,13 +6,16 @@ Each run draws a mesh (data/, data/open/ and the meshes of ../shared/data with a
 faces), jitters, scales and offsets its control points (written as a new OBJ), and draws eps,
 lookahead, layout, estimator, thread count and sometimes --parametric-bounds; a quarter of
 the runs check the tiled refinement instead (--tiles; drawn from a generator of their own, so
-the other draws of a seed are those of earlier sessions). A run passes when
+the other draws of a seed are those of earlier sessions). With --random-tags P, a run on a
+mesh without tags adds, with probability P, random crease tags (semi-sharp and infinitely
+sharp, on chains of edges and single ones) and corner tags, also from a generator of its own. A run passes when
 verify exits 0 (every bound held, watertight, balanced), is refused when the input is bad
 (exit 2: e.g. a valence outside the supported range), and fails otherwise; a failing run is
 printed with everything needed to repeat it, and its input is kept.
 
     scripts/soundness_sweep.py [--binary build/default/tools/loopbound/loopbound]
                                [--seed 1] [--runs 100] [--shared ../shared/data]
+                               [--random-tags 0]
 
 Exit code 1 if any run failed. About 1-3 s per run on one core. Not part of CTest (the
 regression cases there are fixed); the sessions' closing notes record the seeds run.
@@ -65,8 +68,49 @@ def transform(rng, src, dst):
     return {'jitter': jitter / diagonal if diagonal else 0.0, 'scale': scale, 'offset': offset}
 
 
+SHARPNESS = [0.25, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.5, 7.0, 10.0]
+
+
+def add_random_tags(rng, path):
+    """Appends crease tags (chains walked along the mesh's edges, and single edges) and corner
+    tags to the OBJ at `path`, 0-based as OpenSubdiv's `t` lines; returns what was added.
+    Leaves a mesh that already has tags alone (None)."""
+    lines = open(path, errors='replace').read().split('\n')
+    if any(l.startswith('t ') for l in lines):
+        return None
+    count = sum(1 for l in lines if l.startswith('v '))
+    neighbours = {}
+    for l in lines:
+        if not l.startswith('f '):
+            continue
+        ids = []
+        for token in l.split()[1:]:
+            i = int(token.split('/')[0])
+            ids.append(i - 1 if i > 0 else count + i)
+        for a, b in zip(ids, ids[1:] + ids[:1]):
+            neighbours.setdefault(a, set()).add(b)
+            neighbours.setdefault(b, set()).add(a)
+    if not neighbours:
+        return None
+    vertices = sorted(neighbours)
+    creases = {}
+    for _ in range(rng.randint(1, 4)):  # chains: a feature line of one sharpness
+        v, sharpness = rng.choice(vertices), rng.choice(SHARPNESS)
+        for _ in range(rng.randint(1, 8)):
+            w = rng.choice(sorted(neighbours[v]))
+            creases[(min(v, w), max(v, w))] = sharpness
+            v = w
+    corners = {rng.choice(vertices): rng.choice(SHARPNESS) for _ in range(rng.randint(0, 3))}
+    tags = ['t crease 2/1/0 %d %d %g' % (a, b, s) for (a, b), s in sorted(creases.items())]
+    tags += ['t corner 1/1/0 %d %g' % (v, s) for v, s in sorted(corners.items())]
+    open(path, 'a').write('\n' + '\n'.join(tags) + '\n')
+    return {'creases': len(creases), 'corners': len(corners),
+            'sharpness': sorted(set(creases.values()) | set(corners.values()))}
+
+
 def main():
-    args = script_args.parse(__doc__, default_runs=100)
+    args = script_args.parse(__doc__, default_runs=100, add_arguments=lambda parser: parser.add_argument(
+        '--random-tags', type=float, default=0.0, metavar='P', help='probability of random crease and corner tags per run'))
     rng = random.Random(args.seed)
     candidates = meshes(args.shared)
     work = tempfile.mkdtemp(prefix='loopbound_sweep_')
@@ -75,6 +119,9 @@ def main():
         mesh = rng.choice(candidates)
         dst = os.path.join(work, 'input.obj')
         drawn = transform(rng, mesh, dst)
+        tagger = random.Random(args.seed * 1000033 + run)
+        if tagger.random() < args.random_tags:
+            drawn['tags'] = add_random_tags(tagger, dst)
         eps = rng.choice(['0.07%', '0.1%', '0.2%', '0.5%', '1%'])
         options = ['--lookahead', rng.choice(['0', '1', '2', '2']), '--param', rng.choice(['exact', 'uniform']),
                    '--bound', rng.choice(['signed', 'signed', 'paper', 'frame']), '--threads', rng.choice(['1', '2'])]
