@@ -638,19 +638,25 @@ TEST(Refine, CriterionForcesRefinement) {
 
 // ---- Open and creased meshes (issue 5; the data/open meshes are in kSmallMeshes too) -----
 
-TEST(Refine, SemiSharpFeaturesAreRefinedFirst) {
-  // Sharp steps first (Sec. 5.2). Uniform crease method: only the patches at a semi-sharp
-  // feature are split, unbounded, until it has decayed (sharpness up to 3: three levels),
-  // so a coarse eps leaves other parts coarser and the output smaller than three uniform
-  // steps; the limit is still exact there (checked against Far from level 3 + 2 on).
-  const Refined local = refineFile("open/cube_semisharp.obj", 0.5);
-  ASSERT_TRUE(local.result.met);
-  const auto [lowest, deepest] = std::minmax_element(local.result.triangleLevel.begin(), local.result.triangleLevel.end());
-  EXPECT_LT(*lowest, 3);
-  EXPECT_GE(*deepest, 3);
-  EXPECT_LT(local.result.mesh.triangles.size(), 24u * 64u);
-  expectValidRefinement(local.input, local.result, local.forest, local.eps);
-  testing::expectWithinBoundsAgainstOsd(local.input, local.result);
+TEST(Refine, SemiSharpFeaturesAreBoundedThroughTheirDecay) {
+  // Uniform crease method: a patch at a semi-sharp feature is bounded by the feature walk
+  // through its decaying children (refine/feature_patches.h; every rule in play is convex),
+  // not split unbounded until the feature has decayed, so at a coarse eps the patches at
+  // cube_semisharp's creases (sharpness up to 3) stay whole. Until session 20 every one went
+  // to level 3. The output vertices there are the configurations' composed limits; both are
+  // checked against exact limits (Bfr, which decays every semi-sharp feature, where Far's
+  // level-S masks are not the limit: OsdUniformResult::limitExact).
+  const Refined coarse = refineFile("open/cube_semisharp.obj", 0.1);
+  ASSERT_TRUE(coarse.result.met);
+  EXPECT_EQ(coarse.result.mesh.triangles.size(), 24u);
+  expectValidRefinement(coarse.input, coarse.result, coarse.forest, coarse.eps);
+  testing::expectWithinBoundsAgainstOsd(coarse.input, coarse.result);
+  // Finer: deeper where the walk cannot meet eps, still certified.
+  const Refined fine = refineFile("open/cube_semisharp.obj", 0.005);
+  ASSERT_TRUE(fine.result.met);
+  EXPECT_GT(fine.result.maxLevel, 1);
+  expectValidRefinement(fine.input, fine.result, fine.forest, fine.eps);
+  testing::expectWithinBoundsAgainstOsd(fine.input, fine.result);
 
   // Chaikin's method: the whole mesh takes the three steps first (its decay at an edge's
   // far end depends on edges outside a patch's net), so every triangle is at level >= 3.
@@ -667,10 +673,10 @@ TEST(Refine, SemiSharpFeaturesAreRefinedFirst) {
   EXPECT_EQ(global.mesh.triangles.size(), 24u * 64u);
   expectValidRefinement(chaikin, global, forest, options.eps);
 
-  // A level cap below the sharp steps cannot be honoured: reported, still crack-free.
+  // A level cap the bounds cannot meet eps within: reported, still crack-free.
   RefineOptions capped;
   capped.maxLevel = 1;
-  const Refined r = refineFile("open/cube_semisharp.obj", 0.5, capped);
+  const Refined r = refineFile("open/cube_semisharp.obj", 0.005, capped);
   EXPECT_FALSE(r.result.met);
   EXPECT_EQ(r.result.shortfall, Shortfall::MaxLevel);
   testing::expectCrackFreeClosedOrOpen(r.input, r.result);

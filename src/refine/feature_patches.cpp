@@ -987,13 +987,6 @@ bounds::PatchBound featureBound(const FeatureConfigs& configs, const SmoothPatch
                                 const Vec3d* net, const AffineTarget& target, double eps, bool tight, int rotation) {
   // (The walk's buffer holds kHullDepth + 2 levels, the deepest any kind goes.)
   static_assert(kSmoothDepth <= kHullDepth && kLatticeDepth <= kHullDepth);
-  if (isFeatureCode(code) && configs.config(code).semiSharp) {
-    // Sharp steps first: no bound before the semi-sharp features have decayed.
-    bounds::PatchBound none;
-    for (int d = 0; d < 3; ++d) none.component[d] = Interval(-kInfinity, kInfinity);
-    none.norm = kInfinity;
-    return none;
-  }
   const std::array<Vec2d, 3> unit{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
   // First without splitting (always a valid bound), then refined if that exceeds eps.
   BoundWalk coarse(configs, smooth, target, kInfinity);

@@ -6,10 +6,13 @@
 // three corners: the limit surface over the triangle depends only on the corners' vertex
 // rules and the rules of the edges at the corners, recursively, and every one of those sees
 // its complete neighbourhood in that mesh (the faces of an edge at a corner both contain the
-// corner). Semi-sharp features must have decayed (the refiner does those steps first, on the
-// whole mesh), so every rule in play has non-negative weights summing to one:
-// smooth (Loop), dart (smooth vertex rule, sharp edge midpoint), crease or boundary vertex
-// (3/4, 1/8, 1/8), corner (1), smooth edge (3/8, 3/8, 1/8, 1/8), sharp edge (1/2, 1/2).
+// corner). Every rule in play has non-negative weights summing to one: smooth (Loop), dart
+// (smooth vertex rule, sharp edge midpoint), crease or boundary vertex (3/4, 1/8, 1/8),
+// corner (1), smooth edge (3/8, 3/8, 1/8, 1/8), sharp edge (1/2, 1/2), and with the uniform
+// crease method the blends of a semi-sharp feature's parent and child rules by its
+// fractional sharpness (weights in [0, 1]). Chaikin's blends reach -1/24 and its decay at an
+// edge's far end looks outside the net: with Chaikin the refiner decays semi-sharp features
+// on the whole mesh first.
 //
 // Configurations. The topology of such a net and its features (sharp edges at the corners,
 // corner tags) is a configuration; its nets' children are again configurations, or smooth
@@ -29,10 +32,15 @@
 //    the rules then have linear precision, x - T = sum_j B_j (c_j - T(lambda_j)) with
 //    B_j >= 0, sum B_j = 1, so |x - T| <= max_j |c_j - T(lambda_j)| (an O(h^2) bound, like
 //    the control-net deviation of a box spline);
-//  * any other sub-patch (an irregular boundary, crease or dart vertex): x lies in the hull
-//    of the net and T in the hull of T at the sub-patch corners, so |x - T| <=
-//    max_{j, w} |c_j - T(w)|; this shrinks with the sub-patch, and only the one sub-patch at
-//    the irregular vertex is that loose at each depth.
+//  * any other sub-patch (an irregular boundary, crease or dart vertex, or a semi-sharp
+//    feature at a corner that has not decayed yet): x lies in the hull of the net (every
+//    rule is convex, above) and T in the hull of T at the sub-patch corners, so |x - T| <=
+//    max_{j, w} |c_j - T(w)|; this shrinks with the sub-patch, and only the sub-patches at
+//    the irregular vertex (or along the undecayed feature) are that loose at each depth. A
+//    semi-sharp sub-patch's children decay its sharpness by one, so after ceil(sharpness)
+//    levels of the walk the parts along the feature are bounded like any other: the patch
+//    needs no split of its own to decay (until session 20 it was not bounded but split,
+//    which took every patch at a feature of sharpness s to level ceil(s) at any eps).
 // A sub-patch whose bound exceeds the target is split (up to a depth per kind) and the
 // largest bound of the parts is taken. Cost: one bound per visited sub-patch, a few dozen to
 // a few hundred flops each; no allocation after the first call on a thread.
@@ -117,8 +125,8 @@ struct FeatureChild {
 
 struct FeatureConfig {
   int numPoints = 0;
-  /// A semi-sharp feature at a corner has not decayed yet: not bounded, always split
-  /// (sharp steps first, Sec. 5.2); its limit rows are composed through its children.
+  /// A semi-sharp feature at a corner has not decayed yet: its limit rows are composed
+  /// through its children, and featureBound bounds it by the hull (file comment) or its parts.
   bool semiSharp = false;
   std::array<FeatureChild, 4> child;  ///< triangle child k (bounds/patch.h convention)
   SparseRows cornerLimit;             ///< 3 rows: limit of corner p (triangle order)
