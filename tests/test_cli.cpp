@@ -774,6 +774,34 @@ TEST_F(CliTest, RefineRefusesBoundaryInterpolationNone) {
   EXPECT_FALSE(fs::exists(output));
 }
 
+TEST_F(CliTest, RefineRefusesChaikinSharpnessBeyondMemoryAtOnce) {
+  // Chaikin's method refines the whole mesh ceil(sharpness) times before bounding: demo with
+  // every edge at sharpness 9 would need 163M faces first (it had been killed for memory
+  // after 87 s). Refused at once, naming the tags; sharpness 2 still refines.
+  std::string tagged = readFile(kData / "demo.obj"), mild = tagged;
+  {
+    loopbound::Expected<loopbound::TriangleMesh> demo = loopbound::readMesh((kData / "demo.obj").string());
+    ASSERT_TRUE(demo.ok());
+    for (const loopbound::Triangle& t : demo->triangles)
+      for (int k = 0; k < 3; ++k)
+        if (t[k] < t[(k + 1) % 3]) {
+          tagged += "t crease 2/1/0 " + std::to_string(t[k]) + " " + std::to_string(t[(k + 1) % 3]) + " 9\n";
+          mild += "t crease 2/1/0 " + std::to_string(t[k]) + " " + std::to_string(t[(k + 1) % 3]) + " 2\n";
+        }
+  }
+  const fs::path input = dir_ / "chaikin9.obj", mildInput = dir_ / "chaikin2.obj", output = dir_ / "out.obj";
+  writeFile(input, tagged + "t creasemethod 0/0/1 chaikin\n");
+  writeFile(mildInput, mild + "t creasemethod 0/0/1 chaikin\n");
+  RunResult refused = run({"refine", input.string(), "-o", output.string(), "--eps", "0.5%"});
+  EXPECT_EQ(refused.exitCode, 2) << refused.err;
+  EXPECT_NE(refused.err.find("chaikin9.obj: tags:"), std::string::npos) << refused.err;
+  EXPECT_NE(refused.err.find("Chaikin"), std::string::npos) << refused.err;
+  EXPECT_FALSE(fs::exists(output));
+  RunResult refined = run({"refine", mildInput.string(), "-o", output.string(), "--eps", "0.5%"});
+  EXPECT_EQ(refined.exitCode, 0) << refined.err;
+  EXPECT_TRUE(fs::exists(output));
+}
+
 TEST_F(CliTest, VerifyPassesAndReportsBothDirections) {
   const fs::path report = dir_ / "report.json";
   RunResult result = run({"verify", (kData / "valence_7.obj").string(), "--eps", "0.5%", "--samples", "4",

@@ -47,6 +47,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <sstream>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -378,6 +379,16 @@ bool hasSemiSharp(const SubdivisionTags& tags) {
   return false;
 }
 
+/// The largest finite sharpness of the tags (0 if none).
+float maxSemiSharpness(const SubdivisionTags& tags) {
+  float largest = 0.0f;
+  for (const EdgeSharpness& e : tags.creases)
+    if (loop::isSemiSharp(e.sharpness)) largest = std::max(largest, e.sharpness);
+  for (const VertexSharpness& v : tags.corners)
+    if (loop::isSemiSharp(v.sharpness)) largest = std::max(largest, v.sharpness);
+  return largest;
+}
+
 }  // namespace
 
 Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, const BuildOptions& options) {
@@ -412,13 +423,30 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
   }
 
   // Sharp steps first (Sec. 5.2). With the uniform crease method the feature
-  // configurations decay semi-sharp features locally (a patch is split, unbounded, until
-  // its corners' features have decayed). Chaikin's decay at an edge's far end depends on
-  // edges outside a patch's net, so there the whole mesh is refined until no semi-sharp
-  // feature is left (Chaikin never raises the local maximum: ceil(max sharpness) steps).
+  // configurations decay semi-sharp features locally (the feature walk bounds a patch
+  // through its decaying children: refine/feature_patches.h). Chaikin's decay at an edge's
+  // far end depends on edges outside a patch's net, so there the whole mesh is refined
+  // until no semi-sharp feature is left (Chaikin never raises the local maximum:
+  // ceil(max sharpness) steps). Every output then has at least 4^steps triangles per input
+  // face: beyond the default triangle budget (what fits in memory) the build refuses at
+  // once. (Demo with every edge at sharpness 9 had been killed for memory after 87 s,
+  // making its 163M faces.)
   TriangleMesh current = mesh;
   current.normals.clear();
   const bool chaikin = mesh.tags.creaseMethod == 1;
+  if (chaikin && hasSemiSharp(mesh.tags)) {
+    const float sharpness = maxSemiSharpness(mesh.tags);
+    const int steps = static_cast<int>(std::ceil(sharpness));
+    const double faces = static_cast<double>(mesh.triangles.size()) * std::ldexp(1.0, 2 * steps);
+    if (faces > static_cast<double>(defaultTriangleBudget())) {
+      std::ostringstream message;
+      message << "semi-sharp tags with Chaikin's crease method (largest sharpness " << sharpness << ") need "
+              << steps << " uniform steps of the whole mesh first, " << static_cast<std::uint64_t>(faces)
+              << " faces, more than fit in memory (" << defaultTriangleBudget()
+              << "); use the uniform crease method (t creasemethod 0/0/1 normal) or lower sharpness";
+      return InputError{file, "tags", message.str()};
+    }
+  }
   while (chaikin && hasSemiSharp(current.tags)) {
     if (state->sharpLevels >= static_cast<int>(loop::kInfiniteSharpness)) {
       return InputError{file, "tags", "semi-sharp features do not decay (internal limit)"};
