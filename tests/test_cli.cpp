@@ -183,6 +183,12 @@ TEST_F(CliTest, BadUsageExitsTwoWithUsage) {
     EXPECT_EQ(bad.exitCode, 2) << "--levels " << levels << ": " << bad.err;
   }
   EXPECT_TRUE(listDir().empty());
+  // More triangles than fit in memory (demo at level 12: 10.5G, above the 2^28 ceiling of
+  // any machine's cap): refused at once, nothing written (level 10 had been killed for memory).
+  RunResult tooBig = run({"uniform", (kData / "demo.obj").string(), "-o", (dir_ / "out.obj").string(), "--levels", "12"});
+  EXPECT_EQ(tooBig.exitCode, 1) << tooBig.err;
+  EXPECT_NE(tooBig.err.find("more than fit in memory"), std::string::npos) << tooBig.err;
+  EXPECT_TRUE(listDir().empty());
 
   RunResult badFormat = run({"uniform", ico, "-o", (dir_ / "out.xyz").string(), "--levels", "1"});
   EXPECT_EQ(badFormat.exitCode, 2);

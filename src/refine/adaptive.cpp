@@ -2097,7 +2097,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
 
 }  // namespace
 
-std::size_t defaultTriangleBudget() {
+std::size_t defaultTriangleBudget(std::size_t bytesPerTriangle) {
   // A refinement peaks at about 250 bytes per output triangle (forest, per-chunk nodes while
   // they are merged, the output mesh; measured: 193 MB for 697k triangles of demo.obj at
   // 0.003%, OBJ text included), and so does one stopped by the cap, whose leaves at the level
@@ -2106,11 +2106,10 @@ std::size_t defaultTriangleBudget() {
   // which made this default cap run a 24 GB machine out of memory). 400 leaves room for the
   // caller's own copy, so the default cap stops with a clear shortfall well before the
   // machine runs out of memory.
-  constexpr std::size_t kBytesPerTriangle = 400;
   std::size_t budget = std::size_t{1} << 28;  // and far inside 32-bit indices
   const long pages = ::sysconf(_SC_PHYS_PAGES), pageSize = ::sysconf(_SC_PAGE_SIZE);
-  if (pages > 0 && pageSize > 0)
-    budget = std::min(budget, static_cast<std::size_t>(pages) / kBytesPerTriangle * static_cast<std::size_t>(pageSize));
+  if (pages > 0 && pageSize > 0 && bytesPerTriangle > 0)
+    budget = std::min(budget, static_cast<std::size_t>(pages) / bytesPerTriangle * static_cast<std::size_t>(pageSize));
   return std::max<std::size_t>(budget, 1'000'000);
 }
 

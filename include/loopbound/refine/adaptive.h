@@ -107,10 +107,10 @@ struct RefineOptions {
   double outputRounding = 0.0;
 };
 
-/// The triangle cap used when RefineOptions::maxTriangles is 0: physical memory / 400 bytes
-/// (a refinement peaks at about 250 bytes per output triangle), at most 2^28 and at least
-/// 10^6. O(1).
-std::size_t defaultTriangleBudget();
+/// The triangle cap used when RefineOptions::maxTriangles is 0: physical memory /
+/// `bytesPerTriangle` (a refinement peaks at about 250 bytes per output triangle; 400 leaves
+/// the caller room), at most 2^28 and at least 10^6. O(1).
+std::size_t defaultTriangleBudget(std::size_t bytesPerTriangle = 400);
 
 inline constexpr int kMaxSupportedLevel = 24;
 inline constexpr int kMaxLookahead = 2;
