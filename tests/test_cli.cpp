@@ -808,6 +808,21 @@ TEST_F(CliTest, RefineRefusesChaikinSharpnessBeyondMemoryAtOnce) {
   EXPECT_TRUE(fs::exists(output));
 }
 
+TEST_F(CliTest, RenderWritesAPngAndRefusesAUniformLevelBeyondMemory) {
+  const fs::path image = dir_ / "ico.png";
+  RunResult rendered = run({"render", (kData / "icosahedron.obj").string(), "-o", image.string(), "--eps", "1%",
+                            "--size", "64x48"});
+  EXPECT_EQ(rendered.exitCode, 0) << rendered.err;
+  EXPECT_EQ(readFile(image).substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
+  fs::remove(image);
+  // Demo at uniform level 10 is 654M triangles (above the 2^28 ceiling of any machine's cap):
+  // refused before anything is made (it had been killed for memory).
+  RunResult tooBig = run({"render", (kData / "demo.obj").string(), "-o", image.string(), "--uniform", "10"});
+  EXPECT_EQ(tooBig.exitCode, 1) << tooBig.err;
+  EXPECT_NE(tooBig.err.find("--uniform: level 10"), std::string::npos) << tooBig.err;
+  EXPECT_TRUE(listDir().empty());
+}
+
 TEST_F(CliTest, VerifyPassesAndReportsBothDirections) {
   const fs::path report = dir_ / "report.json";
   RunResult result = run({"verify", (kData / "valence_7.obj").string(), "--eps", "0.5%", "--samples", "4",

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <system_error>
@@ -75,6 +76,16 @@ std::string formatSeconds(double seconds) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%.3g s", seconds);
   return buffer;
+}
+
+std::optional<InputError> uniformLevelTooLarge(const TriangleMesh& input, int levels, const std::string& option,
+                                               std::size_t bytesPerTriangle) {
+  const std::size_t budget = refine::defaultTriangleBudget(bytesPerTriangle);
+  const double triangles = static_cast<double>(input.triangles.size()) * std::ldexp(1.0, 2 * levels);
+  if (triangles <= static_cast<double>(budget)) return std::nullopt;
+  return InputError{input.sourceName, option,
+                    "level " + std::to_string(levels) + " has " + std::to_string(static_cast<std::uint64_t>(triangles)) +
+                        " triangles, more than fit in memory (" + std::to_string(budget) + "); nothing written"};
 }
 
 std::optional<double> parseEps(const std::string& text, double diagonal) {

@@ -59,6 +59,12 @@ class Stopwatch {
 /// "0.0123 s" style, 3 significant digits.
 std::string formatSeconds(double seconds);
 
+/// Refuses a uniform level of `input` whose 4^levels triangles per face would not fit in
+/// memory, at `bytesPerTriangle` of peak memory each (refine::defaultTriangleBudget): an
+/// error naming `option`, to be reported with exit 1 before anything is made. O(1).
+std::optional<InputError> uniformLevelTooLarge(const TriangleMesh& input, int levels, const std::string& option,
+                                               std::size_t bytesPerTriangle);
+
 
 /// "0.002" -> 0.002 (absolute); "0.2%" -> 0.002 * diagonal (percent of the diagonal of the
 /// input control points' bounding box). Nullopt if malformed, not finite or <= 0.

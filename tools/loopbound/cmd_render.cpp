@@ -147,6 +147,9 @@ int runRender(const RenderCommandOptions& options) {
     shown = std::move(*input);
     levels.assign(shown.numTriangles(), 0);
   } else if (uniformLevels >= 0) {
+    // (The mesh, its normals and Embree's BVH: refused at 400 bytes per triangle, as refine's
+    // default cap.)
+    if (const auto tooLarge = uniformLevelTooLarge(*input, uniformLevels, "--uniform", 400)) return reportFailure(*tooLarge);
     progress.stage("refining uniformly to level " + std::to_string(uniformLevels));
     subdiv::UniformOptions uniform;
     uniform.levels = uniformLevels;

@@ -2,8 +2,6 @@
 // [--crease-method M]`: read, validate, refine uniformly with Loop's rules (subdiv/uniform.h,
 // identical to OpenSubdiv, with boundaries, creases and corners), write. Prints
 // the triangle count and the times to stderr. No error bound is claimed for the output.
-#include <cmath>
-#include <cstdint>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -13,7 +11,6 @@
 #include "cli_common.h"
 #include "commands.h"
 #include "loopbound/mesh/io.h"
-#include "loopbound/refine/adaptive.h"
 #include "loopbound/subdiv/uniform.h"
 #include "progress.h"
 
@@ -43,18 +40,11 @@ int runUniform(const UniformCommandOptions& options) {
   const double readSeconds = readTime.seconds();
 
   // Refused at once where the output would not fit in memory: a uniform refinement peaks at
-  // about 110 bytes per output triangle (demo at level 7: 1.13 GB for 10.2M), so the cap is
-  // physical memory / 160 bytes (refine::defaultTriangleBudget). Demo at level 10 (654M
-  // triangles) had been killed for memory on a 24 GB machine.
+  // about 110 bytes per output triangle (demo at level 7: 1.13 GB for 10.2M). Demo at level
+  // 10 (654M triangles) had been killed for memory on a 24 GB machine.
   constexpr std::size_t kUniformBytesPerTriangle = 160;
-  const std::size_t budget = refine::defaultTriangleBudget(kUniformBytesPerTriangle);
-  if (const double triangles = static_cast<double>(input->triangles.size()) * std::ldexp(1.0, 2 * options.levels);
-      triangles > static_cast<double>(budget)) {
-    return reportFailure({options.input, "--levels",
-                          "level " + std::to_string(options.levels) + " has " +
-                              std::to_string(static_cast<std::uint64_t>(triangles)) +
-                              " triangles, more than fit in memory (" + std::to_string(budget) + "); no output written"});
-  }
+  if (const auto tooLarge = uniformLevelTooLarge(*input, options.levels, "--levels", kUniformBytesPerTriangle))
+    return reportFailure(*tooLarge);
 
   progress.stage("refining to level " + std::to_string(options.levels));
   const Stopwatch refineTime;

@@ -86,6 +86,11 @@ int runVerify(const VerifyCommandOptions& options) {
     return kExitFailure;
   }
 
+  // An explicit --samples level is a uniform refinement of the input (the automatic one stays
+  // within VerifyOptions::maxLimitSamples): refused where it would not fit in memory.
+  if (options.samples >= 0) {
+    if (const auto tooLarge = uniformLevelTooLarge(*input, options.samples, "--samples", 400)) return reportFailure(*tooLarge);
+  }
   progress.stage("checking against OpenSubdiv");
   verify::VerifyOptions verifyOptions;
   verifyOptions.eps = *eps;
