@@ -205,7 +205,9 @@ Expected<VerifyReport> verifyRefinement(const TriangleMesh& givenInput, const re
     OsdUniformOptions uniform;
     uniform.levels = report.sampleLevel;
     uniform.limit = true;
-    uniform.dyadicGrid = true;
+    // (Only tags make Far's limit inexact: the grid that finds a sample's parameter is made
+    // for tagged meshes only; without it an inexact sample would be skipped and counted.)
+    uniform.dyadicGrid = !input.tags.creases.empty() || !input.tags.corners.empty();
     OsdUniformResult dense = reference->refineUniform(uniform);
     // Where Far's vertex limit is not the limit surface (a dart, or a semi-sharp feature not
     // decayed by the sample level: OsdUniformResult::limitExact), the sample's limit point
