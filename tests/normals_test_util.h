@@ -12,16 +12,29 @@
 
 namespace loopbound::normals_testing {
 
+/// Whether the mesh has an infinitely sharp tag (a crease or corner, where the normal is
+/// one-sided and a shared vertex can match only one side's).
+inline bool hasInfinitelySharpTags(const TriangleMesh& mesh) {
+  return std::any_of(mesh.tags.creases.begin(), mesh.tags.creases.end(), [](const EdgeSharpness& e) { return e.sharpness >= 10.0f; }) ||
+         std::any_of(mesh.tags.corners.begin(), mesh.tags.corners.end(), [](const VertexSharpness& v) { return v.sharpness >= 10.0f; });
+}
+
 /// The smallest dot product between the result's normals and OpenSubdiv's unit limit normals
 /// at the same parameters: those of the uniform level holding every output vertex
-/// (maxLevel + 1), matched through the triangles' dyadic domains. Expects every normal to
-/// be a unit vector. Needs result.triangleDomain.
+/// (maxLevel + 1, and at least ceil of the largest finite sharpness: before a semi-sharp
+/// feature decays Far's masks are not the limit's), matched through the triangles' dyadic
+/// domains. Expects every normal to be a unit vector. Needs result.triangleDomain.
 inline double worstAgreementWithOpenSubdiv(const TriangleMesh& input, const refine::RefineResult& result) {
   Expected<verify::OsdReference> reference = verify::OsdReference::build(input);
   EXPECT_TRUE(reference.ok());
   if (!reference) return -1.0;
+  float semiSharp = 0.0f;
+  for (const EdgeSharpness& e : input.tags.creases)
+    if (e.sharpness < 10.0f) semiSharp = std::max(semiSharp, e.sharpness);
+  for (const VertexSharpness& v : input.tags.corners)
+    if (v.sharpness < 10.0f) semiSharp = std::max(semiSharp, v.sharpness);
   verify::OsdUniformOptions uniform;
-  uniform.levels = result.maxLevel + 1;
+  uniform.levels = std::max(result.maxLevel + 1, static_cast<int>(std::ceil(semiSharp)));
   uniform.limit = true;
   uniform.limitNormals = true;
   uniform.dyadicGrid = true;

@@ -586,8 +586,10 @@ TEST(Refine, LookaheadMeetsEpsWithFewerTriangles) {
 
 TEST(Refine, NormalsAreUnitLimitNormals) {
  // Smooth, extraordinary and boundary vertices (OpenSubdiv's crease tangent masks; at
- // interior creases and corners the normal is one-sided and not compared here).
-  for (const char* name : {"valence_8.obj", "open/disc.obj", "open/strip.obj"}) {
+ // interior creases and corners the normal is one-sided and not compared here), and
+ // semi-sharp creases, whose vertices are output before the features decay at a coarse eps
+ // (their tangents composed through the configurations' children).
+  for (const char* name : {"valence_8.obj", "open/disc.obj", "open/strip.obj", "open/cube_semisharp.obj"}) {
     SCOPED_TRACE(name);
     RefineOptions options;
     options.computeNormals = true;

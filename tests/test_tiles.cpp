@@ -200,7 +200,7 @@ TEST(Tiles, GeneralFacesNormalsThreadsRepeatsAndCap) {
       ASSERT_LE(glm::length(withNormals.mesh.positions[v] - plain.mesh.positions[v]), 1e-14 * tiles->boundingBoxDiagonal()) << v;
     // (OpenSubdiv's, where the normal is one: along a sharp crease or at a sharp corner each
     // side has its own, and a shared vertex can match only one.)
-    if (mesh.tags.creases.empty() && mesh.tags.corners.empty()) {
+    if (!normals_testing::hasInfinitelySharpTags(mesh)) {
       EXPECT_GT(normals_testing::worstAgreementWithOpenSubdiv(mesh, withNormals), 1.0 - 1e-9);
     } else {
       for (const Vec3d& n : withNormals.mesh.normals) ASSERT_NEAR(glm::length(n), 1.0, 1e-12);
