@@ -9,6 +9,7 @@
 // deliberate change of the bounds; review the diff).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -166,6 +167,38 @@ TEST(VerifyUnusedVertices, AreNotPartOfTheSurface) {
   EXPECT_TRUE(v.report.passed) << v.report.toJson();
   EXPECT_EQ(v.report.eulerInput, v.report.eulerOutput);
   EXPECT_LE(v.report.limitToOutputMax, v.eps);
+}
+
+// Limit samples on a semi-sharp feature that has not decayed by the sample level: Far's
+// vertex limit there treats the crease as infinitely sharp, so check 1 takes the exact limit
+// (OsdUniformResult::limitExact, exactLimitPosition). The icosahedron with the 12 edges of its
+// first six faces at sharpness 5.5, sampled at level 4: with Far's limits check 1 reported a
+// sample 0.0203 from an output certified to 0.0056 (3.6 eps), and failed it.
+TEST(VerifySemiSharp, LimitSamplesBeforeTheFeaturesDecayAreExact) {
+  Expected<TriangleMesh> mesh = readMesh(std::string(LOOPBOUND_DATA_DIR) + "/icosahedron.obj");
+  ASSERT_TRUE(mesh.ok());
+  for (std::size_t f = 0; f < 6; ++f)
+    for (int k = 0; k < 3; ++k) {
+      const Index a = mesh->triangles[f][k], b = mesh->triangles[f][(k + 1) % 3];
+      const bool seen = std::any_of(mesh->tags.creases.begin(), mesh->tags.creases.end(), [&](const EdgeSharpness& e) {
+        return (e.v0 == a && e.v1 == b) || (e.v0 == b && e.v1 == a);
+      });
+      if (!seen) mesh->tags.creases.push_back({a, b, 5.5f});
+    }
+  ASSERT_EQ(mesh->tags.creases.size(), 12u);
+  Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(*mesh);
+  ASSERT_TRUE(refiner.ok()) << refiner.error().what();
+  refine::RefineOptions options;
+  options.eps = 0.001 * refiner->boundingBoxDiagonal();
+  std::vector<refine::NodeInfo> forest;
+  const refine::RefineResult result = refiner->refine(options, &forest);
+  ASSERT_TRUE(result.met) << result.reason;
+  const VerifyReport report = verifyResult(*mesh, result, forest, options.eps, 10'000);
+  ASSERT_EQ(report.sampleLevel, 4);  // below the sharpness: the feature has not decayed
+  EXPECT_TRUE(report.passed) << report.toJson();
+  EXPECT_LE(report.limitToOutputMax, options.eps);
+  EXPECT_EQ(report.limitSamplesSkipped, 0u);
+  EXPECT_EQ(report.boundViolations, 0u);
 }
 
 // Valences above the checked-in tables (65..128, computed on demand): refined and verified
