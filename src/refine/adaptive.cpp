@@ -47,13 +47,13 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
-#include <sstream>
 #include <cstdint>
 #include <limits>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <span>
+#include <sstream>
 #include <string>
 #include <utility>
 
