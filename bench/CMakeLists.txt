@@ -18,3 +18,11 @@ target_link_libraries(experiment_regular_tiles PRIVATE loopbound)
 target_compile_definitions(experiment_regular_tiles PRIVATE
   LOOPBOUND_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   LOOPBOUND_SHARED_DATA_DIR="${LOOPBOUND_SHARED_DATA}")
+
+# Not a benchmark: the measurement of a proposal for the per-frame path (issue 4), carrying
+# certified bounds to moved control points (its header comment).
+add_executable(experiment_bound_transport ${CMAKE_CURRENT_SOURCE_DIR}/experiment_bound_transport.cpp)
+target_link_libraries(experiment_bound_transport PRIVATE loopbound)
+target_compile_definitions(experiment_bound_transport PRIVATE
+  LOOPBOUND_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+  LOOPBOUND_SHARED_DATA_DIR="${LOOPBOUND_SHARED_DATA}")

@@ -1,0 +1,213 @@
+// Experiment (not a benchmark, not a guarantee of the library): can a certified patch bound be
+// carried from one set of control points to a moved one instead of being recomputed? A
+// proposal for the per-frame path (issue 4), measured here before anything is built on it.
+//
+//   experiment_bound_transport [MESH...] (default: data/demo.obj and, if present, fuze and
+//   bumpy of ../shared/data)
+//
+// The argument. A patch bound bounds e(u) = sum_i w_i(u) c_i over its net c, with
+// sum_i w_i = 0 (affine invariance) and sum_i |w_i| <= 2 (Loop's basis functions and limit
+// masks are non-negative and sum to 1; the distance forms and the crack-free pieces have the
+// same structure). For moved points c'_i = A c_i + t + r_i, with (A, t) any affine map (here
+// the least-squares fit over the net), e' = A e + sum_i w_i r_i, so
+//     bound' <= ||A||_2 bound + 2 max_i |r_i|,
+// with ||A||_2 bounded through Gershgorin's row sums of A^T A (exactly 1 plus rounding for a
+// rotation). Carried from a fixed rest pose to each frame, the slack does not accumulate.
+//
+// Per mesh, on every level-1 patch with a table (one extraordinary corner at most), for
+// rigid motion, noise and a smooth bend: the distribution of carried / fresh bound (fresh =
+// boundPatch on the moved net; both are valid, so a renderer would take the smaller), and how
+// many patches that pass 0.2% of the diagonal fresh still pass carried. A necessary check: on
+// the regular patches the carried bound must cover the exact limit points three levels down
+// (their nets' corner limits) against the moved patch's linear interpolant; the largest
+// measured / carried ratio is printed (above 1 would refute the argument). The rounding of
+// the fit and the residuals is not certified here.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "loopbound/bounds/estimator.h"
+#include "loopbound/bounds/patch.h"
+#include "loopbound/bounds/tables.h"
+#include "loopbound/mesh/io.h"
+#include "loopbound/mesh/topology.h"
+#include "loopbound/subdiv/uniform.h"
+
+namespace {
+
+using namespace loopbound;
+
+/// Least-squares affine fit d ~ A c + t over corresponding points (ridge-regularized).
+/// O(points).
+void fitAffine(const std::vector<Vec3d>& c, const std::vector<Vec3d>& d, glm::dmat3& A, Vec3d& t) {
+  Vec3d meanC(0.0), meanD(0.0);
+  for (std::size_t i = 0; i < c.size(); ++i) meanC += c[i], meanD += d[i];
+  meanC /= static_cast<double>(c.size());
+  meanD /= static_cast<double>(c.size());
+  glm::dmat3 cc(0.0), dc(0.0);
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    cc += glm::outerProduct(c[i] - meanC, c[i] - meanC);
+    dc += glm::outerProduct(d[i] - meanD, c[i] - meanC);
+  }
+  // (Any A gives a valid bound; the fit only makes it tight. A planar net makes cc
+  // singular, hence the small ridge, relative to its trace.)
+  const double ridge = 1e-9 * (cc[0][0] + cc[1][1] + cc[2][2]);
+  A = dc * glm::inverse(cc + glm::dmat3(ridge));
+  t = meanD - A * meanC;
+}
+
+/// An upper bound on the spectral norm: the square root of the largest Gershgorin row sum of
+/// A^T A (widened a little for its rounding).
+double spectralNormBound(const glm::dmat3& A) {
+  const glm::dmat3 B = glm::transpose(A) * A;
+  double largest = 0.0;
+  for (int r = 0; r < 3; ++r) largest = std::max(largest, std::fabs(B[0][r]) + std::fabs(B[1][r]) + std::fabs(B[2][r]));
+  return std::sqrt(largest) * (1.0 + 1e-14);
+}
+
+/// Largest |x - L| at the corners of the descendants three levels below a regular patch (L
+/// the linear interpolant of its corner limits; patch.h's child convention). O(64) nets.
+double measuredDeviation(const bounds::PatchStencils& stencils, const std::vector<Vec3d>& net) {
+  const std::array<Vec3d, 3> corner{stencils.cornerLimit(0, net.data()), stencils.cornerLimit(1, net.data()),
+                                    stencils.cornerLimit(2, net.data())};
+  using Bary = std::array<double, 3>;
+  struct Node {
+    std::vector<Vec3d> net;
+    std::array<Bary, 3> lambda;
+  };
+  std::vector<Node> level{{net, {Bary{1, 0, 0}, Bary{0, 1, 0}, Bary{0, 0, 1}}}};
+  std::vector<Vec3d> children(4 * bounds::kRegularControlPoints);
+  double largest = 0.0;
+  for (int l = 0; l <= 3; ++l) {
+    std::vector<Node> next;
+    for (const Node& n : level) {
+      for (int j = 0; j < 3; ++j) {
+        const Bary& w = n.lambda[static_cast<std::size_t>(j)];
+        largest = std::max(largest, glm::length(stencils.cornerLimit(j, n.net.data()) -
+                                                (w[0] * corner[0] + w[1] * corner[1] + w[2] * corner[2])));
+      }
+      if (l == 3) continue;
+      stencils.childNets(n.net.data(), children.data(), bounds::kRegularControlPoints);
+      auto mid = [&](int a, int b) {
+        Bary m{};
+        for (std::size_t i = 0; i < 3; ++i) m[i] = 0.5 * (n.lambda[static_cast<std::size_t>(a)][i] + n.lambda[static_cast<std::size_t>(b)][i]);
+        return m;
+      };
+      const Bary m01 = mid(0, 1), m12 = mid(1, 2), m20 = mid(2, 0);
+      const std::array<std::array<Bary, 3>, 4> childLambda{
+          {{n.lambda[0], m01, m20}, {m01, n.lambda[1], m12}, {m20, m12, n.lambda[2]}, {m12, m20, m01}}};
+      for (std::size_t c = 0; c < 4; ++c)
+        next.push_back({std::vector<Vec3d>(children.begin() + static_cast<std::ptrdiff_t>(12 * c),
+                                           children.begin() + static_cast<std::ptrdiff_t>(12 * c + 12)),
+                        childLambda[c]});
+    }
+    level.swap(next);
+  }
+  return largest;
+}
+
+struct Motion {
+  const char* name;
+  double noise;  ///< per-vertex uniform noise, fraction of the diagonal
+  double bend;   ///< amplitude of a smooth bend along x, fraction of the diagonal
+};
+
+void run(const std::string& path) {
+  Expected<TriangleMesh> mesh = readMesh(path);
+  if (!mesh) {
+    std::printf("%s: %s\n", path.c_str(), mesh.error().what().c_str());
+    return;
+  }
+  subdiv::UniformOptions once;
+  once.levels = 1;
+  once.projectToLimit = false;
+  Expected<TriangleMesh> level1 = subdiv::refineUniform(*mesh, once);
+  Expected<MeshTopology> topology = level1 ? MeshTopology::build(*level1) : Expected<MeshTopology>(level1.error());
+  if (!topology) {
+    std::printf("%s: %s\n", path.c_str(), topology.error().what().c_str());
+    return;
+  }
+  const std::vector<Vec3d>& rest = level1->positions;
+  const double diagonal = boundingBoxDiagonal(rest);
+  Vec3d lo(kInfinity), hi(-kInfinity);
+  for (const Vec3d& p : rest) lo = glm::min(lo, p), hi = glm::max(hi, p);
+  const glm::dmat4 rotation = glm::rotate(glm::dmat4(1.0), 0.5, glm::normalize(Vec3d(1, 2, 3)));
+  for (const Motion& motion : {Motion{"rigid", 0, 0}, Motion{"rigid + noise 1e-5", 1e-5, 0},
+                               Motion{"rigid + noise 1e-4", 1e-4, 0}, Motion{"rigid + noise 1e-3", 1e-3, 0},
+                               Motion{"rigid + bend 0.02", 0, 0.02}, Motion{"rigid + bend 0.1", 0, 0.1}}) {
+    std::mt19937 rng(1);
+    std::uniform_real_distribution<double> unit(-1.0, 1.0);
+    std::vector<Vec3d> moved(rest.size());
+    for (std::size_t v = 0; v < rest.size(); ++v) {
+      Vec3d p = rest[v];
+      p.y += motion.bend * diagonal * std::sin(3.0 * (p.x - lo.x) / (hi.x - lo.x));
+      p = Vec3d(rotation * glm::dvec4(p, 1.0)) + Vec3d(0.3 * diagonal);
+      moved[v] = p + motion.noise * diagonal * Vec3d(unit(rng), unit(rng), unit(rng));
+    }
+    std::vector<double> ratio;
+    std::size_t passFresh = 0, passCarried = 0, checked = 0;
+    double worstMeasured = 0.0, worstExcess = -kInfinity;
+    const double eps = 0.002 * diagonal;
+    for (Index f = 0; f < topology->numFaces(); ++f) {
+      bounds::PatchIndices indices;
+      if (bounds::extractPatch(*topology, f, indices) != bounds::PatchStatus::Ok) continue;
+      const bounds::ValenceTable* table = bounds::findValenceTable(bounds::Parametrization::Exact, indices.valence);
+      if (table == nullptr) continue;
+      const auto m = static_cast<std::size_t>(indices.numControlPoints());
+      std::vector<Vec3d> before(m), after(m);
+      for (std::size_t i = 0; i < m; ++i) before[i] = rest[indices.vertices[i]], after[i] = moved[indices.vertices[i]];
+      const double restBound = bounds::boundPatch(*table, before.data()).norm;
+      const double fresh = bounds::boundPatch(*table, after.data()).norm;
+      glm::dmat3 A;
+      Vec3d t;
+      fitAffine(before, after, A, t);
+      double residual = 0.0;
+      for (std::size_t i = 0; i < m; ++i) residual = std::max(residual, glm::length(after[i] - (A * before[i] + t)));
+      // (NaN anywhere, e.g. from a degenerate fit, must not become a small bound: std::max
+      // drops a NaN second argument, which had made such bounds 0 here.)
+      double carried = spectralNormBound(A) * restBound + 2.0 * residual;
+      for (std::size_t i = 0; i < m; ++i)
+        if (!std::isfinite(glm::length(after[i] - (A * before[i] + t)))) carried = kInfinity;
+      if (!std::isfinite(carried)) carried = kInfinity;
+      ratio.push_back(carried / fresh);
+      if (fresh <= eps) ++passFresh, passCarried += carried <= eps ? 1 : 0;
+      if (indices.valence == bounds::kRegularValence && checked < 500) {
+        // (Flat patches, an exact affine image of the lattice, have carried and fresh bounds
+        // of 0 up to rounding, which is not certified here: the excess over the bound is
+        // printed in units of the diagonal, and ratios are taken above 1e-9 of it.)
+        const double measured = measuredDeviation(bounds::PatchStencils::forValence(6), after);
+        worstExcess = std::max(worstExcess, (measured - carried) / diagonal);
+        if (carried > 1e-9 * diagonal) worstMeasured = std::max(worstMeasured, measured / carried);
+        ++checked;
+      }
+    }
+    std::sort(ratio.begin(), ratio.end());
+    const std::size_t n = ratio.size();
+    std::printf("%-28s %-20s %6zu patches: carried / fresh median %.3f, p90 %.3f; passing 0.2%% fresh %5zu, "
+                "carried too %5zu (%5.1f%%); measured / carried on %zu regular patches at most %.3f (excess at most %.1e)\n",
+                std::filesystem::path(path).filename().string().c_str(), motion.name, n, ratio[n / 2],
+                ratio[n * 9 / 10], passFresh, passCarried, 100.0 * static_cast<double>(passCarried) / static_cast<double>(std::max<std::size_t>(passFresh, 1)),
+                checked, worstMeasured, worstExcess);
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<std::string> meshes(argv + 1, argv + argc);
+  if (meshes.empty()) {
+    meshes.push_back(std::string(LOOPBOUND_DATA_DIR) + "/demo.obj");
+    for (const char* name : {"fuze.obj", "bumpy.obj"}) {
+      const std::filesystem::path shared = std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / name;
+      if (std::filesystem::exists(shared)) meshes.push_back(shared.string());
+    }
+  }
+  for (const std::string& mesh : meshes) run(mesh);
+}
