@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "loopbound/refine/adaptive.h"
+#include "loopbound/subdiv/uniform.h"
 #include "loopbound/verify/osd_reference.h"
 
 namespace loopbound::normals_testing {
@@ -28,13 +29,8 @@ inline double worstAgreementWithOpenSubdiv(const TriangleMesh& input, const refi
   Expected<verify::OsdReference> reference = verify::OsdReference::build(input);
   EXPECT_TRUE(reference.ok());
   if (!reference) return -1.0;
-  float semiSharp = 0.0f;
-  for (const EdgeSharpness& e : input.tags.creases)
-    if (e.sharpness < 10.0f) semiSharp = std::max(semiSharp, e.sharpness);
-  for (const VertexSharpness& v : input.tags.corners)
-    if (v.sharpness < 10.0f) semiSharp = std::max(semiSharp, v.sharpness);
   verify::OsdUniformOptions uniform;
-  uniform.levels = std::max(result.maxLevel + 1, static_cast<int>(std::ceil(semiSharp)));
+  uniform.levels = std::max(result.maxLevel + 1, static_cast<int>(std::ceil(subdiv::largestFiniteSharpness(input.tags))));
   uniform.limit = true;
   uniform.limitNormals = true;
   uniform.dyadicGrid = true;

@@ -369,28 +369,6 @@ std::size_t AdaptiveRefiner::numInputVertices() const { return state_->numInputV
 std::size_t AdaptiveRefiner::numInputFaces() const { return state_->numInputFaces; }
 double AdaptiveRefiner::boundingBoxDiagonal() const { return state_->bboxDiagonal; }
 
-namespace {
-
-bool hasSemiSharp(const SubdivisionTags& tags) {
-  for (const EdgeSharpness& e : tags.creases)
-    if (loop::isSemiSharp(e.sharpness)) return true;
-  for (const VertexSharpness& v : tags.corners)
-    if (loop::isSemiSharp(v.sharpness)) return true;
-  return false;
-}
-
-/// The largest finite sharpness of the tags (0 if none).
-float maxSemiSharpness(const SubdivisionTags& tags) {
-  float largest = 0.0f;
-  for (const EdgeSharpness& e : tags.creases)
-    if (loop::isSemiSharp(e.sharpness)) largest = std::max(largest, e.sharpness);
-  for (const VertexSharpness& v : tags.corners)
-    if (loop::isSemiSharp(v.sharpness)) largest = std::max(largest, v.sharpness);
-  return largest;
-}
-
-}  // namespace
-
 Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, const BuildOptions& options) {
   if (Status usable = detail::checkCoordinates(input.positions, input.sourceName); !usable) return usable.error();
   // Vertices that no face uses are not control points of the surface (OpenSubdiv keeps them
@@ -434,8 +412,7 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
   TriangleMesh current = mesh;
   current.normals.clear();
   const bool chaikin = mesh.tags.creaseMethod == 1;
-  if (chaikin && hasSemiSharp(mesh.tags)) {
-    const float sharpness = maxSemiSharpness(mesh.tags);
+  if (const float sharpness = subdiv::largestFiniteSharpness(mesh.tags); chaikin && sharpness > 0.0f) {
     const int steps = static_cast<int>(std::ceil(sharpness));
     const double faces = static_cast<double>(mesh.triangles.size()) * std::ldexp(1.0, 2 * steps);
     if (faces > static_cast<double>(defaultTriangleBudget())) {
@@ -447,7 +424,7 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
       return InputError{file, "tags", message.str()};
     }
   }
-  while (chaikin && hasSemiSharp(current.tags)) {
+  while (chaikin && subdiv::largestFiniteSharpness(current.tags) > 0.0f) {
     if (state->sharpLevels >= static_cast<int>(loop::kInfiniteSharpness)) {
       return InputError{file, "tags", "semi-sharp features do not decay (internal limit)"};
     }

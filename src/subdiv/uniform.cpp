@@ -850,6 +850,15 @@ Expected<Prepared> prepare(const TriangleMesh& mesh, bool allowBoundary, Boundar
 
 }  // namespace
 
+float largestFiniteSharpness(const SubdivisionTags& tags) {
+  float largest = 0.0f;
+  for (const EdgeSharpness& e : tags.creases)
+    if (loop::isSemiSharp(e.sharpness)) largest = std::max(largest, e.sharpness);
+  for (const VertexSharpness& v : tags.corners)
+    if (loop::isSemiSharp(v.sharpness)) largest = std::max(largest, v.sharpness);
+  return largest;
+}
+
 Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh, const StepOptions& options) {
   Expected<Prepared> prepared = prepare(mesh, options.allowBoundary, options.boundaryInterpolation, options.creaseMethod);
   if (!prepared) return prepared.error();

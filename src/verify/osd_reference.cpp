@@ -3,6 +3,7 @@
 
 #include "loopbound/render/closest_point.h"
 #include "loopbound/subdiv/crease_rules.h"
+#include "loopbound/subdiv/uniform.h"
 
 #include <algorithm>
 #include <array>
@@ -276,12 +277,7 @@ Expected<OsdReference> OsdReference::build(const TriangleMesh& mesh, const OsdRe
   impl->creaseMethod = mesh.tags.creaseMethod;
   if (!mesh.tags.empty()) {
     impl->farVertex = classifyFarVertices(mesh);
-    for (const EdgeSharpness& c : mesh.tags.creases)
-      if (c.sharpness > 0.0f && !loop::isInfinite(c.sharpness))
-        impl->maxFiniteSharpness = std::max(impl->maxFiniteSharpness, c.sharpness);
-    for (const VertexSharpness& c : mesh.tags.corners)
-      if (c.sharpness > 0.0f && !loop::isInfinite(c.sharpness))
-        impl->maxFiniteSharpness = std::max(impl->maxFiniteSharpness, c.sharpness);
+    impl->maxFiniteSharpness = subdiv::largestFiniteSharpness(mesh.tags);
   }
   impl->mayRefine = true;
   return OsdReference(std::move(impl));

@@ -216,7 +216,7 @@ Expected<VerifyReport> verifyRefinement(const TriangleMesh& givenInput, const re
     // not known either, the sample is skipped (counted). Far's mask there had been 0.001
     // off at level 6 on a crease of sharpness 6.5, four times eps (0.01%).
     std::vector<std::uint8_t> known = dense.limitExact;
-    {
+    if (uniform.dyadicGrid) {
       const std::size_t gridSize = dyadicGridSize(report.sampleLevel);
       const std::vector<Vec2d> gridUv = dyadicGridCoords(report.sampleLevel);
       std::vector<std::pair<Index, std::uint32_t>> firstPoint(dense.limitPositions.size(), {kInvalidIndex, 0});

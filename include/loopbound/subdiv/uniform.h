@@ -89,6 +89,11 @@ struct StepOptions {
 
 Expected<RefinementStep> subdivideOnce(const TriangleMesh& mesh, const StepOptions& options = {});
 
+/// The largest finite (semi-sharp) sharpness of the tags' creases and corners, 0 if none:
+/// after ceil of it steps no semi-sharp feature is left (the uniform method decays by one
+/// per step, and Chaikin's never raises the local maximum). O(tags).
+float largestFiniteSharpness(const SubdivisionTags& tags);
+
 /// Some child positions of one subdivideOnce step, for new positions of the same mesh: the
 /// rules of the chosen child vertices are prepared once from the mesh's topology and tags,
 /// then applied to any parent positions, bit for bit the values subdivideOnce gives those
