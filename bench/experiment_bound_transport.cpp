@@ -1,6 +1,7 @@
 // Experiment (not a benchmark, not a guarantee of the library): can a certified patch bound be
 // carried from one set of control points to a moved one instead of being recomputed? A
-// proposal for the per-frame path (issue 4), measured here before anything is built on it.
+// proposal for the per-frame path (issue 4), measured here before it was built on
+// (bounds/transport.h; refine/tiles.h FormsAtNewPositions::CarryFromRestPose).
 //
 //   experiment_bound_transport [MESH...] (default: data/demo.obj and, if present, fuze and
 //   bumpy of ../shared/data)
@@ -20,8 +21,9 @@
 // many patches that pass 0.2% of the diagonal fresh still pass carried. A necessary check: on
 // the regular patches the carried bound must cover the exact limit points three levels down
 // (their nets' corner limits) against the moved patch's linear interpolant; the largest
-// measured / carried ratio is printed (above 1 would refute the argument). The rounding of
-// the fit and the residuals is not certified here.
+// measured / carried ratio is printed (above 1 would refute the argument). The transport is
+// the library's (bounds/transport.h, certified since it was built on this measurement:
+// TileRefiner::setPositions with FormsAtNewPositions::CarryFromRestPose).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -36,6 +38,7 @@
 #include "loopbound/bounds/estimator.h"
 #include "loopbound/bounds/patch.h"
 #include "loopbound/bounds/tables.h"
+#include "loopbound/bounds/transport.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/mesh/topology.h"
 #include "loopbound/subdiv/uniform.h"
@@ -43,34 +46,6 @@
 namespace {
 
 using namespace loopbound;
-
-/// Least-squares affine fit d ~ A c + t over corresponding points (ridge-regularized).
-/// O(points).
-void fitAffine(const std::vector<Vec3d>& c, const std::vector<Vec3d>& d, glm::dmat3& A, Vec3d& t) {
-  Vec3d meanC(0.0), meanD(0.0);
-  for (std::size_t i = 0; i < c.size(); ++i) meanC += c[i], meanD += d[i];
-  meanC /= static_cast<double>(c.size());
-  meanD /= static_cast<double>(c.size());
-  glm::dmat3 cc(0.0), dc(0.0);
-  for (std::size_t i = 0; i < c.size(); ++i) {
-    cc += glm::outerProduct(c[i] - meanC, c[i] - meanC);
-    dc += glm::outerProduct(d[i] - meanD, c[i] - meanC);
-  }
-  // (Any A gives a valid bound; the fit only makes it tight. A planar net makes cc
-  // singular, hence the small ridge, relative to its trace.)
-  const double ridge = 1e-9 * (cc[0][0] + cc[1][1] + cc[2][2]);
-  A = dc * glm::inverse(cc + glm::dmat3(ridge));
-  t = meanD - A * meanC;
-}
-
-/// An upper bound on the spectral norm: the square root of the largest Gershgorin row sum of
-/// A^T A (widened a little for its rounding).
-double spectralNormBound(const glm::dmat3& A) {
-  const glm::dmat3 B = glm::transpose(A) * A;
-  double largest = 0.0;
-  for (int r = 0; r < 3; ++r) largest = std::max(largest, std::fabs(B[0][r]) + std::fabs(B[1][r]) + std::fabs(B[2][r]));
-  return std::sqrt(largest) * (1.0 + 1e-14);
-}
 
 /// Largest |x - L| at the corners of the descendants three levels below a regular patch (L
 /// the linear interpolant of its corner limits; patch.h's child convention). O(64) nets.
@@ -165,17 +140,7 @@ void run(const std::string& path) {
       for (std::size_t i = 0; i < m; ++i) before[i] = rest[indices.vertices[i]], after[i] = moved[indices.vertices[i]];
       const double restBound = bounds::boundPatch(*table, before.data()).norm;
       const double fresh = bounds::boundPatch(*table, after.data()).norm;
-      glm::dmat3 A;
-      Vec3d t;
-      fitAffine(before, after, A, t);
-      double residual = 0.0;
-      for (std::size_t i = 0; i < m; ++i) residual = std::max(residual, glm::length(after[i] - (A * before[i] + t)));
-      // (NaN anywhere, e.g. from a degenerate fit, must not become a small bound: std::max
-      // drops a NaN second argument, which had made such bounds 0 here.)
-      double carried = spectralNormBound(A) * restBound + 2.0 * residual;
-      for (std::size_t i = 0; i < m; ++i)
-        if (!std::isfinite(glm::length(after[i] - (A * before[i] + t)))) carried = kInfinity;
-      if (!std::isfinite(carried)) carried = kInfinity;
+      const double carried = bounds::carriedBound(bounds::boundTransport(before, after), restBound);
       ratio.push_back(carried / fresh);
       if (fresh <= eps) ++passFresh, passCarried += carried <= eps ? 1 : 0;
       if (indices.valence == bounds::kRegularValence && checked < 500) {

@@ -20,3 +20,4 @@ endif()
 # A-priori bounds and grid weights of regular patches (tiles, docs/design/regular-tiles.md).
 target_sources(loopbound PRIVATE ${CMAKE_CURRENT_LIST_DIR}/regular_tile.cpp ${CMAKE_CURRENT_LIST_DIR}/tile_math.cpp
                                  ${CMAKE_CURRENT_LIST_DIR}/generated/tile_constants.cpp)
+target_sources(loopbound PRIVATE ${CMAKE_CURRENT_LIST_DIR}/transport.cpp)

@@ -1,0 +1,66 @@
+// Carrying a certified bound to moved control points (bound transport): what lets a renderer
+// that animates a mesh keep the bounds it made at a rest pose instead of making them again
+// every frame (refine/tiles.h, TileRefiner::setPositions with FormsAtNewPositions::
+// CarryFromRestPose; measured first in bench/experiment_bound_transport.cpp).
+//
+// The argument. Every bound the refiners compute bounds an error of the form
+//     e(u) = sum_i w_i(u) c_i   over a net c,   sum_i w_i(u) = 0,   sum_i |w_i(u)| <= 2:
+// e = x - T for the limit surface x(u) = sum_i b_i(u) c_i (Loop's basis functions are
+// non-negative and sum to 1) and a triangle T through limit points (each a convex combination
+// of the net: Loop's limit masks, the crease and corner rules, are non-negative), taken at
+// equal parameters (the parametric bounds), at phi(u) for a fixed homeomorphism phi of the
+// parameter triangle (the distance forms), or on a crack-free piece (Fig. 6) of a patch or of
+// one of its descendants (whose nets are convex combinations of c). For moved points
+//     c'_i = A c_i + t + r_i   with any affine map (A, t),
+// e'(u) = A e(u) + t sum_i w_i + sum_i w_i r_i = A e(u) + sum_i w_i r_i, so
+//     sup |e'| <= ||A||_2 sup |e| + 2 max_i |r_i|.
+// The same phi serves (it is a map of parameters), so a distance form stays a distance form.
+// Any (A, t) gives a valid bound; a least-squares fit over the net makes it tight: a rigid
+// motion has ||A||_2 = 1 and r = 0 (up to rounding), so its bounds carry over unchanged.
+// Carried from one fixed rest pose to every frame, the slack does not accumulate.
+//
+// What is not carried: the round-off slack of the moved positions' own nets and limit points,
+// which the caller adds as for a bound made at them (refine/refiner_common.h
+// kRoundoffSlackRelative: a bound carried from the nets as stored bounds the exact error of
+// the moved nets as stored).
+#pragma once
+
+#include <cstddef>
+#include <span>
+
+#include "loopbound/core/types.h"
+
+namespace loopbound::bounds {
+
+/// How a bound of a net carries to the same net moved: carried = scale * bound + offset.
+/// scale >= ||A||_2 and offset >= 2 max_i |c'_i - A c_i - t| exactly, for the (A, t) the fit
+/// chose, both with the round-off of computing them (outward); +inf where no bound is known
+/// (a non-finite point).
+struct BoundTransport {
+  double scale = 1.0;
+  double offset = 0.0;
+  /// A lower bound of the smallest singular value of A (>= 0): what carries a lower bound
+  /// (carriedLowerBound).
+  double shrink = 1.0;
+};
+
+/// The transport of a net `before` (its points as the bound was made on them) to `after`
+/// (the same points moved; the same size, at least 1): (A, t) is the least-squares affine fit
+/// of after ~ A before + t, ridge-regularized relative to the net's spread (a planar or
+/// degenerate net would make the plain fit singular; any A is valid, the fit only makes the
+/// result tight), the identity's translation where that fit is not finite. ||A||_2 is
+/// bounded by the square root of the largest Gershgorin row sum of A^T A (exact for a
+/// rotation, to rounding). Thread-safe; no allocation. Cost: about 40 flops per point and a
+/// 3x3 inverse (about 0.2 us for a 12-point net).
+BoundTransport boundTransport(std::span<const Vec3d> before, std::span<const Vec3d> after);
+
+/// A certified upper bound of scale * bound + offset (rounded up); +inf for a NaN, infinite
+/// or negative bound, or a non-finite transport (never a small value from a NaN). O(1).
+double carriedBound(const BoundTransport& transport, double bound);
+/// A lower bound carried the other way: if |x(u0) - T(v)| >= lower for every v (the distance
+/// of a limit point to a triangle, each difference of the w form above), then at the moved
+/// net it is at least shrink * lower - offset. Rounded down, at least 0; 0 for a NaN or a
+/// non-finite transport. O(1).
+double carriedLowerBound(const BoundTransport& transport, double lower);
+
+}  // namespace loopbound::bounds
