@@ -1,7 +1,8 @@
 // Bound transport (bounds/transport.h): a bound made on a net, carried to the net moved, still
 // bounds the moved patch. On every level-1 patch with a table of the data meshes (valences
 // 3..12 and 32), for rigid motions, affine maps, noise, bends and single moved control
-// points, the carried patch bound is checked against the exact limit points of the moved
+// points, the carried patch bound (and the carried lower bound of the deviation measured at
+// the rest) is checked against the exact limit points of the moved
 // patch three levels down (the corners of its descendants' nets: PatchStencils, itself checked
 // against OpenSubdiv in test_patch) and their distances to its linear interpolant. The
 // residual term is what makes it a bound: without it the same check fails.
@@ -168,6 +169,12 @@ TEST(BoundTransport, CarriedPatchBoundsCoverTheMovedPatches) {
       const double carried = carriedBound(transport, before);
       ASSERT_TRUE(std::isfinite(carried)) << c.name;
       const double measured = measuredDeviation(net.valence, moved);
+      // The lower bound carried the other way: at each of the 45 points e' = A e + sum w r,
+      // so the largest deviation measured at the moved net is at least shrink times the
+      // rest's, less the offset.
+      const double restMeasured = measuredDeviation(net.valence, net.points);
+      EXPECT_GE(measured + 1e-12 * (size + glm::length(moved[0])), bounds::carriedLowerBound(transport, restMeasured)) << c.name;
+      EXPECT_LE(transport.shrink, transport.scale) << c.name;
       // The reference's own rounding: the limit points are computed in absolute coordinates.
       const double rounding = 1e-12 * (size + glm::length(moved[0]));
       EXPECT_LE(measured, carried + rounding) << c.name << ", valence " << net.valence;
@@ -203,6 +210,8 @@ TEST(BoundTransport, RigidAndAffineMotionsCarryTheBoundUnchanged) {
     EXPECT_LE(rigid.scale, 1.0 + 1e-12);
     EXPECT_GE(rigid.scale, 1.0 - 1e-12);  // (an upper bound of ||A|| = 1)
     EXPECT_LE(rigid.offset, 1e-12 * (size + 10.0));
+    EXPECT_GE(rigid.shrink, 1.0 - 1e-12);  // (a lower bound of the smallest singular value, 1)
+    EXPECT_GE(carriedLowerBound(rigid, size), size * (1.0 - 1e-12) - rigid.offset);
     const BoundTransport doubled = boundTransport(net.points, scaled);
     EXPECT_NEAR(doubled.scale, 2.5, 1e-9);
     EXPECT_LE(doubled.offset, 1e-12 * (size + 10.0));
