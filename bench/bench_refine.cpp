@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include <glm/geometric.hpp>
 #include <opensubdiv/far/primvarRefiner.h>
 #include <opensubdiv/far/topologyDescriptor.h>
 #include <opensubdiv/far/topologyRefinerFactory.h>
@@ -221,6 +222,63 @@ double secondsOf(const auto& fn, int repeats) {
 /// of ten runs in session 14 had a row whose calls all fell in a slow spell, 0.9x for 1.5x).
 constexpr int kRepeats = 9;
 
+/// One row of the animation table (printComparisonTable): per motion, a frame (new positions
+/// and one refinement into a kept result, one thread) with the distance forms made anew
+/// (FormsAtNewPositions::Recompute) and carried from the rest pose (CarryFromRestPose, the
+/// rest's forms made by one refinement at this eps before setRestPose). Every call is a new
+/// frame: rigid, a rotation by 0.05 k rad and a translation by k % of the diagonal; bend, the
+/// same and a bend of up to 2% of the diagonal (y += 0.02 k / kRepeats d sin(3 x / d)).
+std::string animationRow(const BenchMesh& m, double pct, double eps, double osdRate) {
+  refine::TileOptions options;
+  options.eps = eps;
+  options.threads = 1;
+  options.computeDomains = false;
+  std::string row;
+  char cell[200];
+  std::snprintf(cell, sizeof cell, "%-12s %4.1f", m.name.c_str(), pct);
+  row += cell;
+  for (bool bend : {false, true}) {
+    std::vector<std::vector<Vec3d>> frames(kRepeats, m.mesh.positions);
+    const glm::dvec3 axis = glm::normalize(glm::dvec3(1, 2, 3));
+    for (int k = 0; k < kRepeats; ++k) {
+      const double angle = 0.05 * (k + 1), amplitude = bend ? 0.02 * m.diagonal * (k + 1) / kRepeats : 0.0;
+      const double c = std::cos(angle), sn = std::sin(angle);
+      for (Vec3d& p : frames[static_cast<std::size_t>(k)]) {
+        Vec3d q = p;
+        q.y += amplitude * std::sin(3.0 * q.x / m.diagonal);
+        // Rodrigues' rotation about `axis`, then the translation.
+        q = q * c + glm::cross(axis, q) * sn + axis * glm::dot(axis, q) * (1.0 - c);
+        p = q + Vec3d(0.01 * m.diagonal * (k + 1));
+      }
+    }
+    std::array<double, 2> seconds{};
+    std::array<refine::RefineResult, 2> last;
+    for (int carry = 0; carry < 2; ++carry) {
+      Expected<refine::TileRefiner> tiler = refine::TileRefiner::build(m.mesh);
+      if (!tiler) return row + "  (no tiles)";
+      refine::RefineResult& kept = last[static_cast<std::size_t>(carry)];
+      tiler->refine(options, kept);  // (the rest pose's forms at this eps)
+      tiler->setRestPose();
+      const auto how = carry ? refine::FormsAtNewPositions::CarryFromRestPose : refine::FormsAtNewPositions::Recompute;
+      std::size_t frame = 0;
+      seconds[static_cast<std::size_t>(carry)] = secondsOf(
+          [&] {
+            if (!tiler->setPositions(frames[frame++ % frames.size()], how)) std::abort();
+            tiler->refine(options, kept);
+          },
+          kRepeats);
+    }
+    const double rate = double(last[1].mesh.triangles.size()) / seconds[1];
+    std::snprintf(cell, sizeof cell, " | %8.2f  %8.2f  %7.2f  %8.2f  %10.3f  %8zu  %8zu  %7zu  %6zu", 1e3 * seconds[0],
+                  1e3 * seconds[1], seconds[0] / seconds[1], rate / 1e6, rate / osdRate, last[0].mesh.triangles.size(),
+                  last[1].mesh.triangles.size(), last[1].formFacesCarried, last[1].formFacesMade);
+    row += cell;
+  }
+  return row;
+}
+
+std::vector<std::string> animationRows;
+
 void printComparisonTable() {
   std::fprintf(stderr,
                "mesh         eps%%  adaptive_tris  max_lvl  adaptive_ms  Mtris/s | osd_level  osd_measured/eps  osd_tris  "
@@ -301,6 +359,7 @@ void printComparisonTable() {
             },
             kRepeats);
         const double newPositionsRate = double(kept.mesh.triangles.size()) / newPositionsSeconds;
+        animationRows.push_back(animationRow(m, pct, eps, osdRate));
         std::snprintf(tiles, sizeof tiles, " | %10zu  %8.2f  %13.2f  %32.3f  %24.3f | %7.2f  %12.2f  %16.3f | %16.2f  %21.3f  %25.4f",
                       tiled.mesh.triangles.size(), 1e3 * tileSeconds, tileRate / 1e6, tileRate / osdRate,
                       tileSeconds / adaptiveSeconds, 1e3 * keptSeconds, keptRate / 1e6, keptRate / osdRate,
@@ -316,6 +375,12 @@ void printComparisonTable() {
                    1e3 * gridSeconds, tiles);
     }
   }
+  std::fprintf(stderr,
+               "\nAnimation (tiles, new positions + one refinement per frame; recompute = the forms made anew, carried = "
+               "carried from the rest pose; speed ratio of carried vs OpenSubdiv topo+limit at the row's level):\n"
+               "mesh         eps%%  | rigid: recompute_ms  carried_ms  speedup  Mtris/s  speed_ratio  tris(recompute)  "
+               "tris(carried)  faces_carried  faces_made | bend 2%%: the same\n");
+  for (const std::string& row : animationRows) std::fprintf(stderr, "%s\n", row.c_str());
 }
 
 void BM_AdaptiveRefine(benchmark::State& state) {

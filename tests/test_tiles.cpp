@@ -9,11 +9,13 @@
 #include <cmath>
 #include <algorithm>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <random>
 #include <string>
 #include <thread>
 
+#include <glm/gtc/matrix_transform.hpp>
 #include <tbb/parallel_for.h>
 
 #include "bounds_test_util.h"
@@ -635,6 +637,136 @@ TEST(Tiles, NewPositionsGiveTheRefinementOfTheMovedMesh) {
   Status refused = tiles->setPositions(infinite);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.error().what().find("vertex 3"), std::string::npos) << refused.error().what();
+}
+
+/// The motions of the bound-transport tests, relative to the mesh's diagonal: rigid (a
+/// rotation and a translation: every carried bound is the rest's), a gentle bend (most carry),
+/// a deformation far from any affine map (most are made again), a scaled mirror image and a
+/// flattening.
+struct PoseChange {
+  const char* name;
+  std::function<Vec3d(const Vec3d&)> move;
+};
+std::vector<PoseChange> poseChanges(double diagonal) {
+  const glm::dmat4 rotation = glm::rotate(glm::dmat4(1.0), 0.9, glm::normalize(Vec3d(1, 2, -1)));
+  auto rigid = [rotation, diagonal](const Vec3d& p) { return Vec3d(rotation * glm::dvec4(p, 1.0)) + Vec3d(0.4 * diagonal, 0.0, -0.2 * diagonal); };
+  return {
+      {"rigid", rigid},
+      {"bend", [rigid, diagonal](const Vec3d& p) { return rigid(p + Vec3d(0.0, 0.02 * diagonal * std::sin(3.0 * p.x / diagonal), 0.0)); }},
+      {"deformation", [diagonal](const Vec3d& p) {
+         return Vec3d(1.7 * p.x, p.y + 0.3 * diagonal * std::sin(6.0 * p.z / diagonal), 0.6 * p.z + 0.2 * p.x * p.x / diagonal);
+       }},
+      // A mirror image scaled threefold (an affine map: the bounds scale, the forms stay), and
+      // a flattening to near a plane (A nearly singular).
+      {"mirror x3", [](const Vec3d& p) { return Vec3d(-3.0 * p.x, 3.0 * p.y, 3.0 * p.z); }},
+      {"flattened", [diagonal](const Vec3d& p) { return Vec3d(p.x, p.y, 1e-4 * p.z + 0.001 * diagonal * std::sin(p.x / diagonal)); }},
+  };
+}
+
+TEST(Tiles, FormsCarriedFromTheRestPoseVerifyAtTheMovedPositions) {
+  // Per mesh and eps: build and refine at the rest pose (making its forms), setRestPose, then
+  // per motion setPositions(moved, CarryFromRestPose) and refine: every bound within eps and
+  // verified against OpenSubdiv at the moved mesh. Rigid motion carries (nearly) every face's
+  // forms and keeps the triangles of a fresh refiner of the moved mesh to 1%; the
+  // deformation sends most faces back to be made at the new positions. Both ways of making
+  // the rest's forms: per eps in refine(), and every form at setPositions.
+  std::vector<std::pair<std::string, TriangleMesh>> meshes;
+  for (const char* name : {"demo.obj", "valence_3.obj", "valence_9.obj", "pole_32.obj", "torus.obj"}) {
+    TriangleMesh mesh;
+    ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/" + name, mesh));
+    meshes.emplace_back(name, std::move(mesh));
+  }
+  std::size_t runs = 0;
+  for (const auto& [name, mesh] : meshes) {
+    for (bool atSetPositions : {false, true}) {
+      TileBuildOptions buildOptions;
+      buildOptions.formsAtSetPositions = atSetPositions;
+      Expected<TileRefiner> tiles = TileRefiner::build(mesh, buildOptions);
+      ASSERT_TRUE(tiles.ok()) << name;
+      const double diagonal = tiles->boundingBoxDiagonal();
+      const std::array<double, 2> relative{0.005, 0.001};
+      for (double r : relative) {
+        TileOptions rest;
+        rest.eps = r * diagonal;
+        ASSERT_TRUE(tiles->refine(rest).met) << name;
+      }
+      tiles->setRestPose();
+      for (const PoseChange& change : poseChanges(diagonal)) {
+        TriangleMesh moved = mesh;
+        for (Vec3d& p : moved.positions) p = change.move(p);
+        ASSERT_TRUE(tiles->setPositions(moved.positions, FormsAtNewPositions::CarryFromRestPose).ok());
+        Expected<TileRefiner> fresh = TileRefiner::build(moved);
+        ASSERT_TRUE(fresh.ok());
+        for (double r : relative) {
+          // (The rest pose's eps: a rotation changes the axis-aligned box, hence a relative
+          // eps, and a snapshot made at another eps decides differently.)
+          TileOptions options;
+          options.eps = r * diagonal;
+          const RefineResult carried = tiles->refine(options);
+          const RefineResult reference = fresh->refine(options);
+          const std::string label = name + std::string(atSetPositions ? " (forms at setPositions) " : " ") + change.name + " " + std::to_string(r);
+          EXPECT_TRUE(carried.met) << label << ": " << carried.reason;
+          for (double b : carried.triangleBound)
+            if (!(b <= options.eps)) {
+              ADD_FAILURE() << label << ": bound " << b << " above eps " << options.eps;
+              break;
+            }
+          expectVerified(moved, carried, options.eps, 60'000, label);
+          const double ratio = static_cast<double>(carried.mesh.triangles.size()) / static_cast<double>(reference.mesh.triangles.size());
+          std::printf("%-44s %-12s eps %.1f%%: %6zu triangles (fresh %6zu, %.3f); faces carried %5zu, made %5zu (fresh %5zu)\n",
+                      (name + (atSetPositions ? " at setPositions" : "")).c_str(), change.name, 100 * r,
+                      carried.mesh.triangles.size(), reference.mesh.triangles.size(), ratio, carried.formFacesCarried,
+                      carried.formFacesMade, reference.formFacesMade);
+          if (std::string(change.name) == "rigid") {
+            EXPECT_LE(ratio, 1.01) << label;
+            EXPECT_GE(carried.formFacesCarried, 9 * carried.formFacesMade) << label;
+            if (reference.formFacesMade > 0) {
+              EXPECT_GT(carried.formFacesCarried, 0u) << label;
+            }
+          }
+          if (std::string(change.name) == "deformation" && !atSetPositions && reference.formFacesMade > 0) {
+            EXPECT_GT(carried.formFacesMade, carried.formFacesCarried) << label;
+          }
+          ++runs;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(runs, meshes.size() * 2 * 5 * 2);
+}
+
+TEST(Tiles, CarriedFormsAreTheSameForAnyThreadCountAndWithoutARestPoseRecomputed) {
+  TriangleMesh mesh;
+  ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/demo.obj", mesh));
+  const double diagonal = boundingBoxDiagonal(mesh.positions);
+  TriangleMesh moved = mesh;
+  for (Vec3d& p : moved.positions) p = poseChanges(diagonal)[1].move(p);  // (the bend)
+  std::array<RefineResult, 2> carried;
+  for (int threads : {1, 2}) {
+    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+    ASSERT_TRUE(tiles.ok());
+    TileOptions options;
+    options.eps = 0.001 * diagonal;
+    options.threads = threads;
+    ASSERT_TRUE(tiles->refine(options).met);
+    tiles->setRestPose();
+    ASSERT_TRUE(tiles->setPositions(moved.positions, FormsAtNewPositions::CarryFromRestPose).ok());
+    carried[static_cast<std::size_t>(threads - 1)] = tiles->refine(options);
+  }
+  EXPECT_GT(carried[0].formFacesCarried, 0u);
+  EXPECT_EQ(carried[0].mesh.triangles, carried[1].mesh.triangles);
+  EXPECT_EQ(carried[0].triangleBound, carried[1].triangleBound);
+  EXPECT_EQ(carried[0].formFacesCarried, carried[1].formFacesCarried);
+  // Without a rest pose CarryFromRestPose recomputes: the result of a fresh refiner.
+  Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+  ASSERT_TRUE(tiles.ok());
+  ASSERT_TRUE(tiles->setPositions(moved.positions, FormsAtNewPositions::CarryFromRestPose).ok());
+  TileOptions options;
+  options.eps = 0.001 * diagonal;
+  const RefineResult recomputed = tiles->refine(options), fresh = TileRefiner::build(moved)->refine(options);
+  EXPECT_EQ(recomputed.formFacesCarried, 0u);
+  EXPECT_EQ(recomputed.mesh.triangles, fresh.mesh.triangles);
+  EXPECT_EQ(recomputed.triangleBound, fresh.triangleBound);
 }
 
 TEST(Tiles, UnsupportedInputsAreRefused) {

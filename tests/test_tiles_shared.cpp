@@ -4,8 +4,11 @@
 // as the input with its Euler characteristic, neighbours within one level).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <string>
 
 #include "bounds_test_util.h"
 #include "expected_counts.h"
@@ -70,6 +73,68 @@ TEST(TilesShared, OpenAndTaggedMeshesVerifyAgainstOpenSubdiv) {
     runs += expectVerifiesAtTwoEps(name, *mesh);
   }
   EXPECT_EQ(runs, 28u);
+}
+
+// Animation near a rest pose (FormsAtNewPositions::CarryFromRestPose): the forms made at the
+// rest pose at 0.2% and 0.1% carried to a twist (the part beyond the middle turned about the
+// long axis by up to 0.3 rad, as skinning turns a limb) and to a rigid motion with noise of
+// 1e-4 of the diagonal. Every result meets eps and verifies against OpenSubdiv at the moved
+// mesh, and forms are carried.
+TEST(TilesShared, CarriedFormsVerifyAtMovedPositions) {
+  const std::filesystem::path dir = LOOPBOUND_SHARED_DATA_DIR;
+  if (!std::filesystem::exists(dir / "fuze.obj")) GTEST_SKIP() << "no shared data at " << dir;
+  std::size_t runs = 0, carriedFaces = 0;
+  for (const char* name : {"fuze", "bumpy", "koala_600", "suzanne"}) {
+    Expected<TriangleMesh> mesh = readMesh(dir / (std::string(name) + ".obj"));
+    ASSERT_TRUE(mesh.ok()) << name << ": " << mesh.error().what();
+    Expected<TileRefiner> tiles = TileRefiner::build(*mesh);
+    ASSERT_TRUE(tiles.ok()) << name;
+    const double diagonal = tiles->boundingBoxDiagonal();
+    for (double relative : {0.002, 0.001}) {
+      TileOptions rest;
+      rest.eps = relative * diagonal;
+      ASSERT_TRUE(tiles->refine(rest).met) << name;
+    }
+    tiles->setRestPose();
+    Vec3d lo(kInfinity), hi(-kInfinity);
+    for (const Vec3d& p : mesh->positions) lo = glm::min(lo, p), hi = glm::max(hi, p);
+    const double middle = 0.5 * (lo.x + hi.x), half = 0.5 * (hi.x - lo.x);
+    for (int motion = 0; motion < 2; ++motion) {
+      TriangleMesh moved = *mesh;
+      for (std::size_t v = 0; v < moved.positions.size(); ++v) {
+        Vec3d& p = moved.positions[v];
+        if (motion == 0) {
+          const double angle = 0.3 * std::max(0.0, (p.x - middle) / half), c = std::cos(angle), s = std::sin(angle);
+          p = Vec3d(p.x, c * p.y - s * p.z, s * p.y + c * p.z);
+        } else {
+          const double wiggle = 1e-4 * diagonal;
+          p = Vec3d(p.z + 0.1 * diagonal, p.x, p.y) + wiggle * Vec3d(std::sin(3.0 * v), std::cos(5.0 * v), std::sin(7.0 * v));
+        }
+      }
+      ASSERT_TRUE(tiles->setPositions(moved.positions, FormsAtNewPositions::CarryFromRestPose).ok());
+      for (double relative : {0.002, 0.001}) {
+        TileOptions options;
+        options.eps = relative * diagonal;
+        const RefineResult result = tiles->refine(options);
+        const std::string label = std::string(name) + (motion == 0 ? " twist " : " rigid+noise ") + std::to_string(relative);
+        EXPECT_TRUE(result.met) << label << ": " << result.reason;
+        EXPECT_LE(result.maxBound, options.eps) << label;
+        verify::VerifyOptions verifyOptions;
+        verifyOptions.eps = options.eps;
+        verifyOptions.maxLimitSamples = 100'000;
+        verifyOptions.triangleSampleLevel = 1;
+        Expected<verify::VerifyReport> report = verify::verifyRefinement(moved, result, {}, verifyOptions);
+        ASSERT_TRUE(report.ok()) << label << ": " << report.error().what();
+        EXPECT_TRUE(report->passed) << label << ": " << (report->failures.empty() ? std::string() : report->failures.front());
+        std::printf("%-34s %8zu triangles, faces carried %5zu, made %5zu, measured/bound max %.3f\n", label.c_str(),
+                    result.mesh.triangles.size(), result.formFacesCarried, result.formFacesMade, report->measuredOverBoundMax);
+        carriedFaces += result.formFacesCarried;
+        ++runs;
+      }
+    }
+  }
+  EXPECT_EQ(runs, 16u);
+  EXPECT_GT(carriedFaces, 0u);
 }
 
 // A face whose whole patch passes at depth 0 by its table bound (or a distance form) can fail

@@ -56,6 +56,7 @@
 #include "loopbound/bounds/patch.h"
 #include "loopbound/bounds/regular_tile.h"
 #include "loopbound/bounds/tables.h"
+#include "loopbound/bounds/transport.h"
 #include "loopbound/core/certified.h"
 #include "loopbound/mesh/topology.h"
 #include "loopbound/subdiv/crease_rules.h"
@@ -669,6 +670,12 @@ struct TileRefiner::State {
     /// each set where refine()'s passes ask for it (makePieceSet: a face at depth 0 or 1
     /// reads one set, or none, of the seven).
     std::vector<std::uint16_t> piecesMade;
+    /// Per level-1 face, which parts (bit p: part p) hold forms, made at these positions
+    /// (computeUnits) or carried from the rest pose (carryUnits); 0: the a-priori bounds.
+    std::vector<std::uint8_t> partsMade;
+    /// Level-1 faces with a part made at these positions, and carried (RefineResult's
+    /// formFacesMade, formFacesCarried).
+    std::size_t facesMade = 0, facesCarried = 0;
   };
   /// Per level-1 face, its unit's formsLowerBounds, [p] for part p (a fan's: the largest
   /// over its faces); {-1, -1} until made (by the first eps that fails a threshold of the
@@ -702,6 +709,20 @@ struct TileRefiner::State {
     std::shared_ptr<const DistanceForms> forms;
     std::shared_ptr<DistanceForms> fresh;
   };
+  /// The rest pose (TileRefiner::setRestPose): the level-1 positions the forms of its
+  /// snapshots were made at, and the snapshots (those made at it until the next
+  /// setPositions; with formsAtSetPositions its complete forms). setPositions with
+  /// FormsAtNewPositions::CarryFromRestPose carries them (bounds/transport.h) instead of
+  /// making them again.
+  struct RestPose {
+    std::vector<Vec3d> level1Positions;
+    std::vector<LimitForms> covered;  ///< (at most kCoveredLimits, as FormsCache::covered)
+    std::shared_ptr<const DistanceForms> complete;  ///< with formsAtSetPositions
+    /// The lower bounds known at it (FormsCache::lower): carried too, so that a part the rest
+    /// pose ruled out is not made here where the carried lower bound rules it out as well.
+    std::shared_ptr<const FormsLowerBounds> lower;
+    std::vector<std::array<double, 2>> threshold;  ///< its formsThreshold
+  };
   struct FormsCache {
     std::mutex mutex;
     /// The forms of no unit (noFormsYet), every snapshot's start; with
@@ -709,6 +730,15 @@ struct TileRefiner::State {
     std::shared_ptr<const DistanceForms> base;
     std::shared_ptr<const FormsLowerBounds> lower;
     std::vector<LimitForms> covered;  ///< the most recent kCoveredLimits
+    /// The rest pose, once setRestPose made one (its level1Positions are read without the
+    /// lock: only setRestPose, which is not const, makes them; its covered list under it).
+    std::shared_ptr<RestPose> rest;
+    /// The positions are the rest pose's (setRestPose; cleared by setPositions): refine()'s
+    /// new snapshots join rest->covered too.
+    bool atRestPose = false;
+    /// The positions were set by setPositions with CarryFromRestPose: a new limit's forms
+    /// are carried from the rest pose's nearest snapshot where it has them.
+    bool carrying = false;
   };
   /// About 150 bytes per level-1 face each.
   static constexpr std::size_t kCoveredLimits = 4;
@@ -921,7 +951,7 @@ struct TileRefiner::State {
   /// regularBound and the fans' bounds from level1.positions, and no distance forms yet
   /// (noFormsYet). Parallel over faces; about 0.3 us per regular face and 3 us per fan face
   /// (its chain through kPrecomputedChainLevel).
-  void computeBounds() {
+  void computeBounds(bool carry = false) {
     const Index numFaces = topology.numFaces();
     computeLimitPoints();  // (the distance forms' corners)
     regularBound.assign(numFaces, {});
@@ -961,12 +991,42 @@ struct TileRefiner::State {
         if (isRegular(f)) every.push_back(f);
       for (std::size_t i = 0; i < fanFaces.size(); ++i) every.push_back(numFaces + static_cast<Index>(i));
       detail::CallThreads threads(0);
-      computeUnits(every, kEveryForm, {}, nullptr, *forms, threads);
+      const RestPose* rest = carry ? formsCache.rest.get() : nullptr;
+      std::vector<std::uint8_t> keep;
+      if (rest != nullptr && rest->complete) {
+        const std::vector<std::pair<Index, std::uint8_t>> remaining =
+            carryUnits(every, *rest->complete, kEveryForm, rest->level1Positions, kEveryForm, *forms, threads);
+        every.clear();
+        for (const auto& [unit, carried] : remaining) every.push_back(unit), keep.push_back(carried);
+      }
+      computeUnits(every, kEveryForm, {}, nullptr, *forms, threads, keep.empty() ? nullptr : &keep);
     }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
     formsCache.base = std::move(forms);
     formsCache.lower = distanceForms ? std::make_shared<const FormsLowerBounds>(numFaces, std::array<double, 2>{-1.0, -1.0}) : nullptr;
     formsCache.covered.clear();
+    formsCache.atRestPose = false;
+    formsCache.carrying = carry && formsCache.rest != nullptr;
+  }
+  /// The rest pose's snapshot to carry to a new pass limit, and its limit into `restLimit`:
+  /// with formsAtSetPositions its complete forms, else, of the same level cap, the one whose
+  /// limit is nearest at or below this one (down to half of it: its forms were tightened at
+  /// least as far as this limit needs), or else nearest in ratio (any is valid). Null if
+  /// none.
+  /// (formsCache.mutex held.)
+  [[nodiscard]] std::shared_ptr<const DistanceForms> restSnapshotFor(double passLimit, int levelCap, double& restLimit) const {
+    restLimit = kEveryForm;
+    if (!formsCache.carrying || formsCache.rest == nullptr) return nullptr;
+    if (formsAtSetPositions) return formsCache.rest->complete;
+    std::shared_ptr<const DistanceForms> best;
+    double bestDistance = kInfinity;
+    for (const LimitForms& covered : formsCache.rest->covered) {
+      if (covered.levelCap != levelCap || !(covered.passLimit > 0.0) || !(passLimit > 0.0)) continue;
+      const double ratio = covered.passLimit / passLimit;
+      const double distance = ratio <= 1.0 && ratio >= 0.5 ? 1.0 - ratio : 1.0 + std::fabs(std::log(ratio));
+      if (distance < bestDistance) bestDistance = distance, best = covered.forms, restLimit = covered.passLimit;
+    }
+    return best;
   }
   /// The DistanceForms of no unit: every bound the a-priori one it would replace (what a
   /// unit keeps where its form is not smaller). O(F).
@@ -998,6 +1058,7 @@ struct TileRefiner::State {
     forms->regularChildrenWhole.resize(numInputFaces);
     for (std::size_t input = 0; input < numInputFaces; ++input) forms->regularChildrenWhole[input] = wholeFaceBound[input].regularChildren;
     forms->piecesMade.assign(numFaces, 0xFEFE);
+    forms->partsMade.assign(numFaces, 0);
     return forms;
   }
   /// Fan i's DistanceForms::fanWholeBound and fanOneLevelChain from its faces'. A NaN fails
@@ -1073,33 +1134,92 @@ struct TileRefiner::State {
   /// positions), and at most 5 and 15 us per face for its parts 0 and 1 (less where a cheap
   /// form passes already).
   FormsForCall ensureForms(double passLimit, int levelCap, detail::CallThreads& threads) const {
-    std::shared_ptr<const DistanceForms> base;
+    std::shared_ptr<const DistanceForms> base, rest;
+    double restLimit = kEveryForm;  // (the pass limit `rest` was made for)
     std::shared_ptr<const FormsLowerBounds> known;
+    std::shared_ptr<const RestPose> restPose;
+    std::shared_ptr<const FormsLowerBounds> restLower;
     {
       const std::lock_guard<std::mutex> lock(formsCache.mutex);
-      if (formsAtSetPositions) return {formsCache.base, nullptr};
+      if (formsAtSetPositions && !formsCache.carrying) return {formsCache.base, nullptr};
       for (const LimitForms& covered : formsCache.covered)
         if (covered.passLimit == passLimit && covered.levelCap == levelCap) return {covered.forms, nullptr};
       base = formsCache.base;
       known = formsCache.lower;
+      rest = restSnapshotFor(passLimit, levelCap, restLimit);
+      restPose = formsCache.rest;
+      if (restPose) restLower = restPose->lower;  // (replaced under the lock by calls at the rest pose)
     }
     // The units (regular faces f, fans as numFaces + i) whose thresholds fail.
     const Index numFaces = topology.numFaces();
     std::vector<Index> units;
     bool lowerMissing = false;
+    std::vector<std::uint8_t> keep;  // (per unit: its parts carried, not to make)
     auto consider = [&](Index f, Index unit) {
       if (!failsThreshold(f, passLimit)) return;
       units.push_back(unit);
       lowerMissing |= (*known)[f][0] < 0.0;
     };
-    for (Index f = 0; f < numFaces; ++f)
-      if (isRegular(f)) consider(f, f);
-    for (std::size_t i = 0; i < fanFaces.size(); ++i) consider(fanFaces[i][0], numFaces + static_cast<Index>(i));
     std::shared_ptr<DistanceForms> fresh;
+    if (rest && formsAtSetPositions) {
+      // Every form was carried by setPositions: made here (complete) for the units where a
+      // carried bound fails this limit and the rest's passes it.
+      // (As carryUnits decides: the rest's passed, or the motion flattened the patch.)
+      const std::vector<std::array<double, 2>>& restThreshold = restPose->threshold;
+      auto loses = [&](Index f) {
+        const unsigned carriedFails = partsFailing(f, *base, *rest, passLimit);
+        const std::array<double, 2> restLargest = partLargest(f, *rest, *rest);
+        for (std::size_t p = 0; p < 2; ++p)
+          if ((carriedFails >> p & 1u) && restLargest[p] * flattening(formsThreshold[f][p], restThreshold[f][p]) <= passLimit) return true;
+        return false;
+      };
+      std::vector<Index> losing;
+      for (Index f = 0; f < numFaces; ++f)
+        if (isRegular(f) && loses(f)) losing.push_back(f);
+      for (std::size_t i = 0; i < fanFaces.size(); ++i)
+        if (std::any_of(fanFaces[i].begin(), fanFaces[i].end(), loses)) losing.push_back(numFaces + static_cast<Index>(i));
+      if (losing.empty()) {
+        const std::lock_guard<std::mutex> lock(formsCache.mutex);
+        coverLimit(passLimit, levelCap, base);
+        return {base, nullptr};
+      }
+      fresh = std::make_shared<DistanceForms>(*base);
+      computeUnits(losing, kEveryForm, {}, nullptr, *fresh, threads);
+      return {fresh, fresh};
+    }
+    if (rest) {
+      // Carried from the rest pose where it made them, made here where it did not or where
+      // the carried bounds lose what the rest's passed (carryUnits).
+      std::vector<Index> failing;
+      for (Index f = 0; f < numFaces; ++f)
+        if (isRegular(f) && failsThreshold(f, passLimit)) failing.push_back(f);
+      for (std::size_t i = 0; i < fanFaces.size(); ++i)
+        if (failsThreshold(fanFaces[i][0], passLimit)) failing.push_back(numFaces + static_cast<Index>(i));
+      if (!failing.empty()) {
+        fresh = std::make_shared<DistanceForms>(*base);
+        // The rest's lower bounds carried where this pose has none (published below with
+        // those computeUnits makes).
+        auto carriedLower = std::make_shared<FormsLowerBounds>(*known);
+        const std::vector<std::pair<Index, std::uint8_t>> toMake =
+            carryUnits(failing, *rest, restLimit, restPose->level1Positions, passLimit, *fresh, threads, restLower.get(),
+                       carriedLower.get(), &restPose->threshold);
+        known = carriedLower;
+        lowerMissing = true;
+        for (const auto& [unit, carried] : toMake) {
+          const std::size_t listed = units.size();
+          consider(unitFaces(unit)[0], unit);
+          if (units.size() > listed) keep.push_back(carried);  // (every unit listed fails its threshold)
+        }
+      }
+    } else {
+      for (Index f = 0; f < numFaces; ++f)
+        if (isRegular(f)) consider(f, f);
+      for (std::size_t i = 0; i < fanFaces.size(); ++i) consider(fanFaces[i][0], numFaces + static_cast<Index>(i));
+    }
     std::shared_ptr<FormsLowerBounds> lower = lowerMissing ? std::make_shared<FormsLowerBounds>(*known) : nullptr;
     if (!units.empty()) {
-      fresh = std::make_shared<DistanceForms>(*base);
-      computeUnits(units, passLimit, *known, lower.get(), *fresh, threads);
+      if (!fresh) fresh = std::make_shared<DistanceForms>(*base);
+      computeUnits(units, passLimit, *known, lower.get(), *fresh, threads, keep.empty() ? nullptr : &keep);
     }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
     if (lower) {
@@ -1112,6 +1232,7 @@ struct TileRefiner::State {
         lower = std::move(merged);
       }
       formsCache.lower = std::move(lower);
+      if (formsCache.atRestPose) formsCache.rest->lower = formsCache.lower;
     }
     if (!fresh) {  // (nothing to complete: publish the base for this limit now)
       coverLimit(passLimit, levelCap, base);
@@ -1127,8 +1248,9 @@ struct TileRefiner::State {
   }
   /// (formsCache.mutex held.)
   void coverLimit(double passLimit, int levelCap, std::shared_ptr<const DistanceForms> forms) const {
-    keepRecent(formsCache.covered, LimitForms{passLimit, levelCap, std::move(forms)},
-               [&](const LimitForms& covered) { return covered.passLimit == passLimit && covered.levelCap == levelCap; });
+    auto same = [&](const LimitForms& covered) { return covered.passLimit == passLimit && covered.levelCap == levelCap; };
+    if (formsCache.atRestPose) keepRecent(formsCache.rest->covered, LimitForms{passLimit, levelCap, forms}, same);
+    keepRecent(formsCache.covered, LimitForms{passLimit, levelCap, std::move(forms)}, same);
   }
   /// Set `finer` (1..7) of regular face f's pieces at `depth` (0 or 1) in `into`, whose part
   /// was made for `passLimit` without them (DistanceForms::piecesMade): the value and
@@ -1162,13 +1284,14 @@ struct TileRefiner::State {
   /// which is then non-null), then the parts passLimit needs (needsForms), each as far as
   /// passLimit can tell (wholeTriangleForms' `enough`); with kEveryForm both parts complete.
   /// Each unit writes its own faces' entries (a fan its own maxima); the input faces'
-  /// maxima after.
+  /// maxima after. `keep`: per unit, parts not to make (carried from the rest pose).
   void computeUnits(const std::vector<Index>& units, double passLimit, const FormsLowerBounds& known, FormsLowerBounds* lower,
-                    DistanceForms& forms, detail::CallThreads& threads) const {
+                    DistanceForms& forms, detail::CallThreads& threads, const std::vector<std::uint8_t>* keep = nullptr) const {
     const Index numFaces = topology.numFaces();
     const double slack = roundoffSlack();
     const bool everyPart = passLimit == kEveryForm;
     std::vector<std::uint8_t> madePart0(units.size(), 0);
+    std::vector<std::uint32_t> madeFaces(units.size(), 0);
     threads.forRange(std::size_t{0}, units.size(), std::size_t{4}, [&](const tbb::blocked_range<std::size_t>& range) {
       std::vector<Vec3d> net;
       for (std::size_t u = range.begin(); u != range.end(); ++u) {
@@ -1191,18 +1314,207 @@ struct TileRefiner::State {
           for (int part : {kPart0, kPart1})
             if (needsForms(faces[0], part, passLimit, *read)) parts |= 1u << part;
         }
+        if (keep != nullptr) parts &= ~static_cast<unsigned>((*keep)[u]);  // (carried: carryUnits)
         if (parts == 0) continue;
         for (Index f : faces) {
           netOf(f, net);
           if (parts >> kPart0 & 1u) computeFaceForms(f, net.data(), slack, forms, passLimit);
           if (parts >> kPart1 & 1u) computeChildForms(f, net.data(), slack, forms, passLimit);
+          forms.partsMade[f] = static_cast<std::uint8_t>(forms.partsMade[f] | parts);
         }
+        madeFaces[u] = static_cast<std::uint32_t>(faces.size());
         if (unit >= numFaces) fanMaxima(forms, unit - numFaces);
         madePart0[u] = static_cast<std::uint8_t>(parts & 1u);
       }
     });
-    for (std::size_t u = 0; u < units.size(); ++u)
+    for (std::size_t u = 0; u < units.size(); ++u) {
       if (units[u] < numFaces && madePart0[u]) forms.regularChildrenWhole[units[u] / 4] = largestRegularChild(forms.wholeTriangleBound, units[u] / 4);
+      forms.facesMade += madeFaces[u];
+    }
+  }
+  /// The faces of unit `unit` (a regular face f < numFaces, or fan numFaces + i), as
+  /// computeUnits reads them (a regular face's span is `unit` itself: keep it alive).
+  [[nodiscard]] std::span<const Index> unitFaces(const Index& unit) const {
+    const Index numFaces = topology.numFaces();
+    return unit < numFaces ? std::span<const Index>(&unit, 1) : std::span<const Index>(fanFaces[unit - numFaces]);
+  }
+  /// Bound transport (bounds/transport.h) of the units of `units` (as ensureForms lists
+  /// them) from snapshot `rest`, made for pass limit `restLimit` at the rest pose's level-1
+  /// positions `restPositions`, into `forms` (a copy of the base: the a-priori bounds at
+  /// these positions), in parallel: per face the transport of its net from the rest pose to
+  /// here, and every bound of the rest's snapshot (a form where the rest made one, else the
+  /// rest's a-priori bound: either is a bound at the rest pose), each the smaller of the
+  /// carried one and the a-priori one here (its distance-form bit the rest's where the
+  /// carried one is smaller: the same phi serves, so the form is kept). The piece sets the
+  /// rest has are carried; the others are made here where refine()'s passes ask
+  /// (makePieceSet). With `restLower` (the rest's lower bounds) and `lowerHere` (this pose's,
+  /// to complete): the rest's carried where this pose has none and the motion kept them
+  /// nearly as strong. Returns the units with a part to make here (computeUnits) and the
+  /// parts carried (its `keep`). A part is made here where it is needed (its a-priori bound
+  /// here fails passLimit and no lower bound rules it out), its carried bounds fail
+  /// passLimit (some whole-triangle, cell or piece bound of it) and making it could pass:
+  /// the rest's passed (the motion cost more than the margin), or the rest had no forms for
+  /// it, or they were made for a coarser limit (tightened only as far as that limit could
+  /// tell) or the motion flattened the patch (its a-priori bound here is below the rest's,
+  /// `restThreshold`, by a factor that would make the rest's forms pass). For passLimit =
+  /// kEveryForm (every form, setPositions) every part is carried.
+  /// Cost: about 0.3 us per face (the fit) and O(1) per bound.
+  std::vector<std::pair<Index, std::uint8_t>> carryUnits(const std::vector<Index>& units, const DistanceForms& rest, double restLimit,
+                                                         const std::vector<Vec3d>& restPositions, double passLimit,
+                                                         DistanceForms& forms, detail::CallThreads& threads,
+                                                         const FormsLowerBounds* restLower = nullptr,
+                                                         FormsLowerBounds* lowerHere = nullptr,
+                                                         const std::vector<std::array<double, 2>>* restThreshold = nullptr) const {
+    const Index numFaces = topology.numFaces();
+    const double slack = roundoffSlack();
+    // (A limit within 1% counts as the same: the round-off slack in it moves with the
+    // positions' magnitude, by far less.)
+    const bool restCoarser = !(restLimit <= 1.01 * passLimit);
+    std::vector<std::uint8_t> carried(units.size(), 0), make(units.size(), 0);
+    threads.forRange(std::size_t{0}, units.size(), std::size_t{8}, [&](const tbb::blocked_range<std::size_t>& range) {
+      std::vector<Vec3d> before, after;
+      std::vector<bounds::BoundTransport> transport;
+      for (std::size_t u = range.begin(); u != range.end(); ++u) {
+        const std::span<const Index> faces = unitFaces(units[u]);
+        transport.clear();
+        for (Index f : faces) {
+          netOf(f, after);
+          restNetOf(f, restPositions, before);
+          const auto count = static_cast<std::size_t>(patch[f].numControlPoints());
+          transport.push_back(bounds::boundTransport(std::span<const Vec3d>(before.data(), count), std::span<const Vec3d>(after.data(), count)));
+        }
+        // The rest's lower bounds of the unit, where this pose has none yet: each part's is
+        // that of one of its faces, so the smallest carried over the faces bounds it. (Less
+        // this pose's round-off, as wholeTriangleLowerBounds takes off its own; kept only
+        // where nearly as strong: a weak carried bound would stand in the way of the fresh
+        // one, about 2 us, that could rule a part out.)
+        if (lowerHere != nullptr && restLower != nullptr && (*lowerHere)[faces[0]][0] < 0.0 && (*restLower)[faces[0]][0] >= 0.0) {
+          const std::array<double, 2>& restBound = (*restLower)[faces[0]];
+          std::array<double, 2> lower{kInfinity, kInfinity};
+          for (const bounds::BoundTransport& t : transport)
+            for (std::size_t p = 0; p < 2; ++p)
+              lower[p] = std::min(lower[p], std::max(0.0, bounds::carriedLowerBound(t, restBound[p]) * (1.0 - 1e-6) - 2.0 * slack));
+          if (lower[0] >= 0.9 * restBound[0] && lower[1] >= 0.9 * restBound[1])
+            for (Index f : faces) (*lowerHere)[f] = lower;
+        }
+        const unsigned restParts = rest.partsMade[faces[0]];
+        unsigned carriedFails = 0;
+        std::array<double, 2> restLargest{};
+        for (std::size_t k = 0; k < faces.size(); ++k) {
+          carryFaceForms(faces[k], rest, transport[k], restParts, forms);
+          if (passLimit < 0.0) continue;
+          carriedFails |= partsFailing(faces[k], forms, rest, passLimit);
+          const std::array<double, 2> largest = partLargest(faces[k], rest, rest);
+          restLargest = {detail::largerBound(restLargest[0], largest[0]), detail::largerBound(restLargest[1], largest[1])};
+        }
+        // Where the rest's forms fail too, made here they could still pass if the motion
+        // flattened the patch (flattening).
+        unsigned restFails = 0;
+        for (int part : {kPart0, kPart1}) {
+          const auto p = static_cast<std::size_t>(part);
+          const double shrink = restThreshold != nullptr ? flattening(formsThreshold[faces[0]][p], (*restThreshold)[faces[0]][p]) : 1.0;
+          if (!(restLargest[p] * shrink <= passLimit)) restFails |= 1u << part;
+        }
+        if (units[u] >= numFaces) fanMaxima(forms, units[u] - numFaces);
+        unsigned needed = 0;
+        if (passLimit >= 0.0)
+          for (int part : {kPart0, kPart1}) {
+            const bool fails = lowerHere != nullptr ? needsForms(faces[0], part, passLimit, *lowerHere)
+                                                    : !(formsThreshold[faces[0]][static_cast<std::size_t>(part)] <= passLimit);
+            if (fails) needed |= 1u << part;
+          }
+        const unsigned couldPass = ~restFails | ~restParts | (restCoarser ? 3u : 0u);
+        make[u] = static_cast<std::uint8_t>(needed & carriedFails & couldPass & 3u);
+        carried[u] = static_cast<std::uint8_t>(restParts & ~make[u]);
+      }
+    });
+    std::vector<std::pair<Index, std::uint8_t>> makeHere;
+    for (std::size_t u = 0; u < units.size(); ++u) {
+      // (Every part not made here keeps its carried bounds: computeUnits' `keep`.)
+      if (make[u] != 0) makeHere.emplace_back(units[u], static_cast<std::uint8_t>(3u & ~make[u]));
+      if (carried[u] != 0) forms.facesCarried += unitFaces(units[u]).size();
+      if (units[u] < numFaces && !(make[u] >> kPart0 & 1u))
+        forms.regularChildrenWhole[units[u] / 4] = largestRegularChild(forms.wholeTriangleBound, units[u] / 4);
+    }
+    return makeHere;
+  }
+  /// carryUnits for face f: every bound of `rest` carried into `out` (the parts `made` were
+  /// made at the rest pose, the others hold its a-priori bounds: both bound it). O(1).
+  void carryFaceForms(Index f, const DistanceForms& rest, const bounds::BoundTransport& transport, unsigned made,
+                      DistanceForms& out) const {
+    const std::uint16_t restBits = rest.distanceFormBits[f];
+    std::uint16_t bits = out.distanceFormBits[f];
+    // `into` holds the a-priori bound; the carried one replaces it where smaller (a NaN
+    // a-priori bound counting as +inf), with the rest's distance-form bit `bit`.
+    auto carry = [&](double& into, double restBound, unsigned bit) {
+      const double carried = bounds::carriedBound(transport, restBound);
+      if (!(into <= carried)) bits = static_cast<std::uint16_t>((bits & ~bit) | (restBits & bit));
+      into = detail::smallerBound(carried, into);
+    };
+    carry(out.wholeTriangleBound[f], rest.wholeTriangleBound[f], 1u);
+    if (!isFanFace(f)) {
+      for (unsigned m = 1; m < 8; ++m)
+        if (rest.piecesMade[f] >> m & 1u) carry(out.wholePieceBound[f][m], rest.wholePieceBound[f][m], 1u << m);
+      Depth1Bounds& into = out.depth1Bound[f];
+      const Depth1Bounds& from = rest.depth1Bound[f];
+      carry(into.cell, from.cell, 1u << 8);
+      for (unsigned m = 1; m < 8; ++m)
+        if (rest.piecesMade[f] >> (8 + m) & 1u) carry(into.piece[m], from.piece[m], 1u << (8 + m));
+      into.children = from.children;
+      out.piecesMade[f] = rest.piecesMade[f];
+    } else {
+      OneLevelChain& into = out.oneLevelChain[fanFaceIndex[f]];
+      const OneLevelChain& from = rest.oneLevelChain[fanFaceIndex[f]];
+      carry(into.corner, from.corner, 1u << 8);
+      for (unsigned kind = 1; kind <= 3; ++kind) {
+        carry(into.tile[kind - 1], from.tile[kind - 1], 1u << (8 + kind));
+        if (kind < 3) carry(into.piece[kind - 1], from.piece[kind - 1], 1u << (11 + kind));
+      }
+    }
+    out.distanceFormBits[f] = bits;
+    out.partsMade[f] = static_cast<std::uint8_t>(out.partsMade[f] | made);
+  }
+  /// How much a motion flattened a part, from its a-priori bounds here and at the rest pose:
+  /// their ratio where below 0.8, else 1 (the a-priori bounds of a rotated patch differ by
+  /// 10-20%: the table's per-axis enclosures are not rotation-invariant). carryUnits' estimate
+  /// of how far the rest's forms, made here again, would shrink. O(1).
+  static double flattening(double here, double rest) {
+    const double ratio = here / rest;
+    return ratio < 0.8 ? ratio : 1.0;  // (NaN: 1)
+  }
+  /// Per part of face f, its largest bound in `forms` that refine() tests: a whole triangle,
+  /// a cell, a fan's tile, or a piece set that `sets` has (piecesMade: the others are not
+  /// read yet). O(1).
+  [[nodiscard]] std::array<double, 2> partLargest(Index f, const DistanceForms& forms, const DistanceForms& sets) const {
+    std::array<double, 2> largest{forms.wholeTriangleBound[f], 0.0};
+    auto take = [&](int part, double bound) { largest[static_cast<std::size_t>(part)] = detail::largerBound(largest[static_cast<std::size_t>(part)], bound); };
+    if (!isFanFace(f)) {
+      const Depth1Bounds& depth1 = forms.depth1Bound[f];
+      take(kPart1, depth1.cell);
+      for (unsigned m = 1; m < 8; ++m) {
+        if (sets.piecesMade[f] >> m & 1u) take(kPart0, forms.wholePieceBound[f][m]);
+        if (sets.piecesMade[f] >> (8 + m) & 1u) take(kPart1, depth1.piece[m]);
+      }
+    } else {
+      const OneLevelChain& chain = forms.oneLevelChain[fanFaceIndex[f]];
+      take(kPart1, chain.corner);
+      for (std::size_t k = 0; k < 3; ++k) take(kPart1, chain.tile[k]), take(kPart1, k < 2 ? chain.piece[k] : 0.0);
+    }
+    return largest;
+  }
+  /// The parts of face f with a bound in `forms` above passLimit (partLargest). O(1).
+  [[nodiscard]] unsigned partsFailing(Index f, const DistanceForms& forms, const DistanceForms& sets, double passLimit) const {
+    const std::array<double, 2> largest = partLargest(f, forms, sets);
+    return (!(largest[0] <= passLimit) ? 1u << kPart0 : 0u) | (!(largest[1] <= passLimit) ? 1u << kPart1 : 0u);
+  }
+  /// Face f's n + 6 control points at the level-1 positions `positions` (netOf's, from
+  /// another pose).
+  void restNetOf(Index f, const std::vector<Vec3d>& positions, std::vector<Vec3d>& net) const {
+    const Patch& p = patch[f];
+    const auto count = static_cast<std::size_t>(p.numControlPoints());
+    if (net.size() < count) net.resize(count);
+    const Index* index = patchVertices.data() + p.offset;
+    for (std::size_t i = 0; i < count; ++i) net[i] = positions[index[i]];
   }
 
   /// Part 0 of face f (DistanceForms): wholeTriangleBound[f], wholePieceBound[f] (regular
@@ -1633,15 +1945,28 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBu
   return TileRefiner(std::move(state));
 }
 
-Status TileRefiner::setPositions(std::span<const Vec3d> positions) {
+Status TileRefiner::setPositions(std::span<const Vec3d> positions, FormsAtNewPositions forms) {
   State& s = *state_;
   if (Status usable = detail::checkNewPositions(positions, s.numInputVertices); !usable) return usable;
   std::vector<Vec3d> controlPoints(s.usedVertices.size());
   for (std::size_t v = 0; v < s.usedVertices.size(); ++v) controlPoints[v] = positions[s.usedVertices[v]];
   s.step.apply(controlPoints, s.level1.positions);
   s.setScale(controlPoints);
-  s.computeBounds();
+  s.computeBounds(forms == FormsAtNewPositions::CarryFromRestPose);
   return {};
+}
+
+void TileRefiner::setRestPose() {
+  State& s = *state_;
+  auto rest = std::make_shared<State::RestPose>();
+  rest->level1Positions = s.level1.positions;
+  rest->threshold = s.formsThreshold;
+  const std::lock_guard<std::mutex> lock(s.formsCache.mutex);
+  rest->covered = s.formsCache.covered;
+  rest->lower = s.formsCache.lower;
+  if (s.formsAtSetPositions) rest->complete = s.formsCache.base;
+  s.formsCache.rest = std::move(rest);
+  s.formsCache.atRestPose = true;
 }
 
 
@@ -1733,6 +2058,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   const State::FormsForCall formsHeld = useForms ? s.ensureForms(passLimit, levelCap, threads) : State::FormsForCall{};
   static const State::DistanceForms kNoForms;  // (read only with useForms)
   const State::DistanceForms& forms = useForms ? *formsHeld.forms : kNoForms;
+  result.formFacesMade = forms.facesMade;
+  result.formFacesCarried = forms.facesCarried;
   // A regular face's pieces at depth d (0 or 1) with finer sides `finer`, made first where this eps's
   // snapshot is new and lacks them (DistanceForms::piecesMade; the serial passes only). A
   // cached snapshot has every set its eps and level cap ask for: the passes ask the same.

@@ -164,6 +164,11 @@ struct RefineResult {
   std::size_t distanceFormTriangles = 0;
   std::size_t distanceFormPieces = 0;  ///< those of them that are crack-free pieces
   bool parametricBounds = false;  ///< RefineOptions::parametricBounds of the refinement
+  /// TileRefiner: the level-1 faces with distance forms in the snapshot this call read, made
+  /// at these positions, and carried from the rest pose (TileRefiner::setPositions with
+  /// FormsAtNewPositions::CarryFromRestPose); whichever call made the snapshot. 0 otherwise.
+  std::size_t formFacesMade = 0;
+  std::size_t formFacesCarried = 0;
 };
 
 /// One quadtree node as seen by tests and tools (forest introspection).

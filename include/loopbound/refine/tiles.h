@@ -48,6 +48,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <span>
 
@@ -89,6 +90,26 @@ struct TileOptions {
   /// RefineResult::distanceFormTriangles). true: every bound is parametric, |x(u) - T(u)|
   /// at equal parameters (TriangleDomain).
   bool parametricBounds = false;
+};
+
+/// What TileRefiner::setPositions does with the distance forms (TileBuildOptions::
+/// distanceForms) of the positions it replaces.
+enum class FormsAtNewPositions : std::uint8_t {
+  /// Dropped: refine() makes them again at the new positions where an eps needs them. The
+  /// result of refine() is then a function of the positions and the options alone.
+  Recompute,
+  /// Carried from the rest pose (TileRefiner::setRestPose; Recompute if there is none) by
+  /// bound transport (bounds/transport.h): per level-1 face the affine fit of its net from
+  /// the rest pose to the new positions gives carried = ||A|| bound + 2 max |r_i|, which
+  /// holds at the new positions as it held at the rest pose, in the same form. Where the
+  /// rest pose has no forms for an eps, or a carried bound fails where the rest's passed,
+  /// that unit's forms are made at the new positions as with Recompute. For animation
+  /// near a rest pose (skinning, rigid parts): a fit is about 0.3 us per face against up
+  /// to 20 us for the forms. The result then depends on the rest pose too (its bounds are
+  /// carried, looser by the motion's non-affine part), and its triangles may differ from a
+  /// Recompute's; every bound holds all the same (RefineResult::formFacesCarried counts the
+  /// faces whose forms were carried).
+  CarryFromRestPose,
 };
 
 /// What a TileRefiner bounds besides the a-priori constants.
@@ -139,7 +160,18 @@ class TileRefiner {
   /// included: checked, then ignored). Redoes the Loop step's positions and the bounds,
   /// O(V + F) plus the fans' chains. Error (nothing changed), as AdaptiveRefiner's, if the
   /// count differs or a coordinate is not finite or beyond kMaxCoordinateMagnitude.
-  Status setPositions(std::span<const Vec3d> positions);
+  /// With FormsAtNewPositions::CarryFromRestPose the distance forms are carried from the
+  /// rest pose instead (see there; about 0.3 us per face where an eps needs them, or in
+  /// setPositions with TileBuildOptions::formsAtSetPositions).
+  Status setPositions(std::span<const Vec3d> positions, FormsAtNewPositions forms = FormsAtNewPositions::Recompute);
+  /// Makes the current positions the rest pose whose distance forms
+  /// setPositions(..., CarryFromRestPose) carries: the forms made at them so far, those
+  /// refine() makes at them until the next setPositions, and with formsAtSetPositions every
+  /// form. A typical animation builds at the rest pose, refines there at the eps it will
+  /// use (or builds with formsAtSetPositions), calls setRestPose, and then per frame
+  /// setPositions(frame, CarryFromRestPose) and refine(). O(V) (a copy of the level-1
+  /// positions); replaces an earlier rest pose. Not thread-safe against refine().
+  void setRestPose();
 
   /// Refines to options.eps: per tile the smallest depth whose bound meets it, raised until
   /// neighbours differ by at most one level (a tile with an extraordinary corner at least as
