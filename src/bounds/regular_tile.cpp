@@ -67,13 +67,14 @@ std::array<double, 3> secondDifferenceBounds(const Vec3d* net) {
   accumulate([](const Vec3d& p) { return p.x; });
   accumulate([](const Vec3d& p) { return p.y; });
   accumulate([](const Vec3d& p) { return p.z; });
-  std::array<double, 12> norm{};
-  for (std::size_t t = 0; t < 12; ++t) norm[t] = std::sqrt(sum[t]);
+  // One square root per direction, of the largest sum: the correctly rounded square root is
+  // monotone, so this is the largest of the four norms bit for bit (the twelve square roots,
+  // each with libm's errno check, had been half of this function's time).
   std::array<double, 3> out{};
   for (std::size_t d = 0; d < 3; ++d) {
-    const double* n = norm.data() + 4 * d;
+    const double* n = sum.data() + 4 * d;
     const bool nan = std::isnan(n[0]) || std::isnan(n[1]) || std::isnan(n[2]) || std::isnan(n[3]);
-    const double largest = std::max({0.0, n[0], n[1], n[2], n[3]});
+    const double largest = std::sqrt(std::max({0.0, n[0], n[1], n[2], n[3]}));
     out[d] = nan ? kInfinity : largest * kNormWidening + kUnderflowFloor;
   }
   return out;

@@ -850,7 +850,7 @@ struct TileRefiner::State {
   /// Chain levels bounded by build and setPositions: about the first levels any eps needs
   /// (a fan's chain at 0.1% of the diagonal is 1 to 3 levels long); each further level costs
   /// a fan face about 1.3 us (three a-priori tile bounds, a table bound, one childNets).
-  static constexpr int kPrecomputedChainLevel = 2;
+  static constexpr int kPrecomputedChainLevel = 1;
   using FanFaceTiles = FanTilesThrough<kPrecomputedChainLevel>;  ///< at build
   using ExtendedFanFaceTiles = FanTilesThrough<kMaxChainLevel>;  ///< in refine(), beyond that
   std::vector<Index> fanFaceIndex;  ///< per level-1 face, into fanFaceTiles (fan faces only)
