@@ -847,9 +847,12 @@ struct TileRefiner::State {
     std::array<bounds::RegularTileBound, 3 * Levels> tile{};
     std::array<double, Levels + 1> corner{};
   };
-  /// Chain levels bounded by build and setPositions: about the first levels any eps needs
-  /// (a fan's chain at 0.1% of the diagonal is 1 to 3 levels long); each further level costs
-  /// a fan face about 1.3 us (three a-priori tile bounds, a table bound, one childNets).
+  /// Chain levels bounded by build and setPositions: level 1 is what every eps reads (the
+  /// thresholds of the distance forms, a chain of one level); a fan's chain at 0.1% of the
+  /// diagonal is 1 to 3 levels long, and each further level costs a fan face about 1.3 us
+  /// (three a-priori tile bounds, a table bound, one childNets), so refine() bounds them for
+  /// the fans that need them (FanExtension, kept). With 2, every setPositions paid level 2
+  /// for every fan: fuze 1.65 against 1.05 ms.
   static constexpr int kPrecomputedChainLevel = 1;
   using FanFaceTiles = FanTilesThrough<kPrecomputedChainLevel>;  ///< at build
   using ExtendedFanFaceTiles = FanTilesThrough<kMaxChainLevel>;  ///< in refine(), beyond that

@@ -15,6 +15,7 @@
 #include "loopbound/mesh/io.h"
 #include "loopbound/mesh/validate.h"
 #include "loopbound/refine/adaptive.h"
+#include "loopbound/refine/tiles.h"
 #include "loopbound/render/camera.h"
 #include "loopbound/render/view_dependent.h"
 
@@ -104,6 +105,35 @@ int main(int argc, char** argv) {
     std::snprintf(what, sizeof what, "frame %d, eps 0.2%%", frame);
     refiner->refine(options, frameResult);
     allMet &= report(what, frameResult, options.eps);
+  }
+
+  // Animation near a rest pose with the tiled refiner (refine/tiles.h; closed or open
+  // meshes, throughput): refine at the rest pose at the frames' eps, keep it as the rest
+  // pose, then per frame carry its certified bounds to the new positions (bound transport)
+  // instead of making them again. Each frame's bounds hold at its own positions; where the
+  // motion is far from an affine map per patch, the refiner makes them again itself.
+  if (Expected<refine::TileRefiner> tiles = refine::TileRefiner::build(*mesh)) {
+    refine::TileOptions tileOptions;
+    tileOptions.eps = 0.002 * diagonal;
+    tileOptions.computeDomains = false;
+    refine::RefineResult tileResult = tiles->refine(tileOptions);
+    allMet &= report("tiles at the rest pose, eps 0.2%", tileResult, tileOptions.eps);
+    tiles->setRestPose();
+    for (int frame = 1; frame <= 2; ++frame) {
+      const double angle = 0.3 * frame, c = std::cos(angle), s = std::sin(angle);
+      for (std::size_t v = 0; v < moved.size(); ++v) {
+        const Vec3d& p = mesh->positions[v];
+        moved[v] = Vec3d(c * p.x - s * p.z, p.y, s * p.x + c * p.z);  // (turned about y)
+      }
+      if (Status ok = tiles->setPositions(moved, refine::FormsAtNewPositions::CarryFromRestPose); !ok) {
+        std::fprintf(stderr, "%s\n", ok.error().what().c_str());
+        return 2;
+      }
+      tiles->refine(tileOptions, tileResult);
+      char what[64];
+      std::snprintf(what, sizeof what, "tiles frame %d (%zu faces carried)", frame, tileResult.formFacesCarried);
+      allMet &= report(what, tileResult, tileOptions.eps);
+    }
   }
 
   // Writing is atomic (a temporary renamed into place). .obj and .ply keep the doubles; for
