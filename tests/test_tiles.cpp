@@ -735,6 +735,45 @@ TEST(Tiles, FormsCarriedFromTheRestPoseVerifyAtTheMovedPositions) {
   EXPECT_EQ(runs, meshes.size() * 2 * 5 * 2);
 }
 
+TEST(Tiles, FormsCarriedFromAnotherEpsVerify) {
+  // The rest pose refined at other eps than the frames' (a renderer changing its eps, a
+  // camera): the snapshot nearest below or above is carried. Its bounds were made only as
+  // far as its own eps could tell; where a face's depth-1 cells stopped at one that failed,
+  // the cells' value had been the largest of those made, no bound of the others: carried to
+  // a coarser eps it passed and was output (target at 0.037%: bounds exceeded by up to 23%).
+  std::size_t runs = 0;
+  for (const char* name : {"demo.obj", "pole_32.obj", "valence_5.obj", "open/disc.obj", "open/tube.obj"}) {
+    TriangleMesh mesh;
+    ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/" + name, mesh));
+    const double diagonal = boundingBoxDiagonal(mesh.positions);
+    for (double restScale : {0.55, 0.8, 1.6}) {
+      Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+      ASSERT_TRUE(tiles.ok()) << name;
+      for (double relative : {0.003, 0.0004}) {
+        TileOptions rest;
+        rest.eps = restScale * relative * diagonal;
+        ASSERT_TRUE(tiles->refine(rest).met) << name;
+      }
+      tiles->setRestPose();
+      // The bend, shrunk by 15%: the carried bounds shrink too (||A|| = 0.85).
+      TriangleMesh moved = mesh;
+      for (Vec3d& p : moved.positions) p = 0.85 * poseChanges(diagonal)[1].move(p);
+      ASSERT_TRUE(tiles->setPositions(moved.positions, FormsAtNewPositions::CarryFromRestPose).ok());
+      for (double relative : {0.003, 0.0004}) {
+        TileOptions options;
+        options.eps = relative * diagonal;
+        const RefineResult carried = tiles->refine(options);
+        const std::string label = std::string(name) + " rest x" + std::to_string(restScale) + " " + std::to_string(relative);
+        EXPECT_TRUE(carried.met) << label << ": " << carried.reason;
+        EXPECT_LE(carried.maxBound, options.eps) << label;
+        expectVerified(moved, carried, options.eps, 60'000, label);
+        ++runs;
+      }
+    }
+  }
+  EXPECT_EQ(runs, 30u);
+}
+
 TEST(Tiles, CarriedFormsAreTheSameForAnyThreadCountAndWithoutARestPoseRecomputed) {
   TriangleMesh mesh;
   ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/demo.obj", mesh));

@@ -16,6 +16,8 @@
 #include "loopbound/refine/tiles.h"
 #include "loopbound/verify/verify.h"
 
+#include <glm/geometric.hpp>
+
 namespace loopbound::refine {
 namespace {
 
@@ -135,6 +137,47 @@ TEST(TilesShared, CarriedFormsVerifyAtMovedPositions) {
   }
   EXPECT_EQ(runs, 16u);
   EXPECT_GT(carriedFaces, 0u);
+}
+
+// Found by a random sweep of carried forms (seed 212, run 2): target at 0.0368% of its
+// diagonal, the rest pose refined at 0.57 of that eps, a rotation by 1.92 rad, a translation
+// and a bend of 0.0018 of the diagonal. The rest's snapshot, carried to the coarser eps, had
+// depth-1 cells whose value was the largest of the children made before one failed, no bound
+// of the others; it passed there and 6 output samples exceeded their bounds (by up to 23%).
+TEST(TilesShared, FormsCarriedFromAFinerEpsAreBounds) {
+  const std::filesystem::path file = std::filesystem::path(LOOPBOUND_SHARED_DATA_DIR) / "target.obj";
+  if (!std::filesystem::exists(file)) GTEST_SKIP() << "no " << file;
+  Expected<TriangleMesh> mesh = readMesh(file);
+  ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+  Expected<TileRefiner> tiles = TileRefiner::build(*mesh);
+  ASSERT_TRUE(tiles.ok());
+  const double diagonal = tiles->boundingBoxDiagonal();
+  TileOptions options;
+  options.eps = 0.0021361696227580186;  // (0.0368% of the diagonal)
+  TileOptions rest = options;
+  rest.eps *= 0.57260621323215832;
+  ASSERT_TRUE(tiles->refine(rest).met);
+  tiles->setRestPose();
+  const Vec3d axis(0.90539177924121206, -0.38769378627888901, -0.1730874176916723);
+  const double angle = 1.9222397376707256, c = std::cos(angle), s = std::sin(angle), bend = 0.0018057075766604554;
+  TriangleMesh moved = *mesh;
+  for (Vec3d& p : moved.positions) {
+    Vec3d q = p;
+    q.y += bend * diagonal * std::sin(4.0 * q.x / diagonal);
+    q = q * c + glm::cross(axis, q) * s + axis * glm::dot(axis, q) * (1 - c);  // (Rodrigues)
+    p = q + Vec3d(0.3 * diagonal);
+  }
+  ASSERT_TRUE(tiles->setPositions(moved.positions, FormsAtNewPositions::CarryFromRestPose).ok());
+  const RefineResult result = tiles->refine(options);
+  EXPECT_TRUE(result.met) << result.reason;
+  EXPECT_GT(result.formFacesCarried, 0u);
+  verify::VerifyOptions verifyOptions;
+  verifyOptions.eps = options.eps;
+  verifyOptions.maxLimitSamples = 60'000;
+  Expected<verify::VerifyReport> report = verify::verifyRefinement(moved, result, {}, verifyOptions);
+  ASSERT_TRUE(report.ok()) << report.error().what();
+  EXPECT_TRUE(report->passed) << (report->failures.empty() ? std::string() : report->failures.front());
+  EXPECT_EQ(report->boundViolations, 0u);
 }
 
 // A face whose whole patch passes at depth 0 by its table bound (or a distance form) can fail

@@ -619,7 +619,8 @@ struct TileRefiner::State {
     double cell = 0.0;
     std::array<double, 8> piece{};
     /// The children whose forms were made before one failed both ways (4: none did); the
-    /// pieces of those after it keep the a-priori bound (makePieceSet at depth 1, as there).
+    /// pieces of those after it keep the a-priori bound (makePieceSet at depth 1, as there),
+    /// and below 4 `cell` is the a-priori bound (the children made bound only themselves).
     std::uint8_t children = 4;
   };
   /// With the distance forms, per fan face the tiles of a chain of one level (c = 1, ring 1
@@ -1025,8 +1026,10 @@ struct TileRefiner::State {
     double bestDistance = kInfinity;
     for (const LimitForms& covered : formsCache.rest->covered) {
       if (covered.levelCap != levelCap || !(covered.passLimit > 0.0) || !(passLimit > 0.0)) continue;
+      // (Within 1% counts as the same limit: the round-off slack in it moves with the
+      // positions' magnitude, by far less.)
       const double ratio = covered.passLimit / passLimit;
-      const double distance = ratio <= 1.0 && ratio >= 0.5 ? 1.0 - ratio : 1.0 + std::fabs(std::log(ratio));
+      const double distance = ratio <= 1.01 && ratio >= 0.5 ? std::fabs(1.0 - ratio) : 1.0 + std::fabs(std::log(ratio));
       if (distance < bestDistance) bestDistance = distance, best = covered.forms, restLimit = covered.passLimit;
     }
     return best;
@@ -1357,8 +1360,9 @@ struct TileRefiner::State {
   /// here fails passLimit and no lower bound rules it out), its carried bounds fail
   /// passLimit (some whole-triangle, cell or piece bound of it) and making it could pass:
   /// the rest's passed (the motion cost more than the margin), or the rest had no forms for
-  /// it, or they were made for a coarser limit (tightened only as far as that limit could
-  /// tell) or the motion flattened the patch (its a-priori bound here is below the rest's,
+  /// it (or stopped a face's depth-1 cells at one that failed), or they were made for a
+  /// coarser limit (tightened only as far as that limit could tell) or the motion flattened
+  /// the patch (its a-priori bound here is below the rest's,
   /// `restThreshold`, by a factor that would make the rest's forms pass). For passLimit =
   /// kEveryForm (every form, setPositions) every part is carried.
   /// Cost: about 0.3 us per face (the fit) and O(1) per bound.
@@ -1401,6 +1405,9 @@ struct TileRefiner::State {
             for (Index f : faces) (*lowerHere)[f] = lower;
         }
         const unsigned restParts = rest.partsMade[faces[0]];
+        // A regular face's depth-1 cells stopped at one that failed (Depth1Bounds::children):
+        // the others were never bounded at the rest, so made here they could pass.
+        const unsigned restIncomplete = !isFanFace(faces[0]) && rest.depth1Bound[faces[0]].children < 4 ? 1u << kPart1 : 0u;
         unsigned carriedFails = 0;
         std::array<double, 2> restLargest{};
         for (std::size_t k = 0; k < faces.size(); ++k) {
@@ -1426,7 +1433,7 @@ struct TileRefiner::State {
                                                     : !(formsThreshold[faces[0]][static_cast<std::size_t>(part)] <= passLimit);
             if (fails) needed |= 1u << part;
           }
-        const unsigned couldPass = ~restFails | ~restParts | (restCoarser ? 3u : 0u);
+        const unsigned couldPass = ~restFails | ~restParts | restIncomplete | (restCoarser ? 3u : 0u);
         make[u] = static_cast<std::uint8_t>(needed & carriedFails & couldPass & 3u);
         carried[u] = static_cast<std::uint8_t>(restParts & ~make[u]);
       }
@@ -1618,6 +1625,11 @@ struct TileRefiner::State {
           break;
         }
       }
+      // The largest over the children made is no bound of the cells where some were not
+      // made: the a-priori one then (it fails `enough` too, so every test decides the same;
+      // but a face raised to depth 1 at the level cap reports its cells' bound, and carryUnits
+      // reads the value at other limits).
+      if (out.children < 4) cells = kInfinity;
       out.cell = detail::smallerBound(cells, cellApriori);
       unsigned bits = cells < cellApriori ? 1u : 0u;
       if (pieces == ChildPieces::None) return bits;
