@@ -227,7 +227,8 @@ constexpr int kRepeats = 9;
 /// (FormsAtNewPositions::Recompute) and carried from the rest pose (CarryFromRestPose, the
 /// rest's forms made by one refinement at this eps before setRestPose). Every call is a new
 /// frame: rigid, a rotation by 0.05 k rad and a translation by k % of the diagonal; bend, the
-/// same and a bend of up to 2% of the diagonal (y += 0.02 k / kRepeats d sin(3 x / d)).
+/// same and a bend of up to 2% of the diagonal (y += 0.02 k / kRepeats d sin(3 x / d)). And
+/// the adaptive refiner's frame (setPositions + refine into a kept result) on the same frames.
 std::string animationRow(const BenchMesh& m, double pct, double eps, double osdRate) {
   refine::TileOptions options;
   options.eps = eps;
@@ -268,10 +269,30 @@ std::string animationRow(const BenchMesh& m, double pct, double eps, double osdR
           },
           kRepeats);
     }
+    // The adaptive refiner on the same frames (setPositions re-gathers its nets; it carries
+    // nothing), into a kept result.
+    double adaptiveSeconds = 0.0;
+    std::size_t adaptiveTriangles = 0;
+    if (Expected<refine::AdaptiveRefiner> adaptive = refine::AdaptiveRefiner::build(m.mesh)) {
+      refine::RefineOptions adaptiveOptions;
+      adaptiveOptions.eps = eps;
+      adaptiveOptions.threads = 1;
+      adaptiveOptions.computeDomains = false;
+      refine::RefineResult kept = adaptive->refine(adaptiveOptions);
+      std::size_t frame = 0;
+      adaptiveSeconds = secondsOf(
+          [&] {
+            if (!adaptive->setPositions(frames[frame++ % frames.size()])) std::abort();
+            adaptive->refine(adaptiveOptions, kept);
+          },
+          kRepeats);
+      adaptiveTriangles = kept.mesh.triangles.size();
+    }
     const double rate = double(last[1].mesh.triangles.size()) / seconds[1];
-    std::snprintf(cell, sizeof cell, " | %8.2f  %8.2f  %7.2f  %8.2f  %10.3f  %8zu  %8zu  %7zu  %6zu", 1e3 * seconds[0],
+    std::snprintf(cell, sizeof cell, " | %8.2f  %8.2f  %7.2f  %8.2f  %10.3f  %8zu  %8zu  %7zu  %6zu  %8.2f  %8zu", 1e3 * seconds[0],
                   1e3 * seconds[1], seconds[0] / seconds[1], rate / 1e6, rate / osdRate, last[0].mesh.triangles.size(),
-                  last[1].mesh.triangles.size(), last[1].formFacesCarried, last[1].formFacesMade);
+                  last[1].mesh.triangles.size(), last[1].formFacesCarried, last[1].formFacesMade, 1e3 * adaptiveSeconds,
+                  adaptiveTriangles);
     row += cell;
   }
   return row;
@@ -379,7 +400,7 @@ void printComparisonTable() {
                "\nAnimation (tiles, new positions + one refinement per frame; recompute = the forms made anew, carried = "
                "carried from the rest pose; speed ratio of carried vs OpenSubdiv topo+limit at the row's level):\n"
                "mesh         eps%%  | rigid: recompute_ms  carried_ms  speedup  Mtris/s  speed_ratio  tris(recompute)  "
-               "tris(carried)  faces_carried  faces_made | bend 2%%: the same\n");
+               "tris(carried)  faces_carried  faces_made  adaptive_ms  adaptive_tris | bend 2%%: the same\n");
   for (const std::string& row : animationRows) std::fprintf(stderr, "%s\n", row.c_str());
 }
 
