@@ -104,11 +104,12 @@ enum class FormsAtNewPositions : std::uint8_t {
   /// holds at the new positions as it held at the rest pose, in the same form. Where the
   /// rest pose has no forms for an eps, or a carried bound fails where the rest's passed,
   /// that unit's forms are made at the new positions as with Recompute. For animation
-  /// near a rest pose (skinning, rigid parts): a fit is about 0.3 us per face against up
+  /// near a rest pose (skinning, rigid parts): a fit is about 0.25 us per face against up
   /// to 20 us for the forms. The result then depends on the rest pose too (its bounds are
   /// carried, looser by the motion's non-affine part), and its triangles may differ from a
   /// Recompute's; every bound holds all the same (RefineResult::formFacesCarried counts the
-  /// faces whose forms were carried).
+  /// faces whose forms were carried). The general faces' bounds (open and tagged meshes)
+  /// are not carried: they are made at the new positions as with Recompute.
   CarryFromRestPose,
 };
 
