@@ -914,12 +914,14 @@ struct TileRefiner::State {
   }
   /// Face f's n + 6 control points into net[0 ..] (net grows when needed and is not shrunk:
   /// the slots past them are never read).
-  void netOf(Index f, std::vector<Vec3d>& net) const {
+  void netOf(Index f, std::vector<Vec3d>& net) const { netAt(f, level1.positions, net); }
+  /// netOf at the level-1 positions `positions` (the rest pose's: carryUnits).
+  void netAt(Index f, const std::vector<Vec3d>& positions, std::vector<Vec3d>& net) const {
     const Patch& p = patch[f];
     const auto count = static_cast<std::size_t>(p.numControlPoints());
     if (net.size() < count) net.resize(count);
     const Index* index = patchVertices.data() + p.offset;
-    const Vec3d* position = level1.positions.data();
+    const Vec3d* position = positions.data();
     for (std::size_t i = 0; i < count; ++i) net[i] = position[index[i]];
   }
   /// The nets of a fan face's chain: T_0 = the face at ring 0 child 0, then per ring j the four
@@ -1156,28 +1158,14 @@ struct TileRefiner::State {
       restPose = formsCache.rest;
       if (restPose) restLower = restPose->lower;  // (replaced under the lock by calls at the rest pose)
     }
-    // The units (regular faces f, fans as numFaces + i) whose thresholds fail.
     const Index numFaces = topology.numFaces();
-    std::vector<Index> units;
-    bool lowerMissing = false;
-    std::vector<std::uint8_t> keep;  // (per unit: its parts carried, not to make)
-    auto consider = [&](Index f, Index unit) {
-      if (!failsThreshold(f, passLimit)) return;
-      units.push_back(unit);
-      lowerMissing |= (*known)[f][0] < 0.0;
-    };
     std::shared_ptr<DistanceForms> fresh;
     if (rest && formsAtSetPositions) {
       // Every form was carried by setPositions: made here (complete) for the units where a
       // carried bound fails this limit and the rest's passes it.
       // (As carryUnits decides: the rest's passed, or the motion flattened the patch.)
-      const std::vector<std::array<double, 2>>& restThreshold = restPose->threshold;
       auto loses = [&](Index f) {
-        const unsigned carriedFails = partsFailing(f, *base, *rest, passLimit);
-        const std::array<double, 2> restLargest = partLargest(f, *rest, *rest);
-        for (std::size_t p = 0; p < 2; ++p)
-          if ((carriedFails >> p & 1u) && restLargest[p] * flattening(formsThreshold[f][p], restThreshold[f][p]) <= passLimit) return true;
-        return false;
+        return (partsFailing(f, *base, *rest, passLimit) & ~restPartsFailing(f, *rest, &restPose->threshold, passLimit)) != 0;
       };
       std::vector<Index> losing;
       for (Index f = 0; f < numFaces; ++f)
@@ -1193,34 +1181,30 @@ struct TileRefiner::State {
       computeUnits(losing, kEveryForm, {}, nullptr, *fresh, threads);
       return {fresh, fresh};
     }
-    if (rest) {
+    // The units (regular faces f, fans as numFaces + i) whose thresholds fail.
+    std::vector<Index> units;
+    for (Index f = 0; f < numFaces; ++f)
+      if (isRegular(f) && failsThreshold(f, passLimit)) units.push_back(f);
+    for (std::size_t i = 0; i < fanFaces.size(); ++i)
+      if (failsThreshold(fanFaces[i][0], passLimit)) units.push_back(numFaces + static_cast<Index>(i));
+    std::vector<std::uint8_t> keep;  // (per unit: its parts carried, not to make)
+    bool lowerMissing = false;
+    if (rest && !units.empty()) {
       // Carried from the rest pose where it made them, made here where it did not or where
-      // the carried bounds lose what the rest's passed (carryUnits).
-      std::vector<Index> failing;
-      for (Index f = 0; f < numFaces; ++f)
-        if (isRegular(f) && failsThreshold(f, passLimit)) failing.push_back(f);
-      for (std::size_t i = 0; i < fanFaces.size(); ++i)
-        if (failsThreshold(fanFaces[i][0], passLimit)) failing.push_back(numFaces + static_cast<Index>(i));
-      if (!failing.empty()) {
-        fresh = std::make_shared<DistanceForms>(*base);
-        // The rest's lower bounds carried where this pose has none (published below with
-        // those computeUnits makes).
-        auto carriedLower = std::make_shared<FormsLowerBounds>(*known);
-        const std::vector<std::pair<Index, std::uint8_t>> toMake =
-            carryUnits(failing, *rest, restLimit, restPose->level1Positions, passLimit, *fresh, threads, restLower.get(),
-                       carriedLower.get(), &restPose->threshold);
-        known = carriedLower;
-        lowerMissing = true;
-        for (const auto& [unit, carried] : toMake) {
-          const std::size_t listed = units.size();
-          consider(unitFaces(unit)[0], unit);
-          if (units.size() > listed) keep.push_back(carried);  // (every unit listed fails its threshold)
-        }
-      }
+      // the carried bounds lose what the rest's passed (carryUnits): those units only.
+      fresh = std::make_shared<DistanceForms>(*base);
+      // The rest's lower bounds carried where this pose has none (published below with
+      // those computeUnits makes).
+      auto carriedLower = std::make_shared<FormsLowerBounds>(*known);
+      const std::vector<std::pair<Index, std::uint8_t>> toMake =
+          carryUnits(units, *rest, restLimit, restPose->level1Positions, passLimit, *fresh, threads, restLower.get(),
+                     carriedLower.get(), &restPose->threshold);
+      known = carriedLower;
+      lowerMissing = true;
+      units.clear();
+      for (const auto& [unit, carried] : toMake) units.push_back(unit), keep.push_back(carried);
     } else {
-      for (Index f = 0; f < numFaces; ++f)
-        if (isRegular(f)) consider(f, f);
-      for (std::size_t i = 0; i < fanFaces.size(); ++i) consider(fanFaces[i][0], numFaces + static_cast<Index>(i));
+      for (const Index& unit : units) lowerMissing |= (*known)[unitFaces(unit)[0]][0] < 0.0;
     }
     std::shared_ptr<FormsLowerBounds> lower = lowerMissing ? std::make_shared<FormsLowerBounds>(*known) : nullptr;
     if (!units.empty()) {
@@ -1302,7 +1286,7 @@ struct TileRefiner::State {
       std::vector<Vec3d> net;
       for (std::size_t u = range.begin(); u != range.end(); ++u) {
         const Index unit = units[u];
-        const std::span<const Index> faces = unit < numFaces ? std::span<const Index>(&units[u], 1) : std::span<const Index>(fanFaces[unit - numFaces]);
+        const std::span<const Index> faces = unitFaces(units[u]);
         unsigned parts = 3u;
         if (!everyPart) {
           const FormsLowerBounds* read = &known;
@@ -1386,7 +1370,7 @@ struct TileRefiner::State {
         transport.clear();
         for (Index f : faces) {
           netOf(f, after);
-          restNetOf(f, restPositions, before);
+          netAt(f, restPositions, before);
           const auto count = static_cast<std::size_t>(patch[f].numControlPoints());
           transport.push_back(bounds::boundTransport(std::span<const Vec3d>(before.data(), count), std::span<const Vec3d>(after.data(), count)));
         }
@@ -1408,22 +1392,12 @@ struct TileRefiner::State {
         // A regular face's depth-1 cells stopped at one that failed (Depth1Bounds::children):
         // the others were never bounded at the rest, so made here they could pass.
         const unsigned restIncomplete = !isFanFace(faces[0]) && rest.depth1Bound[faces[0]].children < 4 ? 1u << kPart1 : 0u;
-        unsigned carriedFails = 0;
-        std::array<double, 2> restLargest{};
+        unsigned carriedFails = 0, restFails = 0;
         for (std::size_t k = 0; k < faces.size(); ++k) {
           carryFaceForms(faces[k], rest, transport[k], restParts, forms);
           if (passLimit < 0.0) continue;
           carriedFails |= partsFailing(faces[k], forms, rest, passLimit);
-          const std::array<double, 2> largest = partLargest(faces[k], rest, rest);
-          restLargest = {detail::largerBound(restLargest[0], largest[0]), detail::largerBound(restLargest[1], largest[1])};
-        }
-        // Where the rest's forms fail too, made here they could still pass if the motion
-        // flattened the patch (flattening).
-        unsigned restFails = 0;
-        for (int part : {kPart0, kPart1}) {
-          const auto p = static_cast<std::size_t>(part);
-          const double shrink = restThreshold != nullptr ? flattening(formsThreshold[faces[0]][p], (*restThreshold)[faces[0]][p]) : 1.0;
-          if (!(restLargest[p] * shrink <= passLimit)) restFails |= 1u << part;
+          restFails |= restPartsFailing(faces[k], rest, restThreshold, passLimit);
         }
         if (units[u] >= numFaces) fanMaxima(forms, units[u] - numFaces);
         unsigned needed = 0;
@@ -1512,19 +1486,25 @@ struct TileRefiner::State {
     }
     return largest;
   }
+  /// The parts of face f whose largest bound in the rest's snapshot `rest` (partLargest)
+  /// fails passLimit even shrunk by how much the motion flattened the part (`flattening` of
+  /// the a-priori bounds here against the rest's, `restThreshold`; none where null): made
+  /// again here, those would fail too, as far as that estimate tells (carryUnits, and
+  /// ensureForms with formsAtSetPositions). O(1).
+  [[nodiscard]] unsigned restPartsFailing(Index f, const DistanceForms& rest, const std::vector<std::array<double, 2>>* restThreshold,
+                                          double passLimit) const {
+    const std::array<double, 2> largest = partLargest(f, rest, rest);
+    unsigned failing = 0;
+    for (std::size_t p = 0; p < 2; ++p) {
+      const double shrink = restThreshold != nullptr ? flattening(formsThreshold[f][p], (*restThreshold)[f][p]) : 1.0;
+      if (!(largest[p] * shrink <= passLimit)) failing |= 1u << p;
+    }
+    return failing;
+  }
   /// The parts of face f with a bound in `forms` above passLimit (partLargest). O(1).
   [[nodiscard]] unsigned partsFailing(Index f, const DistanceForms& forms, const DistanceForms& sets, double passLimit) const {
     const std::array<double, 2> largest = partLargest(f, forms, sets);
     return (!(largest[0] <= passLimit) ? 1u << kPart0 : 0u) | (!(largest[1] <= passLimit) ? 1u << kPart1 : 0u);
-  }
-  /// Face f's n + 6 control points at the level-1 positions `positions` (netOf's, from
-  /// another pose).
-  void restNetOf(Index f, const std::vector<Vec3d>& positions, std::vector<Vec3d>& net) const {
-    const Patch& p = patch[f];
-    const auto count = static_cast<std::size_t>(p.numControlPoints());
-    if (net.size() < count) net.resize(count);
-    const Index* index = patchVertices.data() + p.offset;
-    for (std::size_t i = 0; i < count; ++i) net[i] = positions[index[i]];
   }
 
   /// Part 0 of face f (DistanceForms): wholeTriangleBound[f], wholePieceBound[f] (regular
