@@ -23,6 +23,7 @@ target_compile_definitions(experiment_regular_tiles PRIVATE
 # certified bounds to moved control points (its header comment).
 add_executable(experiment_bound_transport ${CMAKE_CURRENT_SOURCE_DIR}/experiment_bound_transport.cpp)
 target_link_libraries(experiment_bound_transport PRIVATE loopbound)
+target_include_directories(experiment_bound_transport PRIVATE ${PROJECT_SOURCE_DIR}/tests)  # (descendant_limits.h)
 target_compile_definitions(experiment_bound_transport PRIVATE
   LOOPBOUND_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   LOOPBOUND_SHARED_DATA_DIR="${LOOPBOUND_SHARED_DATA}")

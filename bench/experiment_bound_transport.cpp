@@ -35,6 +35,7 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
+#include "descendant_limits.h"
 #include "loopbound/bounds/estimator.h"
 #include "loopbound/bounds/patch.h"
 #include "loopbound/bounds/tables.h"
@@ -47,46 +48,6 @@ namespace {
 
 using namespace loopbound;
 
-/// Largest |x - L| at the corners of the descendants three levels below a regular patch (L
-/// the linear interpolant of its corner limits; patch.h's child convention). O(64) nets.
-double measuredDeviation(const bounds::PatchStencils& stencils, const std::vector<Vec3d>& net) {
-  const std::array<Vec3d, 3> corner{stencils.cornerLimit(0, net.data()), stencils.cornerLimit(1, net.data()),
-                                    stencils.cornerLimit(2, net.data())};
-  using Bary = std::array<double, 3>;
-  struct Node {
-    std::vector<Vec3d> net;
-    std::array<Bary, 3> lambda;
-  };
-  std::vector<Node> level{{net, {Bary{1, 0, 0}, Bary{0, 1, 0}, Bary{0, 0, 1}}}};
-  std::vector<Vec3d> children(4 * bounds::kRegularControlPoints);
-  double largest = 0.0;
-  for (int l = 0; l <= 3; ++l) {
-    std::vector<Node> next;
-    for (const Node& n : level) {
-      for (int j = 0; j < 3; ++j) {
-        const Bary& w = n.lambda[static_cast<std::size_t>(j)];
-        largest = std::max(largest, glm::length(stencils.cornerLimit(j, n.net.data()) -
-                                                (w[0] * corner[0] + w[1] * corner[1] + w[2] * corner[2])));
-      }
-      if (l == 3) continue;
-      stencils.childNets(n.net.data(), children.data(), bounds::kRegularControlPoints);
-      auto mid = [&](int a, int b) {
-        Bary m{};
-        for (std::size_t i = 0; i < 3; ++i) m[i] = 0.5 * (n.lambda[static_cast<std::size_t>(a)][i] + n.lambda[static_cast<std::size_t>(b)][i]);
-        return m;
-      };
-      const Bary m01 = mid(0, 1), m12 = mid(1, 2), m20 = mid(2, 0);
-      const std::array<std::array<Bary, 3>, 4> childLambda{
-          {{n.lambda[0], m01, m20}, {m01, n.lambda[1], m12}, {m20, m12, n.lambda[2]}, {m12, m20, m01}}};
-      for (std::size_t c = 0; c < 4; ++c)
-        next.push_back({std::vector<Vec3d>(children.begin() + static_cast<std::ptrdiff_t>(12 * c),
-                                           children.begin() + static_cast<std::ptrdiff_t>(12 * c + 12)),
-                        childLambda[c]});
-    }
-    level.swap(next);
-  }
-  return largest;
-}
 
 struct Motion {
   const char* name;
@@ -147,7 +108,7 @@ void run(const std::string& path) {
         // (Flat patches, an exact affine image of the lattice, have carried and fresh bounds
         // of 0 up to rounding, which is not certified here: the excess over the bound is
         // printed in units of the diagonal, and ratios are taken above 1e-9 of it.)
-        const double measured = measuredDeviation(bounds::PatchStencils::forValence(6), after);
+        const double measured = testing::measuredDeviation(bounds::kRegularValence, after);
         worstExcess = std::max(worstExcess, (measured - carried) / diagonal);
         if (carried > 1e-9 * diagonal) worstMeasured = std::max(worstMeasured, measured / carried);
         ++checked;

@@ -22,6 +22,7 @@
 #include "expected_counts.h"
 #include "normals_test_util.h"
 #include "result_test_util.h"
+#include "verify_test_util.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/mesh/validate.h"
 #include "loopbound/refine/adaptive.h"
@@ -30,6 +31,8 @@
 
 namespace loopbound::refine {
 namespace {
+
+using verify::testing::expectVerified;
 
 /// Appends to `meshes` a copy of each that `take` accepts, its control points moved by up to
 /// 1% of its diagonal per coordinate (uniform, from `seed`), named "<name>+jitter".
@@ -53,27 +56,6 @@ std::vector<std::pair<std::string, TriangleMesh>> tileMeshes() {
   return meshes;
 }
 
-/// verify::verifyRefinement of a tiled result against OpenSubdiv at eps, with `samples` limit
-/// samples: the two-sided distance within every triangle's bound, a closed 2-manifold with
-/// the input's Euler characteristic, balanced, no bound above eps. Returns the report (for
-/// its figures; empty if verify could not run, which fails the test).
-verify::VerifyReport expectVerified(const TriangleMesh& mesh, const RefineResult& result, double eps, std::size_t samples,
-                                    const std::string& label) {
-  verify::VerifyOptions verifyOptions;
-  verifyOptions.eps = eps;
-  verifyOptions.maxLimitSamples = samples;
-  Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, result, {}, verifyOptions);
-  if (!report.ok()) {
-    ADD_FAILURE() << label << ": " << report.error().what();
-    return {};
-  }
-  EXPECT_TRUE(report->passed) << label << ": " << (report->failures.empty() ? std::string() : report->failures.front());
-  EXPECT_TRUE(report->watertight) << label << ": " << report->topologyProblem;
-  EXPECT_EQ(report->eulerInput, report->eulerOutput) << label;
-  EXPECT_TRUE(report->balanced) << label << ": " << report->balanceProblem;
-  EXPECT_EQ(report->boundViolations, 0u) << label;
-  return *report;
-}
 
 /// `mesh` refined at relative * its diagonal with both kinds of bound (the default: distance
 /// forms on whole level-1 faces, which verify checks as distances; and every bound

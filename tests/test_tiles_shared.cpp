@@ -12,6 +12,7 @@
 
 #include "bounds_test_util.h"
 #include "expected_counts.h"
+#include "verify_test_util.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/refine/tiles.h"
 #include "loopbound/verify/verify.h"
@@ -20,6 +21,8 @@
 
 namespace loopbound::refine {
 namespace {
+
+using verify::testing::expectVerified;
 
 /// `mesh` refined at 0.5% and 0.1% of its diagonal: met, verified against OpenSubdiv (100,000
 /// limit samples), the count as in the checked-in table (as shared/<name>). Returns the runs.
@@ -33,18 +36,10 @@ std::size_t expectVerifiesAtTwoEps(const std::string& name, const TriangleMesh& 
     options.eps = relative * tiles->boundingBoxDiagonal();
     const RefineResult result = tiles->refine(options);
     EXPECT_TRUE(result.met) << name << ": " << result.reason;
-    verify::VerifyOptions verifyOptions;
-    verifyOptions.eps = options.eps;
-    verifyOptions.maxLimitSamples = 100'000;
-    verifyOptions.triangleSampleLevel = 1;
-    Expected<verify::VerifyReport> report = verify::verifyRefinement(mesh, result, {}, verifyOptions);
-    EXPECT_TRUE(report.ok()) << name << ": " << report.error().what();
-    if (!report) continue;
-    EXPECT_TRUE(report->passed) << name << " " << relative << ": "
-                                << (report->failures.empty() ? std::string() : report->failures.front());
+    const verify::VerifyReport report = expectVerified(mesh, result, options.eps, 100'000, name + " " + std::to_string(relative), 1);
     testing::expectTileTriangleCount("shared/" + name, relative, result.mesh.triangles.size());
     std::printf("%-34s eps %.1f%%: %8zu triangles, max level %d, measured/bound max %.3f\n", name.c_str(), 100 * relative,
-                result.mesh.triangles.size(), result.maxLevel, report->measuredOverBoundMax);
+                result.mesh.triangles.size(), result.maxLevel, report.measuredOverBoundMax);
     ++runs;
   }
   return runs;
@@ -121,15 +116,9 @@ TEST(TilesShared, CarriedFormsVerifyAtMovedPositions) {
         const std::string label = std::string(name) + (motion == 0 ? " twist " : " rigid+noise ") + std::to_string(relative);
         EXPECT_TRUE(result.met) << label << ": " << result.reason;
         EXPECT_LE(result.maxBound, options.eps) << label;
-        verify::VerifyOptions verifyOptions;
-        verifyOptions.eps = options.eps;
-        verifyOptions.maxLimitSamples = 100'000;
-        verifyOptions.triangleSampleLevel = 1;
-        Expected<verify::VerifyReport> report = verify::verifyRefinement(moved, result, {}, verifyOptions);
-        ASSERT_TRUE(report.ok()) << label << ": " << report.error().what();
-        EXPECT_TRUE(report->passed) << label << ": " << (report->failures.empty() ? std::string() : report->failures.front());
+        const verify::VerifyReport report = expectVerified(moved, result, options.eps, 100'000, label, 1);
         std::printf("%-34s %8zu triangles, faces carried %5zu, made %5zu, measured/bound max %.3f\n", label.c_str(),
-                    result.mesh.triangles.size(), result.formFacesCarried, result.formFacesMade, report->measuredOverBoundMax);
+                    result.mesh.triangles.size(), result.formFacesCarried, result.formFacesMade, report.measuredOverBoundMax);
         carriedFaces += result.formFacesCarried;
         ++runs;
       }
@@ -171,13 +160,7 @@ TEST(TilesShared, FormsCarriedFromAFinerEpsAreBounds) {
   const RefineResult result = tiles->refine(options);
   EXPECT_TRUE(result.met) << result.reason;
   EXPECT_GT(result.formFacesCarried, 0u);
-  verify::VerifyOptions verifyOptions;
-  verifyOptions.eps = options.eps;
-  verifyOptions.maxLimitSamples = 60'000;
-  Expected<verify::VerifyReport> report = verify::verifyRefinement(moved, result, {}, verifyOptions);
-  ASSERT_TRUE(report.ok()) << report.error().what();
-  EXPECT_TRUE(report->passed) << (report->failures.empty() ? std::string() : report->failures.front());
-  EXPECT_EQ(report->boundViolations, 0u);
+  expectVerified(moved, result, options.eps, 60'000, "target carried to 0.0368%");  // (no bound violations among its checks)
 }
 
 // A face whose whole patch passes at depth 0 by its table bound (or a distance form) can fail

@@ -1,5 +1,6 @@
 // Shared by test_verify.cpp and test_verify_shared.cpp: one regression case = refine a mesh
-// to eps, verify it against OpenSubdiv, compare the triangle count with the checked-in table.
+// to eps, verify it against OpenSubdiv, compare the triangle count with the checked-in table;
+// and by test_tiles.cpp and test_tiles_shared.cpp: expectVerified.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -57,6 +58,30 @@ inline const std::filesystem::path& expectedTablePath() {
 inline const std::map<std::string, long>& expectedCounts() {
   static const std::map<std::string, long> table = loopbound::testing::readExpectedCounts(expectedTablePath());
   return table;
+}
+
+/// verify::verifyRefinement of a result (without its forest) against OpenSubdiv at eps, with
+/// `samples` limit samples and output samples at `triangleSampleLevel`: the two-sided
+/// distance within every triangle's bound, watertight with the input's boundary and Euler
+/// characteristic, balanced, no bound above eps. Returns the report (for its figures; empty
+/// if verify could not run, which fails the test).
+inline VerifyReport expectVerified(const TriangleMesh& mesh, const refine::RefineResult& result, double eps, std::size_t samples,
+                                   const std::string& label, int triangleSampleLevel = 2) {
+  VerifyOptions verifyOptions;
+  verifyOptions.eps = eps;
+  verifyOptions.maxLimitSamples = samples;
+  verifyOptions.triangleSampleLevel = triangleSampleLevel;
+  Expected<VerifyReport> report = verifyRefinement(mesh, result, {}, verifyOptions);
+  if (!report.ok()) {
+    ADD_FAILURE() << label << ": " << report.error().what();
+    return {};
+  }
+  EXPECT_TRUE(report->passed) << label << ": " << (report->failures.empty() ? std::string() : report->failures.front());
+  EXPECT_TRUE(report->watertight) << label << ": " << report->topologyProblem;
+  EXPECT_EQ(report->eulerInput, report->eulerOutput) << label;
+  EXPECT_TRUE(report->balanced) << label << ": " << report->balanceProblem;
+  EXPECT_EQ(report->boundViolations, 0u) << label;
+  return *report;
 }
 
 inline void runRegressionCase(const RegressionCase& c, std::size_t maxLimitSamples) {
