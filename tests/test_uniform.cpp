@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <string>
@@ -372,6 +373,103 @@ TEST(Uniform, StepStencilsEqualSubdivideOnceBitForBit) {
     }
   }
   EXPECT_GT(compared, 3000u);  // 3,561 child vertices when written
+}
+
+/// StepStencils' terms (appendTerms) and combination bounds on `mesh`, what carries an
+/// affine fit of the parents through the step (bounds/transport.h throughLinearStep): the
+/// terms are exactly the points apply reads (with some parents NaN, a child is NaN iff a
+/// term names one), and at positions far from the origin apply's value is within
+/// relativeRounding * max |p| of the terms' sum in extended precision, whose weights sum to
+/// 1 within weightSumError and in absolute value to at most absWeightSum. Returns the child
+/// vertices checked.
+std::size_t expectStepTermsAndBounds(const TriangleMesh& mesh, const std::string& name) {
+  subdiv::StepOptions options;
+  options.allowBoundary = true;
+  auto step = subdiv::subdivideOnce(mesh, options);
+  EXPECT_TRUE(step.ok()) << name;
+  if (!step) return 0;
+  const std::size_t numChild = step->child.positions.size();
+  std::vector<Index> all(numChild);
+  for (std::size_t i = 0; i < numChild; ++i) all[i] = static_cast<Index>(i);
+  auto stencils = subdiv::StepStencils::build(mesh, options, all);
+  EXPECT_TRUE(stencils.ok()) << name;
+  if (!stencils) return 0;
+  const subdiv::StepStencils::CombinationBounds bounds = stencils->combinationBounds();
+  EXPECT_GE(bounds.absWeightSum, 1.0) << name;
+  EXPECT_LE(bounds.absWeightSum, 1.0 + 1e-13) << name;  // (Loop's rules, the crease rules and their blends are convex)
+  EXPECT_LE(bounds.weightSumError, 1e-14) << name;
+  EXPECT_GT(bounds.relativeRounding, 0.0) << name;
+  EXPECT_LE(bounds.relativeRounding, 1e-13) << name;
+  // Far from the origin, so that the rounding is large against the shape.
+  TriangleMesh moved = perturbed(mesh, 0.03, 5);
+  for (Vec3d& p : moved.positions) p = 1.7 * p + Vec3d(1234.5, -987.25, 55.125);
+  double maxAbs = 0.0;
+  for (const Vec3d& p : moved.positions) maxAbs = std::max({maxAbs, std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)});
+  std::vector<Vec3d> out(numChild);
+  stencils->apply(moved.positions, out);
+  std::vector<std::pair<Index, double>> terms;
+  std::size_t offRounding = 0, offSum = 0, offAbsSum = 0;
+  double worstRounding = 0.0;
+  for (std::size_t i = 0; i < numChild; ++i) {
+    terms.clear();
+    stencils->appendTerms(i, terms);
+    long double x = 0, y = 0, z = 0, sum = 0, absSum = 0;
+    for (const auto& [j, w] : terms) {
+      const Vec3d& p = moved.positions[j];
+      x += static_cast<long double>(w) * p.x, y += static_cast<long double>(w) * p.y, z += static_cast<long double>(w) * p.z;
+      sum += w, absSum += std::fabs(w);
+    }
+    const double error = static_cast<double>(std::max({std::fabs(out[i].x - x), std::fabs(out[i].y - y), std::fabs(out[i].z - z)}));
+    worstRounding = std::max(worstRounding, error / maxAbs);
+    offRounding += error <= bounds.relativeRounding * maxAbs ? 0 : 1;
+    offSum += std::fabs(static_cast<double>(sum - 1.0L)) <= bounds.weightSumError ? 0 : 1;
+    offAbsSum += static_cast<double>(absSum) <= bounds.absWeightSum ? 0 : 1;
+  }
+  EXPECT_EQ(offRounding, 0u) << name << ": apply's rounding beyond relativeRounding (worst " << worstRounding << " of max |p|, bound "
+                             << bounds.relativeRounding << ")";
+  EXPECT_GT(worstRounding, 0.0) << name;  // (the check sees rounding at all)
+  EXPECT_EQ(offSum, 0u) << name;
+  EXPECT_EQ(offAbsSum, 0u) << name;
+  // The terms are what apply reads.
+  std::mt19937 random(17);
+  for (int round = 0; round < 4; ++round) {
+    std::vector<Vec3d> probe = moved.positions;
+    std::vector<bool> isNaN(probe.size(), false);
+    for (std::size_t j = 0; j < probe.size(); ++j)
+      if (random() % 10 == 0) isNaN[j] = true, probe[j] = Vec3d(std::numeric_limits<double>::quiet_NaN());
+    stencils->apply(probe, out);
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < numChild; ++i) {
+      terms.clear();
+      stencils->appendTerms(i, terms);
+      const bool reads = std::any_of(terms.begin(), terms.end(), [&](const auto& term) { return isNaN[term.first]; });
+      differ += reads == std::isnan(out[i].x) ? 0 : 1;
+    }
+    EXPECT_EQ(differ, 0u) << name << ": child points whose terms are not the points apply reads";
+  }
+  return numChild;
+}
+
+TEST(Uniform, StepStencilsTermsAndCombinationBounds) {
+  std::size_t checked = 0;
+  checked += expectStepTermsAndBounds(perturbed(icosahedron(), 0.05, 3), "icosahedron");
+  checked += expectStepTermsAndBounds(perturbed(bipyramid(11), 0.05, 4), "bipyramid 11");
+  TriangleMesh isolated = perturbed(tetrahedron(), 0.05, 8);
+  isolated.positions.push_back({5.0, 5.0, 5.0});  // used by no face: copied
+  checked += expectStepTermsAndBounds(isolated, "tetrahedron with an unused vertex");
+  const std::filesystem::path dir = LOOPBOUND_DATA_DIR;
+  for (const std::string file : {"demo.obj", "valence_3.obj", "valence_12.obj", "pole_32.obj", "open/disc.obj",
+                                 "open/strip.obj", "open/cube_sharp.obj", "open/cube_semisharp.obj"}) {
+    auto mesh = loopbound::readMesh(dir / file);
+    ASSERT_TRUE(mesh.ok()) << mesh.error().what();
+    checked += expectStepTermsAndBounds(*mesh, file);
+    if (!mesh->tags.creases.empty()) {
+      TriangleMesh chaikin = *mesh;
+      chaikin.tags.creaseMethod = 1;
+      checked += expectStepTermsAndBounds(chaikin, file + " (Chaikin)");
+    }
+  }
+  EXPECT_GT(checked, 2500u);  // 2,635 child vertices when written
 }
 
 TEST(Uniform, StepStencilsRefuseAChildVertexPastTheStep) {

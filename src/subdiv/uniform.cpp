@@ -19,6 +19,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "loopbound/core/certified.h"
 #include "loopbound/subdiv/crease_rules.h"
 #include "loopbound/subdiv/loop_rules.h"
 
@@ -1172,6 +1173,63 @@ Expected<StepStencils> StepStencils::buildWith(const TriangleMesh& mesh, const S
       }
     }
     out.rules_.push_back(rule);
+  }
+  return out;
+}
+
+void StepStencils::appendTerms(std::size_t i, std::vector<std::pair<Index, double>>& out) const {
+  const Rule& rule = rules_[i];
+  const Index* n = index_.data() + rule.first;
+  switch (rule.kind) {
+    case Kind::Copy: out.emplace_back(rule.center, 1.0); break;
+    case Kind::CenterRing:
+    case Kind::CenterEnds:
+      out.emplace_back(rule.center, rule.a);
+      for (std::uint32_t k = 0; k < rule.count; ++k) out.emplace_back(n[k], rule.b);
+      break;
+    case Kind::Weighted:
+      out.emplace_back(rule.center, rule.a);
+      for (std::uint32_t k = 0; k < rule.count; ++k) out.emplace_back(n[k], weight_[rule.first + k]);
+      break;
+    case Kind::EdgeEnds: out.emplace_back(n[0], rule.a), out.emplace_back(n[1], rule.a); break;
+    case Kind::EdgeSmooth:
+    case Kind::EdgeBlend:
+      for (int k = 0; k < 4; ++k) out.emplace_back(n[k], k < 2 ? rule.a : rule.b);
+      break;
+  }
+}
+
+StepStencils::CombinationBounds StepStencils::combinationBounds() const {
+  // Per rule its weights as (weight, how many points take it), in apply's terms.
+  CombinationBounds out{0.0, 0.0, 0.0};
+  constexpr double u = 0x1p-53;  // (the unit round-off)
+  auto gammaUp = [](double k) { return roundUp(roundUp(k * u) / roundDown(1.0 - k * u)); };  // gamma_k = k u / (1 - k u)
+  for (const Rule& rule : rules_) {
+    double sum = 0.0, absSum = 0.0, terms = 0.0;
+    auto take = [&](double w, double times) { sum += times * w, absSum += times * std::fabs(w), terms += times; };
+    switch (rule.kind) {
+      case Kind::Copy: take(1.0, 1.0); break;
+      case Kind::CenterRing: take(rule.a, 1.0), take(rule.b, rule.count); break;
+      case Kind::CenterEnds: take(rule.a, 1.0), take(rule.b, 2.0); break;
+      case Kind::Weighted:
+        take(rule.a, 1.0);
+        for (std::uint32_t i = 0; i < rule.count; ++i) take(weight_[rule.first + i], 1.0);
+        break;
+      case Kind::EdgeEnds: take(rule.a, 2.0); break;
+      case Kind::EdgeSmooth:
+      case Kind::EdgeBlend: take(rule.a, 2.0), take(rule.b, 2.0); break;
+    }
+    // The computed sums are within gamma_(terms + 1) absSum of the exact ones (each product
+    // `times * w` exact: times is a small integer and w a Loop weight of few bits, or else
+    // rounded once more, inside the +1). apply's value: a sum of `terms` products in at
+    // most terms + 2 roundings, so within gamma_(terms + 3) of sum_j |S_ij| |p_j| per
+    // coordinate (Higham, Lemma 3.1 and 3.5).
+    // (The exact absSum <= computed / (1 - gamma) <= computed (1 + gamma_2k).)
+    const double absBound = roundUp(absSum * (1.0 + gammaUp(2.0 * (terms + 1.0))));
+    const double sumError = roundUp(gammaUp(terms + 1.0) * absBound);
+    out.absWeightSum = std::max(out.absWeightSum, absBound);
+    out.weightSumError = std::max(out.weightSumError, roundUp(roundUp(std::fabs(sum - 1.0)) + sumError));
+    out.relativeRounding = std::max(out.relativeRounding, roundUp(gammaUp(terms + 3.0) * absBound));
   }
   return out;
 }

@@ -42,6 +42,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "loopbound/core/expected.h"
@@ -128,6 +129,20 @@ class StepStencils {
   void apply(std::span<const Vec3d> parentPositions, std::span<Vec3d> out) const;
   [[nodiscard]] std::size_t size() const { return rules_.size(); }
   [[nodiscard]] std::size_t numParentVertices() const { return numParentVertices_; }
+  /// Child point i as the linear combination apply evaluates, sum_j S_ij p_j: its terms
+  /// (parent vertex j, weight S_ij) appended to `out`, one per point apply reads (a vertex
+  /// may appear twice). O(its rule's size).
+  void appendTerms(std::size_t i, std::vector<std::pair<Index, double>>& out) const;
+  /// The step as a linear map S, child i = sum_j S_ij p_j, bounded over every rule: what
+  /// carries an affine fit of the parents to the children (bounds/transport.h
+  /// throughLinearStep). All three are upper bounds, rounded up.
+  struct CombinationBounds {
+    double absWeightSum = 1.0;      ///< max_i sum_j |S_ij| (1 up to rounding: Loop's rules are convex)
+    double weightSumError = 0.0;    ///< max_i |sum_j S_ij - 1| (the stored weights' own rounding)
+    double relativeRounding = 0.0;  ///< per coordinate |apply's value - exact S_i p| <= this * max_j |p_j|
+  };
+  /// O(sum of the rules' sizes).
+  [[nodiscard]] CombinationBounds combinationBounds() const;
 
   /// How one child point is made from the parent positions (uniform.cpp: each kind is the
   /// expression subdivideOnce evaluates for it). Public for the implementation only.
