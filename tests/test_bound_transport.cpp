@@ -153,6 +153,101 @@ TEST(BoundTransport, CarriedPatchBoundsCoverTheMovedPatches) {
   }
 }
 
+/// One input face's fit, carried through the Loop step (throughLinearStep), is a transport of
+/// each of its level-1 patches' nets as the step computes them (refine/tiles.cpp carries the
+/// input faces' fits so): on input faces of the data meshes, the carried bound of each child
+/// patch covers the moved child patch's exact limit points three levels down, at positions
+/// far from the origin (the step's rounding). The fit must cover the children's whole
+/// support: without the moved point (the fit then exact for the others) the check fails.
+TEST(BoundTransport, AnInputFaceFitCarriedThroughTheStepCoversItsLevel1Patches) {
+  std::size_t checked = 0, exceededWithoutThePoint = 0;
+  std::array<bool, kMaxValence + 1> seen{};
+  for (const auto& [name, original] : testing::closedMeshesIn(LOOPBOUND_DATA_DIR)) {
+    TriangleMesh mesh = original;
+    for (Vec3d& p : mesh.positions) p = 3.0 * p + Vec3d(700.25, -120.5, 33.0);
+    subdiv::StepOptions options;
+    Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(mesh, options);
+    ASSERT_TRUE(step) << name;
+    std::vector<Index> all(step->child.positions.size());
+    for (std::size_t i = 0; i < all.size(); ++i) all[i] = static_cast<Index>(i);
+    Expected<subdiv::StepStencils> stencils = subdiv::StepStencils::build(mesh, options, all);
+    ASSERT_TRUE(stencils) << name;
+    const subdiv::StepStencils::CombinationBounds stepBounds = stencils->combinationBounds();
+    Expected<MeshTopology> topology = MeshTopology::build(step->child);
+    ASSERT_TRUE(topology) << name;
+    auto maxAbs = [](const std::vector<Vec3d>& points) {
+      double m = 0.0;
+      for (const Vec3d& p : points) m = std::max({m, std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)});
+      return m;
+    };
+    const std::size_t numInput = std::min<std::size_t>(mesh.triangles.size(), 40);
+    for (std::size_t input = 0; input < numInput; ++input) {
+      // Its children's patches and the control points they are made of.
+      std::vector<PatchIndices> children;
+      std::vector<std::pair<Index, double>> terms;
+      for (Index f = 4 * static_cast<Index>(input); f < 4 * static_cast<Index>(input) + 4; ++f) {
+        PatchIndices indices;
+        if (extractPatch(*topology, f, indices) != PatchStatus::Ok) continue;
+        if (findValenceTable(Parametrization::Exact, indices.valence) == nullptr) continue;
+        children.push_back(indices);
+        for (int i = 0; i < indices.numControlPoints(); ++i) stencils->appendTerms(indices.vertices[static_cast<std::size_t>(i)], terms);
+      }
+      std::vector<Index> support;
+      for (const auto& term : terms) support.push_back(term.first);
+      std::sort(support.begin(), support.end());
+      support.erase(std::unique(support.begin(), support.end()), support.end());
+      if (children.empty()) continue;
+      std::vector<Vec3d> restSupport;
+      for (Index v : support) restSupport.push_back(mesh.positions[v]);
+      const double size = netSize(restSupport);
+      std::vector<Vec3d> weights(support.size());
+      prepareTransportFit(restSupport, weights);
+      for (const Case& c : motions(1.0)) {
+        // The motion of every control point (relative to the support's size, about its first
+        // point; a support point with its index there, for "one point moved").
+        std::vector<Vec3d> moved(mesh.positions.size());
+        std::vector<std::size_t> indexInSupport(mesh.positions.size(), support.size());
+        for (std::size_t j = 0; j < support.size(); ++j) indexInSupport[support[j]] = j;
+        for (std::size_t v = 0; v < moved.size(); ++v)
+          moved[v] = restSupport[0] + size * c.motion((mesh.positions[v] - restSupport[0]) / size, indexInSupport[v]);
+        std::vector<Vec3d> level1(all.size());
+        stencils->apply(moved, level1);
+        std::vector<Vec3d> movedSupport;
+        for (Index v : support) movedSupport.push_back(moved[v]);
+        const double rounding0 = mulUp(stepBounds.relativeRounding, maxAbs(mesh.positions));
+        const double rounding1 = mulUp(stepBounds.relativeRounding, maxAbs(moved));
+        const BoundTransport transport = throughLinearStep(preparedBoundTransport(restSupport, movedSupport, weights),
+                                                           stepBounds.absWeightSum, stepBounds.weightSumError, rounding0, rounding1);
+        // The fit without the moved point ("one point moved"): exact for the others.
+        std::vector<Vec3d> restPart(restSupport.begin() + 1, restSupport.end()), movedPart(movedSupport.begin() + 1, movedSupport.end());
+        const BoundTransport partial = throughLinearStep(boundTransport(restPart, movedPart), stepBounds.absWeightSum,
+                                                         stepBounds.weightSumError, rounding0, rounding1);
+        for (const PatchIndices& child : children) {
+          std::vector<Vec3d> restNet, movedNet;
+          for (int i = 0; i < child.numControlPoints(); ++i) {
+            restNet.push_back(step->child.positions[child.vertices[static_cast<std::size_t>(i)]]);
+            movedNet.push_back(level1[child.vertices[static_cast<std::size_t>(i)]]);
+          }
+          const ValenceTable& table = *findValenceTable(Parametrization::Exact, child.valence);
+          const double before = boundPatch(table, restNet.data()).norm;
+          const double carried = carriedBound(transport, before);
+          ASSERT_TRUE(std::isfinite(carried)) << name << ", " << c.name;
+          const double measured = measuredDeviation(child.valence, movedNet);
+          const double rounding = 1e-12 * (netSize(movedNet) + glm::length(movedNet[0]));  // (the reference's own)
+          EXPECT_LE(measured, carried + rounding) << name << ", input face " << input << ", " << c.name;
+          if (std::string(c.name) == "one point moved" && measured > carriedBound(partial, before) + rounding) ++exceededWithoutThePoint;
+          seen[static_cast<std::size_t>(child.valence)] = true;
+          ++checked;
+        }
+      }
+    }
+  }
+  EXPECT_GT(checked, 1500u);
+  for (int n = 3; n <= 12; ++n) EXPECT_TRUE(seen[static_cast<std::size_t>(n)]) << "valence " << n;
+  EXPECT_GT(exceededWithoutThePoint, 0u);  // (the support is needed whole)
+  std::printf("%zu child patches checked; %zu exceed the bound carried without the moved point\n", checked, exceededWithoutThePoint);
+}
+
 TEST(BoundTransport, RigidAndAffineMotionsCarryTheBoundUnchanged) {
   const std::vector<Net> nets = dataNets(10);
   ASSERT_FALSE(nets.empty());
@@ -216,6 +311,16 @@ TEST(BoundTransport, CarriedBoundNeverComesFromANaN) {
   EXPECT_EQ(carriedBound({kInfinity, kInfinity}, 0.0), kInfinity);
   EXPECT_GE(carriedBound(unit, 0.25), 0.75);
   EXPECT_GE(carriedBound({1.0 + 1e-16, 0.1}, 0.2), 0.30000000000000004);  // (rounded up, never down)
+  // Through a step: a NaN or negative argument gives no bound; else the offset grows by the
+  // weights' sum error times |t| and the rounding (sqrt(3) per coordinate, the after's plus
+  // the before's scaled by ||A||).
+  const BoundTransport moved{2.0, 0.5, 1.0, 10.0};
+  EXPECT_EQ(carriedBound(throughLinearStep(moved, std::numeric_limits<double>::quiet_NaN(), 0.0, 0.0, 0.0), 1.0), kInfinity);
+  EXPECT_EQ(carriedBound(throughLinearStep(moved, 1.0, -1.0, 0.0, 0.0), 1.0), kInfinity);
+  const BoundTransport stepped = throughLinearStep(moved, 1.0, 1e-3, 1e-4, 2e-4);
+  EXPECT_EQ(stepped.scale, 2.0);
+  EXPECT_GE(stepped.offset, 2.0 * (0.25 + 1e-3 * 10.0 + std::sqrt(3.0) * (2e-4 + 2.0 * 1e-4)));
+  EXPECT_LE(stepped.offset, 1.0000001 * 2.0 * (0.25 + 1e-3 * 10.0 + std::sqrt(3.0) * (2e-4 + 2.0 * 1e-4)));
 }
 
 }  // namespace
