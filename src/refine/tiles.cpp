@@ -576,6 +576,8 @@ struct TileRefiner::State {
   TriangleMesh level1;  ///< after one Loop step (faces 4f + k)
   MeshTopology topology;
   subdiv::StepStencils step;  ///< every level-1 vertex from the input's positions (setPositions)
+  subdiv::StepStencils::CombinationBounds stepBounds;  ///< step's, for carrying a fit through it
+  std::vector<Vec3d> controlPoints;  ///< the positions level1's were made from (build, setPositions)
   std::vector<Index> usedVertices;  ///< input vertex of each control point (unused ones left out)
   std::size_t numInputVertices = 0;
   /// Per level-1 face its patch: valence n (6 regular), rotation (triangle corner of the net's
@@ -723,6 +725,16 @@ struct TileRefiner::State {
     /// pose ruled out is not made here where the carried lower bound rules it out as well.
     std::shared_ptr<const FormsLowerBounds> lower;
     std::vector<std::array<double, 2>> threshold;  ///< its formsThreshold
+    /// Per input face the fit of its control points (bounds/transport.h prepareTransportFit)
+    /// that serves the four level-1 patches made from them: carryUnits carries it through
+    /// the Loop step (throughLinearStep) and fits a level-1 net only where that loses.
+    /// The face's support, fitSupport[fitOffset[i] .. fitOffset[i + 1]), is the control
+    /// points its children's nets are made of (only those of its faces that carry: regular
+    /// and fan faces); fitPoints and fitWeights are parallel to it.
+    std::vector<std::uint32_t> fitOffset;
+    std::vector<Index> fitSupport;
+    std::vector<Vec3d> fitPoints, fitWeights;
+    double maxAbsCoordinate = 0.0;  ///< of its control points (the step's rounding there)
   };
   struct FormsCache {
     std::mutex mutex;
@@ -906,8 +918,8 @@ struct TileRefiner::State {
   /// The round-off slack every bound gets (refine(), adaptive.cpp "Round-off"): 1e-9 times
   /// the largest control-point coordinate.
   [[nodiscard]] double roundoffSlack() const { return detail::kRoundoffSlackRelative * maxAbsCoordinate; }
-  /// maxAbsCoordinate and bboxDiagonal of the control points. O(V).
-  void setScale(std::span<const Vec3d> controlPoints) {
+  /// maxAbsCoordinate and bboxDiagonal of controlPoints. O(V).
+  void setScale() {
     maxAbsCoordinate = 0.0;
     for (const Vec3d& x : controlPoints) maxAbsCoordinate = std::max({maxAbsCoordinate, std::fabs(x.x), std::fabs(x.y), std::fabs(x.z)});
     bboxDiagonal = loopbound::boundingBoxDiagonal(controlPoints);
@@ -1001,7 +1013,7 @@ struct TileRefiner::State {
       std::vector<std::uint8_t> keep;
       if (rest != nullptr && rest->complete) {
         const std::vector<std::pair<Index, std::uint8_t>> remaining =
-            carryUnits(every, *rest->complete, kEveryForm, rest->level1Positions, kEveryForm, *forms, threads);
+            carryUnits(every, *rest->complete, kEveryForm, *rest, kEveryForm, *forms, threads);
         every.clear();
         for (const auto& [unit, carried] : remaining) every.push_back(unit), keep.push_back(carried);
       }
@@ -1197,7 +1209,7 @@ struct TileRefiner::State {
       // those computeUnits makes).
       auto carriedLower = std::make_shared<FormsLowerBounds>(*known);
       const std::vector<std::pair<Index, std::uint8_t>> toMake =
-          carryUnits(units, *rest, restLimit, restPose->level1Positions, passLimit, *fresh, threads, restLower.get(),
+          carryUnits(units, *rest, restLimit, *restPose, passLimit, *fresh, threads, restLower.get(),
                      carriedLower.get(), &restPose->threshold);
       known = carriedLower;
       lowerMissing = true;
@@ -1328,11 +1340,82 @@ struct TileRefiner::State {
     const Index numFaces = topology.numFaces();
     return unit < numFaces ? std::span<const Index>(&unit, 1) : std::span<const Index>(fanFaces[unit - numFaces]);
   }
+  /// RestPose's per-input-face fits at the current positions (setRestPose). O(F (n + 6)):
+  /// the union of the supports, then a 3x3 inverse and 15 flops per point.
+  void prepareInputFaceFits(RestPose& rest) const {
+    rest.maxAbsCoordinate = maxAbsCoordinate;
+    rest.fitOffset.assign(numInputFaces + 1, 0);
+    std::vector<std::pair<Index, double>> terms;
+    std::vector<Index> support, all;
+    for (std::size_t input = 0; input < numInputFaces; ++input) {
+      terms.clear();
+      for (Index f = 4 * static_cast<Index>(input); f < 4 * static_cast<Index>(input) + 4; ++f) {
+        if (isGeneral(f)) continue;
+        const Patch& p = patch[f];
+        for (int i = 0; i < p.numControlPoints(); ++i) step.appendTerms(patchVertices[p.offset + static_cast<std::uint32_t>(i)], terms);
+      }
+      support.clear();
+      for (const auto& term : terms) support.push_back(term.first);
+      std::sort(support.begin(), support.end());
+      support.erase(std::unique(support.begin(), support.end()), support.end());
+      all.insert(all.end(), support.begin(), support.end());
+      rest.fitOffset[input + 1] = static_cast<std::uint32_t>(all.size());
+    }
+    rest.fitPoints.resize(all.size());
+    rest.fitWeights.resize(all.size());
+    for (std::size_t j = 0; j < all.size(); ++j) rest.fitPoints[j] = controlPoints[all[j]];
+    rest.fitSupport = std::move(all);
+    detail::CallThreads threads(0);
+    threads.forRange(std::size_t{0}, numInputFaces, std::size_t{64}, [&](const tbb::blocked_range<std::size_t>& range) {
+      for (std::size_t input = range.begin(); input != range.end(); ++input) {
+        const std::size_t first = rest.fitOffset[input], count = rest.fitOffset[input + 1] - first;
+        if (count != 0)
+          bounds::prepareTransportFit(std::span<const Vec3d>(rest.fitPoints.data() + first, count),
+                                      std::span<Vec3d>(rest.fitWeights.data() + first, count));
+      }
+    });
+  }
+  /// Per input face with a face in `units`, the transport of its fit (RestPose::fitWeights)
+  /// from the rest pose to here, carried through the Loop step to the level-1 points made
+  /// from its support (bounds/transport.h throughLinearStep): a transport of each of its
+  /// level-1 patches' nets, as stored here and at the rest. The others are left at +inf.
+  /// About 0.15 us per input face.
+  [[nodiscard]] std::vector<bounds::BoundTransport> inputFaceTransports(const std::vector<Index>& units, const RestPose& rest,
+                                                                        detail::CallThreads& threads) const {
+    const bounds::BoundTransport none{kInfinity, kInfinity, 0.0, kInfinity};
+    std::vector<bounds::BoundTransport> out(numInputFaces, none);
+    std::vector<std::uint8_t> wanted(numInputFaces, 0);
+    for (const Index& unit : units)
+      for (Index f : unitFaces(unit)) wanted[f / 4] = 1;
+    std::vector<Index> inputs;
+    for (std::size_t i = 0; i < numInputFaces; ++i)
+      if (wanted[i] != 0) inputs.push_back(static_cast<Index>(i));
+    // The step's rounding at either pose: per coordinate at most relativeRounding times the
+    // largest control-point coordinate (subdiv::StepStencils::combinationBounds).
+    const double roundingBefore = mulUp(stepBounds.relativeRounding, rest.maxAbsCoordinate);
+    const double roundingAfter = mulUp(stepBounds.relativeRounding, maxAbsCoordinate);
+    threads.forRange(std::size_t{0}, inputs.size(), std::size_t{32}, [&](const tbb::blocked_range<std::size_t>& range) {
+      std::vector<Vec3d> after;
+      for (std::size_t k = range.begin(); k != range.end(); ++k) {
+        const Index input = inputs[k];
+        const std::size_t first = rest.fitOffset[input], count = rest.fitOffset[input + 1] - first;
+        after.resize(count);
+        for (std::size_t j = 0; j < count; ++j) after[j] = controlPoints[rest.fitSupport[first + j]];
+        const bounds::BoundTransport parents =
+            bounds::preparedBoundTransport(std::span<const Vec3d>(rest.fitPoints.data() + first, count), after,
+                                           std::span<const Vec3d>(rest.fitWeights.data() + first, count));
+        out[input] = bounds::throughLinearStep(parents, stepBounds.absWeightSum, stepBounds.weightSumError, roundingBefore, roundingAfter);
+      }
+    });
+    return out;
+  }
   /// Bound transport (bounds/transport.h) of the units of `units` (as ensureForms lists
-  /// them) from snapshot `rest`, made for pass limit `restLimit` at the rest pose's level-1
-  /// positions `restPositions`, into `forms` (a copy of the base: the a-priori bounds at
-  /// these positions), in parallel: per face the transport of its net from the rest pose to
-  /// here, and every bound of the rest's snapshot (a form where the rest made one, else the
+  /// them) from snapshot `rest`, made for pass limit `restLimit` at the rest pose
+  /// `restPose`, into `forms` (a copy of the base: the a-priori bounds at these positions),
+  /// in parallel: per face a transport of its net from the rest pose to here (its input
+  /// face's fit through the Loop step, inputFaceTransports; where that makes a part fail
+  /// that could pass, the fit of its own level-1 net as well, each bound the smaller of the
+  /// two), and every bound of the rest's snapshot (a form where the rest made one, else the
   /// rest's a-priori bound: either is a bound at the rest pose), each the smaller of the
   /// carried one and the a-priori one here (its distance-form bit the rest's where the
   /// carried one is smaller: the same phi serves, so the form is kept). The piece sets the
@@ -1349,9 +1432,10 @@ struct TileRefiner::State {
   /// the patch (its a-priori bound here is below the rest's,
   /// `restThreshold`, by a factor that would make the rest's forms pass). For passLimit =
   /// kEveryForm (every form, setPositions) every part is carried.
-  /// Cost: about 0.3 us per face (the fit) and O(1) per bound.
+  /// Cost: about 0.15 us per input face (its fit), 0.3 us per face whose own fit is needed
+  /// (on the bench's bends about 3% of the units), and O(1) per bound.
   std::vector<std::pair<Index, std::uint8_t>> carryUnits(const std::vector<Index>& units, const DistanceForms& rest, double restLimit,
-                                                         const std::vector<Vec3d>& restPositions, double passLimit,
+                                                         const RestPose& restPose, double passLimit,
                                                          DistanceForms& forms, detail::CallThreads& threads,
                                                          const FormsLowerBounds* restLower = nullptr,
                                                          FormsLowerBounds* lowerHere = nullptr,
@@ -1361,54 +1445,73 @@ struct TileRefiner::State {
     // (A limit within 1% counts as the same: the round-off slack in it moves with the
     // positions' magnitude, by far less.)
     const bool restCoarser = !(restLimit <= 1.01 * passLimit);
+    const std::vector<bounds::BoundTransport> coarse = inputFaceTransports(units, restPose, threads);
     std::vector<std::uint8_t> carried(units.size(), 0), make(units.size(), 0);
     threads.forRange(std::size_t{0}, units.size(), std::size_t{8}, [&](const tbb::blocked_range<std::size_t>& range) {
       std::vector<Vec3d> before, after;
       std::vector<bounds::BoundTransport> transport;
       for (std::size_t u = range.begin(); u != range.end(); ++u) {
         const std::span<const Index> faces = unitFaces(units[u]);
-        transport.clear();
-        for (Index f : faces) {
-          netOf(f, after);
-          netAt(f, restPositions, before);
-          const auto count = static_cast<std::size_t>(patch[f].numControlPoints());
-          transport.push_back(bounds::boundTransport(std::span<const Vec3d>(before.data(), count), std::span<const Vec3d>(after.data(), count)));
-        }
         // The rest's lower bounds of the unit, where this pose has none yet: each part's is
         // that of one of its faces, so the smallest carried over the faces bounds it. (Less
         // this pose's round-off, as wholeTriangleLowerBounds takes off its own; kept only
         // where nearly as strong: a weak carried bound would stand in the way of the fresh
         // one, about 2 us, that could rule a part out.)
-        if (lowerHere != nullptr && restLower != nullptr && (*lowerHere)[faces[0]][0] < 0.0 && (*restLower)[faces[0]][0] >= 0.0) {
-          const std::array<double, 2>& restBound = (*restLower)[faces[0]];
-          std::array<double, 2> lower{kInfinity, kInfinity};
-          for (const bounds::BoundTransport& t : transport)
-            for (std::size_t p = 0; p < 2; ++p)
-              lower[p] = std::min(lower[p], std::max(0.0, bounds::carriedLowerBound(t, restBound[p]) * (1.0 - 1e-6) - 2.0 * slack));
-          if (lower[0] >= 0.9 * restBound[0] && lower[1] >= 0.9 * restBound[1])
-            for (Index f : faces) (*lowerHere)[f] = lower;
-        }
+        const bool lowerMissing =
+            lowerHere != nullptr && restLower != nullptr && (*lowerHere)[faces[0]][0] < 0.0 && (*restLower)[faces[0]][0] >= 0.0;
+        std::array<double, 2> lower{0.0, 0.0};
         const unsigned restParts = rest.partsMade[faces[0]];
         // A regular face's depth-1 cells stopped at one that failed (Depth1Bounds::children):
         // the others were never bounded at the rest, so made here they could pass.
         const unsigned restIncomplete = !isFanFace(faces[0]) && rest.depth1Bound[faces[0]].children < 4 ? 1u << kPart1 : 0u;
-        unsigned carriedFails = 0, restFails = 0;
-        for (std::size_t k = 0; k < faces.size(); ++k) {
-          carryFaceForms(faces[k], rest, transport[k], restParts, forms);
-          if (passLimit < 0.0) continue;
-          carriedFails |= partsFailing(faces[k], forms, rest, passLimit);
-          restFails |= restPartsFailing(faces[k], rest, restThreshold, passLimit);
-        }
-        if (units[u] >= numFaces) fanMaxima(forms, units[u] - numFaces);
-        unsigned needed = 0;
+        unsigned restFails = 0;
         if (passLimit >= 0.0)
-          for (int part : {kPart0, kPart1}) {
-            const bool fails = lowerHere != nullptr ? needsForms(faces[0], part, passLimit, *lowerHere)
-                                                    : !(formsThreshold[faces[0]][static_cast<std::size_t>(part)] <= passLimit);
-            if (fails) needed |= 1u << part;
-          }
+          for (Index f : faces) restFails |= restPartsFailing(f, rest, restThreshold, passLimit);
         const unsigned couldPass = ~restFails | ~restParts | restIncomplete | (restCoarser ? 3u : 0u);
-        make[u] = static_cast<std::uint8_t>(needed & carriedFails & couldPass & 3u);
+        // Every bound carried with `transport` (per face; the smaller of it and what `forms`
+        // holds), then the parts to make. Twice at most: with the input faces' fits, and
+        // where those lose what could pass, with each level-1 net's own fit, tighter where
+        // the motion bends (residuals over a smaller net) and about 4x the cost.
+        auto carryWith = [&]() -> unsigned {
+          if (lowerMissing) {
+            const std::array<double, 2>& restBound = (*restLower)[faces[0]];
+            std::array<double, 2> here{kInfinity, kInfinity};
+            for (const bounds::BoundTransport& t : transport)
+              for (std::size_t p = 0; p < 2; ++p)
+                here[p] = std::min(here[p], std::max(0.0, bounds::carriedLowerBound(t, restBound[p]) * (1.0 - 1e-6) - 2.0 * slack));
+            for (std::size_t p = 0; p < 2; ++p) lower[p] = std::max(lower[p], here[p]);
+            if (lower[0] >= 0.9 * restBound[0] && lower[1] >= 0.9 * restBound[1])
+              for (Index f : faces) (*lowerHere)[f] = lower;
+          }
+          unsigned carriedFails = 0;
+          for (std::size_t k = 0; k < faces.size(); ++k) {
+            carryFaceForms(faces[k], rest, transport[k], restParts, forms);
+            if (passLimit >= 0.0) carriedFails |= partsFailing(faces[k], forms, rest, passLimit);
+          }
+          if (units[u] >= numFaces) fanMaxima(forms, units[u] - numFaces);
+          unsigned needed = 0;
+          if (passLimit >= 0.0)
+            for (int part : {kPart0, kPart1}) {
+              const bool fails = lowerHere != nullptr ? needsForms(faces[0], part, passLimit, *lowerHere)
+                                                      : !(formsThreshold[faces[0]][static_cast<std::size_t>(part)] <= passLimit);
+              if (fails) needed |= 1u << part;
+            }
+          return needed & carriedFails & couldPass & 3u;
+        };
+        transport.clear();
+        for (Index f : faces) transport.push_back(coarse[f / 4]);
+        unsigned parts = carryWith();
+        if (parts != 0) {
+          transport.clear();
+          for (Index f : faces) {
+            netOf(f, after);
+            netAt(f, restPose.level1Positions, before);
+            const auto count = static_cast<std::size_t>(patch[f].numControlPoints());
+            transport.push_back(bounds::boundTransport(std::span<const Vec3d>(before.data(), count), std::span<const Vec3d>(after.data(), count)));
+          }
+          parts = carryWith();
+        }
+        make[u] = static_cast<std::uint8_t>(parts);
         carried[u] = static_cast<std::uint8_t>(restParts & ~make[u]);
       }
     });
@@ -1790,7 +1893,8 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBu
   state->usedVertices = std::move(used);
   state->numInputVertices = input.positions.size();
   state->numInputFaces = mesh.triangles.size();
-  state->setScale(mesh.positions);
+  state->controlPoints = mesh.positions;
+  state->setScale();
   subdiv::StepOptions stepOptions;
   stepOptions.allowBoundary = true;  // (OpenSubdiv's boundary rules; crease rules from the tags)
   Expected<subdiv::RefinementStep> step = subdiv::subdivideOnce(mesh, stepOptions);
@@ -1813,6 +1917,7 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBu
     Expected<subdiv::StepStencils> stencils = subdiv::StepStencils::build(mesh, stepOptions, all);
     if (!stencils) return stencils.error();
     state->step = std::move(*stencils);
+    state->stepBounds = state->step.combinationBounds();
   }
   Expected<MeshTopology> topology = MeshTopology::build(state->level1);
   if (!topology) return topology.error();
@@ -1943,10 +2048,10 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBu
 Status TileRefiner::setPositions(std::span<const Vec3d> positions, FormsAtNewPositions forms) {
   State& s = *state_;
   if (Status usable = detail::checkNewPositions(positions, s.numInputVertices); !usable) return usable;
-  std::vector<Vec3d> controlPoints(s.usedVertices.size());
+  std::vector<Vec3d>& controlPoints = s.controlPoints;
   for (std::size_t v = 0; v < s.usedVertices.size(); ++v) controlPoints[v] = positions[s.usedVertices[v]];
   s.step.apply(controlPoints, s.level1.positions);
-  s.setScale(controlPoints);
+  s.setScale();
   s.computeBounds(forms == FormsAtNewPositions::CarryFromRestPose);
   return {};
 }
@@ -1956,6 +2061,7 @@ void TileRefiner::setRestPose() {
   auto rest = std::make_shared<State::RestPose>();
   rest->level1Positions = s.level1.positions;
   rest->threshold = s.formsThreshold;
+  s.prepareInputFaceFits(*rest);
   const std::lock_guard<std::mutex> lock(s.formsCache.mutex);
   rest->covered = s.formsCache.covered;
   rest->lower = s.formsCache.lower;
