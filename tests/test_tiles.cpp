@@ -717,6 +717,53 @@ TEST(Tiles, FormsCarriedFromTheRestPoseVerifyAtTheMovedPositions) {
   EXPECT_EQ(runs, meshes.size() * 2 * 5 * 2);
 }
 
+TEST(Tiles, GeneralFacesBoundsCarriedFromTheRestPoseVerify) {
+  // The general faces (boundaries, creases, darts, corner tags, semi-sharp features) carry
+  // their cells' and pieces' bounds from the rest pose by the fit of each face's net: every
+  // carried result verifies against OpenSubdiv at the moved mesh; under rigid motion every
+  // general face's bounds are carried and the triangles are a fresh refiner's (to 1%).
+  std::size_t runs = 0;
+  for (const auto& [name, mesh] : featureMeshes()) {
+    if (name.find("jitter") != std::string::npos) continue;
+    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+    ASSERT_TRUE(tiles.ok()) << name;
+    const double diagonal = tiles->boundingBoxDiagonal();
+    const std::array<double, 2> relative{0.005, 0.001};
+    std::array<std::size_t, 2> restTriangles{};
+    for (std::size_t k = 0; k < 2; ++k) {
+      TileOptions rest;
+      rest.eps = relative[k] * diagonal;
+      const RefineResult at = tiles->refine(rest);
+      ASSERT_TRUE(at.met) << name;
+      restTriangles[k] = at.mesh.triangles.size();
+    }
+    tiles->setRestPose();
+    for (const PoseChange& change : poseChanges(diagonal)) {
+      const std::string motion = change.name;
+      if (motion == "mirror x3") continue;  // (the forms' test covers it; general bounds carry as any)
+      TriangleMesh moved = mesh;
+      for (Vec3d& p : moved.positions) p = change.move(p);
+      ASSERT_TRUE(tiles->setPositions(moved.positions, FormsAtNewPositions::CarryFromRestPose).ok());
+      for (std::size_t k = 0; k < 2; ++k) {
+        TileOptions options;
+        options.eps = relative[k] * diagonal;
+        const RefineResult carried = tiles->refine(options);
+        const std::string label = name + " " + motion + " " + std::to_string(relative[k]);
+        EXPECT_TRUE(carried.met) << label << ": " << carried.reason;
+        expectVerified(moved, carried, options.eps, 60'000, label);
+        std::printf("%-26s %-12s eps %.1f%%: %6zu triangles (rest %6zu); general faces carried %4zu\n", name.c_str(), motion.c_str(),
+                    100 * relative[k], carried.mesh.triangles.size(), restTriangles[k], carried.generalFacesCarried);
+        if (motion == "rigid") {
+          EXPECT_GT(carried.generalFacesCarried, 0u) << label;
+          EXPECT_LE(static_cast<double>(carried.mesh.triangles.size()), 1.01 * static_cast<double>(restTriangles[k])) << label;
+        }
+        ++runs;
+      }
+    }
+  }
+  EXPECT_EQ(runs, 12u * 4 * 2);
+}
+
 TEST(Tiles, FormsCarriedFromAnotherEpsVerify) {
   // The rest pose refined at other eps than the frames' (a renderer changing its eps, a
   // camera): the snapshot nearest below or above is carried. Its bounds were made only as

@@ -712,6 +712,24 @@ struct TileRefiner::State {
     std::shared_ptr<const DistanceForms> forms;
     std::shared_ptr<DistanceForms> fresh;
   };
+  /// The general faces' bounds at one pass limit (featureBound splits by the eps, so they
+  /// depend on it): per general face, per depth computed so far, its cells' largest bound and
+  /// per set of finer sides its pieces' (bit m of `pieces`: set m computed), raw. Made by
+  /// refine() where its fixed point asks (in order, so the same at every call with the same
+  /// positions and limit) and kept, like the forms, for the last kCoveredLimits limits.
+  struct GeneralDepth {
+    double cell = 0.0;
+    std::array<double, 8> piece{};
+    std::uint8_t pieces = 0;
+    bool made = false;  ///< `cell` is made (a depth can be skipped: nothing passes)
+  };
+  struct GeneralBounds {
+    std::vector<std::vector<GeneralDepth>> face;  ///< per general face, per depth 0 .. size - 1
+  };
+  struct GeneralLimit {
+    double passLimit = 0.0;
+    std::shared_ptr<const GeneralBounds> bounds;
+  };
   /// The rest pose (TileRefiner::setRestPose): the level-1 positions the forms of its
   /// snapshots were made at, and the snapshots (those made at it until the next
   /// setPositions; with formsAtSetPositions its complete forms). setPositions with
@@ -735,6 +753,9 @@ struct TileRefiner::State {
     std::vector<Index> fitSupport;
     std::vector<Vec3d> fitPoints, fitWeights;
     double maxAbsCoordinate = 0.0;  ///< of its control points (the step's rounding there)
+    /// The general faces' bounds made at it (GeneralCache's, at setRestPose and until the
+    /// next setPositions): carried per face by the fit of its net (refine()).
+    std::vector<GeneralLimit> generalCovered;
   };
   struct FormsCache {
     std::mutex mutex;
@@ -789,24 +810,6 @@ struct TileRefiner::State {
   /// Loop limit mask); kInvalidIndex elsewhere.
   std::vector<Index> featureSourceFace;
   std::vector<std::uint8_t> featureSourceCorner;
-  /// The general faces' bounds at one pass limit (featureBound splits by the eps, so they
-  /// depend on it): per general face, per depth computed so far, its cells' largest bound and
-  /// per set of finer sides its pieces' (bit m of `pieces`: set m computed), raw. Made by
-  /// refine() where its fixed point asks (in order, so the same at every call with the same
-  /// positions and limit) and kept, like the forms, for the last kCoveredLimits limits.
-  struct GeneralDepth {
-    double cell = 0.0;
-    std::array<double, 8> piece{};
-    std::uint8_t pieces = 0;
-    bool made = false;  ///< `cell` is made (a depth can be skipped: nothing passes)
-  };
-  struct GeneralBounds {
-    std::vector<std::vector<GeneralDepth>> face;  ///< per general face, per depth 0 .. size - 1
-  };
-  struct GeneralLimit {
-    double passLimit = 0.0;
-    std::shared_ptr<const GeneralBounds> bounds;
-  };
   struct GeneralCache {
     std::mutex mutex;
     std::vector<GeneralLimit> covered;  ///< the most recent kCoveredLimits
@@ -816,10 +819,31 @@ struct TileRefiner::State {
   /// Neither a fan face nor general: a regular tile (RegularTileBound, the distance forms).
   [[nodiscard]] bool isRegular(Index f) const { return fanOfFace[f] == kInvalidIndex && generalOfFace[f] == kInvalidIndex; }
   /// General face g's net into net[0 ..] (grown when needed).
-  void generalNetOf(std::size_t g, std::vector<Vec3d>& net) const {
+  void generalNetOf(std::size_t g, std::vector<Vec3d>& net) const { generalNetAt(g, level1.positions, net); }
+  /// generalNetOf at the level-1 positions `positions` (the rest pose's).
+  void generalNetAt(std::size_t g, const std::vector<Vec3d>& positions, std::vector<Vec3d>& net) const {
     const GeneralFace& face = general[g];
     if (net.size() < generalAccess.stride) net.resize(generalAccess.stride);
-    for (std::uint32_t i = 0; i < face.numPoints; ++i) net[i] = level1.positions[generalNet[face.netOffset + i]];
+    for (std::uint32_t i = 0; i < face.numPoints; ++i) net[i] = positions[generalNet[face.netOffset + i]];
+  }
+  /// The rest pose's general bounds to carry to `passLimit` (refine()), as restSnapshotFor
+  /// chooses the forms': the nearest limit at or below it (down to half), else the nearest in
+  /// ratio; null without a rest pose, when not carrying, or when it has none. Takes the
+  /// forms' lock.
+  [[nodiscard]] std::shared_ptr<const GeneralBounds> restGeneralFor(double passLimit, std::shared_ptr<const RestPose>& restPose,
+                                                                    double& restLimit) const {
+    const std::lock_guard<std::mutex> lock(formsCache.mutex);
+    if (!formsCache.carrying || formsCache.rest == nullptr || !(passLimit > 0.0)) return nullptr;
+    std::shared_ptr<const GeneralBounds> best;
+    double bestDistance = kInfinity;
+    for (const GeneralLimit& covered : formsCache.rest->generalCovered) {
+      if (!(covered.passLimit > 0.0)) continue;
+      const double ratio = covered.passLimit / passLimit;
+      const double distance = ratio <= 1.01 && ratio >= 0.5 ? std::fabs(1.0 - ratio) : 1.0 + std::fabs(std::log(ratio));
+      if (distance < bestDistance) bestDistance = distance, best = covered.bounds, restLimit = covered.passLimit;
+    }
+    if (best) restPose = formsCache.rest;
+    return best;
   }
   std::vector<std::vector<Index>> fanFaces;  ///< per fan, its faces
   /// Per fan, per face (fanFaces order): the face across its side opposite the fan's vertex.
@@ -2062,6 +2086,10 @@ void TileRefiner::setRestPose() {
   rest->level1Positions = s.level1.positions;
   rest->threshold = s.formsThreshold;
   s.prepareInputFaceFits(*rest);
+  {
+    const std::lock_guard<std::mutex> lock(s.generalCache.mutex);
+    rest->generalCovered = s.generalCache.covered;
+  }
   const std::lock_guard<std::mutex> lock(s.formsCache.mutex);
   rest->covered = s.formsCache.covered;
   rest->lower = s.formsCache.lower;
@@ -2253,14 +2281,60 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   const int firstGeneralDepth = passLimit < 0.0 ? maxDepth : 0;
   if (!general.empty() && !generalHeld && passLimit >= 0.0) {
     State::GeneralBounds& made = writableGeneral();
+    // Carried from the rest pose (setPositions with CarryFromRestPose): its bounds at the
+    // nearest limit (State::restGeneralFor), each carried by the fit of its face's net
+    // (bounds/transport.h; every general bound is of the form it carries: the feature
+    // patches' basis functions and limit rows are convex too, and the hull bounds bound the
+    // same difference).
+    double restLimit = 0.0;
+    std::shared_ptr<const State::RestPose> restPose;
+    const std::shared_ptr<const State::GeneralBounds> restGeneral = s.restGeneralFor(passLimit, restPose, restLimit);
+    std::vector<std::uint8_t> carriedHere(restGeneral ? general.size() : 0, 0);
     threads.forRange(std::size_t{0}, general.size(), std::size_t{4}, [&](const tbb::blocked_range<std::size_t>& range) {
-      std::vector<Vec3d> net;
-      for (std::size_t g = range.begin(); g != range.end(); ++g)
-        for (int d = firstGeneralDepth; d <= maxDepth; ++d) {
-          makeGeneralCells(g, d, made.face[g], net);
-          if (made.face[g][static_cast<std::size_t>(d)].cell <= passLimit) break;
+      std::vector<Vec3d> net, restNet;
+      for (std::size_t g = range.begin(); g != range.end(); ++g) {
+        std::vector<State::GeneralDepth>& into = made.face[g];
+        bounds::BoundTransport transport{kInfinity, kInfinity, 0.0, kInfinity};
+        if (restGeneral) {
+          s.generalNetOf(g, net);
+          s.generalNetAt(g, restPose->level1Positions, restNet);
+          const State::GeneralFace& face = general[g];
+          transport = bounds::boundTransport(std::span<const Vec3d>(restNet.data(), face.numPoints), std::span<const Vec3d>(net.data(), face.numPoints));
         }
+        for (int d = firstGeneralDepth; d <= maxDepth; ++d) {
+          const auto at = static_cast<std::size_t>(d);
+          const std::vector<State::GeneralDepth>* rest = restGeneral ? &restGeneral->face[g] : nullptr;
+          if (rest != nullptr && rest->size() > at && (*rest)[at].made) {
+            const State::GeneralDepth& from = (*rest)[at];
+            const double carried = bounds::carriedBound(transport, from.cell);
+            // Kept where it passes, and where it fails but the rest's failed too, even
+            // shrunk as far as the motion shrinks (made here it would most likely fail
+            // too); else made here, the smaller of the two kept.
+            const bool keep = carried <= passLimit || (!(from.cell <= restLimit) && !(transport.shrink * from.cell <= passLimit));
+            if (into.size() <= at) into.resize(at + 1);
+            if (!keep) makeGeneralCells(g, d, into, net);
+            State::GeneralDepth& here = into[at];
+            here.cell = keep ? carried : detail::smallerBound(carried, here.cell);
+            here.made = true;
+            if (keep) {
+              // The piece sets the rest made, where they pass carried (the others are made
+              // here when a pass asks).
+              for (unsigned m = 0; m < 8; ++m) {
+                if (!(from.pieces >> m & 1u)) continue;
+                const double piece = bounds::carriedBound(transport, from.piece[m]);
+                if (piece <= passLimit) here.piece[m] = piece, here.pieces = static_cast<std::uint8_t>(here.pieces | 1u << m);
+              }
+              carriedHere[g] = 1;
+            }
+            if (here.cell <= passLimit) break;
+            continue;
+          }
+          makeGeneralCells(g, d, into, net);
+          if (into[at].cell <= passLimit) break;
+        }
+      }
     });
+    result.generalFacesCarried = static_cast<std::size_t>(std::count(carriedHere.begin(), carriedHere.end(), std::uint8_t{1}));
   }
 
   const auto isFanFace = [&](Index f) { return s.isFanFace(f); };
@@ -3253,11 +3327,16 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   });
 
 
-  // The general faces' bounds this call made, for the next calls at this limit.
+  // The general faces' bounds this call made, for the next calls at this limit (and, at the
+  // rest pose, for the frames that carry them).
   if (generalMade) {
+    auto same = [&](const State::GeneralLimit& covered) { return covered.passLimit == passLimit; };
+    {
+      const std::lock_guard<std::mutex> lock(s.formsCache.mutex);
+      if (s.formsCache.atRestPose) State::keepRecent(s.formsCache.rest->generalCovered, State::GeneralLimit{passLimit, generalMade}, same);
+    }
     const std::lock_guard<std::mutex> lock(s.generalCache.mutex);
-    State::keepRecent(s.generalCache.covered, State::GeneralLimit{passLimit, std::move(generalMade)},
-                      [&](const State::GeneralLimit& covered) { return covered.passLimit == passLimit; });
+    State::keepRecent(s.generalCache.covered, State::GeneralLimit{passLimit, std::move(generalMade)}, same);
   }
 
   // The chain levels this call bounded, for the next calls (unless one bounded more first).

@@ -169,6 +169,9 @@ struct RefineResult {
   /// FormsAtNewPositions::CarryFromRestPose); whichever call made the snapshot. 0 otherwise.
   std::size_t formFacesMade = 0;
   std::size_t formFacesCarried = 0;
+  /// TileRefiner: the general faces (boundaries, creases, corners) whose bounds this call
+  /// carried from the rest pose (CarryFromRestPose) rather than made. 0 otherwise.
+  std::size_t generalFacesCarried = 0;
 };
 
 /// One quadtree node as seen by tests and tools (forest introspection).

@@ -99,17 +99,20 @@ enum class FormsAtNewPositions : std::uint8_t {
   /// result of refine() is then a function of the positions and the options alone.
   Recompute,
   /// Carried from the rest pose (TileRefiner::setRestPose; Recompute if there is none) by
-  /// bound transport (bounds/transport.h): per level-1 face the affine fit of its net from
-  /// the rest pose to the new positions gives carried = ||A|| bound + 2 max |r_i|, which
-  /// holds at the new positions as it held at the rest pose, in the same form. Where the
-  /// rest pose has no forms for an eps, or a carried bound fails where the rest's passed,
-  /// that unit's forms are made at the new positions as with Recompute. For animation
-  /// near a rest pose (skinning, rigid parts): a fit is about 0.25 us per face against up
-  /// to 20 us for the forms. The result then depends on the rest pose too (its bounds are
-  /// carried, looser by the motion's non-affine part), and its triangles may differ from a
-  /// Recompute's; every bound holds all the same (RefineResult::formFacesCarried counts the
-  /// faces whose forms were carried). The general faces' bounds (open and tagged meshes)
-  /// are not carried: they are made at the new positions as with Recompute.
+  /// bound transport (bounds/transport.h): an affine fit (A, t) from the rest pose to the
+  /// new positions gives carried = ||A|| bound + 2 max |r_i|, which holds at the new
+  /// positions as it held at the rest pose, in the same form. One fit per input face, over
+  /// the control points its level-1 patches are made of, serves its four patches through
+  /// the Loop step; a level-1 net's own fit is made where that one loses. Where the rest
+  /// pose has no forms for an eps, or a carried bound fails where the rest's passed, that
+  /// unit's forms are made at the new positions as with Recompute. The general faces'
+  /// bounds (boundaries, creases, corners; open and tagged meshes) are carried by the fit of
+  /// each face's net, and made again where a carried one fails where the rest's passed. For
+  /// animation near a rest pose (skinning, rigid parts): a fit is about 0.15 us per input
+  /// face against up to 20 us per level-1 face for the forms. The result then depends on
+  /// the rest pose too (its bounds are carried, looser by the motion's non-affine part), and
+  /// its triangles may differ from a Recompute's; every bound holds all the same
+  /// (RefineResult::formFacesCarried and generalFacesCarried count the faces carried).
   CarryFromRestPose,
 };
 
