@@ -344,34 +344,42 @@ std::size_t expectStepStencilsEqualSteps(const TriangleMesh& mesh, const std::st
   return numChild;
 }
 
-TEST(Uniform, StepStencilsEqualSubdivideOnceBitForBit) {
-  std::size_t compared = 0;
-  compared += expectStepStencilsEqualSteps(perturbed(icosahedron(), 0.05, 3), "icosahedron");
-  compared += expectStepStencilsEqualSteps(perturbed(bipyramid(11), 0.05, 4), "bipyramid 11");
+/// The meshes the step stencils are checked on: closed, open and with an unused vertex; the
+/// bundled meshes, untagged and tagged (creases, corners, semi-sharp), and the sharp path's
+/// other two ways in: edge-and-corner boundaries, Chaikin's method.
+std::vector<std::pair<std::string, TriangleMesh>> stepStencilMeshes() {
+  std::vector<std::pair<std::string, TriangleMesh>> meshes;
+  meshes.emplace_back("icosahedron", perturbed(icosahedron(), 0.05, 3));
+  meshes.emplace_back("bipyramid 11", perturbed(bipyramid(11), 0.05, 4));
   TriangleMesh open = perturbed(octahedron(), 0.05, 20);
   open.triangles.pop_back();
-  compared += expectStepStencilsEqualSteps(open, "octahedron minus a face");
+  meshes.emplace_back("octahedron minus a face", std::move(open));
   TriangleMesh isolated = perturbed(tetrahedron(), 0.05, 8);
   isolated.positions.push_back({5.0, 5.0, 5.0});  // used by no face: copied
-  compared += expectStepStencilsEqualSteps(isolated, "tetrahedron with an unused vertex");
-  // The bundled meshes, closed and open, untagged and tagged (creases, corners, semi-sharp),
-  // and the sharp path's other two ways in: edge-and-corner boundaries, Chaikin's method.
+  meshes.emplace_back("tetrahedron with an unused vertex", std::move(isolated));
   const std::filesystem::path dir = LOOPBOUND_DATA_DIR;
   for (const std::string file : {"demo.obj", "valence_3.obj", "valence_12.obj", "pole_32.obj", "open/disc.obj",
                                  "open/strip.obj", "open/tube.obj", "open/cube_sharp.obj", "open/cube_semisharp.obj"}) {
     auto mesh = loopbound::readMesh(dir / file);
-    ASSERT_TRUE(mesh.ok()) << mesh.error().what();
-    compared += expectStepStencilsEqualSteps(*mesh, file);
+    EXPECT_TRUE(mesh.ok()) << mesh.error().what();
+    if (!mesh) continue;
+    meshes.emplace_back(file, *mesh);
     if (mesh->tags.creases.empty() && !mesh->tags.corners.empty()) continue;
     TriangleMesh variant = *mesh;
     if (!variant.tags.empty()) {
       variant.tags.creaseMethod = 1;
-      compared += expectStepStencilsEqualSteps(variant, file + " (Chaikin)");
+      meshes.emplace_back(file + " (Chaikin)", std::move(variant));
     } else if (file.starts_with("open/")) {
       variant.tags.interpolateBoundary = 1;
-      compared += expectStepStencilsEqualSteps(variant, file + " (edge and corner)");
+      meshes.emplace_back(file + " (edge and corner)", std::move(variant));
     }
   }
+  return meshes;
+}
+
+TEST(Uniform, StepStencilsEqualSubdivideOnceBitForBit) {
+  std::size_t compared = 0;
+  for (const auto& [name, mesh] : stepStencilMeshes()) compared += expectStepStencilsEqualSteps(mesh, name);
   EXPECT_GT(compared, 3000u);  // 3,561 child vertices when written
 }
 
@@ -452,24 +460,8 @@ std::size_t expectStepTermsAndBounds(const TriangleMesh& mesh, const std::string
 
 TEST(Uniform, StepStencilsTermsAndCombinationBounds) {
   std::size_t checked = 0;
-  checked += expectStepTermsAndBounds(perturbed(icosahedron(), 0.05, 3), "icosahedron");
-  checked += expectStepTermsAndBounds(perturbed(bipyramid(11), 0.05, 4), "bipyramid 11");
-  TriangleMesh isolated = perturbed(tetrahedron(), 0.05, 8);
-  isolated.positions.push_back({5.0, 5.0, 5.0});  // used by no face: copied
-  checked += expectStepTermsAndBounds(isolated, "tetrahedron with an unused vertex");
-  const std::filesystem::path dir = LOOPBOUND_DATA_DIR;
-  for (const std::string file : {"demo.obj", "valence_3.obj", "valence_12.obj", "pole_32.obj", "open/disc.obj",
-                                 "open/strip.obj", "open/cube_sharp.obj", "open/cube_semisharp.obj"}) {
-    auto mesh = loopbound::readMesh(dir / file);
-    ASSERT_TRUE(mesh.ok()) << mesh.error().what();
-    checked += expectStepTermsAndBounds(*mesh, file);
-    if (!mesh->tags.creases.empty()) {
-      TriangleMesh chaikin = *mesh;
-      chaikin.tags.creaseMethod = 1;
-      checked += expectStepTermsAndBounds(chaikin, file + " (Chaikin)");
-    }
-  }
-  EXPECT_GT(checked, 2500u);  // 2,635 child vertices when written
+  for (const auto& [name, mesh] : stepStencilMeshes()) checked += expectStepTermsAndBounds(mesh, name);
+  EXPECT_GT(checked, 3000u);  // 3,561 child vertices when written
 }
 
 TEST(Uniform, StepStencilsRefuseAChildVertexPastTheStep) {
