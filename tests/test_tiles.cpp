@@ -717,6 +717,48 @@ TEST(Tiles, FormsCarriedFromTheRestPoseVerifyAtTheMovedPositions) {
   EXPECT_EQ(runs, meshes.size() * 2 * 5 * 2);
 }
 
+TEST(Tiles, ARestPoseRefinedBelowTheFramesEpsKeepsAMarginForTheMotion) {
+  // A frame carries the rest's finest snapshot at or below its eps (down to half): refined at
+  // the rest also at 0.9 eps, its forms were tightened further, and a motion that stretches
+  // (a bend: ||A|| above 1) makes fewer of them fail, so fewer are made again. Every result
+  // verified at the moved mesh.
+  std::size_t fewer = 0, checked = 0;
+  for (const char* name : {"torus.obj", "valence_9.obj", "demo.obj"}) {
+    TriangleMesh mesh;
+    ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/" + name, mesh));
+    const double diagonal = boundingBoxDiagonal(mesh.positions);
+    std::array<std::size_t, 2> made{};
+    for (int margin = 0; margin < 2; ++margin) {
+      Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+      ASSERT_TRUE(tiles.ok()) << name;
+      TileOptions options;
+      options.eps = 0.002 * diagonal;
+      ASSERT_TRUE(tiles->refine(options).met) << name;
+      if (margin) {
+        TileOptions finer = options;
+        finer.eps *= 0.9;
+        ASSERT_TRUE(tiles->refine(finer).met) << name;
+      }
+      tiles->setRestPose();
+      TriangleMesh moved = mesh;
+      for (const PoseChange& change : poseChanges(diagonal))
+        if (std::string(change.name) == "bend")
+          for (Vec3d& p : moved.positions) p = change.move(p);
+      ASSERT_TRUE(tiles->setPositions(moved.positions, FormsAtNewPositions::CarryFromRestPose).ok());
+      const RefineResult carried = tiles->refine(options);
+      const std::string label = std::string(name) + (margin ? " (rest also at 0.9 eps)" : "");
+      EXPECT_TRUE(carried.met) << label;
+      expectVerified(moved, carried, options.eps, 60'000, label);
+      made[static_cast<std::size_t>(margin)] = carried.formFacesMade;
+      std::printf("%-34s bend at 0.2%%: %6zu triangles; faces carried %5zu, made %5zu\n", label.c_str(), carried.mesh.triangles.size(),
+                  carried.formFacesCarried, carried.formFacesMade);
+    }
+    fewer += made[1] < made[0] ? 1 : 0;
+    ++checked;
+  }
+  EXPECT_EQ(fewer, checked);
+}
+
 TEST(Tiles, GeneralFacesBoundsCarriedFromTheRestPoseVerify) {
   // The general faces (boundaries, creases, darts, corner tags, semi-sharp features) carry
   // their cells' and pieces' bounds from the rest pose by the fit of each face's net: every

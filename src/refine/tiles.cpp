@@ -827,9 +827,8 @@ struct TileRefiner::State {
     for (std::uint32_t i = 0; i < face.numPoints; ++i) net[i] = positions[generalNet[face.netOffset + i]];
   }
   /// The rest pose's general bounds to carry to `passLimit` (refine()), as restSnapshotFor
-  /// chooses the forms': the nearest limit at or below it (down to half), else the nearest in
-  /// ratio; null without a rest pose, when not carrying, or when it has none. Takes the
-  /// forms' lock.
+  /// chooses the forms' (restPreference); null without a rest pose, when not carrying, or
+  /// when it has none. Takes the forms' lock.
   [[nodiscard]] std::shared_ptr<const GeneralBounds> restGeneralFor(double passLimit, std::shared_ptr<const RestPose>& restPose,
                                                                     double& restLimit) const {
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
@@ -838,8 +837,7 @@ struct TileRefiner::State {
     double bestDistance = kInfinity;
     for (const GeneralLimit& covered : formsCache.rest->generalCovered) {
       if (!(covered.passLimit > 0.0)) continue;
-      const double ratio = covered.passLimit / passLimit;
-      const double distance = ratio <= 1.01 && ratio >= 0.5 ? std::fabs(1.0 - ratio) : 1.0 + std::fabs(std::log(ratio));
+      const double distance = restPreference(covered.passLimit / passLimit);
       if (distance < bestDistance) bestDistance = distance, best = covered.bounds, restLimit = covered.passLimit;
     }
     if (best) restPose = formsCache.rest;
@@ -1052,10 +1050,18 @@ struct TileRefiner::State {
   }
   /// The rest pose's snapshot to carry to a new pass limit, and its limit into `restLimit`:
   /// with formsAtSetPositions its complete forms, else, of the same level cap, the one whose
-  /// limit is nearest at or below this one (down to half of it: its forms were tightened at
-  /// least as far as this limit needs), or else nearest in ratio (any is valid). Null if
-  /// none.
+  /// limit is the finest at or below this one (down to half of it: restPreference), or else
+  /// nearest in ratio (any is valid). Null if none.
   /// (formsCache.mutex held.)
+  /// Which of the rest pose's snapshots a new limit carries, by the ratio of its limit to
+  /// this one (smaller is preferred): at or below it, down to half, the finest (its bounds
+  /// were tightened furthest: a rest refined also at 0.9 of a frame's eps keeps a margin
+  /// for the motion's stretch, and far fewer forms are made again under a bend), a limit
+  /// within 1% counting as the same (the round-off slack in it moves with the positions'
+  /// magnitude, by far less); else the nearest in ratio.
+  static double restPreference(double ratio) {
+    return ratio <= 1.01 && ratio >= 0.5 ? std::min(ratio, 1.0) : 1.0 + std::fabs(std::log(ratio));
+  }
   [[nodiscard]] std::shared_ptr<const DistanceForms> restSnapshotFor(double passLimit, int levelCap, double& restLimit) const {
     restLimit = kEveryForm;
     if (!formsCache.carrying || formsCache.rest == nullptr) return nullptr;
@@ -1064,10 +1070,7 @@ struct TileRefiner::State {
     double bestDistance = kInfinity;
     for (const LimitForms& covered : formsCache.rest->covered) {
       if (covered.levelCap != levelCap || !(covered.passLimit > 0.0) || !(passLimit > 0.0)) continue;
-      // (Within 1% counts as the same limit: the round-off slack in it moves with the
-      // positions' magnitude, by far less.)
-      const double ratio = covered.passLimit / passLimit;
-      const double distance = ratio <= 1.01 && ratio >= 0.5 ? std::fabs(1.0 - ratio) : 1.0 + std::fabs(std::log(ratio));
+      const double distance = restPreference(covered.passLimit / passLimit);
       if (distance < bestDistance) bestDistance = distance, best = covered.forms, restLimit = covered.passLimit;
     }
     return best;

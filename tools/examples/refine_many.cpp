@@ -108,16 +108,21 @@ int main(int argc, char** argv) {
   }
 
   // Animation near a rest pose with the tiled refiner (refine/tiles.h; closed or open
-  // meshes, throughput): refine at the rest pose at the frames' eps, keep it as the rest
-  // pose, then per frame carry its certified bounds to the new positions (bound transport)
-  // instead of making them again. Each frame's bounds hold at its own positions; where the
-  // motion is far from an affine map per patch, the refiner makes them again itself.
+  // meshes, throughput): refine at the rest pose at the frames' eps (and at 0.9 of it: the
+  // frames carry the finest of the rest's bounds at or below their eps, and that margin
+  // absorbs a motion's stretch), keep it as the rest pose, then per frame carry its
+  // certified bounds to the new positions (bound transport) instead of making them again.
+  // Each frame's bounds hold at its own positions; where the motion is far from an affine
+  // map per patch, the refiner makes them again itself.
   if (Expected<refine::TileRefiner> tiles = refine::TileRefiner::build(*mesh)) {
     refine::TileOptions tileOptions;
     tileOptions.eps = 0.002 * diagonal;
     tileOptions.computeDomains = false;
     refine::RefineResult tileResult = tiles->refine(tileOptions);
     allMet &= report("tiles at the rest pose, eps 0.2%", tileResult, tileOptions.eps);
+    refine::TileOptions margin = tileOptions;
+    margin.eps *= 0.9;
+    (void)tiles->refine(margin);  // (its bounds only: the frames carry them)
     tiles->setRestPose();
     for (int frame = 1; frame <= 2; ++frame) {
       const double angle = 0.3 * frame, c = std::cos(angle), s = std::sin(angle);

@@ -173,7 +173,10 @@ class TileRefiner {
   /// refine() makes at them until the next setPositions, and with formsAtSetPositions every
   /// form. A typical animation builds at the rest pose, refines there at the eps it will
   /// use (or builds with formsAtSetPositions), calls setRestPose, and then per frame
-  /// setPositions(frame, CarryFromRestPose) and refine(). O(V) (a copy of the level-1
+  /// setPositions(frame, CarryFromRestPose) and refine(). A frame carries the rest's finest
+  /// snapshot at or below its eps (down to half): refined at the rest also at 0.9 eps, the
+  /// tighter bounds leave a margin for a motion that stretches, and far fewer are made again
+  /// (fuze at 0.2% under a bend: 93 faces instead of 877). O(V) (a copy of the level-1
   /// positions); replaces an earlier rest pose. Not thread-safe against refine().
   void setRestPose();
 
