@@ -225,7 +225,8 @@ constexpr int kRepeats = 9;
 /// One row of the animation table (printComparisonTable): per motion, a frame (new positions
 /// and one refinement into a kept result, one thread) with the distance forms made anew
 /// (FormsAtNewPositions::Recompute) and carried from the rest pose (CarryFromRestPose, the
-/// rest's forms made by one refinement at this eps before setRestPose). Every call is a new
+/// rest's forms made by one refinement at this eps before setRestPose; "margin": by one at
+/// this eps and one at 0.9 of it). Every call is a new
 /// frame: rigid, a rotation by 0.05 k rad and a translation by k % of the diagonal; bend, the
 /// same and a bend of up to 2% of the diagonal (y += 0.02 k / kRepeats d sin(3 x / d)). And
 /// the adaptive refiner's frame (setPositions + refine into a kept result) on the same frames.
@@ -252,13 +253,21 @@ std::string animationRow(const BenchMesh& m, double pct, double eps, double osdR
         p = q + Vec3d(0.01 * m.diagonal * (k + 1));
       }
     }
-    std::array<double, 2> seconds{};
-    std::array<refine::RefineResult, 2> last;
-    for (int carry = 0; carry < 2; ++carry) {
+    // carry 0: the forms made anew; 1: carried from a rest pose refined at this eps; 2: the
+    // same, the rest also refined at 0.9 eps (the margin for the motion's stretch: tiles.h
+    // setRestPose).
+    std::array<double, 3> seconds{};
+    std::array<refine::RefineResult, 3> last;
+    for (int carry = 0; carry < 3; ++carry) {
       Expected<refine::TileRefiner> tiler = refine::TileRefiner::build(m.mesh);
       if (!tiler) return row + "  (no tiles)";
       refine::RefineResult& kept = last[static_cast<std::size_t>(carry)];
       tiler->refine(options, kept);  // (the rest pose's forms at this eps)
+      if (carry == 2) {
+        refine::TileOptions margin = options;
+        margin.eps *= 0.9;
+        (void)tiler->refine(margin);
+      }
       tiler->setRestPose();
       const auto how = carry ? refine::FormsAtNewPositions::CarryFromRestPose : refine::FormsAtNewPositions::Recompute;
       std::size_t frame = 0;
@@ -289,10 +298,10 @@ std::string animationRow(const BenchMesh& m, double pct, double eps, double osdR
       adaptiveTriangles = kept.mesh.triangles.size();
     }
     const double rate = double(last[1].mesh.triangles.size()) / seconds[1];
-    std::snprintf(cell, sizeof cell, " | %8.2f  %8.2f  %7.2f  %8.2f  %10.3f  %8zu  %8zu  %7zu  %6zu  %8.2f  %8zu", 1e3 * seconds[0],
-                  1e3 * seconds[1], seconds[0] / seconds[1], rate / 1e6, rate / osdRate, last[0].mesh.triangles.size(),
-                  last[1].mesh.triangles.size(), last[1].formFacesCarried, last[1].formFacesMade, 1e3 * adaptiveSeconds,
-                  adaptiveTriangles);
+    std::snprintf(cell, sizeof cell, " | %8.2f  %8.2f  %7.2f  %8.2f  %10.3f  %8zu  %8zu  %7zu  %6zu  %8.2f  %6zu  %8.2f  %8zu",
+                  1e3 * seconds[0], 1e3 * seconds[1], seconds[0] / seconds[1], rate / 1e6, rate / osdRate, last[0].mesh.triangles.size(),
+                  last[1].mesh.triangles.size(), last[1].formFacesCarried, last[1].formFacesMade, 1e3 * seconds[2],
+                  last[2].formFacesMade, 1e3 * adaptiveSeconds, adaptiveTriangles);
     row += cell;
   }
   return row;
@@ -400,7 +409,8 @@ void printComparisonTable() {
                "\nAnimation (tiles, new positions + one refinement per frame; recompute = the forms made anew, carried = "
                "carried from the rest pose; speed ratio of carried vs OpenSubdiv topo+limit at the row's level):\n"
                "mesh         eps%%  | rigid: recompute_ms  carried_ms  speedup  Mtris/s  speed_ratio  tris(recompute)  "
-               "tris(carried)  faces_carried  faces_made  adaptive_ms  adaptive_tris | bend 2%%: the same\n");
+               "tris(carried)  faces_carried  faces_made  margin_ms  margin_made  adaptive_ms  adaptive_tris | bend 2%%: the same "
+               "(margin = carried from a rest also refined at 0.9 eps)\n");
   for (const std::string& row : animationRows) std::fprintf(stderr, "%s\n", row.c_str());
 }
 
