@@ -1062,17 +1062,23 @@ struct TileRefiner::State {
   static double restPreference(double ratio) {
     return ratio <= 1.01 && ratio >= 0.5 ? std::min(ratio, 1.0) : 1.0 + std::fabs(std::log(ratio));
   }
-  [[nodiscard]] std::shared_ptr<const DistanceForms> restSnapshotFor(double passLimit, int levelCap, double& restLimit) const {
+  /// `sameLimit`: the snapshot at this limit (within 1%) where the chosen one is finer, else
+  /// null (carryUnits takes it for the units whose finer cells stopped at one that failed).
+  [[nodiscard]] std::shared_ptr<const DistanceForms> restSnapshotFor(double passLimit, int levelCap, double& restLimit,
+                                                                     std::shared_ptr<const DistanceForms>* sameLimit = nullptr) const {
     restLimit = kEveryForm;
     if (!formsCache.carrying || formsCache.rest == nullptr) return nullptr;
     if (formsAtSetPositions) return formsCache.rest->complete;
-    std::shared_ptr<const DistanceForms> best;
+    std::shared_ptr<const DistanceForms> best, same;
     double bestDistance = kInfinity;
     for (const LimitForms& covered : formsCache.rest->covered) {
       if (covered.levelCap != levelCap || !(covered.passLimit > 0.0) || !(passLimit > 0.0)) continue;
-      const double distance = restPreference(covered.passLimit / passLimit);
+      const double ratio = covered.passLimit / passLimit;
+      const double distance = restPreference(ratio);
       if (distance < bestDistance) bestDistance = distance, best = covered.forms, restLimit = covered.passLimit;
+      if (ratio >= 0.99 && ratio <= 1.01) same = covered.forms;
     }
+    if (sameLimit != nullptr) *sameLimit = same != best ? same : nullptr;
     return best;
   }
   /// The DistanceForms of no unit: every bound the a-priori one it would replace (what a
@@ -1181,7 +1187,7 @@ struct TileRefiner::State {
   /// positions), and at most 5 and 15 us per face for its parts 0 and 1 (less where a cheap
   /// form passes already).
   FormsForCall ensureForms(double passLimit, int levelCap, detail::CallThreads& threads) const {
-    std::shared_ptr<const DistanceForms> base, rest;
+    std::shared_ptr<const DistanceForms> base, rest, restSame;
     double restLimit = kEveryForm;  // (the pass limit `rest` was made for)
     std::shared_ptr<const FormsLowerBounds> known;
     std::shared_ptr<const RestPose> restPose;
@@ -1193,7 +1199,7 @@ struct TileRefiner::State {
         if (covered.passLimit == passLimit && covered.levelCap == levelCap) return {covered.forms, nullptr};
       base = formsCache.base;
       known = formsCache.lower;
-      rest = restSnapshotFor(passLimit, levelCap, restLimit);
+      rest = restSnapshotFor(passLimit, levelCap, restLimit, &restSame);
       restPose = formsCache.rest;
       if (restPose) restLower = restPose->lower;  // (replaced under the lock by calls at the rest pose)
     }
@@ -1237,7 +1243,7 @@ struct TileRefiner::State {
       auto carriedLower = std::make_shared<FormsLowerBounds>(*known);
       const std::vector<std::pair<Index, std::uint8_t>> toMake =
           carryUnits(units, *rest, restLimit, *restPose, passLimit, *fresh, threads, restLower.get(),
-                     carriedLower.get(), &restPose->threshold);
+                     carriedLower.get(), &restPose->threshold, restSame.get());
       known = carriedLower;
       lowerMissing = true;
       units.clear();
@@ -1461,17 +1467,18 @@ struct TileRefiner::State {
   /// kEveryForm (every form, setPositions) every part is carried.
   /// Cost: about 0.15 us per input face (its fit), 0.3 us per face whose own fit is needed
   /// (on the bench's bends about 3% of the units), and O(1) per bound.
-  std::vector<std::pair<Index, std::uint8_t>> carryUnits(const std::vector<Index>& units, const DistanceForms& rest, double restLimit,
+  std::vector<std::pair<Index, std::uint8_t>> carryUnits(const std::vector<Index>& units, const DistanceForms& finest, double restLimit,
                                                          const RestPose& restPose, double passLimit,
                                                          DistanceForms& forms, detail::CallThreads& threads,
                                                          const FormsLowerBounds* restLower = nullptr,
                                                          FormsLowerBounds* lowerHere = nullptr,
-                                                         const std::vector<std::array<double, 2>>* restThreshold = nullptr) const {
+                                                         const std::vector<std::array<double, 2>>* restThreshold = nullptr,
+                                                         const DistanceForms* restSame = nullptr) const {
     const Index numFaces = topology.numFaces();
     const double slack = roundoffSlack();
     // (A limit within 1% counts as the same: the round-off slack in it moves with the
     // positions' magnitude, by far less.)
-    const bool restCoarser = !(restLimit <= 1.01 * passLimit);
+    const bool finerCoarser = !(restLimit <= 1.01 * passLimit);
     const std::vector<bounds::BoundTransport> coarse = inputFaceTransports(units, restPose, threads);
     std::vector<std::uint8_t> carried(units.size(), 0), make(units.size(), 0);
     threads.forRange(std::size_t{0}, units.size(), std::size_t{8}, [&](const tbb::blocked_range<std::size_t>& range) {
@@ -1479,6 +1486,15 @@ struct TileRefiner::State {
       std::vector<bounds::BoundTransport> transport;
       for (std::size_t u = range.begin(); u != range.end(); ++u) {
         const std::span<const Index> faces = unitFaces(units[u]);
+        // The snapshot carried: the finer `rest`, unless the snapshot at this limit made a
+        // part of the unit it did not (a lower bound ruled it out at the finer limit) or has
+        // all four depth-1 cells where the finer's stopped at one that failed: carried from
+        // the finer, those parts would be made again even under a rigid motion.
+        auto stopped = [&](const DistanceForms& snapshot) { return !isFanFace(faces[0]) && snapshot.depth1Bound[faces[0]].children < 4; };
+        const bool useSame = restSame != nullptr && ((restSame->partsMade[faces[0]] & ~finest.partsMade[faces[0]]) != 0 ||
+                                                     (stopped(finest) && !stopped(*restSame)));
+        const DistanceForms& rest = useSame ? *restSame : finest;
+        const bool restCoarser = useSame ? false : finerCoarser;
         // The rest's lower bounds of the unit, where this pose has none yet: each part's is
         // that of one of its faces, so the smallest carried over the faces bounds it. (Less
         // this pose's round-off, as wholeTriangleLowerBounds takes off its own; kept only
