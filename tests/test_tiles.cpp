@@ -720,14 +720,14 @@ TEST(Tiles, FormsCarriedFromTheRestPoseVerifyAtTheMovedPositions) {
 TEST(Tiles, ARestPoseRefinedBelowTheFramesEpsKeepsAMarginForTheMotion) {
   // A frame carries the rest's finest snapshot at or below its eps (down to half): refined at
   // the rest also at 0.9 eps, its forms were tightened further, and a motion that stretches
-  // (a bend: ||A|| above 1) makes fewer of them fail, so fewer are made again. Every result
-  // verified at the moved mesh.
+  // (a bend: ||A|| above 1) makes fewer of them fail, so fewer are made again; under a rigid
+  // motion no more than without it. Every result verified at the moved mesh.
   std::size_t fewer = 0, checked = 0;
   for (const char* name : {"torus.obj", "valence_9.obj", "demo.obj"}) {
     TriangleMesh mesh;
     ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/" + name, mesh));
     const double diagonal = boundingBoxDiagonal(mesh.positions);
-    std::array<std::size_t, 2> made{};
+    std::array<std::size_t, 2> made{}, madeRigid{};
     for (int margin = 0; margin < 2; ++margin) {
       Expected<TileRefiner> tiles = TileRefiner::build(mesh);
       ASSERT_TRUE(tiles.ok()) << name;
@@ -744,6 +744,20 @@ TEST(Tiles, ARestPoseRefinedBelowTheFramesEpsKeepsAMarginForTheMotion) {
       for (const PoseChange& change : poseChanges(diagonal))
         if (std::string(change.name) == "bend")
           for (Vec3d& p : moved.positions) p = change.move(p);
+      {
+        // Under a rigid motion no more is made again than without the margin: where the finer
+        // snapshot lacks a part (a lower bound ruled it out there) or stopped its depth-1 cells
+        // at one that failed, the unit carries the snapshot at the frame's eps.
+        TriangleMesh turned = mesh;
+        for (const PoseChange& change : poseChanges(diagonal))
+          if (std::string(change.name) == "rigid")
+            for (Vec3d& p : turned.positions) p = change.move(p);
+        ASSERT_TRUE(tiles->setPositions(turned.positions, FormsAtNewPositions::CarryFromRestPose).ok());
+        const RefineResult rigid = tiles->refine(options);
+        EXPECT_TRUE(rigid.met) << name;
+        madeRigid[static_cast<std::size_t>(margin)] = rigid.formFacesMade;
+        expectVerified(turned, rigid, options.eps, 60'000, std::string(name) + " rigid");
+      }
       ASSERT_TRUE(tiles->setPositions(moved.positions, FormsAtNewPositions::CarryFromRestPose).ok());
       const RefineResult carried = tiles->refine(options);
       const std::string label = std::string(name) + (margin ? " (rest also at 0.9 eps)" : "");
@@ -754,6 +768,7 @@ TEST(Tiles, ARestPoseRefinedBelowTheFramesEpsKeepsAMarginForTheMotion) {
                   carried.formFacesCarried, carried.formFacesMade);
     }
     fewer += made[1] < made[0] ? 1 : 0;
+    EXPECT_LE(madeRigid[1], madeRigid[0]) << name << ": faces made again under a rigid motion, with the margin and without";
     ++checked;
   }
   EXPECT_EQ(fewer, checked);
