@@ -1529,6 +1529,7 @@ struct TileRefiner::State {
           unsigned carriedFails = 0;
           for (std::size_t k = 0; k < faces.size(); ++k) {
             carryFaceForms(faces[k], rest, transport[k], restParts, forms);
+            if (restSame != nullptr && !useSame && passLimit >= 0.0) carryMissingPieceSets(faces[k], *restSame, transport[k], passLimit, forms);
             if (passLimit >= 0.0) carriedFails |= partsFailing(faces[k], forms, rest, passLimit);
           }
           if (units[u] >= numFaces) fanMaxima(forms, units[u] - numFaces);
@@ -1603,6 +1604,34 @@ struct TileRefiner::State {
     }
     out.distanceFormBits[f] = bits;
     out.partsMade[f] = static_cast<std::uint8_t>(out.partsMade[f] | made);
+  }
+  /// The piece sets of regular face f that `other` (the rest's snapshot at the frame's own
+  /// limit) has and `out` lacks after carryFaceForms from a finer snapshot, carried from
+  /// `other` too: a set's value does not depend on the limit it was made for (makePieceSet),
+  /// and the frame's passes ask for the sets its own limit asked for at the rest, which a
+  /// finer snapshot need not have (made again per frame, they had cost more than the
+  /// margin saved). Only where the carried value passes `passLimit`: one that fails is made
+  /// when a pass asks for it, as it would have been (carried, the motion's stretch would
+  /// have cost triangles). O(1).
+  void carryMissingPieceSets(Index f, const DistanceForms& other, const bounds::BoundTransport& transport, double passLimit,
+                             DistanceForms& out) const {
+    if (isFanFace(f)) return;
+    const unsigned missing = other.piecesMade[f] & ~out.piecesMade[f] & ~0x101u;  // (bits 0 and 8 are no sets)
+    if (missing == 0) return;
+    const std::uint16_t otherBits = other.distanceFormBits[f];
+    std::uint16_t bits = out.distanceFormBits[f], taken = 0;
+    for (unsigned m = 1; m < 16; ++m) {
+      if (!(missing >> m & 1u)) continue;
+      double& into = m < 8 ? out.wholePieceBound[f][m] : out.depth1Bound[f].piece[m - 8];
+      const double from = m < 8 ? other.wholePieceBound[f][m] : other.depth1Bound[f].piece[m - 8];
+      const double carried = bounds::carriedBound(transport, from);
+      if (!(carried <= passLimit)) continue;
+      if (!(into <= carried)) bits = static_cast<std::uint16_t>((bits & ~(1u << m)) | (otherBits & (1u << m)));
+      into = detail::smallerBound(carried, into);
+      taken = static_cast<std::uint16_t>(taken | 1u << m);
+    }
+    out.distanceFormBits[f] = bits;
+    out.piecesMade[f] = static_cast<std::uint16_t>(out.piecesMade[f] | taken);
   }
   /// How much a motion flattened a part, from its a-priori bounds here and at the rest pose:
   /// their ratio where below 0.8, else 1 (the a-priori bounds of a rotated patch differ by
