@@ -176,7 +176,7 @@ class TileRefiner {
   /// setPositions(frame, CarryFromRestPose) and refine(). A frame carries the rest's finest
   /// snapshot at or below its eps (down to half): refined at the rest also at 0.9 eps, the
   /// tighter bounds leave a margin for a motion that stretches, and far fewer are made again
-  /// (fuze at 0.2% under a bend: 93 faces instead of 877). O(V) (a copy of the level-1
+  /// (fuze at 0.2% under a bend: 89 faces instead of 877). O(V) (a copy of the level-1
   /// positions); replaces an earlier rest pose. Not thread-safe against refine().
   void setRestPose();
 
