@@ -701,7 +701,7 @@ TEST(Tiles, FormsCarriedFromTheRestPoseVerifyAtTheMovedPositions) {
                       carried.formFacesMade, reference.formFacesMade);
           if (std::string(change.name) == "rigid") {
             EXPECT_LE(ratio, 1.01) << label;
-            EXPECT_GE(carried.formFacesCarried, 9 * carried.formFacesMade) << label;
+            EXPECT_EQ(carried.formFacesMade, 0u) << label;  // (nothing is made again: the bounds are the rest's)
             if (reference.formFacesMade > 0) {
               EXPECT_GT(carried.formFacesCarried, 0u) << label;
             }
@@ -745,9 +745,9 @@ TEST(Tiles, ARestPoseRefinedBelowTheFramesEpsKeepsAMarginForTheMotion) {
         if (std::string(change.name) == "bend")
           for (Vec3d& p : moved.positions) p = change.move(p);
       {
-        // Under a rigid motion no more is made again than without the margin: where the finer
-        // snapshot lacks a part (a lower bound ruled it out there) or stopped its depth-1 cells
-        // at one that failed, the unit carries the snapshot at the frame's eps.
+        // Under a rigid motion nothing is made again: where the finer snapshot lacks a part
+        // (a lower bound ruled it out there) or stopped its depth-1 cells at one that failed,
+        // the unit carries the snapshot at the frame's eps.
         TriangleMesh turned = mesh;
         for (const PoseChange& change : poseChanges(diagonal))
           if (std::string(change.name) == "rigid")
@@ -768,7 +768,10 @@ TEST(Tiles, ARestPoseRefinedBelowTheFramesEpsKeepsAMarginForTheMotion) {
                   carried.formFacesCarried, carried.formFacesMade);
     }
     fewer += made[1] < made[0] ? 1 : 0;
-    EXPECT_LE(madeRigid[1], madeRigid[0]) << name << ": faces made again under a rigid motion, with the margin and without";
+    // Under a rigid motion nothing is made again, with the margin or without (where the
+    // rest's depth-1 cells stopped at one that failed, it fails here too).
+    EXPECT_EQ(madeRigid[0], 0u) << name << ": faces made again under a rigid motion";
+    EXPECT_EQ(madeRigid[1], 0u) << name << ": faces made again under a rigid motion, with the margin";
     ++checked;
   }
   EXPECT_EQ(fewer, checked);

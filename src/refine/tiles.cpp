@@ -624,6 +624,9 @@ struct TileRefiner::State {
     /// pieces of those after it keep the a-priori bound (makePieceSet at depth 1, as there),
     /// and below 4 `cell` is the a-priori bound (the children made bound only themselves).
     std::uint8_t children = 4;
+    /// Below 4: the largest bound of the children made, the one that failed (carryUnits: made
+    /// again at moved positions only where that, shrunk by the motion, could pass).
+    double stoppedAt = 0.0;
   };
   /// With the distance forms, per fan face the tiles of a chain of one level (c = 1, ring 1
   /// at depth 0: the face's four children as single triangles): its corner tile T_1
@@ -1505,8 +1508,12 @@ struct TileRefiner::State {
         std::array<double, 2> lower{0.0, 0.0};
         const unsigned restParts = rest.partsMade[faces[0]];
         // A regular face's depth-1 cells stopped at one that failed (Depth1Bounds::children):
-        // the others were never bounded at the rest, so made here they could pass.
-        const unsigned restIncomplete = !isFanFace(faces[0]) && rest.depth1Bound[faces[0]].children < 4 ? 1u << kPart1 : 0u;
+        // the others were never bounded at the rest, so made here they could pass, unless
+        // the one that failed would fail here too, even shrunk as far as the motion shrinks
+        // (else a rigid motion made them again every frame: valence_9 at 0.2%, 18 faces).
+        const Depth1Bounds& restCells = rest.depth1Bound[faces[0]];
+        const bool stoppedFailsHere = passLimit >= 0.0 && coarse[faces[0] / 4].shrink * restCells.stoppedAt > passLimit;
+        const unsigned restIncomplete = !isFanFace(faces[0]) && restCells.children < 4 && !stoppedFailsHere ? 1u << kPart1 : 0u;
         unsigned restFails = 0;
         if (passLimit >= 0.0)
           for (Index f : faces) restFails |= restPartsFailing(f, rest, restThreshold, passLimit);
@@ -1592,6 +1599,7 @@ struct TileRefiner::State {
       for (unsigned m = 1; m < 8; ++m)
         if (rest.piecesMade[f] >> (8 + m) & 1u) carry(into.piece[m], from.piece[m], 1u << (8 + m));
       into.children = from.children;
+      into.stoppedAt = from.stoppedAt;
       out.piecesMade[f] = rest.piecesMade[f];
     } else {
       OneLevelChain& into = out.oneLevelChain[fanFaceIndex[f]];
@@ -1769,6 +1777,7 @@ struct TileRefiner::State {
       }
       double cells = 0.0;
       out.children = 4;
+      out.stoppedAt = 0.0;
       for (int k = 0; k < 4; ++k) {
         forms[static_cast<std::size_t>(k)] = childForms(k, kOnFaceSides[static_cast<std::size_t>(k)], cellApriori);
         cells = detail::largerBound(cells, forms[static_cast<std::size_t>(k)].whole);
@@ -1777,6 +1786,7 @@ struct TileRefiner::State {
         if (enough >= 0.0 && !(cells <= enough) && !(cellApriori <= enough)) {
           for (int j = k + 1; j < 4; ++j) forms[static_cast<std::size_t>(j)].piece.fill(kInfinity);
           out.children = static_cast<std::uint8_t>(k + 1);
+          out.stoppedAt = cells;
           break;
         }
       }
