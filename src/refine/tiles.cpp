@@ -1446,8 +1446,10 @@ struct TileRefiner::State {
     return out;
   }
   /// Bound transport (bounds/transport.h) of the units of `units` (as ensureForms lists
-  /// them) from snapshot `rest`, made for pass limit `restLimit` at the rest pose
-  /// `restPose`, into `forms` (a copy of the base: the a-priori bounds at these positions),
+  /// them) from snapshot `finest`, made for pass limit `restLimit` at the rest pose
+  /// `restPose` (per unit the rest's snapshot at this limit, `restSame`, where that one made
+  /// a part `finest` did not or has depth-1 cells it stopped, and its piece sets that pass
+  /// where `finest` lacks them: carryMissingPieceSets), into `forms` (a copy of the base: the a-priori bounds at these positions),
   /// in parallel: per face a transport of its net from the rest pose to here (its input
   /// face's fit through the Loop step, inputFaceTransports; where that makes a part fail
   /// that could pass, the fit of its own level-1 net as well, each bound the smaller of the
