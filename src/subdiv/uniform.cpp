@@ -1200,36 +1200,26 @@ void StepStencils::appendTerms(std::size_t i, std::vector<std::pair<Index, doubl
 }
 
 StepStencils::CombinationBounds StepStencils::combinationBounds() const {
-  // Per rule its weights as (weight, how many points take it), in apply's terms.
+  // Per rule its weights as appendTerms lists them: one per point apply reads.
   CombinationBounds out{0.0, 0.0, 0.0};
   constexpr double u = 0x1p-53;  // (the unit round-off)
   auto gammaUp = [](double k) { return roundUp(roundUp(k * u) / roundDown(1.0 - k * u)); };  // gamma_k = k u / (1 - k u)
-  for (const Rule& rule : rules_) {
-    double sum = 0.0, absSum = 0.0, terms = 0.0;
-    auto take = [&](double w, double times) { sum += times * w, absSum += times * std::fabs(w), terms += times; };
-    switch (rule.kind) {
-      case Kind::Copy: take(1.0, 1.0); break;
-      case Kind::CenterRing: take(rule.a, 1.0), take(rule.b, rule.count); break;
-      case Kind::CenterEnds: take(rule.a, 1.0), take(rule.b, 2.0); break;
-      case Kind::Weighted:
-        take(rule.a, 1.0);
-        for (std::uint32_t i = 0; i < rule.count; ++i) take(weight_[rule.first + i], 1.0);
-        break;
-      case Kind::EdgeEnds: take(rule.a, 2.0); break;
-      case Kind::EdgeSmooth:
-      case Kind::EdgeBlend: take(rule.a, 2.0), take(rule.b, 2.0); break;
-    }
-    // The computed sums are within gamma_(terms + 1) absSum of the exact ones (each product
-    // `times * w` exact: times is a small integer and w a Loop weight of few bits, or else
-    // rounded once more, inside the +1). apply's value: a sum of `terms` products in at
-    // most terms + 2 roundings, so within gamma_(terms + 3) of sum_j |S_ij| |p_j| per
-    // coordinate (Higham, Lemma 3.1 and 3.5).
-    // (The exact absSum <= computed / (1 - gamma) <= computed (1 + gamma_2k).)
-    const double absBound = roundUp(absSum * (1.0 + gammaUp(2.0 * (terms + 1.0))));
-    const double sumError = roundUp(gammaUp(terms + 1.0) * absBound);
+  std::vector<std::pair<Index, double>> terms;
+  for (std::size_t r = 0; r < rules_.size(); ++r) {
+    terms.clear();
+    appendTerms(r, terms);
+    double sum = 0.0, absSum = 0.0;
+    for (const auto& term : terms) sum += term.second, absSum += std::fabs(term.second);
+    const auto count = static_cast<double>(terms.size());
+    // The computed sums are within gamma_count absSum of the exact ones. apply's value: a
+    // sum of `count` products in at most count + 2 roundings, so within gamma_(count + 3) of
+    // sum_j |S_ij| |p_j| per coordinate (Higham, Lemma 3.1 and 3.5). (The exact absSum <=
+    // computed / (1 - gamma) <= computed (1 + gamma_2k); the k here are count + 1, wider.)
+    const double absBound = roundUp(absSum * (1.0 + gammaUp(2.0 * (count + 1.0))));
+    const double sumError = roundUp(gammaUp(count + 1.0) * absBound);
     out.absWeightSum = std::max(out.absWeightSum, absBound);
     out.weightSumError = std::max(out.weightSumError, roundUp(roundUp(std::fabs(sum - 1.0)) + sumError));
-    out.relativeRounding = std::max(out.relativeRounding, roundUp(gammaUp(terms + 3.0) * absBound));
+    out.relativeRounding = std::max(out.relativeRounding, roundUp(gammaUp(count + 3.0) * absBound));
   }
   return out;
 }
