@@ -1051,11 +1051,6 @@ struct TileRefiner::State {
     formsCache.atRestPose = false;
     formsCache.carrying = carry && formsCache.rest != nullptr;
   }
-  /// The rest pose's snapshot to carry to a new pass limit, and its limit into `restLimit`:
-  /// with formsAtSetPositions its complete forms, else, of the same level cap, the one whose
-  /// limit is the finest at or below this one (down to half of it: restPreference), or else
-  /// nearest in ratio (any is valid). Null if none.
-  /// (formsCache.mutex held.)
   /// Which of the rest pose's snapshots a new limit carries, by the ratio of its limit to
   /// this one (smaller is preferred): at or below it, down to half, the finest (its bounds
   /// were tightened furthest: a rest refined also at 0.9 of a frame's eps keeps a margin
@@ -1065,8 +1060,12 @@ struct TileRefiner::State {
   static double restPreference(double ratio) {
     return ratio <= 1.01 && ratio >= 0.5 ? std::min(ratio, 1.0) : 1.0 + std::fabs(std::log(ratio));
   }
-  /// `sameLimit`: the snapshot at this limit (within 1%) where the chosen one is finer, else
-  /// null (carryUnits takes it for the units whose finer cells stopped at one that failed).
+  /// The rest pose's snapshot to carry to a new pass limit, and its limit into `restLimit`:
+  /// with formsAtSetPositions its complete forms, else, of the same level cap, the one whose
+  /// limit is the finest at or below this one (down to half of it: restPreference), or else
+  /// nearest in ratio (any is valid). Null if none. `sameLimit`: the snapshot at this limit
+  /// (within 1%) where the chosen one is finer, else null (carryUnits takes its parts and
+  /// piece sets where the finer lacks them). (formsCache.mutex held.)
   [[nodiscard]] std::shared_ptr<const DistanceForms> restSnapshotFor(double passLimit, int levelCap, double& restLimit,
                                                                      std::shared_ptr<const DistanceForms>* sameLimit = nullptr) const {
     restLimit = kEveryForm;
@@ -1449,8 +1448,8 @@ struct TileRefiner::State {
   /// them) from snapshot `finest`, made for pass limit `restLimit` at the rest pose
   /// `restPose` (per unit the rest's snapshot at this limit, `restSame`, where that one made
   /// a part `finest` did not or has depth-1 cells it stopped, and its piece sets that pass
-  /// where `finest` lacks them: carryMissingPieceSets), into `forms` (a copy of the base: the a-priori bounds at these positions),
-  /// in parallel: per face a transport of its net from the rest pose to here (its input
+  /// where `finest` lacks them: carryMissingPieceSets), into `forms` (a copy of the base:
+  /// the a-priori bounds at these positions), in parallel: per face a transport of its net from the rest pose to here (its input
   /// face's fit through the Loop step, inputFaceTransports; where that makes a part fail
   /// that could pass, the fit of its own level-1 net as well, each bound the smaller of the
   /// two), and every bound of the rest's snapshot (a form where the rest made one, else the
@@ -1580,16 +1579,20 @@ struct TileRefiner::State {
   }
   /// carryUnits for face f: every bound of `rest` carried into `out` (the parts `made` were
   /// made at the rest pose, the others hold its a-priori bounds: both bound it). O(1).
+  /// `carried` (a bound carried from a snapshot whose distance-form bits are `fromBits`) into
+  /// `into`, which holds a bound here (the a-priori one, or one carried before): the smaller
+  /// is kept (a NaN counting as +inf), with the snapshot's bit `bit` where the carried one
+  /// is smaller. O(1).
+  static void takeCarried(double carried, std::uint16_t fromBits, unsigned bit, double& into, std::uint16_t& bits) {
+    if (!(into <= carried)) bits = static_cast<std::uint16_t>((bits & ~bit) | (fromBits & bit));
+    into = detail::smallerBound(carried, into);
+  }
   void carryFaceForms(Index f, const DistanceForms& rest, const bounds::BoundTransport& transport, unsigned made,
                       DistanceForms& out) const {
     const std::uint16_t restBits = rest.distanceFormBits[f];
     std::uint16_t bits = out.distanceFormBits[f];
-    // `into` holds the a-priori bound; the carried one replaces it where smaller (a NaN
-    // a-priori bound counting as +inf), with the rest's distance-form bit `bit`.
     auto carry = [&](double& into, double restBound, unsigned bit) {
-      const double carried = bounds::carriedBound(transport, restBound);
-      if (!(into <= carried)) bits = static_cast<std::uint16_t>((bits & ~bit) | (restBits & bit));
-      into = detail::smallerBound(carried, into);
+      takeCarried(bounds::carriedBound(transport, restBound), restBits, bit, into, bits);
     };
     carry(out.wholeTriangleBound[f], rest.wholeTriangleBound[f], 1u);
     if (!isFanFace(f)) {
@@ -1636,8 +1639,7 @@ struct TileRefiner::State {
       const double from = m < 8 ? other.wholePieceBound[f][m] : other.depth1Bound[f].piece[m - 8];
       const double carried = bounds::carriedBound(transport, from);
       if (!(carried <= passLimit)) continue;
-      if (!(into <= carried)) bits = static_cast<std::uint16_t>((bits & ~(1u << m)) | (otherBits & (1u << m)));
-      into = detail::smallerBound(carried, into);
+      takeCarried(carried, otherBits, 1u << m, into, bits);
       taken = static_cast<std::uint16_t>(taken | 1u << m);
     }
     out.distanceFormBits[f] = bits;
@@ -2361,9 +2363,9 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           const State::GeneralFace& face = general[g];
           transport = bounds::boundTransport(std::span<const Vec3d>(restNet.data(), face.numPoints), std::span<const Vec3d>(net.data(), face.numPoints));
         }
+        const std::vector<State::GeneralDepth>* rest = restGeneral ? &restGeneral->face[g] : nullptr;
         for (int d = firstGeneralDepth; d <= maxDepth; ++d) {
           const auto at = static_cast<std::size_t>(d);
-          const std::vector<State::GeneralDepth>* rest = restGeneral ? &restGeneral->face[g] : nullptr;
           if (rest != nullptr && rest->size() > at && (*rest)[at].made) {
             const State::GeneralDepth& from = (*rest)[at];
             const double carried = bounds::carriedBound(transport, from.cell);
