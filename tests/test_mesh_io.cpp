@@ -730,6 +730,50 @@ TEST_F(WriterTest, ObjRoundTripsExactlyWithTagsAndNormals) {
   EXPECT_NE(text.find("\nf 1//1 "), std::string::npos);
 }
 
+TEST_F(WriterTest, SplitNormalsArePerCornerInObjAndSplitVerticesInPlyAndGltf) {
+  // Two triangles folded along their shared edge (1, 2), each side with its own normal there
+  // (mesh.normalIndices): OBJ names each corner's normal, PLY and glTF, which have one normal
+  // per vertex, get a vertex per (vertex, normal) at the same position, bit for bit.
+  TriangleMesh mesh;
+  mesh.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 1}};
+  mesh.triangles = {{0, 1, 2}, {2, 1, 3}};
+  mesh.normals = {{0, 0, 1}, {0, 0, 1}, {0, 0, 1}, {0.57735, -0.57735, 0.57735}, {0.57735, -0.57735, 0.57735},
+                  {0.57735, -0.57735, 0.57735}};
+  mesh.normalIndices = {{0, 1, 2}, {5, 4, 3}};
+  const TriangleMesh split = splitVerticesAtNormals(mesh);
+  ASSERT_EQ(split.positions.size(), 6u);  // vertices 1 and 2 once more each
+  EXPECT_TRUE(split.normalIndices.empty());
+  ASSERT_EQ(split.normals.size(), split.positions.size());
+  for (std::size_t t = 0; t < 2; ++t)
+    for (std::size_t k = 0; k < 3; ++k) {
+      EXPECT_EQ(split.positions[split.triangles[t][k]], mesh.positions[mesh.triangles[t][k]]);
+      EXPECT_EQ(split.normals[split.triangles[t][k]], mesh.normals[mesh.normalIndices[t][k]]);
+    }
+  EXPECT_EQ(split.triangles[0], mesh.triangles[0]);  // the first side keeps the vertices
+  const fs::path obj = dir_ / "out.obj";
+  ASSERT_TRUE(writeMesh(obj, mesh, {.writeNormals = true}).ok());
+  const std::string text = slurp(obj);
+  EXPECT_NE(text.find("\nf 1//1 2//2 3//3\n"), std::string::npos);
+  EXPECT_NE(text.find("\nf 3//6 2//5 4//4\n"), std::string::npos);
+  const fs::path ply = dir_ / "out.ply";
+  ASSERT_TRUE(writeMesh(ply, mesh, {.writeNormals = true}).ok());
+  const fs::path glb = dir_ / "out.glb";
+  ASSERT_TRUE(writeMesh(glb, mesh, {.writeNormals = true}).ok());
+  for (const fs::path& p : {ply, glb}) {
+    Expected<TriangleMesh> back = readMesh(p, {.weldGltfVertices = false});
+    ASSERT_TRUE(back.ok()) << back.error().what();
+    EXPECT_EQ(back->positions.size(), 6u) << p;
+    EXPECT_EQ(back->triangles, split.triangles) << p;
+  }
+  // Bad indices are refused naming the face, and nothing is written.
+  mesh.normalIndices[1][2] = 6;
+  const fs::path bad = dir_ / "bad.obj";
+  const Status status = writeMesh(bad, mesh, {.writeNormals = true});
+  ASSERT_FALSE(status.ok());
+  EXPECT_NE(std::string(status.error().what()).find("face 1"), std::string::npos) << status.error().what();
+  EXPECT_FALSE(fs::exists(bad));
+}
+
 TEST_F(WriterTest, PlyRoundTripsExactly) {
   const TriangleMesh mesh = withExtremeCoordinates(randomTorusLikeMesh(2));
   for (bool normals : {false, true}) {

@@ -19,6 +19,7 @@
 #include <limits>
 #include <string>
 #include <system_error>
+#include <unordered_map>
 
 #include "loopbound/core/certified.h"
 #include "mesh/io_internal.h"
@@ -63,9 +64,21 @@ void appendLittleEndian(std::string& out, T value) {
 }
 
 Status checkWritable(const TriangleMesh& mesh, const WriteOptions& options, const std::filesystem::path& path) {
-  if (options.writeNormals && mesh.normals.size() != mesh.positions.size())
+  const bool split = !mesh.normalIndices.empty();
+  if (options.writeNormals && (split ? mesh.normals.size() < mesh.positions.size() : mesh.normals.size() != mesh.positions.size()))
     return fileError(path, "cannot write normals: mesh has " + std::to_string(mesh.normals.size()) +
                                " normals for " + std::to_string(mesh.positions.size()) + " vertices");
+  if (options.writeNormals && split) {
+    if (mesh.normalIndices.size() != mesh.triangles.size())
+      return fileError(path, "cannot write normals: " + std::to_string(mesh.normalIndices.size()) +
+                                 " normal index triples for " + std::to_string(mesh.triangles.size()) + " triangles");
+    for (std::size_t t = 0; t < mesh.normalIndices.size(); ++t)
+      for (Index n : mesh.normalIndices[t])
+        if (n >= mesh.normals.size())
+          return InputError{displayName(path), "face " + std::to_string(t),
+                            "normal index " + std::to_string(n) + " out of range (mesh has " +
+                                std::to_string(mesh.normals.size()) + " normals)"};
+  }
   for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
     for (Index v : mesh.triangles[t])
       if (v >= mesh.positions.size())
@@ -150,14 +163,16 @@ Expected<std::string> encodeObj(const TriangleMesh& mesh, const WriteOptions& op
       out += '\n';
     }
   }
-  for (const Triangle& t : mesh.triangles) {
+  const bool split = options.writeNormals && !mesh.normalIndices.empty();
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
     out += 'f';
-    for (Index v : t) {
+    for (std::size_t j = 0; j < 3; ++j) {
+      const Index v = mesh.triangles[t][j];
       out += ' ';
       appendIndex(out, std::uint64_t{v} + 1);
-      if (options.writeNormals) {  // normal k belongs to vertex k
+      if (options.writeNormals) {  // normal k belongs to vertex k, unless split
         out += "//";
-        appendIndex(out, std::uint64_t{v} + 1);
+        appendIndex(out, std::uint64_t{split ? mesh.normalIndices[t][j] : v} + 1);
       }
     }
     out += '\n';
@@ -264,11 +279,16 @@ double float32Displacement(std::span<const Vec3d> points) {
 Status writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh, const WriteOptions& options) {
   if (auto status = mesh_io::checkWritable(mesh, options, path); !status.ok()) return status;
   const std::string ext = mesh_io::lowerExtension(path);
+  // PLY and glTF have one normal per vertex: a vertex with several is written once per normal.
+  TriangleMesh split;
+  const bool splitVertices = options.writeNormals && !mesh.normalIndices.empty() && ext != ".obj";
+  if (splitVertices) split = splitVerticesAtNormals(mesh);
+  const TriangleMesh& written = splitVertices ? split : mesh;
   Expected<std::string> bytes = [&]() -> Expected<std::string> {
     if (ext == ".obj") return mesh_io::encodeObj(mesh, options);
-    if (ext == ".ply") return mesh_io::encodePly(mesh, options);
-    if (ext == ".gltf") return mesh_io::encodeGltf(mesh, options, /*binary=*/false);
-    if (ext == ".glb") return mesh_io::encodeGltf(mesh, options, /*binary=*/true);
+    if (ext == ".ply") return mesh_io::encodePly(written, options);
+    if (ext == ".gltf") return mesh_io::encodeGltf(written, options, /*binary=*/false);
+    if (ext == ".glb") return mesh_io::encodeGltf(written, options, /*binary=*/true);
     return mesh_io::fileError(path, "unknown output format '" + ext + "' (supported: .obj .ply .gltf .glb)");
   }();
   if (!bytes) {
@@ -277,6 +297,35 @@ Status writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh, co
     return error;
   }
   return mesh_io::writeFileAtomically(path, *bytes);
+}
+
+TriangleMesh splitVerticesAtNormals(const TriangleMesh& mesh) {
+  TriangleMesh out;
+  if (mesh.normalIndices.empty()) {
+    out.positions = mesh.positions, out.triangles = mesh.triangles, out.normals = mesh.normals;
+    return out;
+  }
+  // Each vertex keeps its place and its own normal (index v); a further (vertex, normal)
+  // pair is a new vertex after them, numbered in order of first use.
+  out.positions = mesh.positions;
+  out.normals.assign(mesh.normals.begin(), mesh.normals.begin() + static_cast<std::ptrdiff_t>(mesh.positions.size()));
+  std::unordered_map<std::uint64_t, Index> vertexOfPair;
+  out.triangles.resize(mesh.triangles.size());
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
+    for (std::size_t j = 0; j < 3; ++j) {
+      const Index v = mesh.triangles[t][j], n = mesh.normalIndices[t][j];
+      if (n == v) {
+        out.triangles[t][j] = v;
+        continue;
+      }
+      const auto [at, added] = vertexOfPair.try_emplace(std::uint64_t{v} << 32 | n, static_cast<Index>(out.positions.size()));
+      if (added) {
+        out.positions.push_back(mesh.positions[v]);
+        out.normals.push_back(mesh.normals[n]);
+      }
+      out.triangles[t][j] = at->second;
+    }
+  return out;
 }
 
 bool sameFile(const std::filesystem::path& a, const std::filesystem::path& b) {

@@ -86,8 +86,8 @@ ShadingData prepareShading(const TriangleMesh& mesh, const RenderOptions& option
       for (const Index v : tri) accumulated[v] += areaVector;  // area-weighted
   }
   if (options.shading == Shading::Smooth) {
-    data.vertexNormals.resize(mesh.numVertices());
-    for (std::size_t v = 0; v < mesh.numVertices(); ++v) {
+    data.vertexNormals.resize(computeVertexNormals ? mesh.numVertices() : mesh.normals.size());
+    for (std::size_t v = 0; v < data.vertexNormals.size(); ++v) {
       const Vec3d n = computeVertexNormals ? accumulated[v] : mesh.normals[v];
       const double length = glm::length(n);
       data.vertexNormals[v] = length > 0.0 ? Vec3f(n / length) : Vec3f(0.0f);
@@ -131,8 +131,16 @@ Status checkInputs(const TriangleMesh& mesh, const Camera& camera, const RenderO
     return InputError{file, "options", "wireframe width must be positive"};
   if (!(options.ambient >= 0.0 && options.ambient <= 1.0))
     return InputError{file, "options", "ambient must be in [0, 1]"};
-  if (!mesh.normals.empty() && mesh.normals.size() != mesh.numVertices())
+  if (!mesh.normals.empty() && (mesh.normalIndices.empty() ? mesh.normals.size() != mesh.numVertices()
+                                                            : mesh.normals.size() < mesh.numVertices()))
     return InputError{file, "normals", "expected one normal per vertex"};
+  if (!mesh.normalIndices.empty()) {
+    if (mesh.normalIndices.size() != mesh.numTriangles() || mesh.normals.empty())
+      return InputError{file, "normals", "expected one normal index triple per triangle, and the normals"};
+    for (std::size_t t = 0; t < mesh.normalIndices.size(); ++t)
+      for (Index n : mesh.normalIndices[t])
+        if (n >= mesh.normals.size()) return InputError{file, "triangle " + std::to_string(t), "normal index out of range"};
+  }
   const std::size_t numTriangles = mesh.numTriangles();
   if (!scalars.levels.empty() && scalars.levels.size() != numTriangles)
     return InputError{file, "levels", "expected one level per triangle"};
@@ -273,7 +281,8 @@ Expected<RenderResult> renderMesh(const TriangleMesh& mesh, const Camera& camera
             const float b1 = rayHit.hit.u, b2 = rayHit.hit.v, b0 = 1.0f - b1 - b2;
             Vec3f normal = shading.faceNormals[t];
             if (!shading.vertexNormals.empty()) {
-              const Triangle& tri = mesh.triangles[t];
+              // Per corner where the mesh has split normals (sharp creases, corners).
+              const Triangle& tri = mesh.normalIndices.empty() ? mesh.triangles[t] : mesh.normalIndices[t];
               const Vec3f n = b0 * shading.vertexNormals[tri[0]] +
                               b1 * shading.vertexNormals[tri[1]] +
                               b2 * shading.vertexNormals[tri[2]];

@@ -32,7 +32,9 @@ struct ReadOptions {
 Expected<TriangleMesh> readMesh(const std::filesystem::path& path, const ReadOptions& options = {});
 
 struct WriteOptions {
-  bool writeNormals = false;  ///< write mesh.normals (must have one per vertex)
+  /// Write mesh.normals (one per vertex, or per corner through mesh.normalIndices: OBJ writes
+  /// `f v//n`, PLY and glTF split those vertices, splitVerticesAtNormals).
+  bool writeNormals = false;
 };
 
 /// Writes by extension (.obj .ply .gltf .glb). OBJ writes the shortest decimal that
@@ -40,10 +42,19 @@ struct WriteOptions {
 /// little-endian with double coordinates (round-trips exactly); glTF/GLB store float32
 /// positions (the format allows nothing else) with POSITION min/max, buffer embedded.
 /// Atomic: written to a temporary in the destination directory and renamed; on failure
-/// the destination is untouched and the temporary removed. Normals: one per vertex,
-/// required if options.writeNormals.
+/// the destination is untouched and the temporary removed. Normals: one per vertex (or per
+/// corner, mesh.normalIndices), required if options.writeNormals.
 Status writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh,
                  const WriteOptions& options = {});
+
+/// The mesh with one normal per vertex: each (vertex, normal) pair of `mesh.normalIndices`
+/// beyond a vertex's own normal becomes a vertex of its own at the same position (bit for
+/// bit), after the original vertices (which keep their indices and normals[v]); triangles
+/// renumbered, normalIndices empty, tags and provenance not copied. What writeMesh does for
+/// PLY and glTF, which have no per-corner normals, and what a renderer wants for vertex
+/// buffers. Precondition: normalIndices is empty or valid (one triple per triangle, indices
+/// below normals.size(), normals.size() >= positions.size()). O(V + T).
+TriangleMesh splitVerticesAtNormals(const TriangleMesh& mesh);
 
 /// True if writeMesh stores positions as float32 for this path's extension (.gltf, .glb):
 /// writing then moves each vertex by up to float32RoundingBound of its coordinates.

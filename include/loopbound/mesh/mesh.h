@@ -40,11 +40,17 @@ struct SubdivisionTags {
 
 /// Indexed triangle mesh. Invariant after validation (validate.h): every triangle has
 /// three distinct in-range indices and positions are finite. `normals` is empty or has one
-/// entry per vertex.
+/// entry per vertex, followed, where `normalIndices` is not empty, by the further normals
+/// of vertices that have more than one.
 struct TriangleMesh {
   std::vector<Vec3d> positions;
   std::vector<Triangle> triangles;
   std::vector<Vec3d> normals;
+  /// Split normals: empty (every corner takes its vertex's normal), or per triangle the
+  /// index into `normals` of each corner's normal. The refiners make them where the limit
+  /// surface has several normals at a vertex: on an infinitely sharp crease (one per side)
+  /// and at a corner (one per face there); normals[v] is then OpenSubdiv's one-sided choice.
+  std::vector<Triangle> normalIndices;
   SubdivisionTags tags;
 
   // Provenance, for messages that name the element in the user's file.

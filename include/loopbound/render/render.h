@@ -32,8 +32,9 @@ struct Image {
 
 enum class Shading {
   Flat,    ///< the geometric normal of each triangle
-  Smooth,  ///< per-vertex normals interpolated: mesh.normals (limit normals) when present,
-           ///< otherwise area-weighted averages of the incident face normals
+  Smooth,  ///< per-vertex normals interpolated: mesh.normals (limit normals; per corner through
+           ///< mesh.normalIndices where split) when present, otherwise area-weighted averages
+           ///< of the incident face normals
 };
 
 enum class ColorMode {
@@ -98,7 +99,8 @@ struct RenderResult {
 ///
 /// Errors (as InputError naming mesh.sourceName): invalid camera or options, out-of-range
 /// vertex indices, span sizes that do not match the triangle count, the colour mode's
-/// scalars missing, mesh.normals with a size other than numVertices() or 0, and Embree
+/// scalars missing, mesh.normals with a size other than numVertices() or 0 (at least
+/// numVertices() with normalIndices, which must be valid), and Embree
 /// failures (reported by its error callback).
 Expected<RenderResult> renderMesh(const TriangleMesh& mesh, const Camera& camera,
                                   const RenderOptions& options = {},
