@@ -52,3 +52,47 @@ inline double worstAgreementWithOpenSubdiv(const TriangleMesh& input, const refi
 }
 
 }  // namespace loopbound::normals_testing
+
+namespace loopbound::normals_testing {
+
+/// The normal each triangle corner of `mesh` takes: through normalIndices where the mesh
+/// has split normals, else its vertex's.
+inline const Vec3d& cornerNormal(const TriangleMesh& mesh, std::size_t t, std::size_t k) {
+  return mesh.normals[mesh.normalIndices.empty() ? mesh.triangles[t][k] : mesh.normalIndices[t][k]];
+}
+
+/// Per triangle corner, the dot product of its normal with the unit normal of its own input
+/// face's limit patch there (Bfr's du x dv at the corner's parameters: one-sided on a sharp
+/// crease or at a corner, as a renderer's split normal must be), where that is a normal (du
+/// and dv not parallel). The smallest over the corners at output vertices v of
+/// `category[v] == wanted` (0 where v is beyond `category`). Needs result.triangleDomain.
+/// O(corners) Bfr evaluations.
+inline double worstCornerAgreementWithBfr(const TriangleMesh& input, const refine::RefineResult& result,
+                                          const std::vector<int>& category, int wanted) {
+  Expected<verify::OsdReference> reference = verify::OsdReference::build(input);
+  EXPECT_TRUE(reference.ok());
+  if (!reference) return -1.0;
+  EXPECT_EQ(result.triangleDomain.size(), result.mesh.triangles.size());
+  double worst = 1.0;
+  for (std::size_t t = 0; t < result.mesh.triangles.size(); ++t) {
+    const refine::TriangleDomain& d = result.triangleDomain[t];
+    for (std::size_t k = 0; k < 3; ++k) {
+      const Index v = result.mesh.triangles[t][k];
+      if ((v < category.size() ? category[v] : 0) != wanted) continue;
+      // Just inside the triangle: Bfr's derivatives at a face's side are the face's own.
+      const Vec2d uv = d.uv[k];
+      const verify::LimitSample s = reference->evaluate(d.face, uv.x, uv.y);
+      const Vec3d& ours = cornerNormal(result.mesh, t, k);
+      EXPECT_NEAR(glm::length(ours), 1.0, 1e-12);
+      // Where the patch's corner opens to a straight angle (a crease vertex whose side is one
+      // face: du and dv parallel) Bfr's du x dv is no normal; its side's is checked elsewhere.
+      const Vec3d cross = glm::cross(s.du, s.dv);
+      if (!(glm::length(cross) > 1e-6 * glm::length(s.du) * glm::length(s.dv))) continue;
+      const double dot = glm::dot(ours, glm::normalize(cross));
+      worst = std::min(worst, dot);
+    }
+  }
+  return worst;
+}
+
+}  // namespace loopbound::normals_testing

@@ -1145,8 +1145,29 @@ class Run {
     std::size_t distanceForm = 0;  ///< triangles whose bound is of the distance form
     std::size_t distanceFormPieces = 0;  ///< those of them that are pieces
     bool unmet = false;
+    /// Per triangle its corners' own normals where a corner has several (split normals:
+    /// FeatureConfig::severalNormals), NaN elsewhere; null when none are made.
+    std::array<Vec3d, 3>* cornerNormals = nullptr;
   };
-  void emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit) const;
+  /// Where a leaf's split normals come from: its own net (patch code[0]), or for a forced
+  /// root kept whole its triangle children 0-2 (corner k and the midpoint of side k - 1 are
+  /// corners of child k... see leafCornerNormals); `buffer` has room for one net.
+  struct LeafNormalSource {
+    std::array<const Vec3d*, 3> net{};
+    std::array<int, 3> code{};
+    bool forced = false;
+    Vec3d* buffer = nullptr;
+  };
+  /// Writes leaf `node`'s triangle or pieces; with emit.cornerNormals and `normals`, the
+  /// split normals of its corners and side midpoints that have several.
+  void emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit,
+                const LeafNormalSource* normals = nullptr) const;
+  /// The split normals of one leaf's triangle t (emitLeaf): `local` its corners' places in
+  /// the leaf (0-2 corners, 3 + k the midpoint of side k).
+  void leafCornerNormals(std::size_t t, const std::array<int, 3>& local, const LeafNormalSource& source, Emit& emit) const;
+  /// Turns the split normals into result.mesh.normalIndices (normals appended after the
+  /// per-vertex ones, one per vertex and distinct direction). Sequential, O(triangles).
+  void assignCornerNormals(RefineResult& result, const std::vector<std::array<Vec3d, 3>>& cornerNormals);
   /// Writes the triangles of split node `node`'s subtree. `net`: the node's net, only when
   /// normals are computed (positions are all known: State::vertexLimit, Forest::midpoint).
   void outputNode(Index node, int valence, int rotation, const Vec3d* net, const std::array<Index, 3>& ids,
@@ -1179,6 +1200,73 @@ class Run {
   std::vector<std::size_t> rootTriangleOffset_;
   std::vector<Vec3d> outPositions_, outNormals_;  ///< the result's, during output()
 };
+
+void Run::leafCornerNormals(std::size_t t, const std::array<int, 3>& local, const LeafNormalSource& source,
+                            Emit& emit) const {
+  std::array<Vec3d, 3>& out = emit.cornerNormals[t];
+  auto sectorNormal = [&](int code, int corner, const Vec3d* net) {
+    const detail::FeatureConfig& cfg = feature(code);
+    return safeNormalize(glm::cross(cfg.sectorTangent.apply(2 * corner, net), cfg.sectorTangent.apply(2 * corner + 1, net)));
+  };
+  auto several = [&](int code, int corner) {
+    return isFeatureCode(code) && feature(code).severalNormals[static_cast<std::size_t>(corner)];
+  };
+  for (std::size_t j = 0; j < 3; ++j) {
+    const int q = local[j];
+    // Corner q of the leaf, or the midpoint of side k = q - 3: corner (k + 1) % 3 of
+    // triangle child k. A forced root's corner q is corner q of its child q.
+    const int k = q < 3 ? q : q - 3, corner = q < 3 ? q : (k + 1) % 3;
+    if (source.forced) {
+      const auto kk = static_cast<std::size_t>(k);
+      if (several(source.code[kk], corner)) out[j] = sectorNormal(source.code[kk], corner, source.net[kk]);
+      continue;
+    }
+    const int code = source.code[0];
+    if (!isFeatureCode(code)) return;
+    if (q < 3) {
+      if (several(code, q)) out[j] = sectorNormal(code, q, source.net[0]);
+      continue;
+    }
+    const detail::FeatureChild& child = feature(code).child[static_cast<std::size_t>(k)];
+    if (!several(child.code, corner)) continue;
+    child.net.applyAll(source.net[0], source.buffer);
+    out[j] = sectorNormal(child.code, corner, source.buffer);
+  }
+}
+
+void Run::assignCornerNormals(RefineResult& result, const std::vector<std::array<Vec3d, 3>>& cornerNormals) {
+  std::vector<Triangle>& indices = result.mesh.normalIndices;
+  indices.clear();
+  bool any = false;
+  for (const auto& corners : cornerNormals)
+    for (const Vec3d& n : corners) any = any || !std::isnan(n.x);
+  if (!any) return;
+  // Per vertex the normals it has beyond its own (outNormals_[v]), as a chain through
+  // `nextExtra` from firstExtra[v]; two directions within 1e-12 (dot product) are one.
+  std::vector<Index> firstExtra(outPositions_.size(), kInvalidIndex), nextExtra;
+  const std::size_t perVertex = outNormals_.size();
+  indices.resize(result.mesh.triangles.size());
+  constexpr double kSame = 1.0 - 1e-12;
+  for (std::size_t t = 0; t < indices.size(); ++t) {
+    for (std::size_t j = 0; j < 3; ++j) {
+      const Index v = result.mesh.triangles[t][j];
+      const Vec3d& n = cornerNormals[t][j];
+      Index chosen = v;
+      if (!std::isnan(n.x) && glm::dot(n, outNormals_[v]) < kSame) {
+        chosen = kInvalidIndex;
+        for (Index e = firstExtra[v]; e != kInvalidIndex; e = nextExtra[e - perVertex])
+          if (glm::dot(n, outNormals_[e]) >= kSame) chosen = e;
+        if (chosen == kInvalidIndex) {
+          chosen = static_cast<Index>(outNormals_.size());
+          outNormals_.push_back(n);
+          nextExtra.push_back(firstExtra[v]);
+          firstExtra[v] = chosen;
+        }
+      }
+      indices[t][j] = chosen;
+    }
+  }
+}
 
 void Run::errorNode(detail::ChunkNodes& nodes, Index local, int valence, int rotation, const Vec3d* net,
                     const std::array<Vec3d, 3>& tri, Scratch& scratch, std::size_t& leaves,
@@ -1847,7 +1935,9 @@ void Run::countTriangles() {
   if (!keepBuffers_) count = {};  // a large run: freed before the output (mergeChunks)
 }
 
-void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit) const {
+void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array<Vec2d, 3>& uv, Emit& emit,
+                   const LeafNormalSource* normals) const {
+  const bool splitNormals = emit.cornerNormals != nullptr && normals != nullptr;
   RefineResult& result = emit.result;
   const std::uint8_t level = forest_.level[node];
   const Index face = emit.face;
@@ -1859,6 +1949,7 @@ void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array
     result.triangleLevel[t] = static_cast<std::uint8_t>(level + state_.sharpLevels);
     result.triangleBound[t] = forest_.enclosure[node].norm;
     if (options_.computeDomains) result.triangleDomain[t] = {face, uv};
+    if (splitNormals) leafCornerNormals(t, {0, 1, 2}, *normals, emit);
     ++emit.whole;
     if (forest_.flags[node] & detail::kDistanceForm) ++emit.distanceForm;
     return;
@@ -1885,6 +1976,7 @@ void Run::emitLeaf(Index node, const std::array<Index, 3>& ids, const std::array
       ++emit.distanceFormPieces;
     }
     if (options_.computeDomains) result.triangleDomain[t] = {face, {param[q[0]], param[q[1]], param[q[2]]}};
+    if (splitNormals) leafCornerNormals(t, {q[0], q[1], q[2]}, *normals, emit);
   }
 }
 
@@ -1904,7 +1996,14 @@ void Run::outputNode(Index node, int valence, int rotation, const Vec3d* net, co
     const std::array<Index, 3> childVertices = childIds(k, ids, mid);
     const std::array<Vec2d, 3> childUv = options_.computeDomains ? childDomain(k, uv) : uv;  // else unused
     if (forest_.isLeaf(child)) {
-      emitLeaf(child, childVertices, childUv, emit);
+      if (emit.cornerNormals != nullptr && net != nullptr && isFeatureCode(valence)) {
+        Vec3d* leafNet = scratch.netAt(forest_.level[child]);
+        const ChildPatch c = childNet(k, valence, rotation, net, leafNet);
+        const LeafNormalSource source{{leafNet}, {c.code}, false, scratch.extra.data()};
+        emitLeaf(child, childVertices, childUv, emit, &source);
+      } else {
+        emitLeaf(child, childVertices, childUv, emit);
+      }
     } else if (net != nullptr) {
       Vec3d* childNetBuffer = scratch.netAt(forest_.level[child]);
       const ChildPatch c = childNet(k, valence, rotation, net, childNetBuffer);
@@ -1973,6 +2072,18 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   if (options_.computeDomains) result.triangleDomain.resize(numTriangles);
   std::atomic<std::size_t> whole{0}, distanceForm{0}, distanceFormPieces{0};
   std::atomic<bool> unmet{false};
+  // Split normals: only a mesh with a corner of several normals (infinitely sharp creases,
+  // corners) has any to make.
+  std::vector<std::array<Vec3d, 3>> cornerNormals;
+  if (options_.computeNormals) {
+    bool several = false;
+    for (std::size_t i = 0; i < state_.features.size() && !several; ++i) {
+      const auto& flags = state_.features.config(detail::kFeatureCode + static_cast<int>(i)).severalNormals;
+      several = flags[0] || flags[1] || flags[2];
+    }
+    if (several) cornerNormals.assign(numTriangles, {Vec3d(std::numeric_limits<double>::quiet_NaN()), Vec3d(std::numeric_limits<double>::quiet_NaN()), Vec3d(std::numeric_limits<double>::quiet_NaN())});
+  }
+  std::array<Vec3d, 3>* cornerNormalsData = cornerNormals.empty() ? nullptr : cornerNormals.data();
   tbb::enumerable_thread_specific<Scratch>& scratchPerThread = buffers_.scratch;
   forChunks([&](Index c) {
     Scratch& scratch = scratchPerThread.local();
@@ -1982,6 +2093,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
       std::array<Vec2d, 3> faceDomain{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
       for (int l = state_.sharpLevels - 1; l >= 0; --l) faceDomain = childDomain(static_cast<int>((f >> (2 * l)) & 3u), faceDomain);
       Emit emit{result, rootTriangleOffset_[f], f >> (2 * state_.sharpLevels)};
+      emit.cornerNormals = cornerNormalsData;
       const Triangle& tri = state_.topology.triangle(f);
       const std::array<Index, 3> ids{tri[0], tri[1], tri[2]};
       if (state_.forced[f] && !forest_.isLeaf(f)) {
@@ -2002,7 +2114,8 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
           const std::array<Index, 3> cids = childIds(kk, ids, mid);
           const std::array<Vec2d, 3> cuv = childDomain(kk, faceDomain);
           if (forest_.isLeaf(child)) {
-            emitLeaf(child, cids, cuv, emit);
+            const LeafNormalSource source{{rootNet}, {patch.valence}, false, scratch.extra.data()};
+            emitLeaf(child, cids, cuv, emit, options_.computeNormals ? &source : nullptr);
           } else if (options_.computeNormals) {
             outputNode(child, patch.valence, patch.rotation, rootNet, cids, cuv, scratch, emit);
           } else {
@@ -2010,7 +2123,23 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
           }
         }
       } else if (forest_.isLeaf(f)) {
-        emitLeaf(f, ids, faceDomain, emit);
+        // A forced root kept whole has its children's patches (facePatch[f] + k), else its own.
+        LeafNormalSource source;
+        source.forced = state_.forced[f];
+        source.buffer = scratch.extra.data();
+        bool feature = false;
+        if (emit.cornerNormals != nullptr) {
+          for (std::size_t k = 0; k < (source.forced ? 3u : 1u); ++k) {
+            const RootPatch& patch = state_.patches[state_.facePatch[f] + k];
+            source.code[k] = patch.valence;
+            if (!isFeatureCode(patch.valence)) continue;
+            feature = true;
+            Vec3d* net = scratch.netAt(0) + k * scratch.stride;
+            state_.rootNet(patch, net);
+            source.net[k] = net;
+          }
+        }
+        emitLeaf(f, ids, faceDomain, emit, feature ? &source : nullptr);
       } else if (options_.computeNormals) {
         const RootPatch& patch = state_.patches[state_.facePatch[f]];
         Vec3d* net = scratch.netAt(0);
@@ -2027,6 +2156,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
     }
   });
   result.met = !unmet;
+  assignCornerNormals(result, cornerNormals);
   result.wholeTriangles = whole;
   result.distanceFormTriangles = distanceForm;
   result.distanceFormPieces = distanceFormPieces;
@@ -2104,6 +2234,7 @@ RefineResult recycled(RefineResult&& old) {
   keep(result.mesh.positions, old.mesh.positions);
   keep(result.mesh.triangles, old.mesh.triangles);
   keep(result.mesh.normals, old.mesh.normals);
+  keep(result.mesh.normalIndices, old.mesh.normalIndices);
   keep(result.triangleLevel, old.triangleLevel);
   keep(result.triangleBound, old.triangleBound);
   keep(result.triangleDomain, old.triangleDomain);

@@ -265,7 +265,21 @@ Row limitRow(int c, const CornerInfo& info) {
 /// subdiv/uniform.cpp: smooth/dart over the whole ring (at a dart, like OpenSubdiv's, an
 /// approximation: shading only); crease over the sector from the first to the last crease
 /// end counter-clockwise (one-sided at an interior crease); corner from ring edges 0 and 1.
-std::array<Row, 2> tangentRows(int c, const CornerInfo& info) {
+/// The position in corner c's fan of the patch's own face (the fan's start face: first for
+/// a closed fan, anywhere in an open one).
+int ownFacePosition(const CornerInfo& info, int startFace) {
+  if (info.fan.closed) return 0;
+  const auto at = std::find(info.fan.faceIndex.begin(), info.fan.faceIndex.end(), startFace);
+  return at == info.fan.faceIndex.end() ? 0 : static_cast<int>(at - info.fan.faceIndex.begin());
+}
+
+/// The two limit tangents at corner c (Loop's tangent masks, as OpenSubdiv's Far limit
+/// stencils). At a crease OpenSubdiv takes the side between the two crease ends in ring order,
+/// and at a corner the face of ring edges 0 and 1; with `ownFace` >= 0 the rows are of the
+/// side the fan's face `ownFace` lies in instead (the same masks over that side's ring, the
+/// patch's own normal where the surface has one per side: sectorTangent), and at a corner of
+/// that face's two edges.
+std::array<Row, 2> tangentRows(int c, const CornerInfo& info, int ownFace = -1) {
   const int n = static_cast<int>(info.ring.size());
   std::array<Row, 2> t;
   if (info.rule == loop::VertexRule::Smooth || info.rule == loop::VertexRule::Dart) {
@@ -274,30 +288,44 @@ std::array<Row, 2> tangentRows(int c, const CornerInfo& info) {
       t[1].emplace_back(info.ring[k], loop::interiorTangentWeight(n, k, 1));
     }
   } else if (info.rule == loop::VertexRule::Crease) {
-    const int first = info.firstEnd, last = info.lastEnd;
-    const int e0 = info.ring[first], e1 = info.ring[last];
+    // The side's ring, counter-clockwise from one crease end to the other: faces first ..
+    // last - 1 (OpenSubdiv's), or, where the own face is not among them (a closed fan), the
+    // other side, faces last .. first + n - 1.
+    std::vector<int> side;
+    const bool other = ownFace >= 0 && info.fan.closed && !(ownFace >= info.firstEnd && ownFace < info.lastEnd);
+    const int from = other ? info.lastEnd : info.firstEnd;
+    const int to = other ? info.firstEnd + n : info.lastEnd;
+    for (int k = from; k <= to; ++k) side.push_back(info.ring[k % n]);
+    const int e0 = side.front(), e1 = side.back();
     t[0] = {{e0, 1.5}, {e1, -1.5}};
-    const int interiorEdges = last - first - 1;
+    const int interiorEdges = static_cast<int>(side.size()) - 2;
     if (interiorEdges == 0) {
       t[1] = {{c, -6.0}, {e0, 3.0}, {e1, 3.0}};
     } else if (interiorEdges == 1) {
-      t[1] = {{c, -3.0}, {info.ring[first + 1], 3.0}};
+      t[1] = {{c, -3.0}, {side[1], 3.0}};
     } else if (interiorEdges == 2) {
       constexpr double kRoot3 = 1.73205080756887729352, kRoot3by2 = kRoot3 * 0.5;
-      t[1] = {{c, -kRoot3}, {e0, -kRoot3by2}, {e1, -kRoot3by2},
-              {info.ring[first + 1], kRoot3}, {info.ring[first + 2], kRoot3}};
+      t[1] = {{c, -kRoot3}, {e0, -kRoot3by2}, {e1, -kRoot3by2}, {side[1], kRoot3}, {side[2], kRoot3}};
     } else {
       const double theta = std::numbers::pi / (interiorEdges + 1);
       t[1] = {{e0, -3.0 * std::sin(theta)}, {e1, -3.0 * std::sin(theta)}};
       const double edgeCoefficient = -3.0 * 2.0 * (std::cos(theta) - 1.0);
-      for (int i = 1; i <= interiorEdges; ++i)
-        t[1].emplace_back(info.ring[first + i], edgeCoefficient * std::sin(i * theta));
+      for (int i = 1; i <= interiorEdges; ++i) t[1].emplace_back(side[static_cast<std::size_t>(i)], edgeCoefficient * std::sin(i * theta));
     }
   } else {
-    t[0] = {{c, -3.0}, {info.ring[0], 3.0}};
-    t[1] = {{c, -3.0}, {info.ring[std::min(1, n - 1)], 3.0}};
+    const int face = ownFace >= 0 ? ownFace : 0;
+    t[0] = {{c, -3.0}, {info.ring[face], 3.0}};
+    const int next = info.fan.closed ? (face + 1) % n : std::min(face + 1, n - 1);
+    t[1] = {{c, -3.0}, {info.ring[next], 3.0}};
   }
   return t;
+}
+
+/// The limit surface has more than one normal at corner c (a renderer's split normal): an
+/// interior crease (two sides) or a corner (each face its own, the corner rows' normal).
+bool hasSeveralNormals(const CornerInfo& info) {
+  if (info.rule == loop::VertexRule::Crease) return info.fan.closed;
+  return info.rule == loop::VertexRule::Corner && info.fan.faces.size() > 1;
 }
 
 /// Edge point of edge (a, b) (Sdc ComputeEdgeVertexMask, uniform crease method, as
@@ -483,12 +511,14 @@ LocalPatch FeatureTopology::localPatch(Index f, std::vector<Index>& localToGloba
 
 namespace {
 
-/// Weights over a child's net of its corner p: the limit (which = 0) or tangent which - 1.
-std::vector<double> childCornerWeights(const FeatureConfigs& configs, const FeatureChild& child, int p, int which) {
+/// Weights over a child's net of its corner p: the limit (which = 0) or tangent which - 1
+/// (of its own side with `sector`: FeatureConfig::sectorTangent).
+std::vector<double> childCornerWeights(const FeatureConfigs& configs, const FeatureChild& child, int p, int which,
+                                       bool sector = false) {
   if (isFeatureCode(child.code)) {
     const FeatureConfig& cc = configs.config(child.code);
     std::vector<double> w(static_cast<std::size_t>(cc.numPoints), 0.0);
-    const SparseRows& rows = which == 0 ? cc.cornerLimit : cc.cornerTangent;
+    const SparseRows& rows = which == 0 ? cc.cornerLimit : sector ? cc.sectorTangent : cc.cornerTangent;
     const int r = which == 0 ? p : 2 * p + (which - 1);
     for (int i = rows.start[r]; i < rows.start[r + 1]; ++i) w[rows.index[i]] += rows.weight[i];
     return w;
@@ -560,6 +590,12 @@ void FeatureConfigs::composeLimits(int index) {
   for (int p = 0; p < 3; ++p)
     for (int which = 1; which <= 2; ++which)
       cfg.cornerTangent.addRow(compose(childCornerWeights(*this, cfg.child[p], p, which), cfg.child[p].net));
+  for (int p = 0; p < 3; ++p) {
+    const FeatureChild& child = cfg.child[p];
+    for (int which = 1; which <= 2; ++which)
+      cfg.sectorTangent.addRow(compose(childCornerWeights(*this, child, p, which, /*sector=*/true), child.net));
+    cfg.severalNormals[p] = isFeatureCode(child.code) && config(child.code).severalNormals[p];
+  }
 }
 
 int FeatureConfigs::findOrCreate(const LocalPatch& canonical) {
@@ -594,6 +630,12 @@ void FeatureConfigs::expand(int index) {
       const std::array<Row, 2> t = tangentRows(c, corner[c]);
       cfg.cornerTangent.addRow(t[0]);
       cfg.cornerTangent.addRow(t[1]);
+    }
+    for (int c = 0; c < 3; ++c) {
+      cfg.severalNormals[c] = hasSeveralNormals(corner[c]);
+      const std::array<Row, 2> t = tangentRows(c, corner[c], ownFacePosition(corner[c], start));
+      cfg.sectorTangent.addRow(t[0]);
+      cfg.sectorTangent.addRow(t[1]);
     }
   }
 

@@ -132,6 +132,14 @@ struct FeatureConfig {
   SparseRows cornerLimit;             ///< 3 rows: limit of corner p (triangle order)
   SparseRows midpointLimit;           ///< 3 rows: limit of the midpoint of side p
   SparseRows cornerTangent;           ///< 6 rows: two limit tangents per corner (normals)
+  /// 6 rows: the limit tangents per corner of this patch's own side where the surface has
+  /// several normals there (`severalNormals`), else cornerTangent's (a renderer's split
+  /// normals, RefineOptions::computeNormals: OpenSubdiv's one-sided crease and corner
+  /// tangents are of one side only).
+  SparseRows sectorTangent;
+  /// Per corner: on an interior infinitely sharp crease (two normals, one per side) or at a
+  /// corner (one per face, of its two edges there).
+  std::array<bool, 3> severalNormals{};
   bool lattice = false;               ///< linear precision on the lattice below
   std::vector<Vec2d> latticePoint;    ///< per net point, in the patch's parameters
 };
