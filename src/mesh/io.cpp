@@ -64,6 +64,16 @@ void appendLittleEndian(std::string& out, T value) {
 }
 
 Status checkWritable(const TriangleMesh& mesh, const WriteOptions& options, const std::filesystem::path& path) {
+  // The first index of `indices` (per face) at or beyond `count` (of `what`, plural `whats`).
+  auto outOfRange = [&](const std::vector<Triangle>& indices, std::size_t count, const char* what, const char* whats) -> Status {
+    for (std::size_t t = 0; t < indices.size(); ++t)
+      for (Index i : indices[t])
+        if (i >= count)
+          return InputError{displayName(path), "face " + std::to_string(t),
+                            std::string(what) + " index " + std::to_string(i) + " out of range (mesh has " +
+                                std::to_string(count) + " " + whats + ")"};
+    return {};
+  };
   const bool split = !mesh.normalIndices.empty();
   if (options.writeNormals && (split ? mesh.normals.size() < mesh.positions.size() : mesh.normals.size() != mesh.positions.size()))
     return fileError(path, "cannot write normals: mesh has " + std::to_string(mesh.normals.size()) +
@@ -72,20 +82,9 @@ Status checkWritable(const TriangleMesh& mesh, const WriteOptions& options, cons
     if (mesh.normalIndices.size() != mesh.triangles.size())
       return fileError(path, "cannot write normals: " + std::to_string(mesh.normalIndices.size()) +
                                  " normal index triples for " + std::to_string(mesh.triangles.size()) + " triangles");
-    for (std::size_t t = 0; t < mesh.normalIndices.size(); ++t)
-      for (Index n : mesh.normalIndices[t])
-        if (n >= mesh.normals.size())
-          return InputError{displayName(path), "face " + std::to_string(t),
-                            "normal index " + std::to_string(n) + " out of range (mesh has " +
-                                std::to_string(mesh.normals.size()) + " normals)"};
+    if (auto status = outOfRange(mesh.normalIndices, mesh.normals.size(), "normal", "normals"); !status.ok()) return status;
   }
-  for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
-    for (Index v : mesh.triangles[t])
-      if (v >= mesh.positions.size())
-        return InputError{displayName(path), "face " + std::to_string(t),
-                          "vertex index " + std::to_string(v) + " out of range (mesh has " +
-                              std::to_string(mesh.positions.size()) + " vertices)"};
-  return {};
+  return outOfRange(mesh.triangles, mesh.positions.size(), "vertex", "vertices");
 }
 
 }  // namespace
