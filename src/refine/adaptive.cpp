@@ -1150,8 +1150,9 @@ class Run {
     std::array<Vec3d, 3>* cornerNormals = nullptr;
   };
   /// Where a leaf's split normals come from: its own net (patch code[0]), or for a forced
-  /// root kept whole its triangle children 0-2 (corner k and the midpoint of side k - 1 are
-  /// corners of child k... see leafCornerNormals); `buffer` has room for one net.
+  /// root kept whole (`forced`) the nets of its triangle children 0-2 (its corner k is corner
+  /// k of child k, the midpoint of its side k corner (k + 1) % 3 of child k); `buffer` has
+  /// room for one net.
   struct LeafNormalSource {
     std::array<const Vec3d*, 3> net{};
     std::array<int, 3> code{};
