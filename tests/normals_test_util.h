@@ -6,7 +6,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <set>
+#include <string>
+#include <utility>
+#include <vector>
 
+#include "loopbound/mesh/io.h"
 #include "loopbound/refine/adaptive.h"
 #include "loopbound/subdiv/uniform.h"
 #include "loopbound/verify/osd_reference.h"
@@ -55,6 +63,37 @@ inline double worstAgreementWithOpenSubdiv(const TriangleMesh& input, const refi
 
 namespace loopbound::normals_testing {
 
+/// Per input vertex: 2 if its limit is a corner (OpenSubdiv's corner rule: three or more
+/// infinitely sharp edges, boundary edges counted, or an infinitely sharp corner tag, or with
+/// EDGE_AND_CORNER a boundary vertex of one face) or a dart (one sharp edge, interior), 1 on
+/// an infinitely sharp crease or a boundary (two), else 0.
+inline std::vector<int> featureVertexCategories(const TriangleMesh& mesh) {
+  std::map<std::pair<Index, Index>, int> faces;
+  std::vector<int> facesAt(mesh.positions.size(), 0);
+  for (const Triangle& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) {
+      ++faces[std::minmax(t[k], t[(k + 1) % 3])];
+      ++facesAt[t[k]];
+    }
+  std::set<std::pair<Index, Index>> sharp;
+  for (const EdgeSharpness& e : mesh.tags.creases)
+    if (e.sharpness >= 10.0f) sharp.insert(std::minmax(e.v0, e.v1));
+  std::vector<int> sharpEdges(mesh.positions.size(), 0);
+  std::vector<bool> boundary(mesh.positions.size(), false);
+  for (const auto& [edge, count] : faces) {
+    if (count == 1) boundary[edge.first] = boundary[edge.second] = true;
+    if (count == 1 || sharp.contains(edge)) ++sharpEdges[edge.first], ++sharpEdges[edge.second];
+  }
+  std::vector<int> category(mesh.positions.size(), 0);
+  for (std::size_t v = 0; v < category.size(); ++v) {
+    const bool corner = sharpEdges[v] >= 3 || (mesh.tags.interpolateBoundary == 1 && boundary[v] && facesAt[v] == 1);
+    category[v] = corner || (sharpEdges[v] == 1 && !boundary[v]) ? 2 : sharpEdges[v] == 2 ? 1 : 0;
+  }
+  for (const VertexSharpness& c : mesh.tags.corners)
+    if (c.sharpness >= 10.0f) category[c.vertex] = 2;
+  return category;
+}
+
 /// The normal each triangle corner of `mesh` takes: through normalIndices where the mesh
 /// has split normals, else its vertex's.
 inline const Vec3d& cornerNormal(const TriangleMesh& mesh, std::size_t t, std::size_t k) {
@@ -64,8 +103,9 @@ inline const Vec3d& cornerNormal(const TriangleMesh& mesh, std::size_t t, std::s
 /// Per triangle corner, the dot product of its normal with the unit normal of its own input
 /// face's limit patch there (Bfr's du x dv at the corner's parameters: one-sided on a sharp
 /// crease or at a corner, as a renderer's split normal must be), where that is a normal (du
-/// and dv not parallel). The smallest over the corners at output vertices v of
-/// `category[v] == wanted` (0 where v is beyond `category`). Needs result.triangleDomain.
+/// and dv not parallel). The smallest over the corners whose input vertex v has
+/// `category[v] == wanted` (category 0 for corners that are no input vertex: inside an
+/// input face or on its sides; featureVertexCategories). Needs result.triangleDomain.
 /// O(corners) Bfr evaluations.
 inline double worstCornerAgreementWithBfr(const TriangleMesh& input, const refine::RefineResult& result,
                                           const std::vector<int>& category, int wanted) {
@@ -77,15 +117,15 @@ inline double worstCornerAgreementWithBfr(const TriangleMesh& input, const refin
   for (std::size_t t = 0; t < result.mesh.triangles.size(); ++t) {
     const refine::TriangleDomain& d = result.triangleDomain[t];
     for (std::size_t k = 0; k < 3; ++k) {
-      const Index v = result.mesh.triangles[t][k];
-      if ((v < category.size() ? category[v] : 0) != wanted) continue;
-      // Just inside the triangle: Bfr's derivatives at a face's side are the face's own.
-      const Vec2d uv = d.uv[k];
-      const verify::LimitSample s = reference->evaluate(d.face, uv.x, uv.y);
+      const Vec2d& at = d.uv[k];
+      const int place = at == Vec2d(0.0, 0.0) ? 0 : at == Vec2d(1.0, 0.0) ? 1 : at == Vec2d(0.0, 1.0) ? 2 : -1;
+      if ((place < 0 ? 0 : category[input.triangles[d.face][static_cast<std::size_t>(place)]]) != wanted) continue;
+      // Bfr's derivatives at a point of a face's side are the face's own (one-sided).
+      const verify::LimitSample s = reference->evaluate(d.face, at.x, at.y);
       const Vec3d& ours = cornerNormal(result.mesh, t, k);
       EXPECT_NEAR(glm::length(ours), 1.0, 1e-12);
       // Where the patch's corner opens to a straight angle (a crease vertex whose side is one
-      // face: du and dv parallel) Bfr's du x dv is no normal; its side's is checked elsewhere.
+      // face: du and dv parallel) Bfr's du x dv is no normal: skipped.
       const Vec3d cross = glm::cross(s.du, s.dv);
       if (!(glm::length(cross) > 1e-6 * glm::length(s.du) * glm::length(s.dv))) continue;
       const double dot = glm::dot(ours, glm::normalize(cross));
@@ -93,6 +133,77 @@ inline double worstCornerAgreementWithBfr(const TriangleMesh& input, const refin
     }
   }
   return worst;
+}
+
+struct NamedMesh {
+  std::string name;
+  TriangleMesh mesh;
+};
+
+/// Meshes with every kind of infinitely sharp feature, from `data` (the repository's data/):
+/// sharp cubes (a jittered copy too: curved sides), boundaries (disc, tube; disc with
+/// EDGE_AND_CORNER: corners of one face), a dart, a sharp triangle (crease vertices whose
+/// side is one face), a crease path through demo (crease vertices of either side of
+/// OpenSubdiv's choice), corner tags without sharp edges.
+inline std::vector<NamedMesh> sharpFeatureMeshes(const std::filesystem::path& data) {
+  auto load = [&](const char* name) {
+    Expected<TriangleMesh> mesh = readMesh(data / name);
+    EXPECT_TRUE(mesh.ok()) << name;
+    return mesh.ok() ? *mesh : TriangleMesh{};
+  };
+  std::vector<NamedMesh> meshes;
+  for (const char* name : {"open/cube_sharp.obj", "open/disc.obj", "open/tube.obj"}) meshes.push_back({name, load(name)});
+  TriangleMesh disc = load("open/disc.obj");
+  disc.tags.interpolateBoundary = 1;
+  meshes.push_back({"disc+corners", std::move(disc)});
+  TriangleMesh dart = load("icosahedron.obj");
+  dart.tags.creases.push_back({dart.triangles[0][0], dart.triangles[0][1], 10.0f});
+  meshes.push_back({"icosahedron+dart", std::move(dart)});
+  TriangleMesh crease = load("valence_7.obj");
+  for (int k = 0; k < 3; ++k) crease.tags.creases.push_back({crease.triangles[3][k], crease.triangles[3][(k + 1) % 3], 10.0f});
+  meshes.push_back({"valence_7+crease", std::move(crease)});
+  TriangleMesh path = load("demo.obj");
+  for (std::size_t t : {0u, 1u, 2u}) path.tags.creases.push_back({path.triangles[t][0], path.triangles[t][1], 10.0f});
+  meshes.push_back({"demo+crease", std::move(path)});
+  TriangleMesh corners = load("valence_5.obj");
+  corners.tags.corners = {{0, 10.0f}, {3, 10.0f}};
+  meshes.push_back({"valence_5+corners", std::move(corners)});
+  TriangleMesh jittered = load("open/cube_sharp.obj");
+  for (std::size_t v = 0; v < jittered.positions.size(); ++v) {
+    const double x = static_cast<double>(v);
+    jittered.positions[v] += 0.05 * Vec3d(std::sin(1.3 * x), std::cos(2.1 * x), std::sin(0.7 * x + 1.0));
+  }
+  meshes.push_back({"cube_sharp+jitter", std::move(jittered)});
+  return meshes;
+}
+
+/// The split-normal checks of one refinement of a sharpFeatureMeshes mesh (with normals and
+/// domains): normalIndices exactly where the mesh has an interior sharp feature or a corner
+/// of several faces, and every corner's normal Bfr's one-sided one (to rounding) away from
+/// the input's feature vertices; at its crease vertices within 8 degrees, the side told
+/// apart (OpenSubdiv's crease tangent masks, whose limits these are, are exact only for a
+/// regular side: measured 1.4 degrees off Bfr's from the input's ring, the adaptive
+/// refiner's, 4.3 from the level-1 ring, the tiles'; the other side's normal was 31 degrees
+/// off or more on these meshes); at its
+/// corners (each face the normal of its two edges there, OpenSubdiv's approximation) and
+/// darts (the smooth masks) printed only (measured up to 32 and 9.5 degrees off). Returns the
+/// number of normals beyond one per vertex.
+inline std::size_t expectSplitNormalsOfBfr(const NamedMesh& c, const refine::RefineResult& r) {
+  const bool several = hasInfinitelySharpTags(c.mesh) || c.name.find("cube_sharp") != std::string::npos;
+  EXPECT_EQ(!r.mesh.normalIndices.empty(), several);
+  if (!r.mesh.normalIndices.empty()) {
+    EXPECT_EQ(r.mesh.normalIndices.size(), r.mesh.triangles.size());
+  }
+  const std::vector<int> category = featureVertexCategories(c.mesh);
+  const double away = worstCornerAgreementWithBfr(c.mesh, r, category, 0);
+  const double creases = worstCornerAgreementWithBfr(c.mesh, r, category, 1);
+  const double special = worstCornerAgreementWithBfr(c.mesh, r, category, 2);
+  std::printf("%s: %zu normals for %zu vertices, worst dot with Bfr's %.15f, at the input's crease vertices %.15f, "
+              "at its corners and darts %.15f\n",
+              c.name.c_str(), r.mesh.normals.size(), r.mesh.positions.size(), away, creases, special);
+  EXPECT_GT(away, 1.0 - 1e-9);
+  EXPECT_GT(creases, 0.99);
+  return r.mesh.normals.size() - r.mesh.positions.size();
 }
 
 }  // namespace loopbound::normals_testing

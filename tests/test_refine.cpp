@@ -8,8 +8,6 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
-#include <map>
-#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -603,70 +601,13 @@ TEST(Refine, NormalsAreUnitLimitNormals) {
   }
 }
 
-/// Per input vertex: 2 if its limit is a corner (OpenSubdiv's corner rule: three or more
-/// infinitely sharp edges, boundary edges counted, or an infinitely sharp corner tag, or with
-/// EDGE_AND_CORNER a boundary vertex of one face) or a dart (one sharp edge, interior), 1 on
-/// an infinitely sharp crease or a boundary (two), else 0.
-std::vector<int> featureVertexCategories(const TriangleMesh& mesh) {
-  std::map<std::pair<Index, Index>, int> faces;
-  std::vector<int> facesAt(mesh.positions.size(), 0);
-  for (const Triangle& t : mesh.triangles)
-    for (int k = 0; k < 3; ++k) {
-      ++faces[std::minmax(t[k], t[(k + 1) % 3])];
-      ++facesAt[t[k]];
-    }
-  std::set<std::pair<Index, Index>> sharp;
-  for (const EdgeSharpness& e : mesh.tags.creases)
-    if (e.sharpness >= 10.0f) sharp.insert(std::minmax(e.v0, e.v1));
-  std::vector<int> sharpEdges(mesh.positions.size(), 0);
-  std::vector<bool> boundary(mesh.positions.size(), false);
-  for (const auto& [edge, count] : faces) {
-    if (count == 1) boundary[edge.first] = boundary[edge.second] = true;
-    if (count == 1 || sharp.contains(edge)) ++sharpEdges[edge.first], ++sharpEdges[edge.second];
-  }
-  std::vector<int> category(mesh.positions.size(), 0);
-  for (std::size_t v = 0; v < category.size(); ++v) {
-    const bool corner = sharpEdges[v] >= 3 || (mesh.tags.interpolateBoundary == 1 && boundary[v] && facesAt[v] == 1);
-    category[v] = corner || (sharpEdges[v] == 1 && !boundary[v]) ? 2 : sharpEdges[v] == 2 ? 1 : 0;
-  }
-  for (const VertexSharpness& c : mesh.tags.corners)
-    if (c.sharpness >= 10.0f) category[c.vertex] = 2;
-  return category;
-}
-
 TEST(Refine, SplitNormalsAreEachSidesLimitNormal) {
   // On an infinitely sharp crease the limit surface has one normal per side, at a corner one
   // per face: OpenSubdiv's crease and corner tangents give one side's only, which shades the
   // other side wrong along every crease. So each triangle corner takes its own side's normal
-  // (mesh.normalIndices), compared here with Bfr's du x dv of the triangle's own input face
-  // at the corner's parameters, which is one-sided there.
-  struct Case {
-    std::string name;
-    TriangleMesh mesh;
-  };
-  std::vector<Case> cases;
-  for (const char* name : {"open/cube_sharp.obj", "open/disc.obj", "open/tube.obj"}) cases.push_back({name, loadMesh(kData / name)});
-  TriangleMesh disc = loadMesh(kData / "open/disc.obj");
-  disc.tags.interpolateBoundary = 1;
-  cases.push_back({"disc+corners", std::move(disc)});
-  TriangleMesh dart = loadMesh(kData / "icosahedron.obj");
-  dart.tags.creases.push_back({dart.triangles[0][0], dart.triangles[0][1], 10.0f});
-  cases.push_back({"icosahedron+dart", std::move(dart)});
-  TriangleMesh crease = loadMesh(kData / "valence_7.obj");
-  for (int k = 0; k < 3; ++k) crease.tags.creases.push_back({crease.triangles[3][k], crease.triangles[3][(k + 1) % 3], 10.0f});
-  cases.push_back({"valence_7+crease", std::move(crease)});
-  TriangleMesh path = loadMesh(kData / "demo.obj");  // a crease of three edges through the mesh
-  for (std::size_t t : {0u, 1u, 2u}) path.tags.creases.push_back({path.triangles[t][0], path.triangles[t][1], 10.0f});
-  cases.push_back({"demo+crease", std::move(path)});
-  TriangleMesh corners = loadMesh(kData / "valence_5.obj");
-  corners.tags.corners = {{0, 10.0f}, {3, 10.0f}};
-  cases.push_back({"valence_5+corners", std::move(corners)});
-  TriangleMesh jittered = loadMesh(kData / "open/cube_sharp.obj");
-  for (std::size_t v = 0; v < jittered.positions.size(); ++v)
-    jittered.positions[v] += 0.05 * Vec3d(std::sin(1.3 * v), std::cos(2.1 * v), std::sin(0.7 * v + 1.0));
-  cases.push_back({"cube_sharp+jitter", std::move(jittered)});
+  // (mesh.normalIndices), checked against Bfr (normals_testing::expectSplitNormalsOfBfr).
   std::size_t split = 0;
-  for (const Case& c : cases) {
+  for (const normals_testing::NamedMesh& c : normals_testing::sharpFeatureMeshes(kData)) {
     SCOPED_TRACE(c.name);
     Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(c.mesh);
     ASSERT_TRUE(refiner.ok()) << refiner.error().what();
@@ -676,29 +617,7 @@ TEST(Refine, SplitNormalsAreEachSidesLimitNormal) {
     options.computeDomains = true;
     const RefineResult r = refiner->refine(options);
     ASSERT_TRUE(r.met);
-    // Only interior sharp creases and corners of several faces have several normals (not
-    // boundaries, nor disc's corners of one face).
-    EXPECT_EQ(!r.mesh.normalIndices.empty(), normals_testing::hasInfinitelySharpTags(c.mesh) || c.name == "open/cube_sharp.obj" ||
-                                                 c.name == "cube_sharp+jitter");
-    if (!r.mesh.normalIndices.empty()) {
-      ASSERT_EQ(r.mesh.normalIndices.size(), r.mesh.triangles.size());
-      split += r.mesh.normals.size() - r.mesh.positions.size();
-    }
-    // Bfr's one-sided normal, to rounding, away from the input's feature vertices (the
-    // refiner keeps the input's vertex ids). At its crease vertices OpenSubdiv's crease
-    // tangent masks, whose limits these are, are exact only for a regular side: there they
-    // are within 1.4 degrees of Bfr's (on either side). At corners each face takes the normal
-    // of its two edges there, OpenSubdiv's approximation, and at darts the smooth tangent
-    // masks, neither the limit's (printed; measured up to 32 and 9.5 degrees off Bfr's).
-    const std::vector<int> category = featureVertexCategories(c.mesh);
-    const double away = normals_testing::worstCornerAgreementWithBfr(c.mesh, r, category, 0);
-    const double creases = normals_testing::worstCornerAgreementWithBfr(c.mesh, r, category, 1);
-    const double special = normals_testing::worstCornerAgreementWithBfr(c.mesh, r, category, 2);
-    std::printf("%s: %zu normals for %zu vertices, worst dot with Bfr's %.15f, at the input's crease vertices %.15f, "
-                "at its corners and darts %.15f\n",
-                c.name.c_str(), r.mesh.normals.size(), r.mesh.positions.size(), away, creases, special);
-    EXPECT_GT(creases, 0.9996);
-    EXPECT_GT(away, 1.0 - 1e-9);
+    split += normals_testing::expectSplitNormalsOfBfr(c, r);
   }
   EXPECT_GT(split, 100u);
 }

@@ -419,6 +419,27 @@ TEST(Tiles, FansVerifyAtCoarseAndFineEps) {
 // output vertex, matched through the triangles' dyadic parameters) at every output vertex:
 // level-1 vertices (tangent masks), regular tiles, and the chains' tiles around
 // extraordinary vertices of valence 3 to 12.
+TEST(Tiles, SplitNormalsAreEachSidesLimitNormal) {
+  // As the adaptive refiner's (test_refine.cpp): each triangle corner on an infinitely sharp
+  // crease or at a corner takes its own side's normal (mesh.normalIndices; tiles.cpp's split
+  // normals pass over the general faces), checked against Bfr, at a coarse and a fine eps.
+  std::size_t split = 0;
+  for (const normals_testing::NamedMesh& c : normals_testing::sharpFeatureMeshes(LOOPBOUND_DATA_DIR))
+    for (double relative : {0.005, 0.001}) {
+      SCOPED_TRACE(c.name + " at " + std::to_string(relative));
+      Expected<TileRefiner> tiles = TileRefiner::build(c.mesh);
+      ASSERT_TRUE(tiles.ok()) << tiles.error().what();
+      TileOptions options;
+      options.eps = relative * tiles->boundingBoxDiagonal();
+      options.computeNormals = true;
+      options.computeDomains = true;
+      const RefineResult r = tiles->refine(options);
+      ASSERT_TRUE(r.met);
+      split += normals_testing::expectSplitNormalsOfBfr(c, r);
+    }
+  EXPECT_GT(split, 100u);
+}
+
 TEST(Tiles, NormalsAreUnitLimitNormals) {
   for (const char* name : {"valence_3.obj", "valence_8.obj", "valence_12.obj", "demo.obj"}) {
     SCOPED_TRACE(name);

@@ -1166,9 +1166,6 @@ class Run {
   /// The split normals of one leaf's triangle t (emitLeaf): `local` its corners' places in
   /// the leaf (0-2 corners, 3 + k the midpoint of side k).
   void leafCornerNormals(std::size_t t, const std::array<int, 3>& local, const LeafNormalSource& source, Emit& emit) const;
-  /// Turns the split normals into result.mesh.normalIndices (normals appended after the
-  /// per-vertex ones, one per vertex and distinct direction). Sequential, O(triangles).
-  void assignCornerNormals(RefineResult& result, const std::vector<std::array<Vec3d, 3>>& cornerNormals);
   /// Writes the triangles of split node `node`'s subtree. `net`: the node's net, only when
   /// normals are computed (positions are all known: State::vertexLimit, Forest::midpoint).
   void outputNode(Index node, int valence, int rotation, const Vec3d* net, const std::array<Index, 3>& ids,
@@ -1232,40 +1229,6 @@ void Run::leafCornerNormals(std::size_t t, const std::array<int, 3>& local, cons
     if (!several(child.code, corner)) continue;
     child.net.applyAll(source.net[0], source.buffer);
     out[j] = sectorNormal(child.code, corner, source.buffer);
-  }
-}
-
-void Run::assignCornerNormals(RefineResult& result, const std::vector<std::array<Vec3d, 3>>& cornerNormals) {
-  std::vector<Triangle>& indices = result.mesh.normalIndices;
-  indices.clear();
-  bool any = false;
-  for (const auto& corners : cornerNormals)
-    for (const Vec3d& n : corners) any = any || !std::isnan(n.x);
-  if (!any) return;
-  // Per vertex the normals it has beyond its own (outNormals_[v]), as a chain through
-  // `nextExtra` from firstExtra[v]; two directions within 1e-12 (dot product) are one.
-  std::vector<Index> firstExtra(outPositions_.size(), kInvalidIndex), nextExtra;
-  const std::size_t perVertex = outNormals_.size();
-  indices.resize(result.mesh.triangles.size());
-  constexpr double kSame = 1.0 - 1e-12;
-  for (std::size_t t = 0; t < indices.size(); ++t) {
-    for (std::size_t j = 0; j < 3; ++j) {
-      const Index v = result.mesh.triangles[t][j];
-      const Vec3d& n = cornerNormals[t][j];
-      Index chosen = v;
-      if (!std::isnan(n.x) && glm::dot(n, outNormals_[v]) < kSame) {
-        chosen = kInvalidIndex;
-        for (Index e = firstExtra[v]; e != kInvalidIndex; e = nextExtra[e - perVertex])
-          if (glm::dot(n, outNormals_[e]) >= kSame) chosen = e;
-        if (chosen == kInvalidIndex) {
-          chosen = static_cast<Index>(outNormals_.size());
-          outNormals_.push_back(n);
-          nextExtra.push_back(firstExtra[v]);
-          firstExtra[v] = chosen;
-        }
-      }
-      indices[t][j] = chosen;
-    }
   }
 }
 
@@ -2157,13 +2120,13 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
     }
   });
   result.met = !unmet;
-  assignCornerNormals(result, cornerNormals);
   result.wholeTriangles = whole;
   result.distanceFormTriangles = distanceForm;
   result.distanceFormPieces = distanceFormPieces;
   result.parametricBounds = options_.parametricBounds;
   result.mesh.positions = std::move(outPositions_);
   result.mesh.normals = std::move(outNormals_);  // empty unless computeNormals
+  detail::assignSplitNormals(result.mesh, cornerNormals);
   result.nodes = numNodes;
   result.forcedFaces = 0;
   result.forcedKeptWhole = 0;

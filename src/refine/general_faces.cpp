@@ -2,6 +2,7 @@
 #include "refine/general_faces.h"
 
 #include <cstdint>
+#include <limits>
 #include <span>
 
 #include "loopbound/bounds/regular_tile.h"
@@ -89,6 +90,43 @@ void generalGridPoints(const GeneralPatchAccess& access, int code, int rotation,
       if (normal) normal[vertex] = safeNormalize(access.cornerNormal(p, c, r, at));
     }
   });
+}
+
+Vec3d generalSplitNormal(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, const Vec2d& point,
+                         const Vec2d& inside, int maxDepth) {
+  const Vec3d none(std::numeric_limits<double>::quiet_NaN());
+  Vec3d* nets = levelNets(2, access.stride);
+  const Vec3d* at = net;
+  Domain uv{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+  for (int level = 0;; ++level) {
+    // Smooth patches (and their children) have one normal everywhere.
+    if (!isFeatureCode(code)) return none;
+    const FeatureConfig& cfg = access.features->config(code);
+    for (std::size_t p = 0; p < 3; ++p) {
+      if (uv[p] != point) continue;
+      if (!cfg.severalNormals[p]) return none;
+      const int q = static_cast<int>(p);
+      return safeNormalize(glm::cross(cfg.sectorTangent.apply(2 * q, at), cfg.sectorTangent.apply(2 * q + 1, at)));
+    }
+    if (level == maxDepth) return none;
+    // The child whose (closed) triangle holds `inside`: on a side between two, either is on
+    // the same side of every crease (the face's), so either gives the same normal.
+    int chosen = 3;
+    Domain chosenUv = childDomain(3, uv);
+    for (int k = 0; k < 3; ++k) {
+      const Domain c = childDomain(k, uv);
+      const Vec2d e1 = c[1] - c[0], e2 = c[2] - c[0], w = inside - c[0];
+      const double det = e1.x * e2.y - e1.y * e2.x;
+      const double a = (w.x * e2.y - w.y * e2.x) / det, b = (e1.x * w.y - e1.y * w.x) / det;
+      if (a >= 0.0 && b >= 0.0 && a + b <= 1.0) {
+        chosen = k, chosenUv = c;
+        break;
+      }
+    }
+    Vec3d* child = nets + static_cast<std::size_t>(level % 2) * access.stride;
+    const ChildPatch c = access.child(chosen, code, rotation, at, child);
+    code = c.code, rotation = c.rotation, at = child, uv = chosenUv;
+  }
 }
 
 double generalCellBound(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, int d, double eps) {

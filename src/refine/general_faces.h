@@ -52,6 +52,16 @@ struct GeneralPatchAccess {
 void generalGridPoints(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, int d,
                        Vec3d* position, Vec3d* normal);
 
+/// A renderer's split normal (RefineOptions::computeNormals) at `point` of the patch (code,
+/// rotation, net), in its triangle frame: the unit normal there of the side of the surface
+/// that `inside` (a point of the output triangle near `point`) lies on, from the cell that
+/// has `point` as a corner (FeatureConfig::sectorTangent), found by descending at most
+/// `maxDepth` levels towards `inside`; NaN where the surface has one normal there (smooth
+/// patches, points off the sharp features) or `point` is no cell corner within maxDepth.
+/// `point` must be dyadic (exact midpoints). Thread-safe. Cost: up to maxDepth child nets.
+Vec3d generalSplitNormal(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, const Vec2d& point,
+                         const Vec2d& inside, int maxDepth);
+
 /// The largest certified bound (raw, a norm; NaN-propagating as largerBound) over the 4^d
 /// cells of depth d of |x - T_cell|, T_cell the interpolant of the cell's corner limits
 /// (the output triangle there), each from GeneralPatchAccess::bound at `eps`. Thread-safe.

@@ -818,6 +818,8 @@ struct TileRefiner::State {
     std::vector<GeneralLimit> covered;  ///< the most recent kCoveredLimits
   };
   mutable GeneralCache generalCache;
+  /// A feature configuration has a corner of several normals (refine()'s split normals).
+  bool anySeveralNormals = false;
   [[nodiscard]] bool isGeneral(Index f) const { return generalOfFace[f] != kInvalidIndex; }
   /// Neither a fan face nor general: a regular tile (RegularTileBound, the distance forms).
   [[nodiscard]] bool isRegular(Index f) const { return fanOfFace[f] == kInvalidIndex && generalOfFace[f] == kInvalidIndex; }
@@ -2089,6 +2091,10 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBu
     }
   }
   state->generalAccess.features = &state->features;
+  for (std::size_t i = 0; i < state->features.size(); ++i) {
+    const auto& several = state->features.config(detail::kFeatureCode + static_cast<int>(i)).severalNormals;
+    state->anySeveralNormals = state->anySeveralNormals || several[0] || several[1] || several[2];
+  }
   state->generalAccess.smooth = &state->smooth;
   state->generalAccess.stride = static_cast<std::size_t>(std::max(bounds::kMaxControlPoints, state->features.maxPoints()));
   state->inputHasGeneral.assign(state->numInputFaces, 0);
@@ -3387,6 +3393,45 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
       }
     }
   });
+
+  // 4. Split normals (on request): where the surface has several normals at a vertex (an
+  // infinitely sharp crease, a corner; only general faces touch those, and only on their
+  // sides), each triangle corner takes its own side's, from the cell of its general face
+  // that has the corner (detail::generalSplitNormal). The faces' triangles are their
+  // templates' (gridTemplate, codePoints) in order.
+  if (wantNormals && s.anySeveralNormals) {
+    const Vec3d unset(std::numeric_limits<double>::quiet_NaN());
+    std::vector<std::array<Vec3d, 3>> cornerNormals(numTriangles, {unset, unset, unset});
+    threads.forRange(std::size_t{0}, general.size(), std::size_t{16}, [&](const tbb::blocked_range<std::size_t>& range) {
+      std::vector<Vec3d> net;
+      for (std::size_t g = range.begin(); g != range.end(); ++g) {
+        const Index f = general[g].face;
+        const int d = depth[f];
+        const GridTemplate& grid = gridTemplate(d, finerSides[f]);
+        const std::vector<std::array<std::size_t, 2>>& points = codePoints(d);
+        const double scale = 1.0 / static_cast<double>(std::size_t{2} << d);
+        s.generalNetOf(g, net);
+        for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
+          std::array<Vec2d, 3> uv;
+          for (std::size_t c = 0; c < 3; ++c) {
+            const auto& q = points[grid.triangle[t][c]];
+            uv[c] = Vec2d(static_cast<double>(q[0]) * scale, static_cast<double>(q[1]) * scale);
+          }
+          // An interior point of the triangle near each corner, off the grid's lines.
+          const Vec2d weighted = 0.47 * uv[0] + 0.31 * uv[1] + 0.22 * uv[2];
+          for (std::size_t c = 0; c < 3; ++c) {
+            const Vec2d& p = uv[c];
+            if (p.y != 0.0 && p.x != 0.0 && p.x + p.y != 1.0) continue;  // off the face's sides: one normal
+            cornerNormals[triangleOffset[f] + t][c] = detail::generalSplitNormal(
+                s.generalAccess, general[g].code, general[g].rotation, net.data(), p, p + 0.01 * (weighted - p), d + 1);
+          }
+        }
+      }
+    });
+    detail::assignSplitNormals(result.mesh, cornerNormals);
+  } else {
+    result.mesh.normalIndices.clear();
+  }
 
 
   // The general faces' bounds this call made, for the next calls at this limit (and, at the

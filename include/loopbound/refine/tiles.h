@@ -76,10 +76,10 @@ struct TileOptions {
   int threads = 0;
   /// Fill RefineResult::triangleDomain (what `verify` needs).
   bool computeDomains = true;
-  /// Unit limit normals (mesh.normals, one per vertex: not split at sharp creases and corners
-  /// as RefineOptions::computeNormals's are; normalIndices stays empty): tangents of the
-  /// regular tiles' patches (bounds::RegularTangentWeights) and Loop's tangent masks at
-  /// level-1 vertices.
+  /// Unit limit normals (mesh.normals; split where the surface has several, mesh.normalIndices,
+  /// as RefineOptions::computeNormals's: one per side of an infinitely sharp crease, one per
+  /// face at a corner, from the general faces' cells there): tangents of the regular tiles'
+  /// patches (bounds::RegularTangentWeights) and Loop's tangent masks at level-1 vertices.
   /// About 80 flops per vertex, and the faces around extraordinary vertices then always
   /// evaluate from their chains' nets.
   bool computeNormals = false;
