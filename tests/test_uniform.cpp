@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -13,6 +14,7 @@
 #include <random>
 #include <string>
 
+#include "normals_test_util.h"
 #include "osd_compare_util.h"
 #include "loopbound/mesh/io.h"
 #include "loopbound/subdiv/uniform.h"
@@ -599,3 +601,36 @@ TEST(Uniform, NormalsPointOutwardAndAreUnit) {
 }
 
 }  // namespace
+
+TEST(Uniform, SplitNormalsAreEachSidesLimitNormal) {
+  // As the refiners' (test_refine.cpp, test_tiles.cpp): on an infinitely sharp crease each
+  // side's normal, at a corner each face's (mesh.normalIndices), checked against Bfr through
+  // the domains that the numbering gives (face 4f + k is child k of face f, uniform.h).
+  std::size_t split = 0;
+  namespace normals_testing = loopbound::normals_testing;
+  for (const normals_testing::NamedMesh& c : normals_testing::sharpFeatureMeshes(LOOPBOUND_DATA_DIR)) {
+    SCOPED_TRACE(c.name);
+    subdiv::UniformOptions options;
+    options.levels = 3;
+    options.computeNormals = true;
+    options.allowBoundary = true;
+    loopbound::Expected<loopbound::TriangleMesh> refined = subdiv::refineUniform(c.mesh, options);
+    ASSERT_TRUE(refined.ok()) << refined.error().what();
+    loopbound::refine::RefineResult result;
+    result.mesh = std::move(*refined);
+    result.triangleDomain.resize(result.mesh.triangles.size());
+    for (std::size_t t = 0; t < result.mesh.triangles.size(); ++t) {
+      using loopbound::Vec2d;
+      std::array<Vec2d, 3> uv{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
+      for (int l = options.levels - 1; l >= 0; --l) {
+        const std::size_t k = (t >> (2 * l)) & 3u;
+        const Vec2d m01 = 0.5 * (uv[0] + uv[1]), m12 = 0.5 * (uv[1] + uv[2]), m20 = 0.5 * (uv[2] + uv[0]);
+        const std::array<std::array<Vec2d, 3>, 4> child{{{uv[0], m01, m20}, {m01, uv[1], m12}, {m20, m12, uv[2]}, {m12, m20, m01}}};
+        uv = child[k];
+      }
+      result.triangleDomain[t] = {static_cast<loopbound::Index>(t >> (2 * options.levels)), uv};
+    }
+    split += normals_testing::expectSplitNormalsOfBfr(c, result);
+  }
+  EXPECT_GT(split, 100u);
+}

@@ -3,6 +3,7 @@
 #include <glm/common.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,39 @@ std::string TriangleMesh::describeTriangle(Index t) const {
     s = "line " + std::to_string(triangleSourceLine[t]) + " (" + s + ")";
   return s;
 }
+
+void setCornerNormals(TriangleMesh& mesh, std::span<const std::array<Vec3d, 3>> cornerNormals) {
+  std::vector<Triangle>& indices = mesh.normalIndices;
+  indices.clear();
+  const bool any = std::any_of(cornerNormals.begin(), cornerNormals.end(), [](const std::array<Vec3d, 3>& corners) {
+    return !std::isnan(corners[0].x) || !std::isnan(corners[1].x) || !std::isnan(corners[2].x);
+  });
+  if (!any) return;
+  // Per vertex its further normals, a chain through nextExtra from firstExtra[v].
+  std::vector<Index> firstExtra(mesh.positions.size(), kInvalidIndex), nextExtra;
+  const std::size_t perVertex = mesh.normals.size();
+  indices.resize(mesh.triangles.size());
+  constexpr double kSame = 1.0 - 1e-12;
+  for (std::size_t t = 0; t < indices.size(); ++t)
+    for (std::size_t j = 0; j < 3; ++j) {
+      const Index v = mesh.triangles[t][j];
+      const Vec3d n = cornerNormals[t][j];
+      Index chosen = v;
+      if (!std::isnan(n.x) && glm::dot(n, mesh.normals[v]) < kSame) {
+        chosen = kInvalidIndex;
+        for (Index e = firstExtra[v]; e != kInvalidIndex && chosen == kInvalidIndex; e = nextExtra[e - perVertex])
+          if (glm::dot(n, mesh.normals[e]) >= kSame) chosen = e;
+        if (chosen == kInvalidIndex) {
+          chosen = static_cast<Index>(mesh.normals.size());
+          mesh.normals.push_back(n);
+          nextExtra.push_back(firstExtra[v]);
+          firstExtra[v] = chosen;
+        }
+      }
+      indices[t][j] = chosen;
+    }
+}
+
 
 double boundingBoxDiagonal(std::span<const Vec3d> points) {
   if (points.empty()) return 0.0;

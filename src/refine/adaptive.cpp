@@ -411,6 +411,7 @@ Expected<AdaptiveRefiner> AdaptiveRefiner::build(const TriangleMesh& input, cons
   // making its 163M faces.)
   TriangleMesh current = mesh;
   current.normals.clear();
+  current.normalIndices.clear();
   const bool chaikin = mesh.tags.creaseMethod == 1;
   if (const float sharpness = subdiv::largestFiniteSharpness(mesh.tags); chaikin && sharpness > 0.0f) {
     const int steps = static_cast<int>(std::ceil(sharpness));
@@ -2126,7 +2127,7 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   result.parametricBounds = options_.parametricBounds;
   result.mesh.positions = std::move(outPositions_);
   result.mesh.normals = std::move(outNormals_);  // empty unless computeNormals
-  detail::assignSplitNormals(result.mesh, cornerNormals);
+  setCornerNormals(result.mesh, cornerNormals);
   result.nodes = numNodes;
   result.forcedFaces = 0;
   result.forcedKeptWhole = 0;

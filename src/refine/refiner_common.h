@@ -3,13 +3,11 @@
 #pragma once
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <cstddef>
 #include <optional>
 #include <span>
 #include <string>
-#include <vector>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -18,7 +16,6 @@
 #include "loopbound/core/certified.h"
 #include "loopbound/core/expected.h"
 #include "loopbound/core/types.h"
-#include "loopbound/mesh/mesh.h"
 
 namespace loopbound::refine::detail {
 
@@ -54,43 +51,6 @@ class CallThreads {
 inline Vec3d safeNormalize(const Vec3d& v) {
   const double length = glm::length(v);
   return length > 0.0 ? v / length : Vec3d(0.0);
-}
-
-/// Split normals (TriangleMesh::normalIndices) from each triangle corner's own normal
-/// (`cornerNormals`, per triangle; NaN where the corner takes its vertex's normal): a corner
-/// whose normal differs from its vertex's (dot product below 1 - 1e-12) gets one appended to
-/// mesh.normals, shared by the vertex's corners of that direction. Leaves normalIndices empty
-/// where no corner has its own. Sequential, O(triangles); the same result for any threads.
-inline void assignSplitNormals(TriangleMesh& mesh, const std::vector<std::array<Vec3d, 3>>& cornerNormals) {
-  std::vector<Triangle>& indices = mesh.normalIndices;
-  indices.clear();
-  const bool any = std::any_of(cornerNormals.begin(), cornerNormals.end(), [](const std::array<Vec3d, 3>& corners) {
-    return !std::isnan(corners[0].x) || !std::isnan(corners[1].x) || !std::isnan(corners[2].x);
-  });
-  if (!any) return;
-  // Per vertex its further normals, a chain through nextExtra from firstExtra[v].
-  std::vector<Index> firstExtra(mesh.positions.size(), kInvalidIndex), nextExtra;
-  const std::size_t perVertex = mesh.normals.size();
-  indices.resize(mesh.triangles.size());
-  constexpr double kSame = 1.0 - 1e-12;
-  for (std::size_t t = 0; t < indices.size(); ++t)
-    for (std::size_t j = 0; j < 3; ++j) {
-      const Index v = mesh.triangles[t][j];
-      const Vec3d n = cornerNormals[t][j];
-      Index chosen = v;
-      if (!std::isnan(n.x) && glm::dot(n, mesh.normals[v]) < kSame) {
-        chosen = kInvalidIndex;
-        for (Index e = firstExtra[v]; e != kInvalidIndex && chosen == kInvalidIndex; e = nextExtra[e - perVertex])
-          if (glm::dot(n, mesh.normals[e]) >= kSame) chosen = e;
-        if (chosen == kInvalidIndex) {
-          chosen = static_cast<Index>(mesh.normals.size());
-          mesh.normals.push_back(n);
-          nextExtra.push_back(firstExtra[v]);
-          firstExtra[v] = chosen;
-        }
-      }
-      indices[t][j] = chosen;
-    }
 }
 
 /// Every coordinate finite and within +-kMaxCoordinateMagnitude, as validateMesh requires:

@@ -2907,7 +2907,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // allocated or evaluated: over it, no output.
   if (const std::size_t budget = options.maxTriangles != 0 ? options.maxTriangles : defaultTriangleBudget();
       triangleOffset[numFaces] > budget) {
-    result.mesh.positions.clear(), result.mesh.triangles.clear(), result.mesh.normals.clear();
+    result.mesh.positions.clear(), result.mesh.triangles.clear(), result.mesh.normals.clear(), result.mesh.normalIndices.clear();
     result.triangleLevel.clear(), result.triangleBound.clear(), result.triangleDomain.clear();
     result.met = false;
     result.shortfall = Shortfall::MaxTriangles;
@@ -3428,7 +3428,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         }
       }
     });
-    detail::assignSplitNormals(result.mesh, cornerNormals);
+    setCornerNormals(result.mesh, cornerNormals);
   } else {
     result.mesh.normalIndices.clear();
   }

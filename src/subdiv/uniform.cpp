@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <optional>
 #include <atomic>
@@ -806,6 +807,55 @@ Vec3d sharpLimit(const std::vector<Vec3d>& p, Index v, float vertexSharpness, co
   return position;
 }
 
+/// Split normals (TriangleMesh::normalIndices) of the sharp path's last level: at a vertex
+/// on an interior crease (its limit has one normal per side) or a corner of several faces
+/// (one per face), each triangle corner the normal of its own side from OpenSubdiv's crease
+/// tangent masks over that side's ring (the ring started at the side's clockwise crease end),
+/// or of its own face's two edges at a corner; out.normals (one per vertex, OpenSubdiv's
+/// side) must be there. O(corners at such vertices x valence); parallel over triangles.
+void splitNormals(const std::vector<Vec3d>& p, const Connectivity& c, const Sharpness& sharpness, const MaskTable& masks,
+                  TriangleMesh& out) {
+  const std::vector<Triangle>& tris = out.triangles;
+  auto nextInFace = [](Index h) { return h % 3 == 2 ? h - 2 : h + 1; };
+  // Per vertex: 1 an interior crease vertex, 2 a corner of several faces, else 0.
+  std::vector<std::uint8_t> kind(p.size(), 0);
+  parallelRanges(p.size(), [&](std::size_t begin, std::size_t end) {
+    Ring ring;
+    for (std::size_t vv = begin; vv < end; ++vv) {
+      const Index h0 = c.vertexHalfedge[vv];
+      if (h0 == kInvalidIndex) continue;
+      ring.gather(tris, c, sharpness.halfedge, h0);
+      const loop::VertexRule rule = loop::vertexRule(sharpness.vertex[vv], countSharp(ring.sharpness));
+      const int faces = ring.boundary ? ring.size() - 1 : ring.size();
+      if (rule == loop::VertexRule::Crease && !ring.boundary) kind[vv] = 1;
+      else if (rule == loop::VertexRule::Corner && faces > 1) kind[vv] = 2;
+    }
+  });
+  if (std::none_of(kind.begin(), kind.end(), [](std::uint8_t k) { return k != 0; })) {
+    out.normalIndices.clear();
+    return;
+  }
+  const Vec3d unset(std::numeric_limits<double>::quiet_NaN());
+  std::vector<std::array<Vec3d, 3>> corner(tris.size(), {unset, unset, unset});
+  parallelRanges(tris.size(), [&](std::size_t begin, std::size_t end) {
+    Ring ring;
+    for (std::size_t t = begin; t < end; ++t)
+      for (std::size_t j = 0; j < 3; ++j) {
+        const Index v = tris[t][j];
+        if (kind[v] == 0) continue;
+        // The corner's outgoing half-edge; at a crease, clockwise to the side's first end.
+        Index h = static_cast<Index>(3 * t + j);
+        if (kind[v] == 1)
+          while (!loop::isSharp(sharpness.halfedge[h])) h = nextInFace(c.twin[h]);
+        ring.gather(tris, c, sharpness.halfedge, h);
+        Vec3d normal(0.0);
+        (void)sharpLimit(p, v, sharpness.vertex[v], ring, masks, &normal);
+        corner[t][j] = normal;
+      }
+  });
+  setCornerNormals(out, corner);
+}
+
 /// The feature state as tags of a mesh (the child of subdivideOnce): sharp non-boundary
 /// edges and sharp vertices, with the resolved settings. O(F + V).
 SubdivisionTags sharpnessTags(const std::vector<Triangle>& tris, const Connectivity& c, const Sharpness& sharp,
@@ -968,6 +1018,7 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
           if (options.projectToLimit) out.positions[v] = position;
         }
       });
+    if (options.computeNormals) splitNormals(current.positions, c, sharpness, masks, out);
     if (!options.projectToLimit) out.positions = std::move(current.positions);
     return out;
   }

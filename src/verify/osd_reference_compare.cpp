@@ -37,8 +37,9 @@ struct TriangleHash {
 };
 
 double maxDistance(const std::vector<Vec3d>& ours, const std::vector<Vec3d>& theirs, const std::vector<Index>& map) {
+  // Per vertex: `ours` may hold more (a mesh's split normals after its per-vertex ones).
   double worst = 0.0;
-  for (std::size_t v = 0; v < ours.size(); ++v) {
+  for (std::size_t v = 0; v < map.size(); ++v) {
     const double d = glm::length(ours[v] - theirs[map[v]]);
     worst = std::isnan(d) ? INFINITY : std::max(worst, d);  // a NaN must not pass a comparison
     if (std::isinf(worst)) break;

@@ -2,6 +2,7 @@
 // subdivision tags. Plain data; topology queries live in MeshTopology (topology.h).
 #pragma once
 
+#include <array>
 #include <span>
 #include <string>
 #include <vector>
@@ -73,6 +74,15 @@ struct TriangleMesh {
 /// given) = the input vertex of each kept one, and true. Otherwise false and nothing is
 /// written. O(V + F).
 bool dropUnusedVertices(const TriangleMesh& mesh, TriangleMesh& compacted, std::vector<Index>* used = nullptr);
+
+/// Split normals (normalIndices) from each triangle corner's own unit normal
+/// (`cornerNormals`, one triple per triangle; NaN where the corner takes its vertex's normal,
+/// mesh.normals[v], which must be there for every vertex): a corner whose normal differs from
+/// its vertex's (dot product below 1 - 1e-12) gets one appended to mesh.normals, shared by the
+/// vertex's corners of that direction. normalIndices is left empty where no corner has its
+/// own. What the refiners do where the limit surface has several normals at a vertex (sharp
+/// creases, corners). Sequential, O(triangles), deterministic.
+void setCornerNormals(TriangleMesh& mesh, std::span<const std::array<Vec3d, 3>> cornerNormals);
 
 /// Diagonal of the axis-aligned bounding box of `points` (0 for an empty span): the scale
 /// that relative tolerances and `--eps 0.1%` refer to. O(n).

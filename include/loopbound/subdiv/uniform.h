@@ -35,7 +35,9 @@
 // Normals at interior crease and corner vertices are one-sided: OpenSubdiv's crease tangent
 // masks take the side between the two crease ends in the vertex's edge order, and its corner
 // masks edges 0 and 1. We track OpenSubdiv's first edge of every vertex through the levels
-// (Vtr's child edge order), so these normals equal Far's too (tests/test_creases.cpp).
+// (Vtr's child edge order), so these normals (normals[v]) equal Far's too
+// (tests/test_creases.cpp). The other sides' (and faces') are split normals, per triangle
+// corner through normalIndices: the same masks over each corner's own side.
 #pragma once
 
 #include <array>
@@ -182,7 +184,10 @@ class StepStencils {
 struct UniformOptions {
   int levels = 1;               ///< number of Loop steps (0 allowed: only the projection)
   bool projectToLimit = true;   ///< move every output vertex to its limit position
-  bool computeNormals = false;  ///< fill `normals` with unit limit normals (tangent masks)
+  /// Fill `normals` with unit limit normals (tangent masks), and split them where the surface
+  /// has several (`normalIndices`; tagged meshes and EDGE_AND_CORNER corners): at an interior
+  /// crease vertex each side's, at a corner of several faces each face's.
+  bool computeNormals = false;
   bool allowBoundary = false;   ///< as StepOptions::allowBoundary
   BoundaryInterpolation boundaryInterpolation = BoundaryInterpolation::FromTags;
   CreaseMethodChoice creaseMethod = CreaseMethodChoice::FromTags;
