@@ -16,6 +16,7 @@
 
 #include "loopbound/mesh/io.h"
 #include "loopbound/refine/adaptive.h"
+#include "loopbound/refine/tiles.h"
 #include "loopbound/subdiv/uniform.h"
 #include "loopbound/verify/osd_reference.h"
 
@@ -65,7 +66,7 @@ namespace loopbound::normals_testing {
 
 /// Per input vertex: 2 if its limit is a corner (OpenSubdiv's corner rule: three or more
 /// infinitely sharp edges, boundary edges counted, or an infinitely sharp corner tag, or with
-/// EDGE_AND_CORNER a boundary vertex of one face) or a dart (one sharp edge, interior), 1 on
+/// EDGE_AND_CORNER a boundary vertex of one face), 3 a dart (one sharp edge, interior), 1 on
 /// an infinitely sharp crease or a boundary (two), else 0.
 inline std::vector<int> featureVertexCategories(const TriangleMesh& mesh) {
   std::map<std::pair<Index, Index>, int> faces;
@@ -87,7 +88,7 @@ inline std::vector<int> featureVertexCategories(const TriangleMesh& mesh) {
   std::vector<int> category(mesh.positions.size(), 0);
   for (std::size_t v = 0; v < category.size(); ++v) {
     const bool corner = sharpEdges[v] >= 3 || (mesh.tags.interpolateBoundary == 1 && boundary[v] && facesAt[v] == 1);
-    category[v] = corner || (sharpEdges[v] == 1 && !boundary[v]) ? 2 : sharpEdges[v] == 2 ? 1 : 0;
+    category[v] = corner ? 2 : sharpEdges[v] == 1 && !boundary[v] ? 3 : sharpEdges[v] == 2 ? 1 : 0;
   }
   for (const VertexSharpness& c : mesh.tags.corners)
     if (c.sharpness >= 10.0f) category[c.vertex] = 2;
@@ -184,11 +185,12 @@ inline std::vector<NamedMesh> sharpFeatureMeshes(const std::filesystem::path& da
 /// apart (OpenSubdiv's crease tangent masks, whose limits these are, are exact only for a
 /// regular side: measured 1.4 degrees off Bfr's from the input's ring, the adaptive
 /// refiner's, 4.3 from the level-1 ring, the tiles'; the other side's normal was 31 degrees
-/// off or more on these meshes); at its
-/// corners (each face the normal of its two edges there, OpenSubdiv's approximation) and
-/// darts (the smooth masks) printed only (measured up to 32 and 9.5 degrees off). Returns the
-/// number of normals beyond one per vertex.
-inline std::size_t expectSplitNormalsOfBfr(const NamedMesh& c, const refine::RefineResult& r) {
+/// off or more on these meshes); at its darts, with `trueDartNormals` (the refiners', from
+/// the dart's subdominant eigenvectors), within 0.8 degrees (measured 0.3, the same from the
+/// input's ring and from level 1; OpenSubdiv's smooth masks there, uniform's, were 9.5 off);
+/// at its corners (each face the normal of its two edges there, OpenSubdiv's approximation,
+/// up to 32 degrees off) printed only. Returns the number of normals beyond one per vertex.
+inline std::size_t expectSplitNormalsOfBfr(const NamedMesh& c, const refine::RefineResult& r, bool trueDartNormals) {
   const bool several = hasInfinitelySharpTags(c.mesh) || c.name.find("cube_sharp") != std::string::npos;
   EXPECT_EQ(!r.mesh.normalIndices.empty(), several);
   if (!r.mesh.normalIndices.empty()) {
@@ -197,13 +199,34 @@ inline std::size_t expectSplitNormalsOfBfr(const NamedMesh& c, const refine::Ref
   const std::vector<int> category = featureVertexCategories(c.mesh);
   const double away = worstCornerAgreementWithBfr(c.mesh, r, category, 0);
   const double creases = worstCornerAgreementWithBfr(c.mesh, r, category, 1);
-  const double special = worstCornerAgreementWithBfr(c.mesh, r, category, 2);
+  const double corners = worstCornerAgreementWithBfr(c.mesh, r, category, 2);
+  const double darts = worstCornerAgreementWithBfr(c.mesh, r, category, 3);
   std::printf("%s: %zu normals for %zu vertices, worst dot with Bfr's %.15f, at the input's crease vertices %.15f, "
-              "at its corners and darts %.15f\n",
-              c.name.c_str(), r.mesh.normals.size(), r.mesh.positions.size(), away, creases, special);
+              "darts %.15f, corners %.15f\n",
+              c.name.c_str(), r.mesh.normals.size(), r.mesh.positions.size(), away, creases, darts, corners);
   EXPECT_GT(away, 1.0 - 1e-9);
   EXPECT_GT(creases, 0.99);
+  if (trueDartNormals) {
+    EXPECT_GT(darts, 0.9999);
+  }
   return r.mesh.normals.size() - r.mesh.positions.size();
+}
+
+/// `mesh` refined by `Refiner` (refine::AdaptiveRefiner with refine::RefineOptions, or
+/// refine::TileRefiner with refine::TileOptions) to `relative` of its diagonal, with normals
+/// and domains; the result must meet eps.
+template <class Refiner, class Options>
+refine::RefineResult refineWithNormals(const TriangleMesh& mesh, double relative) {
+  Expected<Refiner> refiner = Refiner::build(mesh);
+  EXPECT_TRUE(refiner.ok()) << (refiner.ok() ? "" : refiner.error().what());
+  if (!refiner) return {};
+  Options options;
+  options.eps = relative * refiner->boundingBoxDiagonal();
+  options.computeNormals = true;
+  options.computeDomains = true;
+  refine::RefineResult r = refiner->refine(options);
+  EXPECT_TRUE(r.met);
+  return r;
 }
 
 }  // namespace loopbound::normals_testing

@@ -609,15 +609,8 @@ TEST(Refine, SplitNormalsAreEachSidesLimitNormal) {
   std::size_t split = 0;
   for (const normals_testing::NamedMesh& c : normals_testing::sharpFeatureMeshes(kData)) {
     SCOPED_TRACE(c.name);
-    Expected<AdaptiveRefiner> refiner = AdaptiveRefiner::build(c.mesh);
-    ASSERT_TRUE(refiner.ok()) << refiner.error().what();
-    RefineOptions options;
-    options.eps = 0.005 * refiner->boundingBoxDiagonal();
-    options.computeNormals = true;
-    options.computeDomains = true;
-    const RefineResult r = refiner->refine(options);
-    ASSERT_TRUE(r.met);
-    split += normals_testing::expectSplitNormalsOfBfr(c, r);
+    const RefineResult r = normals_testing::refineWithNormals<AdaptiveRefiner, RefineOptions>(c.mesh, 0.005);
+    split += normals_testing::expectSplitNormalsOfBfr(c, r, /*trueDartNormals=*/true);
   }
   EXPECT_GT(split, 100u);
 }

@@ -427,15 +427,8 @@ TEST(Tiles, SplitNormalsAreEachSidesLimitNormal) {
   for (const normals_testing::NamedMesh& c : normals_testing::sharpFeatureMeshes(LOOPBOUND_DATA_DIR))
     for (double relative : {0.005, 0.001}) {
       SCOPED_TRACE(c.name + " at " + std::to_string(relative));
-      Expected<TileRefiner> tiles = TileRefiner::build(c.mesh);
-      ASSERT_TRUE(tiles.ok()) << tiles.error().what();
-      TileOptions options;
-      options.eps = relative * tiles->boundingBoxDiagonal();
-      options.computeNormals = true;
-      options.computeDomains = true;
-      const RefineResult r = tiles->refine(options);
-      ASSERT_TRUE(r.met);
-      split += normals_testing::expectSplitNormalsOfBfr(c, r);
+      const RefineResult r = normals_testing::refineWithNormals<TileRefiner, TileOptions>(c.mesh, relative);
+      split += normals_testing::expectSplitNormalsOfBfr(c, r, /*trueDartNormals=*/true);
     }
   EXPECT_GT(split, 100u);
 }

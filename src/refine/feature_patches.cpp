@@ -193,16 +193,10 @@ Row vertexPointRow(int c, const CornerInfo& info) {
   return row;
 }
 
-/// True limit mask of a dart (one sharp edge, smooth vertex rule). OpenSubdiv's Far and Sdc
-/// use the smooth limit mask there, which is not the limit of the dart's rules: the sharp
-/// edge's midpoint (1/2, 1/2) changes the local subdivision matrix. Measured on
-/// loop_icos_infsharp: 0.011 (0.27% of the diagonal) between the two, and OpenSubdiv's own
-/// projection moves towards the true limit as it refines (tests/test_refine.cpp). The true
-/// mask is the dominant left eigenvector of the 1-ring matrix S (vertex rule; edge rules of
-/// the n incident edges, whose opposite vertices are ring neighbours), normalized to sum 1:
-/// the limit of e_0 S^k. Power iteration converges like lambda_2^k (lambda_2 < 1); it runs
-/// until the change is below 1e-17. O(n^2) per step, once per configuration.
-Row dartLimitRow(int c, const CornerInfo& info) {
+/// A dart's 1-ring matrix S (n + 1 square, row-major: new point r from old point j; 0 the
+/// vertex, 1 + i ring neighbour i): the smooth vertex rule and the edge rules of its n
+/// edges, the sharp one's midpoint (1/2, 1/2), whose opposite vertices are ring neighbours.
+std::vector<double> dartRingMatrix(const CornerInfo& info) {
   const int n = static_cast<int>(info.ring.size());
   const int m = n + 1;
   std::vector<double> S(static_cast<std::size_t>(m * m), 0.0);  // row-major: new point r from old j
@@ -219,6 +213,22 @@ Row dartLimitRow(int c, const CornerInfo& info) {
       row[1 + i % n] += 0.125;
     }
   }
+  return S;
+}
+
+/// True limit mask of a dart (one sharp edge, smooth vertex rule). OpenSubdiv's Far and Sdc
+/// use the smooth limit mask there, which is not the limit of the dart's rules: the sharp
+/// edge's midpoint (1/2, 1/2) changes the local subdivision matrix. Measured on
+/// loop_icos_infsharp: 0.011 (0.27% of the diagonal) between the two, and OpenSubdiv's own
+/// projection moves towards the true limit as it refines (tests/test_refine.cpp). The true
+/// mask is the dominant left eigenvector of the 1-ring matrix S (vertex rule; edge rules of
+/// the n incident edges, whose opposite vertices are ring neighbours), normalized to sum 1:
+/// the limit of e_0 S^k. Power iteration converges like lambda_2^k (lambda_2 < 1); it runs
+/// until the change is below 1e-17. O(n^2) per step, once per configuration.
+Row dartLimitRow(int c, const CornerInfo& info) {
+  const int n = static_cast<int>(info.ring.size());
+  const int m = n + 1;
+  const std::vector<double> S = dartRingMatrix(info);
   std::vector<double> l(static_cast<std::size_t>(m), 0.0), next(static_cast<std::size_t>(m));
   l[0] = 1.0;
   for (int iteration = 0; iteration < 100000; ++iteration) {
@@ -236,6 +246,76 @@ Row dartLimitRow(int c, const CornerInfo& info) {
   row.emplace_back(c, l[0] / sum);
   for (int i = 1; i <= n; ++i) row.emplace_back(info.ring[i - 1], l[i] / sum);
   return row;
+}
+
+/// True limit tangents of a dart (dartLimitRow's matrix S): the limit's tangent plane is
+/// spanned by l P for the left eigenvectors l of S's subdominant pair, which lie in the
+/// invariant subspace sum(l) = 0 (S 1 = 1). Subspace iteration there on two vectors started
+/// at the smooth tangent masks (OpenSubdiv's at a dart), orthonormalized every step, until
+/// the span stops moving (1e-15); the result is those masks projected onto the span, so that
+/// the normal keeps their orientation (outward). O(n^2) per step, once per configuration.
+std::array<Row, 2> dartTangentRows(int c, const CornerInfo& info) {
+  const int n = static_cast<int>(info.ring.size());
+  const int m = n + 1;
+  const std::vector<double> S = dartRingMatrix(info);
+  using Vector = std::vector<double>;
+  auto dot = [&](const Vector& a, const Vector& b) {
+    double sum = 0.0;
+    for (int j = 0; j < m; ++j) sum += a[j] * b[j];
+    return sum;
+  };
+  auto axpy = [&](Vector& y, double a, const Vector& x) {
+    for (int j = 0; j < m; ++j) y[j] += a * x[j];
+  };
+  auto zeroSum = [&](Vector& v) {  // orthogonal projection onto sum(l) = 0
+    double sum = 0.0;
+    for (double x : v) sum += x;
+    for (double& x : v) x -= sum / m;
+  };
+  // Orthonormal basis (q0, q1) of span(a, b) by Gram-Schmidt.
+  auto orthonormalize = [&](Vector& a, Vector& b) {
+    const double na = std::sqrt(dot(a, a));
+    for (double& x : a) x /= na;
+    axpy(b, -dot(a, b), a);
+    const double nb = std::sqrt(dot(b, b));
+    for (double& x : b) x /= nb;
+  };
+  std::array<Vector, 2> smooth{Vector(static_cast<std::size_t>(m), 0.0), Vector(static_cast<std::size_t>(m), 0.0)};
+  for (int k = 0; k < n; ++k)
+    for (int w = 0; w < 2; ++w) smooth[w][static_cast<std::size_t>(1 + k)] = loop::interiorTangentWeight(n, k, w);
+  Vector q0 = smooth[0], q1 = smooth[1];
+  zeroSum(q0), zeroSum(q1);
+  orthonormalize(q0, q1);
+  Vector n0(static_cast<std::size_t>(m)), n1(static_cast<std::size_t>(m));
+  for (int iteration = 0; iteration < 100000; ++iteration) {
+    std::fill(n0.begin(), n0.end(), 0.0), std::fill(n1.begin(), n1.end(), 0.0);
+    for (int r = 0; r < m; ++r)
+      for (int j = 0; j < m; ++j) {
+        n0[j] += q0[r] * S[static_cast<std::size_t>(r * m + j)];
+        n1[j] += q1[r] * S[static_cast<std::size_t>(r * m + j)];
+      }
+    zeroSum(n0), zeroSum(n1);  // (exact in exact arithmetic; keeps round-off out of it)
+    orthonormalize(n0, n1);
+    // The span moved by the part of the new basis outside the old one.
+    double moved = 0.0;
+    for (const Vector* v : {&n0, &n1}) {
+      Vector rest = *v;
+      axpy(rest, -dot(q0, *v), q0);
+      axpy(rest, -dot(q1, *v), q1);
+      moved = std::max(moved, std::sqrt(dot(rest, rest)));
+    }
+    q0.swap(n0), q1.swap(n1);
+    if (moved < 1e-15) break;
+  }
+  std::array<Row, 2> t;
+  for (int w = 0; w < 2; ++w) {
+    Vector projected(static_cast<std::size_t>(m), 0.0);
+    axpy(projected, dot(q0, smooth[w]), q0);
+    axpy(projected, dot(q1, smooth[w]), q1);
+    t[w].emplace_back(c, projected[0]);
+    for (int i = 1; i <= n; ++i) t[w].emplace_back(info.ring[i - 1], projected[static_cast<std::size_t>(i)]);
+  }
+  return t;
 }
 
 Row limitRow(int c, const CornerInfo& info) {
@@ -274,7 +354,9 @@ int ownFacePosition(const CornerInfo& info, int startFace) {
 }
 
 /// The two limit tangents at corner c (Loop's tangent masks, as OpenSubdiv's Far limit
-/// stencils). At a crease OpenSubdiv takes the side between the two crease ends in ring order,
+/// stencils; at a dart the true limit's, dartTangentRows, where OpenSubdiv's smooth masks
+/// are 9.5 degrees off on the icosahedron with a dart). At a crease OpenSubdiv takes the
+/// side between the two crease ends in ring order,
 /// and at a corner the face of ring edges 0 and 1; with `ownFace` >= 0 the rows are of the
 /// side the fan's face `ownFace` lies in instead (the same masks over that side's ring, the
 /// patch's own normal where the surface has one per side: sectorTangent), and at a corner of
@@ -282,7 +364,8 @@ int ownFacePosition(const CornerInfo& info, int startFace) {
 std::array<Row, 2> tangentRows(int c, const CornerInfo& info, int ownFace = -1) {
   const int n = static_cast<int>(info.ring.size());
   std::array<Row, 2> t;
-  if (info.rule == loop::VertexRule::Smooth || info.rule == loop::VertexRule::Dart) {
+  if (info.rule == loop::VertexRule::Dart) return dartTangentRows(c, info);
+  if (info.rule == loop::VertexRule::Smooth) {
     for (int k = 0; k < n; ++k) {
       t[0].emplace_back(info.ring[k], loop::interiorTangentWeight(n, k, 0));
       t[1].emplace_back(info.ring[k], loop::interiorTangentWeight(n, k, 1));
