@@ -1,6 +1,8 @@
 // The tiled refiner's general faces (refine/general_faces.h).
 #include "refine/general_faces.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <span>
@@ -92,41 +94,40 @@ void generalGridPoints(const GeneralPatchAccess& access, int code, int rotation,
   });
 }
 
-Vec3d generalSplitNormal(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, const Vec2d& point,
-                         const Vec2d& inside, int maxDepth) {
-  const Vec3d none(std::numeric_limits<double>::quiet_NaN());
-  Vec3d* nets = levelNets(2, access.stride);
-  const Vec3d* at = net;
-  Domain uv{Vec2d(0.0, 0.0), Vec2d(1.0, 0.0), Vec2d(0.0, 1.0)};
-  for (int level = 0;; ++level) {
-    // Smooth patches (and their children) have one normal everywhere.
-    if (!isFeatureCode(code)) return none;
-    const FeatureConfig& cfg = access.features->config(code);
-    for (std::size_t p = 0; p < 3; ++p) {
-      if (uv[p] != point) continue;
-      if (!cfg.severalNormals[p]) return none;
-      const int q = static_cast<int>(p);
-      return safeNormalize(glm::cross(cfg.sectorTangent.apply(2 * q, at), cfg.sectorTangent.apply(2 * q + 1, at)));
-    }
-    if (level == maxDepth) return none;
-    // The child whose (closed) triangle holds `inside`: on a side between two, either is on
-    // the same side of every crease (the face's), so either gives the same normal.
-    int chosen = 3;
-    Domain chosenUv = childDomain(3, uv);
-    for (int k = 0; k < 3; ++k) {
-      const Domain c = childDomain(k, uv);
-      const Vec2d e1 = c[1] - c[0], e2 = c[2] - c[0], w = inside - c[0];
-      const double det = e1.x * e2.y - e1.y * e2.x;
-      const double a = (w.x * e2.y - w.y * e2.x) / det, b = (e1.x * w.y - e1.y * w.x) / det;
-      if (a >= 0.0 && b >= 0.0 && a + b <= 1.0) {
-        chosen = k, chosenUv = c;
-        break;
+std::size_t sidePointIndex(int depth, int i, int j) {
+  const int n = 1 << depth;
+  if (j == 0 && i < n) return static_cast<std::size_t>(i);                // side 0, from corner 0
+  if (i + j == n && i > 0) return static_cast<std::size_t>(n + j);        // side 1, from corner 1
+  return static_cast<std::size_t>(2 * n + (n - j));                       // side 2, from corner 2
+}
+
+void generalSideNormals(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, int depth, Vec3d* out) {
+  const int n = 1 << depth;
+  std::fill_n(out, 3 * static_cast<std::size_t>(n), Vec3d(std::numeric_limits<double>::quiet_NaN()));
+  Vec3d* nets = levelNets(static_cast<std::size_t>(depth) + 1, access.stride);
+  auto onSide = [n](const Vec2d& q) { return q.y == 0.0 || q.x == 0.0 || q.x + q.y == static_cast<double>(n); };
+  auto visit = [&](auto&& self, int level, int c, int r, const Vec3d* at, const Domain& uv) -> void {
+    if (!isFeatureCode(c)) return;  // smooth below: one normal everywhere
+    if (level == depth) {
+      const FeatureConfig& cfg = access.features->config(c);
+      for (int p = 0; p < 3; ++p) {
+        const Vec2d& q = uv[static_cast<std::size_t>(p)];
+        if (!cfg.severalNormals[static_cast<std::size_t>(p)] || !onSide(q)) continue;
+        Vec3d& normal = out[sidePointIndex(depth, lattice(q.x), lattice(q.y))];
+        if (std::isnan(normal.x))
+          normal = safeNormalize(glm::cross(cfg.sectorTangent.apply(2 * p, at), cfg.sectorTangent.apply(2 * p + 1, at)));
       }
+      return;
     }
-    Vec3d* child = nets + static_cast<std::size_t>(level % 2) * access.stride;
-    const ChildPatch c = access.child(chosen, code, rotation, at, child);
-    code = c.code, rotation = c.rotation, at = child, uv = chosenUv;
-  }
+    Vec3d* child = nets + static_cast<std::size_t>(level) * access.stride;
+    for (int k = 0; k < 4; ++k) {
+      const Domain childUv = childDomain(k, uv);
+      if (!onSide(childUv[0]) && !onSide(childUv[1]) && !onSide(childUv[2])) continue;
+      const ChildPatch p = access.child(k, c, r, at, child);
+      self(self, level + 1, p.code, p.rotation, child, childUv);
+    }
+  };
+  visit(visit, 0, code, rotation, net, Domain{Vec2d(0.0, 0.0), Vec2d(n, 0.0), Vec2d(0.0, n)});
 }
 
 double generalCellBound(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, int d, double eps) {

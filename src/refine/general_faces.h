@@ -52,15 +52,21 @@ struct GeneralPatchAccess {
 void generalGridPoints(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, int d,
                        Vec3d* position, Vec3d* normal);
 
-/// A renderer's split normal (RefineOptions::computeNormals) at `point` of the patch (code,
-/// rotation, net), in its triangle frame: the unit normal there of the side of the surface
-/// that `inside` (a point of the output triangle near `point`) lies on, from the cell that
-/// has `point` as a corner (FeatureConfig::sectorTangent), found by descending at most
-/// `maxDepth` levels towards `inside`; NaN where the surface has one normal there (smooth
-/// patches, points off the sharp features) or `point` is no cell corner within maxDepth.
-/// `point` must be dyadic (exact midpoints). Thread-safe. Cost: up to maxDepth child nets.
-Vec3d generalSplitNormal(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, const Vec2d& point,
-                         const Vec2d& inside, int maxDepth);
+/// The index of side point (i, j) of the depth-`depth` grid (on a side of the face) in
+/// generalSideNormals' array: side k's points from corner k, t = 0 .. 2^depth - 1, at
+/// k 2^depth + t.
+std::size_t sidePointIndex(int depth, int i, int j);
+
+/// A renderer's split normals (RefineOptions::computeNormals) of the patch (code, rotation,
+/// net) at the points of its sides on the depth-`depth` grid, into out[sidePointIndex] (3
+/// 2^depth entries): the unit normal there of the face's own side of the surface, from a
+/// cell of that depth that has the point as a corner (FeatureConfig::sectorTangent), NaN
+/// where the surface has one normal (smooth patches, points off the sharp features). Every
+/// point inside the face has one normal, and every cell of the face is on the face's side of
+/// every crease, so one cell per point serves all its triangles. Thread-safe. Cost: the
+/// child nets of the cells along the sides, about 3 2^(depth + 1), fewer where they are
+/// smooth.
+void generalSideNormals(const GeneralPatchAccess& access, int code, int rotation, const Vec3d* net, int depth, Vec3d* out);
 
 /// The largest certified bound (raw, a norm; NaN-propagating as largerBound) over the 4^d
 /// cells of depth d of |x - T_cell|, T_cell the interpolant of the cell's corner limits

@@ -3396,36 +3396,33 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
 
   // 4. Split normals (on request): where the surface has several normals at a vertex (an
   // infinitely sharp crease, a corner; only general faces touch those, and only on their
-  // sides), each triangle corner takes its own side's, from the cell of its general face
-  // that has the corner (detail::generalSplitNormal). The faces' triangles are their
-  // templates' (gridTemplate, codePoints) in order.
+  // sides), each triangle corner takes its own side's, from a cell of its general face that
+  // has the corner (detail::generalSideNormals). The faces' triangles are their templates'
+  // (gridTemplate, codePoints) in order.
   if (wantNormals && s.anySeveralNormals) {
     const Vec3d unset(std::numeric_limits<double>::quiet_NaN());
     std::vector<std::array<Vec3d, 3>> cornerNormals(numTriangles, {unset, unset, unset});
     threads.forRange(std::size_t{0}, general.size(), std::size_t{16}, [&](const tbb::blocked_range<std::size_t>& range) {
-      std::vector<Vec3d> net;
+      std::vector<Vec3d> net, sideNormal;
       for (std::size_t g = range.begin(); g != range.end(); ++g) {
         const Index f = general[g].face;
         const int d = depth[f];
+        // The side points of the face's grid, of depth d + 1 where a finer side's cells are
+        // cut at their midpoints (pieces), one normal each.
+        const int sideDepth = finerSides[f] != 0 ? d + 1 : d, shift = d + 1 - sideDepth;
+        sideNormal.resize(3 * (std::size_t{1} << sideDepth));
+        s.generalNetOf(g, net);
+        detail::generalSideNormals(s.generalAccess, general[g].code, general[g].rotation, net.data(), sideDepth, sideNormal.data());
+        const std::size_t n = std::size_t{2} << d;  // codePoints' scale
         const GridTemplate& grid = gridTemplate(d, finerSides[f]);
         const std::vector<std::array<std::size_t, 2>>& points = codePoints(d);
-        const double scale = 1.0 / static_cast<double>(std::size_t{2} << d);
-        s.generalNetOf(g, net);
-        for (std::size_t t = 0; t < grid.triangle.size(); ++t) {
-          std::array<Vec2d, 3> uv;
+        for (std::size_t tri = 0; tri < grid.triangle.size(); ++tri)
           for (std::size_t c = 0; c < 3; ++c) {
-            const auto& q = points[grid.triangle[t][c]];
-            uv[c] = Vec2d(static_cast<double>(q[0]) * scale, static_cast<double>(q[1]) * scale);
+            const auto& q = points[grid.triangle[tri][c]];
+            if (q[1] != 0 && q[0] != 0 && q[0] + q[1] != n) continue;  // inside the face: one normal
+            cornerNormals[triangleOffset[f] + tri][c] =
+                sideNormal[detail::sidePointIndex(sideDepth, static_cast<int>(q[0] >> shift), static_cast<int>(q[1] >> shift))];
           }
-          // An interior point of the triangle near each corner, off the grid's lines.
-          const Vec2d weighted = 0.47 * uv[0] + 0.31 * uv[1] + 0.22 * uv[2];
-          for (std::size_t c = 0; c < 3; ++c) {
-            const Vec2d& p = uv[c];
-            if (p.y != 0.0 && p.x != 0.0 && p.x + p.y != 1.0) continue;  // off the face's sides: one normal
-            cornerNormals[triangleOffset[f] + t][c] = detail::generalSplitNormal(
-                s.generalAccess, general[g].code, general[g].rotation, net.data(), p, p + 0.01 * (weighted - p), d + 1);
-          }
-        }
       }
     });
     setCornerNormals(result.mesh, cornerNormals);
