@@ -181,16 +181,17 @@ inline std::vector<NamedMesh> sharpFeatureMeshes(const std::filesystem::path& da
 /// The split-normal checks of one refinement of a sharpFeatureMeshes mesh (with normals and
 /// domains): normalIndices exactly where the mesh has an interior sharp feature or a corner
 /// of several faces, and every corner's normal Bfr's one-sided one (to rounding) away from
-/// the input's feature vertices; at its crease vertices within 8 degrees, the side told
-/// apart (OpenSubdiv's crease tangent masks, whose limits these are, are exact only for a
-/// regular side: measured 1.4 degrees off Bfr's from the input's ring, the adaptive
-/// refiner's, 4.3 from the level-1 ring, the tiles'; the other side's normal was 31 degrees
-/// off or more on these meshes); at its darts, with `trueDartNormals` (the refiners', from
-/// the dart's subdominant eigenvectors), within 0.8 degrees (measured 0.3, the same from the
-/// input's ring and from level 1; OpenSubdiv's smooth masks there, uniform's, were 9.5 off);
-/// at its corners (each face the normal of its two edges there, OpenSubdiv's approximation,
-/// up to 32 degrees off) printed only. Returns the number of normals beyond one per vertex.
-inline std::size_t expectSplitNormalsOfBfr(const NamedMesh& c, const refine::RefineResult& r, bool trueDartNormals) {
+/// the input's feature vertices. With `trueLimitNormals` (the refiners': at crease vertices
+/// of three or more interior edges on a side, and at darts, from the one-sided ring matrix's
+/// subdominant eigenvectors), within 1e-6 at its crease vertices (measured 1e-9) and 0.8
+/// degrees at its darts (measured 0.3, the same from the input's ring and from level 1);
+/// without (uniform's: OpenSubdiv's crease masks, which are not the limit's there, measured
+/// 1.4 degrees off from the input's ring and 4.3 from level 1, and its smooth masks at darts,
+/// 9.5 off) within 8 degrees at crease vertices, the side told apart (the other side's
+/// normal is 31 degrees off or more on these meshes). At its corners (each face the normal of
+/// its two edges there, OpenSubdiv's approximation, up to 32 degrees off) printed only.
+/// Returns the number of normals beyond one per vertex.
+inline std::size_t expectSplitNormalsOfBfr(const NamedMesh& c, const refine::RefineResult& r, bool trueLimitNormals) {
   const bool several = hasInfinitelySharpTags(c.mesh) || c.name.find("cube_sharp") != std::string::npos;
   EXPECT_EQ(!r.mesh.normalIndices.empty(), several);
   if (!r.mesh.normalIndices.empty()) {
@@ -205,8 +206,8 @@ inline std::size_t expectSplitNormalsOfBfr(const NamedMesh& c, const refine::Ref
               "darts %.15f, corners %.15f\n",
               c.name.c_str(), r.mesh.normals.size(), r.mesh.positions.size(), away, creases, darts, corners);
   EXPECT_GT(away, 1.0 - 1e-9);
-  EXPECT_GT(creases, 0.99);
-  if (trueDartNormals) {
+  EXPECT_GT(creases, trueLimitNormals ? 1.0 - 1e-6 : 0.99);
+  if (trueLimitNormals) {
     EXPECT_GT(darts, 0.9999);
   }
   return r.mesh.normals.size() - r.mesh.positions.size();

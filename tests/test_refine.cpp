@@ -610,7 +610,7 @@ TEST(Refine, SplitNormalsAreEachSidesLimitNormal) {
   for (const normals_testing::NamedMesh& c : normals_testing::sharpFeatureMeshes(kData)) {
     SCOPED_TRACE(c.name);
     const RefineResult r = normals_testing::refineWithNormals<AdaptiveRefiner, RefineOptions>(c.mesh, 0.005);
-    split += normals_testing::expectSplitNormalsOfBfr(c, r, /*trueDartNormals=*/true);
+    split += normals_testing::expectSplitNormalsOfBfr(c, r, /*trueLimitNormals=*/true);
   }
   EXPECT_GT(split, 100u);
 }

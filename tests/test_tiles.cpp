@@ -428,7 +428,7 @@ TEST(Tiles, SplitNormalsAreEachSidesLimitNormal) {
     for (double relative : {0.005, 0.001}) {
       SCOPED_TRACE(c.name + " at " + std::to_string(relative));
       const RefineResult r = normals_testing::refineWithNormals<TileRefiner, TileOptions>(c.mesh, relative);
-      split += normals_testing::expectSplitNormalsOfBfr(c, r, /*trueDartNormals=*/true);
+      split += normals_testing::expectSplitNormalsOfBfr(c, r, /*trueLimitNormals=*/true);
     }
   EXPECT_GT(split, 100u);
 }

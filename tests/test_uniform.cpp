@@ -630,7 +630,7 @@ TEST(Uniform, SplitNormalsAreEachSidesLimitNormal) {
       }
       result.triangleDomain[t] = {static_cast<loopbound::Index>(t >> (2 * options.levels)), uv};
     }
-    split += normals_testing::expectSplitNormalsOfBfr(c, result, /*trueDartNormals=*/false);
+    split += normals_testing::expectSplitNormalsOfBfr(c, result, /*trueLimitNormals=*/false);
   }
   EXPECT_GT(split, 100u);
 }

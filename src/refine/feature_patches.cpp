@@ -248,16 +248,15 @@ Row dartLimitRow(int c, const CornerInfo& info) {
   return row;
 }
 
-/// True limit tangents of a dart (dartLimitRow's matrix S): the limit's tangent plane is
-/// spanned by l P for the left eigenvectors l of S's subdominant pair, which lie in the
-/// invariant subspace sum(l) = 0 (S 1 = 1). Subspace iteration there on two vectors started
-/// at the smooth tangent masks (OpenSubdiv's at a dart), orthonormalized every step, until
-/// the span stops moving (1e-15); the result is those masks projected onto the span, so that
-/// the normal keeps their orientation (outward). O(n^2) per step, once per configuration.
-std::array<Row, 2> dartTangentRows(int c, const CornerInfo& info) {
-  const int n = static_cast<int>(info.ring.size());
-  const int m = n + 1;
-  const std::vector<double> S = dartRingMatrix(info);
+/// The two limit tangents' masks of a local subdivision matrix S (m square, row-major: new
+/// point r from old j; S 1 = 1), as combinations of its m points: the limit's tangent plane
+/// is spanned by l P for the left eigenvectors l of S's subdominant pair, which lie in the
+/// invariant subspace sum(l) = 0. Subspace iteration there on two vectors started at
+/// `start` (masks near the answer), orthonormalized every step, until the span stops moving
+/// (1e-15); the result is `start` projected onto the span, so that the normal keeps its
+/// orientation. O(m^2) per step, once per configuration.
+std::array<std::vector<double>, 2> subdominantTangents(const std::vector<double>& S, int m,
+                                                       const std::array<std::vector<double>, 2>& start) {
   using Vector = std::vector<double>;
   auto dot = [&](const Vector& a, const Vector& b) {
     double sum = 0.0;
@@ -272,18 +271,14 @@ std::array<Row, 2> dartTangentRows(int c, const CornerInfo& info) {
     for (double x : v) sum += x;
     for (double& x : v) x -= sum / m;
   };
-  // Orthonormal basis (q0, q1) of span(a, b) by Gram-Schmidt.
-  auto orthonormalize = [&](Vector& a, Vector& b) {
+  auto orthonormalize = [&](Vector& a, Vector& b) {  // Gram-Schmidt
     const double na = std::sqrt(dot(a, a));
     for (double& x : a) x /= na;
     axpy(b, -dot(a, b), a);
     const double nb = std::sqrt(dot(b, b));
     for (double& x : b) x /= nb;
   };
-  std::array<Vector, 2> smooth{Vector(static_cast<std::size_t>(m), 0.0), Vector(static_cast<std::size_t>(m), 0.0)};
-  for (int k = 0; k < n; ++k)
-    for (int w = 0; w < 2; ++w) smooth[w][static_cast<std::size_t>(1 + k)] = loop::interiorTangentWeight(n, k, w);
-  Vector q0 = smooth[0], q1 = smooth[1];
+  Vector q0 = start[0], q1 = start[1];
   zeroSum(q0), zeroSum(q1);
   orthonormalize(q0, q1);
   Vector n0(static_cast<std::size_t>(m)), n1(static_cast<std::size_t>(m));
@@ -307,13 +302,66 @@ std::array<Row, 2> dartTangentRows(int c, const CornerInfo& info) {
     q0.swap(n0), q1.swap(n1);
     if (moved < 1e-15) break;
   }
+  std::array<Vector, 2> t;
+  for (int w = 0; w < 2; ++w) {
+    t[w].assign(static_cast<std::size_t>(m), 0.0);
+    axpy(t[w], dot(q0, start[w]), q0);
+    axpy(t[w], dot(q1, start[w]), q1);
+  }
+  return t;
+}
+
+/// True limit tangents of a dart (dartRingMatrix's S, over the vertex and its ring): from
+/// the smooth tangent masks, OpenSubdiv's at a dart (subdominantTangents).
+std::array<Row, 2> dartTangentRows(int c, const CornerInfo& info) {
+  const int n = static_cast<int>(info.ring.size());
+  const int m = n + 1;
+  std::array<std::vector<double>, 2> smooth{std::vector<double>(static_cast<std::size_t>(m), 0.0),
+                                            std::vector<double>(static_cast<std::size_t>(m), 0.0)};
+  for (int k = 0; k < n; ++k)
+    for (int w = 0; w < 2; ++w) smooth[w][static_cast<std::size_t>(1 + k)] = loop::interiorTangentWeight(n, k, w);
+  const std::array<std::vector<double>, 2> l = subdominantTangents(dartRingMatrix(info), m, smooth);
   std::array<Row, 2> t;
   for (int w = 0; w < 2; ++w) {
-    Vector projected(static_cast<std::size_t>(m), 0.0);
-    axpy(projected, dot(q0, smooth[w]), q0);
-    axpy(projected, dot(q1, smooth[w]), q1);
-    t[w].emplace_back(c, projected[0]);
-    for (int i = 1; i <= n; ++i) t[w].emplace_back(info.ring[i - 1], projected[static_cast<std::size_t>(i)]);
+    t[w].emplace_back(c, l[w][0]);
+    for (int i = 1; i <= n; ++i) t[w].emplace_back(info.ring[i - 1], l[w][static_cast<std::size_t>(i)]);
+  }
+  return t;
+}
+
+/// True limit tangents at an infinitely sharp crease vertex c over one side, `side` its
+/// ring from one crease end to the other counter-clockwise (at least three interior edges).
+/// OpenSubdiv's crease tangent masks (assignCreaseLimitTangentMasks: sin(i pi / (k + 1))
+/// weights over the k interior edges) are not the limit's of the crease rules it subdivides
+/// with (3/4, 1/8, 1/8): measured 1.4 and 4.3 degrees off Bfr's one-sided normals on demo and
+/// valence_7 with creases, and different from the input's ring and from level 1, which a
+/// limit's normal cannot be. The side is closed under the crease rules (vertex
+/// (3/4, 1/8, 1/8), crease edges (1/2, 1/2), interior edges (3/8, 3/8, 1/8, 1/8) with the
+/// side's neighbours), so its one-sided matrix's subdominant left eigenvectors span the
+/// tangent plane (subdominantTangents, started at the masks): within 1e-9 of Bfr's normals.
+std::array<Row, 2> creaseSideTangentRows(int c, const std::vector<int>& side) {
+  const int k = static_cast<int>(side.size());
+  const int m = k + 1;  // local 0: c, 1 + i: side[i]
+  std::vector<double> S(static_cast<std::size_t>(m * m), 0.0);
+  S[0] = 0.75, S[1] = 0.125, S[static_cast<std::size_t>(k)] = 0.125;
+  for (int i = 1; i <= k; ++i) {
+    double* row = &S[static_cast<std::size_t>(i * m)];
+    row[0] += i == 1 || i == k ? 0.5 : 0.375;
+    row[i] += i == 1 || i == k ? 0.5 : 0.375;
+    if (i != 1 && i != k) row[i - 1] += 0.125, row[i + 1] += 0.125;
+  }
+  std::array<std::vector<double>, 2> start{std::vector<double>(static_cast<std::size_t>(m), 0.0),
+                                           std::vector<double>(static_cast<std::size_t>(m), 0.0)};
+  start[0][1] = 1.5, start[0][static_cast<std::size_t>(k)] = -1.5;
+  const int interiorEdges = k - 2;
+  const double theta = std::numbers::pi / (interiorEdges + 1);
+  start[1][1] = start[1][static_cast<std::size_t>(k)] = -3.0 * std::sin(theta);
+  for (int i = 1; i <= interiorEdges; ++i) start[1][static_cast<std::size_t>(1 + i)] = -6.0 * (std::cos(theta) - 1.0) * std::sin(i * theta);
+  const std::array<std::vector<double>, 2> l = subdominantTangents(S, m, start);
+  std::array<Row, 2> t;
+  for (int w = 0; w < 2; ++w) {
+    t[w].emplace_back(c, l[w][0]);
+    for (int i = 0; i < k; ++i) t[w].emplace_back(side[static_cast<std::size_t>(i)], l[w][static_cast<std::size_t>(1 + i)]);
   }
   return t;
 }
@@ -354,9 +402,9 @@ int ownFacePosition(const CornerInfo& info, int startFace) {
 }
 
 /// The two limit tangents at corner c (Loop's tangent masks, as OpenSubdiv's Far limit
-/// stencils; at a dart the true limit's, dartTangentRows, where OpenSubdiv's smooth masks
-/// are 9.5 degrees off on the icosahedron with a dart). At a crease OpenSubdiv takes the
-/// side between the two crease ends in ring order,
+/// stencils; the true limit's where those are not: at a dart, dartTangentRows, and on a
+/// crease side of three or more interior edges, creaseSideTangentRows). At a crease
+/// OpenSubdiv takes the side between the two crease ends in ring order,
 /// and at a corner the face of ring edges 0 and 1; with `ownFace` >= 0 the rows are of the
 /// side the fan's face `ownFace` lies in instead (the same masks over that side's ring, the
 /// patch's own normal where the surface has one per side: sectorTangent), and at a corner of
@@ -382,18 +430,14 @@ std::array<Row, 2> tangentRows(int c, const CornerInfo& info, int ownFace = -1) 
     const int e0 = side.front(), e1 = side.back();
     t[0] = {{e0, 1.5}, {e1, -1.5}};
     const int interiorEdges = static_cast<int>(side.size()) - 2;
+    if (interiorEdges >= 3) return creaseSideTangentRows(c, side);
     if (interiorEdges == 0) {
       t[1] = {{c, -6.0}, {e0, 3.0}, {e1, 3.0}};
     } else if (interiorEdges == 1) {
       t[1] = {{c, -3.0}, {side[1], 3.0}};
-    } else if (interiorEdges == 2) {
+    } else {
       constexpr double kRoot3 = 1.73205080756887729352, kRoot3by2 = kRoot3 * 0.5;
       t[1] = {{c, -kRoot3}, {e0, -kRoot3by2}, {e1, -kRoot3by2}, {side[1], kRoot3}, {side[2], kRoot3}};
-    } else {
-      const double theta = std::numbers::pi / (interiorEdges + 1);
-      t[1] = {{e0, -3.0 * std::sin(theta)}, {e1, -3.0 * std::sin(theta)}};
-      const double edgeCoefficient = -3.0 * 2.0 * (std::cos(theta) - 1.0);
-      for (int i = 1; i <= interiorEdges; ++i) t[1].emplace_back(side[static_cast<std::size_t>(i)], edgeCoefficient * std::sin(i * theta));
     }
   } else {
     const int face = ownFace >= 0 ? ownFace : 0;

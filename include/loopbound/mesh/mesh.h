@@ -50,7 +50,8 @@ struct TriangleMesh {
   /// Split normals: empty (every corner takes its vertex's normal), or per triangle the
   /// index into `normals` of each corner's normal. The refiners make them where the limit
   /// surface has several normals at a vertex: on an infinitely sharp crease (one per side)
-  /// and at a corner (one per face there); normals[v] is then OpenSubdiv's one-sided choice.
+  /// and at a corner (one per face there); normals[v] is then of OpenSubdiv's side (its crease
+  /// and corner tangent masks take one).
   std::vector<Triangle> normalIndices;
   SubdivisionTags tags;
 

@@ -93,8 +93,8 @@ struct RefineOptions {
   int threads = 0;
   /// Compute unit limit normals (mesh.normals) too, split where the limit surface has
   /// several (mesh.normalIndices): on an infinitely sharp crease one per side, at a corner one
-  /// per face (its two edges' there), as a renderer's smooth shading needs; normals[v] is
-  /// OpenSubdiv's choice there (its crease and corner tangents are of one side). Checked
+  /// per face (its two edges' there), as a renderer's smooth shading needs; normals[v] is of
+  /// OpenSubdiv's side there (its crease and corner tangents are of one side). Checked
   /// against Bfr's one-sided derivatives (test_refine's SplitNormalsAreEachSidesLimitNormal).
   bool computeNormals = false;
   /// Fill RefineResult::triangleDomain (what `verify` needs: 52 bytes per triangle).
