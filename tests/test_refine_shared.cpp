@@ -10,6 +10,8 @@
 #include <vector>
 
 #include "loopbound/refine/adaptive.h"
+#include "loopbound/refine/tiles.h"
+#include "normals_test_util.h"
 #include "refine_test_util.h"
 
 namespace loopbound::refine {
@@ -61,6 +63,37 @@ INSTANTIATE_TEST_SUITE_P(Shared, RefineShared, ::testing::ValuesIn(kCases),
                              if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
                            return name;
                          });
+
+}  // namespace
+}  // namespace loopbound::refine
+
+namespace loopbound::refine {
+namespace {
+
+TEST(RefineShared, NormalsAtBoundariesAndCreasesAreTheLimits) {
+  // Both refiners' normals on real open and creased meshes against Bfr's one-sided
+  // derivatives at every triangle corner: to rounding away from the input's feature vertices,
+  // within 1e-6 at its boundary and crease vertices (OpenSubdiv's crease masks, which the
+  // refiners used until session 23, were 8.8 degrees off on target's boundary), 0.8 degrees
+  // at darts (loop_icos_infsharp has some).
+  if (!std::filesystem::is_directory(kSharedData)) GTEST_SKIP() << "no shared data at " << kSharedData;
+  std::size_t checked = 0;
+  for (const char* file : {"suzanne.obj", "target.obj", "opensubdiv/loop_icos_infsharp.obj", "opensubdiv/loop_cube_creases0.obj"}) {
+    const std::filesystem::path path = kSharedData / file;
+    if (!std::filesystem::exists(path)) continue;
+    SCOPED_TRACE(file);
+    const TriangleMesh input = testing::loadMesh(path);
+    const std::vector<int> category = normals_testing::featureVertexCategories(input);
+    for (const RefineResult& r : {normals_testing::refineWithNormals<AdaptiveRefiner, RefineOptions>(input, 0.005),
+                                  normals_testing::refineWithNormals<TileRefiner, TileOptions>(input, 0.005)}) {
+      EXPECT_GT(normals_testing::worstCornerAgreementWithBfr(input, r, category, 0), 1.0 - 1e-9);
+      EXPECT_GT(normals_testing::worstCornerAgreementWithBfr(input, r, category, 1), 1.0 - 1e-6);
+      EXPECT_GT(normals_testing::worstCornerAgreementWithBfr(input, r, category, 3), 0.9999);
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 8u);
+}
 
 }  // namespace
 }  // namespace loopbound::refine
