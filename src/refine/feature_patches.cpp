@@ -8,6 +8,7 @@
 #include <deque>
 #include <limits>
 #include <map>
+#include <mutex>
 #include <numbers>
 #include <utility>
 
@@ -311,6 +312,23 @@ std::array<std::vector<double>, 2> subdominantTangents(const std::vector<double>
   return t;
 }
 
+/// subdominantTangents' result for a local structure `key` (its size, a place in it, a kind),
+/// made by `make` the first time: one per structure and process, as a pole's valence-32
+/// dart, in every face and level around it, had taken 45 ms of a build. Thread-safe.
+template <class Make>
+std::array<std::vector<double>, 2> memoizedTangents(const std::array<int, 3>& key, Make&& make) {
+  static std::mutex mutex;
+  static std::map<std::array<int, 3>, std::array<std::vector<double>, 2>> known;
+  {
+    const std::lock_guard<std::mutex> lock(mutex);
+    const auto found = known.find(key);
+    if (found != known.end()) return found->second;
+  }
+  std::array<std::vector<double>, 2> made = make();
+  const std::lock_guard<std::mutex> lock(mutex);
+  return known.emplace(key, std::move(made)).first->second;
+}
+
 /// True limit tangents of a dart (dartRingMatrix's S, over the vertex and its ring): from
 /// the smooth tangent masks, OpenSubdiv's at a dart (subdominantTangents).
 std::array<Row, 2> dartTangentRows(int c, const CornerInfo& info) {
@@ -320,7 +338,21 @@ std::array<Row, 2> dartTangentRows(int c, const CornerInfo& info) {
                                             std::vector<double>(static_cast<std::size_t>(m), 0.0)};
   for (int k = 0; k < n; ++k)
     for (int w = 0; w < 2; ++w) smooth[w][static_cast<std::size_t>(1 + k)] = loop::interiorTangentWeight(n, k, w);
-  const std::array<std::vector<double>, 2> l = subdominantTangents(dartRingMatrix(info), m, smooth);
+  // The weights depend on the valence and the sharp edge's place only, and a rotation of the
+  // ring rotates them (the smooth masks span the same plane, with the same orientation, from
+  // any start), so they are made once per valence with the sharp edge first and rotated
+  // (configurations share them: a pole's dart occurs in every face and level around it).
+  const int sharpAt = static_cast<int>(std::find(info.sharp.begin(), info.sharp.end(), true) - info.sharp.begin());
+  const std::array<std::vector<double>, 2> first = memoizedTangents({n, 0, 0}, [&] {
+    CornerInfo rotated;
+    rotated.sharp.assign(static_cast<std::size_t>(n), false);
+    rotated.sharp[0] = true;
+    rotated.ring = info.ring;
+    return subdominantTangents(dartRingMatrix(rotated), m, smooth);
+  });
+  std::array<std::vector<double>, 2> l = first;
+  for (int w = 0; w < 2; ++w)
+    for (int k = 0; k < n; ++k) l[w][static_cast<std::size_t>(1 + k)] = first[w][static_cast<std::size_t>(1 + (k - sharpAt + n) % n)];
   std::array<Row, 2> t;
   for (int w = 0; w < 2; ++w) {
     t[w].emplace_back(c, l[w][0]);
@@ -357,7 +389,7 @@ std::array<Row, 2> creaseSideTangentRows(int c, const std::vector<int>& side) {
   const double theta = std::numbers::pi / (interiorEdges + 1);
   start[1][1] = start[1][static_cast<std::size_t>(k)] = -3.0 * std::sin(theta);
   for (int i = 1; i <= interiorEdges; ++i) start[1][static_cast<std::size_t>(1 + i)] = -6.0 * (std::cos(theta) - 1.0) * std::sin(i * theta);
-  const std::array<std::vector<double>, 2> l = subdominantTangents(S, m, start);
+  const std::array<std::vector<double>, 2> l = memoizedTangents({k, 0, 1}, [&] { return subdominantTangents(S, m, start); });
   std::array<Row, 2> t;
   for (int w = 0; w < 2; ++w) {
     t[w].emplace_back(c, l[w][0]);
