@@ -255,7 +255,11 @@ Row dartLimitRow(int c, const CornerInfo& info) {
 /// invariant subspace sum(l) = 0. Subspace iteration there on two vectors started at
 /// `start` (masks near the answer), orthonormalized every step, until the span stops moving
 /// (1e-15); the result is `start` projected onto the span, so that the normal keeps its
-/// orientation. O(m^2) per step, once per configuration.
+/// orientation. Each step applies S^8 (three squarings first; the subdominant eigenvalues,
+/// above 0.3, keep S^8's far above the round-off of the dominant part that the projection
+/// removes): convergence goes like (lambda_4 / lambda_3)^(8 k), which is slow at high valences
+/// (about 0.995 per step of S at 32); it stops at 1e-15, or at the round-off floor (no
+/// progress in 50 steps), at most 12,500 steps. O(m^3 + m^2 steps).
 std::array<std::vector<double>, 2> subdominantTangents(const std::vector<double>& S, int m,
                                                        const std::array<std::vector<double>, 2>& start) {
   using Vector = std::vector<double>;
@@ -279,16 +283,29 @@ std::array<std::vector<double>, 2> subdominantTangents(const std::vector<double>
     const double nb = std::sqrt(dot(b, b));
     for (double& x : b) x /= nb;
   };
+  std::vector<double> T = S, square(S.size());
+  for (int squaring = 0; squaring < 3; ++squaring) {
+    std::fill(square.begin(), square.end(), 0.0);
+    for (int r = 0; r < m; ++r)
+      for (int i = 0; i < m; ++i) {
+        const double a = T[static_cast<std::size_t>(r * m + i)];
+        if (a == 0.0) continue;
+        for (int j = 0; j < m; ++j) square[static_cast<std::size_t>(r * m + j)] += a * T[static_cast<std::size_t>(i * m + j)];
+      }
+    T.swap(square);
+  }
   Vector q0 = start[0], q1 = start[1];
   zeroSum(q0), zeroSum(q1);
   orthonormalize(q0, q1);
   Vector n0(static_cast<std::size_t>(m)), n1(static_cast<std::size_t>(m));
-  for (int iteration = 0; iteration < 100000; ++iteration) {
+  double best = kInfinity;
+  int sinceBest = 0;
+  for (int iteration = 0; iteration < 12500; ++iteration) {
     std::fill(n0.begin(), n0.end(), 0.0), std::fill(n1.begin(), n1.end(), 0.0);
     for (int r = 0; r < m; ++r)
       for (int j = 0; j < m; ++j) {
-        n0[j] += q0[r] * S[static_cast<std::size_t>(r * m + j)];
-        n1[j] += q1[r] * S[static_cast<std::size_t>(r * m + j)];
+        n0[j] += q0[r] * T[static_cast<std::size_t>(r * m + j)];
+        n1[j] += q1[r] * T[static_cast<std::size_t>(r * m + j)];
       }
     zeroSum(n0), zeroSum(n1);  // (exact in exact arithmetic; keeps round-off out of it)
     orthonormalize(n0, n1);
@@ -301,7 +318,13 @@ std::array<std::vector<double>, 2> subdominantTangents(const std::vector<double>
       moved = std::max(moved, std::sqrt(dot(rest, rest)));
     }
     q0.swap(n0), q1.swap(n1);
+    // Converged, or at the round-off floor (S^8's, about 1e-14): no progress in 50 steps.
     if (moved < 1e-15) break;
+    if (moved < best) {
+      best = moved, sinceBest = 0;
+    } else if (++sinceBest > 50) {
+      break;
+    }
   }
   std::array<Vector, 2> t;
   for (int w = 0; w < 2; ++w) {
