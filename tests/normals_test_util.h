@@ -19,6 +19,7 @@
 #include "loopbound/refine/tiles.h"
 #include "loopbound/subdiv/uniform.h"
 #include "loopbound/verify/osd_reference.h"
+#include "result_test_util.h"
 
 namespace loopbound::normals_testing {
 
@@ -216,8 +217,10 @@ inline std::size_t expectSplitNormalsOfBfr(const NamedMesh& c, const refine::Ref
 /// `mesh` refined by `Refiner` (refine::AdaptiveRefiner with refine::RefineOptions, or
 /// refine::TileRefiner with refine::TileOptions) to `relative` of its diagonal, with normals
 /// and domains; the result must meet eps.
+/// With `sameOnThreadsAndKept`, the result is also expected the same (result_test_util.h)
+/// on one thread and on two, and refined into a kept result of another eps first.
 template <class Refiner, class Options>
-refine::RefineResult refineWithNormals(const TriangleMesh& mesh, double relative) {
+refine::RefineResult refineWithNormals(const TriangleMesh& mesh, double relative, bool sameOnThreadsAndKept = false) {
   Expected<Refiner> refiner = Refiner::build(mesh);
   EXPECT_TRUE(refiner.ok()) << (refiner.ok() ? "" : refiner.error().what());
   if (!refiner) return {};
@@ -227,6 +230,15 @@ refine::RefineResult refineWithNormals(const TriangleMesh& mesh, double relative
   options.computeDomains = true;
   refine::RefineResult r = refiner->refine(options);
   EXPECT_TRUE(r.met);
+  if (sameOnThreadsAndKept) {
+    Options one = options, two = options, coarser = options;
+    one.threads = 1, two.threads = 2, coarser.eps *= 4.0;
+    testing::expectSameResult(refiner->refine(one), r);
+    testing::expectSameResult(refiner->refine(two), r);
+    refine::RefineResult kept = refiner->refine(coarser);
+    refiner->refine(two, kept);
+    testing::expectSameResult(kept, r);
+  }
   return r;
 }
 

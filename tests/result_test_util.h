@@ -17,6 +17,7 @@ inline void expectSameResult(const refine::RefineResult& a, const refine::Refine
   EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
   EXPECT_EQ(a.mesh.positions, b.mesh.positions);
   EXPECT_EQ(a.mesh.normals, b.mesh.normals);
+  EXPECT_EQ(a.mesh.normalIndices, b.mesh.normalIndices);
   EXPECT_EQ(a.triangleLevel, b.triangleLevel);
   EXPECT_EQ(a.triangleBound, b.triangleBound);
   ASSERT_EQ(a.triangleDomain.size(), b.triangleDomain.size());

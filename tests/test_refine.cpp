@@ -609,7 +609,7 @@ TEST(Refine, SplitNormalsAreEachSidesLimitNormal) {
   std::size_t split = 0;
   for (const normals_testing::NamedMesh& c : normals_testing::sharpFeatureMeshes(kData)) {
     SCOPED_TRACE(c.name);
-    const RefineResult r = normals_testing::refineWithNormals<AdaptiveRefiner, RefineOptions>(c.mesh, 0.005);
+    const RefineResult r = normals_testing::refineWithNormals<AdaptiveRefiner, RefineOptions>(c.mesh, 0.005, /*sameOnThreadsAndKept=*/true);
     split += normals_testing::expectSplitNormalsOfBfr(c, r, /*trueLimitNormals=*/true);
   }
   EXPECT_GT(split, 100u);

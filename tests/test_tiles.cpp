@@ -427,7 +427,7 @@ TEST(Tiles, SplitNormalsAreEachSidesLimitNormal) {
   for (const normals_testing::NamedMesh& c : normals_testing::sharpFeatureMeshes(LOOPBOUND_DATA_DIR))
     for (double relative : {0.005, 0.001}) {
       SCOPED_TRACE(c.name + " at " + std::to_string(relative));
-      const RefineResult r = normals_testing::refineWithNormals<TileRefiner, TileOptions>(c.mesh, relative);
+      const RefineResult r = normals_testing::refineWithNormals<TileRefiner, TileOptions>(c.mesh, relative, /*sameOnThreadsAndKept=*/true);
       split += normals_testing::expectSplitNormalsOfBfr(c, r, /*trueLimitNormals=*/true);
     }
   EXPECT_GT(split, 100u);
