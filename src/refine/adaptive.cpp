@@ -2040,13 +2040,9 @@ void Run::output(RefineResult& result, std::vector<NodeInfo>* forestOut) {
   // Split normals: only a mesh with a corner of several normals (infinitely sharp creases,
   // corners) has any to make.
   std::vector<std::array<Vec3d, 3>> cornerNormals;
-  if (options_.computeNormals) {
-    bool several = false;
-    for (std::size_t i = 0; i < state_.features.size() && !several; ++i) {
-      const auto& flags = state_.features.config(detail::kFeatureCode + static_cast<int>(i)).severalNormals;
-      several = flags[0] || flags[1] || flags[2];
-    }
-    if (several) cornerNormals.assign(numTriangles, {Vec3d(std::numeric_limits<double>::quiet_NaN()), Vec3d(std::numeric_limits<double>::quiet_NaN()), Vec3d(std::numeric_limits<double>::quiet_NaN())});
+  if (options_.computeNormals && state_.features.anySeveralNormals()) {
+    const Vec3d unset(std::numeric_limits<double>::quiet_NaN());
+    cornerNormals.assign(numTriangles, {unset, unset, unset});
   }
   std::array<Vec3d, 3>* cornerNormalsData = cornerNormals.empty() ? nullptr : cornerNormals.data();
   tbb::enumerable_thread_specific<Scratch>& scratchPerThread = buffers_.scratch;

@@ -46,6 +46,7 @@
 // a few hundred flops each; no allocation after the first call on a thread.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <span>
@@ -155,6 +156,13 @@ class FeatureConfigs {
   [[nodiscard]] const FeatureConfig& config(int code) const { return configs_[code - kFeatureCode]; }
   [[nodiscard]] std::size_t size() const { return configs_.size(); }
   [[nodiscard]] int maxPoints() const { return maxPoints_; }
+  /// A configuration has a corner of several normals (FeatureConfig::severalNormals): the
+  /// refiners' split normals have something to make. O(configurations).
+  [[nodiscard]] bool anySeveralNormals() const {
+    return std::any_of(configs_.begin(), configs_.end(), [](const FeatureConfig& c) {
+      return c.severalNormals[0] || c.severalNormals[1] || c.severalNormals[2];
+    });
+  }
 
   /// Valences of smooth children (their tables and stencils must be prepared).
   [[nodiscard]] const std::vector<int>& smoothValences() const { return smoothValences_; }

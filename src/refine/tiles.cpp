@@ -818,8 +818,6 @@ struct TileRefiner::State {
     std::vector<GeneralLimit> covered;  ///< the most recent kCoveredLimits
   };
   mutable GeneralCache generalCache;
-  /// A feature configuration has a corner of several normals (refine()'s split normals).
-  bool anySeveralNormals = false;
   [[nodiscard]] bool isGeneral(Index f) const { return generalOfFace[f] != kInvalidIndex; }
   /// Neither a fan face nor general: a regular tile (RegularTileBound, the distance forms).
   [[nodiscard]] bool isRegular(Index f) const { return fanOfFace[f] == kInvalidIndex && generalOfFace[f] == kInvalidIndex; }
@@ -2091,10 +2089,6 @@ Expected<TileRefiner> TileRefiner::build(const TriangleMesh& input, const TileBu
     }
   }
   state->generalAccess.features = &state->features;
-  for (std::size_t i = 0; i < state->features.size(); ++i) {
-    const auto& several = state->features.config(detail::kFeatureCode + static_cast<int>(i)).severalNormals;
-    state->anySeveralNormals = state->anySeveralNormals || several[0] || several[1] || several[2];
-  }
   state->generalAccess.smooth = &state->smooth;
   state->generalAccess.stride = static_cast<std::size_t>(std::max(bounds::kMaxControlPoints, state->features.maxPoints()));
   state->inputHasGeneral.assign(state->numInputFaces, 0);
@@ -3399,7 +3393,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
   // sides), each triangle corner takes its own side's, from a cell of its general face that
   // has the corner (detail::generalSideNormals). The faces' triangles are their templates'
   // (gridTemplate, codePoints) in order.
-  if (wantNormals && s.anySeveralNormals) {
+  if (wantNormals && s.features.anySeveralNormals()) {
     const Vec3d unset(std::numeric_limits<double>::quiet_NaN());
     std::vector<std::array<Vec3d, 3>> cornerNormals(numTriangles, {unset, unset, unset});
     threads.forRange(std::size_t{0}, general.size(), std::size_t{16}, [&](const tbb::blocked_range<std::size_t>& range) {
