@@ -48,6 +48,7 @@ void parallelRanges(std::size_t n, const Body& body) {
 }
 
 inline Index prevInFace(Index h) { return h % 3 == 0 ? h + 2 : h - 1; }
+inline Index nextInFace(Index h) { return h % 3 == 2 ? h - 2 : h + 1; }
 
 /// Half-edge connectivity of one refinement level.
 struct Connectivity {
@@ -807,30 +808,24 @@ Vec3d sharpLimit(const std::vector<Vec3d>& p, Index v, float vertexSharpness, co
   return position;
 }
 
-/// Split normals (TriangleMesh::normalIndices) of the sharp path's last level: at a vertex
-/// on an interior crease (its limit has one normal per side) or a corner of several faces
-/// (one per face), each triangle corner the normal of its own side from OpenSubdiv's crease
-/// tangent masks over that side's ring (the ring started at the side's clockwise crease end),
-/// or of its own face's two edges at a corner; out.normals (one per vertex, OpenSubdiv's
-/// side) must be there. O(corners at such vertices x valence); parallel over triangles.
+/// Whether the limit has several normals at the vertex of `ring` (split normals): 1 on an
+/// interior crease (one per side), 2 at a corner of several faces (one per face), else 0.
+std::uint8_t severalNormalsKind(const Ring& ring, float vertexSharpness) {
+  const loop::VertexRule rule = loop::vertexRule(vertexSharpness, countSharp(ring.sharpness));
+  const int faces = ring.boundary ? ring.size() - 1 : ring.size();
+  if (rule == loop::VertexRule::Crease && !ring.boundary) return 1;
+  return rule == loop::VertexRule::Corner && faces > 1 ? 2 : 0;
+}
+
+/// Split normals (TriangleMesh::normalIndices) of the sharp path's last level, `kind` per
+/// vertex from severalNormalsKind: each triangle corner at such a vertex the normal of its own
+/// side from OpenSubdiv's crease tangent masks over that side's ring (the ring started at the
+/// side's clockwise crease end), or of its own face's two edges at a corner; out.normals (one
+/// per vertex, OpenSubdiv's side) must be there. O(corners at such vertices x valence);
+/// parallel over triangles.
 void splitNormals(const std::vector<Vec3d>& p, const Connectivity& c, const Sharpness& sharpness, const MaskTable& masks,
-                  TriangleMesh& out) {
+                  const std::vector<std::uint8_t>& kind, TriangleMesh& out) {
   const std::vector<Triangle>& tris = out.triangles;
-  auto nextInFace = [](Index h) { return h % 3 == 2 ? h - 2 : h + 1; };
-  // Per vertex: 1 an interior crease vertex, 2 a corner of several faces, else 0.
-  std::vector<std::uint8_t> kind(p.size(), 0);
-  parallelRanges(p.size(), [&](std::size_t begin, std::size_t end) {
-    Ring ring;
-    for (std::size_t vv = begin; vv < end; ++vv) {
-      const Index h0 = c.vertexHalfedge[vv];
-      if (h0 == kInvalidIndex) continue;
-      ring.gather(tris, c, sharpness.halfedge, h0);
-      const loop::VertexRule rule = loop::vertexRule(sharpness.vertex[vv], countSharp(ring.sharpness));
-      const int faces = ring.boundary ? ring.size() - 1 : ring.size();
-      if (rule == loop::VertexRule::Crease && !ring.boundary) kind[vv] = 1;
-      else if (rule == loop::VertexRule::Corner && faces > 1) kind[vv] = 2;
-    }
-  });
   if (std::none_of(kind.begin(), kind.end(), [](std::uint8_t k) { return k != 0; })) {
     out.normalIndices.clear();
     return;
@@ -1000,6 +995,7 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
   if (sharpPath) {
     if (options.computeNormals) out.normals.assign(numVertices, Vec3d(0.0));
     if (options.projectToLimit) out.positions.resize(numVertices);
+    std::vector<std::uint8_t> severalNormals(options.computeNormals ? numVertices : 0, 0);  // (severalNormalsKind)
     if (options.computeNormals || options.projectToLimit)
       parallelRanges(numVertices, [&](std::size_t begin, std::size_t end) {
         Ring ring;
@@ -1016,9 +1012,10 @@ Expected<TriangleMesh> refineUniform(const TriangleMesh& mesh, const UniformOpti
           const Vec3d position = sharpLimit(current.positions, v, sharpness.vertex[v], ring, masks,
                                             options.computeNormals ? &out.normals[v] : nullptr);
           if (options.projectToLimit) out.positions[v] = position;
+          if (options.computeNormals) severalNormals[v] = severalNormalsKind(ring, sharpness.vertex[v]);
         }
       });
-    if (options.computeNormals) splitNormals(current.positions, c, sharpness, masks, out);
+    if (options.computeNormals) splitNormals(current.positions, c, sharpness, masks, severalNormals, out);
     if (!options.projectToLimit) out.positions = std::move(current.positions);
     return out;
   }
