@@ -105,23 +105,23 @@ inline const Vec3d& cornerNormal(const TriangleMesh& mesh, std::size_t t, std::s
 /// Per triangle corner, the dot product of its normal with the unit normal of its own input
 /// face's limit patch there (Bfr's du x dv at the corner's parameters: one-sided on a sharp
 /// crease or at a corner, as a renderer's split normal must be), where that is a normal (du
-/// and dv not parallel). The smallest over the corners whose input vertex v has
-/// `category[v] == wanted` (category 0 for corners that are no input vertex: inside an
-/// input face or on its sides; featureVertexCategories). Needs result.triangleDomain.
-/// O(corners) Bfr evaluations.
-inline double worstCornerAgreementWithBfr(const TriangleMesh& input, const refine::RefineResult& result,
-                                          const std::vector<int>& category, int wanted) {
+/// and dv not parallel). The smallest per category c of the corners' input vertex v,
+/// [c] for category[v] == c (featureVertexCategories; 0 for corners that are no input
+/// vertex: inside an input face or on its sides). Needs result.triangleDomain. O(corners)
+/// Bfr evaluations.
+inline std::array<double, 4> worstCornerAgreementWithBfr(const TriangleMesh& input, const refine::RefineResult& result,
+                                                         const std::vector<int>& category) {
+  std::array<double, 4> worst{1.0, 1.0, 1.0, 1.0};
   Expected<verify::OsdReference> reference = verify::OsdReference::build(input);
   EXPECT_TRUE(reference.ok());
-  if (!reference) return -1.0;
+  if (!reference) return {-1.0, -1.0, -1.0, -1.0};
   EXPECT_EQ(result.triangleDomain.size(), result.mesh.triangles.size());
-  double worst = 1.0;
   for (std::size_t t = 0; t < result.mesh.triangles.size(); ++t) {
     const refine::TriangleDomain& d = result.triangleDomain[t];
     for (std::size_t k = 0; k < 3; ++k) {
       const Vec2d& at = d.uv[k];
       const int place = at == Vec2d(0.0, 0.0) ? 0 : at == Vec2d(1.0, 0.0) ? 1 : at == Vec2d(0.0, 1.0) ? 2 : -1;
-      if ((place < 0 ? 0 : category[input.triangles[d.face][static_cast<std::size_t>(place)]]) != wanted) continue;
+      const auto kind = static_cast<std::size_t>(place < 0 ? 0 : category[input.triangles[d.face][static_cast<std::size_t>(place)]]);
       // Bfr's derivatives at a point of a face's side are the face's own (one-sided).
       const verify::LimitSample s = reference->evaluate(d.face, at.x, at.y);
       const Vec3d& ours = cornerNormal(result.mesh, t, k);
@@ -131,7 +131,7 @@ inline double worstCornerAgreementWithBfr(const TriangleMesh& input, const refin
       const Vec3d cross = glm::cross(s.du, s.dv);
       if (!(glm::length(cross) > 1e-6 * glm::length(s.du) * glm::length(s.dv))) continue;
       const double dot = glm::dot(ours, glm::normalize(cross));
-      worst = std::min(worst, dot);
+      worst[kind] = std::min(worst[kind], dot);
     }
   }
   return worst;
@@ -199,10 +199,7 @@ inline std::size_t expectSplitNormalsOfBfr(const NamedMesh& c, const refine::Ref
     EXPECT_EQ(r.mesh.normalIndices.size(), r.mesh.triangles.size());
   }
   const std::vector<int> category = featureVertexCategories(c.mesh);
-  const double away = worstCornerAgreementWithBfr(c.mesh, r, category, 0);
-  const double creases = worstCornerAgreementWithBfr(c.mesh, r, category, 1);
-  const double corners = worstCornerAgreementWithBfr(c.mesh, r, category, 2);
-  const double darts = worstCornerAgreementWithBfr(c.mesh, r, category, 3);
+  const auto [away, creases, corners, darts] = worstCornerAgreementWithBfr(c.mesh, r, category);
   std::printf("%s: %zu normals for %zu vertices, worst dot with Bfr's %.15f, at the input's crease vertices %.15f, "
               "darts %.15f, corners %.15f\n",
               c.name.c_str(), r.mesh.normals.size(), r.mesh.positions.size(), away, creases, darts, corners);

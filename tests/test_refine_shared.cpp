@@ -86,9 +86,10 @@ TEST(RefineShared, NormalsAtBoundariesAndCreasesAreTheLimits) {
     const std::vector<int> category = normals_testing::featureVertexCategories(input);
     for (const RefineResult& r : {normals_testing::refineWithNormals<AdaptiveRefiner, RefineOptions>(input, 0.005),
                                   normals_testing::refineWithNormals<TileRefiner, TileOptions>(input, 0.005)}) {
-      EXPECT_GT(normals_testing::worstCornerAgreementWithBfr(input, r, category, 0), 1.0 - 1e-9);
-      EXPECT_GT(normals_testing::worstCornerAgreementWithBfr(input, r, category, 1), 1.0 - 1e-6);
-      EXPECT_GT(normals_testing::worstCornerAgreementWithBfr(input, r, category, 3), 0.9999);
+      const std::array<double, 4> worst = normals_testing::worstCornerAgreementWithBfr(input, r, category);
+      EXPECT_GT(worst[0], 1.0 - 1e-9);  // away from feature vertices
+      EXPECT_GT(worst[1], 1.0 - 1e-6);  // boundary and crease vertices
+      EXPECT_GT(worst[3], 0.9999);      // darts
       ++checked;
     }
   }
