@@ -330,6 +330,54 @@ TEST(RegularTiles, BatchedEvaluationsAreEvaluateVertexBitForBit) {
   }
 }
 
+TEST(RegularTiles, BatchedTileBoundsAreRegularTileBoundBitForBit) {
+  // Nets of every kind the location distinguishes: random (up and down triangles of the
+  // direction grid), curved along one lattice direction only (a grid point), linear (no
+  // second difference: the floors alone, the centre direction), far from the origin, tiny
+  // and huge (sums that overflow to +inf), and with a NaN or an infinite coordinate (the
+  // scalar path's special lanes), in batches of every size 0..9 (the padded remainders).
+  std::mt19937 random(11);
+  std::uniform_real_distribution<double> coordinate(-1.0, 1.0);
+  const std::array<Lattice, 12> ab = netLattice();
+  constexpr int kKinds = 10;
+  auto makeNet = [&](int kind) {
+    std::vector<Vec3d> net(12);
+    for (std::size_t i = 0; i < 12; ++i) {
+      const double a = ab[i][0], b = ab[i][1];
+      Vec3d& p = net[i];
+      p = Vec3d(coordinate(random), coordinate(random), coordinate(random));
+      if (kind == 1) p = Vec3d(a, b, a * a);                                 // along e1 only
+      if (kind == 2) p = Vec3d(a + 2 * b, b, 0.5 * a - b);                   // linear
+      if (kind == 3) p = p * 1e-3 + Vec3d(1e6, -2e6, 3e5);                   // far from the origin
+      if (kind == 4) p *= 1e-300;
+      if (kind == 5) p *= 1e300;
+      if (kind == 6 && i == 4) p.y = std::numeric_limits<double>::quiet_NaN();
+      if (kind == 7 && i == 7) p.z = kInfinity;
+      if (kind == 8) p = Vec3d(a * b, b * b, 0.0) + 1e-9 * p;               // e1 and e2 mixed
+    }
+    return net;
+  };
+  std::size_t lanes = 0;
+  for (int round = 0; round < 200; ++round)
+    for (std::size_t count = 0; count <= 9; ++count) {
+      std::vector<std::vector<Vec3d>> nets;
+      std::vector<const Vec3d*> pointers;
+      for (std::size_t b = 0; b < count; ++b) nets.push_back(makeNet(static_cast<int>((round + b) % kKinds)));
+      for (const auto& net : nets) pointers.push_back(net.data());
+      std::vector<RegularTileBound> batched(count);
+      regularTileBounds(pointers, batched.data());
+      for (std::size_t b = 0; b < count; ++b) {
+        const RegularTileBound one = regularTileBound(nets[b].data());
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(batched[b].cell), std::bit_cast<std::uint64_t>(one.cell))
+            << "kind " << (round + b) % kKinds << ": " << batched[b].cell << " against " << one.cell;
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(batched[b].piece), std::bit_cast<std::uint64_t>(one.piece))
+            << "kind " << (round + b) % kKinds << ": " << batched[b].piece << " against " << one.piece;
+        ++lanes;
+      }
+    }
+  EXPECT_EQ(lanes, 200u * 45u);
+}
+
 TEST(RegularTiles, GridWeightsAreOpenSubdivLimitPoints) {
   const auto families = regularFaceFamily(12);
   ASSERT_GE(families.size(), 4u);

@@ -7,6 +7,10 @@
 #include <memory>
 #include <mutex>
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
 #include "loopbound/bounds/patch.h"
 #include "loopbound/bounds/tables.h"
 #include "bounds/generated/tile_constants.h"
@@ -177,6 +181,161 @@ int RegularTileBound::depthFor(double eps, int maxDepth) const {
 RegularTileBound regularTileBound(const Vec3d* net) {
   const DirectionLocation at = locateDirection(secondDifferenceBounds(net));
   return {interpolateAt(at, TileShape::Cell), interpolateAt(at, TileShape::Piece)};
+}
+
+namespace {
+
+#if defined(__x86_64__) || defined(__i386__)
+// The helpers below take and return AVX vectors only inside the avx2 functions they are
+// inlined into, so the ABI note (-Wpsabi, reported at the end of the file, hence not
+// popped) concerns no call boundary.
+#pragma GCC diagnostic ignored "-Wpsabi"
+
+bool hasAvx2() {
+  static const bool yes = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") != 0;
+  }();
+  return yes;
+}
+
+/// x >= +0 (or +inf) rounded one unit up, lane by lane: nextUp's bit step (core/certified.h),
+/// +inf kept.
+[[gnu::target("avx2"), gnu::always_inline]] inline __m256d roundUpNonNegative(__m256d x) {
+  const __m256d finite = _mm256_cmp_pd(x, _mm256_set1_pd(kInfinity), _CMP_LT_OQ);  // all ones = -1
+  return _mm256_castsi256_pd(_mm256_sub_epi64(_mm256_castpd_si256(x), _mm256_castpd_si256(finite)));
+}
+/// |x| lane by lane (the sign bits cleared; exact).
+[[gnu::target("avx2"), gnu::always_inline]] inline __m256d magnitude(__m256d x) {
+  return _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
+}
+
+/// regularTileBound of four nets, one per lane. Every lane performs exactly the scalar
+/// path's operations in the same order (the target has no FMA, so nothing is contracted),
+/// so each result is regularTileBound's bit for bit: the sums of squares in
+/// secondDifferenceBounds, the direction's location (the floor of y >= 0 is exact in
+/// either), the interpolation with the weights of its triangle (a grid point's value is
+/// 1 A + 0 A + 0 A = A exactly) and the three upward roundings. A lane that needs the
+/// scalar path's special cases (a non-finite M, |M|_1 = 0, a base that rounding put off the
+/// simplex) is redone by regularTileBound. Per four nets about 250 vector operations, where
+/// four scalar calls were about 300 ns on the development VM (the divisions and the
+/// location's branches were latency).
+[[gnu::target("avx2")]] void regularTileBounds4Avx2(const Vec3d* const net[4], RegularTileBound out[4]) {
+  // Coordinate c of point i of the four nets, lane l = net l.
+  __m256d point[12][3];
+  for (std::size_t i = 0; i < 12; ++i) {
+    point[i][0] = _mm256_set_pd(net[3][i].x, net[2][i].x, net[1][i].x, net[0][i].x);
+    point[i][1] = _mm256_set_pd(net[3][i].y, net[2][i].y, net[1][i].y, net[0][i].y);
+    point[i][2] = _mm256_set_pd(net[3][i].z, net[2][i].z, net[1][i].z, net[0][i].z);
+  }
+  const __m256d two = _mm256_set1_pd(2.0);
+  // secondDifferenceBounds, the twelve triples' sums of squares over x, y, z.
+  constexpr double kSumWidening = 0x1p-51, kNormWidening = 1.0 + 0x1p-50, kUnderflowFloor = 0x1p-535;
+  __m256d sum[12];
+  for (std::size_t c = 0; c < 3; ++c)
+    for (std::size_t t = 0; t < 12; ++t) {
+      const auto& triple = kTriples[t / 4][t % 4];
+      const __m256d x = point[static_cast<std::size_t>(triple[0])][c], y = point[static_cast<std::size_t>(triple[1])][c],
+                    z = point[static_cast<std::size_t>(triple[2])][c];
+      const __m256d second = _mm256_sub_pd(_mm256_add_pd(x, z), _mm256_mul_pd(two, y));
+      const __m256d spread = _mm256_add_pd(_mm256_add_pd(magnitude(x), magnitude(z)), _mm256_mul_pd(two, magnitude(y)));
+      const __m256d widened = _mm256_add_pd(magnitude(second), _mm256_mul_pd(_mm256_set1_pd(kSumWidening), spread));
+      const __m256d square = _mm256_mul_pd(widened, widened);
+      sum[t] = c == 0 ? square : _mm256_add_pd(sum[t], square);  // (0 + square is square, bit for bit)
+    }
+  __m256d m[3];
+  for (std::size_t d = 0; d < 3; ++d) {
+    const __m256d* n = sum + 4 * d;
+    __m256d nan = _mm256_cmp_pd(n[0], n[0], _CMP_UNORD_Q);
+    __m256d largest = _mm256_max_pd(_mm256_setzero_pd(), n[0]);
+    for (std::size_t k = 1; k < 4; ++k) {
+      nan = _mm256_or_pd(nan, _mm256_cmp_pd(n[k], n[k], _CMP_UNORD_Q));
+      largest = _mm256_max_pd(largest, n[k]);  // exact where no sum is NaN
+    }
+    const __m256d bound = _mm256_add_pd(_mm256_mul_pd(_mm256_sqrt_pd(largest), _mm256_set1_pd(kNormWidening)),
+                                        _mm256_set1_pd(kUnderflowFloor));
+    m[d] = _mm256_blendv_pd(bound, _mm256_set1_pd(kInfinity), nan);
+  }
+  // locateDirection.
+  const __m256d infinity = _mm256_set1_pd(kInfinity);
+  __m256d special = _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(m[0], infinity, _CMP_NLT_UQ), _mm256_cmp_pd(m[1], infinity, _CMP_NLT_UQ)),
+                                 _mm256_cmp_pd(m[2], infinity, _CMP_NLT_UQ));
+  const __m256d total = _mm256_add_pd(_mm256_add_pd(m[0], m[1]), m[2]);
+  special = _mm256_or_pd(special, _mm256_cmp_pd(total, _mm256_setzero_pd(), _CMP_EQ_OQ));
+  const __m256d steps = _mm256_set1_pd(static_cast<double>(kTileDirectionSteps));
+  __m256d base[3], fraction[3];
+  __m256d baseSum = _mm256_setzero_pd();
+  for (std::size_t d = 0; d < 3; ++d) {
+    const __m256d y = _mm256_mul_pd(steps, _mm256_div_pd(m[d], total));
+    base[d] = _mm256_min_pd(_mm256_max_pd(_mm256_floor_pd(y), _mm256_setzero_pd()), steps);
+    baseSum = _mm256_add_pd(baseSum, base[d]);
+    fraction[d] = _mm256_sub_pd(y, base[d]);
+  }
+  special = _mm256_or_pd(special, _mm256_cmp_pd(baseSum, steps, _CMP_GT_OQ));
+  special = _mm256_or_pd(special, _mm256_cmp_pd(baseSum, _mm256_set1_pd(kTileDirectionSteps - 2), _CMP_LT_OQ));
+  const int specialLanes = _mm256_movemask_pd(special);
+  for (std::size_t d = 0; d < 3; ++d)
+    fraction[d] = _mm256_min_pd(_mm256_max_pd(fraction[d], _mm256_setzero_pd()), _mm256_set1_pd(1.0));
+  // interpolateAt: per lane the three table entries of its triangle and their weights.
+  alignas(32) std::array<double, 4> base0{}, base1{}, sumOfBase{};
+  _mm256_store_pd(base0.data(), base[0]);
+  _mm256_store_pd(base1.data(), base[1]);
+  _mm256_store_pd(sumOfBase.data(), baseSum);
+  std::array<std::array<std::size_t, 4>, 3> entry{};
+  for (std::size_t l = 0; l < 4; ++l) {
+    if ((specialLanes >> l & 1) != 0) continue;  // (entries 0; its base may be NaN)
+    const int i = static_cast<int>(base0[l]), j = static_cast<int>(base1[l]);
+    const int below = kTileDirectionSteps - static_cast<int>(sumOfBase[l]);  // 0 grid point, 1 up, 2 down
+    if (below == 0) {
+      entry[0][l] = entry[1][l] = entry[2][l] = tileDirectionIndex(i, j);
+    } else if (below == 1) {
+      entry[0][l] = tileDirectionIndex(i + 1, j), entry[1][l] = tileDirectionIndex(i, j + 1), entry[2][l] = tileDirectionIndex(i, j);
+    } else {
+      entry[0][l] = tileDirectionIndex(i, j + 1), entry[1][l] = tileDirectionIndex(i + 1, j), entry[2][l] = tileDirectionIndex(i + 1, j + 1);
+    }
+  }
+  const __m256d one = _mm256_set1_pd(1.0);
+  const __m256d gridPoint = _mm256_cmp_pd(baseSum, steps, _CMP_EQ_OQ), down = _mm256_cmp_pd(baseSum, _mm256_set1_pd(kTileDirectionSteps - 2), _CMP_EQ_OQ);
+  __m256d weight[3];
+  for (std::size_t d = 0; d < 3; ++d) {
+    weight[d] = _mm256_blendv_pd(fraction[d], _mm256_sub_pd(one, fraction[d]), down);
+    weight[d] = _mm256_blendv_pd(weight[d], d == 0 ? one : _mm256_setzero_pd(), gridPoint);
+  }
+  const __m256d roundedTotal = roundUpNonNegative(total), widening = _mm256_set1_pd(1.0 + kInterpolationWidening);
+  alignas(32) std::array<std::array<double, 4>, 2> result{};
+  for (const TileShape shape : {TileShape::Cell, TileShape::Piece}) {
+    const double* table = directionTable(shape);
+    __m256d value[3];
+    for (std::size_t k = 0; k < 3; ++k)
+      value[k] = _mm256_set_pd(table[entry[k][3]], table[entry[k][2]], table[entry[k][1]], table[entry[k][0]]);
+    const __m256d interpolated = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(weight[0], value[0]), _mm256_mul_pd(weight[1], value[1])),
+                                               _mm256_mul_pd(weight[2], value[2]));
+    const __m256d bound = roundUpNonNegative(_mm256_mul_pd(roundUpNonNegative(_mm256_mul_pd(roundedTotal, interpolated)), widening));
+    _mm256_store_pd(result[shape == TileShape::Cell ? 0 : 1].data(), bound);
+  }
+  for (std::size_t l = 0; l < 4; ++l)
+    out[l] = (specialLanes >> l & 1) != 0 ? regularTileBound(net[l]) : RegularTileBound{result[0][l], result[1][l]};
+}
+#endif
+
+}  // namespace
+
+void regularTileBounds(std::span<const Vec3d* const> nets, RegularTileBound* out) {
+  std::size_t b = 0;
+#if defined(__x86_64__) || defined(__i386__)
+  if (hasAvx2() && nets.size() >= 2) {
+    for (; b + 4 <= nets.size(); b += 4) regularTileBounds4Avx2(nets.data() + b, out + b);
+    if (b < nets.size()) {  // two or three left: padded with the last (its bound is dropped)
+      const std::array<const Vec3d*, 4> padded{nets[b], nets[std::min(b + 1, nets.size() - 1)],
+                                               nets[std::min(b + 2, nets.size() - 1)], nets.back()};
+      std::array<RegularTileBound, 4> bound;
+      regularTileBounds4Avx2(padded.data(), bound.data());
+      std::copy_n(bound.begin(), nets.size() - b, out + b);
+      b = nets.size();
+    }
+  }
+#endif
+  for (; b < nets.size(); ++b) out[b] = regularTileBound(nets[b]);
 }
 
 TileWeights::TileWeights(int valence, int depth) : valence_(valence), depth_(depth) {

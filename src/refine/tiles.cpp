@@ -984,12 +984,17 @@ struct TileRefiner::State {
     std::size_t stride = 0;
     chainNets(f, to, nets, stride);
     const bounds::ValenceTable& table = *tables[static_cast<std::size_t>(patch[f].valence)];
+    // The rings' three regular tiles (kinds 1..3 of rings max(from, 1)..to, consecutive in
+    // tiles.tile) in one batch.
+    std::array<const Vec3d*, 3 * kMaxChainLevel> regular{};
+    std::size_t count = 0;
     for (int j = from; j <= to; ++j) {
       tiles.corner[static_cast<std::size_t>(j)] = bounds::boundPatch(table, ringNet(nets, stride, j, 0)).norm;
       if (j == 0) continue;
-      for (int kind = 1; kind <= 3; ++kind)
-        tiles.tile[static_cast<std::size_t>(3 * (j - 1) + kind - 1)] = bounds::regularTileBound(ringNet(nets, stride, j, kind));
+      for (int kind = 1; kind <= 3; ++kind) regular[count++] = ringNet(nets, stride, j, kind);
     }
+    if (count > 0)
+      bounds::regularTileBounds(std::span(regular.data(), count), tiles.tile.data() + 3 * (std::max(from, 1) - 1));
   }
   /// regularBound and the fans' bounds from level1.positions, and no distance forms yet
   /// (noFormsYet). Parallel over faces; about 0.3 us per regular face and 3 us per fan face
@@ -1001,21 +1006,44 @@ struct TileRefiner::State {
     wholePatchBound.assign(numFaces, 0.0);
     fanFaceTiles.assign(fanFaceTiles.size(), {});
     tbb::parallel_for(tbb::blocked_range<Index>(0, numFaces, 64), [&](const tbb::blocked_range<Index>& range) {
-      std::vector<Vec3d> net, nets;
+      // The regular faces in batches: their nets side by side, then both bounds of the batch
+      // in one call each (regularTileBounds four at a time, boundPatches in one loop).
+      constexpr std::size_t kBatch = 16;
+      std::array<Vec3d, kBatch * bounds::kRegularControlPoints> batchNets;
+      std::array<const Vec3d*, kBatch> batchNet{};
+      std::array<Index, kBatch> batchFace{};
+      std::array<bounds::RegularTileBound, kBatch> tileBound;
+      std::array<bounds::PatchBound, kBatch> patchBound;
+      std::size_t batched = 0;
+      auto flush = [&] {
+        bounds::regularTileBounds(std::span(batchNet.data(), batched), tileBound.data());
+        bounds::boundPatches(*tables[kRegularValence], batchNets.data(), bounds::kRegularControlPoints, batched,
+                             bounds::Estimator::Signed, patchBound.data());
+        for (std::size_t b = 0; b < batched; ++b) {
+          regularBound[batchFace[b]] = tileBound[b];
+          wholePatchBound[batchFace[b]] = std::min(tileBound[b].cell, patchBound[b].norm);
+        }
+        batched = 0;
+      };
+      std::vector<Vec3d> nets;
       for (Index f = range.begin(); f != range.end(); ++f) {
         if (isGeneral(f)) {
           wholePatchBound[f] = std::numeric_limits<double>::quiet_NaN();  // (never read: refine() bounds them itself)
           continue;
         }
         if (!isFanFace(f)) {
-          netOf(f, net);
-          regularBound[f] = bounds::regularTileBound(net.data());
-          wholePatchBound[f] = std::min(regularBound[f].cell, bounds::boundPatch(*tables[kRegularValence], net.data()).norm);
+          Vec3d* net = batchNets.data() + batched * bounds::kRegularControlPoints;
+          const Index* index = patchVertices.data() + patch[f].offset;
+          for (std::size_t i = 0; i < bounds::kRegularControlPoints; ++i) net[i] = level1.positions[index[i]];
+          batchNet[batched] = net;
+          batchFace[batched++] = f;
+          if (batched == kBatch) flush();
         } else {
           boundFanFace(f, 0, kPrecomputedChainLevel, fanFaceTiles[fanFaceIndex[f]], nets);
           wholePatchBound[f] = fanFaceTiles[fanFaceIndex[f]].corner[0];
         }
       }
+      flush();
     });
     fanBounds.assign(fanFaces.size(), {});
     for (std::size_t i = 0; i < fanFaces.size(); ++i)

@@ -86,6 +86,15 @@ struct RegularTileBound {
 /// secondDifferenceBounds then interpolationConstant for both shapes. O(1), about 200 flops.
 RegularTileBound regularTileBound(const Vec3d* net);
 
+/// regularTileBound of several nets: out[b] = regularTileBound(nets[b]), bit for bit. Four at
+/// a time in the lanes of AVX2 vectors where the CPU has them (the same operations in the
+/// same order; two or three left over fill a padded four), else one by one: on the
+/// development VM about 30 ns per net against 80 through regularTileBound. For the regular
+/// faces of a level and the three tiles of each ring of a fan's chain, which every new pose
+/// bounds again (TileRefiner::setPositions). An empty span is allowed; `out` must hold
+/// nets.size() bounds.
+void regularTileBounds(std::span<const Vec3d* const> nets, RegularTileBound* out);
+
 /// The limit points of the depth-k grid of a patch with at most one extraordinary corner
 /// (valence n at v0; n = 6 regular) as weights of its n + 6 control points: vertex (i, j),
 /// i + j <= N = 2^k, at lattice (i / N, j / N) (barycentric (1 - (i + j) / N, i / N, j / N)
