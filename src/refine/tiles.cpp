@@ -1,3 +1,5 @@
+
+
 // Tiled refinement (refine/tiles.h, docs/design/regular-tiles.md).
 //
 // At build (and setPositions): one Loop step; per level-1 face its patch; the fans (the faces
@@ -902,6 +904,10 @@ struct TileRefiner::State {
     int known = 0;
     FanBounds bounds;
     std::vector<ExtendedFanFaceTiles> tiles;
+    /// Per face of the fan (chainStride slots each), the net of T_known, from which the next
+    /// extension continues (empty until one has been made: T_1 is not kept by
+    /// computeBounds). About 0.3 KB per face.
+    std::vector<Vec3d> cornerNets;
   };
   /// The extensions refine() calls made at these positions (reset by computeBounds), so that
   /// refining again at the same eps (a new camera, a new frame of a static mesh) does not
@@ -963,15 +969,27 @@ struct TileRefiner::State {
   }
   /// The nets of a fan face's chain: T_0 = the face at ring 0 child 0, then per ring j the four
   /// children of T_{j-1} (corner, A, B, M), `stride` points apart. O(levels (n + 6)).
-  void chainNets(Index f, int levels, std::vector<Vec3d>& nets, std::size_t& stride) const {
+  /// With `start` (T_startRing's n + 6 points, as an earlier call left them), the chain from
+  /// there: rings startRing + 1 .. levels only, O((levels - startRing) (n + 6)).
+  void chainNets(Index f, int levels, std::vector<Vec3d>& nets, std::size_t& stride, int startRing = 0,
+                 const Vec3d* start = nullptr) const {
     const int n = patch[f].valence;
-    stride = static_cast<std::size_t>(std::max(n + 6, bounds::kRegularControlPoints));
+    stride = chainStride(f);
     nets.resize(stride * 4 * static_cast<std::size_t>(levels + 1));  // slots past a net's points are never read
     const Patch& p = patch[f];
-    for (int i = 0; i < p.numControlPoints(); ++i) nets[static_cast<std::size_t>(i)] = level1.positions[patchVertices[p.offset + static_cast<std::uint32_t>(i)]];
+    if (start != nullptr) {
+      std::copy_n(start, p.numControlPoints(), nets.data() + 4 * stride * static_cast<std::size_t>(startRing));
+    } else {
+      startRing = 0;
+      for (int i = 0; i < p.numControlPoints(); ++i) nets[static_cast<std::size_t>(i)] = level1.positions[patchVertices[p.offset + static_cast<std::uint32_t>(i)]];
+    }
     const bounds::PatchStencils& stencils = bounds::PatchStencils::forValence(n);
-    for (int j = 1; j <= levels; ++j)
+    for (int j = startRing + 1; j <= levels; ++j)
       stencils.childNets(nets.data() + 4 * stride * static_cast<std::size_t>(j - 1), nets.data() + 4 * stride * static_cast<std::size_t>(j), stride);
+  }
+  /// The slots per net of fan face f's chain: max(n + 6, 12).
+  [[nodiscard]] std::size_t chainStride(Index f) const {
+    return static_cast<std::size_t>(std::max(patch[f].valence + 6, bounds::kRegularControlPoints));
   }
   static const Vec3d* ringNet(const std::vector<Vec3d>& nets, std::size_t stride, int ring, int kind) {
     return nets.data() + stride * (4 * static_cast<std::size_t>(ring) + static_cast<std::size_t>(kind));
@@ -979,10 +997,15 @@ struct TileRefiner::State {
   /// Fan face f's chain levels from..to into `tiles` (raw bounds). O(to (n + 6)).
   /// computeBounds precomputes kPrecomputedChainLevel levels; refine() extends a fan beyond
   /// them on demand, for that call only (fine eps at high valence).
+  /// With `corner` (chainStride(f) slots): T_{from - 1}'s net on entry if `cornerKnown`
+  /// (the chain continues from it), T_to's on return, so that a later call extends the chain
+  /// without making its nets again.
   template <class Tiles>
-  void boundFanFace(Index f, int from, int to, Tiles& tiles, std::vector<Vec3d>& nets) const {
+  void boundFanFace(Index f, int from, int to, Tiles& tiles, std::vector<Vec3d>& nets, Vec3d* corner = nullptr,
+                    bool cornerKnown = false) const {
     std::size_t stride = 0;
-    chainNets(f, to, nets, stride);
+    chainNets(f, to, nets, stride, from - 1, cornerKnown ? corner : nullptr);
+    if (corner != nullptr) std::copy_n(ringNet(nets, stride, to, 0), patch[f].numControlPoints(), corner);
     const bounds::ValenceTable& table = *tables[static_cast<std::size_t>(patch[f].valence)];
     // The rings' three regular tiles (kinds 1..3 of rings max(from, 1)..to, consecutive in
     // tiles.tile) in one batch.
@@ -2473,8 +2496,16 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
         }
       }
     }
+    // Each face's chain continues from its last corner net (made again from the face's own
+    // net the first time), one level at a time as the fan's settling asks (it had been three
+    // levels ahead, each extension making the chain from ring 0: at 0.1% a third of the
+    // tiles' refine time on bumpy).
+    const std::size_t stride = fan.faces->empty() ? 0 : s.chainStride(fan.faces->front());
+    const bool cornerKnown = !extension->cornerNets.empty();
+    extension->cornerNets.resize(stride * fan.faces->size());
     for (std::size_t p = 0; p < fan.faces->size(); ++p) {
-      s.boundFanFace((*fan.faces)[p], extension->known + 1, to, extension->tiles[p], extensionNets);
+      s.boundFanFace((*fan.faces)[p], extension->known + 1, to, extension->tiles[p], extensionNets,
+                     extension->cornerNets.data() + p * stride, cornerKnown);
       extension->bounds.maxWithTiles(extension->tiles[p], extension->known + 1, to);
     }
     extension->known = to;
@@ -2551,7 +2582,7 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
           fan.c < levelCap) {
         ++fan.c;
         fan.e[static_cast<std::size_t>(fan.c)] = 0;
-        if (fan.c > fan.known) extendFan(fan, std::min(levelCap, fan.c + 3));
+        if (fan.c > fan.known) extendFan(fan, fan.c);
         changed = true;
         continue;
       }
