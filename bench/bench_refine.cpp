@@ -315,7 +315,8 @@ void printComparisonTable() {
                "osd_ms(topo+limit)  osd_ms(limit)  tri_ratio  speed_ratio(tris/s, vs topo+limit) | no_lookahead_tris  "
                "no_lookahead_ms | parametric_tris | lookahead2_tris  lookahead2_ms | tiles_tris  tiles_ms  tiles_Mtris/s  "
                "tiles_speed_ratio(vs topo+limit)  tiles_time/adaptive_time | kept_ms  kept_Mtris/s  kept_speed_ratio | "
-               "new_positions_ms  new_positions_Mtris/s  new_positions_speed_ratio\n");
+               "new_positions_ms  new_positions_Mtris/s  new_positions_speed_ratio | a_priori_tris  a_priori_new_positions_ms  "
+               "a_priori_Mtris/s  a_priori_speed_ratio\n");
   for (const BenchMesh& m : meshes()) {
     Expected<refine::AdaptiveRefiner> refiner = refine::AdaptiveRefiner::build(m.mesh);
     if (!refiner) {
@@ -325,6 +326,11 @@ void printComparisonTable() {
     Expected<verify::OsdReference> reference = verify::OsdReference::build(m.mesh);
     if (!reference) continue;
     Expected<refine::TileRefiner> tiler = refine::TileRefiner::build(m.mesh);
+    // The tiles without the distance forms (a-priori and table bounds only): more triangles,
+    // but every bound of a frame is a few dozen flops per face (TileBuildOptions).
+    refine::TileBuildOptions aPrioriOnly;
+    aPrioriOnly.distanceForms = false;
+    Expected<refine::TileRefiner> aPrioriTiler = refine::TileRefiner::build(m.mesh, aPrioriOnly);
     std::vector<double> levelError;
     for (double pct : kEpsPercent) {
       const double eps = pct / 100.0 * m.diagonal;
@@ -358,10 +364,11 @@ void printComparisonTable() {
       const double osdLimit = secondsOf([&] { osdUniform(m.mesh, level, false, pre.get(), limit); }, kRepeats);
       const double adaptiveRate = double(result.mesh.triangles.size()) / adaptiveSeconds;
       const double osdRate = double(osdTris) / osdFull;
-      char tiles[320] =
+      char tiles[480] =
           " |          -         -              -                                 -                         - |       -             -                 - |"
-          "                -                      -                          -";
-      if (tiler) {
+          "                -                      -                          - |             -                          -"
+          "                 -                     -";
+      if (tiler && aPrioriTiler) {
         refine::TileOptions tileOptions;
         tileOptions.eps = eps;
         tileOptions.threads = 1;
@@ -389,11 +396,24 @@ void printComparisonTable() {
             },
             kRepeats);
         const double newPositionsRate = double(kept.mesh.triangles.size()) / newPositionsSeconds;
+        // The same frame without the distance forms: each new pose's bounds are the a-priori
+        // and table bounds, made in setPositions and (the chains a fan's eps needs) refine.
+        refine::RefineResult aPrioriKept = aPrioriTiler->refine(tileOptions);
+        const double aPrioriSeconds = secondsOf(
+            [&] {
+              if (!aPrioriTiler->setPositions(m.mesh.positions)) std::abort();
+              aPrioriTiler->refine(tileOptions, aPrioriKept);
+            },
+            kRepeats);
+        const double aPrioriRate = double(aPrioriKept.mesh.triangles.size()) / aPrioriSeconds;
         animationRows.push_back(animationRow(m, pct, eps, osdRate));
-        std::snprintf(tiles, sizeof tiles, " | %10zu  %8.2f  %13.2f  %32.3f  %24.3f | %7.2f  %12.2f  %16.3f | %16.2f  %21.3f  %25.4f",
+        std::snprintf(tiles, sizeof tiles,
+                      " | %10zu  %8.2f  %13.2f  %32.3f  %24.3f | %7.2f  %12.2f  %16.3f | %16.2f  %21.3f  %25.4f | %13zu  %25.2f  %16.2f  "
+                      "%20.3f",
                       tiled.mesh.triangles.size(), 1e3 * tileSeconds, tileRate / 1e6, tileRate / osdRate,
                       tileSeconds / adaptiveSeconds, 1e3 * keptSeconds, keptRate / 1e6, keptRate / osdRate,
-                      1e3 * newPositionsSeconds, newPositionsRate / 1e6, newPositionsRate / osdRate);
+                      1e3 * newPositionsSeconds, newPositionsRate / 1e6, newPositionsRate / osdRate, aPrioriKept.mesh.triangles.size(),
+                      1e3 * aPrioriSeconds, aPrioriRate / 1e6, aPrioriRate / osdRate);
       }
       std::fprintf(stderr,
                    "%-12s %4.1f  %13zu  %7d  %11.2f  %7.2f | %9d  %16.3f  %8zu  %18.2f  %13.2f  %9.3f  %9.3f | %17zu  "
