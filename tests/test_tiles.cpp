@@ -549,6 +549,23 @@ TEST(Tiles, ResultIsIdenticalForAnyThreadCount) {
 // eps needs them and keeps them for the next calls: any sequence of calls gives each call the
 // result of a fresh refiner, also from several threads at once.
 TEST(Tiles, RefiningAgainGivesWhatAFreshRefinerGives) {
+  // A finer eps after a coarser one continues the fans' chains from the levels the earlier
+  // call bounded (and from its corner nets); the result must be a fresh refiner's bit for
+  // bit. Fans of valence 3, 5, 8 and 32, and demo's mix.
+  for (const char* name : {"valence_3.obj", "valence_5.obj", "valence_8.obj", "demo.obj"}) {
+    TriangleMesh mesh;
+    ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/" + name, mesh));
+    Expected<TileRefiner> tiles = TileRefiner::build(mesh);
+    ASSERT_TRUE(tiles.ok());
+    for (double relative : {0.005, 0.001, 0.0002, 0.00005, 0.001}) {
+      TileOptions options;
+      options.eps = relative * tiles->boundingBoxDiagonal();
+      const RefineResult again = tiles->refine(options), first = TileRefiner::build(mesh)->refine(options);
+      EXPECT_EQ(again.mesh.positions, first.mesh.positions) << name << " " << relative;
+      EXPECT_EQ(again.mesh.triangles, first.mesh.triangles) << name << " " << relative;
+      EXPECT_EQ(again.triangleBound, first.triangleBound) << name << " " << relative;
+    }
+  }
   TriangleMesh mesh;
   ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/pole_32.obj", mesh));
   Expected<TileRefiner> tiles = TileRefiner::build(mesh);
