@@ -778,9 +778,40 @@ struct TileRefiner::State {
     /// The positions were set by setPositions with CarryFromRestPose: a new limit's forms
     /// are carried from the rest pose's nearest snapshot where it has them.
     bool carrying = false;
+    /// Forms that nothing holds any more (a base or snapshot dropped by setPositions), kept so
+    /// that the next base and snapshots reuse their arrays: made afresh, their 0.6 MB (fuze)
+    /// had cost about 80 page faults per frame, 0.15 ms on the development VM.
+    std::vector<std::shared_ptr<DistanceForms>> spare;
   };
+  /// `forms` into formsCache.spare if nothing else holds it (a call in flight, the rest pose),
+  /// else just dropped. Only this cache hands these pointers out, so a count of one cannot
+  /// grow. (formsCache.mutex held.)
+  void retireForms(std::shared_ptr<const DistanceForms> forms) const {
+    if (forms && forms.use_count() == 1 && formsCache.spare.size() < kSpareForms)
+      formsCache.spare.push_back(std::const_pointer_cast<DistanceForms>(std::move(forms)));
+  }
+  /// A spare DistanceForms (contents unspecified) or a new one.
+  [[nodiscard]] std::shared_ptr<DistanceForms> spareForms() const {
+    {
+      const std::lock_guard<std::mutex> lock(formsCache.mutex);
+      if (!formsCache.spare.empty()) {
+        std::shared_ptr<DistanceForms> forms = std::move(formsCache.spare.back());
+        formsCache.spare.pop_back();
+        return forms;
+      }
+    }
+    return std::make_shared<DistanceForms>();
+  }
+  /// A copy of `base` for a new limit's snapshot, into a spare's arrays where there is one.
+  [[nodiscard]] std::shared_ptr<DistanceForms> copyOfForms(const DistanceForms& base) const {
+    std::shared_ptr<DistanceForms> forms = spareForms();
+    *forms = base;  // (vectors copy-assigned keep their capacity)
+    return forms;
+  }
   /// About 150 bytes per level-1 face each.
   static constexpr std::size_t kCoveredLimits = 4;
+  /// At most this many spare forms (FormsCache::spare): a base and the snapshots.
+  static constexpr std::size_t kSpareForms = kCoveredLimits + 1;
   /// `entry` into a cache's `covered` list (the forms', the general faces'), replacing the
   /// one `sameKey` finds and dropping the oldest beyond kCoveredLimits. (Its mutex held.)
   template <class Entry, class SameKey>
@@ -1096,8 +1127,9 @@ struct TileRefiner::State {
       computeUnits(every, kEveryForm, {}, nullptr, *forms, threads, keep.empty() ? nullptr : &keep);
     }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
-    formsCache.base = std::move(forms);
+    retireForms(std::exchange(formsCache.base, std::move(forms)));
     formsCache.lower = distanceForms ? std::make_shared<const FormsLowerBounds>(numFaces, std::array<double, 2>{-1.0, -1.0}) : nullptr;
+    for (LimitForms& covered : formsCache.covered) retireForms(std::move(covered.forms));
     formsCache.covered.clear();
     formsCache.atRestPose = false;
     formsCache.carrying = carry && formsCache.rest != nullptr;
@@ -1138,10 +1170,11 @@ struct TileRefiner::State {
   /// unit keeps where its form is not smaller). O(F).
   std::shared_ptr<DistanceForms> noFormsYet() const {
     const Index numFaces = topology.numFaces();
-    auto forms = std::make_shared<DistanceForms>();
+    // Every member written (a spare's arrays hold an earlier pose's values).
+    std::shared_ptr<DistanceForms> forms = spareForms();
     forms->wholeTriangleBound = wholePatchBound;
-    forms->wholePieceBound.resize(numFaces);
-    forms->depth1Bound.resize(numFaces);
+    forms->wholePieceBound.assign(numFaces, {});
+    forms->depth1Bound.assign(numFaces, {});
     for (Index f = 0; f < numFaces; ++f) {
       if (!isRegular(f)) continue;
       forms->wholePieceBound[f].fill(regularBound[f].piece);
@@ -1150,7 +1183,7 @@ struct TileRefiner::State {
       forms->depth1Bound[f].piece.fill(0.25 * regularBound[f].piece);
       forms->depth1Bound[f].piece[0] = 0.0;
     }
-    forms->oneLevelChain.resize(fanFaceTiles.size());
+    forms->oneLevelChain.assign(fanFaceTiles.size(), {});
     for (std::size_t i = 0; i < fanFaceTiles.size(); ++i) {
       const FanFaceTiles& chain = fanFaceTiles[i];
       OneLevelChain& one = forms->oneLevelChain[i];
@@ -1165,6 +1198,7 @@ struct TileRefiner::State {
     for (std::size_t input = 0; input < numInputFaces; ++input) forms->regularChildrenWhole[input] = wholeFaceBound[input].regularChildren;
     forms->piecesMade.assign(numFaces, 0xFEFE);
     forms->partsMade.assign(numFaces, 0);
+    forms->facesMade = forms->facesCarried = 0;
     return forms;
   }
   /// Fan i's DistanceForms::fanWholeBound and fanOneLevelChain from its faces'. A NaN fails
@@ -1275,7 +1309,7 @@ struct TileRefiner::State {
         coverLimit(passLimit, levelCap, base);
         return {base, nullptr};
       }
-      fresh = std::make_shared<DistanceForms>(*base);
+      fresh = copyOfForms(*base);
       computeUnits(losing, kEveryForm, {}, nullptr, *fresh, threads);
       return {fresh, fresh};
     }
@@ -1290,7 +1324,7 @@ struct TileRefiner::State {
     if (rest && !units.empty()) {
       // Carried from the rest pose where it made them, made here where it did not or where
       // the carried bounds lose what the rest's passed (carryUnits): those units only.
-      fresh = std::make_shared<DistanceForms>(*base);
+      fresh = copyOfForms(*base);
       // The rest's lower bounds carried where this pose has none (published below with
       // those computeUnits makes).
       auto carriedLower = std::make_shared<FormsLowerBounds>(*known);
@@ -1306,7 +1340,7 @@ struct TileRefiner::State {
     }
     std::shared_ptr<FormsLowerBounds> lower = lowerMissing ? std::make_shared<FormsLowerBounds>(*known) : nullptr;
     if (!units.empty()) {
-      if (!fresh) fresh = std::make_shared<DistanceForms>(*base);
+      if (!fresh) fresh = copyOfForms(*base);
       computeUnits(units, passLimit, *known, lower.get(), *fresh, threads, keep.empty() ? nullptr : &keep);
     }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
