@@ -762,6 +762,24 @@ struct TileRefiner::State {
     /// next setPositions): carried per face by the fit of its net (refine()).
     std::vector<GeneralLimit> generalCovered;
   };
+  /// Objects of a cache that nothing else holds any more, for reuse (their arrays keep their
+  /// capacity). Only the cache hands these pointers out, so a count of one cannot grow
+  /// again. (The cache's mutex held.)
+  template <class T>
+  struct Spares {
+    static constexpr std::size_t kMax = 6;
+    std::vector<std::shared_ptr<T>> items;
+    void retire(std::shared_ptr<const T> object) {
+      if (object && object.use_count() == 1 && items.size() < kMax) items.push_back(std::const_pointer_cast<T>(std::move(object)));
+    }
+    /// A spare (its contents those of an earlier use) or a new default-constructed T.
+    std::shared_ptr<T> take() {
+      if (items.empty()) return std::make_shared<T>();
+      std::shared_ptr<T> object = std::move(items.back());
+      items.pop_back();
+      return object;
+    }
+  };
   struct FormsCache {
     std::mutex mutex;
     /// The forms of no unit (noFormsYet), every snapshot's start; with
@@ -778,29 +796,17 @@ struct TileRefiner::State {
     /// The positions were set by setPositions with CarryFromRestPose: a new limit's forms
     /// are carried from the rest pose's nearest snapshot where it has them.
     bool carrying = false;
-    /// Forms that nothing holds any more (a base or snapshot dropped by setPositions), kept so
-    /// that the next base and snapshots reuse their arrays: made afresh, their 0.6 MB (fuze)
-    /// had cost about 80 page faults per frame, 0.15 ms on the development VM.
-    std::vector<std::shared_ptr<DistanceForms>> spare;
+    /// Forms and lower bounds that nothing holds any more (dropped by setPositions or replaced
+    /// by a call), kept so that the next ones reuse their arrays: made afresh, fuze's 0.6 MB
+    /// of forms had cost about 80 page faults per frame (0.15 ms on the development VM), and
+    /// target's lower bounds (0.2 MB each, three per carried frame) 120.
+    Spares<DistanceForms> spareForms;
+    Spares<FormsLowerBounds> spareLower;
   };
-  /// `forms` into formsCache.spare if nothing else holds it (a call in flight, the rest pose),
-  /// else just dropped. Only this cache hands these pointers out, so a count of one cannot
-  /// grow. (formsCache.mutex held.)
-  void retireForms(std::shared_ptr<const DistanceForms> forms) const {
-    if (forms && forms.use_count() == 1 && formsCache.spare.size() < kSpareForms)
-      formsCache.spare.push_back(std::const_pointer_cast<DistanceForms>(std::move(forms)));
-  }
-  /// A spare DistanceForms (contents unspecified) or a new one.
+  /// A spare DistanceForms of formsCache (contents unspecified) or a new one.
   [[nodiscard]] std::shared_ptr<DistanceForms> spareForms() const {
-    {
-      const std::lock_guard<std::mutex> lock(formsCache.mutex);
-      if (!formsCache.spare.empty()) {
-        std::shared_ptr<DistanceForms> forms = std::move(formsCache.spare.back());
-        formsCache.spare.pop_back();
-        return forms;
-      }
-    }
-    return std::make_shared<DistanceForms>();
+    const std::lock_guard<std::mutex> lock(formsCache.mutex);
+    return formsCache.spareForms.take();
   }
   /// A copy of `base` for a new limit's snapshot, into a spare's arrays where there is one.
   [[nodiscard]] std::shared_ptr<DistanceForms> copyOfForms(const DistanceForms& base) const {
@@ -808,10 +814,18 @@ struct TileRefiner::State {
     *forms = base;  // (vectors copy-assigned keep their capacity)
     return forms;
   }
+  /// The same for lower bounds.
+  [[nodiscard]] std::shared_ptr<FormsLowerBounds> copyOfLower(const FormsLowerBounds& from) const {
+    std::shared_ptr<FormsLowerBounds> lower;
+    {
+      const std::lock_guard<std::mutex> lock(formsCache.mutex);
+      lower = formsCache.spareLower.take();
+    }
+    *lower = from;
+    return lower;
+  }
   /// About 150 bytes per level-1 face each.
   static constexpr std::size_t kCoveredLimits = 4;
-  /// At most this many spare forms (FormsCache::spare): a base and the snapshots.
-  static constexpr std::size_t kSpareForms = kCoveredLimits + 1;
   /// `entry` into a cache's `covered` list (the forms', the general faces'), replacing the
   /// one `sameKey` finds and dropping the oldest beyond kCoveredLimits. (Its mutex held.)
   template <class Entry, class SameKey>
@@ -1127,9 +1141,14 @@ struct TileRefiner::State {
       computeUnits(every, kEveryForm, {}, nullptr, *forms, threads, keep.empty() ? nullptr : &keep);
     }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
-    retireForms(std::exchange(formsCache.base, std::move(forms)));
-    formsCache.lower = distanceForms ? std::make_shared<const FormsLowerBounds>(numFaces, std::array<double, 2>{-1.0, -1.0}) : nullptr;
-    for (LimitForms& covered : formsCache.covered) retireForms(std::move(covered.forms));
+    formsCache.spareForms.retire(std::exchange(formsCache.base, std::move(forms)));
+    std::shared_ptr<FormsLowerBounds> lower;
+    if (distanceForms) {
+      lower = formsCache.spareLower.take();
+      lower->assign(numFaces, std::array<double, 2>{-1.0, -1.0});
+    }
+    formsCache.spareLower.retire(std::exchange(formsCache.lower, std::move(lower)));
+    for (LimitForms& covered : formsCache.covered) formsCache.spareForms.retire(std::move(covered.forms));
     formsCache.covered.clear();
     formsCache.atRestPose = false;
     formsCache.carrying = carry && formsCache.rest != nullptr;
@@ -1320,41 +1339,44 @@ struct TileRefiner::State {
     for (std::size_t i = 0; i < fanFaces.size(); ++i)
       if (failsThreshold(fanFaces[i][0], passLimit)) units.push_back(numFaces + static_cast<Index>(i));
     std::vector<std::uint8_t> keep;  // (per unit: its parts carried, not to make)
-    bool lowerMissing = false;
+    // This call's lower bounds: the published ones (`known`) and those it adds, the rest's
+    // carried where this pose has none and those computeUnits makes (it reads and writes
+    // this one array: a unit reads and writes only its own faces).
+    std::shared_ptr<FormsLowerBounds> lower;
     if (rest && !units.empty()) {
       // Carried from the rest pose where it made them, made here where it did not or where
       // the carried bounds lose what the rest's passed (carryUnits): those units only.
       fresh = copyOfForms(*base);
-      // The rest's lower bounds carried where this pose has none (published below with
-      // those computeUnits makes).
-      auto carriedLower = std::make_shared<FormsLowerBounds>(*known);
+      lower = copyOfLower(*known);
       const std::vector<std::pair<Index, std::uint8_t>> toMake =
-          carryUnits(units, *rest, restLimit, *restPose, passLimit, *fresh, threads, restLower.get(),
-                     carriedLower.get(), &restPose->threshold, restSame.get());
-      known = carriedLower;
-      lowerMissing = true;
+          carryUnits(units, *rest, restLimit, *restPose, passLimit, *fresh, threads, restLower.get(), lower.get(),
+                     &restPose->threshold, restSame.get());
       units.clear();
       for (const auto& [unit, carried] : toMake) units.push_back(unit), keep.push_back(carried);
     } else {
+      bool lowerMissing = false;
       for (const Index& unit : units) lowerMissing |= (*known)[unitFaces(unit)[0]][0] < 0.0;
+      if (lowerMissing) lower = copyOfLower(*known);
     }
-    std::shared_ptr<FormsLowerBounds> lower = lowerMissing ? std::make_shared<FormsLowerBounds>(*known) : nullptr;
     if (!units.empty()) {
       if (!fresh) fresh = copyOfForms(*base);
-      computeUnits(units, passLimit, *known, lower.get(), *fresh, threads, keep.empty() ? nullptr : &keep);
+      computeUnits(units, passLimit, lower ? *lower : *known, lower.get(), *fresh, threads, keep.empty() ? nullptr : &keep);
     }
     const std::lock_guard<std::mutex> lock(formsCache.mutex);
     if (lower) {
       if (formsCache.lower != known) {
         // Another call published lower bounds meanwhile: its and ours (O(F) under the lock,
         // no parallel work; a unit's are the same whoever made them).
-        auto merged = std::make_shared<FormsLowerBounds>(*formsCache.lower);
+        std::shared_ptr<FormsLowerBounds> merged = formsCache.spareLower.take();
+        *merged = *formsCache.lower;
         for (Index f = 0; f < numFaces; ++f)
           if ((*merged)[f][0] < 0.0) (*merged)[f] = (*lower)[f];
-        lower = std::move(merged);
+        formsCache.spareLower.retire(std::exchange(lower, std::move(merged)));
       }
-      formsCache.lower = std::move(lower);
+      std::shared_ptr<const FormsLowerBounds> replaced = std::exchange(formsCache.lower, std::move(lower));
       if (formsCache.atRestPose) formsCache.rest->lower = formsCache.lower;
+      known.reset();  // (the replaced one, unless another call had replaced it)
+      formsCache.spareLower.retire(std::move(replaced));
     }
     if (!fresh) {  // (nothing to complete: publish the base for this limit now)
       coverLimit(passLimit, levelCap, base);
