@@ -205,6 +205,13 @@ bool hasAvx2() {
   const __m256d finite = _mm256_cmp_pd(x, _mm256_set1_pd(kInfinity), _CMP_LT_OQ);  // all ones = -1
   return _mm256_castsi256_pd(_mm256_sub_epi64(_mm256_castpd_si256(x), _mm256_castpd_si256(finite)));
 }
+/// tileDirectionIndex(i, j) lane by lane for integral i, j >= 0 (j 9 - j (j - 1) / 2 + i,
+/// exact in doubles), 0 in the lanes of `zero`.
+[[gnu::target("avx2"), gnu::always_inline]] inline __m128i directionEntries(__m256d i, __m256d j, __m256d zero) {
+  const __m256d rowStart = _mm256_sub_pd(_mm256_mul_pd(j, _mm256_set1_pd(kTileDirectionSteps + 1)),
+                                         _mm256_mul_pd(_mm256_mul_pd(j, _mm256_sub_pd(j, _mm256_set1_pd(1.0))), _mm256_set1_pd(0.5)));
+  return _mm256_cvttpd_epi32(_mm256_andnot_pd(zero, _mm256_add_pd(rowStart, i)));
+}
 /// |x| lane by lane (the sign bits cleared; exact).
 [[gnu::target("avx2"), gnu::always_inline]] inline __m256d magnitude(__m256d x) {
   return _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
@@ -276,26 +283,21 @@ bool hasAvx2() {
   const int specialLanes = _mm256_movemask_pd(special);
   for (std::size_t d = 0; d < 3; ++d)
     fraction[d] = _mm256_min_pd(_mm256_max_pd(fraction[d], _mm256_setzero_pd()), _mm256_set1_pd(1.0));
-  // interpolateAt: per lane the three table entries of its triangle and their weights.
-  alignas(32) std::array<double, 4> base0{}, base1{}, sumOfBase{};
-  _mm256_store_pd(base0.data(), base[0]);
-  _mm256_store_pd(base1.data(), base[1]);
-  _mm256_store_pd(sumOfBase.data(), baseSum);
-  std::array<std::array<std::size_t, 4>, 3> entry{};
-  for (std::size_t l = 0; l < 4; ++l) {
-    if ((specialLanes >> l & 1) != 0) continue;  // (entries 0; its base may be NaN)
-    const int i = static_cast<int>(base0[l]), j = static_cast<int>(base1[l]);
-    const int below = kTileDirectionSteps - static_cast<int>(sumOfBase[l]);  // 0 grid point, 1 up, 2 down
-    if (below == 0) {
-      entry[0][l] = entry[1][l] = entry[2][l] = tileDirectionIndex(i, j);
-    } else if (below == 1) {
-      entry[0][l] = tileDirectionIndex(i + 1, j), entry[1][l] = tileDirectionIndex(i, j + 1), entry[2][l] = tileDirectionIndex(i, j);
-    } else {
-      entry[0][l] = tileDirectionIndex(i, j + 1), entry[1][l] = tileDirectionIndex(i + 1, j), entry[2][l] = tileDirectionIndex(i + 1, j + 1);
-    }
-  }
+  // interpolateAt: per lane the three table entries of its triangle (branch-free: up and
+  // down triangles are about equally likely, so branches on them mispredicted) and their
+  // weights. Entry (i, j) is tileDirectionIndex, j 9 - j (j - 1) / 2 + i, exact in doubles;
+  // a special lane reads entry 0 (its base may be NaN).
+  const __m256d up = _mm256_cmp_pd(baseSum, _mm256_set1_pd(kTileDirectionSteps - 1), _CMP_EQ_OQ),
+                down = _mm256_cmp_pd(baseSum, _mm256_set1_pd(kTileDirectionSteps - 2), _CMP_EQ_OQ);
+  const __m256d unit = _mm256_set1_pd(1.0), stepUp = _mm256_and_pd(up, unit), stepDown = _mm256_and_pd(down, unit);
+  const __m256d i0 = _mm256_andnot_pd(special, base[0]), j0 = _mm256_andnot_pd(special, base[1]);
+  // up (i + 1, j), (i, j + 1), (i, j); down (i, j + 1), (i + 1, j), (i + 1, j + 1); a grid
+  // point (i, j) three times.
+  const __m128i entry[3] = {directionEntries(_mm256_add_pd(i0, stepUp), _mm256_add_pd(j0, stepDown), special),
+                            directionEntries(_mm256_add_pd(i0, stepDown), _mm256_add_pd(j0, stepUp), special),
+                            directionEntries(_mm256_add_pd(i0, stepDown), _mm256_add_pd(j0, stepDown), special)};
   const __m256d one = _mm256_set1_pd(1.0);
-  const __m256d gridPoint = _mm256_cmp_pd(baseSum, steps, _CMP_EQ_OQ), down = _mm256_cmp_pd(baseSum, _mm256_set1_pd(kTileDirectionSteps - 2), _CMP_EQ_OQ);
+  const __m256d gridPoint = _mm256_cmp_pd(baseSum, steps, _CMP_EQ_OQ);
   __m256d weight[3];
   for (std::size_t d = 0; d < 3; ++d) {
     weight[d] = _mm256_blendv_pd(fraction[d], _mm256_sub_pd(one, fraction[d]), down);
@@ -306,8 +308,8 @@ bool hasAvx2() {
   for (const TileShape shape : {TileShape::Cell, TileShape::Piece}) {
     const double* table = directionTable(shape);
     __m256d value[3];
-    for (std::size_t k = 0; k < 3; ++k)
-      value[k] = _mm256_set_pd(table[entry[k][3]], table[entry[k][2]], table[entry[k][1]], table[entry[k][0]]);
+    const __m256d every = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));  // (the masked form: GCC 12 warns on the plain one)
+    for (std::size_t k = 0; k < 3; ++k) value[k] = _mm256_mask_i32gather_pd(_mm256_setzero_pd(), table, entry[k], every, 8);
     const __m256d interpolated = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(weight[0], value[0]), _mm256_mul_pd(weight[1], value[1])),
                                                _mm256_mul_pd(weight[2], value[2]));
     const __m256d bound = roundUpNonNegative(_mm256_mul_pd(roundUpNonNegative(_mm256_mul_pd(roundedTotal, interpolated)), widening));

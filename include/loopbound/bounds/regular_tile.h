@@ -89,7 +89,7 @@ RegularTileBound regularTileBound(const Vec3d* net);
 /// regularTileBound of several nets: out[b] = regularTileBound(nets[b]), bit for bit. Four at
 /// a time in the lanes of AVX2 vectors where the CPU has them (the same operations in the
 /// same order; two or three left over fill a padded four), else one by one: on the
-/// development VM about 30 ns per net against 80 through regularTileBound. For the regular
+/// development VM about 25 ns per net against 80 through regularTileBound. For the regular
 /// faces of a level and the three tiles of each ring of a fan's chain, which every new pose
 /// bounds again (TileRefiner::setPositions). An empty span is allowed; `out` must hold
 /// nets.size() bounds.
