@@ -676,6 +676,58 @@ std::vector<PoseChange> poseChanges(double diagonal) {
   };
 }
 
+TEST(Tiles, ReusedFormsArraysKeepNothingOfEarlierPoses) {
+  // setPositions keeps the forms and lower bounds that nothing holds any more, and the next
+  // poses reuse their arrays (TileRefiner's FormsCache spares). A refiner that refined at
+  // other poses and eps first must then give what a fresh refiner gives: at a new pose, and
+  // carried from a rest pose made there, every counter included.
+  std::size_t compared = 0;
+  for (const char* name : {"demo.obj", "valence_5.obj", "pole_32.obj", "open/disc.obj"}) {
+    TriangleMesh mesh;
+    ASSERT_TRUE(testing::readSimpleObj(std::string(LOOPBOUND_DATA_DIR) + "/" + name, mesh));
+    Expected<TileRefiner> used = TileRefiner::build(mesh);
+    ASSERT_TRUE(used.ok()) << name;
+    const double diagonal = used->boundingBoxDiagonal();
+    const std::vector<PoseChange> changes = poseChanges(diagonal);
+    auto posed = [&](const PoseChange& change, const std::vector<Vec3d>& from) {
+      std::vector<Vec3d> out = from;
+      for (Vec3d& p : out) p = change.move(p);
+      return out;
+    };
+    auto refineAt = [&](TileRefiner& refiner, double relative) {
+      TileOptions options;
+      options.eps = relative * diagonal;
+      return refiner.refine(options);
+    };
+    // Earlier poses: the rest of the mesh at three eps, then the deformation at two.
+    for (double relative : {0.005, 0.001, 0.0003}) (void)refineAt(*used, relative);
+    ASSERT_TRUE(used->setPositions(posed(changes[2], mesh.positions)).ok());
+    for (double relative : {0.002, 0.0005}) (void)refineAt(*used, relative);
+    // The bend: a new pose, then the rest pose of a rigid motion carried from it.
+    TriangleMesh bent = mesh;
+    bent.positions = posed(changes[1], mesh.positions);
+    ASSERT_TRUE(used->setPositions(bent.positions).ok());
+    Expected<TileRefiner> fresh = TileRefiner::build(bent);
+    ASSERT_TRUE(fresh.ok()) << name;
+    auto expectSame = [&](const RefineResult& a, const RefineResult& b, const char* what) {
+      SCOPED_TRACE(std::string(name) + ": " + what);
+      testing::expectSameResult(a, b);
+      EXPECT_EQ(a.formFacesMade, b.formFacesMade);
+      EXPECT_EQ(a.formFacesCarried, b.formFacesCarried);
+      EXPECT_EQ(a.generalFacesCarried, b.generalFacesCarried);
+      ++compared;
+    };
+    for (double relative : {0.001, 0.005}) expectSame(refineAt(*used, relative), refineAt(*fresh, relative), "new pose");
+    used->setRestPose();
+    fresh->setRestPose();
+    const std::vector<Vec3d> frame = posed(changes[0], bent.positions);
+    ASSERT_TRUE(used->setPositions(frame, FormsAtNewPositions::CarryFromRestPose).ok());
+    ASSERT_TRUE(fresh->setPositions(frame, FormsAtNewPositions::CarryFromRestPose).ok());
+    for (double relative : {0.001, 0.005, 0.0005}) expectSame(refineAt(*used, relative), refineAt(*fresh, relative), "carried");
+  }
+  EXPECT_EQ(compared, 4u * 5u);
+}
+
 TEST(Tiles, FormsCarriedFromTheRestPoseVerifyAtTheMovedPositions) {
   // Per mesh and eps: build and refine at the rest pose (making its forms), setRestPose, then
   // per motion setPositions(moved, CarryFromRestPose) and refine: every bound within eps and
