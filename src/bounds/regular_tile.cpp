@@ -224,9 +224,9 @@ bool hasAvx2() {
 /// either), the interpolation with the weights of its triangle (a grid point's value is
 /// 1 A + 0 A + 0 A = A exactly) and the three upward roundings. A lane that needs the
 /// scalar path's special cases (a non-finite M, |M|_1 = 0, a base that rounding put off the
-/// simplex) is redone by regularTileBound. Per four nets about 250 vector operations, where
-/// four scalar calls were about 300 ns on the development VM (the divisions and the
-/// location's branches were latency).
+/// simplex) is redone by regularTileBound. Per four nets about 250 vector operations and
+/// 100 ns on the development VM, where four scalar calls were about 320 ns (the divisions
+/// and the location's branches were latency).
 [[gnu::target("avx2")]] void regularTileBounds4Avx2(const Vec3d* const net[4], RegularTileBound out[4]) {
   // Coordinate c of point i of the four nets, lane l = net l.
   __m256d point[12][3];
@@ -289,14 +289,13 @@ bool hasAvx2() {
   // a special lane reads entry 0 (its base may be NaN).
   const __m256d up = _mm256_cmp_pd(baseSum, _mm256_set1_pd(kTileDirectionSteps - 1), _CMP_EQ_OQ),
                 down = _mm256_cmp_pd(baseSum, _mm256_set1_pd(kTileDirectionSteps - 2), _CMP_EQ_OQ);
-  const __m256d unit = _mm256_set1_pd(1.0), stepUp = _mm256_and_pd(up, unit), stepDown = _mm256_and_pd(down, unit);
+  const __m256d one = _mm256_set1_pd(1.0), stepUp = _mm256_and_pd(up, one), stepDown = _mm256_and_pd(down, one);
   const __m256d i0 = _mm256_andnot_pd(special, base[0]), j0 = _mm256_andnot_pd(special, base[1]);
   // up (i + 1, j), (i, j + 1), (i, j); down (i, j + 1), (i + 1, j), (i + 1, j + 1); a grid
   // point (i, j) three times.
   const __m128i entry[3] = {directionEntries(_mm256_add_pd(i0, stepUp), _mm256_add_pd(j0, stepDown), special),
                             directionEntries(_mm256_add_pd(i0, stepDown), _mm256_add_pd(j0, stepUp), special),
                             directionEntries(_mm256_add_pd(i0, stepDown), _mm256_add_pd(j0, stepDown), special)};
-  const __m256d one = _mm256_set1_pd(1.0);
   const __m256d gridPoint = _mm256_cmp_pd(baseSum, steps, _CMP_EQ_OQ);
   __m256d weight[3];
   for (std::size_t d = 0; d < 3; ++d) {

@@ -1,5 +1,3 @@
-
-
 // Tiled refinement (refine/tiles.h, docs/design/regular-tiles.md).
 //
 // At build (and setPositions): one Loop step; per level-1 face its patch; the fans (the faces
@@ -2554,8 +2552,8 @@ void TileRefiner::refine(const TileOptions& options, RefineResult& result) const
     }
     // Each face's chain continues from its last corner net (made again from the face's own
     // net the first time), one level at a time as the fan's settling asks (it had been three
-    // levels ahead, each extension making the chain from ring 0: at 0.1% a third of the
-    // tiles' refine time on bumpy).
+    // levels ahead, each extension making the chain from ring 0: at 0.1% about a quarter of
+    // the tiles' refine time on bumpy).
     const std::size_t stride = fan.faces->empty() ? 0 : s.chainStride(fan.faces->front());
     const bool cornerKnown = !extension->cornerNets.empty();
     extension->cornerNets.resize(stride * fan.faces->size());
