@@ -762,7 +762,9 @@ struct TileRefiner::State {
   };
   /// Objects of a cache that nothing else holds any more, for reuse (their arrays keep their
   /// capacity). Only the cache hands these pointers out, so a count of one cannot grow
-  /// again. (The cache's mutex held.)
+  /// again. Memory: a frame retires what the last one used and takes as much again, so
+  /// between frames one object more is kept than before (the next base's); at most kMax.
+  /// (The cache's mutex held.)
   template <class T>
   struct Spares {
     static constexpr std::size_t kMax = 6;
