@@ -389,22 +389,20 @@ void printComparisonTable() {
         // every bound that depends on them, so the refinement bounds what its eps needs anew
         // (the distance forms; the chains beyond the build's levels). As OpenSubdiv's
         // topology + limit, which also starts from the control points.
-        const double newPositionsSeconds = secondsOf(
-            [&] {
-              if (!tiler->setPositions(m.mesh.positions)) std::abort();
-              tiler->refine(tileOptions, kept);
-            },
-            kRepeats);
+        auto newPositionsSecondsOf = [&](refine::TileRefiner& refiner, refine::RefineResult& into) {
+          return secondsOf(
+              [&] {
+                if (!refiner.setPositions(m.mesh.positions)) std::abort();
+                refiner.refine(tileOptions, into);
+              },
+              kRepeats);
+        };
+        const double newPositionsSeconds = newPositionsSecondsOf(*tiler, kept);
         const double newPositionsRate = double(kept.mesh.triangles.size()) / newPositionsSeconds;
         // The same frame without the distance forms: each new pose's bounds are the a-priori
         // and table bounds, made in setPositions and (the chains a fan's eps needs) refine.
         refine::RefineResult aPrioriKept = aPrioriTiler->refine(tileOptions);
-        const double aPrioriSeconds = secondsOf(
-            [&] {
-              if (!aPrioriTiler->setPositions(m.mesh.positions)) std::abort();
-              aPrioriTiler->refine(tileOptions, aPrioriKept);
-            },
-            kRepeats);
+        const double aPrioriSeconds = newPositionsSecondsOf(*aPrioriTiler, aPrioriKept);
         const double aPrioriRate = double(aPrioriKept.mesh.triangles.size()) / aPrioriSeconds;
         animationRows.push_back(animationRow(m, pct, eps, osdRate));
         std::snprintf(tiles, sizeof tiles,

@@ -1005,12 +1005,17 @@ struct TileRefiner::State {
   void netOf(Index f, std::vector<Vec3d>& net) const { netAt(f, level1.positions, net); }
   /// netOf at the level-1 positions `positions` (the rest pose's: carryUnits).
   void netAt(Index f, const std::vector<Vec3d>& positions, std::vector<Vec3d>& net) const {
+    const auto count = static_cast<std::size_t>(patch[f].numControlPoints());
+    if (net.size() < count) net.resize(count);
+    netInto(f, positions, net.data());
+  }
+  /// Face f's n + 6 control points at `positions` into out[0 .. n + 6).
+  void netInto(Index f, const std::vector<Vec3d>& positions, Vec3d* out) const {
     const Patch& p = patch[f];
     const auto count = static_cast<std::size_t>(p.numControlPoints());
-    if (net.size() < count) net.resize(count);
     const Index* index = patchVertices.data() + p.offset;
     const Vec3d* position = positions.data();
-    for (std::size_t i = 0; i < count; ++i) net[i] = position[index[i]];
+    for (std::size_t i = 0; i < count; ++i) out[i] = position[index[i]];
   }
   /// The nets of a fan face's chain: T_0 = the face at ring 0 child 0, then per ring j the four
   /// children of T_{j-1} (corner, A, B, M), `stride` points apart. O(levels (n + 6)).
@@ -1026,7 +1031,7 @@ struct TileRefiner::State {
       std::copy_n(start, p.numControlPoints(), nets.data() + 4 * stride * static_cast<std::size_t>(startRing));
     } else {
       startRing = 0;
-      for (int i = 0; i < p.numControlPoints(); ++i) nets[static_cast<std::size_t>(i)] = level1.positions[patchVertices[p.offset + static_cast<std::uint32_t>(i)]];
+      netInto(f, level1.positions, nets.data());
     }
     const bounds::PatchStencils& stencils = bounds::PatchStencils::forValence(n);
     for (int j = startRing + 1; j <= levels; ++j)
@@ -1101,8 +1106,7 @@ struct TileRefiner::State {
         }
         if (!isFanFace(f)) {
           Vec3d* net = batchNets.data() + batched * bounds::kRegularControlPoints;
-          const Index* index = patchVertices.data() + patch[f].offset;
-          for (std::size_t i = 0; i < bounds::kRegularControlPoints; ++i) net[i] = level1.positions[index[i]];
+          netInto(f, level1.positions, net);
           batchNet[batched] = net;
           batchFace[batched++] = f;
           if (batched == kBatch) flush();
